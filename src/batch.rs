@@ -1,0 +1,149 @@
+//! Batch-job plumbing shared by the stages (SPEC §1): stable input order, shards, partitions,
+//! resumption, thread pools and peak-memory reporting.
+
+use sha2::{Digest, Sha256};
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+/// `--partition i/n`: this process handles the shards whose index is i modulo n.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Partition {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Partition {
+    pub const WHOLE: Partition = Partition { index: 0, count: 1 };
+
+    pub fn parse(s: &str) -> Result<Partition, String> {
+        let (i, n) = s.split_once('/').ok_or_else(|| format!("--partition `{s}`: expected i/n, e.g. 0/4"))?;
+        let index: usize = i.trim().parse().map_err(|_| format!("--partition `{s}`: `{i}` is not a number"))?;
+        let count: usize = n.trim().parse().map_err(|_| format!("--partition `{s}`: `{n}` is not a number"))?;
+        if count == 0 || index >= count {
+            return Err(format!("--partition `{s}`: expected 0 <= i < n"));
+        }
+        Ok(Partition { index, count })
+    }
+
+    pub fn includes(&self, shard: usize) -> bool {
+        shard % self.count == self.index
+    }
+
+    /// File-name suffix of per-partition outputs (summary, rejection list): empty for a whole run.
+    pub fn suffix(&self) -> String {
+        if self.count == 1 { String::new() } else { format!(".part-{}-of-{}", self.index, self.count) }
+    }
+}
+
+/// Sort key of an input name: numeric stems first, in numeric order, then the rest by name.
+fn input_order(name: &str) -> (u8, u128, String) {
+    let stem = name.strip_suffix(".csv").unwrap_or(name);
+    match stem.parse::<u128>() {
+        Ok(n) => (0, n, name.to_string()),
+        Err(_) => (1, 0, name.to_string()),
+    }
+}
+
+/// The `*.csv` files of a directory (not recursive) in a stable order.
+pub fn list_inputs(dir: &Path, extension: &str) -> Result<Vec<PathBuf>, String> {
+    let entries = std::fs::read_dir(dir).map_err(|e| format!("cannot list {}: {e}", dir.display()))?;
+    let mut names: Vec<String> = Vec::new();
+    for e in entries {
+        let e = e.map_err(|e| format!("cannot list {}: {e}", dir.display()))?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.ends_with(extension) && e.path().is_file() {
+            names.push(name);
+        }
+    }
+    names.sort_by_cached_key(|n| input_order(n));
+    Ok(names.into_iter().map(|n| dir.join(n)).collect())
+}
+
+/// SHA-256 over the input names and sizes, in order: the identity of an input list.
+pub fn input_list_hash(files: &[PathBuf]) -> String {
+    let mut h = Sha256::new();
+    for f in files {
+        let size = std::fs::metadata(f).map(|m| m.len()).unwrap_or(0);
+        let name = f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        h.update(format!("{name}\t{size}\n").as_bytes());
+    }
+    hex(&h.finalize())
+}
+
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    hex(&Sha256::digest(bytes))
+}
+
+pub fn sha256_file(path: &Path) -> Result<String, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    Ok(sha256_hex(&bytes))
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Consecutive ranges of `per_shard` inputs.
+pub fn plan_shards(num_inputs: usize, per_shard: usize) -> Vec<Range<usize>> {
+    (0..num_inputs.div_ceil(per_shard))
+        .map(|i| i * per_shard..((i + 1) * per_shard).min(num_inputs))
+        .collect()
+}
+
+/// A rayon pool of `threads` threads (0: one per core).
+pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, String> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| format!("cannot start {threads} threads: {e}"))
+}
+
+/// Peak resident memory of this process in bytes (Linux; None elsewhere).
+pub fn peak_rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// The split name: `--split`, or the CSV directory's name (its parent's when it is the
+/// `data/` folder of an Argoverse split, as in `train/data`).
+pub fn default_split(csv_dir: &Path) -> String {
+    let canon = csv_dir.canonicalize().unwrap_or_else(|_| csv_dir.to_path_buf());
+    let name = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
+    match name(&canon) {
+        Some(n) if n == "data" => canon.parent().and_then(name).unwrap_or(n),
+        Some(n) => n,
+        None => "data".to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn partitions_split_shards_stably() {
+        let p = Partition::parse("1/3").unwrap();
+        let mine: Vec<usize> = (0..8).filter(|&s| p.includes(s)).collect();
+        assert_eq!(mine, [1, 4, 7]);
+        assert_eq!(p.suffix(), ".part-1-of-3");
+        assert!(Partition::parse("3/3").is_err());
+        assert!(Partition::parse("a/3").is_err());
+        assert!(Partition::parse("1").is_err());
+        assert_eq!(Partition::WHOLE.suffix(), "");
+    }
+
+    #[test]
+    fn shards_cover_inputs_in_order() {
+        assert_eq!(plan_shards(5, 2), vec![0..2, 2..4, 4..5]);
+        assert_eq!(plan_shards(0, 2), Vec::<Range<usize>>::new());
+    }
+
+    #[test]
+    fn inputs_sort_numerically_then_by_name() {
+        let mut v = vec!["10.csv", "b.csv", "2.csv", "a.csv", "1.csv"];
+        v.sort_by_cached_key(|n| input_order(n));
+        assert_eq!(v, ["1.csv", "2.csv", "10.csv", "a.csv", "b.csv"]);
+    }
+}

@@ -1,0 +1,4 @@
+//! One module per subcommand; each opens with its usage text.
+pub mod check;
+pub mod preprocess;
+pub mod schema;

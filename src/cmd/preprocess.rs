@@ -1,0 +1,360 @@
+//! `htkit preprocess`: Argoverse 1 CSVs + vector maps → Parquet scene shards.
+pub const USAGE: &str = "\
+Turns Argoverse 1 forecasting CSVs and the city vector maps into Parquet scene shards
+(one row per sequence: agents, lane vectors and the 16 lane-graph relations; SPEC §3).
+
+Usage:
+    htkit preprocess --csv-dir <dir> --map-dir <dir> --out <dir>
+                     [--split <name>] [--partition i/n] [--threads N] [--config htkit.toml]
+
+Writes <out>/scenes-NNNNN.parquet (consecutive blocks of `output.scenes_per_shard` inputs in a
+stable order), one <out>/scenes-NNNNN.report.json per shard (its rejected inputs), manifest.json
+(config, input-list hash, map hashes, htkit version), rejections.tsv and summary.json.
+Rerunning with the same arguments redoes only the shards that are not finished. With
+--partition i/n only shards i, i+n, i+2n, ... are done, so n jobs together equal one run.
+
+Exit status: 0 all inputs became scenes; 1 finished, some inputs rejected (listed);
+2 the run could not be done (bad arguments, malformed map, output not writable).";
+
+use clap::Args as ClapArgs;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use crate::batch::{self, Partition};
+use crate::config::Config;
+use crate::map::CityMap;
+use crate::map::xml::{find_map_file, map_file_name, read_city_map};
+use crate::progress::Progress;
+use crate::rejection::{RejectKind, Rejection};
+use crate::scene::{Scene, build_scene};
+use crate::sequence::{CITIES, read_sequence};
+use crate::shard::writer::{ParquetSink, scene_writer_properties, scenes_to_batch, write_atomic};
+use crate::shard::schema::{SCENE_SCHEMA_VERSION, scene_schema};
+
+#[derive(ClapArgs, Debug, Clone)]
+#[command(about = "Argoverse 1 CSVs + HD maps → Parquet scene shards", long_about = USAGE)]
+pub struct Args {
+    /// Directory of AV1 forecasting CSVs (<sequence_id>.csv)
+    #[arg(long)]
+    pub csv_dir: PathBuf,
+    /// Directory with pruned_argoverse_<CITY>_<ID>_vector_map.xml
+    #[arg(long)]
+    pub map_dir: PathBuf,
+    /// Output directory
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Split name used in scene ids (default: the CSV directory's name, or its parent's for .../data)
+    #[arg(long)]
+    pub split: Option<String>,
+    /// Process only shards i, i+n, ... of n
+    #[arg(long, value_parser = Partition::parse, default_value = "0/1")]
+    pub partition: Partition,
+    /// Worker threads (0: one per core)
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// TOML file overriding the default thresholds
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// No progress output, no summary on stderr
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// What a finished shard records about itself (`scenes-NNNNN.report.json`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ShardReport {
+    pub shard: String,
+    pub inputs: usize,
+    pub scenes: usize,
+    pub rejections: Vec<Rejection>,
+}
+
+/// The result of a run, printed and written as summary.json.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub split: String,
+    pub partition: String,
+    pub inputs: usize,
+    pub scenes_written: usize,
+    pub rejected: usize,
+    pub rejected_by_reason: BTreeMap<String, usize>,
+    pub map_lanes_dropped: usize,
+    pub shards_done: usize,
+    pub shards_skipped_as_finished: usize,
+    pub seconds: f64,
+    pub sequences_per_second: f64,
+    pub peak_rss_mib: Option<f64>,
+    pub threads: usize,
+}
+
+pub fn shard_name(i: usize) -> String {
+    format!("scenes-{i:05}.parquet")
+}
+
+fn report_name(i: usize) -> String {
+    format!("scenes-{i:05}.report.json")
+}
+
+/// The city maps found in `map_dir`, read in parallel. A missing map is `None` (its sequences
+/// are rejected); a malformed one is an error.
+pub fn load_maps(map_dir: &Path, cfg: &Config) -> Result<BTreeMap<String, Option<Arc<CityMap>>>, String> {
+    if !map_dir.is_dir() {
+        return Err(format!("--map-dir {}: not a directory", map_dir.display()));
+    }
+    let th_o = cfg.adjacency.overlap_distance;
+    let loaded: Vec<(String, Option<Result<CityMap, String>>)> = CITIES
+        .par_iter()
+        .map(|&(city, id)| {
+            let map = find_map_file(map_dir, city, id)
+                .map(|p| read_city_map(&p, city, th_o).map_err(|e| e.to_string()));
+            (city.to_string(), map)
+        })
+        .collect();
+    let mut maps = BTreeMap::new();
+    for (city, m) in loaded {
+        maps.insert(city, m.transpose()?.map(Arc::new));
+    }
+    if maps.values().all(|m| m.is_none()) {
+        return Err(format!(
+            "--map-dir {}: no vector map found (expected {} or {})",
+            map_dir.display(),
+            map_file_name("PIT", 10314),
+            map_file_name("MIA", 10316)
+        ));
+    }
+    Ok(maps)
+}
+
+fn process_input(
+    path: &Path,
+    split: &str,
+    maps: &BTreeMap<String, Option<Arc<CityMap>>>,
+    cfg: &Config,
+    map_dir: &Path,
+) -> Result<Scene, Rejection> {
+    let name = path.display().to_string();
+    let seq = read_sequence(path)?;
+    let map = match maps.get(&seq.city) {
+        Some(Some(m)) => m,
+        _ => {
+            let id = CITIES.iter().find(|(c, _)| *c == seq.city).map(|c| c.1).unwrap_or(0);
+            return Err(Rejection::new(
+                &name,
+                RejectKind::MissingMap,
+                format!("no vector map for {} in {} (expected {})", seq.city, map_dir.display(), map_file_name(&seq.city, id)),
+            ));
+        }
+    };
+    build_scene(&seq, split, map, &cfg.scene, &cfg.adjacency, &name)
+}
+
+/// Builds and writes one shard; returns its report.
+fn run_shard(
+    index: usize,
+    inputs: &[PathBuf],
+    out: &Path,
+    split: &str,
+    maps: &BTreeMap<String, Option<Arc<CityMap>>>,
+    cfg: &Config,
+    map_dir: &Path,
+    progress: &Progress,
+) -> Result<ShardReport, String> {
+    let mut sink = ParquetSink::create(
+        &out.join(shard_name(index)),
+        scene_schema(),
+        scene_writer_properties(cfg.output.zstd_level, cfg.output.row_group_size),
+    )?;
+    let mut report = ShardReport { shard: shard_name(index), inputs: inputs.len(), scenes: 0, rejections: Vec::new() };
+    for chunk in inputs.chunks(cfg.output.row_group_size) {
+        let mut scenes = Vec::with_capacity(chunk.len());
+        for path in chunk {
+            match process_input(path, split, maps, cfg, map_dir) {
+                Ok(s) => scenes.push(s),
+                Err(r) => report.rejections.push(r),
+            }
+            progress.inc(1);
+        }
+        if !scenes.is_empty() {
+            sink.write(&scenes_to_batch(&scenes))?;
+            report.scenes += scenes.len();
+        }
+    }
+    let json = serde_json::to_vec_pretty(&report).map_err(|e| e.to_string())?;
+    write_atomic(&out.join(report_name(index)), &json)?;
+    sink.finish()?;
+    Ok(report)
+}
+
+fn read_report(out: &Path, index: usize) -> Option<ShardReport> {
+    if !out.join(shard_name(index)).is_file() {
+        return None;
+    }
+    let text = std::fs::read(out.join(report_name(index))).ok()?;
+    serde_json::from_slice(&text).ok()
+}
+
+/// Writes the manifest, or checks that an existing one describes the same run.
+fn manifest(out: &Path, manifest: &serde_json::Value) -> Result<(), String> {
+    let path = out.join("manifest.json");
+    if let Ok(text) = std::fs::read(&path) {
+        let old: serde_json::Value = serde_json::from_slice(&text)
+            .map_err(|e| format!("{}: unreadable manifest ({e}); use another --out", path.display()))?;
+        for key in ["htkit_version", "schema", "split", "input_list_sha256", "inputs", "config", "maps"] {
+            if old.get(key) != manifest.get(key) {
+                return Err(format!(
+                    "{} holds a different run ({key} differs); use another --out or remove it",
+                    out.display()
+                ));
+            }
+        }
+        return Ok(());
+    }
+    write_atomic(&path, &serde_json::to_vec_pretty(manifest).map_err(|e| e.to_string())?)
+}
+
+/// Runs preprocess; returns the exit status (0 clean, 1 with rejections).
+pub fn run(args: &Args) -> Result<i32, String> {
+    let cfg = Config::load(args.config.as_deref())?;
+    let pool = batch::thread_pool(args.threads)?;
+    pool.install(|| run_in_pool(args, &cfg, pool.current_num_threads()))
+}
+
+fn run_in_pool(args: &Args, cfg: &Config, threads: usize) -> Result<i32, String> {
+    let start = std::time::Instant::now();
+    if !args.csv_dir.is_dir() {
+        return Err(format!("--csv-dir {}: not a directory", args.csv_dir.display()));
+    }
+    let inputs = batch::list_inputs(&args.csv_dir, ".csv")?;
+    if inputs.is_empty() {
+        return Err(format!("--csv-dir {}: no .csv files", args.csv_dir.display()));
+    }
+    let split = args.split.clone().unwrap_or_else(|| batch::default_split(&args.csv_dir));
+    std::fs::create_dir_all(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
+    let maps = load_maps(&args.map_dir, cfg)?;
+
+    let shards = batch::plan_shards(inputs.len(), cfg.output.scenes_per_shard);
+    let map_info: BTreeMap<&str, serde_json::Value> = maps
+        .iter()
+        .map(|(city, m)| {
+            let v = match m {
+                Some(m) => serde_json::json!({
+                    "file": m.path().file_name().map(|n| n.to_string_lossy().into_owned()),
+                    "sha256": batch::sha256_file(m.path()).unwrap_or_default(),
+                    "counts": m.counts,
+                }),
+                None => serde_json::Value::Null,
+            };
+            (city.as_str(), v)
+        })
+        .collect();
+    let name_of = |p: &PathBuf| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    manifest(
+        &args.out,
+        &serde_json::json!({
+            "htkit_version": env!("CARGO_PKG_VERSION"),
+            "schema": SCENE_SCHEMA_VERSION,
+            "split": split,
+            "inputs": inputs.len(),
+            "input_list_sha256": batch::input_list_hash(&inputs),
+            "config": cfg.preprocess_json(),
+            "maps": map_info,
+            "shards": shards.iter().enumerate().map(|(i, r)| serde_json::json!({
+                "file": shard_name(i),
+                "inputs": r.len(),
+                "first_input": name_of(&inputs[r.start]),
+                "last_input": name_of(&inputs[r.end - 1]),
+            })).collect::<Vec<_>>(),
+        }),
+    )?;
+
+    let mine: Vec<usize> = (0..shards.len()).filter(|&i| args.partition.includes(i)).collect();
+    let finished: BTreeMap<usize, ShardReport> =
+        mine.iter().filter_map(|&i| read_report(&args.out, i).map(|r| (i, r))).collect();
+    let pending: Vec<usize> = mine.iter().copied().filter(|i| !finished.contains_key(i)).collect();
+    let total: usize = pending.iter().map(|&i| shards[i].len()).sum();
+    let progress = Progress::new("preprocess", "sequences", total as u64, args.quiet);
+    let results: Vec<(usize, Result<ShardReport, String>)> = pending
+        .par_iter()
+        .map(|&i| {
+            let r = run_shard(i, &inputs[shards[i].clone()], &args.out, &split, &maps, cfg, &args.map_dir, &progress);
+            (i, r)
+        })
+        .collect();
+    progress.finish();
+
+    let mut reports: BTreeMap<usize, ShardReport> = finished.clone();
+    for (i, r) in results {
+        reports.insert(i, r.map_err(|e| format!("shard {}: {e}", shard_name(i)))?);
+    }
+    let mut rejections: Vec<Rejection> = maps.values().flatten().flat_map(|m| m.rejections.iter().cloned()).collect();
+    let map_lanes_dropped = rejections.len();
+    rejections.extend(reports.values().flat_map(|r| r.rejections.iter().cloned()));
+    let mut by_reason = BTreeMap::new();
+    for r in &rejections {
+        *by_reason.entry(r.kind.code().to_string()).or_insert(0) += 1;
+    }
+    let inputs_here: usize = reports.values().map(|r| r.inputs).sum();
+    let seconds = start.elapsed().as_secs_f64();
+    let summary = Summary {
+        split,
+        partition: format!("{}/{}", args.partition.index, args.partition.count),
+        inputs: inputs_here,
+        scenes_written: reports.values().map(|r| r.scenes).sum(),
+        rejected: rejections.len(),
+        rejected_by_reason: by_reason,
+        map_lanes_dropped,
+        shards_done: pending.len(),
+        shards_skipped_as_finished: finished.len(),
+        seconds,
+        sequences_per_second: total as f64 / seconds.max(1e-9),
+        peak_rss_mib: batch::peak_rss_bytes().map(|b| b as f64 / (1024.0 * 1024.0)),
+        threads,
+    };
+    let suffix = args.partition.suffix();
+    let mut tsv = String::from(Rejection::TSV_HEADER);
+    tsv.push('\n');
+    for r in &rejections {
+        tsv.push_str(&r.tsv_row());
+        tsv.push('\n');
+    }
+    write_atomic(&args.out.join(format!("rejections{suffix}.tsv")), tsv.as_bytes())?;
+    write_atomic(
+        &args.out.join(format!("summary{suffix}.json")),
+        &serde_json::to_vec_pretty(&summary).map_err(|e| e.to_string())?,
+    )?;
+    if !args.quiet {
+        print_summary(&summary, &rejections);
+    }
+    Ok(if rejections.is_empty() { 0 } else { 1 })
+}
+
+fn print_summary(s: &Summary, rejections: &[Rejection]) {
+    const SHOW: usize = 20;
+    for r in rejections.iter().take(SHOW) {
+        eprintln!("rejected: {r}");
+    }
+    if rejections.len() > SHOW {
+        eprintln!("... {} more in rejections.tsv", rejections.len() - SHOW);
+    }
+    eprintln!(
+        "preprocess {} [{}]: {} scenes written, {} rejected{}, {} shards done ({} already finished), {:.2} s, {:.0} sequences/s, {} threads{}",
+        s.split,
+        s.partition,
+        s.scenes_written,
+        s.rejected,
+        if s.rejected_by_reason.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", s.rejected_by_reason.iter().map(|(k, v)| format!("{k}: {v}")).collect::<Vec<_>>().join(", "))
+        },
+        s.shards_done,
+        s.shards_skipped_as_finished,
+        s.seconds,
+        s.sequences_per_second,
+        s.threads,
+        s.peak_rss_mib.map(|m| format!(", peak memory {m:.0} MiB")).unwrap_or_default()
+    );
+}

@@ -1,0 +1,217 @@
+//! Every threshold of SPEC §3–§4 in one place, with its default. A TOML file given with
+//! `--config` overrides any subset (unknown keys are an error); the values used are written
+//! into every output's metadata.
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    pub scene: SceneConfig,
+    pub adjacency: AdjacencyConfig,
+    pub output: OutputConfig,
+    pub label: LabelConfig,
+}
+
+/// Scene frame, ROI and agent selection (SPEC §3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SceneConfig {
+    /// Half side of the square ROI in the scene frame, metres.
+    pub roi_half_size: f64,
+    /// The heading is the displacement from the latest earlier position at least this far, m.
+    pub heading_min_displacement: f64,
+    /// Fallback: heading of the nearest lane vector within this distance, m.
+    pub heading_lane_radius: f64,
+}
+
+/// Lane-graph relations (SPEC §3, paper Table 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AdjacencyConfig {
+    /// left / right: the nearest candidate must be nearer than this (midpoint distance), m.
+    pub lateral_max_distance: f64,
+    /// left / right: heading difference must be under this, degrees.
+    pub lateral_max_angle_deg: f64,
+    /// overlap: th_o, segments closer than this, m.
+    pub overlap_distance: f64,
+}
+
+/// Shard layout.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OutputConfig {
+    /// Sequences per shard (the unit of resumption and partitioning).
+    pub scenes_per_shard: usize,
+    /// Scenes per Parquet row group.
+    pub row_group_size: usize,
+    /// ZSTD level of the Parquet pages.
+    pub zstd_level: i32,
+}
+
+/// Maneuver and lane-decision labelling thresholds (SPEC §4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LabelConfig {
+    /// Speeds are smoothed over ± this many frames.
+    pub smoothing_half_window: usize,
+    /// Lane matching: nearest vector within this distance, m.
+    pub lane_match_distance: f64,
+    /// Lane matching: heading within this of the motion, degrees.
+    pub lane_match_angle_deg: f64,
+    /// An agent moving slower than this is still for heading purposes, m/s.
+    pub still_speed: f64,
+    /// U: fewer than this many valid history frames.
+    pub min_history_frames: usize,
+    /// U: fewer than this many valid future frames.
+    pub min_future_frames: usize,
+    /// S: speed below this ...
+    pub stop_speed: f64,
+    /// ... for at least this long in the future, s.
+    pub stop_duration: f64,
+    /// N: a lateral jump between consecutive lanes of more than this, m.
+    pub lane_change_jump: f64,
+    /// N: lateral offset from the t = 0 lane path grows by more than this, m ...
+    pub nudge_offset: f64,
+    /// ... while the heading deviates from the lane by more than this, degrees.
+    pub nudge_angle_deg: f64,
+    /// D: the future minimum speed is below the t = 0 speed by at least max(this, ...) m/s ...
+    pub decel_min_drop: f64,
+    /// ... and this share of the t = 0 speed.
+    pub decel_min_ratio: f64,
+    /// F: a leader ahead on the same lane path within headway × own speed + gap_offset ...
+    pub follow_headway: f64,
+    pub follow_gap_offset: f64,
+    /// ... at most this far, m ...
+    pub follow_max_gap: f64,
+    /// ... laterally within this, m ...
+    pub follow_lateral: f64,
+    /// ... for at least this share of the future frames.
+    pub follow_min_share: f64,
+    /// Lane decision: vectors within this of a valid future position, m.
+    pub lane_decision_distance: f64,
+    /// Lane decision: heading within this of the motion there, degrees.
+    pub lane_decision_angle_deg: f64,
+}
+
+impl Default for SceneConfig {
+    fn default() -> Self {
+        SceneConfig { roi_half_size: 100.0, heading_min_displacement: 1.0, heading_lane_radius: 3.0 }
+    }
+}
+
+impl Default for AdjacencyConfig {
+    fn default() -> Self {
+        AdjacencyConfig { lateral_max_distance: 6.0, lateral_max_angle_deg: 45.0, overlap_distance: 1.0 }
+    }
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        OutputConfig { scenes_per_shard: 1000, row_group_size: 100, zstd_level: 1 }
+    }
+}
+
+impl Default for LabelConfig {
+    fn default() -> Self {
+        LabelConfig {
+            smoothing_half_window: 2,
+            lane_match_distance: 2.0,
+            lane_match_angle_deg: 45.0,
+            still_speed: 0.5,
+            min_history_frames: 10,
+            min_future_frames: 20,
+            stop_speed: 0.5,
+            stop_duration: 1.0,
+            lane_change_jump: 2.0,
+            nudge_offset: 1.0,
+            nudge_angle_deg: 10.0,
+            decel_min_drop: 1.5,
+            decel_min_ratio: 0.2,
+            follow_headway: 3.0,
+            follow_gap_offset: 5.0,
+            follow_max_gap: 40.0,
+            follow_lateral: 1.5,
+            follow_min_share: 0.5,
+            lane_decision_distance: 2.0,
+            lane_decision_angle_deg: 45.0,
+        }
+    }
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            scene: SceneConfig::default(),
+            adjacency: AdjacencyConfig::default(),
+            output: OutputConfig::default(),
+            label: LabelConfig::default(),
+        }
+    }
+}
+
+impl Config {
+    /// Defaults, overridden by the TOML file when one is given.
+    pub fn load(path: Option<&Path>) -> Result<Config, String> {
+        let cfg = match path {
+            None => Config::default(),
+            Some(p) => {
+                let text = std::fs::read_to_string(p)
+                    .map_err(|e| format!("config {}: cannot read: {e}", p.display()))?;
+                toml::from_str(&text).map_err(|e| format!("config {}: {e}", p.display()))?
+            }
+        };
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("scene.roi_half_size", self.scene.roi_half_size),
+            ("scene.heading_min_displacement", self.scene.heading_min_displacement),
+            ("adjacency.lateral_max_distance", self.adjacency.lateral_max_distance),
+            ("adjacency.overlap_distance", self.adjacency.overlap_distance),
+            ("label.lane_match_distance", self.label.lane_match_distance),
+            ("label.stop_duration", self.label.stop_duration),
+        ];
+        for (k, v) in positive {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(format!("config: {k} = {v}, expected a positive number"));
+            }
+        }
+        if self.output.scenes_per_shard == 0 || self.output.row_group_size == 0 {
+            return Err("config: output.scenes_per_shard and output.row_group_size must be at least 1".into());
+        }
+        if !(1..=22).contains(&self.output.zstd_level) {
+            return Err(format!("config: output.zstd_level = {}, expected 1..=22", self.output.zstd_level));
+        }
+        Ok(())
+    }
+
+    /// The preprocess-relevant part, as canonical JSON (what the manifest records and compares).
+    pub fn preprocess_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "scene": self.scene,
+            "adjacency": self.adjacency,
+            "output": self.output,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn toml_overrides_a_subset_and_rejects_unknown_keys() {
+        let c: Config = toml::from_str("[adjacency]\noverlap_distance = 0.5\n").unwrap();
+        assert_eq!(c.adjacency.overlap_distance, 0.5);
+        assert_eq!(c.adjacency.lateral_max_distance, 6.0);
+        assert_eq!(c.scene.roi_half_size, 100.0);
+        assert!(toml::from_str::<Config>("[adjacency]\noverlap = 0.5\n").is_err());
+        let mut bad = Config::default();
+        bad.scene.roi_half_size = -1.0;
+        assert!(bad.validate().unwrap_err().contains("roi_half_size"));
+    }
+}

@@ -1,0 +1,34 @@
+use clap::{Parser, Subcommand};
+use htkit::cmd;
+use std::process::ExitCode;
+
+/// htkit: Argoverse → Parquet scene shards, maneuver labels and model evaluation.
+#[derive(Parser)]
+#[command(name = "htkit", version, about, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    Preprocess(cmd::preprocess::Args),
+    Check(cmd::check::Args),
+    Schema(cmd::schema::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Preprocess(a) => cmd::preprocess::run(a),
+        Command::Check(a) => cmd::check::run(a),
+        Command::Schema(a) => cmd::schema::run(a),
+    };
+    match result {
+        Ok(code) => ExitCode::from(code as u8),
+        Err(e) => {
+            eprintln!("htkit: error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,271 @@
+//! Argoverse 1 HD vector maps (SPEC §2.2): typed lanes, the lane graph and spatial indexes.
+//!
+//! A [`CityMap`] is read once per run by [`xml::read_city_map`]; everything a scene needs from it
+//! (lanes near a point, the lane graph, the segment pairs that come closer than th_o) is
+//! answered from in-memory indexes built at load time.
+
+pub mod xml;
+
+use geo::{Distance, Euclidean, Line, Point};
+use petgraph::Direction;
+use petgraph::graphmap::DiGraphMap;
+use rstar::primitives::{GeomWithData, Rectangle};
+use rstar::{AABB, RTree};
+use std::path::{Path, PathBuf};
+
+use crate::rejection::Rejection;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TurnDirection {
+    None,
+    Left,
+    Right,
+}
+
+impl TurnDirection {
+    /// The numeric value used in the lane-vector feature `turn`: LEFT +1, NONE 0, RIGHT -1.
+    pub fn feature(self) -> f32 {
+        match self {
+            TurnDirection::None => 0.0,
+            TurnDirection::Left => 1.0,
+            TurnDirection::Right => -1.0,
+        }
+    }
+
+    /// The code stored in shards: NONE 0, LEFT 1, RIGHT 2.
+    pub fn code(self) -> i8 {
+        match self {
+            TurnDirection::None => 0,
+            TurnDirection::Left => 1,
+            TurnDirection::Right => 2,
+        }
+    }
+}
+
+/// One lane of a city map.
+#[derive(Debug, Clone)]
+pub struct Lane {
+    pub id: i64,
+    /// Centerline waypoints in driving order, city frame. At least two.
+    pub centerline: Vec<[f64; 2]>,
+    pub turn: TurnDirection,
+    pub has_traffic_control: bool,
+    pub is_intersection: bool,
+    /// Map lane index of the left / right neighbour.
+    pub left_neighbor: Option<u32>,
+    pub right_neighbor: Option<u32>,
+    /// Global index of the lane's first segment (segments are numbered lane after lane).
+    pub first_segment: u32,
+}
+
+impl Lane {
+    pub fn num_segments(&self) -> usize {
+        self.centerline.len() - 1
+    }
+}
+
+/// Counts of what the map reader dropped or repaired (SPEC §2.2: a lane id that a way names
+/// but the map lacks is dropped from that relation and counted).
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
+pub struct MapCounts {
+    pub lanes: usize,
+    pub nodes: usize,
+    pub segments: usize,
+    /// Lanes dropped because a way names a missing node or has fewer than two nodes.
+    pub dropped_lanes: usize,
+    /// predecessor / successor / neighbour references to lanes the map lacks.
+    pub dropped_lane_references: usize,
+    /// Lane-graph links given only on one side (A lists B as successor but B does not list A
+    /// as predecessor, or the reverse); the graph holds both directions.
+    pub one_sided_links: usize,
+}
+
+/// Spatial entry of one lane: its axis-aligned bounding box and map lane index.
+type LaneBox = GeomWithData<Rectangle<[f64; 2]>, u32>;
+/// Spatial entry of one centerline segment and its global segment index.
+type SegmentEntry = GeomWithData<Line<f64>, u32>;
+
+/// A city's vector map with its lane graph and spatial indexes.
+pub struct CityMap {
+    pub city: String,
+    pub source: PathBuf,
+    /// Sorted by lane id, so map lane index order is lane id order.
+    pub lanes: Vec<Lane>,
+    /// Lane-graph successor links between map lane indices (predecessors are the incoming links).
+    pub graph: DiGraphMap<u32, ()>,
+    predecessors: Vec<Vec<u32>>,
+    successors: Vec<Vec<u32>>,
+    /// Map lane index of each global segment.
+    pub segment_lane: Vec<u32>,
+    lane_tree: RTree<LaneBox>,
+    segment_tree: RTree<SegmentEntry>,
+    /// For each global segment, the segments of other lanes closer than `overlap_distance`.
+    overlap_offsets: Vec<u32>,
+    overlap_targets: Vec<u32>,
+    pub overlap_distance: f64,
+    pub counts: MapCounts,
+    /// Lanes the reader dropped, with lane id, line and reason.
+    pub rejections: Vec<Rejection>,
+}
+
+impl CityMap {
+    /// Builds the indexes over lanes that are already validated and sorted by id.
+    /// `links` are successor links (from, to) between lane indices, `overlap_distance` is th_o.
+    pub fn build(
+        city: String,
+        source: PathBuf,
+        lanes: Vec<Lane>,
+        links: &[(u32, u32)],
+        overlap_distance: f64,
+        counts: MapCounts,
+        rejections: Vec<Rejection>,
+    ) -> Self {
+        let n = lanes.len();
+        let mut graph = DiGraphMap::<u32, ()>::with_capacity(n, links.len());
+        for i in 0..n as u32 {
+            graph.add_node(i);
+        }
+        for &(a, b) in links {
+            graph.add_edge(a, b, ());
+        }
+        let sorted = |i: u32, dir: Direction| {
+            let mut v: Vec<u32> = graph.neighbors_directed(i, dir).collect();
+            v.sort_unstable();
+            v
+        };
+        let predecessors = (0..n as u32).map(|i| sorted(i, Direction::Incoming)).collect();
+        let successors = (0..n as u32).map(|i| sorted(i, Direction::Outgoing)).collect();
+
+        let mut segment_lane = Vec::new();
+        let mut segments = Vec::new();
+        let mut boxes = Vec::with_capacity(n);
+        for (li, lane) in lanes.iter().enumerate() {
+            let (lo, hi) = bounding_box(&lane.centerline);
+            boxes.push(GeomWithData::new(Rectangle::from_corners(lo, hi), li as u32));
+            for w in lane.centerline.windows(2) {
+                let g = segments.len() as u32;
+                segments.push(GeomWithData::new(Line::new(w[0], w[1]), g));
+                segment_lane.push(li as u32);
+            }
+        }
+        let lane_tree = RTree::bulk_load(boxes);
+        let (overlap_offsets, overlap_targets) =
+            overlap_candidates(&segments, &segment_lane, overlap_distance);
+        let segment_tree = RTree::bulk_load(segments);
+        let mut counts = counts;
+        counts.lanes = n;
+        counts.segments = segment_lane.len();
+        CityMap {
+            city,
+            source,
+            lanes,
+            graph,
+            predecessors,
+            successors,
+            segment_lane,
+            lane_tree,
+            segment_tree,
+            overlap_offsets,
+            overlap_targets,
+            overlap_distance,
+            counts,
+            rejections,
+        }
+    }
+
+    pub fn lane_index(&self, lane_id: i64) -> Option<u32> {
+        self.lanes.binary_search_by_key(&lane_id, |l| l.id).ok().map(|i| i as u32)
+    }
+
+    /// Predecessor lanes (map lane indices, ascending).
+    pub fn predecessors(&self, lane: u32) -> &[u32] {
+        &self.predecessors[lane as usize]
+    }
+
+    /// Successor lanes (map lane indices, ascending).
+    pub fn successors(&self, lane: u32) -> &[u32] {
+        &self.successors[lane as usize]
+    }
+
+    /// Lanes whose bounding box meets the axis-aligned box `lo`..`hi` (city frame).
+    pub fn lanes_meeting_box(&self, lo: [f64; 2], hi: [f64; 2]) -> impl Iterator<Item = u32> + '_ {
+        self.lane_tree
+            .locate_in_envelope_intersecting(AABB::from_corners(lo, hi))
+            .map(|b| b.data)
+    }
+
+    /// The segment nearest to `p` within `max_distance`: (global segment index, distance).
+    pub fn nearest_segment(&self, p: [f64; 2], max_distance: f64) -> Option<(u32, f64)> {
+        let mut best: Option<(u32, f64)> = None;
+        for s in self.segment_tree.locate_within_distance(Point::new(p[0], p[1]), max_distance * max_distance) {
+            let d = crate::geometry::point_segment_distance(
+                p,
+                [s.geom().start.x, s.geom().start.y],
+                [s.geom().end.x, s.geom().end.y],
+            );
+            // Ties go to the lower segment index, whatever order the tree yields.
+            if best.is_none_or(|(bi, bd)| d < bd || (d == bd && s.data < bi)) {
+                best = Some((s.data, d));
+            }
+        }
+        best.filter(|&(_, d)| d <= max_distance)
+    }
+
+    /// Endpoints of a global segment.
+    pub fn segment(&self, g: u32) -> ([f64; 2], [f64; 2]) {
+        let lane = &self.lanes[self.segment_lane[g as usize] as usize];
+        let i = (g - lane.first_segment) as usize;
+        (lane.centerline[i], lane.centerline[i + 1])
+    }
+
+    /// Segments of other lanes that come closer than th_o to global segment `g` (ascending).
+    pub fn overlap_candidates(&self, g: u32) -> &[u32] {
+        let (a, b) = (self.overlap_offsets[g as usize], self.overlap_offsets[g as usize + 1]);
+        &self.overlap_targets[a as usize..b as usize]
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.source
+    }
+}
+
+/// Axis-aligned bounding box of a point list (non-empty).
+pub fn bounding_box(points: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {
+    let mut lo = [f64::INFINITY; 2];
+    let mut hi = [f64::NEG_INFINITY; 2];
+    for p in points {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    (lo, hi)
+}
+
+/// Segment pairs of different lanes whose segments come closer than `th` (strictly), as a CSR
+/// over global segment indices. Exact distances use geo's robust segment-segment distance.
+fn overlap_candidates(segments: &[SegmentEntry], segment_lane: &[u32], th: f64) -> (Vec<u32>, Vec<u32>) {
+    let tree: RTree<SegmentEntry> = RTree::bulk_load(segments.to_vec());
+    let mut offsets = Vec::with_capacity(segments.len() + 1);
+    let mut targets = Vec::new();
+    offsets.push(0u32);
+    let mut found: Vec<u32> = Vec::new();
+    for s in segments {
+        let line = s.geom();
+        let lo = Point::new(line.start.x.min(line.end.x) - th, line.start.y.min(line.end.y) - th);
+        let hi = Point::new(line.start.x.max(line.end.x) + th, line.start.y.max(line.end.y) + th);
+        found.clear();
+        for c in tree.locate_in_envelope_intersecting(AABB::from_corners(lo, hi)) {
+            if segment_lane[c.data as usize] == segment_lane[s.data as usize] {
+                continue;
+            }
+            if Euclidean.distance(line, c.geom()) < th {
+                found.push(c.data);
+            }
+        }
+        found.sort_unstable();
+        targets.extend_from_slice(&found);
+        offsets.push(targets.len() as u32);
+    }
+    (offsets, targets)
+}

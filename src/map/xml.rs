@@ -1,0 +1,375 @@
+//! Streaming reader of `pruned_argoverse_<CITY>_<ID>_vector_map.xml` (SPEC §2.2).
+//!
+//! The file is parsed event by event (no DOM); nodes and ways are collected, then resolved.
+//! Malformed XML or an unparsable attribute is fatal ([`MapError`], naming file and line).
+//! A way naming a missing node, or with fewer than two nodes, drops that lane (a rejection
+//! with its lane id). A predecessor / successor / neighbour naming a missing lane is dropped
+//! from that relation and counted.
+
+use quick_xml::Reader;
+use quick_xml::events::{BytesStart, Event};
+use std::collections::HashMap;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use super::{CityMap, Lane, MapCounts, TurnDirection};
+use crate::rejection::{RejectKind, Rejection};
+
+/// A map file that cannot be used at all.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapError {
+    pub path: PathBuf,
+    pub line: Option<u64>,
+    pub message: String,
+}
+
+impl fmt::Display for MapError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.line {
+            Some(l) => write!(f, "map {}:{l}: {}", self.path.display(), self.message),
+            None => write!(f, "map {}: {}", self.path.display(), self.message),
+        }
+    }
+}
+
+impl std::error::Error for MapError {}
+
+/// The file name of a city's vector map, e.g. `pruned_argoverse_PIT_10314_vector_map.xml`.
+pub fn map_file_name(city: &str, city_id: u32) -> String {
+    format!("pruned_argoverse_{city}_{city_id}_vector_map.xml")
+}
+
+/// Finds a city's vector map in `dir`: the exact official name, or else any
+/// `pruned_argoverse_<CITY>_*_vector_map.xml`.
+pub fn find_map_file(dir: &Path, city: &str, city_id: u32) -> Option<PathBuf> {
+    let exact = dir.join(map_file_name(city, city_id));
+    if exact.is_file() {
+        return Some(exact);
+    }
+    let prefix = format!("pruned_argoverse_{city}_");
+    let mut found: Vec<PathBuf> = std::fs::read_dir(dir)
+        .ok()?
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with(&prefix) && n.ends_with("_vector_map.xml"))
+        })
+        .collect();
+    found.sort();
+    found.into_iter().next()
+}
+
+struct RawWay {
+    lane_id: i64,
+    line: u64,
+    nodes: Vec<i64>,
+    predecessors: Vec<i64>,
+    successors: Vec<i64>,
+    left: Option<i64>,
+    right: Option<i64>,
+    turn: TurnDirection,
+    traffic_control: bool,
+    intersection: bool,
+}
+
+/// Reads a city map from a file.
+pub fn read_city_map(path: &Path, city: &str, overlap_distance: f64) -> Result<CityMap, MapError> {
+    let bytes = std::fs::read(path).map_err(|e| MapError {
+        path: path.to_path_buf(),
+        line: None,
+        message: format!("cannot read: {e}"),
+    })?;
+    parse_city_map(&bytes, path, city, overlap_distance)
+}
+
+fn line_of(bytes: &[u8], offset: u64) -> u64 {
+    let end = (offset as usize).min(bytes.len());
+    1 + bytes[..end].iter().filter(|&&b| b == b'\n').count() as u64
+}
+
+/// Parses the bytes of a vector-map XML. `path` names the file in messages.
+pub fn parse_city_map(bytes: &[u8], path: &Path, city: &str, overlap_distance: f64) -> Result<CityMap, MapError> {
+    let err = |offset: u64, message: String| MapError {
+        path: path.to_path_buf(),
+        line: Some(line_of(bytes, offset)),
+        message,
+    };
+    let mut reader = Reader::from_reader(bytes);
+    reader.config_mut().trim_text(true);
+
+    let mut nodes: HashMap<i64, [f64; 2]> = HashMap::new();
+    let mut ways: Vec<RawWay> = Vec::new();
+    let mut current: Option<RawWay> = None;
+    let mut saw_root = false;
+    let mut depth = 0usize;
+    loop {
+        let start = reader.buffer_position();
+        let event = reader
+            .read_event()
+            .map_err(|e| err(reader.error_position(), format!("malformed XML: {e}")))?;
+        let (e, is_start) = match event {
+            Event::Start(e) => (e, true),
+            Event::Empty(e) => (e, false),
+            Event::End(e) => {
+                depth = depth.saturating_sub(1);
+                if e.name().as_ref() == "way" {
+                    if let Some(w) = current.take() {
+                        ways.push(w);
+                    }
+                }
+                continue;
+            }
+            Event::Eof => break,
+            _ => continue,
+        };
+        {
+            {
+                let name = e.name();
+                match name.as_ref() {
+                    "ArgoverseVectorMap" => {
+                        if depth != 0 {
+                            return Err(err(start, "nested <ArgoverseVectorMap>".into()));
+                        }
+                        saw_root = true;
+                    }
+                    _ if !saw_root => {
+                        return Err(err(
+                            start,
+                            format!(
+                                "expected the root element <ArgoverseVectorMap>, found <{}>",
+                                name.as_ref()
+                            ),
+                        ));
+                    }
+                    "node" => {
+                        let id = attr_i64(&e, "id").map_err(|m| err(start, m))?;
+                        let x = attr_f64(&e, "x").map_err(|m| err(start, m))?;
+                        let y = attr_f64(&e, "y").map_err(|m| err(start, m))?;
+                        if nodes.insert(id, [x, y]).is_some() {
+                            return Err(err(start, format!("node id {id} defined twice")));
+                        }
+                    }
+                    "way" => {
+                        if current.is_some() {
+                            return Err(err(start, "<way> inside another <way>".into()));
+                        }
+                        let lane_id = attr_i64(&e, "lane_id").map_err(|m| err(start, m))?;
+                        let way = RawWay {
+                            lane_id,
+                            line: line_of(bytes, start),
+                            nodes: Vec::new(),
+                            predecessors: Vec::new(),
+                            successors: Vec::new(),
+                            left: None,
+                            right: None,
+                            turn: TurnDirection::None,
+                            traffic_control: false,
+                            intersection: false,
+                        };
+                        if is_start {
+                            current = Some(way);
+                        } else {
+                            ways.push(way);
+                        }
+                    }
+                    "nd" => {
+                        let way = current
+                            .as_mut()
+                            .ok_or_else(|| err(start, "<nd> outside a <way>".into()))?;
+                        way.nodes.push(attr_i64(&e, "ref").map_err(|m| err(start, m))?);
+                    }
+                    "tag" => {
+                        let way = current
+                            .as_mut()
+                            .ok_or_else(|| err(start, "<tag> outside a <way>".into()))?;
+                        let k = attr_str(&e, "k").map_err(|m| err(start, m))?;
+                        let v = attr_str(&e, "v").map_err(|m| err(start, m))?;
+                        apply_tag(way, &k, &v).map_err(|m| err(start, m))?;
+                    }
+                    _ => {}
+                }
+                if is_start {
+                    depth += 1;
+                }
+            }
+        }
+    }
+    if !saw_root {
+        return Err(MapError {
+            path: path.to_path_buf(),
+            line: None,
+            message: "no <ArgoverseVectorMap> root element (empty or not a vector map)".into(),
+        });
+    }
+    if current.is_some() {
+        return Err(err(bytes.len() as u64, "file ends inside a <way> (truncated?)".into()));
+    }
+    if ways.is_empty() {
+        return Err(err(bytes.len() as u64, "the map has no <way> (lane)".into()));
+    }
+    Ok(resolve(path, city, nodes, ways, overlap_distance))
+}
+
+fn resolve(path: &Path, city: &str, nodes: HashMap<i64, [f64; 2]>, mut ways: Vec<RawWay>, th_o: f64) -> CityMap {
+    let name = path.display().to_string();
+    let mut counts = MapCounts { nodes: nodes.len(), ..MapCounts::default() };
+    let mut rejections = Vec::new();
+    ways.sort_by_key(|w| (w.lane_id, w.line));
+    let mut kept: Vec<RawWay> = Vec::with_capacity(ways.len());
+    let mut centerlines: Vec<Vec<[f64; 2]>> = Vec::with_capacity(ways.len());
+    for w in ways {
+        if kept.last().is_some_and(|k| k.lane_id == w.lane_id) {
+            rejections.push(
+                Rejection::new(&name, RejectKind::DegenerateLane, "lane id defined twice; the later way is dropped")
+                    .at_line(w.line)
+                    .at_lane(w.lane_id),
+            );
+            counts.dropped_lanes += 1;
+            continue;
+        }
+        let missing: Vec<i64> = w.nodes.iter().copied().filter(|n| !nodes.contains_key(n)).collect();
+        if !missing.is_empty() {
+            rejections.push(
+                Rejection::new(&name, RejectKind::MissingNode, format!("way names missing node(s) {missing:?}; lane dropped"))
+                    .at_line(w.line)
+                    .at_lane(w.lane_id),
+            );
+            counts.dropped_lanes += 1;
+            continue;
+        }
+        if w.nodes.len() < 2 {
+            rejections.push(
+                Rejection::new(
+                    &name,
+                    RejectKind::DegenerateLane,
+                    format!("way has {} node(s), expected at least 2; lane dropped", w.nodes.len()),
+                )
+                .at_line(w.line)
+                .at_lane(w.lane_id),
+            );
+            counts.dropped_lanes += 1;
+            continue;
+        }
+        centerlines.push(w.nodes.iter().map(|n| nodes[n]).collect());
+        kept.push(w);
+    }
+    let index: HashMap<i64, u32> = kept.iter().enumerate().map(|(i, w)| (w.lane_id, i as u32)).collect();
+    let resolve_ref = |id: i64, counts: &mut MapCounts| -> Option<u32> {
+        let r = index.get(&id).copied();
+        if r.is_none() {
+            counts.dropped_lane_references += 1;
+        }
+        r
+    };
+    let mut links: Vec<(u32, u32)> = Vec::new();
+    let mut lanes = Vec::with_capacity(kept.len());
+    let mut first_segment = 0u32;
+    for (i, (w, centerline)) in kept.iter().zip(centerlines).enumerate() {
+        let i = i as u32;
+        for &s in &w.successors {
+            if let Some(j) = resolve_ref(s, &mut counts) {
+                links.push((i, j));
+            }
+        }
+        for &p in &w.predecessors {
+            if let Some(j) = resolve_ref(p, &mut counts) {
+                links.push((j, i));
+            }
+        }
+        let left_neighbor = w.left.and_then(|id| resolve_ref(id, &mut counts));
+        let right_neighbor = w.right.and_then(|id| resolve_ref(id, &mut counts));
+        let n = centerline.len() as u32 - 1;
+        lanes.push(Lane {
+            id: w.lane_id,
+            centerline,
+            turn: w.turn,
+            has_traffic_control: w.traffic_control,
+            is_intersection: w.intersection,
+            left_neighbor,
+            right_neighbor,
+            first_segment,
+        });
+        first_segment += n;
+    }
+    links.sort_unstable();
+    let total = links.len();
+    links.dedup();
+    // A link listed on both sides appears twice before dedup; once means one-sided.
+    counts.one_sided_links = 2 * links.len() - total;
+    CityMap::build(city.to_string(), path.to_path_buf(), lanes, &links, th_o, counts, rejections)
+}
+
+fn apply_tag(way: &mut RawWay, k: &str, v: &str) -> Result<(), String> {
+    let boolean = |v: &str| match v {
+        "True" | "true" => Ok(true),
+        "False" | "false" => Ok(false),
+        _ => Err(format!("tag {k} has value `{v}`, expected True or False")),
+    };
+    let lane_ref = |v: &str| -> Result<Option<i64>, String> {
+        if v == "None" || v.is_empty() {
+            return Ok(None);
+        }
+        v.parse().map(Some).map_err(|_| format!("tag {k} has value `{v}`, expected a lane id or None"))
+    };
+    match k {
+        "has_traffic_control" => way.traffic_control = boolean(v)?,
+        "is_intersection" => way.intersection = boolean(v)?,
+        "turn_direction" => {
+            way.turn = match v {
+                "NONE" => TurnDirection::None,
+                "LEFT" => TurnDirection::Left,
+                "RIGHT" => TurnDirection::Right,
+                _ => return Err(format!("turn_direction `{v}`, expected NONE, LEFT or RIGHT")),
+            }
+        }
+        "l_neighbor_id" => way.left = lane_ref(v)?,
+        "r_neighbor_id" => way.right = lane_ref(v)?,
+        "predecessor" => way.predecessors.extend(lane_ref(v)?),
+        "successor" => way.successors.extend(lane_ref(v)?),
+        _ => {}
+    }
+    Ok(())
+}
+
+fn attr_raw<'a>(e: &'a BytesStart, key: &str) -> Result<std::borrow::Cow<'a, str>, String> {
+    for a in e.attributes() {
+        let a = a.map_err(|x| format!("malformed attribute: {x}"))?;
+        if a.key.as_ref() == key {
+            return Ok(a.value);
+        }
+    }
+    Err(format!(
+        "<{}> lacks attribute `{}`",
+        e.name().as_ref(),
+        key
+    ))
+}
+
+fn attr_str(e: &BytesStart, key: &str) -> Result<String, String> {
+    Ok(attr_raw(e, key)?.into_owned())
+}
+
+fn attr_f64(e: &BytesStart, key: &str) -> Result<f64, String> {
+    let s = attr_str(e, key)?;
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(format!(
+            "<{}> attribute {}=`{s}` is not a finite number",
+            e.name().as_ref(),
+            key
+        )),
+    }
+}
+
+fn attr_i64(e: &BytesStart, key: &str) -> Result<i64, String> {
+    let s = attr_str(e, key)?;
+    s.parse::<i64>().map_err(|_| {
+        format!(
+            "<{}> attribute {}=`{s}` is not an integer id",
+            e.name().as_ref(),
+            key
+        )
+    })
+}

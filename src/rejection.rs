@@ -1,0 +1,113 @@
+//! Rejected inputs: what was refused, where, and why.
+//!
+//! A rejection never stops a run. Every stage collects them, lists them in its output
+//! directory (`rejections.tsv`) and in its summary, and exits with status 1 when any exist.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Why an input was rejected. The `code` strings are stable and machine-readable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
+#[serde(rename_all = "snake_case")]
+pub enum RejectKind {
+    /// The file could not be read.
+    Io,
+    /// Wrong header, wrong field count (a truncated file), unparsable number or class.
+    MalformedCsv,
+    /// A coordinate or timestamp is NaN or infinite.
+    NonFinite,
+    /// No AGENT track, more than one, or the AGENT is not observed at t = 0.
+    NoAgent,
+    /// Fewer than 20 distinct timestamps.
+    TooFewFrames,
+    /// More than 50 distinct timestamps.
+    TooManyFrames,
+    /// Two rows for the same track at the same timestamp.
+    DuplicateRow,
+    /// CITY_NAME is not one of the known cities (PIT, MIA).
+    UnknownCity,
+    /// The map directory holds no vector map for the sequence's city.
+    MissingMap,
+    /// A map way names a node the map does not define (the lane is dropped).
+    MissingNode,
+    /// A map way has fewer than two nodes (the lane is dropped).
+    DegenerateLane,
+    /// A scene or label shard could not be read.
+    BadShard,
+}
+
+impl RejectKind {
+    pub fn code(self) -> &'static str {
+        match self {
+            RejectKind::Io => "io",
+            RejectKind::MalformedCsv => "malformed_csv",
+            RejectKind::NonFinite => "non_finite",
+            RejectKind::NoAgent => "no_agent",
+            RejectKind::TooFewFrames => "too_few_frames",
+            RejectKind::TooManyFrames => "too_many_frames",
+            RejectKind::DuplicateRow => "duplicate_row",
+            RejectKind::UnknownCity => "unknown_city",
+            RejectKind::MissingMap => "missing_map",
+            RejectKind::MissingNode => "missing_node",
+            RejectKind::DegenerateLane => "degenerate_lane",
+            RejectKind::BadShard => "bad_shard",
+        }
+    }
+}
+
+/// One rejected input: a sequence file (with the line at fault where there is one), a map
+/// lane (with its lane id) or a shard.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Rejection {
+    pub input: String,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub line: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub lane_id: Option<i64>,
+    pub kind: RejectKind,
+    pub message: String,
+}
+
+impl Rejection {
+    pub fn new(input: impl Into<String>, kind: RejectKind, message: impl Into<String>) -> Self {
+        Rejection { input: input.into(), line: None, lane_id: None, kind, message: message.into() }
+    }
+
+    pub fn at_line(mut self, line: u64) -> Self {
+        self.line = Some(line);
+        self
+    }
+
+    pub fn at_lane(mut self, lane_id: i64) -> Self {
+        self.lane_id = Some(lane_id);
+        self
+    }
+
+    /// One tab-separated row: input, line, lane_id, kind, message.
+    pub fn tsv_row(&self) -> String {
+        let opt = |v: Option<String>| v.unwrap_or_default();
+        format!(
+            "{}\t{}\t{}\t{}\t{}",
+            self.input,
+            opt(self.line.map(|l| l.to_string())),
+            opt(self.lane_id.map(|l| l.to_string())),
+            self.kind.code(),
+            self.message.replace(['\t', '\n'], " ")
+        )
+    }
+
+    pub const TSV_HEADER: &'static str = "input\tline\tlane_id\treason\tmessage";
+}
+
+impl fmt::Display for Rejection {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.input)?;
+        if let Some(line) = self.line {
+            write!(f, ":{line}")?;
+        }
+        if let Some(lane) = self.lane_id {
+            write!(f, " (lane {lane})")?;
+        }
+        write!(f, ": {}: {}", self.kind.code(), self.message)
+    }
+}

@@ -1,0 +1,240 @@
+//! The 16 lane-vector relations of SPEC §3 / paper Table 1, as edge lists of vector indices.
+//!
+//! An edge (u, v) reads "v is related to u": in `pre_k`, v lies exactly k steps upstream of u;
+//! in `suc_k`, k steps downstream; in `left` / `right`, v is u's left / right vector. `merge`
+//! and `overlap` are symmetric and list both directions. Every list is sorted by (u, v).
+
+use super::LaneVector;
+use crate::config::AdjacencyConfig;
+use crate::geometry::{dist2, heading_difference};
+use crate::map::CityMap;
+
+/// The number of k-hop relations in each direction.
+pub const MAX_HOPS: usize = 6;
+
+/// Relation names in storage order (also the order of the model's edge inputs).
+pub const RELATION_NAMES: [&str; 16] = [
+    "pre_1", "pre_2", "pre_3", "pre_4", "pre_5", "pre_6", "suc_1", "suc_2", "suc_3", "suc_4", "suc_5", "suc_6",
+    "left", "right", "merge", "overlap",
+];
+
+pub const LEFT: usize = 12;
+pub const RIGHT: usize = 13;
+pub const MERGE: usize = 14;
+pub const OVERLAP: usize = 15;
+
+pub type Edge = [u32; 2];
+
+/// Edge lists, indexed as [`RELATION_NAMES`].
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Relations {
+    pub edges: [Vec<Edge>; 16],
+}
+
+impl Relations {
+    /// `pre_k`, k in 1..=6.
+    pub fn pre(&self, k: usize) -> &[Edge] {
+        &self.edges[k - 1]
+    }
+    /// `suc_k`, k in 1..=6.
+    pub fn suc(&self, k: usize) -> &[Edge] {
+        &self.edges[MAX_HOPS + k - 1]
+    }
+    pub fn left(&self) -> &[Edge] {
+        &self.edges[LEFT]
+    }
+    pub fn right(&self) -> &[Edge] {
+        &self.edges[RIGHT]
+    }
+    pub fn merge(&self) -> &[Edge] {
+        &self.edges[MERGE]
+    }
+    pub fn overlap(&self) -> &[Edge] {
+        &self.edges[OVERLAP]
+    }
+}
+
+/// One-step upstream (`up`) and downstream (`down`) neighbours of each vector of the scene.
+pub struct StepGraph {
+    pub up: Vec<Vec<u32>>,
+    pub down: Vec<Vec<u32>>,
+}
+
+/// Where each scene lane's vectors start; scene lanes are `lanes` (map lane indices, ascending).
+struct LaneLayout<'a> {
+    lanes: &'a [u32],
+    start: Vec<u32>,
+}
+
+impl LaneLayout<'_> {
+    fn scene_lane(&self, map_lane: u32) -> Option<usize> {
+        self.lanes.binary_search(&map_lane).ok()
+    }
+    fn first(&self, j: usize) -> u32 {
+        self.start[j]
+    }
+    fn last(&self, j: usize) -> u32 {
+        self.start[j + 1] - 1
+    }
+}
+
+fn layout<'a>(map: &CityMap, lanes: &'a [u32]) -> LaneLayout<'a> {
+    let mut start = Vec::with_capacity(lanes.len() + 1);
+    let mut n = 0u32;
+    start.push(0);
+    for &li in lanes {
+        n += map.lanes[li as usize].num_segments() as u32;
+        start.push(n);
+    }
+    LaneLayout { lanes, start }
+}
+
+/// The 1-step relation: the previous / next vector of the lane, or across a lane boundary the
+/// last vector of each predecessor lane / first vector of each successor lane in the scene.
+pub fn step_graph(map: &CityMap, lanes: &[u32]) -> StepGraph {
+    let lay = layout(map, lanes);
+    let n = *lay.start.last().unwrap_or(&0) as usize;
+    let mut up = vec![Vec::new(); n];
+    let mut down = vec![Vec::new(); n];
+    for (j, &li) in lanes.iter().enumerate() {
+        let (first, last) = (lay.first(j), lay.last(j));
+        for u in first..=last {
+            if u > first {
+                up[u as usize].push(u - 1);
+            }
+            if u < last {
+                down[u as usize].push(u + 1);
+            }
+        }
+        for &p in map.predecessors(li) {
+            if let Some(pj) = lay.scene_lane(p) {
+                up[first as usize].push(lay.last(pj));
+            }
+        }
+        for &s in map.successors(li) {
+            if let Some(sj) = lay.scene_lane(s) {
+                down[last as usize].push(lay.first(sj));
+            }
+        }
+    }
+    for l in up.iter_mut().chain(down.iter_mut()) {
+        l.sort_unstable();
+        l.dedup();
+    }
+    StepGraph { up, down }
+}
+
+/// The vectors reachable by walks of exactly k steps, k = 1..=MAX_HOPS (boolean A^k).
+fn k_hops(step: &[Vec<u32>], out: &mut [Vec<Edge>]) {
+    let mut frontier: Vec<u32> = Vec::new();
+    let mut next: Vec<u32> = Vec::new();
+    for u in 0..step.len() as u32 {
+        frontier.clear();
+        frontier.push(u);
+        for list in out.iter_mut().take(MAX_HOPS) {
+            next.clear();
+            for &w in &frontier {
+                next.extend_from_slice(&step[w as usize]);
+            }
+            if next.is_empty() {
+                break;
+            }
+            next.sort_unstable();
+            next.dedup();
+            list.extend(next.iter().map(|&v| [u, v]));
+            std::mem::swap(&mut frontier, &mut next);
+        }
+    }
+}
+
+/// All 16 relations of the scene's lane vectors.
+pub fn relations(map: &CityMap, lanes: &[u32], vectors: &[LaneVector], cfg: &AdjacencyConfig) -> Relations {
+    let lay = layout(map, lanes);
+    let step = step_graph(map, lanes);
+    let mut rel = Relations::default();
+    k_hops(&step.up, &mut rel.edges[0..MAX_HOPS]);
+    k_hops(&step.down, &mut rel.edges[MAX_HOPS..2 * MAX_HOPS]);
+
+    // left / right: the nearest vector among the neighbour lane, its predecessors and
+    // successors (in the scene, other than the lane itself), kept if near and aligned.
+    let max_d2 = cfg.lateral_max_distance * cfg.lateral_max_distance;
+    let max_angle = cfg.lateral_max_angle_deg.to_radians();
+    let mut candidates: Vec<usize> = Vec::new();
+    for (j, &li) in lanes.iter().enumerate() {
+        let lane = &map.lanes[li as usize];
+        for (side, neighbor) in [(LEFT, lane.left_neighbor), (RIGHT, lane.right_neighbor)] {
+            let Some(nb) = neighbor else { continue };
+            candidates.clear();
+            let around = std::iter::once(nb).chain(map.predecessors(nb).iter().copied()).chain(map.successors(nb).iter().copied());
+            candidates.extend(around.filter(|&c| c != li).filter_map(|c| lay.scene_lane(c)));
+            candidates.sort_unstable();
+            candidates.dedup();
+            if candidates.is_empty() {
+                continue;
+            }
+            for u in lay.first(j)..=lay.last(j) {
+                let pu = vectors[u as usize].position;
+                let pu = [pu[0] as f64, pu[1] as f64];
+                let mut best: Option<(f64, u32)> = None;
+                for &cj in &candidates {
+                    for v in lay.first(cj)..=lay.last(cj) {
+                        let pv = vectors[v as usize].position;
+                        let d2 = dist2(pu, [pv[0] as f64, pv[1] as f64]);
+                        if best.is_none_or(|(bd, bv)| d2 < bd || (d2 == bd && v < bv)) {
+                            best = Some((d2, v));
+                        }
+                    }
+                }
+                if let Some((d2, v)) = best {
+                    let dh = heading_difference(vectors[u as usize].heading as f64, vectors[v as usize].heading as f64);
+                    if d2 < max_d2 && dh < max_angle {
+                        rel.edges[side].push([u, v]);
+                    }
+                }
+            }
+        }
+    }
+    rel.edges[LEFT].sort_unstable();
+    rel.edges[RIGHT].sort_unstable();
+
+    // merge: a vector with several 1-step predecessors (successors) merges with each of them.
+    let mut merge = Vec::new();
+    for u in 0..vectors.len() {
+        for list in [&step.up[u], &step.down[u]] {
+            if list.len() > 1 {
+                for &v in list {
+                    merge.push([u as u32, v]);
+                    merge.push([v, u as u32]);
+                }
+            }
+        }
+    }
+    merge.sort_unstable();
+    merge.dedup();
+
+    // overlap: segments of different lanes closer than th_o, unless one is the other's single
+    // direct predecessor or successor (a plain 1-to-1 chain link); every merge pair is included.
+    let simple_link = |u: u32, v: u32| {
+        let (u, v) = (u as usize, v as usize);
+        (step.up[u] == [v as u32] && step.down[v] == [u as u32]) || (step.down[u] == [v as u32] && step.up[v] == [u as u32])
+    };
+    let mut overlap = merge.clone();
+    for (j, &li) in lanes.iter().enumerate() {
+        let lane = &map.lanes[li as usize];
+        for (i, u) in (lay.first(j)..=lay.last(j)).enumerate() {
+            for &g in map.overlap_candidates(lane.first_segment + i as u32) {
+                let cl = map.segment_lane[g as usize];
+                let Some(cj) = lay.scene_lane(cl) else { continue };
+                let v = lay.first(cj) + (g - map.lanes[cl as usize].first_segment);
+                if !simple_link(u, v) {
+                    overlap.push([u, v]);
+                }
+            }
+        }
+    }
+    overlap.sort_unstable();
+    overlap.dedup();
+    rel.edges[MERGE] = merge;
+    rel.edges[OVERLAP] = overlap;
+    rel
+}

@@ -1,0 +1,136 @@
+//! Agent selection and the agent features of SPEC §3.
+
+use super::Agent;
+use crate::geometry::SceneFrame;
+use crate::sequence::{FUT, HIST, Sequence, T0, Track};
+
+/// Every track observed at t = 0 inside the ROI square, AGENT first, AV second, then OTHERS by
+/// track id, in the scene frame.
+pub fn select_agents(seq: &Sequence, frame: &SceneFrame, roi_half_size: f64) -> Vec<Agent> {
+    let mut chosen: Vec<&Track> = seq
+        .tracks
+        .iter()
+        .filter(|t| t.valid[T0])
+        .filter(|t| {
+            let p = frame.to_scene(t.pos[T0]);
+            p[0].abs() <= roi_half_size && p[1].abs() <= roi_half_size
+        })
+        .collect();
+    chosen.sort_by(|a, b| (a.class, &a.id).cmp(&(b.class, &b.id)));
+    chosen.into_iter().map(|t| scene_agent(t, frame, seq.num_frames())).collect()
+}
+
+/// One track in the scene frame with its a_t features.
+pub fn scene_agent(track: &Track, frame: &SceneFrame, num_frames: usize) -> Agent {
+    let class = track.class.code() as f32;
+    let mut history = [[0f32; 2]; HIST];
+    let mut history_valid = [false; HIST];
+    let mut features = [[0f32; 4]; HIST];
+    let mut previous: Option<[f64; 2]> = None;
+    for f in 0..HIST {
+        features[f][2] = class;
+        if !track.valid[f] {
+            continue;
+        }
+        let p = frame.to_scene(track.pos[f]);
+        history[f] = [p[0] as f32, p[1] as f32];
+        history_valid[f] = true;
+        let d = previous.map_or([0.0, 0.0], |q| [p[0] - q[0], p[1] - q[1]]);
+        features[f] = [d[0] as f32, d[1] as f32, class, 1.0];
+        previous = Some(p);
+    }
+    let mut future = [[0f32; 2]; FUT];
+    let mut future_valid = [false; FUT];
+    for k in 0..FUT {
+        let f = HIST + k;
+        if f < num_frames && track.valid[f] {
+            let p = frame.to_scene(track.pos[f]);
+            future[k] = [p[0] as f32, p[1] as f32];
+            future_valid[k] = true;
+        }
+    }
+    Agent {
+        track_id: track.id.clone(),
+        class: track.class,
+        history,
+        history_valid,
+        features,
+        position: history[T0],
+        future,
+        future_valid,
+    }
+}
+
+/// Recomputes a_t's Δx, Δy from history positions and validity (used by noise injection).
+pub fn recompute_deltas(agent: &mut Agent) {
+    let mut previous: Option<[f32; 2]> = None;
+    for f in 0..HIST {
+        if !agent.history_valid[f] {
+            agent.features[f][0] = 0.0;
+            agent.features[f][1] = 0.0;
+            continue;
+        }
+        let p = agent.history[f];
+        let d = previous.map_or([0.0, 0.0], |q| [p[0] - q[0], p[1] - q[1]]);
+        agent.features[f][0] = d[0];
+        agent.features[f][1] = d[1];
+        previous = Some(p);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sequence::{FRAMES, ObjectClass};
+
+    fn track(id: &str, class: ObjectClass, at: impl Fn(usize) -> Option<[f64; 2]>) -> Track {
+        let mut t = Track { id: id.into(), class, pos: [[0.0; 2]; FRAMES], valid: [false; FRAMES] };
+        for f in 0..FRAMES {
+            if let Some(p) = at(f) {
+                t.pos[f] = p;
+                t.valid[f] = true;
+            }
+        }
+        t
+    }
+
+    #[test]
+    fn agents_are_ordered_filtered_and_featurised() {
+        let seq = Sequence {
+            id: "1".into(),
+            city: "PIT".into(),
+            timestamps: (0..50).map(|f| f as f64 * 0.1).collect(),
+            tracks: vec![
+                track("z", ObjectClass::Others, |f| Some([f as f64, 3.0])),
+                track("far", ObjectClass::Others, |_| Some([500.0, 0.0])),
+                track("gone", ObjectClass::Others, |f| (f < 10).then_some([1.0, 1.0])),
+                track("b", ObjectClass::Others, |f| (f % 2 == 1).then_some([f as f64, -3.0])),
+                track("av", ObjectClass::Av, |_| Some([0.0, 10.0])),
+                track("a", ObjectClass::Agent, |f| Some([f as f64, 0.0])),
+            ],
+        };
+        // Scene frame: origin at the AGENT's t = 0 position (19, 0), heading +x.
+        let frame = SceneFrame::new([19.0, 0.0], 0.0);
+        let agents = select_agents(&seq, &frame, 100.0);
+        let ids: Vec<&str> = agents.iter().map(|a| a.track_id.as_str()).collect();
+        assert_eq!(ids, ["a", "av", "b", "z"]);
+        let a = &agents[0];
+        assert_eq!(a.position, [0.0, 0.0]);
+        assert_eq!(a.features[0], [0.0, 0.0, 0.0, 1.0], "first observed frame has Δ = 0");
+        assert_eq!(a.features[5], [1.0, 0.0, 0.0, 1.0]);
+        assert_eq!(a.future[0], [1.0, 0.0]);
+        assert!(a.future_valid.iter().all(|&v| v));
+        // "b" is seen on odd frames only: Δ spans the gap, unobserved frames are zero with flag 0.
+        let b = &agents[2];
+        assert_eq!(b.features[0], [0.0, 0.0, 2.0, 0.0]);
+        assert_eq!(b.features[1], [0.0, 0.0, 2.0, 1.0]);
+        assert_eq!(b.features[3], [2.0, 0.0, 2.0, 1.0]);
+        assert_eq!(b.history[3], [3.0 - 19.0, -3.0]);
+        assert_eq!(b.future_valid[0], false);
+        assert_eq!(b.future_valid[1], true);
+        let mut c = b.clone();
+        c.features[3] = [9.0, 9.0, 2.0, 1.0];
+        recompute_deltas(&mut c);
+        assert_eq!(c.features, b.features);
+    }
+}

@@ -1,0 +1,55 @@
+//! Lane selection and lane vectors (SPEC §3).
+
+use super::LaneVector;
+use crate::geometry::SceneFrame;
+use crate::map::CityMap;
+
+/// Map lane indices (ascending, hence by lane id) of every lane whose centerline bounding box,
+/// taken in the scene frame, meets the ROI square |x|, |y| ≤ `roi_half_size`. Lanes are kept
+/// whole (LaneGCN's rule).
+pub fn lanes_in_roi(map: &CityMap, frame: &SceneFrame, roi_half_size: f64) -> Vec<u32> {
+    // The rotated ROI square lies inside this city-frame box: a cheap, exact-superset query.
+    let (s, c) = frame.theta.sin_cos();
+    let reach = roi_half_size * (s.abs() + c.abs());
+    let o = frame.origin;
+    let mut lanes: Vec<u32> = map
+        .lanes_meeting_box([o[0] - reach, o[1] - reach], [o[0] + reach, o[1] + reach])
+        .filter(|&li| {
+            let mut lo = [f64::INFINITY; 2];
+            let mut hi = [f64::NEG_INFINITY; 2];
+            for &p in &map.lanes[li as usize].centerline {
+                let q = frame.to_scene(p);
+                for k in 0..2 {
+                    lo[k] = lo[k].min(q[k]);
+                    hi[k] = hi[k].max(q[k]);
+                }
+            }
+            lo[0] <= roi_half_size && hi[0] >= -roi_half_size && lo[1] <= roi_half_size && hi[1] >= -roi_half_size
+        })
+        .collect();
+    lanes.sort_unstable();
+    lanes
+}
+
+/// The vectors of the given lanes, lane after lane, in driving order, in the scene frame.
+pub fn lane_vectors(map: &CityMap, lanes: &[u32], frame: &SceneFrame) -> Vec<LaneVector> {
+    let mut out = Vec::new();
+    for &li in lanes {
+        let lane = &map.lanes[li as usize];
+        let pts: Vec<[f64; 2]> = lane.centerline.iter().map(|&p| frame.to_scene(p)).collect();
+        for (i, w) in pts.windows(2).enumerate() {
+            let (dx, dy) = (w[1][0] - w[0][0], w[1][1] - w[0][1]);
+            out.push(LaneVector {
+                lane_id: lane.id,
+                index_in_lane: i as u32,
+                position: [((w[0][0] + w[1][0]) / 2.0) as f32, ((w[0][1] + w[1][1]) / 2.0) as f32],
+                delta: [dx as f32, dy as f32],
+                heading: dy.atan2(dx) as f32,
+                turn: lane.turn,
+                traffic_control: lane.has_traffic_control,
+                intersection: lane.is_intersection,
+            });
+        }
+    }
+    out
+}

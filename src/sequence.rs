@@ -1,0 +1,369 @@
+//! Argoverse 1 motion-forecasting CSV reader (SPEC §2.1).
+//!
+//! One file is one sequence: `TIMESTAMP,TRACK_ID,OBJECT_TYPE,X,Y,CITY_NAME`. The frame index of
+//! a row is the rank of its TIMESTAMP among the file's distinct timestamps (the AV1 tick is
+//! irregular, so the real timestamps are kept beside the frame index).
+
+use crate::rejection::{RejectKind, Rejection};
+use std::collections::HashMap;
+use std::path::Path;
+
+/// Frames of history (t = -19 .. 0).
+pub const HIST: usize = 20;
+/// Frames of future (t = 1 .. 30).
+pub const FUT: usize = 30;
+/// Frames of a full sequence.
+pub const FRAMES: usize = HIST + FUT;
+/// Index of the frame at t = 0.
+pub const T0: usize = HIST - 1;
+
+/// The cities of Argoverse 1 and their map ids.
+pub const CITIES: [(&str, u32); 2] = [("PIT", 10314), ("MIA", 10316)];
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum ObjectClass {
+    Agent,
+    Av,
+    Others,
+}
+
+impl ObjectClass {
+    /// The class code used in shards and in the agent feature a_t: AGENT 0, AV 1, OTHERS 2.
+    pub fn code(self) -> i8 {
+        match self {
+            ObjectClass::Agent => 0,
+            ObjectClass::Av => 1,
+            ObjectClass::Others => 2,
+        }
+    }
+
+    pub fn from_code(code: i8) -> Option<Self> {
+        match code {
+            0 => Some(ObjectClass::Agent),
+            1 => Some(ObjectClass::Av),
+            2 => Some(ObjectClass::Others),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ObjectClass::Agent => "AGENT",
+            ObjectClass::Av => "AV",
+            ObjectClass::Others => "OTHERS",
+        }
+    }
+
+    fn parse(s: &str) -> Option<Self> {
+        match s {
+            "AGENT" => Some(ObjectClass::Agent),
+            "AV" => Some(ObjectClass::Av),
+            "OTHERS" => Some(ObjectClass::Others),
+            _ => None,
+        }
+    }
+}
+
+/// One track of a sequence, indexed by frame, in city coordinates.
+#[derive(Debug, Clone)]
+pub struct Track {
+    pub id: String,
+    pub class: ObjectClass,
+    pub pos: [[f64; 2]; FRAMES],
+    pub valid: [bool; FRAMES],
+}
+
+/// One sequence as read from its CSV, in city coordinates.
+#[derive(Debug, Clone)]
+pub struct Sequence {
+    /// File stem, the sequence id within its split.
+    pub id: String,
+    pub city: String,
+    /// Distinct timestamps in seconds, ascending; `timestamps[f]` is frame `f`. 20..=50 of them.
+    pub timestamps: Vec<f64>,
+    /// In the order of first appearance in the file.
+    pub tracks: Vec<Track>,
+}
+
+impl Sequence {
+    pub fn num_frames(&self) -> usize {
+        self.timestamps.len()
+    }
+
+    pub fn agent(&self) -> Option<&Track> {
+        self.tracks.iter().find(|t| t.class == ObjectClass::Agent)
+    }
+}
+
+const HEADER: [&str; 6] = ["TIMESTAMP", "TRACK_ID", "OBJECT_TYPE", "X", "Y", "CITY_NAME"];
+
+/// Reads and validates one AV1 CSV file.
+pub fn read_sequence(path: &Path) -> Result<Sequence, Rejection> {
+    let name = path.display().to_string();
+    let bytes = std::fs::read(path)
+        .map_err(|e| Rejection::new(&name, RejectKind::Io, format!("cannot read file: {e}")))?;
+    let id = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    parse_sequence(&name, id, &bytes)
+}
+
+struct Row<'a> {
+    line: u64,
+    timestamp: f64,
+    track: &'a str,
+    class: ObjectClass,
+    x: f64,
+    y: f64,
+}
+
+/// Parses the bytes of one AV1 CSV file. `name` is used in rejection messages only.
+pub fn parse_sequence(name: &str, id: String, bytes: &[u8]) -> Result<Sequence, Rejection> {
+    let malformed = |line: u64, msg: String| {
+        Rejection::new(name, RejectKind::MalformedCsv, msg).at_line(line)
+    };
+    let text = std::str::from_utf8(bytes).map_err(|e| {
+        let line = 1 + bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() as u64;
+        malformed(line, "file is not valid UTF-8".to_string())
+    })?;
+    let mut lines = text.split('\n').enumerate();
+    let header = lines.next().map(|(_, l)| l.trim_end_matches('\r')).unwrap_or("");
+    if header.is_empty() {
+        return Err(malformed(1, "empty file, expected the header TIMESTAMP,TRACK_ID,OBJECT_TYPE,X,Y,CITY_NAME".into()));
+    }
+    let columns: Vec<&str> = header.split(',').map(str::trim).collect();
+    let mut col = [usize::MAX; 6];
+    for (k, want) in HEADER.iter().enumerate() {
+        match columns.iter().position(|c| c == want) {
+            Some(i) => col[k] = i,
+            None => {
+                return Err(malformed(
+                    1,
+                    format!("header `{header}` lacks column {want} (expected {})", HEADER.join(",")),
+                ));
+            }
+        }
+    }
+    let ncols = columns.len();
+
+    let mut rows: Vec<Row> = Vec::with_capacity(bytes.len() / 100);
+    let mut city: Option<(&str, u64)> = None;
+    let mut fields: Vec<&str> = Vec::with_capacity(ncols);
+    for (idx, raw) in lines {
+        let line_no = idx as u64 + 1;
+        let line = raw.trim_end_matches('\r');
+        if line.is_empty() {
+            continue;
+        }
+        fields.clear();
+        fields.extend(line.split(','));
+        if fields.len() != ncols {
+            return Err(malformed(
+                line_no,
+                format!("expected {ncols} fields, found {} (truncated or malformed row `{line}`)", fields.len()),
+            ));
+        }
+        let num = |k: usize| -> Result<f64, Rejection> {
+            let s = fields[col[k]].trim();
+            let v: f64 = s.parse().map_err(|_| {
+                malformed(line_no, format!("{} `{s}` is not a number", HEADER[k]))
+            })?;
+            if !v.is_finite() {
+                return Err(Rejection::new(
+                    name,
+                    RejectKind::NonFinite,
+                    format!("{} is `{s}`, expected a finite number", HEADER[k]),
+                )
+                .at_line(line_no));
+            }
+            Ok(v)
+        };
+        let timestamp = num(0)?;
+        let x = num(3)?;
+        let y = num(4)?;
+        let class_s = fields[col[2]].trim();
+        let class = ObjectClass::parse(class_s).ok_or_else(|| {
+            malformed(line_no, format!("OBJECT_TYPE `{class_s}` is not AGENT, AV or OTHERS"))
+        })?;
+        let track = fields[col[1]].trim();
+        if track.is_empty() {
+            return Err(malformed(line_no, "TRACK_ID is empty".into()));
+        }
+        let c = fields[col[5]].trim();
+        match city {
+            None => city = Some((c, line_no)),
+            Some((first, first_line)) if first != c => {
+                return Err(malformed(
+                    line_no,
+                    format!("CITY_NAME `{c}` differs from `{first}` on line {first_line}"),
+                ));
+            }
+            _ => {}
+        }
+        rows.push(Row { line: line_no, timestamp, track, class, x, y });
+    }
+    let Some((city, city_line)) = city else {
+        return Err(malformed(2, "no data rows after the header".into()));
+    };
+    if !CITIES.iter().any(|(c, _)| *c == city) {
+        return Err(Rejection::new(
+            name,
+            RejectKind::UnknownCity,
+            format!("CITY_NAME `{city}` is not a known city (expected PIT or MIA)"),
+        )
+        .at_line(city_line));
+    }
+
+    let mut timestamps: Vec<f64> = rows.iter().map(|r| r.timestamp).collect();
+    timestamps.sort_by(f64::total_cmp);
+    timestamps.dedup();
+    if timestamps.len() < HIST {
+        return Err(Rejection::new(
+            name,
+            RejectKind::TooFewFrames,
+            format!("{} distinct timestamps, expected at least {HIST}", timestamps.len()),
+        ));
+    }
+    if timestamps.len() > FRAMES {
+        return Err(Rejection::new(
+            name,
+            RejectKind::TooManyFrames,
+            format!("{} distinct timestamps, expected at most {FRAMES}", timestamps.len()),
+        ));
+    }
+
+    let mut tracks: Vec<Track> = Vec::new();
+    let mut first_line: Vec<[u64; FRAMES]> = Vec::new();
+    let mut by_id: HashMap<&str, usize> = HashMap::new();
+    for r in &rows {
+        let t = *by_id.entry(r.track).or_insert_with(|| {
+            tracks.push(Track {
+                id: r.track.to_string(),
+                class: r.class,
+                pos: [[0.0; 2]; FRAMES],
+                valid: [false; FRAMES],
+            });
+            first_line.push([0; FRAMES]);
+            tracks.len() - 1
+        });
+        let track = &mut tracks[t];
+        if track.class != r.class {
+            return Err(malformed(
+                r.line,
+                format!(
+                    "track {} is {} here but {} earlier",
+                    r.track,
+                    r.class.name(),
+                    track.class.name()
+                ),
+            ));
+        }
+        // Timestamps are sorted and deduplicated: the binary search always succeeds.
+        let frame = timestamps.partition_point(|&v| v < r.timestamp);
+        if track.valid[frame] {
+            return Err(Rejection::new(
+                name,
+                RejectKind::DuplicateRow,
+                format!(
+                    "second row for track {} at timestamp {} (first on line {})",
+                    r.track, r.timestamp, first_line[t][frame]
+                ),
+            )
+            .at_line(r.line));
+        }
+        track.valid[frame] = true;
+        track.pos[frame] = [r.x, r.y];
+        first_line[t][frame] = r.line;
+    }
+
+    let agents = tracks.iter().filter(|t| t.class == ObjectClass::Agent).count();
+    if agents != 1 {
+        return Err(Rejection::new(
+            name,
+            RejectKind::NoAgent,
+            format!("{agents} AGENT tracks, expected exactly one"),
+        ));
+    }
+    let agent = tracks.iter().find(|t| t.class == ObjectClass::Agent).map(|t| t.valid[T0]);
+    if agent != Some(true) {
+        return Err(Rejection::new(
+            name,
+            RejectKind::NoAgent,
+            format!("the AGENT is not observed at frame {T0} (t = 0)"),
+        ));
+    }
+    Ok(Sequence { id, city: city.to_string(), timestamps, tracks })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const HEAD: &str = "TIMESTAMP,TRACK_ID,OBJECT_TYPE,X,Y,CITY_NAME\n";
+
+    fn csv(frames: usize, extra: &str) -> String {
+        let mut s = HEAD.to_string();
+        for f in 0..frames {
+            let t = 100.0 + f as f64 * 0.1;
+            s.push_str(&format!("{t},a,AGENT,{},{},PIT\n", f as f64, 0.0));
+            s.push_str(&format!("{t},v,AV,{},{},PIT\n", f as f64, 5.0));
+        }
+        s.push_str(extra);
+        s
+    }
+
+    fn parse(s: &str) -> Result<Sequence, Rejection> {
+        parse_sequence("t.csv", "t".into(), s.as_bytes())
+    }
+
+    #[test]
+    fn frames_are_ranks_of_distinct_timestamps() {
+        // Irregular ticks and rows out of order: frame = rank of timestamp.
+        let mut s = HEAD.to_string();
+        let ts = [0.0, 0.1, 0.35, 0.4, 0.9];
+        for f in 0..20 {
+            let t = if f < 5 { ts[f] } else { 1.0 + f as f64 * 0.1 };
+            s.push_str(&format!("{t},a,AGENT,{f},0,MIA\n"));
+        }
+        s.push_str("0.35,o,OTHERS,7,7,MIA\n");
+        let q = parse(&s).unwrap();
+        assert_eq!(q.num_frames(), 20);
+        assert_eq!(q.timestamps[2], 0.35);
+        let o = q.tracks.iter().find(|t| t.id == "o").unwrap();
+        assert!(o.valid[2] && !o.valid[1] && !o.valid[3]);
+        assert_eq!(o.pos[2], [7.0, 7.0]);
+        assert_eq!(q.city, "MIA");
+    }
+
+    #[test]
+    fn rejections_name_the_line_and_kind() {
+        let cases: Vec<(String, RejectKind, Option<u64>)> = vec![
+            (csv(50, "105.0,o,OTHERS,1\n"), RejectKind::MalformedCsv, Some(102)),
+            (csv(50, "100.0,o,OTHERS,NaN,1,PIT\n"), RejectKind::NonFinite, Some(102)),
+            (csv(50, "100.0,o,OTHERS,1,inf,PIT\n"), RejectKind::NonFinite, Some(102)),
+            (csv(50, "100.0,v,AV,1,1,PIT\n"), RejectKind::DuplicateRow, Some(102)),
+            (csv(19, ""), RejectKind::TooFewFrames, None),
+            (csv(50, "200.0,o,OTHERS,1,1,PIT\n"), RejectKind::TooManyFrames, None),
+            (csv(20, "").replace("PIT", "NYC"), RejectKind::UnknownCity, Some(2)),
+            (csv(20, "").replace("AGENT", "OTHERS"), RejectKind::NoAgent, None),
+            (csv(20, "").replace("X,Y", "X"), RejectKind::MalformedCsv, Some(1)),
+            (csv(20, "100.0,o,CAR,1,1,PIT\n"), RejectKind::MalformedCsv, Some(42)),
+            (csv(20, "100.0,o,OTHERS,1,1,MIA\n"), RejectKind::MalformedCsv, Some(42)),
+            (HEAD.to_string(), RejectKind::MalformedCsv, Some(2)),
+        ];
+        for (i, (text, kind, line)) in cases.iter().enumerate() {
+            let r = parse(text).expect_err(&format!("case {i} should be rejected"));
+            assert_eq!(r.kind, *kind, "case {i}: {r}");
+            assert_eq!(r.line, *line, "case {i}: {r}");
+        }
+    }
+
+    #[test]
+    fn test_split_files_have_twenty_frames() {
+        let q = parse(&csv(20, "")).unwrap();
+        assert_eq!(q.num_frames(), 20);
+        assert_eq!(q.tracks.len(), 2);
+        assert_eq!(q.agent().unwrap().pos[19], [19.0, 0.0]);
+    }
+}

@@ -1,0 +1,4 @@
+//! Parquet shards: schemas as data, writers and readers.
+pub mod reader;
+pub mod schema;
+pub mod writer;

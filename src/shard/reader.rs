@@ -1,0 +1,253 @@
+//! Scene shards back into [`Scene`]s, checking the layout on the way.
+
+use arrow_array::{Array, BooleanArray, Float32Array, Float64Array, Int8Array, Int32Array, Int64Array, ListArray, RecordBatch, StringArray};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use std::fs::File;
+use std::path::Path;
+
+use super::schema::{ColumnSpec, SCENE_COLUMNS};
+use crate::geometry::SceneFrame;
+use crate::map::TurnDirection;
+use crate::scene::{Agent, HeadingSource, LaneVector, Relations, Scene};
+use crate::sequence::{FUT, HIST, ObjectClass};
+
+/// Reads every record batch of a Parquet file.
+pub fn read_batches(path: &Path) -> Result<Vec<RecordBatch>, String> {
+    let file = File::open(path).map_err(|e| format!("cannot open: {e}"))?;
+    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
+        .map_err(|e| format!("not a readable Parquet file: {e}"))?
+        .with_batch_size(1024)
+        .build()
+        .map_err(|e| format!("cannot read: {e}"))?;
+    reader.map(|b| b.map_err(|e| format!("cannot decode: {e}"))).collect()
+}
+
+/// Checks that a batch has the expected columns with the expected types.
+pub fn check_columns(batch: &RecordBatch, columns: &[ColumnSpec]) -> Result<(), String> {
+    let schema = batch.schema();
+    for c in columns {
+        let field = schema
+            .field_with_name(c.name)
+            .map_err(|_| format!("missing column `{}`", c.name))?;
+        let want = (c.dtype)();
+        if !same_type(field.data_type(), &want) {
+            return Err(format!(
+                "column `{}` has type {}, expected {}",
+                c.name,
+                super::schema::type_name(field.data_type()),
+                super::schema::type_name(&want)
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Type equality that ignores list item names and nullability.
+fn same_type(a: &arrow_schema::DataType, b: &arrow_schema::DataType) -> bool {
+    use arrow_schema::DataType::List;
+    match (a, b) {
+        (List(x), List(y)) => same_type(x.data_type(), y.data_type()),
+        _ => a == b,
+    }
+}
+
+/// A column of a batch by name, downcast to `T`.
+pub fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str) -> Result<&'a T, String> {
+    batch
+        .column_by_name(name)
+        .and_then(|c| c.as_any().downcast_ref::<T>())
+        .ok_or_else(|| format!("column `{name}` is missing or has the wrong type"))
+}
+
+fn as_list<'a>(arr: &'a dyn Array, name: &str) -> Result<&'a ListArray, String> {
+    arr.as_any().downcast_ref::<ListArray>().ok_or_else(|| format!("column `{name}` is not a list"))
+}
+
+fn child<'a, T: 'static>(list: &'a ListArray, name: &str) -> Result<&'a T, String> {
+    list.values()
+        .as_any()
+        .downcast_ref::<T>()
+        .ok_or_else(|| format!("column `{name}` has the wrong item type"))
+}
+
+/// A per-row list of items with `dims` fixed inner sizes (e.g. [A][20][2]): checks the inner
+/// sizes and gives the row ranges (in items) and the flat values' base index of each item.
+pub struct Nested<'a, T> {
+    pub rows: &'a [i32],
+    item_base: Vec<usize>,
+    pub values: &'a T,
+}
+
+impl<'a, T: 'static> Nested<'a, T> {
+    pub fn new(batch: &'a RecordBatch, name: &str, dims: &[usize]) -> Result<Self, String> {
+        let outer = as_list(
+            batch.column_by_name(name).ok_or_else(|| format!("missing column `{name}`"))?.as_ref(),
+            name,
+        )?;
+        let rows = outer.value_offsets();
+        let n_items = (rows[rows.len() - 1] - rows[0]) as usize;
+        // base[i]: index into the next level of item i, starting with the outer items.
+        let mut base: Vec<usize> = (rows[0] as usize..rows[0] as usize + n_items).collect();
+        let mut level = outer;
+        for (depth, &d) in dims.iter().enumerate() {
+            let inner = as_list(level.values().as_ref(), name)?;
+            let off = inner.value_offsets();
+            let mut next = Vec::with_capacity(base.len() * d);
+            for &b in &base {
+                let (lo, hi) = (off[b] as usize, off[b + 1] as usize);
+                if hi - lo != d {
+                    return Err(format!(
+                        "column `{name}`: an item of level {} has {} entries, expected {d}",
+                        depth + 1,
+                        hi - lo
+                    ));
+                }
+                next.extend(lo..hi);
+            }
+            base = next;
+            level = inner;
+        }
+        let values = child::<T>(level, name)?;
+        // Regroup: one base per outer item, pointing at its first scalar.
+        let per_item = dims.iter().product::<usize>().max(1);
+        let item_base = base.chunks(per_item).map(|c| c[0]).collect();
+        Ok(Nested { rows, item_base, values })
+    }
+
+    /// Range of item indices (relative to the column's first item) of row `r`.
+    pub fn row(&self, r: usize) -> std::ops::Range<usize> {
+        (self.rows[r] - self.rows[0]) as usize..(self.rows[r + 1] - self.rows[0]) as usize
+    }
+
+    /// Flat value index of item `i`'s first scalar; its scalars are contiguous.
+    pub fn base(&self, i: usize) -> usize {
+        self.item_base[i]
+    }
+}
+
+/// Decodes one scene batch into scenes.
+pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
+    check_columns(batch, SCENE_COLUMNS)?;
+    let s = |n: &str| column::<StringArray>(batch, n);
+    let f = |n: &str| column::<Float64Array>(batch, n);
+    let (scene_id, split, sequence_id, city, heading) =
+        (s("scene_id")?, s("split")?, s("sequence_id")?, s("city")?, s("heading_source")?);
+    let (ox, oy, theta) = (f("origin_x")?, f("origin_y")?, f("theta")?);
+    let ts = Nested::<Float64Array>::new(batch, "timestamps", &[])?;
+    let track = Nested::<StringArray>::new(batch, "agent_track_id", &[])?;
+    let class = Nested::<Int8Array>::new(batch, "agent_class", &[])?;
+    let hist = Nested::<Float32Array>::new(batch, "agent_history", &[HIST, 2])?;
+    let hist_v = Nested::<BooleanArray>::new(batch, "agent_history_valid", &[HIST])?;
+    let feat = Nested::<Float32Array>::new(batch, "agent_features", &[HIST, 4])?;
+    let fut = Nested::<Float32Array>::new(batch, "agent_future", &[FUT, 2])?;
+    let fut_v = Nested::<BooleanArray>::new(batch, "agent_future_valid", &[FUT])?;
+    let pos = Nested::<Float32Array>::new(batch, "agent_position", &[2])?;
+    let lane_id = Nested::<Int64Array>::new(batch, "lane_id", &[])?;
+    let lane_index = Nested::<Int32Array>::new(batch, "lane_index", &[])?;
+    let vpos = Nested::<Float32Array>::new(batch, "vector_position", &[2])?;
+    let vfeat = Nested::<Float32Array>::new(batch, "vector_features", &[6])?;
+    let edges: Vec<Nested<Int32Array>> = crate::scene::RELATION_NAMES
+        .iter()
+        .map(|n| Nested::<Int32Array>::new(batch, n, &[2]))
+        .collect::<Result<_, _>>()?;
+
+    let mut scenes = Vec::with_capacity(batch.num_rows());
+    for r in 0..batch.num_rows() {
+        let id = scene_id.value(r).to_string();
+        let bad = |what: String| format!("scene {id}: {what}");
+        let heading_source = HeadingSource::parse(heading.value(r))
+            .ok_or_else(|| bad(format!("unknown heading_source `{}`", heading.value(r))))?;
+        let timestamps: Vec<f64> = ts.row(r).map(|i| ts.values.value(ts.base(i))).collect();
+        let mut agents = Vec::new();
+        let rows = track.row(r);
+        let same = [class.row(r), hist.row(r), hist_v.row(r), feat.row(r), fut.row(r), fut_v.row(r), pos.row(r)];
+        if same.iter().any(|x| *x != rows) {
+            return Err(bad("agent columns disagree on the number of agents".into()));
+        }
+        let vrows = lane_id.row(r);
+        if [lane_index.row(r), vpos.row(r), vfeat.row(r)].iter().any(|x| *x != vrows) {
+            return Err(bad("lane-vector columns disagree on the number of vectors".into()));
+        }
+        for i in rows {
+            let code = class.values.value(class.base(i));
+            let mut agent = Agent {
+                track_id: track.values.value(track.base(i)).to_string(),
+                class: ObjectClass::from_code(code).ok_or_else(|| bad(format!("agent class code {code}")))?,
+                history: [[0.0; 2]; HIST],
+                history_valid: [false; HIST],
+                features: [[0.0; 4]; HIST],
+                position: [pos.values.value(pos.base(i)), pos.values.value(pos.base(i) + 1)],
+                future: [[0.0; 2]; FUT],
+                future_valid: [false; FUT],
+            };
+            for t in 0..HIST {
+                agent.history[t] = [hist.values.value(hist.base(i) + 2 * t), hist.values.value(hist.base(i) + 2 * t + 1)];
+                agent.history_valid[t] = hist_v.values.value(hist_v.base(i) + t);
+                for k in 0..4 {
+                    agent.features[t][k] = feat.values.value(feat.base(i) + 4 * t + k);
+                }
+            }
+            for t in 0..FUT {
+                agent.future[t] = [fut.values.value(fut.base(i) + 2 * t), fut.values.value(fut.base(i) + 2 * t + 1)];
+                agent.future_valid[t] = fut_v.values.value(fut_v.base(i) + t);
+            }
+            agents.push(agent);
+        }
+        let mut vectors = Vec::new();
+        for i in vrows {
+            let b = vfeat.base(i);
+            let fv = |k: usize| vfeat.values.value(b + k);
+            vectors.push(LaneVector {
+                lane_id: lane_id.values.value(lane_id.base(i)),
+                index_in_lane: lane_index.values.value(lane_index.base(i)) as u32,
+                position: [vpos.values.value(vpos.base(i)), vpos.values.value(vpos.base(i) + 1)],
+                delta: [fv(0), fv(1)],
+                heading: fv(2),
+                turn: if fv(3) > 0.5 {
+                    TurnDirection::Left
+                } else if fv(3) < -0.5 {
+                    TurnDirection::Right
+                } else {
+                    TurnDirection::None
+                },
+                traffic_control: fv(4) > 0.5,
+                intersection: fv(5) > 0.5,
+            });
+        }
+        let mut relations = Relations::default();
+        for (k, e) in edges.iter().enumerate() {
+            for i in e.row(r) {
+                let (u, v) = (e.values.value(e.base(i)), e.values.value(e.base(i) + 1));
+                if u < 0 || v < 0 || u as usize >= vectors.len() || v as usize >= vectors.len() {
+                    return Err(bad(format!("{} edge ({u}, {v}) outside 0..{}", crate::scene::RELATION_NAMES[k], vectors.len())));
+                }
+                relations.edges[k].push([u as u32, v as u32]);
+            }
+        }
+        if agents.first().map(|a| a.class) != Some(ObjectClass::Agent) {
+            return Err(bad("first agent is not the AGENT".into()));
+        }
+        scenes.push(Scene {
+            scene_id: id.clone(),
+            split: split.value(r).to_string(),
+            sequence_id: sequence_id.value(r).to_string(),
+            city: city.value(r).to_string(),
+            frame: SceneFrame::new([ox.value(r), oy.value(r)], theta.value(r)),
+            heading_source,
+            timestamps,
+            agents,
+            vectors,
+            relations,
+        });
+    }
+    Ok(scenes)
+}
+
+/// Reads every scene of a scene shard.
+pub fn read_scenes(path: &Path) -> Result<Vec<Scene>, String> {
+    let mut out = Vec::new();
+    for b in read_batches(path)? {
+        out.extend(batch_to_scenes(&b)?);
+    }
+    Ok(out)
+}

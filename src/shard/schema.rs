@@ -1,0 +1,142 @@
+//! Shard schemas as data: one table of column specs per shard kind, from which the Arrow
+//! schema, the machine-readable `schemas/*.schema.json` and the checks are all derived.
+
+use arrow_schema::{DataType, Field, Schema};
+use std::sync::Arc;
+
+/// Version of the scene shard layout, stored in each file's metadata.
+pub const SCENE_SCHEMA_VERSION: &str = "htkit.scene/1";
+
+/// One column: name, Arrow type, logical shape and meaning.
+pub struct ColumnSpec {
+    pub name: &'static str,
+    pub dtype: fn() -> DataType,
+    pub shape: &'static str,
+    pub doc: &'static str,
+}
+
+pub fn list(dt: DataType) -> DataType {
+    DataType::List(Arc::new(Field::new("item", dt, false)))
+}
+
+fn utf8() -> DataType {
+    DataType::Utf8
+}
+fn f64_() -> DataType {
+    DataType::Float64
+}
+fn bool_() -> DataType {
+    DataType::Boolean
+}
+fn list_f64() -> DataType {
+    list(DataType::Float64)
+}
+fn list_utf8() -> DataType {
+    list(DataType::Utf8)
+}
+fn list_i8() -> DataType {
+    list(DataType::Int8)
+}
+fn list_i32() -> DataType {
+    list(DataType::Int32)
+}
+fn list_i64() -> DataType {
+    list(DataType::Int64)
+}
+fn list2_f32() -> DataType {
+    list(list(DataType::Float32))
+}
+fn list2_bool() -> DataType {
+    list(list(DataType::Boolean))
+}
+fn list3_f32() -> DataType {
+    list(list(list(DataType::Float32)))
+}
+pub fn edge_list() -> DataType {
+    list(list(DataType::Int32))
+}
+
+macro_rules! edge_col {
+    ($name:literal, $doc:literal) => {
+        ColumnSpec { name: $name, dtype: edge_list, shape: "[E, 2]", doc: $doc }
+    };
+}
+
+/// The scene shard: one row per sequence (SPEC §3). A = agents, V = lane vectors, E = edges.
+pub const SCENE_COLUMNS: &[ColumnSpec] = &[
+    ColumnSpec { name: "scene_id", dtype: utf8, shape: "", doc: "`<split>/<sequence_id>`, unique across splits" },
+    ColumnSpec { name: "split", dtype: utf8, shape: "", doc: "split name (train, val, test_obs, or the CSV directory's name)" },
+    ColumnSpec { name: "sequence_id", dtype: utf8, shape: "", doc: "CSV file stem" },
+    ColumnSpec { name: "city", dtype: utf8, shape: "", doc: "PIT or MIA" },
+    ColumnSpec { name: "origin_x", dtype: f64_, shape: "", doc: "scene origin (AGENT at t = 0), city frame, m" },
+    ColumnSpec { name: "origin_y", dtype: f64_, shape: "", doc: "scene origin (AGENT at t = 0), city frame, m" },
+    ColumnSpec { name: "theta", dtype: f64_, shape: "", doc: "scene x-axis heading in the city frame, rad (city = R(theta)·scene + origin)" },
+    ColumnSpec { name: "heading_source", dtype: utf8, shape: "", doc: "displacement | lane | city_axis: where theta came from" },
+    ColumnSpec { name: "timestamps", dtype: list_f64, shape: "[T]", doc: "frame times relative to t = 0 (frame 19), s; T = 50, or 20 in the test split" },
+    ColumnSpec { name: "has_future", dtype: bool_, shape: "", doc: "all 50 frames present" },
+    ColumnSpec { name: "agent_track_id", dtype: list_utf8, shape: "[A]", doc: "TRACK_ID; AGENT first, AV second, OTHERS by track id" },
+    ColumnSpec { name: "agent_class", dtype: list_i8, shape: "[A]", doc: "0 AGENT, 1 AV, 2 OTHERS" },
+    ColumnSpec { name: "agent_position", dtype: list2_f32, shape: "[A, 2]", doc: "position at t = 0, scene frame, m" },
+    ColumnSpec { name: "agent_history", dtype: list3_f32, shape: "[A, 20, 2]", doc: "positions at frames 0..19, scene frame, m; 0 where not observed" },
+    ColumnSpec { name: "agent_history_valid", dtype: list2_bool, shape: "[A, 20]", doc: "observed at frames 0..19" },
+    ColumnSpec { name: "agent_features", dtype: list3_f32, shape: "[A, 20, 4]", doc: "a_t = (dx, dy, class, flag): displacement from the previous observed frame (0 for the first), class code, observed flag" },
+    ColumnSpec { name: "agent_future", dtype: list3_f32, shape: "[A, 30, 2]", doc: "positions at frames 20..49, scene frame, m; 0 where not observed" },
+    ColumnSpec { name: "agent_future_valid", dtype: list2_bool, shape: "[A, 30]", doc: "observed at frames 20..49" },
+    ColumnSpec { name: "lane_id", dtype: list_i64, shape: "[V]", doc: "map lane id of each vector; lanes by id, vectors in driving order" },
+    ColumnSpec { name: "lane_index", dtype: list_i32, shape: "[V]", doc: "index of the vector within its lane (0 = first segment)" },
+    ColumnSpec { name: "vector_position", dtype: list2_f32, shape: "[V, 2]", doc: "segment midpoint, scene frame, m" },
+    ColumnSpec { name: "vector_features", dtype: list2_f32, shape: "[V, 6]", doc: "m_f = (dx, dy, heading, turn, traf, intersect): segment vector (m), heading in the scene frame (rad), turn LEFT +1 / NONE 0 / RIGHT -1, has_traffic_control 0/1, is_intersection 0/1" },
+    edge_col!("pre_1", "(u, v): v is exactly 1 step upstream of u"),
+    edge_col!("pre_2", "(u, v): v is exactly 2 steps upstream of u"),
+    edge_col!("pre_3", "(u, v): v is exactly 3 steps upstream of u"),
+    edge_col!("pre_4", "(u, v): v is exactly 4 steps upstream of u"),
+    edge_col!("pre_5", "(u, v): v is exactly 5 steps upstream of u"),
+    edge_col!("pre_6", "(u, v): v is exactly 6 steps upstream of u"),
+    edge_col!("suc_1", "(u, v): v is exactly 1 step downstream of u"),
+    edge_col!("suc_2", "(u, v): v is exactly 2 steps downstream of u"),
+    edge_col!("suc_3", "(u, v): v is exactly 3 steps downstream of u"),
+    edge_col!("suc_4", "(u, v): v is exactly 4 steps downstream of u"),
+    edge_col!("suc_5", "(u, v): v is exactly 5 steps downstream of u"),
+    edge_col!("suc_6", "(u, v): v is exactly 6 steps downstream of u"),
+    edge_col!("left", "(u, v): v is u's left vector (at most one per u)"),
+    edge_col!("right", "(u, v): v is u's right vector (at most one per u)"),
+    edge_col!("merge", "(u, v): u and v merge (several 1-step predecessors or successors); symmetric"),
+    edge_col!("overlap", "(u, v): segments of different lanes closer than th_o, not a plain 1-to-1 link; symmetric; contains merge"),
+];
+
+pub fn arrow_schema(columns: &[ColumnSpec]) -> Schema {
+    Schema::new(columns.iter().map(|c| Field::new(c.name, (c.dtype)(), false)).collect::<Vec<_>>())
+}
+
+pub fn scene_schema() -> Arc<Schema> {
+    Arc::new(arrow_schema(SCENE_COLUMNS))
+}
+
+/// A short, stable type name: `list<list<float32>>`.
+pub fn type_name(dt: &DataType) -> String {
+    match dt {
+        DataType::List(f) => format!("list<{}>", type_name(f.data_type())),
+        DataType::Utf8 => "string".into(),
+        DataType::Float64 => "float64".into(),
+        DataType::Float32 => "float32".into(),
+        DataType::Int8 => "int8".into(),
+        DataType::Int32 => "int32".into(),
+        DataType::Int64 => "int64".into(),
+        DataType::Boolean => "bool".into(),
+        other => format!("{other}"),
+    }
+}
+
+/// The machine-readable description written to `schemas/<kind>.schema.json`.
+pub fn schema_json(version: &str, columns: &[ColumnSpec]) -> serde_json::Value {
+    serde_json::json!({
+        "schema": version,
+        "format": "parquet (zstd), one row per scene",
+        "columns": columns.iter().map(|c| serde_json::json!({
+            "name": c.name,
+            "type": type_name(&(c.dtype)()),
+            "shape": c.shape,
+            "doc": c.doc,
+        })).collect::<Vec<_>>(),
+    })
+}

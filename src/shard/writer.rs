@@ -1,0 +1,174 @@
+//! Scenes to Arrow record batches, and Parquet files written under a temporary name and
+//! renamed into place when complete.
+
+use arrow_array::{ArrayRef, BooleanArray, Float32Array, Float64Array, Int8Array, Int32Array, Int64Array, ListArray, RecordBatch, StringArray};
+use arrow_buffer::{OffsetBuffer, ScalarBuffer};
+use arrow_schema::{Field, SchemaRef};
+use parquet::arrow::ArrowWriter;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::{EnabledStatistics, WriterProperties};
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use super::schema::{SCENE_SCHEMA_VERSION, scene_schema};
+use crate::scene::Scene;
+use crate::sequence::{FUT, HIST};
+
+/// Wraps `values` in a list array with the given offsets.
+pub fn wrap(values: ArrayRef, offsets: Vec<i32>) -> ArrayRef {
+    let field = Arc::new(Field::new("item", values.data_type().clone(), false));
+    Arc::new(ListArray::new(field, OffsetBuffer::new(ScalarBuffer::from(offsets)), values, None))
+}
+
+/// Offsets of `n` lists of `size` items each.
+pub fn regular(n: usize, size: usize) -> Vec<i32> {
+    (0..=n).map(|i| (i * size) as i32).collect()
+}
+
+/// Offsets from per-row item counts.
+pub fn offsets_from_counts(counts: impl Iterator<Item = usize>) -> Vec<i32> {
+    let mut out = vec![0i32];
+    let mut n = 0usize;
+    for c in counts {
+        n += c;
+        out.push(n as i32);
+    }
+    out
+}
+
+/// Per-row lists of fixed-size float tuples: `[rows][count][dims...]`.
+fn nested_f32(values: Vec<f32>, dims: &[usize], row_offsets: Vec<i32>) -> ArrayRef {
+    let mut arr: ArrayRef = Arc::new(Float32Array::from(values));
+    let mut n = arr.len();
+    for &d in dims.iter().rev() {
+        n /= d;
+        arr = wrap(arr, regular(n, d));
+    }
+    wrap(arr, row_offsets)
+}
+
+fn nested_bool(values: Vec<bool>, size: usize, row_offsets: Vec<i32>) -> ArrayRef {
+    let n = values.len() / size;
+    let arr: ArrayRef = Arc::new(BooleanArray::from(values));
+    wrap(wrap(arr, regular(n, size)), row_offsets)
+}
+
+/// The record batch of a slice of scenes, in the layout of [`super::schema::SCENE_COLUMNS`].
+pub fn scenes_to_batch(scenes: &[Scene]) -> RecordBatch {
+    let strings = |f: &dyn Fn(&Scene) -> &str| -> ArrayRef {
+        Arc::new(StringArray::from_iter_values(scenes.iter().map(f)))
+    };
+    let floats = |f: &dyn Fn(&Scene) -> f64| -> ArrayRef {
+        Arc::new(Float64Array::from_iter_values(scenes.iter().map(f)))
+    };
+    let agent_offsets = || offsets_from_counts(scenes.iter().map(|s| s.agents.len()));
+    let vector_offsets = || offsets_from_counts(scenes.iter().map(|s| s.vectors.len()));
+    let agents = || scenes.iter().flat_map(|s| s.agents.iter());
+    let vectors = || scenes.iter().flat_map(|s| s.vectors.iter());
+
+    let mut columns: Vec<ArrayRef> = vec![
+        strings(&|s| &s.scene_id),
+        strings(&|s| &s.split),
+        strings(&|s| &s.sequence_id),
+        strings(&|s| &s.city),
+        floats(&|s| s.frame.origin[0]),
+        floats(&|s| s.frame.origin[1]),
+        floats(&|s| s.frame.theta),
+        strings(&|s| s.heading_source.name()),
+        wrap(
+            Arc::new(Float64Array::from_iter_values(scenes.iter().flat_map(|s| s.timestamps.iter().copied()))),
+            offsets_from_counts(scenes.iter().map(|s| s.timestamps.len())),
+        ),
+        Arc::new(BooleanArray::from(scenes.iter().map(|s| s.has_future()).collect::<Vec<_>>())),
+        wrap(Arc::new(StringArray::from_iter_values(agents().map(|a| a.track_id.as_str()))), agent_offsets()),
+        wrap(Arc::new(Int8Array::from_iter_values(agents().map(|a| a.class.code()))), agent_offsets()),
+        nested_f32(agents().flat_map(|a| a.position).collect(), &[2], agent_offsets()),
+        nested_f32(agents().flat_map(|a| a.history.into_iter().flatten()).collect(), &[HIST, 2], agent_offsets()),
+        nested_bool(agents().flat_map(|a| a.history_valid).collect(), HIST, agent_offsets()),
+        nested_f32(agents().flat_map(|a| a.features.into_iter().flatten()).collect(), &[HIST, 4], agent_offsets()),
+        nested_f32(agents().flat_map(|a| a.future.into_iter().flatten()).collect(), &[FUT, 2], agent_offsets()),
+        nested_bool(agents().flat_map(|a| a.future_valid).collect(), FUT, agent_offsets()),
+        wrap(Arc::new(Int64Array::from_iter_values(vectors().map(|v| v.lane_id))), vector_offsets()),
+        wrap(Arc::new(Int32Array::from_iter_values(vectors().map(|v| v.index_in_lane as i32))), vector_offsets()),
+        nested_f32(vectors().flat_map(|v| v.position).collect(), &[2], vector_offsets()),
+        nested_f32(vectors().flat_map(|v| v.features()).collect(), &[6], vector_offsets()),
+    ];
+    for r in 0..16 {
+        let edges: Vec<i32> = scenes
+            .iter()
+            .flat_map(|s| s.relations.edges[r].iter().flat_map(|e| [e[0] as i32, e[1] as i32]))
+            .collect();
+        let n = edges.len() / 2;
+        let arr: ArrayRef = Arc::new(Int32Array::from(edges));
+        columns.push(wrap(
+            wrap(arr, regular(n, 2)),
+            offsets_from_counts(scenes.iter().map(|s| s.relations.edges[r].len())),
+        ));
+    }
+    RecordBatch::try_new(scene_schema(), columns).expect("scene columns follow SCENE_COLUMNS")
+}
+
+/// Writer properties shared by every shard: ZSTD, no dictionaries on numeric data,
+/// chunk-level statistics, and the schema version in the file metadata.
+pub fn writer_properties(schema_version: &str, zstd_level: i32, row_group_size: usize) -> WriterProperties {
+    let level = ZstdLevel::try_new(zstd_level).unwrap_or_default();
+    WriterProperties::builder()
+        .set_compression(Compression::ZSTD(level))
+        .set_dictionary_enabled(false)
+        .set_statistics_enabled(EnabledStatistics::Chunk)
+        .set_max_row_group_row_count(Some(row_group_size))
+        .set_key_value_metadata(Some(vec![
+            KeyValue::new("htkit.schema".to_string(), schema_version.to_string()),
+            KeyValue::new("htkit.version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        ]))
+        .build()
+}
+
+/// A Parquet file written to `<dest>.partial` and renamed to `dest` by [`ParquetSink::finish`].
+pub struct ParquetSink {
+    writer: ArrowWriter<File>,
+    tmp: PathBuf,
+    dest: PathBuf,
+}
+
+impl ParquetSink {
+    pub fn create(dest: &Path, schema: SchemaRef, props: WriterProperties) -> Result<Self, String> {
+        let tmp = partial_path(dest);
+        let file = File::create(&tmp).map_err(|e| format!("cannot create {}: {e}", tmp.display()))?;
+        let writer = ArrowWriter::try_new(file, schema, Some(props))
+            .map_err(|e| format!("cannot start {}: {e}", tmp.display()))?;
+        Ok(ParquetSink { writer, tmp, dest: dest.to_path_buf() })
+    }
+
+    pub fn write(&mut self, batch: &RecordBatch) -> Result<(), String> {
+        self.writer.write(batch).map_err(|e| format!("cannot write {}: {e}", self.tmp.display()))
+    }
+
+    pub fn finish(self) -> Result<(), String> {
+        let file = self.writer.into_inner().map_err(|e| format!("cannot finish {}: {e}", self.tmp.display()))?;
+        file.sync_all().map_err(|e| format!("cannot sync {}: {e}", self.tmp.display()))?;
+        std::fs::rename(&self.tmp, &self.dest)
+            .map_err(|e| format!("cannot rename {} to {}: {e}", self.tmp.display(), self.dest.display()))
+    }
+}
+
+/// `<path>.partial`: where an output is written before it is renamed into place.
+pub fn partial_path(dest: &Path) -> PathBuf {
+    let mut name = dest.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    name.push(".partial");
+    dest.with_file_name(name)
+}
+
+/// Writes a small file atomically (temporary name, then rename).
+pub fn write_atomic(dest: &Path, bytes: &[u8]) -> Result<(), String> {
+    let tmp = partial_path(dest);
+    std::fs::write(&tmp, bytes).map_err(|e| format!("cannot write {}: {e}", tmp.display()))?;
+    std::fs::rename(&tmp, dest).map_err(|e| format!("cannot rename {} to {}: {e}", tmp.display(), dest.display()))
+}
+
+/// Scene-shard writer properties.
+pub fn scene_writer_properties(zstd_level: i32, row_group_size: usize) -> WriterProperties {
+    writer_properties(SCENE_SCHEMA_VERSION, zstd_level, row_group_size)
+}
