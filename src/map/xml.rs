@@ -89,6 +89,25 @@ fn line_of(bytes: &[u8], offset: u64) -> u64 {
     1 + bytes[..end].iter().filter(|&&b| b == b'\n').count() as u64
 }
 
+/// Line numbers of increasing byte offsets, in one pass over the file.
+struct LineCounter<'a> {
+    bytes: &'a [u8],
+    offset: usize,
+    line: u64,
+}
+
+impl LineCounter<'_> {
+    fn line_at(&mut self, offset: u64) -> u64 {
+        let end = (offset as usize).min(self.bytes.len());
+        if end < self.offset {
+            return line_of(self.bytes, offset);
+        }
+        self.line += self.bytes[self.offset..end].iter().filter(|&&b| b == b'\n').count() as u64;
+        self.offset = end;
+        self.line
+    }
+}
+
 /// Parses the bytes of a vector-map XML. `path` names the file in messages.
 pub fn parse_city_map(bytes: &[u8], path: &Path, city: &str, overlap_distance: f64) -> Result<CityMap, MapError> {
     let err = |offset: u64, message: String| MapError {
@@ -96,6 +115,7 @@ pub fn parse_city_map(bytes: &[u8], path: &Path, city: &str, overlap_distance: f
         line: Some(line_of(bytes, offset)),
         message,
     };
+    let mut lines = LineCounter { bytes, offset: 0, line: 1 };
     let mut reader = Reader::from_reader(bytes);
     reader.config_mut().trim_text(true);
 
@@ -158,7 +178,7 @@ pub fn parse_city_map(bytes: &[u8], path: &Path, city: &str, overlap_distance: f
                         let lane_id = attr_i64(&e, "lane_id").map_err(|m| err(start, m))?;
                         let way = RawWay {
                             lane_id,
-                            line: line_of(bytes, start),
+                            line: lines.line_at(start),
                             nodes: Vec::new(),
                             predecessors: Vec::new(),
                             successors: Vec::new(),
