@@ -108,6 +108,12 @@ pub struct CityMap {
     pub rejections: Vec<Rejection>,
 }
 
+impl std::fmt::Debug for CityMap {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CityMap").field("city", &self.city).field("source", &self.source).field("counts", &self.counts).finish()
+    }
+}
+
 impl CityMap {
     /// Builds the indexes over lanes that are already validated and sorted by id.
     /// `links` are successor links (from, to) between lane indices, `overlap_distance` is th_o.
@@ -140,8 +146,15 @@ impl CityMap {
         let mut segments = Vec::new();
         let mut boxes = Vec::with_capacity(n);
         for (li, lane) in lanes.iter().enumerate() {
+            // Indexed by a box that any rotation of the lane's own box stays inside (see
+            // `lanes_near`): centre c, half side √2·r, r the half diagonal.
             let (lo, hi) = bounding_box(&lane.centerline);
-            boxes.push(GeomWithData::new(Rectangle::from_corners(lo, hi), li as u32));
+            let c = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
+            let reach = std::f64::consts::SQRT_2 * 0.5 * ((hi[0] - lo[0]).hypot(hi[1] - lo[1]));
+            boxes.push(GeomWithData::new(
+                Rectangle::from_corners([c[0] - reach, c[1] - reach], [c[0] + reach, c[1] + reach]),
+                li as u32,
+            ));
             for w in lane.centerline.windows(2) {
                 let g = segments.len() as u32;
                 segments.push(GeomWithData::new(Line::new(w[0], w[1]), g));
@@ -187,10 +200,20 @@ impl CityMap {
         &self.successors[lane as usize]
     }
 
-    /// Lanes whose bounding box meets the axis-aligned box `lo`..`hi` (city frame).
-    pub fn lanes_meeting_box(&self, lo: [f64; 2], hi: [f64; 2]) -> impl Iterator<Item = u32> + '_ {
+    /// A superset of the lanes whose bounding box, taken in any frame rotated about `center`,
+    /// meets the square of half side `half_size` around `center`.
+    ///
+    /// A lane's points lie within r (its half diagonal) of its box centre c; in a rotated frame
+    /// its box then lies within the square of half side r around c, and meeting the ROI implies
+    /// |c − center|₂ ≤ √2·(half_size + r), hence the boxes of half side √2·r around c (indexed)
+    /// and √2·half_size around `center` (queried) meet.
+    pub fn lanes_near(&self, center: [f64; 2], half_size: f64) -> impl Iterator<Item = u32> + '_ {
+        let q = std::f64::consts::SQRT_2 * half_size;
         self.lane_tree
-            .locate_in_envelope_intersecting(AABB::from_corners(lo, hi))
+            .locate_in_envelope_intersecting(AABB::from_corners(
+                [center[0] - q, center[1] - q],
+                [center[0] + q, center[1] + q],
+            ))
             .map(|b| b.data)
     }
 

@@ -125,7 +125,11 @@ pub fn parse_city_map(bytes: &[u8], path: &Path, city: &str, overlap_distance: f
     let mut saw_root = false;
     let mut depth = 0usize;
     loop {
-        let start = reader.buffer_position();
+        // The event starts at the first non-blank byte after the previous one.
+        let start = {
+            let p = reader.buffer_position() as usize;
+            (p + bytes[p.min(bytes.len())..].iter().take_while(|b| b.is_ascii_whitespace()).count()) as u64
+        };
         let event = reader
             .read_event()
             .map_err(|e| err(reader.error_position(), format!("malformed XML: {e}")))?;

@@ -8,12 +8,8 @@ use crate::map::CityMap;
 /// taken in the scene frame, meets the ROI square |x|, |y| ≤ `roi_half_size`. Lanes are kept
 /// whole (LaneGCN's rule).
 pub fn lanes_in_roi(map: &CityMap, frame: &SceneFrame, roi_half_size: f64) -> Vec<u32> {
-    // The rotated ROI square lies inside this city-frame box: a cheap, exact-superset query.
-    let (s, c) = frame.theta.sin_cos();
-    let reach = roi_half_size * (s.abs() + c.abs());
-    let o = frame.origin;
     let mut lanes: Vec<u32> = map
-        .lanes_meeting_box([o[0] - reach, o[1] - reach], [o[0] + reach, o[1] + reach])
+        .lanes_near(frame.origin, roi_half_size)
         .filter(|&li| {
             let mut lo = [f64::INFINITY; 2];
             let mut hi = [f64::NEG_INFINITY; 2];
