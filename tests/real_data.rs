@@ -1,0 +1,215 @@
+//! Invariants of the scenes built from the shared real Argoverse data (both cities).
+
+mod common;
+
+use htkit::config::Config;
+use htkit::geometry::{SceneFrame, heading_difference, point_segment_distance};
+use htkit::map::CityMap;
+use htkit::map::xml::read_city_map;
+use htkit::scene::{HeadingSource, Scene, build_scene};
+use htkit::sequence::{ObjectClass, read_sequence};
+use std::collections::{BTreeMap, BTreeSet};
+use std::sync::{Arc, OnceLock};
+
+struct Data {
+    maps: BTreeMap<String, Arc<CityMap>>,
+    scenes: Vec<Scene>,
+}
+
+fn data() -> &'static Data {
+    static DATA: OnceLock<Data> = OnceLock::new();
+    DATA.get_or_init(|| {
+        let cfg = Config::default();
+        let mut maps = BTreeMap::new();
+        for (city, file) in [("PIT", "pruned_argoverse_PIT_10314_vector_map.xml"), ("MIA", "pruned_argoverse_MIA_10316_vector_map.xml")] {
+            let m = read_city_map(&common::map_dir().join(file), city, cfg.adjacency.overlap_distance).expect("real map reads");
+            maps.insert(city.to_string(), Arc::new(m));
+        }
+        let mut scenes = Vec::new();
+        for dir in ["numbered_1_to_200", "forecasting_sample"] {
+            let files = htkit::batch::list_inputs(&common::csv_dir(dir), ".csv").unwrap();
+            for f in files {
+                let seq = read_sequence(&f).expect("real CSV reads");
+                let s = build_scene(&seq, dir, &maps[&seq.city], &cfg.scene, &cfg.adjacency, "t").expect("scene builds");
+                scenes.push(s);
+            }
+        }
+        Data { maps, scenes }
+    })
+}
+
+#[test]
+fn both_cities_and_all_sequences_are_there() {
+    let d = data();
+    assert_eq!(d.scenes.len(), 199);
+    let cities: BTreeSet<&str> = d.scenes.iter().map(|s| s.city.as_str()).collect();
+    assert_eq!(cities, BTreeSet::from(["MIA", "PIT"]));
+    assert_eq!(d.maps["MIA"].counts.lanes, 12574);
+    assert_eq!(d.maps["PIT"].counts.lanes, 4952);
+    assert!(d.scenes.iter().all(|s| s.has_future() && s.timestamps.len() == 50));
+    assert!(d.scenes.iter().all(|s| s.timestamps[19] == 0.0 && s.timestamps[0] < 0.0 && s.timestamps[49] > 0.0));
+}
+
+#[test]
+fn agent_is_at_the_origin_heading_plus_x() {
+    for s in &data().scenes {
+        let a = &s.agents[0];
+        assert_eq!(a.class, ObjectClass::Agent, "{}", s.scene_id);
+        assert!(a.position[0].abs() < 1e-6 && a.position[1].abs() < 1e-6, "{}: {:?}", s.scene_id, a.position);
+        if s.heading_source == HeadingSource::Displacement {
+            // The reference position (latest earlier one at least 1 m away) lies on the -x axis.
+            let r = (0..19)
+                .rev()
+                .filter(|&f| a.history_valid[f])
+                .map(|f| a.history[f])
+                .find(|p| (p[0] as f64).hypot(p[1] as f64) >= 1.0 - 1e-4)
+                .expect("displacement reference");
+            assert!(r[0] < -0.99 && r[1].abs() < 1e-3, "{}: reference {:?}", s.scene_id, r);
+        }
+        // Mapping back gives the CSV's city position.
+        let city = s.frame.to_city([0.0, 0.0]);
+        assert_eq!(city, s.frame.origin);
+    }
+}
+
+#[test]
+fn agents_are_ordered_and_inside_the_roi() {
+    for s in &data().scenes {
+        let classes: Vec<ObjectClass> = s.agents.iter().map(|a| a.class).collect();
+        let mut sorted = classes.clone();
+        sorted.sort();
+        assert_eq!(classes, sorted, "{}", s.scene_id);
+        let others: Vec<&str> = s.agents.iter().filter(|a| a.class == ObjectClass::Others).map(|a| a.track_id.as_str()).collect();
+        assert!(others.windows(2).all(|w| w[0] < w[1]), "{}: OTHERS by track id", s.scene_id);
+        for a in &s.agents {
+            assert!(a.history_valid[19], "{}: {} observed at t = 0", s.scene_id, a.track_id);
+            assert!(a.position[0].abs() <= 100.0 && a.position[1].abs() <= 100.0);
+        }
+    }
+}
+
+#[test]
+fn merge_within_overlap_and_symmetric_relations() {
+    for s in &data().scenes {
+        let r = &s.relations;
+        let overlap: BTreeSet<[u32; 2]> = r.overlap().iter().copied().collect();
+        for m in r.merge() {
+            assert!(overlap.contains(m), "{}: merge {m:?} not in overlap", s.scene_id);
+            assert!(r.merge().contains(&[m[1], m[0]]), "{}: merge symmetric", s.scene_id);
+        }
+        for o in r.overlap() {
+            assert!(overlap.contains(&[o[1], o[0]]), "{}: overlap {o:?} not symmetric", s.scene_id);
+            assert_ne!(s.vectors[o[0] as usize].lane_id, s.vectors[o[1] as usize].lane_id, "{}: overlap within a lane", s.scene_id);
+        }
+        for k in 1..=6 {
+            let mut rev: Vec<[u32; 2]> = r.pre(k).iter().map(|e| [e[1], e[0]]).collect();
+            rev.sort_unstable();
+            assert_eq!(r.suc(k), rev, "{}: suc_{k} is pre_{k} reversed", s.scene_id);
+        }
+        for side in [r.left(), r.right()] {
+            let us: Vec<u32> = side.iter().map(|e| e[0]).collect();
+            let unique: BTreeSet<u32> = us.iter().copied().collect();
+            assert_eq!(us.len(), unique.len(), "{}: at most one left/right per vector", s.scene_id);
+        }
+        assert!(!r.merge().is_empty() || s.vectors.len() < 50, "{}: real junctions merge", s.scene_id);
+    }
+}
+
+#[test]
+fn relation_geometry_holds() {
+    let d = data();
+    for s in &d.scenes {
+        let v = &s.vectors;
+        // Every overlap pair, merge pairs included, is geometrically closer than th_o.
+        for o in s.relations.overlap() {
+            let (a0, a1) = v[o[0] as usize].endpoints();
+            let (b0, b1) = v[o[1] as usize].endpoints();
+            let d = point_segment_distance(a0, b0, b1)
+                .min(point_segment_distance(a1, b0, b1))
+                .min(point_segment_distance(b0, a0, a1))
+                .min(point_segment_distance(b1, a0, a1));
+            // 0 when the segments cross; otherwise the nearest endpoint distance.
+            assert!(d < 1.0 + 1e-3 || crosses(a0, a1, b0, b1), "{}: overlap {o:?} at {d} m", s.scene_id);
+        }
+        for side in [s.relations.left(), s.relations.right()] {
+            for e in side {
+                let (p, q) = (v[e[0] as usize], v[e[1] as usize]);
+                let d = ((p.position[0] - q.position[0]) as f64).hypot((p.position[1] - q.position[1]) as f64);
+                assert!(d < 6.0, "{}: lateral {e:?} at {d} m", s.scene_id);
+                assert!(heading_difference(p.heading as f64, q.heading as f64) < 45f64.to_radians());
+            }
+        }
+        // 1-step links join the end of one vector to the start of the next (within the
+        // derived maps' 1 cm).
+        for e in s.relations.suc(1) {
+            let (_, a1) = v[e[0] as usize].endpoints();
+            let (b0, _) = v[e[1] as usize].endpoints();
+            assert!((a1[0] - b0[0]).hypot(a1[1] - b0[1]) < 0.02, "{}: suc_1 {e:?}", s.scene_id);
+        }
+    }
+}
+
+fn crosses(a0: [f64; 2], a1: [f64; 2], b0: [f64; 2], b1: [f64; 2]) -> bool {
+    let o = |p: [f64; 2], q: [f64; 2], r: [f64; 2]| (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0]);
+    o(a0, a1, b0) * o(a0, a1, b1) <= 0.0 && o(b0, b1, a0) * o(b0, b1, a1) <= 0.0
+}
+
+#[test]
+fn lanes_are_exactly_those_meeting_the_roi() {
+    let d = data();
+    for s in d.scenes.iter().step_by(7) {
+        let map = &d.maps[&s.city];
+        let frame = SceneFrame::new(s.frame.origin, s.frame.theta);
+        // Brute force over every lane of the city.
+        let expect: Vec<i64> = map
+            .lanes
+            .iter()
+            .filter(|l| {
+                let pts: Vec<[f64; 2]> = l.centerline.iter().map(|&p| frame.to_scene(p)).collect();
+                let (lo, hi) = htkit::map::bounding_box(&pts);
+                lo[0] <= 100.0 && hi[0] >= -100.0 && lo[1] <= 100.0 && hi[1] >= -100.0
+            })
+            .map(|l| l.id)
+            .collect();
+        let mut got: Vec<i64> = s.vectors.iter().map(|v| v.lane_id).collect();
+        got.dedup();
+        assert_eq!(got, expect, "{}", s.scene_id);
+        // Vectors are whole lanes, in driving order.
+        for w in s.vectors.windows(2) {
+            if w[0].lane_id == w[1].lane_id {
+                assert_eq!(w[1].index_in_lane, w[0].index_in_lane + 1);
+            } else {
+                assert_eq!(w[1].index_in_lane, 0);
+            }
+        }
+    }
+}
+
+#[test]
+fn shards_round_trip() {
+    let d = data();
+    let dir = common::temp_dir("round_trip");
+    let path = dir.join("s.parquet");
+    let scenes = &d.scenes[..40];
+    let mut sink = htkit::shard::writer::ParquetSink::create(
+        &path,
+        htkit::shard::schema::scene_schema(),
+        htkit::shard::writer::scene_writer_properties(1, 16),
+    )
+    .unwrap();
+    sink.write(&htkit::shard::writer::scenes_to_batch(scenes)).unwrap();
+    sink.finish().unwrap();
+    let back = htkit::shard::reader::read_scenes(&path).unwrap();
+    assert_eq!(back.len(), scenes.len());
+    for (a, b) in scenes.iter().zip(&back) {
+        assert_eq!(a.scene_id, b.scene_id);
+        assert_eq!(a.agents, b.agents);
+        assert_eq!(a.relations, b.relations);
+        assert_eq!(a.timestamps, b.timestamps);
+        assert_eq!(a.vectors.len(), b.vectors.len());
+        for (x, y) in a.vectors.iter().zip(&b.vectors) {
+            assert_eq!(x.features(), y.features());
+            assert_eq!((x.lane_id, x.index_in_lane, x.position), (y.lane_id, y.index_in_lane, y.position));
+        }
+    }
+}
