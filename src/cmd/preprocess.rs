@@ -169,13 +169,21 @@ fn run_shard(
     )?;
     let mut report = ShardReport { shard: shard_name(index), inputs: inputs.len(), scenes: 0, rejections: Vec::new() };
     for chunk in inputs.chunks(cfg.output.row_group_size) {
+        // Scenes of a row group are built in parallel and kept in input order.
+        let built: Vec<Result<Scene, Rejection>> = chunk
+            .par_iter()
+            .map(|path| {
+                let r = process_input(path, split, maps, cfg, map_dir);
+                progress.inc(1);
+                r
+            })
+            .collect();
         let mut scenes = Vec::with_capacity(chunk.len());
-        for path in chunk {
-            match process_input(path, split, maps, cfg, map_dir) {
+        for r in built {
+            match r {
                 Ok(s) => scenes.push(s),
                 Err(r) => report.rejections.push(r),
             }
-            progress.inc(1);
         }
         if !scenes.is_empty() {
             sink.write(&scenes_to_batch(&scenes))?;

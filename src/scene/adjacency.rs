@@ -54,10 +54,44 @@ impl Relations {
     }
 }
 
+/// Adjacency lists in compressed-row form: the neighbours of `u` are `targets[offsets[u]..offsets[u + 1]]`, ascending.
+#[derive(Debug, Clone, Default)]
+pub struct Csr {
+    offsets: Vec<u32>,
+    targets: Vec<u32>,
+}
+
+impl Csr {
+    pub fn neighbors(&self, u: u32) -> &[u32] {
+        &self.targets[self.offsets[u as usize] as usize..self.offsets[u as usize + 1] as usize]
+    }
+    pub fn len(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    fn push_row(&mut self, from: usize) {
+        let row = &mut self.targets[from..];
+        if row.len() > 1 {
+            row.sort_unstable();
+            let mut w = 1;
+            for r in 1..row.len() {
+                if row[r] != row[w - 1] {
+                    row[w] = row[r];
+                    w += 1;
+                }
+            }
+            self.targets.truncate(from + w);
+        }
+        self.offsets.push(self.targets.len() as u32);
+    }
+}
+
 /// One-step upstream (`up`) and downstream (`down`) neighbours of each vector of the scene.
 pub struct StepGraph {
-    pub up: Vec<Vec<u32>>,
-    pub down: Vec<Vec<u32>>,
+    pub up: Csr,
+    pub down: Csr,
 }
 
 /// Where each scene lane's vectors start; scene lanes are `lanes` (map lane indices, ascending).
@@ -94,38 +128,34 @@ fn layout<'a>(map: &CityMap, lanes: &'a [u32]) -> LaneLayout<'a> {
 pub fn step_graph(map: &CityMap, lanes: &[u32]) -> StepGraph {
     let lay = layout(map, lanes);
     let n = *lay.start.last().unwrap_or(&0) as usize;
-    let mut up = vec![Vec::new(); n];
-    let mut down = vec![Vec::new(); n];
+    let mut up = Csr { offsets: Vec::with_capacity(n + 1), targets: Vec::with_capacity(n + 8) };
+    let mut down = Csr { offsets: Vec::with_capacity(n + 1), targets: Vec::with_capacity(n + 8) };
+    up.offsets.push(0);
+    down.offsets.push(0);
     for (j, &li) in lanes.iter().enumerate() {
         let (first, last) = (lay.first(j), lay.last(j));
         for u in first..=last {
+            let from = up.targets.len();
             if u > first {
-                up[u as usize].push(u - 1);
+                up.targets.push(u - 1);
+            } else {
+                up.targets.extend(map.predecessors(li).iter().filter_map(|&p| lay.scene_lane(p)).map(|pj| lay.last(pj)));
             }
+            up.push_row(from);
+            let from = down.targets.len();
             if u < last {
-                down[u as usize].push(u + 1);
+                down.targets.push(u + 1);
+            } else {
+                down.targets.extend(map.successors(li).iter().filter_map(|&s| lay.scene_lane(s)).map(|sj| lay.first(sj)));
             }
+            down.push_row(from);
         }
-        for &p in map.predecessors(li) {
-            if let Some(pj) = lay.scene_lane(p) {
-                up[first as usize].push(lay.last(pj));
-            }
-        }
-        for &s in map.successors(li) {
-            if let Some(sj) = lay.scene_lane(s) {
-                down[last as usize].push(lay.first(sj));
-            }
-        }
-    }
-    for l in up.iter_mut().chain(down.iter_mut()) {
-        l.sort_unstable();
-        l.dedup();
     }
     StepGraph { up, down }
 }
 
 /// The vectors reachable by walks of exactly k steps, k = 1..=MAX_HOPS (boolean A^k).
-fn k_hops(step: &[Vec<u32>], out: &mut [Vec<Edge>]) {
+fn k_hops(step: &Csr, out: &mut [Vec<Edge>]) {
     let mut frontier: Vec<u32> = Vec::new();
     let mut next: Vec<u32> = Vec::new();
     for u in 0..step.len() as u32 {
@@ -134,13 +164,15 @@ fn k_hops(step: &[Vec<u32>], out: &mut [Vec<Edge>]) {
         for list in out.iter_mut().take(MAX_HOPS) {
             next.clear();
             for &w in &frontier {
-                next.extend_from_slice(&step[w as usize]);
+                next.extend_from_slice(step.neighbors(w));
             }
             if next.is_empty() {
                 break;
             }
-            next.sort_unstable();
-            next.dedup();
+            if next.len() > 1 {
+                next.sort_unstable();
+                next.dedup();
+            }
             list.extend(next.iter().map(|&v| [u, v]));
             std::mem::swap(&mut frontier, &mut next);
         }
@@ -199,12 +231,12 @@ pub fn relations(map: &CityMap, lanes: &[u32], vectors: &[LaneVector], cfg: &Adj
 
     // merge: a vector with several 1-step predecessors (successors) merges with each of them.
     let mut merge = Vec::new();
-    for u in 0..vectors.len() {
-        for list in [&step.up[u], &step.down[u]] {
+    for u in 0..vectors.len() as u32 {
+        for list in [step.up.neighbors(u), step.down.neighbors(u)] {
             if list.len() > 1 {
                 for &v in list {
-                    merge.push([u as u32, v]);
-                    merge.push([v, u as u32]);
+                    merge.push([u, v]);
+                    merge.push([v, u]);
                 }
             }
         }
@@ -215,8 +247,8 @@ pub fn relations(map: &CityMap, lanes: &[u32], vectors: &[LaneVector], cfg: &Adj
     // overlap: segments of different lanes closer than th_o, unless one is the other's single
     // direct predecessor or successor (a plain 1-to-1 chain link); every merge pair is included.
     let simple_link = |u: u32, v: u32| {
-        let (u, v) = (u as usize, v as usize);
-        (step.up[u] == [v as u32] && step.down[v] == [u as u32]) || (step.down[u] == [v as u32] && step.up[v] == [u as u32])
+        (step.up.neighbors(u) == [v] && step.down.neighbors(v) == [u])
+            || (step.down.neighbors(u) == [v] && step.up.neighbors(v) == [u])
     };
     let mut overlap = merge.clone();
     for (j, &li) in lanes.iter().enumerate() {

@@ -148,7 +148,7 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
     let vfeat = Nested::<Float32Array>::new(batch, "vector_features", &[6])?;
     let edges: Vec<Nested<Int32Array>> = crate::scene::RELATION_NAMES
         .iter()
-        .map(|n| Nested::<Int32Array>::new(batch, n, &[2]))
+        .map(|n| Nested::<Int32Array>::new(batch, n, &[]))
         .collect::<Result<_, _>>()?;
 
     let mut scenes = Vec::with_capacity(batch.num_rows());
@@ -216,7 +216,11 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
         }
         let mut relations = Relations::default();
         for (k, e) in edges.iter().enumerate() {
-            for i in e.row(r) {
+            let row = e.row(r);
+            if row.len() % 2 != 0 {
+                return Err(bad(format!("{} has an odd number of entries", crate::scene::RELATION_NAMES[k])));
+            }
+            for i in row.step_by(2) {
                 let (u, v) = (e.values.value(e.base(i)), e.values.value(e.base(i) + 1));
                 if u < 0 || v < 0 || u as usize >= vectors.len() || v as usize >= vectors.len() {
                     return Err(bad(format!("{} edge ({u}, {v}) outside 0..{}", crate::scene::RELATION_NAMES[k], vectors.len())));

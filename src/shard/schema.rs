@@ -53,12 +53,12 @@ fn list3_f32() -> DataType {
     list(list(list(DataType::Float32)))
 }
 pub fn edge_list() -> DataType {
-    list(list(DataType::Int32))
+    list(DataType::Int32)
 }
 
 macro_rules! edge_col {
     ($name:literal, $doc:literal) => {
-        ColumnSpec { name: $name, dtype: edge_list, shape: "[E, 2]", doc: $doc }
+        ColumnSpec { name: $name, dtype: edge_list, shape: "[2E]", doc: $doc }
     };
 }
 

@@ -8,6 +8,7 @@ use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::{EnabledStatistics, WriterProperties};
+use parquet::schema::types::ColumnPath;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -95,16 +96,19 @@ pub fn scenes_to_batch(scenes: &[Scene]) -> RecordBatch {
         nested_f32(vectors().flat_map(|v| v.position).collect(), &[2], vector_offsets()),
         nested_f32(vectors().flat_map(|v| v.features()).collect(), &[6], vector_offsets()),
     ];
+    // Edge lists: (u, v) pairs flattened row-major, [u0, v0, u1, v1, ...] (one list level
+    // less than [E][2]: a third less encoding work for the largest columns).
     for r in 0..16 {
-        let edges: Vec<i32> = scenes
-            .iter()
-            .flat_map(|s| s.relations.edges[r].iter().flat_map(|e| [e[0] as i32, e[1] as i32]))
-            .collect();
-        let n = edges.len() / 2;
-        let arr: ArrayRef = Arc::new(Int32Array::from(edges));
+        let mut edges: Vec<i32> = Vec::with_capacity(scenes.iter().map(|s| 2 * s.relations.edges[r].len()).sum());
+        for s in scenes {
+            for e in &s.relations.edges[r] {
+                edges.push(e[0] as i32);
+                edges.push(e[1] as i32);
+            }
+        }
         columns.push(wrap(
-            wrap(arr, regular(n, 2)),
-            offsets_from_counts(scenes.iter().map(|s| s.relations.edges[r].len())),
+            Arc::new(Int32Array::from(edges)),
+            offsets_from_counts(scenes.iter().map(|s| 2 * s.relations.edges[r].len())),
         ));
     }
     RecordBatch::try_new(scene_schema(), columns).expect("scene columns follow SCENE_COLUMNS")
@@ -112,12 +116,18 @@ pub fn scenes_to_batch(scenes: &[Scene]) -> RecordBatch {
 
 /// Writer properties shared by every shard: ZSTD, no dictionaries on numeric data,
 /// chunk-level statistics, and the schema version in the file metadata.
-pub fn writer_properties(schema_version: &str, zstd_level: i32, row_group_size: usize) -> WriterProperties {
+/// Statistics only on the scalar columns (ids, city: useful for predicate push-down).
+pub fn writer_properties(schema: &arrow_schema::Schema, schema_version: &str, zstd_level: i32, row_group_size: usize) -> WriterProperties {
     let level = ZstdLevel::try_new(zstd_level).unwrap_or_default();
-    WriterProperties::builder()
+    let mut builder = WriterProperties::builder().set_statistics_enabled(EnabledStatistics::None);
+    for f in schema.fields() {
+        if !matches!(f.data_type(), arrow_schema::DataType::List(_)) {
+            builder = builder.set_column_statistics_enabled(ColumnPath::from(f.name().as_str()), EnabledStatistics::Chunk);
+        }
+    }
+    builder
         .set_compression(Compression::ZSTD(level))
         .set_dictionary_enabled(false)
-        .set_statistics_enabled(EnabledStatistics::Chunk)
         .set_max_row_group_row_count(Some(row_group_size))
         .set_key_value_metadata(Some(vec![
             KeyValue::new("htkit.schema".to_string(), schema_version.to_string()),
@@ -170,5 +180,5 @@ pub fn write_atomic(dest: &Path, bytes: &[u8]) -> Result<(), String> {
 
 /// Scene-shard writer properties.
 pub fn scene_writer_properties(zstd_level: i32, row_group_size: usize) -> WriterProperties {
-    writer_properties(SCENE_SCHEMA_VERSION, zstd_level, row_group_size)
+    writer_properties(&scene_schema(), SCENE_SCHEMA_VERSION, zstd_level, row_group_size)
 }
