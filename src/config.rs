@@ -204,6 +204,13 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_example_config_lists_the_defaults() {
+        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/htkit.example.toml")).unwrap();
+        let c: Config = toml::from_str(&text).unwrap();
+        assert_eq!(c, Config::default());
+    }
+
+    #[test]
     fn toml_overrides_a_subset_and_rejects_unknown_keys() {
         let c: Config = toml::from_str("[adjacency]\noverlap_distance = 0.5\n").unwrap();
         assert_eq!(c.adjacency.overlap_distance, 0.5);

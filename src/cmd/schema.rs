@@ -29,3 +29,13 @@ pub fn run(args: &Args) -> Result<i32, String> {
     print!("{}", schema_text(&args.kind)?);
     Ok(0)
 }
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn committed_schema_files_match_the_code() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/schemas/scene.schema.json");
+        let committed = std::fs::read_to_string(path).expect("schemas/scene.schema.json");
+        assert_eq!(committed, super::schema_text("scene").unwrap(), "run `htkit schema scene > schemas/scene.schema.json`");
+    }
+}

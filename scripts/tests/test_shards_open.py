@@ -1,0 +1,60 @@
+"""Scene shards open in pyarrow, polars and DuckDB with no custom code."""
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import duckdb
+import numpy as np
+import polars as pl
+import pyarrow.parquet as pq
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+DATA = REPO.parent / "shared" / "data" / "argoverse1"
+BIN = os.environ.get("HTKIT_BIN", str(REPO / "target" / "debug" / "htkit"))
+
+
+@pytest.fixture(scope="module")
+def shards(tmp_path_factory):
+    out = tmp_path_factory.mktemp("scenes")
+    subprocess.run(
+        [BIN, "preprocess", "--csv-dir", str(DATA / "csv" / "forecasting_sample"),
+         "--map-dir", str(DATA / "maps" / "derived_vector_maps"), "--out", str(out), "--quiet"],
+        check=True,
+    )
+    return out
+
+
+def test_pyarrow_reads_the_declared_schema(shards):
+    table = pq.read_table(shards / "scenes-00000.parquet")
+    declared = json.loads((REPO / "schemas" / "scene.schema.json").read_text())
+    assert table.schema.names == [c["name"] for c in declared["columns"]]
+    assert table.num_rows == 5
+    row = table.slice(0, 1).to_pylist()[0]
+    feats = np.asarray(row["agent_features"], dtype=np.float32)
+    assert feats.shape[1:] == (20, 4)
+    assert np.asarray(row["agent_position"])[0].tolist() == [0.0, 0.0]   # AGENT at the origin
+    assert np.asarray(row["vector_features"]).shape[1] == 6
+    pre1 = np.asarray(row["pre_1"]).reshape(-1, 2)
+    suc1 = np.asarray(row["suc_1"]).reshape(-1, 2)
+    assert sorted(map(tuple, pre1[:, ::-1])) == sorted(map(tuple, suc1))
+    assert pq.ParquetFile(shards / "scenes-00000.parquet").metadata.row_group(0).column(0).compression == "ZSTD"
+
+
+def test_polars_reads_nested_columns(shards):
+    df = pl.read_parquet(shards / "*.parquet")
+    assert df.height == 5
+    n_agents = df.select(pl.col("agent_track_id").list.len()).to_series().to_list()
+    n_hist = df.select(pl.col("agent_history").list.len()).to_series().to_list()
+    assert n_agents == n_hist
+    assert df.filter(pl.col("city") == "MIA").height == 3
+
+
+def test_duckdb_queries_shards(shards):
+    rows = duckdb.sql(
+        f"select city, count(*) as n, sum(len(lane_id)) as v from '{shards}/*.parquet' group by city order by city"
+    ).fetchall()
+    assert [(c, n) for c, n, _ in rows] == [("MIA", 3), ("PIT", 2)]
+    assert all(v > 100 for _, _, v in rows)
