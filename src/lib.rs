@@ -8,6 +8,7 @@ pub mod batch;
 pub mod cmd;
 pub mod config;
 pub mod geometry;
+pub mod label;
 pub mod map;
 pub mod progress;
 pub mod rejection;

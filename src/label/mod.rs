@@ -1,0 +1,265 @@
+//! Maneuver decisions (S N D F I U) and lane-decision ground truth (SPEC §4, paper Table 2).
+//! [`label_scene`] is a pure function of a scene and the label thresholds.
+
+pub mod kinematics;
+pub mod lanes;
+
+use std::collections::{BTreeSet, HashMap};
+
+use crate::config::LabelConfig;
+use crate::geometry::heading_difference;
+use crate::scene::Scene;
+use crate::sequence::{FRAMES, HIST, T0};
+use kinematics::{Trajectory, headings, longest_stop, speed, velocities};
+use lanes::SceneLanes;
+
+/// Maneuver classes in the model-contract order S N D F I U.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Maneuver {
+    /// Yield + stop.
+    Stop,
+    /// Yield + nudge / lane change.
+    Nudge,
+    /// Yield + decrease speed.
+    Decelerate,
+    Follow,
+    Ignore,
+    Unknown,
+}
+
+impl Maneuver {
+    pub const ALL: [Maneuver; 6] =
+        [Maneuver::Stop, Maneuver::Nudge, Maneuver::Decelerate, Maneuver::Follow, Maneuver::Ignore, Maneuver::Unknown];
+
+    pub fn code(self) -> i8 {
+        self as i8
+    }
+
+    pub fn letter(self) -> &'static str {
+        ["S", "N", "D", "F", "I", "U"][self as usize]
+    }
+
+    pub fn from_letter(s: &str) -> Option<Maneuver> {
+        Maneuver::ALL.iter().copied().find(|m| m.letter() == s)
+    }
+
+    /// Yield = S ∪ N ∪ D.
+    pub fn is_yield(self) -> bool {
+        matches!(self, Maneuver::Stop | Maneuver::Nudge | Maneuver::Decelerate)
+    }
+}
+
+/// The quantities behind a label (what `--explain` prints and the label shard stores).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Measurements {
+    pub valid_history: usize,
+    pub valid_future: usize,
+    /// Smoothed speed at t = 0, m/s (NaN when undefined).
+    pub speed_t0: f64,
+    /// Minimum smoothed speed over the future, m/s.
+    pub min_future_speed: f64,
+    /// Longest stop in the future (speed below stop_speed), s.
+    pub stop_duration: f64,
+    /// Lane ids the agent is matched to, t = 0 then the future, repeats collapsed.
+    pub lane_sequence: Vec<i64>,
+    /// A move to a lane not linked by predecessor / successor but sideways.
+    pub lane_change: bool,
+    /// Largest |change| of lateral offset from the t = 0 lane path while the heading deviated
+    /// from the lane by more than nudge_angle, m.
+    pub nudge_offset: f64,
+    /// Share of the observed future frames with a leader.
+    pub follow_share: f64,
+    /// Most frequent leader (track id) and its mean gap, m.
+    pub leader: Option<(String, f64)>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgentLabel {
+    pub agent_index: usize,
+    pub track_id: String,
+    pub maneuver: Maneuver,
+    pub measured: Measurements,
+    /// Lane-decision ground truth: positive vector indices, ascending.
+    pub lane_positive: Vec<u32>,
+}
+
+struct AgentMotion {
+    traj: Trajectory,
+    vel: [Option<[f64; 2]>; FRAMES],
+    heading: [Option<f64>; FRAMES],
+    lane: [Option<u32>; FRAMES],
+}
+
+/// Labels every agent of a scene.
+pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
+    let lanes = SceneLanes::new(scene);
+    let match_angle = cfg.lane_match_angle_deg.to_radians();
+    let motions: Vec<AgentMotion> = scene
+        .agents
+        .iter()
+        .map(|a| {
+            let traj = Trajectory::of(a, scene);
+            let vel = velocities(&traj, cfg.smoothing_half_window);
+            let heading = headings(&vel, &traj.valid, cfg.still_speed);
+            let mut lane = [None; FRAMES];
+            for f in 0..FRAMES {
+                if traj.valid[f] {
+                    lane[f] = lanes.match_vector(traj.pos[f], heading[f], cfg.lane_match_distance, match_angle);
+                }
+            }
+            AgentMotion { traj, vel, heading, lane }
+        })
+        .collect();
+    let mut downstream: HashMap<i64, BTreeSet<i64>> = HashMap::new();
+    (0..scene.agents.len())
+        .map(|i| label_agent(i, scene, &lanes, &motions, &mut downstream, cfg))
+        .collect()
+}
+
+fn label_agent(
+    i: usize,
+    scene: &Scene,
+    lanes: &SceneLanes,
+    motions: &[AgentMotion],
+    downstream: &mut HashMap<i64, BTreeSet<i64>>,
+    cfg: &LabelConfig,
+) -> AgentLabel {
+    let me = &motions[i];
+    let t = &me.traj;
+    let n = scene.timestamps.len().min(FRAMES);
+    let mut m = Measurements {
+        valid_history: t.valid_in(0..HIST),
+        valid_future: t.valid_in(HIST..FRAMES),
+        ..Measurements::default()
+    };
+    let lane_positive = lane_decision(t, &me.vel, &me.heading, lanes, cfg);
+
+    m.speed_t0 = speed(me.vel[T0]).unwrap_or(f64::NAN);
+    m.min_future_speed = (HIST..n).filter_map(|f| speed(me.vel[f])).fold(f64::NAN, f64::min);
+    m.stop_duration = longest_stop(t, &me.vel, cfg.stop_speed);
+
+    // N, first part: the lane sequence moves sideways.
+    let mut seq: Vec<(usize, u32)> = Vec::new();
+    for f in std::iter::once(T0).chain(HIST..n) {
+        if let Some(v) = me.lane[f] {
+            if seq.last().is_none_or(|&(_, w)| lanes.lane_of(w) != lanes.lane_of(v)) {
+                seq.push((f, v));
+            }
+        }
+    }
+    m.lane_sequence = seq.iter().map(|&(_, v)| lanes.lane_of(v)).collect();
+    for w in seq.windows(2) {
+        let (a, b) = (lanes.lane_of(w[0].1), lanes.lane_of(w[1].1));
+        if lanes.linked(a, b) {
+            continue;
+        }
+        if lanes.sideways(a, b) || lanes.lateral_gap(w[1].1, a) > cfg.lane_change_jump {
+            m.lane_change = true;
+        }
+    }
+    // N, second part: drifting off the t = 0 lane path at an angle.
+    if let Some(v0) = me.lane[T0] {
+        let path = downstream.entry(lanes.lane_of(v0)).or_insert_with(|| lanes.downstream(lanes.lane_of(v0))).clone();
+        let vecs: Vec<u32> = lanes.vectors_of(&path).collect();
+        if let Some((o0, _)) = lanes.offset_from(t.pos[T0], &vecs) {
+            for f in HIST..n {
+                let (Some(h), true) = (me.heading[f], t.valid[f]) else { continue };
+                if let Some((o, lh)) = lanes.offset_from(t.pos[f], &vecs) {
+                    if heading_difference(h, lh) > cfg.nudge_angle_deg.to_radians() {
+                        m.nudge_offset = m.nudge_offset.max((o - o0).abs());
+                    }
+                }
+            }
+        }
+    }
+
+    // F: another agent ahead on the same lane path.
+    let mut lead_frames = 0usize;
+    let mut leaders: HashMap<usize, (usize, f64)> = HashMap::new();
+    for f in HIST..n {
+        let (Some(h), Some(v), Some(s)) = (me.heading[f], me.lane[f], speed(me.vel[f])) else { continue };
+        let path = downstream.entry(lanes.lane_of(v)).or_insert_with(|| lanes.downstream(lanes.lane_of(v)));
+        let reach = (cfg.follow_headway * s + cfg.follow_gap_offset).min(cfg.follow_max_gap);
+        let (c, sn) = (h.cos(), h.sin());
+        let mut best: Option<(usize, f64)> = None;
+        for (j, other) in motions.iter().enumerate() {
+            if j == i || !other.traj.valid[f] {
+                continue;
+            }
+            let Some(ov) = other.lane[f] else { continue };
+            if !path.contains(&lanes.lane_of(ov)) {
+                continue;
+            }
+            let d = [other.traj.pos[f][0] - t.pos[f][0], other.traj.pos[f][1] - t.pos[f][1]];
+            let lon = c * d[0] + sn * d[1];
+            let lat = -sn * d[0] + c * d[1];
+            if lon > 0.0 && lon <= reach && lat.abs() <= cfg.follow_lateral && best.is_none_or(|b| lon < b.1) {
+                best = Some((j, lon));
+            }
+        }
+        if let Some((j, gap)) = best {
+            lead_frames += 1;
+            let e = leaders.entry(j).or_insert((0, 0.0));
+            e.0 += 1;
+            e.1 += gap;
+        }
+    }
+    m.follow_share = if m.valid_future > 0 { lead_frames as f64 / m.valid_future as f64 } else { 0.0 };
+    m.leader = leaders
+        .iter()
+        .max_by(|a, b| a.1.0.cmp(&b.1.0).then(b.0.cmp(a.0)))
+        .map(|(&j, &(k, g))| (scene.agents[j].track_id.clone(), g / k as f64));
+
+    let maneuver = classify(&m, cfg);
+    AgentLabel { agent_index: i, track_id: scene.agents[i].track_id.clone(), maneuver, measured: m, lane_positive }
+}
+
+/// The priority rule S > N > D > F > I, with U for tracks too short to judge.
+pub fn classify(m: &Measurements, cfg: &LabelConfig) -> Maneuver {
+    if m.valid_history < cfg.min_history_frames || m.valid_future < cfg.min_future_frames {
+        return Maneuver::Unknown;
+    }
+    if m.stop_duration >= cfg.stop_duration {
+        return Maneuver::Stop;
+    }
+    if m.lane_change || m.nudge_offset > cfg.nudge_offset {
+        return Maneuver::Nudge;
+    }
+    if m.speed_t0.is_finite()
+        && m.min_future_speed.is_finite()
+        && m.speed_t0 - m.min_future_speed >= cfg.decel_min_drop.max(cfg.decel_min_ratio * m.speed_t0)
+    {
+        return Maneuver::Decelerate;
+    }
+    if m.follow_share >= cfg.follow_min_share {
+        return Maneuver::Follow;
+    }
+    Maneuver::Ignore
+}
+
+/// Lane vectors within `lane_decision_distance` of an observed future position whose heading is
+/// within `lane_decision_angle` of the motion there; where the agent is still (slower than
+/// still_speed), only the vector it stands on (the nearest, aligned with its last heading when
+/// it has one).
+pub fn lane_decision(
+    t: &Trajectory,
+    vel: &[Option<[f64; 2]>; FRAMES],
+    heading: &[Option<f64>; FRAMES],
+    lanes: &SceneLanes,
+    cfg: &LabelConfig,
+) -> Vec<u32> {
+    let angle = cfg.lane_decision_angle_deg.to_radians();
+    let mut out = BTreeSet::new();
+    for f in HIST..FRAMES {
+        if !t.valid[f] {
+            continue;
+        }
+        let moving = speed(vel[f]).is_some_and(|s| s >= cfg.still_speed);
+        if moving {
+            out.extend(lanes.near(t.pos[f], heading[f], cfg.lane_decision_distance, angle).into_iter().map(|x| x.0));
+        } else {
+            out.extend(lanes.match_vector(t.pos[f], heading[f], cfg.lane_decision_distance, angle));
+        }
+    }
+    out.into_iter().collect()
+}

@@ -1,0 +1,231 @@
+//! Maneuver labels and lane-decision ground truth on toy roads, one trajectory per class.
+//!
+//! The road (city frame): lane 1 (y = 0) and lane 2 (y = 3.5, its left neighbour) run from
+//! x = -100 to 100 in 10 m segments, continued by lanes 3 and 4 to x = 300; lane 5 leaves
+//! lane 1's end at (100, 0) and bends right (a junction). The labelled AGENT is at (0, 0) at
+//! t = 0, heading +x, so the scene frame equals the city frame.
+
+mod common;
+
+use common::{ToyLane, lane, toy_map_xml};
+use htkit::config::Config;
+use htkit::label::{Maneuver, label_scene};
+use htkit::map::CityMap;
+use htkit::map::xml::parse_city_map;
+use htkit::scene::{Scene, build_scene};
+use htkit::sequence::{FRAMES, ObjectClass, Sequence, Track};
+use std::path::Path;
+
+fn road() -> CityMap {
+    let straight = |id: i64, x0: f64, y: f64| lane(id, &(0..=20).map(|i| [x0 + 10.0 * i as f64, y]).collect::<Vec<_>>());
+    let mut l1 = straight(1, -100.0, 0.0);
+    l1.successors = vec![3, 5];
+    l1.left = Some(2);
+    let mut l2 = straight(2, -100.0, 3.5);
+    l2.successors = vec![4];
+    l2.right = Some(1);
+    let mut l3 = straight(3, 100.0, 0.0);
+    l3.left = Some(4);
+    let mut l4 = straight(4, 100.0, 3.5);
+    l4.right = Some(3);
+    let mut l5: ToyLane = lane(5, &[[100.0, 0.0], [108.0, -2.0], [114.0, -8.0], [116.0, -16.0], [116.0, -60.0]]);
+    l5.turn = "RIGHT";
+    let xml = toy_map_xml(&[l1, l2, l3, l4, l5]);
+    parse_city_map(xml.as_bytes(), Path::new("road.xml"), "PIT", 1.0).unwrap()
+}
+
+fn times_regular() -> Vec<f64> {
+    (0..FRAMES).map(|f| 100.0 + 0.1 * f as f64).collect()
+}
+
+fn track(id: &str, class: ObjectClass, at: impl Fn(usize) -> Option<[f64; 2]>) -> Track {
+    let mut t = Track { id: id.into(), class, pos: [[0.0; 2]; FRAMES], valid: [false; FRAMES] };
+    for f in 0..FRAMES {
+        if let Some(p) = at(f) {
+            t.pos[f] = p;
+            t.valid[f] = true;
+        }
+    }
+    t
+}
+
+/// Time of frame f relative to t = 0 for the given timestamps.
+fn rel(times: &[f64], f: usize) -> f64 {
+    times[f] - times[19]
+}
+
+fn scene(tracks: Vec<Track>, times: Vec<f64>) -> Scene {
+    let map = road();
+    let seq = Sequence { id: "toy".into(), city: "PIT".into(), timestamps: times, tracks };
+    let cfg = Config::default();
+    build_scene(&seq, "toy", &map, &cfg.scene, &cfg.adjacency, "toy").unwrap()
+}
+
+fn labels(s: &Scene) -> Vec<Maneuver> {
+    label_scene(s, &Config::default().label).iter().map(|l| l.maneuver).collect()
+}
+
+/// The AGENT at 10 m/s along lane 1 until t = 0, then `future(t)` (x, y as a function of time).
+fn agent(times: &[f64], future: impl Fn(f64) -> [f64; 2]) -> Track {
+    let t: Vec<f64> = (0..FRAMES).map(|f| rel(times, f)).collect();
+    track("agent", ObjectClass::Agent, move |f| Some(if f <= 19 { [10.0 * t[f], 0.0] } else { future(t[f]) }))
+}
+
+#[test]
+fn cruising_alone_is_ignore() {
+    let times = times_regular();
+    let s = scene(vec![agent(&times, |t| [10.0 * t, 0.0])], times);
+    assert_eq!(labels(&s), [Maneuver::Ignore]);
+}
+
+#[test]
+fn parked_is_stop() {
+    let times = times_regular();
+    let parked = track("agent", ObjectClass::Agent, |_| Some([0.0, 0.0]));
+    let s = scene(vec![parked], times);
+    let l = label_scene(&s, &Config::default().label);
+    assert_eq!(l[0].maneuver, Maneuver::Stop);
+    assert!((l[0].measured.stop_duration - 3.0).abs() < 1e-6, "{}", l[0].measured.stop_duration);
+}
+
+#[test]
+fn braking_to_a_stop_behind_a_leader_is_stop_not_follow() {
+    let times = times_regular();
+    // Decelerates at 5 m/s² to a stop after 2 s (10 m), then stands for 1 s.
+    let me = agent(&times, |t| if t < 2.0 { [10.0 * t - 2.5 * t * t, 0.0] } else { [10.0, 0.0] });
+    let lead = track("lead", ObjectClass::Others, |_| Some([14.0, 0.0]));
+    let s = scene(vec![me, lead], times);
+    assert_eq!(labels(&s)[0], Maneuver::Stop);
+}
+
+#[test]
+fn slowing_down_is_decelerate() {
+    let times = times_regular();
+    // 10 m/s to 6 m/s over 2 s (-2 m/s²), then steady: a drop of 4 m/s > max(1.5, 2).
+    let me = agent(&times, |t| if t < 2.0 { [10.0 * t - t * t, 0.0] } else { [16.0 + 6.0 * (t - 2.0), 0.0] });
+    let s = scene(vec![me], times);
+    let l = label_scene(&s, &Config::default().label);
+    assert_eq!(l[0].maneuver, Maneuver::Decelerate);
+    assert!((l[0].measured.speed_t0 - 10.0).abs() < 0.1);
+    assert!((l[0].measured.min_future_speed - 6.0).abs() < 0.1);
+}
+
+#[test]
+fn a_small_slowdown_is_not_decelerate() {
+    let times = times_regular();
+    // 10 → 9 m/s: a drop of 1 m/s < 1.5.
+    let me = agent(&times, |t| if t < 1.0 { [10.0 * t - 0.5 * t * t, 0.0] } else { [9.5 + 9.0 * (t - 1.0), 0.0] });
+    assert_eq!(labels(&scene(vec![me], times)), [Maneuver::Ignore]);
+}
+
+#[test]
+fn behind_a_leader_is_follow() {
+    let times = times_regular();
+    let me = agent(&times, |t| [10.0 * t, 0.0]);
+    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
+    let lead = track("lead", ObjectClass::Others, move |f| Some([15.0 + 10.0 * t[f], 0.0]));
+    // Same speed in the neighbouring lane: not a leader.
+    let beside = track("side", ObjectClass::Others, {
+        let t = (0..FRAMES).map(|f| rel(&times, f)).collect::<Vec<_>>();
+        move |f| Some([8.0 + 10.0 * t[f], 3.5])
+    });
+    let s = scene(vec![me, lead, beside], times);
+    let l = label_scene(&s, &Config::default().label);
+    assert_eq!(l[0].maneuver, Maneuver::Follow);
+    assert_eq!(l[0].measured.follow_share, 1.0);
+    let (who, gap) = l[0].measured.leader.clone().unwrap();
+    assert_eq!(who, "lead");
+    assert!((gap - 15.0).abs() < 1e-3);
+    // The leader itself has nobody ahead.
+    assert_eq!(l[1].maneuver, Maneuver::Ignore);
+}
+
+#[test]
+fn changing_lane_is_nudge_even_while_slowing() {
+    let times = times_regular();
+    // Moves to the left lane over 2 s while slowing from 10 to 6 m/s.
+    let me = agent(&times, |t| {
+        let y = if t < 2.0 { 3.5 * (t / 2.0) } else { 3.5 };
+        let x = if t < 2.0 { 10.0 * t - t * t } else { 16.0 + 6.0 * (t - 2.0) };
+        [x, y]
+    });
+    let s = scene(vec![me], times);
+    let l = label_scene(&s, &Config::default().label);
+    assert_eq!(l[0].maneuver, Maneuver::Nudge, "{:?}", l[0].measured);
+    assert!(l[0].measured.lane_change);
+    assert_eq!(l[0].measured.lane_sequence, [1, 2]);
+}
+
+#[test]
+fn turning_at_a_junction_is_not_a_lane_change() {
+    let times = times_regular();
+    // Drives straight to x = 100 then follows lane 5; t = 0 at x = 0 means the turn starts
+    // after 10 s, so shift: the AGENT is at x = 80 at t = 0.
+    let me = track("agent", ObjectClass::Agent, {
+        let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
+        move |f| {
+            let s = 80.0 + 10.0 * t[f];
+            Some(if s <= 100.0 { [s, 0.0] } else { along_lane5(s - 100.0) })
+        }
+    });
+    let s = scene(vec![me], times);
+    let l = label_scene(&s, &Config::default().label);
+    assert_eq!(l[0].measured.lane_sequence, [1, 5]);
+    assert!(!l[0].measured.lane_change);
+    assert_eq!(l[0].maneuver, Maneuver::Ignore, "{:?}", l[0].measured);
+}
+
+/// The point `d` metres along lane 5's centerline.
+fn along_lane5(mut d: f64) -> [f64; 2] {
+    let pts = [[100.0, 0.0], [108.0, -2.0], [114.0, -8.0], [116.0, -16.0], [116.0, -60.0]];
+    for w in pts.windows(2) {
+        let len = ((w[1][0] - w[0][0]) as f64).hypot(w[1][1] - w[0][1]);
+        if d <= len {
+            let r = d / len;
+            return [w[0][0] + r * (w[1][0] - w[0][0]), w[0][1] + r * (w[1][1] - w[0][1])];
+        }
+        d -= len;
+    }
+    pts[4]
+}
+
+#[test]
+fn speeds_come_from_real_timestamps() {
+    // The AGENT keeps moving 1 m per frame, but the future ticks stretch from 0.1 s to 0.25 s:
+    // its real speed drops from 10 to 4 m/s (D). Counting frames would say constant speed (I).
+    let mut times = vec![100.0];
+    for f in 1..FRAMES {
+        times.push(times[f - 1] + if f <= 22 { 0.1 } else { 0.25 });
+    }
+    let me = track("agent", ObjectClass::Agent, |f| Some([f as f64 - 19.0, 0.0]));
+    let s = scene(vec![me], times);
+    let l = label_scene(&s, &Config::default().label);
+    assert_eq!(l[0].maneuver, Maneuver::Decelerate, "{:?}", l[0].measured);
+    assert!((l[0].measured.min_future_speed - 4.0).abs() < 1e-6);
+}
+
+#[test]
+fn short_tracks_are_unknown() {
+    let times = times_regular();
+    let me = agent(&times, |t| [10.0 * t, 0.0]);
+    // Seen from frame 15 only: 5 history frames.
+    let late = track("late", ObjectClass::Others, |f| (f >= 15).then_some([-20.0 + f as f64, 3.5]));
+    // Leaves after 10 future frames.
+    let gone = track("gone", ObjectClass::Others, |f| (f < 30).then_some([-40.0 + f as f64, 3.5]));
+    let s = scene(vec![me, late, gone], times);
+    let l: Vec<(String, Maneuver)> = label_scene(&s, &Config::default().label).into_iter().map(|l| (l.track_id, l.maneuver)).collect();
+    assert_eq!(l[1], ("gone".to_string(), Maneuver::Unknown));
+    assert_eq!(l[2], ("late".to_string(), Maneuver::Unknown));
+}
+
+#[test]
+fn lane_decision_straight_along_one_lane() {
+    let times = times_regular();
+    let me = agent(&times, |t| [10.0 * t, 0.0]);
+    let s = scene(vec![me], times);
+    let l = label_scene(&s, &Config::default().label);
+    // Future positions x = 1 .. 30 on y = 0: the lane-1 segments [-10, 0] (1 m from x = 1),
+    // [0, 10], [10, 20], [20, 30] and [30, 40] (x = 30 is on its start), nothing of lane 2.
+    let got: Vec<(i64, u32)> = l[0].lane_positive.iter().map(|&v| (s.vectors[v as usize].lane_id, s.vectors[v as usize].index_in_lane)).collect();
+    assert_eq!(got, [(1, 9), (1, 10), (1, 11), (1, 12), (1, 13)]);
+}
