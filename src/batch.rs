@@ -106,6 +106,35 @@ pub fn peak_rss_bytes() -> Option<u64> {
     Some(kb * 1024)
 }
 
+/// Writes `<out>/manifest.json`, or checks that an existing one agrees on `keys` (a rerun of
+/// the same job); a different job in the same directory is refused.
+pub fn write_or_check_manifest(out: &Path, keys: &[&str], manifest: &serde_json::Value) -> Result<(), String> {
+    let path = out.join("manifest.json");
+    if let Ok(text) = std::fs::read(&path) {
+        let old: serde_json::Value = serde_json::from_slice(&text)
+            .map_err(|e| format!("{}: unreadable manifest ({e}); use another --out", path.display()))?;
+        for key in keys {
+            if old.get(key) != manifest.get(key) {
+                return Err(format!("{} holds a different run ({key} differs); use another --out or remove it", out.display()));
+            }
+        }
+        return Ok(());
+    }
+    let bytes = serde_json::to_vec_pretty(manifest).map_err(|e| e.to_string())?;
+    crate::shard::writer::write_atomic(&path, &bytes)
+}
+
+/// The rejection list as TSV text.
+pub fn rejections_tsv(rejections: &[crate::rejection::Rejection]) -> String {
+    let mut tsv = String::from(crate::rejection::Rejection::TSV_HEADER);
+    tsv.push('\n');
+    for r in rejections {
+        tsv.push_str(&r.tsv_row());
+        tsv.push('\n');
+    }
+    tsv
+}
+
 /// The split name: `--split`, or the CSV directory's name (its parent's when it is the
 /// `data/` folder of an Argoverse split, as in `train/data`).
 pub fn default_split(csv_dir: &Path) -> String {

@@ -13,6 +13,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     Preprocess(cmd::preprocess::Args),
+    Label(cmd::label::Args),
     Check(cmd::check::Args),
     Schema(cmd::schema::Args),
 }
@@ -21,6 +22,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Preprocess(a) => cmd::preprocess::run(a),
+        Command::Label(a) => cmd::label::run(a),
         Command::Check(a) => cmd::check::run(a),
         Command::Schema(a) => cmd::schema::run(a),
     };

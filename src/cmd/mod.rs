@@ -1,4 +1,5 @@
 //! One module per subcommand; each opens with its usage text.
 pub mod check;
+pub mod label;
 pub mod preprocess;
 pub mod schema;

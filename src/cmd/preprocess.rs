@@ -204,25 +204,6 @@ fn read_report(out: &Path, index: usize) -> Option<ShardReport> {
     serde_json::from_slice(&text).ok()
 }
 
-/// Writes the manifest, or checks that an existing one describes the same run.
-fn manifest(out: &Path, manifest: &serde_json::Value) -> Result<(), String> {
-    let path = out.join("manifest.json");
-    if let Ok(text) = std::fs::read(&path) {
-        let old: serde_json::Value = serde_json::from_slice(&text)
-            .map_err(|e| format!("{}: unreadable manifest ({e}); use another --out", path.display()))?;
-        for key in ["htkit_version", "schema", "split", "input_list_sha256", "inputs", "config", "maps"] {
-            if old.get(key) != manifest.get(key) {
-                return Err(format!(
-                    "{} holds a different run ({key} differs); use another --out or remove it",
-                    out.display()
-                ));
-            }
-        }
-        return Ok(());
-    }
-    write_atomic(&path, &serde_json::to_vec_pretty(manifest).map_err(|e| e.to_string())?)
-}
-
 /// Runs preprocess; returns the exit status (0 clean, 1 with rejections).
 pub fn run(args: &Args) -> Result<i32, String> {
     let cfg = Config::load(args.config.as_deref())?;
@@ -259,8 +240,9 @@ fn run_in_pool(args: &Args, cfg: &Config, threads: usize) -> Result<i32, String>
         })
         .collect();
     let name_of = |p: &PathBuf| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    manifest(
+    batch::write_or_check_manifest(
         &args.out,
+        &["htkit_version", "schema", "split", "input_list_sha256", "inputs", "config", "maps"],
         &serde_json::json!({
             "htkit_version": env!("CARGO_PKG_VERSION"),
             "schema": SCENE_SCHEMA_VERSION,
@@ -322,13 +304,7 @@ fn run_in_pool(args: &Args, cfg: &Config, threads: usize) -> Result<i32, String>
         threads,
     };
     let suffix = args.partition.suffix();
-    let mut tsv = String::from(Rejection::TSV_HEADER);
-    tsv.push('\n');
-    for r in &rejections {
-        tsv.push_str(&r.tsv_row());
-        tsv.push('\n');
-    }
-    write_atomic(&args.out.join(format!("rejections{suffix}.tsv")), tsv.as_bytes())?;
+    write_atomic(&args.out.join(format!("rejections{suffix}.tsv")), batch::rejections_tsv(&rejections).as_bytes())?;
     write_atomic(
         &args.out.join(format!("summary{suffix}.json")),
         &serde_json::to_vec_pretty(&summary).map_err(|e| e.to_string())?,

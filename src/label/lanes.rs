@@ -89,9 +89,17 @@ impl<'a> SceneLanes<'a> {
         self.scene.vectors[v as usize].lane_id
     }
 
-    /// b is reached from a along successor links, or a from b (lane-level, within the scene).
+    /// b is reached from a along successor links, or a from b, or the two are branches of one
+    /// fork or merge (a common predecessor or successor): lane-level, within the scene. Moving
+    /// between such lanes is following the lane graph (or matching ambiguity at the junction),
+    /// not a lane change.
     pub fn linked(&self, a: i64, b: i64) -> bool {
-        a == b || self.downstream(a).contains(&b) || self.downstream(b).contains(&a)
+        use petgraph::Direction::{Incoming, Outgoing};
+        if a == b || !self.graph.contains_node(a) || !self.graph.contains_node(b) {
+            return a == b;
+        }
+        let shares = |dir| self.graph.neighbors_directed(a, dir).any(|x| self.graph.neighbors_directed(b, dir).any(|y| x == y));
+        shares(Outgoing) || shares(Incoming) || self.downstream(a).contains(&b) || self.downstream(b).contains(&a)
     }
 
     /// a and b are left / right neighbours in the scene's relations.

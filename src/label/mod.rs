@@ -126,6 +126,7 @@ fn label_agent(
 ) -> AgentLabel {
     let me = &motions[i];
     let t = &me.traj;
+    let match_angle = cfg.lane_match_angle_deg.to_radians();
     let n = scene.timestamps.len().min(FRAMES);
     let mut m = Measurements {
         valid_history: t.valid_in(0..HIST),
@@ -157,9 +158,16 @@ fn label_agent(
             m.lane_change = true;
         }
     }
-    // N, second part: drifting off the t = 0 lane path at an angle.
-    if let Some(v0) = me.lane[T0] {
-        let path = downstream.entry(lanes.lane_of(v0)).or_insert_with(|| lanes.downstream(lanes.lane_of(v0))).clone();
+    // N, second part: drifting off the t = 0 lane path at an angle. Where lanes overlap at
+    // t = 0 (junctions), the path starts from every lane the agent could be on: each lane
+    // with a vector within lane_match_distance aligned with its motion.
+    if me.lane[T0].is_some() {
+        let mut path = BTreeSet::new();
+        let starts = lanes.near(t.pos[T0], me.heading[T0], cfg.lane_match_distance, match_angle);
+        for (v, _) in starts {
+            let l = lanes.lane_of(v);
+            path.extend(downstream.entry(l).or_insert_with(|| lanes.downstream(l)).iter().copied());
+        }
         let vecs: Vec<u32> = lanes.vectors_of(&path).collect();
         if let Some((o0, _)) = lanes.offset_from(t.pos[T0], &vecs) {
             for f in HIST..n {

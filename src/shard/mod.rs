@@ -1,4 +1,5 @@
 //! Parquet shards: schemas as data, writers and readers.
 pub mod reader;
 pub mod schema;
+pub mod labels;
 pub mod writer;

@@ -104,6 +104,48 @@ pub const SCENE_COLUMNS: &[ColumnSpec] = &[
     edge_col!("overlap", "(u, v): segments of different lanes closer than th_o, not a plain 1-to-1 link; symmetric; contains merge"),
 ];
 
+/// Version of the label shard layout.
+pub const LABEL_SCHEMA_VERSION: &str = "htkit.label/1";
+
+fn i8_() -> DataType {
+    DataType::Int8
+}
+fn i32_() -> DataType {
+    DataType::Int32
+}
+fn f32_() -> DataType {
+    DataType::Float32
+}
+
+/// The label shard: one row per (scene, agent), in scene order then agent order (SPEC §4).
+pub const LABEL_COLUMNS: &[ColumnSpec] = &[
+    ColumnSpec { name: "scene_id", dtype: utf8, shape: "", doc: "key: the scene's `<split>/<sequence_id>`" },
+    ColumnSpec { name: "agent_index", dtype: i32_, shape: "", doc: "key: index of the agent in the scene's agent lists" },
+    ColumnSpec { name: "track_id", dtype: utf8, shape: "", doc: "TRACK_ID of the agent" },
+    ColumnSpec { name: "city", dtype: utf8, shape: "", doc: "PIT or MIA" },
+    ColumnSpec { name: "object_class", dtype: i8_, shape: "", doc: "0 AGENT, 1 AV, 2 OTHERS" },
+    ColumnSpec { name: "maneuver", dtype: utf8, shape: "", doc: "S (yield+stop), N (yield+nudge/lane change), D (yield+decrease speed), F (following), I (ignore), U (unknown: track too short)" },
+    ColumnSpec { name: "maneuver_code", dtype: i8_, shape: "", doc: "0..5 in the order S N D F I U (the model contract's order)" },
+    ColumnSpec { name: "is_yield", dtype: bool_, shape: "", doc: "maneuver is S, N or D" },
+    ColumnSpec { name: "valid_history", dtype: i32_, shape: "", doc: "observed history frames (U below label.min_history_frames)" },
+    ColumnSpec { name: "valid_future", dtype: i32_, shape: "", doc: "observed future frames (U below label.min_future_frames)" },
+    ColumnSpec { name: "speed_t0", dtype: f32_, shape: "", doc: "smoothed speed at t = 0, m/s (NaN when undefined)" },
+    ColumnSpec { name: "min_future_speed", dtype: f32_, shape: "", doc: "minimum smoothed future speed, m/s (NaN when undefined)" },
+    ColumnSpec { name: "stop_duration", dtype: f32_, shape: "", doc: "longest future stop (speed below label.stop_speed), s" },
+    ColumnSpec { name: "lane_change", dtype: bool_, shape: "", doc: "the lane sequence moves sideways (not along predecessor/successor links)" },
+    ColumnSpec { name: "nudge_offset", dtype: f32_, shape: "", doc: "largest lateral-offset change from the t = 0 lane path while heading off the lane by more than label.nudge_angle_deg, m" },
+    ColumnSpec { name: "follow_share", dtype: f32_, shape: "", doc: "share of observed future frames with a leader on the same lane path" },
+    ColumnSpec { name: "leader_track_id", dtype: utf8, shape: "", doc: "most frequent leader's TRACK_ID (empty when none)" },
+    ColumnSpec { name: "leader_gap", dtype: f32_, shape: "", doc: "mean gap to that leader, m (NaN when none)" },
+    ColumnSpec { name: "lane_sequence", dtype: list_i64, shape: "[L]", doc: "lane ids matched at t = 0 and over the future, repeats collapsed" },
+    ColumnSpec { name: "num_vectors", dtype: i32_, shape: "", doc: "V of the scene: lane pairs of this agent = V, negatives = V - positives" },
+    ColumnSpec { name: "lane_positive", dtype: list_i32, shape: "[P]", doc: "lane-decision ground truth: indices of the positive lane vectors, ascending" },
+];
+
+pub fn label_schema() -> Arc<Schema> {
+    Arc::new(arrow_schema(LABEL_COLUMNS))
+}
+
 pub fn arrow_schema(columns: &[ColumnSpec]) -> Schema {
     Schema::new(columns.iter().map(|c| Field::new(c.name, (c.dtype)(), false)).collect::<Vec<_>>())
 }

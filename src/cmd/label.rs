@@ -1,0 +1,387 @@
+//! `htkit label`: maneuver decisions and lane-decision ground truth for every agent.
+pub const USAGE: &str = "\
+Labels every agent of every scene (SPEC §4, paper Table 2): the maneuver decision S (yield +
+stop), N (yield + nudge / lane change), D (yield + decrease speed), F (following), I (ignore),
+U (track too short), with priority S > N > D > F > I, and the lane-decision ground truth (the
+lane vectors the agent's future runs over).
+
+Usage:
+    htkit label --scenes <preprocess out dir> [--out <dir>] [--config htkit.toml]
+                [--partition i/n] [--threads N]
+    htkit label --scenes <dir> --explain <scene id> [--config htkit.toml]
+
+Writes <out>/labels-NNNNN.parquet for each scenes-NNNNN.parquet (one row per agent, keyed by
+scene_id and agent_index), so relabelling with other thresholds never rewrites the scenes. The
+default <out> is <scenes>/labels. Also manifest.json (the thresholds used, the scene manifest's
+hash), summary.json (counts per class, yield share, U share, positive:negative lane pairs, per
+city), rejections.tsv. Resumable and partitionable as preprocess.
+
+--explain prints, for each agent of one scene, the quantities behind its label.
+
+Exit status: 0 every scene shard labelled; 1 some shards rejected (listed); 2 the run could
+not be done.";
+
+use clap::Args as ClapArgs;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use crate::batch::{self, Partition};
+use crate::config::Config;
+use crate::label::{Maneuver, label_scene};
+use crate::progress::Progress;
+use crate::rejection::{RejectKind, Rejection};
+use crate::scene::Scene;
+use crate::shard::labels::{LabelRow, labels_to_batch};
+use crate::shard::reader::{batch_to_scenes, column, read_batches};
+use crate::shard::schema::{LABEL_SCHEMA_VERSION, label_schema};
+use crate::shard::writer::{ParquetSink, write_atomic, writer_properties};
+
+#[derive(ClapArgs, Debug, Clone)]
+#[command(about = "Maneuver (S N D F I U) and lane-decision labels for every agent", long_about = USAGE)]
+pub struct Args {
+    /// Output directory of `htkit preprocess`
+    #[arg(long)]
+    pub scenes: PathBuf,
+    /// Output directory (default: <scenes>/labels)
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// TOML file overriding the default thresholds
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Process only shards i, i+n, ... of n
+    #[arg(long, value_parser = Partition::parse, default_value = "0/1")]
+    pub partition: Partition,
+    /// Worker threads (0: one per core)
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Print the measurements behind each agent's label in this scene, write nothing
+    #[arg(long, value_name = "SCENE_ID")]
+    pub explain: Option<String>,
+    /// No progress output, no summary on stderr
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Label counts of one city (or of all).
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct LabelStats {
+    pub scenes: usize,
+    pub agents: usize,
+    /// Agents per class, S N D F I U.
+    pub classes: BTreeMap<String, usize>,
+    pub lane_positive: u64,
+    pub lane_negative: u64,
+}
+
+impl LabelStats {
+    fn add_scene(&mut self, rows: &[LabelRow]) {
+        self.scenes += 1;
+        for r in rows {
+            self.agents += 1;
+            *self.classes.entry(r.label.maneuver.letter().to_string()).or_insert(0) += 1;
+            if r.label.maneuver != Maneuver::Unknown {
+                self.lane_positive += r.label.lane_positive.len() as u64;
+                self.lane_negative += (r.num_vectors - r.label.lane_positive.len()) as u64;
+            }
+        }
+    }
+
+    fn merge(&mut self, o: &LabelStats) {
+        self.scenes += o.scenes;
+        self.agents += o.agents;
+        for (k, v) in &o.classes {
+            *self.classes.entry(k.clone()).or_insert(0) += v;
+        }
+        self.lane_positive += o.lane_positive;
+        self.lane_negative += o.lane_negative;
+    }
+
+    fn count(&self, m: Maneuver) -> usize {
+        self.classes.get(m.letter()).copied().unwrap_or(0)
+    }
+
+    /// The summary view: counts, shares and the lane-pair balance.
+    pub fn report(&self) -> serde_json::Value {
+        let judged = self.agents - self.count(Maneuver::Unknown);
+        let yields = self.count(Maneuver::Stop) + self.count(Maneuver::Nudge) + self.count(Maneuver::Decelerate);
+        let share = |a: usize, b: usize| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+        serde_json::json!({
+            "scenes": self.scenes,
+            "agents": self.agents,
+            "classes": Maneuver::ALL.iter().map(|m| (m.letter(), self.count(*m))).collect::<BTreeMap<_, _>>(),
+            "yield_share_of_judged": share(yields, judged),
+            "unknown_share": share(self.count(Maneuver::Unknown), self.agents),
+            "lane_pairs_positive": self.lane_positive,
+            "lane_pairs_negative": self.lane_negative,
+            "negatives_per_positive": if self.lane_positive == 0 { 0.0 } else { self.lane_negative as f64 / self.lane_positive as f64 },
+        })
+    }
+}
+
+/// What a finished label shard records (`labels-NNNNN.report.json`).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct ShardReport {
+    pub shard: String,
+    pub per_city: BTreeMap<String, LabelStats>,
+    pub rejections: Vec<Rejection>,
+}
+
+fn label_name(scene_shard: &str) -> String {
+    scene_shard.replacen("scenes-", "labels-", 1)
+}
+
+/// The scene shard files listed by a preprocess manifest, in shard order.
+fn scene_shards(scenes: &Path) -> Result<(serde_json::Value, Vec<String>), String> {
+    let path = scenes.join("manifest.json");
+    let text = std::fs::read(&path)
+        .map_err(|e| format!("--scenes {}: no manifest.json ({e}); is it a `htkit preprocess` output?", scenes.display()))?;
+    let m: serde_json::Value = serde_json::from_slice(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let files = m["shards"]
+        .as_array()
+        .ok_or_else(|| format!("{}: no shard list", path.display()))?
+        .iter()
+        .filter_map(|s| s["file"].as_str().map(String::from))
+        .collect();
+    Ok((m, files))
+}
+
+fn label_rows(scene: &Scene, cfg: &Config) -> Vec<LabelRow> {
+    label_scene(scene, &cfg.label)
+        .into_iter()
+        .map(|l| LabelRow {
+            scene_id: scene.scene_id.clone(),
+            city: scene.city.clone(),
+            object_class: scene.agents[l.agent_index].class.code(),
+            num_vectors: scene.vectors.len(),
+            label: l,
+        })
+        .collect()
+}
+
+fn run_shard(scenes_dir: &Path, file: &str, out: &Path, cfg: &Config, progress: &Progress) -> ShardReport {
+    let mut report = ShardReport { shard: label_name(file), ..ShardReport::default() };
+    let path = scenes_dir.join(file);
+    let reject = |msg: String| Rejection::new(path.display().to_string(), RejectKind::BadShard, msg);
+    let result = (|| -> Result<(), Rejection> {
+        if !path.is_file() {
+            return Err(reject("scene shard missing (preprocess not finished for it?)".into()));
+        }
+        let batches = read_batches(&path).map_err(reject)?;
+        let dest = out.join(label_name(file));
+        let props = writer_properties(&label_schema(), LABEL_SCHEMA_VERSION, cfg.output.zstd_level, 100_000);
+        let mut sink = ParquetSink::create(&dest, label_schema(), props).map_err(reject)?;
+        for b in &batches {
+            let scenes = batch_to_scenes(b).map_err(reject)?;
+            let labelled: Vec<Vec<LabelRow>> = scenes.par_iter().map(|s| label_rows(s, cfg)).collect();
+            for (s, rows) in scenes.iter().zip(&labelled) {
+                report.per_city.entry(s.city.clone()).or_default().add_scene(rows);
+            }
+            let flat: Vec<LabelRow> = labelled.into_iter().flatten().collect();
+            sink.write(&labels_to_batch(&flat)).map_err(reject)?;
+            progress.inc(scenes.len() as u64);
+        }
+        let json = serde_json::to_vec_pretty(&report).map_err(|e| reject(e.to_string()))?;
+        write_atomic(&out.join(label_name(file).replace(".parquet", ".report.json")), &json).map_err(reject)?;
+        sink.finish().map_err(reject)
+    })();
+    if let Err(r) = result {
+        report.per_city.clear();
+        report.rejections.push(r);
+    }
+    report
+}
+
+fn finished(out: &Path, file: &str) -> Option<ShardReport> {
+    let name = label_name(file);
+    if !out.join(&name).is_file() {
+        return None;
+    }
+    let text = std::fs::read(out.join(name.replace(".parquet", ".report.json"))).ok()?;
+    serde_json::from_slice(&text).ok()
+}
+
+pub fn run(args: &Args) -> Result<i32, String> {
+    let cfg = Config::load(args.config.as_deref())?;
+    let pool = batch::thread_pool(args.threads)?;
+    pool.install(|| match &args.explain {
+        Some(id) => explain(&args.scenes, id, &cfg),
+        None => run_in_pool(args, &cfg, pool.current_num_threads()),
+    })
+}
+
+fn run_in_pool(args: &Args, cfg: &Config, threads: usize) -> Result<i32, String> {
+    let start = std::time::Instant::now();
+    let (scene_manifest, files) = scene_shards(&args.scenes)?;
+    let out = args.out.clone().unwrap_or_else(|| args.scenes.join("labels"));
+    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let scene_manifest_sha = batch::sha256_hex(scene_manifest.to_string().as_bytes());
+    batch::write_or_check_manifest(
+        &out,
+        &["htkit_version", "schema", "label_config", "scene_manifest_sha256"],
+        &serde_json::json!({
+            "htkit_version": env!("CARGO_PKG_VERSION"),
+            "schema": LABEL_SCHEMA_VERSION,
+            "scenes": args.scenes.display().to_string(),
+            "scene_manifest_sha256": scene_manifest_sha,
+            "label_config": cfg.label,
+            "shards": files.iter().map(|f| label_name(f)).collect::<Vec<_>>(),
+        }),
+    )?;
+    let mine: Vec<&String> = files.iter().enumerate().filter(|(i, _)| args.partition.includes(*i)).map(|(_, f)| f).collect();
+    let mut reports: BTreeMap<String, ShardReport> = BTreeMap::new();
+    let mut pending = Vec::new();
+    for f in &mine {
+        match finished(&out, f) {
+            Some(r) => {
+                reports.insert(f.to_string(), r);
+            }
+            None => pending.push(f.as_str()),
+        }
+    }
+    let skipped = reports.len();
+    let total: u64 = pending.len() as u64 * scene_manifest["shards"][0]["inputs"].as_u64().unwrap_or(1);
+    let progress = Progress::new("label", "scenes", total, args.quiet);
+    // Shards one after another; the scenes of each are labelled in parallel.
+    for f in &pending {
+        reports.insert(f.to_string(), run_shard(&args.scenes, f, &out, cfg, &progress));
+    }
+    progress.finish();
+
+    let mut all = LabelStats::default();
+    let mut per_city: BTreeMap<String, LabelStats> = BTreeMap::new();
+    let mut rejections = Vec::new();
+    for r in reports.values() {
+        for (city, s) in &r.per_city {
+            all.merge(s);
+            per_city.entry(city.clone()).or_default().merge(s);
+        }
+        rejections.extend(r.rejections.iter().cloned());
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    let labelled_now: usize = pending.iter().filter_map(|f| reports.get(*f)).flat_map(|r| r.per_city.values()).map(|s| s.scenes).sum();
+    let summary = serde_json::json!({
+        "partition": format!("{}/{}", args.partition.index, args.partition.count),
+        "shards_done": pending.len(),
+        "shards_skipped_as_finished": skipped,
+        "rejected": rejections.len(),
+        "all": all.report(),
+        "per_city": per_city.iter().map(|(c, s)| (c.clone(), s.report())).collect::<BTreeMap<_, _>>(),
+        "seconds": seconds,
+        "scenes_per_second": labelled_now as f64 / seconds.max(1e-9),
+        "threads": threads,
+        "label_config": cfg.label,
+    });
+    let suffix = args.partition.suffix();
+    write_atomic(&out.join(format!("rejections{suffix}.tsv")), batch::rejections_tsv(&rejections).as_bytes())?;
+    write_atomic(&out.join(format!("summary{suffix}.json")), &serde_json::to_vec_pretty(&summary).map_err(|e| e.to_string())?)?;
+    if !args.quiet {
+        for r in &rejections {
+            eprintln!("rejected: {r}");
+        }
+        print_stats("all", &all);
+        for (c, s) in &per_city {
+            print_stats(c, s);
+        }
+        eprintln!(
+            "label [{}/{}]: {} shards done ({} already finished), {} rejected, {:.2} s, {:.0} scenes/s -> {}",
+            args.partition.index,
+            args.partition.count,
+            pending.len(),
+            skipped,
+            rejections.len(),
+            seconds,
+            labelled_now as f64 / seconds.max(1e-9),
+            out.display()
+        );
+    }
+    Ok(if rejections.is_empty() { 0 } else { 1 })
+}
+
+fn print_stats(name: &str, s: &LabelStats) {
+    let r = s.report();
+    let classes: Vec<String> = Maneuver::ALL.iter().map(|m| format!("{} {}", m.letter(), s.count(*m))).collect();
+    eprintln!(
+        "{name:>4}: {} scenes, {} agents: {}; yield {:.1}% of judged, U {:.1}%; lane pairs 1:{:.0} positive:negative",
+        s.scenes,
+        s.agents,
+        classes.join(", "),
+        100.0 * r["yield_share_of_judged"].as_f64().unwrap_or(0.0),
+        100.0 * r["unknown_share"].as_f64().unwrap_or(0.0),
+        r["negatives_per_positive"].as_f64().unwrap_or(0.0),
+    );
+}
+
+/// Finds one scene in the shards of a preprocess output.
+pub fn find_scene(scenes: &Path, scene_id: &str) -> Result<Scene, String> {
+    let (_, files) = scene_shards(scenes)?;
+    for f in files {
+        let path = scenes.join(&f);
+        if !path.is_file() {
+            continue;
+        }
+        for b in read_batches(&path).map_err(|e| format!("{}: {e}", path.display()))? {
+            let ids = column::<arrow_array::StringArray>(&b, "scene_id")?;
+            if let Some(row) = (0..b.num_rows()).find(|&r| ids.value(r) == scene_id) {
+                let one = b.slice(row, 1);
+                return batch_to_scenes(&one)?.pop().ok_or_else(|| "empty batch".to_string());
+            }
+        }
+    }
+    Err(format!("scene `{scene_id}` is not in {}", scenes.display()))
+}
+
+fn explain(scenes: &Path, scene_id: &str, cfg: &Config) -> Result<i32, String> {
+    let scene = find_scene(scenes, scene_id)?;
+    let rows = label_rows(&scene, cfg);
+    println!(
+        "scene {} ({}), {} agents, {} lane vectors, timestamps {:.2}..{:.2} s",
+        scene.scene_id,
+        scene.city,
+        scene.agents.len(),
+        scene.vectors.len(),
+        scene.timestamps.first().copied().unwrap_or(0.0),
+        scene.timestamps.last().copied().unwrap_or(0.0)
+    );
+    println!(
+        "{:>3} {:<38} {:<6} {:<2} {:>5} {:>5} {:>6} {:>5} {:>6} {:>6}  {:<28} {:>5}  lanes",
+        "#", "track", "class", "", "hist", "fut", "v0", "vmin", "stop_s", "nudge", "leader (gap m, share)", "pos"
+    );
+    for r in &rows {
+        let m = &r.label.measured;
+        let leader = match &m.leader {
+            Some((id, gap)) => format!("{} ({gap:.1}, {:.2})", short(id), m.follow_share),
+            None => format!("- (share {:.2})", m.follow_share),
+        };
+        let lanes: Vec<String> = m.lane_sequence.iter().map(|l| l.to_string()).collect();
+        println!(
+            "{:>3} {:<38} {:<6} {:<2} {:>5} {:>5} {:>6.2} {:>5.2} {:>6.2} {:>6.2}  {:<28} {:>5}  {}{}",
+            r.label.agent_index,
+            r.label.track_id,
+            scene.agents[r.label.agent_index].class.name(),
+            r.label.maneuver.letter(),
+            m.valid_history,
+            m.valid_future,
+            m.speed_t0,
+            m.min_future_speed,
+            m.stop_duration,
+            m.nudge_offset,
+            leader,
+            r.label.lane_positive.len(),
+            lanes.join(" → "),
+            if m.lane_change { "  (lane change)" } else { "" }
+        );
+    }
+    let l = &cfg.label;
+    println!(
+        "rules: U if hist < {} or fut < {}; S stop ≥ {} s below {} m/s; N lane change or nudge > {} m at > {}°; D v0 − vmin ≥ max({}, {}·v0); F leader share ≥ {}; else I",
+        l.min_history_frames, l.min_future_frames, l.stop_duration, l.stop_speed, l.nudge_offset, l.nudge_angle_deg,
+        l.decel_min_drop, l.decel_min_ratio, l.follow_min_share
+    );
+    Ok(0)
+}
+
+fn short(id: &str) -> String {
+    if id.len() > 12 { format!("…{}", &id[id.len() - 10..]) } else { id.to_string() }
+}

@@ -1,0 +1,113 @@
+//! Label rows to and from Arrow record batches (layout: [`super::schema::LABEL_COLUMNS`]).
+
+use arrow_array::{ArrayRef, BooleanArray, Float32Array, Int8Array, Int32Array, Int64Array, RecordBatch, StringArray};
+use std::sync::Arc;
+
+use super::reader::{Nested, check_columns, column, read_batches};
+use super::schema::{LABEL_COLUMNS, label_schema};
+use super::writer::{offsets_from_counts, wrap};
+use crate::label::{AgentLabel, Maneuver};
+use std::path::Path;
+
+/// One agent's label with the scene facts stored beside it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LabelRow {
+    pub scene_id: String,
+    pub city: String,
+    pub object_class: i8,
+    pub num_vectors: usize,
+    pub label: AgentLabel,
+}
+
+pub fn labels_to_batch(rows: &[LabelRow]) -> RecordBatch {
+    let s = |f: &dyn Fn(&LabelRow) -> String| -> ArrayRef { Arc::new(StringArray::from_iter_values(rows.iter().map(f))) };
+    let f32s = |f: &dyn Fn(&LabelRow) -> f64| -> ArrayRef { Arc::new(Float32Array::from_iter_values(rows.iter().map(|r| f(r) as f32))) };
+    let i32s = |f: &dyn Fn(&LabelRow) -> usize| -> ArrayRef { Arc::new(Int32Array::from_iter_values(rows.iter().map(|r| f(r) as i32))) };
+    let bools = |f: &dyn Fn(&LabelRow) -> bool| -> ArrayRef { Arc::new(BooleanArray::from(rows.iter().map(f).collect::<Vec<_>>())) };
+    let columns: Vec<ArrayRef> = vec![
+        s(&|r| r.scene_id.clone()),
+        i32s(&|r| r.label.agent_index),
+        s(&|r| r.label.track_id.clone()),
+        s(&|r| r.city.clone()),
+        Arc::new(Int8Array::from_iter_values(rows.iter().map(|r| r.object_class))),
+        s(&|r| r.label.maneuver.letter().to_string()),
+        Arc::new(Int8Array::from_iter_values(rows.iter().map(|r| r.label.maneuver.code()))),
+        bools(&|r| r.label.maneuver.is_yield()),
+        i32s(&|r| r.label.measured.valid_history),
+        i32s(&|r| r.label.measured.valid_future),
+        f32s(&|r| r.label.measured.speed_t0),
+        f32s(&|r| r.label.measured.min_future_speed),
+        f32s(&|r| r.label.measured.stop_duration),
+        bools(&|r| r.label.measured.lane_change),
+        f32s(&|r| r.label.measured.nudge_offset),
+        f32s(&|r| r.label.measured.follow_share),
+        s(&|r| r.label.measured.leader.as_ref().map(|l| l.0.clone()).unwrap_or_default()),
+        f32s(&|r| r.label.measured.leader.as_ref().map_or(f64::NAN, |l| l.1)),
+        wrap(
+            Arc::new(Int64Array::from_iter_values(rows.iter().flat_map(|r| r.label.measured.lane_sequence.iter().copied()))),
+            offsets_from_counts(rows.iter().map(|r| r.label.measured.lane_sequence.len())),
+        ),
+        i32s(&|r| r.num_vectors),
+        wrap(
+            Arc::new(Int32Array::from_iter_values(rows.iter().flat_map(|r| r.label.lane_positive.iter().map(|&v| v as i32)))),
+            offsets_from_counts(rows.iter().map(|r| r.label.lane_positive.len())),
+        ),
+    ];
+    RecordBatch::try_new(label_schema(), columns).expect("label columns follow LABEL_COLUMNS")
+}
+
+pub fn batch_to_labels(batch: &RecordBatch) -> Result<Vec<LabelRow>, String> {
+    check_columns(batch, LABEL_COLUMNS)?;
+    let s = |n: &str| column::<StringArray>(batch, n);
+    let f = |n: &str| column::<Float32Array>(batch, n);
+    let i = |n: &str| column::<Int32Array>(batch, n);
+    let b = |n: &str| column::<BooleanArray>(batch, n);
+    let (scene_id, track, city, maneuver, leader) = (s("scene_id")?, s("track_id")?, s("city")?, s("maneuver")?, s("leader_track_id")?);
+    let (index, vh, vf, nv) = (i("agent_index")?, i("valid_history")?, i("valid_future")?, i("num_vectors")?);
+    let (sp0, smin, stop, nudge, follow, gap) =
+        (f("speed_t0")?, f("min_future_speed")?, f("stop_duration")?, f("nudge_offset")?, f("follow_share")?, f("leader_gap")?);
+    let change = b("lane_change")?;
+    let class = column::<Int8Array>(batch, "object_class")?;
+    let seq = Nested::<Int64Array>::new(batch, "lane_sequence", &[])?;
+    let pos = Nested::<Int32Array>::new(batch, "lane_positive", &[])?;
+    let mut out = Vec::with_capacity(batch.num_rows());
+    for r in 0..batch.num_rows() {
+        let m = Maneuver::from_letter(maneuver.value(r))
+            .ok_or_else(|| format!("scene {}: maneuver `{}` is not one of S N D F I U", scene_id.value(r), maneuver.value(r)))?;
+        let leader_id = leader.value(r);
+        out.push(LabelRow {
+            scene_id: scene_id.value(r).to_string(),
+            city: city.value(r).to_string(),
+            object_class: class.value(r),
+            num_vectors: nv.value(r) as usize,
+            label: AgentLabel {
+                agent_index: index.value(r) as usize,
+                track_id: track.value(r).to_string(),
+                maneuver: m,
+                measured: crate::label::Measurements {
+                    valid_history: vh.value(r) as usize,
+                    valid_future: vf.value(r) as usize,
+                    speed_t0: sp0.value(r) as f64,
+                    min_future_speed: smin.value(r) as f64,
+                    stop_duration: stop.value(r) as f64,
+                    lane_sequence: seq.row(r).map(|k| seq.values.value(seq.base(k))).collect(),
+                    lane_change: change.value(r),
+                    nudge_offset: nudge.value(r) as f64,
+                    follow_share: follow.value(r) as f64,
+                    leader: (!leader_id.is_empty()).then(|| (leader_id.to_string(), gap.value(r) as f64)),
+                },
+                lane_positive: pos.row(r).map(|k| pos.values.value(pos.base(k)) as u32).collect(),
+            },
+        });
+    }
+    Ok(out)
+}
+
+/// Reads every label row of a label shard.
+pub fn read_labels(path: &Path) -> Result<Vec<LabelRow>, String> {
+    let mut out = Vec::new();
+    for b in read_batches(path)? {
+        out.extend(batch_to_labels(&b)?);
+    }
+    Ok(out)
+}

@@ -1,0 +1,178 @@
+//! Labels on the shared real data: every agent labelled, and six real agents checked by hand
+//! against numbers recomputed here from the raw CSV rows and the map XML.
+
+mod common;
+
+use htkit::config::Config;
+use htkit::label::{AgentLabel, Maneuver, label_scene};
+use htkit::map::xml::read_city_map;
+use htkit::scene::{Scene, build_scene};
+use htkit::sequence::read_sequence;
+use std::collections::HashMap;
+use std::sync::OnceLock;
+
+fn map_file(city: &str) -> std::path::PathBuf {
+    let id = if city == "PIT" { 10314 } else { 10316 };
+    common::map_dir().join(format!("pruned_argoverse_{city}_{id}_vector_map.xml"))
+}
+
+fn scenes() -> &'static HashMap<String, (Scene, Vec<AgentLabel>)> {
+    static S: OnceLock<HashMap<String, (Scene, Vec<AgentLabel>)>> = OnceLock::new();
+    S.get_or_init(|| {
+        let cfg = Config::default();
+        let maps: HashMap<&str, _> = ["PIT", "MIA"]
+            .iter()
+            .map(|&c| (c, read_city_map(&map_file(c), c, cfg.adjacency.overlap_distance).unwrap()))
+            .collect();
+        let mut out = HashMap::new();
+        for f in htkit::batch::list_inputs(&common::csv_dir("numbered_1_to_200"), ".csv").unwrap() {
+            let seq = read_sequence(&f).unwrap();
+            let s = build_scene(&seq, "numbered_1_to_200", &maps[seq.city.as_str()], &cfg.scene, &cfg.adjacency, "t").unwrap();
+            let l = label_scene(&s, &cfg.label);
+            out.insert(seq.id.clone(), (s, l));
+        }
+        out
+    })
+}
+
+/// Raw CSV rows of one track: (timestamp, x, y), by time.
+fn raw_track(seq: &str, track: &str) -> Vec<(f64, f64, f64)> {
+    let text = std::fs::read_to_string(common::csv_dir("numbered_1_to_200").join(format!("{seq}.csv"))).unwrap();
+    let mut rows: Vec<(f64, f64, f64)> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|f| f[1] == track)
+        .map(|f| (f[0].parse().unwrap(), f[3].parse().unwrap(), f[4].parse().unwrap()))
+        .collect();
+    rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+    rows
+}
+
+/// Timestamps of the sequence (distinct, sorted).
+fn raw_times(seq: &str) -> Vec<f64> {
+    let text = std::fs::read_to_string(common::csv_dir("numbered_1_to_200").join(format!("{seq}.csv"))).unwrap();
+    let mut t: Vec<f64> = text.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
+    t.sort_by(f64::total_cmp);
+    t.dedup();
+    t
+}
+
+/// Central-difference speed over frames f-2..f+2 of a track observed at every frame.
+fn raw_speed(rows: &[(f64, f64, f64)], f: usize) -> f64 {
+    let (a, b) = (f.saturating_sub(2), (f + 2).min(rows.len() - 1));
+    ((rows[b].1 - rows[a].1).hypot(rows[b].2 - rows[a].2)) / (rows[b].0 - rows[a].0)
+}
+
+fn label<'a>(seq: &str, track: &str) -> &'a AgentLabel {
+    let (_, labels) = &scenes()[seq];
+    labels.iter().find(|l| l.track_id == track).unwrap_or_else(|| panic!("{seq}: no agent {track}"))
+}
+
+const AV: &str = "00000000-0000-0000-0000-000000000000";
+
+#[test]
+fn every_agent_of_every_scene_has_a_label() {
+    let s = scenes();
+    assert_eq!(s.len(), 194);
+    let mut counts: HashMap<Maneuver, usize> = HashMap::new();
+    for (scene, labels) in s.values() {
+        assert_eq!(labels.len(), scene.agents.len(), "{}", scene.scene_id);
+        for (i, l) in labels.iter().enumerate() {
+            assert_eq!(l.agent_index, i);
+            assert_eq!(l.track_id, scene.agents[i].track_id);
+            *counts.entry(l.maneuver).or_default() += 1;
+            assert!(l.lane_positive.iter().all(|&v| (v as usize) < scene.vectors.len()));
+            assert!(l.lane_positive.windows(2).all(|w| w[0] < w[1]));
+        }
+    }
+    // Real traffic has every class.
+    for m in Maneuver::ALL {
+        assert!(counts.get(&m).copied().unwrap_or(0) > 10, "{m:?}: {counts:?}");
+    }
+}
+
+/// Scene 1, the AGENT: slows from 14.8 to 11.0 m/s: D (a drop of 3.7 ≥ max(1.5, 0.2 · 14.8)).
+#[test]
+fn scene_1_agent_decelerates() {
+    let track = "00000000-0000-0000-0000-000000070324";
+    let raw = raw_track("1", track);
+    assert_eq!(raw.len(), 50);
+    let v0 = raw_speed(&raw, 19);
+    let vmin = (20..50).map(|f| raw_speed(&raw, f)).fold(f64::INFINITY, f64::min);
+    assert!((v0 - 14.768).abs() < 0.01 && (vmin - 11.043).abs() < 0.01, "raw v0 {v0}, vmin {vmin}");
+    let l = label("1", track);
+    assert!((l.measured.speed_t0 - v0).abs() < 1e-3 && (l.measured.min_future_speed - vmin).abs() < 1e-3);
+    assert!(v0 - vmin >= 1.5f64.max(0.2 * v0));
+    assert_eq!(l.maneuver, Maneuver::Decelerate);
+}
+
+/// Scene 1, OTHERS ...70303: the AV drives ahead of it, about 19.5 m, in every future frame: F.
+#[test]
+fn scene_1_other_follows_the_av() {
+    let me = raw_track("1", "00000000-0000-0000-0000-000000070303");
+    let av = raw_track("1", AV);
+    assert_eq!((me.len(), av.len()), (50, 50));
+    for f in [20, 35, 49] {
+        // Own heading from the displacement over the last 0.4 s; the AV ahead along it.
+        let (hx, hy) = (me[f].1 - me[f - 4].1, me[f].2 - me[f - 4].2);
+        let n = hx.hypot(hy);
+        let (dx, dy) = (av[f].1 - me[f].1, av[f].2 - me[f].2);
+        let (lon, lat) = ((dx * hx + dy * hy) / n, (dx * hy - dy * hx) / n);
+        assert!(lon > 15.0 && lon < 25.0 && lat.abs() < 1.5, "frame {f}: lon {lon}, lat {lat}");
+    }
+    let l = label("1", "00000000-0000-0000-0000-000000070303");
+    assert_eq!(l.maneuver, Maneuver::Follow);
+    assert_eq!(l.measured.follow_share, 1.0);
+    let (who, gap) = l.measured.leader.clone().unwrap();
+    assert_eq!(who, AV);
+    assert!((gap - 19.5).abs() < 0.5, "{gap}");
+}
+
+/// Scene 1, OTHERS ...70377: seen once after t = 0: U.
+#[test]
+fn scene_1_short_track_is_unknown() {
+    let t0 = raw_times("1")[19];
+    let raw = raw_track("1", "00000000-0000-0000-0000-000000070377");
+    assert_eq!(raw.iter().filter(|r| r.0 > t0).count(), 1);
+    assert_eq!(label("1", "00000000-0000-0000-0000-000000070377").maneuver, Maneuver::Unknown);
+}
+
+/// Scene 31, the AV: moves less than 5 cm over the whole future (3 s): S.
+#[test]
+fn scene_31_av_stands_still() {
+    let raw = raw_track("31", AV);
+    let moved = (raw[49].1 - raw[19].1).hypot(raw[49].2 - raw[19].2);
+    assert!(moved < 0.05, "{moved}");
+    let l = label("31", AV);
+    assert_eq!(l.maneuver, Maneuver::Stop);
+    assert!(l.measured.stop_duration > 2.9);
+}
+
+/// Scene 5, OTHERS ...60242: moves between lane 9620048 and its right neighbour 9621140 (the
+/// map's r_neighbor_id): N.
+#[test]
+fn scene_5_other_changes_lane() {
+    let xml = std::fs::read_to_string(map_file("MIA")).unwrap();
+    let way = &xml[xml.find("lane_id=\"9620048\"").unwrap()..];
+    let way = &way[..way.find("</way>").unwrap()];
+    assert!(way.contains("k=\"r_neighbor_id\" v=\"9621140\""));
+    let l = label("5", "00000000-0000-0000-0000-000000060242");
+    assert!(l.measured.lane_sequence.windows(2).any(|w| w == [9620048, 9621140]), "{:?}", l.measured.lane_sequence);
+    assert!(l.measured.lane_change);
+    assert_eq!(l.maneuver, Maneuver::Nudge);
+}
+
+/// Scene 2, the AGENT: 7.3 m/s, at least 6.1 m/s throughout, nobody ahead most of the time: I.
+#[test]
+fn scene_2_agent_ignores() {
+    let track = &scenes()["2"].0.agents[0].track_id;
+    let raw = raw_track("2", track);
+    let v0 = raw_speed(&raw, 19);
+    let vmin = (20..50).map(|f| raw_speed(&raw, f)).fold(f64::INFINITY, f64::min);
+    assert!(v0 - vmin < 1.5, "v0 {v0}, vmin {vmin}");
+    let l = label("2", track);
+    assert!(l.measured.follow_share < 0.5);
+    assert!(!l.measured.lane_change && l.measured.nudge_offset <= 1.0);
+    assert_eq!(l.maneuver, Maneuver::Ignore);
+}
