@@ -26,10 +26,18 @@ $BIN check --csv-dir "$WORK/csv" --threads "$THREADS" --quiet
 echo "--- preprocess"
 $BIN preprocess --csv-dir "$WORK/csv" --map-dir "$DATA/maps/derived_vector_maps" --out "$WORK/out" \
     --threads "$THREADS" --quiet || true
-python3 - "$WORK/out/summary.json" <<'PY'
+echo "--- label"
+/usr/bin/env time -f "label peak memory %M KiB" $BIN label --scenes "$WORK/out" --threads "$THREADS" --quiet 2> "$WORK/label.time" || true
+python3 - "$WORK/out/summary.json" "$WORK/out/labels/summary.json" "$WORK/label.time" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
+l = json.load(open(sys.argv[2]))
 print(f"preprocess: {s['scenes_written']} scenes in {s['seconds']:.2f} s = {s['sequences_per_second']:.0f} sequences/s, "
       f"peak memory {s['peak_rss_mib']:.0f} MiB, {s['threads']} threads")
+mem = open(sys.argv[3]).read().strip().splitlines()
+print(f"label: {l['all']['scenes']} scenes, {l['all']['agents']} agents in {l['seconds']:.2f} s = {l['scenes_per_second']:.0f} scenes/s"
+      + (f", {mem[-1]}" if mem else ""))
+both = s['seconds'] + l['seconds']
+print(f"preprocess + label: {s['scenes_written'] / both:.0f} sequences/s")
 PY
 du -sh "$WORK/out" | awk '{print "output size: " $1}'

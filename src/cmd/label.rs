@@ -34,7 +34,7 @@ use crate::progress::Progress;
 use crate::rejection::{RejectKind, Rejection};
 use crate::scene::Scene;
 use crate::shard::labels::{LabelRow, labels_to_batch};
-use crate::shard::reader::{batch_to_scenes, column, read_batches};
+use crate::shard::reader::{LABEL_INPUT_COLUMNS, batch_to_scenes, column, read_batches, stream_batches};
 use crate::shard::schema::{LABEL_SCHEMA_VERSION, label_schema};
 use crate::shard::writer::{ParquetSink, write_atomic, writer_properties};
 
@@ -168,12 +168,12 @@ fn run_shard(scenes_dir: &Path, file: &str, out: &Path, cfg: &Config, progress: 
         if !path.is_file() {
             return Err(reject("scene shard missing (preprocess not finished for it?)".into()));
         }
-        let batches = read_batches(&path).map_err(reject)?;
+        let batches = stream_batches(&path, cfg.output.row_group_size, Some(LABEL_INPUT_COLUMNS)).map_err(reject)?;
         let dest = out.join(label_name(file));
         let props = writer_properties(&label_schema(), LABEL_SCHEMA_VERSION, cfg.output.zstd_level, 100_000);
         let mut sink = ParquetSink::create(&dest, label_schema(), props).map_err(reject)?;
-        for b in &batches {
-            let scenes = batch_to_scenes(b).map_err(reject)?;
+        for b in batches {
+            let scenes = batch_to_scenes(&b.map_err(reject)?).map_err(reject)?;
             let labelled: Vec<Vec<LabelRow>> = scenes.par_iter().map(|s| label_rows(s, cfg)).collect();
             for (s, rows) in scenes.iter().zip(&labelled) {
                 report.per_city.entry(s.city.clone()).or_default().add_scene(rows);
@@ -243,9 +243,11 @@ fn run_in_pool(args: &Args, cfg: &Config, threads: usize) -> Result<i32, String>
     let skipped = reports.len();
     let total: u64 = pending.len() as u64 * scene_manifest["shards"][0]["inputs"].as_u64().unwrap_or(1);
     let progress = Progress::new("label", "scenes", total, args.quiet);
-    // Shards one after another; the scenes of each are labelled in parallel.
-    for f in &pending {
-        reports.insert(f.to_string(), run_shard(&args.scenes, f, &out, cfg, &progress));
+    // Shards in parallel, each streamed a row group at a time; the scenes of a row group are
+    // labelled in parallel too.
+    let done: Vec<ShardReport> = pending.par_iter().map(|f| run_shard(&args.scenes, f, &out, cfg, &progress)).collect();
+    for (f, r) in pending.iter().zip(done) {
+        reports.insert(f.to_string(), r);
     }
     progress.finish();
 
@@ -346,12 +348,15 @@ fn explain(scenes: &Path, scene_id: &str, cfg: &Config) -> Result<i32, String> {
     );
     println!(
         "{:>3} {:<38} {:<6} {:<2} {:>5} {:>5} {:>6} {:>5} {:>6} {:>6}  {:<28} {:>5}  lanes",
-        "#", "track", "class", "", "hist", "fut", "v0", "vmin", "stop_s", "nudge", "leader (gap m, share)", "pos"
+        "#", "track", "class", "", "hist", "fut", "v0", "vmin", "stop_s", "nudge", "leader #agent (gap m, share)", "pos"
     );
     for r in &rows {
         let m = &r.label.measured;
         let leader = match &m.leader {
-            Some((id, gap)) => format!("{} ({gap:.1}, {:.2})", short(id), m.follow_share),
+            Some((id, gap)) => {
+                let j = scene.agents.iter().position(|a| &a.track_id == id).map_or("?".to_string(), |j| j.to_string());
+                format!("#{j} ({gap:.1}, {:.2})", m.follow_share)
+            }
             None => format!("- (share {:.2})", m.follow_share),
         };
         let lanes: Vec<String> = m.lane_sequence.iter().map(|l| l.to_string()).collect();
@@ -382,6 +387,3 @@ fn explain(scenes: &Path, scene_id: &str, cfg: &Config) -> Result<i32, String> {
     Ok(0)
 }
 
-fn short(id: &str) -> String {
-    if id.len() > 12 { format!("…{}", &id[id.len() - 10..]) } else { id.to_string() }
-}

@@ -59,14 +59,14 @@ pub fn velocities(t: &Trajectory, half: usize) -> [Option<[f64; 2]>; FRAMES] {
 }
 
 pub fn speed(v: Option<[f64; 2]>) -> Option<f64> {
-    v.map(|v| v[0].hypot(v[1]))
+    v.map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt())
 }
 
 /// Motion heading at each observed frame: the velocity's direction while moving at least
 /// `still_speed`; while nearly still, the last heading it had while moving (or, before it first
 /// moves, the first one). None when the agent never moves.
 pub fn headings(vel: &[Option<[f64; 2]>; FRAMES], valid: &[bool; FRAMES], still_speed: f64) -> [Option<f64>; FRAMES] {
-    let moving = |f: usize| vel[f].filter(|v| v[0].hypot(v[1]) >= still_speed).map(|v| v[1].atan2(v[0]));
+    let moving = |f: usize| vel[f].filter(|v| (v[0] * v[0] + v[1] * v[1]).sqrt() >= still_speed).map(|v| v[1].atan2(v[0]));
     let first = (0..FRAMES).find_map(moving);
     let mut out = [None; FRAMES];
     let mut last = first;

@@ -120,9 +120,26 @@ impl<'a> SceneLanes<'a> {
         lanes.iter().flat_map(|l| self.lane_vectors.get(l).into_iter().flatten().copied())
     }
 
+    /// Signed lateral offset of `p` from the nearest vector of the given lanes, and that
+    /// vector's heading (nearest-first search in the R-tree, so the cost does not grow with the
+    /// number of lanes).
+    pub fn offset_from_lanes(&self, p: [f64; 2], lanes: &BTreeSet<i64>) -> Option<(f64, f64)> {
+        let best = self
+            .tree
+            .nearest_neighbor_iter(Point::new(p[0], p[1]))
+            .map(|e| e.data)
+            .find(|&v| lanes.contains(&self.lane_of(v)))?;
+        let (a, b) = self.ends[best as usize];
+        Some((signed_lateral_offset(p, a, b), self.scene.vectors[best as usize].heading as f64))
+    }
+
     /// Signed lateral offset of `p` from the nearest of `vectors` and that vector's heading.
     pub fn offset_from(&self, p: [f64; 2], vectors: &[u32]) -> Option<(f64, f64)> {
-        let best = vectors.iter().copied().min_by(|&a, &b| self.distance(p, a).total_cmp(&self.distance(p, b)).then(a.cmp(&b)))?;
+        let best = vectors
+            .iter()
+            .map(|&v| (self.distance(p, v), v))
+            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))?
+            .1;
         let (a, b) = self.ends[best as usize];
         Some((signed_lateral_offset(p, a, b), self.scene.vectors[best as usize].heading as f64))
     }

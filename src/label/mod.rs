@@ -87,7 +87,10 @@ struct AgentMotion {
     traj: Trajectory,
     vel: [Option<[f64; 2]>; FRAMES],
     heading: [Option<f64>; FRAMES],
+    /// The matched lane vector at t = 0 and in the future (history frames are not matched).
     lane: [Option<u32>; FRAMES],
+    /// Vectors within lane_match_distance aligned with the motion, frames T0.. (with distances).
+    near: Vec<Vec<(u32, f64)>>,
 }
 
 /// Labels every agent of a scene.
@@ -102,12 +105,14 @@ pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
             let vel = velocities(&traj, cfg.smoothing_half_window);
             let heading = headings(&vel, &traj.valid, cfg.still_speed);
             let mut lane = [None; FRAMES];
-            for f in 0..FRAMES {
+            let mut near = vec![Vec::new(); FRAMES - T0];
+            for f in T0..FRAMES {
                 if traj.valid[f] {
-                    lane[f] = lanes.match_vector(traj.pos[f], heading[f], cfg.lane_match_distance, match_angle);
+                    near[f - T0] = lanes.near(traj.pos[f], heading[f], cfg.lane_match_distance, match_angle);
+                    lane[f] = near[f - T0].iter().min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0))).map(|x| x.0);
                 }
             }
-            AgentMotion { traj, vel, heading, lane }
+            AgentMotion { traj, vel, heading, lane, near }
         })
         .collect();
     let mut downstream: HashMap<i64, BTreeSet<i64>> = HashMap::new();
@@ -126,14 +131,30 @@ fn label_agent(
 ) -> AgentLabel {
     let me = &motions[i];
     let t = &me.traj;
-    let match_angle = cfg.lane_match_angle_deg.to_radians();
     let n = scene.timestamps.len().min(FRAMES);
     let mut m = Measurements {
         valid_history: t.valid_in(0..HIST),
         valid_future: t.valid_in(HIST..FRAMES),
         ..Measurements::default()
     };
-    let lane_positive = lane_decision(t, &me.vel, &me.heading, lanes, cfg);
+    let same_rule = cfg.lane_decision_distance == cfg.lane_match_distance && cfg.lane_decision_angle_deg == cfg.lane_match_angle_deg;
+    let lane_positive = if same_rule {
+        // The decision rule equals the matching rule: reuse the per-frame candidates.
+        let mut out = BTreeSet::new();
+        for f in HIST..FRAMES {
+            if !t.valid[f] {
+                continue;
+            }
+            if speed(me.vel[f]).is_some_and(|s| s >= cfg.still_speed) {
+                out.extend(me.near[f - T0].iter().map(|x| x.0));
+            } else {
+                out.extend(me.lane[f]);
+            }
+        }
+        out.into_iter().collect()
+    } else {
+        lane_decision(t, &me.vel, &me.heading, lanes, cfg)
+    };
 
     m.speed_t0 = speed(me.vel[T0]).unwrap_or(f64::NAN);
     m.min_future_speed = (HIST..n).filter_map(|f| speed(me.vel[f])).fold(f64::NAN, f64::min);
@@ -163,16 +184,14 @@ fn label_agent(
     // with a vector within lane_match_distance aligned with its motion.
     if me.lane[T0].is_some() {
         let mut path = BTreeSet::new();
-        let starts = lanes.near(t.pos[T0], me.heading[T0], cfg.lane_match_distance, match_angle);
-        for (v, _) in starts {
+        for &(v, _) in &me.near[0] {
             let l = lanes.lane_of(v);
             path.extend(downstream.entry(l).or_insert_with(|| lanes.downstream(l)).iter().copied());
         }
-        let vecs: Vec<u32> = lanes.vectors_of(&path).collect();
-        if let Some((o0, _)) = lanes.offset_from(t.pos[T0], &vecs) {
+        if let Some((o0, _)) = lanes.offset_from_lanes(t.pos[T0], &path) {
             for f in HIST..n {
                 let (Some(h), true) = (me.heading[f], t.valid[f]) else { continue };
-                if let Some((o, lh)) = lanes.offset_from(t.pos[f], &vecs) {
+                if let Some((o, lh)) = lanes.offset_from_lanes(t.pos[f], &path) {
                     if heading_difference(h, lh) > cfg.nudge_angle_deg.to_radians() {
                         m.nudge_offset = m.nudge_offset.max((o - o0).abs());
                     }

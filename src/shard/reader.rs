@@ -11,6 +11,30 @@ use crate::map::TurnDirection;
 use crate::scene::{Agent, HeadingSource, LaneVector, Relations, Scene};
 use crate::sequence::{FUT, HIST, ObjectClass};
 
+/// Streams the record batches of a Parquet file, `batch_size` rows at a time, reading only
+/// the top-level `columns` when given (the others are not decoded at all).
+pub fn stream_batches(
+    path: &Path,
+    batch_size: usize,
+    columns: Option<&[&str]>,
+) -> Result<impl Iterator<Item = Result<RecordBatch, String>>, String> {
+    let file = File::open(path).map_err(|e| format!("cannot open: {e}"))?;
+    let mut builder = ParquetRecordBatchReaderBuilder::try_new(file)
+        .map_err(|e| format!("not a readable Parquet file: {e}"))?
+        .with_batch_size(batch_size);
+    if let Some(cols) = columns {
+        let schema = builder.schema().clone();
+        let mut roots = Vec::new();
+        for c in cols {
+            roots.push(schema.index_of(c).map_err(|_| format!("missing column `{c}`"))?);
+        }
+        let mask = parquet::arrow::ProjectionMask::roots(builder.parquet_schema(), roots);
+        builder = builder.with_projection(mask);
+    }
+    let reader = builder.build().map_err(|e| format!("cannot read: {e}"))?;
+    Ok(reader.map(|b| b.map_err(|e| format!("cannot decode: {e}"))))
+}
+
 /// Reads every record batch of a Parquet file.
 pub fn read_batches(path: &Path) -> Result<Vec<RecordBatch>, String> {
     let file = File::open(path).map_err(|e| format!("cannot open: {e}"))?;
@@ -125,9 +149,24 @@ impl<'a, T: 'static> Nested<'a, T> {
     }
 }
 
-/// Decodes one scene batch into scenes.
+/// The scene columns the labeller needs: everything but the agent features and the relations
+/// other than suc_1, left and right (those decode as empty).
+pub const LABEL_INPUT_COLUMNS: &[&str] = &[
+    "scene_id", "split", "sequence_id", "city", "origin_x", "origin_y", "theta", "heading_source", "timestamps",
+    "agent_track_id", "agent_class", "agent_position", "agent_history", "agent_history_valid", "agent_future",
+    "agent_future_valid", "lane_id", "lane_index", "vector_position", "vector_features", "suc_1", "left", "right",
+];
+
+/// Decodes one scene batch into scenes. A batch read with a projection may lack
+/// `agent_features` (decoded as zeros) and relation columns (decoded as empty); every other
+/// column must be there with its type.
 pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
-    check_columns(batch, SCENE_COLUMNS)?;
+    let optional = |n: &str| n == "agent_features" || n == "has_future" || crate::scene::RELATION_NAMES.contains(&n);
+    let present: Vec<&ColumnSpec> =
+        SCENE_COLUMNS.iter().filter(|c| !optional(c.name) || batch.column_by_name(c.name).is_some()).collect();
+    for c in &present {
+        check_columns(batch, std::slice::from_ref(*c))?;
+    }
     let s = |n: &str| column::<StringArray>(batch, n);
     let f = |n: &str| column::<Float64Array>(batch, n);
     let (scene_id, split, sequence_id, city, heading) =
@@ -138,7 +177,10 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
     let class = Nested::<Int8Array>::new(batch, "agent_class", &[])?;
     let hist = Nested::<Float32Array>::new(batch, "agent_history", &[HIST, 2])?;
     let hist_v = Nested::<BooleanArray>::new(batch, "agent_history_valid", &[HIST])?;
-    let feat = Nested::<Float32Array>::new(batch, "agent_features", &[HIST, 4])?;
+    let feat = batch
+        .column_by_name("agent_features")
+        .map(|_| Nested::<Float32Array>::new(batch, "agent_features", &[HIST, 4]))
+        .transpose()?;
     let fut = Nested::<Float32Array>::new(batch, "agent_future", &[FUT, 2])?;
     let fut_v = Nested::<BooleanArray>::new(batch, "agent_future_valid", &[FUT])?;
     let pos = Nested::<Float32Array>::new(batch, "agent_position", &[2])?;
@@ -146,9 +188,9 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
     let lane_index = Nested::<Int32Array>::new(batch, "lane_index", &[])?;
     let vpos = Nested::<Float32Array>::new(batch, "vector_position", &[2])?;
     let vfeat = Nested::<Float32Array>::new(batch, "vector_features", &[6])?;
-    let edges: Vec<Nested<Int32Array>> = crate::scene::RELATION_NAMES
+    let edges: Vec<Option<Nested<Int32Array>>> = crate::scene::RELATION_NAMES
         .iter()
-        .map(|n| Nested::<Int32Array>::new(batch, n, &[]))
+        .map(|n| batch.column_by_name(n).map(|_| Nested::<Int32Array>::new(batch, n, &[])).transpose())
         .collect::<Result<_, _>>()?;
 
     let mut scenes = Vec::with_capacity(batch.num_rows());
@@ -160,8 +202,8 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
         let timestamps: Vec<f64> = ts.row(r).map(|i| ts.values.value(ts.base(i))).collect();
         let mut agents = Vec::new();
         let rows = track.row(r);
-        let same = [class.row(r), hist.row(r), hist_v.row(r), feat.row(r), fut.row(r), fut_v.row(r), pos.row(r)];
-        if same.iter().any(|x| *x != rows) {
+        let same = [class.row(r), hist.row(r), hist_v.row(r), fut.row(r), fut_v.row(r), pos.row(r)];
+        if same.iter().any(|x| *x != rows) || feat.as_ref().is_some_and(|f| f.row(r) != rows) {
             return Err(bad("agent columns disagree on the number of agents".into()));
         }
         let vrows = lane_id.row(r);
@@ -183,8 +225,10 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
             for t in 0..HIST {
                 agent.history[t] = [hist.values.value(hist.base(i) + 2 * t), hist.values.value(hist.base(i) + 2 * t + 1)];
                 agent.history_valid[t] = hist_v.values.value(hist_v.base(i) + t);
-                for k in 0..4 {
-                    agent.features[t][k] = feat.values.value(feat.base(i) + 4 * t + k);
+                if let Some(feat) = &feat {
+                    for k in 0..4 {
+                        agent.features[t][k] = feat.values.value(feat.base(i) + 4 * t + k);
+                    }
                 }
             }
             for t in 0..FUT {
@@ -216,6 +260,7 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
         }
         let mut relations = Relations::default();
         for (k, e) in edges.iter().enumerate() {
+            let Some(e) = e else { continue };
             let row = e.row(r);
             if row.len() % 2 != 0 {
                 return Err(bad(format!("{} has an odd number of entries", crate::scene::RELATION_NAMES[k])));

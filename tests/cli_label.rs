@@ -1,0 +1,116 @@
+//! End-to-end runs of `htkit label` on scene shards of the shared real data.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn htkit(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_htkit")).args(args).output().expect("run htkit")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()
+}
+
+#[test]
+fn label_runs_are_complete_deterministic_partitionable_and_safe() {
+    let base = common::temp_dir("cli_label");
+    let cfg = base.join("htkit.toml");
+    std::fs::write(&cfg, "[output]\nscenes_per_shard = 50\nrow_group_size = 20\n").unwrap();
+    let scenes = base.join("scenes");
+    let o = htkit(&[
+        "preprocess", "--csv-dir", s(&common::csv_dir("numbered_1_to_200")), "--map-dir", s(&common::map_dir()),
+        "--out", s(&scenes), "--config", s(&cfg), "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let (one, two, parts) = (base.join("l1"), base.join("l2"), base.join("lp"));
+    let o = htkit(&["label", "--scenes", s(&scenes), "--out", s(&one), "--threads", "1", "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = htkit(&["label", "--scenes", s(&scenes), "--out", s(&two), "--threads", "2"]);
+    assert_eq!(o.status.code(), Some(0));
+    let printed = String::from_utf8_lossy(&o.stderr);
+    assert!(printed.contains("yield") && printed.contains("MIA") && printed.contains("PIT"), "{printed}");
+    for p in ["0/2", "1/2"] {
+        assert_eq!(htkit(&["label", "--scenes", s(&scenes), "--out", s(&parts), "--partition", p, "--quiet"]).status.code(), Some(0));
+    }
+    // One label shard per scene shard, byte-identical across threads and partitions.
+    let mut total_agents = 0;
+    for i in 0..4 {
+        let name = format!("labels-{i:05}.parquet");
+        let a = std::fs::read(one.join(&name)).unwrap();
+        assert_eq!(a, std::fs::read(two.join(&name)).unwrap(), "{name}");
+        assert_eq!(a, std::fs::read(parts.join(&name)).unwrap(), "{name}");
+        let rows = htkit::shard::labels::read_labels(&one.join(&name)).unwrap();
+        let scene_rows = htkit::shard::reader::read_scenes(&scenes.join(format!("scenes-{i:05}.parquet"))).unwrap();
+        let agents: usize = scene_rows.iter().map(|s| s.agents.len()).sum();
+        assert_eq!(rows.len(), agents, "a label for every agent of shard {i}");
+        total_agents += agents;
+    }
+    let summary = json(&one.join("summary.json"));
+    assert_eq!(summary["all"]["agents"], total_agents);
+    assert_eq!(summary["all"]["scenes"], 194);
+    let classes = &summary["all"]["classes"];
+    let sum: u64 = ["S", "N", "D", "F", "I", "U"].iter().map(|c| classes[c].as_u64().unwrap()).sum();
+    assert_eq!(sum as usize, total_agents);
+    assert!(summary["all"]["negatives_per_positive"].as_f64().unwrap() > 20.0, "strongly unbalanced lane pairs");
+    assert_eq!(json(&one.join("manifest.json"))["label_config"]["stop_speed"], 0.5);
+
+    // Resume: a lost label shard is redone, the rest skipped.
+    std::fs::remove_file(two.join("labels-00001.parquet")).unwrap();
+    let o = htkit(&["label", "--scenes", s(&scenes), "--out", s(&two), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0));
+    let summary = json(&two.join("summary.json"));
+    assert_eq!((summary["shards_done"].as_u64(), summary["shards_skipped_as_finished"].as_u64()), (Some(1), Some(3)));
+    assert_eq!(std::fs::read(two.join("labels-00001.parquet")).unwrap(), std::fs::read(one.join("labels-00001.parquet")).unwrap());
+
+    // Other thresholds into the same directory are refused; into a new one they relabel
+    // without touching the scenes.
+    std::fs::write(base.join("stop.toml"), "[label]\nstop_speed = 1.0\n").unwrap();
+    let o = htkit(&["label", "--scenes", s(&scenes), "--out", s(&one), "--config", s(&base.join("stop.toml")), "--quiet"]);
+    assert_eq!(o.status.code(), Some(2));
+    let before = std::fs::read(scenes.join("scenes-00000.parquet")).unwrap();
+    let o = htkit(&["label", "--scenes", s(&scenes), "--out", s(&base.join("l3")), "--config", s(&base.join("stop.toml")), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0));
+    assert_eq!(before, std::fs::read(scenes.join("scenes-00000.parquet")).unwrap());
+    let relabelled = json(&base.join("l3").join("summary.json"));
+    assert!(relabelled["all"]["classes"]["S"].as_u64() >= json(&one.join("summary.json"))["all"]["classes"]["S"].as_u64());
+
+    // A corrupt scene shard is rejected; the others are labelled.
+    let broken = base.join("broken");
+    std::fs::create_dir_all(&broken).unwrap();
+    for e in std::fs::read_dir(&scenes).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_file() {
+            std::fs::copy(&p, broken.join(p.file_name().unwrap())).unwrap();
+        }
+    }
+    let shard = broken.join("scenes-00002.parquet");
+    let bytes = std::fs::read(&shard).unwrap();
+    std::fs::write(&shard, &bytes[..bytes.len() / 2]).unwrap();
+    let o = htkit(&["label", "--scenes", s(&broken), "--quiet"]);
+    assert_eq!(o.status.code(), Some(1));
+    let tsv = std::fs::read_to_string(broken.join("labels").join("rejections.tsv")).unwrap();
+    assert_eq!(tsv.lines().count(), 2, "{tsv}");
+    assert!(tsv.contains("scenes-00002.parquet") && tsv.contains("bad_shard"), "{tsv}");
+    for i in [0, 1, 3] {
+        assert!(broken.join("labels").join(format!("labels-{i:05}.parquet")).is_file());
+    }
+    assert!(!broken.join("labels").join("labels-00002.parquet").exists());
+
+    // --explain: one line per agent with the quantities behind the label.
+    let o = htkit(&["label", "--scenes", s(&scenes), "--explain", "numbered_1_to_200/1"]);
+    assert_eq!(o.status.code(), Some(0));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("00000000-0000-0000-0000-000000070324   AGENT  D"), "{text}");
+    assert!(text.contains("9610329"), "lane sequence shown: {text}");
+    assert_eq!(text.lines().filter(|l| l.contains("00000000-0000-0000-0000-0000000")).count(), 6);
+    let o = htkit(&["label", "--scenes", s(&scenes), "--explain", "nope/1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("nope/1"));
+}
