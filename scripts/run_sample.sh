@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The main job on the bundled sample data:
+# The main job on the bundled sample data (preprocess, then label):
 #   scripts/run_sample.sh [DATA_DIR] [OUT_DIR]
 # DATA_DIR defaults to ../shared/data (holding argoverse1/csv/... and argoverse1/maps/...).
 # For a real Argoverse 1 download, point htkit at it directly:
@@ -21,6 +21,7 @@ for split in numbered_1_to_200 forecasting_sample; do
         --csv-dir "$DATA/argoverse1/csv/$split" \
         --map-dir "$DATA/argoverse1/maps/derived_vector_maps" \
         --out "$OUT/$split" || status=$?
+    target/release/htkit label --scenes "$OUT/$split" || status=$?
 done
-echo "scene shards in $OUT/; open them with pyarrow, polars or DuckDB (see README)"
+echo "scene shards in $OUT/<split>/, label shards in $OUT/<split>/labels/; open them with pyarrow, polars or DuckDB (see README)"
 exit $status

@@ -24,6 +24,7 @@ def shards(tmp_path_factory):
          "--map-dir", str(DATA / "maps" / "derived_vector_maps"), "--out", str(out), "--quiet"],
         check=True,
     )
+    subprocess.run([BIN, "label", "--scenes", str(out), "--quiet"], check=True)
     return out
 
 
@@ -58,3 +59,25 @@ def test_duckdb_queries_shards(shards):
     ).fetchall()
     assert [(c, n) for c, n, _ in rows] == [("MIA", 3), ("PIT", 2)]
     assert all(v > 100 for _, _, v in rows)
+
+
+def test_labels_join_scenes_in_duckdb(shards):
+    n_agents = duckdb.sql(f"select sum(len(agent_track_id)) from '{shards}/scenes-*.parquet'").fetchall()[0][0]
+    rows = duckdb.sql(
+        f"""select l.maneuver, count(*) from '{shards}/labels/labels-*.parquet' l
+            join '{shards}/scenes-*.parquet' s using (scene_id)
+            where l.agent_index < len(s.agent_track_id) and s.agent_track_id[l.agent_index + 1] = l.track_id
+            group by l.maneuver"""
+    ).fetchall()
+    assert sum(n for _, n in rows) == n_agents
+    assert {m for m, _ in rows} <= set("SNDFIU")
+
+
+def test_label_summary_and_polars(shards):
+    summary = json.loads((shards / "labels" / "summary.json").read_text())
+    df = pl.read_parquet(shards / "labels" / "*.parquet")
+    assert summary["all"]["agents"] == df.height
+    counts = dict(df.group_by("maneuver").len().iter_rows())
+    assert all(summary["all"]["classes"][k] == counts.get(k, 0) for k in "SNDFIU")
+    pos = df.filter(pl.col("maneuver") != "U").select(pl.col("lane_positive").list.len().sum()).item()
+    assert summary["all"]["lane_pairs_positive"] == pos

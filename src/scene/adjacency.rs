@@ -155,13 +155,28 @@ pub fn step_graph(map: &CityMap, lanes: &[u32]) -> StepGraph {
 }
 
 /// The vectors reachable by walks of exactly k steps, k = 1..=MAX_HOPS (boolean A^k).
-fn k_hops(step: &Csr, out: &mut [Vec<Edge>]) {
+/// `run[u]`: how many steps from u stay inside its lane in this direction (to the lane's
+/// first vector upstream, or its last downstream). Within those, the k-th hop is u ∓ k alone.
+fn k_hops(step: &Csr, run: &[u32], downstream: bool, out: &mut [Vec<Edge>]) {
+    // Mostly chains: about one edge per vector and hop.
+    for list in out.iter_mut() {
+        list.reserve(step.len() + step.len() / 8);
+    }
     let mut frontier: Vec<u32> = Vec::new();
     let mut next: Vec<u32> = Vec::new();
     for u in 0..step.len() as u32 {
+        let inside = (run[u as usize] as usize).min(MAX_HOPS);
+        for (k, list) in out.iter_mut().enumerate().take(inside) {
+            let k = k as u32 + 1;
+            list.push([u, if downstream { u + k } else { u - k }]);
+        }
+        if inside == MAX_HOPS {
+            continue;
+        }
+        // Leave the lane: walk on from its end vector through the step graph.
         frontier.clear();
-        frontier.push(u);
-        for list in out.iter_mut().take(MAX_HOPS) {
+        frontier.push(if downstream { u + inside as u32 } else { u - inside as u32 });
+        for list in out.iter_mut().skip(inside) {
             next.clear();
             for &w in &frontier {
                 next.extend_from_slice(step.neighbors(w));
@@ -184,8 +199,16 @@ pub fn relations(map: &CityMap, lanes: &[u32], vectors: &[LaneVector], cfg: &Adj
     let lay = layout(map, lanes);
     let step = step_graph(map, lanes);
     let mut rel = Relations::default();
-    k_hops(&step.up, &mut rel.edges[0..MAX_HOPS]);
-    k_hops(&step.down, &mut rel.edges[MAX_HOPS..2 * MAX_HOPS]);
+    let mut up_run = Vec::with_capacity(vectors.len());
+    let mut down_run = Vec::with_capacity(vectors.len());
+    for j in 0..lanes.len() {
+        for u in lay.first(j)..=lay.last(j) {
+            up_run.push(u - lay.first(j));
+            down_run.push(lay.last(j) - u);
+        }
+    }
+    k_hops(&step.up, &up_run, false, &mut rel.edges[0..MAX_HOPS]);
+    k_hops(&step.down, &down_run, true, &mut rel.edges[MAX_HOPS..2 * MAX_HOPS]);
 
     // left / right: the nearest vector among the neighbour lane, its predecessors and
     // successors (in the scene, other than the lane itself), kept if near and aligned.
@@ -250,7 +273,8 @@ pub fn relations(map: &CityMap, lanes: &[u32], vectors: &[LaneVector], cfg: &Adj
         (step.up.neighbors(u) == [v] && step.down.neighbors(v) == [u])
             || (step.down.neighbors(u) == [v] && step.up.neighbors(v) == [u])
     };
-    let mut overlap = merge.clone();
+    let mut overlap = Vec::with_capacity(merge.len() + 2 * vectors.len());
+    overlap.extend_from_slice(&merge);
     for (j, &li) in lanes.iter().enumerate() {
         let lane = &map.lanes[li as usize];
         for (i, u) in (lay.first(j)..=lay.last(j)).enumerate() {
