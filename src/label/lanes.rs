@@ -1,42 +1,129 @@
 //! A scene's lanes as the labeller sees them: nearest-vector matching (rstar) and the
 //! lane-level graph rebuilt from the scene's relations (petgraph).
 
-use geo::{Line, Point};
 use petgraph::graphmap::DiGraphMap;
 use petgraph::visit::{Bfs, Walker};
-use rstar::RTree;
-use rstar::primitives::GeomWithData;
 use std::collections::{BTreeSet, HashMap};
 
 use crate::geometry::{heading_difference, point_segment_distance, signed_lateral_offset};
 use crate::scene::Scene;
 
-type Entry = GeomWithData<Line<f64>, u32>;
+/// A uniform grid over the scene's lane vectors: built in one pass (no sorting), which makes it
+/// cheaper than an R-tree for the few hundred short-range queries a scene needs.
+struct SegmentGrid {
+    origin: [f64; 2],
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    /// Vector ids per cell, compressed rows.
+    offsets: Vec<u32>,
+    ids: Vec<u32>,
+}
+
+impl SegmentGrid {
+    const CELL: f64 = 4.0;
+
+    fn new(ends: &[([f64; 2], [f64; 2])]) -> Self {
+        let mut lo = [f64::INFINITY; 2];
+        let mut hi = [f64::NEG_INFINITY; 2];
+        for (a, b) in ends {
+            for k in 0..2 {
+                lo[k] = lo[k].min(a[k]).min(b[k]);
+                hi[k] = hi[k].max(a[k]).max(b[k]);
+            }
+        }
+        if ends.is_empty() {
+            lo = [0.0; 2];
+            hi = [0.0; 2];
+        }
+        // Large scenes get coarser cells so the grid stays small.
+        let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+        let cell = Self::CELL.max(extent / 256.0);
+        let nx = ((hi[0] - lo[0]) / cell) as usize + 1;
+        let ny = ((hi[1] - lo[1]) / cell) as usize + 1;
+        let mut g = SegmentGrid { origin: lo, cell, nx, ny, offsets: vec![0; nx * ny + 1], ids: Vec::new() };
+        let span = |g: &SegmentGrid, a: [f64; 2], b: [f64; 2]| {
+            let (x0, y0) = g.cell_of([a[0].min(b[0]), a[1].min(b[1])]);
+            let (x1, y1) = g.cell_of([a[0].max(b[0]), a[1].max(b[1])]);
+            (x0, y0, x1, y1)
+        };
+        for &(a, b) in ends {
+            let (x0, y0, x1, y1) = span(&g, a, b);
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    g.offsets[y * nx + x + 1] += 1;
+                }
+            }
+        }
+        for i in 1..g.offsets.len() {
+            g.offsets[i] += g.offsets[i - 1];
+        }
+        let mut fill: Vec<u32> = g.offsets[..nx * ny].to_vec();
+        g.ids = vec![0; *g.offsets.last().unwrap_or(&0) as usize];
+        for (v, &(a, b)) in ends.iter().enumerate() {
+            let (x0, y0, x1, y1) = span(&g, a, b);
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    let c = y * nx + x;
+                    g.ids[fill[c] as usize] = v as u32;
+                    fill[c] += 1;
+                }
+            }
+        }
+        g
+    }
+
+    fn cell_of(&self, p: [f64; 2]) -> (usize, usize) {
+        let x = ((p[0] - self.origin[0]) / self.cell).floor().clamp(0.0, (self.nx - 1) as f64) as usize;
+        let y = ((p[1] - self.origin[1]) / self.cell).floor().clamp(0.0, (self.ny - 1) as f64) as usize;
+        (x, y)
+    }
+
+    /// Ids of the vectors whose box meets the square of half side `r` around `p` (ascending,
+    /// no repeats).
+    fn candidates(&self, p: [f64; 2], r: f64, out: &mut Vec<u32>) {
+        out.clear();
+        let (x0, y0) = self.cell_of([p[0] - r, p[1] - r]);
+        let (x1, y1) = self.cell_of([p[0] + r, p[1] + r]);
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let c = y * self.nx + x;
+                out.extend_from_slice(&self.ids[self.offsets[c] as usize..self.offsets[c + 1] as usize]);
+            }
+        }
+        out.sort_unstable();
+        out.dedup();
+    }
+}
 
 pub struct SceneLanes<'a> {
     pub scene: &'a Scene,
-    tree: RTree<Entry>,
+    grid: SegmentGrid,
     /// Segment endpoints of each vector.
     ends: Vec<([f64; 2], [f64; 2])>,
     /// Lane-level successor links (lane ids), from the scene's 1-step relation across lanes.
     graph: DiGraphMap<i64, ()>,
     /// Lane-level left / right neighbour pairs (both orders), from the scene's left / right.
     sideways: BTreeSet<(i64, i64)>,
-    /// Vector indices of each lane.
-    lane_vectors: HashMap<i64, Vec<u32>>,
+    /// Vector index range of each lane (a scene's vectors are grouped by lane).
+    lane_vectors: HashMap<i64, std::ops::Range<u32>>,
+    /// Reused query buffer.
+    buffer: std::cell::RefCell<Vec<u32>>,
 }
 
 impl<'a> SceneLanes<'a> {
     pub fn new(scene: &'a Scene) -> Self {
         let ends: Vec<([f64; 2], [f64; 2])> = scene.vectors.iter().map(|v| v.endpoints()).collect();
-        let tree = RTree::bulk_load(
-            ends.iter().enumerate().map(|(i, &(a, b))| GeomWithData::new(Line::new(a, b), i as u32)).collect(),
-        );
+        let grid = SegmentGrid::new(&ends);
         let mut graph = DiGraphMap::new();
-        let mut lane_vectors: HashMap<i64, Vec<u32>> = HashMap::new();
-        for (i, v) in scene.vectors.iter().enumerate() {
-            graph.add_node(v.lane_id);
-            lane_vectors.entry(v.lane_id).or_default().push(i as u32);
+        let mut lane_vectors: HashMap<i64, std::ops::Range<u32>> = HashMap::new();
+        let mut start = 0usize;
+        for i in 1..=scene.vectors.len() {
+            if i == scene.vectors.len() || scene.vectors[i].lane_id != scene.vectors[start].lane_id {
+                graph.add_node(scene.vectors[start].lane_id);
+                lane_vectors.insert(scene.vectors[start].lane_id, start as u32..i as u32);
+                start = i;
+            }
         }
         let lane = |i: u32| scene.vectors[i as usize].lane_id;
         for e in scene.relations.suc(1) {
@@ -49,7 +136,7 @@ impl<'a> SceneLanes<'a> {
             sideways.insert((lane(e[0]), lane(e[1])));
             sideways.insert((lane(e[1]), lane(e[0])));
         }
-        SceneLanes { scene, tree, ends, graph, sideways, lane_vectors }
+        SceneLanes { scene, grid, ends, graph, sideways, lane_vectors, buffer: Default::default() }
     }
 
     fn distance(&self, p: [f64; 2], v: u32) -> f64 {
@@ -64,16 +151,14 @@ impl<'a> SceneLanes<'a> {
     /// Vectors within `max_distance` of `p` whose heading is within `max_angle` of `heading`
     /// (any heading when None), with their distances, ascending by vector index.
     pub fn near(&self, p: [f64; 2], heading: Option<f64>, max_distance: f64, max_angle: f64) -> Vec<(u32, f64)> {
-        let mut out: Vec<(u32, f64)> = self
-            .tree
-            .locate_within_distance(Point::new(p[0], p[1]), max_distance * max_distance)
-            .map(|e| e.data)
+        let mut ids = self.buffer.borrow_mut();
+        self.grid.candidates(p, max_distance, &mut ids);
+        ids.iter()
+            .copied()
             .filter(|&v| self.heading_ok(v, heading, max_angle))
             .map(|v| (v, self.distance(p, v)))
             .filter(|&(_, d)| d <= max_distance)
-            .collect();
-        out.sort_by_key(|x| x.0);
-        out
+            .collect()
     }
 
     /// The agent's lane vector: the nearest within `max_distance` whose heading is within
@@ -117,20 +202,34 @@ impl<'a> SceneLanes<'a> {
 
     /// The vectors of the given lanes.
     pub fn vectors_of<'s>(&'s self, lanes: &'s BTreeSet<i64>) -> impl Iterator<Item = u32> + 's {
-        lanes.iter().flat_map(|l| self.lane_vectors.get(l).into_iter().flatten().copied())
+        lanes.iter().flat_map(|l| self.lane_vectors.get(l).cloned().into_iter().flatten())
     }
 
     /// Signed lateral offset of `p` from the nearest vector of the given lanes, and that
-    /// vector's heading (nearest-first search in the R-tree, so the cost does not grow with the
-    /// number of lanes).
+    /// vector's heading: searched in growing squares of the grid, so the cost does not grow with
+    /// the number of lanes.
     pub fn offset_from_lanes(&self, p: [f64; 2], lanes: &BTreeSet<i64>) -> Option<(f64, f64)> {
-        let best = self
-            .tree
-            .nearest_neighbor_iter(Point::new(p[0], p[1]))
-            .map(|e| e.data)
-            .find(|&v| lanes.contains(&self.lane_of(v)))?;
-        let (a, b) = self.ends[best as usize];
-        Some((signed_lateral_offset(p, a, b), self.scene.vectors[best as usize].heading as f64))
+        let mut ids = self.buffer.borrow_mut();
+        let mut r = self.grid.cell;
+        let limit = self.grid.cell * (self.grid.nx.max(self.grid.ny) as f64 + 1.0);
+        loop {
+            self.grid.candidates(p, r, &mut ids);
+            let best = ids
+                .iter()
+                .copied()
+                .filter(|&v| lanes.contains(&self.lane_of(v)))
+                .map(|v| (self.distance(p, v), v))
+                .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            // A vector found within r is the nearest overall: any nearer one meets the square.
+            if let Some((_, v)) = best.filter(|&(d, _)| d <= r || r > limit) {
+                let (a, b) = self.ends[v as usize];
+                return Some((signed_lateral_offset(p, a, b), self.scene.vectors[v as usize].heading as f64));
+            }
+            if r > limit {
+                return None;
+            }
+            r *= 2.0;
+        }
     }
 
     /// Signed lateral offset of `p` from the nearest of `vectors` and that vector's heading.
@@ -148,7 +247,7 @@ impl<'a> SceneLanes<'a> {
     pub fn lateral_gap(&self, v: u32, lane: i64) -> f64 {
         let m = self.scene.vectors[v as usize].position;
         let m = [m[0] as f64, m[1] as f64];
-        let vs: Vec<u32> = self.lane_vectors.get(&lane).cloned().unwrap_or_default();
+        let vs: Vec<u32> = self.lane_vectors.get(&lane).cloned().into_iter().flatten().collect();
         self.offset_from(m, &vs).map_or(f64::INFINITY, |(o, _)| o.abs())
     }
 }
