@@ -7,9 +7,11 @@
 pub mod batch;
 pub mod cmd;
 pub mod config;
+pub mod eval;
 pub mod geometry;
 pub mod label;
 pub mod map;
+pub mod predict;
 pub mod progress;
 pub mod rejection;
 pub mod scene;

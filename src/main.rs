@@ -14,6 +14,7 @@ struct Cli {
 enum Command {
     Preprocess(cmd::preprocess::Args),
     Label(cmd::label::Args),
+    Eval(cmd::eval::Args),
     Check(cmd::check::Args),
     Schema(cmd::schema::Args),
 }
@@ -23,6 +24,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Preprocess(a) => cmd::preprocess::run(a),
         Command::Label(a) => cmd::label::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
         Command::Check(a) => cmd::check::run(a),
         Command::Schema(a) => cmd::schema::run(a),
     };

@@ -3,16 +3,18 @@ pub const USAGE: &str = "\
 Prints the machine-readable schema of a shard kind, as committed under schemas/.
 
 Usage:
-    htkit schema scene|label";
+    htkit schema scene|label|eval_agents|model
+
+`model` is the ONNX model contract (schemas/model.contract.json).";
 
 use clap::Args as ClapArgs;
 
-use crate::shard::schema::{LABEL_COLUMNS, LABEL_SCHEMA_VERSION, SCENE_COLUMNS, SCENE_SCHEMA_VERSION, schema_json};
+use crate::shard::schema::{EVAL_AGENT_COLUMNS, EVAL_AGENT_SCHEMA_VERSION, LABEL_COLUMNS, LABEL_SCHEMA_VERSION, SCENE_COLUMNS, SCENE_SCHEMA_VERSION, schema_json};
 
 #[derive(ClapArgs, Debug, Clone)]
 #[command(about = "Print a shard schema as JSON", long_about = USAGE)]
 pub struct Args {
-    /// scene or label
+    /// scene, label, eval_agents or model
     pub kind: String,
 }
 
@@ -21,7 +23,9 @@ pub fn schema_text(kind: &str) -> Result<String, String> {
     let v = match kind {
         "scene" => schema_json(SCENE_SCHEMA_VERSION, SCENE_COLUMNS),
         "label" => schema_json(LABEL_SCHEMA_VERSION, LABEL_COLUMNS),
-        other => return Err(format!("unknown schema `{other}` (expected scene or label)")),
+        "eval_agents" => schema_json(EVAL_AGENT_SCHEMA_VERSION, EVAL_AGENT_COLUMNS),
+        "model" => crate::predict::contract::contract_json(),
+        other => return Err(format!("unknown schema `{other}` (expected scene, label, eval_agents or model)")),
     };
     Ok(serde_json::to_string_pretty(&v).map_err(|e| e.to_string())? + "\n")
 }
@@ -35,10 +39,10 @@ pub fn run(args: &Args) -> Result<i32, String> {
 mod tests {
     #[test]
     fn committed_schema_files_match_the_code() {
-        for kind in ["scene", "label"] {
-            let path = format!("{}/schemas/{kind}.schema.json", env!("CARGO_MANIFEST_DIR"));
+        for (kind, file) in [("scene", "scene.schema.json"), ("label", "label.schema.json"), ("eval_agents", "eval_agents.schema.json"), ("model", "model.contract.json")] {
+            let path = format!("{}/schemas/{file}", env!("CARGO_MANIFEST_DIR"));
             let committed = std::fs::read_to_string(&path).expect("committed schema file");
-            assert_eq!(committed, super::schema_text(kind).unwrap(), "run `htkit schema {kind} > schemas/{kind}.schema.json`");
+            assert_eq!(committed, super::schema_text(kind).unwrap(), "run `htkit schema {kind} > schemas/{file}`");
         }
     }
 }

@@ -146,6 +146,34 @@ pub fn label_schema() -> Arc<Schema> {
     Arc::new(arrow_schema(LABEL_COLUMNS))
 }
 
+/// Version of the per-agent evaluation rows (`agents.parquet` of `htkit eval`).
+pub const EVAL_AGENT_SCHEMA_VERSION: &str = "htkit.eval_agents/1";
+
+fn f64_col() -> DataType {
+    DataType::Float64
+}
+
+/// One row per scored agent and run (model, noise level).
+pub const EVAL_AGENT_COLUMNS: &[ColumnSpec] = &[
+    ColumnSpec { name: "scene_id", dtype: utf8, shape: "", doc: "scene id" },
+    ColumnSpec { name: "agent_index", dtype: i32_, shape: "", doc: "agent index in the scene" },
+    ColumnSpec { name: "track_id", dtype: utf8, shape: "", doc: "TRACK_ID (empty for --predictions without scenes)" },
+    ColumnSpec { name: "model", dtype: utf8, shape: "", doc: "model name (file name, cv, cyra)" },
+    ColumnSpec { name: "noise", dtype: utf8, shape: "", doc: "clean, or the level (po=0.05, pn=0.03)" },
+    ColumnSpec { name: "ade_k1", dtype: f64_col, shape: "", doc: "K=1 ADE, m" },
+    ColumnSpec { name: "fde_k1", dtype: f64_col, shape: "", doc: "K=1 FDE, m" },
+    ColumnSpec { name: "min_ade_k6", dtype: f64_col, shape: "", doc: "K=6 minADE (ADE of the least-FDE mode), m" },
+    ColumnSpec { name: "min_fde_k6", dtype: f64_col, shape: "", doc: "K=6 minFDE, m" },
+    ColumnSpec { name: "miss_k6", dtype: bool_, shape: "", doc: "minFDE > 2.0 m" },
+    ColumnSpec { name: "brier_min_fde_k6", dtype: f64_col, shape: "", doc: "minFDE + (1 - p_best)^2" },
+    ColumnSpec { name: "true_class", dtype: utf8, shape: "", doc: "label S N D F I U (empty without labels)" },
+    ColumnSpec { name: "predicted_class", dtype: utf8, shape: "", doc: "argmax of the maneuver output (empty without one)" },
+];
+
+pub fn eval_agent_schema() -> Arc<Schema> {
+    Arc::new(arrow_schema(EVAL_AGENT_COLUMNS))
+}
+
 pub fn arrow_schema(columns: &[ColumnSpec]) -> Schema {
     Schema::new(columns.iter().map(|c| Field::new(c.name, (c.dtype)(), false)).collect::<Vec<_>>())
 }

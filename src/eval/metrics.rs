@@ -1,0 +1,360 @@
+//! The metrics of SPEC §5 as pure functions: trajectory (K = 1, K = 6 as Argoverse's
+//! `eval_forecasting`), maneuver decision and lane decision.
+
+use serde::Serialize;
+
+/// Displacement metrics of one agent.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TrajectoryScore {
+    /// K = 1: ADE / FDE of the most probable trajectory (the first on ties).
+    pub ade_k1: f64,
+    pub fde_k1: f64,
+    /// K = 6: probabilities sorted descending (stable), the top 6 kept and renormalised; the
+    /// best mode is the one of least FDE (the first on ties); minADE is that mode's ADE.
+    pub min_ade_k6: f64,
+    pub min_fde_k6: f64,
+    /// minFDE > miss threshold (2.0 m).
+    pub miss_k6: bool,
+    /// minFDE + (1 − p_best)², p_best renormalised.
+    pub brier_min_fde_k6: f64,
+    /// Index of the best K = 6 mode among the model's modes.
+    pub best_mode: usize,
+}
+
+fn ade_fde(mode: &[[f32; 2]], gt: &[[f32; 2]]) -> (f64, f64) {
+    let d: Vec<f64> = mode
+        .iter()
+        .zip(gt)
+        .map(|(p, g)| ((p[0] as f64 - g[0] as f64).powi(2) + (p[1] as f64 - g[1] as f64).powi(2)).sqrt())
+        .collect();
+    (d.iter().sum::<f64>() / d.len() as f64, *d.last().unwrap_or(&0.0))
+}
+
+/// Scores `modes` (each a trajectory of the ground truth's length) with `probabilities`
+/// against `gt`. `top_k` is 6 for the Argoverse metrics; with fewer modes, all are used.
+pub fn score_trajectory(modes: &[Vec<[f32; 2]>], probabilities: &[f32], gt: &[[f32; 2]], top_k: usize, miss_threshold: f64) -> TrajectoryScore {
+    assert_eq!(modes.len(), probabilities.len(), "one probability per mode");
+    assert!(!modes.is_empty(), "at least one mode");
+    let scores: Vec<(f64, f64)> = modes.iter().map(|m| ade_fde(m, gt)).collect();
+    // K = 1: the most probable mode, the first on ties.
+    let mut k1 = 0;
+    for (i, &p) in probabilities.iter().enumerate() {
+        if p > probabilities[k1] {
+            k1 = i;
+        }
+    }
+    // K = 6: stable descending sort by probability, keep the top_k.
+    let mut order: Vec<usize> = (0..modes.len()).collect();
+    order.sort_by(|&a, &b| probabilities[b].total_cmp(&probabilities[a]));
+    order.truncate(top_k.max(1));
+    let sum: f64 = order.iter().map(|&i| probabilities[i] as f64).sum();
+    let p_norm = |i: usize| if sum > 0.0 { probabilities[i] as f64 / sum } else { 1.0 / order.len() as f64 };
+    let mut best = order[0];
+    for &i in &order {
+        if scores[i].1 < scores[best].1 {
+            best = i;
+        }
+    }
+    let (min_ade, min_fde) = scores[best];
+    TrajectoryScore {
+        ade_k1: scores[k1].0,
+        fde_k1: scores[k1].1,
+        min_ade_k6: min_ade,
+        min_fde_k6: min_fde,
+        miss_k6: min_fde > miss_threshold,
+        brier_min_fde_k6: min_fde + (1.0 - p_norm(best)).powi(2),
+        best_mode: best,
+    }
+}
+
+/// Mean and (population) variance over agents.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct Stat {
+    pub mean: f64,
+    pub var: f64,
+}
+
+pub fn stat(values: impl Iterator<Item = f64>) -> Stat {
+    let v: Vec<f64> = values.collect();
+    if v.is_empty() {
+        return Stat { mean: f64::NAN, var: f64::NAN };
+    }
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    Stat { mean, var: v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n }
+}
+
+/// Trajectory metrics over the scored agents.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TrajectoryMetrics {
+    pub agents: usize,
+    pub ade_k1: Stat,
+    pub fde_k1: Stat,
+    pub min_ade_k6: Stat,
+    pub min_fde_k6: Stat,
+    /// Miss rate (the mean of the 0/1 misses; var is its variance).
+    pub mr_k6: Stat,
+    pub brier_min_fde_k6: Stat,
+}
+
+pub fn trajectory_metrics(scores: &[TrajectoryScore]) -> TrajectoryMetrics {
+    TrajectoryMetrics {
+        agents: scores.len(),
+        ade_k1: stat(scores.iter().map(|s| s.ade_k1)),
+        fde_k1: stat(scores.iter().map(|s| s.fde_k1)),
+        min_ade_k6: stat(scores.iter().map(|s| s.min_ade_k6)),
+        min_fde_k6: stat(scores.iter().map(|s| s.min_fde_k6)),
+        mr_k6: stat(scores.iter().map(|s| s.miss_k6 as u8 as f64)),
+        brier_min_fde_k6: stat(scores.iter().map(|s| s.brier_min_fde_k6)),
+    }
+}
+
+/// Precision, recall and F1 (0 where undefined).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct Prf {
+    pub precision: f64,
+    pub recall: f64,
+    pub f1: f64,
+    pub support: u64,
+}
+
+pub fn prf(tp: u64, fp: u64, fn_: u64) -> Prf {
+    let div = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+    let (p, r) = (div(tp, tp + fp), div(tp, tp + fn_));
+    Prf { precision: p, recall: r, f1: if p + r > 0.0 { 2.0 * p * r / (p + r) } else { 0.0 }, support: tp + fn_ }
+}
+
+/// Maneuver-decision metrics (paper Table 4). Classes 0..4 = S N D F I are judged; agents
+/// whose label is U (5) are left out and counted; a prediction may be any of the 6.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DecisionMetrics {
+    pub agents: u64,
+    pub left_out_unknown: u64,
+    /// S N D F I.
+    pub per_class: Vec<Prf>,
+    pub accuracy: f64,
+    pub macro_f1: f64,
+    /// S ∪ N ∪ D against F ∪ I.
+    pub yield_class: Prf,
+    /// confusion[true][predicted], true S..I, predicted S..U.
+    pub confusion: Vec<Vec<u64>>,
+}
+
+/// `pairs`: (true class, predicted class) per agent, codes 0..5 in the order S N D F I U.
+pub fn decision_metrics(pairs: &[(usize, usize)]) -> DecisionMetrics {
+    let mut confusion = vec![vec![0u64; 6]; 5];
+    let mut unknown = 0;
+    for &(t, p) in pairs {
+        if t >= 5 {
+            unknown += 1;
+        } else {
+            confusion[t][p.min(5)] += 1;
+        }
+    }
+    let total: u64 = confusion.iter().flatten().sum();
+    let per_class: Vec<Prf> = (0..5)
+        .map(|c| {
+            let tp = confusion[c][c];
+            let fp: u64 = (0..5).filter(|&t| t != c).map(|t| confusion[t][c]).sum();
+            let fn_: u64 = confusion[c].iter().sum::<u64>() - tp;
+            prf(tp, fp, fn_)
+        })
+        .collect();
+    let correct: u64 = (0..5).map(|c| confusion[c][c]).sum();
+    let is_yield = |c: usize| c < 3;
+    let (mut tp, mut fp, mut fn_) = (0, 0, 0);
+    for (t, row) in confusion.iter().enumerate() {
+        for (p, &n) in row.iter().enumerate() {
+            match (is_yield(t), is_yield(p)) {
+                (true, true) => tp += n,
+                (false, true) => fp += n,
+                (true, false) => fn_ += n,
+                _ => {}
+            }
+        }
+    }
+    DecisionMetrics {
+        agents: total,
+        left_out_unknown: unknown,
+        accuracy: if total == 0 { 0.0 } else { correct as f64 / total as f64 },
+        macro_f1: per_class.iter().map(|p| p.f1).sum::<f64>() / 5.0,
+        per_class,
+        yield_class: prf(tp, fp, fn_),
+        confusion,
+    }
+}
+
+/// Lane-decision metrics at a threshold, over every (agent, vector) pair.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct LaneMetrics {
+    pub pairs: u64,
+    pub true_positive: u64,
+    pub false_positive: u64,
+    pub false_negative: u64,
+    pub true_negative: u64,
+    pub precision: f64,
+    pub recall: f64,
+    pub f1: f64,
+    pub accuracy: f64,
+    /// Agents with at least one positive vector, and the share of them with at least one of
+    /// their positives predicted positive.
+    pub cases: u64,
+    pub case_recall: f64,
+}
+
+/// Accumulates lane-decision counts agent by agent.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LaneCounter {
+    tp: u64,
+    fp: u64,
+    fn_: u64,
+    tn: u64,
+    cases: u64,
+    cases_hit: u64,
+}
+
+impl LaneCounter {
+    /// One agent: predicted probabilities per vector and its positive vector indices.
+    pub fn add(&mut self, predicted: &[f32], positives: &[u32], threshold: f32) {
+        let mut is_pos = vec![false; predicted.len()];
+        for &v in positives {
+            if let Some(x) = is_pos.get_mut(v as usize) {
+                *x = true;
+            }
+        }
+        let mut hit = false;
+        for (p, &t) in predicted.iter().zip(&is_pos) {
+            match (*p >= threshold, t) {
+                (true, true) => {
+                    self.tp += 1;
+                    hit = true;
+                }
+                (true, false) => self.fp += 1,
+                (false, true) => self.fn_ += 1,
+                (false, false) => self.tn += 1,
+            }
+        }
+        if !positives.is_empty() {
+            self.cases += 1;
+            self.cases_hit += hit as u64;
+        }
+    }
+
+    pub fn merge(&mut self, o: &LaneCounter) {
+        self.tp += o.tp;
+        self.fp += o.fp;
+        self.fn_ += o.fn_;
+        self.tn += o.tn;
+        self.cases += o.cases;
+        self.cases_hit += o.cases_hit;
+    }
+
+    pub fn metrics(&self) -> LaneMetrics {
+        let p = prf(self.tp, self.fp, self.fn_);
+        let pairs = self.tp + self.fp + self.fn_ + self.tn;
+        LaneMetrics {
+            pairs,
+            true_positive: self.tp,
+            false_positive: self.fp,
+            false_negative: self.fn_,
+            true_negative: self.tn,
+            precision: p.precision,
+            recall: p.recall,
+            f1: p.f1,
+            accuracy: if pairs == 0 { 0.0 } else { (self.tp + self.tn) as f64 / pairs as f64 },
+            cases: self.cases,
+            case_recall: if self.cases == 0 { 0.0 } else { self.cases_hit as f64 / self.cases as f64 },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A straight trajectory along x ending at `end` after 3 steps.
+    fn line(end: f32) -> Vec<[f32; 2]> {
+        (1..=3).map(|t| [end * t as f32 / 3.0, 0.0]).collect()
+    }
+
+    fn gt() -> Vec<[f32; 2]> {
+        line(3.0)
+    }
+
+    #[test]
+    fn k1_takes_the_most_probable_and_the_first_on_ties() {
+        let modes = vec![line(4.0), line(6.0), line(3.0)];
+        let s = score_trajectory(&modes, &[0.4, 0.4, 0.2], &gt(), 6, 2.0);
+        // Mode 0 (first of the tied 0.4): errors 1/3, 2/3, 1 → ADE 2/3, FDE 1.
+        assert!((s.ade_k1 - 2.0 / 3.0).abs() < 1e-6 && (s.fde_k1 - 1.0).abs() < 1e-6);
+        // K = 6: mode 2 is exact.
+        assert_eq!(s.best_mode, 2);
+        assert_eq!((s.min_ade_k6, s.min_fde_k6), (0.0, 0.0));
+        // Renormalised p of mode 2 = 0.2 / 1.0: brier = 0 + 0.8².
+        assert!((s.brier_min_fde_k6 - 0.64).abs() < 1e-6);
+    }
+
+    #[test]
+    fn k6_keeps_the_six_most_probable_and_renormalises() {
+        // Seven modes: the exact one (mode 6) has the lowest probability and is dropped.
+        let mut modes: Vec<Vec<[f32; 2]>> = (0..6).map(|i| line(5.0 + i as f32)).collect();
+        modes.push(line(3.0));
+        let probs = [0.3, 0.2, 0.15, 0.1, 0.1, 0.1, 0.05];
+        let s = score_trajectory(&modes, &probs, &gt(), 6, 2.0);
+        assert_eq!(s.best_mode, 0, "mode 6 is outside the top 6");
+        assert!((s.min_fde_k6 - 2.0).abs() < 1e-6);
+        // A miss is minFDE > 2.0: exactly 2.0 is not a miss.
+        assert!(!s.miss_k6);
+        // p_best = 0.3 / 0.95.
+        assert!((s.brier_min_fde_k6 - (2.0 + (1.0 - 0.3f64 / 0.95).powi(2))).abs() < 1e-6);
+        // Ties in FDE: the first in probability order wins.
+        let tie = score_trajectory(&[line(5.0), line(1.0)], &[0.2, 0.8], &gt(), 6, 2.0);
+        assert_eq!(tie.best_mode, 1, "FDE 2 both; mode 1 comes first by probability");
+    }
+
+    #[test]
+    fn fewer_modes_than_k_use_them_all() {
+        let s = score_trajectory(&[line(5.5)], &[0.7], &gt(), 6, 2.0);
+        assert_eq!(s.best_mode, 0);
+        assert!((s.min_fde_k6 - 2.5).abs() < 1e-6 && s.miss_k6);
+        assert!((s.brier_min_fde_k6 - 2.5).abs() < 1e-6, "one mode renormalises to p = 1");
+        assert_eq!((s.ade_k1, s.fde_k1), (s.min_ade_k6, s.min_fde_k6));
+    }
+
+    #[test]
+    fn mean_and_variance() {
+        let s = stat([1.0, 2.0, 3.0, 4.0].into_iter());
+        assert_eq!((s.mean, s.var), (2.5, 1.25));
+    }
+
+    #[test]
+    fn decision_metrics_by_hand() {
+        // true S S N D F I I U; predicted S N N S F F I I
+        let pairs = [(0, 0), (0, 1), (1, 1), (2, 0), (3, 3), (4, 3), (4, 4), (5, 4)];
+        let d = decision_metrics(&pairs);
+        assert_eq!((d.agents, d.left_out_unknown), (7, 1));
+        assert!((d.accuracy - 4.0 / 7.0).abs() < 1e-12);
+        // S: tp 1, fp 1 (the D), fn 1 → P 0.5, R 0.5.
+        assert_eq!((d.per_class[0].precision, d.per_class[0].recall), (0.5, 0.5));
+        // D: never predicted right → 0.
+        assert_eq!(d.per_class[2].f1, 0.0);
+        // Yield: S S N D are predicted S N N S (all yield), F I I are predicted F F I (none).
+        assert_eq!((d.yield_class.precision, d.yield_class.recall), (1.0, 1.0));
+        assert_eq!(d.confusion[4], [0, 0, 0, 1, 1, 0]);
+        let f1 = [0.5, 2.0 / 3.0, 0.0, 2.0 / 3.0, 2.0 / 3.0];
+        assert!((d.macro_f1 - f1.iter().sum::<f64>() / 5.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn lane_metrics_by_hand() {
+        let mut c = LaneCounter::default();
+        c.add(&[0.9, 0.5, 0.1, 0.0], &[0, 2], 0.5); // tp 1 (v0), fp 1 (v1), fn 1 (v2), tn 1
+        c.add(&[0.2, 0.2, 0.2, 0.2], &[3], 0.5); // fn 1, tn 3: a case missed
+        c.add(&[0.0, 0.0, 0.0, 0.0], &[], 0.5); // tn 4, not a case
+        let m = c.metrics();
+        assert_eq!((m.true_positive, m.false_positive, m.false_negative, m.true_negative), (1, 1, 2, 8));
+        assert_eq!((m.precision, m.recall), (0.5, 1.0 / 3.0));
+        assert!((m.accuracy - 9.0 / 12.0).abs() < 1e-12);
+        assert_eq!((m.cases, m.case_recall), (2, 0.5));
+    }
+}

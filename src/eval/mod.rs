@@ -1,0 +1,4 @@
+//! Scoring: metrics (pure), input noise, and the report writers.
+pub mod metrics;
+pub mod noise;
+pub mod report;

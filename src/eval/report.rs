@@ -1,0 +1,185 @@
+//! Report writers: the Markdown tables (paper Tables 3–5) and the noise plot (paper Figure 6).
+
+use serde::Serialize;
+
+use super::metrics::{DecisionMetrics, LaneMetrics, TrajectoryMetrics};
+use super::noise::Noise;
+
+/// One evaluated (model, noise level).
+#[derive(Debug, Clone, Serialize)]
+pub struct RunResult {
+    pub model: String,
+    pub noise: Option<Noise>,
+    pub scenes: usize,
+    pub trajectory: TrajectoryMetrics,
+    pub left_out_partial_future: u64,
+    pub decision: Option<DecisionMetrics>,
+    pub lane: Option<LaneMetrics>,
+    pub corrupted_frames: u64,
+    pub observed_frames: u64,
+    pub corrupted_share: f64,
+    pub seconds: f64,
+    pub inference_seconds: f64,
+    pub scenes_per_second: f64,
+}
+
+impl RunResult {
+    pub fn level(&self) -> String {
+        self.noise.map_or("clean".to_string(), |n| n.label())
+    }
+}
+
+fn f(x: f64) -> String {
+    if x.is_nan() { "–".into() } else { format!("{x:.4}") }
+}
+
+/// The Markdown report.
+pub fn markdown(results: &[RunResult], header: &str) -> String {
+    let mut s = String::new();
+    s.push_str("# htkit evaluation report\n\n");
+    s.push_str(header);
+    s.push_str("\n\n## Trajectory (paper Table 3 layout)\n\n");
+    s.push_str("| model | noise | agents | K=1 ADE | K=1 FDE | K=6 minADE | K=6 minFDE | K=6 MR | K=6 brier-minFDE |\n");
+    s.push_str("| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    for r in results {
+        let t = &r.trajectory;
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            r.model,
+            r.level(),
+            t.agents,
+            f(t.ade_k1.mean),
+            f(t.fde_k1.mean),
+            f(t.min_ade_k6.mean),
+            f(t.min_fde_k6.mean),
+            f(t.mr_k6.mean),
+            f(t.brier_min_fde_k6.mean)
+        ));
+    }
+    let clean: Vec<&RunResult> = results.iter().filter(|r| r.noise.is_none()).collect();
+    if clean.iter().any(|r| r.decision.is_some()) {
+        s.push_str("\n## Maneuver decision (paper Table 4 layout)\n\n");
+        s.push_str("| model | class | precision | recall | F1 | support |\n| --- | --- | --- | --- | --- | --- |\n");
+        for r in &clean {
+            let Some(d) = &r.decision else { continue };
+            for (c, p) in ["S", "N", "D", "F", "I"].iter().zip(&d.per_class) {
+                s.push_str(&format!("| {} | {c} | {} | {} | {} | {} |\n", r.model, f(p.precision), f(p.recall), f(p.f1), p.support));
+            }
+            let y = &d.yield_class;
+            s.push_str(&format!("| {} | yield (S∪N∪D) | {} | {} | {} | {} |\n", r.model, f(y.precision), f(y.recall), f(y.f1), y.support));
+            s.push_str(&format!(
+                "| {} | accuracy {} · macro F1 {} · {} agents ({} U left out) | | | | |\n",
+                r.model,
+                f(d.accuracy),
+                f(d.macro_f1),
+                d.agents,
+                d.left_out_unknown
+            ));
+        }
+        s.push_str("\nConfusion matrices (rows true S N D F I, columns predicted S N D F I U):\n\n");
+        for r in &clean {
+            let Some(d) = &r.decision else { continue };
+            s.push_str(&format!("- {}: {:?}\n", r.model, d.confusion));
+        }
+        s.push_str("\n## Lane decision (threshold 0.5)\n\n| model | precision | recall | F1 | accuracy | case-level recall | pairs |\n| --- | --- | --- | --- | --- | --- | --- |\n");
+        for r in &clean {
+            let Some(l) = &r.lane else { continue };
+            s.push_str(&format!("| {} | {} | {} | {} | {} | {} | {} |\n", r.model, f(l.precision), f(l.recall), f(l.f1), f(l.accuracy), f(l.case_recall), l.pairs));
+        }
+    }
+    if results.iter().any(|r| r.noise.is_some()) {
+        s.push_str("\n## Noise robustness (paper Table 5 layout: mean / variance)\n\n");
+        s.push_str("| model | level | corrupted | K=1 minADE | K=1 minFDE | K=6 minADE | K=6 minFDE |\n| --- | --- | --- | --- | --- | --- | --- |\n");
+        for r in results {
+            let t = &r.trajectory;
+            let mv = |x: &super::metrics::Stat| format!("{} / {}", f(x.mean), f(x.var));
+            s.push_str(&format!(
+                "| {} | {} | {:.2}% | {} | {} | {} | {} |\n",
+                r.model,
+                r.level(),
+                100.0 * r.corrupted_share,
+                mv(&t.ade_k1),
+                mv(&t.fde_k1),
+                mv(&t.min_ade_k6),
+                mv(&t.min_fde_k6)
+            ));
+        }
+        s.push_str("\nPlot of the K=6 minFDE increment and increment ratio against p: `noise.svg`.\n");
+    }
+    s
+}
+
+/// Series of (p, K=6 minFDE increment, increment ratio) per (model, noise kind), baseline p=0.
+pub fn increments(results: &[RunResult]) -> Vec<(String, Vec<(f64, f64, f64)>)> {
+    let mut out: Vec<(String, Vec<(f64, f64, f64)>)> = Vec::new();
+    let models: Vec<&str> = {
+        let mut m: Vec<&str> = results.iter().map(|r| r.model.as_str()).collect();
+        m.dedup();
+        m
+    };
+    for model in models {
+        let Some(base) = results.iter().find(|r| r.model == model && r.noise.is_none()) else { continue };
+        let b = base.trajectory.min_fde_k6.mean;
+        for kind in [super::noise::NoiseKind::Po, super::noise::NoiseKind::Pn] {
+            let mut pts: Vec<(f64, f64, f64)> = vec![(0.0, 0.0, 0.0)];
+            for r in results.iter().filter(|r| r.model == model && r.noise.is_some_and(|n| n.kind == kind)) {
+                let d = r.trajectory.min_fde_k6.mean - b;
+                pts.push((r.noise.map_or(0.0, |n| n.p), d, if b > 0.0 { d / b } else { 0.0 }));
+            }
+            if pts.len() > 1 {
+                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                out.push((format!("{model} {}", kind.name()), pts));
+            }
+        }
+    }
+    out
+}
+
+/// The Figure 6 plot as SVG: two panels (increment in m, increment ratio in %) against p.
+pub fn noise_svg(series: &[(String, Vec<(f64, f64, f64)>)]) -> String {
+    const W: f64 = 420.0;
+    const H: f64 = 300.0;
+    const M: f64 = 50.0;
+    let colors = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"];
+    let pmax = series.iter().flat_map(|s| s.1.iter().map(|p| p.0)).fold(0.0f64, f64::max).max(1e-9);
+    let mut svg = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n",
+        2.0 * W,
+        H + 40.0
+    );
+    for (panel, (title, pick)) in [("K=6 minFDE increment (m)", 1usize), ("increment ratio (%)", 2usize)].iter().enumerate() {
+        let ox = panel as f64 * W;
+        let val = |p: &(f64, f64, f64)| if *pick == 1 { p.1 } else { 100.0 * p.2 };
+        let ymax = series.iter().flat_map(|s| s.1.iter().map(val)).fold(0.0f64, f64::max);
+        let ymin = series.iter().flat_map(|s| s.1.iter().map(val)).fold(0.0f64, f64::min);
+        let span = (ymax - ymin).max(1e-9);
+        let x = |p: f64| ox + M + (W - 1.5 * M) * p / pmax;
+        let y = |v: f64| H - M + 10.0 - (H - 1.5 * M) * (v - ymin) / span;
+        svg.push_str(&format!(
+            "<text x=\"{}\" y=\"20\" text-anchor=\"middle\" font-weight=\"bold\">{title}</text>\n<line x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"black\"/>\n<line x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"black\"/>\n",
+            ox + W / 2.0,
+            x(0.0), y(ymin), x(pmax), y(ymin),
+            x(0.0), y(ymin), x(0.0), y(ymax)
+        ));
+        for i in 0..=4 {
+            let p = pmax * i as f64 / 4.0;
+            let v = ymin + span * i as f64 / 4.0;
+            svg.push_str(&format!("<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{p:.3}</text>\n", x(p), y(ymin) + 16.0));
+            svg.push_str(&format!("<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{v:.2}</text>\n", x(0.0) - 4.0, y(v) + 4.0));
+        }
+        svg.push_str(&format!("<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">p</text>\n", ox + W / 2.0, H + 20.0));
+        for (i, (name, pts)) in series.iter().enumerate() {
+            let c = colors[i % colors.len()];
+            let path: Vec<String> = pts.iter().map(|p| format!("{:.1},{:.1}", x(p.0), y(val(p)))).collect();
+            svg.push_str(&format!("<polyline fill=\"none\" stroke=\"{c}\" stroke-width=\"2\" points=\"{}\"/>\n", path.join(" ")));
+            for p in pts {
+                svg.push_str(&format!("<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"3\" fill=\"{c}\"/>\n", x(p.0), y(val(p))));
+            }
+            if panel == 0 {
+                svg.push_str(&format!("<text x=\"{}\" y=\"{}\" fill=\"{c}\">{name}</text>\n", ox + M + 10.0, 40.0 + 14.0 * i as f64));
+            }
+        }
+    }
+    svg.push_str("</svg>\n");
+    svg
+}

@@ -1,0 +1,100 @@
+//! Predictors: the model contract's inputs built from a scene, and what a model returns.
+//! Built-in baselines (`cv`, `cyra`) and ONNX models go through the same [`Predictor`] trait,
+//! so every report can carry a baseline row computed exactly like the model's.
+
+pub mod baselines;
+pub mod contract;
+pub mod onnx;
+
+use crate::scene::{Agent, Scene};
+use contract::HORIZON;
+
+/// The contract's inputs of one scene, as flat row-major buffers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelInput {
+    pub num_agents: usize,
+    pub num_vectors: usize,
+    /// [A, 20, 4]
+    pub agent_features: Vec<f32>,
+    /// [A, 2]
+    pub agent_positions: Vec<f32>,
+    /// [V, 6]
+    pub lane_features: Vec<f32>,
+    /// [V, 2]
+    pub lane_positions: Vec<f32>,
+    /// 16 edge lists [E, 2], in RELATION_NAMES order.
+    pub edges: Vec<Vec<i64>>,
+}
+
+impl ModelInput {
+    /// The inputs of a scene whose agents may have been altered (noise): `agents` replaces the
+    /// scene's own.
+    pub fn new(scene: &Scene, agents: &[Agent]) -> ModelInput {
+        ModelInput {
+            num_agents: agents.len(),
+            num_vectors: scene.vectors.len(),
+            agent_features: agents.iter().flat_map(|a| a.features.into_iter().flatten()).collect(),
+            agent_positions: agents.iter().flat_map(|a| a.position).collect(),
+            lane_features: scene.vectors.iter().flat_map(|v| v.features()).collect(),
+            lane_positions: scene.vectors.iter().flat_map(|v| v.position).collect(),
+            edges: scene
+                .relations
+                .edges
+                .iter()
+                .map(|list| list.iter().flat_map(|e| [e[0] as i64, e[1] as i64]).collect())
+                .collect(),
+        }
+    }
+
+    /// a_t of agent `a` at history frame `t`.
+    pub fn feature(&self, a: usize, t: usize) -> [f32; 4] {
+        let b = (a * 20 + t) * 4;
+        [self.agent_features[b], self.agent_features[b + 1], self.agent_features[b + 2], self.agent_features[b + 3]]
+    }
+
+    pub fn position(&self, a: usize) -> [f32; 2] {
+        [self.agent_positions[2 * a], self.agent_positions[2 * a + 1]]
+    }
+}
+
+/// A model's outputs for one scene, as flat row-major buffers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prediction {
+    pub num_agents: usize,
+    pub num_modes: usize,
+    pub num_vectors: usize,
+    /// [A, K, 30, 2]
+    pub trajectories: Vec<f32>,
+    /// [A, K]
+    pub probabilities: Vec<f32>,
+    /// [A, 6] (S N D F I U); empty when the predictor makes no decisions.
+    pub maneuver: Vec<f32>,
+    /// [A, V]; empty when the predictor makes no lane decisions.
+    pub lane: Vec<f32>,
+}
+
+impl Prediction {
+    /// Mode `k` of agent `a`: 30 points.
+    pub fn trajectory(&self, a: usize, k: usize) -> impl Iterator<Item = [f32; 2]> + '_ {
+        let b = (a * self.num_modes + k) * HORIZON * 2;
+        (0..HORIZON).map(move |t| [self.trajectories[b + 2 * t], self.trajectories[b + 2 * t + 1]])
+    }
+
+    pub fn probabilities(&self, a: usize) -> &[f32] {
+        &self.probabilities[a * self.num_modes..(a + 1) * self.num_modes]
+    }
+
+    pub fn maneuver(&self, a: usize) -> Option<&[f32]> {
+        (!self.maneuver.is_empty()).then(|| &self.maneuver[a * 6..(a + 1) * 6])
+    }
+
+    pub fn lane(&self, a: usize) -> Option<&[f32]> {
+        (!self.lane.is_empty()).then(|| &self.lane[a * self.num_vectors..(a + 1) * self.num_vectors])
+    }
+}
+
+/// Anything that turns a scene's inputs into a prediction.
+pub trait Predictor: Send {
+    fn name(&self) -> String;
+    fn predict(&mut self, input: &ModelInput) -> Result<Prediction, String>;
+}

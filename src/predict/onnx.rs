@@ -1,0 +1,220 @@
+//! ONNX models through ONNX Runtime (`ort`, loaded dynamically: no build step downloads
+//! anything). The shared library is `ORT_DYLIB_PATH` when set, else the one of the PyPI
+//! `onnxruntime` wheel: in the repository's `.venv`, or wherever `python3` imports it from.
+
+use ort::environment::Environment;
+use ort::session::Session;
+use ort::value::{Tensor, ValueType};
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use super::contract::{self, HORIZON, INPUTS, OUTPUTS};
+use super::{ModelInput, Prediction, Predictor};
+
+/// Candidate locations of `libonnxruntime.so*`, in order.
+pub fn library_candidates() -> Vec<PathBuf> {
+    let mut dirs: Vec<PathBuf> = Vec::new();
+    if let Ok(exe) = std::env::current_exe() {
+        if let Some(d) = exe.parent() {
+            dirs.push(d.to_path_buf());
+            // target/{debug,release}/htkit → the repository's .venv
+            for up in d.ancestors().skip(1).take(3) {
+                dirs.extend(venv_capi(&up.join(".venv")));
+            }
+        }
+    }
+    if let Ok(cwd) = std::env::current_dir() {
+        dirs.extend(venv_capi(&cwd.join(".venv")));
+    }
+    if let Ok(out) = std::process::Command::new("python3")
+        .args(["-c", "import onnxruntime, os; print(os.path.dirname(onnxruntime.__file__))"])
+        .output()
+    {
+        if out.status.success() {
+            let d = String::from_utf8_lossy(&out.stdout).trim().to_string();
+            dirs.push(PathBuf::from(d).join("capi"));
+        }
+    }
+    let mut libs = Vec::new();
+    for d in dirs {
+        let Ok(entries) = std::fs::read_dir(&d) else { continue };
+        let mut found: Vec<PathBuf> = entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("libonnxruntime.so")))
+            .collect();
+        found.sort();
+        libs.extend(found);
+    }
+    libs
+}
+
+fn venv_capi(venv: &Path) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(venv.join("lib")) else { return Vec::new() };
+    entries
+        .filter_map(|e| e.ok().map(|e| e.path().join("site-packages/onnxruntime/capi")))
+        .filter(|p| p.is_dir())
+        .collect()
+}
+
+/// The process-wide ONNX Runtime environment (ort allows one per process).
+pub fn environment() -> Result<&'static Environment, String> {
+    static ENV: OnceLock<Result<Environment, String>> = OnceLock::new();
+    ENV.get_or_init(|| {
+        let lib = match std::env::var_os("ORT_DYLIB_PATH") {
+            Some(p) => PathBuf::from(p),
+            None => library_candidates().into_iter().next().ok_or_else(|| {
+                "ONNX Runtime not found: set ORT_DYLIB_PATH to libonnxruntime.so, or install it with \
+                 `scripts/setup_python.sh` (the pinned `onnxruntime` wheel in .venv)"
+                    .to_string()
+            })?,
+        };
+        let builder = ort::init_from(&lib).map_err(|e| format!("cannot load ONNX Runtime from {}: {e}", lib.display()))?;
+        builder.with_name("htkit").build().map_err(|e| format!("cannot start ONNX Runtime ({}): {e}", lib.display()))
+    })
+    .as_ref()
+    .map_err(|e| e.clone())
+}
+
+/// An ONNX model file checked against the contract; sessions are made per worker thread.
+pub struct OnnxModel {
+    pub path: PathBuf,
+    bytes: Vec<u8>,
+}
+
+fn shape_text(t: &ValueType) -> String {
+    match t {
+        ValueType::Tensor { ty, shape, .. } => {
+            let dims: Vec<String> = shape.iter().map(|d| if *d < 0 { "?".into() } else { d.to_string() }).collect();
+            format!("{ty:?}[{}]", dims.join(", "))
+        }
+        other => format!("{other:?}"),
+    }
+}
+
+fn spec_text(s: &contract::TensorSpec) -> String {
+    format!("{} {}[{}]", s.name, s.dtype, s.shape.join(", "))
+}
+
+impl OnnxModel {
+    /// Reads the file and checks its input and output names (and any fixed dimensions) against
+    /// the contract, naming what was expected and what was found.
+    pub fn open(path: &Path) -> Result<OnnxModel, String> {
+        let bytes = std::fs::read(path).map_err(|e| format!("model {}: cannot read: {e}", path.display()))?;
+        let model = OnnxModel { path: path.to_path_buf(), bytes };
+        let session = model.session()?;
+        let found_in: Vec<String> = session.inputs().iter().map(|o| format!("{} {}", o.name(), shape_text(o.dtype()))).collect();
+        let found_out: Vec<String> = session.outputs().iter().map(|o| format!("{} {}", o.name(), shape_text(o.dtype()))).collect();
+        let mismatch = |what: &str, detail: String| {
+            let want_in: Vec<String> = INPUTS.iter().map(spec_text).collect();
+            let want_out: Vec<String> = OUTPUTS.iter().map(spec_text).collect();
+            format!(
+                "model {} does not follow the contract (schemas/model.contract.json): {what}: {detail}\n  expected inputs:  {}\n  found inputs:     {}\n  expected outputs: {}\n  found outputs:    {}",
+                path.display(),
+                want_in.join("; "),
+                found_in.join("; "),
+                want_out.join("; "),
+                found_out.join("; ")
+            )
+        };
+        let names_in: Vec<&str> = session.inputs().iter().map(|o| o.name()).collect();
+        let names_out: Vec<&str> = session.outputs().iter().map(|o| o.name()).collect();
+        let missing_in: Vec<&str> = INPUTS.iter().map(|s| s.name).filter(|n| !names_in.contains(n)).collect();
+        let extra_in: Vec<&str> = names_in.iter().copied().filter(|n| !INPUTS.iter().any(|s| s.name == *n)).collect();
+        if !missing_in.is_empty() || !extra_in.is_empty() {
+            return Err(mismatch("inputs", format!("missing {missing_in:?}, unexpected {extra_in:?}")));
+        }
+        let missing_out: Vec<&str> = OUTPUTS.iter().map(|s| s.name).filter(|n| !names_out.contains(n)).collect();
+        if !missing_out.is_empty() {
+            return Err(mismatch("outputs", format!("missing {missing_out:?}")));
+        }
+        for o in session.outputs().iter().chain(session.inputs()) {
+            let Some(spec) = OUTPUTS.iter().chain(INPUTS).find(|s| s.name == o.name()) else { continue };
+            if let ValueType::Tensor { shape, .. } = o.dtype() {
+                let ok = shape.len() == spec.shape.len()
+                    && shape.iter().zip(spec.shape).all(|(d, s)| *d < 0 || s.parse::<i64>().map_or(true, |n| n == *d));
+                if !ok {
+                    return Err(mismatch(&format!("`{}`", o.name()), format!("shape {}, expected {}", shape_text(o.dtype()), spec_text(spec))));
+                }
+            }
+        }
+        Ok(model)
+    }
+
+    pub fn session(&self) -> Result<Session, String> {
+        let env = environment()?;
+        let err = |e: String| format!("model {}: {e}", self.path.display());
+        Session::builder(env)
+            .map_err(|e| err(e.to_string()))?
+            .with_intra_threads(1)
+            .map_err(|e| err(e.to_string()))?
+            .commit_from_memory(&self.bytes)
+            .map_err(|e| err(e.to_string()))
+    }
+
+    pub fn predictor(&self) -> Result<OnnxPredictor, String> {
+        Ok(OnnxPredictor { name: self.path.display().to_string(), session: self.session()? })
+    }
+}
+
+/// One session of a model (not shared between threads).
+pub struct OnnxPredictor {
+    name: String,
+    session: Session,
+}
+
+impl Predictor for OnnxPredictor {
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+
+    fn predict(&mut self, input: &ModelInput) -> Result<Prediction, String> {
+        let (a, v) = (input.num_agents, input.num_vectors);
+        let e = |e: ort::Error| format!("model {}: {e}", self.name);
+        let mut feeds: Vec<(String, ort::session::SessionInputValue<'_>)> = vec![
+            (contract::AGENT_FEATURES.into(), Tensor::from_array(([a, 20, 4], input.agent_features.clone())).map_err(e)?.into()),
+            (contract::AGENT_POSITIONS.into(), Tensor::from_array(([a, 2], input.agent_positions.clone())).map_err(e)?.into()),
+            (contract::LANE_FEATURES.into(), Tensor::from_array(([v, 6], input.lane_features.clone())).map_err(e)?.into()),
+            (contract::LANE_POSITIONS.into(), Tensor::from_array(([v, 2], input.lane_positions.clone())).map_err(e)?.into()),
+        ];
+        for (name, edges) in crate::scene::RELATION_NAMES.iter().zip(&input.edges) {
+            feeds.push((name.to_string(), Tensor::from_array(([edges.len() / 2, 2], edges.clone())).map_err(e)?.into()));
+        }
+        let name = self.name.clone();
+        let outputs = self.session.run(feeds).map_err(|x| format!("model {name}: inference failed: {x}"))?;
+        let get = |n: &str| -> Result<(Vec<i64>, Vec<f32>), String> {
+            let (shape, data) = outputs[n]
+                .try_extract_tensor::<f32>()
+                .map_err(|x| format!("model {name}: output `{n}` is not a float32 tensor: {x}"))?;
+            Ok((shape.iter().copied().collect(), data.to_vec()))
+        };
+        let (ts, traj) = get(contract::TRAJECTORIES)?;
+        let (ps, prob) = get(contract::PROBABILITIES)?;
+        let (ms, man) = get(contract::MANEUVER_PROBABILITIES)?;
+        let (ls, lane) = get(contract::LANE_PROBABILITIES)?;
+        let k = ts.get(1).copied().unwrap_or(0);
+        let bad = |n: &str, found: &[i64], want: String| {
+            Err(format!("model {name}: output `{n}` has shape {found:?}, expected {want} for a scene with A = {a}, V = {v}"))
+        };
+        if ts.len() != 4 || ts[0] != a as i64 || k < 1 || ts[2] != HORIZON as i64 || ts[3] != 2 {
+            return bad(contract::TRAJECTORIES, &ts, format!("[A={a}, K, {HORIZON}, 2]"));
+        }
+        if ps != [a as i64, k] {
+            return bad(contract::PROBABILITIES, &ps, format!("[A={a}, K={k}]"));
+        }
+        if ms != [a as i64, 6] {
+            return bad(contract::MANEUVER_PROBABILITIES, &ms, format!("[A={a}, 6]"));
+        }
+        if ls != [a as i64, v as i64] {
+            return bad(contract::LANE_PROBABILITIES, &ls, format!("[A={a}, V={v}]"));
+        }
+        Ok(Prediction {
+            num_agents: a,
+            num_modes: k as usize,
+            num_vectors: v,
+            trajectories: traj,
+            probabilities: prob,
+            maneuver: man,
+            lane,
+        })
+    }
+}
