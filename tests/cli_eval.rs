@@ -1,0 +1,192 @@
+//! End-to-end runs of `htkit eval`: real K=1 predictions, the ONNX fixtures, noise.
+
+mod common;
+
+use arrow_array::{ArrayRef, Float32Array, Int32Array, RecordBatch, StringArray};
+use arrow_schema::{DataType, Field, Schema};
+use htkit::shard::writer::{offsets_from_counts, regular, wrap};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::{Arc, OnceLock};
+
+fn htkit(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_htkit")).args(args).output().expect("run htkit")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn report(dir: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(dir.join("report.json")).expect("report.json")).unwrap()
+}
+
+fn fixture(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(name)
+}
+
+/// Scene and label shards of the 194 sequences, made once.
+fn scenes() -> &'static PathBuf {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let base = common::temp_dir("cli_eval_data");
+        let out = base.join("scenes");
+        let o = htkit(&["preprocess", "--csv-dir", s(&common::csv_dir("numbered_1_to_200")), "--map-dir", s(&common::map_dir()), "--out", s(&out), "--quiet"]);
+        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+        let o = htkit(&["label", "--scenes", s(&out), "--quiet"]);
+        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+        out
+    })
+}
+
+fn eval(out: &Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec!["eval", "--scenes", s(scenes()), "--out", s(out), "--quiet"];
+    args.extend_from_slice(extra);
+    let o = htkit(&args);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    report(out)
+}
+
+/// The results without their timing fields.
+fn figures(r: &serde_json::Value) -> Vec<serde_json::Value> {
+    r["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| {
+            let mut x = x.clone();
+            for k in ["seconds", "inference_seconds", "scenes_per_second", "model"] {
+                x.as_object_mut().unwrap().remove(k);
+            }
+            x
+        })
+        .collect()
+}
+
+#[test]
+fn real_k1_predictions_give_the_published_figures() {
+    // ../shared/data/argoverse1/predictions/aaronthy_k1_sample: 100 AGENT samples, one
+    // prediction each, with ground truth; converted here to the --predictions layout.
+    let dir = common::av1().join("predictions/aaronthy_k1_sample");
+    let text = std::fs::read_to_string(dir.join("trajectories.csv")).unwrap();
+    let mut pred = vec![vec![[0f32; 2]; 30]; 100];
+    let mut gt = vec![vec![[0f32; 2]; 30]; 100];
+    for line in text.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let (i, step): (usize, usize) = (f[0].parse().unwrap(), f[2].parse().unwrap());
+        let p = [f[3].parse::<f64>().unwrap() as f32, f[4].parse::<f64>().unwrap() as f32];
+        match f[1] {
+            "pred" => pred[i][step] = p,
+            "gt" => gt[i][step] = p,
+            _ => {}
+        }
+    }
+    let n = 100;
+    let flat = |v: &Vec<Vec<[f32; 2]>>| -> Vec<f32> { v.iter().flat_map(|t| t.iter().flat_map(|p| *p)).collect() };
+    let traj: ArrayRef = Arc::new(Float32Array::from(flat(&pred)));
+    let trajectories = wrap(wrap(wrap(traj, regular(n * 30, 2)), regular(n, 30)), regular(n, 1));
+    let probabilities = wrap(Arc::new(Float32Array::from(vec![1.0f32; n])), regular(n, 1));
+    let gt_future = wrap(wrap(Arc::new(Float32Array::from(flat(&gt))), regular(n * 30, 2)), offsets_from_counts(std::iter::repeat_n(30, n)));
+    let columns: Vec<ArrayRef> = vec![
+        Arc::new(StringArray::from_iter_values((0..n).map(|i| format!("aaronthy/{i}")))),
+        Arc::new(Int32Array::from(vec![0; n])),
+        trajectories,
+        probabilities,
+        gt_future,
+    ];
+    let fields: Vec<Field> = ["scene_id", "agent_index", "trajectories", "probabilities", "gt_future"]
+        .iter()
+        .zip(&columns)
+        .map(|(name, c)| Field::new(*name, c.data_type().clone(), false))
+        .collect();
+    let batch = RecordBatch::try_new(Arc::new(Schema::new(fields)), columns).unwrap();
+    let base = common::temp_dir("cli_eval_aaronthy");
+    let file = base.join("preds.parquet");
+    let mut w = parquet::arrow::ArrowWriter::try_new(std::fs::File::create(&file).unwrap(), batch.schema(), None).unwrap();
+    w.write(&batch).unwrap();
+    w.close().unwrap();
+    assert!(matches!(batch.schema().field(2).data_type(), DataType::List(_)));
+
+    let out = base.join("report");
+    let o = htkit(&["eval", "--predictions", s(&file), "--out", s(&out), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let t = &report(&out)["results"][0]["trajectory"];
+    assert_eq!(t["agents"], 100);
+    let close = |v: &serde_json::Value, want: f64| (v.as_f64().unwrap() - want).abs() < 1e-5;
+    assert!(close(&t["ade_k1"]["mean"], 1.98840), "{}", t["ade_k1"]);
+    assert!(close(&t["fde_k1"]["mean"], 4.54565), "{}", t["fde_k1"]);
+    assert!(close(&t["mr_k6"]["mean"], 0.71), "{}", t["mr_k6"]);
+    assert!(close(&t["min_fde_k6"]["mean"], 4.54565), "one mode: minFDE = FDE");
+    let rows = htkit::shard::reader::read_batches(&out.join("agents.parquet")).unwrap();
+    assert_eq!(rows.iter().map(|b| b.num_rows()).sum::<usize>(), 100);
+}
+
+#[test]
+fn the_cv_onnx_fixture_scores_like_the_builtin_cv() {
+    let base = common::temp_dir("cli_eval_onnx");
+    let r = eval(&base.join("both"), &["--model", "cv", "--model", s(&fixture("cv_k6.onnx")), "--agents", "all"]);
+    let f = figures(&r);
+    assert_eq!(f.len(), 2);
+    assert_eq!(f[0], f[1], "ONNX cv and built-in cv");
+    let t = &r["results"][0]["trajectory"];
+    assert!(t["agents"].as_u64().unwrap() > 1000, "--agents all scores every agent with a full future");
+    assert!(r["results"][0]["left_out_partial_future"].as_u64().unwrap() > 0);
+    assert!(r["results"][0]["decision"]["left_out_unknown"].as_u64().unwrap() > 0);
+    assert_eq!(r["models"][1]["sha256"].as_str().unwrap().len(), 64);
+    assert!(r["data"]["scenes_manifest_sha256"].is_string() && r["data"]["labels_manifest_sha256"].is_string());
+    // Deterministic whatever the thread count.
+    let one = eval(&base.join("t1"), &["--model", s(&fixture("cv_k6.onnx")), "--agents", "all", "--threads", "1"]);
+    assert_eq!(figures(&one)[0], f[1]);
+    let md = std::fs::read_to_string(base.join("both/report.md")).unwrap();
+    assert!(md.contains("Table 3") && md.contains("Table 4") && md.contains("cv_k6.onnx"), "{md}");
+}
+
+#[test]
+fn a_model_off_the_contract_is_refused_naming_expected_and_found() {
+    let base = common::temp_dir("cli_eval_bad");
+    let o = htkit(&["eval", "--scenes", s(scenes()), "--model", s(&fixture("bad_shape.onnx")), "--out", s(&base), "--quiet"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("`trajectories`") && e.contains("[?, 6, 30, 3]") && e.contains("[A, K, 30, 2]"), "{e}");
+    assert!(e.contains("expected inputs") && e.contains("found outputs"), "{e}");
+    let o = htkit(&["eval", "--scenes", s(scenes()), "--model", "/nonexistent.onnx", "--out", s(&base), "--quiet"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent.onnx"));
+}
+
+#[test]
+fn noise_is_seeded_proportionate_and_zero_at_p0() {
+    let base = common::temp_dir("cli_eval_noise");
+    let clean = eval(&base.join("clean"), &["--model", "cv", "--agents", "all"]);
+    let zero = eval(&base.join("zero"), &["--model", "cv", "--agents", "all", "--noise", "po=0"]);
+    let (c, z) = (figures(&clean), figures(&zero));
+    assert_eq!(c[0]["trajectory"], z[0]["trajectory"], "p = 0 equals the clean run");
+    assert_eq!(c[0]["decision"], z[0]["decision"]);
+
+    let sweep = ["--model", "cv", "--agents", "all", "--sweep", "po=0.05", "--sweep", "pn=0.05,0.2", "--seed", "7"];
+    let a = eval(&base.join("a"), &sweep);
+    let b = eval(&base.join("b"), &sweep);
+    assert_eq!(figures(&a), figures(&b), "same seed, same figures");
+    let mut other = sweep.to_vec();
+    *other.last_mut().unwrap() = "8";
+    let d = eval(&base.join("d"), &other);
+    assert_ne!(figures(&a)[1]["trajectory"], figures(&d)[1]["trajectory"], "another seed, other corruption");
+
+    let results = a["results"].as_array().unwrap();
+    assert_eq!(results.len(), 4, "clean + 3 levels");
+    let po = &results[1];
+    assert_eq!(po["noise"]["kind"], "po");
+    let share = po["corrupted_share"].as_f64().unwrap();
+    assert!(po["observed_frames"].as_u64().unwrap() > 40_000);
+    assert!((share - 0.05).abs() < 0.005, "share of corrupted frames at p = 0.05: {share}");
+    // Losing displacements slows cv's extrapolation: minFDE changes; more noise, more error.
+    let fde = |i: usize| results[i]["trajectory"]["min_fde_k6"]["mean"].as_f64().unwrap();
+    assert!(fde(1) != fde(0));
+    assert!(fde(3) > fde(2) && fde(2) > fde(0), "pn 0.2 > pn 0.05 > clean: {} {} {}", fde(3), fde(2), fde(0));
+    let svg = std::fs::read_to_string(base.join("a/noise.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("cv po") && svg.contains("cv pn"));
+    let md = std::fs::read_to_string(base.join("a/report.md")).unwrap();
+    assert!(md.contains("Table 5") && md.contains("pn=0.2"), "{md}");
+    let rows: usize = htkit::shard::reader::read_batches(&base.join("a/agents.parquet")).unwrap().iter().map(|b| b.num_rows()).sum();
+    assert_eq!(rows as u64, 4 * results[0]["trajectory"]["agents"].as_u64().unwrap());
+}
