@@ -1,0 +1,57 @@
+"""The ONNX fixtures follow the model contract and compute constant velocity."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import onnx
+import onnxruntime as ort
+
+REPO = Path(__file__).resolve().parents[2]
+FIXTURES = REPO / "tests" / "fixtures"
+CONTRACT = json.loads((REPO / "schemas" / "model.contract.json").read_text())
+
+
+def toy_inputs(a=2, v=3):
+    feats = np.zeros((a, 20, 4), dtype=np.float32)
+    feats[:, 19, 0] = [1.0, 0.5]   # dx at t = 0
+    feats[:, 19, 1] = [0.0, -0.25]
+    feats[:, :, 3] = 1.0
+    inputs = {
+        "agent_features": feats,
+        "agent_positions": np.array([[0, 0], [10, 0]], dtype=np.float32),
+        "lane_features": np.zeros((v, 6), dtype=np.float32),
+        "lane_positions": np.array([[5, 1], [100, 100], [12, -1]], dtype=np.float32),
+    }
+    for spec in CONTRACT["inputs"][4:]:
+        inputs[spec["name"]] = np.zeros((0, 2), dtype=np.int64)
+    return inputs
+
+
+def test_fixtures_are_what_the_script_writes(tmp_path):
+    subprocess.run([sys.executable, str(REPO / "scripts" / "make_onnx_fixtures.py"), str(tmp_path)], check=True)
+    for name in ["cv_k6.onnx", "bad_shape.onnx"]:
+        assert (tmp_path / name).read_bytes() == (FIXTURES / name).read_bytes(), f"regenerate {name}"
+
+
+def test_cv_fixture_follows_the_contract_and_extrapolates():
+    model = onnx.load(FIXTURES / "cv_k6.onnx")
+    assert [i.name for i in model.graph.input] == [s["name"] for s in CONTRACT["inputs"]]
+    assert [o.name for o in model.graph.output] == [s["name"] for s in CONTRACT["outputs"]]
+    sess = ort.InferenceSession(str(FIXTURES / "cv_k6.onnx"))
+    traj, prob, man, lane = sess.run(None, toy_inputs())
+    assert traj.shape == (2, 6, 30, 2) and prob.shape == (2, 6) and man.shape == (2, 6) and lane.shape == (2, 3)
+    np.testing.assert_allclose(traj[0, 0, 29], [30.0, 0.0])
+    np.testing.assert_allclose(traj[1, 0, 0], [10.5, -0.25])
+    np.testing.assert_allclose(traj[0, 5, 29], [15.0, 0.0])        # the 0.5-speed mode
+    np.testing.assert_allclose(prob[0], [0.5, 0.1, 0.1, 0.1, 0.1, 0.1], rtol=1e-6)
+    assert man.argmax(axis=1).tolist() == [4, 4]                  # I
+    assert lane.tolist() == [[1.0, 0.0, 1.0], [0.0, 0.0, 1.0]]       # (12, -1) is 1 m off agent 0's path
+
+
+def test_bad_fixture_has_the_wrong_trajectory_shape():
+    sess = ort.InferenceSession(str(FIXTURES / "bad_shape.onnx"))
+    traj = sess.run(["trajectories"], toy_inputs())[0]
+    assert traj.shape == (2, 6, 30, 3)
