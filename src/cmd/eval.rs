@@ -229,6 +229,34 @@ struct RunAcc {
     scenes: usize,
 }
 
+impl RunAcc {
+    fn add(&mut self, e: SceneEval) {
+        self.has_decisions |= !e.decisions.is_empty();
+        self.has_lanes |= e.lanes.metrics().pairs > 0;
+        self.rows.extend(e.rows);
+        self.decisions.extend(e.decisions);
+        self.lanes.merge(&e.lanes);
+        self.partial += e.partial;
+        self.corrupted += e.corrupted;
+        self.observed += e.observed;
+        self.inference += e.inference;
+        self.scenes += 1;
+    }
+
+    fn merge(&mut self, o: RunAcc) {
+        self.has_decisions |= o.has_decisions;
+        self.has_lanes |= o.has_lanes;
+        self.rows.extend(o.rows);
+        self.decisions.extend(o.decisions);
+        self.lanes.merge(&o.lanes);
+        self.partial += o.partial;
+        self.corrupted += o.corrupted;
+        self.observed += o.observed;
+        self.inference += o.inference;
+        self.scenes += o.scenes;
+    }
+}
+
 pub fn run(args: &Args) -> Result<i32, String> {
     let pool = batch::thread_pool(args.threads)?;
     let threads = pool.current_num_threads();
@@ -278,59 +306,61 @@ fn run_models(args: &Args, threads: usize) -> Result<i32, String> {
     .map_err(|e| e.to_string())?;
     let shards: Vec<String> = manifest["shards"].as_array().into_iter().flatten().filter_map(|s| s["file"].as_str().map(String::from)).collect();
     let runs: Vec<(usize, Option<Noise>)> = (0..models.len()).flat_map(|m| levels.iter().map(move |l| (m, *l))).collect();
-    let mut accs: Vec<RunAcc> = (0..runs.len()).map(|_| RunAcc::default()).collect();
     let all = args.agents == "all";
     let progress = crate::progress::Progress::new("eval", "scenes", manifest["inputs"].as_u64().unwrap_or(0), args.quiet);
 
-    for file in &shards {
-        let path = scenes_dir.join(file);
-        if !path.is_file() {
-            return Err(format!("{}: scene shard missing", path.display()));
-        }
-        let labels: HashMap<String, Vec<LabelRow>> = if has_labels {
-            let lp = labels_dir.join(file.replacen("scenes-", "labels-", 1));
-            let rows = read_labels(&lp).map_err(|e| format!("{}: {e}", lp.display()))?;
-            let mut m: HashMap<String, Vec<LabelRow>> = HashMap::new();
-            for r in rows {
-                m.entry(r.scene_id.clone()).or_default().push(r);
+    // Shards in parallel (each streamed a batch at a time, its scenes in parallel too), merged
+    // in shard order: the figures do not depend on the thread count.
+    let per_shard: Vec<Result<Vec<RunAcc>, String>> = shards
+        .par_iter()
+        .map(|file| -> Result<Vec<RunAcc>, String> {
+            let path = scenes_dir.join(file);
+            if !path.is_file() {
+                return Err(format!("{}: scene shard missing", path.display()));
             }
-            m
-        } else {
-            HashMap::new()
-        };
-        for b in stream_batches(&path, 100, None).map_err(|e| format!("{}: {e}", path.display()))? {
-            let scenes = batch_to_scenes(&b.map_err(|e| format!("{}: {e}", path.display()))?)?;
-            for (r, &(m, level)) in runs.iter().enumerate() {
-                let model = &models[m];
-                let evals: Vec<Result<SceneEval, String>> = scenes
-                    .par_iter()
-                    .map(|s| {
-                        PREDICTORS.with(|cell| {
-                            let mut map = cell.borrow_mut();
-                            if !map.contains_key(&m) {
-                                map.insert(m, model.predictor()?);
-                            }
-                            let p = map.get_mut(&m).expect("inserted");
-                            eval_scene(s, labels.get(&s.scene_id).map(|v| v.as_slice()), p.as_mut(), level, args.seed, all, r)
-                        })
-                    })
-                    .collect();
-                let acc = &mut accs[r];
-                for e in evals {
-                    let e = e?;
-                    acc.has_decisions |= !e.decisions.is_empty();
-                    acc.has_lanes |= e.lanes.metrics().pairs > 0;
-                    acc.rows.extend(e.rows);
-                    acc.decisions.extend(e.decisions);
-                    acc.lanes.merge(&e.lanes);
-                    acc.partial += e.partial;
-                    acc.corrupted += e.corrupted;
-                    acc.observed += e.observed;
-                    acc.inference += e.inference;
-                    acc.scenes += 1;
+            let labels: HashMap<String, Vec<LabelRow>> = if has_labels {
+                let lp = labels_dir.join(file.replacen("scenes-", "labels-", 1));
+                let rows = read_labels(&lp).map_err(|e| format!("{}: {e}", lp.display()))?;
+                let mut m: HashMap<String, Vec<LabelRow>> = HashMap::new();
+                for r in rows {
+                    m.entry(r.scene_id.clone()).or_default().push(r);
                 }
+                m
+            } else {
+                HashMap::new()
+            };
+            let mut accs: Vec<RunAcc> = (0..runs.len()).map(|_| RunAcc::default()).collect();
+            for b in stream_batches(&path, 100, None).map_err(|e| format!("{}: {e}", path.display()))? {
+                let scenes = batch_to_scenes(&b.map_err(|e| format!("{}: {e}", path.display()))?)?;
+                for (r, &(m, level)) in runs.iter().enumerate() {
+                    let model = &models[m];
+                    let evals: Vec<Result<SceneEval, String>> = scenes
+                        .par_iter()
+                        .map(|s| {
+                            PREDICTORS.with(|cell| {
+                                let mut map = cell.borrow_mut();
+                                if !map.contains_key(&m) {
+                                    map.insert(m, model.predictor()?);
+                                }
+                                let p = map.get_mut(&m).expect("inserted");
+                                eval_scene(s, labels.get(&s.scene_id).map(|v| v.as_slice()), p.as_mut(), level, args.seed, all, r)
+                            })
+                        })
+                        .collect();
+                    let acc = &mut accs[r];
+                    for e in evals {
+                        acc.add(e?);
+                    }
+                }
+                progress.inc(scenes.len() as u64);
             }
-            progress.inc(scenes.len() as u64);
+            Ok(accs)
+        })
+        .collect();
+    let mut accs: Vec<RunAcc> = (0..runs.len()).map(|_| RunAcc::default()).collect();
+    for shard in per_shard {
+        for (acc, part) in accs.iter_mut().zip(shard?) {
+            acc.merge(part);
         }
     }
     progress.finish();

@@ -4,7 +4,7 @@
 
 use ort::environment::Environment;
 use ort::session::Session;
-use ort::value::{Tensor, ValueType};
+use ort::value::{TensorRef, ValueType};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -170,14 +170,15 @@ impl Predictor for OnnxPredictor {
     fn predict(&mut self, input: &ModelInput) -> Result<Prediction, String> {
         let (a, v) = (input.num_agents, input.num_vectors);
         let e = |e: ort::Error| format!("model {}: {e}", self.name);
+        // Zero-copy views of the input buffers.
         let mut feeds: Vec<(String, ort::session::SessionInputValue<'_>)> = vec![
-            (contract::AGENT_FEATURES.into(), Tensor::from_array(([a, 20, 4], input.agent_features.clone())).map_err(e)?.into()),
-            (contract::AGENT_POSITIONS.into(), Tensor::from_array(([a, 2], input.agent_positions.clone())).map_err(e)?.into()),
-            (contract::LANE_FEATURES.into(), Tensor::from_array(([v, 6], input.lane_features.clone())).map_err(e)?.into()),
-            (contract::LANE_POSITIONS.into(), Tensor::from_array(([v, 2], input.lane_positions.clone())).map_err(e)?.into()),
+            (contract::AGENT_FEATURES.into(), TensorRef::from_array_view(([a, 20, 4], &input.agent_features[..])).map_err(e)?.into()),
+            (contract::AGENT_POSITIONS.into(), TensorRef::from_array_view(([a, 2], &input.agent_positions[..])).map_err(e)?.into()),
+            (contract::LANE_FEATURES.into(), TensorRef::from_array_view(([v, 6], &input.lane_features[..])).map_err(e)?.into()),
+            (contract::LANE_POSITIONS.into(), TensorRef::from_array_view(([v, 2], &input.lane_positions[..])).map_err(e)?.into()),
         ];
         for (name, edges) in crate::scene::RELATION_NAMES.iter().zip(&input.edges) {
-            feeds.push((name.to_string(), Tensor::from_array(([edges.len() / 2, 2], edges.clone())).map_err(e)?.into()));
+            feeds.push((name.to_string(), TensorRef::from_array_view(([edges.len() / 2, 2], &edges[..])).map_err(e)?.into()));
         }
         let name = self.name.clone();
         let outputs = self.session.run(feeds).map_err(|x| format!("model {name}: inference failed: {x}"))?;
