@@ -41,3 +41,15 @@ both = s['seconds'] + l['seconds']
 print(f"preprocess + label: {s['scenes_written'] / both:.0f} sequences/s")
 PY
 du -sh "$WORK/out" | awk '{print "output size: " $1}'
+echo "--- eval (--agents all): built-in cv, then the CV ONNX fixture"
+for model in cv tests/fixtures/cv_k6.onnx; do
+    $BIN eval --scenes "$WORK/out" --model "$model" --agents all --threads "$THREADS" --out "$WORK/report" --quiet
+    python3 - "$WORK/report/report.json" <<'PY'
+import json, sys
+report = json.load(open(sys.argv[1]))
+r, threads = report["results"][0], report["config"]["threads"]
+inference = r["inference_seconds"] / threads  # summed over worker threads
+print(f"eval {r['model']}: {r['scenes']} scenes in {r['seconds']:.2f} s = {r['scenes_per_second']:.0f} scenes/s; "
+      f"inference alone {inference:.2f} s per thread, the rest {100 * (1 - inference / r['seconds']):.1f} % of the time")
+PY
+done
