@@ -73,6 +73,20 @@ pub struct Track {
     pub valid: [bool; FRAMES],
 }
 
+impl Track {
+    /// A track from a function of the frame index (None: not observed at that frame).
+    pub fn from_fn(id: &str, class: ObjectClass, at: impl Fn(usize) -> Option<[f64; 2]>) -> Track {
+        let mut t = Track { id: id.to_string(), class, pos: [[0.0; 2]; FRAMES], valid: [false; FRAMES] };
+        for f in 0..FRAMES {
+            if let Some(p) = at(f) {
+                t.pos[f] = p;
+                t.valid[f] = true;
+            }
+        }
+        t
+    }
+}
+
 /// One sequence as read from its CSV, in city coordinates.
 #[derive(Debug, Clone)]
 pub struct Sequence {

@@ -39,14 +39,7 @@ fn times_regular() -> Vec<f64> {
 }
 
 fn track(id: &str, class: ObjectClass, at: impl Fn(usize) -> Option<[f64; 2]>) -> Track {
-    let mut t = Track { id: id.into(), class, pos: [[0.0; 2]; FRAMES], valid: [false; FRAMES] };
-    for f in 0..FRAMES {
-        if let Some(p) = at(f) {
-            t.pos[f] = p;
-            t.valid[f] = true;
-        }
-    }
-    t
+    Track::from_fn(id, class, at)
 }
 
 /// Time of frame f relative to t = 0 for the given timestamps.

@@ -81,17 +81,10 @@ pub fn recompute_deltas(agent: &mut Agent) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sequence::{FRAMES, ObjectClass};
+    use crate::sequence::ObjectClass;
 
     fn track(id: &str, class: ObjectClass, at: impl Fn(usize) -> Option<[f64; 2]>) -> Track {
-        let mut t = Track { id: id.into(), class, pos: [[0.0; 2]; FRAMES], valid: [false; FRAMES] };
-        for f in 0..FRAMES {
-            if let Some(p) = at(f) {
-                t.pos[f] = p;
-                t.valid[f] = true;
-            }
-        }
-        t
+        Track::from_fn(id, class, at)
     }
 
     #[test]

@@ -63,20 +63,10 @@ pub fn displacement_heading(track: &Track, min_displacement: f64) -> Option<f64>
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sequence::{FRAMES, ObjectClass};
+    use crate::sequence::ObjectClass;
 
     fn track(points: &[(usize, [f64; 2])]) -> Track {
-        let mut t = Track {
-            id: "a".into(),
-            class: ObjectClass::Agent,
-            pos: [[0.0; 2]; FRAMES],
-            valid: [false; FRAMES],
-        };
-        for &(f, p) in points {
-            t.pos[f] = p;
-            t.valid[f] = true;
-        }
-        t
+        Track::from_fn("a", ObjectClass::Agent, |f| points.iter().find(|p| p.0 == f).map(|p| p.1))
     }
 
     #[test]

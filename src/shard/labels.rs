@@ -3,7 +3,7 @@
 use arrow_array::{ArrayRef, BooleanArray, Float32Array, Int8Array, Int32Array, Int64Array, RecordBatch, StringArray};
 use std::sync::Arc;
 
-use super::reader::{Nested, check_columns, column, read_batches};
+use super::reader::{Nested, check_columns, column};
 use super::schema::{LABEL_COLUMNS, label_schema};
 use super::writer::{offsets_from_counts, wrap};
 use crate::label::{AgentLabel, Maneuver};
@@ -105,9 +105,5 @@ pub fn batch_to_labels(batch: &RecordBatch) -> Result<Vec<LabelRow>, String> {
 
 /// Reads every label row of a label shard.
 pub fn read_labels(path: &Path) -> Result<Vec<LabelRow>, String> {
-    let mut out = Vec::new();
-    for b in read_batches(path)? {
-        out.extend(batch_to_labels(&b)?);
-    }
-    Ok(out)
+    super::reader::read_all(path, batch_to_labels)
 }

@@ -292,11 +292,16 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
     Ok(scenes)
 }
 
-/// Reads every scene of a scene shard.
-pub fn read_scenes(path: &Path) -> Result<Vec<Scene>, String> {
+/// Reads every batch of a shard and decodes it with `decode`.
+pub fn read_all<T>(path: &Path, decode: fn(&RecordBatch) -> Result<Vec<T>, String>) -> Result<Vec<T>, String> {
     let mut out = Vec::new();
     for b in read_batches(path)? {
-        out.extend(batch_to_scenes(&b)?);
+        out.extend(decode(&b)?);
     }
     Ok(out)
+}
+
+/// Reads every scene of a scene shard.
+pub fn read_scenes(path: &Path) -> Result<Vec<Scene>, String> {
+    read_all(path, batch_to_scenes)
 }
