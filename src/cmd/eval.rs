@@ -170,16 +170,18 @@ fn eval_scene(
     run: usize,
 ) -> Result<SceneEval, String> {
     let mut out = SceneEval::default();
-    let agents = match noise {
+    let noisy;
+    let agents: &[crate::scene::Agent] = match noise {
         Some(n) => {
             let (a, c, o) = noise::apply(scene, n, seed);
             out.corrupted = c;
             out.observed = o;
-            a
+            noisy = a;
+            &noisy
         }
-        None => scene.agents.clone(),
+        None => &scene.agents,
     };
-    let input = ModelInput::new(scene, &agents);
+    let input = ModelInput::new(scene, agents);
     let t = Instant::now();
     let pred = predictor.predict(&input).map_err(|e| format!("scene {}: {e}", scene.scene_id))?;
     out.inference = t.elapsed().as_secs_f64();

@@ -179,10 +179,12 @@ fn label_agent(
             m.lane_change = true;
         }
     }
+    // Too short to judge (U): the costlier measurements below are skipped.
+    let unknown = m.valid_history < cfg.min_history_frames || m.valid_future < cfg.min_future_frames;
     // N, second part: drifting off the t = 0 lane path at an angle. Where lanes overlap at
     // t = 0 (junctions), the path starts from every lane the agent could be on: each lane
     // with a vector within lane_match_distance aligned with its motion.
-    if me.lane[T0].is_some() {
+    if me.lane[T0].is_some() && !unknown {
         let mut path = BTreeSet::new();
         for &(v, _) in &me.near[0] {
             let l = lanes.lane_of(v);
@@ -203,7 +205,7 @@ fn label_agent(
     // F: another agent ahead on the same lane path.
     let mut lead_frames = 0usize;
     let mut leaders: HashMap<usize, (usize, f64)> = HashMap::new();
-    for f in HIST..n {
+    for f in (HIST..n).filter(|_| !unknown) {
         let (Some(h), Some(v), Some(s)) = (me.heading[f], me.lane[f], speed(me.vel[f])) else { continue };
         let path = downstream.entry(lanes.lane_of(v)).or_insert_with(|| lanes.downstream(lanes.lane_of(v)));
         let reach = (cfg.follow_headway * s + cfg.follow_gap_offset).min(cfg.follow_max_gap);
