@@ -21,7 +21,7 @@ struct SegmentGrid {
 }
 
 impl SegmentGrid {
-    const CELL: f64 = 4.0;
+    const CELL: f64 = 6.0;
 
     fn new(ends: &[([f64; 2], [f64; 2])]) -> Self {
         let mut lo = [f64::INFINITY; 2];
@@ -74,13 +74,15 @@ impl SegmentGrid {
     }
 
     fn cell_of(&self, p: [f64; 2]) -> (usize, usize) {
-        let x = ((p[0] - self.origin[0]) / self.cell).floor().clamp(0.0, (self.nx - 1) as f64) as usize;
-        let y = ((p[1] - self.origin[1]) / self.cell).floor().clamp(0.0, (self.ny - 1) as f64) as usize;
+        // Clamped to ≥ 0 first, so truncation is the floor.
+        let x = (((p[0] - self.origin[0]) / self.cell).max(0.0) as usize).min(self.nx - 1);
+        let y = (((p[1] - self.origin[1]) / self.cell).max(0.0) as usize).min(self.ny - 1);
         (x, y)
     }
 
-    /// Ids of the vectors whose box meets the square of half side `r` around `p` (ascending,
-    /// no repeats).
+    /// Ids of the vectors whose box meets the square of half side `r` around `p`, in no
+    /// particular order and possibly repeated (a vector spanning several cells): every caller
+    /// takes a minimum with an index tie-break or a set, so neither matters.
     fn candidates(&self, p: [f64; 2], r: f64, out: &mut Vec<u32>) {
         out.clear();
         let (x0, y0) = self.cell_of([p[0] - r, p[1] - r]);
@@ -91,8 +93,6 @@ impl SegmentGrid {
                 out.extend_from_slice(&self.ids[self.offsets[c] as usize..self.offsets[c + 1] as usize]);
             }
         }
-        out.sort_unstable();
-        out.dedup();
     }
 }
 
@@ -153,12 +153,17 @@ impl<'a> SceneLanes<'a> {
     pub fn near(&self, p: [f64; 2], heading: Option<f64>, max_distance: f64, max_angle: f64) -> Vec<(u32, f64)> {
         let mut ids = self.buffer.borrow_mut();
         self.grid.candidates(p, max_distance, &mut ids);
-        ids.iter()
+        let mut out: Vec<(u32, f64)> = ids
+            .iter()
             .copied()
             .filter(|&v| self.heading_ok(v, heading, max_angle))
             .map(|v| (v, self.distance(p, v)))
             .filter(|&(_, d)| d <= max_distance)
-            .collect()
+            .collect();
+        // Few hits: sorting them (and dropping the repeats of multi-cell vectors) is cheap.
+        out.sort_unstable_by_key(|x| x.0);
+        out.dedup_by_key(|x| x.0);
+        out
     }
 
     /// The agent's lane vector: the nearest within `max_distance` whose heading is within
@@ -205,10 +210,19 @@ impl<'a> SceneLanes<'a> {
         lanes.iter().flat_map(|l| self.lane_vectors.get(l).cloned().into_iter().flatten())
     }
 
-    /// Signed lateral offset of `p` from the nearest vector of the given lanes, and that
-    /// vector's heading: searched in growing squares of the grid, so the cost does not grow with
-    /// the number of lanes.
-    pub fn offset_from_lanes(&self, p: [f64; 2], lanes: &BTreeSet<i64>) -> Option<(f64, f64)> {
+    /// A mask over the scene's vectors: those of the given lanes.
+    pub fn lane_mask(&self, lanes: &BTreeSet<i64>) -> Vec<bool> {
+        let mut mask = vec![false; self.scene.vectors.len()];
+        for v in self.vectors_of(lanes) {
+            mask[v as usize] = true;
+        }
+        mask
+    }
+
+    /// Signed lateral offset of `p` from the nearest vector of `mask` (see [`Self::lane_mask`]),
+    /// and that vector's heading: searched in growing squares of the grid, so the cost does not
+    /// grow with the number of lanes.
+    pub fn offset_from_lanes(&self, p: [f64; 2], mask: &[bool]) -> Option<(f64, f64)> {
         let mut ids = self.buffer.borrow_mut();
         let mut r = self.grid.cell;
         let limit = self.grid.cell * (self.grid.nx.max(self.grid.ny) as f64 + 1.0);
@@ -217,7 +231,7 @@ impl<'a> SceneLanes<'a> {
             let best = ids
                 .iter()
                 .copied()
-                .filter(|&v| lanes.contains(&self.lane_of(v)))
+                .filter(|&v| mask[v as usize])
                 .map(|v| (self.distance(p, v), v))
                 .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             // A vector found within r is the nearest overall: any nearer one meets the square.

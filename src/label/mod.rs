@@ -190,10 +190,11 @@ fn label_agent(
             let l = lanes.lane_of(v);
             path.extend(downstream.entry(l).or_insert_with(|| lanes.downstream(l)).iter().copied());
         }
-        if let Some((o0, _)) = lanes.offset_from_lanes(t.pos[T0], &path) {
+        let mask = lanes.lane_mask(&path);
+        if let Some((o0, _)) = lanes.offset_from_lanes(t.pos[T0], &mask) {
             for f in HIST..n {
                 let (Some(h), true) = (me.heading[f], t.valid[f]) else { continue };
-                if let Some((o, lh)) = lanes.offset_from_lanes(t.pos[f], &path) {
+                if let Some((o, lh)) = lanes.offset_from_lanes(t.pos[f], &mask) {
                     if heading_difference(h, lh) > cfg.nudge_angle_deg.to_radians() {
                         m.nudge_offset = m.nudge_offset.max((o - o0).abs());
                     }
