@@ -109,7 +109,7 @@ impl Default for AdjacencyConfig {
 
 impl Default for OutputConfig {
     fn default() -> Self {
-        OutputConfig { scenes_per_shard: 1000, row_group_size: 100, zstd_level: 1 }
+        OutputConfig { scenes_per_shard: 500, row_group_size: 100, zstd_level: 1 }
     }
 }
 

@@ -111,6 +111,26 @@ impl Sequence {
 
 const HEADER: [&str; 6] = ["TIMESTAMP", "TRACK_ID", "OBJECT_TYPE", "X", "Y", "CITY_NAME"];
 
+/// FNV-1a: track ids are short strings hashed once per row; SipHash's DoS resistance buys
+/// nothing here and costs a tenth of the parse.
+#[derive(Default)]
+struct Fnv(u64);
+
+impl std::hash::Hasher for Fnv {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        let mut h = if self.0 == 0 { 0xcbf2_9ce4_8422_2325 } else { self.0 };
+        for &b in bytes {
+            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+        }
+        self.0 = h;
+    }
+}
+
+type FastMap<K, V> = HashMap<K, V, std::hash::BuildHasherDefault<Fnv>>;
+
 /// Reads and validates one AV1 CSV file.
 pub fn read_sequence(path: &Path) -> Result<Sequence, Rejection> {
     let name = path.display().to_string();
@@ -229,7 +249,13 @@ pub fn parse_sequence(name: &str, id: String, bytes: &[u8]) -> Result<Sequence, 
         .at_line(city_line));
     }
 
-    let mut timestamps: Vec<f64> = rows.iter().map(|r| r.timestamp).collect();
+    // Rows come sorted by time in AV1 files: drop consecutive repeats first, then sort the few.
+    let mut timestamps: Vec<f64> = Vec::with_capacity(64);
+    for r in &rows {
+        if timestamps.last() != Some(&r.timestamp) {
+            timestamps.push(r.timestamp);
+        }
+    }
     timestamps.sort_by(f64::total_cmp);
     timestamps.dedup();
     if timestamps.len() < HIST {
@@ -249,7 +275,7 @@ pub fn parse_sequence(name: &str, id: String, bytes: &[u8]) -> Result<Sequence, 
 
     let mut tracks: Vec<Track> = Vec::new();
     let mut first_line: Vec<[u64; FRAMES]> = Vec::new();
-    let mut by_id: HashMap<&str, usize> = HashMap::new();
+    let mut by_id: FastMap<&str, usize> = FastMap::default();
     for r in &rows {
         let t = *by_id.entry(r.track).or_insert_with(|| {
             tracks.push(Track {

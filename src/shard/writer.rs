@@ -56,6 +56,15 @@ fn nested_bool(values: Vec<bool>, size: usize, row_offsets: Vec<i32>) -> ArrayRe
     wrap(wrap(arr, regular(n, size)), row_offsets)
 }
 
+/// Concatenates what `f` writes for each item (plain loops: much faster than flat_map chains).
+fn gather<'a, T: 'a>(items: impl Iterator<Item = &'a T>, f: impl Fn(&T, &mut Vec<f32>)) -> Vec<f32> {
+    let mut out = Vec::new();
+    for x in items {
+        f(x, &mut out);
+    }
+    out
+}
+
 /// The record batch of a slice of scenes, in the layout of [`super::schema::SCENE_COLUMNS`].
 pub fn scenes_to_batch(scenes: &[Scene]) -> RecordBatch {
     let strings = |f: &dyn Fn(&Scene) -> &str| -> ArrayRef {
@@ -85,16 +94,16 @@ pub fn scenes_to_batch(scenes: &[Scene]) -> RecordBatch {
         Arc::new(BooleanArray::from(scenes.iter().map(|s| s.has_future()).collect::<Vec<_>>())),
         wrap(Arc::new(StringArray::from_iter_values(agents().map(|a| a.track_id.as_str()))), agent_offsets()),
         wrap(Arc::new(Int8Array::from_iter_values(agents().map(|a| a.class.code()))), agent_offsets()),
-        nested_f32(agents().flat_map(|a| a.position).collect(), &[2], agent_offsets()),
-        nested_f32(agents().flat_map(|a| a.history.into_iter().flatten()).collect(), &[HIST, 2], agent_offsets()),
+        nested_f32(gather(agents(), |a, out| out.extend_from_slice(&a.position)), &[2], agent_offsets()),
+        nested_f32(gather(agents(), |a, out| out.extend_from_slice(a.history.as_flattened())), &[HIST, 2], agent_offsets()),
         nested_bool(agents().flat_map(|a| a.history_valid).collect(), HIST, agent_offsets()),
-        nested_f32(agents().flat_map(|a| a.features.into_iter().flatten()).collect(), &[HIST, 4], agent_offsets()),
-        nested_f32(agents().flat_map(|a| a.future.into_iter().flatten()).collect(), &[FUT, 2], agent_offsets()),
+        nested_f32(gather(agents(), |a, out| out.extend_from_slice(a.features.as_flattened())), &[HIST, 4], agent_offsets()),
+        nested_f32(gather(agents(), |a, out| out.extend_from_slice(a.future.as_flattened())), &[FUT, 2], agent_offsets()),
         nested_bool(agents().flat_map(|a| a.future_valid).collect(), FUT, agent_offsets()),
         wrap(Arc::new(Int64Array::from_iter_values(vectors().map(|v| v.lane_id))), vector_offsets()),
         wrap(Arc::new(Int32Array::from_iter_values(vectors().map(|v| v.index_in_lane as i32))), vector_offsets()),
-        nested_f32(vectors().flat_map(|v| v.position).collect(), &[2], vector_offsets()),
-        nested_f32(vectors().flat_map(|v| v.features()).collect(), &[6], vector_offsets()),
+        nested_f32(gather(vectors(), |v, out| out.extend_from_slice(&v.position)), &[2], vector_offsets()),
+        nested_f32(gather(vectors(), |v, out| out.extend_from_slice(&v.features())), &[6], vector_offsets()),
     ];
     // Edge lists: (u, v) pairs flattened row-major, [u0, v0, u1, v1, ...] (one list level
     // less than [E][2]: a third less encoding work for the largest columns).
