@@ -98,7 +98,10 @@ fn child<'a, T: 'static>(list: &'a ListArray, name: &str) -> Result<&'a T, Strin
 /// sizes and gives the row ranges (in items) and the flat values' base index of each item.
 pub struct Nested<'a, T> {
     pub rows: &'a [i32],
-    item_base: Vec<usize>,
+    /// Flat value index of the first item's first scalar.
+    first: usize,
+    /// Scalars per item (the product of the fixed inner sizes).
+    per_item: usize,
     pub values: &'a T,
 }
 
@@ -109,33 +112,28 @@ impl<'a, T: 'static> Nested<'a, T> {
             name,
         )?;
         let rows = outer.value_offsets();
-        let n_items = (rows[rows.len() - 1] - rows[0]) as usize;
-        // base[i]: index into the next level of item i, starting with the outer items.
-        let mut base: Vec<usize> = (rows[0] as usize..rows[0] as usize + n_items).collect();
+        // Walk down the levels: the items' entries at each level are `start..start + count`;
+        // every one must have exactly d children, which also makes them contiguous.
+        let mut start = rows[0] as usize;
+        let mut count = (rows[rows.len() - 1] - rows[0]) as usize;
         let mut level = outer;
         for (depth, &d) in dims.iter().enumerate() {
             let inner = as_list(level.values().as_ref(), name)?;
             let off = inner.value_offsets();
-            let mut next = Vec::with_capacity(base.len() * d);
-            for &b in &base {
-                let (lo, hi) = (off[b] as usize, off[b + 1] as usize);
-                if hi - lo != d {
-                    return Err(format!(
-                        "column `{name}`: an item of level {} has {} entries, expected {d}",
-                        depth + 1,
-                        hi - lo
-                    ));
-                }
-                next.extend(lo..hi);
+            let seg = off.get(start..=start + count).ok_or_else(|| format!("column `{name}`: offsets out of range"))?;
+            if let Some(w) = seg.windows(2).find(|w| (w[1] - w[0]) as usize != d) {
+                return Err(format!(
+                    "column `{name}`: an item of level {} has {} entries, expected {d}",
+                    depth + 1,
+                    w[1] - w[0]
+                ));
             }
-            base = next;
+            start = seg[0] as usize;
+            count *= d;
             level = inner;
         }
         let values = child::<T>(level, name)?;
-        // Regroup: one base per outer item, pointing at its first scalar.
-        let per_item = dims.iter().product::<usize>().max(1);
-        let item_base = base.chunks(per_item).map(|c| c[0]).collect();
-        Ok(Nested { rows, item_base, values })
+        Ok(Nested { rows, first: start, per_item: dims.iter().product::<usize>().max(1), values })
     }
 
     /// Range of item indices (relative to the column's first item) of row `r`.
@@ -145,7 +143,7 @@ impl<'a, T: 'static> Nested<'a, T> {
 
     /// Flat value index of item `i`'s first scalar; its scalars are contiguous.
     pub fn base(&self, i: usize) -> usize {
-        self.item_base[i]
+        self.first + i * self.per_item
     }
 }
 
