@@ -194,6 +194,24 @@ fn k_hops(step: &Csr, run: &[u32], downstream: bool, out: &mut [Vec<Edge>]) {
     }
 }
 
+/// The union of two sorted, repeat-free edge lists, sorted.
+fn merge_sorted(a: &[Edge], b: &[Edge]) -> Vec<Edge> {
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() || j < b.len() {
+        let next = match (a.get(i), b.get(j)) {
+            (Some(x), Some(y)) if x < y => { i += 1; *x }
+            (Some(x), Some(y)) if y < x => { j += 1; *y }
+            (Some(x), Some(_)) => { i += 1; j += 1; *x }
+            (Some(x), None) => { i += 1; *x }
+            (None, Some(y)) => { j += 1; *y }
+            (None, None) => unreachable!(),
+        };
+        out.push(next);
+    }
+    out
+}
+
 /// All 16 relations of the scene's lane vectors.
 pub fn relations(map: &CityMap, lanes: &[u32], vectors: &[LaneVector], cfg: &AdjacencyConfig) -> Relations {
     let lay = layout(map, lanes);
@@ -273,8 +291,7 @@ pub fn relations(map: &CityMap, lanes: &[u32], vectors: &[LaneVector], cfg: &Adj
         (step.up.neighbors(u) == [v] && step.down.neighbors(v) == [u])
             || (step.down.neighbors(u) == [v] && step.up.neighbors(v) == [u])
     };
-    let mut overlap = Vec::with_capacity(merge.len() + 2 * vectors.len());
-    overlap.extend_from_slice(&merge);
+    let mut overlap = Vec::with_capacity(2 * vectors.len());
     for (j, &li) in lanes.iter().enumerate() {
         let lane = &map.lanes[li as usize];
         for (i, u) in (lay.first(j)..=lay.last(j)).enumerate() {
@@ -288,8 +305,11 @@ pub fn relations(map: &CityMap, lanes: &[u32], vectors: &[LaneVector], cfg: &Adj
             }
         }
     }
-    overlap.sort_unstable();
-    overlap.dedup();
+    // The geometric pairs come out sorted (u ascending; a vector's candidates ascend by global
+    // segment, which is lane-id then driving order, as scene vectors are): merge the sorted
+    // merge list in, keeping order and dropping repeats.
+    debug_assert!(overlap.windows(2).all(|w| w[0] < w[1]));
+    let overlap = merge_sorted(&overlap, &merge);
     rel.edges[MERGE] = merge;
     rel.edges[OVERLAP] = overlap;
     rel

@@ -11,9 +11,22 @@ pub fn lanes_in_roi(map: &CityMap, frame: &SceneFrame, roi_half_size: f64) -> Ve
     let mut lanes: Vec<u32> = map
         .lanes_near(frame.origin, roi_half_size)
         .filter(|&li| {
+            let line = &map.lanes[li as usize].centerline;
+            // The lane's city box, rotated: its scene box contains the lane's scene box. If
+            // that misses the ROI, so does the lane; if it lies inside, the lane meets it.
+            let (clo, chi) = crate::map::bounding_box(line);
+            let corners = [clo, [chi[0], clo[1]], chi, [clo[0], chi[1]]].map(|c| frame.to_scene(c));
+            let (olo, ohi) = crate::map::bounding_box(&corners);
+            let r = roi_half_size;
+            if olo[0] > r || ohi[0] < -r || olo[1] > r || ohi[1] < -r {
+                return false;
+            }
+            if olo[0] >= -r && ohi[0] <= r && olo[1] >= -r && ohi[1] <= r {
+                return true;
+            }
             let mut lo = [f64::INFINITY; 2];
             let mut hi = [f64::NEG_INFINITY; 2];
-            for &p in &map.lanes[li as usize].centerline {
+            for &p in line {
                 let q = frame.to_scene(p);
                 for k in 0..2 {
                     lo[k] = lo[k].min(q[k]);
