@@ -184,6 +184,7 @@ pub fn parse_sequence(name: &str, id: String, bytes: &[u8]) -> Result<Sequence, 
     let mut rows: Vec<Row> = Vec::with_capacity(bytes.len() / 100);
     let mut city: Option<(&str, u64)> = None;
     let mut fields: Vec<&str> = Vec::with_capacity(ncols);
+    let mut last_ts: Option<(&str, f64)> = None;
     for (idx, raw) in lines {
         let line_no = idx as u64 + 1;
         let line = raw.trim_end_matches('\r');
@@ -213,7 +214,16 @@ pub fn parse_sequence(name: &str, id: String, bytes: &[u8]) -> Result<Sequence, 
             }
             Ok(v)
         };
-        let timestamp = num(0)?;
+        // Rows come grouped by time: reuse the previous row's value for the same text.
+        let ts_text = fields[col[0]];
+        let timestamp = match last_ts {
+            Some((text, v)) if text == ts_text => v,
+            _ => {
+                let v = num(0)?;
+                last_ts = Some((ts_text, v));
+                v
+            }
+        };
         let x = num(3)?;
         let y = num(4)?;
         let class_s = fields[col[2]].trim();
