@@ -42,7 +42,8 @@ impl SceneFrame {
 
 /// Wraps an angle to (-π, π].
 pub fn wrap_angle(a: f64) -> f64 {
-    let mut a = a % (2.0 * PI);
+    // Differences of two headings are within (-2π, 2π]: skip the costly remainder then.
+    let mut a = if a.abs() <= 2.0 * PI { a } else { a % (2.0 * PI) };
     if a > PI {
         a -= 2.0 * PI;
     } else if a <= -PI {

@@ -3,7 +3,7 @@
 
 use petgraph::graphmap::DiGraphMap;
 use petgraph::visit::{Bfs, Walker};
-use std::collections::{BTreeSet, HashMap};
+use std::collections::BTreeSet;
 
 use crate::geometry::{heading_difference, point_segment_distance, signed_lateral_offset};
 use crate::scene::Scene;
@@ -103,10 +103,11 @@ pub struct SceneLanes<'a> {
     ends: Vec<([f64; 2], [f64; 2])>,
     /// Lane-level successor links (lane ids), from the scene's 1-step relation across lanes.
     graph: DiGraphMap<i64, ()>,
-    /// Lane-level left / right neighbour pairs (both orders), from the scene's left / right.
-    sideways: BTreeSet<(i64, i64)>,
-    /// Vector index range of each lane (a scene's vectors are grouped by lane).
-    lane_vectors: HashMap<i64, std::ops::Range<u32>>,
+    /// Lane-level left / right neighbour pairs (both orders), sorted, from the scene's left / right.
+    sideways: Vec<(i64, i64)>,
+    /// Vector index range of each lane, sorted by lane id (a scene's vectors are grouped by
+    /// lane, lanes by id).
+    lane_vectors: Vec<(i64, std::ops::Range<u32>)>,
     /// Reused query buffer.
     buffer: std::cell::RefCell<Vec<u32>>,
 }
@@ -116,12 +117,12 @@ impl<'a> SceneLanes<'a> {
         let ends: Vec<([f64; 2], [f64; 2])> = scene.vectors.iter().map(|v| v.endpoints()).collect();
         let grid = SegmentGrid::new(&ends);
         let mut graph = DiGraphMap::new();
-        let mut lane_vectors: HashMap<i64, std::ops::Range<u32>> = HashMap::new();
+        let mut lane_vectors: Vec<(i64, std::ops::Range<u32>)> = Vec::new();
         let mut start = 0usize;
         for i in 1..=scene.vectors.len() {
             if i == scene.vectors.len() || scene.vectors[i].lane_id != scene.vectors[start].lane_id {
                 graph.add_node(scene.vectors[start].lane_id);
-                lane_vectors.insert(scene.vectors[start].lane_id, start as u32..i as u32);
+                lane_vectors.push((scene.vectors[start].lane_id, start as u32..i as u32));
                 start = i;
             }
         }
@@ -131,11 +132,14 @@ impl<'a> SceneLanes<'a> {
                 graph.add_edge(lane(e[0]), lane(e[1]), ());
             }
         }
-        let mut sideways = BTreeSet::new();
+        let mut sideways = Vec::new();
         for e in scene.relations.left().iter().chain(scene.relations.right()) {
-            sideways.insert((lane(e[0]), lane(e[1])));
-            sideways.insert((lane(e[1]), lane(e[0])));
+            sideways.push((lane(e[0]), lane(e[1])));
+            sideways.push((lane(e[1]), lane(e[0])));
         }
+        sideways.sort_unstable();
+        sideways.dedup();
+        lane_vectors.sort_unstable_by_key(|x| x.0);
         SceneLanes { scene, grid, ends, graph, sideways, lane_vectors, buffer: Default::default() }
     }
 
@@ -194,7 +198,7 @@ impl<'a> SceneLanes<'a> {
 
     /// a and b are left / right neighbours in the scene's relations.
     pub fn sideways(&self, a: i64, b: i64) -> bool {
-        self.sideways.contains(&(a, b))
+        self.sideways.binary_search(&(a, b)).is_ok()
     }
 
     /// The lane and every lane downstream of it in the scene.
@@ -205,9 +209,13 @@ impl<'a> SceneLanes<'a> {
         Bfs::new(&self.graph, lane).iter(&self.graph).collect()
     }
 
+    fn lane_range(&self, lane: i64) -> Option<std::ops::Range<u32>> {
+        self.lane_vectors.binary_search_by_key(&lane, |x| x.0).ok().map(|i| self.lane_vectors[i].1.clone())
+    }
+
     /// The vectors of the given lanes.
     pub fn vectors_of<'s>(&'s self, lanes: &'s BTreeSet<i64>) -> impl Iterator<Item = u32> + 's {
-        lanes.iter().flat_map(|l| self.lane_vectors.get(l).cloned().into_iter().flatten())
+        lanes.iter().flat_map(|l| self.lane_range(*l).into_iter().flatten())
     }
 
     /// A mask over the scene's vectors: those of the given lanes.
@@ -261,7 +269,7 @@ impl<'a> SceneLanes<'a> {
     pub fn lateral_gap(&self, v: u32, lane: i64) -> f64 {
         let m = self.scene.vectors[v as usize].position;
         let m = [m[0] as f64, m[1] as f64];
-        let vs: Vec<u32> = self.lane_vectors.get(&lane).cloned().into_iter().flatten().collect();
+        let vs: Vec<u32> = self.lane_range(lane).into_iter().flatten().collect();
         self.offset_from(m, &vs).map_or(f64::INFINITY, |(o, _)| o.abs())
     }
 }
