@@ -124,6 +124,16 @@ pub fn write_or_check_manifest(out: &Path, keys: &[&str], manifest: &serde_json:
     crate::shard::writer::write_atomic(&path, &bytes)
 }
 
+/// The report of a finished shard: `report` when the shard file `shard` is in place (it is
+/// renamed last, so its presence means the shard is complete).
+pub fn finished_report<T: serde::de::DeserializeOwned>(out: &Path, shard: &str, report: &str) -> Option<T> {
+    if !out.join(shard).is_file() {
+        return None;
+    }
+    let text = std::fs::read(out.join(report)).ok()?;
+    serde_json::from_slice(&text).ok()
+}
+
 /// The rejection list as TSV text.
 pub fn rejections_tsv(rejections: &[crate::rejection::Rejection]) -> String {
     let mut tsv = String::from(crate::rejection::Rejection::TSV_HEADER);

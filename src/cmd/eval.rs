@@ -41,7 +41,7 @@ use crate::predict::onnx::OnnxModel;
 use crate::predict::{ModelInput, Prediction, Predictor};
 use crate::scene::Scene;
 use crate::shard::labels::{LabelRow, read_labels};
-use crate::shard::reader::{batch_to_scenes, stream_batches};
+use crate::shard::reader::{batch_to_scenes, label_name, scene_shards, stream_batches};
 use crate::shard::writer::write_atomic;
 
 #[derive(ClapArgs, Debug, Clone)]
@@ -301,12 +301,7 @@ fn run_models(args: &Args, threads: usize) -> Result<i32, String> {
     if args.labels.is_some() && !has_labels {
         return Err(format!("--labels {}: no label manifest (run `htkit label` first)", labels_dir.display()));
     }
-    let manifest: serde_json::Value = serde_json::from_slice(
-        &std::fs::read(scenes_dir.join("manifest.json"))
-            .map_err(|e| format!("--scenes {}: no manifest.json ({e})", scenes_dir.display()))?,
-    )
-    .map_err(|e| e.to_string())?;
-    let shards: Vec<String> = manifest["shards"].as_array().into_iter().flatten().filter_map(|s| s["file"].as_str().map(String::from)).collect();
+    let (manifest, shards) = scene_shards(&scenes_dir)?;
     let runs: Vec<(usize, Option<Noise>)> = (0..models.len()).flat_map(|m| levels.iter().map(move |l| (m, *l))).collect();
     let all = args.agents == "all";
     let progress = crate::progress::Progress::new("eval", "scenes", manifest["inputs"].as_u64().unwrap_or(0), args.quiet);
@@ -321,7 +316,7 @@ fn run_models(args: &Args, threads: usize) -> Result<i32, String> {
                 return Err(format!("{}: scene shard missing", path.display()));
             }
             let labels: HashMap<String, Vec<LabelRow>> = if has_labels {
-                let lp = labels_dir.join(file.replacen("scenes-", "labels-", 1));
+                let lp = labels_dir.join(label_name(file));
                 let rows = read_labels(&lp).map_err(|e| format!("{}: {e}", lp.display()))?;
                 let mut m: HashMap<String, Vec<LabelRow>> = HashMap::new();
                 for r in rows {
@@ -513,9 +508,8 @@ fn run_predictions(args: &Args, path: &Path, threads: usize) -> Result<i32, Stri
     let needs_scenes = batches.iter().any(|b| b.column_by_name("gt_future").is_none());
     if needs_scenes {
         let dir = args.scenes.clone().ok_or_else(|| err("no gt_future column: give --scenes for the ground truth".into()))?;
-        let manifest: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).map_err(|e| err(e.to_string()))?).map_err(|e| err(e.to_string()))?;
-        for f in manifest["shards"].as_array().into_iter().flatten().filter_map(|s| s["file"].as_str()) {
+        let (_, files) = scene_shards(&dir)?;
+        for f in files {
             for s in crate::shard::reader::read_scenes(&dir.join(f))? {
                 for (i, a) in s.agents.iter().enumerate() {
                     futures.insert((s.scene_id.clone(), i), (a.track_id.clone(), a.future.to_vec(), a.future_valid.iter().all(|&v| v)));

@@ -34,7 +34,7 @@ use crate::progress::Progress;
 use crate::rejection::{RejectKind, Rejection};
 use crate::scene::Scene;
 use crate::shard::labels::{LabelRow, labels_to_batch};
-use crate::shard::reader::{LABEL_INPUT_COLUMNS, batch_to_scenes, column, read_batches, stream_batches};
+use crate::shard::reader::{LABEL_INPUT_COLUMNS, batch_to_scenes, column, label_name, read_batches, scene_shards, stream_batches};
 use crate::shard::schema::{LABEL_SCHEMA_VERSION, label_schema};
 use crate::shard::writer::{ParquetSink, write_atomic, writer_properties};
 
@@ -128,25 +128,6 @@ pub struct ShardReport {
     pub rejections: Vec<Rejection>,
 }
 
-fn label_name(scene_shard: &str) -> String {
-    scene_shard.replacen("scenes-", "labels-", 1)
-}
-
-/// The scene shard files listed by a preprocess manifest, in shard order.
-fn scene_shards(scenes: &Path) -> Result<(serde_json::Value, Vec<String>), String> {
-    let path = scenes.join("manifest.json");
-    let text = std::fs::read(&path)
-        .map_err(|e| format!("--scenes {}: no manifest.json ({e}); is it a `htkit preprocess` output?", scenes.display()))?;
-    let m: serde_json::Value = serde_json::from_slice(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-    let files = m["shards"]
-        .as_array()
-        .ok_or_else(|| format!("{}: no shard list", path.display()))?
-        .iter()
-        .filter_map(|s| s["file"].as_str().map(String::from))
-        .collect();
-    Ok((m, files))
-}
-
 fn label_rows(scene: &Scene, cfg: &Config) -> Vec<LabelRow> {
     label_scene(scene, &cfg.label)
         .into_iter()
@@ -183,7 +164,7 @@ fn run_shard(scenes_dir: &Path, file: &str, out: &Path, cfg: &Config, progress: 
             progress.inc(scenes.len() as u64);
         }
         let json = serde_json::to_vec_pretty(&report).map_err(|e| reject(e.to_string()))?;
-        write_atomic(&out.join(label_name(file).replace(".parquet", ".report.json")), &json).map_err(reject)?;
+        write_atomic(&out.join(report_name(file)), &json).map_err(reject)?;
         sink.finish().map_err(reject)
     })();
     if let Err(r) = result {
@@ -193,13 +174,13 @@ fn run_shard(scenes_dir: &Path, file: &str, out: &Path, cfg: &Config, progress: 
     report
 }
 
+/// `labels-NNNNN.report.json` of a scene shard.
+fn report_name(scene_shard: &str) -> String {
+    label_name(scene_shard).replace(".parquet", ".report.json")
+}
+
 fn finished(out: &Path, file: &str) -> Option<ShardReport> {
-    let name = label_name(file);
-    if !out.join(&name).is_file() {
-        return None;
-    }
-    let text = std::fs::read(out.join(name.replace(".parquet", ".report.json"))).ok()?;
-    serde_json::from_slice(&text).ok()
+    batch::finished_report(out, &label_name(file), &report_name(file))
 }
 
 pub fn run(args: &Args) -> Result<i32, String> {

@@ -197,11 +197,7 @@ fn run_shard(
 }
 
 fn read_report(out: &Path, index: usize) -> Option<ShardReport> {
-    if !out.join(shard_name(index)).is_file() {
-        return None;
-    }
-    let text = std::fs::read(out.join(report_name(index))).ok()?;
-    serde_json::from_slice(&text).ok()
+    batch::finished_report(out, &shard_name(index), &report_name(index))
 }
 
 /// Runs preprocess; returns the exit status (0 clean, 1 with rejections).

@@ -35,6 +35,26 @@ pub fn stream_batches(
     Ok(reader.map(|b| b.map_err(|e| format!("cannot decode: {e}"))))
 }
 
+/// The manifest of a `htkit preprocess` output and its scene shard files, in shard order.
+pub fn scene_shards(scenes: &Path) -> Result<(serde_json::Value, Vec<String>), String> {
+    let path = scenes.join("manifest.json");
+    let text = std::fs::read(&path)
+        .map_err(|e| format!("--scenes {}: no manifest.json ({e}); is it a `htkit preprocess` output?", scenes.display()))?;
+    let m: serde_json::Value = serde_json::from_slice(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let files = m["shards"]
+        .as_array()
+        .ok_or_else(|| format!("{}: no shard list", path.display()))?
+        .iter()
+        .filter_map(|s| s["file"].as_str().map(String::from))
+        .collect();
+    Ok((m, files))
+}
+
+/// The label shard that belongs to a scene shard: `scenes-00003.parquet` → `labels-00003.parquet`.
+pub fn label_name(scene_shard: &str) -> String {
+    scene_shard.replacen("scenes-", "labels-", 1)
+}
+
 /// Reads every record batch of a Parquet file.
 pub fn read_batches(path: &Path) -> Result<Vec<RecordBatch>, String> {
     let file = File::open(path).map_err(|e| format!("cannot open: {e}"))?;
