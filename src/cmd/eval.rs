@@ -133,18 +133,6 @@ pub struct AgentRow {
     pub predicted_class: Option<Maneuver>,
 }
 
-/// What one scene contributes to one run.
-#[derive(Debug, Default)]
-struct SceneEval {
-    rows: Vec<AgentRow>,
-    decisions: Vec<(usize, usize)>,
-    lanes: LaneCounter,
-    partial: u64,
-    corrupted: u64,
-    observed: u64,
-    inference: f64,
-}
-
 fn argmax(x: &[f32]) -> usize {
     let mut best = 0;
     for (i, &v) in x.iter().enumerate() {
@@ -168,8 +156,8 @@ fn eval_scene(
     seed: u64,
     all_agents: bool,
     run: usize,
-) -> Result<SceneEval, String> {
-    let mut out = SceneEval::default();
+) -> Result<RunAcc, String> {
+    let mut out = RunAcc { scenes: 1, ..RunAcc::default() };
     let noisy;
     let agents: &[crate::scene::Agent] = match noise {
         Some(n) => {
@@ -216,14 +204,12 @@ fn eval_scene(
     Ok(out)
 }
 
-/// Accumulated results of one run.
-#[derive(Default)]
+/// Accumulated results of one run (model × noise level): of one scene, of a shard, of all.
+#[derive(Debug, Default)]
 struct RunAcc {
     rows: Vec<AgentRow>,
     decisions: Vec<(usize, usize)>,
     lanes: LaneCounter,
-    has_decisions: bool,
-    has_lanes: bool,
     partial: u64,
     corrupted: u64,
     observed: u64,
@@ -232,22 +218,7 @@ struct RunAcc {
 }
 
 impl RunAcc {
-    fn add(&mut self, e: SceneEval) {
-        self.has_decisions |= !e.decisions.is_empty();
-        self.has_lanes |= e.lanes.metrics().pairs > 0;
-        self.rows.extend(e.rows);
-        self.decisions.extend(e.decisions);
-        self.lanes.merge(&e.lanes);
-        self.partial += e.partial;
-        self.corrupted += e.corrupted;
-        self.observed += e.observed;
-        self.inference += e.inference;
-        self.scenes += 1;
-    }
-
     fn merge(&mut self, o: RunAcc) {
-        self.has_decisions |= o.has_decisions;
-        self.has_lanes |= o.has_lanes;
         self.rows.extend(o.rows);
         self.decisions.extend(o.decisions);
         self.lanes.merge(&o.lanes);
@@ -331,7 +302,7 @@ fn run_models(args: &Args, threads: usize) -> Result<i32, String> {
                 let scenes = batch_to_scenes(&b.map_err(|e| format!("{}: {e}", path.display()))?)?;
                 for (r, &(m, level)) in runs.iter().enumerate() {
                     let model = &models[m];
-                    let evals: Vec<Result<SceneEval, String>> = scenes
+                    let evals: Vec<Result<RunAcc, String>> = scenes
                         .par_iter()
                         .map(|s| {
                             PREDICTORS.with(|cell| {
@@ -346,7 +317,7 @@ fn run_models(args: &Args, threads: usize) -> Result<i32, String> {
                         .collect();
                     let acc = &mut accs[r];
                     for e in evals {
-                        acc.add(e?);
+                        acc.merge(e?);
                     }
                 }
                 progress.inc(scenes.len() as u64);
@@ -402,8 +373,8 @@ fn result(model: &str, level: Option<Noise>, acc: &RunAcc, seconds: f64, runs: u
         scenes: acc.scenes,
         trajectory: trajectory_metrics(&scores),
         left_out_partial_future: acc.partial,
-        decision: acc.has_decisions.then(|| decision_metrics(&acc.decisions)),
-        lane: acc.has_lanes.then(|| acc.lanes.metrics()),
+        decision: (!acc.decisions.is_empty()).then(|| decision_metrics(&acc.decisions)),
+        lane: Some(acc.lanes.metrics()).filter(|l| l.pairs > 0),
         corrupted_frames: acc.corrupted,
         observed_frames: acc.observed,
         corrupted_share: if acc.observed == 0 { 0.0 } else { acc.corrupted as f64 / acc.observed as f64 },
