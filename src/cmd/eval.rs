@@ -341,7 +341,7 @@ fn run_models(args: &Args, threads: usize) -> Result<i32, String> {
     let model_info: Vec<serde_json::Value> = models
         .iter()
         .map(|m| match m {
-            ModelSpec::Onnx(o) => serde_json::json!({"name": m.name(), "file": o.path.display().to_string(), "sha256": batch::sha256_file(&o.path).unwrap_or_default()}),
+            ModelSpec::Onnx(o) => serde_json::json!({"name": m.name(), "file": o.path.display().to_string(), "sha256": o.sha256()}),
             _ => serde_json::json!({"name": m.name(), "builtin": true}),
         })
         .collect();

@@ -227,7 +227,7 @@ fn run_in_pool(args: &Args, cfg: &Config, threads: usize) -> Result<i32, String>
             let v = match m {
                 Some(m) => serde_json::json!({
                     "file": m.path().file_name().map(|n| n.to_string_lossy().into_owned()),
-                    "sha256": batch::sha256_file(m.path()).unwrap_or_default(),
+                    "sha256": m.source_sha256,
                     "counts": m.counts,
                 }),
                 None => serde_json::Value::Null,

@@ -89,6 +89,8 @@ type SegmentEntry = GeomWithData<Line<f64>, u32>;
 pub struct CityMap {
     pub city: String,
     pub source: PathBuf,
+    /// SHA-256 of the map file's bytes (set by the reader; recorded in manifests).
+    pub source_sha256: String,
     /// Sorted by lane id, so map lane index order is lane id order.
     pub lanes: Vec<Lane>,
     /// Lane-graph successor links between map lane indices (predecessors are the incoming links).
@@ -171,6 +173,7 @@ impl CityMap {
         CityMap {
             city,
             source,
+            source_sha256: String::new(),
             lanes,
             graph,
             predecessors,

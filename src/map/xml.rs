@@ -233,7 +233,9 @@ pub fn parse_city_map(bytes: &[u8], path: &Path, city: &str, overlap_distance: f
     if ways.is_empty() {
         return Err(err(bytes.len() as u64, "the map has no <way> (lane)".into()));
     }
-    Ok(resolve(path, city, nodes, ways, overlap_distance))
+    let mut map = resolve(path, city, nodes, ways, overlap_distance);
+    map.source_sha256 = crate::batch::sha256_hex(bytes);
+    Ok(map)
 }
 
 fn resolve(path: &Path, city: &str, nodes: HashMap<i64, [f64; 2]>, mut ways: Vec<RawWay>, th_o: f64) -> CityMap {

@@ -140,6 +140,11 @@ impl OnnxModel {
         Ok(model)
     }
 
+    /// SHA-256 of the model file (from the bytes already read).
+    pub fn sha256(&self) -> String {
+        crate::batch::sha256_hex(&self.bytes)
+    }
+
     pub fn session(&self) -> Result<Session, String> {
         let env = environment()?;
         let err = |e: String| format!("model {}: {e}", self.path.display());
