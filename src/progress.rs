@@ -74,8 +74,4 @@ impl Progress {
             bar.finish_and_clear();
         }
     }
-
-    pub fn elapsed(&self) -> Duration {
-        self.start.elapsed()
-    }
 }

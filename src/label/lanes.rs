@@ -8,6 +8,12 @@ use std::collections::BTreeSet;
 use crate::geometry::{heading_difference, point_segment_distance, signed_lateral_offset};
 use crate::scene::Scene;
 
+/// The nearest of `near` (vector, distance) candidates, the lowest index on ties: the agent's
+/// lane vector when `near` holds the aligned vectors within the matching distance.
+pub fn nearest(near: &[(u32, f64)]) -> Option<u32> {
+    near.iter().min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0))).map(|x| x.0)
+}
+
 /// A uniform grid over the scene's lane vectors: built in one pass (no sorting), which makes it
 /// cheaper than an R-tree for the few hundred short-range queries a scene needs.
 struct SegmentGrid {
@@ -168,15 +174,6 @@ impl<'a> SceneLanes<'a> {
         out.sort_unstable_by_key(|x| x.0);
         out.dedup_by_key(|x| x.0);
         out
-    }
-
-    /// The agent's lane vector: the nearest within `max_distance` whose heading is within
-    /// `max_angle` of the motion (lowest index on ties).
-    pub fn match_vector(&self, p: [f64; 2], heading: Option<f64>, max_distance: f64, max_angle: f64) -> Option<u32> {
-        self.near(p, heading, max_distance, max_angle)
-            .into_iter()
-            .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))
-            .map(|x| x.0)
     }
 
     pub fn lane_of(&self, v: u32) -> i64 {

@@ -4,6 +4,7 @@
 pub mod kinematics;
 pub mod lanes;
 
+use std::borrow::Cow;
 use std::collections::{BTreeSet, HashMap};
 
 use crate::config::LabelConfig;
@@ -109,7 +110,7 @@ pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
             for f in T0..FRAMES {
                 if traj.valid[f] {
                     near[f - T0] = lanes.near(traj.pos[f], heading[f], cfg.lane_match_distance, match_angle);
-                    lane[f] = near[f - T0].iter().min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0))).map(|x| x.0);
+                    lane[f] = lanes::nearest(&near[f - T0]);
                 }
             }
             AgentMotion { traj, vel, heading, lane, near }
@@ -137,24 +138,16 @@ fn label_agent(
         valid_future: t.valid_in(HIST..FRAMES),
         ..Measurements::default()
     };
+    // Where the decision rule equals the matching rule, the per-frame candidates are reused.
     let same_rule = cfg.lane_decision_distance == cfg.lane_match_distance && cfg.lane_decision_angle_deg == cfg.lane_match_angle_deg;
-    let lane_positive = if same_rule {
-        // The decision rule equals the matching rule: reuse the per-frame candidates.
-        let mut out = BTreeSet::new();
-        for f in HIST..FRAMES {
-            if !t.valid[f] {
-                continue;
-            }
-            if speed(me.vel[f]).is_some_and(|s| s >= cfg.still_speed) {
-                out.extend(me.near[f - T0].iter().map(|x| x.0));
-            } else {
-                out.extend(me.lane[f]);
-            }
+    let angle = cfg.lane_decision_angle_deg.to_radians();
+    let lane_positive = lane_decision(t, &me.vel, cfg, |f| {
+        if same_rule {
+            Cow::Borrowed(me.near[f - T0].as_slice())
+        } else {
+            Cow::Owned(lanes.near(t.pos[f], me.heading[f], cfg.lane_decision_distance, angle))
         }
-        out.into_iter().collect()
-    } else {
-        lane_decision(t, &me.vel, &me.heading, lanes, cfg)
-    };
+    });
 
     m.speed_t0 = speed(me.vel[T0]).unwrap_or(f64::NAN);
     m.min_future_speed = (HIST..n).filter_map(|f| speed(me.vel[f])).fold(f64::NAN, f64::min);
@@ -268,27 +261,25 @@ pub fn classify(m: &Measurements, cfg: &LabelConfig) -> Maneuver {
 }
 
 /// Lane vectors within `lane_decision_distance` of an observed future position whose heading is
-/// within `lane_decision_angle` of the motion there; where the agent is still (slower than
-/// still_speed), only the vector it stands on (the nearest, aligned with its last heading when
-/// it has one).
-pub fn lane_decision(
+/// within `lane_decision_angle` of the motion there (`candidates(f)`: those vectors with their
+/// distances); where the agent is still (slower than still_speed), only the vector it stands on:
+/// the nearest candidate (lowest index on ties), aligned with its last heading when it has one.
+pub fn lane_decision<'a>(
     t: &Trajectory,
     vel: &[Option<[f64; 2]>; FRAMES],
-    heading: &[Option<f64>; FRAMES],
-    lanes: &SceneLanes,
     cfg: &LabelConfig,
+    candidates: impl Fn(usize) -> Cow<'a, [(u32, f64)]>,
 ) -> Vec<u32> {
-    let angle = cfg.lane_decision_angle_deg.to_radians();
     let mut out = BTreeSet::new();
     for f in HIST..FRAMES {
         if !t.valid[f] {
             continue;
         }
-        let moving = speed(vel[f]).is_some_and(|s| s >= cfg.still_speed);
-        if moving {
-            out.extend(lanes.near(t.pos[f], heading[f], cfg.lane_decision_distance, angle).into_iter().map(|x| x.0));
+        let near = candidates(f);
+        if speed(vel[f]).is_some_and(|s| s >= cfg.still_speed) {
+            out.extend(near.iter().map(|x| x.0));
         } else {
-            out.extend(lanes.match_vector(t.pos[f], heading[f], cfg.lane_decision_distance, angle));
+            out.extend(lanes::nearest(&near));
         }
     }
     out.into_iter().collect()
