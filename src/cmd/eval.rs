@@ -38,10 +38,10 @@ use crate::label::Maneuver;
 use crate::predict::baselines::{ConstantVelocity, ConstantYawRateAcceleration};
 use crate::predict::contract::HORIZON;
 use crate::predict::onnx::OnnxModel;
-use crate::predict::{ModelInput, Prediction, Predictor};
+use crate::predict::{LaneInput, ModelInput, Prediction, Predictor};
 use crate::scene::Scene;
 use crate::shard::labels::{LabelRow, read_labels};
-use crate::shard::reader::{batch_to_scenes, label_name, scene_shards, stream_batches};
+use crate::shard::reader::{EVAL_INPUT_COLUMNS, batch_to_lane_inputs, batch_to_scenes, label_name, scene_shards, stream_batches};
 use crate::shard::writer::write_atomic;
 
 #[derive(ClapArgs, Debug, Clone)]
@@ -150,6 +150,7 @@ fn modes(p: &Prediction, a: usize) -> Vec<Vec<[f32; 2]>> {
 /// Evaluates one scene for one (model, noise level).
 fn eval_scene(
     scene: &Scene,
+    lanes: &LaneInput,
     labels: Option<&[LabelRow]>,
     predictor: &mut dyn Predictor,
     noise: Option<Noise>,
@@ -169,7 +170,7 @@ fn eval_scene(
         }
         None => &scene.agents,
     };
-    let input = ModelInput::new(scene, agents);
+    let input = ModelInput::new(agents, lanes);
     let t = Instant::now();
     let pred = predictor.predict(&input).map_err(|e| format!("scene {}: {e}", scene.scene_id))?;
     out.inference = t.elapsed().as_secs_f64();
@@ -298,20 +299,23 @@ fn run_models(args: &Args, threads: usize) -> Result<i32, String> {
                 HashMap::new()
             };
             let mut accs: Vec<RunAcc> = (0..runs.len()).map(|_| RunAcc::default()).collect();
-            for b in stream_batches(&path, 100, None).map_err(|e| format!("{}: {e}", path.display()))? {
-                let scenes = batch_to_scenes(&b.map_err(|e| format!("{}: {e}", path.display()))?)?;
+            let stream = stream_batches(&path, 100, Some(EVAL_INPUT_COLUMNS)).map_err(|e| format!("{}: {e}", path.display()))?;
+            for b in stream {
+                let b = b.map_err(|e| format!("{}: {e}", path.display()))?;
+                let decoded = batch_to_scenes(&b).and_then(|s| Ok(s.into_iter().zip(batch_to_lane_inputs(&b)?).collect::<Vec<_>>()));
+                let scenes: Vec<(Scene, LaneInput)> = decoded.map_err(|e| format!("{}: {e}", path.display()))?;
                 for (r, &(m, level)) in runs.iter().enumerate() {
                     let model = &models[m];
                     let evals: Vec<Result<RunAcc, String>> = scenes
                         .par_iter()
-                        .map(|s| {
+                        .map(|(s, lanes)| {
                             PREDICTORS.with(|cell| {
                                 let mut map = cell.borrow_mut();
                                 if !map.contains_key(&m) {
                                     map.insert(m, model.predictor()?);
                                 }
                                 let p = map.get_mut(&m).expect("inserted");
-                                eval_scene(s, labels.get(&s.scene_id).map(|v| v.as_slice()), p.as_mut(), level, args.seed, all, r)
+                                eval_scene(s, lanes, labels.get(&s.scene_id).map(|v| v.as_slice()), p.as_mut(), level, args.seed, all, r)
                             })
                         })
                         .collect();

@@ -22,14 +22,14 @@ pub struct ConstantYawRateAcceleration;
 
 /// I for everyone, and lane vectors near mode 0.
 fn decisions(input: &ModelInput, trajectories: &[f32], modes: usize, out: &mut Prediction) {
-    let (a_n, v_n) = (input.num_agents, input.num_vectors);
+    let (a_n, v_n) = (input.num_agents, input.lanes.num_vectors);
     out.maneuver = (0..a_n).flat_map(|_| [0.0, 0.0, 0.0, 0.0, 1.0, 0.0]).collect();
     out.lane = vec![0.0; a_n * v_n];
     let r2 = LANE_RADIUS * LANE_RADIUS;
     for a in 0..a_n {
         let b = a * modes * HORIZON * 2;
         for v in 0..v_n {
-            let (lx, ly) = (input.lane_positions[2 * v], input.lane_positions[2 * v + 1]);
+            let (lx, ly) = (input.lanes.lane_positions[2 * v], input.lanes.lane_positions[2 * v + 1]);
             let near = (0..HORIZON).any(|t| {
                 let dx = trajectories[b + 2 * t] - lx;
                 let dy = trajectories[b + 2 * t + 1] - ly;
@@ -64,7 +64,7 @@ impl Predictor for ConstantVelocity {
         let mut out = Prediction {
             num_agents: input.num_agents,
             num_modes: k_n,
-            num_vectors: input.num_vectors,
+            num_vectors: input.lanes.num_vectors,
             probabilities: (0..input.num_agents).flat_map(|_| CV_PROBABILITIES).collect(),
             trajectories: Vec::new(),
             maneuver: Vec::new(),
@@ -125,7 +125,7 @@ impl Predictor for ConstantYawRateAcceleration {
         let mut out = Prediction {
             num_agents: input.num_agents,
             num_modes: 1,
-            num_vectors: input.num_vectors,
+            num_vectors: input.lanes.num_vectors,
             probabilities: vec![1.0; input.num_agents],
             trajectories: Vec::new(),
             maneuver: Vec::new(),
@@ -140,23 +140,22 @@ impl Predictor for ConstantYawRateAcceleration {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::predict::LaneInput;
 
-    fn input(deltas: [[f32; 2]; 2]) -> ModelInput {
+    fn input(deltas: [[f32; 2]; 2]) -> ModelInput<'static> {
         let mut f = vec![0.0; 20 * 4];
         for (i, t) in [18usize, 19].iter().enumerate() {
             f[t * 4] = deltas[i][0];
             f[t * 4 + 1] = deltas[i][1];
             f[t * 4 + 3] = 1.0;
         }
-        ModelInput {
-            num_agents: 1,
+        let lanes = LaneInput {
             num_vectors: 2,
-            agent_features: f,
-            agent_positions: vec![0.0, 0.0],
             lane_features: vec![0.0; 12],
             lane_positions: vec![10.0, 1.0, 50.0, 50.0],
             edges: vec![Vec::new(); 16],
-        }
+        };
+        ModelInput { num_agents: 1, agent_features: f, agent_positions: vec![0.0, 0.0], lanes: Box::leak(Box::new(lanes)) }
     }
 
     #[test]

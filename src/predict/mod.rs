@@ -9,15 +9,11 @@ pub mod onnx;
 use crate::scene::{Agent, Scene};
 use contract::HORIZON;
 
-/// The contract's inputs of one scene, as flat row-major buffers.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ModelInput {
-    pub num_agents: usize,
+/// The lane half of the contract's inputs, as flat row-major buffers: the same whatever noise
+/// is applied to the agents, so it is built once per scene (straight from a shard in eval).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LaneInput {
     pub num_vectors: usize,
-    /// [A, 20, 4]
-    pub agent_features: Vec<f32>,
-    /// [A, 2]
-    pub agent_positions: Vec<f32>,
     /// [V, 6]
     pub lane_features: Vec<f32>,
     /// [V, 2]
@@ -26,15 +22,10 @@ pub struct ModelInput {
     pub edges: Vec<Vec<i64>>,
 }
 
-impl ModelInput {
-    /// The inputs of a scene whose agents may have been altered (noise): `agents` replaces the
-    /// scene's own.
-    pub fn new(scene: &Scene, agents: &[Agent]) -> ModelInput {
-        ModelInput {
-            num_agents: agents.len(),
+impl LaneInput {
+    pub fn new(scene: &Scene) -> LaneInput {
+        LaneInput {
             num_vectors: scene.vectors.len(),
-            agent_features: agents.iter().flat_map(|a| a.features.into_iter().flatten()).collect(),
-            agent_positions: agents.iter().flat_map(|a| a.position).collect(),
             lane_features: scene.vectors.iter().flat_map(|v| v.features()).collect(),
             lane_positions: scene.vectors.iter().flat_map(|v| v.position).collect(),
             edges: scene
@@ -43,6 +34,29 @@ impl ModelInput {
                 .iter()
                 .map(|list| list.iter().flat_map(|e| [e[0] as i64, e[1] as i64]).collect())
                 .collect(),
+        }
+    }
+}
+
+/// The contract's inputs of one scene: the agents' part (possibly noisy) and the lanes'.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelInput<'a> {
+    pub num_agents: usize,
+    /// [A, 20, 4]
+    pub agent_features: Vec<f32>,
+    /// [A, 2]
+    pub agent_positions: Vec<f32>,
+    pub lanes: &'a LaneInput,
+}
+
+impl<'a> ModelInput<'a> {
+    /// The inputs of a scene's lanes with `agents` (the scene's own, or altered by noise).
+    pub fn new(agents: &[Agent], lanes: &'a LaneInput) -> ModelInput<'a> {
+        ModelInput {
+            num_agents: agents.len(),
+            agent_features: agents.iter().flat_map(|a| a.features.into_iter().flatten()).collect(),
+            agent_positions: agents.iter().flat_map(|a| a.position).collect(),
+            lanes,
         }
     }
 

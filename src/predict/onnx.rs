@@ -173,16 +173,16 @@ impl Predictor for OnnxPredictor {
     }
 
     fn predict(&mut self, input: &ModelInput) -> Result<Prediction, String> {
-        let (a, v) = (input.num_agents, input.num_vectors);
+        let (a, v) = (input.num_agents, input.lanes.num_vectors);
         let e = |e: ort::Error| format!("model {}: {e}", self.name);
         // Zero-copy views of the input buffers.
         let mut feeds: Vec<(String, ort::session::SessionInputValue<'_>)> = vec![
             (contract::AGENT_FEATURES.into(), TensorRef::from_array_view(([a, 20, 4], &input.agent_features[..])).map_err(e)?.into()),
             (contract::AGENT_POSITIONS.into(), TensorRef::from_array_view(([a, 2], &input.agent_positions[..])).map_err(e)?.into()),
-            (contract::LANE_FEATURES.into(), TensorRef::from_array_view(([v, 6], &input.lane_features[..])).map_err(e)?.into()),
-            (contract::LANE_POSITIONS.into(), TensorRef::from_array_view(([v, 2], &input.lane_positions[..])).map_err(e)?.into()),
+            (contract::LANE_FEATURES.into(), TensorRef::from_array_view(([v, 6], &input.lanes.lane_features[..])).map_err(e)?.into()),
+            (contract::LANE_POSITIONS.into(), TensorRef::from_array_view(([v, 2], &input.lanes.lane_positions[..])).map_err(e)?.into()),
         ];
-        for (name, edges) in crate::scene::RELATION_NAMES.iter().zip(&input.edges) {
+        for (name, edges) in crate::scene::RELATION_NAMES.iter().zip(&input.lanes.edges) {
             feeds.push((name.to_string(), TensorRef::from_array_view(([edges.len() / 2, 2], &edges[..])).map_err(e)?.into()));
         }
         let name = self.name.clone();

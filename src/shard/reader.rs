@@ -8,6 +8,7 @@ use std::path::Path;
 use super::schema::{ColumnSpec, SCENE_COLUMNS};
 use crate::geometry::SceneFrame;
 use crate::map::TurnDirection;
+use crate::predict::LaneInput;
 use crate::scene::{Agent, HeadingSource, LaneVector, Relations, Scene};
 use crate::sequence::{FUT, HIST, ObjectClass};
 
@@ -175,11 +176,24 @@ pub const LABEL_INPUT_COLUMNS: &[&str] = &[
     "agent_future_valid", "lane_id", "lane_index", "vector_position", "vector_features", "suc_1", "left", "right",
 ];
 
+/// The scene columns eval needs: all but lane_id and lane_index. Its scenes decode without
+/// lane vectors and relations; [`batch_to_lane_inputs`] reads those straight into model inputs.
+pub const EVAL_INPUT_COLUMNS: &[&str] = &[
+    "scene_id", "split", "sequence_id", "city", "origin_x", "origin_y", "theta", "heading_source", "timestamps",
+    "has_future", "agent_track_id", "agent_class", "agent_position", "agent_history", "agent_history_valid",
+    "agent_features", "agent_future", "agent_future_valid", "vector_position", "vector_features",
+    "pre_1", "pre_2", "pre_3", "pre_4", "pre_5", "pre_6", "suc_1", "suc_2", "suc_3", "suc_4", "suc_5", "suc_6",
+    "left", "right", "merge", "overlap",
+];
+
 /// Decodes one scene batch into scenes. A batch read with a projection may lack
-/// `agent_features` (decoded as zeros) and relation columns (decoded as empty); every other
-/// column must be there with its type.
+/// `agent_features` (decoded as zeros), relation columns (decoded as empty), and `lane_id` with
+/// `lane_index` (then no lane vectors nor relations are decoded); every other column must be
+/// there with its type.
 pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
-    let optional = |n: &str| n == "agent_features" || n == "has_future" || crate::scene::RELATION_NAMES.contains(&n);
+    let optional = |n: &str| {
+        matches!(n, "agent_features" | "has_future" | "lane_id" | "lane_index") || crate::scene::RELATION_NAMES.contains(&n)
+    };
     let present: Vec<&ColumnSpec> =
         SCENE_COLUMNS.iter().filter(|c| !optional(c.name) || batch.column_by_name(c.name).is_some()).collect();
     for c in &present {
@@ -202,14 +216,26 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
     let fut = Nested::<Float32Array>::new(batch, "agent_future", &[FUT, 2])?;
     let fut_v = Nested::<BooleanArray>::new(batch, "agent_future_valid", &[FUT])?;
     let pos = Nested::<Float32Array>::new(batch, "agent_position", &[2])?;
-    let lane_id = Nested::<Int64Array>::new(batch, "lane_id", &[])?;
-    let lane_index = Nested::<Int32Array>::new(batch, "lane_index", &[])?;
-    let vpos = Nested::<Float32Array>::new(batch, "vector_position", &[2])?;
-    let vfeat = Nested::<Float32Array>::new(batch, "vector_features", &[6])?;
+    let with_vectors = batch.column_by_name("lane_id").is_some() || batch.column_by_name("lane_index").is_some();
+    let vector_columns = with_vectors
+        .then(|| -> Result<_, String> {
+            Ok((
+                Nested::<Int64Array>::new(batch, "lane_id", &[])?,
+                Nested::<Int32Array>::new(batch, "lane_index", &[])?,
+                Nested::<Float32Array>::new(batch, "vector_position", &[2])?,
+                Nested::<Float32Array>::new(batch, "vector_features", &[6])?,
+            ))
+        })
+        .transpose()?;
     let edges: Vec<Option<Nested<Int32Array>>> = crate::scene::RELATION_NAMES
         .iter()
-        .map(|n| batch.column_by_name(n).map(|_| Nested::<Int32Array>::new(batch, n, &[])).transpose())
+        .map(|n| batch.column_by_name(n).filter(|_| with_vectors).map(|_| Nested::<Int32Array>::new(batch, n, &[])).transpose())
         .collect::<Result<_, _>>()?;
+
+    // Plain slices of the value buffers: `PrimitiveArray::value` is a call per value.
+    let (ts_v, class_v, hist_f, fut_f, pos_f) =
+        (ts.values.values(), class.values.values(), hist.values.values(), fut.values.values(), pos.values.values());
+    let feat_f: Option<&[f32]> = feat.as_ref().map(|f| &f.values.values()[..]);
 
     let mut scenes = Vec::with_capacity(batch.num_rows());
     for r in 0..batch.num_rows() {
@@ -217,64 +243,70 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
         let bad = |what: String| format!("scene {id}: {what}");
         let heading_source = HeadingSource::parse(heading.value(r))
             .ok_or_else(|| bad(format!("unknown heading_source `{}`", heading.value(r))))?;
-        let timestamps: Vec<f64> = ts.row(r).map(|i| ts.values.value(ts.base(i))).collect();
-        let mut agents = Vec::new();
+        let timestamps: Vec<f64> = ts.row(r).map(|i| ts_v[ts.base(i)]).collect();
         let rows = track.row(r);
         let same = [class.row(r), hist.row(r), hist_v.row(r), fut.row(r), fut_v.row(r), pos.row(r)];
         if same.iter().any(|x| *x != rows) || feat.as_ref().is_some_and(|f| f.row(r) != rows) {
             return Err(bad("agent columns disagree on the number of agents".into()));
         }
-        let vrows = lane_id.row(r);
-        if [lane_index.row(r), vpos.row(r), vfeat.row(r)].iter().any(|x| *x != vrows) {
-            return Err(bad("lane-vector columns disagree on the number of vectors".into()));
-        }
+        let mut agents = Vec::with_capacity(rows.len());
         for i in rows {
-            let code = class.values.value(class.base(i));
+            let code = class_v[class.base(i)];
+            let (h, f, p) = (hist.base(i), fut.base(i), pos.base(i));
             let mut agent = Agent {
                 track_id: track.values.value(track.base(i)).to_string(),
                 class: ObjectClass::from_code(code).ok_or_else(|| bad(format!("agent class code {code}")))?,
                 history: [[0.0; 2]; HIST],
                 history_valid: [false; HIST],
                 features: [[0.0; 4]; HIST],
-                position: [pos.values.value(pos.base(i)), pos.values.value(pos.base(i) + 1)],
+                position: [pos_f[p], pos_f[p + 1]],
                 future: [[0.0; 2]; FUT],
                 future_valid: [false; FUT],
             };
+            agent.history.as_flattened_mut().copy_from_slice(&hist_f[h..h + 2 * HIST]);
+            agent.future.as_flattened_mut().copy_from_slice(&fut_f[f..f + 2 * FUT]);
+            if let (Some(feat), Some(feat_f)) = (&feat, feat_f) {
+                let b = feat.base(i);
+                agent.features.as_flattened_mut().copy_from_slice(&feat_f[b..b + 4 * HIST]);
+            }
             for t in 0..HIST {
-                agent.history[t] = [hist.values.value(hist.base(i) + 2 * t), hist.values.value(hist.base(i) + 2 * t + 1)];
                 agent.history_valid[t] = hist_v.values.value(hist_v.base(i) + t);
-                if let Some(feat) = &feat {
-                    for k in 0..4 {
-                        agent.features[t][k] = feat.values.value(feat.base(i) + 4 * t + k);
-                    }
-                }
             }
             for t in 0..FUT {
-                agent.future[t] = [fut.values.value(fut.base(i) + 2 * t), fut.values.value(fut.base(i) + 2 * t + 1)];
                 agent.future_valid[t] = fut_v.values.value(fut_v.base(i) + t);
             }
             agents.push(agent);
         }
         let mut vectors = Vec::new();
-        for i in vrows {
-            let b = vfeat.base(i);
-            let fv = |k: usize| vfeat.values.value(b + k);
-            vectors.push(LaneVector {
-                lane_id: lane_id.values.value(lane_id.base(i)),
-                index_in_lane: lane_index.values.value(lane_index.base(i)) as u32,
-                position: [vpos.values.value(vpos.base(i)), vpos.values.value(vpos.base(i) + 1)],
-                delta: [fv(0), fv(1)],
-                heading: fv(2),
-                turn: if fv(3) > 0.5 {
-                    TurnDirection::Left
-                } else if fv(3) < -0.5 {
-                    TurnDirection::Right
-                } else {
-                    TurnDirection::None
-                },
-                traffic_control: fv(4) > 0.5,
-                intersection: fv(5) > 0.5,
-            });
+        if let Some((lane_id, lane_index, vpos, vfeat)) = &vector_columns {
+            let vrows = lane_id.row(r);
+            if [lane_index.row(r), vpos.row(r), vfeat.row(r)].iter().any(|x| *x != vrows) {
+                return Err(bad("lane-vector columns disagree on the number of vectors".into()));
+            }
+            let (lane_id_v, lane_index_v, vpos_f, vfeat_f) =
+                (lane_id.values.values(), lane_index.values.values(), vpos.values.values(), vfeat.values.values());
+            vectors.reserve(vrows.len());
+            for i in vrows {
+                let b = vfeat.base(i);
+                let fv = &vfeat_f[b..b + 6];
+                let p = vpos.base(i);
+                vectors.push(LaneVector {
+                    lane_id: lane_id_v[lane_id.base(i)],
+                    index_in_lane: lane_index_v[lane_index.base(i)] as u32,
+                    position: [vpos_f[p], vpos_f[p + 1]],
+                    delta: [fv[0], fv[1]],
+                    heading: fv[2],
+                    turn: if fv[3] > 0.5 {
+                        TurnDirection::Left
+                    } else if fv[3] < -0.5 {
+                        TurnDirection::Right
+                    } else {
+                        TurnDirection::None
+                    },
+                    traffic_control: fv[4] > 0.5,
+                    intersection: fv[5] > 0.5,
+                });
+            }
         }
         let mut relations = Relations::default();
         for (k, e) in edges.iter().enumerate() {
@@ -283,12 +315,17 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
             if row.len() % 2 != 0 {
                 return Err(bad(format!("{} has an odd number of entries", crate::scene::RELATION_NAMES[k])));
             }
-            for i in row.step_by(2) {
-                let (u, v) = (e.values.value(e.base(i)), e.values.value(e.base(i) + 1));
-                if u < 0 || v < 0 || u as usize >= vectors.len() || v as usize >= vectors.len() {
-                    return Err(bad(format!("{} edge ({u}, {v}) outside 0..{}", crate::scene::RELATION_NAMES[k], vectors.len())));
+            let flat = &e.values.values()[e.base(row.start)..e.base(row.start) + row.len()];
+            let n = vectors.len() as u32;
+            let list = &mut relations.edges[k];
+            list.reserve(flat.len() / 2);
+            for pair in flat.chunks_exact(2) {
+                let (u, v) = (pair[0] as u32, pair[1] as u32);
+                // Negative indices wrap to large u32 values and fail the same test.
+                if u >= n || v >= n {
+                    return Err(bad(format!("{} edge ({}, {}) outside 0..{n}", crate::scene::RELATION_NAMES[k], pair[0], pair[1])));
                 }
-                relations.edges[k].push([u as u32, v as u32]);
+                list.push([u, v]);
             }
         }
         if agents.first().map(|a| a.class) != Some(ObjectClass::Agent) {
@@ -308,6 +345,52 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
         });
     }
     Ok(scenes)
+}
+
+/// Decodes the lane half of the model inputs of each scene of a batch straight from its
+/// columns (vector_position, vector_features and the 16 relations, all required), checking
+/// the counts and that every edge names a vector of its scene.
+pub fn batch_to_lane_inputs(batch: &RecordBatch) -> Result<Vec<LaneInput>, String> {
+    let vpos = Nested::<Float32Array>::new(batch, "vector_position", &[2])?;
+    let vfeat = Nested::<Float32Array>::new(batch, "vector_features", &[6])?;
+    let edges: Vec<Nested<Int32Array>> = crate::scene::RELATION_NAMES
+        .iter()
+        .map(|n| Nested::<Int32Array>::new(batch, n, &[]))
+        .collect::<Result<_, _>>()?;
+    let scene_id = column::<StringArray>(batch, "scene_id")?;
+    let (vpos_f, vfeat_f) = (vpos.values.values(), vfeat.values.values());
+    let mut out = Vec::with_capacity(batch.num_rows());
+    for r in 0..batch.num_rows() {
+        let bad = |what: String| format!("scene {}: {what}", scene_id.value(r));
+        let rows = vfeat.row(r);
+        if vpos.row(r) != rows {
+            return Err(bad("lane-vector columns disagree on the number of vectors".into()));
+        }
+        let n = rows.len();
+        let (f0, p0) = (vfeat.base(rows.start), vpos.base(rows.start));
+        let mut lanes = LaneInput {
+            num_vectors: n,
+            lane_features: vfeat_f[f0..f0 + 6 * n].to_vec(),
+            lane_positions: vpos_f[p0..p0 + 2 * n].to_vec(),
+            edges: Vec::with_capacity(edges.len()),
+        };
+        for (k, e) in edges.iter().enumerate() {
+            let row = e.row(r);
+            let flat = &e.values.values()[e.base(row.start)..e.base(row.start) + row.len()];
+            if flat.len() % 2 != 0 {
+                return Err(bad(format!("{} has an odd number of entries", crate::scene::RELATION_NAMES[k])));
+            }
+            // One branch-free pass (it vectorises); negative indices wrap to large u32 values.
+            let largest = flat.iter().fold(0u32, |m, &x| m.max(x as u32));
+            if !flat.is_empty() && largest as usize >= n {
+                let x = flat.iter().find(|&&x| x as u32 as usize >= n).copied().unwrap_or_default();
+                return Err(bad(format!("{} names vector {x}, outside 0..{n}", crate::scene::RELATION_NAMES[k])));
+            }
+            lanes.edges.push(flat.iter().map(|&x| x as i64).collect());
+        }
+        out.push(lanes);
+    }
+    Ok(out)
 }
 
 /// Reads every batch of a shard and decodes it with `decode`.
