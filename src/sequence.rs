@@ -111,25 +111,45 @@ impl Sequence {
 
 const HEADER: [&str; 6] = ["TIMESTAMP", "TRACK_ID", "OBJECT_TYPE", "X", "Y", "CITY_NAME"];
 
-/// FNV-1a: track ids are short strings hashed once per row; SipHash's DoS resistance buys
-/// nothing here and costs a tenth of the parse.
+/// A word-at-a-time multiplicative hash (FxHash's step): track ids are 36-byte strings hashed
+/// once per row; SipHash's DoS resistance buys nothing here, and byte-wise FNV cost a tenth
+/// of the parse.
 #[derive(Default)]
-struct Fnv(u64);
+struct WordHash(u64);
 
-impl std::hash::Hasher for Fnv {
-    fn finish(&self) -> u64 {
-        self.0
-    }
-    fn write(&mut self, bytes: &[u8]) {
-        let mut h = if self.0 == 0 { 0xcbf2_9ce4_8422_2325 } else { self.0 };
-        for &b in bytes {
-            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
-        }
-        self.0 = h;
+impl WordHash {
+    const K: u64 = 0xf135_7aea_2e62_a9c5;
+
+    fn add(&mut self, word: u64) {
+        self.0 = (self.0.rotate_left(26) ^ word).wrapping_mul(Self::K);
     }
 }
 
-type FastMap<K, V> = HashMap<K, V, std::hash::BuildHasherDefault<Fnv>>;
+impl std::hash::Hasher for WordHash {
+    fn finish(&self) -> u64 {
+        // hashbrown takes its control bits from the top: fold the well-mixed high half down too.
+        self.0 ^ (self.0 >> 32)
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        let mut chunks = bytes.chunks_exact(8);
+        for c in &mut chunks {
+            let mut w = [0u8; 8];
+            w.copy_from_slice(c);
+            self.add(u64::from_le_bytes(w));
+        }
+        let rest = chunks.remainder();
+        if !rest.is_empty() {
+            let mut w = [0u8; 8];
+            w[..rest.len()].copy_from_slice(rest);
+            self.add(u64::from_le_bytes(w) ^ ((rest.len() as u64) << 59));
+        }
+    }
+    fn write_u8(&mut self, i: u8) {
+        self.add(i as u64);
+    }
+}
+
+type FastMap<K, V> = HashMap<K, V, std::hash::BuildHasherDefault<WordHash>>;
 
 /// Reads and validates one AV1 CSV file.
 pub fn read_sequence(path: &Path) -> Result<Sequence, Rejection> {
@@ -161,8 +181,10 @@ pub fn parse_sequence(name: &str, id: String, bytes: &[u8]) -> Result<Sequence, 
         let line = 1 + bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() as u64;
         malformed(line, "file is not valid UTF-8".to_string())
     })?;
-    let mut lines = text.split('\n').enumerate();
-    let header = lines.next().map(|(_, l)| l.trim_end_matches('\r')).unwrap_or("");
+    // One pass over the bytes per line finds both the commas and the newline (a search per
+    // field and per line cost a third of the parse).
+    let header_end = text.find('\n').unwrap_or(text.len());
+    let header = text[..header_end].trim_end_matches('\r');
     if header.is_empty() {
         return Err(malformed(1, "empty file, expected the header TIMESTAMP,TRACK_ID,OBJECT_TYPE,X,Y,CITY_NAME".into()));
     }
@@ -185,14 +207,29 @@ pub fn parse_sequence(name: &str, id: String, bytes: &[u8]) -> Result<Sequence, 
     let mut city: Option<(&str, u64)> = None;
     let mut fields: Vec<&str> = Vec::with_capacity(ncols);
     let mut last_ts: Option<(&str, f64)> = None;
-    for (idx, raw) in lines {
-        let line_no = idx as u64 + 1;
-        let line = raw.trim_end_matches('\r');
+    let b = text.as_bytes();
+    let mut pos = (header_end + 1).min(b.len());
+    let mut line_no = 1u64;
+    while pos < b.len() {
+        line_no += 1;
+        fields.clear();
+        let start = pos;
+        let mut field_start = pos;
+        while pos < b.len() && b[pos] != b'\n' {
+            if b[pos] == b',' {
+                // ',' and '\n' are ASCII: every cut is on a character boundary.
+                fields.push(&text[field_start..pos]);
+                field_start = pos + 1;
+            }
+            pos += 1;
+        }
+        let end = pos;
+        pos += 1;
+        let line = text[start..end].trim_end_matches('\r');
         if line.is_empty() {
             continue;
         }
-        fields.clear();
-        fields.extend(line.split(','));
+        fields.push(&text[field_start..start + line.len()]);
         if fields.len() != ncols {
             return Err(malformed(
                 line_no,
@@ -200,7 +237,7 @@ pub fn parse_sequence(name: &str, id: String, bytes: &[u8]) -> Result<Sequence, 
             ));
         }
         let num = |k: usize| -> Result<f64, Rejection> {
-            let s = fields[col[k]].trim();
+            let s = fields[col[k]].trim_ascii();
             let v: f64 = s.parse().map_err(|_| {
                 malformed(line_no, format!("{} `{s}` is not a number", HEADER[k]))
             })?;
@@ -226,15 +263,15 @@ pub fn parse_sequence(name: &str, id: String, bytes: &[u8]) -> Result<Sequence, 
         };
         let x = num(3)?;
         let y = num(4)?;
-        let class_s = fields[col[2]].trim();
+        let class_s = fields[col[2]].trim_ascii();
         let class = ObjectClass::parse(class_s).ok_or_else(|| {
             malformed(line_no, format!("OBJECT_TYPE `{class_s}` is not AGENT, AV or OTHERS"))
         })?;
-        let track = fields[col[1]].trim();
+        let track = fields[col[1]].trim_ascii();
         if track.is_empty() {
             return Err(malformed(line_no, "TRACK_ID is empty".into()));
         }
-        let c = fields[col[5]].trim();
+        let c = fields[col[5]].trim_ascii();
         match city {
             None => city = Some((c, line_no)),
             Some((first, first_line)) if first != c => {

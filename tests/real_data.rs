@@ -212,4 +212,37 @@ fn shards_round_trip() {
             assert_eq!((x.lane_id, x.index_in_lane, x.position), (y.lane_id, y.index_in_lane, y.position));
         }
     }
+    // 40 scenes at 16 per row group: 16 + 16 + 8.
+    let file = std::fs::File::open(&path).unwrap();
+    let meta = parquet::file::reader::FileReader::metadata(&parquet::file::reader::SerializedFileReader::new(file).unwrap()).clone();
+    let rows: Vec<i64> = meta.row_groups().iter().map(|g| g.num_rows()).collect();
+    assert_eq!(rows, [16, 16, 8]);
+
+    // Eval's path: the projected columns decode to the same model inputs as the scenes give.
+    let mut lanes = Vec::new();
+    let mut agents_only = Vec::new();
+    for b in htkit::shard::reader::stream_batches(&path, 100, Some(htkit::shard::reader::EVAL_INPUT_COLUMNS)).unwrap() {
+        let b = b.unwrap();
+        lanes.extend(htkit::shard::reader::batch_to_lane_inputs(&b).unwrap());
+        agents_only.extend(htkit::shard::reader::batch_to_scenes(&b).unwrap());
+    }
+    assert_eq!(lanes.len(), scenes.len());
+    for ((a, l), s) in scenes.iter().zip(&lanes).zip(&agents_only) {
+        assert_eq!(*l, htkit::predict::LaneInput::new(a));
+        assert_eq!(l.edges.iter().map(Vec::len).sum::<usize>(), 2 * a.relations.edges.iter().map(Vec::len).sum::<usize>());
+        assert_eq!((&s.agents, s.vectors.len()), (&a.agents, 0), "without lane_id, no lane vectors are decoded");
+    }
+}
+
+#[test]
+fn an_edge_outside_the_scene_is_refused_when_read() {
+    let d = data();
+    let mut scene = d.scenes[0].clone();
+    let v = scene.vectors.len() as u32;
+    scene.relations.edges[15].push([0, v + 5]);
+    let batch = htkit::shard::writer::scenes_to_batch(std::slice::from_ref(&scene));
+    let err = htkit::shard::reader::batch_to_lane_inputs(&batch).unwrap_err();
+    assert!(err.contains(&scene.scene_id) && err.contains(&format!("overlap names vector {}, outside 0..{v}", v + 5)), "{err}");
+    let err = htkit::shard::reader::batch_to_scenes(&batch).unwrap_err();
+    assert!(err.contains(&format!("overlap edge (0, {}) outside 0..{v}", v + 5)), "{err}");
 }

@@ -233,6 +233,7 @@ pub fn relations(map: &CityMap, lanes: &[u32], vectors: &[LaneVector], cfg: &Adj
     let max_d2 = cfg.lateral_max_distance * cfg.lateral_max_distance;
     let max_angle = cfg.lateral_max_angle_deg.to_radians();
     let mut candidates: Vec<usize> = Vec::new();
+    let mut near: Vec<([f64; 2], u32)> = Vec::new();
     for (j, &li) in lanes.iter().enumerate() {
         let lane = &map.lanes[li as usize];
         for (side, neighbor) in [(LEFT, lane.left_neighbor), (RIGHT, lane.right_neighbor)] {
@@ -245,23 +246,29 @@ pub fn relations(map: &CityMap, lanes: &[u32], vectors: &[LaneVector], cfg: &Adj
             if candidates.is_empty() {
                 continue;
             }
+            // The candidates' vectors in ascending index order: with a strict `<`, the first
+            // nearest wins, i.e. ties go to the lower index.
+            near.clear();
+            for &cj in &candidates {
+                for v in lay.first(cj)..=lay.last(cj) {
+                    let pv = vectors[v as usize].position;
+                    near.push(([pv[0] as f64, pv[1] as f64], v));
+                }
+            }
             for u in lay.first(j)..=lay.last(j) {
                 let pu = vectors[u as usize].position;
                 let pu = [pu[0] as f64, pu[1] as f64];
-                let mut best: Option<(f64, u32)> = None;
-                for &cj in &candidates {
-                    for v in lay.first(cj)..=lay.last(cj) {
-                        let pv = vectors[v as usize].position;
-                        let d2 = dist2(pu, [pv[0] as f64, pv[1] as f64]);
-                        if best.is_none_or(|(bd, bv)| d2 < bd || (d2 == bd && v < bv)) {
-                            best = Some((d2, v));
-                        }
+                let (mut best_d2, mut best_v) = (f64::INFINITY, u32::MAX);
+                for &(pv, v) in &near {
+                    let d2 = dist2(pu, pv);
+                    if d2 < best_d2 {
+                        (best_d2, best_v) = (d2, v);
                     }
                 }
-                if let Some((d2, v)) = best {
-                    let dh = heading_difference(vectors[u as usize].heading as f64, vectors[v as usize].heading as f64);
-                    if d2 < max_d2 && dh < max_angle {
-                        rel.edges[side].push([u, v]);
+                if best_v != u32::MAX {
+                    let dh = heading_difference(vectors[u as usize].heading as f64, vectors[best_v as usize].heading as f64);
+                    if best_d2 < max_d2 && dh < max_angle {
+                        rel.edges[side].push([u, best_v]);
                     }
                 }
             }

@@ -1,10 +1,13 @@
 //! Scenes to Arrow record batches, and Parquet files written under a temporary name and
 //! renamed into place when complete.
 
-use arrow_array::{ArrayRef, BooleanArray, Float32Array, Float64Array, Int8Array, Int32Array, Int64Array, ListArray, RecordBatch, StringArray};
+use arrow_array::{Array, ArrayRef, BooleanArray, Float32Array, Float64Array, Int8Array, Int32Array, Int64Array, ListArray, RecordBatch, StringArray};
 use arrow_buffer::{OffsetBuffer, ScalarBuffer};
 use arrow_schema::{Field, SchemaRef};
 use parquet::arrow::ArrowWriter;
+use parquet::arrow::arrow_writer::{ArrowRowGroupWriterFactory, compute_leaves};
+use parquet::data_type::Int32Type;
+use parquet::file::writer::SerializedFileWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::{EnabledStatistics, WriterProperties};
@@ -110,10 +113,7 @@ pub fn scenes_to_batch(scenes: &[Scene]) -> RecordBatch {
     for r in 0..16 {
         let mut edges: Vec<i32> = Vec::with_capacity(scenes.iter().map(|s| 2 * s.relations.edges[r].len()).sum());
         for s in scenes {
-            for e in &s.relations.edges[r] {
-                edges.push(e[0] as i32);
-                edges.push(e[1] as i32);
-            }
+            edges.extend(s.relations.edges[r].as_flattened().iter().map(|&x| x as i32));
         }
         columns.push(wrap(
             Arc::new(Int32Array::from(edges)),
@@ -146,8 +146,17 @@ pub fn writer_properties(schema: &arrow_schema::Schema, schema_version: &str, zs
 }
 
 /// A Parquet file written to `<dest>.partial` and renamed to `dest` by [`ParquetSink::finish`].
+///
+/// Each write becomes row groups of at most the properties' row-group size. Top-level
+/// list<int32> columns without nulls (the 16 edge lists, lane_index: about 70 % of a scene
+/// shard's values) are written with levels computed here from the offsets, which skips Arrow's
+/// per-value level builder and gather; every other column goes through the Arrow column writer.
 pub struct ParquetSink {
-    writer: ArrowWriter<File>,
+    writer: SerializedFileWriter<File>,
+    factory: ArrowRowGroupWriterFactory,
+    schema: SchemaRef,
+    row_group_size: usize,
+    row_groups: usize,
     tmp: PathBuf,
     dest: PathBuf,
 }
@@ -156,13 +165,53 @@ impl ParquetSink {
     pub fn create(dest: &Path, schema: SchemaRef, props: WriterProperties) -> Result<Self, String> {
         let tmp = partial_path(dest);
         let file = File::create(&tmp).map_err(|e| format!("cannot create {}: {e}", tmp.display()))?;
-        let writer = ArrowWriter::try_new(file, schema, Some(props))
+        let row_group_size = props.max_row_group_row_count().unwrap_or(usize::MAX).max(1);
+        let (writer, factory) = ArrowWriter::try_new(file, schema.clone(), Some(props))
+            .and_then(|w| w.into_serialized_writer())
             .map_err(|e| format!("cannot start {}: {e}", tmp.display()))?;
-        Ok(ParquetSink { writer, tmp, dest: dest.to_path_buf() })
+        Ok(ParquetSink { writer, factory, schema, row_group_size, row_groups: 0, tmp, dest: dest.to_path_buf() })
     }
 
     pub fn write(&mut self, batch: &RecordBatch) -> Result<(), String> {
-        self.writer.write(batch).map_err(|e| format!("cannot write {}: {e}", self.tmp.display()))
+        let mut offset = 0;
+        while offset < batch.num_rows() {
+            let len = self.row_group_size.min(batch.num_rows() - offset);
+            self.write_row_group(&batch.slice(offset, len))
+                .map_err(|e| format!("cannot write {}: {e}", self.tmp.display()))?;
+            offset += len;
+        }
+        Ok(())
+    }
+
+    fn write_row_group(&mut self, batch: &RecordBatch) -> Result<(), parquet::errors::ParquetError> {
+        let writers = self.factory.create_column_writers(self.row_groups)?;
+        let max_def: Vec<i16> = self.writer.schema_descr().columns().iter().map(|c| c.max_def_level()).collect();
+        if writers.len() != self.schema.fields().len() || batch.num_columns() != writers.len() {
+            return Err(parquet::errors::ParquetError::General("one Parquet leaf per top-level column expected".into()));
+        }
+        let mut rg = self.writer.next_row_group()?;
+        for (((field, column), writer), max_def) in self.schema.fields().iter().zip(batch.columns()).zip(writers).zip(max_def) {
+            match flat_int32_lists(column) {
+                Some((offsets, values)) => {
+                    let (def, rep) = list_levels(offsets, max_def);
+                    let mut cw = rg
+                        .next_column()?
+                        .ok_or_else(|| parquet::errors::ParquetError::General(format!("no column writer for `{}`", field.name())))?;
+                    cw.typed::<Int32Type>().write_batch(values, Some(&def), Some(&rep))?;
+                    cw.close()?;
+                }
+                None => {
+                    let mut writer = writer;
+                    for leaf in compute_leaves(field, column)? {
+                        writer.write(&leaf)?;
+                    }
+                    writer.close()?.append_to_row_group(&mut rg)?;
+                }
+            }
+        }
+        rg.close()?;
+        self.row_groups += 1;
+        Ok(())
     }
 
     pub fn finish(self) -> Result<(), String> {
@@ -171,6 +220,40 @@ impl ParquetSink {
         std::fs::rename(&self.tmp, &self.dest)
             .map_err(|e| format!("cannot rename {} to {}: {e}", self.tmp.display(), self.dest.display()))
     }
+}
+
+/// The offsets and values of a list<int32> column with no null lists and no null items.
+fn flat_int32_lists(column: &ArrayRef) -> Option<(&[i32], &[i32])> {
+    let list = column.as_any().downcast_ref::<ListArray>()?;
+    let values = list.values().as_any().downcast_ref::<Int32Array>()?;
+    if list.null_count() > 0 || values.null_count() > 0 {
+        return None;
+    }
+    let offsets = list.value_offsets();
+    let (first, last) = (*offsets.first()? as usize, *offsets.last()? as usize);
+    Some((offsets, values.values().get(first..last)?))
+}
+
+/// Definition and repetition levels of non-null lists of non-null items, from their offsets:
+/// an item has `max_def`, an empty list `max_def - 1`; each list's first entry has rep 0.
+pub fn list_levels(offsets: &[i32], max_def: i16) -> (Vec<i16>, Vec<i16>) {
+    let (Some(&first), Some(&last)) = (offsets.first(), offsets.last()) else {
+        return (Vec::new(), Vec::new());
+    };
+    let entries = offsets.len() - 1 + (last - first) as usize;
+    let (mut def, mut rep) = (Vec::with_capacity(entries), Vec::with_capacity(entries));
+    for w in offsets.windows(2) {
+        let len = (w[1] - w[0]) as usize;
+        if len == 0 {
+            def.push(max_def - 1);
+            rep.push(0);
+        } else {
+            def.resize(def.len() + len, max_def);
+            rep.push(0);
+            rep.resize(rep.len() + len - 1, 1);
+        }
+    }
+    (def, rep)
 }
 
 /// `<path>.partial`: where an output is written before it is renamed into place.
@@ -190,4 +273,22 @@ pub fn write_atomic(dest: &Path, bytes: &[u8]) -> Result<(), String> {
 /// Scene-shard writer properties.
 pub fn scene_writer_properties(zstd_level: i32, row_group_size: usize) -> WriterProperties {
     writer_properties(&scene_schema(), SCENE_SCHEMA_VERSION, zstd_level, row_group_size)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn list_levels_from_offsets() {
+        // Rows [7, 8], [], [1, 2, 3]: items carry max_def, the empty list max_def - 1, and
+        // each list's first entry rep 0.
+        let (def, rep) = list_levels(&[0, 2, 2, 5], 1);
+        assert_eq!(def, [1, 1, 0, 1, 1, 1]);
+        assert_eq!(rep, [0, 1, 0, 0, 1, 1]);
+        // A nullable list column has max_def 2; offsets of a slice need not start at 0.
+        let (def, rep) = list_levels(&[4, 5, 5], 2);
+        assert_eq!((def, rep), (vec![2, 1], vec![0, 0]));
+        assert_eq!(list_levels(&[], 1), (vec![], vec![]));
+    }
 }
