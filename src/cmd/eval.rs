@@ -41,7 +41,7 @@ use crate::predict::onnx::OnnxModel;
 use crate::predict::{LaneInput, ModelInput, Prediction, Predictor};
 use crate::scene::Scene;
 use crate::shard::labels::{LabelRow, read_labels};
-use crate::shard::reader::{EVAL_INPUT_COLUMNS, batch_to_lane_inputs, batch_to_scenes, label_name, scene_shards, stream_batches};
+use crate::shard::reader::{DECODE_BATCH_ROWS, EVAL_INPUT_COLUMNS, batch_to_lane_inputs, batch_to_scenes, label_name, scene_shards, stream_batches};
 use crate::shard::writer::write_atomic;
 
 #[derive(ClapArgs, Debug, Clone)]
@@ -299,7 +299,7 @@ fn run_models(args: &Args, threads: usize) -> Result<i32, String> {
                 HashMap::new()
             };
             let mut accs: Vec<RunAcc> = (0..runs.len()).map(|_| RunAcc::default()).collect();
-            let stream = stream_batches(&path, 100, Some(EVAL_INPUT_COLUMNS)).map_err(|e| format!("{}: {e}", path.display()))?;
+            let stream = stream_batches(&path, DECODE_BATCH_ROWS, Some(EVAL_INPUT_COLUMNS)).map_err(|e| format!("{}: {e}", path.display()))?;
             for b in stream {
                 let b = b.map_err(|e| format!("{}: {e}", path.display()))?;
                 let decoded = batch_to_scenes(&b).and_then(|s| Ok(s.into_iter().zip(batch_to_lane_inputs(&b)?).collect::<Vec<_>>()));

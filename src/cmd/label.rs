@@ -34,7 +34,7 @@ use crate::progress::Progress;
 use crate::rejection::{RejectKind, Rejection};
 use crate::scene::Scene;
 use crate::shard::labels::{LabelRow, labels_to_batch};
-use crate::shard::reader::{LABEL_INPUT_COLUMNS, batch_to_scenes, column, label_name, read_batches, scene_shards, stream_batches};
+use crate::shard::reader::{DECODE_BATCH_ROWS, LABEL_INPUT_COLUMNS, batch_to_scenes, column, label_name, read_batches, scene_shards, stream_batches};
 use crate::shard::schema::{LABEL_SCHEMA_VERSION, label_schema};
 use crate::shard::writer::{ParquetSink, write_atomic, writer_properties};
 
@@ -149,20 +149,22 @@ fn run_shard(scenes_dir: &Path, file: &str, out: &Path, cfg: &Config, progress: 
         if !path.is_file() {
             return Err(reject("scene shard missing (preprocess not finished for it?)".into()));
         }
-        let batches = stream_batches(&path, cfg.output.row_group_size, Some(LABEL_INPUT_COLUMNS)).map_err(reject)?;
+        let batches = stream_batches(&path, DECODE_BATCH_ROWS, Some(LABEL_INPUT_COLUMNS)).map_err(reject)?;
         let dest = out.join(label_name(file));
         let props = writer_properties(&label_schema(), LABEL_SCHEMA_VERSION, cfg.output.zstd_level, 100_000);
         let mut sink = ParquetSink::create(&dest, label_schema(), props).map_err(reject)?;
+        // A shard's label rows are few (about 40 per scene): written at the end, one row group.
+        let mut rows: Vec<LabelRow> = Vec::new();
         for b in batches {
             let scenes = batch_to_scenes(&b.map_err(reject)?).map_err(reject)?;
             let labelled: Vec<Vec<LabelRow>> = scenes.par_iter().map(|s| label_rows(s, cfg)).collect();
-            for (s, rows) in scenes.iter().zip(&labelled) {
-                report.per_city.entry(s.city.clone()).or_default().add_scene(rows);
+            for (s, scene_rows) in scenes.iter().zip(&labelled) {
+                report.per_city.entry(s.city.clone()).or_default().add_scene(scene_rows);
             }
-            let flat: Vec<LabelRow> = labelled.into_iter().flatten().collect();
-            sink.write(&labels_to_batch(&flat)).map_err(reject)?;
+            rows.extend(labelled.into_iter().flatten());
             progress.inc(scenes.len() as u64);
         }
+        sink.write(&labels_to_batch(&rows)).map_err(reject)?;
         let json = serde_json::to_vec_pretty(&report).map_err(|e| reject(e.to_string()))?;
         write_atomic(&out.join(report_name(file)), &json).map_err(reject)?;
         sink.finish().map_err(reject)

@@ -216,6 +216,22 @@ pub struct LaneCounter {
 impl LaneCounter {
     /// One agent: predicted probabilities per vector and its positive vector indices.
     pub fn add(&mut self, predicted: &[f32], positives: &[u32], threshold: f32) {
+        // Positives ascending and in range (as label shards store them): count without a mask.
+        let n = predicted.len();
+        if positives.windows(2).all(|w| w[0] < w[1]) && positives.last().is_none_or(|&v| (v as usize) < n) {
+            let above = predicted.iter().filter(|&&p| p >= threshold).count() as u64;
+            let tp = positives.iter().filter(|&&v| predicted[v as usize] >= threshold).count() as u64;
+            let pos = positives.len() as u64;
+            self.tp += tp;
+            self.fp += above - tp;
+            self.fn_ += pos - tp;
+            self.tn += n as u64 - above - (pos - tp);
+            if pos > 0 {
+                self.cases += 1;
+                self.cases_hit += (tp > 0) as u64;
+            }
+            return;
+        }
         let mut is_pos = vec![false; predicted.len()];
         for &v in positives {
             if let Some(x) = is_pos.get_mut(v as usize) {
@@ -356,5 +372,10 @@ mod tests {
         assert_eq!((m.precision, m.recall), (0.5, 1.0 / 3.0));
         assert!((m.accuracy - 9.0 / 12.0).abs() < 1e-12);
         assert_eq!((m.cases, m.case_recall), (2, 0.5));
+        // Unsorted or out-of-range positives take the mask path and count the same.
+        let (mut sorted, mut unsorted) = (LaneCounter::default(), LaneCounter::default());
+        sorted.add(&[0.9, 0.5, 0.1, 0.0], &[0, 2], 0.5);
+        unsorted.add(&[0.9, 0.5, 0.1, 0.0], &[2, 0, 9], 0.5);
+        assert_eq!(sorted.metrics(), unsorted.metrics());
     }
 }

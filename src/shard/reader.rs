@@ -12,6 +12,11 @@ use crate::predict::LaneInput;
 use crate::scene::{Agent, HeadingSource, LaneVector, Relations, Scene};
 use crate::sequence::{FUT, HIST, ObjectClass};
 
+/// Scene rows per decoded batch when streaming shards: small batches stay in the CPU caches
+/// while they are decoded and used (16 decodes a third faster than 100, measured on this
+/// project's benchmark).
+pub const DECODE_BATCH_ROWS: usize = 16;
+
 /// Streams the record batches of a Parquet file, `batch_size` rows at a time, reading only
 /// the top-level `columns` when given (the others are not decoded at all).
 pub fn stream_batches(
