@@ -101,9 +101,10 @@ pub struct CityMap {
     pub segment_lane: Vec<u32>,
     lane_tree: RTree<LaneBox>,
     segment_tree: RTree<SegmentEntry>,
-    /// For each global segment, the segments of other lanes closer than `overlap_distance`.
+    /// For each global segment, the segments of other lanes closer than `overlap_distance`,
+    /// as (map lane, segment index within that lane).
     overlap_offsets: Vec<u32>,
-    overlap_targets: Vec<u32>,
+    overlap_targets: Vec<[u32; 2]>,
     pub overlap_distance: f64,
     pub counts: MapCounts,
     /// Lanes the reader dropped, with lane id, line and reason.
@@ -165,7 +166,7 @@ impl CityMap {
         }
         let lane_tree = RTree::bulk_load(boxes);
         let (overlap_offsets, overlap_targets) =
-            overlap_candidates(&segments, &segment_lane, overlap_distance);
+            overlap_candidates(&segments, &segment_lane, &lanes, overlap_distance);
         let segment_tree = RTree::bulk_load(segments);
         let mut counts = counts;
         counts.lanes = n;
@@ -244,8 +245,9 @@ impl CityMap {
         (lane.centerline[i], lane.centerline[i + 1])
     }
 
-    /// Segments of other lanes that come closer than th_o to global segment `g` (ascending).
-    pub fn overlap_candidates(&self, g: u32) -> &[u32] {
+    /// Segments of other lanes that come closer than th_o to global segment `g`, as (map lane,
+    /// segment index within it), ascending (the global segment order).
+    pub fn overlap_candidates(&self, g: u32) -> &[[u32; 2]] {
         let (a, b) = (self.overlap_offsets[g as usize], self.overlap_offsets[g as usize + 1]);
         &self.overlap_targets[a as usize..b as usize]
     }
@@ -270,7 +272,7 @@ pub fn bounding_box(points: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {
 
 /// Segment pairs of different lanes whose segments come closer than `th` (strictly), as a CSR
 /// over global segment indices. Exact distances use geo's robust segment-segment distance.
-fn overlap_candidates(segments: &[SegmentEntry], segment_lane: &[u32], th: f64) -> (Vec<u32>, Vec<u32>) {
+fn overlap_candidates(segments: &[SegmentEntry], segment_lane: &[u32], lanes: &[Lane], th: f64) -> (Vec<u32>, Vec<[u32; 2]>) {
     let tree: RTree<SegmentEntry> = RTree::bulk_load(segments.to_vec());
     let mut offsets = Vec::with_capacity(segments.len() + 1);
     let mut targets = Vec::new();
@@ -290,7 +292,10 @@ fn overlap_candidates(segments: &[SegmentEntry], segment_lane: &[u32], th: f64) 
             }
         }
         found.sort_unstable();
-        targets.extend_from_slice(&found);
+        targets.extend(found.iter().map(|&g| {
+            let l = segment_lane[g as usize];
+            [l, g - lanes[l as usize].first_segment]
+        }));
         offsets.push(targets.len() as u32);
     }
     (offsets, targets)

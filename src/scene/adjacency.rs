@@ -98,11 +98,17 @@ pub struct StepGraph {
 struct LaneLayout<'a> {
     lanes: &'a [u32],
     start: Vec<u32>,
+    /// Scene lane of each map lane (u32::MAX: not in the scene): a direct lookup, as the
+    /// overlap pass asks it for every candidate pair.
+    scene_index: Vec<u32>,
 }
 
 impl LaneLayout<'_> {
     fn scene_lane(&self, map_lane: u32) -> Option<usize> {
-        self.lanes.binary_search(&map_lane).ok()
+        match self.scene_index.get(map_lane as usize) {
+            Some(&j) if j != u32::MAX => Some(j as usize),
+            _ => None,
+        }
     }
     fn first(&self, j: usize) -> u32 {
         self.start[j]
@@ -114,19 +120,25 @@ impl LaneLayout<'_> {
 
 fn layout<'a>(map: &CityMap, lanes: &'a [u32]) -> LaneLayout<'a> {
     let mut start = Vec::with_capacity(lanes.len() + 1);
+    let mut scene_index = vec![u32::MAX; map.lanes.len()];
     let mut n = 0u32;
     start.push(0);
-    for &li in lanes {
+    for (j, &li) in lanes.iter().enumerate() {
         n += map.lanes[li as usize].num_segments() as u32;
         start.push(n);
+        scene_index[li as usize] = j as u32;
     }
-    LaneLayout { lanes, start }
+    LaneLayout { lanes, start, scene_index }
 }
 
 /// The 1-step relation: the previous / next vector of the lane, or across a lane boundary the
 /// last vector of each predecessor lane / first vector of each successor lane in the scene.
 pub fn step_graph(map: &CityMap, lanes: &[u32]) -> StepGraph {
-    let lay = layout(map, lanes);
+    step_graph_of(map, &layout(map, lanes))
+}
+
+fn step_graph_of(map: &CityMap, lay: &LaneLayout) -> StepGraph {
+    let lanes = lay.lanes;
     let n = *lay.start.last().unwrap_or(&0) as usize;
     let mut up = Csr { offsets: Vec::with_capacity(n + 1), targets: Vec::with_capacity(n + 8) };
     let mut down = Csr { offsets: Vec::with_capacity(n + 1), targets: Vec::with_capacity(n + 8) };
@@ -215,7 +227,7 @@ fn merge_sorted(a: &[Edge], b: &[Edge]) -> Vec<Edge> {
 /// All 16 relations of the scene's lane vectors.
 pub fn relations(map: &CityMap, lanes: &[u32], vectors: &[LaneVector], cfg: &AdjacencyConfig) -> Relations {
     let lay = layout(map, lanes);
-    let step = step_graph(map, lanes);
+    let step = step_graph_of(map, &lay);
     let mut rel = Relations::default();
     let mut up_run = Vec::with_capacity(vectors.len());
     let mut down_run = Vec::with_capacity(vectors.len());
@@ -302,10 +314,9 @@ pub fn relations(map: &CityMap, lanes: &[u32], vectors: &[LaneVector], cfg: &Adj
     for (j, &li) in lanes.iter().enumerate() {
         let lane = &map.lanes[li as usize];
         for (i, u) in (lay.first(j)..=lay.last(j)).enumerate() {
-            for &g in map.overlap_candidates(lane.first_segment + i as u32) {
-                let cl = map.segment_lane[g as usize];
+            for &[cl, k] in map.overlap_candidates(lane.first_segment + i as u32) {
                 let Some(cj) = lay.scene_lane(cl) else { continue };
-                let v = lay.first(cj) + (g - map.lanes[cl as usize].first_segment);
+                let v = lay.first(cj) + k;
                 if !simple_link(u, v) {
                     overlap.push([u, v]);
                 }

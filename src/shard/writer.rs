@@ -126,9 +126,9 @@ pub fn scenes_to_batch(scenes: &[Scene]) -> RecordBatch {
 /// Writer properties shared by every shard: ZSTD, no dictionaries on numeric data,
 /// chunk-level statistics, and the schema version in the file metadata.
 /// Statistics only on the scalar columns (ids, city: useful for predicate push-down).
-/// Index lists (list<int32>: the edge lists, lane_index) are DELTA_BINARY_PACKED under the ZSTD:
-/// neighbouring indices are close, so the pages shrink before compression and decode about a
-/// fifth faster, for about 8 % more bytes on disk than plain + ZSTD.
+/// Index and id lists (list<int32>, list<int64>: the edge lists, lane_index, lane_id) are
+/// DELTA_BINARY_PACKED under the ZSTD: neighbouring values are close, so the pages shrink before
+/// compression and decode about a fifth faster, for about 8 % more bytes on disk than plain.
 pub fn writer_properties(schema: &arrow_schema::Schema, schema_version: &str, zstd_level: i32, row_group_size: usize) -> WriterProperties {
     let level = ZstdLevel::try_new(zstd_level).unwrap_or_default();
     let mut builder = WriterProperties::builder().set_statistics_enabled(EnabledStatistics::None);
@@ -138,7 +138,7 @@ pub fn writer_properties(schema: &arrow_schema::Schema, schema_version: &str, zs
         }
     }
     for f in schema.fields() {
-        if matches!(f.data_type(), arrow_schema::DataType::List(item) if item.data_type() == &arrow_schema::DataType::Int32) {
+        if matches!(f.data_type(), arrow_schema::DataType::List(item) if matches!(item.data_type(), arrow_schema::DataType::Int32 | arrow_schema::DataType::Int64)) {
             let leaf = ColumnPath::new(vec![f.name().clone(), "list".into(), "item".into()]);
             builder = builder.set_column_encoding(leaf, Encoding::DELTA_BINARY_PACKED);
         }
