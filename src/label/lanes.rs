@@ -107,6 +107,9 @@ pub struct SceneLanes<'a> {
     grid: SegmentGrid,
     /// Segment endpoints of each vector.
     ends: Vec<([f64; 2], [f64; 2])>,
+    /// Midpoint and half length of each vector: a point farther than `r + half` from the
+    /// midpoint is farther than `r` from the segment (a cheap reject before the exact distance).
+    reach: Vec<([f64; 2], f64)>,
     /// Lane-level successor links (lane ids), from the scene's 1-step relation across lanes.
     graph: DiGraphMap<i64, ()>,
     /// Lane-level left / right neighbour pairs (both orders), sorted, from the scene's left / right.
@@ -146,7 +149,11 @@ impl<'a> SceneLanes<'a> {
         sideways.sort_unstable();
         sideways.dedup();
         lane_vectors.sort_unstable_by_key(|x| x.0);
-        SceneLanes { scene, grid, ends, graph, sideways, lane_vectors, buffer: Default::default() }
+        let reach = ends
+            .iter()
+            .map(|&(a, b)| ([(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0], crate::geometry::dist(a, b) / 2.0))
+            .collect();
+        SceneLanes { scene, grid, ends, reach, graph, sideways, lane_vectors, buffer: Default::default() }
     }
 
     fn distance(&self, p: [f64; 2], v: u32) -> f64 {
@@ -166,6 +173,11 @@ impl<'a> SceneLanes<'a> {
         let mut out: Vec<(u32, f64)> = ids
             .iter()
             .copied()
+            .filter(|&v| {
+                let (m, half) = self.reach[v as usize];
+                let r = max_distance + half;
+                crate::geometry::dist2(p, m) <= r * r * (1.0 + 1e-9)
+            })
             .filter(|&v| self.heading_ok(v, heading, max_angle))
             .map(|v| (v, self.distance(p, v)))
             .filter(|&(_, d)| d <= max_distance)
