@@ -209,14 +209,15 @@ fn label_agent(
             if j == i || !other.traj.valid[f] {
                 continue;
             }
-            let Some(ov) = other.lane[f] else { continue };
-            if !path.contains(&lanes.lane_of(ov)) {
-                continue;
-            }
+            // The cheap geometric test first; the lane-path lookup only for agents that pass it.
             let d = [other.traj.pos[f][0] - t.pos[f][0], other.traj.pos[f][1] - t.pos[f][1]];
             let lon = c * d[0] + sn * d[1];
             let lat = -sn * d[0] + c * d[1];
-            if lon > 0.0 && lon <= reach && lat.abs() <= cfg.follow_lateral && best.is_none_or(|b| lon < b.1) {
+            if !(lon > 0.0 && lon <= reach && lat.abs() <= cfg.follow_lateral && best.is_none_or(|b| lon < b.1)) {
+                continue;
+            }
+            let Some(ov) = other.lane[f] else { continue };
+            if path.contains(&lanes.lane_of(ov)) {
                 best = Some((j, lon));
             }
         }
