@@ -299,11 +299,11 @@ fn run_models(args: &Args, threads: usize) -> Result<i32, String> {
                 HashMap::new()
             };
             let mut accs: Vec<RunAcc> = (0..runs.len()).map(|_| RunAcc::default()).collect();
-            let stream = stream_batches(&path, DECODE_BATCH_ROWS, Some(EVAL_INPUT_COLUMNS)).map_err(|e| format!("{}: {e}", path.display()))?;
-            for b in stream {
-                let b = b.map_err(|e| format!("{}: {e}", path.display()))?;
+            let in_file = |e: String| format!("{}: {e}", path.display());
+            for b in stream_batches(&path, DECODE_BATCH_ROWS, Some(EVAL_INPUT_COLUMNS)).map_err(in_file)? {
+                let b = b.map_err(in_file)?;
                 let decoded = batch_to_scenes(&b).and_then(|s| Ok(s.into_iter().zip(batch_to_lane_inputs(&b)?).collect::<Vec<_>>()));
-                let scenes: Vec<(Scene, LaneInput)> = decoded.map_err(|e| format!("{}: {e}", path.display()))?;
+                let scenes: Vec<(Scene, LaneInput)> = decoded.map_err(in_file)?;
                 for (r, &(m, level)) in runs.iter().enumerate() {
                     let model = &models[m];
                     let evals: Vec<Result<RunAcc, String>> = scenes

@@ -133,11 +133,7 @@ fn layout<'a>(map: &CityMap, lanes: &'a [u32]) -> LaneLayout<'a> {
 
 /// The 1-step relation: the previous / next vector of the lane, or across a lane boundary the
 /// last vector of each predecessor lane / first vector of each successor lane in the scene.
-pub fn step_graph(map: &CityMap, lanes: &[u32]) -> StepGraph {
-    step_graph_of(map, &layout(map, lanes))
-}
-
-fn step_graph_of(map: &CityMap, lay: &LaneLayout) -> StepGraph {
+fn step_graph(map: &CityMap, lay: &LaneLayout) -> StepGraph {
     let lanes = lay.lanes;
     let n = *lay.start.last().unwrap_or(&0) as usize;
     let mut up = Csr { offsets: Vec::with_capacity(n + 1), targets: Vec::with_capacity(n + 8) };
@@ -227,7 +223,7 @@ fn merge_sorted(a: &[Edge], b: &[Edge]) -> Vec<Edge> {
 /// All 16 relations of the scene's lane vectors.
 pub fn relations(map: &CityMap, lanes: &[u32], vectors: &[LaneVector], cfg: &AdjacencyConfig) -> Relations {
     let lay = layout(map, lanes);
-    let step = step_graph_of(map, &lay);
+    let step = step_graph(map, &lay);
     let mut rel = Relations::default();
     let mut up_run = Vec::with_capacity(vectors.len());
     let mut down_run = Vec::with_capacity(vectors.len());

@@ -173,6 +173,15 @@ impl<'a, T: 'static> Nested<'a, T> {
     }
 }
 
+/// The flat (u, v) pairs of row `r` of relation column `e` (relation `k`), checked to be pairs.
+fn edge_row<'a>(e: &Nested<'a, Int32Array>, r: usize, k: usize) -> Result<&'a [i32], String> {
+    let row = e.row(r);
+    if row.len() % 2 != 0 {
+        return Err(format!("{} has an odd number of entries", crate::scene::RELATION_NAMES[k]));
+    }
+    Ok(&e.values.values()[e.base(row.start)..e.base(row.start) + row.len()])
+}
+
 /// The scene columns the labeller needs: everything but the agent features and the relations
 /// other than suc_1, left and right (those decode as empty).
 pub const LABEL_INPUT_COLUMNS: &[&str] = &[
@@ -316,11 +325,7 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
         let mut relations = Relations::default();
         for (k, e) in edges.iter().enumerate() {
             let Some(e) = e else { continue };
-            let row = e.row(r);
-            if row.len() % 2 != 0 {
-                return Err(bad(format!("{} has an odd number of entries", crate::scene::RELATION_NAMES[k])));
-            }
-            let flat = &e.values.values()[e.base(row.start)..e.base(row.start) + row.len()];
+            let flat = edge_row(e, r, k).map_err(bad)?;
             let n = vectors.len() as u32;
             let list = &mut relations.edges[k];
             list.reserve(flat.len() / 2);
@@ -380,11 +385,7 @@ pub fn batch_to_lane_inputs(batch: &RecordBatch) -> Result<Vec<LaneInput>, Strin
             edges: Vec::with_capacity(edges.len()),
         };
         for (k, e) in edges.iter().enumerate() {
-            let row = e.row(r);
-            let flat = &e.values.values()[e.base(row.start)..e.base(row.start) + row.len()];
-            if flat.len() % 2 != 0 {
-                return Err(bad(format!("{} has an odd number of entries", crate::scene::RELATION_NAMES[k])));
-            }
+            let flat = edge_row(e, r, k).map_err(bad)?;
             // One branch-free pass (it vectorises); negative indices wrap to large u32 values.
             let largest = flat.iter().fold(0u32, |m, &x| m.max(x as u32));
             if !flat.is_empty() && largest as usize >= n {

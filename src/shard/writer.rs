@@ -133,14 +133,14 @@ pub fn writer_properties(schema: &arrow_schema::Schema, schema_version: &str, zs
     let level = ZstdLevel::try_new(zstd_level).unwrap_or_default();
     let mut builder = WriterProperties::builder().set_statistics_enabled(EnabledStatistics::None);
     for f in schema.fields() {
-        if !matches!(f.data_type(), arrow_schema::DataType::List(_)) {
-            builder = builder.set_column_statistics_enabled(ColumnPath::from(f.name().as_str()), EnabledStatistics::Chunk);
-        }
-    }
-    for f in schema.fields() {
-        if matches!(f.data_type(), arrow_schema::DataType::List(item) if matches!(item.data_type(), arrow_schema::DataType::Int32 | arrow_schema::DataType::Int64)) {
-            let leaf = ColumnPath::new(vec![f.name().clone(), "list".into(), "item".into()]);
-            builder = builder.set_column_encoding(leaf, Encoding::DELTA_BINARY_PACKED);
+        match f.data_type() {
+            arrow_schema::DataType::List(item) => {
+                if matches!(item.data_type(), arrow_schema::DataType::Int32 | arrow_schema::DataType::Int64) {
+                    let leaf = ColumnPath::new(vec![f.name().clone(), "list".into(), "item".into()]);
+                    builder = builder.set_column_encoding(leaf, Encoding::DELTA_BINARY_PACKED);
+                }
+            }
+            _ => builder = builder.set_column_statistics_enabled(ColumnPath::from(f.name().as_str()), EnabledStatistics::Chunk),
         }
     }
     builder
@@ -164,6 +164,8 @@ pub struct ParquetSink {
     writer: SerializedFileWriter<File>,
     factory: ArrowRowGroupWriterFactory,
     schema: SchemaRef,
+    /// Max definition level of each column's (single) leaf.
+    max_def: Vec<i16>,
     row_group_size: usize,
     row_groups: usize,
     tmp: PathBuf,
@@ -178,7 +180,11 @@ impl ParquetSink {
         let (writer, factory) = ArrowWriter::try_new(file, schema.clone(), Some(props))
             .and_then(|w| w.into_serialized_writer())
             .map_err(|e| format!("cannot start {}: {e}", tmp.display()))?;
-        Ok(ParquetSink { writer, factory, schema, row_group_size, row_groups: 0, tmp, dest: dest.to_path_buf() })
+        let max_def: Vec<i16> = writer.schema_descr().columns().iter().map(|c| c.max_def_level()).collect();
+        if max_def.len() != schema.fields().len() {
+            return Err(format!("cannot start {}: one Parquet leaf per top-level column expected", tmp.display()));
+        }
+        Ok(ParquetSink { writer, factory, schema, max_def, row_group_size, row_groups: 0, tmp, dest: dest.to_path_buf() })
     }
 
     pub fn write(&mut self, batch: &RecordBatch) -> Result<(), String> {
@@ -194,12 +200,11 @@ impl ParquetSink {
 
     fn write_row_group(&mut self, batch: &RecordBatch) -> Result<(), parquet::errors::ParquetError> {
         let writers = self.factory.create_column_writers(self.row_groups)?;
-        let max_def: Vec<i16> = self.writer.schema_descr().columns().iter().map(|c| c.max_def_level()).collect();
-        if writers.len() != self.schema.fields().len() || batch.num_columns() != writers.len() {
-            return Err(parquet::errors::ParquetError::General("one Parquet leaf per top-level column expected".into()));
+        if batch.num_columns() != writers.len() {
+            return Err(parquet::errors::ParquetError::General(format!("{} columns, expected {}", batch.num_columns(), writers.len())));
         }
         let mut rg = self.writer.next_row_group()?;
-        for (((field, column), writer), max_def) in self.schema.fields().iter().zip(batch.columns()).zip(writers).zip(max_def) {
+        for (((field, column), writer), &max_def) in self.schema.fields().iter().zip(batch.columns()).zip(writers).zip(&self.max_def) {
             match flat_int32_lists(column) {
                 Some((offsets, values)) => {
                     let (def, rep) = list_levels(offsets, max_def);
