@@ -217,17 +217,17 @@ fn shards_round_trip() {
     let meta = parquet::file::reader::FileReader::metadata(&parquet::file::reader::SerializedFileReader::new(file).unwrap()).clone();
     let rows: Vec<i64> = meta.row_groups().iter().map(|g| g.num_rows()).collect();
     assert_eq!(rows, [16, 16, 8]);
-    // Index lists are delta-encoded, floats plain.
+    // Index lists are byte-stream-split, floats plain.
     let encodings = |leaf: &str| {
         let c = meta.row_group(0).columns().iter().find(|c| c.column_path().string() == leaf).unwrap();
         c.encodings().collect::<Vec<_>>()
     };
-    use parquet::basic::Encoding::{DELTA_BINARY_PACKED, PLAIN};
-    for leaf in ["overlap.list.item", "pre_3.list.item", "lane_index.list.item"] {
-        assert!(encodings(leaf).contains(&DELTA_BINARY_PACKED), "{leaf}: {:?}", encodings(leaf));
+    use parquet::basic::Encoding::{BYTE_STREAM_SPLIT, PLAIN};
+    for leaf in ["overlap.list.item", "pre_3.list.item", "lane_index.list.item", "lane_id.list.item"] {
+        assert!(encodings(leaf).contains(&BYTE_STREAM_SPLIT), "{leaf}: {:?}", encodings(leaf));
     }
     let vf = encodings("vector_features.list.item.list.item");
-    assert!(vf.contains(&PLAIN) && !vf.contains(&DELTA_BINARY_PACKED), "{vf:?}");
+    assert!(vf.contains(&PLAIN) && !vf.contains(&BYTE_STREAM_SPLIT), "{vf:?}");
 
     // Eval's path: the projected columns decode to the same model inputs as the scenes give.
     let mut lanes = Vec::new();

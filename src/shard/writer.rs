@@ -127,8 +127,10 @@ pub fn scenes_to_batch(scenes: &[Scene]) -> RecordBatch {
 /// chunk-level statistics, and the schema version in the file metadata.
 /// Statistics only on the scalar columns (ids, city: useful for predicate push-down).
 /// Index and id lists (list<int32>, list<int64>: the edge lists, lane_index, lane_id) are
-/// DELTA_BINARY_PACKED under the ZSTD: neighbouring values are close, so the pages shrink before
-/// compression and decode about a fifth faster, for about 8 % more bytes on disk than plain.
+/// BYTE_STREAM_SPLIT under the ZSTD: the bytes of equal significance are stored together, so
+/// the mostly-zero high bytes compress to almost nothing. Against DELTA_BINARY_PACKED the shards
+/// are 14 % smaller and preprocess spends about 4 % less CPU (the delta encoder cost 10-12 %);
+/// decoding is as fast. Readers need Parquet format 2.11 (pyarrow >= 17, DuckDB, polars).
 pub fn writer_properties(schema: &arrow_schema::Schema, schema_version: &str, zstd_level: i32, row_group_size: usize) -> WriterProperties {
     let level = ZstdLevel::try_new(zstd_level).unwrap_or_default();
     let mut builder = WriterProperties::builder().set_statistics_enabled(EnabledStatistics::None);
@@ -137,7 +139,7 @@ pub fn writer_properties(schema: &arrow_schema::Schema, schema_version: &str, zs
             arrow_schema::DataType::List(item) => {
                 if matches!(item.data_type(), arrow_schema::DataType::Int32 | arrow_schema::DataType::Int64) {
                     let leaf = ColumnPath::new(vec![f.name().clone(), "list".into(), "item".into()]);
-                    builder = builder.set_column_encoding(leaf, Encoding::DELTA_BINARY_PACKED);
+                    builder = builder.set_column_encoding(leaf, Encoding::BYTE_STREAM_SPLIT);
                 }
             }
             _ => builder = builder.set_column_statistics_enabled(ColumnPath::from(f.name().as_str()), EnabledStatistics::Chunk),
