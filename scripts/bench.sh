@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Preprocess throughput and peak memory on the shared CSVs replicated to >= 10,000 sequences
 # (symbolic links), next to the floor: merely reading and parsing the same CSVs (htkit check);
-# then label, and eval with the built-in cv and with the CV ONNX fixture.
+# then label, preprocess --label (both in one pass), and eval with the built-in cv and with the
+# CV ONNX fixture.
 #   scripts/bench.sh [COPIES] [THREADS] [ROUNDS]
 # With ROUNDS > 1 every step runs ROUNDS times and the last lines give the median and range of
 # each figure: on a shared machine single runs drift by ±20 %.
@@ -36,10 +37,15 @@ for round in $(seq 1 "$ROUNDS"); do
         --threads "$THREADS" --quiet || true
     echo "--- label"
     /usr/bin/env time -f "label peak memory %M KiB" $BIN label --scenes "$WORK/out" --threads "$THREADS" --quiet 2> "$WORK/label.time" || true
+    echo "--- preprocess --label (one pass)"
+    rm -rf "$WORK/fused"
+    $BIN preprocess --csv-dir "$WORK/csv" --map-dir "$DATA/maps/derived_vector_maps" --out "$WORK/fused" \
+        --threads "$THREADS" --label --quiet || true
     python3 - "$WORK" "$round" <<'PY'
 import json, re, sys
 work, rnd = sys.argv[1], sys.argv[2]
 s = json.load(open(f"{work}/out/summary.json"))
+f = json.load(open(f"{work}/fused/summary.json"))
 l = json.load(open(f"{work}/out/labels/summary.json"))
 floor = float(re.search(r"(\d+) sequences/s", open(f"{work}/check.txt").read()).group(1))
 print(f"preprocess: {s['scenes_written']} scenes in {s['seconds']:.2f} s = {s['sequences_per_second']:.0f} sequences/s, "
@@ -49,9 +55,12 @@ print(f"label: {l['all']['scenes']} scenes, {l['all']['agents']} agents in {l['s
       + (f", {mem[-1]}" if mem else ""))
 both = s['scenes_written'] / (s['seconds'] + l['seconds'])
 print(f"preprocess + label: {both:.0f} sequences/s; preprocess is {floor / s['sequences_per_second']:.1f}x the floor")
+print(f"preprocess --label (one pass): {f['scenes_written']} scenes in {f['seconds']:.2f} s = {f['sequences_per_second']:.0f} sequences/s, "
+      f"peak memory {f['peak_rss_mib']:.0f} MiB")
 with open(f"{work}/figures.tsv", "a") as t:
     for name, v in [("floor sequences/s", floor), ("preprocess sequences/s", s["sequences_per_second"]),
-                    ("label scenes/s", l["scenes_per_second"]), ("preprocess + label sequences/s", both)]:
+                    ("label scenes/s", l["scenes_per_second"]), ("preprocess + label sequences/s", both),
+                    ("preprocess --label sequences/s", f["sequences_per_second"])]:
         t.write(f"{rnd}\t{name}\t{v}\n")
 PY
     du -sh "$WORK/out" | awk '{print "output size: " $1}'

@@ -114,3 +114,56 @@ fn label_runs_are_complete_deterministic_partitionable_and_safe() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("nope/1"));
 }
+
+#[test]
+fn preprocess_with_label_writes_the_same_label_shards_in_one_pass() {
+    let base = common::temp_dir("cli_fused_label");
+    let cfg = base.join("htkit.toml");
+    std::fs::write(&cfg, "[output]\nscenes_per_shard = 50\nrow_group_size = 20\n").unwrap();
+    let (csv, maps) = (common::csv_dir("numbered_1_to_200"), common::map_dir());
+    let preprocess = |out: &Path, extra: &[&str]| {
+        let mut args = vec!["preprocess", "--csv-dir", s(&csv), "--map-dir", s(&maps), "--out", s(out), "--config", s(&cfg), "--quiet"];
+        args.extend_from_slice(extra);
+        htkit(&args)
+    };
+    // Two steps: preprocess, then label.
+    let (apart, fused) = (base.join("apart"), base.join("fused"));
+    assert_eq!(preprocess(&apart, &[]).status.code(), Some(0));
+    assert_eq!(htkit(&["label", "--scenes", s(&apart), "--config", s(&cfg), "--quiet"]).status.code(), Some(0));
+    // One pass: the same scene shards and the same label shards, byte for byte.
+    let o = preprocess(&fused, &["--label", "--threads", "1"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let same = |a: &Path, b: &Path| {
+        for i in 0..4 {
+            for name in [format!("scenes-{i:05}.parquet"), format!("labels/labels-{i:05}.parquet"), format!("labels/labels-{i:05}.report.json")] {
+                assert_eq!(std::fs::read(a.join(&name)).unwrap(), std::fs::read(b.join(&name)).unwrap(), "{name}");
+            }
+        }
+    };
+    same(&apart, &fused);
+    let summary = json(&fused.join("labels/summary.json"));
+    assert_eq!((summary["shards_done"].as_u64(), summary["shards_labelled_during_preprocess"].as_u64()), (Some(4), Some(4)));
+    assert_eq!(summary["all"], json(&apart.join("labels/summary.json"))["all"]);
+    assert_eq!(json(&fused.join("summary.json"))["labelled"], true);
+    let manifest = json(&fused.join("labels/manifest.json"));
+    assert_eq!(manifest["scene_manifest_sha256"], json(&apart.join("labels/manifest.json"))["scene_manifest_sha256"]);
+
+    // Resumed after a kill between a scene shard and its label shard: the scene shard is
+    // skipped and its labels are made from it.
+    std::fs::remove_file(fused.join("labels/labels-00002.parquet")).unwrap();
+    let o = preprocess(&fused, &["--label"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(json(&fused.join("summary.json"))["shards_skipped_as_finished"], 4);
+    let summary = json(&fused.join("labels/summary.json"));
+    assert_eq!((summary["shards_done"].as_u64(), summary["shards_skipped_as_finished"].as_u64()), (Some(1), Some(3)));
+    same(&apart, &fused);
+
+    // Other label thresholds than the labels already there: refused before any work.
+    std::fs::write(base.join("stop.toml"), "[output]\nscenes_per_shard = 50\nrow_group_size = 20\n[label]\nstop_speed = 1.0\n").unwrap();
+    let o = htkit(&[
+        "preprocess", "--csv-dir", s(&csv), "--map-dir", s(&maps), "--out", s(&fused),
+        "--config", s(&base.join("stop.toml")), "--label", "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("label_config differs"), "{}", String::from_utf8_lossy(&o.stderr));
+}

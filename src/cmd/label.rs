@@ -128,7 +128,8 @@ pub struct ShardReport {
     pub rejections: Vec<Rejection>,
 }
 
-fn label_rows(scene: &Scene, cfg: &Config) -> Vec<LabelRow> {
+/// The label rows of one scene's agents.
+pub(crate) fn label_rows(scene: &Scene, cfg: &Config) -> Vec<LabelRow> {
     label_scene(scene, &cfg.label)
         .into_iter()
         .map(|l| LabelRow {
@@ -141,39 +142,64 @@ fn label_rows(scene: &Scene, cfg: &Config) -> Vec<LabelRow> {
         .collect()
 }
 
+/// The label rows and counts of one scene shard, gathered scene by scene in shard order, and
+/// written as its label shard. `htkit label` fills it from a scene shard it reads,
+/// `htkit preprocess --label` from the scenes it has just built: the files are the same.
+pub(crate) struct ShardLabels {
+    scene_shard: String,
+    rows: Vec<LabelRow>,
+    report: ShardReport,
+}
+
+impl ShardLabels {
+    pub(crate) fn new(scene_shard: &str) -> ShardLabels {
+        ShardLabels {
+            scene_shard: scene_shard.to_string(),
+            rows: Vec::new(),
+            report: ShardReport { shard: label_name(scene_shard), ..ShardReport::default() },
+        }
+    }
+
+    /// Adds the rows of the shard's next scene.
+    pub(crate) fn add(&mut self, scene: &Scene, rows: Vec<LabelRow>) {
+        self.report.per_city.entry(scene.city.clone()).or_default().add_scene(&rows);
+        self.rows.extend(rows);
+    }
+
+    /// Writes `labels-NNNNN.parquet` (one row group: about 17 rows per scene) and its report
+    /// into `out`. The Parquet file is renamed into place last: its presence marks the shard
+    /// finished.
+    pub(crate) fn write(self, out: &Path, cfg: &Config) -> Result<ShardReport, String> {
+        let props = writer_properties(&label_schema(), LABEL_SCHEMA_VERSION, cfg.output.zstd_level, 100_000);
+        let mut sink = ParquetSink::create(&out.join(label_name(&self.scene_shard)), label_schema(), props)?;
+        sink.write(&labels_to_batch(&self.rows))?;
+        let json = serde_json::to_vec_pretty(&self.report).map_err(|e| e.to_string())?;
+        write_atomic(&out.join(report_name(&self.scene_shard)), &json)?;
+        sink.finish()?;
+        Ok(self.report)
+    }
+}
+
 fn run_shard(scenes_dir: &Path, file: &str, out: &Path, cfg: &Config, progress: &Progress) -> ShardReport {
-    let mut report = ShardReport { shard: label_name(file), ..ShardReport::default() };
     let path = scenes_dir.join(file);
     let reject = |msg: String| Rejection::new(path.display().to_string(), RejectKind::BadShard, msg);
-    let result = (|| -> Result<(), Rejection> {
+    let result = (|| -> Result<ShardReport, Rejection> {
         if !path.is_file() {
             return Err(reject("scene shard missing (preprocess not finished for it?)".into()));
         }
         let batches = stream_batches(&path, DECODE_BATCH_ROWS, Some(LABEL_INPUT_COLUMNS)).map_err(reject)?;
-        let dest = out.join(label_name(file));
-        let props = writer_properties(&label_schema(), LABEL_SCHEMA_VERSION, cfg.output.zstd_level, 100_000);
-        let mut sink = ParquetSink::create(&dest, label_schema(), props).map_err(reject)?;
-        // A shard's label rows are few (about 40 per scene): written at the end, one row group.
-        let mut rows: Vec<LabelRow> = Vec::new();
+        let mut labels = ShardLabels::new(file);
         for b in batches {
             let scenes = batch_to_scenes(&b.map_err(reject)?).map_err(reject)?;
             let labelled: Vec<Vec<LabelRow>> = scenes.par_iter().map(|s| label_rows(s, cfg)).collect();
-            for (s, scene_rows) in scenes.iter().zip(&labelled) {
-                report.per_city.entry(s.city.clone()).or_default().add_scene(scene_rows);
+            for (s, rows) in scenes.iter().zip(labelled) {
+                labels.add(s, rows);
             }
-            rows.extend(labelled.into_iter().flatten());
             progress.inc(scenes.len() as u64);
         }
-        sink.write(&labels_to_batch(&rows)).map_err(reject)?;
-        let json = serde_json::to_vec_pretty(&report).map_err(|e| reject(e.to_string()))?;
-        write_atomic(&out.join(report_name(file)), &json).map_err(reject)?;
-        sink.finish().map_err(reject)
+        labels.write(out, cfg).map_err(reject)
     })();
-    if let Err(r) = result {
-        report.per_city.clear();
-        report.rejections.push(r);
-    }
-    report
+    result.unwrap_or_else(|r| ShardReport { shard: label_name(file), rejections: vec![r], ..ShardReport::default() })
 }
 
 /// `labels-NNNNN.report.json` of a scene shard.
@@ -194,10 +220,16 @@ pub fn run(args: &Args) -> Result<i32, String> {
     })
 }
 
-fn run_in_pool(args: &Args, cfg: &Config, threads: usize) -> Result<i32, String> {
-    let start = std::time::Instant::now();
+/// The label output directory of `args` (default <scenes>/labels).
+pub(crate) fn output_dir(args: &Args) -> PathBuf {
+    args.out.clone().unwrap_or_else(|| args.scenes.join("labels"))
+}
+
+/// Creates the label output directory and its manifest, or checks that the one there holds
+/// the same run (thresholds, scene manifest).
+pub(crate) fn open_output(args: &Args, cfg: &Config) -> Result<(), String> {
     let (scene_manifest, files) = scene_shards(&args.scenes)?;
-    let out = args.out.clone().unwrap_or_else(|| args.scenes.join("labels"));
+    let out = output_dir(args);
     std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let scene_manifest_sha = batch::sha256_hex(scene_manifest.to_string().as_bytes());
     batch::write_or_check_manifest(
@@ -211,21 +243,45 @@ fn run_in_pool(args: &Args, cfg: &Config, threads: usize) -> Result<i32, String>
             "label_config": cfg.label,
             "shards": files.iter().map(|f| label_name(f)).collect::<Vec<_>>(),
         }),
-    )?;
+    )
+}
+
+fn run_in_pool(args: &Args, cfg: &Config, threads: usize) -> Result<i32, String> {
+    let start = std::time::Instant::now();
+    open_output(args, cfg)?;
+    run_labels(args, cfg, threads, start, BTreeMap::new())
+}
+
+/// Labels the shards of the partition that are not labelled yet, then writes the summary.
+/// `labelled` holds the shards this process has labelled already (`preprocess --label`), by
+/// scene shard name; they count as done in this run.
+pub(crate) fn run_labels(
+    args: &Args,
+    cfg: &Config,
+    threads: usize,
+    start: std::time::Instant,
+    labelled: BTreeMap<String, ShardReport>,
+) -> Result<i32, String> {
+    let (scene_manifest, files) = scene_shards(&args.scenes)?;
+    let out = output_dir(args);
     let mine: Vec<&String> = files.iter().enumerate().filter(|(i, _)| args.partition.includes(*i)).map(|(_, f)| f).collect();
     let mut reports: BTreeMap<String, ShardReport> = BTreeMap::new();
     let mut pending = Vec::new();
+    let mut skipped = 0;
     for f in &mine {
+        if labelled.contains_key(f.as_str()) {
+            continue;
+        }
         match finished(&out, f) {
             Some(r) => {
                 reports.insert(f.to_string(), r);
+                skipped += 1;
             }
             None => pending.push(f.as_str()),
         }
     }
-    let skipped = reports.len();
     let total: u64 = pending.len() as u64 * scene_manifest["shards"][0]["inputs"].as_u64().unwrap_or(1);
-    let progress = Progress::new("label", "scenes", total, args.quiet);
+    let progress = Progress::new("label", "scenes", total, args.quiet || pending.is_empty());
     // Shards in parallel, each streamed a row group at a time; the scenes of a row group are
     // labelled in parallel too.
     let done: Vec<ShardReport> = pending.par_iter().map(|f| run_shard(&args.scenes, f, &out, cfg, &progress)).collect();
@@ -233,6 +289,9 @@ fn run_in_pool(args: &Args, cfg: &Config, threads: usize) -> Result<i32, String>
         reports.insert(f.to_string(), r);
     }
     progress.finish();
+    let done_now: Vec<String> = pending.iter().map(|f| f.to_string()).chain(labelled.keys().cloned()).collect();
+    let during_preprocess = labelled.len();
+    reports.extend(labelled);
 
     let mut all = LabelStats::default();
     let mut per_city: BTreeMap<String, LabelStats> = BTreeMap::new();
@@ -245,10 +304,11 @@ fn run_in_pool(args: &Args, cfg: &Config, threads: usize) -> Result<i32, String>
         rejections.extend(r.rejections.iter().cloned());
     }
     let seconds = start.elapsed().as_secs_f64();
-    let labelled_now: usize = pending.iter().filter_map(|f| reports.get(*f)).flat_map(|r| r.per_city.values()).map(|s| s.scenes).sum();
+    let labelled_now: usize = done_now.iter().filter_map(|f| reports.get(f)).flat_map(|r| r.per_city.values()).map(|s| s.scenes).sum();
     let summary = serde_json::json!({
         "partition": format!("{}/{}", args.partition.index, args.partition.count),
-        "shards_done": pending.len(),
+        "shards_done": done_now.len(),
+        "shards_labelled_during_preprocess": during_preprocess,
         "shards_skipped_as_finished": skipped,
         "rejected": rejections.len(),
         "all": all.report(),
@@ -273,7 +333,7 @@ fn run_in_pool(args: &Args, cfg: &Config, threads: usize) -> Result<i32, String>
             "label [{}/{}]: {} shards done ({} already finished), {} rejected, {:.2} s, {:.0} scenes/s -> {}",
             args.partition.index,
             args.partition.count,
-            pending.len(),
+            done_now.len(),
             skipped,
             rejections.len(),
             seconds,

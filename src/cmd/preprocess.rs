@@ -4,7 +4,7 @@ Turns Argoverse 1 forecasting CSVs and the city vector maps into Parquet scene s
 (one row per sequence: agents, lane vectors and the 16 lane-graph relations; SPEC §3).
 
 Usage:
-    htkit preprocess --csv-dir <dir> --map-dir <dir> --out <dir>
+    htkit preprocess --csv-dir <dir> --map-dir <dir> --out <dir> [--label]
                      [--split <name>] [--partition i/n] [--threads N] [--config htkit.toml]
 
 Writes <out>/scenes-NNNNN.parquet (consecutive blocks of `output.scenes_per_shard` inputs in a
@@ -12,6 +12,10 @@ stable order), one <out>/scenes-NNNNN.report.json per shard (its rejected inputs
 (config, input-list hash, map hashes, htkit version), rejections.tsv and summary.json.
 Rerunning with the same arguments redoes only the shards that are not finished. With
 --partition i/n only shards i, i+n, i+2n, ... are done, so n jobs together equal one run.
+
+--label also labels every scene in the same pass, as `htkit label --scenes <out>` would: it
+writes the same files into <out>/labels (with the [label] thresholds of --config) without
+reading the scenes back. Labels can still be redone later with `htkit label`.
 
 Exit status: 0 all inputs became scenes; 1 finished, some inputs rejected (listed);
 2 the run could not be done (bad arguments, malformed map, output not writable).";
@@ -24,6 +28,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use crate::batch::{self, Partition};
+use crate::cmd::label::{self, ShardLabels, label_rows};
 use crate::config::Config;
 use crate::map::CityMap;
 use crate::map::xml::{find_map_file, map_file_name, read_city_map};
@@ -31,6 +36,7 @@ use crate::progress::Progress;
 use crate::rejection::{RejectKind, Rejection};
 use crate::scene::{Scene, build_scene};
 use crate::sequence::{CITIES, read_sequence};
+use crate::shard::labels::LabelRow;
 use crate::shard::writer::{ParquetSink, scene_writer_properties, scenes_to_batch, write_atomic};
 use crate::shard::schema::{SCENE_SCHEMA_VERSION, scene_schema};
 
@@ -58,6 +64,9 @@ pub struct Args {
     /// TOML file overriding the default thresholds
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Also label every scene in the same pass (into <out>/labels, as `htkit label` would)
+    #[arg(long)]
+    pub label: bool,
     /// No progress output, no summary on stderr
     #[arg(long)]
     pub quiet: bool,
@@ -88,6 +97,8 @@ pub struct Summary {
     pub sequences_per_second: f64,
     pub peak_rss_mib: Option<f64>,
     pub threads: usize,
+    /// Whether the scenes were labelled in the same pass (`--label`); `seconds` includes it.
+    pub labelled: bool,
 }
 
 pub fn shard_name(i: usize) -> String {
@@ -160,28 +171,36 @@ fn run_shard(
     maps: &BTreeMap<String, Option<Arc<CityMap>>>,
     cfg: &Config,
     map_dir: &Path,
+    labels: Option<&Path>,
     progress: &Progress,
-) -> Result<ShardReport, String> {
+) -> Result<(ShardReport, Option<label::ShardReport>), String> {
     let mut sink = ParquetSink::create(
         &out.join(shard_name(index)),
         scene_schema(),
         scene_writer_properties(cfg.output.zstd_level, cfg.output.row_group_size),
     )?;
     let mut report = ShardReport { shard: shard_name(index), inputs: inputs.len(), scenes: 0, rejections: Vec::new() };
+    let mut shard_labels = labels.map(|_| ShardLabels::new(&shard_name(index)));
     for chunk in inputs.chunks(cfg.output.row_group_size) {
-        // Scenes of a row group are built in parallel and kept in input order.
-        let built: Vec<Result<Scene, Rejection>> = chunk
+        // Scenes of a row group are built (and labelled) in parallel and kept in input order.
+        let built: Vec<(Result<Scene, Rejection>, Option<Vec<LabelRow>>)> = chunk
             .par_iter()
             .map(|path| {
-                let r = process_input(path, split, maps, cfg, map_dir);
+                let scene = process_input(path, split, maps, cfg, map_dir);
+                let rows = scene.as_ref().ok().filter(|_| labels.is_some()).map(|s| label_rows(s, cfg));
                 progress.inc(1);
-                r
+                (scene, rows)
             })
             .collect();
         let mut scenes = Vec::with_capacity(chunk.len());
-        for r in built {
-            match r {
-                Ok(s) => scenes.push(s),
+        for (scene, rows) in built {
+            match scene {
+                Ok(s) => {
+                    if let (Some(l), Some(rows)) = (shard_labels.as_mut(), rows) {
+                        l.add(&s, rows);
+                    }
+                    scenes.push(s)
+                }
                 Err(r) => report.rejections.push(r),
             }
         }
@@ -193,7 +212,12 @@ fn run_shard(
     let json = serde_json::to_vec_pretty(&report).map_err(|e| e.to_string())?;
     write_atomic(&out.join(report_name(index)), &json)?;
     sink.finish()?;
-    Ok(report)
+    // The label shard after the scene shard: a run killed in between labels it when resumed.
+    let label_report = match (shard_labels, labels) {
+        (Some(l), Some(dir)) => Some(l.write(dir, cfg)?),
+        _ => None,
+    };
+    Ok((report, label_report))
 }
 
 fn read_report(out: &Path, index: usize) -> Option<ShardReport> {
@@ -256,24 +280,45 @@ fn run_in_pool(args: &Args, cfg: &Config, threads: usize) -> Result<i32, String>
         }),
     )?;
 
+    // --label: the label output is opened (or checked) before any work is done.
+    let label_args = args.label.then(|| label::Args {
+        scenes: args.out.clone(),
+        out: None,
+        config: args.config.clone(),
+        partition: args.partition,
+        threads: args.threads,
+        explain: None,
+        quiet: args.quiet,
+    });
+    if let Some(la) = &label_args {
+        label::open_output(la, cfg)?;
+    }
+    let labels_dir = label_args.as_ref().map(label::output_dir);
+
     let mine: Vec<usize> = (0..shards.len()).filter(|&i| args.partition.includes(i)).collect();
     let finished: BTreeMap<usize, ShardReport> =
         mine.iter().filter_map(|&i| read_report(&args.out, i).map(|r| (i, r))).collect();
     let pending: Vec<usize> = mine.iter().copied().filter(|i| !finished.contains_key(i)).collect();
     let total: usize = pending.iter().map(|&i| shards[i].len()).sum();
     let progress = Progress::new("preprocess", "sequences", total as u64, args.quiet);
-    let results: Vec<(usize, Result<ShardReport, String>)> = pending
+    let results: Vec<(usize, Result<(ShardReport, Option<label::ShardReport>), String>)> = pending
         .par_iter()
         .map(|&i| {
-            let r = run_shard(i, &inputs[shards[i].clone()], &args.out, &split, &maps, cfg, &args.map_dir, &progress);
+            let shard_inputs = &inputs[shards[i].clone()];
+            let r = run_shard(i, shard_inputs, &args.out, &split, &maps, cfg, &args.map_dir, labels_dir.as_deref(), &progress);
             (i, r)
         })
         .collect();
     progress.finish();
 
     let mut reports: BTreeMap<usize, ShardReport> = finished.clone();
+    let mut labelled: BTreeMap<String, label::ShardReport> = BTreeMap::new();
     for (i, r) in results {
-        reports.insert(i, r.map_err(|e| format!("shard {}: {e}", shard_name(i)))?);
+        let (report, label_report) = r.map_err(|e| format!("shard {}: {e}", shard_name(i)))?;
+        reports.insert(i, report);
+        if let Some(l) = label_report {
+            labelled.insert(shard_name(i), l);
+        }
     }
     let mut rejections: Vec<Rejection> = maps.values().flatten().flat_map(|m| m.rejections.iter().cloned()).collect();
     let map_lanes_dropped = rejections.len();
@@ -298,6 +343,7 @@ fn run_in_pool(args: &Args, cfg: &Config, threads: usize) -> Result<i32, String>
         sequences_per_second: total as f64 / seconds.max(1e-9),
         peak_rss_mib: batch::peak_rss_bytes().map(|b| b as f64 / (1024.0 * 1024.0)),
         threads,
+        labelled: args.label,
     };
     let suffix = args.partition.suffix();
     write_atomic(&args.out.join(format!("rejections{suffix}.tsv")), batch::rejections_tsv(&rejections).as_bytes())?;
@@ -308,7 +354,12 @@ fn run_in_pool(args: &Args, cfg: &Config, threads: usize) -> Result<i32, String>
     if !args.quiet {
         print_summary(&summary, &rejections);
     }
-    Ok(if rejections.is_empty() { 0 } else { 1 })
+    let status = if rejections.is_empty() { 0 } else { 1 };
+    // --label: the label summary; shards finished by an earlier, killed run are labelled now.
+    match &label_args {
+        Some(la) => Ok(status.max(label::run_labels(la, cfg, threads, start, labelled)?)),
+        None => Ok(status),
+    }
 }
 
 fn print_summary(s: &Summary, rejections: &[Rejection]) {
