@@ -30,15 +30,19 @@ cat "$WORK"/csv/*.csv > /dev/null   # warm the page cache for every run
 for round in $(seq 1 "$ROUNDS"); do
     [ "$ROUNDS" -gt 1 ] && echo "=== round $round"
     rm -rf "$WORK/out" "$WORK/report"
+    sync   # each step starts with no dirty pages of the previous one to write back
     echo "--- floor: read and parse only"
     $BIN check --csv-dir "$WORK/csv" --threads "$THREADS" --quiet 2>&1 | tee "$WORK/check.txt"
+    sync
     echo "--- preprocess"
     $BIN preprocess --csv-dir "$WORK/csv" --map-dir "$DATA/maps/derived_vector_maps" --out "$WORK/out" \
         --threads "$THREADS" --quiet || true
+    sync
     echo "--- label"
     /usr/bin/env time -f "label peak memory %M KiB" $BIN label --scenes "$WORK/out" --threads "$THREADS" --quiet 2> "$WORK/label.time" || true
-    echo "--- preprocess --label (one pass)"
     rm -rf "$WORK/fused"
+    sync
+    echo "--- preprocess --label (one pass)"
     $BIN preprocess --csv-dir "$WORK/csv" --map-dir "$DATA/maps/derived_vector_maps" --out "$WORK/fused" \
         --threads "$THREADS" --label --quiet || true
     python3 - "$WORK" "$round" <<'PY'
@@ -66,6 +70,7 @@ PY
     du -sh "$WORK/out" | awk '{print "output size: " $1}'
     echo "--- eval (--agents all): built-in cv, then the CV ONNX fixture"
     for model in cv tests/fixtures/cv_k6.onnx; do
+        sync
         $BIN eval --scenes "$WORK/out" --model "$model" --agents all --threads "$THREADS" --out "$WORK/report" --quiet
         python3 - "$WORK" "$round" "$WORK/report/report.json" <<'PY'
 import json, sys
