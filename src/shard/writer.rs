@@ -130,7 +130,7 @@ pub fn scenes_to_batch(scenes: &[Scene]) -> RecordBatch {
 /// BYTE_STREAM_SPLIT under the ZSTD: the bytes of equal significance are stored together, so
 /// the mostly-zero high bytes compress to almost nothing. Against DELTA_BINARY_PACKED the shards
 /// are 14 % smaller and preprocess spends about 4 % less CPU (the delta encoder cost 10-12 %);
-/// decoding is as fast. Readers need Parquet format 2.11 (pyarrow >= 17, DuckDB, polars).
+/// decoding is about 2 % slower. Readers need Parquet format 2.11 (pyarrow >= 17, DuckDB, polars).
 pub fn writer_properties(schema: &arrow_schema::Schema, schema_version: &str, zstd_level: i32, row_group_size: usize) -> WriterProperties {
     let level = ZstdLevel::try_new(zstd_level).unwrap_or_default();
     let mut builder = WriterProperties::builder().set_statistics_enabled(EnabledStatistics::None);
