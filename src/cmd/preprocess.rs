@@ -162,18 +162,21 @@ fn process_input(
     build_scene(&seq, split, map, &cfg.scene, &cfg.adjacency, &name)
 }
 
-/// Builds and writes one shard; returns its report.
-fn run_shard(
-    index: usize,
-    inputs: &[PathBuf],
-    out: &Path,
-    split: &str,
-    maps: &BTreeMap<String, Option<Arc<CityMap>>>,
-    cfg: &Config,
-    map_dir: &Path,
-    labels: Option<&Path>,
-    progress: &Progress,
-) -> Result<(ShardReport, Option<label::ShardReport>), String> {
+/// What every shard of a run shares.
+struct ShardJob<'a> {
+    out: &'a Path,
+    split: &'a str,
+    maps: &'a BTreeMap<String, Option<Arc<CityMap>>>,
+    cfg: &'a Config,
+    map_dir: &'a Path,
+    /// The label output directory with --label.
+    labels: Option<&'a Path>,
+    progress: &'a Progress,
+}
+
+/// Builds and writes one shard (and with --label its label shard); returns the reports.
+fn run_shard(index: usize, inputs: &[PathBuf], job: &ShardJob) -> Result<(ShardReport, Option<label::ShardReport>), String> {
+    let ShardJob { out, split, maps, cfg, map_dir, labels, progress } = *job;
     let mut sink = ParquetSink::create(
         &out.join(shard_name(index)),
         scene_schema(),
@@ -301,12 +304,19 @@ fn run_in_pool(args: &Args, cfg: &Config, threads: usize) -> Result<i32, String>
     let pending: Vec<usize> = mine.iter().copied().filter(|i| !finished.contains_key(i)).collect();
     let total: usize = pending.iter().map(|&i| shards[i].len()).sum();
     let progress = Progress::new("preprocess", "sequences", total as u64, args.quiet);
+    let job = ShardJob {
+        out: &args.out,
+        split: &split,
+        maps: &maps,
+        cfg,
+        map_dir: &args.map_dir,
+        labels: labels_dir.as_deref(),
+        progress: &progress,
+    };
     let results: Vec<(usize, Result<(ShardReport, Option<label::ShardReport>), String>)> = pending
         .par_iter()
         .map(|&i| {
-            let shard_inputs = &inputs[shards[i].clone()];
-            let r = run_shard(i, shard_inputs, &args.out, &split, &maps, cfg, &args.map_dir, labels_dir.as_deref(), &progress);
-            (i, r)
+            (i, run_shard(i, &inputs[shards[i].clone()], &job))
         })
         .collect();
     progress.finish();
