@@ -282,8 +282,8 @@ pub(crate) fn run_labels(
     }
     let total: u64 = pending.len() as u64 * scene_manifest["shards"][0]["inputs"].as_u64().unwrap_or(1);
     let progress = Progress::new("label", "scenes", total, args.quiet || pending.is_empty());
-    // Shards in parallel, each streamed a row group at a time; the scenes of a row group are
-    // labelled in parallel too.
+    // Shards in parallel, each streamed DECODE_BATCH_ROWS scenes at a time; the scenes of a
+    // batch are labelled in parallel too.
     let done: Vec<ShardReport> = pending.par_iter().map(|f| run_shard(&args.scenes, f, &out, cfg, &progress)).collect();
     for (f, r) in pending.iter().zip(done) {
         reports.insert(f.to_string(), r);
