@@ -257,3 +257,81 @@ fn an_edge_outside_the_scene_is_refused_when_read() {
     let err = htkit::shard::reader::batch_to_scenes(&batch).unwrap_err();
     assert!(err.contains(&format!("overlap edge (0, {}) outside 0..{v}", v + 5)), "{err}");
 }
+
+/// Eval reads the edge lists straight from the pages when they are laid out as htkit writes
+/// them or in the other plain forms (v2 pages, PLAIN, pages that split a row), and through
+/// Arrow otherwise; both give the same model inputs.
+#[test]
+fn edge_lists_read_from_the_pages_equal_arrow_in_every_layout() {
+    use htkit::shard::pages::EdgePages;
+    use htkit::shard::reader::{EVAL_INPUT_COLUMNS, EVAL_INPUT_COLUMNS_BUT_EDGES, batch_to_lane_inputs, batch_to_lane_inputs_with_edges, stream_batches};
+    use parquet::basic::{Compression, Encoding};
+    use parquet::file::properties::{WriterProperties, WriterVersion};
+    let d = data();
+    let dir = common::temp_dir("edge_pages");
+    let scenes = &d.scenes[..40];
+    let batch = htkit::shard::writer::scenes_to_batch(scenes);
+    let htkit_path = dir.join("htkit.parquet");
+    let mut sink = htkit::shard::writer::ParquetSink::create(&htkit_path, htkit::shard::schema::scene_schema(), htkit::shard::writer::scene_writer_properties(1, 16)).unwrap();
+    sink.write(&batch).unwrap();
+    sink.finish().unwrap();
+    let want: Vec<htkit::predict::LaneInput> = scenes.iter().map(htkit::predict::LaneInput::new).collect();
+    // Some relation lists are empty (rows with no levels but an empty list's).
+    assert!(want.iter().any(|l| l.edges.iter().any(Vec::is_empty)));
+
+    let rewrite = |name: &str, props: WriterProperties| {
+        let path = dir.join(name);
+        let mut w = parquet::arrow::ArrowWriter::try_new(std::fs::File::create(&path).unwrap(), batch.schema(), Some(props)).unwrap();
+        w.write(&batch).unwrap();
+        w.close().unwrap();
+        path
+    };
+    let leaf = |r: &str| parquet::schema::types::ColumnPath::new(vec![r.into(), "list".into(), "item".into()]);
+    let with_all = |mut b: parquet::file::properties::WriterPropertiesBuilder, e: Encoding| {
+        for r in htkit::scene::RELATION_NAMES {
+            b = b.set_column_encoding(leaf(r), e);
+        }
+        b
+    };
+    let base = || WriterProperties::builder().set_dictionary_enabled(false).set_max_row_group_row_count(Some(13));
+    // Tiny pages: a page per row or more.
+    let tiny = |b: parquet::file::properties::WriterPropertiesBuilder| b.set_write_batch_size(64).set_data_page_size_limit(256);
+    let v2_plain = rewrite("v2_plain.parquet", tiny(with_all(base(), Encoding::PLAIN)).set_writer_version(WriterVersion::PARQUET_2_0).build());
+    let v1_split = rewrite(
+        "v1_split.parquet",
+        tiny(with_all(base(), Encoding::BYTE_STREAM_SPLIT)).set_compression(Compression::ZSTD(Default::default())).build(),
+    );
+    let dictionary = rewrite("dictionary.parquet", WriterProperties::builder().set_max_row_group_row_count(Some(13)).build());
+    let delta = rewrite("delta.parquet", with_all(base(), Encoding::DELTA_BINARY_PACKED).build());
+
+    let pages_of = |path: &std::path::Path| {
+        let r = parquet::file::reader::SerializedFileReader::new(std::fs::File::open(path).unwrap()).unwrap();
+        let g = parquet::file::reader::FileReader::get_row_group(&r, 0).unwrap();
+        let leaf = (0..g.num_columns()).find(|&i| g.metadata().column(i).column_path().string() == "overlap.list.item").unwrap();
+        g.get_column_page_reader(leaf).unwrap().count()
+    };
+    // Many pages per chunk (parquet-rs ends them at row ends: the unit tests of
+    // htkit::shard::pages cover rows that go on across pages).
+    assert!(pages_of(&v1_split) >= 13, "{} pages", pages_of(&v1_split));
+    assert!(pages_of(&v2_plain) >= 13, "{} pages", pages_of(&v2_plain));
+
+    for (path, direct) in [(&htkit_path, true), (&v2_plain, true), (&v1_split, true), (&dictionary, false), (&delta, false)] {
+        let mut pages = EdgePages::open(path).unwrap();
+        assert_eq!(pages.is_some(), direct, "{}", path.display());
+        let columns = if direct { EVAL_INPUT_COLUMNS_BUT_EDGES } else { EVAL_INPUT_COLUMNS };
+        let mut got = Vec::new();
+        // Batches of 7 rows: they straddle the row groups of 13 and 16.
+        for b in stream_batches(path, 7, Some(columns)).unwrap() {
+            let b = b.unwrap();
+            match &mut pages {
+                Some(p) => got.extend(batch_to_lane_inputs_with_edges(&b, p.next_rows(b.num_rows()).unwrap()).unwrap()),
+                None => got.extend(batch_to_lane_inputs(&b).unwrap()),
+            }
+        }
+        assert!(got == want, "{}", path.display());
+        if let Some(p) = &mut pages {
+            assert!(p.next_rows(1).unwrap_err().contains("more rows asked for than the file has"));
+        }
+    }
+    assert_eq!(&EVAL_INPUT_COLUMNS[EVAL_INPUT_COLUMNS_BUT_EDGES.len()..], htkit::scene::RELATION_NAMES);
+}

@@ -2,4 +2,5 @@
 pub mod reader;
 pub mod schema;
 pub mod labels;
+pub mod pages;
 pub mod writer;

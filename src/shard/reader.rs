@@ -190,6 +190,9 @@ pub const LABEL_INPUT_COLUMNS: &[&str] = &[
     "agent_future_valid", "lane_id", "lane_index", "vector_position", "vector_features", "suc_1", "left", "right",
 ];
 
+/// Eval's columns when the edge lists are read from the pages ([`super::pages::EdgePages`]).
+pub const EVAL_INPUT_COLUMNS_BUT_EDGES: &[&str] = EVAL_INPUT_COLUMNS.split_at(20).0;
+
 /// The scene columns eval needs: all but lane_id and lane_index. Its scenes decode without
 /// lane vectors and relations; [`batch_to_lane_inputs`] reads those straight into model inputs.
 pub const EVAL_INPUT_COLUMNS: &[&str] = &[
@@ -361,12 +364,41 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
 /// columns (vector_position, vector_features and the 16 relations, all required), checking
 /// the counts and that every edge names a vector of its scene.
 pub fn batch_to_lane_inputs(batch: &RecordBatch) -> Result<Vec<LaneInput>, String> {
-    let vpos = Nested::<Float32Array>::new(batch, "vector_position", &[2])?;
-    let vfeat = Nested::<Float32Array>::new(batch, "vector_features", &[6])?;
     let edges: Vec<Nested<Int32Array>> = crate::scene::RELATION_NAMES
         .iter()
         .map(|n| Nested::<Int32Array>::new(batch, n, &[]))
         .collect::<Result<_, _>>()?;
+    lane_inputs(batch, |r, lanes| {
+        for (k, e) in edges.iter().enumerate() {
+            lanes.edges.push(edge_row(e, r, k)?.iter().map(|&x| x as i64).collect());
+        }
+        Ok(())
+    })
+}
+
+/// As [`batch_to_lane_inputs`], with the edge lists of each row of the batch read elsewhere
+/// (from the pages: [`super::pages::EdgePages`]); the batch needs no relation columns.
+pub fn batch_to_lane_inputs_with_edges(batch: &RecordBatch, edges: Vec<super::pages::SceneEdges>) -> Result<Vec<LaneInput>, String> {
+    if edges.len() != batch.num_rows() {
+        return Err(format!("edge lists of {} scenes for a batch of {}", edges.len(), batch.num_rows()));
+    }
+    let mut edges = edges.into_iter();
+    lane_inputs(batch, |_, lanes| {
+        lanes.edges = edges.next().unwrap_or_default();
+        for (k, e) in lanes.edges.iter().enumerate() {
+            if e.len() % 2 != 0 {
+                return Err(format!("{} has an odd number of entries", crate::scene::RELATION_NAMES[k]));
+            }
+        }
+        Ok(())
+    })
+}
+
+/// The lane inputs of each row of a batch: vector features and positions from the batch,
+/// edge lists from `edges(row, lanes)`, then every edge checked to name a vector of its scene.
+fn lane_inputs(batch: &RecordBatch, mut edges: impl FnMut(usize, &mut LaneInput) -> Result<(), String>) -> Result<Vec<LaneInput>, String> {
+    let vpos = Nested::<Float32Array>::new(batch, "vector_position", &[2])?;
+    let vfeat = Nested::<Float32Array>::new(batch, "vector_features", &[6])?;
     let scene_id = column::<StringArray>(batch, "scene_id")?;
     let (vpos_f, vfeat_f) = (vpos.values.values(), vfeat.values.values());
     let mut out = Vec::with_capacity(batch.num_rows());
@@ -382,17 +414,19 @@ pub fn batch_to_lane_inputs(batch: &RecordBatch) -> Result<Vec<LaneInput>, Strin
             num_vectors: n,
             lane_features: vfeat_f[f0..f0 + 6 * n].to_vec(),
             lane_positions: vpos_f[p0..p0 + 2 * n].to_vec(),
-            edges: Vec::with_capacity(edges.len()),
+            edges: Vec::with_capacity(crate::scene::RELATION_NAMES.len()),
         };
-        for (k, e) in edges.iter().enumerate() {
-            let flat = edge_row(e, r, k).map_err(bad)?;
-            // One branch-free pass (it vectorises); negative indices wrap to large u32 values.
-            let largest = flat.iter().fold(0u32, |m, &x| m.max(x as u32));
-            if !flat.is_empty() && largest as usize >= n {
-                let x = flat.iter().find(|&&x| x as u32 as usize >= n).copied().unwrap_or_default();
+        edges(r, &mut lanes).map_err(bad)?;
+        if lanes.edges.len() != crate::scene::RELATION_NAMES.len() {
+            return Err(bad(format!("{} edge lists, expected {}", lanes.edges.len(), crate::scene::RELATION_NAMES.len())));
+        }
+        for (k, flat) in lanes.edges.iter().enumerate() {
+            // One branch-free pass (it vectorises); negative indices wrap to large values.
+            let largest = flat.iter().fold(0u64, |m, &x| m.max(x as u64));
+            if !flat.is_empty() && largest >= n as u64 {
+                let x = flat.iter().find(|&&x| x as u64 >= n as u64).copied().unwrap_or_default();
                 return Err(bad(format!("{} names vector {x}, outside 0..{n}", crate::scene::RELATION_NAMES[k])));
             }
-            lanes.edges.push(flat.iter().map(|&x| x as i64).collect());
         }
         out.push(lanes);
     }
