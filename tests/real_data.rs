@@ -335,3 +335,21 @@ fn edge_lists_read_from_the_pages_equal_arrow_in_every_layout() {
     }
     assert_eq!(&EVAL_INPUT_COLUMNS[EVAL_INPUT_COLUMNS_BUT_EDGES.len()..], htkit::scene::RELATION_NAMES);
 }
+
+#[test]
+fn an_edge_outside_the_scene_is_refused_when_read_from_the_pages() {
+    let d = data();
+    let mut scene = d.scenes[0].clone();
+    let v = scene.vectors.len() as u32;
+    scene.relations.edges[15].push([0, v + 5]);
+    let dir = common::temp_dir("edge_pages_refused");
+    let path = dir.join("s.parquet");
+    let schema = htkit::shard::schema::scene_schema();
+    let mut sink = htkit::shard::writer::ParquetSink::create(&path, schema, htkit::shard::writer::scene_writer_properties(1, 16)).unwrap();
+    sink.write(&htkit::shard::writer::scenes_to_batch(std::slice::from_ref(&scene))).unwrap();
+    sink.finish().unwrap();
+    let mut pages = htkit::shard::pages::EdgePages::open(&path).unwrap().expect("htkit's own layout");
+    let b = htkit::shard::reader::stream_batches(&path, 16, Some(htkit::shard::reader::EVAL_INPUT_COLUMNS_BUT_EDGES)).unwrap().next().unwrap().unwrap();
+    let err = htkit::shard::reader::batch_to_lane_inputs_with_edges(&b, pages.next_rows(1).unwrap()).unwrap_err();
+    assert!(err.contains(&scene.scene_id) && err.contains(&format!("overlap names vector {}, outside 0..{v}", v + 5)), "{err}");
+}

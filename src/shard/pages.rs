@@ -19,8 +19,16 @@ use std::path::Path;
 
 use crate::scene::RELATION_NAMES;
 
-/// The edge lists of one scene, in [`RELATION_NAMES`] order: flat (u, v) pairs.
-pub type SceneEdges = Vec<Vec<i64>>;
+/// One edge list of a scene: flat (u, v) pairs, and the largest of them as read (a negative
+/// index counts as 2^31 or more), so that the range check needs no second pass.
+#[derive(Debug, Default, Clone, PartialEq)]
+pub struct EdgeList {
+    pub values: Vec<i64>,
+    pub largest: u32,
+}
+
+/// The edge lists of one scene, in [`RELATION_NAMES`] order.
+pub type SceneEdges = Vec<EdgeList>;
 
 /// Reads the edge lists of a scene shard, in row order, a few rows at a time.
 pub struct EdgePages {
@@ -114,7 +122,7 @@ struct EdgeColumn {
     page: Option<PageState>,
     /// The row being read: opened at its first level, closed at the next row's first level
     /// (a row may go on into the next page) or at the end of the column chunk.
-    open: Option<Vec<i64>>,
+    open: Option<EdgeList>,
     /// Level positions in the current page where a row starts (repetition level 0).
     row_starts: Vec<u32>,
     /// Level positions in the current page of empty lists (definition level 0).
@@ -141,7 +149,7 @@ impl EdgeColumn {
     }
 
     /// Up to `n` complete rows; fewer only at the end of the column chunk.
-    fn next_rows(&mut self, n: usize) -> Result<Vec<Vec<i64>>, String> {
+    fn next_rows(&mut self, n: usize) -> Result<Vec<EdgeList>, String> {
         let mut rows = Vec::with_capacity(n);
         while rows.len() < n {
             if self.page.as_ref().is_none_or(|p| p.level == p.num_levels) {
@@ -168,7 +176,7 @@ impl EdgeColumn {
                         break;
                     }
                 }
-                self.open = Some(Vec::new());
+                self.open = Some(EdgeList::default());
                 st.next_start += 1;
             }
             // Levels st.level..end belong to the open row.
@@ -181,12 +189,13 @@ impl EdgeColumn {
             let Some(row) = self.open.as_mut() else {
                 return Err(format!("column `{}`, row group {}: the first page does not start a row", self.name, self.group));
             };
-            if empty > 0 && (empty != 1 || end - st.level != 1 || !row.is_empty()) {
+            if empty > 0 && (empty != 1 || end - st.level != 1 || !row.values.is_empty()) {
                 return Err(format!("column `{}`, row group {}: an empty list with values", self.name, self.group));
             }
             let count = end - st.level - empty;
             let buf = page_buffer(&st.page).get(st.values_at..).unwrap_or_default();
-            push_values(row, buf, st.num_values, st.split, st.value, count);
+            let largest = push_values(&mut row.values, buf, st.num_values, st.split, st.value, count);
+            row.largest = row.largest.max(largest);
             st.value += count;
             st.level = end;
         }
@@ -246,17 +255,21 @@ fn length_prefixed(buf: &[u8], at: usize) -> Option<std::ops::Range<usize>> {
     (range.end <= buf.len()).then_some(range)
 }
 
-/// Appends values `from..from + count` of a page's `num_values` int32 values, widened to int64.
-fn push_values(row: &mut Vec<i64>, values: &[u8], num_values: usize, split: bool, from: usize, count: usize) {
+/// Appends values `from..from + count` of a page's `num_values` int32 values, widened to int64,
+/// and gives the largest of them as u32. Two plain passes, each of which vectorises (a 64-bit
+/// maximum does not, on baseline x86-64).
+fn push_values(row: &mut Vec<i64>, values: &[u8], num_values: usize, split: bool, from: usize, count: usize) -> u32 {
     if split {
         // BYTE_STREAM_SPLIT: byte j of every value is in stream j.
         let stream = |j: usize| &values[j * num_values + from..j * num_values + from + count];
         let (b0, b1, b2, b3) = (stream(0), stream(1), stream(2), stream(3));
-        row.extend(
-            b0.iter().zip(b1).zip(b2).zip(b3).map(|(((&a, &b), &c), &d)| i32::from_le_bytes([a, b, c, d]) as i64),
-        );
+        let quads = || b0.iter().zip(b1).zip(b2).zip(b3).map(|(((&a, &b), &c), &d)| [a, b, c, d]);
+        row.extend(quads().map(|q| i32::from_le_bytes(q) as i64));
+        quads().fold(0, |m, q| m.max(u32::from_le_bytes(q)))
     } else {
-        row.extend(values[4 * from..4 * (from + count)].chunks_exact(4).map(|x| i32::from_le_bytes([x[0], x[1], x[2], x[3]]) as i64));
+        let quads = || values[4 * from..4 * (from + count)].chunks_exact(4).map(|x| [x[0], x[1], x[2], x[3]]);
+        row.extend(quads().map(|q| i32::from_le_bytes(q) as i64));
+        quads().fold(0, |m, q| m.max(u32::from_le_bytes(q)))
     }
 }
 
@@ -420,11 +433,12 @@ mod tests {
             },
         ];
         let mut c = column(pages);
-        assert_eq!(c.next_rows(2).unwrap(), vec![vec![1, 2, 3, 4], vec![]]);
-        assert_eq!(c.next_rows(1).unwrap(), vec![vec![5, 6]]);
+        let list = |values: Vec<i64>| EdgeList { largest: values.iter().max().map_or(0, |&m| m as u32), values };
+        assert_eq!(c.next_rows(2).unwrap(), vec![list(vec![1, 2, 3, 4]), list(vec![])]);
+        assert_eq!(c.next_rows(1).unwrap(), vec![list(vec![5, 6])]);
         // The last row ends with the chunk; asking for more gives what there is.
-        assert_eq!(c.next_rows(5).unwrap(), vec![vec![7, 8, 9, 10, 11, 12]]);
-        assert_eq!(c.next_rows(1).unwrap(), Vec::<Vec<i64>>::new());
+        assert_eq!(c.next_rows(5).unwrap(), vec![list(vec![7, 8, 9, 10, 11, 12])]);
+        assert_eq!(c.next_rows(1).unwrap(), Vec::<EdgeList>::new());
     }
 
     #[test]
@@ -449,11 +463,12 @@ mod tests {
         // Three values 1, 258, -1 as BYTE_STREAM_SPLIT: streams of byte 0, 1, 2, 3.
         let split = [1, 2, 0xff, 0, 1, 0xff, 0, 0, 0xff, 0, 0, 0xff];
         let mut row = vec![7];
-        push_values(&mut row, &split, 3, true, 1, 2);
+        assert_eq!(push_values(&mut row, &split, 3, true, 1, 2), u32::MAX);
         assert_eq!(row, [7, 258, -1]);
+        assert_eq!(push_values(&mut row, &split, 3, true, 0, 2), 258);
         let plain: Vec<u8> = [1i32, 258, -1].iter().flat_map(|v| v.to_le_bytes()).collect();
         let mut row = Vec::new();
-        push_values(&mut row, &plain, 3, false, 0, 3);
-        assert_eq!(row, [1, 258, -1]);
+        assert_eq!(push_values(&mut row, &plain, 3, false, 0, 2), 258);
+        assert_eq!(row, [1, 258]);
     }
 }

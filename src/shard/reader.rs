@@ -369,10 +369,14 @@ pub fn batch_to_lane_inputs(batch: &RecordBatch) -> Result<Vec<LaneInput>, Strin
         .map(|n| Nested::<Int32Array>::new(batch, n, &[]))
         .collect::<Result<_, _>>()?;
     lane_inputs(batch, |r, lanes| {
+        let mut largest = Vec::with_capacity(edges.len());
         for (k, e) in edges.iter().enumerate() {
-            lanes.edges.push(edge_row(e, r, k)?.iter().map(|&x| x as i64).collect());
+            let flat = edge_row(e, r, k)?;
+            lanes.edges.push(flat.iter().map(|&x| x as i64).collect());
+            // One branch-free pass (it vectorises); negative indices wrap to large u32 values.
+            largest.push(flat.iter().fold(0u32, |m, &x| m.max(x as u32)));
         }
-        Ok(())
+        Ok(largest)
     })
 }
 
@@ -384,19 +388,22 @@ pub fn batch_to_lane_inputs_with_edges(batch: &RecordBatch, edges: Vec<super::pa
     }
     let mut edges = edges.into_iter();
     lane_inputs(batch, |_, lanes| {
-        lanes.edges = edges.next().unwrap_or_default();
-        for (k, e) in lanes.edges.iter().enumerate() {
-            if e.len() % 2 != 0 {
-                return Err(format!("{} has an odd number of entries", crate::scene::RELATION_NAMES[k]));
+        let mut largest = Vec::with_capacity(crate::scene::RELATION_NAMES.len());
+        for (k, e) in edges.next().unwrap_or_default().into_iter().enumerate() {
+            if e.values.len() % 2 != 0 {
+                return Err(format!("{} has an odd number of entries", crate::scene::RELATION_NAMES.get(k).unwrap_or(&"an edge list")));
             }
+            lanes.edges.push(e.values);
+            largest.push(e.largest);
         }
-        Ok(())
+        Ok(largest)
     })
 }
 
 /// The lane inputs of each row of a batch: vector features and positions from the batch,
-/// edge lists from `edges(row, lanes)`, then every edge checked to name a vector of its scene.
-fn lane_inputs(batch: &RecordBatch, mut edges: impl FnMut(usize, &mut LaneInput) -> Result<(), String>) -> Result<Vec<LaneInput>, String> {
+/// edge lists from `edges(row, lanes)` (which gives the largest index of each, as u32), then
+/// every edge checked to name a vector of its scene.
+fn lane_inputs(batch: &RecordBatch, mut edges: impl FnMut(usize, &mut LaneInput) -> Result<Vec<u32>, String>) -> Result<Vec<LaneInput>, String> {
     let vpos = Nested::<Float32Array>::new(batch, "vector_position", &[2])?;
     let vfeat = Nested::<Float32Array>::new(batch, "vector_features", &[6])?;
     let scene_id = column::<StringArray>(batch, "scene_id")?;
@@ -416,15 +423,13 @@ fn lane_inputs(batch: &RecordBatch, mut edges: impl FnMut(usize, &mut LaneInput)
             lane_positions: vpos_f[p0..p0 + 2 * n].to_vec(),
             edges: Vec::with_capacity(crate::scene::RELATION_NAMES.len()),
         };
-        edges(r, &mut lanes).map_err(bad)?;
+        let largest = edges(r, &mut lanes).map_err(bad)?;
         if lanes.edges.len() != crate::scene::RELATION_NAMES.len() {
             return Err(bad(format!("{} edge lists, expected {}", lanes.edges.len(), crate::scene::RELATION_NAMES.len())));
         }
-        for (k, flat) in lanes.edges.iter().enumerate() {
-            // One branch-free pass (it vectorises); negative indices wrap to large values.
-            let largest = flat.iter().fold(0u64, |m, &x| m.max(x as u64));
-            if !flat.is_empty() && largest >= n as u64 {
-                let x = flat.iter().find(|&&x| x as u64 >= n as u64).copied().unwrap_or_default();
+        for (k, (flat, &largest)) in lanes.edges.iter().zip(&largest).enumerate() {
+            if !flat.is_empty() && largest as usize >= n {
+                let x = flat.iter().find(|&&x| x < 0 || x as usize >= n).copied().unwrap_or_default();
                 return Err(bad(format!("{} names vector {x}, outside 0..{n}", crate::scene::RELATION_NAMES[k])));
             }
         }
