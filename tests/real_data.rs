@@ -258,17 +258,17 @@ fn an_edge_outside_the_scene_is_refused_when_read() {
     assert!(err.contains(&format!("overlap edge (0, {}) outside 0..{v}", v + 5)), "{err}");
 }
 
-/// Eval reads the edge lists straight from the pages when they are laid out as htkit writes
-/// them or in the other plain forms (v2 pages, PLAIN, pages that split a row), and through
-/// Arrow otherwise; both give the same model inputs.
+/// Eval reads the lane columns straight from the pages when they are laid out as htkit writes
+/// them or in the other plain forms (v2 pages, PLAIN, byte-stream-split floats, many pages per
+/// chunk), and through Arrow otherwise; both give the same model inputs.
 #[test]
-fn edge_lists_read_from_the_pages_equal_arrow_in_every_layout() {
-    use htkit::shard::pages::EdgePages;
-    use htkit::shard::reader::{EVAL_INPUT_COLUMNS, EVAL_INPUT_COLUMNS_BUT_EDGES, batch_to_lane_inputs, batch_to_lane_inputs_with_edges, stream_batches};
+fn lane_columns_read_from_the_pages_equal_arrow_in_every_layout() {
+    use htkit::shard::pages::LanePages;
+    use htkit::shard::reader::{EVAL_INPUT_COLUMNS, EVAL_INPUT_COLUMNS_BUT_LANES, batch_to_lane_inputs, lane_inputs_from_pages, stream_batches};
     use parquet::basic::{Compression, Encoding};
     use parquet::file::properties::{WriterProperties, WriterVersion};
     let d = data();
-    let dir = common::temp_dir("edge_pages");
+    let dir = common::temp_dir("lane_pages");
     let scenes = &d.scenes[..40];
     let batch = htkit::shard::writer::scenes_to_batch(scenes);
     let htkit_path = dir.join("htkit.parquet");
@@ -297,34 +297,48 @@ fn edge_lists_read_from_the_pages_equal_arrow_in_every_layout() {
     // Tiny pages: a page per row or more.
     let tiny = |b: parquet::file::properties::WriterPropertiesBuilder| b.set_write_batch_size(64).set_data_page_size_limit(256);
     let v2_plain = rewrite("v2_plain.parquet", tiny(with_all(base(), Encoding::PLAIN)).set_writer_version(WriterVersion::PARQUET_2_0).build());
+    let vectors = ["vector_position", "vector_features"].map(|n| parquet::schema::types::ColumnPath::new(vec![n.into(), "list".into(), "item".into(), "list".into(), "item".into()]));
+    let split_floats = |mut b: parquet::file::properties::WriterPropertiesBuilder| {
+        for v in &vectors {
+            b = b.set_column_encoding(v.clone(), Encoding::BYTE_STREAM_SPLIT);
+        }
+        b
+    };
     let v1_split = rewrite(
         "v1_split.parquet",
-        tiny(with_all(base(), Encoding::BYTE_STREAM_SPLIT)).set_compression(Compression::ZSTD(Default::default())).build(),
+        split_floats(tiny(with_all(base(), Encoding::BYTE_STREAM_SPLIT))).set_compression(Compression::ZSTD(Default::default())).build(),
     );
     let dictionary = rewrite("dictionary.parquet", WriterProperties::builder().set_max_row_group_row_count(Some(13)).build());
     let delta = rewrite("delta.parquet", with_all(base(), Encoding::DELTA_BINARY_PACKED).build());
+    let mut b = base();
+    for v in &vectors {
+        b = b.set_column_dictionary_enabled(v.clone(), true);
+    }
+    let float_dictionary = rewrite("float_dictionary.parquet", b.build());
 
-    let pages_of = |path: &std::path::Path| {
+    let pages_of = |path: &std::path::Path, column: &str| {
         let r = parquet::file::reader::SerializedFileReader::new(std::fs::File::open(path).unwrap()).unwrap();
         let g = parquet::file::reader::FileReader::get_row_group(&r, 0).unwrap();
-        let leaf = (0..g.num_columns()).find(|&i| g.metadata().column(i).column_path().string() == "overlap.list.item").unwrap();
+        let leaf = (0..g.num_columns()).find(|&i| g.metadata().column(i).column_path().string() == column).unwrap();
         g.get_column_page_reader(leaf).unwrap().count()
     };
     // Many pages per chunk (parquet-rs ends them at row ends: the unit tests of
     // htkit::shard::pages cover rows that go on across pages).
-    assert!(pages_of(&v1_split) >= 13, "{} pages", pages_of(&v1_split));
-    assert!(pages_of(&v2_plain) >= 13, "{} pages", pages_of(&v2_plain));
+    for column in ["overlap.list.item", "vector_features.list.item.list.item"] {
+        assert!(pages_of(&v1_split, column) >= 13, "{column}: {} pages", pages_of(&v1_split, column));
+        assert!(pages_of(&v2_plain, column) >= 13, "{column}: {} pages", pages_of(&v2_plain, column));
+    }
 
-    for (path, direct) in [(&htkit_path, true), (&v2_plain, true), (&v1_split, true), (&dictionary, false), (&delta, false)] {
-        let mut pages = EdgePages::open(path).unwrap();
+    for (path, direct) in [(&htkit_path, true), (&v2_plain, true), (&v1_split, true), (&dictionary, false), (&delta, false), (&float_dictionary, false)] {
+        let mut pages = LanePages::open(path).unwrap();
         assert_eq!(pages.is_some(), direct, "{}", path.display());
-        let columns = if direct { EVAL_INPUT_COLUMNS_BUT_EDGES } else { EVAL_INPUT_COLUMNS };
+        let columns = if direct { EVAL_INPUT_COLUMNS_BUT_LANES } else { EVAL_INPUT_COLUMNS };
         let mut got = Vec::new();
         // Batches of 7 rows: they straddle the row groups of 13 and 16.
         for b in stream_batches(path, 7, Some(columns)).unwrap() {
             let b = b.unwrap();
             match &mut pages {
-                Some(p) => got.extend(batch_to_lane_inputs_with_edges(&b, p.next_rows(b.num_rows()).unwrap()).unwrap()),
+                Some(p) => got.extend(lane_inputs_from_pages(&b, p.next_rows(b.num_rows()).unwrap()).unwrap()),
                 None => got.extend(batch_to_lane_inputs(&b).unwrap()),
             }
         }
@@ -333,7 +347,8 @@ fn edge_lists_read_from_the_pages_equal_arrow_in_every_layout() {
             assert!(p.next_rows(1).unwrap_err().contains("more rows asked for than the file has"));
         }
     }
-    assert_eq!(&EVAL_INPUT_COLUMNS[EVAL_INPUT_COLUMNS_BUT_EDGES.len()..], htkit::scene::RELATION_NAMES);
+    assert_eq!(&EVAL_INPUT_COLUMNS[EVAL_INPUT_COLUMNS_BUT_LANES.len()..][..2], ["vector_position", "vector_features"]);
+    assert_eq!(&EVAL_INPUT_COLUMNS[EVAL_INPUT_COLUMNS_BUT_LANES.len() + 2..], htkit::scene::RELATION_NAMES);
 }
 
 #[test]
@@ -348,8 +363,8 @@ fn an_edge_outside_the_scene_is_refused_when_read_from_the_pages() {
     let mut sink = htkit::shard::writer::ParquetSink::create(&path, schema, htkit::shard::writer::scene_writer_properties(1, 16)).unwrap();
     sink.write(&htkit::shard::writer::scenes_to_batch(std::slice::from_ref(&scene))).unwrap();
     sink.finish().unwrap();
-    let mut pages = htkit::shard::pages::EdgePages::open(&path).unwrap().expect("htkit's own layout");
-    let b = htkit::shard::reader::stream_batches(&path, 16, Some(htkit::shard::reader::EVAL_INPUT_COLUMNS_BUT_EDGES)).unwrap().next().unwrap().unwrap();
-    let err = htkit::shard::reader::batch_to_lane_inputs_with_edges(&b, pages.next_rows(1).unwrap()).unwrap_err();
+    let mut pages = htkit::shard::pages::LanePages::open(&path).unwrap().expect("htkit's own layout");
+    let b = htkit::shard::reader::stream_batches(&path, 16, Some(htkit::shard::reader::EVAL_INPUT_COLUMNS_BUT_LANES)).unwrap().next().unwrap().unwrap();
+    let err = htkit::shard::reader::lane_inputs_from_pages(&b, pages.next_rows(1).unwrap()).unwrap_err();
     assert!(err.contains(&scene.scene_id) && err.contains(&format!("overlap names vector {}, outside 0..{v}", v + 5)), "{err}");
 }

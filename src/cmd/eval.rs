@@ -41,9 +41,9 @@ use crate::predict::onnx::OnnxModel;
 use crate::predict::{LaneInput, ModelInput, Prediction, Predictor};
 use crate::scene::Scene;
 use crate::shard::labels::{LabelRow, read_labels};
-use crate::shard::pages::EdgePages;
+use crate::shard::pages::LanePages;
 use crate::shard::reader::{
-    DECODE_BATCH_ROWS, EVAL_INPUT_COLUMNS, EVAL_INPUT_COLUMNS_BUT_EDGES, batch_to_lane_inputs, batch_to_lane_inputs_with_edges, batch_to_scenes, label_name,
+    DECODE_BATCH_ROWS, EVAL_INPUT_COLUMNS, EVAL_INPUT_COLUMNS_BUT_LANES, batch_to_lane_inputs, batch_to_scenes, label_name, lane_inputs_from_pages,
     scene_shards, stream_batches,
 };
 use crate::shard::writer::write_atomic;
@@ -304,14 +304,15 @@ fn run_models(args: &Args, threads: usize) -> Result<i32, String> {
             };
             let mut accs: Vec<RunAcc> = (0..runs.len()).map(|_| RunAcc::default()).collect();
             let in_file = |e: String| format!("{}: {e}", path.display());
-            // The edge lists straight from their pages when they are laid out as htkit writes
-            // them (a third of the decoding time), else through Arrow with the other columns.
-            let mut edge_pages = EdgePages::open(&path).map_err(in_file)?;
-            let columns = if edge_pages.is_some() { EVAL_INPUT_COLUMNS_BUT_EDGES } else { EVAL_INPUT_COLUMNS };
+            // The lane columns straight from their pages when they are laid out as htkit
+            // writes them (they are most of the decoding time), else through Arrow with the
+            // other columns.
+            let mut lane_pages = LanePages::open(&path).map_err(in_file)?;
+            let columns = if lane_pages.is_some() { EVAL_INPUT_COLUMNS_BUT_LANES } else { EVAL_INPUT_COLUMNS };
             for b in stream_batches(&path, DECODE_BATCH_ROWS, Some(columns)).map_err(in_file)? {
                 let b = b.map_err(in_file)?;
-                let lanes = match &mut edge_pages {
-                    Some(pages) => pages.next_rows(b.num_rows()).and_then(|e| batch_to_lane_inputs_with_edges(&b, e)),
+                let lanes = match &mut lane_pages {
+                    Some(pages) => pages.next_rows(b.num_rows()).and_then(|rows| lane_inputs_from_pages(&b, rows)),
                     None => batch_to_lane_inputs(&b),
                 };
                 let decoded = lanes.and_then(|l| Ok(batch_to_scenes(&b)?.into_iter().zip(l).collect::<Vec<_>>()));

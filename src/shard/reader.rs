@@ -190,8 +190,9 @@ pub const LABEL_INPUT_COLUMNS: &[&str] = &[
     "agent_future_valid", "lane_id", "lane_index", "vector_position", "vector_features", "suc_1", "left", "right",
 ];
 
-/// Eval's columns when the edge lists are read from the pages ([`super::pages::EdgePages`]).
-pub const EVAL_INPUT_COLUMNS_BUT_EDGES: &[&str] = EVAL_INPUT_COLUMNS.split_at(20).0;
+/// Eval's columns when the lane columns are read from the pages ([`super::pages::LanePages`]):
+/// all of [`EVAL_INPUT_COLUMNS`] up to vector_position.
+pub const EVAL_INPUT_COLUMNS_BUT_LANES: &[&str] = EVAL_INPUT_COLUMNS.split_at(18).0;
 
 /// The scene columns eval needs: all but lane_id and lane_index. Its scenes decode without
 /// lane vectors and relations; [`batch_to_lane_inputs`] reads those straight into model inputs.
@@ -205,11 +206,12 @@ pub const EVAL_INPUT_COLUMNS: &[&str] = &[
 
 /// Decodes one scene batch into scenes. A batch read with a projection may lack
 /// `agent_features` (decoded as zeros), relation columns (decoded as empty), and `lane_id` with
-/// `lane_index` (then no lane vectors nor relations are decoded); every other column must be
-/// there with its type.
+/// `lane_index` (then no lane vectors nor relations are decoded, and the vector columns may
+/// be missing too); every other column must be there with its type.
 pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
     let optional = |n: &str| {
-        matches!(n, "agent_features" | "has_future" | "lane_id" | "lane_index") || crate::scene::RELATION_NAMES.contains(&n)
+        matches!(n, "agent_features" | "has_future" | "lane_id" | "lane_index" | "vector_position" | "vector_features")
+            || crate::scene::RELATION_NAMES.contains(&n)
     };
     let present: Vec<&ColumnSpec> =
         SCENE_COLUMNS.iter().filter(|c| !optional(c.name) || batch.column_by_name(c.name).is_some()).collect();
@@ -364,48 +366,12 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
 /// columns (vector_position, vector_features and the 16 relations, all required), checking
 /// the counts and that every edge names a vector of its scene.
 pub fn batch_to_lane_inputs(batch: &RecordBatch) -> Result<Vec<LaneInput>, String> {
+    let vpos = Nested::<Float32Array>::new(batch, "vector_position", &[2])?;
+    let vfeat = Nested::<Float32Array>::new(batch, "vector_features", &[6])?;
     let edges: Vec<Nested<Int32Array>> = crate::scene::RELATION_NAMES
         .iter()
         .map(|n| Nested::<Int32Array>::new(batch, n, &[]))
         .collect::<Result<_, _>>()?;
-    lane_inputs(batch, |r, lanes| {
-        let mut largest = Vec::with_capacity(edges.len());
-        for (k, e) in edges.iter().enumerate() {
-            let flat = edge_row(e, r, k)?;
-            lanes.edges.push(flat.iter().map(|&x| x as i64).collect());
-            // One branch-free pass (it vectorises); negative indices wrap to large u32 values.
-            largest.push(flat.iter().fold(0u32, |m, &x| m.max(x as u32)));
-        }
-        Ok(largest)
-    })
-}
-
-/// As [`batch_to_lane_inputs`], with the edge lists of each row of the batch read elsewhere
-/// (from the pages: [`super::pages::EdgePages`]); the batch needs no relation columns.
-pub fn batch_to_lane_inputs_with_edges(batch: &RecordBatch, edges: Vec<super::pages::SceneEdges>) -> Result<Vec<LaneInput>, String> {
-    if edges.len() != batch.num_rows() {
-        return Err(format!("edge lists of {} scenes for a batch of {}", edges.len(), batch.num_rows()));
-    }
-    let mut edges = edges.into_iter();
-    lane_inputs(batch, |_, lanes| {
-        let mut largest = Vec::with_capacity(crate::scene::RELATION_NAMES.len());
-        for (k, e) in edges.next().unwrap_or_default().into_iter().enumerate() {
-            if e.values.len() % 2 != 0 {
-                return Err(format!("{} has an odd number of entries", crate::scene::RELATION_NAMES.get(k).unwrap_or(&"an edge list")));
-            }
-            lanes.edges.push(e.values);
-            largest.push(e.largest);
-        }
-        Ok(largest)
-    })
-}
-
-/// The lane inputs of each row of a batch: vector features and positions from the batch,
-/// edge lists from `edges(row, lanes)` (which gives the largest index of each, as u32), then
-/// every edge checked to name a vector of its scene.
-fn lane_inputs(batch: &RecordBatch, mut edges: impl FnMut(usize, &mut LaneInput) -> Result<Vec<u32>, String>) -> Result<Vec<LaneInput>, String> {
-    let vpos = Nested::<Float32Array>::new(batch, "vector_position", &[2])?;
-    let vfeat = Nested::<Float32Array>::new(batch, "vector_features", &[6])?;
     let scene_id = column::<StringArray>(batch, "scene_id")?;
     let (vpos_f, vfeat_f) = (vpos.values.values(), vfeat.values.values());
     let mut out = Vec::with_capacity(batch.num_rows());
@@ -421,21 +387,66 @@ fn lane_inputs(batch: &RecordBatch, mut edges: impl FnMut(usize, &mut LaneInput)
             num_vectors: n,
             lane_features: vfeat_f[f0..f0 + 6 * n].to_vec(),
             lane_positions: vpos_f[p0..p0 + 2 * n].to_vec(),
-            edges: Vec::with_capacity(crate::scene::RELATION_NAMES.len()),
+            edges: Vec::with_capacity(edges.len()),
         };
-        let largest = edges(r, &mut lanes).map_err(bad)?;
-        if lanes.edges.len() != crate::scene::RELATION_NAMES.len() {
-            return Err(bad(format!("{} edge lists, expected {}", lanes.edges.len(), crate::scene::RELATION_NAMES.len())));
+        let mut largest = Vec::with_capacity(edges.len());
+        for (k, e) in edges.iter().enumerate() {
+            let flat = edge_row(e, r, k).map_err(bad)?;
+            lanes.edges.push(flat.iter().map(|&x| x as i64).collect());
+            // One branch-free pass (it vectorises); negative indices wrap to large u32 values.
+            largest.push(flat.iter().fold(0u32, |m, &x| m.max(x as u32)));
         }
-        for (k, (flat, &largest)) in lanes.edges.iter().zip(&largest).enumerate() {
-            if !flat.is_empty() && largest as usize >= n {
-                let x = flat.iter().find(|&&x| x < 0 || x as usize >= n).copied().unwrap_or_default();
-                return Err(bad(format!("{} names vector {x}, outside 0..{n}", crate::scene::RELATION_NAMES[k])));
-            }
-        }
+        check_edges(&lanes, &largest).map_err(bad)?;
         out.push(lanes);
     }
     Ok(out)
+}
+
+/// The lane inputs of each row of a batch from the lane columns read from the pages
+/// ([`super::pages::LanePages`]), with the checks of [`batch_to_lane_inputs`]; the batch
+/// gives the scene ids.
+pub fn lane_inputs_from_pages(batch: &RecordBatch, rows: Vec<super::pages::LaneRow>) -> Result<Vec<LaneInput>, String> {
+    if rows.len() != batch.num_rows() {
+        return Err(format!("lane columns of {} scenes for a batch of {}", rows.len(), batch.num_rows()));
+    }
+    let scene_id = column::<StringArray>(batch, "scene_id")?;
+    let mut out = Vec::with_capacity(rows.len());
+    for (r, row) in rows.into_iter().enumerate() {
+        let bad = |what: String| format!("scene {}: {what}", scene_id.value(r));
+        let n = row.features.len() / 6;
+        if row.positions.len() != 2 * n || row.features.len() != 6 * n {
+            return Err(bad("lane-vector columns disagree on the number of vectors".into()));
+        }
+        let mut largest = Vec::with_capacity(row.edges.len());
+        let mut edges = Vec::with_capacity(row.edges.len());
+        for (k, e) in row.edges.into_iter().enumerate() {
+            if e.values.len() % 2 != 0 {
+                return Err(bad(format!("{} has an odd number of entries", crate::scene::RELATION_NAMES.get(k).unwrap_or(&"an edge list"))));
+            }
+            largest.push(e.largest);
+            edges.push(e.values);
+        }
+        let lanes = LaneInput { num_vectors: n, lane_features: row.features, lane_positions: row.positions, edges };
+        check_edges(&lanes, &largest).map_err(bad)?;
+        out.push(lanes);
+    }
+    Ok(out)
+}
+
+/// Checks that there are 16 edge lists and that every edge names a vector of the scene,
+/// given each list's largest index as u32 (negative ones are 2^31 or more).
+fn check_edges(lanes: &LaneInput, largest: &[u32]) -> Result<(), String> {
+    let n = lanes.num_vectors;
+    if lanes.edges.len() != crate::scene::RELATION_NAMES.len() || largest.len() != lanes.edges.len() {
+        return Err(format!("{} edge lists, expected {}", lanes.edges.len(), crate::scene::RELATION_NAMES.len()));
+    }
+    for (k, (flat, &largest)) in lanes.edges.iter().zip(largest).enumerate() {
+        if !flat.is_empty() && largest as usize >= n {
+            let x = flat.iter().find(|&&x| x < 0 || x as usize >= n).copied().unwrap_or_default();
+            return Err(format!("{} names vector {x}, outside 0..{n}", crate::scene::RELATION_NAMES[k]));
+        }
+    }
+    Ok(())
 }
 
 /// Reads every batch of a shard and decodes it with `decode`.
