@@ -154,38 +154,36 @@ impl LanePages {
 
 /// What a column's Parquet values become.
 trait Scalar: Copy + Default {
-    /// Appends values `from..from + count` of a page's `num_values` values and gives the
-    /// largest of them as u32 (0 where that means nothing).
-    fn extend(out: &mut Vec<Self>, values: &[u8], num_values: usize, split: bool, from: usize, count: usize) -> u32;
+    /// Appends the values given as little-endian byte quads and gives the largest of them as
+    /// u32 (0 where that means nothing).
+    fn extend_from(out: &mut Vec<Self>, quads: impl Iterator<Item = [u8; 4]> + Clone) -> u32;
+}
+
+/// Appends values `from..from + count` of a page's `num_values` 4-byte values, PLAIN or
+/// BYTE_STREAM_SPLIT (byte j of every value in stream j), and gives their largest as
+/// [`Scalar::extend_from`] does.
+fn extend<T: Scalar>(out: &mut Vec<T>, values: &[u8], num_values: usize, split: bool, from: usize, count: usize) -> u32 {
+    if split {
+        let stream = |j: usize| &values[j * num_values + from..j * num_values + from + count];
+        let (b0, b1, b2, b3) = (stream(0), stream(1), stream(2), stream(3));
+        T::extend_from(out, b0.iter().zip(b1).zip(b2).zip(b3).map(|(((&a, &b), &c), &d)| [a, b, c, d]))
+    } else {
+        T::extend_from(out, values[4 * from..4 * (from + count)].chunks_exact(4).map(|x| [x[0], x[1], x[2], x[3]]))
+    }
 }
 
 /// int32 indices, widened to int64. Two plain passes, each of which vectorises (a 64-bit
 /// maximum does not, on baseline x86-64).
 impl Scalar for i64 {
-    fn extend(out: &mut Vec<i64>, values: &[u8], num_values: usize, split: bool, from: usize, count: usize) -> u32 {
-        if split {
-            let stream = |j: usize| &values[j * num_values + from..j * num_values + from + count];
-            let (b0, b1, b2, b3) = (stream(0), stream(1), stream(2), stream(3));
-            let q = || b0.iter().zip(b1).zip(b2).zip(b3).map(|(((&a, &b), &c), &d)| [a, b, c, d]);
-            out.extend(q().map(|q| i32::from_le_bytes(q) as i64));
-            q().fold(0, |m, q| m.max(u32::from_le_bytes(q)))
-        } else {
-            let q = || values[4 * from..4 * (from + count)].chunks_exact(4).map(|x| [x[0], x[1], x[2], x[3]]);
-            out.extend(q().map(|q| i32::from_le_bytes(q) as i64));
-            q().fold(0, |m, q| m.max(u32::from_le_bytes(q)))
-        }
+    fn extend_from(out: &mut Vec<i64>, quads: impl Iterator<Item = [u8; 4]> + Clone) -> u32 {
+        out.extend(quads.clone().map(|q| i32::from_le_bytes(q) as i64));
+        quads.fold(0, |m, q| m.max(u32::from_le_bytes(q)))
     }
 }
 
 impl Scalar for f32 {
-    fn extend(out: &mut Vec<f32>, values: &[u8], num_values: usize, split: bool, from: usize, count: usize) -> u32 {
-        if split {
-            let stream = |j: usize| &values[j * num_values + from..j * num_values + from + count];
-            let (b0, b1, b2, b3) = (stream(0), stream(1), stream(2), stream(3));
-            out.extend(b0.iter().zip(b1).zip(b2).zip(b3).map(|(((&a, &b), &c), &d)| f32::from_le_bytes([a, b, c, d])));
-        } else {
-            out.extend(values[4 * from..4 * (from + count)].chunks_exact(4).map(|x| f32::from_le_bytes([x[0], x[1], x[2], x[3]])));
-        }
+    fn extend_from(out: &mut Vec<f32>, quads: impl Iterator<Item = [u8; 4]> + Clone) -> u32 {
+        out.extend(quads.map(f32::from_le_bytes));
         0
     }
 }
@@ -324,7 +322,7 @@ impl<T: Scalar> ListColumn<T> {
             }
             let count = end - st.level - empty;
             let buf = page_buffer(&st.page).get(st.values_at..).unwrap_or_default();
-            let largest = T::extend(&mut row.values, buf, st.num_values, st.split, st.value, count);
+            let largest = extend(&mut row.values, buf, st.num_values, st.split, st.value, count);
             row.largest = row.largest.max(largest);
             row.levels += count;
             st.value += count;
@@ -653,17 +651,17 @@ mod tests {
         let bytes = [1, 2, 0xff, 0, 1, 0xff, 0, 0, 0xff, 0, 0, 0xff];
         assert_eq!(bytes.to_vec(), split(&[1, 258, -1]));
         let mut row = vec![7];
-        assert_eq!(i64::extend(&mut row, &bytes, 3, true, 1, 2), u32::MAX);
+        assert_eq!(extend::<i64>(&mut row, &bytes, 3, true, 1, 2), u32::MAX);
         assert_eq!(row, [7, 258, -1]);
-        assert_eq!(i64::extend(&mut row, &bytes, 3, true, 0, 2), 258);
+        assert_eq!(extend::<i64>(&mut row, &bytes, 3, true, 0, 2), 258);
         let mut row = Vec::new();
-        assert_eq!(i64::extend(&mut row, &plain(&[1, 258, -1]), 3, false, 0, 2), 258);
+        assert_eq!(extend::<i64>(&mut row, &plain(&[1, 258, -1]), 3, false, 0, 2), 258);
         assert_eq!(row, [1, 258]);
         let floats: Vec<u8> = [1.5f32, -2.0].iter().flat_map(|v| v.to_le_bytes()).collect();
         let mut row = Vec::new();
-        f32::extend(&mut row, &floats, 2, false, 0, 2);
+        extend::<f32>(&mut row, &floats, 2, false, 0, 2);
         let split_floats: Vec<u8> = (0..4).flat_map(|j| [1.5f32, -2.0].map(|v| v.to_le_bytes()[j])).collect();
-        f32::extend(&mut row, &split_floats, 2, true, 1, 1);
+        extend::<f32>(&mut row, &split_floats, 2, true, 1, 1);
         assert_eq!(row, [1.5, -2.0, -2.0]);
     }
 }
