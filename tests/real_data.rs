@@ -315,6 +315,17 @@ fn lane_columns_read_from_the_pages_equal_arrow_in_every_layout() {
         b = b.set_column_dictionary_enabled(v.clone(), true);
     }
     let float_dictionary = rewrite("float_dictionary.parquet", b.build());
+    // Nullable columns (as a writer that does not keep the schema's non-null would give): one
+    // more definition level.
+    let nullable = {
+        let fields: Vec<arrow_schema::Field> = batch.schema().fields().iter().map(|f| f.as_ref().clone().with_nullable(true)).collect();
+        let nb = arrow_array::RecordBatch::try_new(std::sync::Arc::new(arrow_schema::Schema::new(fields)), batch.columns().to_vec()).unwrap();
+        let path = dir.join("nullable.parquet");
+        let mut w = parquet::arrow::ArrowWriter::try_new(std::fs::File::create(&path).unwrap(), nb.schema(), Some(base().build())).unwrap();
+        w.write(&nb).unwrap();
+        w.close().unwrap();
+        path
+    };
 
     let pages_of = |path: &std::path::Path, column: &str| {
         let r = parquet::file::reader::SerializedFileReader::new(std::fs::File::open(path).unwrap()).unwrap();
@@ -329,7 +340,7 @@ fn lane_columns_read_from_the_pages_equal_arrow_in_every_layout() {
         assert!(pages_of(&v2_plain, column) >= 13, "{column}: {} pages", pages_of(&v2_plain, column));
     }
 
-    for (path, direct) in [(&htkit_path, true), (&v2_plain, true), (&v1_split, true), (&dictionary, false), (&delta, false), (&float_dictionary, false)] {
+    for (path, direct) in [(&htkit_path, true), (&v2_plain, true), (&v1_split, true), (&dictionary, false), (&delta, false), (&float_dictionary, false), (&nullable, false)] {
         let mut pages = LanePages::open(path).unwrap();
         assert_eq!(pages.is_some(), direct, "{}", path.display());
         let columns = if direct { EVAL_INPUT_COLUMNS_BUT_LANES } else { EVAL_INPUT_COLUMNS };
