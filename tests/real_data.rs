@@ -185,20 +185,21 @@ fn lanes_are_exactly_those_meeting_the_roi() {
     }
 }
 
+/// Writes `scenes` as htkit writes a scene shard, in row groups of 16 (ZSTD level 1).
+fn write_scene_shard(path: &std::path::Path, scenes: &[Scene]) {
+    let props = htkit::shard::writer::scene_writer_properties(1, 16);
+    let mut sink = htkit::shard::writer::ParquetSink::create(path, htkit::shard::schema::scene_schema(), props).unwrap();
+    sink.write(&htkit::shard::writer::scenes_to_batch(scenes)).unwrap();
+    sink.finish().unwrap();
+}
+
 #[test]
 fn shards_round_trip() {
     let d = data();
     let dir = common::temp_dir("round_trip");
     let path = dir.join("s.parquet");
     let scenes = &d.scenes[..40];
-    let mut sink = htkit::shard::writer::ParquetSink::create(
-        &path,
-        htkit::shard::schema::scene_schema(),
-        htkit::shard::writer::scene_writer_properties(1, 16),
-    )
-    .unwrap();
-    sink.write(&htkit::shard::writer::scenes_to_batch(scenes)).unwrap();
-    sink.finish().unwrap();
+    write_scene_shard(&path, scenes);
     let back = htkit::shard::reader::read_scenes(&path).unwrap();
     assert_eq!(back.len(), scenes.len());
     for (a, b) in scenes.iter().zip(&back) {
@@ -245,6 +246,7 @@ fn shards_round_trip() {
     }
 }
 
+/// Through Arrow (scenes and model inputs) and from the pages (model inputs).
 #[test]
 fn an_edge_outside_the_scene_is_refused_when_read() {
     let d = data();
@@ -256,6 +258,13 @@ fn an_edge_outside_the_scene_is_refused_when_read() {
     assert!(err.contains(&scene.scene_id) && err.contains(&format!("overlap names vector {}, outside 0..{v}", v + 5)), "{err}");
     let err = htkit::shard::reader::batch_to_scenes(&batch).unwrap_err();
     assert!(err.contains(&format!("overlap edge (0, {}) outside 0..{v}", v + 5)), "{err}");
+
+    let path = common::temp_dir("edge_refused").join("s.parquet");
+    write_scene_shard(&path, std::slice::from_ref(&scene));
+    let mut pages = htkit::shard::pages::LanePages::open(&path).unwrap().expect("htkit's own layout");
+    let b = htkit::shard::reader::stream_batches(&path, 16, Some(htkit::shard::reader::EVAL_INPUT_COLUMNS_BUT_LANES)).unwrap().next().unwrap().unwrap();
+    let err = htkit::shard::reader::lane_inputs_from_pages(&b, pages.next_rows(1).unwrap()).unwrap_err();
+    assert!(err.contains(&scene.scene_id) && err.contains(&format!("overlap names vector {}, outside 0..{v}", v + 5)), "{err}");
 }
 
 /// Eval reads the lane columns straight from the pages when they are laid out as htkit writes
@@ -272,20 +281,19 @@ fn lane_columns_read_from_the_pages_equal_arrow_in_every_layout() {
     let scenes = &d.scenes[..40];
     let batch = htkit::shard::writer::scenes_to_batch(scenes);
     let htkit_path = dir.join("htkit.parquet");
-    let mut sink = htkit::shard::writer::ParquetSink::create(&htkit_path, htkit::shard::schema::scene_schema(), htkit::shard::writer::scene_writer_properties(1, 16)).unwrap();
-    sink.write(&batch).unwrap();
-    sink.finish().unwrap();
+    write_scene_shard(&htkit_path, scenes);
     let want: Vec<htkit::predict::LaneInput> = scenes.iter().map(htkit::predict::LaneInput::new).collect();
     // Some relation lists are empty (rows with no levels but an empty list's).
     assert!(want.iter().any(|l| l.edges.iter().any(Vec::is_empty)));
 
-    let rewrite = |name: &str, props: WriterProperties| {
+    let rewrite_batch = |name: &str, batch: &arrow_array::RecordBatch, props: WriterProperties| {
         let path = dir.join(name);
         let mut w = parquet::arrow::ArrowWriter::try_new(std::fs::File::create(&path).unwrap(), batch.schema(), Some(props)).unwrap();
-        w.write(&batch).unwrap();
+        w.write(batch).unwrap();
         w.close().unwrap();
         path
     };
+    let rewrite = |name: &str, props: WriterProperties| rewrite_batch(name, &batch, props);
     let leaf = |r: &str| parquet::schema::types::ColumnPath::new(vec![r.into(), "list".into(), "item".into()]);
     let with_all = |mut b: parquet::file::properties::WriterPropertiesBuilder, e: Encoding| {
         for r in htkit::scene::RELATION_NAMES {
@@ -317,15 +325,9 @@ fn lane_columns_read_from_the_pages_equal_arrow_in_every_layout() {
     let float_dictionary = rewrite("float_dictionary.parquet", b.build());
     // Nullable columns (as a writer that does not keep the schema's non-null would give): one
     // more definition level.
-    let nullable = {
-        let fields: Vec<arrow_schema::Field> = batch.schema().fields().iter().map(|f| f.as_ref().clone().with_nullable(true)).collect();
-        let nb = arrow_array::RecordBatch::try_new(std::sync::Arc::new(arrow_schema::Schema::new(fields)), batch.columns().to_vec()).unwrap();
-        let path = dir.join("nullable.parquet");
-        let mut w = parquet::arrow::ArrowWriter::try_new(std::fs::File::create(&path).unwrap(), nb.schema(), Some(base().build())).unwrap();
-        w.write(&nb).unwrap();
-        w.close().unwrap();
-        path
-    };
+    let fields: Vec<arrow_schema::Field> = batch.schema().fields().iter().map(|f| f.as_ref().clone().with_nullable(true)).collect();
+    let nullable_batch = arrow_array::RecordBatch::try_new(std::sync::Arc::new(arrow_schema::Schema::new(fields)), batch.columns().to_vec()).unwrap();
+    let nullable = rewrite_batch("nullable.parquet", &nullable_batch, base().build());
 
     let pages_of = |path: &std::path::Path, column: &str| {
         let r = parquet::file::reader::SerializedFileReader::new(std::fs::File::open(path).unwrap()).unwrap();
@@ -360,22 +362,4 @@ fn lane_columns_read_from_the_pages_equal_arrow_in_every_layout() {
     }
     assert_eq!(&EVAL_INPUT_COLUMNS[EVAL_INPUT_COLUMNS_BUT_LANES.len()..][..2], ["vector_position", "vector_features"]);
     assert_eq!(&EVAL_INPUT_COLUMNS[EVAL_INPUT_COLUMNS_BUT_LANES.len() + 2..], htkit::scene::RELATION_NAMES);
-}
-
-#[test]
-fn an_edge_outside_the_scene_is_refused_when_read_from_the_pages() {
-    let d = data();
-    let mut scene = d.scenes[0].clone();
-    let v = scene.vectors.len() as u32;
-    scene.relations.edges[15].push([0, v + 5]);
-    let dir = common::temp_dir("edge_pages_refused");
-    let path = dir.join("s.parquet");
-    let schema = htkit::shard::schema::scene_schema();
-    let mut sink = htkit::shard::writer::ParquetSink::create(&path, schema, htkit::shard::writer::scene_writer_properties(1, 16)).unwrap();
-    sink.write(&htkit::shard::writer::scenes_to_batch(std::slice::from_ref(&scene))).unwrap();
-    sink.finish().unwrap();
-    let mut pages = htkit::shard::pages::LanePages::open(&path).unwrap().expect("htkit's own layout");
-    let b = htkit::shard::reader::stream_batches(&path, 16, Some(htkit::shard::reader::EVAL_INPUT_COLUMNS_BUT_LANES)).unwrap().next().unwrap().unwrap();
-    let err = htkit::shard::reader::lane_inputs_from_pages(&b, pages.next_rows(1).unwrap()).unwrap_err();
-    assert!(err.contains(&scene.scene_id) && err.contains(&format!("overlap names vector {}, outside 0..{v}", v + 5)), "{err}");
 }
