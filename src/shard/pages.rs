@@ -133,18 +133,17 @@ impl LanePages {
             return Err(format!("{wanted} more rows asked for than the file has"));
         }
         let group = self.file.get_row_group(g).map_err(|e| format!("row group {g}: {e}"))?;
-        let names = LANE_COLUMNS.iter().copied().chain(RELATION_NAMES.iter().map(|&n| (n, 1)));
-        let mut at = Vec::with_capacity(self.leaves.len());
-        for ((name, item), &leaf) in names.zip(&self.leaves) {
-            let pages = group.get_column_page_reader(leaf).map_err(|e| format!("column `{name}`, row group {g}: {e}"))?;
-            at.push((Where { name, group: g, item }, pages));
-        }
-        let mut at = at.into_iter();
-        let (Some(positions), Some(features)) = (at.next(), at.next()) else { return Err("no lane columns".into()) };
+        // The page reader of lane column `i` (in the order of `leaves`), and where it is.
+        let column = |i: usize, (name, item): (&'static str, usize)| -> Result<(Where, Box<dyn PageReader>), String> {
+            let pages = group.get_column_page_reader(self.leaves[i]).map_err(|e| format!("column `{name}`, row group {g}: {e}"))?;
+            Ok((Where { name, group: g, item }, pages))
+        };
+        let [positions, features] = [0, 1].map(|i| column(i, LANE_COLUMNS[i]));
+        let edges = RELATION_NAMES.iter().enumerate().map(|(k, &name)| column(LANE_COLUMNS.len() + k, (name, 1)));
         self.columns = Some(GroupColumns {
-            positions: ListColumn::new(positions.0, positions.1),
-            features: ListColumn::new(features.0, features.1),
-            edges: at.map(|(w, pages)| ListColumn::new(w, pages)).collect(),
+            positions: ListColumn::new_at(positions?),
+            features: ListColumn::new_at(features?),
+            edges: edges.map(|c| c.map(ListColumn::new_at)).collect::<Result<_, _>>()?,
         });
         self.rows_left = usize::try_from(group.metadata().num_rows()).map_err(|_| format!("row group {g}: negative row count"))?;
         self.next_group += 1;
@@ -246,7 +245,7 @@ struct PageState {
 }
 
 impl<T: Scalar> ListColumn<T> {
-    fn new(at: Where, pages: Box<dyn PageReader>) -> Self {
+    fn new_at((at, pages): (Where, Box<dyn PageReader>)) -> Self {
         ListColumn { at, pages, page: None, open: None, row_starts: Vec::new(), item_starts: Vec::new(), empties: Vec::new(), scratch: Vec::new() }
     }
 
@@ -568,7 +567,7 @@ mod tests {
     }
 
     fn column<T: Scalar>(pages: Vec<Page>, item: usize) -> ListColumn<T> {
-        ListColumn::new(Where { name: "pre_1", group: 0, item }, Box::new(FakePages(pages.into_iter())))
+        ListColumn::new_at((Where { name: "pre_1", group: 0, item }, Box::new(FakePages(pages.into_iter()))))
     }
 
     fn list(values: Vec<i64>) -> EdgeList {
