@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# Runs every stage of an htkit binary on the shared sample and prints one digest line per output
+# file, so that two builds can be compared byte for byte (used to show that a restructuring
+# changes no output):
+#   scripts/outputs_digest.sh BINARY OUT_DIR [DATA_DIR] > digest.txt
+# Compare two builds with the same OUT_DIR: the label manifest records the scene directory and
+# the eval report hashes that manifest.
+# Timings (seconds, throughput, peak memory, inference time) are the only fields that differ
+# between two runs of the same binary; they are blanked in JSON files and report.md before
+# hashing. Everything else, Parquet shards included, is hashed as written.
+set -euo pipefail
+BIN=$(realpath "$1"); OUT=$(realpath -m "$2"); DATA=${3:-../shared/data}
+cd "$(dirname "$0")/.."
+rm -rf "$OUT"; mkdir -p "$OUT"
+CSV=$DATA/argoverse1/csv; MAPS=$DATA/argoverse1/maps/derived_vector_maps
+run() { "$@" >>"$OUT/stdout.txt" 2>>"$OUT/stderr.txt" || echo "exit $? from ${*:2:1}" >>"$OUT/stdout.txt"; }
+for split in numbered_1_to_200 forecasting_sample; do
+    run "$BIN" preprocess --quiet --csv-dir "$CSV/$split" --map-dir "$MAPS" --out "$OUT/$split"
+    run "$BIN" label --quiet --scenes "$OUT/$split"
+done
+run "$BIN" preprocess --quiet --label --threads 1 --csv-dir "$CSV/numbered_1_to_200" --map-dir "$MAPS" --out "$OUT/one_pass"
+printf '[output]\nscenes_per_shard = 50\nrow_group_size = 20\n' >"$OUT/small.toml"
+run "$BIN" preprocess --quiet --partition 1/2 --csv-dir "$CSV/numbered_1_to_200" --map-dir "$MAPS" --out "$OUT/part" --config "$OUT/small.toml"
+run "$BIN" label --quiet --scenes "$OUT/numbered_1_to_200" --explain numbered_1_to_200/8
+run "$BIN" eval --quiet --scenes "$OUT/numbered_1_to_200" --model cv --model cyra --model tests/fixtures/cv_k6.onnx --out "$OUT/report"
+run "$BIN" eval --quiet --scenes "$OUT/numbered_1_to_200" --model cv --agents all --sweep po=0.01,0.05 --sweep pn=0.03 --seed 3 --out "$OUT/report_noise"
+run "$BIN" eval --quiet --predictions "$OUT/report/agents.parquet" --scenes "$OUT/numbered_1_to_200" --out "$OUT/report_bad_predictions"
+run "$BIN" label --quiet --scenes "$OUT/nowhere"
+run "$BIN" eval --quiet --scenes "$OUT/numbered_1_to_200" --model tests/fixtures/bad_shape.onnx --out "$OUT/report_bad"
+python3 - "$OUT" <<'PY'
+import hashlib, json, os, re, sys
+root = sys.argv[1]
+VOLATILE = ("seconds", "per_second", "peak_rss", "inference")
+def scrub(v):
+    if isinstance(v, dict):
+        return {k: (None if any(w in k for w in VOLATILE) else scrub(x)) for k, x in v.items()}
+    if isinstance(v, list):
+        return [scrub(x) for x in v]
+    return v
+for d, _, files in sorted(os.walk(root)):
+    for f in sorted(files):
+        p = os.path.join(d, f)
+        data = open(p, "rb").read()
+        if not f.endswith(".parquet"):
+            data = data.replace(os.path.abspath(root).encode(), b"<out>").replace(root.encode(), b"<out>")
+        if f.endswith(".json"):
+            data = json.dumps(scrub(json.loads(data)), sort_keys=True).encode()
+        elif f in ("report.md", "stderr.txt", "stdout.txt"):
+            data = re.sub(rb"[0-9.]+ (s|ms|scenes/s|sequences/s|MiB)\b", b"<t>", data)
+        print(hashlib.sha256(data).hexdigest()[:16], os.path.relpath(p, root))
+PY
