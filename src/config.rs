@@ -1,9 +1,11 @@
-//! Every threshold of SPEC §3–§4 in one place, with its default. A TOML file given with
+//! Every threshold of SPEC §3–§5 in one place, with its default. A TOML file given with
 //! `--config` overrides any subset (unknown keys are an error); the values used are written
 //! into every output's metadata.
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+use crate::error::{Error, Result};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -12,6 +14,7 @@ pub struct Config {
     pub adjacency: AdjacencyConfig,
     pub output: OutputConfig,
     pub label: LabelConfig,
+    pub eval: EvalConfig,
 }
 
 /// Scene frame, ROI and agent selection (SPEC §3).
@@ -95,6 +98,26 @@ pub struct LabelConfig {
     pub lane_decision_angle_deg: f64,
 }
 
+/// Scoring (SPEC §5).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EvalConfig {
+    /// K of minADE / minFDE / MR / brier-minFDE: the most probable this many modes are kept
+    /// (Argoverse: 6).
+    pub top_k: usize,
+    /// A miss: the best mode's final point farther than this from the ground truth, m
+    /// (Argoverse: 2.0).
+    pub miss_threshold: f64,
+    /// Lane decision: a vector is predicted positive when its probability is at least this.
+    pub lane_threshold: f64,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        EvalConfig { top_k: 6, miss_threshold: 2.0, lane_threshold: 0.5 }
+    }
+}
+
 impl Default for SceneConfig {
     fn default() -> Self {
         SceneConfig { roi_half_size: 100.0, heading_min_displacement: 1.0, heading_lane_radius: 3.0 }
@@ -147,26 +170,27 @@ impl Default for Config {
             adjacency: AdjacencyConfig::default(),
             output: OutputConfig::default(),
             label: LabelConfig::default(),
+            eval: EvalConfig::default(),
         }
     }
 }
 
 impl Config {
     /// Defaults, overridden by the TOML file when one is given.
-    pub fn load(path: Option<&Path>) -> Result<Config, String> {
+    pub fn load(path: Option<&Path>) -> Result<Config> {
         let cfg = match path {
             None => Config::default(),
             Some(p) => {
                 let text = std::fs::read_to_string(p)
-                    .map_err(|e| format!("config {}: cannot read: {e}", p.display()))?;
-                toml::from_str(&text).map_err(|e| format!("config {}: {e}", p.display()))?
+                    .map_err(|e| Error::usage(format!("config {}: cannot read: {e}", p.display())))?;
+                toml::from_str(&text).map_err(|e| Error::usage(format!("config {}: {e}", p.display())))?
             }
         };
         cfg.validate()?;
         Ok(cfg)
     }
 
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<()> {
         let positive = [
             ("scene.roi_half_size", self.scene.roi_half_size),
             ("scene.heading_min_displacement", self.scene.heading_min_displacement),
@@ -174,17 +198,24 @@ impl Config {
             ("adjacency.overlap_distance", self.adjacency.overlap_distance),
             ("label.lane_match_distance", self.label.lane_match_distance),
             ("label.stop_duration", self.label.stop_duration),
+            ("eval.miss_threshold", self.eval.miss_threshold),
         ];
         for (k, v) in positive {
             if !(v > 0.0 && v.is_finite()) {
-                return Err(format!("config: {k} = {v}, expected a positive number"));
+                return Err(Error::usage(format!("config: {k} = {v}, expected a positive number")));
             }
         }
         if self.output.scenes_per_shard == 0 || self.output.row_group_size == 0 {
-            return Err("config: output.scenes_per_shard and output.row_group_size must be at least 1".into());
+            return Err(Error::usage("config: output.scenes_per_shard and output.row_group_size must be at least 1"));
         }
         if !(1..=22).contains(&self.output.zstd_level) {
-            return Err(format!("config: output.zstd_level = {}, expected 1..=22", self.output.zstd_level));
+            return Err(Error::usage(format!("config: output.zstd_level = {}, expected 1..=22", self.output.zstd_level)));
+        }
+        if self.eval.top_k == 0 {
+            return Err(Error::usage("config: eval.top_k = 0, expected at least 1"));
+        }
+        if !(self.eval.lane_threshold > 0.0 && self.eval.lane_threshold <= 1.0) {
+            return Err(Error::usage(format!("config: eval.lane_threshold = {}, expected 0 < t <= 1", self.eval.lane_threshold)));
         }
         Ok(())
     }
@@ -219,6 +250,11 @@ mod tests {
         assert!(toml::from_str::<Config>("[adjacency]\noverlap = 0.5\n").is_err());
         let mut bad = Config::default();
         bad.scene.roi_half_size = -1.0;
-        assert!(bad.validate().unwrap_err().contains("roi_half_size"));
+        assert!(bad.validate().unwrap_err().to_string().contains("roi_half_size"));
+        let mut bad = Config::default();
+        bad.eval.lane_threshold = 1.5;
+        assert!(bad.validate().unwrap_err().to_string().contains("eval.lane_threshold = 1.5"));
+        bad.eval = EvalConfig { top_k: 0, ..EvalConfig::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("eval.top_k"));
     }
 }

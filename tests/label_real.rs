@@ -25,7 +25,7 @@ fn scenes() -> &'static HashMap<String, (Scene, Vec<AgentLabel>)> {
             .map(|&c| (c, read_city_map(&map_file(c), c, cfg.adjacency.overlap_distance).unwrap()))
             .collect();
         let mut out = HashMap::new();
-        for f in htkit::batch::list_inputs(&common::csv_dir("numbered_1_to_200"), ".csv").unwrap() {
+        for f in htkit::jobs::list_inputs(&common::csv_dir("numbered_1_to_200"), ".csv").unwrap() {
             let seq = read_sequence(&f).unwrap();
             let s = build_scene(&seq, "numbered_1_to_200", &maps[seq.city.as_str()], &cfg.scene, &cfg.adjacency, "t").unwrap();
             let l = label_scene(&s, &cfg.label);

@@ -3,7 +3,7 @@
 mod common;
 
 use htkit::config::Config;
-use htkit::geometry::{SceneFrame, heading_difference, point_segment_distance};
+use htkit::util::geometry::{SceneFrame, heading_difference, point_segment_distance};
 use htkit::map::CityMap;
 use htkit::map::xml::read_city_map;
 use htkit::scene::{HeadingSource, Scene, build_scene};
@@ -27,7 +27,7 @@ fn data() -> &'static Data {
         }
         let mut scenes = Vec::new();
         for dir in ["numbered_1_to_200", "forecasting_sample"] {
-            let files = htkit::batch::list_inputs(&common::csv_dir(dir), ".csv").unwrap();
+            let files = htkit::jobs::list_inputs(&common::csv_dir(dir), ".csv").unwrap();
             for f in files {
                 let seq = read_sequence(&f).expect("real CSV reads");
                 let s = build_scene(&seq, dir, &maps[&seq.city], &cfg.scene, &cfg.adjacency, "t").expect("scene builds");

@@ -15,7 +15,7 @@ mod common;
 
 use common::{ToyLane, lane, toy_map_xml};
 use htkit::config::{AdjacencyConfig, SceneConfig};
-use htkit::geometry::SceneFrame;
+use htkit::util::geometry::SceneFrame;
 use htkit::map::CityMap;
 use htkit::map::xml::parse_city_map;
 use htkit::scene::adjacency::{Edge, relations};

@@ -9,6 +9,8 @@ Usage:
 
 use clap::Args as ClapArgs;
 
+use crate::error::{Error, Result};
+use crate::util::fs::pretty_json;
 use crate::shard::schema::{EVAL_AGENT_COLUMNS, EVAL_AGENT_SCHEMA_VERSION, LABEL_COLUMNS, LABEL_SCHEMA_VERSION, SCENE_COLUMNS, SCENE_SCHEMA_VERSION, schema_json};
 
 #[derive(ClapArgs, Debug, Clone)]
@@ -19,18 +21,18 @@ pub struct Args {
 }
 
 /// The JSON text of a schema kind.
-pub fn schema_text(kind: &str) -> Result<String, String> {
+pub fn schema_text(kind: &str) -> Result<String> {
     let v = match kind {
         "scene" => schema_json(SCENE_SCHEMA_VERSION, SCENE_COLUMNS),
         "label" => schema_json(LABEL_SCHEMA_VERSION, LABEL_COLUMNS),
         "eval_agents" => schema_json(EVAL_AGENT_SCHEMA_VERSION, EVAL_AGENT_COLUMNS),
         "model" => crate::predict::contract::contract_json(),
-        other => return Err(format!("unknown schema `{other}` (expected scene, label, eval_agents or model)")),
+        other => return Err(Error::usage(format!("unknown schema `{other}` (expected scene, label, eval_agents or model)"))),
     };
-    Ok(serde_json::to_string_pretty(&v).map_err(|e| e.to_string())? + "\n")
+    Ok(String::from_utf8_lossy(&pretty_json(&v)?).into_owned() + "\n")
 }
 
-pub fn run(args: &Args) -> Result<i32, String> {
+pub fn run(args: &Args) -> Result<i32> {
     print!("{}", schema_text(&args.kind)?);
     Ok(0)
 }

@@ -1,4 +1,6 @@
-//! Scoring: metrics (pure), input noise, and the report writers.
+//! Scoring: metrics (pure), input noise, scoring a scene and accumulating runs, and the
+//! report writers. Reads no files: the eval job in `jobs` feeds it scenes and labels.
 pub mod metrics;
 pub mod noise;
 pub mod report;
+pub mod scoring;

@@ -4,6 +4,8 @@ use serde::Serialize;
 
 use super::metrics::{DecisionMetrics, LaneMetrics, TrajectoryMetrics};
 use super::noise::Noise;
+use crate::config::EvalConfig;
+use crate::maneuver::Maneuver;
 
 /// One evaluated (model, noise level).
 #[derive(Debug, Clone, Serialize)]
@@ -34,12 +36,15 @@ fn f(x: f64) -> String {
 }
 
 /// The Markdown report.
-pub fn markdown(results: &[RunResult], header: &str) -> String {
+pub fn markdown(results: &[RunResult], header: &str, cfg: &EvalConfig) -> String {
+    let k = cfg.top_k;
+    let judged = Maneuver::JUDGED.map(|m| m.letter()).join(" ");
+    let all = Maneuver::LETTERS.join(" ");
     let mut s = String::new();
     s.push_str("# htkit evaluation report\n\n");
     s.push_str(header);
     s.push_str("\n\n## Trajectory (paper Table 3 layout)\n\n");
-    s.push_str("| model | noise | agents | K=1 ADE | K=1 FDE | K=6 minADE | K=6 minFDE | K=6 MR | K=6 brier-minFDE |\n");
+    s.push_str(&format!("| model | noise | agents | K=1 ADE | K=1 FDE | K={k} minADE | K={k} minFDE | K={k} MR | K={k} brier-minFDE |\n"));
     s.push_str("| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
     for r in results {
         let t = &r.trajectory;
@@ -62,7 +67,7 @@ pub fn markdown(results: &[RunResult], header: &str) -> String {
         s.push_str("| model | class | precision | recall | F1 | support |\n| --- | --- | --- | --- | --- | --- |\n");
         for r in &clean {
             let Some(d) = &r.decision else { continue };
-            for (c, p) in ["S", "N", "D", "F", "I"].iter().zip(&d.per_class) {
+            for (c, p) in Maneuver::JUDGED.iter().map(|m| m.letter()).zip(&d.per_class) {
                 s.push_str(&format!("| {} | {c} | {} | {} | {} | {} |\n", r.model, f(p.precision), f(p.recall), f(p.f1), p.support));
             }
             let y = &d.yield_class;
@@ -76,12 +81,12 @@ pub fn markdown(results: &[RunResult], header: &str) -> String {
                 d.left_out_unknown
             ));
         }
-        s.push_str("\nConfusion matrices (rows true S N D F I, columns predicted S N D F I U):\n\n");
+        s.push_str(&format!("\nConfusion matrices (rows true {judged}, columns predicted {all}):\n\n"));
         for r in &clean {
             let Some(d) = &r.decision else { continue };
             s.push_str(&format!("- {}: {:?}\n", r.model, d.confusion));
         }
-        s.push_str("\n## Lane decision (threshold 0.5)\n\n| model | precision | recall | F1 | accuracy | case-level recall | pairs |\n| --- | --- | --- | --- | --- | --- | --- |\n");
+        s.push_str(&format!("\n## Lane decision (threshold {})\n\n| model | precision | recall | F1 | accuracy | case-level recall | pairs |\n| --- | --- | --- | --- | --- | --- | --- |\n", cfg.lane_threshold));
         for r in &clean {
             let Some(l) = &r.lane else { continue };
             s.push_str(&format!("| {} | {} | {} | {} | {} | {} | {} |\n", r.model, f(l.precision), f(l.recall), f(l.f1), f(l.accuracy), f(l.case_recall), l.pairs));
@@ -89,7 +94,7 @@ pub fn markdown(results: &[RunResult], header: &str) -> String {
     }
     if results.iter().any(|r| r.noise.is_some()) {
         s.push_str("\n## Noise robustness (paper Table 5 layout: mean / variance)\n\n");
-        s.push_str("| model | level | corrupted | K=1 minADE | K=1 minFDE | K=6 minADE | K=6 minFDE |\n| --- | --- | --- | --- | --- | --- | --- |\n");
+        s.push_str(&format!("| model | level | corrupted | K=1 minADE | K=1 minFDE | K={k} minADE | K={k} minFDE |\n| --- | --- | --- | --- | --- | --- | --- |\n"));
         for r in results {
             let t = &r.trajectory;
             let mv = |x: &super::metrics::Stat| format!("{} / {}", f(x.mean), f(x.var));
@@ -104,7 +109,7 @@ pub fn markdown(results: &[RunResult], header: &str) -> String {
                 mv(&t.min_fde_k6)
             ));
         }
-        s.push_str("\nPlot of the K=6 minFDE increment and increment ratio against p: `noise.svg`.\n");
+        s.push_str(&format!("\nPlot of the K={k} minFDE increment and increment ratio against p: `noise.svg`.\n"));
     }
     s
 }

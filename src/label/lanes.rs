@@ -5,7 +5,7 @@ use petgraph::graphmap::DiGraphMap;
 use petgraph::visit::{Bfs, Walker};
 use std::collections::BTreeSet;
 
-use crate::geometry::{heading_difference, point_segment_distance, signed_lateral_offset};
+use crate::util::geometry::{heading_difference, point_segment_distance, signed_lateral_offset};
 use crate::scene::Scene;
 
 /// The nearest of `near` (vector, distance) candidates, the lowest index on ties: the agent's
@@ -151,7 +151,7 @@ impl<'a> SceneLanes<'a> {
         lane_vectors.sort_unstable_by_key(|x| x.0);
         let reach = ends
             .iter()
-            .map(|&(a, b)| ([(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0], crate::geometry::dist(a, b) / 2.0))
+            .map(|&(a, b)| ([(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0], crate::util::geometry::dist(a, b) / 2.0))
             .collect();
         SceneLanes { scene, grid, ends, reach, graph, sideways, lane_vectors, buffer: Default::default() }
     }
@@ -176,7 +176,7 @@ impl<'a> SceneLanes<'a> {
             .filter(|&v| {
                 let (m, half) = self.reach[v as usize];
                 let r = max_distance + half;
-                crate::geometry::dist2(p, m) <= r * r * (1.0 + 1e-9)
+                crate::util::geometry::dist2(p, m) <= r * r * (1.0 + 1e-9)
             })
             .filter(|&v| self.heading_ok(v, heading, max_angle))
             .map(|v| (v, self.distance(p, v)))

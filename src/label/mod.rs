@@ -8,47 +8,13 @@ use std::borrow::Cow;
 use std::collections::{BTreeSet, HashMap};
 
 use crate::config::LabelConfig;
-use crate::geometry::heading_difference;
+use crate::util::geometry::heading_difference;
 use crate::scene::Scene;
 use crate::sequence::{FRAMES, HIST, T0};
 use kinematics::{Trajectory, headings, longest_stop, speed, velocities};
 use lanes::SceneLanes;
 
-/// Maneuver classes in the model-contract order S N D F I U.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum Maneuver {
-    /// Yield + stop.
-    Stop,
-    /// Yield + nudge / lane change.
-    Nudge,
-    /// Yield + decrease speed.
-    Decelerate,
-    Follow,
-    Ignore,
-    Unknown,
-}
-
-impl Maneuver {
-    pub const ALL: [Maneuver; 6] =
-        [Maneuver::Stop, Maneuver::Nudge, Maneuver::Decelerate, Maneuver::Follow, Maneuver::Ignore, Maneuver::Unknown];
-
-    pub fn code(self) -> i8 {
-        self as i8
-    }
-
-    pub fn letter(self) -> &'static str {
-        ["S", "N", "D", "F", "I", "U"][self as usize]
-    }
-
-    pub fn from_letter(s: &str) -> Option<Maneuver> {
-        Maneuver::ALL.iter().copied().find(|m| m.letter() == s)
-    }
-
-    /// Yield = S ∪ N ∪ D.
-    pub fn is_yield(self) -> bool {
-        matches!(self, Maneuver::Stop | Maneuver::Nudge | Maneuver::Decelerate)
-    }
-}
+pub use crate::maneuver::Maneuver;
 
 /// The quantities behind a label (what `--explain` prints and the label shard stores).
 #[derive(Debug, Clone, PartialEq, Default)]

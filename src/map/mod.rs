@@ -225,7 +225,7 @@ impl CityMap {
     pub fn nearest_segment(&self, p: [f64; 2], max_distance: f64) -> Option<(u32, f64)> {
         let mut best: Option<(u32, f64)> = None;
         for s in self.segment_tree.locate_within_distance(Point::new(p[0], p[1]), max_distance * max_distance) {
-            let d = crate::geometry::point_segment_distance(
+            let d = crate::util::geometry::point_segment_distance(
                 p,
                 [s.geom().start.x, s.geom().start.y],
                 [s.geom().end.x, s.geom().end.y],

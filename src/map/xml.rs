@@ -234,7 +234,7 @@ pub fn parse_city_map(bytes: &[u8], path: &Path, city: &str, overlap_distance: f
         return Err(err(bytes.len() as u64, "the map has no <way> (lane)".into()));
     }
     let mut map = resolve(path, city, nodes, ways, overlap_distance);
-    map.source_sha256 = crate::batch::sha256_hex(bytes);
+    map.source_sha256 = crate::util::hash::sha256_hex(bytes);
     Ok(map)
 }
 

@@ -8,6 +8,7 @@
 
 use super::contract::HORIZON;
 use super::{ModelInput, Prediction, Predictor};
+use crate::error::Result;
 
 /// Speed scales of cv's six modes and their probabilities (mode 0 is plain constant velocity).
 pub const CV_SCALES: [f32; 6] = [1.0, 0.9, 1.1, 0.75, 1.25, 0.5];
@@ -47,7 +48,7 @@ impl Predictor for ConstantVelocity {
         "cv".into()
     }
 
-    fn predict(&mut self, input: &ModelInput) -> Result<Prediction, String> {
+    fn predict(&mut self, input: &ModelInput) -> Result<Prediction> {
         let k_n = CV_SCALES.len();
         let mut traj = Vec::with_capacity(input.num_agents * k_n * HORIZON * 2);
         for a in 0..input.num_agents {
@@ -81,7 +82,7 @@ impl Predictor for ConstantYawRateAcceleration {
         "cyra".into()
     }
 
-    fn predict(&mut self, input: &ModelInput) -> Result<Prediction, String> {
+    fn predict(&mut self, input: &ModelInput) -> Result<Prediction> {
         let mut traj = Vec::with_capacity(input.num_agents * HORIZON * 2);
         for a in 0..input.num_agents {
             let p = input.position(a);
@@ -106,7 +107,7 @@ impl Predictor for ConstantYawRateAcceleration {
             };
             let (s1, s2) = (v1[0].hypot(v1[1]), v2[0].hypot(v2[1]));
             let (omega, accel) = if s1 > 0.05 && s2 > 0.05 {
-                let w = crate::geometry::wrap_angle(v2[1].atan2(v2[0]) - v1[1].atan2(v1[0])) / 5.0;
+                let w = crate::util::geometry::wrap_angle(v2[1].atan2(v2[0]) - v1[1].atan2(v1[0])) / 5.0;
                 (w.clamp(-MAX_YAW_RATE, MAX_YAW_RATE), (s2 - s1) / 5.0)
             } else {
                 (0.0, 0.0)

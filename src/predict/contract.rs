@@ -21,7 +21,7 @@ pub const LANE_PROBABILITIES: &str = "lane_probabilities";
 /// Steps of a predicted trajectory.
 pub const HORIZON: usize = 30;
 /// Maneuver classes, in output order.
-pub const MANEUVER_ORDER: [&str; 6] = ["S", "N", "D", "F", "I", "U"];
+pub const MANEUVER_ORDER: [&str; 6] = crate::maneuver::Maneuver::LETTERS;
 
 macro_rules! edge_input {
     ($name:literal) => {

@@ -6,8 +6,14 @@ pub mod baselines;
 pub mod contract;
 pub mod onnx;
 
+use std::path::Path;
+use std::sync::Arc;
+
+use crate::error::Result;
 use crate::scene::{Agent, Scene};
+use baselines::{ConstantVelocity, ConstantYawRateAcceleration};
 use contract::HORIZON;
+use onnx::OnnxModel;
 
 /// The lane half of the contract's inputs, as flat row-major buffers: the same whatever noise
 /// is applied to the agents, so it is built once per scene (straight from a shard in eval).
@@ -110,5 +116,41 @@ impl Prediction {
 /// Anything that turns a scene's inputs into a prediction.
 pub trait Predictor: Send {
     fn name(&self) -> String;
-    fn predict(&mut self, input: &ModelInput) -> Result<Prediction, String>;
+    fn predict(&mut self, input: &ModelInput) -> Result<Prediction>;
 }
+
+/// A model to score.
+#[derive(Clone)]
+pub enum ModelSpec {
+    Cv,
+    Cyra,
+    Onnx(Arc<OnnxModel>),
+}
+
+impl ModelSpec {
+    pub fn parse(s: &str) -> Result<ModelSpec> {
+        match s {
+            "cv" => Ok(ModelSpec::Cv),
+            "cyra" => Ok(ModelSpec::Cyra),
+            path => Ok(ModelSpec::Onnx(Arc::new(OnnxModel::open(Path::new(path))?))),
+        }
+    }
+
+    pub fn name(&self) -> String {
+        match self {
+            ModelSpec::Cv => "cv".into(),
+            ModelSpec::Cyra => "cyra".into(),
+            ModelSpec::Onnx(m) => m.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
+        }
+    }
+
+    /// A new predictor of this model (one per worker thread).
+    pub fn predictor(&self) -> Result<Box<dyn Predictor>> {
+        Ok(match self {
+            ModelSpec::Cv => Box::new(ConstantVelocity),
+            ModelSpec::Cyra => Box::new(ConstantYawRateAcceleration),
+            ModelSpec::Onnx(m) => Box::new(m.predictor()?),
+        })
+    }
+}
+

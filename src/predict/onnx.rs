@@ -10,6 +10,8 @@ use std::sync::OnceLock;
 
 use super::contract::{self, HORIZON, INPUTS, OUTPUTS};
 use super::{ModelInput, Prediction, Predictor};
+use crate::error::{Error, Result};
+use crate::util::hash::sha256_hex;
 
 /// Candidate locations of `libonnxruntime.so*`, in order.
 pub fn library_candidates() -> Vec<PathBuf> {
@@ -57,7 +59,7 @@ fn venv_capi(venv: &Path) -> Vec<PathBuf> {
 }
 
 /// The process-wide ONNX Runtime environment (ort allows one per process).
-pub fn environment() -> Result<&'static Environment, String> {
+pub fn environment() -> Result<&'static Environment> {
     static ENV: OnceLock<Result<Environment, String>> = OnceLock::new();
     ENV.get_or_init(|| {
         let lib = match std::env::var_os("ORT_DYLIB_PATH") {
@@ -72,7 +74,7 @@ pub fn environment() -> Result<&'static Environment, String> {
         builder.with_name("htkit").build().map_err(|e| format!("cannot start ONNX Runtime ({}): {e}", lib.display()))
     })
     .as_ref()
-    .map_err(|e| e.clone())
+    .map_err(|e| Error::Model(e.clone()))
 }
 
 /// An ONNX model file checked against the contract; sessions are made per worker thread.
@@ -98,8 +100,8 @@ fn spec_text(s: &contract::TensorSpec) -> String {
 impl OnnxModel {
     /// Reads the file and checks its input and output names (and any fixed dimensions) against
     /// the contract, naming what was expected and what was found.
-    pub fn open(path: &Path) -> Result<OnnxModel, String> {
-        let bytes = std::fs::read(path).map_err(|e| format!("model {}: cannot read: {e}", path.display()))?;
+    pub fn open(path: &Path) -> Result<OnnxModel> {
+        let bytes = std::fs::read(path).map_err(|e| Error::Model(format!("model {}: cannot read: {e}", path.display())))?;
         let model = OnnxModel { path: path.to_path_buf(), bytes };
         let session = model.session()?;
         let found_in: Vec<String> = session.inputs().iter().map(|o| format!("{} {}", o.name(), shape_text(o.dtype()))).collect();
@@ -121,11 +123,11 @@ impl OnnxModel {
         let missing_in: Vec<&str> = INPUTS.iter().map(|s| s.name).filter(|n| !names_in.contains(n)).collect();
         let extra_in: Vec<&str> = names_in.iter().copied().filter(|n| !INPUTS.iter().any(|s| s.name == *n)).collect();
         if !missing_in.is_empty() || !extra_in.is_empty() {
-            return Err(mismatch("inputs", format!("missing {missing_in:?}, unexpected {extra_in:?}")));
+            return Err(Error::Model(mismatch("inputs", format!("missing {missing_in:?}, unexpected {extra_in:?}"))));
         }
         let missing_out: Vec<&str> = OUTPUTS.iter().map(|s| s.name).filter(|n| !names_out.contains(n)).collect();
         if !missing_out.is_empty() {
-            return Err(mismatch("outputs", format!("missing {missing_out:?}")));
+            return Err(Error::Model(mismatch("outputs", format!("missing {missing_out:?}"))));
         }
         for o in session.outputs().iter().chain(session.inputs()) {
             let Some(spec) = OUTPUTS.iter().chain(INPUTS).find(|s| s.name == o.name()) else { continue };
@@ -133,7 +135,7 @@ impl OnnxModel {
                 let ok = shape.len() == spec.shape.len()
                     && shape.iter().zip(spec.shape).all(|(d, s)| *d < 0 || s.parse::<i64>().map_or(true, |n| n == *d));
                 if !ok {
-                    return Err(mismatch(&format!("`{}`", o.name()), format!("shape {}, expected {}", shape_text(o.dtype()), spec_text(spec))));
+                    return Err(Error::Model(mismatch(&format!("`{}`", o.name()), format!("shape {}, expected {}", shape_text(o.dtype()), spec_text(spec)))));
                 }
             }
         }
@@ -142,12 +144,12 @@ impl OnnxModel {
 
     /// SHA-256 of the model file (from the bytes already read).
     pub fn sha256(&self) -> String {
-        crate::batch::sha256_hex(&self.bytes)
+        sha256_hex(&self.bytes)
     }
 
-    pub fn session(&self) -> Result<Session, String> {
+    pub fn session(&self) -> Result<Session> {
         let env = environment()?;
-        let err = |e: String| format!("model {}: {e}", self.path.display());
+        let err = |e: String| Error::Model(format!("model {}: {e}", self.path.display()));
         Session::builder(env)
             .map_err(|e| err(e.to_string()))?
             .with_intra_threads(1)
@@ -156,7 +158,7 @@ impl OnnxModel {
             .map_err(|e| err(e.to_string()))
     }
 
-    pub fn predictor(&self) -> Result<OnnxPredictor, String> {
+    pub fn predictor(&self) -> Result<OnnxPredictor> {
         Ok(OnnxPredictor { name: self.path.display().to_string(), session: self.session()? })
     }
 }
@@ -172,7 +174,14 @@ impl Predictor for OnnxPredictor {
         self.name.clone()
     }
 
-    fn predict(&mut self, input: &ModelInput) -> Result<Prediction, String> {
+    fn predict(&mut self, input: &ModelInput) -> Result<Prediction> {
+        self.run(input).map_err(Error::Model)
+    }
+}
+
+impl OnnxPredictor {
+    /// One inference, its outputs checked against the contract for this scene's A and V.
+    fn run(&mut self, input: &ModelInput) -> std::result::Result<Prediction, String> {
         let (a, v) = (input.num_agents, input.lanes.num_vectors);
         let e = |e: ort::Error| format!("model {}: {e}", self.name);
         // Zero-copy views of the input buffers.
@@ -187,7 +196,7 @@ impl Predictor for OnnxPredictor {
         }
         let name = self.name.clone();
         let outputs = self.session.run(feeds).map_err(|x| format!("model {name}: inference failed: {x}"))?;
-        let get = |n: &str| -> Result<(Vec<i64>, Vec<f32>), String> {
+        let get = |n: &str| -> std::result::Result<(Vec<i64>, Vec<f32>), String> {
             let (shape, data) = outputs[n]
                 .try_extract_tensor::<f32>()
                 .map_err(|x| format!("model {name}: output `{n}` is not a float32 tensor: {x}"))?;

@@ -6,7 +6,7 @@
 
 use super::LaneVector;
 use crate::config::AdjacencyConfig;
-use crate::geometry::{dist2, heading_difference};
+use crate::util::geometry::{dist2, heading_difference};
 use crate::map::CityMap;
 
 /// The number of k-hop relations in each direction.

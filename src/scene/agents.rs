@@ -1,7 +1,7 @@
 //! Agent selection and the agent features of SPEC §3.
 
 use super::Agent;
-use crate::geometry::SceneFrame;
+use crate::util::geometry::SceneFrame;
 use crate::sequence::{FUT, HIST, Sequence, T0, Track};
 
 /// Every track observed at t = 0 inside the ROI square, AGENT first, AV second, then OTHERS by

@@ -1,7 +1,7 @@
 //! The scene frame's x-axis: the AGENT's heading at t = 0 (SPEC §3).
 
 use crate::config::SceneConfig;
-use crate::geometry::dist;
+use crate::util::geometry::dist;
 use crate::map::CityMap;
 use crate::sequence::{T0, Track};
 

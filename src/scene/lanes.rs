@@ -1,7 +1,7 @@
 //! Lane selection and lane vectors (SPEC §3).
 
 use super::LaneVector;
-use crate::geometry::SceneFrame;
+use crate::util::geometry::SceneFrame;
 use crate::map::CityMap;
 
 /// Map lane indices (ascending, hence by lane id) of every lane whose centerline bounding box,

@@ -8,7 +8,7 @@ pub mod frame;
 pub mod lanes;
 
 use crate::config::{AdjacencyConfig, SceneConfig};
-use crate::geometry::SceneFrame;
+use crate::util::geometry::SceneFrame;
 use crate::map::{CityMap, TurnDirection};
 use crate::rejection::{RejectKind, Rejection};
 use crate::sequence::{FUT, HIST, ObjectClass, Sequence};

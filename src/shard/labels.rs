@@ -6,6 +6,7 @@ use std::sync::Arc;
 use super::reader::{Nested, check_columns, column};
 use super::schema::{LABEL_COLUMNS, label_schema};
 use super::writer::{offsets_from_counts, wrap};
+use crate::error::{Error, Result};
 use crate::label::{AgentLabel, Maneuver};
 use std::path::Path;
 
@@ -56,7 +57,7 @@ pub fn labels_to_batch(rows: &[LabelRow]) -> RecordBatch {
     RecordBatch::try_new(label_schema(), columns).expect("label columns follow LABEL_COLUMNS")
 }
 
-pub fn batch_to_labels(batch: &RecordBatch) -> Result<Vec<LabelRow>, String> {
+pub fn batch_to_labels(batch: &RecordBatch) -> Result<Vec<LabelRow>> {
     check_columns(batch, LABEL_COLUMNS)?;
     let s = |n: &str| column::<StringArray>(batch, n);
     let f = |n: &str| column::<Float32Array>(batch, n);
@@ -73,7 +74,7 @@ pub fn batch_to_labels(batch: &RecordBatch) -> Result<Vec<LabelRow>, String> {
     let mut out = Vec::with_capacity(batch.num_rows());
     for r in 0..batch.num_rows() {
         let m = Maneuver::from_letter(maneuver.value(r))
-            .ok_or_else(|| format!("scene {}: maneuver `{}` is not one of S N D F I U", scene_id.value(r), maneuver.value(r)))?;
+            .ok_or_else(|| Error::scene(scene_id.value(r), format!("maneuver `{}` is not one of {}", maneuver.value(r), Maneuver::LETTERS.join(" "))))?;
         let leader_id = leader.value(r);
         out.push(LabelRow {
             scene_id: scene_id.value(r).to_string(),
@@ -104,6 +105,6 @@ pub fn batch_to_labels(batch: &RecordBatch) -> Result<Vec<LabelRow>, String> {
 }
 
 /// Reads every label row of a label shard.
-pub fn read_labels(path: &Path) -> Result<Vec<LabelRow>, String> {
+pub fn read_labels(path: &Path) -> Result<Vec<LabelRow>> {
     super::reader::read_all(path, batch_to_labels)
 }

@@ -17,6 +17,7 @@ use parquet::file::reader::{FileReader, SerializedFileReader};
 use std::fs::File;
 use std::path::Path;
 
+use crate::error::{Error, Result};
 use crate::scene::RELATION_NAMES;
 
 /// One list column's values in one row, and the largest of them as read when they are
@@ -69,9 +70,9 @@ const LANE_COLUMNS: [(&str, usize); 2] = [("vector_position", 2), ("vector_featu
 impl LanePages {
     /// Opens a scene shard's lane columns; `Ok(None)` when they are not in a form read here
     /// (then read them through Arrow).
-    pub fn open(path: &Path) -> Result<Option<LanePages>, String> {
-        let file = File::open(path).map_err(|e| format!("cannot open: {e}"))?;
-        let file = SerializedFileReader::new(file).map_err(|e| format!("not a readable Parquet file: {e}"))?;
+    pub fn open(path: &Path) -> Result<Option<LanePages>> {
+        let file = File::open(path).map_err(|e| Error::data(format!("cannot open: {e}")))?;
+        let file = SerializedFileReader::new(file).map_err(|e| Error::data(format!("not a readable Parquet file: {e}")))?;
         let meta = file.metadata();
         let schema = meta.file_metadata().schema_descr();
         let wanted = LANE_COLUMNS.iter().map(|&(n, _)| (n, PhysicalType::FLOAT, 2)).chain(RELATION_NAMES.iter().map(|&n| (n, PhysicalType::INT32, 1)));
@@ -100,7 +101,7 @@ impl LanePages {
     }
 
     /// The lane columns of the next `n` rows.
-    pub fn next_rows(&mut self, n: usize) -> Result<Vec<LaneRow>, String> {
+    pub fn next_rows(&mut self, n: usize) -> Result<Vec<LaneRow>> {
         let mut out: Vec<LaneRow> = (0..n).map(|_| LaneRow { edges: Vec::with_capacity(RELATION_NAMES.len()), ..LaneRow::default() }).collect();
         let mut done = 0;
         while done < n {
@@ -109,7 +110,7 @@ impl LanePages {
             }
             let k = self.rows_left.min(n - done);
             let rows = &mut out[done..done + k];
-            let Some(columns) = self.columns.as_mut() else { return Err("no row group open".into()) };
+            let Some(columns) = self.columns.as_mut() else { return Err(Error::data("no row group open")) };
             for (row, list) in rows.iter_mut().zip(columns.positions.next_exactly(k)?) {
                 row.positions = list.values;
             }
@@ -127,15 +128,15 @@ impl LanePages {
         Ok(out)
     }
 
-    fn open_group(&mut self, wanted: usize) -> Result<(), String> {
+    fn open_group(&mut self, wanted: usize) -> Result<()> {
         let g = self.next_group;
         if g >= self.file.num_row_groups() {
-            return Err(format!("{wanted} more rows asked for than the file has"));
+            return Err(Error::data(format!("{wanted} more rows asked for than the file has")));
         }
-        let group = self.file.get_row_group(g).map_err(|e| format!("row group {g}: {e}"))?;
+        let group = self.file.get_row_group(g).map_err(|e| Error::data(format!("row group {g}: {e}")))?;
         // The page reader of lane column `i` (in the order of `leaves`), and where it is.
-        let column = |i: usize, (name, item): (&'static str, usize)| -> Result<(Where, Box<dyn PageReader>), String> {
-            let pages = group.get_column_page_reader(self.leaves[i]).map_err(|e| format!("column `{name}`, row group {g}: {e}"))?;
+        let column = |i: usize, (name, item): (&'static str, usize)| -> Result<(Where, Box<dyn PageReader>)> {
+            let pages = group.get_column_page_reader(self.leaves[i]).map_err(|e| Error::data(format!("column `{name}`, row group {g}: {e}")))?;
             Ok((Where { name, group: g, item }, pages))
         };
         let [positions, features] = [0, 1].map(|i| column(i, LANE_COLUMNS[i]));
@@ -145,7 +146,7 @@ impl LanePages {
             features: ListColumn::new_at(features?),
             edges: edges.map(|c| c.map(ListColumn::new_at)).collect::<Result<_, _>>()?,
         });
-        self.rows_left = usize::try_from(group.metadata().num_rows()).map_err(|_| format!("row group {g}: negative row count"))?;
+        self.rows_left = usize::try_from(group.metadata().num_rows()).map_err(|_| Error::data(format!("row group {g}: negative row count")))?;
         self.next_group += 1;
         Ok(())
     }
@@ -216,12 +217,12 @@ struct Where {
 }
 
 impl Where {
-    fn err(&self, what: impl std::fmt::Display) -> String {
-        format!("column `{}`, row group {}: {what}", self.name, self.group)
+    fn err(&self, what: impl std::fmt::Display) -> Error {
+        Error::data(format!("column `{}`, row group {}: {what}", self.name, self.group))
     }
 
     /// A finished row, checked to end with a whole item.
-    fn close<T>(&self, row: ListRow<T>) -> Result<ListRow<T>, String> {
+    fn close<T>(&self, row: ListRow<T>) -> Result<ListRow<T>> {
         if row.levels % self.item != 0 {
             return Err(self.err(format!("a row of {} values, not items of {}", row.values.len(), self.item)));
         }
@@ -250,7 +251,7 @@ impl<T: Scalar> ListColumn<T> {
     }
 
     /// Exactly `n` rows (the caller knows the row group has them).
-    fn next_exactly(&mut self, n: usize) -> Result<Vec<ListRow<T>>, String> {
+    fn next_exactly(&mut self, n: usize) -> Result<Vec<ListRow<T>>> {
         let rows = self.next_rows(n)?;
         if rows.len() != n {
             return Err(self.at.err(format!("the row group ends after {} more rows, {n} expected", rows.len())));
@@ -259,7 +260,7 @@ impl<T: Scalar> ListColumn<T> {
     }
 
     /// Up to `n` complete rows; fewer only at the end of the column chunk.
-    fn next_rows(&mut self, n: usize) -> Result<Vec<ListRow<T>>, String> {
+    fn next_rows(&mut self, n: usize) -> Result<Vec<ListRow<T>>> {
         let at = self.at;
         let mut rows = Vec::with_capacity(n);
         while rows.len() < n {
@@ -331,7 +332,7 @@ impl<T: Scalar> ListColumn<T> {
     }
 
     /// Decodes a data page's levels into row starts, item starts and empty rows.
-    fn load(&mut self, page: Page) -> Result<(), String> {
+    fn load(&mut self, page: Page) -> Result<()> {
         let (num_levels, encoding, rep, def, values_at) = match &page {
             Page::DataPage { buf, num_values, encoding, def_level_encoding, rep_level_encoding, .. } => {
                 if *def_level_encoding != Encoding::RLE || *rep_level_encoding != Encoding::RLE {
@@ -399,20 +400,20 @@ fn length_prefixed(buf: &[u8], at: usize) -> Option<std::ops::Range<usize>> {
 
 /// Positions of the levels below `below` among the first `n` levels of an RLE / bit-packed
 /// hybrid run of `width`-bit levels (1 or 2: lists one or two levels deep).
-pub fn levels_below(data: &[u8], width: u32, n: usize, below: u8, out: &mut Vec<u32>) -> Result<(), String> {
+pub fn levels_below(data: &[u8], width: u32, n: usize, below: u8, out: &mut Vec<u32>) -> Result<()> {
     if !(1..=2).contains(&width) {
-        return Err(format!("{width}-bit levels"));
+        return Err(Error::data(format!("{width}-bit levels")));
     }
     let (mut at, mut i) = (0usize, 0usize);
     while i < n {
-        let header = uleb128(data, &mut at).ok_or("a run header past the end")?;
-        let count = usize::try_from(header >> 1).map_err(|_| "a run too long")?;
+        let header = uleb128(data, &mut at).ok_or_else(|| Error::data("a run header past the end"))?;
+        let count = usize::try_from(header >> 1).map_err(|_| Error::data("a run too long"))?;
         if header & 1 == 0 {
             // RLE run: `count` copies of one value, in one byte.
-            let value = *data.get(at).ok_or("an RLE run's value past the end")?;
+            let value = *data.get(at).ok_or_else(|| Error::data("an RLE run's value past the end"))?;
             at += 1;
             if value >> width != 0 {
-                return Err(format!("level {value} in a {width}-bit run"));
+                return Err(Error::data(format!("level {value} in a {width}-bit run")));
             }
             let count = count.min(n - i);
             if value < below {
@@ -421,7 +422,7 @@ pub fn levels_below(data: &[u8], width: u32, n: usize, below: u8, out: &mut Vec<
             i += count;
         } else {
             // Bit-packed: `count` groups of 8 levels in `width` bytes each, lowest bits first.
-            let bytes = data.get(at..at + count * width as usize).ok_or("bit-packed levels past the end")?;
+            let bytes = data.get(at..at + count * width as usize).ok_or_else(|| Error::data("bit-packed levels past the end"))?;
             at += count * width as usize;
             for (g, group) in bytes.chunks_exact(width as usize).enumerate() {
                 // A mask with bit `width * k` set where level k is below `below`.
@@ -471,7 +472,7 @@ fn uleb128(data: &[u8], at: &mut usize) -> Option<u64> {
 mod tests {
     use super::*;
 
-    fn below(data: &[u8], width: u32, n: usize, below: u8) -> Result<Vec<u32>, String> {
+    fn below(data: &[u8], width: u32, n: usize, below: u8) -> Result<Vec<u32>> {
         let mut out = Vec::new();
         levels_below(data, width, n, below, &mut out).map(|_| out)
     }

@@ -6,7 +6,8 @@ use std::fs::File;
 use std::path::Path;
 
 use super::schema::{ColumnSpec, SCENE_COLUMNS};
-use crate::geometry::SceneFrame;
+use crate::error::{Context, Error, Result};
+use crate::util::geometry::SceneFrame;
 use crate::map::TurnDirection;
 use crate::predict::LaneInput;
 use crate::scene::{Agent, HeadingSource, LaneVector, Relations, Scene};
@@ -23,33 +24,33 @@ pub fn stream_batches(
     path: &Path,
     batch_size: usize,
     columns: Option<&[&str]>,
-) -> Result<impl Iterator<Item = Result<RecordBatch, String>>, String> {
-    let file = File::open(path).map_err(|e| format!("cannot open: {e}"))?;
+) -> Result<impl Iterator<Item = Result<RecordBatch>>> {
+    let file = File::open(path).map_err(|e| Error::data(format!("cannot open: {e}")))?;
     let mut builder = ParquetRecordBatchReaderBuilder::try_new(file)
-        .map_err(|e| format!("not a readable Parquet file: {e}"))?
+        .map_err(|e| Error::data(format!("not a readable Parquet file: {e}")))?
         .with_batch_size(batch_size);
     if let Some(cols) = columns {
         let schema = builder.schema().clone();
         let mut roots = Vec::new();
         for c in cols {
-            roots.push(schema.index_of(c).map_err(|_| format!("missing column `{c}`"))?);
+            roots.push(schema.index_of(c).map_err(|_| Error::data(format!("missing column `{c}`")))?);
         }
         let mask = parquet::arrow::ProjectionMask::roots(builder.parquet_schema(), roots);
         builder = builder.with_projection(mask);
     }
-    let reader = builder.build().map_err(|e| format!("cannot read: {e}"))?;
-    Ok(reader.map(|b| b.map_err(|e| format!("cannot decode: {e}"))))
+    let reader = builder.build().map_err(|e| Error::data(format!("cannot read: {e}")))?;
+    Ok(reader.map(|b| b.map_err(|e| Error::data(format!("cannot decode: {e}")))))
 }
 
 /// The manifest of a `htkit preprocess` output and its scene shard files, in shard order.
-pub fn scene_shards(scenes: &Path) -> Result<(serde_json::Value, Vec<String>), String> {
+pub fn scene_shards(scenes: &Path) -> Result<(serde_json::Value, Vec<String>)> {
     let path = scenes.join("manifest.json");
     let text = std::fs::read(&path)
-        .map_err(|e| format!("--scenes {}: no manifest.json ({e}); is it a `htkit preprocess` output?", scenes.display()))?;
-    let m: serde_json::Value = serde_json::from_slice(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        .map_err(|e| Error::usage(format!("--scenes {}: no manifest.json ({e}); is it a `htkit preprocess` output?", scenes.display())))?;
+    let m: serde_json::Value = serde_json::from_slice(&text).map_err(|e| Error::Data { path: Some(path.clone()), message: e.to_string() })?;
     let files = m["shards"]
         .as_array()
-        .ok_or_else(|| format!("{}: no shard list", path.display()))?
+        .ok_or_else(|| Error::Data { path: Some(path.clone()), message: "no shard list".into() })?
         .iter()
         .filter_map(|s| s["file"].as_str().map(String::from))
         .collect();
@@ -62,31 +63,31 @@ pub fn label_name(scene_shard: &str) -> String {
 }
 
 /// Reads every record batch of a Parquet file.
-pub fn read_batches(path: &Path) -> Result<Vec<RecordBatch>, String> {
-    let file = File::open(path).map_err(|e| format!("cannot open: {e}"))?;
+pub fn read_batches(path: &Path) -> Result<Vec<RecordBatch>> {
+    let file = File::open(path).map_err(|e| Error::data(format!("cannot open: {e}")))?;
     let reader = ParquetRecordBatchReaderBuilder::try_new(file)
-        .map_err(|e| format!("not a readable Parquet file: {e}"))?
+        .map_err(|e| Error::data(format!("not a readable Parquet file: {e}")))?
         .with_batch_size(1024)
         .build()
-        .map_err(|e| format!("cannot read: {e}"))?;
-    reader.map(|b| b.map_err(|e| format!("cannot decode: {e}"))).collect()
+        .map_err(|e| Error::data(format!("cannot read: {e}")))?;
+    reader.map(|b| b.map_err(|e| Error::data(format!("cannot decode: {e}")))).collect()
 }
 
 /// Checks that a batch has the expected columns with the expected types.
-pub fn check_columns(batch: &RecordBatch, columns: &[ColumnSpec]) -> Result<(), String> {
+pub fn check_columns(batch: &RecordBatch, columns: &[ColumnSpec]) -> Result<()> {
     let schema = batch.schema();
     for c in columns {
         let field = schema
             .field_with_name(c.name)
-            .map_err(|_| format!("missing column `{}`", c.name))?;
+            .map_err(|_| Error::data(format!("missing column `{}`", c.name)))?;
         let want = (c.dtype)();
         if !same_type(field.data_type(), &want) {
-            return Err(format!(
+            return Err(Error::data(format!(
                 "column `{}` has type {}, expected {}",
                 c.name,
                 super::schema::type_name(field.data_type()),
                 super::schema::type_name(&want)
-            ));
+            )));
         }
     }
     Ok(())
@@ -102,22 +103,22 @@ fn same_type(a: &arrow_schema::DataType, b: &arrow_schema::DataType) -> bool {
 }
 
 /// A column of a batch by name, downcast to `T`.
-pub fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str) -> Result<&'a T, String> {
+pub fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str) -> Result<&'a T> {
     batch
         .column_by_name(name)
         .and_then(|c| c.as_any().downcast_ref::<T>())
-        .ok_or_else(|| format!("column `{name}` is missing or has the wrong type"))
+        .ok_or_else(|| Error::data(format!("column `{name}` is missing or has the wrong type")))
 }
 
-fn as_list<'a>(arr: &'a dyn Array, name: &str) -> Result<&'a ListArray, String> {
-    arr.as_any().downcast_ref::<ListArray>().ok_or_else(|| format!("column `{name}` is not a list"))
+fn as_list<'a>(arr: &'a dyn Array, name: &str) -> Result<&'a ListArray> {
+    arr.as_any().downcast_ref::<ListArray>().ok_or_else(|| Error::data(format!("column `{name}` is not a list")))
 }
 
-fn child<'a, T: 'static>(list: &'a ListArray, name: &str) -> Result<&'a T, String> {
+fn child<'a, T: 'static>(list: &'a ListArray, name: &str) -> Result<&'a T> {
     list.values()
         .as_any()
         .downcast_ref::<T>()
-        .ok_or_else(|| format!("column `{name}` has the wrong item type"))
+        .ok_or_else(|| Error::data(format!("column `{name}` has the wrong item type")))
 }
 
 /// A per-row list of items with `dims` fixed inner sizes (e.g. [A][20][2]): checks the inner
@@ -132,9 +133,9 @@ pub struct Nested<'a, T> {
 }
 
 impl<'a, T: 'static> Nested<'a, T> {
-    pub fn new(batch: &'a RecordBatch, name: &str, dims: &[usize]) -> Result<Self, String> {
+    pub fn new(batch: &'a RecordBatch, name: &str, dims: &[usize]) -> Result<Self> {
         let outer = as_list(
-            batch.column_by_name(name).ok_or_else(|| format!("missing column `{name}`"))?.as_ref(),
+            batch.column_by_name(name).ok_or_else(|| Error::data(format!("missing column `{name}`")))?.as_ref(),
             name,
         )?;
         let rows = outer.value_offsets();
@@ -146,13 +147,13 @@ impl<'a, T: 'static> Nested<'a, T> {
         for (depth, &d) in dims.iter().enumerate() {
             let inner = as_list(level.values().as_ref(), name)?;
             let off = inner.value_offsets();
-            let seg = off.get(start..=start + count).ok_or_else(|| format!("column `{name}`: offsets out of range"))?;
+            let seg = off.get(start..=start + count).ok_or_else(|| Error::data(format!("column `{name}`: offsets out of range")))?;
             if let Some(w) = seg.windows(2).find(|w| (w[1] - w[0]) as usize != d) {
-                return Err(format!(
+                return Err(Error::data(format!(
                     "column `{name}`: an item of level {} has {} entries, expected {d}",
                     depth + 1,
                     w[1] - w[0]
-                ));
+                )));
             }
             start = seg[0] as usize;
             count *= d;
@@ -174,10 +175,10 @@ impl<'a, T: 'static> Nested<'a, T> {
 }
 
 /// The flat (u, v) pairs of row `r` of relation column `e` (relation `k`), checked to be pairs.
-fn edge_row<'a>(e: &Nested<'a, Int32Array>, r: usize, k: usize) -> Result<&'a [i32], String> {
+fn edge_row<'a>(e: &Nested<'a, Int32Array>, r: usize, k: usize) -> Result<&'a [i32]> {
     let row = e.row(r);
     if row.len() % 2 != 0 {
-        return Err(format!("{} has an odd number of entries", crate::scene::RELATION_NAMES[k]));
+        return Err(Error::data(format!("{} has an odd number of entries", crate::scene::RELATION_NAMES[k])));
     }
     Ok(&e.values.values()[e.base(row.start)..e.base(row.start) + row.len()])
 }
@@ -208,7 +209,7 @@ pub const EVAL_INPUT_COLUMNS: &[&str] = &[
 /// `agent_features` (decoded as zeros), relation columns (decoded as empty), and `lane_id` with
 /// `lane_index` (then no lane vectors nor relations are decoded, and the vector columns may
 /// be missing too); every other column must be there with its type.
-pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
+pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>> {
     let optional = |n: &str| {
         matches!(n, "agent_features" | "has_future" | "lane_id" | "lane_index" | "vector_position" | "vector_features")
             || crate::scene::RELATION_NAMES.contains(&n)
@@ -237,7 +238,7 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
     let pos = Nested::<Float32Array>::new(batch, "agent_position", &[2])?;
     let with_vectors = batch.column_by_name("lane_id").is_some() || batch.column_by_name("lane_index").is_some();
     let vector_columns = with_vectors
-        .then(|| -> Result<_, String> {
+        .then(|| -> Result<_> {
             Ok((
                 Nested::<Int64Array>::new(batch, "lane_id", &[])?,
                 Nested::<Int32Array>::new(batch, "lane_index", &[])?,
@@ -259,7 +260,7 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
     let mut scenes = Vec::with_capacity(batch.num_rows());
     for r in 0..batch.num_rows() {
         let id = scene_id.value(r).to_string();
-        let bad = |what: String| format!("scene {id}: {what}");
+        let bad = |what: String| Error::scene(&id, what);
         let heading_source = HeadingSource::parse(heading.value(r))
             .ok_or_else(|| bad(format!("unknown heading_source `{}`", heading.value(r))))?;
         let timestamps: Vec<f64> = ts.row(r).map(|i| ts_v[ts.base(i)]).collect();
@@ -330,7 +331,7 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
         let mut relations = Relations::default();
         for (k, e) in edges.iter().enumerate() {
             let Some(e) = e else { continue };
-            let flat = edge_row(e, r, k).map_err(bad)?;
+            let flat = edge_row(e, r, k).map_err(|e| bad(e.to_string()))?;
             let n = vectors.len() as u32;
             let list = &mut relations.edges[k];
             list.reserve(flat.len() / 2);
@@ -365,7 +366,7 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>, String> {
 /// Decodes the lane half of the model inputs of each scene of a batch straight from its
 /// columns (vector_position, vector_features and the 16 relations, all required), checking
 /// the counts and that every edge names a vector of its scene.
-pub fn batch_to_lane_inputs(batch: &RecordBatch) -> Result<Vec<LaneInput>, String> {
+pub fn batch_to_lane_inputs(batch: &RecordBatch) -> Result<Vec<LaneInput>> {
     let vpos = Nested::<Float32Array>::new(batch, "vector_position", &[2])?;
     let vfeat = Nested::<Float32Array>::new(batch, "vector_features", &[6])?;
     let edges: Vec<Nested<Int32Array>> = crate::scene::RELATION_NAMES
@@ -376,7 +377,7 @@ pub fn batch_to_lane_inputs(batch: &RecordBatch) -> Result<Vec<LaneInput>, Strin
     let (vpos_f, vfeat_f) = (vpos.values.values(), vfeat.values.values());
     let mut out = Vec::with_capacity(batch.num_rows());
     for r in 0..batch.num_rows() {
-        let bad = |what: String| format!("scene {}: {what}", scene_id.value(r));
+        let bad = |what: String| Error::scene(scene_id.value(r), what);
         let rows = vfeat.row(r);
         if vpos.row(r) != rows {
             return Err(bad("lane-vector columns disagree on the number of vectors".into()));
@@ -391,12 +392,12 @@ pub fn batch_to_lane_inputs(batch: &RecordBatch) -> Result<Vec<LaneInput>, Strin
         };
         let mut largest = Vec::with_capacity(edges.len());
         for (k, e) in edges.iter().enumerate() {
-            let flat = edge_row(e, r, k).map_err(bad)?;
+            let flat = edge_row(e, r, k).map_err(|e| bad(e.to_string()))?;
             lanes.edges.push(flat.iter().map(|&x| x as i64).collect());
             // One branch-free pass (it vectorises); negative indices wrap to large u32 values.
             largest.push(flat.iter().fold(0u32, |m, &x| m.max(x as u32)));
         }
-        check_edges(&lanes, &largest).map_err(bad)?;
+        check_edges(&lanes, &largest).map_err(|e| bad(e.to_string()))?;
         out.push(lanes);
     }
     Ok(out)
@@ -405,14 +406,14 @@ pub fn batch_to_lane_inputs(batch: &RecordBatch) -> Result<Vec<LaneInput>, Strin
 /// The lane inputs of each row of a batch from the lane columns read from the pages
 /// ([`super::pages::LanePages`]), with the checks of [`batch_to_lane_inputs`]; the batch
 /// gives the scene ids.
-pub fn lane_inputs_from_pages(batch: &RecordBatch, rows: Vec<super::pages::LaneRow>) -> Result<Vec<LaneInput>, String> {
+pub fn lane_inputs_from_pages(batch: &RecordBatch, rows: Vec<super::pages::LaneRow>) -> Result<Vec<LaneInput>> {
     if rows.len() != batch.num_rows() {
-        return Err(format!("lane columns of {} scenes for a batch of {}", rows.len(), batch.num_rows()));
+        return Err(Error::data(format!("lane columns of {} scenes for a batch of {}", rows.len(), batch.num_rows())));
     }
     let scene_id = column::<StringArray>(batch, "scene_id")?;
     let mut out = Vec::with_capacity(rows.len());
     for (r, row) in rows.into_iter().enumerate() {
-        let bad = |what: String| format!("scene {}: {what}", scene_id.value(r));
+        let bad = |what: String| Error::scene(scene_id.value(r), what);
         let n = row.features.len() / 6;
         if row.positions.len() != 2 * n || row.features.len() != 6 * n {
             return Err(bad("lane-vector columns disagree on the number of vectors".into()));
@@ -427,7 +428,7 @@ pub fn lane_inputs_from_pages(batch: &RecordBatch, rows: Vec<super::pages::LaneR
             edges.push(e.values);
         }
         let lanes = LaneInput { num_vectors: n, lane_features: row.features, lane_positions: row.positions, edges };
-        check_edges(&lanes, &largest).map_err(bad)?;
+        check_edges(&lanes, &largest).map_err(|e| bad(e.to_string()))?;
         out.push(lanes);
     }
     Ok(out)
@@ -435,22 +436,22 @@ pub fn lane_inputs_from_pages(batch: &RecordBatch, rows: Vec<super::pages::LaneR
 
 /// Checks that there are 16 edge lists and that every edge names a vector of the scene,
 /// given each list's largest index as u32 (negative ones are 2^31 or more).
-fn check_edges(lanes: &LaneInput, largest: &[u32]) -> Result<(), String> {
+fn check_edges(lanes: &LaneInput, largest: &[u32]) -> Result<()> {
     let n = lanes.num_vectors;
     if lanes.edges.len() != crate::scene::RELATION_NAMES.len() || largest.len() != lanes.edges.len() {
-        return Err(format!("{} edge lists, expected {}", lanes.edges.len(), crate::scene::RELATION_NAMES.len()));
+        return Err(Error::data(format!("{} edge lists, expected {}", lanes.edges.len(), crate::scene::RELATION_NAMES.len())));
     }
     for (k, (flat, &largest)) in lanes.edges.iter().zip(largest).enumerate() {
         if !flat.is_empty() && largest as usize >= n {
             let x = flat.iter().find(|&&x| x < 0 || x as usize >= n).copied().unwrap_or_default();
-            return Err(format!("{} names vector {x}, outside 0..{n}", crate::scene::RELATION_NAMES[k]));
+            return Err(Error::data(format!("{} names vector {x}, outside 0..{n}", crate::scene::RELATION_NAMES[k])));
         }
     }
     Ok(())
 }
 
 /// Reads every batch of a shard and decodes it with `decode`.
-pub fn read_all<T>(path: &Path, decode: fn(&RecordBatch) -> Result<Vec<T>, String>) -> Result<Vec<T>, String> {
+pub fn read_all<T>(path: &Path, decode: fn(&RecordBatch) -> Result<Vec<T>>) -> Result<Vec<T>> {
     let mut out = Vec::new();
     for b in read_batches(path)? {
         out.extend(decode(&b)?);
@@ -459,6 +460,26 @@ pub fn read_all<T>(path: &Path, decode: fn(&RecordBatch) -> Result<Vec<T>, Strin
 }
 
 /// Reads every scene of a scene shard.
-pub fn read_scenes(path: &Path) -> Result<Vec<Scene>, String> {
+pub fn read_scenes(path: &Path) -> Result<Vec<Scene>> {
     read_all(path, batch_to_scenes)
 }
+
+/// Finds one scene in the shards of a preprocess output.
+pub fn find_scene(scenes: &Path, scene_id: &str) -> Result<Scene> {
+    let (_, files) = scene_shards(scenes)?;
+    for f in files {
+        let path = scenes.join(&f);
+        if !path.is_file() {
+            continue;
+        }
+        for b in read_batches(&path).in_file(&path)? {
+            let ids = column::<StringArray>(&b, "scene_id")?;
+            if let Some(row) = (0..b.num_rows()).find(|&r| ids.value(r) == scene_id) {
+                let one = b.slice(row, 1);
+                return batch_to_scenes(&one)?.pop().ok_or_else(|| Error::data("empty batch")).in_file(&path);
+            }
+        }
+    }
+    Err(Error::usage(format!("scene `{scene_id}` is not in {}", scenes.display())))
+}
+

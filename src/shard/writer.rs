@@ -17,6 +17,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use super::schema::{SCENE_SCHEMA_VERSION, scene_schema};
+use crate::error::{Error, Result};
+use crate::util::fs::partial_path;
 use crate::scene::Scene;
 use crate::sequence::{FUT, HIST};
 
@@ -175,26 +177,26 @@ pub struct ParquetSink {
 }
 
 impl ParquetSink {
-    pub fn create(dest: &Path, schema: SchemaRef, props: WriterProperties) -> Result<Self, String> {
+    pub fn create(dest: &Path, schema: SchemaRef, props: WriterProperties) -> Result<Self> {
         let tmp = partial_path(dest);
-        let file = File::create(&tmp).map_err(|e| format!("cannot create {}: {e}", tmp.display()))?;
+        let file = File::create(&tmp).map_err(|e| Error::io("create", &tmp, e))?;
         let row_group_size = props.max_row_group_row_count().unwrap_or(usize::MAX).max(1);
         let (writer, factory) = ArrowWriter::try_new(file, schema.clone(), Some(props))
             .and_then(|w| w.into_serialized_writer())
-            .map_err(|e| format!("cannot start {}: {e}", tmp.display()))?;
+            .map_err(|e| Error::output("start", &tmp, e))?;
         let max_def: Vec<i16> = writer.schema_descr().columns().iter().map(|c| c.max_def_level()).collect();
         if max_def.len() != schema.fields().len() {
-            return Err(format!("cannot start {}: one Parquet leaf per top-level column expected", tmp.display()));
+            return Err(Error::output("start", &tmp, "one Parquet leaf per top-level column expected"));
         }
         Ok(ParquetSink { writer, factory, schema, max_def, row_group_size, row_groups: 0, tmp, dest: dest.to_path_buf() })
     }
 
-    pub fn write(&mut self, batch: &RecordBatch) -> Result<(), String> {
+    pub fn write(&mut self, batch: &RecordBatch) -> Result<()> {
         let mut offset = 0;
         while offset < batch.num_rows() {
             let len = self.row_group_size.min(batch.num_rows() - offset);
             self.write_row_group(&batch.slice(offset, len))
-                .map_err(|e| format!("cannot write {}: {e}", self.tmp.display()))?;
+                .map_err(|e| Error::output("write", &self.tmp, e))?;
             offset += len;
         }
         Ok(())
@@ -230,11 +232,11 @@ impl ParquetSink {
         Ok(())
     }
 
-    pub fn finish(self) -> Result<(), String> {
-        let file = self.writer.into_inner().map_err(|e| format!("cannot finish {}: {e}", self.tmp.display()))?;
-        file.sync_all().map_err(|e| format!("cannot sync {}: {e}", self.tmp.display()))?;
+    pub fn finish(self) -> Result<()> {
+        let file = self.writer.into_inner().map_err(|e| Error::output("finish", &self.tmp, e))?;
+        file.sync_all().map_err(|e| Error::io("sync", &self.tmp, e))?;
         std::fs::rename(&self.tmp, &self.dest)
-            .map_err(|e| format!("cannot rename {} to {}: {e}", self.tmp.display(), self.dest.display()))
+            .map_err(|e| Error::rename(&self.tmp, &self.dest, e))
     }
 }
 
@@ -270,20 +272,6 @@ pub fn list_levels(offsets: &[i32], max_def: i16) -> (Vec<i16>, Vec<i16>) {
         }
     }
     (def, rep)
-}
-
-/// `<path>.partial`: where an output is written before it is renamed into place.
-pub fn partial_path(dest: &Path) -> PathBuf {
-    let mut name = dest.file_name().map(|n| n.to_os_string()).unwrap_or_default();
-    name.push(".partial");
-    dest.with_file_name(name)
-}
-
-/// Writes a small file atomically (temporary name, then rename).
-pub fn write_atomic(dest: &Path, bytes: &[u8]) -> Result<(), String> {
-    let tmp = partial_path(dest);
-    std::fs::write(&tmp, bytes).map_err(|e| format!("cannot write {}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, dest).map_err(|e| format!("cannot rename {} to {}: {e}", tmp.display(), dest.display()))
 }
 
 /// Scene-shard writer properties.

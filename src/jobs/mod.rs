@@ -1,9 +1,23 @@
-//! Batch-job plumbing shared by the stages (SPEC §1): stable input order, shards, partitions,
-//! resumption, thread pools and peak-memory reporting.
+//! The stages as batch jobs: [`preprocess`], [`label`] and [`eval`] runs (inputs, shards,
+//! manifests, partitions, resumption, progress, summaries). Below them the shard, eval, label
+//! and scene layers hold the formats and the math; above them `cmd` only parses arguments.
+//!
+//! This module holds the plumbing the three share (SPEC §1): stable input order, shard plans,
+//! partitions, finished-shard checks, thread pools and peak-memory reporting.
 
-use sha2::{Digest, Sha256};
+pub mod check;
+pub mod eval;
+pub mod label;
+pub mod preprocess;
+pub mod progress;
+
 use std::ops::Range;
 use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::rejection::Rejection;
+use crate::util::fs::{pretty_json, write_atomic};
+use crate::util::hash::Hasher;
 
 /// `--partition i/n`: this process handles the shards whose index is i modulo n.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -15,7 +29,7 @@ pub struct Partition {
 impl Partition {
     pub const WHOLE: Partition = Partition { index: 0, count: 1 };
 
-    pub fn parse(s: &str) -> Result<Partition, String> {
+    pub fn parse(s: &str) -> std::result::Result<Partition, String> {
         let (i, n) = s.split_once('/').ok_or_else(|| format!("--partition `{s}`: expected i/n, e.g. 0/4"))?;
         let index: usize = i.trim().parse().map_err(|_| format!("--partition `{s}`: `{i}` is not a number"))?;
         let count: usize = n.trim().parse().map_err(|_| format!("--partition `{s}`: `{n}` is not a number"))?;
@@ -45,11 +59,11 @@ fn input_order(name: &str) -> (u8, u128, String) {
 }
 
 /// The `*.csv` files of a directory (not recursive) in a stable order.
-pub fn list_inputs(dir: &Path, extension: &str) -> Result<Vec<PathBuf>, String> {
-    let entries = std::fs::read_dir(dir).map_err(|e| format!("cannot list {}: {e}", dir.display()))?;
+pub fn list_inputs(dir: &Path, extension: &str) -> Result<Vec<PathBuf>> {
+    let entries = std::fs::read_dir(dir).map_err(|e| Error::io("list", dir, e))?;
     let mut names: Vec<String> = Vec::new();
     for e in entries {
-        let e = e.map_err(|e| format!("cannot list {}: {e}", dir.display()))?;
+        let e = e.map_err(|e| Error::io("list", dir, e))?;
         let name = e.file_name().to_string_lossy().into_owned();
         if name.ends_with(extension) && e.path().is_file() {
             names.push(name);
@@ -61,26 +75,13 @@ pub fn list_inputs(dir: &Path, extension: &str) -> Result<Vec<PathBuf>, String> 
 
 /// SHA-256 over the input names and sizes, in order: the identity of an input list.
 pub fn input_list_hash(files: &[PathBuf]) -> String {
-    let mut h = Sha256::new();
+    let mut h = Hasher::new();
     for f in files {
         let size = std::fs::metadata(f).map(|m| m.len()).unwrap_or(0);
         let name = f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         h.update(format!("{name}\t{size}\n").as_bytes());
     }
-    hex(&h.finalize())
-}
-
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    hex(&Sha256::digest(bytes))
-}
-
-pub fn sha256_file(path: &Path) -> Result<String, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    Ok(sha256_hex(&bytes))
-}
-
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
+    h.hex()
 }
 
 /// Consecutive ranges of `per_shard` inputs.
@@ -91,11 +92,11 @@ pub fn plan_shards(num_inputs: usize, per_shard: usize) -> Vec<Range<usize>> {
 }
 
 /// A rayon pool of `threads` threads (0: one per core).
-pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, String> {
+pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| format!("cannot start {threads} threads: {e}"))
+        .map_err(|e| Error::usage(format!("cannot start {threads} threads: {e}")))
 }
 
 /// Peak resident memory of this process in bytes (Linux; None elsewhere).
@@ -108,20 +109,22 @@ pub fn peak_rss_bytes() -> Option<u64> {
 
 /// Writes `<out>/manifest.json`, or checks that an existing one agrees on `keys` (a rerun of
 /// the same job); a different job in the same directory is refused.
-pub fn write_or_check_manifest(out: &Path, keys: &[&str], manifest: &serde_json::Value) -> Result<(), String> {
+pub fn write_or_check_manifest(out: &Path, keys: &[&str], manifest: &serde_json::Value) -> Result<()> {
     let path = out.join("manifest.json");
     if let Ok(text) = std::fs::read(&path) {
         let old: serde_json::Value = serde_json::from_slice(&text)
-            .map_err(|e| format!("{}: unreadable manifest ({e}); use another --out", path.display()))?;
+            .map_err(|e| Error::Data { path: Some(path.clone()), message: format!("unreadable manifest ({e}); use another --out") })?;
         for key in keys {
             if old.get(key) != manifest.get(key) {
-                return Err(format!("{} holds a different run ({key} differs); use another --out or remove it", out.display()));
+                return Err(Error::usage(format!(
+                    "{} holds a different run ({key} differs); use another --out or remove it",
+                    out.display()
+                )));
             }
         }
         return Ok(());
     }
-    let bytes = serde_json::to_vec_pretty(manifest).map_err(|e| e.to_string())?;
-    crate::shard::writer::write_atomic(&path, &bytes)
+    write_atomic(&path, &pretty_json(manifest)?)
 }
 
 /// The report of a finished shard: `report` when the shard file `shard` is in place (it is
@@ -135,8 +138,8 @@ pub fn finished_report<T: serde::de::DeserializeOwned>(out: &Path, shard: &str, 
 }
 
 /// The rejection list as TSV text.
-pub fn rejections_tsv(rejections: &[crate::rejection::Rejection]) -> String {
-    let mut tsv = String::from(crate::rejection::Rejection::TSV_HEADER);
+pub fn rejections_tsv(rejections: &[Rejection]) -> String {
+    let mut tsv = String::from(Rejection::TSV_HEADER);
     tsv.push('\n');
     for r in rejections {
         tsv.push_str(&r.tsv_row());

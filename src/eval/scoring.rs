@@ -1,0 +1,204 @@
+//! Scoring a prediction against a scene (SPEC §5): which agents are scored, how their
+//! decisions and lane probabilities meet the labels, and the accumulator that sums scenes
+//! into shards and shards into a run. Pure: the model is called by the caller's predictor.
+
+use std::time::Instant;
+
+use super::metrics::{LaneCounter, TrajectoryScore, decision_metrics, score_trajectory, trajectory_metrics};
+use super::noise::{self, Noise};
+use super::report::RunResult;
+use crate::config::EvalConfig;
+use crate::error::Result;
+use crate::label::AgentLabel;
+use crate::maneuver::Maneuver;
+use crate::predict::{LaneInput, ModelInput, Prediction, Predictor};
+use crate::scene::{Agent, Scene};
+
+/// One scored agent.
+#[derive(Debug, Clone)]
+pub struct AgentRow {
+    pub scene_id: String,
+    pub agent_index: usize,
+    pub track_id: String,
+    /// Index of the (model, noise level) run.
+    pub run: usize,
+    pub score: TrajectoryScore,
+    pub true_class: Option<Maneuver>,
+    pub predicted_class: Option<Maneuver>,
+}
+
+/// Which agents of a scene are scored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AgentSelection {
+    /// The AGENT (index 0), Argoverse's target.
+    Target,
+    /// Every agent with a full future.
+    All,
+}
+
+/// What every scene of a run is scored with.
+#[derive(Debug, Clone, Copy)]
+pub struct RunSpec<'a> {
+    /// Index of the run (model × noise level), carried into its rows.
+    pub run: usize,
+    pub noise: Option<Noise>,
+    pub seed: u64,
+    pub agents: AgentSelection,
+    pub cfg: &'a EvalConfig,
+}
+
+/// The predicted class: the most probable, the first on ties.
+pub fn predicted_class(maneuver_probabilities: &[f32]) -> Maneuver {
+    let mut best = 0;
+    for (i, &v) in maneuver_probabilities.iter().enumerate() {
+        if v > maneuver_probabilities[best] {
+            best = i;
+        }
+    }
+    Maneuver::ALL[best]
+}
+
+/// The label of agent `a`, when the scene's labels hold it (same index and track id).
+pub fn label_of<'a>(labels: Option<&'a [AgentLabel]>, a: usize, agent: &Agent) -> Option<&'a AgentLabel> {
+    labels.and_then(|l| l.get(a)).filter(|l| l.agent_index == a && l.track_id == agent.track_id)
+}
+
+fn modes(p: &Prediction, a: usize) -> Vec<Vec<[f32; 2]>> {
+    (0..p.num_modes).map(|k| p.trajectory(a, k).collect()).collect()
+}
+
+/// Scores one scene for one run: the model sees the scene's agents (noisy when the run has
+/// noise) and its lanes; the selected agents with a full future are scored, every selected
+/// agent with a label counts for the decision metrics (U left out there, by
+/// [`decision_metrics`]) and the judged ones for the lane metrics.
+pub fn score_scene(
+    scene: &Scene,
+    lanes: &LaneInput,
+    labels: Option<&[AgentLabel]>,
+    predictor: &mut dyn Predictor,
+    spec: RunSpec,
+) -> Result<RunAcc> {
+    let mut out = RunAcc { scenes: 1, ..RunAcc::default() };
+    let noisy;
+    let agents: &[Agent] = match spec.noise {
+        Some(n) => {
+            let (a, c, o) = noise::apply(scene, n, spec.seed);
+            out.corrupted = c;
+            out.observed = o;
+            noisy = a;
+            &noisy
+        }
+        None => &scene.agents,
+    };
+    let input = ModelInput::new(agents, lanes);
+    let t = Instant::now();
+    let pred = predictor.predict(&input).map_err(|e| crate::error::Error::scene(&scene.scene_id, e.to_string()))?;
+    out.inference = t.elapsed().as_secs_f64();
+    let selected = match spec.agents {
+        AgentSelection::All => 0..scene.agents.len(),
+        AgentSelection::Target => 0..1,
+    };
+    for a in selected {
+        let agent = &scene.agents[a];
+        let label = label_of(labels, a, agent);
+        let predicted = pred.maneuver(a).map(predicted_class);
+        if let (Some(l), Some(p)) = (label, predicted) {
+            out.decisions.push((l.maneuver.code() as usize, p.code() as usize));
+        }
+        if let (Some(l), Some(lp)) = (label, pred.lane(a)) {
+            if l.maneuver != Maneuver::Unknown {
+                out.lanes.add(lp, &l.lane_positive, spec.cfg.lane_threshold as f32);
+            }
+        }
+        if !agent.future_valid.iter().all(|&v| v) {
+            out.partial += 1;
+            continue;
+        }
+        let score = score_trajectory(&modes(&pred, a), pred.probabilities(a), &agent.future, spec.cfg.top_k, spec.cfg.miss_threshold);
+        out.rows.push(AgentRow {
+            scene_id: scene.scene_id.clone(),
+            agent_index: a,
+            track_id: agent.track_id.clone(),
+            run: spec.run,
+            score,
+            true_class: label.map(|l| l.maneuver),
+            predicted_class: predicted,
+        });
+    }
+    Ok(out)
+}
+
+/// Accumulated results of one run (model × noise level): of one scene, of a shard, of all.
+/// Merged in shard order, so the figures do not depend on the thread count.
+#[derive(Debug, Default)]
+pub struct RunAcc {
+    pub rows: Vec<AgentRow>,
+    /// (true, predicted) class codes.
+    pub decisions: Vec<(usize, usize)>,
+    pub lanes: LaneCounter,
+    /// Selected agents left out for a partial future.
+    pub partial: u64,
+    pub corrupted: u64,
+    pub observed: u64,
+    /// Seconds spent in the model.
+    pub inference: f64,
+    pub scenes: usize,
+}
+
+impl RunAcc {
+    pub fn merge(&mut self, o: RunAcc) {
+        self.rows.extend(o.rows);
+        self.decisions.extend(o.decisions);
+        self.lanes.merge(&o.lanes);
+        self.partial += o.partial;
+        self.corrupted += o.corrupted;
+        self.observed += o.observed;
+        self.inference += o.inference;
+        self.scenes += o.scenes;
+    }
+
+    /// The run's figures. `seconds` is the wall time of all `runs` runs together (they are
+    /// interleaved scene by scene), shared out evenly.
+    pub fn result(&self, model: &str, level: Option<Noise>, seconds: f64, runs: usize) -> RunResult {
+        let scores: Vec<TrajectoryScore> = self.rows.iter().map(|r| r.score).collect();
+        RunResult {
+            model: model.to_string(),
+            noise: level,
+            scenes: self.scenes,
+            trajectory: trajectory_metrics(&scores),
+            left_out_partial_future: self.partial,
+            decision: (!self.decisions.is_empty()).then(|| decision_metrics(&self.decisions)),
+            lane: Some(self.lanes.metrics()).filter(|l| l.pairs > 0),
+            corrupted_frames: self.corrupted,
+            observed_frames: self.observed,
+            corrupted_share: if self.observed == 0 { 0.0 } else { self.corrupted as f64 / self.observed as f64 },
+            seconds: seconds / runs.max(1) as f64,
+            inference_seconds: self.inference,
+            scenes_per_second: self.scenes as f64 * runs as f64 / seconds.max(1e-9),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_predicted_class_is_the_first_most_probable() {
+        assert_eq!(predicted_class(&[0.1, 0.3, 0.3, 0.1, 0.1, 0.1]), Maneuver::Nudge);
+        assert_eq!(predicted_class(&[0.0, 0.0, 0.0, 0.0, 0.0, 1.0]), Maneuver::Unknown);
+        assert_eq!(predicted_class(&[0.2; 6]), Maneuver::Stop);
+    }
+
+    #[test]
+    fn runs_merge_in_order_and_share_the_time() {
+        let mut a = RunAcc { scenes: 2, partial: 1, inference: 0.5, decisions: vec![(0, 0)], ..RunAcc::default() };
+        a.merge(RunAcc { scenes: 3, corrupted: 4, observed: 8, decisions: vec![(1, 2)], ..RunAcc::default() });
+        assert_eq!((a.scenes, a.partial, a.corrupted, a.observed), (5, 1, 4, 8));
+        assert_eq!(a.decisions, [(0, 0), (1, 2)]);
+        let r = a.result("m", None, 10.0, 2);
+        assert_eq!((r.seconds, r.scenes_per_second, r.corrupted_share), (5.0, 1.0, 0.5));
+        assert_eq!(r.decision.unwrap().agents, 2);
+        assert!(r.lane.is_none());
+    }
+}

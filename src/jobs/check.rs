@@ -1,0 +1,53 @@
+//! The check job: read and validate CSVs only, the floor preprocess is measured against.
+
+use rayon::prelude::*;
+use std::path::Path;
+
+use super::progress::Progress;
+use crate::error::Result;
+use crate::rejection::Rejection;
+use crate::sequence::read_sequence;
+
+/// Reads every CSV of `csv_dir` in parallel and prints what was rejected and the throughput;
+/// returns the exit status (0 every file reads, 1 some rejected).
+pub fn run(csv_dir: &Path, threads: usize, quiet: bool) -> Result<i32> {
+    let pool = super::thread_pool(threads)?;
+    let start = std::time::Instant::now();
+    let inputs = super::list_inputs(csv_dir, ".csv")?;
+    let progress = Progress::new("check", "sequences", inputs.len() as u64, quiet);
+    let results: Vec<Result<usize, Rejection>> = pool.install(|| {
+        inputs
+            .par_iter()
+            .map(|p| {
+                let r = read_sequence(p).map(|s| s.tracks.len());
+                progress.inc(1);
+                r
+            })
+            .collect()
+    });
+    progress.finish();
+    let secs = start.elapsed().as_secs_f64();
+    let mut rejected = 0;
+    let mut tracks = 0;
+    for r in &results {
+        match r {
+            Ok(n) => tracks += n,
+            Err(e) => {
+                rejected += 1;
+                eprintln!("rejected: {e}");
+            }
+        }
+    }
+    eprintln!(
+        "check: {} files, {} read ({} tracks), {} rejected, {:.2} s, {:.0} sequences/s, {} threads{}",
+        inputs.len(),
+        inputs.len() - rejected,
+        tracks,
+        rejected,
+        secs,
+        inputs.len() as f64 / secs.max(1e-9),
+        pool.current_num_threads(),
+        super::peak_rss_bytes().map(|b| format!(", peak memory {:.0} MiB", b as f64 / 1048576.0)).unwrap_or_default()
+    );
+    Ok(if rejected == 0 { 0 } else { 1 })
+}

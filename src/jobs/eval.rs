@@ -1,0 +1,367 @@
+//! The eval job: streams scene shards and their labels, runs each model (× noise level) on
+//! every scene in parallel, and writes the report (SPEC §5); or scores a predictions file.
+
+use rayon::prelude::*;
+use std::cell::RefCell;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use super::progress::Progress;
+use crate::config::EvalConfig;
+use crate::error::{Context, Error, Result};
+use crate::eval::metrics::{TrajectoryScore, score_trajectory};
+use crate::eval::noise::{self, Noise};
+use crate::eval::report::{RunResult, increments, markdown, noise_svg};
+use crate::eval::scoring::{AgentRow, AgentSelection, RunAcc, RunSpec, score_scene};
+use crate::label::AgentLabel;
+use crate::predict::contract::HORIZON;
+use crate::predict::{LaneInput, ModelSpec, Predictor};
+use crate::scene::Scene;
+use crate::shard::labels::read_labels;
+use crate::shard::pages::LanePages;
+use crate::shard::reader::{
+    DECODE_BATCH_ROWS, EVAL_INPUT_COLUMNS, EVAL_INPUT_COLUMNS_BUT_LANES, batch_to_lane_inputs, batch_to_scenes, label_name, lane_inputs_from_pages,
+    scene_shards, stream_batches,
+};
+use crate::shard::schema::{EVAL_AGENT_SCHEMA_VERSION, eval_agent_schema};
+use crate::shard::writer::{ParquetSink, writer_properties};
+use crate::util::fs::{create_dir, pretty_json, write_atomic};
+use crate::util::hash::{sha256_file, sha256_hex};
+
+/// What an eval run is asked to do (the `htkit eval` arguments).
+#[derive(Debug, Clone)]
+pub struct EvalJob {
+    pub scenes: Option<PathBuf>,
+    pub labels: Option<PathBuf>,
+    /// model.onnx files, `cv` or `cyra`.
+    pub models: Vec<String>,
+    pub predictions: Option<PathBuf>,
+    pub agents: AgentSelection,
+    pub noise: Option<Noise>,
+    /// `--sweep` values, e.g. `po=0.01,0.03`.
+    pub sweep: Vec<String>,
+    pub seed: u64,
+    pub out: PathBuf,
+    pub threads: usize,
+    pub quiet: bool,
+}
+
+impl EvalJob {
+    fn agents_arg(&self) -> &'static str {
+        match self.agents {
+            AgentSelection::Target => "target",
+            AgentSelection::All => "all",
+        }
+    }
+}
+
+thread_local! {
+    /// One predictor per (worker thread, model): ONNX sessions are not shared across threads.
+    static PREDICTORS: RefCell<HashMap<usize, Box<dyn Predictor>>> = RefCell::new(HashMap::new());
+}
+
+/// Runs eval; returns the exit status (0).
+pub fn run(args: &EvalJob, cfg: &EvalConfig) -> Result<i32> {
+    let pool = super::thread_pool(args.threads)?;
+    let threads = pool.current_num_threads();
+    pool.install(|| {
+        if let Some(p) = &args.predictions {
+            return run_predictions(args, p, threads, cfg);
+        }
+        run_models(args, threads, cfg)
+    })
+}
+
+fn levels(args: &EvalJob) -> Result<Vec<Option<Noise>>> {
+    let mut levels = vec![None];
+    if let Some(n) = args.noise {
+        if !args.sweep.is_empty() {
+            return Err(Error::usage("--noise and --sweep do not go together"));
+        }
+        levels = vec![Some(n)];
+    }
+    for s in &args.sweep {
+        levels.extend(noise::parse_sweep(s).map_err(|e| Error::usage(format!("--sweep {e}")))?.into_iter().map(Some));
+    }
+    Ok(levels)
+}
+
+fn manifest_hash(dir: &Path) -> Option<String> {
+    std::fs::read(dir.join("manifest.json")).ok().map(|b| sha256_hex(&b))
+}
+
+fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
+    let start = Instant::now();
+    let scenes_dir = args.scenes.clone().ok_or_else(|| Error::usage("--scenes is required (or --predictions)"))?;
+    if args.models.is_empty() {
+        return Err(Error::usage("--model is required: a .onnx file, cv or cyra"));
+    }
+    let models: Vec<ModelSpec> = args.models.iter().map(|m| ModelSpec::parse(m)).collect::<Result<_>>()?;
+    let levels = levels(args)?;
+    let labels_dir = args.labels.clone().unwrap_or_else(|| scenes_dir.join("labels"));
+    let has_labels = labels_dir.join("manifest.json").is_file();
+    if args.labels.is_some() && !has_labels {
+        return Err(Error::usage(format!("--labels {}: no label manifest (run `htkit label` first)", labels_dir.display())));
+    }
+    let (manifest, shards) = scene_shards(&scenes_dir)?;
+    let runs: Vec<(usize, Option<Noise>)> = (0..models.len()).flat_map(|m| levels.iter().map(move |l| (m, *l))).collect();
+    let progress = Progress::new("eval", "scenes", manifest["inputs"].as_u64().unwrap_or(0), args.quiet);
+
+    // Shards in parallel (each streamed a batch at a time, its scenes in parallel too), merged
+    // in shard order: the figures do not depend on the thread count.
+    let per_shard: Vec<Result<Vec<RunAcc>>> = shards
+        .par_iter()
+        .map(|file| -> Result<Vec<RunAcc>> {
+            let path = scenes_dir.join(file);
+            if !path.is_file() {
+                return Err(Error::Data { path: Some(path), message: "scene shard missing".into() });
+            }
+            let labels = if has_labels { labels_by_scene(&labels_dir.join(label_name(file)))? } else { HashMap::new() };
+            let mut accs: Vec<RunAcc> = (0..runs.len()).map(|_| RunAcc::default()).collect();
+            // The lane columns straight from their pages when they are laid out as htkit
+            // writes them (they are most of the decoding time), else through Arrow with the
+            // other columns.
+            let mut lane_pages = LanePages::open(&path).in_file(&path)?;
+            let columns = if lane_pages.is_some() { EVAL_INPUT_COLUMNS_BUT_LANES } else { EVAL_INPUT_COLUMNS };
+            for b in stream_batches(&path, DECODE_BATCH_ROWS, Some(columns)).in_file(&path)? {
+                let b = b.in_file(&path)?;
+                let lanes = match &mut lane_pages {
+                    Some(pages) => pages.next_rows(b.num_rows()).and_then(|rows| lane_inputs_from_pages(&b, rows)),
+                    None => batch_to_lane_inputs(&b),
+                };
+                let decoded = lanes.and_then(|l| Ok(batch_to_scenes(&b)?.into_iter().zip(l).collect::<Vec<_>>()));
+                let scenes: Vec<(Scene, LaneInput)> = decoded.in_file(&path)?;
+                for (r, &(m, level)) in runs.iter().enumerate() {
+                    let model = &models[m];
+                    let spec = RunSpec { run: r, noise: level, seed: args.seed, agents: args.agents, cfg };
+                    let evals: Vec<Result<RunAcc>> = scenes
+                        .par_iter()
+                        .map(|(s, lanes)| {
+                            PREDICTORS.with(|cell| {
+                                let mut map = cell.borrow_mut();
+                                if !map.contains_key(&m) {
+                                    map.insert(m, model.predictor()?);
+                                }
+                                let p = map.get_mut(&m).expect("inserted");
+                                score_scene(s, lanes, labels.get(&s.scene_id).map(|v| v.as_slice()), p.as_mut(), spec)
+                            })
+                        })
+                        .collect();
+                    let acc = &mut accs[r];
+                    for e in evals {
+                        acc.merge(e?);
+                    }
+                }
+                progress.inc(scenes.len() as u64);
+            }
+            Ok(accs)
+        })
+        .collect();
+    let mut accs: Vec<RunAcc> = (0..runs.len()).map(|_| RunAcc::default()).collect();
+    for shard in per_shard {
+        for (acc, part) in accs.iter_mut().zip(shard?) {
+            acc.merge(part);
+        }
+    }
+    progress.finish();
+    let seconds = start.elapsed().as_secs_f64();
+    let results: Vec<RunResult> = runs
+        .iter()
+        .zip(&accs)
+        .map(|(&(m, level), acc)| acc.result(&models[m].name(), level, seconds, runs.len()))
+        .collect();
+    let model_info: Vec<serde_json::Value> = models
+        .iter()
+        .map(|m| match m {
+            ModelSpec::Onnx(o) => serde_json::json!({"name": m.name(), "file": o.path.display().to_string(), "sha256": o.sha256()}),
+            _ => serde_json::json!({"name": m.name(), "builtin": true}),
+        })
+        .collect();
+    let config = serde_json::json!({
+        "agents": args.agents_arg(),
+        "seed": args.seed,
+        "threads": threads,
+        "levels": levels.iter().map(|l| l.map_or("clean".to_string(), |n| n.label())).collect::<Vec<_>>(),
+        "miss_threshold_m": cfg.miss_threshold,
+        "top_k": cfg.top_k,
+        "lane_threshold": cfg.lane_threshold,
+    });
+    let data = serde_json::json!({
+        "scenes": scenes_dir.display().to_string(),
+        "scenes_manifest_sha256": manifest_hash(&scenes_dir),
+        "labels": has_labels.then(|| labels_dir.display().to_string()),
+        "labels_manifest_sha256": if has_labels { manifest_hash(&labels_dir) } else { None },
+    });
+    let rows: Vec<&AgentRow> = accs.iter().flat_map(|a| a.rows.iter()).collect();
+    write_outputs(args, cfg, &results, &rows, &runs.iter().map(|&(m, l)| (models[m].name(), l)).collect::<Vec<_>>(), config, data, model_info)?;
+    Ok(0)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn write_outputs(
+    args: &EvalJob,
+    cfg: &EvalConfig,
+    results: &[RunResult],
+    rows: &[&AgentRow],
+    runs: &[(String, Option<Noise>)],
+    config: serde_json::Value,
+    data: serde_json::Value,
+    models: Vec<serde_json::Value>,
+) -> Result<()> {
+    create_dir(&args.out)?;
+    let report = serde_json::json!({
+        "htkit_version": env!("CARGO_PKG_VERSION"),
+        "config": config,
+        "data": data,
+        "models": models,
+        "results": results,
+    });
+    write_atomic(&args.out.join("report.json"), &pretty_json(&report)?)?;
+    let header = format!(
+        "Agents scored: {} (`--agents {}`); data: {}; seed {}.",
+        match args.agents {
+            AgentSelection::All => "every agent with a full future",
+            AgentSelection::Target => "the AGENT of each scene",
+        },
+        args.agents_arg(),
+        report["data"]["scenes"].as_str().unwrap_or("predictions"),
+        args.seed
+    );
+    write_atomic(&args.out.join("report.md"), markdown(results, &header, cfg).as_bytes())?;
+    if results.iter().any(|r| r.noise.is_some()) {
+        write_atomic(&args.out.join("noise.svg"), noise_svg(&increments(results)).as_bytes())?;
+    }
+    write_agent_rows(&args.out.join("agents.parquet"), rows, runs)?;
+    if !args.quiet {
+        for r in results {
+            let t = &r.trajectory;
+            eprintln!(
+                "eval {} [{}]: {} agents ({} partial futures left out): K=1 ADE {:.4} FDE {:.4}; K=6 minADE {:.4} minFDE {:.4} MR {:.4} brier {:.4}{}{}",
+                r.model,
+                r.level(),
+                t.agents,
+                r.left_out_partial_future,
+                t.ade_k1.mean,
+                t.fde_k1.mean,
+                t.min_ade_k6.mean,
+                t.min_fde_k6.mean,
+                t.mr_k6.mean,
+                t.brier_min_fde_k6.mean,
+                r.decision.as_ref().map(|d| format!("; decision acc {:.3} macro F1 {:.3} ({} U left out)", d.accuracy, d.macro_f1, d.left_out_unknown)).unwrap_or_default(),
+                r.lane.as_ref().map(|l| format!("; lane F1 {:.3}", l.f1)).unwrap_or_default(),
+            );
+        }
+        eprintln!("report in {}", args.out.display());
+    }
+    Ok(())
+}
+
+fn write_agent_rows(path: &Path, rows: &[&AgentRow], runs: &[(String, Option<Noise>)]) -> Result<()> {
+    use arrow_array::{ArrayRef, BooleanArray, Float64Array, Int32Array, RecordBatch, StringArray};
+    let s = |f: &dyn Fn(&AgentRow) -> String| -> ArrayRef { Arc::new(StringArray::from_iter_values(rows.iter().map(|r| f(r)))) };
+    let x = |f: &dyn Fn(&TrajectoryScore) -> f64| -> ArrayRef { Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| f(&r.score)))) };
+    let columns: Vec<ArrayRef> = vec![
+        s(&|r| r.scene_id.clone()),
+        Arc::new(Int32Array::from_iter_values(rows.iter().map(|r| r.agent_index as i32))),
+        s(&|r| r.track_id.clone()),
+        s(&|r| runs[r.run].0.clone()),
+        s(&|r| runs[r.run].1.map_or("clean".to_string(), |n| n.label())),
+        x(&|t| t.ade_k1),
+        x(&|t| t.fde_k1),
+        x(&|t| t.min_ade_k6),
+        x(&|t| t.min_fde_k6),
+        Arc::new(BooleanArray::from(rows.iter().map(|r| r.score.miss_k6).collect::<Vec<_>>())),
+        x(&|t| t.brier_min_fde_k6),
+        s(&|r| r.true_class.map_or(String::new(), |m| m.letter().to_string())),
+        s(&|r| r.predicted_class.map_or(String::new(), |m| m.letter().to_string())),
+    ];
+    let schema = eval_agent_schema();
+    let batch = RecordBatch::try_new(schema.clone(), columns).map_err(|e| Error::data(format!("agent rows: {e}"))).in_file(path)?;
+    let props = writer_properties(&schema, EVAL_AGENT_SCHEMA_VERSION, 1, 1 << 20);
+    let mut sink = ParquetSink::create(path, schema, props)?;
+    sink.write(&batch)?;
+    sink.finish()
+}
+
+/// `--predictions`: score trajectories a user already has.
+fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig) -> Result<i32> {
+    use crate::shard::reader::{Nested, column, read_batches};
+    use arrow_array::{Float32Array, Int32Array, StringArray};
+    let start = Instant::now();
+    let arg = format!("--predictions {}", path.display());
+    let err = |e: String| Error::Context { context: arg.clone(), source: Box::new(Error::data(e)) };
+    // Ground truth from the predictions file when it has gt_future, else from --scenes.
+    let mut futures: HashMap<(String, usize), (String, Vec<[f32; 2]>, bool)> = HashMap::new();
+    let mut rows = Vec::new();
+    let mut partial = 0u64;
+    let batches = read_batches(path).context(&arg)?;
+    let needs_scenes = batches.iter().any(|b| b.column_by_name("gt_future").is_none());
+    if needs_scenes {
+        let dir = args.scenes.clone().ok_or_else(|| err("no gt_future column: give --scenes for the ground truth".into()))?;
+        let (_, files) = scene_shards(&dir)?;
+        for f in files {
+            for s in crate::shard::reader::read_scenes(&dir.join(f))? {
+                for (i, a) in s.agents.iter().enumerate() {
+                    futures.insert((s.scene_id.clone(), i), (a.track_id.clone(), a.future.to_vec(), a.future_valid.iter().all(|&v| v)));
+                }
+            }
+        }
+    }
+    for b in &batches {
+        let ids = column::<StringArray>(b, "scene_id").context(&arg)?;
+        let idx = column::<Int32Array>(b, "agent_index").context(&arg)?;
+        let traj = Nested::<Float32Array>::new(b, "trajectories", &[HORIZON, 2]).context(&arg)?;
+        let prob = Nested::<Float32Array>::new(b, "probabilities", &[]).context(&arg)?;
+        let gt = b.column_by_name("gt_future").map(|_| Nested::<Float32Array>::new(b, "gt_future", &[2])).transpose().context(&arg)?;
+        for r in 0..b.num_rows() {
+            let key = (ids.value(r).to_string(), idx.value(r) as usize);
+            let modes: Vec<Vec<[f32; 2]>> = traj
+                .row(r)
+                .map(|k| (0..HORIZON).map(|t| [traj.values.value(traj.base(k) + 2 * t), traj.values.value(traj.base(k) + 2 * t + 1)]).collect())
+                .collect();
+            let p: Vec<f32> = prob.row(r).map(|k| prob.values.value(prob.base(k))).collect();
+            if modes.is_empty() || modes.len() != p.len() {
+                return Err(err(format!("row {r}: {} trajectories and {} probabilities", modes.len(), p.len())));
+            }
+            let (track, future, full) = match &gt {
+                Some(g) => {
+                    let f: Vec<[f32; 2]> = g.row(r).map(|k| [g.values.value(g.base(k)), g.values.value(g.base(k) + 1)]).collect();
+                    let full = f.len() == HORIZON;
+                    (String::new(), f, full)
+                }
+                None => futures.get(&key).cloned().ok_or_else(|| err(format!("scene {} agent {} is not in --scenes", key.0, key.1)))?,
+            };
+            if !full {
+                partial += 1;
+                continue;
+            }
+            let score = score_trajectory(&modes, &p, &future, cfg.top_k, cfg.miss_threshold);
+            rows.push(AgentRow { scene_id: key.0, agent_index: key.1, track_id: track, run: 0, score, true_class: None, predicted_class: None });
+        }
+    }
+    let acc = RunAcc { rows, partial, scenes: 0, ..RunAcc::default() };
+    let seconds = start.elapsed().as_secs_f64();
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let results = vec![acc.result(&name, None, seconds, 1)];
+    let refs: Vec<&AgentRow> = acc.rows.iter().collect();
+    let config = serde_json::json!({"agents": "as given", "threads": threads, "miss_threshold_m": cfg.miss_threshold, "top_k": cfg.top_k});
+    let data = serde_json::json!({
+        "predictions": path.display().to_string(),
+        "predictions_sha256": sha256_file(path).ok(),
+        "scenes": args.scenes.as_ref().map(|d| d.display().to_string()),
+        "scenes_manifest_sha256": args.scenes.as_ref().and_then(|d| manifest_hash(d)),
+    });
+    write_outputs(args, cfg, &results, &refs, &[(name.clone(), None)], config, data, vec![serde_json::json!({"name": name, "predictions": true})])?;
+    Ok(0)
+}
+
+/// A label shard's labels, by scene id.
+fn labels_by_scene(path: &Path) -> Result<HashMap<String, Vec<AgentLabel>>> {
+    let mut m: HashMap<String, Vec<AgentLabel>> = HashMap::new();
+    for r in read_labels(path).in_file(path)? {
+        m.entry(r.scene_id).or_default().push(r.label);
+    }
+    Ok(m)
+}

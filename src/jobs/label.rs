@@ -1,0 +1,415 @@
+//! The label job: maneuver and lane-decision labels for every agent of every scene shard
+//! (SPEC §4), one label shard per scene shard, resumable and partitionable; and `--explain`.
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use super::progress::Progress;
+use super::{Partition, finished_report};
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::label::{Maneuver, label_scene};
+use crate::rejection::{RejectKind, Rejection};
+use crate::scene::Scene;
+use crate::shard::labels::{LabelRow, labels_to_batch};
+use crate::shard::reader::{DECODE_BATCH_ROWS, LABEL_INPUT_COLUMNS, batch_to_scenes, find_scene, label_name, scene_shards, stream_batches};
+use crate::shard::schema::{LABEL_SCHEMA_VERSION, label_schema};
+use crate::shard::writer::{ParquetSink, writer_properties};
+use crate::util::fs::{create_dir, pretty_json, write_atomic};
+use crate::util::hash::sha256_hex;
+
+/// What a label run is asked to do (the `htkit label` arguments).
+#[derive(Debug, Clone)]
+pub struct LabelJob {
+    /// Output directory of preprocess.
+    pub scenes: PathBuf,
+    /// Label output directory (default `<scenes>/labels`).
+    pub out: Option<PathBuf>,
+    pub partition: Partition,
+    /// Worker threads (0: one per core).
+    pub threads: usize,
+    pub quiet: bool,
+}
+
+impl LabelJob {
+    /// The label output directory (default <scenes>/labels).
+    pub fn output_dir(&self) -> PathBuf {
+        self.out.clone().unwrap_or_else(|| self.scenes.join("labels"))
+    }
+}
+
+/// Label counts of one city (or of all).
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct LabelStats {
+    pub scenes: usize,
+    pub agents: usize,
+    /// Agents per class, S N D F I U.
+    pub classes: BTreeMap<String, usize>,
+    pub lane_positive: u64,
+    pub lane_negative: u64,
+}
+
+impl LabelStats {
+    fn add_scene(&mut self, rows: &[LabelRow]) {
+        self.scenes += 1;
+        for r in rows {
+            self.agents += 1;
+            *self.classes.entry(r.label.maneuver.letter().to_string()).or_insert(0) += 1;
+            if r.label.maneuver != Maneuver::Unknown {
+                self.lane_positive += r.label.lane_positive.len() as u64;
+                self.lane_negative += (r.num_vectors - r.label.lane_positive.len()) as u64;
+            }
+        }
+    }
+
+    fn merge(&mut self, o: &LabelStats) {
+        self.scenes += o.scenes;
+        self.agents += o.agents;
+        for (k, v) in &o.classes {
+            *self.classes.entry(k.clone()).or_insert(0) += v;
+        }
+        self.lane_positive += o.lane_positive;
+        self.lane_negative += o.lane_negative;
+    }
+
+    fn count(&self, m: Maneuver) -> usize {
+        self.classes.get(m.letter()).copied().unwrap_or(0)
+    }
+
+    /// The summary view: counts, shares and the lane-pair balance.
+    pub fn report(&self) -> ClassReport {
+        let judged = self.agents - self.count(Maneuver::Unknown);
+        let yields = self.count(Maneuver::Stop) + self.count(Maneuver::Nudge) + self.count(Maneuver::Decelerate);
+        let share = |a: usize, b: usize| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+        ClassReport {
+            agents: self.agents,
+            classes: Maneuver::ALL.iter().map(|m| (m.letter(), self.count(*m))).collect(),
+            lane_pairs_negative: self.lane_negative,
+            lane_pairs_positive: self.lane_positive,
+            negatives_per_positive: if self.lane_positive == 0 { 0.0 } else { self.lane_negative as f64 / self.lane_positive as f64 },
+            scenes: self.scenes,
+            unknown_share: share(self.count(Maneuver::Unknown), self.agents),
+            yield_share_of_judged: share(yields, judged),
+        }
+    }
+}
+
+/// The label counts of a run, of all cities or one, as `summary.json` gives them. (Fields are
+/// in alphabetical order, the order of the JSON keys.)
+#[derive(Debug, Clone, Serialize)]
+pub struct ClassReport {
+    pub agents: usize,
+    /// Agents per class letter.
+    pub classes: BTreeMap<&'static str, usize>,
+    pub lane_pairs_negative: u64,
+    pub lane_pairs_positive: u64,
+    pub negatives_per_positive: f64,
+    pub scenes: usize,
+    /// Share of U among all agents.
+    pub unknown_share: f64,
+    /// Share of S, N and D among the judged (not U) agents.
+    pub yield_share_of_judged: f64,
+}
+
+/// `summary.json` of a label run (keys in alphabetical order, as written).
+#[derive(Debug, Clone, Serialize)]
+pub struct LabelSummary {
+    pub all: ClassReport,
+    /// The `[label]` thresholds used.
+    pub label_config: serde_json::Value,
+    pub partition: String,
+    pub per_city: BTreeMap<String, ClassReport>,
+    pub rejected: usize,
+    /// Scenes labelled by this process per second, start-up included.
+    pub scenes_per_second: f64,
+    pub seconds: f64,
+    pub shards_done: usize,
+    pub shards_labelled_during_preprocess: usize,
+    pub shards_skipped_as_finished: usize,
+    pub threads: usize,
+}
+
+/// What a finished label shard records (`labels-NNNNN.report.json`).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct ShardReport {
+    pub shard: String,
+    pub per_city: BTreeMap<String, LabelStats>,
+    pub rejections: Vec<Rejection>,
+}
+
+/// The label rows of one scene's agents.
+pub(crate) fn label_rows(scene: &Scene, cfg: &Config) -> Vec<LabelRow> {
+    label_scene(scene, &cfg.label)
+        .into_iter()
+        .map(|l| LabelRow {
+            scene_id: scene.scene_id.clone(),
+            city: scene.city.clone(),
+            object_class: scene.agents[l.agent_index].class.code(),
+            num_vectors: scene.vectors.len(),
+            label: l,
+        })
+        .collect()
+}
+
+/// The label rows and counts of one scene shard, gathered scene by scene in shard order, and
+/// written as its label shard. `htkit label` fills it from a scene shard it reads,
+/// `htkit preprocess --label` from the scenes it has just built: the files are the same.
+pub(crate) struct ShardLabels {
+    scene_shard: String,
+    rows: Vec<LabelRow>,
+    report: ShardReport,
+}
+
+impl ShardLabels {
+    pub(crate) fn new(scene_shard: &str) -> ShardLabels {
+        ShardLabels {
+            scene_shard: scene_shard.to_string(),
+            rows: Vec::new(),
+            report: ShardReport { shard: label_name(scene_shard), ..ShardReport::default() },
+        }
+    }
+
+    /// Adds the rows of the shard's next scene.
+    pub(crate) fn add(&mut self, scene: &Scene, rows: Vec<LabelRow>) {
+        self.report.per_city.entry(scene.city.clone()).or_default().add_scene(&rows);
+        self.rows.extend(rows);
+    }
+
+    /// Writes `labels-NNNNN.parquet` (one row group: about 17 rows per scene) and its report
+    /// into `out`. The Parquet file is renamed into place last: its presence marks the shard
+    /// finished.
+    pub(crate) fn write(self, out: &Path, cfg: &Config) -> Result<ShardReport> {
+        let props = writer_properties(&label_schema(), LABEL_SCHEMA_VERSION, cfg.output.zstd_level, 100_000);
+        let mut sink = ParquetSink::create(&out.join(label_name(&self.scene_shard)), label_schema(), props)?;
+        sink.write(&labels_to_batch(&self.rows))?;
+        write_atomic(&out.join(report_name(&self.scene_shard)), &pretty_json(&self.report)?)?;
+        sink.finish()?;
+        Ok(self.report)
+    }
+}
+
+fn run_shard(scenes_dir: &Path, file: &str, out: &Path, cfg: &Config, progress: &Progress) -> ShardReport {
+    let path = scenes_dir.join(file);
+    let reject = |e: Error| Rejection::new(path.display().to_string(), RejectKind::BadShard, e.to_string());
+    let result = (|| -> Result<ShardReport, Rejection> {
+        if !path.is_file() {
+            return Err(reject(Error::data("scene shard missing (preprocess not finished for it?)")));
+        }
+        let batches = stream_batches(&path, DECODE_BATCH_ROWS, Some(LABEL_INPUT_COLUMNS)).map_err(reject)?;
+        let mut labels = ShardLabels::new(file);
+        for b in batches {
+            let scenes = batch_to_scenes(&b.map_err(reject)?).map_err(reject)?;
+            let labelled: Vec<Vec<LabelRow>> = scenes.par_iter().map(|s| label_rows(s, cfg)).collect();
+            for (s, rows) in scenes.iter().zip(labelled) {
+                labels.add(s, rows);
+            }
+            progress.inc(scenes.len() as u64);
+        }
+        labels.write(out, cfg).map_err(reject)
+    })();
+    result.unwrap_or_else(|r| ShardReport { shard: label_name(file), rejections: vec![r], ..ShardReport::default() })
+}
+
+/// `labels-NNNNN.report.json` of a scene shard.
+fn report_name(scene_shard: &str) -> String {
+    label_name(scene_shard).replace(".parquet", ".report.json")
+}
+
+fn finished(out: &Path, file: &str) -> Option<ShardReport> {
+    finished_report(out, &label_name(file), &report_name(file))
+}
+
+/// Runs label; returns the exit status (0 every shard labelled, 1 some rejected).
+pub fn run(job: &LabelJob, cfg: &Config) -> Result<i32> {
+    let pool = super::thread_pool(job.threads)?;
+    let threads = pool.current_num_threads();
+    pool.install(|| {
+        let start = std::time::Instant::now();
+        open_output(job, cfg)?;
+        run_labels(job, cfg, threads, start, BTreeMap::new())
+    })
+}
+
+/// Creates the label output directory and its manifest, or checks that the one there holds
+/// the same run (thresholds, scene manifest).
+pub(crate) fn open_output(args: &LabelJob, cfg: &Config) -> Result<()> {
+    let (scene_manifest, files) = scene_shards(&args.scenes)?;
+    let out = args.output_dir();
+    create_dir(&out)?;
+    let scene_manifest_sha = sha256_hex(scene_manifest.to_string().as_bytes());
+    super::write_or_check_manifest(
+        &out,
+        &["htkit_version", "schema", "label_config", "scene_manifest_sha256"],
+        &serde_json::json!({
+            "htkit_version": env!("CARGO_PKG_VERSION"),
+            "schema": LABEL_SCHEMA_VERSION,
+            "scenes": args.scenes.display().to_string(),
+            "scene_manifest_sha256": scene_manifest_sha,
+            "label_config": cfg.label,
+            "shards": files.iter().map(|f| label_name(f)).collect::<Vec<_>>(),
+        }),
+    )
+}
+
+/// Labels the shards of the partition that are not labelled yet, then writes the summary.
+/// `labelled` holds the shards this process has labelled already (`preprocess --label`), by
+/// scene shard name; they count as done in this run.
+pub(crate) fn run_labels(
+    args: &LabelJob,
+    cfg: &Config,
+    threads: usize,
+    start: std::time::Instant,
+    labelled: BTreeMap<String, ShardReport>,
+) -> Result<i32> {
+    let (scene_manifest, files) = scene_shards(&args.scenes)?;
+    let out = args.output_dir();
+    let mine: Vec<&String> = files.iter().enumerate().filter(|(i, _)| args.partition.includes(*i)).map(|(_, f)| f).collect();
+    let mut reports: BTreeMap<String, ShardReport> = BTreeMap::new();
+    let mut pending = Vec::new();
+    let mut skipped = 0;
+    for f in &mine {
+        if labelled.contains_key(f.as_str()) {
+            continue;
+        }
+        match finished(&out, f) {
+            Some(r) => {
+                reports.insert(f.to_string(), r);
+                skipped += 1;
+            }
+            None => pending.push(f.as_str()),
+        }
+    }
+    let total: u64 = pending.len() as u64 * scene_manifest["shards"][0]["inputs"].as_u64().unwrap_or(1);
+    let progress = Progress::new("label", "scenes", total, args.quiet || pending.is_empty());
+    // Shards in parallel, each streamed DECODE_BATCH_ROWS scenes at a time; the scenes of a
+    // batch are labelled in parallel too.
+    let done: Vec<ShardReport> = pending.par_iter().map(|f| run_shard(&args.scenes, f, &out, cfg, &progress)).collect();
+    for (f, r) in pending.iter().zip(done) {
+        reports.insert(f.to_string(), r);
+    }
+    progress.finish();
+    let done_now: Vec<String> = pending.iter().map(|f| f.to_string()).chain(labelled.keys().cloned()).collect();
+    let during_preprocess = labelled.len();
+    reports.extend(labelled);
+
+    let mut all = LabelStats::default();
+    let mut per_city: BTreeMap<String, LabelStats> = BTreeMap::new();
+    let mut rejections = Vec::new();
+    for r in reports.values() {
+        for (city, s) in &r.per_city {
+            all.merge(s);
+            per_city.entry(city.clone()).or_default().merge(s);
+        }
+        rejections.extend(r.rejections.iter().cloned());
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    let labelled_now: usize = done_now.iter().filter_map(|f| reports.get(f)).flat_map(|r| r.per_city.values()).map(|s| s.scenes).sum();
+    let summary = LabelSummary {
+        all: all.report(),
+        label_config: serde_json::to_value(&cfg.label).map_err(|e| Error::data(format!("cannot serialise the label config: {e}")))?,
+        partition: format!("{}/{}", args.partition.index, args.partition.count),
+        per_city: per_city.iter().map(|(c, s)| (c.clone(), s.report())).collect(),
+        rejected: rejections.len(),
+        scenes_per_second: labelled_now as f64 / seconds.max(1e-9),
+        seconds,
+        shards_done: done_now.len(),
+        shards_labelled_during_preprocess: during_preprocess,
+        shards_skipped_as_finished: skipped,
+        threads,
+    };
+    let suffix = args.partition.suffix();
+    write_atomic(&out.join(format!("rejections{suffix}.tsv")), super::rejections_tsv(&rejections).as_bytes())?;
+    write_atomic(&out.join(format!("summary{suffix}.json")), &pretty_json(&summary)?)?;
+    if !args.quiet {
+        for r in &rejections {
+            eprintln!("rejected: {r}");
+        }
+        print_stats("all", &all);
+        for (c, s) in &per_city {
+            print_stats(c, s);
+        }
+        eprintln!(
+            "label [{}/{}]: {} shards done ({} already finished), {} rejected, {:.2} s, {:.0} scenes/s -> {}",
+            args.partition.index,
+            args.partition.count,
+            done_now.len(),
+            skipped,
+            rejections.len(),
+            seconds,
+            labelled_now as f64 / seconds.max(1e-9),
+            out.display()
+        );
+    }
+    Ok(if rejections.is_empty() { 0 } else { 1 })
+}
+
+fn print_stats(name: &str, s: &LabelStats) {
+    let r = s.report();
+    let classes: Vec<String> = Maneuver::ALL.iter().map(|m| format!("{} {}", m.letter(), s.count(*m))).collect();
+    eprintln!(
+        "{name:>4}: {} scenes, {} agents: {}; yield {:.1}% of judged, U {:.1}%; lane pairs 1:{:.0} positive:negative",
+        s.scenes,
+        s.agents,
+        classes.join(", "),
+        100.0 * r.yield_share_of_judged,
+        100.0 * r.unknown_share,
+        r.negatives_per_positive,
+    );
+}
+
+/// `--explain`: prints, for each agent of one scene, the quantities behind its label.
+pub fn explain(scenes: &Path, scene_id: &str, cfg: &Config) -> Result<i32> {
+    let scene = find_scene(scenes, scene_id)?;
+    let rows = label_rows(&scene, cfg);
+    println!(
+        "scene {} ({}), {} agents, {} lane vectors, timestamps {:.2}..{:.2} s",
+        scene.scene_id,
+        scene.city,
+        scene.agents.len(),
+        scene.vectors.len(),
+        scene.timestamps.first().copied().unwrap_or(0.0),
+        scene.timestamps.last().copied().unwrap_or(0.0)
+    );
+    println!(
+        "{:>3} {:<38} {:<6} {:<2} {:>5} {:>5} {:>6} {:>5} {:>6} {:>6}  {:<28} {:>5}  lanes",
+        "#", "track", "class", "", "hist", "fut", "v0", "vmin", "stop_s", "nudge", "leader #agent (gap m, share)", "pos"
+    );
+    for r in &rows {
+        let m = &r.label.measured;
+        let leader = match &m.leader {
+            Some((id, gap)) => {
+                let j = scene.agents.iter().position(|a| &a.track_id == id).map_or("?".to_string(), |j| j.to_string());
+                format!("#{j} ({gap:.1}, {:.2})", m.follow_share)
+            }
+            None => format!("- (share {:.2})", m.follow_share),
+        };
+        let lanes: Vec<String> = m.lane_sequence.iter().map(|l| l.to_string()).collect();
+        println!(
+            "{:>3} {:<38} {:<6} {:<2} {:>5} {:>5} {:>6.2} {:>5.2} {:>6.2} {:>6.2}  {:<28} {:>5}  {}{}",
+            r.label.agent_index,
+            r.label.track_id,
+            scene.agents[r.label.agent_index].class.name(),
+            r.label.maneuver.letter(),
+            m.valid_history,
+            m.valid_future,
+            m.speed_t0,
+            m.min_future_speed,
+            m.stop_duration,
+            m.nudge_offset,
+            leader,
+            r.label.lane_positive.len(),
+            lanes.join(" → "),
+            if m.lane_change { "  (lane change)" } else { "" }
+        );
+    }
+    let l = &cfg.label;
+    println!(
+        "rules: U if hist < {} or fut < {}; S stop ≥ {} s below {} m/s; N lane change or nudge > {} m at > {}°; D v0 − vmin ≥ max({}, {}·v0); F leader share ≥ {}; else I",
+        l.min_history_frames, l.min_future_frames, l.stop_duration, l.stop_speed, l.nudge_offset, l.nudge_angle_deg,
+        l.decel_min_drop, l.decel_min_ratio, l.follow_min_share
+    );
+    Ok(0)
+}
+
