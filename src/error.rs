@@ -8,8 +8,6 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use crate::map::xml::MapError;
-
 #[derive(Debug)]
 pub enum Error {
     /// A command-line argument, a config value or an output directory that cannot be used as
@@ -32,6 +30,26 @@ pub enum Error {
     /// Where an inner error happened, added by an outer layer.
     Context { context: String, source: Box<Error> },
 }
+
+/// A vector map that cannot be used at all: file, line (when known) and what is wrong. The
+/// map reader ([`crate::map::xml`]) returns it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapError {
+    pub path: PathBuf,
+    pub line: Option<u64>,
+    pub message: String,
+}
+
+impl fmt::Display for MapError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.line {
+            Some(l) => write!(f, "map {}:{l}: {}", self.path.display(), self.message),
+            None => write!(f, "map {}: {}", self.path.display(), self.message),
+        }
+    }
+}
+
+impl std::error::Error for MapError {}
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 

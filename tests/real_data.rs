@@ -254,16 +254,16 @@ fn an_edge_outside_the_scene_is_refused_when_read() {
     let v = scene.vectors.len() as u32;
     scene.relations.edges[15].push([0, v + 5]);
     let batch = htkit::shard::writer::scenes_to_batch(std::slice::from_ref(&scene));
-    let err = htkit::shard::reader::batch_to_lane_inputs(&batch).unwrap_err();
+    let err = htkit::shard::reader::batch_to_lane_inputs(&batch).unwrap_err().to_string();
     assert!(err.contains(&scene.scene_id) && err.contains(&format!("overlap names vector {}, outside 0..{v}", v + 5)), "{err}");
-    let err = htkit::shard::reader::batch_to_scenes(&batch).unwrap_err();
+    let err = htkit::shard::reader::batch_to_scenes(&batch).unwrap_err().to_string();
     assert!(err.contains(&format!("overlap edge (0, {}) outside 0..{v}", v + 5)), "{err}");
 
     let path = common::temp_dir("edge_refused").join("s.parquet");
     write_scene_shard(&path, std::slice::from_ref(&scene));
     let mut pages = htkit::shard::pages::LanePages::open(&path).unwrap().expect("htkit's own layout");
     let b = htkit::shard::reader::stream_batches(&path, 16, Some(htkit::shard::reader::EVAL_INPUT_COLUMNS_BUT_LANES)).unwrap().next().unwrap().unwrap();
-    let err = htkit::shard::reader::lane_inputs_from_pages(&b, pages.next_rows(1).unwrap()).unwrap_err();
+    let err = htkit::shard::reader::lane_inputs_from_pages(&b, pages.next_rows(1).unwrap()).unwrap_err().to_string();
     assert!(err.contains(&scene.scene_id) && err.contains(&format!("overlap names vector {}, outside 0..{v}", v + 5)), "{err}");
 }
 
@@ -357,7 +357,7 @@ fn lane_columns_read_from_the_pages_equal_arrow_in_every_layout() {
         }
         assert!(got == want, "{}", path.display());
         if let Some(p) = &mut pages {
-            assert!(p.next_rows(1).unwrap_err().contains("more rows asked for than the file has"));
+            assert!(p.next_rows(1).unwrap_err().to_string().contains("more rows asked for than the file has"));
         }
     }
     assert_eq!(&EVAL_INPUT_COLUMNS[EVAL_INPUT_COLUMNS_BUT_LANES.len()..][..2], ["vector_position", "vector_features"]);

@@ -9,30 +9,12 @@
 use quick_xml::Reader;
 use quick_xml::events::{BytesStart, Event};
 use std::collections::HashMap;
-use std::fmt;
 use std::path::{Path, PathBuf};
 
 use super::{CityMap, Lane, MapCounts, TurnDirection};
 use crate::rejection::{RejectKind, Rejection};
 
-/// A map file that cannot be used at all.
-#[derive(Debug, Clone, PartialEq)]
-pub struct MapError {
-    pub path: PathBuf,
-    pub line: Option<u64>,
-    pub message: String,
-}
-
-impl fmt::Display for MapError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self.line {
-            Some(l) => write!(f, "map {}:{l}: {}", self.path.display(), self.message),
-            None => write!(f, "map {}: {}", self.path.display(), self.message),
-        }
-    }
-}
-
-impl std::error::Error for MapError {}
+pub use crate::error::MapError;
 
 /// The file name of a city's vector map, e.g. `pruned_argoverse_PIT_10314_vector_map.xml`.
 pub fn map_file_name(city: &str, city_id: u32) -> String {

@@ -502,12 +502,12 @@ mod tests {
 
     #[test]
     fn levels_refuse_truncated_or_wide_runs() {
-        assert!(below(&[0b11], 1, 8, 1).unwrap_err().contains("past the end"));
-        assert!(below(&[0b11, 0], 2, 8, 1).unwrap_err().contains("past the end"));
-        assert!(below(&[10], 1, 5, 1).unwrap_err().contains("past the end"));
-        assert!(below(&[10, 2], 1, 5, 1).unwrap_err().contains("level 2 in a 1-bit run"));
-        assert!(below(&[10, 4], 2, 5, 1).unwrap_err().contains("level 4 in a 2-bit run"));
-        assert!(below(&[10, 0], 3, 5, 1).unwrap_err().contains("3-bit"));
+        assert!(below(&[0b11], 1, 8, 1).unwrap_err().to_string().contains("past the end"));
+        assert!(below(&[0b11, 0], 2, 8, 1).unwrap_err().to_string().contains("past the end"));
+        assert!(below(&[10], 1, 5, 1).unwrap_err().to_string().contains("past the end"));
+        assert!(below(&[10, 2], 1, 5, 1).unwrap_err().to_string().contains("level 2 in a 1-bit run"));
+        assert!(below(&[10, 4], 2, 5, 1).unwrap_err().to_string().contains("level 4 in a 2-bit run"));
+        assert!(below(&[10, 0], 3, 5, 1).unwrap_err().to_string().contains("3-bit"));
     }
 
     /// Pages handed out from a list, as a column chunk's page reader would.
@@ -622,7 +622,7 @@ mod tests {
 
     #[test]
     fn malformed_pages_are_refused_with_the_column() {
-        let err = |pages, item| column::<i64>(pages, item).next_rows(3).unwrap_err();
+        let err = |pages, item| column::<i64>(pages, item).next_rows(3).unwrap_err().to_string();
         // A chunk whose first level is not a row start.
         let e = err(vec![v1(&[1, 1], &[1, 1], plain(&[1, 2]), Encoding::PLAIN, 1)], 1);
         assert!(e.contains("column `pre_1`, row group 0") && e.contains("does not start a row"), "{e}");

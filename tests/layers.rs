@@ -1,0 +1,134 @@
+//! The architecture as a test: every module of `src/` imports only from layers below its own
+//! (README, Layout; `src/lib.rs`), and no command imports another. Fails naming the file, the
+//! line and the import that points up.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+/// Top-level modules by layer, lowest first.
+const LAYERS: &[&[&str]] = &[
+    &["error"],
+    &["util", "config", "rejection", "maneuver"],
+    &["map", "sequence"],
+    &["scene"],
+    &["label", "predict"],
+    &["shard", "eval"],
+    &["jobs"],
+    &["cmd"],
+];
+
+fn layer(module: &str) -> Option<usize> {
+    LAYERS.iter().position(|l| l.contains(&module))
+}
+
+fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            rust_files(&p, out);
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            out.push(p);
+        }
+    }
+}
+
+/// The top-level module a file of `src/` belongs to (`src/jobs/eval.rs` → `jobs`).
+fn module_of(src: &Path, file: &Path) -> Option<String> {
+    let rel = file.strip_prefix(src).ok()?;
+    let first = rel.components().next()?.as_os_str().to_string_lossy().into_owned();
+    let name = first.strip_suffix(".rs").unwrap_or(&first).to_string();
+    (name != "lib" && name != "main").then_some(name)
+}
+
+/// (line number, module) of every `crate::<module>` a file names outside comments.
+fn crate_references(text: &str) -> Vec<(usize, String)> {
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let code = line.split("//").next().unwrap_or("");
+        let mut rest = code;
+        while let Some(i) = rest.find("crate::") {
+            rest = &rest[i + "crate::".len()..];
+            let name: String = rest.chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
+            if !name.is_empty() {
+                out.push((n + 1, name));
+            }
+        }
+    }
+    out
+}
+
+/// The import graph between top-level modules: (from, to) pairs.
+fn import_graph() -> (BTreeSet<(String, String)>, Vec<String>) {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut files = Vec::new();
+    rust_files(&src, &mut files);
+    files.sort();
+    let mut edges = BTreeSet::new();
+    let mut upward = Vec::new();
+    for f in &files {
+        let Some(from) = module_of(&src, f) else { continue };
+        let text = std::fs::read_to_string(f).unwrap();
+        let from_layer = layer(&from).unwrap_or_else(|| panic!("{}: module `{from}` is in no layer of tests/layers.rs", f.display()));
+        for (line, to) in crate_references(&text) {
+            if to == from {
+                continue;
+            }
+            let to_layer = layer(&to).unwrap_or_else(|| panic!("{}:{line}: `crate::{to}` is in no layer", f.display()));
+            edges.insert((from.clone(), to.clone()));
+            if to_layer >= from_layer {
+                upward.push(format!("{}:{line}: {from} (layer {from_layer}) imports crate::{to} (layer {to_layer})", f.display()));
+            }
+        }
+    }
+    (edges, upward)
+}
+
+#[test]
+fn imports_only_point_down() {
+    let (edges, upward) = import_graph();
+    assert!(upward.is_empty(), "imports that do not point down:\n{}", upward.join("\n"));
+    // The graph is real: the layers are connected as the README draws them.
+    for (from, to) in [("cmd", "jobs"), ("jobs", "shard"), ("jobs", "eval"), ("eval", "predict"), ("shard", "scene"), ("scene", "map"), ("map", "util")] {
+        assert!(edges.contains(&(from.to_string(), to.to_string())), "expected {from} -> {to} in {edges:?}");
+    }
+}
+
+#[test]
+fn no_command_imports_another() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/cmd");
+    let mut files = Vec::new();
+    rust_files(&dir, &mut files);
+    let commands: Vec<String> = files.iter().filter_map(|f| f.file_stem()).map(|s| s.to_string_lossy().into_owned()).filter(|s| s != "mod").collect();
+    assert!(commands.len() >= 5, "{commands:?}");
+    let mut found = Vec::new();
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap();
+        for (n, line) in text.lines().enumerate() {
+            let code = line.split("//").next().unwrap_or("");
+            for c in &commands {
+                if code.contains(&format!("crate::cmd::{c}")) || code.contains(&format!("super::{c}::")) {
+                    found.push(format!("{}:{}: {}", f.display(), n + 1, line.trim()));
+                }
+            }
+        }
+    }
+    assert!(found.is_empty(), "a command imports another:\n{}", found.join("\n"));
+}
+
+#[test]
+fn the_reference_scanner_finds_imports() {
+    let text = "use crate::scene::Scene; // crate::cmd in a comment\nlet x = crate::util::hash::sha256_hex(b\"\");";
+    assert_eq!(crate_references(text), [(1, "scene".to_string()), (2, "util".to_string())]);
+}
+
+/// Prints the graph (`cargo test --test layers -- --nocapture print_graph`).
+#[test]
+fn print_graph() {
+    let (edges, _) = import_graph();
+    for l in LAYERS.iter().rev() {
+        for m in *l {
+            let to: Vec<&str> = edges.iter().filter(|(f, _)| f == m).map(|(_, t)| t.as_str()).collect();
+            println!("{m} -> {}", to.join(", "));
+        }
+    }
+}
