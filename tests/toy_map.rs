@@ -202,3 +202,41 @@ fn roi_keeps_whole_lanes_whose_box_meets_it() {
     let got: Vec<i64> = lanes_in_roi(&map, &f, 12.0).iter().map(|&i| map.lanes[i as usize].id).collect();
     assert_eq!(got, [40, 41]);
 }
+
+/// left / right as LaneGCN: a neighbour lane outside the scene gives no candidates, even when
+/// its successor is in the scene and near.
+///
+/// ```text
+///  lane 2 (A's left, y=2)   0..20          → lane 3 (B's left, y=2) 20..40
+///  lane 0 (A, y=0)          0..20 [0..3]   → lane 1 (B, y=0)        20..40 [4..7]
+/// ```
+#[test]
+fn a_neighbour_lane_outside_the_scene_gives_no_left_vectors() {
+    let xs = |x0: f64, y: f64| (0..=4).map(|i| [x0 + 5.0 * i as f64, y]).collect::<Vec<_>>();
+    let mut a = lane(100, &xs(0.0, 0.0));
+    a.successors = vec![101];
+    a.left = Some(102);
+    let mut b = lane(101, &xs(20.0, 0.0));
+    b.predecessors = vec![100];
+    b.left = Some(103);
+    let mut na = lane(102, &xs(0.0, 2.0));
+    na.successors = vec![103];
+    let mut nb = lane(103, &xs(20.0, 2.0));
+    nb.predecessors = vec![102];
+    let xml = toy_map_xml(&[a, b, na, nb]);
+    let map = parse_city_map(xml.as_bytes(), Path::new("toy.xml"), "PIT", 1.0).expect("toy map parses");
+    let frame = SceneFrame::new([0.0, 0.0], 0.0);
+    let idx = |id: i64| map.lane_index(id).unwrap();
+    let left_of = |lanes: &[u32]| {
+        let vectors = lane_vectors(&map, lanes, &frame);
+        relations(&map, lanes, &vectors, &AdjacencyConfig::default()).left().to_vec()
+    };
+    // All four lanes: A's vectors 0..3 see lane 102 (vectors 8..11) 2 m to the left, B's
+    // vectors 4..7 see lane 103 (12..15).
+    let all: Vec<u32> = [idx(100), idx(101), idx(102), idx(103)].to_vec();
+    assert_eq!(left_of(&all), edges(&[(0, 8), (1, 9), (2, 10), (3, 11), (4, 12), (5, 13), (6, 14), (7, 15)]));
+    // Lane 102 outside the scene: A gets no left vector, although lane 103 (102's successor)
+    // is in the scene and A's last vector lies within 6 m of 103's first; B keeps its own.
+    let without: Vec<u32> = [idx(100), idx(101), idx(103)].to_vec();
+    assert_eq!(left_of(&without), edges(&[(4, 8), (5, 9), (6, 10), (7, 11)]));
+}

@@ -225,69 +225,105 @@ pub fn relations(map: &CityMap, lanes: &[u32], vectors: &[LaneVector], cfg: &Adj
     let lay = layout(map, lanes);
     let step = step_graph(map, &lay);
     let mut rel = Relations::default();
-    let mut up_run = Vec::with_capacity(vectors.len());
-    let mut down_run = Vec::with_capacity(vectors.len());
-    for j in 0..lanes.len() {
+    let (up_run, down_run) = runs_within_lanes(&lay, vectors.len());
+    k_hops(&step.up, &up_run, false, &mut rel.edges[0..MAX_HOPS]);
+    k_hops(&step.down, &down_run, true, &mut rel.edges[MAX_HOPS..2 * MAX_HOPS]);
+    rel.edges[LEFT] = lateral(map, &lay, vectors, cfg, Side::Left);
+    rel.edges[RIGHT] = lateral(map, &lay, vectors, cfg, Side::Right);
+    let merge = merge_pairs(&step);
+    rel.edges[OVERLAP] = overlap_pairs(map, &lay, &step, &merge);
+    rel.edges[MERGE] = merge;
+    rel
+}
+
+/// For each vector, how many steps stay inside its lane upstream (to the lane's first vector)
+/// and downstream (to its last).
+fn runs_within_lanes(lay: &LaneLayout, num_vectors: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut up_run = Vec::with_capacity(num_vectors);
+    let mut down_run = Vec::with_capacity(num_vectors);
+    for j in 0..lay.lanes.len() {
         for u in lay.first(j)..=lay.last(j) {
             up_run.push(u - lay.first(j));
             down_run.push(lay.last(j) - u);
         }
     }
-    k_hops(&step.up, &up_run, false, &mut rel.edges[0..MAX_HOPS]);
-    k_hops(&step.down, &down_run, true, &mut rel.edges[MAX_HOPS..2 * MAX_HOPS]);
+    (up_run, down_run)
+}
 
-    // left / right: the nearest vector among the neighbour lane, its predecessors and
-    // successors (in the scene, other than the lane itself), kept if near and aligned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Side {
+    Left,
+    Right,
+}
+
+/// `left` / `right` as LaneGCN's `preprocess` builds them: only when the lane's left (right)
+/// neighbour lane is itself in the scene, the candidates are the vectors of that lane and of
+/// its predecessor and successor lanes in the scene (never the vector's own lane); each vector
+/// keeps the nearest candidate by midpoint distance (the lowest index on ties) if nearer than
+/// `lateral_max_distance` and its heading differs by under `lateral_max_angle_deg`.
+///
+/// A neighbour lane outside the scene gives no candidates, even when one of its predecessors
+/// or successors is inside: LaneGCN's lane-level pairs exist only between scene lanes. (Until
+/// htkit 0.1's restructuring, htkit took those neighbours' predecessors and successors anyway,
+/// which added 0.14 % of left/right pairs on the 194 shared scenes.)
+fn lateral(map: &CityMap, lay: &LaneLayout, vectors: &[LaneVector], cfg: &AdjacencyConfig, side: Side) -> Vec<Edge> {
     let max_d2 = cfg.lateral_max_distance * cfg.lateral_max_distance;
     let max_angle = cfg.lateral_max_angle_deg.to_radians();
+    let mut edges = Vec::new();
     let mut candidates: Vec<usize> = Vec::new();
     let mut near: Vec<([f64; 2], u32)> = Vec::new();
-    for (j, &li) in lanes.iter().enumerate() {
+    for (j, &li) in lay.lanes.iter().enumerate() {
         let lane = &map.lanes[li as usize];
-        for (side, neighbor) in [(LEFT, lane.left_neighbor), (RIGHT, lane.right_neighbor)] {
-            let Some(nb) = neighbor else { continue };
-            candidates.clear();
-            let around = std::iter::once(nb).chain(map.predecessors(nb).iter().copied()).chain(map.successors(nb).iter().copied());
-            candidates.extend(around.filter(|&c| c != li).filter_map(|c| lay.scene_lane(c)));
-            candidates.sort_unstable();
-            candidates.dedup();
-            if candidates.is_empty() {
-                continue;
+        let neighbor = match side {
+            Side::Left => lane.left_neighbor,
+            Side::Right => lane.right_neighbor,
+        };
+        let Some(nb) = neighbor.filter(|&nb| lay.scene_lane(nb).is_some()) else { continue };
+        candidates.clear();
+        let around = std::iter::once(nb).chain(map.predecessors(nb).iter().copied()).chain(map.successors(nb).iter().copied());
+        candidates.extend(around.filter(|&c| c != li).filter_map(|c| lay.scene_lane(c)));
+        candidates.sort_unstable();
+        candidates.dedup();
+        // The candidates' vectors in ascending index order: with a strict `<`, the first
+        // nearest wins, i.e. ties go to the lower index.
+        near.clear();
+        for &cj in &candidates {
+            for v in lay.first(cj)..=lay.last(cj) {
+                let pv = vectors[v as usize].position;
+                near.push(([pv[0] as f64, pv[1] as f64], v));
             }
-            // The candidates' vectors in ascending index order: with a strict `<`, the first
-            // nearest wins, i.e. ties go to the lower index.
-            near.clear();
-            for &cj in &candidates {
-                for v in lay.first(cj)..=lay.last(cj) {
-                    let pv = vectors[v as usize].position;
-                    near.push(([pv[0] as f64, pv[1] as f64], v));
-                }
-            }
-            for u in lay.first(j)..=lay.last(j) {
-                let pu = vectors[u as usize].position;
-                let pu = [pu[0] as f64, pu[1] as f64];
-                let (mut best_d2, mut best_v) = (f64::INFINITY, u32::MAX);
-                for &(pv, v) in &near {
-                    let d2 = dist2(pu, pv);
-                    if d2 < best_d2 {
-                        (best_d2, best_v) = (d2, v);
-                    }
-                }
-                if best_v != u32::MAX {
-                    let dh = heading_difference(vectors[u as usize].heading as f64, vectors[best_v as usize].heading as f64);
-                    if best_d2 < max_d2 && dh < max_angle {
-                        rel.edges[side].push([u, best_v]);
-                    }
-                }
+        }
+        for u in lay.first(j)..=lay.last(j) {
+            let pu = vectors[u as usize].position;
+            let Some((d2, v)) = nearest([pu[0] as f64, pu[1] as f64], &near) else { continue };
+            let dh = heading_difference(vectors[u as usize].heading as f64, vectors[v as usize].heading as f64);
+            if d2 < max_d2 && dh < max_angle {
+                edges.push([u, v]);
             }
         }
     }
-    rel.edges[LEFT].sort_unstable();
-    rel.edges[RIGHT].sort_unstable();
+    edges.sort_unstable();
+    edges
+}
 
-    // merge: a vector with several 1-step predecessors (successors) merges with each of them.
+/// The nearest of `candidates` (position, index) to `p` and its squared distance; the first
+/// on ties.
+fn nearest(p: [f64; 2], candidates: &[([f64; 2], u32)]) -> Option<(f64, u32)> {
+    let mut best: Option<(f64, u32)> = None;
+    for &(q, v) in candidates {
+        let d2 = dist2(p, q);
+        if best.is_none_or(|(b, _)| d2 < b) {
+            best = Some((d2, v));
+        }
+    }
+    best
+}
+
+/// `merge`: a vector with several 1-step predecessors (successors) merges with each of them;
+/// both directions listed, sorted, no repeats.
+fn merge_pairs(step: &StepGraph) -> Vec<Edge> {
     let mut merge = Vec::new();
-    for u in 0..vectors.len() as u32 {
+    for u in 0..step.up.len() as u32 {
         for list in [step.up.neighbors(u), step.down.neighbors(u)] {
             if list.len() > 1 {
                 for &v in list {
@@ -299,21 +335,26 @@ pub fn relations(map: &CityMap, lanes: &[u32], vectors: &[LaneVector], cfg: &Adj
     }
     merge.sort_unstable();
     merge.dedup();
+    merge
+}
 
-    // overlap: segments of different lanes closer than th_o, unless one is the other's single
-    // direct predecessor or successor (a plain 1-to-1 chain link); every merge pair is included.
-    let simple_link = |u: u32, v: u32| {
-        (step.up.neighbors(u) == [v] && step.down.neighbors(v) == [u])
-            || (step.down.neighbors(u) == [v] && step.up.neighbors(v) == [u])
-    };
-    let mut overlap = Vec::with_capacity(2 * vectors.len());
-    for (j, &li) in lanes.iter().enumerate() {
+/// Whether u and v are a plain 1-to-1 chain link: one is the other's single direct
+/// predecessor and it the other's single direct successor.
+fn simple_link(step: &StepGraph, u: u32, v: u32) -> bool {
+    (step.up.neighbors(u) == [v] && step.down.neighbors(v) == [u]) || (step.down.neighbors(u) == [v] && step.up.neighbors(v) == [u])
+}
+
+/// `overlap`: segments of different lanes closer than th_o (the map's precomputed candidate
+/// pairs), unless they are a [`simple_link`]; every `merge` pair is included.
+fn overlap_pairs(map: &CityMap, lay: &LaneLayout, step: &StepGraph, merge: &[Edge]) -> Vec<Edge> {
+    let mut overlap = Vec::with_capacity(2 * step.up.len());
+    for (j, &li) in lay.lanes.iter().enumerate() {
         let lane = &map.lanes[li as usize];
         for (i, u) in (lay.first(j)..=lay.last(j)).enumerate() {
             for &[cl, k] in map.overlap_candidates(lane.first_segment + i as u32) {
                 let Some(cj) = lay.scene_lane(cl) else { continue };
                 let v = lay.first(cj) + k;
-                if !simple_link(u, v) {
+                if !simple_link(step, u, v) {
                     overlap.push([u, v]);
                 }
             }
@@ -323,8 +364,74 @@ pub fn relations(map: &CityMap, lanes: &[u32], vectors: &[LaneVector], cfg: &Adj
     // segment, which is lane-id then driving order, as scene vectors are): merge the sorted
     // merge list in, keeping order and dropping repeats.
     debug_assert!(overlap.windows(2).all(|w| w[0] < w[1]));
-    let overlap = merge_sorted(&overlap, &merge);
-    rel.edges[MERGE] = merge;
-    rel.edges[OVERLAP] = overlap;
-    rel
+    merge_sorted(&overlap, merge)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A CSR graph from explicit rows.
+    fn csr(rows: &[&[u32]]) -> Csr {
+        let mut c = Csr { offsets: vec![0], targets: Vec::new() };
+        for r in rows {
+            let from = c.targets.len();
+            c.targets.extend_from_slice(r);
+            c.push_row(from);
+        }
+        c
+    }
+
+    /// Vectors 0 → 1 → 2 forking into 3 and 4; 5 → 4 (so 4 has predecessors 2 and 5).
+    fn fork() -> StepGraph {
+        StepGraph { up: csr(&[&[], &[0], &[1], &[2], &[2, 5], &[]]), down: csr(&[&[1], &[2], &[3, 4], &[], &[], &[4]]) }
+    }
+
+    #[test]
+    fn csr_rows_are_sorted_and_repeat_free() {
+        let c = csr(&[&[3, 1, 3], &[], &[2]]);
+        assert_eq!((c.neighbors(0), c.neighbors(1), c.neighbors(2), c.len()), (&[1, 3][..], &[][..], &[2][..], 3));
+    }
+
+    #[test]
+    fn k_hops_follow_the_fork_exactly_k_steps() {
+        let g = fork();
+        // Lanes [0 1 2], [3], [4], [5]: steps left inside each vector's lane downstream.
+        let run = [2, 1, 0, 0, 0, 0];
+        let mut out: Vec<Vec<Edge>> = vec![Vec::new(); MAX_HOPS];
+        k_hops(&g.down, &run, true, &mut out);
+        assert_eq!(out[0], [[0, 1], [1, 2], [2, 3], [2, 4], [5, 4]]);
+        assert_eq!(out[1], [[0, 2], [1, 3], [1, 4]]);
+        assert_eq!(out[2], [[0, 3], [0, 4]]);
+        assert!(out[3].is_empty());
+    }
+
+    #[test]
+    fn merge_pairs_both_ways_for_forks_and_joins() {
+        // 2 has successors 3 and 4 (a fork); 4 has predecessors 2 and 5 (a join).
+        let m = merge_pairs(&fork());
+        assert_eq!(m, [[2, 3], [2, 4], [3, 2], [4, 2], [4, 5], [5, 4]]);
+    }
+
+    #[test]
+    fn simple_links_are_one_to_one_only() {
+        let g = fork();
+        assert!(simple_link(&g, 0, 1) && simple_link(&g, 1, 0));
+        assert!(!simple_link(&g, 2, 3), "a fork branch is not a plain link");
+        assert!(!simple_link(&g, 5, 4), "nor is a join");
+        assert!(!simple_link(&g, 0, 2), "nor two steps");
+    }
+
+    #[test]
+    fn nearest_takes_the_first_on_ties() {
+        let c = [([1.0, 0.0], 7), ([0.0, 1.0], 3), ([5.0, 5.0], 1)];
+        assert_eq!(nearest([0.0, 0.0], &c), Some((1.0, 7)));
+        assert_eq!(nearest([0.0, 0.0], &[]), None);
+    }
+
+    #[test]
+    fn merge_sorted_is_the_sorted_union() {
+        assert_eq!(merge_sorted(&[[0, 1], [2, 3]], &[[0, 1], [1, 0], [4, 4]]), [[0, 1], [1, 0], [2, 3], [4, 4]]);
+        assert_eq!(merge_sorted(&[], &[[1, 1]]), [[1, 1]]);
+    }
 }
