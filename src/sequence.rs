@@ -173,42 +173,76 @@ struct Row<'a> {
 }
 
 /// Parses the bytes of one AV1 CSV file. `name` is used in rejection messages only.
+///
+/// The steps, each its own function: the header's columns, the data rows (each field checked),
+/// the city, the frame timestamps (20..=50 distinct), the tracks (one row per track and
+/// frame), and the AGENT (exactly one, observed at t = 0).
 pub fn parse_sequence(name: &str, id: String, bytes: &[u8]) -> Result<Sequence, Rejection> {
-    let malformed = |line: u64, msg: String| {
-        Rejection::new(name, RejectKind::MalformedCsv, msg).at_line(line)
-    };
+    let malformed = |line: u64, msg: String| Rejection::new(name, RejectKind::MalformedCsv, msg).at_line(line);
     let text = std::str::from_utf8(bytes).map_err(|e| {
         let line = 1 + bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() as u64;
         malformed(line, "file is not valid UTF-8".to_string())
     })?;
-    // One pass over the bytes per line finds both the commas and the newline (a search per
-    // field and per line cost a third of the parse).
-    let header_end = text.find('\n').unwrap_or(text.len());
-    let header = text[..header_end].trim_end_matches('\r');
-    if header.is_empty() {
-        return Err(malformed(1, "empty file, expected the header TIMESTAMP,TRACK_ID,OBJECT_TYPE,X,Y,CITY_NAME".into()));
+    let header = Header::parse(name, text)?;
+    let (rows, city, city_line) = parse_rows(name, text, &header)?;
+    if !CITIES.iter().any(|(c, _)| *c == city) {
+        return Err(Rejection::new(
+            name,
+            RejectKind::UnknownCity,
+            format!("CITY_NAME `{city}` is not a known city (expected PIT or MIA)"),
+        )
+        .at_line(city_line));
     }
-    let columns: Vec<&str> = header.split(',').map(str::trim).collect();
-    let mut col = [usize::MAX; 6];
-    for (k, want) in HEADER.iter().enumerate() {
-        match columns.iter().position(|c| c == want) {
-            Some(i) => col[k] = i,
-            None => {
-                return Err(malformed(
-                    1,
-                    format!("header `{header}` lacks column {want} (expected {})", HEADER.join(",")),
-                ));
+    let timestamps = frame_timestamps(name, &rows)?;
+    let tracks = assemble_tracks(name, &rows, &timestamps)?;
+    check_agent(name, &tracks)?;
+    Ok(Sequence { id, city: city.to_string(), timestamps, tracks })
+}
+
+/// Where each expected column is, and where the data rows start.
+struct Header {
+    /// Column index of each of [`HEADER`].
+    col: [usize; 6],
+    ncols: usize,
+    /// Byte offset of the header line's end.
+    end: usize,
+}
+
+impl Header {
+    fn parse(name: &str, text: &str) -> Result<Header, Rejection> {
+        let malformed = |line: u64, msg: String| Rejection::new(name, RejectKind::MalformedCsv, msg).at_line(line);
+        let end = text.find('\n').unwrap_or(text.len());
+        let header = text[..end].trim_end_matches('\r');
+        if header.is_empty() {
+            return Err(malformed(1, "empty file, expected the header TIMESTAMP,TRACK_ID,OBJECT_TYPE,X,Y,CITY_NAME".into()));
+        }
+        let columns: Vec<&str> = header.split(',').map(str::trim).collect();
+        let mut col = [usize::MAX; 6];
+        for (k, want) in HEADER.iter().enumerate() {
+            match columns.iter().position(|c| c == want) {
+                Some(i) => col[k] = i,
+                None => {
+                    return Err(malformed(1, format!("header `{header}` lacks column {want} (expected {})", HEADER.join(","))));
+                }
             }
         }
+        Ok(Header { col, ncols: columns.len(), end })
     }
-    let ncols = columns.len();
+}
 
-    let mut rows: Vec<Row> = Vec::with_capacity(bytes.len() / 100);
+/// The data rows, each field checked, and the city with the line it was first named on; the
+/// city must be the same on every row.
+fn parse_rows<'t>(name: &str, text: &'t str, header: &Header) -> Result<(Vec<Row<'t>>, &'t str, u64), Rejection> {
+    let malformed = |line: u64, msg: String| Rejection::new(name, RejectKind::MalformedCsv, msg).at_line(line);
+    let (col, ncols) = (header.col, header.ncols);
+    // One pass over the bytes per line finds both the commas and the newline (a search per
+    // field and per line cost a third of the parse).
+    let mut rows: Vec<Row> = Vec::with_capacity(text.len() / 100);
     let mut city: Option<(&str, u64)> = None;
     let mut fields: Vec<&str> = Vec::with_capacity(ncols);
     let mut last_ts: Option<(&str, f64)> = None;
     let b = text.as_bytes();
-    let mut pos = (header_end + 1).min(b.len());
+    let mut pos = (header.end + 1).min(b.len());
     let mut line_no = 1u64;
     while pos < b.len() {
         line_no += 1;
@@ -287,18 +321,14 @@ pub fn parse_sequence(name: &str, id: String, bytes: &[u8]) -> Result<Sequence, 
     let Some((city, city_line)) = city else {
         return Err(malformed(2, "no data rows after the header".into()));
     };
-    if !CITIES.iter().any(|(c, _)| *c == city) {
-        return Err(Rejection::new(
-            name,
-            RejectKind::UnknownCity,
-            format!("CITY_NAME `{city}` is not a known city (expected PIT or MIA)"),
-        )
-        .at_line(city_line));
-    }
+    Ok((rows, city, city_line))
+}
 
+/// The distinct timestamps, ascending: the frames. Between 20 (the history) and 50.
+fn frame_timestamps(name: &str, rows: &[Row]) -> Result<Vec<f64>, Rejection> {
     // Rows come sorted by time in AV1 files: drop consecutive repeats first, then sort the few.
     let mut timestamps: Vec<f64> = Vec::with_capacity(64);
-    for r in &rows {
+    for r in rows {
         if timestamps.last() != Some(&r.timestamp) {
             timestamps.push(r.timestamp);
         }
@@ -320,10 +350,17 @@ pub fn parse_sequence(name: &str, id: String, bytes: &[u8]) -> Result<Sequence, 
         ));
     }
 
+    Ok(timestamps)
+}
+
+/// The tracks in order of first appearance, each row put at its frame; a track's class must not
+/// change and a track has at most one row per frame.
+fn assemble_tracks(name: &str, rows: &[Row], timestamps: &[f64]) -> Result<Vec<Track>, Rejection> {
+    let malformed = |line: u64, msg: String| Rejection::new(name, RejectKind::MalformedCsv, msg).at_line(line);
     let mut tracks: Vec<Track> = Vec::new();
     let mut first_line: Vec<[u64; FRAMES]> = Vec::new();
     let mut by_id: FastMap<&str, usize> = FastMap::default();
-    for r in &rows {
+    for r in rows {
         let t = *by_id.entry(r.track).or_insert_with(|| {
             tracks.push(Track {
                 id: r.track.to_string(),
@@ -364,6 +401,11 @@ pub fn parse_sequence(name: &str, id: String, bytes: &[u8]) -> Result<Sequence, 
         first_line[t][frame] = r.line;
     }
 
+    Ok(tracks)
+}
+
+/// Exactly one AGENT track, observed at t = 0.
+fn check_agent(name: &str, tracks: &[Track]) -> Result<(), Rejection> {
     let agents = tracks.iter().filter(|t| t.class == ObjectClass::Agent).count();
     if agents != 1 {
         return Err(Rejection::new(
@@ -380,7 +422,7 @@ pub fn parse_sequence(name: &str, id: String, bytes: &[u8]) -> Result<Sequence, 
             format!("the AGENT is not observed at frame {T0} (t = 0)"),
         ));
     }
-    Ok(Sequence { id, city: city.to_string(), timestamps, tracks })
+    Ok(())
 }
 
 #[cfg(test)]

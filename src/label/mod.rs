@@ -119,7 +119,27 @@ fn label_agent(
     m.min_future_speed = (HIST..n).filter_map(|f| speed(me.vel[f])).fold(f64::NAN, f64::min);
     m.stop_duration = longest_stop(t, &me.vel, cfg.stop_speed);
 
-    // N, first part: the lane sequence moves sideways.
+    let (sequence, lane_change) = lane_sequence(me, lanes, n, cfg);
+    m.lane_sequence = sequence;
+    m.lane_change = lane_change;
+    // Too short to judge (U): the costlier measurements below are skipped.
+    let unknown = m.valid_history < cfg.min_history_frames || m.valid_future < cfg.min_future_frames;
+    if !unknown {
+        m.nudge_offset = nudge_offset(me, lanes, downstream, n, cfg);
+        let (share, leader) = follow(i, motions, lanes, downstream, n, cfg);
+        m.follow_share = share;
+        m.leader = leader.map(|(j, gap)| (scene.agents[j].track_id.clone(), gap));
+    }
+
+    let maneuver = classify(&m, cfg);
+    AgentLabel { agent_index: i, track_id: scene.agents[i].track_id.clone(), maneuver, measured: m, lane_positive }
+}
+
+/// N, first part: the lanes the agent is matched to at t = 0 and over its future, in order
+/// (repeats dropped), and whether it changes lane: two consecutive lanes that are not linked
+/// along the lane graph and either lie side by side or are more than `lane_change_jump` apart
+/// laterally.
+fn lane_sequence(me: &AgentMotion, lanes: &SceneLanes, n: usize, cfg: &LabelConfig) -> (Vec<i64>, bool) {
     let mut seq: Vec<(usize, u32)> = Vec::new();
     for f in std::iter::once(T0).chain(HIST..n) {
         if let Some(v) = me.lane[f] {
@@ -128,44 +148,65 @@ fn label_agent(
             }
         }
     }
-    m.lane_sequence = seq.iter().map(|&(_, v)| lanes.lane_of(v)).collect();
+    let mut change = false;
     for w in seq.windows(2) {
         let (a, b) = (lanes.lane_of(w[0].1), lanes.lane_of(w[1].1));
         if lanes.linked(a, b) {
             continue;
         }
         if lanes.sideways(a, b) || lanes.lateral_gap(w[1].1, a) > cfg.lane_change_jump {
-            m.lane_change = true;
+            change = true;
         }
     }
-    // Too short to judge (U): the costlier measurements below are skipped.
-    let unknown = m.valid_history < cfg.min_history_frames || m.valid_future < cfg.min_future_frames;
-    // N, second part: drifting off the t = 0 lane path at an angle. Where lanes overlap at
-    // t = 0 (junctions), the path starts from every lane the agent could be on: each lane
-    // with a vector within lane_match_distance aligned with its motion.
-    if me.lane[T0].is_some() && !unknown {
-        let mut path = BTreeSet::new();
-        for &(v, _) in &me.near[0] {
-            let l = lanes.lane_of(v);
-            path.extend(downstream.entry(l).or_insert_with(|| lanes.downstream(l)).iter().copied());
-        }
-        let mask = lanes.lane_mask(&path);
-        if let Some((o0, _)) = lanes.offset_from_lanes(t.pos[T0], &mask) {
-            for f in HIST..n {
-                let (Some(h), true) = (me.heading[f], t.valid[f]) else { continue };
-                if let Some((o, lh)) = lanes.offset_from_lanes(t.pos[f], &mask) {
-                    if heading_difference(h, lh) > cfg.nudge_angle_deg.to_radians() {
-                        m.nudge_offset = m.nudge_offset.max((o - o0).abs());
-                    }
-                }
+    (seq.iter().map(|&(_, v)| lanes.lane_of(v)).collect(), change)
+}
+
+/// N, second part: the largest lateral drift off the t = 0 lane path (its lanes and
+/// everything downstream of them) over the future frames where the heading deviates from the
+/// lane by more than `nudge_angle_deg`. Where lanes overlap at t = 0 (junctions), the path
+/// starts from every lane the agent could be on: each lane with a vector within
+/// lane_match_distance aligned with its motion. 0 without a lane at t = 0.
+fn nudge_offset(me: &AgentMotion, lanes: &SceneLanes, downstream: &mut HashMap<i64, BTreeSet<i64>>, n: usize, cfg: &LabelConfig) -> f64 {
+    let t = &me.traj;
+    let mut offset: f64 = 0.0;
+    if me.lane[T0].is_none() {
+        return offset;
+    }
+    let mut path = BTreeSet::new();
+    for &(v, _) in &me.near[0] {
+        let l = lanes.lane_of(v);
+        path.extend(downstream.entry(l).or_insert_with(|| lanes.downstream(l)).iter().copied());
+    }
+    let mask = lanes.lane_mask(&path);
+    let Some((o0, _)) = lanes.offset_from_lanes(t.pos[T0], &mask) else { return offset };
+    for f in HIST..n {
+        let (Some(h), true) = (me.heading[f], t.valid[f]) else { continue };
+        if let Some((o, lh)) = lanes.offset_from_lanes(t.pos[f], &mask) {
+            if heading_difference(h, lh) > cfg.nudge_angle_deg.to_radians() {
+                offset = offset.max((o - o0).abs());
             }
         }
     }
+    offset
+}
 
-    // F: another agent ahead on the same lane path.
+/// F: the share of the future frames in which another agent is ahead of agent `i` on its lane
+/// path (its lane and everything downstream), within `follow_headway` × speed +
+/// `follow_gap_offset` (at most `follow_max_gap`) and `follow_lateral` sideways; and the leader:
+/// the agent ahead in most frames (the lower index on ties) with its mean gap.
+fn follow(
+    i: usize,
+    motions: &[AgentMotion],
+    lanes: &SceneLanes,
+    downstream: &mut HashMap<i64, BTreeSet<i64>>,
+    n: usize,
+    cfg: &LabelConfig,
+) -> (f64, Option<(usize, f64)>) {
+    let me = &motions[i];
+    let t = &me.traj;
     let mut lead_frames = 0usize;
     let mut leaders: HashMap<usize, (usize, f64)> = HashMap::new();
-    for f in (HIST..n).filter(|_| !unknown) {
+    for f in HIST..n {
         let (Some(h), Some(v), Some(s)) = (me.heading[f], me.lane[f], speed(me.vel[f])) else { continue };
         let path = downstream.entry(lanes.lane_of(v)).or_insert_with(|| lanes.downstream(lanes.lane_of(v)));
         let reach = (cfg.follow_headway * s + cfg.follow_gap_offset).min(cfg.follow_max_gap);
@@ -194,14 +235,10 @@ fn label_agent(
             e.1 += gap;
         }
     }
-    m.follow_share = if m.valid_future > 0 { lead_frames as f64 / m.valid_future as f64 } else { 0.0 };
-    m.leader = leaders
-        .iter()
-        .max_by(|a, b| a.1.0.cmp(&b.1.0).then(b.0.cmp(a.0)))
-        .map(|(&j, &(k, g))| (scene.agents[j].track_id.clone(), g / k as f64));
-
-    let maneuver = classify(&m, cfg);
-    AgentLabel { agent_index: i, track_id: scene.agents[i].track_id.clone(), maneuver, measured: m, lane_positive }
+    let valid_future = t.valid_in(HIST..FRAMES);
+    let share = if valid_future > 0 { lead_frames as f64 / valid_future as f64 } else { 0.0 };
+    let leader = leaders.iter().max_by(|a, b| a.1.0.cmp(&b.1.0).then(b.0.cmp(a.0))).map(|(&j, &(k, g))| (j, g / k as f64));
+    (share, leader)
 }
 
 /// The priority rule S > N > D > F > I, with U for tracks too short to judge.
@@ -250,4 +287,31 @@ pub fn lane_decision<'a>(
         }
     }
     out.into_iter().collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn judged() -> Measurements {
+        Measurements { valid_history: 20, valid_future: 30, speed_t0: 10.0, min_future_speed: 9.5, ..Measurements::default() }
+    }
+
+    #[test]
+    fn classify_follows_the_priority_s_n_d_f_i() {
+        let cfg = LabelConfig::default();
+        let m = judged();
+        assert_eq!(classify(&m, &cfg), Maneuver::Ignore);
+        assert_eq!(classify(&Measurements { follow_share: 0.5, ..m.clone() }, &cfg), Maneuver::Follow);
+        // D: a drop of at least max(1.5 m/s, 20 % of v0); 10 → 8 is 2.0 = 20 %.
+        assert_eq!(classify(&Measurements { min_future_speed: 8.0, follow_share: 1.0, ..m.clone() }, &cfg), Maneuver::Decelerate);
+        assert_eq!(classify(&Measurements { min_future_speed: 8.1, ..m.clone() }, &cfg), Maneuver::Ignore);
+        // A slow agent: 3 → 1.6 is only 1.4 m/s.
+        assert_eq!(classify(&Measurements { speed_t0: 3.0, min_future_speed: 1.6, ..m.clone() }, &cfg), Maneuver::Ignore);
+        assert_eq!(classify(&Measurements { nudge_offset: 1.1, min_future_speed: 0.0, ..m.clone() }, &cfg), Maneuver::Nudge);
+        assert_eq!(classify(&Measurements { lane_change: true, ..m.clone() }, &cfg), Maneuver::Nudge);
+        assert_eq!(classify(&Measurements { stop_duration: 1.0, lane_change: true, ..m.clone() }, &cfg), Maneuver::Stop);
+        assert_eq!(classify(&Measurements { valid_future: 19, stop_duration: 5.0, ..m.clone() }, &cfg), Maneuver::Unknown);
+        assert_eq!(classify(&Measurements { valid_history: 9, ..m }, &cfg), Maneuver::Unknown);
+    }
 }
