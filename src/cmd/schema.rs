@@ -21,7 +21,7 @@ pub struct Args {
 }
 
 /// The JSON text of a schema kind.
-pub fn schema_text(kind: &str) -> Result<String> {
+pub(crate) fn schema_text(kind: &str) -> Result<String> {
     let v = match kind {
         "scene" => schema_json(SCENE_SCHEMA_VERSION, SCENE_COLUMNS),
         "label" => schema_json(LABEL_SCHEMA_VERSION, LABEL_COLUMNS),

@@ -59,7 +59,7 @@ pub fn predicted_class(maneuver_probabilities: &[f32]) -> Maneuver {
 }
 
 /// The label of agent `a`, when the scene's labels hold it (same index and track id).
-pub fn label_of<'a>(labels: Option<&'a [AgentLabel]>, a: usize, agent: &Agent) -> Option<&'a AgentLabel> {
+pub(crate) fn label_of<'a>(labels: Option<&'a [AgentLabel]>, a: usize, agent: &Agent) -> Option<&'a AgentLabel> {
     labels.and_then(|l| l.get(a)).filter(|l| l.agent_index == a && l.track_id == agent.track_id)
 }
 

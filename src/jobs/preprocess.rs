@@ -68,7 +68,7 @@ pub struct Summary {
     pub labelled: bool,
 }
 
-pub fn shard_name(i: usize) -> String {
+pub(crate) fn shard_name(i: usize) -> String {
     format!("scenes-{i:05}.parquet")
 }
 
@@ -78,7 +78,7 @@ fn report_name(i: usize) -> String {
 
 /// The city maps found in `map_dir`, read in parallel. A missing map is `None` (its sequences
 /// are rejected); a malformed one is an error.
-pub fn load_maps(map_dir: &Path, cfg: &Config) -> Result<BTreeMap<String, Option<Arc<CityMap>>>> {
+pub(crate) fn load_maps(map_dir: &Path, cfg: &Config) -> Result<BTreeMap<String, Option<Arc<CityMap>>>> {
     if !map_dir.is_dir() {
         return Err(Error::usage(format!("--map-dir {}: not a directory", map_dir.display())));
     }

@@ -14,7 +14,7 @@ use crate::error::{Error, Result};
 use crate::util::hash::sha256_hex;
 
 /// Candidate locations of `libonnxruntime.so*`, in order.
-pub fn library_candidates() -> Vec<PathBuf> {
+pub(crate) fn library_candidates() -> Vec<PathBuf> {
     let mut dirs: Vec<PathBuf> = Vec::new();
     if let Ok(exe) = std::env::current_exe() {
         if let Some(d) = exe.parent() {
@@ -59,7 +59,7 @@ fn venv_capi(venv: &Path) -> Vec<PathBuf> {
 }
 
 /// The process-wide ONNX Runtime environment (ort allows one per process).
-pub fn environment() -> Result<&'static Environment> {
+pub(crate) fn environment() -> Result<&'static Environment> {
     static ENV: OnceLock<Result<Environment, String>> = OnceLock::new();
     ENV.get_or_init(|| {
         let lib = match std::env::var_os("ORT_DYLIB_PATH") {
@@ -147,7 +147,7 @@ impl OnnxModel {
         sha256_hex(&self.bytes)
     }
 
-    pub fn session(&self) -> Result<Session> {
+    pub(crate) fn session(&self) -> Result<Session> {
         let env = environment()?;
         let err = |e: String| Error::Model(format!("model {}: {e}", self.path.display()));
         Session::builder(env)

@@ -56,20 +56,17 @@ impl Relations {
 
 /// Adjacency lists in compressed-row form: the neighbours of `u` are `targets[offsets[u]..offsets[u + 1]]`, ascending.
 #[derive(Debug, Clone, Default)]
-pub struct Csr {
+pub(crate) struct Csr {
     offsets: Vec<u32>,
     targets: Vec<u32>,
 }
 
 impl Csr {
-    pub fn neighbors(&self, u: u32) -> &[u32] {
+    pub(crate) fn neighbors(&self, u: u32) -> &[u32] {
         &self.targets[self.offsets[u as usize] as usize..self.offsets[u as usize + 1] as usize]
     }
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.offsets.len().saturating_sub(1)
-    }
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
     }
     fn push_row(&mut self, from: usize) {
         let row = &mut self.targets[from..];
@@ -89,9 +86,9 @@ impl Csr {
 }
 
 /// One-step upstream (`up`) and downstream (`down`) neighbours of each vector of the scene.
-pub struct StepGraph {
-    pub up: Csr,
-    pub down: Csr,
+pub(crate) struct StepGraph {
+    pub(crate) up: Csr,
+    pub(crate) down: Csr,
 }
 
 /// Where each scene lane's vectors start; scene lanes are `lanes` (map lane indices, ascending).

@@ -400,7 +400,7 @@ fn length_prefixed(buf: &[u8], at: usize) -> Option<std::ops::Range<usize>> {
 
 /// Positions of the levels below `below` among the first `n` levels of an RLE / bit-packed
 /// hybrid run of `width`-bit levels (1 or 2: lists one or two levels deep).
-pub fn levels_below(data: &[u8], width: u32, n: usize, below: u8, out: &mut Vec<u32>) -> Result<()> {
+pub(crate) fn levels_below(data: &[u8], width: u32, n: usize, below: u8, out: &mut Vec<u32>) -> Result<()> {
     if !(1..=2).contains(&width) {
         return Err(Error::data(format!("{width}-bit levels")));
     }

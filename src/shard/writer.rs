@@ -254,7 +254,7 @@ fn flat_int32_lists(column: &ArrayRef) -> Option<(&[i32], &[i32])> {
 
 /// Definition and repetition levels of non-null lists of non-null items, from their offsets:
 /// an item has `max_def`, an empty list `max_def - 1`; each list's first entry has rep 0.
-pub fn list_levels(offsets: &[i32], max_def: i16) -> (Vec<i16>, Vec<i16>) {
+pub(crate) fn list_levels(offsets: &[i32], max_def: i16) -> (Vec<i16>, Vec<i16>) {
     let (Some(&first), Some(&last)) = (offsets.first(), offsets.last()) else {
         return (Vec::new(), Vec::new());
     };
