@@ -57,13 +57,25 @@ pub struct OutputConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LabelConfig {
-    /// Speeds are smoothed over ± this many frames.
-    pub smoothing_half_window: usize,
+    /// Cleaning: a position within this of the previous observed one is a repeat, m ...
+    pub repeat_distance: f64,
+    /// ... dropped as an artefact when the object moves faster than this around it, m/s.
+    pub repeat_moving_speed: f64,
+    /// Cleaning: a frame off the line through its neighbours by an implied acceleration
+    /// above this, m/s² ...
+    pub jump_acceleration: f64,
+    /// ... and by at least this, m, is a jump (dropped). Standing objects' jitter is smaller.
+    pub jump_min_offset: f64,
+    /// Robust speed: a least-squares fit over ± this many frames (5: 1.0 s at 10 Hz).
+    pub robust_half_window: usize,
+    /// U: a cleaned track faster than this between two frames cannot be judged, m/s.
+    pub broken_speed: f64,
     /// Lane matching: nearest vector within this distance, m.
     pub lane_match_distance: f64,
     /// Lane matching: heading within this of the motion, degrees.
     pub lane_match_angle_deg: f64,
-    /// An agent moving slower than this is still for heading purposes, m/s.
+    /// An agent whose robust speed is below this is still (headings, parked, F and I need
+    /// motion), m/s.
     pub still_speed: f64,
     /// U: fewer than this many valid history frames.
     pub min_history_frames: usize,
@@ -73,10 +85,17 @@ pub struct LabelConfig {
     pub stop_speed: f64,
     /// ... for at least this long in the future, s.
     pub stop_duration: f64,
-    /// N: a lateral jump between consecutive lanes of more than this, m.
+    /// N: a move between consecutive lanes not linked along the lane graph and more than this
+    /// apart laterally (or left / right neighbours) is sideways, m ...
     pub lane_change_jump: f64,
-    /// N: lateral offset from the t = 0 lane path grows by more than this, m ...
+    /// ... a lane change when the new lane is held this long, s ...
+    pub lane_change_hold: f64,
+    /// ... and the lateral shift from the t = 0 lane path reaches this, m.
+    pub lane_change_offset: f64,
+    /// N: lateral offset from the t = 0 lane path changes by more than this, m ...
     pub nudge_offset: f64,
+    /// ... for at least this long, s ...
+    pub nudge_hold: f64,
     /// ... while the heading deviates from the lane by more than this, degrees.
     pub nudge_angle_deg: f64,
     /// D: the future minimum speed is below the t = 0 speed by at least max(this, ...) m/s ...
@@ -96,6 +115,8 @@ pub struct LabelConfig {
     pub lane_decision_distance: f64,
     /// Lane decision: heading within this of the motion there, degrees.
     pub lane_decision_angle_deg: f64,
+    /// Lane decision: a lane counts where the agent is matched to it this long in all, s.
+    pub lane_decision_hold: f64,
 }
 
 /// Scoring (SPEC §5).
@@ -139,7 +160,12 @@ impl Default for OutputConfig {
 impl Default for LabelConfig {
     fn default() -> Self {
         LabelConfig {
-            smoothing_half_window: 2,
+            repeat_distance: 0.01,
+            repeat_moving_speed: 1.0,
+            jump_acceleration: 10.0,
+            jump_min_offset: 1.0,
+            robust_half_window: 5,
+            broken_speed: 50.0,
             lane_match_distance: 2.0,
             lane_match_angle_deg: 45.0,
             still_speed: 0.5,
@@ -148,7 +174,10 @@ impl Default for LabelConfig {
             stop_speed: 0.5,
             stop_duration: 1.0,
             lane_change_jump: 2.0,
+            lane_change_hold: 1.0,
+            lane_change_offset: 1.5,
             nudge_offset: 1.0,
+            nudge_hold: 0.5,
             nudge_angle_deg: 10.0,
             decel_min_drop: 1.5,
             decel_min_ratio: 0.2,
@@ -159,6 +188,7 @@ impl Default for LabelConfig {
             follow_min_share: 0.5,
             lane_decision_distance: 2.0,
             lane_decision_angle_deg: 45.0,
+            lane_decision_hold: 0.5,
         }
     }
 }

@@ -103,13 +103,17 @@ fn label_runs_are_complete_deterministic_partitionable_and_safe() {
     }
     assert!(!broken.join("labels").join("labels-00002.parquet").exists());
 
-    // --explain: one line per agent with the quantities behind the label.
+    // --explain: per agent the cleaned quantities, the deciding rule and why each rule before
+    // it did not fire.
     let o = htkit(&["label", "--scenes", s(&scenes), "--explain", "numbered_1_to_200/1"]);
     assert_eq!(o.status.code(), Some(0));
     let text = String::from_utf8_lossy(&o.stdout);
-    assert!(text.contains("00000000-0000-0000-0000-000000070324   AGENT  D"), "{text}");
+    assert!(text.contains("#0 00000000-0000-0000-0000-000000070324 AGENT -> I (ignore)"), "{text}");
+    assert!(text.contains("1 repeated and 0 jump frames dropped"), "{text}");
+    assert!(text.contains("decelerate  v0 15.") && text.contains("=> ignore"), "{text}");
     assert!(text.contains("9610329"), "lane sequence shown: {text}");
-    assert_eq!(text.lines().filter(|l| l.contains("00000000-0000-0000-0000-0000000")).count(), 6);
+    assert_eq!(text.lines().filter(|l| l.starts_with('#')).count(), 6);
+    assert_eq!(text.lines().filter(|l| l.trim_start().starts_with("=>")).count(), 6, "one deciding rule per agent");
     let o = htkit(&["label", "--scenes", s(&scenes), "--explain", "nope/1"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("nope/1"));

@@ -92,19 +92,21 @@ fn every_agent_of_every_scene_has_a_label() {
     }
 }
 
-/// Scene 1, the AGENT: slows from 14.8 to 11.0 m/s: D (a drop of 3.7 ≥ max(1.5, 0.2 · 14.8)).
+/// Scene 1, the AGENT: the raw speeds (±2 frames) dip from 14.8 to 11.0 m/s, which the first
+/// rules read as D; but frame 39 repeats frame 38's position (0 m/s, then a 30 m/s spike) and
+/// every 1 s of the future covers 15.3–17.2 m/s: a steady car, I. Cleaning drops the repeat
+/// and the robust speed stays within 1 m/s of 15.5.
 #[test]
-fn scene_1_agent_decelerates() {
+fn scene_1_agent_is_steady_once_its_repeated_position_is_dropped() {
     let track = "00000000-0000-0000-0000-000000070324";
     let raw = raw_track("1", track);
     assert_eq!(raw.len(), 50);
-    let v0 = raw_speed(&raw, 19);
-    let vmin = (20..50).map(|f| raw_speed(&raw, f)).fold(f64::INFINITY, f64::min);
-    assert!((v0 - 14.768).abs() < 0.01 && (vmin - 11.043).abs() < 0.01, "raw v0 {v0}, vmin {vmin}");
+    assert!(raw_speed(&raw, 19) - (20..50).map(|f| raw_speed(&raw, f)).fold(f64::INFINITY, f64::min) > 3.0, "the raw dip");
+    assert!((raw[39].1 - raw[38].1).hypot(raw[39].2 - raw[38].2) < 1e-6, "frame 39 repeats frame 38");
     let l = label("1", track);
-    assert!((l.measured.speed_t0 - v0).abs() < 1e-3 && (l.measured.min_future_speed - vmin).abs() < 1e-3);
-    assert!(v0 - vmin >= 1.5f64.max(0.2 * v0));
-    assert_eq!(l.maneuver, Maneuver::Decelerate);
+    assert_eq!(l.measured.cleaned_repeated, 1);
+    assert!((l.measured.speed_t0 - 15.5).abs() < 1.0 && (l.measured.min_future_speed - 15.5).abs() < 1.0, "{:?}", l.measured);
+    assert_eq!(l.maneuver, Maneuver::Ignore);
 }
 
 /// Scene 1, OTHERS ...70303: the AV drives ahead of it, about 19.5 m, in every future frame: F.
@@ -149,18 +151,25 @@ fn scene_31_av_stands_still() {
     assert!(l.measured.stop_duration > 2.9);
 }
 
-/// Scene 5, OTHERS ...60242: moves between lane 9620048 and its right neighbour 9621140 (the
-/// map's r_neighbor_id): N.
+/// Scene 5, OTHERS ...60242: its nearest lane flips between 9620048 and its right neighbour
+/// 9621140 (the map's r_neighbor_id), which the first rules read as a lane change (N). But it
+/// drives straight south: its x stays within 0.8 m over its frames while y falls by 40 m.
+/// A flip of the nearest lane under a car that does not move sideways is not N: no lane is
+/// held for 1 s and the lateral shift stays under 1.5 m. It is I.
 #[test]
-fn scene_5_other_changes_lane() {
+fn scene_5_other_drives_straight_while_its_nearest_lane_flips() {
     let xml = std::fs::read_to_string(map_file("MIA")).unwrap();
     let way = &xml[xml.find("lane_id=\"9620048\"").unwrap()..];
     let way = &way[..way.find("</way>").unwrap()];
     assert!(way.contains("k=\"r_neighbor_id\" v=\"9621140\""));
+    let raw = raw_track("5", "00000000-0000-0000-0000-000000060242");
+    let xs: Vec<f64> = raw.iter().map(|r| r.1).collect();
+    let spread = xs.iter().cloned().fold(f64::MIN, f64::max) - xs.iter().cloned().fold(f64::MAX, f64::min);
+    assert!(spread < 0.8 && raw[0].2 - raw[raw.len() - 1].2 > 40.0, "x spread {spread}");
     let l = label("5", "00000000-0000-0000-0000-000000060242");
     assert!(l.measured.lane_sequence.windows(2).any(|w| w == [9620048, 9621140]), "{:?}", l.measured.lane_sequence);
-    assert!(l.measured.lane_change);
-    assert_eq!(l.maneuver, Maneuver::Nudge);
+    assert!(!l.measured.lane_change && l.measured.lane_change_hold < 1.0 && l.measured.lateral_shift < 1.5, "{:?}", l.measured);
+    assert_eq!(l.maneuver, Maneuver::Ignore);
 }
 
 /// Scene 2, the AGENT: 7.3 m/s, at least 6.1 m/s throughout, nobody ahead most of the time: I.
@@ -175,4 +184,68 @@ fn scene_2_agent_ignores() {
     assert!(l.measured.follow_share < 0.5);
     assert!(!l.measured.lane_change && l.measured.nudge_offset <= 1.0);
     assert_eq!(l.maneuver, Maneuver::Ignore);
+}
+
+/// One row of `labels_gold/gold.csv` (the reason, last and quoted, is not needed).
+struct Gold {
+    sequence: String,
+    agent: usize,
+    track: String,
+    class: Maneuver,
+    confidence: String,
+}
+
+fn gold() -> Vec<Gold> {
+    let path = common::av1().join("../labels_gold/gold.csv");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    assert_eq!(lines.next().map(|h| h.split(',').take(6).collect::<Vec<_>>().join(",")).as_deref(), Some("scene_id,agent_index,track_id,gold,confidence,parked"));
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.splitn(7, ',').collect();
+            Gold {
+                sequence: f[0].strip_prefix("numbered_1_to_200/").expect("gold scenes are numbered_1_to_200").to_string(),
+                agent: f[1].parse().unwrap(),
+                track: f[2].to_string(),
+                class: Maneuver::from_letter(f[3]).unwrap(),
+                confidence: f[4].to_string(),
+            }
+        })
+        .collect()
+}
+
+/// The judge (SPEC §4): the hand-checked gold labels, judged by eye from pictures of the real
+/// motion. On the high- and medium-confidence labels: agreement at least 90 %, recall at least
+/// 80 % for each of S, F and I, and every N and D label of high confidence right. Prints the
+/// confusion table (`cargo test --test label_real gold -- --nocapture`).
+#[test]
+fn labels_agree_with_the_gold_set() {
+    let gold = gold();
+    assert_eq!(gold.len(), 90);
+    let mut confusion = [[0usize; 6]; 6];
+    let mut wrong = Vec::new();
+    for g in gold.iter().filter(|g| g.confidence != "low") {
+        let (scene, labels) = &scenes()[&g.sequence];
+        assert_eq!(scene.agents[g.agent].track_id, g.track, "gold row {}/{}", g.sequence, g.agent);
+        let got = labels[g.agent].maneuver;
+        confusion[g.class as usize][got as usize] += 1;
+        if got != g.class {
+            wrong.push(format!("{}/{} ({}): gold {}, htkit {} ({})", g.sequence, g.agent, g.confidence, g.class.letter(), got.letter(), labels[g.agent].rule.name()));
+            assert!(!(g.confidence == "high" && matches!(g.class, Maneuver::Nudge | Maneuver::Decelerate)), "a high-confidence {} is wrong: {}", g.class.letter(), wrong.last().unwrap());
+        }
+    }
+    let judged: usize = confusion.iter().flatten().sum();
+    let agree: usize = (0..6).map(|c| confusion[c][c]).sum();
+    println!("gold \\ htkit  {}", Maneuver::LETTERS.join("  "));
+    for m in Maneuver::ALL {
+        println!("{:>12}  {}", m.letter(), confusion[m as usize].map(|n| format!("{n:>2}")).join(" "));
+    }
+    println!("agreement {agree}/{judged}; disagreements:\n{}", wrong.join("\n"));
+    assert_eq!(judged, 82);
+    assert!(agree as f64 >= 0.9 * judged as f64, "agreement {agree}/{judged}:\n{}", wrong.join("\n"));
+    for m in [Maneuver::Stop, Maneuver::Follow, Maneuver::Ignore] {
+        let row = confusion[m as usize];
+        let support: usize = row.iter().sum();
+        assert!(row[m as usize] as f64 >= 0.8 * support as f64, "recall of {}: {}/{support}", m.letter(), row[m as usize]);
+    }
 }

@@ -99,7 +99,8 @@ fn slowing_down_is_decelerate() {
     let s = scene(vec![me], times);
     let l = label_scene(&s, &Config::default().label);
     assert_eq!(l[0].maneuver, Maneuver::Decelerate);
-    assert!((l[0].measured.speed_t0 - 10.0).abs() < 0.1);
+    // The 1 s fit at t = 0 spans the first 0.5 s of braking.
+    assert!((l[0].measured.speed_t0 - 10.0).abs() < 0.3, "{}", l[0].measured.speed_t0);
     assert!((l[0].measured.min_future_speed - 6.0).abs() < 0.1);
 }
 
@@ -221,4 +222,90 @@ fn lane_decision_straight_along_one_lane() {
     // [0, 10], [10, 20], [20, 30] and [30, 40] (x = 30 is on its start), nothing of lane 2.
     let got: Vec<(i64, u32)> = l[0].lane_positive.iter().map(|&v| (s.vectors[v as usize].lane_id, s.vectors[v as usize].index_in_lane)).collect();
     assert_eq!(got, [(1, 9), (1, 10), (1, 11), (1, 12), (1, 13)]);
+}
+
+#[test]
+fn a_cruising_car_with_three_repeated_positions_is_ignore_not_decelerate() {
+    let times = times_regular();
+    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
+    // 10 m/s; frames 30..32 repeat frame 29 (a frozen tracker), then a catch-up spike.
+    let me = track("agent", ObjectClass::Agent, move |f| Some([10.0 * t[if (30..33).contains(&f) { 29 } else { f }], 0.0]));
+    let l = label_scene(&scene(vec![me], times), &Config::default().label);
+    assert_eq!(l[0].measured.cleaned_repeated, 3);
+    assert_eq!(l[0].maneuver, Maneuver::Ignore, "{:?}", l[0].measured);
+}
+
+#[test]
+fn a_two_metre_jump_at_t0_is_ignore_not_decelerate() {
+    let times = times_regular();
+    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
+    // 10 m/s; at t = 0 the position jumps 2 m ahead, inflating the raw start speed.
+    let me = track("agent", ObjectClass::Agent, move |f| Some([10.0 * t[f] + if f == 19 { 2.0 } else { 0.0 }, 0.0]));
+    let l = label_scene(&scene(vec![me], times), &Config::default().label);
+    assert_eq!(l[0].measured.cleaned_jumps, 1);
+    assert!((l[0].measured.speed_t0 - 10.0).abs() < 0.01, "{}", l[0].measured.speed_t0);
+    assert_eq!(l[0].maneuver, Maneuver::Ignore, "{:?}", l[0].measured);
+}
+
+#[test]
+fn a_parked_car_with_jitter_is_parked_stop() {
+    let times = times_regular();
+    let me = agent(&times, |t| [10.0 * t, 0.0]);
+    // Beside lane 2, 0.4 m of jitter about (30, 5) for all 5 s.
+    let parked = track("parked", ObjectClass::Others, |f| Some([30.0 + 0.4 * ((f * 7) % 5) as f64 / 4.0 - 0.2, 5.0 + 0.4 * ((f * 3) % 4) as f64 / 3.0 - 0.2]));
+    let l = label_scene(&scene(vec![me, parked], times), &Config::default().label);
+    assert_eq!((l[1].maneuver, l[1].rule.name(), l[1].parked()), (Maneuver::Stop, "parked", true), "{:?}", l[1].measured);
+}
+
+#[test]
+fn two_detections_alternating_two_metres_apart_are_stop() {
+    let times = times_regular();
+    let me = agent(&times, |t| [10.0 * t, 0.0]);
+    let ghost = track("ghost", ObjectClass::Others, |f| Some([if f % 2 == 0 { 40.0 } else { 42.0 }, 6.0]));
+    let l = label_scene(&scene(vec![me, ghost], times), &Config::default().label);
+    assert_eq!(l[1].maneuver, Maneuver::Stop, "{:?}", l[1].measured);
+}
+
+#[test]
+fn a_nudge_around_something_is_nudge() {
+    let times = times_regular();
+    // At 5 m/s, swerves 1.3 m left over 1 s (heading off the lane by ~15°), holds 1 s.
+    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
+    let me = track("agent", ObjectClass::Agent, move |f| {
+        let t = t[f];
+        let y = if t < 0.5 { 0.0 } else if t < 1.5 { 1.3 * (t - 0.5) } else { 1.3 };
+        Some([5.0 * t, y])
+    });
+    let l = label_scene(&scene(vec![me], times), &Config::default().label);
+    let m = &l[0].measured;
+    assert!(!m.lane_change && m.nudge_offset > 1.0 && m.nudge_angle > 10.0, "{m:?}");
+    assert_eq!((l[0].maneuver, l[0].rule.name()), (Maneuver::Nudge, "nudge"));
+}
+
+#[test]
+fn driving_straight_between_two_lanes_is_not_a_lane_change() {
+    let times = times_regular();
+    // Straight along y = 1.75, half way between lanes 1 and 2, with ±0.1 m of noise: the
+    // nearest lane flips back and forth under the car.
+    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
+    let me = track("agent", ObjectClass::Agent, move |f| Some([10.0 * t[f], 1.75 + if f % 2 == 0 { 0.1 } else { -0.1 }]));
+    let l = label_scene(&scene(vec![me], times), &Config::default().label);
+    let m = &l[0].measured;
+    assert!(m.lane_sequence.len() > 2, "the nearest lane flips: {:?}", m.lane_sequence);
+    assert!(!m.lane_change && m.nudge_offset <= 1.0, "{m:?}");
+    assert_eq!(l[0].maneuver, Maneuver::Ignore);
+}
+
+#[test]
+fn a_leader_on_another_candidate_lane_is_still_followed() {
+    let times = times_regular();
+    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
+    let t2 = t.clone();
+    // Me at y = 1.6 (nearest lane 1), the leader 20 m ahead at y = 1.9 (nearest lane 2): both
+    // lanes are candidates of both, so the leader is on my lane path.
+    let me = track("agent", ObjectClass::Agent, move |f| Some([10.0 * t[f], 1.6]));
+    let lead = track("lead", ObjectClass::Others, move |f| Some([20.0 + 10.0 * t2[f], 1.9]));
+    let l = label_scene(&scene(vec![me, lead], times), &Config::default().label);
+    assert_eq!(l[0].maneuver, Maneuver::Follow, "{:?}", l[0].measured);
+    assert_eq!(l[0].measured.leader.as_ref().map(|x| x.0.as_str()), Some("lead"));
 }

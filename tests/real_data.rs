@@ -246,7 +246,7 @@ fn shards_round_trip() {
     }
 }
 
-/// Through Arrow (scenes and model inputs) and from the pages (model inputs).
+/// Through Arrow, as scenes and as model inputs.
 #[test]
 fn an_edge_outside_the_scene_is_refused_when_read() {
     let d = data();
@@ -259,21 +259,14 @@ fn an_edge_outside_the_scene_is_refused_when_read() {
     let err = htkit::shard::reader::batch_to_scenes(&batch).unwrap_err().to_string();
     assert!(err.contains(&format!("overlap edge (0, {}) outside 0..{v}", v + 5)), "{err}");
 
-    let path = common::temp_dir("edge_refused").join("s.parquet");
-    write_scene_shard(&path, std::slice::from_ref(&scene));
-    let mut pages = htkit::shard::pages::LanePages::open(&path).unwrap().expect("htkit's own layout");
-    let b = htkit::shard::reader::stream_batches(&path, 16, Some(htkit::shard::reader::EVAL_INPUT_COLUMNS_BUT_LANES)).unwrap().next().unwrap().unwrap();
-    let err = htkit::shard::reader::lane_inputs_from_pages(&b, pages.next_rows(1).unwrap()).unwrap_err().to_string();
-    assert!(err.contains(&scene.scene_id) && err.contains(&format!("overlap names vector {}, outside 0..{v}", v + 5)), "{err}");
 }
 
-/// Eval reads the lane columns straight from the pages when they are laid out as htkit writes
-/// them or in the other plain forms (v2 pages, PLAIN, byte-stream-split floats, many pages per
-/// chunk), and through Arrow otherwise; both give the same model inputs.
+/// Eval's model inputs are the same whatever layout another tool rewrote a shard in (v2 pages,
+/// PLAIN, byte-stream-split floats, tiny pages, dictionary, delta, nullable columns), read in
+/// batches that straddle the row groups.
 #[test]
-fn lane_columns_read_from_the_pages_equal_arrow_in_every_layout() {
-    use htkit::shard::pages::LanePages;
-    use htkit::shard::reader::{EVAL_INPUT_COLUMNS, EVAL_INPUT_COLUMNS_BUT_LANES, batch_to_lane_inputs, lane_inputs_from_pages, stream_batches};
+fn model_inputs_are_the_same_in_every_layout() {
+    use htkit::shard::reader::{EVAL_INPUT_COLUMNS, batch_to_lane_inputs, stream_batches};
     use parquet::basic::{Compression, Encoding};
     use parquet::file::properties::{WriterProperties, WriterVersion};
     let d = data();
@@ -329,37 +322,12 @@ fn lane_columns_read_from_the_pages_equal_arrow_in_every_layout() {
     let nullable_batch = arrow_array::RecordBatch::try_new(std::sync::Arc::new(arrow_schema::Schema::new(fields)), batch.columns().to_vec()).unwrap();
     let nullable = rewrite_batch("nullable.parquet", &nullable_batch, base().build());
 
-    let pages_of = |path: &std::path::Path, column: &str| {
-        let r = parquet::file::reader::SerializedFileReader::new(std::fs::File::open(path).unwrap()).unwrap();
-        let g = parquet::file::reader::FileReader::get_row_group(&r, 0).unwrap();
-        let leaf = (0..g.num_columns()).find(|&i| g.metadata().column(i).column_path().string() == column).unwrap();
-        g.get_column_page_reader(leaf).unwrap().count()
-    };
-    // Many pages per chunk (parquet-rs ends them at row ends: the unit tests of
-    // htkit::shard::pages cover rows that go on across pages).
-    for column in ["overlap.list.item", "vector_features.list.item.list.item"] {
-        assert!(pages_of(&v1_split, column) >= 13, "{column}: {} pages", pages_of(&v1_split, column));
-        assert!(pages_of(&v2_plain, column) >= 13, "{column}: {} pages", pages_of(&v2_plain, column));
-    }
-
-    for (path, direct) in [(&htkit_path, true), (&v2_plain, true), (&v1_split, true), (&dictionary, false), (&delta, false), (&float_dictionary, false), (&nullable, false)] {
-        let mut pages = LanePages::open(path).unwrap();
-        assert_eq!(pages.is_some(), direct, "{}", path.display());
-        let columns = if direct { EVAL_INPUT_COLUMNS_BUT_LANES } else { EVAL_INPUT_COLUMNS };
+    for path in [&htkit_path, &v2_plain, &v1_split, &dictionary, &delta, &float_dictionary, &nullable] {
         let mut got = Vec::new();
         // Batches of 7 rows: they straddle the row groups of 13 and 16.
-        for b in stream_batches(path, 7, Some(columns)).unwrap() {
-            let b = b.unwrap();
-            match &mut pages {
-                Some(p) => got.extend(lane_inputs_from_pages(&b, p.next_rows(b.num_rows()).unwrap()).unwrap()),
-                None => got.extend(batch_to_lane_inputs(&b).unwrap()),
-            }
+        for b in stream_batches(path, 7, Some(EVAL_INPUT_COLUMNS)).unwrap() {
+            got.extend(batch_to_lane_inputs(&b.unwrap()).unwrap());
         }
         assert!(got == want, "{}", path.display());
-        if let Some(p) = &mut pages {
-            assert!(p.next_rows(1).unwrap_err().to_string().contains("more rows asked for than the file has"));
-        }
     }
-    assert_eq!(&EVAL_INPUT_COLUMNS[EVAL_INPUT_COLUMNS_BUT_LANES.len()..][..2], ["vector_position", "vector_features"]);
-    assert_eq!(&EVAL_INPUT_COLUMNS[EVAL_INPUT_COLUMNS_BUT_LANES.len() + 2..], htkit::scene::RELATION_NAMES);
 }

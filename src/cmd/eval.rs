@@ -9,14 +9,16 @@ decision precision/recall/F1/accuracy and case-level recall (at eval.lane_thresh
 
 Usage:
     htkit eval --scenes <dir> [--labels <dir>] --model <model.onnx|cv|cyra> [--model ...]
-               [--agents target|all] [--out report/] [--threads N] [--config htkit.toml]
+               [--agents target|all] [--skip-parked] [--out report/] [--threads N] [--config htkit.toml]
                [--noise po=0.05] [--sweep po=0.01,0.03 --sweep pn=0.01,0.03] [--seed 7]
     htkit eval --predictions preds.parquet [--scenes <dir>] [--out report/]
 
 --model may be given several times: the models are scored side by side. `cv` (constant
 velocity, 6 speed-scaled modes) and `cyra` (constant yaw rate and acceleration) are built in.
 --labels defaults to <scenes>/labels. --agents target scores the AGENT; all scores every agent
-with a full future. The ONNX Runtime library is found in the repository's .venv, or where
+with a full future. --skip-parked leaves parked agents (S, still over the whole 5 s: the
+paper's S is a stop forced by others) out of the decision and lane metrics and says how many.
+The ONNX Runtime library is found in the repository's .venv, or where
 python3 imports onnxruntime from, or at ORT_DYLIB_PATH.
 
 Writes <out>/report.json (every figure, the config, model hashes, data manifest hashes),
@@ -55,6 +57,9 @@ pub struct Args {
     /// Noise levels to sweep, e.g. po=0.01,0.03,0.05,0.08 (repeatable)
     #[arg(long)]
     pub sweep: Vec<String>,
+    /// Leave parked agents (label flag: still over the whole 5 s) out of the decision and lane metrics
+    #[arg(long)]
+    pub skip_parked: bool,
     /// Seed of the noise generator
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
@@ -83,6 +88,7 @@ pub fn run(args: &Args) -> Result<i32> {
         noise: args.noise,
         sweep: args.sweep.clone(),
         seed: args.seed,
+        skip_parked: args.skip_parked,
         out: args.out.clone(),
         threads: args.threads,
         quiet: args.quiet,

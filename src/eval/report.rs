@@ -15,6 +15,8 @@ pub struct RunResult {
     pub scenes: usize,
     pub trajectory: TrajectoryMetrics,
     pub left_out_partial_future: u64,
+    /// Parked agents left out of the decision and lane metrics (`--skip-parked`).
+    pub left_out_parked: u64,
     pub decision: Option<DecisionMetrics>,
     pub lane: Option<LaneMetrics>,
     pub corrupted_frames: u64,
@@ -73,12 +75,13 @@ pub fn markdown(results: &[RunResult], header: &str, cfg: &EvalConfig) -> String
             let y = &d.yield_class;
             s.push_str(&format!("| {} | yield (S∪N∪D) | {} | {} | {} | {} |\n", r.model, f(y.precision), f(y.recall), f(y.f1), y.support));
             s.push_str(&format!(
-                "| {} | accuracy {} · macro F1 {} · {} agents ({} U left out) | | | | |\n",
+                "| {} | accuracy {} · macro F1 {} · {} agents ({} U left out{}) | | | | |\n",
                 r.model,
                 f(d.accuracy),
                 f(d.macro_f1),
                 d.agents,
-                d.left_out_unknown
+                d.left_out_unknown,
+                if r.left_out_parked > 0 { format!(", {} parked left out", r.left_out_parked) } else { String::new() }
             ));
         }
         s.push_str(&format!("\nConfusion matrices (rows true {judged}, columns predicted {all}):\n\n"));

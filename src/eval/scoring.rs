@@ -44,6 +44,8 @@ pub struct RunSpec<'a> {
     pub noise: Option<Noise>,
     pub seed: u64,
     pub agents: AgentSelection,
+    /// Leave parked agents (label flag) out of the decision and lane metrics.
+    pub skip_parked: bool,
     pub cfg: &'a EvalConfig,
 }
 
@@ -100,7 +102,11 @@ pub fn score_scene(
     };
     for a in selected {
         let agent = &scene.agents[a];
-        let label = label_of(labels, a, agent);
+        let mut label = label_of(labels, a, agent);
+        if spec.skip_parked && label.is_some_and(|l| l.parked()) {
+            out.parked_left_out += 1;
+            label = None;
+        }
         let predicted = pred.maneuver(a).map(predicted_class);
         if let (Some(l), Some(p)) = (label, predicted) {
             out.decisions.push((l.maneuver.code() as usize, p.code() as usize));
@@ -138,6 +144,8 @@ pub struct RunAcc {
     pub lanes: LaneCounter,
     /// Selected agents left out for a partial future.
     pub partial: u64,
+    /// Parked agents left out of the decision metrics (`--skip-parked`).
+    pub parked_left_out: u64,
     pub corrupted: u64,
     pub observed: u64,
     /// Seconds spent in the model.
@@ -151,6 +159,7 @@ impl RunAcc {
         self.decisions.extend(o.decisions);
         self.lanes.merge(&o.lanes);
         self.partial += o.partial;
+        self.parked_left_out += o.parked_left_out;
         self.corrupted += o.corrupted;
         self.observed += o.observed;
         self.inference += o.inference;
@@ -167,6 +176,7 @@ impl RunAcc {
             scenes: self.scenes,
             trajectory: trajectory_metrics(&scores),
             left_out_partial_future: self.partial,
+            left_out_parked: self.parked_left_out,
             decision: (!self.decisions.is_empty()).then(|| decision_metrics(&self.decisions)),
             lane: Some(self.lanes.metrics()).filter(|l| l.pairs > 0),
             corrupted_frames: self.corrupted,

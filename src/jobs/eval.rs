@@ -20,10 +20,8 @@ use crate::predict::contract::HORIZON;
 use crate::predict::{LaneInput, ModelSpec, Predictor};
 use crate::scene::Scene;
 use crate::shard::labels::read_labels;
-use crate::shard::pages::LanePages;
 use crate::shard::reader::{
-    DECODE_BATCH_ROWS, EVAL_INPUT_COLUMNS, EVAL_INPUT_COLUMNS_BUT_LANES, batch_to_lane_inputs, batch_to_scenes, label_name, lane_inputs_from_pages,
-    scene_shards, stream_batches,
+    DECODE_BATCH_ROWS, EVAL_INPUT_COLUMNS, batch_to_lane_inputs, batch_to_scenes, label_name, scene_shards, stream_batches,
 };
 use crate::shard::schema::{EVAL_AGENT_SCHEMA_VERSION, eval_agent_schema};
 use crate::shard::writer::{ParquetSink, writer_properties};
@@ -43,6 +41,8 @@ pub struct EvalJob {
     /// `--sweep` values, e.g. `po=0.01,0.03`.
     pub sweep: Vec<String>,
     pub seed: u64,
+    /// Leave parked agents out of the decision and lane metrics.
+    pub skip_parked: bool,
     pub out: PathBuf,
     pub threads: usize,
     pub quiet: bool,
@@ -120,22 +120,14 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
             }
             let labels = if has_labels { labels_by_scene(&labels_dir.join(label_name(file)))? } else { HashMap::new() };
             let mut accs: Vec<RunAcc> = (0..runs.len()).map(|_| RunAcc::default()).collect();
-            // The lane columns straight from their pages when they are laid out as htkit
-            // writes them (they are most of the decoding time), else through Arrow with the
-            // other columns.
-            let mut lane_pages = LanePages::open(&path).in_file(&path)?;
-            let columns = if lane_pages.is_some() { EVAL_INPUT_COLUMNS_BUT_LANES } else { EVAL_INPUT_COLUMNS };
-            for b in stream_batches(&path, DECODE_BATCH_ROWS, Some(columns)).in_file(&path)? {
+            // The lane columns straight into model inputs, the rest into scenes without lanes.
+            for b in stream_batches(&path, DECODE_BATCH_ROWS, Some(EVAL_INPUT_COLUMNS)).in_file(&path)? {
                 let b = b.in_file(&path)?;
-                let lanes = match &mut lane_pages {
-                    Some(pages) => pages.next_rows(b.num_rows()).and_then(|rows| lane_inputs_from_pages(&b, rows)),
-                    None => batch_to_lane_inputs(&b),
-                };
-                let decoded = lanes.and_then(|l| Ok(batch_to_scenes(&b)?.into_iter().zip(l).collect::<Vec<_>>()));
+                let decoded = batch_to_lane_inputs(&b).and_then(|l| Ok(batch_to_scenes(&b)?.into_iter().zip(l).collect::<Vec<_>>()));
                 let scenes: Vec<(Scene, LaneInput)> = decoded.in_file(&path)?;
                 for (r, &(m, level)) in runs.iter().enumerate() {
                     let model = &models[m];
-                    let spec = RunSpec { run: r, noise: level, seed: args.seed, agents: args.agents, cfg };
+                    let spec = RunSpec { run: r, noise: level, seed: args.seed, agents: args.agents, skip_parked: args.skip_parked, cfg };
                     let evals: Vec<Result<RunAcc>> = scenes
                         .par_iter()
                         .map(|(s, lanes)| {
@@ -182,6 +174,7 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     let config = serde_json::json!({
         "agents": args.agents_arg(),
         "seed": args.seed,
+        "skip_parked": args.skip_parked,
         "threads": threads,
         "levels": levels.iter().map(|l| l.map_or("clean".to_string(), |n| n.label())).collect::<Vec<_>>(),
         "miss_threshold_m": cfg.miss_threshold,

@@ -2,6 +2,7 @@
 //! (SPEC §4), one label shard per scene shard, resumable and partitionable; and `--explain`.
 
 use rayon::prelude::*;
+use std::fmt::Write as _;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -47,6 +48,9 @@ pub struct LabelStats {
     pub agents: usize,
     /// Agents per class, S N D F I U.
     pub classes: BTreeMap<String, usize>,
+    /// Parked agents (S, still over the whole 5 s), counted apart too.
+    #[serde(default)]
+    pub parked: usize,
     pub lane_positive: u64,
     pub lane_negative: u64,
 }
@@ -57,6 +61,7 @@ impl LabelStats {
         for r in rows {
             self.agents += 1;
             *self.classes.entry(r.label.maneuver.letter().to_string()).or_insert(0) += 1;
+            self.parked += r.label.parked() as usize;
             if r.label.maneuver != Maneuver::Unknown {
                 self.lane_positive += r.label.lane_positive.len() as u64;
                 self.lane_negative += (r.num_vectors - r.label.lane_positive.len()) as u64;
@@ -70,6 +75,7 @@ impl LabelStats {
         for (k, v) in &o.classes {
             *self.classes.entry(k.clone()).or_insert(0) += v;
         }
+        self.parked += o.parked;
         self.lane_positive += o.lane_positive;
         self.lane_negative += o.lane_negative;
     }
@@ -85,13 +91,16 @@ impl LabelStats {
         let share = |a: usize, b: usize| if b == 0 { 0.0 } else { a as f64 / b as f64 };
         ClassReport {
             agents: self.agents,
+            class_shares_of_judged: Maneuver::JUDGED.iter().map(|m| (m.letter(), share(self.count(*m), judged))).collect(),
             classes: Maneuver::ALL.iter().map(|m| (m.letter(), self.count(*m))).collect(),
             lane_pairs_negative: self.lane_negative,
             lane_pairs_positive: self.lane_positive,
             negatives_per_positive: if self.lane_positive == 0 { 0.0 } else { self.lane_negative as f64 / self.lane_positive as f64 },
+            parked: self.parked,
             scenes: self.scenes,
             unknown_share: share(self.count(Maneuver::Unknown), self.agents),
             yield_share_of_judged: share(yields, judged),
+            yield_share_of_judged_without_parked: share(yields - self.parked, judged - self.parked),
         }
     }
 }
@@ -101,16 +110,22 @@ impl LabelStats {
 #[derive(Debug, Clone, Serialize)]
 pub struct ClassReport {
     pub agents: usize,
+    /// Share of each judged class (S N D F I) among the judged (not U) agents.
+    pub class_shares_of_judged: BTreeMap<&'static str, f64>,
     /// Agents per class letter.
     pub classes: BTreeMap<&'static str, usize>,
     pub lane_pairs_negative: u64,
     pub lane_pairs_positive: u64,
     pub negatives_per_positive: f64,
+    /// Parked agents (S, flagged): still over the whole 5 s.
+    pub parked: usize,
     pub scenes: usize,
     /// Share of U among all agents.
     pub unknown_share: f64,
     /// Share of S, N and D among the judged (not U) agents.
     pub yield_share_of_judged: f64,
+    /// The same with parked agents left out of both counts.
+    pub yield_share_of_judged_without_parked: f64,
 }
 
 /// `summary.json` of a label run (keys in alphabetical order, as written).
@@ -349,21 +364,25 @@ fn print_stats(name: &str, s: &LabelStats) {
     let r = s.report();
     let classes: Vec<String> = Maneuver::ALL.iter().map(|m| format!("{} {}", m.letter(), s.count(*m))).collect();
     eprintln!(
-        "{name:>4}: {} scenes, {} agents: {}; yield {:.1}% of judged, U {:.1}%; lane pairs 1:{:.0} positive:negative",
+        "{name:>4}: {} scenes, {} agents: {} (S includes {} parked); yield {:.1}% of judged ({:.1}% without parked), U {:.1}%; lane pairs 1:{:.0} positive:negative",
         s.scenes,
         s.agents,
         classes.join(", "),
+        s.parked,
         100.0 * r.yield_share_of_judged,
+        100.0 * r.yield_share_of_judged_without_parked,
         100.0 * r.unknown_share,
         r.negatives_per_positive,
     );
 }
 
-/// `--explain`: prints, for each agent of one scene, the quantities behind its label.
+/// `--explain`: prints, for each agent of one scene, the cleaned quantities behind its label,
+/// the rule that decided it and why each rule of higher priority did not.
 pub fn explain(scenes: &Path, scene_id: &str, cfg: &Config) -> Result<i32> {
     let scene = find_scene(scenes, scene_id)?;
     let rows = label_rows(&scene, cfg);
-    println!(
+    let mut out = String::new();
+    writeln!(out, 
         "scene {} ({}), {} agents, {} lane vectors, timestamps {:.2}..{:.2} s",
         scene.scene_id,
         scene.city,
@@ -371,45 +390,45 @@ pub fn explain(scenes: &Path, scene_id: &str, cfg: &Config) -> Result<i32> {
         scene.vectors.len(),
         scene.timestamps.first().copied().unwrap_or(0.0),
         scene.timestamps.last().copied().unwrap_or(0.0)
-    );
-    println!(
-        "{:>3} {:<38} {:<6} {:<2} {:>5} {:>5} {:>6} {:>5} {:>6} {:>6}  {:<28} {:>5}  lanes",
-        "#", "track", "class", "", "hist", "fut", "v0", "vmin", "stop_s", "nudge", "leader #agent (gap m, share)", "pos"
-    );
+    ).ok();
     for r in &rows {
         let m = &r.label.measured;
         let leader = match &m.leader {
             Some((id, gap)) => {
                 let j = scene.agents.iter().position(|a| &a.track_id == id).map_or("?".to_string(), |j| j.to_string());
-                format!("#{j} ({gap:.1}, {:.2})", m.follow_share)
+                format!("#{j} at {gap:.1} m")
             }
-            None => format!("- (share {:.2})", m.follow_share),
+            None => "none".to_string(),
         };
         let lanes: Vec<String> = m.lane_sequence.iter().map(|l| l.to_string()).collect();
-        println!(
-            "{:>3} {:<38} {:<6} {:<2} {:>5} {:>5} {:>6.2} {:>5.2} {:>6.2} {:>6.2}  {:<28} {:>5}  {}{}",
+        writeln!(out, 
+            "\n#{} {} {} -> {} ({}){}",
             r.label.agent_index,
             r.label.track_id,
             scene.agents[r.label.agent_index].class.name(),
             r.label.maneuver.letter(),
-            m.valid_history,
-            m.valid_future,
-            m.speed_t0,
-            m.min_future_speed,
-            m.stop_duration,
-            m.nudge_offset,
-            leader,
-            r.label.lane_positive.len(),
-            lanes.join(" → "),
-            if m.lane_change { "  (lane change)" } else { "" }
-        );
+            r.label.rule.name(),
+            if r.label.parked() { ", parked" } else { "" }
+        ).ok();
+        writeln!(out, 
+            "   cleaned: {} history + {} future frames kept, {} repeated and {} jump frames dropped; robust v0 {:.2}, min future {:.2} m/s",
+            m.valid_history, m.valid_future, m.cleaned_repeated, m.cleaned_jumps, m.speed_t0, m.min_future_speed
+        ).ok();
+        writeln!(out, 
+            "   lanes: {}; leader {leader} (share {:.2}); {} lane-decision positives",
+            if lanes.is_empty() { "none matched".to_string() } else { lanes.join(" → ") },
+            m.follow_share,
+            r.label.lane_positive.len()
+        ).ok();
+        for line in crate::label::reasons(m, &cfg.label) {
+            writeln!(out, "   {line}").ok();
+        }
     }
-    let l = &cfg.label;
-    println!(
-        "rules: U if hist < {} or fut < {}; S stop ≥ {} s below {} m/s; N lane change or nudge > {} m at > {}°; D v0 − vmin ≥ max({}, {}·v0); F leader share ≥ {}; else I",
-        l.min_history_frames, l.min_future_frames, l.stop_duration, l.stop_speed, l.nudge_offset, l.nudge_angle_deg,
-        l.decel_min_drop, l.decel_min_ratio, l.follow_min_share
-    );
+    // A reader that stops early (`| head`) is not an error.
+    match std::io::Write::write_all(&mut std::io::stdout().lock(), out.as_bytes()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => return Err(Error::io("write", Path::new("<stdout>"), e)),
+        _ => {}
+    }
     Ok(0)
 }
 

@@ -1,5 +1,10 @@
-//! Speeds and motion headings from positions and the real timestamps (SPEC §4).
+//! Cleaned tracks, robust speeds and motion headings from positions and the real timestamps
+//! (SPEC §4). Every rule of the labeller works on these, never on raw positions: Argoverse 1
+//! tracks carry tracker artefacts (repeated positions of a moving object, single-frame jumps,
+//! frozen track ends, the jitter of standing objects) that raw speeds read as stops, slow-downs
+//! and lane changes.
 
+use crate::config::LabelConfig;
 use crate::scene::{Agent, Scene};
 use crate::sequence::{FRAMES, HIST};
 
@@ -35,27 +40,210 @@ impl Trajectory {
     }
 }
 
-/// Smoothed velocity at each observed frame: the displacement between the first and last
-/// observed frames within ±`half` frames, over their real time difference. None where the frame
-/// is not observed or the window holds a single observation.
-pub fn velocities(t: &Trajectory, half: usize) -> [Option<[f64; 2]>; FRAMES] {
-    let mut out = [None; FRAMES];
-    for f in 0..FRAMES {
-        if !t.valid[f] {
+/// What cleaning did to a track.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Cleaning {
+    /// Frames dropped as a repeated position of a moving object.
+    pub repeated: usize,
+    /// Frames dropped as a physically impossible jump.
+    pub jumps: usize,
+}
+
+/// The thresholds of cleaning and of the robust speed (from the `[label]` config).
+#[derive(Debug, Clone, Copy)]
+pub struct CleanRule {
+    /// A position within this of the previous observed one is a repeat, m.
+    pub repeat_distance: f64,
+    /// ... dropped when the object moves faster than this around it, m/s.
+    pub repeat_moving_speed: f64,
+    /// A frame off the line through its neighbours by an implied acceleration above this, m/s²,
+    pub jump_acceleration: f64,
+    /// ... and by at least this, m, is a jump.
+    pub jump_min_offset: f64,
+    /// Half window of the robust speed's local fit, frames.
+    pub half_window: usize,
+}
+
+impl CleanRule {
+    pub fn of(cfg: &LabelConfig) -> CleanRule {
+        CleanRule {
+            repeat_distance: cfg.repeat_distance,
+            repeat_moving_speed: cfg.repeat_moving_speed,
+            jump_acceleration: cfg.jump_acceleration,
+            jump_min_offset: cfg.jump_min_offset,
+            half_window: cfg.robust_half_window,
+        }
+    }
+}
+
+/// The track without its artefacts: repeated positions of a moving object, then jumps, marked
+/// missing (see [`drop_repeats`] and [`drop_jumps`]).
+pub fn clean(t: &Trajectory, rule: &CleanRule) -> (Trajectory, Cleaning) {
+    let mut out = t.clone();
+    let repeated = drop_repeats(&mut out, rule);
+    let jumps = drop_jumps(&mut out, rule);
+    (out, Cleaning { repeated, jumps })
+}
+
+fn observed(t: &Trajectory) -> impl Iterator<Item = usize> + '_ {
+    (0..FRAMES).filter(|&f| t.valid[f])
+}
+
+/// Repeated positions: a frame whose position is within `repeat_distance` of the previous
+/// observed frame's is missing when the object moves faster than `repeat_moving_speed` around
+/// it — measured over ±`half_window` frames between the first and last frames that are not
+/// repeats. A standing object's repeats are kept: it really stands. Returns how many.
+pub fn drop_repeats(t: &mut Trajectory, rule: &CleanRule) -> usize {
+    let frames: Vec<usize> = observed(t).collect();
+    let mut repeat = [false; FRAMES];
+    for w in frames.windows(2) {
+        repeat[w[1]] = crate::util::geometry::dist(t.pos[w[0]], t.pos[w[1]]) < rule.repeat_distance;
+    }
+    let mut dropped = 0;
+    for &f in &frames {
+        if !repeat[f] {
             continue;
         }
-        let lo = f.saturating_sub(half);
-        let hi = (f + half).min(FRAMES - 1);
-        let a = (lo..=hi).find(|&k| t.valid[k]);
-        let b = (lo..=hi).rev().find(|&k| t.valid[k]);
-        if let (Some(a), Some(b)) = (a, b) {
-            let dt = t.time[b] - t.time[a];
-            if b > a && dt > 0.0 {
-                out[f] = Some([(t.pos[b][0] - t.pos[a][0]) / dt, (t.pos[b][1] - t.pos[a][1]) / dt]);
+        let lo = f.saturating_sub(rule.half_window);
+        let hi = (f + rule.half_window).min(FRAMES - 1);
+        let anchors = || (lo..=hi).filter(|&k| t.valid[k] && !repeat[k]);
+        let (Some(a), Some(b)) = (anchors().next(), anchors().last()) else { continue };
+        let dt = t.time[b] - t.time[a];
+        if b > a && dt > 0.0 && crate::util::geometry::dist(t.pos[a], t.pos[b]) / dt > rule.repeat_moving_speed {
+            t.valid[f] = false;
+            dropped += 1;
+        }
+    }
+    dropped
+}
+
+/// The acceleration implied by frame `f` leaving the line through two other observed frames
+/// `a` and `b` (interpolated between them, or extrapolated when both lie on one side), and its
+/// distance from that line: a point d off a path through a and b implies an acceleration of
+/// about 2·d / (|t_f − t_a| · |t_f − t_b|).
+fn implied_acceleration(t: &Trajectory, f: usize, a: usize, b: usize) -> Option<(f64, f64)> {
+    let (ta, tb, tf) = (t.time[a], t.time[b], t.time[f]);
+    if !(tb != ta) {
+        return None;
+    }
+    let s = (tf - ta) / (tb - ta);
+    let line = [t.pos[a][0] + s * (t.pos[b][0] - t.pos[a][0]), t.pos[a][1] + s * (t.pos[b][1] - t.pos[a][1])];
+    let d = crate::util::geometry::dist(t.pos[f], line);
+    let span = (tf - ta).abs() * (tf - tb).abs();
+    (span > 0.0).then(|| (2.0 * d / span, d))
+}
+
+/// Jumps: among the frames where the object moves (robust speed at least
+/// `repeat_moving_speed`), the observed frame that leaves the line through its neighbours
+/// (through the next two, or the previous two, at a track's ends) by the largest implied
+/// acceleration is missing while that acceleration exceeds `jump_acceleration` and the
+/// distance `jump_min_offset`; repeated until none does. A standing object's jitter stays, even
+/// two detections alternating metres apart: the fits over 1 s and over a stop average it out.
+/// Returns how many were dropped.
+pub fn drop_jumps(t: &mut Trajectory, rule: &CleanRule) -> usize {
+    let moving: Vec<bool> = robust_velocities(t, rule.half_window).iter().map(|v| speed(*v).is_some_and(|s| s >= rule.repeat_moving_speed)).collect();
+    let mut dropped = 0;
+    loop {
+        let frames: Vec<usize> = observed(t).collect();
+        if frames.len() < 4 {
+            return dropped;
+        }
+        let mut worst: Option<(f64, usize)> = None;
+        for (i, &f) in frames.iter().enumerate() {
+            if !moving[f] {
+                continue;
             }
+            let (a, b) = match i {
+                0 => (frames[1], frames[2]),
+                _ if i + 1 == frames.len() => (frames[i - 2], frames[i - 1]),
+                _ => (frames[i - 1], frames[i + 1]),
+            };
+            let Some((acc, d)) = implied_acceleration(t, f, a, b) else { continue };
+            if acc > rule.jump_acceleration && d >= rule.jump_min_offset && worst.is_none_or(|w| acc > w.0) {
+                worst = Some((acc, f));
+            }
+        }
+        let Some((_, f)) = worst else { return dropped };
+        t.valid[f] = false;
+        dropped += 1;
+    }
+}
+
+/// Robust velocity at each observed frame: the slope of a least-squares line through the
+/// observed positions within ±`half` frames against their real timestamps, one-sided at the
+/// ends of the track (the last frame's fit uses the `half` frames before it, so a slow-down to
+/// the track's end is seen). None where the window holds a single observation.
+pub fn robust_velocities(t: &Trajectory, half: usize) -> [Option<[f64; 2]>; FRAMES] {
+    fitted_velocities(t, half, false)
+}
+
+/// The same fits with windows that keep their full length near the ends of the track (lying
+/// on one side): steadier there, for the parked test, where a standing object's jitter must
+/// not read as motion in a half-length window.
+pub fn full_window_velocities(t: &Trajectory, half: usize) -> [Option<[f64; 2]>; FRAMES] {
+    fitted_velocities(t, half, true)
+}
+
+/// The robust velocity at frame `f` whether or not `f` itself is observed: the fit over the
+/// observed frames within ±`half` (None outside the observed span of the track).
+pub fn velocity_at(t: &Trajectory, f: usize, half: usize) -> Option<[f64; 2]> {
+    let (first, last) = ((0..FRAMES).find(|&k| t.valid[k])?, (0..FRAMES).rev().find(|&k| t.valid[k])?);
+    if f < first || f > last {
+        return None;
+    }
+    fit_window(t, f, half, false)
+}
+
+fn fitted_velocities(t: &Trajectory, half: usize, keep_length: bool) -> [Option<[f64; 2]>; FRAMES] {
+    let mut out = [None; FRAMES];
+    for f in 0..FRAMES {
+        if t.valid[f] {
+            out[f] = fit_window(t, f, half, keep_length);
         }
     }
     out
+}
+
+/// The least-squares velocity of the observed frames in the window around `f`.
+fn fit_window(t: &Trajectory, f: usize, half: usize, keep_length: bool) -> Option<[f64; 2]> {
+    let (first, last) = ((0..FRAMES).find(|&k| t.valid[k])?, (0..FRAMES).rev().find(|&k| t.valid[k])?);
+    let (mut lo, mut hi) = (f.saturating_sub(half).max(first), (f + half).min(last));
+    if keep_length && f < first + half {
+        hi = (first + 2 * half).min(last);
+    }
+    if keep_length && f + half > last {
+        lo = last.saturating_sub(2 * half).max(first);
+    }
+    let used = |k: usize| t.valid[k];
+    let (mut n, mut st, mut sx, mut sy) = (0.0, 0.0, 0.0, 0.0);
+    for k in (lo..=hi).filter(|&k| used(k)) {
+        n += 1.0;
+        st += t.time[k];
+        sx += t.pos[k][0];
+        sy += t.pos[k][1];
+    }
+    if n < 2.0 {
+        return None;
+    }
+    let (mt, mx, my) = (st / n, sx / n, sy / n);
+    let (mut stt, mut stx, mut sty) = (0.0, 0.0, 0.0);
+    for k in (lo..=hi).filter(|&k| used(k)) {
+        let dt = t.time[k] - mt;
+        stt += dt * dt;
+        stx += dt * (t.pos[k][0] - mx);
+        sty += dt * (t.pos[k][1] - my);
+    }
+    (stt > 0.0).then(|| [stx / stt, sty / stt])
+}
+
+/// The largest speed between two consecutive observed frames, m/s: a cleaned track above
+/// `broken_speed` cannot be judged (U).
+pub fn max_step_speed(t: &Trajectory) -> f64 {
+    let frames: Vec<usize> = observed(t).collect();
+    frames
+        .windows(2)
+        .map(|w| crate::util::geometry::dist(t.pos[w[0]], t.pos[w[1]]) / (t.time[w[1]] - t.time[w[0]]).max(1e-6))
+        .fold(0.0, f64::max)
 }
 
 pub fn speed(v: Option<[f64; 2]>) -> Option<f64> {
@@ -81,24 +269,60 @@ pub fn headings(vel: &[Option<[f64; 2]>; FRAMES], valid: &[bool; FRAMES], still_
     out
 }
 
-/// Duration of the longest run of consecutive observed future frames slower than `below`,
-/// each frame standing for half the interval to each neighbour (10 frames at 0.1 s = 1.0 s).
-pub fn longest_stop(t: &Trajectory, vel: &[Option<[f64; 2]>; FRAMES], below: f64) -> f64 {
-    let n = t.time.iter().take_while(|x| !x.is_nan()).count();
-    let span = |f: usize| {
-        let back = if f > 0 { (t.time[f] - t.time[f - 1]) / 2.0 } else { 0.0 };
-        let fwd = if f + 1 < n { (t.time[f + 1] - t.time[f]) / 2.0 } else { back };
-        let back = if f > 0 { back } else { fwd };
-        back + fwd
+/// The time a frame stands for: half the interval to each neighbour (10 frames at 0.1 s =
+/// 1.0 s); `n` frames exist.
+pub fn frame_span(time: &[f64; FRAMES], n: usize, f: usize) -> f64 {
+    let back = if f > 0 { (time[f] - time[f - 1]) / 2.0 } else { 0.0 };
+    let fwd = if f + 1 < n { (time[f + 1] - time[f]) / 2.0 } else { back };
+    let back = if f > 0 { back } else { fwd };
+    back + fwd
+}
+
+/// The longest stop in the future, s: the longest stretch of observed future frames over which
+/// the object's speed, fitted by least squares to all the stretch's positions against their
+/// real timestamps, is below `below` — from the start of its first frame to the end of its
+/// last, each frame standing for [`frame_span`]. The fit forgives a stretch's first or last
+/// frame or two of slow motion (a stop of 2.0 s after 10 m/s reads 2.2 s). Over a whole
+/// stretch, a standing object's jitter and a few dropped frames average out; a moving object
+/// never fits a slow line for long.
+pub fn longest_stop(t: &Trajectory, below: f64) -> f64 {
+    let n = t.time.iter().take_while(|x| !x.is_nan()).count().min(FRAMES);
+    let frames: Vec<usize> = (HIST..n).filter(|&f| t.valid[f]).collect();
+    // Prefix sums of t, x, y, t², t·x, t·y (times relative to the first frame, for precision).
+    let t0 = frames.first().map_or(0.0, |&f| t.time[f]);
+    let mut sums = vec![[0.0f64; 7]; frames.len() + 1];
+    for (i, &f) in frames.iter().enumerate() {
+        let (tt, x, y) = (t.time[f] - t0, t.pos[f][0], t.pos[f][1]);
+        let add = [1.0, tt, x, y, tt * tt, tt * x, tt * y];
+        for k in 0..7 {
+            sums[i + 1][k] = sums[i][k] + add[k];
+        }
+    }
+    // From the start of the first frame to the end of the last (missing frames between count).
+    let duration = |a: usize, b: usize| {
+        let (fa, fb) = (frames[a], frames[b]);
+        t.time[fb] - t.time[fa] + (frame_span(&t.time, n, fa) + frame_span(&t.time, n, fb)) / 2.0
     };
-    let (mut best, mut run) = (0.0f64, 0.0f64);
-    for f in HIST..n {
-        match speed(vel[f]) {
-            Some(s) if s < below => {
-                run += span(f);
-                best = best.max(run);
+    let mut best: f64 = 0.0;
+    for a in 0..frames.len() {
+        // Longer stretches first: the first slow one from `a` is the longest.
+        for b in (a + 1..frames.len()).rev() {
+            let duration = duration(a, b);
+            if duration <= best {
+                break;
             }
-            _ => run = 0.0,
+            let s: Vec<f64> = (0..7).map(|k| sums[b + 1][k] - sums[a][k]).collect();
+            let (m, st, sx, sy, stt, stx, sty) = (s[0], s[1], s[2], s[3], s[4], s[5], s[6]);
+            let var_t = stt - st * st / m;
+            if var_t <= 0.0 {
+                continue;
+            }
+            let vx = (stx - st * sx / m) / var_t;
+            let vy = (sty - st * sy / m) / var_t;
+            if (vx * vx + vy * vy).sqrt() < below {
+                best = duration;
+                break;
+            }
         }
     }
     best
@@ -117,6 +341,19 @@ mod tests {
         t
     }
 
+    fn rule() -> CleanRule {
+        CleanRule::of(&LabelConfig::default())
+    }
+
+    fn at_10hz(x: impl Fn(usize) -> [f64; 2]) -> Trajectory {
+        let mut t = Trajectory { pos: [[0.0; 2]; FRAMES], valid: [true; FRAMES], time: [0.0; FRAMES] };
+        for f in 0..FRAMES {
+            t.time[f] = f as f64 * 0.1 - 1.9;
+            t.pos[f] = x(f);
+        }
+        t
+    }
+
     #[test]
     fn speeds_use_real_timestamps() {
         // Irregular ticks: 0.1 s except a 0.5 s gap between frames 29 and 30; 1 m per frame.
@@ -125,24 +362,122 @@ mod tests {
             times[f] = times[f - 1] + if f == 30 { 0.5 } else { 0.1 };
         }
         let t = traj(&times, |f| f as f64);
-        let v = velocities(&t, 2);
-        assert!((speed(v[10]).unwrap() - 10.0).abs() < 1e-9, "4 m in 0.4 s");
-        // Around the gap: frames 28..32 span 0.1+0.1+0.5+0.1 = 0.8 s for 4 m.
-        assert!((speed(v[30]).unwrap() - 5.0).abs() < 1e-9);
-        // Window clipped at the ends: frames 0..2 → 2 m in 0.2 s.
+        let v = robust_velocities(&t, 5);
+        assert!((speed(v[10]).unwrap() - 10.0).abs() < 1e-9, "1 m per 0.1 s");
+        // Around the gap the fit spans 0.1 s ticks and the 0.5 s one: between 2 and 10 m/s.
+        let around = speed(v[30]).unwrap();
+        assert!(around > 2.0 && around < 10.0, "{around}");
+        // One-sided at the ends: frames 0..5.
         assert!((speed(v[0]).unwrap() - 10.0).abs() < 1e-9);
     }
 
     #[test]
-    fn stop_duration_counts_consecutive_slow_frames() {
+    fn a_moving_car_with_three_repeated_positions_keeps_its_speed() {
+        // 10 m/s; frames 30, 31, 32 repeat frame 29's position (the tracker froze).
+        let mut t = at_10hz(|f| [f as f64, 0.0]);
+        for f in 30..33 {
+            t.pos[f] = t.pos[29];
+        }
+        let (c, cleaning) = clean(&t, &rule());
+        assert_eq!(cleaning, Cleaning { repeated: 3, jumps: 0 });
+        assert!(!c.valid[30] && !c.valid[31] && !c.valid[32] && c.valid[29] && c.valid[33]);
+        let v = robust_velocities(&c, 5);
+        for f in (20..FRAMES).filter(|&f| c.valid[f]) {
+            assert!((speed(v[f]).unwrap() - 10.0).abs() < 0.5, "frame {f}: {:?}", speed(v[f]));
+        }
+        assert_eq!(longest_stop(&c, 0.5), 0.0, "no stop");
+    }
+
+    #[test]
+    fn a_standing_car_keeps_its_repeats() {
+        let t = at_10hz(|_| [5.0, 5.0]);
+        let (c, cleaning) = clean(&t, &rule());
+        assert_eq!(cleaning, Cleaning::default());
+        assert!((longest_stop(&c, 0.5) - 3.0).abs() < 1e-9, "the whole future: 30 frames × 0.1 s");
+    }
+
+    #[test]
+    fn a_two_metre_jump_at_t0_is_dropped() {
+        // 8 m/s along x; at t = 0 (frame 19) the position jumps 2 m ahead.
+        let mut t = at_10hz(|f| [0.8 * f as f64, 0.0]);
+        t.pos[19][0] += 2.0;
+        let raw = speed(robust_velocities(&t, 5)[19]).unwrap();
+        let (c, cleaning) = clean(&t, &rule());
+        assert_eq!(cleaning.jumps, 1);
+        assert!(!c.valid[19]);
+        let v = robust_velocities(&c, 5);
+        assert!((speed(v[18]).unwrap() - 8.0).abs() < 1e-6 && (speed(v[20]).unwrap() - 8.0).abs() < 1e-6, "{raw}");
+    }
+
+    #[test]
+    fn a_parked_car_with_jitter_is_still() {
+        // 0.4 m of jitter (±0.2 m) about one spot, no frame dropped.
+        let t = at_10hz(|f| {
+            let j = ((f * 7919) % 13) as f64 / 12.0 - 0.5;
+            [10.0 + 0.4 * j, -3.0 + 0.4 * ((f * 104729) % 11) as f64 / 10.0 - 0.2]
+        });
+        let (c, cleaning) = clean(&t, &rule());
+        assert_eq!(cleaning.jumps, 0, "jitter under jump_min_offset stays");
+        let v = full_window_velocities(&c, 5);
+        assert!((0..FRAMES).all(|f| speed(v[f]).unwrap() < 0.5), "{:?}", (0..FRAMES).map(|f| speed(v[f]).unwrap()).fold(0.0, f64::max));
+        assert!(longest_stop(&c, 0.5) > 2.9);
+    }
+
+    #[test]
+    fn two_detections_alternating_two_metres_apart_read_as_standing() {
+        // A standing object seen as two detections 2 m apart, alternating frame by frame.
+        let t = at_10hz(|f| [if f % 2 == 0 { 0.0 } else { 2.0 }, 0.0]);
+        let (c, _) = clean(&t, &rule());
+        assert!(c.valid_in(HIST..FRAMES) >= 15, "cleaning keeps at least one of the detections");
+        assert!(longest_stop(&c, 0.5) >= 2.5, "{}", longest_stop(&c, 0.5));
+    }
+
+    #[test]
+    fn a_slow_down_from_12_to_6_is_seen_in_the_robust_speeds() {
+        // 12 m/s until t = 0, then −3 m/s² for 2 s, then 6 m/s.
+        let mut x = [0.0; FRAMES];
+        let mut v = 12.0;
+        for f in 1..FRAMES {
+            if f > 19 && v > 6.0 {
+                v = (v - 0.3f64).max(6.0);
+            }
+            x[f] = x[f - 1] + v * 0.1;
+        }
+        let t = at_10hz(|f| [x[f], 0.0]);
+        let (c, _) = clean(&t, &rule());
+        let vel = robust_velocities(&c, 5);
+        let v0 = speed(vel[19]).unwrap();
+        let vmin = (20..FRAMES).filter_map(|f| speed(vel[f])).fold(f64::INFINITY, f64::min);
+        assert!(v0 > 11.0 && v0 <= 12.0, "{v0}");
+        assert!((vmin - 6.0).abs() < 0.1, "{vmin}");
+    }
+
+    #[test]
+    fn stop_duration_is_the_longest_slow_stretch() {
         let times: Vec<f64> = (0..FRAMES).map(|f| f as f64 * 0.1).collect();
-        // Moves 1 m per frame until frame 30, then stands still: frames 32.. are slow.
+        // Moves 1 m per frame until frame 30, then stands still: frames 30..49 stand.
         let t = traj(&times, |f| f.min(30) as f64);
-        let v = velocities(&t, 2);
-        assert!(speed(v[31]).unwrap() > 0.5 && speed(v[32]).unwrap() == 0.0);
-        let d = longest_stop(&t, &v, 0.5);
-        assert!((d - 1.8).abs() < 1e-9, "frames 32..49: 18 frames × 0.1 s, got {d}");
+        let d = longest_stop(&t, 0.5);
+        // The fit over the stretch forgives its last moving frames: 28 and 29 join a 2.0 s stop.
+        assert!(d >= 2.0 - 1e-9 && d < 2.3, "frames 30..49 stand, 2.0 s; got {d}");
+        let v = robust_velocities(&t, 5);
         let h = headings(&v, &t.valid, 0.5);
-        assert_eq!(h[45], Some(0.0), "still: keeps its last moving heading");
+        assert_eq!(h[49], Some(0.0), "still: keeps its last moving heading");
+        // Missing frames in the middle of a stop do not end it.
+        let mut gap = t.clone();
+        for f in 38..41 {
+            gap.valid[f] = false;
+        }
+        assert!((longest_stop(&gap, 0.5) - d).abs() < 0.11);
+    }
+
+    #[test]
+    fn a_broken_track_has_an_impossible_step() {
+        let mut t = at_10hz(|f| [f as f64, 0.0]);
+        assert!((max_step_speed(&t) - 10.0).abs() < 1e-9);
+        for f in 30..FRAMES {
+            t.pos[f][0] += 20.0;
+        }
+        assert!(max_step_speed(&t) > 200.0);
     }
 }

@@ -237,9 +237,9 @@ impl<'a> SceneLanes<'a> {
     }
 
     /// Signed lateral offset of `p` from the nearest vector of `mask` (see [`Self::lane_mask`]),
-    /// and that vector's heading: searched in growing squares of the grid, so the cost does not
+    /// that vector's heading and the vector: searched in growing squares of the grid, so the cost does not
     /// grow with the number of lanes.
-    pub fn offset_from_lanes(&self, p: [f64; 2], mask: &[bool]) -> Option<(f64, f64)> {
+    pub fn offset_from_lanes(&self, p: [f64; 2], mask: &[bool]) -> Option<(f64, f64, u32)> {
         let mut ids = self.buffer.borrow_mut();
         let mut r = self.grid.cell;
         let limit = self.grid.cell * (self.grid.nx.max(self.grid.ny) as f64 + 1.0);
@@ -254,7 +254,7 @@ impl<'a> SceneLanes<'a> {
             // A vector found within r is the nearest overall: any nearer one meets the square.
             if let Some((_, v)) = best.filter(|&(d, _)| d <= r || r > limit) {
                 let (a, b) = self.ends[v as usize];
-                return Some((signed_lateral_offset(p, a, b), self.scene.vectors[v as usize].heading as f64));
+                return Some((signed_lateral_offset(p, a, b), self.scene.vectors[v as usize].heading as f64, v));
             }
             if r > limit {
                 return None;

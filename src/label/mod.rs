@@ -11,33 +11,110 @@ use crate::config::LabelConfig;
 use crate::util::geometry::heading_difference;
 use crate::scene::Scene;
 use crate::sequence::{FRAMES, HIST, T0};
-use kinematics::{Trajectory, headings, longest_stop, speed, velocities};
+use kinematics::{Trajectory, headings, longest_stop, max_step_speed, robust_velocities, speed};
 use lanes::SceneLanes;
 
 pub use crate::maneuver::Maneuver;
 
-/// The quantities behind a label (what `--explain` prints and the label shard stores).
+/// The quantities behind a label (what `--explain` prints and the label shard stores). All of
+/// them are measured on the cleaned track (SPEC §4).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Measurements {
+    /// Observed frames after cleaning, history (0..20) and future (20..50).
     pub valid_history: usize,
     pub valid_future: usize,
-    /// Smoothed speed at t = 0, m/s (NaN when undefined).
+    /// Frames cleaned away: repeated positions of a moving object, physically impossible jumps.
+    pub cleaned_repeated: usize,
+    pub cleaned_jumps: usize,
+    /// The largest speed between consecutive cleaned frames, m/s (a track above
+    /// `broken_speed` is U).
+    pub max_step_speed: f64,
+    /// Robust speed (1 s local fit) at t = 0, m/s (NaN when undefined).
     pub speed_t0: f64,
-    /// Minimum smoothed speed over the future, m/s.
+    /// Minimum robust speed over the future, m/s.
     pub min_future_speed: f64,
-    /// Longest stop in the future (speed below stop_speed), s.
+    /// Robust speed at each of the 50 frames, m/s (NaN where the frame is missing).
+    pub speeds: Vec<f32>,
+    /// Longest stop in the future (robust speed below stop_speed), s.
     pub stop_duration: f64,
+    /// Still (robust speed below still_speed) over every observed frame of the 5 s.
+    pub parked: bool,
     /// Lane ids the agent is matched to, t = 0 then the future, repeats collapsed.
     pub lane_sequence: Vec<i64>,
-    /// A move to a lane not linked by predecessor / successor but sideways.
+    /// Longest time a sideways lane (neighbour, or not linked and more than lane_change_jump
+    /// away) is held after the agent moves onto it, s.
+    pub lane_change_hold: f64,
+    /// Largest |lateral offset − reference| from the t = 0 lane path over the future, outside
+    /// junctions, m (the reference is the median offset over frames 17–21).
+    pub lateral_shift: f64,
+    /// A lane change: a sideways lane held for lane_change_hold and a lateral shift of at
+    /// least lane_change_offset.
     pub lane_change: bool,
-    /// Largest |change| of lateral offset from the t = 0 lane path while the heading deviated
-    /// from the lane by more than nudge_angle, m.
+    /// The largest lateral shift held for nudge_hold (outside junctions), m.
     pub nudge_offset: f64,
+    /// Largest heading deviation from the path lane while moving, outside junctions, degrees.
+    pub nudge_angle: f64,
     /// Share of the observed future frames with a leader.
     pub follow_share: f64,
     /// Most frequent leader (track id) and its mean gap, m.
     pub leader: Option<(String, f64)>,
+}
+
+/// The rule that decided a label, in priority order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rule {
+    /// U: too few observed frames after cleaning.
+    TooShort,
+    /// U: a cleaned track still faster than physically possible between two frames.
+    Broken,
+    /// S: still over the whole 5 s.
+    Parked,
+    /// S: still for stop_duration of the future.
+    Stop,
+    /// N: a lane change.
+    LaneChange,
+    /// N: a nudge.
+    Nudge,
+    /// D: a sustained slow-down.
+    Decelerate,
+    /// F: a leader ahead on the lane path for follow_min_share of the future.
+    Follow,
+    /// I: moving and none of the above.
+    Ignore,
+}
+
+impl Rule {
+    pub const ALL: [Rule; 9] =
+        [Rule::TooShort, Rule::Broken, Rule::Parked, Rule::Stop, Rule::LaneChange, Rule::Nudge, Rule::Decelerate, Rule::Follow, Rule::Ignore];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Rule::TooShort => "too_short",
+            Rule::Broken => "broken",
+            Rule::Parked => "parked",
+            Rule::Stop => "stop",
+            Rule::LaneChange => "lane_change",
+            Rule::Nudge => "nudge",
+            Rule::Decelerate => "decelerate",
+            Rule::Follow => "follow",
+            Rule::Ignore => "ignore",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<Rule> {
+        Rule::ALL.iter().copied().find(|r| r.name() == s)
+    }
+
+    pub fn maneuver(self) -> Maneuver {
+        match self {
+            Rule::TooShort | Rule::Broken => Maneuver::Unknown,
+            Rule::Parked | Rule::Stop => Maneuver::Stop,
+            Rule::LaneChange | Rule::Nudge => Maneuver::Nudge,
+            Rule::Decelerate => Maneuver::Decelerate,
+            Rule::Follow => Maneuver::Follow,
+            Rule::Ignore => Maneuver::Ignore,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -45,13 +122,25 @@ pub struct AgentLabel {
     pub agent_index: usize,
     pub track_id: String,
     pub maneuver: Maneuver,
+    /// The rule that decided it.
+    pub rule: Rule,
     pub measured: Measurements,
     /// Lane-decision ground truth: positive vector indices, ascending.
     pub lane_positive: Vec<u32>,
 }
 
+impl AgentLabel {
+    /// Parked agents are S, flagged: the paper's S is a stop forced by others.
+    pub fn parked(&self) -> bool {
+        self.rule == Rule::Parked
+    }
+}
+
 struct AgentMotion {
+    /// The cleaned track.
     traj: Trajectory,
+    cleaning: kinematics::Cleaning,
+    /// Robust velocity of each observed frame.
     vel: [Option<[f64; 2]>; FRAMES],
     heading: [Option<f64>; FRAMES],
     /// The matched lane vector at t = 0 and in the future (history frames are not matched).
@@ -60,16 +149,23 @@ struct AgentMotion {
     near: Vec<Vec<(u32, f64)>>,
 }
 
+impl AgentMotion {
+    fn speed(&self, f: usize) -> Option<f64> {
+        speed(self.vel[f])
+    }
+}
+
 /// Labels every agent of a scene.
 pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
     let lanes = SceneLanes::new(scene);
     let match_angle = cfg.lane_match_angle_deg.to_radians();
+    let rule = kinematics::CleanRule::of(cfg);
     let motions: Vec<AgentMotion> = scene
         .agents
         .iter()
         .map(|a| {
-            let traj = Trajectory::of(a, scene);
-            let vel = velocities(&traj, cfg.smoothing_half_window);
+            let (traj, cleaning) = kinematics::clean(&Trajectory::of(a, scene), &rule);
+            let vel = robust_velocities(&traj, cfg.robust_half_window);
             let heading = headings(&vel, &traj.valid, cfg.still_speed);
             let mut lane = [None; FRAMES];
             let mut near = vec![Vec::new(); FRAMES - T0];
@@ -79,7 +175,7 @@ pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
                     lane[f] = lanes::nearest(&near[f - T0]);
                 }
             }
-            AgentMotion { traj, vel, heading, lane, near }
+            AgentMotion { traj, cleaning, vel, heading, lane, near }
         })
         .collect();
     let mut downstream: HashMap<i64, BTreeSet<i64>> = HashMap::new();
@@ -102,12 +198,16 @@ fn label_agent(
     let mut m = Measurements {
         valid_history: t.valid_in(0..HIST),
         valid_future: t.valid_in(HIST..FRAMES),
+        cleaned_repeated: me.cleaning.repeated,
+        cleaned_jumps: me.cleaning.jumps,
+        max_step_speed: max_step_speed(t),
+        speeds: (0..FRAMES).map(|f| me.speed(f).map_or(f32::NAN, |s| s as f32)).collect(),
         ..Measurements::default()
     };
     // Where the decision rule equals the matching rule, the per-frame candidates are reused.
     let same_rule = cfg.lane_decision_distance == cfg.lane_match_distance && cfg.lane_decision_angle_deg == cfg.lane_match_angle_deg;
     let angle = cfg.lane_decision_angle_deg.to_radians();
-    let lane_positive = lane_decision(t, &me.vel, cfg, |f| {
+    let lane_positive = lane_decision(t, &me.vel, cfg, lanes, |f| {
         if same_rule {
             Cow::Borrowed(me.near[f - T0].as_slice())
         } else {
@@ -115,31 +215,35 @@ fn label_agent(
         }
     });
 
-    m.speed_t0 = speed(me.vel[T0]).unwrap_or(f64::NAN);
-    m.min_future_speed = (HIST..n).filter_map(|f| speed(me.vel[f])).fold(f64::NAN, f64::min);
-    m.stop_duration = longest_stop(t, &me.vel, cfg.stop_speed);
-
-    let (sequence, lane_change) = lane_sequence(me, lanes, n, cfg);
-    m.lane_sequence = sequence;
-    m.lane_change = lane_change;
+    // At t = 0 even where that frame was cleaned away (a jump at t = 0): the fit over the
+    // frames around it.
+    m.speed_t0 = speed(kinematics::velocity_at(t, T0, cfg.robust_half_window)).unwrap_or(f64::NAN);
+    m.min_future_speed = (HIST..n).filter_map(|f| me.speed(f)).fold(f64::NAN, f64::min);
+    m.stop_duration = longest_stop(t, cfg.stop_speed);
+    let steady = kinematics::full_window_velocities(t, cfg.robust_half_window);
+    m.parked = (0..n).filter(|&f| t.valid[f]).all(|f| speed(steady[f]).is_some_and(|s| s < cfg.still_speed));
+    m.lane_sequence = lane_sequence(me, lanes, n).iter().map(|&(_, v)| lanes.lane_of(v)).collect();
     // Too short to judge (U): the costlier measurements below are skipped.
     let unknown = m.valid_history < cfg.min_history_frames || m.valid_future < cfg.min_future_frames;
     if !unknown {
-        m.nudge_offset = nudge_offset(me, lanes, downstream, n, cfg);
+        m.lane_change_hold = sideways_hold(me, lanes, n, cfg);
+        let shift = LateralShift::measure(me, lanes, downstream, n, cfg);
+        m.lateral_shift = shift.largest;
+        m.nudge_offset = shift.held(&t.time, n, cfg.nudge_hold);
+        m.nudge_angle = shift.largest_angle.to_degrees();
+        m.lane_change = m.lane_change_hold >= cfg.lane_change_hold && m.lateral_shift >= cfg.lane_change_offset;
         let (share, leader) = follow(i, motions, lanes, downstream, n, cfg);
         m.follow_share = share;
         m.leader = leader.map(|(j, gap)| (scene.agents[j].track_id.clone(), gap));
     }
 
-    let maneuver = classify(&m, cfg);
-    AgentLabel { agent_index: i, track_id: scene.agents[i].track_id.clone(), maneuver, measured: m, lane_positive }
+    let rule = classify(&m, cfg);
+    AgentLabel { agent_index: i, track_id: scene.agents[i].track_id.clone(), maneuver: rule.maneuver(), rule, measured: m, lane_positive }
 }
 
-/// N, first part: the lanes the agent is matched to at t = 0 and over its future, in order
-/// (repeats dropped), and whether it changes lane: two consecutive lanes that are not linked
-/// along the lane graph and either lie side by side or are more than `lane_change_jump` apart
-/// laterally.
-fn lane_sequence(me: &AgentMotion, lanes: &SceneLanes, n: usize, cfg: &LabelConfig) -> (Vec<i64>, bool) {
+/// The agent's matched lane vector at each change of lane: t = 0, then the future, a frame
+/// kept where the matched lane differs from the previous one.
+fn lane_sequence(me: &AgentMotion, lanes: &SceneLanes, n: usize) -> Vec<(usize, u32)> {
     let mut seq: Vec<(usize, u32)> = Vec::new();
     for f in std::iter::once(T0).chain(HIST..n) {
         if let Some(v) = me.lane[f] {
@@ -148,52 +252,122 @@ fn lane_sequence(me: &AgentMotion, lanes: &SceneLanes, n: usize, cfg: &LabelConf
             }
         }
     }
-    let mut change = false;
+    seq
+}
+
+/// N, lane change, first half: the longest time the agent stays on a lane it moved onto
+/// sideways — a move between consecutive lanes of its sequence that are not linked along the
+/// lane graph, and are left / right neighbours or more than `lane_change_jump` apart. Frames
+/// where it is matched to no lane do not end the stay; a frame on another lane does (so an
+/// A → B → A flip of the nearest lane counts only B's short stay).
+fn sideways_hold(me: &AgentMotion, lanes: &SceneLanes, n: usize, cfg: &LabelConfig) -> f64 {
+    let seq = lane_sequence(me, lanes, n);
+    let mut best: f64 = 0.0;
     for w in seq.windows(2) {
         let (a, b) = (lanes.lane_of(w[0].1), lanes.lane_of(w[1].1));
-        if lanes.linked(a, b) {
+        if lanes.linked(a, b) || !(lanes.sideways(a, b) || lanes.lateral_gap(w[1].1, a) > cfg.lane_change_jump) {
             continue;
         }
-        if lanes.sideways(a, b) || lanes.lateral_gap(w[1].1, a) > cfg.lane_change_jump {
-            change = true;
-        }
-    }
-    (seq.iter().map(|&(_, v)| lanes.lane_of(v)).collect(), change)
-}
-
-/// N, second part: the largest lateral drift off the t = 0 lane path (its lanes and
-/// everything downstream of them) over the future frames where the heading deviates from the
-/// lane by more than `nudge_angle_deg`. Where lanes overlap at t = 0 (junctions), the path
-/// starts from every lane the agent could be on: each lane with a vector within
-/// lane_match_distance aligned with its motion. 0 without a lane at t = 0.
-fn nudge_offset(me: &AgentMotion, lanes: &SceneLanes, downstream: &mut HashMap<i64, BTreeSet<i64>>, n: usize, cfg: &LabelConfig) -> f64 {
-    let t = &me.traj;
-    let mut offset: f64 = 0.0;
-    if me.lane[T0].is_none() {
-        return offset;
-    }
-    let mut path = BTreeSet::new();
-    for &(v, _) in &me.near[0] {
-        let l = lanes.lane_of(v);
-        path.extend(downstream.entry(l).or_insert_with(|| lanes.downstream(l)).iter().copied());
-    }
-    let mask = lanes.lane_mask(&path);
-    let Some((o0, _)) = lanes.offset_from_lanes(t.pos[T0], &mask) else { return offset };
-    for f in HIST..n {
-        let (Some(h), true) = (me.heading[f], t.valid[f]) else { continue };
-        if let Some((o, lh)) = lanes.offset_from_lanes(t.pos[f], &mask) {
-            if heading_difference(h, lh) > cfg.nudge_angle_deg.to_radians() {
-                offset = offset.max((o - o0).abs());
+        let start = w[1].0;
+        let mut end = start;
+        for f in start..n {
+            match me.lane[f] {
+                Some(v) if lanes.lane_of(v) == b => end = f,
+                Some(_) => break,
+                None => {}
             }
         }
+        best = best.max(me.traj.time[end] - me.traj.time[start]);
     }
-    offset
+    best
 }
 
-/// F: the share of the future frames in which another agent is ahead of agent `i` on its lane
-/// path (its lane and everything downstream), within `follow_headway` × speed +
-/// `follow_gap_offset` (at most `follow_max_gap`) and `follow_lateral` sideways; and the leader:
-/// the agent ahead in most frames (the lower index on ties) with its mean gap.
+/// The agent's lateral offset from its t = 0 lane path over the future (N).
+struct LateralShift {
+    /// |offset − reference| per frame, None where unmeasured (missing, no path lane near, or in
+    /// a junction).
+    shift: [Option<f64>; FRAMES],
+    largest: f64,
+    /// Largest heading deviation from the path lane while moving (outside junctions), radians.
+    largest_angle: f64,
+}
+
+impl LateralShift {
+    /// The t = 0 lane path is every lane with a vector within lane_match_distance aligned with
+    /// the motion at t = 0 (several where lanes overlap at a junction) and everything
+    /// downstream; the offset at a frame is the distance to the path's nearest vector, and the
+    /// shift its change from the reference, the median offset over frames 17–21. Frames whose path vector lies in
+    /// an intersection are not measured: turning at a junction, along a lane or cutting a
+    /// corner, is not a sideways move. Nothing is measured without a lane at t = 0.
+    fn measure(me: &AgentMotion, lanes: &SceneLanes, downstream: &mut HashMap<i64, BTreeSet<i64>>, n: usize, cfg: &LabelConfig) -> LateralShift {
+        let mut out = LateralShift { shift: [None; FRAMES], largest: 0.0, largest_angle: 0.0 };
+        let t = &me.traj;
+        if me.near[0].is_empty() {
+            return out;
+        }
+        let mut path = BTreeSet::new();
+        for &(v, _) in &me.near[0] {
+            let l = lanes.lane_of(v);
+            path.extend(downstream.entry(l).or_insert_with(|| lanes.downstream(l)).iter().copied());
+        }
+        let mask = lanes.lane_mask(&path);
+        // The distance to the path, unsigned: where two parallel lanes are both on the path and
+        // the nearest one flips under a car driving between them, the signed offset would jump
+        // from one side to the other while the car does not move sideways.
+        let offset = |f: usize| lanes.offset_from_lanes(t.pos[f], &mask).map(|(o, h, v)| (o.abs(), h, v));
+        let mut reference: Vec<f64> = (T0 - 2..=T0 + 2).filter(|&f| f < n && t.valid[f]).filter_map(|f| offset(f).map(|o| o.0)).collect();
+        if reference.is_empty() {
+            return out;
+        }
+        reference.sort_by(f64::total_cmp);
+        let o_ref = reference[reference.len() / 2];
+        for f in (HIST..n).filter(|&f| t.valid[f]) {
+            let Some((o, lane_heading, v)) = offset(f) else { continue };
+            if lanes.scene.vectors[v as usize].intersection {
+                continue;
+            }
+            let d = (o - o_ref).abs();
+            out.shift[f] = Some(d);
+            out.largest = out.largest.max(d);
+            if let (Some(h), true) = (me.heading[f], me.speed(f).is_some_and(|s| s >= cfg.still_speed)) {
+                out.largest_angle = out.largest_angle.max(heading_difference(h, lane_heading));
+            }
+        }
+        // The nudge's heading test: only a shift made at an angle counts.
+        if out.largest_angle <= cfg.nudge_angle_deg.to_radians() {
+            out.shift = [None; FRAMES];
+        }
+        out
+    }
+
+    /// The largest shift held for `hold` seconds: the maximum over frames f of the smallest
+    /// shift over the measured frames from f to f + hold (a missing frame does not break the
+    /// hold; an unmeasured one in a junction does not either). 0 when no stretch lasts `hold`.
+    fn held(&self, time: &[f64; FRAMES], n: usize, hold: f64) -> f64 {
+        let mut best: f64 = 0.0;
+        for f in HIST..n {
+            let Some(first) = self.shift[f] else { continue };
+            let mut low = first;
+            for g in f..n {
+                if let Some(d) = self.shift[g] {
+                    low = low.min(d);
+                }
+                if time[g] - time[f] >= hold - 1e-9 {
+                    best = best.max(low);
+                    break;
+                }
+            }
+        }
+        best
+    }
+}
+
+/// F: the share of the future frames in which the agent is moving and another agent is ahead
+/// of it on its lane path — any of its candidate lanes at that frame (not only the nearest)
+/// and everything downstream of them — within `follow_headway` × speed + `follow_gap_offset`
+/// (at most `follow_max_gap`) and `follow_lateral` sideways; the other agent counts when any of
+/// its own candidate lanes lies on that path. The leader: the agent ahead in most frames (the
+/// lower index on ties) with its mean gap.
 fn follow(
     i: usize,
     motions: &[AgentMotion],
@@ -206,9 +380,19 @@ fn follow(
     let t = &me.traj;
     let mut lead_frames = 0usize;
     let mut leaders: HashMap<usize, (usize, f64)> = HashMap::new();
+    let mut my_lanes: Vec<i64> = Vec::new();
     for f in HIST..n {
-        let (Some(h), Some(v), Some(s)) = (me.heading[f], me.lane[f], speed(me.vel[f])) else { continue };
-        let path = downstream.entry(lanes.lane_of(v)).or_insert_with(|| lanes.downstream(lanes.lane_of(v)));
+        let (Some(h), Some(s)) = (me.heading[f], me.speed(f)) else { continue };
+        if s < cfg.still_speed || me.near[f - T0].is_empty() {
+            continue;
+        }
+        my_lanes.clear();
+        my_lanes.extend(me.near[f - T0].iter().map(|&(v, _)| lanes.lane_of(v)));
+        my_lanes.dedup();
+        for &l in &my_lanes {
+            downstream.entry(l).or_insert_with(|| lanes.downstream(l));
+        }
+        let on_path = |lane: i64| my_lanes.iter().any(|l| downstream.get(l).is_some_and(|d| d.contains(&lane)));
         let reach = (cfg.follow_headway * s + cfg.follow_gap_offset).min(cfg.follow_max_gap);
         let (c, sn) = (h.cos(), h.sin());
         let mut best: Option<(usize, f64)> = None;
@@ -223,8 +407,7 @@ fn follow(
             if !(lon > 0.0 && lon <= reach && lat.abs() <= cfg.follow_lateral && best.is_none_or(|b| lon < b.1)) {
                 continue;
             }
-            let Some(ov) = other.lane[f] else { continue };
-            if path.contains(&lanes.lane_of(ov)) {
+            if other.near[f - T0].iter().any(|&(v, _)| on_path(lanes.lane_of(v))) {
                 best = Some((j, lon));
             }
         }
@@ -241,52 +424,127 @@ fn follow(
     (share, leader)
 }
 
-/// The priority rule S > N > D > F > I, with U for tracks too short to judge.
-pub fn classify(m: &Measurements, cfg: &LabelConfig) -> Maneuver {
+/// The priority rule S > N > D > F > I, with U for tracks too short or too broken to judge;
+/// returns the rule that decided. An agent that is not moving is never I: still over the
+/// whole future it has stopped for all of it (S).
+pub fn classify(m: &Measurements, cfg: &LabelConfig) -> Rule {
     if m.valid_history < cfg.min_history_frames || m.valid_future < cfg.min_future_frames {
-        return Maneuver::Unknown;
+        return Rule::TooShort;
+    }
+    if m.max_step_speed > cfg.broken_speed {
+        return Rule::Broken;
+    }
+    if m.parked {
+        return Rule::Parked;
     }
     if m.stop_duration >= cfg.stop_duration {
-        return Maneuver::Stop;
+        return Rule::Stop;
     }
-    if m.lane_change || m.nudge_offset > cfg.nudge_offset {
-        return Maneuver::Nudge;
+    if m.lane_change {
+        return Rule::LaneChange;
     }
-    if m.speed_t0.is_finite()
-        && m.min_future_speed.is_finite()
-        && m.speed_t0 - m.min_future_speed >= cfg.decel_min_drop.max(cfg.decel_min_ratio * m.speed_t0)
-    {
-        return Maneuver::Decelerate;
+    if m.nudge_offset > cfg.nudge_offset {
+        return Rule::Nudge;
+    }
+    if m.speed_t0.is_finite() && m.min_future_speed.is_finite() && m.speed_t0 - m.min_future_speed >= decel_threshold(m.speed_t0, cfg) {
+        return Rule::Decelerate;
     }
     if m.follow_share >= cfg.follow_min_share {
-        return Maneuver::Follow;
+        return Rule::Follow;
     }
-    Maneuver::Ignore
+    Rule::Ignore
+}
+
+/// D's drop: max(decel_min_drop, decel_min_ratio × v0).
+pub fn decel_threshold(v0: f64, cfg: &LabelConfig) -> f64 {
+    cfg.decel_min_drop.max(cfg.decel_min_ratio * v0)
+}
+
+/// Why each rule before the deciding one did not fire, and why that one did, in priority
+/// order (what `htkit label --explain` prints).
+pub fn reasons(m: &Measurements, cfg: &LabelConfig) -> Vec<String> {
+    let decided = classify(m, cfg);
+    let mut out = Vec::new();
+    for rule in Rule::ALL {
+        let (fired, text) = match rule {
+            Rule::TooShort => (
+                decided == rule,
+                format!("history {} (U below {}), future {} (U below {})", m.valid_history, cfg.min_history_frames, m.valid_future, cfg.min_future_frames),
+            ),
+            Rule::Broken => (decided == rule, format!("fastest cleaned step {:.1} m/s (U above {})", m.max_step_speed, cfg.broken_speed)),
+            Rule::Parked => (decided == rule, format!("still over the whole 5 s: {}", if m.parked { "yes" } else { "no" })),
+            Rule::Stop => (decided == rule, format!("longest stop {:.2} s (S from {} s below {} m/s)", m.stop_duration, cfg.stop_duration, cfg.stop_speed)),
+            Rule::LaneChange => (
+                decided == rule,
+                format!(
+                    "sideways lane held {:.2} s (from {} s), lateral shift {:.2} m (from {} m)",
+                    m.lane_change_hold, cfg.lane_change_hold, m.lateral_shift, cfg.lane_change_offset
+                ),
+            ),
+            Rule::Nudge => (
+                decided == rule,
+                format!("shift held {} s: {:.2} m (N above {} m), heading off the lane up to {:.0}° (needs > {}°)", cfg.nudge_hold, m.nudge_offset, cfg.nudge_offset, m.nudge_angle, cfg.nudge_angle_deg),
+            ),
+            Rule::Decelerate => (
+                decided == rule,
+                format!("v0 {:.2} → min {:.2} m/s: drop {:.2} (D from {:.2})", m.speed_t0, m.min_future_speed, m.speed_t0 - m.min_future_speed, decel_threshold(m.speed_t0, cfg)),
+            ),
+            Rule::Follow => (decided == rule, format!("leader share {:.2} (F from {})", m.follow_share, cfg.follow_min_share)),
+            Rule::Ignore => (decided == rule, "moving, none of the above".to_string()),
+        };
+        out.push(format!("{} {:<11} {text}", if fired { "=>" } else { "  " }, rule.name()));
+        if fired {
+            break;
+        }
+    }
+    out
 }
 
 /// Lane vectors within `lane_decision_distance` of an observed future position whose heading is
 /// within `lane_decision_angle` of the motion there (`candidates(f)`: those vectors with their
 /// distances); where the agent is still (slower than still_speed), only the vector it stands on:
 /// the nearest candidate (lowest index on ties), aligned with its last heading when it has one.
+/// A lane counts only where the agent is matched to it for `lane_decision_hold` seconds in all
+/// (each frame standing for its [`kinematics::frame_span`]): a fork branch it only brushes, or
+/// a crossing lane at one bad frame, gives no positives.
 pub fn lane_decision<'a>(
     t: &Trajectory,
     vel: &[Option<[f64; 2]>; FRAMES],
     cfg: &LabelConfig,
+    lanes: &SceneLanes,
     candidates: impl Fn(usize) -> Cow<'a, [(u32, f64)]>,
 ) -> Vec<u32> {
-    let mut out = BTreeSet::new();
-    for f in HIST..FRAMES {
+    let n = t.time.iter().take_while(|x| !x.is_nan()).count();
+    let mut vectors = BTreeSet::new();
+    let mut lane_time: Vec<(i64, f64)> = Vec::new();
+    let mut frame_lanes: Vec<i64> = Vec::new();
+    for f in HIST..n.min(FRAMES) {
         if !t.valid[f] {
             continue;
         }
         let near = candidates(f);
+        frame_lanes.clear();
         if speed(vel[f]).is_some_and(|s| s >= cfg.still_speed) {
-            out.extend(near.iter().map(|x| x.0));
-        } else {
-            out.extend(lanes::nearest(&near));
+            for x in near.iter() {
+                vectors.insert(x.0);
+                frame_lanes.push(lanes.lane_of(x.0));
+            }
+        } else if let Some(v) = lanes::nearest(&near) {
+            vectors.insert(v);
+            frame_lanes.push(lanes.lane_of(v));
+        }
+        frame_lanes.sort_unstable();
+        frame_lanes.dedup();
+        let span = kinematics::frame_span(&t.time, n, f);
+        for &l in &frame_lanes {
+            match lane_time.iter_mut().find(|x| x.0 == l) {
+                Some(x) => x.1 += span,
+                None => lane_time.push((l, span)),
+            }
         }
     }
-    out.into_iter().collect()
+    let held = |l: i64| lane_time.iter().any(|x| x.0 == l && x.1 >= cfg.lane_decision_hold - 1e-9);
+    vectors.into_iter().filter(|&v| held(lanes.lane_of(v))).collect()
 }
 
 #[cfg(test)]
@@ -299,6 +557,7 @@ mod tests {
 
     #[test]
     fn classify_follows_the_priority_s_n_d_f_i() {
+        let classify = |m: &Measurements, cfg: &LabelConfig| super::classify(m, cfg).maneuver();
         let cfg = LabelConfig::default();
         let m = judged();
         assert_eq!(classify(&m, &cfg), Maneuver::Ignore);

@@ -34,13 +34,25 @@ pub fn labels_to_batch(rows: &[LabelRow]) -> RecordBatch {
         s(&|r| r.label.maneuver.letter().to_string()),
         Arc::new(Int8Array::from_iter_values(rows.iter().map(|r| r.label.maneuver.code()))),
         bools(&|r| r.label.maneuver.is_yield()),
+        s(&|r| r.label.rule.name().to_string()),
+        bools(&|r| r.label.measured.parked),
+        i32s(&|r| r.label.measured.cleaned_repeated),
+        i32s(&|r| r.label.measured.cleaned_jumps),
         i32s(&|r| r.label.measured.valid_history),
         i32s(&|r| r.label.measured.valid_future),
+        f32s(&|r| r.label.measured.max_step_speed),
         f32s(&|r| r.label.measured.speed_t0),
         f32s(&|r| r.label.measured.min_future_speed),
+        wrap(
+            Arc::new(Float32Array::from_iter_values(rows.iter().flat_map(|r| r.label.measured.speeds.iter().copied()))),
+            offsets_from_counts(rows.iter().map(|r| r.label.measured.speeds.len())),
+        ),
         f32s(&|r| r.label.measured.stop_duration),
+        f32s(&|r| r.label.measured.lane_change_hold),
+        f32s(&|r| r.label.measured.lateral_shift),
         bools(&|r| r.label.measured.lane_change),
         f32s(&|r| r.label.measured.nudge_offset),
+        f32s(&|r| r.label.measured.nudge_angle),
         f32s(&|r| r.label.measured.follow_share),
         s(&|r| r.label.measured.leader.as_ref().map(|l| l.0.clone()).unwrap_or_default()),
         f32s(&|r| r.label.measured.leader.as_ref().map_or(f64::NAN, |l| l.1)),
@@ -67,7 +79,11 @@ pub fn batch_to_labels(batch: &RecordBatch) -> Result<Vec<LabelRow>> {
     let (index, vh, vf, nv) = (i("agent_index")?, i("valid_history")?, i("valid_future")?, i("num_vectors")?);
     let (sp0, smin, stop, nudge, follow, gap) =
         (f("speed_t0")?, f("min_future_speed")?, f("stop_duration")?, f("nudge_offset")?, f("follow_share")?, f("leader_gap")?);
-    let change = b("lane_change")?;
+    let (step, hold, shift, angle) = (f("max_step_speed")?, f("lane_change_hold")?, f("lateral_shift")?, f("nudge_angle")?);
+    let (repeated, jumps) = (i("cleaned_repeated")?, i("cleaned_jumps")?);
+    let (change, parked) = (b("lane_change")?, b("parked")?);
+    let rule = s("rule")?;
+    let speeds = Nested::<Float32Array>::new(batch, "speeds", &[])?;
     let class = column::<Int8Array>(batch, "object_class")?;
     let seq = Nested::<Int64Array>::new(batch, "lane_sequence", &[])?;
     let pos = Nested::<Int32Array>::new(batch, "lane_positive", &[])?;
@@ -76,6 +92,8 @@ pub fn batch_to_labels(batch: &RecordBatch) -> Result<Vec<LabelRow>> {
         let m = Maneuver::from_letter(maneuver.value(r))
             .ok_or_else(|| Error::scene(scene_id.value(r), format!("maneuver `{}` is not one of {}", maneuver.value(r), Maneuver::LETTERS.join(" "))))?;
         let leader_id = leader.value(r);
+        let rule = crate::label::Rule::from_name(rule.value(r))
+            .ok_or_else(|| Error::scene(scene_id.value(r), format!("rule `{}` is not one htkit writes", rule.value(r))))?;
         out.push(LabelRow {
             scene_id: scene_id.value(r).to_string(),
             city: city.value(r).to_string(),
@@ -85,15 +103,24 @@ pub fn batch_to_labels(batch: &RecordBatch) -> Result<Vec<LabelRow>> {
                 agent_index: index.value(r) as usize,
                 track_id: track.value(r).to_string(),
                 maneuver: m,
+                rule,
                 measured: crate::label::Measurements {
                     valid_history: vh.value(r) as usize,
                     valid_future: vf.value(r) as usize,
+                    cleaned_repeated: repeated.value(r) as usize,
+                    cleaned_jumps: jumps.value(r) as usize,
+                    max_step_speed: step.value(r) as f64,
                     speed_t0: sp0.value(r) as f64,
                     min_future_speed: smin.value(r) as f64,
+                    speeds: speeds.row(r).map(|k| speeds.values.value(speeds.base(k))).collect(),
                     stop_duration: stop.value(r) as f64,
+                    parked: parked.value(r),
                     lane_sequence: seq.row(r).map(|k| seq.values.value(seq.base(k))).collect(),
+                    lane_change_hold: hold.value(r) as f64,
+                    lateral_shift: shift.value(r) as f64,
                     lane_change: change.value(r),
                     nudge_offset: nudge.value(r) as f64,
+                    nudge_angle: angle.value(r) as f64,
                     follow_share: follow.value(r) as f64,
                     leader: (!leader_id.is_empty()).then(|| (leader_id.to_string(), gap.value(r) as f64)),
                 },

@@ -2,5 +2,4 @@
 pub mod reader;
 pub mod schema;
 pub mod labels;
-pub mod pages;
 pub mod writer;

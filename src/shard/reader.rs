@@ -191,10 +191,6 @@ pub const LABEL_INPUT_COLUMNS: &[&str] = &[
     "agent_future_valid", "lane_id", "lane_index", "vector_position", "vector_features", "suc_1", "left", "right",
 ];
 
-/// Eval's columns when the lane columns are read from the pages ([`super::pages::LanePages`]):
-/// all of [`EVAL_INPUT_COLUMNS`] up to vector_position.
-pub const EVAL_INPUT_COLUMNS_BUT_LANES: &[&str] = EVAL_INPUT_COLUMNS.split_at(18).0;
-
 /// The scene columns eval needs: all but lane_id and lane_index. Its scenes decode without
 /// lane vectors and relations; [`batch_to_lane_inputs`] reads those straight into model inputs.
 pub const EVAL_INPUT_COLUMNS: &[&str] = &[
@@ -403,39 +399,8 @@ pub fn batch_to_lane_inputs(batch: &RecordBatch) -> Result<Vec<LaneInput>> {
     Ok(out)
 }
 
-/// The lane inputs of each row of a batch from the lane columns read from the pages
-/// ([`super::pages::LanePages`]), with the checks of [`batch_to_lane_inputs`]; the batch
-/// gives the scene ids.
-pub fn lane_inputs_from_pages(batch: &RecordBatch, rows: Vec<super::pages::LaneRow>) -> Result<Vec<LaneInput>> {
-    if rows.len() != batch.num_rows() {
-        return Err(Error::data(format!("lane columns of {} scenes for a batch of {}", rows.len(), batch.num_rows())));
-    }
-    let scene_id = column::<StringArray>(batch, "scene_id")?;
-    let mut out = Vec::with_capacity(rows.len());
-    for (r, row) in rows.into_iter().enumerate() {
-        let bad = |what: String| Error::scene(scene_id.value(r), what);
-        let n = row.features.len() / 6;
-        if row.positions.len() != 2 * n || row.features.len() != 6 * n {
-            return Err(bad("lane-vector columns disagree on the number of vectors".into()));
-        }
-        let mut largest = Vec::with_capacity(row.edges.len());
-        let mut edges = Vec::with_capacity(row.edges.len());
-        for (k, e) in row.edges.into_iter().enumerate() {
-            if e.values.len() % 2 != 0 {
-                return Err(bad(format!("{} has an odd number of entries", crate::scene::RELATION_NAMES.get(k).unwrap_or(&"an edge list"))));
-            }
-            largest.push(e.largest);
-            edges.push(e.values);
-        }
-        let lanes = LaneInput { num_vectors: n, lane_features: row.features, lane_positions: row.positions, edges };
-        check_edges(&lanes, &largest).map_err(|e| bad(e.to_string()))?;
-        out.push(lanes);
-    }
-    Ok(out)
-}
-
-/// Checks that there are 16 edge lists and that every edge names a vector of the scene,
-/// given each list's largest index as u32 (negative ones are 2^31 or more).
+/// Checks a scene's lane inputs: 16 edge lists whose indices name vectors of the scene, given
+/// each list's largest index as u32 (negative ones are 2^31 or more).
 fn check_edges(lanes: &LaneInput, largest: &[u32]) -> Result<()> {
     let n = lanes.num_vectors;
     if lanes.edges.len() != crate::scene::RELATION_NAMES.len() || largest.len() != lanes.edges.len() {

@@ -37,6 +37,9 @@ fn list_utf8() -> DataType {
 fn list_i8() -> DataType {
     list(DataType::Int8)
 }
+fn list_f32() -> DataType {
+    list(DataType::Float32)
+}
 fn list_i32() -> DataType {
     list(DataType::Int32)
 }
@@ -105,7 +108,7 @@ pub const SCENE_COLUMNS: &[ColumnSpec] = &[
 ];
 
 /// Version of the label shard layout.
-pub const LABEL_SCHEMA_VERSION: &str = "htkit.label/1";
+pub const LABEL_SCHEMA_VERSION: &str = "htkit.label/2";
 
 fn i8_() -> DataType {
     DataType::Int8
@@ -124,22 +127,31 @@ pub const LABEL_COLUMNS: &[ColumnSpec] = &[
     ColumnSpec { name: "track_id", dtype: utf8, shape: "", doc: "TRACK_ID of the agent" },
     ColumnSpec { name: "city", dtype: utf8, shape: "", doc: "PIT or MIA" },
     ColumnSpec { name: "object_class", dtype: i8_, shape: "", doc: "0 AGENT, 1 AV, 2 OTHERS" },
-    ColumnSpec { name: "maneuver", dtype: utf8, shape: "", doc: "S (yield+stop), N (yield+nudge/lane change), D (yield+decrease speed), F (following), I (ignore), U (unknown: track too short)" },
+    ColumnSpec { name: "maneuver", dtype: utf8, shape: "", doc: "S (yield+stop), N (yield+nudge/lane change), D (yield+decrease speed), F (following), I (ignore), U (unknown: too short or too broken to judge)" },
     ColumnSpec { name: "maneuver_code", dtype: i8_, shape: "", doc: "0..5 in the order S N D F I U (the model contract's order)" },
     ColumnSpec { name: "is_yield", dtype: bool_, shape: "", doc: "maneuver is S, N or D" },
-    ColumnSpec { name: "valid_history", dtype: i32_, shape: "", doc: "observed history frames (U below label.min_history_frames)" },
-    ColumnSpec { name: "valid_future", dtype: i32_, shape: "", doc: "observed future frames (U below label.min_future_frames)" },
-    ColumnSpec { name: "speed_t0", dtype: f32_, shape: "", doc: "smoothed speed at t = 0, m/s (NaN when undefined)" },
-    ColumnSpec { name: "min_future_speed", dtype: f32_, shape: "", doc: "minimum smoothed future speed, m/s (NaN when undefined)" },
-    ColumnSpec { name: "stop_duration", dtype: f32_, shape: "", doc: "longest future stop (speed below label.stop_speed), s" },
-    ColumnSpec { name: "lane_change", dtype: bool_, shape: "", doc: "the lane sequence moves sideways (not along predecessor/successor links)" },
-    ColumnSpec { name: "nudge_offset", dtype: f32_, shape: "", doc: "largest lateral-offset change from the t = 0 lane path while heading off the lane by more than label.nudge_angle_deg, m" },
-    ColumnSpec { name: "follow_share", dtype: f32_, shape: "", doc: "share of observed future frames with a leader on the same lane path" },
+    ColumnSpec { name: "rule", dtype: utf8, shape: "", doc: "the rule that decided: too_short, broken (U); parked, stop (S); lane_change, nudge (N); decelerate (D); follow (F); ignore (I)" },
+    ColumnSpec { name: "parked", dtype: bool_, shape: "", doc: "still (robust speed below label.still_speed) over every observed frame of the 5 s; such agents are S" },
+    ColumnSpec { name: "cleaned_repeated", dtype: i32_, shape: "", doc: "frames dropped as a repeated position of a moving object" },
+    ColumnSpec { name: "cleaned_jumps", dtype: i32_, shape: "", doc: "frames dropped as a physically impossible jump" },
+    ColumnSpec { name: "valid_history", dtype: i32_, shape: "", doc: "observed history frames after cleaning (U below label.min_history_frames)" },
+    ColumnSpec { name: "valid_future", dtype: i32_, shape: "", doc: "observed future frames after cleaning (U below label.min_future_frames)" },
+    ColumnSpec { name: "max_step_speed", dtype: f32_, shape: "", doc: "largest speed between consecutive cleaned frames, m/s (U above label.broken_speed)" },
+    ColumnSpec { name: "speed_t0", dtype: f32_, shape: "", doc: "robust speed (1 s least-squares fit) at t = 0, m/s (NaN when undefined)" },
+    ColumnSpec { name: "min_future_speed", dtype: f32_, shape: "", doc: "minimum robust future speed, m/s (NaN when undefined)" },
+    ColumnSpec { name: "speeds", dtype: list_f32, shape: "[50]", doc: "robust speed at each frame, m/s (NaN where the frame is missing or cleaned away)" },
+    ColumnSpec { name: "stop_duration", dtype: f32_, shape: "", doc: "longest future stop (robust speed below label.stop_speed), s" },
+    ColumnSpec { name: "lane_change_hold", dtype: f32_, shape: "", doc: "longest time a lane reached sideways is held, s (lane change from label.lane_change_hold)" },
+    ColumnSpec { name: "lateral_shift", dtype: f32_, shape: "", doc: "largest lateral shift from the t = 0 lane path outside junctions, m (lane change from label.lane_change_offset)" },
+    ColumnSpec { name: "lane_change", dtype: bool_, shape: "", doc: "a lane change: both of the above" },
+    ColumnSpec { name: "nudge_offset", dtype: f32_, shape: "", doc: "largest lateral shift held for label.nudge_hold while the heading left the lane by more than label.nudge_angle_deg, m" },
+    ColumnSpec { name: "nudge_angle", dtype: f32_, shape: "", doc: "largest heading deviation from the path lane while moving, outside junctions, degrees" },
+    ColumnSpec { name: "follow_share", dtype: f32_, shape: "", doc: "share of observed future frames with a leader on the lane path (any candidate lane and downstream)" },
     ColumnSpec { name: "leader_track_id", dtype: utf8, shape: "", doc: "most frequent leader's TRACK_ID (empty when none)" },
     ColumnSpec { name: "leader_gap", dtype: f32_, shape: "", doc: "mean gap to that leader, m (NaN when none)" },
     ColumnSpec { name: "lane_sequence", dtype: list_i64, shape: "[L]", doc: "lane ids matched at t = 0 and over the future, repeats collapsed" },
     ColumnSpec { name: "num_vectors", dtype: i32_, shape: "", doc: "V of the scene: lane pairs of this agent = V, negatives = V - positives" },
-    ColumnSpec { name: "lane_positive", dtype: list_i32, shape: "[P]", doc: "lane-decision ground truth: indices of the positive lane vectors, ascending" },
+    ColumnSpec { name: "lane_positive", dtype: list_i32, shape: "[P]", doc: "lane-decision ground truth: indices of the positive lane vectors (of lanes matched for label.lane_decision_hold), ascending" },
 ];
 
 pub fn label_schema() -> Arc<Schema> {
