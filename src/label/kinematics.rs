@@ -141,25 +141,31 @@ fn implied_acceleration(t: &Trajectory, f: usize, a: usize, b: usize) -> Option<
 /// two detections alternating metres apart: the fits over 1 s and over a stop average it out.
 /// Returns how many were dropped.
 pub fn drop_jumps(t: &mut Trajectory, rule: &CleanRule) -> usize {
-    let moving: Vec<bool> = robust_velocities(t, rule.half_window).iter().map(|v| speed(*v).is_some_and(|s| s >= rule.repeat_moving_speed)).collect();
+    // Whether a frame may move (computed once, and only for a track that has a candidate).
+    let mut moving: Option<Vec<bool>> = None;
     let mut dropped = 0;
+    let mut frames: Vec<usize> = Vec::with_capacity(FRAMES);
     loop {
-        let frames: Vec<usize> = observed(t).collect();
+        frames.clear();
+        frames.extend(observed(t));
         if frames.len() < 4 {
             return dropped;
         }
         let mut worst: Option<(f64, usize)> = None;
         for (i, &f) in frames.iter().enumerate() {
-            if !moving[f] {
-                continue;
-            }
             let (a, b) = match i {
                 0 => (frames[1], frames[2]),
                 _ if i + 1 == frames.len() => (frames[i - 2], frames[i - 1]),
                 _ => (frames[i - 1], frames[i + 1]),
             };
             let Some((acc, d)) = implied_acceleration(t, f, a, b) else { continue };
-            if acc > rule.jump_acceleration && d >= rule.jump_min_offset && worst.is_none_or(|w| acc > w.0) {
+            if !(acc > rule.jump_acceleration && d >= rule.jump_min_offset && worst.is_none_or(|w| acc > w.0)) {
+                continue;
+            }
+            let moving = moving.get_or_insert_with(|| {
+                robust_velocities(t, rule.half_window).iter().map(|v| speed(*v).is_some_and(|s| s >= rule.repeat_moving_speed)).collect()
+            });
+            if moving[f] {
                 worst = Some((acc, f));
             }
         }
@@ -196,44 +202,89 @@ pub fn velocity_at(t: &Trajectory, f: usize, half: usize) -> Option<[f64; 2]> {
 
 fn fitted_velocities(t: &Trajectory, half: usize, keep_length: bool) -> [Option<[f64; 2]>; FRAMES] {
     let mut out = [None; FRAMES];
+    let Some(sums) = WindowSums::new(t) else { return out };
     for f in 0..FRAMES {
         if t.valid[f] {
-            out[f] = fit_window(t, f, half, keep_length);
+            out[f] = sums.fit(f, half, keep_length);
         }
     }
     out
 }
 
+/// The three fits the labeller uses, from one pass over the track: the robust velocity of each
+/// observed frame ([`robust_velocities`]), the full-window one ([`full_window_velocities`]),
+/// and the velocity at frame `at` ([`velocity_at`]).
+pub fn fits(t: &Trajectory, half: usize, at: usize) -> ([Option<[f64; 2]>; FRAMES], [Option<[f64; 2]>; FRAMES], Option<[f64; 2]>) {
+    let (mut robust, mut full) = ([None; FRAMES], [None; FRAMES]);
+    let Some(sums) = WindowSums::new(t) else { return (robust, full, None) };
+    for f in 0..FRAMES {
+        if t.valid[f] {
+            robust[f] = sums.fit(f, half, false);
+            full[f] = sums.fit(f, half, true);
+        }
+    }
+    let at_v = (sums.first..=sums.last).contains(&at).then(|| sums.fit(at, half, false)).flatten();
+    (robust, full, at_v)
+}
+
 /// The least-squares velocity of the observed frames in the window around `f`.
 fn fit_window(t: &Trajectory, f: usize, half: usize, keep_length: bool) -> Option<[f64; 2]> {
-    let (first, last) = ((0..FRAMES).find(|&k| t.valid[k])?, (0..FRAMES).rev().find(|&k| t.valid[k])?);
-    let (mut lo, mut hi) = (f.saturating_sub(half).max(first), (f + half).min(last));
-    if keep_length && f < first + half {
-        hi = (first + 2 * half).min(last);
+    WindowSums::new(t)?.fit(f, half, keep_length)
+}
+
+/// Prefix sums over the frames of 1, t, x, y, t², t·x, t·y (observed frames only; times
+/// relative to the first observed frame): the fit of any window in constant time.
+struct WindowSums {
+    first: usize,
+    last: usize,
+    prefix: [[f64; 7]; FRAMES + 1],
+}
+
+impl WindowSums {
+    fn new(t: &Trajectory) -> Option<WindowSums> {
+        let first = (0..FRAMES).find(|&k| t.valid[k])?;
+        let last = (0..FRAMES).rev().find(|&k| t.valid[k])?;
+        let origin = t.time[first];
+        let mut prefix = [[0.0; 7]; FRAMES + 1];
+        for k in 0..FRAMES {
+            prefix[k + 1] = prefix[k];
+            if t.valid[k] {
+                let (tt, x, y) = (t.time[k] - origin, t.pos[k][0], t.pos[k][1]);
+                let add = [1.0, tt, x, y, tt * tt, tt * x, tt * y];
+                for (p, a) in prefix[k + 1].iter_mut().zip(add) {
+                    *p += a;
+                }
+            }
+        }
+        Some(WindowSums { first, last, prefix })
     }
-    if keep_length && f + half > last {
-        lo = last.saturating_sub(2 * half).max(first);
+
+    fn fit(&self, f: usize, half: usize, keep_length: bool) -> Option<[f64; 2]> {
+        let (first, last) = (self.first, self.last);
+        let (mut lo, mut hi) = (f.saturating_sub(half).max(first), (f + half).min(last));
+        if keep_length && f < first + half {
+            hi = (first + 2 * half).min(last);
+        }
+        if keep_length && f + half > last {
+            lo = last.saturating_sub(2 * half).max(first);
+        }
+        if hi < lo {
+            return None;
+        }
+        let s: [f64; 7] = std::array::from_fn(|k| self.prefix[hi + 1][k] - self.prefix[lo][k]);
+        slope(s)
     }
-    let used = |k: usize| t.valid[k];
-    let (mut n, mut st, mut sx, mut sy) = (0.0, 0.0, 0.0, 0.0);
-    for k in (lo..=hi).filter(|&k| used(k)) {
-        n += 1.0;
-        st += t.time[k];
-        sx += t.pos[k][0];
-        sy += t.pos[k][1];
-    }
+}
+
+/// The least-squares velocity from the sums [n, Σt, Σx, Σy, Σt², Σt·x, Σt·y]; None for fewer
+/// than two points or no spread in time.
+fn slope(s: [f64; 7]) -> Option<[f64; 2]> {
+    let [n, st, sx, sy, stt, stx, sty] = s;
     if n < 2.0 {
         return None;
     }
-    let (mt, mx, my) = (st / n, sx / n, sy / n);
-    let (mut stt, mut stx, mut sty) = (0.0, 0.0, 0.0);
-    for k in (lo..=hi).filter(|&k| used(k)) {
-        let dt = t.time[k] - mt;
-        stt += dt * dt;
-        stx += dt * (t.pos[k][0] - mx);
-        sty += dt * (t.pos[k][1] - my);
-    }
-    (stt > 0.0).then(|| [stx / stt, sty / stt])
+    let var_t = stt - st * st / n;
+    (var_t > 1e-12).then(|| [(stx - st * sx / n) / var_t, (sty - st * sy / n) / var_t])
 }
 
 /// The largest speed between two consecutive observed frames, m/s: a cleaned track above
@@ -311,14 +362,8 @@ pub fn longest_stop(t: &Trajectory, below: f64) -> f64 {
             if duration <= best {
                 break;
             }
-            let s: Vec<f64> = (0..7).map(|k| sums[b + 1][k] - sums[a][k]).collect();
-            let (m, st, sx, sy, stt, stx, sty) = (s[0], s[1], s[2], s[3], s[4], s[5], s[6]);
-            let var_t = stt - st * st / m;
-            if var_t <= 0.0 {
-                continue;
-            }
-            let vx = (stx - st * sx / m) / var_t;
-            let vy = (sty - st * sy / m) / var_t;
+            let s: [f64; 7] = std::array::from_fn(|k| sums[b + 1][k] - sums[a][k]);
+            let Some([vx, vy]) = slope(s) else { continue };
             if (vx * vx + vy * vy).sqrt() < below {
                 best = duration;
                 break;

@@ -11,7 +11,7 @@ use crate::config::LabelConfig;
 use crate::util::geometry::heading_difference;
 use crate::scene::Scene;
 use crate::sequence::{FRAMES, HIST, T0};
-use kinematics::{Trajectory, headings, longest_stop, max_step_speed, robust_velocities, speed};
+use kinematics::{Trajectory, headings, longest_stop, max_step_speed, speed};
 use lanes::SceneLanes;
 
 pub use crate::maneuver::Maneuver;
@@ -35,7 +35,8 @@ pub struct Measurements {
     pub min_future_speed: f64,
     /// Robust speed at each of the 50 frames, m/s (NaN where the frame is missing).
     pub speeds: Vec<f32>,
-    /// Longest stop in the future (robust speed below stop_speed), s.
+    /// Longest stop in the future: the longest stretch whose fitted speed is below stop_speed
+    /// ([`kinematics::longest_stop`]), s; 0 without a frame slower than 4 × stop_speed.
     pub stop_duration: f64,
     /// Still (robust speed below still_speed) over every observed frame of the 5 s.
     pub parked: bool,
@@ -142,6 +143,10 @@ struct AgentMotion {
     cleaning: kinematics::Cleaning,
     /// Robust velocity of each observed frame.
     vel: [Option<[f64; 2]>; FRAMES],
+    /// The same with full-length windows at the track's ends (the parked test).
+    steady: [Option<[f64; 2]>; FRAMES],
+    /// Robust velocity at t = 0, also where that frame was cleaned away.
+    vel_t0: Option<[f64; 2]>,
     heading: [Option<f64>; FRAMES],
     /// The matched lane vector at t = 0 and in the future (history frames are not matched).
     lane: [Option<u32>; FRAMES],
@@ -165,7 +170,7 @@ pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
         .iter()
         .map(|a| {
             let (traj, cleaning) = kinematics::clean(&Trajectory::of(a, scene), &rule);
-            let vel = robust_velocities(&traj, cfg.robust_half_window);
+            let (vel, steady, vel_t0) = kinematics::fits(&traj, cfg.robust_half_window, T0);
             let heading = headings(&vel, &traj.valid, cfg.still_speed);
             let mut lane = [None; FRAMES];
             let mut near = vec![Vec::new(); FRAMES - T0];
@@ -175,7 +180,7 @@ pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
                     lane[f] = lanes::nearest(&near[f - T0]);
                 }
             }
-            AgentMotion { traj, cleaning, vel, heading, lane, near }
+            AgentMotion { traj, cleaning, vel, steady, vel_t0, heading, lane, near }
         })
         .collect();
     let mut downstream: HashMap<i64, BTreeSet<i64>> = HashMap::new();
@@ -217,11 +222,11 @@ fn label_agent(
 
     // At t = 0 even where that frame was cleaned away (a jump at t = 0): the fit over the
     // frames around it.
-    m.speed_t0 = speed(kinematics::velocity_at(t, T0, cfg.robust_half_window)).unwrap_or(f64::NAN);
+    m.speed_t0 = speed(me.vel_t0).unwrap_or(f64::NAN);
     m.min_future_speed = (HIST..n).filter_map(|f| me.speed(f)).fold(f64::NAN, f64::min);
-    m.stop_duration = longest_stop(t, cfg.stop_speed);
-    let steady = kinematics::full_window_velocities(t, cfg.robust_half_window);
-    m.parked = (0..n).filter(|&f| t.valid[f]).all(|f| speed(steady[f]).is_some_and(|s| s < cfg.still_speed));
+    // A slow stretch is sought only where the robust speed comes near stopping somewhere.
+    m.stop_duration = if m.min_future_speed < 4.0 * cfg.stop_speed { longest_stop(t, cfg.stop_speed) } else { 0.0 };
+    m.parked = (0..n).filter(|&f| t.valid[f]).all(|f| speed(me.steady[f]).is_some_and(|s| s < cfg.still_speed));
     m.lane_sequence = lane_sequence(me, lanes, n).iter().map(|&(_, v)| lanes.lane_of(v)).collect();
     // Too short to judge (U): the costlier measurements below are skipped.
     let unknown = m.valid_history < cfg.min_history_frames || m.valid_future < cfg.min_future_frames;
@@ -392,7 +397,8 @@ fn follow(
         for &l in &my_lanes {
             downstream.entry(l).or_insert_with(|| lanes.downstream(l));
         }
-        let on_path = |lane: i64| my_lanes.iter().any(|l| downstream.get(l).is_some_and(|d| d.contains(&lane)));
+        let paths: Vec<&BTreeSet<i64>> = my_lanes.iter().filter_map(|l| downstream.get(l)).collect();
+        let on_path = |lane: i64| paths.iter().any(|d| d.contains(&lane));
         let reach = (cfg.follow_headway * s + cfg.follow_gap_offset).min(cfg.follow_max_gap);
         let (c, sn) = (h.cos(), h.sin());
         let mut best: Option<(usize, f64)> = None;
