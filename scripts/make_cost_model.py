@@ -15,7 +15,8 @@ import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
-RELATIONS = [f"pre_{k}" for k in range(1, 7)] + [f"suc_{k}" for k in range(1, 7)] + ["left", "right", "merge", "overlap"]
+from make_onnx_fixtures import RELATIONS, contract_inputs
+
 HORIZON, K = 30, 6
 
 
@@ -31,12 +32,7 @@ def cost_model(d=128, blocks=4, seed=0):
         inits.append(numpy_helper.from_array(np.asarray(values, dtype=np.int64), name))
         return name
 
-    inputs = [
-        helper.make_tensor_value_info("agent_features", TensorProto.FLOAT, ["A", 20, 4]),
-        helper.make_tensor_value_info("agent_positions", TensorProto.FLOAT, ["A", 2]),
-        helper.make_tensor_value_info("lane_features", TensorProto.FLOAT, ["V", 6]),
-        helper.make_tensor_value_info("lane_positions", TensorProto.FLOAT, ["V", 2]),
-    ] + [helper.make_tensor_value_info(r, TensorProto.INT64, [f"E_{r}", 2]) for r in RELATIONS]
+    inputs = contract_inputs()
     n = []
     n.append(helper.make_node("Concat", ["lane_features", "lane_positions"], ["lane_in"], axis=1))
     n.append(helper.make_node("MatMul", ["lane_in", w("w_lane_in", 8, d)], ["l0_pre"]))

@@ -27,13 +27,18 @@ def const(name, array):
     return helper.make_node("Constant", [], [name], value=numpy_helper.from_array(np.asarray(array), name=name))
 
 
-def cv_model(last_dim=2):
-    inputs = [
+def contract_inputs():
+    """The model contract's inputs (schemas/model.contract.json) with dynamic A, V and E."""
+    return [
         helper.make_tensor_value_info("agent_features", TensorProto.FLOAT, ["A", 20, 4]),
         helper.make_tensor_value_info("agent_positions", TensorProto.FLOAT, ["A", 2]),
         helper.make_tensor_value_info("lane_features", TensorProto.FLOAT, ["V", 6]),
         helper.make_tensor_value_info("lane_positions", TensorProto.FLOAT, ["V", 2]),
     ] + [helper.make_tensor_value_info(r, TensorProto.INT64, [f"E_{r}", 2]) for r in RELATIONS]
+
+
+def cv_model(last_dim=2):
+    inputs = contract_inputs()
     # c[k, t] = (t + 1) * scale[k] in float32, exactly as the Rust baseline computes it.
     steps = np.arange(1, HORIZON + 1, dtype=np.float32)
     c = (steps[None, :] * CV_SCALES[:, None]).astype(np.float32).reshape(1, 6, HORIZON, 1)

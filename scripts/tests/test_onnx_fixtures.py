@@ -55,3 +55,23 @@ def test_bad_fixture_has_the_wrong_trajectory_shape():
     sess = ort.InferenceSession(str(FIXTURES / "bad_shape.onnx"))
     traj = sess.run(["trajectories"], toy_inputs())[0]
     assert traj.shape == (2, 6, 30, 3)
+
+
+def test_cost_model_follows_the_contract_and_uses_the_edges(tmp_path):
+    sys.path.insert(0, str(REPO / "scripts"))
+    from make_cost_model import cost_model
+
+    path = tmp_path / "cost.onnx"
+    onnx.save(cost_model(d=16, blocks=1), path)
+    model = onnx.load(path)
+    assert [i.name for i in model.graph.input] == [s["name"] for s in CONTRACT["inputs"]]
+    assert [o.name for o in model.graph.output] == [s["name"] for s in CONTRACT["outputs"]]
+    sess = ort.InferenceSession(str(path))
+    inputs = toy_inputs()
+    traj, prob, man, lane = sess.run(None, inputs)
+    assert traj.shape == (2, 6, 30, 2) and lane.shape == (2, 3)
+    np.testing.assert_allclose(prob.sum(axis=1), [1.0, 1.0], rtol=1e-5)
+    np.testing.assert_allclose(man.sum(axis=1), [1.0, 1.0], rtol=1e-5)
+    # An edge changes the lane encoding, hence the outputs: the relations are really used.
+    inputs["pre_1"] = np.array([[0, 2]], dtype=np.int64)
+    assert not np.allclose(sess.run(["lane_probabilities"], inputs)[0], lane)
