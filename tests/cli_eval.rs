@@ -190,3 +190,22 @@ fn noise_is_seeded_proportionate_and_zero_at_p0() {
     let rows: usize = htkit::shard::reader::read_batches(&base.join("a/agents.parquet")).unwrap().iter().map(|b| b.num_rows()).sum();
     assert_eq!(rows as u64, 4 * results[0]["trajectory"]["agents"].as_u64().unwrap());
 }
+
+/// `--skip-parked` leaves the parked agents (label flag) out of the decision and lane metrics,
+/// and the report says how many; the trajectory figures do not change.
+#[test]
+fn skip_parked_leaves_parked_agents_out_of_the_decisions() {
+    let base = common::temp_dir("cli_eval_parked");
+    let all = eval(&base.join("all"), &["--model", "cv", "--agents", "all"]);
+    let skip = eval(&base.join("skip"), &["--model", "cv", "--agents", "all", "--skip-parked"]);
+    let (a, k) = (&all["results"][0], &skip["results"][0]);
+    let parked = k["left_out_parked"].as_u64().unwrap();
+    assert!(parked > 100, "the sample has hundreds of parked agents: {parked}");
+    assert_eq!(a["left_out_parked"].as_u64(), Some(0));
+    let judged = |r: &serde_json::Value| r["decision"]["agents"].as_u64().unwrap() + r["decision"]["left_out_unknown"].as_u64().unwrap();
+    assert_eq!(judged(a), judged(k) + parked, "parked agents are judged (S), so they leave the judged count");
+    assert_eq!(a["trajectory"], k["trajectory"]);
+    assert_eq!(skip["config"]["skip_parked"], true);
+    let md = std::fs::read_to_string(base.join("skip/report.md")).unwrap();
+    assert!(md.contains(&format!("{parked} parked left out")), "{md}");
+}

@@ -33,7 +33,9 @@ pub struct Measurements {
     pub speed_t0: f64,
     /// Minimum robust speed over the future, m/s.
     pub min_future_speed: f64,
-    /// Robust speed at each of the 50 frames, m/s (NaN where the frame is missing).
+    /// Robust speed at each of the 50 frames, m/s (NaN where the frame is missing). Not stored
+    /// in label shards (50 floats an agent would make them ten times larger; read back, it is
+    /// empty): `label_scene` recomputes it.
     pub speeds: Vec<f32>,
     /// Longest stop in the future: the longest stretch whose fitted speed is below stop_speed
     /// ([`kinematics::longest_stop`]), s; 0 without a frame slower than 4 × stop_speed.

@@ -43,10 +43,6 @@ pub fn labels_to_batch(rows: &[LabelRow]) -> RecordBatch {
         f32s(&|r| r.label.measured.max_step_speed),
         f32s(&|r| r.label.measured.speed_t0),
         f32s(&|r| r.label.measured.min_future_speed),
-        wrap(
-            Arc::new(Float32Array::from_iter_values(rows.iter().flat_map(|r| r.label.measured.speeds.iter().copied()))),
-            offsets_from_counts(rows.iter().map(|r| r.label.measured.speeds.len())),
-        ),
         f32s(&|r| r.label.measured.stop_duration),
         f32s(&|r| r.label.measured.lane_change_hold),
         f32s(&|r| r.label.measured.lateral_shift),
@@ -83,7 +79,6 @@ pub fn batch_to_labels(batch: &RecordBatch) -> Result<Vec<LabelRow>> {
     let (repeated, jumps) = (i("cleaned_repeated")?, i("cleaned_jumps")?);
     let (change, parked) = (b("lane_change")?, b("parked")?);
     let rule = s("rule")?;
-    let speeds = Nested::<Float32Array>::new(batch, "speeds", &[])?;
     let class = column::<Int8Array>(batch, "object_class")?;
     let seq = Nested::<Int64Array>::new(batch, "lane_sequence", &[])?;
     let pos = Nested::<Int32Array>::new(batch, "lane_positive", &[])?;
@@ -112,7 +107,9 @@ pub fn batch_to_labels(batch: &RecordBatch) -> Result<Vec<LabelRow>> {
                     max_step_speed: step.value(r) as f64,
                     speed_t0: sp0.value(r) as f64,
                     min_future_speed: smin.value(r) as f64,
-                    speeds: speeds.row(r).map(|k| speeds.values.value(speeds.base(k))).collect(),
+                    // Not stored (it would make label shards ten times larger): recomputed by
+                    // `label_scene`, as `--explain` does.
+                    speeds: Vec::new(),
                     stop_duration: stop.value(r) as f64,
                     parked: parked.value(r),
                     lane_sequence: seq.row(r).map(|k| seq.values.value(seq.base(k))).collect(),

@@ -37,9 +37,6 @@ fn list_utf8() -> DataType {
 fn list_i8() -> DataType {
     list(DataType::Int8)
 }
-fn list_f32() -> DataType {
-    list(DataType::Float32)
-}
 fn list_i32() -> DataType {
     list(DataType::Int32)
 }
@@ -139,7 +136,6 @@ pub const LABEL_COLUMNS: &[ColumnSpec] = &[
     ColumnSpec { name: "max_step_speed", dtype: f32_, shape: "", doc: "largest speed between consecutive cleaned frames, m/s (U above label.broken_speed)" },
     ColumnSpec { name: "speed_t0", dtype: f32_, shape: "", doc: "robust speed (1 s least-squares fit) at t = 0, m/s (NaN when undefined)" },
     ColumnSpec { name: "min_future_speed", dtype: f32_, shape: "", doc: "minimum robust future speed, m/s (NaN when undefined)" },
-    ColumnSpec { name: "speeds", dtype: list_f32, shape: "[50]", doc: "robust speed at each frame, m/s (NaN where the frame is missing or cleaned away)" },
     ColumnSpec { name: "stop_duration", dtype: f32_, shape: "", doc: "longest future stop (robust speed below label.stop_speed), s" },
     ColumnSpec { name: "lane_change_hold", dtype: f32_, shape: "", doc: "longest time a lane reached sideways is held, s (lane change from label.lane_change_hold)" },
     ColumnSpec { name: "lateral_shift", dtype: f32_, shape: "", doc: "largest lateral shift from the t = 0 lane path outside junctions, m (lane change from label.lane_change_offset)" },
