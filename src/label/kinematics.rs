@@ -338,10 +338,16 @@ pub fn frame_span(time: &[f64; FRAMES], n: usize, f: usize) -> f64 {
 /// never fits a slow line for long.
 pub fn longest_stop(t: &Trajectory, below: f64) -> f64 {
     let n = t.time.iter().take_while(|x| !x.is_nan()).count().min(FRAMES);
-    let frames: Vec<usize> = (HIST..n).filter(|&f| t.valid[f]).collect();
+    let mut frames = [0usize; FRAMES];
+    let mut len = 0;
+    for f in (HIST..n).filter(|&f| t.valid[f]) {
+        frames[len] = f;
+        len += 1;
+    }
+    let frames = &frames[..len];
     // Prefix sums of t, x, y, t², t·x, t·y (times relative to the first frame, for precision).
     let t0 = frames.first().map_or(0.0, |&f| t.time[f]);
-    let mut sums = vec![[0.0f64; 7]; frames.len() + 1];
+    let mut sums = [[0.0f64; 7]; FRAMES + 1];
     for (i, &f) in frames.iter().enumerate() {
         let (tt, x, y) = (t.time[f] - t0, t.pos[f][0], t.pos[f][1]);
         let add = [1.0, tt, x, y, tt * tt, tt * x, tt * y];

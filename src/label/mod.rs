@@ -387,19 +387,30 @@ fn follow(
     let t = &me.traj;
     let mut lead_frames = 0usize;
     let mut leaders: HashMap<usize, (usize, f64)> = HashMap::new();
-    let mut my_lanes: Vec<i64> = Vec::new();
+    // Every lane path the agent may need, computed (or found cached) before the frame loop, so
+    // the loop only reads them.
+    for near in &me.near {
+        for &(v, _) in near {
+            let l = lanes.lane_of(v);
+            downstream.entry(l).or_insert_with(|| lanes.downstream(l));
+        }
+    }
+    let downstream = &*downstream;
+    let mut paths: Vec<&BTreeSet<i64>> = Vec::new();
     for f in HIST..n {
         let (Some(h), Some(s)) = (me.heading[f], me.speed(f)) else { continue };
         if s < cfg.still_speed || me.near[f - T0].is_empty() {
             continue;
         }
-        my_lanes.clear();
-        my_lanes.extend(me.near[f - T0].iter().map(|&(v, _)| lanes.lane_of(v)));
-        my_lanes.dedup();
-        for &l in &my_lanes {
-            downstream.entry(l).or_insert_with(|| lanes.downstream(l));
+        paths.clear();
+        let mut last = None;
+        for &(v, _) in &me.near[f - T0] {
+            let l = lanes.lane_of(v);
+            if last != Some(l) {
+                paths.extend(downstream.get(&l));
+                last = Some(l);
+            }
         }
-        let paths: Vec<&BTreeSet<i64>> = my_lanes.iter().filter_map(|l| downstream.get(l)).collect();
         let on_path = |lane: i64| paths.iter().any(|d| d.contains(&lane));
         let reach = (cfg.follow_headway * s + cfg.follow_gap_offset).min(cfg.follow_max_gap);
         let (c, sn) = (h.cos(), h.sin());
