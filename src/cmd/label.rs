@@ -2,8 +2,11 @@
 pub const USAGE: &str = "\
 Labels every agent of every scene (SPEC §4, paper Table 2): the maneuver decision S (yield +
 stop), N (yield + nudge / lane change), D (yield + decrease speed), F (following), I (ignore),
-U (track too short), with priority S > N > D > F > I, and the lane-decision ground truth (the
-lane vectors the agent's future runs over).
+U (too short or too broken to judge), with priority S > N > D > F > I, and the lane-decision
+ground truth (the lane vectors the agent's future runs over). The rules work on cleaned
+tracks (repeated positions of a moving object and impossible jumps become missing frames)
+with 1 s least-squares speeds on the real timestamps; S agents still over the whole 5 s are
+flagged `parked`. Each row names the rule that decided it.
 
 Usage:
     htkit label --scenes <preprocess out dir> [--out <dir>] [--config htkit.toml]
@@ -16,7 +19,9 @@ default <out> is <scenes>/labels. Also manifest.json (the thresholds used, the s
 hash), summary.json (counts per class, yield share, U share, positive:negative lane pairs, per
 city), rejections.tsv. Resumable and partitionable as preprocess.
 
---explain prints, for each agent of one scene, the quantities behind its label.
+--explain prints, for each agent of one scene, the cleaned quantities behind its label, the
+rule that decided it and why each rule of higher priority did not, e.g.
+    htkit label --scenes out/numbered_1_to_200 --explain numbered_1_to_200/1
 
 Exit status: 0 every scene shard labelled; 1 some shards rejected (listed); 2 the run could
 not be done.";
