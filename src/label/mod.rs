@@ -230,9 +230,11 @@ fn label_agent(
     m.stop_duration = if m.min_future_speed < 4.0 * cfg.stop_speed { longest_stop(t, cfg.stop_speed) } else { 0.0 };
     m.parked = (0..n).filter(|&f| t.valid[f]).all(|f| speed(me.steady[f]).is_some_and(|s| s < cfg.still_speed));
     m.lane_sequence = lane_sequence(me, lanes, n).iter().map(|&(_, v)| lanes.lane_of(v)).collect();
-    // Too short to judge (U): the costlier measurements below are skipped.
+    // Too short to judge (U), or stopped (S, which outranks N, D and F): the costlier
+    // measurements below are skipped and stay 0 / none.
     let unknown = m.valid_history < cfg.min_history_frames || m.valid_future < cfg.min_future_frames;
-    if !unknown {
+    let stopped = m.parked || m.stop_duration >= cfg.stop_duration;
+    if !unknown && !stopped {
         m.lane_change_hold = sideways_hold(me, lanes, n, cfg);
         let shift = LateralShift::measure(me, lanes, downstream, n, cfg);
         m.lateral_shift = shift.largest;
