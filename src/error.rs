@@ -32,7 +32,7 @@ pub enum Error {
 }
 
 /// A vector map that cannot be used at all: file, line (when known) and what is wrong. The
-/// map reader ([`crate::map::xml`]) returns it.
+/// vector-map reader (`map::xml`) returns it; defined here so that this layer imports nothing above it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MapError {
     pub path: PathBuf,
