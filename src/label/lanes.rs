@@ -5,6 +5,7 @@ use petgraph::graphmap::DiGraphMap;
 use petgraph::visit::{Bfs, Walker};
 use std::collections::BTreeSet;
 
+use crate::util::hash::IdHashing;
 use crate::util::geometry::{heading_difference, point_segment_distance, signed_lateral_offset};
 use crate::scene::Scene;
 
@@ -48,15 +49,18 @@ impl SegmentGrid {
         let nx = ((hi[0] - lo[0]) / cell) as usize + 1;
         let ny = ((hi[1] - lo[1]) / cell) as usize + 1;
         let mut g = SegmentGrid { origin: lo, cell, nx, ny, offsets: vec![0; nx * ny + 1], ids: Vec::new() };
-        let span = |g: &SegmentGrid, a: [f64; 2], b: [f64; 2]| {
-            let (x0, y0) = g.cell_of([a[0].min(b[0]), a[1].min(b[1])]);
-            let (x1, y1) = g.cell_of([a[0].max(b[0]), a[1].max(b[1])]);
-            (x0, y0, x1, y1)
-        };
-        for &(a, b) in ends {
-            let (x0, y0, x1, y1) = span(&g, a, b);
-            for y in y0..=y1 {
-                for x in x0..=x1 {
+        // Each vector's cell span, computed once for both passes (count, then fill).
+        let spans: Vec<[u32; 4]> = ends
+            .iter()
+            .map(|&(a, b)| {
+                let (x0, y0) = g.cell_of([a[0].min(b[0]), a[1].min(b[1])]);
+                let (x1, y1) = g.cell_of([a[0].max(b[0]), a[1].max(b[1])]);
+                [x0 as u32, y0 as u32, x1 as u32, y1 as u32]
+            })
+            .collect();
+        for &[x0, y0, x1, y1] in &spans {
+            for y in y0 as usize..=y1 as usize {
+                for x in x0 as usize..=x1 as usize {
                     g.offsets[y * nx + x + 1] += 1;
                 }
             }
@@ -66,10 +70,9 @@ impl SegmentGrid {
         }
         let mut fill: Vec<u32> = g.offsets[..nx * ny].to_vec();
         g.ids = vec![0; *g.offsets.last().unwrap_or(&0) as usize];
-        for (v, &(a, b)) in ends.iter().enumerate() {
-            let (x0, y0, x1, y1) = span(&g, a, b);
-            for y in y0..=y1 {
-                for x in x0..=x1 {
+        for (v, &[x0, y0, x1, y1]) in spans.iter().enumerate() {
+            for y in y0 as usize..=y1 as usize {
+                for x in x0 as usize..=x1 as usize {
                     let c = y * nx + x;
                     g.ids[fill[c] as usize] = v as u32;
                     fill[c] += 1;
@@ -111,7 +114,7 @@ pub struct SceneLanes<'a> {
     /// midpoint is farther than `r` from the segment (a cheap reject before the exact distance).
     reach: Vec<([f64; 2], f64)>,
     /// Lane-level successor links (lane ids), from the scene's 1-step relation across lanes.
-    graph: DiGraphMap<i64, ()>,
+    graph: DiGraphMap<i64, (), IdHashing>,
     /// Lane-level left / right neighbour pairs (both orders), sorted, from the scene's left / right.
     sideways: Vec<(i64, i64)>,
     /// Vector index range of each lane, sorted by lane id (a scene's vectors are grouped by
@@ -125,7 +128,7 @@ impl<'a> SceneLanes<'a> {
     pub fn new(scene: &'a Scene) -> Self {
         let ends: Vec<([f64; 2], [f64; 2])> = scene.vectors.iter().map(|v| v.endpoints()).collect();
         let grid = SegmentGrid::new(&ends);
-        let mut graph = DiGraphMap::new();
+        let mut graph: DiGraphMap<i64, (), IdHashing> = DiGraphMap::default();
         let mut lane_vectors: Vec<(i64, std::ops::Range<u32>)> = Vec::new();
         let mut start = 0usize;
         for i in 1..=scene.vectors.len() {

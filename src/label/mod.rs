@@ -8,6 +8,7 @@ use std::borrow::Cow;
 use std::collections::{BTreeSet, HashMap};
 
 use crate::config::LabelConfig;
+use crate::util::hash::IdHashing;
 use crate::util::geometry::heading_difference;
 use crate::scene::Scene;
 use crate::sequence::{FRAMES, HIST, T0};
@@ -185,7 +186,7 @@ pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
             AgentMotion { traj, cleaning, vel, steady, vel_t0, heading, lane, near }
         })
         .collect();
-    let mut downstream: HashMap<i64, BTreeSet<i64>> = HashMap::new();
+    let mut downstream: HashMap<i64, BTreeSet<i64>, IdHashing> = HashMap::default();
     (0..scene.agents.len())
         .map(|i| label_agent(i, scene, &lanes, &motions, &mut downstream, cfg))
         .collect()
@@ -196,7 +197,7 @@ fn label_agent(
     scene: &Scene,
     lanes: &SceneLanes,
     motions: &[AgentMotion],
-    downstream: &mut HashMap<i64, BTreeSet<i64>>,
+    downstream: &mut HashMap<i64, BTreeSet<i64>, IdHashing>,
     cfg: &LabelConfig,
 ) -> AgentLabel {
     let me = &motions[i];
@@ -308,7 +309,7 @@ impl LateralShift {
     /// shift its change from the reference, the median offset over frames 17–21. Frames whose path vector lies in
     /// an intersection are not measured: turning at a junction, along a lane or cutting a
     /// corner, is not a sideways move. Nothing is measured without a lane at t = 0.
-    fn measure(me: &AgentMotion, lanes: &SceneLanes, downstream: &mut HashMap<i64, BTreeSet<i64>>, n: usize, cfg: &LabelConfig) -> LateralShift {
+    fn measure(me: &AgentMotion, lanes: &SceneLanes, downstream: &mut HashMap<i64, BTreeSet<i64>, IdHashing>, n: usize, cfg: &LabelConfig) -> LateralShift {
         let mut out = LateralShift { shift: [None; FRAMES], largest: 0.0, largest_angle: 0.0 };
         let t = &me.traj;
         if me.near[0].is_empty() {
@@ -381,14 +382,14 @@ fn follow(
     i: usize,
     motions: &[AgentMotion],
     lanes: &SceneLanes,
-    downstream: &mut HashMap<i64, BTreeSet<i64>>,
+    downstream: &mut HashMap<i64, BTreeSet<i64>, IdHashing>,
     n: usize,
     cfg: &LabelConfig,
 ) -> (f64, Option<(usize, f64)>) {
     let me = &motions[i];
     let t = &me.traj;
     let mut lead_frames = 0usize;
-    let mut leaders: HashMap<usize, (usize, f64)> = HashMap::new();
+    let mut leaders: HashMap<usize, (usize, f64), IdHashing> = HashMap::default();
     // Every lane path the agent may need, computed (or found cached) before the frame loop, so
     // the loop only reads them.
     for near in &me.near {

@@ -54,3 +54,68 @@ mod tests {
         assert_eq!(h.hex(), sha256_hex(b"abc"));
     }
 }
+
+/// A fast, deterministic hasher for small integer keys (lane ids, agent indices) in the
+/// labeller's maps and lane graph, where std's SipHash (built against hash flooding, which
+/// ids read from our own shards cannot mount) cost 4 % of a label run. Multiply-rotate in the
+/// manner of rustc's FxHash.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct IdHasher(u64);
+
+impl IdHasher {
+    const K: u64 = 0x517c_c1b7_2722_0a95;
+
+    fn add(&mut self, word: u64) {
+        self.0 = (self.0.rotate_left(5) ^ word).wrapping_mul(Self::K);
+    }
+}
+
+impl std::hash::Hasher for IdHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for chunk in bytes.chunks(8) {
+            let mut word = [0u8; 8];
+            word[..chunk.len()].copy_from_slice(chunk);
+            self.add(u64::from_le_bytes(word));
+        }
+    }
+
+    fn write_u64(&mut self, n: u64) {
+        self.add(n);
+    }
+
+    fn write_i64(&mut self, n: i64) {
+        self.add(n as u64);
+    }
+
+    fn write_usize(&mut self, n: usize) {
+        self.add(n as u64);
+    }
+
+    fn write_u32(&mut self, n: u32) {
+        self.add(n as u64);
+    }
+
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+/// Builds [`IdHasher`]s: `HashMap<K, V, IdHashing>`.
+pub type IdHashing = std::hash::BuildHasherDefault<IdHasher>;
+
+#[cfg(test)]
+mod id_hasher_tests {
+    use super::*;
+    use std::hash::{BuildHasher, Hasher as _};
+
+    #[test]
+    fn distinct_ids_hash_apart_and_the_same_id_alike() {
+        let h = |n: i64| IdHashing::default().hash_one(n);
+        assert_eq!(h(42), h(42));
+        let hashes: std::collections::BTreeSet<u64> = (0..10_000).map(h).collect();
+        assert_eq!(hashes.len(), 10_000);
+        let mut bytes = IdHasher::default();
+        bytes.write(&[1, 2, 3]);
+        assert_ne!(bytes.finish(), IdHasher::default().finish());
+    }
+}
