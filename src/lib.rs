@@ -22,6 +22,7 @@ pub mod label;
 pub mod maneuver;
 pub mod map;
 pub mod predict;
+pub mod render;
 pub mod rejection;
 pub mod scene;
 pub mod sequence;

@@ -17,6 +17,7 @@ enum Command {
     Eval(cmd::eval::Args),
     Check(cmd::check::Args),
     Schema(cmd::schema::Args),
+    Show(cmd::show::Args),
 }
 
 fn main() -> ExitCode {
@@ -27,6 +28,7 @@ fn main() -> ExitCode {
         Command::Eval(a) => cmd::eval::run(a),
         Command::Check(a) => cmd::check::run(a),
         Command::Schema(a) => cmd::schema::run(a),
+        Command::Show(a) => cmd::show::run(a),
     };
     match result {
         Ok(code) => ExitCode::from(code as u8),

@@ -34,6 +34,18 @@ impl Maneuver {
         Maneuver::LETTERS[self as usize]
     }
 
+    /// Paper Table 2's words for the class.
+    pub fn name(self) -> &'static str {
+        match self {
+            Maneuver::Stop => "yield + stop",
+            Maneuver::Nudge => "yield + nudge / lane change",
+            Maneuver::Decelerate => "yield + decrease speed",
+            Maneuver::Follow => "follow",
+            Maneuver::Ignore => "ignore",
+            Maneuver::Unknown => "unknown",
+        }
+    }
+
     pub fn from_letter(s: &str) -> Option<Maneuver> {
         Maneuver::ALL.iter().copied().find(|m| m.letter() == s)
     }

@@ -12,7 +12,7 @@ const LAYERS: &[&[&str]] = &[
     &["map", "sequence"],
     &["scene"],
     &["label", "predict"],
-    &["shard", "eval"],
+    &["shard", "eval", "render"],
     &["jobs"],
     &["cmd"],
 ];

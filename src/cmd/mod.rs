@@ -6,6 +6,7 @@ pub mod eval;
 pub mod label;
 pub mod preprocess;
 pub mod schema;
+pub mod show;
 
 use std::path::Path;
 

@@ -10,6 +10,7 @@ pub mod eval;
 pub mod label;
 pub mod preprocess;
 pub mod progress;
+pub mod show;
 
 use std::ops::Range;
 use std::path::{Path, PathBuf};

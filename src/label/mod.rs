@@ -38,6 +38,10 @@ pub struct Measurements {
     /// in label shards (50 floats an agent would make them ten times larger; read back, it is
     /// empty): `label_scene` recomputes it.
     pub speeds: Vec<f32>,
+    /// |lateral offset − reference| from the t = 0 lane path at each of the 50 frames, m (NaN
+    /// where unmeasured: history, missing, no path lane near, in a junction). Not stored in
+    /// label shards, as `speeds`; `htkit show --labels` draws it.
+    pub lateral_shifts: Vec<f32>,
     /// Longest stop in the future: the longest stretch whose fitted speed is below stop_speed
     /// ([`kinematics::longest_stop`]), s; 0 without a frame slower than 4 × stop_speed.
     pub stop_duration: f64,
@@ -239,6 +243,7 @@ fn label_agent(
         m.lane_change_hold = sideways_hold(me, lanes, n, cfg);
         let shift = LateralShift::measure(me, lanes, downstream, n, cfg);
         m.lateral_shift = shift.largest;
+        m.lateral_shifts = shift.measured.iter().map(|d| d.map_or(f32::NAN, |d| d as f32)).collect();
         m.nudge_offset = shift.held(&t.time, n, cfg.nudge_hold);
         m.nudge_angle = shift.largest_angle.to_degrees();
         m.lane_change = m.lane_change_hold >= cfg.lane_change_hold && m.lateral_shift >= cfg.lane_change_offset;
@@ -297,6 +302,8 @@ struct LateralShift {
     /// |offset − reference| per frame, None where unmeasured (missing, no path lane near, or in
     /// a junction).
     shift: [Option<f64>; FRAMES],
+    /// The same before the nudge's heading test clears it (what a picture shows).
+    measured: [Option<f64>; FRAMES],
     largest: f64,
     /// Largest heading deviation from the path lane while moving (outside junctions), radians.
     largest_angle: f64,
@@ -310,7 +317,7 @@ impl LateralShift {
     /// an intersection are not measured: turning at a junction, along a lane or cutting a
     /// corner, is not a sideways move. Nothing is measured without a lane at t = 0.
     fn measure(me: &AgentMotion, lanes: &SceneLanes, downstream: &mut HashMap<i64, BTreeSet<i64>, IdHashing>, n: usize, cfg: &LabelConfig) -> LateralShift {
-        let mut out = LateralShift { shift: [None; FRAMES], largest: 0.0, largest_angle: 0.0 };
+        let mut out = LateralShift { shift: [None; FRAMES], measured: [None; FRAMES], largest: 0.0, largest_angle: 0.0 };
         let t = &me.traj;
         if me.near[0].is_empty() {
             return out;
@@ -343,6 +350,7 @@ impl LateralShift {
                 out.largest_angle = out.largest_angle.max(heading_difference(h, lane_heading));
             }
         }
+        out.measured = out.shift;
         // The nudge's heading test: only a shift made at an angle counts.
         if out.largest_angle <= cfg.nudge_angle_deg.to_radians() {
             out.shift = [None; FRAMES];

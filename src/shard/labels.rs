@@ -110,6 +110,7 @@ pub fn batch_to_labels(batch: &RecordBatch) -> Result<Vec<LabelRow>> {
                     // Not stored (it would make label shards ten times larger): recomputed by
                     // `label_scene`, as `--explain` does.
                     speeds: Vec::new(),
+                    lateral_shifts: Vec::new(),
                     stop_duration: stop.value(r) as f64,
                     parked: parked.value(r),
                     lane_sequence: seq.row(r).map(|k| seq.values.value(seq.base(k))).collect(),

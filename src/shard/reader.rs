@@ -3,7 +3,7 @@
 use arrow_array::{Array, BooleanArray, Float32Array, Float64Array, Int8Array, Int32Array, Int64Array, ListArray, RecordBatch, StringArray};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use std::fs::File;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::schema::{ColumnSpec, SCENE_COLUMNS};
 use crate::error::{Context, Error, Result};
@@ -429,22 +429,59 @@ pub fn read_scenes(path: &Path) -> Result<Vec<Scene>> {
     read_all(path, batch_to_scenes)
 }
 
-/// Finds one scene in the shards of a preprocess output.
+/// Finds one scene in the shards of a preprocess output, by its id (`<split>/<sequence id>`)
+/// or, when that is unique, by the bare sequence id. An id that is not there is an error that
+/// lists the nearest ids the shards hold.
 pub fn find_scene(scenes: &Path, scene_id: &str) -> Result<Scene> {
     let (_, files) = scene_shards(scenes)?;
-    for f in files {
-        let path = scenes.join(&f);
+    let mut seen: Vec<(String, PathBuf, usize)> = Vec::new();
+    for f in &files {
+        let path = scenes.join(f);
         if !path.is_file() {
             continue;
         }
-        for b in read_batches(&path).in_file(&path)? {
-            let ids = column::<StringArray>(&b, "scene_id")?;
+        for (k, b) in read_batches(&path).in_file(&path)?.iter().enumerate() {
+            let ids = column::<StringArray>(b, "scene_id").in_file(&path)?;
             if let Some(row) = (0..b.num_rows()).find(|&r| ids.value(r) == scene_id) {
-                let one = b.slice(row, 1);
-                return batch_to_scenes(&one)?.pop().ok_or_else(|| Error::data("empty batch")).in_file(&path);
+                return batch_to_scenes(&b.slice(row, 1))?.pop().ok_or_else(|| Error::data("empty batch")).in_file(&path);
+            }
+            seen.extend((0..b.num_rows()).map(|r| (ids.value(r).to_string(), path.clone(), k)));
+        }
+    }
+    let bare: Vec<&(String, PathBuf, usize)> = seen.iter().filter(|(id, ..)| id.rsplit('/').next() == Some(scene_id)).collect();
+    if let [(id, path, _)] = bare.as_slice() {
+        for b in read_batches(path).in_file(path)? {
+            let ids = column::<StringArray>(&b, "scene_id").in_file(path)?;
+            if let Some(row) = (0..b.num_rows()).find(|&r| ids.value(r) == id) {
+                return batch_to_scenes(&b.slice(row, 1))?.pop().ok_or_else(|| Error::data("empty batch")).in_file(path);
             }
         }
     }
-    Err(Error::usage(format!("scene `{scene_id}` is not in {}", scenes.display())))
+    // Near either as a whole id or as a bare sequence id.
+    let distance = |id: &str| edit_distance(id, scene_id).min(id.rsplit('/').next().map_or(usize::MAX, |seq| edit_distance(seq, scene_id)));
+    let mut near: Vec<(usize, &str)> = seen.iter().map(|(id, ..)| (distance(id), id.as_str())).collect();
+    near.sort();
+    let list: Vec<&str> = near.iter().take(5).map(|x| x.1).collect();
+    Err(Error::usage(if list.is_empty() {
+        format!("scene `{scene_id}` is not in {}: it holds no scenes", scenes.display())
+    } else {
+        format!("scene `{scene_id}` is not in {} ({} scenes); nearest ids: {}", scenes.display(), seen.len(), list.join(", "))
+    }))
+}
+
+/// Levenshtein distance over characters.
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diag = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let up = row[j + 1];
+            row[j + 1] = (diag + usize::from(ca != cb)).min(row[j] + 1).min(up + 1);
+            diag = up;
+        }
+    }
+    row[b.len()]
 }
 

@@ -1,0 +1,279 @@
+//! The show job: finds a scene (or a report's worst cases), computes what the picture needs
+//! (labels, a model's outputs) and writes the pictures. The drawing is [`crate::render`].
+
+use arrow_array::{Array, Float64Array, Int32Array, StringArray};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use crate::config::Config;
+use crate::error::{Context, Error, Result};
+use crate::eval::metrics::score_trajectory;
+use crate::label::{AgentLabel, label_scene, reasons};
+use crate::predict::contract::HORIZON;
+use crate::predict::{LaneInput, ModelInput, ModelSpec, Prediction};
+use crate::render::gallery::{Case, index_html};
+use crate::render::{Format, views};
+use crate::scene::Scene;
+use crate::shard::labels::read_labels;
+use crate::shard::reader::{batch_to_scenes, column, find_scene, read_batches, scene_shards};
+use crate::util::fs::{create_dir, write_atomic};
+
+/// What to draw (the `htkit show` arguments).
+#[derive(Debug, Clone)]
+pub struct ShowJob {
+    pub scenes: PathBuf,
+    pub scene: Option<String>,
+    pub agent: Option<usize>,
+    pub relations: bool,
+    pub vector: Option<usize>,
+    /// `--labels`: Some(None) recomputes the labels, Some(Some(dir)) also reads the stored ones.
+    pub labels: Option<Option<PathBuf>>,
+    pub model: Option<String>,
+    pub report: Option<PathBuf>,
+    pub worst: usize,
+    pub by_decision: bool,
+    pub out: Option<PathBuf>,
+}
+
+pub fn run(job: &ShowJob, cfg: &Config) -> Result<i32> {
+    if let Some(report) = &job.report {
+        return gallery(job, report, cfg);
+    }
+    let Some(id) = &job.scene else {
+        return Err(Error::usage("give --scene <scene id> (or --report <eval out dir> --worst N for a gallery)"));
+    };
+    let format = match &job.out {
+        Some(p) => Format::of(p).ok_or_else(|| Error::usage(format!("--out {}: the picture's format follows the file name, .svg or .png", p.display())))?,
+        None => Format::Png,
+    };
+    let scene = find_scene(&job.scenes, id)?;
+    let agent = match job.agent {
+        Some(i) if i >= scene.agents.len() => {
+            return Err(Error::usage(format!("--agent {i}: scene {} has {} agents (0..={})", scene.scene_id, scene.agents.len(), scene.agents.len() - 1)));
+        }
+        a => a,
+    };
+    let (svg, what) = if job.relations {
+        let j = match job.vector {
+            Some(j) if j >= scene.vectors.len() => {
+                return Err(Error::usage(format!("--vector {j}: scene {} has {} lane vectors (0..={})", scene.scene_id, scene.vectors.len(), scene.vectors.len().saturating_sub(1))));
+            }
+            Some(j) => j,
+            None => nearest_vector(&scene, agent.unwrap_or(0))
+                .ok_or_else(|| Error::usage(format!("scene {} has no lane vectors to show relations of", scene.scene_id)))?,
+        };
+        (views::relations_picture(&scene, j), format!("relations-v{j}"))
+    } else if let Some(model) = &job.model {
+        let i = agent.unwrap_or(0);
+        let spec = ModelSpec::parse(model)?;
+        let pred = predict(&spec, &scene)?;
+        let label = label_scene(&scene, &cfg.label).into_iter().nth(i);
+        let score = agent_score(&scene, i, &pred, cfg);
+        (views::model_picture(&scene, i, &spec.name(), &pred, label.as_ref(), score), format!("a{i}-{}", sanitise(&spec.name())))
+    } else if let Some(labels) = &job.labels {
+        let i = agent.unwrap_or(0);
+        let label = label_scene(&scene, &cfg.label).into_iter().nth(i).ok_or_else(|| Error::scene(&scene.scene_id, "no agent to label"))?;
+        let stored = match labels {
+            Some(dir) => Some(stored_note(dir, &scene.scene_id, &label)?),
+            None => None,
+        };
+        let why = reasons(&label.measured, &cfg.label);
+        (views::label_picture(&scene, i, &label, &cfg.label, &why, stored.as_deref()), format!("a{i}-labels"))
+    } else {
+        (views::scene_picture(&scene, agent), agent.map_or("scene".to_string(), |i| format!("a{i}")))
+    };
+    let out = job.out.clone().unwrap_or_else(|| PathBuf::from(format!("{}-{what}.{}", sanitise(&scene.scene_id), format.extension())));
+    write_picture(&out, svg, format)?;
+    println!("wrote {}", out.display());
+    Ok(0)
+}
+
+/// A scene id or model name as a file name: `/` and anything odd become `_`.
+fn sanitise(s: &str) -> String {
+    s.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '.' { c } else { '_' }).collect()
+}
+
+pub fn write_picture(path: &Path, svg: String, format: Format) -> Result<()> {
+    let bytes = format.encode(svg).map_err(|e| Error::output("draw", path, e))?;
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        create_dir(dir)?;
+    }
+    write_atomic(path, &bytes)
+}
+
+/// The lane vector nearest agent `i` at t = 0 (the default of `--relations`).
+fn nearest_vector(scene: &Scene, i: usize) -> Option<usize> {
+    let p = scene.agents.get(i)?.position;
+    let d = |v: &crate::scene::LaneVector| {
+        let (a, b) = v.endpoints();
+        crate::util::geometry::point_segment_distance([p[0] as f64, p[1] as f64], a, b)
+    };
+    (0..scene.vectors.len()).min_by(|&a, &b| d(&scene.vectors[a]).total_cmp(&d(&scene.vectors[b])).then(a.cmp(&b)))
+}
+
+fn predict(spec: &ModelSpec, scene: &Scene) -> Result<Prediction> {
+    let lanes = LaneInput::new(scene);
+    spec.predictor()?.predict(&ModelInput::new(&scene.agents, &lanes)).context(format!("scene {}", scene.scene_id))
+}
+
+/// minADE / minFDE of agent `i` over the top-K modes, when its future is complete.
+fn agent_score(scene: &Scene, i: usize, pred: &Prediction, cfg: &Config) -> Option<(f64, f64)> {
+    let a = &scene.agents[i];
+    if !scene.has_future() || !a.future_valid.iter().all(|&v| v) {
+        return None;
+    }
+    let modes: Vec<Vec<[f32; 2]>> = (0..pred.num_modes).map(|k| pred.trajectory(i, k).collect()).collect();
+    let s = score_trajectory(&modes, pred.probabilities(i), &a.future[..HORIZON], cfg.eval.top_k, cfg.eval.miss_threshold);
+    Some((s.min_ade_k6, s.min_fde_k6))
+}
+
+/// What the stored label of this agent says beside the recomputed one.
+fn stored_note(dir: &Path, scene_id: &str, label: &AgentLabel) -> Result<String> {
+    let files = crate::jobs::list_inputs(dir, "parquet")?;
+    for path in files.iter().filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("labels-"))) {
+        for row in read_labels(path).in_file(path)? {
+            if row.scene_id == scene_id && row.label.agent_index == label.agent_index {
+                let l = &row.label;
+                return Ok(if l.maneuver == label.maneuver && l.rule == label.rule {
+                    format!("stored label in {}: {} ({}), the same", path.display(), l.maneuver.letter(), l.rule.name())
+                } else {
+                    format!("stored label in {}: {} ({}) — differs from this config's; relabel?", path.display(), l.maneuver.letter(), l.rule.name())
+                });
+            }
+        }
+    }
+    Err(Error::usage(format!("--labels {}: no label of {scene_id} agent #{} there (made from other scenes?)", dir.display(), label.agent_index)))
+}
+
+/// A row of the eval report's agents.parquet.
+struct ReportRow {
+    scene_id: String,
+    agent_index: usize,
+    model: String,
+    min_ade: f64,
+    min_fde: f64,
+    true_class: Option<String>,
+    predicted_class: Option<String>,
+}
+
+fn read_report_rows(path: &Path) -> Result<Vec<ReportRow>> {
+    let mut rows = Vec::new();
+    for b in read_batches(path).in_file(path)? {
+        let ids = column::<StringArray>(&b, "scene_id").in_file(path)?;
+        let agents = column::<Int32Array>(&b, "agent_index").in_file(path)?;
+        let models = column::<StringArray>(&b, "model").in_file(path)?;
+        let noise = column::<StringArray>(&b, "noise").in_file(path)?;
+        let ade = column::<Float64Array>(&b, "min_ade_k6").in_file(path)?;
+        let fde = column::<Float64Array>(&b, "min_fde_k6").in_file(path)?;
+        let t = column::<StringArray>(&b, "true_class").in_file(path)?;
+        let p = column::<StringArray>(&b, "predicted_class").in_file(path)?;
+        for r in 0..b.num_rows() {
+            if noise.value(r) != "clean" {
+                continue;
+            }
+            let opt = |a: &StringArray| (!a.is_null(r)).then(|| a.value(r).to_string());
+            rows.push(ReportRow {
+                scene_id: ids.value(r).to_string(),
+                agent_index: usize::try_from(agents.value(r)).map_err(|_| Error::data(format!("row {r}: agent_index {} is negative", agents.value(r)))).in_file(path)?,
+                model: models.value(r).to_string(),
+                min_ade: ade.value(r),
+                min_fde: fde.value(r),
+                true_class: opt(t),
+                predicted_class: opt(p),
+            });
+        }
+    }
+    Ok(rows)
+}
+
+/// `--report --worst N`: the N agents with the largest minFDE of one model (or, with
+/// `--by decision`, those whose maneuver was predicted wrong, largest minFDE first), one
+/// picture each, and index.html.
+fn gallery(job: &ShowJob, report: &Path, cfg: &Config) -> Result<i32> {
+    let agents_file = report.join("agents.parquet");
+    let report_json = report.join("report.json");
+    let rows = read_report_rows(&agents_file)?;
+    let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(&report_json).map_err(|e| Error::io("read", &report_json, e))?)
+        .map_err(|e| Error::data(format!("not JSON: {e}")))
+        .in_file(&report_json)?;
+    let models: Vec<(String, String)> = meta["models"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|m| Some((m["name"].as_str()?.to_string(), m["file"].as_str().or_else(|| m["name"].as_str())?.to_string())))
+                .collect()
+        })
+        .unwrap_or_default();
+    let (name, spec) = match &job.model {
+        Some(m) => {
+            let spec = ModelSpec::parse(m)?;
+            (spec.name(), spec)
+        }
+        None => {
+            let (name, file) = models.first().ok_or_else(|| Error::Data { path: Some(report_json.clone()), message: "lists no models".into() })?;
+            (name.clone(), ModelSpec::parse(file).context(format!("the report's model {name} (give --model)"))?)
+        }
+    };
+    let mut chosen: Vec<&ReportRow> = rows.iter().filter(|r| r.model == name).collect();
+    if chosen.is_empty() {
+        let names: Vec<&str> = models.iter().map(|m| m.0.as_str()).collect();
+        return Err(Error::usage(format!("model {name} is not in {} (it scored: {})", agents_file.display(), names.join(", "))));
+    }
+    if job.by_decision {
+        chosen.retain(|r| r.true_class.is_some() && r.predicted_class.is_some() && r.true_class != r.predicted_class);
+    }
+    chosen.sort_by(|a, b| b.min_fde.total_cmp(&a.min_fde).then(a.scene_id.cmp(&b.scene_id)).then(a.agent_index.cmp(&b.agent_index)));
+    chosen.truncate(job.worst);
+    let out = job.out.clone().unwrap_or_else(|| report.join("gallery"));
+    create_dir(&out)?;
+    // Every scene needed, read in one pass over the shards.
+    let wanted: BTreeMap<&str, ()> = chosen.iter().map(|r| (r.scene_id.as_str(), ())).collect();
+    let mut scenes: BTreeMap<String, Scene> = BTreeMap::new();
+    let (_, files) = scene_shards(&job.scenes)?;
+    for f in files {
+        let path = job.scenes.join(&f);
+        if !path.is_file() || scenes.len() == wanted.len() {
+            continue;
+        }
+        for b in read_batches(&path).in_file(&path)? {
+            let ids = column::<StringArray>(&b, "scene_id").in_file(&path)?;
+            for r in 0..b.num_rows() {
+                if wanted.contains_key(ids.value(r)) {
+                    for s in batch_to_scenes(&b.slice(r, 1)).in_file(&path)? {
+                        scenes.insert(s.scene_id.clone(), s);
+                    }
+                }
+            }
+        }
+    }
+    let mut cases = Vec::new();
+    for (n, r) in chosen.iter().enumerate() {
+        let scene = scenes
+            .get(&r.scene_id)
+            .ok_or_else(|| Error::usage(format!("scene {} of {} is not in {} (another split?)", r.scene_id, agents_file.display(), job.scenes.display())))?;
+        let pred = predict(&spec, scene)?;
+        let label = label_scene(scene, &cfg.label).into_iter().nth(r.agent_index);
+        let svg = views::model_picture(scene, r.agent_index, &name, &pred, label.as_ref(), Some((r.min_ade, r.min_fde)));
+        let file = format!("{:03}-{}-a{}.png", n + 1, sanitise(&r.scene_id), r.agent_index);
+        write_picture(&out.join(&file), svg, Format::Png)?;
+        cases.push(Case {
+            picture: file,
+            scene_id: r.scene_id.clone(),
+            agent_index: r.agent_index,
+            min_fde: r.min_fde,
+            min_ade: r.min_ade,
+            true_class: r.true_class.clone(),
+            predicted_class: r.predicted_class.clone(),
+        });
+    }
+    let how = format!(
+        "{} agents of {} in {} with the largest K=6 minFDE{}, clean inputs; each picture shows the model's modes, its maneuver and lane probabilities.",
+        cases.len(),
+        name,
+        agents_file.display(),
+        if job.by_decision { " among those whose maneuver was predicted wrong" } else { "" }
+    );
+    write_atomic(&out.join("index.html"), index_html(&format!("htkit show: worst cases of {name}"), &how, &cases).as_bytes())?;
+    println!("wrote {} pictures and {}", cases.len(), out.join("index.html").display());
+    Ok(0)
+}

@@ -1,0 +1,394 @@
+//! The pictures of `htkit show`: a scene, the relations of one vector, the evidence of one
+//! agent's label, a model's predictions and decisions (paper Figures 3–5). Each takes plain
+//! typed data and returns the SVG text; nothing here reads or writes files.
+
+use super::map::{self, View};
+use super::plots::Chart;
+use super::svg::{Anchor, Stroke, Svg};
+use crate::config::LabelConfig;
+use crate::label::{AgentLabel, kinematics};
+use crate::maneuver::Maneuver;
+use crate::predict::Prediction;
+use crate::scene::{RELATION_NAMES, Scene};
+use crate::sequence::{FRAMES, HIST, T0};
+
+const MAP: f64 = 900.0;
+const HEADER: f64 = 44.0;
+const FOOTER: f64 = 74.0;
+
+fn header(svg: &mut Svg, scene: &Scene, what: &str) {
+    svg.text([14.0, 20.0], 15.0, Anchor::Start, "black", &format!("{} · {}", scene.scene_id, what), "title");
+    svg.text(
+        [14.0, 37.0],
+        11.0,
+        Anchor::Start,
+        "#444444",
+        &format!(
+            "{} · {} agents · {} lane vectors · scene frame: origin = AGENT at t = 0, x = its heading",
+            scene.city,
+            scene.agents.len(),
+            scene.vectors.len()
+        ),
+        "subtitle",
+    );
+}
+
+fn map_view(bounds: [f64; 4], top: f64) -> View {
+    View::fit(bounds, [0.0, top], [MAP, MAP])
+}
+
+/// A map panel MAP wide whose height follows the box's aspect (from 40 % to 100 % of MAP), so
+/// a scene along one road is not drawn in a square of white.
+fn fitted_view(bounds: [f64; 4], top: f64) -> View {
+    let aspect = (bounds[3] - bounds[1]) / (bounds[2] - bounds[0]).max(1e-9);
+    View::fit(bounds, [0.0, top], [MAP, (MAP * aspect).clamp(0.4 * MAP, MAP)])
+}
+
+/// Frames 0..49 as seconds relative to t = 0 (the scene's real timestamps where known).
+fn seconds(scene: &Scene, f: usize) -> f64 {
+    scene.timestamps.get(f).copied().unwrap_or((f as f64 - T0 as f64) * 0.1)
+}
+
+/// The whole scene, or zoomed on one agent: lanes, every agent's track by time, the AGENT
+/// ringed.
+pub fn scene_picture(scene: &Scene, agent: Option<usize>) -> String {
+    let what = match agent {
+        Some(i) => format!("agent #{i} ({})", scene.agents[i].track_id),
+        None => "scene".to_string(),
+    };
+    let bounds = match agent {
+        Some(i) => map::padded(map::agents_box(scene, std::iter::once(i)), 25.0, 50.0),
+        // Every agent's track with room around it; lanes beyond are clipped (the ROI is
+        // ±100 m, most of it far from any agent).
+        None => map::padded(map::agents_box(scene, 0..scene.agents.len()), 20.0, 60.0),
+    };
+    let view = fitted_view(bounds, HEADER);
+    let mut svg = Svg::new(MAP, HEADER + view.size[1] + FOOTER);
+    header(&mut svg, scene, &what);
+    svg.clipped_group("map", view.at, view.size);
+    map::draw_lanes(&mut svg, &view, scene, &|_| None, 1.6);
+    map::draw_agents(&mut svg, &view, scene, agent);
+    svg.end_group();
+    map::draw_scale_bar(&mut svg, &view);
+    let y = HEADER + view.size[1];
+    map::draw_map_legend(&mut svg, [14.0, y + 22.0]);
+    map::draw_time_bar(&mut svg, [14.0, y + 44.0], 300.0);
+    svg.finish()
+}
+
+/// Colour of each relation in the legend and on the map.
+pub fn relation_color(r: usize) -> &'static str {
+    const PRE: [&str; 6] = ["#08306b", "#08519c", "#2171b5", "#4292c6", "#6baed6", "#9ecae1"];
+    const SUC: [&str; 6] = ["#00441b", "#006d2c", "#238b45", "#41ab5d", "#74c476", "#a1d99b"];
+    match r {
+        0..=5 => PRE[r],
+        6..=11 => SUC[r - 6],
+        12 => "#d81b60",
+        13 => "#8e24aa",
+        14 => "#ff6f00",
+        _ => "#fdd835",
+    }
+}
+
+/// The 16 relations of vector `j`: each target vector drawn in its relation's colour (widest
+/// first, so overlap lies under merge, left / right and the hops), `j` in black, a legend with
+/// the count of each list. Elements: `<line class="rel rel-<name>" data-v=…>`.
+pub fn relations_picture(scene: &Scene, j: usize) -> String {
+    let targets: Vec<Vec<u32>> = scene.relations.edges.iter().map(|list| list.iter().filter(|e| e[0] as usize == j).map(|e| e[1]).collect()).collect();
+    let mut b = map::EMPTY_BOX;
+    for v in std::iter::once(j as u32).chain(targets.iter().flatten().copied()) {
+        let (a, c) = scene.vectors[v as usize].endpoints();
+        map::grow(&mut b, a);
+        map::grow(&mut b, c);
+    }
+    let view = fitted_view(map::padded(b, 12.0, 40.0), HEADER);
+    let mut svg = Svg::new(MAP, HEADER + view.size[1] + FOOTER + 40.0);
+    header(&mut svg, scene, &format!("relations of vector {j} (lane {}, #{} in lane)", scene.vectors[j].lane_id, scene.vectors[j].index_in_lane));
+    svg.clipped_group("map", view.at, view.size);
+    map::draw_lanes(&mut svg, &view, scene, &|_| Some(map::LANE_FADED.to_string()), 1.4);
+    // Widest underneath: overlap, merge, right, left, then hops far to near.
+    let order = [15usize, 14, 13, 12, 5, 11, 4, 10, 3, 9, 2, 8, 1, 7, 0, 6];
+    for &r in &order {
+        let width = match r {
+            15 => 14.0,
+            14 => 8.0,
+            12 | 13 => 6.0,
+            _ => 4.0,
+        };
+        for &v in &targets[r] {
+            let (a, c) = scene.vectors[v as usize].endpoints();
+            let opacity = if r == 15 { 0.6 } else { 0.9 };
+            svg.line(view.px(a), view.px(c), Stroke::solid(relation_color(r), width).opacity(opacity), &format!("rel rel-{}", RELATION_NAMES[r]), &format!(" data-v=\"{v}\""));
+        }
+    }
+    let (a, c) = scene.vectors[j].endpoints();
+    svg.line(view.px(a), view.px(c), Stroke::solid("black", 5.0), "focus", &format!(" data-v=\"{j}\""));
+    svg.circle(view.px(c), 4.0, "black", None, "", "");
+    svg.end_group();
+    map::draw_scale_bar(&mut svg, &view);
+    let y = HEADER + view.size[1] + 22.0;
+    for (r, name) in RELATION_NAMES.iter().enumerate() {
+        let col = r % 6;
+        let row = match r {
+            0..=5 => 0,
+            6..=11 => 1,
+            _ => 2,
+        };
+        let at = [14.0 + 148.0 * col as f64, y + 22.0 * row as f64];
+        map::legend_line(&mut svg, at, relation_color(r), 5.0, &format!("{name} ({})", targets[r].len()), &format!("legend legend-{name}"));
+    }
+    svg.text([14.0 + 148.0 * 4.0, y + 44.0], 11.0, Anchor::Start, "black", "black: the vector (dot at its head)", "");
+    svg.text([14.0, y + 70.0], 10.5, Anchor::Start, "#444444", "pre_k / suc_k: exactly k steps up / downstream; left / right: the neighbour vector; merge, overlap: symmetric (SPEC §3)", "");
+    svg.finish()
+}
+
+/// The evidence of one agent's label (SPEC §4): on the map the raw and the cleaned track
+/// (frames cleaned away crossed), its lanes and lane-decision positives, the leader; beside it
+/// the raw and the robust speed, the lateral shift against its thresholds, and the rule.
+pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelConfig, reasons: &[String], stored: Option<&str>) -> String {
+    const SIDE: f64 = 520.0;
+    let mut svg = Svg::new(MAP + SIDE, HEADER + MAP + FOOTER);
+    let m = &label.measured;
+    header(
+        &mut svg,
+        scene,
+        &format!(
+            "agent #{i} ({}) → {} {} ({}){}",
+            label.track_id,
+            label.maneuver.letter(),
+            label.maneuver.name(),
+            label.rule.name(),
+            if label.parked() { ", parked" } else { "" }
+        ),
+    );
+    let raw = map::track(&scene.agents[i]);
+    let (cleaned, _) = kinematics::clean(&kinematics::Trajectory::of(&scene.agents[i], scene), &kinematics::CleanRule::of(cfg));
+    let leader = m.leader.as_ref().and_then(|(id, gap)| scene.agents.iter().position(|a| &a.track_id == id).map(|j| (j, *gap)));
+    let mut b = map::agents_box(scene, std::iter::once(i));
+    if let Some((j, _)) = leader {
+        let lb = map::agents_box(scene, std::iter::once(j));
+        map::grow(&mut b, [lb[0], lb[1]]);
+        map::grow(&mut b, [lb[2], lb[3]]);
+    }
+    let view = map_view(map::padded(b, 18.0, 40.0), HEADER);
+    let on_path: std::collections::BTreeSet<i64> = m.lane_sequence.iter().copied().collect();
+    let positive: std::collections::BTreeSet<u32> = label.lane_positive.iter().copied().collect();
+    svg.clipped_group("map", view.at, view.size);
+    map::draw_lanes(
+        &mut svg,
+        &view,
+        scene,
+        &|v| {
+            if positive.contains(&(v as u32)) {
+                Some("#1a9850".into())
+            } else if on_path.contains(&scene.vectors[v].lane_id) {
+                Some("#74add1".into())
+            } else {
+                Some(map::LANE_FADED.into())
+            }
+        },
+        2.0,
+    );
+    for (j, a) in scene.agents.iter().enumerate() {
+        if j != i && Some(j) != leader.map(|l| l.0) {
+            let p = view.px([a.position[0] as f64, a.position[1] as f64]);
+            svg.circle(p, 3.0, "#bbbbbb", None, "agent", &format!(" data-agent=\"{j}\""));
+        }
+    }
+    if let Some((j, gap)) = leader {
+        map::draw_track(&mut svg, &view, &map::track(&scene.agents[j]), 2.0, 0..FRAMES);
+        let p = view.px([scene.agents[j].position[0] as f64, scene.agents[j].position[1] as f64]);
+        svg.circle(p, 5.0, "#762a83", None, "agent leader", &format!(" data-agent=\"{j}\""));
+        svg.text([p[0] + 7.0, p[1] - 7.0], 12.0, Anchor::Start, "#762a83", &format!("leader #{j}, mean gap {gap:.1} m"), "");
+    }
+    for f in 0..FRAMES {
+        if let Some(p) = raw[f] {
+            svg.circle(view.px(p), 2.2, "#888888", None, "raw", "");
+            if !cleaned.valid[f] {
+                let q = view.px(p);
+                svg.line([q[0] - 5.0, q[1] - 5.0], [q[0] + 5.0, q[1] + 5.0], Stroke::solid("#e41a1c", 2.0), "cleaned", &format!(" data-frame=\"{f}\""));
+                svg.line([q[0] - 5.0, q[1] + 5.0], [q[0] + 5.0, q[1] - 5.0], Stroke::solid("#e41a1c", 2.0), "", "");
+            }
+        }
+    }
+    let kept: [Option<[f64; 2]>; FRAMES] = std::array::from_fn(|f| cleaned.valid[f].then_some(cleaned.pos[f]));
+    map::draw_track(&mut svg, &view, &kept, 3.0, 0..FRAMES);
+    let p0 = view.px([scene.agents[i].position[0] as f64, scene.agents[i].position[1] as f64]);
+    svg.circle(p0, 5.5, map::class_color(scene.agents[i].class), Some(Stroke::solid("white", 1.0)), "agent", &format!(" data-agent=\"{i}\""));
+    svg.end_group();
+    map::draw_scale_bar(&mut svg, &view);
+    let y = HEADER + MAP;
+    let mut x = map::legend_line(&mut svg, [14.0, y + 22.0], "#74add1", 3.0, "lanes matched (t = 0 → future)", "");
+    x = map::legend_line(&mut svg, [x, y + 22.0], "#1a9850", 3.0, "lane-decision positives", "");
+    x = map::legend_dot(&mut svg, [x, y + 22.0], "#888888", "raw positions");
+    svg.line([x, y + 14.0], [x + 10.0, y + 24.0], Stroke::solid("#e41a1c", 2.0), "", "");
+    svg.text([x + 15.0, y + 22.0], 11.0, Anchor::Start, "black", "cleaned away", "");
+    map::draw_time_bar(&mut svg, [14.0, y + 46.0], 300.0);
+
+    // Speeds.
+    let x0 = MAP + 60.0;
+    let w = SIDE - 80.0;
+    let t: Vec<f64> = (0..FRAMES).map(|f| seconds(scene, f)).collect();
+    let raw_speed: Vec<(f64, Option<f64>)> = (0..FRAMES)
+        .map(|f| {
+            let prev = (0..f).rev().find(|&g| raw[g].is_some());
+            let s = match (raw[f], prev.and_then(|g| raw[g].map(|p| (g, p)))) {
+                (Some(p), Some((g, q))) if t[f] > t[g] => Some(crate::util::geometry::dist(p, q) / (t[f] - t[g])),
+                _ => None,
+            };
+            (t[f], s)
+        })
+        .collect();
+    let robust: Vec<(f64, Option<f64>)> = (0..FRAMES).map(|f| (t[f], m.speeds.get(f).map(|&s| s as f64).filter(|s| s.is_finite()))).collect();
+    let top = robust.iter().chain(&raw_speed).filter_map(|p| p.1).fold(2.0 * cfg.stop_speed, f64::max).min(3.0 * robust.iter().filter_map(|p| p.1).fold(1.0, f64::max));
+    let speed = Chart::new(&mut svg, [x0, HEADER + 30.0], [w, 250.0], [t[0], t[FRAMES - 1]], 0.0, top, "speed", "time from t = 0, s", "m/s");
+    speed.vertical(&mut svg, 0.0, "#999999");
+    speed.series(&mut svg, &raw_speed, Stroke::solid("#aaaaaa", 1.2), "raw-speed");
+    speed.series(&mut svg, &robust, Stroke::solid("#2166ac", 2.2), "robust-speed");
+    if cfg.stop_speed == cfg.still_speed {
+        speed.threshold(&mut svg, cfg.stop_speed, "#b2182b", &format!("stop = still {:.1}", cfg.stop_speed));
+    } else {
+        speed.threshold(&mut svg, cfg.stop_speed, "#b2182b", &format!("stop {:.1}", cfg.stop_speed));
+        speed.threshold(&mut svg, cfg.still_speed, "#ef8a62", &format!("still {:.1}", cfg.still_speed));
+    }
+    svg.text([x0 + 4.0, HEADER + 46.0], 10.0, Anchor::Start, "#2166ac", "robust (1 s fit)", "");
+    svg.text([x0 + 4.0, HEADER + 58.0], 10.0, Anchor::Start, "#888888", "raw step speed", "");
+
+    // Lateral shift.
+    let shifts: Vec<(f64, Option<f64>)> = (HIST..FRAMES).map(|f| (t[f], m.lateral_shifts.get(f).map(|&s| s as f64).filter(|s| s.is_finite()))).collect();
+    let top = shifts.iter().filter_map(|p| p.1).fold(cfg.lane_change_offset * 1.3, f64::max);
+    let lat = Chart::new(&mut svg, [x0, HEADER + 340.0], [w, 200.0], [0.0, t[FRAMES - 1]], 0.0, top, "lateral shift from the t = 0 lane path", "time from t = 0, s", "m");
+    lat.series(&mut svg, &shifts, Stroke::solid("#5e3c99", 2.0), "lateral-shift");
+    lat.threshold(&mut svg, cfg.lane_change_offset, "#b2182b", &format!("lane change {:.1}", cfg.lane_change_offset));
+    lat.threshold(&mut svg, cfg.nudge_offset, "#ef8a62", &format!("nudge {:.1}", cfg.nudge_offset));
+    if shifts.iter().all(|p| p.1.is_none()) {
+        svg.text([x0 + w / 2.0, HEADER + 440.0], 11.0, Anchor::Middle, "#666666", "not measured (U or S, no lane at t = 0, or in a junction)", "");
+    }
+
+    // The rule and the reasons.
+    let mut ty = HEADER + 610.0;
+    let lanes: Vec<String> = m.lane_sequence.iter().map(|l| l.to_string()).collect();
+    let lines = [
+        format!("class {} ({}) by rule `{}`", label.maneuver.letter(), label.maneuver.name(), label.rule.name()),
+        format!("kept {} history + {} future frames; cleaned {} repeated, {} jumps", m.valid_history, m.valid_future, m.cleaned_repeated, m.cleaned_jumps),
+        format!("robust v0 {:.2} m/s, min future {:.2} m/s, longest stop {:.1} s", m.speed_t0, m.min_future_speed, m.stop_duration),
+        format!("lanes: {}", if lanes.is_empty() { "none matched".into() } else { lanes.join(" → ") }),
+        format!("leader share {:.2}; {} lane-decision positives", m.follow_share, label.lane_positive.len()),
+    ];
+    for l in lines.iter().chain(reasons) {
+        svg.text([x0 - 40.0, ty], 10.5, Anchor::Start, "black", l, "reason");
+        ty += 15.0;
+    }
+    if let Some(s) = stored {
+        svg.text([x0 - 40.0, ty + 6.0], 10.5, Anchor::Start, "#b2182b", s, "stored");
+    }
+    svg.finish()
+}
+
+/// A model's outputs for agent `i` (paper Figures 3–5): its K trajectories with their
+/// probabilities, the maneuver probabilities against the label, the lane probabilities as a
+/// heat map over the vectors.
+pub fn model_picture(scene: &Scene, i: usize, model: &str, pred: &Prediction, label: Option<&AgentLabel>, score: Option<(f64, f64)>) -> String {
+    const SIDE: f64 = 340.0;
+    let mut svg = Svg::new(MAP + SIDE, HEADER + MAP + FOOTER);
+    header(&mut svg, scene, &format!("{model} on agent #{i} ({})", scene.agents[i].track_id));
+    let probs = pred.probabilities(i);
+    let mut order: Vec<usize> = (0..pred.num_modes).collect();
+    order.sort_by(|&a, &b| probs[b].total_cmp(&probs[a]).then(a.cmp(&b)));
+    let mut b = map::agents_box(scene, std::iter::once(i));
+    for k in 0..pred.num_modes {
+        for p in pred.trajectory(i, k) {
+            if p[0].is_finite() && p[1].is_finite() {
+                map::grow(&mut b, [p[0] as f64, p[1] as f64]);
+            }
+        }
+    }
+    let view = map_view(map::padded(b, 15.0, 40.0), HEADER);
+    let lane = pred.lane(i);
+    svg.clipped_group("map", view.at, view.size);
+    map::draw_lanes(
+        &mut svg,
+        &view,
+        scene,
+        &|v| match lane {
+            Some(l) if l[v] >= 0.05 => Some(map::heat(l[v] as f64)),
+            _ => Some(map::LANE_FADED.into()),
+        },
+        if lane.is_some() { 3.0 } else { 1.6 },
+    );
+    let truth = map::track(&scene.agents[i]);
+    let hist: Vec<[f64; 2]> = (0..HIST).filter_map(|f| truth[f]).map(|p| view.px(p)).collect();
+    let fut: Vec<[f64; 2]> = (T0..FRAMES).filter_map(|f| truth[f]).map(|p| view.px(p)).collect();
+    svg.polyline(&hist, Stroke::solid("black", 3.0), "history", "");
+    svg.polyline(&fut, Stroke::dashed("black", 3.0, "6 3"), "ground-truth", "");
+    const MODES: [&str; 10] = ["#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d", "#666666", "#1f78b4", "#b15928"];
+    for (rank, &k) in order.iter().enumerate().rev() {
+        let c = MODES[rank % MODES.len()];
+        let mut pts = vec![view.px([scene.agents[i].position[0] as f64, scene.agents[i].position[1] as f64])];
+        pts.extend(pred.trajectory(i, k).filter(|p| p[0].is_finite() && p[1].is_finite()).map(|p| view.px([p[0] as f64, p[1] as f64])));
+        svg.polyline(&pts, Stroke::solid(c, if rank == 0 { 3.0 } else { 2.0 }), "mode", &format!(" data-k=\"{k}\" data-p=\"{:.4}\"", probs[k]));
+        if let Some(&end) = pts.last() {
+            svg.circle(end, 4.0, c, None, "", "");
+            svg.text([end[0] + 6.0, end[1] + 4.0], 11.0, Anchor::Start, c, &format!("{:.2}", probs[k]), "mode-p");
+        }
+    }
+    let p0 = view.px([scene.agents[i].position[0] as f64, scene.agents[i].position[1] as f64]);
+    svg.circle(p0, 5.5, map::class_color(scene.agents[i].class), Some(Stroke::solid("white", 1.0)), "agent", &format!(" data-agent=\"{i}\""));
+    svg.end_group();
+    map::draw_scale_bar(&mut svg, &view);
+    let y = HEADER + MAP;
+    let mut x = map::legend_line(&mut svg, [14.0, y + 22.0], "black", 3.0, "history", "");
+    svg.line([x, y + 18.0], [x + 22.0, y + 18.0], Stroke::dashed("black", 3.0, "6 3"), "", "");
+    svg.text([x + 27.0, y + 22.0], 11.0, Anchor::Start, "black", "ground truth", "");
+    x += 120.0;
+    x = map::legend_line(&mut svg, [x, y + 22.0], MODES[0], 3.0, "modes, most probable first (number: probability)", "");
+    let _ = x;
+    if lane.is_some() {
+        for k in 0..40 {
+            svg.rect([14.0 + 6.0 * k as f64, y + 40.0], [6.5, 9.0], &map::heat(k as f64 / 39.0), None, "", "");
+        }
+        svg.text([14.0, y + 63.0], 10.0, Anchor::Start, "black", "0", "");
+        svg.text([254.0, y + 63.0], 10.0, Anchor::End, "black", "1", "");
+        svg.text([270.0, y + 49.0], 11.0, Anchor::Start, "black", "lane probability (grey: below 0.05; positive at ≥ 0.5)", "");
+    } else {
+        svg.text([14.0, y + 49.0], 11.0, Anchor::Start, "#666666", "this model makes no lane decisions", "");
+    }
+
+    // Maneuver bars.
+    let x0 = MAP + 30.0;
+    svg.text([x0, HEADER + 30.0], 12.0, Anchor::Start, "black", "maneuver probabilities", "chart-title");
+    let truth_class = label.map(|l| l.maneuver);
+    match pred.maneuver(i) {
+        Some(mp) => {
+            let best = (0..6).max_by(|&a, &b| mp[a].total_cmp(&mp[b]).then(b.cmp(&a))).unwrap_or(0);
+            for (c, letter) in Maneuver::LETTERS.iter().enumerate() {
+                let yy = HEADER + 50.0 + 34.0 * c as f64;
+                let w = 220.0 * (mp[c] as f64).clamp(0.0, 1.0);
+                let is_true = truth_class.is_some_and(|t| t.letter() == *letter);
+                svg.rect([x0 + 30.0, yy], [220.0, 22.0], "#f2f2f2", None, "", "");
+                svg.rect([x0 + 30.0, yy], [w, 22.0], if c == best { "#2166ac" } else { "#92c5de" }, None, "maneuver-bar", &format!(" data-class=\"{letter}\" data-p=\"{:.4}\"", mp[c]));
+                if is_true {
+                    svg.rect([x0 + 30.0, yy], [220.0, 22.0], "none", Some(Stroke::solid("#b2182b", 2.5)), "label", &format!(" data-class=\"{letter}\""));
+                }
+                svg.text([x0 + 22.0, yy + 16.0], 13.0, Anchor::End, "black", letter, "");
+                svg.text([x0 + 256.0, yy + 16.0], 11.0, Anchor::Start, "black", &format!("{:.2}", mp[c]), "");
+            }
+            let note = match truth_class {
+                Some(t) => format!("red frame: the label ({} {})", t.letter(), t.name()),
+                None => "no label given (--labels)".into(),
+            };
+            svg.text([x0, HEADER + 270.0], 11.0, Anchor::Start, "#b2182b", &note, "");
+        }
+        None => svg.text([x0, HEADER + 60.0], 11.0, Anchor::Start, "#666666", "this model makes no maneuver decisions", ""),
+    }
+    let mut ty = HEADER + 310.0;
+    if let Some((ade, fde)) = score {
+        svg.text([x0, ty], 11.5, Anchor::Start, "black", &format!("minADE {ade:.2} m, minFDE {fde:.2} m (K = {})", pred.num_modes.min(6)), "score");
+        ty += 18.0;
+    }
+    for &k in &order {
+        svg.text([x0, ty], 10.5, Anchor::Start, "#333333", &format!("mode {k}: p = {:.3}", probs[k]), "");
+        ty += 15.0;
+    }
+    svg.finish()
+}
