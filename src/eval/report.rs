@@ -112,7 +112,7 @@ pub fn markdown(results: &[RunResult], header: &str, cfg: &EvalConfig) -> String
                 mv(&t.min_fde_k6)
             ));
         }
-        s.push_str(&format!("\nPlot of the K={k} minFDE increment and increment ratio against p: `noise.svg`.\n"));
+        s.push_str(&format!("\nPlot of the K={k} minFDE increment and increment ratio against p: `noise.png` (and `noise.svg`).\n"));
     }
     s
 }
@@ -141,53 +141,4 @@ pub fn increments(results: &[RunResult]) -> Vec<(String, Vec<(f64, f64, f64)>)> 
         }
     }
     out
-}
-
-/// The Figure 6 plot as SVG: two panels (increment in m, increment ratio in %) against p.
-pub fn noise_svg(series: &[(String, Vec<(f64, f64, f64)>)]) -> String {
-    const W: f64 = 420.0;
-    const H: f64 = 300.0;
-    const M: f64 = 50.0;
-    let colors = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"];
-    let pmax = series.iter().flat_map(|s| s.1.iter().map(|p| p.0)).fold(0.0f64, f64::max).max(1e-9);
-    let mut svg = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n",
-        2.0 * W,
-        H + 40.0
-    );
-    for (panel, (title, pick)) in [("K=6 minFDE increment (m)", 1usize), ("increment ratio (%)", 2usize)].iter().enumerate() {
-        let ox = panel as f64 * W;
-        let val = |p: &(f64, f64, f64)| if *pick == 1 { p.1 } else { 100.0 * p.2 };
-        let ymax = series.iter().flat_map(|s| s.1.iter().map(val)).fold(0.0f64, f64::max);
-        let ymin = series.iter().flat_map(|s| s.1.iter().map(val)).fold(0.0f64, f64::min);
-        let span = (ymax - ymin).max(1e-9);
-        let x = |p: f64| ox + M + (W - 1.5 * M) * p / pmax;
-        let y = |v: f64| H - M + 10.0 - (H - 1.5 * M) * (v - ymin) / span;
-        svg.push_str(&format!(
-            "<text x=\"{}\" y=\"20\" text-anchor=\"middle\" font-weight=\"bold\">{title}</text>\n<line x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"black\"/>\n<line x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"black\"/>\n",
-            ox + W / 2.0,
-            x(0.0), y(ymin), x(pmax), y(ymin),
-            x(0.0), y(ymin), x(0.0), y(ymax)
-        ));
-        for i in 0..=4 {
-            let p = pmax * i as f64 / 4.0;
-            let v = ymin + span * i as f64 / 4.0;
-            svg.push_str(&format!("<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{p:.3}</text>\n", x(p), y(ymin) + 16.0));
-            svg.push_str(&format!("<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{v:.2}</text>\n", x(0.0) - 4.0, y(v) + 4.0));
-        }
-        svg.push_str(&format!("<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">p</text>\n", ox + W / 2.0, H + 20.0));
-        for (i, (name, pts)) in series.iter().enumerate() {
-            let c = colors[i % colors.len()];
-            let path: Vec<String> = pts.iter().map(|p| format!("{:.1},{:.1}", x(p.0), y(val(p)))).collect();
-            svg.push_str(&format!("<polyline fill=\"none\" stroke=\"{c}\" stroke-width=\"2\" points=\"{}\"/>\n", path.join(" ")));
-            for p in pts {
-                svg.push_str(&format!("<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"3\" fill=\"{c}\"/>\n", x(p.0), y(val(p))));
-            }
-            if panel == 0 {
-                svg.push_str(&format!("<text x=\"{}\" y=\"{}\" fill=\"{c}\">{name}</text>\n", ox + M + 10.0, 40.0 + 14.0 * i as f64));
-            }
-        }
-    }
-    svg.push_str("</svg>\n");
-    svg
 }

@@ -13,7 +13,9 @@ use crate::config::EvalConfig;
 use crate::error::{Context, Error, Result};
 use crate::eval::metrics::{TrajectoryScore, score_trajectory};
 use crate::eval::noise::{self, Noise};
-use crate::eval::report::{RunResult, increments, markdown, noise_svg};
+use crate::eval::report::{RunResult, increments, markdown};
+use crate::maneuver::Maneuver;
+use crate::render::{Format, figures};
 use crate::eval::scoring::{AgentRow, AgentSelection, RunAcc, RunSpec, score_scene};
 use crate::label::AgentLabel;
 use crate::predict::contract::HORIZON;
@@ -224,7 +226,18 @@ fn write_outputs(
     );
     write_atomic(&args.out.join("report.md"), markdown(results, &header, cfg).as_bytes())?;
     if results.iter().any(|r| r.noise.is_some()) {
-        write_atomic(&args.out.join("noise.svg"), noise_svg(&increments(results)).as_bytes())?;
+        let svg = figures::noise_figure(&increments(results));
+        super::show::write_picture(&args.out.join("noise.png"), svg.clone(), Format::Png)?;
+        write_atomic(&args.out.join("noise.svg"), svg.as_bytes())?;
+    }
+    // The maneuver confusion matrix of each model on clean inputs.
+    let judged: Vec<&str> = Maneuver::JUDGED.iter().map(|m| m.letter()).collect();
+    for r in results.iter().filter(|r| r.noise.is_none()) {
+        let Some(d) = &r.decision else { continue };
+        let name: String = r.model.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' || c == '-' { c } else { '_' }).collect();
+        let svg = figures::confusion_figure(&format!("Maneuver decisions of {} (clean inputs)", r.model), &judged, &Maneuver::LETTERS, &d.confusion);
+        super::show::write_picture(&args.out.join(format!("confusion-{name}.png")), svg.clone(), Format::Png)?;
+        write_atomic(&args.out.join(format!("confusion-{name}.svg")), svg.as_bytes())?;
     }
     write_agent_rows(&args.out.join("agents.parquet"), rows, runs)?;
     if !args.quiet {

@@ -15,7 +15,7 @@ pub fn noise_figure(series: &[(String, Vec<(f64, f64, f64)>)]) -> String {
     const PW: f64 = 400.0;
     const PH: f64 = 260.0;
     let legend_rows = series.len().div_ceil(2);
-    let mut svg = Svg::new(2.0 * PW + 150.0, PH + 130.0 + 18.0 * legend_rows as f64);
+    let mut svg = Svg::new(2.0 * PW + 150.0, PH + 150.0 + 18.0 * legend_rows as f64);
     svg.text([20.0, 22.0], 14.0, Anchor::Start, "black", "Noise robustness (paper Figure 6): K=6 minFDE against the noise level", "title");
     let pmax = series.iter().flat_map(|s| s.1.iter().map(|p| p.0)).fold(0.0f64, f64::max).max(1e-6);
     for (panel, (title, unit)) in [("K=6 minFDE increment", "m"), ("increment ratio", "%")].into_iter().enumerate() {
@@ -30,11 +30,11 @@ pub fn noise_figure(series: &[(String, Vec<(f64, f64, f64)>)]) -> String {
             ymin,
             if ymax > ymin { ymax } else { ymin + 1.0 },
             title,
-            "p: probability per history frame (po: its Δx, Δy lost; pn: Gaussian noise of variance v/100 m² added)",
+            "noise level p (per history frame)",
             unit,
         );
         // Widest first, so a series under another still shows at its edges.
-        for (i, (name, pts)) in series.iter().enumerate().rev() {
+        for (i, (name, pts)) in series.iter().enumerate() {
             let c = COLORS[i % COLORS.len()];
             let width = 2.0 + 1.5 * (series.len() - 1 - i) as f64 / series.len().max(1) as f64 * 2.0;
             let stroke = Stroke { color: c, width, dash: DASHES[i % DASHES.len()], opacity: 0.9 };
@@ -46,6 +46,14 @@ pub fn noise_figure(series: &[(String, Vec<(f64, f64, f64)>)]) -> String {
         }
     }
     let top = 60.0 + PH + 55.0;
+    svg.text(
+        [60.0, top + 18.0 * legend_rows as f64 + 8.0],
+        10.5,
+        Anchor::Start,
+        "#444444",
+        "po: each history frame's Δx, Δy lost (set to 0) with probability p; pn: Gaussian noise of variance v/100 m² added with probability p (paper §4.5)",
+        "",
+    );
     for (i, (name, _)) in series.iter().enumerate() {
         let c = COLORS[i % COLORS.len()];
         let at = [60.0 + (i % 2) as f64 * (PW + 70.0), top + 18.0 * (i / 2) as f64];

@@ -1,0 +1,235 @@
+//! `htkit show`: pictures checked for what they hold, on a toy road whose every vector and
+//! relation is known, and end to end on the shared scenes (scene, relations, labels, model,
+//! gallery; a bad scene id).
+//!
+//! The toy road (city frame = scene frame, the AGENT at (0, 0) heading +x at t = 0): lane 1
+//! (y = 0) and lane 2 (y = 3.5, its left neighbour, an intersection lane with traffic control)
+//! run from x = -40 to 40 in 10 m segments; lane 3 continues lane 1 to x = 120.
+
+mod common;
+
+use common::{lane, toy_map_xml};
+use htkit::config::Config;
+use htkit::label::label_scene;
+use htkit::map::xml::parse_city_map;
+use htkit::render::{png, views};
+use htkit::scene::{RELATION_NAMES, Scene, build_scene};
+use htkit::sequence::{FRAMES, ObjectClass, Sequence, Track};
+use resvg::tiny_skia::Pixmap;
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+fn toy_scene(repeats: &[usize]) -> Scene {
+    let straight = |id: i64, x0: f64, x1: f64, y: f64| lane(id, &(0..=((x1 - x0) / 10.0) as usize).map(|i| [x0 + 10.0 * i as f64, y]).collect::<Vec<_>>());
+    let mut l1 = straight(1, -40.0, 40.0, 0.0);
+    l1.successors = vec![3];
+    l1.left = Some(2);
+    let mut l2 = straight(2, -40.0, 40.0, 3.5);
+    l2.right = Some(1);
+    l2.intersection = true;
+    let mut l3 = straight(3, 40.0, 120.0, 0.0);
+    l3.predecessors = vec![1];
+    let map = parse_city_map(toy_map_xml(&[l1, l2, l3]).as_bytes(), Path::new("toy.xml"), "PIT", 1.0).unwrap();
+    let times: Vec<f64> = (0..FRAMES).map(|f| 0.1 * f as f64).collect();
+    // The AGENT at 10 m/s along lane 1 (positions repeated at the given frames); a car
+    // following 15 m behind; a parked car beside the road.
+    let repeats = repeats.to_vec();
+    let agent = Track::from_fn("agent", ObjectClass::Agent, move |f| {
+        let g = if repeats.contains(&f) { f - 1 } else { f };
+        Some([(g as f64 - 19.0), 0.0])
+    });
+    let follower = Track::from_fn("follower", ObjectClass::Others, |f| Some([(f as f64 - 19.0) - 15.0, 0.0]));
+    let parked = Track::from_fn("parked", ObjectClass::Others, |_| Some([5.0, 8.0]));
+    let seq = Sequence { id: "toy".into(), city: "PIT".into(), timestamps: times, tracks: vec![agent, follower, parked] };
+    let cfg = Config::default();
+    build_scene(&seq, "toy", &map, &cfg.scene, &cfg.adjacency, "toy").unwrap()
+}
+
+/// The value of attribute `name` in an SVG element's text.
+fn attr<'a>(element: &'a str, name: &str) -> Option<&'a str> {
+    let key = format!(" {name}=\"");
+    let start = element.find(&key)? + key.len();
+    Some(&element[start..start + element[start..].find('"')?])
+}
+
+/// The elements (one per line) whose class attribute is exactly `class`.
+fn elements<'a>(svg: &'a str, class: &str) -> Vec<&'a str> {
+    svg.lines().filter(|l| attr(l, "class") == Some(class)).collect()
+}
+
+#[test]
+fn a_scene_has_one_lane_path_per_vector_and_one_marker_per_agent() {
+    let scene = toy_scene(&[]);
+    let svg = views::scene_picture(&scene, None);
+    let lanes = elements(&svg, "lane-vector");
+    assert_eq!(lanes.len(), scene.vectors.len());
+    assert_eq!(scene.vectors.len(), 8 + 8 + 8);
+    let indices: BTreeSet<usize> = lanes.iter().map(|l| attr(l, "data-v").unwrap().parse().unwrap()).collect();
+    assert_eq!(indices, (0..scene.vectors.len()).collect());
+    // Lane 2's 8 vectors are the intersection ones, drawn orange over a red traffic-control edge.
+    let orange: Vec<&&str> = lanes.iter().filter(|l| attr(l, "stroke") == Some(htkit::render::map::LANE_INTERSECTION)).collect();
+    assert_eq!(orange.len(), 8);
+    assert!(orange.iter().all(|l| attr(l, "data-lane") == Some("2")));
+    assert_eq!(elements(&svg, "traffic-control").len(), 8);
+    let agents = elements(&svg, "agent");
+    assert_eq!(agents.len(), 3);
+    assert_eq!(elements(&svg, "highlight").len(), 1, "the AGENT is ringed");
+    assert!(svg.contains(">toy/toy · scene<"), "the scene id is in the title");
+    assert_eq!(elements(&svg, "scale-bar").len(), 1);
+}
+
+#[test]
+fn relation_colours_and_legend_match_the_relation_lists() {
+    let scene = toy_scene(&[]);
+    // Vector 3 of lane 1 (x from -10 to 0): pre_1 is vector 2, suc_1 vector 4, its left the
+    // vector of lane 2 beside it.
+    let j = scene.vectors.iter().position(|v| v.lane_id == 1 && v.index_in_lane == 3).unwrap();
+    let svg = views::relations_picture(&scene, j);
+    let mut drawn: BTreeMap<&str, BTreeSet<u32>> = BTreeMap::new();
+    let mut colour: BTreeMap<&str, &str> = BTreeMap::new();
+    for l in svg.lines() {
+        if let Some(c) = attr(l, "class").and_then(|c| c.strip_prefix("rel rel-")) {
+            drawn.entry(c).or_default().insert(attr(l, "data-v").unwrap().parse().unwrap());
+            assert_eq!(*colour.entry(c).or_insert(attr(l, "stroke").unwrap()), attr(l, "stroke").unwrap());
+        }
+    }
+    for (r, name) in RELATION_NAMES.iter().enumerate() {
+        let expected: BTreeSet<u32> = scene.relations.edges[r].iter().filter(|e| e[0] as usize == j).map(|e| e[1]).collect();
+        assert_eq!(drawn.get(name).cloned().unwrap_or_default(), expected, "{name}");
+        let legend = elements(&svg, &format!("legend legend-{name}"));
+        assert_eq!(legend.len(), 1, "{name} has one legend swatch");
+        assert_eq!(attr(legend[0], "data-legend"), Some(format!("{name} ({})", expected.len()).as_str()));
+        if let Some(c) = colour.get(name) {
+            assert_eq!(attr(legend[0], "stroke"), Some(*c), "{name}: legend colour = line colour");
+        }
+    }
+    let v = |lane: i64, k: u32| scene.vectors.iter().position(|x| x.lane_id == lane && x.index_in_lane == k).unwrap() as u32;
+    assert_eq!(drawn["pre_1"], BTreeSet::from([v(1, 2)]));
+    assert_eq!(drawn["suc_1"], BTreeSet::from([v(1, 4)]));
+    assert_eq!(drawn["suc_5"], BTreeSet::from([v(3, 0)]), "five steps on is lane 3's first vector");
+    assert_eq!(drawn["left"], BTreeSet::from([v(2, 3)]));
+    assert!(!drawn.contains_key("right"));
+}
+
+#[test]
+fn the_png_has_the_svg_size_and_a_lane_where_the_svg_draws_it() {
+    let scene = toy_scene(&[]);
+    let svg = views::relations_picture(&scene, 0);
+    let bytes = png::svg_to_png(&svg).unwrap();
+    let pix = Pixmap::decode_png(&bytes).unwrap();
+    let size = |k: &str| attr(svg.lines().next().unwrap(), k).unwrap().parse::<u32>().unwrap();
+    assert_eq!((pix.width(), pix.height()), (size("width"), size("height")));
+    // The midpoint of the focus vector (drawn black, 5 px wide) is black in the PNG.
+    let focus = elements(&svg, "focus")[0];
+    let c = |k: &str| attr(focus, k).unwrap().parse::<f64>().unwrap();
+    let (x, y) = (((c("x1") + c("x2")) / 2.0) as u32, ((c("y1") + c("y2")) / 2.0) as u32);
+    let p = pix.pixel(x, y).unwrap().demultiply();
+    assert!(p.red() < 40 && p.green() < 40 && p.blue() < 40, "pixel {x},{y} is {p:?}");
+    // A corner of the map far from any lane is white.
+    let w = pix.pixel(5, 60).unwrap().demultiply();
+    assert_eq!((w.red(), w.green(), w.blue()), (255, 255, 255));
+    assert_eq!(bytes, png::svg_to_png(&views::relations_picture(&scene, 0)).unwrap(), "same input, same bytes");
+}
+
+#[test]
+fn the_label_picture_crosses_each_cleaned_frame_and_names_the_rule() {
+    let scene = toy_scene(&[25, 30, 35]);
+    let cfg = Config::default();
+    let labels = label_scene(&scene, &cfg.label);
+    assert_eq!(labels[0].measured.cleaned_repeated, 3);
+    let why = htkit::label::reasons(&labels[0].measured, &cfg.label);
+    let svg = views::label_picture(&scene, 0, &labels[0], &cfg.label, &why, None);
+    let crossed: BTreeSet<&str> = elements(&svg, "cleaned").iter().map(|l| attr(l, "data-frame").unwrap()).collect();
+    assert_eq!(crossed, BTreeSet::from(["25", "30", "35"]));
+    assert!(svg.contains(&format!("by rule `{}`", labels[0].rule.name())));
+    // The robust speed is undefined where a frame was cleaned away: three gaps, four runs.
+    assert_eq!(elements(&svg, "robust-speed").len(), 4);
+    // The parked car's picture says so.
+    let parked = views::label_picture(&scene, 2, &labels[2], &cfg.label, &[], None);
+    assert!(parked.contains(", parked"), "{}", labels[2].rule.name());
+}
+
+fn htkit(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_htkit")).args(args).output().expect("run htkit")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Scene and label shards of the 194 sequences, made once.
+fn scenes() -> &'static PathBuf {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let out = common::temp_dir("show_data").join("scenes");
+        let o = htkit(&["preprocess", "--csv-dir", s(&common::csv_dir("numbered_1_to_200")), "--map-dir", s(&common::map_dir()), "--out", s(&out), "--label", "--quiet"]);
+        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+        out
+    })
+}
+
+fn ok(o: &Output) {
+    assert_eq!(o.status.code(), Some(0), "stdout {}\nstderr {}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn cli_draws_the_real_scene_its_relations_labels_and_a_model() {
+    let dir = common::temp_dir("show_cli");
+    let svg_path = dir.join("scene.svg");
+    ok(&htkit(&["show", "--scenes", s(scenes()), "--scene", "numbered_1_to_200/1", "--out", s(&svg_path)]));
+    let svg = std::fs::read_to_string(&svg_path).unwrap();
+    // Scene 1 as the labeller and the gold set know it: 6 agents, 1260 lane vectors.
+    assert_eq!(elements(&svg, "lane-vector").len(), 1260);
+    assert_eq!(elements(&svg, "agent").len(), 6);
+    let png_path = dir.join("relations.png");
+    ok(&htkit(&["show", "--scenes", s(scenes()), "--scene", "1", "--relations", "--out", s(&png_path)]));
+    assert!(Pixmap::decode_png(&std::fs::read(&png_path).unwrap()).is_ok());
+    let labels = dir.join("labels.svg");
+    let labels_dir = scenes().join("labels");
+    ok(&htkit(&["show", "--scenes", s(scenes()), "--scene", "numbered_1_to_200/8", "--agent", "4", "--labels", s(&labels_dir), "--out", s(&labels)]));
+    let l = std::fs::read_to_string(&labels).unwrap();
+    assert!(l.contains("(parked), the same") || l.contains("parked"), "scene 8 agent 4 stands still for 5 s");
+    assert!(l.contains("the same"), "the stored label equals the recomputed one");
+    let model = dir.join("model.svg");
+    ok(&htkit(&["show", "--scenes", s(scenes()), "--scene", "numbered_1_to_200/1", "--model", "cv", "--out", s(&model)]));
+    let m = std::fs::read_to_string(&model).unwrap();
+    assert_eq!(elements(&m, "mode").len(), 6, "K = 6 modes");
+    assert_eq!(elements(&m, "maneuver-bar").len(), 6);
+    assert_eq!(elements(&m, "label").len(), 1, "the label's class is framed");
+    assert!(m.contains("minADE"));
+}
+
+#[test]
+fn cli_refuses_unknown_scenes_agents_and_formats_clearly() {
+    let o = htkit(&["show", "--scenes", s(scenes()), "--scene", "numbered_1_to_200/1x"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("scene `numbered_1_to_200/1x` is not in") && e.contains("nearest ids: numbered_1_to_200/1,"), "{e}");
+    let o = htkit(&["show", "--scenes", s(scenes()), "--scene", "numbered_1_to_200/1", "--agent", "6"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--agent 6: scene numbered_1_to_200/1 has 6 agents (0..=5)"));
+    let o = htkit(&["show", "--scenes", s(scenes()), "--scene", "numbered_1_to_200/1", "--out", "x.jpg"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--out x.jpg: the picture's format follows the file name, .svg or .png"));
+}
+
+#[test]
+fn cli_gallery_of_the_worst_cases_of_an_eval_report() {
+    let dir = common::temp_dir("show_gallery");
+    let report = dir.join("report");
+    ok(&htkit(&["eval", "--scenes", s(scenes()), "--labels", s(&scenes().join("labels")), "--model", "cv", "--out", s(&report), "--quiet"]));
+    for f in ["confusion-cv.png", "confusion-cv.svg"] {
+        assert!(report.join(f).is_file(), "{f}");
+    }
+    let gallery = dir.join("gallery");
+    ok(&htkit(&["show", "--scenes", s(scenes()), "--report", s(&report), "--worst", "3", "--out", s(&gallery)]));
+    let html = std::fs::read_to_string(gallery.join("index.html")).unwrap();
+    assert_eq!(html.matches("<figure").count(), 3);
+    let mut fdes = Vec::new();
+    for cap in html.split("minFDE ").skip(1) {
+        fdes.push(cap.split(' ').next().unwrap().parse::<f64>().unwrap());
+    }
+    assert!(fdes.windows(2).all(|w| w[0] >= w[1]), "largest minFDE first: {fdes:?}");
+    let pictures: Vec<PathBuf> = std::fs::read_dir(&gallery).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "png")).collect();
+    assert_eq!(pictures.len(), 3);
+}
