@@ -209,3 +209,41 @@ fn skip_parked_leaves_parked_agents_out_of_the_decisions() {
     let md = std::fs::read_to_string(base.join("skip/report.md")).unwrap();
     assert!(md.contains(&format!("{parked} parked left out")), "{md}");
 }
+
+/// `--seeds 3` draws a level three times (seeds 7, 8, 9): each draw is the run that `--seed`
+/// alone gives, the report averages them and gives their spread, Figure 6 draws whiskers.
+#[test]
+fn several_seeds_give_each_level_its_draws_and_their_spread() {
+    let base = common::temp_dir("cli_eval_seeds");
+    let r = eval(&base.join("three"), &["--model", "cv", "--sweep", "pn=0.1", "--seed", "7", "--seeds", "3"]);
+    let results = r["results"].as_array().unwrap();
+    assert_eq!(results.len(), 4, "clean + 3 draws");
+    assert!(results[0]["seed"].is_null(), "the clean run is drawn once");
+    let seeds: Vec<u64> = results[1..].iter().map(|x| x["seed"].as_u64().unwrap()).collect();
+    assert_eq!(seeds, [7, 8, 9]);
+    assert_eq!(r["config"]["seeds"], 3);
+    let one = eval(&base.join("one"), &["--model", "cv", "--sweep", "pn=0.1", "--seed", "8"]);
+    assert_eq!(one["results"][1]["trajectory"], results[2]["trajectory"], "the draw of seed 8 is the run with --seed 8");
+    let fde: Vec<f64> = results[1..].iter().map(|x| x["trajectory"]["min_fde_k6"]["mean"].as_f64().unwrap()).collect();
+    assert!(fde[0] != fde[1] && fde[1] != fde[2], "each seed corrupts anew: {fde:?}");
+    let mean = fde.iter().sum::<f64>() / 3.0;
+    let sd = (fde.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 2.0).sqrt();
+    let (lo, hi) = (fde.iter().copied().fold(f64::MAX, f64::min), fde.iter().copied().fold(f64::MIN, f64::max));
+    let md = std::fs::read_to_string(base.join("three/report.md")).unwrap();
+    let row = md.lines().find(|l| l.starts_with("| cv | pn=0.1 | 3 |")).unwrap_or_else(|| panic!("a noise row with 3 draws:\n{md}"));
+    assert!(row.contains(&format!("{mean:.4} / ")), "mean over the draws in {row}");
+    assert!(row.ends_with(&format!(" {sd:.4} [{lo:.4}, {hi:.4}] |")), "sd [min, max] of the draws in {row}");
+    assert!(!md.contains("| cv | pn=0.1 seed"), "the draws are not listed one by one in the trajectory table:\n{md}");
+    let svg = std::fs::read_to_string(base.join("three/noise.svg")).unwrap();
+    assert_eq!(svg.matches("class=\"spread\"").count(), 6, "one whisker (line + 2 caps) per panel");
+    let batches = htkit::shard::reader::read_batches(&base.join("three/agents.parquet")).unwrap();
+    let mut levels = std::collections::BTreeSet::new();
+    for b in &batches {
+        let c = b.column_by_name("noise").unwrap().as_any().downcast_ref::<StringArray>().unwrap();
+        levels.extend(c.iter().flatten().map(str::to_string));
+    }
+    assert_eq!(levels.into_iter().collect::<Vec<_>>(), ["clean", "pn=0.1 seed 7", "pn=0.1 seed 8", "pn=0.1 seed 9"]);
+    let o = htkit(&["eval", "--scenes", s(scenes()), "--model", "cv", "--seeds", "0", "--out", s(&base.join("zero")), "--quiet"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--seeds must be at least 1"));
+}

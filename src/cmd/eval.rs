@@ -1,29 +1,52 @@
 //! `htkit eval`: score an ONNX model or a built-in baseline on labelled scene shards.
+pub const ABOUT: &str = "\
+Scores models on scene shards (and their labels): K=1 ADE/FDE and K=6 minADE/minFDE
+(Argoverse's rule: the mode of least final displacement; K is eval.top_k of --config), miss rate
+at 2.0 m (eval.miss_threshold) and brier-minFDE, each as mean and variance over the agents; the
+maneuver decision (precision, recall, F1 per class S N D F I, the yield class S+N+D, accuracy,
+macro F1 over the classes present, the confusion matrix); the lane decision (precision, recall,
+F1, accuracy and case-level recall at eval.lane_threshold, 0.5). Optionally under input noise
+(paper section 4.5), one level or a sweep (paper Table 5 and Figure 6). Every definition:
+schemas/README.md.";
+
+/// The synopsis (clap prints it after "Usage:").
 pub const USAGE: &str = "\
-Scores models on scene shards (and their labels) as SPEC §5 defines: K=1 and K=6
-minADE/minFDE (Argoverse's rule; K is eval.top_k of --config), MR at 2.0 m
-(eval.miss_threshold), brier-minFDE (mean and variance); per-class
-maneuver precision/recall/F1, accuracy, macro F1, the yield class, the confusion matrix; lane
-decision precision/recall/F1/accuracy and case-level recall (at eval.lane_threshold, 0.5). Optionally with input noise
-(paper §4.5), one level or a sweep (paper Table 5 and Figure 6).
+htkit eval --scenes <dir> [--labels <dir>] --model <model.onnx|cv|cyra> [--model ...]
+                  [--agents target|all] [--skip-parked] [--out report/] [--threads N] [--config htkit.toml]
+                  [--noise po=0.05 | --sweep po=0.01,0.03 --sweep pn=0.01,0.03] [--seed 7] [--seeds 3]
+       htkit eval --predictions preds.parquet [--scenes <dir>] [--out report/]";
 
-Usage:
-    htkit eval --scenes <dir> [--labels <dir>] --model <model.onnx|cv|cyra> [--model ...]
-               [--agents target|all] [--skip-parked] [--out report/] [--threads N] [--config htkit.toml]
-               [--noise po=0.05] [--sweep po=0.01,0.03 --sweep pn=0.01,0.03] [--seed 7]
-    htkit eval --predictions preds.parquet [--scenes <dir>] [--out report/]
-
+pub const DETAILS: &str = "\
 --model may be given several times: the models are scored side by side. `cv` (constant
-velocity, 6 speed-scaled modes) and `cyra` (constant yaw rate and acceleration) are built in.
---labels defaults to <scenes>/labels. --agents target scores the AGENT; all scores every agent
-with a full future. --skip-parked leaves parked agents (S, still over the whole 5 s: the
-paper's S is a stop forced by others) out of the decision and lane metrics and says how many.
-The ONNX Runtime library is found in the repository's .venv, or where
-python3 imports onnxruntime from, or at ORT_DYLIB_PATH.
+velocity, 6 speed-scaled modes) and `cyra` (constant yaw rate and acceleration) are built in;
+a .onnx file must follow the model contract (htkit schema model). --labels defaults to
+<scenes>/labels. --agents target scores the AGENT; all scores every agent with a full future.
+--skip-parked leaves parked agents (S, still over the whole 5 s: the paper's S is a stop forced
+by others) out of the decision and lane metrics and says how many.
 
-Writes <out>/report.json (every figure, the config, model hashes, data manifest hashes),
-report.md (tables laid out as the paper's Tables 3-5), agents.parquet (one row per scored
-agent and run) and, with --sweep, noise.svg.";
+Noise (the paper's two kinds, applied to the observed history frames of every agent, each frame
+independently with probability p, from a generator keyed by seed, scene and agent):
+  po=p   perceptual loss: the frame's displacement (dx, dy) is lost, set to 0
+  pn=p   perceptual noise: Gaussian noise of variance v/100 m^2 (v the agent's speed at that
+         frame, m/s) added to the frame's position, the displacements recomputed
+--noise runs one level beside the clean run; --sweep runs each listed level (repeatable, po and
+pn mixed). --seeds N draws each level N times (seeds seed, seed+1, ...): the report gives the
+mean over the draws and their spread.
+
+The ONNX Runtime library is found in the repository's .venv, or where python3 imports
+onnxruntime from, or at ORT_DYLIB_PATH.
+
+Writes <out>/report.md (tables laid out as the paper's Tables 3-5; open it first), report.json
+(every figure, the config, model hashes, the data manifests' hashes), agents.parquet (one row
+per scored agent and run), confusion-<model>.png/.svg for models with decisions, and with noise
+noise.png/.svg (the K=6 minFDE increment against p, paper Figure 6).
+
+Examples (after scripts/run_sample.sh):
+    htkit eval --scenes out/numbered_1_to_200 --model tests/fixtures/ht_tiny.onnx --model cv --out out/report
+    htkit eval --scenes out/numbered_1_to_200 --model cv --sweep po=0.05,0.1 --sweep pn=0.05 --seeds 3 --out out/noise
+
+Exit status: 0 the report was written; 2 it could not be (bad arguments, a model that breaks
+the contract, unreadable shards).";
 
 use clap::Args as ClapArgs;
 use std::path::PathBuf;
@@ -34,7 +57,7 @@ use crate::eval::scoring::AgentSelection;
 use crate::jobs::eval::{self, EvalJob};
 
 #[derive(ClapArgs, Debug, Clone)]
-#[command(about = "Score an ONNX model or a baseline: trajectory, decision and noise-robustness metrics", long_about = USAGE)]
+#[command(about = "Score an ONNX model or a baseline: trajectory, decision and noise-robustness metrics", long_about = ABOUT, override_usage = USAGE, after_long_help = DETAILS)]
 pub struct Args {
     /// Output directory of `htkit preprocess`
     #[arg(long)]
@@ -63,6 +86,9 @@ pub struct Args {
     /// Seed of the noise generator
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
+    /// Draws of each noise level (seeds seed, seed+1, ...); the report gives their mean and spread
+    #[arg(long, default_value_t = 1)]
+    pub seeds: u64,
     /// Report directory
     #[arg(long, default_value = "report")]
     pub out: PathBuf,
@@ -88,6 +114,7 @@ pub fn run(args: &Args) -> Result<i32> {
         noise: args.noise,
         sweep: args.sweep.clone(),
         seed: args.seed,
+        seeds: args.seeds,
         skip_parked: args.skip_parked,
         out: args.out.clone(),
         threads: args.threads,

@@ -133,7 +133,12 @@ pub struct DecisionMetrics {
     /// S N D F I.
     pub per_class: Vec<Prf>,
     pub accuracy: f64,
+    /// The mean F1 over `macro_classes`.
     pub macro_f1: f64,
+    /// The judged classes (S N D F I) present among the true or the predicted classes: a class
+    /// absent from both has no defined F1, and counting it as 0 would only measure which
+    /// classes a data set lacks (over the AGENTs, which are never S, it divided F1 by 5).
+    pub macro_classes: Vec<String>,
     /// S ∪ N ∪ D against F ∪ I.
     pub yield_class: Prf,
     /// confusion[true][predicted], true S..I, predicted S..U.
@@ -161,6 +166,7 @@ pub fn decision_metrics(pairs: &[(usize, usize)]) -> DecisionMetrics {
         })
         .collect();
     let correct: u64 = (0..5).map(|c| confusion[c][c]).sum();
+    let present: Vec<usize> = (0..5).filter(|&c| confusion[c].iter().sum::<u64>() > 0 || (0..5).any(|t| confusion[t][c] > 0)).collect();
     let is_yield = |c: usize| c < 3;
     let (mut tp, mut fp, mut fn_) = (0, 0, 0);
     for (t, row) in confusion.iter().enumerate() {
@@ -177,7 +183,8 @@ pub fn decision_metrics(pairs: &[(usize, usize)]) -> DecisionMetrics {
         agents: total,
         left_out_unknown: unknown,
         accuracy: if total == 0 { 0.0 } else { correct as f64 / total as f64 },
-        macro_f1: per_class.iter().map(|p| p.f1).sum::<f64>() / 5.0,
+        macro_f1: if present.is_empty() { 0.0 } else { present.iter().map(|&c| per_class[c].f1).sum::<f64>() / present.len() as f64 },
+        macro_classes: present.iter().map(|&c| crate::maneuver::Maneuver::JUDGED[c].letter().to_string()).collect(),
         per_class,
         yield_class: prf(tp, fp, fn_),
         confusion,
@@ -359,6 +366,20 @@ mod tests {
         assert_eq!(d.confusion[4], [0, 0, 0, 1, 1, 0]);
         let f1 = [0.5, 2.0 / 3.0, 0.0, 2.0 / 3.0, 2.0 / 3.0];
         assert!((d.macro_f1 - f1.iter().sum::<f64>() / 5.0).abs() < 1e-12);
+        assert_eq!(d.macro_classes, ["S", "N", "D", "F", "I"]);
+    }
+
+    #[test]
+    fn macro_f1_runs_over_the_classes_present() {
+        // AGENTs: true F F I I, predicted I F I I: no S, N or D on either side.
+        let d = decision_metrics(&[(3, 4), (3, 3), (4, 4), (4, 4)]);
+        assert_eq!(d.macro_classes, ["F", "I"]);
+        // F: tp 1, fn 1 → F1 2/3; I: tp 2, fp 1 → P 2/3, R 1, F1 0.8.
+        assert!((d.macro_f1 - (2.0 / 3.0 + 0.8) / 2.0).abs() < 1e-12);
+        // A class only predicted counts (its F1 is 0).
+        let d = decision_metrics(&[(4, 0), (4, 4)]);
+        assert_eq!(d.macro_classes, ["S", "I"]);
+        assert!((d.macro_f1 - (0.0 + 2.0 / 3.0) / 2.0).abs() < 1e-12);
     }
 
     #[test]

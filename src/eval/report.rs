@@ -12,6 +12,8 @@ use crate::maneuver::Maneuver;
 pub struct RunResult {
     pub model: String,
     pub noise: Option<Noise>,
+    /// The seed of this draw of the noise, when a level is drawn with several seeds (`--seeds`).
+    pub seed: Option<u64>,
     pub scenes: usize,
     pub trajectory: TrajectoryMetrics,
     pub left_out_partial_future: u64,
@@ -28,8 +30,13 @@ pub struct RunResult {
 }
 
 impl RunResult {
+    /// The noise level, with the seed of the draw when a level is drawn several times.
     pub fn level(&self) -> String {
-        self.noise.map_or("clean".to_string(), |n| n.label())
+        match (self.noise, self.seed) {
+            (None, _) => "clean".to_string(),
+            (Some(n), None) => n.label(),
+            (Some(n), Some(seed)) => format!("{} seed {seed}", n.label()),
+        }
     }
 }
 
@@ -48,7 +55,9 @@ pub fn markdown(results: &[RunResult], header: &str, cfg: &EvalConfig) -> String
     s.push_str("\n\n## Trajectory (paper Table 3 layout)\n\n");
     s.push_str(&format!("| model | noise | agents | K=1 ADE | K=1 FDE | K={k} minADE | K={k} minFDE | K={k} MR | K={k} brier-minFDE |\n"));
     s.push_str("| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
-    for r in results {
+    // Every run drawn once; a level drawn with several seeds is in the noise table (each draw
+    // is in report.json and agents.parquet).
+    for r in results.iter().filter(|r| r.seed.is_none()) {
         let t = &r.trajectory;
         s.push_str(&format!(
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
@@ -75,16 +84,18 @@ pub fn markdown(results: &[RunResult], header: &str, cfg: &EvalConfig) -> String
             let y = &d.yield_class;
             s.push_str(&format!("| {} | yield (S∪N∪D) | {} | {} | {} | {} |\n", r.model, f(y.precision), f(y.recall), f(y.f1), y.support));
             s.push_str(&format!(
-                "| {} | accuracy {} · macro F1 {} · {} agents ({} U left out{}) | | | | |\n",
+                "| {} | accuracy {} · macro F1 {} over {} · {} agents ({} U left out{}) | | | | |\n",
                 r.model,
                 f(d.accuracy),
                 f(d.macro_f1),
+                d.macro_classes.join(" "),
                 d.agents,
                 d.left_out_unknown,
                 if r.left_out_parked > 0 { format!(", {} parked left out", r.left_out_parked) } else { String::new() }
             ));
         }
-        s.push_str(&format!("\nConfusion matrices (rows true {judged}, columns predicted {all}):\n\n"));
+        s.push_str("\nMacro F1 averages the F1 of the judged classes present among the true or the predicted classes; a class absent from both has no F1 (over the AGENTs, which are never S, counting S as 0 would cut the average by a fifth).\n");
+        s.push_str(&format!("\nConfusion matrices (rows true {judged}, columns predicted {all}; pictures `confusion-<model>.png`):\n\n"));
         for r in &clean {
             let Some(d) = &r.decision else { continue };
             s.push_str(&format!("- {}: {:?}\n", r.model, d.confusion));
@@ -96,49 +107,83 @@ pub fn markdown(results: &[RunResult], header: &str, cfg: &EvalConfig) -> String
         }
     }
     if results.iter().any(|r| r.noise.is_some()) {
+        let levels = noise_levels(results);
+        let spread = levels.iter().any(|l| l.draws.len() > 1);
         s.push_str("\n## Noise robustness (paper Table 5 layout: mean / variance)\n\n");
-        s.push_str(&format!("| model | level | corrupted | K=1 minADE | K=1 minFDE | K={k} minADE | K={k} minFDE |\n| --- | --- | --- | --- | --- | --- | --- |\n"));
-        for r in results {
-            let t = &r.trajectory;
-            let mv = |x: &super::metrics::Stat| format!("{} / {}", f(x.mean), f(x.var));
-            s.push_str(&format!(
-                "| {} | {} | {:.2}% | {} | {} | {} | {} |\n",
-                r.model,
-                r.level(),
-                100.0 * r.corrupted_share,
-                mv(&t.ade_k1),
-                mv(&t.fde_k1),
-                mv(&t.min_ade_k6),
-                mv(&t.min_fde_k6)
-            ));
+        s.push_str(&format!("| model | level | draws | corrupted | K=1 ADE | K=1 FDE | K={k} minADE | K={k} minFDE |"));
+        if spread {
+            s.push_str(&format!(" K={k} minFDE over draws: sd [min, max] |"));
         }
+        s.push_str("\n|");
+        s.push_str(&" --- |".repeat(if spread { 9 } else { 8 }));
+        s.push('\n');
+        for l in &levels {
+            let avg = |g: &dyn Fn(&RunResult) -> f64| l.draws.iter().map(|r| g(r)).sum::<f64>() / l.draws.len() as f64;
+            let mv = |g: &dyn Fn(&TrajectoryMetrics) -> &super::metrics::Stat| {
+                format!("{} / {}", f(avg(&|r| g(&r.trajectory).mean)), f(avg(&|r| g(&r.trajectory).var)))
+            };
+            s.push_str(&format!(
+                "| {} | {} | {} | {:.2}% | {} | {} | {} | {} |",
+                l.model,
+                l.level,
+                l.draws.len(),
+                100.0 * avg(&|r| r.corrupted_share),
+                mv(&|t| &t.ade_k1),
+                mv(&|t| &t.fde_k1),
+                mv(&|t| &t.min_ade_k6),
+                mv(&|t| &t.min_fde_k6)
+            ));
+            if spread {
+                let (sd, lo, hi) = spread_of(&l.draws.iter().map(|r| r.trajectory.min_fde_k6.mean).collect::<Vec<_>>());
+                s.push_str(&format!(" {} [{}, {}] |", f(sd), f(lo), f(hi)));
+            }
+            s.push('\n');
+        }
+        s.push_str("\nEach cell is the mean over the agents / its variance (as Table 5), averaged over the draws of the level; a draw corrupts every agent's history anew from its seed (`--seed`, `--seeds`). ");
+        s.push_str("po (perceptual loss): each observed history frame loses its displacement (Δx, Δy set to 0) with probability p; pn (perceptual noise): with probability p, Gaussian noise of variance v/100 m² (v the agent's speed there, m/s) is added to the frame's position (paper §4.5).\n");
         s.push_str(&format!("\nPlot of the K={k} minFDE increment and increment ratio against p: `noise.png` (and `noise.svg`).\n"));
     }
     s
 }
 
-/// Series of (p, K=6 minFDE increment, increment ratio) per (model, noise kind), baseline p=0.
-pub fn increments(results: &[RunResult]) -> Vec<(String, Vec<(f64, f64, f64)>)> {
-    let mut out: Vec<(String, Vec<(f64, f64, f64)>)> = Vec::new();
-    let models: Vec<&str> = {
-        let mut m: Vec<&str> = results.iter().map(|r| r.model.as_str()).collect();
-        m.dedup();
-        m
-    };
-    for model in models {
-        let Some(base) = results.iter().find(|r| r.model == model && r.noise.is_none()) else { continue };
-        let b = base.trajectory.min_fde_k6.mean;
-        for kind in [super::noise::NoiseKind::Po, super::noise::NoiseKind::Pn] {
-            let mut pts: Vec<(f64, f64, f64)> = vec![(0.0, 0.0, 0.0)];
-            for r in results.iter().filter(|r| r.model == model && r.noise.is_some_and(|n| n.kind == kind)) {
-                let d = r.trajectory.min_fde_k6.mean - b;
-                pts.push((r.noise.map_or(0.0, |n| n.p), d, if b > 0.0 { d / b } else { 0.0 }));
-            }
-            if pts.len() > 1 {
-                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-                out.push((format!("{model} {}", kind.name()), pts));
-            }
+/// The draws of one (model, noise level).
+pub struct NoiseLevel<'a> {
+    pub model: &'a str,
+    pub noise: Noise,
+    pub level: String,
+    pub draws: Vec<&'a RunResult>,
+}
+
+/// The noisy runs grouped by (model, level), in the order they first appear.
+pub fn noise_levels(results: &[RunResult]) -> Vec<NoiseLevel<'_>> {
+    let mut out: Vec<NoiseLevel> = Vec::new();
+    for r in results {
+        let Some(n) = r.noise else { continue };
+        match out.iter_mut().find(|l| l.model == r.model && l.noise == n) {
+            Some(l) => l.draws.push(r),
+            None => out.push(NoiseLevel { model: &r.model, noise: n, level: n.label(), draws: vec![r] }),
         }
     }
     out
+}
+
+/// Sample standard deviation, minimum and maximum (sd 0 for one value).
+pub fn spread_of(xs: &[f64]) -> (f64, f64, f64) {
+    let n = xs.len() as f64;
+    let mean = xs.iter().sum::<f64>() / n;
+    let sd = if xs.len() > 1 { (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { 0.0 };
+    (sd, xs.iter().copied().fold(f64::INFINITY, f64::min), xs.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spread_is_the_sample_sd_and_range() {
+        let (sd, lo, hi) = spread_of(&[1.0, 2.0, 3.0]);
+        assert!((sd - 1.0).abs() < 1e-12);
+        assert_eq!((lo, hi), (1.0, 3.0));
+        assert_eq!(spread_of(&[5.0]), (0.0, 5.0, 5.0));
+    }
 }

@@ -173,6 +173,7 @@ impl RunAcc {
         RunResult {
             model: model.to_string(),
             noise: level,
+            seed: None,
             scenes: self.scenes,
             trajectory: trajectory_metrics(&scores),
             left_out_partial_future: self.partial,

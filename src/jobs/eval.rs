@@ -13,9 +13,10 @@ use crate::config::EvalConfig;
 use crate::error::{Context, Error, Result};
 use crate::eval::metrics::{TrajectoryScore, score_trajectory};
 use crate::eval::noise::{self, Noise};
-use crate::eval::report::{RunResult, increments, markdown};
+use crate::eval::report::{self, RunResult, markdown};
 use crate::maneuver::Maneuver;
-use crate::render::{Format, figures};
+use crate::render::figures::{self, NoisePoint};
+use crate::render::Format;
 use crate::eval::scoring::{AgentRow, AgentSelection, RunAcc, RunSpec, score_scene};
 use crate::label::AgentLabel;
 use crate::predict::contract::HORIZON;
@@ -43,6 +44,8 @@ pub struct EvalJob {
     /// `--sweep` values, e.g. `po=0.01,0.03`.
     pub sweep: Vec<String>,
     pub seed: u64,
+    /// Draws of each noise level: seeds `seed`, `seed + 1`, … (at least 1).
+    pub seeds: u64,
     /// Leave parked agents out of the decision and lane metrics.
     pub skip_parked: bool,
     pub out: PathBuf,
@@ -108,8 +111,27 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
         return Err(Error::usage(format!("--labels {}: no label manifest (run `htkit label` first)", labels_dir.display())));
     }
     let (manifest, shards) = scene_shards(&scenes_dir)?;
-    let runs: Vec<(usize, Option<Noise>)> = (0..models.len()).flat_map(|m| levels.iter().map(move |l| (m, *l))).collect();
-    let progress = Progress::new("eval", "scenes", manifest["inputs"].as_u64().unwrap_or(0), args.quiet);
+    if args.seeds == 0 {
+        return Err(Error::usage("--seeds must be at least 1"));
+    }
+    // (model, level, seed): the clean run once, each noise level once per seed.
+    let seeds = args.seeds;
+    let runs: Vec<(usize, Option<Noise>, u64)> = (0..models.len())
+        .flat_map(|m| {
+            levels.iter().flat_map(move |&l| {
+                let draws = if l.is_some() { seeds } else { 1 };
+                (0..draws).map(move |i| (m, l, args.seed.wrapping_add(i)))
+            })
+        })
+        .collect();
+    // One scene scored by one model at one level is one unit of work: with a sweep, the units
+    // per second are what the machine does (scenes per second would read runs times slower).
+    let inputs = manifest["inputs"].as_u64().unwrap_or(0);
+    let progress = if runs.len() > 1 {
+        Progress::new("eval", "scene runs", inputs * runs.len() as u64, args.quiet)
+    } else {
+        Progress::new("eval", "scenes", inputs, args.quiet)
+    };
 
     // Shards in parallel (each streamed a batch at a time, its scenes in parallel too), merged
     // in shard order: the figures do not depend on the thread count.
@@ -127,9 +149,9 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
                 let b = b.in_file(&path)?;
                 let decoded = batch_to_lane_inputs(&b).and_then(|l| Ok(batch_to_scenes(&b)?.into_iter().zip(l).collect::<Vec<_>>()));
                 let scenes: Vec<(Scene, LaneInput)> = decoded.in_file(&path)?;
-                for (r, &(m, level)) in runs.iter().enumerate() {
+                for (r, &(m, level, seed)) in runs.iter().enumerate() {
                     let model = &models[m];
-                    let spec = RunSpec { run: r, noise: level, seed: args.seed, agents: args.agents, skip_parked: args.skip_parked, cfg };
+                    let spec = RunSpec { run: r, noise: level, seed, agents: args.agents, skip_parked: args.skip_parked, cfg };
                     let evals: Vec<Result<RunAcc>> = scenes
                         .par_iter()
                         .map(|(s, lanes)| {
@@ -148,7 +170,7 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
                         acc.merge(e?);
                     }
                 }
-                progress.inc(scenes.len() as u64);
+                progress.inc((scenes.len() * runs.len()) as u64);
             }
             Ok(accs)
         })
@@ -164,7 +186,11 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     let results: Vec<RunResult> = runs
         .iter()
         .zip(&accs)
-        .map(|(&(m, level), acc)| acc.result(&models[m].name(), level, seconds, runs.len()))
+        .map(|(&(m, level, seed), acc)| {
+            let mut r = acc.result(&models[m].name(), level, seconds, runs.len());
+            r.seed = (level.is_some() && seeds > 1).then_some(seed);
+            r
+        })
         .collect();
     let model_info: Vec<serde_json::Value> = models
         .iter()
@@ -176,6 +202,7 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     let config = serde_json::json!({
         "agents": args.agents_arg(),
         "seed": args.seed,
+        "seeds": seeds,
         "skip_parked": args.skip_parked,
         "threads": threads,
         "levels": levels.iter().map(|l| l.map_or("clean".to_string(), |n| n.label())).collect::<Vec<_>>(),
@@ -190,7 +217,8 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
         "labels_manifest_sha256": if has_labels { manifest_hash(&labels_dir) } else { None },
     });
     let rows: Vec<&AgentRow> = accs.iter().flat_map(|a| a.rows.iter()).collect();
-    write_outputs(args, cfg, &results, &rows, &runs.iter().map(|&(m, l)| (models[m].name(), l)).collect::<Vec<_>>(), config, data, model_info)?;
+    let run_names: Vec<(String, String)> = results.iter().map(|r| (r.model.clone(), r.level())).collect();
+    write_outputs(args, cfg, &results, &rows, &run_names, config, data, model_info)?;
     Ok(0)
 }
 
@@ -200,7 +228,7 @@ fn write_outputs(
     cfg: &EvalConfig,
     results: &[RunResult],
     rows: &[&AgentRow],
-    runs: &[(String, Option<Noise>)],
+    runs: &[(String, String)],
     config: serde_json::Value,
     data: serde_json::Value,
     models: Vec<serde_json::Value>,
@@ -226,7 +254,7 @@ fn write_outputs(
     );
     write_atomic(&args.out.join("report.md"), markdown(results, &header, cfg).as_bytes())?;
     if results.iter().any(|r| r.noise.is_some()) {
-        let svg = figures::noise_figure(&increments(results));
+        let svg = figures::noise_figure(&noise_series(results));
         super::show::write_picture(&args.out.join("noise.png"), svg.clone(), Format::Png)?;
         write_atomic(&args.out.join("noise.svg"), svg.as_bytes())?;
     }
@@ -264,7 +292,7 @@ fn write_outputs(
     Ok(())
 }
 
-fn write_agent_rows(path: &Path, rows: &[&AgentRow], runs: &[(String, Option<Noise>)]) -> Result<()> {
+fn write_agent_rows(path: &Path, rows: &[&AgentRow], runs: &[(String, String)]) -> Result<()> {
     use arrow_array::{ArrayRef, BooleanArray, Float64Array, Int32Array, RecordBatch, StringArray};
     let s = |f: &dyn Fn(&AgentRow) -> String| -> ArrayRef { Arc::new(StringArray::from_iter_values(rows.iter().map(|r| f(r)))) };
     let x = |f: &dyn Fn(&TrajectoryScore) -> f64| -> ArrayRef { Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| f(&r.score)))) };
@@ -273,7 +301,7 @@ fn write_agent_rows(path: &Path, rows: &[&AgentRow], runs: &[(String, Option<Noi
         Arc::new(Int32Array::from_iter_values(rows.iter().map(|r| r.agent_index as i32))),
         s(&|r| r.track_id.clone()),
         s(&|r| runs[r.run].0.clone()),
-        s(&|r| runs[r.run].1.map_or("clean".to_string(), |n| n.label())),
+        s(&|r| runs[r.run].1.clone()),
         x(&|t| t.ade_k1),
         x(&|t| t.fde_k1),
         x(&|t| t.min_ade_k6),
@@ -359,7 +387,7 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
         "scenes": args.scenes.as_ref().map(|d| d.display().to_string()),
         "scenes_manifest_sha256": args.scenes.as_ref().and_then(|d| manifest_hash(d)),
     });
-    write_outputs(args, cfg, &results, &refs, &[(name.clone(), None)], config, data, vec![serde_json::json!({"name": name, "predictions": true})])?;
+    write_outputs(args, cfg, &results, &refs, &[(name.clone(), "clean".to_string())], config, data, vec![serde_json::json!({"name": name, "predictions": true})])?;
     Ok(0)
 }
 
@@ -371,3 +399,30 @@ fn labels_by_scene(path: &Path) -> Result<HashMap<String, Vec<AgentLabel>>> {
     }
     Ok(m)
 }
+
+/// A curve per (model, noise kind): the K=6 minFDE increment against p, from p = 0 (the clean run).
+fn noise_series(results: &[RunResult]) -> Vec<(String, Vec<NoisePoint>)> {
+    let mut out: Vec<(String, Vec<NoisePoint>)> = Vec::new();
+    let levels = report::noise_levels(results);
+    let mut models: Vec<&str> = results.iter().map(|r| r.model.as_str()).collect();
+    models.dedup();
+    for model in models {
+        let Some(base) = results.iter().find(|r| r.model == model && r.noise.is_none()) else { continue };
+        let b = base.trajectory.min_fde_k6.mean;
+        for kind in [noise::NoiseKind::Po, noise::NoiseKind::Pn] {
+            let mut pts = vec![NoisePoint { p: 0.0, increment: 0.0, ratio: 0.0, lowest: 0.0, highest: 0.0 }];
+            for l in levels.iter().filter(|l| l.model == model && l.noise.kind == kind) {
+                let d: Vec<f64> = l.draws.iter().map(|r| r.trajectory.min_fde_k6.mean - b).collect();
+                let (_, lowest, highest) = report::spread_of(&d);
+                let increment = d.iter().sum::<f64>() / d.len() as f64;
+                pts.push(NoisePoint { p: l.noise.p, increment, ratio: if b > 0.0 { increment / b } else { 0.0 }, lowest, highest });
+            }
+            if pts.len() > 1 {
+                pts.sort_by(|a, b| a.p.total_cmp(&b.p));
+                out.push((format!("{model} {}", kind.name()), pts));
+            }
+        }
+    }
+    out
+}
+

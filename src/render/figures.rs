@@ -7,21 +7,35 @@ use super::svg::{Anchor, Stroke, Svg};
 const COLORS: [&str; 8] = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"];
 const DASHES: [Option<&str>; 4] = [None, Some("8 4"), Some("2 3"), Some("10 3 2 3")];
 
+/// One point of a noise curve: the level p, the mean over its draws of the K=6 minFDE
+/// increment over the clean run and of the increment ratio, and the smallest and largest
+/// increment of a single draw.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoisePoint {
+    pub p: f64,
+    pub increment: f64,
+    pub ratio: f64,
+    pub lowest: f64,
+    pub highest: f64,
+}
+
 /// Figure 6: the K=6 minFDE increment (m) and the increment ratio (%) against the noise level p,
 /// one series per (model, noise kind): (p, increment, ratio) points, p = 0 the clean run. Series
 /// that coincide stay visible: each has its own dash and marker size, drawn widest first; the
 /// legend sits below the panels, away from the data.
-pub fn noise_figure(series: &[(String, Vec<(f64, f64, f64)>)]) -> String {
+pub fn noise_figure(series: &[(String, Vec<NoisePoint>)]) -> String {
     const PW: f64 = 400.0;
     const PH: f64 = 260.0;
     let legend_rows = series.len().div_ceil(2);
-    let mut svg = Svg::new(2.0 * PW + 150.0, PH + 150.0 + 18.0 * legend_rows as f64);
+    let mut svg = Svg::new(2.0 * PW + 150.0, PH + 175.0 + 18.0 * legend_rows as f64);
     svg.text([20.0, 22.0], 14.0, Anchor::Start, "black", "Noise robustness (paper Figure 6): K=6 minFDE against the noise level", "title");
-    let pmax = series.iter().flat_map(|s| s.1.iter().map(|p| p.0)).fold(0.0f64, f64::max).max(1e-6);
+    let pmax = series.iter().flat_map(|s| s.1.iter().map(|p| p.p)).fold(0.0f64, f64::max).max(1e-6);
     for (panel, (title, unit)) in [("K=6 minFDE increment", "m"), ("increment ratio", "%")].into_iter().enumerate() {
-        let val = |p: &(f64, f64, f64)| if panel == 0 { p.1 } else { 100.0 * p.2 };
-        let ymax = series.iter().flat_map(|s| s.1.iter().map(val)).fold(0.0f64, f64::max);
-        let ymin = series.iter().flat_map(|s| s.1.iter().map(val)).fold(0.0f64, f64::min);
+        // Panel 0 the increment, panel 1 the ratio; whiskers span the lowest and highest draw.
+        let scale = |p: &NoisePoint, x: f64| if panel == 0 { x } else if p.increment != 0.0 { 100.0 * x * p.ratio / p.increment } else { 0.0 };
+        let val = |p: &NoisePoint| if panel == 0 { p.increment } else { 100.0 * p.ratio };
+        let ymax = series.iter().flat_map(|s| s.1.iter().map(|p| val(p).max(scale(p, p.highest)))).fold(0.0f64, f64::max);
+        let ymin = series.iter().flat_map(|s| s.1.iter().map(|p| val(p).min(scale(p, p.lowest)))).fold(0.0f64, f64::min);
         let chart = Chart::new(
             &mut svg,
             [60.0 + panel as f64 * (PW + 70.0), 60.0],
@@ -38,7 +52,13 @@ pub fn noise_figure(series: &[(String, Vec<(f64, f64, f64)>)]) -> String {
             let c = COLORS[i % COLORS.len()];
             let width = 2.0 + 1.5 * (series.len() - 1 - i) as f64 / series.len().max(1) as f64 * 2.0;
             let stroke = Stroke { color: c, width, dash: DASHES[i % DASHES.len()], opacity: 0.9 };
-            let line: Vec<[f64; 2]> = pts.iter().map(|p| chart.px([p.0, val(p)])).collect();
+            for p in pts.iter().filter(|p| p.highest > p.lowest) {
+                let (lo, hi) = (chart.px([p.p, scale(p, p.lowest)]), chart.px([p.p, scale(p, p.highest)]));
+                svg.line(lo, hi, Stroke::solid(c, 1.2), "spread", "");
+                svg.line([lo[0] - 4.0, lo[1]], [lo[0] + 4.0, lo[1]], Stroke::solid(c, 1.2), "spread", "");
+                svg.line([hi[0] - 4.0, hi[1]], [hi[0] + 4.0, hi[1]], Stroke::solid(c, 1.2), "spread", "");
+            }
+            let line: Vec<[f64; 2]> = pts.iter().map(|p| chart.px([p.p, val(p)])).collect();
             svg.polyline(&line, stroke, "series", &format!(" data-series=\"{}\"", super::svg::escape(name)));
             for q in &line {
                 svg.circle(*q, 2.5 + (series.len() - 1 - i) as f64 * 1.2, c, Some(Stroke::solid("white", 0.8)), "", "");
@@ -46,14 +66,16 @@ pub fn noise_figure(series: &[(String, Vec<(f64, f64, f64)>)]) -> String {
         }
     }
     let top = 60.0 + PH + 55.0;
-    svg.text(
-        [60.0, top + 18.0 * legend_rows as f64 + 8.0],
-        10.5,
-        Anchor::Start,
-        "#444444",
-        "po: each history frame's Δx, Δy lost (set to 0) with probability p; pn: Gaussian noise of variance v/100 m² added with probability p (paper §4.5)",
-        "",
-    );
+    let mut notes = vec![
+        "po: each history frame's Δx, Δy lost (set to 0) with probability p; pn: Gaussian noise of variance v/100 m² (v the speed)",
+        "added to the frame's position with probability p (paper §4.5).",
+    ];
+    if series.iter().any(|s| s.1.iter().any(|p| p.highest > p.lowest)) {
+        notes.push("Lines: the mean over the draws (seeds); whiskers: the lowest and highest draw.");
+    }
+    for (i, note) in notes.iter().enumerate() {
+        svg.text([60.0, top + 18.0 * legend_rows as f64 + 8.0 + 15.0 * i as f64], 10.5, Anchor::Start, "#444444", note, "");
+    }
     for (i, (name, _)) in series.iter().enumerate() {
         let c = COLORS[i % COLORS.len()];
         let at = [60.0 + (i % 2) as f64 * (PW + 70.0), top + 18.0 * (i / 2) as f64];
@@ -101,12 +123,26 @@ mod tests {
 
     #[test]
     fn coinciding_series_each_get_a_line_and_a_legend_entry() {
-        let same = vec![(0.0, 0.0, 0.0), (0.05, 0.4, 0.1)];
+        let pt = |p: f64, increment: f64, ratio: f64| NoisePoint { p, increment, ratio, lowest: increment, highest: increment };
+        let same = vec![pt(0.0, 0.0, 0.0), pt(0.05, 0.4, 0.1)];
         let svg = noise_figure(&[("cv po".into(), same.clone()), ("cv_k6.onnx po".into(), same)]);
         assert_eq!(svg.matches("class=\"series\"").count(), 4, "two series in two panels");
+        assert_eq!(svg.matches("class=\"spread\"").count(), 0, "one draw: no whiskers");
         assert_eq!(svg.matches("class=\"legend\"").count(), 2);
         assert!(svg.contains("stroke-dasharray=\"8 4\""), "the second series is dashed");
         assert!(!svg.contains(">0.39<") && svg.contains(">0.4<"), "round ticks");
+    }
+
+    #[test]
+    fn several_draws_get_whiskers_from_the_lowest_to_the_highest() {
+        let pts = vec![
+            NoisePoint { p: 0.0, increment: 0.0, ratio: 0.0, lowest: 0.0, highest: 0.0 },
+            NoisePoint { p: 0.05, increment: 0.4, ratio: 0.1, lowest: 0.3, highest: 0.6 },
+        ];
+        let svg = noise_figure(&[("cv pn".into(), pts)]);
+        // One point with a spread, in both panels: a vertical line and two caps each.
+        assert_eq!(svg.matches("class=\"spread\"").count(), 6);
+        assert!(svg.contains("whiskers: the lowest and highest draw"));
     }
 
     #[test]

@@ -167,7 +167,7 @@ pub const EVAL_AGENT_COLUMNS: &[ColumnSpec] = &[
     ColumnSpec { name: "agent_index", dtype: i32_, shape: "", doc: "agent index in the scene" },
     ColumnSpec { name: "track_id", dtype: utf8, shape: "", doc: "TRACK_ID (empty for --predictions without scenes)" },
     ColumnSpec { name: "model", dtype: utf8, shape: "", doc: "model name (file name, cv, cyra)" },
-    ColumnSpec { name: "noise", dtype: utf8, shape: "", doc: "clean, or the level (po=0.05, pn=0.03)" },
+    ColumnSpec { name: "noise", dtype: utf8, shape: "", doc: "clean, or the level (po=0.05, pn=0.03), with \" seed N\" when a level is drawn with several seeds (--seeds)" },
     ColumnSpec { name: "ade_k1", dtype: f64_col, shape: "", doc: "K=1 ADE, m" },
     ColumnSpec { name: "fde_k1", dtype: f64_col, shape: "", doc: "K=1 FDE, m" },
     ColumnSpec { name: "min_ade_k6", dtype: f64_col, shape: "", doc: "K=6 minADE (ADE of the least-FDE mode), m" },
