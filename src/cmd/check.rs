@@ -1,11 +1,16 @@
 //! `htkit check`: read and validate CSVs only (no maps, no output). The floor of preprocess.
-pub const USAGE: &str = "\
+pub const ABOUT: &str = "\
 Reads and validates every Argoverse 1 CSV of a directory, in parallel, and reports what
 preprocess would reject at the reading stage. Nothing is written. Its throughput is the
-floor that preprocess is measured against (scripts/bench.sh).
+floor that preprocess is measured against (scripts/bench.sh).";
 
-Usage:
-    htkit check --csv-dir <dir> [--threads N]
+/// The synopsis (clap prints it after "Usage:").
+pub const USAGE: &str = "\
+htkit check --csv-dir <dir> [--threads N]";
+
+pub const DETAILS: &str = "\
+Example:
+    htkit check --csv-dir ../shared/data/argoverse1/csv/numbered_1_to_200
 
 Exit status: 0 every file reads; 1 some files are rejected (listed); 2 bad arguments.";
 
@@ -16,7 +21,7 @@ use crate::error::Result;
 use crate::jobs::check;
 
 #[derive(ClapArgs, Debug, Clone)]
-#[command(about = "Read and validate AV1 CSVs only (the parse floor)", long_about = USAGE)]
+#[command(about = "Read and validate AV1 CSVs only (the parse floor)", long_about = ABOUT, override_usage = USAGE, after_long_help = DETAILS)]
 pub struct Args {
     /// Directory of AV1 forecasting CSVs
     #[arg(long)]

@@ -1,18 +1,20 @@
 //! `htkit label`: maneuver decisions and lane-decision ground truth for every agent.
-pub const USAGE: &str = "\
-Labels every agent of every scene (SPEC §4, paper Table 2): the maneuver decision S (yield +
+pub const ABOUT: &str = "\
+Labels every agent of every scene (paper Table 2; how each rule measures the motion: schemas/README.md): the maneuver decision S (yield +
 stop), N (yield + nudge / lane change), D (yield + decrease speed), F (following), I (ignore),
 U (too short or too broken to judge), with priority S > N > D > F > I, and the lane-decision
 ground truth (the lane vectors the agent's future runs over). The rules work on cleaned
 tracks (repeated positions of a moving object and impossible jumps become missing frames)
 with 1 s least-squares speeds on the real timestamps; S agents still over the whole 5 s are
-flagged `parked`. Each row names the rule that decided it.
+flagged `parked`. Each row names the rule that decided it.";
 
-Usage:
-    htkit label --scenes <preprocess out dir> [--out <dir>] [--config htkit.toml]
-                [--partition i/n] [--threads N]
-    htkit label --scenes <dir> --explain <scene id> [--config htkit.toml]
+/// The synopsis (clap prints it after "Usage:").
+pub const USAGE: &str = "\
+htkit label --scenes <preprocess out dir> [--out <dir>] [--config htkit.toml]
+                   [--partition i/n] [--threads N]
+       htkit label --scenes <dir> --explain <scene id> [--config htkit.toml]";
 
+pub const DETAILS: &str = "\
 Writes <out>/labels-NNNNN.parquet for each scenes-NNNNN.parquet (one row per agent, keyed by
 scene_id and agent_index), so relabelling with other thresholds never rewrites the scenes. The
 default <out> is <scenes>/labels. Also manifest.json (the thresholds used, the scene manifest's
@@ -20,7 +22,10 @@ hash), summary.json (counts per class, yield share, U share, positive:negative l
 city), rejections.tsv. Resumable and partitionable as preprocess.
 
 --explain prints, for each agent of one scene, the cleaned quantities behind its label, the
-rule that decided it and why each rule of higher priority did not, e.g.
+rule that decided it and why each rule of higher priority did not.
+
+Examples (after scripts/run_sample.sh):
+    htkit label --scenes out/numbered_1_to_200 --out out/labels-again
     htkit label --scenes out/numbered_1_to_200 --explain numbered_1_to_200/1
 
 Exit status: 0 every scene shard labelled; 1 some shards rejected (listed); 2 the run could
@@ -34,7 +39,7 @@ use crate::jobs::Partition;
 use crate::jobs::label::{self, LabelJob};
 
 #[derive(ClapArgs, Debug, Clone)]
-#[command(about = "Maneuver (S N D F I U) and lane-decision labels for every agent", long_about = USAGE)]
+#[command(about = "Maneuver (S N D F I U) and lane-decision labels for every agent", long_about = ABOUT, override_usage = USAGE, after_long_help = DETAILS)]
 pub struct Args {
     /// Output directory of `htkit preprocess`
     #[arg(long)]

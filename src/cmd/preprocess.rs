@@ -1,12 +1,14 @@
 //! `htkit preprocess`: Argoverse 1 CSVs + vector maps → Parquet scene shards.
-pub const USAGE: &str = "\
+pub const ABOUT: &str = "\
 Turns Argoverse 1 forecasting CSVs and the city vector maps into Parquet scene shards
-(one row per sequence: agents, lane vectors and the 16 lane-graph relations; SPEC §3).
+(one row per sequence: agents, lane vectors and the 16 lane-graph relations of the paper's Table 1; every field: schemas/README.md).";
 
-Usage:
-    htkit preprocess --csv-dir <dir> --map-dir <dir> --out <dir> [--label]
-                     [--split <name>] [--partition i/n] [--threads N] [--config htkit.toml]
+/// The synopsis (clap prints it after "Usage:").
+pub const USAGE: &str = "\
+htkit preprocess --csv-dir <dir> --map-dir <dir> --out <dir> [--label]
+                        [--split <name>] [--partition i/n] [--threads N] [--config htkit.toml]";
 
+pub const DETAILS: &str = "\
 Writes <out>/scenes-NNNNN.parquet (consecutive blocks of `output.scenes_per_shard` inputs in a
 stable order), one <out>/scenes-NNNNN.report.json per shard (its rejected inputs), manifest.json
 (config, input-list hash, map hashes, htkit version), rejections.tsv and summary.json.
@@ -16,6 +18,10 @@ Rerunning with the same arguments redoes only the shards that are not finished. 
 --label also labels every scene in the same pass, as `htkit label --scenes <out>` would: it
 writes the same files into <out>/labels (with the [label] thresholds of --config) without
 reading the scenes back. Labels can still be redone later with `htkit label`.
+
+Example (the sample data beside the repository):
+    htkit preprocess --csv-dir ../shared/data/argoverse1/csv/numbered_1_to_200 \\
+        --map-dir ../shared/data/argoverse1/maps/derived_vector_maps --out out/numbered_1_to_200 --label
 
 Exit status: 0 all inputs became scenes; 1 finished, some inputs rejected (listed);
 2 the run could not be done (bad arguments, malformed map, output not writable).";
@@ -28,7 +34,7 @@ use crate::jobs::Partition;
 use crate::jobs::preprocess::{self, PreprocessJob};
 
 #[derive(ClapArgs, Debug, Clone)]
-#[command(about = "Argoverse 1 CSVs + HD maps → Parquet scene shards", long_about = USAGE)]
+#[command(about = "Argoverse 1 CSVs + HD maps → Parquet scene shards", long_about = ABOUT, override_usage = USAGE, after_long_help = DETAILS)]
 pub struct Args {
     /// Directory of AV1 forecasting CSVs (<sequence_id>.csv)
     #[arg(long)]

@@ -1,11 +1,14 @@
 //! `htkit schema`: print a shard schema as JSON (the source of `schemas/*.schema.json`).
+pub const ABOUT: &str = "\
+Prints the machine-readable schema of a shard kind, as committed under schemas/.";
+
+/// The synopsis (clap prints it after "Usage:").
 pub const USAGE: &str = "\
-Prints the machine-readable schema of a shard kind, as committed under schemas/.
+htkit schema scene|label|eval_agents|model";
 
-Usage:
-    htkit schema scene|label|eval_agents|model
-
-`model` is the ONNX model contract (schemas/model.contract.json).";
+pub const DETAILS: &str = "\
+`model` is the ONNX model contract (schemas/model.contract.json). Example:
+    htkit schema label > label.schema.json";
 
 use clap::Args as ClapArgs;
 
@@ -14,7 +17,7 @@ use crate::util::fs::pretty_json;
 use crate::shard::schema::{EVAL_AGENT_COLUMNS, EVAL_AGENT_SCHEMA_VERSION, LABEL_COLUMNS, LABEL_SCHEMA_VERSION, SCENE_COLUMNS, SCENE_SCHEMA_VERSION, schema_json};
 
 #[derive(ClapArgs, Debug, Clone)]
-#[command(about = "Print a shard schema as JSON", long_about = USAGE)]
+#[command(about = "Print a shard schema as JSON", long_about = ABOUT, override_usage = USAGE, after_long_help = DETAILS)]
 pub struct Args {
     /// scene, label, eval_agents or model
     pub kind: String,

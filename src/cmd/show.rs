@@ -1,18 +1,20 @@
 //! `htkit show`: pictures of scenes, relations, label evidence and predictions.
-pub const USAGE: &str = "\
+pub const ABOUT: &str = "\
 Draws one scene as htkit sees it, in the scene frame (origin = the AGENT at t = 0, x-axis = its
 heading): every lane vector with its driving direction (chevron at its head), intersection
 vectors orange, traffic-control vectors dotted red; every agent's track coloured by time
 (history solid, future dashed) with its index; the AGENT ringed; a scale bar. The picture's
-format follows the file name: .svg, or .png (rasterised in htkit, no browser needed).
+format follows the file name: .svg, or .png (rasterised in htkit, no browser needed).";
 
-Usage:
-    htkit show --scenes <dir> --scene <id> [--agent i] [--out scene.svg|scene.png]
-    htkit show --scenes <dir> --scene <id> --relations [--vector j] [--out f.png]
-    htkit show --scenes <dir> --scene <id> --agent i --labels [<labels dir>] [--config htkit.toml]
-    htkit show --scenes <dir> --scene <id> [--agent i] --model model.onnx|cv|cyra
-    htkit show --scenes <dir> --report <eval out dir> --worst 20 [--by decision] [--model m] [--out gallery/]
+/// The synopsis (clap prints it after "Usage:").
+pub const USAGE: &str = "\
+htkit show --scenes <dir> --scene <id> [--agent i] [--out scene.svg|scene.png]
+       htkit show --scenes <dir> --scene <id> --relations [--vector j] [--out f.png]
+       htkit show --scenes <dir> --scene <id> --agent i --labels [<labels dir>] [--config htkit.toml]
+       htkit show --scenes <dir> --scene <id> [--agent i] --model model.onnx|cv|cyra
+       htkit show --scenes <dir> --report <eval out dir> --worst 20 [--by decision] [--model m] [--out gallery/]";
 
+pub const DETAILS: &str = "\
 --relations     the 16 relations of vector j (default: the vector nearest the agent at t = 0):
                 pre_k / suc_k (vectors exactly k steps up / downstream) by hop, left, right,
                 merge and overlap, each its own colour, with the count of each in the legend.
@@ -46,7 +48,7 @@ use crate::error::Result;
 use crate::jobs::show::{self, ShowJob};
 
 #[derive(ClapArgs, Debug, Clone)]
-#[command(about = "Pictures (SVG / PNG) of a scene, its relations, a label's evidence, a model's predictions", long_about = USAGE)]
+#[command(about = "Pictures (SVG / PNG) of a scene, its relations, a label's evidence, a model's predictions", long_about = ABOUT, override_usage = USAGE, after_long_help = DETAILS)]
 pub struct Args {
     /// Output directory of `htkit preprocess`
     #[arg(long)]

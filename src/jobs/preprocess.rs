@@ -61,7 +61,11 @@ pub struct Summary {
     pub shards_done: usize,
     pub shards_skipped_as_finished: usize,
     pub seconds: f64,
+    /// Start-up: listing the inputs and loading the city maps (once per run, whatever its size).
+    pub startup_seconds: f64,
     pub sequences_per_second: f64,
+    /// Sequences per second after the start-up: what a large run approaches.
+    pub sequences_per_second_after_startup: f64,
     pub peak_rss_mib: Option<f64>,
     pub threads: usize,
     /// Whether the scenes were labelled in the same pass (`--label`); `seconds` includes it.
@@ -210,6 +214,7 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
     let split = args.split.clone().unwrap_or_else(|| super::default_split(&args.csv_dir));
     create_dir(&args.out)?;
     let maps = load_maps(&args.map_dir, cfg)?;
+    let startup_seconds = start.elapsed().as_secs_f64();
 
     let shards = super::plan_shards(inputs.len(), cfg.output.scenes_per_shard);
     let map_info: BTreeMap<&str, serde_json::Value> = maps
@@ -312,7 +317,9 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
         shards_done: pending.len(),
         shards_skipped_as_finished: finished.len(),
         seconds,
+        startup_seconds,
         sequences_per_second: total as f64 / seconds.max(1e-9),
+        sequences_per_second_after_startup: total as f64 / (seconds - startup_seconds).max(1e-9),
         peak_rss_mib: peak_rss_bytes().map(|b| b as f64 / (1024.0 * 1024.0)),
         threads,
         labelled: args.label,
@@ -340,7 +347,7 @@ fn print_summary(s: &Summary, rejections: &[Rejection]) {
         eprintln!("... {} more in rejections.tsv", rejections.len() - SHOW);
     }
     eprintln!(
-        "preprocess {} [{}]: {} scenes written, {} rejected{}, {} shards done ({} already finished), {:.2} s, {:.0} sequences/s, {} threads{}",
+        "preprocess {} [{}]: {} scenes written, {} rejected{}, {} shards done ({} already finished), {:.2} s: start-up (inputs, maps) {:.2} s, then {:.0} sequences/s; {} threads{}",
         s.split,
         s.partition,
         s.scenes_written,
@@ -353,7 +360,8 @@ fn print_summary(s: &Summary, rejections: &[Rejection]) {
         s.shards_done,
         s.shards_skipped_as_finished,
         s.seconds,
-        s.sequences_per_second,
+        s.startup_seconds,
+        s.sequences_per_second_after_startup,
         s.threads,
         s.peak_rss_mib.map(|m| format!(", peak memory {m:.0} MiB")).unwrap_or_default()
     );
