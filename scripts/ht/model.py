@@ -122,34 +122,34 @@ class SparseSelfAttention(nn.Module):
     queries give the mean of V (the uniform attention the paper's argument calls redundant,
     as in Informer's ProbSparse). sparse=False: vanilla attention (Table 6)."""
 
-    def __init__(self, d, heads, nd_ratio, sparse=True):
+    def __init__(self, d, heads, nd_ratio, length, sparse=True):
         super().__init__()
-        self.h, self.dh, self.sparse, self.nd_ratio = heads, d // heads, sparse, nd_ratio
+        self.h, self.dh, self.sparse = heads, d // heads, sparse
+        self.nd = max(1, min(length, math.ceil(nd_ratio * length)))   # Nd of this block's L
         self.qkv = nn.Linear(d, 3 * d)
         self.out = nn.Linear(d, d)
 
     def forward(self, x):  # [N, L, d]
-        n, length, d = x.shape
-        q, k, v = self.qkv(x).reshape(n, length, 3, self.h, self.dh).permute(2, 0, 3, 1, 4)
+        length, d = x.shape[1], x.shape[2]
+        q, k, v = self.qkv(x).reshape(-1, length, 3, self.h, self.dh).permute(2, 0, 3, 1, 4)
         scores = q @ k.transpose(-1, -2) / math.sqrt(self.dh)   # [N, h, L, L]
         att = torch.softmax(scores, dim=-1) @ v                  # [N, h, L, dh]
         if self.sparse:
-            nd = max(1, min(length, math.ceil(self.nd_ratio * length)))
             m = scores.amax(dim=-1) - scores.mean(dim=-1)        # eq. 15, [N, h, L]
-            top = torch.topk(m, nd, dim=-1).indices
+            top = torch.topk(m, self.nd, dim=-1).indices
             keep = torch.zeros_like(m).scatter(-1, top, 1.0).unsqueeze(-1)
             att = keep * att + (1.0 - keep) * v.mean(dim=-2, keepdim=True)
-        att = att.permute(0, 2, 1, 3).reshape(n, length, d)
+        att = att.permute(0, 2, 1, 3).reshape(-1, length, d)
         return self.out(att)
 
 
 class AgentEncoderBlock(nn.Module):
     """Sparse attention (eq. 17) + feed-forward (eq. 18) + Conv1d / ELU / max-pool (no shortcut)."""
 
-    def __init__(self, cfg: HTConfig):
+    def __init__(self, cfg: HTConfig, length: int):
         super().__init__()
         d = cfg.d_model
-        self.att = SparseSelfAttention(d, cfg.heads, cfg.nd_ratio, sparse=cfg.encoder == "sparse")
+        self.att = SparseSelfAttention(d, cfg.heads, cfg.nd_ratio, length, sparse=cfg.encoder == "sparse")
         self.norm = nn.LayerNorm(d)
         self.ff = FeedForward(d)
         self.conv = nn.Conv1d(d, d, kernel_size=3, padding=1)
@@ -173,7 +173,8 @@ class AgentEncoder(nn.Module):
             self.lstm = nn.LSTM(d, d, batch_first=True)
         else:
             self.pe = PositionalEmbedding(d, cfg.t_hist)
-            self.blocks = nn.ModuleList([AgentEncoderBlock(cfg) for _ in range(cfg.nx)])
+            # L halves (rounding up) after each block's max-pool: 20, 10, 5, ...
+            self.blocks = nn.ModuleList([AgentEncoderBlock(cfg, -(-cfg.t_hist // 2 ** b)) for b in range(cfg.nx)])
         self.pos = nn.Sequential(nn.Linear(2, d), nn.ReLU(), nn.Linear(d, d))
         self.norm = nn.LayerNorm(d)
 
@@ -220,8 +221,9 @@ def _pairs(p_base, p_ctx, threshold, exclude_self):
     else:
         diff = p_base.unsqueeze(1) - p_ctx.unsqueeze(0)
         mask = (diff * diff).sum(-1) < threshold * threshold           # eq. 20
-    if exclude_self:
-        mask = mask & ~torch.eye(p_base.shape[0], dtype=torch.bool, device=p_base.device)
+    if exclude_self:  # (not torch.eye: ORT has no bool EyeLike)
+        idx = torch.arange(p_base.shape[0], device=p_base.device)
+        mask = mask & (idx.unsqueeze(1) != idx.unsqueeze(0))
     pairs = torch.nonzero(mask)
     return pairs[:, 0], pairs[:, 1]
 

@@ -1,0 +1,208 @@
+"""Exports a trained HT to ONNX in the htkit model contract (schemas/model.contract.json).
+
+    python -m scripts.ht.export --checkpoint runs/x/best.pt --out model.onnx
+        [--scenes <dir>] [--parity-scenes 20] [--htkit BIN] [--no-eval]
+    python -m scripts.ht.export --config paper --out paper.onnx      # untrained (seeded), for timing
+
+Inputs / outputs are the contract's names, dtypes and shapes with dynamic A, V and one dynamic
+E per relation (opset 17, the CV fixture's). After writing, it runs onnxruntime and PyTorch on
+the first --parity-scenes scenes of --scenes (default: the checkpoint's training scenes) and on
+a scene with no edges at all, prints the max abs difference of every output and the ORT time
+per scene, and fails above --tolerance; then, unless --no-eval, runs
+`htkit eval --scenes <dir> --model <out> --model cv` (htkit from --htkit, $HTKIT_BIN or PATH).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from . import RELATIONS
+from .data import ShardDataset, contract_inputs
+from .model import ABLATIONS, CONFIGS, HT, make_config
+from .train import load_model
+
+REPO = Path(__file__).resolve().parents[2]
+CONTRACT = json.loads((REPO / "schemas" / "model.contract.json").read_text())
+INPUT_NAMES = [s["name"] for s in CONTRACT["inputs"]]
+OUTPUT_NAMES = [s["name"] for s in CONTRACT["outputs"]]
+OPSET = 17
+
+
+class ContractModel(nn.Module):
+    """HT with the contract's signature: one scene, 4 tensors + 16 edge lists in, 4 tensors out."""
+
+    def __init__(self, model: HT):
+        super().__init__()
+        self.model = model
+
+    def forward(self, agent_features, agent_positions, lane_features, lane_positions, *edge_lists):
+        edges = dict(zip(RELATIONS, edge_lists))
+        out = self.model(agent_features, agent_positions, lane_features, lane_positions, edges, layout=None)
+        return (out["trajectories"], out["probabilities"], torch.softmax(out["maneuver_logits"], dim=-1),
+                out["lane_probabilities"][0])
+
+
+def dynamic_axes():
+    axes = {"agent_features": {0: "A"}, "agent_positions": {0: "A"}, "lane_features": {0: "V"}, "lane_positions": {0: "V"}}
+    for r in RELATIONS:
+        axes[r] = {0: f"E_{r}"}
+    axes.update({"trajectories": {0: "A"}, "probabilities": {0: "A"}, "maneuver_probabilities": {0: "A"},
+                 "lane_probabilities": {0: "A", 1: "V"}})
+    return axes
+
+
+def as_torch(inputs: dict) -> tuple:
+    return tuple(torch.from_numpy(np.array(inputs[n])) for n in INPUT_NAMES)
+
+
+def export(model: HT, out: Path, example: dict):
+    wrapper = ContractModel(model).eval()
+    with torch.no_grad():
+        torch.onnx.export(
+            wrapper, as_torch(example), str(out), input_names=INPUT_NAMES, output_names=OUTPUT_NAMES,
+            dynamic_axes=dynamic_axes(), opset_version=OPSET, dynamo=False, do_constant_folding=True)
+    import onnx
+
+    m = onnx.load(str(out))
+    onnx.checker.check_model(m)
+    # The contract's fixed dims on the graph's outputs (the tracer leaves some symbolic).
+    fixed = {s["name"]: s["shape"] for s in CONTRACT["outputs"]}
+    k = model.cfg.k
+    for o in m.graph.output:
+        dims = o.type.tensor_type.shape.dim
+        want = [{"A": "A", "V": "V", "K": str(k)}.get(x, x) for x in fixed[o.name]]
+        for d, w in zip(dims, want):
+            if w.isdigit():
+                d.ClearField("dim_param")
+                d.dim_value = int(w)
+            else:
+                d.ClearField("dim_value")
+                d.dim_param = w
+    m.producer_name = "htkit scripts/ht/export.py"
+    onnx.save(m, str(out))
+
+
+def empty_edge_scene(scene: dict) -> dict:
+    inputs = contract_inputs(scene)
+    for r in RELATIONS:
+        inputs[r] = np.zeros((0, 2), dtype=np.int64)
+    return inputs
+
+
+def parity(model: HT, onnx_path: Path, scenes: list[dict]) -> dict:
+    """Max abs difference ORT vs PyTorch per output over the scenes (+ one with no edges), and
+    ORT / PyTorch seconds per scene."""
+    import onnxruntime as ort
+
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = int(os.environ.get("HT_ORT_THREADS", "1"))
+    sess = ort.InferenceSession(str(onnx_path), so, providers=["CPUExecutionProvider"])
+    wrapper = ContractModel(model).eval()
+    cases = [contract_inputs(s) for s in scenes] + [empty_edge_scene(scenes[0])]
+    diff = {n: 0.0 for n in OUTPUT_NAMES}
+    t_ort = t_pt = 0.0
+    for inputs in cases:
+        t = time.perf_counter()
+        got = sess.run(None, inputs)
+        t_ort += time.perf_counter() - t
+        t = time.perf_counter()
+        with torch.no_grad():
+            want = [x.numpy() for x in wrapper(*as_torch(inputs))]
+        t_pt += time.perf_counter() - t
+        for n, g, w in zip(OUTPUT_NAMES, got, want):
+            assert g.shape == w.shape, (n, g.shape, w.shape)
+            diff[n] = max(diff[n], float(np.abs(g - w).max()) if g.size else 0.0)
+    n = len(cases)
+    return {"max_abs_diff": diff, "scenes": n, "ort_ms_per_scene": 1000 * t_ort / n, "torch_ms_per_scene": 1000 * t_pt / n}
+
+
+def find_htkit(explicit: str | None) -> str | None:
+    for c in [explicit, os.environ.get("HTKIT_BIN"), shutil.which("htkit"), str(REPO / "target" / "release" / "htkit")]:
+        if c and Path(c).exists():
+            return c
+    return None
+
+
+def run_eval(htkit: str, scenes: str, onnx_path: Path, out_dir: Path, labels: str | None = None) -> dict:
+    cmd = [htkit, "eval", "--scenes", scenes, "--model", str(onnx_path), "--model", "cv", "--out", str(out_dir)]
+    if labels:
+        cmd += ["--labels", labels]
+    subprocess.run(cmd, check=True)
+    return json.loads((out_dir / "report.json").read_text())
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--checkpoint", help="best.pt / last.pt of scripts.ht.train")
+    p.add_argument("--config", choices=sorted(CONFIGS), help="without --checkpoint: export this config untrained")
+    p.add_argument("--ablation", default="ht", choices=list(ABLATIONS))
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True)
+    p.add_argument("--scenes", help="scene shards for the parity check and eval (default: the checkpoint's)")
+    p.add_argument("--labels", help="labels for eval (default: <scenes>/labels)")
+    p.add_argument("--parity-scenes", type=int, default=20)
+    p.add_argument("--tolerance", type=float, default=1e-3, help="max abs difference allowed (m / probability)")
+    p.add_argument("--htkit", help="htkit binary for the eval check (default: $HTKIT_BIN, PATH)")
+    p.add_argument("--no-eval", action="store_true")
+    p.add_argument("--eval-out", help="report directory of the eval check (default: a temporary one)")
+    return p.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    torch.set_grad_enabled(False)
+    if args.checkpoint:
+        model, state = load_model(args.checkpoint)
+        scenes = args.scenes or state["args"]["scenes"]
+        what = f"{args.checkpoint} (epoch {state['epoch']})"
+    elif args.config:
+        torch.manual_seed(args.seed)
+        model = HT(make_config(args.config, args.ablation)).eval()
+        scenes = args.scenes
+        what = f"untrained {args.config}/{args.ablation} (seed {args.seed})"
+        if not scenes:
+            sys.exit("--scenes is needed without --checkpoint")
+    else:
+        sys.exit("give --checkpoint or --config")
+    ds = ShardDataset(scenes, limit=args.parity_scenes)
+    sample = list(ds)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    print(f"exporting {what} -> {out} (opset {OPSET}, dynamic A, V, E)", flush=True)
+    export(model, out, contract_inputs(sample[0]))
+    res = parity(model, out, sample)
+    print("onnxruntime vs PyTorch on", res["scenes"], "scenes (the last with no edges): max abs diff",
+          json.dumps({k: float(f"{v:.3g}") for k, v in res["max_abs_diff"].items()}), flush=True)
+    print(f"inference: onnxruntime {res['ort_ms_per_scene']:.1f} ms/scene (1 thread), PyTorch {res['torch_ms_per_scene']:.1f} ms/scene", flush=True)
+    worst = max(res["max_abs_diff"].values())
+    if worst > args.tolerance:
+        sys.exit(f"parity check failed: max abs diff {worst:.3g} > {args.tolerance}")
+    summary = f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB): parity max abs diff {worst:.2g}, ORT {res['ort_ms_per_scene']:.1f} ms/scene"
+    if not args.no_eval:
+        htkit = find_htkit(args.htkit)
+        if htkit is None:
+            print("htkit not found (--htkit, $HTKIT_BIN, PATH): eval check skipped", flush=True)
+            summary += ", eval not run (no htkit)"
+        else:
+            with tempfile.TemporaryDirectory() as tmp:
+                report_dir = Path(args.eval_out) if args.eval_out else Path(tmp) / "report"
+                labels = args.labels
+                run_eval(htkit, scenes, out, report_dir, labels)
+                summary += f", htkit eval accepted it (report {report_dir / 'report.md'})" if args.eval_out else ", htkit eval accepted it"
+    print(summary, flush=True)
+
+
+if __name__ == "__main__":
+    main()
