@@ -22,6 +22,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -69,7 +70,10 @@ def as_torch(inputs: dict) -> tuple:
 
 def export(model: HT, out: Path, example: dict):
     wrapper = ContractModel(model).eval()
-    with torch.no_grad():
+    with torch.no_grad(), warnings.catch_warnings():
+        # The TorchScript exporter (dynamo=False) is deprecated in torch 2.15 but handles the
+        # data-dependent pair selection (NonZero) with dynamic A, V, E; see README.
+        warnings.simplefilter("ignore", DeprecationWarning)
         torch.onnx.export(
             wrapper, as_torch(example), str(out), input_names=INPUT_NAMES, output_names=OUTPUT_NAMES,
             dynamic_axes=dynamic_axes(), opset_version=OPSET, dynamo=False, do_constant_folding=True)

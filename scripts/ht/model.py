@@ -131,7 +131,7 @@ class SparseSelfAttention(nn.Module):
 
     def forward(self, x):  # [N, L, d]
         length, d = x.shape[1], x.shape[2]
-        q, k, v = self.qkv(x).reshape(-1, length, 3, self.h, self.dh).permute(2, 0, 3, 1, 4)
+        q, k, v = self.qkv(x).reshape(-1, length, 3, self.h, self.dh).permute(2, 0, 3, 1, 4).unbind(0)
         scores = q @ k.transpose(-1, -2) / math.sqrt(self.dh)   # [N, h, L, L]
         att = torch.softmax(scores, dim=-1) @ v                  # [N, h, L, dh]
         if self.sparse:

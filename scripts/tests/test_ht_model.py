@@ -1,0 +1,121 @@
+"""HT model (scripts/ht/model.py): shapes for every Table 6 variant, no leak across the scenes
+of a batch, the sparse attention's top-Nd rule, the positional embedding, the selector."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+import ht_common  # noqa: F401  (torch present, repo on sys.path)
+from scripts.ht import RELATIONS
+from scripts.ht.data import collate
+from scripts.ht.model import (ABLATIONS, HT, FeatureSelectionAttention, PositionalEmbedding,
+                              SparseSelfAttention, forward_batch, make_config)
+
+
+def toy_scene(a, v, seed, sid="toy/1"):
+    rng = np.random.default_rng(seed)
+    s = {
+        "scene_id": sid,
+        "agent_features": rng.normal(size=(a, 20, 4)).astype(np.float32),
+        "agent_positions": rng.uniform(-10, 10, size=(a, 2)).astype(np.float32),
+        "lane_features": rng.normal(size=(v, 6)).astype(np.float32),
+        "lane_positions": rng.uniform(-10, 10, size=(v, 2)).astype(np.float32),
+        "future": rng.normal(size=(a, 30, 2)).astype(np.float32),
+        "future_valid": np.ones((a, 30), dtype=bool),
+        "maneuver": rng.integers(0, 6, size=a),
+        "lane_positive": [np.array([i % v]) for i in range(a)],
+    }
+    s["agent_positions"][0] = 0.0
+    for i, r in enumerate(RELATIONS):
+        s[r] = np.array([[j, (j + 1 + i) % v] for j in range(0, v, 2)], dtype=np.int64).reshape(-1, 2)
+    s["overlap"] = np.zeros((0, 2), dtype=np.int64)  # an empty relation
+    return s
+
+
+def small(ablation="ht", **kw):
+    torch.manual_seed(0)
+    return HT(make_config("tiny", ablation, d_model=16, heads=2, **kw)).eval()
+
+
+@pytest.mark.parametrize("ablation", list(ABLATIONS))
+def test_shapes_of_every_variant(ablation):
+    batch = collate([toy_scene(3, 7, 0), toy_scene(2, 5, 1, "toy/2")])
+    out = forward_batch(small(ablation), batch)
+    assert out["trajectories"].shape == (5, 6, 30, 2)
+    assert out["probabilities"].shape == (5, 6) and out["maneuver_logits"].shape == (5, 6)
+    assert out["lane_probabilities"].shape == (2, 3, 7)
+    torch.testing.assert_close(out["probabilities"].sum(1), torch.ones(5))
+    lane = out["lane_probabilities"]
+    assert lane.min() >= 0 and lane.max() <= 1
+    assert torch.all(lane[1, :, 5:] == 0)              # padded vectors of the smaller scene
+    if ABLATIONS[ablation].get("lane_decision") is False:
+        assert torch.all(lane == 0)
+    if ABLATIONS[ablation].get("maneuver_decision") is False:
+        assert torch.all(out["maneuver_logits"] == 0)
+
+
+@pytest.mark.parametrize("ablation", ["ht", "full_feature_selection", "lstm_encoder"])
+def test_a_batch_gives_what_each_scene_gives_alone(ablation):
+    scenes = [toy_scene(3, 7, 0), toy_scene(2, 5, 1, "toy/2")]
+    model = small(ablation)
+    with torch.no_grad():
+        out = forward_batch(model, collate(scenes))
+        a0 = 0
+        for i, s in enumerate(scenes):
+            t = {k: torch.from_numpy(s[k]) for k in ["agent_features", "agent_positions", "lane_features", "lane_positions"]}
+            one = model(t["agent_features"], t["agent_positions"], t["lane_features"], t["lane_positions"],
+                        {r: torch.from_numpy(s[r]) for r in RELATIONS})
+            a, v = len(s["agent_features"]), len(s["lane_features"])
+            torch.testing.assert_close(out["trajectories"][a0:a0 + a], one["trajectories"], atol=1e-4, rtol=1e-4)
+            torch.testing.assert_close(out["probabilities"][a0:a0 + a], one["probabilities"], atol=1e-5, rtol=1e-4)
+            torch.testing.assert_close(out["lane_probabilities"][i, :a, :v], one["lane_probabilities"][0], atol=1e-5, rtol=1e-4)
+            a0 += a
+
+
+def test_sparse_attention_keeps_the_top_nd_queries_by_m():
+    torch.manual_seed(0)
+    att = SparseSelfAttention(d=4, heads=1, nd_ratio=0.75, length=4)
+    assert att.nd == 3
+    x = torch.randn(1, 4, 4)
+    q, k, v = att.qkv(x).reshape(1, 4, 3, 4).unbind(2)
+    s = q[0] @ k[0].T / 2.0
+    m = s.max(1).values - s.mean(1)                       # eq. 15
+    keep = set(torch.topk(m, 3).indices.tolist())
+    rows = [(torch.softmax(s[i], 0) @ v[0]) if i in keep else v[0].mean(0) for i in range(4)]
+    want = att.out(torch.stack(rows)[None])
+    torch.testing.assert_close(att(x), want)
+    vanilla = SparseSelfAttention(d=4, heads=1, nd_ratio=0.75, length=4, sparse=False)
+    vanilla.load_state_dict(att.state_dict())
+    torch.testing.assert_close(vanilla(x), att.out((torch.softmax(s, 1) @ v[0])[None]))
+
+
+def test_positional_embedding_is_eqs_1_and_2():
+    pe = PositionalEmbedding(8, 20).pe
+    pos, i = 7, 2
+    assert math.isclose(pe[pos, 2 * i].item(), math.sin(pos / 40 ** (2 * i / 8)), rel_tol=1e-5)
+    assert math.isclose(pe[pos, 2 * i + 1].item(), math.cos(pos / 40 ** (2 * i / 8)), rel_tol=1e-5)
+
+
+def test_selector_ignores_context_beyond_the_threshold():
+    torch.manual_seed(0)
+    fs = FeatureSelectionAttention(8).eval()
+    base, pb = torch.randn(2, 8), torch.tensor([[0.0, 0.0], [50.0, 0.0]])
+    ctx, pc = torch.randn(2, 8), torch.tensor([[1.0, 1.0], [3.0, 0.0]])
+    att, _ = fs(base, pb, None, ctx, pc, None, threshold=5.0)
+    # base 1 has no context within 5 m: eq. 25 leaves phi(x_base)
+    torch.testing.assert_close(att[1], fs.norm_att(base[1]))
+    moved = pc.clone()
+    moved[1] = torch.tensor([30.0, 0.0])                  # out of base 0's reach
+    att2, _ = fs(base, pb, None, ctx, moved, None, threshold=5.0)
+    att3, _ = fs(base, pb, None, ctx[:1], pc[:1], None, threshold=5.0)
+    torch.testing.assert_close(att2, att3)
+    full, _ = fs(base, pb, None, ctx, pc, None, threshold=None)
+    assert not torch.allclose(full[1], att[1])
+
+
+def test_lane_probabilities_are_the_sigmoid_weights():
+    batch = collate([toy_scene(3, 7, 0)])
+    out = forward_batch(small(), batch)
+    torch.testing.assert_close(out["lane_probabilities"], torch.sigmoid(out["lane_logits"]))

@@ -1,0 +1,42 @@
+"""HT training on the shared scenes: the loss decreases over a few steps; the train CLI
+checkpoints and resumes."""
+
+import torch
+
+from ht_common import shards
+from scripts.ht.data import ShardDataset, collate
+from scripts.ht.losses import ht_loss
+from scripts.ht.model import HT, forward_batch, make_config
+from scripts.ht.train import main as train_main
+
+
+def test_loss_decreases_over_a_few_steps_on_shared_scenes():
+    d = shards("forecasting_sample")
+    batch = collate(list(ShardDataset(d, labels=d / "labels")))
+    torch.manual_seed(0)
+    cfg = make_config("tiny", d_model=16, heads=2)
+    model = HT(cfg)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    losses = []
+    for _ in range(8):
+        terms = ht_loss(forward_batch(model, batch), batch, cfg)
+        assert set(terms) == {"max_margin", "mode_ce", "smooth_l1", "lane_bce", "maneuver_ce", "total"}
+        opt.zero_grad()
+        terms["total"].backward()
+        opt.step()
+        losses.append(terms["total"].item())
+    assert losses[-1] < 0.8 * losses[0], losses
+
+
+def test_train_cli_checkpoints_and_resumes(tmp_path, capsys):
+    d = shards("forecasting_sample")
+    args = ["--scenes", str(d), "--out", str(tmp_path), "--workers", "0", "--batch-size", "5"]
+    train_main(args + ["--epochs", "1"])
+    first = torch.load(tmp_path / "last.pt", weights_only=False)
+    assert first["epoch"] == 1 and first["step"] == 1
+    train_main(args + ["--epochs", "2", "--resume"])
+    out = capsys.readouterr().out
+    assert "resumed" in out and out.strip().splitlines()[-1].startswith("trained HT")
+    last = torch.load(tmp_path / "last.pt", weights_only=False)
+    assert last["epoch"] == 2 and last["step"] == 2
+    assert (tmp_path / "best.pt").exists() and len((tmp_path / "log.jsonl").read_text().splitlines()) == 2
