@@ -81,10 +81,27 @@ def make_config(name: str = "tiny", ablation: str = "ht", **overrides) -> HTConf
 
 
 def scatter_sum(index: torch.Tensor, src: torch.Tensor, n_like: torch.Tensor) -> torch.Tensor:
-    """out[i] = sum of src[j] with index[j] = i, shaped like n_like ([N, d]); exports as
-    ScatterElements(reduction=add), which takes an empty index (E = 0)."""
-    idx = index.unsqueeze(1).expand(-1, src.shape[1])
-    return torch.zeros_like(n_like).scatter_add(0, idx, src)
+    """out[i] = sum of src[j] with index[j] = i, shaped like n_like ([N, d]). Training: index_add
+    (its backward is a gather). Export: index_put(accumulate) -> ScatterND(reduction=add), which
+    moves whole rows (ScatterElements on an expanded index was 55 % of ORT's time) and takes an
+    empty index (E = 0)."""
+    if torch.onnx.is_in_onnx_export():
+        return _ScatterAddRows.apply(torch.zeros_like(n_like), index, src)
+    return torch.zeros_like(n_like).index_add(0, index, src)
+
+
+class _ScatterAddRows(torch.autograd.Function):
+    """index_add along dim 0, exported as ScatterND(reduction=add) (opset 16+). The exporter's
+    own index_put(accumulate=True) is wrong with repeated indices (caught by the parity check)."""
+
+    @staticmethod
+    def forward(ctx, base, index, src):
+        return base.index_add(0, index, src)
+
+    @staticmethod
+    def symbolic(g, base, index, src):
+        axis = g.op("Constant", value_t=torch.tensor([1], dtype=torch.int64))
+        return g.op("ScatterND", base, g.op("Unsqueeze", index, axis), src, reduction_s="add")
 
 
 class FeedForward(nn.Module):
