@@ -240,10 +240,23 @@ def collate(scenes: list[dict]) -> dict:
             [s[r].reshape(-1, 2) + v_off[i] for i, s in enumerate(scenes)]).astype(np.int64).reshape(-1, 2))
     if "maneuver" in scenes[0]:
         batch["maneuver"] = cat("maneuver")
-        lane_t = np.zeros((len(scenes), max(a_counts), max(v_counts)), dtype=np.float32)
+        # Sparse (scene, agent, vector) triples of the positive lane vectors; the dense
+        # [B, A_max, V_max] target is built where the loss runs (lane_target()), so workers
+        # do not ship megabytes of zeros.
+        trip = []
         for i, s in enumerate(scenes):
-            for a, pos in enumerate(s["lane_positive"]):
-                pos = pos[(pos >= 0) & (pos < v_counts[i])]
-                lane_t[i, a, pos] = 1.0
-        batch["lane_target"] = torch.from_numpy(lane_t)
+            for a, p in enumerate(s["lane_positive"]):
+                p = p[(p >= 0) & (p < v_counts[i])]
+                if len(p):
+                    trip.append(np.stack([np.full(len(p), i), np.full(len(p), a), p], axis=1))
+        batch["lane_positive"] = torch.from_numpy(
+            np.concatenate(trip).astype(np.int64) if trip else np.zeros((0, 3), dtype=np.int64))
     return batch
+
+
+def lane_target(batch: dict) -> torch.Tensor:
+    """Dense lane-decision target [B, A_max, V_max] (1 at the positive vectors) of a collated batch."""
+    t = torch.zeros(batch["num_scenes"], batch["a_max"], batch["v_max"], device=batch["lane_positive"].device)
+    p = batch["lane_positive"]
+    t[p[:, 0], p[:, 1], p[:, 2]] = 1.0
+    return t

@@ -12,6 +12,8 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
+from .data import lane_target
+
 U_CODE = 5
 
 
@@ -84,7 +86,7 @@ def ht_loss(out: dict, batch: dict, cfg, eps: float = 0.2) -> dict[str, torch.Te
         lane_valid = torch.zeros(b, v_max, dtype=torch.bool, device=traj.device)
         lane_valid[batch["lane_batch"], batch["lane_local"]] = True
         pair_mask = (agent_judged.unsqueeze(2) & lane_valid.unsqueeze(1)).float()
-        terms["lane_bce"] = lane_bce(out["lane_logits"], batch["lane_target"], pair_mask)
+        terms["lane_bce"] = lane_bce(out["lane_logits"], lane_target(batch), pair_mask)
     if "maneuver" in batch and cfg.maneuver_decision:
         terms["maneuver_ce"] = maneuver_ce(out["maneuver_logits"], batch["maneuver"])
     terms["total"] = sum(terms.values())

@@ -7,7 +7,7 @@ import torch
 
 from ht_common import shards
 from scripts.ht import RELATIONS
-from scripts.ht.data import ShardDataset, collate
+from scripts.ht.data import ShardDataset, collate, lane_target
 
 
 def test_scenes_match_the_shard_rows():
@@ -59,7 +59,9 @@ def test_collate_shifts_edges_into_each_scenes_vectors():
     e1 = len(scenes[1]["pre_1"])
     np.testing.assert_array_equal(b["pre_1"][e0:e0 + e1].numpy(), scenes[1]["pre_1"] + v0)
     assert torch.all(b["lane_batch"][b["pre_1"][e0:e0 + e1]] == 1)
-    assert b["lane_target"].shape == (3, b["a_max"], b["v_max"])
-    assert b["lane_target"][1, :, v1:].sum() == 0
+    t = lane_target(b)
+    assert t.shape == (3, b["a_max"], b["v_max"])
+    assert t[1, :, v1:].sum() == 0
     a = int(np.argmax([len(p) for p in scenes[1]["lane_positive"]]))
-    assert b["lane_target"][1, a].nonzero().flatten().tolist() == sorted(scenes[1]["lane_positive"][a].tolist())
+    assert t[1, a].nonzero().flatten().tolist() == sorted(scenes[1]["lane_positive"][a].tolist())
+    assert t.sum() == sum(len(p) for s in scenes for p in s["lane_positive"])
