@@ -139,11 +139,25 @@ def find_htkit(explicit: str | None) -> str | None:
     return None
 
 
+def htkit_env() -> dict:
+    """The environment for htkit: ORT_DYLIB_PATH, unless set, is the libonnxruntime of this
+    Python's onnxruntime (htkit looks beside its binary and in ./.venv, which a copied binary or
+    another working directory miss)."""
+    env = dict(os.environ)
+    if "ORT_DYLIB_PATH" not in env:
+        import onnxruntime
+
+        libs = sorted((Path(onnxruntime.__file__).parent / "capi").glob("libonnxruntime.so*"))
+        if libs:
+            env["ORT_DYLIB_PATH"] = str(libs[0])
+    return env
+
+
 def run_eval(htkit: str, scenes: str, onnx_path: Path, out_dir: Path, labels: str | None = None) -> dict:
     cmd = [htkit, "eval", "--scenes", scenes, "--model", str(onnx_path), "--model", "cv", "--out", str(out_dir)]
     if labels:
         cmd += ["--labels", labels]
-    subprocess.run(cmd, check=True)
+    subprocess.run(cmd, check=True, env=htkit_env())
     return json.loads((out_dir / "report.json").read_text())
 
 
@@ -166,7 +180,11 @@ def parse_args(argv=None):
 
 def main(argv=None):
     args = parse_args(argv)
-    torch.set_grad_enabled(False)
+    with torch.no_grad():    # not torch.set_grad_enabled(False): main() is also called in-process (tests)
+        _main(args)
+
+
+def _main(args):
     if args.checkpoint:
         model, state = load_model(args.checkpoint)
         scenes = args.scenes or state["args"]["scenes"]
