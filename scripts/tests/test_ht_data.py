@@ -1,17 +1,18 @@
 """The HT dataset (scripts/ht/data.py) reads htkit shards with pyarrow exactly, joins labels,
 splits work over DataLoader workers, and collates scenes with shifted edge indices."""
 
+import ht_common  # noqa: F401, I001  (first: skips the module without torch; repo on sys.path)
+
 import numpy as np
 import pyarrow.parquet as pq
 import torch
 
-from ht_common import shards
 from scripts.ht import RELATIONS
 from scripts.ht.data import ShardDataset, collate, lane_target
 
 
-def test_scenes_match_the_shard_rows():
-    d = shards("forecasting_sample")
+def test_scenes_match_the_shard_rows(ht_shards):
+    d = ht_shards("forecasting_sample")
     rows = pq.read_table(d / "scenes-00000.parquet").to_pylist()
     scenes = list(ShardDataset(d))
     assert [s["scene_id"] for s in scenes] == [r["scene_id"] for r in rows]
@@ -25,8 +26,8 @@ def test_scenes_match_the_shard_rows():
             np.testing.assert_array_equal(s[rel], np.asarray(r[rel], dtype=np.int64).reshape(-1, 2))
 
 
-def test_labels_join_on_scene_and_agent():
-    d = shards("forecasting_sample")
+def test_labels_join_on_scene_and_agent(ht_shards):
+    d = ht_shards("forecasting_sample")
     labels = pq.read_table(d / "labels" / "labels-00000.parquet").to_pylist()
     want = {(r["scene_id"], r["agent_index"]): (r["maneuver_code"], sorted(r["lane_positive"])) for r in labels}
     n = 0
@@ -38,19 +39,21 @@ def test_labels_join_on_scene_and_agent():
     assert n == len(labels)
 
 
-def test_workers_share_the_row_groups_and_see_every_scene_once():
-    d = shards("numbered_1_to_200")                       # 194 scenes, 2 row groups
+def test_workers_share_the_row_groups_and_see_every_scene_once(ht_shards):
+    d = ht_shards("forecasting_sample", row_group_size=2)      # 5 scenes in row groups of 2, 2, 1
     ds = ShardDataset(d, labels=d / "labels", shuffle=True, seed=3)
-    assert len(ds.units) == 2
-    dl = torch.utils.data.DataLoader(ds, batch_size=32, num_workers=2, collate_fn=collate)
-    seen = [sid for b in dl for sid in b["scene_ids"]]
-    assert len(seen) == len(set(seen)) == 194
+    assert len(ds.units) == 3
+    dl = torch.utils.data.DataLoader(ds, batch_size=2, num_workers=2, collate_fn=collate)
+    epoch0 = [sid for b in dl for sid in b["scene_ids"]]
+    assert len(epoch0) == len(set(epoch0)) == 5
     ds.set_epoch(1)
-    assert [s["scene_id"] for s in ds][:5] != seen[:5] or True   # epochs reshuffle (order may coincide)
+    epoch1 = [sid for b in dl for sid in b["scene_ids"]]
+    assert sorted(epoch1) == sorted(epoch0) and epoch1 != epoch0     # every epoch reshuffles (seed 3)
+    assert len(list(ShardDataset(d, limit=3))) == 3
 
 
-def test_collate_shifts_edges_into_each_scenes_vectors():
-    d = shards("forecasting_sample")
+def test_collate_shifts_edges_into_each_scenes_vectors(ht_shards):
+    d = ht_shards("forecasting_sample")
     scenes = list(ShardDataset(d, labels=d / "labels"))[:3]
     b = collate(scenes)
     v0 = len(scenes[0]["lane_features"])

@@ -2,6 +2,8 @@
 with PyTorch; the committed tests/fixtures/ht_tiny.onnx follows the contract and htkit eval
 scores it."""
 
+from ht_common import BIN, REPO  # noqa: I001  (first: skips the module without torch)
+
 import json
 import subprocess
 
@@ -10,9 +12,8 @@ import onnx
 import onnxruntime as ort
 import torch
 
-from ht_common import BIN, REPO, shards
 from scripts.ht.data import ShardDataset, contract_inputs
-from scripts.ht.export import export, parity
+from scripts.ht.export import export, htkit_env, parity
 from scripts.ht.model import HT, make_config
 
 CONTRACT = json.loads((REPO / "schemas" / "model.contract.json").read_text())
@@ -34,8 +35,8 @@ def check_contract(model):
                     assert d.dim_param and not d.dim_value, (v.name, want)   # dynamic A, V, E
 
 
-def test_export_follows_the_contract_and_agrees_with_pytorch(tmp_path):
-    d = shards("forecasting_sample")
+def test_export_follows_the_contract_and_agrees_with_pytorch(tmp_path, ht_shards):
+    d = ht_shards("forecasting_sample")
     scenes = list(ShardDataset(d))
     torch.manual_seed(0)
     model = HT(make_config("tiny", d_model=16, heads=2)).eval()
@@ -48,10 +49,10 @@ def test_export_follows_the_contract_and_agrees_with_pytorch(tmp_path):
     assert max(res["max_abs_diff"].values()) < 1e-3, res
 
 
-def test_committed_fixture_follows_the_contract_and_htkit_scores_it(tmp_path):
+def test_committed_fixture_follows_the_contract_and_htkit_scores_it(tmp_path, ht_shards):
     check_contract(onnx.load(FIXTURE))
     assert FIXTURE.stat().st_size < 5e6
-    d = shards("forecasting_sample")
+    d = ht_shards("forecasting_sample")
     sess = ort.InferenceSession(str(FIXTURE), providers=["CPUExecutionProvider"])
     for s in ShardDataset(d):
         traj, prob, man, lane = sess.run(None, contract_inputs(s))
@@ -61,7 +62,23 @@ def test_committed_fixture_follows_the_contract_and_htkit_scores_it(tmp_path):
         np.testing.assert_allclose(man.sum(1), 1.0, rtol=1e-5)
         assert np.isfinite(traj).all() and lane.min() >= 0 and lane.max() <= 1
     out = tmp_path / "report"
-    subprocess.run([BIN, "eval", "--scenes", str(d), "--model", str(FIXTURE), "--model", "cv", "--out", str(out)], check=True)
+    subprocess.run([BIN, "eval", "--scenes", str(d), "--model", str(FIXTURE), "--model", "cv", "--out", str(out)], check=True, env=htkit_env())
     report = json.loads((out / "report.json").read_text())
     text = json.dumps(report)
     assert "ht_tiny" in text and (out / "agents.parquet").exists()
+
+
+def test_export_cli_checks_parity_and_htkit_eval_and_leaves_no_profiles(tmp_path, ht_shards, monkeypatch, capsys):
+    from scripts.ht.export import main as export_main
+
+    d = ht_shards("forecasting_sample")
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "tiny.onnx"
+    export_main(["--config", "tiny", "--scenes", str(d), "--out", str(out), "--parity-scenes", "2",
+                 "--htkit", BIN, "--eval-out", str(tmp_path / "report")])
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last.startswith(f"wrote {out}") and "htkit eval accepted it" in last, last
+    check_contract(onnx.load(out))
+    assert (tmp_path / "report" / "report.md").exists()
+    # neither onnxruntime (Python) nor htkit's ORT session may leave profiles behind
+    assert not list(tmp_path.glob("onnxruntime_profile_*")) and not list(REPO.glob("onnxruntime_profile_*"))

@@ -1,10 +1,11 @@
 """Each loss term of eqs. 26-31 (scripts/ht/losses.py) on a hand-computed case."""
 
+import ht_common  # noqa: F401, I001  (first: skips the module without torch; repo on sys.path)
+
 import math
 
 import torch
 
-import ht_common  # noqa: F401
 from scripts.ht.losses import best_mode, lane_bce, maneuver_ce, max_margin, pseudo_label_ce, smooth_l1_best
 
 

@@ -1,13 +1,14 @@
 """HT model (scripts/ht/model.py): shapes for every Table 6 variant, no leak across the scenes
 of a batch, the sparse attention's top-Nd rule, the positional embedding, the selector."""
 
+import ht_common  # noqa: F401, I001  (first: skips the module without torch; repo on sys.path)
+
 import math
 
 import numpy as np
 import pytest
 import torch
 
-import ht_common  # noqa: F401  (torch present, repo on sys.path)
 from scripts.ht import RELATIONS
 from scripts.ht.data import collate
 from scripts.ht.model import (ABLATIONS, HT, FeatureSelectionAttention, PositionalEmbedding,

@@ -1,17 +1,18 @@
 """HT training on the shared scenes: the loss decreases over a few steps; the train CLI
 checkpoints and resumes."""
 
+import ht_common  # noqa: F401, I001  (first: skips the module without torch; repo on sys.path)
+
 import torch
 
-from ht_common import shards
 from scripts.ht.data import ShardDataset, collate
 from scripts.ht.losses import ht_loss
 from scripts.ht.model import HT, forward_batch, make_config
 from scripts.ht.train import main as train_main
 
 
-def test_loss_decreases_over_a_few_steps_on_shared_scenes():
-    d = shards("forecasting_sample")
+def test_loss_decreases_over_a_few_steps_on_shared_scenes(ht_shards):
+    d = ht_shards("forecasting_sample")
     batch = collate(list(ShardDataset(d, labels=d / "labels")))
     torch.manual_seed(0)
     cfg = make_config("tiny", d_model=16, heads=2)
@@ -28,8 +29,8 @@ def test_loss_decreases_over_a_few_steps_on_shared_scenes():
     assert losses[-1] < 0.8 * losses[0], losses
 
 
-def test_train_cli_checkpoints_and_resumes(tmp_path, capsys):
-    d = shards("forecasting_sample")
+def test_train_cli_checkpoints_and_resumes(tmp_path, capsys, ht_shards):
+    d = ht_shards("forecasting_sample")
     args = ["--scenes", str(d), "--out", str(tmp_path), "--workers", "0", "--batch-size", "5"]
     train_main(args + ["--epochs", "1"])
     first = torch.load(tmp_path / "last.pt", weights_only=False)
