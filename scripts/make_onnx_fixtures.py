@@ -4,6 +4,8 @@ cv_k6.onnx      follows the model contract (schemas/model.contract.json): the bu
                 predictor as an ONNX graph, so `htkit eval --model tests/fixtures/cv_k6.onnx`
                 must give the same figures as `--model cv`.
 bad_shape.onnx  the same, but `trajectories` is [A, 6, 30, 3]: htkit must refuse it clearly.
+nan_outputs.onnx  the contract's shapes, but every trajectory is NaN: htkit must refuse to
+                score it (a NaN trajectory would otherwise count as no miss).
 
     .venv/bin/python scripts/make_onnx_fixtures.py [OUT_DIR]
 """
@@ -37,7 +39,7 @@ def contract_inputs():
     ] + [helper.make_tensor_value_info(r, TensorProto.INT64, [f"E_{r}", 2]) for r in RELATIONS]
 
 
-def cv_model(last_dim=2):
+def cv_model(last_dim=2, nan=False):
     inputs = contract_inputs()
     # c[k, t] = (t + 1) * scale[k] in float32, exactly as the Rust baseline computes it.
     steps = np.arange(1, HORIZON + 1, dtype=np.float32)
@@ -82,6 +84,10 @@ def cv_model(last_dim=2):
         helper.make_node("ReduceMax", ["nearf"], ["lane_probabilities"], axes=[1], keepdims=0),
     ]
     traj_out = "traj"
+    if nan:
+        nodes.append(const("nan", np.array(np.nan, dtype=np.float32)))
+        nodes.append(helper.make_node("Mul", ["traj", "nan"], ["traj_nan"]))
+        traj_out = "traj_nan"
     if last_dim != 2:
         nodes.append(helper.make_node("Concat", ["traj", "traj"], ["traj_wide"], axis=3))
         nodes.append(const("w_s", np.array([0], dtype=np.int64)))
@@ -108,7 +114,8 @@ def main():
     out.mkdir(parents=True, exist_ok=True)
     onnx.save(cv_model(), out / "cv_k6.onnx")
     onnx.save(cv_model(last_dim=3), out / "bad_shape.onnx")
-    print(f"wrote {out / 'cv_k6.onnx'} and {out / 'bad_shape.onnx'}")
+    onnx.save(cv_model(nan=True), out / "nan_outputs.onnx")
+    print(f"wrote {out / 'cv_k6.onnx'}, {out / 'bad_shape.onnx'} and {out / 'nan_outputs.onnx'}")
 
 
 if __name__ == "__main__":

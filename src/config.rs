@@ -221,19 +221,63 @@ impl Config {
     }
 
     pub fn validate(&self) -> Result<()> {
+        let (sc, ad, l) = (&self.scene, &self.adjacency, &self.label);
+        // Every threshold: finite and in its range (a NaN compares false with everything and
+        // would silently switch a rule off).
         let positive = [
-            ("scene.roi_half_size", self.scene.roi_half_size),
-            ("scene.heading_min_displacement", self.scene.heading_min_displacement),
-            ("adjacency.lateral_max_distance", self.adjacency.lateral_max_distance),
-            ("adjacency.overlap_distance", self.adjacency.overlap_distance),
-            ("label.lane_match_distance", self.label.lane_match_distance),
-            ("label.stop_duration", self.label.stop_duration),
+            ("scene.roi_half_size", sc.roi_half_size),
+            ("scene.heading_min_displacement", sc.heading_min_displacement),
+            ("scene.heading_lane_radius", sc.heading_lane_radius),
+            ("adjacency.lateral_max_distance", ad.lateral_max_distance),
+            ("adjacency.overlap_distance", ad.overlap_distance),
+            ("label.repeat_distance", l.repeat_distance),
+            ("label.repeat_moving_speed", l.repeat_moving_speed),
+            ("label.jump_acceleration", l.jump_acceleration),
+            ("label.jump_min_offset", l.jump_min_offset),
+            ("label.broken_speed", l.broken_speed),
+            ("label.lane_match_distance", l.lane_match_distance),
+            ("label.still_speed", l.still_speed),
+            ("label.stop_speed", l.stop_speed),
+            ("label.stop_duration", l.stop_duration),
+            ("label.lane_change_jump", l.lane_change_jump),
+            ("label.lane_change_hold", l.lane_change_hold),
+            ("label.lane_change_offset", l.lane_change_offset),
+            ("label.nudge_offset", l.nudge_offset),
+            ("label.nudge_hold", l.nudge_hold),
+            ("label.decel_min_drop", l.decel_min_drop),
+            ("label.follow_headway", l.follow_headway),
+            ("label.follow_max_gap", l.follow_max_gap),
+            ("label.follow_lateral", l.follow_lateral),
+            ("label.lane_decision_distance", l.lane_decision_distance),
+            ("label.lane_decision_hold", l.lane_decision_hold),
             ("eval.miss_threshold", self.eval.miss_threshold),
         ];
         for (k, v) in positive {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(Error::usage(format!("config: {k} = {v}, expected a positive number")));
             }
+        }
+        if !(l.follow_gap_offset >= 0.0 && l.follow_gap_offset.is_finite()) {
+            return Err(Error::usage(format!("config: label.follow_gap_offset = {}, expected a number >= 0", l.follow_gap_offset)));
+        }
+        let angles = [
+            ("adjacency.lateral_max_angle_deg", ad.lateral_max_angle_deg),
+            ("label.lane_match_angle_deg", l.lane_match_angle_deg),
+            ("label.nudge_angle_deg", l.nudge_angle_deg),
+            ("label.lane_decision_angle_deg", l.lane_decision_angle_deg),
+        ];
+        for (k, v) in angles {
+            if !(v > 0.0 && v <= 180.0) {
+                return Err(Error::usage(format!("config: {k} = {v}, expected an angle in (0, 180] degrees")));
+            }
+        }
+        for (k, v) in [("label.decel_min_ratio", l.decel_min_ratio), ("label.follow_min_share", l.follow_min_share)] {
+            if !(v > 0.0 && v <= 1.0) {
+                return Err(Error::usage(format!("config: {k} = {v}, expected a share in (0, 1]")));
+            }
+        }
+        if l.robust_half_window == 0 {
+            return Err(Error::usage("config: label.robust_half_window = 0, expected at least 1 frame"));
         }
         if self.output.scenes_per_shard == 0 || self.output.row_group_size == 0 {
             return Err(Error::usage("config: output.scenes_per_shard and output.row_group_size must be at least 1"));
@@ -286,5 +330,15 @@ mod tests {
         assert!(bad.validate().unwrap_err().to_string().contains("eval.lane_threshold = 1.5"));
         bad.eval = EvalConfig { top_k: 0, ..EvalConfig::default() };
         assert!(bad.validate().unwrap_err().to_string().contains("eval.top_k"));
+        let mut bad = Config::default();
+        bad.label.stop_speed = f64::NAN;
+        assert!(bad.validate().unwrap_err().to_string().contains("label.stop_speed = NaN, expected a positive number"));
+        let mut bad = Config::default();
+        bad.label.follow_min_share = 1.5;
+        assert!(bad.validate().unwrap_err().to_string().contains("label.follow_min_share = 1.5"));
+        let mut bad = Config::default();
+        bad.label.nudge_angle_deg = f64::INFINITY;
+        assert!(bad.validate().unwrap_err().to_string().contains("label.nudge_angle_deg = inf"));
+        Config::default().validate().expect("the defaults are valid");
     }
 }

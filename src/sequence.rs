@@ -109,6 +109,9 @@ impl Sequence {
     }
 }
 
+/// The largest |X| or |Y| read as a position, m.
+pub const MAX_COORDINATE_M: f64 = 1e7;
+
 const HEADER: [&str; 6] = ["TIMESTAMP", "TRACK_ID", "OBJECT_TYPE", "X", "Y", "CITY_NAME"];
 
 /// A word-at-a-time multiplicative hash (FxHash's step): track ids are 36-byte strings hashed
@@ -280,6 +283,16 @@ fn parse_rows<'t>(name: &str, text: &'t str, header: &Header) -> Result<(Vec<Row
                     name,
                     RejectKind::NonFinite,
                     format!("{} is `{s}`, expected a finite number", HEADER[k]),
+                )
+                .at_line(line_no));
+            }
+            // Positions go into float32 shards: 1e308 would become inf there. Argoverse city
+            // coordinates are a few km; anything past 10,000 km is not a position.
+            if k >= 3 && v.abs() > MAX_COORDINATE_M {
+                return Err(Rejection::new(
+                    name,
+                    RejectKind::NonFinite,
+                    format!("{} is `{s}`, outside ±{MAX_COORDINATE_M:e} m (it would not be finite, or not a position, in float32)", HEADER[k]),
                 )
                 .at_line(line_no));
             }
@@ -471,6 +484,8 @@ mod tests {
             (csv(50, "105.0,o,OTHERS,1\n"), RejectKind::MalformedCsv, Some(102)),
             (csv(50, "100.0,o,OTHERS,NaN,1,PIT\n"), RejectKind::NonFinite, Some(102)),
             (csv(50, "100.0,o,OTHERS,1,inf,PIT\n"), RejectKind::NonFinite, Some(102)),
+            (csv(50, "100.0,o,OTHERS,1e308,1,PIT\n"), RejectKind::NonFinite, Some(102)),
+            (csv(50, "100.0,o,OTHERS,1,-2e7,PIT\n"), RejectKind::NonFinite, Some(102)),
             (csv(50, "100.0,v,AV,1,1,PIT\n"), RejectKind::DuplicateRow, Some(102)),
             (csv(19, ""), RejectKind::TooFewFrames, None),
             (csv(50, "200.0,o,OTHERS,1,1,PIT\n"), RejectKind::TooManyFrames, None),

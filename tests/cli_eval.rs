@@ -247,3 +247,40 @@ fn several_seeds_give_each_level_its_draws_and_their_spread() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--seeds must be at least 1"));
 }
+
+/// A model whose trajectories are NaN is refused, not scored (a NaN trajectory would count as
+/// no miss: MR 0), and no report that looks complete is left behind.
+#[test]
+fn a_model_with_nan_outputs_is_refused_naming_scene_agent_and_output() {
+    let base = common::temp_dir("cli_eval_nan");
+    let out = base.join("report");
+    let o = htkit(&["eval", "--scenes", s(scenes()), "--model", s(&fixture("nan_outputs.onnx")), "--out", s(&out), "--quiet"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("scene numbered_1_to_200/") && e.contains("nan_outputs.onnx: output trajectories[0, 0, 0, 0] = NaN"), "{e}");
+    assert!(e.contains("does not score NaN"), "{e}");
+    assert!(!out.join("report.json").exists() && !out.join("report.md").exists());
+}
+
+/// The HT fixture (`tests/fixtures/ht_tiny.onnx`: the `tiny` Holistic Transformer of
+/// scripts/ht, trained on these 194 scenes): a real HT graph goes through the contract, with
+/// trajectories, decisions and lane probabilities, side by side with cv.
+#[test]
+fn the_ht_fixture_is_scored_through_the_contract() {
+    let base = common::temp_dir("cli_eval_ht");
+    let r = eval(&base, &["--model", s(&fixture("ht_tiny.onnx")), "--model", "cv"]);
+    let (ht, cv) = (&r["results"][0], &r["results"][1]);
+    assert_eq!(ht["model"], "ht_tiny.onnx");
+    assert_eq!(ht["trajectory"]["agents"], 194);
+    let fde = |x: &serde_json::Value| x["trajectory"]["min_fde_k6"]["mean"].as_f64().unwrap();
+    assert!(fde(ht).is_finite() && fde(ht) > 0.5, "{}", fde(ht));
+    assert!(fde(ht) < fde(cv), "trained on these scenes, its 6 modes beat constant velocity: {} vs {}", fde(ht), fde(cv));
+    assert_eq!(ht["decision"]["agents"], cv["decision"]["agents"], "the same judged AGENTs");
+    assert!(ht["decision"]["accuracy"].as_f64().unwrap() > 0.0);
+    assert_eq!(ht["lane"]["pairs"], cv["lane"]["pairs"], "lane probabilities for every (agent, vector)");
+    let sha = r["models"][0]["sha256"].as_str().unwrap();
+    assert_eq!(sha.len(), 64, "the report names the model by its hash");
+    let md = std::fs::read_to_string(base.join("report.md")).unwrap();
+    assert!(md.contains("| ht_tiny.onnx | clean | 194 |"), "{md}");
+    assert!(base.join("confusion-ht_tiny.onnx.png").is_file());
+}

@@ -32,7 +32,7 @@ def toy_inputs(a=2, v=3):
 
 def test_fixtures_are_what_the_script_writes(tmp_path):
     subprocess.run([sys.executable, str(REPO / "scripts" / "make_onnx_fixtures.py"), str(tmp_path)], check=True)
-    for name in ["cv_k6.onnx", "bad_shape.onnx"]:
+    for name in ["cv_k6.onnx", "bad_shape.onnx", "nan_outputs.onnx"]:
         assert (tmp_path / name).read_bytes() == (FIXTURES / name).read_bytes(), f"regenerate {name}"
 
 
@@ -55,6 +55,13 @@ def test_bad_fixture_has_the_wrong_trajectory_shape():
     sess = ort.InferenceSession(str(FIXTURES / "bad_shape.onnx"))
     traj = sess.run(["trajectories"], toy_inputs())[0]
     assert traj.shape == (2, 6, 30, 3)
+
+
+def test_nan_fixture_keeps_the_shapes_and_outputs_nan():
+    sess = ort.InferenceSession(str(FIXTURES / "nan_outputs.onnx"))
+    traj, prob, man, lane = sess.run(None, toy_inputs())
+    assert traj.shape == (2, 6, 30, 2) and np.isnan(traj).all()
+    assert np.isfinite(prob).all() and np.isfinite(lane).all()
 
 
 def test_cost_model_follows_the_contract_and_uses_the_edges(tmp_path):

@@ -96,6 +96,12 @@ pub fn score_scene(
     let t = Instant::now();
     let pred = predictor.predict(&input).map_err(|e| crate::error::Error::scene(&scene.scene_id, e.to_string()))?;
     out.inference = t.elapsed().as_secs_f64();
+    if let Some(bad) = pred.first_unscorable() {
+        return Err(crate::error::Error::scene(
+            &scene.scene_id,
+            format!("model {}: output {bad}; htkit does not score NaN, infinite or out-of-range outputs", predictor.name()),
+        ));
+    }
     let selected = match spec.agents {
         AgentSelection::All => 0..scene.agents.len(),
         AgentSelection::Target => 0..1,

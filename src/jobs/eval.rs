@@ -20,7 +20,7 @@ use crate::render::Format;
 use crate::eval::scoring::{AgentRow, AgentSelection, RunAcc, RunSpec, score_scene};
 use crate::label::AgentLabel;
 use crate::predict::contract::HORIZON;
-use crate::predict::{LaneInput, ModelSpec, Predictor};
+use crate::predict::{LaneInput, ModelSpec, Predictor, Range, first_unscorable};
 use crate::scene::Scene;
 use crate::shard::labels::read_labels;
 use crate::shard::reader::{
@@ -322,7 +322,7 @@ fn write_agent_rows(path: &Path, rows: &[&AgentRow], runs: &[(String, String)]) 
 /// `--predictions`: score trajectories a user already has.
 fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     use crate::shard::reader::{Nested, column, read_batches};
-    use arrow_array::{Float32Array, Int32Array, StringArray};
+    use arrow_array::{Array, Float32Array, Int32Array, StringArray};
     let start = Instant::now();
     let arg = format!("--predictions {}", path.display());
     let err = |e: String| Error::Context { context: arg.clone(), source: Box::new(Error::data(e)) };
@@ -332,9 +332,12 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
     let mut partial = 0u64;
     let batches = read_batches(path).context(&arg)?;
     let needs_scenes = batches.iter().any(|b| b.column_by_name("gt_future").is_none());
-    if needs_scenes {
-        let dir = args.scenes.clone().ok_or_else(|| err("no gt_future column: give --scenes for the ground truth".into()))?;
-        let (_, files) = scene_shards(&dir)?;
+    if needs_scenes && args.scenes.is_none() {
+        return Err(err("no gt_future column: give --scenes for the ground truth".into()));
+    }
+    // With --scenes, every (scene, agent) must be one of theirs, gt_future given or not.
+    if let Some(dir) = &args.scenes {
+        let (_, files) = scene_shards(dir)?;
         for f in files {
             for s in crate::shard::reader::read_scenes(&dir.join(f))? {
                 for (i, a) in s.agents.iter().enumerate() {
@@ -343,6 +346,9 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
             }
         }
     }
+    // The rule of predict::first_unscorable for every number of the file; one row per (scene, agent).
+    let mut seen: HashMap<(String, usize), usize> = HashMap::new();
+    let mut row0 = 0usize;
     for b in &batches {
         let ids = column::<StringArray>(b, "scene_id").context(&arg)?;
         let idx = column::<Int32Array>(b, "agent_index").context(&arg)?;
@@ -350,22 +356,56 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
         let prob = Nested::<Float32Array>::new(b, "probabilities", &[]).context(&arg)?;
         let gt = b.column_by_name("gt_future").map(|_| Nested::<Float32Array>::new(b, "gt_future", &[2])).transpose().context(&arg)?;
         for r in 0..b.num_rows() {
-            let key = (ids.value(r).to_string(), idx.value(r) as usize);
+            let row = row0 + r;
+            if ids.is_null(r) || idx.is_null(r) {
+                return Err(err(format!("row {row}: scene_id or agent_index is null")));
+            }
+            let index = usize::try_from(idx.value(r)).map_err(|_| err(format!("row {row}: agent_index {} is negative", idx.value(r))))?;
+            let key = (ids.value(r).to_string(), index);
+            if let Some(first) = seen.insert(key.clone(), row) {
+                return Err(err(format!("rows {first} and {row} both give scene {} agent {}: one row per agent", key.0, key.1)));
+            }
+            // `per_item` scalars from each item's base: 60 per mode, 1 per probability, 2 per point.
+            let nulls = |n: &Nested<Float32Array>, name: &str, per_item: usize| -> Result<()> {
+                match n.row(r).find(|&k| n.values.null_count() > 0 && (0..per_item).any(|j| n.values.is_null(n.base(k) + j))) {
+                    Some(_) => Err(err(format!("row {row}: `{name}` holds a null value (scene {} agent {})", key.0, key.1))),
+                    None => Ok(()),
+                }
+            };
+            nulls(&traj, "trajectories", 2 * HORIZON)?;
+            nulls(&prob, "probabilities", 1)?;
             let modes: Vec<Vec<[f32; 2]>> = traj
                 .row(r)
                 .map(|k| (0..HORIZON).map(|t| [traj.values.value(traj.base(k) + 2 * t), traj.values.value(traj.base(k) + 2 * t + 1)]).collect())
                 .collect();
             let p: Vec<f32> = prob.row(r).map(|k| prob.values.value(prob.base(k))).collect();
             if modes.is_empty() || modes.len() != p.len() {
-                return Err(err(format!("row {r}: {} trajectories and {} probabilities", modes.len(), p.len())));
+                return Err(err(format!("row {row}: {} trajectories and {} probabilities", modes.len(), p.len())));
+            }
+            let flat: Vec<f32> = modes.iter().flatten().flatten().copied().collect();
+            let bad = first_unscorable("trajectories", &flat, &[modes.len(), HORIZON, 2], Range::Any)
+                .or_else(|| first_unscorable("probabilities", &p, &[p.len()], Range::NonNegative));
+            if let Some(bad) = bad {
+                return Err(err(format!("row {row} (scene {} agent {}): {bad}; htkit does not score NaN, infinite or negative values", key.0, key.1)));
+            }
+            let known = futures.get(&key);
+            if args.scenes.is_some() && known.is_none() {
+                return Err(err(format!("row {row}: scene {} agent {} is not in --scenes", key.0, key.1)));
             }
             let (track, future, full) = match &gt {
                 Some(g) => {
+                    nulls(g, "gt_future", 2)?;
                     let f: Vec<[f32; 2]> = g.row(r).map(|k| [g.values.value(g.base(k)), g.values.value(g.base(k) + 1)]).collect();
-                    let full = f.len() == HORIZON;
-                    (String::new(), f, full)
+                    if f.len() != HORIZON {
+                        return Err(err(format!("row {row}: gt_future has {} points, expected {HORIZON} (3 s at 10 Hz)", f.len())));
+                    }
+                    let flat: Vec<f32> = f.iter().flatten().copied().collect();
+                    if let Some(bad) = first_unscorable("gt_future", &flat, &[HORIZON, 2], Range::Any) {
+                        return Err(err(format!("row {row} (scene {} agent {}): {bad}", key.0, key.1)));
+                    }
+                    (known.map(|k| k.0.clone()).unwrap_or_default(), f, true)
                 }
-                None => futures.get(&key).cloned().ok_or_else(|| err(format!("scene {} agent {} is not in --scenes", key.0, key.1)))?,
+                None => known.cloned().ok_or_else(|| err(format!("row {row}: scene {} agent {} is not in --scenes", key.0, key.1)))?,
             };
             if !full {
                 partial += 1;
@@ -374,6 +414,7 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
             let score = score_trajectory(&modes, &p, &future, cfg.top_k, cfg.miss_threshold);
             rows.push(AgentRow { scene_id: key.0, agent_index: key.1, track_id: track, run: 0, score, true_class: None, predicted_class: None });
         }
+        row0 += b.num_rows();
     }
     let acc = RunAcc { rows, partial, scenes: 0, ..RunAcc::default() };
     let seconds = start.elapsed().as_secs_f64();

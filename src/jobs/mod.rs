@@ -94,10 +94,32 @@ pub fn plan_shards(num_inputs: usize, per_shard: usize) -> Vec<Range<usize>> {
 
 /// A rayon pool of `threads` threads (0: one per core).
 pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| Error::usage(format!("cannot start {threads} threads: {e}")))
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let (n, note) = pool_size(threads, cores, std::env::var("SLURM_CPUS_PER_TASK").ok().as_deref());
+    if let Some(note) = note {
+        eprintln!("htkit: {note}");
+    }
+    rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| Error::usage(format!("cannot start {n} threads: {e}")))
+}
+
+/// At most this many threads per available core: past it, threads only add memory and
+/// switching (and 100,000 of them wedge a machine).
+pub const MAX_THREADS_PER_CORE: usize = 4;
+
+/// The worker count for `--threads`: 0 means the cores this process may use (the affinity
+/// mask and cgroup quota, as std sees them) and, under Slurm, no more than the task's
+/// SLURM_CPUS_PER_TASK; more than MAX_THREADS_PER_CORE per core is capped, with a note.
+pub fn pool_size(threads: usize, cores: usize, slurm_cpus: Option<&str>) -> (usize, Option<String>) {
+    let cores = cores.max(1);
+    if threads == 0 {
+        let slurm = slurm_cpus.and_then(|s| s.trim().parse::<usize>().ok()).filter(|&n| n > 0);
+        return (slurm.map_or(cores, |n| n.min(cores)), None);
+    }
+    let cap = MAX_THREADS_PER_CORE * cores;
+    if threads > cap {
+        return (cap, Some(format!("--threads {threads} capped at {cap} ({MAX_THREADS_PER_CORE} per core, {cores} cores available)")));
+    }
+    (threads, None)
 }
 
 /// Peak resident memory of this process in bytes (Linux; None elsewhere).
@@ -163,6 +185,19 @@ pub fn default_split(csv_dir: &Path) -> String {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn threads_are_capped_and_follow_slurm() {
+        assert_eq!(pool_size(0, 2, None), (2, None));
+        assert_eq!(pool_size(0, 16, Some("4")), (4, None), "a Slurm task uses its CPUs, not the node's");
+        assert_eq!(pool_size(0, 2, Some("8")), (2, None));
+        assert_eq!(pool_size(0, 2, Some("x")), (2, None));
+        assert_eq!(pool_size(8, 2, Some("1")), (8, None), "an explicit count stands up to the cap");
+        let (n, note) = pool_size(100_000, 2, None);
+        assert_eq!(n, 8);
+        assert!(note.unwrap().contains("--threads 100000 capped at 8"));
+    }
+
     use super::*;
 
     #[test]

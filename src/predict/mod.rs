@@ -111,6 +111,56 @@ impl Prediction {
     pub fn lane(&self, a: usize) -> Option<&[f32]> {
         (!self.lane.is_empty()).then(|| &self.lane[a * self.num_vectors..(a + 1) * self.num_vectors])
     }
+
+    /// The first output value htkit refuses to score (see [`first_unscorable`]), e.g.
+    /// `trajectories[3, 0, 29, 1] = NaN`; `None` when every value can be scored.
+    pub fn first_unscorable(&self) -> Option<String> {
+        let (a, k, v) = (self.num_agents, self.num_modes, self.num_vectors);
+        first_unscorable("trajectories", &self.trajectories, &[a, k, HORIZON, 2], Range::Any)
+            .or_else(|| first_unscorable("probabilities", &self.probabilities, &[a, k], Range::NonNegative))
+            .or_else(|| first_unscorable("maneuver_probabilities", &self.maneuver, &[a, 6], Range::Probability))
+            .or_else(|| first_unscorable("lane_probabilities", &self.lane, &[a, v], Range::Probability))
+    }
+}
+
+/// What a number must be, besides finite, to be scored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Range {
+    /// Any finite value (positions, m).
+    Any,
+    /// Finite and >= 0 (mode probabilities: htkit renormalises them, so scale is free).
+    NonNegative,
+    /// Finite and in [0, 1].
+    Probability,
+}
+
+/// The one rule for numbers from outside (model outputs, predictions files): a NaN, an
+/// infinity or a value out of its range is never scored, whatever it is (a NaN trajectory
+/// would otherwise count as no miss, a NaN probability would win the K=1 pick). Returns the
+/// first such value as `name[i, j, ...] = value` over the row-major `dims`.
+pub fn first_unscorable(name: &str, values: &[f32], dims: &[usize], range: Range) -> Option<String> {
+    let bad = |x: f32| {
+        !x.is_finite()
+            || match range {
+                Range::Any => false,
+                Range::NonNegative => x < 0.0,
+                Range::Probability => !(0.0..=1.0).contains(&x),
+            }
+    };
+    let i = values.iter().position(|&x| bad(x))?;
+    let mut index = Vec::with_capacity(dims.len());
+    let mut rest = i;
+    for (d, _) in dims.iter().enumerate() {
+        let stride: usize = dims[d + 1..].iter().product::<usize>().max(1);
+        index.push((rest / stride).to_string());
+        rest %= stride;
+    }
+    let want = match range {
+        Range::Any => "a finite number",
+        Range::NonNegative => "a finite number >= 0",
+        Range::Probability => "a finite number in [0, 1]",
+    };
+    Some(format!("{name}[{}] = {} (expected {want})", index.join(", "), values[i]))
 }
 
 /// Anything that turns a scene's inputs into a prediction.
@@ -154,3 +204,39 @@ impl ModelSpec {
     }
 }
 
+#[cfg(test)]
+mod unscorable_tests {
+    use super::*;
+
+    #[test]
+    fn the_first_bad_value_is_named_with_its_index() {
+        let mut v = vec![0.0f32; 2 * 3 * 2];
+        assert_eq!(first_unscorable("t", &v, &[2, 3, 2], Range::Any), None);
+        v[7] = f32::NAN; // [1, 0, 1]
+        v[9] = f32::INFINITY;
+        assert_eq!(first_unscorable("t", &v, &[2, 3, 2], Range::Any).unwrap(), "t[1, 0, 1] = NaN (expected a finite number)");
+        let p = [0.5f32, -0.1, 2.0];
+        assert_eq!(first_unscorable("p", &p, &[3], Range::NonNegative).unwrap(), "p[1] = -0.1 (expected a finite number >= 0)");
+        assert_eq!(first_unscorable("p", &p[2..], &[1], Range::NonNegative), None, "scale is free for mode probabilities");
+        assert_eq!(first_unscorable("m", &p[2..], &[1], Range::Probability).unwrap(), "m[0] = 2 (expected a finite number in [0, 1])");
+        assert_eq!(first_unscorable("m", &[f32::NEG_INFINITY], &[1], Range::Probability).unwrap(), "m[0] = -inf (expected a finite number in [0, 1])");
+    }
+
+    #[test]
+    fn a_prediction_is_checked_output_by_output() {
+        let mut p = Prediction {
+            num_agents: 1,
+            num_modes: 1,
+            num_vectors: 2,
+            trajectories: vec![1.0; HORIZON * 2],
+            probabilities: vec![1.0],
+            maneuver: vec![],
+            lane: vec![0.2, 0.9],
+        };
+        assert_eq!(p.first_unscorable(), None, "no maneuver output is fine");
+        p.lane[1] = 1.5;
+        assert!(p.first_unscorable().unwrap().starts_with("lane_probabilities[0, 1] = 1.5"));
+        p.trajectories[59] = f32::NAN;
+        assert!(p.first_unscorable().unwrap().starts_with("trajectories[0, 0, 29, 1] = NaN"), "trajectories first");
+    }
+}

@@ -1,0 +1,134 @@
+"""`htkit eval --predictions` reads the files pyarrow, polars and DuckDB write with their
+defaults and with every codec, and refuses what it must not score, naming the row."""
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import duckdb
+import numpy as np
+import polars as pl
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+DATA = REPO.parent / "shared" / "data" / "argoverse1"
+BIN = os.environ.get("HTKIT_BIN", str(REPO / "target" / "release" / "htkit"))
+
+
+@pytest.fixture(scope="module")
+def scenes(tmp_path_factory):
+    out = tmp_path_factory.mktemp("scenes")
+    subprocess.run(
+        [BIN, "preprocess", "--csv-dir", str(DATA / "csv" / "forecasting_sample"),
+         "--map-dir", str(DATA / "maps" / "derived_vector_maps"), "--out", str(out), "--quiet"],
+        check=True,
+    )
+    return out
+
+
+@pytest.fixture(scope="module")
+def table(scenes):
+    """Two modes per AGENT: the true future, and the same shifted 3 m (a miss)."""
+    t = pq.read_table(scenes / "scenes-00000.parquet", columns=["scene_id", "agent_future"]).to_pylist()
+    rows = {"scene_id": [], "agent_index": [], "trajectories": [], "probabilities": []}
+    for r in t:
+        fut = np.asarray(r["agent_future"][0], dtype=np.float32).reshape(30, 2)
+        rows["scene_id"].append(r["scene_id"])
+        rows["agent_index"].append(0)
+        rows["trajectories"].append([fut.tolist(), (fut + 3.0).tolist()])
+        rows["probabilities"].append([0.25, 0.75])
+    schema = pa.schema([
+        ("scene_id", pa.string()),
+        ("agent_index", pa.int32()),
+        ("trajectories", pa.list_(pa.list_(pa.list_(pa.float32())))),
+        ("probabilities", pa.list_(pa.float32())),
+    ])
+    return pa.table(rows, schema=schema)
+
+
+def evaluate(scenes, preds, out):
+    p = subprocess.run([BIN, "eval", "--predictions", str(preds), "--scenes", str(scenes), "--out", str(out), "--quiet"],
+                       capture_output=True, text=True)
+    return p, (json.loads((out / "report.json").read_text()) if p.returncode == 0 else None)
+
+
+def check_figures(report):
+    t = report["results"][0]["trajectory"]
+    assert t["agents"] == 5
+    assert t["min_fde_k6"]["mean"] == pytest.approx(0.0, abs=1e-6), "mode 0 is the truth"
+    assert t["fde_k1"]["mean"] == pytest.approx(np.hypot(3, 3), abs=1e-5), "K=1 takes the 0.75 mode"
+
+
+@pytest.mark.parametrize("codec", ["snappy", "gzip", "brotli", "lz4", "zstd", "none"])
+def test_pyarrow_files_in_every_codec(scenes, table, tmp_path, codec):
+    pq.write_table(table, tmp_path / "p.parquet", compression=codec)
+    p, report = evaluate(scenes, tmp_path / "p.parquet", tmp_path / "out")
+    assert p.returncode == 0, p.stderr
+    check_figures(report)
+
+
+def test_polars_and_duckdb_defaults(scenes, table, tmp_path):
+    pl.from_arrow(table).write_parquet(tmp_path / "polars.parquet")
+    p, report = evaluate(scenes, tmp_path / "polars.parquet", tmp_path / "out-polars")
+    assert p.returncode == 0, p.stderr
+    check_figures(report)
+    con = duckdb.connect()
+    con.register("t", table)
+    con.execute(f"copy t to '{tmp_path / 'duck.parquet'}' (format parquet)")
+    p, report = evaluate(scenes, tmp_path / "duck.parquet", tmp_path / "out-duck")
+    assert p.returncode == 0, p.stderr
+    check_figures(report)
+
+
+def refused(scenes, table, tmp_path, expect):
+    pq.write_table(table, tmp_path / "bad.parquet")
+    p, _ = evaluate(scenes, tmp_path / "bad.parquet", tmp_path / "out")
+    assert p.returncode == 2, p.stderr
+    assert expect in p.stderr, p.stderr
+    assert not (tmp_path / "out" / "report.json").exists()
+
+
+def with_column(table, name, values):
+    return table.set_column(table.schema.get_field_index(name), table.schema.field(name), pa.array(values, table.schema.field(name).type))
+
+
+def test_nan_in_the_best_mode_is_refused(scenes, table, tmp_path):
+    traj = table.column("trajectories").to_pylist()
+    traj[2][0][29][1] = float("nan")
+    refused(scenes, with_column(table, "trajectories", traj), tmp_path, "row 2 (scene forecasting_sample/")
+    assert "trajectories[0, 29, 1] = NaN" in subprocess.run(
+        [BIN, "eval", "--predictions", str(tmp_path / "bad.parquet"), "--scenes", str(scenes), "--out", str(tmp_path / "o2")],
+        capture_output=True, text=True).stderr
+
+
+def test_nan_null_and_negative_probabilities_are_refused(scenes, table, tmp_path):
+    for value, expect in [(float("nan"), "probabilities[1] = NaN"), (-0.5, "probabilities[1] = -0.5"), (None, "`probabilities` holds a null")]:
+        probs = table.column("probabilities").to_pylist()
+        probs[1][1] = value
+        refused(scenes, with_column(table, "probabilities", probs), tmp_path, expect)
+
+
+def test_duplicates_and_unknown_ids_are_refused(scenes, table, tmp_path):
+    refused(scenes, pa.concat_tables([table, table.slice(3, 1)]), tmp_path, "rows 3 and 5 both give scene")
+    ids = table.column("scene_id").to_pylist()
+    ids[4] = "forecasting_sample/no-such-sequence"
+    refused(scenes, with_column(table, "scene_id", ids), tmp_path, "row 4: scene forecasting_sample/no-such-sequence agent 0 is not in --scenes")
+
+
+def test_gt_future_of_the_wrong_length_or_nan_is_refused(scenes, table, tmp_path):
+    fut = [t[0] for t in table.column("trajectories").to_pylist()]
+    with_gt = table.append_column("gt_future", pa.array(fut, pa.list_(pa.list_(pa.float32()))))
+    pq.write_table(with_gt, tmp_path / "gt.parquet")
+    p, report = evaluate(scenes, tmp_path / "gt.parquet", tmp_path / "ok")
+    assert p.returncode == 0, p.stderr
+    check_figures(report)
+    short = [f[:29] for f in fut]
+    refused(scenes, table.append_column("gt_future", pa.array(short, pa.list_(pa.list_(pa.float32())))), tmp_path,
+            "row 0: gt_future has 29 points, expected 30")
+    nan = [list(map(list, f)) for f in fut]
+    nan[3][10][0] = float("nan")
+    refused(scenes, table.append_column("gt_future", pa.array(nan, pa.list_(pa.list_(pa.float32())))), tmp_path,
+            "gt_future[10, 0] = NaN")
