@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
-# The main job on the bundled sample data (preprocess, then label):
+# The main job on the bundled sample data: build, then preprocess -> label -> eval (the built-in
+# cv baseline and the committed HT ONNX fixture), and say which file to open first.
 #   scripts/run_sample.sh [DATA_DIR] [OUT_DIR]
-# DATA_DIR defaults to ../shared/data (holding argoverse1/csv/... and argoverse1/maps/...).
-# For a real Argoverse 1 download, point htkit at it directly:
-#   htkit preprocess --csv-dir <argoverse-forecasting>/train/data --map-dir <argoverse-api>/map_files --out out/train
+# DATA_DIR defaults to ../shared/data (holding argoverse1/csv/... and argoverse1/maps/...);
+# OUT_DIR defaults to out/. For a real Argoverse 1 download, run htkit on it directly (README).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=${1:-../shared/data}
@@ -11,17 +11,43 @@ OUT=${2:-out}
 if [ ! -d "$DATA/argoverse1/csv" ]; then
     echo "no Argoverse sample data under $DATA (expected $DATA/argoverse1/csv and $DATA/argoverse1/maps)." >&2
     echo "usage: scripts/run_sample.sh [DATA_DIR] [OUT_DIR], or run htkit preprocess on a real download:" >&2
-    echo "  htkit preprocess --csv-dir <forecasting>/train/data --map-dir <argoverse-api>/map_files --out out/train" >&2
+    echo "  target/release/htkit preprocess --csv-dir <forecasting>/train/data --map-dir <argoverse-api>/map_files --out out/train" >&2
     exit 2
 fi
-cargo build --release --locked --quiet
+step() { printf '\n== %s\n' "$*"; }
+start=$SECONDS
+
+if [ -x target/release/htkit ]; then
+    step "htkit release build (only what changed is rebuilt)"
+else
+    step "building htkit (release). From a cold clone this takes about 8 minutes on 2 cores"
+    echo "   (about 300 crates: Arrow/Parquet, ONNX Runtime's bindings, the PNG renderer); later runs reuse it."
+fi
+cargo build --release --locked
+BIN=target/release/htkit
+
+step "Python environment (.venv: pyarrow, polars, DuckDB, onnxruntime; about 1 minute the first time)"
+scripts/setup_python.sh
+
 status=0
+MAPS="$DATA/argoverse1/maps/derived_vector_maps"
 for split in numbered_1_to_200 forecasting_sample; do
-    target/release/htkit preprocess \
-        --csv-dir "$DATA/argoverse1/csv/$split" \
-        --map-dir "$DATA/argoverse1/maps/derived_vector_maps" \
-        --out "$OUT/$split" || status=$?
-    target/release/htkit label --scenes "$OUT/$split" || status=$?
+    step "preprocess + label $split"
+    $BIN preprocess --csv-dir "$DATA/argoverse1/csv/$split" --map-dir "$MAPS" --out "$OUT/$split" || status=$?
+    $BIN label --scenes "$OUT/$split" || status=$?
 done
-echo "scene shards in $OUT/<split>/, label shards in $OUT/<split>/labels/; open them with pyarrow, polars or DuckDB (see README)"
+
+step "eval on numbered_1_to_200: the HT fixture (tests/fixtures/ht_tiny.onnx) against cv"
+$BIN eval --scenes "$OUT/numbered_1_to_200" --model tests/fixtures/ht_tiny.onnx --model cv \
+    --out "$OUT/report" || status=$?
+$BIN show --scenes "$OUT/numbered_1_to_200" --report "$OUT/report" --worst 12 || status=$?
+
+step "done in $((SECONDS - start)) s"
+cat <<EOF
+Open first: $OUT/report/report.md (the model against cv, laid out as the paper's Tables 3-5),
+then $OUT/report/gallery/index.html (the 12 AGENTs the HT fixture misses worst) and
+$OUT/report/confusion-ht_tiny.onnx.png.
+Scene shards: $OUT/<split>/scenes-*.parquet; labels: $OUT/<split>/labels/. Read them with
+.venv/bin/python (pyarrow, polars, DuckDB are installed there; README, "Reading the shards").
+EOF
 exit $status

@@ -1,9 +1,21 @@
 #!/usr/bin/env bash
-# The test command: Rust unit, integration and end-to-end tests, then the Python tests
-# (shards open in pyarrow, polars and DuckDB). Needs ../shared/data beside the repository.
+# The test command: Rust unit, integration and end-to-end tests, the Python tests (shards open
+# in pyarrow, polars and DuckDB; the HT model, its training and ONNX export), then every command
+# of the README as written. Needs ../shared/data beside the repository.
+# The Rust tests run in the release profile, so the build of scripts/run_sample.sh serves both
+# (one compile of the dependencies, ~8 min cold on 2 cores).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+step() { printf '\n== %s\n' "$*"; }
+start=$SECONDS
+step "Python environment (.venv)"
 scripts/setup_python.sh
-cargo test --locked
-cargo build --locked --quiet
-HTKIT_BIN="$PWD/target/debug/htkit" .venv/bin/python -m pytest -q scripts/tests
+step "cargo test --release (reuses the release build of run_sample.sh; ~10 min from a cold clone)"
+cargo test --release --locked
+step "PyTorch for the HT model's tests (scripts/setup_ht.sh: ~4 min and 2.5 GB of wheels the first time)"
+scripts/setup_ht.sh
+step "Python tests"
+HT_REQUIRE_TORCH=1 HTKIT_BIN="$PWD/target/release/htkit" .venv/bin/python -m pytest -q scripts/tests
+step "README commands, as written"
+.venv/bin/python scripts/check_readme.py
+step "all tests passed in $((SECONDS - start)) s"

@@ -4,7 +4,13 @@ use std::process::ExitCode;
 
 /// htkit: Argoverse → Parquet scene shards, maneuver labels and model evaluation.
 #[derive(Parser)]
-#[command(name = "htkit", version, about, propagate_version = true)]
+#[command(
+    name = "htkit",
+    version,
+    about,
+    propagate_version = true,
+    after_help = "The usual order: preprocess (--label) -> eval -> show. `htkit <command> --help` gives each\ncommand's outputs, exit status and examples; scripts/run_sample.sh runs them all on the sample data."
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -132,3 +132,8 @@ def test_gt_future_of_the_wrong_length_or_nan_is_refused(scenes, table, tmp_path
     nan[3][10][0] = float("nan")
     refused(scenes, table.append_column("gt_future", pa.array(nan, pa.list_(pa.list_(pa.float32())))), tmp_path,
             "gt_future[10, 0] = NaN")
+
+
+def test_a_column_of_another_type_is_named_with_its_type(scenes, table, tmp_path):
+    wide = table.set_column(1, pa.field("agent_index", pa.int64()), table.column("agent_index").cast(pa.int64()))
+    refused(scenes, wide, tmp_path, "column `agent_index` has type Int64, not the type schemas/README.md gives it")

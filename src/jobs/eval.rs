@@ -321,7 +321,7 @@ fn write_agent_rows(path: &Path, rows: &[&AgentRow], runs: &[(String, String)]) 
 
 /// `--predictions`: score trajectories a user already has.
 fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig) -> Result<i32> {
-    use crate::shard::reader::{Nested, column, read_batches};
+    use crate::shard::reader::{Nested, column, read_foreign_batches};
     use arrow_array::{Array, Float32Array, Int32Array, StringArray};
     let start = Instant::now();
     let arg = format!("--predictions {}", path.display());
@@ -330,7 +330,7 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
     let mut futures: HashMap<(String, usize), (String, Vec<[f32; 2]>, bool)> = HashMap::new();
     let mut rows = Vec::new();
     let mut partial = 0u64;
-    let batches = read_batches(path).context(&arg)?;
+    let batches = read_foreign_batches(path).context(&arg)?;
     let needs_scenes = batches.iter().any(|b| b.column_by_name("gt_future").is_none());
     if needs_scenes && args.scenes.is_none() {
         return Err(err("no gt_future column: give --scenes for the ground truth".into()));

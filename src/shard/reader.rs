@@ -1,7 +1,7 @@
 //! Scene shards back into [`Scene`]s, checking the layout on the way.
 
 use arrow_array::{Array, BooleanArray, Float32Array, Float64Array, Int8Array, Int32Array, Int64Array, ListArray, RecordBatch, StringArray};
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::arrow::arrow_reader::{ArrowReaderOptions, ParquetRecordBatchReaderBuilder};
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
@@ -64,8 +64,19 @@ pub fn label_name(scene_shard: &str) -> String {
 
 /// Reads every record batch of a Parquet file.
 pub fn read_batches(path: &Path) -> Result<Vec<RecordBatch>> {
+    read_batches_with(path, ArrowReaderOptions::new())
+}
+
+/// A Parquet file written by another tool, typed from its Parquet schema alone: the Arrow
+/// schema some writers embed (polars: large strings and large lists) is ignored, so a string
+/// column reads as Utf8 and a list as List whoever wrote it.
+pub fn read_foreign_batches(path: &Path) -> Result<Vec<RecordBatch>> {
+    read_batches_with(path, ArrowReaderOptions::new().with_skip_arrow_metadata(true))
+}
+
+fn read_batches_with(path: &Path, options: ArrowReaderOptions) -> Result<Vec<RecordBatch>> {
     let file = File::open(path).map_err(|e| Error::data(format!("cannot open: {e}")))?;
-    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
+    let reader = ParquetRecordBatchReaderBuilder::try_new_with_options(file, options)
         .map_err(|e| Error::data(format!("not a readable Parquet file: {e}")))?
         .with_batch_size(1024)
         .build()
@@ -106,8 +117,13 @@ fn same_type(a: &arrow_schema::DataType, b: &arrow_schema::DataType) -> bool {
 pub fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str) -> Result<&'a T> {
     batch
         .column_by_name(name)
-        .and_then(|c| c.as_any().downcast_ref::<T>())
-        .ok_or_else(|| Error::data(format!("column `{name}` is missing or has the wrong type")))
+        .ok_or_else(|| Error::data(format!("column `{name}` is missing")))?
+        .as_any()
+        .downcast_ref::<T>()
+        .ok_or_else(|| {
+            let found = batch.column_by_name(name).map(|c| format!("{}", c.data_type())).unwrap_or_default();
+            Error::data(format!("column `{name}` has type {found}, not the type schemas/README.md gives it"))
+        })
 }
 
 fn as_list<'a>(arr: &'a dyn Array, name: &str) -> Result<&'a ListArray> {

@@ -1,0 +1,58 @@
+"""Runs every command of README.md as written, from the repository root, in the README's order.
+
+    .venv/bin/python scripts/check_readme.py [README.md]
+
+Fenced blocks marked ```sh run in bash (-e -o pipefail), blocks marked ```python in this
+Python (.venv's, with pyarrow); blocks marked ```text are templates (a real download's paths)
+and are not run. The test command itself (`scripts/test.sh`, which calls this) is skipped.
+Where Slurm is not installed, scripts/ci/sbatch stands in for sbatch (it runs an array job's
+tasks one after another). Prints each block's time; exits 1 at the first block that fails,
+with its text and output.
+"""
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+FENCE = re.compile(r"^```(\w*)[^\n]*\n(.*?)^```", re.S | re.M)
+SKIP = {"scripts/test.sh"}
+
+
+def blocks(text):
+    """(language, body, line) of each fenced block."""
+    for m in FENCE.finditer(text):
+        yield m.group(1), m.group(2), text.count("\n", 0, m.start()) + 1
+
+
+def main():
+    readme = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "README.md"
+    env = dict(os.environ)
+    if shutil.which("sbatch") is None:
+        env["PATH"] = f"{ROOT / 'scripts' / 'ci'}{os.pathsep}{env['PATH']}"
+    ran = 0
+    for lang, body, line in blocks(readme.read_text()):
+        if lang not in ("sh", "python") or body.strip() in SKIP:
+            continue
+        cmd = ["bash", "-euo", "pipefail", "-c", body] if lang == "sh" else [sys.executable, "-c", body]
+        t = time.monotonic()
+        p = subprocess.run(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        took = time.monotonic() - t
+        first = body.strip().splitlines()[0]
+        if p.returncode != 0:
+            print(f"README.md:{line}: ```{lang} block failed (exit {p.returncode}) after {took:.1f} s:\n{body}\n--- output:\n{p.stdout[-6000:]}", file=sys.stderr)
+            sys.exit(1)
+        print(f"README.md:{line}: ok in {took:6.1f} s  {first[:90]}")
+        ran += 1
+    if ran == 0:
+        print(f"{readme}: no ```sh or ```python block found", file=sys.stderr)
+        sys.exit(1)
+    print(f"all {ran} README blocks ran")
+
+
+if __name__ == "__main__":
+    main()
