@@ -109,6 +109,18 @@ impl Sequence {
     }
 }
 
+/// At most this many characters of an input line go into a message (a 20 MB line once went
+/// whole into rejections.tsv and report.json).
+pub const EXCERPT_CHARS: usize = 120;
+
+/// The start of `line` for a message, with the number of characters left out; control
+/// characters shown escaped, so nothing invisible hides in a message.
+pub fn excerpt(line: &str) -> String {
+    let n = line.chars().count();
+    let shown: String = line.chars().take(EXCERPT_CHARS).flat_map(|c| if c.is_control() { c.escape_default().collect::<Vec<_>>() } else { vec![c] }).collect();
+    if n > EXCERPT_CHARS { format!("{shown}… ({} more characters)", n - EXCERPT_CHARS) } else { shown }
+}
+
 /// The largest |X| or |Y| read as a position, m.
 pub const MAX_COORDINATE_M: f64 = 1e7;
 
@@ -186,6 +198,8 @@ pub fn parse_sequence(name: &str, id: String, bytes: &[u8]) -> Result<Sequence, 
         let line = 1 + bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() as u64;
         malformed(line, "file is not valid UTF-8".to_string())
     })?;
+    // A UTF-8 byte-order mark (spreadsheet exports write one) is not part of the header.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let header = Header::parse(name, text)?;
     let (rows, city, city_line) = parse_rows(name, text, &header)?;
     if !CITIES.iter().any(|(c, _)| *c == city) {
@@ -225,7 +239,7 @@ impl Header {
             match columns.iter().position(|c| c == want) {
                 Some(i) => col[k] = i,
                 None => {
-                    return Err(malformed(1, format!("header `{header}` lacks column {want} (expected {})", HEADER.join(","))));
+                    return Err(malformed(1, format!("header `{}` lacks column {want} (expected {})", excerpt(header), HEADER.join(","))));
                 }
             }
         }
@@ -270,7 +284,7 @@ fn parse_rows<'t>(name: &str, text: &'t str, header: &Header) -> Result<(Vec<Row
         if fields.len() != ncols {
             return Err(malformed(
                 line_no,
-                format!("expected {ncols} fields, found {} (truncated or malformed row `{line}`)", fields.len()),
+                format!("expected {ncols} fields, found {} (truncated or malformed row `{}`)", fields.len(), excerpt(line)),
             ));
         }
         let num = |k: usize| -> Result<f64, Rejection> {
@@ -501,6 +515,17 @@ mod tests {
             assert_eq!(r.kind, *kind, "case {i}: {r}");
             assert_eq!(r.line, *line, "case {i}: {r}");
         }
+    }
+
+    #[test]
+    fn a_bom_is_not_part_of_the_header_and_long_lines_are_cut_in_messages() {
+        let with_bom = format!("\u{feff}{}", csv(20, ""));
+        assert_eq!(parse(&with_bom).unwrap().num_frames(), 20);
+        let long = format!("{}100.0,{}\n", csv(20, ""), "x".repeat(1_000_000));
+        let r = parse(&long).expect_err("a malformed line");
+        assert!(r.to_string().len() < 400, "{} characters", r.to_string().len());
+        assert!(r.to_string().contains("(999886 more characters)"), "{r}");
+        assert_eq!(excerpt("a\tb"), "a\\tb");
     }
 
     #[test]

@@ -284,3 +284,25 @@ fn the_ht_fixture_is_scored_through_the_contract() {
     assert!(md.contains("| ht_tiny.onnx | clean | 194 |"), "{md}");
     assert!(base.join("confusion-ht_tiny.onnx.png").is_file());
 }
+
+/// Labels of other scenes are refused before any scoring (their decision tables would
+/// silently shrink); an --out that cannot be written is refused before any scoring too.
+#[test]
+fn foreign_labels_and_an_unwritable_out_are_refused_up_front() {
+    let base = common::temp_dir("cli_eval_foreign");
+    let other = base.join("other");
+    let o = htkit(&["preprocess", "--csv-dir", s(&common::csv_dir("forecasting_sample")), "--map-dir", s(&common::map_dir()), "--out", s(&other), "--label", "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = base.join("report");
+    let o = htkit(&["eval", "--scenes", s(scenes()), "--labels", s(&other.join("labels")), "--model", "cv", "--out", s(&out), "--quiet"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("made from other scenes than --scenes") && e.contains("htkit label --scenes"), "{e}");
+    assert!(!out.join("report.json").exists());
+    let file = base.join("a-file");
+    std::fs::write(&file, b"x").unwrap();
+    let o = htkit(&["eval", "--scenes", s(scenes()), "--model", "cv", "--out", s(&file.join("report")), "--quiet"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("cannot create") && e.contains("a-file/report"), "{e}");
+}

@@ -171,3 +171,21 @@ fn preprocess_with_label_writes_the_same_label_shards_in_one_pass() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("label_config differs"), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+/// A label shard that cannot be written (here a file size limit, SIGXFSZ ignored as a batch
+/// system may do) fails the run naming the output, with exit 2; the scene shard is not blamed.
+#[test]
+fn a_write_error_names_the_output_not_the_input() {
+    let base = common::temp_dir("cli_label_write");
+    let scenes = base.join("scenes");
+    let o = htkit(&["preprocess", "--csv-dir", s(&common::csv_dir("numbered_1_to_200")), "--map-dir", s(&common::map_dir()), "--out", s(&scenes), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = base.join("labels");
+    // 16 KiB: enough for the manifest, not for the label shard of 194 scenes.
+    let script = format!("trap '' XFSZ; ulimit -f 16; exec {} label --scenes {} --out {} --quiet", env!("CARGO_BIN_EXE_htkit"), s(&scenes), s(&out));
+    let o = Command::new("bash").args(["-c", &script]).output().expect("run bash");
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("labels-00000.parquet"), "names the output: {e}");
+    assert!(!e.contains("bad_shard"), "the input is not blamed: {e}");
+}

@@ -113,7 +113,8 @@ fn threads_partitions_and_resume_give_identical_bytes() {
     let s = summary(&two, "");
     assert_eq!(s["shards_done"], 1);
     assert_eq!(s["shards_skipped_as_finished"], 4);
-    assert_eq!(s["scenes_written"], 194);
+    assert_eq!(s["scenes_written"], 194, "every scene of the partition's shards");
+    assert_eq!(s["scenes_written_now"], 40, "only shard 2 was written by this run");
     assert_eq!(std::fs::read(&victim).unwrap(), std::fs::read(one.join("scenes-00002.parquet")).unwrap());
     assert!(!two.join("scenes-00002.parquet.partial").exists());
 

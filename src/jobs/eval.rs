@@ -111,6 +111,10 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
         return Err(Error::usage(format!("--labels {}: no label manifest (run `htkit label` first)", labels_dir.display())));
     }
     let (manifest, shards) = scene_shards(&scenes_dir)?;
+    if has_labels {
+        check_labels_match_scenes(&labels_dir, &scenes_dir, &manifest)?;
+    }
+    prepare_out(&args.out)?;
     if args.seeds == 0 {
         return Err(Error::usage("--seeds must be at least 1"));
     }
@@ -234,25 +238,9 @@ fn write_outputs(
     models: Vec<serde_json::Value>,
 ) -> Result<()> {
     create_dir(&args.out)?;
-    let report = serde_json::json!({
-        "htkit_version": env!("CARGO_PKG_VERSION"),
-        "config": config,
-        "data": data,
-        "models": models,
-        "results": results,
-    });
-    write_atomic(&args.out.join("report.json"), &pretty_json(&report)?)?;
-    let header = format!(
-        "Agents scored: {} (`--agents {}`); data: {}; seed {}.",
-        match args.agents {
-            AgentSelection::All => "every agent with a full future",
-            AgentSelection::Target => "the AGENT of each scene",
-        },
-        args.agents_arg(),
-        report["data"]["scenes"].as_str().unwrap_or("predictions"),
-        args.seed
-    );
-    write_atomic(&args.out.join("report.md"), markdown(results, &header, cfg).as_bytes())?;
+    // Everything else first, report.json last: a run that fails on the way leaves no
+    // report.json, the file that says a report is complete.
+    write_agent_rows(&args.out.join("agents.parquet"), rows, runs)?;
     if results.iter().any(|r| r.noise.is_some()) {
         let svg = figures::noise_figure(&noise_series(results));
         super::show::write_picture(&args.out.join("noise.png"), svg.clone(), Format::Png)?;
@@ -267,7 +255,25 @@ fn write_outputs(
         super::show::write_picture(&args.out.join(format!("confusion-{name}.png")), svg.clone(), Format::Png)?;
         write_atomic(&args.out.join(format!("confusion-{name}.svg")), svg.as_bytes())?;
     }
-    write_agent_rows(&args.out.join("agents.parquet"), rows, runs)?;
+    let report = serde_json::json!({
+        "htkit_version": env!("CARGO_PKG_VERSION"),
+        "config": config,
+        "data": data,
+        "models": models,
+        "results": results,
+    });
+    let header = format!(
+        "Agents scored: {} (`--agents {}`); data: {}; seed {}.",
+        match args.agents {
+            AgentSelection::All => "every agent with a full future",
+            AgentSelection::Target => "the AGENT of each scene",
+        },
+        args.agents_arg(),
+        report["data"]["scenes"].as_str().unwrap_or("predictions"),
+        args.seed
+    );
+    write_atomic(&args.out.join("report.md"), markdown(results, &header, cfg).as_bytes())?;
+    write_atomic(&args.out.join("report.json"), &pretty_json(&report)?)?;
     if !args.quiet {
         for r in results {
             let t = &r.trajectory;
@@ -319,6 +325,41 @@ fn write_agent_rows(path: &Path, rows: &[&AgentRow], runs: &[(String, String)]) 
     sink.finish()
 }
 
+/// Labels made from other scenes (another split, an older preprocess) would be joined on
+/// scene ids that do not match, and the decision tables would silently shrink: refused.
+fn check_labels_match_scenes(labels_dir: &Path, scenes_dir: &Path, scene_manifest: &serde_json::Value) -> Result<()> {
+    let path = labels_dir.join("manifest.json");
+    let text = std::fs::read(&path).map_err(|e| Error::io("read", &path, e))?;
+    let labels: serde_json::Value = serde_json::from_slice(&text).map_err(|e| Error::Data { path: Some(path.clone()), message: format!("not JSON: {e}") })?;
+    let want = sha256_hex(scene_manifest.to_string().as_bytes());
+    match labels["scene_manifest_sha256"].as_str() {
+        Some(have) if have == want => Ok(()),
+        have => Err(Error::usage(format!(
+            "--labels {}: made from other scenes than --scenes {} (its scene manifest hash is {}, the scenes' is {want}); label these scenes with `htkit label --scenes {}`",
+            labels_dir.display(),
+            scenes_dir.display(),
+            have.unwrap_or("missing"),
+            scenes_dir.display()
+        ))),
+    }
+}
+
+/// Creates `--out` and checks it takes files before any scoring; a report left there by an
+/// earlier run is removed first, so a run that fails leaves no complete-looking report.
+fn prepare_out(out: &Path) -> Result<()> {
+    create_dir(out)?;
+    let probe = out.join(".htkit-write-test");
+    std::fs::write(&probe, b"").map_err(|e| Error::io("write to", out, e))?;
+    let _ = std::fs::remove_file(&probe);
+    for name in ["report.json", "report.md"] {
+        let p = out.join(name);
+        if p.exists() {
+            std::fs::remove_file(&p).map_err(|e| Error::io("remove", &p, e))?;
+        }
+    }
+    Ok(())
+}
+
 /// `--predictions`: score trajectories a user already has.
 fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     use crate::shard::reader::{Nested, column, read_foreign_batches};
@@ -330,6 +371,7 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
     let mut futures: HashMap<(String, usize), (String, Vec<[f32; 2]>, bool)> = HashMap::new();
     let mut rows = Vec::new();
     let mut partial = 0u64;
+    prepare_out(&args.out)?;
     let batches = read_foreign_batches(path).context(&arg)?;
     let needs_scenes = batches.iter().any(|b| b.column_by_name("gt_future").is_none());
     if needs_scenes && args.scenes.is_none() {

@@ -205,10 +205,13 @@ impl ShardLabels {
     }
 }
 
-fn run_shard(scenes_dir: &Path, file: &str, out: &Path, cfg: &Config, progress: &Progress) -> ShardReport {
+/// Labels one scene shard. A shard that cannot be read is listed (`bad_shard`) and the others
+/// go on; a label shard that cannot be written is an error of the run, naming the output (an
+/// output's failure is never blamed on its input).
+fn run_shard(scenes_dir: &Path, file: &str, out: &Path, cfg: &Config, progress: &Progress) -> Result<ShardReport> {
     let path = scenes_dir.join(file);
     let reject = |e: Error| Rejection::new(path.display().to_string(), RejectKind::BadShard, e.to_string());
-    let result = (|| -> Result<ShardReport, Rejection> {
+    let read = (|| -> Result<ShardLabels, Rejection> {
         if !path.is_file() {
             return Err(reject(Error::data("scene shard missing (preprocess not finished for it?)")));
         }
@@ -222,9 +225,12 @@ fn run_shard(scenes_dir: &Path, file: &str, out: &Path, cfg: &Config, progress: 
             }
             progress.inc(scenes.len() as u64);
         }
-        labels.write(out, cfg).map_err(reject)
+        Ok(labels)
     })();
-    result.unwrap_or_else(|r| ShardReport { shard: label_name(file), rejections: vec![r], ..ShardReport::default() })
+    match read {
+        Ok(labels) => labels.write(out, cfg),
+        Err(r) => Ok(ShardReport { shard: label_name(file), rejections: vec![r], ..ShardReport::default() }),
+    }
 }
 
 /// `labels-NNNNN.report.json` of a scene shard.
@@ -300,7 +306,7 @@ pub(crate) fn run_labels(
     let progress = Progress::new("label", "scenes", total, args.quiet || pending.is_empty());
     // Shards in parallel, each streamed DECODE_BATCH_ROWS scenes at a time; the scenes of a
     // batch are labelled in parallel too.
-    let done: Vec<ShardReport> = pending.par_iter().map(|f| run_shard(&args.scenes, f, &out, cfg, &progress)).collect();
+    let done: Vec<ShardReport> = pending.par_iter().map(|f| run_shard(&args.scenes, f, &out, cfg, &progress)).collect::<Result<_>>()?;
     for (f, r) in pending.iter().zip(done) {
         reports.insert(f.to_string(), r);
     }

@@ -52,7 +52,7 @@ impl Partition {
 
 /// Sort key of an input name: numeric stems first, in numeric order, then the rest by name.
 fn input_order(name: &str) -> (u8, u128, String) {
-    let stem = name.strip_suffix(".csv").unwrap_or(name);
+    let stem = name.strip_suffix(".csv").or_else(|| name.strip_suffix(".CSV")).unwrap_or(name);
     match stem.parse::<u128>() {
         Ok(n) => (0, n, name.to_string()),
         Err(_) => (1, 0, name.to_string()),
@@ -66,7 +66,8 @@ pub fn list_inputs(dir: &Path, extension: &str) -> Result<Vec<PathBuf>> {
     for e in entries {
         let e = e.map_err(|e| Error::io("list", dir, e))?;
         let name = e.file_name().to_string_lossy().into_owned();
-        if name.ends_with(extension) && e.path().is_file() {
+        // `.CSV` as well as `.csv`: the case of an extension says nothing about the content.
+        if name.to_ascii_lowercase().ends_with(&extension.to_ascii_lowercase()) && e.path().is_file() {
             names.push(name);
         }
     }

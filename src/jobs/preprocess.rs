@@ -54,7 +54,10 @@ pub struct Summary {
     pub split: String,
     pub partition: String,
     pub inputs: usize,
+    /// Scenes in this partition's shards, those finished by an earlier run included.
     pub scenes_written: usize,
+    /// Of which written by this run (the rest were in shards already finished).
+    pub scenes_written_now: usize,
     pub rejected: usize,
     pub rejected_by_reason: BTreeMap<String, usize>,
     pub map_lanes_dropped: usize,
@@ -311,6 +314,7 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
         partition: format!("{}/{}", args.partition.index, args.partition.count),
         inputs: inputs_here,
         scenes_written: reports.values().map(|r| r.scenes).sum(),
+        scenes_written_now: reports.iter().filter(|(i, _)| !finished.contains_key(i)).map(|(_, r)| r.scenes).sum(),
         rejected: rejections.len(),
         rejected_by_reason: by_reason,
         map_lanes_dropped,
@@ -347,10 +351,11 @@ fn print_summary(s: &Summary, rejections: &[Rejection]) {
         eprintln!("... {} more in rejections.tsv", rejections.len() - SHOW);
     }
     eprintln!(
-        "preprocess {} [{}]: {} scenes written, {} rejected{}, {} shards done ({} already finished), {:.2} s: start-up (inputs, maps) {:.2} s, then {:.0} sequences/s; {} threads{}",
+        "preprocess {} [{}]: {} scenes ({} written now), {} rejected{}, {} shards done ({} already finished), {:.2} s: start-up (inputs, maps) {:.2} s, then {:.0} sequences/s; {} threads{}",
         s.split,
         s.partition,
         s.scenes_written,
+        s.scenes_written_now,
         s.rejected,
         if s.rejected_by_reason.is_empty() {
             String::new()
