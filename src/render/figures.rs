@@ -36,6 +36,9 @@ pub fn noise_figure(series: &[(String, Vec<NoisePoint>)]) -> String {
         let val = |p: &NoisePoint| if panel == 0 { p.increment } else { 100.0 * p.ratio };
         let ymax = series.iter().flat_map(|s| s.1.iter().map(|p| val(p).max(scale(p, p.highest)))).fold(0.0f64, f64::max);
         let ymin = series.iter().flat_map(|s| s.1.iter().map(|p| val(p).min(scale(p, p.lowest)))).fold(0.0f64, f64::min);
+        // A draw a little below zero (noise that happens to help) should not add a negative
+        // axis as tall as a tick step: its whisker is cut at 0 instead.
+        let ymin = if ymin > -0.05 * ymax { 0.0 } else { ymin };
         let chart = Chart::new(
             &mut svg,
             [60.0 + panel as f64 * (PW + 70.0), 60.0],
@@ -53,7 +56,7 @@ pub fn noise_figure(series: &[(String, Vec<NoisePoint>)]) -> String {
             let width = 2.0 + 1.5 * (series.len() - 1 - i) as f64 / series.len().max(1) as f64 * 2.0;
             let stroke = Stroke { color: c, width, dash: DASHES[i % DASHES.len()], opacity: 0.9 };
             for p in pts.iter().filter(|p| p.highest > p.lowest) {
-                let (lo, hi) = (chart.px([p.p, scale(p, p.lowest)]), chart.px([p.p, scale(p, p.highest)]));
+                let (lo, hi) = (chart.px([p.p, scale(p, p.lowest).max(ymin)]), chart.px([p.p, scale(p, p.highest)]));
                 svg.line(lo, hi, Stroke::solid(c, 1.2), "spread", "");
                 svg.line([lo[0] - 4.0, lo[1]], [lo[0] + 4.0, lo[1]], Stroke::solid(c, 1.2), "spread", "");
                 svg.line([hi[0] - 4.0, hi[1]], [hi[0] + 4.0, hi[1]], Stroke::solid(c, 1.2), "spread", "");
