@@ -31,6 +31,13 @@ from . import RELATIONS, T_FUT, T_HIST
 ENCODERS = ("sparse", "vanilla", "lstm")
 SELECTIONS = ("sparse", "none", "full")
 
+# Initial values of the decision heads' biases (README, choices): the base rates of the labels of
+# the shared scenes (numbered_1_to_200, htkit label): 1 positive lane vector in 154.5 over the
+# (judged agent, vector) pairs, and the maneuver classes S N D F I U over all labelled agents.
+LANE_POSITIVE_RATE = 1.0 / 154.5
+LANE_BIAS_INIT = math.log(LANE_POSITIVE_RATE / (1.0 - LANE_POSITIVE_RATE))   # logit, -5.03
+MANEUVER_PRIOR = (1125, 13, 164, 205, 536, 1186)   # agents per class, S N D F I U
+
 
 @dataclass
 class HTConfig:
@@ -298,8 +305,10 @@ class FeatureSelectionAttention(nn.Module):
 
 
 class LaneAttention(nn.Module):
-    """Eq. 26: A_S = Sigmoid(Q K^T / sqrt(d)) V, agents as queries, lane vectors as keys and
-    values; the sigmoid weights are the lane decision. The weighted sum is divided by
+    """Eq. 26: A_S = Sigmoid(Q K^T / sqrt(d) + b) V, agents as queries, lane vectors as keys and
+    values; the sigmoid weights are the lane decision. b is a learnable scalar (not in the paper)
+    initialised to the logit of the positive base rate, so the weights start at the ~1:155 prior
+    instead of 0.5 (without it the prior has to come from Q K^T alone). The weighted sum is divided by
     1 + the sum of the weights (else it grows with V). decision=False: softmax attention and
     no lane output (Table 6, No X_lane^att)."""
 
@@ -311,15 +320,23 @@ class LaneAttention(nn.Module):
         self.norm = nn.LayerNorm(d)
         self.ff = FeedForward(d)
         self.scale = 1.0 / math.sqrt(d)
+        if decision:
+            self.bias = nn.Parameter(torch.tensor(LANE_BIAS_INIT))
 
     def forward(self, agents_p, lanes_p, lane_mask):  # [B, A, d], [B, V, d], [B, V] or None
         logits = self.q(agents_p) @ self.k(lanes_p).transpose(1, 2) * self.scale   # [B, A, V]
+        if self.decision:
+            logits = logits + self.bias
         v = self.v(lanes_p)
         if self.decision:
             w = torch.sigmoid(logits)
             if lane_mask is not None:
                 w = w * lane_mask.unsqueeze(1)
-            ctx = (w @ v) / (1.0 + w.sum(-1, keepdim=True))
+            # The trajectories read the decision through the weights, but do not train it
+            # (detached, as the scorer's endpoints): J_S is ~1,000x J_C^lane and otherwise sets
+            # Q and K for the context of the trajectories instead of the lane decision (README).
+            wd = w.detach()
+            ctx = (wd @ v) / (1.0 + wd.sum(-1, keepdim=True))
         else:
             if lane_mask is not None:
                 logits = logits.masked_fill(~lane_mask.unsqueeze(1), -1e9)
@@ -386,6 +403,9 @@ class HT(nn.Module):
         self.traj = nn.ModuleList([nn.Sequential(LinearRes(d), nn.Linear(d, cfg.t_fut * 2)) for _ in range(cfg.k)])
         self.scorer = ModeScorer(d)
         self.maneuver = nn.Linear(d * max(1, 2 * n_fs), 6)
+        with torch.no_grad():   # start at the class prior (log frequencies), not uniform
+            prior = torch.tensor(MANEUVER_PRIOR, dtype=torch.float32)
+            self.maneuver.bias.copy_(torch.log(prior / prior.sum()))
 
     def threshold(self, value):
         return None if self.cfg.feature_selection == "full" else value

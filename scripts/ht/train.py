@@ -2,13 +2,14 @@
 
     python -m scripts.ht.train --scenes <dir> [--labels <dir>] --out runs/x [--epochs N]
         [--device cuda] [--config tiny|paper] [--ablation ht|vanilla_attention|...]
-        [--val-scenes <dir>] [--resume] [--max-minutes M]
+        [--val-scenes <dir>] [--resume] [--max-minutes M] [--threads N] [--lane-lr LR]
 
 Adam, lr 1e-3, batch 32 (paper §4.1). Writes <out>/last.pt after every epoch (and when the
 time budget ends an epoch early), <out>/best.pt at the best validation K=6 minFDE of the AGENT
 (--val-scenes) or else the best mean training loss, <out>/log.jsonl. --resume continues from
 <out>/last.pt (model, optimizer, epoch, RNG states). Labels default to <scenes>/labels when it
-exists (as htkit eval); --no-labels trains the trajectory terms only.
+exists (as htkit eval); --no-labels trains the trajectory terms only. --lane-lr gives the lane
+decision's Q, K and bias (eq. 26) their own Adam rate (the CPU fixture's choice, README).
 """
 
 from __future__ import annotations
@@ -72,6 +73,16 @@ def evaluate(model, dl, device) -> dict:
             "agents": int(sum(len(x) for x in ade6))}
 
 
+def make_optimizer(model: HT, lr: float, lane_lr: float | None = None) -> torch.optim.Adam:
+    """Adam; with lane_lr, the lane decision's Q, K and bias (eq. 26) in a group of their own."""
+    if not lane_lr:
+        return torch.optim.Adam(model.parameters(), lr=lr)
+    lane = [p for n, p in model.named_parameters() if n.startswith(("lane_att.q.", "lane_att.k.", "lane_att.bias"))]
+    ids = {id(p) for p in lane}
+    rest = [p for p in model.parameters() if id(p) not in ids]
+    return torch.optim.Adam([{"params": rest, "lr": lr}, {"params": lane, "lr": lane_lr}])
+
+
 def save(path: Path, **state):
     tmp = path.with_suffix(".tmp")
     torch.save(state, tmp)
@@ -98,12 +109,14 @@ def parse_args(argv=None):
     p.add_argument("--epochs", type=int, default=10)
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--lane-lr", type=float, help="learning rate of the lane decision's Q, K, bias (default: --lr)")
     p.add_argument("--device", default="cpu")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--limit", type=int, help="use the first N scenes only")
     p.add_argument("--max-minutes", type=float, help="stop (and checkpoint) after this much training time")
     p.add_argument("--resume", action="store_true", help="continue from <out>/last.pt")
+    p.add_argument("--threads", type=int, help="torch.set_num_threads (default: torch's)")
     p.add_argument("--log-every", type=int, default=1, help="steps between progress lines")
     return p.parse_args(argv)
 
@@ -113,6 +126,8 @@ def main(argv=None):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     device = torch.device(args.device)
+    if args.threads:
+        torch.set_num_threads(args.threads)
     if device.type == "cuda" and not torch.cuda.is_available():
         sys.exit("--device cuda: no CUDA device visible to torch")
     labels = None
@@ -130,7 +145,7 @@ def main(argv=None):
         cfg = HTConfig(**state["config"])
         model = HT(cfg).to(device)
         model.load_state_dict(state["model"])
-        opt = torch.optim.Adam(model.parameters(), lr=args.lr)
+        opt = make_optimizer(model, args.lr, args.lane_lr)
         opt.load_state_dict(state["optimizer"])
         start_epoch, step, best = state["epoch"], state["step"], state["best"]
         torch.set_rng_state(state["rng"]["torch"])
@@ -140,7 +155,7 @@ def main(argv=None):
     else:
         cfg = make_config(args.config, args.ablation)
         model = HT(cfg).to(device)
-        opt = torch.optim.Adam(model.parameters(), lr=args.lr)
+        opt = make_optimizer(model, args.lr, args.lane_lr)
     n_params = sum(p.numel() for p in model.parameters())
     print(f"HT {args.config}/{args.ablation}: {n_params:,} parameters; {len(ds)} scenes from {args.scenes}"
           f" ({'labels ' + labels if labels else 'no labels'}); device {device}", flush=True)

@@ -11,7 +11,8 @@ import torch
 
 from scripts.ht import RELATIONS
 from scripts.ht.data import collate
-from scripts.ht.model import (ABLATIONS, HT, FeatureSelectionAttention, PositionalEmbedding,
+from scripts.ht.model import (ABLATIONS, HT, LANE_BIAS_INIT, LANE_POSITIVE_RATE, MANEUVER_PRIOR,
+                              FeatureSelectionAttention, PositionalEmbedding,
                               SparseSelfAttention, forward_batch, make_config)
 
 
@@ -120,3 +121,42 @@ def test_lane_probabilities_are_the_sigmoid_weights():
     batch = collate([toy_scene(3, 7, 0)])
     out = forward_batch(small(), batch)
     torch.testing.assert_close(out["lane_probabilities"], torch.sigmoid(out["lane_logits"]))
+
+
+def test_lane_attention_has_a_bias_at_the_base_rate_logit():
+    model = small()
+    bias = model.lane_att.bias
+    assert isinstance(bias, torch.nn.Parameter) and bias.requires_grad and bias.numel() == 1
+    rate = LANE_POSITIVE_RATE
+    assert abs(rate - 1 / 154.5) < 1e-9                                   # ~1:155 positives
+    assert float(bias.detach()) == pytest.approx(math.log(rate / (1 - rate)), abs=1e-6)
+    assert float(torch.sigmoid(bias.detach())) == pytest.approx(rate, rel=1e-5)
+    # the bias sits inside the sigmoid of eq. 26: the logits move by exactly b
+    batch = collate([toy_scene(3, 7, 0)])
+    with torch.no_grad():
+        before = forward_batch(model, batch)["lane_logits"]
+        model.lane_att.bias.fill_(0.0)
+        after = forward_batch(model, batch)["lane_logits"]
+    torch.testing.assert_close(before - after, torch.full_like(before, LANE_BIAS_INIT))
+    assert not hasattr(small("no_lane_decision").lane_att, "bias")       # softmax: no lane decision
+
+
+def test_maneuver_head_starts_at_the_class_prior():
+    prior = torch.tensor(MANEUVER_PRIOR, dtype=torch.float32)
+    torch.testing.assert_close(torch.softmax(small().maneuver.bias.detach(), 0), prior / prior.sum())
+
+
+def test_only_the_lane_loss_trains_the_lane_decision():
+    """The weighted sum of eq. 26 uses the weights detached: the trajectory terms give Q, K and
+    the bias no gradient, the lane BCE does."""
+    model = small().train()
+    batch = collate([toy_scene(3, 7, 0), toy_scene(2, 5, 1, sid="toy/2")])
+    out = forward_batch(model, batch)
+    dec = [model.lane_att.q.weight, model.lane_att.k.weight, model.lane_att.bias]
+    grads = torch.autograd.grad(out["trajectories"].square().sum() + out["maneuver_logits"].sum(), dec,
+                                allow_unused=True)
+    assert all(g is None or float(g.abs().max()) == 0.0 for g in grads)
+    grads = torch.autograd.grad(out["lane_logits"].sum(), dec)
+    assert all(float(g.abs().max()) > 0.0 for g in grads)
+    g_v, = torch.autograd.grad(out["trajectories"].square().sum(), [model.lane_att.v.weight])
+    assert float(g_v.abs().max()) > 0.0                                # V: still the trajectories' context

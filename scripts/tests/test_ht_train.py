@@ -8,7 +8,7 @@ import torch
 from scripts.ht.data import ShardDataset, collate
 from scripts.ht.losses import ht_loss
 from scripts.ht.model import HT, forward_batch, make_config
-from scripts.ht.train import main as train_main
+from scripts.ht.train import main as train_main, make_optimizer
 
 
 def test_loss_decreases_over_a_few_steps_on_shared_scenes(ht_shards):
@@ -31,7 +31,7 @@ def test_loss_decreases_over_a_few_steps_on_shared_scenes(ht_shards):
 
 def test_train_cli_checkpoints_and_resumes(tmp_path, capsys, ht_shards):
     d = ht_shards("forecasting_sample")
-    args = ["--scenes", str(d), "--out", str(tmp_path), "--workers", "0", "--batch-size", "5"]
+    args = ["--scenes", str(d), "--out", str(tmp_path), "--workers", "0", "--batch-size", "5", "--lane-lr", "1e-2"]
     train_main(args + ["--epochs", "1"])
     first = torch.load(tmp_path / "last.pt", weights_only=False)
     assert first["epoch"] == 1 and first["step"] == 1
@@ -41,3 +41,14 @@ def test_train_cli_checkpoints_and_resumes(tmp_path, capsys, ht_shards):
     last = torch.load(tmp_path / "last.pt", weights_only=False)
     assert last["epoch"] == 2 and last["step"] == 2
     assert (tmp_path / "best.pt").exists() and len((tmp_path / "log.jsonl").read_text().splitlines()) == 2
+    assert [g["lr"] for g in last["optimizer"]["param_groups"]] == [1e-3, 1e-2]
+
+
+def test_lane_lr_puts_the_lane_decision_in_its_own_group():
+    model = HT(make_config("tiny", d_model=16, heads=2))
+    assert len(make_optimizer(model, 1e-3).param_groups) == 1
+    rest, lane = make_optimizer(model, 1e-3, 1e-2).param_groups
+    assert lane["lr"] == 1e-2 and rest["lr"] == 1e-3
+    att = model.lane_att
+    assert {id(p) for p in lane["params"]} == {id(p) for p in [*att.q.parameters(), *att.k.parameters(), att.bias]}
+    assert len(rest["params"]) + len(lane["params"]) == len(list(model.parameters()))
