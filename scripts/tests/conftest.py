@@ -1,6 +1,6 @@
 """Fixtures of the Python tests. `ht_shards(split, row_group_size=None)`: scene shards + labels/
 of a split of ../shared/data/argoverse1, made once per session with $HTKIT_BIN (default
-target/debug/htkit) under pytest's temporary directory."""
+target/release/htkit) under pytest's temporary directory."""
 
 import os
 import subprocess
@@ -14,7 +14,7 @@ DATA = REPO.parent / "shared" / "data" / "argoverse1"
 
 @pytest.fixture(scope="session")
 def ht_shards(tmp_path_factory):
-    bin_ = os.environ.get("HTKIT_BIN", str(REPO / "target" / "debug" / "htkit"))
+    bin_ = os.environ.get("HTKIT_BIN", str(REPO / "target" / "release" / "htkit"))
     made = {}
 
     def get(split: str = "forecasting_sample", row_group_size: int | None = None) -> Path:

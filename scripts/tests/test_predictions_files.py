@@ -14,19 +14,12 @@ import pyarrow.parquet as pq
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-DATA = REPO.parent / "shared" / "data" / "argoverse1"
 BIN = os.environ.get("HTKIT_BIN", str(REPO / "target" / "release" / "htkit"))
 
 
 @pytest.fixture(scope="module")
-def scenes(tmp_path_factory):
-    out = tmp_path_factory.mktemp("scenes")
-    subprocess.run(
-        [BIN, "preprocess", "--csv-dir", str(DATA / "csv" / "forecasting_sample"),
-         "--map-dir", str(DATA / "maps" / "derived_vector_maps"), "--out", str(out), "--quiet"],
-        check=True,
-    )
-    return out
+def scenes(ht_shards):
+    return ht_shards("forecasting_sample")
 
 
 @pytest.fixture(scope="module")

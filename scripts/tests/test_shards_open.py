@@ -1,8 +1,6 @@
 """Scene shards open in pyarrow, polars and DuckDB with no custom code."""
 
 import json
-import os
-import subprocess
 from pathlib import Path
 
 import duckdb
@@ -12,20 +10,11 @@ import pyarrow.parquet as pq
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-DATA = REPO.parent / "shared" / "data" / "argoverse1"
-BIN = os.environ.get("HTKIT_BIN", str(REPO / "target" / "debug" / "htkit"))
 
 
 @pytest.fixture(scope="module")
-def shards(tmp_path_factory):
-    out = tmp_path_factory.mktemp("scenes")
-    subprocess.run(
-        [BIN, "preprocess", "--csv-dir", str(DATA / "csv" / "forecasting_sample"),
-         "--map-dir", str(DATA / "maps" / "derived_vector_maps"), "--out", str(out), "--quiet"],
-        check=True,
-    )
-    subprocess.run([BIN, "label", "--scenes", str(out), "--quiet"], check=True)
-    return out
+def shards(ht_shards):
+    return ht_shards("forecasting_sample")
 
 
 def test_pyarrow_reads_the_declared_schema(shards):
