@@ -10,9 +10,9 @@ step() { printf '\n== %s\n' "$*"; }
 start=$SECONDS
 step "Python environment (.venv)"
 scripts/setup_python.sh
-step "cargo test --release (reuses the release build of run_sample.sh; ~10 min from a cold clone)"
+step "cargo test --release (reuses the release build of run_sample.sh; ~9 min from a cold clone without it)"
 cargo test --release --locked
-step "PyTorch for the HT model's tests (scripts/setup_ht.sh: ~4 min and 2.5 GB of wheels the first time)"
+step "PyTorch for the HT model's tests (scripts/setup_ht.sh: 2-4 min and 2.5 GB of wheels the first time)"
 scripts/setup_ht.sh
 step "Python tests"
 HT_REQUIRE_TORCH=1 HTKIT_BIN="$PWD/target/release/htkit" .venv/bin/python -m pytest -q scripts/tests
