@@ -188,4 +188,6 @@ fn a_write_error_names_the_output_not_the_input() {
     assert_eq!(o.status.code(), Some(2), "{e}");
     assert!(e.contains("labels-00000.parquet"), "names the output: {e}");
     assert!(!e.contains("bad_shard"), "the input is not blamed: {e}");
+    assert!(!out.join("labels-00000.parquet.partial").exists(), "the failed write leaves no partial file");
+    assert!(!out.join("labels-00000.parquet").exists());
 }

@@ -345,13 +345,14 @@ fn check_labels_match_scenes(labels_dir: &Path, scenes_dir: &Path, scene_manifes
 }
 
 /// Creates `--out` and checks it takes files before any scoring; a report left there by an
-/// earlier run is removed first, so a run that fails leaves no complete-looking report.
+/// earlier run (and a partial file of a killed one) is removed first, so a run that fails
+/// leaves no complete-looking report.
 fn prepare_out(out: &Path) -> Result<()> {
     create_dir(out)?;
     let probe = out.join(".htkit-write-test");
     std::fs::write(&probe, b"").map_err(|e| Error::io("write to", out, e))?;
     let _ = std::fs::remove_file(&probe);
-    for name in ["report.json", "report.md"] {
+    for name in ["report.json", "report.md", "agents.parquet", "agents.parquet.partial"] {
         let p = out.join(name);
         if p.exists() {
             std::fs::remove_file(&p).map_err(|e| Error::io("remove", &p, e))?;

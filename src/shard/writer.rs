@@ -174,12 +174,27 @@ pub struct ParquetSink {
     row_groups: usize,
     tmp: PathBuf,
     dest: PathBuf,
+    /// Removes `tmp` if the sink is dropped before [`ParquetSink::finish`] renamed it: a
+    /// write that fails half-way leaves no `.partial` file behind.
+    cleanup: RemoveOnDrop,
+}
+
+/// Removes the file it holds when dropped, unless disarmed (its path taken).
+struct RemoveOnDrop(Option<PathBuf>);
+
+impl Drop for RemoveOnDrop {
+    fn drop(&mut self) {
+        if let Some(p) = self.0.take() {
+            let _ = std::fs::remove_file(p);
+        }
+    }
 }
 
 impl ParquetSink {
     pub fn create(dest: &Path, schema: SchemaRef, props: WriterProperties) -> Result<Self> {
         let tmp = partial_path(dest);
         let file = File::create(&tmp).map_err(|e| Error::io("create", &tmp, e))?;
+        let cleanup = RemoveOnDrop(Some(tmp.clone()));
         let row_group_size = props.max_row_group_row_count().unwrap_or(usize::MAX).max(1);
         let (writer, factory) = ArrowWriter::try_new(file, schema.clone(), Some(props))
             .and_then(|w| w.into_serialized_writer())
@@ -188,7 +203,7 @@ impl ParquetSink {
         if max_def.len() != schema.fields().len() {
             return Err(Error::output("start", &tmp, "one Parquet leaf per top-level column expected"));
         }
-        Ok(ParquetSink { writer, factory, schema, max_def, row_group_size, row_groups: 0, tmp, dest: dest.to_path_buf() })
+        Ok(ParquetSink { writer, factory, schema, max_def, row_group_size, row_groups: 0, tmp, dest: dest.to_path_buf(), cleanup })
     }
 
     pub fn write(&mut self, batch: &RecordBatch) -> Result<()> {
@@ -233,10 +248,12 @@ impl ParquetSink {
     }
 
     pub fn finish(self) -> Result<()> {
-        let file = self.writer.into_inner().map_err(|e| Error::output("finish", &self.tmp, e))?;
-        file.sync_all().map_err(|e| Error::io("sync", &self.tmp, e))?;
-        std::fs::rename(&self.tmp, &self.dest)
-            .map_err(|e| Error::rename(&self.tmp, &self.dest, e))
+        let ParquetSink { writer, tmp, dest, mut cleanup, .. } = self;
+        let file = writer.into_inner().map_err(|e| Error::output("finish", &tmp, e))?;
+        file.sync_all().map_err(|e| Error::io("sync", &tmp, e))?;
+        std::fs::rename(&tmp, &dest).map_err(|e| Error::rename(&tmp, &dest, e))?;
+        cleanup.0 = None;
+        Ok(())
     }
 }
 
@@ -294,5 +311,26 @@ mod tests {
         let (def, rep) = list_levels(&[4, 5, 5], 2);
         assert_eq!((def, rep), (vec![2, 1], vec![0, 0]));
         assert_eq!(list_levels(&[], 1), (vec![], vec![]));
+    }
+
+    #[test]
+    fn a_sink_dropped_before_finish_leaves_no_partial_file() {
+        use arrow_array::Int32Array;
+        use arrow_schema::{DataType, Field, Schema};
+        let dir = std::env::temp_dir().join(format!("htkit-sink-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let schema = Arc::new(Schema::new(vec![Field::new("x", DataType::Int32, false)]));
+        let batch = RecordBatch::try_new(schema.clone(), vec![Arc::new(Int32Array::from(vec![1, 2, 3]))]).unwrap();
+        let dest = dir.join("a.parquet");
+        let mut sink = ParquetSink::create(&dest, schema.clone(), WriterProperties::builder().build()).unwrap();
+        sink.write(&batch).unwrap();
+        assert!(partial_path(&dest).exists());
+        drop(sink);
+        assert!(!partial_path(&dest).exists() && !dest.exists(), "a failed write leaves nothing");
+        let mut sink = ParquetSink::create(&dest, schema, WriterProperties::builder().build()).unwrap();
+        sink.write(&batch).unwrap();
+        sink.finish().unwrap();
+        assert!(dest.exists() && !partial_path(&dest).exists());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
