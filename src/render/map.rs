@@ -211,7 +211,7 @@ pub fn draw_agents(svg: &mut Svg, view: &View, scene: &Scene, highlight: Option<
         if key {
             svg.circle(p, 9.0, "none", Some(Stroke::solid(class_color(a.class), 2.0)), "highlight", "");
         }
-        svg.circle(p, if key { 5.0 } else { 3.5 }, class_color(a.class), Some(Stroke::solid("white", 1.0)), "agent", &format!(" data-agent=\"{i}\""));
+        agent_marker(svg, view, scene, i, if key { 5.0 } else { 3.5 });
         let name = match a.class {
             ObjectClass::Agent => format!("AGENT #{i}"),
             ObjectClass::Av => format!("AV #{i}"),
@@ -220,6 +220,14 @@ pub fn draw_agents(svg: &mut Svg, view: &View, scene: &Scene, highlight: Option<
         svg.text([p[0] + 6.0, p[1] - 6.0], if key { 12.0 } else { 9.0 }, Anchor::Start, class_color(a.class), &name, "agent-name");
     }
     svg.end_group();
+}
+
+/// Agent `i`'s marker at t = 0: a dot of its class colour, `<circle class="agent"
+/// data-agent="i">` (what the tests and scripts count).
+pub fn agent_marker(svg: &mut Svg, view: &View, scene: &Scene, i: usize, radius: f64) {
+    let a = &scene.agents[i];
+    let p = view.px([a.position[0] as f64, a.position[1] as f64]);
+    svg.circle(p, radius, class_color(a.class), Some(Stroke::solid("white", 1.0)), "agent", &format!(" data-agent=\"{i}\""));
 }
 
 /// A scale bar of a round length near a fifth of the panel, bottom left.

@@ -213,8 +213,7 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
     }
     let kept: [Option<[f64; 2]>; FRAMES] = std::array::from_fn(|f| cleaned.valid[f].then_some(cleaned.pos[f]));
     map::draw_track(&mut svg, &view, &kept, 3.0, 0..FRAMES);
-    let p0 = view.px([scene.agents[i].position[0] as f64, scene.agents[i].position[1] as f64]);
-    svg.circle(p0, 5.5, map::class_color(scene.agents[i].class), Some(Stroke::solid("white", 1.0)), "agent", &format!(" data-agent=\"{i}\""));
+    map::agent_marker(&mut svg, &view, scene, i, 5.5);
     svg.end_group();
     map::draw_scale_bar(&mut svg, &view);
     let y = HEADER + MAP;
@@ -332,8 +331,7 @@ pub fn model_picture(scene: &Scene, i: usize, model: &str, pred: &Prediction, la
             svg.text([end[0] + 6.0, end[1] + 4.0], 11.0, Anchor::Start, c, &format!("{:.2}", probs[k]), "mode-p");
         }
     }
-    let p0 = view.px([scene.agents[i].position[0] as f64, scene.agents[i].position[1] as f64]);
-    svg.circle(p0, 5.5, map::class_color(scene.agents[i].class), Some(Stroke::solid("white", 1.0)), "agent", &format!(" data-agent=\"{i}\""));
+    map::agent_marker(&mut svg, &view, scene, i, 5.5);
     svg.end_group();
     map::draw_scale_bar(&mut svg, &view);
     let y = HEADER + MAP;
