@@ -109,7 +109,7 @@ impl Sequence {
     }
 }
 
-/// At most this many characters of an input line go into a message (a 20 MB line once went
+/// At most this many characters of an input line or field go into a message (a 20 MB line once went
 /// whole into rejections.tsv and report.json).
 pub const EXCERPT_CHARS: usize = 120;
 
@@ -206,7 +206,7 @@ pub fn parse_sequence(name: &str, id: String, bytes: &[u8]) -> Result<Sequence, 
         return Err(Rejection::new(
             name,
             RejectKind::UnknownCity,
-            format!("CITY_NAME `{city}` is not a known city (expected PIT or MIA)"),
+            format!("CITY_NAME `{}` is not a known city (expected PIT or MIA)", excerpt(city)),
         )
         .at_line(city_line));
     }
@@ -290,13 +290,13 @@ fn parse_rows<'t>(name: &str, text: &'t str, header: &Header) -> Result<(Vec<Row
         let num = |k: usize| -> Result<f64, Rejection> {
             let s = fields[col[k]].trim_ascii();
             let v: f64 = s.parse().map_err(|_| {
-                malformed(line_no, format!("{} `{s}` is not a number", HEADER[k]))
+                malformed(line_no, format!("{} `{}` is not a number", HEADER[k], excerpt(s)))
             })?;
             if !v.is_finite() {
                 return Err(Rejection::new(
                     name,
                     RejectKind::NonFinite,
-                    format!("{} is `{s}`, expected a finite number", HEADER[k]),
+                    format!("{} is `{}`, expected a finite number", HEADER[k], excerpt(s)),
                 )
                 .at_line(line_no));
             }
@@ -306,7 +306,7 @@ fn parse_rows<'t>(name: &str, text: &'t str, header: &Header) -> Result<(Vec<Row
                 return Err(Rejection::new(
                     name,
                     RejectKind::NonFinite,
-                    format!("{} is `{s}`, outside ±{MAX_COORDINATE_M:e} m (it would not be finite, or not a position, in float32)", HEADER[k]),
+                    format!("{} is `{}`, outside ±{MAX_COORDINATE_M:e} m (it would not be finite, or not a position, in float32)", HEADER[k], excerpt(s)),
                 )
                 .at_line(line_no));
             }
@@ -326,7 +326,7 @@ fn parse_rows<'t>(name: &str, text: &'t str, header: &Header) -> Result<(Vec<Row
         let y = num(4)?;
         let class_s = fields[col[2]].trim_ascii();
         let class = ObjectClass::parse(class_s).ok_or_else(|| {
-            malformed(line_no, format!("OBJECT_TYPE `{class_s}` is not AGENT, AV or OTHERS"))
+            malformed(line_no, format!("OBJECT_TYPE `{}` is not AGENT, AV or OTHERS", excerpt(class_s)))
         })?;
         let track = fields[col[1]].trim_ascii();
         if track.is_empty() {
@@ -338,7 +338,7 @@ fn parse_rows<'t>(name: &str, text: &'t str, header: &Header) -> Result<(Vec<Row
             Some((first, first_line)) if first != c => {
                 return Err(malformed(
                     line_no,
-                    format!("CITY_NAME `{c}` differs from `{first}` on line {first_line}"),
+                    format!("CITY_NAME `{}` differs from `{}` on line {first_line}", excerpt(c), excerpt(first)),
                 ));
             }
             _ => {}
@@ -525,6 +525,9 @@ mod tests {
         let r = parse(&long).expect_err("a malformed line");
         assert!(r.to_string().len() < 400, "{} characters", r.to_string().len());
         assert!(r.to_string().contains("(999886 more characters)"), "{r}");
+        let huge = format!("{}100.0,o,OTHERS,1{},1,PIT\n", csv(20, ""), "0".repeat(1_000_000));
+        let r = parse(&huge).expect_err("an infinite X");
+        assert!(r.to_string().len() < 400 && r.to_string().contains("more characters"), "{} characters", r.to_string().len());
         assert_eq!(excerpt("a\tb"), "a\\tb");
     }
 
