@@ -125,7 +125,7 @@ pub fn markdown(results: &[RunResult], header: &str, cfg: &EvalConfig) -> String
             s.push_str(&format!(
                 "| {} | {} | {} | {:.2}% | {} | {} | {} | {} |",
                 l.model,
-                l.level,
+                l.noise.label(),
                 l.draws.len(),
                 100.0 * avg(&|r| r.corrupted_share),
                 mv(&|t| &t.ade_k1),
@@ -150,7 +150,6 @@ pub fn markdown(results: &[RunResult], header: &str, cfg: &EvalConfig) -> String
 pub struct NoiseLevel<'a> {
     pub model: &'a str,
     pub noise: Noise,
-    pub level: String,
     pub draws: Vec<&'a RunResult>,
 }
 
@@ -161,7 +160,7 @@ pub fn noise_levels(results: &[RunResult]) -> Vec<NoiseLevel<'_>> {
         let Some(n) = r.noise else { continue };
         match out.iter_mut().find(|l| l.model == r.model && l.noise == n) {
             Some(l) => l.draws.push(r),
-            None => out.push(NoiseLevel { model: &r.model, noise: n, level: n.label(), draws: vec![r] }),
+            None => out.push(NoiseLevel { model: &r.model, noise: n, draws: vec![r] }),
         }
     }
     out

@@ -24,11 +24,12 @@ use crate::predict::{LaneInput, ModelSpec, Predictor, Range, first_unscorable};
 use crate::scene::Scene;
 use crate::shard::labels::read_labels;
 use crate::shard::reader::{
-    DECODE_BATCH_ROWS, EVAL_INPUT_COLUMNS, batch_to_lane_inputs, batch_to_scenes, label_name, scene_shards, stream_batches,
+    DECODE_BATCH_ROWS, EVAL_INPUT_COLUMNS, batch_to_lane_inputs, batch_to_scenes, label_name, scene_manifest_sha256, scene_shards,
+    stream_batches,
 };
 use crate::shard::schema::{EVAL_AGENT_SCHEMA_VERSION, eval_agent_schema};
 use crate::shard::writer::{ParquetSink, writer_properties};
-use crate::util::fs::{create_dir, pretty_json, write_atomic};
+use crate::util::fs::{create_dir, pretty_json, read_json, write_atomic};
 use crate::util::hash::{sha256_file, sha256_hex};
 
 /// What an eval run is asked to do (the `htkit eval` arguments).
@@ -114,10 +115,10 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     if has_labels {
         check_labels_match_scenes(&labels_dir, &scenes_dir, &manifest)?;
     }
-    prepare_out(&args.out)?;
     if args.seeds == 0 {
         return Err(Error::usage("--seeds must be at least 1"));
     }
+    prepare_out(&args.out)?;
     // (model, level, seed): the clean run once, each noise level once per seed.
     let seeds = args.seeds;
     let runs: Vec<(usize, Option<Noise>, u64)> = (0..models.len())
@@ -221,8 +222,7 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
         "labels_manifest_sha256": if has_labels { manifest_hash(&labels_dir) } else { None },
     });
     let rows: Vec<&AgentRow> = accs.iter().flat_map(|a| a.rows.iter()).collect();
-    let run_names: Vec<(String, String)> = results.iter().map(|r| (r.model.clone(), r.level())).collect();
-    write_outputs(args, cfg, &results, &rows, &run_names, config, data, model_info)?;
+    write_outputs(args, cfg, &results, &rows, config, data, model_info)?;
     Ok(0)
 }
 
@@ -232,15 +232,13 @@ fn write_outputs(
     cfg: &EvalConfig,
     results: &[RunResult],
     rows: &[&AgentRow],
-    runs: &[(String, String)],
     config: serde_json::Value,
     data: serde_json::Value,
     models: Vec<serde_json::Value>,
 ) -> Result<()> {
-    create_dir(&args.out)?;
-    // Everything else first, report.json last: a run that fails on the way leaves no
-    // report.json, the file that says a report is complete.
-    write_agent_rows(&args.out.join("agents.parquet"), rows, runs)?;
+    // `--out` was made and probed by prepare_out. Everything else first, report.json last: a
+    // run that fails on the way leaves no report.json, the file that says a report is complete.
+    write_agent_rows(&args.out.join("agents.parquet"), rows, results)?;
     if results.iter().any(|r| r.noise.is_some()) {
         let svg = figures::noise_figure(&noise_series(results));
         super::show::write_picture(&args.out.join("noise.png"), svg.clone(), Format::Png)?;
@@ -298,7 +296,8 @@ fn write_outputs(
     Ok(())
 }
 
-fn write_agent_rows(path: &Path, rows: &[&AgentRow], runs: &[(String, String)]) -> Result<()> {
+/// One row per scored agent and run; `AgentRow::run` indexes `results`.
+fn write_agent_rows(path: &Path, rows: &[&AgentRow], results: &[RunResult]) -> Result<()> {
     use arrow_array::{ArrayRef, BooleanArray, Float64Array, Int32Array, RecordBatch, StringArray};
     let s = |f: &dyn Fn(&AgentRow) -> String| -> ArrayRef { Arc::new(StringArray::from_iter_values(rows.iter().map(|r| f(r)))) };
     let x = |f: &dyn Fn(&TrajectoryScore) -> f64| -> ArrayRef { Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| f(&r.score)))) };
@@ -306,8 +305,8 @@ fn write_agent_rows(path: &Path, rows: &[&AgentRow], runs: &[(String, String)]) 
         s(&|r| r.scene_id.clone()),
         Arc::new(Int32Array::from_iter_values(rows.iter().map(|r| r.agent_index as i32))),
         s(&|r| r.track_id.clone()),
-        s(&|r| runs[r.run].0.clone()),
-        s(&|r| runs[r.run].1.clone()),
+        s(&|r| results[r.run].model.clone()),
+        s(&|r| results[r.run].level()),
         x(&|t| t.ade_k1),
         x(&|t| t.fde_k1),
         x(&|t| t.min_ade_k6),
@@ -328,10 +327,8 @@ fn write_agent_rows(path: &Path, rows: &[&AgentRow], runs: &[(String, String)]) 
 /// Labels made from other scenes (another split, an older preprocess) would be joined on
 /// scene ids that do not match, and the decision tables would silently shrink: refused.
 fn check_labels_match_scenes(labels_dir: &Path, scenes_dir: &Path, scene_manifest: &serde_json::Value) -> Result<()> {
-    let path = labels_dir.join("manifest.json");
-    let text = std::fs::read(&path).map_err(|e| Error::io("read", &path, e))?;
-    let labels: serde_json::Value = serde_json::from_slice(&text).map_err(|e| Error::Data { path: Some(path.clone()), message: format!("not JSON: {e}") })?;
-    let want = sha256_hex(scene_manifest.to_string().as_bytes());
+    let labels = read_json(&labels_dir.join("manifest.json"))?;
+    let want = scene_manifest_sha256(scene_manifest);
     match labels["scene_manifest_sha256"].as_str() {
         Some(have) if have == want => Ok(()),
         have => Err(Error::usage(format!(
@@ -471,7 +468,7 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
         "scenes": args.scenes.as_ref().map(|d| d.display().to_string()),
         "scenes_manifest_sha256": args.scenes.as_ref().and_then(|d| manifest_hash(d)),
     });
-    write_outputs(args, cfg, &results, &refs, &[(name.clone(), "clean".to_string())], config, data, vec![serde_json::json!({"name": name, "predictions": true})])?;
+    write_outputs(args, cfg, &results, &refs, config, data, vec![serde_json::json!({"name": name, "predictions": true})])?;
     Ok(0)
 }
 

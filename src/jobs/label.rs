@@ -15,11 +15,10 @@ use crate::label::{Maneuver, label_scene};
 use crate::rejection::{RejectKind, Rejection};
 use crate::scene::Scene;
 use crate::shard::labels::{LabelRow, labels_to_batch};
-use crate::shard::reader::{DECODE_BATCH_ROWS, LABEL_INPUT_COLUMNS, batch_to_scenes, find_scene, label_name, scene_shards, stream_batches};
+use crate::shard::reader::{DECODE_BATCH_ROWS, LABEL_INPUT_COLUMNS, batch_to_scenes, find_scene, label_name, scene_manifest_sha256, scene_shards, stream_batches};
 use crate::shard::schema::{LABEL_SCHEMA_VERSION, label_schema};
 use crate::shard::writer::{ParquetSink, writer_properties};
 use crate::util::fs::{create_dir, pretty_json, write_atomic};
-use crate::util::hash::sha256_hex;
 
 /// What a label run is asked to do (the `htkit label` arguments).
 #[derive(Debug, Clone)]
@@ -259,7 +258,7 @@ pub(crate) fn open_output(args: &LabelJob, cfg: &Config) -> Result<()> {
     let (scene_manifest, files) = scene_shards(&args.scenes)?;
     let out = args.output_dir();
     create_dir(&out)?;
-    let scene_manifest_sha = sha256_hex(scene_manifest.to_string().as_bytes());
+    let scene_manifest_sha = scene_manifest_sha256(&scene_manifest);
     super::write_or_check_manifest(
         &out,
         &["htkit_version", "schema", "label_config", "scene_manifest_sha256"],

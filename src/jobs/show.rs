@@ -193,9 +193,7 @@ fn gallery(job: &ShowJob, report: &Path, cfg: &Config) -> Result<i32> {
     let agents_file = report.join("agents.parquet");
     let report_json = report.join("report.json");
     let rows = read_report_rows(&agents_file)?;
-    let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(&report_json).map_err(|e| Error::io("read", &report_json, e))?)
-        .map_err(|e| Error::data(format!("not JSON: {e}")))
-        .in_file(&report_json)?;
+    let meta = crate::util::fs::read_json(&report_json)?;
     let models: Vec<(String, String)> = meta["models"]
         .as_array()
         .map(|a| {

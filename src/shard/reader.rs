@@ -57,6 +57,12 @@ pub fn scene_shards(scenes: &Path) -> Result<(serde_json::Value, Vec<String>)> {
     Ok((m, files))
 }
 
+/// The identity of a preprocess output: SHA-256 of its manifest (as parsed, so whitespace does
+/// not count). Label records it in its own manifest; eval checks labels against it.
+pub fn scene_manifest_sha256(manifest: &serde_json::Value) -> String {
+    crate::util::hash::sha256_hex(manifest.to_string().as_bytes())
+}
+
 /// The label shard that belongs to a scene shard: `scenes-00003.parquet` → `labels-00003.parquet`.
 pub fn label_name(scene_shard: &str) -> String {
     scene_shard.replacen("scenes-", "labels-", 1)

@@ -23,6 +23,12 @@ pub fn pretty_json<T: serde::Serialize>(value: &T) -> Result<Vec<u8>> {
     serde_json::to_vec_pretty(value).map_err(|e| Error::data(format!("cannot serialise: {e}")))
 }
 
+/// A JSON file: an unreadable file names it, text that is not JSON names it and says so.
+pub fn read_json(path: &Path) -> Result<serde_json::Value> {
+    let text = std::fs::read(path).map_err(|e| Error::io("read", path, e))?;
+    serde_json::from_slice(&text).map_err(|e| Error::Data { path: Some(path.to_path_buf()), message: format!("not JSON: {e}") })
+}
+
 /// Creates a directory and its parents.
 pub fn create_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io("create", dir, e))
