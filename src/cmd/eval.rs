@@ -54,6 +54,7 @@ use std::path::PathBuf;
 use crate::error::Result;
 use crate::eval::noise::Noise;
 use crate::eval::scoring::AgentSelection;
+use crate::jobs::Partition;
 use crate::jobs::eval::{self, EvalJob};
 
 #[derive(ClapArgs, Debug, Clone)]
@@ -92,6 +93,9 @@ pub struct Args {
     /// Report directory
     #[arg(long, default_value = "report")]
     pub out: PathBuf,
+    /// Score the shards i, i+n, ... only and write part i of n into --out; `htkit merge <out>` makes the report of all parts
+    #[arg(long, value_parser = Partition::parse)]
+    pub partition: Option<Partition>,
     /// TOML file overriding the default thresholds ([eval] top_k, miss_threshold, lane_threshold)
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -117,6 +121,7 @@ pub fn run(args: &Args) -> Result<i32> {
         seeds: args.seeds,
         skip_parked: args.skip_parked,
         out: args.out.clone(),
+        partition: args.partition.unwrap_or(Partition::WHOLE),
         threads: args.threads,
         quiet: args.quiet,
     };

@@ -4,6 +4,7 @@
 pub mod check;
 pub mod eval;
 pub mod label;
+pub mod merge;
 pub mod preprocess;
 pub mod schema;
 pub mod show;

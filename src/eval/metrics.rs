@@ -210,7 +210,7 @@ pub struct LaneMetrics {
 }
 
 /// Accumulates lane-decision counts agent by agent.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 pub struct LaneCounter {
     tp: u64,
     fp: u64,

@@ -142,8 +142,10 @@ pub fn score_scene(
 
 /// Accumulated results of one run (model × noise level): of one scene, of a shard, of all.
 /// Merged in shard order, so the figures do not depend on the thread count.
-#[derive(Debug, Default)]
+#[derive(Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct RunAcc {
+    /// Not serialised: an eval part keeps the rows in Parquet (`jobs::eval_part`).
+    #[serde(skip)]
     pub rows: Vec<AgentRow>,
     /// (true, predicted) class codes.
     pub decisions: Vec<(usize, usize)>,
@@ -160,6 +162,11 @@ pub struct RunAcc {
 }
 
 impl RunAcc {
+    /// The counts without the rows.
+    pub fn counts_only(&self) -> RunAcc {
+        RunAcc { rows: Vec::new(), decisions: self.decisions.clone(), lanes: self.lanes, ..*self }
+    }
+
     pub fn merge(&mut self, o: RunAcc) {
         self.rows.extend(o.rows);
         self.decisions.extend(o.decisions);

@@ -22,10 +22,13 @@ use crate::label::AgentLabel;
 use crate::predict::contract::HORIZON;
 use crate::predict::{LaneInput, ModelSpec, Predictor, Range, first_unscorable};
 use crate::scene::Scene;
+use super::Partition;
+use super::eval_part::{self, EvalIdentity, RunKey, ShardAccs};
+use crate::shard::digest::digest_in_report;
 use crate::shard::labels::read_labels;
 use crate::shard::reader::{
-    DECODE_BATCH_ROWS, EVAL_INPUT_COLUMNS, batch_to_lane_inputs, batch_to_scenes, label_name, scene_manifest_sha256, scene_shards,
-    stream_batches,
+    DECODE_BATCH_ROWS, EVAL_INPUT_COLUMNS, batch_to_lane_inputs, batch_to_scenes, label_name, report_name, scene_shards,
+    scenes_identity_sha256, stream_shard,
 };
 use crate::shard::schema::{EVAL_AGENT_SCHEMA_VERSION, eval_agent_schema};
 use crate::shard::writer::{ParquetSink, writer_properties};
@@ -50,6 +53,8 @@ pub struct EvalJob {
     /// Leave parked agents out of the decision and lane metrics.
     pub skip_parked: bool,
     pub out: PathBuf,
+    /// `--partition i/n`: score the shards i, i+n, … and write a part for `htkit merge`.
+    pub partition: Partition,
     pub threads: usize,
     pub quiet: bool,
 }
@@ -74,6 +79,9 @@ pub fn run(args: &EvalJob, cfg: &EvalConfig) -> Result<i32> {
     let threads = pool.current_num_threads();
     pool.install(|| {
         if let Some(p) = &args.predictions {
+            if args.partition != Partition::WHOLE {
+                return Err(Error::usage("--partition splits the scoring of --scenes shards; a --predictions file is scored whole"));
+            }
             return run_predictions(args, p, threads, cfg);
         }
         run_models(args, threads, cfg)
@@ -119,6 +127,9 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
         return Err(Error::usage("--seeds must be at least 1"));
     }
     prepare_out(&args.out)?;
+    if args.partition != Partition::WHOLE {
+        eval_part::remove_part(&args.out, args.partition)?;
+    }
     // (model, level, seed): the clean run once, each noise level once per seed.
     let seeds = args.seeds;
     let runs: Vec<(usize, Option<Noise>, u64)> = (0..models.len())
@@ -139,19 +150,17 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     };
 
     // Shards in parallel (each streamed a batch at a time, its scenes in parallel too), merged
-    // in shard order: the figures do not depend on the thread count.
-    let per_shard: Vec<Result<Vec<RunAcc>>> = shards
+    // in shard order: the figures do not depend on the thread count, nor on the partitions.
+    let mine: Vec<(usize, &String)> = shards.iter().enumerate().filter(|(i, _)| args.partition.includes(*i)).collect();
+    let per_shard: Vec<Result<(usize, Vec<RunAcc>)>> = mine
         .par_iter()
-        .map(|file| -> Result<Vec<RunAcc>> {
+        .map(|&(index, file)| -> Result<(usize, Vec<RunAcc>)> {
             let path = scenes_dir.join(file);
-            if !path.is_file() {
-                return Err(Error::Data { path: Some(path), message: "scene shard missing".into() });
-            }
-            let labels = if has_labels { labels_by_scene(&labels_dir.join(label_name(file)))? } else { HashMap::new() };
+            let labels = if has_labels { labels_for_shard(&labels_dir, &scenes_dir, file)? } else { HashMap::new() };
             let mut accs: Vec<RunAcc> = (0..runs.len()).map(|_| RunAcc::default()).collect();
             // The lane columns straight into model inputs, the rest into scenes without lanes.
-            for b in stream_batches(&path, DECODE_BATCH_ROWS, Some(EVAL_INPUT_COLUMNS)).in_file(&path)? {
-                let b = b.in_file(&path)?;
+            for b in stream_shard(&scenes_dir, file, DECODE_BATCH_ROWS, Some(EVAL_INPUT_COLUMNS))? {
+                let b = b?;
                 let decoded = batch_to_lane_inputs(&b).and_then(|l| Ok(batch_to_scenes(&b)?.into_iter().zip(l).collect::<Vec<_>>()));
                 let scenes: Vec<(Scene, LaneInput)> = decoded.in_file(&path)?;
                 for (r, &(m, level, seed)) in runs.iter().enumerate() {
@@ -177,26 +186,11 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
                 }
                 progress.inc((scenes.len() * runs.len()) as u64);
             }
-            Ok(accs)
+            Ok((index, accs))
         })
         .collect();
-    let mut accs: Vec<RunAcc> = (0..runs.len()).map(|_| RunAcc::default()).collect();
-    for shard in per_shard {
-        for (acc, part) in accs.iter_mut().zip(shard?) {
-            acc.merge(part);
-        }
-    }
+    let per_shard: ShardAccs = per_shard.into_iter().collect::<Result<_>>()?;
     progress.finish();
-    let seconds = start.elapsed().as_secs_f64();
-    let results: Vec<RunResult> = runs
-        .iter()
-        .zip(&accs)
-        .map(|(&(m, level, seed), acc)| {
-            let mut r = acc.result(&models[m].name(), level, seconds, runs.len());
-            r.seed = (level.is_some() && seeds > 1).then_some(seed);
-            r
-        })
-        .collect();
     let model_info: Vec<serde_json::Value> = models
         .iter()
         .map(|m| match m {
@@ -209,7 +203,6 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
         "seed": args.seed,
         "seeds": seeds,
         "skip_parked": args.skip_parked,
-        "threads": threads,
         "levels": levels.iter().map(|l| l.map_or("clean".to_string(), |n| n.label())).collect::<Vec<_>>(),
         "miss_threshold_m": cfg.miss_threshold,
         "top_k": cfg.top_k,
@@ -221,14 +214,85 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
         "labels": has_labels.then(|| labels_dir.display().to_string()),
         "labels_manifest_sha256": if has_labels { manifest_hash(&labels_dir) } else { None },
     });
-    let rows: Vec<&AgentRow> = accs.iter().flat_map(|a| a.rows.iter()).collect();
-    write_outputs(args, cfg, &results, &rows, config, data, model_info)?;
+    let identity = EvalIdentity {
+        config,
+        data,
+        models: model_info,
+        runs: runs
+            .iter()
+            .map(|&(m, level, seed)| RunKey { model: models[m].name(), noise: level, seed: (level.is_some() && seeds > 1).then_some(seed) })
+            .collect(),
+        header: header(args, &scenes_dir.display().to_string()),
+        eval_config: cfg.clone(),
+        shards: shards.len(),
+    };
+    let seconds = start.elapsed().as_secs_f64();
+    if args.partition != Partition::WHOLE {
+        eval_part::write_part(&args.out, args.partition, &identity, &per_shard, threads, seconds)?;
+        if !args.quiet {
+            eprintln!(
+                "eval part {}/{}: {} of {} shards scored, {:.2} s -> {}; when every part is done: htkit merge {}",
+                args.partition.index,
+                args.partition.count,
+                per_shard.len(),
+                shards.len(),
+                seconds,
+                args.out.display(),
+                args.out.display()
+            );
+        }
+        return Ok(0);
+    }
+    finish(&args.out, args.quiet, &identity, per_shard, seconds, threads)?;
     Ok(0)
+}
+
+/// The report of scored shards: the accumulators merged in shard order, the figures, the
+/// files. A whole run ends here, and so does `htkit merge` of the parts of a partitioned run,
+/// from the same accumulators: the same figures to the last bit.
+pub(crate) fn finish(out: &Path, quiet: bool, id: &EvalIdentity, mut per_shard: ShardAccs, seconds: f64, threads: usize) -> Result<()> {
+    per_shard.sort_by_key(|(i, _)| *i);
+    let mut accs: Vec<RunAcc> = (0..id.runs.len()).map(|_| RunAcc::default()).collect();
+    for (_, shard) in per_shard {
+        for (acc, part) in accs.iter_mut().zip(shard) {
+            acc.merge(part);
+        }
+    }
+    let results: Vec<RunResult> = id
+        .runs
+        .iter()
+        .zip(&accs)
+        .map(|(k, acc)| {
+            let mut r = acc.result(&k.model, k.noise, seconds, id.runs.len());
+            r.seed = k.seed;
+            r
+        })
+        .collect();
+    let mut config = id.config.clone();
+    config["threads"] = threads.into();
+    let rows: Vec<&AgentRow> = accs.iter().flat_map(|a| a.rows.iter()).collect();
+    write_outputs(out, quiet, &id.header, &id.eval_config, &results, &rows, config, id.data.clone(), id.models.clone())
+}
+
+/// The line under report.md's title: which agents, which data, which seed.
+fn header(args: &EvalJob, data: &str) -> String {
+    format!(
+        "Agents scored: {} (`--agents {}`); data: {}; seed {}.",
+        match args.agents {
+            AgentSelection::All => "every agent with a full future",
+            AgentSelection::Target => "the AGENT of each scene",
+        },
+        args.agents_arg(),
+        data,
+        args.seed
+    )
 }
 
 #[allow(clippy::too_many_arguments)]
 fn write_outputs(
-    args: &EvalJob,
+    out: &Path,
+    quiet: bool,
+    header: &str,
     cfg: &EvalConfig,
     results: &[RunResult],
     rows: &[&AgentRow],
@@ -238,11 +302,11 @@ fn write_outputs(
 ) -> Result<()> {
     // `--out` was made and probed by prepare_out. Everything else first, report.json last: a
     // run that fails on the way leaves no report.json, the file that says a report is complete.
-    write_agent_rows(&args.out.join("agents.parquet"), rows, results)?;
+    write_agent_rows(&out.join("agents.parquet"), rows, results)?;
     if results.iter().any(|r| r.noise.is_some()) {
         let svg = figures::noise_figure(&noise_series(results));
-        super::show::write_picture(&args.out.join("noise.png"), svg.clone(), Format::Png)?;
-        write_atomic(&args.out.join("noise.svg"), svg.as_bytes())?;
+        super::show::write_picture(&out.join("noise.png"), svg.clone(), Format::Png)?;
+        write_atomic(&out.join("noise.svg"), svg.as_bytes())?;
     }
     // The maneuver confusion matrix of each model on clean inputs.
     let judged: Vec<&str> = Maneuver::JUDGED.iter().map(|m| m.letter()).collect();
@@ -250,8 +314,8 @@ fn write_outputs(
         let Some(d) = &r.decision else { continue };
         let name: String = r.model.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' || c == '-' { c } else { '_' }).collect();
         let svg = figures::confusion_figure(&format!("Maneuver decisions of {} (clean inputs)", r.model), &judged, &Maneuver::LETTERS, &d.confusion);
-        super::show::write_picture(&args.out.join(format!("confusion-{name}.png")), svg.clone(), Format::Png)?;
-        write_atomic(&args.out.join(format!("confusion-{name}.svg")), svg.as_bytes())?;
+        super::show::write_picture(&out.join(format!("confusion-{name}.png")), svg.clone(), Format::Png)?;
+        write_atomic(&out.join(format!("confusion-{name}.svg")), svg.as_bytes())?;
     }
     let report = serde_json::json!({
         "htkit_version": env!("CARGO_PKG_VERSION"),
@@ -260,19 +324,9 @@ fn write_outputs(
         "models": models,
         "results": results,
     });
-    let header = format!(
-        "Agents scored: {} (`--agents {}`); data: {}; seed {}.",
-        match args.agents {
-            AgentSelection::All => "every agent with a full future",
-            AgentSelection::Target => "the AGENT of each scene",
-        },
-        args.agents_arg(),
-        report["data"]["scenes"].as_str().unwrap_or("predictions"),
-        args.seed
-    );
-    write_atomic(&args.out.join("report.md"), markdown(results, &header, cfg).as_bytes())?;
-    write_atomic(&args.out.join("report.json"), &pretty_json(&report)?)?;
-    if !args.quiet {
+    write_atomic(&out.join("report.md"), markdown(results, header, cfg).as_bytes())?;
+    write_atomic(&out.join("report.json"), &pretty_json(&report)?)?;
+    if !quiet {
         for r in results {
             let t = &r.trajectory;
             eprintln!(
@@ -291,7 +345,7 @@ fn write_outputs(
                 r.lane.as_ref().map(|l| format!("; lane F1 {:.3}", l.f1)).unwrap_or_default(),
             );
         }
-        eprintln!("report in {}", args.out.display());
+        eprintln!("report in {}", out.display());
     }
     Ok(())
 }
@@ -321,18 +375,18 @@ fn write_agent_rows(path: &Path, rows: &[&AgentRow], results: &[RunResult]) -> R
     let props = writer_properties(&schema, EVAL_AGENT_SCHEMA_VERSION, 1, 1 << 20);
     let mut sink = ParquetSink::create(path, schema, props)?;
     sink.write(&batch)?;
-    sink.finish()
+    sink.finish().map(|_| ())
 }
 
 /// Labels made from other scenes (another split, an older preprocess) would be joined on
 /// scene ids that do not match, and the decision tables would silently shrink: refused.
 fn check_labels_match_scenes(labels_dir: &Path, scenes_dir: &Path, scene_manifest: &serde_json::Value) -> Result<()> {
     let labels = read_json(&labels_dir.join("manifest.json"))?;
-    let want = scene_manifest_sha256(scene_manifest);
-    match labels["scene_manifest_sha256"].as_str() {
+    let want = scenes_identity_sha256(scene_manifest);
+    match labels["scenes_identity_sha256"].as_str() {
         Some(have) if have == want => Ok(()),
         have => Err(Error::usage(format!(
-            "--labels {}: made from other scenes than --scenes {} (its scene manifest hash is {}, the scenes' is {want}); label these scenes with `htkit label --scenes {}`",
+            "--labels {}: made from other scenes than --scenes {} (its scenes' identity hash is {}, theirs is {want}); label these scenes with `htkit label --scenes {}`",
             labels_dir.display(),
             scenes_dir.display(),
             have.unwrap_or("missing"),
@@ -379,7 +433,7 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
     if let Some(dir) = &args.scenes {
         let (_, files) = scene_shards(dir)?;
         for f in files {
-            for s in crate::shard::reader::read_scenes(&dir.join(f))? {
+            for s in crate::shard::reader::read_scenes(dir, &f)? {
                 for (i, a) in s.agents.iter().enumerate() {
                     futures.insert((s.scene_id.clone(), i), (a.track_id.clone(), a.future.to_vec(), a.future_valid.iter().all(|&v| v)));
                 }
@@ -468,14 +522,34 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
         "scenes": args.scenes.as_ref().map(|d| d.display().to_string()),
         "scenes_manifest_sha256": args.scenes.as_ref().and_then(|d| manifest_hash(d)),
     });
-    write_outputs(args, cfg, &results, &refs, config, data, vec![serde_json::json!({"name": name, "predictions": true})])?;
+    let header = header(args, &args.scenes.as_ref().map_or("predictions".to_string(), |d| d.display().to_string()));
+    write_outputs(&args.out, args.quiet, &header, cfg, &results, &refs, config, data, vec![serde_json::json!({"name": name, "predictions": true})])?;
     Ok(0)
 }
 
-/// A label shard's labels, by scene id.
-fn labels_by_scene(path: &Path) -> Result<HashMap<String, Vec<AgentLabel>>> {
+/// The labels of a scene shard, by scene id, after checking that they were made from that
+/// shard as it is now (its digest): a scene shard made again is not joined with stale labels.
+fn labels_for_shard(labels_dir: &Path, scenes_dir: &Path, scene_file: &str) -> Result<HashMap<String, Vec<AgentLabel>>> {
+    let file = label_name(scene_file);
+    let report_path = labels_dir.join(report_name(&file));
+    let report = read_json(&report_path).map_err(|_| {
+        Error::usage(format!(
+            "--labels {}: no {file} (label shard of {scene_file}); run `htkit label --scenes {}` to label the shards added since",
+            labels_dir.display(),
+            scenes_dir.display()
+        ))
+    })?;
+    let scene = digest_in_report(&scenes_dir.join(report_name(scene_file)))?;
+    if report["scene_shard_sha256"].as_str() != Some(scene.sha256.as_str()) {
+        return Err(Error::usage(format!(
+            "--labels {}: {file} was made from another {scene_file} than the one in {} now; run `htkit label --scenes {}` again",
+            labels_dir.display(),
+            scenes_dir.display(),
+            scenes_dir.display()
+        )));
+    }
     let mut m: HashMap<String, Vec<AgentLabel>> = HashMap::new();
-    for r in read_labels(path).in_file(path)? {
+    for r in read_labels(labels_dir, &file)? {
         m.entry(r.scene_id).or_default().push(r.label);
     }
     Ok(m)

@@ -15,7 +15,8 @@ use crate::label::{Maneuver, label_scene};
 use crate::rejection::{RejectKind, Rejection};
 use crate::scene::Scene;
 use crate::shard::labels::{LabelRow, labels_to_batch};
-use crate::shard::reader::{DECODE_BATCH_ROWS, LABEL_INPUT_COLUMNS, batch_to_scenes, find_scene, label_name, scene_manifest_sha256, scene_shards, stream_batches};
+use crate::shard::digest::{ShardDigest, digest_in_report};
+use crate::shard::reader::{DECODE_BATCH_ROWS, LABEL_INPUT_COLUMNS, batch_to_scenes, find_scene, label_name, report_name as shard_report_name, scene_shards, scenes_identity_sha256, stream_shard};
 use crate::shard::schema::{LABEL_SCHEMA_VERSION, label_schema};
 use crate::shard::writer::{ParquetSink, writer_properties};
 use crate::util::fs::{create_dir, pretty_json, write_atomic};
@@ -151,6 +152,10 @@ pub struct ShardReport {
     pub shard: String,
     pub per_city: BTreeMap<String, LabelStats>,
     pub rejections: Vec<Rejection>,
+    /// Size and SHA-256 of the label shard (none when its scene shard was rejected).
+    pub digest: Option<ShardDigest>,
+    /// SHA-256 of the scene shard the labels were made from: eval checks the pair.
+    pub scene_shard_sha256: Option<String>,
 }
 
 /// The label rows of one scene's agents.
@@ -177,12 +182,28 @@ pub(crate) struct ShardLabels {
 }
 
 impl ShardLabels {
-    pub(crate) fn new(scene_shard: &str) -> ShardLabels {
+    /// The labels of `scene_shard`, whose file has SHA-256 `scene_shard_sha256`.
+    pub(crate) fn new(scene_shard: &str, scene_shard_sha256: &str) -> ShardLabels {
         ShardLabels {
             scene_shard: scene_shard.to_string(),
             rows: Vec::new(),
-            report: ShardReport { shard: label_name(scene_shard), ..ShardReport::default() },
+            report: ShardReport {
+                shard: label_name(scene_shard),
+                scene_shard_sha256: Some(scene_shard_sha256.to_string()),
+                ..ShardReport::default()
+            },
         }
+    }
+
+    /// The labels of `scene_shard` whose digest is not known yet (`preprocess --label` labels
+    /// the scenes as it writes them): set by [`ShardLabels::made_from`] before writing.
+    pub(crate) fn default_for(scene_shard: &str) -> ShardLabels {
+        ShardLabels::new(scene_shard, "")
+    }
+
+    pub(crate) fn made_from(mut self, scene_shard_sha256: &str) -> ShardLabels {
+        self.report.scene_shard_sha256 = Some(scene_shard_sha256.to_string());
+        self
     }
 
     /// Adds the rows of the shard's next scene.
@@ -194,12 +215,14 @@ impl ShardLabels {
     /// Writes `labels-NNNNN.parquet` (one row group: about 17 rows per scene) and its report
     /// into `out`. The Parquet file is renamed into place last: its presence marks the shard
     /// finished.
-    pub(crate) fn write(self, out: &Path, cfg: &Config) -> Result<ShardReport> {
+    pub(crate) fn write(mut self, out: &Path, cfg: &Config) -> Result<ShardReport> {
         let props = writer_properties(&label_schema(), LABEL_SCHEMA_VERSION, cfg.output.zstd_level, 100_000);
         let mut sink = ParquetSink::create(&out.join(label_name(&self.scene_shard)), label_schema(), props)?;
         sink.write(&labels_to_batch(&self.rows))?;
+        let closed = sink.close()?;
+        self.report.digest = Some(closed.digest.clone());
         write_atomic(&out.join(report_name(&self.scene_shard)), &pretty_json(&self.report)?)?;
-        sink.finish()?;
+        closed.commit()?;
         Ok(self.report)
     }
 }
@@ -214,8 +237,9 @@ fn run_shard(scenes_dir: &Path, file: &str, out: &Path, cfg: &Config, progress: 
         if !path.is_file() {
             return Err(reject(Error::data("scene shard missing (preprocess not finished for it?)")));
         }
-        let batches = stream_batches(&path, DECODE_BATCH_ROWS, Some(LABEL_INPUT_COLUMNS)).map_err(reject)?;
-        let mut labels = ShardLabels::new(file);
+        let digest = digest_in_report(&scenes_dir.join(shard_report_name(file))).map_err(reject)?;
+        let batches = stream_shard(scenes_dir, file, DECODE_BATCH_ROWS, Some(LABEL_INPUT_COLUMNS)).map_err(reject)?;
+        let mut labels = ShardLabels::new(file, &digest.sha256);
         for b in batches {
             let scenes = batch_to_scenes(&b.map_err(reject)?).map_err(reject)?;
             let labelled: Vec<Vec<LabelRow>> = scenes.par_iter().map(|s| label_rows(s, cfg)).collect();
@@ -234,11 +258,15 @@ fn run_shard(scenes_dir: &Path, file: &str, out: &Path, cfg: &Config, progress: 
 
 /// `labels-NNNNN.report.json` of a scene shard.
 fn report_name(scene_shard: &str) -> String {
-    label_name(scene_shard).replace(".parquet", ".report.json")
+    shard_report_name(&label_name(scene_shard))
 }
 
-fn finished(out: &Path, file: &str) -> Option<ShardReport> {
-    finished_report(out, &label_name(file), &report_name(file))
+/// The report of a label shard that is finished and was made from the scene shard as it is
+/// now (a scene shard made again, after a checksum failure, is labelled again).
+fn finished(scenes: &Path, out: &Path, file: &str) -> Option<ShardReport> {
+    let report: ShardReport = finished_report(out, &label_name(file), &report_name(file))?;
+    let scene = digest_in_report(&scenes.join(shard_report_name(file))).ok()?;
+    (report.scene_shard_sha256.as_deref() == Some(scene.sha256.as_str())).then_some(report)
 }
 
 /// Runs label; returns the exit status (0 every shard labelled, 1 some rejected).
@@ -255,20 +283,18 @@ pub fn run(job: &LabelJob, cfg: &Config) -> Result<i32> {
 /// Creates the label output directory and its manifest, or checks that the one there holds
 /// the same run (thresholds, scene manifest).
 pub(crate) fn open_output(args: &LabelJob, cfg: &Config) -> Result<()> {
-    let (scene_manifest, files) = scene_shards(&args.scenes)?;
+    let (scene_manifest, _) = scene_shards(&args.scenes)?;
     let out = args.output_dir();
     create_dir(&out)?;
-    let scene_manifest_sha = scene_manifest_sha256(&scene_manifest);
     super::write_or_check_manifest(
         &out,
-        &["htkit_version", "schema", "label_config", "scene_manifest_sha256"],
+        &["htkit_version", "schema", "label_config", "scenes_identity_sha256"],
         &serde_json::json!({
             "htkit_version": env!("CARGO_PKG_VERSION"),
             "schema": LABEL_SCHEMA_VERSION,
             "scenes": args.scenes.display().to_string(),
-            "scene_manifest_sha256": scene_manifest_sha,
+            "scenes_identity_sha256": scenes_identity_sha256(&scene_manifest),
             "label_config": cfg.label,
-            "shards": files.iter().map(|f| label_name(f)).collect::<Vec<_>>(),
         }),
     )
 }
@@ -293,7 +319,7 @@ pub(crate) fn run_labels(
         if labelled.contains_key(f.as_str()) {
             continue;
         }
-        match finished(&out, f) {
+        match finished(&args.scenes, &out, f) {
             Some(r) => {
                 reports.insert(f.to_string(), r);
                 skipped += 1;
@@ -314,16 +340,7 @@ pub(crate) fn run_labels(
     let during_preprocess = labelled.len();
     reports.extend(labelled);
 
-    let mut all = LabelStats::default();
-    let mut per_city: BTreeMap<String, LabelStats> = BTreeMap::new();
-    let mut rejections = Vec::new();
-    for r in reports.values() {
-        for (city, s) in &r.per_city {
-            all.merge(s);
-            per_city.entry(city.clone()).or_default().merge(s);
-        }
-        rejections.extend(r.rejections.iter().cloned());
-    }
+    let (all, per_city, rejections) = totals(reports.values());
     let seconds = start.elapsed().as_secs_f64();
     let labelled_now: usize = done_now.iter().filter_map(|f| reports.get(f)).flat_map(|r| r.per_city.values()).map(|s| s.scenes).sum();
     let summary = LabelSummary {
@@ -365,7 +382,35 @@ pub(crate) fn run_labels(
     Ok(if rejections.is_empty() { 0 } else { 1 })
 }
 
-fn print_stats(name: &str, s: &LabelStats) {
+/// The counts of all cities and of each, and the rejections, of label shard reports (in the
+/// order given: shard order).
+pub(crate) fn totals<'a>(reports: impl Iterator<Item = &'a ShardReport>) -> (LabelStats, BTreeMap<String, LabelStats>, Vec<Rejection>) {
+    let mut all = LabelStats::default();
+    let mut per_city: BTreeMap<String, LabelStats> = BTreeMap::new();
+    let mut rejections = Vec::new();
+    for r in reports {
+        for (city, s) in &r.per_city {
+            all.merge(s);
+            per_city.entry(city.clone()).or_default().merge(s);
+        }
+        rejections.extend(r.rejections.iter().cloned());
+    }
+    (all, per_city, rejections)
+}
+
+/// The finished label shards of the scene shards `files` (missing ones by scene shard name).
+pub(crate) fn finished_reports(scenes: &Path, out: &Path, files: &[String]) -> (Vec<ShardReport>, Vec<String>) {
+    let (mut done, mut missing) = (Vec::new(), Vec::new());
+    for f in files {
+        match finished(scenes, out, f) {
+            Some(r) => done.push(r),
+            None => missing.push(label_name(f)),
+        }
+    }
+    (done, missing)
+}
+
+pub(crate) fn print_stats(name: &str, s: &LabelStats) {
     let r = s.report();
     let classes: Vec<String> = Maneuver::ALL.iter().map(|m| format!("{} {}", m.letter(), s.count(*m))).collect();
     eprintln!(

@@ -7,18 +7,19 @@
 
 pub mod check;
 pub mod eval;
+pub mod eval_part;
 pub mod label;
+pub mod merge;
+pub mod plan;
 pub mod preprocess;
 pub mod progress;
 pub mod show;
 
-use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 use crate::rejection::Rejection;
 use crate::util::fs::{pretty_json, write_atomic};
-use crate::util::hash::Hasher;
 
 /// `--partition i/n`: this process handles the shards whose index is i modulo n.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -75,24 +76,6 @@ pub fn list_inputs(dir: &Path, extension: &str) -> Result<Vec<PathBuf>> {
     Ok(names.into_iter().map(|n| dir.join(n)).collect())
 }
 
-/// SHA-256 over the input names and sizes, in order: the identity of an input list.
-pub fn input_list_hash(files: &[PathBuf]) -> String {
-    let mut h = Hasher::new();
-    for f in files {
-        let size = std::fs::metadata(f).map(|m| m.len()).unwrap_or(0);
-        let name = f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        h.update(format!("{name}\t{size}\n").as_bytes());
-    }
-    h.hex()
-}
-
-/// Consecutive ranges of `per_shard` inputs.
-pub fn plan_shards(num_inputs: usize, per_shard: usize) -> Vec<Range<usize>> {
-    (0..num_inputs.div_ceil(per_shard))
-        .map(|i| i * per_shard..((i + 1) * per_shard).min(num_inputs))
-        .collect()
-}
-
 /// A rayon pool of `threads` threads (0: one per core).
 pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -129,6 +112,16 @@ pub fn peak_rss_bytes() -> Option<u64> {
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
+}
+
+/// Holds `<out>/manifest.lock` exclusively until dropped: partitions of one run that start
+/// together plan and write the manifest one after the other. An advisory lock (flock), so a
+/// process that dies releases it; it works on local disks and on NFS v4 / Lustre.
+pub fn lock_output(out: &Path) -> Result<std::fs::File> {
+    let path = out.join("manifest.lock");
+    let file = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&path).map_err(|e| Error::io("create", &path, e))?;
+    file.lock().map_err(|e| Error::io("lock", &path, e))?;
+    Ok(file)
 }
 
 /// Writes `<out>/manifest.json`, or checks that an existing one agrees on `keys` (a rerun of
@@ -211,12 +204,6 @@ mod tests {
         assert!(Partition::parse("a/3").is_err());
         assert!(Partition::parse("1").is_err());
         assert_eq!(Partition::WHOLE.suffix(), "");
-    }
-
-    #[test]
-    fn shards_cover_inputs_in_order() {
-        assert_eq!(plan_shards(5, 2), vec![0..2, 2..4, 4..5]);
-        assert_eq!(plan_shards(0, 2), Vec::<Range<usize>>::new());
     }
 
     #[test]

@@ -10,6 +10,7 @@ use std::sync::Arc;
 
 use super::label::{self as label_job, LabelJob, ShardLabels, label_rows};
 use super::progress::Progress;
+use super::plan::PlannedShard;
 use super::{Partition, finished_report, peak_rss_bytes};
 use crate::config::Config;
 use crate::error::{Context, Error, Result};
@@ -20,6 +21,7 @@ use crate::scene::{Scene, build_scene};
 use crate::sequence::{CITIES, read_sequence};
 use crate::shard::labels::LabelRow;
 use crate::shard::schema::{SCENE_SCHEMA_VERSION, scene_schema};
+use crate::shard::digest::ShardDigest;
 use crate::shard::writer::{ParquetSink, scene_writer_properties, scenes_to_batch};
 use crate::util::fs::{create_dir, pretty_json, write_atomic};
 
@@ -46,6 +48,8 @@ pub struct ShardReport {
     pub inputs: usize,
     pub scenes: usize,
     pub rejections: Vec<Rejection>,
+    /// Size and SHA-256 of the shard file, checked by every reader.
+    pub digest: ShardDigest,
 }
 
 /// The result of a run, printed and written as summary.json.
@@ -80,7 +84,7 @@ pub(crate) fn shard_name(i: usize) -> String {
 }
 
 fn report_name(i: usize) -> String {
-    format!("scenes-{i:05}.report.json")
+    crate::shard::reader::report_name(&shard_name(i))
 }
 
 /// The city maps found in `map_dir`, read in parallel. A missing map is `None` (its sequences
@@ -155,8 +159,9 @@ fn run_shard(index: usize, inputs: &[PathBuf], job: &ShardJob) -> Result<(ShardR
         scene_schema(),
         scene_writer_properties(cfg.output.zstd_level, cfg.output.row_group_size),
     )?;
-    let mut report = ShardReport { shard: shard_name(index), inputs: inputs.len(), scenes: 0, rejections: Vec::new() };
-    let mut shard_labels = labels.map(|_| ShardLabels::new(&shard_name(index)));
+    let mut rejections = Vec::new();
+    let mut scenes_written = 0;
+    let mut shard_labels = labels.map(|_| ShardLabels::default_for(&shard_name(index)));
     for chunk in inputs.chunks(cfg.output.row_group_size) {
         // Scenes of a row group are built (and labelled) in parallel and kept in input order.
         let built: Vec<(Result<Scene, Rejection>, Option<Vec<LabelRow>>)> = chunk
@@ -177,22 +182,95 @@ fn run_shard(index: usize, inputs: &[PathBuf], job: &ShardJob) -> Result<(ShardR
                     }
                     scenes.push(s)
                 }
-                Err(r) => report.rejections.push(r),
+                Err(r) => rejections.push(r),
             }
         }
         if !scenes.is_empty() {
             sink.write(&scenes_to_batch(&scenes))?;
-            report.scenes += scenes.len();
+            scenes_written += scenes.len();
         }
     }
+    // The report (with the digest) before the shard is renamed into place.
+    let closed = sink.close()?;
+    let report = ShardReport { shard: shard_name(index), inputs: inputs.len(), scenes: scenes_written, rejections, digest: closed.digest.clone() };
     write_atomic(&out.join(report_name(index)), &pretty_json(&report)?)?;
-    sink.finish()?;
+    closed.commit()?;
     // The label shard after the scene shard: a run killed in between labels it when resumed.
     let label_report = match (shard_labels, labels) {
-        (Some(l), Some(dir)) => Some(l.write(dir, cfg)?),
+        (Some(l), Some(dir)) => Some(l.made_from(&report.digest.sha256).write(dir, cfg)?),
         _ => None,
     };
     Ok((report, label_report))
+}
+
+/// The manifest keys that say what an output is; a later run into the same output must agree
+/// on all of them (it may bring more inputs).
+pub const IDENTITY_KEYS: [&str; 5] = ["htkit_version", "schema", "split", "config", "maps"];
+
+/// Plans the shards of `out` under its manifest lock: the plan of an earlier run continued
+/// with the inputs it does not hold yet ([`super::plan`]), written back to `manifest.json` when
+/// it grew. Partitions of one run compute the same plan whichever comes first.
+fn plan_output(
+    out: &Path,
+    identity: serde_json::Value,
+    map_rejections: &[&Rejection],
+    inputs: &[String],
+    per_shard: usize,
+) -> Result<Vec<PlannedShard>> {
+    let path = out.join("manifest.json");
+    let _lock = super::lock_output(out)?;
+    let earlier: Vec<PlannedShard> = match std::fs::read(&path) {
+        Err(_) => Vec::new(),
+        Ok(text) => {
+            let old: serde_json::Value = serde_json::from_slice(&text)
+                .map_err(|e| Error::Data { path: Some(path.clone()), message: format!("unreadable manifest ({e}); use another --out") })?;
+            for key in IDENTITY_KEYS {
+                if old.get(key) != identity.get(key) {
+                    return Err(Error::usage(format!(
+                        "{} holds a different run ({key} differs); use another --out or remove it",
+                        out.display()
+                    )));
+                }
+            }
+            planned_shards(&old).ok_or_else(|| Error::Data {
+                path: Some(path.clone()),
+                message: "no shard plan (`shards[].files`): written by an older htkit; use another --out".into(),
+            })?
+        }
+    };
+    let planned = super::plan::plan(&earlier, inputs, per_shard, shard_name).map_err(|gone| {
+        let examples: Vec<String> = gone.examples.iter().map(|(s, i)| format!("{i} (in {s})")).collect();
+        Error::usage(format!(
+            "{}: {} input(s) of its shards are no longer in the CSV directory, e.g. {}; a run may add inputs to an output, not take them away: use another --out",
+            out.display(),
+            gone.count,
+            examples.join(", ")
+        ))
+    })?;
+    if earlier.is_empty() || planned.len() != earlier.len() {
+        let mut manifest = identity;
+        manifest["map_rejections"] = serde_json::to_value(map_rejections).map_err(|e| Error::data(format!("cannot serialise: {e}")))?;
+        manifest["inputs"] = planned.iter().map(|s| s.inputs.len()).sum::<usize>().into();
+        manifest["shards"] = planned
+            .iter()
+            .map(|s| serde_json::json!({"file": s.file, "inputs": s.inputs.len(), "files": s.inputs}))
+            .collect::<Vec<_>>()
+            .into();
+        write_atomic(&path, &pretty_json(&manifest)?)?;
+    }
+    Ok(planned)
+}
+
+/// The shard plan a manifest records.
+pub(crate) fn planned_shards(manifest: &serde_json::Value) -> Option<Vec<PlannedShard>> {
+    manifest["shards"]
+        .as_array()?
+        .iter()
+        .map(|s| {
+            let files = s["files"].as_array()?.iter().map(|f| f.as_str().map(String::from)).collect::<Option<Vec<_>>>()?;
+            Some(PlannedShard { file: s["file"].as_str()?.to_string(), inputs: files })
+        })
+        .collect()
 }
 
 fn read_report(out: &Path, index: usize) -> Option<ShardReport> {
@@ -219,7 +297,6 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
     let maps = load_maps(&args.map_dir, cfg)?;
     let startup_seconds = start.elapsed().as_secs_f64();
 
-    let shards = super::plan_shards(inputs.len(), cfg.output.scenes_per_shard);
     let map_info: BTreeMap<&str, serde_json::Value> = maps
         .iter()
         .map(|(city, m)| {
@@ -234,26 +311,17 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
             (city.as_str(), v)
         })
         .collect();
-    let name_of = |p: &PathBuf| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    super::write_or_check_manifest(
-        &args.out,
-        &["htkit_version", "schema", "split", "input_list_sha256", "inputs", "config", "maps"],
-        &serde_json::json!({
-            "htkit_version": env!("CARGO_PKG_VERSION"),
-            "schema": SCENE_SCHEMA_VERSION,
-            "split": split,
-            "inputs": inputs.len(),
-            "input_list_sha256": super::input_list_hash(&inputs),
-            "config": cfg.preprocess_json(),
-            "maps": map_info,
-            "shards": shards.iter().enumerate().map(|(i, r)| serde_json::json!({
-                "file": shard_name(i),
-                "inputs": r.len(),
-                "first_input": name_of(&inputs[r.start]),
-                "last_input": name_of(&inputs[r.end - 1]),
-            })).collect::<Vec<_>>(),
-        }),
-    )?;
+    let identity = serde_json::json!({
+        "htkit_version": env!("CARGO_PKG_VERSION"),
+        "schema": SCENE_SCHEMA_VERSION,
+        "split": split,
+        "config": cfg.preprocess_json(),
+        "maps": map_info,
+    });
+    let names: Vec<String> = inputs.iter().map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()).collect();
+    let map_rejections: Vec<&Rejection> = maps.values().flatten().flat_map(|m| m.rejections.iter()).collect();
+    let planned = plan_output(&args.out, identity, &map_rejections, &names, cfg.output.scenes_per_shard)?;
+    let shards: Vec<Vec<PathBuf>> = planned.iter().map(|s| s.inputs.iter().map(|n| args.csv_dir.join(n)).collect()).collect();
 
     // --label: the label output is opened (or checked) before any work is done.
     let label_job = args.label.then(|| LabelJob {
@@ -286,7 +354,7 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
     let results: Vec<(usize, Result<(ShardReport, Option<label_job::ShardReport>)>)> = pending
         .par_iter()
         .map(|&i| {
-            (i, run_shard(i, &inputs[shards[i].clone()], &job))
+            (i, run_shard(i, &shards[i], &job))
         })
         .collect();
     progress.finish();

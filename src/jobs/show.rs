@@ -15,7 +15,7 @@ use crate::render::gallery::{Case, index_html};
 use crate::render::{Format, views};
 use crate::scene::Scene;
 use crate::shard::labels::read_labels;
-use crate::shard::reader::{batch_to_scenes, column, find_scene, read_batches, scene_shards};
+use crate::shard::reader::{batch_to_scenes, column, find_scene, read_batches, read_shard, scene_shards};
 use crate::util::fs::{create_dir, write_atomic};
 
 /// What to draw (the `htkit show` arguments).
@@ -131,7 +131,8 @@ fn agent_score(scene: &Scene, i: usize, pred: &Prediction, cfg: &Config) -> Opti
 fn stored_note(dir: &Path, scene_id: &str, label: &AgentLabel) -> Result<String> {
     let files = crate::jobs::list_inputs(dir, "parquet")?;
     for path in files.iter().filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("labels-"))) {
-        for row in read_labels(path).in_file(path)? {
+        let file = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        for row in read_labels(dir, &file)? {
             if row.scene_id == scene_id && row.label.agent_index == label.agent_index {
                 let l = &row.label;
                 return Ok(if l.maneuver == label.maneuver && l.rule == label.rule {
@@ -233,7 +234,7 @@ fn gallery(job: &ShowJob, report: &Path, cfg: &Config) -> Result<i32> {
         if !path.is_file() || scenes.len() == wanted.len() {
             continue;
         }
-        for b in read_batches(&path).in_file(&path)? {
+        for b in read_shard(&job.scenes, &f)? {
             let ids = column::<StringArray>(&b, "scene_id").in_file(&path)?;
             for r in 0..b.num_rows() {
                 if wanted.contains_key(ids.value(r)) {

@@ -129,7 +129,7 @@ pub fn batch_to_labels(batch: &RecordBatch) -> Result<Vec<LabelRow>> {
     Ok(out)
 }
 
-/// Reads every label row of a label shard.
-pub fn read_labels(path: &Path) -> Result<Vec<LabelRow>> {
-    super::reader::read_all(path, batch_to_labels)
+/// Reads every label row of a (checked) label shard `dir/file`.
+pub fn read_labels(dir: &Path, file: &str) -> Result<Vec<LabelRow>> {
+    super::reader::read_all(dir, file, batch_to_labels)
 }

@@ -1,10 +1,13 @@
 //! Scene shards back into [`Scene`]s, checking the layout on the way.
 
 use arrow_array::{Array, BooleanArray, Float32Array, Float64Array, Int8Array, Int32Array, Int64Array, ListArray, RecordBatch, StringArray};
+use bytes::Bytes;
 use parquet::arrow::arrow_reader::{ArrowReaderOptions, ParquetRecordBatchReaderBuilder};
+use parquet::file::reader::ChunkReader;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
+use super::digest::read_verified;
 use super::schema::{ColumnSpec, SCENE_COLUMNS};
 use crate::error::{Context, Error, Result};
 use crate::util::geometry::SceneFrame;
@@ -26,7 +29,16 @@ pub fn stream_batches(
     columns: Option<&[&str]>,
 ) -> Result<impl Iterator<Item = Result<RecordBatch>>> {
     let file = File::open(path).map_err(|e| Error::data(format!("cannot open: {e}")))?;
-    let mut builder = ParquetRecordBatchReaderBuilder::try_new(file)
+    stream_from(file, batch_size, columns)
+}
+
+/// [`stream_batches`] from any Parquet source (a file, or bytes already in memory).
+pub fn stream_from<R: ChunkReader + 'static>(
+    source: R,
+    batch_size: usize,
+    columns: Option<&[&str]>,
+) -> Result<impl Iterator<Item = Result<RecordBatch>>> {
+    let mut builder = ParquetRecordBatchReaderBuilder::try_new(source)
         .map_err(|e| Error::data(format!("not a readable Parquet file: {e}")))?
         .with_batch_size(batch_size);
     if let Some(cols) = columns {
@@ -40,6 +52,44 @@ pub fn stream_batches(
     }
     let reader = builder.build().map_err(|e| Error::data(format!("cannot read: {e}")))?;
     Ok(reader.map(|b| b.map_err(|e| Error::data(format!("cannot decode: {e}")))))
+}
+
+/// The report beside a shard of an htkit output: `scenes-00003.parquet` →
+/// `scenes-00003.report.json` (`labels-…` alike).
+pub fn report_name(shard: &str) -> String {
+    match shard.strip_suffix(".parquet") {
+        Some(stem) => format!("{stem}.report.json"),
+        None => format!("{shard}.report.json"),
+    }
+}
+
+/// A shard of an htkit output (`dir/file`), read whole and checked against the digest in its
+/// report before anything is decoded ([`super::digest`]).
+pub fn open_shard(dir: &Path, file: &str) -> Result<Bytes> {
+    let path = dir.join(file);
+    if !path.is_file() {
+        return Err(Error::Data { path: Some(path), message: "shard missing (its job not finished for it?)".into() });
+    }
+    let digest = super::digest::digest_in_report(&dir.join(report_name(file)))?;
+    read_verified(&path, &digest)
+}
+
+/// [`stream_batches`] of a checked shard ([`open_shard`]); errors name the shard.
+pub fn stream_shard(
+    dir: &Path,
+    file: &str,
+    batch_size: usize,
+    columns: Option<&[&str]>,
+) -> Result<impl Iterator<Item = Result<RecordBatch>>> {
+    let path = dir.join(file);
+    let bytes = open_shard(dir, file)?;
+    let batches = stream_from(bytes, batch_size, columns).in_file(&path)?;
+    Ok(batches.map(move |b| b.in_file(&path)))
+}
+
+/// Every batch of a checked shard.
+pub fn read_shard(dir: &Path, file: &str) -> Result<Vec<RecordBatch>> {
+    stream_shard(dir, file, 1024, None)?.collect()
 }
 
 /// The manifest of a `htkit preprocess` output and its scene shard files, in shard order.
@@ -57,10 +107,15 @@ pub fn scene_shards(scenes: &Path) -> Result<(serde_json::Value, Vec<String>)> {
     Ok((m, files))
 }
 
-/// The identity of a preprocess output: SHA-256 of its manifest (as parsed, so whitespace does
-/// not count). Label records it in its own manifest; eval checks labels against it.
-pub fn scene_manifest_sha256(manifest: &serde_json::Value) -> String {
-    crate::util::hash::sha256_hex(manifest.to_string().as_bytes())
+/// The identity of a preprocess output: SHA-256 of what its manifest says it is (version,
+/// schema, split, config, maps), not of its shard list, which grows when inputs are added.
+/// Label records it in its own manifest; eval checks labels against it, and each label shard
+/// against the digest of the scene shard it was made from.
+pub fn scenes_identity_sha256(manifest: &serde_json::Value) -> String {
+    let keys = ["htkit_version", "schema", "split", "config", "maps"];
+    let identity: serde_json::Map<String, serde_json::Value> =
+        keys.iter().map(|k| (k.to_string(), manifest.get(*k).cloned().unwrap_or(serde_json::Value::Null))).collect();
+    crate::util::hash::sha256_hex(serde_json::Value::Object(identity).to_string().as_bytes())
 }
 
 /// The label shard that belongs to a scene shard: `scenes-00003.parquet` → `labels-00003.parquet`.
@@ -437,18 +492,18 @@ fn check_edges(lanes: &LaneInput, largest: &[u32]) -> Result<()> {
     Ok(())
 }
 
-/// Reads every batch of a shard and decodes it with `decode`.
-pub fn read_all<T>(path: &Path, decode: fn(&RecordBatch) -> Result<Vec<T>>) -> Result<Vec<T>> {
+/// Reads every batch of a checked shard and decodes it with `decode`; errors name the shard.
+pub fn read_all<T>(dir: &Path, file: &str, decode: fn(&RecordBatch) -> Result<Vec<T>>) -> Result<Vec<T>> {
     let mut out = Vec::new();
-    for b in read_batches(path)? {
-        out.extend(decode(&b)?);
+    for b in read_shard(dir, file)? {
+        out.extend(decode(&b).in_file(&dir.join(file))?);
     }
     Ok(out)
 }
 
-/// Reads every scene of a scene shard.
-pub fn read_scenes(path: &Path) -> Result<Vec<Scene>> {
-    read_all(path, batch_to_scenes)
+/// Reads every scene of a (checked) scene shard.
+pub fn read_scenes(dir: &Path, file: &str) -> Result<Vec<Scene>> {
+    read_all(dir, file, batch_to_scenes)
 }
 
 /// Finds one scene in the shards of a preprocess output, by its id (`<split>/<sequence id>`)
@@ -457,12 +512,13 @@ pub fn read_scenes(path: &Path) -> Result<Vec<Scene>> {
 pub fn find_scene(scenes: &Path, scene_id: &str) -> Result<Scene> {
     let (_, files) = scene_shards(scenes)?;
     let mut seen: Vec<(String, PathBuf, usize)> = Vec::new();
+    let file_of = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     for f in &files {
         let path = scenes.join(f);
         if !path.is_file() {
             continue;
         }
-        for (k, b) in read_batches(&path).in_file(&path)?.iter().enumerate() {
+        for (k, b) in read_shard(scenes, f)?.iter().enumerate() {
             let ids = column::<StringArray>(b, "scene_id").in_file(&path)?;
             if let Some(row) = (0..b.num_rows()).find(|&r| ids.value(r) == scene_id) {
                 return batch_to_scenes(&b.slice(row, 1))?.pop().ok_or_else(|| Error::data("empty batch")).in_file(&path);
@@ -472,7 +528,7 @@ pub fn find_scene(scenes: &Path, scene_id: &str) -> Result<Scene> {
     }
     let bare: Vec<&(String, PathBuf, usize)> = seen.iter().filter(|(id, ..)| id.rsplit('/').next() == Some(scene_id)).collect();
     if let [(id, path, _)] = bare.as_slice() {
-        for b in read_batches(path).in_file(path)? {
+        for b in read_shard(scenes, &file_of(path))? {
             let ids = column::<StringArray>(&b, "scene_id").in_file(path)?;
             if let Some(row) = (0..b.num_rows()).find(|&r| ids.value(r) == id) {
                 return batch_to_scenes(&b.slice(row, 1))?.pop().ok_or_else(|| Error::data("empty batch")).in_file(path);

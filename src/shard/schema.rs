@@ -182,6 +182,32 @@ pub fn eval_agent_schema() -> Arc<Schema> {
     Arc::new(arrow_schema(EVAL_AGENT_COLUMNS))
 }
 
+pub const EVAL_PART_SCHEMA_VERSION: &str = "htkit.eval_part_agents/1";
+
+/// One row per scored agent and run of one `eval --partition i/n` part
+/// (`agents.part-i-of-n.parquet`), in (shard, run) order: what `htkit merge` needs to rebuild
+/// a whole run's figures exactly (f64 as written, the best mode, the shard).
+pub const EVAL_PART_COLUMNS: &[ColumnSpec] = &[
+    ColumnSpec { name: "shard", dtype: i32_, shape: "", doc: "index of the scene shard in the preprocess manifest" },
+    ColumnSpec { name: "run", dtype: i32_, shape: "", doc: "index of the (model, noise level, seed) run in the part's identity" },
+    ColumnSpec { name: "scene_id", dtype: utf8, shape: "", doc: "scene id" },
+    ColumnSpec { name: "agent_index", dtype: i32_, shape: "", doc: "agent index in the scene" },
+    ColumnSpec { name: "track_id", dtype: utf8, shape: "", doc: "TRACK_ID" },
+    ColumnSpec { name: "ade_k1", dtype: f64_col, shape: "", doc: "K=1 ADE, m" },
+    ColumnSpec { name: "fde_k1", dtype: f64_col, shape: "", doc: "K=1 FDE, m" },
+    ColumnSpec { name: "min_ade_k6", dtype: f64_col, shape: "", doc: "K=6 minADE, m" },
+    ColumnSpec { name: "min_fde_k6", dtype: f64_col, shape: "", doc: "K=6 minFDE, m" },
+    ColumnSpec { name: "miss_k6", dtype: bool_, shape: "", doc: "minFDE > the miss threshold" },
+    ColumnSpec { name: "brier_min_fde_k6", dtype: f64_col, shape: "", doc: "minFDE + (1 - p_best)^2" },
+    ColumnSpec { name: "best_mode", dtype: i32_, shape: "", doc: "index of the best K=6 mode" },
+    ColumnSpec { name: "true_class", dtype: i8_, shape: "", doc: "label class code 0-5 (S N D F I U), -1 without a label" },
+    ColumnSpec { name: "predicted_class", dtype: i8_, shape: "", doc: "predicted class code 0-5, -1 without a maneuver output" },
+];
+
+pub fn eval_part_schema() -> Arc<Schema> {
+    Arc::new(arrow_schema(EVAL_PART_COLUMNS))
+}
+
 pub fn arrow_schema(columns: &[ColumnSpec]) -> Schema {
     Schema::new(columns.iter().map(|c| Field::new(c.name, (c.dtype)(), false)).collect::<Vec<_>>())
 }

@@ -16,6 +16,7 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use super::digest::{HashingWriter, ShardDigest};
 use super::schema::{SCENE_SCHEMA_VERSION, scene_schema};
 use crate::error::{Error, Result};
 use crate::util::fs::partial_path;
@@ -165,7 +166,7 @@ pub fn writer_properties(schema: &arrow_schema::Schema, schema_version: &str, zs
 /// shard's values) are written with levels computed here from the offsets, which skips Arrow's
 /// per-value level builder and gather; every other column goes through the Arrow column writer.
 pub struct ParquetSink {
-    writer: SerializedFileWriter<File>,
+    writer: SerializedFileWriter<HashingWriter<File>>,
     factory: ArrowRowGroupWriterFactory,
     schema: SchemaRef,
     /// Max definition level of each column's (single) leaf.
@@ -196,7 +197,7 @@ impl ParquetSink {
         let file = File::create(&tmp).map_err(|e| Error::io("create", &tmp, e))?;
         let cleanup = RemoveOnDrop(Some(tmp.clone()));
         let row_group_size = props.max_row_group_row_count().unwrap_or(usize::MAX).max(1);
-        let (writer, factory) = ArrowWriter::try_new(file, schema.clone(), Some(props))
+        let (writer, factory) = ArrowWriter::try_new(HashingWriter::new(file), schema.clone(), Some(props))
             .and_then(|w| w.into_serialized_writer())
             .map_err(|e| Error::output("start", &tmp, e))?;
         let max_def: Vec<i16> = writer.schema_descr().columns().iter().map(|c| c.max_def_level()).collect();
@@ -247,13 +248,37 @@ impl ParquetSink {
         Ok(())
     }
 
-    pub fn finish(self) -> Result<()> {
-        let ParquetSink { writer, tmp, dest, mut cleanup, .. } = self;
-        let file = writer.into_inner().map_err(|e| Error::output("finish", &tmp, e))?;
+    /// Closes the file (still under its temporary name) and returns its digest; [`Closed::commit`]
+    /// renames it into place. Between the two the caller writes the shard's report, so a shard
+    /// in place always has its report (and digest) beside it.
+    pub fn close(self) -> Result<Closed> {
+        let ParquetSink { writer, tmp, dest, cleanup, .. } = self;
+        let hashing = writer.into_inner().map_err(|e| Error::output("finish", &tmp, e))?;
+        let (file, digest) = hashing.finish();
         file.sync_all().map_err(|e| Error::io("sync", &tmp, e))?;
+        Ok(Closed { tmp, dest, digest, cleanup })
+    }
+
+    /// Closes and renames into place at once; returns the digest.
+    pub fn finish(self) -> Result<ShardDigest> {
+        self.close()?.commit()
+    }
+}
+
+/// A shard written and closed under its temporary name, not yet in place.
+pub struct Closed {
+    tmp: PathBuf,
+    dest: PathBuf,
+    pub digest: ShardDigest,
+    cleanup: RemoveOnDrop,
+}
+
+impl Closed {
+    pub fn commit(self) -> Result<ShardDigest> {
+        let Closed { tmp, dest, digest, mut cleanup } = self;
         std::fs::rename(&tmp, &dest).map_err(|e| Error::rename(&tmp, &dest, e))?;
         cleanup.0 = None;
-        Ok(())
+        Ok(digest)
     }
 }
 
@@ -329,8 +354,9 @@ mod tests {
         assert!(!partial_path(&dest).exists() && !dest.exists(), "a failed write leaves nothing");
         let mut sink = ParquetSink::create(&dest, schema, WriterProperties::builder().build()).unwrap();
         sink.write(&batch).unwrap();
-        sink.finish().unwrap();
+        let digest = sink.finish().unwrap();
         assert!(dest.exists() && !partial_path(&dest).exists());
+        assert_eq!(digest, ShardDigest::of(&std::fs::read(&dest).unwrap()), "the digest is the file's");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

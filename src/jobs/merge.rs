@@ -1,0 +1,200 @@
+//! The merge job: after a run split over `--partition i/n` (a Slurm array, a Kubernetes
+//! Indexed Job), one `htkit merge <dir>` writes what a single run would have written.
+//!
+//! - a preprocess or label output: `summary.json` and `rejections.tsv` of all shards, rebuilt
+//!   from the shards' own reports (the counts and the rejection list of a single run, in the
+//!   same order; the part summaries only give the timings);
+//! - an eval `--out` with parts: the report of all parts ([`super::eval_part`]).
+//!
+//! A shard or part that is not finished is an error that names it (exit 2): a merge never
+//! writes a summary or a report of less than the whole.
+
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use super::eval_part;
+use super::label::{self as label_job, ClassReport};
+use super::preprocess::{ShardReport, planned_shards};
+use crate::error::{Error, Result};
+use crate::rejection::Rejection;
+use crate::shard::reader::{report_name, scene_shards};
+use crate::util::fs::{pretty_json, read_json, write_atomic};
+
+/// What the part summaries of a partitioned run say about the run's time.
+#[derive(Debug, Serialize)]
+pub struct Parts {
+    /// Part summaries found (`summary.part-i-of-n.json`).
+    pub found: Vec<String>,
+    /// The longest part: the wall time when the parts ran side by side.
+    pub longest_seconds: f64,
+    /// All parts together: the CPU-side cost.
+    pub total_seconds: f64,
+}
+
+/// `summary.json` of a merged preprocess output.
+#[derive(Debug, Serialize)]
+pub struct PreprocessTotals {
+    pub split: String,
+    pub partition: String,
+    pub inputs: usize,
+    pub scenes_written: usize,
+    pub rejected: usize,
+    pub rejected_by_reason: BTreeMap<String, usize>,
+    pub map_lanes_dropped: usize,
+    pub shards: usize,
+    pub parts: Parts,
+}
+
+/// `summary.json` of a merged label output.
+#[derive(Debug, Serialize)]
+pub struct LabelTotals {
+    pub all: ClassReport,
+    pub label_config: serde_json::Value,
+    pub partition: String,
+    pub per_city: BTreeMap<String, ClassReport>,
+    pub rejected: usize,
+    pub shards: usize,
+    pub parts: Parts,
+}
+
+/// Runs merge on `dir`; returns the exit status (0 complete, 1 complete with rejections).
+/// `scenes` is the preprocess output of a label output when its manifest's path is stale.
+pub fn run(dir: &Path, scenes: Option<&Path>, quiet: bool) -> Result<i32> {
+    if !dir.is_dir() {
+        return Err(Error::usage(format!("{}: not a directory", dir.display())));
+    }
+    if !eval_part::find_parts(dir)?.is_empty() {
+        let m = eval_part::merge_parts(dir)?;
+        let parts = m.parts;
+        super::eval::finish(dir, quiet, &m.identity, m.shards, m.seconds, m.threads)?;
+        if !quiet {
+            eprintln!("merge: {parts} eval parts -> {}", dir.join("report.md").display());
+        }
+        return Ok(0);
+    }
+    let path = dir.join("manifest.json");
+    if !path.is_file() {
+        return Err(Error::usage(format!(
+            "{}: nothing to merge (no manifest.json of preprocess or label, no eval.part-i-of-n.json)",
+            dir.display()
+        )));
+    }
+    let manifest = read_json(&path)?;
+    if manifest.get("label_config").is_some() {
+        merge_labels(dir, &manifest, scenes, quiet)
+    } else {
+        merge_scenes(dir, &manifest, quiet)
+    }
+}
+
+fn parts(dir: &Path) -> Result<Parts> {
+    let mut found = Vec::new();
+    let (mut longest, mut total) = (0f64, 0f64);
+    for p in super::list_inputs(dir, ".json")? {
+        let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        if !name.starts_with("summary.part-") {
+            continue;
+        }
+        let seconds = read_json(&p)?["seconds"].as_f64().unwrap_or(0.0);
+        longest = longest.max(seconds);
+        total += seconds;
+        found.push(name);
+    }
+    Ok(Parts { found, longest_seconds: longest, total_seconds: total })
+}
+
+fn unfinished(dir: &Path, missing: &[String], total: usize) -> Error {
+    let shown: Vec<&str> = missing.iter().take(8).map(String::as_str).collect();
+    Error::usage(format!(
+        "{}: {} of {total} shards not finished ({}{}); run the partitions that hold them again (shard k is in partition k mod n), then merge",
+        dir.display(),
+        missing.len(),
+        shown.join(", "),
+        if missing.len() > shown.len() { ", …" } else { "" }
+    ))
+}
+
+fn write_totals<T: Serialize>(dir: &Path, summary: &T, rejections: &[Rejection]) -> Result<()> {
+    write_atomic(&dir.join("rejections.tsv"), super::rejections_tsv(rejections).as_bytes())?;
+    write_atomic(&dir.join("summary.json"), &pretty_json(summary)?)
+}
+
+fn merge_scenes(dir: &Path, manifest: &serde_json::Value, quiet: bool) -> Result<i32> {
+    let plan = planned_shards(manifest).ok_or_else(|| Error::Data {
+        path: Some(dir.join("manifest.json")),
+        message: "no shard plan (`shards[].files`): not a preprocess output of this htkit".into(),
+    })?;
+    let mut reports: Vec<ShardReport> = Vec::new();
+    let mut missing = Vec::new();
+    for s in &plan {
+        match super::finished_report::<ShardReport>(dir, &s.file, &report_name(&s.file)) {
+            Some(r) => reports.push(r),
+            None => missing.push(s.file.clone()),
+        }
+    }
+    if !missing.is_empty() {
+        return Err(unfinished(dir, &missing, plan.len()));
+    }
+    let mut rejections: Vec<Rejection> = serde_json::from_value(manifest["map_rejections"].clone()).unwrap_or_default();
+    let map_lanes_dropped = rejections.len();
+    rejections.extend(reports.iter().flat_map(|r| r.rejections.iter().cloned()));
+    let mut by_reason = BTreeMap::new();
+    for r in &rejections {
+        *by_reason.entry(r.kind.code().to_string()).or_insert(0) += 1;
+    }
+    let summary = PreprocessTotals {
+        split: manifest["split"].as_str().unwrap_or_default().to_string(),
+        partition: "merged".into(),
+        inputs: reports.iter().map(|r| r.inputs).sum(),
+        scenes_written: reports.iter().map(|r| r.scenes).sum(),
+        rejected: rejections.len(),
+        rejected_by_reason: by_reason,
+        map_lanes_dropped,
+        shards: plan.len(),
+        parts: parts(dir)?,
+    };
+    write_totals(dir, &summary, &rejections)?;
+    if !quiet {
+        eprintln!(
+            "merge: {} shards, {} inputs, {} scenes, {} rejected -> {}",
+            summary.shards,
+            summary.inputs,
+            summary.scenes_written,
+            summary.rejected,
+            dir.join("summary.json").display()
+        );
+    }
+    Ok(if rejections.is_empty() { 0 } else { 1 })
+}
+
+fn merge_labels(dir: &Path, manifest: &serde_json::Value, scenes: Option<&Path>, quiet: bool) -> Result<i32> {
+    // The scene shards: --scenes, the path the label manifest recorded, or the parent of a
+    // default `<scenes>/labels`.
+    let recorded = manifest["scenes"].as_str().map(PathBuf::from);
+    let candidates: Vec<PathBuf> = scenes.map(Path::to_path_buf).into_iter().chain(recorded).chain(dir.parent().map(Path::to_path_buf)).collect();
+    let scenes_dir = candidates.into_iter().find(|d| d.join("manifest.json").is_file()).ok_or_else(|| {
+        Error::usage(format!("{}: cannot find the scene shards it labels; give --scenes <preprocess output>", dir.display()))
+    })?;
+    let (_, files) = scene_shards(&scenes_dir)?;
+    let (reports, missing) = label_job::finished_reports(&scenes_dir, dir, &files);
+    if !missing.is_empty() {
+        return Err(unfinished(dir, &missing, files.len()));
+    }
+    let (all, per_city, rejections) = label_job::totals(reports.iter());
+    let summary = LabelTotals {
+        all: all.report(),
+        label_config: manifest["label_config"].clone(),
+        partition: "merged".into(),
+        per_city: per_city.iter().map(|(c, s)| (c.clone(), s.report())).collect(),
+        rejected: rejections.len(),
+        shards: files.len(),
+        parts: parts(dir)?,
+    };
+    write_totals(dir, &summary, &rejections)?;
+    if !quiet {
+        label_job::print_stats("all", &all);
+        eprintln!("merge: {} label shards, {} rejected -> {}", files.len(), rejections.len(), dir.join("summary.json").display());
+    }
+    Ok(if rejections.is_empty() { 0 } else { 1 })
+}
