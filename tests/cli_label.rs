@@ -46,8 +46,8 @@ fn label_runs_are_complete_deterministic_partitionable_and_safe() {
         let a = std::fs::read(one.join(&name)).unwrap();
         assert_eq!(a, std::fs::read(two.join(&name)).unwrap(), "{name}");
         assert_eq!(a, std::fs::read(parts.join(&name)).unwrap(), "{name}");
-        let rows = htkit::shard::labels::read_labels(&one.join(&name)).unwrap();
-        let scene_rows = htkit::shard::reader::read_scenes(&scenes.join(format!("scenes-{i:05}.parquet"))).unwrap();
+        let rows = htkit::shard::labels::read_labels(&one, &name).unwrap();
+        let scene_rows = htkit::shard::reader::read_scenes(&scenes, &format!("scenes-{i:05}.parquet")).unwrap();
         let agents: usize = scene_rows.iter().map(|s| s.agents.len()).sum();
         assert_eq!(rows.len(), agents, "a label for every agent of shard {i}");
         total_agents += agents;
@@ -150,7 +150,8 @@ fn preprocess_with_label_writes_the_same_label_shards_in_one_pass() {
     assert_eq!(summary["all"], json(&apart.join("labels/summary.json"))["all"]);
     assert_eq!(json(&fused.join("summary.json"))["labelled"], true);
     let manifest = json(&fused.join("labels/manifest.json"));
-    assert_eq!(manifest["scene_manifest_sha256"], json(&apart.join("labels/manifest.json"))["scene_manifest_sha256"]);
+    assert_eq!(manifest["scenes_identity_sha256"], json(&apart.join("labels/manifest.json"))["scenes_identity_sha256"]);
+    assert!(manifest["scenes_identity_sha256"].is_string());
 
     // Resumed after a kill between a scene shard and its label shard: the scene shard is
     // skipped and its labels are made from it.

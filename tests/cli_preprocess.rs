@@ -43,7 +43,7 @@ fn shard_files(out: &Path) -> Vec<PathBuf> {
 fn scene_ids(out: &Path) -> Vec<String> {
     shard_files(out)
         .iter()
-        .flat_map(|f| htkit::shard::reader::read_scenes(f).unwrap())
+        .flat_map(|f| htkit::shard::reader::read_scenes(out, &f.file_name().unwrap().to_string_lossy()).unwrap())
         .map(|s| s.scene_id)
         .collect()
 }

@@ -200,7 +200,8 @@ fn shards_round_trip() {
     let path = dir.join("s.parquet");
     let scenes = &d.scenes[..40];
     write_scene_shard(&path, scenes);
-    let back = htkit::shard::reader::read_scenes(&path).unwrap();
+    // An uncheckable file (no report beside it): read raw.
+    let back: Vec<_> = htkit::shard::reader::read_batches(&path).unwrap().iter().flat_map(|b| htkit::shard::reader::batch_to_scenes(b).unwrap()).collect();
     assert_eq!(back.len(), scenes.len());
     for (a, b) in scenes.iter().zip(&back) {
         assert_eq!(a.scene_id, b.scene_id);
