@@ -160,6 +160,18 @@ fn a_run_over_a_grown_directory_adds_shards_and_equals_a_fresh_run() {
     assert!(stderr(&o).contains(&format!("{} (in scenes-00000.parquet)", early[3])) && stderr(&o).contains("use another --out"), "{}", stderr(&o));
 }
 
+/// CRC-32 (IEEE, reflected 0xEDB88320) bit by bit: the definition, independent of crc32fast.
+fn crc32_of(bytes: &[u8]) -> u32 {
+    let mut c = 0xffff_ffffu32;
+    for &b in bytes {
+        c ^= b as u32;
+        for _ in 0..8 {
+            c = if c & 1 == 1 { (c >> 1) ^ 0xedb8_8320 } else { c >> 1 };
+        }
+    }
+    !c
+}
+
 #[test]
 fn flipped_bytes_in_a_shard_are_refused_by_label_eval_and_show() {
     let base = common::temp_dir("batch_flip");
@@ -171,7 +183,7 @@ fn flipped_bytes_in_a_shard_are_refused_by_label_eval_and_show() {
     let path = out.join("scenes-00002.parquet");
     let mut bytes = std::fs::read(&path).unwrap();
     assert_eq!(report["digest"]["bytes"].as_u64(), Some(bytes.len() as u64));
-    assert_eq!(report["digest"]["sha256"].as_str().unwrap(), htkit::util::hash::sha256_hex(&bytes));
+    assert_eq!(report["digest"]["crc32"].as_str().unwrap(), format!("{:08x}", crc32_of(&bytes)));
     // 64 bytes in the middle of the shard, as the experiment.
     let mid = bytes.len() / 2;
     for b in &mut bytes[mid..mid + 64] {

@@ -24,7 +24,7 @@ use crate::predict::{LaneInput, ModelSpec, Predictor, Range, first_unscorable};
 use crate::scene::Scene;
 use super::Partition;
 use super::eval_part::{self, EvalIdentity, RunKey, ShardAccs};
-use crate::shard::digest::digest_in_report;
+use crate::shard::digest::{ShardDigest, digest_in_report};
 use crate::shard::labels::read_labels;
 use crate::shard::reader::{
     DECODE_BATCH_ROWS, EVAL_INPUT_COLUMNS, batch_to_lane_inputs, batch_to_scenes, label_name, report_name, scene_shards,
@@ -540,7 +540,8 @@ fn labels_for_shard(labels_dir: &Path, scenes_dir: &Path, scene_file: &str) -> R
         ))
     })?;
     let scene = digest_in_report(&scenes_dir.join(report_name(scene_file)))?;
-    if report["scene_shard_sha256"].as_str() != Some(scene.sha256.as_str()) {
+    let made_from: Option<ShardDigest> = serde_json::from_value(report["scene_shard"].clone()).ok();
+    if made_from.as_ref() != Some(&scene) {
         return Err(Error::usage(format!(
             "--labels {}: {file} was made from another {scene_file} than the one in {} now; run `htkit label --scenes {}` again",
             labels_dir.display(),

@@ -154,8 +154,8 @@ pub struct ShardReport {
     pub rejections: Vec<Rejection>,
     /// Size and SHA-256 of the label shard (none when its scene shard was rejected).
     pub digest: Option<ShardDigest>,
-    /// SHA-256 of the scene shard the labels were made from: eval checks the pair.
-    pub scene_shard_sha256: Option<String>,
+    /// Digest of the scene shard the labels were made from: eval checks the pair.
+    pub scene_shard: Option<ShardDigest>,
 }
 
 /// The label rows of one scene's agents.
@@ -182,14 +182,14 @@ pub(crate) struct ShardLabels {
 }
 
 impl ShardLabels {
-    /// The labels of `scene_shard`, whose file has SHA-256 `scene_shard_sha256`.
-    pub(crate) fn new(scene_shard: &str, scene_shard_sha256: &str) -> ShardLabels {
+    /// The labels of `scene_shard`, whose file has digest `scene_digest`.
+    pub(crate) fn new(scene_shard: &str, scene_digest: Option<ShardDigest>) -> ShardLabels {
         ShardLabels {
             scene_shard: scene_shard.to_string(),
             rows: Vec::new(),
             report: ShardReport {
                 shard: label_name(scene_shard),
-                scene_shard_sha256: Some(scene_shard_sha256.to_string()),
+                scene_shard: scene_digest,
                 ..ShardReport::default()
             },
         }
@@ -198,11 +198,11 @@ impl ShardLabels {
     /// The labels of `scene_shard` whose digest is not known yet (`preprocess --label` labels
     /// the scenes as it writes them): set by [`ShardLabels::made_from`] before writing.
     pub(crate) fn default_for(scene_shard: &str) -> ShardLabels {
-        ShardLabels::new(scene_shard, "")
+        ShardLabels::new(scene_shard, None)
     }
 
-    pub(crate) fn made_from(mut self, scene_shard_sha256: &str) -> ShardLabels {
-        self.report.scene_shard_sha256 = Some(scene_shard_sha256.to_string());
+    pub(crate) fn made_from(mut self, scene_digest: &ShardDigest) -> ShardLabels {
+        self.report.scene_shard = Some(scene_digest.clone());
         self
     }
 
@@ -239,7 +239,7 @@ fn run_shard(scenes_dir: &Path, file: &str, out: &Path, cfg: &Config, progress: 
         }
         let digest = digest_in_report(&scenes_dir.join(shard_report_name(file))).map_err(reject)?;
         let batches = stream_shard(scenes_dir, file, DECODE_BATCH_ROWS, Some(LABEL_INPUT_COLUMNS)).map_err(reject)?;
-        let mut labels = ShardLabels::new(file, &digest.sha256);
+        let mut labels = ShardLabels::new(file, Some(digest));
         for b in batches {
             let scenes = batch_to_scenes(&b.map_err(reject)?).map_err(reject)?;
             let labelled: Vec<Vec<LabelRow>> = scenes.par_iter().map(|s| label_rows(s, cfg)).collect();
@@ -266,7 +266,7 @@ fn report_name(scene_shard: &str) -> String {
 fn finished(scenes: &Path, out: &Path, file: &str) -> Option<ShardReport> {
     let report: ShardReport = finished_report(out, &label_name(file), &report_name(file))?;
     let scene = digest_in_report(&scenes.join(shard_report_name(file))).ok()?;
-    (report.scene_shard_sha256.as_deref() == Some(scene.sha256.as_str())).then_some(report)
+    (report.scene_shard.as_ref() == Some(&scene)).then_some(report)
 }
 
 /// Runs label; returns the exit status (0 every shard labelled, 1 some rejected).

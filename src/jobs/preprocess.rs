@@ -197,7 +197,7 @@ fn run_shard(index: usize, inputs: &[PathBuf], job: &ShardJob) -> Result<(ShardR
     closed.commit()?;
     // The label shard after the scene shard: a run killed in between labels it when resumed.
     let label_report = match (shard_labels, labels) {
-        (Some(l), Some(dir)) => Some(l.made_from(&report.digest.sha256).write(dir, cfg)?),
+        (Some(l), Some(dir)) => Some(l.made_from(&report.digest).write(dir, cfg)?),
         _ => None,
     };
     Ok((report, label_report))

@@ -1,8 +1,15 @@
-//! Shard integrity: every shard htkit writes is hashed (SHA-256 and byte size) as it is
-//! written, the digest goes into the shard's report (`*.report.json`, the shard's entry of the
-//! output), and every reader of the shard checks it before decoding a byte. A flipped bit, a
-//! truncated copy or a shard swapped in from another run is refused with the file named,
-//! instead of decoding into different numbers.
+//! Shard integrity: every shard htkit writes is checksummed (byte size and CRC-32 of the whole
+//! file) as it is written, the digest goes into the shard's report (`*.report.json`, the
+//! shard's entry of the output), and every reader of the shard checks it before decoding a
+//! byte. A flipped bit, a truncated copy or a shard swapped in from another run is refused
+//! with the file named, instead of decoding into different numbers.
+//!
+//! Why CRC-32 and not SHA-256: the digest guards against accidents (disks, copies, half
+//! transfers), not against an adversary, and it is computed on every write and every read.
+//! On the benchmark machine (no SHA instructions) SHA-256 runs at ~100 MB/s per core and cost
+//! a third of preprocess and half of label; CRC-32 (crc32fast, carry-less multiply) runs at
+//! several GB/s. A CRC-32 detects every error burst up to 32 bits and any other corruption but
+//! one in 2^32. Python checks it as `zlib.crc32(open(f, "rb").read())`.
 //!
 //! Why not Parquet page checksums alone: the parquet crate (60) verifies page CRCs where a
 //! writer stored them (pyarrow's `write_page_checksum=True`; htkit reads with the `crc`
@@ -11,7 +18,6 @@
 
 use bytes::Bytes;
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 use std::io::Write;
 use std::path::Path;
 
@@ -21,31 +27,31 @@ use crate::error::{Error, Result};
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ShardDigest {
     pub bytes: u64,
-    pub sha256: String,
+    /// CRC-32 (IEEE, as zlib and gzip) of the file, 8 hex digits.
+    pub crc32: String,
 }
 
 impl ShardDigest {
     pub fn of(bytes: &[u8]) -> ShardDigest {
-        ShardDigest { bytes: bytes.len() as u64, sha256: crate::util::hash::sha256_hex(bytes) }
+        ShardDigest { bytes: bytes.len() as u64, crc32: format!("{:08x}", crc32fast::hash(bytes)) }
     }
 }
 
 /// A writer that hashes what goes through it: the digest of a file costs no second read.
 pub struct HashingWriter<W: Write> {
     inner: W,
-    hash: Sha256,
+    hash: crc32fast::Hasher,
     bytes: u64,
 }
 
 impl<W: Write> HashingWriter<W> {
     pub fn new(inner: W) -> Self {
-        HashingWriter { inner, hash: Sha256::new(), bytes: 0 }
+        HashingWriter { inner, hash: crc32fast::Hasher::new(), bytes: 0 }
     }
 
     /// The inner writer and the digest of everything written.
     pub fn finish(self) -> (W, ShardDigest) {
-        let sha256 = crate::util::hash::hex(&self.hash.finalize());
-        (self.inner, ShardDigest { bytes: self.bytes, sha256 })
+        (self.inner, ShardDigest { bytes: self.bytes, crc32: format!("{:08x}", self.hash.finalize()) })
     }
 }
 
@@ -63,7 +69,7 @@ impl<W: Write> Write for HashingWriter<W> {
 }
 
 /// Reads a whole shard into memory and checks it against its digest (size first, then
-/// SHA-256). The bytes are then decoded from memory: one sequential read, whatever columns
+/// CRC-32). The bytes are then decoded from memory: one sequential read, whatever columns
 /// the caller decodes.
 pub fn read_verified(path: &Path, want: &ShardDigest) -> Result<Bytes> {
     let data = std::fs::read(path).map_err(|e| Error::io("read", path, e))?;
@@ -77,13 +83,12 @@ pub fn read_verified(path: &Path, want: &ShardDigest) -> Result<Bytes> {
             ),
         });
     }
-    if have.sha256 != want.sha256 {
+    if have.crc32 != want.crc32 {
         return Err(Error::Data {
             path: Some(path.to_path_buf()),
             message: format!(
-                "checksum mismatch (SHA-256 {}…, its report says {}…): the file changed after htkit wrote it (a disk or copy error); remove it and its report and run the job that wrote it again (it redoes only the missing shards)",
-                &have.sha256[..12],
-                &want.sha256[..want.sha256.len().min(12)]
+                "checksum mismatch (CRC-32 {}, its report says {}): the file changed after htkit wrote it (a disk or copy error); remove it and its report and run the job that wrote it again (it redoes only the missing shards)",
+                have.crc32, want.crc32
             ),
         });
     }
@@ -95,7 +100,7 @@ pub fn digest_in_report(report_path: &Path) -> Result<ShardDigest> {
     let v = crate::util::fs::read_json(report_path)?;
     serde_json::from_value::<ShardDigest>(v["digest"].clone()).map_err(|_| Error::Data {
         path: Some(report_path.to_path_buf()),
-        message: "no shard digest (`digest`: bytes and sha256); it was written by an older htkit: run the job again into a new output".into(),
+        message: "no shard digest (`digest`: bytes and crc32); it was written by an older htkit: run the job again into a new output".into(),
     })
 }
 
@@ -110,8 +115,8 @@ mod tests {
         w.write_all(b"c").unwrap();
         let (inner, d) = w.finish();
         assert_eq!(inner, b"abc");
-        // SHA-256("abc"), FIPS 180-2 appendix B.1.
-        assert_eq!(d, ShardDigest { bytes: 3, sha256: "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad".into() });
+        // CRC-32 of "abc" (the zlib / gzip CRC; Python: zlib.crc32(b"abc")).
+        assert_eq!(d, ShardDigest { bytes: 3, crc32: "352441c2".into() });
     }
 
     #[test]
