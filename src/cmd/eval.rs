@@ -14,6 +14,7 @@ pub const USAGE: &str = "\
 htkit eval --scenes <dir> [--labels <dir>] --model <model.onnx|cv|cyra> [--model ...]
                   [--agents target|all] [--skip-parked] [--out report/] [--threads N] [--config htkit.toml]
                   [--noise po=0.05 | --sweep po=0.01,0.03 --sweep pn=0.01,0.03] [--seed 7] [--seeds 3]
+                  [--partition i/n]
        htkit eval --predictions preds.parquet [--scenes <dir>] [--out report/]";
 
 pub const DETAILS: &str = "\
@@ -41,12 +42,18 @@ Writes <out>/report.md (tables laid out as the paper's Tables 3-5; open it first
 per scored agent and run), confusion-<model>.png/.svg for models with decisions, and with noise
 noise.png/.svg (the K=6 minFDE increment against p, paper Figure 6).
 
+--partition i/n scores the shards i, i+n, ... only and writes part i of n into --out (no
+report); when all n parts are there, `htkit merge <out>` writes the report, equal to a single
+run's except the timings. Scene and label shards are checked against the size and CRC-32 in
+their reports before they are read; labels must have been made from the scene shards as they
+are now.
+
 Examples (after scripts/run_sample.sh):
     htkit eval --scenes out/numbered_1_to_200 --model tests/fixtures/ht_tiny.onnx --model cv --out out/report
     htkit eval --scenes out/numbered_1_to_200 --model cv --sweep po=0.05,0.1 --sweep pn=0.05 --seeds 3 --out out/noise
 
-Exit status: 0 the report was written; 2 it could not be (bad arguments, a model that breaks
-the contract, unreadable shards).";
+Exit status: 0 the report (or the part) was written; 2 it could not be (bad arguments, a model
+that breaks the contract, unreadable or changed shards, labels of other scenes).";
 
 use clap::Args as ClapArgs;
 use std::path::PathBuf;

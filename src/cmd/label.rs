@@ -17,9 +17,13 @@ htkit label --scenes <preprocess out dir> [--out <dir>] [--config htkit.toml]
 pub const DETAILS: &str = "\
 Writes <out>/labels-NNNNN.parquet for each scenes-NNNNN.parquet (one row per agent, keyed by
 scene_id and agent_index), so relabelling with other thresholds never rewrites the scenes. The
-default <out> is <scenes>/labels. Also manifest.json (the thresholds used, the scene manifest's
-hash), summary.json (counts per class, yield share, U share, positive:negative lane pairs, per
-city), rejections.tsv. Resumable and partitionable as preprocess.
+default <out> is <scenes>/labels. Also manifest.json (the thresholds used, the scenes' identity
+hash), a report per label shard (its counts, its size and CRC-32, and the digest of the scene
+shard it was made from), summary.json (counts per class, yield share, U share,
+positive:negative lane pairs, per city), rejections.tsv. Resumable and partitionable as
+preprocess (`htkit merge <out>` after a partitioned run); after preprocess added shards to a
+grown directory, a rerun labels only those. A scene shard whose checksum fails is listed as
+bad_shard and the others are labelled.
 
 --explain prints, for each agent of one scene, the cleaned quantities behind its label, the
 rule that decided it and why each rule of higher priority did not.

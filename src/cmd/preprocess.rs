@@ -10,10 +10,16 @@ htkit preprocess --csv-dir <dir> --map-dir <dir> --out <dir> [--label]
 
 pub const DETAILS: &str = "\
 Writes <out>/scenes-NNNNN.parquet (consecutive blocks of `output.scenes_per_shard` inputs in a
-stable order), one <out>/scenes-NNNNN.report.json per shard (its rejected inputs), manifest.json
-(config, input-list hash, map hashes, htkit version), rejections.tsv and summary.json.
+stable order), one <out>/scenes-NNNNN.report.json per shard (its rejected inputs, its size and
+CRC-32, checked by every reader), manifest.json (config, map hashes, htkit version, the input
+files of each shard), rejections.tsv and summary.json.
 Rerunning with the same arguments redoes only the shards that are not finished. With
---partition i/n only shards i, i+n, i+2n, ... are done, so n jobs together equal one run.
+--partition i/n only shards i, i+n, i+2n, ... are done, so n jobs together equal one run;
+`htkit merge <out>` then writes the summary and rejections of all of them.
+
+A directory that has grown since the last run (new sequences arrived) gets new shards for the
+inputs no shard holds yet, after the others; finished shards are never rewritten. An input of a
+finished shard that is gone, or another config or split, is refused: use another --out.
 
 --label also labels every scene in the same pass, as `htkit label --scenes <out>` would: it
 writes the same files into <out>/labels (with the [label] thresholds of --config) without
@@ -24,7 +30,8 @@ Example (the sample data beside the repository):
         --map-dir ../shared/data/argoverse1/maps/derived_vector_maps --out out/numbered_1_to_200 --label
 
 Exit status: 0 all inputs became scenes; 1 finished, some inputs rejected (listed);
-2 the run could not be done (bad arguments, malformed map, output not writable).";
+2 the run could not be done (bad arguments, malformed map, output not writable, inputs of
+finished shards gone). scripts/slurm/*.sbatch and scripts/nightly.sh map 1 to 0 for schedulers.";
 
 use clap::Args as ClapArgs;
 use std::path::PathBuf;

@@ -232,10 +232,10 @@ pub fn type_name(dt: &DataType) -> String {
 }
 
 /// The machine-readable description written to `schemas/<kind>.schema.json`.
-pub fn schema_json(version: &str, columns: &[ColumnSpec]) -> serde_json::Value {
+pub fn schema_json(version: &str, rows: &str, columns: &[ColumnSpec]) -> serde_json::Value {
     serde_json::json!({
         "schema": version,
-        "format": "parquet (zstd), one row per scene",
+        "format": format!("parquet (zstd), {rows}"),
         "columns": columns.iter().map(|c| serde_json::json!({
             "name": c.name,
             "type": type_name(&(c.dtype)()),
