@@ -5,14 +5,14 @@
 Fenced blocks marked ```sh run in bash (-e -o pipefail), blocks marked ```python in this
 Python (.venv's, with pyarrow); blocks marked ```text are templates (a real download's paths)
 and are not run. The test command itself (`scripts/test.sh`, which calls this) is skipped.
-Where Slurm is not installed, scripts/ci/sbatch stands in for sbatch (it runs an array job's
-tasks one after another). Prints each block's time; exits 1 at the first block that fails,
+scripts/ci/sbatch stands in for sbatch (it runs an array job's tasks one after another, so a
+block's jobs are done when the block is); scripts/ci/slurm_test.sh runs the same job scripts
+on a real Slurm. Prints each block's time; exits 1 at the first block that fails,
 with its text and output.
 """
 
 import os
 import re
-import shutil
 import subprocess
 import sys
 import time
@@ -32,8 +32,7 @@ def blocks(text):
 def main():
     readme = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "README.md"
     env = dict(os.environ)
-    if shutil.which("sbatch") is None:
-        env["PATH"] = f"{ROOT / 'scripts' / 'ci'}{os.pathsep}{env['PATH']}"
+    env["PATH"] = f"{ROOT / 'scripts' / 'ci'}{os.pathsep}{env['PATH']}"
     ran = 0
     for lang, body, line in blocks(readme.read_text()):
         if lang not in ("sh", "python") or body.strip() in SKIP:

@@ -33,6 +33,12 @@ status=0
 MAPS="$DATA/argoverse1/maps/derived_vector_maps"
 for split in numbered_1_to_200 forecasting_sample; do
     step "preprocess + label $split"
+    # Sample outputs of an older htkit (before shard plans and checksums) are made again: a
+    # real output would be refused with "use another --out".
+    if [ -f "$OUT/$split/manifest.json" ] && ! grep -q '"files"' "$OUT/$split/manifest.json"; then
+        echo "$OUT/$split was written by an older htkit: making it again"
+        rm -rf "${OUT:?}/$split"
+    fi
     $BIN preprocess --csv-dir "$DATA/argoverse1/csv/$split" --map-dir "$MAPS" --out "$OUT/$split" || status=$?
     $BIN label --scenes "$OUT/$split" || status=$?
 done
@@ -42,6 +48,10 @@ $BIN eval --scenes "$OUT/numbered_1_to_200" --model tests/fixtures/ht_tiny.onnx 
     --out "$OUT/report" || status=$?
 $BIN show --scenes "$OUT/numbered_1_to_200" --report "$OUT/report" --worst 12 || status=$?
 
+if [ "$status" -ge 2 ]; then
+    step "FAILED after $((SECONDS - start)) s: a step above could not be done (exit $status); its message says why"
+    exit "$status"
+fi
 step "done in $((SECONDS - start)) s"
 cat <<EOF
 Open first: $OUT/report/report.md (the model against cv, laid out as the paper's Tables 3-5),

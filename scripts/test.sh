@@ -18,4 +18,6 @@ step "Python tests"
 HT_REQUIRE_TORCH=1 HTKIT_BIN="$PWD/target/release/htkit" .venv/bin/python -m pytest -q scripts/tests
 step "README commands, as written"
 .venv/bin/python scripts/check_readme.py
+step "the Slurm job scripts on a real Slurm (scripts/ci/slurm_test.sh; about 1 min; skipped without one)"
+scripts/ci/slurm_test.sh
 step "all tests passed in $((SECONDS - start)) s"

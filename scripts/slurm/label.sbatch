@@ -1,7 +1,7 @@
 #!/bin/bash
 # Slurm array job: htkit label split over 16 tasks, after the preprocess array:
 #   jobid=$(sbatch --parsable scripts/slurm/preprocess.sbatch <csv dir> <map dir> <out dir>)
-#   sbatch --dependency=afterany:$jobid scripts/slurm/label.sbatch <out dir>
+#   sbatch --dependency=afterany:$jobid scripts/slurm/label.sbatch <out dir> [label options, e.g. --config f.toml]
 # afterany: label waits for every preprocess task to end, whatever its exit status; a scene
 # shard that is missing is listed in the label rejections, and resubmitting the preprocess
 # task redoes only its missing shards. Exit 1 (some scene shards rejected) counts as success.
@@ -11,7 +11,7 @@
 #SBATCH --output=slurm-%x-%A_%a.out
 set -uo pipefail
 n=${SLURM_ARRAY_TASK_COUNT:-16}
-target/release/htkit label --scenes "$1" --partition "$SLURM_ARRAY_TASK_ID/$n" --threads "${SLURM_CPUS_PER_TASK:-0}"
+target/release/htkit label --scenes "$1" --partition "$SLURM_ARRAY_TASK_ID/$n" --threads "${SLURM_CPUS_PER_TASK:-0}" "${@:2}"
 rc=$?
 [ "$rc" -eq 1 ] && { echo "task $SLURM_ARRAY_TASK_ID: some scene shards rejected (see $1/labels/rejections.part-$SLURM_ARRAY_TASK_ID-of-$n.tsv)"; exit 0; }
 exit "$rc"

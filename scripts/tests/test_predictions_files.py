@@ -130,3 +130,22 @@ def test_gt_future_of_the_wrong_length_or_nan_is_refused(scenes, table, tmp_path
 def test_a_column_of_another_type_is_named_with_its_type(scenes, table, tmp_path):
     wide = table.set_column(1, pa.field("agent_index", pa.int64()), table.column("agent_index").cast(pa.int64()))
     refused(scenes, wide, tmp_path, "column `agent_index` has type Int64, not the type schemas/README.md gives it")
+
+
+def test_page_checksums_are_verified(scenes, table, tmp_path):
+    """pyarrow writes a CRC-32 per page when asked (write_page_checksum=True); htkit verifies
+    it: a flipped byte in a page is refused, not read as another probability."""
+    path = tmp_path / "crc.parquet"
+    pq.write_table(table, path, compression="none", use_dictionary=False, write_page_checksum=True)
+    p, report = evaluate(scenes, path, tmp_path / "ok")
+    assert p.returncode == 0, p.stderr
+    check_figures(report)
+    rg = pq.ParquetFile(path).metadata.row_group(0)
+    meta = next(rg.column(i) for i in range(rg.num_columns) if rg.column(i).path_in_schema.startswith("probabilities."))
+    data = bytearray(path.read_bytes())
+    assert meta.dictionary_page_offset is None
+    data[meta.data_page_offset + meta.total_compressed_size - 2] ^= 0x40   # in the last probability
+    path.write_bytes(bytes(data))
+    p, _ = evaluate(scenes, path, tmp_path / "bad")
+    assert p.returncode == 2, p.stderr
+    assert "Page CRC checksum mismatch" in p.stderr, p.stderr

@@ -101,6 +101,11 @@ fn parts(dir: &Path) -> Result<Parts> {
         total += seconds;
         found.push(name);
     }
+    // part-2-of-16 before part-10-of-16.
+    found.sort_by_key(|name| {
+        let nums: Vec<usize> = name.split(|c: char| !c.is_ascii_digit()).filter_map(|x| x.parse().ok()).collect();
+        (nums.get(1).copied(), nums.first().copied(), name.clone())
+    });
     Ok(Parts { found, longest_seconds: longest, total_seconds: total })
 }
 
@@ -157,7 +162,7 @@ fn merge_scenes(dir: &Path, manifest: &serde_json::Value, quiet: bool) -> Result
     write_totals(dir, &summary, &rejections)?;
     if !quiet {
         eprintln!(
-            "merge: {} shards, {} inputs, {} scenes, {} rejected -> {}",
+            "merge: {} shard(s), {} inputs, {} scenes, {} rejected -> {}",
             summary.shards,
             summary.inputs,
             summary.scenes_written,
@@ -194,7 +199,7 @@ fn merge_labels(dir: &Path, manifest: &serde_json::Value, scenes: Option<&Path>,
     write_totals(dir, &summary, &rejections)?;
     if !quiet {
         label_job::print_stats("all", &all);
-        eprintln!("merge: {} label shards, {} rejected -> {}", files.len(), rejections.len(), dir.join("summary.json").display());
+        eprintln!("merge: {} label shard(s), {} rejected -> {}", files.len(), rejections.len(), dir.join("summary.json").display());
     }
     Ok(if rejections.is_empty() { 0 } else { 1 })
 }
