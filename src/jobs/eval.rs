@@ -142,7 +142,9 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
         .collect();
     // One scene scored by one model at one level is one unit of work: with a sweep, the units
     // per second are what the machine does (scenes per second would read runs times slower).
-    let inputs = manifest["inputs"].as_u64().unwrap_or(0);
+    let per_shard = crate::shard::reader::shard_inputs(&manifest);
+    let mine: Vec<(usize, &String)> = shards.iter().enumerate().filter(|(i, _)| args.partition.includes(*i)).collect();
+    let inputs: u64 = mine.iter().map(|(_, f)| per_shard.get(*f).copied().unwrap_or(0)).sum();
     let progress = if runs.len() > 1 {
         Progress::new("eval", "scene runs", inputs * runs.len() as u64, args.quiet)
     } else {
@@ -151,7 +153,6 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
 
     // Shards in parallel (each streamed a batch at a time, its scenes in parallel too), merged
     // in shard order: the figures do not depend on the thread count, nor on the partitions.
-    let mine: Vec<(usize, &String)> = shards.iter().enumerate().filter(|(i, _)| args.partition.includes(*i)).collect();
     let per_shard: Vec<Result<(usize, Vec<RunAcc>)>> = mine
         .par_iter()
         .map(|&(index, file)| -> Result<(usize, Vec<RunAcc>)> {

@@ -107,6 +107,14 @@ pub fn scene_shards(scenes: &Path) -> Result<(serde_json::Value, Vec<String>)> {
     Ok((m, files))
 }
 
+/// The inputs planned into each shard of a preprocess manifest (for progress totals), by file.
+pub fn shard_inputs(manifest: &serde_json::Value) -> std::collections::HashMap<String, u64> {
+    manifest["shards"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|s| Some((s["file"].as_str()?.to_string(), s["inputs"].as_u64()?))).collect())
+        .unwrap_or_default()
+}
+
 /// The identity of a preprocess output: SHA-256 of what its manifest says it is (version,
 /// schema, split, config, maps), not of its shard list, which grows when inputs are added.
 /// Label records it in its own manifest; eval checks labels against it, and each label shard
