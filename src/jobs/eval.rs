@@ -142,9 +142,8 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
         .collect();
     // One scene scored by one model at one level is one unit of work: with a sweep, the units
     // per second are what the machine does (scenes per second would read runs times slower).
-    let per_shard = crate::shard::reader::shard_inputs(&manifest);
     let mine: Vec<(usize, &String)> = shards.iter().enumerate().filter(|(i, _)| args.partition.includes(*i)).collect();
-    let inputs: u64 = mine.iter().map(|(_, f)| per_shard.get(*f).copied().unwrap_or(0)).sum();
+    let inputs = crate::shard::reader::planned_inputs(&manifest, mine.iter().map(|(_, f)| f.as_str()));
     let progress = if runs.len() > 1 {
         Progress::new("eval", "scene runs", inputs * runs.len() as u64, args.quiet)
     } else {

@@ -327,8 +327,7 @@ pub(crate) fn run_labels(
             None => pending.push(f.as_str()),
         }
     }
-    let per_shard = crate::shard::reader::shard_inputs(&scene_manifest);
-    let total: u64 = pending.iter().map(|f| per_shard.get(*f).copied().unwrap_or(0)).sum();
+    let total = crate::shard::reader::planned_inputs(&scene_manifest, pending.iter().copied());
     let progress = Progress::new("label", "scenes", total, args.quiet || pending.is_empty());
     // Shards in parallel, each streamed DECODE_BATCH_ROWS scenes at a time; the scenes of a
     // batch are labelled in parallel too.

@@ -107,12 +107,13 @@ pub fn scene_shards(scenes: &Path) -> Result<(serde_json::Value, Vec<String>)> {
     Ok((m, files))
 }
 
-/// The inputs planned into each shard of a preprocess manifest (for progress totals), by file.
-pub fn shard_inputs(manifest: &serde_json::Value) -> std::collections::HashMap<String, u64> {
+/// How many inputs a preprocess manifest planned into the given shard files (a progress total).
+pub fn planned_inputs<'a>(manifest: &serde_json::Value, files: impl IntoIterator<Item = &'a str>) -> u64 {
+    let files: std::collections::HashSet<&str> = files.into_iter().collect();
     manifest["shards"]
         .as_array()
-        .map(|a| a.iter().filter_map(|s| Some((s["file"].as_str()?.to_string(), s["inputs"].as_u64()?))).collect())
-        .unwrap_or_default()
+        .map(|a| a.iter().filter(|s| s["file"].as_str().is_some_and(|f| files.contains(f))).filter_map(|s| s["inputs"].as_u64()).sum())
+        .unwrap_or(0)
 }
 
 /// The identity of a preprocess output: SHA-256 of what its manifest says it is (version,
@@ -571,3 +572,21 @@ pub fn edit_distance(a: &str, b: &str) -> usize {
     row[b.len()]
 }
 
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn planned_inputs_sums_the_named_shards_only() {
+        let m = serde_json::json!({"inputs": 9, "shards": [
+            {"file": "scenes-00000.parquet", "inputs": 5},
+            {"file": "scenes-00001.parquet", "inputs": 3},
+            {"file": "scenes-00002.parquet", "inputs": 1},
+        ]});
+        assert_eq!(planned_inputs(&m, ["scenes-00000.parquet", "scenes-00002.parquet"]), 6);
+        assert_eq!(planned_inputs(&m, ["scenes-00001.parquet", "scenes-00009.parquet"]), 3);
+        assert_eq!(planned_inputs(&m, []), 0);
+        assert_eq!(planned_inputs(&serde_json::json!({}), ["scenes-00000.parquet"]), 0);
+    }
+}
