@@ -211,8 +211,7 @@ impl Config {
         let cfg = match path {
             None => Config::default(),
             Some(p) => {
-                let text = std::fs::read_to_string(p)
-                    .map_err(|e| Error::usage(format!("config {}: cannot read: {e}", p.display())))?;
+                let text = std::fs::read_to_string(p).map_err(|e| Error::usage(format!("config {}: cannot read: {e}", p.display())))?;
                 toml::from_str(&text).map_err(|e| Error::usage(format!("config {}: {e}", p.display())))?
             }
         };

@@ -163,6 +163,9 @@ mod tests {
         assert_eq!(e.path(), Some(Path::new("a.toml")));
         let r = Error::rename(Path::new("x.partial"), Path::new("x"), std::io::Error::from(std::io::ErrorKind::PermissionDenied));
         assert_eq!(r.to_string(), "cannot rename x.partial to x: permission denied");
-        assert_eq!(Error::scene("val/7", "overlap names vector 105, outside 0..100").to_string(), "scene val/7: overlap names vector 105, outside 0..100");
+        assert_eq!(
+            Error::scene("val/7", "overlap names vector 105, outside 0..100").to_string(),
+            "scene val/7: overlap names vector 105, outside 0..100"
+        );
     }
 }

@@ -56,7 +56,6 @@ impl Maneuver {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

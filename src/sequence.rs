@@ -117,7 +117,11 @@ pub const EXCERPT_CHARS: usize = 120;
 /// characters shown escaped, so nothing invisible hides in a message.
 pub fn excerpt(line: &str) -> String {
     let n = line.chars().count();
-    let shown: String = line.chars().take(EXCERPT_CHARS).flat_map(|c| if c.is_control() { c.escape_default().collect::<Vec<_>>() } else { vec![c] }).collect();
+    let shown: String = line
+        .chars()
+        .take(EXCERPT_CHARS)
+        .flat_map(|c| if c.is_control() { c.escape_default().collect::<Vec<_>>() } else { vec![c] })
+        .collect();
     if n > EXCERPT_CHARS { format!("{shown}… ({} more characters)", n - EXCERPT_CHARS) } else { shown }
 }
 
@@ -169,12 +173,8 @@ type FastMap<K, V> = HashMap<K, V, std::hash::BuildHasherDefault<WordHash>>;
 /// Reads and validates one AV1 CSV file.
 pub fn read_sequence(path: &Path) -> Result<Sequence, Rejection> {
     let name = path.display().to_string();
-    let bytes = std::fs::read(path)
-        .map_err(|e| Rejection::new(&name, RejectKind::Io, format!("cannot read file: {e}")))?;
-    let id = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let bytes = std::fs::read(path).map_err(|e| Rejection::new(&name, RejectKind::Io, format!("cannot read file: {e}")))?;
+    let id = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     parse_sequence(&name, id, &bytes)
 }
 
@@ -289,9 +289,7 @@ fn parse_rows<'t>(name: &str, text: &'t str, header: &Header) -> Result<(Vec<Row
         }
         let num = |k: usize| -> Result<f64, Rejection> {
             let s = fields[col[k]].trim_ascii();
-            let v: f64 = s.parse().map_err(|_| {
-                malformed(line_no, format!("{} `{}` is not a number", HEADER[k], excerpt(s)))
-            })?;
+            let v: f64 = s.parse().map_err(|_| malformed(line_no, format!("{} `{}` is not a number", HEADER[k], excerpt(s))))?;
             if !v.is_finite() {
                 return Err(Rejection::new(
                     name,
@@ -306,7 +304,11 @@ fn parse_rows<'t>(name: &str, text: &'t str, header: &Header) -> Result<(Vec<Row
                 return Err(Rejection::new(
                     name,
                     RejectKind::NonFinite,
-                    format!("{} is `{}`, outside ±{MAX_COORDINATE_M:e} m (it would not be finite, or not a position, in float32)", HEADER[k], excerpt(s)),
+                    format!(
+                        "{} is `{}`, outside ±{MAX_COORDINATE_M:e} m (it would not be finite, or not a position, in float32)",
+                        HEADER[k],
+                        excerpt(s)
+                    ),
                 )
                 .at_line(line_no));
             }
@@ -325,9 +327,8 @@ fn parse_rows<'t>(name: &str, text: &'t str, header: &Header) -> Result<(Vec<Row
         let x = num(3)?;
         let y = num(4)?;
         let class_s = fields[col[2]].trim_ascii();
-        let class = ObjectClass::parse(class_s).ok_or_else(|| {
-            malformed(line_no, format!("OBJECT_TYPE `{}` is not AGENT, AV or OTHERS", excerpt(class_s)))
-        })?;
+        let class = ObjectClass::parse(class_s)
+            .ok_or_else(|| malformed(line_no, format!("OBJECT_TYPE `{}` is not AGENT, AV or OTHERS", excerpt(class_s))))?;
         let track = fields[col[1]].trim_ascii();
         if track.is_empty() {
             return Err(malformed(line_no, "TRACK_ID is empty".into()));
@@ -389,26 +390,13 @@ fn assemble_tracks(name: &str, rows: &[Row], timestamps: &[f64]) -> Result<Vec<T
     let mut by_id: FastMap<&str, usize> = FastMap::default();
     for r in rows {
         let t = *by_id.entry(r.track).or_insert_with(|| {
-            tracks.push(Track {
-                id: r.track.to_string(),
-                class: r.class,
-                pos: [[0.0; 2]; FRAMES],
-                valid: [false; FRAMES],
-            });
+            tracks.push(Track { id: r.track.to_string(), class: r.class, pos: [[0.0; 2]; FRAMES], valid: [false; FRAMES] });
             first_line.push([0; FRAMES]);
             tracks.len() - 1
         });
         let track = &mut tracks[t];
         if track.class != r.class {
-            return Err(malformed(
-                r.line,
-                format!(
-                    "track {} is {} here but {} earlier",
-                    r.track,
-                    r.class.name(),
-                    track.class.name()
-                ),
-            ));
+            return Err(malformed(r.line, format!("track {} is {} here but {} earlier", r.track, r.class.name(), track.class.name())));
         }
         // Timestamps are sorted and deduplicated: the binary search always succeeds.
         let frame = timestamps.partition_point(|&v| v < r.timestamp);
@@ -416,10 +404,7 @@ fn assemble_tracks(name: &str, rows: &[Row], timestamps: &[f64]) -> Result<Vec<T
             return Err(Rejection::new(
                 name,
                 RejectKind::DuplicateRow,
-                format!(
-                    "second row for track {} at timestamp {} (first on line {})",
-                    r.track, r.timestamp, first_line[t][frame]
-                ),
+                format!("second row for track {} at timestamp {} (first on line {})", r.track, r.timestamp, first_line[t][frame]),
             )
             .at_line(r.line));
         }
@@ -435,19 +420,11 @@ fn assemble_tracks(name: &str, rows: &[Row], timestamps: &[f64]) -> Result<Vec<T
 fn check_agent(name: &str, tracks: &[Track]) -> Result<(), Rejection> {
     let agents = tracks.iter().filter(|t| t.class == ObjectClass::Agent).count();
     if agents != 1 {
-        return Err(Rejection::new(
-            name,
-            RejectKind::NoAgent,
-            format!("{agents} AGENT tracks, expected exactly one"),
-        ));
+        return Err(Rejection::new(name, RejectKind::NoAgent, format!("{agents} AGENT tracks, expected exactly one")));
     }
     let agent = tracks.iter().find(|t| t.class == ObjectClass::Agent).map(|t| t.valid[T0]);
     if agent != Some(true) {
-        return Err(Rejection::new(
-            name,
-            RejectKind::NoAgent,
-            format!("the AGENT is not observed at frame {T0} (t = 0)"),
-        ));
+        return Err(Rejection::new(name, RejectKind::NoAgent, format!("the AGENT is not observed at frame {T0} (t = 0)")));
     }
     Ok(())
 }

@@ -94,7 +94,8 @@ fn a_run_over_a_grown_directory_adds_shards_and_equals_a_fresh_run() {
     assert_eq!(inputs.len(), 194);
     // Last night: 144 inputs, with every 4th of the 50 new ones sorting between them (a
     // directory listing does not grow at its end only).
-    let late: Vec<String> = inputs.iter().enumerate().filter(|(i, _)| i % 4 == 1 || *i >= 194 - 50 + 12).map(|(_, n)| n.clone()).take(50).collect();
+    let late: Vec<String> =
+        inputs.iter().enumerate().filter(|(i, _)| i % 4 == 1 || *i >= 194 - 50 + 12).map(|(_, n)| n.clone()).take(50).collect();
     let early: Vec<String> = inputs.iter().filter(|n| !late.contains(n)).cloned().collect();
     assert_eq!((early.len(), late.len()), (144, 50));
     let csv = base.join("csv");
@@ -157,7 +158,11 @@ fn a_run_over_a_grown_directory_adds_shards_and_equals_a_fresh_run() {
     std::fs::remove_file(csv.join(&early[3])).unwrap();
     let o = preprocess(&csv, &grow, &cfg, &[]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains(&format!("{} (in scenes-00000.parquet)", early[3])) && stderr(&o).contains("use another --out"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(&format!("{} (in scenes-00000.parquet)", early[3])) && stderr(&o).contains("use another --out"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 /// CRC-32 (IEEE, reflected 0xEDB88320) bit by bit: the definition, independent of crc32fast.

@@ -31,7 +31,16 @@ fn scenes() -> &'static PathBuf {
     DIR.get_or_init(|| {
         let base = common::temp_dir("cli_eval_data");
         let out = base.join("scenes");
-        let o = htkit(&["preprocess", "--csv-dir", s(&common::csv_dir("numbered_1_to_200")), "--map-dir", s(&common::map_dir()), "--out", s(&out), "--quiet"]);
+        let o = htkit(&[
+            "preprocess",
+            "--csv-dir",
+            s(&common::csv_dir("numbered_1_to_200")),
+            "--map-dir",
+            s(&common::map_dir()),
+            "--out",
+            s(&out),
+            "--quiet",
+        ]);
         assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
         let o = htkit(&["label", "--scenes", s(&out), "--quiet"]);
         assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
@@ -86,7 +95,8 @@ fn real_k1_predictions_give_the_published_figures() {
     let traj: ArrayRef = Arc::new(Float32Array::from(flat(&pred)));
     let trajectories = wrap(wrap(wrap(traj, regular(n * 30, 2)), regular(n, 30)), regular(n, 1));
     let probabilities = wrap(Arc::new(Float32Array::from(vec![1.0f32; n])), regular(n, 1));
-    let gt_future = wrap(wrap(Arc::new(Float32Array::from(flat(&gt))), regular(n * 30, 2)), offsets_from_counts(std::iter::repeat_n(30, n)));
+    let gt_future =
+        wrap(wrap(Arc::new(Float32Array::from(flat(&gt))), regular(n * 30, 2)), offsets_from_counts(std::iter::repeat_n(30, n)));
     let columns: Vec<ArrayRef> = vec![
         Arc::new(StringArray::from_iter_values((0..n).map(|i| format!("aaronthy/{i}")))),
         Arc::new(Int32Array::from(vec![0; n])),
@@ -291,7 +301,17 @@ fn the_ht_fixture_is_scored_through_the_contract() {
 fn foreign_labels_and_an_unwritable_out_are_refused_up_front() {
     let base = common::temp_dir("cli_eval_foreign");
     let other = base.join("other");
-    let o = htkit(&["preprocess", "--csv-dir", s(&common::csv_dir("forecasting_sample")), "--map-dir", s(&common::map_dir()), "--out", s(&other), "--label", "--quiet"]);
+    let o = htkit(&[
+        "preprocess",
+        "--csv-dir",
+        s(&common::csv_dir("forecasting_sample")),
+        "--map-dir",
+        s(&common::map_dir()),
+        "--out",
+        s(&other),
+        "--label",
+        "--quiet",
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let out = base.join("report");
     let o = htkit(&["eval", "--scenes", s(scenes()), "--labels", s(&other.join("labels")), "--model", "cv", "--out", s(&out), "--quiet"]);

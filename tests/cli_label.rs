@@ -24,8 +24,16 @@ fn label_runs_are_complete_deterministic_partitionable_and_safe() {
     std::fs::write(&cfg, "[output]\nscenes_per_shard = 50\nrow_group_size = 20\n").unwrap();
     let scenes = base.join("scenes");
     let o = htkit(&[
-        "preprocess", "--csv-dir", s(&common::csv_dir("numbered_1_to_200")), "--map-dir", s(&common::map_dir()),
-        "--out", s(&scenes), "--config", s(&cfg), "--quiet",
+        "preprocess",
+        "--csv-dir",
+        s(&common::csv_dir("numbered_1_to_200")),
+        "--map-dir",
+        s(&common::map_dir()),
+        "--out",
+        s(&scenes),
+        "--config",
+        s(&cfg),
+        "--quiet",
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
 
@@ -139,7 +147,9 @@ fn preprocess_with_label_writes_the_same_label_shards_in_one_pass() {
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let same = |a: &Path, b: &Path| {
         for i in 0..4 {
-            for name in [format!("scenes-{i:05}.parquet"), format!("labels/labels-{i:05}.parquet"), format!("labels/labels-{i:05}.report.json")] {
+            for name in
+                [format!("scenes-{i:05}.parquet"), format!("labels/labels-{i:05}.parquet"), format!("labels/labels-{i:05}.report.json")]
+            {
                 assert_eq!(std::fs::read(a.join(&name)).unwrap(), std::fs::read(b.join(&name)).unwrap(), "{name}");
             }
         }
@@ -166,8 +176,17 @@ fn preprocess_with_label_writes_the_same_label_shards_in_one_pass() {
     // Other label thresholds than the labels already there: refused before any work.
     std::fs::write(base.join("stop.toml"), "[output]\nscenes_per_shard = 50\nrow_group_size = 20\n[label]\nstop_speed = 1.0\n").unwrap();
     let o = htkit(&[
-        "preprocess", "--csv-dir", s(&csv), "--map-dir", s(&maps), "--out", s(&fused),
-        "--config", s(&base.join("stop.toml")), "--label", "--quiet",
+        "preprocess",
+        "--csv-dir",
+        s(&csv),
+        "--map-dir",
+        s(&maps),
+        "--out",
+        s(&fused),
+        "--config",
+        s(&base.join("stop.toml")),
+        "--label",
+        "--quiet",
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("label_config differs"), "{}", String::from_utf8_lossy(&o.stderr));
@@ -179,11 +198,21 @@ fn preprocess_with_label_writes_the_same_label_shards_in_one_pass() {
 fn a_write_error_names_the_output_not_the_input() {
     let base = common::temp_dir("cli_label_write");
     let scenes = base.join("scenes");
-    let o = htkit(&["preprocess", "--csv-dir", s(&common::csv_dir("numbered_1_to_200")), "--map-dir", s(&common::map_dir()), "--out", s(&scenes), "--quiet"]);
+    let o = htkit(&[
+        "preprocess",
+        "--csv-dir",
+        s(&common::csv_dir("numbered_1_to_200")),
+        "--map-dir",
+        s(&common::map_dir()),
+        "--out",
+        s(&scenes),
+        "--quiet",
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let out = base.join("labels");
     // 16 KiB: enough for the manifest, not for the label shard of 194 scenes.
-    let script = format!("trap '' XFSZ; ulimit -f 16; exec {} label --scenes {} --out {} --quiet", env!("CARGO_BIN_EXE_htkit"), s(&scenes), s(&out));
+    let script =
+        format!("trap '' XFSZ; ulimit -f 16; exec {} label --scenes {} --out {} --quiet", env!("CARGO_BIN_EXE_htkit"), s(&scenes), s(&out));
     let o = Command::new("bash").args(["-c", &script]).output().expect("run bash");
     let e = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{e}");

@@ -31,11 +31,8 @@ fn summary(out: &Path, suffix: &str) -> serde_json::Value {
 }
 
 fn shard_files(out: &Path) -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(out)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "parquet"))
-        .collect();
+    let mut v: Vec<PathBuf> =
+        std::fs::read_dir(out).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "parquet")).collect();
     v.sort();
     v
 }
@@ -153,7 +150,11 @@ fn each_kind_of_bad_input_is_rejected_and_listed() {
         let mut stamps: Vec<&str> = t.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
         stamps.dedup();
         let keep: BTreeSet<&str> = stamps[..15].iter().copied().collect();
-        t.lines().enumerate().filter(|(i, l)| *i == 0 || keep.contains(l.split(',').next().unwrap())).map(|(_, l)| format!("{l}\n")).collect()
+        t.lines()
+            .enumerate()
+            .filter(|(i, l)| *i == 0 || keep.contains(l.split(',').next().unwrap()))
+            .map(|(_, l)| format!("{l}\n"))
+            .collect()
     });
     salted(&csv, "duplicate.csv", "1.csv", |t| {
         let second = t.lines().nth(1).unwrap();

@@ -20,10 +20,8 @@ fn scenes() -> &'static HashMap<String, (Scene, Vec<AgentLabel>)> {
     static S: OnceLock<HashMap<String, (Scene, Vec<AgentLabel>)>> = OnceLock::new();
     S.get_or_init(|| {
         let cfg = Config::default();
-        let maps: HashMap<&str, _> = ["PIT", "MIA"]
-            .iter()
-            .map(|&c| (c, read_city_map(&map_file(c), c, cfg.adjacency.overlap_distance).unwrap()))
-            .collect();
+        let maps: HashMap<&str, _> =
+            ["PIT", "MIA"].iter().map(|&c| (c, read_city_map(&map_file(c), c, cfg.adjacency.overlap_distance).unwrap())).collect();
         let mut out = HashMap::new();
         for f in htkit::jobs::list_inputs(&common::csv_dir("numbered_1_to_200"), ".csv").unwrap() {
             let seq = read_sequence(&f).unwrap();
@@ -199,7 +197,10 @@ fn gold() -> Vec<Gold> {
     let path = common::av1().join("../labels_gold/gold.csv");
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut lines = text.lines();
-    assert_eq!(lines.next().map(|h| h.split(',').take(6).collect::<Vec<_>>().join(",")).as_deref(), Some("scene_id,agent_index,track_id,gold,confidence,parked"));
+    assert_eq!(
+        lines.next().map(|h| h.split(',').take(6).collect::<Vec<_>>().join(",")).as_deref(),
+        Some("scene_id,agent_index,track_id,gold,confidence,parked")
+    );
     lines
         .map(|l| {
             let f: Vec<&str> = l.splitn(7, ',').collect();
@@ -230,8 +231,21 @@ fn labels_agree_with_the_gold_set() {
         let got = labels[g.agent].maneuver;
         confusion[g.class as usize][got as usize] += 1;
         if got != g.class {
-            wrong.push(format!("{}/{} ({}): gold {}, htkit {} ({})", g.sequence, g.agent, g.confidence, g.class.letter(), got.letter(), labels[g.agent].rule.name()));
-            assert!(!(g.confidence == "high" && matches!(g.class, Maneuver::Nudge | Maneuver::Decelerate)), "a high-confidence {} is wrong: {}", g.class.letter(), wrong.last().unwrap());
+            wrong.push(format!(
+                "{}/{} ({}): gold {}, htkit {} ({})",
+                g.sequence,
+                g.agent,
+                g.confidence,
+                g.class.letter(),
+                got.letter(),
+                labels[g.agent].rule.name()
+            ));
+            assert!(
+                !(g.confidence == "high" && matches!(g.class, Maneuver::Nudge | Maneuver::Decelerate)),
+                "a high-confidence {} is wrong: {}",
+                g.class.letter(),
+                wrong.last().unwrap()
+            );
         }
     }
     let judged: usize = confusion.iter().flatten().sum();

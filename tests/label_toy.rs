@@ -220,7 +220,8 @@ fn lane_decision_straight_along_one_lane() {
     let l = label_scene(&s, &Config::default().label);
     // Future positions x = 1 .. 30 on y = 0: the lane-1 segments [-10, 0] (1 m from x = 1),
     // [0, 10], [10, 20], [20, 30] and [30, 40] (x = 30 is on its start), nothing of lane 2.
-    let got: Vec<(i64, u32)> = l[0].lane_positive.iter().map(|&v| (s.vectors[v as usize].lane_id, s.vectors[v as usize].index_in_lane)).collect();
+    let got: Vec<(i64, u32)> =
+        l[0].lane_positive.iter().map(|&v| (s.vectors[v as usize].lane_id, s.vectors[v as usize].index_in_lane)).collect();
     assert_eq!(got, [(1, 9), (1, 10), (1, 11), (1, 12), (1, 13)]);
 }
 
@@ -252,7 +253,9 @@ fn a_parked_car_with_jitter_is_parked_stop() {
     let times = times_regular();
     let me = agent(&times, |t| [10.0 * t, 0.0]);
     // Beside lane 2, 0.4 m of jitter about (30, 5) for all 5 s.
-    let parked = track("parked", ObjectClass::Others, |f| Some([30.0 + 0.4 * ((f * 7) % 5) as f64 / 4.0 - 0.2, 5.0 + 0.4 * ((f * 3) % 4) as f64 / 3.0 - 0.2]));
+    let parked = track("parked", ObjectClass::Others, |f| {
+        Some([30.0 + 0.4 * ((f * 7) % 5) as f64 / 4.0 - 0.2, 5.0 + 0.4 * ((f * 3) % 4) as f64 / 3.0 - 0.2])
+    });
     let l = label_scene(&scene(vec![me, parked], times), &Config::default().label);
     assert_eq!((l[1].maneuver, l[1].rule.name(), l[1].parked()), (Maneuver::Stop, "parked", true), "{:?}", l[1].measured);
 }
@@ -273,7 +276,13 @@ fn a_nudge_around_something_is_nudge() {
     let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
     let me = track("agent", ObjectClass::Agent, move |f| {
         let t = t[f];
-        let y = if t < 0.5 { 0.0 } else if t < 1.5 { 1.3 * (t - 0.5) } else { 1.3 };
+        let y = if t < 0.5 {
+            0.0
+        } else if t < 1.5 {
+            1.3 * (t - 0.5)
+        } else {
+            1.3
+        };
         Some([5.0 * t, y])
     });
     let l = label_scene(&scene(vec![me], times), &Config::default().label);

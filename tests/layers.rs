@@ -88,7 +88,9 @@ fn imports_only_point_down() {
     let (edges, upward) = import_graph();
     assert!(upward.is_empty(), "imports that do not point down:\n{}", upward.join("\n"));
     // The graph is real: the layers are connected as the README draws them.
-    for (from, to) in [("cmd", "jobs"), ("jobs", "shard"), ("jobs", "eval"), ("eval", "predict"), ("shard", "scene"), ("scene", "map"), ("map", "util")] {
+    for (from, to) in
+        [("cmd", "jobs"), ("jobs", "shard"), ("jobs", "eval"), ("eval", "predict"), ("shard", "scene"), ("scene", "map"), ("map", "util")]
+    {
         assert!(edges.contains(&(from.to_string(), to.to_string())), "expected {from} -> {to} in {edges:?}");
     }
 }
@@ -98,7 +100,8 @@ fn no_command_imports_another() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/cmd");
     let mut files = Vec::new();
     rust_files(&dir, &mut files);
-    let commands: Vec<String> = files.iter().filter_map(|f| f.file_stem()).map(|s| s.to_string_lossy().into_owned()).filter(|s| s != "mod").collect();
+    let commands: Vec<String> =
+        files.iter().filter_map(|f| f.file_stem()).map(|s| s.to_string_lossy().into_owned()).filter(|s| s != "mod").collect();
     assert!(commands.len() >= 5, "{commands:?}");
     let mut found = Vec::new();
     for f in &files {

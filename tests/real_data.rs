@@ -3,11 +3,11 @@
 mod common;
 
 use htkit::config::Config;
-use htkit::util::geometry::{SceneFrame, heading_difference, point_segment_distance};
 use htkit::map::CityMap;
 use htkit::map::xml::read_city_map;
 use htkit::scene::{HeadingSource, Scene, build_scene};
 use htkit::sequence::{ObjectClass, read_sequence};
+use htkit::util::geometry::{SceneFrame, heading_difference, point_segment_distance};
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::{Arc, OnceLock};
 
@@ -201,7 +201,8 @@ fn shards_round_trip() {
     let scenes = &d.scenes[..40];
     write_scene_shard(&path, scenes);
     // An uncheckable file (no report beside it): read raw.
-    let back: Vec<_> = htkit::shard::reader::read_batches(&path).unwrap().iter().flat_map(|b| htkit::shard::reader::batch_to_scenes(b).unwrap()).collect();
+    let back: Vec<_> =
+        htkit::shard::reader::read_batches(&path).unwrap().iter().flat_map(|b| htkit::shard::reader::batch_to_scenes(b).unwrap()).collect();
     assert_eq!(back.len(), scenes.len());
     for (a, b) in scenes.iter().zip(&back) {
         assert_eq!(a.scene_id, b.scene_id);
@@ -259,7 +260,6 @@ fn an_edge_outside_the_scene_is_refused_when_read() {
     assert!(err.contains(&scene.scene_id) && err.contains(&format!("overlap names vector {}, outside 0..{v}", v + 5)), "{err}");
     let err = htkit::shard::reader::batch_to_scenes(&batch).unwrap_err().to_string();
     assert!(err.contains(&format!("overlap edge (0, {}) outside 0..{v}", v + 5)), "{err}");
-
 }
 
 /// Eval's model inputs are the same whatever layout another tool rewrote a shard in (v2 pages,
@@ -298,8 +298,10 @@ fn model_inputs_are_the_same_in_every_layout() {
     let base = || WriterProperties::builder().set_dictionary_enabled(false).set_max_row_group_row_count(Some(13));
     // Tiny pages: a page per row or more.
     let tiny = |b: parquet::file::properties::WriterPropertiesBuilder| b.set_write_batch_size(64).set_data_page_size_limit(256);
-    let v2_plain = rewrite("v2_plain.parquet", tiny(with_all(base(), Encoding::PLAIN)).set_writer_version(WriterVersion::PARQUET_2_0).build());
-    let vectors = ["vector_position", "vector_features"].map(|n| parquet::schema::types::ColumnPath::new(vec![n.into(), "list".into(), "item".into(), "list".into(), "item".into()]));
+    let v2_plain =
+        rewrite("v2_plain.parquet", tiny(with_all(base(), Encoding::PLAIN)).set_writer_version(WriterVersion::PARQUET_2_0).build());
+    let vectors = ["vector_position", "vector_features"]
+        .map(|n| parquet::schema::types::ColumnPath::new(vec![n.into(), "list".into(), "item".into(), "list".into(), "item".into()]));
     let split_floats = |mut b: parquet::file::properties::WriterPropertiesBuilder| {
         for v in &vectors {
             b = b.set_column_encoding(v.clone(), Encoding::BYTE_STREAM_SPLIT);
@@ -320,7 +322,8 @@ fn model_inputs_are_the_same_in_every_layout() {
     // Nullable columns (as a writer that does not keep the schema's non-null would give): one
     // more definition level.
     let fields: Vec<arrow_schema::Field> = batch.schema().fields().iter().map(|f| f.as_ref().clone().with_nullable(true)).collect();
-    let nullable_batch = arrow_array::RecordBatch::try_new(std::sync::Arc::new(arrow_schema::Schema::new(fields)), batch.columns().to_vec()).unwrap();
+    let nullable_batch =
+        arrow_array::RecordBatch::try_new(std::sync::Arc::new(arrow_schema::Schema::new(fields)), batch.columns().to_vec()).unwrap();
     let nullable = rewrite_batch("nullable.parquet", &nullable_batch, base().build());
 
     for path in [&htkit_path, &v2_plain, &v1_split, &dictionary, &delta, &float_dictionary, &nullable] {

@@ -22,7 +22,9 @@ use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 fn toy_scene(repeats: &[usize]) -> Scene {
-    let straight = |id: i64, x0: f64, x1: f64, y: f64| lane(id, &(0..=((x1 - x0) / 10.0) as usize).map(|i| [x0 + 10.0 * i as f64, y]).collect::<Vec<_>>());
+    let straight = |id: i64, x0: f64, x1: f64, y: f64| {
+        lane(id, &(0..=((x1 - x0) / 10.0) as usize).map(|i| [x0 + 10.0 * i as f64, y]).collect::<Vec<_>>())
+    };
     let mut l1 = straight(1, -40.0, 40.0, 0.0);
     l1.successors = vec![3];
     l1.left = Some(2);
@@ -164,7 +166,17 @@ fn scenes() -> &'static PathBuf {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
         let out = common::temp_dir("show_data").join("scenes");
-        let o = htkit(&["preprocess", "--csv-dir", s(&common::csv_dir("numbered_1_to_200")), "--map-dir", s(&common::map_dir()), "--out", s(&out), "--label", "--quiet"]);
+        let o = htkit(&[
+            "preprocess",
+            "--csv-dir",
+            s(&common::csv_dir("numbered_1_to_200")),
+            "--map-dir",
+            s(&common::map_dir()),
+            "--out",
+            s(&out),
+            "--label",
+            "--quiet",
+        ]);
         assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
         out
     })
@@ -188,7 +200,19 @@ fn cli_draws_the_real_scene_its_relations_labels_and_a_model() {
     assert!(Pixmap::decode_png(&std::fs::read(&png_path).unwrap()).is_ok());
     let labels = dir.join("labels.svg");
     let labels_dir = scenes().join("labels");
-    ok(&htkit(&["show", "--scenes", s(scenes()), "--scene", "numbered_1_to_200/8", "--agent", "4", "--labels", s(&labels_dir), "--out", s(&labels)]));
+    ok(&htkit(&[
+        "show",
+        "--scenes",
+        s(scenes()),
+        "--scene",
+        "numbered_1_to_200/8",
+        "--agent",
+        "4",
+        "--labels",
+        s(&labels_dir),
+        "--out",
+        s(&labels),
+    ]));
     let l = std::fs::read_to_string(&labels).unwrap();
     assert!(l.contains("(parked), the same") || l.contains("parked"), "scene 8 agent 4 stands still for 5 s");
     assert!(l.contains("the same"), "the stored label equals the recomputed one");
@@ -217,7 +241,18 @@ fn cli_refuses_unknown_scenes_agents_and_formats_clearly() {
 fn cli_gallery_of_the_worst_cases_of_an_eval_report() {
     let dir = common::temp_dir("show_gallery");
     let report = dir.join("report");
-    ok(&htkit(&["eval", "--scenes", s(scenes()), "--labels", s(&scenes().join("labels")), "--model", "cv", "--out", s(&report), "--quiet"]));
+    ok(&htkit(&[
+        "eval",
+        "--scenes",
+        s(scenes()),
+        "--labels",
+        s(&scenes().join("labels")),
+        "--model",
+        "cv",
+        "--out",
+        s(&report),
+        "--quiet",
+    ]));
     for f in ["confusion-cv.png", "confusion-cv.svg"] {
         assert!(report.join(f).is_file(), "{f}");
     }
@@ -230,6 +265,7 @@ fn cli_gallery_of_the_worst_cases_of_an_eval_report() {
         fdes.push(cap.split(' ').next().unwrap().parse::<f64>().unwrap());
     }
     assert!(fdes.windows(2).all(|w| w[0] >= w[1]), "largest minFDE first: {fdes:?}");
-    let pictures: Vec<PathBuf> = std::fs::read_dir(&gallery).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "png")).collect();
+    let pictures: Vec<PathBuf> =
+        std::fs::read_dir(&gallery).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "png")).collect();
     assert_eq!(pictures.len(), 3);
 }

@@ -15,11 +15,11 @@ mod common;
 
 use common::{ToyLane, lane, toy_map_xml};
 use htkit::config::{AdjacencyConfig, SceneConfig};
-use htkit::util::geometry::SceneFrame;
 use htkit::map::CityMap;
 use htkit::map::xml::parse_city_map;
 use htkit::scene::adjacency::{Edge, relations};
 use htkit::scene::lanes::{lane_vectors, lanes_in_roi};
+use htkit::util::geometry::SceneFrame;
 use std::path::Path;
 
 fn toy_lanes() -> Vec<ToyLane> {
@@ -87,15 +87,48 @@ fn predecessors_are_exact_k_hops() {
     assert_eq!(
         rel.pre(1),
         edges(&[
-            (1, 0), (2, 1), (3, 2), (4, 3), (5, 4), (6, 5), (7, 6), (8, 7), (9, 8), (10, 7), (11, 10),
-            (13, 12), (14, 13), (15, 14), (17, 16), (19, 18), (20, 17), (20, 19), (21, 20), (23, 22), (25, 24),
+            (1, 0),
+            (2, 1),
+            (3, 2),
+            (4, 3),
+            (5, 4),
+            (6, 5),
+            (7, 6),
+            (8, 7),
+            (9, 8),
+            (10, 7),
+            (11, 10),
+            (13, 12),
+            (14, 13),
+            (15, 14),
+            (17, 16),
+            (19, 18),
+            (20, 17),
+            (20, 19),
+            (21, 20),
+            (23, 22),
+            (25, 24),
         ])
     );
     assert_eq!(
         rel.pre(2),
         edges(&[
-            (2, 0), (3, 1), (4, 2), (5, 3), (6, 4), (7, 5), (8, 6), (9, 7), (10, 6), (11, 7),
-            (14, 12), (15, 13), (20, 16), (20, 18), (21, 17), (21, 19),
+            (2, 0),
+            (3, 1),
+            (4, 2),
+            (5, 3),
+            (6, 4),
+            (7, 5),
+            (8, 6),
+            (9, 7),
+            (10, 6),
+            (11, 7),
+            (14, 12),
+            (15, 13),
+            (20, 16),
+            (20, 18),
+            (21, 17),
+            (21, 19),
         ])
     );
     assert_eq!(rel.pre(3).iter().filter(|e| e[0] == 21).count(), 2, "21 ← 20 ← {{17, 19}} ← {{16, 18}}");
@@ -136,8 +169,20 @@ fn merge_and_overlap() {
     assert_eq!(
         rel.overlap(),
         edges(&[
-            (7, 8), (7, 10), (8, 7), (8, 10), (10, 7), (10, 8), (17, 19), (17, 20), (19, 17), (19, 20), (20, 17),
-            (20, 19), (22, 24), (24, 22),
+            (7, 8),
+            (7, 10),
+            (8, 7),
+            (8, 10),
+            (10, 7),
+            (10, 8),
+            (17, 19),
+            (17, 20),
+            (19, 17),
+            (19, 20),
+            (20, 17),
+            (20, 19),
+            (22, 24),
+            (24, 22),
         ])
     );
     for m in rel.merge() {
@@ -186,16 +231,11 @@ fn roi_keeps_whole_lanes_whose_box_meets_it() {
     let map = toy_map();
     let cfg = SceneConfig { roi_half_size: 12.0, ..SceneConfig::default() };
     // ROI [-12, 12]² around the origin: lanes 10 (x 0..40) and 20 (x 0..40, y 3.5) meet it.
-    let got: Vec<i64> = lanes_in_roi(&map, &SceneFrame::new([0.0, 0.0], 0.0), cfg.roi_half_size)
-        .iter()
-        .map(|&i| map.lanes[i as usize].id)
-        .collect();
+    let got: Vec<i64> =
+        lanes_in_roi(&map, &SceneFrame::new([0.0, 0.0], 0.0), cfg.roi_half_size).iter().map(|&i| map.lanes[i as usize].id).collect();
     assert_eq!(got, [10, 20]);
     // Around (50, 0): lane 11 (x 40..80), and lanes 10 and 20, whose boxes end at x = 40.
-    let got: Vec<i64> = lanes_in_roi(&map, &SceneFrame::new([50.0, 0.0], 0.0), 12.0)
-        .iter()
-        .map(|&i| map.lanes[i as usize].id)
-        .collect();
+    let got: Vec<i64> = lanes_in_roi(&map, &SceneFrame::new([50.0, 0.0], 0.0), 12.0).iter().map(|&i| map.lanes[i as usize].id).collect();
     assert_eq!(got, [10, 11, 20]);
     // Rotated 45° around (220, 0): both crossing lanes' scene-frame boxes meet the ROI.
     let f = SceneFrame::new([220.0, 0.0], std::f64::consts::FRAC_PI_4);

@@ -13,8 +13,11 @@ pub const DETAILS: &str = "\
 use clap::Args as ClapArgs;
 
 use crate::error::{Error, Result};
+use crate::shard::schema::{
+    EVAL_AGENT_COLUMNS, EVAL_AGENT_SCHEMA_VERSION, EVAL_PART_COLUMNS, EVAL_PART_SCHEMA_VERSION, LABEL_COLUMNS, LABEL_SCHEMA_VERSION,
+    SCENE_COLUMNS, SCENE_SCHEMA_VERSION, schema_json,
+};
 use crate::util::fs::pretty_json;
-use crate::shard::schema::{EVAL_AGENT_COLUMNS, EVAL_AGENT_SCHEMA_VERSION, EVAL_PART_COLUMNS, EVAL_PART_SCHEMA_VERSION, LABEL_COLUMNS, LABEL_SCHEMA_VERSION, SCENE_COLUMNS, SCENE_SCHEMA_VERSION, schema_json};
 
 #[derive(ClapArgs, Debug, Clone)]
 #[command(about = "Print a shard schema as JSON", long_about = ABOUT, override_usage = USAGE, after_long_help = DETAILS)]
@@ -28,8 +31,14 @@ pub(crate) fn schema_text(kind: &str) -> Result<String> {
     let v = match kind {
         "scene" => schema_json(SCENE_SCHEMA_VERSION, "one row per scene", SCENE_COLUMNS),
         "label" => schema_json(LABEL_SCHEMA_VERSION, "one row per agent of each scene", LABEL_COLUMNS),
-        "eval_agents" => schema_json(EVAL_AGENT_SCHEMA_VERSION, "one row per scored agent and run (model, noise level)", EVAL_AGENT_COLUMNS),
-        "eval_part" => schema_json(EVAL_PART_SCHEMA_VERSION, "one row per scored agent and run of an eval part, in (shard, run) order", EVAL_PART_COLUMNS),
+        "eval_agents" => {
+            schema_json(EVAL_AGENT_SCHEMA_VERSION, "one row per scored agent and run (model, noise level)", EVAL_AGENT_COLUMNS)
+        }
+        "eval_part" => schema_json(
+            EVAL_PART_SCHEMA_VERSION,
+            "one row per scored agent and run of an eval part, in (shard, run) order",
+            EVAL_PART_COLUMNS,
+        ),
         "model" => crate::predict::contract::contract_json(),
         other => return Err(Error::usage(format!("unknown schema `{other}` (expected scene, label, eval_agents, eval_part or model)"))),
     };
@@ -45,7 +54,13 @@ pub fn run(args: &Args) -> Result<i32> {
 mod tests {
     #[test]
     fn committed_schema_files_match_the_code() {
-        for (kind, file) in [("scene", "scene.schema.json"), ("label", "label.schema.json"), ("eval_agents", "eval_agents.schema.json"), ("eval_part", "eval_part.schema.json"), ("model", "model.contract.json")] {
+        for (kind, file) in [
+            ("scene", "scene.schema.json"),
+            ("label", "label.schema.json"),
+            ("eval_agents", "eval_agents.schema.json"),
+            ("eval_part", "eval_part.schema.json"),
+            ("model", "model.contract.json"),
+        ] {
             let path = format!("{}/schemas/{file}", env!("CARGO_MANIFEST_DIR"));
             let committed = std::fs::read_to_string(&path).expect("committed schema file");
             assert_eq!(committed, super::schema_text(kind).unwrap(), "run `htkit schema {kind} > schemas/{file}`");

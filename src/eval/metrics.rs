@@ -22,17 +22,20 @@ pub struct TrajectoryScore {
 }
 
 fn ade_fde(mode: &[[f32; 2]], gt: &[[f32; 2]]) -> (f64, f64) {
-    let d: Vec<f64> = mode
-        .iter()
-        .zip(gt)
-        .map(|(p, g)| ((p[0] as f64 - g[0] as f64).powi(2) + (p[1] as f64 - g[1] as f64).powi(2)).sqrt())
-        .collect();
+    let d: Vec<f64> =
+        mode.iter().zip(gt).map(|(p, g)| ((p[0] as f64 - g[0] as f64).powi(2) + (p[1] as f64 - g[1] as f64).powi(2)).sqrt()).collect();
     (d.iter().sum::<f64>() / d.len() as f64, *d.last().unwrap_or(&0.0))
 }
 
 /// Scores `modes` (each a trajectory of the ground truth's length) with `probabilities`
 /// against `gt`. `top_k` is 6 for the Argoverse metrics; with fewer modes, all are used.
-pub fn score_trajectory(modes: &[Vec<[f32; 2]>], probabilities: &[f32], gt: &[[f32; 2]], top_k: usize, miss_threshold: f64) -> TrajectoryScore {
+pub fn score_trajectory(
+    modes: &[Vec<[f32; 2]>],
+    probabilities: &[f32],
+    gt: &[[f32; 2]],
+    top_k: usize,
+    miss_threshold: f64,
+) -> TrajectoryScore {
     assert_eq!(modes.len(), probabilities.len(), "one probability per mode");
     assert!(!modes.is_empty(), "at least one mode");
     let scores: Vec<(f64, f64)> = modes.iter().map(|m| ade_fde(m, gt)).collect();

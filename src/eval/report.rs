@@ -103,7 +103,16 @@ pub fn markdown(results: &[RunResult], header: &str, cfg: &EvalConfig) -> String
         s.push_str(&format!("\n## Lane decision (threshold {})\n\n| model | precision | recall | F1 | accuracy | case-level recall | pairs |\n| --- | --- | --- | --- | --- | --- | --- |\n", cfg.lane_threshold));
         for r in &clean {
             let Some(l) = &r.lane else { continue };
-            s.push_str(&format!("| {} | {} | {} | {} | {} | {} | {} |\n", r.model, f(l.precision), f(l.recall), f(l.f1), f(l.accuracy), f(l.case_recall), l.pairs));
+            s.push_str(&format!(
+                "| {} | {} | {} | {} | {} | {} | {} |\n",
+                r.model,
+                f(l.precision),
+                f(l.recall),
+                f(l.f1),
+                f(l.accuracy),
+                f(l.case_recall),
+                l.pairs
+            ));
         }
     }
     if results.iter().any(|r| r.noise.is_some()) {

@@ -8,22 +8,22 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
+use super::Partition;
+use super::eval_part::{self, EvalIdentity, RunKey, ShardAccs};
 use super::progress::Progress;
 use crate::config::EvalConfig;
 use crate::error::{Context, Error, Result};
 use crate::eval::metrics::{TrajectoryScore, score_trajectory};
 use crate::eval::noise::{self, Noise};
 use crate::eval::report::{self, RunResult, markdown};
-use crate::maneuver::Maneuver;
-use crate::render::figures::{self, NoisePoint};
-use crate::render::Format;
 use crate::eval::scoring::{AgentRow, AgentSelection, RunAcc, RunSpec, score_scene};
 use crate::label::AgentLabel;
+use crate::maneuver::Maneuver;
 use crate::predict::contract::HORIZON;
 use crate::predict::{LaneInput, ModelSpec, Predictor, Range, first_unscorable};
+use crate::render::Format;
+use crate::render::figures::{self, NoisePoint};
 use crate::scene::Scene;
-use super::Partition;
-use super::eval_part::{self, EvalIdentity, RunKey, ShardAccs};
 use crate::shard::digest::{ShardDigest, digest_in_report};
 use crate::shard::labels::read_labels;
 use crate::shard::reader::{
@@ -313,7 +313,12 @@ fn write_outputs(
     for r in results.iter().filter(|r| r.noise.is_none()) {
         let Some(d) = &r.decision else { continue };
         let name: String = r.model.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' || c == '-' { c } else { '_' }).collect();
-        let svg = figures::confusion_figure(&format!("Maneuver decisions of {} (clean inputs)", r.model), &judged, &Maneuver::LETTERS, &d.confusion);
+        let svg = figures::confusion_figure(
+            &format!("Maneuver decisions of {} (clean inputs)", r.model),
+            &judged,
+            &Maneuver::LETTERS,
+            &d.confusion,
+        );
         super::show::write_picture(&out.join(format!("confusion-{name}.png")), svg.clone(), Format::Png)?;
         write_atomic(&out.join(format!("confusion-{name}.svg")), svg.as_bytes())?;
     }
@@ -341,7 +346,10 @@ fn write_outputs(
                 t.min_fde_k6.mean,
                 t.mr_k6.mean,
                 t.brier_min_fde_k6.mean,
-                r.decision.as_ref().map(|d| format!("; decision acc {:.3} macro F1 {:.3} ({} U left out)", d.accuracy, d.macro_f1, d.left_out_unknown)).unwrap_or_default(),
+                r.decision
+                    .as_ref()
+                    .map(|d| format!("; decision acc {:.3} macro F1 {:.3} ({} U left out)", d.accuracy, d.macro_f1, d.left_out_unknown))
+                    .unwrap_or_default(),
                 r.lane.as_ref().map(|l| format!("; lane F1 {:.3}", l.f1)).unwrap_or_default(),
             );
         }
@@ -354,7 +362,8 @@ fn write_outputs(
 fn write_agent_rows(path: &Path, rows: &[&AgentRow], results: &[RunResult]) -> Result<()> {
     use arrow_array::{ArrayRef, BooleanArray, Float64Array, Int32Array, RecordBatch, StringArray};
     let s = |f: &dyn Fn(&AgentRow) -> String| -> ArrayRef { Arc::new(StringArray::from_iter_values(rows.iter().map(|r| f(r)))) };
-    let x = |f: &dyn Fn(&TrajectoryScore) -> f64| -> ArrayRef { Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| f(&r.score)))) };
+    let x =
+        |f: &dyn Fn(&TrajectoryScore) -> f64| -> ArrayRef { Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| f(&r.score)))) };
     let columns: Vec<ArrayRef> = vec![
         s(&|r| r.scene_id.clone()),
         Arc::new(Int32Array::from_iter_values(rows.iter().map(|r| r.agent_index as i32))),
@@ -470,7 +479,9 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
             nulls(&prob, "probabilities", 1)?;
             let modes: Vec<Vec<[f32; 2]>> = traj
                 .row(r)
-                .map(|k| (0..HORIZON).map(|t| [traj.values.value(traj.base(k) + 2 * t), traj.values.value(traj.base(k) + 2 * t + 1)]).collect())
+                .map(|k| {
+                    (0..HORIZON).map(|t| [traj.values.value(traj.base(k) + 2 * t), traj.values.value(traj.base(k) + 2 * t + 1)]).collect()
+                })
                 .collect();
             let p: Vec<f32> = prob.row(r).map(|k| prob.values.value(prob.base(k))).collect();
             if modes.is_empty() || modes.len() != p.len() {
@@ -480,7 +491,10 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
             let bad = first_unscorable("trajectories", &flat, &[modes.len(), HORIZON, 2], Range::Any)
                 .or_else(|| first_unscorable("probabilities", &p, &[p.len()], Range::NonNegative));
             if let Some(bad) = bad {
-                return Err(err(format!("row {row} (scene {} agent {}): {bad}; htkit does not score NaN, infinite or negative values", key.0, key.1)));
+                return Err(err(format!(
+                    "row {row} (scene {} agent {}): {bad}; htkit does not score NaN, infinite or negative values",
+                    key.0, key.1
+                )));
             }
             let known = futures.get(&key);
             if args.scenes.is_some() && known.is_none() {
@@ -506,7 +520,15 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
                 continue;
             }
             let score = score_trajectory(&modes, &p, &future, cfg.top_k, cfg.miss_threshold);
-            rows.push(AgentRow { scene_id: key.0, agent_index: key.1, track_id: track, run: 0, score, true_class: None, predicted_class: None });
+            rows.push(AgentRow {
+                scene_id: key.0,
+                agent_index: key.1,
+                track_id: track,
+                run: 0,
+                score,
+                true_class: None,
+                predicted_class: None,
+            });
         }
         row0 += b.num_rows();
     }
@@ -523,7 +545,17 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
         "scenes_manifest_sha256": args.scenes.as_ref().and_then(|d| manifest_hash(d)),
     });
     let header = header(args, &args.scenes.as_ref().map_or("predictions".to_string(), |d| d.display().to_string()));
-    write_outputs(&args.out, args.quiet, &header, cfg, &results, &refs, config, data, vec![serde_json::json!({"name": name, "predictions": true})])?;
+    write_outputs(
+        &args.out,
+        args.quiet,
+        &header,
+        cfg,
+        &results,
+        &refs,
+        config,
+        data,
+        vec![serde_json::json!({"name": name, "predictions": true})],
+    )?;
     Ok(0)
 }
 
@@ -581,4 +613,3 @@ fn noise_series(results: &[RunResult]) -> Vec<(String, Vec<NoisePoint>)> {
     }
     out
 }
-

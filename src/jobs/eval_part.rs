@@ -100,7 +100,8 @@ pub fn remove_part(out: &Path, p: Partition) -> Result<()> {
 
 /// Writes part `p`: the rows first, the JSON last.
 pub fn write_part(out: &Path, p: Partition, identity: &EvalIdentity, shards: &ShardAccs, threads: usize, seconds: f64) -> Result<()> {
-    let rows: Vec<(usize, &AgentRow)> = shards.iter().flat_map(|(i, accs)| accs.iter().flat_map(move |a| a.rows.iter().map(move |r| (*i, r)))).collect();
+    let rows: Vec<(usize, &AgentRow)> =
+        shards.iter().flat_map(|(i, accs)| accs.iter().flat_map(move |a| a.rows.iter().map(move |r| (*i, r)))).collect();
     write_rows(&out.join(rows_name(p)), &rows)?;
     let file = PartFile {
         format: PART_FORMAT.to_string(),
@@ -117,8 +118,11 @@ pub fn write_part(out: &Path, p: Partition, identity: &EvalIdentity, shards: &Sh
 }
 
 fn write_rows(path: &Path, rows: &[(usize, &AgentRow)]) -> Result<()> {
-    let i32s = |f: &dyn Fn(usize, &AgentRow) -> i32| -> ArrayRef { Arc::new(Int32Array::from_iter_values(rows.iter().map(|(s, r)| f(*s, r)))) };
-    let f64s = |f: &dyn Fn(&TrajectoryScore) -> f64| -> ArrayRef { Arc::new(Float64Array::from_iter_values(rows.iter().map(|(_, r)| f(&r.score)))) };
+    let i32s =
+        |f: &dyn Fn(usize, &AgentRow) -> i32| -> ArrayRef { Arc::new(Int32Array::from_iter_values(rows.iter().map(|(s, r)| f(*s, r)))) };
+    let f64s = |f: &dyn Fn(&TrajectoryScore) -> f64| -> ArrayRef {
+        Arc::new(Float64Array::from_iter_values(rows.iter().map(|(_, r)| f(&r.score))))
+    };
     let class = |f: &dyn Fn(&AgentRow) -> Option<Maneuver>| -> ArrayRef {
         Arc::new(Int8Array::from_iter_values(rows.iter().map(|(_, r)| f(r).map_or(-1, |m| m.code()))))
     };
@@ -210,7 +214,8 @@ pub fn merge_parts(out: &Path) -> Result<Merged> {
     let mut files: Vec<(PathBuf, PartFile)> = Vec::new();
     for path in paths {
         let v = read_json(&path)?;
-        let part: PartFile = serde_json::from_value(v).map_err(|e| Error::Data { path: Some(path.clone()), message: format!("not an eval part ({e})") })?;
+        let part: PartFile =
+            serde_json::from_value(v).map_err(|e| Error::Data { path: Some(path.clone()), message: format!("not an eval part ({e})") })?;
         if part.format != PART_FORMAT {
             return Err(Error::Data { path: Some(path), message: format!("format `{}`, expected {PART_FORMAT}", part.format) });
         }
@@ -234,7 +239,10 @@ pub fn merge_parts(out: &Path) -> Result<Merged> {
         if part.identity != first.identity {
             let key = ["config", "data", "models", "runs", "header", "eval_config", "shards"]
                 .into_iter()
-                .find(|k| serde_json::to_value(&part.identity).ok().map(|v| v[k].clone()) != serde_json::to_value(&first.identity).ok().map(|v| v[k].clone()))
+                .find(|k| {
+                    serde_json::to_value(&part.identity).ok().map(|v| v[k].clone())
+                        != serde_json::to_value(&first.identity).ok().map(|v| v[k].clone())
+                })
                 .unwrap_or("identity");
             return Err(Error::usage(format!(
                 "{} and {} are parts of different eval runs ({key} differs); run every part with the same arguments",

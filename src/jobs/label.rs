@@ -2,9 +2,9 @@
 //! (SPEC §4), one label shard per scene shard, resumable and partitionable; and `--explain`.
 
 use rayon::prelude::*;
-use std::fmt::Write as _;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::progress::Progress;
@@ -14,9 +14,12 @@ use crate::error::{Error, Result};
 use crate::label::{Maneuver, label_scene};
 use crate::rejection::{RejectKind, Rejection};
 use crate::scene::Scene;
-use crate::shard::labels::{LabelRow, labels_to_batch};
 use crate::shard::digest::{ShardDigest, digest_in_report};
-use crate::shard::reader::{DECODE_BATCH_ROWS, LABEL_INPUT_COLUMNS, batch_to_scenes, find_scene, label_name, report_name as shard_report_name, scene_shards, scenes_identity_sha256, stream_shard};
+use crate::shard::labels::{LabelRow, labels_to_batch};
+use crate::shard::reader::{
+    DECODE_BATCH_ROWS, LABEL_INPUT_COLUMNS, batch_to_scenes, find_scene, label_name, report_name as shard_report_name, scene_shards,
+    scenes_identity_sha256, stream_shard,
+};
 use crate::shard::schema::{LABEL_SCHEMA_VERSION, label_schema};
 use crate::shard::writer::{ParquetSink, writer_properties};
 use crate::util::fs::{create_dir, pretty_json, write_atomic};
@@ -187,11 +190,7 @@ impl ShardLabels {
         ShardLabels {
             scene_shard: scene_shard.to_string(),
             rows: Vec::new(),
-            report: ShardReport {
-                shard: label_name(scene_shard),
-                scene_shard: scene_digest,
-                ..ShardReport::default()
-            },
+            report: ShardReport { shard: label_name(scene_shard), scene_shard: scene_digest, ..ShardReport::default() },
         }
     }
 
@@ -432,7 +431,8 @@ pub fn explain(scenes: &Path, scene_id: &str, cfg: &Config) -> Result<i32> {
     let scene = find_scene(scenes, scene_id)?;
     let rows = label_rows(&scene, cfg);
     let mut out = String::new();
-    writeln!(out, 
+    writeln!(
+        out,
         "scene {} ({}), {} agents, {} lane vectors, timestamps {:.2}..{:.2} s",
         scene.scene_id,
         scene.city,
@@ -440,7 +440,8 @@ pub fn explain(scenes: &Path, scene_id: &str, cfg: &Config) -> Result<i32> {
         scene.vectors.len(),
         scene.timestamps.first().copied().unwrap_or(0.0),
         scene.timestamps.last().copied().unwrap_or(0.0)
-    ).ok();
+    )
+    .ok();
     for r in &rows {
         let m = &r.label.measured;
         let leader = match &m.leader {
@@ -451,7 +452,8 @@ pub fn explain(scenes: &Path, scene_id: &str, cfg: &Config) -> Result<i32> {
             None => "none".to_string(),
         };
         let lanes: Vec<String> = m.lane_sequence.iter().map(|l| l.to_string()).collect();
-        writeln!(out, 
+        writeln!(
+            out,
             "\n#{} {} {} -> {} ({}){}",
             r.label.agent_index,
             r.label.track_id,
@@ -459,17 +461,22 @@ pub fn explain(scenes: &Path, scene_id: &str, cfg: &Config) -> Result<i32> {
             r.label.maneuver.letter(),
             r.label.rule.name(),
             if r.label.parked() { ", parked" } else { "" }
-        ).ok();
-        writeln!(out, 
+        )
+        .ok();
+        writeln!(
+            out,
             "   cleaned: {} history + {} future frames kept, {} repeated and {} jump frames dropped; robust v0 {:.2}, min future {:.2} m/s",
             m.valid_history, m.valid_future, m.cleaned_repeated, m.cleaned_jumps, m.speed_t0, m.min_future_speed
-        ).ok();
-        writeln!(out, 
+        )
+        .ok();
+        writeln!(
+            out,
             "   lanes: {}; leader {leader} (share {:.2}); {} lane-decision positives",
             if lanes.is_empty() { "none matched".to_string() } else { lanes.join(" → ") },
             m.follow_share,
             r.label.lane_positive.len()
-        ).ok();
+        )
+        .ok();
         for line in crate::label::reasons(m, &cfg.label) {
             writeln!(out, "   {line}").ok();
         }
@@ -481,4 +488,3 @@ pub fn explain(scenes: &Path, scene_id: &str, cfg: &Config) -> Result<i32> {
     }
     Ok(0)
 }
-

@@ -81,11 +81,7 @@ pub fn run(dir: &Path, scenes: Option<&Path>, quiet: bool) -> Result<i32> {
         )));
     }
     let manifest = read_json(&path)?;
-    if manifest.get("label_config").is_some() {
-        merge_labels(dir, &manifest, scenes, quiet)
-    } else {
-        merge_scenes(dir, &manifest, quiet)
-    }
+    if manifest.get("label_config").is_some() { merge_labels(dir, &manifest, scenes, quiet) } else { merge_scenes(dir, &manifest, quiet) }
 }
 
 fn parts(dir: &Path) -> Result<Parts> {
@@ -177,7 +173,8 @@ fn merge_labels(dir: &Path, manifest: &serde_json::Value, scenes: Option<&Path>,
     // The scene shards: --scenes, the path the label manifest recorded, or the parent of a
     // default `<scenes>/labels`.
     let recorded = manifest["scenes"].as_str().map(PathBuf::from);
-    let candidates: Vec<PathBuf> = scenes.map(Path::to_path_buf).into_iter().chain(recorded).chain(dir.parent().map(Path::to_path_buf)).collect();
+    let candidates: Vec<PathBuf> =
+        scenes.map(Path::to_path_buf).into_iter().chain(recorded).chain(dir.parent().map(Path::to_path_buf)).collect();
     let scenes_dir = candidates.into_iter().find(|d| d.join("manifest.json").is_file()).ok_or_else(|| {
         Error::usage(format!("{}: cannot find the scene shards it labels; give --scenes <preprocess output>", dir.display()))
     })?;

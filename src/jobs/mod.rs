@@ -119,7 +119,8 @@ pub fn peak_rss_bytes() -> Option<u64> {
 /// process that dies releases it; it works on local disks and on NFS v4 / Lustre.
 pub fn lock_output(out: &Path) -> Result<std::fs::File> {
     let path = out.join("manifest.lock");
-    let file = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&path).map_err(|e| Error::io("create", &path, e))?;
+    let file =
+        std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&path).map_err(|e| Error::io("create", &path, e))?;
     file.lock().map_err(|e| Error::io("lock", &path, e))?;
     Ok(file)
 }

@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use super::label::{self as label_job, LabelJob, ShardLabels, label_rows};
-use super::progress::Progress;
 use super::plan::PlannedShard;
+use super::progress::Progress;
 use super::{Partition, finished_report, peak_rss_bytes};
 use crate::config::Config;
 use crate::error::{Context, Error, Result};
@@ -19,9 +19,9 @@ use crate::map::xml::{find_map_file, map_file_name, read_city_map};
 use crate::rejection::{RejectKind, Rejection};
 use crate::scene::{Scene, build_scene};
 use crate::sequence::{CITIES, read_sequence};
+use crate::shard::digest::ShardDigest;
 use crate::shard::labels::LabelRow;
 use crate::shard::schema::{SCENE_SCHEMA_VERSION, scene_schema};
-use crate::shard::digest::ShardDigest;
 use crate::shard::writer::{ParquetSink, scene_writer_properties, scenes_to_batch};
 use crate::util::fs::{create_dir, pretty_json, write_atomic};
 
@@ -192,7 +192,8 @@ fn run_shard(index: usize, inputs: &[PathBuf], job: &ShardJob) -> Result<(ShardR
     }
     // The report (with the digest) before the shard is renamed into place.
     let closed = sink.close()?;
-    let report = ShardReport { shard: shard_name(index), inputs: inputs.len(), scenes: scenes_written, rejections, digest: closed.digest.clone() };
+    let report =
+        ShardReport { shard: shard_name(index), inputs: inputs.len(), scenes: scenes_written, rejections, digest: closed.digest.clone() };
     write_atomic(&out.join(report_name(index)), &pretty_json(&report)?)?;
     closed.commit()?;
     // The label shard after the scene shard: a run killed in between labels it when resumed.
@@ -337,8 +338,7 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
     let labels_dir = label_job.as_ref().map(LabelJob::output_dir);
 
     let mine: Vec<usize> = (0..shards.len()).filter(|&i| args.partition.includes(i)).collect();
-    let finished: BTreeMap<usize, ShardReport> =
-        mine.iter().filter_map(|&i| read_report(&args.out, i).map(|r| (i, r))).collect();
+    let finished: BTreeMap<usize, ShardReport> = mine.iter().filter_map(|&i| read_report(&args.out, i).map(|r| (i, r))).collect();
     let pending: Vec<usize> = mine.iter().copied().filter(|i| !finished.contains_key(i)).collect();
     let total: usize = pending.iter().map(|&i| shards[i].len()).sum();
     let progress = Progress::new("preprocess", "sequences", total as u64, args.quiet);
@@ -351,12 +351,8 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
         labels: labels_dir.as_deref(),
         progress: &progress,
     };
-    let results: Vec<(usize, Result<(ShardReport, Option<label_job::ShardReport>)>)> = pending
-        .par_iter()
-        .map(|&i| {
-            (i, run_shard(i, &shards[i], &job))
-        })
-        .collect();
+    let results: Vec<(usize, Result<(ShardReport, Option<label_job::ShardReport>)>)> =
+        pending.par_iter().map(|&i| (i, run_shard(i, &shards[i], &job))).collect();
     progress.finish();
 
     let mut reports: BTreeMap<usize, ShardReport> = finished.clone();

@@ -32,16 +32,7 @@ impl Progress {
             bar.set_style(style);
             bar
         });
-        Progress {
-            label,
-            unit,
-            total,
-            done: AtomicU64::new(0),
-            start: Instant::now(),
-            bar,
-            last_log: Mutex::new(Instant::now()),
-            quiet,
-        }
+        Progress { label, unit, total, done: AtomicU64::new(0), start: Instant::now(), bar, last_log: Mutex::new(Instant::now()), quiet }
     }
 
     pub fn inc(&self, n: u64) {

@@ -43,20 +43,31 @@ pub fn run(job: &ShowJob, cfg: &Config) -> Result<i32> {
         return Err(Error::usage("give --scene <scene id> (or --report <eval out dir> --worst N for a gallery)"));
     };
     let format = match &job.out {
-        Some(p) => Format::of(p).ok_or_else(|| Error::usage(format!("--out {}: the picture's format follows the file name, .svg or .png", p.display())))?,
+        Some(p) => Format::of(p)
+            .ok_or_else(|| Error::usage(format!("--out {}: the picture's format follows the file name, .svg or .png", p.display())))?,
         None => Format::Png,
     };
     let scene = find_scene(&job.scenes, id)?;
     let agent = match job.agent {
         Some(i) if i >= scene.agents.len() => {
-            return Err(Error::usage(format!("--agent {i}: scene {} has {} agents (0..={})", scene.scene_id, scene.agents.len(), scene.agents.len() - 1)));
+            return Err(Error::usage(format!(
+                "--agent {i}: scene {} has {} agents (0..={})",
+                scene.scene_id,
+                scene.agents.len(),
+                scene.agents.len() - 1
+            )));
         }
         a => a,
     };
     let (svg, what) = if job.relations {
         let j = match job.vector {
             Some(j) if j >= scene.vectors.len() => {
-                return Err(Error::usage(format!("--vector {j}: scene {} has {} lane vectors (0..={})", scene.scene_id, scene.vectors.len(), scene.vectors.len().saturating_sub(1))));
+                return Err(Error::usage(format!(
+                    "--vector {j}: scene {} has {} lane vectors (0..={})",
+                    scene.scene_id,
+                    scene.vectors.len(),
+                    scene.vectors.len().saturating_sub(1)
+                )));
             }
             Some(j) => j,
             None => nearest_vector(&scene, agent.unwrap_or(0))
@@ -138,12 +149,21 @@ fn stored_note(dir: &Path, scene_id: &str, label: &AgentLabel) -> Result<String>
                 return Ok(if l.maneuver == label.maneuver && l.rule == label.rule {
                     format!("stored label in {}: {} ({}), the same", path.display(), l.maneuver.letter(), l.rule.name())
                 } else {
-                    format!("stored label in {}: {} ({}) — differs from this config's; relabel?", path.display(), l.maneuver.letter(), l.rule.name())
+                    format!(
+                        "stored label in {}: {} ({}) — differs from this config's; relabel?",
+                        path.display(),
+                        l.maneuver.letter(),
+                        l.rule.name()
+                    )
                 });
             }
         }
     }
-    Err(Error::usage(format!("--labels {}: no label of {scene_id} agent #{} there (made from other scenes?)", dir.display(), label.agent_index)))
+    Err(Error::usage(format!(
+        "--labels {}: no label of {scene_id} agent #{} there (made from other scenes?)",
+        dir.display(),
+        label.agent_index
+    )))
 }
 
 /// A row of the eval report's agents.parquet.
@@ -175,7 +195,9 @@ fn read_report_rows(path: &Path) -> Result<Vec<ReportRow>> {
             let opt = |a: &StringArray| (!a.is_null(r)).then(|| a.value(r).to_string());
             rows.push(ReportRow {
                 scene_id: ids.value(r).to_string(),
-                agent_index: usize::try_from(agents.value(r)).map_err(|_| Error::data(format!("row {r}: agent_index {} is negative", agents.value(r)))).in_file(path)?,
+                agent_index: usize::try_from(agents.value(r))
+                    .map_err(|_| Error::data(format!("row {r}: agent_index {} is negative", agents.value(r))))
+                    .in_file(path)?,
                 model: models.value(r).to_string(),
                 min_ade: ade.value(r),
                 min_fde: fde.value(r),
@@ -209,7 +231,8 @@ fn gallery(job: &ShowJob, report: &Path, cfg: &Config) -> Result<i32> {
             (spec.name(), spec)
         }
         None => {
-            let (name, file) = models.first().ok_or_else(|| Error::Data { path: Some(report_json.clone()), message: "lists no models".into() })?;
+            let (name, file) =
+                models.first().ok_or_else(|| Error::Data { path: Some(report_json.clone()), message: "lists no models".into() })?;
             (name.clone(), ModelSpec::parse(file).context(format!("the report's model {name} (give --model)"))?)
         }
     };
@@ -247,9 +270,9 @@ fn gallery(job: &ShowJob, report: &Path, cfg: &Config) -> Result<i32> {
     }
     let mut cases = Vec::new();
     for (n, r) in chosen.iter().enumerate() {
-        let scene = scenes
-            .get(&r.scene_id)
-            .ok_or_else(|| Error::usage(format!("scene {} of {} is not in {} (another split?)", r.scene_id, agents_file.display(), job.scenes.display())))?;
+        let scene = scenes.get(&r.scene_id).ok_or_else(|| {
+            Error::usage(format!("scene {} of {} is not in {} (another split?)", r.scene_id, agents_file.display(), job.scenes.display()))
+        })?;
         let pred = predict(&spec, scene)?;
         let label = label_scene(scene, &cfg.label).into_iter().nth(r.agent_index);
         let svg = views::model_picture(scene, r.agent_index, &name, &pred, label.as_ref(), Some((r.min_ade, r.min_fde)));

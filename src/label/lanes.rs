@@ -5,9 +5,9 @@ use petgraph::graphmap::DiGraphMap;
 use petgraph::visit::{Bfs, Walker};
 use std::collections::BTreeSet;
 
-use crate::util::hash::IdHashing;
-use crate::util::geometry::{heading_difference, point_segment_distance, signed_lateral_offset};
 use crate::scene::Scene;
+use crate::util::geometry::{heading_difference, point_segment_distance, signed_lateral_offset};
+use crate::util::hash::IdHashing;
 
 /// The nearest of `near` (vector, distance) candidates, the lowest index on ties: the agent's
 /// lane vector when `near` holds the aligned vectors within the matching distance.
@@ -152,10 +152,8 @@ impl<'a> SceneLanes<'a> {
         sideways.sort_unstable();
         sideways.dedup();
         lane_vectors.sort_unstable_by_key(|x| x.0);
-        let reach = ends
-            .iter()
-            .map(|&(a, b)| ([(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0], crate::util::geometry::dist(a, b) / 2.0))
-            .collect();
+        let reach =
+            ends.iter().map(|&(a, b)| ([(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0], crate::util::geometry::dist(a, b) / 2.0)).collect();
         SceneLanes { scene, grid, ends, reach, graph, sideways, lane_vectors, buffer: Default::default() }
     }
 
@@ -268,11 +266,7 @@ impl<'a> SceneLanes<'a> {
 
     /// Signed lateral offset of `p` from the nearest of `vectors` and that vector's heading.
     pub fn offset_from(&self, p: [f64; 2], vectors: &[u32]) -> Option<(f64, f64)> {
-        let best = vectors
-            .iter()
-            .map(|&v| (self.distance(p, v), v))
-            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))?
-            .1;
+        let best = vectors.iter().map(|&v| (self.distance(p, v), v)).min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))?.1;
         let (a, b) = self.ends[best as usize];
         Some((signed_lateral_offset(p, a, b), self.scene.vectors[best as usize].heading as f64))
     }

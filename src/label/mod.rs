@@ -8,10 +8,10 @@ use std::borrow::Cow;
 use std::collections::{BTreeSet, HashMap};
 
 use crate::config::LabelConfig;
-use crate::util::hash::IdHashing;
-use crate::util::geometry::heading_difference;
 use crate::scene::Scene;
 use crate::sequence::{FRAMES, HIST, T0};
+use crate::util::geometry::heading_difference;
+use crate::util::hash::IdHashing;
 use kinematics::{Trajectory, headings, longest_stop, max_step_speed, speed};
 use lanes::SceneLanes;
 
@@ -92,8 +92,17 @@ pub enum Rule {
 }
 
 impl Rule {
-    pub const ALL: [Rule; 9] =
-        [Rule::TooShort, Rule::Broken, Rule::Parked, Rule::Stop, Rule::LaneChange, Rule::Nudge, Rule::Decelerate, Rule::Follow, Rule::Ignore];
+    pub const ALL: [Rule; 9] = [
+        Rule::TooShort,
+        Rule::Broken,
+        Rule::Parked,
+        Rule::Stop,
+        Rule::LaneChange,
+        Rule::Nudge,
+        Rule::Decelerate,
+        Rule::Follow,
+        Rule::Ignore,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -191,9 +200,7 @@ pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
         })
         .collect();
     let mut downstream: HashMap<i64, BTreeSet<i64>, IdHashing> = HashMap::default();
-    (0..scene.agents.len())
-        .map(|i| label_agent(i, scene, &lanes, &motions, &mut downstream, cfg))
-        .collect()
+    (0..scene.agents.len()).map(|i| label_agent(i, scene, &lanes, &motions, &mut downstream, cfg)).collect()
 }
 
 fn label_agent(
@@ -316,7 +323,13 @@ impl LateralShift {
     /// shift its change from the reference, the median offset over frames 17–21. Frames whose path vector lies in
     /// an intersection are not measured: turning at a junction, along a lane or cutting a
     /// corner, is not a sideways move. Nothing is measured without a lane at t = 0.
-    fn measure(me: &AgentMotion, lanes: &SceneLanes, downstream: &mut HashMap<i64, BTreeSet<i64>, IdHashing>, n: usize, cfg: &LabelConfig) -> LateralShift {
+    fn measure(
+        me: &AgentMotion,
+        lanes: &SceneLanes,
+        downstream: &mut HashMap<i64, BTreeSet<i64>, IdHashing>,
+        n: usize,
+        cfg: &LabelConfig,
+    ) -> LateralShift {
         let mut out = LateralShift { shift: [None; FRAMES], measured: [None; FRAMES], largest: 0.0, largest_angle: 0.0 };
         let t = &me.traj;
         if me.near[0].is_empty() {
@@ -499,11 +512,17 @@ pub fn reasons(m: &Measurements, cfg: &LabelConfig) -> Vec<String> {
         let (fired, text) = match rule {
             Rule::TooShort => (
                 decided == rule,
-                format!("history {} (U below {}), future {} (U below {})", m.valid_history, cfg.min_history_frames, m.valid_future, cfg.min_future_frames),
+                format!(
+                    "history {} (U below {}), future {} (U below {})",
+                    m.valid_history, cfg.min_history_frames, m.valid_future, cfg.min_future_frames
+                ),
             ),
             Rule::Broken => (decided == rule, format!("fastest cleaned step {:.1} m/s (U above {})", m.max_step_speed, cfg.broken_speed)),
             Rule::Parked => (decided == rule, format!("still over the whole 5 s: {}", if m.parked { "yes" } else { "no" })),
-            Rule::Stop => (decided == rule, format!("longest stop {:.2} s (S from {} s below {} m/s)", m.stop_duration, cfg.stop_duration, cfg.stop_speed)),
+            Rule::Stop => (
+                decided == rule,
+                format!("longest stop {:.2} s (S from {} s below {} m/s)", m.stop_duration, cfg.stop_duration, cfg.stop_speed),
+            ),
             Rule::LaneChange => (
                 decided == rule,
                 format!(
@@ -513,11 +532,20 @@ pub fn reasons(m: &Measurements, cfg: &LabelConfig) -> Vec<String> {
             ),
             Rule::Nudge => (
                 decided == rule,
-                format!("shift held {} s: {:.2} m (N above {} m), heading off the lane up to {:.0}° (needs > {}°)", cfg.nudge_hold, m.nudge_offset, cfg.nudge_offset, m.nudge_angle, cfg.nudge_angle_deg),
+                format!(
+                    "shift held {} s: {:.2} m (N above {} m), heading off the lane up to {:.0}° (needs > {}°)",
+                    cfg.nudge_hold, m.nudge_offset, cfg.nudge_offset, m.nudge_angle, cfg.nudge_angle_deg
+                ),
             ),
             Rule::Decelerate => (
                 decided == rule,
-                format!("v0 {:.2} → min {:.2} m/s: drop {:.2} (D from {:.2})", m.speed_t0, m.min_future_speed, m.speed_t0 - m.min_future_speed, decel_threshold(m.speed_t0, cfg)),
+                format!(
+                    "v0 {:.2} → min {:.2} m/s: drop {:.2} (D from {:.2})",
+                    m.speed_t0,
+                    m.min_future_speed,
+                    m.speed_t0 - m.min_future_speed,
+                    decel_threshold(m.speed_t0, cfg)
+                ),
             ),
             Rule::Follow => (decided == rule, format!("leader share {:.2} (F from {})", m.follow_share, cfg.follow_min_share)),
             Rule::Ignore => (decided == rule, "moving, none of the above".to_string()),

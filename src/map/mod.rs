@@ -154,10 +154,7 @@ impl CityMap {
             let (lo, hi) = bounding_box(&lane.centerline);
             let c = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
             let reach = std::f64::consts::SQRT_2 * 0.5 * ((hi[0] - lo[0]).hypot(hi[1] - lo[1]));
-            boxes.push(GeomWithData::new(
-                Rectangle::from_corners([c[0] - reach, c[1] - reach], [c[0] + reach, c[1] + reach]),
-                li as u32,
-            ));
+            boxes.push(GeomWithData::new(Rectangle::from_corners([c[0] - reach, c[1] - reach], [c[0] + reach, c[1] + reach]), li as u32));
             for w in lane.centerline.windows(2) {
                 let g = segments.len() as u32;
                 segments.push(GeomWithData::new(Line::new(w[0], w[1]), g));
@@ -165,8 +162,7 @@ impl CityMap {
             }
         }
         let lane_tree = RTree::bulk_load(boxes);
-        let (overlap_offsets, overlap_targets) =
-            overlap_candidates(&segments, &segment_lane, &lanes, overlap_distance);
+        let (overlap_offsets, overlap_targets) = overlap_candidates(&segments, &segment_lane, &lanes, overlap_distance);
         let segment_tree = RTree::bulk_load(segments);
         let mut counts = counts;
         counts.lanes = n;
@@ -214,10 +210,7 @@ impl CityMap {
     pub fn lanes_near(&self, center: [f64; 2], half_size: f64) -> impl Iterator<Item = u32> + '_ {
         let q = std::f64::consts::SQRT_2 * half_size;
         self.lane_tree
-            .locate_in_envelope_intersecting(AABB::from_corners(
-                [center[0] - q, center[1] - q],
-                [center[0] + q, center[1] + q],
-            ))
+            .locate_in_envelope_intersecting(AABB::from_corners([center[0] - q, center[1] - q], [center[0] + q, center[1] + q]))
             .map(|b| b.data)
     }
 
@@ -225,11 +218,8 @@ impl CityMap {
     pub fn nearest_segment(&self, p: [f64; 2], max_distance: f64) -> Option<(u32, f64)> {
         let mut best: Option<(u32, f64)> = None;
         for s in self.segment_tree.locate_within_distance(Point::new(p[0], p[1]), max_distance * max_distance) {
-            let d = crate::util::geometry::point_segment_distance(
-                p,
-                [s.geom().start.x, s.geom().start.y],
-                [s.geom().end.x, s.geom().end.y],
-            );
+            let d =
+                crate::util::geometry::point_segment_distance(p, [s.geom().start.x, s.geom().start.y], [s.geom().end.x, s.geom().end.y]);
             // Ties go to the lower segment index, whatever order the tree yields.
             if best.is_none_or(|(bi, bd)| d < bd || (d == bd && s.data < bi)) {
                 best = Some((s.data, d));

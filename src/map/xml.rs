@@ -33,11 +33,7 @@ pub fn find_map_file(dir: &Path, city: &str, city_id: u32) -> Option<PathBuf> {
         .ok()?
         .filter_map(|e| e.ok())
         .map(|e| e.path())
-        .filter(|p| {
-            p.file_name()
-                .and_then(|n| n.to_str())
-                .is_some_and(|n| n.starts_with(&prefix) && n.ends_with("_vector_map.xml"))
-        })
+        .filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with(&prefix) && n.ends_with("_vector_map.xml")))
         .collect();
     found.sort();
     found.into_iter().next()
@@ -58,11 +54,7 @@ struct RawWay {
 
 /// Reads a city map from a file.
 pub fn read_city_map(path: &Path, city: &str, overlap_distance: f64) -> Result<CityMap, MapError> {
-    let bytes = std::fs::read(path).map_err(|e| MapError {
-        path: path.to_path_buf(),
-        line: None,
-        message: format!("cannot read: {e}"),
-    })?;
+    let bytes = std::fs::read(path).map_err(|e| MapError { path: path.to_path_buf(), line: None, message: format!("cannot read: {e}") })?;
     parse_city_map(&bytes, path, city, overlap_distance)
 }
 
@@ -92,11 +84,7 @@ impl LineCounter<'_> {
 
 /// Parses the bytes of a vector-map XML. `path` names the file in messages.
 pub fn parse_city_map(bytes: &[u8], path: &Path, city: &str, overlap_distance: f64) -> Result<CityMap, MapError> {
-    let err = |offset: u64, message: String| MapError {
-        path: path.to_path_buf(),
-        line: Some(line_of(bytes, offset)),
-        message,
-    };
+    let err = |offset: u64, message: String| MapError { path: path.to_path_buf(), line: Some(line_of(bytes, offset)), message };
     let mut lines = LineCounter { bytes, offset: 0, line: 1 };
     let mut reader = Reader::from_reader(bytes);
     reader.config_mut().trim_text(true);
@@ -112,9 +100,7 @@ pub fn parse_city_map(bytes: &[u8], path: &Path, city: &str, overlap_distance: f
             let p = reader.buffer_position() as usize;
             (p + bytes[p.min(bytes.len())..].iter().take_while(|b| b.is_ascii_whitespace()).count()) as u64
         };
-        let event = reader
-            .read_event()
-            .map_err(|e| err(reader.error_position(), format!("malformed XML: {e}")))?;
+        let event = reader.read_event().map_err(|e| err(reader.error_position(), format!("malformed XML: {e}")))?;
         let (e, is_start) = match event {
             Event::Start(e) => (e, true),
             Event::Empty(e) => (e, false),
@@ -141,13 +127,7 @@ pub fn parse_city_map(bytes: &[u8], path: &Path, city: &str, overlap_distance: f
                         saw_root = true;
                     }
                     _ if !saw_root => {
-                        return Err(err(
-                            start,
-                            format!(
-                                "expected the root element <ArgoverseVectorMap>, found <{}>",
-                                name.as_ref()
-                            ),
-                        ));
+                        return Err(err(start, format!("expected the root element <ArgoverseVectorMap>, found <{}>", name.as_ref())));
                     }
                     "node" => {
                         let id = attr_i64(&e, "id").map_err(|m| err(start, m))?;
@@ -181,15 +161,11 @@ pub fn parse_city_map(bytes: &[u8], path: &Path, city: &str, overlap_distance: f
                         }
                     }
                     "nd" => {
-                        let way = current
-                            .as_mut()
-                            .ok_or_else(|| err(start, "<nd> outside a <way>".into()))?;
+                        let way = current.as_mut().ok_or_else(|| err(start, "<nd> outside a <way>".into()))?;
                         way.nodes.push(attr_i64(&e, "ref").map_err(|m| err(start, m))?);
                     }
                     "tag" => {
-                        let way = current
-                            .as_mut()
-                            .ok_or_else(|| err(start, "<tag> outside a <way>".into()))?;
+                        let way = current.as_mut().ok_or_else(|| err(start, "<tag> outside a <way>".into()))?;
                         let k = attr_str(&e, "k").map_err(|m| err(start, m))?;
                         let v = attr_str(&e, "v").map_err(|m| err(start, m))?;
                         apply_tag(way, &k, &v).map_err(|m| err(start, m))?;
@@ -348,11 +324,7 @@ fn attr_raw<'a>(e: &'a BytesStart, key: &str) -> Result<std::borrow::Cow<'a, str
             return Ok(a.value);
         }
     }
-    Err(format!(
-        "<{}> lacks attribute `{}`",
-        e.name().as_ref(),
-        key
-    ))
+    Err(format!("<{}> lacks attribute `{}`", e.name().as_ref(), key))
 }
 
 fn attr_str(e: &BytesStart, key: &str) -> Result<String, String> {
@@ -363,21 +335,11 @@ fn attr_f64(e: &BytesStart, key: &str) -> Result<f64, String> {
     let s = attr_str(e, key)?;
     match s.parse::<f64>() {
         Ok(v) if v.is_finite() => Ok(v),
-        _ => Err(format!(
-            "<{}> attribute {}=`{s}` is not a finite number",
-            e.name().as_ref(),
-            key
-        )),
+        _ => Err(format!("<{}> attribute {}=`{s}` is not a finite number", e.name().as_ref(), key)),
     }
 }
 
 fn attr_i64(e: &BytesStart, key: &str) -> Result<i64, String> {
     let s = attr_str(e, key)?;
-    s.parse::<i64>().map_err(|_| {
-        format!(
-            "<{}> attribute {}=`{s}` is not an integer id",
-            e.name().as_ref(),
-            key
-        )
-    })
+    s.parse::<i64>().map_err(|_| format!("<{}> attribute {}=`{s}` is not an integer id", e.name().as_ref(), key))
 }

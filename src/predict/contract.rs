@@ -25,14 +25,29 @@ pub const MANEUVER_ORDER: [&str; 6] = crate::maneuver::Maneuver::LETTERS;
 
 macro_rules! edge_input {
     ($name:literal) => {
-        TensorSpec { name: $name, dtype: "int64", shape: &["E", "2"], doc: "edge list (u, v) of this relation, vector indices (schemas/README.md)" }
+        TensorSpec {
+            name: $name,
+            dtype: "int64",
+            shape: &["E", "2"],
+            doc: "edge list (u, v) of this relation, vector indices (schemas/README.md)",
+        }
     };
 }
 
 pub const INPUTS: &[TensorSpec] = &[
-    TensorSpec { name: AGENT_FEATURES, dtype: "float32", shape: &["A", "20", "4"], doc: "a_t = (dx, dy, class, flag) per history frame, scene frame (the scene shard's agent_features)" },
+    TensorSpec {
+        name: AGENT_FEATURES,
+        dtype: "float32",
+        shape: &["A", "20", "4"],
+        doc: "a_t = (dx, dy, class, flag) per history frame, scene frame (the scene shard's agent_features)",
+    },
     TensorSpec { name: AGENT_POSITIONS, dtype: "float32", shape: &["A", "2"], doc: "agent positions at t = 0, scene frame, m" },
-    TensorSpec { name: LANE_FEATURES, dtype: "float32", shape: &["V", "6"], doc: "m_f = (dx, dy, heading, turn, traf, intersect) per lane vector" },
+    TensorSpec {
+        name: LANE_FEATURES,
+        dtype: "float32",
+        shape: &["V", "6"],
+        doc: "m_f = (dx, dy, heading, turn, traf, intersect) per lane vector",
+    },
     TensorSpec { name: LANE_POSITIONS, dtype: "float32", shape: &["V", "2"], doc: "lane-vector midpoints, scene frame, m" },
     edge_input!("pre_1"),
     edge_input!("pre_2"),
@@ -53,10 +68,30 @@ pub const INPUTS: &[TensorSpec] = &[
 ];
 
 pub const OUTPUTS: &[TensorSpec] = &[
-    TensorSpec { name: TRAJECTORIES, dtype: "float32", shape: &["A", "K", "30", "2"], doc: "K predicted future positions per agent, frames 20..49, scene frame, m (absolute positions, not displacements)" },
-    TensorSpec { name: PROBABILITIES, dtype: "float32", shape: &["A", "K"], doc: "probability of each trajectory (need not sum to 1: the top 6 are renormalised)" },
-    TensorSpec { name: MANEUVER_PROBABILITIES, dtype: "float32", shape: &["A", "6"], doc: "maneuver probabilities in the order S N D F I U" },
-    TensorSpec { name: LANE_PROBABILITIES, dtype: "float32", shape: &["A", "V"], doc: "probability that each lane vector is a lane decision of the agent (positive at >= 0.5)" },
+    TensorSpec {
+        name: TRAJECTORIES,
+        dtype: "float32",
+        shape: &["A", "K", "30", "2"],
+        doc: "K predicted future positions per agent, frames 20..49, scene frame, m (absolute positions, not displacements)",
+    },
+    TensorSpec {
+        name: PROBABILITIES,
+        dtype: "float32",
+        shape: &["A", "K"],
+        doc: "probability of each trajectory (need not sum to 1: the top 6 are renormalised)",
+    },
+    TensorSpec {
+        name: MANEUVER_PROBABILITIES,
+        dtype: "float32",
+        shape: &["A", "6"],
+        doc: "maneuver probabilities in the order S N D F I U",
+    },
+    TensorSpec {
+        name: LANE_PROBABILITIES,
+        dtype: "float32",
+        shape: &["A", "V"],
+        doc: "probability that each lane vector is a lane decision of the agent (positive at >= 0.5)",
+    },
 ];
 
 pub fn contract_json() -> serde_json::Value {

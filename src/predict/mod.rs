@@ -34,12 +34,7 @@ impl LaneInput {
             num_vectors: scene.vectors.len(),
             lane_features: scene.vectors.iter().flat_map(|v| v.features()).collect(),
             lane_positions: scene.vectors.iter().flat_map(|v| v.position).collect(),
-            edges: scene
-                .relations
-                .edges
-                .iter()
-                .map(|list| list.iter().flat_map(|e| [e[0] as i64, e[1] as i64]).collect())
-                .collect(),
+            edges: scene.relations.edges.iter().map(|list| list.iter().flat_map(|e| [e[0] as i64, e[1] as i64]).collect()).collect(),
         }
     }
 }
@@ -219,7 +214,10 @@ mod unscorable_tests {
         assert_eq!(first_unscorable("p", &p, &[3], Range::NonNegative).unwrap(), "p[1] = -0.1 (expected a finite number >= 0)");
         assert_eq!(first_unscorable("p", &p[2..], &[1], Range::NonNegative), None, "scale is free for mode probabilities");
         assert_eq!(first_unscorable("m", &p[2..], &[1], Range::Probability).unwrap(), "m[0] = 2 (expected a finite number in [0, 1])");
-        assert_eq!(first_unscorable("m", &[f32::NEG_INFINITY], &[1], Range::Probability).unwrap(), "m[0] = -inf (expected a finite number in [0, 1])");
+        assert_eq!(
+            first_unscorable("m", &[f32::NEG_INFINITY], &[1], Range::Probability).unwrap(),
+            "m[0] = -inf (expected a finite number in [0, 1])"
+        );
     }
 
     #[test]

@@ -28,9 +28,8 @@ pub(crate) fn library_candidates() -> Vec<PathBuf> {
     if let Ok(cwd) = std::env::current_dir() {
         dirs.extend(venv_capi(&cwd.join(".venv")));
     }
-    if let Ok(out) = std::process::Command::new("python3")
-        .args(["-c", "import onnxruntime, os; print(os.path.dirname(onnxruntime.__file__))"])
-        .output()
+    if let Ok(out) =
+        std::process::Command::new("python3").args(["-c", "import onnxruntime, os; print(os.path.dirname(onnxruntime.__file__))"]).output()
     {
         if out.status.success() {
             let d = String::from_utf8_lossy(&out.stdout).trim().to_string();
@@ -52,10 +51,7 @@ pub(crate) fn library_candidates() -> Vec<PathBuf> {
 
 fn venv_capi(venv: &Path) -> Vec<PathBuf> {
     let Ok(entries) = std::fs::read_dir(venv.join("lib")) else { return Vec::new() };
-    entries
-        .filter_map(|e| e.ok().map(|e| e.path().join("site-packages/onnxruntime/capi")))
-        .filter(|p| p.is_dir())
-        .collect()
+    entries.filter_map(|e| e.ok().map(|e| e.path().join("site-packages/onnxruntime/capi"))).filter(|p| p.is_dir()).collect()
 }
 
 /// The process-wide ONNX Runtime environment (ort allows one per process).
@@ -135,7 +131,10 @@ impl OnnxModel {
                 let ok = shape.len() == spec.shape.len()
                     && shape.iter().zip(spec.shape).all(|(d, s)| *d < 0 || s.parse::<i64>().map_or(true, |n| n == *d));
                 if !ok {
-                    return Err(Error::Model(mismatch(&format!("`{}`", o.name()), format!("shape {}, expected {}", shape_text(o.dtype()), spec_text(spec)))));
+                    return Err(Error::Model(mismatch(
+                        &format!("`{}`", o.name()),
+                        format!("shape {}, expected {}", shape_text(o.dtype()), spec_text(spec)),
+                    )));
                 }
             }
         }
@@ -197,9 +196,8 @@ impl OnnxPredictor {
         let name = self.name.clone();
         let outputs = self.session.run(feeds).map_err(|x| format!("model {name}: inference failed: {x}"))?;
         let get = |n: &str| -> std::result::Result<(Vec<i64>, Vec<f32>), String> {
-            let (shape, data) = outputs[n]
-                .try_extract_tensor::<f32>()
-                .map_err(|x| format!("model {name}: output `{n}` is not a float32 tensor: {x}"))?;
+            let (shape, data) =
+                outputs[n].try_extract_tensor::<f32>().map_err(|x| format!("model {name}: output `{n}` is not a float32 tensor: {x}"))?;
             Ok((shape.iter().copied().collect(), data.to_vec()))
         };
         let (ts, traj) = get(contract::TRAJECTORIES)?;

@@ -32,7 +32,15 @@ pub fn noise_figure(series: &[(String, Vec<NoisePoint>)]) -> String {
     let pmax = series.iter().flat_map(|s| s.1.iter().map(|p| p.p)).fold(0.0f64, f64::max).max(1e-6);
     for (panel, (title, unit)) in [("K=6 minFDE increment", "m"), ("increment ratio", "%")].into_iter().enumerate() {
         // Panel 0 the increment, panel 1 the ratio; whiskers span the lowest and highest draw.
-        let scale = |p: &NoisePoint, x: f64| if panel == 0 { x } else if p.increment != 0.0 { 100.0 * x * p.ratio / p.increment } else { 0.0 };
+        let scale = |p: &NoisePoint, x: f64| {
+            if panel == 0 {
+                x
+            } else if p.increment != 0.0 {
+                100.0 * x * p.ratio / p.increment
+            } else {
+                0.0
+            }
+        };
         let val = |p: &NoisePoint| if panel == 0 { p.increment } else { 100.0 * p.ratio };
         let ymax = series.iter().flat_map(|s| s.1.iter().map(|p| val(p).max(scale(p, p.highest)))).fold(0.0f64, f64::max);
         let ymin = series.iter().flat_map(|s| s.1.iter().map(|p| val(p).min(scale(p, p.lowest)))).fold(0.0f64, f64::min);
@@ -82,7 +90,13 @@ pub fn noise_figure(series: &[(String, Vec<NoisePoint>)]) -> String {
     for (i, (name, _)) in series.iter().enumerate() {
         let c = COLORS[i % COLORS.len()];
         let at = [60.0 + (i % 2) as f64 * (PW + 70.0), top + 18.0 * (i / 2) as f64];
-        svg.line([at[0], at[1] - 4.0], [at[0] + 30.0, at[1] - 4.0], Stroke { color: c, width: 2.5, dash: DASHES[i % DASHES.len()], opacity: 1.0 }, "legend", "");
+        svg.line(
+            [at[0], at[1] - 4.0],
+            [at[0] + 30.0, at[1] - 4.0],
+            Stroke { color: c, width: 2.5, dash: DASHES[i % DASHES.len()], opacity: 1.0 },
+            "legend",
+            "",
+        );
         svg.text([at[0] + 36.0, at[1]], 11.0, Anchor::Start, "black", name, "");
     }
     svg.finish()
@@ -109,11 +123,25 @@ pub fn confusion_figure(title: &str, rows: &[&str], cols: &[&str], counts: &[Vec
             let shade = (255.0 - 200.0 * share).round() as u8;
             let fill = format!("#{shade:02x}{:02x}ff", (255.0 - 120.0 * share).round() as u8);
             let at = [x0 + CELL * c as f64, y0 + CELL * r as f64];
-            svg.rect(at, [CELL, CELL], &fill, Some(Stroke::solid(if r == c { "#333333" } else { "#cccccc" }, if r == c { 2.0 } else { 1.0 })), "cell", &format!(" data-true=\"{name}\" data-predicted=\"{}\" data-count=\"{n}\"", cols[c]));
+            svg.rect(
+                at,
+                [CELL, CELL],
+                &fill,
+                Some(Stroke::solid(if r == c { "#333333" } else { "#cccccc" }, if r == c { 2.0 } else { 1.0 })),
+                "cell",
+                &format!(" data-true=\"{name}\" data-predicted=\"{}\" data-count=\"{n}\"", cols[c]),
+            );
             let ink = if share > 0.55 { "white" } else { "black" };
             svg.text([at[0] + CELL / 2.0, at[1] + CELL / 2.0], 13.0, Anchor::Middle, ink, &n.to_string(), "");
             if total > 0 {
-                svg.text([at[0] + CELL / 2.0, at[1] + CELL / 2.0 + 15.0], 10.0, Anchor::Middle, ink, &format!("{:.0} %", 100.0 * share), "");
+                svg.text(
+                    [at[0] + CELL / 2.0, at[1] + CELL / 2.0 + 15.0],
+                    10.0,
+                    Anchor::Middle,
+                    ink,
+                    &format!("{:.0} %", 100.0 * share),
+                    "",
+                );
             }
         }
     }

@@ -49,8 +49,24 @@ mod tests {
     #[test]
     fn every_case_is_a_figure_with_its_picture() {
         let cases = vec![
-            Case { picture: "001.png".into(), scene_id: "s/1".into(), agent_index: 0, min_fde: 9.5, min_ade: 4.0, true_class: Some("F".into()), predicted_class: Some("I".into()) },
-            Case { picture: "002.png".into(), scene_id: "s/<2>".into(), agent_index: 3, min_fde: 7.0, min_ade: 3.0, true_class: None, predicted_class: None },
+            Case {
+                picture: "001.png".into(),
+                scene_id: "s/1".into(),
+                agent_index: 0,
+                min_fde: 9.5,
+                min_ade: 4.0,
+                true_class: Some("F".into()),
+                predicted_class: Some("I".into()),
+            },
+            Case {
+                picture: "002.png".into(),
+                scene_id: "s/<2>".into(),
+                agent_index: 3,
+                min_fde: 7.0,
+                min_ade: 3.0,
+                true_class: None,
+                predicted_class: None,
+            },
         ];
         let html = index_html("worst", "by minFDE", &cases);
         assert_eq!(html.matches("<figure").count(), 2);

@@ -4,7 +4,7 @@
 
 use super::svg::{Anchor, Stroke, Svg};
 use crate::scene::{Agent, Scene};
-use crate::sequence::{ObjectClass, FRAMES, HIST};
+use crate::sequence::{FRAMES, HIST, ObjectClass};
 
 /// Colours of the lane vectors by flag.
 pub const LANE: &str = "#8d99a6";
@@ -154,7 +154,12 @@ pub fn draw_lanes(svg: &mut Svg, view: &View, scene: &Scene, color: &dyn Fn(usiz
         let (a, b) = v.endpoints();
         let (pa, pb) = (view.px(a), view.px(b));
         let c = color(i).unwrap_or_else(|| lane_color(v.intersection).to_string());
-        let flags = format!(" data-v=\"{i}\" data-lane=\"{}\"{}{}", v.lane_id, if v.intersection { " data-intersection=\"1\"" } else { "" }, if v.traffic_control { " data-traffic-control=\"1\"" } else { "" });
+        let flags = format!(
+            " data-v=\"{i}\" data-lane=\"{}\"{}{}",
+            v.lane_id,
+            if v.intersection { " data-intersection=\"1\"" } else { "" },
+            if v.traffic_control { " data-traffic-control=\"1\"" } else { "" }
+        );
         if v.traffic_control {
             // A dark-red edge under the vector: visible, without hiding the intersection colour.
             svg.line(pa, pb, Stroke::solid(TRAFFIC_CONTROL, width + 2.4).opacity(0.55), "traffic-control", &format!(" data-v=\"{i}\""));
@@ -262,7 +267,13 @@ pub fn draw_time_bar(svg: &mut Svg, at: [f64; 2], width: f64) {
 
 /// A legend row: a swatch (line) and its text; returns the x after it.
 pub fn legend_line(svg: &mut Svg, at: [f64; 2], color: &str, width: f64, text: &str, class: &str) -> f64 {
-    svg.line([at[0], at[1] - 4.0], [at[0] + 22.0, at[1] - 4.0], Stroke::solid(color, width), class, &format!(" data-legend=\"{}\"", super::svg::escape(text)));
+    svg.line(
+        [at[0], at[1] - 4.0],
+        [at[0] + 22.0, at[1] - 4.0],
+        Stroke::solid(color, width),
+        class,
+        &format!(" data-legend=\"{}\"", super::svg::escape(text)),
+    );
     svg.text([at[0] + 27.0, at[1]], 11.0, Anchor::Start, "black", text, "");
     at[0] + 27.0 + 6.8 * text.chars().count() as f64 + 14.0
 }

@@ -47,7 +47,17 @@ pub struct Chart {
 
 impl Chart {
     /// Draws the frame, ticks, labels and title; y range from the ticks of [y_lo, y_hi].
-    pub fn new(svg: &mut Svg, at: [f64; 2], size: [f64; 2], x: [f64; 2], y_lo: f64, y_hi: f64, title: &str, x_label: &str, y_label: &str) -> Chart {
+    pub fn new(
+        svg: &mut Svg,
+        at: [f64; 2],
+        size: [f64; 2],
+        x: [f64; 2],
+        y_lo: f64,
+        y_hi: f64,
+        title: &str,
+        x_label: &str,
+        y_label: &str,
+    ) -> Chart {
         let yt = nice_ticks(y_lo, y_hi, 4);
         let xt = nice_ticks(x[0], x[1], 5);
         // x spans the data exactly (ticks inside it); y runs from tick to tick.

@@ -94,7 +94,8 @@ pub fn relation_color(r: usize) -> &'static str {
 /// first, so overlap lies under merge, left / right and the hops), `j` in black, a legend with
 /// the count of each list. Elements: `<line class="rel rel-<name>" data-v=…>`.
 pub fn relations_picture(scene: &Scene, j: usize) -> String {
-    let targets: Vec<Vec<u32>> = scene.relations.edges.iter().map(|list| list.iter().filter(|e| e[0] as usize == j).map(|e| e[1]).collect()).collect();
+    let targets: Vec<Vec<u32>> =
+        scene.relations.edges.iter().map(|list| list.iter().filter(|e| e[0] as usize == j).map(|e| e[1]).collect()).collect();
     let mut b = map::EMPTY_BOX;
     for v in std::iter::once(j as u32).chain(targets.iter().flatten().copied()) {
         let (a, c) = scene.vectors[v as usize].endpoints();
@@ -103,7 +104,11 @@ pub fn relations_picture(scene: &Scene, j: usize) -> String {
     }
     let view = fitted_view(map::padded(b, 12.0, 40.0), HEADER);
     let mut svg = Svg::new(MAP, HEADER + view.size[1] + FOOTER + 40.0);
-    header(&mut svg, scene, &format!("relations of vector {j} (lane {}, #{} in lane)", scene.vectors[j].lane_id, scene.vectors[j].index_in_lane));
+    header(
+        &mut svg,
+        scene,
+        &format!("relations of vector {j} (lane {}, #{} in lane)", scene.vectors[j].lane_id, scene.vectors[j].index_in_lane),
+    );
     svg.clipped_group("map", view.at, view.size);
     map::draw_lanes(&mut svg, &view, scene, &|_| Some(map::LANE_FADED.to_string()), 1.4);
     // Widest underneath: overlap, merge, right, left, then hops far to near.
@@ -118,7 +123,13 @@ pub fn relations_picture(scene: &Scene, j: usize) -> String {
         for &v in &targets[r] {
             let (a, c) = scene.vectors[v as usize].endpoints();
             let opacity = if r == 15 { 0.6 } else { 0.9 };
-            svg.line(view.px(a), view.px(c), Stroke::solid(relation_color(r), width).opacity(opacity), &format!("rel rel-{}", RELATION_NAMES[r]), &format!(" data-v=\"{v}\""));
+            svg.line(
+                view.px(a),
+                view.px(c),
+                Stroke::solid(relation_color(r), width).opacity(opacity),
+                &format!("rel rel-{}", RELATION_NAMES[r]),
+                &format!(" data-v=\"{v}\""),
+            );
         }
     }
     let (a, c) = scene.vectors[j].endpoints();
@@ -138,7 +149,14 @@ pub fn relations_picture(scene: &Scene, j: usize) -> String {
         map::legend_line(&mut svg, at, relation_color(r), 5.0, &format!("{name} ({})", targets[r].len()), &format!("legend legend-{name}"));
     }
     svg.text([14.0 + 148.0 * 4.0, y + 44.0], 11.0, Anchor::Start, "black", "black: the vector (dot at its head)", "");
-    svg.text([14.0, y + 70.0], 10.5, Anchor::Start, "#444444", "pre_k / suc_k: exactly k steps up / downstream; left / right: the neighbour vector; merge, overlap: symmetric (SPEC §3)", "");
+    svg.text(
+        [14.0, y + 70.0],
+        10.5,
+        Anchor::Start,
+        "#444444",
+        "pre_k / suc_k: exactly k steps up / downstream; left / right: the neighbour vector; merge, overlap: symmetric (SPEC §3)",
+        "",
+    );
     svg.finish()
 }
 
@@ -206,7 +224,13 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
             svg.circle(view.px(p), 2.2, "#888888", None, "raw", "");
             if !cleaned.valid[f] {
                 let q = view.px(p);
-                svg.line([q[0] - 5.0, q[1] - 5.0], [q[0] + 5.0, q[1] + 5.0], Stroke::solid("#e41a1c", 2.0), "cleaned", &format!(" data-frame=\"{f}\""));
+                svg.line(
+                    [q[0] - 5.0, q[1] - 5.0],
+                    [q[0] + 5.0, q[1] + 5.0],
+                    Stroke::solid("#e41a1c", 2.0),
+                    "cleaned",
+                    &format!(" data-frame=\"{f}\""),
+                );
                 svg.line([q[0] - 5.0, q[1] + 5.0], [q[0] + 5.0, q[1] - 5.0], Stroke::solid("#e41a1c", 2.0), "", "");
             }
         }
@@ -238,9 +262,16 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
             (t[f], s)
         })
         .collect();
-    let robust: Vec<(f64, Option<f64>)> = (0..FRAMES).map(|f| (t[f], m.speeds.get(f).map(|&s| s as f64).filter(|s| s.is_finite()))).collect();
-    let top = robust.iter().chain(&raw_speed).filter_map(|p| p.1).fold(2.0 * cfg.stop_speed, f64::max).min(3.0 * robust.iter().filter_map(|p| p.1).fold(1.0, f64::max));
-    let speed = Chart::new(&mut svg, [x0, HEADER + 30.0], [w, 250.0], [t[0], t[FRAMES - 1]], 0.0, top, "speed", "time from t = 0, s", "m/s");
+    let robust: Vec<(f64, Option<f64>)> =
+        (0..FRAMES).map(|f| (t[f], m.speeds.get(f).map(|&s| s as f64).filter(|s| s.is_finite()))).collect();
+    let top = robust
+        .iter()
+        .chain(&raw_speed)
+        .filter_map(|p| p.1)
+        .fold(2.0 * cfg.stop_speed, f64::max)
+        .min(3.0 * robust.iter().filter_map(|p| p.1).fold(1.0, f64::max));
+    let speed =
+        Chart::new(&mut svg, [x0, HEADER + 30.0], [w, 250.0], [t[0], t[FRAMES - 1]], 0.0, top, "speed", "time from t = 0, s", "m/s");
     speed.vertical(&mut svg, 0.0, "#999999");
     speed.series(&mut svg, &raw_speed, Stroke::solid("#aaaaaa", 1.2), "raw-speed");
     speed.series(&mut svg, &robust, Stroke::solid("#2166ac", 2.2), "robust-speed");
@@ -254,14 +285,32 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
     svg.text([x0 + 4.0, HEADER + 58.0], 10.0, Anchor::Start, "#888888", "raw step speed", "");
 
     // Lateral shift.
-    let shifts: Vec<(f64, Option<f64>)> = (HIST..FRAMES).map(|f| (t[f], m.lateral_shifts.get(f).map(|&s| s as f64).filter(|s| s.is_finite()))).collect();
+    let shifts: Vec<(f64, Option<f64>)> =
+        (HIST..FRAMES).map(|f| (t[f], m.lateral_shifts.get(f).map(|&s| s as f64).filter(|s| s.is_finite()))).collect();
     let top = shifts.iter().filter_map(|p| p.1).fold(cfg.lane_change_offset * 1.3, f64::max);
-    let lat = Chart::new(&mut svg, [x0, HEADER + 340.0], [w, 200.0], [0.0, t[FRAMES - 1]], 0.0, top, "lateral shift from the t = 0 lane path", "time from t = 0, s", "m");
+    let lat = Chart::new(
+        &mut svg,
+        [x0, HEADER + 340.0],
+        [w, 200.0],
+        [0.0, t[FRAMES - 1]],
+        0.0,
+        top,
+        "lateral shift from the t = 0 lane path",
+        "time from t = 0, s",
+        "m",
+    );
     lat.series(&mut svg, &shifts, Stroke::solid("#5e3c99", 2.0), "lateral-shift");
     lat.threshold(&mut svg, cfg.lane_change_offset, "#b2182b", &format!("lane change {:.1}", cfg.lane_change_offset));
     lat.threshold(&mut svg, cfg.nudge_offset, "#ef8a62", &format!("nudge {:.1}", cfg.nudge_offset));
     if shifts.iter().all(|p| p.1.is_none()) {
-        svg.text([x0 + w / 2.0, HEADER + 440.0], 11.0, Anchor::Middle, "#666666", "not measured (U or S, no lane at t = 0, or in a junction)", "");
+        svg.text(
+            [x0 + w / 2.0, HEADER + 440.0],
+            11.0,
+            Anchor::Middle,
+            "#666666",
+            "not measured (U or S, no lane at t = 0, or in a junction)",
+            "",
+        );
     }
 
     // The rule and the reasons.
@@ -269,7 +318,10 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
     let lanes: Vec<String> = m.lane_sequence.iter().map(|l| l.to_string()).collect();
     let lines = [
         format!("class {} ({}) by rule `{}`", label.maneuver.letter(), label.maneuver.name(), label.rule.name()),
-        format!("kept {} history + {} future frames; cleaned {} repeated, {} jumps", m.valid_history, m.valid_future, m.cleaned_repeated, m.cleaned_jumps),
+        format!(
+            "kept {} history + {} future frames; cleaned {} repeated, {} jumps",
+            m.valid_history, m.valid_future, m.cleaned_repeated, m.cleaned_jumps
+        ),
         format!("robust v0 {:.2} m/s, min future {:.2} m/s, longest stop {:.1} s", m.speed_t0, m.min_future_speed, m.stop_duration),
         format!("lanes: {}", if lanes.is_empty() { "none matched".into() } else { lanes.join(" → ") }),
         format!("leader share {:.2}; {} lane-decision positives", m.follow_share, label.lane_positive.len()),
@@ -287,7 +339,14 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
 /// A model's outputs for agent `i` (paper Figures 3–5): its K trajectories with their
 /// probabilities, the maneuver probabilities against the label, the lane probabilities as a
 /// heat map over the vectors.
-pub fn model_picture(scene: &Scene, i: usize, model: &str, pred: &Prediction, label: Option<&AgentLabel>, score: Option<(f64, f64)>) -> String {
+pub fn model_picture(
+    scene: &Scene,
+    i: usize,
+    model: &str,
+    pred: &Prediction,
+    label: Option<&AgentLabel>,
+    score: Option<(f64, f64)>,
+) -> String {
     const SIDE: f64 = 340.0;
     let mut svg = Svg::new(MAP + SIDE, HEADER + MAP + FOOTER);
     header(&mut svg, scene, &format!("{model} on agent #{i} ({})", scene.agents[i].track_id));
@@ -320,12 +379,18 @@ pub fn model_picture(scene: &Scene, i: usize, model: &str, pred: &Prediction, la
     let fut: Vec<[f64; 2]> = (T0..FRAMES).filter_map(|f| truth[f]).map(|p| view.px(p)).collect();
     svg.polyline(&hist, Stroke::solid("black", 3.0), "history", "");
     svg.polyline(&fut, Stroke::dashed("black", 3.0, "6 3"), "ground-truth", "");
-    const MODES: [&str; 10] = ["#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d", "#666666", "#1f78b4", "#b15928"];
+    const MODES: [&str; 10] =
+        ["#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d", "#666666", "#1f78b4", "#b15928"];
     for (rank, &k) in order.iter().enumerate().rev() {
         let c = MODES[rank % MODES.len()];
         let mut pts = vec![view.px([scene.agents[i].position[0] as f64, scene.agents[i].position[1] as f64])];
         pts.extend(pred.trajectory(i, k).filter(|p| p[0].is_finite() && p[1].is_finite()).map(|p| view.px([p[0] as f64, p[1] as f64])));
-        svg.polyline(&pts, Stroke::solid(c, if rank == 0 { 3.0 } else { 2.0 }), "mode", &format!(" data-k=\"{k}\" data-p=\"{:.4}\"", probs[k]));
+        svg.polyline(
+            &pts,
+            Stroke::solid(c, if rank == 0 { 3.0 } else { 2.0 }),
+            "mode",
+            &format!(" data-k=\"{k}\" data-p=\"{:.4}\"", probs[k]),
+        );
         if let Some(&end) = pts.last() {
             svg.circle(end, 4.0, c, None, "", "");
             svg.text([end[0] + 6.0, end[1] + 4.0], 11.0, Anchor::Start, c, &format!("{:.2}", probs[k]), "mode-p");
@@ -364,9 +429,23 @@ pub fn model_picture(scene: &Scene, i: usize, model: &str, pred: &Prediction, la
                 let w = 220.0 * (mp[c] as f64).clamp(0.0, 1.0);
                 let is_true = truth_class.is_some_and(|t| t.letter() == *letter);
                 svg.rect([x0 + 30.0, yy], [220.0, 22.0], "#f2f2f2", None, "", "");
-                svg.rect([x0 + 30.0, yy], [w, 22.0], if c == best { "#2166ac" } else { "#92c5de" }, None, "maneuver-bar", &format!(" data-class=\"{letter}\" data-p=\"{:.4}\"", mp[c]));
+                svg.rect(
+                    [x0 + 30.0, yy],
+                    [w, 22.0],
+                    if c == best { "#2166ac" } else { "#92c5de" },
+                    None,
+                    "maneuver-bar",
+                    &format!(" data-class=\"{letter}\" data-p=\"{:.4}\"", mp[c]),
+                );
                 if is_true {
-                    svg.rect([x0 + 30.0, yy], [220.0, 22.0], "none", Some(Stroke::solid("#b2182b", 2.5)), "label", &format!(" data-class=\"{letter}\""));
+                    svg.rect(
+                        [x0 + 30.0, yy],
+                        [220.0, 22.0],
+                        "none",
+                        Some(Stroke::solid("#b2182b", 2.5)),
+                        "label",
+                        &format!(" data-class=\"{letter}\""),
+                    );
                 }
                 svg.text([x0 + 22.0, yy + 16.0], 13.0, Anchor::End, "black", letter, "");
                 svg.text([x0 + 256.0, yy + 16.0], 11.0, Anchor::Start, "black", &format!("{:.2}", mp[c]), "");
@@ -381,7 +460,14 @@ pub fn model_picture(scene: &Scene, i: usize, model: &str, pred: &Prediction, la
     }
     let mut ty = HEADER + 310.0;
     if let Some((ade, fde)) = score {
-        svg.text([x0, ty], 11.5, Anchor::Start, "black", &format!("minADE {ade:.2} m, minFDE {fde:.2} m (K = {})", pred.num_modes.min(6)), "score");
+        svg.text(
+            [x0, ty],
+            11.5,
+            Anchor::Start,
+            "black",
+            &format!("minADE {ade:.2} m, minFDE {fde:.2} m (K = {})", pred.num_modes.min(6)),
+            "score",
+        );
         ty += 18.0;
     }
     for &k in &order {

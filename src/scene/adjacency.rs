@@ -6,16 +6,16 @@
 
 use super::LaneVector;
 use crate::config::AdjacencyConfig;
-use crate::util::geometry::{dist2, heading_difference};
 use crate::map::CityMap;
+use crate::util::geometry::{dist2, heading_difference};
 
 /// The number of k-hop relations in each direction.
 pub const MAX_HOPS: usize = 6;
 
 /// Relation names in storage order (also the order of the model's edge inputs).
 pub const RELATION_NAMES: [&str; 16] = [
-    "pre_1", "pre_2", "pre_3", "pre_4", "pre_5", "pre_6", "suc_1", "suc_2", "suc_3", "suc_4", "suc_5", "suc_6",
-    "left", "right", "merge", "overlap",
+    "pre_1", "pre_2", "pre_3", "pre_4", "pre_5", "pre_6", "suc_1", "suc_2", "suc_3", "suc_4", "suc_5", "suc_6", "left", "right", "merge",
+    "overlap",
 ];
 
 pub const LEFT: usize = 12;
@@ -205,11 +205,27 @@ fn merge_sorted(a: &[Edge], b: &[Edge]) -> Vec<Edge> {
     let (mut i, mut j) = (0, 0);
     while i < a.len() || j < b.len() {
         let next = match (a.get(i), b.get(j)) {
-            (Some(x), Some(y)) if x < y => { i += 1; *x }
-            (Some(x), Some(y)) if y < x => { j += 1; *y }
-            (Some(x), Some(_)) => { i += 1; j += 1; *x }
-            (Some(x), None) => { i += 1; *x }
-            (None, Some(y)) => { j += 1; *y }
+            (Some(x), Some(y)) if x < y => {
+                i += 1;
+                *x
+            }
+            (Some(x), Some(y)) if y < x => {
+                j += 1;
+                *y
+            }
+            (Some(x), Some(_)) => {
+                i += 1;
+                j += 1;
+                *x
+            }
+            (Some(x), None) => {
+                i += 1;
+                *x
+            }
+            (None, Some(y)) => {
+                j += 1;
+                *y
+            }
             (None, None) => unreachable!(),
         };
         out.push(next);

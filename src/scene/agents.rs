@@ -1,8 +1,8 @@
 //! Agent selection and the agent features of SPEC §3.
 
 use super::Agent;
-use crate::util::geometry::SceneFrame;
 use crate::sequence::{FUT, HIST, Sequence, T0, Track};
+use crate::util::geometry::SceneFrame;
 
 /// Every track observed at t = 0 inside the ROI square, AGENT first, AV second, then OTHERS by
 /// track id, in the scene frame.
@@ -49,16 +49,7 @@ pub fn scene_agent(track: &Track, frame: &SceneFrame, num_frames: usize) -> Agen
             future_valid[k] = true;
         }
     }
-    Agent {
-        track_id: track.id.clone(),
-        class: track.class,
-        history,
-        history_valid,
-        features,
-        position: history[T0],
-        future,
-        future_valid,
-    }
+    Agent { track_id: track.id.clone(), class: track.class, history, history_valid, features, position: history[T0], future, future_valid }
 }
 
 /// Recomputes a_t's Δx, Δy from history positions and validity (used by noise injection).

@@ -1,9 +1,9 @@
 //! The scene frame's x-axis: the AGENT's heading at t = 0 (SPEC §3).
 
 use crate::config::SceneConfig;
-use crate::util::geometry::dist;
 use crate::map::CityMap;
 use crate::sequence::{T0, Track};
+use crate::util::geometry::dist;
 
 /// Where the heading of the scene frame came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

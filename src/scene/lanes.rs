@@ -1,8 +1,8 @@
 //! Lane selection and lane vectors (SPEC §3).
 
 use super::LaneVector;
-use crate::util::geometry::SceneFrame;
 use crate::map::CityMap;
+use crate::util::geometry::SceneFrame;
 
 /// Map lane indices (ascending, hence by lane id) of every lane whose centerline bounding box,
 /// taken in the scene frame, meets the ROI square |x|, |y| ≤ `roi_half_size`. Lanes are kept

@@ -8,10 +8,10 @@ pub mod frame;
 pub mod lanes;
 
 use crate::config::{AdjacencyConfig, SceneConfig};
-use crate::util::geometry::SceneFrame;
 use crate::map::{CityMap, TurnDirection};
 use crate::rejection::{RejectKind, Rejection};
 use crate::sequence::{FUT, HIST, ObjectClass, Sequence};
+use crate::util::geometry::SceneFrame;
 
 pub use adjacency::{RELATION_NAMES, Relations};
 pub use frame::HeadingSource;
@@ -50,14 +50,7 @@ pub struct LaneVector {
 impl LaneVector {
     /// The paper's m_f = (Δx, Δy, heading, turn, traf, intersect).
     pub fn features(&self) -> [f32; 6] {
-        [
-            self.delta[0],
-            self.delta[1],
-            self.heading,
-            self.turn.feature(),
-            self.traffic_control as u8 as f32,
-            self.intersection as u8 as f32,
-        ]
+        [self.delta[0], self.delta[1], self.heading, self.turn.feature(), self.traffic_control as u8 as f32, self.intersection as u8 as f32]
     }
 
     /// Segment endpoints in the scene frame.

@@ -100,7 +100,8 @@ pub fn digest_in_report(report_path: &Path) -> Result<ShardDigest> {
     let v = crate::util::fs::read_json(report_path)?;
     serde_json::from_value::<ShardDigest>(v["digest"].clone()).map_err(|_| Error::Data {
         path: Some(report_path.to_path_buf()),
-        message: "no shard digest (`digest`: bytes and crc32); it was written by an older htkit: run the job again into a new output".into(),
+        message: "no shard digest (`digest`: bytes and crc32); it was written by an older htkit: run the job again into a new output"
+            .into(),
     })
 }
 

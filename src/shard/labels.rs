@@ -84,8 +84,9 @@ pub fn batch_to_labels(batch: &RecordBatch) -> Result<Vec<LabelRow>> {
     let pos = Nested::<Int32Array>::new(batch, "lane_positive", &[])?;
     let mut out = Vec::with_capacity(batch.num_rows());
     for r in 0..batch.num_rows() {
-        let m = Maneuver::from_letter(maneuver.value(r))
-            .ok_or_else(|| Error::scene(scene_id.value(r), format!("maneuver `{}` is not one of {}", maneuver.value(r), Maneuver::LETTERS.join(" "))))?;
+        let m = Maneuver::from_letter(maneuver.value(r)).ok_or_else(|| {
+            Error::scene(scene_id.value(r), format!("maneuver `{}` is not one of {}", maneuver.value(r), Maneuver::LETTERS.join(" ")))
+        })?;
         let leader_id = leader.value(r);
         let rule = crate::label::Rule::from_name(rule.value(r))
             .ok_or_else(|| Error::scene(scene_id.value(r), format!("rule `{}` is not one htkit writes", rule.value(r))))?;

@@ -1,6 +1,6 @@
 //! Parquet shards: schemas as data, writers and readers.
 pub mod digest;
+pub mod labels;
 pub mod reader;
 pub mod schema;
-pub mod labels;
 pub mod writer;

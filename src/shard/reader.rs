@@ -1,6 +1,8 @@
 //! Scene shards back into [`Scene`]s, checking the layout on the way.
 
-use arrow_array::{Array, BooleanArray, Float32Array, Float64Array, Int8Array, Int32Array, Int64Array, ListArray, RecordBatch, StringArray};
+use arrow_array::{
+    Array, BooleanArray, Float32Array, Float64Array, Int8Array, Int32Array, Int64Array, ListArray, RecordBatch, StringArray,
+};
 use bytes::Bytes;
 use parquet::arrow::arrow_reader::{ArrowReaderOptions, ParquetRecordBatchReaderBuilder};
 use parquet::file::reader::ChunkReader;
@@ -10,11 +12,11 @@ use std::path::{Path, PathBuf};
 use super::digest::read_verified;
 use super::schema::{ColumnSpec, SCENE_COLUMNS};
 use crate::error::{Context, Error, Result};
-use crate::util::geometry::SceneFrame;
 use crate::map::TurnDirection;
 use crate::predict::LaneInput;
 use crate::scene::{Agent, HeadingSource, LaneVector, Relations, Scene};
 use crate::sequence::{FUT, HIST, ObjectClass};
+use crate::util::geometry::SceneFrame;
 
 /// Scene rows per decoded batch when streaming shards: small batches stay in the CPU caches
 /// while they are decoded and used (16 decodes a third faster than 100, measured on this
@@ -23,11 +25,7 @@ pub const DECODE_BATCH_ROWS: usize = 16;
 
 /// Streams the record batches of a Parquet file, `batch_size` rows at a time, reading only
 /// the top-level `columns` when given (the others are not decoded at all).
-pub fn stream_batches(
-    path: &Path,
-    batch_size: usize,
-    columns: Option<&[&str]>,
-) -> Result<impl Iterator<Item = Result<RecordBatch>>> {
+pub fn stream_batches(path: &Path, batch_size: usize, columns: Option<&[&str]>) -> Result<impl Iterator<Item = Result<RecordBatch>>> {
     let file = File::open(path).map_err(|e| Error::data(format!("cannot open: {e}")))?;
     stream_from(file, batch_size, columns)
 }
@@ -97,7 +95,8 @@ pub fn scene_shards(scenes: &Path) -> Result<(serde_json::Value, Vec<String>)> {
     let path = scenes.join("manifest.json");
     let text = std::fs::read(&path)
         .map_err(|e| Error::usage(format!("--scenes {}: no manifest.json ({e}); is it a `htkit preprocess` output?", scenes.display())))?;
-    let m: serde_json::Value = serde_json::from_slice(&text).map_err(|e| Error::Data { path: Some(path.clone()), message: e.to_string() })?;
+    let m: serde_json::Value =
+        serde_json::from_slice(&text).map_err(|e| Error::Data { path: Some(path.clone()), message: e.to_string() })?;
     let files = m["shards"]
         .as_array()
         .ok_or_else(|| Error::Data { path: Some(path.clone()), message: "no shard list".into() })?
@@ -158,9 +157,7 @@ fn read_batches_with(path: &Path, options: ArrowReaderOptions) -> Result<Vec<Rec
 pub fn check_columns(batch: &RecordBatch, columns: &[ColumnSpec]) -> Result<()> {
     let schema = batch.schema();
     for c in columns {
-        let field = schema
-            .field_with_name(c.name)
-            .map_err(|_| Error::data(format!("missing column `{}`", c.name)))?;
+        let field = schema.field_with_name(c.name).map_err(|_| Error::data(format!("missing column `{}`", c.name)))?;
         let want = (c.dtype)();
         if !same_type(field.data_type(), &want) {
             return Err(Error::data(format!(
@@ -185,15 +182,12 @@ fn same_type(a: &arrow_schema::DataType, b: &arrow_schema::DataType) -> bool {
 
 /// A column of a batch by name, downcast to `T`.
 pub fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str) -> Result<&'a T> {
-    batch
-        .column_by_name(name)
-        .ok_or_else(|| Error::data(format!("column `{name}` is missing")))?
-        .as_any()
-        .downcast_ref::<T>()
-        .ok_or_else(|| {
+    batch.column_by_name(name).ok_or_else(|| Error::data(format!("column `{name}` is missing")))?.as_any().downcast_ref::<T>().ok_or_else(
+        || {
             let found = batch.column_by_name(name).map(|c| format!("{}", c.data_type())).unwrap_or_default();
             Error::data(format!("column `{name}` has type {found}, not the type schemas/README.md gives it"))
-        })
+        },
+    )
 }
 
 fn as_list<'a>(arr: &'a dyn Array, name: &str) -> Result<&'a ListArray> {
@@ -201,10 +195,7 @@ fn as_list<'a>(arr: &'a dyn Array, name: &str) -> Result<&'a ListArray> {
 }
 
 fn child<'a, T: 'static>(list: &'a ListArray, name: &str) -> Result<&'a T> {
-    list.values()
-        .as_any()
-        .downcast_ref::<T>()
-        .ok_or_else(|| Error::data(format!("column `{name}` has the wrong item type")))
+    list.values().as_any().downcast_ref::<T>().ok_or_else(|| Error::data(format!("column `{name}` has the wrong item type")))
 }
 
 /// A per-row list of items with `dims` fixed inner sizes (e.g. [A][20][2]): checks the inner
@@ -220,10 +211,7 @@ pub struct Nested<'a, T> {
 
 impl<'a, T: 'static> Nested<'a, T> {
     pub fn new(batch: &'a RecordBatch, name: &str, dims: &[usize]) -> Result<Self> {
-        let outer = as_list(
-            batch.column_by_name(name).ok_or_else(|| Error::data(format!("missing column `{name}`")))?.as_ref(),
-            name,
-        )?;
+        let outer = as_list(batch.column_by_name(name).ok_or_else(|| Error::data(format!("missing column `{name}`")))?.as_ref(), name)?;
         let rows = outer.value_offsets();
         // Walk down the levels: the items' entries at each level are `start..start + count`;
         // every one must have exactly d children, which also makes them contiguous.
@@ -272,19 +260,70 @@ fn edge_row<'a>(e: &Nested<'a, Int32Array>, r: usize, k: usize) -> Result<&'a [i
 /// The scene columns the labeller needs: everything but the agent features and the relations
 /// other than suc_1, left and right (those decode as empty).
 pub const LABEL_INPUT_COLUMNS: &[&str] = &[
-    "scene_id", "split", "sequence_id", "city", "origin_x", "origin_y", "theta", "heading_source", "timestamps",
-    "agent_track_id", "agent_class", "agent_position", "agent_history", "agent_history_valid", "agent_future",
-    "agent_future_valid", "lane_id", "lane_index", "vector_position", "vector_features", "suc_1", "left", "right",
+    "scene_id",
+    "split",
+    "sequence_id",
+    "city",
+    "origin_x",
+    "origin_y",
+    "theta",
+    "heading_source",
+    "timestamps",
+    "agent_track_id",
+    "agent_class",
+    "agent_position",
+    "agent_history",
+    "agent_history_valid",
+    "agent_future",
+    "agent_future_valid",
+    "lane_id",
+    "lane_index",
+    "vector_position",
+    "vector_features",
+    "suc_1",
+    "left",
+    "right",
 ];
 
 /// The scene columns eval needs: all but lane_id and lane_index. Its scenes decode without
 /// lane vectors and relations; [`batch_to_lane_inputs`] reads those straight into model inputs.
 pub const EVAL_INPUT_COLUMNS: &[&str] = &[
-    "scene_id", "split", "sequence_id", "city", "origin_x", "origin_y", "theta", "heading_source", "timestamps",
-    "has_future", "agent_track_id", "agent_class", "agent_position", "agent_history", "agent_history_valid",
-    "agent_features", "agent_future", "agent_future_valid", "vector_position", "vector_features",
-    "pre_1", "pre_2", "pre_3", "pre_4", "pre_5", "pre_6", "suc_1", "suc_2", "suc_3", "suc_4", "suc_5", "suc_6",
-    "left", "right", "merge", "overlap",
+    "scene_id",
+    "split",
+    "sequence_id",
+    "city",
+    "origin_x",
+    "origin_y",
+    "theta",
+    "heading_source",
+    "timestamps",
+    "has_future",
+    "agent_track_id",
+    "agent_class",
+    "agent_position",
+    "agent_history",
+    "agent_history_valid",
+    "agent_features",
+    "agent_future",
+    "agent_future_valid",
+    "vector_position",
+    "vector_features",
+    "pre_1",
+    "pre_2",
+    "pre_3",
+    "pre_4",
+    "pre_5",
+    "pre_6",
+    "suc_1",
+    "suc_2",
+    "suc_3",
+    "suc_4",
+    "suc_5",
+    "suc_6",
+    "left",
+    "right",
+    "merge",
+    "overlap",
 ];
 
 /// Decodes one scene batch into scenes. A batch read with a projection may lack
@@ -296,25 +335,21 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>> {
         matches!(n, "agent_features" | "has_future" | "lane_id" | "lane_index" | "vector_position" | "vector_features")
             || crate::scene::RELATION_NAMES.contains(&n)
     };
-    let present: Vec<&ColumnSpec> =
-        SCENE_COLUMNS.iter().filter(|c| !optional(c.name) || batch.column_by_name(c.name).is_some()).collect();
+    let present: Vec<&ColumnSpec> = SCENE_COLUMNS.iter().filter(|c| !optional(c.name) || batch.column_by_name(c.name).is_some()).collect();
     for c in &present {
         check_columns(batch, std::slice::from_ref(*c))?;
     }
     let s = |n: &str| column::<StringArray>(batch, n);
     let f = |n: &str| column::<Float64Array>(batch, n);
-    let (scene_id, split, sequence_id, city, heading) =
-        (s("scene_id")?, s("split")?, s("sequence_id")?, s("city")?, s("heading_source")?);
+    let (scene_id, split, sequence_id, city, heading) = (s("scene_id")?, s("split")?, s("sequence_id")?, s("city")?, s("heading_source")?);
     let (ox, oy, theta) = (f("origin_x")?, f("origin_y")?, f("theta")?);
     let ts = Nested::<Float64Array>::new(batch, "timestamps", &[])?;
     let track = Nested::<StringArray>::new(batch, "agent_track_id", &[])?;
     let class = Nested::<Int8Array>::new(batch, "agent_class", &[])?;
     let hist = Nested::<Float32Array>::new(batch, "agent_history", &[HIST, 2])?;
     let hist_v = Nested::<BooleanArray>::new(batch, "agent_history_valid", &[HIST])?;
-    let feat = batch
-        .column_by_name("agent_features")
-        .map(|_| Nested::<Float32Array>::new(batch, "agent_features", &[HIST, 4]))
-        .transpose()?;
+    let feat =
+        batch.column_by_name("agent_features").map(|_| Nested::<Float32Array>::new(batch, "agent_features", &[HIST, 4])).transpose()?;
     let fut = Nested::<Float32Array>::new(batch, "agent_future", &[FUT, 2])?;
     let fut_v = Nested::<BooleanArray>::new(batch, "agent_future_valid", &[FUT])?;
     let pos = Nested::<Float32Array>::new(batch, "agent_position", &[2])?;
@@ -343,8 +378,8 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>> {
     for r in 0..batch.num_rows() {
         let id = scene_id.value(r).to_string();
         let bad = |what: String| Error::scene(&id, what);
-        let heading_source = HeadingSource::parse(heading.value(r))
-            .ok_or_else(|| bad(format!("unknown heading_source `{}`", heading.value(r))))?;
+        let heading_source =
+            HeadingSource::parse(heading.value(r)).ok_or_else(|| bad(format!("unknown heading_source `{}`", heading.value(r))))?;
         let timestamps: Vec<f64> = ts.row(r).map(|i| ts_v[ts.base(i)]).collect();
         let rows = track.row(r);
         let same = [class.row(r), hist.row(r), hist_v.row(r), fut.row(r), fut_v.row(r), pos.row(r)];
@@ -451,10 +486,8 @@ pub fn batch_to_scenes(batch: &RecordBatch) -> Result<Vec<Scene>> {
 pub fn batch_to_lane_inputs(batch: &RecordBatch) -> Result<Vec<LaneInput>> {
     let vpos = Nested::<Float32Array>::new(batch, "vector_position", &[2])?;
     let vfeat = Nested::<Float32Array>::new(batch, "vector_features", &[6])?;
-    let edges: Vec<Nested<Int32Array>> = crate::scene::RELATION_NAMES
-        .iter()
-        .map(|n| Nested::<Int32Array>::new(batch, n, &[]))
-        .collect::<Result<_, _>>()?;
+    let edges: Vec<Nested<Int32Array>> =
+        crate::scene::RELATION_NAMES.iter().map(|n| Nested::<Int32Array>::new(batch, n, &[])).collect::<Result<_, _>>()?;
     let scene_id = column::<StringArray>(batch, "scene_id")?;
     let (vpos_f, vfeat_f) = (vpos.values.values(), vfeat.values.values());
     let mut out = Vec::with_capacity(batch.num_rows());
@@ -571,7 +604,6 @@ pub fn edit_distance(a: &str, b: &str) -> usize {
     }
     row[b.len()]
 }
-
 
 #[cfg(test)]
 mod tests {

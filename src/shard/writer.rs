@@ -1,16 +1,18 @@
 //! Scenes to Arrow record batches, and Parquet files written under a temporary name and
 //! renamed into place when complete.
 
-use arrow_array::{Array, ArrayRef, BooleanArray, Float32Array, Float64Array, Int8Array, Int32Array, Int64Array, ListArray, RecordBatch, StringArray};
+use arrow_array::{
+    Array, ArrayRef, BooleanArray, Float32Array, Float64Array, Int8Array, Int32Array, Int64Array, ListArray, RecordBatch, StringArray,
+};
 use arrow_buffer::{OffsetBuffer, ScalarBuffer};
 use arrow_schema::{Field, SchemaRef};
 use parquet::arrow::ArrowWriter;
 use parquet::arrow::arrow_writer::{ArrowRowGroupWriterFactory, compute_leaves};
-use parquet::data_type::Int32Type;
-use parquet::file::writer::SerializedFileWriter;
 use parquet::basic::{Compression, Encoding, ZstdLevel};
+use parquet::data_type::Int32Type;
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::{EnabledStatistics, WriterProperties};
+use parquet::file::writer::SerializedFileWriter;
 use parquet::schema::types::ColumnPath;
 use std::fs::File;
 use std::path::{Path, PathBuf};
@@ -19,9 +21,9 @@ use std::sync::Arc;
 use super::digest::{HashingWriter, ShardDigest};
 use super::schema::{SCENE_SCHEMA_VERSION, scene_schema};
 use crate::error::{Error, Result};
-use crate::util::fs::partial_path;
 use crate::scene::Scene;
 use crate::sequence::{FUT, HIST};
+use crate::util::fs::partial_path;
 
 /// Wraps `values` in a list array with the given offsets.
 pub fn wrap(values: ArrayRef, offsets: Vec<i32>) -> ArrayRef {
@@ -73,12 +75,8 @@ fn gather<'a, T: 'a>(items: impl Iterator<Item = &'a T>, f: impl Fn(&T, &mut Vec
 
 /// The record batch of a slice of scenes, in the layout of [`super::schema::SCENE_COLUMNS`].
 pub fn scenes_to_batch(scenes: &[Scene]) -> RecordBatch {
-    let strings = |f: &dyn Fn(&Scene) -> &str| -> ArrayRef {
-        Arc::new(StringArray::from_iter_values(scenes.iter().map(f)))
-    };
-    let floats = |f: &dyn Fn(&Scene) -> f64| -> ArrayRef {
-        Arc::new(Float64Array::from_iter_values(scenes.iter().map(f)))
-    };
+    let strings = |f: &dyn Fn(&Scene) -> &str| -> ArrayRef { Arc::new(StringArray::from_iter_values(scenes.iter().map(f))) };
+    let floats = |f: &dyn Fn(&Scene) -> f64| -> ArrayRef { Arc::new(Float64Array::from_iter_values(scenes.iter().map(f))) };
     let agent_offsets = || offsets_from_counts(scenes.iter().map(|s| s.agents.len()));
     let vector_offsets = || offsets_from_counts(scenes.iter().map(|s| s.vectors.len()));
     let agents = || scenes.iter().flat_map(|s| s.agents.iter());
@@ -118,10 +116,7 @@ pub fn scenes_to_batch(scenes: &[Scene]) -> RecordBatch {
         for s in scenes {
             edges.extend(s.relations.edges[r].as_flattened().iter().map(|&x| x as i32));
         }
-        columns.push(wrap(
-            Arc::new(Int32Array::from(edges)),
-            offsets_from_counts(scenes.iter().map(|s| 2 * s.relations.edges[r].len())),
-        ));
+        columns.push(wrap(Arc::new(Int32Array::from(edges)), offsets_from_counts(scenes.iter().map(|s| 2 * s.relations.edges[r].len()))));
     }
     RecordBatch::try_new(scene_schema(), columns).expect("scene columns follow SCENE_COLUMNS")
 }
@@ -211,8 +206,7 @@ impl ParquetSink {
         let mut offset = 0;
         while offset < batch.num_rows() {
             let len = self.row_group_size.min(batch.num_rows() - offset);
-            self.write_row_group(&batch.slice(offset, len))
-                .map_err(|e| Error::output("write", &self.tmp, e))?;
+            self.write_row_group(&batch.slice(offset, len)).map_err(|e| Error::output("write", &self.tmp, e))?;
             offset += len;
         }
         Ok(())

@@ -28,10 +28,7 @@ impl SceneFrame {
     /// Scene coordinates back to city coordinates.
     #[inline]
     pub fn to_city(&self, p: [f64; 2]) -> [f64; 2] {
-        [
-            self.origin[0] + self.cos * p[0] - self.sin * p[1],
-            self.origin[1] + self.sin * p[0] + self.cos * p[1],
-        ]
+        [self.origin[0] + self.cos * p[0] - self.sin * p[1], self.origin[1] + self.sin * p[0] + self.cos * p[1]]
     }
 
     /// A city-frame heading expressed in the scene frame, wrapped to (-π, π].
@@ -73,11 +70,7 @@ pub fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
 pub fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let len2 = dx * dx + dy * dy;
-    let t = if len2 > 0.0 {
-        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
+    let t = if len2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
     dist(p, [a[0] + t * dx, a[1] + t * dy])
 }
 
