@@ -43,7 +43,8 @@ def main():
         took = time.monotonic() - t
         first = body.strip().splitlines()[0]
         if p.returncode != 0:
-            print(f"README.md:{line}: ```{lang} block failed (exit {p.returncode}) after {took:.1f} s:\n{body}\n--- output:\n{p.stdout[-6000:]}", file=sys.stderr)
+            print(f"README.md:{line}: ```{lang} block failed (exit {p.returncode}) after {took:.1f} s:\n{body}\n"
+                  f"--- output:\n{p.stdout[-6000:]}", file=sys.stderr)
             sys.exit(1)
         print(f"README.md:{line}: ok in {took:6.1f} s  {first[:90]}")
         ran += 1

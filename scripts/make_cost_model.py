@@ -37,7 +37,10 @@ def cost_model(d=128, blocks=4, seed=0):
     n.append(helper.make_node("Concat", ["lane_features", "lane_positions"], ["lane_in"], axis=1))
     n.append(helper.make_node("MatMul", ["lane_in", w("w_lane_in", 8, d)], ["l0_pre"]))
     n.append(helper.make_node("Relu", ["l0_pre"], ["l0"]))
-    i64("zero", [0]); i64("one", [1]); i64("two", [2]); i64("ax1", [1])
+    i64("zero", [0])
+    i64("one", [1])
+    i64("two", [2])
+    i64("ax1", [1])
     for r in RELATIONS:
         n.append(helper.make_node("Slice", [r, "zero", "one", "ax1"], [f"{r}_u2"]))
         n.append(helper.make_node("Slice", [r, "one", "two", "ax1"], [f"{r}_v2"]))
@@ -66,7 +69,8 @@ def cost_model(d=128, blocks=4, seed=0):
     n.append(helper.make_node("MatMul", ["attn", h], ["ctx_l"]))
     n.append(helper.make_node("Add", ["ctx_l", "agent_h"], ["ctx"]))
     n.append(helper.make_node("MatMul", ["ctx", w("w_traj", d, K * HORIZON * 2)], ["traj_flat"]))
-    i64("shape_traj", [-1, K, HORIZON, 2]); i64("shape_a112", [-1, 1, 1, 2])
+    i64("shape_traj", [-1, K, HORIZON, 2])
+    i64("shape_a112", [-1, 1, 1, 2])
     n.append(helper.make_node("Reshape", ["traj_flat", "shape_traj"], ["traj_rel"]))
     n.append(helper.make_node("Reshape", ["agent_positions", "shape_a112"], ["pos"]))
     n.append(helper.make_node("Add", ["traj_rel", "pos"], ["trajectories"]))
@@ -82,7 +86,8 @@ def cost_model(d=128, blocks=4, seed=0):
         helper.make_tensor_value_info("lane_probabilities", TensorProto.FLOAT, ["A", "V"]),
     ]
     graph = helper.make_graph(n, "htkit_cost_model", inputs, outputs, initializer=inits)
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="htkit scripts/make_cost_model.py")
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)],
+                              producer_name="htkit scripts/make_cost_model.py")
     model.ir_version = 8
     onnx.checker.check_model(model)
     return model

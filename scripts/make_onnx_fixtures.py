@@ -17,7 +17,8 @@ import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
-RELATIONS = [f"pre_{k}" for k in range(1, 7)] + [f"suc_{k}" for k in range(1, 7)] + ["left", "right", "merge", "overlap"]
+RELATIONS = ([f"pre_{k}" for k in range(1, 7)] + [f"suc_{k}" for k in range(1, 7)]
+             + ["left", "right", "merge", "overlap"])
 # Must match src/predict/baselines.rs.
 CV_SCALES = np.array([1.0, 0.9, 1.1, 0.75, 1.25, 0.5], dtype=np.float32)
 CV_PROBABILITIES = np.array([0.5, 0.1, 0.1, 0.1, 0.1, 0.1], dtype=np.float32)
@@ -103,7 +104,8 @@ def cv_model(last_dim=2, nan=False):
         helper.make_tensor_value_info("lane_probabilities", TensorProto.FLOAT, ["A", "V"]),
     ]
     graph = helper.make_graph(nodes, "htkit_cv_k6", inputs, outputs)
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="htkit scripts/make_onnx_fixtures.py")
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)],
+                              producer_name="htkit scripts/make_onnx_fixtures.py")
     model.ir_version = 8
     onnx.checker.check_model(model)
     return model

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# The test command: Rust unit, integration and end-to-end tests, the Python tests (shards open
-# in pyarrow, polars and DuckDB; the HT model, its training and ONNX export), then every command
-# of the README as written. Needs ../shared/data beside the repository.
+# The test command: ruff over scripts/ (lint only), Rust unit, integration and end-to-end tests,
+# the Python tests (shards open in pyarrow, polars and DuckDB; the HT model, its training and ONNX
+# export), then every command of the README as written. Needs ../shared/data beside the repository.
 # The Rust tests run in the release profile, so the build of scripts/run_sample.sh serves both
 # (one compile of the dependencies, ~8 min cold on 2 cores).
 set -euo pipefail
@@ -10,6 +10,8 @@ step() { printf '\n== %s\n' "$*"; }
 start=$SECONDS
 step "Python environment (.venv)"
 scripts/setup_python.sh
+step "ruff (Python lint)"
+.venv/bin/ruff check scripts/
 step "cargo test --release (reuses the release build of run_sample.sh; ~9 min from a cold clone without it)"
 cargo test --release --locked
 step "PyTorch for the HT model's tests (scripts/setup_ht.sh: 2-4 min and 2.5 GB of wheels the first time)"

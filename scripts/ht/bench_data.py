@@ -40,7 +40,8 @@ def main(argv=None):
                 n += b["num_scenes"]
         rate = n / (time.perf_counter() - t)
         results[f"DataLoader+collate, {w} workers"] = rate
-        print(f"DataLoader + collate, batch {args.batch_size}, {w} workers: {rate:.0f} scenes/s ({n} scenes)", flush=True)
+        print(f"DataLoader + collate, batch {args.batch_size}, {w} workers: {rate:.0f} scenes/s ({n} scenes)",
+              flush=True)
     print("throughput: " + ", ".join(f"{k} {v:.0f}/s" for k, v in results.items()))
 
 

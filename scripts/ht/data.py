@@ -216,9 +216,11 @@ def collate(scenes: list[dict]) -> dict:
     indices shifted by each scene's lane offset, with the scene of every agent / vector."""
     a_counts = [len(s["agent_features"]) for s in scenes]
     v_counts = [len(s["lane_features"]) for s in scenes]
-    a_off = np.concatenate([[0], np.cumsum(a_counts)])
     v_off = np.concatenate([[0], np.cumsum(v_counts)])
-    cat = lambda k: torch.from_numpy(np.concatenate([s[k] for s in scenes]))
+
+    def cat(k):
+        return torch.from_numpy(np.concatenate([s[k] for s in scenes]))
+
     batch = {
         "scene_ids": [s["scene_id"] for s in scenes],
         "agent_features": cat("agent_features"),

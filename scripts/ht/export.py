@@ -49,14 +49,15 @@ class ContractModel(nn.Module):
         self.model = model
 
     def forward(self, agent_features, agent_positions, lane_features, lane_positions, *edge_lists):
-        edges = dict(zip(RELATIONS, edge_lists))
+        edges = dict(zip(RELATIONS, edge_lists, strict=True))
         out = self.model(agent_features, agent_positions, lane_features, lane_positions, edges, layout=None)
         return (out["trajectories"], out["probabilities"], torch.softmax(out["maneuver_logits"], dim=-1),
                 out["lane_probabilities"][0])
 
 
 def dynamic_axes():
-    axes = {"agent_features": {0: "A"}, "agent_positions": {0: "A"}, "lane_features": {0: "V"}, "lane_positions": {0: "V"}}
+    axes = {"agent_features": {0: "A"}, "agent_positions": {0: "A"},
+            "lane_features": {0: "V"}, "lane_positions": {0: "V"}}
     for r in RELATIONS:
         axes[r] = {0: f"E_{r}"}
     axes.update({"trajectories": {0: "A"}, "probabilities": {0: "A"}, "maneuver_probabilities": {0: "A"},
@@ -87,7 +88,7 @@ def export(model: HT, out: Path, example: dict):
     for o in m.graph.output:
         dims = o.type.tensor_type.shape.dim
         want = [{"A": "A", "V": "V", "K": str(k)}.get(x, x) for x in fixed[o.name]]
-        for d, w in zip(dims, want):
+        for d, w in zip(dims, want, strict=True):
             if w.isdigit():
                 d.ClearField("dim_param")
                 d.dim_value = int(w)
@@ -125,11 +126,12 @@ def parity(model: HT, onnx_path: Path, scenes: list[dict]) -> dict:
         with torch.no_grad():
             want = [x.numpy() for x in wrapper(*as_torch(inputs))]
         t_pt += time.perf_counter() - t
-        for n, g, w in zip(OUTPUT_NAMES, got, want):
+        for n, g, w in zip(OUTPUT_NAMES, got, want, strict=True):
             assert g.shape == w.shape, (n, g.shape, w.shape)
             diff[n] = max(diff[n], float(np.abs(g - w).max()) if g.size else 0.0)
     n = len(cases)
-    return {"max_abs_diff": diff, "scenes": n, "ort_ms_per_scene": 1000 * t_ort / n, "torch_ms_per_scene": 1000 * t_pt / n}
+    return {"max_abs_diff": diff, "scenes": n,
+            "ort_ms_per_scene": 1000 * t_ort / n, "torch_ms_per_scene": 1000 * t_pt / n}
 
 
 def find_htkit(explicit: str | None) -> str | None:
@@ -207,11 +209,13 @@ def _main(args):
     res = parity(model, out, sample)
     print("onnxruntime vs PyTorch on", res["scenes"], "scenes (the last with no edges): max abs diff",
           json.dumps({k: float(f"{v:.3g}") for k, v in res["max_abs_diff"].items()}), flush=True)
-    print(f"inference: onnxruntime {res['ort_ms_per_scene']:.1f} ms/scene (1 thread), PyTorch {res['torch_ms_per_scene']:.1f} ms/scene", flush=True)
+    print(f"inference: onnxruntime {res['ort_ms_per_scene']:.1f} ms/scene (1 thread),"
+          f" PyTorch {res['torch_ms_per_scene']:.1f} ms/scene", flush=True)
     worst = max(res["max_abs_diff"].values())
     if worst > args.tolerance:
         sys.exit(f"parity check failed: max abs diff {worst:.3g} > {args.tolerance}")
-    summary = f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB): parity max abs diff {worst:.2g}, ORT {res['ort_ms_per_scene']:.1f} ms/scene"
+    summary = (f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB): parity max abs diff {worst:.2g},"
+               f" ORT {res['ort_ms_per_scene']:.1f} ms/scene")
     if not args.no_eval:
         htkit = find_htkit(args.htkit)
         if htkit is None:
@@ -222,7 +226,8 @@ def _main(args):
                 report_dir = Path(args.eval_out) if args.eval_out else Path(tmp) / "report"
                 labels = args.labels
                 run_eval(htkit, scenes, out, report_dir, labels)
-                summary += f", htkit eval accepted it (report {report_dir / 'report.md'})" if args.eval_out else ", htkit eval accepted it"
+                summary += (f", htkit eval accepted it (report {report_dir / 'report.md'})" if args.eval_out
+                            else ", htkit eval accepted it")
     print(summary, flush=True)
 
 

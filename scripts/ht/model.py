@@ -20,7 +20,7 @@ Choices where the paper is silent are listed in scripts/ht/README.md.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 
 import torch
 import torch.nn.functional as F
@@ -298,7 +298,7 @@ class FeatureSelectionAttention(nn.Module):
 
     def forward(self, x_base, p_base, b_base, x_ctx, p_ctx, b_ctx, threshold, exclude_self=False):
         hi, wi = select_pairs(p_base, b_base, p_ctx, b_ctx, threshold, exclude_self)
-        dij = p_base.index_select(0, hi) - p_ctx.index_select(0, wi)                                   # d_ij = d_i - d_j
+        dij = p_base.index_select(0, hi) - p_ctx.index_select(0, wi)   # d_ij = d_i - d_j
         x_g = self.pair_features(self.base(x_base).index_select(0, hi), self.ctx(x_ctx).index_select(0, wi), dij)
         att = self.norm_att(x_base + scatter_sum(hi, x_g, x_base))    # eq. 25 (index-add)
         return att, self.ff(att)
@@ -426,8 +426,9 @@ class HT(nn.Module):
         for blk in self.dynamic_gcn:
             lanes = blk(lanes, edges)
         atts = []
-        for fl, fa in zip(self.fs_lane, self.fs_agent):
-            att_l, agents = fl(agents, agent_positions, ab, lanes, lane_positions, lb, self.threshold(cfg.th_agent_to_lane))
+        for fl, fa in zip(self.fs_lane, self.fs_agent, strict=True):
+            att_l, agents = fl(agents, agent_positions, ab, lanes, lane_positions, lb,
+                               self.threshold(cfg.th_agent_to_lane))
             att_a, agents = fa(agents, agent_positions, ab, agents, agent_positions, ab,
                                self.threshold(cfg.th_agent_to_agent), exclude_self=True)
             atts += [att_l, att_a]
@@ -464,8 +465,10 @@ class HT(nn.Module):
 
 def forward_batch(model: HT, batch: dict) -> dict:
     edges = {r: batch[r] for r in RELATIONS}
-    layout = {k: batch[k] for k in ["agent_batch", "lane_batch", "agent_local", "lane_local", "num_scenes", "a_max", "v_max"]}
-    return model(batch["agent_features"], batch["agent_positions"], batch["lane_features"], batch["lane_positions"], edges, layout)
+    layout = {k: batch[k]
+              for k in ["agent_batch", "lane_batch", "agent_local", "lane_local", "num_scenes", "a_max", "v_max"]}
+    return model(batch["agent_features"], batch["agent_positions"], batch["lane_features"], batch["lane_positions"],
+                 edges, layout)
 
 
 def batch_to(batch: dict, device) -> dict:

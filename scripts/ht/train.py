@@ -68,7 +68,10 @@ def evaluate(model, dl, device) -> dict:
     model.train()
     if not ade6:
         return {}
-    cat = lambda xs: float(torch.cat(xs).mean())
+
+    def cat(xs):
+        return float(torch.cat(xs).mean())
+
     return {"min_ade_k6": cat(ade6), "min_fde_k6": cat(fde6), "ade_k1": cat(ade1), "fde_k1": cat(fde1),
             "agents": int(sum(len(x) for x in ade6))}
 
@@ -204,7 +207,8 @@ def main(argv=None):
         with open(out / "log.jsonl", "a") as f:
             f.write(json.dumps(record) + "\n")
         print(f"epoch {epoch + 1} done: " + json.dumps({k: (round(v, 4) if isinstance(v, float) else v)
-                                                         for k, v in {**mean, **record.get('val', {})}.items()}), flush=True)
+                                                         for k, v in {**mean, **record.get('val', {})}.items()}),
+              flush=True)
         if score < best:
             best = score
             save(out / "best.pt", **state_dict(epoch + 1))
@@ -214,8 +218,10 @@ def main(argv=None):
     minutes = (time.time() - t0) / 60
     what = "best val minFDE6" if val_dl is not None else "best train loss"
     print(f"trained HT {cfg.d_model}d ({args.config}/{args.ablation}) to epoch {epoch + 1}/{args.epochs}, step {step},"
-          f" {minutes:.1f} min{' (time budget)' if stopped else ''}: loss {first_loss if first_loss is None else round(first_loss, 3)}"
-          f" -> {last_loss if last_loss is None else round(last_loss, 3)}, {what} {best:.3f} -> {out / 'best.pt'}", flush=True)
+          f" {minutes:.1f} min{' (time budget)' if stopped else ''}:"
+          f" loss {first_loss if first_loss is None else round(first_loss, 3)}"
+          f" -> {last_loss if last_loss is None else round(last_loss, 3)}, {what} {best:.3f} -> {out / 'best.pt'}",
+          flush=True)
 
 
 if __name__ == "__main__":

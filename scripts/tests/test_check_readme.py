@@ -43,11 +43,14 @@ def test_a_command_of_a_block_that_fails_midway_fails_the_block(tmp_path):
 
 def test_sbatch_stand_in_runs_every_array_task(tmp_path):
     job = tmp_path / "job.sbatch"
-    job.write_text(f"#!/bin/bash\n#SBATCH --array=0-3\necho $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT >> {tmp_path}/tasks\n")
-    p = subprocess.run([str(REPO / "scripts" / "ci" / "sbatch"), "--parsable", str(job)], capture_output=True, text=True, cwd=tmp_path)
+    job.write_text("#!/bin/bash\n#SBATCH --array=0-3\n"
+                   f"echo $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT >> {tmp_path}/tasks\n")
+    p = subprocess.run([str(REPO / "scripts" / "ci" / "sbatch"), "--parsable", str(job)],
+                       capture_output=True, text=True, cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip().isdigit()
     assert (tmp_path / "tasks").read_text().split() == ["0/4", "1/4", "2/4", "3/4"]
     job.write_text("#!/bin/bash\n#SBATCH --array=0-1\nexit $SLURM_ARRAY_TASK_ID\n")
-    p = subprocess.run([str(REPO / "scripts" / "ci" / "sbatch"), str(job)], capture_output=True, text=True, cwd=tmp_path)
+    p = subprocess.run([str(REPO / "scripts" / "ci" / "sbatch"), str(job)],
+                       capture_output=True, text=True, cwd=tmp_path)
     assert p.returncode == 1 and "task 1" in p.stderr

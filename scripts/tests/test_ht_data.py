@@ -16,7 +16,7 @@ def test_scenes_match_the_shard_rows(ht_shards):
     rows = pq.read_table(d / "scenes-00000.parquet").to_pylist()
     scenes = list(ShardDataset(d))
     assert [s["scene_id"] for s in scenes] == [r["scene_id"] for r in rows]
-    for s, r in zip(scenes, rows):
+    for s, r in zip(scenes, rows, strict=True):
         np.testing.assert_array_equal(s["agent_features"], np.asarray(r["agent_features"], dtype=np.float32))
         np.testing.assert_array_equal(s["agent_positions"], np.asarray(r["agent_position"], dtype=np.float32))
         np.testing.assert_array_equal(s["lane_features"], np.asarray(r["vector_features"], dtype=np.float32))

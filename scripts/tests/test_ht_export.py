@@ -24,11 +24,11 @@ DTYPES = {"float32": onnx.TensorProto.FLOAT, "int64": onnx.TensorProto.INT64}
 def check_contract(model):
     for values, specs in [(model.graph.input, CONTRACT["inputs"]), (model.graph.output, CONTRACT["outputs"])]:
         assert [v.name for v in values] == [s["name"] for s in specs]
-        for v, s in zip(values, specs):
+        for v, s in zip(values, specs, strict=True):
             assert v.type.tensor_type.elem_type == DTYPES[s["dtype"]], v.name
             dims = v.type.tensor_type.shape.dim
             assert len(dims) == len(s["shape"]), v.name
-            for d, want in zip(dims, s["shape"]):
+            for d, want in zip(dims, s["shape"], strict=True):
                 if want.isdigit():
                     assert d.dim_value == int(want), (v.name, want)
                 elif want != "K":
@@ -62,7 +62,8 @@ def test_committed_fixture_follows_the_contract_and_htkit_scores_it(tmp_path, ht
         np.testing.assert_allclose(man.sum(1), 1.0, rtol=1e-5)
         assert np.isfinite(traj).all() and lane.min() >= 0 and lane.max() <= 1
     out = tmp_path / "report"
-    subprocess.run([BIN, "eval", "--scenes", str(d), "--model", str(FIXTURE), "--model", "cv", "--out", str(out)], check=True, env=htkit_env())
+    subprocess.run([BIN, "eval", "--scenes", str(d), "--model", str(FIXTURE), "--model", "cv", "--out", str(out)],
+                   check=True, env=htkit_env())
     report = json.loads((out / "report.json").read_text())
     text = json.dumps(report)
     assert "ht_tiny" in text and (out / "agents.parquet").exists()

@@ -66,13 +66,15 @@ def test_a_batch_gives_what_each_scene_gives_alone(ablation):
         out = forward_batch(model, collate(scenes))
         a0 = 0
         for i, s in enumerate(scenes):
-            t = {k: torch.from_numpy(s[k]) for k in ["agent_features", "agent_positions", "lane_features", "lane_positions"]}
+            t = {k: torch.from_numpy(s[k])
+                 for k in ["agent_features", "agent_positions", "lane_features", "lane_positions"]}
             one = model(t["agent_features"], t["agent_positions"], t["lane_features"], t["lane_positions"],
                         {r: torch.from_numpy(s[r]) for r in RELATIONS})
             a, v = len(s["agent_features"]), len(s["lane_features"])
             torch.testing.assert_close(out["trajectories"][a0:a0 + a], one["trajectories"], atol=1e-4, rtol=1e-4)
             torch.testing.assert_close(out["probabilities"][a0:a0 + a], one["probabilities"], atol=1e-5, rtol=1e-4)
-            torch.testing.assert_close(out["lane_probabilities"][i, :a, :v], one["lane_probabilities"][0], atol=1e-5, rtol=1e-4)
+            torch.testing.assert_close(out["lane_probabilities"][i, :a, :v], one["lane_probabilities"][0],
+                                       atol=1e-5, rtol=1e-4)
             a0 += a
 
 

@@ -43,8 +43,9 @@ def table(scenes):
 
 
 def evaluate(scenes, preds, out):
-    p = subprocess.run([BIN, "eval", "--predictions", str(preds), "--scenes", str(scenes), "--out", str(out), "--quiet"],
-                       capture_output=True, text=True)
+    p = subprocess.run(
+        [BIN, "eval", "--predictions", str(preds), "--scenes", str(scenes), "--out", str(out), "--quiet"],
+        capture_output=True, text=True)
     return p, (json.loads((out / "report.json").read_text()) if p.returncode == 0 else None)
 
 
@@ -85,7 +86,8 @@ def refused(scenes, table, tmp_path, expect):
 
 
 def with_column(table, name, values):
-    return table.set_column(table.schema.get_field_index(name), table.schema.field(name), pa.array(values, table.schema.field(name).type))
+    field = table.schema.field(name)
+    return table.set_column(table.schema.get_field_index(name), field, pa.array(values, field.type))
 
 
 def test_nan_in_the_best_mode_is_refused(scenes, table, tmp_path):
@@ -93,12 +95,14 @@ def test_nan_in_the_best_mode_is_refused(scenes, table, tmp_path):
     traj[2][0][29][1] = float("nan")
     refused(scenes, with_column(table, "trajectories", traj), tmp_path, "row 2 (scene forecasting_sample/")
     assert "trajectories[0, 29, 1] = NaN" in subprocess.run(
-        [BIN, "eval", "--predictions", str(tmp_path / "bad.parquet"), "--scenes", str(scenes), "--out", str(tmp_path / "o2")],
+        [BIN, "eval", "--predictions", str(tmp_path / "bad.parquet"), "--scenes", str(scenes),
+         "--out", str(tmp_path / "o2")],
         capture_output=True, text=True).stderr
 
 
 def test_nan_null_and_negative_probabilities_are_refused(scenes, table, tmp_path):
-    for value, expect in [(float("nan"), "probabilities[1] = NaN"), (-0.5, "probabilities[1] = -0.5"), (None, "`probabilities` holds a null")]:
+    for value, expect in [(float("nan"), "probabilities[1] = NaN"), (-0.5, "probabilities[1] = -0.5"),
+                          (None, "`probabilities` holds a null")]:
         probs = table.column("probabilities").to_pylist()
         probs[1][1] = value
         refused(scenes, with_column(table, "probabilities", probs), tmp_path, expect)
@@ -108,7 +112,8 @@ def test_duplicates_and_unknown_ids_are_refused(scenes, table, tmp_path):
     refused(scenes, pa.concat_tables([table, table.slice(3, 1)]), tmp_path, "rows 3 and 5 both give scene")
     ids = table.column("scene_id").to_pylist()
     ids[4] = "forecasting_sample/no-such-sequence"
-    refused(scenes, with_column(table, "scene_id", ids), tmp_path, "row 4: scene forecasting_sample/no-such-sequence agent 0 is not in --scenes")
+    refused(scenes, with_column(table, "scene_id", ids), tmp_path,
+            "row 4: scene forecasting_sample/no-such-sequence agent 0 is not in --scenes")
 
 
 def test_gt_future_of_the_wrong_length_or_nan_is_refused(scenes, table, tmp_path):
