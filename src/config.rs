@@ -1,4 +1,4 @@
-//! Every threshold of SPEC §3–§5 in one place, with its default. A TOML file given with
+//! Every threshold of docs/reference.md §3–§5 in one place, with its default. A TOML file given with
 //! `--config` overrides any subset (unknown keys are an error); the values used are written
 //! into every output's metadata.
 
@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 use crate::error::{Error, Result};
+use crate::timebase::TimeBase;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -66,8 +67,9 @@ pub struct LabelConfig {
     pub jump_acceleration: f64,
     /// ... and by at least this, m, is a jump (dropped). Standing objects' jitter is smaller.
     pub jump_min_offset: f64,
-    /// Robust speed: a least-squares fit over ± this many frames (5: 1.0 s at 10 Hz).
-    pub robust_half_window: usize,
+    /// Robust speed: a least-squares fit over the steps within ± this of each step, s (0.5: ± 5
+    /// steps at 10 Hz, a 1.0 s window). Seconds become steps through the dataset's nominal tick.
+    pub robust_half_window_seconds: f64,
     /// U: a cleaned track faster than this between two frames cannot be judged, m/s.
     pub broken_speed: f64,
     /// Lane matching: nearest vector within this distance, m.
@@ -77,10 +79,10 @@ pub struct LabelConfig {
     /// An agent whose robust speed is below this is still (headings, parked, F and I need
     /// motion), m/s.
     pub still_speed: f64,
-    /// U: fewer than this many valid history frames.
-    pub min_history_frames: usize,
-    /// U: fewer than this many valid future frames.
-    pub min_future_frames: usize,
+    /// U: fewer valid history steps than this makes, s (1.0: 10 steps at 10 Hz).
+    pub min_history_seconds: f64,
+    /// U: fewer valid future steps than this makes, s (2.0: 20 steps at 10 Hz).
+    pub min_future_seconds: f64,
     /// S: speed below this ...
     pub stop_speed: f64,
     /// ... for at least this long in the future, s.
@@ -92,6 +94,9 @@ pub struct LabelConfig {
     pub lane_change_hold: f64,
     /// ... and the lateral shift from the t = 0 lane path reaches this, m.
     pub lane_change_offset: f64,
+    /// N: the reference of the lateral shift is the median offset from the t = 0 lane path
+    /// over the steps within ± this of t = 0, s (0.2: Argoverse 1 frames 17–21).
+    pub lateral_reference_half_window_seconds: f64,
     /// N: lateral offset from the t = 0 lane path changes by more than this, m ...
     pub nudge_offset: f64,
     /// ... for at least this long, s ...
@@ -164,18 +169,19 @@ impl Default for LabelConfig {
             repeat_moving_speed: 1.0,
             jump_acceleration: 10.0,
             jump_min_offset: 1.0,
-            robust_half_window: 5,
+            robust_half_window_seconds: 0.5,
             broken_speed: 50.0,
             lane_match_distance: 2.0,
             lane_match_angle_deg: 45.0,
             still_speed: 0.5,
-            min_history_frames: 10,
-            min_future_frames: 20,
+            min_history_seconds: 1.0,
+            min_future_seconds: 2.0,
             stop_speed: 0.5,
             stop_duration: 1.0,
             lane_change_jump: 2.0,
             lane_change_hold: 1.0,
             lane_change_offset: 1.5,
+            lateral_reference_half_window_seconds: 0.2,
             nudge_offset: 1.0,
             nudge_hold: 0.5,
             nudge_angle_deg: 10.0,
@@ -202,6 +208,18 @@ impl Default for Config {
             label: LabelConfig::default(),
             eval: EvalConfig::default(),
         }
+    }
+}
+
+impl LabelConfig {
+    /// The robust fit's half window in steps of `time_base` (at least 1).
+    pub fn robust_half_window_steps(&self, time_base: &TimeBase) -> usize {
+        time_base.steps(self.robust_half_window_seconds).max(1)
+    }
+
+    /// The lateral-shift reference's half window in steps of `time_base`.
+    pub fn lateral_reference_steps(&self, time_base: &TimeBase) -> usize {
+        time_base.steps(self.lateral_reference_half_window_seconds)
     }
 }
 
@@ -236,6 +254,9 @@ impl Config {
             ("label.broken_speed", l.broken_speed),
             ("label.lane_match_distance", l.lane_match_distance),
             ("label.still_speed", l.still_speed),
+            ("label.robust_half_window_seconds", l.robust_half_window_seconds),
+            ("label.min_history_seconds", l.min_history_seconds),
+            ("label.min_future_seconds", l.min_future_seconds),
             ("label.stop_speed", l.stop_speed),
             ("label.stop_duration", l.stop_duration),
             ("label.lane_change_jump", l.lane_change_jump),
@@ -275,8 +296,11 @@ impl Config {
                 return Err(Error::usage(format!("config: {k} = {v}, expected a share in (0, 1]")));
             }
         }
-        if l.robust_half_window == 0 {
-            return Err(Error::usage("config: label.robust_half_window = 0, expected at least 1 frame"));
+        if !(l.lateral_reference_half_window_seconds >= 0.0 && l.lateral_reference_half_window_seconds.is_finite()) {
+            return Err(Error::usage(format!(
+                "config: label.lateral_reference_half_window_seconds = {}, expected a number >= 0",
+                l.lateral_reference_half_window_seconds
+            )));
         }
         if self.output.scenes_per_shard == 0 || self.output.row_group_size == 0 {
             return Err(Error::usage("config: output.scenes_per_shard and output.row_group_size must be at least 1"));

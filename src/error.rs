@@ -32,7 +32,7 @@ pub enum Error {
 }
 
 /// A vector map that cannot be used at all: file, line (when known) and what is wrong. The
-/// vector-map reader (`map::xml`) returns it; defined here so that this layer imports nothing above it.
+/// vector-map reader (`dataset::av1::xml`) returns it; defined here so that this layer imports nothing above it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MapError {
     pub path: PathBuf,

@@ -1,20 +1,23 @@
 //! htkit: Argoverse preprocessing, auto-labelling and evaluation for motion forecasting.
 //!
 //! Data flows one way, and every module imports only from the layers below its own (a test,
-//! `tests/layers.rs`, fails on an import that points up):
+//! `tests/layers.rs`, fails on an import that points up; the README's Layout shows the same
+//! table). The definitions every stage follows are in `docs/reference.md`.
 //!
 //! | layer | modules | what |
 //! | --- | --- | --- |
-//! | 6 | [`cmd`] | subcommands: usage, arguments, exit codes |
-//! | 5 | [`jobs`] | preprocess, label, eval and check runs: inputs, shards, manifests, partitions, resumption, progress |
-//! | 4 | [`shard`], [`eval`] | Parquet formats (readers, writers, schemas as data); metrics, noise, scoring, reports |
-//! | 3 | [`label`], [`predict`] | maneuver and lane-decision labels; model inputs, baselines, ONNX |
-//! | 2 | [`scene`] | scene frame, agents, lane vectors, the 16 relations |
-//! | 1 | [`map`], [`sequence`] | readers: vector-map XML, sequence CSV |
-//! | 0 | [`util`], [`config`], [`error`], [`rejection`], [`maneuver`] | geometry, hashing, atomic files; thresholds; errors; rejected inputs; the class order |
+//! | 7 | [`cmd`] | subcommands: usage, arguments, exit codes |
+//! | 6 | [`jobs`] | preprocess, label, eval, merge, show and check runs: inputs, shards, manifests, partitions, resumption, progress |
+//! | 5 | [`shard`], [`eval`], [`render`] | Parquet formats (readers, writers, schemas as data) and manifests; metrics, noise, scoring, reports; pictures |
+//! | 4 | [`label`], [`predict`] | maneuver and lane-decision labels; model inputs, baselines, ONNX |
+//! | 3 | [`dataset`], [`scene`] | dataset readers (the only code that knows a dataset's files); scene frame, agents, lane vectors, the 16 relations |
+//! | 2 | [`map`], [`sequence`] | the neutral lane map and sequence every reader produces |
+//! | 1 | [`util`], [`config`], [`rejection`], [`maneuver`] | geometry, hashing, files; thresholds; rejected inputs; the class order |
+//! | 0 | [`error`], [`timebase`] | the error type; a dataset's steps and tick |
 
 pub mod cmd;
 pub mod config;
+pub mod dataset;
 pub mod error;
 pub mod eval;
 pub mod jobs;
@@ -27,4 +30,5 @@ pub mod render;
 pub mod scene;
 pub mod sequence;
 pub mod shard;
+pub mod timebase;
 pub mod util;

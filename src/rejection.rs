@@ -111,3 +111,18 @@ impl fmt::Display for Rejection {
         write!(f, ": {}: {}", self.kind.code(), self.message)
     }
 }
+/// At most this many characters of an input line or field go into a message (a 20 MB line once went
+/// whole into rejections.tsv and report.json).
+pub const EXCERPT_CHARS: usize = 120;
+
+/// The start of `line` for a message, with the number of characters left out; control
+/// characters shown escaped, so nothing invisible hides in a message.
+pub fn excerpt(line: &str) -> String {
+    let n = line.chars().count();
+    let shown: String = line
+        .chars()
+        .take(EXCERPT_CHARS)
+        .flat_map(|c| if c.is_control() { c.escape_default().collect::<Vec<_>>() } else { vec![c] })
+        .collect();
+    if n > EXCERPT_CHARS { format!("{shown}… ({} more characters)", n - EXCERPT_CHARS) } else { shown }
+}

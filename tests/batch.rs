@@ -37,7 +37,7 @@ fn link_inputs(dir: &Path, names: &[String]) {
 }
 
 fn all_inputs() -> Vec<String> {
-    htkit::jobs::list_inputs(&common::csv_dir("numbered_1_to_200"), ".csv")
+    htkit::util::fs::list_files(&common::csv_dir("numbered_1_to_200"), ".csv")
         .unwrap()
         .iter()
         .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
@@ -68,8 +68,8 @@ fn shard_bytes(out: &Path) -> BTreeMap<String, Vec<u8>> {
 }
 
 fn scenes_by_id(out: &Path) -> BTreeMap<String, Scene> {
-    let (_, files) = htkit::shard::reader::scene_shards(out).unwrap();
-    files.iter().flat_map(|f| htkit::shard::reader::read_scenes(out, f).unwrap()).map(|s| (s.scene_id.clone(), s)).collect()
+    let files = htkit::shard::manifest::SceneManifest::read(out).unwrap().files();
+    files.iter().flat_map(|f| htkit::shard::scenes::read_scenes(out, f, &common::AV1).unwrap()).map(|s| (s.scene_id.clone(), s)).collect()
 }
 
 fn labels_by_agent(labels: &Path) -> BTreeMap<(String, usize), String> {

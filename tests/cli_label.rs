@@ -55,7 +55,7 @@ fn label_runs_are_complete_deterministic_partitionable_and_safe() {
         assert_eq!(a, std::fs::read(two.join(&name)).unwrap(), "{name}");
         assert_eq!(a, std::fs::read(parts.join(&name)).unwrap(), "{name}");
         let rows = htkit::shard::labels::read_labels(&one, &name).unwrap();
-        let scene_rows = htkit::shard::reader::read_scenes(&scenes, &format!("scenes-{i:05}.parquet")).unwrap();
+        let scene_rows = htkit::shard::scenes::read_scenes(&scenes, &format!("scenes-{i:05}.parquet"), &common::AV1).unwrap();
         let agents: usize = scene_rows.iter().map(|s| s.agents.len()).sum();
         assert_eq!(rows.len(), agents, "a label for every agent of shard {i}");
         total_agents += agents;

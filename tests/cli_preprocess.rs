@@ -40,7 +40,7 @@ fn shard_files(out: &Path) -> Vec<PathBuf> {
 fn scene_ids(out: &Path) -> Vec<String> {
     shard_files(out)
         .iter()
-        .flat_map(|f| htkit::shard::reader::read_scenes(out, &f.file_name().unwrap().to_string_lossy()).unwrap())
+        .flat_map(|f| htkit::shard::scenes::read_scenes(out, &f.file_name().unwrap().to_string_lossy(), &common::AV1).unwrap())
         .map(|s| s.scene_id)
         .collect()
 }

@@ -4,10 +4,10 @@
 mod common;
 
 use htkit::config::Config;
+use htkit::dataset::av1::csv::read_sequence;
+use htkit::dataset::av1::xml::read_city_map;
 use htkit::label::{AgentLabel, Maneuver, label_scene};
-use htkit::map::xml::read_city_map;
 use htkit::scene::{Scene, build_scene};
-use htkit::sequence::read_sequence;
 use std::collections::HashMap;
 use std::sync::OnceLock;
 
@@ -23,7 +23,7 @@ fn scenes() -> &'static HashMap<String, (Scene, Vec<AgentLabel>)> {
         let maps: HashMap<&str, _> =
             ["PIT", "MIA"].iter().map(|&c| (c, read_city_map(&map_file(c), c, cfg.adjacency.overlap_distance).unwrap())).collect();
         let mut out = HashMap::new();
-        for f in htkit::jobs::list_inputs(&common::csv_dir("numbered_1_to_200"), ".csv").unwrap() {
+        for f in htkit::util::fs::list_files(&common::csv_dir("numbered_1_to_200"), ".csv").unwrap() {
             let seq = read_sequence(&f).unwrap();
             let s = build_scene(&seq, "numbered_1_to_200", &maps[seq.city.as_str()], &cfg.scene, &cfg.adjacency, "t").unwrap();
             let l = label_scene(&s, &cfg.label);

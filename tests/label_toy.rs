@@ -7,16 +7,16 @@
 
 mod common;
 
-use common::{ToyLane, lane, toy_map_xml};
+use common::{AV1, FRAMES, ToyLane, lane, toy_map_xml};
 use htkit::config::Config;
+use htkit::dataset::av1::xml::parse_city_map;
 use htkit::label::{Maneuver, label_scene};
-use htkit::map::CityMap;
-use htkit::map::xml::parse_city_map;
+use htkit::map::LaneMap;
 use htkit::scene::{Scene, build_scene};
-use htkit::sequence::{FRAMES, ObjectClass, Sequence, Track};
+use htkit::sequence::{ObjectClass, Sequence, Track};
 use std::path::Path;
 
-fn road() -> CityMap {
+fn road() -> LaneMap {
     let straight = |id: i64, x0: f64, y: f64| lane(id, &(0..=20).map(|i| [x0 + 10.0 * i as f64, y]).collect::<Vec<_>>());
     let mut l1 = straight(1, -100.0, 0.0);
     l1.successors = vec![3, 5];
@@ -39,7 +39,7 @@ fn times_regular() -> Vec<f64> {
 }
 
 fn track(id: &str, class: ObjectClass, at: impl Fn(usize) -> Option<[f64; 2]>) -> Track {
-    Track::from_fn(id, class, at)
+    Track::from_fn(id, class, FRAMES, at)
 }
 
 /// Time of frame f relative to t = 0 for the given timestamps.
@@ -49,7 +49,7 @@ fn rel(times: &[f64], f: usize) -> f64 {
 
 fn scene(tracks: Vec<Track>, times: Vec<f64>) -> Scene {
     let map = road();
-    let seq = Sequence { id: "toy".into(), city: "PIT".into(), timestamps: times, tracks };
+    let seq = Sequence { id: "toy".into(), city: "PIT".into(), timestamps: times, tracks, time_base: AV1 };
     let cfg = Config::default();
     build_scene(&seq, "toy", &map, &cfg.scene, &cfg.adjacency, "toy").unwrap()
 }

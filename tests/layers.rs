@@ -1,16 +1,17 @@
 //! The architecture as a test: every module of `src/` imports only from layers below its own
-//! (README, Layout; `src/lib.rs`), and no command imports another. Fails naming the file, the
-//! line and the import that points up.
+//! (README, Layout; `src/lib.rs`), no command imports another, and only the dataset layer
+//! (`src/dataset/`) names a dataset's file formats. Fails naming the file, the line and what
+//! is wrong.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 /// Top-level modules by layer, lowest first.
 const LAYERS: &[&[&str]] = &[
-    &["error"],
+    &["error", "timebase"],
     &["util", "config", "rejection", "maneuver"],
     &["map", "sequence"],
-    &["scene"],
+    &["dataset", "scene"],
     &["label", "predict"],
     &["shard", "eval", "render"],
     &["jobs"],
@@ -88,11 +89,111 @@ fn imports_only_point_down() {
     let (edges, upward) = import_graph();
     assert!(upward.is_empty(), "imports that do not point down:\n{}", upward.join("\n"));
     // The graph is real: the layers are connected as the README draws them.
-    for (from, to) in
-        [("cmd", "jobs"), ("jobs", "shard"), ("jobs", "eval"), ("eval", "predict"), ("shard", "scene"), ("scene", "map"), ("map", "util")]
-    {
+    for (from, to) in [
+        ("cmd", "jobs"),
+        ("cmd", "dataset"),
+        ("jobs", "dataset"),
+        ("jobs", "shard"),
+        ("jobs", "eval"),
+        ("eval", "predict"),
+        ("shard", "scene"),
+        ("scene", "map"),
+        ("dataset", "map"),
+        ("dataset", "sequence"),
+        ("map", "util"),
+    ] {
         assert!(edges.contains(&(from.to_string(), to.to_string())), "expected {from} -> {to} in {edges:?}");
     }
+}
+
+/// What names a dataset's files: their extensions and names, their column or tag names, the
+/// parsers' crates. Only `src/dataset/` may mention them in code (comments are free, and so
+/// are a command's help texts, which tell a user what to point it at).
+const FORMAT_MARKERS: &[&str] = &[
+    ".csv",
+    ".CSV",
+    ".xml",
+    "vector_map",
+    "pruned_argoverse",
+    "TRACK_ID",
+    "OBJECT_TYPE",
+    "CITY_NAME",
+    "quick_xml",
+    "scenario_",
+    "log_map_archive",
+    "lane_segments",
+    "focal_track",
+];
+
+/// (line number, marker) of every format marker in the code of a file (not in comments).
+fn format_mentions(text: &str) -> Vec<(usize, &'static str)> {
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let code = line.split("//").next().unwrap_or("");
+        for m in FORMAT_MARKERS {
+            // A whole marker: `.csv` in "a.csv" but not in `args.csv_dir`.
+            let whole = code.match_indices(m).any(|(i, _)| {
+                code[i + m.len()..].chars().next().is_none_or(|c| !(c.is_ascii_alphanumeric() || c == '_') || m.ends_with('_'))
+            });
+            if whole {
+                out.push((n + 1, *m));
+            }
+        }
+    }
+    out
+}
+
+/// Whether line `line` (1-based) of a command file is help text: a `///` doc comment, or inside
+/// one of its `pub const ...: &str = "...";` texts.
+fn is_help_text(text: &str, line: usize) -> bool {
+    let lines: Vec<&str> = text.lines().collect();
+    if lines[line - 1].trim_start().starts_with("///") {
+        return true;
+    }
+    let mut in_text = false;
+    for (i, l) in lines.iter().enumerate().take(line) {
+        if l.starts_with("pub const ") && l.contains(": &str = ") {
+            in_text = true;
+        }
+        if i + 1 == line {
+            return in_text;
+        }
+        if in_text && l.trim_end().ends_with("\";") {
+            in_text = false;
+        }
+    }
+    false
+}
+
+#[test]
+fn only_the_dataset_layer_names_dataset_formats() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut files = Vec::new();
+    rust_files(&src, &mut files);
+    let mut found = Vec::new();
+    let mut in_dataset = 0;
+    for f in &files {
+        let rel = f.strip_prefix(&src).unwrap();
+        let text = std::fs::read_to_string(f).unwrap();
+        let mentions = format_mentions(&text);
+        if rel.starts_with("dataset") {
+            in_dataset += mentions.len();
+            continue;
+        }
+        // A command's help texts may name the files a user points it at; its code may not.
+        let allowed = |line: usize| rel.starts_with("cmd") && is_help_text(&text, line);
+        found.extend(mentions.iter().filter(|(l, _)| !allowed(*l)).map(|(l, m)| format!("{}:{l}: `{m}`", f.display())));
+    }
+    assert!(found.is_empty(), "dataset formats named outside src/dataset/:\n{}", found.join("\n"));
+    assert!(in_dataset > 10, "the dataset layer names its formats ({in_dataset} mentions): the scanner works");
+}
+
+#[test]
+fn the_format_scanner_finds_mentions_in_code_only() {
+    let text = "let p = dir.join(\"a.csv\"); // a .xml comment\nlet s = \"scenario_x\";\nuse quick_xml::Reader;\nlet d = args.csv_dir;";
+    assert_eq!(format_mentions(text), [(1, ".csv"), (2, "scenario_"), (3, "quick_xml")]);
+    let help = "pub const ABOUT: &str = \"\\\nReads x.csv files\nand more\";\nlet y = \"b.csv\";";
+    assert!(is_help_text(help, 2) && !is_help_text(help, 4));
 }
 
 #[test]

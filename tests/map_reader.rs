@@ -3,11 +3,11 @@
 mod common;
 
 use common::{lane, toy_map_xml};
-use htkit::map::xml::parse_city_map;
+use htkit::dataset::av1::xml::parse_city_map;
 use htkit::rejection::RejectKind;
 use std::path::Path;
 
-fn parse(xml: &str) -> Result<htkit::map::CityMap, htkit::map::xml::MapError> {
+fn parse(xml: &str) -> Result<htkit::map::LaneMap, htkit::dataset::av1::xml::MapError> {
     parse_city_map(xml.as_bytes(), Path::new("m.xml"), "PIT", 1.0)
 }
 

@@ -3,16 +3,17 @@
 mod common;
 
 use htkit::config::Config;
-use htkit::map::CityMap;
-use htkit::map::xml::read_city_map;
+use htkit::dataset::av1::csv::read_sequence;
+use htkit::dataset::av1::xml::read_city_map;
+use htkit::map::LaneMap;
 use htkit::scene::{HeadingSource, Scene, build_scene};
-use htkit::sequence::{ObjectClass, read_sequence};
+use htkit::sequence::ObjectClass;
 use htkit::util::geometry::{SceneFrame, heading_difference, point_segment_distance};
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::{Arc, OnceLock};
 
 struct Data {
-    maps: BTreeMap<String, Arc<CityMap>>,
+    maps: BTreeMap<String, Arc<LaneMap>>,
     scenes: Vec<Scene>,
 }
 
@@ -27,7 +28,7 @@ fn data() -> &'static Data {
         }
         let mut scenes = Vec::new();
         for dir in ["numbered_1_to_200", "forecasting_sample"] {
-            let files = htkit::jobs::list_inputs(&common::csv_dir(dir), ".csv").unwrap();
+            let files = htkit::util::fs::list_files(&common::csv_dir(dir), ".csv").unwrap();
             for f in files {
                 let seq = read_sequence(&f).expect("real CSV reads");
                 let s = build_scene(&seq, dir, &maps[&seq.city], &cfg.scene, &cfg.adjacency, "t").expect("scene builds");
@@ -187,9 +188,9 @@ fn lanes_are_exactly_those_meeting_the_roi() {
 
 /// Writes `scenes` as htkit writes a scene shard, in row groups of 16 (ZSTD level 1).
 fn write_scene_shard(path: &std::path::Path, scenes: &[Scene]) {
-    let props = htkit::shard::writer::scene_writer_properties(1, 16);
+    let props = htkit::shard::writer::scene_writer_properties(1, 16, "argoverse1", &common::AV1);
     let mut sink = htkit::shard::writer::ParquetSink::create(path, htkit::shard::schema::scene_schema(), props).unwrap();
-    sink.write(&htkit::shard::writer::scenes_to_batch(scenes)).unwrap();
+    sink.write(&htkit::shard::scenes::scenes_to_batch(scenes, &common::AV1)).unwrap();
     sink.finish().unwrap();
 }
 
@@ -201,8 +202,11 @@ fn shards_round_trip() {
     let scenes = &d.scenes[..40];
     write_scene_shard(&path, scenes);
     // An uncheckable file (no report beside it): read raw.
-    let back: Vec<_> =
-        htkit::shard::reader::read_batches(&path).unwrap().iter().flat_map(|b| htkit::shard::reader::batch_to_scenes(b).unwrap()).collect();
+    let back: Vec<_> = htkit::shard::reader::read_batches(&path)
+        .unwrap()
+        .iter()
+        .flat_map(|b| htkit::shard::scenes::batch_to_scenes(b, &common::AV1).unwrap())
+        .collect();
     assert_eq!(back.len(), scenes.len());
     for (a, b) in scenes.iter().zip(&back) {
         assert_eq!(a.scene_id, b.scene_id);
@@ -235,10 +239,10 @@ fn shards_round_trip() {
     // Eval's path: the projected columns decode to the same model inputs as the scenes give.
     let mut lanes = Vec::new();
     let mut agents_only = Vec::new();
-    for b in htkit::shard::reader::stream_batches(&path, 100, Some(htkit::shard::reader::EVAL_INPUT_COLUMNS)).unwrap() {
+    for b in htkit::shard::reader::stream_batches(&path, 100, Some(htkit::shard::scenes::EVAL_INPUT_COLUMNS)).unwrap() {
         let b = b.unwrap();
-        lanes.extend(htkit::shard::reader::batch_to_lane_inputs(&b).unwrap());
-        agents_only.extend(htkit::shard::reader::batch_to_scenes(&b).unwrap());
+        lanes.extend(htkit::shard::scenes::batch_to_lane_inputs(&b).unwrap());
+        agents_only.extend(htkit::shard::scenes::batch_to_scenes(&b, &common::AV1).unwrap());
     }
     assert_eq!(lanes.len(), scenes.len());
     for ((a, l), s) in scenes.iter().zip(&lanes).zip(&agents_only) {
@@ -255,10 +259,10 @@ fn an_edge_outside_the_scene_is_refused_when_read() {
     let mut scene = d.scenes[0].clone();
     let v = scene.vectors.len() as u32;
     scene.relations.edges[15].push([0, v + 5]);
-    let batch = htkit::shard::writer::scenes_to_batch(std::slice::from_ref(&scene));
-    let err = htkit::shard::reader::batch_to_lane_inputs(&batch).unwrap_err().to_string();
+    let batch = htkit::shard::scenes::scenes_to_batch(std::slice::from_ref(&scene), &common::AV1);
+    let err = htkit::shard::scenes::batch_to_lane_inputs(&batch).unwrap_err().to_string();
     assert!(err.contains(&scene.scene_id) && err.contains(&format!("overlap names vector {}, outside 0..{v}", v + 5)), "{err}");
-    let err = htkit::shard::reader::batch_to_scenes(&batch).unwrap_err().to_string();
+    let err = htkit::shard::scenes::batch_to_scenes(&batch, &common::AV1).unwrap_err().to_string();
     assert!(err.contains(&format!("overlap edge (0, {}) outside 0..{v}", v + 5)), "{err}");
 }
 
@@ -267,13 +271,14 @@ fn an_edge_outside_the_scene_is_refused_when_read() {
 /// batches that straddle the row groups.
 #[test]
 fn model_inputs_are_the_same_in_every_layout() {
-    use htkit::shard::reader::{EVAL_INPUT_COLUMNS, batch_to_lane_inputs, stream_batches};
+    use htkit::shard::reader::stream_batches;
+    use htkit::shard::scenes::{EVAL_INPUT_COLUMNS, batch_to_lane_inputs};
     use parquet::basic::{Compression, Encoding};
     use parquet::file::properties::{WriterProperties, WriterVersion};
     let d = data();
     let dir = common::temp_dir("lane_pages");
     let scenes = &d.scenes[..40];
-    let batch = htkit::shard::writer::scenes_to_batch(scenes);
+    let batch = htkit::shard::scenes::scenes_to_batch(scenes, &common::AV1);
     let htkit_path = dir.join("htkit.parquet");
     write_scene_shard(&htkit_path, scenes);
     let want: Vec<htkit::predict::LaneInput> = scenes.iter().map(htkit::predict::LaneInput::new).collect();

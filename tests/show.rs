@@ -8,13 +8,13 @@
 
 mod common;
 
-use common::{lane, toy_map_xml};
+use common::{AV1, FRAMES, lane, toy_map_xml};
 use htkit::config::Config;
+use htkit::dataset::av1::xml::parse_city_map;
 use htkit::label::label_scene;
-use htkit::map::xml::parse_city_map;
 use htkit::render::{png, views};
 use htkit::scene::{RELATION_NAMES, Scene, build_scene};
-use htkit::sequence::{FRAMES, ObjectClass, Sequence, Track};
+use htkit::sequence::{ObjectClass, Sequence, Track};
 use resvg::tiny_skia::Pixmap;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -38,13 +38,13 @@ fn toy_scene(repeats: &[usize]) -> Scene {
     // The AGENT at 10 m/s along lane 1 (positions repeated at the given frames); a car
     // following 15 m behind; a parked car beside the road.
     let repeats = repeats.to_vec();
-    let agent = Track::from_fn("agent", ObjectClass::Agent, move |f| {
+    let agent = Track::from_fn("agent", ObjectClass::Agent, FRAMES, move |f| {
         let g = if repeats.contains(&f) { f - 1 } else { f };
         Some([(g as f64 - 19.0), 0.0])
     });
-    let follower = Track::from_fn("follower", ObjectClass::Others, |f| Some([(f as f64 - 19.0) - 15.0, 0.0]));
-    let parked = Track::from_fn("parked", ObjectClass::Others, |_| Some([5.0, 8.0]));
-    let seq = Sequence { id: "toy".into(), city: "PIT".into(), timestamps: times, tracks: vec![agent, follower, parked] };
+    let follower = Track::from_fn("follower", ObjectClass::Others, FRAMES, |f| Some([(f as f64 - 19.0) - 15.0, 0.0]));
+    let parked = Track::from_fn("parked", ObjectClass::Others, FRAMES, |_| Some([5.0, 8.0]));
+    let seq = Sequence { id: "toy".into(), city: "PIT".into(), timestamps: times, tracks: vec![agent, follower, parked], time_base: AV1 };
     let cfg = Config::default();
     build_scene(&seq, "toy", &map, &cfg.scene, &cfg.adjacency, "toy").unwrap()
 }
@@ -141,7 +141,7 @@ fn the_label_picture_crosses_each_cleaned_frame_and_names_the_rule() {
     let cfg = Config::default();
     let labels = label_scene(&scene, &cfg.label);
     assert_eq!(labels[0].measured.cleaned_repeated, 3);
-    let why = htkit::label::reasons(&labels[0].measured, &cfg.label);
+    let why = htkit::label::reasons(&labels[0].measured, &cfg.label, &common::AV1);
     let svg = views::label_picture(&scene, 0, &labels[0], &cfg.label, &why, None);
     let crossed: BTreeSet<&str> = elements(&svg, "cleaned").iter().map(|l| attr(l, "data-frame").unwrap()).collect();
     assert_eq!(crossed, BTreeSet::from(["25", "30", "35"]));

@@ -15,8 +15,8 @@ mod common;
 
 use common::{ToyLane, lane, toy_map_xml};
 use htkit::config::{AdjacencyConfig, SceneConfig};
-use htkit::map::CityMap;
-use htkit::map::xml::parse_city_map;
+use htkit::dataset::av1::xml::parse_city_map;
+use htkit::map::LaneMap;
 use htkit::scene::adjacency::{Edge, relations};
 use htkit::scene::lanes::{lane_vectors, lanes_in_roi};
 use htkit::util::geometry::SceneFrame;
@@ -50,12 +50,12 @@ fn toy_lanes() -> Vec<ToyLane> {
     vec![l10, l11, l12, l13, l20, l30, l31, l32, l40, l41]
 }
 
-fn toy_map() -> CityMap {
+fn toy_map() -> LaneMap {
     let xml = toy_map_xml(&toy_lanes());
     parse_city_map(xml.as_bytes(), Path::new("toy.xml"), "PIT", 1.0).expect("toy map parses")
 }
 
-fn all_relations(map: &CityMap) -> htkit::scene::Relations {
+fn all_relations(map: &LaneMap) -> htkit::scene::Relations {
     let frame = SceneFrame::new([0.0, 0.0], 0.0);
     let lanes: Vec<u32> = (0..map.lanes.len() as u32).collect();
     let vectors = lane_vectors(map, &lanes, &frame);

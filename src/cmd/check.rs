@@ -17,6 +17,7 @@ Exit status: 0 every file reads; 1 some files are rejected (listed); 2 bad argum
 use clap::Args as ClapArgs;
 use std::path::PathBuf;
 
+use crate::dataset::DatasetSource;
 use crate::error::Result;
 use crate::jobs::check;
 
@@ -35,5 +36,5 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> Result<i32> {
-    check::run(&args.csv_dir, args.threads, args.quiet)
+    check::run(&DatasetSource::Argoverse1 { csv_dir: args.csv_dir.clone(), map_dir: PathBuf::new() }, args.threads, args.quiet)
 }

@@ -36,6 +36,7 @@ finished shards gone). scripts/slurm/*.sbatch and scripts/nightly.sh map 1 to 0 
 use clap::Args as ClapArgs;
 use std::path::PathBuf;
 
+use crate::dataset::DatasetSource;
 use crate::error::Result;
 use crate::jobs::Partition;
 use crate::jobs::preprocess::{self, PreprocessJob};
@@ -75,8 +76,7 @@ pub struct Args {
 pub fn run(args: &Args) -> Result<i32> {
     let cfg = super::load_config(args.config.as_deref())?;
     let job = PreprocessJob {
-        csv_dir: args.csv_dir.clone(),
-        map_dir: args.map_dir.clone(),
+        source: DatasetSource::Argoverse1 { csv_dir: args.csv_dir.clone(), map_dir: args.map_dir.clone() },
         out: args.out.clone(),
         split: args.split.clone(),
         partition: args.partition,

@@ -10,7 +10,6 @@ use serde::{Deserialize, Serialize};
 
 use crate::scene::agents::recompute_deltas;
 use crate::scene::{Agent, Scene};
-use crate::sequence::HIST;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Hash, PartialOrd, Ord)]
 #[serde(rename_all = "lowercase")]
@@ -112,9 +111,9 @@ pub fn apply(scene: &Scene, noise: Noise, seed: u64) -> (Vec<Agent>, u64, u64) {
     }
     for (i, agent) in agents.iter_mut().enumerate() {
         let mut rng = Rng::new(seed ^ fnv(&scene.scene_id).rotate_left(17) ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        let original = agent.history;
+        let original = agent.history.clone();
         let mut previous: Option<usize> = None;
-        for f in 0..HIST {
+        for f in 0..agent.history.len() {
             if !agent.history_valid[f] {
                 continue;
             }
@@ -148,7 +147,7 @@ pub fn apply(scene: &Scene, noise: Noise, seed: u64) -> (Vec<Agent>, u64, u64) {
         }
         if noise.kind == NoiseKind::Pn {
             recompute_deltas(agent);
-            agent.position = agent.history[HIST - 1];
+            agent.position = agent.history[agent.history.len() - 1];
         }
     }
     (agents, corrupted, observed)

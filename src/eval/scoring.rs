@@ -92,7 +92,7 @@ pub fn score_scene(
         }
         None => &scene.agents,
     };
-    let input = ModelInput::new(agents, lanes);
+    let input = ModelInput::new(agents, lanes, &scene.time_base);
     let t = Instant::now();
     let pred = predictor.predict(&input).map_err(|e| crate::error::Error::scene(&scene.scene_id, e.to_string()))?;
     out.inference = t.elapsed().as_secs_f64();

@@ -1,25 +1,25 @@
-//! The check job: read and validate CSVs only, the floor preprocess is measured against.
+//! The check job: read and validate a dataset's sequences only (no maps, no output), the floor
+//! preprocess is measured against.
 
 use rayon::prelude::*;
-use std::path::Path;
 
 use super::progress::Progress;
+use crate::dataset::DatasetSource;
 use crate::error::Result;
 use crate::rejection::Rejection;
-use crate::sequence::read_sequence;
 
-/// Reads every CSV of `csv_dir` in parallel and prints what was rejected and the throughput;
-/// returns the exit status (0 every file reads, 1 some rejected).
-pub fn run(csv_dir: &Path, threads: usize, quiet: bool) -> Result<i32> {
+/// Reads every input of `source` in parallel and prints what was rejected and the throughput;
+/// returns the exit status (0 every input reads, 1 some rejected).
+pub fn run(source: &DatasetSource, threads: usize, quiet: bool) -> Result<i32> {
     let pool = super::thread_pool(threads)?;
     let start = std::time::Instant::now();
-    let inputs = super::list_inputs(csv_dir, ".csv")?;
+    let inputs = source.list_inputs()?;
     let progress = Progress::new("check", "sequences", inputs.len() as u64, quiet);
     let results: Vec<Result<usize, Rejection>> = pool.install(|| {
         inputs
             .par_iter()
             .map(|p| {
-                let r = read_sequence(p).map(|s| s.tracks.len());
+                let r = source.read_sequence(p).map(|s| s.tracks.len());
                 progress.inc(1);
                 r
             })

@@ -19,17 +19,15 @@ use crate::eval::report::{self, RunResult, markdown};
 use crate::eval::scoring::{AgentRow, AgentSelection, RunAcc, RunSpec, score_scene};
 use crate::label::AgentLabel;
 use crate::maneuver::Maneuver;
-use crate::predict::contract::HORIZON;
 use crate::predict::{LaneInput, ModelSpec, Predictor, Range, first_unscorable};
 use crate::render::Format;
 use crate::render::figures::{self, NoisePoint};
 use crate::scene::Scene;
 use crate::shard::digest::{ShardDigest, digest_in_report};
 use crate::shard::labels::read_labels;
-use crate::shard::reader::{
-    DECODE_BATCH_ROWS, EVAL_INPUT_COLUMNS, batch_to_lane_inputs, batch_to_scenes, label_name, report_name, scene_shards,
-    scenes_identity_sha256, stream_shard,
-};
+use crate::shard::manifest::{LabelManifest, SceneManifest};
+use crate::shard::reader::{DECODE_BATCH_ROWS, label_name, report_name, stream_shard};
+use crate::shard::scenes::{EVAL_INPUT_COLUMNS, batch_to_lane_inputs, batch_to_scenes, read_scenes};
 use crate::shard::schema::{EVAL_AGENT_SCHEMA_VERSION, eval_agent_schema};
 use crate::shard::writer::{ParquetSink, writer_properties};
 use crate::util::fs::{create_dir, pretty_json, read_json, write_atomic};
@@ -112,14 +110,16 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     if args.models.is_empty() {
         return Err(Error::usage("--model is required: a .onnx file, cv or cyra"));
     }
-    let models: Vec<ModelSpec> = args.models.iter().map(|m| ModelSpec::parse(m)).collect::<Result<_>>()?;
+    // The scenes' time base first: the models are checked against it.
+    let manifest = SceneManifest::read(&scenes_dir)?;
+    let (shards, time_base) = (manifest.files(), manifest.data.time_base);
+    let models: Vec<ModelSpec> = args.models.iter().map(|m| ModelSpec::parse(m, &time_base)).collect::<Result<_>>()?;
     let levels = levels(args)?;
     let labels_dir = args.labels.clone().unwrap_or_else(|| scenes_dir.join("labels"));
     let has_labels = labels_dir.join("manifest.json").is_file();
     if args.labels.is_some() && !has_labels {
         return Err(Error::usage(format!("--labels {}: no label manifest (run `htkit label` first)", labels_dir.display())));
     }
-    let (manifest, shards) = scene_shards(&scenes_dir)?;
     if has_labels {
         check_labels_match_scenes(&labels_dir, &scenes_dir, &manifest)?;
     }
@@ -143,7 +143,7 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     // One scene scored by one model at one level is one unit of work: with a sweep, the units
     // per second are what the machine does (scenes per second would read runs times slower).
     let mine: Vec<(usize, &String)> = shards.iter().enumerate().filter(|(i, _)| args.partition.includes(*i)).collect();
-    let inputs = crate::shard::reader::planned_inputs(&manifest, mine.iter().map(|(_, f)| f.as_str()));
+    let inputs = manifest.planned_inputs(mine.iter().map(|(_, f)| f.as_str()));
     let progress = if runs.len() > 1 {
         Progress::new("eval", "scene runs", inputs * runs.len() as u64, args.quiet)
     } else {
@@ -161,7 +161,8 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
             // The lane columns straight into model inputs, the rest into scenes without lanes.
             for b in stream_shard(&scenes_dir, file, DECODE_BATCH_ROWS, Some(EVAL_INPUT_COLUMNS))? {
                 let b = b?;
-                let decoded = batch_to_lane_inputs(&b).and_then(|l| Ok(batch_to_scenes(&b)?.into_iter().zip(l).collect::<Vec<_>>()));
+                let decoded =
+                    batch_to_lane_inputs(&b).and_then(|l| Ok(batch_to_scenes(&b, &time_base)?.into_iter().zip(l).collect::<Vec<_>>()));
                 let scenes: Vec<(Scene, LaneInput)> = decoded.in_file(&path)?;
                 for (r, &(m, level, seed)) in runs.iter().enumerate() {
                     let model = &models[m];
@@ -209,6 +210,8 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
         "lane_threshold": cfg.lane_threshold,
     });
     let data = serde_json::json!({
+        "dataset": manifest.data.dataset,
+        "time_base": manifest.data.time_base,
         "scenes": scenes_dir.display().to_string(),
         "scenes_manifest_sha256": manifest_hash(&scenes_dir),
         "labels": has_labels.then(|| labels_dir.display().to_string()),
@@ -381,27 +384,36 @@ fn write_agent_rows(path: &Path, rows: &[&AgentRow], results: &[RunResult]) -> R
     ];
     let schema = eval_agent_schema();
     let batch = RecordBatch::try_new(schema.clone(), columns).map_err(|e| Error::data(format!("agent rows: {e}"))).in_file(path)?;
-    let props = writer_properties(&schema, EVAL_AGENT_SCHEMA_VERSION, 1, 1 << 20);
+    let props = writer_properties(&schema, EVAL_AGENT_SCHEMA_VERSION, 1, 1 << 20, Vec::new());
     let mut sink = ParquetSink::create(path, schema, props)?;
     sink.write(&batch)?;
     sink.finish().map(|_| ())
 }
 
+/// The number of points of the first row's gt_future in a predictions file (None: no rows).
+fn first_gt_future_len(batches: &[arrow_array::RecordBatch]) -> Result<Option<usize>> {
+    for b in batches.iter().filter(|b| b.num_rows() > 0) {
+        let gt = crate::shard::reader::Nested::<arrow_array::Float32Array>::new(b, "gt_future", &[2])?;
+        return Ok(Some(gt.row(0).len()));
+    }
+    Ok(None)
+}
+
 /// Labels made from other scenes (another split, an older preprocess) would be joined on
 /// scene ids that do not match, and the decision tables would silently shrink: refused.
-fn check_labels_match_scenes(labels_dir: &Path, scenes_dir: &Path, scene_manifest: &serde_json::Value) -> Result<()> {
-    let labels = read_json(&labels_dir.join("manifest.json"))?;
-    let want = scenes_identity_sha256(scene_manifest);
-    match labels["scenes_identity_sha256"].as_str() {
-        Some(have) if have == want => Ok(()),
-        have => Err(Error::usage(format!(
-            "--labels {}: made from other scenes than --scenes {} (its scenes' identity hash is {}, theirs is {want}); label these scenes with `htkit label --scenes {}`",
-            labels_dir.display(),
-            scenes_dir.display(),
-            have.unwrap_or("missing"),
-            scenes_dir.display()
-        ))),
+fn check_labels_match_scenes(labels_dir: &Path, scenes_dir: &Path, scene_manifest: &SceneManifest) -> Result<()> {
+    let labels = LabelManifest::read(labels_dir)?;
+    let want = scene_manifest.identity_sha256();
+    if labels.scenes_identity_sha256 == want {
+        return Ok(());
     }
+    Err(Error::usage(format!(
+        "--labels {}: made from other scenes than --scenes {} (its scenes' identity hash is {}, theirs is {want}); label these scenes with `htkit label --scenes {}`",
+        labels_dir.display(),
+        scenes_dir.display(),
+        labels.scenes_identity_sha256,
+        scenes_dir.display()
+    )))
 }
 
 /// Creates `--out` and checks it takes files before any scoring; a report left there by an
@@ -438,24 +450,32 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
     if needs_scenes && args.scenes.is_none() {
         return Err(err("no gt_future column: give --scenes for the ground truth".into()));
     }
-    // With --scenes, every (scene, agent) must be one of theirs, gt_future given or not.
+    // With --scenes, every (scene, agent) must be one of theirs, gt_future given or not, and
+    // the horizon is their time base's; without, the length of the first row's gt_future.
+    let mut horizon: Option<usize> = None;
     if let Some(dir) = &args.scenes {
-        let (_, files) = scene_shards(dir)?;
-        for f in files {
-            for s in crate::shard::reader::read_scenes(dir, &f)? {
+        let manifest = SceneManifest::read(dir)?;
+        horizon = Some(manifest.data.time_base.future_steps);
+        for f in manifest.files() {
+            for s in read_scenes(dir, &f, &manifest.data.time_base)? {
                 for (i, a) in s.agents.iter().enumerate() {
                     futures.insert((s.scene_id.clone(), i), (a.track_id.clone(), a.future.to_vec(), a.future_valid.iter().all(|&v| v)));
                 }
             }
         }
     }
+    let horizon_source = if horizon.is_some() { "the future steps of --scenes" } else { "the length of the file's first gt_future" };
+    let horizon = match horizon {
+        Some(h) => h,
+        None => first_gt_future_len(&batches).context(&arg)?.unwrap_or(0),
+    };
     // The rule of predict::first_unscorable for every number of the file; one row per (scene, agent).
     let mut seen: HashMap<(String, usize), usize> = HashMap::new();
     let mut row0 = 0usize;
     for b in &batches {
         let ids = column::<StringArray>(b, "scene_id").context(&arg)?;
         let idx = column::<Int32Array>(b, "agent_index").context(&arg)?;
-        let traj = Nested::<Float32Array>::new(b, "trajectories", &[HORIZON, 2]).context(&arg)?;
+        let traj = Nested::<Float32Array>::new(b, "trajectories", &[horizon, 2]).context(&arg)?;
         let prob = Nested::<Float32Array>::new(b, "probabilities", &[]).context(&arg)?;
         let gt = b.column_by_name("gt_future").map(|_| Nested::<Float32Array>::new(b, "gt_future", &[2])).transpose().context(&arg)?;
         for r in 0..b.num_rows() {
@@ -475,12 +495,12 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
                     None => Ok(()),
                 }
             };
-            nulls(&traj, "trajectories", 2 * HORIZON)?;
+            nulls(&traj, "trajectories", 2 * horizon)?;
             nulls(&prob, "probabilities", 1)?;
             let modes: Vec<Vec<[f32; 2]>> = traj
                 .row(r)
                 .map(|k| {
-                    (0..HORIZON).map(|t| [traj.values.value(traj.base(k) + 2 * t), traj.values.value(traj.base(k) + 2 * t + 1)]).collect()
+                    (0..horizon).map(|t| [traj.values.value(traj.base(k) + 2 * t), traj.values.value(traj.base(k) + 2 * t + 1)]).collect()
                 })
                 .collect();
             let p: Vec<f32> = prob.row(r).map(|k| prob.values.value(prob.base(k))).collect();
@@ -488,7 +508,7 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
                 return Err(err(format!("row {row}: {} trajectories and {} probabilities", modes.len(), p.len())));
             }
             let flat: Vec<f32> = modes.iter().flatten().flatten().copied().collect();
-            let bad = first_unscorable("trajectories", &flat, &[modes.len(), HORIZON, 2], Range::Any)
+            let bad = first_unscorable("trajectories", &flat, &[modes.len(), horizon, 2], Range::Any)
                 .or_else(|| first_unscorable("probabilities", &p, &[p.len()], Range::NonNegative));
             if let Some(bad) = bad {
                 return Err(err(format!(
@@ -504,11 +524,11 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
                 Some(g) => {
                     nulls(g, "gt_future", 2)?;
                     let f: Vec<[f32; 2]> = g.row(r).map(|k| [g.values.value(g.base(k)), g.values.value(g.base(k) + 1)]).collect();
-                    if f.len() != HORIZON {
-                        return Err(err(format!("row {row}: gt_future has {} points, expected {HORIZON} (3 s at 10 Hz)", f.len())));
+                    if f.len() != horizon {
+                        return Err(err(format!("row {row}: gt_future has {} points, expected {horizon} ({horizon_source})", f.len())));
                     }
                     let flat: Vec<f32> = f.iter().flatten().copied().collect();
-                    if let Some(bad) = first_unscorable("gt_future", &flat, &[HORIZON, 2], Range::Any) {
+                    if let Some(bad) = first_unscorable("gt_future", &flat, &[horizon, 2], Range::Any) {
                         return Err(err(format!("row {row} (scene {} agent {}): {bad}", key.0, key.1)));
                     }
                     (known.map(|k| k.0.clone()).unwrap_or_default(), f, true)

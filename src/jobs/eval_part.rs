@@ -144,7 +144,7 @@ fn write_rows(path: &Path, rows: &[(usize, &AgentRow)]) -> Result<()> {
     ];
     let schema = eval_part_schema();
     let batch = RecordBatch::try_new(schema.clone(), columns).map_err(|e| Error::data(format!("part rows: {e}"))).in_file(path)?;
-    let mut sink = ParquetSink::create(path, schema.clone(), writer_properties(&schema, EVAL_PART_SCHEMA_VERSION, 1, 1 << 20))?;
+    let mut sink = ParquetSink::create(path, schema.clone(), writer_properties(&schema, EVAL_PART_SCHEMA_VERSION, 1, 1 << 20, Vec::new()))?;
     sink.write(&batch)?;
     sink.finish().map(|_| ())
 }
@@ -189,7 +189,7 @@ fn read_rows(path: &Path) -> Result<Vec<(usize, usize, AgentRow)>> {
 
 /// The eval parts in `out` (their JSON files), if any.
 pub fn find_parts(out: &Path) -> Result<Vec<PathBuf>> {
-    let mut parts: Vec<PathBuf> = super::list_inputs(out, ".json")?
+    let mut parts: Vec<PathBuf> = crate::util::fs::list_files(out, ".json")?
         .into_iter()
         .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("eval.part-")))
         .collect();

@@ -1,5 +1,5 @@
 //! The label job: maneuver and lane-decision labels for every agent of every scene shard
-//! (SPEC §4), one label shard per scene shard, resumable and partitionable; and `--explain`.
+//! (docs/reference.md §4), one label shard per scene shard, resumable and partitionable; and `--explain`.
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -16,12 +16,11 @@ use crate::rejection::{RejectKind, Rejection};
 use crate::scene::Scene;
 use crate::shard::digest::{ShardDigest, digest_in_report};
 use crate::shard::labels::{LabelRow, labels_to_batch};
-use crate::shard::reader::{
-    DECODE_BATCH_ROWS, LABEL_INPUT_COLUMNS, batch_to_scenes, find_scene, label_name, report_name as shard_report_name, scene_shards,
-    scenes_identity_sha256, stream_shard,
-};
+use crate::shard::manifest::{DataInfo, LabelManifest, MANIFEST, OutputKind, SceneManifest};
+use crate::shard::reader::{DECODE_BATCH_ROWS, label_name, report_name as shard_report_name, stream_shard};
+use crate::shard::scenes::{LABEL_INPUT_COLUMNS, batch_to_scenes, find_scene};
 use crate::shard::schema::{LABEL_SCHEMA_VERSION, label_schema};
-use crate::shard::writer::{ParquetSink, writer_properties};
+use crate::shard::writer::{ParquetSink, data_metadata, writer_properties};
 use crate::util::fs::{create_dir, pretty_json, write_atomic};
 
 /// What a label run is asked to do (the `htkit label` arguments).
@@ -155,7 +154,7 @@ pub struct ShardReport {
     pub shard: String,
     pub per_city: BTreeMap<String, LabelStats>,
     pub rejections: Vec<Rejection>,
-    /// Size and SHA-256 of the label shard (none when its scene shard was rejected).
+    /// Size and CRC-32 of the label shard (none when its scene shard was rejected).
     pub digest: Option<ShardDigest>,
     /// Digest of the scene shard the labels were made from: eval checks the pair.
     pub scene_shard: Option<ShardDigest>,
@@ -214,8 +213,15 @@ impl ShardLabels {
     /// Writes `labels-NNNNN.parquet` (one row group: about 17 rows per scene) and its report
     /// into `out`. The Parquet file is renamed into place last: its presence marks the shard
     /// finished.
-    pub(crate) fn write(mut self, out: &Path, cfg: &Config) -> Result<ShardReport> {
-        let props = writer_properties(&label_schema(), LABEL_SCHEMA_VERSION, cfg.output.zstd_level, 100_000);
+    /// `data` is the dataset and time base of the scenes, written into the shard's metadata.
+    pub(crate) fn write(mut self, out: &Path, cfg: &Config, data: &DataInfo) -> Result<ShardReport> {
+        let props = writer_properties(
+            &label_schema(),
+            LABEL_SCHEMA_VERSION,
+            cfg.output.zstd_level,
+            100_000,
+            data_metadata(&data.dataset, &data.time_base),
+        );
         let mut sink = ParquetSink::create(&out.join(label_name(&self.scene_shard)), label_schema(), props)?;
         sink.write(&labels_to_batch(&self.rows))?;
         let closed = sink.close()?;
@@ -229,7 +235,7 @@ impl ShardLabels {
 /// Labels one scene shard. A shard that cannot be read is listed (`bad_shard`) and the others
 /// go on; a label shard that cannot be written is an error of the run, naming the output (an
 /// output's failure is never blamed on its input).
-fn run_shard(scenes_dir: &Path, file: &str, out: &Path, cfg: &Config, progress: &Progress) -> Result<ShardReport> {
+fn run_shard(scenes_dir: &Path, file: &str, out: &Path, cfg: &Config, data: &DataInfo, progress: &Progress) -> Result<ShardReport> {
     let path = scenes_dir.join(file);
     let reject = |e: Error| Rejection::new(path.display().to_string(), RejectKind::BadShard, e.to_string());
     let read = (|| -> Result<ShardLabels, Rejection> {
@@ -240,7 +246,7 @@ fn run_shard(scenes_dir: &Path, file: &str, out: &Path, cfg: &Config, progress: 
         let batches = stream_shard(scenes_dir, file, DECODE_BATCH_ROWS, Some(LABEL_INPUT_COLUMNS)).map_err(reject)?;
         let mut labels = ShardLabels::new(file, Some(digest));
         for b in batches {
-            let scenes = batch_to_scenes(&b.map_err(reject)?).map_err(reject)?;
+            let scenes = batch_to_scenes(&b.map_err(reject)?, &data.time_base).map_err(reject)?;
             let labelled: Vec<Vec<LabelRow>> = scenes.par_iter().map(|s| label_rows(s, cfg)).collect();
             for (s, rows) in scenes.iter().zip(labelled) {
                 labels.add(s, rows);
@@ -250,7 +256,7 @@ fn run_shard(scenes_dir: &Path, file: &str, out: &Path, cfg: &Config, progress: 
         Ok(labels)
     })();
     match read {
-        Ok(labels) => labels.write(out, cfg),
+        Ok(labels) => labels.write(out, cfg, data),
         Err(r) => Ok(ShardReport { shard: label_name(file), rejections: vec![r], ..ShardReport::default() }),
     }
 }
@@ -282,20 +288,31 @@ pub fn run(job: &LabelJob, cfg: &Config) -> Result<i32> {
 /// Creates the label output directory and its manifest, or checks that the one there holds
 /// the same run (thresholds, scene manifest).
 pub(crate) fn open_output(args: &LabelJob, cfg: &Config) -> Result<()> {
-    let (scene_manifest, _) = scene_shards(&args.scenes)?;
+    let scene_manifest = SceneManifest::read(&args.scenes)?;
     let out = args.output_dir();
     create_dir(&out)?;
-    super::write_or_check_manifest(
-        &out,
-        &["htkit_version", "schema", "label_config", "scenes_identity_sha256"],
-        &serde_json::json!({
-            "htkit_version": env!("CARGO_PKG_VERSION"),
-            "schema": LABEL_SCHEMA_VERSION,
-            "scenes": args.scenes.display().to_string(),
-            "scenes_identity_sha256": scenes_identity_sha256(&scene_manifest),
-            "label_config": cfg.label,
-        }),
-    )
+    let manifest = LabelManifest {
+        kind: OutputKind::Labels,
+        htkit_version: env!("CARGO_PKG_VERSION").into(),
+        schema: LABEL_SCHEMA_VERSION.into(),
+        data: scene_manifest.data.clone(),
+        scenes: args.scenes.display().to_string(),
+        scenes_identity_sha256: scene_manifest.identity_sha256(),
+        label_config: cfg.label.clone(),
+    };
+    let existing = LabelManifest::read_existing(&out).map_err(|e| match e {
+        Error::Data { path, message } => Error::Data { path, message: format!("{message}; use another --out") },
+        e => e,
+    })?;
+    match existing {
+        Some(old) => match old.differs_from(&manifest) {
+            Some(key) => {
+                Err(Error::usage(format!("{} holds a different run ({key} differs); use another --out or remove it", out.display())))
+            }
+            None => Ok(()),
+        },
+        None => write_atomic(&out.join(MANIFEST), &pretty_json(&manifest)?),
+    }
 }
 
 /// Labels the shards of the partition that are not labelled yet, then writes the summary.
@@ -308,7 +325,8 @@ pub(crate) fn run_labels(
     start: std::time::Instant,
     labelled: BTreeMap<String, ShardReport>,
 ) -> Result<i32> {
-    let (scene_manifest, files) = scene_shards(&args.scenes)?;
+    let scene_manifest = SceneManifest::read(&args.scenes)?;
+    let files = scene_manifest.files();
     let out = args.output_dir();
     let mine: Vec<&String> = files.iter().enumerate().filter(|(i, _)| args.partition.includes(*i)).map(|(_, f)| f).collect();
     let mut reports: BTreeMap<String, ShardReport> = BTreeMap::new();
@@ -326,11 +344,13 @@ pub(crate) fn run_labels(
             None => pending.push(f.as_str()),
         }
     }
-    let total = crate::shard::reader::planned_inputs(&scene_manifest, pending.iter().copied());
+    let total = scene_manifest.planned_inputs(pending.iter().copied());
     let progress = Progress::new("label", "scenes", total, args.quiet || pending.is_empty());
     // Shards in parallel, each streamed DECODE_BATCH_ROWS scenes at a time; the scenes of a
     // batch are labelled in parallel too.
-    let done: Vec<ShardReport> = pending.par_iter().map(|f| run_shard(&args.scenes, f, &out, cfg, &progress)).collect::<Result<_>>()?;
+    let data = &scene_manifest.data;
+    let done: Vec<ShardReport> =
+        pending.par_iter().map(|f| run_shard(&args.scenes, f, &out, cfg, data, &progress)).collect::<Result<_>>()?;
     for (f, r) in pending.iter().zip(done) {
         reports.insert(f.to_string(), r);
     }
@@ -477,7 +497,7 @@ pub fn explain(scenes: &Path, scene_id: &str, cfg: &Config) -> Result<i32> {
             r.label.lane_positive.len()
         )
         .ok();
-        for line in crate::label::reasons(m, &cfg.label) {
+        for line in crate::label::reasons(m, &cfg.label, &scene.time_base) {
             writeln!(out, "   {line}").ok();
         }
     }

@@ -18,7 +18,8 @@ use super::label::{self as label_job, ClassReport};
 use super::preprocess::{ShardReport, planned_shards};
 use crate::error::{Error, Result};
 use crate::rejection::Rejection;
-use crate::shard::reader::{report_name, scene_shards};
+use crate::shard::manifest::{LabelManifest, OutputKind, SceneManifest, output_kind};
+use crate::shard::reader::report_name;
 use crate::util::fs::{pretty_json, read_json, write_atomic};
 
 /// What the part summaries of a partitioned run say about the run's time.
@@ -80,14 +81,16 @@ pub fn run(dir: &Path, scenes: Option<&Path>, quiet: bool) -> Result<i32> {
             dir.display()
         )));
     }
-    let manifest = read_json(&path)?;
-    if manifest.get("label_config").is_some() { merge_labels(dir, &manifest, scenes, quiet) } else { merge_scenes(dir, &manifest, quiet) }
+    match output_kind(dir)? {
+        OutputKind::Labels => merge_labels(dir, &LabelManifest::read(dir)?, scenes, quiet),
+        OutputKind::Scenes => merge_scenes(dir, &SceneManifest::read(dir)?, quiet),
+    }
 }
 
 fn parts(dir: &Path) -> Result<Parts> {
     let mut found = Vec::new();
     let (mut longest, mut total) = (0f64, 0f64);
-    for p in super::list_inputs(dir, ".json")? {
+    for p in crate::util::fs::list_files(dir, ".json")? {
         let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         if !name.starts_with("summary.part-") {
             continue;
@@ -121,11 +124,8 @@ fn write_totals<T: Serialize>(dir: &Path, summary: &T, rejections: &[Rejection])
     write_atomic(&dir.join("summary.json"), &pretty_json(summary)?)
 }
 
-fn merge_scenes(dir: &Path, manifest: &serde_json::Value, quiet: bool) -> Result<i32> {
-    let plan = planned_shards(manifest).ok_or_else(|| Error::Data {
-        path: Some(dir.join("manifest.json")),
-        message: "no shard plan (`shards[].files`): not a preprocess output of this htkit".into(),
-    })?;
+fn merge_scenes(dir: &Path, manifest: &SceneManifest, quiet: bool) -> Result<i32> {
+    let plan = planned_shards(manifest);
     let mut reports: Vec<ShardReport> = Vec::new();
     let mut missing = Vec::new();
     for s in &plan {
@@ -137,7 +137,7 @@ fn merge_scenes(dir: &Path, manifest: &serde_json::Value, quiet: bool) -> Result
     if !missing.is_empty() {
         return Err(unfinished(dir, &missing, plan.len()));
     }
-    let mut rejections: Vec<Rejection> = serde_json::from_value(manifest["map_rejections"].clone()).unwrap_or_default();
+    let mut rejections: Vec<Rejection> = manifest.map_rejections.clone();
     let map_lanes_dropped = rejections.len();
     rejections.extend(reports.iter().flat_map(|r| r.rejections.iter().cloned()));
     let mut by_reason = BTreeMap::new();
@@ -145,7 +145,7 @@ fn merge_scenes(dir: &Path, manifest: &serde_json::Value, quiet: bool) -> Result
         *by_reason.entry(r.kind.code().to_string()).or_insert(0) += 1;
     }
     let summary = PreprocessTotals {
-        split: manifest["split"].as_str().unwrap_or_default().to_string(),
+        split: manifest.split.clone(),
         partition: "merged".into(),
         inputs: reports.iter().map(|r| r.inputs).sum(),
         scenes_written: reports.iter().map(|r| r.scenes).sum(),
@@ -169,16 +169,16 @@ fn merge_scenes(dir: &Path, manifest: &serde_json::Value, quiet: bool) -> Result
     Ok(if rejections.is_empty() { 0 } else { 1 })
 }
 
-fn merge_labels(dir: &Path, manifest: &serde_json::Value, scenes: Option<&Path>, quiet: bool) -> Result<i32> {
+fn merge_labels(dir: &Path, manifest: &LabelManifest, scenes: Option<&Path>, quiet: bool) -> Result<i32> {
     // The scene shards: --scenes, the path the label manifest recorded, or the parent of a
     // default `<scenes>/labels`.
-    let recorded = manifest["scenes"].as_str().map(PathBuf::from);
+    let recorded = Some(manifest.scenes_dir());
     let candidates: Vec<PathBuf> =
         scenes.map(Path::to_path_buf).into_iter().chain(recorded).chain(dir.parent().map(Path::to_path_buf)).collect();
     let scenes_dir = candidates.into_iter().find(|d| d.join("manifest.json").is_file()).ok_or_else(|| {
         Error::usage(format!("{}: cannot find the scene shards it labels; give --scenes <preprocess output>", dir.display()))
     })?;
-    let (_, files) = scene_shards(&scenes_dir)?;
+    let files = SceneManifest::read(&scenes_dir)?.files();
     let (reports, missing) = label_job::finished_reports(&scenes_dir, dir, &files);
     if !missing.is_empty() {
         return Err(unfinished(dir, &missing, files.len()));
@@ -186,7 +186,7 @@ fn merge_labels(dir: &Path, manifest: &serde_json::Value, scenes: Option<&Path>,
     let (all, per_city, rejections) = label_job::totals(reports.iter());
     let summary = LabelTotals {
         all: all.report(),
-        label_config: manifest["label_config"].clone(),
+        label_config: serde_json::to_value(&manifest.label_config).map_err(|e| Error::data(format!("cannot serialise: {e}")))?,
         partition: "merged".into(),
         per_city: per_city.iter().map(|(c, s)| (c.clone(), s.report())).collect(),
         rejected: rejections.len(),

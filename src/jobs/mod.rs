@@ -2,8 +2,8 @@
 //! manifests, partitions, resumption, progress, summaries). Below them the shard, eval, label
 //! and scene layers hold the formats and the math; above them `cmd` only parses arguments.
 //!
-//! This module holds the plumbing the three share (SPEC §1): stable input order, shard plans,
-//! partitions, finished-shard checks, thread pools and peak-memory reporting.
+//! This module holds the plumbing the three share (docs/reference.md §1): partitions,
+//! finished-shard checks, thread pools, the output lock and peak-memory reporting.
 
 pub mod check;
 pub mod eval;
@@ -15,11 +15,10 @@ pub mod preprocess;
 pub mod progress;
 pub mod show;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::rejection::Rejection;
-use crate::util::fs::{pretty_json, write_atomic};
 
 /// `--partition i/n`: this process handles the shards whose index is i modulo n.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -49,31 +48,6 @@ impl Partition {
     pub fn suffix(&self) -> String {
         if self.count == 1 { String::new() } else { format!(".part-{}-of-{}", self.index, self.count) }
     }
-}
-
-/// Sort key of an input name: numeric stems first, in numeric order, then the rest by name.
-fn input_order(name: &str) -> (u8, u128, String) {
-    let stem = name.strip_suffix(".csv").or_else(|| name.strip_suffix(".CSV")).unwrap_or(name);
-    match stem.parse::<u128>() {
-        Ok(n) => (0, n, name.to_string()),
-        Err(_) => (1, 0, name.to_string()),
-    }
-}
-
-/// The `*.csv` files of a directory (not recursive) in a stable order.
-pub fn list_inputs(dir: &Path, extension: &str) -> Result<Vec<PathBuf>> {
-    let entries = std::fs::read_dir(dir).map_err(|e| Error::io("list", dir, e))?;
-    let mut names: Vec<String> = Vec::new();
-    for e in entries {
-        let e = e.map_err(|e| Error::io("list", dir, e))?;
-        let name = e.file_name().to_string_lossy().into_owned();
-        // `.CSV` as well as `.csv`: the case of an extension says nothing about the content.
-        if name.to_ascii_lowercase().ends_with(&extension.to_ascii_lowercase()) && e.path().is_file() {
-            names.push(name);
-        }
-    }
-    names.sort_by_cached_key(|n| input_order(n));
-    Ok(names.into_iter().map(|n| dir.join(n)).collect())
 }
 
 /// A rayon pool of `threads` threads (0: one per core).
@@ -125,26 +99,6 @@ pub fn lock_output(out: &Path) -> Result<std::fs::File> {
     Ok(file)
 }
 
-/// Writes `<out>/manifest.json`, or checks that an existing one agrees on `keys` (a rerun of
-/// the same job); a different job in the same directory is refused.
-pub fn write_or_check_manifest(out: &Path, keys: &[&str], manifest: &serde_json::Value) -> Result<()> {
-    let path = out.join("manifest.json");
-    if let Ok(text) = std::fs::read(&path) {
-        let old: serde_json::Value = serde_json::from_slice(&text)
-            .map_err(|e| Error::Data { path: Some(path.clone()), message: format!("unreadable manifest ({e}); use another --out") })?;
-        for key in keys {
-            if old.get(key) != manifest.get(key) {
-                return Err(Error::usage(format!(
-                    "{} holds a different run ({key} differs); use another --out or remove it",
-                    out.display()
-                )));
-            }
-        }
-        return Ok(());
-    }
-    write_atomic(&path, &pretty_json(manifest)?)
-}
-
 /// The report of a finished shard: `report` when the shard file `shard` is in place (it is
 /// renamed last, so its presence means the shard is complete).
 pub fn finished_report<T: serde::de::DeserializeOwned>(out: &Path, shard: &str, report: &str) -> Option<T> {
@@ -164,18 +118,6 @@ pub fn rejections_tsv(rejections: &[Rejection]) -> String {
         tsv.push('\n');
     }
     tsv
-}
-
-/// The split name: `--split`, or the CSV directory's name (its parent's when it is the
-/// `data/` folder of an Argoverse split, as in `train/data`).
-pub fn default_split(csv_dir: &Path) -> String {
-    let canon = csv_dir.canonicalize().unwrap_or_else(|_| csv_dir.to_path_buf());
-    let name = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
-    match name(&canon) {
-        Some(n) if n == "data" => canon.parent().and_then(name).unwrap_or(n),
-        Some(n) => n,
-        None => "data".to_string(),
-    }
 }
 
 #[cfg(test)]
@@ -205,12 +147,5 @@ mod tests {
         assert!(Partition::parse("a/3").is_err());
         assert!(Partition::parse("1").is_err());
         assert_eq!(Partition::WHOLE.suffix(), "");
-    }
-
-    #[test]
-    fn inputs_sort_numerically_then_by_name() {
-        let mut v = vec!["10.csv", "b.csv", "2.csv", "a.csv", "1.csv"];
-        v.sort_by_cached_key(|n| input_order(n));
-        assert_eq!(v, ["1.csv", "2.csv", "10.csv", "a.csv", "b.csv"]);
     }
 }

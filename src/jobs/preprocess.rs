@@ -1,37 +1,37 @@
-//! The preprocess job: Argoverse 1 CSVs + vector maps → Parquet scene shards, each shard built
-//! in parallel, resumable and partitionable (SPEC §1, §3); with `label` also the label shards in
-//! the same pass.
+//! The preprocess job: a dataset's inputs (read through [`crate::dataset`]) → Parquet scene
+//! shards, each shard built in parallel, resumable and partitionable (docs/reference.md §1, §3);
+//! with `label` also the label shards in the same pass.
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 use super::label::{self as label_job, LabelJob, ShardLabels, label_rows};
 use super::plan::PlannedShard;
 use super::progress::Progress;
 use super::{Partition, finished_report, peak_rss_bytes};
 use crate::config::Config;
+use crate::dataset::{Dataset, DatasetSource};
 use crate::error::{Context, Error, Result};
-use crate::map::CityMap;
-use crate::map::xml::{find_map_file, map_file_name, read_city_map};
-use crate::rejection::{RejectKind, Rejection};
+use crate::rejection::Rejection;
 use crate::scene::{Scene, build_scene};
-use crate::sequence::{CITIES, read_sequence};
 use crate::shard::digest::ShardDigest;
 use crate::shard::labels::LabelRow;
+use crate::shard::manifest::{DataInfo, MANIFEST, OutputKind, SceneManifest, ShardEntry};
+use crate::shard::scenes::scenes_to_batch;
 use crate::shard::schema::{SCENE_SCHEMA_VERSION, scene_schema};
-use crate::shard::writer::{ParquetSink, scene_writer_properties, scenes_to_batch};
+use crate::shard::writer::{ParquetSink, scene_writer_properties};
 use crate::util::fs::{create_dir, pretty_json, write_atomic};
 
 /// What a preprocess run is asked to do (the `htkit preprocess` arguments).
 #[derive(Debug, Clone)]
 pub struct PreprocessJob {
-    pub csv_dir: PathBuf,
-    pub map_dir: PathBuf,
+    /// The dataset and where its inputs are.
+    pub source: DatasetSource,
     pub out: PathBuf,
-    /// The split name of the scene ids; default from the CSV directory ([`super::default_split`]).
+    /// The split name of the scene ids; default from the input directory
+    /// ([`DatasetSource::default_split`]).
     pub split: Option<String>,
     pub partition: Partition,
     /// Worker threads (0: one per core).
@@ -48,7 +48,7 @@ pub struct ShardReport {
     pub inputs: usize,
     pub scenes: usize,
     pub rejections: Vec<Rejection>,
-    /// Size and SHA-256 of the shard file, checked by every reader.
+    /// Size and CRC-32 of the shard file, checked by every reader.
     pub digest: ShardDigest,
 }
 
@@ -87,77 +87,32 @@ fn report_name(i: usize) -> String {
     crate::shard::reader::report_name(&shard_name(i))
 }
 
-/// The city maps found in `map_dir`, read in parallel. A missing map is `None` (its sequences
-/// are rejected); a malformed one is an error.
-pub(crate) fn load_maps(map_dir: &Path, cfg: &Config) -> Result<BTreeMap<String, Option<Arc<CityMap>>>> {
-    if !map_dir.is_dir() {
-        return Err(Error::usage(format!("--map-dir {}: not a directory", map_dir.display())));
-    }
-    let th_o = cfg.adjacency.overlap_distance;
-    let loaded: Vec<(String, Option<Result<CityMap>>)> = CITIES
-        .par_iter()
-        .map(|&(city, id)| {
-            let map = find_map_file(map_dir, city, id).map(|p| read_city_map(&p, city, th_o).map_err(Error::from));
-            (city.to_string(), map)
-        })
-        .collect();
-    let mut maps = BTreeMap::new();
-    for (city, m) in loaded {
-        maps.insert(city, m.transpose()?.map(Arc::new));
-    }
-    if maps.values().all(|m| m.is_none()) {
-        return Err(Error::usage(format!(
-            "--map-dir {}: no vector map found (expected {} or {})",
-            map_dir.display(),
-            map_file_name("PIT", 10314),
-            map_file_name("MIA", 10316)
-        )));
-    }
-    Ok(maps)
-}
-
-fn process_input(
-    path: &Path,
-    split: &str,
-    maps: &BTreeMap<String, Option<Arc<CityMap>>>,
-    cfg: &Config,
-    map_dir: &Path,
-) -> Result<Scene, Rejection> {
-    let name = path.display().to_string();
-    let seq = read_sequence(path)?;
-    let map = match maps.get(&seq.city) {
-        Some(Some(m)) => m,
-        _ => {
-            let id = CITIES.iter().find(|(c, _)| *c == seq.city).map(|c| c.1).unwrap_or(0);
-            return Err(Rejection::new(
-                &name,
-                RejectKind::MissingMap,
-                format!("no vector map for {} in {} (expected {})", seq.city, map_dir.display(), map_file_name(&seq.city, id)),
-            ));
-        }
-    };
-    build_scene(&seq, split, map, &cfg.scene, &cfg.adjacency, &name)
+/// Reads one input and builds its scene.
+fn process_input(input: &str, dataset: &dyn Dataset, split: &str, cfg: &Config) -> Result<Scene, Rejection> {
+    let read = dataset.read(input)?;
+    let name = dataset.input_path(input).display().to_string();
+    build_scene(&read.sequence, split, &read.map, &cfg.scene, &cfg.adjacency, &name)
 }
 
 /// What every shard of a run shares.
 struct ShardJob<'a> {
     out: &'a Path,
     split: &'a str,
-    maps: &'a BTreeMap<String, Option<Arc<CityMap>>>,
+    dataset: &'a dyn Dataset,
     cfg: &'a Config,
-    map_dir: &'a Path,
     /// The label output directory with --label.
     labels: Option<&'a Path>,
     progress: &'a Progress,
 }
 
 /// Builds and writes one shard (and with --label its label shard); returns the reports.
-fn run_shard(index: usize, inputs: &[PathBuf], job: &ShardJob) -> Result<(ShardReport, Option<label_job::ShardReport>)> {
-    let ShardJob { out, split, maps, cfg, map_dir, labels, progress } = *job;
+fn run_shard(index: usize, inputs: &[String], job: &ShardJob) -> Result<(ShardReport, Option<label_job::ShardReport>)> {
+    let ShardJob { out, split, dataset, cfg, labels, progress } = *job;
+    let time_base = dataset.time_base();
     let mut sink = ParquetSink::create(
         &out.join(shard_name(index)),
         scene_schema(),
-        scene_writer_properties(cfg.output.zstd_level, cfg.output.row_group_size),
+        scene_writer_properties(cfg.output.zstd_level, cfg.output.row_group_size, dataset.name(), &time_base),
     )?;
     let mut rejections = Vec::new();
     let mut scenes_written = 0;
@@ -166,8 +121,8 @@ fn run_shard(index: usize, inputs: &[PathBuf], job: &ShardJob) -> Result<(ShardR
         // Scenes of a row group are built (and labelled) in parallel and kept in input order.
         let built: Vec<(Result<Scene, Rejection>, Option<Vec<LabelRow>>)> = chunk
             .par_iter()
-            .map(|path| {
-                let scene = process_input(path, split, maps, cfg, map_dir);
+            .map(|input| {
+                let scene = process_input(input, dataset, split, cfg);
                 let rows = scene.as_ref().ok().filter(|_| labels.is_some()).map(|s| label_rows(s, cfg));
                 progress.inc(1);
                 (scene, rows)
@@ -186,7 +141,7 @@ fn run_shard(index: usize, inputs: &[PathBuf], job: &ShardJob) -> Result<(ShardR
             }
         }
         if !scenes.is_empty() {
-            sink.write(&scenes_to_batch(&scenes))?;
+            sink.write(&scenes_to_batch(&scenes, &time_base))?;
             scenes_written += scenes.len();
         }
     }
@@ -198,80 +153,53 @@ fn run_shard(index: usize, inputs: &[PathBuf], job: &ShardJob) -> Result<(ShardR
     closed.commit()?;
     // The label shard after the scene shard: a run killed in between labels it when resumed.
     let label_report = match (shard_labels, labels) {
-        (Some(l), Some(dir)) => Some(l.made_from(&report.digest).write(dir, cfg)?),
+        (Some(l), Some(dir)) => {
+            Some(l.made_from(&report.digest).write(dir, cfg, &DataInfo { dataset: dataset.name().into(), time_base })?)
+        }
         _ => None,
     };
     Ok((report, label_report))
 }
 
-/// The manifest keys that say what an output is; a later run into the same output must agree
-/// on all of them (it may bring more inputs).
-pub const IDENTITY_KEYS: [&str; 5] = ["htkit_version", "schema", "split", "config", "maps"];
-
 /// Plans the shards of `out` under its manifest lock: the plan of an earlier run continued
 /// with the inputs it does not hold yet ([`super::plan`]), written back to `manifest.json` when
-/// it grew. Partitions of one run compute the same plan whichever comes first.
-fn plan_output(
-    out: &Path,
-    identity: serde_json::Value,
-    map_rejections: &[&Rejection],
-    inputs: &[String],
-    per_shard: usize,
-) -> Result<Vec<PlannedShard>> {
-    let path = out.join("manifest.json");
+/// it grew. Partitions of one run compute the same plan whichever comes first. `manifest` is
+/// this run's (its shard list empty); an earlier run's must have the same identity.
+fn plan_output(out: &Path, mut manifest: SceneManifest, inputs: &[String], per_shard: usize) -> Result<Vec<PlannedShard>> {
     let _lock = super::lock_output(out)?;
-    let earlier: Vec<PlannedShard> = match std::fs::read(&path) {
-        Err(_) => Vec::new(),
-        Ok(text) => {
-            let old: serde_json::Value = serde_json::from_slice(&text)
-                .map_err(|e| Error::Data { path: Some(path.clone()), message: format!("unreadable manifest ({e}); use another --out") })?;
-            for key in IDENTITY_KEYS {
-                if old.get(key) != identity.get(key) {
-                    return Err(Error::usage(format!(
-                        "{} holds a different run ({key} differs); use another --out or remove it",
-                        out.display()
-                    )));
-                }
+    let earlier: Vec<PlannedShard> = match SceneManifest::read_existing(out)? {
+        None => Vec::new(),
+        Some(old) => {
+            if let Some(key) = old.differs_from(&manifest) {
+                return Err(Error::usage(format!(
+                    "{} holds a different run ({key} differs); use another --out or remove it",
+                    out.display()
+                )));
             }
-            planned_shards(&old).ok_or_else(|| Error::Data {
-                path: Some(path.clone()),
-                message: "no shard plan (`shards[].files`): written by an older htkit; use another --out".into(),
-            })?
+            planned_shards(&old)
         }
     };
     let planned = super::plan::plan(&earlier, inputs, per_shard, shard_name).map_err(|gone| {
         let examples: Vec<String> = gone.examples.iter().map(|(s, i)| format!("{i} (in {s})")).collect();
         Error::usage(format!(
-            "{}: {} input(s) of its shards are no longer in the CSV directory, e.g. {}; a run may add inputs to an output, not take them away: use another --out",
+            "{}: {} input(s) of its shards are no longer in the input directory, e.g. {}; a run may add inputs to an output, not take them away: use another --out",
             out.display(),
             gone.count,
             examples.join(", ")
         ))
     })?;
     if earlier.is_empty() || planned.len() != earlier.len() {
-        let mut manifest = identity;
-        manifest["map_rejections"] = serde_json::to_value(map_rejections).map_err(|e| Error::data(format!("cannot serialise: {e}")))?;
-        manifest["inputs"] = planned.iter().map(|s| s.inputs.len()).sum::<usize>().into();
-        manifest["shards"] = planned
-            .iter()
-            .map(|s| serde_json::json!({"file": s.file, "inputs": s.inputs.len(), "files": s.inputs}))
-            .collect::<Vec<_>>()
-            .into();
-        write_atomic(&path, &pretty_json(&manifest)?)?;
+        manifest.inputs = planned.iter().map(|s| s.inputs.len()).sum();
+        manifest.shards =
+            planned.iter().map(|s| ShardEntry { file: s.file.clone(), inputs: s.inputs.len(), files: s.inputs.clone() }).collect();
+        write_atomic(&out.join(MANIFEST), &pretty_json(&manifest)?)?;
     }
     Ok(planned)
 }
 
 /// The shard plan a manifest records.
-pub(crate) fn planned_shards(manifest: &serde_json::Value) -> Option<Vec<PlannedShard>> {
-    manifest["shards"]
-        .as_array()?
-        .iter()
-        .map(|s| {
-            let files = s["files"].as_array()?.iter().map(|f| f.as_str().map(String::from)).collect::<Option<Vec<_>>>()?;
-            Some(PlannedShard { file: s["file"].as_str()?.to_string(), inputs: files })
-        })
-        .collect()
+pub(crate) fn planned_shards(manifest: &SceneManifest) -> Vec<PlannedShard> {
+    manifest.shards.iter().map(|s| PlannedShard { file: s.file.clone(), inputs: s.files.clone() }).collect()
 }
 
 fn read_report(out: &Path, index: usize) -> Option<ShardReport> {
@@ -284,45 +212,31 @@ pub fn run(job: &PreprocessJob, cfg: &Config) -> Result<i32> {
     pool.install(|| run_in_pool(job, cfg, pool.current_num_threads()))
 }
 
+/// This run's manifest before planning: what the output is, with no shards yet.
+fn manifest_of(dataset: &dyn Dataset, split: &str, cfg: &Config) -> SceneManifest {
+    SceneManifest {
+        kind: OutputKind::Scenes,
+        htkit_version: env!("CARGO_PKG_VERSION").into(),
+        schema: SCENE_SCHEMA_VERSION.into(),
+        data: DataInfo { dataset: dataset.name().into(), time_base: dataset.time_base() },
+        split: split.into(),
+        config: cfg.preprocess_json(),
+        maps: dataset.maps_identity(),
+        map_rejections: dataset.map_rejections().to_vec(),
+        inputs: 0,
+        shards: Vec::new(),
+    }
+}
+
 fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32> {
     let start = std::time::Instant::now();
-    if !args.csv_dir.is_dir() {
-        return Err(Error::usage(format!("--csv-dir {}: not a directory", args.csv_dir.display())));
-    }
-    let inputs = super::list_inputs(&args.csv_dir, ".csv")?;
-    if inputs.is_empty() {
-        return Err(Error::usage(format!("--csv-dir {}: no .csv files", args.csv_dir.display())));
-    }
-    let split = args.split.clone().unwrap_or_else(|| super::default_split(&args.csv_dir));
+    let names = args.source.list_inputs()?;
+    let split = args.split.clone().unwrap_or_else(|| args.source.default_split());
     create_dir(&args.out)?;
-    let maps = load_maps(&args.map_dir, cfg)?;
+    let dataset = args.source.open(cfg.adjacency.overlap_distance)?;
+    let dataset = dataset.as_ref();
     let startup_seconds = start.elapsed().as_secs_f64();
-
-    let map_info: BTreeMap<&str, serde_json::Value> = maps
-        .iter()
-        .map(|(city, m)| {
-            let v = match m {
-                Some(m) => serde_json::json!({
-                    "file": m.path().file_name().map(|n| n.to_string_lossy().into_owned()),
-                    "sha256": m.source_sha256,
-                    "counts": m.counts,
-                }),
-                None => serde_json::Value::Null,
-            };
-            (city.as_str(), v)
-        })
-        .collect();
-    let identity = serde_json::json!({
-        "htkit_version": env!("CARGO_PKG_VERSION"),
-        "schema": SCENE_SCHEMA_VERSION,
-        "split": split,
-        "config": cfg.preprocess_json(),
-        "maps": map_info,
-    });
-    let names: Vec<String> = inputs.iter().map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()).collect();
-    let map_rejections: Vec<&Rejection> = maps.values().flatten().flat_map(|m| m.rejections.iter()).collect();
-    let planned = plan_output(&args.out, identity, &map_rejections, &names, cfg.output.scenes_per_shard)?;
-    let shards: Vec<Vec<PathBuf>> = planned.iter().map(|s| s.inputs.iter().map(|n| args.csv_dir.join(n)).collect()).collect();
+    let planned = plan_output(&args.out, manifest_of(dataset, &split, cfg), &names, cfg.output.scenes_per_shard)?;
 
     // --label: the label output is opened (or checked) before any work is done.
     let label_job = args.label.then(|| LabelJob {
@@ -337,22 +251,14 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
     }
     let labels_dir = label_job.as_ref().map(LabelJob::output_dir);
 
-    let mine: Vec<usize> = (0..shards.len()).filter(|&i| args.partition.includes(i)).collect();
+    let mine: Vec<usize> = (0..planned.len()).filter(|&i| args.partition.includes(i)).collect();
     let finished: BTreeMap<usize, ShardReport> = mine.iter().filter_map(|&i| read_report(&args.out, i).map(|r| (i, r))).collect();
     let pending: Vec<usize> = mine.iter().copied().filter(|i| !finished.contains_key(i)).collect();
-    let total: usize = pending.iter().map(|&i| shards[i].len()).sum();
+    let total: usize = pending.iter().map(|&i| planned[i].inputs.len()).sum();
     let progress = Progress::new("preprocess", "sequences", total as u64, args.quiet);
-    let job = ShardJob {
-        out: &args.out,
-        split: &split,
-        maps: &maps,
-        cfg,
-        map_dir: &args.map_dir,
-        labels: labels_dir.as_deref(),
-        progress: &progress,
-    };
+    let job = ShardJob { out: &args.out, split: &split, dataset, cfg, labels: labels_dir.as_deref(), progress: &progress };
     let results: Vec<(usize, Result<(ShardReport, Option<label_job::ShardReport>)>)> =
-        pending.par_iter().map(|&i| (i, run_shard(i, &shards[i], &job))).collect();
+        pending.par_iter().map(|&i| (i, run_shard(i, &planned[i].inputs, &job))).collect();
     progress.finish();
 
     let mut reports: BTreeMap<usize, ShardReport> = finished.clone();
@@ -364,7 +270,7 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
             labelled.insert(shard_name(i), l);
         }
     }
-    let mut rejections: Vec<Rejection> = maps.values().flatten().flat_map(|m| m.rejections.iter().cloned()).collect();
+    let mut rejections: Vec<Rejection> = dataset.map_rejections().to_vec();
     let map_lanes_dropped = rejections.len();
     rejections.extend(reports.values().flat_map(|r| r.rejections.iter().cloned()));
     let mut by_reason = BTreeMap::new();

@@ -9,13 +9,14 @@ use crate::config::Config;
 use crate::error::{Context, Error, Result};
 use crate::eval::metrics::score_trajectory;
 use crate::label::{AgentLabel, label_scene, reasons};
-use crate::predict::contract::HORIZON;
 use crate::predict::{LaneInput, ModelInput, ModelSpec, Prediction};
 use crate::render::gallery::{Case, index_html};
 use crate::render::{Format, views};
 use crate::scene::Scene;
 use crate::shard::labels::read_labels;
-use crate::shard::reader::{batch_to_scenes, column, find_scene, read_batches, read_shard, scene_shards};
+use crate::shard::manifest::SceneManifest;
+use crate::shard::reader::{column, read_batches, read_shard};
+use crate::shard::scenes::{batch_to_scenes, find_scene};
 use crate::util::fs::{create_dir, write_atomic};
 
 /// What to draw (the `htkit show` arguments).
@@ -76,7 +77,7 @@ pub fn run(job: &ShowJob, cfg: &Config) -> Result<i32> {
         (views::relations_picture(&scene, j), format!("relations-v{j}"))
     } else if let Some(model) = &job.model {
         let i = agent.unwrap_or(0);
-        let spec = ModelSpec::parse(model)?;
+        let spec = ModelSpec::parse(model, &scene.time_base)?;
         let pred = predict(&spec, &scene)?;
         let label = label_scene(&scene, &cfg.label).into_iter().nth(i);
         let score = agent_score(&scene, i, &pred, cfg);
@@ -88,7 +89,7 @@ pub fn run(job: &ShowJob, cfg: &Config) -> Result<i32> {
             Some(dir) => Some(stored_note(dir, &scene.scene_id, &label)?),
             None => None,
         };
-        let why = reasons(&label.measured, &cfg.label);
+        let why = reasons(&label.measured, &cfg.label, &scene.time_base);
         (views::label_picture(&scene, i, &label, &cfg.label, &why, stored.as_deref()), format!("a{i}-labels"))
     } else {
         (views::scene_picture(&scene, agent), agent.map_or("scene".to_string(), |i| format!("a{i}")))
@@ -124,7 +125,7 @@ fn nearest_vector(scene: &Scene, i: usize) -> Option<usize> {
 
 fn predict(spec: &ModelSpec, scene: &Scene) -> Result<Prediction> {
     let lanes = LaneInput::new(scene);
-    spec.predictor()?.predict(&ModelInput::new(&scene.agents, &lanes)).context(format!("scene {}", scene.scene_id))
+    spec.predictor()?.predict(&ModelInput::new(&scene.agents, &lanes, &scene.time_base)).context(format!("scene {}", scene.scene_id))
 }
 
 /// minADE / minFDE of agent `i` over the top-K modes, when its future is complete.
@@ -134,13 +135,13 @@ fn agent_score(scene: &Scene, i: usize, pred: &Prediction, cfg: &Config) -> Opti
         return None;
     }
     let modes: Vec<Vec<[f32; 2]>> = (0..pred.num_modes).map(|k| pred.trajectory(i, k).collect()).collect();
-    let s = score_trajectory(&modes, pred.probabilities(i), &a.future[..HORIZON], cfg.eval.top_k, cfg.eval.miss_threshold);
+    let s = score_trajectory(&modes, pred.probabilities(i), &a.future, cfg.eval.top_k, cfg.eval.miss_threshold);
     Some((s.min_ade_k6, s.min_fde_k6))
 }
 
 /// What the stored label of this agent says beside the recomputed one.
 fn stored_note(dir: &Path, scene_id: &str, label: &AgentLabel) -> Result<String> {
-    let files = crate::jobs::list_inputs(dir, "parquet")?;
+    let files = crate::util::fs::list_files(dir, "parquet")?;
     for path in files.iter().filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("labels-"))) {
         let file = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         for row in read_labels(dir, &file)? {
@@ -217,6 +218,8 @@ fn gallery(job: &ShowJob, report: &Path, cfg: &Config) -> Result<i32> {
     let report_json = report.join("report.json");
     let rows = read_report_rows(&agents_file)?;
     let meta = crate::util::fs::read_json(&report_json)?;
+    let manifest = SceneManifest::read(&job.scenes)?;
+    let time_base = manifest.data.time_base;
     let models: Vec<(String, String)> = meta["models"]
         .as_array()
         .map(|a| {
@@ -227,13 +230,13 @@ fn gallery(job: &ShowJob, report: &Path, cfg: &Config) -> Result<i32> {
         .unwrap_or_default();
     let (name, spec) = match &job.model {
         Some(m) => {
-            let spec = ModelSpec::parse(m)?;
+            let spec = ModelSpec::parse(m, &time_base)?;
             (spec.name(), spec)
         }
         None => {
             let (name, file) =
                 models.first().ok_or_else(|| Error::Data { path: Some(report_json.clone()), message: "lists no models".into() })?;
-            (name.clone(), ModelSpec::parse(file).context(format!("the report's model {name} (give --model)"))?)
+            (name.clone(), ModelSpec::parse(file, &time_base).context(format!("the report's model {name} (give --model)"))?)
         }
     };
     let mut chosen: Vec<&ReportRow> = rows.iter().filter(|r| r.model == name).collect();
@@ -251,8 +254,7 @@ fn gallery(job: &ShowJob, report: &Path, cfg: &Config) -> Result<i32> {
     // Every scene needed, read in one pass over the shards.
     let wanted: BTreeMap<&str, ()> = chosen.iter().map(|r| (r.scene_id.as_str(), ())).collect();
     let mut scenes: BTreeMap<String, Scene> = BTreeMap::new();
-    let (_, files) = scene_shards(&job.scenes)?;
-    for f in files {
+    for f in manifest.files() {
         let path = job.scenes.join(&f);
         if !path.is_file() || scenes.len() == wanted.len() {
             continue;
@@ -261,7 +263,7 @@ fn gallery(job: &ShowJob, report: &Path, cfg: &Config) -> Result<i32> {
             let ids = column::<StringArray>(&b, "scene_id").in_file(&path)?;
             for r in 0..b.num_rows() {
                 if wanted.contains_key(ids.value(r)) {
-                    for s in batch_to_scenes(&b.slice(r, 1)).in_file(&path)? {
+                    for s in batch_to_scenes(&b.slice(r, 1), &time_base).in_file(&path)? {
                         scenes.insert(s.scene_id.clone(), s);
                     }
                 }

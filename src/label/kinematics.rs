@@ -1,38 +1,66 @@
 //! Cleaned tracks, robust speeds and motion headings from positions and the real timestamps
-//! (SPEC §4). Every rule of the labeller works on these, never on raw positions: Argoverse 1
+//! (docs/reference.md §4.1, §4.2). Every rule of the labeller works on these, never on raw positions: Argoverse 1
 //! tracks carry tracker artefacts (repeated positions of a moving object, single-frame jumps,
 //! frozen track ends, the jitter of standing objects) that raw speeds read as stops, slow-downs
 //! and lane changes.
 
 use crate::config::LabelConfig;
 use crate::scene::{Agent, Scene};
-use crate::sequence::{FRAMES, HIST};
+use crate::timebase::TimeBase;
 
-/// One agent's 50 frames in the scene frame, with the scene's real timestamps.
+/// One agent's steps (history, then future: the scene's time base) in the scene frame, with
+/// the scene's real timestamps.
 #[derive(Debug, Clone)]
 pub struct Trajectory {
-    pub pos: [[f64; 2]; FRAMES],
-    pub valid: [bool; FRAMES],
-    /// Seconds relative to t = 0; frames the sequence lacks (test split) are invalid.
-    pub time: [f64; FRAMES],
+    pub pos: Vec<[f64; 2]>,
+    pub valid: Vec<bool>,
+    /// Seconds relative to t = 0; steps the sequence lacks (test split) are invalid.
+    pub time: Vec<f64>,
+    /// Steps of history (t = 0 is the last of them); the rest is the future.
+    pub history_steps: usize,
 }
 
 impl Trajectory {
     pub fn of(agent: &Agent, scene: &Scene) -> Trajectory {
-        let mut t = Trajectory { pos: [[0.0; 2]; FRAMES], valid: [false; FRAMES], time: [f64::NAN; FRAMES] };
-        for f in 0..FRAMES.min(scene.timestamps.len()) {
+        let (hist, n) = (scene.time_base.history_steps, scene.time_base.steps_total());
+        let mut t = Trajectory::unobserved(hist, n);
+        for f in 0..n.min(scene.timestamps.len()) {
             t.time[f] = scene.timestamps[f];
         }
-        for f in 0..HIST {
+        for f in 0..hist {
             t.pos[f] = [agent.history[f][0] as f64, agent.history[f][1] as f64];
             t.valid[f] = agent.history_valid[f];
         }
-        for k in 0..FRAMES - HIST {
-            let f = HIST + k;
+        for k in 0..n - hist {
+            let f = hist + k;
             t.pos[f] = [agent.future[k][0] as f64, agent.future[k][1] as f64];
             t.valid[f] = agent.future_valid[k] && f < scene.timestamps.len();
         }
         t
+    }
+
+    /// `steps` steps, none observed, no times.
+    pub fn unobserved(history_steps: usize, steps: usize) -> Trajectory {
+        Trajectory { pos: vec![[0.0; 2]; steps], valid: vec![false; steps], time: vec![f64::NAN; steps], history_steps }
+    }
+
+    /// Steps of history and future.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    /// The step of t = 0.
+    pub fn t0(&self) -> usize {
+        self.history_steps - 1
+    }
+
+    /// The future steps.
+    pub fn future(&self) -> std::ops::Range<usize> {
+        self.history_steps..self.len()
     }
 
     pub fn valid_in(&self, frames: std::ops::Range<usize>) -> usize {
@@ -65,13 +93,14 @@ pub struct CleanRule {
 }
 
 impl CleanRule {
-    pub fn of(cfg: &LabelConfig) -> CleanRule {
+    /// The `[label]` thresholds, windows in steps of `time_base`.
+    pub fn of(cfg: &LabelConfig, time_base: &TimeBase) -> CleanRule {
         CleanRule {
             repeat_distance: cfg.repeat_distance,
             repeat_moving_speed: cfg.repeat_moving_speed,
             jump_acceleration: cfg.jump_acceleration,
             jump_min_offset: cfg.jump_min_offset,
-            half_window: cfg.robust_half_window,
+            half_window: cfg.robust_half_window_steps(time_base),
         }
     }
 }
@@ -86,7 +115,7 @@ pub fn clean(t: &Trajectory, rule: &CleanRule) -> (Trajectory, Cleaning) {
 }
 
 fn observed(t: &Trajectory) -> impl Iterator<Item = usize> + '_ {
-    (0..FRAMES).filter(|&f| t.valid[f])
+    (0..t.len()).filter(|&f| t.valid[f])
 }
 
 /// Repeated positions: a frame whose position is within `repeat_distance` of the previous
@@ -95,7 +124,7 @@ fn observed(t: &Trajectory) -> impl Iterator<Item = usize> + '_ {
 /// repeats. A standing object's repeats are kept: it really stands. Returns how many.
 pub fn drop_repeats(t: &mut Trajectory, rule: &CleanRule) -> usize {
     let frames: Vec<usize> = observed(t).collect();
-    let mut repeat = [false; FRAMES];
+    let mut repeat = vec![false; t.len()];
     for w in frames.windows(2) {
         repeat[w[1]] = crate::util::geometry::dist(t.pos[w[0]], t.pos[w[1]]) < rule.repeat_distance;
     }
@@ -105,7 +134,7 @@ pub fn drop_repeats(t: &mut Trajectory, rule: &CleanRule) -> usize {
             continue;
         }
         let lo = f.saturating_sub(rule.half_window);
-        let hi = (f + rule.half_window).min(FRAMES - 1);
+        let hi = (f + rule.half_window).min(t.len() - 1);
         let anchors = || (lo..=hi).filter(|&k| t.valid[k] && !repeat[k]);
         let (Some(a), Some(b)) = (anchors().next(), anchors().last()) else { continue };
         let dt = t.time[b] - t.time[a];
@@ -144,7 +173,7 @@ pub fn drop_jumps(t: &mut Trajectory, rule: &CleanRule) -> usize {
     // Whether a frame may move (computed once, and only for a track that has a candidate).
     let mut moving: Option<Vec<bool>> = None;
     let mut dropped = 0;
-    let mut frames: Vec<usize> = Vec::with_capacity(FRAMES);
+    let mut frames: Vec<usize> = Vec::with_capacity(t.len());
     loop {
         frames.clear();
         frames.extend(observed(t));
@@ -179,31 +208,31 @@ pub fn drop_jumps(t: &mut Trajectory, rule: &CleanRule) -> usize {
 /// observed positions within ±`half` frames against their real timestamps, one-sided at the
 /// ends of the track (the last frame's fit uses the `half` frames before it, so a slow-down to
 /// the track's end is seen). None where the window holds a single observation.
-pub fn robust_velocities(t: &Trajectory, half: usize) -> [Option<[f64; 2]>; FRAMES] {
+pub fn robust_velocities(t: &Trajectory, half: usize) -> Vec<Option<[f64; 2]>> {
     fitted_velocities(t, half, false)
 }
 
 /// The same fits with windows that keep their full length near the ends of the track (lying
 /// on one side): steadier there, for the parked test, where a standing object's jitter must
 /// not read as motion in a half-length window.
-pub fn full_window_velocities(t: &Trajectory, half: usize) -> [Option<[f64; 2]>; FRAMES] {
+pub fn full_window_velocities(t: &Trajectory, half: usize) -> Vec<Option<[f64; 2]>> {
     fitted_velocities(t, half, true)
 }
 
 /// The robust velocity at frame `f` whether or not `f` itself is observed: the fit over the
 /// observed frames within ±`half` (None outside the observed span of the track).
 pub fn velocity_at(t: &Trajectory, f: usize, half: usize) -> Option<[f64; 2]> {
-    let (first, last) = ((0..FRAMES).find(|&k| t.valid[k])?, (0..FRAMES).rev().find(|&k| t.valid[k])?);
+    let (first, last) = ((0..t.len()).find(|&k| t.valid[k])?, (0..t.len()).rev().find(|&k| t.valid[k])?);
     if f < first || f > last {
         return None;
     }
     fit_window(t, f, half, false)
 }
 
-fn fitted_velocities(t: &Trajectory, half: usize, keep_length: bool) -> [Option<[f64; 2]>; FRAMES] {
-    let mut out = [None; FRAMES];
+fn fitted_velocities(t: &Trajectory, half: usize, keep_length: bool) -> Vec<Option<[f64; 2]>> {
+    let mut out = vec![None; t.len()];
     let Some(sums) = WindowSums::new(t) else { return out };
-    for f in 0..FRAMES {
+    for f in 0..t.len() {
         if t.valid[f] {
             out[f] = sums.fit(f, half, keep_length);
         }
@@ -214,10 +243,10 @@ fn fitted_velocities(t: &Trajectory, half: usize, keep_length: bool) -> [Option<
 /// The three fits the labeller uses, from one pass over the track: the robust velocity of each
 /// observed frame ([`robust_velocities`]), the full-window one ([`full_window_velocities`]),
 /// and the velocity at frame `at` ([`velocity_at`]).
-pub fn fits(t: &Trajectory, half: usize, at: usize) -> ([Option<[f64; 2]>; FRAMES], [Option<[f64; 2]>; FRAMES], Option<[f64; 2]>) {
-    let (mut robust, mut full) = ([None; FRAMES], [None; FRAMES]);
+pub fn fits(t: &Trajectory, half: usize, at: usize) -> (Vec<Option<[f64; 2]>>, Vec<Option<[f64; 2]>>, Option<[f64; 2]>) {
+    let (mut robust, mut full) = (vec![None; t.len()], vec![None; t.len()]);
     let Some(sums) = WindowSums::new(t) else { return (robust, full, None) };
-    for f in 0..FRAMES {
+    for f in 0..t.len() {
         if t.valid[f] {
             robust[f] = sums.fit(f, half, false);
             full[f] = sums.fit(f, half, true);
@@ -237,16 +266,16 @@ fn fit_window(t: &Trajectory, f: usize, half: usize, keep_length: bool) -> Optio
 struct WindowSums {
     first: usize,
     last: usize,
-    prefix: [[f64; 7]; FRAMES + 1],
+    prefix: Vec<[f64; 7]>,
 }
 
 impl WindowSums {
     fn new(t: &Trajectory) -> Option<WindowSums> {
-        let first = (0..FRAMES).find(|&k| t.valid[k])?;
-        let last = (0..FRAMES).rev().find(|&k| t.valid[k])?;
+        let first = (0..t.len()).find(|&k| t.valid[k])?;
+        let last = (0..t.len()).rev().find(|&k| t.valid[k])?;
         let origin = t.time[first];
-        let mut prefix = [[0.0; 7]; FRAMES + 1];
-        for k in 0..FRAMES {
+        let mut prefix = vec![[0.0; 7]; t.len() + 1];
+        for k in 0..t.len() {
             prefix[k + 1] = prefix[k];
             if t.valid[k] {
                 let (tt, x, y) = (t.time[k] - origin, t.pos[k][0], t.pos[k][1]);
@@ -304,12 +333,12 @@ pub fn speed(v: Option<[f64; 2]>) -> Option<f64> {
 /// Motion heading at each observed frame: the velocity's direction while moving at least
 /// `still_speed`; while nearly still, the last heading it had while moving (or, before it first
 /// moves, the first one). None when the agent never moves.
-pub fn headings(vel: &[Option<[f64; 2]>; FRAMES], valid: &[bool; FRAMES], still_speed: f64) -> [Option<f64>; FRAMES] {
+pub fn headings(vel: &[Option<[f64; 2]>], valid: &[bool], still_speed: f64) -> Vec<Option<f64>> {
     let moving = |f: usize| vel[f].filter(|v| (v[0] * v[0] + v[1] * v[1]).sqrt() >= still_speed).map(|v| v[1].atan2(v[0]));
-    let first = (0..FRAMES).find_map(moving);
-    let mut out = [None; FRAMES];
+    let first = (0..vel.len()).find_map(moving);
+    let mut out = vec![None; vel.len()];
     let mut last = first;
-    for f in 0..FRAMES {
+    for f in 0..vel.len() {
         if let Some(h) = moving(f) {
             last = Some(h);
         }
@@ -322,7 +351,7 @@ pub fn headings(vel: &[Option<[f64; 2]>; FRAMES], valid: &[bool; FRAMES], still_
 
 /// The time a frame stands for: half the interval to each neighbour (10 frames at 0.1 s =
 /// 1.0 s); `n` frames exist.
-pub fn frame_span(time: &[f64; FRAMES], n: usize, f: usize) -> f64 {
+pub fn frame_span(time: &[f64], n: usize, f: usize) -> f64 {
     let back = if f > 0 { (time[f] - time[f - 1]) / 2.0 } else { 0.0 };
     let fwd = if f + 1 < n { (time[f + 1] - time[f]) / 2.0 } else { back };
     let back = if f > 0 { back } else { fwd };
@@ -337,17 +366,11 @@ pub fn frame_span(time: &[f64; FRAMES], n: usize, f: usize) -> f64 {
 /// stretch, a standing object's jitter and a few dropped frames average out; a moving object
 /// never fits a slow line for long.
 pub fn longest_stop(t: &Trajectory, below: f64) -> f64 {
-    let n = t.time.iter().take_while(|x| !x.is_nan()).count().min(FRAMES);
-    let mut frames = [0usize; FRAMES];
-    let mut len = 0;
-    for f in (HIST..n).filter(|&f| t.valid[f]) {
-        frames[len] = f;
-        len += 1;
-    }
-    let frames = &frames[..len];
+    let n = t.time.iter().take_while(|x| !x.is_nan()).count().min(t.len());
+    let frames: Vec<usize> = (t.history_steps..n).filter(|&f| t.valid[f]).collect();
     // Prefix sums of t, x, y, t², t·x, t·y (times relative to the first frame, for precision).
     let t0 = frames.first().map_or(0.0, |&f| t.time[f]);
-    let mut sums = [[0.0f64; 7]; FRAMES + 1];
+    let mut sums = vec![[0.0f64; 7]; frames.len() + 1];
     for (i, &f) in frames.iter().enumerate() {
         let (tt, x, y) = (t.time[f] - t0, t.pos[f][0], t.pos[f][1]);
         let add = [1.0, tt, x, y, tt * tt, tt * x, tt * y];
@@ -383,8 +406,12 @@ pub fn longest_stop(t: &Trajectory, below: f64) -> f64 {
 mod tests {
     use super::*;
 
+    /// The Argoverse 1 steps: 20 of history, 50 in all.
+    const HIST: usize = 20;
+    const FRAMES: usize = 50;
+
     fn traj(times: &[f64], x: impl Fn(usize) -> f64) -> Trajectory {
-        let mut t = Trajectory { pos: [[0.0; 2]; FRAMES], valid: [true; FRAMES], time: [0.0; FRAMES] };
+        let mut t = Trajectory { pos: vec![[0.0; 2]; FRAMES], valid: vec![true; FRAMES], time: vec![0.0; FRAMES], history_steps: HIST };
         for f in 0..FRAMES {
             t.time[f] = times[f];
             t.pos[f] = [x(f), 0.0];
@@ -393,11 +420,11 @@ mod tests {
     }
 
     fn rule() -> CleanRule {
-        CleanRule::of(&LabelConfig::default())
+        CleanRule::of(&LabelConfig::default(), &TimeBase::new(HIST, FRAMES - HIST, crate::timebase::Tick::ByRank { nominal_seconds: 0.1 }))
     }
 
     fn at_10hz(x: impl Fn(usize) -> [f64; 2]) -> Trajectory {
-        let mut t = Trajectory { pos: [[0.0; 2]; FRAMES], valid: [true; FRAMES], time: [0.0; FRAMES] };
+        let mut t = Trajectory { pos: vec![[0.0; 2]; FRAMES], valid: vec![true; FRAMES], time: vec![0.0; FRAMES], history_steps: HIST };
         for f in 0..FRAMES {
             t.time[f] = f as f64 * 0.1 - 1.9;
             t.pos[f] = x(f);

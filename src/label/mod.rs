@@ -1,5 +1,6 @@
-//! Maneuver decisions (S N D F I U) and lane-decision ground truth (SPEC §4, paper Table 2).
-//! [`label_scene`] is a pure function of a scene and the label thresholds.
+//! Maneuver decisions (S N D F I U) and lane-decision ground truth (docs/reference.md §4, paper
+//! Table 2). [`label_scene`] is a pure function of a scene and the label thresholds; thresholds
+//! stated in seconds become steps through the scene's time base.
 
 pub mod kinematics;
 pub mod lanes;
@@ -9,7 +10,7 @@ use std::collections::{BTreeSet, HashMap};
 
 use crate::config::LabelConfig;
 use crate::scene::Scene;
-use crate::sequence::{FRAMES, HIST, T0};
+use crate::timebase::TimeBase;
 use crate::util::geometry::heading_difference;
 use crate::util::hash::IdHashing;
 use kinematics::{Trajectory, headings, longest_stop, max_step_speed, speed};
@@ -21,7 +22,7 @@ pub use crate::maneuver::Maneuver;
 /// them are measured on the cleaned track (SPEC §4).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Measurements {
-    /// Observed frames after cleaning, history (0..20) and future (20..50).
+    /// Observed steps after cleaning, history (t_hst steps, t = 0 the last) and future.
     pub valid_history: usize,
     pub valid_future: usize,
     /// Frames cleaned away: repeated positions of a moving object, physically impossible jumps.
@@ -34,11 +35,11 @@ pub struct Measurements {
     pub speed_t0: f64,
     /// Minimum robust speed over the future, m/s.
     pub min_future_speed: f64,
-    /// Robust speed at each of the 50 frames, m/s (NaN where the frame is missing). Not stored
+    /// Robust speed at each step, m/s (NaN where the frame is missing). Not stored
     /// in label shards (50 floats an agent would make them ten times larger; read back, it is
     /// empty): `label_scene` recomputes it.
     pub speeds: Vec<f32>,
-    /// |lateral offset − reference| from the t = 0 lane path at each of the 50 frames, m (NaN
+    /// |lateral offset − reference| from the t = 0 lane path at each step, m (NaN
     /// where unmeasured: history, missing, no path lane near, in a junction). Not stored in
     /// label shards, as `speeds`; `htkit show --labels` draws it.
     pub lateral_shifts: Vec<f32>,
@@ -53,7 +54,7 @@ pub struct Measurements {
     /// away) is held after the agent moves onto it, s.
     pub lane_change_hold: f64,
     /// Largest |lateral offset − reference| from the t = 0 lane path over the future, outside
-    /// junctions, m (the reference is the median offset over frames 17–21).
+    /// junctions, m (the reference is the median offset over t = 0 ± lateral_reference_half_window_seconds).
     pub lateral_shift: f64,
     /// A lane change: a sideways lane held for lane_change_hold and a lateral shift of at
     /// least lane_change_offset.
@@ -158,15 +159,16 @@ struct AgentMotion {
     traj: Trajectory,
     cleaning: kinematics::Cleaning,
     /// Robust velocity of each observed frame.
-    vel: [Option<[f64; 2]>; FRAMES],
+    vel: Vec<Option<[f64; 2]>>,
     /// The same with full-length windows at the track's ends (the parked test).
-    steady: [Option<[f64; 2]>; FRAMES],
+    steady: Vec<Option<[f64; 2]>>,
     /// Robust velocity at t = 0, also where that frame was cleaned away.
     vel_t0: Option<[f64; 2]>,
-    heading: [Option<f64>; FRAMES],
+    heading: Vec<Option<f64>>,
     /// The matched lane vector at t = 0 and in the future (history frames are not matched).
-    lane: [Option<u32>; FRAMES],
-    /// Vectors within lane_match_distance aligned with the motion, frames T0.. (with distances).
+    lane: Vec<Option<u32>>,
+    /// Vectors within lane_match_distance aligned with the motion, steps t0.. (with distances),
+    /// indexed by step − t0.
     near: Vec<Vec<(u32, f64)>>,
 }
 
@@ -180,20 +182,21 @@ impl AgentMotion {
 pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
     let lanes = SceneLanes::new(scene);
     let match_angle = cfg.lane_match_angle_deg.to_radians();
-    let rule = kinematics::CleanRule::of(cfg);
+    let rule = kinematics::CleanRule::of(cfg, &scene.time_base);
     let motions: Vec<AgentMotion> = scene
         .agents
         .iter()
         .map(|a| {
             let (traj, cleaning) = kinematics::clean(&Trajectory::of(a, scene), &rule);
-            let (vel, steady, vel_t0) = kinematics::fits(&traj, cfg.robust_half_window, T0);
+            let (t0, steps) = (traj.t0(), traj.len());
+            let (vel, steady, vel_t0) = kinematics::fits(&traj, rule.half_window, t0);
             let heading = headings(&vel, &traj.valid, cfg.still_speed);
-            let mut lane = [None; FRAMES];
-            let mut near = vec![Vec::new(); FRAMES - T0];
-            for f in T0..FRAMES {
+            let mut lane = vec![None; steps];
+            let mut near = vec![Vec::new(); steps - t0];
+            for f in t0..steps {
                 if traj.valid[f] {
-                    near[f - T0] = lanes.near(traj.pos[f], heading[f], cfg.lane_match_distance, match_angle);
-                    lane[f] = lanes::nearest(&near[f - T0]);
+                    near[f - t0] = lanes.near(traj.pos[f], heading[f], cfg.lane_match_distance, match_angle);
+                    lane[f] = lanes::nearest(&near[f - t0]);
                 }
             }
             AgentMotion { traj, cleaning, vel, steady, vel_t0, heading, lane, near }
@@ -213,14 +216,15 @@ fn label_agent(
 ) -> AgentLabel {
     let me = &motions[i];
     let t = &me.traj;
-    let n = scene.timestamps.len().min(FRAMES);
+    let (t0, hist) = (t.t0(), t.history_steps);
+    let n = scene.timestamps.len().min(t.len());
     let mut m = Measurements {
-        valid_history: t.valid_in(0..HIST),
-        valid_future: t.valid_in(HIST..FRAMES),
+        valid_history: t.valid_in(0..hist),
+        valid_future: t.valid_in(t.future()),
         cleaned_repeated: me.cleaning.repeated,
         cleaned_jumps: me.cleaning.jumps,
         max_step_speed: max_step_speed(t),
-        speeds: (0..FRAMES).map(|f| me.speed(f).map_or(f32::NAN, |s| s as f32)).collect(),
+        speeds: (0..t.len()).map(|f| me.speed(f).map_or(f32::NAN, |s| s as f32)).collect(),
         ..Measurements::default()
     };
     // Where the decision rule equals the matching rule, the per-frame candidates are reused.
@@ -228,7 +232,7 @@ fn label_agent(
     let angle = cfg.lane_decision_angle_deg.to_radians();
     let lane_positive = lane_decision(t, &me.vel, cfg, lanes, |f| {
         if same_rule {
-            Cow::Borrowed(me.near[f - T0].as_slice())
+            Cow::Borrowed(me.near[f - t0].as_slice())
         } else {
             Cow::Owned(lanes.near(t.pos[f], me.heading[f], cfg.lane_decision_distance, angle))
         }
@@ -237,21 +241,21 @@ fn label_agent(
     // At t = 0 even where that frame was cleaned away (a jump at t = 0): the fit over the
     // frames around it.
     m.speed_t0 = speed(me.vel_t0).unwrap_or(f64::NAN);
-    m.min_future_speed = (HIST..n).filter_map(|f| me.speed(f)).fold(f64::NAN, f64::min);
+    m.min_future_speed = (hist..n).filter_map(|f| me.speed(f)).fold(f64::NAN, f64::min);
     // A slow stretch is sought only where the robust speed comes near stopping somewhere.
     m.stop_duration = if m.min_future_speed < 4.0 * cfg.stop_speed { longest_stop(t, cfg.stop_speed) } else { 0.0 };
     m.parked = (0..n).filter(|&f| t.valid[f]).all(|f| speed(me.steady[f]).is_some_and(|s| s < cfg.still_speed));
     m.lane_sequence = lane_sequence(me, lanes, n).iter().map(|&(_, v)| lanes.lane_of(v)).collect();
     // Too short to judge (U), or stopped (S, which outranks N, D and F): the costlier
     // measurements below are skipped and stay 0 / none.
-    let unknown = m.valid_history < cfg.min_history_frames || m.valid_future < cfg.min_future_frames;
+    let unknown = too_short(&m, cfg, &scene.time_base);
     let stopped = m.parked || m.stop_duration >= cfg.stop_duration;
     if !unknown && !stopped {
         m.lane_change_hold = sideways_hold(me, lanes, n, cfg);
-        let shift = LateralShift::measure(me, lanes, downstream, n, cfg);
+        let shift = LateralShift::measure(me, lanes, downstream, n, cfg, &scene.time_base);
         m.lateral_shift = shift.largest;
         m.lateral_shifts = shift.measured.iter().map(|d| d.map_or(f32::NAN, |d| d as f32)).collect();
-        m.nudge_offset = shift.held(&t.time, n, cfg.nudge_hold);
+        m.nudge_offset = shift.held(&t.time, hist, n, cfg.nudge_hold);
         m.nudge_angle = shift.largest_angle.to_degrees();
         m.lane_change = m.lane_change_hold >= cfg.lane_change_hold && m.lateral_shift >= cfg.lane_change_offset;
         let (share, leader) = follow(i, motions, lanes, downstream, n, cfg);
@@ -259,7 +263,7 @@ fn label_agent(
         m.leader = leader.map(|(j, gap)| (scene.agents[j].track_id.clone(), gap));
     }
 
-    let rule = classify(&m, cfg);
+    let rule = classify(&m, cfg, &scene.time_base);
     AgentLabel { agent_index: i, track_id: scene.agents[i].track_id.clone(), maneuver: rule.maneuver(), rule, measured: m, lane_positive }
 }
 
@@ -267,7 +271,8 @@ fn label_agent(
 /// kept where the matched lane differs from the previous one.
 fn lane_sequence(me: &AgentMotion, lanes: &SceneLanes, n: usize) -> Vec<(usize, u32)> {
     let mut seq: Vec<(usize, u32)> = Vec::new();
-    for f in std::iter::once(T0).chain(HIST..n) {
+    let t = &me.traj;
+    for f in std::iter::once(t.t0()).chain(t.history_steps..n) {
         if let Some(v) = me.lane[f] {
             if seq.last().is_none_or(|&(_, w)| lanes.lane_of(w) != lanes.lane_of(v)) {
                 seq.push((f, v));
@@ -308,9 +313,9 @@ fn sideways_hold(me: &AgentMotion, lanes: &SceneLanes, n: usize, cfg: &LabelConf
 struct LateralShift {
     /// |offset − reference| per frame, None where unmeasured (missing, no path lane near, or in
     /// a junction).
-    shift: [Option<f64>; FRAMES],
+    shift: Vec<Option<f64>>,
     /// The same before the nudge's heading test clears it (what a picture shows).
-    measured: [Option<f64>; FRAMES],
+    measured: Vec<Option<f64>>,
     largest: f64,
     /// Largest heading deviation from the path lane while moving (outside junctions), radians.
     largest_angle: f64,
@@ -320,7 +325,8 @@ impl LateralShift {
     /// The t = 0 lane path is every lane with a vector within lane_match_distance aligned with
     /// the motion at t = 0 (several where lanes overlap at a junction) and everything
     /// downstream; the offset at a frame is the distance to the path's nearest vector, and the
-    /// shift its change from the reference, the median offset over frames 17–21. Frames whose path vector lies in
+    /// shift its change from the reference, the median offset over the steps within
+    /// lateral_reference_half_window_seconds of t = 0 (AV1: frames 17–21). Frames whose path vector lies in
     /// an intersection are not measured: turning at a junction, along a lane or cutting a
     /// corner, is not a sideways move. Nothing is measured without a lane at t = 0.
     fn measure(
@@ -329,9 +335,12 @@ impl LateralShift {
         downstream: &mut HashMap<i64, BTreeSet<i64>, IdHashing>,
         n: usize,
         cfg: &LabelConfig,
+        time_base: &TimeBase,
     ) -> LateralShift {
-        let mut out = LateralShift { shift: [None; FRAMES], measured: [None; FRAMES], largest: 0.0, largest_angle: 0.0 };
         let t = &me.traj;
+        let mut out = LateralShift { shift: vec![None; t.len()], measured: vec![None; t.len()], largest: 0.0, largest_angle: 0.0 };
+        let (t0, hist) = (t.t0(), t.history_steps);
+        let half = cfg.lateral_reference_steps(time_base);
         if me.near[0].is_empty() {
             return out;
         }
@@ -345,13 +354,14 @@ impl LateralShift {
         // the nearest one flips under a car driving between them, the signed offset would jump
         // from one side to the other while the car does not move sideways.
         let offset = |f: usize| lanes.offset_from_lanes(t.pos[f], &mask).map(|(o, h, v)| (o.abs(), h, v));
-        let mut reference: Vec<f64> = (T0 - 2..=T0 + 2).filter(|&f| f < n && t.valid[f]).filter_map(|f| offset(f).map(|o| o.0)).collect();
+        let mut reference: Vec<f64> =
+            (t0.saturating_sub(half)..=t0 + half).filter(|&f| f < n && t.valid[f]).filter_map(|f| offset(f).map(|o| o.0)).collect();
         if reference.is_empty() {
             return out;
         }
         reference.sort_by(f64::total_cmp);
         let o_ref = reference[reference.len() / 2];
-        for f in (HIST..n).filter(|&f| t.valid[f]) {
+        for f in (hist..n).filter(|&f| t.valid[f]) {
             let Some((o, lane_heading, v)) = offset(f) else { continue };
             if lanes.scene.vectors[v as usize].intersection {
                 continue;
@@ -363,10 +373,10 @@ impl LateralShift {
                 out.largest_angle = out.largest_angle.max(heading_difference(h, lane_heading));
             }
         }
-        out.measured = out.shift;
+        out.measured = out.shift.clone();
         // The nudge's heading test: only a shift made at an angle counts.
         if out.largest_angle <= cfg.nudge_angle_deg.to_radians() {
-            out.shift = [None; FRAMES];
+            out.shift.fill(None);
         }
         out
     }
@@ -374,9 +384,10 @@ impl LateralShift {
     /// The largest shift held for `hold` seconds: the maximum over frames f of the smallest
     /// shift over the measured frames from f to f + hold (a missing frame does not break the
     /// hold; an unmeasured one in a junction does not either). 0 when no stretch lasts `hold`.
-    fn held(&self, time: &[f64; FRAMES], n: usize, hold: f64) -> f64 {
+    /// `future_start` is the first future step.
+    fn held(&self, time: &[f64], future_start: usize, n: usize, hold: f64) -> f64 {
         let mut best: f64 = 0.0;
-        for f in HIST..n {
+        for f in future_start..n {
             let Some(first) = self.shift[f] else { continue };
             let mut low = first;
             for g in f..n {
@@ -421,14 +432,15 @@ fn follow(
     }
     let downstream = &*downstream;
     let mut paths: Vec<&BTreeSet<i64>> = Vec::new();
-    for f in HIST..n {
+    let t0 = t.t0();
+    for f in t.future().take_while(|&f| f < n) {
         let (Some(h), Some(s)) = (me.heading[f], me.speed(f)) else { continue };
-        if s < cfg.still_speed || me.near[f - T0].is_empty() {
+        if s < cfg.still_speed || me.near[f - t0].is_empty() {
             continue;
         }
         paths.clear();
         let mut last = None;
-        for &(v, _) in &me.near[f - T0] {
+        for &(v, _) in &me.near[f - t0] {
             let l = lanes.lane_of(v);
             if last != Some(l) {
                 paths.extend(downstream.get(&l));
@@ -450,7 +462,7 @@ fn follow(
             if !(lon > 0.0 && lon <= reach && lat.abs() <= cfg.follow_lateral && best.is_none_or(|b| lon < b.1)) {
                 continue;
             }
-            if other.near[f - T0].iter().any(|&(v, _)| on_path(lanes.lane_of(v))) {
+            if other.near[f - t0].iter().any(|&(v, _)| on_path(lanes.lane_of(v))) {
                 best = Some((j, lon));
             }
         }
@@ -461,7 +473,7 @@ fn follow(
             e.1 += gap;
         }
     }
-    let valid_future = t.valid_in(HIST..FRAMES);
+    let valid_future = t.valid_in(t.future());
     let share = if valid_future > 0 { lead_frames as f64 / valid_future as f64 } else { 0.0 };
     let leader = leaders.iter().max_by(|a, b| a.1.0.cmp(&b.1.0).then(b.0.cmp(a.0))).map(|(&j, &(k, g))| (j, g / k as f64));
     (share, leader)
@@ -470,8 +482,8 @@ fn follow(
 /// The priority rule S > N > D > F > I, with U for tracks too short or too broken to judge;
 /// returns the rule that decided. An agent that is not moving is never I: still over the
 /// whole future it has stopped for all of it (S).
-pub fn classify(m: &Measurements, cfg: &LabelConfig) -> Rule {
-    if m.valid_history < cfg.min_history_frames || m.valid_future < cfg.min_future_frames {
+pub fn classify(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> Rule {
+    if too_short(m, cfg, time_base) {
         return Rule::TooShort;
     }
     if m.max_step_speed > cfg.broken_speed {
@@ -498,6 +510,17 @@ pub fn classify(m: &Measurements, cfg: &LabelConfig) -> Rule {
     Rule::Ignore
 }
 
+/// U: fewer observed history or future steps than min_history_seconds / min_future_seconds
+/// make in the time base.
+fn too_short(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> bool {
+    m.valid_history < time_base.steps(cfg.min_history_seconds) || m.valid_future < time_base.steps(cfg.min_future_seconds)
+}
+
+/// The nominal length of a whole sequence, s, to a tenth (AV1: 5).
+fn whole_span(time_base: &TimeBase) -> f64 {
+    (time_base.steps_total() as f64 * time_base.nominal_tick() * 10.0).round() / 10.0
+}
+
 /// D's drop: max(decel_min_drop, decel_min_ratio × v0).
 pub fn decel_threshold(v0: f64, cfg: &LabelConfig) -> f64 {
     cfg.decel_min_drop.max(cfg.decel_min_ratio * v0)
@@ -505,8 +528,8 @@ pub fn decel_threshold(v0: f64, cfg: &LabelConfig) -> f64 {
 
 /// Why each rule before the deciding one did not fire, and why that one did, in priority
 /// order (what `htkit label --explain` prints).
-pub fn reasons(m: &Measurements, cfg: &LabelConfig) -> Vec<String> {
-    let decided = classify(m, cfg);
+pub fn reasons(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> Vec<String> {
+    let decided = classify(m, cfg, time_base);
     let mut out = Vec::new();
     for rule in Rule::ALL {
         let (fired, text) = match rule {
@@ -514,11 +537,16 @@ pub fn reasons(m: &Measurements, cfg: &LabelConfig) -> Vec<String> {
                 decided == rule,
                 format!(
                     "history {} (U below {}), future {} (U below {})",
-                    m.valid_history, cfg.min_history_frames, m.valid_future, cfg.min_future_frames
+                    m.valid_history,
+                    time_base.steps(cfg.min_history_seconds),
+                    m.valid_future,
+                    time_base.steps(cfg.min_future_seconds)
                 ),
             ),
             Rule::Broken => (decided == rule, format!("fastest cleaned step {:.1} m/s (U above {})", m.max_step_speed, cfg.broken_speed)),
-            Rule::Parked => (decided == rule, format!("still over the whole 5 s: {}", if m.parked { "yes" } else { "no" })),
+            Rule::Parked => {
+                (decided == rule, format!("still over the whole {} s: {}", whole_span(time_base), if m.parked { "yes" } else { "no" }))
+            }
             Rule::Stop => (
                 decided == rule,
                 format!("longest stop {:.2} s (S from {} s below {} m/s)", m.stop_duration, cfg.stop_duration, cfg.stop_speed),
@@ -567,7 +595,7 @@ pub fn reasons(m: &Measurements, cfg: &LabelConfig) -> Vec<String> {
 /// a crossing lane at one bad frame, gives no positives.
 pub fn lane_decision<'a>(
     t: &Trajectory,
-    vel: &[Option<[f64; 2]>; FRAMES],
+    vel: &[Option<[f64; 2]>],
     cfg: &LabelConfig,
     lanes: &SceneLanes,
     candidates: impl Fn(usize) -> Cow<'a, [(u32, f64)]>,
@@ -576,7 +604,7 @@ pub fn lane_decision<'a>(
     let mut vectors = BTreeSet::new();
     let mut lane_time: Vec<(i64, f64)> = Vec::new();
     let mut frame_lanes: Vec<i64> = Vec::new();
-    for f in HIST..n.min(FRAMES) {
+    for f in t.history_steps..n.min(t.len()) {
         if !t.valid[f] {
             continue;
         }
@@ -615,7 +643,8 @@ mod tests {
 
     #[test]
     fn classify_follows_the_priority_s_n_d_f_i() {
-        let classify = |m: &Measurements, cfg: &LabelConfig| super::classify(m, cfg).maneuver();
+        let av1 = TimeBase::new(20, 30, crate::timebase::Tick::ByRank { nominal_seconds: 0.1 });
+        let classify = |m: &Measurements, cfg: &LabelConfig| super::classify(m, cfg, &av1).maneuver();
         let cfg = LabelConfig::default();
         let m = judged();
         assert_eq!(classify(&m, &cfg), Maneuver::Ignore);
@@ -629,6 +658,13 @@ mod tests {
         assert_eq!(classify(&Measurements { lane_change: true, ..m.clone() }, &cfg), Maneuver::Nudge);
         assert_eq!(classify(&Measurements { stop_duration: 1.0, lane_change: true, ..m.clone() }, &cfg), Maneuver::Stop);
         assert_eq!(classify(&Measurements { valid_future: 19, stop_duration: 5.0, ..m.clone() }, &cfg), Maneuver::Unknown);
-        assert_eq!(classify(&Measurements { valid_history: 9, ..m }, &cfg), Maneuver::Unknown);
+        assert_eq!(classify(&Measurements { valid_history: 9, ..m.clone() }, &cfg), Maneuver::Unknown);
+        // The U thresholds are seconds: at a regular 0.1 s tick 1.0 s and 2.0 s are 10 and 20
+        // steps; at 0.2 s, 5 and 10.
+        let coarse = TimeBase::new(10, 15, crate::timebase::Tick::Regular { seconds: 0.2 });
+        let at = |m: &Measurements| super::classify(m, &cfg, &coarse).maneuver();
+        assert_eq!(at(&Measurements { valid_history: 5, valid_future: 10, ..m.clone() }), Maneuver::Ignore);
+        assert_eq!(at(&Measurements { valid_history: 4, valid_future: 10, ..m.clone() }), Maneuver::Unknown);
+        assert_eq!(at(&Measurements { valid_history: 5, valid_future: 9, ..m }), Maneuver::Unknown);
     }
 }

@@ -1,10 +1,8 @@
-//! Argoverse 1 HD vector maps (SPEC §2.2): typed lanes, the lane graph and spatial indexes.
+//! The neutral lane map: typed lanes, the lane graph and spatial indexes, whatever dataset
+//! reader built it (Argoverse 1: one per city, `dataset::av1::xml`).
 //!
-//! A [`CityMap`] is read once per run by [`xml::read_city_map`]; everything a scene needs from it
-//! (lanes near a point, the lane graph, the segment pairs that come closer than th_o) is
-//! answered from in-memory indexes built at load time.
-
-pub mod xml;
+//! Everything a scene needs from a [`LaneMap`] (lanes near a point, the lane graph, the segment
+//! pairs that come closer than th_o) is answered from in-memory indexes built at load time.
 
 use geo::{Distance, Euclidean, Line, Point};
 use petgraph::Direction;
@@ -42,7 +40,7 @@ impl TurnDirection {
     }
 }
 
-/// One lane of a city map.
+/// One lane of a map.
 #[derive(Debug, Clone)]
 pub struct Lane {
     pub id: i64,
@@ -64,8 +62,8 @@ impl Lane {
     }
 }
 
-/// Counts of what the map reader dropped or repaired (SPEC §2.2: a lane id that a way names
-/// but the map lacks is dropped from that relation and counted).
+/// Counts of what the map reader dropped or repaired (docs/reference.md §2.2: a lane id that
+/// a lane names but the map lacks is dropped from that relation and counted).
 #[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
 pub struct MapCounts {
     pub lanes: usize,
@@ -85,8 +83,8 @@ type LaneBox = GeomWithData<Rectangle<[f64; 2]>, u32>;
 /// Spatial entry of one centerline segment and its global segment index.
 type SegmentEntry = GeomWithData<Line<f64>, u32>;
 
-/// A city's vector map with its lane graph and spatial indexes.
-pub struct CityMap {
+/// A lane map with its lane graph and spatial indexes.
+pub struct LaneMap {
     pub city: String,
     pub source: PathBuf,
     /// SHA-256 of the map file's bytes (set by the reader; recorded in manifests).
@@ -111,13 +109,13 @@ pub struct CityMap {
     pub rejections: Vec<Rejection>,
 }
 
-impl std::fmt::Debug for CityMap {
+impl std::fmt::Debug for LaneMap {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("CityMap").field("city", &self.city).field("source", &self.source).field("counts", &self.counts).finish()
+        f.debug_struct("LaneMap").field("city", &self.city).field("source", &self.source).field("counts", &self.counts).finish()
     }
 }
 
-impl CityMap {
+impl LaneMap {
     /// Builds the indexes over lanes that are already validated and sorted by id.
     /// `links` are successor links (from, to) between lane indices, `overlap_distance` is th_o.
     pub fn build(
@@ -167,7 +165,7 @@ impl CityMap {
         let mut counts = counts;
         counts.lanes = n;
         counts.segments = segment_lane.len();
-        CityMap {
+        LaneMap {
             city,
             source,
             source_sha256: String::new(),

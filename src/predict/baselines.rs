@@ -1,12 +1,12 @@
 //! Reference predictors (paper §2.1): constant velocity (`cv`) and constant yaw rate and
 //! acceleration (`cyra`), scored through the same path as any model.
 //!
-//! Both read only the contract's inputs. The per-frame velocity is the last displacement
-//! feature (Δx, Δy at frame 19); frames are taken as one tick apart, like a model would.
+//! Both read only the contract's inputs. The per-step velocity is the last displacement
+//! feature (Δx, Δy at t = 0); steps are taken as one tick apart, like a model would, and the
+//! horizon is the inputs' t_fut.
 //! Neither makes decisions: the maneuver output is I (ignore) for every agent, and the lane
 //! output marks the vectors whose midpoint comes within 2 m of the most probable trajectory.
 
-use super::contract::HORIZON;
 use super::{ModelInput, Prediction, Predictor};
 use crate::error::Result;
 
@@ -23,15 +23,15 @@ pub struct ConstantYawRateAcceleration;
 
 /// I for everyone, and lane vectors near mode 0.
 fn decisions(input: &ModelInput, trajectories: &[f32], modes: usize, out: &mut Prediction) {
-    let (a_n, v_n) = (input.num_agents, input.lanes.num_vectors);
+    let (a_n, v_n, horizon) = (input.num_agents, input.lanes.num_vectors, input.future_steps);
     out.maneuver = (0..a_n).flat_map(|_| [0.0, 0.0, 0.0, 0.0, 1.0, 0.0]).collect();
     out.lane = vec![0.0; a_n * v_n];
     let r2 = LANE_RADIUS * LANE_RADIUS;
     for a in 0..a_n {
-        let b = a * modes * HORIZON * 2;
+        let b = a * modes * horizon * 2;
         for v in 0..v_n {
             let (lx, ly) = (input.lanes.lane_positions[2 * v], input.lanes.lane_positions[2 * v + 1]);
-            let near = (0..HORIZON).any(|t| {
+            let near = (0..horizon).any(|t| {
                 let dx = trajectories[b + 2 * t] - lx;
                 let dy = trajectories[b + 2 * t + 1] - ly;
                 dx * dx + dy * dy < r2
@@ -49,13 +49,13 @@ impl Predictor for ConstantVelocity {
     }
 
     fn predict(&mut self, input: &ModelInput) -> Result<Prediction> {
-        let k_n = CV_SCALES.len();
-        let mut traj = Vec::with_capacity(input.num_agents * k_n * HORIZON * 2);
+        let (k_n, horizon, t0) = (CV_SCALES.len(), input.future_steps, input.history_steps - 1);
+        let mut traj = Vec::with_capacity(input.num_agents * k_n * horizon * 2);
         for a in 0..input.num_agents {
-            let f = input.feature(a, 19);
+            let f = input.feature(a, t0);
             let p = input.position(a);
             for s in CV_SCALES {
-                for t in 0..HORIZON {
+                for t in 0..horizon {
                     let c = (t + 1) as f32 * s;
                     traj.push(p[0] + c * f[0]);
                     traj.push(p[1] + c * f[1]);
@@ -66,6 +66,7 @@ impl Predictor for ConstantVelocity {
             num_agents: input.num_agents,
             num_modes: k_n,
             num_vectors: input.lanes.num_vectors,
+            horizon,
             probabilities: (0..input.num_agents).flat_map(|_| CV_PROBABILITIES).collect(),
             trajectories: Vec::new(),
             maneuver: Vec::new(),
@@ -83,12 +84,19 @@ impl Predictor for ConstantYawRateAcceleration {
     }
 
     fn predict(&mut self, input: &ModelInput) -> Result<Prediction> {
-        let mut traj = Vec::with_capacity(input.num_agents * HORIZON * 2);
+        let (horizon, t0) = (input.future_steps, input.history_steps - 1);
+        let mut traj = Vec::with_capacity(input.num_agents * horizon * 2);
+        // The two five-step windows before t = 0 (AV1: frames 10..14 and 15..19); with fewer
+        // than ten history steps, constant velocity.
+        let (w1, w2) = if t0 >= 9 { (t0 - 9..t0 - 4, t0 - 4..t0 + 1) } else { (0..0, 0..0) };
         for a in 0..input.num_agents {
             let p = input.position(a);
-            // Mean displacement per frame over frames 10..14 and 15..19 (all observed), five
-            // frames apart: yaw rate and acceleration per frame; else constant velocity.
+            // Mean displacement per step over the two windows (all observed), five steps
+            // apart: yaw rate and acceleration per step; else constant velocity.
             let mean = |r: std::ops::Range<usize>| -> Option<[f64; 2]> {
+                if r.is_empty() {
+                    return None;
+                }
                 let mut s = [0.0, 0.0];
                 for t in r.clone() {
                     let f = input.feature(a, t);
@@ -100,8 +108,8 @@ impl Predictor for ConstantYawRateAcceleration {
                 }
                 Some([s[0] / r.len() as f64, s[1] / r.len() as f64])
             };
-            let last = input.feature(a, 19);
-            let (v1, v2) = match (mean(10..15), mean(15..20)) {
+            let last = input.feature(a, t0);
+            let (v1, v2) = match (mean(w1.clone()), mean(w2.clone())) {
                 (Some(v1), Some(v2)) => (v1, v2),
                 _ => ([last[0] as f64, last[1] as f64], [last[0] as f64, last[1] as f64]),
             };
@@ -114,7 +122,7 @@ impl Predictor for ConstantYawRateAcceleration {
             };
             let h0 = v2[1].atan2(v2[0]);
             let (mut x, mut y) = (p[0] as f64, p[1] as f64);
-            for t in 1..=HORIZON {
+            for t in 1..=horizon {
                 let s = (s2 + accel * t as f64).max(0.0);
                 let h = h0 + omega * t as f64;
                 x += s * h.cos();
@@ -127,6 +135,7 @@ impl Predictor for ConstantYawRateAcceleration {
             num_agents: input.num_agents,
             num_modes: 1,
             num_vectors: input.lanes.num_vectors,
+            horizon,
             probabilities: vec![1.0; input.num_agents],
             trajectories: Vec::new(),
             maneuver: Vec::new(),
@@ -156,7 +165,30 @@ mod tests {
             lane_positions: vec![10.0, 1.0, 50.0, 50.0],
             edges: vec![Vec::new(); 16],
         };
-        ModelInput { num_agents: 1, agent_features: f, agent_positions: vec![0.0, 0.0], lanes: Box::leak(Box::new(lanes)) }
+        ModelInput {
+            num_agents: 1,
+            history_steps: 20,
+            future_steps: 30,
+            agent_features: f,
+            agent_positions: vec![0.0, 0.0],
+            lanes: Box::leak(Box::new(lanes)),
+        }
+    }
+
+    #[test]
+    fn the_horizon_follows_the_time_base() {
+        // 50 history steps and 60 future ones (Argoverse 2): the last displacement is at step 49.
+        let mut inp = input([[0.0, 0.0], [0.0, 0.0]]);
+        inp.history_steps = 50;
+        inp.future_steps = 60;
+        inp.agent_features = vec![0.0; 50 * 4];
+        inp.agent_features[49 * 4] = 0.5;
+        inp.agent_features[49 * 4 + 3] = 1.0;
+        for p in [ConstantVelocity.predict(&inp).unwrap(), ConstantYawRateAcceleration.predict(&inp).unwrap()] {
+            let m0: Vec<[f32; 2]> = p.trajectory(0, 0).collect();
+            assert_eq!((p.horizon, m0.len()), (60, 60));
+            assert_eq!(m0[59], [30.0, 0.0], "60 steps of 0.5 m");
+        }
     }
 
     #[test]

@@ -1,7 +1,14 @@
-//! The model contract of SPEC §5, as data: one scene per call, these inputs and outputs.
-//! `schemas/model.contract.json` is generated from it (`htkit schema model`).
+//! The model contract (docs/reference.md §5.1), as data: one scene per call, these inputs and
+//! outputs. `schemas/model.contract.json` is generated from it (`htkit schema model`).
+//!
+//! Shapes name their sizes: A agents, V lane vectors, E edges, K modes, and the time base of
+//! the shards the model is run on: `t_hst` history steps and `t_fut` future steps (Argoverse 1:
+//! 20 and 30). A model that fixes a size must fix it to the shards' value.
 
-/// One tensor of the contract: name, element type, shape (symbols A, V, E, K) and meaning.
+use crate::timebase::TimeBase;
+
+/// One tensor of the contract: name, element type, shape (symbols A, V, E, K, t_hst, t_fut)
+/// and meaning.
 pub struct TensorSpec {
     pub name: &'static str,
     pub dtype: &'static str,
@@ -18,8 +25,19 @@ pub const PROBABILITIES: &str = "probabilities";
 pub const MANEUVER_PROBABILITIES: &str = "maneuver_probabilities";
 pub const LANE_PROBABILITIES: &str = "lane_probabilities";
 
-/// Steps of a predicted trajectory.
-pub const HORIZON: usize = 30;
+/// The shape symbol of the history steps.
+pub const T_HST: &str = "t_hst";
+/// The shape symbol of the future steps (the predicted horizon).
+pub const T_FUT: &str = "t_fut";
+
+/// The size a shape symbol stands for in `time_base` (None: any size, such as A or K).
+pub fn resolve(symbol: &str, time_base: &TimeBase) -> Option<i64> {
+    match symbol {
+        T_HST => Some(time_base.history_steps as i64),
+        T_FUT => Some(time_base.future_steps as i64),
+        s => s.parse().ok(),
+    }
+}
 /// Maneuver classes, in output order.
 pub const MANEUVER_ORDER: [&str; 6] = crate::maneuver::Maneuver::LETTERS;
 
@@ -38,8 +56,8 @@ pub const INPUTS: &[TensorSpec] = &[
     TensorSpec {
         name: AGENT_FEATURES,
         dtype: "float32",
-        shape: &["A", "20", "4"],
-        doc: "a_t = (dx, dy, class, flag) per history frame, scene frame (the scene shard's agent_features)",
+        shape: &["A", T_HST, "4"],
+        doc: "a_t = (dx, dy, class, flag) per history step, scene frame (the scene shard's agent_features)",
     },
     TensorSpec { name: AGENT_POSITIONS, dtype: "float32", shape: &["A", "2"], doc: "agent positions at t = 0, scene frame, m" },
     TensorSpec {
@@ -71,8 +89,8 @@ pub const OUTPUTS: &[TensorSpec] = &[
     TensorSpec {
         name: TRAJECTORIES,
         dtype: "float32",
-        shape: &["A", "K", "30", "2"],
-        doc: "K predicted future positions per agent, frames 20..49, scene frame, m (absolute positions, not displacements)",
+        shape: &["A", "K", T_FUT, "2"],
+        doc: "K predicted future positions per agent, the t_fut steps after t = 0, scene frame, m (absolute positions, not displacements)",
     },
     TensorSpec {
         name: PROBABILITIES,
@@ -99,9 +117,9 @@ pub fn contract_json() -> serde_json::Value {
     serde_json::json!({
         "contract": "htkit.model/1",
         "call": "one scene per call; A agents (AGENT first), V lane vectors, E edges per relation, K modes (any K >= 1)",
-        "frame": "scene frame: origin = AGENT at t = 0, x-axis = AGENT heading at t = 0 (SPEC §3)",
+        "frame": "scene frame: origin = AGENT at t = 0, x-axis = AGENT heading at t = 0 (docs/reference.md §3.1)",
         "maneuver_order": MANEUVER_ORDER,
-        "horizon": HORIZON,
+        "time_base": "t_hst and t_fut are the history and future steps of the shards' time base (manifest.json `time_base`; Argoverse 1: 20 and 30); eval refuses a model whose fixed sizes differ",
         "inputs": INPUTS.iter().map(t).collect::<Vec<_>>(),
         "outputs": OUTPUTS.iter().map(t).collect::<Vec<_>>(),
     })

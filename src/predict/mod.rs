@@ -11,8 +11,8 @@ use std::sync::Arc;
 
 use crate::error::Result;
 use crate::scene::{Agent, Scene};
+use crate::timebase::TimeBase;
 use baselines::{ConstantVelocity, ConstantYawRateAcceleration};
-use contract::HORIZON;
 use onnx::OnnxModel;
 
 /// The lane half of the contract's inputs, as flat row-major buffers: the same whatever noise
@@ -43,7 +43,11 @@ impl LaneInput {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelInput<'a> {
     pub num_agents: usize,
-    /// [A, 20, 4]
+    /// t_hst: history steps of the time base.
+    pub history_steps: usize,
+    /// t_fut: the steps a model predicts.
+    pub future_steps: usize,
+    /// [A, t_hst, 4]
     pub agent_features: Vec<f32>,
     /// [A, 2]
     pub agent_positions: Vec<f32>,
@@ -51,19 +55,22 @@ pub struct ModelInput<'a> {
 }
 
 impl<'a> ModelInput<'a> {
-    /// The inputs of a scene's lanes with `agents` (the scene's own, or altered by noise).
-    pub fn new(agents: &[Agent], lanes: &'a LaneInput) -> ModelInput<'a> {
+    /// The inputs of a scene's lanes with `agents` (the scene's own, or altered by noise), in
+    /// the scene's time base.
+    pub fn new(agents: &[Agent], lanes: &'a LaneInput, time_base: &TimeBase) -> ModelInput<'a> {
         ModelInput {
             num_agents: agents.len(),
-            agent_features: agents.iter().flat_map(|a| a.features.into_iter().flatten()).collect(),
+            history_steps: time_base.history_steps,
+            future_steps: time_base.future_steps,
+            agent_features: agents.iter().flat_map(|a| a.features.iter().flatten().copied()).collect(),
             agent_positions: agents.iter().flat_map(|a| a.position).collect(),
             lanes,
         }
     }
 
-    /// a_t of agent `a` at history frame `t`.
+    /// a_t of agent `a` at history step `t`.
     pub fn feature(&self, a: usize, t: usize) -> [f32; 4] {
-        let b = (a * 20 + t) * 4;
+        let b = (a * self.history_steps + t) * 4;
         [self.agent_features[b], self.agent_features[b + 1], self.agent_features[b + 2], self.agent_features[b + 3]]
     }
 
@@ -78,7 +85,9 @@ pub struct Prediction {
     pub num_agents: usize,
     pub num_modes: usize,
     pub num_vectors: usize,
-    /// [A, K, 30, 2]
+    /// t_fut: points per trajectory.
+    pub horizon: usize,
+    /// [A, K, t_fut, 2]
     pub trajectories: Vec<f32>,
     /// [A, K]
     pub probabilities: Vec<f32>,
@@ -89,10 +98,10 @@ pub struct Prediction {
 }
 
 impl Prediction {
-    /// Mode `k` of agent `a`: 30 points.
+    /// Mode `k` of agent `a`: t_fut points.
     pub fn trajectory(&self, a: usize, k: usize) -> impl Iterator<Item = [f32; 2]> + '_ {
-        let b = (a * self.num_modes + k) * HORIZON * 2;
-        (0..HORIZON).map(move |t| [self.trajectories[b + 2 * t], self.trajectories[b + 2 * t + 1]])
+        let b = (a * self.num_modes + k) * self.horizon * 2;
+        (0..self.horizon).map(move |t| [self.trajectories[b + 2 * t], self.trajectories[b + 2 * t + 1]])
     }
 
     pub fn probabilities(&self, a: usize) -> &[f32] {
@@ -111,7 +120,7 @@ impl Prediction {
     /// `trajectories[3, 0, 29, 1] = NaN`; `None` when every value can be scored.
     pub fn first_unscorable(&self) -> Option<String> {
         let (a, k, v) = (self.num_agents, self.num_modes, self.num_vectors);
-        first_unscorable("trajectories", &self.trajectories, &[a, k, HORIZON, 2], Range::Any)
+        first_unscorable("trajectories", &self.trajectories, &[a, k, self.horizon, 2], Range::Any)
             .or_else(|| first_unscorable("probabilities", &self.probabilities, &[a, k], Range::NonNegative))
             .or_else(|| first_unscorable("maneuver_probabilities", &self.maneuver, &[a, 6], Range::Probability))
             .or_else(|| first_unscorable("lane_probabilities", &self.lane, &[a, v], Range::Probability))
@@ -173,11 +182,12 @@ pub enum ModelSpec {
 }
 
 impl ModelSpec {
-    pub fn parse(s: &str) -> Result<ModelSpec> {
+    /// `cv`, `cyra` or an ONNX file, checked against the contract in the shards' `time_base`.
+    pub fn parse(s: &str, time_base: &TimeBase) -> Result<ModelSpec> {
         match s {
             "cv" => Ok(ModelSpec::Cv),
             "cyra" => Ok(ModelSpec::Cyra),
-            path => Ok(ModelSpec::Onnx(Arc::new(OnnxModel::open(Path::new(path))?))),
+            path => Ok(ModelSpec::Onnx(Arc::new(OnnxModel::open(Path::new(path), time_base)?))),
         }
     }
 
@@ -226,7 +236,8 @@ mod unscorable_tests {
             num_agents: 1,
             num_modes: 1,
             num_vectors: 2,
-            trajectories: vec![1.0; HORIZON * 2],
+            horizon: 30,
+            trajectories: vec![1.0; 30 * 2],
             probabilities: vec![1.0],
             maneuver: vec![],
             lane: vec![0.2, 0.9],

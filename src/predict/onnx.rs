@@ -8,9 +8,10 @@ use ort::value::{TensorRef, ValueType};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use super::contract::{self, HORIZON, INPUTS, OUTPUTS};
+use super::contract::{self, INPUTS, OUTPUTS};
 use super::{ModelInput, Prediction, Predictor};
 use crate::error::{Error, Result};
+use crate::timebase::TimeBase;
 use crate::util::hash::sha256_hex;
 
 /// Candidate locations of `libonnxruntime.so*`, in order.
@@ -89,22 +90,32 @@ fn shape_text(t: &ValueType) -> String {
     }
 }
 
-fn spec_text(s: &contract::TensorSpec) -> String {
-    format!("{} {}[{}]", s.name, s.dtype, s.shape.join(", "))
+/// A tensor of the contract as text, t_hst and t_fut as the numbers of `time_base`.
+fn spec_text(s: &contract::TensorSpec, time_base: &TimeBase) -> String {
+    let dims: Vec<String> = s
+        .shape
+        .iter()
+        .map(|d| match *d {
+            contract::T_HST | contract::T_FUT => contract::resolve(d, time_base).unwrap_or_default().to_string(),
+            d => d.to_string(),
+        })
+        .collect();
+    format!("{} {}[{}]", s.name, s.dtype, dims.join(", "))
 }
 
 impl OnnxModel {
-    /// Reads the file and checks its input and output names (and any fixed dimensions) against
-    /// the contract, naming what was expected and what was found.
-    pub fn open(path: &Path) -> Result<OnnxModel> {
+    /// Reads the file and checks its input and output names (and any fixed dimensions, t_hst
+    /// and t_fut those of `time_base`) against the contract, naming what was expected and what
+    /// was found.
+    pub fn open(path: &Path, time_base: &TimeBase) -> Result<OnnxModel> {
         let bytes = std::fs::read(path).map_err(|e| Error::Model(format!("model {}: cannot read: {e}", path.display())))?;
         let model = OnnxModel { path: path.to_path_buf(), bytes };
         let session = model.session()?;
         let found_in: Vec<String> = session.inputs().iter().map(|o| format!("{} {}", o.name(), shape_text(o.dtype()))).collect();
         let found_out: Vec<String> = session.outputs().iter().map(|o| format!("{} {}", o.name(), shape_text(o.dtype()))).collect();
         let mismatch = |what: &str, detail: String| {
-            let want_in: Vec<String> = INPUTS.iter().map(spec_text).collect();
-            let want_out: Vec<String> = OUTPUTS.iter().map(spec_text).collect();
+            let want_in: Vec<String> = INPUTS.iter().map(|s| spec_text(s, time_base)).collect();
+            let want_out: Vec<String> = OUTPUTS.iter().map(|s| spec_text(s, time_base)).collect();
             format!(
                 "model {} does not follow the contract (schemas/model.contract.json): {what}: {detail}\n  expected inputs:  {}\n  found inputs:     {}\n  expected outputs: {}\n  found outputs:    {}",
                 path.display(),
@@ -129,11 +140,17 @@ impl OnnxModel {
             let Some(spec) = OUTPUTS.iter().chain(INPUTS).find(|s| s.name == o.name()) else { continue };
             if let ValueType::Tensor { shape, .. } = o.dtype() {
                 let ok = shape.len() == spec.shape.len()
-                    && shape.iter().zip(spec.shape).all(|(d, s)| *d < 0 || s.parse::<i64>().map_or(true, |n| n == *d));
+                    && shape.iter().zip(spec.shape).all(|(d, s)| *d < 0 || contract::resolve(s, time_base).is_none_or(|n| n == *d));
                 if !ok {
                     return Err(Error::Model(mismatch(
                         &format!("`{}`", o.name()),
-                        format!("shape {}, expected {}", shape_text(o.dtype()), spec_text(spec)),
+                        format!(
+                            "shape {}, expected {} (t_hst = {}, t_fut = {}: the shards' time base)",
+                            shape_text(o.dtype()),
+                            spec_text(spec, time_base),
+                            time_base.history_steps,
+                            time_base.future_steps
+                        ),
                     )));
                 }
             }
@@ -185,7 +202,10 @@ impl OnnxPredictor {
         let e = |e: ort::Error| format!("model {}: {e}", self.name);
         // Zero-copy views of the input buffers.
         let mut feeds: Vec<(String, ort::session::SessionInputValue<'_>)> = vec![
-            (contract::AGENT_FEATURES.into(), TensorRef::from_array_view(([a, 20, 4], &input.agent_features[..])).map_err(e)?.into()),
+            (
+                contract::AGENT_FEATURES.into(),
+                TensorRef::from_array_view(([a, input.history_steps, 4], &input.agent_features[..])).map_err(e)?.into(),
+            ),
             (contract::AGENT_POSITIONS.into(), TensorRef::from_array_view(([a, 2], &input.agent_positions[..])).map_err(e)?.into()),
             (contract::LANE_FEATURES.into(), TensorRef::from_array_view(([v, 6], &input.lanes.lane_features[..])).map_err(e)?.into()),
             (contract::LANE_POSITIONS.into(), TensorRef::from_array_view(([v, 2], &input.lanes.lane_positions[..])).map_err(e)?.into()),
@@ -208,8 +228,9 @@ impl OnnxPredictor {
         let bad = |n: &str, found: &[i64], want: String| {
             Err(format!("model {name}: output `{n}` has shape {found:?}, expected {want} for a scene with A = {a}, V = {v}"))
         };
-        if ts.len() != 4 || ts[0] != a as i64 || k < 1 || ts[2] != HORIZON as i64 || ts[3] != 2 {
-            return bad(contract::TRAJECTORIES, &ts, format!("[A={a}, K, {HORIZON}, 2]"));
+        let horizon = input.future_steps;
+        if ts.len() != 4 || ts[0] != a as i64 || k < 1 || ts[2] != horizon as i64 || ts[3] != 2 {
+            return bad(contract::TRAJECTORIES, &ts, format!("[A={a}, K, t_fut={horizon}, 2]"));
         }
         if ps != [a as i64, k] {
             return bad(contract::PROBABILITIES, &ps, format!("[A={a}, K={k}]"));
@@ -224,6 +245,7 @@ impl OnnxPredictor {
             num_agents: a,
             num_modes: k as usize,
             num_vectors: v,
+            horizon,
             trajectories: traj,
             probabilities: prob,
             maneuver: man,

@@ -4,7 +4,8 @@
 
 use super::svg::{Anchor, Stroke, Svg};
 use crate::scene::{Agent, Scene};
-use crate::sequence::{FRAMES, HIST, ObjectClass};
+use crate::sequence::ObjectClass;
+use crate::timebase::TimeBase;
 
 /// Colours of the lane vectors by flag.
 pub const LANE: &str = "#8d99a6";
@@ -77,21 +78,12 @@ pub fn padded(b: [f64; 4], margin: f64, min_size: f64) -> [f64; 4] {
     b
 }
 
-/// The observed positions of an agent, frames 0..50 (None where missing or beyond the
-/// sequence), in the scene frame.
-pub fn track(agent: &Agent) -> [Option<[f64; 2]>; FRAMES] {
-    let mut out = [None; FRAMES];
-    for f in 0..HIST {
-        if agent.history_valid[f] {
-            out[f] = Some([agent.history[f][0] as f64, agent.history[f][1] as f64]);
-        }
-    }
-    for k in 0..FRAMES - HIST {
-        if agent.future_valid[k] {
-            out[HIST + k] = Some([agent.future[k][0] as f64, agent.future[k][1] as f64]);
-        }
-    }
-    out
+/// The observed positions of an agent, history then future steps (None where missing or
+/// beyond the sequence), in the scene frame.
+pub fn track(agent: &Agent) -> Vec<Option<[f64; 2]>> {
+    let point = |p: [f32; 2], valid: bool| valid.then_some([p[0] as f64, p[1] as f64]);
+    let history = agent.history.iter().zip(&agent.history_valid).map(|(&p, &v)| point(p, v));
+    history.chain(agent.future.iter().zip(&agent.future_valid).map(|(&p, &v)| point(p, v))).collect()
 }
 
 /// The box of every observed position of the given agents.
@@ -187,15 +179,16 @@ pub fn class_color(class: ObjectClass) -> &'static str {
     }
 }
 
-/// A track's consecutive observed segments, each coloured by the time of its end (history
-/// solid, future dashed).
-pub fn draw_track(svg: &mut Svg, view: &View, pos: &[Option<[f64; 2]>; FRAMES], width: f64, frames: std::ops::Range<usize>) {
+/// A track's consecutive observed segments (steps `pos`, the first `history_steps` of them the
+/// history), each coloured by the time of its end (history solid, future dashed).
+pub fn draw_track(svg: &mut Svg, view: &View, pos: &[Option<[f64; 2]>], history_steps: usize, width: f64) {
     let mut prev: Option<(usize, [f64; 2])> = None;
-    for f in frames {
-        let Some(p) = pos[f] else { continue };
+    let last = pos.len().saturating_sub(1).max(1);
+    for (f, p) in pos.iter().enumerate() {
+        let Some(p) = *p else { continue };
         if let Some((_, q)) = prev {
-            let c = viridis(f as f64 / (FRAMES - 1) as f64);
-            let stroke = if f < HIST { Stroke::solid(&c, width) } else { Stroke::dashed(&c, width, "4 2") };
+            let c = viridis(f as f64 / last as f64);
+            let stroke = if f < history_steps { Stroke::solid(&c, width) } else { Stroke::dashed(&c, width, "4 2") };
             svg.line(view.px(q), view.px(p), stroke, "", "");
         }
         prev = Some((f, p));
@@ -208,7 +201,7 @@ pub fn draw_agents(svg: &mut Svg, view: &View, scene: &Scene, highlight: Option<
     svg.group("agents", "");
     for (i, a) in scene.agents.iter().enumerate() {
         let key = a.class == ObjectClass::Agent || Some(i) == highlight;
-        draw_track(svg, view, &track(a), if key { 3.0 } else { 1.8 }, 0..FRAMES);
+        draw_track(svg, view, &track(a), a.history.len(), if key { 3.0 } else { 1.8 });
     }
     for (i, a) in scene.agents.iter().enumerate() {
         let p = view.px([a.position[0] as f64, a.position[1] as f64]);
@@ -249,19 +242,21 @@ pub fn draw_scale_bar(svg: &mut Svg, view: &View) {
     svg.text([x + w / 2.0, y - 7.0], 11.0, Anchor::Middle, "black", &format!("{len} m"), "");
 }
 
-/// The time colour bar: −1.9 s (frame 0) to 3.0 s (frame 49), t = 0 marked; history solid,
-/// future dashed.
-pub fn draw_time_bar(svg: &mut Svg, at: [f64; 2], width: f64) {
-    let n = 49;
+/// The time colour bar of a time base's steps (Argoverse 1: −1.9 s at frame 0 to 3.0 s at frame
+/// 49), t = 0 marked; history solid, future dashed.
+pub fn draw_time_bar(svg: &mut Svg, at: [f64; 2], width: f64, time_base: &TimeBase) {
+    let n = time_base.steps_total() - 1;
     for k in 0..n {
         let x = at[0] + width * k as f64 / n as f64;
         svg.rect([x, at[1]], [width / n as f64 + 0.5, 8.0], &viridis(k as f64 / n as f64), None, "", "");
     }
-    let x0 = at[0] + width * (HIST - 1) as f64 / n as f64;
+    let x0 = at[0] + width * time_base.t0() as f64 / n as f64;
+    let tick = time_base.nominal_tick();
+    let (start, end) = (time_base.t0() as f64 * tick, time_base.future_steps as f64 * tick);
     svg.line([x0, at[1] - 3.0], [x0, at[1] + 11.0], Stroke::solid("black", 1.5), "", "");
-    svg.text([at[0], at[1] + 21.0], 10.0, Anchor::Start, "black", "−1.9 s", "");
+    svg.text([at[0], at[1] + 21.0], 10.0, Anchor::Start, "black", &format!("−{start:.1} s"), "");
     svg.text([x0, at[1] + 21.0], 10.0, Anchor::Middle, "black", "t = 0", "");
-    svg.text([at[0] + width, at[1] + 21.0], 10.0, Anchor::End, "black", "+3.0 s", "");
+    svg.text([at[0] + width, at[1] + 21.0], 10.0, Anchor::End, "black", &format!("+{end:.1} s"), "");
     svg.text([at[0] + width / 2.0, at[1] - 5.0], 10.0, Anchor::Middle, "black", "time (history solid, future dashed)", "");
 }
 

@@ -10,7 +10,6 @@ use crate::label::{AgentLabel, kinematics};
 use crate::maneuver::Maneuver;
 use crate::predict::Prediction;
 use crate::scene::{RELATION_NAMES, Scene};
-use crate::sequence::{FRAMES, HIST, T0};
 
 const MAP: f64 = 900.0;
 const HEADER: f64 = 44.0;
@@ -44,9 +43,11 @@ fn fitted_view(bounds: [f64; 4], top: f64) -> View {
     View::fit(bounds, [0.0, top], [MAP, (MAP * aspect).clamp(0.4 * MAP, MAP)])
 }
 
-/// Frames 0..49 as seconds relative to t = 0 (the scene's real timestamps where known).
+/// Step `f` as seconds relative to t = 0 (the scene's real timestamps where known, else the
+/// nominal tick).
 fn seconds(scene: &Scene, f: usize) -> f64 {
-    scene.timestamps.get(f).copied().unwrap_or((f as f64 - T0 as f64) * 0.1)
+    let tb = &scene.time_base;
+    scene.timestamps.get(f).copied().unwrap_or((f as f64 - tb.t0() as f64) * tb.nominal_tick())
 }
 
 /// The whole scene, or zoomed on one agent: lanes, every agent's track by time, the AGENT
@@ -72,7 +73,7 @@ pub fn scene_picture(scene: &Scene, agent: Option<usize>) -> String {
     map::draw_scale_bar(&mut svg, &view);
     let y = HEADER + view.size[1];
     map::draw_map_legend(&mut svg, [14.0, y + 22.0]);
-    map::draw_time_bar(&mut svg, [14.0, y + 44.0], 300.0);
+    map::draw_time_bar(&mut svg, [14.0, y + 44.0], 300.0, &scene.time_base);
     svg.finish()
 }
 
@@ -180,7 +181,9 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
         ),
     );
     let raw = map::track(&scene.agents[i]);
-    let (cleaned, _) = kinematics::clean(&kinematics::Trajectory::of(&scene.agents[i], scene), &kinematics::CleanRule::of(cfg));
+    let (hist, steps) = (scene.time_base.history_steps, scene.time_base.steps_total());
+    let (cleaned, _) =
+        kinematics::clean(&kinematics::Trajectory::of(&scene.agents[i], scene), &kinematics::CleanRule::of(cfg, &scene.time_base));
     let leader = m.leader.as_ref().and_then(|(id, gap)| scene.agents.iter().position(|a| &a.track_id == id).map(|j| (j, *gap)));
     let mut b = map::agents_box(scene, std::iter::once(i));
     if let Some((j, _)) = leader {
@@ -214,13 +217,13 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
         }
     }
     if let Some((j, gap)) = leader {
-        map::draw_track(&mut svg, &view, &map::track(&scene.agents[j]), 2.0, 0..FRAMES);
+        map::draw_track(&mut svg, &view, &map::track(&scene.agents[j]), hist, 2.0);
         let p = view.px([scene.agents[j].position[0] as f64, scene.agents[j].position[1] as f64]);
         svg.circle(p, 5.0, "#762a83", None, "agent leader", &format!(" data-agent=\"{j}\""));
         svg.text([p[0] + 7.0, p[1] - 7.0], 12.0, Anchor::Start, "#762a83", &format!("leader #{j}, mean gap {gap:.1} m"), "");
     }
-    for f in 0..FRAMES {
-        if let Some(p) = raw[f] {
+    for (f, p) in raw.iter().enumerate() {
+        if let Some(p) = *p {
             svg.circle(view.px(p), 2.2, "#888888", None, "raw", "");
             if !cleaned.valid[f] {
                 let q = view.px(p);
@@ -235,8 +238,8 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
             }
         }
     }
-    let kept: [Option<[f64; 2]>; FRAMES] = std::array::from_fn(|f| cleaned.valid[f].then_some(cleaned.pos[f]));
-    map::draw_track(&mut svg, &view, &kept, 3.0, 0..FRAMES);
+    let kept: Vec<Option<[f64; 2]>> = (0..steps).map(|f| cleaned.valid[f].then_some(cleaned.pos[f])).collect();
+    map::draw_track(&mut svg, &view, &kept, hist, 3.0);
     map::agent_marker(&mut svg, &view, scene, i, 5.5);
     svg.end_group();
     map::draw_scale_bar(&mut svg, &view);
@@ -246,13 +249,13 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
     x = map::legend_dot(&mut svg, [x, y + 22.0], "#888888", "raw positions");
     svg.line([x, y + 14.0], [x + 10.0, y + 24.0], Stroke::solid("#e41a1c", 2.0), "", "");
     svg.text([x + 15.0, y + 22.0], 11.0, Anchor::Start, "black", "cleaned away", "");
-    map::draw_time_bar(&mut svg, [14.0, y + 46.0], 300.0);
+    map::draw_time_bar(&mut svg, [14.0, y + 46.0], 300.0, &scene.time_base);
 
     // Speeds.
     let x0 = MAP + 60.0;
     let w = SIDE - 80.0;
-    let t: Vec<f64> = (0..FRAMES).map(|f| seconds(scene, f)).collect();
-    let raw_speed: Vec<(f64, Option<f64>)> = (0..FRAMES)
+    let t: Vec<f64> = (0..steps).map(|f| seconds(scene, f)).collect();
+    let raw_speed: Vec<(f64, Option<f64>)> = (0..steps)
         .map(|f| {
             let prev = (0..f).rev().find(|&g| raw[g].is_some());
             let s = match (raw[f], prev.and_then(|g| raw[g].map(|p| (g, p)))) {
@@ -263,15 +266,14 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
         })
         .collect();
     let robust: Vec<(f64, Option<f64>)> =
-        (0..FRAMES).map(|f| (t[f], m.speeds.get(f).map(|&s| s as f64).filter(|s| s.is_finite()))).collect();
+        (0..steps).map(|f| (t[f], m.speeds.get(f).map(|&s| s as f64).filter(|s| s.is_finite()))).collect();
     let top = robust
         .iter()
         .chain(&raw_speed)
         .filter_map(|p| p.1)
         .fold(2.0 * cfg.stop_speed, f64::max)
         .min(3.0 * robust.iter().filter_map(|p| p.1).fold(1.0, f64::max));
-    let speed =
-        Chart::new(&mut svg, [x0, HEADER + 30.0], [w, 250.0], [t[0], t[FRAMES - 1]], 0.0, top, "speed", "time from t = 0, s", "m/s");
+    let speed = Chart::new(&mut svg, [x0, HEADER + 30.0], [w, 250.0], [t[0], t[steps - 1]], 0.0, top, "speed", "time from t = 0, s", "m/s");
     speed.vertical(&mut svg, 0.0, "#999999");
     speed.series(&mut svg, &raw_speed, Stroke::solid("#aaaaaa", 1.2), "raw-speed");
     speed.series(&mut svg, &robust, Stroke::solid("#2166ac", 2.2), "robust-speed");
@@ -286,13 +288,13 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
 
     // Lateral shift.
     let shifts: Vec<(f64, Option<f64>)> =
-        (HIST..FRAMES).map(|f| (t[f], m.lateral_shifts.get(f).map(|&s| s as f64).filter(|s| s.is_finite()))).collect();
+        (hist..steps).map(|f| (t[f], m.lateral_shifts.get(f).map(|&s| s as f64).filter(|s| s.is_finite()))).collect();
     let top = shifts.iter().filter_map(|p| p.1).fold(cfg.lane_change_offset * 1.3, f64::max);
     let lat = Chart::new(
         &mut svg,
         [x0, HEADER + 340.0],
         [w, 200.0],
-        [0.0, t[FRAMES - 1]],
+        [0.0, t[steps - 1]],
         0.0,
         top,
         "lateral shift from the t = 0 lane path",
@@ -375,8 +377,9 @@ pub fn model_picture(
         if lane.is_some() { 3.0 } else { 1.6 },
     );
     let truth = map::track(&scene.agents[i]);
-    let hist: Vec<[f64; 2]> = (0..HIST).filter_map(|f| truth[f]).map(|p| view.px(p)).collect();
-    let fut: Vec<[f64; 2]> = (T0..FRAMES).filter_map(|f| truth[f]).map(|p| view.px(p)).collect();
+    let t0 = scene.time_base.t0();
+    let hist: Vec<[f64; 2]> = truth[..=t0].iter().filter_map(|&p| p).map(|p| view.px(p)).collect();
+    let fut: Vec<[f64; 2]> = truth[t0..].iter().filter_map(|&p| p).map(|p| view.px(p)).collect();
     svg.polyline(&hist, Stroke::solid("black", 3.0), "history", "");
     svg.polyline(&fut, Stroke::dashed("black", 3.0, "6 3"), "ground-truth", "");
     const MODES: [&str; 10] =

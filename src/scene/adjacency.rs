@@ -6,7 +6,7 @@
 
 use super::LaneVector;
 use crate::config::AdjacencyConfig;
-use crate::map::CityMap;
+use crate::map::LaneMap;
 use crate::util::geometry::{dist2, heading_difference};
 
 /// The number of k-hop relations in each direction.
@@ -115,7 +115,7 @@ impl LaneLayout<'_> {
     }
 }
 
-fn layout<'a>(map: &CityMap, lanes: &'a [u32]) -> LaneLayout<'a> {
+fn layout<'a>(map: &LaneMap, lanes: &'a [u32]) -> LaneLayout<'a> {
     let mut start = Vec::with_capacity(lanes.len() + 1);
     let mut scene_index = vec![u32::MAX; map.lanes.len()];
     let mut n = 0u32;
@@ -130,7 +130,7 @@ fn layout<'a>(map: &CityMap, lanes: &'a [u32]) -> LaneLayout<'a> {
 
 /// The 1-step relation: the previous / next vector of the lane, or across a lane boundary the
 /// last vector of each predecessor lane / first vector of each successor lane in the scene.
-fn step_graph(map: &CityMap, lay: &LaneLayout) -> StepGraph {
+fn step_graph(map: &LaneMap, lay: &LaneLayout) -> StepGraph {
     let lanes = lay.lanes;
     let n = *lay.start.last().unwrap_or(&0) as usize;
     let mut up = Csr { offsets: Vec::with_capacity(n + 1), targets: Vec::with_capacity(n + 8) };
@@ -234,7 +234,7 @@ fn merge_sorted(a: &[Edge], b: &[Edge]) -> Vec<Edge> {
 }
 
 /// All 16 relations of the scene's lane vectors.
-pub fn relations(map: &CityMap, lanes: &[u32], vectors: &[LaneVector], cfg: &AdjacencyConfig) -> Relations {
+pub fn relations(map: &LaneMap, lanes: &[u32], vectors: &[LaneVector], cfg: &AdjacencyConfig) -> Relations {
     let lay = layout(map, lanes);
     let step = step_graph(map, &lay);
     let mut rel = Relations::default();
@@ -279,7 +279,7 @@ enum Side {
 /// or successors is inside: LaneGCN's lane-level pairs exist only between scene lanes. (Until
 /// htkit 0.1's restructuring, htkit took those neighbours' predecessors and successors anyway,
 /// which added 0.14 % of left/right pairs on the 194 shared scenes.)
-fn lateral(map: &CityMap, lay: &LaneLayout, vectors: &[LaneVector], cfg: &AdjacencyConfig, side: Side) -> Vec<Edge> {
+fn lateral(map: &LaneMap, lay: &LaneLayout, vectors: &[LaneVector], cfg: &AdjacencyConfig, side: Side) -> Vec<Edge> {
     let max_d2 = cfg.lateral_max_distance * cfg.lateral_max_distance;
     let max_angle = cfg.lateral_max_angle_deg.to_radians();
     let mut edges = Vec::new();
@@ -359,7 +359,7 @@ fn simple_link(step: &StepGraph, u: u32, v: u32) -> bool {
 
 /// `overlap`: segments of different lanes closer than th_o (the map's precomputed candidate
 /// pairs), unless they are a [`simple_link`]; every `merge` pair is included.
-fn overlap_pairs(map: &CityMap, lay: &LaneLayout, step: &StepGraph, merge: &[Edge]) -> Vec<Edge> {
+fn overlap_pairs(map: &LaneMap, lay: &LaneLayout, step: &StepGraph, merge: &[Edge]) -> Vec<Edge> {
     let mut overlap = Vec::with_capacity(2 * step.up.len());
     for (j, &li) in lay.lanes.iter().enumerate() {
         let lane = &map.lanes[li as usize];

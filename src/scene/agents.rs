@@ -1,33 +1,36 @@
-//! Agent selection and the agent features of SPEC §3.
+//! Agent selection and the agent features (docs/reference.md §3.2).
 
 use super::Agent;
-use crate::sequence::{FUT, HIST, Sequence, T0, Track};
+use crate::sequence::{Sequence, Track};
+use crate::timebase::TimeBase;
 use crate::util::geometry::SceneFrame;
 
 /// Every track observed at t = 0 inside the ROI square, AGENT first, AV second, then OTHERS by
 /// track id, in the scene frame.
 pub fn select_agents(seq: &Sequence, frame: &SceneFrame, roi_half_size: f64) -> Vec<Agent> {
+    let t0 = seq.time_base.t0();
     let mut chosen: Vec<&Track> = seq
         .tracks
         .iter()
-        .filter(|t| t.valid[T0])
+        .filter(|t| t.valid[t0])
         .filter(|t| {
-            let p = frame.to_scene(t.pos[T0]);
+            let p = frame.to_scene(t.pos[t0]);
             p[0].abs() <= roi_half_size && p[1].abs() <= roi_half_size
         })
         .collect();
     chosen.sort_by(|a, b| (a.class, &a.id).cmp(&(b.class, &b.id)));
-    chosen.into_iter().map(|t| scene_agent(t, frame, seq.num_frames())).collect()
+    chosen.into_iter().map(|t| scene_agent(t, frame, &seq.time_base, seq.num_frames())).collect()
 }
 
-/// One track in the scene frame with its a_t features.
-pub fn scene_agent(track: &Track, frame: &SceneFrame, num_frames: usize) -> Agent {
+/// One track in the scene frame with its a_t features; the sequence has `num_frames` steps.
+pub fn scene_agent(track: &Track, frame: &SceneFrame, time_base: &TimeBase, num_frames: usize) -> Agent {
+    let (hist, fut) = (time_base.history_steps, time_base.future_steps);
     let class = track.class.code() as f32;
-    let mut history = [[0f32; 2]; HIST];
-    let mut history_valid = [false; HIST];
-    let mut features = [[0f32; 4]; HIST];
+    let mut history = vec![[0f32; 2]; hist];
+    let mut history_valid = vec![false; hist];
+    let mut features = vec![[0f32; 4]; hist];
     let mut previous: Option<[f64; 2]> = None;
-    for f in 0..HIST {
+    for f in 0..hist {
         features[f][2] = class;
         if !track.valid[f] {
             continue;
@@ -39,23 +42,24 @@ pub fn scene_agent(track: &Track, frame: &SceneFrame, num_frames: usize) -> Agen
         features[f] = [d[0] as f32, d[1] as f32, class, 1.0];
         previous = Some(p);
     }
-    let mut future = [[0f32; 2]; FUT];
-    let mut future_valid = [false; FUT];
-    for k in 0..FUT {
-        let f = HIST + k;
+    let mut future = vec![[0f32; 2]; fut];
+    let mut future_valid = vec![false; fut];
+    for k in 0..fut {
+        let f = hist + k;
         if f < num_frames && track.valid[f] {
             let p = frame.to_scene(track.pos[f]);
             future[k] = [p[0] as f32, p[1] as f32];
             future_valid[k] = true;
         }
     }
-    Agent { track_id: track.id.clone(), class: track.class, history, history_valid, features, position: history[T0], future, future_valid }
+    let position = history[hist - 1];
+    Agent { track_id: track.id.clone(), class: track.class, history, history_valid, features, position, future, future_valid }
 }
 
 /// Recomputes a_t's Δx, Δy from history positions and validity (used by noise injection).
 pub fn recompute_deltas(agent: &mut Agent) {
     let mut previous: Option<[f32; 2]> = None;
-    for f in 0..HIST {
+    for f in 0..agent.history.len() {
         if !agent.history_valid[f] {
             agent.features[f][0] = 0.0;
             agent.features[f][1] = 0.0;
@@ -75,7 +79,7 @@ mod tests {
     use crate::sequence::ObjectClass;
 
     fn track(id: &str, class: ObjectClass, at: impl Fn(usize) -> Option<[f64; 2]>) -> Track {
-        Track::from_fn(id, class, at)
+        Track::from_fn(id, class, 50, at)
     }
 
     #[test]
@@ -92,6 +96,7 @@ mod tests {
                 track("av", ObjectClass::Av, |_| Some([0.0, 10.0])),
                 track("a", ObjectClass::Agent, |f| Some([f as f64, 0.0])),
             ],
+            time_base: TimeBase::new(20, 30, crate::timebase::Tick::ByRank { nominal_seconds: 0.1 }),
         };
         // Scene frame: origin at the AGENT's t = 0 position (19, 0), heading +x.
         let frame = SceneFrame::new([19.0, 0.0], 0.0);

@@ -1,13 +1,13 @@
 //! Lane selection and lane vectors (SPEC §3).
 
 use super::LaneVector;
-use crate::map::CityMap;
+use crate::map::LaneMap;
 use crate::util::geometry::SceneFrame;
 
 /// Map lane indices (ascending, hence by lane id) of every lane whose centerline bounding box,
 /// taken in the scene frame, meets the ROI square |x|, |y| ≤ `roi_half_size`. Lanes are kept
 /// whole (LaneGCN's rule).
-pub fn lanes_in_roi(map: &CityMap, frame: &SceneFrame, roi_half_size: f64) -> Vec<u32> {
+pub fn lanes_in_roi(map: &LaneMap, frame: &SceneFrame, roi_half_size: f64) -> Vec<u32> {
     let mut lanes: Vec<u32> = map
         .lanes_near(frame.origin, roi_half_size)
         .filter(|&li| {
@@ -41,7 +41,7 @@ pub fn lanes_in_roi(map: &CityMap, frame: &SceneFrame, roi_half_size: f64) -> Ve
 }
 
 /// The vectors of the given lanes, lane after lane, in driving order, in the scene frame.
-pub fn lane_vectors(map: &CityMap, lanes: &[u32], frame: &SceneFrame) -> Vec<LaneVector> {
+pub fn lane_vectors(map: &LaneMap, lanes: &[u32], frame: &SceneFrame) -> Vec<LaneVector> {
     let mut out = Vec::new();
     for &li in lanes {
         let lane = &map.lanes[li as usize];

@@ -1,6 +1,6 @@
-//! The scene of SPEC §3: one sequence in its own frame, with agents, lane vectors and the
-//! lane-graph relations. [`build_scene`] is a pure function of a sequence, its city map and
-//! the configuration.
+//! The scene (docs/reference.md §3): one sequence in its own frame, with agents, lane vectors
+//! and the lane-graph relations. [`build_scene`] is a pure function of a sequence, its lane map
+//! and the configuration; the sequence's time base sets every length.
 
 pub mod adjacency;
 pub mod agents;
@@ -8,29 +8,31 @@ pub mod frame;
 pub mod lanes;
 
 use crate::config::{AdjacencyConfig, SceneConfig};
-use crate::map::{CityMap, TurnDirection};
+use crate::map::{LaneMap, TurnDirection};
 use crate::rejection::{RejectKind, Rejection};
-use crate::sequence::{FUT, HIST, ObjectClass, Sequence};
+use crate::sequence::{ObjectClass, Sequence};
+use crate::timebase::TimeBase;
 use crate::util::geometry::SceneFrame;
 
 pub use adjacency::{RELATION_NAMES, Relations};
 pub use frame::HeadingSource;
 
-/// One agent in the scene frame.
+/// One agent in the scene frame. The history has `time_base.history_steps` entries (the last
+/// is t = 0), the future `time_base.future_steps`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Agent {
     pub track_id: String,
     pub class: ObjectClass,
-    /// History positions, frames 0..19 (0 where not observed).
-    pub history: [[f32; 2]; HIST],
-    pub history_valid: [bool; HIST],
-    /// a_t = (Δx, Δy, class code, flag): Δ from the previous observed frame, 0 for the first.
-    pub features: [[f32; 4]; HIST],
-    /// Position at t = 0 (frame 19).
+    /// History positions, steps 0..t_hst (0 where not observed).
+    pub history: Vec<[f32; 2]>,
+    pub history_valid: Vec<bool>,
+    /// a_t = (Δx, Δy, class code, flag): Δ from the previous observed step, 0 for the first.
+    pub features: Vec<[f32; 4]>,
+    /// Position at t = 0 (the last history step).
     pub position: [f32; 2],
-    /// Future positions, frames 20..49 (0 where not observed).
-    pub future: [[f32; 2]; FUT],
-    pub future_valid: [bool; FUT],
+    /// Future positions, steps t_hst..t_hst + t_fut (0 where not observed).
+    pub future: Vec<[f32; 2]>,
+    pub future_valid: Vec<bool>,
 }
 
 /// One lane vector: the segment between two consecutive centerline waypoints.
@@ -70,8 +72,11 @@ pub struct Scene {
     pub city: String,
     pub frame: SceneFrame,
     pub heading_source: HeadingSource,
-    /// Frame timestamps relative to t = 0, seconds; 20 (test split) to 50 entries.
+    /// Step timestamps relative to t = 0, seconds: t_hst (a test split: no future) to
+    /// t_hst + t_fut entries.
     pub timestamps: Vec<f64>,
+    /// Steps of history and future and the tick, as the dataset reader set them.
+    pub time_base: TimeBase,
     /// AGENT first, AV second, then OTHERS by track id.
     pub agents: Vec<Agent>,
     /// Lanes by lane id, vectors in driving order.
@@ -81,7 +86,7 @@ pub struct Scene {
 
 impl Scene {
     pub fn has_future(&self) -> bool {
-        self.timestamps.len() == HIST + FUT
+        self.timestamps.len() == self.time_base.steps_total()
     }
 }
 
@@ -89,19 +94,20 @@ impl Scene {
 pub fn build_scene(
     seq: &Sequence,
     split: &str,
-    map: &CityMap,
+    map: &LaneMap,
     scene_cfg: &SceneConfig,
     adj_cfg: &AdjacencyConfig,
     input: &str,
 ) -> Result<Scene, Rejection> {
     let agent = seq.agent().ok_or_else(|| Rejection::new(input, RejectKind::NoAgent, "no AGENT track"))?;
-    let (theta, heading_source) = frame::agent_heading(agent, map, scene_cfg);
-    let frame = SceneFrame::new(agent.pos[crate::sequence::T0], theta);
+    let t0 = seq.time_base.t0();
+    let (theta, heading_source) = frame::agent_heading(agent, t0, map, scene_cfg);
+    let frame = SceneFrame::new(agent.pos[t0], theta);
     let agents = agents::select_agents(seq, &frame, scene_cfg.roi_half_size);
     let lanes = lanes::lanes_in_roi(map, &frame, scene_cfg.roi_half_size);
     let vectors = lanes::lane_vectors(map, &lanes, &frame);
     let relations = adjacency::relations(map, &lanes, &vectors, adj_cfg);
-    let t0 = seq.timestamps[crate::sequence::T0];
+    let t0_time = seq.timestamps[t0];
     Ok(Scene {
         scene_id: format!("{split}/{}", seq.id),
         split: split.to_string(),
@@ -109,7 +115,8 @@ pub fn build_scene(
         city: seq.city.clone(),
         frame,
         heading_source,
-        timestamps: seq.timestamps.iter().map(|t| t - t0).collect(),
+        timestamps: seq.timestamps.iter().map(|t| t - t0_time).collect(),
+        time_base: seq.time_base,
         agents,
         vectors,
         relations,

@@ -62,12 +62,14 @@ macro_rules! edge_col {
     };
 }
 
-/// The scene shard: one row per sequence (SPEC §3). A = agents, V = lane vectors, E = edges.
+/// The scene shard: one row per sequence (docs/reference.md §3). A = agents, V = lane vectors,
+/// E = edges; t_hst and t_fut are the history and future steps of the time base in the
+/// manifest and the file metadata (Argoverse 1: 20 and 30).
 pub const SCENE_COLUMNS: &[ColumnSpec] = &[
     ColumnSpec { name: "scene_id", dtype: utf8, shape: "", doc: "`<split>/<sequence_id>`, unique across splits" },
-    ColumnSpec { name: "split", dtype: utf8, shape: "", doc: "split name (train, val, test_obs, or the CSV directory's name)" },
-    ColumnSpec { name: "sequence_id", dtype: utf8, shape: "", doc: "CSV file stem" },
-    ColumnSpec { name: "city", dtype: utf8, shape: "", doc: "PIT or MIA" },
+    ColumnSpec { name: "split", dtype: utf8, shape: "", doc: "split name (train, val, test_obs, or the input directory's name)" },
+    ColumnSpec { name: "sequence_id", dtype: utf8, shape: "", doc: "the sequence id within its split (Argoverse 1: the file stem)" },
+    ColumnSpec { name: "city", dtype: utf8, shape: "", doc: "city name (Argoverse 1: PIT or MIA)" },
     ColumnSpec { name: "origin_x", dtype: f64_, shape: "", doc: "scene origin (AGENT at t = 0), city frame, m" },
     ColumnSpec { name: "origin_y", dtype: f64_, shape: "", doc: "scene origin (AGENT at t = 0), city frame, m" },
     ColumnSpec {
@@ -81,32 +83,37 @@ pub const SCENE_COLUMNS: &[ColumnSpec] = &[
         name: "timestamps",
         dtype: list_f64,
         shape: "[T]",
-        doc: "frame times relative to t = 0 (frame 19), s; T = 50, or 20 in the test split",
+        doc: "step times relative to t = 0 (step t_hst - 1), s; T = t_hst + t_fut, or t_hst in a test split",
     },
-    ColumnSpec { name: "has_future", dtype: bool_, shape: "", doc: "all 50 frames present" },
-    ColumnSpec { name: "agent_track_id", dtype: list_utf8, shape: "[A]", doc: "TRACK_ID; AGENT first, AV second, OTHERS by track id" },
+    ColumnSpec { name: "has_future", dtype: bool_, shape: "", doc: "all t_hst + t_fut steps present" },
+    ColumnSpec {
+        name: "agent_track_id",
+        dtype: list_utf8,
+        shape: "[A]",
+        doc: "the track id of the dataset; AGENT first, AV second, OTHERS by track id",
+    },
     ColumnSpec { name: "agent_class", dtype: list_i8, shape: "[A]", doc: "0 AGENT, 1 AV, 2 OTHERS" },
     ColumnSpec { name: "agent_position", dtype: list2_f32, shape: "[A, 2]", doc: "position at t = 0, scene frame, m" },
     ColumnSpec {
         name: "agent_history",
         dtype: list3_f32,
-        shape: "[A, 20, 2]",
-        doc: "positions at frames 0..19, scene frame, m; 0 where not observed",
+        shape: "[A, t_hst, 2]",
+        doc: "positions at the history steps (the last is t = 0), scene frame, m; 0 where not observed",
     },
-    ColumnSpec { name: "agent_history_valid", dtype: list2_bool, shape: "[A, 20]", doc: "observed at frames 0..19" },
+    ColumnSpec { name: "agent_history_valid", dtype: list2_bool, shape: "[A, t_hst]", doc: "observed at the history steps" },
     ColumnSpec {
         name: "agent_features",
         dtype: list3_f32,
-        shape: "[A, 20, 4]",
+        shape: "[A, t_hst, 4]",
         doc: "a_t = (dx, dy, class, flag): displacement from the previous observed frame (0 for the first), class code, observed flag",
     },
     ColumnSpec {
         name: "agent_future",
         dtype: list3_f32,
-        shape: "[A, 30, 2]",
-        doc: "positions at frames 20..49, scene frame, m; 0 where not observed",
+        shape: "[A, t_fut, 2]",
+        doc: "positions at the future steps, scene frame, m; 0 where not observed",
     },
-    ColumnSpec { name: "agent_future_valid", dtype: list2_bool, shape: "[A, 30]", doc: "observed at frames 20..49" },
+    ColumnSpec { name: "agent_future_valid", dtype: list2_bool, shape: "[A, t_fut]", doc: "observed at the future steps" },
     ColumnSpec { name: "lane_id", dtype: list_i64, shape: "[V]", doc: "map lane id of each vector; lanes by id, vectors in driving order" },
     ColumnSpec { name: "lane_index", dtype: list_i32, shape: "[V]", doc: "index of the vector within its lane (0 = first segment)" },
     ColumnSpec { name: "vector_position", dtype: list2_f32, shape: "[V, 2]", doc: "segment midpoint, scene frame, m" },
@@ -147,12 +154,12 @@ fn f32_() -> DataType {
     DataType::Float32
 }
 
-/// The label shard: one row per (scene, agent), in scene order then agent order (SPEC §4).
+/// The label shard: one row per (scene, agent), in scene order then agent order (docs/reference.md §4).
 pub const LABEL_COLUMNS: &[ColumnSpec] = &[
     ColumnSpec { name: "scene_id", dtype: utf8, shape: "", doc: "key: the scene's `<split>/<sequence_id>`" },
     ColumnSpec { name: "agent_index", dtype: i32_, shape: "", doc: "key: index of the agent in the scene's agent lists" },
-    ColumnSpec { name: "track_id", dtype: utf8, shape: "", doc: "TRACK_ID of the agent" },
-    ColumnSpec { name: "city", dtype: utf8, shape: "", doc: "PIT or MIA" },
+    ColumnSpec { name: "track_id", dtype: utf8, shape: "", doc: "the agent's track id" },
+    ColumnSpec { name: "city", dtype: utf8, shape: "", doc: "city name (Argoverse 1: PIT or MIA)" },
     ColumnSpec { name: "object_class", dtype: i8_, shape: "", doc: "0 AGENT, 1 AV, 2 OTHERS" },
     ColumnSpec {
         name: "maneuver",
@@ -172,7 +179,7 @@ pub const LABEL_COLUMNS: &[ColumnSpec] = &[
         name: "parked",
         dtype: bool_,
         shape: "",
-        doc: "still (robust speed below label.still_speed) over every observed frame of the 5 s; such agents are S",
+        doc: "still (robust speed below label.still_speed) over every observed step of the sequence; such agents are S",
     },
     ColumnSpec { name: "cleaned_repeated", dtype: i32_, shape: "", doc: "frames dropped as a repeated position of a moving object" },
     ColumnSpec { name: "cleaned_jumps", dtype: i32_, shape: "", doc: "frames dropped as a physically impossible jump" },
@@ -180,13 +187,13 @@ pub const LABEL_COLUMNS: &[ColumnSpec] = &[
         name: "valid_history",
         dtype: i32_,
         shape: "",
-        doc: "observed history frames after cleaning (U below label.min_history_frames)",
+        doc: "observed history steps after cleaning (U below the steps of label.min_history_seconds)",
     },
     ColumnSpec {
         name: "valid_future",
         dtype: i32_,
         shape: "",
-        doc: "observed future frames after cleaning (U below label.min_future_frames)",
+        doc: "observed future steps after cleaning (U below the steps of label.min_future_seconds)",
     },
     ColumnSpec {
         name: "max_step_speed",
@@ -228,7 +235,7 @@ pub const LABEL_COLUMNS: &[ColumnSpec] = &[
         shape: "",
         doc: "share of observed future frames with a leader on the lane path (any candidate lane and downstream)",
     },
-    ColumnSpec { name: "leader_track_id", dtype: utf8, shape: "", doc: "most frequent leader's TRACK_ID (empty when none)" },
+    ColumnSpec { name: "leader_track_id", dtype: utf8, shape: "", doc: "most frequent leader's track id (empty when none)" },
     ColumnSpec { name: "leader_gap", dtype: f32_, shape: "", doc: "mean gap to that leader, m (NaN when none)" },
     ColumnSpec {
         name: "lane_sequence",
@@ -265,7 +272,7 @@ fn f64_col() -> DataType {
 pub const EVAL_AGENT_COLUMNS: &[ColumnSpec] = &[
     ColumnSpec { name: "scene_id", dtype: utf8, shape: "", doc: "scene id" },
     ColumnSpec { name: "agent_index", dtype: i32_, shape: "", doc: "agent index in the scene" },
-    ColumnSpec { name: "track_id", dtype: utf8, shape: "", doc: "TRACK_ID (empty for --predictions without scenes)" },
+    ColumnSpec { name: "track_id", dtype: utf8, shape: "", doc: "track id (empty for --predictions without scenes)" },
     ColumnSpec { name: "model", dtype: utf8, shape: "", doc: "model name (file name, cv, cyra)" },
     ColumnSpec {
         name: "noise",
@@ -297,7 +304,7 @@ pub const EVAL_PART_COLUMNS: &[ColumnSpec] = &[
     ColumnSpec { name: "run", dtype: i32_, shape: "", doc: "index of the (model, noise level, seed) run in the part's identity" },
     ColumnSpec { name: "scene_id", dtype: utf8, shape: "", doc: "scene id" },
     ColumnSpec { name: "agent_index", dtype: i32_, shape: "", doc: "agent index in the scene" },
-    ColumnSpec { name: "track_id", dtype: utf8, shape: "", doc: "TRACK_ID" },
+    ColumnSpec { name: "track_id", dtype: utf8, shape: "", doc: "track id" },
     ColumnSpec { name: "ade_k1", dtype: f64_col, shape: "", doc: "K=1 ADE, m" },
     ColumnSpec { name: "fde_k1", dtype: f64_col, shape: "", doc: "K=1 FDE, m" },
     ColumnSpec { name: "min_ade_k6", dtype: f64_col, shape: "", doc: "K=6 minADE, m" },

@@ -1,9 +1,7 @@
 //! Scenes to Arrow record batches, and Parquet files written under a temporary name and
 //! renamed into place when complete.
 
-use arrow_array::{
-    Array, ArrayRef, BooleanArray, Float32Array, Float64Array, Int8Array, Int32Array, Int64Array, ListArray, RecordBatch, StringArray,
-};
+use arrow_array::{Array, ArrayRef, BooleanArray, Float32Array, Int32Array, ListArray, RecordBatch};
 use arrow_buffer::{OffsetBuffer, ScalarBuffer};
 use arrow_schema::{Field, SchemaRef};
 use parquet::arrow::ArrowWriter;
@@ -21,8 +19,7 @@ use std::sync::Arc;
 use super::digest::{HashingWriter, ShardDigest};
 use super::schema::{SCENE_SCHEMA_VERSION, scene_schema};
 use crate::error::{Error, Result};
-use crate::scene::Scene;
-use crate::sequence::{FUT, HIST};
+use crate::timebase::TimeBase;
 use crate::util::fs::partial_path;
 
 /// Wraps `values` in a list array with the given offsets.
@@ -48,7 +45,7 @@ pub fn offsets_from_counts(counts: impl Iterator<Item = usize>) -> Vec<i32> {
 }
 
 /// Per-row lists of fixed-size float tuples: `[rows][count][dims...]`.
-fn nested_f32(values: Vec<f32>, dims: &[usize], row_offsets: Vec<i32>) -> ArrayRef {
+pub fn nested_f32(values: Vec<f32>, dims: &[usize], row_offsets: Vec<i32>) -> ArrayRef {
     let mut arr: ArrayRef = Arc::new(Float32Array::from(values));
     let mut n = arr.len();
     for &d in dims.iter().rev() {
@@ -58,14 +55,14 @@ fn nested_f32(values: Vec<f32>, dims: &[usize], row_offsets: Vec<i32>) -> ArrayR
     wrap(arr, row_offsets)
 }
 
-fn nested_bool(values: Vec<bool>, size: usize, row_offsets: Vec<i32>) -> ArrayRef {
+pub fn nested_bool(values: Vec<bool>, size: usize, row_offsets: Vec<i32>) -> ArrayRef {
     let n = values.len() / size;
     let arr: ArrayRef = Arc::new(BooleanArray::from(values));
     wrap(wrap(arr, regular(n, size)), row_offsets)
 }
 
 /// Concatenates what `f` writes for each item (plain loops: much faster than flat_map chains).
-fn gather<'a, T: 'a>(items: impl Iterator<Item = &'a T>, f: impl Fn(&T, &mut Vec<f32>)) -> Vec<f32> {
+pub fn gather<'a, T: 'a>(items: impl Iterator<Item = &'a T>, f: impl Fn(&T, &mut Vec<f32>)) -> Vec<f32> {
     let mut out = Vec::new();
     for x in items {
         f(x, &mut out);
@@ -73,63 +70,22 @@ fn gather<'a, T: 'a>(items: impl Iterator<Item = &'a T>, f: impl Fn(&T, &mut Vec
     out
 }
 
-/// The record batch of a slice of scenes, in the layout of [`super::schema::SCENE_COLUMNS`].
-pub fn scenes_to_batch(scenes: &[Scene]) -> RecordBatch {
-    let strings = |f: &dyn Fn(&Scene) -> &str| -> ArrayRef { Arc::new(StringArray::from_iter_values(scenes.iter().map(f))) };
-    let floats = |f: &dyn Fn(&Scene) -> f64| -> ArrayRef { Arc::new(Float64Array::from_iter_values(scenes.iter().map(f))) };
-    let agent_offsets = || offsets_from_counts(scenes.iter().map(|s| s.agents.len()));
-    let vector_offsets = || offsets_from_counts(scenes.iter().map(|s| s.vectors.len()));
-    let agents = || scenes.iter().flat_map(|s| s.agents.iter());
-    let vectors = || scenes.iter().flat_map(|s| s.vectors.iter());
-
-    let mut columns: Vec<ArrayRef> = vec![
-        strings(&|s| &s.scene_id),
-        strings(&|s| &s.split),
-        strings(&|s| &s.sequence_id),
-        strings(&|s| &s.city),
-        floats(&|s| s.frame.origin[0]),
-        floats(&|s| s.frame.origin[1]),
-        floats(&|s| s.frame.theta),
-        strings(&|s| s.heading_source.name()),
-        wrap(
-            Arc::new(Float64Array::from_iter_values(scenes.iter().flat_map(|s| s.timestamps.iter().copied()))),
-            offsets_from_counts(scenes.iter().map(|s| s.timestamps.len())),
-        ),
-        Arc::new(BooleanArray::from(scenes.iter().map(|s| s.has_future()).collect::<Vec<_>>())),
-        wrap(Arc::new(StringArray::from_iter_values(agents().map(|a| a.track_id.as_str()))), agent_offsets()),
-        wrap(Arc::new(Int8Array::from_iter_values(agents().map(|a| a.class.code()))), agent_offsets()),
-        nested_f32(gather(agents(), |a, out| out.extend_from_slice(&a.position)), &[2], agent_offsets()),
-        nested_f32(gather(agents(), |a, out| out.extend_from_slice(a.history.as_flattened())), &[HIST, 2], agent_offsets()),
-        nested_bool(agents().flat_map(|a| a.history_valid).collect(), HIST, agent_offsets()),
-        nested_f32(gather(agents(), |a, out| out.extend_from_slice(a.features.as_flattened())), &[HIST, 4], agent_offsets()),
-        nested_f32(gather(agents(), |a, out| out.extend_from_slice(a.future.as_flattened())), &[FUT, 2], agent_offsets()),
-        nested_bool(agents().flat_map(|a| a.future_valid).collect(), FUT, agent_offsets()),
-        wrap(Arc::new(Int64Array::from_iter_values(vectors().map(|v| v.lane_id))), vector_offsets()),
-        wrap(Arc::new(Int32Array::from_iter_values(vectors().map(|v| v.index_in_lane as i32))), vector_offsets()),
-        nested_f32(gather(vectors(), |v, out| out.extend_from_slice(&v.position)), &[2], vector_offsets()),
-        nested_f32(gather(vectors(), |v, out| out.extend_from_slice(&v.features())), &[6], vector_offsets()),
-    ];
-    // Edge lists: (u, v) pairs flattened row-major, [u0, v0, u1, v1, ...] (one list level
-    // less than [E][2]: a third less encoding work for the largest columns).
-    for r in 0..16 {
-        let mut edges: Vec<i32> = Vec::with_capacity(scenes.iter().map(|s| 2 * s.relations.edges[r].len()).sum());
-        for s in scenes {
-            edges.extend(s.relations.edges[r].as_flattened().iter().map(|&x| x as i32));
-        }
-        columns.push(wrap(Arc::new(Int32Array::from(edges)), offsets_from_counts(scenes.iter().map(|s| 2 * s.relations.edges[r].len()))));
-    }
-    RecordBatch::try_new(scene_schema(), columns).expect("scene columns follow SCENE_COLUMNS")
-}
-
 /// Writer properties shared by every shard: ZSTD, no dictionaries on numeric data,
-/// chunk-level statistics, and the schema version in the file metadata.
+/// chunk-level statistics, and in the file's key-value metadata the schema version, htkit's
+/// version and the `data` pairs given (a shard's dataset and time base, [`data_metadata`]).
 /// Statistics only on the scalar columns (ids, city: useful for predicate push-down).
 /// Index and id lists (list<int32>, list<int64>: the edge lists, lane_index, lane_id) are
 /// BYTE_STREAM_SPLIT under the ZSTD: the bytes of equal significance are stored together, so
 /// the mostly-zero high bytes compress to almost nothing. Against DELTA_BINARY_PACKED the shards
 /// are 14 % smaller and preprocess spends about 4 % less CPU (the delta encoder cost 10-12 %);
 /// decoding is about 2 % slower. Readers need Parquet format 2.11 (pyarrow >= 17, DuckDB, polars).
-pub fn writer_properties(schema: &arrow_schema::Schema, schema_version: &str, zstd_level: i32, row_group_size: usize) -> WriterProperties {
+pub fn writer_properties(
+    schema: &arrow_schema::Schema,
+    schema_version: &str,
+    zstd_level: i32,
+    row_group_size: usize,
+    data: Vec<KeyValue>,
+) -> WriterProperties {
     let level = ZstdLevel::try_new(zstd_level).unwrap_or_default();
     let mut builder = WriterProperties::builder().set_statistics_enabled(EnabledStatistics::None);
     for f in schema.fields() {
@@ -147,10 +103,15 @@ pub fn writer_properties(schema: &arrow_schema::Schema, schema_version: &str, zs
         .set_compression(Compression::ZSTD(level))
         .set_dictionary_enabled(false)
         .set_max_row_group_row_count(Some(row_group_size))
-        .set_key_value_metadata(Some(vec![
-            KeyValue::new("htkit.schema".to_string(), schema_version.to_string()),
-            KeyValue::new("htkit.version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
-        ]))
+        .set_key_value_metadata(Some(
+            [
+                KeyValue::new("htkit.schema".to_string(), schema_version.to_string()),
+                KeyValue::new("htkit.version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+            ]
+            .into_iter()
+            .chain(data)
+            .collect(),
+        ))
         .build()
 }
 
@@ -310,9 +271,15 @@ pub(crate) fn list_levels(offsets: &[i32], max_def: i16) -> (Vec<i16>, Vec<i16>)
     (def, rep)
 }
 
+/// The key-value metadata that says what data a shard holds: `htkit.dataset` (e.g.
+/// `argoverse1`) and `htkit.time_base` (the [`TimeBase`] as JSON).
+pub fn data_metadata(dataset: &str, time_base: &TimeBase) -> Vec<KeyValue> {
+    vec![KeyValue::new("htkit.dataset".to_string(), dataset.to_string()), KeyValue::new("htkit.time_base".to_string(), time_base.to_json())]
+}
+
 /// Scene-shard writer properties.
-pub fn scene_writer_properties(zstd_level: i32, row_group_size: usize) -> WriterProperties {
-    writer_properties(&scene_schema(), SCENE_SCHEMA_VERSION, zstd_level, row_group_size)
+pub fn scene_writer_properties(zstd_level: i32, row_group_size: usize, dataset: &str, time_base: &TimeBase) -> WriterProperties {
+    writer_properties(&scene_schema(), SCENE_SCHEMA_VERSION, zstd_level, row_group_size, data_metadata(dataset, time_base))
 }
 
 #[cfg(test)]

@@ -34,6 +34,42 @@ pub fn create_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io("create", dir, e))
 }
 
+/// Sort key of a file name: numeric stems first, in numeric order, then the rest by name
+/// (`2.csv` before `10.csv`; `scenes-00002.parquet` before `scenes-00010.parquet` either way).
+fn natural_order(name: &str, extension: &str) -> (u8, u128, String) {
+    let stem = if name.len() >= extension.len() && name[name.len() - extension.len()..].eq_ignore_ascii_case(extension) {
+        &name[..name.len() - extension.len()]
+    } else {
+        name
+    };
+    match stem.parse::<u128>() {
+        Ok(n) => (0, n, name.to_string()),
+        Err(_) => (1, 0, name.to_string()),
+    }
+}
+
+/// The names of the files of `dir` (not recursive) ending in `extension`, whatever its case
+/// (`.CSV` as well as `.csv`: the case of an extension says nothing about the content), in a
+/// stable order: numeric stems first, in numeric order, then the rest by name.
+pub fn list_file_names(dir: &Path, extension: &str) -> Result<Vec<String>> {
+    let entries = std::fs::read_dir(dir).map_err(|e| Error::io("list", dir, e))?;
+    let mut names: Vec<String> = Vec::new();
+    for e in entries {
+        let e = e.map_err(|e| Error::io("list", dir, e))?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.to_ascii_lowercase().ends_with(&extension.to_ascii_lowercase()) && e.path().is_file() {
+            names.push(name);
+        }
+    }
+    names.sort_by_cached_key(|n| natural_order(n, extension));
+    Ok(names)
+}
+
+/// [`list_file_names`] as paths in `dir`.
+pub fn list_files(dir: &Path, extension: &str) -> Result<Vec<PathBuf>> {
+    Ok(list_file_names(dir, extension)?.into_iter().map(|n| dir.join(n)).collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -50,5 +86,12 @@ mod tests {
         let err = write_atomic(&dir.join("no/such/dir/x"), b"").unwrap_err();
         assert!(err.to_string().starts_with("cannot write "), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn files_sort_numerically_then_by_name() {
+        let mut v = vec!["10.txt", "b.txt", "2.txt", "a.txt", "1.TXT"];
+        v.sort_by_cached_key(|n| natural_order(n, ".txt"));
+        assert_eq!(v, ["1.TXT", "2.txt", "10.txt", "a.txt", "b.txt"]);
     }
 }

@@ -86,3 +86,8 @@ pub fn temp_dir(name: &str) -> PathBuf {
     std::fs::create_dir_all(&d).expect("create test dir");
     d
 }
+
+/// Argoverse 1's time base, which the toy sequences of the tests follow (20 + 30 frames).
+pub const AV1: htkit::timebase::TimeBase = htkit::dataset::av1::TIME_BASE;
+/// Frames of a whole Argoverse 1 sequence.
+pub const FRAMES: usize = AV1.history_steps + AV1.future_steps;

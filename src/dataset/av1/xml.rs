@@ -11,7 +11,7 @@ use quick_xml::events::{BytesStart, Event};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use super::{CityMap, Lane, MapCounts, TurnDirection};
+use crate::map::{Lane, LaneMap, MapCounts, TurnDirection};
 use crate::rejection::{RejectKind, Rejection};
 
 pub use crate::error::MapError;
@@ -53,7 +53,7 @@ struct RawWay {
 }
 
 /// Reads a city map from a file.
-pub fn read_city_map(path: &Path, city: &str, overlap_distance: f64) -> Result<CityMap, MapError> {
+pub fn read_city_map(path: &Path, city: &str, overlap_distance: f64) -> Result<LaneMap, MapError> {
     let bytes = std::fs::read(path).map_err(|e| MapError { path: path.to_path_buf(), line: None, message: format!("cannot read: {e}") })?;
     parse_city_map(&bytes, path, city, overlap_distance)
 }
@@ -83,7 +83,7 @@ impl LineCounter<'_> {
 }
 
 /// Parses the bytes of a vector-map XML. `path` names the file in messages.
-pub fn parse_city_map(bytes: &[u8], path: &Path, city: &str, overlap_distance: f64) -> Result<CityMap, MapError> {
+pub fn parse_city_map(bytes: &[u8], path: &Path, city: &str, overlap_distance: f64) -> Result<LaneMap, MapError> {
     let err = |offset: u64, message: String| MapError { path: path.to_path_buf(), line: Some(line_of(bytes, offset)), message };
     let mut lines = LineCounter { bytes, offset: 0, line: 1 };
     let mut reader = Reader::from_reader(bytes);
@@ -196,7 +196,7 @@ pub fn parse_city_map(bytes: &[u8], path: &Path, city: &str, overlap_distance: f
     Ok(map)
 }
 
-fn resolve(path: &Path, city: &str, nodes: HashMap<i64, [f64; 2]>, mut ways: Vec<RawWay>, th_o: f64) -> CityMap {
+fn resolve(path: &Path, city: &str, nodes: HashMap<i64, [f64; 2]>, mut ways: Vec<RawWay>, th_o: f64) -> LaneMap {
     let name = path.display().to_string();
     let mut counts = MapCounts { nodes: nodes.len(), ..MapCounts::default() };
     let mut rejections = Vec::new();
@@ -282,7 +282,7 @@ fn resolve(path: &Path, city: &str, nodes: HashMap<i64, [f64; 2]>, mut ways: Vec
     links.dedup();
     // A link listed on both sides appears twice before dedup; once means one-sided.
     counts.one_sided_links = 2 * links.len() - total;
-    CityMap::build(city.to_string(), path.to_path_buf(), lanes, &links, th_o, counts, rejections)
+    LaneMap::build(city.to_string(), path.to_path_buf(), lanes, &links, th_o, counts, rejections)
 }
 
 fn apply_tag(way: &mut RawWay, k: &str, v: &str) -> Result<(), String> {

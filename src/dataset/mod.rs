@@ -1,0 +1,89 @@
+//! Dataset readers: the one layer that knows a dataset's files. Each dataset lists the inputs
+//! of a directory in a stable order, reads one input into the neutral [`Sequence`] and the
+//! [`LaneMap`] its scene is built on (or a [`Rejection`] naming the file, row or lane at
+//! fault), and says what it is for the manifest: its name, its [`TimeBase`] and the identity
+//! of its maps. Everything above (scenes, labels, shards, jobs) sees only those.
+//!
+//! | dataset | module | inputs |
+//! | --- | --- | --- |
+//! | Argoverse 1 motion forecasting | [`av1`] | one CSV per sequence + two city vector maps (XML) |
+
+pub mod av1;
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use crate::error::Result;
+use crate::map::LaneMap;
+use crate::rejection::Rejection;
+use crate::sequence::Sequence;
+use crate::timebase::TimeBase;
+
+/// Where a dataset's inputs are: what the command line names.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DatasetSource {
+    /// Argoverse 1: a directory of sequence CSVs and a directory holding the city maps.
+    Argoverse1 { csv_dir: PathBuf, map_dir: PathBuf },
+}
+
+impl DatasetSource {
+    /// The directory the inputs are listed from.
+    pub fn input_dir(&self) -> &Path {
+        match self {
+            DatasetSource::Argoverse1 { csv_dir, .. } => csv_dir,
+        }
+    }
+
+    /// The names of the inputs (relative to [`Self::input_dir`]) in a stable order; an error
+    /// when the directory is missing or holds none.
+    pub fn list_inputs(&self) -> Result<Vec<String>> {
+        match self {
+            DatasetSource::Argoverse1 { csv_dir, .. } => av1::list_inputs(csv_dir),
+        }
+    }
+
+    /// The split name of scene ids when `--split` is not given, from the input directory.
+    pub fn default_split(&self) -> String {
+        match self {
+            DatasetSource::Argoverse1 { csv_dir, .. } => av1::default_split(csv_dir),
+        }
+    }
+
+    /// Reads one input's sequence only, without its map (`htkit check`: the parse floor).
+    pub fn read_sequence(&self, input: &str) -> Result<Sequence, Rejection> {
+        match self {
+            DatasetSource::Argoverse1 { csv_dir, .. } => av1::csv::read_sequence(&csv_dir.join(input)),
+        }
+    }
+
+    /// Opens the dataset for reading: the maps shared by every input are read here (in
+    /// parallel), `overlap_distance` is th_o of the overlap relation.
+    pub fn open(&self, overlap_distance: f64) -> Result<Box<dyn Dataset>> {
+        match self {
+            DatasetSource::Argoverse1 { csv_dir, map_dir } => Ok(Box::new(av1::Av1::open(csv_dir, map_dir, overlap_distance)?)),
+        }
+    }
+}
+
+/// One input as read: the neutral sequence and the lane map its scene is built on.
+pub struct Input {
+    pub sequence: Sequence,
+    pub map: Arc<LaneMap>,
+}
+
+/// An opened dataset: reads inputs one at a time, from any thread.
+pub trait Dataset: Sync + Send {
+    /// The dataset's name in manifests and shard metadata (`argoverse1`).
+    fn name(&self) -> &'static str;
+    /// Steps of history and future and the tick of every sequence.
+    fn time_base(&self) -> TimeBase;
+    /// What the manifest records about the maps: a later run into the same output must find
+    /// the same.
+    fn maps_identity(&self) -> serde_json::Value;
+    /// What the map readers dropped (a lane naming a missing node, …), with lane id and reason.
+    fn map_rejections(&self) -> &[Rejection];
+    /// Reads one input named by [`DatasetSource::list_inputs`].
+    fn read(&self, input: &str) -> Result<Input, Rejection>;
+    /// Where an input is (what its rejections name).
+    fn input_path(&self, input: &str) -> PathBuf;
+}

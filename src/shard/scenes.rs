@@ -1,0 +1,422 @@
+//! Scene rows to Arrow record batches and back, in the layout of
+//! [`super::schema::SCENE_COLUMNS`]. The agents' history and future have the lengths of the
+//! time base the shard's manifest records; the decoder checks every row against it.
+
+use arrow_array::{ArrayRef, BooleanArray, Float32Array, Float64Array, Int8Array, Int32Array, Int64Array, RecordBatch, StringArray};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use super::reader::{Nested, check_columns, column, read_shard};
+use super::schema::{ColumnSpec, SCENE_COLUMNS, scene_schema};
+use super::writer::{gather, nested_bool, nested_f32, offsets_from_counts, wrap};
+use crate::error::{Context, Error, Result};
+use crate::map::TurnDirection;
+use crate::predict::LaneInput;
+use crate::scene::{Agent, HeadingSource, LaneVector, Relations, Scene};
+use crate::sequence::ObjectClass;
+use crate::shard::manifest::SceneManifest;
+use crate::timebase::TimeBase;
+use crate::util::geometry::SceneFrame;
+
+/// The record batch of a slice of scenes, in the layout of [`super::schema::SCENE_COLUMNS`]; the
+/// agents' history and future have the lengths of `time_base` (every scene's own).
+pub fn scenes_to_batch(scenes: &[Scene], time_base: &TimeBase) -> RecordBatch {
+    let (hist, fut) = (time_base.history_steps, time_base.future_steps);
+    debug_assert!(scenes.iter().all(|s| s.time_base == *time_base), "one time base per batch");
+    let strings = |f: &dyn Fn(&Scene) -> &str| -> ArrayRef { Arc::new(StringArray::from_iter_values(scenes.iter().map(f))) };
+    let floats = |f: &dyn Fn(&Scene) -> f64| -> ArrayRef { Arc::new(Float64Array::from_iter_values(scenes.iter().map(f))) };
+    let agent_offsets = || offsets_from_counts(scenes.iter().map(|s| s.agents.len()));
+    let vector_offsets = || offsets_from_counts(scenes.iter().map(|s| s.vectors.len()));
+    let agents = || scenes.iter().flat_map(|s| s.agents.iter());
+    let vectors = || scenes.iter().flat_map(|s| s.vectors.iter());
+
+    let mut columns: Vec<ArrayRef> = vec![
+        strings(&|s| &s.scene_id),
+        strings(&|s| &s.split),
+        strings(&|s| &s.sequence_id),
+        strings(&|s| &s.city),
+        floats(&|s| s.frame.origin[0]),
+        floats(&|s| s.frame.origin[1]),
+        floats(&|s| s.frame.theta),
+        strings(&|s| s.heading_source.name()),
+        wrap(
+            Arc::new(Float64Array::from_iter_values(scenes.iter().flat_map(|s| s.timestamps.iter().copied()))),
+            offsets_from_counts(scenes.iter().map(|s| s.timestamps.len())),
+        ),
+        Arc::new(BooleanArray::from(scenes.iter().map(|s| s.has_future()).collect::<Vec<_>>())),
+        wrap(Arc::new(StringArray::from_iter_values(agents().map(|a| a.track_id.as_str()))), agent_offsets()),
+        wrap(Arc::new(Int8Array::from_iter_values(agents().map(|a| a.class.code()))), agent_offsets()),
+        nested_f32(gather(agents(), |a, out| out.extend_from_slice(&a.position)), &[2], agent_offsets()),
+        nested_f32(gather(agents(), |a, out| out.extend_from_slice(a.history.as_flattened())), &[hist, 2], agent_offsets()),
+        nested_bool(agents().flat_map(|a| a.history_valid.iter().copied()).collect(), hist, agent_offsets()),
+        nested_f32(gather(agents(), |a, out| out.extend_from_slice(a.features.as_flattened())), &[hist, 4], agent_offsets()),
+        nested_f32(gather(agents(), |a, out| out.extend_from_slice(a.future.as_flattened())), &[fut, 2], agent_offsets()),
+        nested_bool(agents().flat_map(|a| a.future_valid.iter().copied()).collect(), fut, agent_offsets()),
+        wrap(Arc::new(Int64Array::from_iter_values(vectors().map(|v| v.lane_id))), vector_offsets()),
+        wrap(Arc::new(Int32Array::from_iter_values(vectors().map(|v| v.index_in_lane as i32))), vector_offsets()),
+        nested_f32(gather(vectors(), |v, out| out.extend_from_slice(&v.position)), &[2], vector_offsets()),
+        nested_f32(gather(vectors(), |v, out| out.extend_from_slice(&v.features())), &[6], vector_offsets()),
+    ];
+    // Edge lists: (u, v) pairs flattened row-major, [u0, v0, u1, v1, ...] (one list level
+    // less than [E][2]: a third less encoding work for the largest columns).
+    for r in 0..16 {
+        let mut edges: Vec<i32> = Vec::with_capacity(scenes.iter().map(|s| 2 * s.relations.edges[r].len()).sum());
+        for s in scenes {
+            edges.extend(s.relations.edges[r].as_flattened().iter().map(|&x| x as i32));
+        }
+        columns.push(wrap(Arc::new(Int32Array::from(edges)), offsets_from_counts(scenes.iter().map(|s| 2 * s.relations.edges[r].len()))));
+    }
+    RecordBatch::try_new(scene_schema(), columns).expect("scene columns follow SCENE_COLUMNS")
+}
+
+/// The flat (u, v) pairs of row `r` of relation column `e` (relation `k`), checked to be pairs.
+fn edge_row<'a>(e: &Nested<'a, Int32Array>, r: usize, k: usize) -> Result<&'a [i32]> {
+    let row = e.row(r);
+    if row.len() % 2 != 0 {
+        return Err(Error::data(format!("{} has an odd number of entries", crate::scene::RELATION_NAMES[k])));
+    }
+    Ok(&e.values.values()[e.base(row.start)..e.base(row.start) + row.len()])
+}
+
+/// The scene columns the labeller needs: everything but the agent features and the relations
+/// other than suc_1, left and right (those decode as empty).
+pub const LABEL_INPUT_COLUMNS: &[&str] = &[
+    "scene_id",
+    "split",
+    "sequence_id",
+    "city",
+    "origin_x",
+    "origin_y",
+    "theta",
+    "heading_source",
+    "timestamps",
+    "agent_track_id",
+    "agent_class",
+    "agent_position",
+    "agent_history",
+    "agent_history_valid",
+    "agent_future",
+    "agent_future_valid",
+    "lane_id",
+    "lane_index",
+    "vector_position",
+    "vector_features",
+    "suc_1",
+    "left",
+    "right",
+];
+
+/// The scene columns eval needs: all but lane_id and lane_index. Its scenes decode without
+/// lane vectors and relations; [`batch_to_lane_inputs`] reads those straight into model inputs.
+pub const EVAL_INPUT_COLUMNS: &[&str] = &[
+    "scene_id",
+    "split",
+    "sequence_id",
+    "city",
+    "origin_x",
+    "origin_y",
+    "theta",
+    "heading_source",
+    "timestamps",
+    "has_future",
+    "agent_track_id",
+    "agent_class",
+    "agent_position",
+    "agent_history",
+    "agent_history_valid",
+    "agent_features",
+    "agent_future",
+    "agent_future_valid",
+    "vector_position",
+    "vector_features",
+    "pre_1",
+    "pre_2",
+    "pre_3",
+    "pre_4",
+    "pre_5",
+    "pre_6",
+    "suc_1",
+    "suc_2",
+    "suc_3",
+    "suc_4",
+    "suc_5",
+    "suc_6",
+    "left",
+    "right",
+    "merge",
+    "overlap",
+];
+
+/// Decodes one scene batch into scenes. A batch read with a projection may lack
+/// `agent_features` (decoded as zeros), relation columns (decoded as empty), and `lane_id` with
+/// `lane_index` (then no lane vectors nor relations are decoded, and the vector columns may
+/// be missing too); every other column must be there with its type.
+///
+/// Every agent's history and future must have the lengths of `time_base` (the output's
+/// manifest's); each decoded scene carries it.
+pub fn batch_to_scenes(batch: &RecordBatch, time_base: &TimeBase) -> Result<Vec<Scene>> {
+    let (hist_n, fut_n) = (time_base.history_steps, time_base.future_steps);
+    let optional = |n: &str| {
+        matches!(n, "agent_features" | "has_future" | "lane_id" | "lane_index" | "vector_position" | "vector_features")
+            || crate::scene::RELATION_NAMES.contains(&n)
+    };
+    let present: Vec<&ColumnSpec> = SCENE_COLUMNS.iter().filter(|c| !optional(c.name) || batch.column_by_name(c.name).is_some()).collect();
+    for c in &present {
+        check_columns(batch, std::slice::from_ref(*c))?;
+    }
+    let s = |n: &str| column::<StringArray>(batch, n);
+    let f = |n: &str| column::<Float64Array>(batch, n);
+    let (scene_id, split, sequence_id, city, heading) = (s("scene_id")?, s("split")?, s("sequence_id")?, s("city")?, s("heading_source")?);
+    let (ox, oy, theta) = (f("origin_x")?, f("origin_y")?, f("theta")?);
+    let ts = Nested::<Float64Array>::new(batch, "timestamps", &[])?;
+    let track = Nested::<StringArray>::new(batch, "agent_track_id", &[])?;
+    let class = Nested::<Int8Array>::new(batch, "agent_class", &[])?;
+    let hist = Nested::<Float32Array>::new(batch, "agent_history", &[hist_n, 2])?;
+    let hist_v = Nested::<BooleanArray>::new(batch, "agent_history_valid", &[hist_n])?;
+    let feat =
+        batch.column_by_name("agent_features").map(|_| Nested::<Float32Array>::new(batch, "agent_features", &[hist_n, 4])).transpose()?;
+    let fut = Nested::<Float32Array>::new(batch, "agent_future", &[fut_n, 2])?;
+    let fut_v = Nested::<BooleanArray>::new(batch, "agent_future_valid", &[fut_n])?;
+    let pos = Nested::<Float32Array>::new(batch, "agent_position", &[2])?;
+    let with_vectors = batch.column_by_name("lane_id").is_some() || batch.column_by_name("lane_index").is_some();
+    let vector_columns = with_vectors
+        .then(|| -> Result<_> {
+            Ok((
+                Nested::<Int64Array>::new(batch, "lane_id", &[])?,
+                Nested::<Int32Array>::new(batch, "lane_index", &[])?,
+                Nested::<Float32Array>::new(batch, "vector_position", &[2])?,
+                Nested::<Float32Array>::new(batch, "vector_features", &[6])?,
+            ))
+        })
+        .transpose()?;
+    let edges: Vec<Option<Nested<Int32Array>>> = crate::scene::RELATION_NAMES
+        .iter()
+        .map(|n| batch.column_by_name(n).filter(|_| with_vectors).map(|_| Nested::<Int32Array>::new(batch, n, &[])).transpose())
+        .collect::<Result<_, _>>()?;
+
+    // Plain slices of the value buffers: `PrimitiveArray::value` is a call per value.
+    let (ts_v, class_v, hist_f, fut_f, pos_f) =
+        (ts.values.values(), class.values.values(), hist.values.values(), fut.values.values(), pos.values.values());
+    let feat_f: Option<&[f32]> = feat.as_ref().map(|f| &f.values.values()[..]);
+
+    let mut scenes = Vec::with_capacity(batch.num_rows());
+    for r in 0..batch.num_rows() {
+        let id = scene_id.value(r).to_string();
+        let bad = |what: String| Error::scene(&id, what);
+        let heading_source =
+            HeadingSource::parse(heading.value(r)).ok_or_else(|| bad(format!("unknown heading_source `{}`", heading.value(r))))?;
+        let timestamps: Vec<f64> = ts.row(r).map(|i| ts_v[ts.base(i)]).collect();
+        let rows = track.row(r);
+        let same = [class.row(r), hist.row(r), hist_v.row(r), fut.row(r), fut_v.row(r), pos.row(r)];
+        if same.iter().any(|x| *x != rows) || feat.as_ref().is_some_and(|f| f.row(r) != rows) {
+            return Err(bad("agent columns disagree on the number of agents".into()));
+        }
+        let mut agents = Vec::with_capacity(rows.len());
+        for i in rows {
+            let code = class_v[class.base(i)];
+            let (h, f, p) = (hist.base(i), fut.base(i), pos.base(i));
+            let mut agent = Agent {
+                track_id: track.values.value(track.base(i)).to_string(),
+                class: ObjectClass::from_code(code).ok_or_else(|| bad(format!("agent class code {code}")))?,
+                history: vec![[0.0; 2]; hist_n],
+                history_valid: (0..hist_n).map(|t| hist_v.values.value(hist_v.base(i) + t)).collect(),
+                features: vec![[0.0; 4]; hist_n],
+                position: [pos_f[p], pos_f[p + 1]],
+                future: vec![[0.0; 2]; fut_n],
+                future_valid: (0..fut_n).map(|t| fut_v.values.value(fut_v.base(i) + t)).collect(),
+            };
+            agent.history.as_flattened_mut().copy_from_slice(&hist_f[h..h + 2 * hist_n]);
+            agent.future.as_flattened_mut().copy_from_slice(&fut_f[f..f + 2 * fut_n]);
+            if let (Some(feat), Some(feat_f)) = (&feat, feat_f) {
+                let b = feat.base(i);
+                agent.features.as_flattened_mut().copy_from_slice(&feat_f[b..b + 4 * hist_n]);
+            }
+            agents.push(agent);
+        }
+        let mut vectors = Vec::new();
+        if let Some((lane_id, lane_index, vpos, vfeat)) = &vector_columns {
+            let vrows = lane_id.row(r);
+            if [lane_index.row(r), vpos.row(r), vfeat.row(r)].iter().any(|x| *x != vrows) {
+                return Err(bad("lane-vector columns disagree on the number of vectors".into()));
+            }
+            let (lane_id_v, lane_index_v, vpos_f, vfeat_f) =
+                (lane_id.values.values(), lane_index.values.values(), vpos.values.values(), vfeat.values.values());
+            vectors.reserve(vrows.len());
+            for i in vrows {
+                let b = vfeat.base(i);
+                let fv = &vfeat_f[b..b + 6];
+                let p = vpos.base(i);
+                vectors.push(LaneVector {
+                    lane_id: lane_id_v[lane_id.base(i)],
+                    index_in_lane: lane_index_v[lane_index.base(i)] as u32,
+                    position: [vpos_f[p], vpos_f[p + 1]],
+                    delta: [fv[0], fv[1]],
+                    heading: fv[2],
+                    turn: if fv[3] > 0.5 {
+                        TurnDirection::Left
+                    } else if fv[3] < -0.5 {
+                        TurnDirection::Right
+                    } else {
+                        TurnDirection::None
+                    },
+                    traffic_control: fv[4] > 0.5,
+                    intersection: fv[5] > 0.5,
+                });
+            }
+        }
+        let mut relations = Relations::default();
+        for (k, e) in edges.iter().enumerate() {
+            let Some(e) = e else { continue };
+            let flat = edge_row(e, r, k).map_err(|e| bad(e.to_string()))?;
+            let n = vectors.len() as u32;
+            let list = &mut relations.edges[k];
+            list.reserve(flat.len() / 2);
+            for pair in flat.chunks_exact(2) {
+                let (u, v) = (pair[0] as u32, pair[1] as u32);
+                // Negative indices wrap to large u32 values and fail the same test.
+                if u >= n || v >= n {
+                    return Err(bad(format!("{} edge ({}, {}) outside 0..{n}", crate::scene::RELATION_NAMES[k], pair[0], pair[1])));
+                }
+                list.push([u, v]);
+            }
+        }
+        if agents.first().map(|a| a.class) != Some(ObjectClass::Agent) {
+            return Err(bad("first agent is not the AGENT".into()));
+        }
+        scenes.push(Scene {
+            scene_id: id.clone(),
+            split: split.value(r).to_string(),
+            sequence_id: sequence_id.value(r).to_string(),
+            city: city.value(r).to_string(),
+            frame: SceneFrame::new([ox.value(r), oy.value(r)], theta.value(r)),
+            heading_source,
+            timestamps,
+            time_base: *time_base,
+            agents,
+            vectors,
+            relations,
+        });
+    }
+    Ok(scenes)
+}
+
+/// Decodes the lane half of the model inputs of each scene of a batch straight from its
+/// columns (vector_position, vector_features and the 16 relations, all required), checking
+/// the counts and that every edge names a vector of its scene.
+pub fn batch_to_lane_inputs(batch: &RecordBatch) -> Result<Vec<LaneInput>> {
+    let vpos = Nested::<Float32Array>::new(batch, "vector_position", &[2])?;
+    let vfeat = Nested::<Float32Array>::new(batch, "vector_features", &[6])?;
+    let edges: Vec<Nested<Int32Array>> =
+        crate::scene::RELATION_NAMES.iter().map(|n| Nested::<Int32Array>::new(batch, n, &[])).collect::<Result<_, _>>()?;
+    let scene_id = column::<StringArray>(batch, "scene_id")?;
+    let (vpos_f, vfeat_f) = (vpos.values.values(), vfeat.values.values());
+    let mut out = Vec::with_capacity(batch.num_rows());
+    for r in 0..batch.num_rows() {
+        let bad = |what: String| Error::scene(scene_id.value(r), what);
+        let rows = vfeat.row(r);
+        if vpos.row(r) != rows {
+            return Err(bad("lane-vector columns disagree on the number of vectors".into()));
+        }
+        let n = rows.len();
+        let (f0, p0) = (vfeat.base(rows.start), vpos.base(rows.start));
+        let mut lanes = LaneInput {
+            num_vectors: n,
+            lane_features: vfeat_f[f0..f0 + 6 * n].to_vec(),
+            lane_positions: vpos_f[p0..p0 + 2 * n].to_vec(),
+            edges: Vec::with_capacity(edges.len()),
+        };
+        let mut largest = Vec::with_capacity(edges.len());
+        for (k, e) in edges.iter().enumerate() {
+            let flat = edge_row(e, r, k).map_err(|e| bad(e.to_string()))?;
+            lanes.edges.push(flat.iter().map(|&x| x as i64).collect());
+            // One branch-free pass (it vectorises); negative indices wrap to large u32 values.
+            largest.push(flat.iter().fold(0u32, |m, &x| m.max(x as u32)));
+        }
+        check_edges(&lanes, &largest).map_err(|e| bad(e.to_string()))?;
+        out.push(lanes);
+    }
+    Ok(out)
+}
+
+/// Checks a scene's lane inputs: 16 edge lists whose indices name vectors of the scene, given
+/// each list's largest index as u32 (negative ones are 2^31 or more).
+fn check_edges(lanes: &LaneInput, largest: &[u32]) -> Result<()> {
+    let n = lanes.num_vectors;
+    if lanes.edges.len() != crate::scene::RELATION_NAMES.len() || largest.len() != lanes.edges.len() {
+        return Err(Error::data(format!("{} edge lists, expected {}", lanes.edges.len(), crate::scene::RELATION_NAMES.len())));
+    }
+    for (k, (flat, &largest)) in lanes.edges.iter().zip(largest).enumerate() {
+        if !flat.is_empty() && largest as usize >= n {
+            let x = flat.iter().find(|&&x| x < 0 || x as usize >= n).copied().unwrap_or_default();
+            return Err(Error::data(format!("{} names vector {x}, outside 0..{n}", crate::scene::RELATION_NAMES[k])));
+        }
+    }
+    Ok(())
+}
+
+/// Reads every scene of a (checked) scene shard of the preprocess output `dir`.
+pub fn read_scenes(dir: &Path, file: &str, time_base: &TimeBase) -> Result<Vec<Scene>> {
+    let mut out = Vec::new();
+    for b in read_shard(dir, file)? {
+        out.extend(batch_to_scenes(&b, time_base).in_file(&dir.join(file))?);
+    }
+    Ok(out)
+}
+
+/// Finds one scene in the shards of a preprocess output, by its id (`<split>/<sequence id>`)
+/// or, when that is unique, by the bare sequence id. An id that is not there is an error that
+/// lists the nearest ids the shards hold.
+pub fn find_scene(scenes: &Path, scene_id: &str) -> Result<Scene> {
+    let manifest = SceneManifest::read(scenes)?;
+    let (files, time_base) = (manifest.files(), manifest.data.time_base);
+    let mut seen: Vec<(String, PathBuf, usize)> = Vec::new();
+    let file_of = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    for f in &files {
+        let path = scenes.join(f);
+        if !path.is_file() {
+            continue;
+        }
+        for (k, b) in read_shard(scenes, f)?.iter().enumerate() {
+            let ids = column::<StringArray>(b, "scene_id").in_file(&path)?;
+            if let Some(row) = (0..b.num_rows()).find(|&r| ids.value(r) == scene_id) {
+                return batch_to_scenes(&b.slice(row, 1), &time_base)?.pop().ok_or_else(|| Error::data("empty batch")).in_file(&path);
+            }
+            seen.extend((0..b.num_rows()).map(|r| (ids.value(r).to_string(), path.clone(), k)));
+        }
+    }
+    let bare: Vec<&(String, PathBuf, usize)> = seen.iter().filter(|(id, ..)| id.rsplit('/').next() == Some(scene_id)).collect();
+    if let [(id, path, _)] = bare.as_slice() {
+        for b in read_shard(scenes, &file_of(path))? {
+            let ids = column::<StringArray>(&b, "scene_id").in_file(path)?;
+            if let Some(row) = (0..b.num_rows()).find(|&r| ids.value(r) == id) {
+                return batch_to_scenes(&b.slice(row, 1), &time_base)?.pop().ok_or_else(|| Error::data("empty batch")).in_file(path);
+            }
+        }
+    }
+    // Near either as a whole id or as a bare sequence id.
+    let distance = |id: &str| edit_distance(id, scene_id).min(id.rsplit('/').next().map_or(usize::MAX, |seq| edit_distance(seq, scene_id)));
+    let mut near: Vec<(usize, &str)> = seen.iter().map(|(id, ..)| (distance(id), id.as_str())).collect();
+    near.sort();
+    let list: Vec<&str> = near.iter().take(5).map(|x| x.1).collect();
+    Err(Error::usage(if list.is_empty() {
+        format!("scene `{scene_id}` is not in {}: it holds no scenes", scenes.display())
+    } else {
+        format!("scene `{scene_id}` is not in {} ({} scenes); nearest ids: {}", scenes.display(), seen.len(), list.join(", "))
+    }))
+}
+
+/// Levenshtein distance over characters.
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diag = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let up = row[j + 1];
+            row[j + 1] = (diag + usize::from(ca != cb)).min(row[j] + 1).min(up + 1);
+            diag = up;
+        }
+    }
+    row[b.len()]
+}
