@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The test command: ruff over scripts/ (lint only), Rust unit, integration and end-to-end tests,
+# The test command: ruff over scripts/ (lint only), cargo fmt --check and clippy (warnings are
+# errors), Rust unit, integration and end-to-end tests,
 # the Python tests (shards open in pyarrow, polars and DuckDB; the HT model, its training and ONNX
 # export), then every command of the README as written. Needs ../shared/data beside the repository.
 # The Rust tests run in the release profile, so the build of scripts/run_sample.sh serves both
@@ -12,6 +13,9 @@ step "Python environment (.venv)"
 scripts/setup_python.sh
 step "ruff (Python lint)"
 .venv/bin/ruff check scripts/
+step "cargo fmt --check; cargo clippy --all-targets -D warnings"
+cargo fmt --check
+cargo clippy --release --all-targets --locked --quiet -- -D warnings
 step "cargo test --release (reuses the release build of run_sample.sh; ~9 min from a cold clone without it)"
 cargo test --release --locked
 step "PyTorch for the HT model's tests (scripts/setup_ht.sh: 2-4 min and 2.5 GB of wheels the first time)"

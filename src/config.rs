@@ -10,6 +10,7 @@ use crate::timebase::TimeBase;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
+#[derive(Default)]
 pub struct Config {
     pub scene: SceneConfig,
     pub adjacency: AdjacencyConfig,
@@ -195,18 +196,6 @@ impl Default for LabelConfig {
             lane_decision_distance: 2.0,
             lane_decision_angle_deg: 45.0,
             lane_decision_hold: 0.5,
-        }
-    }
-}
-
-impl Default for Config {
-    fn default() -> Self {
-        Config {
-            scene: SceneConfig::default(),
-            adjacency: AdjacencyConfig::default(),
-            output: OutputConfig::default(),
-            label: LabelConfig::default(),
-            eval: EvalConfig::default(),
         }
     }
 }

@@ -171,9 +171,9 @@ fn turning_at_a_junction_is_not_a_lane_change() {
 
 /// The point `d` metres along lane 5's centerline.
 fn along_lane5(mut d: f64) -> [f64; 2] {
-    let pts = [[100.0, 0.0], [108.0, -2.0], [114.0, -8.0], [116.0, -16.0], [116.0, -60.0]];
+    let pts: [[f64; 2]; 5] = [[100.0, 0.0], [108.0, -2.0], [114.0, -8.0], [116.0, -16.0], [116.0, -60.0]];
     for w in pts.windows(2) {
-        let len = ((w[1][0] - w[0][0]) as f64).hypot(w[1][1] - w[0][1]);
+        let len = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
         if d <= len {
             let r = d / len;
             return [w[0][0] + r * (w[1][0] - w[0][0]), w[0][1] + r * (w[1][1] - w[0][1])];

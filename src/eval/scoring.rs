@@ -117,10 +117,10 @@ pub fn score_scene(
         if let (Some(l), Some(p)) = (label, predicted) {
             out.decisions.push((l.maneuver.code() as usize, p.code() as usize));
         }
-        if let (Some(l), Some(lp)) = (label, pred.lane(a)) {
-            if l.maneuver != Maneuver::Unknown {
-                out.lanes.add(lp, &l.lane_positive, spec.cfg.lane_threshold as f32);
-            }
+        if let (Some(l), Some(lp)) = (label, pred.lane(a))
+            && l.maneuver != Maneuver::Unknown
+        {
+            out.lanes.add(lp, &l.lane_positive, spec.cfg.lane_threshold as f32);
         }
         if !agent.future_valid.iter().all(|&v| v) {
             out.partial += 1;

@@ -172,8 +172,8 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
                         .map(|(s, lanes)| {
                             PREDICTORS.with(|cell| {
                                 let mut map = cell.borrow_mut();
-                                if !map.contains_key(&m) {
-                                    map.insert(m, model.predictor()?);
+                                if let std::collections::hash_map::Entry::Vacant(e) = map.entry(m) {
+                                    e.insert(model.predictor()?);
                                 }
                                 let p = map.get_mut(&m).expect("inserted");
                                 score_scene(s, lanes, labels.get(&s.scene_id).map(|v| v.as_slice()), p.as_mut(), spec)
@@ -390,9 +390,13 @@ fn write_agent_rows(path: &Path, rows: &[&AgentRow], results: &[RunResult]) -> R
     sink.finish().map(|_| ())
 }
 
+/// The ground truth of `--scenes` by (scene id, agent index): track id, future positions, and
+/// whether the future is complete.
+type KnownFutures = HashMap<(String, usize), (String, Vec<[f32; 2]>, bool)>;
+
 /// The number of points of the first row's gt_future in a predictions file (None: no rows).
 fn first_gt_future_len(batches: &[arrow_array::RecordBatch]) -> Result<Option<usize>> {
-    for b in batches.iter().filter(|b| b.num_rows() > 0) {
+    if let Some(b) = batches.iter().find(|b| b.num_rows() > 0) {
         let gt = crate::shard::reader::Nested::<arrow_array::Float32Array>::new(b, "gt_future", &[2])?;
         return Ok(Some(gt.row(0).len()));
     }
@@ -441,7 +445,7 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
     let arg = format!("--predictions {}", path.display());
     let err = |e: String| Error::Context { context: arg.clone(), source: Box::new(Error::data(e)) };
     // Ground truth from the predictions file when it has gt_future, else from --scenes.
-    let mut futures: HashMap<(String, usize), (String, Vec<[f32; 2]>, bool)> = HashMap::new();
+    let mut futures: KnownFutures = HashMap::new();
     let mut rows = Vec::new();
     let mut partial = 0u64;
     prepare_out(&args.out)?;

@@ -105,8 +105,13 @@ struct ShardJob<'a> {
     progress: &'a Progress,
 }
 
+/// One input's scene (or why not), with its label rows under --label.
+type BuiltScene = (Result<Scene, Rejection>, Option<Vec<LabelRow>>);
+/// A written shard's report and, under --label, its label shard's.
+type ShardReports = (ShardReport, Option<label_job::ShardReport>);
+
 /// Builds and writes one shard (and with --label its label shard); returns the reports.
-fn run_shard(index: usize, inputs: &[String], job: &ShardJob) -> Result<(ShardReport, Option<label_job::ShardReport>)> {
+fn run_shard(index: usize, inputs: &[String], job: &ShardJob) -> Result<ShardReports> {
     let ShardJob { out, split, dataset, cfg, labels, progress } = *job;
     let time_base = dataset.time_base();
     let mut sink = ParquetSink::create(
@@ -119,7 +124,7 @@ fn run_shard(index: usize, inputs: &[String], job: &ShardJob) -> Result<(ShardRe
     let mut shard_labels = labels.map(|_| ShardLabels::default_for(&shard_name(index)));
     for chunk in inputs.chunks(cfg.output.row_group_size) {
         // Scenes of a row group are built (and labelled) in parallel and kept in input order.
-        let built: Vec<(Result<Scene, Rejection>, Option<Vec<LabelRow>>)> = chunk
+        let built: Vec<BuiltScene> = chunk
             .par_iter()
             .map(|input| {
                 let scene = process_input(input, dataset, split, cfg);
@@ -257,8 +262,7 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
     let total: usize = pending.iter().map(|&i| planned[i].inputs.len()).sum();
     let progress = Progress::new("preprocess", "sequences", total as u64, args.quiet);
     let job = ShardJob { out: &args.out, split: &split, dataset, cfg, labels: labels_dir.as_deref(), progress: &progress };
-    let results: Vec<(usize, Result<(ShardReport, Option<label_job::ShardReport>)>)> =
-        pending.par_iter().map(|&i| (i, run_shard(i, &planned[i].inputs, &job))).collect();
+    let results: Vec<(usize, Result<ShardReports>)> = pending.par_iter().map(|&i| (i, run_shard(i, &planned[i].inputs, &job))).collect();
     progress.finish();
 
     let mut reports: BTreeMap<usize, ShardReport> = finished.clone();

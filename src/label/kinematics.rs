@@ -68,6 +68,9 @@ impl Trajectory {
     }
 }
 
+/// A velocity per step of a trajectory, m/s (None where the step is missing or no fit exists).
+pub type Velocities = Vec<Option<[f64; 2]>>;
+
 /// What cleaning did to a track.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Cleaning {
@@ -136,7 +139,7 @@ pub fn drop_repeats(t: &mut Trajectory, rule: &CleanRule) -> usize {
         let lo = f.saturating_sub(rule.half_window);
         let hi = (f + rule.half_window).min(t.len() - 1);
         let anchors = || (lo..=hi).filter(|&k| t.valid[k] && !repeat[k]);
-        let (Some(a), Some(b)) = (anchors().next(), anchors().last()) else { continue };
+        let (Some(a), Some(b)) = (anchors().next(), anchors().next_back()) else { continue };
         let dt = t.time[b] - t.time[a];
         if b > a && dt > 0.0 && crate::util::geometry::dist(t.pos[a], t.pos[b]) / dt > rule.repeat_moving_speed {
             t.valid[f] = false;
@@ -208,14 +211,14 @@ pub fn drop_jumps(t: &mut Trajectory, rule: &CleanRule) -> usize {
 /// observed positions within ±`half` frames against their real timestamps, one-sided at the
 /// ends of the track (the last frame's fit uses the `half` frames before it, so a slow-down to
 /// the track's end is seen). None where the window holds a single observation.
-pub fn robust_velocities(t: &Trajectory, half: usize) -> Vec<Option<[f64; 2]>> {
+pub fn robust_velocities(t: &Trajectory, half: usize) -> Velocities {
     fitted_velocities(t, half, false)
 }
 
 /// The same fits with windows that keep their full length near the ends of the track (lying
 /// on one side): steadier there, for the parked test, where a standing object's jitter must
 /// not read as motion in a half-length window.
-pub fn full_window_velocities(t: &Trajectory, half: usize) -> Vec<Option<[f64; 2]>> {
+pub fn full_window_velocities(t: &Trajectory, half: usize) -> Velocities {
     fitted_velocities(t, half, true)
 }
 
@@ -229,12 +232,12 @@ pub fn velocity_at(t: &Trajectory, f: usize, half: usize) -> Option<[f64; 2]> {
     fit_window(t, f, half, false)
 }
 
-fn fitted_velocities(t: &Trajectory, half: usize, keep_length: bool) -> Vec<Option<[f64; 2]>> {
+fn fitted_velocities(t: &Trajectory, half: usize, keep_length: bool) -> Velocities {
     let mut out = vec![None; t.len()];
     let Some(sums) = WindowSums::new(t) else { return out };
-    for f in 0..t.len() {
+    for (f, v) in out.iter_mut().enumerate() {
         if t.valid[f] {
-            out[f] = sums.fit(f, half, keep_length);
+            *v = sums.fit(f, half, keep_length);
         }
     }
     out
@@ -243,7 +246,7 @@ fn fitted_velocities(t: &Trajectory, half: usize, keep_length: bool) -> Vec<Opti
 /// The three fits the labeller uses, from one pass over the track: the robust velocity of each
 /// observed frame ([`robust_velocities`]), the full-window one ([`full_window_velocities`]),
 /// and the velocity at frame `at` ([`velocity_at`]).
-pub fn fits(t: &Trajectory, half: usize, at: usize) -> (Vec<Option<[f64; 2]>>, Vec<Option<[f64; 2]>>, Option<[f64; 2]>) {
+pub fn fits(t: &Trajectory, half: usize, at: usize) -> (Velocities, Velocities, Option<[f64; 2]>) {
     let (mut robust, mut full) = (vec![None; t.len()], vec![None; t.len()]);
     let Some(sums) = WindowSums::new(t) else { return (robust, full, None) };
     for f in 0..t.len() {
@@ -411,12 +414,8 @@ mod tests {
     const FRAMES: usize = 50;
 
     fn traj(times: &[f64], x: impl Fn(usize) -> f64) -> Trajectory {
-        let mut t = Trajectory { pos: vec![[0.0; 2]; FRAMES], valid: vec![true; FRAMES], time: vec![0.0; FRAMES], history_steps: HIST };
-        for f in 0..FRAMES {
-            t.time[f] = times[f];
-            t.pos[f] = [x(f), 0.0];
-        }
-        t
+        let pos = (0..FRAMES).map(|f| [x(f), 0.0]).collect();
+        Trajectory { pos, valid: vec![true; FRAMES], time: times[..FRAMES].to_vec(), history_steps: HIST }
     }
 
     fn rule() -> CleanRule {
@@ -537,7 +536,7 @@ mod tests {
         let t = traj(&times, |f| f.min(30) as f64);
         let d = longest_stop(&t, 0.5);
         // The fit over the stretch forgives its last moving frames: 28 and 29 join a 2.0 s stop.
-        assert!(d >= 2.0 - 1e-9 && d < 2.3, "frames 30..49 stand, 2.0 s; got {d}");
+        assert!((2.0 - 1e-9..2.3).contains(&d), "frames 30..49 stand, 2.0 s; got {d}");
         let v = robust_velocities(&t, 5);
         let h = headings(&v, &t.valid, 0.5);
         assert_eq!(h[49], Some(0.0), "still: keeps its last moving heading");

@@ -273,10 +273,10 @@ fn lane_sequence(me: &AgentMotion, lanes: &SceneLanes, n: usize) -> Vec<(usize, 
     let mut seq: Vec<(usize, u32)> = Vec::new();
     let t = &me.traj;
     for f in std::iter::once(t.t0()).chain(t.history_steps..n) {
-        if let Some(v) = me.lane[f] {
-            if seq.last().is_none_or(|&(_, w)| lanes.lane_of(w) != lanes.lane_of(v)) {
-                seq.push((f, v));
-            }
+        if let Some(v) = me.lane[f]
+            && seq.last().is_none_or(|&(_, w)| lanes.lane_of(w) != lanes.lane_of(v))
+        {
+            seq.push((f, v));
         }
     }
     seq
@@ -604,13 +604,13 @@ pub fn lane_decision<'a>(
     let mut vectors = BTreeSet::new();
     let mut lane_time: Vec<(i64, f64)> = Vec::new();
     let mut frame_lanes: Vec<i64> = Vec::new();
-    for f in t.history_steps..n.min(t.len()) {
+    for (f, &v) in vel.iter().enumerate().take(n.min(t.len())).skip(t.history_steps) {
         if !t.valid[f] {
             continue;
         }
         let near = candidates(f);
         frame_lanes.clear();
-        if speed(vel[f]).is_some_and(|s| s >= cfg.still_speed) {
+        if speed(v).is_some_and(|s| s >= cfg.still_speed) {
             for x in near.iter() {
                 vectors.insert(x.0);
                 frame_lanes.push(lanes.lane_of(x.0));

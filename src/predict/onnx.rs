@@ -17,13 +17,13 @@ use crate::util::hash::sha256_hex;
 /// Candidate locations of `libonnxruntime.so*`, in order.
 pub(crate) fn library_candidates() -> Vec<PathBuf> {
     let mut dirs: Vec<PathBuf> = Vec::new();
-    if let Ok(exe) = std::env::current_exe() {
-        if let Some(d) = exe.parent() {
-            dirs.push(d.to_path_buf());
-            // target/{debug,release}/htkit → the repository's .venv
-            for up in d.ancestors().skip(1).take(3) {
-                dirs.extend(venv_capi(&up.join(".venv")));
-            }
+    if let Ok(exe) = std::env::current_exe()
+        && let Some(d) = exe.parent()
+    {
+        dirs.push(d.to_path_buf());
+        // target/{debug,release}/htkit → the repository's .venv
+        for up in d.ancestors().skip(1).take(3) {
+            dirs.extend(venv_capi(&up.join(".venv")));
         }
     }
     if let Ok(cwd) = std::env::current_dir() {
@@ -31,11 +31,10 @@ pub(crate) fn library_candidates() -> Vec<PathBuf> {
     }
     if let Ok(out) =
         std::process::Command::new("python3").args(["-c", "import onnxruntime, os; print(os.path.dirname(onnxruntime.__file__))"]).output()
+        && out.status.success()
     {
-        if out.status.success() {
-            let d = String::from_utf8_lossy(&out.stdout).trim().to_string();
-            dirs.push(PathBuf::from(d).join("capi"));
-        }
+        let d = String::from_utf8_lossy(&out.stdout).trim().to_string();
+        dirs.push(PathBuf::from(d).join("capi"));
     }
     let mut libs = Vec::new();
     for d in dirs {

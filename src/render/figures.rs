@@ -1,7 +1,7 @@
 //! The eval report's figures: the noise-robustness curves (paper Figure 6) and the maneuver
 //! confusion matrix, each as SVG (and PNG through [`super::png`]).
 
-use super::plots::Chart;
+use super::plots::{Chart, ChartText};
 use super::svg::{Anchor, Stroke, Svg};
 
 const COLORS: [&str; 8] = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"];
@@ -52,11 +52,8 @@ pub fn noise_figure(series: &[(String, Vec<NoisePoint>)]) -> String {
             [60.0 + panel as f64 * (PW + 70.0), 60.0],
             [PW, PH],
             [0.0, pmax],
-            ymin,
-            if ymax > ymin { ymax } else { ymin + 1.0 },
-            title,
-            "noise level p (per history frame)",
-            unit,
+            [ymin, if ymax > ymin { ymax } else { ymin + 1.0 }],
+            ChartText { title, x_label: "noise level p (per history frame)", y_label: unit },
         );
         // Widest first, so a series under another still shows at its edges.
         for (i, (name, pts)) in series.iter().enumerate() {
@@ -117,7 +114,7 @@ pub fn confusion_figure(title: &str, rows: &[&str], cols: &[&str], counts: &[Vec
     for (r, name) in rows.iter().enumerate() {
         let total: u64 = counts[r].iter().sum();
         svg.text([x0 - 10.0, y0 + CELL * (r as f64 + 0.5) + 5.0], 13.0, Anchor::End, "black", &format!("{name} ({total})"), "");
-        for c in 0..cols.len() {
+        for (c, col) in cols.iter().enumerate() {
             let n = counts[r].get(c).copied().unwrap_or(0);
             let share = if total > 0 { n as f64 / total as f64 } else { 0.0 };
             let shade = (255.0 - 200.0 * share).round() as u8;
@@ -129,7 +126,7 @@ pub fn confusion_figure(title: &str, rows: &[&str], cols: &[&str], counts: &[Vec
                 &fill,
                 Some(Stroke::solid(if r == c { "#333333" } else { "#cccccc" }, if r == c { 2.0 } else { 1.0 })),
                 "cell",
-                &format!(" data-true=\"{name}\" data-predicted=\"{}\" data-count=\"{n}\"", cols[c]),
+                &format!(" data-true=\"{name}\" data-predicted=\"{}\" data-count=\"{n}\"", col),
             );
             let ink = if share > 0.55 { "white" } else { "black" };
             svg.text([at[0] + CELL / 2.0, at[1] + CELL / 2.0], 13.0, Anchor::Middle, ink, &n.to_string(), "");

@@ -45,19 +45,18 @@ pub struct Chart {
     pub y: [f64; 2],
 }
 
+/// The words of a chart: its title and its axes' labels.
+pub struct ChartText<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+}
+
 impl Chart {
-    /// Draws the frame, ticks, labels and title; y range from the ticks of [y_lo, y_hi].
-    pub fn new(
-        svg: &mut Svg,
-        at: [f64; 2],
-        size: [f64; 2],
-        x: [f64; 2],
-        y_lo: f64,
-        y_hi: f64,
-        title: &str,
-        x_label: &str,
-        y_label: &str,
-    ) -> Chart {
+    /// Draws the frame, ticks, labels and title; y range from the ticks of `y` = [lo, hi].
+    pub fn new(svg: &mut Svg, at: [f64; 2], size: [f64; 2], x: [f64; 2], y: [f64; 2], text: ChartText) -> Chart {
+        let ChartText { title, x_label, y_label } = text;
+        let (y_lo, y_hi) = (y[0], y[1]);
         let yt = nice_ticks(y_lo, y_hi, 4);
         let xt = nice_ticks(x[0], x[1], 5);
         // x spans the data exactly (ticks inside it); y runs from tick to tick.

@@ -3,7 +3,7 @@
 //! typed data and returns the SVG text; nothing here reads or writes files.
 
 use super::map::{self, View};
-use super::plots::Chart;
+use super::plots::{Chart, ChartText};
 use super::svg::{Anchor, Stroke, Svg};
 use crate::config::LabelConfig;
 use crate::label::{AgentLabel, kinematics};
@@ -273,7 +273,14 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
         .filter_map(|p| p.1)
         .fold(2.0 * cfg.stop_speed, f64::max)
         .min(3.0 * robust.iter().filter_map(|p| p.1).fold(1.0, f64::max));
-    let speed = Chart::new(&mut svg, [x0, HEADER + 30.0], [w, 250.0], [t[0], t[steps - 1]], 0.0, top, "speed", "time from t = 0, s", "m/s");
+    let speed = Chart::new(
+        &mut svg,
+        [x0, HEADER + 30.0],
+        [w, 250.0],
+        [t[0], t[steps - 1]],
+        [0.0, top],
+        ChartText { title: "speed", x_label: "time from t = 0, s", y_label: "m/s" },
+    );
     speed.vertical(&mut svg, 0.0, "#999999");
     speed.series(&mut svg, &raw_speed, Stroke::solid("#aaaaaa", 1.2), "raw-speed");
     speed.series(&mut svg, &robust, Stroke::solid("#2166ac", 2.2), "robust-speed");
@@ -295,11 +302,8 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
         [x0, HEADER + 340.0],
         [w, 200.0],
         [0.0, t[steps - 1]],
-        0.0,
-        top,
-        "lateral shift from the t = 0 lane path",
-        "time from t = 0, s",
-        "m",
+        [0.0, top],
+        ChartText { title: "lateral shift from the t = 0 lane path", x_label: "time from t = 0, s", y_label: "m" },
     );
     lat.series(&mut svg, &shifts, Stroke::solid("#5e3c99", 2.0), "lateral-shift");
     lat.threshold(&mut svg, cfg.lane_change_offset, "#b2182b", &format!("lane change {:.1}", cfg.lane_change_offset));

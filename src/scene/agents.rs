@@ -115,8 +115,8 @@ mod tests {
         assert_eq!(b.features[1], [0.0, 0.0, 2.0, 1.0]);
         assert_eq!(b.features[3], [2.0, 0.0, 2.0, 1.0]);
         assert_eq!(b.history[3], [3.0 - 19.0, -3.0]);
-        assert_eq!(b.future_valid[0], false);
-        assert_eq!(b.future_valid[1], true);
+        assert!(!b.future_valid[0]);
+        assert!(b.future_valid[1]);
         let mut c = b.clone();
         c.features[3] = [9.0, 9.0, 2.0, 1.0];
         recompute_deltas(&mut c);

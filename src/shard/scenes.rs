@@ -72,7 +72,7 @@ pub fn scenes_to_batch(scenes: &[Scene], time_base: &TimeBase) -> RecordBatch {
 /// The flat (u, v) pairs of row `r` of relation column `e` (relation `k`), checked to be pairs.
 fn edge_row<'a>(e: &Nested<'a, Int32Array>, r: usize, k: usize) -> Result<&'a [i32]> {
     let row = e.row(r);
-    if row.len() % 2 != 0 {
+    if !row.len().is_multiple_of(2) {
         return Err(Error::data(format!("{} has an odd number of entries", crate::scene::RELATION_NAMES[k])));
     }
     Ok(&e.values.values()[e.base(row.start)..e.base(row.start) + row.len()])

@@ -320,7 +320,7 @@ mod tests {
         let mut s = HEAD.to_string();
         let ts = [0.0, 0.1, 0.35, 0.4, 0.9];
         for f in 0..20 {
-            let t = if f < 5 { ts[f] } else { 1.0 + f as f64 * 0.1 };
+            let t = ts.get(f).copied().unwrap_or(1.0 + f as f64 * 0.1);
             s.push_str(&format!("{t},a,AGENT,{f},0,MIA\n"));
         }
         s.push_str("0.35,o,OTHERS,7,7,MIA\n");

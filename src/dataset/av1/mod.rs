@@ -141,7 +141,7 @@ impl Dataset for Av1 {
         let Some(map) = self.map(&sequence.city) else {
             let id = CITIES.iter().find(|(c, _)| *c == sequence.city).map_or(0, |c| c.1);
             return Err(Rejection::new(
-                &path.display().to_string(),
+                path.display().to_string(),
                 RejectKind::MissingMap,
                 format!(
                     "no vector map for {} in {} (expected {})",

@@ -106,10 +106,10 @@ pub fn parse_city_map(bytes: &[u8], path: &Path, city: &str, overlap_distance: f
             Event::Empty(e) => (e, false),
             Event::End(e) => {
                 depth = depth.saturating_sub(1);
-                if e.name().as_ref() == "way" {
-                    if let Some(w) = current.take() {
-                        ways.push(w);
-                    }
+                if e.name().as_ref() == "way"
+                    && let Some(w) = current.take()
+                {
+                    ways.push(w);
                 }
                 continue;
             }
