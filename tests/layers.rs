@@ -13,7 +13,8 @@ const LAYERS: &[&[&str]] = &[
     &["map", "sequence"],
     &["dataset", "scene"],
     &["label", "predict"],
-    &["shard", "eval", "render"],
+    &["eval", "render"],
+    &["shard"],
     &["jobs"],
     &["cmd"],
 ];

@@ -5,31 +5,30 @@ use rayon::prelude::*;
 use std::cell::RefCell;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::time::Instant;
 
 use super::Partition;
-use super::eval_part::{self, EvalIdentity, RunKey, ShardAccs};
 use super::progress::Progress;
 use crate::config::EvalConfig;
 use crate::error::{Context, Error, Result};
-use crate::eval::metrics::{TrajectoryScore, score_trajectory};
+use crate::eval::metrics::score_trajectory;
 use crate::eval::noise::{self, Noise};
 use crate::eval::report::{self, RunResult, markdown};
 use crate::eval::scoring::{AgentRow, AgentSelection, RunAcc, RunSpec, score_scene};
 use crate::label::AgentLabel;
 use crate::maneuver::Maneuver;
-use crate::predict::{LaneInput, ModelSpec, Predictor, Range, first_unscorable};
+use crate::predict::{LaneInput, ModelSpec, Predictor};
 use crate::render::Format;
 use crate::render::figures::{self, NoisePoint};
 use crate::scene::Scene;
 use crate::shard::digest::{ShardDigest, digest_in_report};
+use crate::shard::eval_part::{self, EvalIdentity, RunKey, ShardAccs};
+use crate::shard::eval_rows::write_agent_rows;
 use crate::shard::labels::read_labels;
 use crate::shard::manifest::{LabelManifest, SceneManifest};
+use crate::shard::predictions::PredictionsFile;
 use crate::shard::reader::{DECODE_BATCH_ROWS, label_name, report_name, stream_shard};
 use crate::shard::scenes::{EVAL_INPUT_COLUMNS, batch_to_lane_inputs, batch_to_scenes, read_scenes};
-use crate::shard::schema::{EVAL_AGENT_SCHEMA_VERSION, eval_agent_schema};
-use crate::shard::writer::{ParquetSink, writer_properties};
 use crate::util::fs::{create_dir, pretty_json, read_json, write_atomic};
 use crate::util::hash::{sha256_file, sha256_hex};
 
@@ -361,46 +360,22 @@ fn write_outputs(
     Ok(())
 }
 
-/// One row per scored agent and run; `AgentRow::run` indexes `results`.
-fn write_agent_rows(path: &Path, rows: &[&AgentRow], results: &[RunResult]) -> Result<()> {
-    use arrow_array::{ArrayRef, BooleanArray, Float64Array, Int32Array, RecordBatch, StringArray};
-    let s = |f: &dyn Fn(&AgentRow) -> String| -> ArrayRef { Arc::new(StringArray::from_iter_values(rows.iter().map(|r| f(r)))) };
-    let x =
-        |f: &dyn Fn(&TrajectoryScore) -> f64| -> ArrayRef { Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| f(&r.score)))) };
-    let columns: Vec<ArrayRef> = vec![
-        s(&|r| r.scene_id.clone()),
-        Arc::new(Int32Array::from_iter_values(rows.iter().map(|r| r.agent_index as i32))),
-        s(&|r| r.track_id.clone()),
-        s(&|r| results[r.run].model.clone()),
-        s(&|r| results[r.run].level()),
-        x(&|t| t.ade_k1),
-        x(&|t| t.fde_k1),
-        x(&|t| t.min_ade_k6),
-        x(&|t| t.min_fde_k6),
-        Arc::new(BooleanArray::from(rows.iter().map(|r| r.score.miss_k6).collect::<Vec<_>>())),
-        x(&|t| t.brier_min_fde_k6),
-        s(&|r| r.true_class.map_or(String::new(), |m| m.letter().to_string())),
-        s(&|r| r.predicted_class.map_or(String::new(), |m| m.letter().to_string())),
-    ];
-    let schema = eval_agent_schema();
-    let batch = RecordBatch::try_new(schema.clone(), columns).map_err(|e| Error::data(format!("agent rows: {e}"))).in_file(path)?;
-    let props = writer_properties(&schema, EVAL_AGENT_SCHEMA_VERSION, 1, 1 << 20, Vec::new());
-    let mut sink = ParquetSink::create(path, schema, props)?;
-    sink.write(&batch)?;
-    sink.finish().map(|_| ())
-}
-
 /// The ground truth of `--scenes` by (scene id, agent index): track id, future positions, and
 /// whether the future is complete.
 type KnownFutures = HashMap<(String, usize), (String, Vec<[f32; 2]>, bool)>;
 
-/// The number of points of the first row's gt_future in a predictions file (None: no rows).
-fn first_gt_future_len(batches: &[arrow_array::RecordBatch]) -> Result<Option<usize>> {
-    if let Some(b) = batches.iter().find(|b| b.num_rows() > 0) {
-        let gt = crate::shard::reader::Nested::<arrow_array::Float32Array>::new(b, "gt_future", &[2])?;
-        return Ok(Some(gt.row(0).len()));
+/// Every agent's future in the preprocess output `dir`, and its future steps.
+fn known_futures(dir: &Path) -> Result<(KnownFutures, usize)> {
+    let manifest = SceneManifest::read(dir)?;
+    let mut futures: KnownFutures = HashMap::new();
+    for f in manifest.files() {
+        for s in read_scenes(dir, &f, &manifest.data.time_base)? {
+            for (i, a) in s.agents.iter().enumerate() {
+                futures.insert((s.scene_id.clone(), i), (a.track_id.clone(), a.future.to_vec(), a.future_valid.iter().all(|&v| v)));
+            }
+        }
     }
-    Ok(None)
+    Ok((futures, manifest.data.time_base.future_steps))
 }
 
 /// Labels made from other scenes (another split, an older preprocess) would be joined on
@@ -439,122 +414,49 @@ fn prepare_out(out: &Path) -> Result<()> {
 
 /// `--predictions`: score trajectories a user already has.
 fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig) -> Result<i32> {
-    use crate::shard::reader::{Nested, column, read_foreign_batches};
-    use arrow_array::{Array, Float32Array, Int32Array, StringArray};
     let start = Instant::now();
-    let arg = format!("--predictions {}", path.display());
-    let err = |e: String| Error::Context { context: arg.clone(), source: Box::new(Error::data(e)) };
-    // Ground truth from the predictions file when it has gt_future, else from --scenes.
-    let mut futures: KnownFutures = HashMap::new();
-    let mut rows = Vec::new();
-    let mut partial = 0u64;
     prepare_out(&args.out)?;
-    let batches = read_foreign_batches(path).context(&arg)?;
-    let needs_scenes = batches.iter().any(|b| b.column_by_name("gt_future").is_none());
-    if needs_scenes && args.scenes.is_none() {
-        return Err(err("no gt_future column: give --scenes for the ground truth".into()));
+    let file = PredictionsFile::open(path)?;
+    if !file.has_gt_future() && args.scenes.is_none() {
+        return Err(file.error("no gt_future column: give --scenes for the ground truth".into()));
     }
     // With --scenes, every (scene, agent) must be one of theirs, gt_future given or not, and
     // the horizon is their time base's; without, the length of the first row's gt_future.
-    let mut horizon: Option<usize> = None;
-    if let Some(dir) = &args.scenes {
-        let manifest = SceneManifest::read(dir)?;
-        horizon = Some(manifest.data.time_base.future_steps);
-        for f in manifest.files() {
-            for s in read_scenes(dir, &f, &manifest.data.time_base)? {
-                for (i, a) in s.agents.iter().enumerate() {
-                    futures.insert((s.scene_id.clone(), i), (a.track_id.clone(), a.future.to_vec(), a.future_valid.iter().all(|&v| v)));
-                }
-            }
-        }
-    }
-    let horizon_source = if horizon.is_some() { "the future steps of --scenes" } else { "the length of the file's first gt_future" };
-    let horizon = match horizon {
-        Some(h) => h,
-        None => first_gt_future_len(&batches).context(&arg)?.unwrap_or(0),
+    let known = match &args.scenes {
+        Some(dir) => Some(known_futures(dir)?),
+        None => None,
     };
-    // The rule of predict::first_unscorable for every number of the file; one row per (scene, agent).
-    let mut seen: HashMap<(String, usize), usize> = HashMap::new();
-    let mut row0 = 0usize;
-    for b in &batches {
-        let ids = column::<StringArray>(b, "scene_id").context(&arg)?;
-        let idx = column::<Int32Array>(b, "agent_index").context(&arg)?;
-        let traj = Nested::<Float32Array>::new(b, "trajectories", &[horizon, 2]).context(&arg)?;
-        let prob = Nested::<Float32Array>::new(b, "probabilities", &[]).context(&arg)?;
-        let gt = b.column_by_name("gt_future").map(|_| Nested::<Float32Array>::new(b, "gt_future", &[2])).transpose().context(&arg)?;
-        for r in 0..b.num_rows() {
-            let row = row0 + r;
-            if ids.is_null(r) || idx.is_null(r) {
-                return Err(err(format!("row {row}: scene_id or agent_index is null")));
-            }
-            let index = usize::try_from(idx.value(r)).map_err(|_| err(format!("row {row}: agent_index {} is negative", idx.value(r))))?;
-            let key = (ids.value(r).to_string(), index);
-            if let Some(first) = seen.insert(key.clone(), row) {
-                return Err(err(format!("rows {first} and {row} both give scene {} agent {}: one row per agent", key.0, key.1)));
-            }
-            // `per_item` scalars from each item's base: 60 per mode, 1 per probability, 2 per point.
-            let nulls = |n: &Nested<Float32Array>, name: &str, per_item: usize| -> Result<()> {
-                match n.row(r).find(|&k| n.values.null_count() > 0 && (0..per_item).any(|j| n.values.is_null(n.base(k) + j))) {
-                    Some(_) => Err(err(format!("row {row}: `{name}` holds a null value (scene {} agent {})", key.0, key.1))),
-                    None => Ok(()),
-                }
-            };
-            nulls(&traj, "trajectories", 2 * horizon)?;
-            nulls(&prob, "probabilities", 1)?;
-            let modes: Vec<Vec<[f32; 2]>> = traj
-                .row(r)
-                .map(|k| {
-                    (0..horizon).map(|t| [traj.values.value(traj.base(k) + 2 * t), traj.values.value(traj.base(k) + 2 * t + 1)]).collect()
-                })
-                .collect();
-            let p: Vec<f32> = prob.row(r).map(|k| prob.values.value(prob.base(k))).collect();
-            if modes.is_empty() || modes.len() != p.len() {
-                return Err(err(format!("row {row}: {} trajectories and {} probabilities", modes.len(), p.len())));
-            }
-            let flat: Vec<f32> = modes.iter().flatten().flatten().copied().collect();
-            let bad = first_unscorable("trajectories", &flat, &[modes.len(), horizon, 2], Range::Any)
-                .or_else(|| first_unscorable("probabilities", &p, &[p.len()], Range::NonNegative));
-            if let Some(bad) = bad {
-                return Err(err(format!(
-                    "row {row} (scene {} agent {}): {bad}; htkit does not score NaN, infinite or negative values",
-                    key.0, key.1
-                )));
-            }
-            let known = futures.get(&key);
-            if args.scenes.is_some() && known.is_none() {
-                return Err(err(format!("row {row}: scene {} agent {} is not in --scenes", key.0, key.1)));
-            }
-            let (track, future, full) = match &gt {
-                Some(g) => {
-                    nulls(g, "gt_future", 2)?;
-                    let f: Vec<[f32; 2]> = g.row(r).map(|k| [g.values.value(g.base(k)), g.values.value(g.base(k) + 1)]).collect();
-                    if f.len() != horizon {
-                        return Err(err(format!("row {row}: gt_future has {} points, expected {horizon} ({horizon_source})", f.len())));
-                    }
-                    let flat: Vec<f32> = f.iter().flatten().copied().collect();
-                    if let Some(bad) = first_unscorable("gt_future", &flat, &[horizon, 2], Range::Any) {
-                        return Err(err(format!("row {row} (scene {} agent {}): {bad}", key.0, key.1)));
-                    }
-                    (known.map(|k| k.0.clone()).unwrap_or_default(), f, true)
-                }
-                None => known.cloned().ok_or_else(|| err(format!("row {row}: scene {} agent {} is not in --scenes", key.0, key.1)))?,
-            };
-            if !full {
-                partial += 1;
-                continue;
-            }
-            let score = score_trajectory(&modes, &p, &future, cfg.top_k, cfg.miss_threshold);
-            rows.push(AgentRow {
-                scene_id: key.0,
-                agent_index: key.1,
-                track_id: track,
-                run: 0,
-                score,
-                true_class: None,
-                predicted_class: None,
-            });
+    let (horizon, horizon_source) = match &known {
+        Some((_, h)) => (*h, "the future steps of --scenes"),
+        None => (file.first_gt_future_len()?.unwrap_or(0), "the length of the file's first gt_future"),
+    };
+    let (mut rows, mut partial) = (Vec::new(), 0u64);
+    for p in file.rows(horizon, horizon_source)? {
+        let known = known.as_ref().map(|(k, _)| k.get(&(p.scene_id.clone(), p.agent_index)));
+        if let Some(None) = known {
+            return Err(file.error(format!("row {}: scene {} agent {} is not in --scenes", p.row, p.scene_id, p.agent_index)));
         }
-        row0 += b.num_rows();
+        let known = known.flatten();
+        let (track, future, full) = match p.gt_future {
+            Some(f) => (known.map(|k| k.0.clone()).unwrap_or_default(), f, true),
+            None => known
+                .cloned()
+                .ok_or_else(|| file.error(format!("row {}: scene {} agent {} is not in --scenes", p.row, p.scene_id, p.agent_index)))?,
+        };
+        if !full {
+            partial += 1;
+            continue;
+        }
+        let score = score_trajectory(&p.modes, &p.probabilities, &future, cfg.top_k, cfg.miss_threshold);
+        rows.push(AgentRow {
+            scene_id: p.scene_id,
+            agent_index: p.agent_index,
+            track_id: track,
+            run: 0,
+            score,
+            true_class: None,
+            predicted_class: None,
+        });
     }
     let acc = RunAcc { rows, partial, scenes: 0, ..RunAcc::default() };
     let seconds = start.elapsed().as_secs_f64();

@@ -4,7 +4,7 @@
 //! - a preprocess or label output: `summary.json` and `rejections.tsv` of all shards, rebuilt
 //!   from the shards' own reports (the counts and the rejection list of a single run, in the
 //!   same order; the part summaries only give the timings);
-//! - an eval `--out` with parts: the report of all parts ([`super::eval_part`]).
+//! - an eval `--out` with parts: the report of all parts ([`crate::shard::eval_part`]).
 //!
 //! A shard or part that is not finished is an error that names it (exit 2): a merge never
 //! writes a summary or a report of less than the whole.
@@ -13,11 +13,11 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use super::eval_part;
 use super::label::{self as label_job, ClassReport};
 use super::preprocess::{ShardReport, planned_shards};
 use crate::error::{Error, Result};
 use crate::rejection::Rejection;
+use crate::shard::eval_part;
 use crate::shard::manifest::{LabelManifest, OutputKind, SceneManifest, output_kind};
 use crate::shard::reader::report_name;
 use crate::util::fs::{pretty_json, read_json, write_atomic};

@@ -4,28 +4,22 @@
 //! whole run keeps them before it sums them: the per-agent scores (in Parquet, f64 bits as
 //! computed) and the counts (decisions, lane counts, frames, scenes: integers, in JSON).
 //! `htkit merge` reads the n parts, checks they are parts of one job, puts the shards back in
-//! shard order and ends the way a whole run ends ([`super::eval::finish`]): the report is the
+//! shard order and ends the way a whole run ends (`jobs::eval::finish`): the report is the
 //! same to the last bit, except the timings and the thread count.
 //!
 //! Files, beside the report they become: `eval.part-i-of-n.json` (written last: its presence
 //! means the part is complete) and `agents.part-i-of-n.parquet`.
 
-use arrow_array::{ArrayRef, BooleanArray, Float64Array, Int8Array, Int32Array, RecordBatch, StringArray};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
-use super::Partition;
+use super::eval_rows::{read_part_rows, write_part_rows};
 use crate::config::EvalConfig;
-use crate::error::{Context, Error, Result};
-use crate::eval::metrics::TrajectoryScore;
+use crate::error::{Error, Result};
 use crate::eval::noise::Noise;
 use crate::eval::scoring::{AgentRow, RunAcc};
-use crate::maneuver::Maneuver;
-use crate::shard::reader::{column, read_batches};
-use crate::shard::schema::{EVAL_PART_SCHEMA_VERSION, eval_part_schema};
-use crate::shard::writer::{ParquetSink, writer_properties};
 use crate::util::fs::{pretty_json, read_json, write_atomic};
+use crate::util::partition::Partition;
 
 /// Scored shards: (shard index, one accumulator per run).
 pub type ShardAccs = Vec<(usize, Vec<RunAcc>)>;
@@ -102,7 +96,7 @@ pub fn remove_part(out: &Path, p: Partition) -> Result<()> {
 pub fn write_part(out: &Path, p: Partition, identity: &EvalIdentity, shards: &ShardAccs, threads: usize, seconds: f64) -> Result<()> {
     let rows: Vec<(usize, &AgentRow)> =
         shards.iter().flat_map(|(i, accs)| accs.iter().flat_map(move |a| a.rows.iter().map(move |r| (*i, r)))).collect();
-    write_rows(&out.join(rows_name(p)), &rows)?;
+    write_part_rows(&out.join(rows_name(p)), &rows)?;
     let file = PartFile {
         format: PART_FORMAT.to_string(),
         partition: (p.index, p.count),
@@ -115,76 +109,6 @@ pub fn write_part(out: &Path, p: Partition, identity: &EvalIdentity, shards: &Sh
             .collect(),
     };
     write_atomic(&out.join(json_name(p)), &pretty_json(&file)?)
-}
-
-fn write_rows(path: &Path, rows: &[(usize, &AgentRow)]) -> Result<()> {
-    let i32s =
-        |f: &dyn Fn(usize, &AgentRow) -> i32| -> ArrayRef { Arc::new(Int32Array::from_iter_values(rows.iter().map(|(s, r)| f(*s, r)))) };
-    let f64s = |f: &dyn Fn(&TrajectoryScore) -> f64| -> ArrayRef {
-        Arc::new(Float64Array::from_iter_values(rows.iter().map(|(_, r)| f(&r.score))))
-    };
-    let class = |f: &dyn Fn(&AgentRow) -> Option<Maneuver>| -> ArrayRef {
-        Arc::new(Int8Array::from_iter_values(rows.iter().map(|(_, r)| f(r).map_or(-1, |m| m.code()))))
-    };
-    let columns: Vec<ArrayRef> = vec![
-        i32s(&|s, _| s as i32),
-        i32s(&|_, r| r.run as i32),
-        Arc::new(StringArray::from_iter_values(rows.iter().map(|(_, r)| r.scene_id.as_str()))),
-        i32s(&|_, r| r.agent_index as i32),
-        Arc::new(StringArray::from_iter_values(rows.iter().map(|(_, r)| r.track_id.as_str()))),
-        f64s(&|t| t.ade_k1),
-        f64s(&|t| t.fde_k1),
-        f64s(&|t| t.min_ade_k6),
-        f64s(&|t| t.min_fde_k6),
-        Arc::new(BooleanArray::from(rows.iter().map(|(_, r)| r.score.miss_k6).collect::<Vec<_>>())),
-        f64s(&|t| t.brier_min_fde_k6),
-        i32s(&|_, r| r.score.best_mode as i32),
-        class(&|r| r.true_class),
-        class(&|r| r.predicted_class),
-    ];
-    let schema = eval_part_schema();
-    let batch = RecordBatch::try_new(schema.clone(), columns).map_err(|e| Error::data(format!("part rows: {e}"))).in_file(path)?;
-    let mut sink = ParquetSink::create(path, schema.clone(), writer_properties(&schema, EVAL_PART_SCHEMA_VERSION, 1, 1 << 20, Vec::new()))?;
-    sink.write(&batch)?;
-    sink.finish().map(|_| ())
-}
-
-/// (shard, run, row) of every row of a part's Parquet file, in file order.
-fn read_rows(path: &Path) -> Result<Vec<(usize, usize, AgentRow)>> {
-    let mut out = Vec::new();
-    let class = |c: i8| if c < 0 { None } else { Maneuver::ALL.get(c as usize).copied() };
-    for b in read_batches(path).in_file(path)? {
-        let get_i32 = |name: &str| column::<Int32Array>(&b, name).in_file(path);
-        let get_f64 = |name: &str| column::<Float64Array>(&b, name).in_file(path);
-        let (shard, run, agent, best) = (get_i32("shard")?, get_i32("run")?, get_i32("agent_index")?, get_i32("best_mode")?);
-        let (ade1, fde1, ade6, fde6, brier) =
-            (get_f64("ade_k1")?, get_f64("fde_k1")?, get_f64("min_ade_k6")?, get_f64("min_fde_k6")?, get_f64("brier_min_fde_k6")?);
-        let miss = column::<BooleanArray>(&b, "miss_k6").in_file(path)?;
-        let (ids, tracks) = (column::<StringArray>(&b, "scene_id").in_file(path)?, column::<StringArray>(&b, "track_id").in_file(path)?);
-        let (t, p) = (column::<Int8Array>(&b, "true_class").in_file(path)?, column::<Int8Array>(&b, "predicted_class").in_file(path)?);
-        for r in 0..b.num_rows() {
-            let score = TrajectoryScore {
-                ade_k1: ade1.value(r),
-                fde_k1: fde1.value(r),
-                min_ade_k6: ade6.value(r),
-                min_fde_k6: fde6.value(r),
-                miss_k6: miss.value(r),
-                brier_min_fde_k6: brier.value(r),
-                best_mode: best.value(r).max(0) as usize,
-            };
-            let row = AgentRow {
-                scene_id: ids.value(r).to_string(),
-                agent_index: agent.value(r).max(0) as usize,
-                track_id: tracks.value(r).to_string(),
-                run: run.value(r).max(0) as usize,
-                score,
-                true_class: class(t.value(r)),
-                predicted_class: class(p.value(r)),
-            };
-            out.push((shard.value(r).max(0) as usize, row.run, row));
-        }
-    }
-    Ok(out)
 }
 
 /// The eval parts in `out` (their JSON files), if any.
@@ -268,7 +192,7 @@ pub fn merge_parts(out: &Path) -> Result<Merged> {
         seconds = seconds.max(part.seconds);
         threads += part.threads;
         let rows_path = path.with_file_name(rows_name(Partition { index: part.partition.0, count: n }));
-        let mut rows = read_rows(&rows_path)?.into_iter().peekable();
+        let mut rows = read_part_rows(&rows_path)?.into_iter().peekable();
         for (index, parts) in part.shards {
             let mut accs = Vec::with_capacity(parts.len());
             for (run, PartAcc { rows: want, counts: mut acc }) in parts.into_iter().enumerate() {
