@@ -24,7 +24,7 @@ for r in $(seq 1 "$COPIES"); do
 done
 echo "benchmark: $i sequences ($COPIES copies of the shared CSVs), release build, threads=$THREADS ($(nproc) cores), $ROUNDS round(s)"
 cargo build --release --locked --quiet
-BIN=target/release/htkit
+BIN=$(scripts/htkit_bin.sh)   # where cargo put it ($CARGO_TARGET_DIR, build.target-dir)
 cat "$WORK"/csv/*.csv > /dev/null   # warm the page cache for every run
 : > "$WORK/figures.tsv"             # round, figure, value
 for round in $(seq 1 "$ROUNDS"); do
@@ -32,18 +32,18 @@ for round in $(seq 1 "$ROUNDS"); do
     rm -rf "$WORK/out" "$WORK/report"
     sync   # each step starts with no dirty pages of the previous one to write back
     echo "--- floor: read and parse only"
-    $BIN check --csv-dir "$WORK/csv" --threads "$THREADS" --quiet 2>&1 | tee "$WORK/check.txt"
+    "$BIN" check --csv-dir "$WORK/csv" --threads "$THREADS" --quiet 2>&1 | tee "$WORK/check.txt"
     sync
     echo "--- preprocess"
-    $BIN preprocess --csv-dir "$WORK/csv" --map-dir "$DATA/maps/derived_vector_maps" --out "$WORK/out" \
+    "$BIN" preprocess --csv-dir "$WORK/csv" --map-dir "$DATA/maps/derived_vector_maps" --out "$WORK/out" \
         --threads "$THREADS" --quiet || true
     sync
     echo "--- label"
-    /usr/bin/env time -f "label peak memory %M KiB" $BIN label --scenes "$WORK/out" --threads "$THREADS" --quiet 2> "$WORK/label.time" || true
+    /usr/bin/env time -f "label peak memory %M KiB" "$BIN" label --scenes "$WORK/out" --threads "$THREADS" --quiet 2> "$WORK/label.time" || true
     rm -rf "$WORK/fused"
     sync
     echo "--- preprocess --label (one pass)"
-    $BIN preprocess --csv-dir "$WORK/csv" --map-dir "$DATA/maps/derived_vector_maps" --out "$WORK/fused" \
+    "$BIN" preprocess --csv-dir "$WORK/csv" --map-dir "$DATA/maps/derived_vector_maps" --out "$WORK/fused" \
         --threads "$THREADS" --label --quiet || true
     python3 - "$WORK" "$round" <<'PY'
 import json, re, sys
@@ -71,7 +71,7 @@ PY
     echo "--- eval (--agents all): built-in cv, then the CV ONNX fixture"
     for model in cv tests/fixtures/cv_k6.onnx; do
         sync
-        $BIN eval --scenes "$WORK/out" --model "$model" --agents all --threads "$THREADS" --out "$WORK/report" --quiet
+        "$BIN" eval --scenes "$WORK/out" --model "$model" --agents all --threads "$THREADS" --out "$WORK/report" --quiet
         python3 - "$WORK" "$round" "$WORK/report/report.json" <<'PY'
 import json, sys
 work, rnd = sys.argv[1], sys.argv[2]

@@ -7,20 +7,28 @@ Python (.venv's, with pyarrow); blocks marked ```text are templates (a real down
 and are not run. The test command itself (`scripts/test.sh`, which calls this) is skipped.
 scripts/ci/sbatch stands in for sbatch (it runs an array job's tasks one after another, so a
 block's jobs are done when the block is); scripts/ci/slurm_test.sh runs the same job scripts
-on a real Slurm. Prints each block's time; exits 1 at the first block that fails,
-with its text and output.
+on a real Slurm. The README writes the binary as `target/release/htkit`; where cargo puts it
+elsewhere ($CARGO_TARGET_DIR, a cargo config's build.target-dir: scripts/htkit_bin.sh), the
+blocks run with that path in its place. Prints each block's time; exits 1 at the first block
+that fails, with its text and output.
 """
 
 import os
 import re
+import shlex
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+from htkit_bin import htkit_bin
+
 ROOT = Path(__file__).resolve().parent.parent
 FENCE = re.compile(r"^```(\w*)[^\n]*\n(.*?)^```", re.S | re.M)
 SKIP = {"scripts/test.sh"}
+AS_WRITTEN = "target/release/htkit"
+# The README's `target/release/htkit` as a command or argument (not ./target/..., not a longer path).
+AS_WRITTEN_RE = re.compile(r"(?<![\w./-])target/release/htkit(?![\w./-])")
 
 
 def blocks(text):
@@ -33,18 +41,22 @@ def main():
     readme = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "README.md"
     env = dict(os.environ)
     env["PATH"] = f"{ROOT / 'scripts' / 'ci'}{os.pathsep}{env['PATH']}"
+    built = htkit_bin()
+    moved = Path(built) != ROOT / AS_WRITTEN
     ran = 0
     for lang, body, line in blocks(readme.read_text()):
         if lang not in ("sh", "python") or body.strip() in SKIP:
             continue
-        cmd = ["bash", "-euo", "pipefail", "-c", body] if lang == "sh" else [sys.executable, "-c", body]
+        run = AS_WRITTEN_RE.sub(lambda _: shlex.quote(built), body) if lang == "sh" and moved else body
+        cmd = ["bash", "-euo", "pipefail", "-c", run] if lang == "sh" else [sys.executable, "-c", run]
         t = time.monotonic()
         p = subprocess.run(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         took = time.monotonic() - t
         first = body.strip().splitlines()[0]
         if p.returncode != 0:
+            note = f"(run with {AS_WRITTEN} = {built})\n" if run != body else ""
             print(f"README.md:{line}: ```{lang} block failed (exit {p.returncode}) after {took:.1f} s:\n{body}\n"
-                  f"--- output:\n{p.stdout[-6000:]}", file=sys.stderr)
+                  f"{note}--- output:\n{p.stdout[-6000:]}", file=sys.stderr)
             sys.exit(1)
         print(f"README.md:{line}: ok in {took:6.1f} s  {first[:90]}")
         ran += 1

@@ -8,23 +8,23 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=${1:-../shared/data}
 OUT=${2:-out}
+BIN=$(scripts/htkit_bin.sh)   # where cargo puts it ($CARGO_TARGET_DIR, build.target-dir)
 if [ ! -d "$DATA/argoverse1/csv" ]; then
     echo "no Argoverse sample data under $DATA (expected $DATA/argoverse1/csv and $DATA/argoverse1/maps)." >&2
     echo "usage: scripts/run_sample.sh [DATA_DIR] [OUT_DIR], or run htkit preprocess on a real download:" >&2
-    echo "  target/release/htkit preprocess --csv-dir <forecasting>/train/data --map-dir <argoverse-api>/map_files --out out/train" >&2
+    echo "  $BIN preprocess --csv-dir <forecasting>/train/data --map-dir <argoverse-api>/map_files --out out/train" >&2
     exit 2
 fi
 step() { printf '\n== %s\n' "$*"; }
 start=$SECONDS
 
-if [ -x target/release/htkit ]; then
+if [ -x "$BIN" ]; then
     step "htkit release build (only what changed is rebuilt)"
 else
     step "building htkit (release). From a cold clone this takes about 8 minutes on 2 cores"
     echo "   (about 300 crates: Arrow/Parquet, ONNX Runtime's bindings, the PNG renderer); later runs reuse it."
 fi
 cargo build --release --locked
-BIN=target/release/htkit
 
 step "Python environment (.venv: pyarrow, polars, DuckDB, onnxruntime; about 1 minute the first time)"
 scripts/setup_python.sh
@@ -39,14 +39,14 @@ for split in numbered_1_to_200 forecasting_sample; do
         echo "$OUT/$split was written by an older htkit: making it again"
         rm -rf "${OUT:?}/$split"
     fi
-    $BIN preprocess --csv-dir "$DATA/argoverse1/csv/$split" --map-dir "$MAPS" --out "$OUT/$split" || status=$?
-    $BIN label --scenes "$OUT/$split" || status=$?
+    "$BIN" preprocess --csv-dir "$DATA/argoverse1/csv/$split" --map-dir "$MAPS" --out "$OUT/$split" || status=$?
+    "$BIN" label --scenes "$OUT/$split" || status=$?
 done
 
 step "eval on numbered_1_to_200: the HT fixture (tests/fixtures/ht_tiny.onnx) against cv"
-$BIN eval --scenes "$OUT/numbered_1_to_200" --model tests/fixtures/ht_tiny.onnx --model cv \
+"$BIN" eval --scenes "$OUT/numbered_1_to_200" --model tests/fixtures/ht_tiny.onnx --model cv \
     --out "$OUT/report" || status=$?
-$BIN show --scenes "$OUT/numbered_1_to_200" --report "$OUT/report" --worst 12 || status=$?
+"$BIN" show --scenes "$OUT/numbered_1_to_200" --report "$OUT/report" --worst 12 || status=$?
 
 if [ "$status" -ge 2 ]; then
     step "FAILED after $((SECONDS - start)) s: a step above could not be done (exit $status); its message says why"

@@ -21,7 +21,7 @@ cargo test --release --locked
 step "PyTorch for the HT model's tests (scripts/setup_ht.sh: 2-4 min and 2.5 GB of wheels the first time)"
 scripts/setup_ht.sh
 step "Python tests"
-HT_REQUIRE_TORCH=1 HTKIT_BIN="$PWD/target/release/htkit" .venv/bin/python -m pytest -q scripts/tests
+HT_REQUIRE_TORCH=1 HTKIT_BIN="$(scripts/htkit_bin.sh)" .venv/bin/python -m pytest -q scripts/tests
 step "README commands, as written"
 .venv/bin/python scripts/check_readme.py
 step "the Slurm job scripts on a real Slurm (scripts/ci/slurm_test.sh; about 1 min; skipped without one)"

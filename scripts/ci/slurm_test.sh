@@ -12,7 +12,7 @@
 # why it skips and exits 0 (a workstation's test run never installs a scheduler).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-BIN=$PWD/target/release/htkit
+BIN=$(scripts/htkit_bin.sh)   # the job scripts find the same one
 [ -x "$BIN" ] || { echo "slurm_test: build first (cargo build --release)" >&2; exit 2; }
 
 if sinfo -h > /dev/null 2>&1; then

@@ -29,6 +29,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..htkit_bin import htkit_bin
 from . import RELATIONS
 from .data import ShardDataset, contract_inputs
 from .model import ABLATIONS, CONFIGS, HT, make_config
@@ -135,7 +136,8 @@ def parity(model: HT, onnx_path: Path, scenes: list[dict]) -> dict:
 
 
 def find_htkit(explicit: str | None) -> str | None:
-    for c in [explicit, os.environ.get("HTKIT_BIN"), shutil.which("htkit"), str(REPO / "target" / "release" / "htkit")]:
+    for c in [explicit, os.environ.get("HTKIT_BIN"), shutil.which("htkit"), htkit_bin]:
+        c = c() if callable(c) else c   # where cargo put the release build: only if needed
         if c and Path(c).exists():
             return c
     return None

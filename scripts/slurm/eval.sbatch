@@ -9,7 +9,9 @@
 #SBATCH --cpus-per-task=2
 #SBATCH --output=slurm-%x-%A_%a.out
 set -uo pipefail
+# $HTKIT_BIN, else where cargo put the release build (run from the repository root).
+BIN=${HTKIT_BIN:-$(scripts/htkit_bin.sh)} || exit 2
 n=${SLURM_ARRAY_TASK_COUNT:-4}
 scenes=$1; out=$2; model=$3; shift 3
-exec target/release/htkit eval --scenes "$scenes" --out "$out" --model "$model" "$@" \
+exec "$BIN" eval --scenes "$scenes" --out "$out" --model "$model" "$@" \
     --partition "$SLURM_ARRAY_TASK_ID/$n" --threads "${SLURM_CPUS_PER_TASK:-0}" --quiet

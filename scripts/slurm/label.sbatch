@@ -10,8 +10,10 @@
 #SBATCH --cpus-per-task=2
 #SBATCH --output=slurm-%x-%A_%a.out
 set -uo pipefail
+# $HTKIT_BIN, else where cargo put the release build (run from the repository root).
+BIN=${HTKIT_BIN:-$(scripts/htkit_bin.sh)} || exit 2
 n=${SLURM_ARRAY_TASK_COUNT:-16}
-target/release/htkit label --scenes "$1" --partition "$SLURM_ARRAY_TASK_ID/$n" --threads "${SLURM_CPUS_PER_TASK:-0}" "${@:2}"
+"$BIN" label --scenes "$1" --partition "$SLURM_ARRAY_TASK_ID/$n" --threads "${SLURM_CPUS_PER_TASK:-0}" "${@:2}"
 rc=$?
 [ "$rc" -eq 1 ] && { echo "task $SLURM_ARRAY_TASK_ID: some scene shards rejected (see $1/labels/rejections.part-$SLURM_ARRAY_TASK_ID-of-$n.tsv)"; exit 0; }
 exit "$rc"

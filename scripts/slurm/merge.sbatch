@@ -10,7 +10,9 @@
 #SBATCH --cpus-per-task=1
 #SBATCH --output=slurm-%x-%j.out
 set -uo pipefail
-target/release/htkit merge "$1"
+# $HTKIT_BIN, else where cargo put the release build (run from the repository root).
+BIN=${HTKIT_BIN:-$(scripts/htkit_bin.sh)} || exit 2
+"$BIN" merge "$1"
 rc=$?
 [ "$rc" -eq 1 ] && { echo "merged; some inputs rejected (see $1/rejections.tsv)"; exit 0; }
 exit "$rc"

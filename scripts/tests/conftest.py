@@ -1,20 +1,25 @@
 """Fixtures of the Python tests. `ht_shards(split, row_group_size=None)`: scene shards + labels/
-of a split of ../shared/data/argoverse1, made once per session with $HTKIT_BIN (default
-target/release/htkit) under pytest's temporary directory."""
+of a split of ../shared/data/argoverse1, made once per session with $HTKIT_BIN (default:
+the release build where cargo put it, scripts/htkit_bin.sh) under pytest's temporary directory."""
 
 import os
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+from scripts.htkit_bin import htkit_bin  # noqa: E402  (needs REPO on sys.path)
+
 DATA = REPO.parent / "shared" / "data" / "argoverse1"
 
 
 @pytest.fixture(scope="session")
 def ht_shards(tmp_path_factory):
-    bin_ = os.environ.get("HTKIT_BIN", str(REPO / "target" / "release" / "htkit"))
+    bin_ = os.environ.get("HTKIT_BIN") or htkit_bin()
     made = {}
 
     def get(split: str = "forecasting_sample", row_group_size: int | None = None) -> Path:

@@ -18,4 +18,6 @@ else:
 REPO = Path(__file__).resolve().parents[2]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
-BIN = os.environ.get("HTKIT_BIN", str(REPO / "target" / "debug" / "htkit"))
+from scripts.htkit_bin import htkit_bin  # noqa: E402  (needs REPO on sys.path)
+
+BIN = os.environ.get("HTKIT_BIN") or htkit_bin("debug")

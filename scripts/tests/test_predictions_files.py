@@ -13,8 +13,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
+from scripts.htkit_bin import htkit_bin  # scripts.* importable: conftest.py puts the repository on sys.path
+
 REPO = Path(__file__).resolve().parents[2]
-BIN = os.environ.get("HTKIT_BIN", str(REPO / "target" / "release" / "htkit"))
+BIN = os.environ.get("HTKIT_BIN") or htkit_bin()
 
 
 @pytest.fixture(scope="module")
