@@ -5,25 +5,10 @@ mod common;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
+use common::{assert_success, files_with_extension, path_str, read_json, read_output_scenes, run_htkit, stderr_text};
 use htkit::scene::Scene;
-
-fn htkit(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_htkit")).args(args).output().expect("run htkit")
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))).unwrap()
-}
 
 /// A directory of links to the first `n` inputs of numbered_1_to_200 (in its listing order).
 fn link_inputs(dir: &Path, names: &[String]) {
@@ -45,31 +30,26 @@ fn all_inputs() -> Vec<String> {
 }
 
 fn config(dir: &Path) -> PathBuf {
-    let p = dir.join("htkit.toml");
-    std::fs::write(&p, "[output]\nscenes_per_shard = 40\nrow_group_size = 16\n").unwrap();
-    p
+    common::write_shard_size_config(dir, 40, 16)
 }
 
+/// A preprocess run of the split numbered_1_to_200 on the shared maps.
 fn preprocess(csv: &Path, out: &Path, cfg: &Path, extra: &[&str]) -> Output {
-    let maps = common::map_dir();
-    let mut args = vec!["preprocess", "--csv-dir", s(csv), "--map-dir", s(&maps), "--out", s(out)];
-    args.extend_from_slice(&["--split", "numbered_1_to_200", "--config", s(cfg), "--quiet"]);
+    let mut args = vec!["--split", "numbered_1_to_200", "--config", path_str(cfg)];
     args.extend_from_slice(extra);
-    htkit(&args)
+    common::run_preprocess(csv, &common::map_dir(), out, &args)
 }
 
+/// The bytes of each shard (`*.parquet`) of `out`, by file name.
 fn shard_bytes(out: &Path) -> BTreeMap<String, Vec<u8>> {
-    std::fs::read_dir(out)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "parquet"))
+    files_with_extension(out, "parquet")
+        .into_iter()
         .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap()))
         .collect()
 }
 
 fn scenes_by_id(out: &Path) -> BTreeMap<String, Scene> {
-    let files = htkit::shard::manifest::SceneManifest::read(out).unwrap().files();
-    files.iter().flat_map(|f| htkit::shard::scenes::read_scenes(out, f, &common::AV1).unwrap()).map(|s| (s.scene_id.clone(), s)).collect()
+    read_output_scenes(out).into_iter().map(|s| (s.scene_id.clone(), s)).collect()
 }
 
 fn labels_by_agent(labels: &Path) -> BTreeMap<(String, usize), String> {
@@ -102,7 +82,7 @@ fn a_run_over_a_grown_directory_adds_shards_and_equals_a_fresh_run() {
     link_inputs(&csv, &early);
     let grow = base.join("grow");
     let o = preprocess(&csv, &grow, &cfg, &["--label"]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_success(&o);
     let before = shard_bytes(&grow);
     let labels_before = shard_bytes(&grow.join("labels"));
     assert_eq!(before.len(), 4, "144 inputs in shards of 40");
@@ -110,8 +90,8 @@ fn a_run_over_a_grown_directory_adds_shards_and_equals_a_fresh_run() {
     // Tonight: 50 more arrived.
     link_inputs(&csv, &late);
     let o = preprocess(&csv, &grow, &cfg, &[]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let summary = json(&grow.join("summary.json"));
+    assert_success(&o);
+    let summary = read_json(&grow.join("summary.json"));
     assert_eq!((summary["shards_done"].as_u64(), summary["shards_skipped_as_finished"].as_u64()), (Some(2), Some(4)));
     assert_eq!((summary["scenes_written"].as_u64(), summary["scenes_written_now"].as_u64()), (Some(194), Some(50)));
     let after = shard_bytes(&grow);
@@ -119,18 +99,18 @@ fn a_run_over_a_grown_directory_adds_shards_and_equals_a_fresh_run() {
         assert!(after[name] == *bytes, "{name} was rewritten");
     }
     assert_eq!(after.len(), 6, "the 50 new inputs in two new shards");
-    let manifest = json(&grow.join("manifest.json"));
+    let manifest = read_json(&grow.join("manifest.json"));
     let planned: Vec<&str> = manifest["shards"][4]["files"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
     assert_eq!(planned, late[..40].iter().map(String::as_str).collect::<Vec<_>>(), "the manifest names each shard's inputs");
     assert_eq!(manifest["inputs"], 194);
 
     // Label labels the two new shards only; eval refuses until it has.
-    let o = htkit(&["eval", "--scenes", s(&grow), "--model", "cv", "--out", s(&base.join("r")), "--quiet"]);
+    let o = run_htkit(&["eval", "--scenes", path_str(&grow), "--model", "cv", "--out", path_str(&base.join("r")), "--quiet"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("no labels-00004.parquet") && stderr(&o).contains("htkit label"), "{}", stderr(&o));
-    let o = htkit(&["label", "--scenes", s(&grow), "--quiet", "--config", s(&cfg)]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let ls = json(&grow.join("labels/summary.json"));
+    assert!(stderr_text(&o).contains("no labels-00004.parquet") && stderr_text(&o).contains("htkit label"), "{}", stderr_text(&o));
+    let o = run_htkit(&["label", "--scenes", path_str(&grow), "--quiet", "--config", path_str(&cfg)]);
+    assert_success(&o);
+    let ls = read_json(&grow.join("labels/summary.json"));
     assert_eq!((ls["shards_done"].as_u64(), ls["shards_skipped_as_finished"].as_u64()), (Some(2), Some(4)));
     let labels_after = shard_bytes(&grow.join("labels"));
     for (name, bytes) in &labels_before {
@@ -140,7 +120,7 @@ fn a_run_over_a_grown_directory_adds_shards_and_equals_a_fresh_run() {
     // Scene for scene, label for label, what a fresh run over all 194 inputs gives.
     let fresh = base.join("fresh");
     let o = preprocess(&common::csv_dir("numbered_1_to_200"), &fresh, &cfg, &["--label"]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_success(&o);
     let (a, b) = (scenes_by_id(&grow), scenes_by_id(&fresh));
     assert_eq!(a.len(), 194);
     assert!(a.keys().eq(b.keys()), "the same scenes");
@@ -148,20 +128,20 @@ fn a_run_over_a_grown_directory_adds_shards_and_equals_a_fresh_run() {
         assert!(scene == &b[id], "scene {id} differs from the fresh run's");
     }
     assert_eq!(labels_by_agent(&grow.join("labels")), labels_by_agent(&fresh.join("labels")));
-    let o = htkit(&["eval", "--scenes", s(&grow), "--model", "cv", "--out", s(&base.join("r")), "--quiet"]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = run_htkit(&["eval", "--scenes", path_str(&grow), "--model", "cv", "--out", path_str(&base.join("r")), "--quiet"]);
+    assert_success(&o);
 
     // Nothing new: nothing done. An input taken away: refused, naming it.
     let o = preprocess(&csv, &grow, &cfg, &[]);
-    assert_eq!(o.status.code(), Some(0));
-    assert_eq!(json(&grow.join("summary.json"))["shards_done"], 0);
+    assert_success(&o);
+    assert_eq!(read_json(&grow.join("summary.json"))["shards_done"], 0);
     std::fs::remove_file(csv.join(&early[3])).unwrap();
     let o = preprocess(&csv, &grow, &cfg, &[]);
     assert_eq!(o.status.code(), Some(2));
     assert!(
-        stderr(&o).contains(&format!("{} (in scenes-00000.parquet)", early[3])) && stderr(&o).contains("use another --out"),
+        stderr_text(&o).contains(&format!("{} (in scenes-00000.parquet)", early[3])) && stderr_text(&o).contains("use another --out"),
         "{}",
-        stderr(&o)
+        stderr_text(&o)
     );
 }
 
@@ -183,8 +163,8 @@ fn flipped_bytes_in_a_shard_are_refused_by_label_eval_and_show() {
     let cfg = config(&base);
     let out = base.join("scenes");
     let o = preprocess(&common::csv_dir("numbered_1_to_200"), &out, &cfg, &["--label"]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let report = json(&out.join("scenes-00002.report.json"));
+    assert_success(&o);
+    let report = read_json(&out.join("scenes-00002.report.json"));
     let path = out.join("scenes-00002.parquet");
     let mut bytes = std::fs::read(&path).unwrap();
     assert_eq!(report["digest"]["bytes"].as_u64(), Some(bytes.len() as u64));
@@ -196,30 +176,30 @@ fn flipped_bytes_in_a_shard_are_refused_by_label_eval_and_show() {
     }
     std::fs::write(&path, &bytes).unwrap();
 
-    let o = htkit(&["label", "--scenes", s(&out), "--out", s(&base.join("relabel")), "--quiet"]);
+    let o = run_htkit(&["label", "--scenes", path_str(&out), "--out", path_str(&base.join("relabel")), "--quiet"]);
     assert_eq!(o.status.code(), Some(1), "the shard is rejected, the others labelled");
     let tsv = std::fs::read_to_string(base.join("relabel/rejections.tsv")).unwrap();
     assert!(tsv.contains("scenes-00002.parquet") && tsv.contains("bad_shard") && tsv.contains("checksum mismatch"), "{tsv}");
     assert!(!base.join("relabel/labels-00002.parquet").exists());
 
-    let o = htkit(&["eval", "--scenes", s(&out), "--model", "cv", "--out", s(&base.join("r")), "--quiet"]);
+    let o = run_htkit(&["eval", "--scenes", path_str(&out), "--model", "cv", "--out", path_str(&base.join("r")), "--quiet"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("scenes-00002.parquet") && stderr(&o).contains("checksum mismatch"), "{}", stderr(&o));
+    assert!(stderr_text(&o).contains("scenes-00002.parquet") && stderr_text(&o).contains("checksum mismatch"), "{}", stderr_text(&o));
     assert!(!base.join("r/report.json").exists());
 
     // A truncated copy says so.
     std::fs::write(&path, &bytes[..bytes.len() - 10]).unwrap();
-    let o = htkit(&["eval", "--scenes", s(&out), "--model", "cv", "--out", s(&base.join("r")), "--quiet"]);
-    assert!(stderr(&o).contains(&format!("{} bytes, its report says {}", bytes.len() - 10, bytes.len())), "{}", stderr(&o));
+    let o = run_htkit(&["eval", "--scenes", path_str(&out), "--model", "cv", "--out", path_str(&base.join("r")), "--quiet"]);
+    assert!(stderr_text(&o).contains(&format!("{} bytes, its report says {}", bytes.len() - 10, bytes.len())), "{}", stderr_text(&o));
 
     // Preprocess made again for that shard (the shard and its report removed): label redoes its
     // label shard, whose scene digest no longer matches, and eval scores again.
     std::fs::remove_file(&path).unwrap();
     std::fs::remove_file(out.join("scenes-00002.report.json")).unwrap();
     let o = preprocess(&common::csv_dir("numbered_1_to_200"), &out, &cfg, &[]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let o = htkit(&["eval", "--scenes", s(&out), "--model", "cv", "--out", s(&base.join("r")), "--quiet"]);
-    assert_eq!(o.status.code(), Some(0), "the labels of the remade shard are the same file: {}", stderr(&o));
+    assert_success(&o);
+    let o = run_htkit(&["eval", "--scenes", path_str(&out), "--model", "cv", "--out", path_str(&base.join("r")), "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "the labels of the remade shard are the same file: {}", stderr_text(&o));
 }
 
 /// report.json without what depends on the machine: timings and the thread count.
@@ -239,63 +219,62 @@ fn partitions_merged_equal_a_single_run() {
     let cfg = config(&base);
     let csv = common::csv_dir("numbered_1_to_200");
     let whole = base.join("whole");
-    assert_eq!(preprocess(&csv, &whole, &cfg, &["--label"]).status.code(), Some(0));
+    assert_success(&preprocess(&csv, &whole, &cfg, &["--label"]));
     let parts = base.join("parts");
     for i in 0..3 {
         let p = format!("{i}/3");
-        assert_eq!(preprocess(&csv, &parts, &cfg, &["--partition", &p]).status.code(), Some(0));
+        assert_success(&preprocess(&csv, &parts, &cfg, &["--partition", &p]));
     }
     // Before every label part is done, merge names what is missing and writes nothing.
-    assert_eq!(htkit(&["label", "--scenes", s(&parts), "--partition", "0/2", "--quiet"]).status.code(), Some(0));
-    let o = htkit(&["merge", s(&parts.join("labels"))]);
+    assert_success(&run_htkit(&["label", "--scenes", path_str(&parts), "--partition", "0/2", "--quiet"]));
+    let o = run_htkit(&["merge", path_str(&parts.join("labels"))]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("2 of 5 shards not finished (labels-00001.parquet, labels-00003.parquet)"), "{}", stderr(&o));
+    assert!(stderr_text(&o).contains("2 of 5 shards not finished (labels-00001.parquet, labels-00003.parquet)"), "{}", stderr_text(&o));
     assert!(!parts.join("labels/summary.json").exists());
-    assert_eq!(htkit(&["label", "--scenes", s(&parts), "--partition", "1/2", "--quiet"]).status.code(), Some(0));
+    assert_success(&run_htkit(&["label", "--scenes", path_str(&parts), "--partition", "1/2", "--quiet"]));
 
     // preprocess and label: the counts and rejections of a single run.
-    let o = htkit(&["merge", s(&parts), "--quiet"]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let (m, w) = (json(&parts.join("summary.json")), json(&whole.join("summary.json")));
+    let o = run_htkit(&["merge", path_str(&parts), "--quiet"]);
+    assert_success(&o);
+    let (m, w) = (read_json(&parts.join("summary.json")), read_json(&whole.join("summary.json")));
     for k in ["split", "inputs", "scenes_written", "rejected", "rejected_by_reason", "map_lanes_dropped"] {
         assert_eq!(m[k], w[k], "summary {k}");
     }
     assert_eq!(m["parts"]["found"].as_array().unwrap().len(), 3);
     assert_eq!(std::fs::read(parts.join("rejections.tsv")).unwrap(), std::fs::read(whole.join("rejections.tsv")).unwrap());
-    let o = htkit(&["merge", s(&parts.join("labels")), "--quiet"]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let (m, w) = (json(&parts.join("labels/summary.json")), json(&whole.join("labels/summary.json")));
+    let o = run_htkit(&["merge", path_str(&parts.join("labels")), "--quiet"]);
+    assert_success(&o);
+    let (m, w) = (read_json(&parts.join("labels/summary.json")), read_json(&whole.join("labels/summary.json")));
     for k in ["all", "per_city", "rejected", "label_config"] {
         assert_eq!(m[k], w[k], "label summary {k}");
     }
 
     // eval: 3 parts with noise and seeds, merged, against one run.
     let args = |out: &Path| -> Vec<String> {
-        ["eval", "--scenes", s(&whole), "--model", "cv", "--agents", "all", "--sweep", "po=0.1", "--seeds", "2", "--out", s(out), "--quiet"]
-            .iter()
-            .map(|x| x.to_string())
-            .collect()
+        let mut a = vec!["eval", "--scenes", path_str(&whole), "--model", "cv", "--agents", "all", "--sweep", "po=0.1", "--seeds", "2"];
+        a.extend(["--out", path_str(out), "--quiet"]);
+        a.iter().map(|x| x.to_string()).collect()
     };
     let one = base.join("eval-one");
-    let o = htkit(&args(&one).iter().map(String::as_str).collect::<Vec<_>>());
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = run_htkit(&args(&one).iter().map(String::as_str).collect::<Vec<_>>());
+    assert_success(&o);
     let split = base.join("eval-parts");
     for i in [2, 0] {
         let mut a = args(&split);
         a.extend(["--partition".to_string(), format!("{i}/3"), "--threads".to_string(), "1".to_string()]);
-        let o = htkit(&a.iter().map(String::as_str).collect::<Vec<_>>());
-        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let o = run_htkit(&a.iter().map(String::as_str).collect::<Vec<_>>());
+        assert_success(&o);
         assert!(!split.join("report.json").exists(), "a part writes no report");
     }
-    let o = htkit(&["merge", s(&split)]);
+    let o = run_htkit(&["merge", path_str(&split)]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("1 of 3 eval parts missing (--partition 1/3)"), "{}", stderr(&o));
+    assert!(stderr_text(&o).contains("1 of 3 eval parts missing (--partition 1/3)"), "{}", stderr_text(&o));
     let mut a = args(&split);
     a.extend(["--partition".to_string(), "1/3".to_string()]);
-    assert_eq!(htkit(&a.iter().map(String::as_str).collect::<Vec<_>>()).status.code(), Some(0));
-    let o = htkit(&["merge", s(&split), "--quiet"]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    assert_eq!(without_timings(json(&split.join("report.json"))), without_timings(json(&one.join("report.json"))));
+    assert_success(&run_htkit(&a.iter().map(String::as_str).collect::<Vec<_>>()));
+    let o = run_htkit(&["merge", path_str(&split), "--quiet"]);
+    assert_success(&o);
+    assert_eq!(without_timings(read_json(&split.join("report.json"))), without_timings(read_json(&one.join("report.json"))));
     for f in ["agents.parquet", "report.md", "noise.png", "confusion-cv.png"] {
         assert!(std::fs::read(split.join(f)).unwrap() == std::fs::read(one.join(f)).unwrap(), "{f} differs");
     }
@@ -303,8 +282,8 @@ fn partitions_merged_equal_a_single_run() {
     // A part run with other arguments beside the others is refused.
     let mut a = args(&split);
     a.extend(["--partition".to_string(), "1/3".to_string(), "--seed".to_string(), "9".to_string()]);
-    assert_eq!(htkit(&a.iter().map(String::as_str).collect::<Vec<_>>()).status.code(), Some(0));
-    let o = htkit(&["merge", s(&split)]);
+    assert_success(&run_htkit(&a.iter().map(String::as_str).collect::<Vec<_>>()));
+    let o = run_htkit(&["merge", path_str(&split)]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("parts of different eval runs (config differs)"), "{}", stderr(&o));
+    assert!(stderr_text(&o).contains("parts of different eval runs (config differs)"), "{}", stderr_text(&o));
 }

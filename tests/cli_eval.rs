@@ -4,21 +4,14 @@ mod common;
 
 use arrow_array::{ArrayRef, Float32Array, Int32Array, RecordBatch, StringArray};
 use arrow_schema::{DataType, Field, Schema};
+use common::{assert_success, path_str, run_htkit, run_preprocess, stderr_text};
 use htkit::shard::writer::{offsets_from_counts, regular, wrap};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::sync::{Arc, OnceLock};
 
-fn htkit(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_htkit")).args(args).output().expect("run htkit")
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
 fn report(dir: &Path) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(dir.join("report.json")).expect("report.json")).unwrap()
+    common::read_json(&dir.join("report.json"))
 }
 
 fn fixture(name: &str) -> PathBuf {
@@ -31,28 +24,25 @@ fn scenes() -> &'static PathBuf {
     DIR.get_or_init(|| {
         let base = common::temp_dir("cli_eval_data");
         let out = base.join("scenes");
-        let o = htkit(&[
-            "preprocess",
-            "--csv-dir",
-            s(&common::csv_dir("numbered_1_to_200")),
-            "--map-dir",
-            s(&common::map_dir()),
-            "--out",
-            s(&out),
-            "--quiet",
-        ]);
-        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
-        let o = htkit(&["label", "--scenes", s(&out), "--quiet"]);
-        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_success(&run_preprocess(&common::csv_dir("numbered_1_to_200"), &common::map_dir(), &out, &[]));
+        let o = run_htkit(&["label", "--scenes", path_str(&out), "--quiet"]);
+        assert_success(&o);
         out
     })
 }
 
+/// Runs `htkit eval --scenes <the shards of scenes()> --quiet`, then `args`.
+fn run_eval(args: &[&str]) -> Output {
+    let mut all = vec!["eval", "--scenes", path_str(scenes()), "--quiet"];
+    all.extend_from_slice(args);
+    run_htkit(&all)
+}
+
+/// An eval run into `out` that must succeed, and its report.
 fn eval(out: &Path, extra: &[&str]) -> serde_json::Value {
-    let mut args = vec!["eval", "--scenes", s(scenes()), "--out", s(out), "--quiet"];
+    let mut args = vec!["--out", path_str(out)];
     args.extend_from_slice(extra);
-    let o = htkit(&args);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_success(&run_eval(&args));
     report(out)
 }
 
@@ -118,8 +108,8 @@ fn real_k1_predictions_give_the_published_figures() {
     assert!(matches!(batch.schema().field(2).data_type(), DataType::List(_)));
 
     let out = base.join("report");
-    let o = htkit(&["eval", "--predictions", s(&file), "--out", s(&out), "--quiet"]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = run_htkit(&["eval", "--predictions", path_str(&file), "--out", path_str(&out), "--quiet"]);
+    assert_success(&o);
     let t = &report(&out)["results"][0]["trajectory"];
     assert_eq!(t["agents"], 100);
     let close = |v: &serde_json::Value, want: f64| (v.as_f64().unwrap() - want).abs() < 1e-5;
@@ -134,7 +124,7 @@ fn real_k1_predictions_give_the_published_figures() {
 #[test]
 fn the_cv_onnx_fixture_scores_like_the_builtin_cv() {
     let base = common::temp_dir("cli_eval_onnx");
-    let r = eval(&base.join("both"), &["--model", "cv", "--model", s(&fixture("cv_k6.onnx")), "--agents", "all"]);
+    let r = eval(&base.join("both"), &["--model", "cv", "--model", path_str(&fixture("cv_k6.onnx")), "--agents", "all"]);
     let f = figures(&r);
     assert_eq!(f.len(), 2);
     assert_eq!(f[0], f[1], "ONNX cv and built-in cv");
@@ -145,7 +135,7 @@ fn the_cv_onnx_fixture_scores_like_the_builtin_cv() {
     assert_eq!(r["models"][1]["sha256"].as_str().unwrap().len(), 64);
     assert!(r["data"]["scenes_manifest_sha256"].is_string() && r["data"]["labels_manifest_sha256"].is_string());
     // Deterministic whatever the thread count.
-    let one = eval(&base.join("t1"), &["--model", s(&fixture("cv_k6.onnx")), "--agents", "all", "--threads", "1"]);
+    let one = eval(&base.join("t1"), &["--model", path_str(&fixture("cv_k6.onnx")), "--agents", "all", "--threads", "1"]);
     assert_eq!(figures(&one)[0], f[1]);
     let md = std::fs::read_to_string(base.join("both/report.md")).unwrap();
     assert!(md.contains("Table 3") && md.contains("Table 4") && md.contains("cv_k6.onnx"), "{md}");
@@ -154,14 +144,14 @@ fn the_cv_onnx_fixture_scores_like_the_builtin_cv() {
 #[test]
 fn a_model_off_the_contract_is_refused_naming_expected_and_found() {
     let base = common::temp_dir("cli_eval_bad");
-    let o = htkit(&["eval", "--scenes", s(scenes()), "--model", s(&fixture("bad_shape.onnx")), "--out", s(&base), "--quiet"]);
+    let o = run_eval(&["--model", path_str(&fixture("bad_shape.onnx")), "--out", path_str(&base)]);
     assert_eq!(o.status.code(), Some(2));
-    let e = String::from_utf8_lossy(&o.stderr);
+    let e = stderr_text(&o);
     assert!(e.contains("`trajectories`") && e.contains("[?, 6, 30, 3]") && e.contains("[A, K, 30, 2]"), "{e}");
     assert!(e.contains("expected inputs") && e.contains("found outputs"), "{e}");
-    let o = htkit(&["eval", "--scenes", s(scenes()), "--model", "/nonexistent.onnx", "--out", s(&base), "--quiet"]);
+    let o = run_eval(&["--model", "/nonexistent.onnx", "--out", path_str(&base)]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent.onnx"));
+    assert!(stderr_text(&o).contains("/nonexistent.onnx"));
 }
 
 #[test]
@@ -253,9 +243,9 @@ fn several_seeds_give_each_level_its_draws_and_their_spread() {
         levels.extend(c.iter().flatten().map(str::to_string));
     }
     assert_eq!(levels.into_iter().collect::<Vec<_>>(), ["clean", "pn=0.1 seed 7", "pn=0.1 seed 8", "pn=0.1 seed 9"]);
-    let o = htkit(&["eval", "--scenes", s(scenes()), "--model", "cv", "--seeds", "0", "--out", s(&base.join("zero")), "--quiet"]);
+    let o = run_eval(&["--model", "cv", "--seeds", "0", "--out", path_str(&base.join("zero"))]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--seeds must be at least 1"));
+    assert!(stderr_text(&o).contains("--seeds must be at least 1"));
 }
 
 /// A model whose trajectories are NaN is refused, not scored (a NaN trajectory would count as
@@ -264,9 +254,9 @@ fn several_seeds_give_each_level_its_draws_and_their_spread() {
 fn a_model_with_nan_outputs_is_refused_naming_scene_agent_and_output() {
     let base = common::temp_dir("cli_eval_nan");
     let out = base.join("report");
-    let o = htkit(&["eval", "--scenes", s(scenes()), "--model", s(&fixture("nan_outputs.onnx")), "--out", s(&out), "--quiet"]);
+    let o = run_eval(&["--model", path_str(&fixture("nan_outputs.onnx")), "--out", path_str(&out)]);
     assert_eq!(o.status.code(), Some(2));
-    let e = String::from_utf8_lossy(&o.stderr);
+    let e = stderr_text(&o);
     assert!(e.contains("scene numbered_1_to_200/") && e.contains("nan_outputs.onnx: output trajectories[0, 0, 0, 0] = NaN"), "{e}");
     assert!(e.contains("does not score NaN"), "{e}");
     assert!(!out.join("report.json").exists() && !out.join("report.md").exists());
@@ -278,7 +268,7 @@ fn a_model_with_nan_outputs_is_refused_naming_scene_agent_and_output() {
 #[test]
 fn the_ht_fixture_is_scored_through_the_contract() {
     let base = common::temp_dir("cli_eval_ht");
-    let r = eval(&base, &["--model", s(&fixture("ht_tiny.onnx")), "--model", "cv"]);
+    let r = eval(&base, &["--model", path_str(&fixture("ht_tiny.onnx")), "--model", "cv"]);
     let (ht, cv) = (&r["results"][0], &r["results"][1]);
     assert_eq!(ht["model"], "ht_tiny.onnx");
     assert_eq!(ht["trajectory"]["agents"], 194);
@@ -301,28 +291,17 @@ fn the_ht_fixture_is_scored_through_the_contract() {
 fn foreign_labels_and_an_unwritable_out_are_refused_up_front() {
     let base = common::temp_dir("cli_eval_foreign");
     let other = base.join("other");
-    let o = htkit(&[
-        "preprocess",
-        "--csv-dir",
-        s(&common::csv_dir("forecasting_sample")),
-        "--map-dir",
-        s(&common::map_dir()),
-        "--out",
-        s(&other),
-        "--label",
-        "--quiet",
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_success(&run_preprocess(&common::csv_dir("forecasting_sample"), &common::map_dir(), &other, &["--label"]));
     let out = base.join("report");
-    let o = htkit(&["eval", "--scenes", s(scenes()), "--labels", s(&other.join("labels")), "--model", "cv", "--out", s(&out), "--quiet"]);
+    let o = run_eval(&["--labels", path_str(&other.join("labels")), "--model", "cv", "--out", path_str(&out)]);
     assert_eq!(o.status.code(), Some(2));
-    let e = String::from_utf8_lossy(&o.stderr);
+    let e = stderr_text(&o);
     assert!(e.contains("made from other scenes than --scenes") && e.contains("htkit label --scenes"), "{e}");
     assert!(!out.join("report.json").exists());
     let file = base.join("a-file");
     std::fs::write(&file, b"x").unwrap();
-    let o = htkit(&["eval", "--scenes", s(scenes()), "--model", "cv", "--out", s(&file.join("report")), "--quiet"]);
+    let o = run_eval(&["--model", "cv", "--out", path_str(&file.join("report"))]);
     assert_eq!(o.status.code(), Some(2));
-    let e = String::from_utf8_lossy(&o.stderr);
+    let e = stderr_text(&o);
     assert!(e.contains("cannot create") && e.contains("a-file/report"), "{e}");
 }

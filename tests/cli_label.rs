@@ -2,50 +2,26 @@
 
 mod common;
 
+use common::{assert_success, path_str, read_json, run_htkit, run_preprocess, stderr_text, write_shard_size_config};
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn htkit(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_htkit")).args(args).output().expect("run htkit")
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn json(p: &Path) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()
-}
+use std::process::Command;
 
 #[test]
 fn label_runs_are_complete_deterministic_partitionable_and_safe() {
     let base = common::temp_dir("cli_label");
-    let cfg = base.join("htkit.toml");
-    std::fs::write(&cfg, "[output]\nscenes_per_shard = 50\nrow_group_size = 20\n").unwrap();
+    let cfg = write_shard_size_config(&base, 50, 20);
     let scenes = base.join("scenes");
-    let o = htkit(&[
-        "preprocess",
-        "--csv-dir",
-        s(&common::csv_dir("numbered_1_to_200")),
-        "--map-dir",
-        s(&common::map_dir()),
-        "--out",
-        s(&scenes),
-        "--config",
-        s(&cfg),
-        "--quiet",
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_success(&run_preprocess(&common::csv_dir("numbered_1_to_200"), &common::map_dir(), &scenes, &["--config", path_str(&cfg)]));
 
     let (one, two, parts) = (base.join("l1"), base.join("l2"), base.join("lp"));
-    let o = htkit(&["label", "--scenes", s(&scenes), "--out", s(&one), "--threads", "1", "--quiet"]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = htkit(&["label", "--scenes", s(&scenes), "--out", s(&two), "--threads", "2"]);
-    assert_eq!(o.status.code(), Some(0));
-    let printed = String::from_utf8_lossy(&o.stderr);
+    let o = run_htkit(&["label", "--scenes", path_str(&scenes), "--out", path_str(&one), "--threads", "1", "--quiet"]);
+    assert_success(&o);
+    let o = run_htkit(&["label", "--scenes", path_str(&scenes), "--out", path_str(&two), "--threads", "2"]);
+    assert_success(&o);
+    let printed = stderr_text(&o);
     assert!(printed.contains("yield") && printed.contains("MIA") && printed.contains("PIT"), "{printed}");
     for p in ["0/2", "1/2"] {
-        assert_eq!(htkit(&["label", "--scenes", s(&scenes), "--out", s(&parts), "--partition", p, "--quiet"]).status.code(), Some(0));
+        assert_success(&run_htkit(&["label", "--scenes", path_str(&scenes), "--out", path_str(&parts), "--partition", p, "--quiet"]));
     }
     // One label shard per scene shard, byte-identical across threads and partitions.
     let mut total_agents = 0;
@@ -60,34 +36,36 @@ fn label_runs_are_complete_deterministic_partitionable_and_safe() {
         assert_eq!(rows.len(), agents, "a label for every agent of shard {i}");
         total_agents += agents;
     }
-    let summary = json(&one.join("summary.json"));
+    let summary = read_json(&one.join("summary.json"));
     assert_eq!(summary["all"]["agents"], total_agents);
     assert_eq!(summary["all"]["scenes"], 194);
     let classes = &summary["all"]["classes"];
     let sum: u64 = ["S", "N", "D", "F", "I", "U"].iter().map(|c| classes[c].as_u64().unwrap()).sum();
     assert_eq!(sum as usize, total_agents);
     assert!(summary["all"]["negatives_per_positive"].as_f64().unwrap() > 20.0, "strongly unbalanced lane pairs");
-    assert_eq!(json(&one.join("manifest.json"))["label_config"]["stop_speed"], 0.5);
+    assert_eq!(read_json(&one.join("manifest.json"))["label_config"]["stop_speed"], 0.5);
 
     // Resume: a lost label shard is redone, the rest skipped.
     std::fs::remove_file(two.join("labels-00001.parquet")).unwrap();
-    let o = htkit(&["label", "--scenes", s(&scenes), "--out", s(&two), "--quiet"]);
-    assert_eq!(o.status.code(), Some(0));
-    let summary = json(&two.join("summary.json"));
+    let o = run_htkit(&["label", "--scenes", path_str(&scenes), "--out", path_str(&two), "--quiet"]);
+    assert_success(&o);
+    let summary = read_json(&two.join("summary.json"));
     assert_eq!((summary["shards_done"].as_u64(), summary["shards_skipped_as_finished"].as_u64()), (Some(1), Some(3)));
     assert_eq!(std::fs::read(two.join("labels-00001.parquet")).unwrap(), std::fs::read(one.join("labels-00001.parquet")).unwrap());
 
     // Other thresholds into the same directory are refused; into a new one they relabel
     // without touching the scenes.
-    std::fs::write(base.join("stop.toml"), "[label]\nstop_speed = 1.0\n").unwrap();
-    let o = htkit(&["label", "--scenes", s(&scenes), "--out", s(&one), "--config", s(&base.join("stop.toml")), "--quiet"]);
+    let stop = base.join("stop.toml");
+    std::fs::write(&stop, "[label]\nstop_speed = 1.0\n").unwrap();
+    let o = run_htkit(&["label", "--scenes", path_str(&scenes), "--out", path_str(&one), "--config", path_str(&stop), "--quiet"]);
     assert_eq!(o.status.code(), Some(2));
     let before = std::fs::read(scenes.join("scenes-00000.parquet")).unwrap();
-    let o = htkit(&["label", "--scenes", s(&scenes), "--out", s(&base.join("l3")), "--config", s(&base.join("stop.toml")), "--quiet"]);
-    assert_eq!(o.status.code(), Some(0));
+    let o =
+        run_htkit(&["label", "--scenes", path_str(&scenes), "--out", path_str(&base.join("l3")), "--config", path_str(&stop), "--quiet"]);
+    assert_success(&o);
     assert_eq!(before, std::fs::read(scenes.join("scenes-00000.parquet")).unwrap());
-    let relabelled = json(&base.join("l3").join("summary.json"));
-    assert!(relabelled["all"]["classes"]["S"].as_u64() >= json(&one.join("summary.json"))["all"]["classes"]["S"].as_u64());
+    let relabelled = read_json(&base.join("l3").join("summary.json"));
+    assert!(relabelled["all"]["classes"]["S"].as_u64() >= read_json(&one.join("summary.json"))["all"]["classes"]["S"].as_u64());
 
     // A corrupt scene shard is rejected; the others are labelled.
     let broken = base.join("broken");
@@ -101,7 +79,7 @@ fn label_runs_are_complete_deterministic_partitionable_and_safe() {
     let shard = broken.join("scenes-00002.parquet");
     let bytes = std::fs::read(&shard).unwrap();
     std::fs::write(&shard, &bytes[..bytes.len() / 2]).unwrap();
-    let o = htkit(&["label", "--scenes", s(&broken), "--quiet"]);
+    let o = run_htkit(&["label", "--scenes", path_str(&broken), "--quiet"]);
     assert_eq!(o.status.code(), Some(1));
     let tsv = std::fs::read_to_string(broken.join("labels").join("rejections.tsv")).unwrap();
     assert_eq!(tsv.lines().count(), 2, "{tsv}");
@@ -113,8 +91,8 @@ fn label_runs_are_complete_deterministic_partitionable_and_safe() {
 
     // --explain: per agent the cleaned quantities, the deciding rule and why each rule before
     // it did not fire.
-    let o = htkit(&["label", "--scenes", s(&scenes), "--explain", "numbered_1_to_200/1"]);
-    assert_eq!(o.status.code(), Some(0));
+    let o = run_htkit(&["label", "--scenes", path_str(&scenes), "--explain", "numbered_1_to_200/1"]);
+    assert_success(&o);
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("#0 00000000-0000-0000-0000-000000070324 AGENT -> I (ignore)"), "{text}");
     assert!(text.contains("1 repeated and 0 jump frames dropped"), "{text}");
@@ -122,29 +100,28 @@ fn label_runs_are_complete_deterministic_partitionable_and_safe() {
     assert!(text.contains("9610329"), "lane sequence shown: {text}");
     assert_eq!(text.lines().filter(|l| l.starts_with('#')).count(), 6);
     assert_eq!(text.lines().filter(|l| l.trim_start().starts_with("=>")).count(), 6, "one deciding rule per agent");
-    let o = htkit(&["label", "--scenes", s(&scenes), "--explain", "nope/1"]);
+    let o = run_htkit(&["label", "--scenes", path_str(&scenes), "--explain", "nope/1"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("nope/1"));
+    assert!(stderr_text(&o).contains("nope/1"));
 }
 
 #[test]
 fn preprocess_with_label_writes_the_same_label_shards_in_one_pass() {
     let base = common::temp_dir("cli_fused_label");
-    let cfg = base.join("htkit.toml");
-    std::fs::write(&cfg, "[output]\nscenes_per_shard = 50\nrow_group_size = 20\n").unwrap();
+    let cfg = write_shard_size_config(&base, 50, 20);
     let (csv, maps) = (common::csv_dir("numbered_1_to_200"), common::map_dir());
     let preprocess = |out: &Path, extra: &[&str]| {
-        let mut args = vec!["preprocess", "--csv-dir", s(&csv), "--map-dir", s(&maps), "--out", s(out), "--config", s(&cfg), "--quiet"];
+        let mut args = vec!["--config", path_str(&cfg)];
         args.extend_from_slice(extra);
-        htkit(&args)
+        run_preprocess(&csv, &maps, out, &args)
     };
     // Two steps: preprocess, then label.
     let (apart, fused) = (base.join("apart"), base.join("fused"));
-    assert_eq!(preprocess(&apart, &[]).status.code(), Some(0));
-    assert_eq!(htkit(&["label", "--scenes", s(&apart), "--config", s(&cfg), "--quiet"]).status.code(), Some(0));
+    assert_success(&preprocess(&apart, &[]));
+    assert_success(&run_htkit(&["label", "--scenes", path_str(&apart), "--config", path_str(&cfg), "--quiet"]));
     // One pass: the same scene shards and the same label shards, byte for byte.
     let o = preprocess(&fused, &["--label", "--threads", "1"]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_success(&o);
     let same = |a: &Path, b: &Path| {
         for i in 0..4 {
             for name in
@@ -155,41 +132,29 @@ fn preprocess_with_label_writes_the_same_label_shards_in_one_pass() {
         }
     };
     same(&apart, &fused);
-    let summary = json(&fused.join("labels/summary.json"));
+    let summary = read_json(&fused.join("labels/summary.json"));
     assert_eq!((summary["shards_done"].as_u64(), summary["shards_labelled_during_preprocess"].as_u64()), (Some(4), Some(4)));
-    assert_eq!(summary["all"], json(&apart.join("labels/summary.json"))["all"]);
-    assert_eq!(json(&fused.join("summary.json"))["labelled"], true);
-    let manifest = json(&fused.join("labels/manifest.json"));
-    assert_eq!(manifest["scenes_identity_sha256"], json(&apart.join("labels/manifest.json"))["scenes_identity_sha256"]);
+    assert_eq!(summary["all"], read_json(&apart.join("labels/summary.json"))["all"]);
+    assert_eq!(read_json(&fused.join("summary.json"))["labelled"], true);
+    let manifest = read_json(&fused.join("labels/manifest.json"));
+    assert_eq!(manifest["scenes_identity_sha256"], read_json(&apart.join("labels/manifest.json"))["scenes_identity_sha256"]);
     assert!(manifest["scenes_identity_sha256"].is_string());
 
     // Resumed after a kill between a scene shard and its label shard: the scene shard is
     // skipped and its labels are made from it.
     std::fs::remove_file(fused.join("labels/labels-00002.parquet")).unwrap();
     let o = preprocess(&fused, &["--label"]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(json(&fused.join("summary.json"))["shards_skipped_as_finished"], 4);
-    let summary = json(&fused.join("labels/summary.json"));
+    assert_success(&o);
+    assert_eq!(read_json(&fused.join("summary.json"))["shards_skipped_as_finished"], 4);
+    let summary = read_json(&fused.join("labels/summary.json"));
     assert_eq!((summary["shards_done"].as_u64(), summary["shards_skipped_as_finished"].as_u64()), (Some(1), Some(3)));
     same(&apart, &fused);
 
     // Other label thresholds than the labels already there: refused before any work.
     std::fs::write(base.join("stop.toml"), "[output]\nscenes_per_shard = 50\nrow_group_size = 20\n[label]\nstop_speed = 1.0\n").unwrap();
-    let o = htkit(&[
-        "preprocess",
-        "--csv-dir",
-        s(&csv),
-        "--map-dir",
-        s(&maps),
-        "--out",
-        s(&fused),
-        "--config",
-        s(&base.join("stop.toml")),
-        "--label",
-        "--quiet",
-    ]);
+    let o = run_preprocess(&csv, &maps, &fused, &["--config", path_str(&base.join("stop.toml")), "--label"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("label_config differs"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stderr_text(&o).contains("label_config differs"), "{}", stderr_text(&o));
 }
 
 /// A label shard that cannot be written (here a file size limit, SIGXFSZ ignored as a batch
@@ -198,23 +163,17 @@ fn preprocess_with_label_writes_the_same_label_shards_in_one_pass() {
 fn a_write_error_names_the_output_not_the_input() {
     let base = common::temp_dir("cli_label_write");
     let scenes = base.join("scenes");
-    let o = htkit(&[
-        "preprocess",
-        "--csv-dir",
-        s(&common::csv_dir("numbered_1_to_200")),
-        "--map-dir",
-        s(&common::map_dir()),
-        "--out",
-        s(&scenes),
-        "--quiet",
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_success(&run_preprocess(&common::csv_dir("numbered_1_to_200"), &common::map_dir(), &scenes, &[]));
     let out = base.join("labels");
     // 16 KiB: enough for the manifest, not for the label shard of 194 scenes.
-    let script =
-        format!("trap '' XFSZ; ulimit -f 16; exec {} label --scenes {} --out {} --quiet", env!("CARGO_BIN_EXE_htkit"), s(&scenes), s(&out));
+    let script = format!(
+        "trap '' XFSZ; ulimit -f 16; exec {} label --scenes {} --out {} --quiet",
+        env!("CARGO_BIN_EXE_htkit"),
+        path_str(&scenes),
+        path_str(&out)
+    );
     let o = Command::new("bash").args(["-c", &script]).output().expect("run bash");
-    let e = String::from_utf8_lossy(&o.stderr);
+    let e = stderr_text(&o);
     assert_eq!(o.status.code(), Some(2), "{e}");
     assert!(e.contains("labels-00000.parquet"), "names the output: {e}");
     assert!(!e.contains("bad_shard"), "the input is not blamed: {e}");

@@ -2,53 +2,17 @@
 
 mod common;
 
+use common::{assert_success, path_str, read_json, run_htkit, run_preprocess, scene_shard_files, stderr_text};
 use std::collections::BTreeSet;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
-fn htkit(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_htkit")).args(args).output().expect("run htkit")
-}
-
-fn preprocess(csv: &Path, maps: &Path, out: &Path, extra: &[&str]) -> Output {
-    let mut args = vec![
-        "preprocess",
-        "--csv-dir",
-        csv.to_str().unwrap(),
-        "--map-dir",
-        maps.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ];
-    args.extend_from_slice(extra);
-    htkit(&args)
-}
-
+/// `summary.json`, or with `suffix` a partition's `summary.part-…json`.
 fn summary(out: &Path, suffix: &str) -> serde_json::Value {
-    let text = std::fs::read(out.join(format!("summary{suffix}.json"))).expect("summary written");
-    serde_json::from_slice(&text).unwrap()
-}
-
-fn shard_files(out: &Path) -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> =
-        std::fs::read_dir(out).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "parquet")).collect();
-    v.sort();
-    v
+    read_json(&out.join(format!("summary{suffix}.json")))
 }
 
 fn scene_ids(out: &Path) -> Vec<String> {
-    shard_files(out)
-        .iter()
-        .flat_map(|f| htkit::shard::scenes::read_scenes(out, &f.file_name().unwrap().to_string_lossy(), &common::AV1).unwrap())
-        .map(|s| s.scene_id)
-        .collect()
-}
-
-fn small_shards_config(dir: &Path) -> PathBuf {
-    let p = dir.join("htkit.toml");
-    std::fs::write(&p, "[output]\nscenes_per_shard = 40\nrow_group_size = 16\n").unwrap();
-    p
+    common::read_output_scenes(out).into_iter().map(|s| s.scene_id).collect()
 }
 
 #[test]
@@ -56,8 +20,8 @@ fn shared_csv_dirs_give_one_scene_per_file() {
     let base = common::temp_dir("cli_counts");
     for (dir, n) in [("numbered_1_to_200", 194), ("forecasting_sample", 5)] {
         let out = base.join(dir);
-        let o = preprocess(&common::csv_dir(dir), &common::map_dir(), &out, &[]);
-        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+        let o = run_preprocess(&common::csv_dir(dir), &common::map_dir(), &out, &[]);
+        assert_success(&o);
         let s = summary(&out, "");
         assert_eq!(s["scenes_written"], n);
         assert_eq!(s["rejected"], 0);
@@ -66,7 +30,7 @@ fn shared_csv_dirs_give_one_scene_per_file() {
         assert!(ids.iter().all(|i| i.starts_with(&format!("{dir}/"))));
         let unique: BTreeSet<&String> = ids.iter().collect();
         assert_eq!(unique.len(), n);
-        let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+        let manifest = read_json(&out.join("manifest.json"));
         assert_eq!(manifest["inputs"], n);
         assert_eq!(manifest["htkit_version"], env!("CARGO_PKG_VERSION"));
         assert!(manifest["config"]["adjacency"]["overlap_distance"].is_number());
@@ -76,22 +40,22 @@ fn shared_csv_dirs_give_one_scene_per_file() {
 #[test]
 fn threads_partitions_and_resume_give_identical_bytes() {
     let base = common::temp_dir("cli_determinism");
-    let cfg = small_shards_config(&base);
-    let cfg = cfg.to_str().unwrap();
+    let cfg = common::write_shard_size_config(&base, 40, 16);
+    let cfg = path_str(&cfg);
     let csv = common::csv_dir("numbered_1_to_200");
     let (one, two, parts) = (base.join("t1"), base.join("t2"), base.join("parts"));
-    let o = preprocess(&csv, &common::map_dir(), &one, &["--threads", "1", "--config", cfg]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = preprocess(&csv, &common::map_dir(), &two, &["--threads", "2", "--config", cfg]);
-    assert_eq!(o.status.code(), Some(0));
+    let o = run_preprocess(&csv, &common::map_dir(), &one, &["--threads", "1", "--config", cfg]);
+    assert_success(&o);
+    let o = run_preprocess(&csv, &common::map_dir(), &two, &["--threads", "2", "--config", cfg]);
+    assert_success(&o);
     for p in ["0/2", "1/2"] {
-        let o = preprocess(&csv, &common::map_dir(), &parts, &["--partition", p, "--config", cfg]);
-        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+        let o = run_preprocess(&csv, &common::map_dir(), &parts, &["--partition", p, "--config", cfg]);
+        assert_success(&o);
     }
     assert_eq!(summary(&parts, ".part-0-of-2")["scenes_written"], 40 + 40 + 34);
     assert_eq!(summary(&parts, ".part-1-of-2")["scenes_written"], 40 + 40);
 
-    let files = shard_files(&one);
+    let files = scene_shard_files(&one);
     assert_eq!(files.len(), 5, "194 inputs in shards of 40");
     for f in &files {
         let name = f.file_name().unwrap();
@@ -99,14 +63,14 @@ fn threads_partitions_and_resume_give_identical_bytes() {
         assert_eq!(a, std::fs::read(two.join(name)).unwrap(), "{name:?}: --threads 1 vs 2");
         assert_eq!(a, std::fs::read(parts.join(name)).unwrap(), "{name:?}: partitions vs whole run");
     }
-    assert_eq!(shard_files(&parts).len(), 5);
+    assert_eq!(scene_shard_files(&parts).len(), 5);
 
     // A killed run: shard 2 never renamed into place, a stale partial file left behind.
     let victim = two.join("scenes-00002.parquet");
     std::fs::remove_file(&victim).unwrap();
     std::fs::write(two.join("scenes-00002.parquet.partial"), b"half a file").unwrap();
-    let o = preprocess(&csv, &common::map_dir(), &two, &["--config", cfg]);
-    assert_eq!(o.status.code(), Some(0));
+    let o = run_preprocess(&csv, &common::map_dir(), &two, &["--config", cfg]);
+    assert_success(&o);
     let s = summary(&two, "");
     assert_eq!(s["shards_done"], 1);
     assert_eq!(s["shards_skipped_as_finished"], 4);
@@ -117,9 +81,9 @@ fn threads_partitions_and_resume_give_identical_bytes() {
 
     // Another configuration in the same output directory is refused.
     std::fs::write(base.join("other.toml"), "[adjacency]\noverlap_distance = 0.5\n").unwrap();
-    let o = preprocess(&csv, &common::map_dir(), &two, &["--config", base.join("other.toml").to_str().unwrap()]);
+    let o = run_preprocess(&csv, &common::map_dir(), &two, &["--config", path_str(&base.join("other.toml"))]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("different run"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stderr_text(&o).contains("different run"), "{}", stderr_text(&o));
 }
 
 /// Rewrites a real CSV's text with `f`.
@@ -163,7 +127,7 @@ fn each_kind_of_bad_input_is_rejected_and_listed() {
     salted(&csv, "city.csv", "1.csv", |t| t.replace(",PIT", ",NYC"));
     // The PIT map with two bad ways: one names a missing node (the lane is dropped and listed),
     // one a missing successor lane (the reference is dropped and counted).
-    let pit = std::fs::read_to_string(common::map_dir().join("pruned_argoverse_PIT_10314_vector_map.xml")).unwrap();
+    let pit = std::fs::read_to_string(common::city_map_file("PIT")).unwrap();
     let extra = "  <way lane_id=\"777000001\">\n    <nd ref=\"0\" />\n    <nd ref=\"999999999\" />\n  </way>\n  \
                  <way lane_id=\"777000002\">\n    <nd ref=\"0\" />\n    <nd ref=\"1\" />\n    <tag k=\"successor\" v=\"888000000\" />\n  </way>\n";
     std::fs::write(
@@ -172,8 +136,8 @@ fn each_kind_of_bad_input_is_rejected_and_listed() {
     )
     .unwrap();
 
-    let o = preprocess(&csv, &maps, &out, &[]);
-    assert_eq!(o.status.code(), Some(1), "rejections give exit status 1: {}", String::from_utf8_lossy(&o.stderr));
+    let o = run_preprocess(&csv, &maps, &out, &[]);
+    assert_eq!(o.status.code(), Some(1), "rejections give exit status 1: {}", stderr_text(&o));
     let s = summary(&out, "");
     assert_eq!(s["scenes_written"], 3);
     let tsv = std::fs::read_to_string(out.join("rejections.tsv")).unwrap();
@@ -203,10 +167,10 @@ fn each_kind_of_bad_input_is_rejected_and_listed() {
     // Line numbers where a line is at fault: the NaN is on line 6, the duplicate is the last row.
     assert!(tsv.lines().any(|l| l.contains("nan.csv\t6\t")), "{tsv}");
     assert!(tsv.lines().any(|l| l.contains("duplicate.csv\t") && l.contains("first on line 2")), "{tsv}");
-    let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    let manifest = read_json(&out.join("manifest.json"));
     assert_eq!(manifest["maps"]["PIT"]["counts"]["dropped_lane_references"], 1);
     assert!(manifest["maps"]["MIA"].is_null());
-    let stderr = String::from_utf8_lossy(&o.stderr);
+    let stderr = stderr_text(&o);
     assert!(stderr.is_empty(), "--quiet prints nothing: {stderr}");
 }
 
@@ -215,14 +179,14 @@ fn a_malformed_map_fails_fast_naming_file_and_line() {
     let base = common::temp_dir("cli_bad_map");
     let maps = base.join("maps");
     std::fs::create_dir_all(&maps).unwrap();
-    let pit = std::fs::read_to_string(common::map_dir().join("pruned_argoverse_PIT_10314_vector_map.xml")).unwrap();
+    let pit = std::fs::read_to_string(common::city_map_file("PIT")).unwrap();
     let cut = pit.find("<way").unwrap();
     let broken = format!("{}<way lane_id=\"oops\">\n{}", &pit[..cut], &pit[cut..]);
     std::fs::write(maps.join("pruned_argoverse_PIT_10314_vector_map.xml"), broken).unwrap();
     let line = 1 + pit[..cut].matches('\n').count();
-    let o = preprocess(&common::csv_dir("forecasting_sample"), &maps, &base.join("out"), &[]);
+    let o = run_preprocess(&common::csv_dir("forecasting_sample"), &maps, &base.join("out"), &[]);
     assert_eq!(o.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = stderr_text(&o);
     assert!(err.contains(&format!("pruned_argoverse_PIT_10314_vector_map.xml:{line}")), "{err}");
     assert!(err.contains("oops"), "{err}");
     assert!(!base.join("out").join("scenes-00000.parquet").exists(), "nothing written");
@@ -230,9 +194,9 @@ fn a_malformed_map_fails_fast_naming_file_and_line() {
 
 #[test]
 fn bad_arguments_exit_2_with_a_message() {
-    let o = htkit(&["preprocess", "--csv-dir", "/nonexistent", "--map-dir", "/nonexistent", "--out", "/tmp/x"]);
+    let o = run_htkit(&["preprocess", "--csv-dir", "/nonexistent", "--map-dir", "/nonexistent", "--out", "/tmp/x"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent"));
-    let o = htkit(&["preprocess", "--csv-dir", ".", "--map-dir", ".", "--out", "/tmp/x", "--partition", "2/2"]);
+    assert!(stderr_text(&o).contains("/nonexistent"));
+    let o = run_htkit(&["preprocess", "--csv-dir", ".", "--map-dir", ".", "--out", "/tmp/x", "--partition", "2/2"]);
     assert_eq!(o.status.code(), Some(2));
 }

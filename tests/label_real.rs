@@ -11,17 +11,14 @@ use htkit::scene::{Scene, build_scene};
 use std::collections::HashMap;
 use std::sync::OnceLock;
 
-fn map_file(city: &str) -> std::path::PathBuf {
-    let id = if city == "PIT" { 10314 } else { 10316 };
-    common::map_dir().join(format!("pruned_argoverse_{city}_{id}_vector_map.xml"))
-}
-
 fn scenes() -> &'static HashMap<String, (Scene, Vec<AgentLabel>)> {
     static S: OnceLock<HashMap<String, (Scene, Vec<AgentLabel>)>> = OnceLock::new();
     S.get_or_init(|| {
         let cfg = Config::default();
-        let maps: HashMap<&str, _> =
-            ["PIT", "MIA"].iter().map(|&c| (c, read_city_map(&map_file(c), c, cfg.adjacency.overlap_distance).unwrap())).collect();
+        let maps: HashMap<&str, _> = ["PIT", "MIA"]
+            .iter()
+            .map(|&c| (c, read_city_map(&common::city_map_file(c), c, cfg.adjacency.overlap_distance).unwrap()))
+            .collect();
         let mut out = HashMap::new();
         for f in htkit::util::fs::list_files(&common::csv_dir("numbered_1_to_200"), ".csv").unwrap() {
             let seq = read_sequence(&f).unwrap();
@@ -156,7 +153,7 @@ fn scene_31_av_stands_still() {
 /// held for 1 s and the lateral shift stays under 1.5 m. It is I.
 #[test]
 fn scene_5_other_drives_straight_while_its_nearest_lane_flips() {
-    let xml = std::fs::read_to_string(map_file("MIA")).unwrap();
+    let xml = std::fs::read_to_string(common::city_map_file("MIA")).unwrap();
     let way = &xml[xml.find("lane_id=\"9620048\"").unwrap()..];
     let way = &way[..way.find("</way>").unwrap()];
     assert!(way.contains("k=\"r_neighbor_id\" v=\"9621140\""));

@@ -7,14 +7,12 @@
 
 mod common;
 
-use common::{AV1, FRAMES, ToyLane, lane, toy_map_xml};
+use common::{FRAMES, ToyLane, build_toy_scene, lane, parse_toy_map};
 use htkit::config::Config;
-use htkit::dataset::av1::xml::parse_city_map;
 use htkit::label::{Maneuver, label_scene};
 use htkit::map::LaneMap;
-use htkit::scene::{Scene, build_scene};
-use htkit::sequence::{ObjectClass, Sequence, Track};
-use std::path::Path;
+use htkit::scene::Scene;
+use htkit::sequence::{ObjectClass, Track};
 
 fn road() -> LaneMap {
     let straight = |id: i64, x0: f64, y: f64| lane(id, &(0..=20).map(|i| [x0 + 10.0 * i as f64, y]).collect::<Vec<_>>());
@@ -30,8 +28,7 @@ fn road() -> LaneMap {
     l4.right = Some(3);
     let mut l5: ToyLane = lane(5, &[[100.0, 0.0], [108.0, -2.0], [114.0, -8.0], [116.0, -16.0], [116.0, -60.0]]);
     l5.turn = "RIGHT";
-    let xml = toy_map_xml(&[l1, l2, l3, l4, l5]);
-    parse_city_map(xml.as_bytes(), Path::new("road.xml"), "PIT", 1.0).unwrap()
+    parse_toy_map("road.xml", &[l1, l2, l3, l4, l5])
 }
 
 fn times_regular() -> Vec<f64> {
@@ -48,10 +45,7 @@ fn rel(times: &[f64], f: usize) -> f64 {
 }
 
 fn scene(tracks: Vec<Track>, times: Vec<f64>) -> Scene {
-    let map = road();
-    let seq = Sequence { id: "toy".into(), city: "PIT".into(), timestamps: times, tracks, time_base: AV1 };
-    let cfg = Config::default();
-    build_scene(&seq, "toy", &map, &cfg.scene, &cfg.adjacency, "toy").unwrap()
+    build_toy_scene(&road(), tracks, times)
 }
 
 fn labels(s: &Scene) -> Vec<Maneuver> {

@@ -22,8 +22,8 @@ fn data() -> &'static Data {
     DATA.get_or_init(|| {
         let cfg = Config::default();
         let mut maps = BTreeMap::new();
-        for (city, file) in [("PIT", "pruned_argoverse_PIT_10314_vector_map.xml"), ("MIA", "pruned_argoverse_MIA_10316_vector_map.xml")] {
-            let m = read_city_map(&common::map_dir().join(file), city, cfg.adjacency.overlap_distance).expect("real map reads");
+        for city in ["PIT", "MIA"] {
+            let m = read_city_map(&common::city_map_file(city), city, cfg.adjacency.overlap_distance).expect("real map reads");
             maps.insert(city.to_string(), Arc::new(m));
         }
         let mut scenes = Vec::new();

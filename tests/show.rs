@@ -8,17 +8,16 @@
 
 mod common;
 
-use common::{AV1, FRAMES, lane, toy_map_xml};
+use common::{FRAMES, assert_success, build_toy_scene, lane, parse_toy_map, path_str, run_htkit, run_preprocess, stderr_text};
 use htkit::config::Config;
-use htkit::dataset::av1::xml::parse_city_map;
 use htkit::label::label_scene;
 use htkit::render::{png, views};
-use htkit::scene::{RELATION_NAMES, Scene, build_scene};
-use htkit::sequence::{ObjectClass, Sequence, Track};
+use htkit::scene::{RELATION_NAMES, Scene};
+use htkit::sequence::{ObjectClass, Track};
 use resvg::tiny_skia::Pixmap;
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::PathBuf;
+use std::process::Output;
 use std::sync::OnceLock;
 
 fn toy_scene(repeats: &[usize]) -> Scene {
@@ -33,7 +32,7 @@ fn toy_scene(repeats: &[usize]) -> Scene {
     l2.intersection = true;
     let mut l3 = straight(3, 40.0, 120.0, 0.0);
     l3.predecessors = vec![1];
-    let map = parse_city_map(toy_map_xml(&[l1, l2, l3]).as_bytes(), Path::new("toy.xml"), "PIT", 1.0).unwrap();
+    let map = parse_toy_map("toy.xml", &[l1, l2, l3]);
     let times: Vec<f64> = (0..FRAMES).map(|f| 0.1 * f as f64).collect();
     // The AGENT at 10 m/s along lane 1 (positions repeated at the given frames); a car
     // following 15 m behind; a parked car beside the road.
@@ -44,9 +43,7 @@ fn toy_scene(repeats: &[usize]) -> Scene {
     });
     let follower = Track::from_fn("follower", ObjectClass::Others, FRAMES, |f| Some([(f as f64 - 19.0) - 15.0, 0.0]));
     let parked = Track::from_fn("parked", ObjectClass::Others, FRAMES, |_| Some([5.0, 8.0]));
-    let seq = Sequence { id: "toy".into(), city: "PIT".into(), timestamps: times, tracks: vec![agent, follower, parked], time_base: AV1 };
-    let cfg = Config::default();
-    build_scene(&seq, "toy", &map, &cfg.scene, &cfg.adjacency, "toy").unwrap()
+    build_toy_scene(&map, vec![agent, follower, parked], times)
 }
 
 /// The value of attribute `name` in an SVG element's text.
@@ -153,71 +150,52 @@ fn the_label_picture_crosses_each_cleaned_frame_and_names_the_rule() {
     assert!(parked.contains(", parked"), "{}", labels[2].rule.name());
 }
 
-fn htkit(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_htkit")).args(args).output().expect("run htkit")
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
 /// Scene and label shards of the 194 sequences, made once.
 fn scenes() -> &'static PathBuf {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
         let out = common::temp_dir("show_data").join("scenes");
-        let o = htkit(&[
-            "preprocess",
-            "--csv-dir",
-            s(&common::csv_dir("numbered_1_to_200")),
-            "--map-dir",
-            s(&common::map_dir()),
-            "--out",
-            s(&out),
-            "--label",
-            "--quiet",
-        ]);
-        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_success(&run_preprocess(&common::csv_dir("numbered_1_to_200"), &common::map_dir(), &out, &["--label"]));
         out
     })
 }
 
-fn ok(o: &Output) {
-    assert_eq!(o.status.code(), Some(0), "stdout {}\nstderr {}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+/// Runs `htkit show --scenes <the shards of scenes()>`, then `args`.
+fn run_show(args: &[&str]) -> Output {
+    let mut all = vec!["show", "--scenes", path_str(scenes())];
+    all.extend_from_slice(args);
+    run_htkit(&all)
 }
 
 #[test]
 fn cli_draws_the_real_scene_its_relations_labels_and_a_model() {
     let dir = common::temp_dir("show_cli");
     let svg_path = dir.join("scene.svg");
-    ok(&htkit(&["show", "--scenes", s(scenes()), "--scene", "numbered_1_to_200/1", "--out", s(&svg_path)]));
+    assert_success(&run_show(&["--scene", "numbered_1_to_200/1", "--out", path_str(&svg_path)]));
     let svg = std::fs::read_to_string(&svg_path).unwrap();
     // Scene 1 as the labeller and the gold set know it: 6 agents, 1260 lane vectors.
     assert_eq!(elements(&svg, "lane-vector").len(), 1260);
     assert_eq!(elements(&svg, "agent").len(), 6);
     let png_path = dir.join("relations.png");
-    ok(&htkit(&["show", "--scenes", s(scenes()), "--scene", "1", "--relations", "--out", s(&png_path)]));
+    assert_success(&run_show(&["--scene", "1", "--relations", "--out", path_str(&png_path)]));
     assert!(Pixmap::decode_png(&std::fs::read(&png_path).unwrap()).is_ok());
     let labels = dir.join("labels.svg");
     let labels_dir = scenes().join("labels");
-    ok(&htkit(&[
-        "show",
-        "--scenes",
-        s(scenes()),
+    assert_success(&run_show(&[
         "--scene",
         "numbered_1_to_200/8",
         "--agent",
         "4",
         "--labels",
-        s(&labels_dir),
+        path_str(&labels_dir),
         "--out",
-        s(&labels),
+        path_str(&labels),
     ]));
     let l = std::fs::read_to_string(&labels).unwrap();
     assert!(l.contains("(parked), the same") || l.contains("parked"), "scene 8 agent 4 stands still for 5 s");
     assert!(l.contains("the same"), "the stored label equals the recomputed one");
     let model = dir.join("model.svg");
-    ok(&htkit(&["show", "--scenes", s(scenes()), "--scene", "numbered_1_to_200/1", "--model", "cv", "--out", s(&model)]));
+    assert_success(&run_show(&["--scene", "numbered_1_to_200/1", "--model", "cv", "--out", path_str(&model)]));
     let m = std::fs::read_to_string(&model).unwrap();
     assert_eq!(elements(&m, "mode").len(), 6, "K = 6 modes");
     assert_eq!(elements(&m, "maneuver-bar").len(), 6);
@@ -227,37 +205,37 @@ fn cli_draws_the_real_scene_its_relations_labels_and_a_model() {
 
 #[test]
 fn cli_refuses_unknown_scenes_agents_and_formats_clearly() {
-    let o = htkit(&["show", "--scenes", s(scenes()), "--scene", "numbered_1_to_200/1x"]);
+    let o = run_show(&["--scene", "numbered_1_to_200/1x"]);
     assert_eq!(o.status.code(), Some(2));
-    let e = String::from_utf8_lossy(&o.stderr);
+    let e = stderr_text(&o);
     assert!(e.contains("scene `numbered_1_to_200/1x` is not in") && e.contains("nearest ids: numbered_1_to_200/1,"), "{e}");
-    let o = htkit(&["show", "--scenes", s(scenes()), "--scene", "numbered_1_to_200/1", "--agent", "6"]);
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--agent 6: scene numbered_1_to_200/1 has 6 agents (0..=5)"));
-    let o = htkit(&["show", "--scenes", s(scenes()), "--scene", "numbered_1_to_200/1", "--out", "x.jpg"]);
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--out x.jpg: the picture's format follows the file name, .svg or .png"));
+    let o = run_show(&["--scene", "numbered_1_to_200/1", "--agent", "6"]);
+    assert!(stderr_text(&o).contains("--agent 6: scene numbered_1_to_200/1 has 6 agents (0..=5)"));
+    let o = run_show(&["--scene", "numbered_1_to_200/1", "--out", "x.jpg"]);
+    assert!(stderr_text(&o).contains("--out x.jpg: the picture's format follows the file name, .svg or .png"));
 }
 
 #[test]
 fn cli_gallery_of_the_worst_cases_of_an_eval_report() {
     let dir = common::temp_dir("show_gallery");
     let report = dir.join("report");
-    ok(&htkit(&[
+    assert_success(&run_htkit(&[
         "eval",
         "--scenes",
-        s(scenes()),
+        path_str(scenes()),
         "--labels",
-        s(&scenes().join("labels")),
+        path_str(&scenes().join("labels")),
         "--model",
         "cv",
         "--out",
-        s(&report),
+        path_str(&report),
         "--quiet",
     ]));
     for f in ["confusion-cv.png", "confusion-cv.svg"] {
         assert!(report.join(f).is_file(), "{f}");
     }
     let gallery = dir.join("gallery");
-    ok(&htkit(&["show", "--scenes", s(scenes()), "--report", s(&report), "--worst", "3", "--out", s(&gallery)]));
+    assert_success(&run_show(&["--report", path_str(&report), "--worst", "3", "--out", path_str(&gallery)]));
     let html = std::fs::read_to_string(gallery.join("index.html")).unwrap();
     assert_eq!(html.matches("<figure").count(), 3);
     let mut fdes = Vec::new();
@@ -265,7 +243,6 @@ fn cli_gallery_of_the_worst_cases_of_an_eval_report() {
         fdes.push(cap.split(' ').next().unwrap().parse::<f64>().unwrap());
     }
     assert!(fdes.windows(2).all(|w| w[0] >= w[1]), "largest minFDE first: {fdes:?}");
-    let pictures: Vec<PathBuf> =
-        std::fs::read_dir(&gallery).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "png")).collect();
+    let pictures = common::files_with_extension(&gallery, "png");
     assert_eq!(pictures.len(), 3);
 }

@@ -13,7 +13,7 @@
 
 mod common;
 
-use common::{ToyLane, lane, toy_map_xml};
+use common::{ToyLane, lane, parse_toy_map, toy_map_xml};
 use htkit::config::{AdjacencyConfig, SceneConfig};
 use htkit::dataset::av1::xml::parse_city_map;
 use htkit::map::LaneMap;
@@ -51,8 +51,7 @@ fn toy_lanes() -> Vec<ToyLane> {
 }
 
 fn toy_map() -> LaneMap {
-    let xml = toy_map_xml(&toy_lanes());
-    parse_city_map(xml.as_bytes(), Path::new("toy.xml"), "PIT", 1.0).expect("toy map parses")
+    parse_toy_map("toy.xml", &toy_lanes())
 }
 
 fn all_relations(map: &LaneMap) -> htkit::scene::Relations {
@@ -263,8 +262,7 @@ fn a_neighbour_lane_outside_the_scene_gives_no_left_vectors() {
     na.successors = vec![103];
     let mut nb = lane(103, &xs(20.0, 2.0));
     nb.predecessors = vec![102];
-    let xml = toy_map_xml(&[a, b, na, nb]);
-    let map = parse_city_map(xml.as_bytes(), Path::new("toy.xml"), "PIT", 1.0).expect("toy map parses");
+    let map = parse_toy_map("toy.xml", &[a, b, na, nb]);
     let frame = SceneFrame::new([0.0, 0.0], 0.0);
     let idx = |id: i64| map.lane_index(id).unwrap();
     let left_of = |lanes: &[u32]| {

@@ -1,7 +1,15 @@
-//! Shared test helpers: paths to the shared Argoverse data and a toy vector-map writer.
+//! Shared test helpers: paths to the shared Argoverse data, running the htkit binary and
+//! reading what it writes, and toy vector maps and scenes.
+// Each test binary compiles this module and uses a different subset of it.
 #![allow(dead_code)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use htkit::config::Config;
+use htkit::map::LaneMap;
+use htkit::scene::{Scene, build_scene};
+use htkit::sequence::{Sequence, Track};
 
 /// `../shared/data/argoverse1` beside the repository.
 pub fn av1() -> PathBuf {
@@ -14,6 +22,72 @@ pub fn map_dir() -> PathBuf {
 
 pub fn csv_dir(name: &str) -> PathBuf {
     av1().join("csv").join(name)
+}
+
+/// The shared vector map of `city` ("PIT" or "MIA").
+pub fn city_map_file(city: &str) -> PathBuf {
+    let id = if city == "PIT" { 10314 } else { 10316 };
+    map_dir().join(format!("pruned_argoverse_{city}_{id}_vector_map.xml"))
+}
+
+/// Runs the htkit binary of this build with `args`.
+pub fn run_htkit(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_htkit")).args(args).output().expect("run htkit")
+}
+
+/// A path as a command-line argument (the test paths are UTF-8).
+pub fn path_str(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// What a run printed on stderr.
+pub fn stderr_text(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Asserts that a run exited with status 0, showing what it printed where it did not.
+pub fn assert_success(o: &Output) {
+    assert_eq!(o.status.code(), Some(0), "stdout {}\nstderr {}", String::from_utf8_lossy(&o.stdout), stderr_text(o));
+}
+
+/// Runs `htkit preprocess --csv-dir csv --map-dir maps --out out --quiet`, then `extra`.
+pub fn run_preprocess(csv: &Path, maps: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["preprocess", "--csv-dir", path_str(csv), "--map-dir", path_str(maps), "--out", path_str(out), "--quiet"];
+    args.extend_from_slice(extra);
+    run_htkit(&args)
+}
+
+/// Writes `dir/htkit.toml` with the given `[output]` shard and row-group sizes; returns its path.
+pub fn write_shard_size_config(dir: &Path, scenes_per_shard: usize, row_group_size: usize) -> PathBuf {
+    let p = dir.join("htkit.toml");
+    std::fs::write(&p, format!("[output]\nscenes_per_shard = {scenes_per_shard}\nrow_group_size = {row_group_size}\n")).unwrap();
+    p
+}
+
+/// A JSON file (a summary, manifest or report) as a value.
+pub fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))).unwrap()
+}
+
+/// The files of `dir` (not below it) whose extension is `ext`, sorted.
+pub fn files_with_extension(dir: &Path, ext: &str) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> =
+        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == ext)).collect();
+    v.sort();
+    v
+}
+
+/// The scene shards of a preprocess output (its label shards are in `labels/`, below it).
+pub fn scene_shard_files(out: &Path) -> Vec<PathBuf> {
+    files_with_extension(out, "parquet")
+}
+
+/// Every scene of a preprocess output, shard by shard.
+pub fn read_output_scenes(out: &Path) -> Vec<Scene> {
+    scene_shard_files(out)
+        .iter()
+        .flat_map(|f| htkit::shard::scenes::read_scenes(out, &f.file_name().unwrap().to_string_lossy(), &AV1).unwrap())
+        .collect()
 }
 
 /// One lane of a toy map.
@@ -77,6 +151,18 @@ pub fn toy_map_xml(lanes: &[ToyLane]) -> String {
     }
     s.push_str("</ArgoverseVectorMap>\n");
     s
+}
+
+/// The toy map of `lanes`, parsed as the PIT map from a file called `file_name`.
+pub fn parse_toy_map(file_name: &str, lanes: &[ToyLane]) -> LaneMap {
+    htkit::dataset::av1::xml::parse_city_map(toy_map_xml(lanes).as_bytes(), Path::new(file_name), "PIT", 1.0).expect("toy map parses")
+}
+
+/// The scene of a toy PIT sequence "toy" on `map`, with the default configuration.
+pub fn build_toy_scene(map: &LaneMap, tracks: Vec<Track>, timestamps: Vec<f64>) -> Scene {
+    let seq = Sequence { id: "toy".into(), city: "PIT".into(), timestamps, tracks, time_base: AV1 };
+    let cfg = Config::default();
+    build_scene(&seq, "toy", map, &cfg.scene, &cfg.adjacency, "toy").unwrap()
 }
 
 /// A fresh empty directory under the target dir, unique per test name.
