@@ -9,6 +9,7 @@ use std::time::Instant;
 
 use super::Partition;
 use super::progress::Progress;
+use super::shard_run::{ProgressSpec, ShardWork, Shards, run_shards};
 use crate::config::EvalConfig;
 use crate::error::{Context, Error, Result};
 use crate::eval::metrics::score_trajectory;
@@ -103,6 +104,101 @@ fn manifest_hash(dir: &Path) -> Option<String> {
     std::fs::read(dir.join("manifest.json")).ok().map(|b| sha256_hex(&b))
 }
 
+/// One run of a job: (model index, noise level, seed).
+type Run = (usize, Option<Noise>, u64);
+
+/// The runs of a job: each model's clean run once, each noise level once per seed.
+fn plan_runs(args: &EvalJob, models: usize, levels: &[Option<Noise>]) -> Vec<Run> {
+    let seeds = args.seeds;
+    (0..models)
+        .flat_map(|m| {
+            levels.iter().flat_map(move |&l| {
+                let draws = if l.is_some() { seeds } else { 1 };
+                (0..draws).map(move |i| (m, l, args.seed.wrapping_add(i)))
+            })
+        })
+        .collect()
+}
+
+/// Scoring the shards of a preprocess output as shard work: nothing is resumed (an eval is
+/// redone whole, or by partition); each shard's report is one accumulator per run.
+struct EvalWork<'a> {
+    scenes_dir: &'a Path,
+    manifest: &'a SceneManifest,
+    files: &'a [String],
+    /// The label output, when the decisions are scored.
+    labels_dir: Option<&'a Path>,
+    models: &'a [ModelSpec],
+    runs: &'a [Run],
+    args: &'a EvalJob,
+    cfg: &'a EvalConfig,
+}
+
+impl Shards for EvalWork<'_> {
+    type Report = Vec<RunAcc>;
+    fn count(&self) -> usize {
+        self.files.len()
+    }
+    fn name(&self, shard: usize) -> String {
+        self.files[shard].clone()
+    }
+    fn finished(&self, _: usize) -> Option<Vec<RunAcc>> {
+        None
+    }
+}
+
+impl ShardWork for EvalWork<'_> {
+    fn inputs(&self, shard: usize) -> u64 {
+        self.manifest.planned_inputs([self.files[shard].as_str()])
+    }
+
+    /// The shard streamed a batch at a time, its scenes scored in parallel: the lane columns
+    /// straight into model inputs, the rest into scenes without lanes.
+    fn run(&self, shard: usize, progress: &Progress) -> Result<Vec<RunAcc>> {
+        let (file, dir, time_base) = (&self.files[shard], self.scenes_dir, &self.manifest.data.time_base);
+        let path = dir.join(file);
+        let labels = match self.labels_dir {
+            Some(l) => labels_for_shard(l, dir, file)?,
+            None => HashMap::new(),
+        };
+        let mut accs: Vec<RunAcc> = (0..self.runs.len()).map(|_| RunAcc::default()).collect();
+        for b in stream_shard(dir, file, DECODE_BATCH_ROWS, Some(EVAL_INPUT_COLUMNS))? {
+            let b = b?;
+            let decoded = batch_to_lane_inputs(&b).and_then(|l| Ok(batch_to_scenes(&b, time_base)?.into_iter().zip(l).collect::<Vec<_>>()));
+            let scenes: Vec<(Scene, LaneInput)> = decoded.in_file(&path)?;
+            for (r, acc) in accs.iter_mut().enumerate() {
+                for e in self.score_batch(r, &scenes, &labels) {
+                    acc.merge(e?);
+                }
+            }
+            progress.inc((scenes.len() * self.runs.len()) as u64);
+        }
+        Ok(accs)
+    }
+}
+
+impl EvalWork<'_> {
+    /// Run `r` on a batch of scenes, in parallel, one predictor per (worker thread, model).
+    fn score_batch(&self, r: usize, scenes: &[(Scene, LaneInput)], labels: &HashMap<String, Vec<AgentLabel>>) -> Vec<Result<RunAcc>> {
+        let (m, noise, seed) = self.runs[r];
+        let (args, model) = (self.args, &self.models[m]);
+        let spec = RunSpec { run: r, noise, seed, agents: args.agents, skip_parked: args.skip_parked, cfg: self.cfg };
+        scenes
+            .par_iter()
+            .map(|(s, lanes)| {
+                PREDICTORS.with(|cell| {
+                    let mut map = cell.borrow_mut();
+                    if let std::collections::hash_map::Entry::Vacant(e) = map.entry(m) {
+                        e.insert(model.predictor()?);
+                    }
+                    let p = map.get_mut(&m).expect("inserted");
+                    score_scene(s, lanes, labels.get(&s.scene_id).map(|v| v.as_slice()), p.as_mut(), spec)
+                })
+            })
+            .collect()
+    }
+}
+
 fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     let start = Instant::now();
     let scenes_dir = args.scenes.clone().ok_or_else(|| Error::usage("--scenes is required (or --predictions)"))?;
@@ -129,105 +225,24 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     if args.partition != Partition::WHOLE {
         eval_part::remove_part(&args.out, args.partition)?;
     }
-    // (model, level, seed): the clean run once, each noise level once per seed.
-    let seeds = args.seeds;
-    let runs: Vec<(usize, Option<Noise>, u64)> = (0..models.len())
-        .flat_map(|m| {
-            levels.iter().flat_map(move |&l| {
-                let draws = if l.is_some() { seeds } else { 1 };
-                (0..draws).map(move |i| (m, l, args.seed.wrapping_add(i)))
-            })
-        })
-        .collect();
+    let runs = plan_runs(args, models.len(), &levels);
+    let work = EvalWork {
+        scenes_dir: &scenes_dir,
+        manifest: &manifest,
+        files: &shards,
+        labels_dir: has_labels.then_some(labels_dir.as_path()),
+        models: &models,
+        runs: &runs,
+        args,
+        cfg,
+    };
     // One scene scored by one model at one level is one unit of work: with a sweep, the units
     // per second are what the machine does (scenes per second would read runs times slower).
-    let mine: Vec<(usize, &String)> = shards.iter().enumerate().filter(|(i, _)| args.partition.includes(*i)).collect();
-    let inputs = manifest.planned_inputs(mine.iter().map(|(_, f)| f.as_str()));
-    let progress = if runs.len() > 1 {
-        Progress::new("eval", "scene runs", inputs * runs.len() as u64, args.quiet)
-    } else {
-        Progress::new("eval", "scenes", inputs, args.quiet)
-    };
-
-    // Shards in parallel (each streamed a batch at a time, its scenes in parallel too), merged
-    // in shard order: the figures do not depend on the thread count, nor on the partitions.
-    let per_shard: Vec<Result<(usize, Vec<RunAcc>)>> = mine
-        .par_iter()
-        .map(|&(index, file)| -> Result<(usize, Vec<RunAcc>)> {
-            let path = scenes_dir.join(file);
-            let labels = if has_labels { labels_for_shard(&labels_dir, &scenes_dir, file)? } else { HashMap::new() };
-            let mut accs: Vec<RunAcc> = (0..runs.len()).map(|_| RunAcc::default()).collect();
-            // The lane columns straight into model inputs, the rest into scenes without lanes.
-            for b in stream_shard(&scenes_dir, file, DECODE_BATCH_ROWS, Some(EVAL_INPUT_COLUMNS))? {
-                let b = b?;
-                let decoded =
-                    batch_to_lane_inputs(&b).and_then(|l| Ok(batch_to_scenes(&b, &time_base)?.into_iter().zip(l).collect::<Vec<_>>()));
-                let scenes: Vec<(Scene, LaneInput)> = decoded.in_file(&path)?;
-                for (r, &(m, level, seed)) in runs.iter().enumerate() {
-                    let model = &models[m];
-                    let spec = RunSpec { run: r, noise: level, seed, agents: args.agents, skip_parked: args.skip_parked, cfg };
-                    let evals: Vec<Result<RunAcc>> = scenes
-                        .par_iter()
-                        .map(|(s, lanes)| {
-                            PREDICTORS.with(|cell| {
-                                let mut map = cell.borrow_mut();
-                                if let std::collections::hash_map::Entry::Vacant(e) = map.entry(m) {
-                                    e.insert(model.predictor()?);
-                                }
-                                let p = map.get_mut(&m).expect("inserted");
-                                score_scene(s, lanes, labels.get(&s.scene_id).map(|v| v.as_slice()), p.as_mut(), spec)
-                            })
-                        })
-                        .collect();
-                    let acc = &mut accs[r];
-                    for e in evals {
-                        acc.merge(e?);
-                    }
-                }
-                progress.inc((scenes.len() * runs.len()) as u64);
-            }
-            Ok((index, accs))
-        })
-        .collect();
-    let per_shard: ShardAccs = per_shard.into_iter().collect::<Result<_>>()?;
-    progress.finish();
-    let model_info: Vec<serde_json::Value> = models
-        .iter()
-        .map(|m| match m {
-            ModelSpec::Onnx(o) => serde_json::json!({"name": m.name(), "file": o.path.display().to_string(), "sha256": o.sha256()}),
-            _ => serde_json::json!({"name": m.name(), "builtin": true}),
-        })
-        .collect();
-    let config = serde_json::json!({
-        "agents": args.agents_arg(),
-        "seed": args.seed,
-        "seeds": seeds,
-        "skip_parked": args.skip_parked,
-        "levels": levels.iter().map(|l| l.map_or("clean".to_string(), |n| n.label())).collect::<Vec<_>>(),
-        "miss_threshold_m": cfg.miss_threshold,
-        "top_k": cfg.top_k,
-        "lane_threshold": cfg.lane_threshold,
-    });
-    let data = serde_json::json!({
-        "dataset": manifest.data.dataset,
-        "time_base": manifest.data.time_base,
-        "scenes": scenes_dir.display().to_string(),
-        "scenes_manifest_sha256": manifest_hash(&scenes_dir),
-        "labels": has_labels.then(|| labels_dir.display().to_string()),
-        "labels_manifest_sha256": if has_labels { manifest_hash(&labels_dir) } else { None },
-    });
-    let identity = EvalIdentity {
-        config,
-        data,
-        models: model_info,
-        runs: runs
-            .iter()
-            .map(|&(m, level, seed)| RunKey { model: models[m].name(), noise: level, seed: (level.is_some() && seeds > 1).then_some(seed) })
-            .collect(),
-        header: header(args, &scenes_dir.display().to_string()),
-        eval_config: cfg.clone(),
-        shards: shards.len(),
-    };
+    let (unit, units_per_input) = if runs.len() > 1 { ("scene runs", runs.len() as u64) } else { ("scenes", 1) };
+    let spec = ProgressSpec { label: "eval", unit, units_per_input, quiet: args.quiet };
+    // Merged in shard order: the figures depend neither on the thread count nor on the partitions.
+    let per_shard: ShardAccs = run_shards(&work, args.partition, spec)?.reports.into_iter().collect();
+    let identity = eval_identity(args, cfg, &work, &levels);
     let seconds = start.elapsed().as_secs_f64();
     if args.partition != Partition::WHOLE {
         eval_part::write_part(&args.out, args.partition, &identity, &per_shard, threads, seconds)?;
@@ -247,6 +262,51 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     }
     finish(&args.out, args.quiet, &identity, per_shard, seconds, threads)?;
     Ok(0)
+}
+
+/// What the job is (report.json's config, data and models; the runs; the header): the same
+/// in every part of a partitioned job.
+fn eval_identity(args: &EvalJob, cfg: &EvalConfig, work: &EvalWork, levels: &[Option<Noise>]) -> EvalIdentity {
+    let (models, manifest, scenes_dir) = (work.models, work.manifest, work.scenes_dir);
+    let model_info: Vec<serde_json::Value> = models
+        .iter()
+        .map(|m| match m {
+            ModelSpec::Onnx(o) => serde_json::json!({"name": m.name(), "file": o.path.display().to_string(), "sha256": o.sha256()}),
+            _ => serde_json::json!({"name": m.name(), "builtin": true}),
+        })
+        .collect();
+    let config = serde_json::json!({
+        "agents": args.agents_arg(),
+        "seed": args.seed,
+        "seeds": args.seeds,
+        "skip_parked": args.skip_parked,
+        "levels": levels.iter().map(|l| l.map_or("clean".to_string(), |n| n.label())).collect::<Vec<_>>(),
+        "miss_threshold_m": cfg.miss_threshold,
+        "top_k": cfg.top_k,
+        "lane_threshold": cfg.lane_threshold,
+    });
+    let data = serde_json::json!({
+        "dataset": manifest.data.dataset,
+        "time_base": manifest.data.time_base,
+        "scenes": scenes_dir.display().to_string(),
+        "scenes_manifest_sha256": manifest_hash(scenes_dir),
+        "labels": work.labels_dir.map(|d| d.display().to_string()),
+        "labels_manifest_sha256": work.labels_dir.and_then(manifest_hash),
+    });
+    let seeds = args.seeds;
+    EvalIdentity {
+        config,
+        data,
+        models: model_info,
+        runs: work
+            .runs
+            .iter()
+            .map(|&(m, level, seed)| RunKey { model: models[m].name(), noise: level, seed: (level.is_some() && seeds > 1).then_some(seed) })
+            .collect(),
+        header: header(args, &scenes_dir.display().to_string()),
+        eval_config: cfg.clone(),
+        shards: work.files.len(),
+    }
 }
 
 /// The report of scored shards: the accumulators merged in shard order, the figures, the

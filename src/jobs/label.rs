@@ -8,6 +8,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::progress::Progress;
+use super::shard_run::{ProgressSpec, ShardWork, Shards, run_shards, write_run_files};
 use super::{Partition, finished_report};
 use crate::config::Config;
 use crate::error::{Error, Result};
@@ -266,12 +267,70 @@ fn report_name(scene_shard: &str) -> String {
     shard_report_name(&label_name(scene_shard))
 }
 
-/// The report of a label shard that is finished and was made from the scene shard as it is
-/// now (a scene shard made again, after a checksum failure, is labelled again).
-fn finished(scenes: &Path, out: &Path, file: &str) -> Option<ShardReport> {
-    let report: ShardReport = finished_report(out, &label_name(file), &report_name(file))?;
-    let scene = digest_in_report(&scenes.join(shard_report_name(file))).ok()?;
-    (report.scene_shard.as_ref() == Some(&scene)).then_some(report)
+/// The label shards of a scene output's shards, as the shard loop sees them.
+pub(crate) struct LabelShardFiles<'a> {
+    pub scenes: &'a Path,
+    pub out: &'a Path,
+    /// The scene shard files, in shard order.
+    pub files: &'a [String],
+}
+
+impl Shards for LabelShardFiles<'_> {
+    type Report = ShardReport;
+    fn count(&self) -> usize {
+        self.files.len()
+    }
+    fn name(&self, shard: usize) -> String {
+        label_name(&self.files[shard])
+    }
+    /// A label shard is finished when it is in place and was made from the scene shard as it
+    /// is now (a scene shard made again, after a checksum failure, is labelled again).
+    fn finished(&self, shard: usize) -> Option<ShardReport> {
+        let file = &self.files[shard];
+        let report: ShardReport = finished_report(self.out, &label_name(file), &report_name(file))?;
+        let scene = digest_in_report(&self.scenes.join(shard_report_name(file))).ok()?;
+        (report.scene_shard.as_ref() == Some(&scene)).then_some(report)
+    }
+}
+
+/// A label run as shard work.
+struct LabelWork<'a> {
+    files: LabelShardFiles<'a>,
+    manifest: &'a SceneManifest,
+    cfg: &'a Config,
+    /// Shards `preprocess --label` labelled in this process, by scene shard name: done by this
+    /// run without labelling them again.
+    labelled: &'a BTreeMap<String, ShardReport>,
+}
+
+impl Shards for LabelWork<'_> {
+    type Report = ShardReport;
+    fn count(&self) -> usize {
+        self.files.count()
+    }
+    fn name(&self, shard: usize) -> String {
+        self.files.name(shard)
+    }
+    fn finished(&self, shard: usize) -> Option<ShardReport> {
+        if self.labelled.contains_key(&self.files.files[shard]) {
+            return None;
+        }
+        self.files.finished(shard)
+    }
+}
+
+impl ShardWork for LabelWork<'_> {
+    fn inputs(&self, shard: usize) -> u64 {
+        let file = self.files.files[shard].as_str();
+        if self.labelled.contains_key(file) { 0 } else { self.manifest.planned_inputs([file]) }
+    }
+    fn run(&self, shard: usize, progress: &Progress) -> Result<ShardReport> {
+        let file = &self.files.files[shard];
+        if let Some(r) = self.labelled.get(file) {
+            return Ok(r.clone());
+        }
+        run_shard(self.files.scenes, file, self.files.out, self.cfg, &self.manifest.data, progress)
+    }
 }
 
 /// Runs label; returns the exit status (0 every shard labelled, 1 some rejected).
@@ -328,40 +387,20 @@ pub(crate) fn run_labels(
     let scene_manifest = SceneManifest::read(&args.scenes)?;
     let files = scene_manifest.files();
     let out = args.output_dir();
-    let mine: Vec<&String> = files.iter().enumerate().filter(|(i, _)| args.partition.includes(*i)).map(|(_, f)| f).collect();
-    let mut reports: BTreeMap<String, ShardReport> = BTreeMap::new();
-    let mut pending = Vec::new();
-    let mut skipped = 0;
-    for f in &mine {
-        if labelled.contains_key(f.as_str()) {
-            continue;
-        }
-        match finished(&args.scenes, &out, f) {
-            Some(r) => {
-                reports.insert(f.to_string(), r);
-                skipped += 1;
-            }
-            None => pending.push(f.as_str()),
-        }
-    }
-    let total = scene_manifest.planned_inputs(pending.iter().copied());
-    let progress = Progress::new("label", "scenes", total, args.quiet || pending.is_empty());
+    let work = LabelWork {
+        files: LabelShardFiles { scenes: &args.scenes, out: &out, files: &files },
+        manifest: &scene_manifest,
+        cfg,
+        labelled: &labelled,
+    };
     // Shards in parallel, each streamed DECODE_BATCH_ROWS scenes at a time; the scenes of a
     // batch are labelled in parallel too.
-    let data = &scene_manifest.data;
-    let done: Vec<ShardReport> =
-        pending.par_iter().map(|f| run_shard(&args.scenes, f, &out, cfg, data, &progress)).collect::<Result<_>>()?;
-    for (f, r) in pending.iter().zip(done) {
-        reports.insert(f.to_string(), r);
-    }
-    progress.finish();
-    let done_now: Vec<String> = pending.iter().map(|f| f.to_string()).chain(labelled.keys().cloned()).collect();
-    let during_preprocess = labelled.len();
-    reports.extend(labelled);
-
-    let (all, per_city, rejections) = totals(reports.values());
+    let spec = ProgressSpec { label: "label", unit: "scenes", units_per_input: 1, quiet: args.quiet };
+    let run = run_shards(&work, args.partition, spec)?;
+    let (all, per_city, rejections) = totals(run.reports.values());
     let seconds = start.elapsed().as_secs_f64();
-    let labelled_now: usize = done_now.iter().filter_map(|f| reports.get(f)).flat_map(|r| r.per_city.values()).map(|s| s.scenes).sum();
+    let labelled_now: usize = run.done_now.iter().flat_map(|i| run.reports[i].per_city.values()).map(|s| s.scenes).sum();
+    let during_preprocess = run.done_now.iter().filter(|&&i| labelled.contains_key(&files[i])).count();
     let summary = LabelSummary {
         all: all.report(),
         label_config: serde_json::to_value(&cfg.label).map_err(|e| Error::data(format!("cannot serialise the label config: {e}")))?,
@@ -370,14 +409,13 @@ pub(crate) fn run_labels(
         rejected: rejections.len(),
         scenes_per_second: labelled_now as f64 / seconds.max(1e-9),
         seconds,
-        shards_done: done_now.len(),
+        shards_done: run.done_now.len(),
         shards_labelled_during_preprocess: during_preprocess,
-        shards_skipped_as_finished: skipped,
+        shards_skipped_as_finished: run.skipped.len(),
         threads,
     };
-    let suffix = args.partition.suffix();
-    write_atomic(&out.join(format!("rejections{suffix}.tsv")), super::rejections_tsv(&rejections).as_bytes())?;
-    write_atomic(&out.join(format!("summary{suffix}.json")), &pretty_json(&summary)?)?;
+    let status = write_run_files(&out, args.partition, &rejections, &summary)?;
+    let (done_now, skipped) = (run.done_now.len(), run.skipped.len());
     if !args.quiet {
         for r in &rejections {
             eprintln!("rejected: {r}");
@@ -390,7 +428,7 @@ pub(crate) fn run_labels(
             "label [{}/{}]: {} shards done ({} already finished), {} rejected, {:.2} s, {:.0} scenes/s -> {}",
             args.partition.index,
             args.partition.count,
-            done_now.len(),
+            done_now,
             skipped,
             rejections.len(),
             seconds,
@@ -398,7 +436,7 @@ pub(crate) fn run_labels(
             out.display()
         );
     }
-    Ok(if rejections.is_empty() { 0 } else { 1 })
+    Ok(status)
 }
 
 /// The counts of all cities and of each, and the rejections, of label shard reports (in the
@@ -415,18 +453,6 @@ pub(crate) fn totals<'a>(reports: impl Iterator<Item = &'a ShardReport>) -> (Lab
         rejections.extend(r.rejections.iter().cloned());
     }
     (all, per_city, rejections)
-}
-
-/// The finished label shards of the scene shards `files` (missing ones by scene shard name).
-pub(crate) fn finished_reports(scenes: &Path, out: &Path, files: &[String]) -> (Vec<ShardReport>, Vec<String>) {
-    let (mut done, mut missing) = (Vec::new(), Vec::new());
-    for f in files {
-        match finished(scenes, out, f) {
-            Some(r) => done.push(r),
-            None => missing.push(label_name(f)),
-        }
-    }
-    (done, missing)
 }
 
 pub(crate) fn print_stats(name: &str, s: &LabelStats) {

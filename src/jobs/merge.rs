@@ -13,14 +13,15 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use super::label::{self as label_job, ClassReport};
-use super::preprocess::{ShardReport, planned_shards};
+use super::label::{self as label_job, ClassReport, LabelShardFiles};
+use super::preprocess::{SceneShardFiles, ShardReport, count_by_reason, planned_shards};
+use super::shard_run::{finished_all, write_run_files};
 use crate::error::{Error, Result};
 use crate::rejection::Rejection;
 use crate::shard::eval_part;
 use crate::shard::manifest::{LabelManifest, OutputKind, SceneManifest, output_kind};
-use crate::shard::reader::report_name;
-use crate::util::fs::{pretty_json, read_json, write_atomic};
+use crate::util::fs::read_json;
+use crate::util::partition::Partition;
 
 /// What the part summaries of a partitioned run say about the run's time.
 #[derive(Debug, Serialize)]
@@ -119,43 +120,25 @@ fn unfinished(dir: &Path, missing: &[String], total: usize) -> Error {
     ))
 }
 
-fn write_totals<T: Serialize>(dir: &Path, summary: &T, rejections: &[Rejection]) -> Result<()> {
-    write_atomic(&dir.join("rejections.tsv"), super::rejections_tsv(rejections).as_bytes())?;
-    write_atomic(&dir.join("summary.json"), &pretty_json(summary)?)
-}
-
 fn merge_scenes(dir: &Path, manifest: &SceneManifest, quiet: bool) -> Result<i32> {
     let plan = planned_shards(manifest);
-    let mut reports: Vec<ShardReport> = Vec::new();
-    let mut missing = Vec::new();
-    for s in &plan {
-        match super::finished_report::<ShardReport>(dir, &s.file, &report_name(&s.file)) {
-            Some(r) => reports.push(r),
-            None => missing.push(s.file.clone()),
-        }
-    }
-    if !missing.is_empty() {
-        return Err(unfinished(dir, &missing, plan.len()));
-    }
+    let reports: Vec<ShardReport> =
+        finished_all(&SceneShardFiles { out: dir, plan: &plan }).map_err(|missing| unfinished(dir, &missing, plan.len()))?;
     let mut rejections: Vec<Rejection> = manifest.map_rejections.clone();
     let map_lanes_dropped = rejections.len();
     rejections.extend(reports.iter().flat_map(|r| r.rejections.iter().cloned()));
-    let mut by_reason = BTreeMap::new();
-    for r in &rejections {
-        *by_reason.entry(r.kind.code().to_string()).or_insert(0) += 1;
-    }
     let summary = PreprocessTotals {
         split: manifest.split.clone(),
         partition: "merged".into(),
         inputs: reports.iter().map(|r| r.inputs).sum(),
         scenes_written: reports.iter().map(|r| r.scenes).sum(),
         rejected: rejections.len(),
-        rejected_by_reason: by_reason,
+        rejected_by_reason: count_by_reason(&rejections),
         map_lanes_dropped,
         shards: plan.len(),
         parts: parts(dir)?,
     };
-    write_totals(dir, &summary, &rejections)?;
+    let status = write_run_files(dir, Partition::WHOLE, &rejections, &summary)?;
     if !quiet {
         eprintln!(
             "merge: {} shard(s), {} inputs, {} scenes, {} rejected -> {}",
@@ -166,7 +149,7 @@ fn merge_scenes(dir: &Path, manifest: &SceneManifest, quiet: bool) -> Result<i32
             dir.join("summary.json").display()
         );
     }
-    Ok(if rejections.is_empty() { 0 } else { 1 })
+    Ok(status)
 }
 
 fn merge_labels(dir: &Path, manifest: &LabelManifest, scenes: Option<&Path>, quiet: bool) -> Result<i32> {
@@ -179,10 +162,8 @@ fn merge_labels(dir: &Path, manifest: &LabelManifest, scenes: Option<&Path>, qui
         Error::usage(format!("{}: cannot find the scene shards it labels; give --scenes <preprocess output>", dir.display()))
     })?;
     let files = SceneManifest::read(&scenes_dir)?.files();
-    let (reports, missing) = label_job::finished_reports(&scenes_dir, dir, &files);
-    if !missing.is_empty() {
-        return Err(unfinished(dir, &missing, files.len()));
-    }
+    let reports = finished_all(&LabelShardFiles { scenes: &scenes_dir, out: dir, files: &files })
+        .map_err(|missing| unfinished(dir, &missing, files.len()))?;
     let (all, per_city, rejections) = label_job::totals(reports.iter());
     let summary = LabelTotals {
         all: all.report(),
@@ -193,10 +174,10 @@ fn merge_labels(dir: &Path, manifest: &LabelManifest, scenes: Option<&Path>, qui
         shards: files.len(),
         parts: parts(dir)?,
     };
-    write_totals(dir, &summary, &rejections)?;
+    let status = write_run_files(dir, Partition::WHOLE, &rejections, &summary)?;
     if !quiet {
         label_job::print_stats("all", &all);
         eprintln!("merge: {} label shard(s), {} rejected -> {}", files.len(), rejections.len(), dir.join("summary.json").display());
     }
-    Ok(if rejections.is_empty() { 0 } else { 1 })
+    Ok(status)
 }

@@ -12,12 +12,12 @@ pub mod merge;
 pub mod plan;
 pub mod preprocess;
 pub mod progress;
+pub mod shard_run;
 pub mod show;
 
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::rejection::Rejection;
 
 pub use crate::util::partition::Partition;
 
@@ -78,17 +78,6 @@ pub fn finished_report<T: serde::de::DeserializeOwned>(out: &Path, shard: &str, 
     }
     let text = std::fs::read(out.join(report)).ok()?;
     serde_json::from_slice(&text).ok()
-}
-
-/// The rejection list as TSV text.
-pub fn rejections_tsv(rejections: &[Rejection]) -> String {
-    let mut tsv = String::from(Rejection::TSV_HEADER);
-    tsv.push('\n');
-    for r in rejections {
-        tsv.push_str(&r.tsv_row());
-        tsv.push('\n');
-    }
-    tsv
 }
 
 #[cfg(test)]

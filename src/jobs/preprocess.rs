@@ -10,10 +10,11 @@ use std::path::{Path, PathBuf};
 use super::label::{self as label_job, LabelJob, ShardLabels, label_rows};
 use super::plan::PlannedShard;
 use super::progress::Progress;
+use super::shard_run::{ProgressSpec, ShardWork, Shards, run_shards, write_run_files};
 use super::{Partition, finished_report, peak_rss_bytes};
 use crate::config::Config;
 use crate::dataset::{Dataset, DatasetSource};
-use crate::error::{Context, Error, Result};
+use crate::error::{Error, Result};
 use crate::rejection::Rejection;
 use crate::scene::{Scene, build_scene};
 use crate::shard::digest::ShardDigest;
@@ -94,15 +95,57 @@ fn process_input(input: &str, dataset: &dyn Dataset, split: &str, cfg: &Config) 
     build_scene(&read.sequence, split, &read.map, &cfg.scene, &cfg.adjacency, &name)
 }
 
-/// What every shard of a run shares.
-struct ShardJob<'a> {
-    out: &'a Path,
+/// The scene shards planned in `out`, as the shard loop sees them.
+pub(crate) struct SceneShardFiles<'a> {
+    pub out: &'a Path,
+    pub plan: &'a [PlannedShard],
+}
+
+impl Shards for SceneShardFiles<'_> {
+    type Report = ShardReport;
+    fn count(&self) -> usize {
+        self.plan.len()
+    }
+    fn name(&self, shard: usize) -> String {
+        shard_name(shard)
+    }
+    /// A shard is finished when its file is in place (renamed last) with its report.
+    fn finished(&self, shard: usize) -> Option<ShardReport> {
+        finished_report(self.out, &shard_name(shard), &report_name(shard))
+    }
+}
+
+/// A preprocess run as shard work: what every shard of the run shares.
+struct PreprocessWork<'a> {
+    files: SceneShardFiles<'a>,
     split: &'a str,
     dataset: &'a dyn Dataset,
     cfg: &'a Config,
     /// The label output directory with --label.
     labels: Option<&'a Path>,
-    progress: &'a Progress,
+}
+
+impl Shards for PreprocessWork<'_> {
+    type Report = ShardReports;
+    fn count(&self) -> usize {
+        self.files.count()
+    }
+    fn name(&self, shard: usize) -> String {
+        self.files.name(shard)
+    }
+    /// Finished scene shards; their label shards, if any, are label's business.
+    fn finished(&self, shard: usize) -> Option<ShardReports> {
+        self.files.finished(shard).map(|r| (r, None))
+    }
+}
+
+impl ShardWork for PreprocessWork<'_> {
+    fn inputs(&self, shard: usize) -> u64 {
+        self.files.plan[shard].inputs.len() as u64
+    }
+    fn run(&self, shard: usize, progress: &Progress) -> Result<ShardReports> {
+        run_shard(shard, &self.files.plan[shard].inputs, self, progress)
+    }
 }
 
 /// One input's scene (or why not), with its label rows under --label.
@@ -111,8 +154,8 @@ type BuiltScene = (Result<Scene, Rejection>, Option<Vec<LabelRow>>);
 type ShardReports = (ShardReport, Option<label_job::ShardReport>);
 
 /// Builds and writes one shard (and with --label its label shard); returns the reports.
-fn run_shard(index: usize, inputs: &[String], job: &ShardJob) -> Result<ShardReports> {
-    let ShardJob { out, split, dataset, cfg, labels, progress } = *job;
+fn run_shard(index: usize, inputs: &[String], job: &PreprocessWork, progress: &Progress) -> Result<ShardReports> {
+    let PreprocessWork { files: SceneShardFiles { out, .. }, split, dataset, cfg, labels } = *job;
     let time_base = dataset.time_base();
     let mut sink = ParquetSink::create(
         &out.join(shard_name(index)),
@@ -207,10 +250,6 @@ pub(crate) fn planned_shards(manifest: &SceneManifest) -> Vec<PlannedShard> {
     manifest.shards.iter().map(|s| PlannedShard { file: s.file.clone(), inputs: s.files.clone() }).collect()
 }
 
-fn read_report(out: &Path, index: usize) -> Option<ShardReport> {
-    finished_report(out, &shard_name(index), &report_name(index))
-}
-
 /// Runs preprocess; returns the exit status (0 clean, 1 with rejections).
 pub fn run(job: &PreprocessJob, cfg: &Config) -> Result<i32> {
     let pool = super::thread_pool(job.threads)?;
@@ -256,64 +295,64 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
     }
     let labels_dir = label_job.as_ref().map(LabelJob::output_dir);
 
-    let mine: Vec<usize> = (0..planned.len()).filter(|&i| args.partition.includes(i)).collect();
-    let finished: BTreeMap<usize, ShardReport> = mine.iter().filter_map(|&i| read_report(&args.out, i).map(|r| (i, r))).collect();
-    let pending: Vec<usize> = mine.iter().copied().filter(|i| !finished.contains_key(i)).collect();
-    let total: usize = pending.iter().map(|&i| planned[i].inputs.len()).sum();
-    let progress = Progress::new("preprocess", "sequences", total as u64, args.quiet);
-    let job = ShardJob { out: &args.out, split: &split, dataset, cfg, labels: labels_dir.as_deref(), progress: &progress };
-    let results: Vec<(usize, Result<ShardReports>)> = pending.par_iter().map(|&i| (i, run_shard(i, &planned[i].inputs, &job))).collect();
-    progress.finish();
-
-    let mut reports: BTreeMap<usize, ShardReport> = finished.clone();
+    let work = PreprocessWork {
+        files: SceneShardFiles { out: &args.out, plan: &planned },
+        split: &split,
+        dataset,
+        cfg,
+        labels: labels_dir.as_deref(),
+    };
+    let spec = ProgressSpec { label: "preprocess", unit: "sequences", units_per_input: 1, quiet: args.quiet };
+    let run = run_shards(&work, args.partition, spec)?;
+    let mut reports: BTreeMap<usize, ShardReport> = BTreeMap::new();
     let mut labelled: BTreeMap<String, label_job::ShardReport> = BTreeMap::new();
-    for (i, r) in results {
-        let (report, label_report) = r.context(format!("shard {}", shard_name(i)))?;
+    for (i, (report, label_report)) in run.reports {
         reports.insert(i, report);
         if let Some(l) = label_report {
             labelled.insert(shard_name(i), l);
         }
     }
     let mut rejections: Vec<Rejection> = dataset.map_rejections().to_vec();
-    let map_lanes_dropped = rejections.len();
     rejections.extend(reports.values().flat_map(|r| r.rejections.iter().cloned()));
-    let mut by_reason = BTreeMap::new();
-    for r in &rejections {
-        *by_reason.entry(r.kind.code().to_string()).or_insert(0) += 1;
-    }
-    let inputs_here: usize = reports.values().map(|r| r.inputs).sum();
     let seconds = start.elapsed().as_secs_f64();
+    let total = run.inputs_now as f64;
     let summary = Summary {
         split,
         partition: format!("{}/{}", args.partition.index, args.partition.count),
-        inputs: inputs_here,
+        inputs: reports.values().map(|r| r.inputs).sum(),
         scenes_written: reports.values().map(|r| r.scenes).sum(),
-        scenes_written_now: reports.iter().filter(|(i, _)| !finished.contains_key(i)).map(|(_, r)| r.scenes).sum(),
+        scenes_written_now: run.done_now.iter().map(|i| reports[i].scenes).sum(),
         rejected: rejections.len(),
-        rejected_by_reason: by_reason,
-        map_lanes_dropped,
-        shards_done: pending.len(),
-        shards_skipped_as_finished: finished.len(),
+        rejected_by_reason: count_by_reason(&rejections),
+        map_lanes_dropped: dataset.map_rejections().len(),
+        shards_done: run.done_now.len(),
+        shards_skipped_as_finished: run.skipped.len(),
         seconds,
         startup_seconds,
-        sequences_per_second: total as f64 / seconds.max(1e-9),
-        sequences_per_second_after_startup: total as f64 / (seconds - startup_seconds).max(1e-9),
+        sequences_per_second: total / seconds.max(1e-9),
+        sequences_per_second_after_startup: total / (seconds - startup_seconds).max(1e-9),
         peak_rss_mib: peak_rss_bytes().map(|b| b as f64 / (1024.0 * 1024.0)),
         threads,
         labelled: args.label,
     };
-    let suffix = args.partition.suffix();
-    write_atomic(&args.out.join(format!("rejections{suffix}.tsv")), super::rejections_tsv(&rejections).as_bytes())?;
-    write_atomic(&args.out.join(format!("summary{suffix}.json")), &pretty_json(&summary)?)?;
+    let status = write_run_files(&args.out, args.partition, &rejections, &summary)?;
     if !args.quiet {
         print_summary(&summary, &rejections);
     }
-    let status = if rejections.is_empty() { 0 } else { 1 };
     // --label: the label summary; shards finished by an earlier, killed run are labelled now.
     match &label_job {
         Some(lj) => Ok(status.max(label_job::run_labels(lj, cfg, threads, start, labelled)?)),
         None => Ok(status),
     }
+}
+
+/// How many rejections of each kind (by code).
+pub(crate) fn count_by_reason(rejections: &[Rejection]) -> BTreeMap<String, usize> {
+    let mut by_reason = BTreeMap::new();
+    for r in rejections {
+        *by_reason.entry(r.kind.code().to_string()).or_insert(0) += 1;
+    }
+    by_reason
 }
 
 fn print_summary(s: &Summary, rejections: &[Rejection]) {
