@@ -77,7 +77,8 @@ def compare_parquet(pa_, pb_, name):
         if c not in tb.column_names:
             notes.append(f"{name}: column {c} removed")
             same = False
-        elif not ta.column(c).equals(tb.column(c)) and not same_values(ta.column(c).to_pylist(), tb.column(c).to_pylist()):
+        elif not ta.column(c).equals(tb.column(c)) and not same_values(ta.column(c).to_pylist(),
+                                                                       tb.column(c).to_pylist()):
             notes.append(f"{name}: column {c} differs")
             same = False
     notes += [f"{name}: column {c} added" for c in tb.column_names if c not in ta.column_names]
@@ -116,8 +117,9 @@ def main(a_root, b_root):
         elif rel.endswith(".json"):
             same, notes = compare_json(a, b, rel, os.path.abspath(a_root), os.path.abspath(b_root))
         else:
-            ta = re.sub(rb"[0-9.]+ (s|ms|scenes/s|sequences/s|MiB)\b", b"<t>", a.replace(os.path.abspath(a_root).encode(), b""))
-            tb = re.sub(rb"[0-9.]+ (s|ms|scenes/s|sequences/s|MiB)\b", b"<t>", b.replace(os.path.abspath(b_root).encode(), b""))
+            timing = rb"[0-9.]+ (s|ms|scenes/s|sequences/s|MiB)\b"
+            ta = re.sub(timing, b"<t>", a.replace(os.path.abspath(a_root).encode(), b""))
+            tb = re.sub(timing, b"<t>", b.replace(os.path.abspath(b_root).encode(), b""))
             same, notes = ta == tb, [] if ta == tb else [f"{rel}: bytes differ"]
         for n in notes:
             print(n)

@@ -4,7 +4,9 @@ network but random weights: for measuring eval's time outside inference on a rea
 
 Per scene: a LaneGCN-style lane encoder (d = 128, 4 blocks; each block a linear map per
 relation of all 16 edge lists, gathered at v and scatter-added at u), an agent MLP over the
-20 x 4 history, one agent-lane attention, and the contract's four heads.
+t_hst x 4 history, one agent-lane attention, and the contract's four heads. The inputs and the
+relations are the contract's (make_onnx_fixtures); t_hst / t_fut default to Argoverse 1's 20 and
+30 (make_onnx_fixtures.AV1_TIME_BASE), the time base of the shared sample it is timed on.
 
     .venv/bin/python scripts/make_cost_model.py OUT.onnx [D] [BLOCKS]
 """
@@ -15,12 +17,13 @@ import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
-from make_onnx_fixtures import RELATIONS, contract_inputs
+from make_onnx_fixtures import RELATIONS, T_FUT, T_HIST, contract_inputs
 
-HORIZON, K = 30, 6
+K = 6
 
 
-def cost_model(d=128, blocks=4, seed=0):
+def cost_model(d=128, blocks=4, seed=0, t_hist=T_HIST, t_fut=T_FUT):
+    horizon = t_fut
     rng = np.random.default_rng(seed)
     inits = []
 
@@ -32,7 +35,7 @@ def cost_model(d=128, blocks=4, seed=0):
         inits.append(numpy_helper.from_array(np.asarray(values, dtype=np.int64), name))
         return name
 
-    inputs = contract_inputs()
+    inputs = contract_inputs(t_hist)
     n = []
     n.append(helper.make_node("Concat", ["lane_features", "lane_positions"], ["lane_in"], axis=1))
     n.append(helper.make_node("MatMul", ["lane_in", w("w_lane_in", 8, d)], ["l0_pre"]))
@@ -57,9 +60,9 @@ def cost_model(d=128, blocks=4, seed=0):
         n.append(helper.make_node("Relu", [acc], [f"b{b}_out_pre"]))
         n.append(helper.make_node("Add", [f"b{b}_out_pre", h], [f"b{b}_out"]))
         h = f"b{b}_out"
-    i64("shape_a80", [-1, 80])
-    n.append(helper.make_node("Reshape", ["agent_features", "shape_a80"], ["a_flat"]))
-    n.append(helper.make_node("MatMul", ["a_flat", w("w_a1", 80, d)], ["a1_pre"]))
+    i64("shape_a_flat", [-1, 4 * t_hist])
+    n.append(helper.make_node("Reshape", ["agent_features", "shape_a_flat"], ["a_flat"]))
+    n.append(helper.make_node("MatMul", ["a_flat", w("w_a1", 4 * t_hist, d)], ["a1_pre"]))
     n.append(helper.make_node("Relu", ["a1_pre"], ["a1"]))
     n.append(helper.make_node("MatMul", ["a1", w("w_a2", d, d)], ["a2_pre"]))
     n.append(helper.make_node("Relu", ["a2_pre"], ["agent_h"]))
@@ -68,8 +71,8 @@ def cost_model(d=128, blocks=4, seed=0):
     n.append(helper.make_node("Softmax", ["scores"], ["attn"], axis=1))
     n.append(helper.make_node("MatMul", ["attn", h], ["ctx_l"]))
     n.append(helper.make_node("Add", ["ctx_l", "agent_h"], ["ctx"]))
-    n.append(helper.make_node("MatMul", ["ctx", w("w_traj", d, K * HORIZON * 2)], ["traj_flat"]))
-    i64("shape_traj", [-1, K, HORIZON, 2])
+    n.append(helper.make_node("MatMul", ["ctx", w("w_traj", d, K * horizon * 2)], ["traj_flat"]))
+    i64("shape_traj", [-1, K, horizon, 2])
     i64("shape_a112", [-1, 1, 1, 2])
     n.append(helper.make_node("Reshape", ["traj_flat", "shape_traj"], ["traj_rel"]))
     n.append(helper.make_node("Reshape", ["agent_positions", "shape_a112"], ["pos"]))
@@ -80,7 +83,7 @@ def cost_model(d=128, blocks=4, seed=0):
     n.append(helper.make_node("Softmax", ["man_logits"], ["maneuver_probabilities"], axis=1))
     n.append(helper.make_node("Sigmoid", ["scores"], ["lane_probabilities"]))
     outputs = [
-        helper.make_tensor_value_info("trajectories", TensorProto.FLOAT, ["A", K, HORIZON, 2]),
+        helper.make_tensor_value_info("trajectories", TensorProto.FLOAT, ["A", K, horizon, 2]),
         helper.make_tensor_value_info("probabilities", TensorProto.FLOAT, ["A", K]),
         helper.make_tensor_value_info("maneuver_probabilities", TensorProto.FLOAT, ["A", 6]),
         helper.make_tensor_value_info("lane_probabilities", TensorProto.FLOAT, ["A", "V"]),

@@ -8,8 +8,14 @@ nan_outputs.onnx  the contract's shapes, but every trajectory is NaN: htkit must
                 score it (a NaN trajectory would otherwise count as no miss).
 
     .venv/bin/python scripts/make_onnx_fixtures.py [OUT_DIR]
+
+The inputs (names, dtypes, shapes, the 16 relations in order) are the contract's, read from
+schemas/model.contract.json. The contract leaves the history / future steps (t_hst, t_fut) to
+the shards' time base; these fixtures fix them to Argoverse 1's (AV1_TIME_BASE below), since
+they are made for the Argoverse 1 sample the tests score them on. cv_model() takes others.
 """
 
+import json
 import sys
 from pathlib import Path
 
@@ -17,37 +23,47 @@ import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
-RELATIONS = ([f"pre_{k}" for k in range(1, 7)] + [f"suc_{k}" for k in range(1, 7)]
-             + ["left", "right", "merge", "overlap"])
+CONTRACT = json.loads((Path(__file__).resolve().parents[1] / "schemas" / "model.contract.json").read_text())
+# The edge-list inputs: the contract's int64 [E, 2] inputs, in its order.
+RELATIONS = [s["name"] for s in CONTRACT["inputs"] if s["dtype"] == "int64" and s["shape"] == ["E", "2"]]
+# Argoverse 1's time base (its manifest.json `time_base`: 20 history steps, t = 0 included, and
+# 30 future steps, 0.1 s apart): a default for these fixtures, which are made for the AV1 sample,
+# not a size of htkit's (Argoverse 2 has 50 + 60).
+AV1_TIME_BASE = {"history_steps": 20, "future_steps": 30}
+T_HIST, T_FUT = AV1_TIME_BASE["history_steps"], AV1_TIME_BASE["future_steps"]
+DTYPES = {"float32": TensorProto.FLOAT, "int64": TensorProto.INT64}
 # Must match src/predict/baselines.rs.
 CV_SCALES = np.array([1.0, 0.9, 1.1, 0.75, 1.25, 0.5], dtype=np.float32)
 CV_PROBABILITIES = np.array([0.5, 0.1, 0.1, 0.1, 0.1, 0.1], dtype=np.float32)
 LANE_RADIUS = np.float32(2.0)
-HORIZON = 30
 
 
 def const(name, array):
     return helper.make_node("Constant", [], [name], value=numpy_helper.from_array(np.asarray(array), name=name))
 
 
-def contract_inputs():
-    """The model contract's inputs (schemas/model.contract.json) with dynamic A, V and E."""
-    return [
-        helper.make_tensor_value_info("agent_features", TensorProto.FLOAT, ["A", 20, 4]),
-        helper.make_tensor_value_info("agent_positions", TensorProto.FLOAT, ["A", 2]),
-        helper.make_tensor_value_info("lane_features", TensorProto.FLOAT, ["V", 6]),
-        helper.make_tensor_value_info("lane_positions", TensorProto.FLOAT, ["V", 2]),
-    ] + [helper.make_tensor_value_info(r, TensorProto.INT64, [f"E_{r}", 2]) for r in RELATIONS]
+def contract_inputs(t_hist=T_HIST):
+    """The model contract's inputs (schemas/model.contract.json) with dynamic A, V and E (one
+    E_<relation> per edge list) and t_hst = t_hist."""
+    def dim(x, name):
+        if x.isdigit():
+            return int(x)
+        return {"t_hst": t_hist, "E": f"E_{name}"}.get(x, x)
+
+    return [helper.make_tensor_value_info(s["name"], DTYPES[s["dtype"]], [dim(x, s["name"]) for x in s["shape"]])
+            for s in CONTRACT["inputs"]]
 
 
-def cv_model(last_dim=2, nan=False):
-    inputs = contract_inputs()
+def cv_model(last_dim=2, nan=False, t_hist=T_HIST, t_fut=T_FUT):
+    inputs = contract_inputs(t_hist)
+    horizon = t_fut
     # c[k, t] = (t + 1) * scale[k] in float32, exactly as the Rust baseline computes it.
-    steps = np.arange(1, HORIZON + 1, dtype=np.float32)
-    c = (steps[None, :] * CV_SCALES[:, None]).astype(np.float32).reshape(1, 6, HORIZON, 1)
+    steps = np.arange(1, horizon + 1, dtype=np.float32)
+    c = (steps[None, :] * CV_SCALES[:, None]).astype(np.float32).reshape(1, 6, horizon, 1)
     nodes = [
-        const("starts", np.array([19, 0], dtype=np.int64)),
-        const("ends", np.array([20, 2], dtype=np.int64)),
+        # the velocity: agent_features[:, t = 0 (step t_hist - 1), 0:2]
+        const("starts", np.array([t_hist - 1, 0], dtype=np.int64)),
+        const("ends", np.array([t_hist, 2], dtype=np.int64)),
         const("axes", np.array([1, 2], dtype=np.int64)),
         helper.make_node("Slice", ["agent_features", "starts", "ends", "axes"], ["v19"]),
         const("shape_a112", np.array([-1, 1, 1, 2], dtype=np.int64)),
@@ -71,7 +87,7 @@ def cv_model(last_dim=2, nan=False):
         const("k0s", np.array([0], dtype=np.int64)),
         const("k0e", np.array([1], dtype=np.int64)),
         helper.make_node("Slice", ["traj", "k0s", "k0e", "one"], ["mode0"]),
-        const("shape_a_t_1_2", np.array([-1, HORIZON, 1, 2], dtype=np.int64)),
+        const("shape_a_t_1_2", np.array([-1, horizon, 1, 2], dtype=np.int64)),
         helper.make_node("Reshape", ["mode0", "shape_a_t_1_2"], ["m0"]),
         const("shape_11v2", np.array([1, 1, -1, 2], dtype=np.int64)),
         helper.make_node("Reshape", ["lane_positions", "shape_11v2"], ["lp"]),
@@ -98,7 +114,7 @@ def cv_model(last_dim=2, nan=False):
         traj_out = "traj_bad"
     nodes.append(helper.make_node("Identity", [traj_out], ["trajectories"]))
     outputs = [
-        helper.make_tensor_value_info("trajectories", TensorProto.FLOAT, ["A", 6, HORIZON, last_dim]),
+        helper.make_tensor_value_info("trajectories", TensorProto.FLOAT, ["A", 6, horizon, last_dim]),
         helper.make_tensor_value_info("probabilities", TensorProto.FLOAT, ["A", 6]),
         helper.make_tensor_value_info("maneuver_probabilities", TensorProto.FLOAT, ["A", 6]),
         helper.make_tensor_value_info("lane_probabilities", TensorProto.FLOAT, ["A", "V"]),

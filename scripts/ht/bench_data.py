@@ -22,6 +22,7 @@ def main(argv=None):
     p.add_argument("--batch-size", type=int, default=32)
     args = p.parse_args(argv)
     ds = ShardDataset(args.scenes, labels=args.labels, shuffle=True)
+    print(f"{len(ds)} scenes of {ds.dataset} ({ds.time_base}, from {ds.manifest.path})", flush=True)
     results = {}
     t = time.perf_counter()
     n = sum(1 for _ in range(args.repeat) for _ in ds)

@@ -6,11 +6,17 @@ with pyarrow into flat numpy buffers and cut per scene with the list offsets (no
 per element). The label shard of the same number (`labels/labels-NNNNN.parquet`,
 schemas/label.schema.json) is read once per scene shard (a few columns) and joined on scene_id.
 
+The number of history and future steps (the contract's t_hst, t_fut) is the scene output's
+time base, read from its manifest.json (`time_base`, scripts/ht/manifest.py) and exposed as
+`ds.time_base`; every shard's metadata must say the same, and every agent's arrays must have
+those lengths (a clear error names the shard otherwise). Nothing here assumes 20 or 30.
+
 Work is split into units (shard, row group); each DataLoader worker takes every n-th unit of
 the (per-epoch shuffled) unit list, so several workers stream different row groups at once.
 
     ds = ShardDataset("/tmp/ht-data/numbered_1_to_200", labels="/tmp/ht-data/.../labels", shuffle=True)
     dl = torch.utils.data.DataLoader(ds, batch_size=32, num_workers=2, collate_fn=collate)
+    cfg = make_config("tiny", t_hist=ds.time_base.history_steps, t_fut=ds.time_base.future_steps)
 """
 
 from __future__ import annotations
@@ -21,10 +27,12 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import torch
 
-from . import RELATIONS, T_FUT, T_HIST
+from . import RELATIONS
+from .manifest import ManifestError, TimeBase, check_shard_metadata, differing, read_label_manifest, read_scene_manifest
 
 SCENE_COLUMNS = [
     "scene_id", "agent_features", "agent_position", "agent_future", "agent_future_valid",
@@ -38,14 +46,28 @@ def _arr(table: pa.Table, name: str) -> pa.Array:
     return col.combine_chunks() if isinstance(col, pa.ChunkedArray) else col
 
 
-def _flat(table: pa.Table, name: str, depth: int, dtype=None):
-    """Top-level offsets (from 0) and the fully flattened values of a nested list column."""
+class ShardShapeError(ManifestError):
+    """A shard's arrays do not have the shapes of the scene schema with its manifest's time base."""
+
+
+def _flat(table: pa.Table, name: str, depth: int, dtype=None, inner: tuple = ()):
+    """Top-level offsets (from 0) and the fully flattened values of a nested list column.
+    inner: (length, unit[, why]) that every list below the top level must have, level by level,
+    e.g. ((t_hst, "steps per agent", ...), (4, "values per step")) for agent_features [A, t_hst, 4]."""
     arr = _arr(table, name)
     offsets = arr.offsets.to_numpy().astype(np.int64)
     offsets = offsets - offsets[0]
     vals = arr
-    for _ in range(depth):
+    for level in range(depth):
         vals = vals.flatten()
+        if level < len(inner) and len(vals):
+            want, unit, *why = inner[level]
+            lengths = pc.list_value_length(vals).to_numpy(zero_copy_only=False)
+            bad = lengths != want
+            if bad.any():
+                got = sorted({int(x) for x in lengths[bad] if x == x})   # (NaN: a null list)
+                raise ShardShapeError(f"{name} has {'/'.join(map(str, got)) if got else 'null'} {unit} where {want}"
+                                      f" are expected" + (f" ({why[0]})" if why else ""))
     values = vals.to_numpy(zero_copy_only=False)
     if dtype is not None:
         values = values.astype(dtype, copy=False)
@@ -101,20 +123,25 @@ class LabelIndex:
         return maneuver, positives
 
 
-def decode_row_group(table: pa.Table, labels: LabelIndex | None = None) -> list[dict]:
-    """One dict of numpy arrays per scene of a row group (the model contract's inputs + targets)."""
+def decode_row_group(table: pa.Table, time_base: TimeBase, labels: LabelIndex | None = None) -> list[dict]:
+    """One dict of numpy arrays per scene of a row group (the model contract's inputs + targets),
+    the history / future arrays of `time_base`'s lengths (ShardShapeError if they are not)."""
+    t_hist, t_fut = time_base.history_steps, time_base.future_steps
+    hist = (t_hist, "steps per agent", f"history_steps of the time base, {time_base}")
+    futr = (t_fut, "steps per agent", f"future_steps of the time base, {time_base}")
+    xy = (2, "values per step")
     ids = table.column("scene_id").to_numpy(zero_copy_only=False)
-    a_off, feats = _flat(table, "agent_features", 3, np.float32)
-    _, pos = _flat(table, "agent_position", 2, np.float32)
-    _, fut = _flat(table, "agent_future", 3, np.float32)
-    _, fut_valid = _flat(table, "agent_future_valid", 2)
-    v_off, vfeat = _flat(table, "vector_features", 2, np.float32)
-    _, vpos = _flat(table, "vector_position", 2, np.float32)
+    a_off, feats = _flat(table, "agent_features", 3, np.float32, inner=(hist, (4, "values per step")))
+    _, pos = _flat(table, "agent_position", 2, np.float32, inner=((2, "values per agent"),))
+    _, fut = _flat(table, "agent_future", 3, np.float32, inner=(futr, xy))
+    _, fut_valid = _flat(table, "agent_future_valid", 2, inner=(futr,))
+    v_off, vfeat = _flat(table, "vector_features", 2, np.float32, inner=((6, "values per vector"),))
+    _, vpos = _flat(table, "vector_position", 2, np.float32, inner=((2, "values per vector"),))
     edges = {r: _flat(table, r, 1, np.int64) for r in RELATIONS}
-    feats = feats.reshape(-1, T_HIST, 4)
+    feats = feats.reshape(-1, t_hist, 4)
     pos = pos.reshape(-1, 2)
-    fut = fut.reshape(-1, T_FUT, 2)
-    fut_valid = np.asarray(fut_valid, dtype=bool).reshape(-1, T_FUT)
+    fut = fut.reshape(-1, t_fut, 2)
+    fut_valid = np.asarray(fut_valid, dtype=bool).reshape(-1, t_fut)
     vfeat = vfeat.reshape(-1, 6)
     vpos = vpos.reshape(-1, 2)
     out = []
@@ -149,11 +176,25 @@ def contract_inputs(scene: dict) -> dict[str, np.ndarray]:
 
 class ShardDataset(torch.utils.data.IterableDataset):
     """Streams scenes from htkit scene shards (+ label shards), shard by shard, row group by
-    row group; with several DataLoader workers each takes every n-th (shard, row group)."""
+    row group; with several DataLoader workers each takes every n-th (shard, row group).
+
+    `time_base` (history_steps, future_steps, tick) and `dataset` are the scene output's, from
+    its manifest.json: a directory that is not a scene output, or one written before htkit
+    recorded the time base, is refused (ManifestError), as are shards whose metadata or arrays
+    disagree with it and labels made for another time base."""
 
     def __init__(self, scenes, labels=None, shuffle=False, seed=0, limit=None):
+        self.manifest = read_scene_manifest(scenes)
+        self.time_base: TimeBase = self.manifest.time_base
+        self.dataset: str = self.manifest.dataset
         self.files = scene_shards(scenes)
         self.labels = Path(labels) if labels else None
+        if self.labels is not None:
+            lm = read_label_manifest(self.labels)
+            if lm.time_base != self.time_base or lm.dataset != self.dataset:
+                theirs, mine = differing(lm.time_base, self.time_base)
+                raise ManifestError(f"{lm.path}: labels of {lm.dataset}, {theirs}, but the scenes {self.manifest.path} "
+                                    f"are {self.dataset}, {mine}: label these scenes")
         self.shuffle = shuffle
         self.seed = seed
         self.epoch = 0
@@ -162,6 +203,7 @@ class ShardDataset(torch.utils.data.IterableDataset):
         self.num_scenes = 0
         for fi, f in enumerate(self.files):
             md = pq.ParquetFile(f).metadata
+            check_shard_metadata(f, md.metadata, self.manifest)
             for rg in range(md.num_row_groups):
                 self.units.append((fi, rg))
                 self.num_scenes += md.row_group(rg).num_rows
@@ -205,7 +247,11 @@ class ShardDataset(torch.utils.data.IterableDataset):
             table = open_file[1].read_row_group(rg, columns=SCENE_COLUMNS)
             if take is not None:
                 table = table.slice(0, take)
-            scenes = decode_row_group(table, cached[1])
+            try:
+                scenes = decode_row_group(table, self.time_base, cached[1])
+            except ShardShapeError as e:
+                raise ShardShapeError(f"{self.files[fi]} (row group {rg}): {e}: the shard's arrays do not match "
+                                       f"{self.manifest.path}; preprocess again") from None
             if self.shuffle:
                 rng.shuffle(scenes)
             yield from scenes

@@ -10,6 +10,11 @@ the first --parity-scenes scenes of --scenes (default: the checkpoint's training
 a scene with no edges at all, prints the max abs difference of every output and the ORT time
 per scene, and fails above --tolerance; then, unless --no-eval, runs
 `htkit eval --scenes <dir> --model <out> --model cv` (htkit from --htkit, $HTKIT_BIN or PATH).
+
+The graph's fixed sizes are the contract's with its symbols resolved from the model: t_hst and
+t_fut are the config's t_hist / t_fut (a checkpoint's: the time base it was trained on; with
+--config: the time base of --scenes), K its modes. --scenes must have that time base (htkit
+eval checks it again against the shards it scores).
 """
 
 from __future__ import annotations
@@ -29,13 +34,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from . import RELATIONS
+from . import CONTRACT, RELATIONS, REPO
 from .data import ShardDataset, contract_inputs
-from .model import ABLATIONS, CONFIGS, HT, make_config
-from .train import load_model
+from .model import ABLATIONS, CONFIGS, HT, HTConfig, make_config
+from .train import check_time_base, load_model
 
-REPO = Path(__file__).resolve().parents[2]
-CONTRACT = json.loads((REPO / "schemas" / "model.contract.json").read_text())
 INPUT_NAMES = [s["name"] for s in CONTRACT["inputs"]]
 OUTPUT_NAMES = [s["name"] for s in CONTRACT["outputs"]]
 OPSET = 17
@@ -65,6 +68,13 @@ def dynamic_axes():
     return axes
 
 
+def contract_shape(shape: list[str], cfg: HTConfig) -> list[int | str]:
+    """A contract shape with its sizes resolved for the model: numbers, t_hst / t_fut (the
+    config's time base) and K as ints; A, V, E stay symbols (dynamic)."""
+    sizes = {"t_hst": cfg.t_hist, "t_fut": cfg.t_fut, "K": cfg.k}
+    return [int(x) if x.isdigit() else sizes.get(x, x) for x in shape]
+
+
 def as_torch(inputs: dict) -> tuple:
     return tuple(torch.from_numpy(np.array(inputs[n])) for n in INPUT_NAMES)
 
@@ -82,19 +92,27 @@ def export(model: HT, out: Path, example: dict):
 
     m = onnx.load(str(out))
     onnx.checker.check_model(m)
-    # The contract's fixed dims on the graph's outputs (the tracer leaves some symbolic).
-    fixed = {s["name"]: s["shape"] for s in CONTRACT["outputs"]}
-    k = model.cfg.k
+    # The contract's fixed dims on the graph's outputs (the tracer leaves some symbolic), t_fut
+    # and K the model's; A and V named as the contract names them.
+    fixed = {s["name"]: contract_shape(s["shape"], model.cfg) for s in CONTRACT["outputs"]}
     for o in m.graph.output:
         dims = o.type.tensor_type.shape.dim
-        want = [{"A": "A", "V": "V", "K": str(k)}.get(x, x) for x in fixed[o.name]]
-        for d, w in zip(dims, want, strict=True):
-            if w.isdigit():
+        for d, w in zip(dims, fixed[o.name], strict=True):
+            if isinstance(w, int):
                 d.ClearField("dim_param")
-                d.dim_value = int(w)
+                d.dim_value = w
             else:
                 d.ClearField("dim_value")
                 d.dim_param = w
+    # The inputs' fixed dims (t_hst among them) are the example's: they must be the contract's.
+    fixed = {s["name"]: contract_shape(s["shape"], model.cfg) for s in CONTRACT["inputs"]}
+    for i in m.graph.input:
+        dims = i.type.tensor_type.shape.dim
+        got = [d.dim_value if d.HasField("dim_value") else d.dim_param for d in dims]
+        want = fixed[i.name]
+        if len(got) != len(want) or any(isinstance(w, int) and g != w for g, w in zip(got, want, strict=True)):
+            raise ValueError(f"exported input {i.name} has shape {got}, the contract wants {want} "
+                             f"(t_hst {model.cfg.t_hist}): the example scene does not match the model")
     m.producer_name = "htkit scripts/ht/export.py"
     onnx.save(m, str(out))
 
@@ -190,21 +208,25 @@ def _main(args):
     if args.checkpoint:
         model, state = load_model(args.checkpoint)
         scenes = args.scenes or state["args"]["scenes"]
+        ds = ShardDataset(scenes, limit=args.parity_scenes)
+        check_time_base(model.cfg, ds, f"--checkpoint {args.checkpoint} on --scenes {scenes}")
         what = f"{args.checkpoint} (epoch {state['epoch']})"
     elif args.config:
-        torch.manual_seed(args.seed)
-        model = HT(make_config(args.config, args.ablation)).eval()
         scenes = args.scenes
-        what = f"untrained {args.config}/{args.ablation} (seed {args.seed})"
         if not scenes:
             sys.exit("--scenes is needed without --checkpoint")
+        ds = ShardDataset(scenes, limit=args.parity_scenes)
+        tb = ds.time_base
+        torch.manual_seed(args.seed)
+        model = HT(make_config(args.config, args.ablation, t_hist=tb.history_steps, t_fut=tb.future_steps)).eval()
+        what = f"untrained {args.config}/{args.ablation} (seed {args.seed})"
     else:
         sys.exit("give --checkpoint or --config")
-    ds = ShardDataset(scenes, limit=args.parity_scenes)
     sample = list(ds)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    print(f"exporting {what} -> {out} (opset {OPSET}, dynamic A, V, E)", flush=True)
+    print(f"exporting {what} -> {out} (opset {OPSET}, dynamic A, V, E; t_hst {model.cfg.t_hist},"
+          f" t_fut {model.cfg.t_fut}, K {model.cfg.k})", flush=True)
     export(model, out, contract_inputs(sample[0]))
     res = parity(model, out, sample)
     print("onnxruntime vs PyTorch on", res["scenes"], "scenes (the last with no edges): max abs diff",

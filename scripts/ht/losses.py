@@ -45,7 +45,7 @@ def pseudo_label_ce(mode_logits, kstar):
 def smooth_l1_best(traj, future, valid, kstar):
     """Eq. 28: per agent the sum over valid frames of the Huber function of the Euclidean error
     of mode k* (0.5 e^2 below 1 m, e - 0.5 above), averaged over agents."""
-    best = traj[torch.arange(traj.shape[0], device=traj.device), kstar]             # [A, 30, 2]
+    best = traj[torch.arange(traj.shape[0], device=traj.device), kstar]             # [A, t_fut, 2]
     e = (best - future).norm(dim=-1)
     h = torch.where(e < 1.0, 0.5 * e * e, e - 0.5)
     return (h * valid).sum(1).mean()

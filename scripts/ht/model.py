@@ -14,6 +14,11 @@ Every forward works on a batch of scenes stacked along the agent / vector axes (
 `agent_batch` / `lane_batch` give each element's scene, attention never crosses scenes. With
 `layout=None` the inputs are one scene (the ONNX export path).
 
+The history and future lengths (t_hist, t_fut: the contract's t_hst, t_fut) are not constants
+but part of HTConfig, taken from the shards' time base (data.ShardDataset.time_base; 20 and 30
+for Argoverse 1) and saved in every checkpoint's config; the agent encoder's positional
+embedding, its per-block Nd and the trajectory heads are sized by them.
+
 Choices where the paper is silent are listed in scripts/ht/README.md.
 """
 
@@ -26,7 +31,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from . import RELATIONS, T_FUT, T_HIST
+from . import RELATIONS
 
 ENCODERS = ("sparse", "vanilla", "lstm")
 SELECTIONS = ("sparse", "none", "full")
@@ -41,6 +46,8 @@ MANEUVER_PRIOR = (1125, 13, 164, 205, 536, 1186)   # agents per class, S N D F I
 
 @dataclass
 class HTConfig:
+    t_hist: int                 # history steps (t = 0 included) of the shards' time base
+    t_fut: int                  # future steps predicted, the time base's
     d_model: int = 128
     heads: int = 4
     nd_ratio: float = 0.75      # Nd = ceil(nd_ratio * L) queries kept per sparse attention
@@ -48,8 +55,6 @@ class HTConfig:
     ng: int = 4                 # LaneGCN blocks (static lanes; as many again for the dynamic lanes)
     na: int = 2                 # feature-selection blocks (each: agent->lane, agent->agent)
     k: int = 6                  # modes
-    t_hist: int = T_HIST
-    t_fut: int = T_FUT
     th_lane_from_agent: float = 7.0   # eps_th of agent -> lane-vector selection (dynamic lanes), m
     th_agent_to_lane: float = 6.0     # eps_th of agent -> lane selection, m
     th_agent_to_agent: float = 100.0  # eps_th of agent -> agent selection, m
@@ -59,14 +64,19 @@ class HTConfig:
     maneuver_decision: bool = True    # Table 6: No X_bc^att when False
 
     def __post_init__(self):
+        for name in ("t_hist", "t_fut"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"HTConfig.{name} = {v!r}: a positive number of steps (the shards' time base)")
         assert self.encoder in ENCODERS, self.encoder
         assert self.feature_selection in SELECTIONS, self.feature_selection
         assert self.d_model % self.heads == 0
 
 
+# Sizes of the named configs; the time base (t_hist, t_fut) is the data's, given to make_config.
 CONFIGS = {
-    "paper": HTConfig(),
-    "tiny": HTConfig(d_model=32, heads=2, nx=2, ng=2, na=1),
+    "paper": {},
+    "tiny": {"d_model": 32, "heads": 2, "nx": 2, "ng": 2, "na": 1},
 }
 
 # Table 6 variants as overrides of a config.
@@ -82,9 +92,11 @@ ABLATIONS = {
 }
 
 
-def make_config(name: str = "tiny", ablation: str = "ht", **overrides) -> HTConfig:
-    cfg = replace(CONFIGS[name], **ABLATIONS[ablation])
-    return replace(cfg, **overrides)
+def make_config(name: str = "tiny", ablation: str = "ht", *, t_hist: int, t_fut: int, **overrides) -> HTConfig:
+    """The named config with an ablation and overrides, for t_hist history and t_fut future
+    steps (the shards' time base: ds.time_base.history_steps, .future_steps)."""
+    cfg = HTConfig(t_hist=t_hist, t_fut=t_fut, **CONFIGS[name])
+    return replace(cfg, **{**ABLATIONS[ablation], **overrides})
 
 
 def scatter_sum(index: torch.Tensor, src: torch.Tensor, n_like: torch.Tensor) -> torch.Tensor:
@@ -192,17 +204,22 @@ class AgentEncoder(nn.Module):
         super().__init__()
         d = cfg.d_model
         self.kind = cfg.encoder
+        self.t_hist = cfg.t_hist
         self.inp = nn.Linear(4, d)
         if self.kind == "lstm":
             self.lstm = nn.LSTM(d, d, batch_first=True)
         else:
             self.pe = PositionalEmbedding(d, cfg.t_hist)
-            # L halves (rounding up) after each block's max-pool: 20, 10, 5, ...
+            # L halves (rounding up) after each block's max-pool (MaxPool1d(3, 2, pad 1) gives
+            # ceil(L / 2)), from t_hist: 20, 10, 5 for Argoverse 1; 50, 25, 13 for 50 steps.
             self.blocks = nn.ModuleList([AgentEncoderBlock(cfg, -(-cfg.t_hist // 2 ** b)) for b in range(cfg.nx)])
         self.pos = nn.Sequential(nn.Linear(2, d), nn.ReLU(), nn.Linear(d, d))
         self.norm = nn.LayerNorm(d)
 
-    def forward(self, feats, positions):  # [A, 20, 4], [A, 2] -> [A, d]
+    def forward(self, feats, positions):  # [A, t_hist, 4], [A, 2] -> [A, d]
+        if not torch.onnx.is_in_onnx_export() and feats.shape[1] != self.t_hist:
+            raise ValueError(f"agent_features has {feats.shape[1]} history steps, the model was built for "
+                             f"t_hist = {self.t_hist} (HTConfig, the training shards' time base)")
         x = self.inp(feats)
         if self.kind == "lstm":
             _, (h, _) = self.lstm(x)
@@ -454,7 +471,7 @@ class HT(nn.Module):
         if not cfg.maneuver_decision:
             man_logits = torch.zeros_like(man_logits)  # uniform 1/6: no maneuver branch (Table 6)
         return {
-            "trajectories": traj,                    # [A, K, 30, 2] absolute, scene frame
+            "trajectories": traj,                    # [A, K, t_fut, 2] absolute, scene frame
             "mode_logits": mode_logits,              # [A, K]
             "probabilities": torch.softmax(mode_logits, dim=-1),
             "maneuver_logits": man_logits,           # [A, 6]

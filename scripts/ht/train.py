@@ -10,6 +10,11 @@ time budget ends an epoch early), <out>/best.pt at the best validation K=6 minFD
 <out>/last.pt (model, optimizer, epoch, RNG states). Labels default to <scenes>/labels when it
 exists (as htkit eval); --no-labels trains the trajectory terms only. --lane-lr gives the lane
 decision's Q, K and bias (eq. 26) their own Adam rate (the CPU fixture's choice, README).
+
+The model's history / future steps (HTConfig.t_hist, t_fut) are the time base of --scenes (its
+manifest.json); --val-scenes and a resumed checkpoint must have the same. Every checkpoint holds
+them in its `config` (and the scenes' dataset and time base in `data`), so export and
+load_model rebuild the same model.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ import torch
 
 from .data import ShardDataset, collate
 from .losses import ht_loss
+from .manifest import ManifestError
 from .model import ABLATIONS, CONFIGS, HT, HTConfig, batch_to, config_dict, forward_batch, make_config
 
 
@@ -57,7 +63,7 @@ def evaluate(model, dl, device) -> dict:
         if not full.any():
             continue
         traj, gt = out["trajectories"][full], batch["future"][full]
-        err = (traj - gt[:, None]).norm(dim=-1)            # [N, K, 30]
+        err = (traj - gt[:, None]).norm(dim=-1)            # [N, K, t_fut]
         best = err[:, :, -1].argmin(dim=1)
         rows = torch.arange(len(best), device=device)
         ade6.append(err[rows, best].mean(dim=1))
@@ -92,9 +98,25 @@ def save(path: Path, **state):
     tmp.replace(path)
 
 
+def config_of(state: dict, where) -> HTConfig:
+    """The HTConfig saved in a checkpoint; it must name its time base (t_hist, t_fut)."""
+    missing = [k for k in ("t_hist", "t_fut") if k not in state["config"]]
+    if missing:
+        raise ManifestError(f"{where}: its config has no {' / '.join(missing)} (the time base it was trained on)")
+    return HTConfig(**state["config"])
+
+
+def check_time_base(cfg: HTConfig, ds: ShardDataset, what: str):
+    """The scenes of ds must have the model's history / future steps."""
+    tb = ds.time_base
+    if (cfg.t_hist, cfg.t_fut) != (tb.history_steps, tb.future_steps):
+        raise ManifestError(f"{what}: the model has t_hist {cfg.t_hist}, t_fut {cfg.t_fut}; {ds.manifest.path} "
+                            f"has {tb} ({ds.dataset})")
+
+
 def load_model(checkpoint: str | Path, map_location="cpu") -> tuple[HT, dict]:
     state = torch.load(checkpoint, map_location=map_location, weights_only=False)
-    model = HT(HTConfig(**state["config"]))
+    model = HT(config_of(state, checkpoint))
     model.load_state_dict(state["model"])
     model.eval()
     return model, state
@@ -138,14 +160,20 @@ def main(argv=None):
         labels = args.labels or (str(Path(args.scenes) / "labels") if (Path(args.scenes) / "labels").is_dir() else None)
     seed_all(args.seed)
     ds = ShardDataset(args.scenes, labels=labels, shuffle=True, seed=args.seed, limit=args.limit)
+    tb = ds.time_base
     val_dl = None
     if args.val_scenes:
-        val_dl = loader(ShardDataset(args.val_scenes), args.batch_size, 0, device)
+        val_ds = ShardDataset(args.val_scenes)
+        if val_ds.time_base != tb or val_ds.dataset != ds.dataset:
+            raise ManifestError(f"--val-scenes {args.val_scenes}: {val_ds.dataset}, {val_ds.time_base}; --scenes "
+                                f"{args.scenes}: {ds.dataset}, {tb}: validate on scenes of the same time base")
+        val_dl = loader(val_ds, args.batch_size, 0, device)
 
     start_epoch, step, best, history = 0, 0, math.inf, []
     if args.resume:
         state = torch.load(out / "last.pt", map_location=device, weights_only=False)
-        cfg = HTConfig(**state["config"])
+        cfg = config_of(state, out / "last.pt")
+        check_time_base(cfg, ds, f"--resume {out / 'last.pt'}")
         model = HT(cfg).to(device)
         model.load_state_dict(state["model"])
         opt = make_optimizer(model, args.lr, args.lane_lr)
@@ -156,15 +184,17 @@ def main(argv=None):
         random.setstate(state["rng"]["python"])
         print(f"resumed {out / 'last.pt'}: epoch {start_epoch}, step {step}", flush=True)
     else:
-        cfg = make_config(args.config, args.ablation)
+        cfg = make_config(args.config, args.ablation, t_hist=tb.history_steps, t_fut=tb.future_steps)
         model = HT(cfg).to(device)
         opt = make_optimizer(model, args.lr, args.lane_lr)
     n_params = sum(p.numel() for p in model.parameters())
     print(f"HT {args.config}/{args.ablation}: {n_params:,} parameters; {len(ds)} scenes from {args.scenes}"
+          f" ({ds.dataset}, {tb})"
           f" ({'labels ' + labels if labels else 'no labels'}); device {device}", flush=True)
 
     def state_dict(epoch):
         return dict(model=model.state_dict(), optimizer=opt.state_dict(), config=config_dict(cfg),
+                    data={"dataset": ds.dataset, "time_base": tb.to_json()},
                     epoch=epoch, step=step, best=best, args=vars(args),
                     rng={"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()})
 

@@ -19,3 +19,67 @@ REPO = Path(__file__).resolve().parents[2]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 BIN = os.environ.get("HTKIT_BIN", str(REPO / "target" / "debug" / "htkit"))
+
+# Argoverse 1's time base (20 history steps, t = 0 included, 30 future steps): the sizes of the
+# toy scenes of the model / loss tests, which have no shards to read it from.
+AV1_STEPS = {"t_hist": 20, "t_fut": 30}
+
+
+def retimed_copy(src: Path, dst: Path, t_hist: int, t_fut: int, metadata: bool = True, arrays: bool = True) -> Path:
+    """A copy of the scene output src (and its labels/) whose manifests say t_hist / t_fut steps;
+    metadata: the shards' htkit.time_base says so too; arrays: the shards' history arrays are
+    padded (zeros, unobserved) or cut at the start and the future arrays at the end, to those
+    lengths, as a dataset of that time base would have them. Without arrays the shards keep
+    their own lengths (and disagree with the manifest)."""
+    import json
+    import shutil
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    shutil.copytree(src, dst)
+    for manifest in [dst / "manifest.json", *dst.glob("labels/manifest.json")]:
+        m = json.loads(manifest.read_text())
+        m["time_base"]["history_steps"], m["time_base"]["future_steps"] = t_hist, t_fut
+        manifest.write_text(json.dumps(m, indent=2))
+    if not (metadata or arrays):
+        return dst
+
+    def fit(rows, n, zero, at_start):
+        out = []
+        for agents in rows:
+            new = []
+            for steps in agents:
+                if at_start:
+                    steps = ([zero] * max(0, n - len(steps)) + steps)[-n:]
+                else:
+                    steps = (steps + [zero] * max(0, n - len(steps)))[:n]
+                new.append(steps)
+            out.append(new)
+        return out
+
+    for shard in dst.glob("scenes-*.parquet"):
+        f = pq.ParquetFile(shard)
+        kv = dict(f.metadata.metadata)
+        table = f.read()
+        if arrays:
+            cols = {"agent_features": (t_hist, [0.0] * 4, True), "agent_history": (t_hist, [0.0, 0.0], True),
+                    "agent_history_valid": (t_hist, False, True), "agent_future": (t_fut, [0.0, 0.0], False),
+                    "agent_future_valid": (t_fut, False, False)}
+            for name, (n, zero, at_start) in cols.items():
+                i = table.schema.get_field_index(name)
+                new = fit(table.column(name).to_pylist(), n, zero, at_start)
+                table = table.set_column(i, table.schema.field(i), pa.array(new, type=table.schema.field(i).type))
+            tick = json.loads(kv[b"htkit.time_base"]).get("tick", {}).get("nominal_seconds", 0.1)
+            ts = [[round(tick * (k - (t_hist - 1)), 6) for k in range(t_hist + (t_fut if has else 0))]
+                  for has in table.column("has_future").to_pylist()]
+            i = table.schema.get_field_index("timestamps")
+            table = table.set_column(i, table.schema.field(i), pa.array(ts, type=table.schema.field(i).type))
+        if metadata:
+            tb = json.loads(kv[b"htkit.time_base"])
+            tb["history_steps"], tb["future_steps"] = t_hist, t_fut
+            kv[b"htkit.time_base"] = json.dumps(tb, separators=(",", ":")).encode()
+        kv.pop(b"ARROW:schema", None)
+        pq.write_table(table.replace_schema_metadata(kv), shard, compression="zstd",
+                       row_group_size=f.metadata.row_group(0).num_rows if f.metadata.num_row_groups else None)
+    return dst

@@ -1,14 +1,21 @@
 """The HT dataset (scripts/ht/data.py) reads htkit shards with pyarrow exactly, joins labels,
-splits work over DataLoader workers, and collates scenes with shifted edge indices."""
+splits work over DataLoader workers, and collates scenes with shifted edge indices; it takes
+the time base from the scene output's manifest.json and refuses what does not match it; the
+relations are the model contract's."""
 
-import ht_common  # noqa: F401, I001  (first: skips the module without torch; repo on sys.path)
+from ht_common import REPO, retimed_copy  # noqa: I001  (first: skips the module without torch)
+
+import json
+import shutil
 
 import numpy as np
 import pyarrow.parquet as pq
+import pytest
 import torch
 
 from scripts.ht import RELATIONS
-from scripts.ht.data import ShardDataset, collate, lane_target
+from scripts.ht.data import ShardDataset, ShardShapeError, collate, lane_target
+from scripts.ht.manifest import ManifestError, TimeBase
 
 
 def test_scenes_match_the_shard_rows(ht_shards):
@@ -68,3 +75,91 @@ def test_collate_shifts_edges_into_each_scenes_vectors(ht_shards):
     a = int(np.argmax([len(p) for p in scenes[1]["lane_positive"]]))
     assert t[1, a].nonzero().flatten().tolist() == sorted(scenes[1]["lane_positive"][a].tolist())
     assert t.sum() == sum(len(p) for s in scenes for p in s["lane_positive"])
+
+
+def test_the_time_base_is_the_manifests(ht_shards):
+    d = ht_shards("forecasting_sample")
+    ds = ShardDataset(d, labels=d / "labels")
+    assert ds.dataset == "argoverse1"
+    assert (ds.time_base.history_steps, ds.time_base.future_steps) == (20, 30)        # Argoverse 1's
+    assert ds.time_base == TimeBase.from_json(json.loads((d / "manifest.json").read_text())["time_base"], "m")
+    assert ds.time_base.tick == {"kind": "by_rank", "nominal_seconds": 0.1}
+    for s in ds:
+        a = len(s["agent_positions"])
+        assert s["agent_features"].shape == (a, 20, 4) and s["future"].shape == (a, 30, 2)
+        assert s["future_valid"].shape == (a, 30)
+
+
+def test_relations_are_the_contracts_edge_inputs():
+    contract = json.loads((REPO / "schemas" / "model.contract.json").read_text())
+    edges = [s["name"] for s in contract["inputs"] if s["dtype"] == "int64"]
+    assert RELATIONS == edges == [s["name"] for s in contract["inputs"][4:]]
+    assert RELATIONS == ([f"pre_{k}" for k in range(1, 7)] + [f"suc_{k}" for k in range(1, 7)]
+                         + ["left", "right", "merge", "overlap"])
+    scene = json.loads((REPO / "schemas" / "scene.schema.json").read_text())
+    assert RELATIONS == [c["name"] for c in scene["columns"] if c["shape"] == "[2E]"]
+
+
+def test_another_time_base_is_read_from_the_manifest_and_shards_that_disagree_are_refused(ht_shards, tmp_path):
+    d = ht_shards("forecasting_sample")
+    # manifest.json says 50 / 60, the shards' metadata 20 / 30: refused at construction
+    only_manifest = retimed_copy(d, tmp_path / "manifest-only", 50, 60, metadata=False, arrays=False)
+    with pytest.raises(ManifestError, match=r"scenes-00000\.parquet: time base t_hst 20, t_fut 30 in its metadata, "
+                                            r".*manifest\.json says t_hst 50, t_fut 60: .*disagree; preprocess again"):
+        ShardDataset(only_manifest)
+    # manifest and metadata say 50 / 60, the arrays are 20 / 30: the dataset takes 50 / 60 and
+    # refuses the arrays by name when it reads them
+    wrong_arrays = retimed_copy(d, tmp_path / "metadata", 50, 60, arrays=False)
+    ds = ShardDataset(wrong_arrays, labels=wrong_arrays / "labels")
+    assert (ds.time_base.history_steps, ds.time_base.future_steps) == (50, 60)
+    with pytest.raises(ShardShapeError, match=r"scenes-00000\.parquet \(row group 0\): agent_features has 20 "
+                                              r"steps per agent where 50 are expected \(history_steps .*"
+                                              r"do not match .*manifest\.json; preprocess again"):
+        next(iter(ds))
+    # labels made for another time base than the scenes'
+    with pytest.raises(ManifestError, match=r"labels/manifest\.json: labels of argoverse1, t_hst 50, t_fut 60, but "
+                                            r"the scenes .* are argoverse1, t_hst 20, t_fut 30: label these scenes"):
+        ShardDataset(d, labels=wrong_arrays / "labels")
+
+
+def test_shards_of_another_time_base_decode_at_it(ht_shards, tmp_path):
+    d = ht_shards("forecasting_sample")
+    av1 = list(ShardDataset(d, labels=d / "labels"))
+    ds = ShardDataset(retimed_copy(d, tmp_path / "av2-like", 50, 60), labels=tmp_path / "av2-like" / "labels")
+    scenes = list(ds)
+    assert [s["scene_id"] for s in scenes] == [s["scene_id"] for s in av1]
+    for s, o in zip(scenes, av1, strict=True):
+        a = len(o["agent_positions"])
+        assert s["agent_features"].shape == (a, 50, 4) and s["future"].shape == (a, 60, 2)
+        np.testing.assert_array_equal(s["agent_features"][:, -20:], o["agent_features"])    # t = 0 is the last
+        np.testing.assert_array_equal(s["future"][:, :30], o["future"])
+        assert not s["future_valid"][:, 30:].any()
+    b = collate(scenes)
+    assert b["agent_features"].shape[1:] == (50, 4) and b["future"].shape[1:] == (60, 2)
+
+
+def test_what_is_not_a_scene_output_of_this_htkit_is_refused_by_name(ht_shards, tmp_path):
+    d = ht_shards("forecasting_sample")
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    shutil.copy(d / "scenes-00000.parquet", bare)
+    with pytest.raises(ManifestError, match=r"bare: not a scene output: no manifest\.json \(make it with htkit "
+                                            r"preprocess\)"):
+        ShardDataset(bare)
+    with pytest.raises(ManifestError, match=r"a label output \(made by htkit label\), not a scene output"):
+        ShardDataset(d / "labels")
+    with pytest.raises(ManifestError, match=r"bare: not a label output: no manifest\.json \(make it with htkit "
+                                            r"label\)"):
+        ShardDataset(d, labels=bare)
+    m = json.loads((d / "manifest.json").read_text())
+    for key in ["time_base", "kind"]:
+        old = tmp_path / f"no-{key}"
+        shutil.copytree(d, old)
+        (old / "manifest.json").write_text(json.dumps({k: v for k, v in m.items() if k != key}))
+        with pytest.raises(ManifestError, match=rf"no `{key}`: written by an older htkit; preprocess again"):
+            ShardDataset(old)
+    bad = tmp_path / "bad-steps"
+    shutil.copytree(d, bad)
+    (bad / "manifest.json").write_text(json.dumps({**m, "time_base": {**m["time_base"], "history_steps": 0}}))
+    with pytest.raises(ManifestError, match=r"time_base\.history_steps` is 0, not a positive number of steps"):
+        ShardDataset(bad)

@@ -1,7 +1,8 @@
 """HT model (scripts/ht/model.py): shapes for every Table 6 variant, no leak across the scenes
-of a batch, the sparse attention's top-Nd rule, the positional embedding, the selector."""
+of a batch, the sparse attention's top-Nd rule, the positional embedding, the selector; the
+history / future lengths are the config's (another time base than Argoverse 1's runs too)."""
 
-import ht_common  # noqa: F401, I001  (first: skips the module without torch; repo on sys.path)
+from ht_common import AV1_STEPS  # noqa: I001  (first: skips the module without torch; repo on sys.path)
 
 import math
 
@@ -16,16 +17,16 @@ from scripts.ht.model import (ABLATIONS, HT, LANE_BIAS_INIT, LANE_POSITIVE_RATE,
                               SparseSelfAttention, forward_batch, make_config)
 
 
-def toy_scene(a, v, seed, sid="toy/1"):
+def toy_scene(a, v, seed, sid="toy/1", t_hist=AV1_STEPS["t_hist"], t_fut=AV1_STEPS["t_fut"]):
     rng = np.random.default_rng(seed)
     s = {
         "scene_id": sid,
-        "agent_features": rng.normal(size=(a, 20, 4)).astype(np.float32),
+        "agent_features": rng.normal(size=(a, t_hist, 4)).astype(np.float32),
         "agent_positions": rng.uniform(-10, 10, size=(a, 2)).astype(np.float32),
         "lane_features": rng.normal(size=(v, 6)).astype(np.float32),
         "lane_positions": rng.uniform(-10, 10, size=(v, 2)).astype(np.float32),
-        "future": rng.normal(size=(a, 30, 2)).astype(np.float32),
-        "future_valid": np.ones((a, 30), dtype=bool),
+        "future": rng.normal(size=(a, t_fut, 2)).astype(np.float32),
+        "future_valid": np.ones((a, t_fut), dtype=bool),
         "maneuver": rng.integers(0, 6, size=a),
         "lane_positive": [np.array([i % v]) for i in range(a)],
     }
@@ -38,7 +39,7 @@ def toy_scene(a, v, seed, sid="toy/1"):
 
 def small(ablation="ht", **kw):
     torch.manual_seed(0)
-    return HT(make_config("tiny", ablation, d_model=16, heads=2, **kw)).eval()
+    return HT(make_config("tiny", ablation, **{**AV1_STEPS, "d_model": 16, "heads": 2, **kw})).eval()
 
 
 @pytest.mark.parametrize("ablation", list(ABLATIONS))
@@ -162,3 +163,32 @@ def test_only_the_lane_loss_trains_the_lane_decision():
     assert all(float(g.abs().max()) > 0.0 for g in grads)
     g_v, = torch.autograd.grad(out["trajectories"].square().sum(), [model.lane_att.v.weight])
     assert float(g_v.abs().max()) > 0.0                                # V: still the trajectories' context
+
+
+@pytest.mark.parametrize("ablation", ["ht", "lstm_encoder", "no_feature_selection"])
+def test_a_model_of_50_history_and_60_future_steps_runs(ablation):
+    model = small(ablation, t_hist=50, t_fut=60, nx=3)
+    if ablation == "ht":
+        # the Conv1d / max-pool halves L from t_hist (rounding up): 50, 25, 13; Nd = ceil(0.75 L)
+        assert [b.att.nd for b in model.agent_enc.blocks] == [38, 19, 10]
+        assert model.agent_enc.pe.pe.shape[0] == 50
+    scenes = [toy_scene(3, 7, 0, t_hist=50, t_fut=60), toy_scene(2, 5, 1, "toy/2", t_hist=50, t_fut=60)]
+    with torch.no_grad():
+        out = forward_batch(model, collate(scenes))
+        assert out["trajectories"].shape == (5, 6, 60, 2) and out["probabilities"].shape == (5, 6)
+        assert torch.isfinite(out["trajectories"]).all()
+        s = scenes[1]
+        one = model(*(torch.from_numpy(s[k]) for k in ["agent_features", "agent_positions", "lane_features",
+                                                          "lane_positions"]),
+                    {r: torch.from_numpy(s[r]) for r in RELATIONS})
+        assert one["trajectories"].shape == (2, 6, 60, 2) and one["lane_probabilities"].shape == (1, 2, 5)
+        with pytest.raises(ValueError, match="agent_features has 20 history steps, the model was built for "
+                                             "t_hist = 50"):
+            forward_batch(model, collate([toy_scene(2, 5, 1)]))
+
+
+def test_the_config_has_no_default_time_base():
+    with pytest.raises(TypeError, match="t_hist"):
+        make_config("tiny")
+    with pytest.raises(ValueError, match="t_fut = 0"):
+        make_config("tiny", t_hist=50, t_fut=0)

@@ -1,7 +1,7 @@
 """HT training on the shared scenes: the loss decreases over a few steps; the train CLI
 checkpoints and resumes."""
 
-import ht_common  # noqa: F401, I001  (first: skips the module without torch; repo on sys.path)
+from ht_common import AV1_STEPS  # noqa: I001  (first: skips the module without torch; repo on sys.path)
 
 import torch
 
@@ -13,9 +13,10 @@ from scripts.ht.train import main as train_main, make_optimizer
 
 def test_loss_decreases_over_a_few_steps_on_shared_scenes(ht_shards):
     d = ht_shards("forecasting_sample")
-    batch = collate(list(ShardDataset(d, labels=d / "labels")))
+    ds = ShardDataset(d, labels=d / "labels")
+    batch = collate(list(ds))
     torch.manual_seed(0)
-    cfg = make_config("tiny", d_model=16, heads=2)
+    cfg = make_config("tiny", d_model=16, heads=2, t_hist=ds.time_base.history_steps, t_fut=ds.time_base.future_steps)
     model = HT(cfg)
     opt = torch.optim.Adam(model.parameters(), lr=1e-3)
     losses = []
@@ -35,6 +36,8 @@ def test_train_cli_checkpoints_and_resumes(tmp_path, capsys, ht_shards):
     train_main(args + ["--epochs", "1"])
     first = torch.load(tmp_path / "last.pt", weights_only=False)
     assert first["epoch"] == 1 and first["step"] == 1
+    assert (first["config"]["t_hist"], first["config"]["t_fut"]) == (20, 30)        # the shards' time base
+    assert first["data"]["dataset"] == "argoverse1" and first["data"]["time_base"]["history_steps"] == 20
     train_main(args + ["--epochs", "2", "--resume"])
     out = capsys.readouterr().out
     assert "resumed" in out and out.strip().splitlines()[-1].startswith("trained HT")
@@ -45,7 +48,7 @@ def test_train_cli_checkpoints_and_resumes(tmp_path, capsys, ht_shards):
 
 
 def test_lane_lr_puts_the_lane_decision_in_its_own_group():
-    model = HT(make_config("tiny", d_model=16, heads=2))
+    model = HT(make_config("tiny", d_model=16, heads=2, **AV1_STEPS))
     assert len(make_optimizer(model, 1e-3).param_groups) == 1
     rest, lane = make_optimizer(model, 1e-3, 1e-2).param_groups
     assert lane["lr"] == 1e-2 and rest["lr"] == 1e-3

@@ -1,4 +1,5 @@
-"""The ONNX fixtures follow the model contract and compute constant velocity."""
+"""The ONNX fixtures follow the model contract and compute constant velocity; they are made for
+Argoverse 1's time base (20 / 30 steps), and the scripts make them for another one as well."""
 
 import json
 import subprocess
@@ -14,10 +15,10 @@ FIXTURES = REPO / "tests" / "fixtures"
 CONTRACT = json.loads((REPO / "schemas" / "model.contract.json").read_text())
 
 
-def toy_inputs(a=2, v=3):
-    feats = np.zeros((a, 20, 4), dtype=np.float32)
-    feats[:, 19, 0] = [1.0, 0.5]   # dx at t = 0
-    feats[:, 19, 1] = [0.0, -0.25]
+def toy_inputs(a=2, v=3, t_hist=20):
+    feats = np.zeros((a, t_hist, 4), dtype=np.float32)
+    feats[:, t_hist - 1, 0] = [1.0, 0.5]   # dx at t = 0
+    feats[:, t_hist - 1, 1] = [0.0, -0.25]
     feats[:, :, 3] = 1.0
     inputs = {
         "agent_features": feats,
@@ -82,3 +83,22 @@ def test_cost_model_follows_the_contract_and_uses_the_edges(tmp_path):
     # An edge changes the lane encoding, hence the outputs: the relations are really used.
     inputs["pre_1"] = np.array([[0, 2]], dtype=np.int64)
     assert not np.allclose(sess.run(["lane_probabilities"], inputs)[0], lane)
+
+
+def test_the_scripts_take_their_relations_from_the_contract_and_make_other_time_bases(tmp_path):
+    sys.path.insert(0, str(REPO / "scripts"))
+    from make_cost_model import cost_model
+    from make_onnx_fixtures import AV1_TIME_BASE, RELATIONS, cv_model
+
+    assert RELATIONS == [s["name"] for s in CONTRACT["inputs"][4:]] and len(RELATIONS) == 16
+    assert AV1_TIME_BASE == {"history_steps": 20, "future_steps": 30}
+    models = [("cv", cv_model(t_hist=50, t_fut=60)), ("cost", cost_model(d=16, blocks=1, t_hist=50, t_fut=60))]
+    for name, model in models:
+        path = tmp_path / f"{name}.onnx"
+        onnx.save(model, path)
+        dims = [d.dim_value for d in model.graph.input[0].type.tensor_type.shape.dim]
+        assert dims[1:] == [50, 4], name
+        traj = ort.InferenceSession(str(path)).run(["trajectories"], toy_inputs(t_hist=50))[0]
+        assert traj.shape == (2, 6, 60, 2), name
+        if name == "cv":
+            np.testing.assert_allclose(traj[0, 0, 59], [60.0, 0.0])

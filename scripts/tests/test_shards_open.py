@@ -24,7 +24,11 @@ def test_pyarrow_reads_the_declared_schema(shards):
     assert table.num_rows == 5
     row = table.slice(0, 1).to_pylist()[0]
     feats = np.asarray(row["agent_features"], dtype=np.float32)
-    assert feats.shape[1:] == (20, 4)
+    time_base = json.loads((shards / "manifest.json").read_text())["time_base"]
+    assert feats.shape[1:] == (time_base["history_steps"], 4)
+    assert np.asarray(row["agent_future"]).shape[1:] == (time_base["future_steps"], 2)
+    meta = pq.ParquetFile(shards / "scenes-00000.parquet").metadata.metadata
+    assert json.loads(meta[b"htkit.time_base"]) == time_base
     assert np.asarray(row["agent_position"])[0].tolist() == [0.0, 0.0]   # AGENT at the origin
     assert np.asarray(row["vector_features"]).shape[1] == 6
     pre1 = np.asarray(row["pre_1"]).reshape(-1, 2)
