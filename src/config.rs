@@ -19,7 +19,7 @@ pub struct Config {
     pub eval: EvalConfig,
 }
 
-/// Scene frame, ROI and agent selection (SPEC §3).
+/// Scene frame, ROI and agent selection (docs/reference.md §3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SceneConfig {
@@ -31,7 +31,7 @@ pub struct SceneConfig {
     pub heading_lane_radius: f64,
 }
 
-/// Lane-graph relations (SPEC §3, paper Table 1).
+/// Lane-graph relations (docs/reference.md §3, paper Table 1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct AdjacencyConfig {
@@ -55,7 +55,7 @@ pub struct OutputConfig {
     pub zstd_level: i32,
 }
 
-/// Maneuver and lane-decision labelling thresholds (SPEC §4).
+/// Maneuver and lane-decision labelling thresholds (docs/reference.md §4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LabelConfig {
@@ -125,7 +125,7 @@ pub struct LabelConfig {
     pub lane_decision_hold: f64,
 }
 
-/// Scoring (SPEC §5).
+/// Scoring (docs/reference.md §5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EvalConfig {

@@ -27,6 +27,9 @@ pub enum Error {
     Map(MapError),
     /// An ONNX model or the ONNX Runtime library.
     Model(String),
+    /// A picture that could not be drawn (its SVG, its size, the PNG encoder); the caller
+    /// names the file it was for.
+    Picture(String),
     /// Where an inner error happened, added by an outer layer.
     Context { context: String, source: Box<Error> },
 }
@@ -94,7 +97,7 @@ impl Error {
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Error::Usage(m) | Error::Model(m) => f.write_str(m),
+            Error::Usage(m) | Error::Model(m) | Error::Picture(m) => f.write_str(m),
             Error::Io { action, path, to: None, source } => write!(f, "cannot {action} {}: {source}", path.display()),
             Error::Io { action, path, to: Some(to), source } => {
                 write!(f, "cannot {action} {} to {}: {source}", path.display(), to.display())

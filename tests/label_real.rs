@@ -212,7 +212,7 @@ fn gold() -> Vec<Gold> {
         .collect()
 }
 
-/// The judge (SPEC §4): the hand-checked gold labels, judged by eye from pictures of the real
+/// The judge (docs/reference.md §4): the hand-checked gold labels, judged by eye from pictures of the real
 /// motion. On the high- and medium-confidence labels: agreement at least 90 %, recall at least
 /// 80 % for each of S, F and I, and every N and D label of high confidence right. Prints the
 /// confusion table (`cargo test --test label_real gold -- --nocapture`).

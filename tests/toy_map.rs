@@ -1,4 +1,4 @@
-//! Hand-built toy maps where every relation is known (SPEC §3, paper Table 1).
+//! Hand-built toy maps where every relation is known (docs/reference.md §3, paper Table 1).
 //!
 //! Layout (city frame = scene frame: origin 0, heading +x), vector indices in brackets:
 //!

@@ -2,7 +2,7 @@
 
 Encoder: agents through input representation + positional embedding (eqs. 1-2) and Nx blocks of
 sparse multi-head self-attention (top Nd queries by M, eq. 15-17) + feed-forward (eq. 18) +
-Conv1d/max-pool; lane vectors through Ng LaneGCN blocks over the 16 relations of SPEC §3
+Conv1d/max-pool; lane vectors through Ng LaneGCN blocks over the 16 relations of docs/reference.md §3
 (eq. 19) giving the static lanes X_SL, then agent -> lane-vector feature selection and Ng more
 LaneGCN blocks giving the dynamic lanes X_DL. Feature-selection network: Na blocks of
 feature-selection sparse attention (eqs. 20-25), agent -> lane and agent -> agent, then the

@@ -1,4 +1,4 @@
-//! The metrics of SPEC §5 as pure functions: trajectory (K = 1, K = 6 as Argoverse's
+//! The metrics of docs/reference.md §5 as pure functions: trajectory (K = 1, K = 6 as Argoverse's
 //! `eval_forecasting`), maneuver decision and lane decision.
 
 use serde::Serialize;

@@ -1,4 +1,4 @@
-//! Scoring a prediction against a scene (SPEC §5): which agents are scored, how their
+//! Scoring a prediction against a scene (docs/reference.md §5): which agents are scored, how their
 //! decisions and lane probabilities meet the labels, and the accumulator that sums scenes
 //! into shards and shards into a run. Pure: the model is called by the caller's predictor.
 

@@ -1,5 +1,5 @@
 //! The eval job: streams scene shards and their labels, runs each model (× noise level) on
-//! every scene in parallel, and writes the report (SPEC §5); or scores a predictions file.
+//! every scene in parallel, and writes the report (docs/reference.md §5); or scores a predictions file.
 
 use rayon::prelude::*;
 use std::cell::RefCell;

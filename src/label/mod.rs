@@ -19,7 +19,7 @@ use lanes::SceneLanes;
 pub use crate::maneuver::Maneuver;
 
 /// The quantities behind a label (what `--explain` prints and the label shard stores). All of
-/// them are measured on the cleaned track (SPEC §4).
+/// them are measured on the cleaned track (docs/reference.md §4).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Measurements {
     /// Observed steps after cleaning, history (t_hst steps, t = 0 the last) and future.

@@ -37,7 +37,7 @@ impl Format {
     }
 
     /// The bytes of a picture in this format; the error says what failed.
-    pub fn encode(self, svg: String) -> Result<Vec<u8>, String> {
+    pub fn encode(self, svg: String) -> crate::error::Result<Vec<u8>> {
         match self {
             Format::Svg => Ok(svg.into_bytes()),
             Format::Png => png::svg_to_png(&svg),

@@ -6,6 +6,8 @@ use std::sync::{Arc, OnceLock};
 
 use resvg::{tiny_skia, usvg};
 
+use crate::error::{Error, Result};
+
 static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
 fn options() -> &'static usvg::Options<'static> {
@@ -20,13 +22,13 @@ fn options() -> &'static usvg::Options<'static> {
 
 /// Rasterises an SVG at its own size (1 px per SVG unit). The error says what failed; the
 /// caller names the file.
-pub fn svg_to_png(svg: &str) -> Result<Vec<u8>, String> {
-    let tree = usvg::Tree::from_str(svg, options()).map_err(|e| format!("the picture's SVG does not parse ({e})"))?;
+pub fn svg_to_png(svg: &str) -> Result<Vec<u8>> {
+    let tree = usvg::Tree::from_str(svg, options()).map_err(|e| Error::Picture(format!("the picture's SVG does not parse ({e})")))?;
     let size = tree.size().to_int_size();
     let mut pixmap = tiny_skia::Pixmap::new(size.width(), size.height())
-        .ok_or_else(|| format!("a {}×{} picture is too large to rasterise", size.width(), size.height()))?;
+        .ok_or_else(|| Error::Picture(format!("a {}×{} picture is too large to rasterise", size.width(), size.height())))?;
     resvg::render(&tree, tiny_skia::Transform::identity(), &mut pixmap.as_mut());
-    pixmap.encode_png().map_err(|e| format!("PNG encoding failed ({e})"))
+    pixmap.encode_png().map_err(|e| Error::Picture(format!("PNG encoding failed ({e})")))
 }
 
 #[cfg(test)]

@@ -1,4 +1,4 @@
-//! The 16 lane-vector relations of SPEC §3 / paper Table 1, as edge lists of vector indices.
+//! The 16 lane-vector relations of docs/reference.md §3 / paper Table 1, as edge lists of vector indices.
 //!
 //! An edge (u, v) reads "v is related to u": in `pre_k`, v lies exactly k steps upstream of u;
 //! in `suc_k`, k steps downstream; in `left` / `right`, v is u's left / right vector. `merge`

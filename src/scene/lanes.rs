@@ -1,4 +1,4 @@
-//! Lane selection and lane vectors (SPEC §3).
+//! Lane selection and lane vectors (docs/reference.md §3).
 
 use super::LaneVector;
 use crate::map::LaneMap;

@@ -2,7 +2,7 @@
 
 use std::f64::consts::PI;
 
-/// The scene frame of SPEC §3: origin at the AGENT's t = 0 position, x-axis along its heading.
+/// The scene frame of docs/reference.md §3: origin at the AGENT's t = 0 position, x-axis along its heading.
 /// `theta` is the heading in the city frame (radians, counter-clockwise from the city x-axis).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SceneFrame {

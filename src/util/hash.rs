@@ -14,29 +14,6 @@ pub fn sha256_file(path: &Path) -> Result<String> {
     Ok(sha256_hex(&bytes))
 }
 
-/// An incremental digest (e.g. over the names and sizes of an input list).
-pub struct Hasher(Sha256);
-
-impl Hasher {
-    pub fn new() -> Hasher {
-        Hasher(Sha256::new())
-    }
-
-    pub fn update(&mut self, bytes: &[u8]) {
-        self.0.update(bytes);
-    }
-
-    pub fn hex(self) -> String {
-        hex(&self.0.finalize())
-    }
-}
-
-impl Default for Hasher {
-    fn default() -> Self {
-        Hasher::new()
-    }
-}
-
 /// Lowercase hex of a digest.
 pub fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
@@ -49,10 +26,6 @@ mod tests {
     #[test]
     fn known_digests() {
         assert_eq!(sha256_hex(b"abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
-        let mut h = Hasher::new();
-        h.update(b"a");
-        h.update(b"bc");
-        assert_eq!(h.hex(), sha256_hex(b"abc"));
     }
 }
 
