@@ -6,6 +6,9 @@
 #   scripts/bench.sh [COPIES] [THREADS] [ROUNDS]
 # With ROUNDS > 1 every step runs ROUNDS times and the last lines give the median and range of
 # each figure: on a shared machine single runs drift by ±20 %.
+# Old against new in one run: BENCH_BINS="old=/path/to/old/htkit new=target/release/htkit"
+# runs every binary named, one after the other within each round (A B A B ...), and prefixes
+# each figure with its name; without it, the build of this checkout is measured.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 COPIES=${1:-51}
@@ -24,11 +27,15 @@ for r in $(seq 1 "$COPIES"); do
 done
 echo "benchmark: $i sequences ($COPIES copies of the shared CSVs), release build, threads=$THREADS ($(nproc) cores), $ROUNDS round(s)"
 cargo build --release --locked --quiet
-BIN=$(scripts/htkit_bin.sh)   # where cargo put it ($CARGO_TARGET_DIR, build.target-dir)
+BINS=${BENCH_BINS:-"htkit=$(scripts/htkit_bin.sh)"}   # where cargo put it ($CARGO_TARGET_DIR, build.target-dir)
 cat "$WORK"/csv/*.csv > /dev/null   # warm the page cache for every run
 : > "$WORK/figures.tsv"             # round, figure, value
 for round in $(seq 1 "$ROUNDS"); do
-    [ "$ROUNDS" -gt 1 ] && echo "=== round $round"
+  for spec in $BINS; do
+    NAME=${spec%%=*}
+    BIN=${spec#*=}
+    [ "$ROUNDS" -gt 1 ] && echo "=== round $round: $NAME ($BIN)"
+    [ "$ROUNDS" -gt 1 ] || echo "=== $NAME ($BIN)"
     rm -rf "$WORK/out" "$WORK/report"
     sync   # each step starts with no dirty pages of the previous one to write back
     echo "--- floor: read and parse only"
@@ -45,9 +52,9 @@ for round in $(seq 1 "$ROUNDS"); do
     echo "--- preprocess --label (one pass)"
     "$BIN" preprocess --csv-dir "$WORK/csv" --map-dir "$DATA/maps/derived_vector_maps" --out "$WORK/fused" \
         --threads "$THREADS" --label --quiet || true
-    python3 - "$WORK" "$round" <<'PY'
+    python3 - "$WORK" "$round" "$NAME" <<'PY'
 import json, re, sys
-work, rnd = sys.argv[1], sys.argv[2]
+work, rnd, who = sys.argv[1], sys.argv[2], sys.argv[3]
 s = json.load(open(f"{work}/out/summary.json"))
 f = json.load(open(f"{work}/fused/summary.json"))
 l = json.load(open(f"{work}/out/labels/summary.json"))
@@ -65,16 +72,16 @@ with open(f"{work}/figures.tsv", "a") as t:
     for name, v in [("floor sequences/s", floor), ("preprocess sequences/s", s["sequences_per_second"]),
                     ("label scenes/s", l["scenes_per_second"]), ("preprocess + label sequences/s", both),
                     ("preprocess --label sequences/s", f["sequences_per_second"])]:
-        t.write(f"{rnd}\t{name}\t{v}\n")
+        t.write(f"{rnd}\t{who}: {name}\t{v}\n")
 PY
     du -sh "$WORK/out" | awk '{print "output size: " $1}'
     echo "--- eval (--agents all): built-in cv, then the CV ONNX fixture"
     for model in cv tests/fixtures/cv_k6.onnx; do
         sync
         "$BIN" eval --scenes "$WORK/out" --model "$model" --agents all --threads "$THREADS" --out "$WORK/report" --quiet
-        python3 - "$WORK" "$round" "$WORK/report/report.json" <<'PY'
+        python3 - "$WORK" "$round" "$WORK/report/report.json" "$NAME" <<'PY'
 import json, sys
-work, rnd = sys.argv[1], sys.argv[2]
+work, rnd, who = sys.argv[1], sys.argv[2], sys.argv[4]
 report = json.load(open(sys.argv[3]))
 r, threads = report["results"][0], report["config"]["threads"]
 inference = r["inference_seconds"] / threads  # summed over worker threads
@@ -82,10 +89,11 @@ rest = 100 * (1 - inference / r["seconds"])
 print(f"eval {r['model']}: {r['scenes']} scenes in {r['seconds']:.2f} s = {r['scenes_per_second']:.0f} scenes/s; "
       f"inference alone {inference:.2f} s per thread, the rest {rest:.1f} % of the time")
 with open(f"{work}/figures.tsv", "a") as t:
-    t.write(f"{rnd}\teval {r['model']} scenes/s\t{r['scenes_per_second']}\n")
-    t.write(f"{rnd}\teval {r['model']} % outside inference\t{rest}\n")
+    t.write(f"{rnd}\t{who}: eval {r['model']} scenes/s\t{r['scenes_per_second']}\n")
+    t.write(f"{rnd}\t{who}: eval {r['model']} % outside inference\t{rest}\n")
 PY
     done
+  done
 done
 if [ "$ROUNDS" -gt 1 ]; then
     echo "=== median [min, max] over $ROUNDS rounds"
