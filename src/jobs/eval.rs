@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use super::Partition;
+use super::label::ShardReport as LabelShardReport;
 use super::progress::Progress;
 use super::shard_run::{ProgressSpec, ShardWork, Shards, run_shards};
 use crate::config::EvalConfig;
@@ -22,7 +23,7 @@ use crate::predict::{LaneInput, ModelSpec, Predictor};
 use crate::render::Format;
 use crate::render::figures::{self, NoisePoint};
 use crate::scene::Scene;
-use crate::shard::digest::{ShardDigest, digest_in_report};
+use crate::shard::digest::digest_in_report;
 use crate::shard::eval_part::{self, EvalIdentity, RunKey, ShardAccs};
 use crate::shard::eval_rows::write_agent_rows;
 use crate::shard::labels::read_labels;
@@ -550,16 +551,16 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
 fn labels_for_shard(labels_dir: &Path, scenes_dir: &Path, scene_file: &str) -> Result<HashMap<String, Vec<AgentLabel>>> {
     let file = label_name(scene_file);
     let report_path = labels_dir.join(report_name(&file));
-    let report = read_json(&report_path).map_err(|_| {
-        Error::usage(format!(
-            "--labels {}: no {file} (label shard of {scene_file}); run `htkit label --scenes {}` to label the shards added since",
-            labels_dir.display(),
-            scenes_dir.display()
-        ))
-    })?;
+    let report: LabelShardReport =
+        read_json(&report_path).and_then(|v| serde_json::from_value(v).map_err(|e| Error::data(e.to_string()))).map_err(|_| {
+            Error::usage(format!(
+                "--labels {}: no {file} (label shard of {scene_file}); run `htkit label --scenes {}` to label the shards added since",
+                labels_dir.display(),
+                scenes_dir.display()
+            ))
+        })?;
     let scene = digest_in_report(&scenes_dir.join(report_name(scene_file)))?;
-    let made_from: Option<ShardDigest> = serde_json::from_value(report["scene_shard"].clone()).ok();
-    if made_from.as_ref() != Some(&scene) {
+    if report.scene_shard.as_ref() != Some(&scene) {
         return Err(Error::usage(format!(
             "--labels {}: {file} was made from another {scene_file} than the one in {} now; run `htkit label --scenes {}` again",
             labels_dir.display(),

@@ -112,9 +112,15 @@ impl CleanRule {
 /// missing (see [`drop_repeats`] and [`drop_jumps`]).
 pub fn clean(t: &Trajectory, rule: &CleanRule) -> (Trajectory, Cleaning) {
     let mut out = t.clone();
-    let repeated = drop_repeats(&mut out, rule);
-    let jumps = drop_jumps(&mut out, rule);
-    (out, Cleaning { repeated, jumps })
+    let cleaning = clean_in_place(&mut out, rule);
+    (out, cleaning)
+}
+
+/// [`clean`] on the track itself (the labeller's path: no copy of the raw track).
+pub fn clean_in_place(t: &mut Trajectory, rule: &CleanRule) -> Cleaning {
+    let repeated = drop_repeats(t, rule);
+    let jumps = drop_jumps(t, rule);
+    Cleaning { repeated, jumps }
 }
 
 fn observed(t: &Trajectory) -> impl Iterator<Item = usize> + '_ {

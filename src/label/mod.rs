@@ -187,7 +187,8 @@ pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
         .agents
         .iter()
         .map(|a| {
-            let (traj, cleaning) = kinematics::clean(&Trajectory::of(a, scene), &rule);
+            let mut traj = Trajectory::of(a, scene);
+            let cleaning = kinematics::clean_in_place(&mut traj, &rule);
             let (t0, steps) = (traj.t0(), traj.len());
             let (vel, steady, vel_t0) = kinematics::fits(&traj, rule.half_window, t0);
             let heading = headings(&vel, &traj.valid, cfg.still_speed);
