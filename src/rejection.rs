@@ -18,9 +18,9 @@ pub enum RejectKind {
     NonFinite,
     /// No AGENT track, more than one, or the AGENT is not observed at t = 0.
     NoAgent,
-    /// Fewer than 20 distinct timestamps.
+    /// Fewer steps than the time base's history (Argoverse 1: 20 distinct timestamps).
     TooFewFrames,
-    /// More than 50 distinct timestamps.
+    /// More steps than the time base's history and future (Argoverse 1: 50 timestamps).
     TooManyFrames,
     /// Two rows for the same track at the same timestamp.
     DuplicateRow,
