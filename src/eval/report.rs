@@ -46,12 +46,24 @@ fn f(x: f64) -> String {
 
 /// The Markdown report.
 pub fn markdown(results: &[RunResult], header: &str, cfg: &EvalConfig) -> String {
-    let k = cfg.top_k;
-    let judged = Maneuver::JUDGED.map(|m| m.letter()).join(" ");
-    let all = Maneuver::LETTERS.join(" ");
     let mut s = String::new();
     s.push_str("# htkit evaluation report\n\n");
     s.push_str(header);
+    trajectory_section(&mut s, results, cfg.top_k);
+    let clean: Vec<&RunResult> = results.iter().filter(|r| r.noise.is_none()).collect();
+    if clean.iter().any(|r| r.decision.is_some()) {
+        maneuver_section(&mut s, &clean);
+        lane_section(&mut s, &clean, cfg.lane_threshold);
+    }
+    if results.iter().any(|r| r.noise.is_some()) {
+        noise_section(&mut s, results, cfg.top_k);
+    }
+    s
+}
+
+/// The report's trajectory table (paper Table 3 layout): one row per run drawn once, at K = 1
+/// and K = `k`.
+fn trajectory_section(s: &mut String, results: &[RunResult], k: usize) {
     s.push_str("\n\n## Trajectory (paper Table 3 layout)\n\n");
     s.push_str(&format!("| model | noise | agents | K=1 ADE | K=1 FDE | K={k} minADE | K={k} minFDE | K={k} MR | K={k} brier-minFDE |\n"));
     s.push_str("| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
@@ -72,87 +84,100 @@ pub fn markdown(results: &[RunResult], header: &str, cfg: &EvalConfig) -> String
             f(t.brier_min_fde_k6.mean)
         ));
     }
-    let clean: Vec<&RunResult> = results.iter().filter(|r| r.noise.is_none()).collect();
-    if clean.iter().any(|r| r.decision.is_some()) {
-        s.push_str("\n## Maneuver decision (paper Table 4 layout)\n\n");
-        s.push_str("| model | class | precision | recall | F1 | support |\n| --- | --- | --- | --- | --- | --- |\n");
-        for r in &clean {
-            let Some(d) = &r.decision else { continue };
-            for (c, p) in Maneuver::JUDGED.iter().map(|m| m.letter()).zip(&d.per_class) {
-                s.push_str(&format!("| {} | {c} | {} | {} | {} | {} |\n", r.model, f(p.precision), f(p.recall), f(p.f1), p.support));
-            }
-            let y = &d.yield_class;
-            s.push_str(&format!("| {} | yield (S∪N∪D) | {} | {} | {} | {} |\n", r.model, f(y.precision), f(y.recall), f(y.f1), y.support));
-            s.push_str(&format!(
-                "| {} | accuracy {} · macro F1 {} over {} · {} agents ({} U left out{}) | | | | |\n",
-                r.model,
-                f(d.accuracy),
-                f(d.macro_f1),
-                d.macro_classes.join(" "),
-                d.agents,
-                d.left_out_unknown,
-                if r.left_out_parked > 0 { format!(", {} parked left out", r.left_out_parked) } else { String::new() }
-            ));
+}
+
+/// The report's maneuver-decision table (paper Table 4 layout) of the `clean` runs that make
+/// decisions: each judged class, the yield class, accuracy and macro F1; then the note on
+/// macro F1 and the confusion matrices.
+fn maneuver_section(s: &mut String, clean: &[&RunResult]) {
+    let judged = Maneuver::JUDGED.map(|m| m.letter()).join(" ");
+    let all = Maneuver::LETTERS.join(" ");
+    s.push_str("\n## Maneuver decision (paper Table 4 layout)\n\n");
+    s.push_str("| model | class | precision | recall | F1 | support |\n| --- | --- | --- | --- | --- | --- |\n");
+    for r in clean {
+        let Some(d) = &r.decision else { continue };
+        for (c, p) in Maneuver::JUDGED.iter().map(|m| m.letter()).zip(&d.per_class) {
+            s.push_str(&format!("| {} | {c} | {} | {} | {} | {} |\n", r.model, f(p.precision), f(p.recall), f(p.f1), p.support));
         }
-        s.push_str("\nMacro F1 averages the F1 of the judged classes present among the true or the predicted classes; a class absent from both has no F1 (over the AGENTs, which are never S, counting S as 0 would cut the average by a fifth).\n");
-        s.push_str(&format!("\nConfusion matrices (rows true {judged}, columns predicted {all}; pictures `confusion-<model>.png`):\n\n"));
-        for r in &clean {
-            let Some(d) = &r.decision else { continue };
-            s.push_str(&format!("- {}: {:?}\n", r.model, d.confusion));
-        }
-        s.push_str(&format!("\n## Lane decision (threshold {})\n\n| model | precision | recall | F1 | accuracy | case-level recall | pairs |\n| --- | --- | --- | --- | --- | --- | --- |\n", cfg.lane_threshold));
-        for r in &clean {
-            let Some(l) = &r.lane else { continue };
-            s.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} | {} |\n",
-                r.model,
-                f(l.precision),
-                f(l.recall),
-                f(l.f1),
-                f(l.accuracy),
-                f(l.case_recall),
-                l.pairs
-            ));
-        }
+        let y = &d.yield_class;
+        s.push_str(&format!("| {} | yield (S∪N∪D) | {} | {} | {} | {} |\n", r.model, f(y.precision), f(y.recall), f(y.f1), y.support));
+        s.push_str(&format!(
+            "| {} | accuracy {} · macro F1 {} over {} · {} agents ({} U left out{}) | | | | |\n",
+            r.model,
+            f(d.accuracy),
+            f(d.macro_f1),
+            d.macro_classes.join(" "),
+            d.agents,
+            d.left_out_unknown,
+            if r.left_out_parked > 0 { format!(", {} parked left out", r.left_out_parked) } else { String::new() }
+        ));
     }
-    if results.iter().any(|r| r.noise.is_some()) {
-        let levels = noise_levels(results);
-        let spread = levels.iter().any(|l| l.draws.len() > 1);
-        s.push_str("\n## Noise robustness (paper Table 5 layout: mean / variance)\n\n");
-        s.push_str(&format!("| model | level | draws | corrupted | K=1 ADE | K=1 FDE | K={k} minADE | K={k} minFDE |"));
+    s.push_str("\nMacro F1 averages the F1 of the judged classes present among the true or the predicted classes; a class absent from both has no F1 (over the AGENTs, which are never S, counting S as 0 would cut the average by a fifth).\n");
+    s.push_str(&format!("\nConfusion matrices (rows true {judged}, columns predicted {all}; pictures `confusion-<model>.png`):\n\n"));
+    for r in clean {
+        let Some(d) = &r.decision else { continue };
+        s.push_str(&format!("- {}: {:?}\n", r.model, d.confusion));
+    }
+}
+
+/// The report's lane-decision table of the `clean` runs that make lane decisions, at
+/// `threshold`.
+fn lane_section(s: &mut String, clean: &[&RunResult], threshold: f64) {
+    s.push_str(&format!("\n## Lane decision (threshold {threshold})\n\n| model | precision | recall | F1 | accuracy | case-level recall | pairs |\n| --- | --- | --- | --- | --- | --- | --- |\n"));
+    for r in clean {
+        let Some(l) = &r.lane else { continue };
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} |\n",
+            r.model,
+            f(l.precision),
+            f(l.recall),
+            f(l.f1),
+            f(l.accuracy),
+            f(l.case_recall),
+            l.pairs
+        ));
+    }
+}
+
+/// The report's noise-robustness table (paper Table 5 layout): per (model, level) the mean /
+/// variance of each metric over its draws, their spread where a level has several; then the
+/// notes on the noise kinds and the plot.
+fn noise_section(s: &mut String, results: &[RunResult], k: usize) {
+    let levels = noise_levels(results);
+    let spread = levels.iter().any(|l| l.draws.len() > 1);
+    s.push_str("\n## Noise robustness (paper Table 5 layout: mean / variance)\n\n");
+    s.push_str(&format!("| model | level | draws | corrupted | K=1 ADE | K=1 FDE | K={k} minADE | K={k} minFDE |"));
+    if spread {
+        s.push_str(&format!(" K={k} minFDE over draws: sd [min, max] |"));
+    }
+    s.push_str("\n|");
+    s.push_str(&" --- |".repeat(if spread { 9 } else { 8 }));
+    s.push('\n');
+    for l in &levels {
+        let avg = |g: &dyn Fn(&RunResult) -> f64| l.draws.iter().map(|r| g(r)).sum::<f64>() / l.draws.len() as f64;
+        let mv = |g: &dyn Fn(&TrajectoryMetrics) -> &super::metrics::Stat| {
+            format!("{} / {}", f(avg(&|r| g(&r.trajectory).mean)), f(avg(&|r| g(&r.trajectory).var)))
+        };
+        s.push_str(&format!(
+            "| {} | {} | {} | {:.2}% | {} | {} | {} | {} |",
+            l.model,
+            l.noise.label(),
+            l.draws.len(),
+            100.0 * avg(&|r| r.corrupted_share),
+            mv(&|t| &t.ade_k1),
+            mv(&|t| &t.fde_k1),
+            mv(&|t| &t.min_ade_k6),
+            mv(&|t| &t.min_fde_k6)
+        ));
         if spread {
-            s.push_str(&format!(" K={k} minFDE over draws: sd [min, max] |"));
+            let (sd, lo, hi) = spread_of(&l.draws.iter().map(|r| r.trajectory.min_fde_k6.mean).collect::<Vec<_>>());
+            s.push_str(&format!(" {} [{}, {}] |", f(sd), f(lo), f(hi)));
         }
-        s.push_str("\n|");
-        s.push_str(&" --- |".repeat(if spread { 9 } else { 8 }));
         s.push('\n');
-        for l in &levels {
-            let avg = |g: &dyn Fn(&RunResult) -> f64| l.draws.iter().map(|r| g(r)).sum::<f64>() / l.draws.len() as f64;
-            let mv = |g: &dyn Fn(&TrajectoryMetrics) -> &super::metrics::Stat| {
-                format!("{} / {}", f(avg(&|r| g(&r.trajectory).mean)), f(avg(&|r| g(&r.trajectory).var)))
-            };
-            s.push_str(&format!(
-                "| {} | {} | {} | {:.2}% | {} | {} | {} | {} |",
-                l.model,
-                l.noise.label(),
-                l.draws.len(),
-                100.0 * avg(&|r| r.corrupted_share),
-                mv(&|t| &t.ade_k1),
-                mv(&|t| &t.fde_k1),
-                mv(&|t| &t.min_ade_k6),
-                mv(&|t| &t.min_fde_k6)
-            ));
-            if spread {
-                let (sd, lo, hi) = spread_of(&l.draws.iter().map(|r| r.trajectory.min_fde_k6.mean).collect::<Vec<_>>());
-                s.push_str(&format!(" {} [{}, {}] |", f(sd), f(lo), f(hi)));
-            }
-            s.push('\n');
-        }
-        s.push_str("\nEach cell is the mean over the agents / its variance (as Table 5), averaged over the draws of the level; a draw corrupts every agent's history anew from its seed (`--seed`, `--seeds`). ");
-        s.push_str("po (perceptual loss): each observed history frame loses its displacement (Δx, Δy set to 0) with probability p; pn (perceptual noise): with probability p, Gaussian noise of variance v/100 m² (v the agent's speed there, m/s) is added to the frame's position (paper §4.5).\n");
-        s.push_str(&format!("\nPlot of the K={k} minFDE increment and increment ratio against p: `noise.png` (and `noise.svg`).\n"));
     }
-    s
+    s.push_str("\nEach cell is the mean over the agents / its variance (as Table 5), averaged over the draws of the level; a draw corrupts every agent's history anew from its seed (`--seed`, `--seeds`). ");
+    s.push_str("po (perceptual loss): each observed history frame loses its displacement (Δx, Δy set to 0) with probability p; pn (perceptual noise): with probability p, Gaussian noise of variance v/100 m² (v the agent's speed there, m/s) is added to the frame's position (paper §4.5).\n");
+    s.push_str(&format!("\nPlot of the K={k} minFDE increment and increment ratio against p: `noise.png` (and `noise.svg`).\n"));
 }
 
 /// The draws of one (model, noise level).

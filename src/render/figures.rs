@@ -19,60 +19,77 @@ pub struct NoisePoint {
     pub highest: f64,
 }
 
+/// The width of a panel of the noise figure.
+const PW: f64 = 400.0;
+/// The height of a panel of the noise figure.
+const PH: f64 = 260.0;
+
 /// Figure 6: the K=6 minFDE increment (m) and the increment ratio (%) against the noise level p,
 /// one series per (model, noise kind): (p, increment, ratio) points, p = 0 the clean run. Series
 /// that coincide stay visible: each has its own dash and marker size, drawn widest first; the
 /// legend sits below the panels, away from the data.
 pub fn noise_figure(series: &[(String, Vec<NoisePoint>)]) -> String {
-    const PW: f64 = 400.0;
-    const PH: f64 = 260.0;
     let legend_rows = series.len().div_ceil(2);
     let mut svg = Svg::new(2.0 * PW + 150.0, PH + 175.0 + 18.0 * legend_rows as f64);
     svg.text([20.0, 22.0], 14.0, Anchor::Start, "black", "Noise robustness (paper Figure 6): K=6 minFDE against the noise level", "title");
     let pmax = series.iter().flat_map(|s| s.1.iter().map(|p| p.p)).fold(0.0f64, f64::max).max(1e-6);
     for (panel, (title, unit)) in [("K=6 minFDE increment", "m"), ("increment ratio", "%")].into_iter().enumerate() {
-        // Panel 0 the increment, panel 1 the ratio; whiskers span the lowest and highest draw.
-        let scale = |p: &NoisePoint, x: f64| {
-            if panel == 0 {
-                x
-            } else if p.increment != 0.0 {
-                100.0 * x * p.ratio / p.increment
-            } else {
-                0.0
-            }
-        };
-        let val = |p: &NoisePoint| if panel == 0 { p.increment } else { 100.0 * p.ratio };
-        let ymax = series.iter().flat_map(|s| s.1.iter().map(|p| val(p).max(scale(p, p.highest)))).fold(0.0f64, f64::max);
-        let ymin = series.iter().flat_map(|s| s.1.iter().map(|p| val(p).min(scale(p, p.lowest)))).fold(0.0f64, f64::min);
-        // A draw a little below zero (noise that happens to help) should not add a negative
-        // axis as tall as a tick step: its whisker is cut at 0 instead.
-        let ymin = if ymin > -0.05 * ymax { 0.0 } else { ymin };
-        let chart = Chart::new(
-            &mut svg,
-            [60.0 + panel as f64 * (PW + 70.0), 60.0],
-            [PW, PH],
-            [0.0, pmax],
-            [ymin, if ymax > ymin { ymax } else { ymin + 1.0 }],
-            ChartText { title, x_label: "noise level p (per history frame)", y_label: unit },
-        );
-        // Widest first, so a series under another still shows at its edges.
-        for (i, (name, pts)) in series.iter().enumerate() {
-            let c = COLORS[i % COLORS.len()];
-            let width = 2.0 + 1.5 * (series.len() - 1 - i) as f64 / series.len().max(1) as f64 * 2.0;
-            let stroke = Stroke { color: c, width, dash: DASHES[i % DASHES.len()], opacity: 0.9 };
-            for p in pts.iter().filter(|p| p.highest > p.lowest) {
-                let (lo, hi) = (chart.px([p.p, scale(p, p.lowest).max(ymin)]), chart.px([p.p, scale(p, p.highest)]));
-                svg.line(lo, hi, Stroke::solid(c, 1.2), "spread", "");
-                svg.line([lo[0] - 4.0, lo[1]], [lo[0] + 4.0, lo[1]], Stroke::solid(c, 1.2), "spread", "");
-                svg.line([hi[0] - 4.0, hi[1]], [hi[0] + 4.0, hi[1]], Stroke::solid(c, 1.2), "spread", "");
-            }
-            let line: Vec<[f64; 2]> = pts.iter().map(|p| chart.px([p.p, val(p)])).collect();
-            svg.polyline(&line, stroke, "series", &format!(" data-series=\"{}\"", super::svg::escape(name)));
-            for q in &line {
-                svg.circle(*q, 2.5 + (series.len() - 1 - i) as f64 * 1.2, c, Some(Stroke::solid("white", 0.8)), "", "");
-            }
+        noise_panel(&mut svg, series, panel, ChartText { title, x_label: "noise level p (per history frame)", y_label: unit }, pmax);
+    }
+    noise_notes_and_legend(&mut svg, series);
+    svg.finish()
+}
+
+/// One panel of the noise figure (`panel` 0 the increment, 1 the ratio), its x axis 0..`pmax`:
+/// every series' line and markers, with whiskers from the lowest to the highest draw.
+fn noise_panel(svg: &mut Svg, series: &[(String, Vec<NoisePoint>)], panel: usize, text: ChartText, pmax: f64) {
+    // Panel 0 the increment, panel 1 the ratio; whiskers span the lowest and highest draw.
+    let scale = |p: &NoisePoint, x: f64| {
+        if panel == 0 {
+            x
+        } else if p.increment != 0.0 {
+            100.0 * x * p.ratio / p.increment
+        } else {
+            0.0
+        }
+    };
+    let val = |p: &NoisePoint| if panel == 0 { p.increment } else { 100.0 * p.ratio };
+    let ymax = series.iter().flat_map(|s| s.1.iter().map(|p| val(p).max(scale(p, p.highest)))).fold(0.0f64, f64::max);
+    let ymin = series.iter().flat_map(|s| s.1.iter().map(|p| val(p).min(scale(p, p.lowest)))).fold(0.0f64, f64::min);
+    // A draw a little below zero (noise that happens to help) should not add a negative
+    // axis as tall as a tick step: its whisker is cut at 0 instead.
+    let ymin = if ymin > -0.05 * ymax { 0.0 } else { ymin };
+    let chart = Chart::new(
+        svg,
+        [60.0 + panel as f64 * (PW + 70.0), 60.0],
+        [PW, PH],
+        [0.0, pmax],
+        [ymin, if ymax > ymin { ymax } else { ymin + 1.0 }],
+        text,
+    );
+    // Widest first, so a series under another still shows at its edges.
+    for (i, (name, pts)) in series.iter().enumerate() {
+        let c = COLORS[i % COLORS.len()];
+        let width = 2.0 + 1.5 * (series.len() - 1 - i) as f64 / series.len().max(1) as f64 * 2.0;
+        let stroke = Stroke { color: c, width, dash: DASHES[i % DASHES.len()], opacity: 0.9 };
+        for p in pts.iter().filter(|p| p.highest > p.lowest) {
+            let (lo, hi) = (chart.px([p.p, scale(p, p.lowest).max(ymin)]), chart.px([p.p, scale(p, p.highest)]));
+            svg.line(lo, hi, Stroke::solid(c, 1.2), "spread", "");
+            svg.line([lo[0] - 4.0, lo[1]], [lo[0] + 4.0, lo[1]], Stroke::solid(c, 1.2), "spread", "");
+            svg.line([hi[0] - 4.0, hi[1]], [hi[0] + 4.0, hi[1]], Stroke::solid(c, 1.2), "spread", "");
+        }
+        let line: Vec<[f64; 2]> = pts.iter().map(|p| chart.px([p.p, val(p)])).collect();
+        svg.polyline(&line, stroke, "series", &format!(" data-series=\"{}\"", super::svg::escape(name)));
+        for q in &line {
+            svg.circle(*q, 2.5 + (series.len() - 1 - i) as f64 * 1.2, c, Some(Stroke::solid("white", 0.8)), "", "");
         }
     }
+}
+
+/// Under the noise figure's panels: the notes on the noise kinds (and, where a level has
+/// several draws, on the whiskers) below the legend rows, then the legend, two series a row.
+fn noise_notes_and_legend(svg: &mut Svg, series: &[(String, Vec<NoisePoint>)]) {
+    let legend_rows = series.len().div_ceil(2);
     let top = 60.0 + PH + 55.0;
     let mut notes = vec![
         "po: each history frame's Δx, Δy lost (set to 0) with probability p; pn: Gaussian noise of variance v/100 m² (v the speed)",
@@ -96,7 +113,6 @@ pub fn noise_figure(series: &[(String, Vec<NoisePoint>)]) -> String {
         );
         svg.text([at[0] + 36.0, at[1]], 11.0, Anchor::Start, "black", name, "");
     }
-    svg.finish()
 }
 
 /// A confusion matrix: rows the true classes, columns the predicted ones, each cell its count

@@ -6,7 +6,7 @@ use super::map::{self, View};
 use super::plots::{Chart, ChartText};
 use super::svg::{Anchor, Stroke, Svg};
 use crate::config::LabelConfig;
-use crate::label::{AgentLabel, kinematics};
+use crate::label::{AgentLabel, Measurements, kinematics};
 use crate::maneuver::Maneuver;
 use crate::predict::Prediction;
 use crate::scene::{RELATION_NAMES, Scene};
@@ -161,13 +161,13 @@ pub fn relations_picture(scene: &Scene, j: usize) -> String {
     svg.finish()
 }
 
-/// The evidence of one agent's label (SPEC §4): on the map the raw and the cleaned track
-/// (frames cleaned away crossed), its lanes and lane-decision positives, the leader; beside it
-/// the raw and the robust speed, the lateral shift against its thresholds, and the rule.
+/// The evidence of one agent's label (docs/reference.md §4): on the map the raw and the
+/// cleaned track (frames cleaned away crossed), its lanes and lane-decision positives, the
+/// leader; beside it the raw and the robust speed, the lateral shift against its thresholds,
+/// and the rule.
 pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelConfig, reasons: &[String], stored: Option<&str>) -> String {
     const SIDE: f64 = 520.0;
     let mut svg = Svg::new(MAP + SIDE, HEADER + MAP + FOOTER);
-    let m = &label.measured;
     header(
         &mut svg,
         scene,
@@ -181,9 +181,31 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
         ),
     );
     let raw = map::track(&scene.agents[i]);
-    let (hist, steps) = (scene.time_base.history_steps, scene.time_base.steps_total());
     let (cleaned, _) =
         kinematics::clean(&kinematics::Trajectory::of(&scene.agents[i], scene), &kinematics::CleanRule::of(cfg, &scene.time_base));
+    label_map_panel(&mut svg, scene, i, label, &raw, &cleaned);
+    let column = SideColumn { x0: MAP + 60.0, w: SIDE - 80.0 };
+    let t: Vec<f64> = (0..scene.time_base.steps_total()).map(|f| seconds(scene, f)).collect();
+    speed_chart(&mut svg, column, &t, &raw, &label.measured, cfg);
+    lateral_shift_chart(&mut svg, column, &t, scene.time_base.history_steps, &label.measured, cfg);
+    label_text_column(&mut svg, column, label, reasons, stored);
+    svg.finish()
+}
+
+/// Where the charts of a label picture lie: their left edge and width.
+#[derive(Clone, Copy)]
+struct SideColumn {
+    x0: f64,
+    w: f64,
+}
+
+/// The map panel of a label picture: the lanes (lane-decision positives green, the other
+/// matched lanes blue, the rest faded), the other agents as grey dots, the leader's track and
+/// gap, the raw and the cleaned track, the agent; under it the scale bar, the legend and the
+/// time bar.
+fn label_map_panel(svg: &mut Svg, scene: &Scene, i: usize, label: &AgentLabel, raw: &[Option<[f64; 2]>], cleaned: &kinematics::Trajectory) {
+    let m = &label.measured;
+    let (hist, steps) = (scene.time_base.history_steps, scene.time_base.steps_total());
     let leader = m.leader.as_ref().and_then(|(id, gap)| scene.agents.iter().position(|a| &a.track_id == id).map(|j| (j, *gap)));
     let mut b = map::agents_box(scene, std::iter::once(i));
     if let Some((j, _)) = leader {
@@ -196,7 +218,7 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
     let positive: std::collections::BTreeSet<u32> = label.lane_positive.iter().copied().collect();
     svg.clipped_group("map", view.at, view.size);
     map::draw_lanes(
-        &mut svg,
+        svg,
         &view,
         scene,
         &|v| {
@@ -217,11 +239,28 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
         }
     }
     if let Some((j, gap)) = leader {
-        map::draw_track(&mut svg, &view, &map::track(&scene.agents[j]), hist, 2.0);
+        map::draw_track(svg, &view, &map::track(&scene.agents[j]), hist, 2.0);
         let p = view.px([scene.agents[j].position[0] as f64, scene.agents[j].position[1] as f64]);
         svg.circle(p, 5.0, "#762a83", None, "agent leader", &format!(" data-agent=\"{j}\""));
         svg.text([p[0] + 7.0, p[1] - 7.0], 12.0, Anchor::Start, "#762a83", &format!("leader #{j}, mean gap {gap:.1} m"), "");
     }
+    draw_raw_and_cleaned_track(svg, &view, raw, cleaned, hist, steps);
+    map::agent_marker(svg, &view, scene, i, 5.5);
+    svg.end_group();
+    map::draw_scale_bar(svg, &view);
+    label_map_legend(svg, &scene.time_base);
+}
+
+/// The agent's raw positions as grey dots (a red cross on each frame cleaned away), then its
+/// cleaned track coloured by time (`hist` of the time base's `steps` are history).
+fn draw_raw_and_cleaned_track(
+    svg: &mut Svg,
+    view: &View,
+    raw: &[Option<[f64; 2]>],
+    cleaned: &kinematics::Trajectory,
+    hist: usize,
+    steps: usize,
+) {
     for (f, p) in raw.iter().enumerate() {
         if let Some(p) = *p {
             svg.circle(view.px(p), 2.2, "#888888", None, "raw", "");
@@ -239,22 +278,26 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
         }
     }
     let kept: Vec<Option<[f64; 2]>> = (0..steps).map(|f| cleaned.valid[f].then_some(cleaned.pos[f])).collect();
-    map::draw_track(&mut svg, &view, &kept, hist, 3.0);
-    map::agent_marker(&mut svg, &view, scene, i, 5.5);
-    svg.end_group();
-    map::draw_scale_bar(&mut svg, &view);
+    map::draw_track(svg, view, &kept, hist, 3.0);
+}
+
+/// The legend under a label picture's map (matched lanes, positives, raw positions, frames
+/// cleaned away) and the time bar.
+fn label_map_legend(svg: &mut Svg, time_base: &crate::timebase::TimeBase) {
     let y = HEADER + MAP;
-    let mut x = map::legend_line(&mut svg, [14.0, y + 22.0], "#74add1", 3.0, "lanes matched (t = 0 → future)", "");
-    x = map::legend_line(&mut svg, [x, y + 22.0], "#1a9850", 3.0, "lane-decision positives", "");
-    x = map::legend_dot(&mut svg, [x, y + 22.0], "#888888", "raw positions");
+    let mut x = map::legend_line(svg, [14.0, y + 22.0], "#74add1", 3.0, "lanes matched (t = 0 → future)", "");
+    x = map::legend_line(svg, [x, y + 22.0], "#1a9850", 3.0, "lane-decision positives", "");
+    x = map::legend_dot(svg, [x, y + 22.0], "#888888", "raw positions");
     svg.line([x, y + 14.0], [x + 10.0, y + 24.0], Stroke::solid("#e41a1c", 2.0), "", "");
     svg.text([x + 15.0, y + 22.0], 11.0, Anchor::Start, "black", "cleaned away", "");
-    map::draw_time_bar(&mut svg, [14.0, y + 46.0], 300.0, &scene.time_base);
+    map::draw_time_bar(svg, [14.0, y + 46.0], 300.0, time_base);
+}
 
-    // Speeds.
-    let x0 = MAP + 60.0;
-    let w = SIDE - 80.0;
-    let t: Vec<f64> = (0..steps).map(|f| seconds(scene, f)).collect();
+/// The speed chart of a label picture: the raw step speed and the robust speed over time `t`
+/// (seconds of each step), against the stop and still thresholds.
+fn speed_chart(svg: &mut Svg, column: SideColumn, t: &[f64], raw: &[Option<[f64; 2]>], m: &Measurements, cfg: &LabelConfig) {
+    let SideColumn { x0, w } = column;
+    let steps = t.len();
     let raw_speed: Vec<(f64, Option<f64>)> = (0..steps)
         .map(|f| {
             let prev = (0..f).rev().find(|&g| raw[g].is_some());
@@ -274,40 +317,46 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
         .fold(2.0 * cfg.stop_speed, f64::max)
         .min(3.0 * robust.iter().filter_map(|p| p.1).fold(1.0, f64::max));
     let speed = Chart::new(
-        &mut svg,
+        svg,
         [x0, HEADER + 30.0],
         [w, 250.0],
         [t[0], t[steps - 1]],
         [0.0, top],
         ChartText { title: "speed", x_label: "time from t = 0, s", y_label: "m/s" },
     );
-    speed.vertical(&mut svg, 0.0, "#999999");
-    speed.series(&mut svg, &raw_speed, Stroke::solid("#aaaaaa", 1.2), "raw-speed");
-    speed.series(&mut svg, &robust, Stroke::solid("#2166ac", 2.2), "robust-speed");
+    speed.vertical(svg, 0.0, "#999999");
+    speed.series(svg, &raw_speed, Stroke::solid("#aaaaaa", 1.2), "raw-speed");
+    speed.series(svg, &robust, Stroke::solid("#2166ac", 2.2), "robust-speed");
     if cfg.stop_speed == cfg.still_speed {
-        speed.threshold(&mut svg, cfg.stop_speed, "#b2182b", &format!("stop = still {:.1}", cfg.stop_speed));
+        speed.threshold(svg, cfg.stop_speed, "#b2182b", &format!("stop = still {:.1}", cfg.stop_speed));
     } else {
-        speed.threshold(&mut svg, cfg.stop_speed, "#b2182b", &format!("stop {:.1}", cfg.stop_speed));
-        speed.threshold(&mut svg, cfg.still_speed, "#ef8a62", &format!("still {:.1}", cfg.still_speed));
+        speed.threshold(svg, cfg.stop_speed, "#b2182b", &format!("stop {:.1}", cfg.stop_speed));
+        speed.threshold(svg, cfg.still_speed, "#ef8a62", &format!("still {:.1}", cfg.still_speed));
     }
     svg.text([x0 + 4.0, HEADER + 46.0], 10.0, Anchor::Start, "#2166ac", "robust (1 s fit)", "");
     svg.text([x0 + 4.0, HEADER + 58.0], 10.0, Anchor::Start, "#888888", "raw step speed", "");
+}
 
-    // Lateral shift.
+/// The lateral-shift chart of a label picture: the future's shift from the t = 0 lane path
+/// (`t`: seconds of each step; `hist`: steps of history), against the lane-change and nudge
+/// thresholds, or a note where it was not measured.
+fn lateral_shift_chart(svg: &mut Svg, column: SideColumn, t: &[f64], hist: usize, m: &Measurements, cfg: &LabelConfig) {
+    let SideColumn { x0, w } = column;
+    let steps = t.len();
     let shifts: Vec<(f64, Option<f64>)> =
         (hist..steps).map(|f| (t[f], m.lateral_shifts.get(f).map(|&s| s as f64).filter(|s| s.is_finite()))).collect();
     let top = shifts.iter().filter_map(|p| p.1).fold(cfg.lane_change_offset * 1.3, f64::max);
     let lat = Chart::new(
-        &mut svg,
+        svg,
         [x0, HEADER + 340.0],
         [w, 200.0],
         [0.0, t[steps - 1]],
         [0.0, top],
         ChartText { title: "lateral shift from the t = 0 lane path", x_label: "time from t = 0, s", y_label: "m" },
     );
-    lat.series(&mut svg, &shifts, Stroke::solid("#5e3c99", 2.0), "lateral-shift");
-    lat.threshold(&mut svg, cfg.lane_change_offset, "#b2182b", &format!("lane change {:.1}", cfg.lane_change_offset));
-    lat.threshold(&mut svg, cfg.nudge_offset, "#ef8a62", &format!("nudge {:.1}", cfg.nudge_offset));
+    lat.series(svg, &shifts, Stroke::solid("#5e3c99", 2.0), "lateral-shift");
+    lat.threshold(svg, cfg.lane_change_offset, "#b2182b", &format!("lane change {:.1}", cfg.lane_change_offset));
+    lat.threshold(svg, cfg.nudge_offset, "#ef8a62", &format!("nudge {:.1}", cfg.nudge_offset));
     if shifts.iter().all(|p| p.1.is_none()) {
         svg.text(
             [x0 + w / 2.0, HEADER + 440.0],
@@ -318,8 +367,14 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
             "",
         );
     }
+}
 
-    // The rule and the reasons.
+/// The text column of a label picture, under its charts: the class and the rule, what
+/// cleaning kept, the speeds, the lanes, the leader share, then the `reasons` and the
+/// `stored` label where given.
+fn label_text_column(svg: &mut Svg, column: SideColumn, label: &AgentLabel, reasons: &[String], stored: Option<&str>) {
+    let x0 = column.x0;
+    let m = &label.measured;
     let mut ty = HEADER + 610.0;
     let lanes: Vec<String> = m.lane_sequence.iter().map(|l| l.to_string()).collect();
     let lines = [
@@ -339,7 +394,6 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
     if let Some(s) = stored {
         svg.text([x0 - 40.0, ty + 6.0], 10.5, Anchor::Start, "#b2182b", s, "stored");
     }
-    svg.finish()
 }
 
 /// A model's outputs for agent `i` (paper Figures 3–5): its K trajectories with their
@@ -359,6 +413,22 @@ pub fn model_picture(
     let probs = pred.probabilities(i);
     let mut order: Vec<usize> = (0..pred.num_modes).collect();
     order.sort_by(|&a, &b| probs[b].total_cmp(&probs[a]).then(a.cmp(&b)));
+    model_map_panel(&mut svg, scene, i, pred, &order);
+    let x0 = MAP + 30.0;
+    maneuver_bars(&mut svg, x0, pred.maneuver(i), label.map(|l| l.maneuver));
+    mode_list(&mut svg, x0, pred, i, score, &order);
+    svg.finish()
+}
+
+/// The colours of a model's modes, most probable first.
+const MODES: [&str; 10] = ["#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d", "#666666", "#1f78b4", "#b15928"];
+
+/// The map panel of a model picture: the lanes as a heat map of the lane probabilities (where
+/// the model gives them), the agent's history and ground truth, its modes (`order`: most
+/// probable first, drawn last) with their probabilities, the agent; under it the scale bar
+/// and the legend.
+fn model_map_panel(svg: &mut Svg, scene: &Scene, i: usize, pred: &Prediction, order: &[usize]) {
+    let probs = pred.probabilities(i);
     let mut b = map::agents_box(scene, std::iter::once(i));
     for k in 0..pred.num_modes {
         for p in pred.trajectory(i, k) {
@@ -371,7 +441,7 @@ pub fn model_picture(
     let lane = pred.lane(i);
     svg.clipped_group("map", view.at, view.size);
     map::draw_lanes(
-        &mut svg,
+        svg,
         &view,
         scene,
         &|v| match lane {
@@ -386,8 +456,6 @@ pub fn model_picture(
     let fut: Vec<[f64; 2]> = truth[t0..].iter().filter_map(|&p| p).map(|p| view.px(p)).collect();
     svg.polyline(&hist, Stroke::solid("black", 3.0), "history", "");
     svg.polyline(&fut, Stroke::dashed("black", 3.0, "6 3"), "ground-truth", "");
-    const MODES: [&str; 10] =
-        ["#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d", "#666666", "#1f78b4", "#b15928"];
     for (rank, &k) in order.iter().enumerate().rev() {
         let c = MODES[rank % MODES.len()];
         let mut pts = vec![view.px([scene.agents[i].position[0] as f64, scene.agents[i].position[1] as f64])];
@@ -403,17 +471,23 @@ pub fn model_picture(
             svg.text([end[0] + 6.0, end[1] + 4.0], 11.0, Anchor::Start, c, &format!("{:.2}", probs[k]), "mode-p");
         }
     }
-    map::agent_marker(&mut svg, &view, scene, i, 5.5);
+    map::agent_marker(svg, &view, scene, i, 5.5);
     svg.end_group();
-    map::draw_scale_bar(&mut svg, &view);
+    map::draw_scale_bar(svg, &view);
+    model_map_legend(svg, lane.is_some());
+}
+
+/// The legend under a model picture's map: history, ground truth and modes, then the scale of
+/// the lane heat map (`with_lanes`) or a note that the model makes no lane decisions.
+fn model_map_legend(svg: &mut Svg, with_lanes: bool) {
     let y = HEADER + MAP;
-    let mut x = map::legend_line(&mut svg, [14.0, y + 22.0], "black", 3.0, "history", "");
+    let mut x = map::legend_line(svg, [14.0, y + 22.0], "black", 3.0, "history", "");
     svg.line([x, y + 18.0], [x + 22.0, y + 18.0], Stroke::dashed("black", 3.0, "6 3"), "", "");
     svg.text([x + 27.0, y + 22.0], 11.0, Anchor::Start, "black", "ground truth", "");
     x += 120.0;
-    x = map::legend_line(&mut svg, [x, y + 22.0], MODES[0], 3.0, "modes, most probable first (number: probability)", "");
+    x = map::legend_line(svg, [x, y + 22.0], MODES[0], 3.0, "modes, most probable first (number: probability)", "");
     let _ = x;
-    if lane.is_some() {
+    if with_lanes {
         for k in 0..40 {
             svg.rect([14.0 + 6.0 * k as f64, y + 40.0], [6.5, 9.0], &map::heat(k as f64 / 39.0), None, "", "");
         }
@@ -423,12 +497,14 @@ pub fn model_picture(
     } else {
         svg.text([14.0, y + 49.0], 11.0, Anchor::Start, "#666666", "this model makes no lane decisions", "");
     }
+}
 
-    // Maneuver bars.
-    let x0 = MAP + 30.0;
+/// The maneuver bars of a model picture, at `x0`: the six maneuver probabilities `mp` (the
+/// most probable dark), the label's class `truth_class` framed red; or a note that the model
+/// makes no maneuver decisions.
+fn maneuver_bars(svg: &mut Svg, x0: f64, mp: Option<&[f32]>, truth_class: Option<Maneuver>) {
     svg.text([x0, HEADER + 30.0], 12.0, Anchor::Start, "black", "maneuver probabilities", "chart-title");
-    let truth_class = label.map(|l| l.maneuver);
-    match pred.maneuver(i) {
+    match mp {
         Some(mp) => {
             let best = (0..6).max_by(|&a, &b| mp[a].total_cmp(&mp[b]).then(b.cmp(&a))).unwrap_or(0);
             for (c, letter) in Maneuver::LETTERS.iter().enumerate() {
@@ -465,6 +541,12 @@ pub fn model_picture(
         }
         None => svg.text([x0, HEADER + 60.0], 11.0, Anchor::Start, "#666666", "this model makes no maneuver decisions", ""),
     }
+}
+
+/// The list under a model picture's maneuver bars, at `x0`: the minADE and minFDE where
+/// scored, then each mode's probability in `order` (most probable first).
+fn mode_list(svg: &mut Svg, x0: f64, pred: &Prediction, i: usize, score: Option<(f64, f64)>, order: &[usize]) {
+    let probs = pred.probabilities(i);
     let mut ty = HEADER + 310.0;
     if let Some((ade, fde)) = score {
         svg.text(
@@ -477,9 +559,8 @@ pub fn model_picture(
         );
         ty += 18.0;
     }
-    for &k in &order {
+    for &k in order {
         svg.text([x0, ty], 10.5, Anchor::Start, "#333333", &format!("mode {k}: p = {:.3}", probs[k]), "");
         ty += 15.0;
     }
-    svg.finish()
 }

@@ -134,7 +134,26 @@ pub struct Merged {
 /// Reads and checks the parts in `out`: one job, every part of 0..n there once, every shard
 /// scored once.
 pub fn merge_parts(out: &Path) -> Result<Merged> {
-    let paths = find_parts(out)?;
+    let files = read_part_files(find_parts(out)?)?;
+    let n = check_one_job(out, &files)?;
+    let identity = files[0].1.identity.clone();
+    let (mut shards, seconds, threads) = shards_of_parts(files, n)?;
+    shards.sort_by_key(|(i, _)| *i);
+    let indices: Vec<usize> = shards.iter().map(|(i, _)| *i).collect();
+    if indices != (0..identity.shards).collect::<Vec<_>>() {
+        return Err(Error::usage(format!(
+            "{}: the parts scored shards {:?}, expected each of 0..{} once",
+            out.display(),
+            indices,
+            identity.shards
+        )));
+    }
+    Ok(Merged { identity, shards, seconds, threads, parts: n })
+}
+
+/// The JSON side of each part at `paths`, in order, each checked to be an eval part of this
+/// format.
+fn read_part_files(paths: Vec<PathBuf>) -> Result<Vec<(PathBuf, PartFile)>> {
     let mut files: Vec<(PathBuf, PartFile)> = Vec::new();
     for path in paths {
         let v = read_json(&path)?;
@@ -145,11 +164,18 @@ pub fn merge_parts(out: &Path) -> Result<Merged> {
         }
         files.push((path, part));
     }
+    Ok(files)
+}
+
+/// Checks that the parts `files` (in `out`) are the parts of one job, every one of its n
+/// there (at least one part): the same partition count n, the same identity (the error names
+/// the first key that differs), no part of 0..n missing. Returns n.
+fn check_one_job(out: &Path, files: &[(PathBuf, PartFile)]) -> Result<usize> {
     let Some((first_path, first)) = files.first() else {
         return Err(Error::usage(format!("{}: no eval parts (eval.part-i-of-n.json) to merge", out.display())));
     };
     let n = first.partition.1;
-    for (path, part) in &files {
+    for (path, part) in files {
         if part.partition.1 != n {
             return Err(Error::usage(format!(
                 "{}: parts of {} and of {} partitions side by side ({} and {}); remove the parts of the older run",
@@ -185,7 +211,13 @@ pub fn merge_parts(out: &Path) -> Result<Merged> {
             missing.join(", ")
         )));
     }
-    let identity = first.identity.clone();
+    Ok(n)
+}
+
+/// The scored shards of the parts `files` (of `n`), in part order, each run's accumulator
+/// given back its rows from the part's Parquet file (which must hold exactly the rows its
+/// counts say, in order); with the longest part's seconds and the threads of all parts.
+fn shards_of_parts(files: Vec<(PathBuf, PartFile)>, n: usize) -> Result<(ShardAccs, f64, usize)> {
     let mut shards: ShardAccs = Vec::new();
     let (mut seconds, mut threads) = (0f64, 0usize);
     for (path, part) in files {
@@ -215,15 +247,5 @@ pub fn merge_parts(out: &Path) -> Result<Merged> {
             return Err(Error::Data { path: Some(rows_path), message: "more rows than the part's counts".into() });
         }
     }
-    shards.sort_by_key(|(i, _)| *i);
-    let indices: Vec<usize> = shards.iter().map(|(i, _)| *i).collect();
-    if indices != (0..identity.shards).collect::<Vec<_>>() {
-        return Err(Error::usage(format!(
-            "{}: the parts scored shards {:?}, expected each of 0..{} once",
-            out.display(),
-            indices,
-            identity.shards
-        )));
-    }
-    Ok(Merged { identity, shards, seconds, threads, parts: n })
+    Ok((shards, seconds, threads))
 }

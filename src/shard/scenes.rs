@@ -155,7 +155,18 @@ pub const EVAL_INPUT_COLUMNS: &[&str] = &[
 /// Every agent's history and future must have the lengths of `time_base` (the output's
 /// manifest's); each decoded scene carries it.
 pub fn batch_to_scenes(batch: &RecordBatch, time_base: &TimeBase) -> Result<Vec<Scene>> {
-    let (hist_n, fut_n) = (time_base.history_steps, time_base.future_steps);
+    check_scene_columns(batch)?;
+    let columns = SceneColumns::new(batch, time_base)?;
+    let mut scenes = Vec::with_capacity(batch.num_rows());
+    for r in 0..batch.num_rows() {
+        scenes.push(columns.scene(r)?);
+    }
+    Ok(scenes)
+}
+
+/// Checks the type of every scene column a batch must have, and of each optional one it has
+/// (the agent features, has_future, the lane-vector columns and the relations).
+fn check_scene_columns(batch: &RecordBatch) -> Result<()> {
     let optional = |n: &str| {
         matches!(n, "agent_features" | "has_future" | "lane_id" | "lane_index" | "vector_position" | "vector_features")
             || crate::scene::RELATION_NAMES.contains(&n)
@@ -164,140 +175,239 @@ pub fn batch_to_scenes(batch: &RecordBatch, time_base: &TimeBase) -> Result<Vec<
     for c in &present {
         check_columns(batch, std::slice::from_ref(*c))?;
     }
-    let s = |n: &str| column::<StringArray>(batch, n);
-    let f = |n: &str| column::<Float64Array>(batch, n);
-    let (scene_id, split, sequence_id, city, heading) = (s("scene_id")?, s("split")?, s("sequence_id")?, s("city")?, s("heading_source")?);
-    let (ox, oy, theta) = (f("origin_x")?, f("origin_y")?, f("theta")?);
-    let ts = Nested::<Float64Array>::new(batch, "timestamps", &[])?;
-    let track = Nested::<StringArray>::new(batch, "agent_track_id", &[])?;
-    let class = Nested::<Int8Array>::new(batch, "agent_class", &[])?;
-    let hist = Nested::<Float32Array>::new(batch, "agent_history", &[hist_n, 2])?;
-    let hist_v = Nested::<BooleanArray>::new(batch, "agent_history_valid", &[hist_n])?;
-    let feat =
-        batch.column_by_name("agent_features").map(|_| Nested::<Float32Array>::new(batch, "agent_features", &[hist_n, 4])).transpose()?;
-    let fut = Nested::<Float32Array>::new(batch, "agent_future", &[fut_n, 2])?;
-    let fut_v = Nested::<BooleanArray>::new(batch, "agent_future_valid", &[fut_n])?;
-    let pos = Nested::<Float32Array>::new(batch, "agent_position", &[2])?;
-    let with_vectors = batch.column_by_name("lane_id").is_some() || batch.column_by_name("lane_index").is_some();
-    let vector_columns = with_vectors
-        .then(|| -> Result<_> {
-            Ok((
-                Nested::<Int64Array>::new(batch, "lane_id", &[])?,
-                Nested::<Int32Array>::new(batch, "lane_index", &[])?,
-                Nested::<Float32Array>::new(batch, "vector_position", &[2])?,
-                Nested::<Float32Array>::new(batch, "vector_features", &[6])?,
-            ))
+    Ok(())
+}
+
+/// The columns of a scene batch, each looked up once: the scene-level ones, the agents', the
+/// lane vectors' (when the batch has lane_id or lane_index) and the relations' (each one
+/// present, with the lane vectors).
+struct SceneColumns<'a> {
+    time_base: TimeBase,
+    scene_id: &'a StringArray,
+    split: &'a StringArray,
+    sequence_id: &'a StringArray,
+    city: &'a StringArray,
+    heading: &'a StringArray,
+    origin: [&'a Float64Array; 2],
+    theta: &'a Float64Array,
+    timestamps: Nested<'a, Float64Array>,
+    agents: AgentColumns<'a>,
+    vectors: Option<VectorColumns<'a>>,
+    edges: Vec<Option<Nested<'a, Int32Array>>>,
+}
+
+/// The agent columns of a scene batch; `hist_n` and `fut_n` are the steps of the time base.
+struct AgentColumns<'a> {
+    hist_n: usize,
+    fut_n: usize,
+    track: Nested<'a, StringArray>,
+    class: Nested<'a, Int8Array>,
+    hist: Nested<'a, Float32Array>,
+    hist_v: Nested<'a, BooleanArray>,
+    feat: Option<Nested<'a, Float32Array>>,
+    fut: Nested<'a, Float32Array>,
+    fut_v: Nested<'a, BooleanArray>,
+    pos: Nested<'a, Float32Array>,
+}
+
+/// The lane-vector columns of a scene batch.
+struct VectorColumns<'a> {
+    lane_id: Nested<'a, Int64Array>,
+    lane_index: Nested<'a, Int32Array>,
+    vpos: Nested<'a, Float32Array>,
+    vfeat: Nested<'a, Float32Array>,
+}
+
+impl<'a> SceneColumns<'a> {
+    /// Looks up every column of `batch` (the first missing or mistyped one is the error),
+    /// the agents' history and future of the lengths of `time_base`.
+    fn new(batch: &'a RecordBatch, time_base: &TimeBase) -> Result<Self> {
+        let (hist_n, fut_n) = (time_base.history_steps, time_base.future_steps);
+        let s = |n: &str| column::<StringArray>(batch, n);
+        let f = |n: &str| column::<Float64Array>(batch, n);
+        let (scene_id, split, sequence_id, city, heading) =
+            (s("scene_id")?, s("split")?, s("sequence_id")?, s("city")?, s("heading_source")?);
+        let (ox, oy, theta) = (f("origin_x")?, f("origin_y")?, f("theta")?);
+        let timestamps = Nested::<Float64Array>::new(batch, "timestamps", &[])?;
+        let agents = AgentColumns {
+            hist_n,
+            fut_n,
+            track: Nested::<StringArray>::new(batch, "agent_track_id", &[])?,
+            class: Nested::<Int8Array>::new(batch, "agent_class", &[])?,
+            hist: Nested::<Float32Array>::new(batch, "agent_history", &[hist_n, 2])?,
+            hist_v: Nested::<BooleanArray>::new(batch, "agent_history_valid", &[hist_n])?,
+            feat: batch
+                .column_by_name("agent_features")
+                .map(|_| Nested::<Float32Array>::new(batch, "agent_features", &[hist_n, 4]))
+                .transpose()?,
+            fut: Nested::<Float32Array>::new(batch, "agent_future", &[fut_n, 2])?,
+            fut_v: Nested::<BooleanArray>::new(batch, "agent_future_valid", &[fut_n])?,
+            pos: Nested::<Float32Array>::new(batch, "agent_position", &[2])?,
+        };
+        let with_vectors = batch.column_by_name("lane_id").is_some() || batch.column_by_name("lane_index").is_some();
+        let vectors = with_vectors
+            .then(|| -> Result<_> {
+                Ok(VectorColumns {
+                    lane_id: Nested::<Int64Array>::new(batch, "lane_id", &[])?,
+                    lane_index: Nested::<Int32Array>::new(batch, "lane_index", &[])?,
+                    vpos: Nested::<Float32Array>::new(batch, "vector_position", &[2])?,
+                    vfeat: Nested::<Float32Array>::new(batch, "vector_features", &[6])?,
+                })
+            })
+            .transpose()?;
+        let edges: Vec<Option<Nested<Int32Array>>> = crate::scene::RELATION_NAMES
+            .iter()
+            .map(|n| batch.column_by_name(n).filter(|_| with_vectors).map(|_| Nested::<Int32Array>::new(batch, n, &[])).transpose())
+            .collect::<Result<_, _>>()?;
+        Ok(SceneColumns {
+            time_base: *time_base,
+            scene_id,
+            split,
+            sequence_id,
+            city,
+            heading,
+            origin: [ox, oy],
+            theta,
+            timestamps,
+            agents,
+            vectors,
+            edges,
         })
-        .transpose()?;
-    let edges: Vec<Option<Nested<Int32Array>>> = crate::scene::RELATION_NAMES
-        .iter()
-        .map(|n| batch.column_by_name(n).filter(|_| with_vectors).map(|_| Nested::<Int32Array>::new(batch, n, &[])).transpose())
-        .collect::<Result<_, _>>()?;
+    }
 
-    // Plain slices of the value buffers: `PrimitiveArray::value` is a call per value.
-    let (ts_v, class_v, hist_f, fut_f, pos_f) =
-        (ts.values.values(), class.values.values(), hist.values.values(), fut.values.values(), pos.values.values());
-    let feat_f: Option<&[f32]> = feat.as_ref().map(|f| &f.values.values()[..]);
-
-    let mut scenes = Vec::with_capacity(batch.num_rows());
-    for r in 0..batch.num_rows() {
-        let id = scene_id.value(r).to_string();
-        let bad = |what: String| Error::scene(&id, what);
+    /// The scene of row `r`: its heading source, timestamps, agents, lane vectors and
+    /// relations, checked in that order, then that its first agent is the AGENT.
+    fn scene(&self, r: usize) -> Result<Scene> {
+        let id = self.scene_id.value(r).to_string();
+        let heading = self.heading.value(r);
         let heading_source =
-            HeadingSource::parse(heading.value(r)).ok_or_else(|| bad(format!("unknown heading_source `{}`", heading.value(r))))?;
-        let timestamps: Vec<f64> = ts.row(r).map(|i| ts_v[ts.base(i)]).collect();
-        let rows = track.row(r);
-        let same = [class.row(r), hist.row(r), hist_v.row(r), fut.row(r), fut_v.row(r), pos.row(r)];
-        if same.iter().any(|x| *x != rows) || feat.as_ref().is_some_and(|f| f.row(r) != rows) {
-            return Err(bad("agent columns disagree on the number of agents".into()));
+            HeadingSource::parse(heading).ok_or_else(|| Error::scene(&id, format!("unknown heading_source `{heading}`")))?;
+        let ts_v = self.timestamps.values.values();
+        let timestamps: Vec<f64> = self.timestamps.row(r).map(|i| ts_v[self.timestamps.base(i)]).collect();
+        let agents = self.agents.row(r, &id)?;
+        let vectors = match &self.vectors {
+            Some(v) => v.row(r, &id)?,
+            None => Vec::new(),
+        };
+        let relations = relations_of_row(&self.edges, r, vectors.len(), &id)?;
+        if agents.first().map(|a| a.class) != Some(ObjectClass::Agent) {
+            return Err(Error::scene(&id, "first agent is not the AGENT"));
+        }
+        Ok(Scene {
+            scene_id: id.clone(),
+            split: self.split.value(r).to_string(),
+            sequence_id: self.sequence_id.value(r).to_string(),
+            city: self.city.value(r).to_string(),
+            frame: SceneFrame::new([self.origin[0].value(r), self.origin[1].value(r)], self.theta.value(r)),
+            heading_source,
+            timestamps,
+            time_base: self.time_base,
+            agents,
+            vectors,
+            relations,
+        })
+    }
+}
+
+impl AgentColumns<'_> {
+    /// The agents of row `r` (of scene `id`): every agent column must count as many; the
+    /// features are zeros where the batch lacks them.
+    fn row(&self, r: usize, id: &str) -> Result<Vec<Agent>> {
+        let (hist_n, fut_n) = (self.hist_n, self.fut_n);
+        // Plain slices of the value buffers: `PrimitiveArray::value` is a call per value.
+        let (class_v, hist_f, fut_f, pos_f) =
+            (self.class.values.values(), self.hist.values.values(), self.fut.values.values(), self.pos.values.values());
+        let feat_f: Option<&[f32]> = self.feat.as_ref().map(|f| &f.values.values()[..]);
+        let rows = self.track.row(r);
+        let same = [self.class.row(r), self.hist.row(r), self.hist_v.row(r), self.fut.row(r), self.fut_v.row(r), self.pos.row(r)];
+        if same.iter().any(|x| *x != rows) || self.feat.as_ref().is_some_and(|f| f.row(r) != rows) {
+            return Err(Error::scene(id, "agent columns disagree on the number of agents"));
         }
         let mut agents = Vec::with_capacity(rows.len());
         for i in rows {
-            let code = class_v[class.base(i)];
-            let (h, f, p) = (hist.base(i), fut.base(i), pos.base(i));
+            let code = class_v[self.class.base(i)];
+            let (h, f, p) = (self.hist.base(i), self.fut.base(i), self.pos.base(i));
             let mut agent = Agent {
-                track_id: track.values.value(track.base(i)).to_string(),
-                class: ObjectClass::from_code(code).ok_or_else(|| bad(format!("agent class code {code}")))?,
+                track_id: self.track.values.value(self.track.base(i)).to_string(),
+                class: ObjectClass::from_code(code).ok_or_else(|| Error::scene(id, format!("agent class code {code}")))?,
                 history: vec![[0.0; 2]; hist_n],
-                history_valid: (0..hist_n).map(|t| hist_v.values.value(hist_v.base(i) + t)).collect(),
+                history_valid: (0..hist_n).map(|t| self.hist_v.values.value(self.hist_v.base(i) + t)).collect(),
                 features: vec![[0.0; 4]; hist_n],
                 position: [pos_f[p], pos_f[p + 1]],
                 future: vec![[0.0; 2]; fut_n],
-                future_valid: (0..fut_n).map(|t| fut_v.values.value(fut_v.base(i) + t)).collect(),
+                future_valid: (0..fut_n).map(|t| self.fut_v.values.value(self.fut_v.base(i) + t)).collect(),
             };
             agent.history.as_flattened_mut().copy_from_slice(&hist_f[h..h + 2 * hist_n]);
             agent.future.as_flattened_mut().copy_from_slice(&fut_f[f..f + 2 * fut_n]);
-            if let (Some(feat), Some(feat_f)) = (&feat, feat_f) {
+            if let (Some(feat), Some(feat_f)) = (&self.feat, feat_f) {
                 let b = feat.base(i);
                 agent.features.as_flattened_mut().copy_from_slice(&feat_f[b..b + 4 * hist_n]);
             }
             agents.push(agent);
         }
-        let mut vectors = Vec::new();
-        if let Some((lane_id, lane_index, vpos, vfeat)) = &vector_columns {
-            let vrows = lane_id.row(r);
-            if [lane_index.row(r), vpos.row(r), vfeat.row(r)].iter().any(|x| *x != vrows) {
-                return Err(bad("lane-vector columns disagree on the number of vectors".into()));
-            }
-            let (lane_id_v, lane_index_v, vpos_f, vfeat_f) =
-                (lane_id.values.values(), lane_index.values.values(), vpos.values.values(), vfeat.values.values());
-            vectors.reserve(vrows.len());
-            for i in vrows {
-                let b = vfeat.base(i);
-                let fv = &vfeat_f[b..b + 6];
-                let p = vpos.base(i);
-                vectors.push(LaneVector {
-                    lane_id: lane_id_v[lane_id.base(i)],
-                    index_in_lane: lane_index_v[lane_index.base(i)] as u32,
-                    position: [vpos_f[p], vpos_f[p + 1]],
-                    delta: [fv[0], fv[1]],
-                    heading: fv[2],
-                    turn: if fv[3] > 0.5 {
-                        TurnDirection::Left
-                    } else if fv[3] < -0.5 {
-                        TurnDirection::Right
-                    } else {
-                        TurnDirection::None
-                    },
-                    traffic_control: fv[4] > 0.5,
-                    intersection: fv[5] > 0.5,
-                });
-            }
-        }
-        let mut relations = Relations::default();
-        for (k, e) in edges.iter().enumerate() {
-            let Some(e) = e else { continue };
-            let flat = edge_row(e, r, k).map_err(|e| bad(e.to_string()))?;
-            let n = vectors.len() as u32;
-            let list = &mut relations.edges[k];
-            list.reserve(flat.len() / 2);
-            for pair in flat.chunks_exact(2) {
-                let (u, v) = (pair[0] as u32, pair[1] as u32);
-                // Negative indices wrap to large u32 values and fail the same test.
-                if u >= n || v >= n {
-                    return Err(bad(format!("{} edge ({}, {}) outside 0..{n}", crate::scene::RELATION_NAMES[k], pair[0], pair[1])));
-                }
-                list.push([u, v]);
-            }
-        }
-        if agents.first().map(|a| a.class) != Some(ObjectClass::Agent) {
-            return Err(bad("first agent is not the AGENT".into()));
-        }
-        scenes.push(Scene {
-            scene_id: id.clone(),
-            split: split.value(r).to_string(),
-            sequence_id: sequence_id.value(r).to_string(),
-            city: city.value(r).to_string(),
-            frame: SceneFrame::new([ox.value(r), oy.value(r)], theta.value(r)),
-            heading_source,
-            timestamps,
-            time_base: *time_base,
-            agents,
-            vectors,
-            relations,
-        });
+        Ok(agents)
     }
-    Ok(scenes)
+}
+
+impl VectorColumns<'_> {
+    /// The lane vectors of row `r` (of scene `id`): every lane-vector column must count as
+    /// many; turn, traffic control and intersection are read back from the features.
+    fn row(&self, r: usize, id: &str) -> Result<Vec<LaneVector>> {
+        let vrows = self.lane_id.row(r);
+        if [self.lane_index.row(r), self.vpos.row(r), self.vfeat.row(r)].iter().any(|x| *x != vrows) {
+            return Err(Error::scene(id, "lane-vector columns disagree on the number of vectors"));
+        }
+        let (lane_id_v, lane_index_v, vpos_f, vfeat_f) =
+            (self.lane_id.values.values(), self.lane_index.values.values(), self.vpos.values.values(), self.vfeat.values.values());
+        let mut vectors = Vec::with_capacity(vrows.len());
+        for i in vrows {
+            let b = self.vfeat.base(i);
+            let fv = &vfeat_f[b..b + 6];
+            let p = self.vpos.base(i);
+            vectors.push(LaneVector {
+                lane_id: lane_id_v[self.lane_id.base(i)],
+                index_in_lane: lane_index_v[self.lane_index.base(i)] as u32,
+                position: [vpos_f[p], vpos_f[p + 1]],
+                delta: [fv[0], fv[1]],
+                heading: fv[2],
+                turn: if fv[3] > 0.5 {
+                    TurnDirection::Left
+                } else if fv[3] < -0.5 {
+                    TurnDirection::Right
+                } else {
+                    TurnDirection::None
+                },
+                traffic_control: fv[4] > 0.5,
+                intersection: fv[5] > 0.5,
+            });
+        }
+        Ok(vectors)
+    }
+}
+
+/// The relations of row `r` (of scene `id`, with `num_vectors` lane vectors), from each
+/// relation column present (the others empty): every edge must name two vectors of the scene.
+fn relations_of_row(edges: &[Option<Nested<Int32Array>>], r: usize, num_vectors: usize, id: &str) -> Result<Relations> {
+    let mut relations = Relations::default();
+    for (k, e) in edges.iter().enumerate() {
+        let Some(e) = e else { continue };
+        let flat = edge_row(e, r, k).map_err(|e| Error::scene(id, e.to_string()))?;
+        let n = num_vectors as u32;
+        let list = &mut relations.edges[k];
+        list.reserve(flat.len() / 2);
+        for pair in flat.chunks_exact(2) {
+            let (u, v) = (pair[0] as u32, pair[1] as u32);
+            // Negative indices wrap to large u32 values and fail the same test.
+            if u >= n || v >= n {
+                return Err(Error::scene(
+                    id,
+                    format!("{} edge ({}, {}) outside 0..{n}", crate::scene::RELATION_NAMES[k], pair[0], pair[1]),
+                ));
+            }
+            list.push([u, v]);
+        }
+    }
+    Ok(relations)
 }
 
 /// Decodes the lane half of the model inputs of each scene of a batch straight from its

@@ -151,52 +151,7 @@ fn parse_rows<'t>(name: &str, text: &'t str, header: &Header) -> Result<(Vec<Row
                 format!("expected {ncols} fields, found {} (truncated or malformed row `{}`)", fields.len(), excerpt(line)),
             ));
         }
-        let num = |k: usize| -> Result<f64, Rejection> {
-            let s = fields[col[k]].trim_ascii();
-            let v: f64 = s.parse().map_err(|_| malformed(line_no, format!("{} `{}` is not a number", HEADER[k], excerpt(s))))?;
-            if !v.is_finite() {
-                return Err(Rejection::new(
-                    name,
-                    RejectKind::NonFinite,
-                    format!("{} is `{}`, expected a finite number", HEADER[k], excerpt(s)),
-                )
-                .at_line(line_no));
-            }
-            // Positions go into float32 shards: 1e308 would become inf there. Argoverse city
-            // coordinates are a few km; anything past 10,000 km is not a position.
-            if k >= 3 && v.abs() > MAX_COORDINATE_M {
-                return Err(Rejection::new(
-                    name,
-                    RejectKind::NonFinite,
-                    format!(
-                        "{} is `{}`, outside ±{MAX_COORDINATE_M:e} m (it would not be finite, or not a position, in float32)",
-                        HEADER[k],
-                        excerpt(s)
-                    ),
-                )
-                .at_line(line_no));
-            }
-            Ok(v)
-        };
-        // Rows come grouped by time: reuse the previous row's value for the same text.
-        let ts_text = fields[col[0]];
-        let timestamp = match last_ts {
-            Some((text, v)) if text == ts_text => v,
-            _ => {
-                let v = num(0)?;
-                last_ts = Some((ts_text, v));
-                v
-            }
-        };
-        let x = num(3)?;
-        let y = num(4)?;
-        let class_s = fields[col[2]].trim_ascii();
-        let class = parse_class(class_s)
-            .ok_or_else(|| malformed(line_no, format!("OBJECT_TYPE `{}` is not AGENT, AV or OTHERS", excerpt(class_s))))?;
-        let track = fields[col[1]].trim_ascii();
-        if track.is_empty() {
-            return Err(malformed(line_no, "TRACK_ID is empty".into()));
-        }
+        let row = parse_row(name, &fields, col, line_no, &mut last_ts)?;
         let c = fields[col[5]].trim_ascii();
         match city {
             None => city = Some((c, line_no)),
@@ -208,12 +163,73 @@ fn parse_rows<'t>(name: &str, text: &'t str, header: &Header) -> Result<(Vec<Row
             }
             _ => {}
         }
-        rows.push(Row { line: line_no, timestamp, track, class, x, y });
+        rows.push(row);
     }
     let Some((city, city_line)) = city else {
         return Err(malformed(2, "no data rows after the header".into()));
     };
     Ok((rows, city, city_line))
+}
+
+/// The row of the `fields` of data line `line_no` (`col`: where each of [`HEADER`] is), its
+/// timestamp, position, object type and track id checked in that order. `last_ts` is the
+/// previous row's timestamp text and value: rows come grouped by time, so the same text is
+/// not parsed again.
+fn parse_row<'t>(
+    name: &str,
+    fields: &[&'t str],
+    col: [usize; 6],
+    line_no: u64,
+    last_ts: &mut Option<(&'t str, f64)>,
+) -> Result<Row<'t>, Rejection> {
+    let malformed = |line: u64, msg: String| Rejection::new(name, RejectKind::MalformedCsv, msg).at_line(line);
+    let num = |k: usize| field_number(name, fields[col[k]].trim_ascii(), k, line_no);
+    let ts_text = fields[col[0]];
+    let timestamp = match *last_ts {
+        Some((text, v)) if text == ts_text => v,
+        _ => {
+            let v = num(0)?;
+            *last_ts = Some((ts_text, v));
+            v
+        }
+    };
+    let x = num(3)?;
+    let y = num(4)?;
+    let class_s = fields[col[2]].trim_ascii();
+    let class =
+        parse_class(class_s).ok_or_else(|| malformed(line_no, format!("OBJECT_TYPE `{}` is not AGENT, AV or OTHERS", excerpt(class_s))))?;
+    let track = fields[col[1]].trim_ascii();
+    if track.is_empty() {
+        return Err(malformed(line_no, "TRACK_ID is empty".into()));
+    }
+    Ok(Row { line: line_no, timestamp, track, class, x, y })
+}
+
+/// The number in field `s` of column `k` of [`HEADER`] (line `line_no`): finite, and for a
+/// position (X, Y) within ±[`MAX_COORDINATE_M`].
+fn field_number(name: &str, s: &str, k: usize, line_no: u64) -> Result<f64, Rejection> {
+    let v: f64 = s.parse().map_err(|_| {
+        Rejection::new(name, RejectKind::MalformedCsv, format!("{} `{}` is not a number", HEADER[k], excerpt(s))).at_line(line_no)
+    })?;
+    if !v.is_finite() {
+        return Err(Rejection::new(name, RejectKind::NonFinite, format!("{} is `{}`, expected a finite number", HEADER[k], excerpt(s)))
+            .at_line(line_no));
+    }
+    // Positions go into float32 shards: 1e308 would become inf there. Argoverse city
+    // coordinates are a few km; anything past 10,000 km is not a position.
+    if k >= 3 && v.abs() > MAX_COORDINATE_M {
+        return Err(Rejection::new(
+            name,
+            RejectKind::NonFinite,
+            format!(
+                "{} is `{}`, outside ±{MAX_COORDINATE_M:e} m (it would not be finite, or not a position, in float32)",
+                HEADER[k],
+                excerpt(s)
+            ),
+        )
+        .at_line(line_no));
+    }
+    Ok(v)
 }
 
 /// The distinct timestamps, ascending: the frames. Between 20 (the history) and 50.

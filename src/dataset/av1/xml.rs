@@ -1,4 +1,4 @@
-//! Streaming reader of `pruned_argoverse_<CITY>_<ID>_vector_map.xml` (SPEC §2.2).
+//! Streaming reader of `pruned_argoverse_<CITY>_<ID>_vector_map.xml` (docs/reference.md §2.2).
 //!
 //! The file is parsed event by event (no DOM); nodes and ways are collected, then resolved.
 //! Malformed XML or an unparsable attribute is fatal ([`MapError`], naming file and line).
@@ -84,129 +84,205 @@ impl LineCounter<'_> {
 
 /// Parses the bytes of a vector-map XML. `path` names the file in messages.
 pub fn parse_city_map(bytes: &[u8], path: &Path, city: &str, overlap_distance: f64) -> Result<LaneMap, MapError> {
-    let err = |offset: u64, message: String| MapError { path: path.to_path_buf(), line: Some(line_of(bytes, offset)), message };
+    let read = read_elements(bytes, path)?;
+    check_complete(&read, bytes, path)?;
+    let mut map = resolve(path, city, read.nodes, read.ways, overlap_distance);
+    map.source_sha256 = crate::util::hash::sha256_hex(bytes);
+    Ok(map)
+}
+
+/// A fatal error at byte `offset` of the file (its line counted from the start).
+fn error_at(bytes: &[u8], path: &Path, offset: u64, message: String) -> MapError {
+    MapError { path: path.to_path_buf(), line: Some(line_of(bytes, offset)), message }
+}
+
+/// What the event loop has read: the nodes by id, the closed ways in file order, the `<way>`
+/// whose children are being read, whether the root was seen, and the element depth.
+#[derive(Default)]
+struct MapElements {
+    nodes: HashMap<i64, [f64; 2]>,
+    ways: Vec<RawWay>,
+    current: Option<RawWay>,
+    saw_root: bool,
+    depth: usize,
+}
+
+/// The XML event loop: every element of the file in order, each start or empty element
+/// handled by [`MapElements::element`] (an error there names the element's line), each end
+/// element by [`MapElements::end_element`]; text, comments and declarations are skipped.
+fn read_elements(bytes: &[u8], path: &Path) -> Result<MapElements, MapError> {
     let mut lines = LineCounter { bytes, offset: 0, line: 1 };
     let mut reader = Reader::from_reader(bytes);
     reader.config_mut().trim_text(true);
-
-    let mut nodes: HashMap<i64, [f64; 2]> = HashMap::new();
-    let mut ways: Vec<RawWay> = Vec::new();
-    let mut current: Option<RawWay> = None;
-    let mut saw_root = false;
-    let mut depth = 0usize;
+    let mut read = MapElements::default();
     loop {
         // The event starts at the first non-blank byte after the previous one.
         let start = {
             let p = reader.buffer_position() as usize;
             (p + bytes[p.min(bytes.len())..].iter().take_while(|b| b.is_ascii_whitespace()).count()) as u64
         };
-        let event = reader.read_event().map_err(|e| err(reader.error_position(), format!("malformed XML: {e}")))?;
+        let event = reader.read_event().map_err(|e| error_at(bytes, path, reader.error_position(), format!("malformed XML: {e}")))?;
         let (e, is_start) = match event {
             Event::Start(e) => (e, true),
             Event::Empty(e) => (e, false),
             Event::End(e) => {
-                depth = depth.saturating_sub(1);
-                if e.name().as_ref() == "way"
-                    && let Some(w) = current.take()
-                {
-                    ways.push(w);
-                }
+                read.end_element(e.name().as_ref() == "way");
                 continue;
             }
             Event::Eof => break,
             _ => continue,
         };
-        {
-            {
-                let name = e.name();
-                match name.as_ref() {
-                    "ArgoverseVectorMap" => {
-                        if depth != 0 {
-                            return Err(err(start, "nested <ArgoverseVectorMap>".into()));
-                        }
-                        saw_root = true;
-                    }
-                    _ if !saw_root => {
-                        return Err(err(start, format!("expected the root element <ArgoverseVectorMap>, found <{}>", name.as_ref())));
-                    }
-                    "node" => {
-                        let id = attr_i64(&e, "id").map_err(|m| err(start, m))?;
-                        let x = attr_f64(&e, "x").map_err(|m| err(start, m))?;
-                        let y = attr_f64(&e, "y").map_err(|m| err(start, m))?;
-                        if nodes.insert(id, [x, y]).is_some() {
-                            return Err(err(start, format!("node id {id} defined twice")));
-                        }
-                    }
-                    "way" => {
-                        if current.is_some() {
-                            return Err(err(start, "<way> inside another <way>".into()));
-                        }
-                        let lane_id = attr_i64(&e, "lane_id").map_err(|m| err(start, m))?;
-                        let way = RawWay {
-                            lane_id,
-                            line: lines.line_at(start),
-                            nodes: Vec::new(),
-                            predecessors: Vec::new(),
-                            successors: Vec::new(),
-                            left: None,
-                            right: None,
-                            turn: TurnDirection::None,
-                            traffic_control: false,
-                            intersection: false,
-                        };
-                        if is_start {
-                            current = Some(way);
-                        } else {
-                            ways.push(way);
-                        }
-                    }
-                    "nd" => {
-                        let way = current.as_mut().ok_or_else(|| err(start, "<nd> outside a <way>".into()))?;
-                        way.nodes.push(attr_i64(&e, "ref").map_err(|m| err(start, m))?);
-                    }
-                    "tag" => {
-                        let way = current.as_mut().ok_or_else(|| err(start, "<tag> outside a <way>".into()))?;
-                        let k = attr_str(&e, "k").map_err(|m| err(start, m))?;
-                        let v = attr_str(&e, "v").map_err(|m| err(start, m))?;
-                        apply_tag(way, &k, &v).map_err(|m| err(start, m))?;
-                    }
-                    _ => {}
-                }
-                if is_start {
-                    depth += 1;
-                }
+        read.element(&e, is_start, || lines.line_at(start)).map_err(|m| error_at(bytes, path, start, m))?;
+    }
+    Ok(read)
+}
+
+impl MapElements {
+    /// One start (`is_start`) or empty element: the root first, then `<node>`, `<way>` and a
+    /// way's `<nd>` and `<tag>`; any other element is skipped. `line` is the element's line.
+    fn element(&mut self, e: &BytesStart, is_start: bool, line: impl FnOnce() -> u64) -> Result<(), String> {
+        let name = e.name();
+        match name.as_ref() {
+            "ArgoverseVectorMap" => self.root()?,
+            _ if !self.saw_root => {
+                return Err(format!("expected the root element <ArgoverseVectorMap>, found <{}>", name.as_ref()));
             }
+            "node" => self.node(e)?,
+            "way" => self.way(e, is_start, line)?,
+            "nd" => self.way_node(e)?,
+            "tag" => self.way_tag(e)?,
+            _ => {}
+        }
+        if is_start {
+            self.depth += 1;
+        }
+        Ok(())
+    }
+
+    /// An end element: one level up; the end of a `<way>` closes the way being read.
+    fn end_element(&mut self, is_way: bool) {
+        self.depth = self.depth.saturating_sub(1);
+        if is_way && let Some(w) = self.current.take() {
+            self.ways.push(w);
         }
     }
-    if !saw_root {
+
+    /// `<ArgoverseVectorMap>`: the root, at the top level only.
+    fn root(&mut self) -> Result<(), String> {
+        if self.depth != 0 {
+            return Err("nested <ArgoverseVectorMap>".into());
+        }
+        self.saw_root = true;
+        Ok(())
+    }
+
+    /// `<node id x y>`: a point of the map, its id defined once.
+    fn node(&mut self, e: &BytesStart) -> Result<(), String> {
+        let id = attr_i64(e, "id")?;
+        let x = attr_f64(e, "x")?;
+        let y = attr_f64(e, "y")?;
+        if self.nodes.insert(id, [x, y]).is_some() {
+            return Err(format!("node id {id} defined twice"));
+        }
+        Ok(())
+    }
+
+    /// `<way lane_id>`: a lane, not inside another; a start element opens it for its children,
+    /// an empty one is a way without nodes.
+    fn way(&mut self, e: &BytesStart, is_start: bool, line: impl FnOnce() -> u64) -> Result<(), String> {
+        if self.current.is_some() {
+            return Err("<way> inside another <way>".into());
+        }
+        let lane_id = attr_i64(e, "lane_id")?;
+        let way = RawWay {
+            lane_id,
+            line: line(),
+            nodes: Vec::new(),
+            predecessors: Vec::new(),
+            successors: Vec::new(),
+            left: None,
+            right: None,
+            turn: TurnDirection::None,
+            traffic_control: false,
+            intersection: false,
+        };
+        if is_start {
+            self.current = Some(way);
+        } else {
+            self.ways.push(way);
+        }
+        Ok(())
+    }
+
+    /// `<nd ref>`: the next node of the open way.
+    fn way_node(&mut self, e: &BytesStart) -> Result<(), String> {
+        let way = self.current.as_mut().ok_or_else(|| "<nd> outside a <way>".to_string())?;
+        way.nodes.push(attr_i64(e, "ref")?);
+        Ok(())
+    }
+
+    /// `<tag k v>`: an attribute of the open way ([`apply_tag`]).
+    fn way_tag(&mut self, e: &BytesStart) -> Result<(), String> {
+        let way = self.current.as_mut().ok_or_else(|| "<tag> outside a <way>".to_string())?;
+        let k = attr_str(e, "k")?;
+        let v = attr_str(e, "v")?;
+        apply_tag(way, &k, &v)
+    }
+}
+
+/// The checks of the whole file once read: it had the root element, it does not end inside a
+/// `<way>`, and it has at least one way.
+fn check_complete(read: &MapElements, bytes: &[u8], path: &Path) -> Result<(), MapError> {
+    if !read.saw_root {
         return Err(MapError {
             path: path.to_path_buf(),
             line: None,
             message: "no <ArgoverseVectorMap> root element (empty or not a vector map)".into(),
         });
     }
-    if current.is_some() {
-        return Err(err(bytes.len() as u64, "file ends inside a <way> (truncated?)".into()));
+    if read.current.is_some() {
+        return Err(error_at(bytes, path, bytes.len() as u64, "file ends inside a <way> (truncated?)".into()));
     }
-    if ways.is_empty() {
-        return Err(err(bytes.len() as u64, "the map has no <way> (lane)".into()));
+    if read.ways.is_empty() {
+        return Err(error_at(bytes, path, bytes.len() as u64, "the map has no <way> (lane)".into()));
     }
-    let mut map = resolve(path, city, nodes, ways, overlap_distance);
-    map.source_sha256 = crate::util::hash::sha256_hex(bytes);
-    Ok(map)
+    Ok(())
 }
 
-fn resolve(path: &Path, city: &str, nodes: HashMap<i64, [f64; 2]>, mut ways: Vec<RawWay>, th_o: f64) -> LaneMap {
+/// The lane map of the ways read: the lanes that survive [`keep_valid_ways`], their relations
+/// resolved by [`lanes_and_links`], each link counted one-sided when only one of its two lanes
+/// lists it.
+fn resolve(path: &Path, city: &str, nodes: HashMap<i64, [f64; 2]>, ways: Vec<RawWay>, th_o: f64) -> LaneMap {
     let name = path.display().to_string();
     let mut counts = MapCounts { nodes: nodes.len(), ..MapCounts::default() };
     let mut rejections = Vec::new();
+    let (kept, centerlines) = keep_valid_ways(&name, &nodes, ways, &mut counts, &mut rejections);
+    let (lanes, mut links) = lanes_and_links(&kept, centerlines, &mut counts);
+    links.sort_unstable();
+    let total = links.len();
+    links.dedup();
+    // A link listed on both sides appears twice before dedup; once means one-sided.
+    counts.one_sided_links = 2 * links.len() - total;
+    LaneMap::build(city.to_string(), path.to_path_buf(), lanes, &links, th_o, counts, rejections)
+}
+
+/// The ways that make lanes, by lane id, with their centerlines: a repeated lane id (the later
+/// way), a way naming a missing node, or one with fewer than two nodes is dropped, rejected
+/// with its line and lane id, and counted.
+fn keep_valid_ways(
+    name: &str,
+    nodes: &HashMap<i64, [f64; 2]>,
+    mut ways: Vec<RawWay>,
+    counts: &mut MapCounts,
+    rejections: &mut Vec<Rejection>,
+) -> (Vec<RawWay>, Vec<Vec<[f64; 2]>>) {
     ways.sort_by_key(|w| (w.lane_id, w.line));
     let mut kept: Vec<RawWay> = Vec::with_capacity(ways.len());
     let mut centerlines: Vec<Vec<[f64; 2]>> = Vec::with_capacity(ways.len());
     for w in ways {
         if kept.last().is_some_and(|k| k.lane_id == w.lane_id) {
             rejections.push(
-                Rejection::new(&name, RejectKind::DegenerateLane, "lane id defined twice; the later way is dropped")
+                Rejection::new(name, RejectKind::DegenerateLane, "lane id defined twice; the later way is dropped")
                     .at_line(w.line)
                     .at_lane(w.lane_id),
             );
@@ -216,7 +292,7 @@ fn resolve(path: &Path, city: &str, nodes: HashMap<i64, [f64; 2]>, mut ways: Vec
         let missing: Vec<i64> = w.nodes.iter().copied().filter(|n| !nodes.contains_key(n)).collect();
         if !missing.is_empty() {
             rejections.push(
-                Rejection::new(&name, RejectKind::MissingNode, format!("way names missing node(s) {missing:?}; lane dropped"))
+                Rejection::new(name, RejectKind::MissingNode, format!("way names missing node(s) {missing:?}; lane dropped"))
                     .at_line(w.line)
                     .at_lane(w.lane_id),
             );
@@ -226,7 +302,7 @@ fn resolve(path: &Path, city: &str, nodes: HashMap<i64, [f64; 2]>, mut ways: Vec
         if w.nodes.len() < 2 {
             rejections.push(
                 Rejection::new(
-                    &name,
+                    name,
                     RejectKind::DegenerateLane,
                     format!("way has {} node(s), expected at least 2; lane dropped", w.nodes.len()),
                 )
@@ -239,6 +315,13 @@ fn resolve(path: &Path, city: &str, nodes: HashMap<i64, [f64; 2]>, mut ways: Vec
         centerlines.push(w.nodes.iter().map(|n| nodes[n]).collect());
         kept.push(w);
     }
+    (kept, centerlines)
+}
+
+/// The lanes of the kept ways, in order, and their successor links `(from, to)` as listed on
+/// either side (duplicates kept): a predecessor, successor or neighbour naming a lane that is
+/// not kept is dropped and counted.
+fn lanes_and_links(kept: &[RawWay], centerlines: Vec<Vec<[f64; 2]>>, counts: &mut MapCounts) -> (Vec<Lane>, Vec<(u32, u32)>) {
     let index: HashMap<i64, u32> = kept.iter().enumerate().map(|(i, w)| (w.lane_id, i as u32)).collect();
     let resolve_ref = |id: i64, counts: &mut MapCounts| -> Option<u32> {
         let r = index.get(&id).copied();
@@ -253,17 +336,17 @@ fn resolve(path: &Path, city: &str, nodes: HashMap<i64, [f64; 2]>, mut ways: Vec
     for (i, (w, centerline)) in kept.iter().zip(centerlines).enumerate() {
         let i = i as u32;
         for &s in &w.successors {
-            if let Some(j) = resolve_ref(s, &mut counts) {
+            if let Some(j) = resolve_ref(s, counts) {
                 links.push((i, j));
             }
         }
         for &p in &w.predecessors {
-            if let Some(j) = resolve_ref(p, &mut counts) {
+            if let Some(j) = resolve_ref(p, counts) {
                 links.push((j, i));
             }
         }
-        let left_neighbor = w.left.and_then(|id| resolve_ref(id, &mut counts));
-        let right_neighbor = w.right.and_then(|id| resolve_ref(id, &mut counts));
+        let left_neighbor = w.left.and_then(|id| resolve_ref(id, counts));
+        let right_neighbor = w.right.and_then(|id| resolve_ref(id, counts));
         let n = centerline.len() as u32 - 1;
         lanes.push(Lane {
             id: w.lane_id,
@@ -277,12 +360,7 @@ fn resolve(path: &Path, city: &str, nodes: HashMap<i64, [f64; 2]>, mut ways: Vec
         });
         first_segment += n;
     }
-    links.sort_unstable();
-    let total = links.len();
-    links.dedup();
-    // A link listed on both sides appears twice before dedup; once means one-sided.
-    counts.one_sided_links = 2 * links.len() - total;
-    LaneMap::build(city.to_string(), path.to_path_buf(), lanes, &links, th_o, counts, rejections)
+    (lanes, links)
 }
 
 fn apply_tag(way: &mut RawWay, k: &str, v: &str) -> Result<(), String> {
