@@ -155,7 +155,7 @@ pub fn relations_picture(scene: &Scene, j: usize) -> String {
         10.5,
         Anchor::Start,
         "#444444",
-        "pre_k / suc_k: exactly k steps up / downstream; left / right: the neighbour vector; merge, overlap: symmetric (SPEC §3)",
+        "pre_k / suc_k: exactly k steps up / downstream; left / right: the neighbour vector; merge, overlap: symmetric (docs/reference.md §3.4)",
         "",
     );
     svg.finish()
