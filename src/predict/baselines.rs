@@ -29,11 +29,22 @@ fn decisions(input: &ModelInput, trajectories: &[f32], modes: usize, out: &mut P
     let r2 = LANE_RADIUS * LANE_RADIUS;
     for a in 0..a_n {
         let b = a * modes * horizon * 2;
-        for v in 0..v_n {
-            let (lx, ly) = (input.lanes.lane_positions[2 * v], input.lanes.lane_positions[2 * v + 1]);
-            let near = (0..horizon).any(|t| {
-                let dx = trajectories[b + 2 * t] - lx;
-                let dy = trajectories[b + 2 * t + 1] - ly;
+        let points = &trajectories[b..b + 2 * horizon];
+        // Only vectors inside the trajectory's box grown by the radius can be near it.
+        let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+        for p in points.chunks_exact(2) {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k] - LANE_RADIUS);
+                hi[k] = hi[k].max(p[k] + LANE_RADIUS);
+            }
+        }
+        for (v, l) in input.lanes.lane_positions.chunks_exact(2).enumerate() {
+            let (lx, ly) = (l[0], l[1]);
+            if lx < lo[0] || lx > hi[0] || ly < lo[1] || ly > hi[1] {
+                continue;
+            }
+            let near = points.chunks_exact(2).any(|p| {
+                let (dx, dy) = (p[0] - lx, p[1] - ly);
                 dx * dx + dy * dy < r2
             });
             if near {

@@ -29,10 +29,12 @@ mod tests {
     }
 }
 
-/// A fast, deterministic hasher for small integer keys (lane ids, agent indices) in the
-/// labeller's maps and lane graph, where std's SipHash (built against hash flooding, which
-/// ids read from our own shards cannot mount) cost 4 % of a label run. Multiply-rotate in the
-/// manner of rustc's FxHash.
+/// The one fast, deterministic hasher of htkit: small integer keys (lane ids, agent indices)
+/// in the labeller's maps and lane graph, and track-id strings in the CSV reader. std's SipHash
+/// (built against hash flooding, which ids read from our own files cannot mount) cost 4 % of a
+/// label run and byte-wise FNV a tenth of the CSV parse. Word-at-a-time multiply-rotate in the
+/// manner of rustc's FxHash; `finish` folds the well-mixed high half into the low bits, from
+/// which hashbrown takes its bucket index.
 #[derive(Debug, Default, Clone, Copy)]
 pub struct IdHasher(u64);
 
@@ -46,11 +48,22 @@ impl IdHasher {
 
 impl std::hash::Hasher for IdHasher {
     fn write(&mut self, bytes: &[u8]) {
-        for chunk in bytes.chunks(8) {
+        let mut chunks = bytes.chunks_exact(8);
+        for c in &mut chunks {
             let mut word = [0u8; 8];
-            word[..chunk.len()].copy_from_slice(chunk);
+            word.copy_from_slice(c);
             self.add(u64::from_le_bytes(word));
         }
+        let rest = chunks.remainder();
+        if !rest.is_empty() {
+            let mut word = [0u8; 8];
+            word[..rest.len()].copy_from_slice(rest);
+            self.add(u64::from_le_bytes(word) ^ ((rest.len() as u64) << 59));
+        }
+    }
+
+    fn write_u8(&mut self, n: u8) {
+        self.add(n as u64);
     }
 
     fn write_u64(&mut self, n: u64) {
@@ -70,7 +83,7 @@ impl std::hash::Hasher for IdHasher {
     }
 
     fn finish(&self) -> u64 {
-        self.0
+        self.0 ^ (self.0 >> 32)
     }
 }
 
