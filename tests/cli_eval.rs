@@ -305,3 +305,32 @@ fn foreign_labels_and_an_unwritable_out_are_refused_up_front() {
     let e = stderr_text(&o);
     assert!(e.contains("cannot create") && e.contains("a-file/report"), "{e}");
 }
+
+/// A model name that is no file says which models are built in.
+#[test]
+fn a_model_that_is_no_file_names_the_built_in_ones() {
+    let out = common::temp_dir("eval_cvv");
+    let o = run_eval(&["--model", "cvv", "--out", path_str(&out)]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr_text(&o).contains("cvv: cannot read") && stderr_text(&o).contains("built-in baselines cv and cyra"),
+        "{}",
+        stderr_text(&o)
+    );
+}
+
+/// An `--out` used again holds only the new run's files: no noise figure or confusion matrix of
+/// the earlier run stays beside the new report.
+#[test]
+fn a_reused_out_keeps_no_figures_of_the_earlier_run() {
+    let out = common::temp_dir("eval_reused_out");
+    eval(&out, &["--model", "cv", "--model", "cyra", "--sweep", "po=0.1"]);
+    for f in ["noise.png", "noise.svg", "confusion-cyra.png", "confusion-cyra.svg"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    eval(&out, &["--model", "cv"]);
+    for f in ["noise.png", "noise.svg", "confusion-cyra.png", "confusion-cyra.svg"] {
+        assert!(!out.join(f).exists(), "{f} of the earlier run is still there");
+    }
+    assert!(out.join("confusion-cv.png").is_file() && out.join("report.json").is_file());
+}

@@ -180,3 +180,18 @@ fn a_write_error_names_the_output_not_the_input() {
     assert!(!out.join("labels-00000.parquet.partial").exists(), "the failed write leaves no partial file");
     assert!(!out.join("labels-00000.parquet").exists());
 }
+
+/// A threshold longer than the data's time base would make every agent U: refused by name.
+#[test]
+fn a_threshold_longer_than_the_time_base_is_refused() {
+    let dir = common::temp_dir("label_long_threshold");
+    let scenes = dir.join("scenes");
+    assert_success(&run_preprocess(&common::csv_dir("forecasting_sample"), &common::map_dir(), &scenes, &[]));
+    let cfg = dir.join("htkit.toml");
+    std::fs::write(&cfg, "[label]\nmin_future_seconds = 100.0\n").unwrap();
+    let o = run_htkit(&["label", "--scenes", path_str(&scenes), "--config", path_str(&cfg), "--quiet"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr_text(&o);
+    assert!(err.contains("label.min_future_seconds = 100 s is 1000 steps, but the scenes have 30 future steps"), "{err}");
+    assert!(!scenes.join("labels/manifest.json").exists(), "nothing written");
+}

@@ -200,3 +200,23 @@ fn bad_arguments_exit_2_with_a_message() {
     let o = run_htkit(&["preprocess", "--csv-dir", ".", "--map-dir", ".", "--out", "/tmp/x", "--partition", "2/2"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// A `.csv` link that leads nowhere (dangling, or a loop) is a rejected input, listed with the
+/// reason, not skipped without a word; the other inputs become scenes.
+#[test]
+fn dangling_and_looping_csv_links_are_rejected_inputs() {
+    let dir = common::temp_dir("csv_links");
+    let csv = dir.join("csv");
+    std::fs::create_dir_all(&csv).unwrap();
+    let real = common::csv_dir("forecasting_sample");
+    let first = std::fs::read_dir(&real).unwrap().map(|e| e.unwrap().path()).find(|p| p.extension().is_some_and(|e| e == "csv")).unwrap();
+    std::os::unix::fs::symlink(&first, csv.join("1.csv")).unwrap();
+    std::os::unix::fs::symlink(csv.join("gone.csv"), csv.join("2.csv")).unwrap();
+    std::os::unix::fs::symlink(csv.join("3.csv"), csv.join("3.csv")).unwrap();
+    let out = dir.join("out");
+    let o = run_preprocess(&csv, &common::map_dir(), &out, &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr_text(&o));
+    let tsv = std::fs::read_to_string(out.join("rejections.tsv")).unwrap();
+    assert!(tsv.contains("2.csv") && tsv.contains("3.csv") && tsv.matches("\tio\t").count() == 2, "{tsv}");
+    assert_eq!(common::read_json(&out.join("summary.json"))["scenes_written"], 1);
+}

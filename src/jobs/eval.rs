@@ -464,13 +464,29 @@ fn prepare_out(out: &Path) -> Result<()> {
     let probe = out.join(".htkit-write-test");
     std::fs::write(&probe, b"").map_err(|e| Error::io("write to", out, e))?;
     let _ = std::fs::remove_file(&probe);
-    for name in ["report.json", "report.md", "agents.parquet", "agents.parquet.partial"] {
-        let p = out.join(name);
-        if p.exists() {
-            std::fs::remove_file(&p).map_err(|e| Error::io("remove", &p, e))?;
-        }
+    for p in earlier_report_files(out)? {
+        std::fs::remove_file(&p).map_err(|e| Error::io("remove", &p, e))?;
     }
     Ok(())
+}
+
+/// The files of an earlier report in `out`: report.json and .md, the agent rows (and a partial
+/// file of a killed run), and the figures (noise.*, confusion-*.*), which a new run that draws
+/// other figures (other models, no noise) would otherwise leave beside its report.
+fn earlier_report_files(out: &Path) -> Result<Vec<std::path::PathBuf>> {
+    let fixed = ["report.json", "report.md", "agents.parquet", "agents.parquet.partial"];
+    let mut found: Vec<std::path::PathBuf> = fixed.iter().map(|n| out.join(n)).filter(|p| p.exists()).collect();
+    for e in std::fs::read_dir(out).map_err(|e| Error::io("list", out, e))? {
+        let e = e.map_err(|e| Error::io("list", out, e))?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        let figure = (name.starts_with("noise.") || name.starts_with("confusion-"))
+            && (name.ends_with(".png") || name.ends_with(".svg") || name.ends_with(".partial"));
+        if figure && e.path().is_file() {
+            found.push(e.path());
+        }
+    }
+    found.sort();
+    Ok(found)
 }
 
 /// `--predictions`: score trajectories a user already has.

@@ -348,6 +348,7 @@ pub fn run(job: &LabelJob, cfg: &Config) -> Result<i32> {
 /// the same run (thresholds, scene manifest).
 pub(crate) fn open_output(args: &LabelJob, cfg: &Config) -> Result<()> {
     let scene_manifest = SceneManifest::read(&args.scenes)?;
+    cfg.label.check_time_base(&scene_manifest.data.time_base).map_err(Error::usage)?;
     let out = args.output_dir();
     create_dir(&out)?;
     let manifest = LabelManifest {

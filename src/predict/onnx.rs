@@ -107,7 +107,10 @@ impl OnnxModel {
     /// and t_fut those of `time_base`) against the contract, naming what was expected and what
     /// was found.
     pub fn open(path: &Path, time_base: &TimeBase) -> Result<OnnxModel> {
-        let bytes = std::fs::read(path).map_err(|e| Error::Model(format!("model {}: cannot read: {e}", path.display())))?;
+        let bytes = std::fs::read(path).map_err(|e| {
+            let hint = if path.exists() { "" } else { " (a model is an ONNX file, or one of the built-in baselines cv and cyra)" };
+            Error::Model(format!("model {}: cannot read: {e}{hint}", path.display()))
+        })?;
         let model = OnnxModel { path: path.to_path_buf(), bytes };
         let session = model.session()?;
         let found_in: Vec<String> = session.inputs().iter().map(|o| format!("{} {}", o.name(), shape_text(o.dtype()))).collect();

@@ -57,7 +57,10 @@ pub fn list_file_names(dir: &Path, extension: &str) -> Result<Vec<String>> {
     for e in entries {
         let e = e.map_err(|e| Error::io("list", dir, e))?;
         let name = e.file_name().to_string_lossy().into_owned();
-        if name.to_ascii_lowercase().ends_with(&extension.to_ascii_lowercase()) && e.path().is_file() {
+        // A link that leads nowhere (dangling, or a loop) is listed too: reading it fails, so
+        // the run lists it as a rejected input instead of skipping it without a word.
+        let dangling_link = e.file_type().is_ok_and(|t| t.is_symlink()) && std::fs::metadata(e.path()).is_err();
+        if name.to_ascii_lowercase().ends_with(&extension.to_ascii_lowercase()) && (e.path().is_file() || dangling_link) {
             names.push(name);
         }
     }
@@ -85,6 +88,19 @@ mod tests {
         assert!(!partial_path(&dest).exists());
         let err = write_atomic(&dir.join("no/such/dir/x"), b"").unwrap_err();
         assert!(err.to_string().starts_with("cannot write "), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn dangling_links_and_loops_are_listed_directories_are_not() {
+        let dir = std::env::temp_dir().join(format!("htkit-fs-links-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        create_dir(&dir.join("d.txt")).unwrap();
+        std::fs::write(dir.join("1.txt"), b"x").unwrap();
+        std::os::unix::fs::symlink(dir.join("missing.txt"), dir.join("2.txt")).unwrap();
+        std::os::unix::fs::symlink(dir.join("3.txt"), dir.join("3.txt")).unwrap();
+        std::os::unix::fs::symlink(dir.join("1.txt"), dir.join("4.txt")).unwrap();
+        assert_eq!(list_file_names(&dir, ".txt").unwrap(), ["1.txt", "2.txt", "3.txt", "4.txt"]);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
