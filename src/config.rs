@@ -200,6 +200,9 @@ impl Default for LabelConfig {
     }
 }
 
+/// The largest `eval.top_k` accepted.
+pub const MAX_TOP_K: usize = 100;
+
 impl LabelConfig {
     /// The robust fit's half window in steps of `time_base` (at least 1).
     pub fn robust_half_window_steps(&self, time_base: &TimeBase) -> usize {
@@ -316,8 +319,10 @@ impl Config {
         if !(1..=22).contains(&self.output.zstd_level) {
             return Err(Error::usage(format!("config: output.zstd_level = {}, expected 1..=22", self.output.zstd_level)));
         }
-        if self.eval.top_k == 0 {
-            return Err(Error::usage("config: eval.top_k = 0, expected at least 1"));
+        // K is a number of modes a model predicts (Argoverse: 6); a K of millions is a typo that
+        // the report would print as if it meant something.
+        if !(1..=MAX_TOP_K).contains(&self.eval.top_k) {
+            return Err(Error::usage(format!("config: eval.top_k = {}, expected 1..={MAX_TOP_K}", self.eval.top_k)));
         }
         if !(self.eval.lane_threshold > 0.0 && self.eval.lane_threshold <= 1.0) {
             return Err(Error::usage(format!("config: eval.lane_threshold = {}, expected 0 < t <= 1", self.eval.lane_threshold)));
@@ -376,6 +381,8 @@ mod tests {
         assert!(bad.validate().unwrap_err().to_string().contains("eval.lane_threshold = 1.5"));
         bad.eval = EvalConfig { top_k: 0, ..EvalConfig::default() };
         assert!(bad.validate().unwrap_err().to_string().contains("eval.top_k"));
+        bad.eval = EvalConfig { top_k: 1_000_000, ..EvalConfig::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("eval.top_k = 1000000, expected 1..=100"));
         let mut bad = Config::default();
         bad.label.stop_speed = f64::NAN;
         assert!(bad.validate().unwrap_err().to_string().contains("label.stop_speed = NaN, expected a positive number"));
