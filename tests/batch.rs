@@ -269,7 +269,13 @@ fn partitions_merged_equal_a_single_run() {
     let o = run_htkit(&["merge", path_str(&split)]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr_text(&o).contains("1 of 3 eval parts missing (--partition 1/3)"), "{}", stderr_text(&o));
+    // The last part names the same scenes by another path (`<dir>/./<name>`): the same data,
+    // so the same job (parts are compared by the data's identity, not its path).
     let mut a = args(&split);
+    let whole_s = path_str(&whole).to_string();
+    let respelled = format!("{}/./{}", whole.parent().unwrap().display(), whole.file_name().unwrap().to_string_lossy());
+    let at = a.iter().position(|x| *x == whole_s).unwrap();
+    a[at] = respelled;
     a.extend(["--partition".to_string(), "1/3".to_string()]);
     assert_success(&run_htkit(&a.iter().map(String::as_str).collect::<Vec<_>>()));
     let o = run_htkit(&["merge", path_str(&split), "--quiet"]);

@@ -291,8 +291,10 @@ fn eval_identity(args: &EvalJob, cfg: &EvalConfig, work: &EvalWork, levels: &[Op
         "time_base": manifest.data.time_base,
         "scenes": scenes_dir.display().to_string(),
         "scenes_manifest_sha256": manifest_hash(scenes_dir),
+        "scenes_identity_sha256": manifest.identity_sha256(),
         "labels": work.labels_dir.map(|d| d.display().to_string()),
         "labels_manifest_sha256": work.labels_dir.and_then(manifest_hash),
+        "labels_identity_sha256": work.labels_dir.and_then(|d| LabelManifest::read(d).ok()).map(|m| m.identity_sha256()),
     });
     let seeds = args.seeds;
     EvalIdentity {

@@ -52,6 +52,24 @@ pub struct EvalIdentity {
     pub shards: usize,
 }
 
+impl EvalIdentity {
+    /// What makes two parts parts of one job: the identity less the way the data was named
+    /// (the `--scenes` and `--labels` paths, the hashes of manifest files, which hold a path,
+    /// and the header line that quotes it). The data counts by its identity hashes.
+    pub fn job(&self) -> serde_json::Value {
+        let mut v = serde_json::to_value(self).unwrap_or_default();
+        if let Some(data) = v.get_mut("data").and_then(|d| d.as_object_mut()) {
+            for k in ["scenes", "labels", "scenes_manifest_sha256", "labels_manifest_sha256"] {
+                data.remove(k);
+            }
+        }
+        if let Some(o) = v.as_object_mut() {
+            o.remove("header");
+        }
+        v
+    }
+}
+
 /// The JSON side of a part.
 #[derive(Debug, Serialize, Deserialize)]
 struct PartFile {
@@ -186,13 +204,11 @@ fn check_one_job(out: &Path, files: &[(PathBuf, PartFile)]) -> Result<usize> {
                 path.display()
             )));
         }
-        if part.identity != first.identity {
-            let key = ["config", "data", "models", "runs", "header", "eval_config", "shards"]
+        let (a, b) = (first.identity.job(), part.identity.job());
+        if a != b {
+            let key = ["config", "data", "models", "runs", "eval_config", "shards"]
                 .into_iter()
-                .find(|k| {
-                    serde_json::to_value(&part.identity).ok().map(|v| v[k].clone())
-                        != serde_json::to_value(&first.identity).ok().map(|v| v[k].clone())
-                })
+                .find(|k| a.get(*k) != b.get(*k))
                 .unwrap_or("identity");
             return Err(Error::usage(format!(
                 "{} and {} are parts of different eval runs ({key} differs); run every part with the same arguments",

@@ -162,6 +162,19 @@ impl LabelManifest {
         .map(|(k, _)| k)
     }
 
+    /// SHA-256 of what the labels are, whatever path named their scenes: the version, schema,
+    /// data, the scenes' identity and the thresholds.
+    pub fn identity_sha256(&self) -> String {
+        let identity = serde_json::json!({
+            "htkit_version": self.htkit_version,
+            "schema": self.schema,
+            "data": self.data,
+            "scenes_identity_sha256": self.scenes_identity_sha256,
+            "label_config": self.label_config,
+        });
+        crate::util::hash::sha256_hex(identity.to_string().as_bytes())
+    }
+
     /// The manifest of the label output `dir`.
     pub fn read(dir: &Path) -> Result<LabelManifest> {
         let path = dir.join(MANIFEST);
