@@ -75,12 +75,28 @@ pub fn run_shards<W: ShardWork>(work: &W, partition: Partition, spec: ProgressSp
     }
     let inputs_now: u64 = pending.iter().map(|&i| work.inputs(i)).sum();
     let progress = Progress::new(spec.label, spec.unit, inputs_now * spec.units_per_input, spec.quiet || pending.is_empty());
-    let done: Vec<(usize, Result<W::Report>)> = pending.par_iter().map(|&i| (i, work.run(i, &progress))).collect();
+    let done: Vec<(usize, Result<W::Report>)> = pending.par_iter().map(|&i| (i, run_guarded(work, i, &progress))).collect();
     progress.finish();
     for (i, r) in done {
         reports.insert(i, r.context(format!("shard {}", work.name(i)))?);
     }
     Ok(ShardRun { reports, done_now: pending, skipped, inputs_now })
+}
+
+/// Runs one shard; a panic inside it (the parquet crate panics on some corrupt pages whose
+/// digest was taken after they broke) becomes an error of that shard, so the other shards'
+/// work is kept and the run ends with exit status 2 naming it.
+fn run_guarded<W: ShardWork>(work: &W, shard: usize, progress: &Progress) -> Result<W::Report> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| work.run(shard, progress))) {
+        Ok(r) => r,
+        Err(p) => {
+            let what = p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned());
+            Err(crate::error::Error::data(format!(
+                "reading it failed inside a decoder ({}); the file is corrupt: make it again",
+                what.unwrap_or_else(|| "a panic".into())
+            )))
+        }
+    }
 }
 
 /// The reports of every planned shard in shard order, or the names of the shards that are not
@@ -125,6 +141,8 @@ mod tests {
     /// Six shards; 1 and 4 finished earlier; shard 3 fails; each records its index.
     struct Toy {
         ran: Mutex<Vec<usize>>,
+        /// Shard 5 panics, as a decoder does on some corrupt pages.
+        panics: bool,
     }
 
     impl Shards for Toy {
@@ -147,7 +165,11 @@ mod tests {
         fn run(&self, shard: usize, progress: &Progress) -> Result<usize> {
             self.ran.lock().unwrap().push(shard);
             progress.inc(self.inputs(shard));
-            if shard == 3 { Err(crate::error::Error::data("broken")) } else { Ok(shard) }
+            match shard {
+                3 => Err(crate::error::Error::data("broken")),
+                5 if self.panics => panic!("Num of bytes exceed MAX_VLQ_BYTE_LEN"),
+                _ => Ok(shard),
+            }
         }
     }
 
@@ -156,8 +178,18 @@ mod tests {
     }
 
     #[test]
+    fn a_panicking_shard_is_an_error_naming_it() {
+        let toy = Toy { ran: Mutex::new(Vec::new()), panics: true };
+        let err = run_shards(&toy, Partition { index: 2, count: 3 }, spec()).unwrap_err().to_string();
+        assert!(err.starts_with("shard s5: reading it failed inside a decoder (Num of bytes exceed MAX_VLQ_BYTE_LEN)"), "{err}");
+        let mut ran = toy.ran.lock().unwrap().clone();
+        ran.sort();
+        assert_eq!(ran, [2, 5], "the other shard of the partition was done");
+    }
+
+    #[test]
     fn a_partition_skips_finished_shards_and_keeps_shard_order() {
-        let toy = Toy { ran: Mutex::new(Vec::new()) };
+        let toy = Toy { ran: Mutex::new(Vec::new()), panics: false };
         let run = run_shards(&toy, Partition { index: 1, count: 3 }, spec()).unwrap();
         assert_eq!(run.reports.into_iter().collect::<Vec<_>>(), [(1, 101), (4, 104)], "shards 1 and 4 are this partition's");
         assert!(run.done_now.is_empty() && toy.ran.lock().unwrap().is_empty());
@@ -168,7 +200,7 @@ mod tests {
 
     #[test]
     fn a_failed_shard_is_named_and_merge_lists_the_missing() {
-        let toy = Toy { ran: Mutex::new(Vec::new()) };
+        let toy = Toy { ran: Mutex::new(Vec::new()), panics: false };
         let err = run_shards(&toy, Partition::WHOLE, spec()).unwrap_err().to_string();
         assert!(err.starts_with("shard s3: ") && err.contains("broken"), "{err}");
         assert_eq!(finished_all(&toy).unwrap_err(), ["s0", "s2", "s3", "s5"]);
