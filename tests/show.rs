@@ -246,3 +246,44 @@ fn cli_gallery_of_the_worst_cases_of_an_eval_report() {
     let pictures = common::files_with_extension(&gallery, "png");
     assert_eq!(pictures.len(), 3);
 }
+
+/// `show` checks only the shards it reads: a scene in an intact shard is drawn when another
+/// shard of the output fails its checksum; a scene in the broken one names the failure.
+#[test]
+fn show_of_an_intact_scene_ignores_a_broken_shard_elsewhere() {
+    let dir = common::temp_dir("show_broken_shard");
+    let cfg = common::write_shard_size_config(&dir, 100, 50);
+    let out = dir.join("scenes");
+    let csv = common::csv_dir("numbered_1_to_200");
+    assert_success(&run_preprocess(&csv, &common::map_dir(), &out, &["--config", path_str(&cfg)]));
+    let first = out.join("scenes-00000.parquet");
+    let mut bytes = std::fs::read(&first).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0xff;
+    std::fs::write(&first, bytes).unwrap();
+    // The inputs are in numeric order: scenes 1.. are in shard 0, the last ones in shard 1.
+    let files = htkit::util::fs::list_file_names(&csv, ".csv").unwrap();
+    let (in_first, in_second) = (files[0].trim_end_matches(".csv"), files[files.len() - 1].trim_end_matches(".csv"));
+    let o = run_htkit(&[
+        "show",
+        "--scenes",
+        path_str(&out),
+        "--scene",
+        &format!("numbered_1_to_200/{in_second}"),
+        "--out",
+        path_str(&dir.join("ok.svg")),
+    ]);
+    assert_success(&o);
+    let o = run_htkit(&[
+        "show",
+        "--scenes",
+        path_str(&out),
+        "--scene",
+        &format!("numbered_1_to_200/{in_first}"),
+        "--out",
+        path_str(&dir.join("no.svg")),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr_text(&o);
+    assert!(err.contains("could not be") && err.contains("scenes-00000.parquet"), "{err}");
+}

@@ -480,13 +480,23 @@ pub fn find_scene(scenes: &Path, scene_id: &str) -> Result<Scene> {
     let manifest = SceneManifest::read(scenes)?;
     let (files, time_base) = (manifest.files(), manifest.data.time_base);
     let mut seen: Vec<(String, PathBuf, usize)> = Vec::new();
+    // A shard that cannot be read (a failed checksum) does not stop the search for a scene in
+    // another one; it is named only when the scene is not found.
+    let mut unreadable: Vec<Error> = Vec::new();
     let file_of = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     for f in &files {
         let path = scenes.join(f);
         if !path.is_file() {
             continue;
         }
-        for (k, b) in read_shard(scenes, f)?.iter().enumerate() {
+        let batches = match read_shard(scenes, f) {
+            Ok(b) => b,
+            Err(e) => {
+                unreadable.push(e);
+                continue;
+            }
+        };
+        for (k, b) in batches.iter().enumerate() {
             let ids = column::<StringArray>(b, "scene_id").in_file(&path)?;
             if let Some(row) = (0..b.num_rows()).find(|&r| ids.value(r) == scene_id) {
                 return batch_to_scenes(&b.slice(row, 1), &time_base)?.pop().ok_or_else(|| Error::data("empty batch")).in_file(&path);
@@ -508,6 +518,12 @@ pub fn find_scene(scenes: &Path, scene_id: &str) -> Result<Scene> {
     let mut near: Vec<(usize, &str)> = seen.iter().map(|(id, ..)| (distance(id), id.as_str())).collect();
     near.sort();
     let list: Vec<&str> = near.iter().take(5).map(|x| x.1).collect();
+    if let Some(first) = unreadable.into_iter().next() {
+        return Err(Error::Context {
+            context: format!("scene `{scene_id}` is not in the shards that could be read, and one could not be"),
+            source: Box::new(first),
+        });
+    }
     Err(Error::usage(if list.is_empty() {
         format!("scene `{scene_id}` is not in {}: it holds no scenes", scenes.display())
     } else {
