@@ -41,20 +41,141 @@ impl ObjectClass {
     }
 }
 
+/// What a track is (Argoverse 2's `object_type`; every Argoverse 1 track is a vehicle).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum ObjectType {
+    Vehicle,
+    Pedestrian,
+    Motorcyclist,
+    Cyclist,
+    Bus,
+    Static,
+    Background,
+    Construction,
+    RiderlessBicycle,
+    Unknown,
+}
+
+impl ObjectType {
+    pub const ALL: [ObjectType; 10] = [
+        ObjectType::Vehicle,
+        ObjectType::Pedestrian,
+        ObjectType::Motorcyclist,
+        ObjectType::Cyclist,
+        ObjectType::Bus,
+        ObjectType::Static,
+        ObjectType::Background,
+        ObjectType::Construction,
+        ObjectType::RiderlessBicycle,
+        ObjectType::Unknown,
+    ];
+
+    /// The lower-case name Argoverse 2 writes (`vehicle`, …, `riderless_bicycle`, `unknown`).
+    pub fn name(self) -> &'static str {
+        match self {
+            ObjectType::Vehicle => "vehicle",
+            ObjectType::Pedestrian => "pedestrian",
+            ObjectType::Motorcyclist => "motorcyclist",
+            ObjectType::Cyclist => "cyclist",
+            ObjectType::Bus => "bus",
+            ObjectType::Static => "static",
+            ObjectType::Background => "background",
+            ObjectType::Construction => "construction",
+            ObjectType::RiderlessBicycle => "riderless_bicycle",
+            ObjectType::Unknown => "unknown",
+        }
+    }
+
+    /// The type of a name of [`Self::name`], in any letter case.
+    pub fn from_name(name: &str) -> Option<ObjectType> {
+        ObjectType::ALL.into_iter().find(|t| t.name().eq_ignore_ascii_case(name))
+    }
+}
+
+/// How a track is scored (Argoverse 2's `object_category`): Argoverse 1's AGENT is the focal
+/// track, its other tracks are unscored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum TrackCategory {
+    /// Observed too briefly to be scored.
+    Fragment,
+    Unscored,
+    Scored,
+    /// The one track a scenario is about.
+    Focal,
+}
+
+impl TrackCategory {
+    /// The code Argoverse 2 writes: fragment 0, unscored 1, scored 2, focal 3.
+    pub fn code(self) -> i8 {
+        match self {
+            TrackCategory::Fragment => 0,
+            TrackCategory::Unscored => 1,
+            TrackCategory::Scored => 2,
+            TrackCategory::Focal => 3,
+        }
+    }
+
+    pub fn from_code(code: i64) -> Option<Self> {
+        match code {
+            0 => Some(TrackCategory::Fragment),
+            1 => Some(TrackCategory::Unscored),
+            2 => Some(TrackCategory::Scored),
+            3 => Some(TrackCategory::Focal),
+            _ => None,
+        }
+    }
+
+    /// The lower-case name: `fragment`, `unscored`, `scored`, `focal`.
+    pub fn name(self) -> &'static str {
+        match self {
+            TrackCategory::Fragment => "fragment",
+            TrackCategory::Unscored => "unscored",
+            TrackCategory::Scored => "scored",
+            TrackCategory::Focal => "focal",
+        }
+    }
+
+    /// The category a dataset without one gives a track of `class`: the target agent is focal,
+    /// every other track unscored.
+    pub fn of_class(class: ObjectClass) -> Self {
+        if class == ObjectClass::Agent { TrackCategory::Focal } else { TrackCategory::Unscored }
+    }
+}
+
 /// One track of a sequence, indexed by step (`time_base.steps_total()` entries), in city
 /// coordinates.
 #[derive(Debug, Clone)]
 pub struct Track {
     pub id: String,
     pub class: ObjectClass,
+    /// Argoverse 1: vehicle.
+    pub object_type: ObjectType,
+    /// Argoverse 1: focal for the AGENT, unscored for the others ([`TrackCategory::of_class`]).
+    pub category: TrackCategory,
     pub pos: Vec<[f64; 2]>,
     pub valid: Vec<bool>,
+    /// The dataset's own heading per step, radians in the city frame (0 where not observed);
+    /// None where the dataset has none (Argoverse 1).
+    pub heading: Option<Vec<f64>>,
+    /// The dataset's own velocity per step, m/s in the city frame (0 where not observed); None
+    /// where the dataset has none (Argoverse 1).
+    pub velocity: Option<Vec<[f64; 2]>>,
 }
 
 impl Track {
-    /// A track with no observed step.
+    /// A track with no observed step: a vehicle, of the category of its class
+    /// ([`TrackCategory::of_class`]), without heading or velocity.
     pub fn empty(id: &str, class: ObjectClass, steps: usize) -> Track {
-        Track { id: id.to_string(), class, pos: vec![[0.0; 2]; steps], valid: vec![false; steps] }
+        Track {
+            id: id.to_string(),
+            class,
+            object_type: ObjectType::Vehicle,
+            category: TrackCategory::of_class(class),
+            pos: vec![[0.0; 2]; steps],
+            valid: vec![false; steps],
+            heading: None,
+            velocity: None,
+        }
     }
 
     /// A track from a function of the step index (None: not observed at that step).
@@ -91,5 +212,26 @@ impl Sequence {
 
     pub fn agent(&self) -> Option<&Track> {
         self.tracks.iter().find(|t| t.class == ObjectClass::Agent)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_and_codes_round_trip() {
+        for t in ObjectType::ALL {
+            assert_eq!(ObjectType::from_name(t.name()), Some(t));
+        }
+        assert_eq!(ObjectType::from_name("RIDERLESS_BICYCLE"), Some(ObjectType::RiderlessBicycle));
+        assert_eq!(ObjectType::from_name("car"), None);
+        for c in 0..4 {
+            assert_eq!(TrackCategory::from_code(c).map(|k| k.code() as i64), Some(c));
+        }
+        assert_eq!(TrackCategory::from_code(4), None);
+        let t = Track::empty("a", ObjectClass::Agent, 3);
+        assert_eq!((t.object_type, t.category, t.heading.is_none()), (ObjectType::Vehicle, TrackCategory::Focal, true));
+        assert_eq!(Track::empty("v", ObjectClass::Av, 3).category, TrackCategory::Unscored);
     }
 }

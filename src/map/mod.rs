@@ -1,5 +1,6 @@
 //! The neutral lane map: typed lanes, the lane graph and spatial indexes, whatever dataset
-//! reader built it (Argoverse 1: one per city, `dataset::av1::xml`).
+//! reader built it (Argoverse 1: one per city, `dataset::av1::xml`; Argoverse 2: one per
+//! scenario, `dataset::av2::map`).
 //!
 //! Everything a scene needs from a [`LaneMap`] (lanes near a point, the lane graph, the segment
 //! pairs that come closer than th_o) is answered from in-memory indexes built at load time.
@@ -40,12 +41,47 @@ impl TurnDirection {
     }
 }
 
+/// Who a lane is for (Argoverse 2's `lane_type`; every Argoverse 1 lane is a vehicle lane).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum LaneType {
+    Vehicle,
+    Bike,
+    Bus,
+}
+
+impl LaneType {
+    /// The upper-case name Argoverse 2 writes: VEHICLE, BIKE, BUS.
+    pub fn name(self) -> &'static str {
+        match self {
+            LaneType::Vehicle => "VEHICLE",
+            LaneType::Bike => "BIKE",
+            LaneType::Bus => "BUS",
+        }
+    }
+
+    /// The code for shards: VEHICLE 0, BIKE 1, BUS 2.
+    pub fn code(self) -> i8 {
+        match self {
+            LaneType::Vehicle => 0,
+            LaneType::Bike => 1,
+            LaneType::Bus => 2,
+        }
+    }
+
+    /// The type of an exact [`Self::name`].
+    pub fn from_name(name: &str) -> Option<LaneType> {
+        [LaneType::Vehicle, LaneType::Bike, LaneType::Bus].into_iter().find(|t| t.name() == name)
+    }
+}
+
 /// One lane of a map.
 #[derive(Debug, Clone)]
 pub struct Lane {
     pub id: i64,
     /// Centerline waypoints in driving order, city frame. At least two.
     pub centerline: Vec<[f64; 2]>,
+    /// Argoverse 1: vehicle.
+    pub lane_type: LaneType,
     pub turn: TurnDirection,
     pub has_traffic_control: bool,
     pub is_intersection: bool,
@@ -67,6 +103,7 @@ impl Lane {
 #[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
 pub struct MapCounts {
     pub lanes: usize,
+    /// Argoverse 1: the XML nodes; Argoverse 2: the lanes' centerline waypoints.
     pub nodes: usize,
     pub segments: usize,
     /// Lanes dropped because a way names a missing node or has fewer than two nodes.
@@ -76,6 +113,17 @@ pub struct MapCounts {
     /// Lane-graph links given only on one side (A lists B as successor but B does not list A
     /// as predecessor, or the reverse); the graph holds both directions.
     pub one_sided_links: usize,
+}
+
+/// What a map has besides its lanes, for pictures only: polygons in the city frame, each in
+/// the order of its source's ids. Empty for Argoverse 1.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MapDrawables {
+    /// Pedestrian crossings: one edge, then the other reversed (a closed ring without its
+    /// repeated first point).
+    pub crossings: Vec<Vec<[f64; 2]>>,
+    /// Drivable-area boundaries.
+    pub drivable_areas: Vec<Vec<[f64; 2]>>,
 }
 
 /// Spatial entry of one lane: its axis-aligned bounding box and map lane index.
@@ -107,6 +155,8 @@ pub struct LaneMap {
     pub counts: MapCounts,
     /// Lanes the reader dropped, with lane id, line and reason.
     pub rejections: Vec<Rejection>,
+    /// Crossings and drivable areas for pictures (empty unless the reader sets them).
+    pub drawables: MapDrawables,
 }
 
 impl std::fmt::Debug for LaneMap {
@@ -181,6 +231,7 @@ impl LaneMap {
             overlap_distance,
             counts,
             rejections,
+            drawables: MapDrawables::default(),
         }
     }
 

@@ -11,7 +11,7 @@ use quick_xml::events::{BytesStart, Event};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use crate::map::{Lane, LaneMap, MapCounts, TurnDirection};
+use crate::map::{Lane, LaneMap, LaneType, MapCounts, TurnDirection};
 use crate::rejection::{RejectKind, Rejection};
 
 pub use crate::error::MapError;
@@ -351,6 +351,7 @@ fn lanes_and_links(kept: &[RawWay], centerlines: Vec<Vec<[f64; 2]>>, counts: &mu
         lanes.push(Lane {
             id: w.lane_id,
             centerline,
+            lane_type: LaneType::Vehicle,
             turn: w.turn,
             has_traffic_control: w.traffic_control,
             is_intersection: w.intersection,
