@@ -22,11 +22,12 @@ pub enum RejectKind {
     TooFewFrames,
     /// More steps than the time base's history and future (Argoverse 1: 50 timestamps).
     TooManyFrames,
-    /// Two rows for the same track at the same timestamp.
+    /// Two rows for the same track at the same timestamp (Argoverse 2: timestep).
     DuplicateRow,
     /// CITY_NAME is not one of the known cities (PIT, MIA).
     UnknownCity,
-    /// The map directory holds no vector map for the sequence's city.
+    /// No map for the sequence: Argoverse 1, the map directory lacks its city's vector map;
+    /// Argoverse 2, the scenario folder lacks its map file.
     MissingMap,
     /// A map way names a node the map does not define (the lane is dropped).
     MissingNode,
@@ -34,6 +35,16 @@ pub enum RejectKind {
     DegenerateLane,
     /// A scene or label shard could not be read.
     BadShard,
+    /// An Argoverse 2 scenario file that is not Parquet, lacks a required column, or holds a
+    /// value that cannot be read as its column's (null, wrong type, unknown object type,
+    /// timestep outside the time base, a track's type changing); the message names the row.
+    MalformedScenario,
+    /// An Argoverse 2 map file that is not JSON or not a usable map (a lane without centerline
+    /// and boundaries, an unknown lane type, …): the scenario is rejected, the others go on.
+    MalformedMap,
+    /// An Argoverse 2 scenario without exactly one focal track, or whose focal track is not
+    /// observed at t = 0.
+    NoFocal,
 }
 
 impl RejectKind {
@@ -51,6 +62,9 @@ impl RejectKind {
             RejectKind::MissingNode => "missing_node",
             RejectKind::DegenerateLane => "degenerate_lane",
             RejectKind::BadShard => "bad_shard",
+            RejectKind::MalformedScenario => "malformed_scenario",
+            RejectKind::MalformedMap => "malformed_map",
+            RejectKind::NoFocal => "no_focal",
         }
     }
 }
@@ -125,4 +139,35 @@ pub fn excerpt(line: &str) -> String {
         .flat_map(|c| if c.is_control() { c.escape_default().collect::<Vec<_>>() } else { vec![c] })
         .collect();
     if n > EXCERPT_CHARS { format!("{shown}… ({} more characters)", n - EXCERPT_CHARS) } else { shown }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn codes_are_the_serialised_names() {
+        use RejectKind::*;
+        let all = [
+            Io,
+            MalformedCsv,
+            NonFinite,
+            NoAgent,
+            TooFewFrames,
+            TooManyFrames,
+            DuplicateRow,
+            UnknownCity,
+            MissingMap,
+            MissingNode,
+            DegenerateLane,
+            BadShard,
+            MalformedScenario,
+            MalformedMap,
+            NoFocal,
+        ];
+        for k in all {
+            assert_eq!(serde_json::to_value(k).unwrap(), k.code(), "{k:?}");
+        }
+        assert_eq!([MalformedScenario.code(), MalformedMap.code(), NoFocal.code()], ["malformed_scenario", "malformed_map", "no_focal"]);
+    }
 }

@@ -7,8 +7,10 @@
 //! | dataset | module | inputs |
 //! | --- | --- | --- |
 //! | Argoverse 1 motion forecasting | [`av1`] | one CSV per sequence + two city vector maps (XML) |
+//! | Argoverse 2 motion forecasting | [`av2`] | one folder per scenario: its Parquet + its local map (JSON) |
 
 pub mod av1;
+pub mod av2;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -18,6 +20,11 @@ use crate::map::LaneMap;
 use crate::rejection::Rejection;
 use crate::sequence::Sequence;
 use crate::timebase::TimeBase;
+
+/// The largest |x| or |y| read as a position, m: positions go into float32 shards, where 1e308
+/// would become inf; city coordinates are a few km, and anything past 10,000 km is not a
+/// position.
+pub const MAX_COORDINATE_M: f64 = 1e7;
 
 /// Where a dataset's inputs are: what the command line names.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -18,7 +18,7 @@ const FRAMES: usize = TIME_BASE.history_steps + TIME_BASE.future_steps;
 const T0: usize = HIST - 1;
 
 /// The largest |X| or |Y| read as a position, m.
-pub const MAX_COORDINATE_M: f64 = 1e7;
+pub use crate::dataset::MAX_COORDINATE_M;
 
 const HEADER: [&str; 6] = ["TIMESTAMP", "TRACK_ID", "OBJECT_TYPE", "X", "Y", "CITY_NAME"];
 

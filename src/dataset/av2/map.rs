@@ -1,0 +1,399 @@
+//! Argoverse 2 local map reader (docs/reference.md §2.4): `log_map_archive_<id>.json`, one map
+//! of about 100 m around the ego path per scenario.
+//!
+//! `lane_segments` is an object keyed by lane id; each lane has `id`, `is_intersection`,
+//! `lane_type` (VEHICLE, BIKE, BUS), `left_lane_boundary` and `right_lane_boundary` (lists of
+//! `{x, y, z}` points), `left_lane_mark_type`, `right_lane_mark_type`, `predecessors`,
+//! `successors`, `left_neighbor_id`, `right_neighbor_id` and, in the released data, a
+//! `centerline` point list. `pedestrian_crossings` (`edge1`, `edge2`) and `drivable_areas`
+//! (`area_boundary`) are kept as [`MapDrawables`] for pictures. Fields not listed are ignored;
+//! z is dropped.
+//!
+//! What the lanes get that AV2 does not give:
+//! - the centerline: the JSON `centerline` where present, else the midpoint of the two
+//!   boundaries resampled at about [`MIDLINE_SPACING_M`] ([`midpoint_centerline`]);
+//! - the turn: at an intersection, LEFT / RIGHT when the centerline turns by more than a
+//!   threshold from its start to its end ([`turn_from_geometry`]), else NONE;
+//! - traffic control: false (AV2 does not provide it).
+//!
+//! A predecessor, successor or neighbour id that is not a lane of the map (local maps end
+//! mid-road) is dropped from that relation and counted in `dropped_lane_references`. A map
+//! that is not JSON, or a lane that cannot be read (without centerline and boundaries, of an
+//! unknown lane type, keyed by another id, …), refuses the map: a [`Rejection`] naming the
+//! file and the lane, which rejects that scenario only.
+
+use serde::Deserialize;
+use serde_json::Value;
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+
+use crate::dataset::MAX_COORDINATE_M;
+use crate::map::{Lane, LaneMap, LaneType, MapCounts, MapDrawables, TurnDirection};
+use crate::rejection::{RejectKind, Rejection, excerpt};
+use crate::util::geometry::wrap_angle;
+
+/// The heading change (degrees) beyond which a lane at an intersection turns.
+pub const DEFAULT_TURN_THRESHOLD_DEG: f64 = 30.0;
+
+/// The spacing of a centerline made from a lane's boundaries, m (AV2's own centerlines are at
+/// most about 2 m apart).
+pub const MIDLINE_SPACING_M: f64 = 2.0;
+
+/// Segments of a centerline made from boundaries, at most (a malformed kilometres-long lane
+/// must not make millions of points).
+const MAX_MIDLINE_SEGMENTS: usize = 10_000;
+
+#[derive(Deserialize)]
+struct RawMap {
+    lane_segments: BTreeMap<String, Value>,
+    #[serde(default)]
+    pedestrian_crossings: BTreeMap<String, Value>,
+    #[serde(default)]
+    drivable_areas: BTreeMap<String, Value>,
+}
+
+#[derive(Deserialize)]
+struct RawPoint {
+    x: f64,
+    y: f64,
+}
+
+#[derive(Deserialize)]
+struct RawLane {
+    id: i64,
+    is_intersection: bool,
+    lane_type: String,
+    #[serde(default)]
+    left_lane_boundary: Option<Vec<RawPoint>>,
+    #[serde(default)]
+    right_lane_boundary: Option<Vec<RawPoint>>,
+    // Mark types are read (a non-string refuses the lane) but not kept.
+    #[serde(default)]
+    #[allow(dead_code)]
+    left_lane_mark_type: Option<String>,
+    #[serde(default)]
+    #[allow(dead_code)]
+    right_lane_mark_type: Option<String>,
+    #[serde(default)]
+    predecessors: Vec<i64>,
+    #[serde(default)]
+    successors: Vec<i64>,
+    #[serde(default)]
+    left_neighbor_id: Option<i64>,
+    #[serde(default)]
+    right_neighbor_id: Option<i64>,
+    #[serde(default)]
+    centerline: Option<Vec<RawPoint>>,
+}
+
+#[derive(Deserialize)]
+struct RawCrossing {
+    edge1: Vec<RawPoint>,
+    edge2: Vec<RawPoint>,
+}
+
+#[derive(Deserialize)]
+struct RawArea {
+    area_boundary: Vec<RawPoint>,
+}
+
+/// A lane as read, before its references are resolved.
+struct ReadLane {
+    lane: Lane,
+    predecessors: Vec<i64>,
+    successors: Vec<i64>,
+    left: Option<i64>,
+    right: Option<i64>,
+}
+
+/// Reads a scenario's map. `overlap_distance` is th_o of the overlap relation,
+/// `turn_threshold_deg` the heading change beyond which a lane at an intersection turns.
+/// The map's `city` is left empty: the scenario file names it.
+pub fn read_map(path: &Path, overlap_distance: f64, turn_threshold_deg: f64) -> Result<LaneMap, Rejection> {
+    let name = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| {
+        let kind = if e.kind() == std::io::ErrorKind::NotFound { RejectKind::MissingMap } else { RejectKind::Io };
+        Rejection::new(&name, kind, format!("cannot read map file: {e}"))
+    })?;
+    parse_map(&bytes, path, overlap_distance, turn_threshold_deg)
+}
+
+/// Parses the bytes of a map JSON. `path` names the file in messages and in the map.
+pub fn parse_map(bytes: &[u8], path: &Path, overlap_distance: f64, turn_threshold_deg: f64) -> Result<LaneMap, Rejection> {
+    let name = path.display().to_string();
+    let raw: RawMap = serde_json::from_slice(bytes).map_err(|e| {
+        let r = Rejection::new(&name, RejectKind::MalformedMap, format!("not a map JSON: {e}"));
+        if e.line() > 0 { r.at_line(e.line() as u64) } else { r }
+    })?;
+    if raw.lane_segments.is_empty() {
+        return Err(Rejection::new(&name, RejectKind::MalformedMap, "the map has no lane segments"));
+    }
+    let mut read = Vec::with_capacity(raw.lane_segments.len());
+    for (key, value) in raw.lane_segments {
+        read.push(read_lane(&name, &key, value, turn_threshold_deg)?);
+    }
+    read.sort_by_key(|l| l.lane.id);
+    let drawables = MapDrawables {
+        crossings: polygons(&name, "pedestrian_crossings", raw.pedestrian_crossings, |c: RawCrossing| {
+            let mut ring = points(&c.edge1);
+            ring.extend(points(&c.edge2).into_iter().rev());
+            ring
+        })?,
+        drivable_areas: polygons(&name, "drivable_areas", raw.drivable_areas, |a: RawArea| points(&a.area_boundary))?,
+    };
+    let mut counts = MapCounts { nodes: read.iter().map(|l| l.lane.centerline.len()).sum(), ..MapCounts::default() };
+    let (lanes, mut links) = resolve(read, &mut counts);
+    links.sort_unstable();
+    let total = links.len();
+    links.dedup();
+    // A link listed on both sides appears twice before dedup; once means one-sided.
+    counts.one_sided_links = 2 * links.len() - total;
+    let mut map = LaneMap::build(String::new(), path.to_path_buf(), lanes, &links, overlap_distance, counts, Vec::new());
+    map.source_sha256 = crate::util::hash::sha256_hex(bytes);
+    map.drawables = drawables;
+    Ok(map)
+}
+
+fn points(p: &[RawPoint]) -> Vec<[f64; 2]> {
+    p.iter().map(|p| [p.x, p.y]).collect()
+}
+
+/// One entry of `lane_segments`, checked: its key is its id, its type known, its points
+/// positions, and a centerline from the file or from two boundaries.
+fn read_lane(name: &str, key: &str, value: Value, turn_threshold_deg: f64) -> Result<ReadLane, Rejection> {
+    let key_id = key.parse::<i64>().ok();
+    let refuse = |id: Option<i64>, msg: String| {
+        let r = Rejection::new(name, RejectKind::MalformedMap, format!("lane_segments `{}`: {msg}", excerpt(key)));
+        match id {
+            Some(id) => r.at_lane(id),
+            None => r,
+        }
+    };
+    let raw: RawLane = serde_json::from_value(value).map_err(|e| refuse(key_id, e.to_string()))?;
+    let id = raw.id;
+    let refuse = |msg: String| refuse(Some(id), msg);
+    if key_id != Some(id) {
+        return Err(refuse(format!("keyed `{}` but its id is {id}", excerpt(key))));
+    }
+    let lane_type = LaneType::from_name(&raw.lane_type)
+        .ok_or_else(|| refuse(format!("lane_type `{}`, expected VEHICLE, BIKE or BUS", excerpt(&raw.lane_type))))?;
+    let far = |p: &[RawPoint]| p.iter().any(|p| p.x.abs() > MAX_COORDINATE_M || p.y.abs() > MAX_COORDINATE_M);
+    for (what, line) in [
+        ("centerline", &raw.centerline),
+        ("left_lane_boundary", &raw.left_lane_boundary),
+        ("right_lane_boundary", &raw.right_lane_boundary),
+    ] {
+        if line.as_deref().is_some_and(far) {
+            return Err(refuse(format!("{what} has a point outside ±{MAX_COORDINATE_M:e} m")));
+        }
+    }
+    let centerline = match (&raw.centerline, &raw.left_lane_boundary, &raw.right_lane_boundary) {
+        (Some(c), _, _) if c.len() >= 2 => points(c),
+        (Some(c), _, _) => return Err(refuse(format!("centerline has {} point(s), expected at least 2", c.len()))),
+        (None, Some(l), Some(r)) if l.len() >= 2 && r.len() >= 2 => midpoint_centerline(&points(l), &points(r), MIDLINE_SPACING_M),
+        (None, l, r) => {
+            let n = |b: &Option<Vec<RawPoint>>| b.as_ref().map_or("none".to_string(), |b| format!("{} point(s)", b.len()));
+            return Err(refuse(format!(
+                "no centerline, and its boundaries (left {}, right {}) do not make one: expected at least 2 points each",
+                n(l),
+                n(r)
+            )));
+        }
+    };
+    let turn = if raw.is_intersection { turn_from_geometry(&centerline, turn_threshold_deg) } else { TurnDirection::None };
+    Ok(ReadLane {
+        lane: Lane {
+            id,
+            centerline,
+            lane_type,
+            turn,
+            has_traffic_control: false,
+            is_intersection: raw.is_intersection,
+            left_neighbor: None,
+            right_neighbor: None,
+            first_segment: 0,
+        },
+        predecessors: raw.predecessors,
+        successors: raw.successors,
+        left: raw.left_neighbor_id,
+        right: raw.right_neighbor_id,
+    })
+}
+
+/// The polygons of `pedestrian_crossings` or `drivable_areas` in the order of their ids.
+fn polygons<T: serde::de::DeserializeOwned>(
+    name: &str,
+    what: &str,
+    entries: BTreeMap<String, Value>,
+    ring: impl Fn(T) -> Vec<[f64; 2]>,
+) -> Result<Vec<Vec<[f64; 2]>>, Rejection> {
+    let mut entries: Vec<(String, Value)> = entries.into_iter().collect();
+    // Numeric ids in numeric order (shorter decimal first), then any other key by text.
+    entries.sort_by(|a, b| (a.0.parse::<i64>().ok().is_none(), a.0.len(), &a.0).cmp(&(b.0.parse::<i64>().ok().is_none(), b.0.len(), &b.0)));
+    entries
+        .into_iter()
+        .map(|(key, v)| {
+            serde_json::from_value::<T>(v)
+                .map(&ring)
+                .map_err(|e| Rejection::new(name, RejectKind::MalformedMap, format!("{what} `{}`: {e}", excerpt(&key))))
+        })
+        .collect()
+}
+
+/// The lanes with their neighbours resolved and numbered segments, and their successor links
+/// `(from, to)` as listed on either side (duplicates kept): a predecessor, successor or
+/// neighbour naming a lane the map lacks is dropped and counted.
+fn resolve(read: Vec<ReadLane>, counts: &mut MapCounts) -> (Vec<Lane>, Vec<(u32, u32)>) {
+    let index: HashMap<i64, u32> = read.iter().enumerate().map(|(i, l)| (l.lane.id, i as u32)).collect();
+    let resolve_ref = |id: i64, counts: &mut MapCounts| -> Option<u32> {
+        let r = index.get(&id).copied();
+        if r.is_none() {
+            counts.dropped_lane_references += 1;
+        }
+        r
+    };
+    let mut links = Vec::new();
+    let mut lanes = Vec::with_capacity(read.len());
+    let mut first_segment = 0u32;
+    for (i, r) in read.into_iter().enumerate() {
+        let i = i as u32;
+        for &s in &r.successors {
+            if let Some(j) = resolve_ref(s, counts) {
+                links.push((i, j));
+            }
+        }
+        for &p in &r.predecessors {
+            if let Some(j) = resolve_ref(p, counts) {
+                links.push((j, i));
+            }
+        }
+        let mut lane = r.lane;
+        lane.left_neighbor = r.left.and_then(|id| resolve_ref(id, counts));
+        lane.right_neighbor = r.right.and_then(|id| resolve_ref(id, counts));
+        lane.first_segment = first_segment;
+        first_segment += lane.num_segments() as u32;
+        lanes.push(lane);
+    }
+    (lanes, links)
+}
+
+/// The turn of a lane at an intersection from its centerline: the signed heading change from
+/// its first segment to its last, summed segment by segment (so that a U-turn reads +180°, not
+/// ±180° by chance). LEFT when it exceeds `threshold_deg` counter-clockwise, RIGHT clockwise,
+/// else NONE; zero-length segments are skipped, and a centerline without two distinct points
+/// is NONE.
+pub fn turn_from_geometry(centerline: &[[f64; 2]], threshold_deg: f64) -> TurnDirection {
+    let mut previous: Option<f64> = None;
+    let mut change = 0.0;
+    for w in centerline.windows(2) {
+        let (dx, dy) = (w[1][0] - w[0][0], w[1][1] - w[0][1]);
+        if dx.hypot(dy) <= 1e-9 {
+            continue;
+        }
+        let heading = dy.atan2(dx);
+        if let Some(p) = previous {
+            change += wrap_angle(heading - p);
+        }
+        previous = Some(heading);
+    }
+    let change = change.to_degrees();
+    if change > threshold_deg {
+        TurnDirection::Left
+    } else if change < -threshold_deg {
+        TurnDirection::Right
+    } else {
+        TurnDirection::None
+    }
+}
+
+/// The centerline of a lane known by its boundaries (both in driving order, at least one
+/// point each): both resampled to the same number n of equal arc-length steps, n the mean
+/// boundary length over `spacing` rounded up (at least 1), and the pairs' midpoints. No step of
+/// the result is longer than `spacing`: each is at most the mean of the two boundaries' steps.
+pub fn midpoint_centerline(left: &[[f64; 2]], right: &[[f64; 2]], spacing: f64) -> Vec<[f64; 2]> {
+    let (ll, lr) = (polyline_length(left), polyline_length(right));
+    let n = (((ll + lr) / 2.0) / spacing).ceil().clamp(1.0, MAX_MIDLINE_SEGMENTS as f64) as usize;
+    let (a, b) = (resample(left, n), resample(right, n));
+    a.iter().zip(&b).map(|(p, q)| [(p[0] + q[0]) / 2.0, (p[1] + q[1]) / 2.0]).collect()
+}
+
+fn polyline_length(line: &[[f64; 2]]) -> f64 {
+    line.windows(2).map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1])).sum()
+}
+
+/// n + 1 points of `line` (non-empty) at equal arc-length steps, its ends included.
+fn resample(line: &[[f64; 2]], n: usize) -> Vec<[f64; 2]> {
+    let total = polyline_length(line);
+    let mut out = Vec::with_capacity(n + 1);
+    out.push(line[0]);
+    // Walk the segments once: `seg` is the segment holding the target, `start` its arc length.
+    let (mut seg, mut start) = (0usize, 0.0);
+    for i in 1..n {
+        let target = total * i as f64 / n as f64;
+        while seg + 2 < line.len() {
+            let len = (line[seg + 1][0] - line[seg][0]).hypot(line[seg + 1][1] - line[seg][1]);
+            if start + len >= target {
+                break;
+            }
+            start += len;
+            seg += 1;
+        }
+        let (p, q) = (line[seg], line[(seg + 1).min(line.len() - 1)]);
+        let len = (q[0] - p[0]).hypot(q[1] - p[1]);
+        let f = if len > 0.0 { ((target - start) / len).clamp(0.0, 1.0) } else { 0.0 };
+        out.push([p[0] + f * (q[0] - p[0]), p[1] + f * (q[1] - p[1])]);
+    }
+    out.push(line[line.len() - 1]);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_midline_of_two_parallel_boundaries_is_their_middle_at_two_metres() {
+        // Left boundary at y = 2 (two segments), right at y = 0 (one), 10 m long.
+        let c = midpoint_centerline(&[[0.0, 2.0], [3.0, 2.0], [10.0, 2.0]], &[[0.0, 0.0], [10.0, 0.0]], 2.0);
+        assert_eq!(c.len(), 6);
+        for (i, p) in c.iter().enumerate() {
+            assert!((p[0] - 2.0 * i as f64).abs() < 1e-12 && (p[1] - 1.0).abs() < 1e-12, "{i}: {p:?}");
+        }
+        // 9 m: five steps of 1.8 m; a boundary of one point (a degenerate end) still works.
+        let c = midpoint_centerline(&[[0.0, 1.0], [9.0, 1.0]], &[[0.0, -1.0], [9.0, -1.0]], 2.0);
+        assert_eq!(c.len(), 6);
+        assert!((c[1][0] - 1.8).abs() < 1e-12 && c[1][1] == 0.0);
+        assert_eq!(midpoint_centerline(&[[0.0, 0.0]], &[[0.0, 2.0]], 2.0), vec![[0.0, 1.0], [0.0, 1.0]]);
+    }
+
+    #[test]
+    fn a_curved_midline_keeps_its_steps_under_the_spacing() {
+        // Quarter circles of radius 10 and 14 about the origin: the middle has radius 12.
+        let arc = |r: f64| {
+            (0..=20).map(|k| k as f64 * std::f64::consts::FRAC_PI_2 / 20.0).map(|a| [r * a.cos(), r * a.sin()]).collect::<Vec<_>>()
+        };
+        let c = midpoint_centerline(&arc(14.0), &arc(10.0), 2.0);
+        for w in c.windows(2) {
+            assert!((w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]) <= 2.0);
+        }
+        for p in &c {
+            assert!((p[0].hypot(p[1]) - 12.0).abs() < 0.05, "{p:?}");
+        }
+    }
+
+    #[test]
+    fn turns_follow_the_heading_change_beyond_the_threshold() {
+        let left_quarter = [[0.0, 0.0], [5.0, 0.0], [8.0, 2.0], [10.0, 5.0], [10.0, 10.0]];
+        assert_eq!(turn_from_geometry(&left_quarter, 30.0), TurnDirection::Left);
+        let right_quarter: Vec<[f64; 2]> = left_quarter.iter().map(|p| [p[0], -p[1]]).collect();
+        assert_eq!(turn_from_geometry(&right_quarter, 30.0), TurnDirection::Right);
+        // A gentle 20° bend is straight at 30° and a turn at 15°.
+        let bend = [[0.0, 0.0], [10.0, 0.0], [10.0 + 10.0 * 20f64.to_radians().cos(), 10.0 * 20f64.to_radians().sin()]];
+        assert_eq!(turn_from_geometry(&bend, 30.0), TurnDirection::None);
+        assert_eq!(turn_from_geometry(&bend, 15.0), TurnDirection::Left);
+        // A U-turn to the left is LEFT, not ±180° by chance; repeated points are skipped.
+        let u_turn = [[0.0, 0.0], [5.0, 0.0], [5.0, 0.0], [8.0, 2.0], [8.0, 6.0], [5.0, 8.0], [0.0, 8.0]];
+        assert_eq!(turn_from_geometry(&u_turn, 30.0), TurnDirection::Left);
+        assert_eq!(turn_from_geometry(&[[1.0, 1.0], [1.0, 1.0]], 30.0), TurnDirection::None);
+    }
+}

@@ -1,0 +1,146 @@
+//! Argoverse 2 motion forecasting (docs/reference.md §2.4, §6): a split directory holding one
+//! folder per scenario, `<id>/scenario_<id>.parquet` ([`scenario`]) and
+//! `<id>/log_map_archive_<id>.json` ([`map`]), the scenario's own local map.
+//!
+//! [`list_inputs`] lists the folders; a [`ScenarioFolder`] reads one into the neutral
+//! [`Sequence`] and [`LaneMap`]. Whatever is wrong with one scenario (a file missing, malformed,
+//! a map that cannot be used) is a [`Rejection`] for that scenario only.
+
+pub mod map;
+pub mod scenario;
+
+use std::path::{Path, PathBuf};
+
+pub use map::{DEFAULT_TURN_THRESHOLD_DEG, midpoint_centerline, parse_map, read_map, turn_from_geometry};
+pub use scenario::{parse_scenario, read_scenario};
+
+use crate::error::{Error, Result};
+use crate::map::LaneMap;
+use crate::rejection::{RejectKind, Rejection};
+use crate::sequence::Sequence;
+use crate::timebase::{Tick, TimeBase};
+
+/// The dataset's name in manifests and shard metadata.
+pub const NAME: &str = "argoverse2";
+
+/// 50 history steps (timesteps 0..=49, t = 0 at 49) and 60 future steps at a regular 0.1 s
+/// tick: timestep k is at k × 0.1 s.
+pub const TIME_BASE: TimeBase = TimeBase { history_steps: 50, future_steps: 60, tick: Tick::Regular { seconds: 0.1 } };
+
+/// The scenario folders of a split directory (its subdirectories, not those whose name starts
+/// with a dot) in a stable order: by name. A folder is listed whatever it holds, so that
+/// reading one that lacks a file gives a rejection naming what is missing. An error when the
+/// directory is missing or holds no folder.
+pub fn list_inputs(dir: &Path) -> Result<Vec<String>> {
+    if !dir.is_dir() {
+        return Err(Error::usage(format!("{}: not a directory", dir.display())));
+    }
+    let entries = std::fs::read_dir(dir).map_err(|e| Error::io("list", dir, e))?;
+    let mut names = Vec::new();
+    for e in entries {
+        let e = e.map_err(|e| Error::io("list", dir, e))?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        if !name.starts_with('.') && e.path().is_dir() {
+            names.push(name);
+        }
+    }
+    names.sort();
+    if names.is_empty() {
+        return Err(Error::usage(format!("{}: no scenario folders (expected <id>/scenario_<id>.parquet)", dir.display())));
+    }
+    Ok(names)
+}
+
+/// One scenario's folder, `<dir>/<id>/`: where its two files are, and reading them.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ScenarioFolder {
+    pub dir: PathBuf,
+    /// The folder's name: the scenario id its files are named after.
+    pub id: String,
+}
+
+impl ScenarioFolder {
+    /// The folder `input` (a name of [`list_inputs`]) of split directory `split_dir`.
+    pub fn new(split_dir: &Path, input: &str) -> ScenarioFolder {
+        ScenarioFolder { dir: split_dir.join(input), id: input.to_string() }
+    }
+
+    /// The folder at `dir`, its id its name.
+    pub fn at(dir: &Path) -> ScenarioFolder {
+        let id = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        ScenarioFolder { dir: dir.to_path_buf(), id }
+    }
+
+    /// `<dir>/scenario_<id>.parquet`.
+    pub fn scenario_path(&self) -> PathBuf {
+        self.dir.join(format!("scenario_{}.parquet", self.id))
+    }
+
+    /// `<dir>/log_map_archive_<id>.json`.
+    pub fn map_path(&self) -> PathBuf {
+        self.dir.join(format!("log_map_archive_{}.json", self.id))
+    }
+
+    /// The scenario, or a rejection ([`RejectKind::Io`] when the folder lacks the file).
+    pub fn read_scenario(&self) -> Result<Sequence, Rejection> {
+        let path = self.scenario_path();
+        if !path.is_file() {
+            return Err(self.missing(&path, RejectKind::Io));
+        }
+        read_scenario(&path)
+    }
+
+    /// The map ([`read_map`]), or a rejection ([`RejectKind::MissingMap`] when the folder
+    /// lacks the file).
+    pub fn read_map(&self, overlap_distance: f64, turn_threshold_deg: f64) -> Result<LaneMap, Rejection> {
+        let path = self.map_path();
+        if !path.is_file() {
+            return Err(self.missing(&path, RejectKind::MissingMap));
+        }
+        read_map(&path, overlap_distance, turn_threshold_deg)
+    }
+
+    /// The scenario and its map, the map's city set to the scenario's; the scenario is read
+    /// (and refused) first.
+    pub fn read(&self, overlap_distance: f64, turn_threshold_deg: f64) -> Result<(Sequence, LaneMap), Rejection> {
+        let sequence = self.read_scenario()?;
+        let mut map = self.read_map(overlap_distance, turn_threshold_deg)?;
+        map.city = sequence.city.clone();
+        Ok((sequence, map))
+    }
+
+    fn missing(&self, path: &Path, kind: RejectKind) -> Rejection {
+        let file = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let what = if self.dir.is_dir() { "the scenario folder lacks it" } else { "no such scenario folder" };
+        Rejection::new(path.display().to_string(), kind, format!("no {file}: {what}"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn folders_are_listed_by_name_whatever_they_hold() {
+        let dir = std::env::temp_dir().join(format!("htkit-av2-list-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        for d in ["b", "a", ".hidden"] {
+            std::fs::create_dir_all(dir.join(d)).unwrap();
+        }
+        std::fs::write(dir.join("notes.txt"), "").unwrap();
+        std::fs::write(dir.join("a/scenario_a.parquet"), "not parquet").unwrap();
+        assert_eq!(list_inputs(&dir).unwrap(), ["a", "b"]);
+        let a = ScenarioFolder::new(&dir, "a");
+        assert_eq!(a, ScenarioFolder::at(&dir.join("a")));
+        let r = a.read_map(1.0, 30.0).unwrap_err();
+        assert_eq!(r.kind, RejectKind::MissingMap);
+        assert!(r.input.ends_with("log_map_archive_a.json") && r.message.contains("lacks"), "{r}");
+        assert_eq!(a.read(1.0, 30.0).unwrap_err().kind, RejectKind::MalformedScenario, "the scenario is read first");
+        let r = ScenarioFolder::new(&dir, "b").read_scenario().unwrap_err();
+        assert_eq!(r.kind, RejectKind::Io);
+        assert!(r.input.ends_with("scenario_b.parquet"), "{r}");
+        assert!(list_inputs(&dir.join("a")).unwrap_err().to_string().contains("no scenario folders"));
+        assert!(list_inputs(&dir.join("nowhere")).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
