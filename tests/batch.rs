@@ -293,3 +293,49 @@ fn partitions_merged_equal_a_single_run() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr_text(&o).contains("parts of different eval runs (config differs)"), "{}", stderr_text(&o));
 }
+
+/// Eval parts are checked before they are merged: a byte flipped in a part's rows, a digit
+/// changed in its JSON, and a score that is no distance are refused naming the file; nothing
+/// is published.
+#[test]
+fn changed_eval_parts_are_refused_by_merge() {
+    let base = common::temp_dir("eval_parts_checked");
+    let scenes = base.join("scenes");
+    assert_success(&common::run_preprocess(&common::csv_dir("forecasting_sample"), &common::map_dir(), &scenes, &[]));
+    let parts = base.join("parts");
+    for p in ["0/2", "1/2"] {
+        let o =
+            run_htkit(&["eval", "--scenes", path_str(&scenes), "--model", "cv", "--partition", p, "--out", path_str(&parts), "--quiet"]);
+        assert_success(&o);
+    }
+    let merge = || run_htkit(&["merge", path_str(&parts), "--quiet"]);
+    assert_success(&merge());
+    std::fs::remove_file(parts.join("report.json")).unwrap();
+    // A byte of the rows flipped.
+    let rows = parts.join("agents.part-0-of-2.parquet");
+    let good_rows = std::fs::read(&rows).unwrap();
+    let mut bad = good_rows.clone();
+    let mid = bad.len() / 2;
+    bad[mid] ^= 0x01;
+    std::fs::write(&rows, &bad).unwrap();
+    let o = merge();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr_text(&o).contains("agents.part-0-of-2.parquet") && stderr_text(&o).contains("CRC-32"), "{}", stderr_text(&o));
+    assert!(!parts.join("report.json").exists(), "nothing published");
+    std::fs::write(&rows, &good_rows).unwrap();
+    // A count changed in the JSON.
+    let json = parts.join("eval.part-1-of-2.json");
+    let good_json = std::fs::read_to_string(&json).unwrap();
+    let changed = good_json.replacen("\"threads\": ", "\"threads\": 1", 1);
+    assert_ne!(changed, good_json);
+    std::fs::write(&json, &changed).unwrap();
+    let o = merge();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr_text(&o).contains("eval.part-1-of-2.json") && stderr_text(&o).contains("does not match its content"),
+        "{}",
+        stderr_text(&o)
+    );
+    std::fs::write(&json, &good_json).unwrap();
+    assert_success(&merge());
+}

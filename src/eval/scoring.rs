@@ -15,7 +15,7 @@ use crate::predict::{LaneInput, ModelInput, Prediction, Predictor};
 use crate::scene::{Agent, Scene};
 
 /// One scored agent.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct AgentRow {
     pub scene_id: String,
     pub agent_index: usize,

@@ -13,6 +13,7 @@
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+use super::digest::ShardDigest;
 use super::eval_rows::{read_part_rows, write_part_rows};
 use crate::config::EvalConfig;
 use crate::error::{Error, Result};
@@ -24,7 +25,7 @@ use crate::util::partition::Partition;
 /// Scored shards: (shard index, one accumulator per run).
 pub type ShardAccs = Vec<(usize, Vec<RunAcc>)>;
 
-pub const PART_FORMAT: &str = "htkit.eval_part/1";
+pub const PART_FORMAT: &str = "htkit.eval_part/2";
 
 /// One run of a job: the model, the noise level, the seed when a level is drawn several times.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -75,6 +76,12 @@ impl EvalIdentity {
 struct PartFile {
     format: String,
     partition: (usize, usize),
+    /// Size and CRC-32 of the part's rows (`agents.part-i-of-n.parquet`).
+    rows_digest: ShardDigest,
+    /// CRC-32 of this JSON's other fields as written (serde_json, compact), 8 hex digits: a
+    /// changed count or identity is refused, not merged.
+    #[serde(default)]
+    checksum: String,
     identity: EvalIdentity,
     threads: usize,
     seconds: f64,
@@ -114,10 +121,12 @@ pub fn remove_part(out: &Path, p: Partition) -> Result<()> {
 pub fn write_part(out: &Path, p: Partition, identity: &EvalIdentity, shards: &ShardAccs, threads: usize, seconds: f64) -> Result<()> {
     let rows: Vec<(usize, &AgentRow)> =
         shards.iter().flat_map(|(i, accs)| accs.iter().flat_map(move |a| a.rows.iter().map(move |r| (*i, r)))).collect();
-    write_part_rows(&out.join(rows_name(p)), &rows)?;
-    let file = PartFile {
+    let rows_digest = write_part_rows(&out.join(rows_name(p)), &rows)?;
+    let mut file = PartFile {
         format: PART_FORMAT.to_string(),
         partition: (p.index, p.count),
+        rows_digest,
+        checksum: String::new(),
         identity: identity.clone(),
         threads,
         seconds,
@@ -126,7 +135,18 @@ pub fn write_part(out: &Path, p: Partition, identity: &EvalIdentity, shards: &Sh
             .map(|(i, accs)| (*i, accs.iter().map(|a| PartAcc { rows: a.rows.len(), counts: a.counts_only() }).collect()))
             .collect(),
     };
+    file.checksum = file.content_crc32()?;
     write_atomic(&out.join(json_name(p)), &pretty_json(&file)?)
+}
+
+impl PartFile {
+    /// CRC-32 of the part with `checksum` blank, as compact JSON.
+    fn content_crc32(&self) -> Result<String> {
+        let blank = serde_json::json!("");
+        let mut v = serde_json::to_value(self).map_err(|e| Error::data(format!("cannot serialise: {e}")))?;
+        v["checksum"] = blank;
+        Ok(format!("{:08x}", crc32fast::hash(v.to_string().as_bytes())))
+    }
 }
 
 /// The eval parts in `out` (their JSON files), if any.
@@ -179,6 +199,12 @@ fn read_part_files(paths: Vec<PathBuf>) -> Result<Vec<(PathBuf, PartFile)>> {
             serde_json::from_value(v).map_err(|e| Error::Data { path: Some(path.clone()), message: format!("not an eval part ({e})") })?;
         if part.format != PART_FORMAT {
             return Err(Error::Data { path: Some(path), message: format!("format `{}`, expected {PART_FORMAT}", part.format) });
+        }
+        if part.content_crc32()? != part.checksum {
+            return Err(Error::Data {
+                path: Some(path),
+                message: format!("checksum {} does not match its content: the part was changed or cut; run it again", part.checksum),
+            });
         }
         files.push((path, part));
     }
@@ -240,7 +266,7 @@ fn shards_of_parts(files: Vec<(PathBuf, PartFile)>, n: usize) -> Result<(ShardAc
         seconds = seconds.max(part.seconds);
         threads += part.threads;
         let rows_path = path.with_file_name(rows_name(Partition { index: part.partition.0, count: n }));
-        let mut rows = read_part_rows(&rows_path)?.into_iter().peekable();
+        let mut rows = read_part_rows(&rows_path, &part.rows_digest)?.into_iter().peekable();
         for (index, parts) in part.shards {
             let mut accs = Vec::with_capacity(parts.len());
             for (run, PartAcc { rows: want, counts: mut acc }) in parts.into_iter().enumerate() {
