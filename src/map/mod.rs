@@ -126,6 +126,61 @@ pub struct MapDrawables {
     pub drivable_areas: Vec<Vec<[f64; 2]>>,
 }
 
+/// A lane as a map reader found it, before the lane graph is resolved: the lane (its
+/// neighbours and first segment still unset) and the lane ids it names.
+#[derive(Debug, Clone)]
+pub struct LaneRefs {
+    pub lane: Lane,
+    pub predecessors: Vec<i64>,
+    pub successors: Vec<i64>,
+    pub left: Option<i64>,
+    pub right: Option<i64>,
+}
+
+/// The lanes with their neighbours resolved to map lane indices and their segments numbered
+/// lane after lane, and the successor links `(from, to)`, sorted, each once whether one lane
+/// lists it or both (a link listed on one side only is counted in `counts.one_sided_links`).
+/// A predecessor, successor or neighbour naming a lane that is not among `read` is dropped and
+/// counted in `counts.dropped_lane_references`. Every map reader ends with this.
+pub fn resolve_lane_refs(read: Vec<LaneRefs>, counts: &mut MapCounts) -> (Vec<Lane>, Vec<(u32, u32)>) {
+    let index: std::collections::HashMap<i64, u32> = read.iter().enumerate().map(|(i, l)| (l.lane.id, i as u32)).collect();
+    let resolve_ref = |id: i64, counts: &mut MapCounts| -> Option<u32> {
+        let r = index.get(&id).copied();
+        if r.is_none() {
+            counts.dropped_lane_references += 1;
+        }
+        r
+    };
+    let mut links = Vec::new();
+    let mut lanes = Vec::with_capacity(read.len());
+    let mut first_segment = 0u32;
+    for (i, r) in read.into_iter().enumerate() {
+        let i = i as u32;
+        for &s in &r.successors {
+            if let Some(j) = resolve_ref(s, counts) {
+                links.push((i, j));
+            }
+        }
+        for &p in &r.predecessors {
+            if let Some(j) = resolve_ref(p, counts) {
+                links.push((j, i));
+            }
+        }
+        let mut lane = r.lane;
+        lane.left_neighbor = r.left.and_then(|id| resolve_ref(id, counts));
+        lane.right_neighbor = r.right.and_then(|id| resolve_ref(id, counts));
+        lane.first_segment = first_segment;
+        first_segment += lane.num_segments() as u32;
+        lanes.push(lane);
+    }
+    links.sort_unstable();
+    let total = links.len();
+    links.dedup();
+    // A link listed on both sides appears twice before dedup; once means one-sided.
+    counts.one_sided_links = 2 * links.len() - total;
+    (lanes, links)
+}
+
 /// Spatial entry of one lane: its axis-aligned bounding box and map lane index.
 type LaneBox = GeomWithData<Rectangle<[f64; 2]>, u32>;
 /// Spatial entry of one centerline segment and its global segment index.

@@ -11,7 +11,7 @@ use quick_xml::events::{BytesStart, Event};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use crate::map::{Lane, LaneMap, LaneType, MapCounts, TurnDirection};
+use crate::map::{Lane, LaneMap, LaneRefs, LaneType, MapCounts, TurnDirection, resolve_lane_refs};
 use crate::rejection::{RejectKind, Rejection};
 
 pub use crate::error::MapError;
@@ -250,19 +250,14 @@ fn check_complete(read: &MapElements, bytes: &[u8], path: &Path) -> Result<(), M
 }
 
 /// The lane map of the ways read: the lanes that survive [`keep_valid_ways`], their relations
-/// resolved by [`lanes_and_links`], each link counted one-sided when only one of its two lanes
+/// resolved by [`resolve_lane_refs`], each link counted one-sided when only one of its two lanes
 /// lists it.
 fn resolve(path: &Path, city: &str, nodes: HashMap<i64, [f64; 2]>, ways: Vec<RawWay>, th_o: f64) -> LaneMap {
     let name = path.display().to_string();
     let mut counts = MapCounts { nodes: nodes.len(), ..MapCounts::default() };
     let mut rejections = Vec::new();
     let (kept, centerlines) = keep_valid_ways(&name, &nodes, ways, &mut counts, &mut rejections);
-    let (lanes, mut links) = lanes_and_links(&kept, centerlines, &mut counts);
-    links.sort_unstable();
-    let total = links.len();
-    links.dedup();
-    // A link listed on both sides appears twice before dedup; once means one-sided.
-    counts.one_sided_links = 2 * links.len() - total;
+    let (lanes, links) = resolve_lane_refs(lane_refs(kept, centerlines), &mut counts);
     LaneMap::build(city.to_string(), path.to_path_buf(), lanes, &links, th_o, counts, rejections)
 }
 
@@ -318,50 +313,29 @@ fn keep_valid_ways(
     (kept, centerlines)
 }
 
-/// The lanes of the kept ways, in order, and their successor links `(from, to)` as listed on
-/// either side (duplicates kept): a predecessor, successor or neighbour naming a lane that is
-/// not kept is dropped and counted.
-fn lanes_and_links(kept: &[RawWay], centerlines: Vec<Vec<[f64; 2]>>, counts: &mut MapCounts) -> (Vec<Lane>, Vec<(u32, u32)>) {
-    let index: HashMap<i64, u32> = kept.iter().enumerate().map(|(i, w)| (w.lane_id, i as u32)).collect();
-    let resolve_ref = |id: i64, counts: &mut MapCounts| -> Option<u32> {
-        let r = index.get(&id).copied();
-        if r.is_none() {
-            counts.dropped_lane_references += 1;
-        }
-        r
-    };
-    let mut links: Vec<(u32, u32)> = Vec::new();
-    let mut lanes = Vec::with_capacity(kept.len());
-    let mut first_segment = 0u32;
-    for (i, (w, centerline)) in kept.iter().zip(centerlines).enumerate() {
-        let i = i as u32;
-        for &s in &w.successors {
-            if let Some(j) = resolve_ref(s, counts) {
-                links.push((i, j));
-            }
-        }
-        for &p in &w.predecessors {
-            if let Some(j) = resolve_ref(p, counts) {
-                links.push((j, i));
-            }
-        }
-        let left_neighbor = w.left.and_then(|id| resolve_ref(id, counts));
-        let right_neighbor = w.right.and_then(|id| resolve_ref(id, counts));
-        let n = centerline.len() as u32 - 1;
-        lanes.push(Lane {
-            id: w.lane_id,
-            centerline,
-            lane_type: LaneType::Vehicle,
-            turn: w.turn,
-            has_traffic_control: w.traffic_control,
-            is_intersection: w.intersection,
-            left_neighbor,
-            right_neighbor,
-            first_segment,
-        });
-        first_segment += n;
-    }
-    (lanes, links)
+/// The kept ways as lanes with the lane ids they name, in order, for
+/// [`resolve_lane_refs`].
+fn lane_refs(kept: Vec<RawWay>, centerlines: Vec<Vec<[f64; 2]>>) -> Vec<LaneRefs> {
+    kept.into_iter()
+        .zip(centerlines)
+        .map(|(w, centerline)| LaneRefs {
+            lane: Lane {
+                id: w.lane_id,
+                centerline,
+                lane_type: LaneType::Vehicle,
+                turn: w.turn,
+                has_traffic_control: w.traffic_control,
+                is_intersection: w.intersection,
+                left_neighbor: None,
+                right_neighbor: None,
+                first_segment: 0,
+            },
+            predecessors: w.predecessors,
+            successors: w.successors,
+            left: w.left,
+            right: w.right,
+        })
+        .collect()
 }
 
 fn apply_tag(way: &mut RawWay, k: &str, v: &str) -> Result<(), String> {

@@ -24,11 +24,11 @@
 
 use serde::Deserialize;
 use serde_json::Value;
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use crate::dataset::MAX_COORDINATE_M;
-use crate::map::{Lane, LaneMap, LaneType, MapCounts, MapDrawables, TurnDirection};
+use crate::map::{Lane, LaneMap, LaneRefs, LaneType, MapCounts, MapDrawables, TurnDirection, resolve_lane_refs};
 use crate::rejection::{RejectKind, Rejection, excerpt};
 use crate::util::geometry::wrap_angle;
 
@@ -97,15 +97,6 @@ struct RawArea {
     area_boundary: Vec<RawPoint>,
 }
 
-/// A lane as read, before its references are resolved.
-struct ReadLane {
-    lane: Lane,
-    predecessors: Vec<i64>,
-    successors: Vec<i64>,
-    left: Option<i64>,
-    right: Option<i64>,
-}
-
 /// Reads a scenario's map. `overlap_distance` is th_o of the overlap relation,
 /// `turn_threshold_deg` the heading change beyond which a lane at an intersection turns.
 /// The map's `city` is left empty: the scenario file names it.
@@ -142,12 +133,7 @@ pub fn parse_map(bytes: &[u8], path: &Path, overlap_distance: f64, turn_threshol
         drivable_areas: polygons(&name, "drivable_areas", raw.drivable_areas, |a: RawArea| points(&a.area_boundary))?,
     };
     let mut counts = MapCounts { nodes: read.iter().map(|l| l.lane.centerline.len()).sum(), ..MapCounts::default() };
-    let (lanes, mut links) = resolve(read, &mut counts);
-    links.sort_unstable();
-    let total = links.len();
-    links.dedup();
-    // A link listed on both sides appears twice before dedup; once means one-sided.
-    counts.one_sided_links = 2 * links.len() - total;
+    let (lanes, links) = resolve_lane_refs(read, &mut counts);
     let mut map = LaneMap::build(String::new(), path.to_path_buf(), lanes, &links, overlap_distance, counts, Vec::new());
     map.source_sha256 = crate::util::hash::sha256_hex(bytes);
     map.drawables = drawables;
@@ -160,7 +146,7 @@ fn points(p: &[RawPoint]) -> Vec<[f64; 2]> {
 
 /// One entry of `lane_segments`, checked: its key is its id, its type known, its points
 /// positions, and a centerline from the file or from two boundaries.
-fn read_lane(name: &str, key: &str, value: Value, turn_threshold_deg: f64) -> Result<ReadLane, Rejection> {
+fn read_lane(name: &str, key: &str, value: Value, turn_threshold_deg: f64) -> Result<LaneRefs, Rejection> {
     let key_id = key.parse::<i64>().ok();
     let refuse = |id: Option<i64>, msg: String| {
         let r = Rejection::new(name, RejectKind::MalformedMap, format!("lane_segments `{}`: {msg}", excerpt(key)));
@@ -201,7 +187,7 @@ fn read_lane(name: &str, key: &str, value: Value, turn_threshold_deg: f64) -> Re
         }
     };
     let turn = if raw.is_intersection { turn_from_geometry(&centerline, turn_threshold_deg) } else { TurnDirection::None };
-    Ok(ReadLane {
+    Ok(LaneRefs {
         lane: Lane {
             id,
             centerline,
@@ -238,43 +224,6 @@ fn polygons<T: serde::de::DeserializeOwned>(
                 .map_err(|e| Rejection::new(name, RejectKind::MalformedMap, format!("{what} `{}`: {e}", excerpt(&key))))
         })
         .collect()
-}
-
-/// The lanes with their neighbours resolved and numbered segments, and their successor links
-/// `(from, to)` as listed on either side (duplicates kept): a predecessor, successor or
-/// neighbour naming a lane the map lacks is dropped and counted.
-fn resolve(read: Vec<ReadLane>, counts: &mut MapCounts) -> (Vec<Lane>, Vec<(u32, u32)>) {
-    let index: HashMap<i64, u32> = read.iter().enumerate().map(|(i, l)| (l.lane.id, i as u32)).collect();
-    let resolve_ref = |id: i64, counts: &mut MapCounts| -> Option<u32> {
-        let r = index.get(&id).copied();
-        if r.is_none() {
-            counts.dropped_lane_references += 1;
-        }
-        r
-    };
-    let mut links = Vec::new();
-    let mut lanes = Vec::with_capacity(read.len());
-    let mut first_segment = 0u32;
-    for (i, r) in read.into_iter().enumerate() {
-        let i = i as u32;
-        for &s in &r.successors {
-            if let Some(j) = resolve_ref(s, counts) {
-                links.push((i, j));
-            }
-        }
-        for &p in &r.predecessors {
-            if let Some(j) = resolve_ref(p, counts) {
-                links.push((j, i));
-            }
-        }
-        let mut lane = r.lane;
-        lane.left_neighbor = r.left.and_then(|id| resolve_ref(id, counts));
-        lane.right_neighbor = r.right.and_then(|id| resolve_ref(id, counts));
-        lane.first_segment = first_segment;
-        first_segment += lane.num_segments() as u32;
-        lanes.push(lane);
-    }
-    (lanes, links)
 }
 
 /// The turn of a lane at an intersection from its centerline: the signed heading change from
