@@ -7,6 +7,9 @@ says whether the data did: every Parquet file's columns are compared value by va
 only one side has is listed as added or removed; its values are not compared), its key-value
 metadata key by key, and every JSON file key by key after the timings are blanked. Other files
 are compared as bytes. Exit 0 when every shared column and value is equal, else 1.
+
+scripts/outputs_digest.sh blanks the timings with this module's `scrub` and `blank_timings`
+(pyarrow is imported only where Parquet is compared, so a bare python3 can use them).
 """
 
 from __future__ import annotations
@@ -17,9 +20,21 @@ import os
 import re
 import sys
 
-import pyarrow.parquet as pq
-
 VOLATILE = ("seconds", "per_second", "peak_rss", "inference")
+TIMING = re.compile(rb"[0-9.]+ (s|ms|scenes/s|sequences/s|MiB)\b")
+
+
+def blank_timings(text: bytes) -> bytes:
+    """Durations, throughputs and memory figures in a text output, blanked."""
+    return TIMING.sub(b"<t>", text)
+
+
+def kv_metadata(path):
+    """A Parquet file's key-value metadata as text, the embedded Arrow schema left out."""
+    import pyarrow.parquet as pq
+
+    meta = pq.read_metadata(path).metadata or {}
+    return {k.decode(): v.decode() for k, v in meta.items() if k != b"ARROW:schema"}
 
 
 def scrub(v):
@@ -69,6 +84,8 @@ def same_values(a, b):
 
 
 def compare_parquet(pa_, pb_, name):
+    import pyarrow.parquet as pq
+
     ta, tb = pq.read_table(pa_), pq.read_table(pb_)
     notes, same = [], True
     if ta.num_rows != tb.num_rows:
@@ -82,8 +99,7 @@ def compare_parquet(pa_, pb_, name):
             notes.append(f"{name}: column {c} differs")
             same = False
     notes += [f"{name}: column {c} added" for c in tb.column_names if c not in ta.column_names]
-    ma = {k.decode(): v.decode() for k, v in (pq.read_metadata(pa_).metadata or {}).items() if k != b"ARROW:schema"}
-    mb = {k.decode(): v.decode() for k, v in (pq.read_metadata(pb_).metadata or {}).items() if k != b"ARROW:schema"}
+    ma, mb = kv_metadata(pa_), kv_metadata(pb_)
     for k in sorted(set(ma) | set(mb)):
         if k not in mb:
             notes.append(f"{name}: metadata {k} removed")
@@ -117,9 +133,8 @@ def main(a_root, b_root):
         elif rel.endswith(".json"):
             same, notes = compare_json(a, b, rel, os.path.abspath(a_root), os.path.abspath(b_root))
         else:
-            timing = rb"[0-9.]+ (s|ms|scenes/s|sequences/s|MiB)\b"
-            ta = re.sub(timing, b"<t>", a.replace(os.path.abspath(a_root).encode(), b""))
-            tb = re.sub(timing, b"<t>", b.replace(os.path.abspath(b_root).encode(), b""))
+            ta = blank_timings(a.replace(os.path.abspath(a_root).encode(), b""))
+            tb = blank_timings(b.replace(os.path.abspath(b_root).encode(), b""))
             same, notes = ta == tb, [] if ta == tb else [f"{rel}: bytes differ"]
         for n in notes:
             print(n)

@@ -28,15 +28,10 @@ run "$BIN" eval --quiet --predictions "$OUT/report/agents.parquet" --scenes "$OU
 run "$BIN" label --quiet --scenes "$OUT/nowhere"
 run "$BIN" eval --quiet --scenes "$OUT/numbered_1_to_200" --model tests/fixtures/bad_shape.onnx --out "$OUT/report_bad"
 python3 - "$OUT" <<'PY'
-import hashlib, json, os, re, sys
+import hashlib, json, os, sys
+sys.path.insert(0, "scripts")
+from compare_outputs import blank_timings, scrub   # the one definition of what a timing is
 root = sys.argv[1]
-VOLATILE = ("seconds", "per_second", "peak_rss", "inference")
-def scrub(v):
-    if isinstance(v, dict):
-        return {k: (None if any(w in k for w in VOLATILE) else scrub(x)) for k, x in v.items()}
-    if isinstance(v, list):
-        return [scrub(x) for x in v]
-    return v
 for d, _, files in sorted(os.walk(root)):
     for f in sorted(files):
         p = os.path.join(d, f)
@@ -46,6 +41,6 @@ for d, _, files in sorted(os.walk(root)):
         if f.endswith(".json"):
             data = json.dumps(scrub(json.loads(data)), sort_keys=True).encode()
         elif f in ("report.md", "stderr.txt", "stdout.txt"):
-            data = re.sub(rb"[0-9.]+ (s|ms|scenes/s|sequences/s|MiB)\b", b"<t>", data)
+            data = blank_timings(data)
         print(hashlib.sha256(data).hexdigest()[:16], os.path.relpath(p, root))
 PY

@@ -113,19 +113,12 @@ impl SceneManifest {
 
     /// The manifest of the preprocess output `dir` (`--scenes`).
     pub fn read(dir: &Path) -> Result<SceneManifest> {
-        let path = dir.join(MANIFEST);
-        let text = std::fs::read(&path)
-            .map_err(|e| Error::usage(format!("--scenes {}: no {MANIFEST} ({e}); is it a `htkit preprocess` output?", dir.display())))?;
-        parse(&path, &text, OutputKind::Scenes)
+        read_manifest(dir, "--scenes", OutputKind::Scenes)
     }
 
     /// The manifest of `dir` if there is one (an earlier run's), else None.
     pub fn read_existing(dir: &Path) -> Result<Option<SceneManifest>> {
-        let path = dir.join(MANIFEST);
-        match std::fs::read(&path) {
-            Err(_) => Ok(None),
-            Ok(text) => parse(&path, &text, OutputKind::Scenes).map(Some),
-        }
+        read_existing_manifest(dir, OutputKind::Scenes)
     }
 }
 
@@ -177,24 +170,35 @@ impl LabelManifest {
 
     /// The manifest of the label output `dir`.
     pub fn read(dir: &Path) -> Result<LabelManifest> {
-        let path = dir.join(MANIFEST);
-        let text = std::fs::read(&path)
-            .map_err(|e| Error::usage(format!("--labels {}: no {MANIFEST} ({e}); is it a `htkit label` output?", dir.display())))?;
-        parse(&path, &text, OutputKind::Labels)
+        read_manifest(dir, "--labels", OutputKind::Labels)
     }
 
     /// The manifest of `dir` if there is one, else None.
     pub fn read_existing(dir: &Path) -> Result<Option<LabelManifest>> {
-        let path = dir.join(MANIFEST);
-        match std::fs::read(&path) {
-            Err(_) => Ok(None),
-            Ok(text) => parse(&path, &text, OutputKind::Labels).map(Some),
-        }
+        read_existing_manifest(dir, OutputKind::Labels)
     }
 
     /// The scene directory it recorded.
     pub fn scenes_dir(&self) -> PathBuf {
         PathBuf::from(&self.scenes)
+    }
+}
+
+/// The `want` manifest of `dir`, which the command line named with `flag`; a directory without
+/// one is a usage error saying which command makes it.
+fn read_manifest<T: serde::de::DeserializeOwned>(dir: &Path, flag: &str, want: OutputKind) -> Result<T> {
+    let path = dir.join(MANIFEST);
+    let text = std::fs::read(&path)
+        .map_err(|e| Error::usage(format!("{flag} {}: no {MANIFEST} ({e}); is it a `{}` output?", dir.display(), want.made_by())))?;
+    parse(&path, &text, want)
+}
+
+/// The `want` manifest of `dir` if there is one, else None.
+fn read_existing_manifest<T: serde::de::DeserializeOwned>(dir: &Path, want: OutputKind) -> Result<Option<T>> {
+    let path = dir.join(MANIFEST);
+    match std::fs::read(&path) {
+        Err(_) => Ok(None),
+        Ok(text) => parse(&path, &text, want).map(Some),
     }
 }
 
