@@ -482,7 +482,7 @@ pub fn find_scene(scenes: &Path, scene_id: &str) -> Result<Scene> {
     let mut seen: Vec<(String, PathBuf, usize)> = Vec::new();
     // A shard that cannot be read (a failed checksum) does not stop the search for a scene in
     // another one; it is named only when the scene is not found.
-    let mut unreadable: Vec<Error> = Vec::new();
+    let mut unreadable: Option<Error> = None;
     let file_of = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     for f in &files {
         let path = scenes.join(f);
@@ -492,7 +492,7 @@ pub fn find_scene(scenes: &Path, scene_id: &str) -> Result<Scene> {
         let batches = match read_shard(scenes, f) {
             Ok(b) => b,
             Err(e) => {
-                unreadable.push(e);
+                unreadable.get_or_insert(e);
                 continue;
             }
         };
@@ -518,7 +518,7 @@ pub fn find_scene(scenes: &Path, scene_id: &str) -> Result<Scene> {
     let mut near: Vec<(usize, &str)> = seen.iter().map(|(id, ..)| (distance(id), id.as_str())).collect();
     near.sort();
     let list: Vec<&str> = near.iter().take(5).map(|x| x.1).collect();
-    if let Some(first) = unreadable.into_iter().next() {
+    if let Some(first) = unreadable {
         return Err(Error::Context {
             context: format!("scene `{scene_id}` is not in the shards that could be read, and one could not be"),
             source: Box::new(first),
