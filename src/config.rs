@@ -29,6 +29,12 @@ pub struct SceneConfig {
     pub heading_min_displacement: f64,
     /// Fallback: heading of the nearest lane vector within this distance, m.
     pub heading_lane_radius: f64,
+    /// A dataset's own heading of the AGENT (Argoverse 2) is the x-axis when it is within this
+    /// of the displacement heading, degrees (docs/reference.md §6.1).
+    pub dataset_heading_max_deviation_deg: f64,
+    /// Argoverse 2 lanes in an intersection turn LEFT / RIGHT when their heading changes by
+    /// more than this from start to end, degrees (AV2 has no turn direction; §6.1).
+    pub derived_turn_threshold_deg: f64,
 }
 
 /// Lane-graph relations (docs/reference.md §3, paper Table 1).
@@ -147,7 +153,13 @@ impl Default for EvalConfig {
 
 impl Default for SceneConfig {
     fn default() -> Self {
-        SceneConfig { roi_half_size: 100.0, heading_min_displacement: 1.0, heading_lane_radius: 3.0 }
+        SceneConfig {
+            roi_half_size: 100.0,
+            heading_min_displacement: 1.0,
+            heading_lane_radius: 3.0,
+            dataset_heading_max_deviation_deg: 30.0,
+            derived_turn_threshold_deg: 30.0,
+        }
     }
 }
 
@@ -292,6 +304,8 @@ impl Config {
             return Err(Error::usage(format!("config: label.follow_gap_offset = {}, expected a number >= 0", l.follow_gap_offset)));
         }
         let angles = [
+            ("scene.dataset_heading_max_deviation_deg", sc.dataset_heading_max_deviation_deg),
+            ("scene.derived_turn_threshold_deg", sc.derived_turn_threshold_deg),
             ("adjacency.lateral_max_angle_deg", ad.lateral_max_angle_deg),
             ("label.lane_match_angle_deg", l.lane_match_angle_deg),
             ("label.nudge_angle_deg", l.nudge_angle_deg),

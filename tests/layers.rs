@@ -132,9 +132,14 @@ fn format_mentions(text: &str) -> Vec<(usize, &'static str)> {
     for (n, line) in text.lines().enumerate() {
         let code = line.split("//").next().unwrap_or("");
         for m in FORMAT_MARKERS {
-            // A whole marker: `.csv` in "a.csv" but not in `args.csv_dir`.
+            // A whole marker: `.csv` in "a.csv" but not in `args.csv_dir`; a file-name prefix
+            // (`scenario_`) inside a string literal only: in "scenario_x" but not in
+            // `args.scenario_dir`.
             let whole = code.match_indices(m).any(|(i, _)| {
-                code[i + m.len()..].chars().next().is_none_or(|c| !(c.is_ascii_alphanumeric() || c == '_') || m.ends_with('_'))
+                if m.ends_with('_') {
+                    return code[..i].matches('"').count() % 2 == 1;
+                }
+                code[i + m.len()..].chars().next().is_none_or(|c| !(c.is_ascii_alphanumeric() || c == '_'))
             });
             if whole {
                 out.push((n + 1, *m));
@@ -191,7 +196,7 @@ fn only_the_dataset_layer_names_dataset_formats() {
 
 #[test]
 fn the_format_scanner_finds_mentions_in_code_only() {
-    let text = "let p = dir.join(\"a.csv\"); // a .xml comment\nlet s = \"scenario_x\";\nuse quick_xml::Reader;\nlet d = args.csv_dir;";
+    let text = "let p = dir.join(\"a.csv\"); // a .xml comment\nlet s = \"scenario_x\";\nuse quick_xml::Reader;\nlet d = args.csv_dir;\nlet e = args.scenario_dir;";
     assert_eq!(format_mentions(text), [(1, ".csv"), (2, "scenario_"), (3, "quick_xml")]);
     let help = "pub const ABOUT: &str = \"\\\nReads x.csv files\nand more\";\nlet y = \"b.csv\";";
     assert!(is_help_text(help, 2) && !is_help_text(help, 4));

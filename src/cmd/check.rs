@@ -1,32 +1,32 @@
-//! `htkit check`: read and validate CSVs only (no maps, no output). The floor of preprocess.
+//! `htkit check`: read and validate the sequences only (no maps, no output). The floor of
+//! preprocess.
 pub const ABOUT: &str = "\
-Reads and validates every Argoverse 1 CSV of a directory, in parallel, and reports what
-preprocess would reject at the reading stage. Nothing is written. Its throughput is the
+Reads and validates every Argoverse 1 CSV of a directory, or every Argoverse 2 scenario Parquet
+of a split directory, in parallel, and reports what preprocess would reject at the reading
+stage (maps are not read). Nothing is written. Its throughput is the
 floor that preprocess is measured against (scripts/bench.sh).";
 
 /// The synopsis (clap prints it after "Usage:").
 pub const USAGE: &str = "\
-htkit check --csv-dir <dir> [--threads N]";
+htkit check --csv-dir <dir> | --scenario-dir <dir> [--threads N]";
 
 pub const DETAILS: &str = "\
 Example:
     htkit check --csv-dir ../shared/data/argoverse1/csv/numbered_1_to_200
+    htkit check --scenario-dir ../shared/data/argoverse2
 
 Exit status: 0 every file reads; 1 some files are rejected (listed); 2 bad arguments.";
 
 use clap::Args as ClapArgs;
-use std::path::PathBuf;
 
-use crate::dataset::DatasetSource;
 use crate::error::Result;
 use crate::jobs::check;
 
 #[derive(ClapArgs, Debug, Clone)]
-#[command(about = "Read and validate AV1 CSVs only (the parse floor)", long_about = ABOUT, override_usage = USAGE, after_long_help = DETAILS)]
+#[command(about = "Read and validate AV1 CSVs or AV2 scenarios only (the parse floor)", long_about = ABOUT, override_usage = USAGE, after_long_help = DETAILS)]
 pub struct Args {
-    /// Directory of AV1 forecasting CSVs
-    #[arg(long)]
-    pub csv_dir: PathBuf,
+    #[command(flatten)]
+    pub input: super::InputArgs,
     /// Worker threads (0: one per core)
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
@@ -36,5 +36,5 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> Result<i32> {
-    check::run(&DatasetSource::Argoverse1 { csv_dir: args.csv_dir.clone(), map_dir: PathBuf::new() }, args.threads, args.quiet)
+    check::run(&args.input.source(false)?, args.threads, args.quiet)
 }

@@ -9,10 +9,44 @@ pub mod preprocess;
 pub mod schema;
 pub mod show;
 
-use std::path::Path;
+use clap::Args as ClapArgs;
+use std::path::{Path, PathBuf};
 
 use crate::config::Config;
-use crate::error::Result;
+use crate::dataset::DatasetSource;
+use crate::error::{Error, Result};
+
+/// Where a run's inputs are, shared by preprocess and check: an Argoverse 1 CSV directory
+/// (with, for preprocess, its map directory) or an Argoverse 2 split directory.
+#[derive(ClapArgs, Debug, Clone, Default)]
+pub struct InputArgs {
+    /// Argoverse 1: directory of forecasting CSVs (<sequence_id>.csv)
+    #[arg(long)]
+    pub csv_dir: Option<PathBuf>,
+    /// Argoverse 1: directory with pruned_argoverse_<CITY>_<ID>_vector_map.xml
+    #[arg(long)]
+    pub map_dir: Option<PathBuf>,
+    /// Argoverse 2: split directory of scenario folders (<id>/scenario_<id>.parquet + log_map_archive_<id>.json)
+    #[arg(long, conflicts_with_all = ["csv_dir", "map_dir"])]
+    pub scenario_dir: Option<PathBuf>,
+}
+
+impl InputArgs {
+    /// The dataset named; `needs_maps`: Argoverse 1 needs --map-dir too.
+    pub fn source(&self, needs_maps: bool) -> Result<DatasetSource> {
+        match (&self.csv_dir, &self.map_dir, &self.scenario_dir) {
+            (None, None, Some(dir)) => Ok(DatasetSource::Argoverse2 { scenario_dir: dir.clone() }),
+            (Some(csv), Some(map), None) => Ok(DatasetSource::Argoverse1 { csv_dir: csv.clone(), map_dir: map.clone() }),
+            (Some(csv), None, None) if !needs_maps => Ok(DatasetSource::Argoverse1 { csv_dir: csv.clone(), map_dir: PathBuf::new() }),
+            (Some(_), None, None) => Err(Error::usage("--csv-dir needs --map-dir (the Argoverse 1 city maps)")),
+            (None, Some(_), None) => Err(Error::usage("--map-dir needs --csv-dir (Argoverse 1); Argoverse 2 takes --scenario-dir alone")),
+            _ if self.scenario_dir.is_some() => {
+                Err(Error::usage("--scenario-dir (Argoverse 2) takes no --csv-dir or --map-dir (Argoverse 1): one dataset per run"))
+            }
+            _ => Err(Error::usage("no input: give --csv-dir <dir> --map-dir <dir> (Argoverse 1) or --scenario-dir <dir> (Argoverse 2)")),
+        }
+    }
+}
 
 /// The thresholds: the defaults, overridden by `--config` when given.
 pub(crate) fn load_config(path: Option<&Path>) -> Result<Config> {

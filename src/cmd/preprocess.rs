@@ -1,14 +1,24 @@
-//! `htkit preprocess`: Argoverse 1 CSVs + vector maps → Parquet scene shards.
+//! `htkit preprocess`: Argoverse 1 CSVs + vector maps, or Argoverse 2 scenarios + their maps →
+//! Parquet scene shards.
 pub const ABOUT: &str = "\
-Turns Argoverse 1 forecasting CSVs and the city vector maps into Parquet scene shards
+Turns Argoverse 1 forecasting CSVs and the city vector maps, or Argoverse 2 scenario folders
+(each scenario's Parquet and its local map JSON), into Parquet scene shards
 (one row per sequence: agents, lane vectors and the 16 lane-graph relations of the paper's Table 1; every field: schemas/README.md).";
 
 /// The synopsis (clap prints it after "Usage:").
 pub const USAGE: &str = "\
-htkit preprocess --csv-dir <dir> --map-dir <dir> --out <dir> [--label]
+htkit preprocess --csv-dir <dir> --map-dir <dir> --out <dir> [--label]  (Argoverse 1)
+       htkit preprocess --scenario-dir <dir> --out <dir> [--label]              (Argoverse 2)
                         [--split <name>] [--partition i/n] [--threads N] [--config htkit.toml]";
 
 pub const DETAILS: &str = "\
+Argoverse 1: --csv-dir holds <sequence_id>.csv files, --map-dir the two city vector maps.
+Argoverse 2: --scenario-dir is a split directory (train, val, test) of scenario folders
+<id>/scenario_<id>.parquet + <id>/log_map_archive_<id>.json; each scenario has its own map, and a
+scenario whose map is missing or malformed is rejected with its reason while the others go on.
+Scenes have the dataset's time base (AV1 20 + 30 frames, AV2 50 + 60 steps of 0.1 s), recorded
+in the manifest and every shard; one output directory holds one dataset.
+
 Writes <out>/scenes-NNNNN.parquet (consecutive blocks of `output.scenes_per_shard` inputs in a
 stable order), one <out>/scenes-NNNNN.report.json per shard (its rejected inputs, its size and
 CRC-32, checked by every reader), manifest.json (config, map hashes, htkit version, the input
@@ -25,9 +35,10 @@ finished shard that is gone, or another config or split, is refused: use another
 writes the same files into <out>/labels (with the [label] thresholds of --config) without
 reading the scenes back. Labels can still be redone later with `htkit label`.
 
-Example (the sample data beside the repository):
+Examples (the sample data beside the repository):
     htkit preprocess --csv-dir ../shared/data/argoverse1/csv/numbered_1_to_200 \\
         --map-dir ../shared/data/argoverse1/maps/derived_vector_maps --out out/numbered_1_to_200 --label
+    htkit preprocess --scenario-dir ../shared/data/argoverse2 --out out/argoverse2 --label
 
 Exit status: 0 all inputs became scenes; 1 finished, some inputs rejected (listed);
 2 the run could not be done (bad arguments, malformed map, output not writable, inputs of
@@ -36,24 +47,19 @@ finished shards gone). scripts/slurm/*.sbatch and scripts/nightly.sh map 1 to 0 
 use clap::Args as ClapArgs;
 use std::path::PathBuf;
 
-use crate::dataset::DatasetSource;
 use crate::error::Result;
 use crate::jobs::Partition;
 use crate::jobs::preprocess::{self, PreprocessJob};
 
 #[derive(ClapArgs, Debug, Clone)]
-#[command(about = "Argoverse 1 CSVs + HD maps → Parquet scene shards", long_about = ABOUT, override_usage = USAGE, after_long_help = DETAILS)]
+#[command(about = "Argoverse 1 or 2 sequences + HD maps → Parquet scene shards", long_about = ABOUT, override_usage = USAGE, after_long_help = DETAILS)]
 pub struct Args {
-    /// Directory of AV1 forecasting CSVs (<sequence_id>.csv)
-    #[arg(long)]
-    pub csv_dir: PathBuf,
-    /// Directory with pruned_argoverse_<CITY>_<ID>_vector_map.xml
-    #[arg(long)]
-    pub map_dir: PathBuf,
+    #[command(flatten)]
+    pub input: super::InputArgs,
     /// Output directory
     #[arg(long)]
     pub out: PathBuf,
-    /// Split name used in scene ids (default: the CSV directory's name, or its parent's for .../data)
+    /// Split name used in scene ids (default: the input directory's name, or its parent's for AV1's .../data)
     #[arg(long)]
     pub split: Option<String>,
     /// Process only shards i, i+n, ... of n
@@ -76,7 +82,7 @@ pub struct Args {
 pub fn run(args: &Args) -> Result<i32> {
     let cfg = super::load_config(args.config.as_deref())?;
     let job = PreprocessJob {
-        source: DatasetSource::Argoverse1 { csv_dir: args.csv_dir.clone(), map_dir: args.map_dir.clone() },
+        source: args.input.source(true)?,
         out: args.out.clone(),
         split: args.split.clone(),
         partition: args.partition,

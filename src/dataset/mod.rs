@@ -31,6 +31,8 @@ pub const MAX_COORDINATE_M: f64 = 1e7;
 pub enum DatasetSource {
     /// Argoverse 1: a directory of sequence CSVs and a directory holding the city maps.
     Argoverse1 { csv_dir: PathBuf, map_dir: PathBuf },
+    /// Argoverse 2: a split directory of scenario folders, each with its own map.
+    Argoverse2 { scenario_dir: PathBuf },
 }
 
 impl DatasetSource {
@@ -38,6 +40,7 @@ impl DatasetSource {
     pub fn input_dir(&self) -> &Path {
         match self {
             DatasetSource::Argoverse1 { csv_dir, .. } => csv_dir,
+            DatasetSource::Argoverse2 { scenario_dir } => scenario_dir,
         }
     }
 
@@ -46,6 +49,7 @@ impl DatasetSource {
     pub fn list_inputs(&self) -> Result<Vec<String>> {
         match self {
             DatasetSource::Argoverse1 { csv_dir, .. } => av1::list_inputs(csv_dir),
+            DatasetSource::Argoverse2 { scenario_dir } => av2::list_inputs(scenario_dir),
         }
     }
 
@@ -53,6 +57,7 @@ impl DatasetSource {
     pub fn default_split(&self) -> String {
         match self {
             DatasetSource::Argoverse1 { csv_dir, .. } => av1::default_split(csv_dir),
+            DatasetSource::Argoverse2 { scenario_dir } => crate::util::fs::directory_name(scenario_dir),
         }
     }
 
@@ -60,14 +65,17 @@ impl DatasetSource {
     pub fn read_sequence(&self, input: &str) -> Result<Sequence, Rejection> {
         match self {
             DatasetSource::Argoverse1 { csv_dir, .. } => av1::csv::read_sequence(&csv_dir.join(input)),
+            DatasetSource::Argoverse2 { scenario_dir } => av2::ScenarioFolder::new(scenario_dir, input).read_scenario(),
         }
     }
 
     /// Opens the dataset for reading: the maps shared by every input are read here (in
-    /// parallel), `overlap_distance` is th_o of the overlap relation.
-    pub fn open(&self, overlap_distance: f64) -> Result<Box<dyn Dataset>> {
+    /// parallel), `overlap_distance` is th_o of the overlap relation, `turn_threshold_deg` the
+    /// heading change beyond which a lane turns where the dataset gives no turn (Argoverse 2).
+    pub fn open(&self, overlap_distance: f64, turn_threshold_deg: f64) -> Result<Box<dyn Dataset>> {
         match self {
             DatasetSource::Argoverse1 { csv_dir, map_dir } => Ok(Box::new(av1::Av1::open(csv_dir, map_dir, overlap_distance)?)),
+            DatasetSource::Argoverse2 { scenario_dir } => Ok(Box::new(av2::Av2::open(scenario_dir, overlap_distance, turn_threshold_deg))),
         }
     }
 }
@@ -76,6 +84,9 @@ impl DatasetSource {
 pub struct Input {
     pub sequence: Sequence,
     pub map: Arc<LaneMap>,
+    /// The SHA-256 of this input's own map where every input has one (Argoverse 2); None where
+    /// the maps are shared and recorded once ([`Dataset::maps_identity`]).
+    pub map_sha256: Option<String>,
 }
 
 /// An opened dataset: reads inputs one at a time, from any thread.
@@ -89,6 +100,15 @@ pub trait Dataset: Sync + Send {
     fn maps_identity(&self) -> serde_json::Value;
     /// What the map readers dropped (a lane naming a missing node, …), with lane id and reason.
     fn map_rejections(&self) -> &[Rejection];
+    /// Lane-vector features the dataset does not provide (written as 0), by their names in
+    /// m_f: the manifest lists them.
+    fn lane_features_not_provided(&self) -> &'static [&'static str] {
+        &[]
+    }
+    /// Lane-vector features derived by htkit rather than read, with how: the manifest lists them.
+    fn lane_features_derived(&self) -> Vec<(&'static str, String)> {
+        Vec::new()
+    }
     /// Reads one input named by [`DatasetSource::list_inputs`].
     fn read(&self, input: &str) -> Result<Input, Rejection>;
     /// Where an input is (what its rejections name).

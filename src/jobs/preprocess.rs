@@ -51,6 +51,10 @@ pub struct ShardReport {
     pub rejections: Vec<Rejection>,
     /// Size and CRC-32 of the shard file, checked by every reader.
     pub digest: ShardDigest,
+    /// Input → the SHA-256 of its own map, for datasets with a map per input (Argoverse 2;
+    /// the manifest records shared maps).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub maps: BTreeMap<String, String>,
 }
 
 /// The result of a run, printed and written as summary.json.
@@ -88,11 +92,13 @@ fn report_name(i: usize) -> String {
     crate::shard::reader::report_name(&shard_name(i))
 }
 
-/// Reads one input and builds its scene.
-fn process_input(input: &str, dataset: &dyn Dataset, split: &str, cfg: &Config) -> Result<Scene, Rejection> {
+/// Reads one input and builds its scene; with it the SHA-256 of the input's own map, where
+/// the dataset has one per input.
+fn process_input(input: &str, dataset: &dyn Dataset, split: &str, cfg: &Config) -> Result<(Scene, Option<String>), Rejection> {
     let read = dataset.read(input)?;
     let name = dataset.input_path(input).display().to_string();
-    build_scene(&read.sequence, split, &read.map, &cfg.scene, &cfg.adjacency, &name)
+    let scene = build_scene(&read.sequence, split, &read.map, &cfg.scene, &cfg.adjacency, &name)?;
+    Ok((scene, read.map_sha256))
 }
 
 /// The scene shards planned in `out`, as the shard loop sees them.
@@ -148,8 +154,8 @@ impl ShardWork for PreprocessWork<'_> {
     }
 }
 
-/// One input's scene (or why not), with its label rows under --label.
-type BuiltScene = (Result<Scene, Rejection>, Option<Vec<LabelRow>>);
+/// One input's scene and its map's SHA-256 (or why not), with its label rows under --label.
+type BuiltScene = (Result<(Scene, Option<String>), Rejection>, Option<Vec<LabelRow>>);
 /// A written shard's report and, under --label, its label shard's.
 type ShardReports = (ShardReport, Option<label_job::ShardReport>);
 
@@ -163,6 +169,7 @@ fn run_shard(index: usize, inputs: &[String], job: &PreprocessWork, progress: &P
         scene_writer_properties(cfg.output.zstd_level, cfg.output.row_group_size, dataset.name(), &time_base),
     )?;
     let mut rejections = Vec::new();
+    let mut maps = BTreeMap::new();
     let mut scenes_written = 0;
     let mut shard_labels = labels.map(|_| ShardLabels::default_for(&shard_name(index)));
     for chunk in inputs.chunks(cfg.output.row_group_size) {
@@ -171,15 +178,18 @@ fn run_shard(index: usize, inputs: &[String], job: &PreprocessWork, progress: &P
             .par_iter()
             .map(|input| {
                 let scene = process_input(input, dataset, split, cfg);
-                let rows = scene.as_ref().ok().filter(|_| labels.is_some()).map(|s| label_rows(s, cfg));
+                let rows = scene.as_ref().ok().filter(|_| labels.is_some()).map(|(s, _)| label_rows(s, cfg));
                 progress.inc(1);
                 (scene, rows)
             })
             .collect();
         let mut scenes = Vec::with_capacity(chunk.len());
-        for (scene, rows) in built {
+        for ((scene, rows), input) in built.into_iter().zip(chunk) {
             match scene {
-                Ok(s) => {
+                Ok((s, map_sha256)) => {
+                    if let Some(sha) = map_sha256 {
+                        maps.insert(input.clone(), sha);
+                    }
                     if let (Some(l), Some(rows)) = (shard_labels.as_mut(), rows) {
                         l.add(&s, rows);
                     }
@@ -195,8 +205,14 @@ fn run_shard(index: usize, inputs: &[String], job: &PreprocessWork, progress: &P
     }
     // The report (with the digest) before the shard is renamed into place.
     let closed = sink.close()?;
-    let report =
-        ShardReport { shard: shard_name(index), inputs: inputs.len(), scenes: scenes_written, rejections, digest: closed.digest.clone() };
+    let report = ShardReport {
+        shard: shard_name(index),
+        inputs: inputs.len(),
+        scenes: scenes_written,
+        rejections,
+        digest: closed.digest.clone(),
+        maps,
+    };
     write_atomic(&out.join(report_name(index)), &pretty_json(&report)?)?;
     closed.commit()?;
     // The label shard after the scene shard: a run killed in between labels it when resumed.
@@ -266,6 +282,8 @@ fn manifest_of(dataset: &dyn Dataset, split: &str, cfg: &Config) -> SceneManifes
         split: split.into(),
         config: cfg.preprocess_json(),
         maps: dataset.maps_identity(),
+        lane_features_not_provided: dataset.lane_features_not_provided().iter().map(|s| s.to_string()).collect(),
+        lane_features_derived: dataset.lane_features_derived().into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
         map_rejections: dataset.map_rejections().to_vec(),
         inputs: 0,
         shards: Vec::new(),
@@ -277,7 +295,7 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
     let names = args.source.list_inputs()?;
     let split = args.split.clone().unwrap_or_else(|| args.source.default_split());
     create_dir(&args.out)?;
-    let dataset = args.source.open(cfg.adjacency.overlap_distance)?;
+    let dataset = args.source.open(cfg.adjacency.overlap_distance, cfg.scene.derived_turn_threshold_deg)?;
     let dataset = dataset.as_ref();
     let startup_seconds = start.elapsed().as_secs_f64();
     let planned = plan_output(&args.out, manifest_of(dataset, &split, cfg), &names, cfg.output.scenes_per_shard)?;

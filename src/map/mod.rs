@@ -68,6 +68,11 @@ impl LaneType {
         }
     }
 
+    /// The type of a [`Self::code`].
+    pub fn from_code(code: i8) -> Option<LaneType> {
+        [LaneType::Vehicle, LaneType::Bike, LaneType::Bus].into_iter().find(|t| t.code() == code)
+    }
+
     /// The type of an exact [`Self::name`].
     pub fn from_name(name: &str) -> Option<LaneType> {
         [LaneType::Vehicle, LaneType::Bike, LaneType::Bus].into_iter().find(|t| t.name() == name)

@@ -53,7 +53,38 @@ pub fn scene_agent(track: &Track, frame: &SceneFrame, time_base: &TimeBase, num_
         }
     }
     let position = history[hist - 1];
-    Agent { track_id: track.id.clone(), class: track.class, history, history_valid, features, position, future, future_valid }
+    // The dataset's heading and velocity at every step of the time base, in the scene frame.
+    let steps = hist + fut;
+    let observed = |f: usize| f < num_frames && f < track.valid.len() && track.valid[f];
+    let heading = track
+        .heading
+        .as_ref()
+        .map(|h| (0..steps).map(|f| if observed(f) { frame.heading_to_scene(h[f]) as f32 } else { 0.0 }).collect::<Vec<f32>>());
+    let velocity = track.velocity.as_ref().map(|v| {
+        (0..steps)
+            .map(|f| {
+                if !observed(f) {
+                    return [0.0; 2];
+                }
+                let r = frame.rotate_to_scene(v[f]);
+                [r[0] as f32, r[1] as f32]
+            })
+            .collect::<Vec<[f32; 2]>>()
+    });
+    Agent {
+        track_id: track.id.clone(),
+        class: track.class,
+        object_type: track.object_type,
+        category: track.category,
+        history,
+        history_valid,
+        features,
+        position,
+        future,
+        future_valid,
+        heading,
+        velocity,
+    }
 }
 
 /// Recomputes a_t's Δx, Δy from history positions and validity (used by noise injection).

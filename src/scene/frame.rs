@@ -1,13 +1,17 @@
-//! The scene frame's x-axis: the AGENT's heading at t = 0 (docs/reference.md §3.1).
+//! The scene frame's x-axis: the AGENT's heading at t = 0 (docs/reference.md §3.1, §6.1).
 
 use crate::config::SceneConfig;
 use crate::map::LaneMap;
 use crate::sequence::Track;
-use crate::util::geometry::dist;
+use crate::util::geometry::{dist, heading_difference};
 
 /// Where the heading of the scene frame came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum HeadingSource {
+    /// The dataset's own heading (Argoverse 2's `heading` column): it agrees with the
+    /// displacement within `scene.dataset_heading_max_deviation_deg`, or the AGENT moved less
+    /// than 1 m.
+    Dataset,
     /// Displacement from the latest earlier observed position at least 1 m away.
     Displacement,
     /// The AGENT moved less than 1 m: heading of the nearest lane vector within 3 m.
@@ -19,6 +23,7 @@ pub enum HeadingSource {
 impl HeadingSource {
     pub fn name(self) -> &'static str {
         match self {
+            HeadingSource::Dataset => "dataset",
             HeadingSource::Displacement => "displacement",
             HeadingSource::Lane => "lane",
             HeadingSource::CityAxis => "city_axis",
@@ -27,6 +32,7 @@ impl HeadingSource {
 
     pub fn parse(s: &str) -> Option<Self> {
         match s {
+            "dataset" => Some(HeadingSource::Dataset),
             "displacement" => Some(HeadingSource::Displacement),
             "lane" => Some(HeadingSource::Lane),
             "city_axis" => Some(HeadingSource::CityAxis),
@@ -37,9 +43,24 @@ impl HeadingSource {
 
 /// The AGENT's heading at t = 0 in the city frame (radians) and where it came from.
 /// `t0` is the step of t = 0.
+///
+/// With a heading of the dataset's own (Argoverse 2), that heading where it agrees with the
+/// displacement heading within `cfg.dataset_heading_max_deviation_deg`, or where there is no
+/// displacement heading (the AGENT moved less than `heading_min_displacement`: no motion
+/// contradicts it); the displacement heading where they disagree. Without one, the
+/// displacement heading, else the nearest lane's, else the city x-axis.
 pub fn agent_heading(agent: &Track, t0: usize, map: &LaneMap, cfg: &SceneConfig) -> (f64, HeadingSource) {
     let p0 = agent.pos[t0];
-    if let Some(theta) = displacement_heading(agent, t0, cfg.heading_min_displacement) {
+    let displacement = displacement_heading(agent, t0, cfg.heading_min_displacement);
+    if let Some(own) = agent.heading.as_ref().map(|h| h[t0]).filter(|h| h.is_finite()) {
+        match displacement {
+            Some(d) if heading_difference(own, d) > cfg.dataset_heading_max_deviation_deg.to_radians() => {
+                return (d, HeadingSource::Displacement);
+            }
+            _ => return (own, HeadingSource::Dataset),
+        }
+    }
+    if let Some(theta) = displacement {
         return (theta, HeadingSource::Displacement);
     }
     if let Some((g, _)) = map.nearest_segment(p0, cfg.heading_lane_radius) {
@@ -83,5 +104,30 @@ mod tests {
         // Never 1 m away: no displacement heading.
         let t = track(&[(0, [10.0, -0.9]), (19, [10.0, 0.0])]);
         assert_eq!(displacement_heading(&t, 19, 1.0), None);
+    }
+
+    #[test]
+    fn a_dataset_heading_is_taken_where_it_agrees_with_the_motion() {
+        let map = crate::map::LaneMap::build("X".into(), "toy".into(), Vec::new(), &[], 1.0, Default::default(), Vec::new());
+        let cfg = SceneConfig::default();
+        // Moving due east (displacement heading 0).
+        let mut t = track(&[(17, [8.0, 0.0]), (18, [9.0, 0.0]), (19, [10.0, 0.0])]);
+        assert_eq!(agent_heading(&t, 19, &map, &cfg), (0.0, HeadingSource::Displacement), "no own heading: §3.1");
+        // 29° off: the dataset's own heading is kept.
+        let own = 29f64.to_radians();
+        t.heading = Some(vec![own; 50]);
+        assert_eq!(agent_heading(&t, 19, &map, &cfg), (own, HeadingSource::Dataset));
+        // 31° off, or reversed: the displacement heading.
+        for bad in [31f64.to_radians(), std::f64::consts::PI, -2.0] {
+            t.heading = Some(vec![bad; 50]);
+            assert_eq!(agent_heading(&t, 19, &map, &cfg), (0.0, HeadingSource::Displacement), "{bad}");
+        }
+        // Standing still: no motion contradicts the dataset's heading.
+        let mut still = track(&[(18, [10.0, 0.0]), (19, [10.0, 0.0])]);
+        still.heading = Some(vec![2.5; 50]);
+        assert_eq!(agent_heading(&still, 19, &map, &cfg), (2.5, HeadingSource::Dataset));
+        // A non-finite own heading is not one.
+        still.heading = Some(vec![f64::NAN; 50]);
+        assert_eq!(agent_heading(&still, 19, &map, &cfg), (0.0, HeadingSource::CityAxis));
     }
 }

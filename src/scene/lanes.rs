@@ -57,6 +57,7 @@ pub fn lane_vectors(map: &LaneMap, lanes: &[u32], frame: &SceneFrame) -> Vec<Lan
                 turn: lane.turn,
                 traffic_control: lane.has_traffic_control,
                 intersection: lane.is_intersection,
+                lane_type: lane.lane_type,
             });
         }
     }

@@ -8,9 +8,9 @@ pub mod frame;
 pub mod lanes;
 
 use crate::config::{AdjacencyConfig, SceneConfig};
-use crate::map::{LaneMap, TurnDirection};
+use crate::map::{LaneMap, LaneType, TurnDirection};
 use crate::rejection::{RejectKind, Rejection};
-use crate::sequence::{ObjectClass, Sequence};
+use crate::sequence::{ObjectClass, ObjectType, Sequence, TrackCategory};
 use crate::timebase::TimeBase;
 use crate::util::geometry::SceneFrame;
 
@@ -23,6 +23,10 @@ pub use frame::HeadingSource;
 pub struct Agent {
     pub track_id: String,
     pub class: ObjectClass,
+    /// What the object is (Argoverse 1: vehicle).
+    pub object_type: ObjectType,
+    /// The dataset's category (Argoverse 1: focal for the AGENT, unscored for the others).
+    pub category: TrackCategory,
     /// History positions, steps 0..t_hst (0 where not observed).
     pub history: Vec<[f32; 2]>,
     pub history_valid: Vec<bool>,
@@ -33,6 +37,12 @@ pub struct Agent {
     /// Future positions, steps t_hst..t_hst + t_fut (0 where not observed).
     pub future: Vec<[f32; 2]>,
     pub future_valid: Vec<bool>,
+    /// The dataset's own heading at every step (history then future, t_hst + t_fut), scene
+    /// frame, rad; 0 where not observed. None where the dataset has none (Argoverse 1).
+    pub heading: Option<Vec<f32>>,
+    /// The dataset's own velocity at every step (t_hst + t_fut), scene frame, m/s; 0 where not
+    /// observed. None where the dataset has none (Argoverse 1).
+    pub velocity: Option<Vec<[f32; 2]>>,
 }
 
 /// One lane vector: the segment between two consecutive centerline waypoints.
@@ -47,6 +57,8 @@ pub struct LaneVector {
     pub turn: TurnDirection,
     pub traffic_control: bool,
     pub intersection: bool,
+    /// Who the lane is for (Argoverse 1: vehicle).
+    pub lane_type: LaneType,
 }
 
 impl LaneVector {

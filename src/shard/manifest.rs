@@ -66,8 +66,16 @@ pub struct SceneManifest {
     pub split: String,
     /// The `[scene]`, `[adjacency]` and `[output]` thresholds used.
     pub config: serde_json::Value,
-    /// What the dataset reader says about its maps (Argoverse 1: file, SHA-256 and counts per city).
+    /// What the dataset reader says about its maps (Argoverse 1: file, SHA-256 and counts per
+    /// city; Argoverse 2: a map per scenario, its SHA-256 in the shard reports).
     pub maps: serde_json::Value,
+    /// Lane-vector features of m_f the dataset does not provide: 0 in every vector
+    /// (Argoverse 2: `traf`).
+    #[serde(default)]
+    pub lane_features_not_provided: Vec<String>,
+    /// Lane-vector features htkit derives rather than reads, with how (Argoverse 2: `turn`).
+    #[serde(default)]
+    pub lane_features_derived: std::collections::BTreeMap<String, String>,
     /// Lanes the map readers dropped.
     pub map_rejections: Vec<Rejection>,
     /// Inputs planned into shards.
@@ -257,6 +265,8 @@ mod tests {
             split: "val".into(),
             config: serde_json::json!({"scene": {"roi_half_size": 100.0}}),
             maps: serde_json::json!({"PIT": null}),
+            lane_features_not_provided: vec![],
+            lane_features_derived: Default::default(),
             map_rejections: vec![],
             inputs: 2,
             shards: vec![ShardEntry { file: "scenes-00000.parquet".into(), inputs: 2, files: vec!["1.in".into(), "2.in".into()] }],

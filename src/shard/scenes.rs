@@ -10,10 +10,10 @@ use super::reader::{Nested, check_columns, column, read_shard};
 use super::schema::{ColumnSpec, SCENE_COLUMNS, scene_schema};
 use super::writer::{gather, nested_bool, nested_f32, offsets_from_counts, wrap};
 use crate::error::{Context, Error, Result};
-use crate::map::TurnDirection;
+use crate::map::{LaneType, TurnDirection};
 use crate::predict::LaneInput;
 use crate::scene::{Agent, HeadingSource, LaneVector, Relations, Scene};
-use crate::sequence::ObjectClass;
+use crate::sequence::{ObjectClass, ObjectType, TrackCategory};
 use crate::shard::manifest::SceneManifest;
 use crate::timebase::TimeBase;
 use crate::util::geometry::SceneFrame;
@@ -52,10 +52,24 @@ pub fn scenes_to_batch(scenes: &[Scene], time_base: &TimeBase) -> RecordBatch {
         nested_f32(gather(agents(), |a, out| out.extend_from_slice(a.features.as_flattened())), &[hist, 4], agent_offsets()),
         nested_f32(gather(agents(), |a, out| out.extend_from_slice(a.future.as_flattened())), &[fut, 2], agent_offsets()),
         nested_bool(agents().flat_map(|a| a.future_valid.iter().copied()).collect(), fut, agent_offsets()),
+        wrap(Arc::new(StringArray::from_iter_values(agents().map(|a| a.object_type.name()))), agent_offsets()),
+        wrap(Arc::new(Int8Array::from_iter_values(agents().map(|a| a.category.code()))), agent_offsets()),
+        // The dataset's own heading and velocity: every agent of a scene, or none (Argoverse 1).
+        nested_f32(
+            gather(agents().filter_map(|a| a.heading.as_ref()), |h, out| out.extend_from_slice(h)),
+            &[hist + fut],
+            offsets_from_counts(scenes.iter().map(|s| s.agents.iter().filter(|a| a.heading.is_some()).count())),
+        ),
+        nested_f32(
+            gather(agents().filter_map(|a| a.velocity.as_ref()), |v, out| out.extend_from_slice(v.as_flattened())),
+            &[hist + fut, 2],
+            offsets_from_counts(scenes.iter().map(|s| s.agents.iter().filter(|a| a.velocity.is_some()).count())),
+        ),
         wrap(Arc::new(Int64Array::from_iter_values(vectors().map(|v| v.lane_id))), vector_offsets()),
         wrap(Arc::new(Int32Array::from_iter_values(vectors().map(|v| v.index_in_lane as i32))), vector_offsets()),
         nested_f32(gather(vectors(), |v, out| out.extend_from_slice(&v.position)), &[2], vector_offsets()),
         nested_f32(gather(vectors(), |v, out| out.extend_from_slice(&v.features())), &[6], vector_offsets()),
+        wrap(Arc::new(Int8Array::from_iter_values(vectors().map(|v| v.lane_type.code()))), vector_offsets()),
     ];
     // Edge lists: (u, v) pairs flattened row-major, [u0, v0, u1, v1, ...] (one list level
     // less than [E][2]: a third less encoding work for the largest columns).
@@ -97,10 +111,14 @@ pub const LABEL_INPUT_COLUMNS: &[&str] = &[
     "agent_history_valid",
     "agent_future",
     "agent_future_valid",
+    "agent_object_type",
+    "agent_category",
+    "agent_velocity",
     "lane_id",
     "lane_index",
     "vector_position",
     "vector_features",
+    "vector_lane_type",
     "suc_1",
     "left",
     "right",
@@ -127,6 +145,8 @@ pub const EVAL_INPUT_COLUMNS: &[&str] = &[
     "agent_features",
     "agent_future",
     "agent_future_valid",
+    "agent_object_type",
+    "agent_category",
     "vector_position",
     "vector_features",
     "pre_1",
@@ -168,14 +188,29 @@ pub fn batch_to_scenes(batch: &RecordBatch, time_base: &TimeBase) -> Result<Vec<
 /// (the agent features, has_future, the lane-vector columns and the relations).
 fn check_scene_columns(batch: &RecordBatch) -> Result<()> {
     let optional = |n: &str| {
-        matches!(n, "agent_features" | "has_future" | "lane_id" | "lane_index" | "vector_position" | "vector_features")
-            || crate::scene::RELATION_NAMES.contains(&n)
+        matches!(
+            n,
+            "agent_features"
+                | "agent_heading"
+                | "agent_velocity"
+                | "has_future"
+                | "lane_id"
+                | "lane_index"
+                | "vector_position"
+                | "vector_features"
+                | "vector_lane_type"
+        ) || crate::scene::RELATION_NAMES.contains(&n)
     };
     let present: Vec<&ColumnSpec> = SCENE_COLUMNS.iter().filter(|c| !optional(c.name) || batch.column_by_name(c.name).is_some()).collect();
     for c in &present {
         check_columns(batch, std::slice::from_ref(*c))?;
     }
     Ok(())
+}
+
+/// A column the batch may lack (read with a projection).
+fn optional<'a, T: 'static>(batch: &'a RecordBatch, name: &str, dims: &[usize]) -> Result<Option<Nested<'a, T>>> {
+    batch.column_by_name(name).map(|_| Nested::<T>::new(batch, name, dims)).transpose()
 }
 
 /// The columns of a scene batch, each looked up once: the scene-level ones, the agents', the
@@ -208,6 +243,10 @@ struct AgentColumns<'a> {
     fut: Nested<'a, Float32Array>,
     fut_v: Nested<'a, BooleanArray>,
     pos: Nested<'a, Float32Array>,
+    object_type: Nested<'a, StringArray>,
+    category: Nested<'a, Int8Array>,
+    heading: Option<Nested<'a, Float32Array>>,
+    velocity: Option<Nested<'a, Float32Array>>,
 }
 
 /// The lane-vector columns of a scene batch.
@@ -216,6 +255,7 @@ struct VectorColumns<'a> {
     lane_index: Nested<'a, Int32Array>,
     vpos: Nested<'a, Float32Array>,
     vfeat: Nested<'a, Float32Array>,
+    lane_type: Option<Nested<'a, Int8Array>>,
 }
 
 impl<'a> SceneColumns<'a> {
@@ -243,6 +283,10 @@ impl<'a> SceneColumns<'a> {
             fut: Nested::<Float32Array>::new(batch, "agent_future", &[fut_n, 2])?,
             fut_v: Nested::<BooleanArray>::new(batch, "agent_future_valid", &[fut_n])?,
             pos: Nested::<Float32Array>::new(batch, "agent_position", &[2])?,
+            object_type: Nested::<StringArray>::new(batch, "agent_object_type", &[])?,
+            category: Nested::<Int8Array>::new(batch, "agent_category", &[])?,
+            heading: optional(batch, "agent_heading", &[hist_n + fut_n])?,
+            velocity: optional(batch, "agent_velocity", &[hist_n + fut_n, 2])?,
         };
         let with_vectors = batch.column_by_name("lane_id").is_some() || batch.column_by_name("lane_index").is_some();
         let vectors = with_vectors
@@ -252,6 +296,7 @@ impl<'a> SceneColumns<'a> {
                     lane_index: Nested::<Int32Array>::new(batch, "lane_index", &[])?,
                     vpos: Nested::<Float32Array>::new(batch, "vector_position", &[2])?,
                     vfeat: Nested::<Float32Array>::new(batch, "vector_features", &[6])?,
+                    lane_type: optional(batch, "vector_lane_type", &[])?,
                 })
             })
             .transpose()?;
@@ -319,13 +364,54 @@ impl AgentColumns<'_> {
             (self.class.values.values(), self.hist.values.values(), self.fut.values.values(), self.pos.values.values());
         let feat_f: Option<&[f32]> = self.feat.as_ref().map(|f| &f.values.values()[..]);
         let rows = self.track.row(r);
-        let same = [self.class.row(r), self.hist.row(r), self.hist_v.row(r), self.fut.row(r), self.fut_v.row(r), self.pos.row(r)];
+        let same = [
+            self.class.row(r),
+            self.hist.row(r),
+            self.hist_v.row(r),
+            self.fut.row(r),
+            self.fut_v.row(r),
+            self.pos.row(r),
+            self.object_type.row(r),
+            self.category.row(r),
+        ];
         if same.iter().any(|x| *x != rows) || self.feat.as_ref().is_some_and(|f| f.row(r) != rows) {
             return Err(Error::scene(id, "agent columns disagree on the number of agents"));
         }
+        // The dataset's heading and velocity: one per agent, or none at all.
+        let per_step = |c: &Option<Nested<'_, Float32Array>>, name: &str| -> Result<Option<std::ops::Range<usize>>> {
+            match c.as_ref().map(|c| c.row(r)) {
+                Some(x) if x.len() == rows.len() && !x.is_empty() => Ok(Some(x)),
+                Some(x) if !x.is_empty() => {
+                    Err(Error::scene(id, format!("{name} has {} entries for {} agents (expected one each, or none)", x.len(), rows.len())))
+                }
+                _ => Ok(None),
+            }
+        };
+        let (heading_rows, velocity_rows) = (per_step(&self.heading, "agent_heading")?, per_step(&self.velocity, "agent_velocity")?);
+        let steps = hist_n + fut_n;
         let mut agents = Vec::with_capacity(rows.len());
-        for i in rows {
+        for (n, i) in rows.enumerate() {
             let code = class_v[self.class.base(i)];
+            let type_name = self.object_type.values.value(self.object_type.base(i));
+            let object_type =
+                ObjectType::from_name(type_name).ok_or_else(|| Error::scene(id, format!("unknown agent_object_type `{type_name}`")))?;
+            let category_code = self.category.values.value(self.category.base(i));
+            let category = TrackCategory::from_code(category_code as i64)
+                .ok_or_else(|| Error::scene(id, format!("agent_category {category_code}, expected 0..3")))?;
+            let heading = match (&self.heading, &heading_rows) {
+                (Some(c), Some(x)) => {
+                    let b = c.base(x.start + n);
+                    Some(c.values.values()[b..b + steps].to_vec())
+                }
+                _ => None,
+            };
+            let velocity = match (&self.velocity, &velocity_rows) {
+                (Some(c), Some(x)) => {
+                    let b = c.base(x.start + n);
+                    Some(c.values.values()[b..b + 2 * steps].chunks_exact(2).map(|p| [p[0], p[1]]).collect())
+                }
+                _ => None,
+            };
             let (h, f, p) = (self.hist.base(i), self.fut.base(i), self.pos.base(i));
             let mut agent = Agent {
                 track_id: self.track.values.value(self.track.base(i)).to_string(),
@@ -336,6 +422,10 @@ impl AgentColumns<'_> {
                 position: [pos_f[p], pos_f[p + 1]],
                 future: vec![[0.0; 2]; fut_n],
                 future_valid: (0..fut_n).map(|t| self.fut_v.values.value(self.fut_v.base(i) + t)).collect(),
+                object_type,
+                category,
+                heading,
+                velocity,
             };
             agent.history.as_flattened_mut().copy_from_slice(&hist_f[h..h + 2 * hist_n]);
             agent.future.as_flattened_mut().copy_from_slice(&fut_f[f..f + 2 * fut_n]);
@@ -354,7 +444,9 @@ impl VectorColumns<'_> {
     /// many; turn, traffic control and intersection are read back from the features.
     fn row(&self, r: usize, id: &str) -> Result<Vec<LaneVector>> {
         let vrows = self.lane_id.row(r);
-        if [self.lane_index.row(r), self.vpos.row(r), self.vfeat.row(r)].iter().any(|x| *x != vrows) {
+        if [self.lane_index.row(r), self.vpos.row(r), self.vfeat.row(r)].iter().any(|x| *x != vrows)
+            || self.lane_type.as_ref().is_some_and(|t| t.row(r) != vrows)
+        {
             return Err(Error::scene(id, "lane-vector columns disagree on the number of vectors"));
         }
         let (lane_id_v, lane_index_v, vpos_f, vfeat_f) =
@@ -379,6 +471,13 @@ impl VectorColumns<'_> {
                 },
                 traffic_control: fv[4] > 0.5,
                 intersection: fv[5] > 0.5,
+                lane_type: match &self.lane_type {
+                    Some(t) => {
+                        let code = t.values.value(t.base(i));
+                        LaneType::from_code(code).ok_or_else(|| Error::scene(id, format!("vector_lane_type {code}, expected 0..2")))?
+                    }
+                    None => LaneType::Vehicle,
+                },
             });
         }
         Ok(vectors)

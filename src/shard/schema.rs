@@ -5,7 +5,7 @@ use arrow_schema::{DataType, Field, Schema};
 use std::sync::Arc;
 
 /// Version of the scene shard layout, stored in each file's metadata.
-pub const SCENE_SCHEMA_VERSION: &str = "htkit.scene/1";
+pub const SCENE_SCHEMA_VERSION: &str = "htkit.scene/2";
 
 /// One column: name, Arrow type, logical shape and meaning.
 pub struct ColumnSpec {
@@ -114,6 +114,30 @@ pub const SCENE_COLUMNS: &[ColumnSpec] = &[
         doc: "positions at the future steps, scene frame, m; 0 where not observed",
     },
     ColumnSpec { name: "agent_future_valid", dtype: list2_bool, shape: "[A, t_fut]", doc: "observed at the future steps" },
+    ColumnSpec {
+        name: "agent_object_type",
+        dtype: list_utf8,
+        shape: "[A]",
+        doc: "vehicle, pedestrian, motorcyclist, cyclist, bus, static, background, construction, riderless_bicycle, unknown (Argoverse 1: vehicle)",
+    },
+    ColumnSpec {
+        name: "agent_category",
+        dtype: list_i8,
+        shape: "[A]",
+        doc: "0 fragment, 1 unscored, 2 scored, 3 focal (Argoverse 1: 3 for the AGENT, 1 for the others)",
+    },
+    ColumnSpec {
+        name: "agent_heading",
+        dtype: list2_f32,
+        shape: "[A, t_hst + t_fut] or []",
+        doc: "the dataset's own heading at every step, scene frame, rad; 0 where not observed; empty where the dataset has none (Argoverse 1)",
+    },
+    ColumnSpec {
+        name: "agent_velocity",
+        dtype: list3_f32,
+        shape: "[A, t_hst + t_fut, 2] or []",
+        doc: "the dataset's own velocity at every step, scene frame, m/s; 0 where not observed; empty where the dataset has none (Argoverse 1)",
+    },
     ColumnSpec { name: "lane_id", dtype: list_i64, shape: "[V]", doc: "map lane id of each vector; lanes by id, vectors in driving order" },
     ColumnSpec { name: "lane_index", dtype: list_i32, shape: "[V]", doc: "index of the vector within its lane (0 = first segment)" },
     ColumnSpec { name: "vector_position", dtype: list2_f32, shape: "[V, 2]", doc: "segment midpoint, scene frame, m" },
@@ -122,6 +146,12 @@ pub const SCENE_COLUMNS: &[ColumnSpec] = &[
         dtype: list2_f32,
         shape: "[V, 6]",
         doc: "m_f = (dx, dy, heading, turn, traf, intersect): segment vector (m), heading in the scene frame (rad), turn LEFT +1 / NONE 0 / RIGHT -1, has_traffic_control 0/1, is_intersection 0/1",
+    },
+    ColumnSpec {
+        name: "vector_lane_type",
+        dtype: list_i8,
+        shape: "[V]",
+        doc: "who the vector's lane is for: 0 VEHICLE, 1 BIKE, 2 BUS (Argoverse 1: 0)",
     },
     edge_col!("pre_1", "(u, v): v is exactly 1 step upstream of u"),
     edge_col!("pre_2", "(u, v): v is exactly 2 steps upstream of u"),

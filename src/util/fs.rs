@@ -48,6 +48,12 @@ fn natural_order(name: &str, extension: &str) -> (u8, u128, String) {
     }
 }
 
+/// The name of a directory, through symbolic links and `.` (`data` when it has none).
+pub fn directory_name(dir: &Path) -> String {
+    let canon = dir.canonicalize().unwrap_or_else(|_| dir.to_path_buf());
+    canon.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "data".to_string())
+}
+
 /// The names of the files of `dir` (not recursive) ending in `extension`, whatever its case
 /// (`.CSV` as well as `.csv`: the case of an extension says nothing about the content), in a
 /// stable order: numeric stems first, in numeric order, then the rest by name.

@@ -25,6 +25,12 @@ impl SceneFrame {
         [self.cos * dx + self.sin * dy, -self.sin * dx + self.cos * dy]
     }
 
+    /// A city-frame vector (a velocity) in the scene frame: rotated, not translated.
+    #[inline]
+    pub fn rotate_to_scene(&self, v: [f64; 2]) -> [f64; 2] {
+        [self.cos * v[0] + self.sin * v[1], -self.sin * v[0] + self.cos * v[1]]
+    }
+
     /// Scene coordinates back to city coordinates.
     #[inline]
     pub fn to_city(&self, p: [f64; 2]) -> [f64; 2] {

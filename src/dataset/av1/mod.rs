@@ -34,9 +34,19 @@ pub fn list_inputs(csv_dir: &Path) -> Result<Vec<String>> {
     }
     let names = crate::util::fs::list_file_names(csv_dir, ".csv")?;
     if names.is_empty() {
-        return Err(Error::usage(format!("--csv-dir {}: no .csv files", csv_dir.display())));
+        let hint = if looks_like_av2_split(csv_dir) { " (it holds Argoverse 2 scenario folders: give it as --scenario-dir)" } else { "" };
+        return Err(Error::usage(format!("--csv-dir {}: no .csv files{hint}", csv_dir.display())));
     }
     Ok(names)
+}
+
+/// Whether a directory holds a folder `<id>/` with a `scenario_<id>.parquet`.
+fn looks_like_av2_split(dir: &Path) -> bool {
+    let Ok(entries) = std::fs::read_dir(dir) else { return false };
+    entries.flatten().any(|e| {
+        let id = e.file_name().to_string_lossy().into_owned();
+        e.path().join(format!("scenario_{id}.parquet")).is_file()
+    })
 }
 
 /// The split name: the CSV directory's name, or its parent's when it is the `data/` folder of
@@ -151,7 +161,7 @@ impl Dataset for Av1 {
                 ),
             ));
         };
-        Ok(Input { sequence, map: map.clone() })
+        Ok(Input { sequence, map: map.clone(), map_sha256: None })
     }
 }
 
@@ -165,7 +175,10 @@ mod tests {
         std::fs::create_dir_all(dir.join("train/data")).unwrap();
         assert_eq!(default_split(&dir.join("train/data")), "train");
         assert_eq!(default_split(&dir.join("train")), "train");
-        assert!(list_inputs(&dir.join("train")).unwrap_err().to_string().contains("no .csv files"));
+        assert!(list_inputs(&dir.join("train")).unwrap_err().to_string().ends_with("no .csv files"));
+        std::fs::create_dir_all(dir.join("val/abc")).unwrap();
+        std::fs::write(dir.join("val/abc/scenario_abc.parquet"), "").unwrap();
+        assert!(list_inputs(&dir.join("val")).unwrap_err().to_string().contains("give it as --scenario-dir"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

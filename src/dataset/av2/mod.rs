@@ -10,10 +10,12 @@ pub mod map;
 pub mod scenario;
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 pub use map::{DEFAULT_TURN_THRESHOLD_DEG, midpoint_centerline, parse_map, read_map, turn_from_geometry};
 pub use scenario::{parse_scenario, read_scenario};
 
+use super::{Dataset, Input};
 use crate::error::{Error, Result};
 use crate::map::LaneMap;
 use crate::rejection::{RejectKind, Rejection};
@@ -30,10 +32,18 @@ pub const TIME_BASE: TimeBase = TimeBase { history_steps: 50, future_steps: 60, 
 /// The scenario folders of a split directory (its subdirectories, not those whose name starts
 /// with a dot) in a stable order: by name. A folder is listed whatever it holds, so that
 /// reading one that lacks a file gives a rejection naming what is missing. An error when the
-/// directory is missing or holds no folder.
+/// directory is missing, holds no folder, or holds Argoverse 1 CSVs too (one dataset per run).
 pub fn list_inputs(dir: &Path) -> Result<Vec<String>> {
     if !dir.is_dir() {
-        return Err(Error::usage(format!("{}: not a directory", dir.display())));
+        return Err(Error::usage(format!("--scenario-dir {}: not a directory", dir.display())));
+    }
+    let csvs = crate::util::fs::list_file_names(dir, ".csv")?;
+    if let Some(first) = csvs.first() {
+        return Err(Error::usage(format!(
+            "--scenario-dir {}: holds Argoverse 1 CSVs ({first}, {} in all) besides scenario folders; one directory, one dataset: give AV1 with --csv-dir and --map-dir",
+            dir.display(),
+            csvs.len()
+        )));
     }
     let entries = std::fs::read_dir(dir).map_err(|e| Error::io("list", dir, e))?;
     let mut names = Vec::new();
@@ -46,9 +56,74 @@ pub fn list_inputs(dir: &Path) -> Result<Vec<String>> {
     }
     names.sort();
     if names.is_empty() {
-        return Err(Error::usage(format!("{}: no scenario folders (expected <id>/scenario_<id>.parquet)", dir.display())));
+        return Err(Error::usage(format!("--scenario-dir {}: no scenario folders (expected <id>/scenario_<id>.parquet)", dir.display())));
     }
     Ok(names)
+}
+
+/// An opened Argoverse 2 split: the split directory; every scenario's map is read with it.
+pub struct Av2 {
+    split_dir: PathBuf,
+    overlap_distance: f64,
+    turn_threshold_deg: f64,
+}
+
+impl Av2 {
+    /// `overlap_distance` is th_o of the overlap relation, `turn_threshold_deg` the heading
+    /// change beyond which an intersection lane turns (docs/reference.md §6.1).
+    pub fn open(split_dir: &Path, overlap_distance: f64, turn_threshold_deg: f64) -> Av2 {
+        Av2 { split_dir: split_dir.to_path_buf(), overlap_distance, turn_threshold_deg }
+    }
+}
+
+impl Dataset for Av2 {
+    fn name(&self) -> &'static str {
+        NAME
+    }
+
+    fn time_base(&self) -> TimeBase {
+        TIME_BASE
+    }
+
+    /// One map per scenario: where it is and how its lanes are read; the SHA-256 of each
+    /// scenario's map is in its shard's report.
+    fn maps_identity(&self) -> serde_json::Value {
+        serde_json::json!({
+            "per_input": "<id>/log_map_archive_<id>.json",
+            "sha256": "per input, in each shard's report (maps)",
+            "derived_turn_threshold_deg": self.turn_threshold_deg,
+        })
+    }
+
+    /// Maps are read per scenario: what one drops is counted in that map, not here.
+    fn map_rejections(&self) -> &[Rejection] {
+        &[]
+    }
+
+    fn lane_features_not_provided(&self) -> &'static [&'static str] {
+        &["traf"]
+    }
+
+    fn lane_features_derived(&self) -> Vec<(&'static str, String)> {
+        vec![(
+            "turn",
+            format!(
+                "from the centerline of an intersection lane: LEFT / RIGHT when its heading changes by more than {}° from start to end, else NONE",
+                self.turn_threshold_deg
+            ),
+        )]
+    }
+
+    fn read(&self, input: &str) -> Result<Input, Rejection> {
+        let (sequence, map) = ScenarioFolder::new(&self.split_dir, input).read(self.overlap_distance, self.turn_threshold_deg)?;
+        let map_sha256 = Some(map.source_sha256.clone());
+        Ok(Input { sequence, map: Arc::new(map), map_sha256 })
+    }
+
+    /// The scenario's folder.
+    fn input_path(&self, input: &str) -> PathBuf {
+        self.split_dir.join(input)
+    }
 }
 
 /// One scenario's folder, `<dir>/<id>/`: where its two files are, and reading them.
@@ -141,6 +216,9 @@ mod tests {
         assert!(r.input.ends_with("scenario_b.parquet"), "{r}");
         assert!(list_inputs(&dir.join("a")).unwrap_err().to_string().contains("no scenario folders"));
         assert!(list_inputs(&dir.join("nowhere")).is_err());
+        std::fs::write(dir.join("1.csv"), "").unwrap();
+        let e = list_inputs(&dir).unwrap_err().to_string();
+        assert!(e.contains("holds Argoverse 1 CSVs (1.csv, 1 in all)") && e.contains("--csv-dir"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
