@@ -273,13 +273,16 @@ pub fn run(job: &PreprocessJob, cfg: &Config) -> Result<i32> {
 }
 
 /// This run's manifest before planning: what the output is, with no shards yet.
-fn manifest_of(dataset: &dyn Dataset, split: &str, cfg: &Config) -> SceneManifest {
+fn manifest_of(dataset: &dyn Dataset, source: &DatasetSource, split: &str, cfg: &Config) -> SceneManifest {
+    let input_dir = source.input_dir();
+    let input_dir = input_dir.canonicalize().or_else(|_| std::path::absolute(input_dir)).unwrap_or_else(|_| input_dir.to_path_buf());
     SceneManifest {
         kind: OutputKind::Scenes,
         htkit_version: env!("CARGO_PKG_VERSION").into(),
         schema: SCENE_SCHEMA_VERSION.into(),
         data: DataInfo { dataset: dataset.name().into(), time_base: dataset.time_base() },
         split: split.into(),
+        input_dir: input_dir.display().to_string(),
         config: cfg.preprocess_json(),
         maps: dataset.maps_identity(),
         lane_features_not_provided: dataset.lane_features_not_provided().iter().map(|s| s.to_string()).collect(),
@@ -298,7 +301,7 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
     let dataset = args.source.open(cfg.adjacency.overlap_distance, cfg.scene.derived_turn_threshold_deg)?;
     let dataset = dataset.as_ref();
     let startup_seconds = start.elapsed().as_secs_f64();
-    let planned = plan_output(&args.out, manifest_of(dataset, &split, cfg), &names, cfg.output.scenes_per_shard)?;
+    let planned = plan_output(&args.out, manifest_of(dataset, &args.source, &split, cfg), &names, cfg.output.scenes_per_shard)?;
 
     // --label: the label output is opened (or checked) before any work is done.
     let label_job = args.label.then(|| LabelJob {

@@ -64,6 +64,11 @@ pub struct SceneManifest {
     pub data: DataInfo,
     /// The split name of the scene ids.
     pub split: String,
+    /// The input directory as the first run was given it, made absolute (not part of the
+    /// identity: the same inputs may be reached by another path). `htkit show` reads the maps'
+    /// drawables from there where it still exists.
+    #[serde(default)]
+    pub input_dir: String,
     /// The `[scene]`, `[adjacency]` and `[output]` thresholds used.
     pub config: serde_json::Value,
     /// What the dataset reader says about its maps (Argoverse 1: file, SHA-256 and counts per
@@ -263,6 +268,7 @@ mod tests {
             schema: "htkit.scene/1".into(),
             data: DataInfo { dataset: "argoverse1".into(), time_base: TimeBase::new(20, 30, Tick::ByRank { nominal_seconds: 0.1 }) },
             split: "val".into(),
+            input_dir: "/data/val".into(),
             config: serde_json::json!({"scene": {"roi_half_size": 100.0}}),
             maps: serde_json::json!({"PIT": null}),
             lane_features_not_provided: vec![],
