@@ -3,11 +3,10 @@
 
 mod common;
 
+use common::av2::{ToyRow, parquet_bytes, points, replace, scenario_columns, toy_lane, toy_map_json};
+
 use arrow_array::types::Int32Type;
-use arrow_array::{
-    ArrayRef, BooleanArray, DictionaryArray, Float64Array, Int32Array, Int64Array, LargeStringArray, RecordBatch, StringArray, UInt64Array,
-};
-use arrow_schema::{Field, Schema};
+use arrow_array::{ArrayRef, DictionaryArray, Float64Array, Int32Array, Int64Array, LargeStringArray, StringArray, UInt64Array};
 use htkit::config::AdjacencyConfig;
 use htkit::dataset::av2::{self, ScenarioFolder, parse_map, parse_scenario};
 use htkit::map::{LaneMap, LaneType, TurnDirection};
@@ -16,8 +15,6 @@ use htkit::scene::adjacency::relations;
 use htkit::scene::lanes::lane_vectors;
 use htkit::sequence::{ObjectClass, ObjectType, Sequence, TrackCategory};
 use htkit::util::geometry::SceneFrame;
-use parquet::arrow::ArrowWriter;
-use parquet::file::properties::WriterProperties;
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -141,69 +138,29 @@ fn the_shared_object_types_and_categories_are_read() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Toy scenario files written here with the arrow and parquet crates.
-
-/// One row of a toy scenario.
-#[derive(Clone)]
-struct ToyRow {
-    track: String,
-    object_type: &'static str,
-    category: i64,
-    step: i64,
-    x: f64,
-    y: f64,
-}
+// Toy scenario files (tests/common/av2.rs).
 
 /// The focal track "f" (vehicle, category 3) and the AV over `steps` steps, then a pedestrian
-/// "p" (category 0) at steps 0..5.
+/// "p" (category 0) at steps 0..5; every row heading 0.25 rad at 10 m/s east.
 fn toy_rows(steps: i64) -> Vec<ToyRow> {
-    let row =
-        |track: &str, object_type, category, step: i64, y| ToyRow { track: track.into(), object_type, category, step, x: step as f64, y };
+    let row = |track: &str, object_type, category, step: i64, y| ToyRow {
+        track: track.into(),
+        object_type,
+        category,
+        step,
+        x: step as f64,
+        y,
+        heading: 0.25,
+        velocity: [10.0, 0.0],
+    };
     let mut rows: Vec<ToyRow> = (0..steps).map(|s| row("f", "vehicle", 3, s, 0.0)).collect();
     rows.extend((0..steps).map(|s| row("AV", "vehicle", 1, s, 5.0)));
     rows.extend((0..5).map(|s| row("p", "pedestrian", 0, s, 9.0)));
     rows
 }
 
-/// The columns of a scenario file as av2-api writes them, from `rows`.
 fn toy_columns(rows: &[ToyRow]) -> Vec<(&'static str, ArrayRef)> {
-    let n = rows.len();
-    let strs = |f: &dyn Fn(&ToyRow) -> String| -> ArrayRef { Arc::new(StringArray::from_iter_values(rows.iter().map(f))) };
-    let f64s = |f: &dyn Fn(&ToyRow) -> f64| -> ArrayRef { Arc::new(Float64Array::from_iter_values(rows.iter().map(f))) };
-    vec![
-        ("observed", Arc::new(BooleanArray::from_iter(rows.iter().map(|r| Some(r.step < 50))))),
-        ("track_id", strs(&|r| r.track.clone())),
-        ("object_type", strs(&|r| r.object_type.to_string())),
-        ("object_category", Arc::new(Int64Array::from_iter_values(rows.iter().map(|r| r.category)))),
-        ("timestep", Arc::new(Int64Array::from_iter_values(rows.iter().map(|r| r.step)))),
-        ("position_x", f64s(&|r| r.x)),
-        ("position_y", f64s(&|r| r.y)),
-        ("heading", f64s(&|_| 0.25)),
-        ("velocity_x", f64s(&|_| 10.0)),
-        ("velocity_y", f64s(&|_| 0.0)),
-        ("scenario_id", strs(&|_| "toy".into())),
-        ("start_timestamp", f64s(&|_| 3.159e17)),
-        ("end_timestamp", f64s(&|_| 3.159e17 + 1.09e10)),
-        ("num_timestamps", Arc::new(Int64Array::from_iter_values(std::iter::repeat_n(110, n)))),
-        ("focal_track_id", strs(&|_| "f".into())),
-        ("city", strs(&|_| "austin".into())),
-    ]
-}
-
-fn replace(columns: &mut [(&'static str, ArrayRef)], name: &str, array: ArrayRef) {
-    columns.iter_mut().find(|c| c.0 == name).unwrap_or_else(|| panic!("no column {name}")).1 = array;
-}
-
-/// The Parquet bytes of `columns`, in row groups of `row_group` rows.
-fn parquet_bytes(columns: Vec<(&'static str, ArrayRef)>, row_group: usize) -> Vec<u8> {
-    let fields: Vec<Field> = columns.iter().map(|(n, a)| Field::new(*n, a.data_type().clone(), true)).collect();
-    let batch = RecordBatch::try_new(Arc::new(Schema::new(fields)), columns.into_iter().map(|c| c.1).collect()).unwrap();
-    let mut buf = Vec::new();
-    let props = WriterProperties::builder().set_max_row_group_row_count(Some(row_group)).build();
-    let mut w = ArrowWriter::try_new(&mut buf, batch.schema(), Some(props)).unwrap();
-    w.write(&batch).unwrap();
-    w.close().unwrap();
-    buf
+    scenario_columns(rows, "toy", "f", "austin")
 }
 
 fn parse(columns: Vec<(&'static str, ArrayRef)>) -> Result<Sequence, Rejection> {
@@ -431,33 +388,6 @@ fn a_scenario_file_must_carry_its_own_id() {
 
 // ---------------------------------------------------------------------------------------------
 // Toy maps.
-
-fn points(p: &[[f64; 2]]) -> serde_json::Value {
-    p.iter().map(|p| json!({"x": p[0], "y": p[1], "z": 0.0})).collect()
-}
-
-/// A lane of a toy map JSON with its centerline and the boundaries 1.75 m either side (for a
-/// lane along x).
-fn toy_lane(id: i64, centerline: &[[f64; 2]]) -> serde_json::Value {
-    let dir = if centerline[1][0] >= centerline[0][0] { 1.0 } else { -1.0 };
-    let shift = |dy: f64| centerline.iter().map(|p| [p[0], p[1] + dir * dy]).collect::<Vec<_>>();
-    json!({
-        "id": id, "is_intersection": false, "lane_type": "VEHICLE",
-        "left_lane_boundary": points(&shift(1.75)), "right_lane_boundary": points(&shift(-1.75)),
-        "left_lane_mark_type": "DASHED_WHITE", "right_lane_mark_type": "NONE",
-        "predecessors": [], "successors": [], "left_neighbor_id": null, "right_neighbor_id": null,
-        "centerline": points(centerline),
-    })
-}
-
-fn toy_map_json(lanes: Vec<serde_json::Value>) -> serde_json::Value {
-    let segments: serde_json::Map<String, serde_json::Value> = lanes.into_iter().map(|l| (l["id"].to_string(), l)).collect();
-    json!({
-        "lane_segments": segments,
-        "pedestrian_crossings": {"7": {"id": 7, "edge1": points(&[[0.0, -3.0], [0.0, 3.0]]), "edge2": points(&[[3.0, -3.0], [3.0, 3.0]])}},
-        "drivable_areas": {"12": {"id": 12, "area_boundary": points(&[[-5.0, -5.0], [50.0, -5.0], [50.0, 10.0]])}, "9": {"id": 9, "area_boundary": points(&[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])}},
-    })
-}
 
 fn parse_toy(map: &serde_json::Value) -> Result<LaneMap, Rejection> {
     parse_map(map.to_string().as_bytes(), Path::new("toy.json"), 1.0, 30.0)

@@ -234,6 +234,14 @@ fn plan_output(out: &Path, mut manifest: SceneManifest, inputs: &[String], per_s
     let earlier: Vec<PlannedShard> = match SceneManifest::read_existing(out)? {
         None => Vec::new(),
         Some(old) => {
+            if old.data.dataset != manifest.data.dataset {
+                return Err(Error::usage(format!(
+                    "{} holds {} scenes, not {}: one output directory holds one dataset; use another --out",
+                    out.display(),
+                    old.data.dataset,
+                    manifest.data.dataset
+                )));
+            }
             if let Some(key) = old.differs_from(&manifest) {
                 return Err(Error::usage(format!(
                     "{} holds a different run ({key} differs); use another --out or remove it",

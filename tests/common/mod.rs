@@ -3,6 +3,8 @@
 // Each test binary compiles this module and uses a different subset of it.
 #![allow(dead_code)]
 
+pub mod av2;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
