@@ -1,6 +1,7 @@
 """Fixtures of the Python tests. `ht_shards(split, row_group_size=None)`: scene shards + labels/
-of a split of ../shared/data/argoverse1, made once per session with $HTKIT_BIN (default:
-the release build where cargo put it, scripts/htkit_bin.sh) under pytest's temporary directory."""
+of a split of ../shared/data/argoverse1; `av2_shards`: those of the 23 shared Argoverse 2
+scenarios. Made once per session with $HTKIT_BIN (default: the release build where cargo put it,
+scripts/htkit_bin.sh) under pytest's temporary directory."""
 
 import os
 import subprocess
@@ -15,20 +16,36 @@ if str(REPO) not in sys.path:
 from scripts.htkit_bin import htkit_bin  # noqa: E402  (needs REPO on sys.path)
 
 DATA = REPO.parent / "shared" / "data" / "argoverse1"
+AV2_DATA = REPO.parent / "shared" / "data" / "argoverse2"
+
+
+def _binary() -> str:
+    bin_ = os.environ.get("HTKIT_BIN") or htkit_bin()
+    if not Path(bin_).exists():
+        pytest.fail(f"htkit binary {bin_} not found: build it (cargo build) or set HTKIT_BIN; "
+                    "the HT tests make their shards with it")
+    return bin_
+
+
+@pytest.fixture(scope="session")
+def av2_shards(tmp_path_factory) -> Path:
+    if not AV2_DATA.is_dir():
+        pytest.fail(f"{AV2_DATA} not found: the tests need ../shared/data beside the repository")
+    out = tmp_path_factory.mktemp("ht-av2") / "scenes"
+    subprocess.run([_binary(), "preprocess", "--scenario-dir", str(AV2_DATA), "--out", str(out), "--label", "--quiet"],
+                   check=True)
+    return out
 
 
 @pytest.fixture(scope="session")
 def ht_shards(tmp_path_factory):
-    bin_ = os.environ.get("HTKIT_BIN") or htkit_bin()
     made = {}
 
     def get(split: str = "forecasting_sample", row_group_size: int | None = None) -> Path:
         key = (split, row_group_size)
         if key in made:
             return made[key]
-        if not Path(bin_).exists():
-            pytest.fail(f"htkit binary {bin_} not found: build it (cargo build) or set HTKIT_BIN; "
-                        "the HT tests make their shards with it")
+        bin_ = _binary()
         if not (DATA / "csv" / split).is_dir():
             pytest.fail(f"{DATA / 'csv' / split} not found: the tests need ../shared/data beside the repository")
         base = tmp_path_factory.mktemp(f"ht-{split}")

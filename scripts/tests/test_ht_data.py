@@ -16,6 +16,7 @@ import torch
 from scripts.ht import RELATIONS
 from scripts.ht.data import ShardDataset, ShardShapeError, collate, lane_target
 from scripts.ht.manifest import ManifestError, TimeBase
+from scripts.ht.model import HT, forward_batch, make_config
 
 
 def test_scenes_match_the_shard_rows(ht_shards):
@@ -163,3 +164,26 @@ def test_what_is_not_a_scene_output_of_this_htkit_is_refused_by_name(ht_shards, 
     (bad / "manifest.json").write_text(json.dumps({**m, "time_base": {**m["time_base"], "history_steps": 0}}))
     with pytest.raises(ManifestError, match=r"time_base\.history_steps` is 0, not a positive number of steps"):
         ShardDataset(bad)
+
+
+def test_av2_shards_read_at_their_time_base_and_feed_the_model(av2_shards):
+    ds = ShardDataset(av2_shards, labels=av2_shards / "labels")
+    assert ds.dataset == "argoverse2"
+    assert ds.time_base == TimeBase(50, 60, {"kind": "regular", "seconds": 0.1})
+    scenes = list(ds)
+    columns = ["scene_id", "agent_track_id", "has_future"]
+    rows = pq.read_table(av2_shards / "scenes-00000.parquet", columns=columns).to_pylist()
+    assert [s["scene_id"] for s in scenes] == [r["scene_id"] for r in rows] and len(scenes) == 23
+    labels = pq.read_table(av2_shards / "labels" / "labels-00000.parquet", columns=["scene_id"]).num_rows
+    assert sum(len(s["maneuver"]) for s in scenes) == labels == sum(len(r["agent_track_id"]) for r in rows)
+    for s, r in zip(scenes, rows, strict=True):
+        a = len(r["agent_track_id"])
+        assert s["agent_features"].shape == (a, 50, 4) and s["future"].shape == (a, 60, 2)
+        assert s["future_valid"].any() == r["has_future"]          # the test-split scenario: no future
+    torch.manual_seed(0)
+    model = HT(make_config("tiny", t_hist=50, t_fut=60, d_model=16, heads=2)).eval()
+    batch = collate(scenes[:3])
+    with torch.no_grad():
+        out = forward_batch(model, batch)
+    assert out["trajectories"].shape == (batch["agent_features"].shape[0], 6, 60, 2)
+    assert torch.isfinite(out["trajectories"]).all()
