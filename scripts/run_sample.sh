@@ -29,19 +29,29 @@ cargo build --release --locked
 step "Python environment (.venv: pyarrow, polars, DuckDB, onnxruntime; about 1 minute the first time)"
 scripts/setup_python.sh
 
+# Sample outputs of an older htkit (another scene schema) are made again: a real output would
+# be refused with "use another --out".
+SCENE_SCHEMA=$("$BIN" schema scene | python3 -c 'import json, sys; print(json.load(sys.stdin)["schema"])')
+remake_if_older() {
+    if [ -f "$1/manifest.json" ] && ! grep -q "\"schema\": \"$SCENE_SCHEMA\"" "$1/manifest.json"; then
+        echo "$1 was written by an older htkit: making it again"
+        rm -rf "${1:?}"
+    fi
+}
+
 status=0
 MAPS="$DATA/argoverse1/maps/derived_vector_maps"
 for split in numbered_1_to_200 forecasting_sample; do
     step "preprocess + label $split"
-    # Sample outputs of an older htkit (before shard plans and checksums) are made again: a
-    # real output would be refused with "use another --out".
-    if [ -f "$OUT/$split/manifest.json" ] && ! grep -q '"files"' "$OUT/$split/manifest.json"; then
-        echo "$OUT/$split was written by an older htkit: making it again"
-        rm -rf "${OUT:?}/$split"
-    fi
+    remake_if_older "$OUT/$split"
     "$BIN" preprocess --csv-dir "$DATA/argoverse1/csv/$split" --map-dir "$MAPS" --out "$OUT/$split" || status=$?
     "$BIN" label --scenes "$OUT/$split" || status=$?
 done
+if [ -d "$DATA/argoverse2" ]; then
+    step "preprocess --label the Argoverse 2 scenarios ($DATA/argoverse2)"
+    remake_if_older "$OUT/argoverse2"
+    "$BIN" preprocess --scenario-dir "$DATA/argoverse2" --out "$OUT/argoverse2" --label || status=$?
+fi
 
 step "eval on numbered_1_to_200: the HT fixture (tests/fixtures/ht_tiny.onnx) against cv"
 "$BIN" eval --scenes "$OUT/numbered_1_to_200" --model tests/fixtures/ht_tiny.onnx --model cv \
@@ -57,7 +67,8 @@ cat <<EOF
 Open first: $OUT/report/report.md (the model against cv, laid out as the paper's Tables 3-5),
 then $OUT/report/gallery/index.html (the 12 AGENTs the HT fixture misses worst) and
 $OUT/report/confusion-ht_tiny.onnx.png.
-Scene shards: $OUT/<split>/scenes-*.parquet; labels: $OUT/<split>/labels/. Read them with
+Scene shards: $OUT/<split>/scenes-*.parquet (Argoverse 2: $OUT/argoverse2/); labels:
+$OUT/<split>/labels/. Read them with
 .venv/bin/python (pyarrow, polars, DuckDB are installed there; README, "Reading the shards").
 EOF
 exit $status
