@@ -80,7 +80,10 @@ def as_torch(inputs: dict) -> tuple:
     return tuple(torch.from_numpy(np.array(inputs[n])) for n in INPUT_NAMES)
 
 
-def export(model: HT, out: Path, example: dict):
+def export(model: HT, out: Path, example: dict, trained_on: ShardDataset | None = None):
+    """Exports `model` to `out` (the example fixes the inputs' fixed dims). With `trained_on`,
+    the file's metadata names the dataset and time base of those shards (`htkit.dataset`,
+    `htkit.time_base`): htkit eval refuses the model, by name, on shards of another dataset."""
     wrapper = ContractModel(model).eval()
     with torch.no_grad(), warnings.catch_warnings():
         # The TorchScript exporter (dynamo=False) is deprecated in torch 2.15 but handles the
@@ -115,6 +118,12 @@ def export(model: HT, out: Path, example: dict):
             raise ValueError(f"exported input {i.name} has shape {got}, the contract wants {want} "
                              f"(t_hst {model.cfg.t_hist}): the example scene does not match the model")
     m.producer_name = "htkit scripts/ht/export.py"
+    if trained_on is not None:
+        tb = trained_on.time_base
+        time_base = {"history_steps": tb.history_steps, "future_steps": tb.future_steps, "tick": tb.tick}
+        for key, value in [("htkit.dataset", trained_on.dataset), ("htkit.time_base", json.dumps(time_base))]:
+            entry = m.metadata_props.add()
+            entry.key, entry.value = key, value
     onnx.save(m, str(out))
 
 
@@ -229,7 +238,7 @@ def _main(args):
     out.parent.mkdir(parents=True, exist_ok=True)
     print(f"exporting {what} -> {out} (opset {OPSET}, dynamic A, V, E; t_hst {model.cfg.t_hist},"
           f" t_fut {model.cfg.t_fut}, K {model.cfg.k})", flush=True)
-    export(model, out, contract_inputs(sample[0]))
+    export(model, out, contract_inputs(sample[0]), trained_on=ds)
     res = parity(model, out, sample)
     print("onnxruntime vs PyTorch on", res["scenes"], "scenes (the last with no edges): max abs diff",
           json.dumps({k: float(f"{v:.3g}") for k, v in res["max_abs_diff"].items()}), flush=True)

@@ -79,8 +79,8 @@ pub struct Args {
     /// Score predictions given as Parquet (scene_id, agent_index, trajectories, probabilities[, gt_future])
     #[arg(long)]
     pub predictions: Option<PathBuf>,
-    /// target: the AGENT; all: every agent with a full future
-    #[arg(long, default_value = "target", value_parser = ["target", "all"])]
+    /// target: the AGENT (AV2: the focal track); scored: the focal and the scored tracks (AV2); all: every agent with a full future
+    #[arg(long, default_value = "target", value_parser = ["target", "scored", "all"])]
     pub agents: String,
     /// One noise level, e.g. po=0.05 or pn=0.03
     #[arg(long, value_parser = Noise::parse)]
@@ -121,7 +121,11 @@ pub fn run(args: &Args) -> Result<i32> {
         labels: args.labels.clone(),
         models: args.model.clone(),
         predictions: args.predictions.clone(),
-        agents: if args.agents == "all" { AgentSelection::All } else { AgentSelection::Target },
+        agents: match args.agents.as_str() {
+            "all" => AgentSelection::All,
+            "scored" => AgentSelection::Scored,
+            _ => AgentSelection::Target,
+        },
         noise: args.noise,
         sweep: args.sweep.clone(),
         seed: args.seed,

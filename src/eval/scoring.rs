@@ -13,6 +13,7 @@ use crate::label::AgentLabel;
 use crate::maneuver::Maneuver;
 use crate::predict::{LaneInput, ModelInput, Prediction, Predictor};
 use crate::scene::{Agent, Scene};
+use crate::sequence::TrackCategory;
 
 /// One scored agent.
 #[derive(Debug, Clone, PartialEq)]
@@ -30,10 +31,25 @@ pub struct AgentRow {
 /// Which agents of a scene are scored.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum AgentSelection {
-    /// The AGENT (index 0), Argoverse's target.
+    /// The AGENT (index 0), Argoverse's target (AV2: the focal track, the single-agent
+    /// challenge's).
     Target,
+    /// The focal track and the scored tracks (AV2's `object_category` 2 and 3: the multi-agent
+    /// challenge's; on AV1 the AGENT alone).
+    Scored,
     /// Every agent with a full future.
     All,
+}
+
+impl AgentSelection {
+    /// Whether agent `a` of `scene` is selected.
+    pub fn selects(self, scene: &Scene, a: usize) -> bool {
+        match self {
+            AgentSelection::Target => a == 0,
+            AgentSelection::Scored => a == 0 || matches!(scene.agents[a].category, TrackCategory::Focal | TrackCategory::Scored),
+            AgentSelection::All => true,
+        }
+    }
 }
 
 /// What every scene of a run is scored with.
@@ -102,11 +118,7 @@ pub fn score_scene(
             format!("model {}: output {bad}; htkit does not score NaN, infinite or out-of-range outputs", predictor.name()),
         ));
     }
-    let selected = match spec.agents {
-        AgentSelection::All => 0..scene.agents.len(),
-        AgentSelection::Target => 0..1,
-    };
-    for a in selected {
+    for a in (0..scene.agents.len()).filter(|&a| spec.agents.selects(scene, a)) {
         let agent = &scene.agents[a];
         let mut label = label_of(labels, a, agent);
         if spec.skip_parked && label.is_some_and(|l| l.parked()) {

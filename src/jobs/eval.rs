@@ -62,6 +62,7 @@ impl EvalJob {
     fn agents_arg(&self) -> &'static str {
         match self.agents {
             AgentSelection::Target => "target",
+            AgentSelection::Scored => "scored",
             AgentSelection::All => "all",
         }
     }
@@ -209,7 +210,9 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     // The scenes' time base first: the models are checked against it.
     let manifest = SceneManifest::read(&scenes_dir)?;
     let (shards, time_base) = (manifest.files(), manifest.data.time_base);
-    let models: Vec<ModelSpec> = args.models.iter().map(|m| ModelSpec::parse(m, &time_base)).collect::<Result<_>>()?;
+    let dataset = manifest.data.dataset.as_str();
+    let models: Vec<ModelSpec> =
+        args.models.iter().map(|m| ModelSpec::parse_for(m, &time_base, Some(dataset))).collect::<Result<_>>()?;
     let levels = levels(args)?;
     let labels_dir = args.labels.clone().unwrap_or_else(|| scenes_dir.join("labels"));
     let has_labels = labels_dir.join("manifest.json").is_file();
@@ -345,7 +348,8 @@ fn header(args: &EvalJob, data: &str) -> String {
         "Agents scored: {} (`--agents {}`); data: {}; seed {}.",
         match args.agents {
             AgentSelection::All => "every agent with a full future",
-            AgentSelection::Target => "the AGENT of each scene",
+            AgentSelection::Target => "the AGENT (AV2: the focal track) of each scene",
+            AgentSelection::Scored => "the focal and the scored tracks of each scene (AV2's object_category 3 and 2; AV1: the AGENT)",
         },
         args.agents_arg(),
         data,

@@ -184,10 +184,16 @@ pub enum ModelSpec {
 impl ModelSpec {
     /// `cv`, `cyra` or an ONNX file, checked against the contract in the shards' `time_base`.
     pub fn parse(s: &str, time_base: &TimeBase) -> Result<ModelSpec> {
+        Self::parse_for(s, time_base, None)
+    }
+
+    /// [`Self::parse`] for shards of `dataset`: an ONNX model whose metadata names another
+    /// dataset is refused by name (the built-in baselines follow any time base).
+    pub fn parse_for(s: &str, time_base: &TimeBase, dataset: Option<&str>) -> Result<ModelSpec> {
         match s {
             "cv" => Ok(ModelSpec::Cv),
             "cyra" => Ok(ModelSpec::Cyra),
-            path => Ok(ModelSpec::Onnx(Arc::new(OnnxModel::open(Path::new(path), time_base)?))),
+            path => Ok(ModelSpec::Onnx(Arc::new(OnnxModel::open(Path::new(path), time_base, dataset)?))),
         }
     }
 

@@ -102,17 +102,38 @@ fn spec_text(s: &contract::TensorSpec, time_base: &TimeBase) -> String {
     format!("{} {}[{}]", s.name, s.dtype, dims.join(", "))
 }
 
+/// The metadata keys an htkit export writes into the ONNX file: the dataset and the time base
+/// of the shards the model was trained on (scripts/ht/export.py).
+pub const DATASET_KEY: &str = "htkit.dataset";
+pub const TIME_BASE_KEY: &str = "htkit.time_base";
+
 impl OnnxModel {
     /// Reads the file and checks its input and output names (and any fixed dimensions, t_hst
     /// and t_fut those of `time_base`) against the contract, naming what was expected and what
-    /// was found.
-    pub fn open(path: &Path, time_base: &TimeBase) -> Result<OnnxModel> {
+    /// was found. With `dataset` (the shards' dataset), a model whose metadata names another
+    /// dataset is refused first, by name.
+    pub fn open(path: &Path, time_base: &TimeBase, dataset: Option<&str>) -> Result<OnnxModel> {
         let bytes = std::fs::read(path).map_err(|e| {
             let hint = if path.exists() { "" } else { " (a model is an ONNX file, or one of the built-in baselines cv and cyra)" };
             Error::Model(format!("model {}: cannot read: {e}{hint}", path.display()))
         })?;
         let model = OnnxModel { path: path.to_path_buf(), bytes };
         let session = model.session()?;
+        let built_for = |key: &str| session.metadata().ok().and_then(|m| m.custom(key));
+        if let (Some(want), Some(theirs)) = (dataset, built_for(DATASET_KEY))
+            && theirs != want
+        {
+            let their_steps = built_for(TIME_BASE_KEY)
+                .and_then(|t| serde_json::from_str::<TimeBase>(&t).ok())
+                .map(|t| format!(" (t_hst = {}, t_fut = {})", t.history_steps, t.future_steps))
+                .unwrap_or_default();
+            return Err(Error::Model(format!(
+                "model {} was built for {theirs}{their_steps} (its metadata `{DATASET_KEY}`), but the shards are {want} (t_hst = {}, t_fut = {}): use a model trained and exported on {want} shards",
+                path.display(),
+                time_base.history_steps,
+                time_base.future_steps
+            )));
+        }
         let found_in: Vec<String> = session.inputs().iter().map(|o| format!("{} {}", o.name(), shape_text(o.dtype()))).collect();
         let found_out: Vec<String> = session.outputs().iter().map(|o| format!("{} {}", o.name(), shape_text(o.dtype()))).collect();
         let mismatch = |what: &str, detail: String| {
