@@ -2,7 +2,7 @@
 # The test command: ruff over scripts/ (lint only), cargo fmt --check and clippy (warnings are
 # errors), Rust unit, integration and end-to-end tests,
 # the Python tests (shards open in pyarrow, polars and DuckDB; the HT model, its training and ONNX
-# export), then every command of the README as written. Needs ../shared/data beside the repository.
+# export; AV2 metrics against av2-api's own), then every command of the README as written. Needs ../shared/data beside the repository.
 # The Rust tests run in the release profile, so the build of scripts/run_sample.sh serves both
 # (one compile of the dependencies, ~8 min cold on 2 cores).
 set -euo pipefail
@@ -20,6 +20,8 @@ step "cargo test --release (reuses the release build of run_sample.sh; ~9 min fr
 cargo test --release --locked
 step "PyTorch for the HT model's tests (scripts/setup_ht.sh: 2-4 min and 2.5 GB of wheels the first time)"
 scripts/setup_ht.sh
+step "av2-api metrics and submission modules for the parity tests (scripts/setup_av2.sh: ~25 s, ~150 MB the first time)"
+scripts/setup_av2.sh
 step "Python tests"
 HT_REQUIRE_TORCH=1 HTKIT_BIN="$(scripts/htkit_bin.sh)" .venv/bin/python -m pytest -q scripts/tests
 step "README commands, as written"

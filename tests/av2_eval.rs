@@ -79,11 +79,7 @@ fn agents_target_scored_and_all_select_the_focal_the_scored_and_everyone() {
     let mut all = 0u64;
     for f in common::scene_shard_files(scenes) {
         let name = f.file_name().unwrap().to_string_lossy().into_owned();
-        let tb = htkit::timebase::TimeBase {
-            history_steps: 50,
-            future_steps: 60,
-            tick: htkit::timebase::Tick::Regular { seconds: 0.1 },
-        };
+        let tb = htkit::timebase::TimeBase { history_steps: 50, future_steps: 60, tick: htkit::timebase::Tick::Regular { seconds: 0.1 } };
         for s in htkit::shard::scenes::read_scenes(scenes, &name, &tb).unwrap() {
             for (i, a) in s.agents.iter().enumerate() {
                 let full = a.future_valid.iter().all(|&v| v);
@@ -95,4 +91,43 @@ fn agents_target_scored_and_all_select_the_focal_the_scored_and_everyone() {
     }
     assert_eq!(counts, [22, scored, all]);
     assert!(22 < scored && scored < all, "{counts:?}");
+}
+
+#[test]
+fn world_metrics_come_with_scored_and_survive_partitions() {
+    let dir = std::env::temp_dir().join(format!("htkit-av2-worlds-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let split = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/argoverse2");
+    let cfg = common::write_shard_size_config(&dir, 8, 4);
+    let scenes = dir.join("scenes");
+    assert_success(&run_htkit(&[
+        "preprocess",
+        "--scenario-dir",
+        path_str(&split),
+        "--out",
+        path_str(&scenes),
+        "--config",
+        path_str(&cfg),
+        "--quiet",
+    ]));
+    let whole = dir.join("whole");
+    assert_success(&eval(&scenes, &whole, &["--model", "cv", "--agents", "scored"]));
+    let w = first_result(&whole)["world"].clone();
+    assert_eq!((w["scenes"].as_u64(), w["actors"].as_u64()), (Some(22), Some(70)));
+    let (fde, mr) = (w["avg_min_fde"]["mean"].as_f64().unwrap(), w["actor_mr"].as_f64().unwrap());
+    assert!(fde > 0.0 && (0.0..=1.0).contains(&mr));
+    let md = std::fs::read_to_string(whole.join("report.md")).unwrap();
+    assert!(md.contains("## Multi-agent worlds"), "{md}");
+    // Without scored no world section.
+    assert_success(&eval(&scenes, &dir.join("target"), &["--model", "cv"]));
+    assert!(first_result(&dir.join("target")).get("world").is_none());
+    // Three shards in two partitions, merged: the same worlds.
+    let parts = dir.join("parts");
+    for p in ["0/2", "1/2"] {
+        assert_success(&eval(&scenes, &parts, &["--model", "cv", "--agents", "scored", "--partition", p]));
+    }
+    assert_success(&run_htkit(&["merge", path_str(&parts)]));
+    assert_eq!(first_result(&parts)["world"], w);
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -70,6 +70,108 @@ pub fn score_trajectory(
     }
 }
 
+/// One scenario's multi-agent ("world") score (docs/reference.md §6.3): world k is the k-th mode
+/// of every scored actor together.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+pub struct WorldScore {
+    /// Scored actors with a full future (M).
+    pub actors: usize,
+    /// Mean over the actors of their ADE / FDE in the best world.
+    pub avg_min_ade: f64,
+    pub avg_min_fde: f64,
+    /// Actors whose FDE in the best world is above the miss threshold.
+    pub missed_actors: usize,
+    /// avg_min_fde + (1 − p)², p the best world's probability.
+    pub avg_brier_min_fde: f64,
+    /// Index of the best world among the model's modes.
+    pub best_world: usize,
+}
+
+/// One scored actor of a world: its modes (each a trajectory of the ground truth's length) and
+/// its ground truth.
+pub type WorldActor<'a> = (&'a [Vec<[f32; 2]>], &'a [[f32; 2]]);
+
+/// The probability of each world: the mean over the actors of their mode probabilities, each
+/// actor's renormalised to sum 1 first, then the result renormalised (an actor's modes that
+/// sum to 0 count as uniform). What a submission writes as the scenario's probabilities.
+pub fn world_probabilities(actor_probabilities: &[&[f32]]) -> Vec<f64> {
+    let k = actor_probabilities.iter().map(|p| p.len()).min().unwrap_or(0);
+    let mut world = vec![0.0f64; k];
+    for p in actor_probabilities {
+        let sum: f64 = p[..k].iter().map(|&x| x as f64).sum();
+        for (w, &x) in world.iter_mut().zip(&p[..k]) {
+            *w += if sum > 0.0 { x as f64 / sum } else { 1.0 / k as f64 };
+        }
+    }
+    let total: f64 = world.iter().sum();
+    world.iter().map(|w| if total > 0.0 { w / total } else { 1.0 / k as f64 }).collect()
+}
+
+/// Scores one scenario's worlds: `actors` are the scored actors with a full future, each its
+/// modes (same count, each of the ground truth's length) and ground truth; `world_probs` one
+/// probability per mode ([`world_probabilities`]). The `top_k` most probable worlds are kept
+/// (stable descending sort) and their probabilities renormalised; the best world is the one of
+/// least mean FDE (the first on ties), as av2-api's `compute_world_fde` ranks them. None
+/// without actors.
+pub fn score_world(actors: &[WorldActor], world_probs: &[f64], top_k: usize, miss_threshold: f64) -> Option<WorldScore> {
+    if actors.is_empty() || world_probs.is_empty() {
+        return None;
+    }
+    let m = actors.len() as f64;
+    // Per world: each actor's (ADE, FDE) of its k-th mode.
+    let per_world: Vec<Vec<(f64, f64)>> =
+        (0..world_probs.len()).map(|k| actors.iter().map(|(modes, gt)| ade_fde(&modes[k], gt)).collect()).collect();
+    let mean = |k: usize, f: fn(&(f64, f64)) -> f64| per_world[k].iter().map(f).sum::<f64>() / m;
+    let mut order: Vec<usize> = (0..world_probs.len()).collect();
+    order.sort_by(|&a, &b| world_probs[b].total_cmp(&world_probs[a]));
+    order.truncate(top_k.max(1));
+    let sum: f64 = order.iter().map(|&i| world_probs[i]).sum();
+    let mut best = order[0];
+    for &k in &order {
+        if mean(k, |x| x.1) < mean(best, |x| x.1) {
+            best = k;
+        }
+    }
+    let p = if sum > 0.0 { world_probs[best] / sum } else { 1.0 / order.len() as f64 };
+    let avg_min_fde = mean(best, |x| x.1);
+    Some(WorldScore {
+        actors: actors.len(),
+        avg_min_ade: mean(best, |x| x.0),
+        avg_min_fde,
+        missed_actors: per_world[best].iter().filter(|x| x.1 > miss_threshold).count(),
+        avg_brier_min_fde: avg_min_fde + (1.0 - p).powi(2),
+        best_world: best,
+    })
+}
+
+/// Multi-agent metrics over scenarios: means over the scenarios of their best world's figures,
+/// and the actor miss rate over every scored actor.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct WorldMetrics {
+    pub scenes: usize,
+    pub actors: usize,
+    pub avg_min_ade: Stat,
+    pub avg_min_fde: Stat,
+    /// Missed actors in their scenario's best world / all scored actors.
+    pub actor_mr: f64,
+    pub avg_brier_min_fde: Stat,
+}
+
+pub fn world_metrics(worlds: &[WorldScore]) -> Option<WorldMetrics> {
+    if worlds.is_empty() {
+        return None;
+    }
+    let actors: usize = worlds.iter().map(|w| w.actors).sum();
+    Some(WorldMetrics {
+        scenes: worlds.len(),
+        actors,
+        avg_min_ade: stat(worlds.iter().map(|w| w.avg_min_ade)),
+        avg_min_fde: stat(worlds.iter().map(|w| w.avg_min_fde)),
+        actor_mr: worlds.iter().map(|w| w.missed_actors).sum::<usize>() as f64 / actors as f64,
+        avg_brier_min_fde: stat(worlds.iter().map(|w| w.avg_brier_min_fde)),
+    })
+}
+
 /// Mean and (population) variance over agents.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
 pub struct Stat {
@@ -297,6 +399,31 @@ impl LaneCounter {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn worlds_are_ranked_by_mean_fde_and_weighted_by_their_probability() {
+        // Actor A: mode 0 exact, mode 1 one metre left. Actor B: mode 0 four metres off, mode 1 exact.
+        let a_gt = [[1.0f32, 0.0], [2.0, 0.0]];
+        let a_modes = vec![a_gt.to_vec(), vec![[1.0, 1.0], [2.0, 1.0]]];
+        let b_gt = [[0.0f32, 1.0], [0.0, 2.0]];
+        let b_modes = vec![vec![[4.0, 1.0], [4.0, 2.0]], b_gt.to_vec()];
+        let probs = world_probabilities(&[&[0.8, 0.2], &[1.2, 0.8]]);
+        assert!((probs[0] - 0.7).abs() < 1e-7 && (probs[1] - 0.3).abs() < 1e-7, "{probs:?}: each actor renormalised first");
+        let actors: Vec<WorldActor> = vec![(&a_modes, &a_gt), (&b_modes, &b_gt)];
+        // World 0: FDE (0 + 4) / 2 = 2; world 1: (1 + 0) / 2 = 0.5, the best.
+        let w = score_world(&actors, &probs, 6, 2.0).unwrap();
+        assert_eq!((w.actors, w.best_world, w.missed_actors), (2, 1, 0));
+        assert!((w.avg_min_fde - 0.5).abs() < 1e-12 && (w.avg_min_ade - 0.5).abs() < 1e-12);
+        assert!((w.avg_brier_min_fde - (0.5 + 0.49)).abs() < 1e-7, "{}", w.avg_brier_min_fde);
+        // Only the most probable world kept: world 0, probability 1 after renormalising.
+        let top1 = score_world(&actors, &probs, 1, 2.0).unwrap();
+        assert_eq!((top1.best_world, top1.missed_actors), (0, 1), "B's FDE 4 > 2 m");
+        assert!((top1.avg_min_fde - 2.0).abs() < 1e-12 && (top1.avg_brier_min_fde - 2.0).abs() < 1e-12);
+        let m = world_metrics(&[w, top1]).unwrap();
+        assert_eq!((m.scenes, m.actors, m.actor_mr), (2, 4, 0.25));
+        assert!((m.avg_min_fde.mean - 1.25).abs() < 1e-12);
+        assert!(score_world(&[], &probs, 6, 2.0).is_none() && world_metrics(&[]).is_none());
+    }
 
     /// A straight trajectory along x ending at `end` after 3 steps.
     fn line(end: f32) -> Vec<[f32; 2]> {

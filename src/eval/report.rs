@@ -2,7 +2,7 @@
 
 use serde::Serialize;
 
-use super::metrics::{DecisionMetrics, LaneMetrics, TrajectoryMetrics};
+use super::metrics::{DecisionMetrics, LaneMetrics, TrajectoryMetrics, WorldMetrics};
 use super::noise::Noise;
 use crate::config::EvalConfig;
 use crate::maneuver::Maneuver;
@@ -16,6 +16,9 @@ pub struct RunResult {
     pub seed: Option<u64>,
     pub scenes: usize,
     pub trajectory: TrajectoryMetrics,
+    /// `--agents scored`: the multi-agent (world) metrics over the scenes with scored actors.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub world: Option<WorldMetrics>,
     pub left_out_partial_future: u64,
     /// Parked agents left out of the decision and lane metrics (`--skip-parked`).
     pub left_out_parked: u64,
@@ -50,6 +53,9 @@ pub fn markdown(results: &[RunResult], header: &str, cfg: &EvalConfig) -> String
     s.push_str("# htkit evaluation report\n\n");
     s.push_str(header);
     trajectory_section(&mut s, results, cfg.top_k);
+    if results.iter().any(|r| r.world.is_some()) {
+        world_section(&mut s, results, cfg.top_k, cfg.miss_threshold);
+    }
     let clean: Vec<&RunResult> = results.iter().filter(|r| r.noise.is_none()).collect();
     if clean.iter().any(|r| r.decision.is_some()) {
         maneuver_section(&mut s, &clean);
@@ -59,6 +65,32 @@ pub fn markdown(results: &[RunResult], header: &str, cfg: &EvalConfig) -> String
         noise_section(&mut s, results, cfg.top_k);
     }
     s
+}
+
+/// The multi-agent table (`--agents scored`, docs/reference.md §6.3): per run, the means over
+/// scenes of the best world's figures and the actor miss rate.
+fn world_section(s: &mut String, results: &[RunResult], k: usize, miss: f64) {
+    s.push_str("\n\n## Multi-agent worlds (`--agents scored`)\n\n");
+    s.push_str(&format!(
+        "World k = the k-th mode of every scored track with a full future; the best of the {k} most probable worlds has the least mean FDE; a world's probability is the mean of its tracks' (renormalised) mode probabilities. Means over scenes; actor MR = tracks with FDE > {miss} m in their best world / all.\n\n"
+    ));
+    s.push_str("| model | noise | scenes | tracks | avgMinADE | avgMinFDE | actor MR | avg brier-minFDE |\n");
+    s.push_str("| --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    for r in results.iter().filter(|r| r.seed.is_none()) {
+        if let Some(w) = &r.world {
+            s.push_str(&format!(
+                "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                r.model,
+                r.level(),
+                w.scenes,
+                w.actors,
+                f(w.avg_min_ade.mean),
+                f(w.avg_min_fde.mean),
+                f(w.actor_mr),
+                f(w.avg_brier_min_fde.mean)
+            ));
+        }
+    }
 }
 
 /// The report's trajectory table (paper Table 3 layout): one row per run drawn once, at K = 1

@@ -4,7 +4,10 @@
 
 use std::time::Instant;
 
-use super::metrics::{LaneCounter, TrajectoryScore, decision_metrics, score_trajectory, trajectory_metrics};
+use super::metrics::{
+    LaneCounter, TrajectoryScore, WorldActor, WorldScore, decision_metrics, score_trajectory, score_world, trajectory_metrics,
+    world_metrics, world_probabilities,
+};
 use super::noise::{self, Noise};
 use super::report::RunResult;
 use crate::config::EvalConfig;
@@ -118,6 +121,8 @@ pub fn score_scene(
             format!("model {}: output {bad}; htkit does not score NaN, infinite or out-of-range outputs", predictor.name()),
         ));
     }
+    // --agents scored: the selected agents with a full future form the scene's worlds.
+    let mut world_actors: Vec<(Vec<Vec<[f32; 2]>>, usize)> = Vec::new();
     for a in (0..scene.agents.len()).filter(|&a| spec.agents.selects(scene, a)) {
         let agent = &scene.agents[a];
         let mut label = label_of(labels, a, agent);
@@ -138,7 +143,11 @@ pub fn score_scene(
             out.partial += 1;
             continue;
         }
-        let score = score_trajectory(&modes(&pred, a), pred.probabilities(a), &agent.future, spec.cfg.top_k, spec.cfg.miss_threshold);
+        let agent_modes = modes(&pred, a);
+        let score = score_trajectory(&agent_modes, pred.probabilities(a), &agent.future, spec.cfg.top_k, spec.cfg.miss_threshold);
+        if spec.agents == AgentSelection::Scored {
+            world_actors.push((agent_modes, a));
+        }
         out.rows.push(AgentRow {
             scene_id: scene.scene_id.clone(),
             agent_index: a,
@@ -148,6 +157,11 @@ pub fn score_scene(
             true_class: label.map(|l| l.maneuver),
             predicted_class: predicted,
         });
+    }
+    if !world_actors.is_empty() {
+        let probs: Vec<&[f32]> = world_actors.iter().map(|(_, a)| pred.probabilities(*a)).collect();
+        let actors: Vec<WorldActor> = world_actors.iter().map(|(m, a)| (m.as_slice(), scene.agents[*a].future.as_slice())).collect();
+        out.worlds.extend(score_world(&actors, &world_probabilities(&probs), spec.cfg.top_k, spec.cfg.miss_threshold));
     }
     Ok(out)
 }
@@ -161,6 +175,9 @@ pub struct RunAcc {
     pub rows: Vec<AgentRow>,
     /// (true, predicted) class codes.
     pub decisions: Vec<(usize, usize)>,
+    /// `--agents scored`: each scene's world score, in scene order.
+    #[serde(default)]
+    pub worlds: Vec<WorldScore>,
     pub lanes: LaneCounter,
     /// Selected agents left out for a partial future.
     pub partial: u64,
@@ -176,12 +193,13 @@ pub struct RunAcc {
 impl RunAcc {
     /// The counts without the rows.
     pub fn counts_only(&self) -> RunAcc {
-        RunAcc { rows: Vec::new(), decisions: self.decisions.clone(), lanes: self.lanes, ..*self }
+        RunAcc { rows: Vec::new(), decisions: self.decisions.clone(), worlds: self.worlds.clone(), lanes: self.lanes, ..*self }
     }
 
     pub fn merge(&mut self, o: RunAcc) {
         self.rows.extend(o.rows);
         self.decisions.extend(o.decisions);
+        self.worlds.extend(o.worlds);
         self.lanes.merge(&o.lanes);
         self.partial += o.partial;
         self.parked_left_out += o.parked_left_out;
@@ -201,6 +219,7 @@ impl RunAcc {
             seed: None,
             scenes: self.scenes,
             trajectory: trajectory_metrics(&scores),
+            world: world_metrics(&self.worlds),
             left_out_partial_future: self.partial,
             left_out_parked: self.parked_left_out,
             decision: (!self.decisions.is_empty()).then(|| decision_metrics(&self.decisions)),

@@ -211,8 +211,7 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     let manifest = SceneManifest::read(&scenes_dir)?;
     let (shards, time_base) = (manifest.files(), manifest.data.time_base);
     let dataset = manifest.data.dataset.as_str();
-    let models: Vec<ModelSpec> =
-        args.models.iter().map(|m| ModelSpec::parse_for(m, &time_base, Some(dataset))).collect::<Result<_>>()?;
+    let models: Vec<ModelSpec> = args.models.iter().map(|m| ModelSpec::parse_for(m, &time_base, Some(dataset))).collect::<Result<_>>()?;
     let levels = levels(args)?;
     let labels_dir = args.labels.clone().unwrap_or_else(|| scenes_dir.join("labels"));
     let has_labels = labels_dir.join("manifest.json").is_file();
