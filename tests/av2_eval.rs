@@ -131,3 +131,23 @@ fn world_metrics_come_with_scored_and_survive_partitions() {
     assert_eq!(first_result(&parts)["world"], w);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn device_cuda_without_a_cuda_runtime_fails_at_once_naming_what_is_missing() {
+    let scenes = av2_scenes();
+    let out = scenes.with_extension("cuda");
+    let start = std::time::Instant::now();
+    let o = eval(scenes, &out, &["--model", path_str(&fixture("ht_tiny_av2.onnx")), "--device", "cuda"]);
+    // The ONNX Runtime of the tests is PyPI's CPU build (scripts/requirements.txt).
+    assert_eq!(o.status.code(), Some(2), "{}", stderr_text(&o));
+    let e = stderr_text(&o);
+    assert!(e.contains("--device cuda:0") && e.contains("no CUDA execution provider") && e.contains("onnxruntime-gpu=="), "{e}");
+    assert!(start.elapsed().as_secs() < 30, "before any scoring");
+    assert!(!out.join("report.json").exists());
+    let o = eval(scenes, &out, &["--model", "cv", "--device", "gpu"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr_text(&o).contains("expected cpu, cuda or cuda:N"), "{}", stderr_text(&o));
+    // The built-in baselines run on the CPU whatever the device; ONNX models record theirs.
+    assert_success(&eval(scenes, &out, &["--model", path_str(&fixture("ht_tiny_av2.onnx")), "--device", "cpu"]));
+    assert_eq!(read_json(&out.join("report.json"))["models"][0]["device"], "cpu");
+}

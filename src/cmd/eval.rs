@@ -21,7 +21,11 @@ pub const DETAILS: &str = "\
 --model may be given several times: the models are scored side by side. `cv` (constant
 velocity, 6 speed-scaled modes) and `cyra` (constant yaw rate and acceleration) are built in;
 a .onnx file must follow the model contract (htkit schema model). --labels defaults to
-<scenes>/labels. --agents target scores the AGENT; all scores every agent with a full future.
+<scenes>/labels. --agents target scores the AGENT (Argoverse 2: the focal track, the
+single-agent challenge); scored the focal and the scored tracks (AV2's multi-agent challenge:
+the report adds its world metrics, avgMinADE, avgMinFDE, actor MR, avg brier-minFDE); all every
+agent with a full future. The shards' time base (AV1 20 + 30 steps, AV2 50 + 60) is the
+contract's t_hst and t_fut; a model whose metadata names the other dataset is refused by name.
 --skip-parked leaves parked agents (S, still over the whole 5 s: the paper's S is a stop forced
 by others) out of the decision and lane metrics and says how many.
 
@@ -35,7 +39,10 @@ pn mixed). --seeds N draws each level N times (seeds seed, seed+1, ...): the rep
 mean over the draws and their spread.
 
 The ONNX Runtime library is found in the repository's .venv, or where python3 imports
-onnxruntime from, or at ORT_DYLIB_PATH.
+onnxruntime from, or at ORT_DYLIB_PATH. --device cuda (or cuda:N) runs ONNX models through its
+CUDA execution provider: that needs the library of the onnxruntime-gpu wheel (installed in
+place of onnxruntime, same version) and a GPU, and fails at once, naming what is missing,
+without them. cv and cyra run on the CPU whatever the device.
 
 Writes <out>/report.md (tables laid out as the paper's Tables 3-5; open it first), report.json
 (every figure, the config, model hashes, the data manifests' hashes), agents.parquet (one row
@@ -63,6 +70,7 @@ use crate::eval::noise::Noise;
 use crate::eval::scoring::AgentSelection;
 use crate::jobs::Partition;
 use crate::jobs::eval::{self, EvalJob};
+use crate::predict::Device;
 
 #[derive(ClapArgs, Debug, Clone)]
 #[command(about = "Score an ONNX model or a baseline: trajectory, decision and noise-robustness metrics", long_about = ABOUT, override_usage = USAGE, after_long_help = DETAILS)]
@@ -79,6 +87,9 @@ pub struct Args {
     /// Score predictions given as Parquet (scene_id, agent_index, trajectories, probabilities[, gt_future])
     #[arg(long)]
     pub predictions: Option<PathBuf>,
+    /// Where ONNX models run: cpu, or cuda / cuda:N (ONNX Runtime's CUDA execution provider; needs the onnxruntime-gpu wheel's library)
+    #[arg(long, default_value = "cpu", value_parser = Device::parse)]
+    pub device: Device,
     /// target: the AGENT (AV2: the focal track); scored: the focal and the scored tracks (AV2); all: every agent with a full future
     #[arg(long, default_value = "target", value_parser = ["target", "scored", "all"])]
     pub agents: String,
@@ -135,6 +146,7 @@ pub fn run(args: &Args) -> Result<i32> {
         partition: args.partition.unwrap_or(Partition::WHOLE),
         threads: args.threads,
         quiet: args.quiet,
+        device: args.device,
     };
     eval::run(&job, &cfg.eval)
 }

@@ -19,7 +19,7 @@ use crate::eval::report::{self, RunResult, markdown};
 use crate::eval::scoring::{AgentRow, AgentSelection, RunAcc, RunSpec, score_scene};
 use crate::label::AgentLabel;
 use crate::maneuver::Maneuver;
-use crate::predict::{LaneInput, ModelSpec, Predictor};
+use crate::predict::{Device, LaneInput, ModelSpec, Predictor};
 use crate::render::Format;
 use crate::render::figures::{self, NoisePoint};
 use crate::scene::Scene;
@@ -56,6 +56,8 @@ pub struct EvalJob {
     pub partition: Partition,
     pub threads: usize,
     pub quiet: bool,
+    /// Where ONNX models run (`--device`).
+    pub device: Device,
 }
 
 impl EvalJob {
@@ -211,7 +213,8 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     let manifest = SceneManifest::read(&scenes_dir)?;
     let (shards, time_base) = (manifest.files(), manifest.data.time_base);
     let dataset = manifest.data.dataset.as_str();
-    let models: Vec<ModelSpec> = args.models.iter().map(|m| ModelSpec::parse_for(m, &time_base, Some(dataset))).collect::<Result<_>>()?;
+    let models: Vec<ModelSpec> =
+        args.models.iter().map(|m| ModelSpec::parse_for(m, &time_base, Some(dataset), args.device)).collect::<Result<_>>()?;
     let levels = levels(args)?;
     let labels_dir = args.labels.clone().unwrap_or_else(|| scenes_dir.join("labels"));
     let has_labels = labels_dir.join("manifest.json").is_file();
@@ -274,7 +277,9 @@ fn eval_identity(args: &EvalJob, cfg: &EvalConfig, work: &EvalWork, levels: &[Op
     let model_info: Vec<serde_json::Value> = models
         .iter()
         .map(|m| match m {
-            ModelSpec::Onnx(o) => serde_json::json!({"name": m.name(), "file": o.path.display().to_string(), "sha256": o.sha256()}),
+            ModelSpec::Onnx(o) => {
+                serde_json::json!({"name": m.name(), "file": o.path.display().to_string(), "sha256": o.sha256(), "device": o.device.name()})
+            }
             _ => serde_json::json!({"name": m.name(), "builtin": true}),
         })
         .collect();

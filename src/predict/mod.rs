@@ -13,6 +13,7 @@ use crate::error::Result;
 use crate::scene::{Agent, Scene};
 use crate::timebase::TimeBase;
 use baselines::{ConstantVelocity, ConstantYawRateAcceleration};
+pub use onnx::Device;
 use onnx::OnnxModel;
 
 /// The lane half of the contract's inputs, as flat row-major buffers: the same whatever noise
@@ -184,16 +185,17 @@ pub enum ModelSpec {
 impl ModelSpec {
     /// `cv`, `cyra` or an ONNX file, checked against the contract in the shards' `time_base`.
     pub fn parse(s: &str, time_base: &TimeBase) -> Result<ModelSpec> {
-        Self::parse_for(s, time_base, None)
+        Self::parse_for(s, time_base, None, Device::Cpu)
     }
 
     /// [`Self::parse`] for shards of `dataset`: an ONNX model whose metadata names another
     /// dataset is refused by name (the built-in baselines follow any time base).
-    pub fn parse_for(s: &str, time_base: &TimeBase, dataset: Option<&str>) -> Result<ModelSpec> {
+    /// An ONNX model runs on `device`; the built-in baselines run on the CPU whatever it is.
+    pub fn parse_for(s: &str, time_base: &TimeBase, dataset: Option<&str>, device: Device) -> Result<ModelSpec> {
         match s {
             "cv" => Ok(ModelSpec::Cv),
             "cyra" => Ok(ModelSpec::Cyra),
-            path => Ok(ModelSpec::Onnx(Arc::new(OnnxModel::open(Path::new(path), time_base, dataset)?))),
+            path => Ok(ModelSpec::Onnx(Arc::new(OnnxModel::open(Path::new(path), time_base, dataset)?.on_device(device)?))),
         }
     }
 

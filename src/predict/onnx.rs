@@ -54,6 +54,42 @@ fn venv_capi(venv: &Path) -> Vec<PathBuf> {
     entries.filter_map(|e| e.ok().map(|e| e.path().join("site-packages/onnxruntime/capi"))).filter(|p| p.is_dir()).collect()
 }
 
+/// Where ONNX Runtime was loaded from, once [`environment`] has loaded it.
+static LIBRARY: OnceLock<PathBuf> = OnceLock::new();
+
+/// Where a model runs: ONNX Runtime's CPU execution provider, or its CUDA one on a GPU.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Device {
+    #[default]
+    Cpu,
+    Cuda {
+        device_id: i32,
+    },
+}
+
+impl Device {
+    /// `cpu`, `cuda` (GPU 0) or `cuda:N`.
+    pub fn parse(s: &str) -> std::result::Result<Device, String> {
+        match s {
+            "cpu" => Ok(Device::Cpu),
+            "cuda" => Ok(Device::Cuda { device_id: 0 }),
+            _ => s
+                .strip_prefix("cuda:")
+                .and_then(|n| n.parse::<i32>().ok())
+                .filter(|n| *n >= 0)
+                .map(|device_id| Device::Cuda { device_id })
+                .ok_or_else(|| format!("device `{s}`: expected cpu, cuda or cuda:N")),
+        }
+    }
+
+    pub fn name(self) -> String {
+        match self {
+            Device::Cpu => "cpu".into(),
+            Device::Cuda { device_id } => format!("cuda:{device_id}"),
+        }
+    }
+}
+
 /// The process-wide ONNX Runtime environment (ort allows one per process).
 pub(crate) fn environment() -> Result<&'static Environment> {
     static ENV: OnceLock<Result<Environment, String>> = OnceLock::new();
@@ -67,6 +103,7 @@ pub(crate) fn environment() -> Result<&'static Environment> {
             })?,
         };
         let builder = ort::init_from(&lib).map_err(|e| format!("cannot load ONNX Runtime from {}: {e}", lib.display()))?;
+        let _ = LIBRARY.set(lib.clone());
         builder.with_name("htkit").build().map_err(|e| format!("cannot start ONNX Runtime ({}): {e}", lib.display()))
     })
     .as_ref()
@@ -77,6 +114,8 @@ pub(crate) fn environment() -> Result<&'static Environment> {
 pub struct OnnxModel {
     pub path: PathBuf,
     bytes: Vec<u8>,
+    /// Where its sessions run ([`OnnxModel::on_device`]).
+    pub device: Device,
 }
 
 fn shape_text(t: &ValueType) -> String {
@@ -117,7 +156,7 @@ impl OnnxModel {
             let hint = if path.exists() { "" } else { " (a model is an ONNX file, or one of the built-in baselines cv and cyra)" };
             Error::Model(format!("model {}: cannot read: {e}{hint}", path.display()))
         })?;
-        let model = OnnxModel { path: path.to_path_buf(), bytes };
+        let model = OnnxModel { path: path.to_path_buf(), bytes, device: Device::Cpu };
         let session = model.session()?;
         let built_for = |key: &str| session.metadata().ok().and_then(|m| m.custom(key));
         if let (Some(want), Some(theirs)) = (dataset, built_for(DATASET_KEY))
@@ -186,15 +225,44 @@ impl OnnxModel {
         sha256_hex(&self.bytes)
     }
 
+    /// The model on `device`: for CUDA, the loaded ONNX Runtime must have the CUDA execution
+    /// provider (the `onnxruntime-gpu` wheel's library) and a session must start on the GPU,
+    /// else a clear error at once, before anything is scored.
+    pub fn on_device(mut self, device: Device) -> Result<OnnxModel> {
+        self.device = device;
+        if device == Device::Cpu {
+            return Ok(self);
+        }
+        environment()?;
+        let lib = LIBRARY.get().map(|p| p.display().to_string()).unwrap_or_default();
+        // libonnxruntime.so.1.32.0 → 1.32.0: the onnxruntime-gpu release to match.
+        let version = lib.rsplit_once(".so.").map_or("<the same version>".to_string(), |(_, v)| v.to_string());
+        let available = <ort::ep::CUDA as ort::ep::ExecutionProvider>::is_available().unwrap_or(false);
+        if !available {
+            return Err(Error::Model(format!(
+                "--device {}: the ONNX Runtime library {lib} has no CUDA execution provider (it is a CPU build, such as PyPI `onnxruntime`): install the GPU build into .venv (`.venv/bin/pip uninstall -y onnxruntime && .venv/bin/pip install onnxruntime-gpu=={version}`) or point ORT_DYLIB_PATH at its libonnxruntime.so",
+                device.name()
+            )));
+        }
+        self.session().map_err(|e| {
+            Error::Model(format!(
+                "--device {}: the CUDA execution provider of {lib} did not start ({e}): no usable GPU, or the CUDA / cuDNN libraries it needs are missing",
+                device.name()
+            ))
+        })?;
+        Ok(self)
+    }
+
     pub(crate) fn session(&self) -> Result<Session> {
         let env = environment()?;
         let err = |e: String| Error::Model(format!("model {}: {e}", self.path.display()));
-        Session::builder(env)
-            .map_err(|e| err(e.to_string()))?
-            .with_intra_threads(1)
-            .map_err(|e| err(e.to_string()))?
-            .commit_from_memory(&self.bytes)
-            .map_err(|e| err(e.to_string()))
+        let mut builder = Session::builder(env).map_err(|e| err(e.to_string()))?.with_intra_threads(1).map_err(|e| err(e.to_string()))?;
+        if let Device::Cuda { device_id } = self.device {
+            builder = builder
+                .with_execution_providers([ort::ep::CUDA::default().with_device_id(device_id).build().error_on_failure()])
+                .map_err(|e| err(e.to_string()))?;
+        }
+        builder.commit_from_memory(&self.bytes).map_err(|e| err(e.to_string()))
     }
 
     pub fn predictor(&self) -> Result<OnnxPredictor> {
