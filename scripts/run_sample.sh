@@ -51,6 +51,9 @@ if [ -d "$DATA/argoverse2" ]; then
     step "preprocess --label the Argoverse 2 scenarios ($DATA/argoverse2)"
     remake_if_older "$OUT/argoverse2"
     "$BIN" preprocess --scenario-dir "$DATA/argoverse2" --out "$OUT/argoverse2" --label || status=$?
+    step "eval on argoverse2: the AV2 HT fixture (tests/fixtures/ht_tiny_av2.onnx) against cv, focal and scored tracks"
+    "$BIN" eval --scenes "$OUT/argoverse2" --model tests/fixtures/ht_tiny_av2.onnx --model cv --agents scored \
+        --out "$OUT/report_av2" || status=$?
 fi
 
 step "eval on numbered_1_to_200: the HT fixture (tests/fixtures/ht_tiny.onnx) against cv"
@@ -67,6 +70,8 @@ cat <<EOF
 Open first: $OUT/report/report.md (the model against cv, laid out as the paper's Tables 3-5),
 then $OUT/report/gallery/index.html (the 12 AGENTs the HT fixture misses worst) and
 $OUT/report/confusion-ht_tiny.onnx.png.
+Argoverse 2: $OUT/report_av2/report.md (the focal and scored tracks, with the multi-agent
+world metrics).
 Scene shards: $OUT/<split>/scenes-*.parquet (Argoverse 2: $OUT/argoverse2/); labels:
 $OUT/<split>/labels/. Read them with
 .venv/bin/python (pyarrow, polars, DuckDB are installed there; README, "Reading the shards").
