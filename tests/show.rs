@@ -1,6 +1,6 @@
 //! `htkit show`: pictures checked for what they hold, on a toy road whose every vector and
 //! relation is known, and end to end on the shared scenes (scene, relations, labels, model,
-//! gallery; a bad scene id).
+//! gallery; a bad scene id); lane types, object types and map areas.
 //!
 //! The toy road (city frame = scene frame, the AGENT at (0, 0) heading +x at t = 0): lane 1
 //! (y = 0) and lane 2 (y = 3.5, its left neighbour, an intersection lane with traffic control)
@@ -11,9 +11,11 @@ mod common;
 use common::{FRAMES, assert_success, build_toy_scene, lane, parse_toy_map, path_str, run_htkit, run_preprocess, stderr_text};
 use htkit::config::Config;
 use htkit::label::label_scene;
+use htkit::map::{LaneType, MapDrawables};
+use htkit::render::map::{BIKE_LANE, BUS_LANE, CROSSING_FILL, Shape};
 use htkit::render::{png, views};
 use htkit::scene::{RELATION_NAMES, Scene};
-use htkit::sequence::{ObjectClass, Track};
+use htkit::sequence::{ObjectClass, ObjectType, Track};
 use resvg::tiny_skia::Pixmap;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
@@ -61,7 +63,7 @@ fn elements<'a>(svg: &'a str, class: &str) -> Vec<&'a str> {
 #[test]
 fn a_scene_has_one_lane_path_per_vector_and_one_marker_per_agent() {
     let scene = toy_scene(&[]);
-    let svg = views::scene_picture(&scene, None);
+    let svg = views::scene_picture(&scene, None, None);
     let lanes = elements(&svg, "lane-vector");
     assert_eq!(lanes.len(), scene.vectors.len());
     assert_eq!(scene.vectors.len(), 8 + 8 + 8);
@@ -85,7 +87,7 @@ fn relation_colours_and_legend_match_the_relation_lists() {
     // Vector 3 of lane 1 (x from -10 to 0): pre_1 is vector 2, suc_1 vector 4, its left the
     // vector of lane 2 beside it.
     let j = scene.vectors.iter().position(|v| v.lane_id == 1 && v.index_in_lane == 3).unwrap();
-    let svg = views::relations_picture(&scene, j);
+    let svg = views::relations_picture(&scene, j, None);
     let mut drawn: BTreeMap<&str, BTreeSet<u32>> = BTreeMap::new();
     let mut colour: BTreeMap<&str, &str> = BTreeMap::new();
     for l in svg.lines() {
@@ -115,7 +117,7 @@ fn relation_colours_and_legend_match_the_relation_lists() {
 #[test]
 fn the_png_has_the_svg_size_and_a_lane_where_the_svg_draws_it() {
     let scene = toy_scene(&[]);
-    let svg = views::relations_picture(&scene, 0);
+    let svg = views::relations_picture(&scene, 0, None);
     let bytes = png::svg_to_png(&svg).unwrap();
     let pix = Pixmap::decode_png(&bytes).unwrap();
     let size = |k: &str| attr(svg.lines().next().unwrap(), k).unwrap().parse::<u32>().unwrap();
@@ -129,7 +131,7 @@ fn the_png_has_the_svg_size_and_a_lane_where_the_svg_draws_it() {
     // A corner of the map far from any lane is white.
     let w = pix.pixel(5, 60).unwrap().demultiply();
     assert_eq!((w.red(), w.green(), w.blue()), (255, 255, 255));
-    assert_eq!(bytes, png::svg_to_png(&views::relations_picture(&scene, 0)).unwrap(), "same input, same bytes");
+    assert_eq!(bytes, png::svg_to_png(&views::relations_picture(&scene, 0, None)).unwrap(), "same input, same bytes");
 }
 
 #[test]
@@ -139,14 +141,14 @@ fn the_label_picture_crosses_each_cleaned_frame_and_names_the_rule() {
     let labels = label_scene(&scene, &cfg.label);
     assert_eq!(labels[0].measured.cleaned_repeated, 3);
     let why = htkit::label::reasons(&labels[0].measured, &cfg.label, &common::AV1);
-    let svg = views::label_picture(&scene, 0, &labels[0], &cfg.label, &why, None);
+    let svg = views::label_picture(&scene, 0, &labels[0], &cfg.label, &why, None, None);
     let crossed: BTreeSet<&str> = elements(&svg, "cleaned").iter().map(|l| attr(l, "data-frame").unwrap()).collect();
     assert_eq!(crossed, BTreeSet::from(["25", "30", "35"]));
     assert!(svg.contains(&format!("by rule `{}`", labels[0].rule.name())));
     // The robust speed is undefined where a frame was cleaned away: three gaps, four runs.
     assert_eq!(elements(&svg, "robust-speed").len(), 4);
     // The parked car's picture says so.
-    let parked = views::label_picture(&scene, 2, &labels[2], &cfg.label, &[], None);
+    let parked = views::label_picture(&scene, 2, &labels[2], &cfg.label, &[], None, None);
     assert!(parked.contains(", parked"), "{}", labels[2].rule.name());
 }
 
@@ -286,4 +288,80 @@ fn show_of_an_intact_scene_ignores_a_broken_shard_elsewhere() {
     assert_eq!(o.status.code(), Some(2));
     let err = stderr_text(&o);
     assert!(err.contains("could not be") && err.contains("scenes-00000.parquet"), "{err}");
+}
+
+/// The toy scene with lane 3 a bike lane and lane 2 a bus lane, the follower a cyclist and the
+/// parked car a construction object (as an Argoverse 2 scene would have them).
+fn typed_toy_scene() -> Scene {
+    let mut scene = toy_scene(&[]);
+    for v in &mut scene.vectors {
+        v.lane_type = match v.lane_id {
+            3 => LaneType::Bike,
+            2 => LaneType::Bus,
+            _ => LaneType::Vehicle,
+        };
+    }
+    scene.agents[1].object_type = ObjectType::Cyclist;
+    scene.agents[2].object_type = ObjectType::Construction;
+    scene
+}
+
+#[test]
+fn bike_and_bus_lanes_and_object_types_are_drawn_apart_and_in_the_legend() {
+    let scene = typed_toy_scene();
+    let svg = views::scene_picture(&scene, None, None);
+    let lanes = elements(&svg, "lane-vector");
+    assert_eq!(lanes.len(), scene.vectors.len());
+    let of_type = |t: Option<&str>| lanes.iter().filter(|l| attr(l, "data-lane-type") == t).copied().collect::<Vec<&str>>();
+    let (bike, bus, vehicle) = (of_type(Some("BIKE")), of_type(Some("BUS")), of_type(None));
+    assert_eq!((bike.len(), bus.len(), vehicle.len()), (8, 8, 8));
+    assert!(bike.iter().all(|l| attr(l, "stroke") == Some(BIKE_LANE) && attr(l, "stroke-dasharray").is_some()), "bike lanes: dotted");
+    assert!(bus.iter().all(|l| attr(l, "stroke") == Some(BUS_LANE) && attr(l, "stroke-dasharray").is_none()));
+    assert!(vehicle.iter().all(|l| attr(l, "stroke-dasharray").is_none()));
+    let width = |l: &str| attr(l, "stroke-width").unwrap().parse::<f64>().unwrap();
+    assert!(width(bike[0]) < width(vehicle[0]) && width(vehicle[0]) < width(bus[0]), "bike thinner, bus wider");
+    assert_eq!(elements(&svg, "legend legend-bike-lane").len(), 1);
+    assert_eq!(elements(&svg, "legend legend-bus-lane").len(), 1);
+    // One marker per agent, shaped by its type: a dot, a diamond (path), a square (rect).
+    let markers: Vec<(&str, &str, &str)> = elements(&svg, "agent")
+        .iter()
+        .map(|e| (attr(e, "data-agent").unwrap(), attr(e, "data-type").unwrap(), e.trim_start().split(' ').next().unwrap()))
+        .collect();
+    assert_eq!(markers, vec![("0", "vehicle", "<circle"), ("1", "cyclist", "<path"), ("2", "construction", "<rect")]);
+    let legend: Vec<&str> = elements(&svg, "legend legend-type").iter().map(|e| attr(e, "data-legend").unwrap()).collect();
+    assert_eq!(legend, vec!["vehicle (1)", "cyclist (1)", "static / background / construction (1)"]);
+    assert_eq!(Shape::of(ObjectType::Background), Shape::of(ObjectType::Static));
+    // An all-vehicle scene on vehicle lanes (Argoverse 1) has none of these keys.
+    let plain = views::scene_picture(&toy_scene(&[]), None, None);
+    for class in ["legend legend-type", "legend legend-bike-lane", "legend legend-bus-lane"] {
+        assert!(elements(&plain, class).is_empty(), "{class}");
+    }
+    assert!(!plain.contains("data-lane-type"));
+}
+
+#[test]
+fn map_areas_are_drawn_faint_under_the_lanes_and_in_the_png() {
+    let scene = toy_scene(&[]);
+    // The toy's city frame is its scene frame: a crossing below lane 1, inside the road.
+    let crossing = vec![[10.0, -9.0], [14.0, -9.0], [14.0, -4.0], [10.0, -4.0]];
+    let road = vec![[-40.0, -10.0], [120.0, -10.0], [120.0, 10.0], [-40.0, 10.0]];
+    let lot = vec![[0.0, 12.0], [10.0, 12.0], [10.0, 20.0]];
+    let areas = MapDrawables { crossings: vec![crossing], drivable_areas: vec![road, lot] };
+    let svg = views::scene_picture(&scene, None, Some(&areas));
+    assert_eq!(elements(&svg, "drivable-area").len(), 2);
+    assert_eq!(elements(&svg, "crossing").len(), 1);
+    assert_eq!(elements(&svg, "legend legend-drivable-area").len(), 1);
+    assert_eq!(elements(&svg, "legend legend-crossing").len(), 1);
+    let line_of = |class: &str| svg.lines().position(|l| attr(l, "class") == Some(class)).unwrap();
+    assert!(line_of("drivable-area") < line_of("crossing") && line_of("crossing") < line_of("lane-vector"), "areas underneath");
+    // The crossing's centre is its fill colour in the PNG.
+    let d = attr(elements(&svg, "crossing")[0], "d").unwrap();
+    let pts: Vec<f64> = d.split(['M', 'L', 'Z', ' ']).filter(|t| !t.is_empty()).map(|t| t.parse().unwrap()).collect();
+    let (cx, cy) = (pts.iter().step_by(2).sum::<f64>() / 4.0, pts.iter().skip(1).step_by(2).sum::<f64>() / 4.0);
+    let pix = Pixmap::decode_png(&png::svg_to_png(&svg).unwrap()).unwrap();
+    let p = pix.pixel(cx as u32, cy as u32).unwrap().demultiply();
+    assert_eq!(format!("#{:02x}{:02x}{:02x}", p.red(), p.green(), p.blue()), CROSSING_FILL);
+    // Without areas (Argoverse 1, or the map is gone) none are drawn.
+    let without = views::scene_picture(&scene, None, None);
+    assert!(elements(&without, "crossing").is_empty() && elements(&without, "legend legend-crossing").is_empty());
 }

@@ -74,14 +74,14 @@ pub fn run(job: &ShowJob, cfg: &Config) -> Result<i32> {
             None => nearest_vector(&scene, agent.unwrap_or(0))
                 .ok_or_else(|| Error::usage(format!("scene {} has no lane vectors to show relations of", scene.scene_id)))?,
         };
-        (views::relations_picture(&scene, j), format!("relations-v{j}"))
+        (views::relations_picture(&scene, j, None), format!("relations-v{j}"))
     } else if let Some(model) = &job.model {
         let i = agent.unwrap_or(0);
         let spec = ModelSpec::parse(model, &scene.time_base)?;
         let pred = predict(&spec, &scene)?;
         let label = label_scene(&scene, &cfg.label).into_iter().nth(i);
         let score = agent_score(&scene, i, &pred, cfg);
-        (views::model_picture(&scene, i, &spec.name(), &pred, label.as_ref(), score), format!("a{i}-{}", sanitise(&spec.name())))
+        (views::model_picture(&scene, i, &spec.name(), &pred, label.as_ref(), score, None), format!("a{i}-{}", sanitise(&spec.name())))
     } else if let Some(labels) = &job.labels {
         let i = agent.unwrap_or(0);
         let label = label_scene(&scene, &cfg.label).into_iter().nth(i).ok_or_else(|| Error::scene(&scene.scene_id, "no agent to label"))?;
@@ -90,9 +90,9 @@ pub fn run(job: &ShowJob, cfg: &Config) -> Result<i32> {
             None => None,
         };
         let why = reasons(&label.measured, &cfg.label, &scene.time_base);
-        (views::label_picture(&scene, i, &label, &cfg.label, &why, stored.as_deref()), format!("a{i}-labels"))
+        (views::label_picture(&scene, i, &label, &cfg.label, &why, stored.as_deref(), None), format!("a{i}-labels"))
     } else {
-        (views::scene_picture(&scene, agent), agent.map_or("scene".to_string(), |i| format!("a{i}")))
+        (views::scene_picture(&scene, agent, None), agent.map_or("scene".to_string(), |i| format!("a{i}")))
     };
     let out = job.out.clone().unwrap_or_else(|| PathBuf::from(format!("{}-{what}.{}", sanitise(&scene.scene_id), format.extension())));
     write_picture(&out, svg, format)?;
@@ -277,7 +277,7 @@ fn gallery(job: &ShowJob, report: &Path, cfg: &Config) -> Result<i32> {
         })?;
         let pred = predict(&spec, scene)?;
         let label = label_scene(scene, &cfg.label).into_iter().nth(r.agent_index);
-        let svg = views::model_picture(scene, r.agent_index, &name, &pred, label.as_ref(), Some((r.min_ade, r.min_fde)));
+        let svg = views::model_picture(scene, r.agent_index, &name, &pred, label.as_ref(), Some((r.min_ade, r.min_fde)), None);
         let file = format!("{:03}-{}-a{}.png", n + 1, sanitise(&r.scene_id), r.agent_index);
         write_picture(&out.join(&file), svg, Format::Png)?;
         cases.push(Case {

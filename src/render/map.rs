@@ -1,10 +1,13 @@
 //! The map panel every picture shares: the scene frame (x along the AGENT's heading at t = 0,
-//! y to its left) drawn north-up in SVG pixels, the lane vectors with their direction and
-//! flags, agents' tracks coloured by time, a scale bar and the time colour bar.
+//! y to its left) drawn north-up in SVG pixels, the map's drivable areas and pedestrian
+//! crossings faint underneath (where the dataset has them), the lane vectors with their
+//! direction, flags and lane type, agents' tracks coloured by time with a marker shaped by
+//! their object type, a scale bar, the legend and the time colour bar.
 
 use super::svg::{Anchor, Stroke, Svg};
+use crate::map::{LaneType, MapDrawables};
 use crate::scene::{Agent, Scene};
-use crate::sequence::ObjectClass;
+use crate::sequence::{ObjectClass, ObjectType};
 use crate::timebase::TimeBase;
 
 /// Colours of the lane vectors by flag.
@@ -15,6 +18,15 @@ pub const LANE_FADED: &str = "#d3d8dd";
 pub const AGENT: &str = "#d62728";
 pub const AV: &str = "#1f77b4";
 pub const OTHERS: &str = "#4d4d4d";
+/// Bike lanes: thinner, dotted, magenta (whatever their flags); bus lanes: wider, brown (hues
+/// the time colours of tracks do not use).
+pub const BIKE_LANE: &str = "#c51b7d";
+pub const BUS_LANE: &str = "#8c510a";
+/// The faint map areas under the lanes.
+pub const DRIVABLE_FILL: &str = "#f1f1ee";
+pub const DRIVABLE_EDGE: &str = "#d4d4cc";
+pub const CROSSING_FILL: &str = "#dfe6f0";
+pub const CROSSING_EDGE: &str = "#a9b7cc";
 
 /// World (scene frame, m) to pixels of one panel.
 #[derive(Debug, Clone, Copy)]
@@ -135,38 +147,80 @@ pub fn lane_color(intersection: bool) -> &'static str {
     if intersection { LANE_INTERSECTION } else { LANE }
 }
 
+/// How a lane type is drawn, relative to a vehicle lane of width `width`: (width, dash).
+fn lane_type_style(t: LaneType, width: f64) -> (f64, Option<&'static str>) {
+    match t {
+        LaneType::Vehicle => (width, None),
+        LaneType::Bike => ((width * 0.75).max(1.0), Some("1.5 2.5")),
+        LaneType::Bus => (width * 1.5, None),
+    }
+}
+
+/// A lane type's own colour (None: vehicle lanes are coloured by their flags).
+pub fn lane_type_color(t: LaneType) -> Option<&'static str> {
+    match t {
+        LaneType::Vehicle => None,
+        LaneType::Bike => Some(BIKE_LANE),
+        LaneType::Bus => Some(BUS_LANE),
+    }
+}
+
 /// Every lane vector: a segment with a chevron at its head (the driving direction), coloured
-/// by the intersection flag, edged in dark red where traffic control applies. `color`
-/// overrides the colour per vector (None: by flag). One `<line class="lane-vector">` per vector,
-/// `data-v` its index.
+/// by the intersection flag, edged in dark red where traffic control applies; bike lanes
+/// thinner, dotted and magenta, bus lanes wider and brown. `color` overrides the colour per
+/// vector (None: by type and flag); the bike lanes stay dotted. One `<line class="lane-vector">`
+/// per vector, `data-v` its index, `data-lane-type` for bike and bus lanes.
 pub fn draw_lanes(svg: &mut Svg, view: &View, scene: &Scene, color: &dyn Fn(usize) -> Option<String>, width: f64) {
     svg.group("lanes", "");
     let chevron = (0.9 * view.scale).clamp(2.0, 6.0);
     for (i, v) in scene.vectors.iter().enumerate() {
         let (a, b) = v.endpoints();
         let (pa, pb) = (view.px(a), view.px(b));
-        let c = color(i).unwrap_or_else(|| lane_color(v.intersection).to_string());
+        let c = color(i).unwrap_or_else(|| lane_type_color(v.lane_type).unwrap_or(lane_color(v.intersection)).to_string());
+        let (w, dash) = lane_type_style(v.lane_type, width);
         let flags = format!(
-            " data-v=\"{i}\" data-lane=\"{}\"{}{}",
+            " data-v=\"{i}\" data-lane=\"{}\"{}{}{}",
             v.lane_id,
             if v.intersection { " data-intersection=\"1\"" } else { "" },
-            if v.traffic_control { " data-traffic-control=\"1\"" } else { "" }
+            if v.traffic_control { " data-traffic-control=\"1\"" } else { "" },
+            if v.lane_type == LaneType::Vehicle { String::new() } else { format!(" data-lane-type=\"{}\"", v.lane_type.name()) }
         );
         if v.traffic_control {
             // A dark-red edge under the vector: visible, without hiding the intersection colour.
-            svg.line(pa, pb, Stroke::solid(TRAFFIC_CONTROL, width + 2.4).opacity(0.55), "traffic-control", &format!(" data-v=\"{i}\""));
+            svg.line(pa, pb, Stroke::solid(TRAFFIC_CONTROL, w + 2.4).opacity(0.55), "traffic-control", &format!(" data-v=\"{i}\""));
         }
-        svg.line(pa, pb, Stroke::solid(&c, width), "lane-vector", &flags);
+        let stroke = match dash {
+            Some(d) => Stroke::dashed(&c, w, d),
+            None => Stroke::solid(&c, w),
+        };
+        svg.line(pa, pb, stroke, "lane-vector", &flags);
         let (dx, dy) = (pb[0] - pa[0], pb[1] - pa[1]);
         let len = (dx * dx + dy * dy).sqrt();
+        let chevron = if v.lane_type == LaneType::Bike { chevron * 0.75 } else { chevron };
         if len > 2.0 * chevron {
             let (ux, uy) = (dx / len, dy / len);
             let back = [pb[0] - ux * chevron, pb[1] - uy * chevron];
             let l = [back[0] - uy * chevron * 0.6, back[1] + ux * chevron * 0.6];
             let r = [back[0] + uy * chevron * 0.6, back[1] - ux * chevron * 0.6];
-            svg.polyline(&[l, pb, r], Stroke::solid(&c, (width * 0.8).max(0.8)), "", "");
+            svg.polyline(&[l, pb, r], Stroke::solid(&c, (w * 0.8).max(0.8)), "", "");
         }
     }
+    svg.end_group();
+}
+
+/// The map's drivable areas, then its pedestrian crossings, filled faintly (under the lanes):
+/// `<path class="drivable-area">` and `<path class="crossing">`, one per polygon of the map
+/// (`data-i` its index), city frame to the scene's.
+pub fn draw_areas(svg: &mut Svg, view: &View, scene: &Scene, areas: &MapDrawables) {
+    svg.group("map-areas", "");
+    let mut draw = |polys: &[Vec<[f64; 2]>], fill: &str, edge: &str, class: &str| {
+        for (k, poly) in polys.iter().enumerate() {
+            let pts: Vec<[f64; 2]> = poly.iter().map(|&p| view.px(scene.frame.to_scene(p))).collect();
+            svg.polygon(&pts, fill, Some(Stroke::solid(edge, 0.8)), class, &format!(" data-i=\"{k}\""));
+        }
+    };
+    draw(&areas.drivable_areas, DRIVABLE_FILL, DRIVABLE_EDGE, "drivable-area");
+    draw(&areas.crossings, CROSSING_FILL, CROSSING_EDGE, "crossing");
     svg.end_group();
 }
 
@@ -195,8 +249,9 @@ pub fn draw_track(svg: &mut Svg, view: &View, pos: &[Option<[f64; 2]>], history_
     }
 }
 
-/// Every agent: its track coloured by time, a marker at t = 0 (`<circle class="agent">`, one
-/// per agent, `data-agent` its index) and its index; the AGENT and `highlight` ringed.
+/// Every agent: its track coloured by time, a marker at t = 0 shaped by its object type
+/// (class `agent`, one per agent, `data-agent` its index; [`agent_marker`]) and its index; the
+/// AGENT and `highlight` ringed.
 pub fn draw_agents(svg: &mut Svg, view: &View, scene: &Scene, highlight: Option<usize>) {
     svg.group("agents", "");
     for (i, a) in scene.agents.iter().enumerate() {
@@ -220,12 +275,103 @@ pub fn draw_agents(svg: &mut Svg, view: &View, scene: &Scene, highlight: Option<
     svg.end_group();
 }
 
-/// Agent `i`'s marker at t = 0: a dot of its class colour, `<circle class="agent"
-/// data-agent="i">` (what the tests and scripts count).
+/// The marker shape of an agent, by its object type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Shape {
+    /// Vehicle (every Argoverse 1 agent): a dot.
+    Dot,
+    /// Bus: a square.
+    Square,
+    /// Pedestrian: a triangle pointing up.
+    Triangle,
+    /// Cyclist: a diamond.
+    Diamond,
+    /// Motorcyclist: a triangle pointing down.
+    TriangleDown,
+    /// Riderless bicycle: an open diamond.
+    OpenDiamond,
+    /// Static, background, construction: an open square.
+    OpenSquare,
+    /// Unknown: an open dot.
+    OpenDot,
+}
+
+impl Shape {
+    pub const ALL: [Shape; 8] = [
+        Shape::Dot,
+        Shape::Square,
+        Shape::Triangle,
+        Shape::Diamond,
+        Shape::TriangleDown,
+        Shape::OpenDiamond,
+        Shape::OpenSquare,
+        Shape::OpenDot,
+    ];
+
+    pub fn of(t: ObjectType) -> Shape {
+        match t {
+            ObjectType::Vehicle => Shape::Dot,
+            ObjectType::Bus => Shape::Square,
+            ObjectType::Pedestrian => Shape::Triangle,
+            ObjectType::Cyclist => Shape::Diamond,
+            ObjectType::Motorcyclist => Shape::TriangleDown,
+            ObjectType::RiderlessBicycle => Shape::OpenDiamond,
+            ObjectType::Static | ObjectType::Background | ObjectType::Construction => Shape::OpenSquare,
+            ObjectType::Unknown => Shape::OpenDot,
+        }
+    }
+
+    /// What the legend calls it: the object types it stands for.
+    pub fn name(self) -> &'static str {
+        match self {
+            Shape::Dot => "vehicle",
+            Shape::Square => "bus",
+            Shape::Triangle => "pedestrian",
+            Shape::Diamond => "cyclist",
+            Shape::TriangleDown => "motorcyclist",
+            Shape::OpenDiamond => "riderless bicycle",
+            Shape::OpenSquare => "static / background / construction",
+            Shape::OpenDot => "unknown",
+        }
+    }
+
+    fn open(self) -> bool {
+        matches!(self, Shape::OpenDiamond | Shape::OpenSquare | Shape::OpenDot)
+    }
+
+    /// Draws the shape at `p`, about `r` in radius, in `color`: filled and edged white, or
+    /// (open shapes) white and edged in the colour.
+    pub fn draw(self, svg: &mut Svg, p: [f64; 2], r: f64, color: &str, class: &str, extra: &str) {
+        let (fill, stroke) = if self.open() { ("white", Stroke::solid(color, 1.6)) } else { (color, Stroke::solid("white", 1.0)) };
+        let at = |dx: f64, dy: f64| [p[0] + dx * r, p[1] + dy * r];
+        match self {
+            Shape::Dot | Shape::OpenDot => svg.circle(p, r, fill, Some(stroke), class, extra),
+            Shape::Square | Shape::OpenSquare => {
+                let h = 0.9 * r;
+                svg.rect([p[0] - h, p[1] - h], [2.0 * h, 2.0 * h], fill, Some(stroke), class, extra)
+            }
+            Shape::Triangle => svg.polygon(&[at(0.0, -1.3), at(1.15, 0.75), at(-1.15, 0.75)], fill, Some(stroke), class, extra),
+            Shape::TriangleDown => svg.polygon(&[at(0.0, 1.3), at(1.15, -0.75), at(-1.15, -0.75)], fill, Some(stroke), class, extra),
+            Shape::Diamond | Shape::OpenDiamond => {
+                svg.polygon(&[at(0.0, -1.25), at(1.25, 0.0), at(0.0, 1.25), at(-1.25, 0.0)], fill, Some(stroke), class, extra)
+            }
+        }
+    }
+}
+
+/// Agent `i`'s marker at t = 0: its object type's [`Shape`] in its class colour, class `agent`,
+/// `data-agent="i"` and `data-type` its object type (what the tests and scripts count).
 pub fn agent_marker(svg: &mut Svg, view: &View, scene: &Scene, i: usize, radius: f64) {
     let a = &scene.agents[i];
     let p = view.px([a.position[0] as f64, a.position[1] as f64]);
-    svg.circle(p, radius, class_color(a.class), Some(Stroke::solid("white", 1.0)), "agent", &format!(" data-agent=\"{i}\""));
+    Shape::of(a.object_type).draw(
+        svg,
+        p,
+        radius,
+        class_color(a.class),
+        "agent",
+        &format!(" data-agent=\"{i}\" data-type=\"{}\"", a.object_type.name()),
+    );
 }
 
 /// A scale bar of a round length near a fifth of the panel, bottom left.
@@ -262,36 +408,192 @@ pub fn draw_time_bar(svg: &mut Svg, at: [f64; 2], width: f64, time_base: &TimeBa
 
 /// A legend row: a swatch (line) and its text; returns the x after it.
 pub fn legend_line(svg: &mut Svg, at: [f64; 2], color: &str, width: f64, text: &str, class: &str) -> f64 {
-    svg.line(
-        [at[0], at[1] - 4.0],
-        [at[0] + 22.0, at[1] - 4.0],
-        Stroke::solid(color, width),
-        class,
-        &format!(" data-legend=\"{}\"", super::svg::escape(text)),
-    );
+    legend_stroke(svg, at, Stroke::solid(color, width), text, class)
+}
+
+/// A legend row with a line swatch of any stroke; returns the x after it.
+pub fn legend_stroke(svg: &mut Svg, at: [f64; 2], stroke: Stroke, text: &str, class: &str) -> f64 {
+    svg.line([at[0], at[1] - 4.0], [at[0] + 22.0, at[1] - 4.0], stroke, class, &format!(" data-legend=\"{}\"", super::svg::escape(text)));
     svg.text([at[0] + 27.0, at[1]], 11.0, Anchor::Start, "black", text, "");
-    at[0] + 27.0 + 6.8 * text.chars().count() as f64 + 14.0
+    at[0] + 27.0 + text_width(text) + 14.0
 }
 
 /// A legend row with a dot swatch.
 pub fn legend_dot(svg: &mut Svg, at: [f64; 2], color: &str, text: &str) -> f64 {
     svg.circle([at[0] + 5.0, at[1] - 4.0], 4.0, color, None, "", "");
     svg.text([at[0] + 13.0, at[1]], 11.0, Anchor::Start, "black", text, "");
-    at[0] + 13.0 + 6.8 * text.chars().count() as f64 + 14.0
+    at[0] + 13.0 + text_width(text) + 14.0
 }
 
-fn at_x(x: f64, at: [f64; 2]) -> [f64; 2] {
-    [x, at[1]]
+/// About how wide a legend text of 11 px is.
+fn text_width(text: &str) -> f64 {
+    6.8 * text.chars().count() as f64
 }
 
-/// The lane and agent keys of a map picture in one row.
-pub fn draw_map_legend(svg: &mut Svg, at: [f64; 2]) {
-    let mut x = legend_line(svg, at, LANE, 2.0, "lane vector (→ direction)", "");
-    x = legend_line(svg, [x, at[1]], LANE_INTERSECTION, 2.0, "in intersection", "");
-    x = legend_line(svg, at_x(x, at), TRAFFIC_CONTROL, 4.5, "traffic control (red edge)", "");
-    x = legend_dot(svg, [x, at[1]], AGENT, "AGENT");
-    x = legend_dot(svg, [x, at[1]], AV, "AV");
-    legend_dot(svg, [x, at[1]], OTHERS, "others");
+/// What a legend entry shows beside its text.
+#[derive(Debug, Clone, Copy)]
+pub enum Swatch<'a> {
+    Line(Stroke<'a>),
+    Dot(&'a str),
+    /// An agent marker's shape (in the others' colour).
+    Marker(Shape),
+    /// A filled area: fill and edge.
+    Area(&'a str, &'a str),
+    /// None: the text alone, grey (a heading of the entries after it).
+    Text,
+    /// Not drawn: the next entry starts a new row.
+    Break,
+}
+
+/// One legend entry; `class` is the swatch's (empty: none).
+#[derive(Debug, Clone)]
+pub struct LegendEntry<'a> {
+    pub swatch: Swatch<'a>,
+    pub text: String,
+    pub class: String,
+}
+
+impl<'a> LegendEntry<'a> {
+    pub fn new(swatch: Swatch<'a>, text: impl Into<String>) -> LegendEntry<'a> {
+        LegendEntry { swatch, text: text.into(), class: String::new() }
+    }
+
+    pub fn class(self, class: impl Into<String>) -> LegendEntry<'a> {
+        LegendEntry { class: class.into(), ..self }
+    }
+
+    fn width(&self) -> f64 {
+        match self.swatch {
+            Swatch::Line(_) | Swatch::Area(..) => 27.0 + text_width(&self.text) + 14.0,
+            Swatch::Dot(_) | Swatch::Marker(_) => 13.0 + text_width(&self.text) + 14.0,
+            Swatch::Text => text_width(&self.text) + 8.0,
+            Swatch::Break => 0.0,
+        }
+    }
+}
+
+/// The rows of a legend `width` px wide: entries in order, a new row where the next would not
+/// fit or after a [`Swatch::Break`].
+pub fn legend_rows<'e, 'a>(entries: &'e [LegendEntry<'a>], width: f64) -> Vec<Vec<&'e LegendEntry<'a>>> {
+    let mut rows: Vec<Vec<&LegendEntry>> = vec![Vec::new()];
+    let mut x = 0.0;
+    for e in entries {
+        let row = rows.last_mut().expect("one row");
+        if matches!(e.swatch, Swatch::Break) {
+            if !row.is_empty() {
+                rows.push(Vec::new());
+                x = 0.0;
+            }
+            continue;
+        }
+        if !row.is_empty() && x + e.width() > width {
+            rows.push(Vec::new());
+            x = 0.0;
+        }
+        rows.last_mut().expect("one row").push(e);
+        x += e.width();
+    }
+    rows.retain(|r| !r.is_empty());
+    rows
+}
+
+/// The height of a legend's row.
+pub const LEGEND_ROW: f64 = 22.0;
+
+/// Draws the legend's rows from `at` (the first row's text baseline), [`LEGEND_ROW`] apart;
+/// returns how many rows it took.
+pub fn draw_legend(svg: &mut Svg, at: [f64; 2], width: f64, entries: &[LegendEntry]) -> usize {
+    let rows = legend_rows(entries, width);
+    for (k, row) in rows.iter().enumerate() {
+        let y = at[1] + LEGEND_ROW * k as f64;
+        let mut x = at[0];
+        for e in row {
+            x = match e.swatch {
+                Swatch::Line(stroke) => legend_stroke(svg, [x, y], stroke, &e.text, &e.class),
+                Swatch::Dot(color) => legend_dot(svg, [x, y], color, &e.text),
+                Swatch::Marker(shape) => {
+                    shape.draw(
+                        svg,
+                        [x + 5.0, y - 4.0],
+                        4.0,
+                        OTHERS,
+                        &e.class,
+                        &format!(" data-legend=\"{}\"", super::svg::escape(&e.text)),
+                    );
+                    svg.text([x + 13.0, y], 11.0, Anchor::Start, "black", &e.text, "");
+                    x + e.width()
+                }
+                Swatch::Area(fill, edge) => {
+                    svg.rect(
+                        [x, y - 10.0],
+                        [22.0, 12.0],
+                        fill,
+                        Some(Stroke::solid(edge, 0.8)),
+                        &e.class,
+                        &format!(" data-legend=\"{}\"", super::svg::escape(&e.text)),
+                    );
+                    svg.text([x + 27.0, y], 11.0, Anchor::Start, "black", &e.text, "");
+                    x + e.width()
+                }
+                Swatch::Text => {
+                    svg.text([x, y], 11.0, Anchor::Start, "#666666", &e.text, "");
+                    x + e.width()
+                }
+                Swatch::Break => x,
+            };
+        }
+    }
+    rows.len()
+}
+
+/// The keys of a scene's map picture: the lanes (traffic control, bike and bus lanes where the
+/// scene has them), the map areas where drawn (`areas`), the agent classes, and the object
+/// types' marker shapes with their counts where any agent is not a vehicle (Argoverse 2).
+pub fn map_legend(scene: &Scene, areas: Option<&MapDrawables>) -> Vec<LegendEntry<'static>> {
+    let has = |t: LaneType| scene.vectors.iter().any(|v| v.lane_type == t);
+    let mut e = vec![
+        LegendEntry::new(Swatch::Line(Stroke::solid(LANE, 2.0)), "lane vector (→ direction)"),
+        LegendEntry::new(Swatch::Line(Stroke::solid(LANE_INTERSECTION, 2.0)), "in intersection"),
+    ];
+    if scene.vectors.iter().any(|v| v.traffic_control) {
+        e.push(LegendEntry::new(Swatch::Line(Stroke::solid(TRAFFIC_CONTROL, 4.5)), "traffic control (red edge)"));
+    }
+    if has(LaneType::Bike) {
+        let (w, dash) = lane_type_style(LaneType::Bike, 2.0);
+        e.push(
+            LegendEntry::new(Swatch::Line(Stroke { dash, ..Stroke::solid(BIKE_LANE, w) }), "bike lane").class("legend legend-bike-lane"),
+        );
+    }
+    if has(LaneType::Bus) {
+        let (w, _) = lane_type_style(LaneType::Bus, 2.0);
+        e.push(LegendEntry::new(Swatch::Line(Stroke::solid(BUS_LANE, w)), "bus lane").class("legend legend-bus-lane"));
+    }
+    if let Some(a) = areas {
+        if !a.drivable_areas.is_empty() {
+            e.push(LegendEntry::new(Swatch::Area(DRIVABLE_FILL, DRIVABLE_EDGE), "drivable area").class("legend legend-drivable-area"));
+        }
+        if !a.crossings.is_empty() {
+            e.push(LegendEntry::new(Swatch::Area(CROSSING_FILL, CROSSING_EDGE), "pedestrian crossing").class("legend legend-crossing"));
+        }
+    }
+    let typed = scene.agents.iter().any(|a| a.object_type != ObjectType::Vehicle);
+    if typed {
+        e.push(LegendEntry::new(Swatch::Break, ""));
+        e.push(LegendEntry::new(Swatch::Text, "colour:"));
+    }
+    e.push(LegendEntry::new(Swatch::Dot(AGENT), "AGENT"));
+    e.push(LegendEntry::new(Swatch::Dot(AV), "AV"));
+    e.push(LegendEntry::new(Swatch::Dot(OTHERS), "others"));
+    if typed {
+        e.push(LegendEntry::new(Swatch::Text, "shape:"));
+        for shape in Shape::ALL {
+            let n = scene.agents.iter().filter(|a| Shape::of(a.object_type) == shape).count();
+            if n > 0 {
+                e.push(LegendEntry::new(Swatch::Marker(shape), format!("{} ({n})", shape.name())).class("legend legend-type"));
+            }
+        }
+    }
+    e
 }
 
 #[cfg(test)]

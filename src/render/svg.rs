@@ -155,12 +155,18 @@ impl Svg {
         let _ = writeln!(self.body, "\"{}{extra}/>", stroke.attrs());
     }
 
-    pub fn polygon(&mut self, points: &[[f64; 2]], fill: &str, class: &str, extra: &str) {
+    /// A closed path through the points, filled, edged with `stroke` (None: no edge); nothing
+    /// for fewer than three points.
+    pub fn polygon(&mut self, points: &[[f64; 2]], fill: &str, stroke: Option<Stroke>, class: &str, extra: &str) {
+        if points.len() < 3 {
+            return;
+        }
         let _ = write!(self.body, "<path{} d=\"", class_attr(class));
         for (i, p) in points.iter().enumerate() {
             let _ = write!(self.body, "{}{:.2} {:.2}", if i == 0 { "M" } else { " L" }, p[0], p[1]);
         }
-        let _ = writeln!(self.body, " Z\" fill=\"{fill}\" stroke=\"none\"{extra}/>");
+        let stroke = stroke.map(|s| s.attrs().replacen(" fill=\"none\"", "", 1)).unwrap_or_else(|| " stroke=\"none\"".into());
+        let _ = writeln!(self.body, " Z\" fill=\"{fill}\"{stroke}{extra}/>");
     }
 
     pub fn circle(&mut self, c: [f64; 2], r: f64, fill: &str, stroke: Option<Stroke>, class: &str, extra: &str) {

@@ -8,6 +8,7 @@ use super::svg::{Anchor, Stroke, Svg};
 use crate::config::LabelConfig;
 use crate::label::{AgentLabel, Measurements, kinematics};
 use crate::maneuver::Maneuver;
+use crate::map::MapDrawables;
 use crate::predict::Prediction;
 use crate::scene::{RELATION_NAMES, Scene};
 
@@ -50,9 +51,10 @@ fn seconds(scene: &Scene, f: usize) -> f64 {
     scene.timestamps.get(f).copied().unwrap_or((f as f64 - tb.t0() as f64) * tb.nominal_tick())
 }
 
-/// The whole scene, or zoomed on one agent: lanes, every agent's track by time, the AGENT
-/// ringed.
-pub fn scene_picture(scene: &Scene, agent: Option<usize>) -> String {
+/// The whole scene, or zoomed on one agent: the map's areas (`areas`, where the dataset has
+/// them) faint underneath, lanes by type and flag, every agent's track by time with its
+/// object type's marker, the AGENT ringed; the legend lists what the picture holds.
+pub fn scene_picture(scene: &Scene, agent: Option<usize>, areas: Option<&MapDrawables>) -> String {
     let what = match agent {
         Some(i) => format!("agent #{i} ({})", scene.agents[i].track_id),
         None => "scene".to_string(),
@@ -64,16 +66,22 @@ pub fn scene_picture(scene: &Scene, agent: Option<usize>) -> String {
         None => map::padded(map::agents_box(scene, 0..scene.agents.len()), 20.0, 60.0),
     };
     let view = fitted_view(bounds, HEADER);
-    let mut svg = Svg::new(MAP, HEADER + view.size[1] + FOOTER);
+    let legend = map::map_legend(scene, areas);
+    let rows = map::legend_rows(&legend, MAP - 28.0).len().max(1);
+    let extra = map::LEGEND_ROW * (rows - 1) as f64;
+    let mut svg = Svg::new(MAP, HEADER + view.size[1] + FOOTER + extra);
     header(&mut svg, scene, &what);
     svg.clipped_group("map", view.at, view.size);
+    if let Some(a) = areas {
+        map::draw_areas(&mut svg, &view, scene, a);
+    }
     map::draw_lanes(&mut svg, &view, scene, &|_| None, 1.6);
     map::draw_agents(&mut svg, &view, scene, agent);
     svg.end_group();
     map::draw_scale_bar(&mut svg, &view);
     let y = HEADER + view.size[1];
-    map::draw_map_legend(&mut svg, [14.0, y + 22.0]);
-    map::draw_time_bar(&mut svg, [14.0, y + 44.0], 300.0, &scene.time_base);
+    map::draw_legend(&mut svg, [14.0, y + 22.0], MAP - 28.0, &legend);
+    map::draw_time_bar(&mut svg, [14.0, y + 44.0 + extra], 300.0, &scene.time_base);
     svg.finish()
 }
 
@@ -94,7 +102,7 @@ pub fn relation_color(r: usize) -> &'static str {
 /// The 16 relations of vector `j`: each target vector drawn in its relation's colour (widest
 /// first, so overlap lies under merge, left / right and the hops), `j` in black, a legend with
 /// the count of each list. Elements: `<line class="rel rel-<name>" data-v=…>`.
-pub fn relations_picture(scene: &Scene, j: usize) -> String {
+pub fn relations_picture(scene: &Scene, j: usize, areas: Option<&MapDrawables>) -> String {
     let targets: Vec<Vec<u32>> =
         scene.relations.edges.iter().map(|list| list.iter().filter(|e| e[0] as usize == j).map(|e| e[1]).collect()).collect();
     let mut b = map::EMPTY_BOX;
@@ -111,6 +119,9 @@ pub fn relations_picture(scene: &Scene, j: usize) -> String {
         &format!("relations of vector {j} (lane {}, #{} in lane)", scene.vectors[j].lane_id, scene.vectors[j].index_in_lane),
     );
     svg.clipped_group("map", view.at, view.size);
+    if let Some(a) = areas {
+        map::draw_areas(&mut svg, &view, scene, a);
+    }
     map::draw_lanes(&mut svg, &view, scene, &|_| Some(map::LANE_FADED.to_string()), 1.4);
     // Widest underneath: overlap, merge, right, left, then hops far to near.
     let order = [15usize, 14, 13, 12, 5, 11, 4, 10, 3, 9, 2, 8, 1, 7, 0, 6];
@@ -165,7 +176,15 @@ pub fn relations_picture(scene: &Scene, j: usize) -> String {
 /// cleaned track (frames cleaned away crossed), its lanes and lane-decision positives, the
 /// leader; beside it the raw and the robust speed, the lateral shift against its thresholds,
 /// and the rule.
-pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelConfig, reasons: &[String], stored: Option<&str>) -> String {
+pub fn label_picture(
+    scene: &Scene,
+    i: usize,
+    label: &AgentLabel,
+    cfg: &LabelConfig,
+    reasons: &[String],
+    stored: Option<&str>,
+    areas: Option<&MapDrawables>,
+) -> String {
     const SIDE: f64 = 520.0;
     let mut svg = Svg::new(MAP + SIDE, HEADER + MAP + FOOTER);
     header(
@@ -183,7 +202,7 @@ pub fn label_picture(scene: &Scene, i: usize, label: &AgentLabel, cfg: &LabelCon
     let raw = map::track(&scene.agents[i]);
     let (cleaned, _) =
         kinematics::clean(&kinematics::Trajectory::of(&scene.agents[i], scene), &kinematics::CleanRule::of(cfg, &scene.time_base));
-    label_map_panel(&mut svg, scene, i, label, &raw, &cleaned);
+    label_map_panel(&mut svg, scene, i, label, (&raw, &cleaned), areas);
     let column = SideColumn { x0: MAP + 60.0, w: SIDE - 80.0 };
     let t: Vec<f64> = (0..scene.time_base.steps_total()).map(|f| seconds(scene, f)).collect();
     speed_chart(&mut svg, column, &t, &raw, &label.measured, cfg);
@@ -203,7 +222,14 @@ struct SideColumn {
 /// matched lanes blue, the rest faded), the other agents as grey dots, the leader's track and
 /// gap, the raw and the cleaned track, the agent; under it the scale bar, the legend and the
 /// time bar.
-fn label_map_panel(svg: &mut Svg, scene: &Scene, i: usize, label: &AgentLabel, raw: &[Option<[f64; 2]>], cleaned: &kinematics::Trajectory) {
+fn label_map_panel(
+    svg: &mut Svg,
+    scene: &Scene,
+    i: usize,
+    label: &AgentLabel,
+    (raw, cleaned): (&[Option<[f64; 2]>], &kinematics::Trajectory),
+    areas: Option<&MapDrawables>,
+) {
     let m = &label.measured;
     let (hist, steps) = (scene.time_base.history_steps, scene.time_base.steps_total());
     let leader = m.leader.as_ref().and_then(|(id, gap)| scene.agents.iter().position(|a| &a.track_id == id).map(|j| (j, *gap)));
@@ -217,6 +243,9 @@ fn label_map_panel(svg: &mut Svg, scene: &Scene, i: usize, label: &AgentLabel, r
     let on_path: std::collections::BTreeSet<i64> = m.lane_sequence.iter().copied().collect();
     let positive: std::collections::BTreeSet<u32> = label.lane_positive.iter().copied().collect();
     svg.clipped_group("map", view.at, view.size);
+    if let Some(a) = areas {
+        map::draw_areas(svg, &view, scene, a);
+    }
     map::draw_lanes(
         svg,
         &view,
@@ -406,6 +435,7 @@ pub fn model_picture(
     pred: &Prediction,
     label: Option<&AgentLabel>,
     score: Option<(f64, f64)>,
+    areas: Option<&MapDrawables>,
 ) -> String {
     const SIDE: f64 = 340.0;
     let mut svg = Svg::new(MAP + SIDE, HEADER + MAP + FOOTER);
@@ -413,7 +443,7 @@ pub fn model_picture(
     let probs = pred.probabilities(i);
     let mut order: Vec<usize> = (0..pred.num_modes).collect();
     order.sort_by(|&a, &b| probs[b].total_cmp(&probs[a]).then(a.cmp(&b)));
-    model_map_panel(&mut svg, scene, i, pred, &order);
+    model_map_panel(&mut svg, scene, i, pred, &order, areas);
     let x0 = MAP + 30.0;
     maneuver_bars(&mut svg, x0, pred.maneuver(i), label.map(|l| l.maneuver));
     mode_list(&mut svg, x0, pred, i, score, &order);
@@ -427,7 +457,7 @@ const MODES: [&str; 10] = ["#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e"
 /// the model gives them), the agent's history and ground truth, its modes (`order`: most
 /// probable first, drawn last) with their probabilities, the agent; under it the scale bar
 /// and the legend.
-fn model_map_panel(svg: &mut Svg, scene: &Scene, i: usize, pred: &Prediction, order: &[usize]) {
+fn model_map_panel(svg: &mut Svg, scene: &Scene, i: usize, pred: &Prediction, order: &[usize], areas: Option<&MapDrawables>) {
     let probs = pred.probabilities(i);
     let mut b = map::agents_box(scene, std::iter::once(i));
     for k in 0..pred.num_modes {
@@ -440,6 +470,9 @@ fn model_map_panel(svg: &mut Svg, scene: &Scene, i: usize, pred: &Prediction, or
     let view = map_view(map::padded(b, 15.0, 40.0), HEADER);
     let lane = pred.lane(i);
     svg.clipped_group("map", view.at, view.size);
+    if let Some(a) = areas {
+        map::draw_areas(svg, &view, scene, a);
+    }
     map::draw_lanes(
         svg,
         &view,
