@@ -1,6 +1,7 @@
 //! `htkit show`: pictures checked for what they hold, on a toy road whose every vector and
 //! relation is known, and end to end on the shared scenes (scene, relations, labels, model,
-//! gallery; a bad scene id); lane types, object types and map areas.
+//! gallery; a bad scene id); Argoverse 2 scenes with their lane types, object types and map
+//! areas, and with their input directory gone.
 //!
 //! The toy road (city frame = scene frame, the AGENT at (0, 0) heading +x at t = 0): lane 1
 //! (y = 0) and lane 2 (y = 3.5, its left neighbour, an intersection lane with traffic control)
@@ -364,4 +365,104 @@ fn map_areas_are_drawn_faint_under_the_lanes_and_in_the_png() {
     // Without areas (Argoverse 1, or the map is gone) none are drawn.
     let without = views::scene_picture(&scene, None, None);
     assert!(elements(&without, "crossing").is_empty() && elements(&without, "legend legend-crossing").is_empty());
+}
+
+fn av2_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/argoverse2")
+}
+
+/// A shared scenario with bike lanes, pedestrians, cyclists and riderless bicycles.
+const AV2_BIKES: &str = "0a0a2bb7-c4f4-44cd-958a-9ee15cb34aca";
+
+/// Scene shards of the shared Argoverse 2 scenarios, made once.
+fn av2_scenes() -> &'static PathBuf {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let out = common::temp_dir("show_av2").join("scenes");
+        assert_success(&run_htkit(&["preprocess", "--scenario-dir", path_str(&av2_dir()), "--out", path_str(&out), "--quiet"]));
+        out
+    })
+}
+
+#[test]
+fn cli_draws_an_av2_scene_with_its_lane_types_object_types_and_map_areas() {
+    let dir = common::temp_dir("show_av2_cli");
+    let scene = htkit::shard::scenes::find_scene(av2_scenes(), AV2_BIKES).unwrap();
+    let map = htkit::dataset::av2::ScenarioFolder::new(&av2_dir(), AV2_BIKES).read_map(1.0, 30.0).unwrap();
+    let svg_path = dir.join("scene.svg");
+    let o = run_htkit(&["show", "--scenes", path_str(av2_scenes()), "--scene", AV2_BIKES, "--out", path_str(&svg_path)]);
+    assert_success(&o);
+    assert!(!stderr_text(&o).contains("drawing without"), "{}", stderr_text(&o));
+    let svg = std::fs::read_to_string(&svg_path).unwrap();
+    // Every map area, lane vector (bike lanes apart) and agent (by type) of the scene.
+    assert_eq!(elements(&svg, "crossing").len(), map.drawables.crossings.len());
+    assert_eq!(elements(&svg, "drivable-area").len(), map.drawables.drivable_areas.len());
+    assert!(!map.drawables.crossings.is_empty() && !map.drawables.drivable_areas.is_empty());
+    let lanes = elements(&svg, "lane-vector");
+    assert_eq!(lanes.len(), scene.vectors.len());
+    let bikes = scene.vectors.iter().filter(|v| v.lane_type == LaneType::Bike).count();
+    assert!(bikes > 0);
+    assert_eq!(lanes.iter().filter(|l| attr(l, "data-lane-type") == Some("BIKE")).count(), bikes);
+    assert_eq!(elements(&svg, "legend legend-bike-lane").len(), 1);
+    let mut drawn: BTreeMap<&str, usize> = BTreeMap::new();
+    for e in elements(&svg, "agent") {
+        *drawn.entry(attr(e, "data-type").unwrap()).or_default() += 1;
+    }
+    let mut held: BTreeMap<&str, usize> = BTreeMap::new();
+    for a in &scene.agents {
+        *held.entry(a.object_type.name()).or_default() += 1;
+    }
+    assert_eq!(drawn, held);
+    assert!(held.len() > 2, "{held:?}");
+    let shapes: BTreeSet<Shape> = scene.agents.iter().map(|a| Shape::of(a.object_type)).collect();
+    assert_eq!(elements(&svg, "legend legend-type").len(), shapes.len());
+    // AV2's time base: 5 s of history, 6 s of future on the time bar.
+    assert!(svg.contains(">−4.9 s<") && svg.contains(">+6.0 s<"));
+    let png_path = dir.join("scene.png");
+    assert_success(&run_htkit(&["show", "--scenes", path_str(av2_scenes()), "--scene", AV2_BIKES, "--out", path_str(&png_path)]));
+    let pix = Pixmap::decode_png(&std::fs::read(&png_path).unwrap()).unwrap();
+    let size = |k: &str| attr(svg.lines().next().unwrap(), k).unwrap().parse::<u32>().unwrap();
+    assert_eq!((pix.width(), pix.height()), (size("width"), size("height")));
+}
+
+#[test]
+fn cli_draws_an_av2_scene_without_its_map_areas_when_the_inputs_are_gone() {
+    let dir = common::temp_dir("show_av2_moved");
+    let inputs = dir.join("split");
+    let folder = inputs.join(AV2_BIKES);
+    std::fs::create_dir_all(&folder).unwrap();
+    for e in std::fs::read_dir(av2_dir().join(AV2_BIKES)).unwrap() {
+        let p = e.unwrap().path();
+        std::fs::copy(&p, folder.join(p.file_name().unwrap())).unwrap();
+    }
+    let scenes = dir.join("scenes");
+    assert_success(&run_htkit(&["preprocess", "--scenario-dir", path_str(&inputs), "--out", path_str(&scenes), "--quiet"]));
+    let show = |out: &str| {
+        let path = dir.join(out);
+        let o = run_htkit(&["show", "--scenes", path_str(&scenes), "--scene", AV2_BIKES, "--out", path_str(&path)]);
+        assert_success(&o);
+        (stderr_text(&o), std::fs::read_to_string(&path).ok())
+    };
+    let (err, svg) = show("there.svg");
+    assert!(err.is_empty(), "{err}");
+    let lanes = elements(svg.as_deref().unwrap(), "lane-vector").len();
+    assert!(!elements(svg.as_deref().unwrap(), "crossing").is_empty());
+    // The map file gone: drawn without the areas, the file named once.
+    let map = htkit::dataset::av2::ScenarioFolder::new(&inputs, AV2_BIKES).map_path();
+    std::fs::rename(&map, dir.join("map-away.json")).unwrap();
+    let (err, svg) = show("no-map.svg");
+    assert_eq!(err.matches("drawing without the map's crossings and drivable areas").count(), 1, "{err}");
+    assert!(err.contains(&map.display().to_string()), "{err}");
+    let svg = svg.unwrap();
+    assert!(elements(&svg, "crossing").is_empty() && elements(&svg, "drivable-area").is_empty());
+    assert_eq!(elements(&svg, "lane-vector").len(), lanes, "the lanes are in the shards");
+    // The whole input directory moved away: the same, saying so, in both formats.
+    std::fs::rename(&inputs, dir.join("moved")).unwrap();
+    let (err, svg) = show("moved.svg");
+    assert_eq!(err.matches("drawing without").count(), 1, "{err}");
+    assert!(err.contains("is not there any more") && err.contains(path_str(&inputs)), "{err}");
+    assert_eq!(elements(&svg.unwrap(), "lane-vector").len(), lanes);
+    let (err, _) = show("moved.png");
+    assert!(err.contains("is not there any more"), "{err}");
+    assert!(Pixmap::decode_png(&std::fs::read(dir.join("moved.png")).unwrap()).is_ok());
 }

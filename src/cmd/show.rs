@@ -2,9 +2,14 @@
 pub const ABOUT: &str = "\
 Draws one scene as htkit sees it, in the scene frame (origin = the AGENT at t = 0, x-axis = its
 heading): every lane vector with its driving direction (chevron at its head), intersection
-vectors orange, traffic-control vectors dotted red; every agent's track coloured by time
-(history solid, future dashed) with its index; the AGENT ringed; a scale bar. The picture's
-format follows the file name: .svg, or .png (rasterised in htkit, no browser needed).";
+vectors orange, traffic-control vectors edged red, bike lanes dotted magenta, bus lanes wide
+brown; every agent's track coloured by time (history solid, future dashed) with its index, its
+marker coloured by class (AGENT, AV, others) and shaped by object type (vehicle dot, bus square,
+pedestrian triangle, cyclist diamond, ...; the legend lists those present); the AGENT ringed; a
+scale bar. Argoverse 2 scenes also show their map's drivable areas and pedestrian crossings,
+faint underneath, read from the input directory the scene manifest records; where that is gone,
+the picture is drawn without them and show says so on stderr. The picture's format follows the
+file name: .svg, or .png (rasterised in htkit, no browser needed).";
 
 /// The synopsis (clap prints it after "Usage:").
 pub const USAGE: &str = "\

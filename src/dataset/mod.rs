@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use crate::error::Result;
-use crate::map::LaneMap;
+use crate::map::{LaneMap, MapDrawables};
 use crate::rejection::Rejection;
 use crate::sequence::Sequence;
 use crate::timebase::TimeBase;
@@ -77,6 +77,27 @@ impl DatasetSource {
             DatasetSource::Argoverse1 { csv_dir, map_dir } => Ok(Box::new(av1::Av1::open(csv_dir, map_dir, overlap_distance)?)),
             DatasetSource::Argoverse2 { scenario_dir } => Ok(Box::new(av2::Av2::open(scenario_dir, overlap_distance, turn_threshold_deg))),
         }
+    }
+}
+
+/// Whether the maps of dataset `dataset` (a manifest's name) have drawables besides their
+/// lanes ([`map_drawables`]): Argoverse 2's do, Argoverse 1's do not.
+pub fn has_map_drawables(dataset: &str) -> bool {
+    dataset == av2::NAME
+}
+
+/// What the map of scene `sequence_id` has besides its lanes (crossings, drivable areas; city
+/// frame), for pictures: read again from the input directory the manifest records, as dataset
+/// `dataset` (a manifest's name) lays it out. Ok(None) where the dataset's maps have none
+/// (Argoverse 1); an error naming the file when it is not there any more or cannot be read.
+pub fn map_drawables(dataset: &str, input_dir: &Path, sequence_id: &str) -> Result<Option<MapDrawables>, Rejection> {
+    match dataset {
+        av2::NAME => {
+            // Drawables do not depend on the lane thresholds: the defaults will do.
+            let map = av2::ScenarioFolder::new(input_dir, sequence_id).read_map(1.0, av2::DEFAULT_TURN_THRESHOLD_DEG)?;
+            Ok(Some(map.drawables))
+        }
+        _ => Ok(None),
     }
 }
 

@@ -9,6 +9,7 @@ use crate::config::Config;
 use crate::error::{Context, Error, Result};
 use crate::eval::metrics::score_trajectory;
 use crate::label::{AgentLabel, label_scene, reasons};
+use crate::map::MapDrawables;
 use crate::predict::{LaneInput, ModelInput, ModelSpec, Prediction};
 use crate::render::gallery::{Case, index_html};
 use crate::render::{Format, views};
@@ -60,6 +61,9 @@ pub fn run(job: &ShowJob, cfg: &Config) -> Result<i32> {
         }
         a => a,
     };
+    let mut areas = MapAreas::of(&job.scenes);
+    let areas = areas.get(&scene);
+    let areas = areas.as_ref();
     let (svg, what) = if job.relations {
         let j = match job.vector {
             Some(j) if j >= scene.vectors.len() => {
@@ -74,14 +78,14 @@ pub fn run(job: &ShowJob, cfg: &Config) -> Result<i32> {
             None => nearest_vector(&scene, agent.unwrap_or(0))
                 .ok_or_else(|| Error::usage(format!("scene {} has no lane vectors to show relations of", scene.scene_id)))?,
         };
-        (views::relations_picture(&scene, j, None), format!("relations-v{j}"))
+        (views::relations_picture(&scene, j, areas), format!("relations-v{j}"))
     } else if let Some(model) = &job.model {
         let i = agent.unwrap_or(0);
         let spec = ModelSpec::parse(model, &scene.time_base)?;
         let pred = predict(&spec, &scene)?;
         let label = label_scene(&scene, &cfg.label).into_iter().nth(i);
         let score = agent_score(&scene, i, &pred, cfg);
-        (views::model_picture(&scene, i, &spec.name(), &pred, label.as_ref(), score, None), format!("a{i}-{}", sanitise(&spec.name())))
+        (views::model_picture(&scene, i, &spec.name(), &pred, label.as_ref(), score, areas), format!("a{i}-{}", sanitise(&spec.name())))
     } else if let Some(labels) = &job.labels {
         let i = agent.unwrap_or(0);
         let label = label_scene(&scene, &cfg.label).into_iter().nth(i).ok_or_else(|| Error::scene(&scene.scene_id, "no agent to label"))?;
@@ -90,14 +94,52 @@ pub fn run(job: &ShowJob, cfg: &Config) -> Result<i32> {
             None => None,
         };
         let why = reasons(&label.measured, &cfg.label, &scene.time_base);
-        (views::label_picture(&scene, i, &label, &cfg.label, &why, stored.as_deref(), None), format!("a{i}-labels"))
+        (views::label_picture(&scene, i, &label, &cfg.label, &why, stored.as_deref(), areas), format!("a{i}-labels"))
     } else {
-        (views::scene_picture(&scene, agent, None), agent.map_or("scene".to_string(), |i| format!("a{i}")))
+        (views::scene_picture(&scene, agent, areas), agent.map_or("scene".to_string(), |i| format!("a{i}")))
     };
     let out = job.out.clone().unwrap_or_else(|| PathBuf::from(format!("{}-{what}.{}", sanitise(&scene.scene_id), format.extension())));
     write_picture(&out, svg, format)?;
     println!("wrote {}", out.display());
     Ok(0)
+}
+
+/// Where the map areas of a scene output's scenes are read from (the manifest's dataset and
+/// input directory), saying once on stderr when they cannot be: a picture is drawn without
+/// them then, never refused for it.
+struct MapAreas {
+    /// (dataset, input directory) from the manifest; None where it records none.
+    source: Option<(String, PathBuf)>,
+    /// Whether show has said why a scene's areas could not be read (it says so once).
+    noticed: bool,
+}
+
+impl MapAreas {
+    fn of(scenes: &Path) -> MapAreas {
+        let source = SceneManifest::read(scenes).ok().map(|m| (m.data.dataset, PathBuf::from(m.input_dir)));
+        MapAreas { source, noticed: false }
+    }
+
+    /// The drawables of `scene`'s map; None where its dataset has none (Argoverse 1) or they
+    /// cannot be read (said once).
+    fn get(&mut self, scene: &Scene) -> Option<MapDrawables> {
+        let (dataset, dir) = self.source.as_ref().filter(|(d, _)| crate::dataset::has_map_drawables(d))?;
+        let why = if dir.as_os_str().is_empty() {
+            "the scene manifest records no input directory (made by an older htkit)".to_string()
+        } else if !dir.is_dir() {
+            format!("the input directory {} is not there any more", dir.display())
+        } else {
+            match crate::dataset::map_drawables(dataset, dir, &scene.sequence_id) {
+                Ok(d) => return d,
+                Err(r) => r.to_string(),
+            }
+        };
+        if !self.noticed {
+            self.noticed = true;
+            eprintln!("show: drawing without the map's crossings and drivable areas: {why}");
+        }
+        None
+    }
 }
 
 /// A scene id or model name as a file name: `/` and anything odd become `_`.
@@ -271,13 +313,16 @@ fn gallery(job: &ShowJob, report: &Path, cfg: &Config) -> Result<i32> {
         }
     }
     let mut cases = Vec::new();
+    let mut areas = MapAreas::of(&job.scenes);
     for (n, r) in chosen.iter().enumerate() {
         let scene = scenes.get(&r.scene_id).ok_or_else(|| {
             Error::usage(format!("scene {} of {} is not in {} (another split?)", r.scene_id, agents_file.display(), job.scenes.display()))
         })?;
         let pred = predict(&spec, scene)?;
         let label = label_scene(scene, &cfg.label).into_iter().nth(r.agent_index);
-        let svg = views::model_picture(scene, r.agent_index, &name, &pred, label.as_ref(), Some((r.min_ade, r.min_fde)), None);
+        let drawables = areas.get(scene);
+        let svg =
+            views::model_picture(scene, r.agent_index, &name, &pred, label.as_ref(), Some((r.min_ade, r.min_fde)), drawables.as_ref());
         let file = format!("{:03}-{}-a{}.png", n + 1, sanitise(&r.scene_id), r.agent_index);
         write_picture(&out.join(&file), svg, Format::Png)?;
         cases.push(Case {
