@@ -196,8 +196,14 @@ pub fn draw_lanes(svg: &mut Svg, view: &View, scene: &Scene, color: &dyn Fn(usiz
         svg.line(pa, pb, stroke, "lane-vector", &flags);
         let (dx, dy) = (pb[0] - pa[0], pb[1] - pa[1]);
         let len = (dx * dx + dy * dy).sqrt();
-        let chevron = if v.lane_type == LaneType::Bike { chevron * 0.75 } else { chevron };
-        if len > 2.0 * chevron {
+        // Bike lanes lie beside and across the others: a chevron on every fourth vector and
+        // the lane's last only, smaller, so they do not crowd the picture.
+        let last_in_lane = scene.vectors.get(i + 1).is_none_or(|n| n.lane_id != v.lane_id);
+        let (chevron, arrow) = match v.lane_type {
+            LaneType::Bike => (chevron * 0.75, last_in_lane || v.index_in_lane % 4 == 3),
+            _ => (chevron, true),
+        };
+        if arrow && len > 2.0 * chevron {
             let (ux, uy) = (dx / len, dy / len);
             let back = [pb[0] - ux * chevron, pb[1] - uy * chevron];
             let l = [back[0] - uy * chevron * 0.6, back[1] + ux * chevron * 0.6];
