@@ -28,6 +28,7 @@ use arrow_schema::DataType;
 use bytes::Bytes;
 use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use std::borrow::Cow;
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -146,7 +147,12 @@ pub fn parse_scenario(name: &str, bytes: impl Into<Bytes>) -> Result<Sequence, R
 /// - floats: Float32, Float64;
 /// - a dictionary of integers or floats reads as its values.
 enum ColumnValues {
-    Str(Vec<Option<String>>),
+    /// Strings interned: each row's index into `dict` (None: null). A scenario's 5,000-odd rows
+    /// hold a few dozen distinct track ids and one scenario id, city and focal id.
+    Str {
+        keys: Vec<Option<u32>>,
+        dict: Vec<String>,
+    },
     Int(Vec<Option<i64>>),
     Float(Vec<Option<f64>>),
 }
@@ -160,9 +166,9 @@ impl ColumnValues {
             };
         }
         match a.data_type() {
-            DataType::Utf8 => Ok(ColumnValues::Str(a.as_string::<i32>().iter().map(|v| v.map(str::to_string)).collect())),
-            DataType::LargeUtf8 => Ok(ColumnValues::Str(a.as_string::<i64>().iter().map(|v| v.map(str::to_string)).collect())),
-            DataType::Utf8View => Ok(ColumnValues::Str(a.as_string_view().iter().map(|v| v.map(str::to_string)).collect())),
+            DataType::Utf8 => Ok(interned(a.as_string::<i32>().iter())),
+            DataType::LargeUtf8 => Ok(interned(a.as_string::<i64>().iter())),
+            DataType::Utf8View => Ok(interned(a.as_string_view().iter())),
             DataType::Int8 => ints!(Int8Type),
             DataType::Int16 => ints!(Int16Type),
             DataType::Int32 => ints!(Int32Type),
@@ -183,9 +189,10 @@ impl ColumnValues {
                 let keys = if dict.values().is_empty() { vec![0; a.len()] } else { dict.normalized_keys() };
                 let valid = |i: usize| a.is_valid(i);
                 Ok(match values {
-                    ColumnValues::Str(v) => {
-                        ColumnValues::Str(keys.iter().enumerate().map(|(i, &k)| v.get(k).cloned().flatten().filter(|_| valid(i))).collect())
-                    }
+                    ColumnValues::Str { keys: value_keys, dict } => ColumnValues::Str {
+                        keys: keys.iter().enumerate().map(|(i, &k)| value_keys.get(k).copied().flatten().filter(|_| valid(i))).collect(),
+                        dict,
+                    },
                     ColumnValues::Int(v) => {
                         ColumnValues::Int(keys.iter().enumerate().map(|(i, &k)| v.get(k).copied().flatten().filter(|_| valid(i))).collect())
                     }
@@ -200,26 +207,43 @@ impl ColumnValues {
 
     fn is_null(&self, r: usize) -> bool {
         match self {
-            ColumnValues::Str(v) => v[r].is_none(),
+            ColumnValues::Str { keys, .. } => keys[r].is_none(),
             ColumnValues::Int(v) => v[r].is_none(),
             ColumnValues::Float(v) => v[r].is_none(),
         }
     }
 }
 
-/// The values of one row, checked.
-struct Row {
+/// The strings of a string column, interned ([`ColumnValues::Str`]).
+fn interned<'s>(values: impl Iterator<Item = Option<&'s str>>) -> ColumnValues {
+    let mut index: HashMap<&str, u32, IdHashing> = HashMap::default();
+    let mut dict: Vec<String> = Vec::new();
+    let keys = values
+        .map(|v| {
+            v.map(|v| {
+                *index.entry(v).or_insert_with(|| {
+                    dict.push(v.to_string());
+                    (dict.len() - 1) as u32
+                })
+            })
+        })
+        .collect();
+    ColumnValues::Str { keys, dict }
+}
+
+/// The values of one row, checked; its strings borrowed from the columns where they are text.
+struct Row<'c> {
     row: u64,
-    scenario_id: String,
-    city: String,
-    track: String,
+    scenario_id: Cow<'c, str>,
+    city: Cow<'c, str>,
+    track: Cow<'c, str>,
     object_type: ObjectType,
     category: TrackCategory,
     step: usize,
     pos: [f64; 2],
     heading: f64,
     velocity: [f64; 2],
-    focal_track_id: Option<String>,
+    focal_track_id: Option<Cow<'c, str>>,
 }
 
 /// The columns of one record batch (the [`REQUIRED`] ones, then the [`OPTIONAL`] ones the
@@ -261,10 +285,10 @@ impl<'a> RowReader<'a> {
     }
 
     /// A string column's text (an integer column's decimal text).
-    fn text(&self, c: usize, r: usize, row: u64) -> Result<String, Rejection> {
+    fn text(&self, c: usize, r: usize, row: u64) -> Result<Cow<'_, str>, Rejection> {
         match self.column(c, r, row)? {
-            ColumnValues::Str(v) => Ok(v[r].clone().unwrap_or_default()),
-            ColumnValues::Int(v) => Ok(v[r].unwrap_or_default().to_string()),
+            ColumnValues::Str { keys, dict } => Ok(Cow::Borrowed(keys[r].map_or("", |k| dict[k as usize].as_str()))),
+            ColumnValues::Int(v) => Ok(Cow::Owned(v[r].unwrap_or_default().to_string())),
             ColumnValues::Float(_) => {
                 Err(self.error(RejectKind::MalformedScenario, row, format!("`{}` is a number, expected a string", column_name(c))))
             }
@@ -282,8 +306,8 @@ impl<'a> RowReader<'a> {
                 let x = v[r].unwrap_or_default();
                 if x.fract() == 0.0 && x.abs() < 1e15 { Ok(x as i64) } else { Err(bad(x.to_string())) }
             }
-            ColumnValues::Str(v) => {
-                let s = v[r].as_deref().unwrap_or_default();
+            ColumnValues::Str { keys, dict } => {
+                let s = keys[r].map_or("", |k| dict[k as usize].as_str());
                 s.trim().parse().map_err(|_| bad(s.to_string()))
             }
         }
@@ -294,7 +318,7 @@ impl<'a> RowReader<'a> {
         let x = match self.column(c, r, row)? {
             ColumnValues::Float(v) => v[r].unwrap_or_default(),
             ColumnValues::Int(v) => v[r].unwrap_or_default() as f64,
-            ColumnValues::Str(_) => {
+            ColumnValues::Str { .. } => {
                 return Err(self.error(RejectKind::MalformedScenario, row, format!("`{}` is a string, expected a number", column_name(c))));
             }
         };
@@ -312,7 +336,7 @@ impl<'a> RowReader<'a> {
     }
 
     /// Row `r` of the batch, every value checked in the order of [`REQUIRED`].
-    fn row(&self, r: usize) -> Result<Row, Rejection> {
+    fn row(&self, r: usize) -> Result<Row<'_>, Rejection> {
         let row = self.first_row + r as u64;
         let malformed = |msg: String| self.error(RejectKind::MalformedScenario, row, msg);
         let scenario_id = self.text(SCENARIO_ID, r, row)?;
@@ -348,8 +372,8 @@ impl<'a> RowReader<'a> {
     fn category(&self, r: usize, row: u64) -> Result<TrackCategory, Rejection> {
         let c = OBJECT_CATEGORY;
         let named = match self.column(c, r, row)? {
-            ColumnValues::Str(v) => {
-                let s = v[r].as_deref().unwrap_or_default().trim();
+            ColumnValues::Str { keys, dict } => {
+                let s = keys[r].map_or("", |k| dict[k as usize].as_str()).trim();
                 CATEGORY_NAMES.iter().find(|(n, _)| n.eq_ignore_ascii_case(s)).map(|(_, k)| *k)
             }
             _ => None,
@@ -400,26 +424,28 @@ impl<'a> Assembly<'a> {
 
     /// One row: the scenario-wide values checked against the first row's, then the row put
     /// at its track and step.
-    fn add(&mut self, r: Row) -> Result<(), Rejection> {
+    fn add(&mut self, r: Row<'_>) -> Result<(), Rejection> {
         match &self.first {
-            None => self.first = Some((r.scenario_id.clone(), r.city.clone(), r.focal_track_id.clone(), r.row)),
+            None => {
+                self.first = Some((r.scenario_id.to_string(), r.city.to_string(), r.focal_track_id.as_deref().map(str::to_string), r.row))
+            }
             Some((id, city, focal, first_row)) => {
                 let differs = |what: &str, here: &str, there: &str| {
                     self.malformed(r.row, format!("{what} `{}` differs from `{}` on row {first_row}", excerpt(here), excerpt(there)))
                 };
-                if *id != r.scenario_id {
+                if id.as_str() != r.scenario_id {
                     return Err(differs("scenario_id", &r.scenario_id, id));
                 }
-                if *city != r.city {
+                if city.as_str() != r.city {
                     return Err(differs("city", &r.city, city));
                 }
-                if *focal != r.focal_track_id {
-                    let show = |f: &Option<String>| f.clone().unwrap_or_else(|| "null".into());
-                    return Err(differs("focal_track_id", &show(&r.focal_track_id), &show(focal)));
+                if focal.as_deref() != r.focal_track_id.as_deref() {
+                    let show = |f: Option<&str>| f.unwrap_or("null").to_string();
+                    return Err(differs("focal_track_id", &show(r.focal_track_id.as_deref()), &show(focal.as_deref())));
                 }
             }
         }
-        let t = match self.by_id.get(&r.track) {
+        let t = match self.by_id.get(r.track.as_ref()) {
             Some(&t) => t,
             None => {
                 let mut track = Track::empty(&r.track, ObjectClass::Others, STEPS);
@@ -430,7 +456,7 @@ impl<'a> Assembly<'a> {
                 self.tracks.push(track);
                 self.rows_of.push(vec![0; STEPS]);
                 self.first_row_of.push(r.row);
-                self.by_id.insert(r.track.clone(), self.tracks.len() - 1);
+                self.by_id.insert(r.track.to_string(), self.tracks.len() - 1);
                 self.tracks.len() - 1
             }
         };
