@@ -129,6 +129,14 @@ pub struct LabelConfig {
     pub lane_decision_angle_deg: f64,
     /// Lane decision: a lane counts where the agent is matched to it this long in all, s.
     pub lane_decision_hold: f64,
+    /// Track ends: on tracks that carry the dataset's own velocity (Argoverse 2), the steps
+    /// within this of a track's first and last observation do not measure speed (its position
+    /// steps shrink there, to ~0.5 of normal at the last step): their robust velocity is the
+    /// one fitted just inside, s (0.5: 5 steps at 10 Hz; 0 turns the discount off).
+    pub track_end_seconds: f64,
+    /// Report only: the dataset's velocity column differs from the robust speed by more than
+    /// this at a step (a spike, or a lag when pulling away), m/s.
+    pub velocity_fault_speed: f64,
 }
 
 /// Scoring (docs/reference.md §5).
@@ -208,6 +216,8 @@ impl Default for LabelConfig {
             lane_decision_distance: 2.0,
             lane_decision_angle_deg: 45.0,
             lane_decision_hold: 0.5,
+            track_end_seconds: 0.5,
+            velocity_fault_speed: 2.0,
         }
     }
 }
@@ -293,12 +303,16 @@ impl Config {
             ("label.follow_lateral", l.follow_lateral),
             ("label.lane_decision_distance", l.lane_decision_distance),
             ("label.lane_decision_hold", l.lane_decision_hold),
+            ("label.velocity_fault_speed", l.velocity_fault_speed),
             ("eval.miss_threshold", self.eval.miss_threshold),
         ];
         for (k, v) in positive {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(Error::usage(format!("config: {k} = {v}, expected a positive number")));
             }
+        }
+        if !(l.track_end_seconds >= 0.0 && l.track_end_seconds.is_finite()) {
+            return Err(Error::usage(format!("config: label.track_end_seconds = {}, expected a number >= 0", l.track_end_seconds)));
         }
         if !(l.follow_gap_offset >= 0.0 && l.follow_gap_offset.is_finite()) {
             return Err(Error::usage(format!("config: label.follow_gap_offset = {}, expected a number >= 0", l.follow_gap_offset)));

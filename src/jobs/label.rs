@@ -56,6 +56,68 @@ pub struct LabelStats {
     pub parked: usize,
     pub lane_positive: u64,
     pub lane_negative: u64,
+    /// What cleaning found (docs/reference.md §4.1, §6.2).
+    #[serde(default)]
+    pub cleaning: CleaningCounts,
+}
+
+/// What cleaning found on the tracks of a run, in all or per city: frames dropped (repeats,
+/// jumps), frames discounted at track ends, and where the dataset gives its own velocity, the
+/// steps where that column disagrees with the robust speed by more than
+/// `label.velocity_fault_speed` and the steps it says still while the positions move.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq)]
+#[serde(default)]
+pub struct CleaningCounts {
+    /// Frames dropped as a repeated position of a moving object.
+    pub repeated_frames: u64,
+    /// Frames dropped as a physically impossible jump.
+    pub jump_frames: u64,
+    /// Observed steps within label.track_end_seconds of a track's first or last observation:
+    /// kept, but their speed is the one fitted just inside (AV2).
+    pub track_end_frames: u64,
+    /// Agents whose track carries the dataset's velocity column (AV2).
+    pub agents_with_velocity: u64,
+    /// Velocity column off the robust speed at the track's first observed step ...
+    pub velocity_first_row: u64,
+    /// ... at its last (agents) ...
+    pub velocity_last_row: u64,
+    /// ... at other steps, below it (a lag: pulling away) ...
+    pub velocity_low_steps: u64,
+    /// ... at other steps, above it (a spike).
+    pub velocity_high_steps: u64,
+    /// Steps still by the velocity column while the positions move (a standing object whose
+    /// position wanders or jumps), and the agents with any.
+    pub standing_jump_steps: u64,
+    pub standing_jump_agents: u64,
+}
+
+impl CleaningCounts {
+    fn add(&mut self, m: &crate::label::Measurements) {
+        let t = &m.track;
+        self.repeated_frames += m.cleaned_repeated as u64;
+        self.jump_frames += m.cleaned_jumps as u64;
+        self.track_end_frames += t.end_frames as u64;
+        self.agents_with_velocity += t.has_velocity as u64;
+        self.velocity_first_row += t.velocity_first_row as u64;
+        self.velocity_last_row += t.velocity_last_row as u64;
+        self.velocity_low_steps += t.velocity_low as u64;
+        self.velocity_high_steps += t.velocity_high as u64;
+        self.standing_jump_steps += t.standing_jumps as u64;
+        self.standing_jump_agents += (t.standing_jumps > 0) as u64;
+    }
+
+    fn merge(&mut self, o: &CleaningCounts) {
+        self.repeated_frames += o.repeated_frames;
+        self.jump_frames += o.jump_frames;
+        self.track_end_frames += o.track_end_frames;
+        self.agents_with_velocity += o.agents_with_velocity;
+        self.velocity_first_row += o.velocity_first_row;
+        self.velocity_last_row += o.velocity_last_row;
+        self.velocity_low_steps += o.velocity_low_steps;
+        self.velocity_high_steps += o.velocity_high_steps;
+        self.standing_jump_steps += o.standing_jump_steps;
+        self.standing_jump_agents += o.standing_jump_agents;
+    }
 }
 
 impl LabelStats {
@@ -65,6 +127,7 @@ impl LabelStats {
             self.agents += 1;
             *self.classes.entry(r.label.maneuver.letter().to_string()).or_insert(0) += 1;
             self.parked += r.label.parked() as usize;
+            self.cleaning.add(&r.label.measured);
             if r.label.maneuver != Maneuver::Unknown {
                 self.lane_positive += r.label.lane_positive.len() as u64;
                 self.lane_negative += (r.num_vectors - r.label.lane_positive.len()) as u64;
@@ -81,6 +144,7 @@ impl LabelStats {
         self.parked += o.parked;
         self.lane_positive += o.lane_positive;
         self.lane_negative += o.lane_negative;
+        self.cleaning.merge(&o.cleaning);
     }
 
     fn count(&self, m: Maneuver) -> usize {
@@ -94,6 +158,7 @@ impl LabelStats {
         let share = |a: usize, b: usize| if b == 0 { 0.0 } else { a as f64 / b as f64 };
         ClassReport {
             agents: self.agents,
+            cleaning: self.cleaning,
             class_shares_of_judged: Maneuver::JUDGED.iter().map(|m| (m.letter(), share(self.count(*m), judged))).collect(),
             classes: Maneuver::ALL.iter().map(|m| (m.letter(), self.count(*m))).collect(),
             lane_pairs_negative: self.lane_negative,
@@ -113,6 +178,8 @@ impl LabelStats {
 #[derive(Debug, Clone, Serialize)]
 pub struct ClassReport {
     pub agents: usize,
+    /// What cleaning found.
+    pub cleaning: CleaningCounts,
     /// Share of each judged class (S N D F I) among the judged (not U) agents.
     pub class_shares_of_judged: BTreeMap<&'static str, f64>,
     /// Agents per class letter.
@@ -470,6 +537,27 @@ pub(crate) fn print_stats(name: &str, s: &LabelStats) {
         100.0 * r.unknown_share,
         r.negatives_per_positive,
     );
+    let c = &s.cleaning;
+    if name == "all" {
+        let velocity = if c.agents_with_velocity == 0 {
+            String::new()
+        } else {
+            format!(
+                "; velocity column ({} agents) off the robust speed by > label.velocity_fault_speed at {} first and {} last rows, {} steps low, {} high; still by it while the positions move: {} steps of {} agents",
+                c.agents_with_velocity,
+                c.velocity_first_row,
+                c.velocity_last_row,
+                c.velocity_low_steps,
+                c.velocity_high_steps,
+                c.standing_jump_steps,
+                c.standing_jump_agents
+            )
+        };
+        eprintln!(
+            "{name:>4}: cleaning: {} repeated and {} jump frames dropped, {} frames at track ends discounted{velocity}",
+            c.repeated_frames, c.jump_frames, c.track_end_frames
+        );
+    }
 }
 
 /// `--explain`: prints, for each agent of one scene, the cleaned quantities behind its label,

@@ -375,18 +375,38 @@ pub fn frame_span(time: &[f64], n: usize, f: usize) -> f64 {
 /// stretch, a standing object's jitter and a few dropped frames average out; a moving object
 /// never fits a slow line for long.
 pub fn longest_stop(t: &Trajectory, below: f64) -> f64 {
+    longest_stop_trusted(t, &t.valid, below)
+}
+
+/// [`longest_stop`] where only the `trusted` frames measure speed (the others lie at a track's
+/// ends, whose position steps shrink): a stretch counts when the fit over all its frames and
+/// the fit over its trusted frames alone (at least two) are both below `below`. Frames at a
+/// track's end can lengthen a stop the trusted frames show, never make one.
+pub fn longest_stop_trusted(t: &Trajectory, trusted: &[bool], below: f64) -> f64 {
     let n = t.time.iter().take_while(|x| !x.is_nan()).count().min(t.len());
     let frames: Vec<usize> = (t.history_steps..n).filter(|&f| t.valid[f]).collect();
-    // Prefix sums of t, x, y, t², t·x, t·y (times relative to the first frame, for precision).
+    let all_trusted = frames.iter().all(|&f| trusted[f]);
+    // Prefix sums of t, x, y, t², t·x, t·y (times relative to the first frame, for precision),
+    // over all frames and over the trusted ones.
     let t0 = frames.first().map_or(0.0, |&f| t.time[f]);
     let mut sums = vec![[0.0f64; 7]; frames.len() + 1];
+    let mut sums_trusted = vec![[0.0f64; 7]; if all_trusted { 0 } else { frames.len() + 1 }];
     for (i, &f) in frames.iter().enumerate() {
         let (tt, x, y) = (t.time[f] - t0, t.pos[f][0], t.pos[f][1]);
         let add = [1.0, tt, x, y, tt * tt, tt * x, tt * y];
         for k in 0..7 {
             sums[i + 1][k] = sums[i][k] + add[k];
         }
+        if !all_trusted {
+            for k in 0..7 {
+                sums_trusted[i + 1][k] = sums_trusted[i][k] + if trusted[f] { add[k] } else { 0.0 };
+            }
+        }
     }
+    let slow = |sums: &[[f64; 7]], a: usize, b: usize| {
+        let s: [f64; 7] = std::array::from_fn(|k| sums[b + 1][k] - sums[a][k]);
+        slope(s).is_some_and(|[vx, vy]| (vx * vx + vy * vy).sqrt() < below)
+    };
     // From the start of the first frame to the end of the last (missing frames between count).
     let duration = |a: usize, b: usize| {
         let (fa, fb) = (frames[a], frames[b]);
@@ -400,15 +420,73 @@ pub fn longest_stop(t: &Trajectory, below: f64) -> f64 {
             if duration <= best {
                 break;
             }
-            let s: [f64; 7] = std::array::from_fn(|k| sums[b + 1][k] - sums[a][k]);
-            let Some([vx, vy]) = slope(s) else { continue };
-            if (vx * vx + vy * vy).sqrt() < below {
+            if slow(&sums, a, b) && (all_trusted || slow(&sums_trusted, a, b)) {
                 best = duration;
                 break;
             }
         }
     }
     best
+}
+
+/// The observed frames that measure speed: all of them, except, where `margin` > 0, those less
+/// than `margin` seconds after a track's first observation or before its last (Argoverse 2's
+/// position steps shrink there: the last step is about 0.5 of the track's median, the fifth from
+/// last about 0.9). A track too short to keep two frames keeps them all.
+pub fn trusted_frames(t: &Trajectory, margin: f64) -> Vec<bool> {
+    let mut trusted = t.valid.clone();
+    let (Some(first), Some(last)) = ((0..t.len()).find(|&k| t.valid[k]), (0..t.len()).rev().find(|&k| t.valid[k])) else {
+        return trusted;
+    };
+    if margin.is_nan() || margin <= 0.0 {
+        return trusted;
+    }
+    let (ta, tb) = (t.time[first], t.time[last]);
+    for (f, x) in trusted.iter_mut().enumerate().take(last + 1).skip(first) {
+        if *x && (t.time[f] - ta < margin - 1e-6 || tb - t.time[f] < margin - 1e-6) {
+            *x = false;
+        }
+    }
+    if trusted.iter().filter(|&&x| x).count() < 2 {
+        return t.valid.clone();
+    }
+    trusted
+}
+
+/// The speed of the least-squares line through all the `trusted` frames of the track against
+/// their timestamps, m/s (None for fewer than two): how fast the track moves as a whole. A
+/// standing object whose detected position wanders metres back and forth fits a slow line.
+pub fn whole_track_speed(t: &Trajectory, trusted: &[bool]) -> Option<f64> {
+    let frames: Vec<usize> = (0..t.len()).filter(|&f| trusted[f] && t.valid[f]).collect();
+    let origin = t.time[*frames.first()?];
+    let mut s = [0.0f64; 7];
+    for &f in &frames {
+        let (tt, x, y) = (t.time[f] - origin, t.pos[f][0], t.pos[f][1]);
+        for (k, a) in [1.0, tt, x, y, tt * tt, tt * x, tt * y].into_iter().enumerate() {
+            s[k] += a;
+        }
+    }
+    speed(slope(s))
+}
+
+/// Velocities fitted to the trusted frames only, carried to the untrusted observed frames at the
+/// track's ends: each takes the velocity of the nearest trusted frame (at constant velocity
+/// over the last ~0.5 s, the speed the track had just inside its ends).
+pub fn hold_at_ends(vel: &mut [Option<[f64; 2]>], valid: &[bool], trusted: &[bool]) {
+    let (Some(first), Some(last)) = ((0..vel.len()).find(|&k| trusted[k]), (0..vel.len()).rev().find(|&k| trusted[k])) else {
+        return;
+    };
+    for f in 0..vel.len() {
+        if valid[f] && !trusted[f] {
+            vel[f] = if f < first {
+                vel[first]
+            } else if f > last {
+                vel[last]
+            } else {
+                vel[f]
+            };
+        }
+    }
 }
 
 #[cfg(test)]

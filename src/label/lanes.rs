@@ -5,7 +5,9 @@ use petgraph::graphmap::DiGraphMap;
 use petgraph::visit::{Bfs, Walker};
 use std::collections::BTreeSet;
 
+use crate::map::LaneType;
 use crate::scene::Scene;
+use crate::sequence::ObjectType;
 use crate::util::geometry::{heading_difference, point_segment_distance, signed_lateral_offset};
 use crate::util::hash::IdHashing;
 
@@ -13,6 +15,45 @@ use crate::util::hash::IdHashing;
 /// lane vector when `near` holds the aligned vectors within the matching distance.
 pub fn nearest(near: &[(u32, f64)]) -> Option<u32> {
     near.iter().min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0))).map(|x| x.0)
+}
+
+/// The lane types an agent can be matched to (docs/reference.md §6.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LaneTypes {
+    pub vehicle: bool,
+    pub bike: bool,
+    pub bus: bool,
+}
+
+impl LaneTypes {
+    pub const ALL: LaneTypes = LaneTypes { vehicle: true, bike: true, bus: true };
+    pub const NONE: LaneTypes = LaneTypes { vehicle: false, bike: false, bus: false };
+    /// VEHICLE and BUS lanes (a bus lane is a lane a car can be in: turning, pulling over).
+    pub const ROAD: LaneTypes = LaneTypes { vehicle: true, bike: false, bus: true };
+
+    /// Vehicles and buses drive on VEHICLE and BUS lanes; cyclists and motorcyclists use any
+    /// lane, and so may an object of unknown type. Pedestrians walk across lanes, not along
+    /// them, and static objects make no lane decision: they match none (no candidate lanes, so
+    /// no N, no F, no lane-decision positives).
+    pub fn for_object(t: ObjectType) -> LaneTypes {
+        match t {
+            ObjectType::Vehicle | ObjectType::Bus => LaneTypes::ROAD,
+            ObjectType::Cyclist | ObjectType::Motorcyclist | ObjectType::Unknown => LaneTypes::ALL,
+            ObjectType::Pedestrian
+            | ObjectType::Static
+            | ObjectType::Background
+            | ObjectType::Construction
+            | ObjectType::RiderlessBicycle => LaneTypes::NONE,
+        }
+    }
+
+    pub fn admits(self, t: LaneType) -> bool {
+        match t {
+            LaneType::Vehicle => self.vehicle,
+            LaneType::Bike => self.bike,
+            LaneType::Bus => self.bus,
+        }
+    }
 }
 
 /// A uniform grid over the scene's lane vectors: built in one pass (no sorting), which makes it
@@ -166,9 +207,13 @@ impl<'a> SceneLanes<'a> {
         heading.is_none_or(|h| heading_difference(self.scene.vectors[v as usize].heading as f64, h) < max_angle)
     }
 
-    /// Vectors within `max_distance` of `p` whose heading is within `max_angle` of `heading`
-    /// (any heading when None), with their distances, ascending by vector index.
-    pub fn near(&self, p: [f64; 2], heading: Option<f64>, max_distance: f64, max_angle: f64) -> Vec<(u32, f64)> {
+    /// Vectors of the lane types `types` within `max_distance` of `p` whose heading is within
+    /// `max_angle` of `heading` (any heading when None), with their distances, ascending by
+    /// vector index.
+    pub fn near(&self, p: [f64; 2], heading: Option<f64>, max_distance: f64, max_angle: f64, types: LaneTypes) -> Vec<(u32, f64)> {
+        if types == LaneTypes::NONE {
+            return Vec::new();
+        }
         let mut ids = self.buffer.borrow_mut();
         self.grid.candidates(p, max_distance, &mut ids);
         let mut out: Vec<(u32, f64)> = ids
@@ -179,7 +224,7 @@ impl<'a> SceneLanes<'a> {
                 let r = max_distance + half;
                 crate::util::geometry::dist2(p, m) <= r * r * (1.0 + 1e-9)
             })
-            .filter(|&v| self.heading_ok(v, heading, max_angle))
+            .filter(|&v| types.admits(self.scene.vectors[v as usize].lane_type) && self.heading_ok(v, heading, max_angle))
             .map(|v| (v, self.distance(p, v)))
             .filter(|&(_, d)| d <= max_distance)
             .collect();

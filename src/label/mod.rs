@@ -13,8 +13,8 @@ use crate::scene::Scene;
 use crate::timebase::TimeBase;
 use crate::util::geometry::heading_difference;
 use crate::util::hash::IdHashing;
-use kinematics::{Trajectory, headings, longest_stop, max_step_speed, speed};
-use lanes::SceneLanes;
+use kinematics::{Trajectory, headings, longest_stop_trusted, max_step_speed, speed};
+use lanes::{LaneTypes, SceneLanes};
 
 pub use crate::maneuver::Maneuver;
 
@@ -63,10 +63,40 @@ pub struct Measurements {
     pub nudge_offset: f64,
     /// Largest heading deviation from the path lane while moving, outside junctions, degrees.
     pub nudge_angle: f64,
+    /// A static object type (static, background, construction, riderless_bicycle): S when
+    /// parked, else U (docs/reference.md §6.2). Not stored in label shards.
+    pub static_type: bool,
+    /// What cleaning found on the track beyond repeats and jumps (reported in the label
+    /// summary; not stored in label shards).
+    pub track: TrackFindings,
     /// Share of the observed future frames with a leader.
     pub follow_share: f64,
     /// Most frequent leader (track id) and its mean gap, m.
     pub leader: Option<(String, f64)>,
+}
+
+/// What the labeller found on one track besides repeats and jumps (docs/reference.md §6.2): the
+/// frames discounted at its ends, and, where the dataset gives its own velocity, where that
+/// column disagrees with the robust speed. Counts of steps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct TrackFindings {
+    /// Observed steps within track_end_seconds of the track's first or last observation: they
+    /// do not measure speed (their robust velocity is the one fitted just inside).
+    pub end_frames: usize,
+    /// The dataset's velocity differs from the robust speed by more than velocity_fault_speed
+    /// at the track's first observed step ...
+    pub velocity_first_row: usize,
+    /// ... at its last ...
+    pub velocity_last_row: usize,
+    /// ... elsewhere, below the robust speed (a lag, e.g. when pulling away) ...
+    pub velocity_low: usize,
+    /// ... elsewhere, above it (a spike).
+    pub velocity_high: usize,
+    /// Steps still by the velocity column (below still_speed over the whole robust window
+    /// around them) while the positions move: a standing object whose position jumps.
+    pub standing_jumps: usize,
+    /// The track carries the dataset's velocity (the counts above are measured).
+    pub has_velocity: bool,
 }
 
 /// The rule that decided a label, in priority order.
@@ -76,6 +106,8 @@ pub enum Rule {
     TooShort,
     /// U: a cleaned track still faster than physically possible between two frames.
     Broken,
+    /// U: a static object type whose track is not still over the whole scenario.
+    StaticMoving,
     /// S: still over the whole 5 s.
     Parked,
     /// S: still for stop_duration of the future.
@@ -93,9 +125,10 @@ pub enum Rule {
 }
 
 impl Rule {
-    pub const ALL: [Rule; 9] = [
+    pub const ALL: [Rule; 10] = [
         Rule::TooShort,
         Rule::Broken,
+        Rule::StaticMoving,
         Rule::Parked,
         Rule::Stop,
         Rule::LaneChange,
@@ -109,6 +142,7 @@ impl Rule {
         match self {
             Rule::TooShort => "too_short",
             Rule::Broken => "broken",
+            Rule::StaticMoving => "static_moving",
             Rule::Parked => "parked",
             Rule::Stop => "stop",
             Rule::LaneChange => "lane_change",
@@ -125,7 +159,7 @@ impl Rule {
 
     pub fn maneuver(self) -> Maneuver {
         match self {
-            Rule::TooShort | Rule::Broken => Maneuver::Unknown,
+            Rule::TooShort | Rule::Broken | Rule::StaticMoving => Maneuver::Unknown,
             Rule::Parked | Rule::Stop => Maneuver::Stop,
             Rule::LaneChange | Rule::Nudge => Maneuver::Nudge,
             Rule::Decelerate => Maneuver::Decelerate,
@@ -157,6 +191,10 @@ impl AgentLabel {
 struct AgentMotion {
     /// The cleaned track.
     traj: Trajectory,
+    /// The observed steps that measure speed (not at the track's ends where the dataset's
+    /// tracks shrink their steps there).
+    trusted: Vec<bool>,
+    findings: TrackFindings,
     cleaning: kinematics::Cleaning,
     /// Robust velocity of each observed frame.
     vel: Vec<Option<[f64; 2]>>,
@@ -190,17 +228,30 @@ pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
             let mut traj = Trajectory::of(a, scene);
             let cleaning = kinematics::clean_in_place(&mut traj, &rule);
             let (t0, steps) = (traj.t0(), traj.len());
-            let (vel, steady, vel_t0) = kinematics::fits(&traj, rule.half_window, t0);
+            // Argoverse 2's tracks (those that carry the dataset's velocity) shrink their
+            // position steps over the first and last ~0.5 s: those steps do not measure speed.
+            let margin = if a.velocity.is_some() { cfg.track_end_seconds } else { 0.0 };
+            let trusted = kinematics::trusted_frames(&traj, margin);
+            let (mut vel, mut steady, vel_t0) = if trusted == traj.valid {
+                kinematics::fits(&traj, rule.half_window, t0)
+            } else {
+                let inside = Trajectory { valid: trusted.clone(), ..traj.clone() };
+                kinematics::fits(&inside, rule.half_window, t0)
+            };
+            kinematics::hold_at_ends(&mut vel, &traj.valid, &trusted);
+            kinematics::hold_at_ends(&mut steady, &traj.valid, &trusted);
+            let findings = track_findings(a, &traj, &trusted, &vel, rule.half_window, cfg);
             let heading = headings(&vel, &traj.valid, cfg.still_speed);
+            let types = LaneTypes::for_object(a.object_type);
             let mut lane = vec![None; steps];
             let mut near = vec![Vec::new(); steps - t0];
             for f in t0..steps {
                 if traj.valid[f] {
-                    near[f - t0] = lanes.near(traj.pos[f], heading[f], cfg.lane_match_distance, match_angle);
+                    near[f - t0] = lanes.near(traj.pos[f], heading[f], cfg.lane_match_distance, match_angle, types);
                     lane[f] = lanes::nearest(&near[f - t0]);
                 }
             }
-            AgentMotion { traj, cleaning, vel, steady, vel_t0, heading, lane, near }
+            AgentMotion { traj, trusted, findings, cleaning, vel, steady, vel_t0, heading, lane, near }
         })
         .collect();
     let mut downstream: HashMap<i64, BTreeSet<i64>, IdHashing> = HashMap::default();
@@ -226,16 +277,19 @@ fn label_agent(
         cleaned_jumps: me.cleaning.jumps,
         max_step_speed: max_step_speed(t),
         speeds: (0..t.len()).map(|f| me.speed(f).map_or(f32::NAN, |s| s as f32)).collect(),
+        static_type: is_static_type(scene.agents[i].object_type),
+        track: me.findings,
         ..Measurements::default()
     };
     // Where the decision rule equals the matching rule, the per-frame candidates are reused.
     let same_rule = cfg.lane_decision_distance == cfg.lane_match_distance && cfg.lane_decision_angle_deg == cfg.lane_match_angle_deg;
     let angle = cfg.lane_decision_angle_deg.to_radians();
+    let types = LaneTypes::for_object(scene.agents[i].object_type);
     let lane_positive = lane_decision(t, &me.vel, cfg, lanes, |f| {
         if same_rule {
             Cow::Borrowed(me.near[f - t0].as_slice())
         } else {
-            Cow::Owned(lanes.near(t.pos[f], me.heading[f], cfg.lane_decision_distance, angle))
+            Cow::Owned(lanes.near(t.pos[f], me.heading[f], cfg.lane_decision_distance, angle, types))
         }
     });
 
@@ -244,12 +298,23 @@ fn label_agent(
     m.speed_t0 = speed(me.vel_t0).unwrap_or(f64::NAN);
     m.min_future_speed = (hist..n).filter_map(|f| me.speed(f)).fold(f64::NAN, f64::min);
     // A slow stretch is sought only where the robust speed comes near stopping somewhere.
-    m.stop_duration = if m.min_future_speed < 4.0 * cfg.stop_speed { longest_stop(t, cfg.stop_speed) } else { 0.0 };
-    m.parked = (0..n).filter(|&f| t.valid[f]).all(|f| speed(me.steady[f]).is_some_and(|s| s < cfg.still_speed));
+    m.stop_duration = if m.min_future_speed < 4.0 * cfg.stop_speed { longest_stop_trusted(t, &me.trusted, cfg.stop_speed) } else { 0.0 };
+    // Still at every observed step of the scenario: by the positions' fit, or, where the
+    // dataset gives a velocity, by that column over the whole fit window around the step (a
+    // standing object whose detected position wanders or jumps metres).
+    let column_still = column_still_steps(&scene.agents[i], t, rule_half_window(cfg, &scene.time_base), cfg.still_speed);
+    m.parked = (0..n)
+        .filter(|&f| t.valid[f])
+        .all(|f| speed(me.steady[f]).is_some_and(|s| s < cfg.still_speed) || column_still.as_ref().is_some_and(|c| c[f]));
+    // A static object type stands by definition unless its track moves as a whole: the box
+    // centre of a long or half-hidden object wanders metres while the object stands.
+    if m.static_type && !m.parked {
+        m.parked = kinematics::whole_track_speed(t, &me.trusted).is_some_and(|s| s < cfg.still_speed);
+    }
     m.lane_sequence = lane_sequence(me, lanes, n).iter().map(|&(_, v)| lanes.lane_of(v)).collect();
     // Too short to judge (U), or stopped (S, which outranks N, D and F): the costlier
     // measurements below are skipped and stay 0 / none.
-    let unknown = too_short(&m, cfg, &scene.time_base);
+    let unknown = too_short(&m, cfg, &scene.time_base) || m.static_type;
     let stopped = m.parked || m.stop_duration >= cfg.stop_duration;
     if !unknown && !stopped {
         m.lane_change_hold = sideways_hold(me, lanes, n, cfg);
@@ -487,6 +552,11 @@ pub fn classify(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> Ru
     if too_short(m, cfg, time_base) {
         return Rule::TooShort;
     }
+    if m.static_type {
+        // Static objects do not drive: still over the whole scenario they are parked; a track
+        // that moves is an artefact (a wandering detection) or a wrong type, not a maneuver.
+        return if m.parked { Rule::Parked } else { Rule::StaticMoving };
+    }
     if m.max_step_speed > cfg.broken_speed {
         return Rule::Broken;
     }
@@ -509,6 +579,69 @@ pub fn classify(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> Ru
         return Rule::Follow;
     }
     Rule::Ignore
+}
+
+/// Object types that do not drive: static, background, construction, riderless_bicycle.
+pub fn is_static_type(t: crate::sequence::ObjectType) -> bool {
+    use crate::sequence::ObjectType as O;
+    matches!(t, O::Static | O::Background | O::Construction | O::RiderlessBicycle)
+}
+
+fn rule_half_window(cfg: &LabelConfig, time_base: &TimeBase) -> usize {
+    cfg.robust_half_window_steps(time_base)
+}
+
+/// Where the agent carries the dataset's velocity: for each observed step, whether that
+/// velocity is below `still` at every observed step within ±`half` of it.
+fn column_still_steps(agent: &crate::scene::Agent, t: &Trajectory, half: usize, still: f64) -> Option<Vec<bool>> {
+    let v = agent.velocity.as_ref()?;
+    let slow: Vec<bool> = (0..t.len()).map(|f| !t.valid[f] || f >= v.len() || (v[f][0] as f64).hypot(v[f][1] as f64) < still).collect();
+    Some((0..t.len()).map(|f| t.valid[f] && (f.saturating_sub(half)..=(f + half).min(t.len() - 1)).all(|k| slow[k])).collect())
+}
+
+/// What cleaning finds on a track beyond repeats and jumps ([`TrackFindings`]): steps
+/// discounted at its ends; where the dataset gives a velocity, the steps where it differs
+/// from the robust speed by more than velocity_fault_speed (first row, last row, low, high),
+/// and the steps still by that column while the positions move.
+fn track_findings(
+    agent: &crate::scene::Agent,
+    t: &Trajectory,
+    trusted: &[bool],
+    vel: &[Option<[f64; 2]>],
+    half: usize,
+    cfg: &LabelConfig,
+) -> TrackFindings {
+    let mut out = TrackFindings { end_frames: (0..t.len()).filter(|&f| t.valid[f] && !trusted[f]).count(), ..TrackFindings::default() };
+    let Some(col) = agent.velocity.as_ref() else { return out };
+    out.has_velocity = true;
+    // Repeats and jumps are dropped from `t`: the first and last steps the dataset observed.
+    let observed: Vec<usize> = (0..t.len())
+        .filter(|&f| {
+            if f < agent.history_valid.len() {
+                agent.history_valid[f]
+            } else {
+                agent.future_valid.get(f - agent.history_valid.len()).copied().unwrap_or(false)
+            }
+        })
+        .collect();
+    let (Some(&first), Some(&last)) = (observed.first(), observed.last()) else { return out };
+    let still = column_still_steps(agent, t, half, cfg.still_speed).unwrap_or_default();
+    for f in (0..t.len().min(col.len())).filter(|&f| t.valid[f]) {
+        let Some(robust) = speed(vel[f]) else { continue };
+        let c = (col[f][0] as f64).hypot(col[f][1] as f64);
+        if (c - robust).abs() > cfg.velocity_fault_speed {
+            match f {
+                _ if f == first => out.velocity_first_row += 1,
+                _ if f == last => out.velocity_last_row += 1,
+                _ if c < robust => out.velocity_low += 1,
+                _ => out.velocity_high += 1,
+            }
+        }
+        if still.get(f).copied().unwrap_or(false) && robust >= cfg.still_speed {
+            out.standing_jumps += 1;
+        }
+    }
+    out
 }
 
 /// U: fewer observed history or future steps than min_history_seconds / min_future_seconds
@@ -545,6 +678,19 @@ pub fn reasons(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> Vec
                 ),
             ),
             Rule::Broken => (decided == rule, format!("fastest cleaned step {:.1} m/s (U above {})", m.max_step_speed, cfg.broken_speed)),
+            Rule::StaticMoving => (
+                decided == rule,
+                format!(
+                    "static object type: {}",
+                    if !m.static_type {
+                        "no"
+                    } else if m.parked {
+                        "yes, still over the whole scenario"
+                    } else {
+                        "yes, and not still over the whole scenario"
+                    }
+                ),
+            ),
             Rule::Parked => {
                 (decided == rule, format!("still over the whole {} s: {}", whole_span(time_base), if m.parked { "yes" } else { "no" }))
             }

@@ -122,6 +122,7 @@ pub fn batch_to_labels(batch: &RecordBatch) -> Result<Vec<LabelRow>> {
                     nudge_angle: angle.value(r) as f64,
                     follow_share: follow.value(r) as f64,
                     leader: (!leader_id.is_empty()).then(|| (leader_id.to_string(), gap.value(r) as f64)),
+                    ..Default::default()
                 },
                 lane_positive: pos.row(r).map(|k| pos.values.value(pos.base(k)) as u32).collect(),
             },
