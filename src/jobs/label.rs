@@ -604,6 +604,21 @@ pub fn explain(scenes: &Path, scene_id: &str, cfg: &Config) -> Result<i32> {
             m.valid_history, m.valid_future, m.cleaned_repeated, m.cleaned_jumps, m.speed_t0, m.min_future_speed
         )
         .ok();
+        let tf = &m.track;
+        if tf.end_frames > 0 || tf.has_velocity {
+            writeln!(
+                out,
+                "   track ends: {} steps do not measure speed; velocity column off the robust speed by > {} m/s at {} first / {} last row, {} steps low, {} high; still by it while the positions move: {} steps",
+                tf.end_frames,
+                cfg.label.velocity_fault_speed,
+                tf.velocity_first_row,
+                tf.velocity_last_row,
+                tf.velocity_low,
+                tf.velocity_high,
+                tf.standing_jumps
+            )
+            .ok();
+        }
         writeln!(
             out,
             "   lanes: {}; leader {leader} (share {:.2}); {} lane-decision positives",
