@@ -203,7 +203,7 @@ pub const LABEL_COLUMNS: &[ColumnSpec] = &[
         name: "rule",
         dtype: utf8,
         shape: "",
-        doc: "the rule that decided: too_short, broken (U); parked, stop (S); lane_change, nudge (N); decelerate (D); follow (F); ignore (I)",
+        doc: "the rule that decided: too_short, broken, static_moving (U); parked, stop (S); lane_change, nudge (N); decelerate (D); follow (F); ignore (I)",
     },
     ColumnSpec {
         name: "parked",
