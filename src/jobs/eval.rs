@@ -143,8 +143,8 @@ impl Shards for EvalWork<'_> {
     fn name(&self, shard: usize) -> String {
         self.files[shard].clone()
     }
-    fn finished(&self, _: usize) -> Option<Vec<RunAcc>> {
-        None
+    fn finished(&self, _: usize) -> Result<Option<Vec<RunAcc>>> {
+        Ok(None)
     }
 }
 

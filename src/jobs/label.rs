@@ -17,7 +17,7 @@ use crate::rejection::{RejectKind, Rejection};
 use crate::scene::Scene;
 use crate::shard::digest::{ShardDigest, digest_in_report};
 use crate::shard::labels::{LabelRow, labels_to_batch};
-use crate::shard::manifest::{DataInfo, LabelManifest, MANIFEST, OutputKind, SceneManifest};
+use crate::shard::manifest::{DataInfo, LabelManifest, MANIFEST, OutputKind, RunIdentity, SceneManifest};
 use crate::shard::reader::{DECODE_BATCH_ROWS, label_name, report_name as shard_report_name, stream_shard};
 use crate::shard::scenes::{LABEL_INPUT_COLUMNS, batch_to_scenes, find_scene};
 use crate::shard::schema::{LABEL_SCHEMA_VERSION, label_schema};
@@ -159,6 +159,9 @@ pub struct ShardReport {
     pub digest: Option<ShardDigest>,
     /// Digest of the scene shard the labels were made from: eval checks the pair.
     pub scene_shard: Option<ShardDigest>,
+    /// The identity of the label output that wrote it (its manifest's), checked by every reader.
+    #[serde(default)]
+    pub run_identity: Option<RunIdentity>,
 }
 
 /// The label rows of one scene's agents.
@@ -216,13 +219,10 @@ impl ShardLabels {
     /// finished.
     /// `data` is the dataset and time base of the scenes, written into the shard's metadata.
     pub(crate) fn write(mut self, out: &Path, cfg: &Config, data: &DataInfo) -> Result<ShardReport> {
-        let props = writer_properties(
-            &label_schema(),
-            LABEL_SCHEMA_VERSION,
-            cfg.output.zstd_level,
-            100_000,
-            data_metadata(&data.dataset, &data.time_base),
-        );
+        let run = RunIdentity::of_dir(out)?;
+        let metadata = data_metadata(&data.dataset, &data.time_base).into_iter().chain([run.metadata()]).collect();
+        let props = writer_properties(&label_schema(), LABEL_SCHEMA_VERSION, cfg.output.zstd_level, 100_000, metadata);
+        self.report.run_identity = Some(run);
         let mut sink = ParquetSink::create(&out.join(label_name(&self.scene_shard)), label_schema(), props)?;
         sink.write(&labels_to_batch(&self.rows))?;
         let closed = sink.close()?;
@@ -285,11 +285,11 @@ impl Shards for LabelShardFiles<'_> {
     }
     /// A label shard is finished when it is in place and was made from the scene shard as it
     /// is now (a scene shard made again, after a checksum failure, is labelled again).
-    fn finished(&self, shard: usize) -> Option<ShardReport> {
+    fn finished(&self, shard: usize) -> Result<Option<ShardReport>> {
         let file = &self.files[shard];
-        let report: ShardReport = finished_report(self.out, &label_name(file), &report_name(file))?;
-        let scene = digest_in_report(&self.scenes.join(shard_report_name(file))).ok()?;
-        (report.scene_shard.as_ref() == Some(&scene)).then_some(report)
+        let Some(report): Option<ShardReport> = finished_report(self.out, &label_name(file), &report_name(file))? else { return Ok(None) };
+        let Ok(scene) = digest_in_report(&self.scenes.join(shard_report_name(file))) else { return Ok(None) };
+        Ok((report.scene_shard.as_ref() == Some(&scene)).then_some(report))
     }
 }
 
@@ -311,9 +311,9 @@ impl Shards for LabelWork<'_> {
     fn name(&self, shard: usize) -> String {
         self.files.name(shard)
     }
-    fn finished(&self, shard: usize) -> Option<ShardReport> {
+    fn finished(&self, shard: usize) -> Result<Option<ShardReport>> {
         if self.labelled.contains_key(&self.files.files[shard]) {
-            return None;
+            return Ok(None);
         }
         self.files.finished(shard)
     }

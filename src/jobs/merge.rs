@@ -123,7 +123,7 @@ fn unfinished(dir: &Path, missing: &[String], total: usize) -> Error {
 fn merge_scenes(dir: &Path, manifest: &SceneManifest, quiet: bool) -> Result<i32> {
     let plan = planned_shards(manifest);
     let reports: Vec<ShardReport> =
-        finished_all(&SceneShardFiles { out: dir, plan: &plan }).map_err(|missing| unfinished(dir, &missing, plan.len()))?;
+        finished_all(&SceneShardFiles { out: dir, plan: &plan })?.map_err(|missing| unfinished(dir, &missing, plan.len()))?;
     let mut rejections: Vec<Rejection> = manifest.map_rejections.clone();
     let map_lanes_dropped = rejections.len();
     rejections.extend(reports.iter().flat_map(|r| r.rejections.iter().cloned()));
@@ -162,7 +162,7 @@ fn merge_labels(dir: &Path, manifest: &LabelManifest, scenes: Option<&Path>, qui
         Error::usage(format!("{}: cannot find the scene shards it labels; give --scenes <preprocess output>", dir.display()))
     })?;
     let files = SceneManifest::read(&scenes_dir)?.files();
-    let reports = finished_all(&LabelShardFiles { scenes: &scenes_dir, out: dir, files: &files })
+    let reports = finished_all(&LabelShardFiles { scenes: &scenes_dir, out: dir, files: &files })?
         .map_err(|missing| unfinished(dir, &missing, files.len()))?;
     let (all, per_city, rejections) = label_job::totals(reports.iter());
     let summary = LabelTotals {

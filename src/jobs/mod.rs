@@ -71,13 +71,19 @@ pub fn lock_output(out: &Path) -> Result<std::fs::File> {
 }
 
 /// The report of a finished shard: `report` when the shard file `shard` is in place (it is
-/// renamed last, so its presence means the shard is complete).
-pub fn finished_report<T: serde::de::DeserializeOwned>(out: &Path, shard: &str, report: &str) -> Option<T> {
+/// renamed last, so its presence means the shard is complete), None when it is still to do.
+/// A shard in place that another run wrote (its report's or its footer's run identity is not
+/// that of `out`'s manifest: a shard copied in from a run with other settings) is an error
+/// naming it and what differs: it is neither kept as finished nor overwritten.
+pub fn finished_report<T: serde::de::DeserializeOwned>(out: &Path, shard: &str, report: &str) -> Result<Option<T>> {
     if !out.join(shard).is_file() {
-        return None;
+        return Ok(None);
     }
-    let text = std::fs::read(out.join(report)).ok()?;
-    serde_json::from_slice(&text).ok()
+    let Ok(text) = std::fs::read(out.join(report)) else { return Ok(None) };
+    let Ok(value) = serde_json::from_slice::<serde_json::Value>(&text) else { return Ok(None) };
+    crate::shard::manifest::RunIdentity::of_dir(out)?.check_report(value.get("run_identity"), &out.join(shard))?;
+    crate::shard::reader::check_shard_footer(out, shard)?;
+    Ok(serde_json::from_value(value).ok())
 }
 
 #[cfg(test)]

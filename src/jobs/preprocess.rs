@@ -19,10 +19,10 @@ use crate::rejection::Rejection;
 use crate::scene::{Scene, build_scene};
 use crate::shard::digest::ShardDigest;
 use crate::shard::labels::LabelRow;
-use crate::shard::manifest::{DataInfo, MANIFEST, OutputKind, SceneManifest, ShardEntry};
+use crate::shard::manifest::{DataInfo, MANIFEST, OutputKind, RunIdentity, SceneManifest, ShardEntry};
 use crate::shard::scenes::scenes_to_batch;
 use crate::shard::schema::{SCENE_SCHEMA_VERSION, scene_schema};
-use crate::shard::writer::{ParquetSink, scene_writer_properties};
+use crate::shard::writer::{ParquetSink, scene_shard_properties};
 use crate::util::fs::{create_dir, pretty_json, write_atomic};
 
 /// What a preprocess run is asked to do (the `htkit preprocess` arguments).
@@ -55,6 +55,9 @@ pub struct ShardReport {
     /// the manifest records shared maps).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub maps: BTreeMap<String, String>,
+    /// The identity of the output that wrote it (its manifest's), checked by every reader.
+    #[serde(default)]
+    pub run_identity: Option<RunIdentity>,
 }
 
 /// The result of a run, printed and written as summary.json.
@@ -115,8 +118,9 @@ impl Shards for SceneShardFiles<'_> {
     fn name(&self, shard: usize) -> String {
         shard_name(shard)
     }
-    /// A shard is finished when its file is in place (renamed last) with its report.
-    fn finished(&self, shard: usize) -> Option<ShardReport> {
+    /// A shard is finished when its file is in place (renamed last) with its report; one
+    /// another run wrote is an error naming it.
+    fn finished(&self, shard: usize) -> Result<Option<ShardReport>> {
         finished_report(self.out, &shard_name(shard), &report_name(shard))
     }
 }
@@ -140,8 +144,8 @@ impl Shards for PreprocessWork<'_> {
         self.files.name(shard)
     }
     /// Finished scene shards; their label shards, if any, are label's business.
-    fn finished(&self, shard: usize) -> Option<ShardReports> {
-        self.files.finished(shard).map(|r| (r, None))
+    fn finished(&self, shard: usize) -> Result<Option<ShardReports>> {
+        Ok(self.files.finished(shard)?.map(|r| (r, None)))
     }
 }
 
@@ -163,10 +167,11 @@ type ShardReports = (ShardReport, Option<label_job::ShardReport>);
 fn run_shard(index: usize, inputs: &[String], job: &PreprocessWork, progress: &Progress) -> Result<ShardReports> {
     let PreprocessWork { files: SceneShardFiles { out, .. }, split, dataset, cfg, labels } = *job;
     let time_base = dataset.time_base();
+    let run = RunIdentity::of_dir(out)?;
     let mut sink = ParquetSink::create(
         &out.join(shard_name(index)),
         scene_schema(),
-        scene_writer_properties(cfg.output.zstd_level, cfg.output.row_group_size, dataset.name(), &time_base),
+        scene_shard_properties(cfg.output.zstd_level, cfg.output.row_group_size, dataset.name(), &time_base, &run),
     )?;
     let mut rejections = Vec::new();
     let mut maps = BTreeMap::new();
@@ -212,6 +217,7 @@ fn run_shard(index: usize, inputs: &[String], job: &PreprocessWork, progress: &P
         rejections,
         digest: closed.digest.clone(),
         maps,
+        run_identity: Some(run),
     };
     write_atomic(&out.join(report_name(index)), &pretty_json(&report)?)?;
     closed.commit()?;

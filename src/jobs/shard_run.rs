@@ -24,8 +24,9 @@ pub trait Shards: Sync {
     fn count(&self) -> usize;
     /// The shard's file name, for messages.
     fn name(&self, shard: usize) -> String;
-    /// The report of a shard an earlier run finished; None when it is still to do.
-    fn finished(&self, shard: usize) -> Option<Self::Report>;
+    /// The report of a shard an earlier run finished; None when it is still to do; an error
+    /// when the shard in place is not this output's (another run wrote it).
+    fn finished(&self, shard: usize) -> Result<Option<Self::Report>>;
 }
 
 /// Shards that this stage can do.
@@ -65,7 +66,7 @@ pub fn run_shards<W: ShardWork>(work: &W, partition: Partition, spec: ProgressSp
     let mut reports = BTreeMap::new();
     let (mut pending, mut skipped) = (Vec::new(), Vec::new());
     for i in (0..work.count()).filter(|&i| partition.includes(i)) {
-        match work.finished(i) {
+        match work.finished(i).context(format!("shard {}", work.name(i)))? {
             Some(r) => {
                 reports.insert(i, r);
                 skipped.push(i);
@@ -100,16 +101,16 @@ fn run_guarded<W: ShardWork>(work: &W, shard: usize, progress: &Progress) -> Res
 }
 
 /// The reports of every planned shard in shard order, or the names of the shards that are not
-/// finished (what merge refuses to summarise without).
-pub fn finished_all<S: Shards>(shards: &S) -> std::result::Result<Vec<S::Report>, Vec<String>> {
+/// finished (what merge refuses to summarise without); an error for a shard another run wrote.
+pub fn finished_all<S: Shards>(shards: &S) -> Result<std::result::Result<Vec<S::Report>, Vec<String>>> {
     let (mut done, mut missing) = (Vec::new(), Vec::new());
     for i in 0..shards.count() {
-        match shards.finished(i) {
+        match shards.finished(i).context(format!("shard {}", shards.name(i)))? {
             Some(r) => done.push(r),
             None => missing.push(shards.name(i)),
         }
     }
-    if missing.is_empty() { Ok(done) } else { Err(missing) }
+    Ok(if missing.is_empty() { Ok(done) } else { Err(missing) })
 }
 
 /// Writes `rejections<suffix>.tsv` and `summary<suffix>.json` of a run into `out` (the
@@ -153,8 +154,8 @@ mod tests {
         fn name(&self, shard: usize) -> String {
             format!("s{shard}")
         }
-        fn finished(&self, shard: usize) -> Option<usize> {
-            [1, 4].contains(&shard).then_some(100 + shard)
+        fn finished(&self, shard: usize) -> Result<Option<usize>> {
+            Ok([1, 4].contains(&shard).then_some(100 + shard))
         }
     }
 
@@ -203,6 +204,6 @@ mod tests {
         let toy = Toy { ran: Mutex::new(Vec::new()), panics: false };
         let err = run_shards(&toy, Partition::WHOLE, spec()).unwrap_err().to_string();
         assert!(err.starts_with("shard s3: ") && err.contains("broken"), "{err}");
-        assert_eq!(finished_all(&toy).unwrap_err(), ["s0", "s2", "s3", "s5"]);
+        assert_eq!(finished_all(&toy).unwrap().unwrap_err(), ["s0", "s2", "s3", "s5"]);
     }
 }

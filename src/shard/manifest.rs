@@ -113,6 +113,11 @@ impl SceneManifest {
         Self::IDENTITY_KEYS.into_iter().find(|k| a.get(*k) != b.get(*k))
     }
 
+    /// The identity every scene shard of this output carries ([`RunIdentity`]).
+    pub fn run_identity(&self) -> RunIdentity {
+        RunIdentity { kind: OutputKind::Scenes, sha256: self.identity_sha256(), identity: self.identity() }
+    }
+
     /// The scene shard files, in shard order.
     pub fn files(&self) -> Vec<String> {
         self.shards.iter().map(|s| s.file.clone()).collect()
@@ -168,17 +173,26 @@ impl LabelManifest {
         .map(|(k, _)| k)
     }
 
-    /// SHA-256 of what the labels are, whatever path named their scenes: the version, schema,
-    /// data, the scenes' identity and the thresholds.
-    pub fn identity_sha256(&self) -> String {
-        let identity = serde_json::json!({
+    /// What the labels are, whatever path named their scenes: the version, schema, data, the
+    /// scenes' identity and the thresholds.
+    pub fn identity(&self) -> serde_json::Value {
+        serde_json::json!({
             "htkit_version": self.htkit_version,
             "schema": self.schema,
             "data": self.data,
             "scenes_identity_sha256": self.scenes_identity_sha256,
             "label_config": self.label_config,
-        });
-        crate::util::hash::sha256_hex(identity.to_string().as_bytes())
+        })
+    }
+
+    /// SHA-256 of [`Self::identity`]: eval parts record it, every label shard carries it.
+    pub fn identity_sha256(&self) -> String {
+        crate::util::hash::sha256_hex(self.identity().to_string().as_bytes())
+    }
+
+    /// The identity every label shard of this output carries ([`RunIdentity`]).
+    pub fn run_identity(&self) -> RunIdentity {
+        RunIdentity { kind: OutputKind::Labels, sha256: self.identity_sha256(), identity: self.identity() }
     }
 
     /// The manifest of the label output `dir`.
@@ -195,6 +209,155 @@ impl LabelManifest {
     pub fn scenes_dir(&self) -> PathBuf {
         PathBuf::from(&self.scenes)
     }
+}
+
+/// The Parquet key-value metadata key of a shard's run identity ([`RunIdentity::sha256`]).
+pub const RUN_IDENTITY_KEY: &str = "htkit.run_identity";
+
+/// The identity of the run that wrote a shard: the identity hash of its output's manifest
+/// ([`SceneManifest::identity_sha256`], [`LabelManifest::identity_sha256`]) with what it hashes.
+/// Every shard carries the hash in its Parquet key-value metadata ([`RUN_IDENTITY_KEY`]) and
+/// the whole in its report (`run_identity`); every reader checks both against the manifest of
+/// the directory it reads the shard from, so a shard copied in from another run (other
+/// thresholds, another ROI) is refused, naming what differs, instead of being read as this
+/// run's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunIdentity {
+    pub kind: OutputKind,
+    pub sha256: String,
+    /// The identity hashed: the manifest's identity keys.
+    pub identity: serde_json::Value,
+}
+
+impl RunIdentity {
+    /// The key-value pair a shard's Parquet metadata holds.
+    pub fn metadata(&self) -> parquet::file::metadata::KeyValue {
+        parquet::file::metadata::KeyValue::new(RUN_IDENTITY_KEY.to_string(), self.sha256.clone())
+    }
+
+    /// Checks the identity a shard's report records (`found`, its `run_identity` value)
+    /// against this one, the output's: another run's is refused naming the shard and what
+    /// differs; none at all was written by an older htkit.
+    pub fn check_report(&self, found: Option<&serde_json::Value>, shard: &Path) -> Result<()> {
+        let found = found.filter(|v| !v.is_null()).map(|v| serde_json::from_value::<RunIdentity>(v.clone()));
+        match found {
+            None => Err(self.older(shard, "its report records no run identity")),
+            Some(Err(e)) => {
+                Err(Error::Data { path: Some(shard.to_path_buf()), message: format!("its report's run_identity is unreadable ({e})") })
+            }
+            Some(Ok(f)) if f.sha256 == self.sha256 => Ok(()),
+            Some(Ok(f)) => {
+                let what = match differences(&f.identity, &self.identity).as_slice() {
+                    [] => "its recorded identity does not hash to what it says".to_string(),
+                    d => d.join("; "),
+                };
+                Err(self.foreign(shard, &f.sha256, &what))
+            }
+        }
+    }
+
+    /// Checks the hash a shard's Parquet metadata carries ([`RUN_IDENTITY_KEY`]).
+    pub fn check_metadata(&self, found: Option<&str>, shard: &Path) -> Result<()> {
+        match found {
+            None => Err(self.older(shard, &format!("its Parquet metadata has no {RUN_IDENTITY_KEY}"))),
+            Some(f) if f == self.sha256 => Ok(()),
+            Some(f) => Err(self.foreign(shard, f, "its Parquet metadata says so; its report does not")),
+        }
+    }
+
+    fn foreign(&self, shard: &Path, found: &str, what: &str) -> Error {
+        Error::Data {
+            path: Some(shard.to_path_buf()),
+            message: format!(
+                "written by another run ({what}): it carries run identity {}, this output's {MANIFEST} says {}; remove it and its report and rerun `{}`: it makes the shard again with this output's settings",
+                short(found),
+                short(&self.sha256),
+                self.kind.made_by()
+            ),
+        }
+    }
+
+    fn older(&self, shard: &Path, what: &str) -> Error {
+        Error::Data {
+            path: Some(shard.to_path_buf()),
+            message: format!(
+                "{what}: written by an older htkit or another tool, it cannot be told from another run's; make this output again with this htkit (`{}` into a new --out)",
+                self.kind.made_by()
+            ),
+        }
+    }
+
+    /// The identity of the output `dir` from its manifest, whichever kind it is. Read once per
+    /// manifest version (its path, size and modification time): readers check every shard
+    /// against it, and a manifest lists every input.
+    pub fn of_dir(dir: &Path) -> Result<RunIdentity> {
+        use std::sync::{Mutex, OnceLock};
+        type Key = (PathBuf, u64, Option<std::time::SystemTime>);
+        static SEEN: OnceLock<Mutex<Vec<(Key, RunIdentity)>>> = OnceLock::new();
+        let path = dir.join(MANIFEST);
+        let meta = std::fs::metadata(&path).map_err(|e| Error::io("read", &path, e))?;
+        let key: Key = (path.clone(), meta.len(), meta.modified().ok());
+        let seen = SEEN.get_or_init(|| Mutex::new(Vec::new()));
+        if let Some((_, id)) = seen.lock().ok().and_then(|s| s.iter().find(|(k, _)| *k == key).cloned()) {
+            return Ok(id);
+        }
+        let text = std::fs::read(&path).map_err(|e| Error::io("read", &path, e))?;
+        let id = match kind_of(&path, &text)? {
+            OutputKind::Scenes => parse::<SceneManifest>(&path, &text, OutputKind::Scenes)?.run_identity(),
+            OutputKind::Labels => parse::<LabelManifest>(&path, &text, OutputKind::Labels)?.run_identity(),
+        };
+        if let Ok(mut s) = seen.lock() {
+            s.retain(|(k, _)| k.0 != key.0);
+            s.push((key, id.clone()));
+        }
+        Ok(id)
+    }
+}
+
+/// The first 12 hex digits of a hash, for messages.
+fn short(sha: &str) -> &str {
+    sha.get(..12).unwrap_or(sha)
+}
+
+/// Where two identities differ, key by key down to the leaves (at most 3, each value
+/// shortened): "label_config differs: label_config.min_future_frames 10 in the shard, 30 in
+/// the manifest".
+fn differences(there: &serde_json::Value, here: &serde_json::Value) -> Vec<String> {
+    fn leaves(path: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
+        match (a, b) {
+            (serde_json::Value::Object(x), serde_json::Value::Object(y)) => {
+                let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+                for k in keys {
+                    let null = serde_json::Value::Null;
+                    let sub = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                    leaves(&sub, x.get(k).unwrap_or(&null), y.get(k).unwrap_or(&null), out);
+                }
+            }
+            _ if a != b => {
+                let cut = |v: &serde_json::Value| {
+                    let s = v.to_string();
+                    if s.chars().count() > 40 { format!("{}…", s.chars().take(40).collect::<String>()) } else { s }
+                };
+                out.push(format!("{path} {} in the shard, {} in the manifest", cut(a), cut(b)));
+            }
+            _ => {}
+        }
+    }
+    let (Some(a), Some(b)) = (there.as_object(), here.as_object()) else { return vec!["identity differs".into()] };
+    let mut out = Vec::new();
+    let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+    for k in keys {
+        let null = serde_json::Value::Null;
+        let (x, y) = (a.get(k).unwrap_or(&null), b.get(k).unwrap_or(&null));
+        if x != y {
+            let mut leaf = Vec::new();
+            leaves(k, x, y, &mut leaf);
+            let shown: Vec<String> = leaf.iter().take(3).cloned().collect();
+            let more = if leaf.len() > 3 { format!(", {} more", leaf.len() - 3) } else { String::new() };
+            out.push(format!("{k} differs: {}{more}", shown.join(", ")));
+        }
+    }
+    out
 }
 
 /// The `want` manifest of `dir`, which the command line named with `flag`; a directory without
@@ -297,6 +460,24 @@ mod tests {
         other.data.time_base.future_steps = 60;
         assert_eq!(other.differs_from(&m), Some("time_base"));
         assert_ne!(other.identity_sha256(), m.identity_sha256());
+    }
+
+    #[test]
+    fn a_shard_of_another_run_is_named_with_what_differs() {
+        let here = scenes().run_identity();
+        let mut other = scenes();
+        other.config["scene"]["roi_half_size"] = serde_json::json!(60.0);
+        let there = serde_json::to_value(other.run_identity()).unwrap();
+        let shard = Path::new("out/scenes-00003.parquet");
+        assert!(here.check_report(Some(&serde_json::to_value(&here).unwrap()), shard).is_ok());
+        let e = here.check_report(Some(&there), shard).unwrap_err().to_string();
+        assert!(e.starts_with("out/scenes-00003.parquet: written by another run (config differs: config.scene.roi_half_size 60.0 in the shard, 100.0 in the manifest)"), "{e}");
+        assert!(e.contains(&other.identity_sha256()[..12]) && e.contains(&here.sha256[..12]) && e.contains("htkit preprocess"), "{e}");
+        let e = here.check_report(None, shard).unwrap_err().to_string();
+        assert!(e.contains("records no run identity") && e.contains("older htkit"), "{e}");
+        let e = here.check_metadata(Some(&other.identity_sha256()), shard).unwrap_err().to_string();
+        assert!(e.contains("written by another run (its Parquet metadata says so"), "{e}");
+        assert!(here.check_metadata(Some(&here.sha256), shard).is_ok());
     }
 
     #[test]

@@ -10,6 +10,7 @@ use std::fs::File;
 use std::path::Path;
 
 use super::digest::read_verified;
+use super::manifest::{RUN_IDENTITY_KEY, RunIdentity};
 use super::schema::ColumnSpec;
 use crate::error::{Context, Error, Result};
 
@@ -31,9 +32,16 @@ pub fn stream_from<R: ChunkReader + 'static>(
     batch_size: usize,
     columns: Option<&[&str]>,
 ) -> Result<impl Iterator<Item = Result<RecordBatch>>> {
-    let mut builder = ParquetRecordBatchReaderBuilder::try_new(source)
-        .map_err(|e| Error::data(format!("not a readable Parquet file: {e}")))?
-        .with_batch_size(batch_size);
+    let builder = ParquetRecordBatchReaderBuilder::try_new(source).map_err(|e| Error::data(format!("not a readable Parquet file: {e}")))?;
+    stream_from_builder(builder, batch_size, columns)
+}
+
+fn stream_from_builder<R: ChunkReader + 'static>(
+    builder: ParquetRecordBatchReaderBuilder<R>,
+    batch_size: usize,
+    columns: Option<&[&str]>,
+) -> Result<impl Iterator<Item = Result<RecordBatch>>> {
+    let mut builder = builder.with_batch_size(batch_size);
     if let Some(cols) = columns {
         let schema = builder.schema().clone();
         let mut roots = Vec::new();
@@ -56,15 +64,37 @@ pub fn report_name(shard: &str) -> String {
     }
 }
 
-/// A shard of an htkit output (`dir/file`), read whole and checked against the digest in its
-/// report before anything is decoded ([`super::digest`]).
+/// A shard of an htkit output (`dir/file`), read whole and checked before anything is
+/// decoded: its report's run identity against the manifest of `dir` ([`RunIdentity`]), then
+/// the file against the digest in its report ([`super::digest`]).
 pub fn open_shard(dir: &Path, file: &str) -> Result<Bytes> {
     let path = dir.join(file);
     if !path.is_file() {
         return Err(Error::Data { path: Some(path), message: "shard missing (its job not finished for it?)".into() });
     }
-    let digest = super::digest::digest_in_report(&dir.join(report_name(file)))?;
+    let report_path = dir.join(report_name(file));
+    let report = crate::util::fs::read_json(&report_path)?;
+    RunIdentity::of_dir(dir)?.check_report(report.get("run_identity"), &path)?;
+    let digest = super::digest::digest_in_report(&report_path)?;
     read_verified(&path, &digest)
+}
+
+/// The run identity a Parquet file's key-value metadata carries ([`RUN_IDENTITY_KEY`]).
+pub fn metadata_run_identity(metadata: &parquet::file::metadata::ParquetMetaData) -> Option<String> {
+    let kv = metadata.file_metadata().key_value_metadata()?;
+    kv.iter().find(|k| k.key == RUN_IDENTITY_KEY).and_then(|k| k.value.clone())
+}
+
+/// Checks the run identity in the footer of the shard `dir/file` (read from the file: two
+/// small reads) against the manifest of `dir`: how a rerun tells that a shard in place is
+/// this output's before keeping it as finished.
+pub fn check_shard_footer(dir: &Path, file: &str) -> Result<()> {
+    let path = dir.join(file);
+    let f = File::open(&path).map_err(|e| Error::io("open", &path, e))?;
+    let metadata = parquet::file::metadata::ParquetMetaDataReader::new()
+        .parse_and_finish(&f)
+        .map_err(|e| Error::Data { path: Some(path.clone()), message: format!("not a readable Parquet file: {e}") })?;
+    RunIdentity::of_dir(dir)?.check_metadata(metadata_run_identity(&metadata).as_deref(), &path)
 }
 
 /// [`stream_batches`] of a checked shard ([`open_shard`]); errors name the shard.
@@ -76,7 +106,11 @@ pub fn stream_shard(
 ) -> Result<impl Iterator<Item = Result<RecordBatch>>> {
     let path = dir.join(file);
     let bytes = open_shard(dir, file)?;
-    let batches = stream_from(bytes, batch_size, columns).in_file(&path)?;
+    let builder = ParquetRecordBatchReaderBuilder::try_new(bytes)
+        .map_err(|e| Error::data(format!("not a readable Parquet file: {e}")))
+        .in_file(&path)?;
+    RunIdentity::of_dir(dir)?.check_metadata(metadata_run_identity(builder.metadata()).as_deref(), &path)?;
+    let batches = stream_from_builder(builder, batch_size, columns).in_file(&path)?;
     Ok(batches.map(move |b| b.in_file(&path)))
 }
 

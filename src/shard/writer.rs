@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use super::digest::{HashingWriter, ShardDigest};
+use super::manifest::RunIdentity;
 use super::schema::{SCENE_SCHEMA_VERSION, scene_schema};
 use crate::error::{Error, Result};
 use crate::timebase::TimeBase;
@@ -277,9 +278,23 @@ pub fn data_metadata(dataset: &str, time_base: &TimeBase) -> Vec<KeyValue> {
     vec![KeyValue::new("htkit.dataset".to_string(), dataset.to_string()), KeyValue::new("htkit.time_base".to_string(), time_base.to_json())]
 }
 
-/// Scene-shard writer properties.
+/// Scene-shard writer properties, without a run identity (a shard outside an output).
 pub fn scene_writer_properties(zstd_level: i32, row_group_size: usize, dataset: &str, time_base: &TimeBase) -> WriterProperties {
     writer_properties(&scene_schema(), SCENE_SCHEMA_VERSION, zstd_level, row_group_size, data_metadata(dataset, time_base))
+}
+
+/// The writer properties of a scene shard of an output whose identity is `run`: with it in
+/// the key-value metadata (`htkit.run_identity`, [`RunIdentity`]).
+pub fn scene_shard_properties(
+    zstd_level: i32,
+    row_group_size: usize,
+    dataset: &str,
+    time_base: &TimeBase,
+    run: &RunIdentity,
+) -> WriterProperties {
+    let mut data = data_metadata(dataset, time_base);
+    data.push(run.metadata());
+    writer_properties(&scene_schema(), SCENE_SCHEMA_VERSION, zstd_level, row_group_size, data)
 }
 
 #[cfg(test)]

@@ -1,0 +1,137 @@
+//! Files from other runs (issue 24): shards carry the identity of the run that wrote them and
+//! every reader checks it.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+use common::{assert_success, path_str, read_json, run_htkit, stderr_text};
+
+fn config(dir: &Path, extra: &str) -> PathBuf {
+    let p = dir.join(format!("htkit-{}.toml", extra.len()));
+    std::fs::write(&p, format!("[output]\nscenes_per_shard = 40\nrow_group_size = 16\n{extra}")).unwrap();
+    p
+}
+
+fn preprocess(csv: &Path, out: &Path, cfg: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["--split", "numbered_1_to_200", "--config", path_str(cfg)];
+    args.extend_from_slice(extra);
+    common::run_preprocess(csv, &common::map_dir(), out, &args)
+}
+
+/// Copies `name` and its report from `from` into `to`.
+fn copy_shard(from: &Path, to: &Path, name: &str) {
+    let report = name.replace(".parquet", ".report.json");
+    for f in [name, report.as_str()] {
+        std::fs::copy(from.join(f), to.join(f)).unwrap();
+    }
+}
+
+fn assert_refused(o: &Output, status: i32, shard: &str, what: &str) {
+    let e = stderr_text(o);
+    assert_eq!(o.status.code(), Some(status), "{e}");
+    assert!(e.contains(shard) && e.contains("written by another run") && e.contains(what), "{e}");
+}
+
+#[test]
+fn a_label_shard_from_a_run_with_other_thresholds_is_refused() {
+    let base = common::temp_dir("rel_label_identity");
+    let cfg = config(&base, "");
+    let scenes = base.join("scenes");
+    assert_success(&preprocess(&common::csv_dir("numbered_1_to_200"), &scenes, &cfg, &["--label"]));
+    let labels = scenes.join("labels");
+    // The same scenes labelled with another stop threshold, elsewhere.
+    let other_cfg = config(&base, "[label]\nstill_speed = 0.9\n");
+    let other = base.join("other-labels");
+    let o = run_htkit(&["label", "--scenes", path_str(&scenes), "--out", path_str(&other), "--config", path_str(&other_cfg), "--quiet"]);
+    assert_success(&o);
+    let shard = "labels-00001.parquet";
+    assert_ne!(std::fs::read(labels.join(shard)).unwrap(), std::fs::read(other.join(shard)).unwrap(), "other labels");
+    copy_shard(&other, &labels, shard);
+    let report = read_json(&labels.join("labels-00001.report.json"));
+    assert_eq!(report["run_identity"]["kind"], "labels");
+    assert!(report["run_identity"]["sha256"].as_str().unwrap().len() == 64);
+
+    // eval scores nothing with it: exit 2 naming the shard and the key that differs.
+    let o = run_htkit(&["eval", "--scenes", path_str(&scenes), "--model", "cv", "--out", path_str(&base.join("r")), "--quiet"]);
+    assert_refused(&o, 2, shard, "label_config.still_speed 0.9 in the shard, 0.5 in the manifest");
+    assert!(!base.join("r/report.json").exists());
+    // A label rerun neither keeps it as finished nor overwrites it: refused, the file left.
+    let copied = std::fs::read(labels.join(shard)).unwrap();
+    let o = run_htkit(&["label", "--scenes", path_str(&scenes), "--quiet"]);
+    assert_refused(&o, 2, shard, "label_config differs");
+    assert_eq!(std::fs::read(labels.join(shard)).unwrap(), copied);
+    // merge refuses to count it.
+    let o = run_htkit(&["merge", path_str(&labels), "--quiet"]);
+    assert_refused(&o, 2, shard, "label_config differs");
+    // show --labels reads the stored labels: refused too.
+    let id = format!("numbered_1_to_200/{}", read_json(&scenes.join("manifest.json"))["shards"][1]["files"][0].as_str().unwrap());
+    let id = id.trim_end_matches(".csv").to_string();
+    let o = run_htkit(&[
+        "show",
+        "--scenes",
+        path_str(&scenes),
+        "--scene",
+        &id,
+        "--labels",
+        path_str(&labels),
+        "--out",
+        path_str(&base.join("l.png")),
+    ]);
+    assert_refused(&o, 2, shard, "label_config differs");
+
+    // Removed with its report, the shard is labelled again and everything reads.
+    std::fs::remove_file(labels.join(shard)).unwrap();
+    std::fs::remove_file(labels.join("labels-00001.report.json")).unwrap();
+    assert_success(&run_htkit(&["label", "--scenes", path_str(&scenes), "--quiet"]));
+    let o = run_htkit(&["eval", "--scenes", path_str(&scenes), "--model", "cv", "--out", path_str(&base.join("r")), "--quiet"]);
+    assert_success(&o);
+}
+
+#[test]
+fn a_scene_shard_from_a_run_with_another_roi_is_refused() {
+    let base = common::temp_dir("rel_scene_identity");
+    let csv = common::csv_dir("numbered_1_to_200");
+    let cfg = config(&base, "");
+    let scenes = base.join("scenes");
+    assert_success(&preprocess(&csv, &scenes, &cfg, &[]));
+    let other = base.join("other");
+    assert_success(&preprocess(&csv, &other, &config(&base, "[scene]\nroi_half_size = 60.0\n"), &[]));
+    let shard = "scenes-00001.parquet";
+    copy_shard(&other, &scenes, shard);
+    let roi = "config.scene.roi_half_size 60.0 in the shard, 100.0 in the manifest";
+
+    // eval
+    let o = run_htkit(&["eval", "--scenes", path_str(&scenes), "--model", "cv", "--out", path_str(&base.join("r")), "--quiet"]);
+    assert_refused(&o, 2, shard, roi);
+    // show of a scene in that shard; a scene of another shard still shows.
+    let manifest = read_json(&scenes.join("manifest.json"));
+    let scene = |k: usize| format!("numbered_1_to_200/{}", manifest["shards"][k]["files"][0].as_str().unwrap().trim_end_matches(".csv"));
+    let o = run_htkit(&["show", "--scenes", path_str(&scenes), "--scene", &scene(1), "--out", path_str(&base.join("s.svg"))]);
+    assert_refused(&o, 2, shard, roi);
+    let o = run_htkit(&["show", "--scenes", path_str(&scenes), "--scene", &scene(2), "--out", path_str(&base.join("s.svg"))]);
+    assert_success(&o);
+    // A preprocess rerun does not keep it as finished (nor overwrite it).
+    let o = preprocess(&csv, &scenes, &cfg, &[]);
+    assert_refused(&o, 2, shard, roi);
+    assert_eq!(std::fs::read(scenes.join(shard)).unwrap(), std::fs::read(other.join(shard)).unwrap());
+    // merge
+    let o = run_htkit(&["merge", path_str(&scenes), "--quiet"]);
+    assert_refused(&o, 2, shard, roi);
+
+    // label (after eval: eval would stop first at the missing label shard): the shard is rejected (listed, exit 1), the others labelled.
+    let o = run_htkit(&["label", "--scenes", path_str(&scenes), "--quiet"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr_text(&o));
+    let tsv = std::fs::read_to_string(scenes.join("labels/rejections.tsv")).unwrap();
+    assert!(tsv.contains(shard) && tsv.contains("bad_shard") && tsv.contains("written by another run") && tsv.contains(roi), "{tsv}");
+    assert!(!scenes.join("labels/labels-00001.parquet").exists() && scenes.join("labels/labels-00002.parquet").exists());
+
+    // The shard's own report copied back beside the foreign file: the footer's identity (and
+    // the digest) still tell.
+    let fresh = base.join("fresh");
+    assert_success(&preprocess(&csv, &fresh, &cfg, &[]));
+    std::fs::copy(fresh.join("scenes-00001.report.json"), scenes.join("scenes-00001.report.json")).unwrap();
+    let o = preprocess(&csv, &scenes, &cfg, &[]);
+    assert_refused(&o, 2, shard, "Parquet metadata");
+}
