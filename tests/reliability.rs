@@ -1,5 +1,6 @@
-//! Files from other runs (issue 24): shards carry the identity of the run that wrote them and
-//! every reader checks it.
+//! Files from other runs and inputs that change (issue 24): shards carry the identity of the
+//! run that wrote them and every reader checks it; partitions of one run plan the same shard
+//! list whatever arrives meanwhile.
 
 mod common;
 
@@ -134,4 +135,52 @@ fn a_scene_shard_from_a_run_with_another_roi_is_refused() {
     std::fs::copy(fresh.join("scenes-00001.report.json"), scenes.join("scenes-00001.report.json")).unwrap();
     let o = preprocess(&csv, &scenes, &cfg, &[]);
     assert_refused(&o, 2, shard, "Parquet metadata");
+}
+
+/// Links to the inputs of numbered_1_to_200, in its listing order, from `from` to `to`.
+fn link_inputs(dir: &Path, names: &[String]) {
+    std::fs::create_dir_all(dir).unwrap();
+    for n in names {
+        std::os::unix::fs::symlink(common::csv_dir("numbered_1_to_200").join(n), dir.join(n)).unwrap();
+    }
+}
+
+fn all_inputs() -> Vec<String> {
+    htkit::util::fs::list_file_names(&common::csv_dir("numbered_1_to_200"), ".csv").unwrap()
+}
+
+/// Partition 1 plans first, a CSV arrives, partition 0 plans: partition 0 takes partition 1's
+/// plan (the new input waits for the next run) instead of refusing or planning a shard list
+/// partition 1 does not know; the next plain run adds it.
+#[test]
+fn an_input_that_arrives_between_two_partitions_waits_for_the_next_run() {
+    let base = common::temp_dir("rel_partition_race");
+    let cfg = config(&base, "");
+    let inputs = all_inputs();
+    let csv = base.join("csv");
+    link_inputs(&csv, &inputs[..100]);
+    let out = base.join("scenes");
+    assert_success(&preprocess(&csv, &out, &cfg, &["--partition", "1/2"]));
+    assert_eq!(read_json(&out.join("manifest.json"))["inputs"], 100);
+    link_inputs(&csv, &inputs[100..101]);
+    let o = preprocess(&csv, &out, &cfg, &["--partition", "0/2"]);
+    assert_success(&o);
+    assert!(stderr_text(&o).contains("1 input(s) arrived after --partition 1/2 of this run planned; they wait for the next run"));
+    let m = read_json(&out.join("manifest.json"));
+    assert_eq!((m["inputs"].as_u64(), m["shards"].as_array().unwrap().len()), (Some(100), 3), "the plan partition 1 worked on");
+    assert_success(&run_htkit(&["merge", path_str(&out), "--quiet"]));
+    assert_eq!(read_json(&out.join("summary.json"))["inputs"], 100);
+    // The next run (plain, or the partitions again) adds it.
+    assert_success(&preprocess(&csv, &out, &cfg, &[]));
+    let m = read_json(&out.join("manifest.json"));
+    assert_eq!((m["inputs"].as_u64(), m["shards"].as_array().unwrap().len()), (Some(101), 4));
+    assert!(m.get("planning").is_none(), "{m}");
+    // A partitioned run later: its first partition adds what arrived, the other joins.
+    link_inputs(&csv, &inputs[101..110]);
+    assert_success(&preprocess(&csv, &out, &cfg, &["--partition", "0/2"]));
+    link_inputs(&csv, &inputs[110..111]);
+    assert_success(&preprocess(&csv, &out, &cfg, &["--partition", "1/2"]));
+    let m = read_json(&out.join("manifest.json"));
+    assert_eq!((m["inputs"].as_u64(), m["planning"]["planned"].clone()), (Some(110), serde_json::json!([0, 1])));
+    assert_success(&run_htkit(&["merge", path_str(&out), "--quiet"]));
 }

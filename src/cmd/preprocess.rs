@@ -29,7 +29,12 @@ Rerunning with the same arguments redoes only the shards that are not finished. 
 
 A directory that has grown since the last run (new sequences arrived) gets new shards for the
 inputs no shard holds yet, after the others; finished shards are never rewritten. An input of a
-finished shard that is gone, or another config or split, is refused: use another --out.
+finished shard that is gone, or another config or split, is refused: use another --out. The
+partitions of one run plan the same shards: the first to start adds the new inputs, the others
+take its plan, and inputs that arrive in between wait for the next run.
+Every shard carries its run's
+identity (htkit.run_identity, and in its report): a shard copied in from another run (another
+config) is refused by every reader and by reruns, naming it and what differs.
 
 --label also labels every scene in the same pass, as `htkit label --scenes <out>` would: it
 writes the same files into <out>/labels (with the [label] thresholds of --config) without

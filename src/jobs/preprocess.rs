@@ -4,7 +4,7 @@
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashSet};
 use std::path::{Path, PathBuf};
 
 use super::label::{self as label_job, LabelJob, ShardLabels, label_rows};
@@ -19,7 +19,7 @@ use crate::rejection::Rejection;
 use crate::scene::{Scene, build_scene};
 use crate::shard::digest::ShardDigest;
 use crate::shard::labels::LabelRow;
-use crate::shard::manifest::{DataInfo, MANIFEST, OutputKind, RunIdentity, SceneManifest, ShardEntry};
+use crate::shard::manifest::{DataInfo, MANIFEST, OutputKind, PlanRound, RunIdentity, SceneManifest, ShardEntry};
 use crate::shard::scenes::scenes_to_batch;
 use crate::shard::schema::{SCENE_SCHEMA_VERSION, scene_schema};
 use crate::shard::writer::{ParquetSink, scene_shard_properties};
@@ -231,25 +231,48 @@ fn run_shard(index: usize, inputs: &[String], job: &PreprocessWork, progress: &P
     Ok((report, label_report))
 }
 
-/// Plans the shards of `out` under its manifest lock: the plan of an earlier run continued
-/// with the inputs it does not hold yet ([`super::plan`]), written back to `manifest.json` when
-/// it grew. Partitions of one run compute the same plan whichever comes first. `manifest` is
-/// this run's (its shard list empty); an earlier run's must have the same identity.
-fn plan_output(out: &Path, mut manifest: SceneManifest, inputs: &[String], per_shard: usize) -> Result<Vec<PlannedShard>> {
+/// Plans the shards of `out` under its manifest lock, listing the inputs there (so that what
+/// another partition planned is in the listing): the plan of an earlier run continued with the
+/// inputs it does not hold yet ([`super::plan`]), written back to `manifest.json`. Under
+/// `--partition i/n` the first partition of a run to plan adds the new inputs, the others of
+/// the run take its plan as it is ([`PlanRound`]): inputs that arrived in between wait for the
+/// next run. `manifest` is this
+/// run's (its shard list empty); an earlier run's must have the same identity.
+fn plan_output(
+    out: &Path,
+    mut manifest: SceneManifest,
+    source: &DatasetSource,
+    partition: Partition,
+    per_shard: usize,
+) -> Result<Vec<PlannedShard>> {
     let _lock = super::lock_output(out)?;
-    let earlier: Vec<PlannedShard> = match SceneManifest::read_existing(out)? {
-        None => Vec::new(),
-        Some(old) => {
-            if let Some(key) = old.differs_from(&manifest) {
-                return Err(Error::usage(format!(
-                    "{} holds a different run ({key} differs); use another --out or remove it",
-                    out.display()
-                )));
-            }
-            planned_shards(&old)
+    let inputs = source.list_inputs()?;
+    let old = SceneManifest::read_existing(out)?;
+    if let Some(key) = old.as_ref().and_then(|old| old.differs_from(&manifest)) {
+        return Err(Error::usage(format!("{} holds a different run ({key} differs); use another --out or remove it", out.display())));
+    }
+    let (earlier_entries, round) = old.map(|o| (o.shards, o.planning)).unwrap_or_default();
+    let earlier: Vec<PlannedShard> =
+        earlier_entries.iter().map(|s| PlannedShard { file: s.file.clone(), inputs: s.files.clone() }).collect();
+    // Another partition of this run planned already: its shard list, as it is.
+    let joining =
+        round.as_ref().filter(|r| partition.count > 1 && r.partitions == partition.count && !r.planned.contains(&partition.index));
+    let listed = if joining.is_some() {
+        let planned: HashSet<&str> = earlier.iter().flat_map(|s| s.inputs.iter().map(String::as_str)).collect();
+        let kept: Vec<String> = inputs.iter().filter(|i| planned.contains(i.as_str())).cloned().collect();
+        let waiting = inputs.len() - kept.len();
+        if waiting > 0 {
+            let by: Vec<String> = round.iter().flat_map(|r| r.planned.iter().map(|i| format!("{i}/{}", partition.count))).collect();
+            eprintln!(
+                "htkit: {waiting} input(s) arrived after --partition {} of this run planned; they wait for the next run",
+                by.join(", ")
+            );
         }
+        kept
+    } else {
+        inputs
     };
-    let planned = super::plan::plan(&earlier, inputs, per_shard, shard_name).map_err(|gone| {
+    let planned = super::plan::plan(&earlier, &listed, per_shard, shard_name).map_err(|gone| {
         let examples: Vec<String> = gone.examples.iter().map(|(s, i)| format!("{i} (in {s})")).collect();
         Error::usage(format!(
             "{}: {} input(s) of its shards are no longer in the input directory, e.g. {}; a run may add inputs to an output, not take them away: use another --out",
@@ -258,10 +281,19 @@ fn plan_output(out: &Path, mut manifest: SceneManifest, inputs: &[String], per_s
             examples.join(", ")
         ))
     })?;
-    if earlier.is_empty() || planned.len() != earlier.len() {
+    let next_round = match (joining, partition.count > 1) {
+        (Some(r), _) => Some(PlanRound { partitions: r.partitions, planned: r.planned.iter().copied().chain([partition.index]).collect() }),
+        (None, true) => Some(PlanRound { partitions: partition.count, planned: vec![partition.index] }),
+        (None, false) => None,
+    };
+    let mut entries = earlier_entries;
+    for s in &planned[entries.len()..] {
+        entries.push(ShardEntry { file: s.file.clone(), inputs: s.inputs.len(), files: s.inputs.clone() });
+    }
+    if earlier.is_empty() || planned.len() != earlier.len() || next_round != round {
         manifest.inputs = planned.iter().map(|s| s.inputs.len()).sum();
-        manifest.shards =
-            planned.iter().map(|s| ShardEntry { file: s.file.clone(), inputs: s.inputs.len(), files: s.inputs.clone() }).collect();
+        manifest.shards = entries;
+        manifest.planning = next_round;
         write_atomic(&out.join(MANIFEST), &pretty_json(&manifest)?)?;
     }
     Ok(planned)
@@ -296,18 +328,22 @@ fn manifest_of(dataset: &dyn Dataset, source: &DatasetSource, split: &str, cfg: 
         map_rejections: dataset.map_rejections().to_vec(),
         inputs: 0,
         shards: Vec::new(),
+        planning: None,
     }
 }
 
 fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32> {
     let start = std::time::Instant::now();
-    let names = args.source.list_inputs()?;
+    // Listed here to refuse a bad input directory before anything is written; planning lists
+    // again, under the manifest lock.
+    args.source.list_inputs()?;
     let split = args.split.clone().unwrap_or_else(|| args.source.default_split());
     create_dir(&args.out)?;
     let dataset = args.source.open(cfg.adjacency.overlap_distance, cfg.scene.derived_turn_threshold_deg)?;
     let dataset = dataset.as_ref();
     let startup_seconds = start.elapsed().as_secs_f64();
-    let planned = plan_output(&args.out, manifest_of(dataset, &args.source, &split, cfg), &names, cfg.output.scenes_per_shard)?;
+    let planned =
+        plan_output(&args.out, manifest_of(dataset, &args.source, &split, cfg), &args.source, args.partition, cfg.output.scenes_per_shard)?;
 
     // --label: the label output is opened (or checked) before any work is done.
     let label_job = args.label.then(|| LabelJob {

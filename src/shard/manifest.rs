@@ -53,6 +53,20 @@ pub struct ShardEntry {
     pub files: Vec<String>,
 }
 
+/// The planning of a partitioned run (`--partition i/n`, n > 1): the partitions that have
+/// planned against the current shard list. The first partition of a run to plan adds the
+/// inputs that arrived since the last run; the others of the same run take its plan as it is,
+/// so that every partition of a run works on the same shard list, and inputs that arrived in
+/// between wait for the next run. A partition that finds itself listed already starts the
+/// next run's planning.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PlanRound {
+    /// n of `--partition i/n`.
+    pub partitions: usize,
+    /// The i of the partitions that have planned, in the order they did.
+    pub planned: Vec<usize>,
+}
+
 /// The manifest of a preprocess output.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SceneManifest {
@@ -87,6 +101,9 @@ pub struct SceneManifest {
     pub inputs: usize,
     /// The shard plan, in shard order.
     pub shards: Vec<ShardEntry>,
+    /// The planning of the partitioned run under way, if any (not part of the identity).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub planning: Option<PlanRound>,
 }
 
 impl SceneManifest {
@@ -439,6 +456,7 @@ mod tests {
             map_rejections: vec![],
             inputs: 2,
             shards: vec![ShardEntry { file: "scenes-00000.parquet".into(), inputs: 2, files: vec!["1.in".into(), "2.in".into()] }],
+            planning: None,
         }
     }
 
