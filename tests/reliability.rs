@@ -1,6 +1,7 @@
 //! Files from other runs and inputs that change (issue 24): shards carry the identity of the
 //! run that wrote them and every reader checks it; partitions of one run plan the same shard
-//! list whatever arrives meanwhile.
+//! list whatever arrives meanwhile; a finished shard whose inputs were edited is named; an
+//! Argoverse 2 folder whose files disagree on the id is rejected.
 
 mod common;
 
@@ -183,4 +184,91 @@ fn an_input_that_arrives_between_two_partitions_waits_for_the_next_run() {
     let m = read_json(&out.join("manifest.json"));
     assert_eq!((m["inputs"].as_u64(), m["planning"]["planned"].clone()), (Some(110), serde_json::json!([0, 1])));
     assert_success(&run_htkit(&["merge", path_str(&out), "--quiet"]));
+}
+
+/// A CSV of a finished shard rewritten in place: the rerun keeps the shard and warns naming
+/// the file; the manifest records each input's size and modification time.
+#[test]
+fn an_input_edited_in_place_is_named_by_the_rerun() {
+    let base = common::temp_dir("rel_edited_input");
+    let cfg = config(&base, "");
+    let csv = base.join("csv");
+    std::fs::create_dir_all(&csv).unwrap();
+    let inputs = all_inputs();
+    for n in &inputs[..60] {
+        std::fs::copy(common::csv_dir("numbered_1_to_200").join(n), csv.join(n)).unwrap();
+    }
+    let out = base.join("scenes");
+    assert_success(&preprocess(&csv, &out, &cfg, &[]));
+    let m = read_json(&out.join("manifest.json"));
+    let stamp = m["shards"][1]["stamps"][0].as_str().unwrap();
+    let name = inputs[40].as_str();
+    assert!(stamp.starts_with(&format!("{name} {}:", std::fs::metadata(csv.join(name)).unwrap().len())), "{stamp}");
+    let before = std::fs::read(out.join("scenes-00001.parquet")).unwrap();
+    // The last row dropped, as an editor would.
+    let text = std::fs::read_to_string(csv.join(name)).unwrap();
+    let cut = text.trim_end().rfind('\n').unwrap();
+    std::fs::write(csv.join(name), &text[..=cut]).unwrap();
+    let o = preprocess(&csv, &out, &cfg, &[]);
+    assert_success(&o);
+    let e = stderr_text(&o);
+    assert!(e.contains("1 input file(s) of the finished scenes-00001.parquet changed") && e.contains(name), "{e}");
+    assert!(e.contains("keeps the scenes as they were read"), "{e}");
+    assert_eq!(std::fs::read(out.join("scenes-00001.parquet")).unwrap(), before, "kept");
+    let o = preprocess(&csv, &out, &cfg, &[]);
+    assert!(stderr_text(&o).contains(name), "warned again until the shard is made again");
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+    }
+}
+
+fn av2_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/argoverse2")
+}
+
+/// Argoverse 2: both files of a scenario are stamped (an edited map is named), and a folder
+/// whose scenario file carries another id than the folder's is rejected naming both.
+#[test]
+fn argoverse2_inputs_are_stamped_and_checked_for_their_id() {
+    let base = common::temp_dir("rel_av2");
+    let split = base.join("val");
+    let ids: Vec<String> = htkit::dataset::av2::list_inputs(&av2_dir()).unwrap().into_iter().take(3).collect();
+    for id in &ids {
+        copy_dir(&av2_dir().join(id), &split.join(id));
+    }
+    // A folder named after one id holding another scenario's files, renamed after it.
+    let (wrong, real) = ("ffffffff-0000-4000-8000-000000000000", &ids[0]);
+    std::fs::create_dir_all(split.join(wrong)).unwrap();
+    std::fs::copy(split.join(real).join(format!("scenario_{real}.parquet")), split.join(wrong).join(format!("scenario_{wrong}.parquet")))
+        .unwrap();
+    std::fs::copy(
+        split.join(real).join(format!("log_map_archive_{real}.json")),
+        split.join(wrong).join(format!("log_map_archive_{wrong}.json")),
+    )
+    .unwrap();
+    let out = base.join("scenes");
+    let run = || run_htkit(&["preprocess", "--scenario-dir", path_str(&split), "--out", path_str(&out), "--quiet"]);
+    let o = run();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr_text(&o));
+    let tsv = std::fs::read_to_string(out.join("rejections.tsv")).unwrap();
+    assert!(tsv.contains(&format!("scenario_id `{real}` differs from the id `{wrong}`")), "{tsv}");
+    let m = read_json(&out.join("manifest.json"));
+    let stamps = m["shards"][0]["stamps"].as_array().unwrap();
+    assert_eq!(stamps.len(), 4);
+    let id = &ids[1];
+    let stamp = stamps[1].as_str().unwrap();
+    let size = |f: String| std::fs::metadata(split.join(id).join(f)).unwrap().len();
+    let (a, b) = (size(format!("scenario_{id}.parquet")), size(format!("log_map_archive_{id}.json")));
+    assert!(stamp.starts_with(&format!("{id} {a}:")) && stamp.contains(&format!(" {b}:")), "both files: {stamp}");
+    // The map of a finished shard's scenario rewritten: named by the rerun.
+    let map = split.join(id).join(format!("log_map_archive_{id}.json"));
+    let text = std::fs::read_to_string(&map).unwrap();
+    std::fs::write(&map, format!("{text}\n")).unwrap();
+    let o = run();
+    assert!(stderr_text(&o).contains(&format!("{id}/log_map_archive_{id}.json")), "{}", stderr_text(&o));
 }

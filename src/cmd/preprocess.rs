@@ -32,7 +32,9 @@ inputs no shard holds yet, after the others; finished shards are never rewritten
 finished shard that is gone, or another config or split, is refused: use another --out. The
 partitions of one run plan the same shards: the first to start adds the new inputs, the others
 take its plan, and inputs that arrive in between wait for the next run.
-Every shard carries its run's
+The manifest records each input file's size and modification time (a stat, not a digest); an
+input of a finished shard edited in place since is named in a warning and the shard is kept as
+it was read: remove the shard and its report to read it again. Every shard carries its run's
 identity (htkit.run_identity, and in its report): a shard copied in from another run (another
 config) is refused by every reader and by reruns, naming it and what differs.
 

@@ -53,6 +53,19 @@ impl DatasetSource {
         }
     }
 
+    /// The files one input is read from, relative to [`Self::input_dir`] (Argoverse 1 its CSV,
+    /// Argoverse 2 the scenario's Parquet and its map): what the manifest stamps.
+    pub fn input_files(&self, input: &str) -> Vec<String> {
+        match self {
+            DatasetSource::Argoverse1 { .. } => vec![input.to_string()],
+            DatasetSource::Argoverse2 { scenario_dir } => {
+                let f = av2::ScenarioFolder::new(scenario_dir, input);
+                let name = |p: PathBuf| format!("{input}/{}", p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
+                vec![name(f.scenario_path()), name(f.map_path())]
+            }
+        }
+    }
+
     /// The split name of scene ids when `--split` is not given, from the input directory.
     pub fn default_split(&self) -> String {
         match self {

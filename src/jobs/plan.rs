@@ -4,7 +4,12 @@
 //! them, so a nightly run over a growing directory processes only what arrived and never
 //! rewrites a finished shard. The plan lives in `manifest.json` (`shards[i].files`).
 
+use rayon::prelude::*;
 use std::collections::HashSet;
+use std::path::Path;
+
+use crate::dataset::DatasetSource;
+use crate::shard::manifest::InputStamp;
 
 /// One planned shard: its file name and the input file names it holds, in input order.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -52,6 +57,42 @@ pub fn plan(
     Ok(out)
 }
 
+/// The size and modification time (nanoseconds since the Unix epoch) of `dir/file` now,
+/// through links; 0 and 0 when it is missing (an Argoverse 2 folder without its map: the input
+/// is rejected, and a map added later shows as a change).
+pub fn stamp(dir: &Path, file: &str) -> (u64, u64) {
+    let Ok(meta) = std::fs::metadata(dir.join(file)) else { return (0, 0) };
+    let mtime_ns = meta.modified().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok()).map_or(0, |d| d.as_nanos() as u64);
+    (meta.len(), mtime_ns)
+}
+
+fn stamp_input(source: &DatasetSource, input: &str) -> InputStamp {
+    let files = source.input_files(input).iter().map(|f| stamp(source.input_dir(), f)).collect();
+    InputStamp { input: input.to_string(), files }
+}
+
+/// The stamps of `inputs`, in input order (in parallel: one stat per file).
+pub fn stamps(source: &DatasetSource, inputs: &[String]) -> Vec<InputStamp> {
+    inputs.par_iter().map(|i| stamp_input(source, i)).collect()
+}
+
+/// The files (relative to the input directory) of the `recorded` inputs whose size or
+/// modification time is not what was recorded.
+pub fn changed(source: &DatasetSource, recorded: &[InputStamp]) -> Vec<String> {
+    let changed: Vec<Vec<String>> = recorded
+        .par_iter()
+        .map(|r| {
+            let now = stamp_input(source, &r.input);
+            let files = source.input_files(&r.input);
+            if now.files.len() != r.files.len() {
+                return files;
+            }
+            files.into_iter().zip(now.files.iter().zip(&r.files)).filter(|(_, (a, b))| a != b).map(|(f, _)| f).collect()
+        })
+        .collect();
+    changed.into_iter().flatten().collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -82,6 +123,23 @@ mod tests {
         assert_eq!(grown[3], PlannedShard { file: "s3".into(), inputs: names(&["50"]) });
         // Planning again with the same inputs changes nothing (concurrent partitions agree).
         assert_eq!(plan(&grown, &names(&["10", "15", "20", "30", "40", "50"]), 2, name).unwrap(), grown);
+    }
+
+    #[test]
+    fn an_input_edited_in_place_shows_in_its_stamp() {
+        let dir = std::env::temp_dir().join(format!("htkit-stamp-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("1.in"), b"abc").unwrap();
+        let source = DatasetSource::Argoverse1 { csv_dir: dir.clone(), map_dir: dir.clone() };
+        let recorded = stamps(&source, &names(&["1.in", "2.in"]));
+        assert_eq!((recorded[0].files[0].0, recorded[1].files[0]), (3, (0, 0)), "a missing file is 0, 0");
+        assert!(changed(&source, &recorded).is_empty());
+        std::fs::write(dir.join("1.in"), b"abcd").unwrap();
+        assert_eq!(changed(&source, &recorded), ["1.in"]);
+        // Both files of an Argoverse 2 input are stamped.
+        let av2 = DatasetSource::Argoverse2 { scenario_dir: dir.clone() };
+        assert_eq!(stamps(&av2, &names(&["x"]))[0].files.len(), 2);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -233,18 +233,19 @@ fn run_shard(index: usize, inputs: &[String], job: &PreprocessWork, progress: &P
 
 /// Plans the shards of `out` under its manifest lock, listing the inputs there (so that what
 /// another partition planned is in the listing): the plan of an earlier run continued with the
-/// inputs it does not hold yet ([`super::plan`]), written back to `manifest.json`. Under
-/// `--partition i/n` the first partition of a run to plan adds the new inputs, the others of
-/// the run take its plan as it is ([`PlanRound`]): inputs that arrived in between wait for the
-/// next run. `manifest` is this
-/// run's (its shard list empty); an earlier run's must have the same identity.
+/// inputs it does not hold yet ([`super::plan`]), written back to `manifest.json` with each new
+/// input file's size and modification time. Under `--partition i/n` the first partition of a
+/// run to plan adds the new inputs, the others of the run take its plan as it is
+/// ([`PlanRound`]): inputs that arrived in between wait for the next run. `manifest` is this
+/// run's (its shard list empty); an earlier run's must have the same identity. Returns the
+/// plan and the manifest's shard entries.
 fn plan_output(
     out: &Path,
     mut manifest: SceneManifest,
     source: &DatasetSource,
     partition: Partition,
     per_shard: usize,
-) -> Result<Vec<PlannedShard>> {
+) -> Result<(Vec<PlannedShard>, Vec<ShardEntry>)> {
     let _lock = super::lock_output(out)?;
     let inputs = source.list_inputs()?;
     let old = SceneManifest::read_existing(out)?;
@@ -288,15 +289,37 @@ fn plan_output(
     };
     let mut entries = earlier_entries;
     for s in &planned[entries.len()..] {
-        entries.push(ShardEntry { file: s.file.clone(), inputs: s.inputs.len(), files: s.inputs.clone() });
+        let stamps = super::plan::stamps(source, &s.inputs);
+        entries.push(ShardEntry { file: s.file.clone(), inputs: s.inputs.len(), files: s.inputs.clone(), stamps });
     }
     if earlier.is_empty() || planned.len() != earlier.len() || next_round != round {
         manifest.inputs = planned.iter().map(|s| s.inputs.len()).sum();
-        manifest.shards = entries;
+        manifest.shards = entries.clone();
         manifest.planning = next_round;
         write_atomic(&out.join(MANIFEST), &pretty_json(&manifest)?)?;
     }
-    Ok(planned)
+    Ok((planned, entries))
+}
+
+/// Warns about the finished shards (of those given) whose input files changed size or
+/// modification time since they were planned: the shard keeps the scenes as they were read.
+fn warn_changed_inputs(source: &DatasetSource, entries: &[ShardEntry], shards: &[usize]) {
+    for &i in shards {
+        let Some(e) = entries.get(i) else { continue };
+        let changed = super::plan::changed(source, &e.stamps);
+        if changed.is_empty() {
+            continue;
+        }
+        let shown: Vec<&str> = changed.iter().take(5).map(String::as_str).collect();
+        eprintln!(
+            "htkit: warning: {} input file(s) of the finished {} changed size or modification time since it was planned ({}{}); the shard keeps the scenes as they were read then: to read them again, remove {} and its report and rerun (then label again)",
+            changed.len(),
+            e.file,
+            shown.join(", "),
+            if changed.len() > shown.len() { ", …" } else { "" },
+            e.file
+        );
+    }
 }
 
 /// The shard plan a manifest records.
@@ -342,7 +365,7 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
     let dataset = args.source.open(cfg.adjacency.overlap_distance, cfg.scene.derived_turn_threshold_deg)?;
     let dataset = dataset.as_ref();
     let startup_seconds = start.elapsed().as_secs_f64();
-    let planned =
+    let (planned, entries) =
         plan_output(&args.out, manifest_of(dataset, &args.source, &split, cfg), &args.source, args.partition, cfg.output.scenes_per_shard)?;
 
     // --label: the label output is opened (or checked) before any work is done.
@@ -367,6 +390,7 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
     };
     let spec = ProgressSpec { label: "preprocess", unit: "sequences", units_per_input: 1, quiet: args.quiet };
     let run = run_shards(&work, args.partition, spec)?;
+    warn_changed_inputs(&args.source, &entries, &run.skipped);
     let mut reports: BTreeMap<usize, ShardReport> = BTreeMap::new();
     let mut labelled: BTreeMap<String, label_job::ShardReport> = BTreeMap::new();
     for (i, (report, label_report)) in run.reports {

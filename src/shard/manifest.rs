@@ -51,6 +51,49 @@ pub struct ShardEntry {
     pub inputs: usize,
     /// The input names, relative to the input directory.
     pub files: Vec<String>,
+    /// Size and modification time of the files of each input when the shard was planned, in
+    /// input order: a rerun that finds a finished shard's inputs changed warns naming them.
+    /// Empty in manifests of an older htkit.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stamps: Vec<InputStamp>,
+}
+
+/// What an input's files were when it was planned: the size and modification time of each
+/// (a stat, no read: a digest of every input would cost a second read of the dataset), in the
+/// order of `DatasetSource::input_files` (Argoverse 1 the CSV; Argoverse 2 the scenario's
+/// Parquet, then its map). Written as one string, `<input> <bytes>:<mtime_ns> ...` (0:0 for a
+/// file that is missing), so that a manifest listing 200,000 inputs stays a few MB.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(into = "String", try_from = "String")]
+pub struct InputStamp {
+    pub input: String,
+    /// (bytes, modification time in nanoseconds since the Unix epoch) of each file.
+    pub files: Vec<(u64, u64)>,
+}
+
+impl From<InputStamp> for String {
+    fn from(s: InputStamp) -> String {
+        let files: Vec<String> = s.files.iter().map(|(b, t)| format!("{b}:{t}")).collect();
+        format!("{} {}", s.input, files.join(" "))
+    }
+}
+
+impl TryFrom<String> for InputStamp {
+    type Error = String;
+    /// Read from the right: an input name may hold spaces, a stamp does not.
+    fn try_from(text: String) -> std::result::Result<InputStamp, String> {
+        let mut words: Vec<&str> = text.split(' ').collect();
+        let mut files = Vec::new();
+        while let Some(pair) = words.last().and_then(|w| w.split_once(':')).and_then(|(b, t)| Some((b.parse().ok()?, t.parse().ok()?))) {
+            files.push(pair);
+            words.pop();
+        }
+        if files.is_empty() || words.is_empty() {
+            return Err(format!("input stamp `{text}`: expected `<input> <bytes>:<mtime_ns> ...`"));
+        }
+        files.reverse();
+        Ok(InputStamp { input: words.join(" "), files })
+    }
 }
 
 /// The planning of a partitioned run (`--partition i/n`, n > 1): the partitions that have
@@ -455,7 +498,12 @@ mod tests {
             lane_features_derived: Default::default(),
             map_rejections: vec![],
             inputs: 2,
-            shards: vec![ShardEntry { file: "scenes-00000.parquet".into(), inputs: 2, files: vec!["1.in".into(), "2.in".into()] }],
+            shards: vec![ShardEntry {
+                file: "scenes-00000.parquet".into(),
+                inputs: 2,
+                files: vec!["1.in".into(), "2.in".into()],
+                stamps: vec![],
+            }],
             planning: None,
         }
     }
@@ -470,7 +518,7 @@ mod tests {
         assert_eq!(v["time_base"]["history_steps"], 20);
         assert_eq!(parse::<SceneManifest>(Path::new("m.json"), &text, OutputKind::Scenes).unwrap(), m);
         let mut grown = m.clone();
-        grown.shards.push(ShardEntry { file: "scenes-00001.parquet".into(), inputs: 1, files: vec!["3.in".into()] });
+        grown.shards.push(ShardEntry { file: "scenes-00001.parquet".into(), inputs: 1, files: vec!["3.in".into()], stamps: vec![] });
         assert_eq!(grown.identity_sha256(), m.identity_sha256());
         assert_eq!(grown.differs_from(&m), None);
         assert_eq!(grown.planned_inputs(["scenes-00001.parquet"]), 1);
@@ -478,6 +526,15 @@ mod tests {
         other.data.time_base.future_steps = 60;
         assert_eq!(other.differs_from(&m), Some("time_base"));
         assert_ne!(other.identity_sha256(), m.identity_sha256());
+    }
+
+    #[test]
+    fn an_input_stamp_is_one_string() {
+        let s = InputStamp { input: "a b.in".into(), files: vec![(12, 1_700_000_000_000_000_001), (0, 0)] };
+        let v = serde_json::to_value(&s).unwrap();
+        assert_eq!(v, "a b.in 12:1700000000000000001 0:0");
+        assert_eq!(serde_json::from_value::<InputStamp>(v).unwrap(), s);
+        assert!(serde_json::from_value::<InputStamp>(serde_json::json!("x")).is_err());
     }
 
     #[test]
