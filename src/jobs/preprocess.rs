@@ -4,7 +4,7 @@
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashSet};
 use std::path::{Path, PathBuf};
 
 use super::label::{self as label_job, LabelJob, ShardLabels, label_rows};
@@ -19,10 +19,10 @@ use crate::rejection::Rejection;
 use crate::scene::{Scene, build_scene};
 use crate::shard::digest::ShardDigest;
 use crate::shard::labels::LabelRow;
-use crate::shard::manifest::{DataInfo, MANIFEST, OutputKind, SceneManifest, ShardEntry};
+use crate::shard::manifest::{DataInfo, MANIFEST, OutputKind, PlanRound, RunIdentity, SceneManifest, ShardEntry};
 use crate::shard::scenes::scenes_to_batch;
 use crate::shard::schema::{SCENE_SCHEMA_VERSION, scene_schema};
-use crate::shard::writer::{ParquetSink, scene_writer_properties};
+use crate::shard::writer::{ParquetSink, scene_shard_properties};
 use crate::util::fs::{create_dir, pretty_json, write_atomic};
 
 /// What a preprocess run is asked to do (the `htkit preprocess` arguments).
@@ -55,6 +55,9 @@ pub struct ShardReport {
     /// the manifest records shared maps).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub maps: BTreeMap<String, String>,
+    /// The identity of the output that wrote it (its manifest's), checked by every reader.
+    #[serde(default)]
+    pub run_identity: Option<RunIdentity>,
 }
 
 /// The result of a run, printed and written as summary.json.
@@ -115,8 +118,9 @@ impl Shards for SceneShardFiles<'_> {
     fn name(&self, shard: usize) -> String {
         shard_name(shard)
     }
-    /// A shard is finished when its file is in place (renamed last) with its report.
-    fn finished(&self, shard: usize) -> Option<ShardReport> {
+    /// A shard is finished when its file is in place (renamed last) with its report; one
+    /// another run wrote is an error naming it.
+    fn finished(&self, shard: usize) -> Result<Option<ShardReport>> {
         finished_report(self.out, &shard_name(shard), &report_name(shard))
     }
 }
@@ -140,8 +144,8 @@ impl Shards for PreprocessWork<'_> {
         self.files.name(shard)
     }
     /// Finished scene shards; their label shards, if any, are label's business.
-    fn finished(&self, shard: usize) -> Option<ShardReports> {
-        self.files.finished(shard).map(|r| (r, None))
+    fn finished(&self, shard: usize) -> Result<Option<ShardReports>> {
+        Ok(self.files.finished(shard)?.map(|r| (r, None)))
     }
 }
 
@@ -163,10 +167,11 @@ type ShardReports = (ShardReport, Option<label_job::ShardReport>);
 fn run_shard(index: usize, inputs: &[String], job: &PreprocessWork, progress: &Progress) -> Result<ShardReports> {
     let PreprocessWork { files: SceneShardFiles { out, .. }, split, dataset, cfg, labels } = *job;
     let time_base = dataset.time_base();
+    let run = RunIdentity::of_dir(out)?;
     let mut sink = ParquetSink::create(
         &out.join(shard_name(index)),
         scene_schema(),
-        scene_writer_properties(cfg.output.zstd_level, cfg.output.row_group_size, dataset.name(), &time_base),
+        scene_shard_properties(cfg.output.zstd_level, cfg.output.row_group_size, dataset.name(), &time_base, &run),
     )?;
     let mut rejections = Vec::new();
     let mut maps = BTreeMap::new();
@@ -212,6 +217,7 @@ fn run_shard(index: usize, inputs: &[String], job: &PreprocessWork, progress: &P
         rejections,
         digest: closed.digest.clone(),
         maps,
+        run_identity: Some(run),
     };
     write_atomic(&out.join(report_name(index)), &pretty_json(&report)?)?;
     closed.commit()?;
@@ -225,33 +231,57 @@ fn run_shard(index: usize, inputs: &[String], job: &PreprocessWork, progress: &P
     Ok((report, label_report))
 }
 
-/// Plans the shards of `out` under its manifest lock: the plan of an earlier run continued
-/// with the inputs it does not hold yet ([`super::plan`]), written back to `manifest.json` when
-/// it grew. Partitions of one run compute the same plan whichever comes first. `manifest` is
-/// this run's (its shard list empty); an earlier run's must have the same identity.
-fn plan_output(out: &Path, mut manifest: SceneManifest, inputs: &[String], per_shard: usize) -> Result<Vec<PlannedShard>> {
+/// Plans the shards of `out` under its manifest lock, listing the inputs there (so that what
+/// another partition planned is in the listing): the plan of an earlier run continued with the
+/// inputs it does not hold yet ([`super::plan`]), written back to `manifest.json` with each new
+/// input file's size and modification time. Under `--partition i/n` the first partition of a
+/// run to plan adds the new inputs, the others of the run take its plan as it is
+/// ([`PlanRound`]): inputs that arrived in between wait for the next run. `manifest` is this
+/// run's (its shard list empty); an earlier run's must have the same identity. Returns the
+/// plan and the manifest's shard entries.
+fn plan_output(
+    out: &Path,
+    mut manifest: SceneManifest,
+    source: &DatasetSource,
+    partition: Partition,
+    per_shard: usize,
+) -> Result<(Vec<PlannedShard>, Vec<ShardEntry>)> {
     let _lock = super::lock_output(out)?;
-    let earlier: Vec<PlannedShard> = match SceneManifest::read_existing(out)? {
-        None => Vec::new(),
-        Some(old) => {
-            if old.data.dataset != manifest.data.dataset {
-                return Err(Error::usage(format!(
-                    "{} holds {} scenes, not {}: one output directory holds one dataset; use another --out",
-                    out.display(),
-                    old.data.dataset,
-                    manifest.data.dataset
-                )));
-            }
-            if let Some(key) = old.differs_from(&manifest) {
-                return Err(Error::usage(format!(
-                    "{} holds a different run ({key} differs); use another --out or remove it",
-                    out.display()
-                )));
-            }
-            planned_shards(&old)
+    let inputs = source.list_inputs()?;
+    let old = SceneManifest::read_existing(out)?;
+    if let Some(old) = old.as_ref().filter(|old| old.data.dataset != manifest.data.dataset) {
+        return Err(Error::usage(format!(
+            "{} holds {} scenes, not {}: one output directory holds one dataset; use another --out",
+            out.display(),
+            old.data.dataset,
+            manifest.data.dataset
+        )));
+    }
+    if let Some(key) = old.as_ref().and_then(|old| old.differs_from(&manifest)) {
+        return Err(Error::usage(format!("{} holds a different run ({key} differs); use another --out or remove it", out.display())));
+    }
+    let (earlier_entries, round) = old.map(|o| (o.shards, o.planning)).unwrap_or_default();
+    let earlier: Vec<PlannedShard> =
+        earlier_entries.iter().map(|s| PlannedShard { file: s.file.clone(), inputs: s.files.clone() }).collect();
+    // Another partition of this run planned already: its shard list, as it is.
+    let joining =
+        round.as_ref().filter(|r| partition.count > 1 && r.partitions == partition.count && !r.planned.contains(&partition.index));
+    let listed = if joining.is_some() {
+        let planned: HashSet<&str> = earlier.iter().flat_map(|s| s.inputs.iter().map(String::as_str)).collect();
+        let kept: Vec<String> = inputs.iter().filter(|i| planned.contains(i.as_str())).cloned().collect();
+        let waiting = inputs.len() - kept.len();
+        if waiting > 0 {
+            let by: Vec<String> = round.iter().flat_map(|r| r.planned.iter().map(|i| format!("{i}/{}", partition.count))).collect();
+            eprintln!(
+                "htkit: {waiting} input(s) arrived after --partition {} of this run planned; they wait for the next run",
+                by.join(", ")
+            );
         }
+        kept
+    } else {
+        inputs
     };
-    let planned = super::plan::plan(&earlier, inputs, per_shard, shard_name).map_err(|gone| {
+    let planned = super::plan::plan(&earlier, &listed, per_shard, shard_name).map_err(|gone| {
         let examples: Vec<String> = gone.examples.iter().map(|(s, i)| format!("{i} (in {s})")).collect();
         Error::usage(format!(
             "{}: {} input(s) of its shards are no longer in the input directory, e.g. {}; a run may add inputs to an output, not take them away: use another --out",
@@ -260,13 +290,44 @@ fn plan_output(out: &Path, mut manifest: SceneManifest, inputs: &[String], per_s
             examples.join(", ")
         ))
     })?;
-    if earlier.is_empty() || planned.len() != earlier.len() {
+    let next_round = match (joining, partition.count > 1) {
+        (Some(r), _) => Some(PlanRound { partitions: r.partitions, planned: r.planned.iter().copied().chain([partition.index]).collect() }),
+        (None, true) => Some(PlanRound { partitions: partition.count, planned: vec![partition.index] }),
+        (None, false) => None,
+    };
+    let mut entries = earlier_entries;
+    for s in &planned[entries.len()..] {
+        let stamps = super::plan::stamps(source, &s.inputs);
+        entries.push(ShardEntry { file: s.file.clone(), inputs: s.inputs.len(), files: s.inputs.clone(), stamps });
+    }
+    if earlier.is_empty() || planned.len() != earlier.len() || next_round != round {
         manifest.inputs = planned.iter().map(|s| s.inputs.len()).sum();
-        manifest.shards =
-            planned.iter().map(|s| ShardEntry { file: s.file.clone(), inputs: s.inputs.len(), files: s.inputs.clone() }).collect();
+        manifest.shards = entries.clone();
+        manifest.planning = next_round;
         write_atomic(&out.join(MANIFEST), &pretty_json(&manifest)?)?;
     }
-    Ok(planned)
+    Ok((planned, entries))
+}
+
+/// Warns about the finished shards (of those given) whose input files changed size or
+/// modification time since they were planned: the shard keeps the scenes as they were read.
+fn warn_changed_inputs(source: &DatasetSource, entries: &[ShardEntry], shards: &[usize]) {
+    for &i in shards {
+        let Some(e) = entries.get(i) else { continue };
+        let changed = super::plan::changed(source, &e.stamps);
+        if changed.is_empty() {
+            continue;
+        }
+        let shown: Vec<&str> = changed.iter().take(5).map(String::as_str).collect();
+        eprintln!(
+            "htkit: warning: {} input file(s) of the finished {} changed size or modification time since it was planned ({}{}); the shard keeps the scenes as they were read then: to read them again, remove {} and its report and rerun (then label again)",
+            changed.len(),
+            e.file,
+            shown.join(", "),
+            if changed.len() > shown.len() { ", …" } else { "" },
+            e.file
+        );
+    }
 }
 
 /// The shard plan a manifest records.
@@ -298,18 +359,22 @@ fn manifest_of(dataset: &dyn Dataset, source: &DatasetSource, split: &str, cfg: 
         map_rejections: dataset.map_rejections().to_vec(),
         inputs: 0,
         shards: Vec::new(),
+        planning: None,
     }
 }
 
 fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32> {
     let start = std::time::Instant::now();
-    let names = args.source.list_inputs()?;
+    // Listed here to refuse a bad input directory before anything is written; planning lists
+    // again, under the manifest lock.
+    args.source.list_inputs()?;
     let split = args.split.clone().unwrap_or_else(|| args.source.default_split());
     create_dir(&args.out)?;
     let dataset = args.source.open(cfg.adjacency.overlap_distance, cfg.scene.derived_turn_threshold_deg)?;
     let dataset = dataset.as_ref();
     let startup_seconds = start.elapsed().as_secs_f64();
-    let planned = plan_output(&args.out, manifest_of(dataset, &args.source, &split, cfg), &names, cfg.output.scenes_per_shard)?;
+    let (planned, entries) =
+        plan_output(&args.out, manifest_of(dataset, &args.source, &split, cfg), &args.source, args.partition, cfg.output.scenes_per_shard)?;
 
     // --label: the label output is opened (or checked) before any work is done.
     let label_job = args.label.then(|| LabelJob {
@@ -333,6 +398,7 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
     };
     let spec = ProgressSpec { label: "preprocess", unit: "sequences", units_per_input: 1, quiet: args.quiet };
     let run = run_shards(&work, args.partition, spec)?;
+    warn_changed_inputs(&args.source, &entries, &run.skipped);
     let mut reports: BTreeMap<usize, ShardReport> = BTreeMap::new();
     let mut labelled: BTreeMap<String, label_job::ShardReport> = BTreeMap::new();
     for (i, (report, label_report)) in run.reports {
