@@ -12,10 +12,10 @@ schemas/README.md.";
 /// The synopsis (clap prints it after "Usage:").
 pub const USAGE: &str = "\
 htkit eval --scenes <dir> [--labels <dir>] --model <model.onnx|cv|cyra> [--model ...]
-                  [--agents target|all] [--skip-parked] [--out report/] [--threads N] [--config htkit.toml]
+                  [--agents target|scored|all] [--skip-parked] [--out report/] [--threads N] [--config htkit.toml]
                   [--noise po=0.05 | --sweep po=0.01,0.03 --sweep pn=0.01,0.03] [--seed 7] [--seeds 3]
-                  [--partition i/n]
-       htkit eval --predictions preds.parquet [--scenes <dir>] [--out report/]";
+                  [--partition i/n] [--submission submission.parquet]
+       htkit eval --predictions preds.parquet [--scenes <dir>] [--agents target|scored] [--out report/]";
 
 pub const DETAILS: &str = "\
 --model may be given several times: the models are scored side by side. `cv` (constant
@@ -42,6 +42,28 @@ Writes <out>/report.md (tables laid out as the paper's Tables 3-5; open it first
 per scored agent and run), confusion-<model>.png/.svg for models with decisions, and with noise
 noise.png/.svg (the K=6 minFDE increment against p, paper Figure 6).
 
+AV2 challenge submissions (docs/reference.md §6.3): --submission <file.parquet> (AV2 shards, one
+--model, --agents target or scored) also writes the challenge's Parquet from the model's clean
+predictions: one row per (scenario, track, mode), scenario_id, track_id, probability,
+predicted_trajectory_x/_y [60], city frame (float64). --agents target forecasts the focal track
+(single-agent challenge), scored the focal and the scored tracks (multi-agent). A scenario's
+probabilities are those of its worlds (the model's k-th modes together): the mean over its
+forecast tracks of their renormalised mode probabilities (the focal's own with target); the 6
+most probable worlds are kept and renormalised, most probable first. Test-split shards (no
+future) work the same: nothing is scored, the file is written. The file is checked before it is
+written (every scenario and required track, 60 finite points, at most 6 modes, probabilities
+>= 0 summing to 1) and written atomically: a refused run leaves no file. Scored tracks outside
+the scene ROI (scene.roi_half_size, 100 m) are not in the shards: preprocess with a larger ROI
+(e.g. 200) for a multi-agent submission.
+
+--predictions takes htkit's predictions format or such a submission (told apart by the
+columns). A submission needs --scenes (the scene frames, the ground truth) and is checked
+against them, every defect named by (scenario, track): a missing scenario or required track, an
+unknown scenario or track, a trajectory of another length, a non-finite value, more than 6
+modes, probabilities negative, not summing to 1 or differing between the tracks of a scenario.
+Nothing is scored if there is one. Forecast tracks --agents does not select are not scored
+(counted). It is scored as --model is, every track with its scenario's probabilities.
+
 --partition i/n scores the shards i, i+n, ... only and writes part i of n into --out (no
 report); when all n parts are there, `htkit merge <out>` writes the report, equal to a single
 run's except the timings. Scene and label shards are checked against the size and CRC-32 in
@@ -51,9 +73,12 @@ are now.
 Examples (after scripts/run_sample.sh):
     htkit eval --scenes out/numbered_1_to_200 --model tests/fixtures/ht_tiny.onnx --model cv --out out/report
     htkit eval --scenes out/numbered_1_to_200 --model cv --sweep po=0.05,0.1 --sweep pn=0.05 --seeds 3 --out out/noise
+    htkit eval --scenes out/av2_val --model ht_av2.onnx --agents scored --submission out/val.parquet --out out/val
+    htkit eval --scenes out/av2_val --predictions out/val.parquet --agents scored --out out/val_again
 
 Exit status: 0 the report (or the part) was written; 2 it could not be (bad arguments, a model
-that breaks the contract, unreadable or changed shards, labels of other scenes).";
+that breaks the contract, unreadable or changed shards, labels of other scenes, a refused
+submission or predictions file).";
 
 use clap::Args as ClapArgs;
 use std::path::PathBuf;
@@ -76,7 +101,7 @@ pub struct Args {
     /// model.onnx, cv or cyra; repeat to compare models
     #[arg(long)]
     pub model: Vec<String>,
-    /// Score predictions given as Parquet (scene_id, agent_index, trajectories, probabilities[, gt_future])
+    /// Score predictions given as Parquet: htkit's (scene_id, agent_index, trajectories, probabilities[, gt_future]) or an AV2 challenge submission (with --scenes)
     #[arg(long)]
     pub predictions: Option<PathBuf>,
     /// target: the AGENT (AV2: the focal track); scored: the focal and the scored tracks (AV2); all: every agent with a full future
@@ -97,6 +122,9 @@ pub struct Args {
     /// Draws of each noise level (seeds seed, seed+1, ...); the report gives their mean and spread
     #[arg(long, default_value_t = 1)]
     pub seeds: u64,
+    /// Also write the AV2 challenge submission (Parquet) of the model's predictions: --agents target = the focal tracks, scored = focal + scored
+    #[arg(long)]
+    pub submission: Option<PathBuf>,
     /// Report directory
     #[arg(long, default_value = "report")]
     pub out: PathBuf,
@@ -135,6 +163,7 @@ pub fn run(args: &Args) -> Result<i32> {
         partition: args.partition.unwrap_or(Partition::WHOLE),
         threads: args.threads,
         quiet: args.quiet,
+        submission: args.submission.clone(),
     };
     eval::run(&job, &cfg.eval)
 }

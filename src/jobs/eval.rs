@@ -5,6 +5,7 @@ use rayon::prelude::*;
 use std::cell::RefCell;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 use std::time::Instant;
 
 use super::Partition;
@@ -19,7 +20,7 @@ use crate::eval::report::{self, RunResult, markdown};
 use crate::eval::scoring::{AgentRow, AgentSelection, RunAcc, RunSpec, score_scene};
 use crate::label::AgentLabel;
 use crate::maneuver::Maneuver;
-use crate::predict::{LaneInput, ModelSpec, Predictor};
+use crate::predict::{LaneInput, ModelInput, ModelSpec, Prediction, Predictor};
 use crate::render::Format;
 use crate::render::figures::{self, NoisePoint};
 use crate::scene::Scene;
@@ -31,6 +32,7 @@ use crate::shard::manifest::{LabelManifest, SceneManifest};
 use crate::shard::predictions::PredictionsFile;
 use crate::shard::reader::{DECODE_BATCH_ROWS, label_name, report_name, stream_shard};
 use crate::shard::scenes::{EVAL_INPUT_COLUMNS, batch_to_lane_inputs, batch_to_scenes, read_scenes};
+use crate::shard::submission::{self, Expected, PredictionsFormat, ScenarioForecast};
 use crate::util::fs::{create_dir, pretty_json, read_json, write_atomic};
 use crate::util::hash::{sha256_file, sha256_hex};
 
@@ -56,6 +58,8 @@ pub struct EvalJob {
     pub partition: Partition,
     pub threads: usize,
     pub quiet: bool,
+    /// `--submission <file>`: the AV2 challenge Parquet of the (one) model's clean predictions.
+    pub submission: Option<PathBuf>,
 }
 
 impl EvalJob {
@@ -81,6 +85,11 @@ pub fn run(args: &EvalJob, cfg: &EvalConfig) -> Result<i32> {
         if let Some(p) = &args.predictions {
             if args.partition != Partition::WHOLE {
                 return Err(Error::usage("--partition splits the scoring of --scenes shards; a --predictions file is scored whole"));
+            }
+            if args.submission.is_some() {
+                return Err(Error::usage(
+                    "--submission writes a model's predictions (--model); --predictions scores a file that is already written",
+                ));
             }
             return run_predictions(args, p, threads, cfg);
         }
@@ -134,6 +143,8 @@ struct EvalWork<'a> {
     runs: &'a [Run],
     args: &'a EvalJob,
     cfg: &'a EvalConfig,
+    /// `--submission`: where run 0 (the model's clean run) leaves each scene's forecast.
+    submission: Option<&'a Mutex<Vec<Recorded>>>,
 }
 
 impl Shards for EvalWork<'_> {
@@ -194,7 +205,11 @@ impl EvalWork<'_> {
                         e.insert(model.predictor()?);
                     }
                     let p = map.get_mut(&m).expect("inserted");
-                    score_scene(s, lanes, labels.get(&s.scene_id).map(|v| v.as_slice()), p.as_mut(), spec)
+                    let labels = labels.get(&s.scene_id).map(|v| v.as_slice());
+                    match self.submission.filter(|_| r == 0) {
+                        Some(sink) => score_and_record(s, lanes, labels, p.as_mut(), spec, sink),
+                        None => score_scene(s, lanes, labels, p.as_mut(), spec),
+                    }
                 })
             })
             .collect()
@@ -211,8 +226,7 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     let manifest = SceneManifest::read(&scenes_dir)?;
     let (shards, time_base) = (manifest.files(), manifest.data.time_base);
     let dataset = manifest.data.dataset.as_str();
-    let models: Vec<ModelSpec> =
-        args.models.iter().map(|m| ModelSpec::parse_for(m, &time_base, Some(dataset))).collect::<Result<_>>()?;
+    let models: Vec<ModelSpec> = args.models.iter().map(|m| ModelSpec::parse_for(m, &time_base, Some(dataset))).collect::<Result<_>>()?;
     let levels = levels(args)?;
     let labels_dir = args.labels.clone().unwrap_or_else(|| scenes_dir.join("labels"));
     let has_labels = labels_dir.join("manifest.json").is_file();
@@ -225,11 +239,15 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     if args.seeds == 0 {
         return Err(Error::usage("--seeds must be at least 1"));
     }
+    if let Some(path) = &args.submission {
+        check_submission_request(args, &manifest, path)?;
+    }
     prepare_out(&args.out)?;
     if args.partition != Partition::WHOLE {
         eval_part::remove_part(&args.out, args.partition)?;
     }
     let runs = plan_runs(args, models.len(), &levels);
+    let recorded = args.submission.as_ref().map(|_| Mutex::new(Vec::new()));
     let work = EvalWork {
         scenes_dir: &scenes_dir,
         manifest: &manifest,
@@ -239,6 +257,7 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
         runs: &runs,
         args,
         cfg,
+        submission: recorded.as_ref(),
     };
     // One scene scored by one model at one level is one unit of work: with a sweep, the units
     // per second are what the machine does (scenes per second would read runs times slower).
@@ -247,6 +266,10 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     // Merged in shard order: the figures depend neither on the thread count nor on the partitions.
     let per_shard: ShardAccs = run_shards(&work, args.partition, spec)?.reports.into_iter().collect();
     let identity = eval_identity(args, cfg, &work, &levels);
+    if let (Some(path), Some(rec)) = (&args.submission, recorded) {
+        let rec = rec.into_inner().map_err(|_| Error::data("a worker panicked while recording the submission"))?;
+        write_submission(path, rec, time_base.future_steps, args.quiet)?;
+    }
     let seconds = start.elapsed().as_secs_f64();
     if args.partition != Partition::WHOLE {
         eval_part::write_part(&args.out, args.partition, &identity, &per_shard, threads, seconds)?;
@@ -497,6 +520,9 @@ fn earlier_report_files(out: &Path) -> Result<Vec<std::path::PathBuf>> {
 
 /// `--predictions`: score trajectories a user already has.
 fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig) -> Result<i32> {
+    if submission::detect_format(path)? == PredictionsFormat::Av2Submission {
+        return run_submission_file(args, path, threads, cfg);
+    }
     let start = Instant::now();
     prepare_out(&args.out)?;
     let file = PredictionsFile::open(path)?;
@@ -621,4 +647,230 @@ fn noise_series(results: &[RunResult]) -> Vec<(String, Vec<NoisePoint>)> {
         }
     }
     out
+}
+
+// ---- AV2 challenge submissions (docs/reference.md §6.3): `--submission` writes one from the
+// model's clean run, `--predictions` reads one back and scores it as the model was scored.
+
+/// One scene's forecast as run 0 made it: what the submission must hold for the scene, the
+/// forecast, and the model's number of modes (more than 6 are cut to 6).
+type Recorded = (Expected, ScenarioForecast, usize);
+
+/// A predictor that keeps a copy of each prediction it makes, for the submission file.
+struct Recording<'a> {
+    inner: &'a mut dyn Predictor,
+    last: Option<Prediction>,
+}
+
+impl Predictor for Recording<'_> {
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+    fn predict(&mut self, input: &ModelInput) -> Result<Prediction> {
+        let p = self.inner.predict(input)?;
+        self.last = Some(p.clone());
+        Ok(p)
+    }
+}
+
+/// [`score_scene`], the prediction also turned into the scene's submission forecast (scored
+/// agents or not: a test-split scene has no future but is forecast all the same).
+fn score_and_record(
+    scene: &Scene,
+    lanes: &LaneInput,
+    labels: Option<&[AgentLabel]>,
+    predictor: &mut dyn Predictor,
+    spec: RunSpec,
+    sink: &Mutex<Vec<Recorded>>,
+) -> Result<RunAcc> {
+    let mut rec = Recording { inner: predictor, last: None };
+    let acc = score_scene(scene, lanes, labels, &mut rec, spec)?;
+    let pred = rec.last.ok_or_else(|| Error::scene(&scene.scene_id, "no prediction to write to the submission"))?;
+    let expected = submission::expected(scene, |a| spec.agents.selects(scene, a));
+    let forecast = submission::scenario_forecast(scene, &pred, &expected);
+    sink.lock().map_err(|_| Error::data("a worker panicked while recording the submission"))?.push((expected, forecast, pred.num_modes));
+    Ok(acc)
+}
+
+/// `--submission` is refused before anything is scored where it cannot be written: more than
+/// one model, `--agents all`, a partition, shards that are not AV2's 60-step horizon, a folder
+/// that does not exist.
+fn check_submission_request(args: &EvalJob, manifest: &SceneManifest, path: &Path) -> Result<()> {
+    let arg = format!("--submission {}", path.display());
+    if args.models.len() != 1 {
+        return Err(Error::usage(format!("{arg}: one file is one model's predictions; give one --model, not {}", args.models.len())));
+    }
+    if args.agents == AgentSelection::All {
+        return Err(Error::usage(format!(
+            "{arg}: the challenge forecasts the focal track (--agents target, the single-agent challenge) or the focal and the scored tracks (--agents scored, the multi-agent one), not --agents all"
+        )));
+    }
+    if args.partition != Partition::WHOLE {
+        return Err(Error::usage(format!("{arg}: a submission holds every scenario; it is not written by a --partition")));
+    }
+    let (dataset, steps) = (manifest.data.dataset.as_str(), manifest.data.time_base.future_steps);
+    if dataset != "argoverse2" || steps != 60 {
+        return Err(Error::usage(format!(
+            "{arg}: the AV2 challenge's format needs argoverse2 shards (60 future steps); --scenes are {dataset} ({steps} future steps)"
+        )));
+    }
+    let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if !parent.is_dir() {
+        return Err(Error::usage(format!("{arg}: no folder {}", parent.display())));
+    }
+    Ok(())
+}
+
+/// Checks the recorded forecasts (in scenario id order) against the scenes and writes them;
+/// a refused file leaves nothing at `path`.
+fn write_submission(path: &Path, mut rec: Vec<Recorded>, horizon: usize, quiet: bool) -> Result<()> {
+    let arg = format!("--submission {}", path.display());
+    rec.sort_by(|a, b| a.0.scenario_id.cmp(&b.0.scenario_id));
+    let most_modes = rec.iter().map(|r| r.2).max().unwrap_or(0);
+    let (expected, forecasts): (Vec<Expected>, Vec<ScenarioForecast>) = rec.into_iter().map(|(e, f, _)| (e, f)).unzip();
+    let rows = submission::write(path, &forecasts, &expected, horizon).context(&arg)?;
+    if !quiet {
+        if most_modes > submission::MAX_MODES {
+            eprintln!(
+                "submission: the model gives up to {most_modes} modes; the {} most probable worlds (mean mode probability over a scenario's forecast tracks) are kept, renormalised",
+                submission::MAX_MODES
+            );
+        }
+        let tracks: usize = forecasts.iter().map(|f| f.tracks.len()).sum();
+        eprintln!("submission: {} scenarios, {tracks} tracks, {rows} rows -> {}", forecasts.len(), path.display());
+    }
+    Ok(())
+}
+
+/// A scene as a submission is scored against it: its frame and the required tracks (scene
+/// order) with their futures.
+struct SubmissionTruth {
+    expected: Expected,
+    frame: crate::util::geometry::SceneFrame,
+    /// (agent index, future, whether all of it is observed) of each required track.
+    agents: Vec<(usize, Vec<[f32; 2]>, bool)>,
+}
+
+/// Every scene of the preprocess output `dir`, in shard order, reduced to what scoring a
+/// submission needs.
+fn submission_truths(dir: &Path, manifest: &SceneManifest, agents: AgentSelection) -> Result<Vec<SubmissionTruth>> {
+    let mut out = Vec::new();
+    for file in manifest.files() {
+        for b in stream_shard(dir, &file, DECODE_BATCH_ROWS, Some(EVAL_INPUT_COLUMNS))? {
+            for s in batch_to_scenes(&b?, &manifest.data.time_base).in_file(&dir.join(&file))? {
+                let expected = submission::expected(&s, |a| agents.selects(&s, a));
+                let agents = (0..s.agents.len())
+                    .filter(|&a| a == 0 || agents.selects(&s, a))
+                    .map(|a| (a, s.agents[a].future.clone(), s.agents[a].future_valid.iter().all(|&v| v)))
+                    .collect();
+                out.push(SubmissionTruth { expected, frame: s.frame, agents });
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// `--predictions` given an AV2 challenge submission: checked against the scenes of `--scenes`
+/// (every defect named, nothing scored if there is one), converted to the scene frame, and
+/// scored by §5.3 with the scenario's probabilities for every track.
+fn run_submission_file(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig) -> Result<i32> {
+    let start = Instant::now();
+    let arg = format!("--predictions {}", path.display());
+    let Some(dir) = &args.scenes else {
+        return Err(Error::usage(format!(
+            "{arg} is an AV2 challenge submission: give --scenes, the scene shards of its scenarios (their frames and ground truth)"
+        )));
+    };
+    if args.agents == AgentSelection::All {
+        return Err(Error::usage(format!(
+            "{arg}: a submission forecasts the focal track (--agents target) or the focal and the scored tracks (--agents scored), not --agents all"
+        )));
+    }
+    prepare_out(&args.out)?;
+    let manifest = SceneManifest::read(dir)?;
+    let (dataset, horizon) = (manifest.data.dataset.as_str(), manifest.data.time_base.future_steps);
+    if dataset != "argoverse2" {
+        return Err(Error::usage(format!("{arg} is an AV2 challenge submission; --scenes {} are {dataset} shards", dir.display())));
+    }
+    let truths = submission_truths(dir, &manifest, args.agents)?;
+    let expected: Vec<Expected> = truths.iter().map(|t| t.expected.clone()).collect();
+    let (forecasts, mut defects) = submission::read(path)?;
+    defects.extend(submission::check(&forecasts, &expected, horizon));
+    if !defects.is_empty() {
+        return Err(Error::Context {
+            context: arg,
+            source: Box::new(Error::data(format!("not scored: {}", submission::defects_message(&defects)))),
+        });
+    }
+    let by_id: HashMap<&str, &ScenarioForecast> = forecasts.iter().map(|f| (f.scenario_id.as_str(), f)).collect();
+    let (mut rows, mut partial, mut not_required) = (Vec::new(), 0u64, 0usize);
+    for t in &truths {
+        let f = by_id[t.expected.scenario_id.as_str()];
+        let tracks: HashMap<&str, &submission::TrackForecast> = f.tracks.iter().map(|x| (x.track_id.as_str(), x)).collect();
+        not_required += f.tracks.len() - t.expected.required.len();
+        let probabilities: Vec<f32> = f.probabilities.iter().map(|&p| p as f32).collect();
+        for ((a, future, full), track_id) in t.agents.iter().zip(&t.expected.required) {
+            if !full {
+                partial += 1;
+                continue;
+            }
+            let to_scene = |p: &[f64; 2]| {
+                let q = t.frame.to_scene(*p);
+                [q[0] as f32, q[1] as f32]
+            };
+            let modes: Vec<Vec<[f32; 2]>> = tracks[track_id.as_str()].modes.iter().map(|m| m.iter().map(to_scene).collect()).collect();
+            let score = score_trajectory(&modes, &probabilities, future, cfg.top_k, cfg.miss_threshold);
+            rows.push(AgentRow {
+                scene_id: t.expected.scene_id.clone(),
+                agent_index: *a,
+                track_id: track_id.clone(),
+                run: 0,
+                score,
+                true_class: None,
+                predicted_class: None,
+            });
+        }
+    }
+    let acc = RunAcc { rows, partial, scenes: truths.len(), ..RunAcc::default() };
+    let seconds = start.elapsed().as_secs_f64();
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let results = vec![acc.result(&name, None, seconds, 1)];
+    let refs: Vec<&AgentRow> = acc.rows.iter().collect();
+    let config = serde_json::json!({
+        "agents": args.agents_arg(),
+        "threads": threads,
+        "miss_threshold_m": cfg.miss_threshold,
+        "top_k": cfg.top_k,
+    });
+    let data = serde_json::json!({
+        "predictions": path.display().to_string(),
+        "predictions_format": "av2_submission",
+        "predictions_sha256": sha256_file(path).ok(),
+        "scenarios": forecasts.len(),
+        "tracks_not_scored": not_required,
+        "dataset": manifest.data.dataset,
+        "time_base": manifest.data.time_base,
+        "scenes": dir.display().to_string(),
+        "scenes_manifest_sha256": manifest_hash(dir),
+        "scenes_identity_sha256": manifest.identity_sha256(),
+    });
+    if !args.quiet && not_required > 0 {
+        eprintln!(
+            "eval: {not_required} forecast tracks of the submission are not selected by --agents {} and not scored",
+            args.agents_arg()
+        );
+    }
+    let header = header(args, &dir.display().to_string());
+    write_outputs(
+        &args.out,
+        args.quiet,
+        &header,
+        cfg,
+        &results,
+        &refs,
+        config,
+        data,
+        vec![serde_json::json!({"name": name, "predictions": true, "format": "av2_submission"})],
+    )?;
+    Ok(0)
 }

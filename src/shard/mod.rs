@@ -10,4 +10,5 @@ pub mod predictions;
 pub mod reader;
 pub mod scenes;
 pub mod schema;
+pub mod submission;
 pub mod writer;
