@@ -22,12 +22,14 @@ use std::path::Path;
 use std::sync::Arc;
 
 use super::reader::read_foreign_batches;
+use crate::dataset::av2::scenario::REQUIRED as AV2_COLUMNS;
 use crate::error::{Context, Error, Result};
 use crate::predict::Prediction;
 use crate::scene::Scene;
 
-/// The submission's columns, in av2-api's order (`SUBMISSION_COL_NAMES`).
-pub const COLUMNS: [&str; 5] = ["scenario_id", "track_id", "probability", "predicted_trajectory_x", "predicted_trajectory_y"];
+/// The submission's columns, in av2-api's order (`SUBMISSION_COL_NAMES`): the scenario and track
+/// ids under the names of AV2's scenario files (the dataset layer's), then the forecast.
+pub const COLUMNS: [&str; 5] = [AV2_COLUMNS[0], AV2_COLUMNS[2], "probability", "predicted_trajectory_x", "predicted_trajectory_y"];
 
 /// htkit's own predictions format (docs/reference.md §5.8): the columns that identify it.
 pub const HTKIT_COLUMNS: [&str; 4] = ["scene_id", "agent_index", "trajectories", "probabilities"];
@@ -435,7 +437,7 @@ pub fn read(path: &Path) -> Result<(Vec<ScenarioForecast>, Vec<Defect>)> {
             if sid.is_null(r) || tid.is_null(r) {
                 return Err(Error::Context {
                     context: arg,
-                    source: Box::new(Error::data(format!("row {row}: scenario_id or track_id is null"))),
+                    source: Box::new(Error::data(format!("row {row}: {} or {} is null", COLUMNS[0], COLUMNS[1]))),
                 });
             }
             let (s, t) = (sid.value(r), tid.value(r));
