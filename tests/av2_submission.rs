@@ -372,6 +372,16 @@ fn a_submission_that_cannot_be_written_is_refused_before_scoring_and_leaves_no_f
         assert!(stderr_text(&o).contains(want), "{extra:?}: {}", stderr_text(&o));
         assert!(!target.exists());
     }
+    // A file an earlier run left: kept by a run refused on its arguments, replaced by one that runs.
+    std::fs::write(&file, b"earlier").unwrap();
+    assert_eq!(
+        eval(scenes, &root.join("out"), &["--model", "cv", "--agents", "all", "--submission", path_str(&file)]).status.code(),
+        Some(2)
+    );
+    assert_eq!(std::fs::read(&file).unwrap(), b"earlier");
+    assert_success(&eval(scenes, &root.join("out"), &["--model", "cv", "--submission", path_str(&file)]));
+    assert_eq!(read_rows(&file).len(), 23 * 6);
+    std::fs::remove_file(&file).unwrap();
     // AV1 shards: not the challenge's format.
     let av1 = root.join("av1");
     assert_success(&common::run_preprocess(&common::csv_dir("forecasting_sample"), &common::map_dir(), &av1, &[]));

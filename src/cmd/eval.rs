@@ -51,10 +51,10 @@ probabilities are those of its worlds (the model's k-th modes together): the mea
 forecast tracks of their renormalised mode probabilities (the focal's own with target); the 6
 most probable worlds are kept and renormalised, most probable first. Test-split shards (no
 future) work the same: nothing is scored, the file is written. The file is checked before it is
-written (every scenario and required track, 60 finite points, at most 6 modes, probabilities
->= 0 summing to 1) and written atomically: a refused run leaves no file. Scored tracks outside
-the scene ROI (scene.roi_half_size, 100 m) are not in the shards: preprocess with a larger ROI
-(e.g. 200) for a multi-agent submission.
+written (every scenario and required track, 60 finite points, at most 6 modes, probabilities >=
+0 summing to 1) and written atomically; an earlier file at that path is removed first: a refused
+run leaves no file. Scored tracks outside the scene ROI (scene.roi_half_size, 100 m) are not in
+the shards: preprocess with a larger ROI (e.g. 200) for a multi-agent submission.
 
 --predictions takes htkit's predictions format or such a submission (told apart by the
 columns). A submission needs --scenes (the scene frames, the ground truth) and is checked

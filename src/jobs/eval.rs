@@ -694,7 +694,7 @@ fn score_and_record(
 
 /// `--submission` is refused before anything is scored where it cannot be written: more than
 /// one model, `--agents all`, a partition, shards that are not AV2's 60-step horizon, a folder
-/// that does not exist.
+/// that does not exist. Otherwise an earlier file at the path is removed.
 fn check_submission_request(args: &EvalJob, manifest: &SceneManifest, path: &Path) -> Result<()> {
     let arg = format!("--submission {}", path.display());
     if args.models.len() != 1 {
@@ -717,6 +717,13 @@ fn check_submission_request(args: &EvalJob, manifest: &SceneManifest, path: &Pat
     let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     if !parent.is_dir() {
         return Err(Error::usage(format!("{arg}: no folder {}", parent.display())));
+    }
+    // As with the report: a file an earlier run left there goes now, so a run that fails on
+    // the way (a model error, a refused file) leaves no submission that looks like its own.
+    for p in [path.to_path_buf(), crate::util::fs::partial_path(path)] {
+        if p.is_file() {
+            std::fs::remove_file(&p).map_err(|e| Error::io("remove", &p, e))?;
+        }
     }
     Ok(())
 }
