@@ -114,7 +114,11 @@ fn world_metrics_come_with_scored_and_survive_partitions() {
     let whole = dir.join("whole");
     assert_success(&eval(&scenes, &whole, &["--model", "cv", "--agents", "scored"]));
     let w = first_result(&whole)["world"].clone();
-    assert_eq!((w["scenes"].as_u64(), w["actors"].as_u64()), (Some(22), Some(70)));
+    assert_eq!(
+        (w["scenes"].as_u64(), w["actors"].as_u64()),
+        (Some(22), Some(83)),
+        "every focal and scored track with a future, wherever it is"
+    );
     let (fde, mr) = (w["avg_min_fde"]["mean"].as_f64().unwrap(), w["actor_mr"].as_f64().unwrap());
     assert!(fde > 0.0 && (0.0..=1.0).contains(&mr));
     let md = std::fs::read_to_string(whole.join("report.md")).unwrap();

@@ -119,7 +119,7 @@ def test_world_metrics_equal_av2_apis(av2_shards, tmp_path):
             )
         )
     w = result["world"]
-    assert (w["scenes"], w["actors"]) == (len(worlds), sum(x[0] for x in worlds)) == (22, 70)
+    assert (w["scenes"], w["actors"]) == (len(worlds), sum(x[0] for x in worlds)) == (22, 83)
     assert w["avg_min_ade"]["mean"] == pytest.approx(np.mean([x[1] for x in worlds]), abs=1e-9)
     assert w["avg_min_fde"]["mean"] == pytest.approx(np.mean([x[2] for x in worlds]), abs=1e-9)
     assert w["actor_mr"] == pytest.approx(sum(x[3] for x in worlds) / w["actors"], abs=1e-12)

@@ -1,12 +1,13 @@
 //! Agent selection and the agent features (docs/reference.md §3.2).
 
 use super::Agent;
-use crate::sequence::{Sequence, Track};
+use crate::sequence::{Sequence, Track, TrackCategory};
 use crate::timebase::TimeBase;
 use crate::util::geometry::SceneFrame;
 
-/// Every track observed at t = 0 inside the ROI square, AGENT first, AV second, then OTHERS by
-/// track id, in the scene frame.
+/// Every track observed at t = 0 inside the ROI square, and every focal or scored track
+/// observed at t = 0 wherever it is (Argoverse 2 scores tracks beyond 100 m: a submission must
+/// forecast them), AGENT first, AV second, then OTHERS by track id, in the scene frame.
 pub fn select_agents(seq: &Sequence, frame: &SceneFrame, roi_half_size: f64) -> Vec<Agent> {
     let t0 = seq.time_base.t0();
     let mut chosen: Vec<&Track> = seq
@@ -15,7 +16,8 @@ pub fn select_agents(seq: &Sequence, frame: &SceneFrame, roi_half_size: f64) -> 
         .filter(|t| t.valid[t0])
         .filter(|t| {
             let p = frame.to_scene(t.pos[t0]);
-            p[0].abs() <= roi_half_size && p[1].abs() <= roi_half_size
+            (p[0].abs() <= roi_half_size && p[1].abs() <= roi_half_size)
+                || matches!(t.category, TrackCategory::Focal | TrackCategory::Scored)
         })
         .collect();
     chosen.sort_by(|a, b| (a.class, &a.id).cmp(&(b.class, &b.id)));
@@ -122,6 +124,11 @@ mod tests {
             tracks: vec![
                 track("z", ObjectClass::Others, |f| Some([f as f64, 3.0])),
                 track("far", ObjectClass::Others, |_| Some([500.0, 0.0])),
+                {
+                    let mut t = track("scored", ObjectClass::Others, |_| Some([500.0, 5.0]));
+                    t.category = TrackCategory::Scored;
+                    t
+                },
                 track("gone", ObjectClass::Others, |f| (f < 10).then_some([1.0, 1.0])),
                 track("b", ObjectClass::Others, |f| (f % 2 == 1).then_some([f as f64, -3.0])),
                 track("av", ObjectClass::Av, |_| Some([0.0, 10.0])),
@@ -133,7 +140,7 @@ mod tests {
         let frame = SceneFrame::new([19.0, 0.0], 0.0);
         let agents = select_agents(&seq, &frame, 100.0);
         let ids: Vec<&str> = agents.iter().map(|a| a.track_id.as_str()).collect();
-        assert_eq!(ids, ["a", "av", "b", "z"]);
+        assert_eq!(ids, ["a", "av", "b", "scored", "z"], "a scored track is an agent wherever it is");
         let a = &agents[0];
         assert_eq!(a.position, [0.0, 0.0]);
         assert_eq!(a.features[0], [0.0, 0.0, 0.0, 1.0], "first observed frame has Δ = 0");
