@@ -29,11 +29,13 @@ cargo build --release --locked
 step "Python environment (.venv: pyarrow, polars, DuckDB, onnxruntime; about 1 minute the first time)"
 scripts/setup_python.sh
 
-# Sample outputs of an older htkit (another scene schema) are made again: a real output would
+# Sample outputs of an older htkit (another scene schema, or shards without the run identity)
+# are made again: a real output would
 # be refused with "use another --out".
 SCENE_SCHEMA=$("$BIN" schema scene | python3 -c 'import json, sys; print(json.load(sys.stdin)["schema"])')
 remake_if_older() {
-    if [ -f "$1/manifest.json" ] && ! grep -q "\"schema\": \"$SCENE_SCHEMA\"" "$1/manifest.json"; then
+    if [ -f "$1/manifest.json" ] && { ! grep -q "\"schema\": \"$SCENE_SCHEMA\"" "$1/manifest.json" ||
+        ! grep -qs '"run_identity"' "$1/scenes-00000.report.json"; }; then
         echo "$1 was written by an older htkit: making it again"
         rm -rf "${1:?}"
     fi
