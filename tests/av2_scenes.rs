@@ -293,3 +293,24 @@ fn the_shared_scenarios_become_scenes_with_their_invariants() {
     assert_eq!(read_json(&out.join("labels/summary.json"))["all"]["agents"].as_u64(), Some(agents as u64));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_map_of_another_scenario_is_refused_where_no_lane_is_near_the_focal() {
+    let dir = temp("othermap");
+    let split = dir.join("val");
+    // The shared map of 0a0a2bb7 (Pittsburgh) under a toy scenario at the origin of the toy map.
+    let other = shared_av2().join("0a0a2bb7-c4f4-44cd-958a-9ee15cb34aca/log_map_archive_0a0a2bb7-c4f4-44cd-958a-9ee15cb34aca.json");
+    let map: serde_json::Value = serde_json::from_slice(&std::fs::read(other).unwrap()).unwrap();
+    write_scenario(&split, "a-swapped", &toy_rows(110), "f", Some(&map));
+    write_scenario(&split, "b-own", &toy_rows(110), "f", Some(&toy_map()));
+    let out = dir.join("out");
+    let o = preprocess(&split, &out, &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr_text(&o));
+    let tsv = std::fs::read_to_string(out.join("rejections.tsv")).unwrap();
+    let rows: Vec<&str> = tsv.lines().skip(1).collect();
+    assert_eq!(rows.len(), 1, "{tsv}");
+    assert!(rows[0].contains("a-swapped/log_map_archive_a-swapped.json") && rows[0].contains("malformed_map"), "{}", rows[0]);
+    assert!(rows[0].contains("no lane within 50 m of the focal track"), "{}", rows[0]);
+    assert_eq!(scenes_of(&out).len(), 1);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -22,6 +22,11 @@ use crate::rejection::{RejectKind, Rejection};
 use crate::sequence::Sequence;
 use crate::timebase::{Tick, TimeBase};
 
+/// A scenario's map must have a lane within this of its focal track at t = 0, m (AV2's local
+/// maps cover ~100 m around the ego path; on the 23 shared scenarios the focal is at most
+/// a few metres from a lane).
+pub const MAX_FOCAL_LANE_DISTANCE_M: f64 = 50.0;
+
 /// The dataset's name in manifests and shard metadata.
 pub const NAME: &str = "argoverse2";
 
@@ -181,6 +186,21 @@ impl ScenarioFolder {
         let sequence = self.read_scenario()?;
         let mut map = self.read_map(overlap_distance, turn_threshold_deg)?;
         map.city = sequence.city.clone();
+        // The map JSON names no scenario: a map of another scenario (copied in, or a folder
+        // mixed up) shows as a focal track far from every lane.
+        if let Some(focal) = sequence.agent() {
+            let p = focal.pos[TIME_BASE.t0()];
+            if map.nearest_segment(p, MAX_FOCAL_LANE_DISTANCE_M).is_none() {
+                return Err(Rejection::new(
+                    self.map_path().display().to_string(),
+                    RejectKind::MalformedMap,
+                    format!(
+                        "no lane within {MAX_FOCAL_LANE_DISTANCE_M} m of the focal track at t = 0 ({:.1}, {:.1}): not this scenario's map?",
+                        p[0], p[1]
+                    ),
+                ));
+            }
+        }
         Ok((sequence, map))
     }
 
