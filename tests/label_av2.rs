@@ -33,24 +33,9 @@ struct Gold {
 }
 
 fn gold() -> Vec<Gold> {
-    let path = common::av1().join("../labels_gold/gold_av2.csv");
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut lines = text.lines();
-    assert_eq!(
-        lines.next().map(|h| h.split(',').take(6).collect::<Vec<_>>().join(",")).as_deref(),
-        Some("scene_id,agent_index,track_id,gold,confidence,parked")
-    );
-    lines
-        .map(|l| {
-            let f: Vec<&str> = l.splitn(7, ',').collect();
-            Gold {
-                scene: f[0].to_string(),
-                track: f[2].to_string(),
-                class: Maneuver::from_letter(f[3]).unwrap(),
-                confidence: f[4].to_string(),
-                parked: f[5] == "yes",
-            }
-        })
+    common::read_gold("gold_av2.csv")
+        .into_iter()
+        .map(|g| Gold { scene: g.scene_id, track: g.track_id, class: g.class, confidence: g.confidence, parked: g.parked })
         .collect()
 }
 

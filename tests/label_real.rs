@@ -191,23 +191,14 @@ struct Gold {
 }
 
 fn gold() -> Vec<Gold> {
-    let path = common::av1().join("../labels_gold/gold.csv");
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut lines = text.lines();
-    assert_eq!(
-        lines.next().map(|h| h.split(',').take(6).collect::<Vec<_>>().join(",")).as_deref(),
-        Some("scene_id,agent_index,track_id,gold,confidence,parked")
-    );
-    lines
-        .map(|l| {
-            let f: Vec<&str> = l.splitn(7, ',').collect();
-            Gold {
-                sequence: f[0].strip_prefix("numbered_1_to_200/").expect("gold scenes are numbered_1_to_200").to_string(),
-                agent: f[1].parse().unwrap(),
-                track: f[2].to_string(),
-                class: Maneuver::from_letter(f[3]).unwrap(),
-                confidence: f[4].to_string(),
-            }
+    common::read_gold("gold.csv")
+        .into_iter()
+        .map(|g| Gold {
+            sequence: g.scene_id.strip_prefix("numbered_1_to_200/").expect("gold scenes are numbered_1_to_200").to_string(),
+            agent: usize::try_from(g.agent_index).expect("gold.csv names agents by index"),
+            track: g.track_id,
+            class: g.class,
+            confidence: g.confidence,
         })
         .collect()
 }

@@ -32,6 +32,42 @@ pub fn city_map_file(city: &str) -> PathBuf {
     map_dir().join(format!("pruned_argoverse_{city}_{id}_vector_map.xml"))
 }
 
+/// One row of a `../shared/data/labels_gold/*.csv` file (the reason, last and quoted, is not
+/// kept): scene_id, agent_index (-1 where a set matches by track id), track_id, gold, confidence,
+/// parked.
+pub struct GoldRow {
+    pub scene_id: String,
+    pub agent_index: i64,
+    pub track_id: String,
+    pub class: htkit::maneuver::Maneuver,
+    pub confidence: String,
+    pub parked: bool,
+}
+
+/// The rows of gold file `name` (`gold.csv`, `gold_av2.csv`, …), its header checked.
+pub fn read_gold(name: &str) -> Vec<GoldRow> {
+    let path = av1().join("../labels_gold").join(name);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().map(|h| h.split(',').take(6).collect::<Vec<_>>().join(",")).as_deref(),
+        Some("scene_id,agent_index,track_id,gold,confidence,parked")
+    );
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.splitn(7, ',').collect();
+            GoldRow {
+                scene_id: f[0].to_string(),
+                agent_index: f[1].parse().unwrap(),
+                track_id: f[2].to_string(),
+                class: htkit::maneuver::Maneuver::from_letter(f[3]).unwrap(),
+                confidence: f[4].to_string(),
+                parked: f[5] == "yes",
+            }
+        })
+        .collect()
+}
+
 /// Runs the htkit binary of this build with `args`.
 pub fn run_htkit(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_htkit")).args(args).output().expect("run htkit")
