@@ -573,10 +573,6 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
         });
     }
     let acc = RunAcc { rows, partial, scenes: 0, ..RunAcc::default() };
-    let seconds = start.elapsed().as_secs_f64();
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let results = vec![acc.result(&name, None, seconds, 1)];
-    let refs: Vec<&AgentRow> = acc.rows.iter().collect();
     let config = serde_json::json!({"agents": "as given", "threads": threads, "miss_threshold_m": cfg.miss_threshold, "top_k": cfg.top_k});
     let data = serde_json::json!({
         "predictions": path.display().to_string(),
@@ -584,18 +580,29 @@ fn run_predictions(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalConfig
         "scenes": args.scenes.as_ref().map(|d| d.display().to_string()),
         "scenes_manifest_sha256": args.scenes.as_ref().and_then(|d| manifest_hash(d)),
     });
-    let header = header(args, &args.scenes.as_ref().map_or("predictions".to_string(), |d| d.display().to_string()));
-    write_outputs(
-        &args.out,
-        args.quiet,
-        &header,
-        cfg,
-        &results,
-        &refs,
-        config,
-        data,
-        vec![serde_json::json!({"name": name, "predictions": true})],
-    )?;
+    let shown = args.scenes.as_ref().map_or("predictions".to_string(), |d| d.display().to_string());
+    write_predictions_report(args, cfg, path, start, &acc, (config, data), &shown, serde_json::json!({"predictions": true}))
+}
+
+/// The report of a predictions file scored: one run named after the file; `shown` is the data
+/// named in the report's first line, `model` the file's entry in report.json (its name added).
+#[allow(clippy::too_many_arguments)]
+fn write_predictions_report(
+    args: &EvalJob,
+    cfg: &EvalConfig,
+    path: &Path,
+    start: Instant,
+    acc: &RunAcc,
+    (config, data): (serde_json::Value, serde_json::Value),
+    shown: &str,
+    mut model: serde_json::Value,
+) -> Result<i32> {
+    let seconds = start.elapsed().as_secs_f64();
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let results = vec![acc.result(&name, None, seconds, 1)];
+    let refs: Vec<&AgentRow> = acc.rows.iter().collect();
+    model["name"] = serde_json::Value::String(name);
+    write_outputs(&args.out, args.quiet, &header(args, shown), cfg, &results, &refs, config, data, vec![model])?;
     Ok(0)
 }
 
@@ -844,10 +851,6 @@ fn run_submission_file(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalCo
         }
     }
     let acc = RunAcc { rows, partial, scenes: truths.len(), ..RunAcc::default() };
-    let seconds = start.elapsed().as_secs_f64();
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let results = vec![acc.result(&name, None, seconds, 1)];
-    let refs: Vec<&AgentRow> = acc.rows.iter().collect();
     let config = serde_json::json!({
         "agents": args.agents_arg(),
         "threads": threads,
@@ -872,17 +875,14 @@ fn run_submission_file(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalCo
             args.agents_arg()
         );
     }
-    let header = header(args, &dir.display().to_string());
-    write_outputs(
-        &args.out,
-        args.quiet,
-        &header,
+    write_predictions_report(
+        args,
         cfg,
-        &results,
-        &refs,
-        config,
-        data,
-        vec![serde_json::json!({"name": name, "predictions": true, "format": "av2_submission"})],
-    )?;
-    Ok(0)
+        path,
+        start,
+        &acc,
+        (config, data),
+        &dir.display().to_string(),
+        serde_json::json!({"predictions": true, "format": "av2_submission"}),
+    )
 }
