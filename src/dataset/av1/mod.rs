@@ -40,13 +40,11 @@ pub fn list_inputs(csv_dir: &Path) -> Result<Vec<String>> {
     Ok(names)
 }
 
-/// Whether a directory holds a folder `<id>/` with a `scenario_<id>.parquet`.
+/// Whether a directory holds a folder `<id>/` with a `scenario_<id>.parquet` (Argoverse 2's
+/// layout, [`super::av2::ScenarioFolder`]).
 fn looks_like_av2_split(dir: &Path) -> bool {
     let Ok(entries) = std::fs::read_dir(dir) else { return false };
-    entries.flatten().any(|e| {
-        let id = e.file_name().to_string_lossy().into_owned();
-        e.path().join(format!("scenario_{id}.parquet")).is_file()
-    })
+    entries.flatten().any(|e| super::av2::ScenarioFolder::at(&e.path()).scenario_path().is_file())
 }
 
 /// The split name: the CSV directory's name, or its parent's when it is the `data/` folder of
