@@ -92,8 +92,12 @@ pub struct LabelConfig {
     pub min_future_seconds: f64,
     /// S: speed below this ...
     pub stop_speed: f64,
-    /// ... for at least this long in the future, s.
+    /// ... for at least this long in the future, s ...
     pub stop_duration: f64,
+    /// ... from a frame to a frame whose own robust speed is below this, m/s (a stop begins and
+    /// ends still: the stretch fit alone stretches the end of a slow-down into a stop; 1.5 ×
+    /// stop_speed leaves room for the jitter of a standing object's 1 s fit).
+    pub stop_edge_speed: f64,
     /// N: a move between consecutive lanes not linked along the lane graph and more than this
     /// apart laterally (or left / right neighbours) is sideways, m ...
     pub lane_change_jump: f64,
@@ -199,6 +203,7 @@ impl Default for LabelConfig {
             min_future_seconds: 2.0,
             stop_speed: 0.5,
             stop_duration: 1.0,
+            stop_edge_speed: 0.75,
             lane_change_jump: 2.0,
             lane_change_hold: 1.0,
             lane_change_offset: 1.5,
@@ -292,6 +297,7 @@ impl Config {
             ("label.min_future_seconds", l.min_future_seconds),
             ("label.stop_speed", l.stop_speed),
             ("label.stop_duration", l.stop_duration),
+            ("label.stop_edge_speed", l.stop_edge_speed),
             ("label.lane_change_jump", l.lane_change_jump),
             ("label.lane_change_hold", l.lane_change_hold),
             ("label.lane_change_offset", l.lane_change_offset),

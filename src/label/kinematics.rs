@@ -367,6 +367,12 @@ pub fn frame_span(time: &[f64], n: usize, f: usize) -> f64 {
     back + fwd
 }
 
+/// The time the frames `a..=b` stand for, s: from the start of `a`'s [`frame_span`] to the end
+/// of `b`'s (frames 20..=29 at 0.1 s: 1.0 s); `n` frames exist.
+pub fn stretch_duration(time: &[f64], n: usize, a: usize, b: usize) -> f64 {
+    time[b] - time[a] + (frame_span(time, n, a) + frame_span(time, n, b)) / 2.0
+}
+
 /// The longest stop in the future, s: the longest stretch of observed future frames over which
 /// the object's speed, fitted by least squares to all the stretch's positions against their
 /// real timestamps, is below `below` — from the start of its first frame to the end of its
@@ -383,6 +389,11 @@ pub fn longest_stop(t: &Trajectory, below: f64) -> f64 {
 /// the fit over its trusted frames alone (at least two) are both below `below`. Frames at a
 /// track's end can lengthen a stop the trusted frames show, never make one.
 pub fn longest_stop_trusted(t: &Trajectory, trusted: &[bool], below: f64) -> f64 {
+    stop_stretch(t, trusted, below, &|_| true)
+}
+
+/// The longest stretch of [`longest_stop_trusted`] whose first and last frames pass `edge`.
+fn stop_stretch(t: &Trajectory, trusted: &[bool], below: f64, edge: &dyn Fn(usize) -> bool) -> f64 {
     let n = t.time.iter().take_while(|x| !x.is_nan()).count().min(t.len());
     let frames: Vec<usize> = (t.history_steps..n).filter(|&f| t.valid[f]).collect();
     let all_trusted = frames.iter().all(|&f| trusted[f]);
@@ -410,17 +421,20 @@ pub fn longest_stop_trusted(t: &Trajectory, trusted: &[bool], below: f64) -> f64
     // From the start of the first frame to the end of the last (missing frames between count).
     let duration = |a: usize, b: usize| {
         let (fa, fb) = (frames[a], frames[b]);
-        t.time[fb] - t.time[fa] + (frame_span(&t.time, n, fa) + frame_span(&t.time, n, fb)) / 2.0
+        stretch_duration(&t.time, n, fa, fb)
     };
     let mut best: f64 = 0.0;
     for a in 0..frames.len() {
+        if !edge(frames[a]) {
+            continue;
+        }
         // Longer stretches first: the first slow one from `a` is the longest.
         for b in (a + 1..frames.len()).rev() {
             let duration = duration(a, b);
             if duration <= best {
                 break;
             }
-            if slow(&sums, a, b) && (all_trusted || slow(&sums_trusted, a, b)) {
+            if edge(frames[b]) && slow(&sums, a, b) && (all_trusted || slow(&sums_trusted, a, b)) {
                 best = duration;
                 break;
             }
@@ -457,16 +471,65 @@ pub fn trusted_frames(t: &Trajectory, margin: f64) -> Vec<bool> {
 /// their timestamps, m/s (None for fewer than two): how fast the track moves as a whole. A
 /// standing object whose detected position wanders metres back and forth fits a slow line.
 pub fn whole_track_speed(t: &Trajectory, trusted: &[bool]) -> Option<f64> {
-    let frames: Vec<usize> = (0..t.len()).filter(|&f| trusted[f] && t.valid[f]).collect();
-    let origin = t.time[*frames.first()?];
+    speed(line_velocity(t, (0..t.len()).filter(|&f| trusted[f])))
+}
+
+/// The velocity of the least-squares line through the observed `frames` against their
+/// timestamps (None for fewer than two or no spread in time).
+pub fn line_velocity(t: &Trajectory, frames: impl Iterator<Item = usize>) -> Option<[f64; 2]> {
     let mut s = [0.0f64; 7];
-    for &f in &frames {
-        let (tt, x, y) = (t.time[f] - origin, t.pos[f][0], t.pos[f][1]);
+    let mut origin = None;
+    for f in frames.filter(|&f| t.valid[f]) {
+        let o = *origin.get_or_insert(t.time[f]);
+        let (tt, x, y) = (t.time[f] - o, t.pos[f][0], t.pos[f][1]);
         for (k, a) in [1.0, tt, x, y, tt * tt, tt * x, tt * y].into_iter().enumerate() {
             s[k] += a;
         }
     }
-    speed(slope(s))
+    slope(s)
+}
+
+/// An identity switch (docs/reference.md §4.1): the first future step `s` at which a moving
+/// track jumps and stands still from then on — over the 2·`half` observed frames before `s`,
+/// and over all of them, it moves at least `moving` m/s (a standing object's jitter does not
+/// travel), its position at `s` lies at least `jump` m from where that
+/// motion carries it, and the line through every observed frame from `s` to the track's end
+/// (at least 2·`half` + 1 of them) is slower than `still`. No vehicle stops within one frame:
+/// the tracker has moved the track onto another, standing object, and the frames from `s` on
+/// are not this object's. Run on the raw track (before cleaning drops the jump).
+pub fn identity_switch(t: &Trajectory, half: usize, moving: f64, still: f64, jump: f64) -> Option<usize> {
+    let frames: Vec<usize> = (0..t.len()).filter(|&f| t.valid[f]).collect();
+    let first_future = frames.iter().position(|&f| f >= t.history_steps)?;
+    for i in first_future.max(2 * half)..frames.len() {
+        let (p, s) = (frames[i - 1], frames[i]);
+        if frames.len() - i < 2 * half + 1 {
+            return None;
+        }
+        let Some(before) = line_velocity(t, frames[i - 2 * half..i].iter().copied()) else { continue };
+        if speed(Some(before)).is_none_or(|v| v < moving) || speed(line_velocity(t, frames[..i].iter().copied())).is_none_or(|v| v < moving)
+        {
+            continue;
+        }
+        let dt = t.time[s] - t.time[p];
+        let carried = [t.pos[p][0] + before[0] * dt, t.pos[p][1] + before[1] * dt];
+        if crate::util::geometry::dist(t.pos[s], carried) < jump {
+            continue;
+        }
+        if speed(line_velocity(t, frames[i..].iter().copied())).is_some_and(|v| v < still) {
+            return Some(s);
+        }
+    }
+    None
+}
+
+/// [`longest_stop_trusted`] for a stop that begins and ends still: a stretch counts only where
+/// the robust speed `vel` of its first and of its last frame is below `edge` too. The
+/// stretch fit alone forgives a frame or two of slow motion at either end, which stretches a
+/// 0.6 s dip at the end of a slow-down into a "1 s stop"; a stop is the time the object is
+/// still (docs/reference.md §4.3).
+pub fn longest_still_stop(t: &Trajectory, trusted: &[bool], vel: &[Option<[f64; 2]>], below: f64, edge: f64) -> f64 {
+    let still = |f: usize| speed(vel[f]).is_some_and(|s| s < edge);
+    stop_stretch(t, trusted, below, &still)
 }
 
 /// Velocities fitted to the trusted frames only, carried to the untrusted observed frames at the
@@ -640,5 +703,63 @@ mod tests {
             t.pos[f][0] += 20.0;
         }
         assert!(max_step_speed(&t) > 200.0);
+    }
+}
+
+#[cfg(test)]
+mod v3_tests {
+    use super::*;
+
+    /// 50 steps at 0.1 s, t = 0 at step 19.
+    fn at_10hz(x: impl Fn(usize) -> [f64; 2]) -> Trajectory {
+        let mut t = Trajectory { pos: vec![[0.0; 2]; 50], valid: vec![true; 50], time: vec![0.0; 50], history_steps: 20 };
+        for f in 0..50 {
+            t.time[f] = f as f64 * 0.1 - 1.9;
+            t.pos[f] = x(f);
+        }
+        t
+    }
+
+    #[test]
+    fn a_track_that_jumps_onto_a_standing_object_and_freezes_has_switched_identity() {
+        // 5 m/s east to step 33, then 3.2 m sideways onto a standing object, still to the end.
+        let t = at_10hz(|f| if f < 34 { [0.5 * f as f64, 0.0] } else { [0.5 * 33.0 - 1.0, 3.0] });
+        assert_eq!(identity_switch(&t, 5, 1.0, 0.5, 1.0), Some(34));
+        // A car braking hard to a stop (8 m/s², no jump) has not switched.
+        let braking = at_10hz(|f| {
+            let tt = (f as f64 * 0.1 - 1.9).min(1.0);
+            [8.0 * tt - 4.0 * tt * tt.max(0.0), 0.0]
+        });
+        assert_eq!(identity_switch(&braking, 5, 1.0, 0.5, 1.0), None);
+        // A standing object whose detection jitters by ±0.7 m, then settles: no travel before, no switch.
+        let jitter = at_10hz(|f| if f < 34 { [if f % 2 == 0 { 0.7 } else { -0.7 }, 0.0] } else { [2.0, 0.0] });
+        assert_eq!(identity_switch(&jitter, 5, 1.0, 0.5, 1.0), None);
+        // A jump that drives on is a jump (cleaning's), not a switch.
+        let drives_on = at_10hz(|f| [0.5 * f as f64, if f == 34 { 3.0 } else { 0.0 }]);
+        assert_eq!(identity_switch(&drives_on, 5, 1.0, 0.5, 1.0), None);
+    }
+
+    #[test]
+    fn a_short_dip_at_the_end_of_a_slow_down_is_not_a_stop() {
+        // 4 m/s at t = 0, braking evenly to a stand at t = 2.8 s, still 0.2 s to the window's end
+        // (below 0.5 m/s for the last 0.55 s).
+        let a = 4.0 / 2.8;
+        let x = |tt: f64| {
+            let tb = tt.clamp(0.0, 2.8);
+            4.0 * tt.min(0.0) + 4.0 * tb - a / 2.0 * tb * tb
+        };
+        let t = at_10hz(|f| [x(f as f64 * 0.1 - 1.9), 0.0]);
+        let vel = robust_velocities(&t, 5);
+        // The stretch fit alone reads a stop of a second or more ...
+        assert!(longest_stop(&t, 0.5) >= 1.0, "{}", longest_stop(&t, 0.5));
+        // ... a stop that begins still is about the still half second (plus the frames its 1 s
+        // fit shows below 0.75 m/s).
+        let still = longest_still_stop(&t, &t.valid, &vel, 0.5, 0.75);
+        assert!((0.5..1.0).contains(&still), "{still}");
+        // A real 2 s stop keeps its length.
+        let stops = at_10hz(|f| [if f < 25 { f as f64 } else { 25.0 }, 0.0]);
+        let vel = robust_velocities(&stops, 5);
+        let s = longest_still_stop(&stops, &stops.valid, &vel, 0.5, 0.75);
+        assert!((2.0..2.6).contains(&s), "{s}");
     }
 }

@@ -13,7 +13,7 @@ use crate::scene::Scene;
 use crate::timebase::TimeBase;
 use crate::util::geometry::heading_difference;
 use crate::util::hash::IdHashing;
-use kinematics::{Trajectory, headings, longest_stop_trusted, max_step_speed, speed};
+use kinematics::{Trajectory, headings, max_step_speed, speed};
 use lanes::{LaneTypes, SceneLanes};
 
 pub use crate::maneuver::Maneuver;
@@ -22,9 +22,15 @@ pub use crate::maneuver::Maneuver;
 /// them are measured on the cleaned track (docs/reference.md §4).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Measurements {
-    /// Observed steps after cleaning, history (t_hst steps, t = 0 the last) and future.
+    /// Steps the dataset observed, history (t_hst steps, t = 0 the last) and future, before
+    /// cleaning (which decides what the fits use, not whether the agent is judged) and without
+    /// the steps after an identity switch (they are another object's).
     pub valid_history: usize,
     pub valid_future: usize,
+    /// The track switched onto another, standing object in the future
+    /// ([`kinematics::identity_switch`]); the steps from the switch on are dropped. Not stored
+    /// in label shards (the rule says it).
+    pub identity_switch: bool,
     /// Frames cleaned away: repeated positions of a moving object, physically impossible jumps.
     pub cleaned_repeated: usize,
     pub cleaned_jumps: usize,
@@ -69,7 +75,7 @@ pub struct Measurements {
     /// What cleaning found on the track beyond repeats and jumps (reported in the label
     /// summary; not stored in label shards).
     pub track: TrackFindings,
-    /// Share of the observed future frames with a leader.
+    /// Share of the observed future time with a leader (each frame standing for its span).
     pub follow_share: f64,
     /// Most frequent leader (track id) and its mean gap, m.
     pub leader: Option<(String, f64)>,
@@ -102,8 +108,10 @@ pub struct TrackFindings {
 /// The rule that decided a label, in priority order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Rule {
-    /// U: too few observed frames after cleaning.
+    /// U: too few observed frames.
     TooShort,
+    /// U: too few observed frames before the track switches onto another object.
+    IdentitySwitch,
     /// U: a cleaned track still faster than physically possible between two frames.
     Broken,
     /// U: a static object type whose track is not still over the whole scenario.
@@ -125,8 +133,9 @@ pub enum Rule {
 }
 
 impl Rule {
-    pub const ALL: [Rule; 10] = [
+    pub const ALL: [Rule; 11] = [
         Rule::TooShort,
+        Rule::IdentitySwitch,
         Rule::Broken,
         Rule::StaticMoving,
         Rule::Parked,
@@ -141,6 +150,7 @@ impl Rule {
     pub fn name(self) -> &'static str {
         match self {
             Rule::TooShort => "too_short",
+            Rule::IdentitySwitch => "identity_switch",
             Rule::Broken => "broken",
             Rule::StaticMoving => "static_moving",
             Rule::Parked => "parked",
@@ -159,7 +169,7 @@ impl Rule {
 
     pub fn maneuver(self) -> Maneuver {
         match self {
-            Rule::TooShort | Rule::Broken | Rule::StaticMoving => Maneuver::Unknown,
+            Rule::TooShort | Rule::IdentitySwitch | Rule::Broken | Rule::StaticMoving => Maneuver::Unknown,
             Rule::Parked | Rule::Stop => Maneuver::Stop,
             Rule::LaneChange | Rule::Nudge => Maneuver::Nudge,
             Rule::Decelerate => Maneuver::Decelerate,
@@ -191,6 +201,11 @@ impl AgentLabel {
 struct AgentMotion {
     /// The cleaned track.
     traj: Trajectory,
+    /// Steps the dataset observed in the history and the future (before cleaning, without the
+    /// steps after an identity switch).
+    observed: (usize, usize),
+    /// The track switched onto another object (the steps from then on are dropped).
+    switched: bool,
     /// The observed steps that measure speed (not at the track's ends where the dataset's
     /// tracks shrink their steps there).
     trusted: Vec<bool>,
@@ -226,6 +241,12 @@ pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
         .iter()
         .map(|a| {
             let mut traj = Trajectory::of(a, scene);
+            let switch =
+                kinematics::identity_switch(&traj, rule.half_window, cfg.repeat_moving_speed, cfg.still_speed, cfg.jump_min_offset);
+            if let Some(s) = switch {
+                traj.valid[s..].fill(false);
+            }
+            let observed = (traj.valid_in(0..traj.history_steps), traj.valid_in(traj.future()));
             let cleaning = kinematics::clean_in_place(&mut traj, &rule);
             let (t0, steps) = (traj.t0(), traj.len());
             // Argoverse 2's tracks (those that carry the dataset's velocity) shrink their
@@ -251,7 +272,20 @@ pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
                     lane[f] = lanes::nearest(&near[f - t0]);
                 }
             }
-            AgentMotion { traj, trusted, findings, cleaning, vel, steady, vel_t0, heading, lane, near }
+            AgentMotion {
+                traj,
+                observed,
+                switched: switch.is_some(),
+                trusted,
+                findings,
+                cleaning,
+                vel,
+                steady,
+                vel_t0,
+                heading,
+                lane,
+                near,
+            }
         })
         .collect();
     let mut downstream: HashMap<i64, BTreeSet<i64>, IdHashing> = HashMap::default();
@@ -271,8 +305,9 @@ fn label_agent(
     let (t0, hist) = (t.t0(), t.history_steps);
     let n = scene.timestamps.len().min(t.len());
     let mut m = Measurements {
-        valid_history: t.valid_in(0..hist),
-        valid_future: t.valid_in(t.future()),
+        valid_history: me.observed.0,
+        valid_future: me.observed.1,
+        identity_switch: me.switched,
         cleaned_repeated: me.cleaning.repeated,
         cleaned_jumps: me.cleaning.jumps,
         max_step_speed: max_step_speed(t),
@@ -298,7 +333,11 @@ fn label_agent(
     m.speed_t0 = speed(me.vel_t0).unwrap_or(f64::NAN);
     m.min_future_speed = (hist..n).filter_map(|f| me.speed(f)).fold(f64::NAN, f64::min);
     // A slow stretch is sought only where the robust speed comes near stopping somewhere.
-    m.stop_duration = if m.min_future_speed < 4.0 * cfg.stop_speed { longest_stop_trusted(t, &me.trusted, cfg.stop_speed) } else { 0.0 };
+    m.stop_duration = if m.min_future_speed < 4.0 * cfg.stop_speed {
+        kinematics::longest_still_stop(t, &me.trusted, &me.vel, cfg.stop_speed, cfg.stop_edge_speed)
+    } else {
+        0.0
+    };
     // Still at every observed step of the scenario: by the positions' fit, or, where the
     // dataset gives a velocity, by that column over the whole fit window around the step (a
     // standing object whose detected position wanders or jumps metres).
@@ -370,7 +409,7 @@ fn sideways_hold(me: &AgentMotion, lanes: &SceneLanes, n: usize, cfg: &LabelConf
                 None => {}
             }
         }
-        best = best.max(me.traj.time[end] - me.traj.time[start]);
+        best = best.max(kinematics::stretch_duration(&me.traj.time, n, start, end));
     }
     best
 }
@@ -486,7 +525,7 @@ fn follow(
 ) -> (f64, Option<(usize, f64)>) {
     let me = &motions[i];
     let t = &me.traj;
-    let mut lead_frames = 0usize;
+    let mut lead_time = 0.0;
     let mut leaders: HashMap<usize, (usize, f64), IdHashing> = HashMap::default();
     // Every lane path the agent may need, computed (or found cached) before the frame loop, so
     // the loop only reads them.
@@ -533,14 +572,15 @@ fn follow(
             }
         }
         if let Some((j, gap)) = best {
-            lead_frames += 1;
+            lead_time += kinematics::frame_span(&t.time, n, f);
             let e = leaders.entry(j).or_insert((0, 0.0));
             e.0 += 1;
             e.1 += gap;
         }
     }
-    let valid_future = t.valid_in(t.future());
-    let share = if valid_future > 0 { lead_frames as f64 / valid_future as f64 } else { 0.0 };
+    // Shares of time, not of frames: on irregular ticks a frame stands for its own span.
+    let future_time: f64 = t.future().take_while(|&f| f < n).filter(|&f| t.valid[f]).map(|f| kinematics::frame_span(&t.time, n, f)).sum();
+    let share = if future_time > 0.0 { lead_time / future_time } else { 0.0 };
     let leader = leaders.iter().max_by(|a, b| a.1.0.cmp(&b.1.0).then(b.0.cmp(a.0))).map(|(&j, &(k, g))| (j, g / k as f64));
     (share, leader)
 }
@@ -550,7 +590,7 @@ fn follow(
 /// whole future it has stopped for all of it (S).
 pub fn classify(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> Rule {
     if too_short(m, cfg, time_base) {
-        return Rule::TooShort;
+        return if m.identity_switch { Rule::IdentitySwitch } else { Rule::TooShort };
     }
     if m.static_type {
         // Static objects do not drive: still over the whole scenario they are parked; a track
@@ -667,6 +707,13 @@ pub fn reasons(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> Vec
     let mut out = Vec::new();
     for rule in Rule::ALL {
         let (fired, text) = match rule {
+            Rule::IdentitySwitch => (
+                decided == rule,
+                format!(
+                    "switches onto another object in the future: {}",
+                    if m.identity_switch { "yes (the steps from then on dropped)" } else { "no" }
+                ),
+            ),
             Rule::TooShort => (
                 decided == rule,
                 format!(
