@@ -125,8 +125,11 @@ pub struct LabelConfig {
     pub follow_max_gap: f64,
     /// ... laterally within this, m ...
     pub follow_lateral: f64,
-    /// ... for at least this share of the future frames.
+    /// ... for at least this share of the future time. Ahead and sideways are measured along
+    /// the agent's heading line, and along the lane path where it bends between the agent and
+    /// the other by more than this, degrees.
     pub follow_min_share: f64,
+    pub follow_path_bend_deg: f64,
     /// Lane decision: vectors within this of a valid future position, m.
     pub lane_decision_distance: f64,
     /// Lane decision: heading within this of the motion there, degrees.
@@ -218,6 +221,7 @@ impl Default for LabelConfig {
             follow_max_gap: 40.0,
             follow_lateral: 1.5,
             follow_min_share: 0.5,
+            follow_path_bend_deg: 10.0,
             lane_decision_distance: 2.0,
             lane_decision_angle_deg: 45.0,
             lane_decision_hold: 0.5,
@@ -330,6 +334,7 @@ impl Config {
             ("label.lane_match_angle_deg", l.lane_match_angle_deg),
             ("label.nudge_angle_deg", l.nudge_angle_deg),
             ("label.lane_decision_angle_deg", l.lane_decision_angle_deg),
+            ("label.follow_path_bend_deg", l.follow_path_bend_deg),
         ];
         for (k, v) in angles {
             if !(v > 0.0 && v <= 180.0) {

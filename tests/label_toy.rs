@@ -312,3 +312,54 @@ fn a_leader_on_another_candidate_lane_is_still_followed() {
     assert_eq!(l[0].maneuver, Maneuver::Follow, "{:?}", l[0].measured);
     assert_eq!(l[0].measured.leader.as_ref().map(|x| x.0.as_str()), Some("lead"));
 }
+
+#[test]
+fn a_queue_round_a_bend_is_follow_along_the_lane_path() {
+    use htkit::label::Rule;
+    let times = times_regular();
+    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
+    // The AGENT reaches lane 5's bend at t = 0.5 s and drives round it at 10 m/s; its leader is
+    // 15 m ahead along the same path, metres off the AGENT's heading line in the bend.
+    let at = |s: f64| if s <= 100.0 { [s, 0.0] } else { along_lane5(s - 100.0) };
+    let me = track("agent", ObjectClass::Agent, {
+        let t = t.clone();
+        move |f| Some(at(95.0 + 10.0 * t[f]))
+    });
+    let lead = track("lead", ObjectClass::Others, move |f| Some(at(110.0 + 10.0 * t[f])));
+    let s = scene(vec![me, lead], times);
+    let l = label_scene(&s, &Config::default().label);
+    let m = &l[0].measured;
+    assert_eq!(l[0].maneuver, Maneuver::Follow, "{m:?}");
+    assert_eq!(l[0].rule, Rule::FollowAlongPath, "straight ahead alone it would not be F: {m:?}");
+    assert!(m.follow_share > 0.9 && m.follow_along_path_share > 0.2, "{m:?}");
+    assert!(m.follow_share - m.follow_along_path_share < 0.5, "{m:?}");
+    let (who, gap) = m.leader.clone().unwrap();
+    assert_eq!(who, "lead");
+    // The gap along the path: the 15 m of lane between them (the chord is shorter).
+    assert!((gap - 15.0).abs() < 0.5, "{gap}");
+}
+
+#[test]
+fn following_that_changes_leader_counts_every_leader() {
+    use htkit::label::Rule;
+    let times = times_regular();
+    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
+    let me = agent(&times, |t| [10.0 * t, 0.0]);
+    // One car 15 m ahead until t = 1.4 s (then its track ends), the next merging in from the
+    // left lane 20 m ahead between t = 1.6 and 2.0 s: neither leads half the future, the two do.
+    let first = track("first", ObjectClass::Others, {
+        let t = t.clone();
+        move |f| (t[f] <= 1.4).then(|| [15.0 + 10.0 * t[f], 0.0])
+    });
+    let next = track("next", ObjectClass::Others, move |f| {
+        let y = 3.5 * (1.0 - ((t[f] - 1.6) / 0.4).clamp(0.0, 1.0));
+        Some([20.0 + 10.0 * t[f], y])
+    });
+    let s = scene(vec![me, first, next], times);
+    let l = label_scene(&s, &Config::default().label);
+    let m = &l[0].measured;
+    assert_eq!(l[0].rule, Rule::Follow, "{m:?}");
+    assert!((0.8..0.95).contains(&m.follow_share), "{m:?}");
+    // The leader reported is the one ahead longest.
+    assert_eq!(m.leader.as_ref().unwrap().0, "first");
+}

@@ -161,6 +161,10 @@ pub struct SceneLanes<'a> {
     /// Vector index range of each lane, sorted by lane id (a scene's vectors are grouped by
     /// lane, lanes by id).
     lane_vectors: Vec<(i64, std::ops::Range<u32>)>,
+    /// Length along its lane before each vector (the lane's vectors in order), m.
+    along: Vec<f64>,
+    /// Length of each lane of `lane_vectors`, same order, m.
+    lane_lengths: Vec<f64>,
     /// Reused query buffer.
     buffer: std::cell::RefCell<Vec<u32>>,
 }
@@ -193,9 +197,21 @@ impl<'a> SceneLanes<'a> {
         sideways.sort_unstable();
         sideways.dedup();
         lane_vectors.sort_unstable_by_key(|x| x.0);
-        let reach =
+        let reach: Vec<([f64; 2], f64)> =
             ends.iter().map(|&(a, b)| ([(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0], crate::util::geometry::dist(a, b) / 2.0)).collect();
-        SceneLanes { scene, grid, ends, reach, graph, sideways, lane_vectors, buffer: Default::default() }
+        let mut along = vec![0.0; ends.len()];
+        let lane_lengths = lane_vectors
+            .iter()
+            .map(|(_, r)| {
+                let mut total = 0.0;
+                for v in r.clone() {
+                    along[v as usize] = total;
+                    total += 2.0 * reach[v as usize].1;
+                }
+                total
+            })
+            .collect();
+        SceneLanes { scene, grid, ends, reach, graph, sideways, lane_vectors, along, lane_lengths, buffer: Default::default() }
     }
 
     fn distance(&self, p: [f64; 2], v: u32) -> f64 {
@@ -266,6 +282,64 @@ impl<'a> SceneLanes<'a> {
 
     fn lane_range(&self, lane: i64) -> Option<std::ops::Range<u32>> {
         self.lane_vectors.binary_search_by_key(&lane, |x| x.0).ok().map(|i| self.lane_vectors[i].1.clone())
+    }
+
+    fn lane_length(&self, lane: i64) -> f64 {
+        self.lane_vectors.binary_search_by_key(&lane, |x| x.0).map_or(0.0, |i| self.lane_lengths[i])
+    }
+
+    /// The heading of vector `v`, radians.
+    pub fn heading(&self, v: u32) -> f64 {
+        self.scene.vectors[v as usize].heading as f64
+    }
+
+    /// Signed lateral offset of `p` from vector `v` (left positive), m.
+    pub fn signed_offset(&self, p: [f64; 2], v: u32) -> f64 {
+        let (a, b) = self.ends[v as usize];
+        signed_lateral_offset(p, a, b)
+    }
+
+    /// How far along its lane the projection of `p` onto vector `v` lies, m (from the start of
+    /// the lane's first vector in the scene).
+    pub fn station(&self, p: [f64; 2], v: u32) -> f64 {
+        let (a, b) = self.ends[v as usize];
+        let len = crate::util::geometry::dist(a, b);
+        let t = if len > 0.0 { ((p[0] - a[0]) * (b[0] - a[0]) + (p[1] - a[1]) * (b[1] - a[1])) / len } else { 0.0 };
+        self.along[v as usize] + t.clamp(0.0, len)
+    }
+
+    /// The distance along the lane graph from station `from` of lane `a` forward to station
+    /// `to` of lane `b` (the same lane further on, or a lane reached along successor links:
+    /// the rest of `a`, the whole of every lane between, `to` of `b`), the shortest such, when
+    /// it is at most `max`, m.
+    pub fn path_distance(&self, a: i64, from: f64, b: i64, to: f64, max: f64) -> Option<f64> {
+        if a == b && to >= from {
+            return (to - from <= max).then_some(to - from);
+        }
+        if !self.graph.contains_node(a) {
+            return None;
+        }
+        // Dijkstra over lane starts; a scene's lanes within `max` are few.
+        let mut frontier: Vec<(f64, i64)> = self.graph.neighbors(a).map(|l| ((self.lane_length(a) - from).max(0.0), l)).collect();
+        let mut settled: Vec<i64> = Vec::new();
+        while let Some(k) =
+            (0..frontier.len()).min_by(|&x, &y| frontier[x].0.total_cmp(&frontier[y].0).then(frontier[x].1.cmp(&frontier[y].1)))
+        {
+            let (d, l) = frontier.swap_remove(k);
+            if d > max {
+                return None;
+            }
+            if settled.contains(&l) {
+                continue;
+            }
+            settled.push(l);
+            if l == b {
+                return (d + to <= max).then_some(d + to);
+            }
+            let next = d + self.lane_length(l);
+            frontier.extend(self.graph.neighbors(l).filter(|m| !settled.contains(m)).map(|m| (next, m)));
+        }
+        None
     }
 
     /// The vectors of the given lanes.

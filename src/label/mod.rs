@@ -77,6 +77,9 @@ pub struct Measurements {
     pub track: TrackFindings,
     /// Share of the observed future time with a leader (each frame standing for its span).
     pub follow_share: f64,
+    /// Share of it with a leader found only along the lane path (round a bend, through a
+    /// junction), not ahead on the straight heading line. Not stored in label shards.
+    pub follow_along_path_share: f64,
     /// Most frequent leader (track id) and its mean gap, m.
     pub leader: Option<(String, f64)>,
 }
@@ -128,12 +131,15 @@ pub enum Rule {
     Decelerate,
     /// F: a leader ahead on the lane path for follow_min_share of the future.
     Follow,
+    /// F: the same, reached only by counting the leaders found along the lane path (round a
+    /// bend, through a junction).
+    FollowAlongPath,
     /// I: moving and none of the above.
     Ignore,
 }
 
 impl Rule {
-    pub const ALL: [Rule; 11] = [
+    pub const ALL: [Rule; 12] = [
         Rule::TooShort,
         Rule::IdentitySwitch,
         Rule::Broken,
@@ -144,6 +150,7 @@ impl Rule {
         Rule::Nudge,
         Rule::Decelerate,
         Rule::Follow,
+        Rule::FollowAlongPath,
         Rule::Ignore,
     ];
 
@@ -159,6 +166,7 @@ impl Rule {
             Rule::Nudge => "nudge",
             Rule::Decelerate => "decelerate",
             Rule::Follow => "follow",
+            Rule::FollowAlongPath => "follow_along_path",
             Rule::Ignore => "ignore",
         }
     }
@@ -173,7 +181,7 @@ impl Rule {
             Rule::Parked | Rule::Stop => Maneuver::Stop,
             Rule::LaneChange | Rule::Nudge => Maneuver::Nudge,
             Rule::Decelerate => Maneuver::Decelerate,
-            Rule::Follow => Maneuver::Follow,
+            Rule::Follow | Rule::FollowAlongPath => Maneuver::Follow,
             Rule::Ignore => Maneuver::Ignore,
         }
     }
@@ -363,9 +371,10 @@ fn label_agent(
         m.nudge_offset = shift.held(&t.time, hist, n, cfg.nudge_hold);
         m.nudge_angle = shift.largest_angle.to_degrees();
         m.lane_change = m.lane_change_hold >= cfg.lane_change_hold && m.lateral_shift >= cfg.lane_change_offset;
-        let (share, leader) = follow(i, motions, lanes, downstream, n, cfg);
-        m.follow_share = share;
-        m.leader = leader.map(|(j, gap)| (scene.agents[j].track_id.clone(), gap));
+        let following = follow(i, motions, lanes, downstream, n, cfg);
+        m.follow_share = following.share;
+        m.follow_along_path_share = following.along_path_share;
+        m.leader = following.leader.map(|(j, gap)| (scene.agents[j].track_id.clone(), gap));
     }
 
     let rule = classify(&m, cfg, &scene.time_base);
@@ -509,12 +518,23 @@ impl LateralShift {
     }
 }
 
-/// F: the share of the future frames in which the agent is moving and another agent is ahead
+/// What [`follow`] measured: the share of the future time with a leader, the share with one
+/// found only along the lane path ([`leader_along_path`]), and the leader.
+struct Following {
+    share: f64,
+    along_path_share: f64,
+    leader: Option<(usize, f64)>,
+}
+
+/// F: the share of the future time in which the agent is moving and another agent is ahead
 /// of it on its lane path — any of its candidate lanes at that frame (not only the nearest)
 /// and everything downstream of them — within `follow_headway` × speed + `follow_gap_offset`
 /// (at most `follow_max_gap`) and `follow_lateral` sideways; the other agent counts when any of
-/// its own candidate lanes lies on that path. The leader: the agent ahead in most frames (the
-/// lower index on ties) with its mean gap.
+/// its own candidate lanes lies on that path. Ahead and sideways are measured along the
+/// agent's straight heading, or, where that fails (a queue round a bend or through a
+/// junction), along the lanes the agent drives ([`leader_along_path`]). Any leader counts, not one: the
+/// leader may change. The leader reported: the agent ahead in most frames (the lower index on
+/// ties) with its mean gap.
 fn follow(
     i: usize,
     motions: &[AgentMotion],
@@ -522,10 +542,10 @@ fn follow(
     downstream: &mut HashMap<i64, BTreeSet<i64>, IdHashing>,
     n: usize,
     cfg: &LabelConfig,
-) -> (f64, Option<(usize, f64)>) {
+) -> Following {
     let me = &motions[i];
     let t = &me.traj;
-    let mut lead_time = 0.0;
+    let (mut lead_time, mut path_time) = (0.0, 0.0);
     let mut leaders: HashMap<usize, (usize, f64), IdHashing> = HashMap::default();
     // Every lane path the agent may need, computed (or found cached) before the frame loop, so
     // the loop only reads them.
@@ -535,6 +555,16 @@ fn follow(
             downstream.entry(l).or_insert_with(|| lanes.downstream(l));
         }
     }
+    // The lanes the agent drives (matched from t = 0 on) and everything downstream of the
+    // last of them: where a leader along the path may be (a car taking the other branch of a
+    // fork is on the t = 0 lane's downstream, not on the agent's path).
+    let sequence = lane_sequence(me, lanes, n);
+    let mut driven: BTreeSet<i64> = sequence.iter().map(|&(_, v)| lanes.lane_of(v)).collect();
+    if let Some(&(_, last)) = sequence.last() {
+        let l = lanes.lane_of(last);
+        driven.extend(downstream.entry(l).or_insert_with(|| lanes.downstream(l)).iter().copied());
+    }
+    let on_driven = |lane: i64| driven.contains(&lane);
     let downstream = &*downstream;
     let mut paths: Vec<&BTreeSet<i64>> = Vec::new();
     let t0 = t.t0();
@@ -555,24 +585,36 @@ fn follow(
         let on_path = |lane: i64| paths.iter().any(|d| d.contains(&lane));
         let reach = (cfg.follow_headway * s + cfg.follow_gap_offset).min(cfg.follow_max_gap);
         let (c, sn) = (h.cos(), h.sin());
-        let mut best: Option<(usize, f64)> = None;
+        // (agent, gap, found only along the path)
+        let mut best: Option<(usize, f64, bool)> = None;
         for (j, other) in motions.iter().enumerate() {
             if j == i || !other.traj.valid[f] {
                 continue;
             }
-            // The cheap geometric test first; the lane-path lookup only for agents that pass it.
+            // The cheap geometric tests first; the lane-path lookups only for agents that pass them.
             let d = [other.traj.pos[f][0] - t.pos[f][0], other.traj.pos[f][1] - t.pos[f][1]];
-            let lon = c * d[0] + sn * d[1];
-            let lat = -sn * d[0] + c * d[1];
-            if !(lon > 0.0 && lon <= reach && lat.abs() <= cfg.follow_lateral && best.is_none_or(|b| lon < b.1)) {
+            if d[0] * d[0] + d[1] * d[1] > reach * reach || other.near[f - t0].is_empty() {
                 continue;
             }
-            if other.near[f - t0].iter().any(|&(v, _)| on_path(lanes.lane_of(v))) {
-                best = Some((j, lon));
+            let lon = c * d[0] + sn * d[1];
+            let lat = -sn * d[0] + c * d[1];
+            if lon > 0.0 && lon <= reach && lat.abs() <= cfg.follow_lateral {
+                if best.is_none_or(|b| lon < b.1) && other.near[f - t0].iter().any(|&(v, _)| on_path(lanes.lane_of(v))) {
+                    best = Some((j, lon, false));
+                }
+            } else if let Some(gap) =
+                leader_along_path(lanes, t.pos[f], me.lane[f], other.traj.pos[f], &other.near[f - t0], &on_driven, reach, cfg)
+                && best.is_none_or(|b| gap < b.1)
+            {
+                best = Some((j, gap, true));
             }
         }
-        if let Some((j, gap)) = best {
-            lead_time += kinematics::frame_span(&t.time, n, f);
+        if let Some((j, gap, along_path)) = best {
+            let span = kinematics::frame_span(&t.time, n, f);
+            lead_time += span;
+            if along_path {
+                path_time += span;
+            }
             let e = leaders.entry(j).or_insert((0, 0.0));
             e.0 += 1;
             e.1 += gap;
@@ -580,9 +622,56 @@ fn follow(
     }
     // Shares of time, not of frames: on irregular ticks a frame stands for its own span.
     let future_time: f64 = t.future().take_while(|&f| f < n).filter(|&f| t.valid[f]).map(|f| kinematics::frame_span(&t.time, n, f)).sum();
-    let share = if future_time > 0.0 { lead_time / future_time } else { 0.0 };
+    let share = |x: f64| if future_time > 0.0 { x / future_time } else { 0.0 };
     let leader = leaders.iter().max_by(|a, b| a.1.0.cmp(&b.1.0).then(b.0.cmp(a.0))).map(|(&j, &(k, g))| (j, g / k as f64));
-    (share, leader)
+    Following { share: share(lead_time), along_path_share: share(path_time), leader }
+}
+
+/// A leader along the lane path (F through curves and junctions): the other agent, at `q`
+/// with candidate vectors `other_near`, is on a lane of the agent's path (`on_path`: the
+/// lanes it drives and those downstream of them), ahead
+/// of the agent (at `p`, matched to lane vector `own`) along the lane graph by at most `reach` —
+/// further along the same lane, or on a lane downstream of it — where the path bends between
+/// them (their lane vectors' headings differ by more than follow_path_bend_deg), and sideways within
+/// follow_lateral of the agent's own place across its lane: their signed offsets from their
+/// lanes' centre lines differ by at most that. Returns the distance along the path, m: the gap. Straight-line
+/// "ahead" and "sideways" fail for a queue round a bend, where the car 20 m ahead is metres
+/// off the agent's heading line.
+#[allow(clippy::too_many_arguments)]
+fn leader_along_path(
+    lanes: &SceneLanes,
+    p: [f64; 2],
+    own: Option<u32>,
+    q: [f64; 2],
+    other_near: &[(u32, f64)],
+    on_path: &dyn Fn(i64) -> bool,
+    reach: f64,
+    cfg: &LabelConfig,
+) -> Option<f64> {
+    let bend_min = cfg.follow_path_bend_deg.to_radians();
+    let mut best: Option<f64> = None;
+    for &(w, _) in other_near {
+        let lb = lanes.lane_of(w);
+        if !on_path(lb) {
+            continue;
+        }
+        let (to, across) = (lanes.station(q, w), lanes.signed_offset(q, w));
+        if let Some(v) = own {
+            // Only where the path bends between the two: along a straight path (a straight
+            // crossing of a junction too) the heading line is the path, and its test stands.
+            let bend = heading_difference(lanes.heading(v), lanes.heading(w)) > bend_min;
+            if !bend || (lanes.signed_offset(p, v) - across).abs() > cfg.follow_lateral {
+                continue;
+            }
+            if let Some(g) = lanes.path_distance(lanes.lane_of(v), lanes.station(p, v), lb, to, reach)
+                && g > 0.0
+                && best.is_none_or(|b| g < b)
+            {
+                best = Some(g);
+            }
+        }
+    }
+    best
 }
 
 /// The priority rule S > N > D > F > I, with U for tracks too short or too broken to judge;
@@ -616,7 +705,8 @@ pub fn classify(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> Ru
         return Rule::Decelerate;
     }
     if m.follow_share >= cfg.follow_min_share {
-        return Rule::Follow;
+        let straight = m.follow_share - m.follow_along_path_share;
+        return if straight >= cfg.follow_min_share { Rule::Follow } else { Rule::FollowAlongPath };
     }
     Rule::Ignore
 }
@@ -769,7 +859,14 @@ pub fn reasons(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> Vec
                     decel_threshold(m.speed_t0, cfg)
                 ),
             ),
-            Rule::Follow => (decided == rule, format!("leader share {:.2} (F from {})", m.follow_share, cfg.follow_min_share)),
+            Rule::Follow => {
+                let straight = m.follow_share - m.follow_along_path_share;
+                (decided == rule, format!("leader share {straight:.2} straight ahead (F from {})", cfg.follow_min_share))
+            }
+            Rule::FollowAlongPath => (
+                decided == rule,
+                format!("leader share {:.2} with those along the lane path (F from {})", m.follow_share, cfg.follow_min_share),
+            ),
             Rule::Ignore => (decided == rule, "moving, none of the above".to_string()),
         };
         out.push(format!("{} {:<11} {text}", if fired { "=>" } else { "  " }, rule.name()));
