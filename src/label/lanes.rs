@@ -272,6 +272,11 @@ impl<'a> SceneLanes<'a> {
         self.sideways.binary_search(&(a, b)).is_ok()
     }
 
+    /// The lane's successors in the scene.
+    pub fn successors(&self, lane: i64) -> impl Iterator<Item = i64> + '_ {
+        self.graph.contains_node(lane).then(|| self.graph.neighbors(lane)).into_iter().flatten()
+    }
+
     /// The lane and every lane downstream of it in the scene.
     pub fn downstream(&self, lane: i64) -> BTreeSet<i64> {
         if !self.graph.contains_node(lane) {
@@ -381,6 +386,11 @@ impl<'a> SceneLanes<'a> {
             }
             r *= 2.0;
         }
+    }
+
+    /// Distance from `p` to the nearest of `vectors` (None without vectors), m.
+    pub fn distance_to(&self, p: [f64; 2], vectors: &[u32]) -> Option<f64> {
+        vectors.iter().map(|&v| self.distance(p, v)).reduce(f64::min)
     }
 
     /// Signed lateral offset of `p` from the nearest of `vectors` and that vector's heading.

@@ -365,8 +365,10 @@ fn label_agent(
     let stopped = m.parked || m.stop_duration >= cfg.stop_duration;
     if !unknown && !stopped {
         m.lane_change_hold = sideways_hold(me, lanes, n, cfg);
-        let shift = LateralShift::measure(me, lanes, downstream, n, cfg, &scene.time_base);
-        m.lateral_shift = shift.largest;
+        // The lane change's shift: signed, from the lanes the agent drives; the nudge's:
+        // unsigned, from the whole t = 0 lane path (see LateralShift::measure).
+        m.lateral_shift = LateralShift::measure(me, lanes, downstream, PathOffset::DrivenSigned, n, cfg, &scene.time_base).largest;
+        let shift = LateralShift::measure(me, lanes, downstream, PathOffset::PathUnsigned, n, cfg, &scene.time_base);
         m.lateral_shifts = shift.measured.iter().map(|d| d.map_or(f32::NAN, |d| d as f32)).collect();
         m.nudge_offset = shift.held(&t.time, hist, n, cfg.nudge_hold);
         m.nudge_angle = shift.largest_angle.to_degrees();
@@ -423,6 +425,13 @@ fn sideways_hold(me: &AgentMotion, lanes: &SceneLanes, n: usize, cfg: &LabelConf
     best
 }
 
+/// How [`LateralShift::measure`] measures the offset from the agent's lanes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum PathOffset {
+    DrivenSigned,
+    PathUnsigned,
+}
+
 /// The agent's lateral offset from its t = 0 lane path over the future (N).
 struct LateralShift {
     /// |offset − reference| per frame, None where unmeasured (missing, no path lane near, or in
@@ -436,17 +445,26 @@ struct LateralShift {
 }
 
 impl LateralShift {
-    /// The t = 0 lane path is every lane with a vector within lane_match_distance aligned with
-    /// the motion at t = 0 (several where lanes overlap at a junction) and everything
-    /// downstream; the offset at a frame is the distance to the path's nearest vector, and the
-    /// shift its change from the reference, the median offset over the steps within
-    /// lateral_reference_half_window_seconds of t = 0 (AV1: frames 17–21). Frames whose path vector lies in
-    /// an intersection are not measured: turning at a junction, along a lane or cutting a
-    /// corner, is not a sideways move. Nothing is measured without a lane at t = 0.
+    /// The agent's offset from its lanes at each frame, and the shift its change from the
+    /// reference ([`lateral_reference`]), in one of two ways ([`PathOffset`]):
+    /// - `DrivenSigned` (the lane change's shift): the signed distance to the nearest vector of
+    ///   the lane the agent is matched to at t = 0 and the lanes it drives on from there
+    ///   ([`driven_chain`]). One lane at a time, so the sign means one side: a drift from 1 m
+    ///   right of the lane centre to 1.5 m left of it is a 2.5 m shift.
+    /// - `PathUnsigned` (the nudge's): the distance to the nearest vector of the t = 0 lane
+    ///   path — every lane with a vector within lane_match_distance aligned with the motion at
+    ///   t = 0 and everything downstream — unsigned: where two parallel lanes are both on the
+    ///   path (lanes fanning out after a junction) the nearest flips under a car driving
+    ///   between them, and a signed offset would jump from one side to the other.
+    ///
+    /// Frames whose nearest vector lies in an intersection are not measured: turning at a
+    /// junction, along a lane or cutting a corner, is not a sideways move. Nothing is measured
+    /// without a lane at t = 0.
     fn measure(
         me: &AgentMotion,
         lanes: &SceneLanes,
         downstream: &mut HashMap<i64, BTreeSet<i64>, IdHashing>,
+        how: PathOffset,
         n: usize,
         cfg: &LabelConfig,
         time_base: &TimeBase,
@@ -454,30 +472,39 @@ impl LateralShift {
         let t = &me.traj;
         let mut out = LateralShift { shift: vec![None; t.len()], measured: vec![None; t.len()], largest: 0.0, largest_angle: 0.0 };
         let (t0, hist) = (t.t0(), t.history_steps);
-        let half = cfg.lateral_reference_steps(time_base);
-        if me.near[0].is_empty() {
+        let path = match how {
+            PathOffset::DrivenSigned => {
+                let Some(v0) = me.lane[t0] else { return out };
+                driven_chain(lanes, lanes.lane_of(v0), t, hist..n, 2.0 * cfg.lane_match_distance)
+            }
+            PathOffset::PathUnsigned => {
+                let mut path = BTreeSet::new();
+                for &(v, _) in &me.near[0] {
+                    let l = lanes.lane_of(v);
+                    path.extend(downstream.entry(l).or_insert_with(|| lanes.downstream(l)).iter().copied());
+                }
+                path
+            }
+        };
+        if path.is_empty() {
             return out;
-        }
-        let mut path = BTreeSet::new();
-        for &(v, _) in &me.near[0] {
-            let l = lanes.lane_of(v);
-            path.extend(downstream.entry(l).or_insert_with(|| lanes.downstream(l)).iter().copied());
         }
         let mask = lanes.lane_mask(&path);
-        // The distance to the path, unsigned: where two parallel lanes are both on the path and
-        // the nearest one flips under a car driving between them, the signed offset would jump
-        // from one side to the other while the car does not move sideways.
-        let offset = |f: usize| lanes.offset_from_lanes(t.pos[f], &mask).map(|(o, h, v)| (o.abs(), h, v));
-        let mut reference: Vec<f64> =
-            (t0.saturating_sub(half)..=t0 + half).filter(|&f| f < n && t.valid[f]).filter_map(|f| offset(f).map(|o| o.0)).collect();
-        if reference.is_empty() {
-            return out;
-        }
-        reference.sort_by(f64::total_cmp);
-        let o_ref = reference[reference.len() / 2];
+        let aligned_max = cfg.nudge_angle_deg.to_radians();
+        let offsets: Vec<Option<PathOffsetAt>> = (0..t.len())
+            .map(|f| {
+                (f >= t0 && f < n && t.valid[f]).then(|| lanes.offset_from_lanes(t.pos[f], &mask)).flatten().map(|(o, h, v)| PathOffsetAt {
+                    offset: if how == PathOffset::PathUnsigned { o.abs() } else { o },
+                    lane_heading: h,
+                    junction: lanes.scene.vectors[v as usize].intersection,
+                    aligned: me.heading[f].is_none_or(|a| heading_difference(a, h) <= aligned_max),
+                })
+            })
+            .collect();
+        let Some(o_ref) = lateral_reference(&offsets, t0, n, cfg.lateral_reference_steps(time_base)) else { return out };
         for f in (hist..n).filter(|&f| t.valid[f]) {
-            let Some((o, lane_heading, v)) = offset(f) else { continue };
-            if lanes.scene.vectors[v as usize].intersection {
+            let Some(PathOffsetAt { offset: o, lane_heading, junction, .. }) = offsets[f] else { continue };
+            if junction {
                 continue;
             }
             let d = (o - o_ref).abs();
@@ -516,6 +543,71 @@ impl LateralShift {
         }
         best
     }
+}
+
+/// The lanes an agent drives from `first` on: `first`, then, while the agent's positions at
+/// `frames` come within `reach` of one, the successor of the last lane nearest to them on
+/// average (at a fork, or where lanes fan out, the branch it takes: both branches start where
+/// it is, only the later positions tell them apart; a successor it never comes near ends the
+/// chain).
+fn driven_chain(lanes: &SceneLanes, first: i64, t: &Trajectory, frames: std::ops::Range<usize>, reach: f64) -> BTreeSet<i64> {
+    let mut chain = vec![first];
+    while chain.len() < 32 {
+        let last = chain[chain.len() - 1];
+        let nearest = lanes
+            .successors(last)
+            .filter(|l| !chain.contains(l))
+            .filter_map(|l| {
+                let vs: Vec<u32> = lanes.vectors_of(&BTreeSet::from([l])).collect();
+                let d: Vec<f64> = frames.clone().filter(|&f| t.valid[f]).filter_map(|f| lanes.distance_to(t.pos[f], &vs)).collect();
+                let closest = d.iter().copied().reduce(f64::min)?;
+                Some((d.iter().sum::<f64>() / d.len() as f64, closest, l))
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.2.cmp(&b.2)));
+        match nearest {
+            Some((_, closest, l)) if closest <= reach => chain.push(l),
+            _ => break,
+        }
+    }
+    chain.into_iter().collect()
+}
+
+/// The agent's offset from its lanes at one frame ([`LateralShift::measure`]).
+#[derive(Debug, Clone, Copy)]
+struct PathOffsetAt {
+    offset: f64,
+    /// The heading of the nearest lane vector, radians ...
+    lane_heading: f64,
+    /// ... which lies in an intersection.
+    junction: bool,
+    /// The agent's heading is within nudge_angle_deg of that lane's.
+    aligned: bool,
+}
+
+/// The lateral reference (docs/reference.md §4.4): the median offset over the frames within
+/// `half` steps of t = 0 — or, where one of those lies in an intersection (t = 0 mid-turn),
+/// over the first `2·half + 1` frames after the junction once the agent drives along its lane
+/// again (heading within nudge_angle_deg): an offset taken mid-turn would make the turn's end
+/// a "shift", and the first frames after the junction may still be the turn. None where the
+/// agent never drives along a lane after it.
+fn lateral_reference(offsets: &[Option<PathOffsetAt>], t0: usize, n: usize, half: usize) -> Option<f64> {
+    let around: Vec<PathOffsetAt> = (t0.saturating_sub(half)..=t0 + half).filter(|&f| f < n).filter_map(|f| offsets[f]).collect();
+    let mut reference: Vec<f64> = if around.iter().any(|o| o.junction) {
+        (t0..n)
+            .filter_map(|f| offsets[f])
+            .skip_while(|o| o.junction || !o.aligned)
+            .take(2 * half + 1)
+            .filter(|o| !o.junction)
+            .map(|o| o.offset)
+            .collect()
+    } else {
+        around.iter().map(|o| o.offset).collect()
+    };
+    if reference.is_empty() {
+        return None;
+    }
+    reference.sort_by(f64::total_cmp);
+    Some(reference[reference.len() / 2])
 }
 
 /// What [`follow`] measured: the share of the future time with a leader, the share with one
