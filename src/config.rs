@@ -108,6 +108,15 @@ pub struct LabelConfig {
     /// N: the reference of the lateral shift is the median offset from the t = 0 lane path
     /// over the steps within ± this of t = 0, s (0.2: Argoverse 1 frames 17–21).
     pub lateral_reference_half_window_seconds: f64,
+    /// N: where the agent is already moving sideways at t = 0 (its median offset changing
+    /// by at least this, m/s), the reference is where that motion began, at most
+    /// lateral_reference_lookback_seconds before t = 0 ...
+    /// N: a sideways step of at least jump_min_offset between two frames faster than this,
+    /// m/s, is a tracker artefact: the offsets after it are shifted back by it.
+    pub lateral_jump_speed: f64,
+    pub lateral_motion_speed: f64,
+    /// ... s.
+    pub lateral_reference_lookback_seconds: f64,
     /// N: lateral offset from the t = 0 lane path changes by more than this, m ...
     pub nudge_offset: f64,
     /// ... for at least this long, s ...
@@ -211,6 +220,9 @@ impl Default for LabelConfig {
             lane_change_hold: 1.0,
             lane_change_offset: 1.5,
             lateral_reference_half_window_seconds: 0.2,
+            lateral_motion_speed: 0.2,
+            lateral_jump_speed: 5.0,
+            lateral_reference_lookback_seconds: 2.0,
             nudge_offset: 1.0,
             nudge_hold: 0.5,
             nudge_angle_deg: 10.0,
@@ -301,6 +313,9 @@ impl Config {
             ("label.min_future_seconds", l.min_future_seconds),
             ("label.stop_speed", l.stop_speed),
             ("label.stop_duration", l.stop_duration),
+            ("label.lateral_jump_speed", l.lateral_jump_speed),
+            ("label.lateral_motion_speed", l.lateral_motion_speed),
+            ("label.lateral_reference_lookback_seconds", l.lateral_reference_lookback_seconds),
             ("label.stop_edge_speed", l.stop_edge_speed),
             ("label.lane_change_jump", l.lane_change_jump),
             ("label.lane_change_hold", l.lane_change_hold),

@@ -363,3 +363,66 @@ fn following_that_changes_leader_counts_every_leader() {
     // The leader reported is the one ahead longest.
     assert_eq!(m.leader.as_ref().unwrap().0, "first");
 }
+
+/// A lane change from lane 1 (y = 0) to lane 2 (y = 3.5) at 10 m/s whose lateral motion runs
+/// from `start` to `start + 2` s, smooth (cosine); the AGENT crosses the lane boundary
+/// (y = 1.75) at `start + 1`.
+fn lane_change_from(start: f64) -> impl Fn(f64) -> [f64; 2] {
+    move |t| {
+        let r = ((t - start) / 2.0).clamp(0.0, 1.0);
+        [10.0 * t, 3.5 * (1.0 - (std::f64::consts::PI * r).cos()) / 2.0]
+    }
+}
+
+#[test]
+fn a_lane_change_crossing_the_boundary_at_t0_is_a_lane_change() {
+    use htkit::label::Rule;
+    let times = times_regular();
+    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
+    let path = lane_change_from(-1.0);
+    let me = track("agent", ObjectClass::Agent, move |f| Some(path(t[f])));
+    let s = scene(vec![me], times);
+    let l = label_scene(&s, &Config::default().label);
+    let m = &l[0].measured;
+    assert_eq!(l[0].rule, Rule::LaneChange, "{m:?}");
+    // Measured from where it was before the manoeuvre, lane 1's centre: the whole 3.5 m.
+    assert!((m.lateral_shift - 3.5).abs() < 0.2, "{m:?}");
+}
+
+#[test]
+fn a_lane_change_the_window_cuts_short_is_a_lane_change() {
+    use htkit::label::Rule;
+    let times = times_regular();
+    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
+    // Starts moving over at t = 1.8 s, crosses the boundary at 2.8 s, 2.3 m over at t = 3 s.
+    let path = lane_change_from(1.8);
+    let me = track("agent", ObjectClass::Agent, move |f| Some(path(t[f])));
+    let s = scene(vec![me], times);
+    let l = label_scene(&s, &Config::default().label);
+    let m = &l[0].measured;
+    assert_eq!(l[0].rule, Rule::LaneChangeAtWindowEnd, "{m:?}");
+    assert!(m.lane_change_hold < 1.0 && m.lateral_shift > 2.0, "{m:?}");
+    assert_eq!(m.lane_sequence, [1, 2]);
+}
+
+#[test]
+fn a_one_frame_sideways_step_of_the_track_is_not_a_nudge() {
+    let times = times_regular();
+    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
+    // At t = 1.5 s the tracker's box steps 1.8 m to the left in one frame and stays there
+    // (18 m/s sideways: no car moves so), at a slight angle while it drifts back 0.3 m.
+    let me = track("agent", ObjectClass::Agent, move |f| {
+        let y = if t[f] >= 1.5 { 1.8 - 0.3 * (t[f] - 1.5) / 1.5 } else { 0.0 };
+        Some([10.0 * t[f], y])
+    });
+    let s = scene(vec![me], times);
+    let l = label_scene(&s, &Config::default().label);
+    let m = &l[0].measured;
+    assert_eq!(l[0].maneuver, Maneuver::Ignore, "{m:?}");
+    assert!(m.nudge_offset < 0.5 && m.lateral_shift < 0.5, "{m:?}");
+    // Taken for motion, the step would be a 1.5-1.8 m shift.
+    let mut cfg = Config::default().label;
+    cfg.lateral_jump_speed = 1000.0;
+    let l = label_scene(&s, &cfg);
+    assert!(l[0].measured.lateral_shift > 1.4, "{:?}", l[0].measured);
+}

@@ -125,6 +125,9 @@ pub enum Rule {
     Stop,
     /// N: a lane change.
     LaneChange,
+    /// N: a lane change still under way when the window ends (the new lane held to the end,
+    /// less than lane_change_hold).
+    LaneChangeAtWindowEnd,
     /// N: a nudge.
     Nudge,
     /// D: a sustained slow-down.
@@ -139,7 +142,7 @@ pub enum Rule {
 }
 
 impl Rule {
-    pub const ALL: [Rule; 12] = [
+    pub const ALL: [Rule; 13] = [
         Rule::TooShort,
         Rule::IdentitySwitch,
         Rule::Broken,
@@ -147,6 +150,7 @@ impl Rule {
         Rule::Parked,
         Rule::Stop,
         Rule::LaneChange,
+        Rule::LaneChangeAtWindowEnd,
         Rule::Nudge,
         Rule::Decelerate,
         Rule::Follow,
@@ -163,6 +167,7 @@ impl Rule {
             Rule::Parked => "parked",
             Rule::Stop => "stop",
             Rule::LaneChange => "lane_change",
+            Rule::LaneChangeAtWindowEnd => "lane_change_at_window_end",
             Rule::Nudge => "nudge",
             Rule::Decelerate => "decelerate",
             Rule::Follow => "follow",
@@ -179,7 +184,7 @@ impl Rule {
         match self {
             Rule::TooShort | Rule::IdentitySwitch | Rule::Broken | Rule::StaticMoving => Maneuver::Unknown,
             Rule::Parked | Rule::Stop => Maneuver::Stop,
-            Rule::LaneChange | Rule::Nudge => Maneuver::Nudge,
+            Rule::LaneChange | Rule::LaneChangeAtWindowEnd | Rule::Nudge => Maneuver::Nudge,
             Rule::Decelerate => Maneuver::Decelerate,
             Rule::Follow | Rule::FollowAlongPath => Maneuver::Follow,
             Rule::Ignore => Maneuver::Ignore,
@@ -364,7 +369,8 @@ fn label_agent(
     let unknown = too_short(&m, cfg, &scene.time_base) || m.static_type;
     let stopped = m.parked || m.stop_duration >= cfg.stop_duration;
     if !unknown && !stopped {
-        m.lane_change_hold = sideways_hold(me, lanes, n, cfg);
+        let hold = sideways_hold(me, lanes, n, cfg);
+        m.lane_change_hold = hold.longest;
         // The lane change's shift: signed, from the lanes the agent drives; the nudge's:
         // unsigned, from the whole t = 0 lane path (see LateralShift::measure).
         m.lateral_shift = LateralShift::measure(me, lanes, downstream, PathOffset::DrivenSigned, n, cfg, &scene.time_base).largest;
@@ -372,7 +378,9 @@ fn label_agent(
         m.lateral_shifts = shift.measured.iter().map(|d| d.map_or(f32::NAN, |d| d as f32)).collect();
         m.nudge_offset = shift.held(&t.time, hist, n, cfg.nudge_hold);
         m.nudge_angle = shift.largest_angle.to_degrees();
-        m.lane_change = m.lane_change_hold >= cfg.lane_change_hold && m.lateral_shift >= cfg.lane_change_offset;
+        // A stay on the new lane that the end of the window cuts short is held: the agent has
+        // not gone back (a flicker between two lanes goes back).
+        m.lane_change = (m.lane_change_hold >= cfg.lane_change_hold || hold.to_the_end) && m.lateral_shift >= cfg.lane_change_offset;
         let following = follow(i, motions, lanes, downstream, n, cfg);
         m.follow_share = following.share;
         m.follow_along_path_share = following.along_path_share;
@@ -398,31 +406,51 @@ fn lane_sequence(me: &AgentMotion, lanes: &SceneLanes, n: usize) -> Vec<(usize, 
     seq
 }
 
+/// What [`sideways_hold`] measured.
+#[derive(Debug, Clone, Copy, Default)]
+struct SidewaysHold {
+    /// The longest stay on a lane reached sideways, s.
+    longest: f64,
+    /// The agent is still on such a lane at the end of its observed future (the window cuts
+    /// the stay short).
+    to_the_end: bool,
+}
+
 /// N, lane change, first half: the longest time the agent stays on a lane it moved onto
 /// sideways — a move between consecutive lanes of its sequence that are not linked along the
 /// lane graph, and are left / right neighbours or more than `lane_change_jump` apart. Frames
 /// where it is matched to no lane do not end the stay; a frame on another lane does (so an
 /// A → B → A flip of the nearest lane counts only B's short stay).
-fn sideways_hold(me: &AgentMotion, lanes: &SceneLanes, n: usize, cfg: &LabelConfig) -> f64 {
+fn sideways_hold(me: &AgentMotion, lanes: &SceneLanes, n: usize, cfg: &LabelConfig) -> SidewaysHold {
     let seq = lane_sequence(me, lanes, n);
-    let mut best: f64 = 0.0;
-    for w in seq.windows(2) {
+    let mut out = SidewaysHold::default();
+    for (k, w) in seq.windows(2).enumerate() {
         let (a, b) = (lanes.lane_of(w[0].1), lanes.lane_of(w[1].1));
-        if lanes.linked(a, b) || !(lanes.sideways(a, b) || lanes.lateral_gap(w[1].1, a) > cfg.lane_change_jump) {
+        // Neighbours whose centres lie less than lane_change_jump apart where the agent moves
+        // over are lanes fanning out or merging (a lane widening into two), not a lane beside.
+        let gap = lanes.lateral_gap(w[1].1, a);
+        if lanes.linked(a, b) || gap <= cfg.lane_change_jump {
             continue;
         }
         let start = w[1].0;
-        let mut end = start;
+        let (mut end, mut left) = (start, false);
         for f in start..n {
             match me.lane[f] {
                 Some(v) if lanes.lane_of(v) == b => end = f,
-                Some(_) => break,
+                Some(_) => {
+                    left = true;
+                    break;
+                }
                 None => {}
             }
         }
-        best = best.max(kinematics::stretch_duration(&me.traj.time, n, start, end));
+        let held = kinematics::stretch_duration(&me.traj.time, n, start, end);
+        out.longest = out.longest.max(held);
+        // Cut short by the window's end, on a lane it had not been on (not the last swing of
+        // a flicker between two lanes).
+        out.to_the_end |= !left && !seq[..=k].iter().any(|&(_, v)| lanes.lane_of(v) == b);
     }
-    best
+    out
 }
 
 /// How [`LateralShift::measure`] measures the offset from the agent's lanes.
@@ -491,17 +519,23 @@ impl LateralShift {
         }
         let mask = lanes.lane_mask(&path);
         let aligned_max = cfg.nudge_angle_deg.to_radians();
-        let offsets: Vec<Option<PathOffsetAt>> = (0..t.len())
+        let lookback = t0.saturating_sub(time_base.steps(cfg.lateral_reference_lookback_seconds));
+        let mut offsets: Vec<Option<PathOffsetAt>> = (0..t.len())
             .map(|f| {
-                (f >= t0 && f < n && t.valid[f]).then(|| lanes.offset_from_lanes(t.pos[f], &mask)).flatten().map(|(o, h, v)| PathOffsetAt {
-                    offset: if how == PathOffset::PathUnsigned { o.abs() } else { o },
-                    lane_heading: h,
-                    junction: lanes.scene.vectors[v as usize].intersection,
-                    aligned: me.heading[f].is_none_or(|a| heading_difference(a, h) <= aligned_max),
+                (f >= lookback && f < n && t.valid[f]).then(|| lanes.offset_from_lanes(t.pos[f], &mask)).flatten().map(|(o, h, v)| {
+                    PathOffsetAt {
+                        offset: if how == PathOffset::PathUnsigned { o.abs() } else { o },
+                        lane_heading: h,
+                        junction: lanes.scene.vectors[v as usize].intersection,
+                        aligned: me.heading[f].is_none_or(|a| heading_difference(a, h) <= aligned_max),
+                    }
                 })
             })
             .collect();
-        let Some(o_ref) = lateral_reference(&offsets, t0, n, cfg.lateral_reference_steps(time_base)) else { return out };
+        remove_sideways_steps(&mut offsets, &t.time, cfg.jump_min_offset, cfg.lateral_jump_speed);
+        let window =
+            ReferenceWindow { t0, n, half: cfg.lateral_reference_steps(time_base), lookback, motion_speed: cfg.lateral_motion_speed };
+        let Some(o_ref) = lateral_reference(&offsets, &t.time, &window) else { return out };
         for f in (hist..n).filter(|&f| t.valid[f]) {
             let Some(PathOffsetAt { offset: o, lane_heading, junction, .. }) = offsets[f] else { continue };
             if junction {
@@ -584,30 +618,94 @@ struct PathOffsetAt {
     aligned: bool,
 }
 
+/// A sideways step of at least `min_step` m between two consecutive measured frames, faster
+/// than `max_speed` m/s sideways, is a tracker artefact (a box refitted or re-associated), not
+/// motion: no car moves 1.85 m sideways in 0.1 s. The offsets from that frame on are shifted
+/// back by the step, so neither a one-frame spike nor a step that stays reads as a nudge.
+fn remove_sideways_steps(offsets: &mut [Option<PathOffsetAt>], time: &[f64], min_step: f64, max_speed: f64) {
+    let mut correction = 0.0;
+    let mut prev: Option<(f64, f64)> = None; // (time, raw offset)
+    for (f, o) in offsets.iter_mut().enumerate() {
+        let Some(o) = o else { continue };
+        let raw = o.offset;
+        if let Some((tp, op)) = prev {
+            let (step, dt) = (raw - op, time[f] - tp);
+            if step.abs() >= min_step && dt > 0.0 && step.abs() / dt > max_speed {
+                correction += step;
+            }
+        }
+        prev = Some((time[f], raw));
+        o.offset = raw - correction;
+    }
+}
+
+/// Where [`lateral_reference`] looks: t = 0, the frames that exist (`n`), the half window,
+/// the earliest frame it may go back to and the sideways speed that counts as moving.
+struct ReferenceWindow {
+    t0: usize,
+    n: usize,
+    half: usize,
+    lookback: usize,
+    motion_speed: f64,
+}
+
 /// The lateral reference (docs/reference.md §4.4): the median offset over the frames within
-/// `half` steps of t = 0 — or, where one of those lies in an intersection (t = 0 mid-turn),
-/// over the first `2·half + 1` frames after the junction once the agent drives along its lane
-/// again (heading within nudge_angle_deg): an offset taken mid-turn would make the turn's end
-/// a "shift", and the first frames after the junction may still be the turn. None where the
-/// agent never drives along a lane after it.
-fn lateral_reference(offsets: &[Option<PathOffsetAt>], t0: usize, n: usize, half: usize) -> Option<f64> {
+/// `half` steps of t = 0, with two exceptions that keep it from being taken mid-manoeuvre:
+/// - where one of those frames lies in an intersection (t = 0 mid-turn): over the first
+///   `2·half + 1` frames after the junction once the agent drives along its lane again
+///   (heading within nudge_angle_deg) — an offset taken mid-turn would make the turn's end a
+///   "shift", and the first frames after a junction may still be the turn; None where the
+///   agent never drives along a lane after it;
+/// - where the agent is already moving sideways at t = 0 (the median offset changing by at
+///   least `motion_speed`): where that motion began, going back frame by frame while the
+///   median keeps moving the same way, at most to `lookback` ([`sideways_motion_start`]).
+fn lateral_reference(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &ReferenceWindow) -> Option<f64> {
+    let (t0, n, half) = (w.t0, w.n, w.half);
     let around: Vec<PathOffsetAt> = (t0.saturating_sub(half)..=t0 + half).filter(|&f| f < n).filter_map(|f| offsets[f]).collect();
-    let mut reference: Vec<f64> = if around.iter().any(|o| o.junction) {
-        (t0..n)
+    if around.iter().any(|o| o.junction) {
+        let mut after: Vec<f64> = (t0..n)
             .filter_map(|f| offsets[f])
             .skip_while(|o| o.junction || !o.aligned)
             .take(2 * half + 1)
             .filter(|o| !o.junction)
             .map(|o| o.offset)
-            .collect()
-    } else {
-        around.iter().map(|o| o.offset).collect()
-    };
-    if reference.is_empty() {
-        return None;
+            .collect();
+        return median(&mut after);
     }
-    reference.sort_by(f64::total_cmp);
-    Some(reference[reference.len() / 2])
+    sideways_motion_start(offsets, time, w)
+}
+
+fn median(x: &mut [f64]) -> Option<f64> {
+    x.sort_by(f64::total_cmp);
+    x.get(x.len() / 2).copied()
+}
+
+/// The median offset around t = 0, or, where the agent is moving sideways there, around the
+/// frame where that motion began (see [`lateral_reference`]).
+fn sideways_motion_start(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &ReferenceWindow) -> Option<f64> {
+    let around = |f: usize| {
+        let mut x: Vec<f64> = (f.saturating_sub(w.half)..=f + w.half)
+            .filter(|&g| g < w.n)
+            .filter_map(|g| offsets[g])
+            .filter(|o| !o.junction)
+            .map(|o| o.offset)
+            .collect();
+        median(&mut x)
+    };
+    let (mut f, mut r) = (w.t0, around(w.t0)?);
+    let mut direction = 0.0;
+    while f > w.lookback {
+        let g = f - 1;
+        let Some(rg) = around(g) else { break };
+        let dt = time[f] - time[g];
+        let step = r - rg;
+        if !(dt > 0.0) || step.abs() < w.motion_speed * dt || (direction != 0.0 && step.signum() != direction) {
+            break;
+        }
+        direction = step.signum();
+        (f, r) = (g, rg);
+    }
+    Some(r)
 }
 
 /// What [`follow`] measured: the share of the future time with a leader, the share with one
@@ -788,7 +886,7 @@ pub fn classify(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> Ru
         return Rule::Stop;
     }
     if m.lane_change {
-        return Rule::LaneChange;
+        return if m.lane_change_hold >= cfg.lane_change_hold { Rule::LaneChange } else { Rule::LaneChangeAtWindowEnd };
     }
     if m.nudge_offset > cfg.nudge_offset {
         return Rule::Nudge;
@@ -933,6 +1031,10 @@ pub fn reasons(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> Vec
                     "sideways lane held {:.2} s (from {} s), lateral shift {:.2} m (from {} m)",
                     m.lane_change_hold, cfg.lane_change_hold, m.lateral_shift, cfg.lane_change_offset
                 ),
+            ),
+            Rule::LaneChangeAtWindowEnd => (
+                decided == rule,
+                format!("a lane change the window's end cuts short (held to the end): {}", if decided == rule { "yes" } else { "no" }),
             ),
             Rule::Nudge => (
                 decided == rule,
