@@ -699,7 +699,7 @@ fn sideways_motion_start(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &Ref
         let Some(rg) = around(g) else { break };
         let dt = time[f] - time[g];
         let step = r - rg;
-        if !(dt > 0.0) || step.abs() < w.motion_speed * dt || (direction != 0.0 && step.signum() != direction) {
+        if dt <= 0.0 || dt.is_nan() || step.abs() < w.motion_speed * dt || (direction != 0.0 && step.signum() != direction) {
             break;
         }
         direction = step.signum();
