@@ -42,6 +42,17 @@ fn label_runs_are_complete_deterministic_partitionable_and_safe() {
     let classes = &summary["all"]["classes"];
     let sum: u64 = ["S", "N", "D", "F", "I", "U"].iter().map(|c| classes[c].as_u64().unwrap()).sum();
     assert_eq!(sum as usize, total_agents);
+    // How many agents each rule decided: every rule named, the counts summing to the agents,
+    // and per class to that class's count (F = follow + follow_along_path).
+    let rules = summary["all"]["rules"].as_object().unwrap();
+    assert_eq!(rules.len(), htkit::label::Rule::ALL.len());
+    assert_eq!(rules.values().map(|v| v.as_u64().unwrap()).sum::<u64>() as usize, total_agents);
+    for m in htkit::label::Maneuver::ALL {
+        let by_rules: u64 =
+            htkit::label::Rule::ALL.iter().filter(|r| r.maneuver() == m).map(|r| rules[r.name()].as_u64().unwrap()).sum();
+        assert_eq!(by_rules, classes[m.letter()].as_u64().unwrap(), "{}", m.letter());
+    }
+    assert!(rules["follow_along_path"].as_u64().unwrap() > 0 && rules["identity_switch"].as_u64().unwrap() > 0);
     assert!(summary["all"]["negatives_per_positive"].as_f64().unwrap() > 20.0, "strongly unbalanced lane pairs");
     assert_eq!(read_json(&one.join("manifest.json"))["label_config"]["stop_speed"], 0.5);
 

@@ -39,13 +39,11 @@ fn gold() -> Vec<Gold> {
         .collect()
 }
 
-/// The agreement floor on the high- and medium-confidence gold labels. Issue #21 asks for 0.90;
-/// the rules reach 52 of 58 (0.897): the six misses are printed (two F in turns and out of an
-/// unmapped entrance, which the straight-line in-line test misses; two N near the thresholds
-/// at a track's end; an I read as a nudge after a junction; an erratic crawl gold calls U).
-/// Moving them needs rule changes that also move Argoverse 1 labels. The floor keeps what is
-/// reached from slipping.
-const GOLD_FLOOR: (usize, usize) = (52, 58);
+/// The agreement floor on the high- and medium-confidence gold labels (issue #21: 90 %). The
+/// rules reach 55 of 58 (0.948); the three misses are printed (an F whose leader is off an
+/// unmapped entrance, an N whose 1.4 m drift stays under lane_change_offset, an erratic crawl
+/// gold calls U).
+const GOLD_FLOOR: f64 = 0.90;
 
 /// The judge on AV2: every shared scenario preprocessed and labelled through the CLI
 /// (`--split av2` gives the gold file's scene ids; the ROI is widened to 200 m because 7 of the
@@ -116,8 +114,8 @@ fn av2_labels_agree_with_the_gold_set() {
         gold.len(),
         wrong.join("\n")
     );
-    assert_eq!(judged, GOLD_FLOOR.1);
-    assert!(agree >= GOLD_FLOOR.0, "agreement {agree}/{judged} below {}/{}:\n{}", GOLD_FLOOR.0, GOLD_FLOOR.1, wrong.join("\n"));
+    assert_eq!(judged, 58);
+    assert!(agree as f64 >= GOLD_FLOOR * judged as f64, "agreement {agree}/{judged} below {GOLD_FLOOR}:\n{}", wrong.join("\n"));
     // Every high-confidence S and D is right (the classes the track-end artefact used to fake).
     for g in gold.iter().filter(|g| g.confidence == "high" && matches!(g.class, Maneuver::Stop | Maneuver::Decelerate)) {
         assert_eq!(by_key[&(g.scene.clone(), g.track.clone())].maneuver, g.class, "{} {}", g.scene, g.track);

@@ -54,6 +54,9 @@ pub struct LabelStats {
     /// Parked agents (S, still over the whole 5 s), counted apart too.
     #[serde(default)]
     pub parked: usize,
+    /// Agents per deciding rule (label::Rule names).
+    #[serde(default)]
+    pub rules: BTreeMap<String, usize>,
     pub lane_positive: u64,
     pub lane_negative: u64,
     /// What cleaning found (docs/reference.md §4.1, §6.2).
@@ -127,6 +130,7 @@ impl LabelStats {
             self.agents += 1;
             *self.classes.entry(r.label.maneuver.letter().to_string()).or_insert(0) += 1;
             self.parked += r.label.parked() as usize;
+            *self.rules.entry(r.label.rule.name().to_string()).or_insert(0) += 1;
             self.cleaning.add(&r.label.measured);
             if r.label.maneuver != Maneuver::Unknown {
                 self.lane_positive += r.label.lane_positive.len() as u64;
@@ -142,6 +146,9 @@ impl LabelStats {
             *self.classes.entry(k.clone()).or_insert(0) += v;
         }
         self.parked += o.parked;
+        for (k, v) in &o.rules {
+            *self.rules.entry(k.clone()).or_insert(0) += v;
+        }
         self.lane_positive += o.lane_positive;
         self.lane_negative += o.lane_negative;
         self.cleaning.merge(&o.cleaning);
@@ -165,6 +172,7 @@ impl LabelStats {
             lane_pairs_positive: self.lane_positive,
             negatives_per_positive: if self.lane_positive == 0 { 0.0 } else { self.lane_negative as f64 / self.lane_positive as f64 },
             parked: self.parked,
+            rules: crate::label::Rule::ALL.iter().map(|r| (r.name(), self.rules.get(r.name()).copied().unwrap_or(0))).collect(),
             scenes: self.scenes,
             unknown_share: share(self.count(Maneuver::Unknown), self.agents),
             yield_share_of_judged: share(yields, judged),
@@ -189,6 +197,9 @@ pub struct ClassReport {
     pub negatives_per_positive: f64,
     /// Parked agents (S, flagged): still over the whole 5 s.
     pub parked: usize,
+    /// How many agents each rule decided (every rule, in priority order of label::Rule; the
+    /// keys sort alphabetically in the JSON).
+    pub rules: BTreeMap<&'static str, usize>,
     pub scenes: usize,
     /// Share of U among all agents.
     pub unknown_share: f64,
@@ -539,6 +550,9 @@ pub(crate) fn print_stats(name: &str, s: &LabelStats) {
     );
     let c = &s.cleaning;
     if name == "all" {
+        let rules: Vec<String> =
+            crate::label::Rule::ALL.iter().map(|x| format!("{} {}", x.name(), s.rules.get(x.name()).copied().unwrap_or(0))).collect();
+        eprintln!("{name:>4}: decided by rule: {}", rules.join(", "));
         let velocity = if c.agents_with_velocity == 0 {
             String::new()
         } else {

@@ -203,7 +203,7 @@ pub const LABEL_COLUMNS: &[ColumnSpec] = &[
         name: "rule",
         dtype: utf8,
         shape: "",
-        doc: "the rule that decided: too_short, broken, static_moving (U); parked, stop (S); lane_change, nudge (N); decelerate (D); follow (F); ignore (I)",
+        doc: "the rule that decided: too_short, identity_switch, broken, static_moving (U); parked, stop (S); lane_change, lane_change_at_window_end, nudge (N); decelerate (D); follow, follow_along_path (F); ignore (I)",
     },
     ColumnSpec {
         name: "parked",
@@ -217,13 +217,13 @@ pub const LABEL_COLUMNS: &[ColumnSpec] = &[
         name: "valid_history",
         dtype: i32_,
         shape: "",
-        doc: "observed history steps after cleaning (U below the steps of label.min_history_seconds)",
+        doc: "history steps the dataset observed, less those after an identity switch (U below the steps of label.min_history_seconds)",
     },
     ColumnSpec {
         name: "valid_future",
         dtype: i32_,
         shape: "",
-        doc: "observed future steps after cleaning (U below the steps of label.min_future_seconds)",
+        doc: "future steps the dataset observed, less those after an identity switch (U below the steps of label.min_future_seconds)",
     },
     ColumnSpec {
         name: "max_step_speed",
