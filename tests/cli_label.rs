@@ -48,8 +48,7 @@ fn label_runs_are_complete_deterministic_partitionable_and_safe() {
     assert_eq!(rules.len(), htkit::label::Rule::ALL.len());
     assert_eq!(rules.values().map(|v| v.as_u64().unwrap()).sum::<u64>() as usize, total_agents);
     for m in htkit::label::Maneuver::ALL {
-        let by_rules: u64 =
-            htkit::label::Rule::ALL.iter().filter(|r| r.maneuver() == m).map(|r| rules[r.name()].as_u64().unwrap()).sum();
+        let by_rules: u64 = htkit::label::Rule::ALL.iter().filter(|r| r.maneuver() == m).map(|r| rules[r.name()].as_u64().unwrap()).sum();
         assert_eq!(by_rules, classes[m.letter()].as_u64().unwrap(), "{}", m.letter());
     }
     assert!(rules["follow_along_path"].as_u64().unwrap() > 0 && rules["identity_switch"].as_u64().unwrap() > 0);

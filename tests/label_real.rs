@@ -253,9 +253,11 @@ fn score(file: &str, rows: usize) -> [[usize; 6]; 6] {
 fn labels_agree_with_the_gold_sets() {
     let a = score("gold.csv", 90);
     let b = score("gold_targeted.csv", 36);
-    for (m, floor) in [(Maneuver::Stop, 0.9), (Maneuver::Follow, 0.9), (Maneuver::Nudge, 0.8), (Maneuver::Decelerate, 0.8), (Maneuver::Ignore, 0.88)]
+    for (m, floor) in
+        [(Maneuver::Stop, 0.9), (Maneuver::Follow, 0.9), (Maneuver::Nudge, 0.8), (Maneuver::Decelerate, 0.8), (Maneuver::Ignore, 0.88)]
     {
-        let (hit, support) = (a[m as usize][m as usize] + b[m as usize][m as usize], a[m as usize].iter().chain(&b[m as usize]).sum::<usize>());
+        let (hit, support) =
+            (a[m as usize][m as usize] + b[m as usize][m as usize], a[m as usize].iter().chain(&b[m as usize]).sum::<usize>());
         assert!(hit as f64 >= floor * support as f64, "recall of {}: {hit}/{support} (floor {floor})", m.letter());
     }
 }

@@ -394,8 +394,9 @@ fn a_lane_change_the_window_cuts_short_is_a_lane_change() {
     use htkit::label::Rule;
     let times = times_regular();
     let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
-    // Starts moving over at t = 1.8 s, crosses the boundary at 2.8 s, 2.3 m over at t = 3 s.
-    let path = lane_change_from(1.8);
+    // Starts moving over at t = 1.6 s, crosses the boundary at 2.6 s, 2.8 m over at t = 3 s:
+    // on the new lane for 0.4 s when the window ends.
+    let path = lane_change_from(1.6);
     let me = track("agent", ObjectClass::Agent, move |f| Some(path(t[f])));
     let s = scene(vec![me], times);
     let l = label_scene(&s, &Config::default().label);
@@ -403,6 +404,13 @@ fn a_lane_change_the_window_cuts_short_is_a_lane_change() {
     assert_eq!(l[0].rule, Rule::LaneChangeAtWindowEnd, "{m:?}");
     assert!(m.lane_change_hold < 1.0 && m.lateral_shift > 2.0, "{m:?}");
     assert_eq!(m.lane_sequence, [1, 2]);
+    // Onto the new lane only for the window's last frame or two (0.15 s): not yet a lane
+    // change (a last-frame jump looks the same).
+    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times_regular(), f)).collect();
+    let late = lane_change_from(1.85);
+    let s = scene(vec![track("agent", ObjectClass::Agent, move |f| Some(late(t[f])))], times_regular());
+    let l = label_scene(&s, &Config::default().label);
+    assert_ne!(l[0].rule, Rule::LaneChangeAtWindowEnd, "{:?}", l[0].measured);
 }
 
 #[test]

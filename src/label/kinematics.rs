@@ -492,30 +492,62 @@ pub fn line_velocity(t: &Trajectory, frames: impl Iterator<Item = usize>) -> Opt
 /// An identity switch (docs/reference.md §4.1): the first future step `s` at which a moving
 /// track jumps and stands still from then on — over the 2·`half` observed frames before `s`,
 /// and over all of them, it moves at least `moving` m/s (a standing object's jitter does not
-/// travel), its position at `s` lies at least `jump` m from where that
-/// motion carries it, and the line through every observed frame from `s` to the track's end
+/// travel), its position at `s` lies at least `jump` m from where that motion carries it and
+/// its step to `s` is at least `jump` longer than that motion covers, and the line through every observed frame from `s` to the track's end
 /// (at least 2·`half` + 1 of them) is slower than `still`. No vehicle stops within one frame:
 /// the tracker has moved the track onto another, standing object, and the frames from `s` on
-/// are not this object's. Run on the raw track (before cleaning drops the jump).
-pub fn identity_switch(t: &Trajectory, half: usize, moving: f64, still: f64, jump: f64) -> Option<usize> {
+/// are not this object's. The object must move too fast to stop within two frames braking
+/// at `max_acceleration` (jump_acceleration: at 10 Hz and 10 m/s², 2 m/s), and the motion
+/// before must be steady — every position of its window
+/// within `jump` / 2 of the fitted line — so a slow object's jitter is not read as motion.
+/// Run on the raw track (before cleaning drops the jump).
+pub fn identity_switch(t: &Trajectory, half: usize, moving: f64, still: f64, jump: f64, max_acceleration: f64) -> Option<usize> {
     let frames: Vec<usize> = (0..t.len()).filter(|&f| t.valid[f]).collect();
     let first_future = frames.iter().position(|&f| f >= t.history_steps)?;
+    // Prefix sums of [1, t, x, y, t², t·x, t·y] over the observed frames (times from the
+    // first): the line through any run of them in constant time.
+    let origin = t.time[*frames.first()?];
+    let mut sums = vec![[0.0f64; 7]; frames.len() + 1];
+    for (k, &f) in frames.iter().enumerate() {
+        let (tt, x, y) = (t.time[f] - origin, t.pos[f][0], t.pos[f][1]);
+        let add = [1.0, tt, x, y, tt * tt, tt * x, tt * y];
+        sums[k + 1] = std::array::from_fn(|c| sums[k][c] + add[c]);
+    }
+    let line = |a: usize, b: usize| slope(std::array::from_fn(|c| sums[b][c] - sums[a][c]));
     for i in first_future.max(2 * half)..frames.len() {
-        let (p, s) = (frames[i - 1], frames[i]);
         if frames.len() - i < 2 * half + 1 {
             return None;
         }
-        let Some(before) = line_velocity(t, frames[i - 2 * half..i].iter().copied()) else { continue };
-        if speed(Some(before)).is_none_or(|v| v < moving) || speed(line_velocity(t, frames[..i].iter().copied())).is_none_or(|v| v < moving)
-        {
+        // Still from here to the end first: a moving track never is, and that ends the test.
+        if speed(line(i, frames.len())).is_none_or(|v| v >= still) {
             continue;
         }
+        let Some(before) = line(i - 2 * half, i) else { continue };
+        if speed(Some(before)).is_none_or(|v| v < moving) || speed(line(0, i)).is_none_or(|v| v < moving) {
+            continue;
+        }
+        // Steady: the window's positions lie along the line (mean position + velocity × time).
+        let window = &frames[i - 2 * half..i];
+        let k = window.len() as f64;
+        let (mt, mx, my) = window.iter().fold((0.0, 0.0, 0.0), |a, &f| (a.0 + t.time[f] / k, a.1 + t.pos[f][0] / k, a.2 + t.pos[f][1] / k));
+        let steady = window.iter().all(|&f| {
+            let dt = t.time[f] - mt;
+            crate::util::geometry::dist(t.pos[f], [mx + before[0] * dt, my + before[1] * dt]) <= jump / 2.0
+        });
+        if !steady {
+            continue;
+        }
+        let (p, s) = (frames[i - 1], frames[i]);
         let dt = t.time[s] - t.time[p];
-        let carried = [t.pos[p][0] + before[0] * dt, t.pos[p][1] + before[1] * dt];
-        if crate::util::geometry::dist(t.pos[s], carried) < jump {
+        // Too fast to stop within two frames braking at `max_acceleration`.
+        if speed(Some(before)).is_none_or(|v| v < 2.0 * max_acceleration * dt) {
             continue;
         }
-        if speed(line_velocity(t, frames[i..].iter().copied())).is_some_and(|v| v < still) {
+        let carried = [t.pos[p][0] + before[0] * dt, t.pos[p][1] + before[1] * dt];
+        // The position itself jumps: the step is longer than the motion allows by `jump`
+        // (a car that brakes to a stand and jitters there lands near where it was).
+        let step = crate::util::geometry::dist(t.pos[s], t.pos[p]);
+        if crate::util::geometry::dist(t.pos[s], carried) >= jump && step - speed(Some(before)).unwrap_or(0.0) * dt >= jump {
             return Some(s);
         }
     }
@@ -724,19 +756,19 @@ mod v3_tests {
     fn a_track_that_jumps_onto_a_standing_object_and_freezes_has_switched_identity() {
         // 5 m/s east to step 33, then 3.2 m sideways onto a standing object, still to the end.
         let t = at_10hz(|f| if f < 34 { [0.5 * f as f64, 0.0] } else { [0.5 * 33.0 - 1.0, 3.0] });
-        assert_eq!(identity_switch(&t, 5, 1.0, 0.5, 1.0), Some(34));
+        assert_eq!(identity_switch(&t, 5, 1.0, 0.5, 1.0, 10.0), Some(34));
         // A car braking hard to a stop (8 m/s², no jump) has not switched.
         let braking = at_10hz(|f| {
             let tt = (f as f64 * 0.1 - 1.9).min(1.0);
             [8.0 * tt - 4.0 * tt * tt.max(0.0), 0.0]
         });
-        assert_eq!(identity_switch(&braking, 5, 1.0, 0.5, 1.0), None);
+        assert_eq!(identity_switch(&braking, 5, 1.0, 0.5, 1.0, 10.0), None);
         // A standing object whose detection jitters by ±0.7 m, then settles: no travel before, no switch.
         let jitter = at_10hz(|f| if f < 34 { [if f % 2 == 0 { 0.7 } else { -0.7 }, 0.0] } else { [2.0, 0.0] });
-        assert_eq!(identity_switch(&jitter, 5, 1.0, 0.5, 1.0), None);
+        assert_eq!(identity_switch(&jitter, 5, 1.0, 0.5, 1.0, 10.0), None);
         // A jump that drives on is a jump (cleaning's), not a switch.
         let drives_on = at_10hz(|f| [0.5 * f as f64, if f == 34 { 3.0 } else { 0.0 }]);
-        assert_eq!(identity_switch(&drives_on, 5, 1.0, 0.5, 1.0), None);
+        assert_eq!(identity_switch(&drives_on, 5, 1.0, 0.5, 1.0, 10.0), None);
     }
 
     #[test]

@@ -59,8 +59,10 @@ pub struct Measurements {
     /// Longest time a sideways lane (neighbour, or not linked and more than lane_change_jump
     /// away) is held after the agent moves onto it, s.
     pub lane_change_hold: f64,
-    /// Largest |lateral offset − reference| from the t = 0 lane path over the future, outside
-    /// junctions, m (the reference is the median offset over t = 0 ± lateral_reference_half_window_seconds).
+    /// The lane change's lateral shift: the largest |signed offset − reference| from the lanes
+    /// the agent drives over the future, outside junctions, m (docs/reference.md §4.4);
+    /// measured only where a sideways lane is reached and held (lane_change_hold, or to the end
+    /// of the window), else 0.
     pub lateral_shift: f64,
     /// A lane change: a sideways lane held for lane_change_hold and a lateral shift of at
     /// least lane_change_offset.
@@ -254,8 +256,14 @@ pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
         .iter()
         .map(|a| {
             let mut traj = Trajectory::of(a, scene);
-            let switch =
-                kinematics::identity_switch(&traj, rule.half_window, cfg.repeat_moving_speed, cfg.still_speed, cfg.jump_min_offset);
+            let switch = kinematics::identity_switch(
+                &traj,
+                rule.half_window,
+                cfg.repeat_moving_speed,
+                cfg.still_speed,
+                cfg.jump_min_offset,
+                cfg.jump_acceleration,
+            );
             if let Some(s) = switch {
                 traj.valid[s..].fill(false);
             }
@@ -367,13 +375,19 @@ fn label_agent(
     // Too short to judge (U), or stopped (S, which outranks N, D and F): the costlier
     // measurements below are skipped and stay 0 / none.
     let unknown = too_short(&m, cfg, &scene.time_base) || m.static_type;
-    let stopped = m.parked || m.stop_duration >= cfg.stop_duration;
+    let stopped = m.parked || is_stop(m.stop_duration, cfg);
     if !unknown && !stopped {
         let hold = sideways_hold(me, lanes, n, cfg);
         m.lane_change_hold = hold.longest;
         // The lane change's shift: signed, from the lanes the agent drives; the nudge's:
         // unsigned, from the whole t = 0 lane path (see LateralShift::measure).
-        m.lateral_shift = LateralShift::measure(me, lanes, downstream, PathOffset::DrivenSigned, n, cfg, &scene.time_base).largest;
+        // Measured only where the lane change can fire: a sideways lane reached and held (the
+        // costlier lane chain is built for few agents).
+        m.lateral_shift = if hold.longest >= cfg.lane_change_hold || hold.to_the_end {
+            LateralShift::measure(me, lanes, downstream, PathOffset::DrivenSigned, n, cfg, &scene.time_base).largest
+        } else {
+            0.0
+        };
         let shift = LateralShift::measure(me, lanes, downstream, PathOffset::PathUnsigned, n, cfg, &scene.time_base);
         m.lateral_shifts = shift.measured.iter().map(|d| d.map_or(f32::NAN, |d| d as f32)).collect();
         m.nudge_offset = shift.held(&t.time, hist, n, cfg.nudge_hold);
@@ -381,7 +395,7 @@ fn label_agent(
         // A stay on the new lane that the end of the window cuts short is held: the agent has
         // not gone back (a flicker between two lanes goes back).
         m.lane_change = (m.lane_change_hold >= cfg.lane_change_hold || hold.to_the_end) && m.lateral_shift >= cfg.lane_change_offset;
-        let following = follow(i, motions, lanes, downstream, n, cfg);
+        let following = follow(i, motions, lanes, downstream, &lane_positive, n, cfg);
         m.follow_share = following.share;
         m.follow_along_path_share = following.along_path_share;
         m.leader = following.leader.map(|(j, gap)| (scene.agents[j].track_id.clone(), gap));
@@ -447,8 +461,9 @@ fn sideways_hold(me: &AgentMotion, lanes: &SceneLanes, n: usize, cfg: &LabelConf
         let held = kinematics::stretch_duration(&me.traj.time, n, start, end);
         out.longest = out.longest.max(held);
         // Cut short by the window's end, on a lane it had not been on (not the last swing of
-        // a flicker between two lanes).
-        out.to_the_end |= !left && !seq[..=k].iter().any(|&(_, v)| lanes.lane_of(v) == b);
+        // a flicker between two lanes), for a quarter of lane_change_hold at least (not a
+        // last-frame jump).
+        out.to_the_end |= !left && held >= cfg.lane_change_hold / 4.0 - 1e-9 && !seq[..=k].iter().any(|&(_, v)| lanes.lane_of(v) == b);
     }
     out
 }
@@ -519,22 +534,27 @@ impl LateralShift {
         }
         let mask = lanes.lane_mask(&path);
         let aligned_max = cfg.nudge_angle_deg.to_radians();
+        let half = cfg.lateral_reference_steps(time_base);
         let lookback = t0.saturating_sub(time_base.steps(cfg.lateral_reference_lookback_seconds));
-        let mut offsets: Vec<Option<PathOffsetAt>> = (0..t.len())
-            .map(|f| {
-                (f >= lookback && f < n && t.valid[f]).then(|| lanes.offset_from_lanes(t.pos[f], &mask)).flatten().map(|(o, h, v)| {
-                    PathOffsetAt {
-                        offset: if how == PathOffset::PathUnsigned { o.abs() } else { o },
-                        lane_heading: h,
-                        junction: lanes.scene.vectors[v as usize].intersection,
-                        aligned: me.heading[f].is_none_or(|a| heading_difference(a, h) <= aligned_max),
-                    }
-                })
+        let offset_at = |f: usize| {
+            (f < n && t.valid[f]).then(|| lanes.offset_from_lanes(t.pos[f], &mask)).flatten().map(|(o, h, v)| PathOffsetAt {
+                offset: if how == PathOffset::PathUnsigned { o.abs() } else { o },
+                lane_heading: h,
+                junction: lanes.scene.vectors[v as usize].intersection,
+                aligned: me.heading[f].is_none_or(|a| heading_difference(a, h) <= aligned_max),
             })
-            .collect();
+        };
+        // The history before t = 0's window is measured only where the agent moves sideways
+        // into it (the reference may lie there): most agents never need it.
+        let near_start = t0.saturating_sub(half + 1).max(lookback);
+        let mut offsets: Vec<Option<PathOffsetAt>> = (0..t.len()).map(|f| if f >= near_start { offset_at(f) } else { None }).collect();
+        let window = ReferenceWindow { t0, n, half, lookback, motion_speed: cfg.lateral_motion_speed };
+        if near_start > lookback && sideways_at_t0(&offsets, &t.time, &window) {
+            for (f, o) in offsets.iter_mut().enumerate().take(near_start).skip(lookback) {
+                *o = offset_at(f);
+            }
+        }
         remove_sideways_steps(&mut offsets, &t.time, cfg.jump_min_offset, cfg.lateral_jump_speed);
-        let window =
-            ReferenceWindow { t0, n, half: cfg.lateral_reference_steps(time_base), lookback, motion_speed: cfg.lateral_motion_speed };
         let Some(o_ref) = lateral_reference(&offsets, &t.time, &window) else { return out };
         for f in (hist..n).filter(|&f| t.valid[f]) {
             let Some(PathOffsetAt { offset: o, lane_heading, junction, .. }) = offsets[f] else { continue };
@@ -680,18 +700,32 @@ fn median(x: &mut [f64]) -> Option<f64> {
     x.get(x.len() / 2).copied()
 }
 
+/// The median offset over the measured frames within ±`half` of `f`, outside junctions.
+fn median_offset_around(offsets: &[Option<PathOffsetAt>], f: usize, w: &ReferenceWindow) -> Option<f64> {
+    let mut x: Vec<f64> = (f.saturating_sub(w.half)..=f + w.half)
+        .filter(|&g| g < w.n)
+        .filter_map(|g| offsets[g])
+        .filter(|o| !o.junction)
+        .map(|o| o.offset)
+        .collect();
+    median(&mut x)
+}
+
+/// The agent moves sideways at t = 0: the median offset changes by at least `motion_speed`
+/// from the frame before (the first step of [`sideways_motion_start`]'s walk).
+fn sideways_at_t0(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &ReferenceWindow) -> bool {
+    if w.t0 == 0 {
+        return false;
+    }
+    let (Some(r), Some(rp)) = (median_offset_around(offsets, w.t0, w), median_offset_around(offsets, w.t0 - 1, w)) else { return false };
+    let dt = time[w.t0] - time[w.t0 - 1];
+    dt > 0.0 && (r - rp).abs() >= w.motion_speed * dt
+}
+
 /// The median offset around t = 0, or, where the agent is moving sideways there, around the
 /// frame where that motion began (see [`lateral_reference`]).
 fn sideways_motion_start(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &ReferenceWindow) -> Option<f64> {
-    let around = |f: usize| {
-        let mut x: Vec<f64> = (f.saturating_sub(w.half)..=f + w.half)
-            .filter(|&g| g < w.n)
-            .filter_map(|g| offsets[g])
-            .filter(|o| !o.junction)
-            .map(|o| o.offset)
-            .collect();
-        median(&mut x)
-    };
+    let around = |f: usize| median_offset_around(offsets, f, w);
     let (mut f, mut r) = (w.t0, around(w.t0)?);
     let mut direction = 0.0;
     while f > w.lookback {
@@ -730,6 +764,7 @@ fn follow(
     motions: &[AgentMotion],
     lanes: &SceneLanes,
     downstream: &mut HashMap<i64, BTreeSet<i64>, IdHashing>,
+    lane_positive: &[u32],
     n: usize,
     cfg: &LabelConfig,
 ) -> Following {
@@ -745,12 +780,13 @@ fn follow(
             downstream.entry(l).or_insert_with(|| lanes.downstream(l));
         }
     }
-    // The lanes the agent drives (matched from t = 0 on) and everything downstream of the
-    // last of them: where a leader along the path may be (a car taking the other branch of a
-    // fork is on the t = 0 lane's downstream, not on the agent's path).
-    let sequence = lane_sequence(me, lanes, n);
-    let mut driven: BTreeSet<i64> = sequence.iter().map(|&(_, v)| lanes.lane_of(v)).collect();
-    if let Some(&(_, last)) = sequence.last() {
+    // The lanes the agent drives — those of its lane decision, each held lane_decision_hold
+    // (a lane the nearest match only flickers to, at a junction, is not driven) — and
+    // everything downstream of the last of them it is matched to: where a leader along the
+    // path may be (a car taking the other branch of a fork is on the t = 0 lane's downstream,
+    // not on the agent's path).
+    let mut driven: BTreeSet<i64> = lane_positive.iter().map(|&v| lanes.lane_of(v)).collect();
+    if let Some(&(_, last)) = lane_sequence(me, lanes, n).iter().rev().find(|&&(_, v)| driven.contains(&lanes.lane_of(v))) {
         let l = lanes.lane_of(last);
         driven.extend(downstream.entry(l).or_insert_with(|| lanes.downstream(l)).iter().copied());
     }
@@ -882,7 +918,7 @@ pub fn classify(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> Ru
     if m.parked {
         return Rule::Parked;
     }
-    if m.stop_duration >= cfg.stop_duration {
+    if is_stop(m.stop_duration, cfg) {
         return Rule::Stop;
     }
     if m.lane_change {
@@ -973,6 +1009,12 @@ fn too_short(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> bool 
 /// The nominal length of a whole sequence, s, to a tenth (AV1: 5).
 fn whole_span(time_base: &TimeBase) -> f64 {
     (time_base.steps_total() as f64 * time_base.nominal_tick() * 10.0).round() / 10.0
+}
+
+/// S: a stop of at least stop_duration (to a microsecond: a stretch of ten 0.1 s frames sums to
+/// 0.9999999 s).
+fn is_stop(duration: f64, cfg: &LabelConfig) -> bool {
+    duration >= cfg.stop_duration - 1e-6
 }
 
 /// D's drop: max(decel_min_drop, decel_min_ratio × v0).

@@ -244,7 +244,7 @@ pub const LABEL_COLUMNS: &[ColumnSpec] = &[
         name: "lateral_shift",
         dtype: f32_,
         shape: "",
-        doc: "largest lateral shift from the t = 0 lane path outside junctions, m (lane change from label.lane_change_offset)",
+        doc: "the lane change's largest signed lateral shift from the lanes the agent drives, outside junctions, m (lane change from label.lane_change_offset); measured only where a sideways lane is reached and held, else 0",
     },
     ColumnSpec { name: "lane_change", dtype: bool_, shape: "", doc: "a lane change: both of the above" },
     ColumnSpec {
