@@ -502,6 +502,21 @@ pub fn line_velocity(t: &Trajectory, frames: impl Iterator<Item = usize>) -> Opt
 /// within `jump` / 2 of the fitted line — so a slow object's jitter is not read as motion.
 /// Run on the raw track (before cleaning drops the jump).
 pub fn identity_switch(t: &Trajectory, half: usize, moving: f64, still: f64, jump: f64, max_acceleration: f64) -> Option<usize> {
+    // A switch needs a future step of at least `jump`: most tracks have none (one pass, no
+    // allocation).
+    let mut last: Option<usize> = None;
+    let mut longest: f64 = 0.0;
+    for f in (0..t.len()).filter(|&f| t.valid[f]) {
+        if let Some(p) = last
+            && f >= t.history_steps
+        {
+            longest = longest.max(crate::util::geometry::dist(t.pos[f], t.pos[p]));
+        }
+        last = Some(f);
+    }
+    if longest < jump {
+        return None;
+    }
     let frames: Vec<usize> = (0..t.len()).filter(|&f| t.valid[f]).collect();
     let first_future = frames.iter().position(|&f| f >= t.history_steps)?;
     // Prefix sums of [1, t, x, y, t², t·x, t·y] over the observed frames (times from the
