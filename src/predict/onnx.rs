@@ -1,6 +1,7 @@
 //! ONNX models through ONNX Runtime (`ort`, loaded dynamically: no build step downloads
 //! anything). The shared library is `ORT_DYLIB_PATH` when set, else the one of the PyPI
-//! `onnxruntime` wheel: in the repository's `.venv`, or wherever `python3` imports it from.
+//! `onnxruntime` wheel: in the environment htkit is installed in (`pip install`: the venv whose
+//! bin/ holds it), in the repository's `.venv`, or wherever `python3` imports it from.
 
 use ort::environment::Environment;
 use ort::session::Session;
@@ -16,19 +17,9 @@ use crate::util::hash::sha256_hex;
 
 /// Candidate locations of `libonnxruntime.so*`, in order.
 pub(crate) fn library_candidates() -> Vec<PathBuf> {
-    let mut dirs: Vec<PathBuf> = Vec::new();
-    if let Ok(exe) = std::env::current_exe()
-        && let Some(d) = exe.parent()
-    {
-        dirs.push(d.to_path_buf());
-        // target/{debug,release}/htkit → the repository's .venv
-        for up in d.ancestors().skip(1).take(3) {
-            dirs.extend(venv_capi(&up.join(".venv")));
-        }
-    }
-    if let Ok(cwd) = std::env::current_dir() {
-        dirs.extend(venv_capi(&cwd.join(".venv")));
-    }
+    let exe = std::env::current_exe().ok();
+    let cwd = std::env::current_dir().ok();
+    let mut dirs = candidate_dirs(exe.as_deref(), cwd.as_deref());
     if let Ok(out) =
         std::process::Command::new("python3").args(["-c", "import onnxruntime, os; print(os.path.dirname(onnxruntime.__file__))"]).output()
         && out.status.success()
@@ -47,6 +38,28 @@ pub(crate) fn library_candidates() -> Vec<PathBuf> {
         libs.extend(found);
     }
     libs
+}
+
+/// The directories to look in for `libonnxruntime.so*` before asking `python3`, in order: beside
+/// the executable; the environment it is installed in (`pip install htkit` puts it in
+/// `<venv>/bin/`, and the venv's `onnxruntime` wheel in `<venv>/lib/python3.*/site-packages/`);
+/// the repository's `.venv` above `target/{debug,release}/`; `./.venv`.
+fn candidate_dirs(exe: Option<&Path>, cwd: Option<&Path>) -> Vec<PathBuf> {
+    let mut dirs: Vec<PathBuf> = Vec::new();
+    if let Some(d) = exe.and_then(Path::parent) {
+        dirs.push(d.to_path_buf());
+        if let Some(prefix) = d.parent() {
+            dirs.extend(venv_capi(prefix));
+        }
+        // target/{debug,release}/htkit → the repository's .venv
+        for up in d.ancestors().skip(1).take(3) {
+            dirs.extend(venv_capi(&up.join(".venv")));
+        }
+    }
+    if let Some(cwd) = cwd {
+        dirs.extend(venv_capi(&cwd.join(".venv")));
+    }
+    dirs
 }
 
 fn venv_capi(venv: &Path) -> Vec<PathBuf> {
@@ -142,7 +155,7 @@ fn spec_text(s: &contract::TensorSpec, time_base: &TimeBase) -> String {
 }
 
 /// The metadata keys an htkit export writes into the ONNX file: the dataset and the time base
-/// of the shards the model was trained on (scripts/ht/export.py).
+/// of the shards the model was trained on (`python -m htkit.ht.export`, python/htkit/ht/export.py).
 pub const DATASET_KEY: &str = "htkit.dataset";
 pub const TIME_BASE_KEY: &str = "htkit.time_base";
 
@@ -342,5 +355,29 @@ impl OnnxPredictor {
             maneuver: man,
             lane,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_pip_installed_htkit_finds_the_onnxruntime_of_its_own_venv() {
+        let venv = std::env::temp_dir().join(format!("htkit-venv-{}", std::process::id()));
+        let capi = venv.join("lib/python3.11/site-packages/onnxruntime/capi");
+        std::fs::create_dir_all(&capi).unwrap();
+        std::fs::create_dir_all(venv.join("bin")).unwrap();
+        let exe = venv.join("bin/htkit");
+        let elsewhere = std::env::temp_dir().join(format!("htkit-cwd-{}", std::process::id()));
+        let dirs = candidate_dirs(Some(&exe), Some(&elsewhere));
+        assert_eq!(dirs, vec![venv.join("bin"), capi.clone()], "beside the binary, then its venv's onnxruntime");
+        // target/release/htkit of a repository: its .venv, as before
+        let repo = venv.join("repo");
+        let repo_capi = repo.join(".venv/lib/python3.11/site-packages/onnxruntime/capi");
+        std::fs::create_dir_all(&repo_capi).unwrap();
+        let dirs = candidate_dirs(Some(&repo.join("target/release/htkit")), Some(&elsewhere));
+        assert_eq!(dirs, vec![repo.join("target/release"), repo_capi]);
+        std::fs::remove_dir_all(&venv).unwrap();
     }
 }
