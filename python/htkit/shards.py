@@ -1,0 +1,637 @@
+"""Reading htkit's output directories from Python: through their manifest, every shard checked.
+
+An output of `htkit preprocess` (scene shards) or `htkit label` (label shards) is opened through
+its `manifest.json`, which names the shards and holds what they mean: the dataset, the time
+base (history / future steps, tick), the schema version. Before a byte of a shard is decoded,
+its size and CRC-32 are checked against the digest its report (`<shard>.report.json`) recorded
+when htkit wrote it, and its run identity against the manifest's, as every Rust reader does
+(docs/reference.md §1.2); a flipped bit, a cut copy or a shard from another run is refused with
+the file named. A directory written by an htkit of another schema version is refused by name.
+
+    from htkit.shards import open_scenes
+    out = open_scenes("out/numbered_1_to_200")        # labels: <dir>/labels when it exists
+    out.dataset, out.time_base                          # "argoverse1", TimeBase(20, 30, ...)
+    for scene in out.scenes(labels=True):               # dicts of numpy arrays, one per scene
+        scene["agent_features"]                         # [A, t_hst, 4] float32
+        scene["pre_1"]                                  # [E, 2] int32 edges (u, v)
+        scene["labels"]["maneuver"]                     # the label rows of the scene
+
+Columns are decoded by their schema (`htkit.schema`): nested list columns are flattened by
+pyarrow into flat numpy buffers and cut per scene with the list offsets (no Python object per
+element), and every inner length is checked against the schema's shape with the manifest's
+time base (a clear error names the shard otherwise).
+"""
+
+from __future__ import annotations
+
+import builtins
+import json
+import os
+import re
+import zlib
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+
+from . import schema as _schema
+from .schema import LABEL_SCHEMA_VERSION, MANEUVERS, RELATIONS, SCENE_SCHEMA_VERSION
+
+__all__ = [
+    "MANIFEST", "DigestError", "Digest", "LabelIndex", "LabelOutput", "ManifestError", "OutputManifest",
+    "SceneOutput", "Shard", "ShardShapeError", "TimeBase", "decode_row_group", "open_labels", "open_scenes",
+    "read_label_manifest", "read_manifest", "read_scene_manifest",
+]
+
+MANIFEST = "manifest.json"
+MADE_BY = {"scenes": "htkit preprocess", "labels": "htkit label"}
+AGAIN = {"scenes": "preprocess again", "labels": "label again"}
+WHAT = {"scenes": "scene", "labels": "label"}
+SCHEMA_VERSION = {"scenes": SCENE_SCHEMA_VERSION, "labels": LABEL_SCHEMA_VERSION}
+RUN_IDENTITY_KEY = b"htkit.run_identity"
+
+Json = dict[str, Any]
+
+
+class ManifestError(ValueError):
+    """An output directory htkit's Python side cannot use: not an output of the wanted kind, an
+    older htkit's or another schema version's, or shards that disagree with their manifest."""
+
+
+class DigestError(ManifestError):
+    """A shard that is not the file htkit wrote: its size or CRC-32 differs from its report's."""
+
+
+class ShardShapeError(ManifestError):
+    """A shard's arrays do not have the shapes of its schema with its manifest's time base."""
+
+
+@dataclass(frozen=True)
+class TimeBase:
+    """Steps of history (t = 0 included; the contract's t_hst) and of future (t_fut), and the
+    tick as htkit wrote it ({"kind": "by_rank", "nominal_seconds": 0.1} for Argoverse 1)."""
+
+    history_steps: int
+    future_steps: int
+    tick: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_json(cls, obj: object, where: str) -> TimeBase:
+        if not isinstance(obj, dict):
+            raise ManifestError(f"{where}: `time_base` is {obj!r}, not an object")
+        steps = {}
+        for k in ("history_steps", "future_steps"):
+            v = obj.get(k)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ManifestError(f"{where}: `time_base.{k}` is {v!r}, not a positive number of steps")
+            steps[k] = v
+        return cls(steps["history_steps"], steps["future_steps"], dict(obj.get("tick") or {}))
+
+    def to_json(self) -> Json:
+        return {"history_steps": self.history_steps, "future_steps": self.future_steps, "tick": dict(self.tick)}
+
+    def __str__(self) -> str:
+        return f"t_hst {self.history_steps}, t_fut {self.future_steps}"
+
+
+def differing(a: TimeBase, b: TimeBase) -> tuple[str, str]:
+    """Two time bases as a message shows them: the steps, and the ticks where only they differ."""
+    if str(a) != str(b):
+        return str(a), str(b)
+    return (f"{a}, tick {json.dumps(a.tick, separators=(',', ':'))}",
+            f"{b}, tick {json.dumps(b.tick, separators=(',', ':'))}")
+
+
+@dataclass(frozen=True)
+class Digest:
+    """What a shard file was when htkit wrote it (its report's `digest`)."""
+
+    bytes: int
+    crc32: str
+
+    @classmethod
+    def of(cls, data: builtins.bytes | memoryview) -> Digest:
+        return cls(len(data), f"{zlib.crc32(data):08x}")
+
+
+@dataclass(frozen=True)
+class OutputManifest:
+    """What the Python side reads of an output's manifest.json."""
+
+    path: Path
+    kind: str
+    dataset: str
+    time_base: TimeBase
+    schema: str = ""
+    htkit_version: str = ""
+    raw: Json = field(repr=False, compare=False, default_factory=dict)
+
+    @property
+    def directory(self) -> Path:
+        return self.path.parent
+
+
+def read_manifest(directory: str | os.PathLike[str], kind: str) -> OutputManifest:
+    """The manifest of the `kind` ("scenes" or "labels") output `directory`; a directory that is
+    not such an output, one written by an htkit older than the time base, or one of another
+    schema version than this package reads, is refused by name."""
+    directory = Path(directory)
+    path = directory / MANIFEST
+    what, made_by = WHAT[kind], MADE_BY[kind]
+    if not directory.is_dir():
+        raise ManifestError(f"{directory}: no such directory (expected a {what} output, made by {made_by})")
+    if not path.is_file():
+        raise ManifestError(f"{directory}: not a {what} output: no {MANIFEST} (make it with {made_by})")
+    try:
+        m = json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        raise ManifestError(f"{path}: unreadable manifest ({e})") from None
+    if not isinstance(m, dict):
+        raise ManifestError(f"{path}: unreadable manifest (not a JSON object)")
+    got = m.get("kind")
+    if got is None:
+        raise ManifestError(f"{path}: no `kind`: written by an older htkit; {AGAIN[kind]} with this one")
+    if got != kind:
+        other = f"a {WHAT[got]} output (made by {MADE_BY[got]})" if got in WHAT else f"an output of kind {got!r}"
+        raise ManifestError(f"{path}: {other}, not a {what} output (made by {made_by})")
+    version = m.get("schema")
+    if version != SCHEMA_VERSION[kind]:
+        by = f" by htkit {m['htkit_version']}" if m.get("htkit_version") else ""
+        raise ManifestError(f"{path}: schema {version!r} (written{by}), this htkit package reads "
+                            f"{SCHEMA_VERSION[kind]}: {AGAIN[kind]} with the htkit of this package, or install the "
+                            f"htkit that wrote it")
+    if "time_base" not in m:
+        raise ManifestError(f"{path}: no `time_base`: written by an older htkit; {AGAIN[kind]} with this one")
+    return OutputManifest(path, kind, str(m.get("dataset", "")), TimeBase.from_json(m["time_base"], str(path)),
+                          str(version), str(m.get("htkit_version", "")), m)
+
+
+def read_scene_manifest(directory: str | os.PathLike[str]) -> OutputManifest:
+    return read_manifest(directory, "scenes")
+
+
+def read_label_manifest(directory: str | os.PathLike[str]) -> OutputManifest:
+    return read_manifest(directory, "labels")
+
+
+def check_shard_metadata(shard: Path, key_value: Mapping[bytes, bytes] | None, manifest: OutputManifest) -> None:
+    """A shard's `htkit.schema` / `htkit.dataset` / `htkit.time_base` metadata must be its manifest's."""
+    kv = key_value or {}
+    version = kv.get(b"htkit.schema", b"").decode()
+    if version != manifest.schema:
+        raise ManifestError(f"{shard}: schema {version!r} in its metadata, {manifest.path} says {manifest.schema!r}: "
+                            f"the shard and its manifest disagree; {AGAIN[manifest.kind]}")
+    raw = kv.get(b"htkit.time_base")
+    if raw is None:
+        raise ManifestError(f"{shard}: no htkit.time_base in its metadata: written by an older htkit; "
+                            f"{AGAIN[manifest.kind]} with this one")
+    try:
+        obj = json.loads(raw)
+    except ValueError as e:
+        raise ManifestError(f"{shard}: unreadable htkit.time_base metadata ({e})") from None
+    tb = TimeBase.from_json(obj, f"{shard} (metadata htkit.time_base)")
+    if tb != manifest.time_base:
+        mine, theirs = differing(tb, manifest.time_base)
+        raise ManifestError(f"{shard}: time base {mine} in its metadata, {manifest.path} says {theirs}: "
+                            f"the shard and its manifest disagree; {AGAIN[manifest.kind]}")
+    dataset = kv.get(b"htkit.dataset", b"").decode()
+    if dataset != manifest.dataset:
+        raise ManifestError(f"{shard}: dataset {dataset!r} in its metadata, {manifest.path} says "
+                            f"{manifest.dataset!r}: the shard and its manifest disagree; {AGAIN[manifest.kind]}")
+
+
+def report_name(shard: str) -> str:
+    """`scenes-00003.parquet` -> `scenes-00003.report.json` (the shard's report)."""
+    return (shard[: -len(".parquet")] if shard.endswith(".parquet") else shard) + ".report.json"
+
+
+def label_name(scene_shard: str) -> str:
+    """The label shard of a scene shard: `scenes-00003.parquet` -> `labels-00003.parquet`."""
+    return scene_shard.replace("scenes-", "labels-", 1)
+
+
+# Shards verified in this process: path -> (size, mtime_ns, inode) when their digest matched.
+# A DataLoader worker checks each shard once, then reads its row groups from the file while the
+# file is the same one (same size, modification time, inode).
+_VERIFIED: dict[str, tuple[int, int, int]] = {}
+
+
+def _stat_key(path: Path) -> tuple[int, int, int]:
+    st = os.stat(path)
+    return st.st_size, st.st_mtime_ns, st.st_ino
+
+
+class Shard:
+    """One shard of an output: its file, its report, the digest and run identity it recorded."""
+
+    def __init__(self, output: OutputManifest, file: str):
+        self.manifest = output
+        self.file = file
+        self.path = output.directory / file
+        self.report_path = output.directory / report_name(file)
+        if not self.path.is_file():
+            raise ManifestError(f"{self.path}: shard missing (its job not finished for it?); "
+                                f"{output.path} lists it")
+        try:
+            report = json.loads(self.report_path.read_text())
+        except (OSError, ValueError) as e:
+            raise ManifestError(f"{self.path}: its report {self.report_path.name} is unreadable ({e})") from None
+        self.report: Json = report
+        d = report.get("digest")
+        if not isinstance(d, dict) or not isinstance(d.get("bytes"), int) or not isinstance(d.get("crc32"), str):
+            raise ManifestError(f"{self.report_path}: no shard digest (`digest`: bytes and crc32); it was written by "
+                                f"an older htkit: run the job again into a new output")
+        self.digest = Digest(int(d["bytes"]), str(d["crc32"]))
+        self.run_identity = self._check_run_identity(report.get("run_identity"))
+
+    def _check_run_identity(self, found: object) -> str:
+        """The report's run identity must be this output's: the manifest's identity keys."""
+        if not isinstance(found, dict) or not isinstance(found.get("identity"), dict):
+            raise ManifestError(f"{self.path}: its report records no run identity: written by an older htkit or "
+                                f"another tool; make this output again with this htkit "
+                                f"(`{MADE_BY[self.manifest.kind]}` into a new --out)")
+        raw = self.manifest.raw
+        # a label output's identity holds the manifest's (flattened) dataset and time base as `data`
+        mine = {**raw, "data": raw.get("data", {"dataset": raw.get("dataset"), "time_base": raw.get("time_base")})}
+        differs = [k for k, v in found["identity"].items() if mine.get(k) != v]
+        if found.get("kind") != self.manifest.kind or differs:
+            what = ", ".join(f"{k} differs" for k in differs) or f"kind {found.get('kind')!r}"
+            raise ManifestError(f"{self.path}: written by another run ({what}): its report's run identity is not "
+                                f"{self.manifest.path}'s; remove it and its report and rerun "
+                                f"`{MADE_BY[self.manifest.kind]}`")
+        return str(found.get("sha256", ""))
+
+    def read_verified(self) -> bytes:
+        """The whole file, checked against its digest (size first, then CRC-32)."""
+        data = self.path.read_bytes()
+        have = Digest.of(data)
+        if have.bytes != self.digest.bytes:
+            raise DigestError(f"{self.path}: {have.bytes} bytes, its report says {self.digest.bytes}: the shard is "
+                              f"not the file htkit wrote (truncated or replaced); remove it and its report and run "
+                              f"the job that wrote it again (it redoes only the missing shards)")
+        if have.crc32 != self.digest.crc32:
+            raise DigestError(f"{self.path}: checksum mismatch (CRC-32 {have.crc32}, its report says "
+                              f"{self.digest.crc32}): the file changed after htkit wrote it (a disk or copy error); "
+                              f"remove it and its report and run the job that wrote it again (it redoes only the "
+                              f"missing shards)")
+        return data
+
+    def verify(self) -> None:
+        """Checks the file against its digest now (whatever this process checked before)."""
+        self.read_verified()
+        _VERIFIED[str(self.path)] = _stat_key(self.path)
+
+    def open(self) -> pq.ParquetFile:
+        """The shard as a ParquetFile, checked: the first time in this process (or after the file
+        changed) it is read whole and checked against its digest, and decoded from those bytes;
+        then its footer's schema version, dataset, time base and run identity are checked."""
+        key = str(self.path)
+        if _VERIFIED.get(key) == _stat_key(self.path):
+            f = pq.ParquetFile(self.path)
+        else:
+            data = self.read_verified()
+            _VERIFIED[key] = _stat_key(self.path)
+            f = pq.ParquetFile(pa.BufferReader(data))
+        self.check_footer(f.metadata.metadata)
+        return f
+
+    def check_footer(self, key_value: Mapping[bytes, bytes] | None) -> None:
+        """The footer's key-value metadata: schema version, dataset and time base as the manifest
+        says, and the run identity its report records."""
+        check_shard_metadata(self.path, key_value, self.manifest)
+        found = (key_value or {}).get(RUN_IDENTITY_KEY, b"").decode()
+        if found != self.run_identity:
+            raise ManifestError(f"{self.path}: run identity {found[:12] or 'none'} in its Parquet metadata, its report "
+                                f"says {self.run_identity[:12]}: written by another run; remove it and its report and "
+                                f"rerun `{MADE_BY[self.manifest.kind]}`")
+
+    def __repr__(self) -> str:
+        return f"Shard({str(self.path)!r})"
+
+
+# --- decoding columns by their schema ---------------------------------------------------------
+
+_NUMPY = {"float32": np.float32, "float64": np.float64, "int8": np.int8, "int32": np.int32, "int64": np.int64,
+          "bool": np.bool_}
+
+
+@dataclass(frozen=True)
+class ColumnShape:
+    """A column's shape as its schema gives it, e.g. `[A, t_hst, 4]`: the per-row length (A),
+    then the fixed inner lengths, resolved with a time base where they are steps."""
+
+    name: str
+    depth: int                  # list levels (0: a scalar per row)
+    leaf: str                   # the leaf type: float32, string, ...
+    inner: tuple[str, ...]      # the fixed inner dims, as written
+    pairs: bool                 # [2E]: flat (u, v) pairs, read as [E, 2]
+
+    @classmethod
+    def of(cls, spec: Mapping[str, Any]) -> ColumnShape:
+        t = str(spec["type"])
+        depth = t.count("list<")
+        leaf = t[5 * depth:len(t) - depth]
+        shape = str(spec.get("shape") or "").split(" or ")[0].strip()
+        dims = tuple(d.strip() for d in shape.strip("[]").split(",")) if shape else ()
+        if depth and len(dims) != depth:
+            raise RuntimeError(f"htkit/schemas: column {spec['name']} has type {t} and shape {shape!r}")
+        return cls(str(spec["name"]), depth, leaf, dims[1:], dims[:1] == ("2E",))
+
+    def sizes(self, time_base: TimeBase) -> list[int]:
+        steps = {"t_hst": time_base.history_steps, "t_fut": time_base.future_steps,
+                 "t_hst + t_fut": time_base.history_steps + time_base.future_steps}
+        out = []
+        for d in self.inner:
+            if d.isdigit():
+                out.append(int(d))
+            elif d in steps:
+                out.append(steps[d])
+            else:
+                raise RuntimeError(f"htkit/schemas: column {self.name}: unknown dimension {d!r}")
+        return out
+
+    def why(self, dim: str, time_base: TimeBase) -> str:
+        if dim == "t_hst":
+            return f" (history_steps of the time base, {time_base})"
+        if dim == "t_fut":
+            return f" (future_steps of the time base, {time_base})"
+        return ""
+
+
+def _shapes(kind: str) -> dict[str, ColumnShape]:
+    return {c["name"]: ColumnShape.of(c) for c in _schema.columns(kind)}
+
+
+SCENE_SHAPES = _shapes("scene")
+LABEL_SHAPES = _shapes("label")
+_UNIT = {"agent_features": "steps per agent", "agent_history": "steps per agent",
+         "agent_history_valid": "steps per agent", "agent_future": "steps per agent",
+         "agent_future_valid": "steps per agent"}
+
+
+def _column(table: pa.Table, name: str) -> pa.Array:
+    col = table.column(name)
+    return col.combine_chunks() if isinstance(col, pa.ChunkedArray) else col
+
+
+def flat_column(table: pa.Table, shape: ColumnShape, time_base: TimeBase,
+                dtype: npt.DTypeLike | None = None) -> tuple[npt.NDArray[np.int64] | None, np.ndarray]:
+    """Per-row offsets (from 0, in items; None for a scalar column) and the values of a column,
+    flattened and reshaped to [items, *inner] (edge lists: [E, 2], offsets in edges), every inner
+    length checked."""
+    arr = _column(table, shape.name)
+    if shape.depth == 0:
+        return None, arr.to_numpy(zero_copy_only=False)
+    offsets = arr.offsets.to_numpy().astype(np.int64)
+    offsets = offsets - offsets[0]
+    sizes = shape.sizes(TimeBase(1, 1) if not shape.inner else time_base)
+    vals = arr
+    for level in range(shape.depth):
+        vals = vals.flatten()
+        if level < len(sizes) and len(vals):
+            want = sizes[level]
+            lengths = pc.list_value_length(vals).to_numpy(zero_copy_only=False)
+            bad = lengths != want
+            if bad.any():
+                got = sorted({int(x) for x in lengths[bad] if x == x})   # (NaN: a null list)
+                unit = _UNIT.get(shape.name, "steps per agent") if shape.inner[level].startswith("t_") \
+                    else "values per " + ("step" if level else "item")
+                raise ShardShapeError(f"{shape.name} has {'/'.join(map(str, got)) if got else 'null'} {unit} "
+                                      f"where {want} are expected{shape.why(shape.inner[level], time_base)}")
+    values = vals.to_numpy(zero_copy_only=False)
+    if shape.leaf == "bool":
+        values = np.asarray(values, dtype=bool)
+    if dtype is not None:
+        values = values.astype(dtype, copy=False)
+    if shape.pairs:
+        if (offsets % 2).any():
+            raise ShardShapeError(f"{shape.name} has an odd number of values in a row: not (u, v) pairs")
+        offsets //= 2
+        values = values.reshape(-1, 2)
+    elif sizes:
+        values = values.reshape(-1, *sizes)
+    return offsets, values
+
+
+def decode_row_group(table: pa.Table, time_base: TimeBase, columns: Sequence[str] | None = None,
+                     dtypes: Mapping[str, npt.DTypeLike] | None = None) -> list[dict[str, Any]]:
+    """One dict per scene (row) of a scene row group: each column's value of that scene, a
+    numpy array shaped as the schema says ([A, t_hst, 4], [E, 2], ...) or a scalar.
+    dtypes: a numpy dtype to convert a column's values to (once, for the whole row group)."""
+    names = list(columns) if columns is not None else table.column_names
+    dtypes = dtypes or {}
+    cols = [(n, *flat_column(table, SCENE_SHAPES[n], time_base, dtypes.get(n))) for n in names]
+    out: list[dict[str, Any]] = []
+    for i in range(table.num_rows):
+        s: dict[str, Any] = {}
+        for n, off, val in cols:
+            s[n] = val[i] if off is None else val[off[i]:off[i + 1]]
+        out.append(s)
+    return out
+
+
+class LabelIndex:
+    """The rows of one label shard, found by scene_id (rows: scene order, then agent order)."""
+
+    def __init__(self, table: pa.Table, time_base: TimeBase):
+        self.columns: dict[str, tuple[npt.NDArray[np.int64] | None, np.ndarray]] = {
+            n: flat_column(table, LABEL_SHAPES[n], time_base) for n in table.column_names}
+        ids = self.columns["scene_id"][1]
+        self.agent_index = self.columns["agent_index"][1] if "agent_index" in self.columns else None
+        self.rows: dict[str, tuple[int, int]] = {}
+        start = 0
+        for i in range(1, len(ids) + 1):
+            if i == len(ids) or ids[i] != ids[start]:
+                self.rows[str(ids[start])] = (start, i)
+                start = i
+
+    def table(self, scene_id: str) -> dict[str, Any]:
+        """The label rows of a scene, column by column (list columns as a list of arrays)."""
+        lo, hi = self.rows.get(scene_id, (0, 0))
+        out: dict[str, Any] = {}
+        for n, (off, val) in self.columns.items():
+            if off is None:
+                out[n] = val[lo:hi]
+            else:
+                out[n] = [val[off[r]:off[r + 1]] for r in range(lo, hi)]
+        return out
+
+    def per_agent(self, scene_id: str, num_agents: int) -> tuple[npt.NDArray[np.int64], list[np.ndarray]]:
+        """maneuver_code [A] (-1 where an agent has no row) and the positive lane vectors of each agent."""
+        maneuver = np.full(num_agents, -1, dtype=np.int64)
+        positives = [np.zeros(0, dtype=np.int64) for _ in range(num_agents)]
+        if scene_id not in self.rows or self.agent_index is None:
+            return maneuver, positives
+        codes = self.columns["maneuver_code"][1]
+        off, lanes = self.columns["lane_positive"]
+        assert off is not None
+        lo, hi = self.rows[scene_id]
+        for r in range(lo, hi):
+            a = int(self.agent_index[r])
+            if 0 <= a < num_agents:
+                maneuver[a] = codes[r]
+                positives[a] = lanes[off[r]:off[r + 1]].astype(np.int64)
+        return maneuver, positives
+
+
+class _Output:
+    kind = ""
+
+    def __init__(self, directory: str | os.PathLike[str], manifest: OutputManifest, files: list[str]):
+        self.directory = Path(directory)
+        self.manifest = manifest
+        self.shards = [Shard(manifest, f) for f in files]
+
+    @property
+    def dataset(self) -> str:
+        return self.manifest.dataset
+
+    @property
+    def time_base(self) -> TimeBase:
+        return self.manifest.time_base
+
+    @property
+    def schema(self) -> str:
+        return self.manifest.schema
+
+    def verify(self) -> None:
+        """Checks every shard against its digest and its footer against the manifest."""
+        for s in self.shards:
+            s.verify()
+            s.open()
+
+    def __repr__(self) -> str:
+        return (f"{type(self).__name__}({str(self.directory)!r}: {self.dataset}, {self.time_base}, "
+                f"{len(self.shards)} shard(s), {self.schema})")
+
+
+class LabelOutput(_Output):
+    """An output of `htkit label`: one label shard per scene shard."""
+
+    kind = "labels"
+
+    def __init__(self, directory: str | os.PathLike[str], scene_files: list[str] | None = None):
+        manifest = read_label_manifest(directory)
+        files = [label_name(f) for f in scene_files] if scene_files is not None else sorted(
+            p.name for p in Path(directory).glob("labels-*.parquet"))
+        super().__init__(directory, manifest, files)
+        self.maneuvers: list[str] = list(MANEUVERS)
+        self._by_file = {s.file: s for s in self.shards}
+
+    def shard_for(self, scene_file: str) -> Shard:
+        """The label shard of a scene shard (by number: scenes-00003 -> labels-00003)."""
+        return self._by_file[label_name(scene_file)]
+
+    def index(self, scene_file: str, columns: Sequence[str] | None = None) -> LabelIndex:
+        """The label rows of the label shard of `scene_file`, read (checked) once."""
+        f = self.shard_for(scene_file).open()
+        table = f.read(columns=list(columns) if columns is not None else None)
+        return LabelIndex(table, self.time_base)
+
+
+class SceneOutput(_Output):
+    """An output of `htkit preprocess`: its manifest, its shards (in the manifest's order) and,
+    where given or found in <dir>/labels, its labels.
+
+    `relations` are the 16 edge-list columns, `maneuvers` the class order of the labels'
+    `maneuver_code`, both from the package's schema files; `dataset` and `time_base` from the
+    manifest."""
+
+    kind = "scenes"
+
+    def __init__(self, directory: str | os.PathLike[str], labels: str | os.PathLike[str] | bool | None = None):
+        manifest = read_scene_manifest(directory)
+        entries = manifest.raw.get("shards")
+        if not isinstance(entries, list) or not all(isinstance(e, dict) and "file" in e for e in entries):
+            raise ManifestError(f"{manifest.path}: no shard list (`shards`): written by an older htkit; preprocess "
+                                f"again with this one")
+        files = [str(e["file"]) for e in entries]
+        if not files:
+            raise ManifestError(f"{manifest.path}: no scene shards (no input was planned)")
+        super().__init__(directory, manifest, files)
+        self.relations: list[str] = list(RELATIONS)
+        self.maneuvers: list[str] = list(MANEUVERS)
+        where: Path | None
+        if labels is None:
+            where = self.directory / "labels" if (self.directory / "labels" / MANIFEST).is_file() else None
+        elif labels is False:
+            where = None
+        elif labels is True:
+            where = self.directory / "labels"
+        else:
+            where = Path(labels)
+        self.labels: LabelOutput | None = None
+        if where is not None:
+            self.labels = LabelOutput(where, files)
+            lm = self.labels.manifest
+            if lm.time_base != self.time_base or lm.dataset != self.dataset:
+                theirs, mine = differing(lm.time_base, self.time_base)
+                raise ManifestError(f"{lm.path}: labels of {lm.dataset}, {theirs}, but the scenes {manifest.path} "
+                                    f"are {self.dataset}, {mine}: label these scenes")
+            recorded = lm.raw.get("scenes_identity_sha256")
+            if isinstance(recorded, str) and recorded != self.shards[0].run_identity:
+                raise ManifestError(f"{lm.path}: labels of other scenes (scene identity {recorded[:12]}, "
+                                    f"{manifest.path} is {self.shards[0].run_identity[:12]}): label these scenes")
+            for scene_shard in self.shards:
+                label_shard = self.labels.shard_for(scene_shard.file)
+                made_from = label_shard.report.get("scene_shard")
+                if made_from != {"bytes": scene_shard.digest.bytes, "crc32": scene_shard.digest.crc32}:
+                    raise ManifestError(f"{label_shard.path}: made from another version of {scene_shard.path} "
+                                        f"(its report records {made_from}, the scene shard's report "
+                                        f"{scene_shard.digest}): label these scenes again")
+
+    def num_scenes(self) -> int:
+        """Scenes in all shards (from the footers)."""
+        return sum(s.open().metadata.num_rows for s in self.shards)
+
+    def scenes(self, columns: Sequence[str] | None = None, labels: bool = False,
+               label_columns: Sequence[str] | None = None) -> Iterator[dict[str, Any]]:
+        """Every scene, shard by shard, row group by row group, as a dict of numpy arrays
+        (columns: default every column of the scene schema). labels=True adds `labels`: the
+        scene's label rows, column by column (needs a label output)."""
+        names = list(columns) if columns is not None else list(SCENE_SHAPES)
+        unknown = [n for n in names if n not in SCENE_SHAPES]
+        if unknown:
+            raise KeyError(f"not columns of {SCENE_SCHEMA_VERSION}: {', '.join(unknown)}")
+        if labels and self.labels is None:
+            raise ManifestError(f"{self.directory}: no labels (no {self.directory / 'labels' / MANIFEST}; "
+                                f"give labels= or run htkit label)")
+        for shard in self.shards:
+            f = shard.open()
+            index = self.labels.index(shard.file, label_columns) if labels and self.labels else None
+            for rg in range(f.metadata.num_row_groups):
+                table = f.read_row_group(rg, columns=names if "scene_id" in names or not index
+                                         else [*names, "scene_id"])
+                try:
+                    rows = decode_row_group(table, self.time_base)
+                except ShardShapeError as e:
+                    raise ShardShapeError(f"{shard.path} (row group {rg}): {e}: the shard's arrays do not match "
+                                          f"{self.manifest.path}; preprocess again") from None
+                for s in rows:
+                    if index is not None:
+                        s["labels"] = index.table(str(s["scene_id"]))
+                    yield s
+
+
+def open_scenes(directory: str | os.PathLike[str], labels: str | os.PathLike[str] | bool | None = None) -> SceneOutput:
+    """The scene output `directory` (of `htkit preprocess`), with its labels: `labels` a label
+    output, True for <dir>/labels, False for none, None (default) for <dir>/labels if it exists."""
+    return SceneOutput(directory, labels)
+
+
+def open_labels(directory: str | os.PathLike[str]) -> LabelOutput:
+    """The label output `directory` (of `htkit label`), its shards in file order."""
+    return LabelOutput(directory)
+
+
+def shard_number(path: str | os.PathLike[str]) -> str:
+    m = re.search(r"-(\d+)\.parquet$", str(path))
+    if not m:
+        raise ValueError(f"{path}: not an htkit shard name (<kind>-NNNNN.parquet)")
+    return m.group(1)

@@ -1,0 +1,181 @@
+"""The pip-installed htkit: the package imported is the installed one (not the source tree), the
+`htkit` command is on the venv's PATH and is the package's version, and htkit.shards reads the
+Rust outputs exactly, through their manifest, refusing a changed byte, another schema version,
+another run's shard and a missing one by name."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+import htkit
+import htkit.schema
+from htkit.shards import DigestError, ManifestError, TimeBase, open_labels, open_scenes
+
+REPO = Path(__file__).resolve().parents[2]
+VENV_BIN = Path(sysconfig.get_path("scripts"))
+
+
+def test_the_package_imported_is_the_installed_one():
+    where = Path(htkit.__file__).resolve()
+    assert sys.prefix != sys.base_prefix, "the tests run in a venv"
+    assert where.is_relative_to(Path(sysconfig.get_path("purelib")).resolve()), where
+    assert not where.is_relative_to(REPO / "python"), f"{where}: the source tree, not the installed package"
+    assert htkit.__version__ != "0+unknown"
+    # the schema files travel inside the package (symbolic links in the source tree)
+    assert (where.parent / "schemas" / "scene.schema.json").is_file()
+    assert not (where.parent / "schemas" / "scene.schema.json").is_symlink()
+    assert (where.parent / "py.typed").is_file()
+
+
+def test_the_htkit_command_is_on_the_venvs_path_at_the_packages_version():
+    env = {**os.environ, "PATH": f"{VENV_BIN}{os.pathsep}/usr/bin:/bin"}
+    env.pop("HTKIT_BIN", None)
+    found = shutil.which("htkit", path=env["PATH"])
+    assert found == str(VENV_BIN / "htkit"), found
+    out = subprocess.run(["htkit", "--version"], env=env, capture_output=True, text=True, check=True).stdout
+    assert out.strip() == f"htkit {htkit.__version__}"
+    assert htkit.binary() == (os.environ.get("HTKIT_BIN") or str(VENV_BIN / "htkit"))
+
+
+def test_the_bundled_schemas_are_the_binarys():
+    for kind in ("scene", "label", "model"):
+        out = subprocess.run([str(VENV_BIN / "htkit"), "schema", kind], capture_output=True, text=True, check=True)
+        assert json.loads(out.stdout) == htkit.schema.load(kind), kind
+    assert htkit.schema.RELATIONS == ([f"pre_{k}" for k in range(1, 7)] + [f"suc_{k}" for k in range(1, 7)]
+                                      + ["left", "right", "merge", "overlap"])
+    assert htkit.schema.MANEUVERS == ["S", "N", "D", "F", "I", "U"]
+    assert htkit.schema.SCENE_SCHEMA_VERSION.startswith("htkit.scene/")
+
+
+def test_scenes_are_the_shard_rows_as_numpy(ht_shards):
+    d = ht_shards("forecasting_sample")
+    out = open_scenes(d)
+    m = json.loads((d / "manifest.json").read_text())
+    assert out.dataset == m["dataset"] == "argoverse1"
+    assert out.time_base == TimeBase.from_json(m["time_base"], "m") and out.time_base.history_steps == 20
+    assert out.schema == m["schema"] == htkit.schema.SCENE_SCHEMA_VERSION
+    assert [s.file for s in out.shards] == [e["file"] for e in m["shards"]]
+    assert out.labels is not None and out.relations == htkit.schema.RELATIONS
+    rows = pq.read_table(d / "scenes-00000.parquet").to_pylist()
+    scenes = list(out.scenes())
+    assert len(scenes) == len(rows) == out.num_scenes() == 5
+    for s, r in zip(scenes, rows, strict=True):
+        assert set(s) == set(r)
+        a = len(r["agent_track_id"])
+        assert s["agent_features"].shape == (a, 20, 4) and s["agent_features"].dtype == np.float32
+        assert s["agent_future"].shape == (a, 30, 2) and s["agent_future_valid"].dtype == bool
+        for name, value in r.items():
+            if isinstance(value, list):
+                want = np.asarray(value)
+                if name in out.relations:
+                    want = want.reshape(-1, 2)
+                np.testing.assert_array_equal(s[name], want.reshape(s[name].shape) if want.size == 0 else want,
+                                              err_msg=name)
+            else:
+                assert s[name] == value, name
+    few = list(out.scenes(columns=["scene_id", "pre_1"]))
+    assert [set(s) for s in few] == [{"scene_id", "pre_1"}] * 5
+    np.testing.assert_array_equal(few[0]["pre_1"], scenes[0]["pre_1"])
+
+
+def test_labels_are_joined_to_their_scenes(ht_shards):
+    d = ht_shards("forecasting_sample")
+    rows = pq.read_table(d / "labels" / "labels-00000.parquet").to_pylist()
+    n = 0
+    for s in open_scenes(d).scenes(columns=["scene_id", "agent_track_id"], labels=True):
+        mine = [r for r in rows if r["scene_id"] == s["scene_id"]]
+        lab = s["labels"]
+        assert lab["agent_index"].tolist() == [r["agent_index"] for r in mine]
+        assert lab["maneuver"].tolist() == [r["maneuver"] for r in mine]
+        assert [htkit.schema.MANEUVERS[c] for c in lab["maneuver_code"]] == lab["maneuver"].tolist()
+        assert [p.tolist() for p in lab["lane_positive"]] == [r["lane_positive"] for r in mine]
+        assert [s["agent_track_id"][i] for i in lab["agent_index"]] == [r["track_id"] for r in mine]
+        n += len(mine)
+    assert n == len(rows)
+    labels = open_labels(d / "labels")
+    assert labels.dataset == "argoverse1" and labels.schema == htkit.schema.LABEL_SCHEMA_VERSION
+    labels.verify()
+    with pytest.raises(ManifestError, match=r"no labels"):
+        next(open_scenes(d, labels=False).scenes(labels=True))
+
+
+def flip(path: Path, at: int | None = None):
+    data = bytearray(path.read_bytes())
+    i = len(data) // 2 if at is None else at
+    data[i] ^= 0x01
+    path.write_bytes(bytes(data))
+
+
+def test_a_changed_or_cut_shard_is_refused_by_name(ht_shards, tmp_path):
+    d = shutil.copytree(ht_shards("forecasting_sample"), tmp_path / "copy")
+    out = open_scenes(d)
+    assert len(list(out.scenes(columns=["scene_id"]))) == 5     # read and checked once in this process
+    flip(d / "scenes-00000.parquet")
+    with pytest.raises(DigestError, match=r"copy/scenes-00000\.parquet: checksum mismatch \(CRC-32 [0-9a-f]{8}, its "
+                                          r"report says [0-9a-f]{8}\): the file changed after htkit wrote it"):
+        list(out.scenes(columns=["scene_id"]))                   # the file changed: checked again
+    with pytest.raises(DigestError, match="checksum mismatch"):
+        open_scenes(d).verify()
+    flip(d / "scenes-00000.parquet")                             # back as written
+    open_scenes(d).verify()
+    flip(d / "labels" / "labels-00000.parquet", at=100)
+    with pytest.raises(DigestError, match=r"labels/labels-00000\.parquet: checksum mismatch"):
+        next(open_scenes(d).scenes(labels=True))
+    data = (d / "scenes-00000.parquet").read_bytes()
+    (d / "scenes-00000.parquet").write_bytes(data[:-10])
+    with pytest.raises(DigestError, match=rf"scenes-00000\.parquet: {len(data) - 10} bytes, its report says "
+                                          rf"{len(data)}: the shard is not the file htkit wrote"):
+        open_scenes(d, labels=False).verify()
+    (d / "scenes-00000.parquet").unlink()
+    with pytest.raises(ManifestError, match=r"scenes-00000\.parquet: shard missing"):
+        open_scenes(d)
+
+
+def test_another_schema_version_or_run_is_refused_by_name(ht_shards, tmp_path):
+    src = ht_shards("forecasting_sample")
+    old = shutil.copytree(src, tmp_path / "old")
+    m = json.loads((old / "manifest.json").read_text())
+    (old / "manifest.json").write_text(json.dumps({**m, "schema": "htkit.scene/1"}))
+    with pytest.raises(ManifestError, match=rf"old/manifest\.json: schema 'htkit\.scene/1' \(written by htkit "
+                                            rf"{m['htkit_version']}\), this htkit package reads "
+                                            rf"{htkit.schema.SCENE_SCHEMA_VERSION}: preprocess again"):
+        open_scenes(old)
+    lm = json.loads((src / "labels" / "manifest.json").read_text())
+    (old / "manifest.json").write_text(json.dumps(m))
+    (old / "labels" / "manifest.json").write_text(json.dumps({**lm, "schema": "htkit.label/1"}))
+    with pytest.raises(ManifestError, match=r"labels/manifest\.json: schema 'htkit\.label/1' .* label again"):
+        open_scenes(old)
+    other = shutil.copytree(src, tmp_path / "other")
+    report = other / "scenes-00000.report.json"
+    r = json.loads(report.read_text())
+    r["run_identity"]["identity"]["split"] = "val"
+    report.write_text(json.dumps(r))
+    with pytest.raises(ManifestError, match=r"scenes-00000\.parquet: written by another run \(split differs\)"):
+        open_scenes(other)
+    r["run_identity"]["identity"]["split"] = m["split"]
+    r["run_identity"]["sha256"] = "0" * 64
+    report.write_text(json.dumps(r))
+    with pytest.raises(ManifestError, match=r"run identity [0-9a-f]{12} in its Parquet metadata, its report says "
+                                            r"000000000000: written by another run"):
+        next(open_scenes(other, labels=False).scenes())
+
+
+def test_av2_outputs_read_at_their_time_base(av2_shards):
+    out = open_scenes(av2_shards)
+    assert out.dataset == "argoverse2" and out.time_base == TimeBase(50, 60, {"kind": "regular", "seconds": 0.1})
+    n = 0
+    for s in out.scenes(columns=["scene_id", "agent_features", "agent_heading", "agent_velocity"], labels=True):
+        a = len(s["agent_features"])
+        assert s["agent_features"].shape == (a, 50, 4)
+        assert s["agent_heading"].shape == (a, 110) and s["agent_velocity"].shape == (a, 110, 2)
+        assert len(s["labels"]["agent_index"]) == a
+        n += 1
+    assert n == 23
