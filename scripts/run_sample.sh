@@ -26,8 +26,10 @@ else
 fi
 cargo build --release --locked
 
-step "Python environment (.venv: pyarrow, polars, DuckDB, onnxruntime; about 1 minute the first time)"
-scripts/setup_python.sh
+step "Python environment (.venv: pyarrow, polars, DuckDB, onnxruntime; about 1 minute the first time) and the htkit package"
+# pip install . into .venv (scripts/install_htkit.sh): the htkit command of the build above in
+# .venv/bin, `import htkit` (readers, Dataset, HT) in .venv; a few seconds, nothing compiled again.
+scripts/install_htkit.sh
 
 # Sample outputs of an older htkit (another scene schema, or shards without the run identity)
 # are made again: a real output would
@@ -76,6 +78,8 @@ Argoverse 2: $OUT/report_av2/report.md (the focal and scored tracks, with the mu
 world metrics).
 Scene shards: $OUT/<split>/scenes-*.parquet (Argoverse 2: $OUT/argoverse2/); labels:
 $OUT/<split>/labels/. Read them with
-.venv/bin/python (pyarrow, polars, DuckDB are installed there; README, "Reading the shards").
+.venv/bin/python: \`from htkit.shards import open_scenes\` (checked through their manifest), or
+pyarrow, polars, DuckDB, all installed there (README, "Reading the shards"). .venv/bin/htkit is
+the same htkit as $BIN.
 EOF
 exit $status

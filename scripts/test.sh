@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
-# The test command: ruff over scripts/ (lint only), cargo fmt --check and clippy (warnings are
-# errors), Rust unit, integration and end-to-end tests,
-# the Python tests (shards open in pyarrow, polars and DuckDB; the HT model, its training and ONNX
-# export; AV2 metrics against av2-api's own), then every command of the README as written. Needs ../shared/data beside the repository.
+# The test command: ruff over scripts/ and python/ (lint only), cargo fmt --check and clippy
+# (warnings are errors), Rust unit, integration and end-to-end tests, the htkit package
+# pip-installed into .venv (the binary of that release build, no second compile), mypy over it,
+# the Python tests against the installed package (htkit.shards against the Rust outputs; shards
+# open in pyarrow, polars and DuckDB; the Dataset, the HT model, its training and ONNX export;
+# AV2 metrics against av2-api's own), then every command of the README as written. Needs
+# ../shared/data beside the repository.
 # The Rust tests run in the release profile, so the build of scripts/run_sample.sh serves both
-# (one compile of the dependencies, ~8 min cold on 2 cores).
+# (one compile of the dependencies, ~8 min cold on 2 cores), and the package reuses it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 step() { printf '\n== %s\n' "$*"; }
@@ -12,18 +15,22 @@ start=$SECONDS
 step "Python environment (.venv)"
 scripts/setup_python.sh
 step "ruff (Python lint)"
-.venv/bin/ruff check scripts/
+.venv/bin/ruff check scripts/ python/
 step "cargo fmt --check; cargo clippy --all-targets -D warnings"
 cargo fmt --check
 cargo clippy --release --all-targets --locked --quiet -- -D warnings
 step "cargo test --release (reuses the release build of run_sample.sh; ~9 min from a cold clone without it)"
 cargo test --release --locked
+step "the htkit package into .venv (scripts/install_htkit.sh: pip install ., the release build above reused; ~3 s)"
+scripts/install_htkit.sh
 step "PyTorch for the HT model's tests (scripts/setup_ht.sh: 2-4 min and 2.5 GB of wheels the first time)"
 scripts/setup_ht.sh
 step "av2-api metrics and submission modules for the parity tests (scripts/setup_av2.sh: ~25 s, ~150 MB the first time)"
 scripts/setup_av2.sh
-step "Python tests"
-HT_REQUIRE_TORCH=1 HTKIT_BIN="$(scripts/htkit_bin.sh)" .venv/bin/python -m pytest -q scripts/tests
+step "mypy (the types of python/htkit: pyproject.toml [tool.mypy])"
+.venv/bin/mypy
+step "Python tests, against the installed package (.venv/bin/pytest: the source tree is not on sys.path)"
+HT_REQUIRE_TORCH=1 HTKIT_BIN="$PWD/.venv/bin/htkit" .venv/bin/pytest -q scripts/tests
 step "README commands, as written"
 .venv/bin/python scripts/check_readme.py
 step "the Slurm job scripts on a real Slurm (scripts/ci/slurm_test.sh; about 1 min; skipped without one)"
