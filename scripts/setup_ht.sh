@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
-# Extends .venv (scripts/setup_python.sh) with PyTorch for the HT model (scripts/ht/).
+# Extends .venv (scripts/setup_python.sh) with PyTorch for the HT model (htkit.torch, htkit.ht).
 # Default: the lightest install that imports and trains on a CPU-only machine, from PyPI alone
 # (scripts/requirements-ht.txt, --no-deps: torch + the CUDA libraries libtorch links, no triton,
 # no cusolver). HT_TORCH_FULL=1: torch with every dependency it declares (for a GPU machine).
-# Measured (2 cores, PyPI, no .venv before): 2,474 MB of wheels, 216 s with setup_python.sh, 4.6 GB .venv; see scripts/ht/README.md.
+# Measured (2 cores, PyPI, no .venv before): 2,474 MB of wheels, 216 s with setup_python.sh, 4.6 GB .venv; see python/README.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup_python.sh

@@ -263,7 +263,7 @@ fn a_model_with_nan_outputs_is_refused_naming_scene_agent_and_output() {
 }
 
 /// The HT fixture (`tests/fixtures/ht_tiny.onnx`: the `tiny` Holistic Transformer of
-/// scripts/ht, trained on these 194 scenes): a real HT graph goes through the contract, with
+/// htkit.ht (python/htkit/ht), trained on these 194 scenes): a real HT graph goes through the contract, with
 /// trajectories, decisions and lane probabilities, side by side with cv.
 #[test]
 fn the_ht_fixture_is_scored_through_the_contract() {

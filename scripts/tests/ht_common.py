@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-REASON = "PyTorch is not in .venv: run scripts/setup_ht.sh to run the HT tests (scripts/ht/README.md)"
+REASON = "PyTorch is not in .venv: run scripts/setup_ht.sh to run the HT tests (python/README.md)"
 if os.environ.get("HT_REQUIRE_TORCH") == "1":
     import torch  # noqa: F401  (an ImportError here is the failure asked for)
 else:
@@ -32,7 +32,9 @@ def retimed_copy(src: Path, dst: Path, t_hist: int, t_fut: int, metadata: bool =
     metadata: the shards' htkit.time_base says so too; arrays: the shards' history arrays are
     padded (zeros, unobserved) or cut at the start and the future arrays at the end, to those
     lengths, as a dataset of that time base would have them. Without arrays the shards keep
-    their own lengths (and disagree with the manifest)."""
+    their own lengths (and disagree with the manifest). The shards' reports are rewritten as
+    htkit would have written them (the run identity's time base, the digest of the new bytes),
+    so that the readers get past the digest and identity checks to the time base ones."""
     import json
     import shutil
 
@@ -45,7 +47,7 @@ def retimed_copy(src: Path, dst: Path, t_hist: int, t_fut: int, metadata: bool =
         m["time_base"]["history_steps"], m["time_base"]["future_steps"] = t_hist, t_fut
         manifest.write_text(json.dumps(m, indent=2))
     if not (metadata or arrays):
-        return dst
+        return fix_reports(dst)
 
     def fit(rows, n, zero, at_start):
         out = []
@@ -84,4 +86,38 @@ def retimed_copy(src: Path, dst: Path, t_hist: int, t_fut: int, metadata: bool =
         kv.pop(b"ARROW:schema", None)
         pq.write_table(table.replace_schema_metadata(kv), shard, compression="zstd",
                        row_group_size=f.metadata.row_group(0).num_rows if f.metadata.num_row_groups else None)
-    return dst
+    if metadata:
+        for shard in dst.glob("labels/labels-*.parquet"):
+            f = pq.ParquetFile(shard)
+            kv = dict(f.metadata.metadata)
+            tb = json.loads(kv[b"htkit.time_base"])
+            tb["history_steps"], tb["future_steps"] = t_hist, t_fut
+            kv[b"htkit.time_base"] = json.dumps(tb, separators=(",", ":")).encode()
+            kv.pop(b"ARROW:schema", None)
+            pq.write_table(f.read().replace_schema_metadata(kv), shard, compression="zstd")
+    return fix_reports(dst)
+
+
+def fix_reports(out: Path) -> Path:
+    """Rewrites the shard reports of a scene output (and of its labels/) after its files were
+    changed on purpose: each report's digest becomes its shard's, its run identity's time base
+    the manifest's."""
+    import json
+    import zlib
+
+    for manifest in [out / "manifest.json", *out.glob("labels/manifest.json")]:
+        tb = json.loads(manifest.read_text())["time_base"]
+        for report in manifest.parent.glob("*.report.json"):
+            r = json.loads(report.read_text())
+            data = (manifest.parent / report.name.replace(".report.json", ".parquet")).read_bytes()
+            r["digest"] = {"bytes": len(data), "crc32": f"{zlib.crc32(data):08x}"}
+            identity = r["run_identity"]["identity"]
+            for where in (identity, identity.get("data", {})):     # scenes: time_base; labels: data.time_base
+                if "time_base" in where:
+                    where["time_base"] = tb
+            if "scene_shard" in r:                                   # a label shard: the scene shard it is of
+                scene = (out / report.name.replace("labels-", "scenes-").replace(".report.json", ".parquet"))
+                data_of = scene.read_bytes()
+                r["scene_shard"] = {"bytes": len(data_of), "crc32": f"{zlib.crc32(data_of):08x}"}
+            report.write_text(json.dumps(r, indent=2))
+    return out

@@ -14,7 +14,7 @@ import onnxruntime as ort
 import pyarrow.parquet as pq
 import pytest
 
-from scripts.ht.data import ShardDataset, contract_inputs
+from htkit.torch import ShardDataset, contract_inputs
 from scripts.htkit_bin import htkit_bin
 
 metrics = pytest.importorskip("av2.datasets.motion_forecasting.eval.metrics", reason="av2-api not installed")

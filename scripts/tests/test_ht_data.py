@@ -1,4 +1,4 @@
-"""The HT dataset (scripts/ht/data.py) reads htkit shards with pyarrow exactly, joins labels,
+"""The HT dataset (htkit.torch) reads htkit shards with pyarrow exactly, joins labels,
 splits work over DataLoader workers, and collates scenes with shifted edge indices; it takes
 the time base from the scene output's manifest.json and refuses what does not match it; the
 relations are the model contract's."""
@@ -13,10 +13,10 @@ import pyarrow.parquet as pq
 import pytest
 import torch
 
-from scripts.ht import RELATIONS
-from scripts.ht.data import ShardDataset, ShardShapeError, collate, lane_target
-from scripts.ht.manifest import ManifestError, TimeBase
-from scripts.ht.model import HT, forward_batch, make_config
+from htkit.schema import RELATIONS
+from htkit.torch import ShardDataset, ShardShapeError, collate, lane_target
+from htkit.shards import ManifestError, TimeBase
+from htkit.ht.model import HT, forward_batch, make_config
 
 
 def test_scenes_match_the_shard_rows(ht_shards):
@@ -187,3 +187,18 @@ def test_av2_shards_read_at_their_time_base_and_feed_the_model(av2_shards):
         out = forward_batch(model, batch)
     assert out["trajectories"].shape == (batch["agent_features"].shape[0], 6, 60, 2)
     assert torch.isfinite(out["trajectories"]).all()
+
+
+def test_a_changed_shard_is_refused_when_the_dataset_reads_it(ht_shards, tmp_path):
+    from htkit.shards import DigestError
+
+    d = shutil.copytree(ht_shards("forecasting_sample"), tmp_path / "copy")
+    data = bytearray((d / "scenes-00000.parquet").read_bytes())
+    data[len(data) // 2] ^= 0x10
+    (d / "scenes-00000.parquet").write_bytes(bytes(data))
+    ds = ShardDataset(d, labels=d / "labels")            # the footer is fine: refused where it is read
+    with pytest.raises(DigestError, match=r"copy/scenes-00000\.parquet: checksum mismatch"):
+        next(iter(ds))
+    dl = torch.utils.data.DataLoader(ds, batch_size=2, num_workers=1, collate_fn=collate)
+    with pytest.raises(DigestError, match="checksum mismatch"):
+        next(iter(dl))

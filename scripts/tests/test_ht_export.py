@@ -14,13 +14,13 @@ import onnxruntime as ort
 import pytest
 import torch
 
-from scripts.ht.data import ShardDataset, contract_inputs
-from scripts.ht.export import export, htkit_env, parity
-from scripts.ht.export import main as export_main
-from scripts.ht.manifest import ManifestError
-from scripts.ht.model import HT, make_config
-from scripts.ht.train import load_model
-from scripts.ht.train import main as train_main
+from htkit.torch import ShardDataset, contract_inputs
+from htkit.ht.export import export, htkit_env, parity
+from htkit.ht.export import main as export_main
+from htkit.shards import ManifestError
+from htkit.ht.model import HT, make_config
+from htkit.ht.train import load_model
+from htkit.ht.train import main as train_main
 
 CONTRACT = json.loads((REPO / "schemas" / "model.contract.json").read_text())
 FIXTURE = REPO / "tests" / "fixtures" / "ht_tiny.onnx"

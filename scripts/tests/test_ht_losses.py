@@ -1,4 +1,4 @@
-"""Each loss term of eqs. 26-31 (scripts/ht/losses.py) on a hand-computed case."""
+"""Each loss term of eqs. 26-31 (htkit.ht.losses) on a hand-computed case."""
 
 import ht_common  # noqa: F401, I001  (first: skips the module without torch; repo on sys.path)
 
@@ -6,7 +6,7 @@ import math
 
 import torch
 
-from scripts.ht.losses import best_mode, lane_bce, maneuver_ce, max_margin, pseudo_label_ce, smooth_l1_best
+from htkit.ht.losses import best_mode, lane_bce, maneuver_ce, max_margin, pseudo_label_ce, smooth_l1_best
 
 
 def test_best_mode_is_the_least_error_at_the_last_valid_frame():

@@ -1,4 +1,4 @@
-"""HT model (scripts/ht/model.py): shapes for every Table 6 variant, no leak across the scenes
+"""HT model (htkit.ht.model): shapes for every Table 6 variant, no leak across the scenes
 of a batch, the sparse attention's top-Nd rule, the positional embedding, the selector; the
 history / future lengths are the config's (another time base than Argoverse 1's runs too)."""
 
@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import torch
 
-from scripts.ht import RELATIONS
-from scripts.ht.data import collate
-from scripts.ht.model import (ABLATIONS, HT, LANE_BIAS_INIT, LANE_POSITIVE_RATE, MANEUVER_PRIOR,
+from htkit.schema import RELATIONS
+from htkit.torch import collate
+from htkit.ht.model import (ABLATIONS, HT, LANE_BIAS_INIT, LANE_POSITIVE_RATE, MANEUVER_PRIOR,
                               FeatureSelectionAttention, PositionalEmbedding,
                               SparseSelfAttention, forward_batch, make_config)
 

@@ -5,10 +5,10 @@ from ht_common import AV1_STEPS  # noqa: I001  (first: skips the module without 
 
 import torch
 
-from scripts.ht.data import ShardDataset, collate
-from scripts.ht.losses import ht_loss
-from scripts.ht.model import HT, forward_batch, make_config
-from scripts.ht.train import main as train_main, make_optimizer
+from htkit.torch import ShardDataset, collate
+from htkit.ht.losses import ht_loss
+from htkit.ht.model import HT, forward_batch, make_config
+from htkit.ht.train import main as train_main, make_optimizer
 
 
 def test_loss_decreases_over_a_few_steps_on_shared_scenes(ht_shards):
@@ -55,3 +55,12 @@ def test_lane_lr_puts_the_lane_decision_in_its_own_group():
     att = model.lane_att
     assert {id(p) for p in lane["params"]} == {id(p) for p in [*att.q.parameters(), *att.k.parameters(), att.bias]}
     assert len(rest["params"]) + len(lane["params"]) == len(list(model.parameters()))
+
+
+def test_the_clis_run_as_modules_of_the_installed_package(tmp_path):
+    import subprocess
+    import sys
+
+    for module in ("htkit.ht.train", "htkit.ht.export", "htkit.ht.bench_data"):
+        p = subprocess.run([sys.executable, "-m", module, "--help"], cwd=tmp_path, capture_output=True, text=True)
+        assert p.returncode == 0 and "--scenes" in p.stdout, (module, p.stderr)

@@ -120,7 +120,7 @@ pub fn contract_json() -> serde_json::Value {
         "frame": "scene frame: origin = AGENT at t = 0, x-axis = AGENT heading at t = 0 (docs/reference.md §3.1)",
         "maneuver_order": MANEUVER_ORDER,
         "time_base": "t_hst and t_fut are the history and future steps of the shards' time base (manifest.json `time_base`; Argoverse 1: 20 and 30, Argoverse 2: 50 and 60); eval refuses a model whose fixed sizes differ, and one whose metadata htkit.dataset names another dataset than the shards'",
-        "metadata": {"htkit.dataset": "the dataset of the shards the model was trained on (argoverse1, argoverse2); written by scripts/ht/export.py, optional", "htkit.time_base": "their time base as JSON, as manifest.json writes it; optional"},
+        "metadata": {"htkit.dataset": "the dataset of the shards the model was trained on (argoverse1, argoverse2); written by htkit.ht.export (python -m htkit.ht.export), optional", "htkit.time_base": "their time base as JSON, as manifest.json writes it; optional"},
         "inputs": INPUTS.iter().map(t).collect::<Vec<_>>(),
         "outputs": OUTPUTS.iter().map(t).collect::<Vec<_>>(),
     })

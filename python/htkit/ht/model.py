@@ -19,19 +19,20 @@ but part of HTConfig, taken from the shards' time base (data.ShardDataset.time_b
 for Argoverse 1) and saved in every checkpoint's config; the agent encoder's positional
 embedding, its per-block Nd and the trajectory heads are sized by them.
 
-Choices where the paper is silent are listed in scripts/ht/README.md.
+Choices where the paper is silent are listed in python/README.md of the repository.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, replace
+from typing import Any
 
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from . import RELATIONS
+from . import MANEUVERS, RELATIONS
 
 ENCODERS = ("sparse", "vanilla", "lstm")
 SELECTIONS = ("sparse", "none", "full")
@@ -42,6 +43,7 @@ SELECTIONS = ("sparse", "none", "full")
 LANE_POSITIVE_RATE = 1.0 / 154.5
 LANE_BIAS_INIT = math.log(LANE_POSITIVE_RATE / (1.0 - LANE_POSITIVE_RATE))   # logit, -5.03
 MANEUVER_PRIOR = (1125, 13, 164, 205, 536, 1186)   # agents per class, S N D F I U
+assert len(MANEUVER_PRIOR) == len(MANEUVERS), (MANEUVER_PRIOR, MANEUVERS)
 
 
 @dataclass
@@ -74,13 +76,13 @@ class HTConfig:
 
 
 # Sizes of the named configs; the time base (t_hist, t_fut) is the data's, given to make_config.
-CONFIGS = {
+CONFIGS: dict[str, dict[str, Any]] = {
     "paper": {},
     "tiny": {"d_model": 32, "heads": 2, "nx": 2, "ng": 2, "na": 1},
 }
 
 # Table 6 variants as overrides of a config.
-ABLATIONS = {
+ABLATIONS: dict[str, dict[str, Any]] = {
     "ht": {},
     "vanilla_attention": {"encoder": "vanilla"},
     "lstm_encoder": {"encoder": "lstm"},
@@ -146,6 +148,7 @@ class PositionalEmbedding(nn.Module):
         pe = torch.zeros(length, d)
         pe[:, 0::2] = torch.sin(angle)
         pe[:, 1::2] = torch.cos(angle[:, : d // 2])
+        self.pe: torch.Tensor
         self.register_buffer("pe", pe, persistent=False)
 
     def forward(self, x):  # [N, L, d]
@@ -419,7 +422,7 @@ class HT(nn.Module):
         self.lane_att = LaneAttention(d, decision=cfg.lane_decision)
         self.traj = nn.ModuleList([nn.Sequential(LinearRes(d), nn.Linear(d, cfg.t_fut * 2)) for _ in range(cfg.k)])
         self.scorer = ModeScorer(d)
-        self.maneuver = nn.Linear(d * max(1, 2 * n_fs), 6)
+        self.maneuver = nn.Linear(d * max(1, 2 * n_fs), len(MANEUVERS))
         with torch.no_grad():   # start at the class prior (log frequencies), not uniform
             prior = torch.tensor(MANEUVER_PRIOR, dtype=torch.float32)
             self.maneuver.bias.copy_(torch.log(prior / prior.sum()))
@@ -452,6 +455,7 @@ class HT(nn.Module):
         if layout is None:
             ap, lp, lmask = agents.unsqueeze(0), lanes.unsqueeze(0), None
         else:
+            assert ab is not None and lb is not None
             ap = to_padded(agents, ab, layout["agent_local"], layout["num_scenes"], layout["a_max"])
             lp = to_padded(lanes, lb, layout["lane_local"], layout["num_scenes"], layout["v_max"])
             lmask = torch.zeros(layout["num_scenes"], layout["v_max"], dtype=torch.bool, device=lanes.device)

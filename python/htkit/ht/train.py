@@ -1,6 +1,6 @@
 """Trains the HT model on htkit scene shards (+ label shards).
 
-    python -m scripts.ht.train --scenes <dir> [--labels <dir>] --out runs/x [--epochs N]
+    python -m htkit.ht.train --scenes <dir> [--labels <dir>] --out runs/x [--epochs N]
         [--device cuda] [--config tiny|paper] [--ablation ht|vanilla_attention|...]
         [--val-scenes <dir>] [--resume] [--max-minutes M] [--threads N] [--lane-lr LR]
 
@@ -26,13 +26,14 @@ import random
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 
-from .data import ShardDataset, collate
+from ..shards import ManifestError
+from ..torch import ShardDataset, collate
 from .losses import ht_loss
-from .manifest import ManifestError
 from .model import ABLATIONS, CONFIGS, HT, HTConfig, batch_to, config_dict, forward_batch, make_config
 
 
@@ -205,7 +206,8 @@ def main(argv=None):
     model.train()
     for epoch in range(start_epoch, args.epochs):
         ds.set_epoch(epoch)
-        sums, n_batches, n_scenes, te = {}, 0, 0, time.time()
+        sums: dict[str, float] = {}
+        n_batches, n_scenes, te = 0, 0, time.time()
         for batch in loader(ds, args.batch_size, args.workers, device):
             batch = batch_to(batch, device)
             outp = forward_batch(model, batch)
@@ -228,7 +230,7 @@ def main(argv=None):
         mean = {k: v / max(1, n_batches) for k, v in sums.items()}
         first_loss = mean.get("total") if first_loss is None else first_loss
         last_loss = mean.get("total")
-        record = {"epoch": epoch + 1, "step": step, "train": mean, "seconds": time.time() - t0}
+        record: dict[str, Any] = {"epoch": epoch + 1, "step": step, "train": mean, "seconds": time.time() - t0}
         score = mean.get("total", math.inf)
         if val_dl is not None:
             record["val"] = evaluate(model, val_dl, device)

@@ -1,6 +1,6 @@
 """Throughput of the HT dataset (scenes/s): decoding alone, and DataLoader + collate with workers.
 
-    python -m scripts.ht.bench_data --scenes <dir> [--labels <dir>] [--workers 0 1 2] [--repeat 5]
+    python -m htkit.ht.bench_data --scenes <dir> [--labels <dir>] [--workers 0 1 2] [--repeat 5]
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import time
 
 import torch
 
-from .data import ShardDataset, collate
+from ..torch import ShardDataset, collate
 
 
 def main(argv=None):

@@ -12,9 +12,10 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from .data import lane_target
+from ..schema import MANEUVERS
+from ..torch import lane_target
 
-U_CODE = 5
+U_CODE = MANEUVERS.index("U")   # too short or too broken to judge: no decision loss
 
 
 def best_mode(traj, future, valid):

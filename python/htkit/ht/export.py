@@ -1,8 +1,8 @@
 """Exports a trained HT to ONNX in the htkit model contract (schemas/model.contract.json).
 
-    python -m scripts.ht.export --checkpoint runs/x/best.pt --out model.onnx
+    python -m htkit.ht.export --checkpoint runs/x/best.pt --out model.onnx
         [--scenes <dir>] [--parity-scenes 20] [--htkit BIN] [--no-eval]
-    python -m scripts.ht.export --config paper --out paper.onnx      # untrained (seeded), for timing
+    python -m htkit.ht.export --config paper --out paper.onnx      # untrained (seeded), for timing
 
 Inputs / outputs are the contract's names, dtypes and shapes with dynamic A, V and one dynamic
 E per relation (opset 17, the CV fixture's). After writing, it runs onnxruntime and PyTorch on
@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -34,9 +33,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..htkit_bin import htkit_bin
+from .. import binary
+from ..torch import ShardDataset, contract_inputs
 from . import CONTRACT, RELATIONS
-from .data import ShardDataset, contract_inputs
 from .model import ABLATIONS, CONFIGS, HT, HTConfig, make_config
 from .train import check_time_base, load_model
 
@@ -117,7 +116,7 @@ def export(model: HT, out: Path, example: dict, trained_on: ShardDataset | None 
         if len(got) != len(want) or any(isinstance(w, int) and g != w for g, w in zip(got, want, strict=True)):
             raise ValueError(f"exported input {i.name} has shape {got}, the contract wants {want} "
                              f"(t_hst {model.cfg.t_hist}): the example scene does not match the model")
-    m.producer_name = "htkit scripts/ht/export.py"
+    m.producer_name = "htkit.ht.export"
     if trained_on is not None:
         tb = trained_on.time_base
         time_base = {"history_steps": tb.history_steps, "future_steps": tb.future_steps, "tick": tb.tick}
@@ -163,8 +162,8 @@ def parity(model: HT, onnx_path: Path, scenes: list[dict]) -> dict:
 
 
 def find_htkit(explicit: str | None) -> str | None:
-    for c in [explicit, os.environ.get("HTKIT_BIN"), shutil.which("htkit"), htkit_bin]:
-        c = c() if callable(c) else c   # where cargo put the release build: only if needed
+    """--htkit, else $HTKIT_BIN, else the htkit installed with this package, else PATH's."""
+    for c in [explicit, binary()]:
         if c and Path(c).exists():
             return c
     return None
@@ -194,7 +193,7 @@ def run_eval(htkit: str, scenes: str, onnx_path: Path, out_dir: Path, labels: st
 
 def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--checkpoint", help="best.pt / last.pt of scripts.ht.train")
+    p.add_argument("--checkpoint", help="best.pt / last.pt of htkit.ht.train")
     p.add_argument("--config", choices=sorted(CONFIGS), help="without --checkpoint: export this config untrained")
     p.add_argument("--ablation", default="ht", choices=list(ABLATIONS))
     p.add_argument("--seed", type=int, default=0)

@@ -1,0 +1,14 @@
+"""Holistic Transformer (HT) reference implementation on htkit shards. Needs PyTorch.
+
+Modules: model (paper §3.2), losses (eqs. 26-31), train (`python -m htkit.ht.train`), export
+(`python -m htkit.ht.export`: ONNX in the model contract), bench_data (the Dataset's
+throughput). The data side is `htkit.torch` (Dataset + collate) over `htkit.shards`.
+
+Nothing here copies what the schemas say: the 16 relations (the contract's int64 [E, 2] inputs,
+in its order) and the maneuver order come from the package's schema files (`htkit.schema`),
+and the history / future steps from the manifest of the shards (`htkit.shards.TimeBase`).
+"""
+
+from ..schema import CONTRACT, MANEUVERS, RELATIONS
+
+__all__ = ["CONTRACT", "MANEUVERS", "RELATIONS"]
