@@ -328,6 +328,7 @@ class ColumnShape:
 
     name: str
     depth: int                  # list levels (0: a scalar per row)
+    per_row: str                # the per-row dim as written: A (agents), V (vectors), T, 2E, ...
     leaf: str                   # the leaf type: float32, string, ...
     inner: tuple[str, ...]      # the fixed inner dims, as written
     pairs: bool                 # [2E]: flat (u, v) pairs, read as [E, 2]
@@ -341,7 +342,7 @@ class ColumnShape:
         dims = tuple(d.strip() for d in shape.strip("[]").split(",")) if shape else ()
         if depth and len(dims) != depth:
             raise RuntimeError(f"htkit/schemas: column {spec['name']} has type {t} and shape {shape!r}")
-        return cls(str(spec["name"]), depth, leaf, dims[1:], dims[:1] == ("2E",))
+        return cls(str(spec["name"]), depth, dims[0] if dims else "", leaf, dims[1:], dims[:1] == ("2E",))
 
     def sizes(self, time_base: TimeBase) -> list[int]:
         steps = {"t_hst": time_base.history_steps, "t_fut": time_base.future_steps,
@@ -355,6 +356,14 @@ class ColumnShape:
             else:
                 raise RuntimeError(f"htkit/schemas: column {self.name}: unknown dimension {d!r}")
         return out
+
+    def unit(self, level: int) -> str:
+        """What the lists of `level` hold, for messages: "steps per agent", "values per step"."""
+        if self.inner[level].startswith("t_"):
+            return "steps per agent"
+        above = "step" if level and self.inner[level - 1].startswith("t_") else \
+            {"A": "agent", "V": "vector"}.get(self.per_row, "item") if level == 0 else "item"
+        return f"values per {above}"
 
     def why(self, dim: str, time_base: TimeBase) -> str:
         if dim == "t_hst":
@@ -370,9 +379,6 @@ def _shapes(kind: str) -> dict[str, ColumnShape]:
 
 SCENE_SHAPES = _shapes("scene")
 LABEL_SHAPES = _shapes("label")
-_UNIT = {"agent_features": "steps per agent", "agent_history": "steps per agent",
-         "agent_history_valid": "steps per agent", "agent_future": "steps per agent",
-         "agent_future_valid": "steps per agent"}
 
 
 def _column(table: pa.Table, name: str) -> pa.Array:
@@ -390,7 +396,7 @@ def flat_column(table: pa.Table, shape: ColumnShape, time_base: TimeBase,
         return None, arr.to_numpy(zero_copy_only=False)
     offsets = arr.offsets.to_numpy().astype(np.int64)
     offsets = offsets - offsets[0]
-    sizes = shape.sizes(TimeBase(1, 1) if not shape.inner else time_base)
+    sizes = shape.sizes(time_base)
     vals = arr
     for level in range(shape.depth):
         vals = vals.flatten()
@@ -400,9 +406,8 @@ def flat_column(table: pa.Table, shape: ColumnShape, time_base: TimeBase,
             bad = lengths != want
             if bad.any():
                 got = sorted({int(x) for x in lengths[bad] if x == x})   # (NaN: a null list)
-                unit = _UNIT.get(shape.name, "steps per agent") if shape.inner[level].startswith("t_") \
-                    else "values per " + ("step" if level else "item")
-                raise ShardShapeError(f"{shape.name} has {'/'.join(map(str, got)) if got else 'null'} {unit} "
+                raise ShardShapeError(f"{shape.name} has {'/'.join(map(str, got)) if got else 'null'} "
+                                      f"{shape.unit(level)} "
                                       f"where {want} are expected{shape.why(shape.inner[level], time_base)}")
     values = vals.to_numpy(zero_copy_only=False)
     if shape.leaf == "bool":
@@ -444,6 +449,7 @@ class LabelIndex:
             n: flat_column(table, LABEL_SHAPES[n], time_base) for n in table.column_names}
         ids = self.columns["scene_id"][1]
         self.agent_index = self.columns["agent_index"][1] if "agent_index" in self.columns else None
+        self._lanes64: np.ndarray | None = None
         self.rows: dict[str, tuple[int, int]] = {}
         start = 0
         for i in range(1, len(ids) + 1):
@@ -471,12 +477,15 @@ class LabelIndex:
         codes = self.columns["maneuver_code"][1]
         off, lanes = self.columns["lane_positive"]
         assert off is not None
+        if self._lanes64 is None:            # int64 once per label shard, not once per agent
+            self._lanes64 = lanes.astype(np.int64)
+        lanes = self._lanes64
         lo, hi = self.rows[scene_id]
         for r in range(lo, hi):
             a = int(self.agent_index[r])
             if 0 <= a < num_agents:
                 maneuver[a] = codes[r]
-                positives[a] = lanes[off[r]:off[r + 1]].astype(np.int64)
+                positives[a] = lanes[off[r]:off[r + 1]]
         return maneuver, positives
 
 
