@@ -125,8 +125,11 @@ pub struct LabelConfig {
     pub nudge_angle_deg: f64,
     /// D: the future minimum speed is below the t = 0 speed by at least max(this, ...) m/s ...
     pub decel_min_drop: f64,
-    /// ... and this share of the t = 0 speed.
+    /// ... and this share of the t = 0 speed, ...
     pub decel_min_ratio: f64,
+    /// ... the speed that far down for at least this long, s (more than one 0.1 s frame: a
+    /// one-frame dip of a noisy fit is no slow-down).
+    pub decel_min_hold_seconds: f64,
     /// F: a leader ahead on the same lane path within headway × own speed + gap_offset ...
     pub follow_headway: f64,
     pub follow_gap_offset: f64,
@@ -228,6 +231,7 @@ impl Default for LabelConfig {
             nudge_angle_deg: 10.0,
             decel_min_drop: 1.5,
             decel_min_ratio: 0.2,
+            decel_min_hold_seconds: 0.15,
             follow_headway: 3.0,
             follow_gap_offset: 5.0,
             follow_max_gap: 40.0,
@@ -316,6 +320,7 @@ impl Config {
             ("label.lateral_jump_speed", l.lateral_jump_speed),
             ("label.lateral_motion_speed", l.lateral_motion_speed),
             ("label.lateral_reference_lookback_seconds", l.lateral_reference_lookback_seconds),
+            ("label.decel_min_hold_seconds", l.decel_min_hold_seconds),
             ("label.stop_edge_speed", l.stop_edge_speed),
             ("label.lane_change_jump", l.lane_change_jump),
             ("label.lane_change_hold", l.lane_change_hold),

@@ -41,6 +41,10 @@ pub struct Measurements {
     pub speed_t0: f64,
     /// Minimum robust speed over the future, m/s.
     pub min_future_speed: f64,
+    /// Time the robust speed stays at least D's drop below v0, s (D needs
+    /// decel_min_hold_seconds: a one-frame dip of a noisy fit is no slow-down). Not stored in
+    /// label shards.
+    pub decel_hold: f64,
     /// Robust speed at each step, m/s (NaN where the frame is missing). Not stored
     /// in label shards (50 floats an agent would make them ten times larger; read back, it is
     /// empty): `label_scene` recomputes it.
@@ -353,6 +357,7 @@ fn label_agent(
     // frames around it.
     m.speed_t0 = speed(me.vel_t0).unwrap_or(f64::NAN);
     m.min_future_speed = (hist..n).filter_map(|f| me.speed(f)).fold(f64::NAN, f64::min);
+    m.decel_hold = decel_hold(&m, me, t, hist..n, cfg);
     // A slow stretch is sought only where the robust speed comes near stopping somewhere.
     m.stop_duration = if m.min_future_speed < 4.0 * cfg.stop_speed {
         kinematics::longest_still_stop(t, &me.trusted, &me.vel, cfg.stop_speed, cfg.stop_edge_speed)
@@ -927,7 +932,11 @@ pub fn classify(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> Ru
     if m.nudge_offset > cfg.nudge_offset {
         return Rule::Nudge;
     }
-    if m.speed_t0.is_finite() && m.min_future_speed.is_finite() && m.speed_t0 - m.min_future_speed >= decel_threshold(m.speed_t0, cfg) {
+    if m.speed_t0.is_finite()
+        && m.min_future_speed.is_finite()
+        && m.speed_t0 - m.min_future_speed >= decel_threshold(m.speed_t0, cfg)
+        && m.decel_hold >= cfg.decel_min_hold_seconds - 1e-9
+    {
         return Rule::Decelerate;
     }
     if m.follow_share >= cfg.follow_min_share {
@@ -1017,6 +1026,17 @@ fn is_stop(duration: f64, cfg: &LabelConfig) -> bool {
     duration >= cfg.stop_duration - 1e-6
 }
 
+/// D, sustained: the time (frame spans) of the future frames whose robust speed is at least
+/// D's drop below v0 ([`decel_threshold`]); 0 where v0 is undefined.
+fn decel_hold(m: &Measurements, me: &AgentMotion, t: &Trajectory, frames: std::ops::Range<usize>, cfg: &LabelConfig) -> f64 {
+    if !m.speed_t0.is_finite() {
+        return 0.0;
+    }
+    let below = m.speed_t0 - decel_threshold(m.speed_t0, cfg);
+    let n = frames.end;
+    frames.filter(|&f| me.speed(f).is_some_and(|v| v <= below)).map(|f| kinematics::frame_span(&t.time, n, f)).sum()
+}
+
 /// D's drop: max(decel_min_drop, decel_min_ratio × v0).
 pub fn decel_threshold(v0: f64, cfg: &LabelConfig) -> f64 {
     cfg.decel_min_drop.max(cfg.decel_min_ratio * v0)
@@ -1088,11 +1108,13 @@ pub fn reasons(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> Vec
             Rule::Decelerate => (
                 decided == rule,
                 format!(
-                    "v0 {:.2} → min {:.2} m/s: drop {:.2} (D from {:.2})",
+                    "v0 {:.2} → min {:.2} m/s: drop {:.2} (D from {:.2}), that far down for {:.2} s (from {} s)",
                     m.speed_t0,
                     m.min_future_speed,
                     m.speed_t0 - m.min_future_speed,
-                    decel_threshold(m.speed_t0, cfg)
+                    decel_threshold(m.speed_t0, cfg),
+                    m.decel_hold,
+                    cfg.decel_min_hold_seconds
                 ),
             ),
             Rule::Follow => {
@@ -1165,7 +1187,14 @@ mod tests {
     use super::*;
 
     fn judged() -> Measurements {
-        Measurements { valid_history: 20, valid_future: 30, speed_t0: 10.0, min_future_speed: 9.5, ..Measurements::default() }
+        Measurements {
+            valid_history: 20,
+            valid_future: 30,
+            speed_t0: 10.0,
+            min_future_speed: 9.5,
+            decel_hold: 1.0,
+            ..Measurements::default()
+        }
     }
 
     #[test]
@@ -1179,6 +1208,8 @@ mod tests {
         // D: a drop of at least max(1.5 m/s, 20 % of v0); 10 → 8 is 2.0 = 20 %.
         assert_eq!(classify(&Measurements { min_future_speed: 8.0, follow_share: 1.0, ..m.clone() }, &cfg), Maneuver::Decelerate);
         assert_eq!(classify(&Measurements { min_future_speed: 8.1, ..m.clone() }, &cfg), Maneuver::Ignore);
+        // ... held for more than one 0.1 s frame: a one-frame dip is no slow-down.
+        assert_eq!(classify(&Measurements { min_future_speed: 8.0, decel_hold: 0.1, ..m.clone() }, &cfg), Maneuver::Ignore);
         // A slow agent: 3 → 1.6 is only 1.4 m/s.
         assert_eq!(classify(&Measurements { speed_t0: 3.0, min_future_speed: 1.6, ..m.clone() }, &cfg), Maneuver::Ignore);
         assert_eq!(classify(&Measurements { nudge_offset: 1.1, min_future_speed: 0.0, ..m.clone() }, &cfg), Maneuver::Nudge);
