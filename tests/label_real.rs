@@ -244,17 +244,14 @@ fn score(file: &str, rows: usize) -> [[usize; 6]; 6] {
 /// judged by eye from pictures of the real motion, `gold.csv` and `gold_targeted.csv` (agents
 /// chosen as likely N, D and F cases). On the high- and medium-confidence labels of each:
 /// agreement at least 95 % and every high-confidence label right; over both, recall at least
-/// 90 % for S and F and at least 80 % for N and D (issue #23). I's recall is held at its
-/// present 24 of 27 (0.889; the goal is 0.9): its three misses are noisy slow-downs near D's
-/// threshold (a v0 raised by a noisy history, a jittery slow mover's 1.8 m/s dip, the
-/// tracker's backward last frames). Prints the confusion tables
+/// 90 % for S, F and I and at least 80 % for N and D (issue #23). Prints the confusion tables
 /// (`cargo test --release --test label_real gold -- --nocapture`).
 #[test]
 fn labels_agree_with_the_gold_sets() {
     let a = score("gold.csv", 90);
     let b = score("gold_targeted.csv", 36);
     for (m, floor) in
-        [(Maneuver::Stop, 0.9), (Maneuver::Follow, 0.9), (Maneuver::Nudge, 0.8), (Maneuver::Decelerate, 0.8), (Maneuver::Ignore, 0.88)]
+        [(Maneuver::Stop, 0.9), (Maneuver::Follow, 0.9), (Maneuver::Nudge, 0.8), (Maneuver::Decelerate, 0.8), (Maneuver::Ignore, 0.9)]
     {
         let (hit, support) =
             (a[m as usize][m as usize] + b[m as usize][m as usize], a[m as usize].iter().chain(&b[m as usize]).sum::<usize>());
