@@ -270,8 +270,9 @@ impl LaneMap {
             }
         }
         let lane_tree = RTree::bulk_load(boxes);
-        let (overlap_offsets, overlap_targets) = overlap_candidates(&segments, &segment_lane, &lanes, overlap_distance);
+        // One segment tree serves both the overlap search here and nearest_segment later.
         let segment_tree = RTree::bulk_load(segments);
+        let (overlap_offsets, overlap_targets) = overlap_candidates(&segment_tree, &segment_lane, &lanes, overlap_distance);
         let mut counts = counts;
         counts.lanes = n;
         counts.segments = segment_lane.len();
@@ -371,8 +372,10 @@ pub fn bounding_box(points: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {
 
 /// Segment pairs of different lanes whose segments come closer than `th` (strictly), as a CSR
 /// over global segment indices. Exact distances use geo's robust segment-segment distance.
-fn overlap_candidates(segments: &[SegmentEntry], segment_lane: &[u32], lanes: &[Lane], th: f64) -> (Vec<u32>, Vec<[u32; 2]>) {
-    let tree: RTree<SegmentEntry> = RTree::bulk_load(segments.to_vec());
+fn overlap_candidates(tree: &RTree<SegmentEntry>, segment_lane: &[u32], lanes: &[Lane], th: f64) -> (Vec<u32>, Vec<[u32; 2]>) {
+    // The tree's entries in global segment order (the CSR is indexed by it).
+    let mut segments: Vec<&SegmentEntry> = tree.iter().collect();
+    segments.sort_unstable_by_key(|s| s.data);
     let mut offsets = Vec::with_capacity(segments.len() + 1);
     let mut targets = Vec::new();
     offsets.push(0u32);
