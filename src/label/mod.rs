@@ -1034,7 +1034,7 @@ fn decel_hold(m: &Measurements, me: &AgentMotion, t: &Trajectory, frames: std::o
     }
     let below = m.speed_t0 - decel_threshold(m.speed_t0, cfg);
     let n = frames.end;
-    frames.filter(|&f| me.speed(f).is_some_and(|v| v <= below)).map(|f| kinematics::frame_span(&t.time, n, f)).sum()
+    frames.filter(|&f| me.speed(f).is_some_and(|v| v <= below)).map(|f| kinematics::frame_span(&t.time, n, f)).fold(0.0, |a, x| a + x)
 }
 
 /// D's drop: max(decel_min_drop, decel_min_ratio × v0).
@@ -1094,10 +1094,9 @@ pub fn reasons(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> Vec
                     m.lane_change_hold, cfg.lane_change_hold, m.lateral_shift, cfg.lane_change_offset
                 ),
             ),
-            Rule::LaneChangeAtWindowEnd => (
-                decided == rule,
-                format!("a lane change the window's end cuts short (held to the end): {}", if decided == rule { "yes" } else { "no" }),
-            ),
+            Rule::LaneChangeAtWindowEnd => {
+                (decided == rule, format!("new lane held to the window's end: {}", if decided == rule { "yes" } else { "no" }))
+            }
             Rule::Nudge => (
                 decided == rule,
                 format!(
@@ -1108,7 +1107,7 @@ pub fn reasons(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> Vec
             Rule::Decelerate => (
                 decided == rule,
                 format!(
-                    "v0 {:.2} → min {:.2} m/s: drop {:.2} (D from {:.2}), that far down for {:.2} s (from {} s)",
+                    "v0 {:.2} → min {:.2} m/s: drop {:.2} (D from {:.2}) held {:.2} s (from {})",
                     m.speed_t0,
                     m.min_future_speed,
                     m.speed_t0 - m.min_future_speed,
