@@ -52,6 +52,12 @@ fn labels(s: &Scene) -> Vec<Maneuver> {
     label_scene(s, &Config::default().label).iter().map(|l| l.maneuver).collect()
 }
 
+/// A track observed at every step at `at(t)` (x, y as a function of the time from t = 0).
+fn along(id: &str, class: ObjectClass, times: &[f64], at: impl Fn(f64) -> [f64; 2]) -> Track {
+    let t: Vec<f64> = (0..FRAMES).map(|f| rel(times, f)).collect();
+    track(id, class, move |f| Some(at(t[f])))
+}
+
 /// The AGENT at 10 m/s along lane 1 until t = 0, then `future(t)` (x, y as a function of time).
 fn agent(times: &[f64], future: impl Fn(f64) -> [f64; 2]) -> Track {
     let t: Vec<f64> = (0..FRAMES).map(|f| rel(times, f)).collect();
@@ -317,15 +323,11 @@ fn a_leader_on_another_candidate_lane_is_still_followed() {
 fn a_queue_round_a_bend_is_follow_along_the_lane_path() {
     use htkit::label::Rule;
     let times = times_regular();
-    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
     // The AGENT reaches lane 5's bend at t = 0.5 s and drives round it at 10 m/s; its leader is
     // 15 m ahead along the same path, metres off the AGENT's heading line in the bend.
     let at = |s: f64| if s <= 100.0 { [s, 0.0] } else { along_lane5(s - 100.0) };
-    let me = track("agent", ObjectClass::Agent, {
-        let t = t.clone();
-        move |f| Some(at(95.0 + 10.0 * t[f]))
-    });
-    let lead = track("lead", ObjectClass::Others, move |f| Some(at(110.0 + 10.0 * t[f])));
+    let me = along("agent", ObjectClass::Agent, &times, move |t| at(95.0 + 10.0 * t));
+    let lead = along("lead", ObjectClass::Others, &times, move |t| at(110.0 + 10.0 * t));
     let s = scene(vec![me, lead], times);
     let l = label_scene(&s, &Config::default().label);
     let m = &l[0].measured;
@@ -378,9 +380,7 @@ fn lane_change_from(start: f64) -> impl Fn(f64) -> [f64; 2] {
 fn a_lane_change_crossing_the_boundary_at_t0_is_a_lane_change() {
     use htkit::label::Rule;
     let times = times_regular();
-    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
-    let path = lane_change_from(-1.0);
-    let me = track("agent", ObjectClass::Agent, move |f| Some(path(t[f])));
+    let me = along("agent", ObjectClass::Agent, &times, lane_change_from(-1.0));
     let s = scene(vec![me], times);
     let l = label_scene(&s, &Config::default().label);
     let m = &l[0].measured;
@@ -393,11 +393,9 @@ fn a_lane_change_crossing_the_boundary_at_t0_is_a_lane_change() {
 fn a_lane_change_the_window_cuts_short_is_a_lane_change() {
     use htkit::label::Rule;
     let times = times_regular();
-    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
     // Starts moving over at t = 1.6 s, crosses the boundary at 2.6 s, 2.8 m over at t = 3 s:
     // on the new lane for 0.4 s when the window ends.
-    let path = lane_change_from(1.6);
-    let me = track("agent", ObjectClass::Agent, move |f| Some(path(t[f])));
+    let me = along("agent", ObjectClass::Agent, &times, lane_change_from(1.6));
     let s = scene(vec![me], times);
     let l = label_scene(&s, &Config::default().label);
     let m = &l[0].measured;
@@ -406,9 +404,7 @@ fn a_lane_change_the_window_cuts_short_is_a_lane_change() {
     assert_eq!(m.lane_sequence, [1, 2]);
     // Onto the new lane only for the window's last frame or two (0.15 s): not yet a lane
     // change (a last-frame jump looks the same).
-    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times_regular(), f)).collect();
-    let late = lane_change_from(1.85);
-    let s = scene(vec![track("agent", ObjectClass::Agent, move |f| Some(late(t[f])))], times_regular());
+    let s = scene(vec![along("agent", ObjectClass::Agent, &times_regular(), lane_change_from(1.85))], times_regular());
     let l = label_scene(&s, &Config::default().label);
     assert_ne!(l[0].rule, Rule::LaneChangeAtWindowEnd, "{:?}", l[0].measured);
 }
@@ -416,13 +412,9 @@ fn a_lane_change_the_window_cuts_short_is_a_lane_change() {
 #[test]
 fn a_one_frame_sideways_step_of_the_track_is_not_a_nudge() {
     let times = times_regular();
-    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
     // At t = 1.5 s the tracker's box steps 1.8 m to the left in one frame and stays there
     // (18 m/s sideways: no car moves so), at a slight angle while it drifts back 0.3 m.
-    let me = track("agent", ObjectClass::Agent, move |f| {
-        let y = if t[f] >= 1.5 { 1.8 - 0.3 * (t[f] - 1.5) / 1.5 } else { 0.0 };
-        Some([10.0 * t[f], y])
-    });
+    let me = along("agent", ObjectClass::Agent, &times, |t| [10.0 * t, if t >= 1.5 { 1.8 - 0.3 * (t - 1.5) / 1.5 } else { 0.0 }]);
     let s = scene(vec![me], times);
     let l = label_scene(&s, &Config::default().label);
     let m = &l[0].measured;

@@ -297,6 +297,11 @@ impl WindowSums {
         Some(WindowSums { first, last, prefix })
     }
 
+    /// The line through the observed frames lo..=hi.
+    fn line(&self, lo: usize, hi: usize) -> Option<[f64; 2]> {
+        slope(std::array::from_fn(|k| self.prefix[hi + 1][k] - self.prefix[lo][k]))
+    }
+
     fn fit(&self, f: usize, half: usize, keep_length: bool) -> Option<[f64; 2]> {
         let (first, last) = (self.first, self.last);
         let (mut lo, mut hi) = (f.saturating_sub(half).max(first), (f + half).min(last));
@@ -309,8 +314,7 @@ impl WindowSums {
         if hi < lo {
             return None;
         }
-        let s: [f64; 7] = std::array::from_fn(|k| self.prefix[hi + 1][k] - self.prefix[lo][k]);
-        slope(s)
+        self.line(lo, hi)
     }
 }
 
@@ -490,17 +494,15 @@ pub fn line_velocity(t: &Trajectory, frames: impl Iterator<Item = usize>) -> Opt
 }
 
 /// An identity switch (docs/reference.md §4.1): the first future step `s` at which a moving
-/// track jumps and stands still from then on — over the 2·`half` observed frames before `s`,
+/// track jumps and stands still from then on. Over the 2·`half` observed frames before `s`,
 /// and over all of them, it moves at least `moving` m/s (a standing object's jitter does not
-/// travel), its position at `s` lies at least `jump` m from where that motion carries it and
-/// its step to `s` is at least `jump` longer than that motion covers, and the line through every observed frame from `s` to the track's end
-/// (at least 2·`half` + 1 of them) is slower than `still`. No vehicle stops within one frame:
-/// the tracker has moved the track onto another, standing object, and the frames from `s` on
-/// are not this object's. The object must move too fast to stop within two frames braking
-/// at `max_acceleration` (jump_acceleration: at 10 Hz and 10 m/s², 2 m/s), and the motion
-/// before must be steady — every position of its window
-/// within `jump` / 2 of the fitted line — so a slow object's jitter is not read as motion.
-/// Run on the raw track (before cleaning drops the jump).
+/// travel); that motion is steady (every position of the window within `jump` / 2 of its line)
+/// and too fast to stop within two frames braking at `max_acceleration`; its position at `s`
+/// lies at least `jump` from where that motion carries it, and its step to `s` is at least
+/// `jump` longer than that motion covers; and the line through every observed frame from `s`
+/// to the track's end (at least 2·`half` + 1 of them) is slower than `still`. No vehicle stops
+/// so: the tracker has moved the track onto another, standing object, and the frames from `s`
+/// on are not this object's. Run on the raw track (before cleaning drops the jump).
 pub fn identity_switch(t: &Trajectory, half: usize, moving: f64, still: f64, jump: f64, max_acceleration: f64) -> Option<usize> {
     // A switch needs a future step of at least `jump`: most tracks have none (one pass, no
     // allocation).
@@ -519,16 +521,9 @@ pub fn identity_switch(t: &Trajectory, half: usize, moving: f64, still: f64, jum
     }
     let frames: Vec<usize> = (0..t.len()).filter(|&f| t.valid[f]).collect();
     let first_future = frames.iter().position(|&f| f >= t.history_steps)?;
-    // Prefix sums of [1, t, x, y, t², t·x, t·y] over the observed frames (times from the
-    // first): the line through any run of them in constant time.
-    let origin = t.time[*frames.first()?];
-    let mut sums = vec![[0.0f64; 7]; frames.len() + 1];
-    for (k, &f) in frames.iter().enumerate() {
-        let (tt, x, y) = (t.time[f] - origin, t.pos[f][0], t.pos[f][1]);
-        let add = [1.0, tt, x, y, tt * tt, tt * x, tt * y];
-        sums[k + 1] = std::array::from_fn(|c| sums[k][c] + add[c]);
-    }
-    let line = |a: usize, b: usize| slope(std::array::from_fn(|c| sums[b][c] - sums[a][c]));
+    // The line through the observed frames frames[a..b], in constant time.
+    let sums = WindowSums::new(t)?;
+    let line = |a: usize, b: usize| sums.line(frames[a], frames[b - 1]);
     for i in first_future.max(2 * half)..frames.len() {
         if frames.len() - i < 2 * half + 1 {
             return None;

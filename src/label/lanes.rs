@@ -347,6 +347,11 @@ impl<'a> SceneLanes<'a> {
         None
     }
 
+    /// The vectors of one lane (none for a lane not in the scene).
+    pub fn vectors_of_lane(&self, lane: i64) -> std::ops::Range<u32> {
+        self.lane_range(lane).unwrap_or(0..0)
+    }
+
     /// The vectors of the given lanes.
     pub fn vectors_of<'s>(&'s self, lanes: &'s BTreeSet<i64>) -> impl Iterator<Item = u32> + 's {
         lanes.iter().flat_map(|l| self.lane_range(*l).into_iter().flatten())

@@ -376,13 +376,14 @@ fn label_agent(
     if m.static_type && !m.parked {
         m.parked = kinematics::whole_track_speed(t, &me.trusted).is_some_and(|s| s < cfg.still_speed);
     }
-    m.lane_sequence = lane_sequence(me, lanes, n).iter().map(|&(_, v)| lanes.lane_of(v)).collect();
+    let sequence = lane_sequence(me, lanes, n);
+    m.lane_sequence = sequence.iter().map(|&(_, v)| lanes.lane_of(v)).collect();
     // Too short to judge (U), or stopped (S, which outranks N, D and F): the costlier
     // measurements below are skipped and stay 0 / none.
     let unknown = too_short(&m, cfg, &scene.time_base) || m.static_type;
     let stopped = m.parked || is_stop(m.stop_duration, cfg);
     if !unknown && !stopped {
-        let hold = sideways_hold(me, lanes, n, cfg);
+        let hold = sideways_hold(me, &sequence, lanes, n, cfg);
         m.lane_change_hold = hold.longest;
         // The lane change's shift: signed, from the lanes the agent drives; the nudge's:
         // unsigned, from the whole t = 0 lane path (see LateralShift::measure).
@@ -400,7 +401,8 @@ fn label_agent(
         // A stay on the new lane that the end of the window cuts short is held: the agent has
         // not gone back (a flicker between two lanes goes back).
         m.lane_change = (m.lane_change_hold >= cfg.lane_change_hold || hold.to_the_end) && m.lateral_shift >= cfg.lane_change_offset;
-        let following = follow(i, motions, lanes, downstream, &lane_positive, n, cfg);
+        let driven = driven_lanes(lanes, downstream, &lane_positive, &sequence);
+        let following = follow(i, motions, lanes, downstream, &driven, n, cfg);
         m.follow_share = following.share;
         m.follow_along_path_share = following.along_path_share;
         m.leader = following.leader.map(|(j, gap)| (scene.agents[j].track_id.clone(), gap));
@@ -408,6 +410,11 @@ fn label_agent(
 
     let rule = classify(&m, cfg, &scene.time_base);
     AgentLabel { agent_index: i, track_id: scene.agents[i].track_id.clone(), maneuver: rule.maneuver(), rule, measured: m, lane_positive }
+}
+
+/// The lane and everything downstream of it, computed once per scene (`cache`).
+fn downstream_of<'c>(cache: &'c mut HashMap<i64, BTreeSet<i64>, IdHashing>, lanes: &SceneLanes, lane: i64) -> &'c BTreeSet<i64> {
+    cache.entry(lane).or_insert_with(|| lanes.downstream(lane))
 }
 
 /// The agent's matched lane vector at each change of lane: t = 0, then the future, a frame
@@ -440,8 +447,7 @@ struct SidewaysHold {
 /// lane graph, and are left / right neighbours or more than `lane_change_jump` apart. Frames
 /// where it is matched to no lane do not end the stay; a frame on another lane does (so an
 /// A → B → A flip of the nearest lane counts only B's short stay).
-fn sideways_hold(me: &AgentMotion, lanes: &SceneLanes, n: usize, cfg: &LabelConfig) -> SidewaysHold {
-    let seq = lane_sequence(me, lanes, n);
+fn sideways_hold(me: &AgentMotion, seq: &[(usize, u32)], lanes: &SceneLanes, n: usize, cfg: &LabelConfig) -> SidewaysHold {
     let mut out = SidewaysHold::default();
     for (k, w) in seq.windows(2).enumerate() {
         let (a, b) = (lanes.lane_of(w[0].1), lanes.lane_of(w[1].1));
@@ -529,7 +535,7 @@ impl LateralShift {
                 let mut path = BTreeSet::new();
                 for &(v, _) in &me.near[0] {
                     let l = lanes.lane_of(v);
-                    path.extend(downstream.entry(l).or_insert_with(|| lanes.downstream(l)).iter().copied());
+                    path.extend(downstream_of(downstream, lanes, l).iter().copied());
                 }
                 path
             }
@@ -617,7 +623,7 @@ fn driven_chain(lanes: &SceneLanes, first: i64, t: &Trajectory, frames: std::ops
             .successors(last)
             .filter(|l| !chain.contains(l))
             .filter_map(|l| {
-                let vs: Vec<u32> = lanes.vectors_of(&BTreeSet::from([l])).collect();
+                let vs: Vec<u32> = lanes.vectors_of_lane(l).collect();
                 let d: Vec<f64> = frames.clone().filter(|&f| t.valid[f]).filter_map(|f| lanes.distance_to(t.pos[f], &vs)).collect();
                 let closest = d.iter().copied().reduce(f64::min)?;
                 Some((d.iter().sum::<f64>() / d.len() as f64, closest, l))
@@ -723,8 +729,12 @@ fn sideways_at_t0(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &ReferenceW
         return false;
     }
     let (Some(r), Some(rp)) = (median_offset_around(offsets, w.t0, w), median_offset_around(offsets, w.t0 - 1, w)) else { return false };
-    let dt = time[w.t0] - time[w.t0 - 1];
-    dt > 0.0 && (r - rp).abs() >= w.motion_speed * dt
+    moves_sideways(r - rp, time[w.t0] - time[w.t0 - 1], w.motion_speed)
+}
+
+/// A change `step` of the median offset over `dt` seconds is sideways motion: at least `speed`.
+fn moves_sideways(step: f64, dt: f64, speed: f64) -> bool {
+    dt > 0.0 && step.abs() >= speed * dt
 }
 
 /// The median offset around t = 0, or, where the agent is moving sideways there, around the
@@ -738,13 +748,31 @@ fn sideways_motion_start(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &Ref
         let Some(rg) = around(g) else { break };
         let dt = time[f] - time[g];
         let step = r - rg;
-        if dt <= 0.0 || dt.is_nan() || step.abs() < w.motion_speed * dt || (direction != 0.0 && step.signum() != direction) {
+        if !moves_sideways(step, dt, w.motion_speed) || (direction != 0.0 && step.signum() != direction) {
             break;
         }
         direction = step.signum();
         (f, r) = (g, rg);
     }
     Some(r)
+}
+
+/// The lanes the agent drives — those of its lane decision (`lane_positive`), each held
+/// lane_decision_hold (a lane the nearest match only flickers to, at a junction, is not
+/// driven) — and everything downstream of the last of them in its lane `sequence`: where a
+/// leader along the path may be ([`leader_along_path`]; a car taking the other branch of a fork
+/// is on the t = 0 lane's downstream, not on the agent's path).
+fn driven_lanes(
+    lanes: &SceneLanes,
+    downstream: &mut HashMap<i64, BTreeSet<i64>, IdHashing>,
+    lane_positive: &[u32],
+    sequence: &[(usize, u32)],
+) -> BTreeSet<i64> {
+    let mut driven: BTreeSet<i64> = lane_positive.iter().map(|&v| lanes.lane_of(v)).collect();
+    if let Some(&(_, last)) = sequence.iter().rev().find(|&&(_, v)| driven.contains(&lanes.lane_of(v))) {
+        driven.extend(downstream_of(downstream, lanes, lanes.lane_of(last)).iter().copied());
+    }
+    driven
 }
 
 /// What [`follow`] measured: the share of the future time with a leader, the share with one
@@ -769,7 +797,7 @@ fn follow(
     motions: &[AgentMotion],
     lanes: &SceneLanes,
     downstream: &mut HashMap<i64, BTreeSet<i64>, IdHashing>,
-    lane_positive: &[u32],
+    driven: &BTreeSet<i64>,
     n: usize,
     cfg: &LabelConfig,
 ) -> Following {
@@ -782,18 +810,8 @@ fn follow(
     for near in &me.near {
         for &(v, _) in near {
             let l = lanes.lane_of(v);
-            downstream.entry(l).or_insert_with(|| lanes.downstream(l));
+            downstream_of(downstream, lanes, l);
         }
-    }
-    // The lanes the agent drives — those of its lane decision, each held lane_decision_hold
-    // (a lane the nearest match only flickers to, at a junction, is not driven) — and
-    // everything downstream of the last of them it is matched to: where a leader along the
-    // path may be (a car taking the other branch of a fork is on the t = 0 lane's downstream,
-    // not on the agent's path).
-    let mut driven: BTreeSet<i64> = lane_positive.iter().map(|&v| lanes.lane_of(v)).collect();
-    if let Some(&(_, last)) = lane_sequence(me, lanes, n).iter().rev().find(|&&(_, v)| driven.contains(&lanes.lane_of(v))) {
-        let l = lanes.lane_of(last);
-        driven.extend(downstream.entry(l).or_insert_with(|| lanes.downstream(l)).iter().copied());
     }
     let on_driven = |lane: i64| driven.contains(&lane);
     let downstream = &*downstream;
