@@ -81,7 +81,7 @@ pub fn scene_picture(scene: &Scene, agent: Option<usize>, areas: Option<&MapDraw
     map::draw_scale_bar(&mut svg, &view);
     let y = HEADER + view.size[1];
     map::draw_legend(&mut svg, [14.0, y + 22.0], MAP - 28.0, &legend);
-    map::draw_time_bar(&mut svg, [14.0, y + 44.0 + extra], 300.0, &scene.time_base);
+    map::draw_time_bar(&mut svg, [14.0, y + 44.0 + extra], 300.0, &scene.time_base, &scene.timestamps);
     svg.finish()
 }
 
@@ -277,7 +277,7 @@ fn label_map_panel(
     map::agent_marker(svg, &view, scene, i, 5.5);
     svg.end_group();
     map::draw_scale_bar(svg, &view);
-    label_map_legend(svg, &scene.time_base);
+    label_map_legend(svg, &scene.time_base, &scene.timestamps);
 }
 
 /// The agent's raw positions as grey dots (a red cross on each frame cleaned away), then its
@@ -312,14 +312,14 @@ fn draw_raw_and_cleaned_track(
 
 /// The legend under a label picture's map (matched lanes, positives, raw positions, frames
 /// cleaned away) and the time bar.
-fn label_map_legend(svg: &mut Svg, time_base: &crate::timebase::TimeBase) {
+fn label_map_legend(svg: &mut Svg, time_base: &crate::timebase::TimeBase, timestamps: &[f64]) {
     let y = HEADER + MAP;
     let mut x = map::legend_line(svg, [14.0, y + 22.0], "#74add1", 3.0, "lanes matched (t = 0 → future)", "");
     x = map::legend_line(svg, [x, y + 22.0], "#1a9850", 3.0, "lane-decision positives", "");
     x = map::legend_dot(svg, [x, y + 22.0], "#888888", "raw positions");
     svg.line([x, y + 14.0], [x + 10.0, y + 24.0], Stroke::solid("#e41a1c", 2.0), "", "");
     svg.text([x + 15.0, y + 22.0], 11.0, Anchor::Start, "black", "cleaned away", "");
-    map::draw_time_bar(svg, [14.0, y + 46.0], 300.0, time_base);
+    map::draw_time_bar(svg, [14.0, y + 46.0], 300.0, time_base, timestamps);
 }
 
 /// The speed chart of a label picture: the raw step speed and the robust speed over time `t`
