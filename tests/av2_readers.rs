@@ -486,13 +486,31 @@ fn map_refusals_name_the_file_and_the_lane() {
         assert_eq!((r.kind, r.input.as_str()), (RejectKind::MalformedMap, "toy.json"), "{r}");
         assert!(r.lane_id == Some(3) || r.lane_id == Some(3000), "{r}");
         assert!(r.message.contains(text), "`{text}` not in {r}");
-        assert!(r.to_string().contains("toy.json (lane 3"), "{r}");
+        // a value of the wrong shape also names the file's line (the toy map is one line)
+        let shape = text.starts_with("missing field") || text == "invalid type";
+        let at = if shape { "toy.json:1 (lane 3" } else { "toy.json (lane 3" };
+        assert!(r.to_string().contains(at), "`{at}` not in {r}");
     }
     let r = parse_toy(&json!({"lane_segments": {}})).unwrap_err();
     assert!(r.message.contains("no lane segments"), "{r}");
     let r = parse_toy(&json!({"drivable_areas": {}})).unwrap_err();
     assert!(r.message.contains("missing field `lane_segments`"), "{r}");
+    // a syntax error inside a lane is the file's, with its line
+    let r =
+        parse_map(b"{\"lane_segments\": {\"3\": {\"id\": 3,\n\"is_intersection\": tru}}}", Path::new("toy.json"), 1.0, 30.0).unwrap_err();
+    assert!(r.message.starts_with("not a map JSON") && r.line == Some(2) && r.lane_id.is_none(), "{r}");
     let mut m = neighbour_map();
     m["pedestrian_crossings"]["7"].as_object_mut().unwrap().remove("edge2");
     assert!(parse_toy(&m).unwrap_err().message.contains("pedestrian_crossings `7`: missing field `edge2`"));
+}
+
+#[test]
+fn a_lane_listed_twice_reads_as_its_last_entry() {
+    // as a JSON object reads (and as serde_json::Value would keep it): the last entry wins
+    let first = toy_lane(1, &[[0.0, 0.0], [10.0, 0.0]]);
+    let last = toy_lane(1, &[[0.0, 5.0], [10.0, 5.0]]);
+    let text = format!("{{\"lane_segments\": {{\"1\": {first}, \"1\": {last}}}}}");
+    let map = parse_map(text.as_bytes(), Path::new("toy.json"), 1.0, 30.0).unwrap();
+    assert_eq!(map.lanes.len(), 1);
+    assert_eq!(map.lanes[0].centerline, [[0.0, 5.0], [10.0, 5.0]]);
 }

@@ -370,6 +370,34 @@ pub fn bounding_box(points: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {
     (lo, hi)
 }
 
+/// Whether segments `a` and `b` come closer than `th` (strictly), as geo's robust
+/// segment-segment distance decides. Two cheap bounds settle most pairs first: the gap between
+/// the segments' boxes never exceeds their distance, and the nearest endpoint-to-segment
+/// distance never falls below it. Only a pair whose bounds leave `th` within [`BOUND_MARGIN_M`]
+/// (or that may cross) goes to geo, so the answer is geo's wherever rounding could matter.
+fn closer_than(a: &Line<f64>, b: &Line<f64>, th: f64) -> bool {
+    let gap = |lo_a: f64, hi_a: f64, lo_b: f64, hi_b: f64| (lo_b - hi_a).max(lo_a - hi_b).max(0.0);
+    let gx = gap(a.start.x.min(a.end.x), a.start.x.max(a.end.x), b.start.x.min(b.end.x), b.start.x.max(b.end.x));
+    let gy = gap(a.start.y.min(a.end.y), a.start.y.max(a.end.y), b.start.y.min(b.end.y), b.start.y.max(b.end.y));
+    let reach = th + BOUND_MARGIN_M;
+    if gx * gx + gy * gy >= reach * reach {
+        return false;
+    }
+    let (a0, a1, b0, b1) = ([a.start.x, a.start.y], [a.end.x, a.end.y], [b.start.x, b.start.y], [b.end.x, b.end.y]);
+    let endpoints = crate::util::geometry::point_segment_distance(a0, b0, b1)
+        .min(crate::util::geometry::point_segment_distance(a1, b0, b1))
+        .min(crate::util::geometry::point_segment_distance(b0, a0, a1))
+        .min(crate::util::geometry::point_segment_distance(b1, a0, a1));
+    if endpoints < th - BOUND_MARGIN_M {
+        return true;
+    }
+    Euclidean.distance(a, b) < th
+}
+
+/// How far from th_o a cheap bound of [`closer_than`] must be to decide without geo, m: far
+/// above the rounding of either computation (about 1e-12 m at city coordinates).
+const BOUND_MARGIN_M: f64 = 1e-6;
+
 /// Segment pairs of different lanes whose segments come closer than `th` (strictly), as a CSR
 /// over global segment indices. Exact distances use geo's robust segment-segment distance.
 fn overlap_candidates(tree: &RTree<SegmentEntry>, segment_lane: &[u32], lanes: &[Lane], th: f64) -> (Vec<u32>, Vec<[u32; 2]>) {
@@ -389,7 +417,7 @@ fn overlap_candidates(tree: &RTree<SegmentEntry>, segment_lane: &[u32], lanes: &
             if segment_lane[c.data as usize] == segment_lane[s.data as usize] {
                 continue;
             }
-            if Euclidean.distance(line, c.geom()) < th {
+            if closer_than(line, c.geom(), th) {
                 found.push(c.data);
             }
         }
@@ -401,4 +429,35 @@ fn overlap_candidates(tree: &RTree<SegmentEntry>, segment_lane: &[u32], lanes: &
         offsets.push(targets.len() as u32);
     }
     (offsets, targets)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn line(a: [f64; 2], b: [f64; 2]) -> Line<f64> {
+        Line::new(a, b)
+    }
+
+    #[test]
+    fn closer_than_agrees_with_the_exact_distance_on_both_sides_of_the_threshold() {
+        let a = line([0.0, 0.0], [2.0, 0.0]);
+        // crossing (distance 0, no endpoint near the other segment), parallel at 0.5, 1.0, 1.5
+        assert!(closer_than(&a, &line([1.0, -3.0], [1.0, 3.0]), 1.0));
+        assert!(closer_than(&a, &line([0.0, 0.5], [2.0, 0.5]), 1.0));
+        assert!(!closer_than(&a, &line([0.0, 1.0], [2.0, 1.0]), 1.0), "strictly closer");
+        assert!(!closer_than(&a, &line([0.0, 1.5], [2.0, 1.5]), 1.0));
+        // end to end along the diagonal: 0.6 · √2 ≈ 0.849 < 1 although both axis gaps are 0.6,
+        // and 0.8 · √2 ≈ 1.131 > 1 inside the box query's reach
+        assert!(closer_than(&a, &line([2.6, 0.6], [4.0, 2.0]), 1.0));
+        assert!(!closer_than(&a, &line([2.8, 0.8], [4.0, 2.0]), 1.0));
+        // a zero-length segment 0.999 and 1.001 away
+        assert!(closer_than(&a, &line([1.0, 0.999], [1.0, 0.999]), 1.0));
+        assert!(!closer_than(&a, &line([1.0, 1.001], [1.0, 1.001]), 1.0));
+        // within the margin of th the answer is geo's
+        for d in [1.0 - 1e-9, 1.0, 1.0 + 1e-9] {
+            let b = line([0.5, d], [1.5, d]);
+            assert_eq!(closer_than(&a, &b, 1.0), Euclidean.distance(&a, &b) < 1.0, "{d}");
+        }
+    }
 }

@@ -20,11 +20,13 @@
 //! mid-road) is dropped from that relation and counted in `dropped_lane_references`. A map
 //! that is not JSON, or a lane that cannot be read (without centerline and boundaries, of an
 //! unknown lane type, keyed by another id, …), refuses the map: a [`Rejection`] naming the
-//! file and the lane, which rejects that scenario only.
+//! file and the lane, which rejects that scenario only. An id listed twice in one object reads
+//! as its last entry, as a JSON object reads.
 
 use serde::Deserialize;
-use serde_json::value::RawValue;
-use std::collections::BTreeMap;
+use serde::de::{DeserializeSeed, Deserializer, IgnoredAny, MapAccess, Visitor};
+use std::cell::RefCell;
+use std::marker::PhantomData;
 use std::path::Path;
 
 use crate::dataset::MAX_COORDINATE_M;
@@ -43,17 +45,100 @@ pub const MIDLINE_SPACING_M: f64 = 2.0;
 /// must not make millions of points).
 const MAX_MIDLINE_SEGMENTS: usize = 10_000;
 
-/// The map's three objects, each entry kept as its JSON text (borrowed from the file's bytes)
-/// and read into its typed form one by one: an entry that cannot be read is refused by its key
-/// (a lane by its id), and no generic JSON tree is built (4x less parsing work).
-#[derive(Deserialize)]
-struct RawMap<'a> {
-    #[serde(borrow)]
-    lane_segments: BTreeMap<String, &'a RawValue>,
-    #[serde(default, borrow)]
-    pedestrian_crossings: BTreeMap<String, &'a RawValue>,
-    #[serde(default, borrow)]
-    drivable_areas: BTreeMap<String, &'a RawValue>,
+/// The map's three objects, read in one pass straight into their typed entries with each
+/// entry's key ([`MapSeed`]); other top-level fields are skipped. An entry that cannot be read
+/// stops the parse and leaves its object and key in `failed`, so that the refusal names the
+/// lane (or polygon) by its id and the file's line; no generic JSON tree or second parse.
+#[derive(Default)]
+struct RawMap {
+    lane_segments: Option<Vec<(String, RawLane)>>,
+    pedestrian_crossings: Vec<(String, RawCrossing)>,
+    drivable_areas: Vec<(String, RawArea)>,
+}
+
+/// The entry being read when the parse stopped: (object, key).
+type FailedEntry = RefCell<Option<(&'static str, String)>>;
+
+/// Reads the top-level map object into a [`RawMap`].
+struct MapSeed<'f> {
+    failed: &'f FailedEntry,
+}
+
+impl<'de> DeserializeSeed<'de> for MapSeed<'_> {
+    type Value = RawMap;
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<RawMap, D::Error> {
+        d.deserialize_map(self)
+    }
+}
+
+impl<'de> Visitor<'de> for MapSeed<'_> {
+    type Value = RawMap;
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("a map object with `lane_segments`")
+    }
+    fn visit_map<A: MapAccess<'de>>(self, mut access: A) -> Result<RawMap, A::Error> {
+        let mut map = RawMap::default();
+        while let Some(key) = access.next_key::<std::borrow::Cow<'de, str>>()? {
+            let failed = self.failed;
+            match key.as_ref() {
+                "lane_segments" => {
+                    map.lane_segments = Some(access.next_value_seed(Entries { what: "lane_segments", failed, of: PhantomData })?)
+                }
+                "pedestrian_crossings" => {
+                    map.pedestrian_crossings = access.next_value_seed(Entries { what: "pedestrian_crossings", failed, of: PhantomData })?
+                }
+                "drivable_areas" => {
+                    map.drivable_areas = access.next_value_seed(Entries { what: "drivable_areas", failed, of: PhantomData })?
+                }
+                _ => {
+                    access.next_value::<IgnoredAny>()?;
+                }
+            }
+        }
+        Ok(map)
+    }
+}
+
+/// One of the map's keyed objects (`{"<id>": {...}, ...}`) as (key, entry) in file order.
+struct Entries<'f, T> {
+    what: &'static str,
+    failed: &'f FailedEntry,
+    of: PhantomData<T>,
+}
+
+impl<'de, T: Deserialize<'de>> DeserializeSeed<'de> for Entries<'_, T> {
+    type Value = Vec<(String, T)>;
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
+        d.deserialize_map(self)
+    }
+}
+
+impl<'de, T: Deserialize<'de>> Visitor<'de> for Entries<'_, T> {
+    type Value = Vec<(String, T)>;
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(f, "`{}`: an object keyed by id", self.what)
+    }
+    fn visit_map<A: MapAccess<'de>>(self, mut access: A) -> Result<Self::Value, A::Error> {
+        let mut entries = Vec::with_capacity(access.size_hint().unwrap_or(0));
+        while let Some(key) = access.next_key::<String>()? {
+            match access.next_value::<T>() {
+                Ok(v) => entries.push((key, v)),
+                Err(e) => {
+                    *self.failed.borrow_mut() = Some((self.what, key));
+                    return Err(e);
+                }
+            }
+        }
+        Ok(entries)
+    }
+}
+
+/// `entries` with a key listed twice kept once, its last entry (as a JSON object reads).
+fn last_of_each_key<T>(entries: Vec<(String, T)>) -> Vec<(String, T)> {
+    let mut entries: Vec<(usize, (String, T))> = entries.into_iter().enumerate().collect();
+    entries.sort_by(|a, b| a.1.0.cmp(&b.1.0).then(b.0.cmp(&a.0)));
+    entries.dedup_by(|later, first| later.1.0 == first.1.0);
+    entries.into_iter().map(|(_, e)| e).collect()
 }
 
 #[derive(Deserialize)]
@@ -116,25 +201,44 @@ pub fn read_map(path: &Path, overlap_distance: f64, turn_threshold_deg: f64) -> 
 /// Parses the bytes of a map JSON. `path` names the file in messages and in the map.
 pub fn parse_map(bytes: &[u8], path: &Path, overlap_distance: f64, turn_threshold_deg: f64) -> Result<LaneMap, Rejection> {
     let name = path.display().to_string();
-    let raw: RawMap = serde_json::from_slice(bytes).map_err(|e| {
-        let r = Rejection::new(&name, RejectKind::MalformedMap, format!("not a map JSON: {e}"));
-        if e.line() > 0 { r.at_line(e.line() as u64) } else { r }
+    let failed = FailedEntry::default();
+    let mut de = serde_json::Deserializer::from_slice(bytes);
+    let raw = MapSeed { failed: &failed }.deserialize(&mut de).and_then(|m| de.end().map(|()| m)).map_err(|e| {
+        let at_line = |r: Rejection| if e.line() > 0 { r.at_line(e.line() as u64) } else { r };
+        // A syntax error is the file's, whatever entry it fell in; a value of the wrong shape
+        // is its entry's.
+        let entry = failed.borrow_mut().take().filter(|_| e.classify() == serde_json::error::Category::Data);
+        at_line(match entry {
+            Some(("lane_segments", key)) => {
+                let r = Rejection::new(&name, RejectKind::MalformedMap, format!("lane_segments `{}`: {e}", excerpt(&key)));
+                match key.parse::<i64>() {
+                    Ok(id) => r.at_lane(id),
+                    Err(_) => r,
+                }
+            }
+            Some((what, key)) => Rejection::new(&name, RejectKind::MalformedMap, format!("{what} `{}`: {e}", excerpt(&key))),
+            None => Rejection::new(&name, RejectKind::MalformedMap, format!("not a map JSON: {e}")),
+        })
     })?;
-    if raw.lane_segments.is_empty() {
+    let Some(lane_segments) = raw.lane_segments else {
+        return Err(Rejection::new(&name, RejectKind::MalformedMap, "not a map JSON: missing field `lane_segments`"));
+    };
+    if lane_segments.is_empty() {
         return Err(Rejection::new(&name, RejectKind::MalformedMap, "the map has no lane segments"));
     }
-    let mut read = Vec::with_capacity(raw.lane_segments.len());
-    for (key, value) in raw.lane_segments {
-        read.push(read_lane(&name, &key, value, turn_threshold_deg)?);
+    let lane_segments = last_of_each_key(lane_segments);
+    let mut read = Vec::with_capacity(lane_segments.len());
+    for (key, lane) in lane_segments {
+        read.push(read_lane(&name, &key, lane, turn_threshold_deg)?);
     }
     read.sort_by_key(|l| l.lane.id);
     let drawables = MapDrawables {
-        crossings: polygons(&name, "pedestrian_crossings", raw.pedestrian_crossings, |c: RawCrossing| {
+        crossings: polygons(raw.pedestrian_crossings, |c| {
             let mut ring = points(&c.edge1);
             ring.extend(points(&c.edge2).into_iter().rev());
             ring
-        })?,
-        drivable_areas: polygons(&name, "drivable_areas", raw.drivable_areas, |a: RawArea| points(&a.area_boundary))?,
+        }),
+        drivable_areas: polygons(raw.drivable_areas, |a| points(&a.area_boundary)),
     };
     let mut counts = MapCounts { nodes: read.iter().map(|l| l.lane.centerline.len()).sum(), ..MapCounts::default() };
     let (lanes, links) = resolve_lane_refs(read, &mut counts);
@@ -150,18 +254,11 @@ fn points(p: &[RawPoint]) -> Vec<[f64; 2]> {
 
 /// One entry of `lane_segments`, checked: its key is its id, its type known, its points
 /// positions, and a centerline from the file or from two boundaries.
-fn read_lane(name: &str, key: &str, value: &RawValue, turn_threshold_deg: f64) -> Result<LaneRefs, Rejection> {
+fn read_lane(name: &str, key: &str, raw: RawLane, turn_threshold_deg: f64) -> Result<LaneRefs, Rejection> {
     let key_id = key.parse::<i64>().ok();
-    let refuse = |id: Option<i64>, msg: String| {
-        let r = Rejection::new(name, RejectKind::MalformedMap, format!("lane_segments `{}`: {msg}", excerpt(key)));
-        match id {
-            Some(id) => r.at_lane(id),
-            None => r,
-        }
-    };
-    let raw: RawLane = serde_json::from_str(value.get()).map_err(|e| refuse(key_id, e.to_string()))?;
     let id = raw.id;
-    let refuse = |msg: String| refuse(Some(id), msg);
+    let refuse =
+        |msg: String| Rejection::new(name, RejectKind::MalformedMap, format!("lane_segments `{}`: {msg}", excerpt(key))).at_lane(id);
     if key_id != Some(id) {
         return Err(refuse(format!("keyed `{}` but its id is {id}", excerpt(key))));
     }
@@ -211,23 +308,11 @@ fn read_lane(name: &str, key: &str, value: &RawValue, turn_threshold_deg: f64) -
 }
 
 /// The polygons of `pedestrian_crossings` or `drivable_areas` in the order of their ids.
-fn polygons<T: serde::de::DeserializeOwned>(
-    name: &str,
-    what: &str,
-    entries: BTreeMap<String, &RawValue>,
-    ring: impl Fn(T) -> Vec<[f64; 2]>,
-) -> Result<Vec<Vec<[f64; 2]>>, Rejection> {
-    let mut entries: Vec<(String, &RawValue)> = entries.into_iter().collect();
+fn polygons<T>(entries: Vec<(String, T)>, ring: impl Fn(T) -> Vec<[f64; 2]>) -> Vec<Vec<[f64; 2]>> {
+    let mut entries = last_of_each_key(entries);
     // Numeric ids in numeric order (shorter decimal first), then any other key by text.
     entries.sort_by(|a, b| (a.0.parse::<i64>().ok().is_none(), a.0.len(), &a.0).cmp(&(b.0.parse::<i64>().ok().is_none(), b.0.len(), &b.0)));
-    entries
-        .into_iter()
-        .map(|(key, v)| {
-            serde_json::from_str::<T>(v.get())
-                .map(&ring)
-                .map_err(|e| Rejection::new(name, RejectKind::MalformedMap, format!("{what} `{}`: {e}", excerpt(&key))))
-        })
-        .collect()
+    entries.into_iter().map(|(_, v)| ring(v)).collect()
 }
 
 /// The turn of a lane at an intersection from its centerline: the signed heading change from

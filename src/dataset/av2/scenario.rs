@@ -218,13 +218,21 @@ impl ColumnValues {
 fn interned<'s>(values: impl Iterator<Item = Option<&'s str>>) -> ColumnValues {
     let mut index: HashMap<&str, u32, IdHashing> = HashMap::default();
     let mut dict: Vec<String> = Vec::new();
+    // Rows come in runs of one value (a track's steps, one scenario id): a run costs one
+    // comparison per row, and the index is looked up where a run begins.
+    let mut last: Option<(&str, u32)> = None;
     let keys = values
         .map(|v| {
-            v.map(|v| {
-                *index.entry(v).or_insert_with(|| {
-                    dict.push(v.to_string());
-                    (dict.len() - 1) as u32
-                })
+            v.map(|v| match last {
+                Some((text, key)) if text == v => key,
+                _ => {
+                    let key = *index.entry(v).or_insert_with(|| {
+                        dict.push(v.to_string());
+                        (dict.len() - 1) as u32
+                    });
+                    last = Some((v, key));
+                    key
+                }
             })
         })
         .collect();
@@ -403,6 +411,8 @@ struct Assembly<'a> {
     /// scenario_id, city and focal_track_id of the first row, with that row.
     first: Option<(String, String, Option<String>, u64)>,
     max_step: usize,
+    /// The track of the previous row: rows come track by track.
+    last: Option<usize>,
 }
 
 impl<'a> Assembly<'a> {
@@ -415,6 +425,7 @@ impl<'a> Assembly<'a> {
             by_id: HashMap::default(),
             first: None,
             max_step: 0,
+            last: None,
         }
     }
 
@@ -445,8 +456,9 @@ impl<'a> Assembly<'a> {
                 }
             }
         }
-        let t = match self.by_id.get(r.track.as_ref()) {
-            Some(&t) => t,
+        let previous = self.last.filter(|&t| self.tracks[t].id == r.track);
+        let t = match previous.or_else(|| self.by_id.get(r.track.as_ref()).copied()) {
+            Some(t) => t,
             None => {
                 let mut track = Track::empty(&r.track, ObjectClass::Others, STEPS);
                 track.object_type = r.object_type;
@@ -460,6 +472,7 @@ impl<'a> Assembly<'a> {
                 self.tracks.len() - 1
             }
         };
+        self.last = Some(t);
         let track = &self.tracks[t];
         if track.object_type != r.object_type || track.category != r.category {
             let first = self.first_row_of[t];
