@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # AV2 preprocess --label throughput and peak memory on the 23 shared scenarios replicated to
 # >= N scenario folders with new ids (each scenario Parquet rewritten with the new scenario_id,
-# the map a symbolic link), at N and at N/4 (peak memory at both); then, where a python with
+# the map a symbolic link), at N and at N/4 (peak memory at both); the floor (examples/av2_floor.rs:
+# the maps tokenized and the scenarios decoded, one thread, nothing else); then, where a python with
 # the av2 package is found, av2-api's own loaders on SAMPLE of the same folders on one core,
 # and htkit's scenarios/s per core over theirs.
 #   scripts/bench_av2.sh [N] [THREADS] [SAMPLE]      # defaults: 10000, 0 (one per core), 200
@@ -94,6 +95,10 @@ PY
   done
 done
 
+echo "--- floor: the map JSON tokenized and the scenario Parquet decoded, nothing else (examples/av2_floor.rs)"
+cargo run --release --locked --quiet --example av2_floor -- "$DATA" 40 | tee "$WORK/floor.txt"
+tail -n 1 "$WORK/floor.txt" > "$WORK/floor.json"
+
 if "$AV2_PYTHON" -c 'import av2' 2> /dev/null; then
     echo "--- av2-api loaders on $SAMPLE of the $(find "$WORK/av2" -mindepth 1 -maxdepth 1 | wc -l) folders, one core (taskset -c 0)"
     OMP_NUM_THREADS=1 taskset -c 0 "$AV2_PYTHON" scripts/bench_av2_api.py "$WORK/av2" --sample "$SAMPLE" --json "$WORK/api.json"
@@ -106,6 +111,8 @@ import json, os, sys
 work = sys.argv[1]
 runs = [json.loads(line) for line in open(f"{work}/runs.jsonl")]
 api = json.load(open(f"{work}/api.json")) if os.path.exists(f"{work}/api.json") else None
+floor = json.load(open(f"{work}/floor.json"))
+floor_ms = floor["map_json_ms"] + floor["scenario_parquet_ms"]
 print("=== preprocess --label (per core: scen/s / threads; per CPU s: scenarios / (user + system) CPU seconds, less")
 print("    sensitive to other load on the machine; peak MiB: GNU time's maximum RSS, then summary.json's peak_rss_mib)")
 cols = ["binary", "scenarios", "written", "rejected", "threads", "seconds", "startup s", "scen/s", "after startup",
@@ -127,7 +134,17 @@ for r in runs:
         a = l.get("all", {})
         print(f"{'':>9} labels/summary.json: {a.get('scenes')} scenes, {a.get('agents')} agents, "
               f"{l.get('rejected')} rejected, {l.get('seconds', float('nan')):.2f} s")
+print(f"floor, one thread: {floor_ms:.3f} ms per scenario ({1000 / floor_ms:.0f} scenarios/s): map JSON tokenized "
+      f"{floor['map_json_ms']:.3f} ms, scenario Parquet decoded {floor['scenario_parquet_ms']:.3f} ms")
+largest = max((r["count"] for r in runs), default=None)
+for r in runs:
+    if r["count"] == largest:
+        ms = 1000 * r["cpu_seconds"] / r["count"]
+        print(f"{r['name']}: {ms:.2f} CPU ms per scenario = {ms / floor_ms:.1f}x the floor")
 if api:
+    budget = 1000 / (100 * api["scenarios_per_cpu_second"])
+    print(f"the 100x goal: {budget:.3f} CPU ms per scenario for all of preprocess + label; the floor alone takes "
+          f"{floor_ms / budget:.2f} of it")
     steps = ", ".join(f"{k} {v['ms_per_scenario']:.1f} ms (CPU {v['cpu_ms_per_scenario']:.1f})"
                       for k, v in api["steps"].items())
     print(f"av2-api loading alone, one core: {api['scenarios_per_second']:.1f} scenarios/s, "
