@@ -24,7 +24,7 @@
 //! as its last entry, as a JSON object reads.
 
 use serde::Deserialize;
-use serde::de::{DeserializeSeed, Deserializer, IgnoredAny, MapAccess, Visitor};
+use serde::de::{DeserializeSeed, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
 use std::cell::RefCell;
 use std::marker::PhantomData;
 use std::path::Path;
@@ -147,15 +147,39 @@ struct RawPoint {
     y: f64,
 }
 
+/// A JSON list of `{x, y, z}` points read straight into (x, y) pairs (z and any other field
+/// skipped), with no list of structs to convert afterwards.
+struct Points(Vec<[f64; 2]>);
+
+impl<'de> Deserialize<'de> for Points {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Points, D::Error> {
+        struct PointsVisitor;
+        impl<'de> Visitor<'de> for PointsVisitor {
+            type Value = Points;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a list of {x, y, z} points")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Points, A::Error> {
+                let mut points = Vec::with_capacity(seq.size_hint().unwrap_or(16));
+                while let Some(RawPoint { x, y }) = seq.next_element()? {
+                    points.push([x, y]);
+                }
+                Ok(Points(points))
+            }
+        }
+        d.deserialize_seq(PointsVisitor)
+    }
+}
+
 #[derive(Deserialize)]
 struct RawLane {
     id: i64,
     is_intersection: bool,
     lane_type: String,
     #[serde(default)]
-    left_lane_boundary: Option<Vec<RawPoint>>,
+    left_lane_boundary: Option<Points>,
     #[serde(default)]
-    right_lane_boundary: Option<Vec<RawPoint>>,
+    right_lane_boundary: Option<Points>,
     // Mark types are read (a non-string refuses the lane) but not kept.
     #[serde(default)]
     #[allow(dead_code)]
@@ -172,18 +196,18 @@ struct RawLane {
     #[serde(default)]
     right_neighbor_id: Option<i64>,
     #[serde(default)]
-    centerline: Option<Vec<RawPoint>>,
+    centerline: Option<Points>,
 }
 
 #[derive(Deserialize)]
 struct RawCrossing {
-    edge1: Vec<RawPoint>,
-    edge2: Vec<RawPoint>,
+    edge1: Points,
+    edge2: Points,
 }
 
 #[derive(Deserialize)]
 struct RawArea {
-    area_boundary: Vec<RawPoint>,
+    area_boundary: Points,
 }
 
 /// Reads a scenario's map. `overlap_distance` is th_o of the overlap relation,
@@ -234,11 +258,11 @@ pub fn parse_map(bytes: &[u8], path: &Path, overlap_distance: f64, turn_threshol
     read.sort_by_key(|l| l.lane.id);
     let drawables = MapDrawables {
         crossings: polygons(raw.pedestrian_crossings, |c| {
-            let mut ring = points(&c.edge1);
-            ring.extend(points(&c.edge2).into_iter().rev());
+            let mut ring = c.edge1.0;
+            ring.extend(c.edge2.0.into_iter().rev());
             ring
         }),
-        drivable_areas: polygons(raw.drivable_areas, |a| points(&a.area_boundary)),
+        drivable_areas: polygons(raw.drivable_areas, |a| a.area_boundary.0),
     };
     let mut counts = MapCounts { nodes: read.iter().map(|l| l.lane.centerline.len()).sum(), ..MapCounts::default() };
     let (lanes, links) = resolve_lane_refs(read, &mut counts);
@@ -246,10 +270,6 @@ pub fn parse_map(bytes: &[u8], path: &Path, overlap_distance: f64, turn_threshol
     map.source_sha256 = crate::util::hash::sha256_hex(bytes);
     map.drawables = drawables;
     Ok(map)
-}
-
-fn points(p: &[RawPoint]) -> Vec<[f64; 2]> {
-    p.iter().map(|p| [p.x, p.y]).collect()
 }
 
 /// One entry of `lane_segments`, checked: its key is its id, its type known, its points
@@ -264,22 +284,22 @@ fn read_lane(name: &str, key: &str, raw: RawLane, turn_threshold_deg: f64) -> Re
     }
     let lane_type = LaneType::from_name(&raw.lane_type)
         .ok_or_else(|| refuse(format!("lane_type `{}`, expected VEHICLE, BIKE or BUS", excerpt(&raw.lane_type))))?;
-    let far = |p: &[RawPoint]| p.iter().any(|p| p.x.abs() > MAX_COORDINATE_M || p.y.abs() > MAX_COORDINATE_M);
+    let far = |p: &Points| p.0.iter().any(|p| p[0].abs() > MAX_COORDINATE_M || p[1].abs() > MAX_COORDINATE_M);
     for (what, line) in [
         ("centerline", &raw.centerline),
         ("left_lane_boundary", &raw.left_lane_boundary),
         ("right_lane_boundary", &raw.right_lane_boundary),
     ] {
-        if line.as_deref().is_some_and(far) {
+        if line.as_ref().is_some_and(far) {
             return Err(refuse(format!("{what} has a point outside ±{MAX_COORDINATE_M:e} m")));
         }
     }
-    let centerline = match (&raw.centerline, &raw.left_lane_boundary, &raw.right_lane_boundary) {
-        (Some(c), _, _) if c.len() >= 2 => points(c),
-        (Some(c), _, _) => return Err(refuse(format!("centerline has {} point(s), expected at least 2", c.len()))),
-        (None, Some(l), Some(r)) if l.len() >= 2 && r.len() >= 2 => midpoint_centerline(&points(l), &points(r), MIDLINE_SPACING_M),
+    let centerline = match (raw.centerline, &raw.left_lane_boundary, &raw.right_lane_boundary) {
+        (Some(Points(c)), _, _) if c.len() >= 2 => c,
+        (Some(Points(c)), _, _) => return Err(refuse(format!("centerline has {} point(s), expected at least 2", c.len()))),
+        (None, Some(Points(l)), Some(Points(r))) if l.len() >= 2 && r.len() >= 2 => midpoint_centerline(l, r, MIDLINE_SPACING_M),
         (None, l, r) => {
-            let n = |b: &Option<Vec<RawPoint>>| b.as_ref().map_or("none".to_string(), |b| format!("{} point(s)", b.len()));
+            let n = |b: &Option<Points>| b.as_ref().map_or("none".to_string(), |b| format!("{} point(s)", b.0.len()));
             return Err(refuse(format!(
                 "no centerline, and its boundaries (left {}, right {}) do not make one: expected at least 2 points each",
                 n(l),
