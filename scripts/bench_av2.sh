@@ -4,7 +4,9 @@
 # the map a symbolic link), at N and at N/4 (peak memory at both); the floor (examples/av2_floor.rs:
 # the maps tokenized and the scenarios decoded, one thread, nothing else); then, where a python with
 # the av2 package is found, av2-api's own loaders on SAMPLE of the same folders on one core,
-# and htkit's scenarios/s per core over theirs.
+# and htkit's scenarios/s per core over theirs; where QCNET_DIR names a checkout of
+# github.com/ZikangZhou/QCNet (and AV2_PYTHON also has torch and torch_geometric), QCNet's own
+# preprocessing on SAMPLE of the folders on one core, the same way (scripts/bench_av2_qcnet.py).
 #   scripts/bench_av2.sh [N] [THREADS] [SAMPLE]      # defaults: 10000, 0 (one per core), 200
 # AV2_PYTHON: the python with av2 (default /work/venv-av2/bin/python); without it that part is
 # skipped. BENCH_BINS="old=/path/to/old/htkit new=target/release/htkit" measures each binary
@@ -106,8 +108,17 @@ else
     echo "--- av2-api: no python with av2 at $AV2_PYTHON (set AV2_PYTHON), skipped"
 fi
 
+QCNET_DIR=${QCNET_DIR:-}
+if [ -n "$QCNET_DIR" ] && "$AV2_PYTHON" -c 'import av2, torch, torch_geometric' 2> /dev/null; then
+    echo "--- QCNet's own preprocessing (ArgoverseV2Dataset.process) on $SAMPLE of the folders, one core (taskset -c 0)"
+    OMP_NUM_THREADS=1 taskset -c 0 "$AV2_PYTHON" scripts/bench_av2_qcnet.py "$QCNET_DIR" "$WORK/av2" --sample "$SAMPLE" \
+        2> "$WORK/qcnet.err" | tee "$WORK/qcnet.txt" || { tail -5 "$WORK/qcnet.err" >&2; exit 1; }
+else
+    echo "--- QCNet: set QCNET_DIR to a checkout and AV2_PYTHON to a python with av2, torch and torch_geometric; skipped"
+fi
+
 python3 - "$WORK" <<'PY'
-import json, os, sys
+import json, os, re, sys
 work = sys.argv[1]
 runs = [json.loads(line) for line in open(f"{work}/runs.jsonl")]
 api = json.load(open(f"{work}/api.json")) if os.path.exists(f"{work}/api.json") else None
@@ -141,6 +152,13 @@ for r in runs:
     if r["count"] == largest:
         ms = 1000 * r["cpu_seconds"] / r["count"]
         print(f"{r['name']}: {ms:.2f} CPU ms per scenario = {ms / floor_ms:.1f}x the floor")
+if os.path.exists(f"{work}/qcnet.txt"):
+    qcnet = float(re.search(r"= ([0-9.]+) scenarios/s", open(f"{work}/qcnet.txt").read()).group(1))
+    for r in runs:
+        if r["count"] == largest:
+            per_core = r["summary"]["sequences_per_second"] / r["summary"]["threads"]
+            print(f"{r['name']}: preprocess --label per core / QCNet's preprocessing per core = "
+                  f"{per_core:.1f} / {qcnet:.1f} = {per_core / qcnet:.1f}x")
 if api:
     budget = 1000 / (100 * api["scenarios_per_cpu_second"])
     print(f"the 100x goal: {budget:.3f} CPU ms per scenario for all of preprocess + label; the floor alone takes "
