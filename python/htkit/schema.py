@@ -52,8 +52,20 @@ def _relations(contract: dict[str, Any], scene: dict[str, Any]) -> list[str]:
     return names
 
 
+def _input_width(contract: dict[str, Any], name: str) -> int:
+    """The last (feature) dimension of the contract's input `name`, a fixed number."""
+    spec = next((s for s in contract["inputs"] if s["name"] == name), None)
+    if spec is None or not str(spec["shape"][-1]).isdigit():
+        raise RuntimeError(f"htkit/schemas: the model contract has no input {name} with a fixed last dimension")
+    return int(spec["shape"][-1])
+
+
 CONTRACT: dict[str, Any] = load("model")
 RELATIONS: list[str] = _relations(CONTRACT, load("scene"))
+# Values per agent step (dx, dy, class, flag) and per lane vector (dx, dy, heading, turn, traf,
+# intersect): the widths of the contract's agent_features and lane_features.
+AGENT_FEATURE_WIDTH: int = _input_width(CONTRACT, "agent_features")
+LANE_FEATURE_WIDTH: int = _input_width(CONTRACT, "lane_features")
 MANEUVERS: list[str] = [str(m) for m in CONTRACT["maneuver_order"]]
 SCENE_SCHEMA_VERSION: str = str(load("scene")["schema"])
 LABEL_SCHEMA_VERSION: str = str(load("label")["schema"])

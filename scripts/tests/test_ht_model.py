@@ -192,3 +192,18 @@ def test_the_config_has_no_default_time_base():
         make_config("tiny")
     with pytest.raises(ValueError, match="t_fut = 0"):
         make_config("tiny", t_hist=50, t_fut=0)
+
+
+def test_the_input_layers_take_the_contracts_feature_widths():
+    from htkit.schema import AGENT_FEATURE_WIDTH, LANE_FEATURE_WIDTH, _input_width
+
+    # a_t = (dx, dy, class, flag) and m_f = (dx, dy, heading, turn, traf, intersect), paper §3.1
+    assert (AGENT_FEATURE_WIDTH, LANE_FEATURE_WIDTH) == (4, 6)
+    model = small()
+    assert model.agent_enc.inp.in_features == AGENT_FEATURE_WIDTH
+    assert model.lane_feat[0].in_features == LANE_FEATURE_WIDTH
+    toy = {"inputs": [{"name": "lane_features", "shape": ["V", "F"]}]}
+    with pytest.raises(RuntimeError, match="no input agent_features"):
+        _input_width(toy, "agent_features")
+    with pytest.raises(RuntimeError, match="no input lane_features with a fixed last dimension"):
+        _input_width(toy, "lane_features")

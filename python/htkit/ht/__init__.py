@@ -5,10 +5,11 @@ Modules: model (paper §3.2), losses (eqs. 26-31), train (`python -m htkit.ht.tr
 throughput). The data side is `htkit.torch` (Dataset + collate) over `htkit.shards`.
 
 Nothing here copies what the schemas say: the 16 relations (the contract's int64 [E, 2] inputs,
-in its order) and the maneuver order come from the package's schema files (`htkit.schema`),
+in its order), the maneuver order and the feature widths of agent_features and lane_features
+come from the package's schema files (`htkit.schema`),
 and the history / future steps from the manifest of the shards (`htkit.shards.TimeBase`).
 """
 
-from ..schema import CONTRACT, MANEUVERS, RELATIONS
+from ..schema import AGENT_FEATURE_WIDTH, CONTRACT, LANE_FEATURE_WIDTH, MANEUVERS, RELATIONS
 
-__all__ = ["CONTRACT", "MANEUVERS", "RELATIONS"]
+__all__ = ["AGENT_FEATURE_WIDTH", "CONTRACT", "LANE_FEATURE_WIDTH", "MANEUVERS", "RELATIONS"]

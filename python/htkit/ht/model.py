@@ -32,7 +32,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from . import MANEUVERS, RELATIONS
+from . import AGENT_FEATURE_WIDTH, LANE_FEATURE_WIDTH, MANEUVERS, RELATIONS
 
 ENCODERS = ("sparse", "vanilla", "lstm")
 SELECTIONS = ("sparse", "none", "full")
@@ -208,7 +208,7 @@ class AgentEncoder(nn.Module):
         d = cfg.d_model
         self.kind = cfg.encoder
         self.t_hist = cfg.t_hist
-        self.inp = nn.Linear(4, d)
+        self.inp = nn.Linear(AGENT_FEATURE_WIDTH, d)
         if self.kind == "lstm":
             self.lstm = nn.LSTM(d, d, batch_first=True)
         else:
@@ -219,7 +219,7 @@ class AgentEncoder(nn.Module):
         self.pos = nn.Sequential(nn.Linear(2, d), nn.ReLU(), nn.Linear(d, d))
         self.norm = nn.LayerNorm(d)
 
-    def forward(self, feats, positions):  # [A, t_hist, 4], [A, 2] -> [A, d]
+    def forward(self, feats, positions):  # [A, t_hist, AGENT_FEATURE_WIDTH], [A, 2] -> [A, d]
         if not torch.onnx.is_in_onnx_export() and feats.shape[1] != self.t_hist:
             raise ValueError(f"agent_features has {feats.shape[1]} history steps, the model was built for "
                              f"t_hist = {self.t_hist} (HTConfig, the training shards' time base)")
@@ -410,7 +410,7 @@ class HT(nn.Module):
         self.cfg = cfg
         d = cfg.d_model
         self.agent_enc = AgentEncoder(cfg)
-        self.lane_feat = nn.Sequential(nn.Linear(6, d), nn.ReLU(), nn.Linear(d, d))
+        self.lane_feat = nn.Sequential(nn.Linear(LANE_FEATURE_WIDTH, d), nn.ReLU(), nn.Linear(d, d))
         self.lane_pos = nn.Sequential(nn.Linear(2, d), nn.ReLU(), nn.Linear(d, d))
         self.lane_norm = nn.LayerNorm(d)
         self.static_gcn = nn.ModuleList([LaneGCNBlock(d) for _ in range(cfg.ng)])
