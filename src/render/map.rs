@@ -395,35 +395,22 @@ pub fn draw_scale_bar(svg: &mut Svg, view: &View) {
 }
 
 /// The time colour bar of a time base's steps (Argoverse 1: −1.9 s at frame 0 to 3.0 s at frame
-/// 49), t = 0 marked; history solid, future dashed. Its ends are labelled with the scene's own
-/// first and last `timestamps` (relative to t = 0) where it has them, so a track with long ticks
-/// reads its real span; else with the nominal tick's.
-pub fn draw_time_bar(svg: &mut Svg, at: [f64; 2], width: f64, time_base: &TimeBase, timestamps: &[f64]) {
+/// 49), t = 0 marked; history solid, future dashed. Its ends are labelled `span`: the seconds of
+/// the first and the last step relative to t = 0 (the scene's own, so a track with long ticks
+/// reads its real span).
+pub fn draw_time_bar(svg: &mut Svg, at: [f64; 2], width: f64, time_base: &TimeBase, span: [f64; 2]) {
     let n = time_base.steps_total() - 1;
     for k in 0..n {
         let x = at[0] + width * k as f64 / n as f64;
         svg.rect([x, at[1]], [width / n as f64 + 0.5, 8.0], &viridis(k as f64 / n as f64), None, "", "");
     }
     let x0 = at[0] + width * time_base.t0() as f64 / n as f64;
-    let (start, end) = time_bar_span(time_base, timestamps);
+    let [start, end] = span;
     svg.line([x0, at[1] - 3.0], [x0, at[1] + 11.0], Stroke::solid("black", 1.5), "", "");
-    svg.text([at[0], at[1] + 21.0], 10.0, Anchor::Start, "black", &format!("−{start:.1} s"), "");
+    svg.text([at[0], at[1] + 21.0], 10.0, Anchor::Start, "black", &format!("−{:.1} s", -start), "");
     svg.text([x0, at[1] + 21.0], 10.0, Anchor::Middle, "black", "t = 0", "");
     svg.text([at[0] + width, at[1] + 21.0], 10.0, Anchor::End, "black", &format!("+{end:.1} s"), "");
     svg.text([at[0] + width / 2.0, at[1] - 5.0], 10.0, Anchor::Middle, "black", "time (history solid, future dashed)", "");
-}
-
-/// The seconds before t = 0 and after it that the time bar's ends stand for: the first and last
-/// of `timestamps` where they cover every step of the time base, else the nominal tick's.
-pub fn time_bar_span(time_base: &TimeBase, timestamps: &[f64]) -> (f64, f64) {
-    let tick = time_base.nominal_tick();
-    let nominal = (time_base.t0() as f64 * tick, time_base.future_steps as f64 * tick);
-    match (timestamps.first(), timestamps.last()) {
-        (Some(&first), Some(&last)) if timestamps.len() == time_base.steps_total() && first.is_finite() && last.is_finite() => {
-            (-first, last)
-        }
-        _ => nominal,
-    }
 }
 
 /// A legend row: a swatch (line) and its text; returns the x after it.
@@ -636,19 +623,5 @@ mod tests {
         assert_eq!(viridis(f64::NAN), "#440154");
         assert_eq!(heat(1.0), "#800026");
         assert_eq!(padded([0.0, 0.0, 10.0, 2.0], 1.0, 20.0), [-5.0, -9.0, 15.0, 11.0]);
-    }
-
-    #[test]
-    fn the_time_bar_spans_the_scenes_own_timestamps() {
-        let base = TimeBase::new(20, 30, crate::timebase::Tick::ByRank { nominal_seconds: 0.1 });
-        // a track with long ticks: 49 steps of 0.1 s and one of 1.36 s make the future 4.26 s
-        let mut ts: Vec<f64> = (0..50).map(|k| (k as f64 - 19.0) * 0.1).collect();
-        ts[49] = ts[48] + 1.36;
-        let (start, end) = time_bar_span(&base, &ts);
-        assert!((start - 1.9).abs() < 1e-12 && (end - 4.26).abs() < 1e-12, "{start} {end}");
-        // without a future (a test split) or without timestamps: the nominal span
-        let (start, end) = time_bar_span(&base, &ts[..20]);
-        assert!((start - 1.9).abs() < 1e-12 && (end - 3.0).abs() < 1e-12, "{start} {end}");
-        assert_eq!(time_bar_span(&base, &[]), time_bar_span(&base, &ts[..20]));
     }
 }

@@ -11,6 +11,7 @@ use crate::maneuver::Maneuver;
 use crate::map::MapDrawables;
 use crate::predict::Prediction;
 use crate::scene::{RELATION_NAMES, Scene};
+use crate::timebase::TimeBase;
 
 const MAP: f64 = 900.0;
 const HEADER: f64 = 44.0;
@@ -47,8 +48,18 @@ fn fitted_view(bounds: [f64; 4], top: f64) -> View {
 /// Step `f` as seconds relative to t = 0 (the scene's real timestamps where known, else the
 /// nominal tick).
 fn seconds(scene: &Scene, f: usize) -> f64 {
-    let tb = &scene.time_base;
-    scene.timestamps.get(f).copied().unwrap_or((f as f64 - tb.t0() as f64) * tb.nominal_tick())
+    step_seconds(&scene.time_base, &scene.timestamps, f)
+}
+
+/// Step `f` as seconds relative to t = 0: `timestamps[f]` where the scene has it (a test split
+/// has no future ones), else `f`'s offset from t = 0 in nominal ticks.
+fn step_seconds(tb: &TimeBase, timestamps: &[f64], f: usize) -> f64 {
+    timestamps.get(f).copied().unwrap_or((f as f64 - tb.t0() as f64) * tb.nominal_tick())
+}
+
+/// The seconds of the time bar's ends: the scene's first and last step, as [`seconds`] reads them.
+fn time_bar_span(scene: &Scene) -> [f64; 2] {
+    [seconds(scene, 0), seconds(scene, scene.time_base.steps_total() - 1)]
 }
 
 /// The whole scene, or zoomed on one agent: the map's areas (`areas`, where the dataset has
@@ -81,7 +92,7 @@ pub fn scene_picture(scene: &Scene, agent: Option<usize>, areas: Option<&MapDraw
     map::draw_scale_bar(&mut svg, &view);
     let y = HEADER + view.size[1];
     map::draw_legend(&mut svg, [14.0, y + 22.0], MAP - 28.0, &legend);
-    map::draw_time_bar(&mut svg, [14.0, y + 44.0 + extra], 300.0, &scene.time_base, &scene.timestamps);
+    map::draw_time_bar(&mut svg, [14.0, y + 44.0 + extra], 300.0, &scene.time_base, time_bar_span(scene));
     svg.finish()
 }
 
@@ -277,7 +288,7 @@ fn label_map_panel(
     map::agent_marker(svg, &view, scene, i, 5.5);
     svg.end_group();
     map::draw_scale_bar(svg, &view);
-    label_map_legend(svg, &scene.time_base, &scene.timestamps);
+    label_map_legend(svg, &scene.time_base, time_bar_span(scene));
 }
 
 /// The agent's raw positions as grey dots (a red cross on each frame cleaned away), then its
@@ -312,14 +323,14 @@ fn draw_raw_and_cleaned_track(
 
 /// The legend under a label picture's map (matched lanes, positives, raw positions, frames
 /// cleaned away) and the time bar.
-fn label_map_legend(svg: &mut Svg, time_base: &crate::timebase::TimeBase, timestamps: &[f64]) {
+fn label_map_legend(svg: &mut Svg, time_base: &TimeBase, time_span: [f64; 2]) {
     let y = HEADER + MAP;
     let mut x = map::legend_line(svg, [14.0, y + 22.0], "#74add1", 3.0, "lanes matched (t = 0 → future)", "");
     x = map::legend_line(svg, [x, y + 22.0], "#1a9850", 3.0, "lane-decision positives", "");
     x = map::legend_dot(svg, [x, y + 22.0], "#888888", "raw positions");
     svg.line([x, y + 14.0], [x + 10.0, y + 24.0], Stroke::solid("#e41a1c", 2.0), "", "");
     svg.text([x + 15.0, y + 22.0], 11.0, Anchor::Start, "black", "cleaned away", "");
-    map::draw_time_bar(svg, [14.0, y + 46.0], 300.0, time_base, timestamps);
+    map::draw_time_bar(svg, [14.0, y + 46.0], 300.0, time_base, time_span);
 }
 
 /// The speed chart of a label picture: the raw step speed and the robust speed over time `t`
@@ -595,5 +606,27 @@ fn mode_list(svg: &mut Svg, x0: f64, pred: &Prediction, i: usize, score: Option<
     for &k in order {
         svg.text([x0, ty], 10.5, Anchor::Start, "#333333", &format!("mode {k}: p = {:.3}", probs[k]), "");
         ty += 15.0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steps_read_the_scenes_own_timestamps_else_nominal_ticks() {
+        let base = TimeBase::new(20, 30, crate::timebase::Tick::ByRank { nominal_seconds: 0.1 });
+        // a track with long ticks: 49 steps of 0.1 s and one of 1.36 s make the future 4.26 s
+        let mut ts: Vec<f64> = (0..50).map(|k| (k as f64 - 19.0) * 0.1).collect();
+        ts[49] = ts[48] + 1.36;
+        let span = |ts: &[f64]| [step_seconds(&base, ts, 0), step_seconds(&base, ts, 49)];
+        let [start, end] = span(&ts);
+        assert!((start + 1.9).abs() < 1e-12 && (end - 4.26).abs() < 1e-12, "{start} {end}");
+        // a test split (history only) ends nominally, 30 ticks after t = 0; no timestamps at all:
+        // the nominal span both ways
+        let mut history = ts[..20].to_vec();
+        history[0] = -2.5;
+        assert_eq!(span(&history), [-2.5, 30.0 * 0.1]);
+        assert_eq!(span(&[]), [-19.0 * 0.1, 30.0 * 0.1]);
     }
 }
