@@ -383,11 +383,9 @@ fn closer_than(a: &Line<f64>, b: &Line<f64>, th: f64) -> bool {
     if gx * gx + gy * gy >= reach * reach {
         return false;
     }
+    use crate::util::geometry::point_segment_distance as to_segment;
     let (a0, a1, b0, b1) = ([a.start.x, a.start.y], [a.end.x, a.end.y], [b.start.x, b.start.y], [b.end.x, b.end.y]);
-    let endpoints = crate::util::geometry::point_segment_distance(a0, b0, b1)
-        .min(crate::util::geometry::point_segment_distance(a1, b0, b1))
-        .min(crate::util::geometry::point_segment_distance(b0, a0, a1))
-        .min(crate::util::geometry::point_segment_distance(b1, a0, a1));
+    let endpoints = to_segment(a0, b0, b1).min(to_segment(a1, b0, b1)).min(to_segment(b0, a0, a1)).min(to_segment(b1, a0, a1));
     if endpoints < th - BOUND_MARGIN_M {
         return true;
     }

@@ -233,14 +233,13 @@ pub fn parse_map(bytes: &[u8], path: &Path, overlap_distance: f64, turn_threshol
         // is its entry's.
         let entry = failed.borrow_mut().take().filter(|_| e.classify() == serde_json::error::Category::Data);
         at_line(match entry {
-            Some(("lane_segments", key)) => {
-                let r = Rejection::new(&name, RejectKind::MalformedMap, format!("lane_segments `{}`: {e}", excerpt(&key)));
+            Some((what, key)) => {
+                let r = Rejection::new(&name, RejectKind::MalformedMap, format!("{what} `{}`: {e}", excerpt(&key)));
                 match key.parse::<i64>() {
-                    Ok(id) => r.at_lane(id),
-                    Err(_) => r,
+                    Ok(id) if what == "lane_segments" => r.at_lane(id),
+                    _ => r,
                 }
             }
-            Some((what, key)) => Rejection::new(&name, RejectKind::MalformedMap, format!("{what} `{}`: {e}", excerpt(&key))),
             None => Rejection::new(&name, RejectKind::MalformedMap, format!("not a map JSON: {e}")),
         })
     })?;
