@@ -147,18 +147,18 @@ for r in runs:
               f"{l.get('rejected')} rejected, {l.get('seconds', float('nan')):.2f} s")
 print(f"floor, one thread: {floor_ms:.3f} ms per scenario ({1000 / floor_ms:.0f} scenarios/s): map JSON tokenized "
       f"{floor['map_json_ms']:.3f} ms, scenario Parquet decoded {floor['scenario_parquet_ms']:.3f} ms")
+# The comparisons below are made at the largest size, each binary's run there.
 largest = max((r["count"] for r in runs), default=None)
-for r in runs:
-    if r["count"] == largest:
-        ms = 1000 * r["cpu_seconds"] / r["count"]
-        print(f"{r['name']}: {ms:.2f} CPU ms per scenario = {ms / floor_ms:.1f}x the floor")
+at_largest = [r for r in runs if r["count"] == largest]
+for r in at_largest:
+    ms = 1000 * r["cpu_seconds"] / r["count"]
+    print(f"{r['name']}: {ms:.2f} CPU ms per scenario = {ms / floor_ms:.1f}x the floor")
 if os.path.exists(f"{work}/qcnet.txt"):
     qcnet = float(re.search(r"= ([0-9.]+) scenarios/s", open(f"{work}/qcnet.txt").read()).group(1))
-    for r in runs:
-        if r["count"] == largest:
-            per_core = r["summary"]["sequences_per_second"] / r["summary"]["threads"]
-            print(f"{r['name']}: preprocess --label per core / QCNet's preprocessing per core = "
-                  f"{per_core:.1f} / {qcnet:.1f} = {per_core / qcnet:.1f}x")
+    for r in at_largest:
+        per_core = r["summary"]["sequences_per_second"] / r["summary"]["threads"]
+        print(f"{r['name']}: preprocess --label per core / QCNet's preprocessing per core = "
+              f"{per_core:.1f} / {qcnet:.1f} = {per_core / qcnet:.1f}x")
 if api:
     budget = 1000 / (100 * api["scenarios_per_cpu_second"])
     print(f"the 100x goal: {budget:.3f} CPU ms per scenario for all of preprocess + label; the floor alone takes "
@@ -167,14 +167,12 @@ if api:
                       for k, v in api["steps"].items())
     print(f"av2-api loading alone, one core: {api['scenarios_per_second']:.1f} scenarios/s, "
           f"{api['scenarios_per_cpu_second']:.1f} per CPU second ({steps} per scenario)")
-    largest = max((r["count"] for r in runs), default=None)
-    for r in runs:
-        if r["count"] == largest:
-            s = r["summary"]
-            per_core = s["sequences_per_second"] / s["threads"]
-            per_cpu = r["count"] / r["cpu_seconds"]
-            print(f"{r['name']}: preprocess --label per core / av2-api loading per core = "
-                  f"{per_core:.1f} / {api['scenarios_per_second']:.1f} = {per_core / api['scenarios_per_second']:.1f}x; "
-                  f"per CPU second {per_cpu:.1f} / {api['scenarios_per_cpu_second']:.1f} = "
-                  f"{per_cpu / api['scenarios_per_cpu_second']:.1f}x")
+    for r in at_largest:
+        s = r["summary"]
+        per_core = s["sequences_per_second"] / s["threads"]
+        per_cpu = r["count"] / r["cpu_seconds"]
+        print(f"{r['name']}: preprocess --label per core / av2-api loading per core = "
+              f"{per_core:.1f} / {api['scenarios_per_second']:.1f} = {per_core / api['scenarios_per_second']:.1f}x; "
+              f"per CPU second {per_cpu:.1f} / {api['scenarios_per_cpu_second']:.1f} = "
+              f"{per_cpu / api['scenarios_per_cpu_second']:.1f}x")
 PY

@@ -22,6 +22,14 @@ from pathlib import Path
 STEPS = ("scenario", "map", "centerlines")
 
 
+def sample_folders(folders: list[Path], n: int) -> tuple[list[Path], Path]:
+    """`n` of `folders` (sorted) evenly spaced, and a warm-up folder outside them where there is one."""
+    n = min(n, len(folders))
+    sample = [folders[i * len(folders) // n] for i in range(n)]
+    warmup = next((f for f in folders if f not in set(sample)), sample[0])
+    return sample, warmup
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("scenario_dir", type=Path)
@@ -38,9 +46,8 @@ def main() -> int:
     folders = sorted(p for p in args.scenario_dir.iterdir() if p.is_dir() and not p.name.startswith("."))
     if not folders:
         sys.exit(f"{args.scenario_dir}: no scenario folders")
-    n = min(args.sample, len(folders))
-    sample = [folders[i * len(folders) // n] for i in range(n)]
-    warmup = next((f for f in folders if f not in set(sample)), sample[0])
+    sample, warmup = sample_folders(folders, args.sample)
+    n = len(sample)
 
     def load(folder: Path) -> tuple[list[tuple[float, float]], int, int]:
         """(wall, CPU) seconds of each step, the scenario's tracks and the map's lanes."""
