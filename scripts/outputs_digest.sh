@@ -27,6 +27,22 @@ run "$BIN" eval --quiet --scenes "$OUT/numbered_1_to_200" --model cv --agents al
 run "$BIN" eval --quiet --predictions "$OUT/report/agents.parquet" --scenes "$OUT/numbered_1_to_200" --out "$OUT/report_bad_predictions"
 run "$BIN" label --quiet --scenes "$OUT/nowhere"
 run "$BIN" eval --quiet --scenes "$OUT/numbered_1_to_200" --model tests/fixtures/bad_shape.onnx --out "$OUT/report_bad"
+# Argoverse 2: preprocess with labels, eval of both challenges with their submission files, the
+# files scored back, a model of the other dataset refused, and the pictures of show.
+AV2=$DATA/argoverse2
+run "$BIN" preprocess --quiet --label --scenario-dir "$AV2" --split av2 --out "$OUT/av2"
+run "$BIN" eval --quiet --scenes "$OUT/av2" --model cv --model tests/fixtures/ht_tiny_av2.onnx --out "$OUT/av2_report"
+run "$BIN" eval --quiet --scenes "$OUT/av2" --model cv --agents scored --submission "$OUT/av2_scored.parquet" --out "$OUT/av2_scored"
+run "$BIN" eval --quiet --scenes "$OUT/av2" --predictions "$OUT/av2_scored.parquet" --agents scored --out "$OUT/av2_scored_again"
+run "$BIN" eval --quiet --scenes "$OUT/av2" --model tests/fixtures/ht_tiny_av2.onnx --submission "$OUT/av2_target.parquet" --out "$OUT/av2_target"
+run "$BIN" eval --quiet --scenes "$OUT/av2" --model tests/fixtures/ht_tiny.onnx --out "$OUT/av2_refused"
+run "$BIN" eval --quiet --scenes "$OUT/numbered_1_to_200" --model cv --submission "$OUT/av1.parquet" --out "$OUT/av1_refused"
+run "$BIN" eval --quiet --scenes "$OUT/av2" --model cv --partition 0/2 --out "$OUT/av2_parts"
+run "$BIN" eval --quiet --scenes "$OUT/av2" --model cv --partition 1/2 --out "$OUT/av2_parts"
+run "$BIN" merge --quiet "$OUT/av2_parts"
+run "$BIN" show --scenes "$OUT/av2" --labels --out "$OUT/av2_show.png"
+run "$BIN" show --scenes "$OUT/numbered_1_to_200" --scene numbered_1_to_200/8 --model cv --out "$OUT/av1_show.png"
+run "$BIN" show --scenes "$OUT/numbered_1_to_200" --report "$OUT/report" --worst 3 --out "$OUT/av1_gallery"
 python3 - "$OUT" <<'PY'
 import hashlib, json, os, sys
 sys.path.insert(0, "scripts")
