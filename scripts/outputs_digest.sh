@@ -7,7 +7,7 @@
 # the eval report hashes that manifest.
 # Timings (seconds, throughput, peak memory, inference time) are the only fields that differ
 # between two runs of the same binary; they are blanked in JSON files and report.md before
-# hashing. Everything else, Parquet shards included, is hashed as written.
+# hashing (and so is an eval part's checksum, which covers its seconds). Everything else, Parquet shards included, is hashed as written.
 set -euo pipefail
 BIN=$(realpath "$1"); OUT=$(realpath -m "$2"); DATA=${3:-../shared/data}
 cd "$(dirname "$0")/.."
@@ -40,7 +40,7 @@ run "$BIN" eval --quiet --scenes "$OUT/numbered_1_to_200" --model cv --submissio
 run "$BIN" eval --quiet --scenes "$OUT/av2" --model cv --partition 0/2 --out "$OUT/av2_parts"
 run "$BIN" eval --quiet --scenes "$OUT/av2" --model cv --partition 1/2 --out "$OUT/av2_parts"
 run "$BIN" merge --quiet "$OUT/av2_parts"
-run "$BIN" show --scenes "$OUT/av2" --labels --out "$OUT/av2_show.png"
+run "$BIN" show --scenes "$OUT/av2" --scene av2/0a0ef009-9d44-4399-99e6-50004d345f34 --labels --out "$OUT/av2_show.png"
 run "$BIN" show --scenes "$OUT/numbered_1_to_200" --scene numbered_1_to_200/8 --model cv --out "$OUT/av1_show.png"
 run "$BIN" show --scenes "$OUT/numbered_1_to_200" --report "$OUT/report" --worst 3 --out "$OUT/av1_gallery"
 python3 - "$OUT" <<'PY'
@@ -55,7 +55,10 @@ for d, _, files in sorted(os.walk(root)):
         if not f.endswith(".parquet"):
             data = data.replace(os.path.abspath(root).encode(), b"<out>").replace(root.encode(), b"<out>")
         if f.endswith(".json"):
-            data = json.dumps(scrub(json.loads(data)), sort_keys=True).encode()
+            v = scrub(json.loads(data))
+            if f.startswith("eval.part-"):
+                v["checksum"] = None   # the CRC-32 of the part's fields, its seconds among them
+            data = json.dumps(v, sort_keys=True).encode()
         elif f in ("report.md", "stderr.txt", "stdout.txt"):
             data = blank_timings(data)
         print(hashlib.sha256(data).hexdigest()[:16], os.path.relpath(p, root))

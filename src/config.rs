@@ -20,6 +20,15 @@ pub struct Config {
 }
 
 /// Scene frame, ROI and agent selection (docs/reference.md §3).
+/// The thresholds a preprocess run used, as its scene manifest records them (`config`; fields
+/// in name order, as written): the `[scene]`, `[adjacency]` and `[output]` sections.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PreprocessConfig {
+    pub adjacency: AdjacencyConfig,
+    pub output: OutputConfig,
+    pub scene: SceneConfig,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SceneConfig {
@@ -390,12 +399,8 @@ impl Config {
     }
 
     /// The preprocess-relevant part, as canonical JSON (what the manifest records and compares).
-    pub fn preprocess_json(&self) -> serde_json::Value {
-        serde_json::json!({
-            "scene": self.scene,
-            "adjacency": self.adjacency,
-            "output": self.output,
-        })
+    pub fn preprocess_config(&self) -> PreprocessConfig {
+        PreprocessConfig { adjacency: self.adjacency.clone(), output: self.output.clone(), scene: self.scene.clone() }
     }
 }
 

@@ -194,6 +194,77 @@ fn only_the_dataset_layer_names_dataset_formats() {
     assert!(in_dataset > 10, "the dataset layer names its formats ({in_dataset} mentions): the scanner works");
 }
 
+/// What names a dataset itself: its name as manifests spell it, its reader's module. Only
+/// `src/dataset/` may name one in code: every layer above asks the dataset's kind
+/// (`dataset::DatasetKind`) what differs, so that a new dataset is a reader and a kind, not a
+/// branch in every layer.
+const DATASET_NAMES: &[&str] = &["\"argoverse1\"", "\"argoverse2\"", "av1::", "av2::"];
+
+/// (line number, name) of every dataset named in the code of a file (not in comments).
+fn dataset_mentions(text: &str, names: &[&str]) -> Vec<(usize, String)> {
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let code = line.split("//").next().unwrap_or("");
+        for m in names {
+            let whole =
+                code.match_indices(m).any(|(i, _)| code[..i].chars().next_back().is_none_or(|c| !(c.is_ascii_alphanumeric() || c == '_')));
+            if whole {
+                out.push((n + 1, m.to_string()));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn only_the_dataset_layer_names_datasets() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut files = Vec::new();
+    rust_files(&src, &mut files);
+    let mut found = Vec::new();
+    for f in files.iter().filter(|f| !f.strip_prefix(&src).unwrap().starts_with("dataset")) {
+        let text = std::fs::read_to_string(f).unwrap();
+        found.extend(dataset_mentions(&text, DATASET_NAMES).into_iter().map(|(l, m)| format!("{}:{l}: `{m}`", f.display())));
+    }
+    assert!(found.is_empty(), "datasets named outside src/dataset/ (ask dataset::DatasetKind instead):\n{}", found.join("\n"));
+}
+
+/// Each dataset's reader is its own module of `src/dataset/` and names no sibling: what one
+/// checks about another's layout (a directory given with the wrong flag) is in
+/// `dataset/guards.rs`, beside them.
+#[test]
+fn no_reader_names_another() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/dataset");
+    let readers: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_dir())
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert!(readers.len() >= 2, "{readers:?}");
+    let mut found = Vec::new();
+    for r in &readers {
+        let mut files = Vec::new();
+        rust_files(&dir.join(r), &mut files);
+        let siblings: Vec<String> = readers.iter().filter(|s| *s != r).map(|s| format!("{s}::")).collect();
+        let siblings: Vec<&str> = siblings.iter().map(String::as_str).collect();
+        for f in &files {
+            let text = std::fs::read_to_string(f).unwrap();
+            found.extend(dataset_mentions(&text, &siblings).into_iter().map(|(l, m)| format!("{}:{l}: `{m}`", f.display())));
+        }
+    }
+    assert!(found.is_empty(), "a dataset reader names another (put the check in dataset/guards.rs):\n{}", found.join("\n"));
+}
+
+#[test]
+fn the_dataset_scanner_finds_names_in_code_only() {
+    let text = "let k = \"argoverse2\"; // \"argoverse1\" in a comment\nuse crate::dataset::av1::csv;\nlet x = super::av2::NAME;\nlet y = nav2::z;";
+    assert_eq!(
+        dataset_mentions(text, DATASET_NAMES),
+        [(1, "\"argoverse2\"".to_string()), (2, "av1::".to_string()), (3, "av2::".to_string())]
+    );
+}
+
 #[test]
 fn the_format_scanner_finds_mentions_in_code_only() {
     let text = "let p = dir.join(\"a.csv\"); // a .xml comment\nlet s = \"scenario_x\";\nuse quick_xml::Reader;\nlet d = args.csv_dir;\nlet e = args.scenario_dir;";

@@ -188,7 +188,7 @@ fn lanes_are_exactly_those_meeting_the_roi() {
 
 /// Writes `scenes` as htkit writes a scene shard, in row groups of 16 (ZSTD level 1).
 fn write_scene_shard(path: &std::path::Path, scenes: &[Scene]) {
-    let props = htkit::shard::writer::scene_writer_properties(1, 16, "argoverse1", &common::AV1);
+    let props = htkit::shard::writer::scene_writer_properties(1, 16, htkit::dataset::DatasetKind::Argoverse1, &common::AV1);
     let mut sink = htkit::shard::writer::ParquetSink::create(path, htkit::shard::schema::scene_schema(), props).unwrap();
     sink.write(&htkit::shard::scenes::scenes_to_batch(scenes, &common::AV1)).unwrap();
     sink.finish().unwrap();

@@ -35,9 +35,9 @@ impl InputArgs {
     /// The dataset named; `needs_maps`: Argoverse 1 needs --map-dir too.
     pub fn source(&self, needs_maps: bool) -> Result<DatasetSource> {
         match (&self.csv_dir, &self.map_dir, &self.scenario_dir) {
-            (None, None, Some(dir)) => Ok(DatasetSource::Argoverse2 { scenario_dir: dir.clone() }),
-            (Some(csv), Some(map), None) => Ok(DatasetSource::Argoverse1 { csv_dir: csv.clone(), map_dir: map.clone() }),
-            (Some(csv), None, None) if !needs_maps => Ok(DatasetSource::Argoverse1 { csv_dir: csv.clone(), map_dir: PathBuf::new() }),
+            (None, None, Some(dir)) => Ok(DatasetSource::argoverse2(dir.clone())),
+            (Some(csv), Some(map), None) => Ok(DatasetSource::argoverse1(csv.clone(), map.clone())),
+            (Some(csv), None, None) if !needs_maps => Ok(DatasetSource::argoverse1(csv.clone(), PathBuf::new())),
             (Some(_), None, None) => Err(Error::usage("--csv-dir needs --map-dir (the Argoverse 1 city maps)")),
             (None, Some(_), None) => Err(Error::usage("--map-dir needs --csv-dir (Argoverse 1); Argoverse 2 takes --scenario-dir alone")),
             _ if self.scenario_dir.is_some() => {

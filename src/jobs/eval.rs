@@ -13,6 +13,7 @@ use super::label::ShardReport as LabelShardReport;
 use super::progress::Progress;
 use super::shard_run::{ProgressSpec, ShardWork, Shards, run_shards};
 use crate::config::EvalConfig;
+use crate::dataset::ChallengeFormat;
 use crate::error::{Context, Error, Result};
 use crate::eval::metrics::score_trajectory;
 use crate::eval::noise::{self, Noise};
@@ -227,7 +228,7 @@ fn run_models(args: &EvalJob, threads: usize, cfg: &EvalConfig) -> Result<i32> {
     // The scenes' time base first: the models are checked against it.
     let manifest = SceneManifest::read(&scenes_dir)?;
     let (shards, time_base) = (manifest.files(), manifest.data.time_base);
-    let dataset = manifest.data.dataset.as_str();
+    let dataset = manifest.data.dataset;
     let models: Vec<ModelSpec> =
         args.models.iter().map(|m| ModelSpec::parse_for(m, &time_base, Some(dataset), args.device)).collect::<Result<_>>()?;
     let levels = levels(args)?;
@@ -720,10 +721,12 @@ fn check_submission_request(args: &EvalJob, manifest: &SceneManifest, path: &Pat
     if args.partition != Partition::WHOLE {
         return Err(Error::usage(format!("{arg}: a submission holds every scenario; it is not written by a --partition")));
     }
-    let (dataset, steps) = (manifest.data.dataset.as_str(), manifest.data.time_base.future_steps);
-    if dataset != "argoverse2" || steps != 60 {
+    let (dataset, steps) = (manifest.data.dataset, manifest.data.time_base.future_steps);
+    if !ChallengeFormat::Av2Parquet.takes(dataset, steps) {
+        let (kind, challenge) = ChallengeFormat::Av2Parquet.dataset();
         return Err(Error::usage(format!(
-            "{arg}: the AV2 challenge's format needs argoverse2 shards (60 future steps); --scenes are {dataset} ({steps} future steps)"
+            "{arg}: the AV2 challenge's format needs {kind} shards ({} future steps); --scenes are {dataset} ({steps} future steps)",
+            challenge.horizon
         )));
     }
     let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
@@ -807,8 +810,8 @@ fn run_submission_file(args: &EvalJob, path: &Path, threads: usize, cfg: &EvalCo
     }
     prepare_out(&args.out)?;
     let manifest = SceneManifest::read(dir)?;
-    let (dataset, horizon) = (manifest.data.dataset.as_str(), manifest.data.time_base.future_steps);
-    if dataset != "argoverse2" {
+    let (dataset, horizon) = (manifest.data.dataset, manifest.data.time_base.future_steps);
+    if dataset.challenge().map(|c| c.format) != Some(ChallengeFormat::Av2Parquet) {
         return Err(Error::usage(format!("{arg} is an AV2 challenge submission; --scenes {} are {dataset} shards", dir.display())));
     }
     let truths = submission_truths(dir, &manifest, args.agents)?;

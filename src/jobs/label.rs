@@ -298,7 +298,7 @@ impl ShardLabels {
     /// `data` is the dataset and time base of the scenes, written into the shard's metadata.
     pub(crate) fn write(mut self, out: &Path, cfg: &Config, data: &DataInfo) -> Result<ShardReport> {
         let run = RunIdentity::of_dir(out)?;
-        let metadata = data_metadata(&data.dataset, &data.time_base).into_iter().chain([run.metadata()]).collect();
+        let metadata = data_metadata(data.dataset, &data.time_base).into_iter().chain([run.metadata()]).collect();
         let props = writer_properties(&label_schema(), LABEL_SCHEMA_VERSION, cfg.output.zstd_level, 100_000, metadata);
         self.report.run_identity = Some(run);
         let mut sink = ParquetSink::create(&out.join(label_name(&self.scene_shard)), label_schema(), props)?;

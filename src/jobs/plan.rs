@@ -130,14 +130,14 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("htkit-stamp-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         std::fs::write(dir.join("1.in"), b"abc").unwrap();
-        let source = DatasetSource::Argoverse1 { csv_dir: dir.clone(), map_dir: dir.clone() };
+        let source = DatasetSource::argoverse1(dir.clone(), dir.clone());
         let recorded = stamps(&source, &names(&["1.in", "2.in"]));
         assert_eq!((recorded[0].files[0].0, recorded[1].files[0]), (3, (0, 0)), "a missing file is 0, 0");
         assert!(changed(&source, &recorded).is_empty());
         std::fs::write(dir.join("1.in"), b"abcd").unwrap();
         assert_eq!(changed(&source, &recorded), ["1.in"]);
         // Both files of an Argoverse 2 input are stamped.
-        let av2 = DatasetSource::Argoverse2 { scenario_dir: dir.clone() };
+        let av2 = DatasetSource::argoverse2(dir.clone());
         assert_eq!(stamps(&av2, &names(&["x"]))[0].files.len(), 2);
         std::fs::remove_dir_all(&dir).unwrap();
     }

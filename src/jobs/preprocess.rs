@@ -171,7 +171,7 @@ fn run_shard(index: usize, inputs: &[String], job: &PreprocessWork, progress: &P
     let mut sink = ParquetSink::create(
         &out.join(shard_name(index)),
         scene_schema(),
-        scene_shard_properties(cfg.output.zstd_level, cfg.output.row_group_size, dataset.name(), &time_base, &run),
+        scene_shard_properties(cfg.output.zstd_level, cfg.output.row_group_size, dataset.kind(), &time_base, &run),
     )?;
     let mut rejections = Vec::new();
     let mut maps = BTreeMap::new();
@@ -223,9 +223,7 @@ fn run_shard(index: usize, inputs: &[String], job: &PreprocessWork, progress: &P
     closed.commit()?;
     // The label shard after the scene shard: a run killed in between labels it when resumed.
     let label_report = match (shard_labels, labels) {
-        (Some(l), Some(dir)) => {
-            Some(l.made_from(&report.digest).write(dir, cfg, &DataInfo { dataset: dataset.name().into(), time_base })?)
-        }
+        (Some(l), Some(dir)) => Some(l.made_from(&report.digest).write(dir, cfg, &DataInfo { dataset: dataset.kind(), time_base })?),
         _ => None,
     };
     Ok((report, label_report))
@@ -349,10 +347,10 @@ fn manifest_of(dataset: &dyn Dataset, source: &DatasetSource, split: &str, cfg: 
         kind: OutputKind::Scenes,
         htkit_version: env!("CARGO_PKG_VERSION").into(),
         schema: SCENE_SCHEMA_VERSION.into(),
-        data: DataInfo { dataset: dataset.name().into(), time_base: dataset.time_base() },
+        data: DataInfo { dataset: dataset.kind(), time_base: dataset.time_base() },
         split: split.into(),
         input_dir: input_dir.display().to_string(),
-        config: cfg.preprocess_json(),
+        config: cfg.preprocess_config(),
         maps: dataset.maps_identity(),
         lane_features_not_provided: dataset.lane_features_not_provided().iter().map(|s| s.to_string()).collect(),
         lane_features_derived: dataset.lane_features_derived().into_iter().map(|(k, v)| (k.to_string(), v)).collect(),

@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::config::Config;
+use crate::dataset::DatasetKind;
 use crate::error::{Context, Error, Result};
 use crate::eval::metrics::score_trajectory;
 use crate::label::{AgentLabel, label_scene, reasons};
@@ -109,7 +110,7 @@ pub fn run(job: &ShowJob, cfg: &Config) -> Result<i32> {
 /// them then, never refused for it.
 struct MapAreas {
     /// (dataset, input directory) from the manifest; None where it records none.
-    source: Option<(String, PathBuf)>,
+    source: Option<(DatasetKind, PathBuf)>,
     /// Whether show has said why a scene's areas could not be read (it says so once).
     noticed: bool,
 }
@@ -123,13 +124,13 @@ impl MapAreas {
     /// The drawables of `scene`'s map; None where its dataset has none (Argoverse 1) or they
     /// cannot be read (said once).
     fn get(&mut self, scene: &Scene) -> Option<MapDrawables> {
-        let (dataset, dir) = self.source.as_ref().filter(|(d, _)| crate::dataset::has_map_drawables(d))?;
+        let (dataset, dir) = self.source.as_ref().filter(|(d, _)| d.has_map_drawables())?;
         let why = if dir.as_os_str().is_empty() {
             "the scene manifest records no input directory (made by an older htkit)".to_string()
         } else if !dir.is_dir() {
             format!("the input directory {} is not there any more", dir.display())
         } else {
-            match crate::dataset::map_drawables(dataset, dir, &scene.sequence_id) {
+            match dataset.map_drawables(dir, &scene.sequence_id) {
                 Ok(d) => return d,
                 Err(r) => r.to_string(),
             }

@@ -105,19 +105,49 @@ impl Lane {
 
 /// Counts of what the map reader dropped or repaired (docs/reference.md §2.2: a lane id that
 /// a lane names but the map lacks is dropped from that relation and counted).
-#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
+/// Fields in name order: the order the manifest has always listed them in.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct MapCounts {
+    /// predecessor / successor / neighbour references to lanes the map lacks.
+    pub dropped_lane_references: usize,
+    /// Lanes dropped because a way names a missing node or has fewer than two nodes.
+    pub dropped_lanes: usize,
     pub lanes: usize,
     /// Argoverse 1: the XML nodes; Argoverse 2: the lanes' centerline waypoints.
     pub nodes: usize,
-    pub segments: usize,
-    /// Lanes dropped because a way names a missing node or has fewer than two nodes.
-    pub dropped_lanes: usize,
-    /// predecessor / successor / neighbour references to lanes the map lacks.
-    pub dropped_lane_references: usize,
     /// Lane-graph links given only on one side (A lists B as successor but B does not list A
     /// as predecessor, or the reverse); the graph holds both directions.
     pub one_sided_links: usize,
+    pub segments: usize,
+}
+
+/// What a scene manifest records about the maps its scenes were built on (`maps`): a later
+/// run into the same output must find the same. Fields in name order, as written.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(untagged)]
+pub enum MapsIdentity {
+    /// One map per input (Argoverse 2): where each input's map is, and that its SHA-256 is in
+    /// each shard's report.
+    PerInput {
+        /// The heading change beyond which a lane without a given turn turns, degrees.
+        derived_turn_threshold_deg: f64,
+        /// The map file of an input, as a pattern (`<id>/log_map_archive_<id>.json`).
+        per_input: String,
+        /// Where the SHA-256 of each input's map is recorded.
+        sha256: String,
+    },
+    /// Maps shared by city (Argoverse 1): every city the dataset has, with its map, or None
+    /// where the map directory lacks it.
+    PerCity(std::collections::BTreeMap<String, Option<CityMap>>),
+}
+
+/// A city map as a manifest records it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CityMap {
+    pub counts: MapCounts,
+    /// The file name, without its directory (the same maps may be reached by another path).
+    pub file: Option<String>,
+    pub sha256: String,
 }
 
 /// What a map has besides its lanes, for pictures only: polygons in the city frame, each in

@@ -9,6 +9,7 @@ pub mod onnx;
 use std::path::Path;
 use std::sync::Arc;
 
+use crate::dataset::DatasetKind;
 use crate::error::Result;
 use crate::scene::{Agent, Scene};
 use crate::timebase::TimeBase;
@@ -191,7 +192,7 @@ impl ModelSpec {
     /// [`Self::parse`] for shards of `dataset`: an ONNX model whose metadata names another
     /// dataset is refused by name (the built-in baselines follow any time base).
     /// An ONNX model runs on `device`; the built-in baselines run on the CPU whatever it is.
-    pub fn parse_for(s: &str, time_base: &TimeBase, dataset: Option<&str>, device: Device) -> Result<ModelSpec> {
+    pub fn parse_for(s: &str, time_base: &TimeBase, dataset: Option<DatasetKind>, device: Device) -> Result<ModelSpec> {
         match s {
             "cv" => Ok(ModelSpec::Cv),
             "cyra" => Ok(ModelSpec::Cyra),

@@ -11,6 +11,7 @@ use std::sync::OnceLock;
 
 use super::contract::{self, INPUTS, OUTPUTS};
 use super::{ModelInput, Prediction, Predictor};
+use crate::dataset::DatasetKind;
 use crate::error::{Error, Result};
 use crate::timebase::TimeBase;
 use crate::util::hash::sha256_hex;
@@ -164,7 +165,7 @@ impl OnnxModel {
     /// and t_fut those of `time_base`) against the contract, naming what was expected and what
     /// was found. With `dataset` (the shards' dataset), a model whose metadata names another
     /// dataset is refused first, by name.
-    pub fn open(path: &Path, time_base: &TimeBase, dataset: Option<&str>) -> Result<OnnxModel> {
+    pub fn open(path: &Path, time_base: &TimeBase, dataset: Option<DatasetKind>) -> Result<OnnxModel> {
         let bytes = std::fs::read(path).map_err(|e| {
             let hint = if path.exists() { "" } else { " (a model is an ONNX file, or one of the built-in baselines cv and cyra)" };
             Error::Model(format!("model {}: cannot read: {e}{hint}", path.display()))
@@ -173,7 +174,7 @@ impl OnnxModel {
         let session = model.session()?;
         let built_for = |key: &str| session.metadata().ok().and_then(|m| m.custom(key));
         if let (Some(want), Some(theirs)) = (dataset, built_for(DATASET_KEY))
-            && theirs != want
+            && theirs != want.name()
         {
             let their_steps = built_for(TIME_BASE_KEY)
                 .and_then(|t| serde_json::from_str::<TimeBase>(&t).ok())

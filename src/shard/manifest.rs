@@ -7,8 +7,10 @@
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-use crate::config::LabelConfig;
+use crate::config::{LabelConfig, PreprocessConfig};
+use crate::dataset::DatasetKind;
 use crate::error::{Error, Result};
+use crate::map::MapsIdentity;
 use crate::rejection::Rejection;
 use crate::timebase::TimeBase;
 
@@ -38,8 +40,8 @@ impl OutputKind {
 /// into every manifest and every shard's metadata, read from there by every later stage.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DataInfo {
-    /// The dataset's name (`argoverse1`).
-    pub dataset: String,
+    /// The dataset (`argoverse1`).
+    pub dataset: DatasetKind,
     pub time_base: TimeBase,
 }
 
@@ -126,11 +128,13 @@ pub struct SceneManifest {
     /// drawables from there where it still exists.
     #[serde(default)]
     pub input_dir: String,
-    /// The `[scene]`, `[adjacency]` and `[output]` thresholds used.
-    pub config: serde_json::Value,
+    /// The `[scene]`, `[adjacency]` and `[output]` thresholds used (keys in name order).
+    #[serde(serialize_with = "crate::util::fs::in_key_order")]
+    pub config: PreprocessConfig,
     /// What the dataset reader says about its maps (Argoverse 1: file, SHA-256 and counts per
     /// city; Argoverse 2: a map per scenario, its SHA-256 in the shard reports).
-    pub maps: serde_json::Value,
+    #[serde(serialize_with = "crate::util::fs::in_key_order")]
+    pub maps: MapsIdentity,
     /// Lane-vector features of m_f the dataset does not provide: 0 in every vector
     /// (Argoverse 2: `traf`).
     #[serde(default)]
@@ -489,11 +493,15 @@ mod tests {
             kind: OutputKind::Scenes,
             htkit_version: "0.1.0".into(),
             schema: "htkit.scene/1".into(),
-            data: DataInfo { dataset: "argoverse1".into(), time_base: TimeBase::new(20, 30, Tick::ByRank { nominal_seconds: 0.1 }) },
+            data: DataInfo { dataset: DatasetKind::Argoverse1, time_base: TimeBase::new(20, 30, Tick::ByRank { nominal_seconds: 0.1 }) },
             split: "val".into(),
             input_dir: "/data/val".into(),
-            config: serde_json::json!({"scene": {"roi_half_size": 100.0}}),
-            maps: serde_json::json!({"PIT": null}),
+            config: {
+                let mut c = crate::config::Config::default().preprocess_config();
+                c.scene.roi_half_size = 100.0;
+                c
+            },
+            maps: MapsIdentity::PerCity([("PIT".to_string(), None)].into()),
             lane_features_not_provided: vec![],
             lane_features_derived: Default::default(),
             map_rejections: vec![],
@@ -514,7 +522,7 @@ mod tests {
         let text = serde_json::to_vec(&m).unwrap();
         let v: serde_json::Value = serde_json::from_slice(&text).unwrap();
         assert_eq!(v["kind"], "scenes");
-        assert_eq!(v["dataset"], "argoverse1", "the data info is flattened into the manifest");
+        assert_eq!(v["dataset"], DatasetKind::Argoverse1.name(), "the data info is flattened into the manifest");
         assert_eq!(v["time_base"]["history_steps"], 20);
         assert_eq!(parse::<SceneManifest>(Path::new("m.json"), &text, OutputKind::Scenes).unwrap(), m);
         let mut grown = m.clone();
@@ -541,7 +549,7 @@ mod tests {
     fn a_shard_of_another_run_is_named_with_what_differs() {
         let here = scenes().run_identity();
         let mut other = scenes();
-        other.config["scene"]["roi_half_size"] = serde_json::json!(60.0);
+        other.config.scene.roi_half_size = 60.0;
         let there = serde_json::to_value(other.run_identity()).unwrap();
         let shard = Path::new("out/scenes-00003.parquet");
         assert!(here.check_report(Some(&serde_json::to_value(&here).unwrap()), shard).is_ok());

@@ -22,14 +22,16 @@ use std::path::Path;
 use std::sync::Arc;
 
 use super::reader::read_foreign_batches;
-use crate::dataset::av2::scenario::REQUIRED as AV2_COLUMNS;
+use crate::dataset::ChallengeFormat;
 use crate::error::{Context, Error, Result};
 use crate::predict::Prediction;
 use crate::scene::Scene;
 
 /// The submission's columns, in av2-api's order (`SUBMISSION_COL_NAMES`): the scenario and track
 /// ids under the names of AV2's scenario files (the dataset layer's), then the forecast.
-pub const COLUMNS: [&str; 5] = [AV2_COLUMNS[0], AV2_COLUMNS[2], "probability", "predicted_trajectory_x", "predicted_trajectory_y"];
+pub const COLUMNS: [&str; 5] = [IDS[0], IDS[1], "probability", "predicted_trajectory_x", "predicted_trajectory_y"];
+
+const IDS: [&str; 2] = ChallengeFormat::Av2Parquet.id_columns();
 
 /// htkit's own predictions format (docs/reference.md §5.8): the columns that identify it.
 pub const HTKIT_COLUMNS: [&str; 4] = ["scene_id", "agent_index", "trajectories", "probabilities"];

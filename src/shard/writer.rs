@@ -19,6 +19,7 @@ use std::sync::Arc;
 use super::digest::{HashingWriter, ShardDigest};
 use super::manifest::RunIdentity;
 use super::schema::{SCENE_SCHEMA_VERSION, scene_schema};
+use crate::dataset::DatasetKind;
 use crate::error::{Error, Result};
 use crate::timebase::TimeBase;
 use crate::util::fs::partial_path;
@@ -274,12 +275,15 @@ pub(crate) fn list_levels(offsets: &[i32], max_def: i16) -> (Vec<i16>, Vec<i16>)
 
 /// The key-value metadata that says what data a shard holds: `htkit.dataset` (e.g.
 /// `argoverse1`) and `htkit.time_base` (the [`TimeBase`] as JSON).
-pub fn data_metadata(dataset: &str, time_base: &TimeBase) -> Vec<KeyValue> {
-    vec![KeyValue::new("htkit.dataset".to_string(), dataset.to_string()), KeyValue::new("htkit.time_base".to_string(), time_base.to_json())]
+pub fn data_metadata(dataset: DatasetKind, time_base: &TimeBase) -> Vec<KeyValue> {
+    vec![
+        KeyValue::new("htkit.dataset".to_string(), dataset.name().to_string()),
+        KeyValue::new("htkit.time_base".to_string(), time_base.to_json()),
+    ]
 }
 
 /// Scene-shard writer properties, without a run identity (a shard outside an output).
-pub fn scene_writer_properties(zstd_level: i32, row_group_size: usize, dataset: &str, time_base: &TimeBase) -> WriterProperties {
+pub fn scene_writer_properties(zstd_level: i32, row_group_size: usize, dataset: DatasetKind, time_base: &TimeBase) -> WriterProperties {
     writer_properties(&scene_schema(), SCENE_SCHEMA_VERSION, zstd_level, row_group_size, data_metadata(dataset, time_base))
 }
 
@@ -288,7 +292,7 @@ pub fn scene_writer_properties(zstd_level: i32, row_group_size: usize, dataset: 
 pub fn scene_shard_properties(
     zstd_level: i32,
     row_group_size: usize,
-    dataset: &str,
+    dataset: DatasetKind,
     time_base: &TimeBase,
     run: &RunIdentity,
 ) -> WriterProperties {

@@ -117,3 +117,12 @@ mod tests {
         assert_eq!(v, ["1.TXT", "2.txt", "10.txt", "a.txt", "b.txt"]);
     }
 }
+
+/// Serialises `value` as a `serde_json::Value` would: every object's keys in name order,
+/// whatever the field order of its structs (`#[serde(serialize_with = "in_key_order")]`). For
+/// the typed fields of files that earlier versions wrote from JSON values: their bytes stay
+/// what they were.
+pub fn in_key_order<T: serde::Serialize, S: serde::Serializer>(value: &T, serializer: S) -> std::result::Result<S::Ok, S::Error> {
+    use serde::Serialize;
+    serde_json::to_value(value).map_err(serde::ser::Error::custom)?.serialize(serializer)
+}

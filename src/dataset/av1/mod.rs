@@ -10,10 +10,11 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use super::{Dataset, Input};
+use super::{Dataset, DatasetKind, Input, Inputs};
 use crate::error::{Error, Result};
-use crate::map::LaneMap;
+use crate::map::{CityMap, LaneMap, MapsIdentity};
 use crate::rejection::{RejectKind, Rejection};
+use crate::sequence::Sequence;
 use crate::timebase::{Tick, TimeBase};
 
 /// The dataset's name in manifests and shard metadata.
@@ -34,17 +35,42 @@ pub fn list_inputs(csv_dir: &Path) -> Result<Vec<String>> {
     }
     let names = crate::util::fs::list_file_names(csv_dir, ".csv")?;
     if names.is_empty() {
-        let hint = if looks_like_av2_split(csv_dir) { " (it holds Argoverse 2 scenario folders: give it as --scenario-dir)" } else { "" };
+        let hint = super::guards::other_dataset_hint(csv_dir, DatasetKind::Argoverse1);
         return Err(Error::usage(format!("--csv-dir {}: no .csv files{hint}", csv_dir.display())));
     }
     Ok(names)
 }
 
-/// Whether a directory holds a folder `<id>/` with a `scenario_<id>.parquet` (Argoverse 2's
-/// layout, [`super::av2::ScenarioFolder`]).
-fn looks_like_av2_split(dir: &Path) -> bool {
-    let Ok(entries) = std::fs::read_dir(dir) else { return false };
-    entries.flatten().any(|e| super::av2::ScenarioFolder::at(&e.path()).scenario_path().is_file())
+/// Where the inputs of an Argoverse 1 run are: the CSV directory and the map directory (empty
+/// where no map is read: `htkit check`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Av1Inputs {
+    pub csv_dir: PathBuf,
+    pub map_dir: PathBuf,
+}
+
+impl Inputs for Av1Inputs {
+    fn kind(&self) -> DatasetKind {
+        DatasetKind::Argoverse1
+    }
+    fn input_dir(&self) -> &Path {
+        &self.csv_dir
+    }
+    fn list_inputs(&self) -> Result<Vec<String>> {
+        list_inputs(&self.csv_dir)
+    }
+    fn input_files(&self, input: &str) -> Vec<String> {
+        vec![input.to_string()]
+    }
+    fn default_split(&self) -> String {
+        default_split(&self.csv_dir)
+    }
+    fn read_sequence(&self, input: &str) -> Result<Sequence, Rejection> {
+        csv::read_sequence(&self.csv_dir.join(input))
+    }
+    fn open(&self, overlap_distance: f64, _turn_threshold_deg: f64) -> Result<Box<dyn Dataset>> {
+        Ok(Box::new(Av1::open(&self.csv_dir, &self.map_dir, overlap_distance)?))
+    }
 }
 
 /// The split name: the CSV directory's name, or its parent's when it is the `data/` folder of
@@ -107,32 +133,18 @@ impl Av1 {
 }
 
 impl Dataset for Av1 {
-    fn name(&self) -> &'static str {
-        NAME
-    }
-
-    fn time_base(&self) -> TimeBase {
-        TIME_BASE
+    fn kind(&self) -> DatasetKind {
+        DatasetKind::Argoverse1
     }
 
     /// `{city: {file, sha256, counts} | null}` for every city.
-    fn maps_identity(&self) -> serde_json::Value {
-        let info: serde_json::Map<String, serde_json::Value> = self
-            .maps
-            .iter()
-            .map(|(city, m)| {
-                let v = match m {
-                    Some(m) => serde_json::json!({
-                        "file": m.path().file_name().map(|n| n.to_string_lossy().into_owned()),
-                        "sha256": m.source_sha256,
-                        "counts": m.counts,
-                    }),
-                    None => serde_json::Value::Null,
-                };
-                (city.clone(), v)
-            })
-            .collect();
-        serde_json::Value::Object(info)
+    fn maps_identity(&self) -> MapsIdentity {
+        let city = |m: &Arc<LaneMap>| CityMap {
+            counts: m.counts.clone(),
+            file: m.path().file_name().map(|n| n.to_string_lossy().into_owned()),
+            sha256: m.source_sha256.clone(),
+        };
+        MapsIdentity::PerCity(self.maps.iter().map(|(name, m)| (name.clone(), m.as_ref().map(city))).collect())
     }
 
     fn map_rejections(&self) -> &[Rejection] {

@@ -15,9 +15,9 @@ use std::sync::Arc;
 pub use map::{DEFAULT_TURN_THRESHOLD_DEG, midpoint_centerline, parse_map, read_map, turn_from_geometry};
 pub use scenario::{parse_scenario, read_scenario};
 
-use super::{Dataset, Input};
+use super::{Dataset, DatasetKind, Input, Inputs};
 use crate::error::{Error, Result};
-use crate::map::LaneMap;
+use crate::map::{LaneMap, MapDrawables, MapsIdentity};
 use crate::rejection::{RejectKind, Rejection};
 use crate::sequence::Sequence;
 use crate::timebase::{Tick, TimeBase};
@@ -42,14 +42,7 @@ pub fn list_inputs(dir: &Path) -> Result<Vec<String>> {
     if !dir.is_dir() {
         return Err(Error::usage(format!("--scenario-dir {}: not a directory", dir.display())));
     }
-    let csvs = crate::util::fs::list_file_names(dir, ".csv")?;
-    if let Some(first) = csvs.first() {
-        return Err(Error::usage(format!(
-            "--scenario-dir {}: holds Argoverse 1 CSVs ({first}, {} in all) besides scenario folders; one directory, one dataset: give AV1 with --csv-dir and --map-dir",
-            dir.display(),
-            csvs.len()
-        )));
-    }
+    super::guards::refuse_other_dataset_files(dir, DatasetKind::Argoverse2)?;
     let entries = std::fs::read_dir(dir).map_err(|e| Error::io("list", dir, e))?;
     let mut names = Vec::new();
     for e in entries {
@@ -64,6 +57,46 @@ pub fn list_inputs(dir: &Path) -> Result<Vec<String>> {
         return Err(Error::usage(format!("--scenario-dir {}: no scenario folders (expected <id>/scenario_<id>.parquet)", dir.display())));
     }
     Ok(names)
+}
+
+/// Where the inputs of an Argoverse 2 run are: the split directory of scenario folders.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Av2Inputs {
+    pub scenario_dir: PathBuf,
+}
+
+impl Inputs for Av2Inputs {
+    fn kind(&self) -> DatasetKind {
+        DatasetKind::Argoverse2
+    }
+    fn input_dir(&self) -> &Path {
+        &self.scenario_dir
+    }
+    fn list_inputs(&self) -> Result<Vec<String>> {
+        list_inputs(&self.scenario_dir)
+    }
+    /// The scenario's Parquet, then its map.
+    fn input_files(&self, input: &str) -> Vec<String> {
+        let f = ScenarioFolder::new(&self.scenario_dir, input);
+        let name = |p: PathBuf| format!("{input}/{}", p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
+        vec![name(f.scenario_path()), name(f.map_path())]
+    }
+    fn default_split(&self) -> String {
+        crate::util::fs::directory_name(&self.scenario_dir)
+    }
+    fn read_sequence(&self, input: &str) -> Result<Sequence, Rejection> {
+        ScenarioFolder::new(&self.scenario_dir, input).read_scenario()
+    }
+    fn open(&self, overlap_distance: f64, turn_threshold_deg: f64) -> Result<Box<dyn Dataset>> {
+        Ok(Box::new(Av2::open(&self.scenario_dir, overlap_distance, turn_threshold_deg)))
+    }
+}
+
+/// What the map of scenario `input` of the split `split_dir` has besides its lanes (crossings,
+/// drivable areas; city frame), for pictures. Drawables do not depend on the lane thresholds:
+/// the defaults will do.
+pub fn map_drawables(split_dir: &Path, input: &str) -> Result<MapDrawables, Rejection> {
+    Ok(ScenarioFolder::new(split_dir, input).read_map(1.0, DEFAULT_TURN_THRESHOLD_DEG)?.drawables)
 }
 
 /// An opened Argoverse 2 split: the split directory; every scenario's map is read with it.
@@ -82,22 +115,18 @@ impl Av2 {
 }
 
 impl Dataset for Av2 {
-    fn name(&self) -> &'static str {
-        NAME
-    }
-
-    fn time_base(&self) -> TimeBase {
-        TIME_BASE
+    fn kind(&self) -> DatasetKind {
+        DatasetKind::Argoverse2
     }
 
     /// One map per scenario: where it is and how its lanes are read; the SHA-256 of each
     /// scenario's map is in its shard's report.
-    fn maps_identity(&self) -> serde_json::Value {
-        serde_json::json!({
-            "per_input": "<id>/log_map_archive_<id>.json",
-            "sha256": "per input, in each shard's report (maps)",
-            "derived_turn_threshold_deg": self.turn_threshold_deg,
-        })
+    fn maps_identity(&self) -> MapsIdentity {
+        MapsIdentity::PerInput {
+            derived_turn_threshold_deg: self.turn_threshold_deg,
+            per_input: "<id>/log_map_archive_<id>.json".into(),
+            sha256: "per input, in each shard's report (maps)".into(),
+        }
     }
 
     /// Maps are read per scenario: what one drops is counted in that map, not here.

@@ -1,0 +1,155 @@
+//! The datasets htkit reads, as a type: the one place where a dataset's name is spelled and
+//! where what differs between datasets above the readers is decided (its time base, its
+//! challenge's submission format and horizon, whether its maps have drawables besides their
+//! lanes). Manifests, shard and model metadata name a dataset by [`DatasetKind::name`] (serde:
+//! `argoverse1`, `argoverse2`); every layer above reads the kind, never a string.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::Path;
+
+use crate::map::MapDrawables;
+use crate::rejection::Rejection;
+use crate::timebase::TimeBase;
+
+/// A dataset htkit reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum DatasetKind {
+    /// Argoverse 1 motion forecasting ([`super::av1`]).
+    #[serde(rename = "argoverse1")]
+    Argoverse1,
+    /// Argoverse 2 motion forecasting ([`super::av2`]).
+    #[serde(rename = "argoverse2")]
+    Argoverse2,
+}
+
+/// A challenge's submission file: its format and how many future steps a forecast holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Challenge {
+    pub format: ChallengeFormat,
+    /// Future steps of every forecast trajectory.
+    pub horizon: usize,
+}
+
+/// The file formats of the challenges' submissions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ChallengeFormat {
+    /// Argoverse 2: one Parquet, a row per (scenario, track, mode) (docs/reference.md §6.3).
+    Av2Parquet,
+}
+
+impl DatasetKind {
+    /// Every dataset, in the order they are listed to a user.
+    pub const ALL: [DatasetKind; 2] = [DatasetKind::Argoverse1, DatasetKind::Argoverse2];
+
+    /// The name in manifests, shard metadata and model metadata.
+    pub fn name(self) -> &'static str {
+        match self {
+            DatasetKind::Argoverse1 => super::av1::NAME,
+            DatasetKind::Argoverse2 => super::av2::NAME,
+        }
+    }
+
+    /// The kind named `name` ([`Self::name`]), if any.
+    pub fn from_name(name: &str) -> Option<DatasetKind> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    /// Steps of history and future and the tick of every sequence of the dataset.
+    pub fn time_base(self) -> TimeBase {
+        match self {
+            DatasetKind::Argoverse1 => super::av1::TIME_BASE,
+            DatasetKind::Argoverse2 => super::av2::TIME_BASE,
+        }
+    }
+
+    /// The dataset's challenge submission, where htkit writes one (Argoverse 2); None where it
+    /// does not (Argoverse 1).
+    pub fn challenge(self) -> Option<Challenge> {
+        match self {
+            DatasetKind::Argoverse1 => None,
+            DatasetKind::Argoverse2 => Some(Challenge { format: ChallengeFormat::Av2Parquet, horizon: super::av2::TIME_BASE.future_steps }),
+        }
+    }
+
+    /// Whether the dataset's maps have drawables besides their lanes ([`Self::map_drawables`]):
+    /// Argoverse 2's do (crossings, drivable areas), Argoverse 1's do not.
+    pub fn has_map_drawables(self) -> bool {
+        match self {
+            DatasetKind::Argoverse1 => false,
+            DatasetKind::Argoverse2 => true,
+        }
+    }
+
+    /// What the map of scene `sequence_id` has besides its lanes (city frame), for pictures:
+    /// read again from the input directory the manifest records, as the dataset lays it out.
+    /// Ok(None) where the dataset's maps have none; an error naming the file when it is not
+    /// there any more or cannot be read.
+    pub fn map_drawables(self, input_dir: &Path, sequence_id: &str) -> Result<Option<MapDrawables>, Rejection> {
+        match self {
+            DatasetKind::Argoverse1 => Ok(None),
+            DatasetKind::Argoverse2 => super::av2::map_drawables(input_dir, sequence_id).map(Some),
+        }
+    }
+}
+
+impl ChallengeFormat {
+    /// The dataset whose challenge takes submissions in this format, with that challenge.
+    pub fn dataset(self) -> (DatasetKind, Challenge) {
+        let kind = match self {
+            ChallengeFormat::Av2Parquet => DatasetKind::Argoverse2,
+        };
+        (kind, kind.challenge().expect("a challenge format is a dataset's challenge"))
+    }
+
+    /// The columns a submission row is keyed by: the scenario and track ids under the names
+    /// of the dataset's own scenario files.
+    pub const fn id_columns(self) -> [&'static str; 2] {
+        match self {
+            ChallengeFormat::Av2Parquet => [super::av2::scenario::REQUIRED[0], super::av2::scenario::REQUIRED[2]],
+        }
+    }
+
+    /// Whether shards of `kind` with `future_steps` steps of future can be written in this
+    /// format: the dataset's challenge takes it, at its horizon.
+    pub fn takes(self, kind: DatasetKind, future_steps: usize) -> bool {
+        kind.challenge().is_some_and(|c| c.format == self && c.horizon == future_steps)
+    }
+}
+
+impl fmt::Display for DatasetKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_kind_reads_back_from_its_name_in_json_and_text() {
+        for k in DatasetKind::ALL {
+            assert_eq!(DatasetKind::from_name(k.name()), Some(k));
+            assert_eq!(serde_json::to_string(&k).unwrap(), format!("\"{}\"", k.name()));
+            assert_eq!(serde_json::from_str::<DatasetKind>(&format!("\"{k}\"")).unwrap(), k);
+        }
+        assert_eq!(DatasetKind::Argoverse2.name(), "argoverse2");
+        assert_eq!(DatasetKind::from_name("waymo"), None);
+        assert!(serde_json::from_str::<DatasetKind>("\"waymo\"").is_err());
+    }
+
+    #[test]
+    fn what_differs_by_dataset_is_a_method_of_the_kind() {
+        assert_eq!(DatasetKind::Argoverse1.time_base().future_steps, 30);
+        assert_eq!(DatasetKind::Argoverse2.time_base().history_steps, 50);
+        assert_eq!(DatasetKind::Argoverse1.challenge(), None);
+        assert_eq!(DatasetKind::Argoverse2.challenge(), Some(Challenge { format: ChallengeFormat::Av2Parquet, horizon: 60 }));
+        assert_eq!(ChallengeFormat::Av2Parquet.dataset().0, DatasetKind::Argoverse2);
+        assert!(ChallengeFormat::Av2Parquet.takes(DatasetKind::Argoverse2, 60));
+        assert!(!ChallengeFormat::Av2Parquet.takes(DatasetKind::Argoverse2, 30));
+        assert!(!ChallengeFormat::Av2Parquet.takes(DatasetKind::Argoverse1, 60));
+        assert!(DatasetKind::Argoverse2.has_map_drawables() && !DatasetKind::Argoverse1.has_map_drawables());
+        assert!(DatasetKind::Argoverse1.map_drawables(Path::new("/nowhere"), "x").unwrap().is_none());
+    }
+}
