@@ -1,0 +1,354 @@
+//! Lateral motion, the measurements behind N: the agent's sequence of matched lanes and how
+//! long it holds a lane reached sideways (a lane change), and its lateral shift from the t = 0
+//! lane path against a reference taken before the manoeuvre (a lane change's shift, a nudge),
+//! with the tracker's sideways steps removed (docs/reference.md §4.4).
+
+use std::collections::{BTreeSet, HashMap};
+
+use super::kinematics::{self, Trajectory};
+use super::lanes::SceneLanes;
+use super::{AgentMotion, downstream_of};
+use crate::config::LabelConfig;
+use crate::timebase::TimeBase;
+use crate::util::geometry::heading_difference;
+use crate::util::hash::IdHashing;
+
+/// The agent's matched lane vector at each change of lane: t = 0, then the future, a frame
+/// kept where the matched lane differs from the previous one.
+pub(super) fn lane_sequence(me: &AgentMotion, lanes: &SceneLanes, n: usize) -> Vec<(usize, u32)> {
+    let mut seq: Vec<(usize, u32)> = Vec::new();
+    let t = &me.traj;
+    for f in std::iter::once(t.t0()).chain(t.history_steps..n) {
+        if let Some(v) = me.lane[f]
+            && seq.last().is_none_or(|&(_, w)| lanes.lane_of(w) != lanes.lane_of(v))
+        {
+            seq.push((f, v));
+        }
+    }
+    seq
+}
+
+/// What [`sideways_hold`] measured.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct SidewaysHold {
+    /// The longest stay on a lane reached sideways, s.
+    pub(super) longest: f64,
+    /// The agent is still on such a lane at the end of its observed future (the window cuts
+    /// the stay short).
+    pub(super) to_the_end: bool,
+}
+
+/// N, lane change, first half: the longest time the agent stays on a lane it moved onto
+/// sideways — a move between consecutive lanes of its sequence that are not linked along the
+/// lane graph, and are left / right neighbours or more than `lane_change_jump` apart. Frames
+/// where it is matched to no lane do not end the stay; a frame on another lane does (so an
+/// A → B → A flip of the nearest lane counts only B's short stay).
+pub(super) fn sideways_hold(me: &AgentMotion, seq: &[(usize, u32)], lanes: &SceneLanes, n: usize, cfg: &LabelConfig) -> SidewaysHold {
+    let mut out = SidewaysHold::default();
+    for (k, w) in seq.windows(2).enumerate() {
+        let (a, b) = (lanes.lane_of(w[0].1), lanes.lane_of(w[1].1));
+        // Neighbours whose centres lie less than lane_change_jump apart where the agent moves
+        // over are lanes fanning out or merging (a lane widening into two), not a lane beside.
+        let gap = lanes.lateral_gap(w[1].1, a);
+        if lanes.linked(a, b) || gap <= cfg.lane_change_jump {
+            continue;
+        }
+        let start = w[1].0;
+        let (mut end, mut left) = (start, false);
+        for f in start..n {
+            match me.lane[f] {
+                Some(v) if lanes.lane_of(v) == b => end = f,
+                Some(_) => {
+                    left = true;
+                    break;
+                }
+                None => {}
+            }
+        }
+        let held = kinematics::stretch_duration(&me.traj.time, n, start, end);
+        out.longest = out.longest.max(held);
+        // Cut short by the window's end, on a lane it had not been on (not the last swing of
+        // a flicker between two lanes), for a quarter of lane_change_hold at least (not a
+        // last-frame jump).
+        out.to_the_end |= !left && held >= cfg.lane_change_hold / 4.0 - 1e-9 && !seq[..=k].iter().any(|&(_, v)| lanes.lane_of(v) == b);
+    }
+    out
+}
+
+/// How [`LateralShift::measure`] measures the offset from the agent's lanes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum PathOffset {
+    DrivenSigned,
+    PathUnsigned,
+}
+
+/// The agent's lateral offset from its t = 0 lane path over the future (N).
+pub(super) struct LateralShift {
+    /// |offset − reference| per frame, None where unmeasured (missing, no path lane near, or in
+    /// a junction).
+    shift: Vec<Option<f64>>,
+    /// The same before the nudge's heading test clears it (what a picture shows).
+    pub(super) measured: Vec<Option<f64>>,
+    pub(super) largest: f64,
+    /// Largest heading deviation from the path lane while moving (outside junctions), radians.
+    pub(super) largest_angle: f64,
+}
+
+impl LateralShift {
+    /// The agent's offset from its lanes at each frame, and the shift its change from the
+    /// reference ([`lateral_reference`]), in one of two ways ([`PathOffset`]):
+    /// - `DrivenSigned` (the lane change's shift): the signed distance to the nearest vector of
+    ///   the lane the agent is matched to at t = 0 and the lanes it drives on from there
+    ///   ([`driven_chain`]). One lane at a time, so the sign means one side: a drift from 1 m
+    ///   right of the lane centre to 1.5 m left of it is a 2.5 m shift.
+    /// - `PathUnsigned` (the nudge's): the distance to the nearest vector of the t = 0 lane
+    ///   path — every lane with a vector within lane_match_distance aligned with the motion at
+    ///   t = 0 and everything downstream — unsigned: where two parallel lanes are both on the
+    ///   path (lanes fanning out after a junction) the nearest flips under a car driving
+    ///   between them, and a signed offset would jump from one side to the other.
+    ///
+    /// Frames whose nearest vector lies in an intersection are not measured: turning at a
+    /// junction, along a lane or cutting a corner, is not a sideways move. Nothing is measured
+    /// without a lane at t = 0.
+    pub(super) fn measure(
+        me: &AgentMotion,
+        lanes: &SceneLanes,
+        downstream: &mut HashMap<i64, BTreeSet<i64>, IdHashing>,
+        how: PathOffset,
+        n: usize,
+        cfg: &LabelConfig,
+        time_base: &TimeBase,
+    ) -> LateralShift {
+        let t = &me.traj;
+        let mut out = LateralShift { shift: vec![None; t.len()], measured: vec![None; t.len()], largest: 0.0, largest_angle: 0.0 };
+        let (t0, hist) = (t.t0(), t.history_steps);
+        let path = match how {
+            PathOffset::DrivenSigned => {
+                let Some(v0) = me.lane[t0] else { return out };
+                driven_chain(lanes, lanes.lane_of(v0), t, hist..n, 2.0 * cfg.lane_match_distance)
+            }
+            PathOffset::PathUnsigned => {
+                let mut path = BTreeSet::new();
+                for &(v, _) in &me.near[0] {
+                    let l = lanes.lane_of(v);
+                    path.extend(downstream_of(downstream, lanes, l).iter().copied());
+                }
+                path
+            }
+        };
+        if path.is_empty() {
+            return out;
+        }
+        let mask = lanes.lane_mask(&path);
+        let aligned_max = cfg.nudge_angle_deg.to_radians();
+        let half = cfg.lateral_reference_steps(time_base);
+        let lookback = t0.saturating_sub(time_base.steps(cfg.lateral_reference_lookback_seconds));
+        let offset_at = |f: usize| {
+            (f < n && t.valid[f]).then(|| lanes.offset_from_lanes(t.pos[f], &mask)).flatten().map(|(o, h, v)| PathOffsetAt {
+                offset: if how == PathOffset::PathUnsigned { o.abs() } else { o },
+                lane_heading: h,
+                junction: lanes.scene.vectors[v as usize].intersection,
+                aligned: me.heading[f].is_none_or(|a| heading_difference(a, h) <= aligned_max),
+            })
+        };
+        // The history before t = 0's window is measured only where the agent moves sideways
+        // into it (the reference may lie there): most agents never need it.
+        let near_start = t0.saturating_sub(half + 1).max(lookback);
+        let mut offsets: Vec<Option<PathOffsetAt>> = (0..t.len()).map(|f| if f >= near_start { offset_at(f) } else { None }).collect();
+        let window = ReferenceWindow { t0, n, half, lookback, motion_speed: cfg.lateral_motion_speed };
+        if near_start > lookback && sideways_at_t0(&offsets, &t.time, &window) {
+            for (f, o) in offsets.iter_mut().enumerate().take(near_start).skip(lookback) {
+                *o = offset_at(f);
+            }
+        }
+        remove_sideways_steps(&mut offsets, &t.time, cfg.jump_min_offset, cfg.lateral_jump_speed);
+        let Some(o_ref) = lateral_reference(&offsets, &t.time, &window) else { return out };
+        for f in (hist..n).filter(|&f| t.valid[f]) {
+            let Some(PathOffsetAt { offset: o, lane_heading, junction, .. }) = offsets[f] else { continue };
+            if junction {
+                continue;
+            }
+            let d = (o - o_ref).abs();
+            out.shift[f] = Some(d);
+            out.largest = out.largest.max(d);
+            if let (Some(h), true) = (me.heading[f], me.speed(f).is_some_and(|s| s >= cfg.still_speed)) {
+                out.largest_angle = out.largest_angle.max(heading_difference(h, lane_heading));
+            }
+        }
+        out.measured = out.shift.clone();
+        // The nudge's heading test: only a shift made at an angle counts.
+        if out.largest_angle <= cfg.nudge_angle_deg.to_radians() {
+            out.shift.fill(None);
+        }
+        out
+    }
+
+    /// The largest shift held for `hold` seconds: the maximum over frames f of the smallest
+    /// shift over the measured frames from f to f + hold (a missing frame does not break the
+    /// hold; an unmeasured one in a junction does not either). 0 when no stretch lasts `hold`.
+    /// `future_start` is the first future step.
+    pub(super) fn held(&self, time: &[f64], future_start: usize, n: usize, hold: f64) -> f64 {
+        let mut best: f64 = 0.0;
+        for f in future_start..n {
+            let Some(first) = self.shift[f] else { continue };
+            let mut low = first;
+            for g in f..n {
+                if let Some(d) = self.shift[g] {
+                    low = low.min(d);
+                }
+                if time[g] - time[f] >= hold - 1e-9 {
+                    best = best.max(low);
+                    break;
+                }
+            }
+        }
+        best
+    }
+}
+
+/// The lanes an agent drives from `first` on: `first`, then, while the agent's positions at
+/// `frames` come within `reach` of one, the successor of the last lane nearest to them on
+/// average (at a fork, or where lanes fan out, the branch it takes: both branches start where
+/// it is, only the later positions tell them apart; a successor it never comes near ends the
+/// chain).
+fn driven_chain(lanes: &SceneLanes, first: i64, t: &Trajectory, frames: std::ops::Range<usize>, reach: f64) -> BTreeSet<i64> {
+    let mut chain = vec![first];
+    while chain.len() < 32 {
+        let last = chain[chain.len() - 1];
+        let nearest = lanes
+            .successors(last)
+            .filter(|l| !chain.contains(l))
+            .filter_map(|l| {
+                let vs: Vec<u32> = lanes.vectors_of_lane(l).collect();
+                let d: Vec<f64> = frames.clone().filter(|&f| t.valid[f]).filter_map(|f| lanes.distance_to(t.pos[f], &vs)).collect();
+                let closest = d.iter().copied().reduce(f64::min)?;
+                Some((d.iter().sum::<f64>() / d.len() as f64, closest, l))
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.2.cmp(&b.2)));
+        match nearest {
+            Some((_, closest, l)) if closest <= reach => chain.push(l),
+            _ => break,
+        }
+    }
+    chain.into_iter().collect()
+}
+
+/// The agent's offset from its lanes at one frame ([`LateralShift::measure`]).
+#[derive(Debug, Clone, Copy)]
+struct PathOffsetAt {
+    offset: f64,
+    /// The heading of the nearest lane vector, radians ...
+    lane_heading: f64,
+    /// ... which lies in an intersection.
+    junction: bool,
+    /// The agent's heading is within nudge_angle_deg of that lane's.
+    aligned: bool,
+}
+
+/// A sideways step of at least `min_step` m between two consecutive measured frames, faster
+/// than `max_speed` m/s sideways, is a tracker artefact (a box refitted or re-associated), not
+/// motion: no car moves 1.85 m sideways in 0.1 s. The offsets from that frame on are shifted
+/// back by the step, so neither a one-frame spike nor a step that stays reads as a nudge.
+fn remove_sideways_steps(offsets: &mut [Option<PathOffsetAt>], time: &[f64], min_step: f64, max_speed: f64) {
+    let mut correction = 0.0;
+    let mut prev: Option<(f64, f64)> = None; // (time, raw offset)
+    for (f, o) in offsets.iter_mut().enumerate() {
+        let Some(o) = o else { continue };
+        let raw = o.offset;
+        if let Some((tp, op)) = prev {
+            let (step, dt) = (raw - op, time[f] - tp);
+            if step.abs() >= min_step && dt > 0.0 && step.abs() / dt > max_speed {
+                correction += step;
+            }
+        }
+        prev = Some((time[f], raw));
+        o.offset = raw - correction;
+    }
+}
+
+/// Where [`lateral_reference`] looks: t = 0, the frames that exist (`n`), the half window,
+/// the earliest frame it may go back to and the sideways speed that counts as moving.
+struct ReferenceWindow {
+    t0: usize,
+    n: usize,
+    half: usize,
+    lookback: usize,
+    motion_speed: f64,
+}
+
+/// The lateral reference (docs/reference.md §4.4): the median offset over the frames within
+/// `half` steps of t = 0, with two exceptions that keep it from being taken mid-manoeuvre:
+/// - where one of those frames lies in an intersection (t = 0 mid-turn): over the first
+///   `2·half + 1` frames after the junction once the agent drives along its lane again
+///   (heading within nudge_angle_deg) — an offset taken mid-turn would make the turn's end a
+///   "shift", and the first frames after a junction may still be the turn; None where the
+///   agent never drives along a lane after it;
+/// - where the agent is already moving sideways at t = 0 (the median offset changing by at
+///   least `motion_speed`): where that motion began, going back frame by frame while the
+///   median keeps moving the same way, at most to `lookback` ([`sideways_motion_start`]).
+fn lateral_reference(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &ReferenceWindow) -> Option<f64> {
+    let (t0, n, half) = (w.t0, w.n, w.half);
+    let around: Vec<PathOffsetAt> = (t0.saturating_sub(half)..=t0 + half).filter(|&f| f < n).filter_map(|f| offsets[f]).collect();
+    if around.iter().any(|o| o.junction) {
+        let mut after: Vec<f64> = (t0..n)
+            .filter_map(|f| offsets[f])
+            .skip_while(|o| o.junction || !o.aligned)
+            .take(2 * half + 1)
+            .filter(|o| !o.junction)
+            .map(|o| o.offset)
+            .collect();
+        return median(&mut after);
+    }
+    sideways_motion_start(offsets, time, w)
+}
+
+fn median(x: &mut [f64]) -> Option<f64> {
+    x.sort_by(f64::total_cmp);
+    x.get(x.len() / 2).copied()
+}
+
+/// The median offset over the measured frames within ±`half` of `f`, outside junctions.
+fn median_offset_around(offsets: &[Option<PathOffsetAt>], f: usize, w: &ReferenceWindow) -> Option<f64> {
+    let mut x: Vec<f64> = (f.saturating_sub(w.half)..=f + w.half)
+        .filter(|&g| g < w.n)
+        .filter_map(|g| offsets[g])
+        .filter(|o| !o.junction)
+        .map(|o| o.offset)
+        .collect();
+    median(&mut x)
+}
+
+/// The agent moves sideways at t = 0: the median offset changes by at least `motion_speed`
+/// from the frame before (the first step of [`sideways_motion_start`]'s walk).
+fn sideways_at_t0(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &ReferenceWindow) -> bool {
+    if w.t0 == 0 {
+        return false;
+    }
+    let (Some(r), Some(rp)) = (median_offset_around(offsets, w.t0, w), median_offset_around(offsets, w.t0 - 1, w)) else { return false };
+    moves_sideways(r - rp, time[w.t0] - time[w.t0 - 1], w.motion_speed)
+}
+
+/// A change `step` of the median offset over `dt` seconds is sideways motion: at least `speed`.
+fn moves_sideways(step: f64, dt: f64, speed: f64) -> bool {
+    dt > 0.0 && step.abs() >= speed * dt
+}
+
+/// The median offset around t = 0, or, where the agent is moving sideways there, around the
+/// frame where that motion began (see [`lateral_reference`]).
+fn sideways_motion_start(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &ReferenceWindow) -> Option<f64> {
+    let around = |f: usize| median_offset_around(offsets, f, w);
+    let (mut f, mut r) = (w.t0, around(w.t0)?);
+    let mut direction = 0.0;
+    while f > w.lookback {
+        let g = f - 1;
+        let Some(rg) = around(g) else { break };
+        let dt = time[f] - time[g];
+        let step = r - rg;
+        if !moves_sideways(step, dt, w.motion_speed) || (direction != 0.0 && step.signum() != direction) {
+            break;
+        }
+        direction = step.signum();
+        (f, r) = (g, rg);
+    }
+    Some(r)
+}
