@@ -61,13 +61,8 @@ pub(super) fn follow(
     let mut leaders: HashMap<usize, (usize, f64), IdHashing> = HashMap::default();
     // Every lane path the agent may need, computed (or found cached) before the frame loop, so
     // the loop only reads them.
-    for near in &me.near {
-        for &(v, _) in near {
-            let l = lanes.lane_of(v);
-            downstream_of(downstream, lanes, l);
-        }
-    }
-    let on_driven = |lane: i64| driven.contains(&lane);
+    cache_lane_paths(me, lanes, downstream);
+    let search = LeaderSearch { i, motions, lanes, driven, cfg };
     let downstream = &*downstream;
     let mut paths: Vec<&BTreeSet<i64>> = Vec::new();
     let t0 = t.t0();
@@ -76,21 +71,82 @@ pub(super) fn follow(
         if s < cfg.still_speed || me.near[f - t0].is_empty() {
             continue;
         }
-        paths.clear();
-        let mut last = None;
-        for &(v, _) in &me.near[f - t0] {
-            let l = lanes.lane_of(v);
-            if last != Some(l) {
-                paths.extend(downstream.get(&l));
-                last = Some(l);
-            }
-        }
-        let on_path = |lane: i64| paths.iter().any(|d| d.contains(&lane));
+        lane_paths(&mut paths, &me.near[f - t0], lanes, downstream);
         let reach = (cfg.follow_headway * s + cfg.follow_gap_offset).min(cfg.follow_max_gap);
+        if let Some((j, gap, along_path)) = search.nearest_at(f, h, reach, &paths) {
+            let span = kinematics::frame_span(&t.time, n, f);
+            lead_time += span;
+            if along_path {
+                path_time += span;
+            }
+            let e = leaders.entry(j).or_insert((0, 0.0));
+            e.0 += 1;
+            e.1 += gap;
+        }
+    }
+    // Shares of time, not of frames: on irregular ticks a frame stands for its own span.
+    let future_time: f64 = t.future().take_while(|&f| f < n).filter(|&f| t.valid[f]).map(|f| kinematics::frame_span(&t.time, n, f)).sum();
+    let share = |x: f64| if future_time > 0.0 { x / future_time } else { 0.0 };
+    let leader = leaders.iter().max_by(|a, b| a.1.0.cmp(&b.1.0).then(b.0.cmp(a.0))).map(|(&j, &(k, g))| (j, g / k as f64));
+    Following { share: share(lead_time), along_path_share: share(path_time), leader }
+}
+
+/// Fills `downstream` with the lane path of every lane the agent has a candidate vector on at
+/// some frame (what [`lane_paths`] reads).
+fn cache_lane_paths(me: &AgentMotion, lanes: &SceneLanes, downstream: &mut HashMap<i64, BTreeSet<i64>, IdHashing>) {
+    for near in &me.near {
+        for &(v, _) in near {
+            let l = lanes.lane_of(v);
+            downstream_of(downstream, lanes, l);
+        }
+    }
+}
+
+/// The agent's lane paths at one frame, into `paths`: everything downstream of the lane of
+/// each of its candidate vectors `near` (a run of vectors on one lane counts it once).
+fn lane_paths<'d>(
+    paths: &mut Vec<&'d BTreeSet<i64>>,
+    near: &[(u32, f64)],
+    lanes: &SceneLanes,
+    downstream: &'d HashMap<i64, BTreeSet<i64>, IdHashing>,
+) {
+    paths.clear();
+    let mut last = None;
+    for &(v, _) in near {
+        let l = lanes.lane_of(v);
+        if last != Some(l) {
+            paths.extend(downstream.get(&l));
+            last = Some(l);
+        }
+    }
+}
+
+/// Who looks for a leader in [`follow`]: agent `i` of `motions`, among the scene's lanes, on
+/// the lanes it drives ([`driven_lanes`]).
+struct LeaderSearch<'a> {
+    i: usize,
+    motions: &'a [AgentMotion],
+    lanes: &'a SceneLanes<'a>,
+    driven: &'a BTreeSet<i64>,
+    cfg: &'a LabelConfig,
+}
+
+impl LeaderSearch<'_> {
+    /// The leader at future step `f`, where the agent moves with heading `h` and looks `reach`
+    /// ahead on its lane `paths` ([`lane_paths`]): the nearest other agent ahead on the
+    /// straight heading line with a candidate lane on those paths, or, off that line, along
+    /// the lanes it drives ([`leader_along_path`]). (agent, gap, found only along the path).
+    fn nearest_at(&self, f: usize, h: f64, reach: f64, paths: &[&BTreeSet<i64>]) -> Option<(usize, f64, bool)> {
+        let (i, lanes, cfg) = (self.i, self.lanes, self.cfg);
+        let me = &self.motions[i];
+        let t = &me.traj;
+        let t0 = t.t0();
+        let on_driven = |lane: i64| self.driven.contains(&lane);
+        let on_path = |lane: i64| paths.iter().any(|d| d.contains(&lane));
         let (c, sn) = (h.cos(), h.sin());
         // (agent, gap, found only along the path)
         let mut best: Option<(usize, f64, bool)> = None;
-        for (j, other) in motions.iter().enumerate() {
+        for (j, other) in self.motions.iter().enumerate() {
             if j == i || !other.traj.valid[f] {
                 continue;
             }
@@ -112,22 +168,8 @@ pub(super) fn follow(
                 best = Some((j, gap, true));
             }
         }
-        if let Some((j, gap, along_path)) = best {
-            let span = kinematics::frame_span(&t.time, n, f);
-            lead_time += span;
-            if along_path {
-                path_time += span;
-            }
-            let e = leaders.entry(j).or_insert((0, 0.0));
-            e.0 += 1;
-            e.1 += gap;
-        }
+        best
     }
-    // Shares of time, not of frames: on irregular ticks a frame stands for its own span.
-    let future_time: f64 = t.future().take_while(|&f| f < n).filter(|&f| t.valid[f]).map(|f| kinematics::frame_span(&t.time, n, f)).sum();
-    let share = |x: f64| if future_time > 0.0 { x / future_time } else { 0.0 };
-    let leader = leaders.iter().max_by(|a, b| a.1.0.cmp(&b.1.0).then(b.0.cmp(a.0))).map(|(&j, &(k, g))| (j, g / k as f64));
-    Following { share: share(lead_time), along_path_share: share(path_time), leader }
 }
 
 /// A leader along the lane path (F through curves and junctions): the other agent, at `q`

@@ -121,66 +121,38 @@ impl LateralShift {
     ) -> LateralShift {
         let t = &me.traj;
         let mut out = LateralShift { shift: vec![None; t.len()], measured: vec![None; t.len()], largest: 0.0, largest_angle: 0.0 };
-        let (t0, hist) = (t.t0(), t.history_steps);
-        let path = match how {
-            PathOffset::DrivenSigned => {
-                let Some(v0) = me.lane[t0] else { return out };
-                driven_chain(lanes, lanes.lane_of(v0), t, hist..n, 2.0 * cfg.lane_match_distance)
-            }
-            PathOffset::PathUnsigned => {
-                let mut path = BTreeSet::new();
-                for &(v, _) in &me.near[0] {
-                    let l = lanes.lane_of(v);
-                    path.extend(downstream_of(downstream, lanes, l).iter().copied());
-                }
-                path
-            }
-        };
+        let path = offset_lanes(me, lanes, downstream, how, n, cfg);
         if path.is_empty() {
             return out;
         }
-        let mask = lanes.lane_mask(&path);
-        let aligned_max = cfg.nudge_angle_deg.to_radians();
-        let half = cfg.lateral_reference_steps(time_base);
-        let lookback = t0.saturating_sub(time_base.steps(cfg.lateral_reference_lookback_seconds));
-        let offset_at = |f: usize| {
-            (f < n && t.valid[f]).then(|| lanes.offset_from_lanes(t.pos[f], &mask)).flatten().map(|(o, h, v)| PathOffsetAt {
-                offset: if how == PathOffset::PathUnsigned { o.abs() } else { o },
-                lane_heading: h,
-                junction: lanes.scene.vectors[v as usize].intersection,
-                aligned: me.heading[f].is_none_or(|a| heading_difference(a, h) <= aligned_max),
-            })
-        };
-        // The history before t = 0's window is measured only where the agent moves sideways
-        // into it (the reference may lie there): most agents never need it.
-        let near_start = t0.saturating_sub(half + 1).max(lookback);
-        let mut offsets: Vec<Option<PathOffsetAt>> = (0..t.len()).map(|f| if f >= near_start { offset_at(f) } else { None }).collect();
-        let window = ReferenceWindow { t0, n, half, lookback, motion_speed: cfg.lateral_motion_speed };
-        if near_start > lookback && sideways_at_t0(&offsets, &t.time, &window) {
-            for (f, o) in offsets.iter_mut().enumerate().take(near_start).skip(lookback) {
-                *o = offset_at(f);
-            }
-        }
-        remove_sideways_steps(&mut offsets, &t.time, cfg.jump_min_offset, cfg.lateral_jump_speed);
+        let (offsets, window) = path_offsets(me, lanes, &path, how, n, cfg, time_base);
         let Some(o_ref) = lateral_reference(&offsets, &t.time, &window) else { return out };
-        for f in (hist..n).filter(|&f| t.valid[f]) {
-            let Some(PathOffsetAt { offset: o, lane_heading, junction, .. }) = offsets[f] else { continue };
-            if junction {
-                continue;
-            }
-            let d = (o - o_ref).abs();
-            out.shift[f] = Some(d);
-            out.largest = out.largest.max(d);
-            if let (Some(h), true) = (me.heading[f], me.speed(f).is_some_and(|s| s >= cfg.still_speed)) {
-                out.largest_angle = out.largest_angle.max(heading_difference(h, lane_heading));
-            }
-        }
+        out.record_shifts(me, &offsets, o_ref, n, cfg);
         out.measured = out.shift.clone();
         // The nudge's heading test: only a shift made at an angle counts.
         if out.largest_angle <= cfg.nudge_angle_deg.to_radians() {
             out.shift.fill(None);
         }
         out
+    }
+
+    /// The shift |offset − `o_ref`| at each observed future frame before `n` outside junctions
+    /// (into `shift`, the largest into `largest`), and the largest heading deviation from the
+    /// path lane while moving (`largest_angle`).
+    fn record_shifts(&mut self, me: &AgentMotion, offsets: &[Option<PathOffsetAt>], o_ref: f64, n: usize, cfg: &LabelConfig) {
+        let t = &me.traj;
+        for f in (t.history_steps..n).filter(|&f| t.valid[f]) {
+            let Some(PathOffsetAt { offset: o, lane_heading, junction, .. }) = offsets[f] else { continue };
+            if junction {
+                continue;
+            }
+            let d = (o - o_ref).abs();
+            self.shift[f] = Some(d);
+            self.largest = self.largest.max(d);
+            if let (Some(h), true) = (me.heading[f], me.speed(f).is_some_and(|s| s >= cfg.still_speed)) {
+                self.largest_angle = self.largest_angle.max(heading_difference(h, lane_heading));
+            }
+        }
     }
 
     /// The largest shift held for `hold` seconds: the maximum over frames f of the smallest
@@ -204,6 +176,77 @@ impl LateralShift {
         }
         best
     }
+}
+
+/// The lanes [`LateralShift::measure`] measures the agent's offset from ([`PathOffset`]): for
+/// `DrivenSigned` the lanes it drives from its t = 0 lane on ([`driven_chain`]), for
+/// `PathUnsigned` its t = 0 lane path. Empty without a lane at t = 0.
+fn offset_lanes(
+    me: &AgentMotion,
+    lanes: &SceneLanes,
+    downstream: &mut HashMap<i64, BTreeSet<i64>, IdHashing>,
+    how: PathOffset,
+    n: usize,
+    cfg: &LabelConfig,
+) -> BTreeSet<i64> {
+    let t = &me.traj;
+    let (t0, hist) = (t.t0(), t.history_steps);
+    match how {
+        PathOffset::DrivenSigned => {
+            let Some(v0) = me.lane[t0] else { return BTreeSet::new() };
+            driven_chain(lanes, lanes.lane_of(v0), t, hist..n, 2.0 * cfg.lane_match_distance)
+        }
+        PathOffset::PathUnsigned => {
+            let mut path = BTreeSet::new();
+            for &(v, _) in &me.near[0] {
+                let l = lanes.lane_of(v);
+                path.extend(downstream_of(downstream, lanes, l).iter().copied());
+            }
+            path
+        }
+    }
+}
+
+/// The agent's offset from the lanes `path` at each frame ([`PathOffsetAt`], unsigned for
+/// `PathUnsigned`; None where unmeasured), over t = 0's reference window and the future before
+/// `n`, and over the history back to the lookback where the agent moves sideways at t = 0; the
+/// tracker's sideways steps removed ([`remove_sideways_steps`]). With where
+/// [`lateral_reference`] looks.
+fn path_offsets(
+    me: &AgentMotion,
+    lanes: &SceneLanes,
+    path: &BTreeSet<i64>,
+    how: PathOffset,
+    n: usize,
+    cfg: &LabelConfig,
+    time_base: &TimeBase,
+) -> (Vec<Option<PathOffsetAt>>, ReferenceWindow) {
+    let t = &me.traj;
+    let t0 = t.t0();
+    let mask = lanes.lane_mask(path);
+    let aligned_max = cfg.nudge_angle_deg.to_radians();
+    let half = cfg.lateral_reference_steps(time_base);
+    let lookback = t0.saturating_sub(time_base.steps(cfg.lateral_reference_lookback_seconds));
+    let offset_at = |f: usize| {
+        (f < n && t.valid[f]).then(|| lanes.offset_from_lanes(t.pos[f], &mask)).flatten().map(|(o, h, v)| PathOffsetAt {
+            offset: if how == PathOffset::PathUnsigned { o.abs() } else { o },
+            lane_heading: h,
+            junction: lanes.scene.vectors[v as usize].intersection,
+            aligned: me.heading[f].is_none_or(|a| heading_difference(a, h) <= aligned_max),
+        })
+    };
+    // The history before t = 0's window is measured only where the agent moves sideways
+    // into it (the reference may lie there): most agents never need it.
+    let near_start = t0.saturating_sub(half + 1).max(lookback);
+    let mut offsets: Vec<Option<PathOffsetAt>> = (0..t.len()).map(|f| if f >= near_start { offset_at(f) } else { None }).collect();
+    let window = ReferenceWindow { t0, n, half, lookback, motion_speed: cfg.lateral_motion_speed };
+    if near_start > lookback && sideways_at_t0(&offsets, &t.time, &window) {
+        for (f, o) in offsets.iter_mut().enumerate().take(near_start).skip(lookback) {
+            *o = offset_at(f);
+        }
+    }
+    remove_sideways_steps(&mut offsets, &t.time, cfg.jump_min_offset, cfg.lateral_jump_speed);
+    (offsets, window)
 }
 
 /// The lanes an agent drives from `first` on: `first`, then, while the agent's positions at
@@ -351,4 +394,48 @@ fn sideways_motion_start(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &Ref
         (f, r) = (g, rg);
     }
     Some(r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(offset: f64) -> Option<PathOffsetAt> {
+        Some(PathOffsetAt { offset, lane_heading: 0.0, junction: false, aligned: true })
+    }
+
+    #[test]
+    fn a_tracker_step_is_removed_and_motion_is_kept() {
+        // 0.1 s frames: a 2 m step in one frame (20 m/s sideways) is the tracker's, and the
+        // offsets from it on are shifted back by it; 0.1 m a frame is motion. A missing frame
+        // does not end the correction.
+        let time: Vec<f64> = (0..6).map(|f| f as f64 * 0.1).collect();
+        let mut offsets = vec![at(0.0), at(0.1), at(2.1), None, at(2.3), at(2.4)];
+        remove_sideways_steps(&mut offsets, &time, 1.0, 5.0);
+        let want = [Some(0.0), Some(0.1), Some(0.1), None, Some(0.3), Some(0.4)];
+        for (o, w) in offsets.iter().zip(want) {
+            assert_eq!(o.is_some(), w.is_some());
+            if let (Some(o), Some(w)) = (o, w) {
+                assert!((o.offset - w).abs() < 1e-9, "{} != {w}", o.offset);
+            }
+        }
+        // The same step over 1 s (2 m/s) is a car moving: kept.
+        let slow: Vec<f64> = (0..3).map(|f| f as f64).collect();
+        let mut offsets = vec![at(0.0), at(0.1), at(2.1)];
+        remove_sideways_steps(&mut offsets, &slow, 1.0, 5.0);
+        assert_eq!(offsets[2].map(|o| o.offset), Some(2.1));
+    }
+
+    #[test]
+    fn median_and_sideways_motion() {
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), Some(2.0));
+        // An even count takes the upper of the two middle values.
+        assert_eq!(median(&mut [4.0, 1.0, 3.0, 2.0]), Some(3.0));
+        assert_eq!(median(&mut []), None);
+        // 0.5 m in 0.1 s is 5 m/s sideways: at least 2 m/s, either way.
+        assert!(moves_sideways(0.5, 0.1, 2.0));
+        assert!(moves_sideways(-0.5, 0.1, 2.0));
+        assert!(!moves_sideways(0.1, 0.1, 2.0));
+        assert!(!moves_sideways(0.5, 0.0, 2.0));
+    }
 }

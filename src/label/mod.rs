@@ -18,7 +18,7 @@ use std::borrow::Cow;
 use std::collections::{BTreeSet, HashMap};
 
 use crate::config::LabelConfig;
-use crate::scene::Scene;
+use crate::scene::{Agent, Scene};
 use crate::timebase::TimeBase;
 use crate::util::hash::IdHashing;
 use following::{driven_lanes, follow};
@@ -173,6 +173,51 @@ struct AgentMotion {
 }
 
 impl AgentMotion {
+    /// One agent's motion: its track without the steps after an identity switch, cleaned by
+    /// `rule`; the robust velocities fitted over the frames that measure speed, its headings,
+    /// and its lane matches from t = 0 on (aligned within `match_angle`).
+    fn of(a: &Agent, scene: &Scene, lanes: &SceneLanes, rule: &kinematics::CleanRule, match_angle: f64, cfg: &LabelConfig) -> AgentMotion {
+        let mut traj = Trajectory::of(a, scene);
+        let switch = kinematics::identity_switch(
+            &traj,
+            rule.half_window,
+            cfg.repeat_moving_speed,
+            cfg.still_speed,
+            cfg.jump_min_offset,
+            cfg.jump_acceleration,
+        );
+        if let Some(s) = switch {
+            traj.valid[s..].fill(false);
+        }
+        let observed = (traj.valid_in(0..traj.history_steps), traj.valid_in(traj.future()));
+        let cleaning = kinematics::clean_in_place(&mut traj, rule);
+        let (t0, steps) = (traj.t0(), traj.len());
+        // Argoverse 2's tracks (those that carry the dataset's velocity) shrink their
+        // position steps over the first and last ~0.5 s: those steps do not measure speed.
+        let margin = if a.velocity.is_some() { cfg.track_end_seconds } else { 0.0 };
+        let trusted = kinematics::trusted_frames(&traj, margin);
+        let (mut vel, mut steady, vel_t0) = if trusted == traj.valid {
+            kinematics::fits(&traj, rule.half_window, t0)
+        } else {
+            let inside = Trajectory { valid: trusted.clone(), ..traj.clone() };
+            kinematics::fits(&inside, rule.half_window, t0)
+        };
+        kinematics::hold_at_ends(&mut vel, &traj.valid, &trusted);
+        kinematics::hold_at_ends(&mut steady, &traj.valid, &trusted);
+        let findings = track_findings(a, &traj, &trusted, &vel, rule.half_window, cfg);
+        let heading = headings(&vel, &traj.valid, cfg.still_speed);
+        let types = LaneTypes::for_object(a.object_type);
+        let mut lane = vec![None; steps];
+        let mut near = vec![Vec::new(); steps - t0];
+        for f in t0..steps {
+            if traj.valid[f] {
+                near[f - t0] = lanes.near(traj.pos[f], heading[f], cfg.lane_match_distance, match_angle, types);
+                lane[f] = lanes::nearest(&near[f - t0]);
+            }
+        }
+        AgentMotion { traj, observed, switched: switch.is_some(), trusted, findings, cleaning, vel, steady, vel_t0, heading, lane, near }
+    }
+
     fn speed(&self, f: usize) -> Option<f64> {
         speed(self.vel[f])
     }
@@ -183,64 +228,7 @@ pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
     let lanes = SceneLanes::new(scene);
     let match_angle = cfg.lane_match_angle_deg.to_radians();
     let rule = kinematics::CleanRule::of(cfg, &scene.time_base);
-    let motions: Vec<AgentMotion> = scene
-        .agents
-        .iter()
-        .map(|a| {
-            let mut traj = Trajectory::of(a, scene);
-            let switch = kinematics::identity_switch(
-                &traj,
-                rule.half_window,
-                cfg.repeat_moving_speed,
-                cfg.still_speed,
-                cfg.jump_min_offset,
-                cfg.jump_acceleration,
-            );
-            if let Some(s) = switch {
-                traj.valid[s..].fill(false);
-            }
-            let observed = (traj.valid_in(0..traj.history_steps), traj.valid_in(traj.future()));
-            let cleaning = kinematics::clean_in_place(&mut traj, &rule);
-            let (t0, steps) = (traj.t0(), traj.len());
-            // Argoverse 2's tracks (those that carry the dataset's velocity) shrink their
-            // position steps over the first and last ~0.5 s: those steps do not measure speed.
-            let margin = if a.velocity.is_some() { cfg.track_end_seconds } else { 0.0 };
-            let trusted = kinematics::trusted_frames(&traj, margin);
-            let (mut vel, mut steady, vel_t0) = if trusted == traj.valid {
-                kinematics::fits(&traj, rule.half_window, t0)
-            } else {
-                let inside = Trajectory { valid: trusted.clone(), ..traj.clone() };
-                kinematics::fits(&inside, rule.half_window, t0)
-            };
-            kinematics::hold_at_ends(&mut vel, &traj.valid, &trusted);
-            kinematics::hold_at_ends(&mut steady, &traj.valid, &trusted);
-            let findings = track_findings(a, &traj, &trusted, &vel, rule.half_window, cfg);
-            let heading = headings(&vel, &traj.valid, cfg.still_speed);
-            let types = LaneTypes::for_object(a.object_type);
-            let mut lane = vec![None; steps];
-            let mut near = vec![Vec::new(); steps - t0];
-            for f in t0..steps {
-                if traj.valid[f] {
-                    near[f - t0] = lanes.near(traj.pos[f], heading[f], cfg.lane_match_distance, match_angle, types);
-                    lane[f] = lanes::nearest(&near[f - t0]);
-                }
-            }
-            AgentMotion {
-                traj,
-                observed,
-                switched: switch.is_some(),
-                trusted,
-                findings,
-                cleaning,
-                vel,
-                steady,
-                vel_t0,
-                heading,
-                lane,
-                near,
-            }
-        })
-        .collect();
+    let motions: Vec<AgentMotion> = scene.agents.iter().map(|a| AgentMotion::of(a, scene, &lanes, &rule, match_angle, cfg)).collect();
     let mut downstream: HashMap<i64, BTreeSet<i64>, IdHashing> = HashMap::default();
     (0..scene.agents.len()).map(|i| label_agent(i, scene, &lanes, &motions, &mut downstream, cfg)).collect()
 }
@@ -255,55 +243,12 @@ fn label_agent(
 ) -> AgentLabel {
     let me = &motions[i];
     let t = &me.traj;
-    let (t0, hist) = (t.t0(), t.history_steps);
+    let hist = t.history_steps;
     let n = scene.timestamps.len().min(t.len());
-    let mut m = Measurements {
-        valid_history: me.observed.0,
-        valid_future: me.observed.1,
-        identity_switch: me.switched,
-        cleaned_repeated: me.cleaning.repeated,
-        cleaned_jumps: me.cleaning.jumps,
-        max_step_speed: max_step_speed(t),
-        speeds: (0..t.len()).map(|f| me.speed(f).map_or(f32::NAN, |s| s as f32)).collect(),
-        static_type: is_static_type(scene.agents[i].object_type),
-        track: me.findings,
-        ..Measurements::default()
-    };
-    // Where the decision rule equals the matching rule, the per-frame candidates are reused.
-    let same_rule = cfg.lane_decision_distance == cfg.lane_match_distance && cfg.lane_decision_angle_deg == cfg.lane_match_angle_deg;
-    let angle = cfg.lane_decision_angle_deg.to_radians();
-    let types = LaneTypes::for_object(scene.agents[i].object_type);
-    let lane_positive = lane_decision(t, &me.vel, cfg, lanes, |f| {
-        if same_rule {
-            Cow::Borrowed(me.near[f - t0].as_slice())
-        } else {
-            Cow::Owned(lanes.near(t.pos[f], me.heading[f], cfg.lane_decision_distance, angle, types))
-        }
-    });
-
-    // At t = 0 even where that frame was cleaned away (a jump at t = 0): the fit over the
-    // frames around it.
-    m.speed_t0 = speed(me.vel_t0).unwrap_or(f64::NAN);
-    m.min_future_speed = (hist..n).filter_map(|f| me.speed(f)).fold(f64::NAN, f64::min);
-    m.decel_hold = decel_hold(&m, me, t, hist..n, cfg);
-    // A slow stretch is sought only where the robust speed comes near stopping somewhere.
-    m.stop_duration = if m.min_future_speed < 4.0 * cfg.stop_speed {
-        kinematics::longest_still_stop(t, &me.trusted, &me.vel, cfg.stop_speed, cfg.stop_edge_speed)
-    } else {
-        0.0
-    };
-    // Still at every observed step of the scenario: by the positions' fit, or, where the
-    // dataset gives a velocity, by that column over the whole fit window around the step (a
-    // standing object whose detected position wanders or jumps metres).
-    let column_still = column_still_steps(&scene.agents[i], t, rule_half_window(cfg, &scene.time_base), cfg.still_speed);
-    m.parked = (0..n)
-        .filter(|&f| t.valid[f])
-        .all(|f| speed(me.steady[f]).is_some_and(|s| s < cfg.still_speed) || column_still.as_ref().is_some_and(|c| c[f]));
-    // A static object type stands by definition unless its track moves as a whole: the box
-    // centre of a long or half-hidden object wanders metres while the object stands.
-    if m.static_type && !m.parked {
-        m.parked = kinematics::whole_track_speed(t, &me.trusted).is_some_and(|s| s < cfg.still_speed);
-    }
+    let mut m = track_measurements(me, &scene.agents[i]);
+    let lane_positive = lane_positives(me, &scene.agents[i], lanes, cfg);
+    measure_speed(&mut m, me, n, cfg);
+    m.parked = parked(m.static_type, &scene.agents[i], me, n, cfg, &scene.time_base);
     let sequence = lane_sequence(me, lanes, n);
     m.lane_sequence = sequence.iter().map(|&(_, v)| lanes.lane_of(v)).collect();
     // Too short to judge (U), or stopped (S, which outranks N, D and F): the costlier
@@ -338,6 +283,79 @@ fn label_agent(
 
     let rule = classify(&m, cfg, &scene.time_base);
     AgentLabel { agent_index: i, track_id: scene.agents[i].track_id.clone(), maneuver: rule.maneuver(), rule, measured: m, lane_positive }
+}
+
+/// The measurements read off the agent's cleaned track as it is (frame counts, cleaning,
+/// speeds, object type, findings); [`label_agent`] fills in the rest.
+fn track_measurements(me: &AgentMotion, agent: &Agent) -> Measurements {
+    let t = &me.traj;
+    Measurements {
+        valid_history: me.observed.0,
+        valid_future: me.observed.1,
+        identity_switch: me.switched,
+        cleaned_repeated: me.cleaning.repeated,
+        cleaned_jumps: me.cleaning.jumps,
+        max_step_speed: max_step_speed(t),
+        speeds: (0..t.len()).map(|f| me.speed(f).map_or(f32::NAN, |s| s as f32)).collect(),
+        static_type: is_static_type(agent.object_type),
+        track: me.findings,
+        ..Measurements::default()
+    }
+}
+
+/// The agent's lane-decision ground truth ([`lane_decision`]), on the candidates of lane
+/// matching where the decision rule equals the matching rule.
+fn lane_positives(me: &AgentMotion, agent: &Agent, lanes: &SceneLanes, cfg: &LabelConfig) -> Vec<u32> {
+    let t = &me.traj;
+    let t0 = t.t0();
+    // Where the decision rule equals the matching rule, the per-frame candidates are reused.
+    let same_rule = cfg.lane_decision_distance == cfg.lane_match_distance && cfg.lane_decision_angle_deg == cfg.lane_match_angle_deg;
+    let angle = cfg.lane_decision_angle_deg.to_radians();
+    let types = LaneTypes::for_object(agent.object_type);
+    lane_decision(t, &me.vel, cfg, lanes, |f| {
+        if same_rule {
+            Cow::Borrowed(me.near[f - t0].as_slice())
+        } else {
+            Cow::Owned(lanes.near(t.pos[f], me.heading[f], cfg.lane_decision_distance, angle, types))
+        }
+    })
+}
+
+/// The speed measurements behind S and D: v0, the slowest future speed, the time D's drop is
+/// held and the longest stop, over the frames before `n`.
+fn measure_speed(m: &mut Measurements, me: &AgentMotion, n: usize, cfg: &LabelConfig) {
+    let t = &me.traj;
+    let hist = t.history_steps;
+    // At t = 0 even where that frame was cleaned away (a jump at t = 0): the fit over the
+    // frames around it.
+    m.speed_t0 = speed(me.vel_t0).unwrap_or(f64::NAN);
+    m.min_future_speed = (hist..n).filter_map(|f| me.speed(f)).fold(f64::NAN, f64::min);
+    m.decel_hold = decel_hold(m, me, t, hist..n, cfg);
+    // A slow stretch is sought only where the robust speed comes near stopping somewhere.
+    m.stop_duration = if m.min_future_speed < 4.0 * cfg.stop_speed {
+        kinematics::longest_still_stop(t, &me.trusted, &me.vel, cfg.stop_speed, cfg.stop_edge_speed)
+    } else {
+        0.0
+    };
+}
+
+/// Parked ([`Measurements::parked`]): still over every observed step before `n`; for a static
+/// object type (`static_type`), also still as a whole track.
+fn parked(static_type: bool, agent: &Agent, me: &AgentMotion, n: usize, cfg: &LabelConfig, time_base: &TimeBase) -> bool {
+    let t = &me.traj;
+    // Still at every observed step of the scenario: by the positions' fit, or, where the
+    // dataset gives a velocity, by that column over the whole fit window around the step (a
+    // standing object whose detected position wanders or jumps metres).
+    let column_still = column_still_steps(agent, t, rule_half_window(cfg, time_base), cfg.still_speed);
+    let still = (0..n)
+        .filter(|&f| t.valid[f])
+        .all(|f| speed(me.steady[f]).is_some_and(|s| s < cfg.still_speed) || column_still.as_ref().is_some_and(|c| c[f]));
+    // A static object type stands by definition unless its track moves as a whole: the box
+    // centre of a long or half-hidden object wanders metres while the object stands.
+    if static_type && !still {
+        return kinematics::whole_track_speed(t, &me.trusted).is_some_and(|s| s < cfg.still_speed);
+    }
+    still
 }
 
 /// The lane and everything downstream of it, computed once per scene (`cache`).

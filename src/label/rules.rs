@@ -179,90 +179,88 @@ pub fn reasons(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> Vec
     let decided = classify(m, cfg, time_base);
     let mut out = Vec::new();
     for rule in Rule::ALL {
-        let (fired, text) = match rule {
-            Rule::IdentitySwitch => (
-                decided == rule,
-                format!(
-                    "switches onto another object in the future: {}",
-                    if m.identity_switch { "yes (the steps from then on dropped)" } else { "no" }
-                ),
-            ),
-            Rule::TooShort => (
-                decided == rule,
-                format!(
-                    "history {} (U below {}), future {} (U below {})",
-                    m.valid_history,
-                    time_base.steps(cfg.min_history_seconds),
-                    m.valid_future,
-                    time_base.steps(cfg.min_future_seconds)
-                ),
-            ),
-            Rule::Broken => (decided == rule, format!("fastest cleaned step {:.1} m/s (U above {})", m.max_step_speed, cfg.broken_speed)),
-            Rule::StaticMoving => (
-                decided == rule,
-                format!(
-                    "static object type: {}",
-                    if !m.static_type {
-                        "no"
-                    } else if m.parked {
-                        "yes, still over the whole scenario"
-                    } else {
-                        "yes, and not still over the whole scenario"
-                    }
-                ),
-            ),
-            Rule::Parked => {
-                (decided == rule, format!("still over the whole {} s: {}", whole_span(time_base), if m.parked { "yes" } else { "no" }))
-            }
-            Rule::Stop => (
-                decided == rule,
-                format!("longest stop {:.2} s (S from {} s below {} m/s)", m.stop_duration, cfg.stop_duration, cfg.stop_speed),
-            ),
-            Rule::LaneChange => (
-                decided == rule,
-                format!(
-                    "sideways lane held {:.2} s (from {} s), lateral shift {:.2} m (from {} m)",
-                    m.lane_change_hold, cfg.lane_change_hold, m.lateral_shift, cfg.lane_change_offset
-                ),
-            ),
-            Rule::LaneChangeAtWindowEnd => {
-                (decided == rule, format!("new lane held to the window's end: {}", if decided == rule { "yes" } else { "no" }))
-            }
-            Rule::Nudge => (
-                decided == rule,
-                format!(
-                    "shift held {} s: {:.2} m (N above {} m), heading off the lane up to {:.0}° (needs > {}°)",
-                    cfg.nudge_hold, m.nudge_offset, cfg.nudge_offset, m.nudge_angle, cfg.nudge_angle_deg
-                ),
-            ),
-            Rule::Decelerate => (
-                decided == rule,
-                format!(
-                    "v0 {:.2} → min {:.2} m/s: drop {:.2} (D from {:.2}) held {:.2} s (from {})",
-                    m.speed_t0,
-                    m.min_future_speed,
-                    m.speed_t0 - m.min_future_speed,
-                    decel_threshold(m.speed_t0, cfg),
-                    m.decel_hold,
-                    cfg.decel_min_hold_seconds
-                ),
-            ),
-            Rule::Follow => {
-                let straight = m.follow_share - m.follow_along_path_share;
-                (decided == rule, format!("leader share {straight:.2} straight ahead (F from {})", cfg.follow_min_share))
-            }
-            Rule::FollowAlongPath => (
-                decided == rule,
-                format!("leader share {:.2} with those along the lane path (F from {})", m.follow_share, cfg.follow_min_share),
-            ),
-            Rule::Ignore => (decided == rule, "moving, none of the above".to_string()),
-        };
+        let fired = decided == rule;
+        let text = reason(rule, decided, m, cfg, time_base);
         out.push(format!("{} {:<11} {text}", if fired { "=>" } else { "  " }, rule.name()));
         if fired {
             break;
         }
     }
     out
+}
+
+/// What [`reasons`] says of `rule` when `decided` decided: the measurements it tests and the
+/// thresholds they are tested against.
+fn reason(rule: Rule, decided: Rule, m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> String {
+    match rule {
+        Rule::IdentitySwitch => format!(
+            "switches onto another object in the future: {}",
+            if m.identity_switch { "yes (the steps from then on dropped)" } else { "no" }
+        ),
+        Rule::TooShort => too_short_reason(m, cfg, time_base),
+        Rule::Broken => format!("fastest cleaned step {:.1} m/s (U above {})", m.max_step_speed, cfg.broken_speed),
+        Rule::StaticMoving => static_type_reason(m),
+        Rule::Parked => format!("still over the whole {} s: {}", whole_span(time_base), if m.parked { "yes" } else { "no" }),
+        Rule::Stop => format!("longest stop {:.2} s (S from {} s below {} m/s)", m.stop_duration, cfg.stop_duration, cfg.stop_speed),
+        Rule::LaneChange => format!(
+            "sideways lane held {:.2} s (from {} s), lateral shift {:.2} m (from {} m)",
+            m.lane_change_hold, cfg.lane_change_hold, m.lateral_shift, cfg.lane_change_offset
+        ),
+        Rule::LaneChangeAtWindowEnd => format!("new lane held to the window's end: {}", if decided == rule { "yes" } else { "no" }),
+        Rule::Nudge => format!(
+            "shift held {} s: {:.2} m (N above {} m), heading off the lane up to {:.0}° (needs > {}°)",
+            cfg.nudge_hold, m.nudge_offset, cfg.nudge_offset, m.nudge_angle, cfg.nudge_angle_deg
+        ),
+        Rule::Decelerate => decelerate_reason(m, cfg),
+        Rule::Follow => {
+            let straight = m.follow_share - m.follow_along_path_share;
+            format!("leader share {straight:.2} straight ahead (F from {})", cfg.follow_min_share)
+        }
+        Rule::FollowAlongPath => {
+            format!("leader share {:.2} with those along the lane path (F from {})", m.follow_share, cfg.follow_min_share)
+        }
+        Rule::Ignore => "moving, none of the above".to_string(),
+    }
+}
+
+/// [`Rule::TooShort`]'s reason: the observed history and future steps against their minimums.
+fn too_short_reason(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> String {
+    format!(
+        "history {} (U below {}), future {} (U below {})",
+        m.valid_history,
+        time_base.steps(cfg.min_history_seconds),
+        m.valid_future,
+        time_base.steps(cfg.min_future_seconds)
+    )
+}
+
+/// [`Rule::StaticMoving`]'s reason: whether the object type is static, and then whether its
+/// track is still over the whole scenario.
+fn static_type_reason(m: &Measurements) -> String {
+    format!(
+        "static object type: {}",
+        if !m.static_type {
+            "no"
+        } else if m.parked {
+            "yes, still over the whole scenario"
+        } else {
+            "yes, and not still over the whole scenario"
+        }
+    )
+}
+
+/// [`Rule::Decelerate`]'s reason: v0, the slowest future speed, the drop against D's and the
+/// time it is held.
+fn decelerate_reason(m: &Measurements, cfg: &LabelConfig) -> String {
+    format!(
+        "v0 {:.2} → min {:.2} m/s: drop {:.2} (D from {:.2}) held {:.2} s (from {})",
+        m.speed_t0,
+        m.min_future_speed,
+        m.speed_t0 - m.min_future_speed,
+        decel_threshold(m.speed_t0, cfg),
+        m.decel_hold,
+        cfg.decel_min_hold_seconds
+    )
 }
 
 #[cfg(test)]
