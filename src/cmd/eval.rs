@@ -88,14 +88,17 @@ that breaks the contract, unreadable or changed shards, labels of other scenes, 
 submission or predictions file).";
 
 use clap::Args as ClapArgs;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use crate::error::Result;
-use crate::eval::noise::Noise;
+use crate::error::{Error, Result};
+use crate::eval::noise::{self, Noise};
 use crate::eval::scoring::AgentSelection;
 use crate::jobs::Partition;
-use crate::jobs::eval::{self, EvalJob};
+use crate::jobs::eval::{
+    self, ChallengeAgents, ChallengeTarget, EvalMode, EvalRequest, LabelsSource, ModelsRequest, NoisePlan, ReportTarget,
+};
 use crate::predict::Device;
+use crate::shard::submission::{self, PredictionsFormat};
 
 #[derive(ClapArgs, Debug, Clone)]
 #[command(about = "Score an ONNX model or a baseline: trajectory, decision and noise-robustness metrics", long_about = ABOUT, override_usage = USAGE, after_long_help = DETAILS)]
@@ -116,8 +119,8 @@ pub struct Args {
     #[arg(long, default_value = "cpu", value_parser = Device::parse)]
     pub device: Device,
     /// target: the AGENT (AV2: the focal track); scored: the focal and the scored tracks (AV2); all: every agent with a full future
-    #[arg(long, default_value = "target", value_parser = ["target", "scored", "all"])]
-    pub agents: String,
+    #[arg(long, value_enum, default_value_t = AgentSelection::Target)]
+    pub agents: AgentSelection,
     /// One noise level, e.g. po=0.05 or pn=0.03
     #[arg(long, value_parser = Noise::parse)]
     pub noise: Option<Noise>,
@@ -155,27 +158,125 @@ pub struct Args {
 
 pub fn run(args: &Args) -> Result<i32> {
     let cfg = super::load_config(args.config.as_deref())?;
-    let job = EvalJob {
-        scenes: args.scenes.clone(),
-        labels: args.labels.clone(),
-        models: args.model.clone(),
-        predictions: args.predictions.clone(),
-        agents: match args.agents.as_str() {
-            "all" => AgentSelection::All,
-            "scored" => AgentSelection::Scored,
-            _ => AgentSelection::Target,
-        },
-        noise: args.noise,
-        sweep: args.sweep.clone(),
-        seed: args.seed,
-        seeds: args.seeds,
-        skip_parked: args.skip_parked,
-        out: args.out.clone(),
-        partition: args.partition.unwrap_or(Partition::WHOLE),
-        threads: args.threads,
-        quiet: args.quiet,
-        device: args.device,
-        submission: args.submission.clone(),
-    };
-    eval::run(&job, &cfg.eval)
+    eval::run(&args.request()?, &cfg.eval)
+}
+
+impl Args {
+    /// The arguments as a typed request, resolved once: the mode (a --predictions file is
+    /// sniffed for its format), every combination that does not go together refused, before
+    /// anything is scored.
+    pub fn request(&self) -> Result<EvalRequest> {
+        let mode = match &self.predictions {
+            Some(path) => self.file_mode(path)?,
+            None => EvalMode::Models(self.models_request()?),
+        };
+        Ok(EvalRequest { mode, report: ReportTarget { dir: self.out.clone(), quiet: self.quiet }, threads: self.threads })
+    }
+
+    fn partition(&self) -> Partition {
+        self.partition.unwrap_or(Partition::WHOLE)
+    }
+
+    /// `--predictions`: a file of htkit predictions or a challenge submission, told apart by
+    /// its columns. What only scores models on shards does not go with it.
+    fn file_mode(&self, path: &Path) -> Result<EvalMode> {
+        if self.partition() != Partition::WHOLE {
+            return Err(Error::usage("--partition splits the scoring of --scenes shards; a --predictions file is scored whole"));
+        }
+        if self.submission.is_some() {
+            return Err(Error::usage(
+                "--submission writes a model's predictions (--model); --predictions scores a file that is already written",
+            ));
+        }
+        let model_only = [
+            (!self.model.is_empty(), "--model"),
+            (self.noise.is_some() || !self.sweep.is_empty(), "--noise and --sweep"),
+            (self.labels.is_some(), "--labels"),
+            (self.skip_parked, "--skip-parked"),
+        ];
+        if let Some((_, flag)) = model_only.into_iter().find(|(given, _)| *given) {
+            return Err(Error::usage(format!(
+                "{flag} goes with --model (models scored on --scenes shards); --predictions scores a file that is already written"
+            )));
+        }
+        let arg = format!("--predictions {}", path.display());
+        if submission::detect_format(path)? == PredictionsFormat::Htkit {
+            return Ok(EvalMode::PredictionsFile { path: path.to_path_buf(), scenes: self.scenes.clone() });
+        }
+        let Some(scenes) = self.scenes.clone() else {
+            return Err(Error::usage(format!(
+                "{arg} is an AV2 challenge submission: give --scenes, the scene shards of its scenarios (their frames and ground truth)"
+            )));
+        };
+        let agents = ChallengeAgents::of(self.agents).ok_or_else(|| {
+            Error::usage(format!(
+                "{arg}: a submission forecasts the focal track (--agents target) or the focal and the scored tracks (--agents scored), not --agents all"
+            ))
+        })?;
+        Ok(EvalMode::SubmissionFile { path: path.to_path_buf(), scenes, agents })
+    }
+
+    /// `--model`: models scored on `--scenes` shards.
+    fn models_request(&self) -> Result<ModelsRequest> {
+        let scenes = self.scenes.clone().ok_or_else(|| Error::usage("--scenes is required (or --predictions)"))?;
+        if self.model.is_empty() {
+            return Err(Error::usage("--model is required: a .onnx file, cv or cyra"));
+        }
+        let labels = match &self.labels {
+            Some(d) => LabelsSource::Given(d.clone()),
+            None => LabelsSource::Beside(scenes.join("labels")),
+        };
+        Ok(ModelsRequest {
+            labels,
+            models: self.model.clone(),
+            device: self.device,
+            agents: self.agents,
+            skip_parked: self.skip_parked,
+            noise: self.noise_plan()?,
+            partition: self.partition(),
+            submission: self.submission.as_deref().map(|p| self.challenge_target(p)).transpose()?,
+            scenes,
+        })
+    }
+
+    /// The clean run, then `--noise` or the `--sweep` levels, drawn `--seeds` times.
+    fn noise_plan(&self) -> Result<NoisePlan> {
+        let mut levels = vec![None];
+        if let Some(n) = self.noise {
+            if !self.sweep.is_empty() {
+                return Err(Error::usage("--noise and --sweep do not go together"));
+            }
+            levels = vec![Some(n)];
+        }
+        for s in &self.sweep {
+            levels.extend(noise::parse_sweep(s).map_err(|e| Error::usage(format!("--sweep {e}")))?.into_iter().map(Some));
+        }
+        if self.seeds == 0 {
+            return Err(Error::usage("--seeds must be at least 1"));
+        }
+        Ok(NoisePlan { levels, seed: self.seed, seeds: self.seeds })
+    }
+
+    /// `--submission <path>`: one model's predictions of every scenario, the tracks of a
+    /// challenge, into a folder that exists. (Whether the shards are the challenge's is
+    /// checked with their manifest, before anything is scored.)
+    fn challenge_target(&self, path: &Path) -> Result<ChallengeTarget> {
+        let arg = format!("--submission {}", path.display());
+        if self.model.len() != 1 {
+            return Err(Error::usage(format!("{arg}: one file is one model's predictions; give one --model, not {}", self.model.len())));
+        }
+        let agents = ChallengeAgents::of(self.agents).ok_or_else(|| {
+            Error::usage(format!(
+                "{arg}: the challenge forecasts the focal track (--agents target, the single-agent challenge) or the focal and the scored tracks (--agents scored, the multi-agent one), not --agents all"
+            ))
+        })?;
+        if self.partition() != Partition::WHOLE {
+            return Err(Error::usage(format!("{arg}: a submission holds every scenario; it is not written by a --partition")));
+        }
+        let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        if !parent.is_dir() {
+            return Err(Error::usage(format!("{arg}: no folder {}", parent.display())));
+        }
+        Ok(ChallengeTarget { path: path.to_path_buf(), agents })
+    }
 }

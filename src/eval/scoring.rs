@@ -31,8 +31,10 @@ pub struct AgentRow {
     pub predicted_class: Option<Maneuver>,
 }
 
-/// Which agents of a scene are scored.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Which agents of a scene are scored (`--agents`; report.json and parts name it so too).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+#[value(rename_all = "lower")]
 pub enum AgentSelection {
     /// The AGENT (index 0), Argoverse's target (AV2: the focal track, the single-agent
     /// challenge's).
@@ -45,6 +47,24 @@ pub enum AgentSelection {
 }
 
 impl AgentSelection {
+    /// The name `--agents` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            AgentSelection::Target => "target",
+            AgentSelection::Scored => "scored",
+            AgentSelection::All => "all",
+        }
+    }
+
+    /// What report.md's first line says is scored.
+    pub fn describe(self) -> &'static str {
+        match self {
+            AgentSelection::All => "every agent with a full future",
+            AgentSelection::Target => "the AGENT (AV2: the focal track) of each scene",
+            AgentSelection::Scored => "the focal and the scored tracks of each scene (AV2's object_category 3 and 2; AV1: the AGENT)",
+        }
+    }
+
     /// Whether agent `a` of `scene` is selected.
     pub fn selects(self, scene: &Scene, a: usize) -> bool {
         match self {

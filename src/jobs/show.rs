@@ -13,7 +13,7 @@ use crate::label::{AgentLabel, label_scene, reasons};
 use crate::map::MapDrawables;
 use crate::predict::{LaneInput, ModelInput, ModelSpec, Prediction};
 use crate::render::gallery::{Case, index_html};
-use crate::render::{Format, views};
+use crate::render::{Format, views, write_picture};
 use crate::scene::Scene;
 use crate::shard::labels::read_labels;
 use crate::shard::manifest::SceneManifest;
@@ -146,14 +146,6 @@ impl MapAreas {
 /// A scene id or model name as a file name: `/` and anything odd become `_`.
 fn sanitise(s: &str) -> String {
     s.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '.' { c } else { '_' }).collect()
-}
-
-pub fn write_picture(path: &Path, svg: String, format: Format) -> Result<()> {
-    let bytes = format.encode(svg).map_err(|e| Error::output("draw", path, e))?;
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        create_dir(dir)?;
-    }
-    write_atomic(path, &bytes)
 }
 
 /// The lane vector nearest agent `i` at t = 0 (the default of `--relations`).

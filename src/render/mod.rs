@@ -1,7 +1,8 @@
 //! Pictures (paper Figures 3–6): scenes, the relations of a vector, the evidence of a label,
 //! a model's predictions and decisions, the eval report's figures, and the gallery page of a
 //! model's worst cases. Every picture is written as SVG ([`svg`]); PNG is the same SVG
-//! rasterised in Rust ([`png`]), so the two always agree. Pure: data in, text or bytes out.
+//! rasterised in Rust ([`png`]), so the two always agree. Pure, data in and text or bytes out,
+//! but for [`write_picture`], which puts a picture into its file.
 pub mod figures;
 pub mod gallery;
 pub mod map;
@@ -11,6 +12,16 @@ pub mod svg;
 pub mod views;
 
 use std::path::Path;
+
+/// Writes the picture `svg` to `path` in `format` (atomically, its folder made): the one way
+/// every command writes a picture.
+pub fn write_picture(path: &Path, svg: String, format: Format) -> crate::error::Result<()> {
+    let bytes = format.encode(svg).map_err(|e| crate::error::Error::output("draw", path, e))?;
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        crate::util::fs::create_dir(dir)?;
+    }
+    crate::util::fs::write_atomic(path, &bytes)
+}
 
 /// A picture's file format, from its file name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -14,12 +14,13 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 use super::digest::ShardDigest;
+use super::eval_report::{DataKey, ModelRecord, ModelsConfig, ScenesData};
 use super::eval_rows::{read_part_rows, write_part_rows};
 use crate::config::EvalConfig;
 use crate::error::{Error, Result};
 use crate::eval::noise::Noise;
 use crate::eval::scoring::{AgentRow, RunAcc};
-use crate::util::fs::{pretty_json, read_json, write_atomic};
+use crate::util::fs::{in_key_order, pretty_json, read_json, write_atomic};
 use crate::util::partition::Partition;
 
 /// Scored shards: (shard index, one accumulator per run).
@@ -36,15 +37,18 @@ pub struct RunKey {
 }
 
 /// What an eval job is, whichever part of it a process ran: the parts of one job agree on
-/// all of it.
+/// all of it but the way its data was named ([`Self::job`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EvalIdentity {
     /// report.json's `config`, less `threads`.
-    pub config: serde_json::Value,
+    #[serde(serialize_with = "in_key_order")]
+    pub config: ModelsConfig,
     /// report.json's `data`: the scenes and labels and their manifests' hashes.
-    pub data: serde_json::Value,
+    #[serde(serialize_with = "in_key_order")]
+    pub data: ScenesData,
     /// report.json's `models`: names, files, SHA-256.
-    pub models: Vec<serde_json::Value>,
+    #[serde(serialize_with = "in_key_order")]
+    pub models: Vec<ModelRecord>,
     pub runs: Vec<RunKey>,
     /// report.md's line under the title.
     pub header: String,
@@ -53,21 +57,46 @@ pub struct EvalIdentity {
     pub shards: usize,
 }
 
+/// What makes two parts parts of one job: the identity less the way the data was named (the
+/// `--scenes` and `--labels` paths, the hashes of manifest files, which hold a path, and the
+/// header line that quotes it). The data counts by its [`DataKey`].
+#[derive(Debug, PartialEq)]
+pub struct JobKey<'a> {
+    pub config: &'a ModelsConfig,
+    pub data: &'a DataKey,
+    pub models: &'a [ModelRecord],
+    pub runs: &'a [RunKey],
+    pub eval_config: &'a EvalConfig,
+    pub shards: usize,
+}
+
 impl EvalIdentity {
-    /// What makes two parts parts of one job: the identity less the way the data was named
-    /// (the `--scenes` and `--labels` paths, the hashes of manifest files, which hold a path,
-    /// and the header line that quotes it). The data counts by its identity hashes.
-    pub fn job(&self) -> serde_json::Value {
-        let mut v = serde_json::to_value(self).unwrap_or_default();
-        if let Some(data) = v.get_mut("data").and_then(|d| d.as_object_mut()) {
-            for k in ["scenes", "labels", "scenes_manifest_sha256", "labels_manifest_sha256"] {
-                data.remove(k);
-            }
+    /// The keys of [`JobKey`], in the order [`Self::differs_from`] compares them.
+    pub const JOB_KEYS: [&'static str; 6] = ["config", "data", "models", "runs", "eval_config", "shards"];
+
+    pub fn job(&self) -> JobKey<'_> {
+        JobKey {
+            config: &self.config,
+            data: &self.data.key,
+            models: &self.models,
+            runs: &self.runs,
+            eval_config: &self.eval_config,
+            shards: self.shards,
         }
-        if let Some(o) = v.as_object_mut() {
-            o.remove("header");
-        }
-        v
+    }
+
+    /// The first key of [`Self::JOB_KEYS`] on which `other` is another job, if any.
+    pub fn differs_from(&self, other: &EvalIdentity) -> Option<&'static str> {
+        let (a, b) = (self.job(), other.job());
+        let same = [
+            a.config == b.config,
+            a.data == b.data,
+            a.models == b.models,
+            a.runs == b.runs,
+            a.eval_config == b.eval_config,
+            a.shards == b.shards,
+        ];
+        Self::JOB_KEYS.into_iter().zip(same).find(|(_, same)| !same).map(|(k, _)| k)
     }
 }
 
@@ -230,12 +259,7 @@ fn check_one_job(out: &Path, files: &[(PathBuf, PartFile)]) -> Result<usize> {
                 path.display()
             )));
         }
-        let (a, b) = (first.identity.job(), part.identity.job());
-        if a != b {
-            let key = ["config", "data", "models", "runs", "eval_config", "shards"]
-                .into_iter()
-                .find(|k| a.get(*k) != b.get(*k))
-                .unwrap_or("identity");
+        if let Some(key) = first.identity.differs_from(&part.identity) {
             return Err(Error::usage(format!(
                 "{} and {} are parts of different eval runs ({key} differs); run every part with the same arguments",
                 first_path.display(),

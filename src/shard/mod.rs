@@ -3,6 +3,7 @@
 //! and part files.
 pub mod digest;
 pub mod eval_part;
+pub mod eval_report;
 pub mod eval_rows;
 pub mod labels;
 pub mod manifest;

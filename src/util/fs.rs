@@ -79,6 +79,23 @@ pub fn list_files(dir: &Path, extension: &str) -> Result<Vec<PathBuf>> {
     Ok(list_file_names(dir, extension)?.into_iter().map(|n| dir.join(n)).collect())
 }
 
+/// Serialises `value` as a `serde_json::Value` would: every object's keys in name order,
+/// whatever the field order of its structs (`#[serde(serialize_with = "in_key_order")]`). For
+/// the typed fields of files that earlier versions wrote from JSON values: their bytes stay
+/// what they were.
+pub fn in_key_order<T: serde::Serialize, S: serde::Serializer>(value: &T, serializer: S) -> std::result::Result<S::Ok, S::Error> {
+    use serde::Serialize;
+    serde_json::to_value(value).map_err(serde::ser::Error::custom)?.serialize(serializer)
+}
+
+/// A JSON file read as `T`: an unreadable file, text that is not JSON, or JSON of another
+/// shape names the file and says so.
+pub fn read_json_as<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
+    let text = std::fs::read(path).map_err(|e| Error::io("read", path, e))?;
+    serde_json::from_slice(&text)
+        .map_err(|e| Error::Data { path: Some(path.to_path_buf()), message: format!("not the JSON expected: {e}") })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -116,13 +133,4 @@ mod tests {
         v.sort_by_cached_key(|n| natural_order(n, ".txt"));
         assert_eq!(v, ["1.TXT", "2.txt", "10.txt", "a.txt", "b.txt"]);
     }
-}
-
-/// Serialises `value` as a `serde_json::Value` would: every object's keys in name order,
-/// whatever the field order of its structs (`#[serde(serialize_with = "in_key_order")]`). For
-/// the typed fields of files that earlier versions wrote from JSON values: their bytes stay
-/// what they were.
-pub fn in_key_order<T: serde::Serialize, S: serde::Serializer>(value: &T, serializer: S) -> std::result::Result<S::Ok, S::Error> {
-    use serde::Serialize;
-    serde_json::to_value(value).map_err(serde::ser::Error::custom)?.serialize(serializer)
 }

@@ -1,0 +1,243 @@
+//! Scoring predictions that are already written (`--predictions`): htkit's own predictions
+//! format, its ground truth in the file or in `--scenes`; or a challenge submission, checked
+//! against the scene shards of its scenarios (every defect named, nothing scored if there is
+//! one), converted to the scene frame and scored as `--model` is scored (docs/reference.md
+//! §5.3, every track with its scenario's probabilities).
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::time::Instant;
+
+use super::report::{self, Report, manifest_hash, prepare_out};
+use super::request::{ChallengeAgents, ReportTarget};
+use crate::config::EvalConfig;
+use crate::error::{Context, Error, Result};
+use crate::eval::metrics::score_trajectory;
+use crate::eval::scoring::{AgentRow, AgentSelection, RunAcc};
+use crate::shard::eval_report::{FileConfig, ModelRecord, PredictionsData, SubmissionData};
+use crate::shard::manifest::SceneManifest;
+use crate::shard::predictions::PredictionsFile;
+use crate::shard::reader::{DECODE_BATCH_ROWS, stream_shard};
+use crate::shard::scenes::{EVAL_INPUT_COLUMNS, batch_to_scenes, read_scenes};
+use crate::shard::submission::{self, Expected, ScenarioForecast, TrackForecast};
+use crate::util::hash::sha256_file;
+
+/// The ground truth of `--scenes` by (scene id, agent index): track id, future positions, and
+/// whether the future is complete.
+type KnownFutures = HashMap<(String, usize), (String, Vec<[f32; 2]>, bool)>;
+
+/// A file of htkit predictions scored: every row against its `gt_future` or, with `scenes`,
+/// against the scene's (every (scene, agent) must be one of theirs).
+pub(super) fn score_predictions(path: &Path, scenes: Option<&Path>, target: &ReportTarget, threads: usize, cfg: &EvalConfig) -> Result<()> {
+    let start = Instant::now();
+    prepare_out(&target.dir)?;
+    let file = PredictionsFile::open(path)?;
+    if !file.has_gt_future() && scenes.is_none() {
+        return Err(file.error("no gt_future column: give --scenes for the ground truth".into()));
+    }
+    // With --scenes, the horizon is their time base's; without, the length of the first row's gt_future.
+    let known = scenes.map(known_futures).transpose()?;
+    let (horizon, horizon_source) = match &known {
+        Some((_, h)) => (*h, "the future steps of --scenes"),
+        None => (file.first_gt_future_len()?.unwrap_or(0), "the length of the file's first gt_future"),
+    };
+    let (mut rows, mut partial) = (Vec::new(), 0u64);
+    for p in file.rows(horizon, horizon_source)? {
+        let unknown = || file.error(format!("row {}: scene {} agent {} is not in --scenes", p.row, p.scene_id, p.agent_index));
+        let known = match &known {
+            Some((k, _)) => Some(k.get(&(p.scene_id.clone(), p.agent_index)).ok_or_else(unknown)?),
+            None => None,
+        };
+        let (track, future, full) = match p.gt_future {
+            Some(f) => (known.map(|k| k.0.clone()).unwrap_or_default(), f, true),
+            None => known.cloned().ok_or_else(unknown)?,
+        };
+        if !full {
+            partial += 1;
+            continue;
+        }
+        let score = score_trajectory(&p.modes, &p.probabilities, &future, cfg.top_k, cfg.miss_threshold);
+        rows.push(AgentRow {
+            scene_id: p.scene_id,
+            agent_index: p.agent_index,
+            track_id: track,
+            run: 0,
+            score,
+            true_class: None,
+            predicted_class: None,
+        });
+    }
+    let acc = RunAcc { rows, partial, scenes: 0, ..RunAcc::default() };
+    let config = FileConfig { agents: "as given".into(), threads, miss_threshold_m: cfg.miss_threshold, top_k: cfg.top_k };
+    let data = PredictionsData {
+        predictions: path.display().to_string(),
+        predictions_sha256: sha256_file(path).ok(),
+        scenes: scenes.map(|d| d.display().to_string()),
+        scenes_manifest_sha256: scenes.and_then(manifest_hash),
+    };
+    let shown = scenes.map_or("predictions".to_string(), |d| d.display().to_string());
+    let header = format!("Agents scored: as given in the file (`--predictions`); data: {shown}.");
+    let file_report = FileReport { path, start, header: &header, format: None };
+    write_file_report(target, cfg, &file_report, &acc, config, &data)
+}
+
+/// Every agent's future in the preprocess output `dir`, and its future steps.
+fn known_futures(dir: &Path) -> Result<(KnownFutures, usize)> {
+    let manifest = SceneManifest::read(dir)?;
+    let mut futures: KnownFutures = HashMap::new();
+    for f in manifest.files() {
+        for s in read_scenes(dir, &f, &manifest.data.time_base)? {
+            for (i, a) in s.agents.iter().enumerate() {
+                futures.insert((s.scene_id.clone(), i), (a.track_id.clone(), a.future.to_vec(), a.future_valid.iter().all(|&v| v)));
+            }
+        }
+    }
+    Ok((futures, manifest.data.time_base.future_steps))
+}
+
+/// A scored file's report: the file (the run is named after it), when scoring began, the
+/// report's first line and, for a submission, its format.
+struct FileReport<'a> {
+    path: &'a Path,
+    start: Instant,
+    header: &'a str,
+    format: Option<&'static str>,
+}
+
+/// The report of a scored file: one run named after the file.
+fn write_file_report<D: serde::Serialize>(
+    target: &ReportTarget,
+    cfg: &EvalConfig,
+    file: &FileReport,
+    acc: &RunAcc,
+    config: FileConfig,
+    data: &D,
+) -> Result<()> {
+    let seconds = file.start.elapsed().as_secs_f64();
+    let name = file.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let results = vec![acc.result(&name, None, seconds, 1)];
+    let rows: Vec<&AgentRow> = acc.rows.iter().collect();
+    let models = [ModelRecord::Predictions { name, predictions: true, format: file.format.map(str::to_string) }];
+    let report = Report { header: file.header, eval_config: cfg, results: &results, rows: &rows, config, data, models: &models };
+    report::write_report(target, &report)
+}
+
+/// A scene as a submission is scored against it: its frame and the required tracks (scene
+/// order) with their futures.
+struct SubmissionTruth {
+    expected: Expected,
+    frame: crate::util::geometry::SceneFrame,
+    /// (agent index, future, whether all of it is observed) of each required track.
+    agents: Vec<(usize, Vec<[f32; 2]>, bool)>,
+}
+
+/// A challenge submission scored against the scenes of `scenes`: checked first (every defect
+/// named, nothing scored if there is one).
+pub(super) fn score_submission(
+    path: &Path,
+    scenes: &Path,
+    agents: ChallengeAgents,
+    target: &ReportTarget,
+    threads: usize,
+    cfg: &EvalConfig,
+) -> Result<()> {
+    let start = Instant::now();
+    let arg = format!("--predictions {}", path.display());
+    prepare_out(&target.dir)?;
+    let manifest = SceneManifest::read(scenes)?;
+    let (dataset, horizon) = (manifest.data.dataset, manifest.data.time_base.future_steps);
+    if dataset.challenge().map(|c| c.format) != Some(crate::dataset::ChallengeFormat::Av2Parquet) {
+        return Err(Error::usage(format!("{arg} is an AV2 challenge submission; --scenes {} are {dataset} shards", scenes.display())));
+    }
+    let truths = submission_truths(scenes, &manifest, agents.selection())?;
+    let forecasts = checked_submission(path, &arg, &truths, horizon)?;
+    let (acc, not_required) = score_forecasts(&truths, &forecasts, cfg);
+    let agents = agents.selection();
+    let config = FileConfig { agents: agents.name().into(), threads, miss_threshold_m: cfg.miss_threshold, top_k: cfg.top_k };
+    let data = SubmissionData {
+        predictions: path.display().to_string(),
+        predictions_format: "av2_submission".into(),
+        predictions_sha256: sha256_file(path).ok(),
+        scenarios: forecasts.len(),
+        tracks_not_scored: not_required,
+        dataset,
+        time_base: manifest.data.time_base,
+        scenes: scenes.display().to_string(),
+        scenes_manifest_sha256: manifest_hash(scenes),
+        scenes_identity_sha256: manifest.identity_sha256(),
+    };
+    if !target.quiet && not_required > 0 {
+        eprintln!("eval: {not_required} forecast tracks of the submission are not selected by --agents {} and not scored", agents.name());
+    }
+    let header = format!("Agents scored: {} (`--agents {}`); data: {}.", agents.describe(), agents.name(), scenes.display());
+    let file_report = FileReport { path, start, header: &header, format: Some("av2_submission") };
+    write_file_report(target, cfg, &file_report, &acc, config, &data)
+}
+
+/// The forecasts of the submission `path` (`arg` on the command line), every defect against
+/// the scenes `truths` refused.
+fn checked_submission(path: &Path, arg: &str, truths: &[SubmissionTruth], horizon: usize) -> Result<Vec<ScenarioForecast>> {
+    let expected: Vec<Expected> = truths.iter().map(|t| t.expected.clone()).collect();
+    let (forecasts, mut defects) = submission::read(path)?;
+    defects.extend(submission::check(&forecasts, &expected, horizon));
+    if !defects.is_empty() {
+        let defects = Error::data(format!("not scored: {}", submission::defects_message(&defects)));
+        return Err(Error::Context { context: arg.to_string(), source: Box::new(defects) });
+    }
+    Ok(forecasts)
+}
+
+/// Every required track of every scene scored against its forecast, in scene order, with its
+/// scenario's probabilities; and how many forecast tracks were not required.
+fn score_forecasts(truths: &[SubmissionTruth], forecasts: &[ScenarioForecast], cfg: &EvalConfig) -> (RunAcc, usize) {
+    let by_id: HashMap<&str, &ScenarioForecast> = forecasts.iter().map(|f| (f.scenario_id.as_str(), f)).collect();
+    let (mut rows, mut partial, mut not_required) = (Vec::new(), 0u64, 0usize);
+    for t in truths {
+        let f = by_id[t.expected.scenario_id.as_str()];
+        let tracks: HashMap<&str, &TrackForecast> = f.tracks.iter().map(|x| (x.track_id.as_str(), x)).collect();
+        not_required += f.tracks.len() - t.expected.required.len();
+        let probabilities: Vec<f32> = f.probabilities.iter().map(|&p| p as f32).collect();
+        for ((a, future, full), track_id) in t.agents.iter().zip(&t.expected.required) {
+            if !full {
+                partial += 1;
+                continue;
+            }
+            let to_scene = |p: &[f64; 2]| {
+                let q = t.frame.to_scene(*p);
+                [q[0] as f32, q[1] as f32]
+            };
+            let modes: Vec<Vec<[f32; 2]>> = tracks[track_id.as_str()].modes.iter().map(|m| m.iter().map(to_scene).collect()).collect();
+            let score = score_trajectory(&modes, &probabilities, future, cfg.top_k, cfg.miss_threshold);
+            let scene_id = t.expected.scene_id.clone();
+            rows.push(AgentRow {
+                scene_id,
+                agent_index: *a,
+                track_id: track_id.clone(),
+                run: 0,
+                score,
+                true_class: None,
+                predicted_class: None,
+            });
+        }
+    }
+    (RunAcc { rows, partial, scenes: truths.len(), ..RunAcc::default() }, not_required)
+}
+
+/// Every scene of the preprocess output `dir`, in shard order, reduced to what scoring a
+/// submission needs.
+fn submission_truths(dir: &Path, manifest: &SceneManifest, agents: AgentSelection) -> Result<Vec<SubmissionTruth>> {
+    let mut out = Vec::new();
+    for file in manifest.files() {
+        for b in stream_shard(dir, &file, DECODE_BATCH_ROWS, Some(EVAL_INPUT_COLUMNS))? {
+            for s in batch_to_scenes(&b?, &manifest.data.time_base).in_file(&dir.join(&file))? {
+                let expected = submission::expected(&s, |a| agents.selects(&s, a));
+                let agents = (0..s.agents.len())
+                    .filter(|&a| a == 0 || agents.selects(&s, a))
+                    .map(|a| (a, s.agents[a].future.clone(), s.agents[a].future_valid.iter().all(|&v| v)))
+                    .collect();
+                out.push(SubmissionTruth { expected, frame: s.frame, agents });
+            }
+        }
+    }
+    Ok(out)
+}
