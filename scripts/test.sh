@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
-# The test command: ruff over scripts/ and python/ (lint only), cargo fmt --check and clippy
+# The test command: ruff over scripts/, python/ and conftest.py (lint only), cargo fmt --check and clippy
 # (warnings are errors), Rust unit, integration and end-to-end tests, the htkit package
 # pip-installed into .venv (the binary of that release build, no second compile), mypy over it,
-# the Python tests against the installed package (htkit.shards against the Rust outputs; shards
-# open in pyarrow, polars and DuckDB; the Dataset, the HT model, its training and ONNX export;
-# AV2 metrics against av2-api's own), then every command of the README as written. Needs
-# ../shared/data beside the repository.
+# the Python tests against the installed package (python/tests, the package's: htkit.shards
+# against the Rust outputs, the Dataset, the HT model, its training and ONNX export, AV2 metrics
+# against av2-api's own; scripts/tests, the scripts': shards open in pyarrow, polars and DuckDB,
+# the ONNX fixtures, predictions and submission files, the helper scripts), then
+# every command of the README as written. Needs ../shared/data beside the repository.
 # The Rust tests run in the release profile, so the build of scripts/run_sample.sh serves both
 # (one compile of the dependencies, ~8 min cold on 2 cores), and the package reuses it.
 set -euo pipefail
@@ -15,7 +16,7 @@ start=$SECONDS
 step "Python environment (.venv)"
 scripts/setup_python.sh
 step "ruff (Python lint)"
-.venv/bin/ruff check scripts/ python/
+.venv/bin/ruff check scripts/ python/ conftest.py
 step "cargo fmt --check; cargo clippy --all-targets -D warnings"
 cargo fmt --check
 cargo clippy --release --all-targets --locked --quiet -- -D warnings
@@ -29,8 +30,8 @@ step "av2-api metrics and submission modules for the parity tests (scripts/setup
 scripts/setup_av2.sh
 step "mypy (the types of python/htkit: pyproject.toml [tool.mypy])"
 .venv/bin/mypy
-step "Python tests, against the installed package (.venv/bin/pytest: the source tree is not on sys.path)"
-HT_REQUIRE_TORCH=1 HTKIT_BIN="$PWD/.venv/bin/htkit" .venv/bin/pytest -q scripts/tests
+step "Python tests, the package's (python/tests) and the scripts' (scripts/tests), against the installed package (.venv/bin/pytest: the source tree is not on sys.path)"
+HT_REQUIRE_TORCH=1 HTKIT_BIN="$PWD/.venv/bin/htkit" .venv/bin/pytest -q python/tests scripts/tests
 step "README commands, as written"
 .venv/bin/python scripts/check_readme.py
 step "the Slurm job scripts on a real Slurm (scripts/ci/slurm_test.sh; about 1 min; skipped without one)"

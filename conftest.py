@@ -1,7 +1,10 @@
-"""Fixtures of the Python tests. `ht_shards(split, row_group_size=None)`: scene shards + labels/
-of a split of ../shared/data/argoverse1; `av2_shards`: those of the 23 shared Argoverse 2
-scenarios. Made once per session with $HTKIT_BIN (default: the release build where cargo put it,
-scripts/htkit_bin.sh) under pytest's temporary directory."""
+"""Fixtures of the Python tests, of the package's (python/tests/) and of the scripts'
+(scripts/tests/): in the repository root, so that one session makes the shards once for both.
+`ht_shards(split, row_group_size=None)`: scene shards + labels/ of a split of
+../shared/data/argoverse1; `av2_shards`: those of the 23 shared Argoverse 2 scenarios. Made once
+per session with $HTKIT_BIN (default: the release build where cargo put it, scripts/htkit_bin.sh)
+under pytest's temporary directory. The repository root is put on sys.path (`scripts.*`
+importable); the package is not there (python/htkit): the tests import the installed one."""
 
 import os
 import subprocess
@@ -10,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parent
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 from scripts.htkit_bin import htkit_bin  # noqa: E402  (needs REPO on sys.path)

@@ -1,7 +1,8 @@
-"""Shared helpers of the HT tests (scripts/tests/test_ht_*.py). Import it before torch: without
-PyTorch in .venv the HT test modules are skipped with the reason below (HT_REQUIRE_TORCH=1
-turns that into a failure, for CI). Their shards come from the `ht_shards` fixture
-(conftest.py: made with $HTKIT_BIN in pytest's temporary directory)."""
+"""Shared helpers of the tests of the package's PyTorch side (python/tests/test_ht_*.py,
+test_av2_metrics_parity.py). Import it before torch: without PyTorch in .venv these test modules
+are skipped with the reason below (HT_REQUIRE_TORCH=1 turns that into a failure, for CI). Their
+shards come from the `ht_shards` fixture (the repository's conftest.py: made with $HTKIT_BIN in
+pytest's temporary directory)."""
 
 import os
 import sys
