@@ -2,10 +2,10 @@
 # The test command: ruff over scripts/, python/ and conftest.py (lint only), cargo fmt --check and clippy
 # (warnings are errors), Rust unit, integration and end-to-end tests, the htkit package
 # pip-installed into .venv (the binary of that release build, no second compile), mypy over it,
-# the Python tests against the installed package (python/tests, the package's: htkit.shards
-# against the Rust outputs, the Dataset, the HT model, its training and ONNX export, AV2 metrics
-# against av2-api's own; scripts/tests, the scripts': shards open in pyarrow, polars and DuckDB,
-# the ONNX fixtures, predictions and submission files, the helper scripts), then
+# the Python tests against the installed package (python/tests, the package's: htkit.shards and
+# htkit.layout against the Rust outputs, the Dataset, the HT model, its training and ONNX export,
+# AV2 metrics against av2-api's own; scripts/tests, the scripts': shards open in pyarrow, polars
+# and DuckDB, the ONNX fixtures, predictions and submission files, the helper scripts), then
 # every command of the README as written. Needs ../shared/data beside the repository.
 # The Rust tests run in the release profile, so the build of scripts/run_sample.sh serves both
 # (one compile of the dependencies, ~8 min cold on 2 cores), and the package reuses it.

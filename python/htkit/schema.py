@@ -2,7 +2,8 @@
 
 The package carries `schemas/scene.schema.json`, `label.schema.json` and `model.contract.json`
 of the repository it was built from (the files `htkit schema scene|label|model` prints, checked
-against the Rust code by its tests), so nothing below is copied by hand:
+against the Rust code by its tests), so nothing below is copied by hand. (It carries
+`output_layout.json` too, the names of the output directories: `htkit.layout` reads it.)
 
 - `RELATIONS`: the 16 lane-graph relations, the contract's int64 [E, 2] inputs in its order,
   checked at import to be the scene schema's [2E] edge-list columns in the same order;
@@ -21,12 +22,14 @@ from functools import cache
 from importlib import resources
 from typing import Any
 
-_FILES = {"scene": "scene.schema.json", "label": "label.schema.json", "model": "model.contract.json"}
+_FILES = {"scene": "scene.schema.json", "label": "label.schema.json", "model": "model.contract.json",
+          "layout": "output_layout.json"}
 
 
 @cache
 def load(kind: str) -> dict[str, Any]:
-    """The bundled `schemas/<file>` of `kind` ("scene", "label" or "model"), parsed."""
+    """The bundled `schemas/<file>` of `kind` ("scene", "label", "model" or "layout": the output
+    layout, read by `htkit.layout`), parsed."""
     if kind not in _FILES:
         raise ValueError(f"unknown schema {kind!r} (expected one of {', '.join(_FILES)})")
     text = resources.files("htkit").joinpath("schemas").joinpath(_FILES[kind]).read_text(encoding="utf-8")

@@ -20,6 +20,11 @@ Columns are decoded by their schema (`htkit.schema`): nested list columns are fl
 pyarrow into flat numpy buffers and cut per scene with the list offsets (no Python object per
 element), and every inner length is checked against the schema's shape with the manifest's
 time base (a clear error names the shard otherwise).
+
+Every name of an output (the manifest's file name and keys, the shard and report file names,
+the footer's metadata keys, each kind's identity keys and the command that makes it) is the
+output layout's (`htkit.layout`, schemas/output_layout.json), which the Rust tests check
+against the writers.
 """
 
 from __future__ import annotations
@@ -27,7 +32,6 @@ from __future__ import annotations
 import builtins
 import json
 import os
-import re
 import zlib
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -41,7 +45,8 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from . import schema as _schema
-from .schema import LABEL_SCHEMA_VERSION, MANEUVERS, RELATIONS, SCENE_SCHEMA_VERSION
+from .layout import DEFAULT_LABELS, KINDS, MANIFEST, SHARD_METADATA, Kind, name_pattern
+from .schema import MANEUVERS, RELATIONS, SCENE_SCHEMA_VERSION
 
 __all__ = [
     "MANIFEST", "DigestError", "Digest", "LabelIndex", "LabelOutput", "ManifestError", "OutputManifest",
@@ -49,12 +54,21 @@ __all__ = [
     "read_label_manifest", "read_manifest", "read_scene_manifest",
 ]
 
-MANIFEST = "manifest.json"
-MADE_BY = {"scenes": "htkit preprocess", "labels": "htkit label"}
-AGAIN = {"scenes": "preprocess again", "labels": "label again"}
-WHAT = {"scenes": "scene", "labels": "label"}
-SCHEMA_VERSION = {"scenes": SCENE_SCHEMA_VERSION, "labels": LABEL_SCHEMA_VERSION}
-RUN_IDENTITY_KEY = b"htkit.run_identity"
+SCENES, LABELS = KINDS["scenes"], KINDS["labels"]
+MADE_BY = {k.name: k.made_by for k in KINDS.values()}
+AGAIN = {k.name: k.again for k in KINDS.values()}
+WHAT = {k.name: k.what for k in KINDS.values()}
+SCHEMA_VERSION = {k.name: k.schema for k in KINDS.values()}
+# The footer keys read here, by role (`htkit.schema`, `htkit.dataset`, ...).
+SCHEMA_KEY, DATASET_KEY, TIME_BASE_KEY, RUN_IDENTITY_KEY = (
+    SHARD_METADATA[r].encode() for r in ("schema", "dataset", "time_base", "run_identity"))
+# The manifest keys read here: the layout must list them for the kind.
+_READS = {"scenes": ("kind", "schema", "htkit_version", "dataset", "time_base", "shards"),
+          "labels": ("kind", "schema", "htkit_version", "dataset", "time_base", "scenes_identity_sha256")}
+for _kind, _keys in _READS.items():
+    if _kind not in KINDS or [k for k in _keys if k not in KINDS[_kind].manifest_keys]:
+        raise RuntimeError(f"htkit/schemas/output_layout.json: the {_kind} manifest does not list the keys "
+                           f"{list(_keys)} htkit.shards reads")
 
 Json = dict[str, Any]
 
@@ -181,39 +195,51 @@ def read_label_manifest(directory: str | os.PathLike[str]) -> OutputManifest:
 
 
 def check_shard_metadata(shard: Path, key_value: Mapping[bytes, bytes] | None, manifest: OutputManifest) -> None:
-    """A shard's `htkit.schema` / `htkit.dataset` / `htkit.time_base` metadata must be its manifest's."""
+    """A shard's schema, dataset and time base metadata (`htkit.schema`, `htkit.dataset`,
+    `htkit.time_base`) must be its manifest's."""
     kv = key_value or {}
-    version = kv.get(b"htkit.schema", b"").decode()
+    version = kv.get(SCHEMA_KEY, b"").decode()
     if version != manifest.schema:
         raise ManifestError(f"{shard}: schema {version!r} in its metadata, {manifest.path} says {manifest.schema!r}: "
                             f"the shard and its manifest disagree; {AGAIN[manifest.kind]}")
-    raw = kv.get(b"htkit.time_base")
+    raw = kv.get(TIME_BASE_KEY)
     if raw is None:
-        raise ManifestError(f"{shard}: no htkit.time_base in its metadata: written by an older htkit; "
+        raise ManifestError(f"{shard}: no {TIME_BASE_KEY.decode()} in its metadata: written by an older htkit; "
                             f"{AGAIN[manifest.kind]} with this one")
     try:
         obj = json.loads(raw)
     except ValueError as e:
-        raise ManifestError(f"{shard}: unreadable htkit.time_base metadata ({e})") from None
-    tb = TimeBase.from_json(obj, f"{shard} (metadata htkit.time_base)")
+        raise ManifestError(f"{shard}: unreadable {TIME_BASE_KEY.decode()} metadata ({e})") from None
+    tb = TimeBase.from_json(obj, f"{shard} (metadata {TIME_BASE_KEY.decode()})")
     if tb != manifest.time_base:
         mine, theirs = differing(tb, manifest.time_base)
         raise ManifestError(f"{shard}: time base {mine} in its metadata, {manifest.path} says {theirs}: "
                             f"the shard and its manifest disagree; {AGAIN[manifest.kind]}")
-    dataset = kv.get(b"htkit.dataset", b"").decode()
+    dataset = kv.get(DATASET_KEY, b"").decode()
     if dataset != manifest.dataset:
         raise ManifestError(f"{shard}: dataset {dataset!r} in its metadata, {manifest.path} says "
                             f"{manifest.dataset!r}: the shard and its manifest disagree; {AGAIN[manifest.kind]}")
 
 
+def kind_of_shard(shard: str) -> Kind:
+    """The output kind whose shard file name `shard` is."""
+    for kind in KINDS.values():
+        if kind.shard_number(shard) is not None:
+            return kind
+    raise ValueError(f"{shard}: not an htkit shard name ({', '.join(k.shard for k in KINDS.values())})")
+
+
 def report_name(shard: str) -> str:
     """`scenes-00003.parquet` -> `scenes-00003.report.json` (the shard's report)."""
-    return (shard[: -len(".parquet")] if shard.endswith(".parquet") else shard) + ".report.json"
+    return kind_of_shard(shard).report_name(shard)
 
 
 def label_name(scene_shard: str) -> str:
-    """The label shard of a scene shard: `scenes-00003.parquet` -> `labels-00003.parquet`."""
-    return scene_shard.replace("scenes-", "labels-", 1)
+    """The label shard of a scene shard, of the same number: `scenes-00003.parquet` -> `labels-00003.parquet`."""
+    number = SCENES.shard_number(scene_shard)
+    if number is None:
+        raise ValueError(f"{scene_shard}: not a scene shard name ({SCENES.shard})")
+    return LABELS.shard_name(number)
 
 
 # Shards verified in this process: path -> (size, mtime_ns, inode) when their digest matched.
@@ -234,7 +260,7 @@ class Shard:
         self.manifest = output
         self.file = file
         self.path = output.directory / file
-        self.report_path = output.directory / report_name(file)
+        self.report_path = output.directory / KINDS[output.kind].report_name(file)
         if not self.path.is_file():
             raise ManifestError(f"{self.path}: shard missing (its job not finished for it?); "
                                 f"{output.path} lists it")
@@ -256,10 +282,11 @@ class Shard:
             raise ManifestError(f"{self.path}: its report records no run identity: written by an older htkit or "
                                 f"another tool; make this output again with this htkit "
                                 f"(`{MADE_BY[self.manifest.kind]}` into a new --out)")
-        raw = self.manifest.raw
-        # a label output's identity holds the manifest's (flattened) dataset and time base as `data`
-        mine = {**raw, "data": raw.get("data", {"dataset": raw.get("dataset"), "time_base": raw.get("time_base")})}
-        differs = [k for k, v in found["identity"].items() if mine.get(k) != v]
+        # the identity keys of the kind, as the manifest gives them (a label output's `data`: its
+        # dataset and time base)
+        mine = KINDS[self.manifest.kind].identity(self.manifest.raw)
+        theirs = found["identity"]
+        differs = [k for k in [*mine, *(k for k in theirs if k not in mine)] if mine.get(k) != theirs.get(k)]
         if found.get("kind") != self.manifest.kind or differs:
             what = ", ".join(f"{k} differs" for k in differs) or f"kind {found.get('kind')!r}"
             raise ManifestError(f"{self.path}: written by another run ({what}): its report's run identity is not "
@@ -528,7 +555,7 @@ class LabelOutput(_Output):
     def __init__(self, directory: str | os.PathLike[str], scene_files: list[str] | None = None):
         manifest = read_label_manifest(directory)
         files = [label_name(f) for f in scene_files] if scene_files is not None else sorted(
-            p.name for p in Path(directory).glob("labels-*.parquet"))
+            p.name for p in Path(directory).glob(LABELS.shard_glob()) if LABELS.shard_number(p.name) is not None)
         super().__init__(directory, manifest, files)
         self.maneuvers: list[str] = list(MANEUVERS)
         self._by_file = {s.file: s for s in self.shards}
@@ -542,6 +569,7 @@ class LabelOutput(_Output):
         f = self.shard_for(scene_file).open()
         table = f.read(columns=list(columns) if columns is not None else None)
         return LabelIndex(table, self.time_base)
+
 
 
 class SceneOutput(_Output):
@@ -568,11 +596,11 @@ class SceneOutput(_Output):
         self.maneuvers: list[str] = list(MANEUVERS)
         where: Path | None
         if labels is None:
-            where = self.directory / "labels" if (self.directory / "labels" / MANIFEST).is_file() else None
+            where = self.directory / DEFAULT_LABELS if (self.directory / DEFAULT_LABELS / MANIFEST).is_file() else None
         elif labels is False:
             where = None
         elif labels is True:
-            where = self.directory / "labels"
+            where = self.directory / DEFAULT_LABELS
         else:
             where = Path(labels)
         self.labels: LabelOutput | None = None
@@ -609,7 +637,7 @@ class SceneOutput(_Output):
         if unknown:
             raise KeyError(f"not columns of {SCENE_SCHEMA_VERSION}: {', '.join(unknown)}")
         if labels and self.labels is None:
-            raise ManifestError(f"{self.directory}: no labels (no {self.directory / 'labels' / MANIFEST}; "
+            raise ManifestError(f"{self.directory}: no labels (no {self.directory / DEFAULT_LABELS / MANIFEST}; "
                                 f"give labels= or run htkit label)")
         for shard in self.shards:
             f = shard.open()
@@ -640,7 +668,10 @@ def open_labels(directory: str | os.PathLike[str]) -> LabelOutput:
 
 
 def shard_number(path: str | os.PathLike[str]) -> str:
-    m = re.search(r"-(\d+)\.parquet$", str(path))
-    if not m:
-        raise ValueError(f"{path}: not an htkit shard name (<kind>-NNNNN.parquet)")
-    return m.group(1)
+    """The number of a scene or label shard file, as its name writes it (`00003`)."""
+    name = Path(path).name
+    for kind in KINDS.values():
+        m = name_pattern(kind.shard).fullmatch(name)
+        if m:
+            return m.group("shard")
+    raise ValueError(f"{path}: not an htkit shard name ({', '.join(k.shard for k in KINDS.values())})")

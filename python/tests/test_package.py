@@ -16,8 +16,18 @@ import pyarrow.parquet as pq
 import pytest
 
 import htkit
+import htkit.layout
 import htkit.schema
-from htkit.shards import DigestError, ManifestError, TimeBase, open_labels, open_scenes
+from htkit.shards import (
+    DigestError,
+    ManifestError,
+    TimeBase,
+    label_name,
+    open_labels,
+    open_scenes,
+    report_name,
+    shard_number,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 VENV_BIN = Path(sysconfig.get_path("scripts"))
@@ -30,8 +40,9 @@ def test_the_package_imported_is_the_installed_one():
     assert not where.is_relative_to(REPO / "python"), f"{where}: the source tree, not the installed package"
     assert htkit.__version__ != "0+unknown"
     # the schema files travel inside the package (symbolic links in the source tree)
-    assert (where.parent / "schemas" / "scene.schema.json").is_file()
-    assert not (where.parent / "schemas" / "scene.schema.json").is_symlink()
+    for name in ("scene.schema.json", "output_layout.json"):
+        assert (where.parent / "schemas" / name).is_file(), name
+        assert not (where.parent / "schemas" / name).is_symlink(), name
     assert (where.parent / "py.typed").is_file()
 
 
@@ -53,6 +64,52 @@ def test_the_bundled_schemas_are_the_binarys():
                                       + ["left", "right", "merge", "overlap"])
     assert htkit.schema.MANEUVERS == ["S", "N", "D", "F", "I", "U"]
     assert htkit.schema.SCENE_SCHEMA_VERSION.startswith("htkit.scene/")
+
+
+def test_the_bundled_layout_is_the_repositorys_and_names_the_files():
+    layout = htkit.layout
+    assert layout.LAYOUT == json.loads((REPO / "schemas" / "output_layout.json").read_text())
+    assert layout.MANIFEST == "manifest.json" and layout.DEFAULT_LABELS == "labels"
+    assert set(layout.KINDS) == {"scenes", "labels"}
+    scenes, labels = layout.KINDS["scenes"], layout.KINDS["labels"]
+    assert (scenes.made_by, labels.made_by) == ("htkit preprocess", "htkit label")
+    assert (scenes.schema, labels.schema) == (htkit.schema.SCENE_SCHEMA_VERSION, htkit.schema.LABEL_SCHEMA_VERSION)
+    assert report_name("scenes-00003.parquet") == "scenes-00003.report.json"
+    assert report_name("labels-123456.parquet") == "labels-123456.report.json"
+    assert label_name("scenes-00003.parquet") == "labels-00003.parquet"
+    assert shard_number("out/labels-00012.parquet") == "00012" and scenes.shard_name(7) == "scenes-00007.parquet"
+    for bad in ("scenes-3.parquet", "other-00003.parquet", "scenes-00003.parquet.partial"):
+        with pytest.raises(ValueError, match="not an htkit shard name"):
+            report_name(bad)
+    assert labels.shard_glob() == "labels-*.parquet"
+    assert layout.partition_suffix(0, 1) == "" and layout.partition_suffix(1, 3) == ".part-1-of-3"
+    summary = layout.name_pattern("summary{part}.json")
+    assert summary.fullmatch("summary.json") and summary.fullmatch("summary.part-1-of-3.json")
+    assert not summary.fullmatch("summary.part-x-of-3.json")
+    assert layout.SHARD_METADATA["run_identity"] == "htkit.run_identity"
+    assert layout.MODEL_METADATA == {"dataset": "htkit.dataset", "time_base": "htkit.time_base"}
+
+
+def test_an_output_is_what_the_layout_says(ht_shards):
+    """Every file of a real scene and label output is a file of the layout; each shard's report
+    records the identity the layout derives from the manifest (a label output's `data`: its
+    dataset and time base)."""
+    d = ht_shards("forecasting_sample")
+    names = {"scenes": d, "labels": d / htkit.layout.DEFAULT_LABELS}
+    for kind, where in names.items():
+        spec = htkit.layout.KINDS[kind]
+        manifest = json.loads((where / htkit.layout.MANIFEST).read_text())
+        assert set(spec.manifest_keys) <= set(manifest), kind
+        for f in where.iterdir():
+            if f.is_dir():
+                assert f.name in spec.directories, f
+            else:
+                assert any(htkit.layout.name_pattern(t).fullmatch(f.name) for t in spec.files), f
+        reports = sorted(where.glob(spec.report.replace("{shard}", "*")))
+        assert reports, kind
+        for r in reports:
+            identity = json.loads(r.read_text())["run_identity"]["identity"]
+            assert identity == spec.identity(manifest), r
 
 
 def test_scenes_are_the_shard_rows_as_numpy(ht_shards):
@@ -166,6 +223,15 @@ def test_another_schema_version_or_run_is_refused_by_name(ht_shards, tmp_path):
     with pytest.raises(ManifestError, match=r"run identity [0-9a-f]{12} in its Parquet metadata, its report says "
                                             r"000000000000: written by another run"):
         next(open_scenes(other, labels=False).scenes())
+    # a label shard's identity holds the dataset and time base as `data`
+    relabelled = shutil.copytree(src, tmp_path / "relabelled")
+    report = relabelled / "labels" / "labels-00000.report.json"
+    r = json.loads(report.read_text())
+    assert set(r["run_identity"]["identity"]["data"]) == {"dataset", "time_base"}
+    r["run_identity"]["identity"]["data"]["dataset"] = "argoverse2"
+    report.write_text(json.dumps(r))
+    with pytest.raises(ManifestError, match=r"labels-00000\.parquet: written by another run \(data differs\)"):
+        open_labels(relabelled / "labels")
 
 
 def test_av2_outputs_read_at_their_time_base(av2_shards):

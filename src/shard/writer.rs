@@ -71,6 +71,15 @@ pub fn gather<'a, T: 'a>(items: impl Iterator<Item = &'a T>, f: impl Fn(&T, &mut
     out
 }
 
+/// The key-value metadata keys of every shard's footer (schemas/output_layout.json
+/// `shard_metadata`, checked by tests/output_layout.rs): its schema version, the htkit version
+/// that wrote it, its dataset and its time base ([`data_metadata`]); the run identity's is
+/// [`super::manifest::RUN_IDENTITY_KEY`].
+pub const SCHEMA_KEY: &str = "htkit.schema";
+pub const VERSION_KEY: &str = "htkit.version";
+pub const DATASET_KEY: &str = "htkit.dataset";
+pub const TIME_BASE_KEY: &str = "htkit.time_base";
+
 /// Writer properties shared by every shard: ZSTD, no dictionaries on numeric data,
 /// chunk-level statistics, and in the file's key-value metadata the schema version, htkit's
 /// version and the `data` pairs given (a shard's dataset and time base, [`data_metadata`]).
@@ -106,8 +115,8 @@ pub fn writer_properties(
         .set_max_row_group_row_count(Some(row_group_size))
         .set_key_value_metadata(Some(
             [
-                KeyValue::new("htkit.schema".to_string(), schema_version.to_string()),
-                KeyValue::new("htkit.version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+                KeyValue::new(SCHEMA_KEY.to_string(), schema_version.to_string()),
+                KeyValue::new(VERSION_KEY.to_string(), env!("CARGO_PKG_VERSION").to_string()),
             ]
             .into_iter()
             .chain(data)
@@ -275,7 +284,7 @@ pub(crate) fn list_levels(offsets: &[i32], max_def: i16) -> (Vec<i16>, Vec<i16>)
 /// The key-value metadata that says what data a shard holds: `htkit.dataset` (e.g.
 /// `argoverse1`) and `htkit.time_base` (the [`TimeBase`] as JSON).
 pub fn data_metadata(dataset: &str, time_base: &TimeBase) -> Vec<KeyValue> {
-    vec![KeyValue::new("htkit.dataset".to_string(), dataset.to_string()), KeyValue::new("htkit.time_base".to_string(), time_base.to_json())]
+    vec![KeyValue::new(DATASET_KEY.to_string(), dataset.to_string()), KeyValue::new(TIME_BASE_KEY.to_string(), time_base.to_json())]
 }
 
 /// Scene-shard writer properties, without a run identity (a shard outside an output).

@@ -34,6 +34,7 @@ import torch
 from torch import nn
 
 from .. import binary
+from ..layout import MODEL_METADATA
 from ..torch import ShardDataset, contract_inputs
 from . import CONTRACT, RELATIONS
 from .model import ABLATIONS, CONFIGS, HT, HTConfig, make_config
@@ -120,7 +121,8 @@ def export(model: HT, out: Path, example: dict, trained_on: ShardDataset | None 
     if trained_on is not None:
         tb = trained_on.time_base
         time_base = {"history_steps": tb.history_steps, "future_steps": tb.future_steps, "tick": tb.tick}
-        for key, value in [("htkit.dataset", trained_on.dataset), ("htkit.time_base", json.dumps(time_base))]:
+        for key, value in [(MODEL_METADATA["dataset"], trained_on.dataset),
+                           (MODEL_METADATA["time_base"], json.dumps(time_base))]:
             entry = m.metadata_props.add()
             entry.key, entry.value = key, value
     onnx.save(m, str(out))
