@@ -45,13 +45,13 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from . import schema as _schema
-from .layout import DEFAULT_LABELS, KINDS, MANIFEST, SHARD_METADATA, Kind, name_pattern
+from .layout import DEFAULT_LABELS, KINDS, LABEL_SUMMARY, MANIFEST, SHARD_METADATA, Kind, format_name, name_pattern
 from .schema import MANEUVERS, RELATIONS, SCENE_SCHEMA_VERSION
 
 __all__ = [
-    "MANIFEST", "DigestError", "Digest", "LabelIndex", "LabelOutput", "ManifestError", "OutputManifest",
-    "SceneOutput", "Shard", "ShardShapeError", "TimeBase", "decode_row_group", "open_labels", "open_scenes",
-    "read_label_manifest", "read_manifest", "read_scene_manifest",
+    "MANIFEST", "DigestError", "Digest", "LabelCounts", "LabelIndex", "LabelOutput", "ManifestError",
+    "OutputManifest", "SceneOutput", "Shard", "ShardShapeError", "TimeBase", "decode_row_group", "open_labels",
+    "open_scenes", "read_label_counts", "read_label_manifest", "read_manifest", "read_scene_manifest",
 ]
 
 SCENES, LABELS = KINDS["scenes"], KINDS["labels"]
@@ -570,6 +570,82 @@ class LabelOutput(_Output):
         table = f.read(columns=list(columns) if columns is not None else None)
         return LabelIndex(table, self.time_base)
 
+    def counts(self) -> LabelCounts:
+        """The label counts of the whole output, from its summary ([`read_label_counts`])."""
+        return read_label_counts(self.directory)
+
+
+@dataclass(frozen=True)
+class LabelCounts:
+    """What a label output's summary (`summary.json` of `htkit label`, or of `htkit merge` after a
+    partitioned run) counts over all its shards: agents per maneuver class, in the class order
+    (`MANEUVERS`: S N D F I U), and the (judged agent, lane vector) pairs of the lane decision,
+    positive and negative. The HT model's decision heads start at these base rates."""
+
+    maneuvers: tuple[int, ...]
+    lane_pairs_positive: int
+    lane_pairs_negative: int
+    path: Path | None = None
+
+    def maneuver_shares(self) -> list[float]:
+        """Each class's share of the agents, add-one smoothed (a class no agent has is rare, not
+        impossible): (n_c + 1) / (N + classes)."""
+        total = sum(self.maneuvers) + len(self.maneuvers)
+        return [(n + 1) / total for n in self.maneuvers]
+
+    def lane_positive_rate(self) -> float:
+        """The positive share of the lane pairs, add-one smoothed: (P + 1) / (P + N + 2)."""
+        return (self.lane_pairs_positive + 1) / (self.lane_pairs_positive + self.lane_pairs_negative + 2)
+
+    def to_json(self) -> Json:
+        return {"maneuvers": dict(zip(MANEUVERS, self.maneuvers, strict=True)),
+                "lane_pairs_positive": self.lane_pairs_positive, "lane_pairs_negative": self.lane_pairs_negative,
+                "summary": str(self.path) if self.path else None}
+
+
+def read_label_counts(directory: str | os.PathLike[str]) -> LabelCounts:
+    """The counts of the label output `directory` (`LabelCounts`), from its summary: where the
+    layout says (`htkit.layout.LABEL_SUMMARY`). A missing summary (the label run has not
+    finished, or its partitions are not merged) or one without the counts is refused by name."""
+    directory = Path(directory)
+    path = directory / LABEL_SUMMARY.file
+    if not path.is_file():
+        # the partitions' summaries: the file's template in the layout, with a partition suffix
+        templates = [t for t in LABELS.files if "{part}" in t and format_name(t) == LABEL_SUMMARY.file]
+        parts = sorted(p.name for p in directory.glob("*") for t in templates
+                       if (m := name_pattern(t).fullmatch(p.name)) and m.group("part"))
+        why = (f"its partitions' summaries ({', '.join(parts)}) are not merged: run `htkit merge {directory}`" if parts
+               else f"not a finished label output (make it with {LABELS.made_by}, or give another label directory)")
+        raise ManifestError(f"{directory}: no {LABEL_SUMMARY.file}, which holds the label counts the model's decision "
+                            f"heads start at: {why}")
+    try:
+        summary = json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        raise ManifestError(f"{path}: unreadable label summary ({e})") from None
+
+    def at(keys: tuple[str, ...]) -> Any:
+        v: Any = summary
+        for k in keys:
+            if not isinstance(v, dict) or k not in v:
+                raise ManifestError(f"{path}: no `{'.'.join(keys)}` (the label counts): written by another htkit; "
+                                    f"{AGAIN['labels']} with this one")
+            v = v[k]
+        return v
+
+    def count(v: object, what: str) -> int:
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise ManifestError(f"{path}: `{what}` is {v!r}, not a count")
+        return v
+
+    classes = at(LABEL_SUMMARY.class_counts)
+    where = ".".join(LABEL_SUMMARY.class_counts)
+    if not isinstance(classes, dict) or sorted(classes) != sorted(MANEUVERS):
+        got = sorted(classes) if isinstance(classes, dict) else classes
+        raise ManifestError(f"{path}: `{where}` has the classes {got}, this package's are {MANEUVERS}")
+    return LabelCounts(tuple(count(classes[m], f"{where}.{m}") for m in MANEUVERS),
+                       count(at(LABEL_SUMMARY.lane_pairs_positive), ".".join(LABEL_SUMMARY.lane_pairs_positive)),
+                       count(at(LABEL_SUMMARY.lane_pairs_negative), ".".join(LABEL_SUMMARY.lane_pairs_negative)),
+                       path)
 
 
 class SceneOutput(_Output):

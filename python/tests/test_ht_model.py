@@ -11,10 +11,14 @@ import pytest
 import torch
 
 from htkit.schema import RELATIONS
+from htkit.shards import LabelCounts
 from htkit.torch import collate
-from htkit.ht.model import (ABLATIONS, HT, LANE_BIAS_INIT, LANE_POSITIVE_RATE, MANEUVER_PRIOR,
-                              FeatureSelectionAttention, PositionalEmbedding,
+from htkit.ht.model import (ABLATIONS, HT, FeatureSelectionAttention, PositionalEmbedding,
                               SparseSelfAttention, forward_batch, make_config)
+
+# Label counts as a label output's summary gives them (htkit.shards.read_label_counts): agents
+# per class S N D F I U, positive and negative lane pairs. N with no agent: smoothed, not -inf.
+COUNTS = LabelCounts((1125, 0, 164, 205, 536, 1186), 319, 49_000)
 
 
 def toy_scene(a, v, seed, sid="toy/1", t_hist=AV1_STEPS["t_hist"], t_fut=AV1_STEPS["t_fut"]):
@@ -37,9 +41,9 @@ def toy_scene(a, v, seed, sid="toy/1", t_hist=AV1_STEPS["t_hist"], t_fut=AV1_STE
     return s
 
 
-def small(ablation="ht", **kw):
+def small(ablation="ht", priors=None, **kw):
     torch.manual_seed(0)
-    return HT(make_config("tiny", ablation, **{**AV1_STEPS, "d_model": 16, "heads": 2, **kw})).eval()
+    return HT(make_config("tiny", ablation, **{**AV1_STEPS, "d_model": 16, "heads": 2, **kw}), priors=priors).eval()
 
 
 @pytest.mark.parametrize("ablation", list(ABLATIONS))
@@ -127,11 +131,11 @@ def test_lane_probabilities_are_the_sigmoid_weights():
 
 
 def test_lane_attention_has_a_bias_at_the_base_rate_logit():
-    model = small()
+    model = small(priors=COUNTS)
     bias = model.lane_att.bias
     assert isinstance(bias, torch.nn.Parameter) and bias.requires_grad and bias.numel() == 1
-    rate = LANE_POSITIVE_RATE
-    assert abs(rate - 1 / 154.5) < 1e-9                                   # ~1:155 positives
+    rate = (319 + 1) / (319 + 49_000 + 2)                                 # the labels' positive pairs, smoothed
+    assert COUNTS.lane_positive_rate() == pytest.approx(rate)
     assert float(bias.detach()) == pytest.approx(math.log(rate / (1 - rate)), abs=1e-6)
     assert float(torch.sigmoid(bias.detach())) == pytest.approx(rate, rel=1e-5)
     # the bias sits inside the sigmoid of eq. 26: the logits move by exactly b
@@ -140,13 +144,18 @@ def test_lane_attention_has_a_bias_at_the_base_rate_logit():
         before = forward_batch(model, batch)["lane_logits"]
         model.lane_att.bias.fill_(0.0)
         after = forward_batch(model, batch)["lane_logits"]
-    torch.testing.assert_close(before - after, torch.full_like(before, LANE_BIAS_INIT))
-    assert not hasattr(small("no_lane_decision").lane_att, "bias")       # softmax: no lane decision
+    torch.testing.assert_close(before - after, torch.full_like(before, math.log(rate / (1 - rate))))
+    assert not hasattr(small("no_lane_decision", priors=COUNTS).lane_att, "bias")   # softmax: no lane decision
+    assert float(small().lane_att.bias.detach()) == 0.0                  # no labels: the weights start at 0.5
 
 
 def test_maneuver_head_starts_at_the_class_prior():
-    prior = torch.tensor(MANEUVER_PRIOR, dtype=torch.float32)
-    torch.testing.assert_close(torch.softmax(small().maneuver.bias.detach(), 0), prior / prior.sum())
+    counts = torch.tensor(COUNTS.maneuvers, dtype=torch.float32) + 1       # add-one: N (no agent) is rare, not -inf
+    torch.testing.assert_close(torch.softmax(small(priors=COUNTS).maneuver.bias.detach(), 0), counts / counts.sum())
+    assert torch.isfinite(small(priors=COUNTS).maneuver.bias).all()
+    torch.testing.assert_close(torch.softmax(small().maneuver.bias.detach(), 0), torch.full((6,), 1 / 6))
+    with pytest.raises(ValueError, match="label counts of 5 classes"):
+        small(priors=LabelCounts((1, 2, 3, 4, 5), 1, 10))
 
 
 def test_only_the_lane_loss_trains_the_lane_decision():

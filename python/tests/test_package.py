@@ -20,11 +20,13 @@ import htkit.layout
 import htkit.schema
 from htkit.shards import (
     DigestError,
+    LabelCounts,
     ManifestError,
     TimeBase,
     label_name,
     open_labels,
     open_scenes,
+    read_label_counts,
     report_name,
     shard_number,
 )
@@ -110,6 +112,35 @@ def test_an_output_is_what_the_layout_says(ht_shards):
         for r in reports:
             identity = json.loads(r.read_text())["run_identity"]["identity"]
             assert identity == spec.identity(manifest), r
+
+
+def test_label_counts_are_the_summarys(ht_shards, tmp_path):
+    d = ht_shards("forecasting_sample")
+    summary = json.loads((d / "labels" / "summary.json").read_text())["all"]
+    counts = open_labels(d / "labels").counts()
+    assert counts == read_label_counts(d / "labels")
+    assert counts.maneuvers == tuple(summary["classes"][m] for m in htkit.schema.MANEUVERS)
+    assert sum(counts.maneuvers) == summary["agents"]
+    assert (counts.lane_pairs_positive, counts.lane_pairs_negative) == (summary["lane_pairs_positive"],
+                                                                        summary["lane_pairs_negative"])
+    assert counts.path == d / "labels" / "summary.json"
+    assert LabelCounts((0, 0, 0, 0, 0, 0), 0, 0).maneuver_shares() == [1 / 6] * 6
+    labels = shutil.copytree(d / "labels", tmp_path / "labels")
+    s = json.loads((labels / "summary.json").read_text())
+    del s["all"]["classes"]["N"]
+    (labels / "summary.json").write_text(json.dumps(s))
+    with pytest.raises(ManifestError, match=r"summary\.json: `all\.classes` has the classes "
+                                            r"\['D', 'F', 'I', 'S', 'U'\]"):
+        read_label_counts(labels)
+    del s["all"]["lane_pairs_negative"]
+    s["all"]["classes"]["N"] = 1
+    (labels / "summary.json").write_text(json.dumps(s))
+    with pytest.raises(ManifestError, match=r"no `all\.lane_pairs_negative` \(the label counts\)"):
+        read_label_counts(labels)
+    (labels / "summary.json").rename(labels / "summary.part-1-of-2.json")
+    with pytest.raises(ManifestError, match=r"no summary\.json, .*partitions' summaries \(summary\.part-1-of-2\.json\) "
+                                            r"are not merged: run `htkit merge"):
+        read_label_counts(labels)
 
 
 def test_scenes_are_the_shard_rows_as_numpy(ht_shards):

@@ -32,18 +32,35 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ..shards import LabelCounts
 from . import AGENT_FEATURE_WIDTH, LANE_FEATURE_WIDTH, MANEUVERS, RELATIONS
 
 ENCODERS = ("sparse", "vanilla", "lstm")
 SELECTIONS = ("sparse", "none", "full")
 
-# Initial values of the decision heads' biases (README, choices): the base rates of the labels of
-# the shared scenes (numbered_1_to_200, htkit label): 1 positive lane vector in 154.5 over the
-# (judged agent, vector) pairs, and the maneuver classes S N D F I U over all labelled agents.
-LANE_POSITIVE_RATE = 1.0 / 154.5
-LANE_BIAS_INIT = math.log(LANE_POSITIVE_RATE / (1.0 - LANE_POSITIVE_RATE))   # logit, -5.03
-MANEUVER_PRIOR = (1125, 13, 164, 205, 536, 1186)   # agents per class, S N D F I U
-assert len(MANEUVER_PRIOR) == len(MANEUVERS), (MANEUVER_PRIOR, MANEUVERS)
+# The decision heads' biases start at the base rates of the labels trained on (README, choices):
+# HT(cfg, priors) takes them from the label output's summary (htkit.shards.LabelCounts: agents
+# per maneuver class S N D F I U, positive and negative (judged agent, lane vector) pairs);
+# without priors (no labels) they start neutral: uniform classes, lane weights at 0.5.
+
+
+def maneuver_bias(priors: LabelCounts | None) -> torch.Tensor:
+    """The maneuver head's initial bias: the log class shares of `priors` (softmax of it = the
+    shares), zeros (uniform) without."""
+    if priors is None:
+        return torch.zeros(len(MANEUVERS))
+    if len(priors.maneuvers) != len(MANEUVERS):
+        raise ValueError(f"label counts of {len(priors.maneuvers)} classes, the model has {MANEUVERS}")
+    return torch.log(torch.tensor(priors.maneuver_shares(), dtype=torch.float32))
+
+
+def lane_bias(priors: LabelCounts | None) -> float:
+    """The lane decision's initial bias b (eq. 26): the logit of the positive rate of `priors`'
+    lane pairs (about -5 on the shared scenes: 1 pair in ~150 is positive), 0 without."""
+    if priors is None:
+        return 0.0
+    rate = priors.lane_positive_rate()
+    return math.log(rate / (1.0 - rate))
 
 
 @dataclass
@@ -327,12 +344,13 @@ class FeatureSelectionAttention(nn.Module):
 class LaneAttention(nn.Module):
     """Eq. 26: A_S = Sigmoid(Q K^T / sqrt(d) + b) V, agents as queries, lane vectors as keys and
     values; the sigmoid weights are the lane decision. b is a learnable scalar (not in the paper)
-    initialised to the logit of the positive base rate, so the weights start at the ~1:155 prior
-    instead of 0.5 (without it the prior has to come from Q K^T alone). The weighted sum is divided by
+    initialised to the logit of the positive base rate of the labels (`bias`: HT's priors, from
+    the label summary), so the weights start at the ~1:150 prior instead of 0.5 (without it the
+    prior has to come from Q K^T alone). The weighted sum is divided by
     1 + the sum of the weights (else it grows with V). decision=False: softmax attention and
     no lane output (Table 6, No X_lane^att)."""
 
-    def __init__(self, d, decision=True):
+    def __init__(self, d, decision=True, bias=0.0):
         super().__init__()
         self.decision = decision
         self.q, self.k, self.v = nn.Linear(d, d), nn.Linear(d, d), nn.Linear(d, d)
@@ -341,7 +359,7 @@ class LaneAttention(nn.Module):
         self.ff = FeedForward(d)
         self.scale = 1.0 / math.sqrt(d)
         if decision:
-            self.bias = nn.Parameter(torch.tensor(LANE_BIAS_INIT))
+            self.bias = nn.Parameter(torch.tensor(float(bias)))
 
     def forward(self, agents_p, lanes_p, lane_mask):  # [B, A, d], [B, V, d], [B, V] or None
         logits = self.q(agents_p) @ self.k(lanes_p).transpose(1, 2) * self.scale   # [B, A, V]
@@ -405,7 +423,11 @@ def to_padded(x, batch, local, num, n_max):
 
 
 class HT(nn.Module):
-    def __init__(self, cfg: HTConfig):
+    """The model of `cfg`; `priors`, the label counts of the data it is trained on (a label
+    output's summary: htkit.shards.read_label_counts), set the initial biases of the decision
+    heads to their base rates. They only initialise: a checkpoint's weights replace them."""
+
+    def __init__(self, cfg: HTConfig, priors: LabelCounts | None = None):
         super().__init__()
         self.cfg = cfg
         d = cfg.d_model
@@ -419,13 +441,12 @@ class HT(nn.Module):
         n_fs = 0 if cfg.feature_selection == "none" else cfg.na
         self.fs_lane = nn.ModuleList([FeatureSelectionAttention(d) for _ in range(n_fs)])
         self.fs_agent = nn.ModuleList([FeatureSelectionAttention(d) for _ in range(n_fs)])
-        self.lane_att = LaneAttention(d, decision=cfg.lane_decision)
+        self.lane_att = LaneAttention(d, decision=cfg.lane_decision, bias=lane_bias(priors))
         self.traj = nn.ModuleList([nn.Sequential(LinearRes(d), nn.Linear(d, cfg.t_fut * 2)) for _ in range(cfg.k)])
         self.scorer = ModeScorer(d)
         self.maneuver = nn.Linear(d * max(1, 2 * n_fs), len(MANEUVERS))
         with torch.no_grad():   # start at the class prior (log frequencies), not uniform
-            prior = torch.tensor(MANEUVER_PRIOR, dtype=torch.float32)
-            self.maneuver.bias.copy_(torch.log(prior / prior.sum()))
+            self.maneuver.bias.copy_(maneuver_bias(priors))
 
     def threshold(self, value):
         return None if self.cfg.feature_selection == "full" else value

@@ -15,6 +15,11 @@ The model's history / future steps (HTConfig.t_hist, t_fut) are the time base of
 manifest.json); --val-scenes and a resumed checkpoint must have the same. Every checkpoint holds
 them in its `config` (and the scenes' dataset and time base in `data`), so export and
 load_model rebuild the same model.
+
+The decision heads start at the base rates of the labels trained on: the class counts and lane
+pairs of the label output's summary.json (`htkit label`, or `htkit merge` after a partitioned
+run; htkit.shards.read_label_counts), recorded in the checkpoint's `data.label_counts`. A label
+output without its summary is refused; with --no-labels the heads start neutral.
 """
 
 from __future__ import annotations
@@ -31,8 +36,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from ..shards import ManifestError
+from ..layout import DEFAULT_LABELS
+from ..shards import LabelCounts, ManifestError, read_label_counts
 from ..torch import ShardDataset, collate
+from . import MANEUVERS
 from .losses import ht_loss
 from .model import ABLATIONS, CONFIGS, HT, HTConfig, batch_to, config_dict, forward_batch, make_config
 
@@ -158,7 +165,8 @@ def main(argv=None):
         sys.exit("--device cuda: no CUDA device visible to torch")
     labels = None
     if not args.no_labels:
-        labels = args.labels or (str(Path(args.scenes) / "labels") if (Path(args.scenes) / "labels").is_dir() else None)
+        default = Path(args.scenes) / DEFAULT_LABELS
+        labels = args.labels or (str(default) if default.is_dir() else None)
     seed_all(args.seed)
     ds = ShardDataset(args.scenes, labels=labels, shuffle=True, seed=args.seed, limit=args.limit)
     tb = ds.time_base
@@ -171,9 +179,11 @@ def main(argv=None):
         val_dl = loader(val_ds, args.batch_size, 0, device)
 
     start_epoch, step, best, history = 0, 0, math.inf, []
+    counts: LabelCounts | None = None
     if args.resume:
         state = torch.load(out / "last.pt", map_location=device, weights_only=False)
         cfg = config_of(state, out / "last.pt")
+        counts = state.get("data", {}).get("label_counts")
         check_time_base(cfg, ds, f"--resume {out / 'last.pt'}")
         model = HT(cfg).to(device)
         model.load_state_dict(state["model"])
@@ -186,16 +196,23 @@ def main(argv=None):
         print(f"resumed {out / 'last.pt'}: epoch {start_epoch}, step {step}", flush=True)
     else:
         cfg = make_config(args.config, args.ablation, t_hist=tb.history_steps, t_fut=tb.future_steps)
-        model = HT(cfg).to(device)
+        # the decision heads start at the labels' base rates (their summary; refused without it)
+        counts = read_label_counts(ds.labels) if ds.labels is not None else None
+        model = HT(cfg, priors=counts).to(device)
         opt = make_optimizer(model, args.lr, args.lane_lr)
     n_params = sum(p.numel() for p in model.parameters())
     print(f"HT {args.config}/{args.ablation}: {n_params:,} parameters; {len(ds)} scenes from {args.scenes}"
           f" ({ds.dataset}, {tb})"
           f" ({'labels ' + labels if labels else 'no labels'}); device {device}", flush=True)
+    if isinstance(counts, LabelCounts):
+        shares = " ".join(f"{m} {p:.3f}" for m, p in zip(MANEUVERS, counts.maneuver_shares(), strict=True))
+        print(f"decision heads start at the label base rates of {counts.path}: {shares}; lane pairs 1:"
+              f"{1 / counts.lane_positive_rate() - 1:.0f} positive:negative", flush=True)
 
     def state_dict(epoch):
         return dict(model=model.state_dict(), optimizer=opt.state_dict(), config=config_dict(cfg),
-                    data={"dataset": ds.dataset, "time_base": tb.to_json()},
+                    data={"dataset": ds.dataset, "time_base": tb.to_json(),
+                          "label_counts": counts.to_json() if isinstance(counts, LabelCounts) else counts},
                     epoch=epoch, step=step, best=best, args=vars(args),
                     rng={"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()})
 
