@@ -1,26 +1,47 @@
 """The Dataset's throughput, an old one against the installed htkit.torch, in one run.
 
-    git archive <old commit> scripts/ht schemas scripts/htkit_bin.py | tar -x -C /tmp/oldht
-    .venv/bin/python scripts/bench_dataset.py <scenes> <labels> [ROUNDS] [OLD_ROOT]
+    git archive <old commit> scripts/ht schemas scripts/htkit_bin.py | tar -x -C <old root>
+    .venv/bin/python scripts/bench_dataset.py <old root> <scenes> <labels> [ROUNDS]
 
-The old Dataset is `scripts.ht.data` under OLD_ROOT (default /tmp/oldht; scripts/ht of dc454f3
-and before). Each measurement (decode alone in 1 process; DataLoader + collate, batch 32, 0/1/2
-workers) is taken old, new, new, old, ... alternately, REPEAT epochs each after a warm-up, so
-that a slow spell of the shared machine hits both; decode also as scenes per CPU second of the
-process. Prints a Markdown table of medians and ranges (python/README.md, "Measured")."""
+The old Dataset is `scripts.ht.data` under the old root, a directory given on the command line
+(scripts/ht of dc454f3 and before, extracted as above; there is no default). Each measurement
+(decode alone in 1 process; DataLoader + collate, batch 32, 0/1/2 workers) is taken old, new,
+new, old, ... alternately, REPEAT epochs each after a warm-up, so that a slow spell of the shared
+machine hits both; decode also as scenes per CPU second of the process. Prints a Markdown table
+of medians and ranges (python/README.md, "Measured")."""
+import argparse
+import importlib
 import statistics
 import sys
 import time
+from pathlib import Path
 
-sys.path.insert(0, sys.argv[4] if len(sys.argv) > 4 else "/tmp/oldht")
-import scripts.ht.data as old  # noqa: E402, I001  (the old tree's scripts package, first on sys.path)
+REPEAT = 5
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(
+        description="The Dataset's throughput, the old scripts.ht.data against the installed htkit.torch.",
+        epilog="The old root: git archive <old commit> scripts/ht schemas scripts/htkit_bin.py | tar -x -C <old root>")
+    p.add_argument("old_root", type=Path, help="the tree holding the old Dataset (<old root>/scripts/ht/data.py)")
+    p.add_argument("scenes", help="a scene output (htkit preprocess)")
+    p.add_argument("labels", help="its label output (htkit label)")
+    p.add_argument("rounds", nargs="?", type=int, default=6, help="rounds of measurements (default 6)")
+    args = p.parse_args(argv)
+    if not (args.old_root / "scripts" / "ht" / "data.py").is_file():
+        p.error(f"{args.old_root}: no scripts/ht/data.py (the old Dataset): extract it there with "
+                f"`git archive <old commit> scripts/ht schemas scripts/htkit_bin.py | tar -x -C {args.old_root}`")
+    return args
+
+
+ARGS = parse_args()   # before torch is imported: a usage error is quick
+sys.path.insert(0, str(ARGS.old_root))
+old = importlib.import_module("scripts.ht.data")   # the old tree's scripts package, first on sys.path
 import torch  # noqa: E402
 
 import htkit.torch as new  # noqa: E402
 
-SCENES, LABELS = sys.argv[1], sys.argv[2]
-ROUNDS = int(sys.argv[3]) if len(sys.argv) > 3 else 6
-REPEAT = 5
+SCENES, LABELS, ROUNDS = ARGS.scenes, ARGS.labels, ARGS.rounds
 print("old:", old.__file__, "\nnew:", new.__file__, flush=True)
 
 
