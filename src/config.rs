@@ -267,7 +267,7 @@ impl LabelConfig {
 
     /// Refuses thresholds that no agent of data with this time base can meet: more history or
     /// future than the data has would make every agent U without a word.
-    pub fn check_time_base(&self, time_base: &TimeBase) -> std::result::Result<(), String> {
+    pub fn check_time_base(&self, time_base: &TimeBase) -> Result<()> {
         let checks = [
             ("label.min_history_seconds", self.min_history_seconds, time_base.history_steps, "history"),
             ("label.min_future_seconds", self.min_future_seconds, time_base.future_steps, "future"),
@@ -275,10 +275,10 @@ impl LabelConfig {
         for (key, seconds, have, what) in checks {
             let want = time_base.steps(seconds);
             if want > have {
-                return Err(format!(
+                return Err(Error::usage(format!(
                     "config: {key} = {seconds} s is {want} steps, but the scenes have {have} {what} steps ({}): every agent would be U",
                     time_base.describe()
-                ));
+                )));
             }
         }
         Ok(())
@@ -419,15 +419,15 @@ mod tests {
     fn thresholds_longer_than_the_data_are_refused() {
         let av1 = TimeBase::new(20, 30, crate::timebase::Tick::ByRank { nominal_seconds: 0.1 });
         let mut l = LabelConfig::default();
-        assert_eq!(l.check_time_base(&av1), Ok(()));
+        assert!(l.check_time_base(&av1).is_ok());
         l.min_future_seconds = 3.0;
-        assert_eq!(l.check_time_base(&av1), Ok(()), "3 s is the whole AV1 future: allowed");
+        assert!(l.check_time_base(&av1).is_ok(), "3 s is the whole AV1 future: allowed");
         l.min_future_seconds = 100.0;
-        let err = l.check_time_base(&av1).unwrap_err();
+        let err = l.check_time_base(&av1).unwrap_err().to_string();
         assert!(err.contains("label.min_future_seconds = 100 s is 1000 steps, but the scenes have 30 future steps"), "{err}");
         l.min_future_seconds = 2.0;
         l.min_history_seconds = 2.1;
-        assert!(l.check_time_base(&av1).unwrap_err().contains("min_history_seconds = 2.1 s is 21 steps"));
+        assert!(l.check_time_base(&av1).unwrap_err().to_string().contains("min_history_seconds = 2.1 s is 21 steps"));
     }
 
     #[test]

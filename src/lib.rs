@@ -6,14 +6,15 @@
 //!
 //! | layer | modules | what |
 //! | --- | --- | --- |
-//! | 7 | [`cmd`] | subcommands: usage, arguments, exit codes |
-//! | 6 | [`jobs`] | preprocess, label, eval, merge, show and check runs: inputs, shards, manifests, partitions, resumption, progress |
-//! | 5 | [`shard`], [`eval`], [`render`] | Parquet formats (readers, writers, schemas as data) and manifests; metrics, noise, scoring, reports; pictures |
-//! | 4 | [`label`], [`predict`] | maneuver and lane-decision labels; model inputs, baselines, ONNX |
-//! | 3 | [`dataset`], [`scene`] | dataset readers (the only code that knows a dataset's files); scene frame, agents, lane vectors, the 16 relations |
-//! | 2 | [`map`], [`sequence`] | the neutral lane map and sequence every reader produces |
-//! | 1 | [`util`], [`config`], [`rejection`], [`maneuver`] | geometry, hashing, files; thresholds; rejected inputs; the class order |
-//! | 0 | [`error`], [`timebase`] | the error type; a dataset's steps and tick |
+//! | 8 | [`cmd`] | subcommands: usage, arguments, exit codes |
+//! | 7 | [`jobs`] | preprocess, label, eval, merge, show and check runs: inputs, shards, manifests, partitions, resumption, progress |
+//! | 6 | [`shard`], [`eval`], [`render`] | Parquet formats (readers, writers, schemas as data) and manifests; metrics, noise, scoring, reports; pictures |
+//! | 5 | [`label`], [`predict`] | maneuver and lane-decision labels; model inputs, baselines, ONNX |
+//! | 4 | [`dataset`], [`scene`] | dataset readers (the only code that knows a dataset's files); scene frame, agents, lane vectors, the 16 relations |
+//! | 3 | [`map`], [`sequence`] | the neutral lane map and sequence every reader produces |
+//! | 2 | [`util`], [`config`], [`rejection`], [`maneuver`] | geometry, hashing, files; thresholds; rejected inputs; the class order |
+//! | 1 | [`timebase`] | a dataset's steps and tick |
+//! | 0 | [`error`] | the error type |
 
 pub mod cmd;
 pub mod config;

@@ -6,18 +6,24 @@
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
-/// Why an input was rejected. The `code` strings are stable and machine-readable.
+/// Why an input was rejected: what went wrong, whichever dataset's reader found it (the
+/// message and the input name the format and the place). The `code` strings are stable and
+/// machine-readable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
 #[serde(rename_all = "snake_case")]
 pub enum RejectKind {
     /// The file could not be read.
     Io,
-    /// Wrong header, wrong field count (a truncated file), unparsable number or class.
-    MalformedCsv,
+    /// A sequence file that cannot be read as its format's: a wrong header or field count (a
+    /// truncated file), an unparsable number or class, not the file type, a required column
+    /// missing, a value of the wrong type or outside its range (a timestep outside the time
+    /// base, a track's type changing); the message names the row or line.
+    MalformedSequence,
     /// A coordinate or timestamp is NaN or infinite.
     NonFinite,
-    /// No AGENT track, more than one, or the AGENT is not observed at t = 0.
-    NoAgent,
+    /// No target track (Argoverse 1: the AGENT; Argoverse 2: the focal track), more than one,
+    /// or the target is not observed at t = 0.
+    NoTarget,
     /// Fewer steps than the time base's history (Argoverse 1: 20 distinct timestamps).
     TooFewFrames,
     /// More steps than the time base's history and future (Argoverse 1: 50 timestamps).
@@ -35,25 +41,18 @@ pub enum RejectKind {
     DegenerateLane,
     /// A scene or label shard could not be read.
     BadShard,
-    /// An Argoverse 2 scenario file that is not Parquet, lacks a required column, or holds a
-    /// value that cannot be read as its column's (null, wrong type, unknown object type,
-    /// timestep outside the time base, a track's type changing); the message names the row.
-    MalformedScenario,
-    /// An Argoverse 2 map file that is not JSON or not a usable map (a lane without centerline
-    /// and boundaries, an unknown lane type, …): the scenario is rejected, the others go on.
+    /// A map file that is not a usable map (not its format, a lane without centerline and
+    /// boundaries, an unknown lane type, …): the sequence is rejected, the others go on.
     MalformedMap,
-    /// An Argoverse 2 scenario without exactly one focal track, or whose focal track is not
-    /// observed at t = 0.
-    NoFocal,
 }
 
 impl RejectKind {
     pub fn code(self) -> &'static str {
         match self {
             RejectKind::Io => "io",
-            RejectKind::MalformedCsv => "malformed_csv",
+            RejectKind::MalformedSequence => "malformed_sequence",
             RejectKind::NonFinite => "non_finite",
-            RejectKind::NoAgent => "no_agent",
+            RejectKind::NoTarget => "no_target",
             RejectKind::TooFewFrames => "too_few_frames",
             RejectKind::TooManyFrames => "too_many_frames",
             RejectKind::DuplicateRow => "duplicate_row",
@@ -62,9 +61,7 @@ impl RejectKind {
             RejectKind::MissingNode => "missing_node",
             RejectKind::DegenerateLane => "degenerate_lane",
             RejectKind::BadShard => "bad_shard",
-            RejectKind::MalformedScenario => "malformed_scenario",
             RejectKind::MalformedMap => "malformed_map",
-            RejectKind::NoFocal => "no_focal",
         }
     }
 }
@@ -150,9 +147,9 @@ mod tests {
         use RejectKind::*;
         let all = [
             Io,
-            MalformedCsv,
+            MalformedSequence,
             NonFinite,
-            NoAgent,
+            NoTarget,
             TooFewFrames,
             TooManyFrames,
             DuplicateRow,
@@ -161,13 +158,11 @@ mod tests {
             MissingNode,
             DegenerateLane,
             BadShard,
-            MalformedScenario,
             MalformedMap,
-            NoFocal,
         ];
         for k in all {
             assert_eq!(serde_json::to_value(k).unwrap(), k.code(), "{k:?}");
         }
-        assert_eq!([MalformedScenario.code(), MalformedMap.code(), NoFocal.code()], ["malformed_scenario", "malformed_map", "no_focal"]);
+        assert_eq!([MalformedSequence.code(), MalformedMap.code(), NoTarget.code()], ["malformed_sequence", "malformed_map", "no_target"]);
     }
 }

@@ -10,6 +10,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::{Error, Result};
+
 /// What one step is.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", tag = "kind")]
@@ -85,13 +87,13 @@ impl TimeBase {
     }
 
     /// Checks that the counts are usable: at least one history step, at least one future step.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<()> {
         let tick = self.nominal_tick();
         if self.history_steps == 0 || self.future_steps == 0 {
-            return Err(format!("time base {}: expected at least one history and one future step", self.describe()));
+            return Err(Error::data(format!("time base {}: expected at least one history and one future step", self.describe())));
         }
         if !(tick > 0.0 && tick.is_finite()) {
-            return Err(format!("time base {}: expected a positive tick", self.describe()));
+            return Err(Error::data(format!("time base {}: expected a positive tick", self.describe())));
         }
         Ok(())
     }

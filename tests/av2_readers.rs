@@ -242,11 +242,11 @@ fn refusals_name_the_file_and_the_row() {
         (
             "timestep 110",
             refused(|r| r[100].step = 110, no_columns),
-            RejectKind::MalformedScenario,
+            RejectKind::MalformedSequence,
             Some(100),
             "timestep 110 is outside 0..=109",
         ),
-        ("timestep -1", refused(|r| r[7].step = -1, no_columns), RejectKind::MalformedScenario, Some(7), "timestep -1"),
+        ("timestep -1", refused(|r| r[7].step = -1, no_columns), RejectKind::MalformedSequence, Some(7), "timestep -1"),
         ("duplicate", refused(|r| r[200].step = 80, no_columns), RejectKind::DuplicateRow, Some(200), "(the first is row 190)"),
         ("NaN x", refused(|r| r[100].x = f64::NAN, no_columns), RejectKind::NonFinite, Some(100), "`position_x` is NaN"),
         ("inf y", refused(|r| r[3].y = f64::INFINITY, no_columns), RejectKind::NonFinite, Some(3), "`position_y` is inf"),
@@ -254,51 +254,51 @@ fn refusals_name_the_file_and_the_row() {
         (
             "unknown type",
             refused(|r| r[221].object_type = "car", no_columns),
-            RejectKind::MalformedScenario,
+            RejectKind::MalformedSequence,
             Some(221),
             "object_type `car`",
         ),
-        ("category 7", refused(|r| r[5].category = 7, no_columns), RejectKind::MalformedScenario, Some(5), "object_category 7"),
-        ("type changes", refused(|r| r[222].object_type = "cyclist", no_columns), RejectKind::MalformedScenario, Some(222), "on row 220"),
+        ("category 7", refused(|r| r[5].category = 7, no_columns), RejectKind::MalformedSequence, Some(5), "object_category 7"),
+        ("type changes", refused(|r| r[222].object_type = "cyclist", no_columns), RejectKind::MalformedSequence, Some(222), "on row 220"),
         (
             "no focal",
             refused(|r| r.iter_mut().for_each(|r| r.category = r.category.min(2)), |c| c.retain(|c| c.0 != "focal_track_id")),
-            RejectKind::NoFocal,
+            RejectKind::NoTarget,
             None,
             "0 focal tracks",
         ),
         (
             "two focal",
             refused(|r| r[110..220].iter_mut().for_each(|r| r.category = 3), no_columns),
-            RejectKind::NoFocal,
+            RejectKind::NoTarget,
             None,
             "2 focal tracks",
         ),
         (
             "focal id elsewhere",
             refused(|_| {}, |c| replace(c, "focal_track_id", Arc::new(StringArray::from_iter_values(std::iter::repeat_n("p", 225))))),
-            RejectKind::NoFocal,
+            RejectKind::NoTarget,
             None,
             "2 focal tracks",
         ),
         (
             "focal id missing",
             refused(|_| {}, |c| replace(c, "focal_track_id", Arc::new(StringArray::from_iter_values(std::iter::repeat_n("zz", 225))))),
-            RejectKind::NoFocal,
+            RejectKind::NoTarget,
             None,
             "`zz` names no track",
         ),
         (
             "focal not at t = 0",
             refused(|r| r.retain(|r| !(r.track == "f" && r.step == 49)), no_columns),
-            RejectKind::NoFocal,
+            RejectKind::NoTarget,
             None,
             "not observed at timestep 49",
         ),
         (
             "missing column",
             refused(|_| {}, |c| c.retain(|c| c.0 != "position_y")),
-            RejectKind::MalformedScenario,
+            RejectKind::MalformedSequence,
             None,
             "missing required column `position_y`",
         ),
@@ -314,14 +314,14 @@ fn refusals_name_the_file_and_the_row() {
                     )
                 },
             ),
-            RejectKind::MalformedScenario,
+            RejectKind::MalformedSequence,
             Some(130),
             "`track_id` is null",
         ),
         (
             "string x",
             refused(|_| {}, |c| replace(c, "position_x", Arc::new(StringArray::from_iter_values(std::iter::repeat_n("1", 225))))),
-            RejectKind::MalformedScenario,
+            RejectKind::MalformedSequence,
             Some(0),
             "expected a number",
         ),
@@ -337,7 +337,7 @@ fn refusals_name_the_file_and_the_row() {
                     )
                 },
             ),
-            RejectKind::MalformedScenario,
+            RejectKind::MalformedSequence,
             Some(9),
             "expected an integer",
         ),
@@ -349,7 +349,7 @@ fn refusals_name_the_file_and_the_row() {
                     replace(c, "city", Arc::new(StringArray::from_iter_values((0..225).map(|i| if i == 150 { "miami" } else { "austin" }))))
                 },
             ),
-            RejectKind::MalformedScenario,
+            RejectKind::MalformedSequence,
             Some(150),
             "differs from `austin` on row 0",
         ),
@@ -364,7 +364,7 @@ fn refusals_name_the_file_and_the_row() {
         assert!(r.message.contains(text), "{what}: `{text}` not in {r}");
     }
     let r = parse_scenario("junk.parquet", b"not a parquet file".to_vec()).unwrap_err();
-    assert_eq!(r.kind, RejectKind::MalformedScenario);
+    assert_eq!(r.kind, RejectKind::MalformedSequence);
     assert!(r.message.contains("not a readable Parquet file"), "{r}");
     let empty = toy_columns(&[]);
     assert!(parse(empty).unwrap_err().message.contains("no rows"));

@@ -152,9 +152,9 @@ fn each_kind_of_bad_input_is_rejected_and_listed() {
         .collect();
     let expect: BTreeSet<(String, String, String)> = [
         ("4.csv", "", "missing_map"),
-        ("truncated.csv", "", "malformed_csv"),
+        ("truncated.csv", "", "malformed_sequence"),
         ("nan.csv", "", "non_finite"),
-        ("no_agent.csv", "", "no_agent"),
+        ("no_agent.csv", "", "no_target"),
         ("short.csv", "", "too_few_frames"),
         ("duplicate.csv", "", "duplicate_row"),
         ("city.csv", "", "unknown_city"),

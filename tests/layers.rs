@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 
 /// Top-level modules by layer, lowest first.
 const LAYERS: &[&[&str]] = &[
-    &["error", "timebase"],
+    &["error"],
+    &["timebase"],
     &["util", "config", "rejection", "maneuver"],
     &["map", "sequence"],
     &["dataset", "scene"],

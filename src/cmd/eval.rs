@@ -64,7 +64,8 @@ run leaves no file. Every focal and scored track observed at t = 0 is in the
 shards wherever it is (not only inside the 100 m ROI), so a multi-agent file covers them all.
 
 --predictions takes htkit's predictions format or such a submission (told apart by the
-columns). A submission needs --scenes (the scene frames, the ground truth) and is checked
+columns); what only a model run uses (--model, --noise, --sweep, --labels, --skip-parked,
+--partition, --submission) is refused beside it. A submission needs --scenes (the scene frames, the ground truth) and is checked
 against them, every defect named by (scenario, track): a missing scenario or required track, an
 unknown scenario or track, a trajectory of another length, a non-finite value, more than 6
 modes, probabilities negative, not summing to 1 or differing between the tracks of a scenario.

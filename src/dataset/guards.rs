@@ -1,36 +1,31 @@
-//! What a reader checks about a directory given as its dataset's that belongs to another
-//! dataset's layout: kept here, beside the readers, so that no reader names a sibling. Each
-//! guard says which flag takes the directory instead.
+//! What is checked about a directory given as one dataset's that holds another dataset's
+//! inputs (the wrong flag): kept here, beside the readers and asked before any of them lists
+//! its inputs ([`super::DatasetSource::list_inputs`]), so that no reader names a sibling. Each
+//! refusal says which flag takes the directory instead.
 
 use std::path::Path;
 
 use super::DatasetKind;
 use super::av2::ScenarioFolder;
-use crate::error::{Error, Result};
+use crate::error::Error;
 
-/// What to add to "no inputs of `kind`" when the directory `dir` holds another dataset's
-/// inputs: Argoverse 2 scenario folders in a directory given as Argoverse 1's.
-pub(super) fn other_dataset_hint(dir: &Path, kind: DatasetKind) -> &'static str {
+/// The refusal of `dir`, given as `kind`'s, where it holds another dataset's inputs: Argoverse 2
+/// scenario folders and no CSV in a directory given as Argoverse 1's; Argoverse 1 CSVs in one
+/// given as Argoverse 2's (one directory, one dataset). None where nothing is amiss.
+pub(super) fn wrong_dataset(kind: DatasetKind, dir: &Path) -> Option<Error> {
+    let csvs = crate::util::fs::list_file_names(dir, ".csv").unwrap_or_default();
     match kind {
-        DatasetKind::Argoverse1 if holds_scenario_folders(dir) => " (it holds Argoverse 2 scenario folders: give it as --scenario-dir)",
-        _ => "",
-    }
-}
-
-/// Refuses a directory given as `kind`'s that also holds another dataset's inputs (one
-/// directory, one dataset): Argoverse 1 CSVs in an Argoverse 2 split directory.
-pub(super) fn refuse_other_dataset_files(dir: &Path, kind: DatasetKind) -> Result<()> {
-    if kind != DatasetKind::Argoverse2 {
-        return Ok(());
-    }
-    let csvs = crate::util::fs::list_file_names(dir, ".csv")?;
-    match csvs.first() {
-        None => Ok(()),
-        Some(first) => Err(Error::usage(format!(
-            "--scenario-dir {}: holds Argoverse 1 CSVs ({first}, {} in all) besides scenario folders; one directory, one dataset: give AV1 with --csv-dir and --map-dir",
+        DatasetKind::Argoverse1 if csvs.is_empty() && holds_scenario_folders(dir) => Some(Error::usage(format!(
+            "--csv-dir {}: no .csv files (it holds Argoverse 2 scenario folders: give it as --scenario-dir)",
+            dir.display()
+        ))),
+        DatasetKind::Argoverse2 if !csvs.is_empty() => Some(Error::usage(format!(
+            "--scenario-dir {}: holds Argoverse 1 CSVs ({}, {} in all) besides scenario folders; one directory, one dataset: give AV1 with --csv-dir and --map-dir",
             dir.display(),
+            csvs[0],
             csvs.len()
         ))),
+        _ => None,
     }
 }
 
@@ -39,4 +34,28 @@ pub(super) fn refuse_other_dataset_files(dir: &Path, kind: DatasetKind) -> Resul
 fn holds_scenario_folders(dir: &Path) -> bool {
     let Ok(entries) = std::fs::read_dir(dir) else { return false };
     entries.flatten().any(|e| ScenarioFolder::at(&e.path()).scenario_path().is_file())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::DatasetSource;
+
+    #[test]
+    fn a_directory_of_the_other_dataset_is_refused_naming_the_flag_it_needs() {
+        let dir = std::env::temp_dir().join(format!("htkit-guards-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("val/abc")).unwrap();
+        std::fs::write(dir.join("val/abc/scenario_abc.parquet"), "").unwrap();
+        let av1 = DatasetSource::argoverse1(dir.join("val"), dir.clone());
+        assert!(
+            av1.list_inputs()
+                .unwrap_err()
+                .to_string()
+                .contains("no .csv files (it holds Argoverse 2 scenario folders: give it as --scenario-dir)")
+        );
+        assert_eq!(DatasetSource::argoverse2(dir.join("val")).list_inputs().unwrap(), ["abc"]);
+        std::fs::write(dir.join("val/1.csv"), "").unwrap();
+        let e = DatasetSource::argoverse2(dir.join("val")).list_inputs().unwrap_err().to_string();
+        assert!(e.contains("holds Argoverse 1 CSVs (1.csv, 1 in all)") && e.contains("--csv-dir"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

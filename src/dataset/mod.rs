@@ -74,6 +74,18 @@ impl DatasetSource {
     }
 }
 
+impl DatasetSource {
+    /// The inputs, as [`Inputs::list_inputs`] lists them, after the directory is checked for
+    /// another dataset's inputs (a directory given with the wrong flag is refused naming the
+    /// right one).
+    pub fn list_inputs(&self) -> Result<Vec<String>> {
+        if let Some(e) = guards::wrong_dataset(self.kind(), self.input_dir()) {
+            return Err(e);
+        }
+        self.0.list_inputs()
+    }
+}
+
 impl std::ops::Deref for DatasetSource {
     type Target = dyn Inputs;
     fn deref(&self) -> &(dyn Inputs + 'static) {

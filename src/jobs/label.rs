@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use super::progress::Progress;
 use super::shard_run::{ProgressSpec, ShardWork, Shards, run_shards, write_run_files};
 use super::{Partition, finished_report};
-use crate::config::Config;
+use crate::config::{Config, LabelConfig};
 use crate::error::{Error, Result};
 use crate::label::{Maneuver, label_scene};
 use crate::rejection::{RejectKind, Rejection};
@@ -213,8 +213,9 @@ pub struct ClassReport {
 #[derive(Debug, Clone, Serialize)]
 pub struct LabelSummary {
     pub all: ClassReport,
-    /// The `[label]` thresholds used.
-    pub label_config: serde_json::Value,
+    /// The `[label]` thresholds used (keys in name order, as written).
+    #[serde(serialize_with = "crate::util::fs::in_key_order")]
+    pub label_config: LabelConfig,
     pub partition: String,
     pub per_city: BTreeMap<String, ClassReport>,
     pub rejected: usize,
@@ -426,7 +427,7 @@ pub fn run(job: &LabelJob, cfg: &Config) -> Result<i32> {
 /// the same run (thresholds, scene manifest).
 pub(crate) fn open_output(args: &LabelJob, cfg: &Config) -> Result<()> {
     let scene_manifest = SceneManifest::read(&args.scenes)?;
-    cfg.label.check_time_base(&scene_manifest.data.time_base).map_err(Error::usage)?;
+    cfg.label.check_time_base(&scene_manifest.data.time_base)?;
     let out = args.output_dir();
     create_dir(&out)?;
     let manifest = LabelManifest {
@@ -482,7 +483,7 @@ pub(crate) fn run_labels(
     let during_preprocess = run.done_now.iter().filter(|&&i| labelled.contains_key(&files[i])).count();
     let summary = LabelSummary {
         all: all.report(),
-        label_config: serde_json::to_value(&cfg.label).map_err(|e| Error::data(format!("cannot serialise the label config: {e}")))?,
+        label_config: cfg.label.clone(),
         partition: format!("{}/{}", args.partition.index, args.partition.count),
         per_city: per_city.iter().map(|(c, s)| (c.clone(), s.report())).collect(),
         rejected: rejections.len(),

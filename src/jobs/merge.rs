@@ -52,7 +52,9 @@ pub struct PreprocessTotals {
 #[derive(Debug, Serialize)]
 pub struct LabelTotals {
     pub all: ClassReport,
-    pub label_config: serde_json::Value,
+    /// The `[label]` thresholds (keys in name order, as written).
+    #[serde(serialize_with = "crate::util::fs::in_key_order")]
+    pub label_config: crate::config::LabelConfig,
     pub partition: String,
     pub per_city: BTreeMap<String, ClassReport>,
     pub rejected: usize,
@@ -167,7 +169,7 @@ fn merge_labels(dir: &Path, manifest: &LabelManifest, scenes: Option<&Path>, qui
     let (all, per_city, rejections) = label_job::totals(reports.iter());
     let summary = LabelTotals {
         all: all.report(),
-        label_config: serde_json::to_value(&manifest.label_config).map_err(|e| Error::data(format!("cannot serialise: {e}")))?,
+        label_config: manifest.label_config.clone(),
         partition: "merged".into(),
         per_city: per_city.iter().map(|(c, s)| (c.clone(), s.report())).collect(),
         rejected: rejections.len(),

@@ -80,10 +80,10 @@ pub fn finished_report<T: serde::de::DeserializeOwned>(out: &Path, shard: &str, 
         return Ok(None);
     }
     let Ok(text) = std::fs::read(out.join(report)) else { return Ok(None) };
-    let Ok(value) = serde_json::from_slice::<serde_json::Value>(&text) else { return Ok(None) };
-    crate::shard::manifest::RunIdentity::of_dir(out)?.check_report(value.get("run_identity"), &out.join(shard))?;
+    let Some(found) = crate::shard::manifest::RunIdentity::in_report(&text) else { return Ok(None) };
+    crate::shard::manifest::RunIdentity::of_dir(out)?.check_report(found.as_ref(), &out.join(shard))?;
     crate::shard::reader::check_shard_footer(out, shard)?;
-    Ok(serde_json::from_value(value).ok())
+    Ok(serde_json::from_slice(&text).ok())
 }
 
 #[cfg(test)]

@@ -111,7 +111,7 @@ pub fn build_scene(
     adj_cfg: &AdjacencyConfig,
     input: &str,
 ) -> Result<Scene, Rejection> {
-    let agent = seq.agent().ok_or_else(|| Rejection::new(input, RejectKind::NoAgent, "no AGENT track"))?;
+    let agent = seq.agent().ok_or_else(|| Rejection::new(input, RejectKind::NoTarget, "no AGENT track"))?;
     let t0 = seq.time_base.t0();
     let (theta, heading_source) = frame::agent_heading(agent, t0, map, scene_cfg);
     let frame = SceneFrame::new(agent.pos[t0], theta);

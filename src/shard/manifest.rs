@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use crate::config::{LabelConfig, PreprocessConfig};
 use crate::dataset::DatasetKind;
-use crate::error::{Error, Result};
+use crate::error::{Context, Error, Result};
 use crate::map::MapsIdentity;
 use crate::rejection::Rejection;
 use crate::timebase::TimeBase;
@@ -193,9 +193,12 @@ impl SceneManifest {
         self.shards.iter().filter(|s| files.contains(s.file.as_str())).map(|s| s.inputs as u64).sum()
     }
 
-    /// The manifest of the preprocess output `dir` (`--scenes`).
+    /// The manifest of the preprocess output `dir` (`--scenes`); a time base no scene can have
+    /// (no history or future step, no positive tick) is refused naming the file.
     pub fn read(dir: &Path) -> Result<SceneManifest> {
-        read_manifest(dir, "--scenes", OutputKind::Scenes)
+        let m: SceneManifest = read_manifest(dir, "--scenes", OutputKind::Scenes)?;
+        m.data.time_base.validate().in_file(&dir.join(MANIFEST))?;
+        Ok(m)
     }
 
     /// The manifest of `dir` if there is one (an earlier run's), else None.
@@ -259,9 +262,11 @@ impl LabelManifest {
         RunIdentity { kind: OutputKind::Labels, sha256: self.identity_sha256(), identity: self.identity() }
     }
 
-    /// The manifest of the label output `dir`.
+    /// The manifest of the label output `dir`, its time base checked as a scene manifest's.
     pub fn read(dir: &Path) -> Result<LabelManifest> {
-        read_manifest(dir, "--labels", OutputKind::Labels)
+        let m: LabelManifest = read_manifest(dir, "--labels", OutputKind::Labels)?;
+        m.data.time_base.validate().in_file(&dir.join(MANIFEST))?;
+        Ok(m)
     }
 
     /// The manifest of `dir` if there is one, else None.
@@ -318,6 +323,13 @@ impl RunIdentity {
                 Err(self.foreign(shard, &f.sha256, &what))
             }
         }
+    }
+
+    /// The `run_identity` value a shard report's JSON text holds (for [`Self::check_report`]);
+    /// None when the text is not JSON at all (a report cut short: the shard is still to do).
+    pub fn in_report(text: &[u8]) -> Option<Option<serde_json::Value>> {
+        let v: serde_json::Value = serde_json::from_slice(text).ok()?;
+        Some(v.get("run_identity").cloned())
     }
 
     /// Checks the hash a shard's Parquet metadata carries ([`RUN_IDENTITY_KEY`]).
@@ -534,6 +546,20 @@ mod tests {
         other.data.time_base.future_steps = 60;
         assert_eq!(other.differs_from(&m), Some("time_base"));
         assert_ne!(other.identity_sha256(), m.identity_sha256());
+    }
+
+    #[test]
+    fn a_manifest_with_a_time_base_no_scene_can_have_is_refused_naming_it() {
+        let dir = std::env::temp_dir().join(format!("htkit-manifest-tb-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut m = scenes();
+        std::fs::write(dir.join(MANIFEST), serde_json::to_vec(&m).unwrap()).unwrap();
+        assert_eq!(SceneManifest::read(&dir).unwrap(), m);
+        m.data.time_base.history_steps = 0;
+        std::fs::write(dir.join(MANIFEST), serde_json::to_vec(&m).unwrap()).unwrap();
+        let e = SceneManifest::read(&dir).unwrap_err().to_string();
+        assert!(e.contains("manifest.json") && e.contains("expected at least one history and one future step"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -47,7 +47,7 @@ struct Row<'a> {
 /// the city, the frame timestamps (20..=50 distinct), the tracks (one row per track and
 /// frame), and the AGENT (exactly one, observed at t = 0).
 pub fn parse_sequence(name: &str, id: String, bytes: &[u8]) -> Result<Sequence, Rejection> {
-    let malformed = |line: u64, msg: String| Rejection::new(name, RejectKind::MalformedCsv, msg).at_line(line);
+    let malformed = |line: u64, msg: String| Rejection::new(name, RejectKind::MalformedSequence, msg).at_line(line);
     let text = std::str::from_utf8(bytes).map_err(|e| {
         let line = 1 + bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count() as u64;
         malformed(line, "file is not valid UTF-8".to_string())
@@ -91,7 +91,7 @@ struct Header {
 
 impl Header {
     fn parse(name: &str, text: &str) -> Result<Header, Rejection> {
-        let malformed = |line: u64, msg: String| Rejection::new(name, RejectKind::MalformedCsv, msg).at_line(line);
+        let malformed = |line: u64, msg: String| Rejection::new(name, RejectKind::MalformedSequence, msg).at_line(line);
         let end = text.find('\n').unwrap_or(text.len());
         let header = text[..end].trim_end_matches('\r');
         if header.is_empty() {
@@ -114,7 +114,7 @@ impl Header {
 /// The data rows, each field checked, and the city with the line it was first named on; the
 /// city must be the same on every row.
 fn parse_rows<'t>(name: &str, text: &'t str, header: &Header) -> Result<(Vec<Row<'t>>, &'t str, u64), Rejection> {
-    let malformed = |line: u64, msg: String| Rejection::new(name, RejectKind::MalformedCsv, msg).at_line(line);
+    let malformed = |line: u64, msg: String| Rejection::new(name, RejectKind::MalformedSequence, msg).at_line(line);
     let (col, ncols) = (header.col, header.ncols);
     // One pass over the bytes per line finds both the commas and the newline (a search per
     // field and per line cost a third of the parse).
@@ -183,7 +183,7 @@ fn parse_row<'t>(
     line_no: u64,
     last_ts: &mut Option<(&'t str, f64)>,
 ) -> Result<Row<'t>, Rejection> {
-    let malformed = |line: u64, msg: String| Rejection::new(name, RejectKind::MalformedCsv, msg).at_line(line);
+    let malformed = |line: u64, msg: String| Rejection::new(name, RejectKind::MalformedSequence, msg).at_line(line);
     let num = |k: usize| field_number(name, fields[col[k]].trim_ascii(), k, line_no);
     let ts_text = fields[col[0]];
     let timestamp = match *last_ts {
@@ -210,7 +210,7 @@ fn parse_row<'t>(
 /// position (X, Y) within ±[`MAX_COORDINATE_M`].
 fn field_number(name: &str, s: &str, k: usize, line_no: u64) -> Result<f64, Rejection> {
     let v: f64 = s.parse().map_err(|_| {
-        Rejection::new(name, RejectKind::MalformedCsv, format!("{} `{}` is not a number", HEADER[k], excerpt(s))).at_line(line_no)
+        Rejection::new(name, RejectKind::MalformedSequence, format!("{} `{}` is not a number", HEADER[k], excerpt(s))).at_line(line_no)
     })?;
     if !v.is_finite() {
         return Err(Rejection::new(name, RejectKind::NonFinite, format!("{} is `{}`, expected a finite number", HEADER[k], excerpt(s)))
@@ -265,7 +265,7 @@ fn frame_timestamps(name: &str, rows: &[Row]) -> Result<Vec<f64>, Rejection> {
 /// The tracks in order of first appearance, each row put at its frame; a track's class must not
 /// change and a track has at most one row per frame.
 fn assemble_tracks(name: &str, rows: &[Row], timestamps: &[f64]) -> Result<Vec<Track>, Rejection> {
-    let malformed = |line: u64, msg: String| Rejection::new(name, RejectKind::MalformedCsv, msg).at_line(line);
+    let malformed = |line: u64, msg: String| Rejection::new(name, RejectKind::MalformedSequence, msg).at_line(line);
     let mut tracks: Vec<Track> = Vec::new();
     let mut first_line: Vec<[u64; FRAMES]> = Vec::new();
     let mut by_id: FastMap<&str, usize> = FastMap::default();
@@ -301,11 +301,11 @@ fn assemble_tracks(name: &str, rows: &[Row], timestamps: &[f64]) -> Result<Vec<T
 fn check_agent(name: &str, tracks: &[Track]) -> Result<(), Rejection> {
     let agents = tracks.iter().filter(|t| t.class == ObjectClass::Agent).count();
     if agents != 1 {
-        return Err(Rejection::new(name, RejectKind::NoAgent, format!("{agents} AGENT tracks, expected exactly one")));
+        return Err(Rejection::new(name, RejectKind::NoTarget, format!("{agents} AGENT tracks, expected exactly one")));
     }
     let agent = tracks.iter().find(|t| t.class == ObjectClass::Agent).map(|t| t.valid[T0]);
     if agent != Some(true) {
-        return Err(Rejection::new(name, RejectKind::NoAgent, format!("the AGENT is not observed at frame {T0} (t = 0)")));
+        return Err(Rejection::new(name, RejectKind::NoTarget, format!("the AGENT is not observed at frame {T0} (t = 0)")));
     }
     Ok(())
 }
@@ -353,7 +353,7 @@ mod tests {
     #[test]
     fn rejections_name_the_line_and_kind() {
         let cases: Vec<(String, RejectKind, Option<u64>)> = vec![
-            (csv(50, "105.0,o,OTHERS,1\n"), RejectKind::MalformedCsv, Some(102)),
+            (csv(50, "105.0,o,OTHERS,1\n"), RejectKind::MalformedSequence, Some(102)),
             (csv(50, "100.0,o,OTHERS,NaN,1,PIT\n"), RejectKind::NonFinite, Some(102)),
             (csv(50, "100.0,o,OTHERS,1,inf,PIT\n"), RejectKind::NonFinite, Some(102)),
             (csv(50, "100.0,o,OTHERS,1e308,1,PIT\n"), RejectKind::NonFinite, Some(102)),
@@ -362,11 +362,11 @@ mod tests {
             (csv(19, ""), RejectKind::TooFewFrames, None),
             (csv(50, "200.0,o,OTHERS,1,1,PIT\n"), RejectKind::TooManyFrames, None),
             (csv(20, "").replace("PIT", "NYC"), RejectKind::UnknownCity, Some(2)),
-            (csv(20, "").replace("AGENT", "OTHERS"), RejectKind::NoAgent, None),
-            (csv(20, "").replace("X,Y", "X"), RejectKind::MalformedCsv, Some(1)),
-            (csv(20, "100.0,o,CAR,1,1,PIT\n"), RejectKind::MalformedCsv, Some(42)),
-            (csv(20, "100.0,o,OTHERS,1,1,MIA\n"), RejectKind::MalformedCsv, Some(42)),
-            (HEAD.to_string(), RejectKind::MalformedCsv, Some(2)),
+            (csv(20, "").replace("AGENT", "OTHERS"), RejectKind::NoTarget, None),
+            (csv(20, "").replace("X,Y", "X"), RejectKind::MalformedSequence, Some(1)),
+            (csv(20, "100.0,o,CAR,1,1,PIT\n"), RejectKind::MalformedSequence, Some(42)),
+            (csv(20, "100.0,o,OTHERS,1,1,MIA\n"), RejectKind::MalformedSequence, Some(42)),
+            (HEAD.to_string(), RejectKind::MalformedSequence, Some(2)),
         ];
         for (i, (text, kind, line)) in cases.iter().enumerate() {
             let r = parse(text).expect_err(&format!("case {i} should be rejected"));

@@ -35,8 +35,7 @@ pub fn list_inputs(csv_dir: &Path) -> Result<Vec<String>> {
     }
     let names = crate::util::fs::list_file_names(csv_dir, ".csv")?;
     if names.is_empty() {
-        let hint = super::guards::other_dataset_hint(csv_dir, DatasetKind::Argoverse1);
-        return Err(Error::usage(format!("--csv-dir {}: no .csv files{hint}", csv_dir.display())));
+        return Err(Error::usage(format!("--csv-dir {}: no .csv files", csv_dir.display())));
     }
     Ok(names)
 }
@@ -186,9 +185,6 @@ mod tests {
         assert_eq!(default_split(&dir.join("train/data")), "train");
         assert_eq!(default_split(&dir.join("train")), "train");
         assert!(list_inputs(&dir.join("train")).unwrap_err().to_string().ends_with("no .csv files"));
-        std::fs::create_dir_all(dir.join("val/abc")).unwrap();
-        std::fs::write(dir.join("val/abc/scenario_abc.parquet"), "").unwrap();
-        assert!(list_inputs(&dir.join("val")).unwrap_err().to_string().contains("give it as --scenario-dir"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -37,12 +37,12 @@ pub const TIME_BASE: TimeBase = TimeBase { history_steps: 50, future_steps: 60, 
 /// The scenario folders of a split directory (its subdirectories, not those whose name starts
 /// with a dot) in a stable order: by name. A folder is listed whatever it holds, so that
 /// reading one that lacks a file gives a rejection naming what is missing. An error when the
-/// directory is missing, holds no folder, or holds Argoverse 1 CSVs too (one dataset per run).
+/// directory is missing or holds no folder (one that holds Argoverse 1 CSVs too is refused
+/// before, by [`super::DatasetSource::list_inputs`]: one dataset per run).
 pub fn list_inputs(dir: &Path) -> Result<Vec<String>> {
     if !dir.is_dir() {
         return Err(Error::usage(format!("--scenario-dir {}: not a directory", dir.display())));
     }
-    super::guards::refuse_other_dataset_files(dir, DatasetKind::Argoverse2)?;
     let entries = std::fs::read_dir(dir).map_err(|e| Error::io("list", dir, e))?;
     let mut names = Vec::new();
     for e in entries {
@@ -259,15 +259,13 @@ mod tests {
         let r = a.read_map(1.0, 30.0).unwrap_err();
         assert_eq!(r.kind, RejectKind::MissingMap);
         assert!(r.input.ends_with("log_map_archive_a.json") && r.message.contains("lacks"), "{r}");
-        assert_eq!(a.read(1.0, 30.0).unwrap_err().kind, RejectKind::MalformedScenario, "the scenario is read first");
+        assert_eq!(a.read(1.0, 30.0).unwrap_err().kind, RejectKind::MalformedSequence, "the scenario is read first");
         let r = ScenarioFolder::new(&dir, "b").read_scenario().unwrap_err();
         assert_eq!(r.kind, RejectKind::Io);
         assert!(r.input.ends_with("scenario_b.parquet"), "{r}");
         assert!(list_inputs(&dir.join("a")).unwrap_err().to_string().contains("no scenario folders"));
         assert!(list_inputs(&dir.join("nowhere")).is_err());
-        std::fs::write(dir.join("1.csv"), "").unwrap();
-        let e = list_inputs(&dir).unwrap_err().to_string();
-        assert!(e.contains("holds Argoverse 1 CSVs (1.csv, 1 in all)") && e.contains("--csv-dir"), "{e}");
+        // A split directory that also holds AV1 CSVs: refused by the guards (dataset/guards.rs).
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

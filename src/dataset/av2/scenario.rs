@@ -99,7 +99,7 @@ pub fn read_scenario(path: &Path) -> Result<Sequence, Rejection> {
     {
         return Err(Rejection::new(
             &name,
-            RejectKind::MalformedScenario,
+            RejectKind::MalformedSequence,
             format!("scenario_id `{}` differs from the id `{}` in the file name", excerpt(&seq.id), excerpt(file_id)),
         ));
     }
@@ -112,7 +112,7 @@ pub fn read_scenario(path: &Path) -> Result<Sequence, Rejection> {
 /// batch (every value checked, [`RowReader`]), the tracks (one row per track and step, a
 /// track's type and category the same on all its rows), and the focal track.
 pub fn parse_scenario(name: &str, bytes: impl Into<Bytes>) -> Result<Sequence, Rejection> {
-    let malformed = |msg: String| Rejection::new(name, RejectKind::MalformedScenario, msg);
+    let malformed = |msg: String| Rejection::new(name, RejectKind::MalformedSequence, msg);
     let builder =
         ParquetRecordBatchReaderBuilder::try_new(bytes.into()).map_err(|e| malformed(format!("not a readable Parquet file: {e}")))?;
     let schema = builder.schema().clone();
@@ -272,7 +272,7 @@ impl<'a> RowReader<'a> {
                 continue;
             };
             let values = ColumnValues::of(a.as_ref()).map_err(|t| {
-                Rejection::new(name, RejectKind::MalformedScenario, format!("column `{c}` has type {t}, expected strings or numbers"))
+                Rejection::new(name, RejectKind::MalformedSequence, format!("column `{c}` has type {t}, expected strings or numbers"))
             })?;
             columns.push(Some(values));
         }
@@ -287,7 +287,7 @@ impl<'a> RowReader<'a> {
         // Only optional columns can be absent, and their readers check first.
         let v = self.columns[c].as_ref().expect("a required column is read");
         if v.is_null(r) {
-            return Err(self.error(RejectKind::MalformedScenario, row, format!("`{}` is null", column_name(c))));
+            return Err(self.error(RejectKind::MalformedSequence, row, format!("`{}` is null", column_name(c))));
         }
         Ok(v)
     }
@@ -298,7 +298,7 @@ impl<'a> RowReader<'a> {
             ColumnValues::Str { keys, dict } => Ok(Cow::Borrowed(keys[r].map_or("", |k| dict[k as usize].as_str()))),
             ColumnValues::Int(v) => Ok(Cow::Owned(v[r].unwrap_or_default().to_string())),
             ColumnValues::Float(_) => {
-                Err(self.error(RejectKind::MalformedScenario, row, format!("`{}` is a number, expected a string", column_name(c))))
+                Err(self.error(RejectKind::MalformedSequence, row, format!("`{}` is a number, expected a string", column_name(c))))
             }
         }
     }
@@ -306,7 +306,7 @@ impl<'a> RowReader<'a> {
     /// An integer column's value (a float that is a whole number, or a string of one).
     fn integer(&self, c: usize, r: usize, row: u64) -> Result<i64, Rejection> {
         let bad = |shown: String| {
-            self.error(RejectKind::MalformedScenario, row, format!("`{}` is `{}`, expected an integer", column_name(c), excerpt(&shown)))
+            self.error(RejectKind::MalformedSequence, row, format!("`{}` is `{}`, expected an integer", column_name(c), excerpt(&shown)))
         };
         match self.column(c, r, row)? {
             ColumnValues::Int(v) => Ok(v[r].unwrap_or_default()),
@@ -327,7 +327,7 @@ impl<'a> RowReader<'a> {
             ColumnValues::Float(v) => v[r].unwrap_or_default(),
             ColumnValues::Int(v) => v[r].unwrap_or_default() as f64,
             ColumnValues::Str { .. } => {
-                return Err(self.error(RejectKind::MalformedScenario, row, format!("`{}` is a string, expected a number", column_name(c))));
+                return Err(self.error(RejectKind::MalformedSequence, row, format!("`{}` is a string, expected a number", column_name(c))));
             }
         };
         if !x.is_finite() {
@@ -346,7 +346,7 @@ impl<'a> RowReader<'a> {
     /// Row `r` of the batch, every value checked in the order of [`REQUIRED`].
     fn row(&self, r: usize) -> Result<Row<'_>, Rejection> {
         let row = self.first_row + r as u64;
-        let malformed = |msg: String| self.error(RejectKind::MalformedScenario, row, msg);
+        let malformed = |msg: String| self.error(RejectKind::MalformedSequence, row, msg);
         let scenario_id = self.text(SCENARIO_ID, r, row)?;
         let city = self.text(CITY, r, row)?;
         let track = self.text(TRACK_ID, r, row)?;
@@ -391,7 +391,7 @@ impl<'a> RowReader<'a> {
         }
         let code = self.integer(c, r, row)?;
         TrackCategory::from_code(code).ok_or_else(|| {
-            self.error(RejectKind::MalformedScenario, row, format!("object_category {code} is not 0 (fragment), 1, 2 or 3 (focal)"))
+            self.error(RejectKind::MalformedSequence, row, format!("object_category {code} is not 0 (fragment), 1, 2 or 3 (focal)"))
         })
     }
 }
@@ -430,7 +430,7 @@ impl<'a> Assembly<'a> {
     }
 
     fn malformed(&self, row: u64, msg: String) -> Rejection {
-        Rejection::new(self.name, RejectKind::MalformedScenario, format!("row {row}: {msg}")).at_line(row)
+        Rejection::new(self.name, RejectKind::MalformedSequence, format!("row {row}: {msg}")).at_line(row)
     }
 
     /// One row: the scenario-wide values checked against the first row's, then the row put
@@ -519,7 +519,7 @@ impl<'a> Assembly<'a> {
     /// The sequence: the focal track found and checked, each track's class set.
     fn finish(mut self) -> Result<Sequence, Rejection> {
         let Some((id, city, focal_id, _)) = self.first.take() else {
-            return Err(Rejection::new(self.name, RejectKind::MalformedScenario, "no rows"));
+            return Err(Rejection::new(self.name, RejectKind::MalformedSequence, "no rows"));
         };
         let focal = self.focal_track(focal_id.as_deref())?;
         for (i, t) in self.tracks.iter_mut().enumerate() {
@@ -541,7 +541,7 @@ impl<'a> Assembly<'a> {
     /// The index of the focal track: the one track of category 3 and the one `focal_track_id`
     /// names (when given), observed at step 49.
     fn focal_track(&self, focal_id: Option<&str>) -> Result<usize, Rejection> {
-        let refuse = |msg: String| Rejection::new(self.name, RejectKind::NoFocal, msg);
+        let refuse = |msg: String| Rejection::new(self.name, RejectKind::NoTarget, msg);
         let mut candidates: Vec<usize> = (0..self.tracks.len()).filter(|&i| self.tracks[i].category == TrackCategory::Focal).collect();
         if let Some(fid) = focal_id {
             let Some(&i) = self.by_id.get(fid) else {

@@ -16,7 +16,7 @@ use super::submission::{self as challenge, Recorded};
 use crate::config::EvalConfig;
 use crate::error::{Context, Error, Result};
 use crate::eval::noise::Noise;
-use crate::eval::scoring::{RunAcc, RunSpec, score_scene};
+use crate::eval::scoring::{AgentSelection, RunAcc, RunSpec, score_scene};
 use crate::jobs::label::ShardReport as LabelShardReport;
 use crate::jobs::progress::Progress;
 use crate::jobs::shard_run::{ProgressSpec, ShardWork, Shards, run_shards};
@@ -60,7 +60,9 @@ pub(super) fn run(req: &ModelsRequest, target: &ReportTarget, threads: usize, cf
     let runs = plan_runs(&req.noise, models.len());
     let recorded = req.submission.as_ref().map(|_| Mutex::new(Vec::new()));
     let work = EvalWork {
-        req,
+        scenes_dir: &req.scenes,
+        agents: req.agents,
+        skip_parked: req.skip_parked,
         manifest: &manifest,
         files: &files,
         labels_dir: labels_dir.as_deref(),
@@ -75,7 +77,7 @@ pub(super) fn run(req: &ModelsRequest, target: &ReportTarget, threads: usize, cf
     let spec = ProgressSpec { label: "eval", unit, units_per_input, quiet: target.quiet };
     // Merged in shard order: the figures depend neither on the thread count nor on the partitions.
     let per_shard: ShardAccs = run_shards(&work, req.partition, spec)?.reports.into_iter().collect();
-    let identity = work.identity(cfg);
+    let identity = identity(req, &work, cfg);
     if let (Some(t), Some(rec)) = (&req.submission, recorded) {
         let rec = rec.into_inner().map_err(|_| Error::data("a worker panicked while recording the submission"))?;
         challenge::write(&t.path, rec, time_base.future_steps, target.quiet)?;
@@ -128,7 +130,10 @@ fn plan_runs(noise: &NoisePlan, models: usize) -> Vec<Run> {
 /// Scoring the shards of a preprocess output as shard work: nothing is resumed (an eval is
 /// redone whole, or by partition); each shard's report is one accumulator per run.
 struct EvalWork<'a> {
-    req: &'a ModelsRequest,
+    scenes_dir: &'a Path,
+    /// Which agents are scored, and whether parked ones count in the decision metrics.
+    agents: AgentSelection,
+    skip_parked: bool,
     manifest: &'a SceneManifest,
     files: &'a [String],
     /// The label output, when the decisions are scored.
@@ -161,7 +166,7 @@ impl ShardWork for EvalWork<'_> {
     /// The shard streamed a batch at a time, its scenes scored in parallel: the lane columns
     /// straight into model inputs, the rest into scenes without lanes.
     fn run(&self, shard: usize, progress: &Progress) -> Result<Vec<RunAcc>> {
-        let (file, dir, time_base) = (&self.files[shard], self.req.scenes.as_path(), &self.manifest.data.time_base);
+        let (file, dir, time_base) = (&self.files[shard], self.scenes_dir, &self.manifest.data.time_base);
         let path = dir.join(file);
         let labels = match self.labels_dir {
             Some(l) => labels_for_shard(l, dir, file)?,
@@ -188,7 +193,7 @@ impl EvalWork<'_> {
     fn score_batch(&self, r: usize, scenes: &[(Scene, LaneInput)], labels: &HashMap<String, Vec<AgentLabel>>) -> Vec<Result<RunAcc>> {
         let (m, noise, seed) = self.runs[r];
         let model = &self.models[m];
-        let spec = RunSpec { run: r, noise, seed, agents: self.req.agents, skip_parked: self.req.skip_parked, cfg: self.cfg };
+        let spec = RunSpec { run: r, noise, seed, agents: self.agents, skip_parked: self.skip_parked, cfg: self.cfg };
         scenes
             .par_iter()
             .map(|(s, lanes)| {
@@ -207,53 +212,53 @@ impl EvalWork<'_> {
             })
             .collect()
     }
+}
 
-    /// What the job is (report.json's config, data and models; the runs; the header): the
-    /// same in every part of a partitioned job.
-    fn identity(&self, cfg: &EvalConfig) -> EvalIdentity {
-        let (req, manifest, labels) = (self.req, self.manifest, self.labels_dir);
-        let scenes = req.scenes.display().to_string();
-        let data = ScenesData {
-            key: DataKey {
-                dataset: manifest.data.dataset,
-                time_base: manifest.data.time_base,
-                scenes_identity_sha256: manifest.identity_sha256(),
-                labels_identity_sha256: labels.and_then(|d| LabelManifest::read(d).ok()).map(|m| m.identity_sha256()),
-            },
-            scenes: scenes.clone(),
-            scenes_manifest_sha256: manifest_hash(&req.scenes),
-            labels: labels.map(|d| d.display().to_string()),
-            labels_manifest_sha256: labels.and_then(manifest_hash),
-        };
-        let config = ModelsConfig {
-            agents: req.agents,
-            seed: req.noise.seed,
-            seeds: req.noise.seeds,
-            skip_parked: req.skip_parked,
-            levels: report::level_labels(&req.noise.levels),
-            miss_threshold_m: cfg.miss_threshold,
-            top_k: cfg.top_k,
-            lane_threshold: cfg.lane_threshold,
-        };
-        let seeds = req.noise.seeds;
-        let runs = self
-            .runs
-            .iter()
-            .map(|&(m, level, seed)| RunKey {
-                model: self.models[m].name(),
-                noise: level,
-                seed: (level.is_some() && seeds > 1).then_some(seed),
-            })
-            .collect();
-        EvalIdentity {
-            config,
-            data,
-            models: self.models.iter().map(model_record).collect(),
-            runs,
-            header: header(req.agents, &scenes, req.noise.seed),
-            eval_config: cfg.clone(),
-            shards: self.files.len(),
-        }
+/// What the job is (report.json's config, data and models; the runs; the header): the same in
+/// every part of a partitioned job.
+fn identity(req: &ModelsRequest, work: &EvalWork, cfg: &EvalConfig) -> EvalIdentity {
+    let (manifest, labels) = (work.manifest, work.labels_dir);
+    let scenes = req.scenes.display().to_string();
+    let data = ScenesData {
+        key: DataKey {
+            dataset: manifest.data.dataset,
+            time_base: manifest.data.time_base,
+            scenes_identity_sha256: manifest.identity_sha256(),
+            labels_identity_sha256: labels.and_then(|d| LabelManifest::read(d).ok()).map(|m| m.identity_sha256()),
+        },
+        scenes: scenes.clone(),
+        scenes_manifest_sha256: manifest_hash(&req.scenes),
+        labels: labels.map(|d| d.display().to_string()),
+        labels_manifest_sha256: labels.and_then(manifest_hash),
+    };
+    let config = ModelsConfig {
+        agents: req.agents,
+        seed: req.noise.seed,
+        seeds: req.noise.seeds,
+        skip_parked: req.skip_parked,
+        levels: report::level_labels(&req.noise.levels),
+        miss_threshold_m: cfg.miss_threshold,
+        top_k: cfg.top_k,
+        lane_threshold: cfg.lane_threshold,
+    };
+    let seeds = req.noise.seeds;
+    let runs = work
+        .runs
+        .iter()
+        .map(|&(m, level, seed)| RunKey {
+            model: work.models[m].name(),
+            noise: level,
+            seed: (level.is_some() && seeds > 1).then_some(seed),
+        })
+        .collect();
+    EvalIdentity {
+        config,
+        data,
+        models: work.models.iter().map(model_record).collect(),
+        runs,
+        header: header(req.agents, &scenes, req.noise.seed),
+        eval_config: cfg.clone(),
+        shards: work.files.len(),
     }
 }
 
