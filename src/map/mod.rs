@@ -2,6 +2,9 @@
 //! reader built it (Argoverse 1: one per city, `dataset::av1::xml`; Argoverse 2: one per
 //! scenario, `dataset::av2::map`).
 //!
+//! Neighbours may hold along part of a lane only ([`NeighborSpan`]); a lane's turn may be
+//! derived from its geometry where the dataset gives none ([`turn_from_geometry`]).
+//!
 //! Everything a scene needs from a [`LaneMap`] (lanes near a point, the lane graph, the segment
 //! pairs that come closer than th_o) is answered from in-memory indexes built at load time.
 
@@ -13,6 +16,7 @@ use rstar::{AABB, RTree};
 use std::path::{Path, PathBuf};
 
 use crate::rejection::Rejection;
+use crate::util::geometry::wrap_angle;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TurnDirection {
@@ -90,9 +94,16 @@ pub struct Lane {
     pub turn: TurnDirection,
     pub has_traffic_control: bool,
     pub is_intersection: bool,
-    /// Map lane index of the left / right neighbour.
+    /// Map lane index of the left / right neighbour, along the whole lane.
     pub left_neighbor: Option<u32>,
     pub right_neighbor: Option<u32>,
+    /// Left / right neighbours that hold along part of the lane only, each with the stretch of
+    /// either lane where they are neighbours (a dataset that gives neighbours by index ranges);
+    /// empty where the dataset gives whole-lane neighbours. Where a side has spans, the scene's
+    /// left / right relation reads them instead of the whole-lane neighbour
+    /// (`scene::adjacency`).
+    pub left_spans: Vec<NeighborSpan>,
+    pub right_spans: Vec<NeighborSpan>,
     /// Global index of the lane's first segment (segments are numbered lane after lane).
     pub first_segment: u32,
 }
@@ -101,6 +112,20 @@ impl Lane {
     pub fn num_segments(&self) -> usize {
         self.centerline.len() - 1
     }
+}
+
+/// A lateral neighbour along part of a lane: the lane's segments `along` are beside the
+/// neighbour lane's segments `beside`, and pair only with those. Ranges are half-open, of
+/// segment indices within each lane. `L` is how the neighbour is named: a lane id (`i64`) as a
+/// reader finds it ([`LaneRefs`]), a map lane index (`u32`) once resolved ([`Lane`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NeighborSpan<L = u32> {
+    /// The neighbour lane.
+    pub lane: L,
+    /// This lane's segments beside it.
+    pub along: std::ops::Range<u32>,
+    /// The neighbour's segments beside this lane.
+    pub beside: std::ops::Range<u32>,
 }
 
 /// Counts of what the map reader dropped or repaired (docs/reference.md §2.2: a lane id that
@@ -170,15 +195,20 @@ pub struct LaneRefs {
     pub successors: Vec<i64>,
     pub left: Option<i64>,
     pub right: Option<i64>,
+    /// Neighbours along part of the lane ([`Lane::left_spans`]), by lane id.
+    pub left_spans: Vec<NeighborSpan<i64>>,
+    pub right_spans: Vec<NeighborSpan<i64>>,
 }
 
 /// The lanes with their neighbours resolved to map lane indices and their segments numbered
 /// lane after lane, and the successor links `(from, to)`, sorted, each once whether one lane
 /// lists it or both (a link listed on one side only is counted in `counts.one_sided_links`).
 /// A predecessor, successor or neighbour naming a lane that is not among `read` is dropped and
-/// counted in `counts.dropped_lane_references`. Every map reader ends with this.
+/// counted in `counts.dropped_lane_references`, and so is a neighbour span whose stretch of
+/// either lane is empty once clamped to that lane's segments. Every map reader ends with this.
 pub fn resolve_lane_refs(read: Vec<LaneRefs>, counts: &mut MapCounts) -> (Vec<Lane>, Vec<(u32, u32)>) {
     let index: std::collections::HashMap<i64, u32> = read.iter().enumerate().map(|(i, l)| (l.lane.id, i as u32)).collect();
+    let segments: Vec<u32> = read.iter().map(|l| l.lane.num_segments() as u32).collect();
     let resolve_ref = |id: i64, counts: &mut MapCounts| -> Option<u32> {
         let r = index.get(&id).copied();
         if r.is_none() {
@@ -204,6 +234,23 @@ pub fn resolve_lane_refs(read: Vec<LaneRefs>, counts: &mut MapCounts) -> (Vec<La
         let mut lane = r.lane;
         lane.left_neighbor = r.left.and_then(|id| resolve_ref(id, counts));
         lane.right_neighbor = r.right.and_then(|id| resolve_ref(id, counts));
+        let own = lane.num_segments() as u32;
+        let spans = |read: Vec<NeighborSpan<i64>>, counts: &mut MapCounts| -> Vec<NeighborSpan> {
+            let mut out = Vec::with_capacity(read.len());
+            for s in read {
+                let Some(j) = resolve_ref(s.lane, counts) else { continue };
+                let clamp = |r: std::ops::Range<u32>, n: u32| r.start.min(n)..r.end.min(n);
+                let (along, beside) = (clamp(s.along, own), clamp(s.beside, segments[j as usize]));
+                if along.is_empty() || beside.is_empty() {
+                    counts.dropped_lane_references += 1;
+                    continue;
+                }
+                out.push(NeighborSpan { lane: j, along, beside });
+            }
+            out
+        };
+        lane.left_spans = spans(r.left_spans, counts);
+        lane.right_spans = spans(r.right_spans, counts);
         lane.first_segment = first_segment;
         first_segment += lane.num_segments() as u32;
         lanes.push(lane);
@@ -384,6 +431,35 @@ impl LaneMap {
 
     pub fn path(&self) -> &Path {
         &self.source
+    }
+}
+
+/// The turn of a lane at an intersection from its centerline: the signed heading change from
+/// its first segment to its last, summed segment by segment (so that a U-turn reads +180°, not
+/// ±180° by chance). LEFT when it exceeds `threshold_deg` counter-clockwise, RIGHT clockwise,
+/// else NONE; zero-length segments are skipped, and a centerline without two distinct points
+/// is NONE.
+pub fn turn_from_geometry(centerline: &[[f64; 2]], threshold_deg: f64) -> TurnDirection {
+    let mut previous: Option<f64> = None;
+    let mut change = 0.0;
+    for w in centerline.windows(2) {
+        let (dx, dy) = (w[1][0] - w[0][0], w[1][1] - w[0][1]);
+        if dx.hypot(dy) <= 1e-9 {
+            continue;
+        }
+        let heading = dy.atan2(dx);
+        if let Some(p) = previous {
+            change += wrap_angle(heading - p);
+        }
+        previous = Some(heading);
+    }
+    let change = change.to_degrees();
+    if change > threshold_deg {
+        TurnDirection::Left
+    } else if change < -threshold_deg {
+        TurnDirection::Right
+    } else {
+        TurnDirection::None
     }
 }
 

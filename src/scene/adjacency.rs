@@ -279,6 +279,12 @@ enum Side {
 /// or successors is inside: LaneGCN's lane-level pairs exist only between scene lanes. (Until
 /// htkit 0.1's restructuring, htkit took those neighbours' predecessors and successors anyway,
 /// which added 0.14 % of left/right pairs on the 194 shared scenes.)
+///
+/// A lane whose neighbours on this side hold along part of it only ([`crate::map::Lane::left_spans`])
+/// pairs by its spans instead: a vector of the lane inside a span's `along` stretch takes the
+/// nearest of the neighbour's vectors inside its `beside` stretch (over every span that holds
+/// there, at most one vector kept), with the same two gates; the neighbour's predecessors and
+/// successors are not candidates.
 fn lateral(map: &LaneMap, lay: &LaneLayout, vectors: &[LaneVector], cfg: &AdjacencyConfig, side: Side) -> Vec<Edge> {
     let max_d2 = cfg.lateral_max_distance * cfg.lateral_max_distance;
     let max_angle = cfg.lateral_max_angle_deg.to_radians();
@@ -287,6 +293,34 @@ fn lateral(map: &LaneMap, lay: &LaneLayout, vectors: &[LaneVector], cfg: &Adjace
     let mut near: Vec<([f64; 2], u32)> = Vec::new();
     for (j, &li) in lay.lanes.iter().enumerate() {
         let lane = &map.lanes[li as usize];
+        let spans = match side {
+            Side::Left => &lane.left_spans,
+            Side::Right => &lane.right_spans,
+        };
+        if !spans.is_empty() {
+            for u in lay.first(j)..=lay.last(j) {
+                let at = u - lay.first(j);
+                near.clear();
+                for s in spans.iter().filter(|s| s.along.contains(&at) && s.lane != li && !s.beside.is_empty()) {
+                    let Some(nj) = lay.scene_lane(s.lane) else { continue };
+                    let (first, last) = (lay.first(nj), lay.last(nj));
+                    for v in (first + s.beside.start)..=(first + s.beside.end - 1).min(last) {
+                        let pv = vectors[v as usize].position;
+                        near.push(([pv[0] as f64, pv[1] as f64], v));
+                    }
+                }
+                // Spans of several neighbours may list a vector twice: ascending, once.
+                near.sort_unstable_by_key(|c| c.1);
+                near.dedup_by_key(|c| c.1);
+                let pu = vectors[u as usize].position;
+                let Some((d2, v)) = nearest([pu[0] as f64, pu[1] as f64], &near) else { continue };
+                let dh = heading_difference(vectors[u as usize].heading as f64, vectors[v as usize].heading as f64);
+                if d2 < max_d2 && dh < max_angle {
+                    edges.push([u, v]);
+                }
+            }
+            continue;
+        }
         let neighbor = match side {
             Side::Left => lane.left_neighbor,
             Side::Right => lane.right_neighbor,

@@ -328,12 +328,16 @@ fn lane_refs(kept: Vec<RawWay>, centerlines: Vec<Vec<[f64; 2]>>) -> Vec<LaneRefs
                 is_intersection: w.intersection,
                 left_neighbor: None,
                 right_neighbor: None,
+                left_spans: Vec::new(),
+                right_spans: Vec::new(),
                 first_segment: 0,
             },
             predecessors: w.predecessors,
             successors: w.successors,
             left: w.left,
             right: w.right,
+            left_spans: Vec::new(),
+            right_spans: Vec::new(),
         })
         .collect()
 }

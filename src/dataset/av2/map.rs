@@ -30,9 +30,9 @@ use std::marker::PhantomData;
 use std::path::Path;
 
 use crate::dataset::MAX_COORDINATE_M;
+pub use crate::map::turn_from_geometry;
 use crate::map::{Lane, LaneMap, LaneRefs, LaneType, MapCounts, MapDrawables, TurnDirection, resolve_lane_refs};
 use crate::rejection::{RejectKind, Rejection, excerpt};
-use crate::util::geometry::wrap_angle;
 
 /// The heading change (degrees) beyond which a lane at an intersection turns.
 pub const DEFAULT_TURN_THRESHOLD_DEG: f64 = 30.0;
@@ -317,12 +317,16 @@ fn read_lane(name: &str, key: &str, raw: RawLane, turn_threshold_deg: f64) -> Re
             is_intersection: raw.is_intersection,
             left_neighbor: None,
             right_neighbor: None,
+            left_spans: Vec::new(),
+            right_spans: Vec::new(),
             first_segment: 0,
         },
         predecessors: raw.predecessors,
         successors: raw.successors,
         left: raw.left_neighbor_id,
         right: raw.right_neighbor_id,
+        left_spans: Vec::new(),
+        right_spans: Vec::new(),
     })
 }
 
@@ -332,35 +336,6 @@ fn polygons<T>(entries: Vec<(String, T)>, ring: impl Fn(T) -> Vec<[f64; 2]>) -> 
     // Numeric ids in numeric order (shorter decimal first), then any other key by text.
     entries.sort_by(|a, b| (a.0.parse::<i64>().ok().is_none(), a.0.len(), &a.0).cmp(&(b.0.parse::<i64>().ok().is_none(), b.0.len(), &b.0)));
     entries.into_iter().map(|(_, v)| ring(v)).collect()
-}
-
-/// The turn of a lane at an intersection from its centerline: the signed heading change from
-/// its first segment to its last, summed segment by segment (so that a U-turn reads +180°, not
-/// ±180° by chance). LEFT when it exceeds `threshold_deg` counter-clockwise, RIGHT clockwise,
-/// else NONE; zero-length segments are skipped, and a centerline without two distinct points
-/// is NONE.
-pub fn turn_from_geometry(centerline: &[[f64; 2]], threshold_deg: f64) -> TurnDirection {
-    let mut previous: Option<f64> = None;
-    let mut change = 0.0;
-    for w in centerline.windows(2) {
-        let (dx, dy) = (w[1][0] - w[0][0], w[1][1] - w[0][1]);
-        if dx.hypot(dy) <= 1e-9 {
-            continue;
-        }
-        let heading = dy.atan2(dx);
-        if let Some(p) = previous {
-            change += wrap_angle(heading - p);
-        }
-        previous = Some(heading);
-    }
-    let change = change.to_degrees();
-    if change > threshold_deg {
-        TurnDirection::Left
-    } else if change < -threshold_deg {
-        TurnDirection::Right
-    } else {
-        TurnDirection::None
-    }
 }
 
 /// The centerline of a lane known by its boundaries (both in driving order, at least one
