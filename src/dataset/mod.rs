@@ -18,6 +18,7 @@ pub mod av1;
 pub mod av2;
 mod guards;
 pub mod kind;
+pub mod womd;
 
 pub use kind::{Challenge, ChallengeFormat, DatasetKind};
 
