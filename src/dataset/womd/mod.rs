@@ -4,7 +4,9 @@
 //! | file | holds |
 //! | --- | --- |
 //! | [`tfrecord`] | the record framing and its CRC-32C checks: records one at a time from any reader |
+//! | [`proto`] | htkit's own prost messages for `Scenario` and the map, from the `.proto` field numbers |
 
 #![warn(missing_docs)]
 
+pub mod proto;
 pub mod tfrecord;
