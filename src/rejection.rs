@@ -45,6 +45,18 @@ pub enum RejectKind {
     /// An Argoverse 2 scenario without exactly one focal track, or whose focal track is not
     /// observed at t = 0.
     NoFocal,
+    /// A sequence that cannot be read as its format's (the neutral name of `MalformedCsv` and
+    /// `MalformedScenario`, which it replaces): WOMD, a Scenario without id, of a step count
+    /// other than the time base's, a track with the wrong number of states, an index out of range.
+    MalformedSequence,
+    /// No target track, more than one, or the target is not observed at t = 0 (the neutral
+    /// name of `NoAgent` and `NoFocal`): WOMD, no track to predict, or the first not valid at
+    /// the current step.
+    NoTarget,
+    /// A record of a file of many (a TFRecord) that fails its checksum, ends early, or is not
+    /// the format's message (the tf.Example flavour of WOMD, named); the message says whether
+    /// the records after it are still read.
+    CorruptRecord,
 }
 
 impl RejectKind {
@@ -65,6 +77,9 @@ impl RejectKind {
             RejectKind::MalformedScenario => "malformed_scenario",
             RejectKind::MalformedMap => "malformed_map",
             RejectKind::NoFocal => "no_focal",
+            RejectKind::MalformedSequence => "malformed_sequence",
+            RejectKind::NoTarget => "no_target",
+            RejectKind::CorruptRecord => "corrupt_record",
         }
     }
 }
@@ -164,6 +179,9 @@ mod tests {
             MalformedScenario,
             MalformedMap,
             NoFocal,
+            MalformedSequence,
+            NoTarget,
+            CorruptRecord,
         ];
         for k in all {
             assert_eq!(serde_json::to_value(k).unwrap(), k.code(), "{k:?}");

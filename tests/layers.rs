@@ -124,6 +124,11 @@ const FORMAT_MARKERS: &[&str] = &[
     "log_map_archive",
     "lane_segments",
     "focal_track",
+    "tfrecord",
+    "TFRecord",
+    "prost",
+    "map_features",
+    "tracks_to_predict",
 ];
 
 /// (line number, marker) of every format marker in the code of a file (not in comments).
@@ -198,7 +203,7 @@ fn only_the_dataset_layer_names_dataset_formats() {
 /// `src/dataset/` may name one in code: every layer above asks the dataset's kind
 /// (`dataset::DatasetKind`) what differs, so that a new dataset is a reader and a kind, not a
 /// branch in every layer.
-const DATASET_NAMES: &[&str] = &["\"argoverse1\"", "\"argoverse2\"", "av1::", "av2::"];
+const DATASET_NAMES: &[&str] = &["\"argoverse1\"", "\"argoverse2\"", "\"womd\"", "av1::", "av2::", "womd::"];
 
 /// (line number, name) of every dataset named in the code of a file (not in comments).
 fn dataset_mentions(text: &str, names: &[&str]) -> Vec<(usize, String)> {

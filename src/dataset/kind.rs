@@ -2,7 +2,7 @@
 //! where what differs between datasets above the readers is decided (its time base, its
 //! challenge's submission format and horizon, whether its maps have drawables besides their
 //! lanes). Manifests, shard and model metadata name a dataset by [`DatasetKind::name`] (serde:
-//! `argoverse1`, `argoverse2`); every layer above reads the kind, never a string.
+//! `argoverse1`, `argoverse2`, `womd`); every layer above reads the kind, never a string.
 
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -21,6 +21,9 @@ pub enum DatasetKind {
     /// Argoverse 2 motion forecasting ([`super::av2`]).
     #[serde(rename = "argoverse2")]
     Argoverse2,
+    /// Waymo Open Motion Dataset, Scenario TFRecords ([`super::womd`]).
+    #[serde(rename = "womd")]
+    Womd,
 }
 
 /// A challenge's submission file: its format and how many future steps a forecast holds.
@@ -40,13 +43,14 @@ pub enum ChallengeFormat {
 
 impl DatasetKind {
     /// Every dataset, in the order they are listed to a user.
-    pub const ALL: [DatasetKind; 2] = [DatasetKind::Argoverse1, DatasetKind::Argoverse2];
+    pub const ALL: [DatasetKind; 3] = [DatasetKind::Argoverse1, DatasetKind::Argoverse2, DatasetKind::Womd];
 
     /// The name in manifests, shard metadata and model metadata.
     pub fn name(self) -> &'static str {
         match self {
             DatasetKind::Argoverse1 => super::av1::NAME,
             DatasetKind::Argoverse2 => super::av2::NAME,
+            DatasetKind::Womd => super::womd::NAME,
         }
     }
 
@@ -60,23 +64,25 @@ impl DatasetKind {
         match self {
             DatasetKind::Argoverse1 => super::av1::TIME_BASE,
             DatasetKind::Argoverse2 => super::av2::TIME_BASE,
+            DatasetKind::Womd => super::womd::TIME_BASE,
         }
     }
 
     /// The dataset's challenge submission, where htkit writes one (Argoverse 2); None where it
-    /// does not (Argoverse 1).
+    /// does not (Argoverse 1; WOMD until its submission is written).
     pub fn challenge(self) -> Option<Challenge> {
         match self {
-            DatasetKind::Argoverse1 => None,
+            DatasetKind::Argoverse1 | DatasetKind::Womd => None,
             DatasetKind::Argoverse2 => Some(Challenge { format: ChallengeFormat::Av2Parquet, horizon: super::av2::TIME_BASE.future_steps }),
         }
     }
 
     /// Whether the dataset's maps have drawables besides their lanes ([`Self::map_drawables`]):
-    /// Argoverse 2's do (crossings, drivable areas), Argoverse 1's do not.
+    /// Argoverse 2's do (crossings, drivable areas), Argoverse 1's do not; WOMD's not yet (its
+    /// crosswalks and road lines are read, but a picture cannot find a scenario's record yet).
     pub fn has_map_drawables(self) -> bool {
         match self {
-            DatasetKind::Argoverse1 => false,
+            DatasetKind::Argoverse1 | DatasetKind::Womd => false,
             DatasetKind::Argoverse2 => true,
         }
     }
@@ -87,7 +93,7 @@ impl DatasetKind {
     /// there any more or cannot be read.
     pub fn map_drawables(self, input_dir: &Path, sequence_id: &str) -> Result<Option<MapDrawables>, Rejection> {
         match self {
-            DatasetKind::Argoverse1 => Ok(None),
+            DatasetKind::Argoverse1 | DatasetKind::Womd => Ok(None),
             DatasetKind::Argoverse2 => super::av2::map_drawables(input_dir, sequence_id).map(Some),
         }
     }
@@ -135,6 +141,8 @@ mod tests {
             assert_eq!(serde_json::from_str::<DatasetKind>(&format!("\"{k}\"")).unwrap(), k);
         }
         assert_eq!(DatasetKind::Argoverse2.name(), "argoverse2");
+        assert_eq!(DatasetKind::Womd.name(), "womd");
+        assert_eq!(serde_json::to_string(&DatasetKind::Womd).unwrap(), "\"womd\"");
         assert_eq!(DatasetKind::from_name("waymo"), None);
         assert!(serde_json::from_str::<DatasetKind>("\"waymo\"").is_err());
     }
@@ -151,5 +159,8 @@ mod tests {
         assert!(!ChallengeFormat::Av2Parquet.takes(DatasetKind::Argoverse1, 60));
         assert!(DatasetKind::Argoverse2.has_map_drawables() && !DatasetKind::Argoverse1.has_map_drawables());
         assert!(DatasetKind::Argoverse1.map_drawables(Path::new("/nowhere"), "x").unwrap().is_none());
+        let womd = DatasetKind::Womd.time_base();
+        assert_eq!((womd.history_steps, womd.future_steps, womd.t0(), womd.nominal_tick()), (11, 80, 10, 0.1));
+        assert_eq!((DatasetKind::Womd.challenge(), DatasetKind::Womd.has_map_drawables()), (None, false));
     }
 }

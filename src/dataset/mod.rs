@@ -8,6 +8,7 @@
 //! | --- | --- | --- |
 //! | Argoverse 1 motion forecasting | [`av1`] | one CSV per sequence + two city vector maps (XML) |
 //! | Argoverse 2 motion forecasting | [`av2`] | one folder per scenario: its Parquet + its local map (JSON) |
+//! | Waymo Open Motion Dataset | [`womd`] | Scenario TFRecord files, many scenarios (each with its map) per file |
 //!
 //! One mechanism per stage, implemented by each dataset's module: [`Inputs`] (where the inputs
 //! are, before anything is read: listing, stamping, the parse floor of `htkit check`) and
@@ -72,6 +73,12 @@ impl DatasetSource {
     /// Argoverse 2: a split directory of scenario folders, each with its own map.
     pub fn argoverse2(scenario_dir: PathBuf) -> DatasetSource {
         DatasetSource(Arc::new(av2::Av2Inputs { scenario_dir }))
+    }
+
+    /// WOMD: a directory of Scenario TFRecord files (one scenario per file until the pipeline
+    /// reads files of many, [`womd`]).
+    pub fn womd(tfrecord_dir: PathBuf) -> DatasetSource {
+        DatasetSource(Arc::new(womd::WomdInputs { tfrecord_dir }))
     }
 }
 

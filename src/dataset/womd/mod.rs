@@ -5,8 +5,260 @@
 //! | --- | --- |
 //! | [`tfrecord`] | the record framing and its CRC-32C checks: records one at a time from any reader |
 //! | [`proto`] | htkit's own prost messages for `Scenario` and the map, from the `.proto` field numbers |
+//! | [`scenario`] | one Scenario as the neutral [`Sequence`], with the tracks' roles and box sizes |
+//! | [`map`] | one Scenario's map as the neutral [`LaneMap`]: ~2 m lane vectors, neighbour spans, traf |
+//!
+//! [`scenarios`] reads a whole file: every record as a [`WomdScenario`] or a [`Rejection`]
+//! naming the file and the record index (`line`), the records after a corrupt one still read
+//! where the framing allows. The pipeline takes one sequence per input today: [`WomdInputs`]
+//! and [`Womd`] serve a file of one scenario and refuse, by name, a file of several (the
+//! pipeline's change for files of many scenes is issue #32's next step).
 
 #![warn(missing_docs)]
 
+pub mod map;
 pub mod proto;
+pub mod scenario;
 pub mod tfrecord;
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+pub use map::{LaneInfo, MapFeatures, MapOptions};
+pub use scenario::{Boxes, Roles};
+
+use super::{Dataset, DatasetKind, Input, Inputs};
+use crate::error::{Error, Result};
+use crate::map::{LaneMap, MapsIdentity};
+use crate::rejection::{RejectKind, Rejection};
+use crate::sequence::Sequence;
+use crate::timebase::{Tick, TimeBase};
+use tfrecord::RecordReader;
+
+/// The dataset's name in manifests and shard metadata.
+pub const NAME: &str = "womd";
+
+/// 11 history steps (0..=10, t = 0 at `current_time_index` 10) and 80 future steps (8 s) at a
+/// regular 0.1 s tick.
+pub const TIME_BASE: TimeBase = TimeBase { history_steps: 11, future_steps: 80, tick: Tick::Regular { seconds: 0.1 } };
+
+/// What marks a file name as a TFRecord: `x.tfrecord` or a shard `x.tfrecord-00000-of-01000`.
+pub const TFRECORD_MARKER: &str = ".tfrecord";
+
+/// One scenario of a file, read: its record index, the neutral sequence and lane map, and what
+/// they cannot carry.
+#[derive(Debug)]
+pub struct WomdScenario {
+    /// 0-based index of the record in its file.
+    pub record: u64,
+    /// The tracks and timestamps ([`scenario::to_sequence`]).
+    pub sequence: Sequence,
+    /// The scenario's own map; `source_sha256` is the SHA-256 of the record's payload.
+    pub map: LaneMap,
+    /// Tracks to predict with difficulty, SDC, objects of interest.
+    pub roles: Roles,
+    /// [length, width] per track (the sequence's order) and step, m; 0 where not observed.
+    pub boxes: scenario::Boxes,
+    /// Per map lane (the map's order): WOMD lane type, speed limit, source spans, signals.
+    pub lanes: Vec<LaneInfo>,
+    /// Road lines and edges, stop signs, speed bumps, driveways (crosswalks are in the map's
+    /// drawables).
+    pub features: MapFeatures,
+}
+
+/// Reads one record's payload (record `record` of the file at `path`).
+pub fn read_record(path: &Path, record: u64, payload: &[u8], options: &MapOptions) -> Result<WomdScenario, Rejection> {
+    let name = path.display().to_string();
+    let decoded = scenario::decode(&name, record, payload)?;
+    let (sequence, roles, boxes) = scenario::to_sequence(&name, record, &decoded)?;
+    let (mut map, lanes, features) = map::read_map(&decoded, path, record, scenario::CURRENT, options);
+    map.source_sha256 = crate::util::hash::sha256_hex(payload);
+    Ok(WomdScenario { record, sequence, map, roles, boxes, lanes, features })
+}
+
+/// The scenarios of a TFRecord file, one record at a time ([`scenarios`]).
+pub struct Scenarios {
+    path: PathBuf,
+    options: MapOptions,
+    records: Option<RecordReader<std::io::BufReader<std::fs::File>>>,
+    /// The file could not be opened: said once, then the end.
+    open_error: Option<Rejection>,
+}
+
+impl Iterator for Scenarios {
+    type Item = Result<WomdScenario, Rejection>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if let Some(e) = self.open_error.take() {
+            return Some(Err(e));
+        }
+        let name = self.path.display().to_string();
+        match self.records.as_mut()?.next()? {
+            Ok(r) => Some(read_record(&self.path, r.index, &r.payload, &self.options)),
+            Err(e) => {
+                let kind = if matches!(e.kind, tfrecord::RecordErrorKind::Io(_)) { RejectKind::Io } else { RejectKind::CorruptRecord };
+                Some(Err(Rejection::new(name, kind, e.describe()).at_line(e.index)))
+            }
+        }
+    }
+}
+
+/// Every record of the TFRecord file at `path`, in file order: its scenario, or a rejection
+/// naming the file, the record index (the rejection's `line`) and the reason. After a
+/// corrupt payload the next record is read; after a broken frame (a length whose checksum
+/// fails, a truncation, a read error) the iterator ends, its last rejection saying that the
+/// rest of the file cannot be framed. A file that cannot be opened is one [`RejectKind::Io`].
+pub fn scenarios(path: &Path, options: MapOptions) -> Scenarios {
+    match RecordReader::open(path) {
+        Ok(r) => Scenarios { path: path.to_path_buf(), options, records: Some(r), open_error: None },
+        Err(e) => Scenarios {
+            path: path.to_path_buf(),
+            options,
+            records: None,
+            open_error: Some(Rejection::new(path.display().to_string(), RejectKind::Io, format!("cannot open: {e}"))),
+        },
+    }
+}
+
+/// The one scenario of a file that holds one; a file of several is refused (the pipeline
+/// takes one sequence per input today), and so is a file without any.
+pub fn single_scenario(path: &Path, options: MapOptions) -> Result<WomdScenario, Rejection> {
+    let mut all = scenarios(path, options);
+    let name = path.display().to_string();
+    let first = all.next().ok_or_else(|| Rejection::new(&name, RejectKind::MalformedSequence, "no records: an empty TFRecord file"))??;
+    if all.records.as_mut().and_then(|r| r.next()).is_some() {
+        return Err(Rejection::new(
+            &name,
+            RejectKind::MalformedSequence,
+            "holds more than one record: a TFRecord of several scenarios is not read as one input yet (issue #32; `dataset::womd::scenarios` reads them all)",
+        ));
+    }
+    Ok(first)
+}
+
+/// The TFRecord files of a directory (names ending in `.tfrecord` or holding `.tfrecord-`, not
+/// those starting with a dot), by name. An error when the directory is missing or holds none.
+pub fn list_inputs(dir: &Path) -> Result<Vec<String>> {
+    if !dir.is_dir() {
+        return Err(Error::usage(format!("--tfrecord-dir {}: not a directory", dir.display())));
+    }
+    let entries = std::fs::read_dir(dir).map_err(|e| Error::io("list", dir, e))?;
+    let mut names = Vec::new();
+    for e in entries {
+        let e = e.map_err(|e| Error::io("list", dir, e))?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        let tfrecord = name.ends_with(TFRECORD_MARKER) || name.contains(&format!("{TFRECORD_MARKER}-"));
+        if tfrecord && !name.starts_with('.') && !e.path().is_dir() {
+            names.push(name);
+        }
+    }
+    names.sort();
+    if names.is_empty() {
+        return Err(Error::usage(format!(
+            "--tfrecord-dir {}: no TFRecord files (expected *.tfrecord or *.tfrecord-NNNNN-of-NNNNN)",
+            dir.display()
+        )));
+    }
+    Ok(names)
+}
+
+/// Where the inputs of a WOMD run are: a directory of Scenario TFRecord files.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct WomdInputs {
+    /// The directory the TFRecord files are listed from.
+    pub tfrecord_dir: PathBuf,
+}
+
+impl Inputs for WomdInputs {
+    fn kind(&self) -> DatasetKind {
+        DatasetKind::Womd
+    }
+    fn input_dir(&self) -> &Path {
+        &self.tfrecord_dir
+    }
+    fn list_inputs(&self) -> Result<Vec<String>> {
+        list_inputs(&self.tfrecord_dir)
+    }
+    /// The TFRecord file itself.
+    fn input_files(&self, input: &str) -> Vec<String> {
+        vec![input.to_string()]
+    }
+    fn default_split(&self) -> String {
+        crate::util::fs::directory_name(&self.tfrecord_dir)
+    }
+    /// The file's one scenario ([`single_scenario`]; its map is read too, a scenario's map is
+    /// inside its record).
+    fn read_sequence(&self, input: &str) -> Result<Sequence, Rejection> {
+        single_scenario(&self.tfrecord_dir.join(input), MapOptions::default()).map(|s| s.sequence)
+    }
+    fn open(&self, overlap_distance: f64, turn_threshold_deg: f64) -> Result<Box<dyn Dataset>> {
+        let options = MapOptions { overlap_distance, turn_threshold_deg, ..MapOptions::default() };
+        Ok(Box::new(Womd { dir: self.tfrecord_dir.clone(), options }))
+    }
+}
+
+/// An opened WOMD directory: every scenario's map is in its own record.
+pub struct Womd {
+    dir: PathBuf,
+    options: MapOptions,
+}
+
+impl Womd {
+    /// The directory `dir`, its maps read with `options`.
+    pub fn open(dir: &Path, options: MapOptions) -> Womd {
+        Womd { dir: dir.to_path_buf(), options }
+    }
+}
+
+impl Dataset for Womd {
+    fn kind(&self) -> DatasetKind {
+        DatasetKind::Womd
+    }
+
+    /// One map per scenario, inside its record; the SHA-256 of each record is in its shard's
+    /// report.
+    fn maps_identity(&self) -> MapsIdentity {
+        MapsIdentity::PerInput {
+            derived_turn_threshold_deg: self.options.turn_threshold_deg,
+            per_input: "the map_features of each Scenario record".into(),
+            sha256: "per input, of its Scenario record, in each shard's report (maps)".into(),
+        }
+    }
+
+    /// Maps are read per scenario: what one drops is in that map.
+    fn map_rejections(&self) -> &[Rejection] {
+        &[]
+    }
+
+    fn lane_features_derived(&self) -> Vec<(&'static str, String)> {
+        vec![
+            ("intersect", "a lane centre with no boundary segment on either side (WOMD has no intersection flag)".into()),
+            (
+                "turn",
+                format!(
+                    "from the lane vectors of an intersection lane: LEFT / RIGHT when its heading changes by more than {}° from start to end, else NONE",
+                    self.options.turn_threshold_deg
+                ),
+            ),
+            (
+                "traf",
+                format!(
+                    "1 where a stop sign controls the lane or its signal at the current step (the latest known state over the last {} steps of history) is a stop or caution",
+                    self.options.signal_lookback_steps
+                ),
+            ),
+        ]
+    }
+
+    /// The file's one scenario ([`single_scenario`]).
+    fn read(&self, input: &str) -> Result<Input, Rejection> {
+        let s = single_scenario(&self.dir.join(input), self.options)?;
+        let map_sha256 = Some(s.map.source_sha256.clone());
+        Ok(Input { sequence: s.sequence, map: Arc::new(s.map), map_sha256 })
+    }
+
+    /// The TFRecord file.
+    fn input_path(&self, input: &str) -> PathBuf {
+        self.dir.join(input)
+    }
+}
