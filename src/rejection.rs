@@ -44,6 +44,10 @@ pub enum RejectKind {
     /// A map file that is not a usable map (not its format, a lane without centerline and
     /// boundaries, an unknown lane type, …): the sequence is rejected, the others go on.
     MalformedMap,
+    /// A record of a file of many (a TFRecord) that fails its checksum, ends early, or is not
+    /// the format's message (the tf.Example flavour of WOMD, named); the message says whether
+    /// the records after it are still read.
+    CorruptRecord,
 }
 
 impl RejectKind {
@@ -62,6 +66,7 @@ impl RejectKind {
             RejectKind::DegenerateLane => "degenerate_lane",
             RejectKind::BadShard => "bad_shard",
             RejectKind::MalformedMap => "malformed_map",
+            RejectKind::CorruptRecord => "corrupt_record",
         }
     }
 }
@@ -159,6 +164,7 @@ mod tests {
             DegenerateLane,
             BadShard,
             MalformedMap,
+            CorruptRecord,
         ];
         for k in all {
             assert_eq!(serde_json::to_value(k).unwrap(), k.code(), "{k:?}");
