@@ -349,18 +349,22 @@ fn a_corrupt_record_rejects_itself_and_the_framing_decides_what_follows() {
     assert_eq!((r.kind, r.line), (RejectKind::CorruptRecord, Some(1)));
     assert!(r.message.contains("ends inside the record's payload") && r.message.contains("the rest of the file cannot be framed"), "{r}");
 
-    // The one-input traits: a file of several scenarios is refused by name, one of one is read.
+    // The pipeline's traits: every record of a file is a scene, in order; an empty file is
+    // one rejection.
     let several = tfrecord_file("toy-several", &[good.clone(), good.clone()]);
-    let r = womd::single_scenario(&several, MapOptions::default()).unwrap_err();
-    assert!(r.message.contains("more than one record"), "{r}");
-    let one = tfrecord_file("toy-one", &[good]);
-    let inputs = htkit::dataset::DatasetSource::womd(one.parent().unwrap().to_path_buf());
-    assert_eq!(inputs.list_inputs().unwrap(), ["toy-one.tfrecord"]);
-    assert_eq!(inputs.read_sequence("toy-one.tfrecord").unwrap().id, "toy");
+    let inputs = htkit::dataset::DatasetSource::womd(several.parent().unwrap().to_path_buf());
+    assert_eq!(inputs.list_inputs().unwrap(), ["toy-several.tfrecord"]);
+    let ids: Vec<String> = inputs.read_sequences("toy-several.tfrecord").map(|s| s.unwrap().id).collect();
+    assert_eq!(ids, ["toy", "toy"]);
     let ds = inputs.open(1.0, 30.0).unwrap();
-    let input = ds.read("toy-one.tfrecord").unwrap();
-    assert_eq!((input.sequence.tracks.len(), input.map.lanes.len()), (3, 3));
-    assert_eq!(input.map_sha256.as_deref().map(str::len), Some(64));
+    let read: Vec<_> = ds.read("toy-several.tfrecord").map(|r| r().unwrap()).collect();
+    assert_eq!(read.len(), 2);
+    assert_eq!((read[1].sequence.tracks.len(), read[1].map.lanes.len(), read[1].record), (3, 3, Some(1)));
+    assert_eq!(read[0].map_sha256.as_deref().map(str::len), Some(64));
+    let one = tfrecord_file("toy-one", &[good]);
+    std::fs::write(&one, b"").unwrap();
+    let empty: Vec<_> = inputs.open(1.0, 30.0).unwrap().read(one.to_str().unwrap()).map(|r| r()).collect();
+    assert!(empty.len() == 1 && empty[0].as_ref().is_err_and(|r| r.message.contains("no records")));
     let missing = womd::scenarios(&one.with_extension("nowhere"), MapOptions::default()).collect::<Vec<_>>();
     assert!(missing.len() == 1 && missing[0].as_ref().is_err_and(|r| r.kind == RejectKind::Io));
 }
@@ -532,7 +536,8 @@ fn the_tf_example_flavour_is_refused_by_name() {
     let inputs = htkit::dataset::DatasetSource::womd(dir.clone());
     let listed = inputs.list_inputs().unwrap();
     assert_eq!(listed.len(), 3);
-    assert_eq!(inputs.read_sequence("motion_data_one_example.tfrecord").unwrap_err().kind, RejectKind::CorruptRecord);
+    let read: Vec<_> = inputs.read_sequences("motion_data_one_example.tfrecord").collect();
+    assert!(read.len() == 1 && read[0].as_ref().is_err_and(|r| r.kind == RejectKind::CorruptRecord));
 }
 
 /// A percentile of `v` (sorted here), 0 when empty.

@@ -17,7 +17,8 @@ use crate::dataset::DatasetSource;
 use crate::error::{Error, Result};
 
 /// Where a run's inputs are, shared by preprocess and check: an Argoverse 1 CSV directory
-/// (with, for preprocess, its map directory) or an Argoverse 2 split directory.
+/// (with, for preprocess, its map directory), an Argoverse 2 split directory or a WOMD
+/// directory of Scenario TFRecord files.
 #[derive(ClapArgs, Debug, Clone, Default)]
 pub struct InputArgs {
     /// Argoverse 1: directory of forecasting CSVs (<sequence_id>.csv)
@@ -29,11 +30,27 @@ pub struct InputArgs {
     /// Argoverse 2: split directory of scenario folders (<id>/scenario_<id>.parquet + log_map_archive_<id>.json)
     #[arg(long, conflicts_with_all = ["csv_dir", "map_dir"])]
     pub scenario_dir: Option<PathBuf>,
+    /// WOMD: directory of Scenario TFRecord files (*.tfrecord, *.tfrecord-NNNNN-of-NNNNN), many scenarios per file
+    #[arg(long)]
+    pub tfrecord_dir: Option<PathBuf>,
 }
+
+/// The refusal of WOMD's flag given with another dataset's (help text: it names the flags).
+pub const WOMD_ALONE: &str = "--tfrecord-dir (WOMD) takes no --csv-dir, --map-dir or --scenario-dir: one dataset per run";
+
+/// The refusal of a run without input flags (help text: it names the flags).
+pub const NO_INPUT: &str = "no input: give --csv-dir <dir> --map-dir <dir> (Argoverse 1), --scenario-dir <dir> (Argoverse 2) \
+or --tfrecord-dir <dir> (WOMD)";
 
 impl InputArgs {
     /// The dataset named; `needs_maps`: Argoverse 1 needs --map-dir too.
     pub fn source(&self, needs_maps: bool) -> Result<DatasetSource> {
+        if let Some(dir) = &self.tfrecord_dir {
+            if self.csv_dir.is_some() || self.map_dir.is_some() || self.scenario_dir.is_some() {
+                return Err(Error::usage(WOMD_ALONE));
+            }
+            return Ok(DatasetSource::womd(dir.clone()));
+        }
         match (&self.csv_dir, &self.map_dir, &self.scenario_dir) {
             (None, None, Some(dir)) => Ok(DatasetSource::argoverse2(dir.clone())),
             (Some(csv), Some(map), None) => Ok(DatasetSource::argoverse1(csv.clone(), map.clone())),
@@ -43,7 +60,7 @@ impl InputArgs {
             _ if self.scenario_dir.is_some() => {
                 Err(Error::usage("--scenario-dir (Argoverse 2) takes no --csv-dir or --map-dir (Argoverse 1): one dataset per run"))
             }
-            _ => Err(Error::usage("no input: give --csv-dir <dir> --map-dir <dir> (Argoverse 1) or --scenario-dir <dir> (Argoverse 2)")),
+            _ => Err(Error::usage(NO_INPUT)),
         }
     }
 }

@@ -1,7 +1,7 @@
 //! Dataset readers: the one layer that knows a dataset's files. Each dataset lists the inputs
-//! of a directory in a stable order, reads one input into the neutral [`Sequence`] and the
-//! [`LaneMap`] its scene is built on (or a [`Rejection`] naming the file, row or lane at
-//! fault), and says what it is for the manifest: its [`DatasetKind`], its [`TimeBase`] and the
+//! of a directory in a stable order, reads one input into zero or more scenes, each the
+//! neutral [`Sequence`] and the [`LaneMap`] it is built on (or a [`Rejection`] naming the
+//! file, row, record or lane at fault; Argoverse: one scene per input, WOMD: one per record), and says what it is for the manifest: its [`DatasetKind`], its [`TimeBase`] and the
 //! identity of its maps. Everything above (scenes, labels, shards, jobs) sees only those.
 //!
 //! | dataset | module | inputs |
@@ -51,8 +51,21 @@ pub trait Inputs: Send + Sync + std::fmt::Debug {
     fn input_files(&self, input: &str) -> Vec<String>;
     /// The split name of scene ids when `--split` is not given, from the input directory.
     fn default_split(&self) -> String;
-    /// Reads one input's sequence only, without its map (`htkit check`: the parse floor).
-    fn read_sequence(&self, input: &str) -> Result<Sequence, Rejection>;
+    /// Reads one input's sequences only, without their maps (`htkit check`: the parse floor):
+    /// one per scene of the input, in order (Argoverse: one; WOMD: one per record, a corrupt
+    /// record a rejection naming its index).
+    fn read_sequences(&self, input: &str) -> Box<dyn Iterator<Item = Result<Sequence, Rejection>> + Send + '_>;
+    /// How many inputs a shard holds given `output.scenes_per_shard`: that many where an input
+    /// is one scene (Argoverse), one where an input is a file of many (WOMD: a TFRecord file
+    /// of ~500 scenarios is its own shard).
+    fn inputs_per_shard(&self, scenes_per_shard: usize) -> usize {
+        scenes_per_shard
+    }
+    /// What the manifest says about the shard plan where [`Self::inputs_per_shard`] is not
+    /// `scenes_per_shard` (None: a shard holds `scenes_per_shard` inputs, one scene each).
+    fn shard_plan(&self) -> Option<String> {
+        None
+    }
     /// Opens the dataset for reading: the maps shared by every input are read here (in
     /// parallel), `overlap_distance` is th_o of the overlap relation, `turn_threshold_deg` the
     /// heading change beyond which a lane turns where the dataset gives no turn.
@@ -75,8 +88,7 @@ impl DatasetSource {
         DatasetSource(Arc::new(av2::Av2Inputs { scenario_dir }))
     }
 
-    /// WOMD: a directory of Scenario TFRecord files (one scenario per file until the pipeline
-    /// reads files of many, [`womd`]).
+    /// WOMD: a directory of Scenario TFRecord files, many scenarios per file ([`womd`]).
     pub fn womd(tfrecord_dir: PathBuf) -> DatasetSource {
         DatasetSource(Arc::new(womd::WomdInputs { tfrecord_dir }))
     }
@@ -108,6 +120,21 @@ pub struct Input {
     /// The SHA-256 of this input's own map where every input has one (Argoverse 2); None where
     /// the maps are shared and recorded once ([`Dataset::maps_identity`]).
     pub map_sha256: Option<String>,
+    /// Where the input holds many scenes, this one's index in it (WOMD: the record index, what
+    /// its rejections' `line` says); None for an input of one scene.
+    pub record: Option<u64>,
+}
+
+/// One scene of an input, still to be read: made in input order on one thread (for WOMD the
+/// record's bytes are framed then), run on any (decoding, the map).
+pub type PendingRead<'a> = Box<dyn FnOnce() -> Result<Input, Rejection> + Send + 'a>;
+
+/// The scenes of one input, in order ([`Dataset::read`]).
+pub type Reads<'a> = Box<dyn Iterator<Item = PendingRead<'a>> + Send + 'a>;
+
+/// The reads of an input of one scene.
+pub fn one_read<'a>(read: impl FnOnce() -> Result<Input, Rejection> + Send + 'a) -> Reads<'a> {
+    Box::new(std::iter::once(Box::new(read) as PendingRead<'a>))
 }
 
 /// An opened dataset: reads inputs one at a time, from any thread.
@@ -132,8 +159,10 @@ pub trait Dataset: Sync + Send {
     fn lane_features_derived(&self) -> Vec<(&'static str, String)> {
         Vec::new()
     }
-    /// Reads one input named by [`Inputs::list_inputs`].
-    fn read(&self, input: &str) -> Result<Input, Rejection>;
+    /// The scenes of one input named by [`Inputs::list_inputs`], zero or more in order, each
+    /// read when its [`PendingRead`] is run (a rejection names the input and, for an input of
+    /// many scenes, the record index as its `line`). Argoverse 1 and 2 yield exactly one.
+    fn read<'a>(&'a self, input: &str) -> Reads<'a>;
     /// Where an input is (what its rejections name).
     fn input_path(&self, input: &str) -> PathBuf;
 }

@@ -15,14 +15,18 @@ pub fn run(source: &DatasetSource, threads: usize, quiet: bool) -> Result<i32> {
     let start = std::time::Instant::now();
     let inputs = source.list_inputs()?;
     let progress = Progress::new("check", "sequences", inputs.len() as u64, quiet);
+    // Per input, the track count of each of its scenes (or why not), in order.
     let results: Vec<Result<usize, Rejection>> = pool.install(|| {
         inputs
             .par_iter()
             .map(|p| {
-                let r = source.read_sequence(p).map(|s| s.tracks.len());
+                let r: Vec<Result<usize, Rejection>> = source.read_sequences(p).map(|s| s.map(|s| s.tracks.len())).collect();
                 progress.inc(1);
                 r
             })
+            .collect::<Vec<_>>()
+            .into_iter()
+            .flatten()
             .collect()
     });
     progress.finish();
@@ -38,14 +42,16 @@ pub fn run(source: &DatasetSource, threads: usize, quiet: bool) -> Result<i32> {
             }
         }
     }
+    // A file of many scenes (WOMD) says how many it read; one scene per file reads as before.
+    let read = results.len() - rejected;
+    let scenes = if results.len() == inputs.len() { String::new() } else { format!(" ({} scenes)", results.len()) };
     eprintln!(
-        "check: {} files, {} read ({} tracks), {} rejected, {:.2} s, {:.0} sequences/s, {} threads{}",
+        "check: {} files{scenes}, {read} read ({} tracks), {} rejected, {:.2} s, {:.0} sequences/s, {} threads{}",
         inputs.len(),
-        inputs.len() - rejected,
         tracks,
         rejected,
         secs,
-        inputs.len() as f64 / secs.max(1e-9),
+        results.len() as f64 / secs.max(1e-9),
         pool.current_num_threads(),
         super::peak_rss_bytes().map(|b| format!(", peak memory {:.0} MiB", b as f64 / 1048576.0)).unwrap_or_default()
     );

@@ -13,7 +13,7 @@ use super::progress::Progress;
 use super::shard_run::{ProgressSpec, ShardWork, Shards, run_shards, write_run_files};
 use super::{Partition, finished_report, peak_rss_bytes};
 use crate::config::Config;
-use crate::dataset::{Dataset, DatasetSource};
+use crate::dataset::{Dataset, DatasetSource, PendingRead};
 use crate::error::{Error, Result};
 use crate::rejection::Rejection;
 use crate::scene::{Scene, build_scene};
@@ -95,13 +95,26 @@ fn report_name(i: usize) -> String {
     crate::shard::reader::report_name(&shard_name(i))
 }
 
-/// Reads one input and builds its scene; with it the SHA-256 of the input's own map, where
-/// the dataset has one per input.
-fn process_input(input: &str, dataset: &dyn Dataset, split: &str, cfg: &Config) -> Result<(Scene, Option<String>), Rejection> {
-    let read = dataset.read(input)?;
+/// Reads one scene of an input and builds it; with it the SHA-256 of its own map, where the
+/// dataset has one per input (keyed by the input, and the record for an input of many scenes).
+fn process_input(
+    input: &str,
+    read: PendingRead,
+    dataset: &dyn Dataset,
+    split: &str,
+    cfg: &Config,
+) -> Result<(Scene, Option<(String, String)>), Rejection> {
+    let read = read()?;
     let name = dataset.input_path(input).display().to_string();
-    let scene = build_scene(&read.sequence, split, &read.map, &cfg.scene, &cfg.adjacency, &name)?;
-    Ok((scene, read.map_sha256))
+    let scene = build_scene(&read.sequence, split, &read.map, &cfg.scene, &cfg.adjacency, &name).map_err(|r| match read.record {
+        Some(record) if r.line.is_none() => r.at_line(record),
+        _ => r,
+    })?;
+    let key = match read.record {
+        Some(record) => format!("{input}#{record}"),
+        None => input.to_string(),
+    };
+    Ok((scene, read.map_sha256.map(|sha| (key, sha))))
 }
 
 /// The scene shards planned in `out`, as the shard loop sees them.
@@ -158,8 +171,8 @@ impl ShardWork for PreprocessWork<'_> {
     }
 }
 
-/// One input's scene and its map's SHA-256 (or why not), with its label rows under --label.
-type BuiltScene = (Result<(Scene, Option<String>), Rejection>, Option<Vec<LabelRow>>);
+/// One scene and its map's SHA-256 by input (or why not), with its label rows under --label.
+type BuiltScene = (Result<(Scene, Option<(String, String)>), Rejection>, Option<Vec<LabelRow>>);
 /// A written shard's report and, under --label, its label shard's.
 type ShardReports = (ShardReport, Option<label_job::ShardReport>);
 
@@ -177,23 +190,32 @@ fn run_shard(index: usize, inputs: &[String], job: &PreprocessWork, progress: &P
     let mut maps = BTreeMap::new();
     let mut scenes_written = 0;
     let mut shard_labels = labels.map(|_| ShardLabels::default_for(&shard_name(index)));
-    for chunk in inputs.chunks(cfg.output.row_group_size) {
+    // The scenes of the shard's inputs in order, framed here one row group at a time (an
+    // input of one scene per input, a TFRecord file record by record).
+    let mut reads = inputs.iter().flat_map(|input| {
+        progress.inc(1);
+        dataset.read(input).map(move |read| (input.as_str(), read))
+    });
+    loop {
+        let chunk: Vec<(&str, PendingRead)> = reads.by_ref().take(cfg.output.row_group_size).collect();
+        if chunk.is_empty() {
+            break;
+        }
         // Scenes of a row group are built (and labelled) in parallel and kept in input order.
         let built: Vec<BuiltScene> = chunk
-            .par_iter()
-            .map(|input| {
-                let scene = process_input(input, dataset, split, cfg);
+            .into_par_iter()
+            .map(|(input, read)| {
+                let scene = process_input(input, read, dataset, split, cfg);
                 let rows = scene.as_ref().ok().filter(|_| labels.is_some()).map(|(s, _)| label_rows(s, cfg));
-                progress.inc(1);
                 (scene, rows)
             })
             .collect();
-        let mut scenes = Vec::with_capacity(chunk.len());
-        for ((scene, rows), input) in built.into_iter().zip(chunk) {
+        let mut scenes = Vec::with_capacity(built.len());
+        for (scene, rows) in built {
             match scene {
                 Ok((s, map_sha256)) => {
-                    if let Some(sha) = map_sha256 {
-                        maps.insert(input.clone(), sha);
+                    if let Some((key, sha)) = map_sha256 {
+                        maps.insert(key, sha);
                     }
                     if let (Some(l), Some(rows)) = (shard_labels.as_mut(), rows) {
                         l.add(&s, rows);
@@ -356,6 +378,7 @@ fn manifest_of(dataset: &dyn Dataset, source: &DatasetSource, split: &str, cfg: 
         lane_features_derived: dataset.lane_features_derived().into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
         map_rejections: dataset.map_rejections().to_vec(),
         inputs: 0,
+        shard_plan: source.shard_plan(),
         shards: Vec::new(),
         planning: None,
     }
@@ -371,8 +394,13 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
     let dataset = args.source.open(cfg.adjacency.overlap_distance, cfg.scene.derived_turn_threshold_deg)?;
     let dataset = dataset.as_ref();
     let startup_seconds = start.elapsed().as_secs_f64();
-    let (planned, entries) =
-        plan_output(&args.out, manifest_of(dataset, &args.source, &split, cfg), &args.source, args.partition, cfg.output.scenes_per_shard)?;
+    let (planned, entries) = plan_output(
+        &args.out,
+        manifest_of(dataset, &args.source, &split, cfg),
+        &args.source,
+        args.partition,
+        args.source.inputs_per_shard(cfg.output.scenes_per_shard),
+    )?;
 
     // --label: the label output is opened (or checked) before any work is done.
     let label_job = args.label.then(|| LabelJob {

@@ -146,6 +146,10 @@ pub struct SceneManifest {
     pub map_rejections: Vec<Rejection>,
     /// Inputs planned into shards.
     pub inputs: usize,
+    /// How inputs are cut into shards where it is not `output.scenes_per_shard` inputs of one
+    /// scene each (WOMD: one TFRecord file per shard); absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard_plan: Option<String>,
     /// The shard plan, in shard order.
     pub shards: Vec<ShardEntry>,
     /// The planning of the partitioned run under way, if any (not part of the identity).
@@ -518,6 +522,7 @@ mod tests {
             lane_features_derived: Default::default(),
             map_rejections: vec![],
             inputs: 2,
+            shard_plan: None,
             shards: vec![ShardEntry {
                 file: "scenes-00000.parquet".into(),
                 inputs: 2,

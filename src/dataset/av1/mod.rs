@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use super::{Dataset, DatasetKind, Input, Inputs};
+use super::{Dataset, DatasetKind, Input, Inputs, Reads, one_read};
 use crate::error::{Error, Result};
 use crate::map::{CityMap, LaneMap, MapsIdentity};
 use crate::rejection::{RejectKind, Rejection};
@@ -64,8 +64,8 @@ impl Inputs for Av1Inputs {
     fn default_split(&self) -> String {
         default_split(&self.csv_dir)
     }
-    fn read_sequence(&self, input: &str) -> Result<Sequence, Rejection> {
-        csv::read_sequence(&self.csv_dir.join(input))
+    fn read_sequences(&self, input: &str) -> Box<dyn Iterator<Item = Result<Sequence, Rejection>> + Send + '_> {
+        Box::new(std::iter::once(csv::read_sequence(&self.csv_dir.join(input))))
     }
     fn open(&self, overlap_distance: f64, _turn_threshold_deg: f64) -> Result<Box<dyn Dataset>> {
         Ok(Box::new(Av1::open(&self.csv_dir, &self.map_dir, overlap_distance)?))
@@ -154,7 +154,15 @@ impl Dataset for Av1 {
         self.csv_dir.join(input)
     }
 
-    fn read(&self, input: &str) -> Result<Input, Rejection> {
+    fn read<'a>(&'a self, input: &str) -> Reads<'a> {
+        let input = input.to_string();
+        one_read(move || self.read_one(&input))
+    }
+}
+
+impl Av1 {
+    /// The one scene of an input.
+    fn read_one(&self, input: &str) -> Result<Input, Rejection> {
         let path = self.input_path(input);
         let sequence = csv::read_sequence(&path)?;
         let Some(map) = self.map(&sequence.city) else {
@@ -170,7 +178,7 @@ impl Dataset for Av1 {
                 ),
             ));
         };
-        Ok(Input { sequence, map: map.clone(), map_sha256: None })
+        Ok(Input { sequence, map: map.clone(), map_sha256: None, record: None })
     }
 }
 

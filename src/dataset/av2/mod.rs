@@ -15,7 +15,7 @@ use std::sync::Arc;
 pub use map::{DEFAULT_TURN_THRESHOLD_DEG, midpoint_centerline, parse_map, read_map, turn_from_geometry};
 pub use scenario::{parse_scenario, read_scenario};
 
-use super::{Dataset, DatasetKind, Input, Inputs};
+use super::{Dataset, DatasetKind, Input, Inputs, Reads, one_read};
 use crate::error::{Error, Result};
 use crate::map::{LaneMap, MapDrawables, MapsIdentity};
 use crate::rejection::{RejectKind, Rejection};
@@ -84,8 +84,8 @@ impl Inputs for Av2Inputs {
     fn default_split(&self) -> String {
         crate::util::fs::directory_name(&self.scenario_dir)
     }
-    fn read_sequence(&self, input: &str) -> Result<Sequence, Rejection> {
-        ScenarioFolder::new(&self.scenario_dir, input).read_scenario()
+    fn read_sequences(&self, input: &str) -> Box<dyn Iterator<Item = Result<Sequence, Rejection>> + Send + '_> {
+        Box::new(std::iter::once(ScenarioFolder::new(&self.scenario_dir, input).read_scenario()))
     }
     fn open(&self, overlap_distance: f64, turn_threshold_deg: f64) -> Result<Box<dyn Dataset>> {
         Ok(Box::new(Av2::open(&self.scenario_dir, overlap_distance, turn_threshold_deg)))
@@ -148,10 +148,13 @@ impl Dataset for Av2 {
         )]
     }
 
-    fn read(&self, input: &str) -> Result<Input, Rejection> {
-        let (sequence, map) = ScenarioFolder::new(&self.split_dir, input).read(self.overlap_distance, self.turn_threshold_deg)?;
-        let map_sha256 = Some(map.source_sha256.clone());
-        Ok(Input { sequence, map: Arc::new(map), map_sha256 })
+    fn read<'a>(&'a self, input: &str) -> Reads<'a> {
+        let folder = ScenarioFolder::new(&self.split_dir, input);
+        one_read(move || {
+            let (sequence, map) = folder.read(self.overlap_distance, self.turn_threshold_deg)?;
+            let map_sha256 = Some(map.source_sha256.clone());
+            Ok(Input { sequence, map: Arc::new(map), map_sha256, record: None })
+        })
     }
 
     /// The scenario's folder.

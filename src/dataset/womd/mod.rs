@@ -10,9 +10,9 @@
 //!
 //! [`scenarios`] reads a whole file: every record as a [`WomdScenario`] or a [`Rejection`]
 //! naming the file and the record index (`line`), the records after a corrupt one still read
-//! where the framing allows. The pipeline takes one sequence per input today: [`WomdInputs`]
-//! and [`Womd`] serve a file of one scenario and refuse, by name, a file of several (the
-//! pipeline's change for files of many scenes is issue #32's next step).
+//! where the framing allows. For the pipeline ([`WomdInputs`], [`Womd`]) an input is one
+//! file, its scenes every record ([`pending_reads`]: framed in order, decoded in parallel), a
+//! shard one file.
 
 #![warn(missing_docs)]
 
@@ -27,13 +27,16 @@ use std::sync::Arc;
 pub use map::{LaneInfo, MapFeatures, MapOptions};
 pub use scenario::{Boxes, Roles};
 
-use super::{Dataset, DatasetKind, Input, Inputs};
+use super::{Dataset, DatasetKind, Input, Inputs, PendingRead, Reads};
 use crate::error::{Error, Result};
 use crate::map::{LaneMap, MapsIdentity};
 use crate::rejection::{RejectKind, Rejection};
 use crate::sequence::Sequence;
 use crate::timebase::{Tick, TimeBase};
 use tfrecord::RecordReader;
+
+/// What the manifest says of a WOMD output's shard plan ([`Inputs::inputs_per_shard`]).
+pub const SHARD_PLAN: &str = "one shard per TFRecord file (output.scenes_per_shard does not apply: a file holds ~500 scenarios); its scenes in record order, a corrupt record a rejection with the record index as its line";
 
 /// The dataset's name in manifests and shard metadata.
 pub const NAME: &str = "womd";
@@ -120,20 +123,77 @@ pub fn scenarios(path: &Path, options: MapOptions) -> Scenarios {
     }
 }
 
-/// The one scenario of a file that holds one; a file of several is refused (the pipeline
-/// takes one sequence per input today), and so is a file without any.
-pub fn single_scenario(path: &Path, options: MapOptions) -> Result<WomdScenario, Rejection> {
-    let mut all = scenarios(path, options);
-    let name = path.display().to_string();
-    let first = all.next().ok_or_else(|| Rejection::new(&name, RejectKind::MalformedSequence, "no records: an empty TFRecord file"))??;
-    if all.records.as_mut().and_then(|r| r.next()).is_some() {
-        return Err(Rejection::new(
-            &name,
-            RejectKind::MalformedSequence,
-            "holds more than one record: a TFRecord of several scenarios is not read as one input yet (issue #32; `dataset::womd::scenarios` reads them all)",
-        ));
+/// The records of the file at `path` as pending reads, in file order: the framing is read
+/// here (one record's bytes at a time), the decoding and the map when a read is run. A record
+/// that cannot be framed, a file that cannot be opened and a file without any record are one
+/// read each that rejects (naming the file and, for a record, its index as `line`).
+pub fn pending_reads<'a>(path: PathBuf, options: MapOptions) -> Reads<'a> {
+    Box::new(Records::open(path).map(move |r| -> PendingRead<'a> {
+        match r {
+            Ok((path, record)) => Box::new(move || {
+                let s = read_record(&path, record.index, &record.payload, &options)?;
+                let map_sha256 = Some(s.map.source_sha256.clone());
+                Ok(Input { sequence: s.sequence, map: Arc::new(s.map), map_sha256, record: Some(s.record) })
+            }),
+            Err(rejection) => Box::new(move || Err(rejection)),
+        }
+    }))
+}
+
+/// The records of a file with its path, or why not: the one place the framing's errors become
+/// rejections for the pipeline (an empty file is one too: a researcher wants to hear of it).
+struct Records {
+    path: PathBuf,
+    records: Option<RecordReader<std::io::BufReader<std::fs::File>>>,
+    /// Said once, then the end (a file that cannot be opened).
+    pending: Option<Rejection>,
+    seen: u64,
+}
+
+impl Records {
+    fn open(path: PathBuf) -> Records {
+        match RecordReader::open(&path) {
+            Ok(r) => Records { path, records: Some(r), pending: None, seen: 0 },
+            Err(e) => {
+                let pending = Some(Rejection::new(path.display().to_string(), RejectKind::Io, format!("cannot open: {e}")));
+                Records { path, records: None, pending, seen: 0 }
+            }
+        }
     }
-    Ok(first)
+}
+
+impl Iterator for Records {
+    type Item = Result<(PathBuf, tfrecord::Record), Rejection>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if let Some(e) = self.pending.take() {
+            return Some(Err(e));
+        }
+        let name = self.path.display().to_string();
+        let Some(next) = self.records.as_mut()?.next() else {
+            self.records = None;
+            return (self.seen == 0)
+                .then(|| Err(Rejection::new(name, RejectKind::MalformedSequence, "no records: an empty TFRecord file")));
+        };
+        self.seen += 1;
+        Some(match next {
+            Ok(r) => Ok((self.path.clone(), r)),
+            Err(e) => {
+                let kind = if matches!(e.kind, tfrecord::RecordErrorKind::Io(_)) { RejectKind::Io } else { RejectKind::CorruptRecord };
+                Err(Rejection::new(name, kind, e.describe()).at_line(e.index))
+            }
+        })
+    }
+}
+
+/// The sequences of a file without their maps (`htkit check`): one per record, in order.
+pub fn sequences(path: PathBuf) -> impl Iterator<Item = Result<Sequence, Rejection>> + Send {
+    Records::open(path).map(|r| {
+        let (path, record) = r?;
+        let name = path.display().to_string();
+        let decoded = scenario::decode(&name, record.index, &record.payload)?;
+        scenario::to_sequence(&name, record.index, &decoded).map(|(sequence, _, _)| sequence)
+    })
 }
 
 /// The TFRecord files of a directory (names ending in `.tfrecord` or holding `.tfrecord-`, not
@@ -186,10 +246,17 @@ impl Inputs for WomdInputs {
     fn default_split(&self) -> String {
         crate::util::fs::directory_name(&self.tfrecord_dir)
     }
-    /// The file's one scenario ([`single_scenario`]; its map is read too, a scenario's map is
-    /// inside its record).
-    fn read_sequence(&self, input: &str) -> Result<Sequence, Rejection> {
-        single_scenario(&self.tfrecord_dir.join(input), MapOptions::default()).map(|s| s.sequence)
+    /// Every record's sequence ([`sequences`]; the maps are not read).
+    fn read_sequences(&self, input: &str) -> Box<dyn Iterator<Item = Result<Sequence, Rejection>> + Send + '_> {
+        Box::new(sequences(self.tfrecord_dir.join(input)))
+    }
+    /// One TFRecord file per shard: a file holds ~500 scenarios, about the default
+    /// `scenes_per_shard`, and is the unit of planning, `--partition` and resumption.
+    fn inputs_per_shard(&self, _scenes_per_shard: usize) -> usize {
+        1
+    }
+    fn shard_plan(&self) -> Option<String> {
+        Some(SHARD_PLAN.into())
     }
     fn open(&self, overlap_distance: f64, turn_threshold_deg: f64) -> Result<Box<dyn Dataset>> {
         let options = MapOptions { overlap_distance, turn_threshold_deg, ..MapOptions::default() };
@@ -250,11 +317,9 @@ impl Dataset for Womd {
         ]
     }
 
-    /// The file's one scenario ([`single_scenario`]).
-    fn read(&self, input: &str) -> Result<Input, Rejection> {
-        let s = single_scenario(&self.dir.join(input), self.options)?;
-        let map_sha256 = Some(s.map.source_sha256.clone());
-        Ok(Input { sequence: s.sequence, map: Arc::new(s.map), map_sha256 })
+    /// Every record of the file, in order ([`pending_reads`]).
+    fn read<'a>(&'a self, input: &str) -> Reads<'a> {
+        pending_reads(self.dir.join(input), self.options)
     }
 
     /// The TFRecord file.
