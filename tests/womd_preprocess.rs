@@ -79,6 +79,17 @@ fn the_shared_scenarios_become_scenes_and_the_tf_example_a_rejection() {
         (Some(0), Some(3), Some(0))
     );
 
+    // --partition splits by file: 0/2 does shards 0 and 2, 1/2 shard 1; together the one run.
+    let parts = root.join("parts");
+    // Shard 0 is the tf.Example file (names sort), so only 0/2 has a rejection.
+    for (p, code) in [("0/2", 1), ("1/2", 0)] {
+        let run = run_htkit(&["preprocess", "--tfrecord-dir", path_str(&split), "--out", path_str(&parts), "--quiet", "--partition", p]);
+        assert_eq!(run.status.code(), Some(code), "{}", stderr_text(&run));
+    }
+    let mut part_ids = scene_ids(&parts);
+    part_ids.sort();
+    assert_eq!(part_ids, ids);
+
     // check reads the same; label runs on the output.
     let check = run_htkit(&["check", "--tfrecord-dir", path_str(&split), "--quiet"]);
     assert_eq!(check.status.code(), Some(1));

@@ -1,14 +1,16 @@
-//! `htkit preprocess`: Argoverse 1 CSVs + vector maps, or Argoverse 2 scenarios + their maps →
-//! Parquet scene shards.
+//! `htkit preprocess`: Argoverse 1 CSVs + vector maps, Argoverse 2 scenarios + their maps, or
+//! WOMD Scenario TFRecords → Parquet scene shards.
 pub const ABOUT: &str = "\
-Turns Argoverse 1 forecasting CSVs and the city vector maps, or Argoverse 2 scenario folders
-(each scenario's Parquet and its local map JSON), into Parquet scene shards
+Turns Argoverse 1 forecasting CSVs and the city vector maps, Argoverse 2 scenario folders
+(each scenario's Parquet and its local map JSON), or WOMD Scenario TFRecord files (many
+scenarios per file, each with its map), into Parquet scene shards
 (one row per sequence: agents, lane vectors and the 16 lane-graph relations of the paper's Table 1; every field: schemas/README.md).";
 
 /// The synopsis (clap prints it after "Usage:").
 pub const USAGE: &str = "\
 htkit preprocess --csv-dir <dir> --map-dir <dir> --out <dir> [--label]  (Argoverse 1)
        htkit preprocess --scenario-dir <dir> --out <dir> [--label]              (Argoverse 2)
+       htkit preprocess --tfrecord-dir <dir> --out <dir> [--label]              (WOMD)
                         [--split <name>] [--partition i/n] [--threads N] [--config htkit.toml]";
 
 pub const DETAILS: &str = "\
@@ -16,11 +18,15 @@ Argoverse 1: --csv-dir holds <sequence_id>.csv files, --map-dir the two city vec
 Argoverse 2: --scenario-dir is a split directory (train, val, test) of scenario folders
 <id>/scenario_<id>.parquet + <id>/log_map_archive_<id>.json; each scenario has its own map, and a
 scenario whose map is missing or malformed is rejected with its reason while the others go on.
-Scenes have the dataset's time base (AV1 20 + 30 frames, AV2 50 + 60 steps of 0.1 s), recorded
-in the manifest and every shard; one output directory holds one dataset.
+WOMD: --tfrecord-dir is a split directory of Scenario TFRecord files (*.tfrecord,
+*.tfrecord-NNNNN-of-NNNNN); every record is a scene <split>/<scenario_id>, one shard per file
+(output.scenes_per_shard does not apply; the manifest says so in shard_plan), and a corrupt
+record is a rejection naming the file and the record index while the others go on.
+Scenes have the dataset's time base (AV1 20 + 30 frames, AV2 50 + 60 steps, WOMD 11 + 80 steps
+of 0.1 s), recorded in the manifest and every shard; one output directory holds one dataset.
 
 Writes <out>/scenes-NNNNN.parquet (consecutive blocks of `output.scenes_per_shard` inputs in a
-stable order), one <out>/scenes-NNNNN.report.json per shard (its rejected inputs, its size and
+stable order; WOMD one file each), one <out>/scenes-NNNNN.report.json per shard (its rejected inputs, its size and
 CRC-32, checked by every reader), manifest.json (config, map hashes, htkit version, the input
 files of each shard), rejections.tsv and summary.json.
 Rerunning with the same arguments redoes only the shards that are not finished. With
@@ -46,6 +52,7 @@ Examples (the sample data beside the repository):
     htkit preprocess --csv-dir ../shared/data/argoverse1/csv/numbered_1_to_200 \\
         --map-dir ../shared/data/argoverse1/maps/derived_vector_maps --out out/numbered_1_to_200 --label
     htkit preprocess --scenario-dir ../shared/data/argoverse2 --out out/argoverse2 --label
+    htkit preprocess --tfrecord-dir ../shared/data/womd --out out/womd --label
 
 Exit status: 0 all inputs became scenes; 1 finished, some inputs rejected (listed);
 2 the run could not be done (bad arguments, malformed map, output not writable, inputs of
@@ -59,7 +66,7 @@ use crate::jobs::Partition;
 use crate::jobs::preprocess::{self, PreprocessJob};
 
 #[derive(ClapArgs, Debug, Clone)]
-#[command(about = "Argoverse 1 or 2 sequences + HD maps → Parquet scene shards", long_about = ABOUT, override_usage = USAGE, after_long_help = DETAILS)]
+#[command(about = "Argoverse 1 or 2 sequences + HD maps, or WOMD TFRecords → Parquet scene shards", long_about = ABOUT, override_usage = USAGE, after_long_help = DETAILS)]
 pub struct Args {
     #[command(flatten)]
     pub input: super::InputArgs,
