@@ -501,7 +501,8 @@ pub(crate) fn run_labels(
             eprintln!("rejected: {r}");
         }
         print_stats("all", &all);
-        for (c, s) in &per_city {
+        // Per city where scenes have one (a dataset without cities has only the "all" line).
+        for (c, s) in per_city.iter().filter(|(c, _)| !c.is_empty()) {
             print_stats(c, s);
         }
         eprintln!(
