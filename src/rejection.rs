@@ -22,6 +22,9 @@ pub enum RejectKind {
     TooFewFrames,
     /// More steps than the time base's history and future (Argoverse 1: 50 timestamps).
     TooManyFrames,
+    /// A finite value outside its plausible range: a position beyond ±1e7 m, a speed beyond
+    /// 100 m/s, a heading beyond ±2π, a timestamp beyond ±1e10 s (`dataset::MAX_*`).
+    OutOfRange,
     /// Two rows for the same track at the same timestamp (Argoverse 2: timestep).
     DuplicateRow,
     /// CITY_NAME is not one of the known cities (PIT, MIA).
@@ -56,6 +59,7 @@ impl RejectKind {
             RejectKind::NoAgent => "no_agent",
             RejectKind::TooFewFrames => "too_few_frames",
             RejectKind::TooManyFrames => "too_many_frames",
+            RejectKind::OutOfRange => "out_of_range",
             RejectKind::DuplicateRow => "duplicate_row",
             RejectKind::UnknownCity => "unknown_city",
             RejectKind::MissingMap => "missing_map",
@@ -155,6 +159,7 @@ mod tests {
             NoAgent,
             TooFewFrames,
             TooManyFrames,
+            OutOfRange,
             DuplicateRow,
             UnknownCity,
             MissingMap,

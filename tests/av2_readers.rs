@@ -6,7 +6,9 @@ mod common;
 use common::av2::{ToyRow, parquet_bytes, points, replace, scenario_columns, toy_lane, toy_map_json};
 
 use arrow_array::types::Int32Type;
-use arrow_array::{ArrayRef, DictionaryArray, Float64Array, Int32Array, Int64Array, LargeStringArray, StringArray, UInt64Array};
+use arrow_array::{
+    ArrayRef, DictionaryArray, Float32Array, Float64Array, Int32Array, Int64Array, LargeStringArray, StringArray, UInt64Array,
+};
 use htkit::config::AdjacencyConfig;
 use htkit::dataset::av2::{self, ScenarioFolder, parse_map, parse_scenario};
 use htkit::map::{LaneMap, LaneType, TurnDirection};
@@ -250,7 +252,7 @@ fn refusals_name_the_file_and_the_row() {
         ("duplicate", refused(|r| r[200].step = 80, no_columns), RejectKind::DuplicateRow, Some(200), "(the first is row 190)"),
         ("NaN x", refused(|r| r[100].x = f64::NAN, no_columns), RejectKind::NonFinite, Some(100), "`position_x` is NaN"),
         ("inf y", refused(|r| r[3].y = f64::INFINITY, no_columns), RejectKind::NonFinite, Some(3), "`position_y` is inf"),
-        ("far y", refused(|r| r[3].y = 2e7, no_columns), RejectKind::NonFinite, Some(3), "outside"),
+        ("far y", refused(|r| r[3].y = 2e7, no_columns), RejectKind::OutOfRange, Some(3), "outside"),
         (
             "unknown type",
             refused(|r| r[221].object_type = "car", no_columns),
@@ -368,6 +370,59 @@ fn refusals_name_the_file_and_the_row() {
     assert!(r.message.contains("not a readable Parquet file"), "{r}");
     let empty = toy_columns(&[]);
     assert!(parse(empty).unwrap_err().message.contains("no rows"));
+}
+
+#[test]
+fn values_out_of_range_are_refused_never_written_as_inf() {
+    // 1e39 m/s is finite in float64 and inf in the float32 `agent_velocity`; 1e308 printed as
+    // a 309-digit integer.
+    let cases: Vec<(Rejection, u64, &str)> = vec![
+        (
+            refused(|r| r[120].velocity = [1e39, 0.0], no_columns),
+            120,
+            "`velocity_x`, `velocity_y` are 1e39, 0: a speed of 1e39 m/s, beyond the 100 m/s of any road user",
+        ),
+        (
+            refused(|r| r[7].velocity = [0.0, -1e308], no_columns),
+            7,
+            "`velocity_x`, `velocity_y` are 0, -1e308: a speed of 1e308 m/s, beyond the 100 m/s of any road user",
+        ),
+        // Each component plausible, the speed not: 80 m/s east and 80 m/s north.
+        (
+            refused(|r| r[8].velocity = [80.0, 80.0], no_columns),
+            8,
+            "`velocity_x`, `velocity_y` are 80, 80: a speed of 113.13708498984761 m/s, beyond the 100 m/s of any road user",
+        ),
+        (refused(|r| r[9].heading = 90.0, no_columns), 9, "`heading` is 90, outside ±2π rad (not a heading)"),
+        (refused(|r| r[3].y = 1e308, no_columns), 3, "`position_y` is 1e308, outside ±1e7 m (not a position)"),
+    ];
+    for (r, line, text) in cases {
+        assert_eq!((r.kind, r.line, r.input.as_str()), (RejectKind::OutOfRange, Some(line), "toy.parquet"), "{r}");
+        assert_eq!(r.message, format!("row {line}: {text}"), "{r}");
+    }
+    // A timestep of 1e308 is named as a number, not as 309 digits.
+    let r = refused(
+        |_| {},
+        |c| {
+            replace(
+                c,
+                "timestep",
+                Arc::new(Float64Array::from_iter_values((0..225).map(|i| if i == 4 { 1e308 } else { (i % 110) as f64 }))),
+            )
+        },
+    );
+    assert!(r.message.contains("`timestep` is `1e308`, expected an integer"), "{r}");
+    // At the bounds: 100 m/s, a heading of 2π (a [0, 2π) writer rounding up), float32 values.
+    let mut rows = toy_rows(110);
+    rows[0].velocity = [60.0, 80.0];
+    rows[1].heading = std::f64::consts::TAU;
+    rows[2].heading = -std::f64::consts::PI;
+    let mut c = toy_columns(&rows);
+    replace(&mut c, "heading", Arc::new(Float32Array::from_iter_values(rows.iter().map(|r| r.heading as f32))));
+    let seq = parse(c).unwrap();
+    let f = seq.agent().unwrap();
+    assert_eq!(f.velocity.as_ref().unwrap()[0], [60.0, 80.0]);
+    assert_eq!(f.heading.as_ref().unwrap()[1], std::f64::consts::TAU as f32 as f64);
 }
 
 #[test]

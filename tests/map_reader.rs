@@ -55,3 +55,15 @@ fn a_way_with_one_node_is_dropped() {
     assert_eq!(map.rejections[0].kind, RejectKind::DegenerateLane);
     assert_eq!(map.rejections[0].lane_id, Some(2));
 }
+
+#[test]
+fn a_node_beyond_the_coordinate_bound_fails_with_its_line() {
+    let good = toy_map_xml(&[lane(1, &[[0.0, 0.0], [1.0, 0.0]])]);
+    // 1e39 is finite in float64 and inf in the float32 of a shard: refused, not written.
+    for (far, shown) in [("1e39", "1e39"), ("-20000000", "-20000000")] {
+        let e = parse(&good.replace("x=\"1\"", &format!("x=\"{far}\""))).unwrap_err();
+        assert_eq!(e.line, Some(3), "{e}");
+        assert_eq!(e.message, format!("<node> attribute x=`{shown}` is outside ±1e7 m (not a position)"), "{e}");
+    }
+    assert!(parse(&good.replace("x=\"1\"", "x=\"9999999\"")).is_ok());
+}

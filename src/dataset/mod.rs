@@ -35,6 +35,20 @@ use crate::timebase::TimeBase;
 /// position.
 pub const MAX_COORDINATE_M: f64 = 1e7;
 
+/// The largest speed read as a velocity, m/s (360 km/h): above any road user in traffic data
+/// (Argoverse 2's fastest tracks are highway cars at 35-40 m/s; the shared scenarios peak at
+/// 25 m/s), far below what float32 cannot hold. A tracker value past it is not a velocity a
+/// model should learn from.
+pub const MAX_SPEED_M_S: f64 = 100.0;
+
+/// The largest |heading| read, rad: a full turn, plus 1e-3 for a 2π rounded to float32.
+/// [-π, π] and [0, 2π) both fit; a heading in degrees (mostly) does not.
+pub const MAX_HEADING_RAD: f64 = std::f64::consts::TAU + 1e-3;
+
+/// The largest |timestamp| read, s (317 years): Argoverse 1 stamps are GPS seconds near
+/// 3.2e8. Past 1e10 s float64 no longer resolves the ticks of a sequence to 1e-6 s.
+pub const MAX_TIMESTAMP_S: f64 = 1e10;
+
 /// Where a dataset's inputs are, before anything is read: what the command line names. Each
 /// dataset's module implements it.
 pub trait Inputs: Send + Sync + std::fmt::Debug {

@@ -3,4 +3,5 @@
 pub mod fs;
 pub mod geometry;
 pub mod hash;
+pub mod num;
 pub mod partition;

@@ -8,6 +8,7 @@ use super::{CITIES, TIME_BASE};
 use crate::rejection::{RejectKind, Rejection, excerpt};
 use crate::sequence::{ObjectClass, Sequence, Track};
 use crate::util::hash::IdHashing;
+use crate::util::num::show;
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -17,8 +18,8 @@ const FRAMES: usize = TIME_BASE.history_steps + TIME_BASE.future_steps;
 /// Index of the frame at t = 0.
 const T0: usize = HIST - 1;
 
-/// The largest |X| or |Y| read as a position, m.
-pub use crate::dataset::MAX_COORDINATE_M;
+/// The largest |X| or |Y| read as a position, m; the largest |TIMESTAMP|, s.
+pub use crate::dataset::{MAX_COORDINATE_M, MAX_TIMESTAMP_S};
 
 const HEADER: [&str; 6] = ["TIMESTAMP", "TRACK_ID", "OBJECT_TYPE", "X", "Y", "CITY_NAME"];
 
@@ -206,8 +207,8 @@ fn parse_row<'t>(
     Ok(Row { line: line_no, timestamp, track, class, x, y })
 }
 
-/// The number in field `s` of column `k` of [`HEADER`] (line `line_no`): finite, and for a
-/// position (X, Y) within ±[`MAX_COORDINATE_M`].
+/// The number in field `s` of column `k` of [`HEADER`] (line `line_no`): finite, a position
+/// (X, Y) within ±[`MAX_COORDINATE_M`], a TIMESTAMP within ±[`MAX_TIMESTAMP_S`].
 fn field_number(name: &str, s: &str, k: usize, line_no: u64) -> Result<f64, Rejection> {
     let v: f64 = s.parse().map_err(|_| {
         Rejection::new(name, RejectKind::MalformedCsv, format!("{} `{}` is not a number", HEADER[k], excerpt(s))).at_line(line_no)
@@ -217,16 +218,14 @@ fn field_number(name: &str, s: &str, k: usize, line_no: u64) -> Result<f64, Reje
             .at_line(line_no));
     }
     // Positions go into float32 shards: 1e308 would become inf there. Argoverse city
-    // coordinates are a few km; anything past 10,000 km is not a position.
-    if k >= 3 && v.abs() > MAX_COORDINATE_M {
+    // coordinates are a few km; anything past 10,000 km is not a position. Timestamps past
+    // 1e10 s no longer resolve a sequence's ticks.
+    let (max, unit, what) = if k >= 3 { (MAX_COORDINATE_M, "m", "a position") } else { (MAX_TIMESTAMP_S, "s", "a timestamp") };
+    if v.abs() > max {
         return Err(Rejection::new(
             name,
-            RejectKind::NonFinite,
-            format!(
-                "{} is `{}`, outside ±{MAX_COORDINATE_M:e} m (it would not be finite, or not a position, in float32)",
-                HEADER[k],
-                excerpt(s)
-            ),
+            RejectKind::OutOfRange,
+            format!("{} is `{}`, outside ±{} {unit} (not {what})", HEADER[k], excerpt(s), show(max)),
         )
         .at_line(line_no));
     }
@@ -356,8 +355,8 @@ mod tests {
             (csv(50, "105.0,o,OTHERS,1\n"), RejectKind::MalformedCsv, Some(102)),
             (csv(50, "100.0,o,OTHERS,NaN,1,PIT\n"), RejectKind::NonFinite, Some(102)),
             (csv(50, "100.0,o,OTHERS,1,inf,PIT\n"), RejectKind::NonFinite, Some(102)),
-            (csv(50, "100.0,o,OTHERS,1e308,1,PIT\n"), RejectKind::NonFinite, Some(102)),
-            (csv(50, "100.0,o,OTHERS,1,-2e7,PIT\n"), RejectKind::NonFinite, Some(102)),
+            (csv(50, "100.0,o,OTHERS,1e308,1,PIT\n"), RejectKind::OutOfRange, Some(102)),
+            (csv(50, "100.0,o,OTHERS,1,-2e7,PIT\n"), RejectKind::OutOfRange, Some(102)),
             (csv(50, "100.0,v,AV,1,1,PIT\n"), RejectKind::DuplicateRow, Some(102)),
             (csv(19, ""), RejectKind::TooFewFrames, None),
             (csv(50, "200.0,o,OTHERS,1,1,PIT\n"), RejectKind::TooManyFrames, None),
@@ -373,6 +372,26 @@ mod tests {
             assert_eq!(r.kind, *kind, "case {i}: {r}");
             assert_eq!(r.line, *line, "case {i}: {r}");
         }
+    }
+
+    #[test]
+    fn values_out_of_range_are_refused_with_the_column_and_the_bound() {
+        let refused = |extra: &str| parse(&csv(50, extra)).expect_err("out of range");
+        let r = refused("100.0,o,OTHERS,1e308,1,PIT\n");
+        assert_eq!((r.kind, r.line), (RejectKind::OutOfRange, Some(102)), "{r}");
+        assert_eq!(r.message, "X is `1e308`, outside ±1e7 m (not a position)");
+        // A timestamp of 1e300 s, finite, is no GPS time: refused with its column.
+        let r = refused("1e300,o,OTHERS,1,1,PIT\n");
+        assert_eq!((r.kind, r.line), (RejectKind::OutOfRange, Some(102)), "{r}");
+        assert_eq!(r.message, "TIMESTAMP is `1e300`, outside ±1e10 s (not a timestamp)");
+        let r = refused("-2e10,o,OTHERS,1,1,PIT\n");
+        assert_eq!(r.kind, RejectKind::OutOfRange, "{r}");
+        // GPS seconds as Argoverse 1 writes them read.
+        let mut gps = HEAD.to_string();
+        for f in 0..20 {
+            gps.push_str(&format!("{},a,AGENT,{f},0,MIA\n", 315_967_919.5 + f as f64 * 0.1));
+        }
+        assert_eq!(parse(&gps).unwrap().timestamps[0], 315_967_919.5);
     }
 
     #[test]

@@ -11,8 +11,10 @@ use quick_xml::events::{BytesStart, Event};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
+use crate::dataset::MAX_COORDINATE_M;
 use crate::map::{Lane, LaneMap, LaneRefs, LaneType, MapCounts, TurnDirection, resolve_lane_refs};
-use crate::rejection::{RejectKind, Rejection};
+use crate::rejection::{RejectKind, Rejection, excerpt};
+use crate::util::num::show;
 
 pub use crate::error::MapError;
 
@@ -179,8 +181,8 @@ impl MapElements {
     /// `<node id x y>`: a point of the map, its id defined once.
     fn node(&mut self, e: &BytesStart) -> Result<(), String> {
         let id = attr_i64(e, "id")?;
-        let x = attr_f64(e, "x")?;
-        let y = attr_f64(e, "y")?;
+        let x = attr_coordinate(e, "x")?;
+        let y = attr_coordinate(e, "y")?;
         if self.nodes.insert(id, [x, y]).is_some() {
             return Err(format!("node id {id} defined twice"));
         }
@@ -384,10 +386,19 @@ fn attr_str(e: &BytesStart, key: &str) -> Result<String, String> {
     Ok(attr_raw(e, key)?.into_owned())
 }
 
-fn attr_f64(e: &BytesStart, key: &str) -> Result<f64, String> {
+/// A coordinate attribute: a finite number within ±[`MAX_COORDINATE_M`] (the map's points go
+/// into float32 shards, as the sequences' positions do).
+fn attr_coordinate(e: &BytesStart, key: &str) -> Result<f64, String> {
     let s = attr_str(e, key)?;
     match s.parse::<f64>() {
-        Ok(v) if v.is_finite() => Ok(v),
+        Ok(v) if v.is_finite() && v.abs() <= MAX_COORDINATE_M => Ok(v),
+        Ok(v) if v.is_finite() => Err(format!(
+            "<{}> attribute {}=`{}` is outside ±{} m (not a position)",
+            e.name().as_ref(),
+            key,
+            excerpt(&s),
+            show(MAX_COORDINATE_M)
+        )),
         _ => Err(format!("<{}> attribute {}=`{s}` is not a finite number", e.name().as_ref(), key)),
     }
 }

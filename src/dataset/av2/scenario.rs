@@ -9,10 +9,11 @@
 //! reads as its decimal text), floats or integers for numbers, integer or string categories.
 //!
 //! A row is a position: a (track, timestep) pair written twice, a timestep outside 0..=109, a
-//! null, a non-finite number or an unknown value refuses the file, the [`Rejection`] naming
-//! the file and the row (0-based, in file order, as pandas and pyarrow count: the rejection's
-//! `line` is that row number). The focal track is the track of `object_category` 3 and the one
-//! `focal_track_id` names: exactly one such track, observed at step 49.
+//! null, a non-finite number, a number outside its range (`dataset::MAX_*`) or an unknown
+//! value refuses the file, the [`Rejection`] naming the file and the row (0-based, in file
+//! order, as pandas and pyarrow count: the rejection's `line` is that row number). The focal
+//! track is the track of `object_category` 3 and the one `focal_track_id` names: exactly one
+//! such track, observed at step 49.
 //!
 //! The sequence has the time base [`TIME_BASE`]: tracks of 110 steps, step k at k × 0.1 s;
 //! its `timestamps` are those of the 110 steps, or of the 50 history steps when no row is past
@@ -33,10 +34,11 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use super::TIME_BASE;
-use crate::dataset::MAX_COORDINATE_M;
+use crate::dataset::{MAX_COORDINATE_M, MAX_HEADING_RAD, MAX_SPEED_M_S};
 use crate::rejection::{RejectKind, Rejection, excerpt};
 use crate::sequence::{ObjectClass, ObjectType, Sequence, Track, TrackCategory};
 use crate::util::hash::IdHashing;
+use crate::util::num::show;
 
 /// Steps of a whole scenario (50 history + 60 future), of its history, and the step at t = 0.
 const STEPS: usize = TIME_BASE.history_steps + TIME_BASE.future_steps;
@@ -312,7 +314,7 @@ impl<'a> RowReader<'a> {
             ColumnValues::Int(v) => Ok(v[r].unwrap_or_default()),
             ColumnValues::Float(v) => {
                 let x = v[r].unwrap_or_default();
-                if x.fract() == 0.0 && x.abs() < 1e15 { Ok(x as i64) } else { Err(bad(x.to_string())) }
+                if x.fract() == 0.0 && x.abs() < 1e15 { Ok(x as i64) } else { Err(bad(show(x))) }
             }
             ColumnValues::Str { keys, dict } => {
                 let s = keys[r].map_or("", |k| dict[k as usize].as_str());
@@ -321,7 +323,8 @@ impl<'a> RowReader<'a> {
         }
     }
 
-    /// A number column's value, finite; a position also within ±[`MAX_COORDINATE_M`].
+    /// A number column's value, finite; a position also within ±[`MAX_COORDINATE_M`], a
+    /// heading within ±[`MAX_HEADING_RAD`].
     fn number(&self, c: usize, r: usize, row: u64) -> Result<f64, Rejection> {
         let x = match self.column(c, r, row)? {
             ColumnValues::Float(v) => v[r].unwrap_or_default(),
@@ -333,14 +336,42 @@ impl<'a> RowReader<'a> {
         if !x.is_finite() {
             return Err(self.error(RejectKind::NonFinite, row, format!("`{}` is {x}, expected a finite number", column_name(c))));
         }
-        if (c == POSITION_X || c == POSITION_Y) && x.abs() > MAX_COORDINATE_M {
+        let bound = match c {
+            POSITION_X | POSITION_Y => Some((MAX_COORDINATE_M, format!("{} m", show(MAX_COORDINATE_M)), "a position")),
+            HEADING => Some((MAX_HEADING_RAD, "2π rad".to_string(), "a heading")),
+            _ => None,
+        };
+        if let Some((max, shown_max, what)) = bound
+            && x.abs() > max
+        {
             return Err(self.error(
-                RejectKind::NonFinite,
+                RejectKind::OutOfRange,
                 row,
-                format!("`{}` is {x}, outside ±{MAX_COORDINATE_M:e} m (not a position, or not finite in float32)", column_name(c)),
+                format!("`{}` is {}, outside ±{shown_max} (not {what})", column_name(c), show(x)),
             ));
         }
         Ok(x)
+    }
+
+    /// The velocity (`velocity_x`, `velocity_y`), each finite, its speed within
+    /// [`MAX_SPEED_M_S`] (1e39 m/s would be inf in the float32 shard).
+    fn velocity(&self, r: usize, row: u64) -> Result<[f64; 2], Rejection> {
+        let v = [self.number(VELOCITY_X, r, row)?, self.number(VELOCITY_Y, r, row)?];
+        let speed = v[0].hypot(v[1]);
+        if speed > MAX_SPEED_M_S {
+            return Err(self.error(
+                RejectKind::OutOfRange,
+                row,
+                format!(
+                    "`velocity_x`, `velocity_y` are {}, {}: a speed of {} m/s, beyond the {} m/s of any road user",
+                    show(v[0]),
+                    show(v[1]),
+                    show(speed),
+                    show(MAX_SPEED_M_S)
+                ),
+            ));
+        }
+        Ok(v)
     }
 
     /// Row `r` of the batch, every value checked in the order of [`REQUIRED`].
@@ -362,7 +393,7 @@ impl<'a> RowReader<'a> {
             .ok_or_else(|| malformed(format!("timestep {step} is outside 0..={}", STEPS - 1)))?;
         let pos = [self.number(POSITION_X, r, row)?, self.number(POSITION_Y, r, row)?];
         let heading = self.number(HEADING, r, row)?;
-        let velocity = [self.number(VELOCITY_X, r, row)?, self.number(VELOCITY_Y, r, row)?];
+        let velocity = self.velocity(r, row)?;
         let focal_track_id = match &self.columns[FOCAL_TRACK_ID] {
             Some(v) if !v.is_null(r) => Some(self.text(FOCAL_TRACK_ID, r, row)?).filter(|s| !s.is_empty()),
             _ => None,

@@ -1,0 +1,34 @@
+//! Numbers in messages: as a reader would write them.
+
+/// `x` for a message: plain below 1e6 (`0.25`, `-3`, `100`), else the shorter of plain and
+/// exponent form (`1e7`, `1e308` not a 309-digit integer, but `315967919.5`); exponent form
+/// for the tiny (`1.5e-9`).
+pub fn show(x: f64) -> String {
+    let a = x.abs();
+    if !x.is_finite() || x == 0.0 || (1e-4..1e6).contains(&a) {
+        return format!("{x}");
+    }
+    let (plain, exp) = (format!("{x}"), format!("{x:e}"));
+    if a < 1e-4 || exp.len() < plain.len() { exp } else { plain }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::show;
+
+    #[test]
+    fn big_and_small_numbers_show_as_numbers() {
+        assert_eq!(show(1e308), "1e308");
+        assert_eq!(show(-1e39), "-1e39");
+        assert_eq!(show(1.5e-9), "1.5e-9");
+        assert_eq!(show(0.25), "0.25");
+        assert_eq!(show(0.0), "0");
+        assert_eq!(show(315967919.5), "315967919.5");
+        assert_eq!(
+            (show(1e7), show(100.0), show(-2e7), show(123456789.0)),
+            ("1e7".into(), "100".into(), "-2e7".into(), "123456789".into())
+        );
+        assert_eq!(show(f64::NAN), "NaN");
+        assert_eq!(show(f64::NEG_INFINITY), "-inf");
+    }
+}
