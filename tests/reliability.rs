@@ -272,3 +272,51 @@ fn argoverse2_inputs_are_stamped_and_checked_for_their_id() {
     let o = run();
     assert!(stderr_text(&o).contains(&format!("{id}/log_map_archive_{id}.json")), "{}", stderr_text(&o));
 }
+
+/// Decoded scene shards are checked before use (issue 34): a future of 5.5e35 m (a shard
+/// changed behind a matching digest: eval published it as minFDE, rc 0), a NaN velocity or
+/// lane feature is refused by every decoder, naming the scene, the column and the agent.
+#[test]
+fn decoded_values_beyond_what_the_readers_admit_are_refused() {
+    use htkit::shard::scenes::{batch_to_lane_inputs, batch_to_scenes, scenes_to_batch};
+    let base = common::temp_dir("rel_decoded_bounds");
+    let out = base.join("scenes");
+    assert_success(&common::run_preprocess(&common::csv_dir("forecasting_sample"), &common::map_dir(), &out, &[]));
+    let scenes = common::read_output_scenes(&out);
+    let tb = scenes[0].time_base;
+    let id = scenes[2].scene_id.clone();
+    type Edit<'a> = &'a dyn Fn(&mut Vec<htkit::scene::Scene>);
+    let decode = |edit: Edit| {
+        let mut s = scenes.clone();
+        edit(&mut s);
+        let batch = scenes_to_batch(&s, &tb);
+        (batch_to_scenes(&batch, &tb).map(|_| ()), batch_to_lane_inputs(&batch).map(|_| ()))
+    };
+    assert!(matches!(decode(&|_| {}), (Ok(()), Ok(()))), "as written");
+    let cases: Vec<(Edit, &str)> = vec![
+        (&|s| s[2].agents[1].future[29] = [5.5e35, 0.0], "agent_future of agent 1 holds 5.5e35, expected a finite value within ±3e7"),
+        (&|s| s[2].agents[0].history[3][1] = f32::NAN, "agent_history of agent 0 holds NaN"),
+        (&|s| s[2].agents[0].position = [f32::INFINITY, 0.0], "agent_position of agent 0 holds inf"),
+        (
+            &|s| {
+                for a in &mut s[2].agents {
+                    a.velocity = Some(vec![[0.0, 3.0]; 50]);
+                }
+                s[2].agents[2].velocity.as_mut().unwrap()[7] = [150.0, 0.0];
+            },
+            "agent_velocity of agent 2 holds 150, expected a finite value within ±100.001",
+        ),
+        (&|s| s[2].timestamps[4] = f64::NAN, "timestamps holds NaN"),
+        (&|s| s[2].frame.origin[1] = 1e300, "origin_y holds 1e300, expected a finite value within ±1e7"),
+    ];
+    for (edit, text) in cases {
+        let (scenes, _) = decode(edit);
+        let e = scenes.expect_err(text).to_string();
+        assert!(e.contains(&id) && e.contains(text) && e.contains("not what htkit writes"), "`{text}` not in {e}");
+    }
+    // The lane half of the model inputs, decoded straight from the columns, too.
+    let (scenes, lanes) = decode(&|s| s[2].vectors[7].heading = f32::NAN);
+    for e in [scenes.unwrap_err().to_string(), lanes.unwrap_err().to_string()] {
+        assert!(e.contains(&id) && e.contains("vector_features of vector 7 holds NaN"), "{e}");
+    }
+}

@@ -30,6 +30,7 @@ against the writers.
 from __future__ import annotations
 
 import builtins
+import contextlib
 import json
 import os
 import zlib
@@ -50,7 +51,8 @@ from .schema import MANEUVERS, RELATIONS, SCENE_SCHEMA_VERSION
 
 __all__ = [
     "MANIFEST", "DigestError", "Digest", "LabelCounts", "LabelIndex", "LabelOutput", "ManifestError",
-    "OutputManifest", "SceneOutput", "Shard", "ShardShapeError", "TimeBase", "decode_row_group", "open_labels",
+    "OutputManifest", "SceneOutput", "Shard", "ShardDataError", "ShardShapeError", "TimeBase", "decode_row_group",
+    "open_labels",
     "open_scenes", "read_label_counts", "read_label_manifest", "read_manifest", "read_scene_manifest",
 ]
 
@@ -84,6 +86,12 @@ class DigestError(ManifestError):
 
 class ShardShapeError(ManifestError):
     """A shard's arrays do not have the shapes of its schema with its manifest's time base."""
+
+
+class ShardDataError(ManifestError):
+    """A shard whose bytes are those of its digest but whose data htkit did not write: pyarrow
+    cannot decode it, or a float column holds a value that is not finite or beyond the column's
+    bound (`max_abs` of the scene schema: what the readers let in, docs/reference.md §2.6)."""
 
 
 @dataclass(frozen=True)
@@ -319,14 +327,36 @@ class Shard:
         changed) it is read whole and checked against its digest, and decoded from those bytes;
         then its footer's schema version, dataset, time base and run identity are checked."""
         key = str(self.path)
-        if _VERIFIED.get(key) == _stat_key(self.path):
-            f = pq.ParquetFile(self.path)
-        else:
-            data = self.read_verified()
-            _VERIFIED[key] = _stat_key(self.path)
-            f = pq.ParquetFile(pa.BufferReader(data))
+        with self.decoding("its footer"):
+            if _VERIFIED.get(key) == _stat_key(self.path):
+                f = pq.ParquetFile(self.path)
+            else:
+                data = self.read_verified()
+                _VERIFIED[key] = _stat_key(self.path)
+                f = pq.ParquetFile(pa.BufferReader(data))
         self.check_footer(f.metadata.metadata)
         return f
+
+    @contextlib.contextmanager
+    def decoding(self, what: str) -> Iterator[None]:
+        """pyarrow's errors while decoding `what` of this shard, as a ShardDataError naming the file."""
+        try:
+            yield
+        except (pa.ArrowException, OSError) as e:
+            raise ShardDataError(f"{self.path}: {what} cannot be decoded ({type(e).__name__}: {e}): the shard is not "
+                                 f"the file htkit wrote; remove it and its report and run "
+                                 f"`{MADE_BY[self.manifest.kind]}` again (it redoes only the missing shards)") from None
+
+    def read_row_group(self, f: pq.ParquetFile, rg: int, columns: Sequence[str] | None = None) -> pa.Table:
+        """Row group `rg` of the opened shard `f`, pyarrow's errors naming the file."""
+        with self.decoding(f"row group {rg}"):
+            return f.read_row_group(rg, columns=list(columns) if columns is not None else None)
+
+    def metadata(self) -> pq.FileMetaData:
+        """The shard's footer (not its data, which is checked where it is read), pyarrow's
+        errors naming the file."""
+        with self.decoding("its footer"):
+            return pq.ParquetFile(self.path).metadata
 
     def check_footer(self, key_value: Mapping[bytes, bytes] | None) -> None:
         """The footer's key-value metadata: schema version, dataset and time base as the manifest
@@ -359,6 +389,7 @@ class ColumnShape:
     leaf: str                   # the leaf type: float32, string, ...
     inner: tuple[str, ...]      # the fixed inner dims, as written
     pairs: bool                 # [2E]: flat (u, v) pairs, read as [E, 2]
+    max_abs: float | None = None  # a float column's bound: every value finite and within ±max_abs
 
     @classmethod
     def of(cls, spec: Mapping[str, Any]) -> ColumnShape:
@@ -369,7 +400,9 @@ class ColumnShape:
         dims = tuple(d.strip() for d in shape.strip("[]").split(",")) if shape else ()
         if depth and len(dims) != depth:
             raise RuntimeError(f"htkit/schemas: column {spec['name']} has type {t} and shape {shape!r}")
-        return cls(str(spec["name"]), depth, dims[0] if dims else "", leaf, dims[1:], dims[:1] == ("2E",))
+        bound = spec.get("max_abs")
+        return cls(str(spec["name"]), depth, dims[0] if dims else "", leaf, dims[1:], dims[:1] == ("2E",),
+                   float(bound) if bound is not None else None)
 
     def sizes(self, time_base: TimeBase) -> list[int]:
         steps = {"t_hst": time_base.history_steps, "t_fut": time_base.future_steps,
@@ -420,7 +453,9 @@ def flat_column(table: pa.Table, shape: ColumnShape, time_base: TimeBase,
     length checked."""
     arr = _column(table, shape.name)
     if shape.depth == 0:
-        return None, arr.to_numpy(zero_copy_only=False)
+        scalars = arr.to_numpy(zero_copy_only=False)
+        _check_bounded(table, shape, scalars, None, 1)
+        return None, scalars
     offsets = arr.offsets.to_numpy().astype(np.int64)
     offsets = offsets - offsets[0]
     sizes = shape.sizes(time_base)
@@ -437,6 +472,7 @@ def flat_column(table: pa.Table, shape: ColumnShape, time_base: TimeBase,
                                       f"{shape.unit(level)} "
                                       f"where {want} are expected{shape.why(shape.inner[level], time_base)}")
     values = vals.to_numpy(zero_copy_only=False)
+    _check_bounded(table, shape, values, offsets, int(np.prod(sizes)) if sizes else 1)
     if shape.leaf == "bool":
         values = np.asarray(values, dtype=bool)
     if dtype is not None:
@@ -449,6 +485,29 @@ def flat_column(table: pa.Table, shape: ColumnShape, time_base: TimeBase,
     elif sizes:
         values = values.reshape(-1, *sizes)
     return offsets, values
+
+
+def _check_bounded(table: pa.Table, shape: ColumnShape, values: np.ndarray, offsets: npt.NDArray[np.int64] | None,
+                   per_item: int) -> None:
+    """Every value of a bounded float column finite and within ±max_abs (ShardDataError naming the
+    column, the scene and the value otherwise): what htkit writes. A shard changed behind a
+    matching digest held a future of 5.5e35 m."""
+    if shape.max_abs is None or not len(values):
+        return
+    within = np.abs(values) <= shape.max_abs        # False for NaN
+    if within.all():
+        return
+    j = int(np.argmin(within))
+    item = j // per_item
+    row = item if offsets is None else int(np.searchsorted(offsets, item, side="right")) - 1
+    scene = ""
+    if "scene_id" in table.column_names:
+        scene = f" of scene {table.column('scene_id')[row].as_py()}"
+    unit = {"A": "agent", "V": "vector"}.get(shape.per_row, "item")
+    at = "" if offsets is None else f" ({unit} {item - offsets[row]})"
+    raise ShardDataError(f"{shape.name}{scene}{at} holds {float(values[j]):g}, expected a finite value within "
+                         f"±{shape.max_abs:g}: not what htkit writes (the shard changed behind its digest, or another "
+                         f"writer made it)")
 
 
 def decode_row_group(table: pa.Table, time_base: TimeBase, columns: Sequence[str] | None = None,
@@ -566,8 +625,10 @@ class LabelOutput(_Output):
 
     def index(self, scene_file: str, columns: Sequence[str] | None = None) -> LabelIndex:
         """The label rows of the label shard of `scene_file`, read (checked) once."""
-        f = self.shard_for(scene_file).open()
-        table = f.read(columns=list(columns) if columns is not None else None)
+        shard = self.shard_for(scene_file)
+        f = shard.open()
+        with shard.decoding("its rows"):
+            table = f.read(columns=list(columns) if columns is not None else None)
         return LabelIndex(table, self.time_base)
 
     def counts(self) -> LabelCounts:
@@ -719,13 +780,15 @@ class SceneOutput(_Output):
             f = shard.open()
             index = self.labels.index(shard.file, label_columns) if labels and self.labels else None
             for rg in range(f.metadata.num_row_groups):
-                table = f.read_row_group(rg, columns=names if "scene_id" in names or not index
-                                         else [*names, "scene_id"])
+                table = shard.read_row_group(f, rg, columns=names if "scene_id" in names or not index
+                                             else [*names, "scene_id"])
                 try:
                     rows = decode_row_group(table, self.time_base)
                 except ShardShapeError as e:
                     raise ShardShapeError(f"{shard.path} (row group {rg}): {e}: the shard's arrays do not match "
                                           f"{self.manifest.path}; preprocess again") from None
+                except ShardDataError as e:
+                    raise ShardDataError(f"{shard.path} (row group {rg}): {e}; preprocess again") from None
                 for s in rows:
                     if index is not None:
                         s["labels"] = index.table(str(s["scene_id"]))

@@ -39,6 +39,7 @@ from .shards import (
     ManifestError,
     OutputManifest,
     SceneOutput,
+    ShardDataError,
     ShardShapeError,
     TimeBase,
     flat_column,
@@ -122,7 +123,7 @@ class ShardDataset(torch.utils.data.IterableDataset):  # type: ignore[type-arg]
         self.rows: dict[tuple[int, int], int] = {}
         self.num_scenes = 0
         for fi, shard in enumerate(self.output.shards):
-            md = pq.ParquetFile(shard.path).metadata   # the footer; the data is checked where it is read
+            md = shard.metadata()   # the footer; the data is checked where it is read
             shard.check_footer(md.metadata)
             for rg in range(md.num_row_groups):
                 self.units.append((fi, rg))
@@ -167,7 +168,7 @@ class ShardDataset(torch.utils.data.IterableDataset):  # type: ignore[type-arg]
                 cached = (fi, lo.index(shards[fi].file, LABEL_COLUMNS) if lo else None)
             f = open_file[1]
             assert f is not None
-            table = f.read_row_group(rg, columns=SCENE_COLUMNS)
+            table = shards[fi].read_row_group(f, rg, columns=SCENE_COLUMNS)
             if take is not None:
                 table = table.slice(0, take)
             try:
@@ -175,6 +176,8 @@ class ShardDataset(torch.utils.data.IterableDataset):  # type: ignore[type-arg]
             except ShardShapeError as e:
                 raise ShardShapeError(f"{self.files[fi]} (row group {rg}): {e}: the shard's arrays do not match "
                                       f"{self.manifest.path}; preprocess again") from None
+            except ShardDataError as e:
+                raise ShardDataError(f"{self.files[fi]} (row group {rg}): {e}; preprocess again") from None
             if self.shuffle:
                 rng.shuffle(scenes)
             yield from scenes
@@ -233,4 +236,4 @@ def lane_target(batch: dict[str, Any]) -> torch.Tensor:
     return t
 
 
-__all__ += ["ManifestError", "ShardShapeError", "TimeBase"]
+__all__ += ["ManifestError", "ShardDataError", "ShardShapeError", "TimeBase"]

@@ -22,6 +22,7 @@ from htkit.shards import (
     DigestError,
     LabelCounts,
     ManifestError,
+    ShardDataError,
     TimeBase,
     label_name,
     open_labels,
@@ -225,6 +226,68 @@ def test_a_changed_or_cut_shard_is_refused_by_name(ht_shards, tmp_path):
     (d / "scenes-00000.parquet").unlink()
     with pytest.raises(ManifestError, match=r"scenes-00000\.parquet: shard missing"):
         open_scenes(d)
+
+
+def restamp(out: Path, shard: str) -> None:
+    """The report of `shard` (and of its label shard) records the shard's bytes as they now are:
+    a shard changed behind a matching digest."""
+    import zlib
+    data = (out / shard).read_bytes()
+    digest = {"bytes": len(data), "crc32": f"{zlib.crc32(data):08x}"}
+    report = out / report_name(shard)
+    report.write_text(json.dumps({**json.loads(report.read_text()), "digest": digest}))
+    label_report = out / "labels" / report_name(label_name(shard))
+    if label_report.is_file():
+        label_report.write_text(json.dumps({**json.loads(label_report.read_text()), "scene_shard": digest}))
+
+
+def rewrite_column(path: Path, name: str, edit) -> None:
+    """Rewrites column `name` of the shard `path` (its footer kept) with `edit(rows)` applied."""
+    import pyarrow as pa
+    f = pq.ParquetFile(path)
+    kv = {k: v for k, v in f.metadata.metadata.items() if k != b"ARROW:schema"}
+    table = f.read()
+    i = table.schema.get_field_index(name)
+    rows = table.column(name).to_pylist()
+    edit(rows)
+    table = table.set_column(i, table.schema.field(i), pa.array(rows, type=table.schema.field(i).type))
+    pq.write_table(table.replace_schema_metadata(kv), path, compression="zstd")
+
+
+def test_values_no_reader_admits_are_refused_behind_a_matching_digest(ht_shards, tmp_path):
+    """A shard changed behind a matching digest (eval published minFDE 5.5e35 from one, rc 0):
+    the Python readers and `htkit eval` refuse it, naming the file, the scene and the column;
+    bytes pyarrow cannot decode are refused naming the file, not as a bare pyarrow error."""
+    d = shutil.copytree(ht_shards("forecasting_sample"), tmp_path / "copy")
+    shard = "scenes-00000.parquet"
+    scene = pq.read_table(d / shard, columns=["scene_id"]).column("scene_id")[2].as_py()
+
+    def far(rows):
+        rows[2][1][29] = [5.5e35, 0.0]
+    rewrite_column(d / shard, "agent_future", far)
+    restamp(d, shard)
+    with pytest.raises(ShardDataError, match=rf"copy/scenes-00000\.parquet \(row group 0\): agent_future of scene "
+                                             rf"{scene} \(agent 1\) holds 5\.5e\+35, expected a finite value within "
+                                             rf"±3e\+07: not what htkit writes"):
+        list(open_scenes(d).scenes())
+    o = subprocess.run([htkit.binary(), "eval", "--scenes", str(d), "--model", "cv", "--out", str(tmp_path / "r"),
+                        "--quiet"], capture_output=True, text=True)
+    assert o.returncode == 2, o.stderr
+    assert shard in o.stderr and scene in o.stderr and "agent_future of agent 1 holds 5.5e35" in o.stderr, o.stderr
+    assert not (tmp_path / "r" / "report.json").exists()
+
+    def nan(rows):
+        rows[0][3] = float("nan")
+    rewrite_column(d / shard, "timestamps", nan)
+    restamp(d, shard)
+    with pytest.raises(ShardDataError, match=r"timestamps of scene .* holds nan"):
+        next(open_scenes(d).scenes(columns=["scene_id", "timestamps"]))
+    # bytes that are not Parquet, behind a matching digest
+    (d / shard).write_bytes(b"PAR1" + bytes(range(256)) * 8 + b"PAR1")
+    restamp(d, shard)
+    with pytest.raises(ShardDataError, match=r"copy/scenes-00000\.parquet: its footer cannot be decoded "
+                                             r"\(ArrowInvalid: .*\): the shard is not the file htkit wrote"):
+        open_scenes(d).num_scenes()
 
 
 def test_another_schema_version_or_run_is_refused_by_name(ht_shards, tmp_path):

@@ -15,7 +15,7 @@ use clap::Args as ClapArgs;
 use crate::error::{Error, Result};
 use crate::shard::schema::{
     EVAL_AGENT_COLUMNS, EVAL_AGENT_SCHEMA_VERSION, EVAL_PART_COLUMNS, EVAL_PART_SCHEMA_VERSION, LABEL_COLUMNS, LABEL_SCHEMA_VERSION,
-    SCENE_COLUMNS, SCENE_SCHEMA_VERSION, schema_json,
+    SCENE_COLUMNS, SCENE_SCHEMA_VERSION, SCENE_VALUE_BOUNDS, schema_json,
 };
 use crate::util::fs::pretty_json;
 
@@ -29,15 +29,16 @@ pub struct Args {
 /// The JSON text of a schema kind.
 pub(crate) fn schema_text(kind: &str) -> Result<String> {
     let v = match kind {
-        "scene" => schema_json(SCENE_SCHEMA_VERSION, "one row per scene", SCENE_COLUMNS),
-        "label" => schema_json(LABEL_SCHEMA_VERSION, "one row per agent of each scene", LABEL_COLUMNS),
+        "scene" => schema_json(SCENE_SCHEMA_VERSION, "one row per scene", SCENE_COLUMNS, SCENE_VALUE_BOUNDS),
+        "label" => schema_json(LABEL_SCHEMA_VERSION, "one row per agent of each scene", LABEL_COLUMNS, &[]),
         "eval_agents" => {
-            schema_json(EVAL_AGENT_SCHEMA_VERSION, "one row per scored agent and run (model, noise level)", EVAL_AGENT_COLUMNS)
+            schema_json(EVAL_AGENT_SCHEMA_VERSION, "one row per scored agent and run (model, noise level)", EVAL_AGENT_COLUMNS, &[])
         }
         "eval_part" => schema_json(
             EVAL_PART_SCHEMA_VERSION,
             "one row per scored agent and run of an eval part, in (shard, run) order",
             EVAL_PART_COLUMNS,
+            &[],
         ),
         "model" => crate::predict::contract::contract_json(),
         other => return Err(Error::usage(format!("unknown schema `{other}` (expected scene, label, eval_agents, eval_part or model)"))),

@@ -239,6 +239,12 @@ impl<'a, T: 'static> Nested<'a, T> {
     pub fn base(&self, i: usize) -> usize {
         self.first + i * self.per_item
     }
+
+    /// The flat value indices of row `r`'s scalars (its items are contiguous).
+    pub fn row_span(&self, r: usize) -> std::ops::Range<usize> {
+        let items = self.row(r);
+        self.base(items.start)..self.base(items.start) + items.len() * self.per_item
+    }
 }
 
 /// Reads every batch of a checked shard and decodes it with `decode`; errors name the shard.

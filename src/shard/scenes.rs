@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use super::reader::{Nested, check_columns, column, read_shard};
-use super::schema::{ColumnSpec, SCENE_COLUMNS, scene_schema};
+use super::schema::{ColumnSpec, SCENE_COLUMNS, scene_schema, scene_value_bound};
 use super::writer::{gather, nested_bool, nested_f32, offsets_from_counts, wrap};
 use crate::error::{Context, Error, Result};
 use crate::map::{LaneType, TurnDirection};
@@ -17,6 +17,7 @@ use crate::sequence::{ObjectClass, ObjectType, TrackCategory};
 use crate::shard::manifest::SceneManifest;
 use crate::timebase::TimeBase;
 use crate::util::geometry::SceneFrame;
+use crate::util::num::show;
 
 /// The record batch of a slice of scenes, in the layout of [`super::schema::SCENE_COLUMNS`]; the
 /// agents' history and future have the lengths of `time_base` (every scene's own).
@@ -81,6 +82,32 @@ pub fn scenes_to_batch(scenes: &[Scene], time_base: &TimeBase) -> RecordBatch {
         columns.push(wrap(Arc::new(Int32Array::from(edges)), offsets_from_counts(scenes.iter().map(|s| 2 * s.relations.edges[r].len()))));
     }
     RecordBatch::try_new(scene_schema(), columns).expect("scene columns follow SCENE_COLUMNS")
+}
+
+/// Checks the decoded values of float column `name` of scene `id` (`per` of them per `item`,
+/// "agent" or "vector"; 0: a value per scene): every one finite and within the column's bound
+/// ([`super::schema::SCENE_VALUE_BOUNDS`]). A shard changed behind a matching digest held a
+/// future of 5.5e35 m, which eval scored.
+fn check_bounded<T>(id: &str, name: &str, values: &[T], per: usize, item: &str) -> Result<()>
+where
+    T: Copy + Into<f64> + std::fmt::Display + std::fmt::LowerExp,
+{
+    let Some(max) = scene_value_bound(name) else { return Ok(()) };
+    // One branch-free pass; `!(|x| <= max)` also holds for NaN.
+    if values.iter().fold(true, |ok, &x| ok & (x.into().abs() <= max)) {
+        return Ok(());
+    }
+    let within = |x: T| x.into().abs() <= max;
+    let Some((i, &x)) = values.iter().enumerate().find(|(_, x)| !within(**x)) else { return Ok(()) };
+    let at = i.checked_div(per).map_or(String::new(), |n| format!(" of {item} {n}"));
+    Err(Error::scene(
+        id,
+        format!(
+            "{name}{at} holds {}, expected a finite value within ±{}: not what htkit writes (the shard changed behind its digest, or another writer made it); preprocess again",
+            show(x),
+            show(max)
+        ),
+    ))
 }
 
 /// The flat (u, v) pairs of row `r` of relation column `e` (relation `k`), checked to be pairs.
@@ -329,6 +356,11 @@ impl<'a> SceneColumns<'a> {
             HeadingSource::parse(heading).ok_or_else(|| Error::scene(&id, format!("unknown heading_source `{heading}`")))?;
         let ts_v = self.timestamps.values.values();
         let timestamps: Vec<f64> = self.timestamps.row(r).map(|i| ts_v[self.timestamps.base(i)]).collect();
+        check_bounded(&id, "timestamps", &timestamps, 0, "")?;
+        let (origin, theta) = ([self.origin[0].value(r), self.origin[1].value(r)], self.theta.value(r));
+        check_bounded(&id, "origin_x", &origin[..1], 0, "")?;
+        check_bounded(&id, "origin_y", &origin[1..], 0, "")?;
+        check_bounded(&id, "theta", &[theta], 0, "")?;
         let agents = self.agents.row(r, &id)?;
         let vectors = match &self.vectors {
             Some(v) => v.row(r, &id)?,
@@ -343,7 +375,7 @@ impl<'a> SceneColumns<'a> {
             split: self.split.value(r).to_string(),
             sequence_id: self.sequence_id.value(r).to_string(),
             city: self.city.value(r).to_string(),
-            frame: SceneFrame::new([self.origin[0].value(r), self.origin[1].value(r)], self.theta.value(r)),
+            frame: SceneFrame::new(origin, theta),
             heading_source,
             timestamps,
             time_base: self.time_base,
@@ -389,6 +421,19 @@ impl AgentColumns<'_> {
         };
         let (heading_rows, velocity_rows) = (per_step(&self.heading, "agent_heading")?, per_step(&self.velocity, "agent_velocity")?);
         let steps = hist_n + fut_n;
+        // The ground truth and the inputs, before anything uses them.
+        check_bounded(id, "agent_position", &pos_f[self.pos.row_span(r)], 2, "agent")?;
+        check_bounded(id, "agent_history", &hist_f[self.hist.row_span(r)], 2 * hist_n, "agent")?;
+        check_bounded(id, "agent_future", &fut_f[self.fut.row_span(r)], 2 * fut_n, "agent")?;
+        if let (Some(feat), Some(feat_f)) = (&self.feat, feat_f) {
+            check_bounded(id, "agent_features", &feat_f[feat.row_span(r)], 4 * hist_n, "agent")?;
+        }
+        if let (Some(c), Some(_)) = (&self.heading, &heading_rows) {
+            check_bounded(id, "agent_heading", &c.values.values()[c.row_span(r)], steps, "agent")?;
+        }
+        if let (Some(c), Some(_)) = (&self.velocity, &velocity_rows) {
+            check_bounded(id, "agent_velocity", &c.values.values()[c.row_span(r)], 2 * steps, "agent")?;
+        }
         let mut agents = Vec::with_capacity(rows.len());
         for (n, i) in rows.enumerate() {
             let code = class_v[self.class.base(i)];
@@ -451,6 +496,8 @@ impl VectorColumns<'_> {
         }
         let (lane_id_v, lane_index_v, vpos_f, vfeat_f) =
             (self.lane_id.values.values(), self.lane_index.values.values(), self.vpos.values.values(), self.vfeat.values.values());
+        check_bounded(id, "vector_position", &vpos_f[self.vpos.row_span(r)], 2, "vector")?;
+        check_bounded(id, "vector_features", &vfeat_f[self.vfeat.row_span(r)], 6, "vector")?;
         let mut vectors = Vec::with_capacity(vrows.len());
         for i in vrows {
             let b = self.vfeat.base(i);
@@ -527,6 +574,9 @@ pub fn batch_to_lane_inputs(batch: &RecordBatch) -> Result<Vec<LaneInput>> {
             return Err(bad("lane-vector columns disagree on the number of vectors".into()));
         }
         let n = rows.len();
+        let id = scene_id.value(r);
+        check_bounded(id, "vector_position", &vpos_f[vpos.row_span(r)], 2, "vector")?;
+        check_bounded(id, "vector_features", &vfeat_f[vfeat.row_span(r)], 6, "vector")?;
         let (f0, p0) = (vfeat.base(rows.start), vpos.base(rows.start));
         let mut lanes = LaneInput {
             num_vectors: n,

@@ -171,6 +171,38 @@ pub const SCENE_COLUMNS: &[ColumnSpec] = &[
     edge_col!("overlap", "(u, v): segments of different lanes closer than th_o, not a plain 1-to-1 link; symmetric; contains merge"),
 ];
 
+/// The largest |x| of a position in the scene frame, m: a city position (±1e7 m,
+/// [`crate::dataset::MAX_COORDINATE_M`]) less an origin (as far), rotated: 2√2 · 1e7.
+pub const MAX_SCENE_COORDINATE_M: f64 = 3e7;
+
+/// The bound of every float column of a scene shard, `(column, largest |value|)`: what the
+/// readers let in (docs/reference.md §2.6), in the scene frame. Every decoder, Rust and Python
+/// (`max_abs` in schemas/scene.schema.json), refuses a scene holding a value past it or not
+/// finite: a shard whose bytes changed behind a matching digest, or a writer's fault.
+pub const SCENE_VALUE_BOUNDS: &[(&str, f64)] = &[
+    ("origin_x", crate::dataset::MAX_COORDINATE_M),
+    ("origin_y", crate::dataset::MAX_COORDINATE_M),
+    ("theta", crate::dataset::MAX_HEADING_RAD),
+    // relative to t = 0: two timestamps within ±1e10 s apart
+    ("timestamps", 2.0 * crate::dataset::MAX_TIMESTAMP_S),
+    ("agent_position", MAX_SCENE_COORDINATE_M),
+    ("agent_history", MAX_SCENE_COORDINATE_M),
+    // displacements between two positions, class codes and flags
+    ("agent_features", 2.0 * MAX_SCENE_COORDINATE_M),
+    ("agent_future", MAX_SCENE_COORDINATE_M),
+    ("agent_heading", crate::dataset::MAX_HEADING_RAD),
+    // each component of a speed within 100 m/s, with float32 rounding
+    ("agent_velocity", crate::dataset::MAX_SPEED_M_S + 1e-3),
+    ("vector_position", MAX_SCENE_COORDINATE_M),
+    // a segment between two positions, its heading, turn and flags
+    ("vector_features", 2.0 * MAX_SCENE_COORDINATE_M),
+];
+
+/// The bound of float column `name` of a scene shard ([`SCENE_VALUE_BOUNDS`]).
+pub fn scene_value_bound(name: &str) -> Option<f64> {
+    SCENE_VALUE_BOUNDS.iter().find(|b| b.0 == name).map(|b| b.1)
+}
+
 /// Version of the label shard layout.
 pub const LABEL_SCHEMA_VERSION: &str = "htkit.label/2";
 
@@ -373,16 +405,23 @@ pub fn type_name(dt: &DataType) -> String {
     }
 }
 
-/// The machine-readable description written to `schemas/<kind>.schema.json`.
-pub fn schema_json(version: &str, rows: &str, columns: &[ColumnSpec]) -> serde_json::Value {
+/// The machine-readable description written to `schemas/<kind>.schema.json`; a column of
+/// `bounds` has its `max_abs`.
+pub fn schema_json(version: &str, rows: &str, columns: &[ColumnSpec], bounds: &[(&str, f64)]) -> serde_json::Value {
     serde_json::json!({
         "schema": version,
         "format": format!("parquet (zstd), {rows}"),
-        "columns": columns.iter().map(|c| serde_json::json!({
-            "name": c.name,
-            "type": type_name(&(c.dtype)()),
-            "shape": c.shape,
-            "doc": c.doc,
-        })).collect::<Vec<_>>(),
+        "columns": columns.iter().map(|c| {
+            let mut col = serde_json::json!({
+                "name": c.name,
+                "type": type_name(&(c.dtype)()),
+                "shape": c.shape,
+                "doc": c.doc,
+            });
+            if let Some(b) = bounds.iter().find(|b| b.0 == c.name) {
+                col["max_abs"] = serde_json::json!(b.1);
+            }
+            col
+        }).collect::<Vec<_>>(),
     })
 }

@@ -3,9 +3,10 @@
 /// `x` for a message: plain below 1e6 (`0.25`, `-3`, `100`), else the shorter of plain and
 /// exponent form (`1e7`, `1e308` not a 309-digit integer, but `315967919.5`); exponent form
 /// for the tiny (`1.5e-9`).
-pub fn show(x: f64) -> String {
-    let a = x.abs();
-    if !x.is_finite() || x == 0.0 || (1e-4..1e6).contains(&a) {
+/// A float32 shows as float32 (5.5e35, not 5.500000026981227e35).
+pub fn show<T: Copy + Into<f64> + std::fmt::Display + std::fmt::LowerExp>(x: T) -> String {
+    let a = x.into().abs();
+    if !a.is_finite() || a == 0.0 || (1e-4..1e6).contains(&a) {
         return format!("{x}");
     }
     let (plain, exp) = (format!("{x}"), format!("{x:e}"));
@@ -30,5 +31,6 @@ mod tests {
         );
         assert_eq!(show(f64::NAN), "NaN");
         assert_eq!(show(f64::NEG_INFINITY), "-inf");
+        assert_eq!((show(5.5e35f32), show(f32::NAN), show(0.1f32)), ("5.5e35".into(), "NaN".into(), "0.1".into()));
     }
 }
