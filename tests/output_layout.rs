@@ -296,6 +296,11 @@ fn check_output(l: &Value, kind: &str, dir: &Path) -> BTreeSet<String> {
             }
         }
     }
+    // A label output: its manifest lists its shard files, one per scene shard of the same number.
+    if kind == "labels" {
+        let listed: Vec<String> = manifest["shards"].as_array().unwrap().iter().map(|s| s["file"].as_str().unwrap().to_string()).collect();
+        assert_eq!(listed, shards, "{}: the label manifest's shards", dir.display());
+    }
     // A label output: the summary holds the counts where the layout says.
     if kind == "labels" {
         let summary_spec = &spec["summary"];

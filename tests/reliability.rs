@@ -320,3 +320,80 @@ fn decoded_values_beyond_what_the_readers_admit_are_refused() {
         assert!(e.contains(&id) && e.contains("vector_features of vector 7 holds NaN"), "{e}");
     }
 }
+
+/// Every manifest lists its shards and every reader checks the list both ways (issue 34): a
+/// deleted label shard, a shard copied in, a label manifest of an older htkit.
+#[test]
+fn readers_read_the_shards_their_manifest_lists_no_fewer_no_more() {
+    let base = common::temp_dir("rel_shard_lists");
+    let cfg = base.join("htkit.toml");
+    std::fs::write(&cfg, "[output]\nscenes_per_shard = 2\n").unwrap();
+    let made = base.join("made");
+    let args = ["--config", path_str(&cfg), "--label"];
+    assert_success(&common::run_preprocess(&common::csv_dir("forecasting_sample"), &common::map_dir(), &made, &args));
+    let listed = read_json(&made.join("labels/manifest.json"))["shards"].clone();
+    assert_eq!(
+        listed,
+        serde_json::json!([{"file": "labels-00000.parquet"}, {"file": "labels-00001.parquet"}, {"file": "labels-00002.parquet"}])
+    );
+    let copy = |name: &str| {
+        let to = base.join(name);
+        assert!(std::process::Command::new("cp").args(["-r", path_str(&made), path_str(&to)]).status().unwrap().success());
+        to
+    };
+    let eval = |scenes: &Path| {
+        run_htkit(&["eval", "--scenes", path_str(scenes), "--model", "cv", "--out", path_str(&scenes.join("r")), "--quiet"])
+    };
+    let refused = |o: &Output, file: &str, what: &str| {
+        let e = stderr_text(o);
+        assert_eq!(o.status.code(), Some(2), "{e}");
+        assert!(e.contains(file) && e.contains(what), "`{file}`, `{what}` not in {e}");
+    };
+
+    // A listed label shard deleted: eval and merge name it.
+    let gone = copy("gone");
+    std::fs::remove_file(gone.join("labels/labels-00001.parquet")).unwrap();
+    refused(&eval(&gone), "labels/labels-00001.parquet", "missing: ");
+    refused(&eval(&gone), "labels-00001.parquet", "(1 of its 3 shards missing); run `htkit label` again");
+
+    // A label shard the manifest does not list, copied in: eval and show --labels refuse it.
+    let extra = copy("extra");
+    for f in ["labels-00002.parquet", "labels-00002.report.json"] {
+        std::fs::copy(extra.join("labels").join(f), extra.join("labels").join(f.replace("00002", "00007"))).unwrap();
+    }
+    refused(&eval(&extra), "labels/labels-00007.parquet", "a shard");
+    refused(&eval(&extra), "labels-00007.parquet", "manifest.json does not list (copied in, or another run's)");
+    let id = format!("forecasting_sample/{}", read_json(&made.join("manifest.json"))["shards"][0]["files"][0].as_str().unwrap());
+    let o = run_htkit(&[
+        "show",
+        "--scenes",
+        path_str(&extra),
+        "--scene",
+        id.trim_end_matches(".csv"),
+        "--labels",
+        path_str(&extra.join("labels")),
+        "--out",
+        path_str(&base.join("l.png")),
+    ]);
+    refused(&o, "labels-00007.parquet", "does not list");
+    // A scene shard likewise: eval and label refuse it.
+    let scenes_extra = copy("scenes_extra");
+    std::fs::copy(scenes_extra.join("scenes-00000.parquet"), scenes_extra.join("scenes-00009.parquet")).unwrap();
+    refused(&eval(&scenes_extra), "scenes-00009.parquet", "does not list");
+    refused(&run_htkit(&["label", "--scenes", path_str(&scenes_extra), "--quiet"]), "scenes-00009.parquet", "does not list");
+
+    // A label output of an older htkit (no list): refused naming the command; that command
+    // lists the shards, keeps the finished ones, and eval then scores.
+    let old = copy("old");
+    let path = old.join("labels/manifest.json");
+    let mut m = read_json(&path);
+    m.as_object_mut().unwrap().remove("shards");
+    std::fs::write(&path, m.to_string()).unwrap();
+    let again = format!("made by an older htkit; run `htkit label --scenes {}` again", old.display());
+    refused(&eval(&old), "labels/manifest.json", &again);
+    let before = std::fs::metadata(old.join("labels/labels-00000.parquet")).unwrap().modified().unwrap();
+    assert_success(&run_htkit(&["label", "--scenes", path_str(&old), "--quiet"]));
+    assert_eq!(read_json(&path)["shards"], listed);
+    assert_eq!(std::fs::metadata(old.join("labels/labels-00000.parquet")).unwrap().modified().unwrap(), before, "finished shards kept");
+    assert_success(&eval(&old));
+}

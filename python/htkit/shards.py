@@ -66,7 +66,7 @@ SCHEMA_KEY, DATASET_KEY, TIME_BASE_KEY, RUN_IDENTITY_KEY = (
     SHARD_METADATA[r].encode() for r in ("schema", "dataset", "time_base", "run_identity"))
 # The manifest keys read here: the layout must list them for the kind.
 _READS = {"scenes": ("kind", "schema", "htkit_version", "dataset", "time_base", "shards"),
-          "labels": ("kind", "schema", "htkit_version", "dataset", "time_base", "scenes_identity_sha256")}
+          "labels": ("kind", "schema", "htkit_version", "dataset", "time_base", "scenes_identity_sha256", "shards")}
 for _kind, _keys in _READS.items():
     if _kind not in KINDS or [k for k in _keys if k not in KINDS[_kind].manifest_keys]:
         raise RuntimeError(f"htkit/schemas/output_layout.json: the {_kind} manifest does not list the keys "
@@ -140,6 +140,9 @@ class Digest:
     @classmethod
     def of(cls, data: builtins.bytes | memoryview) -> Digest:
         return cls(len(data), f"{zlib.crc32(data):08x}")
+
+    def __str__(self) -> str:
+        return f"{self.bytes} bytes, CRC-32 {self.crc32}"
 
 
 @dataclass(frozen=True)
@@ -575,12 +578,50 @@ class LabelIndex:
         return maneuver, positives
 
 
+def listed_shards(manifest: OutputManifest) -> list[str]:
+    """The shard files the manifest lists (`shards`: objects with a `file`), in order; a manifest
+    without the list (a label output of an older htkit) is refused, naming the command that adds
+    it."""
+    entries = manifest.raw.get("shards")
+    if not isinstance(entries, list) or not all(isinstance(e, dict) and isinstance(e.get("file"), str)
+                                                for e in entries):
+        again = AGAIN[manifest.kind]
+        if manifest.kind == "labels":
+            again = f"run `{_label_again(manifest)}` again (it lists them; finished shards are kept)"
+        raise ManifestError(f"{manifest.path}: no shard list (`shards`): written by an older htkit; {again}")
+    return [str(e["file"]) for e in entries]
+
+
+def _label_again(manifest: OutputManifest) -> str:
+    """The command that labels a label output's scenes again into it: the scene output it is the
+    default directory of, else the scenes it recorded, with --out."""
+    d = manifest.directory
+    if d.name == DEFAULT_LABELS and (d.parent / MANIFEST).is_file():
+        return f"htkit label --scenes {d.parent}"
+    return f"htkit label --scenes {manifest.raw.get('scenes')} --out {d}"
+
+
+def check_shard_list(manifest: OutputManifest, listed: Sequence[str]) -> None:
+    """The shard files in the output's directory must be the ones its manifest lists: one there
+    that it does not list (copied in, another run's) is refused (a missing listed one is refused
+    where the shard is opened, `Shard`)."""
+    known = set(listed)
+    kind = KINDS[manifest.kind]
+    extra = sorted(p.name for p in manifest.directory.glob(kind.shard_glob())
+                   if kind.shard_number(p.name) is not None and p.name not in known)
+    if extra:
+        raise ManifestError(f"{manifest.directory / extra[0]}: a shard {manifest.path} does not list (copied in, or "
+                            f"another run's; {len(extra)} such): remove it and its report, or make this output again "
+                            f"with {MADE_BY[manifest.kind]}")
+
+
 class _Output:
     kind = ""
 
     def __init__(self, directory: str | os.PathLike[str], manifest: OutputManifest, files: list[str]):
         self.directory = Path(directory)
         self.manifest = manifest
+        check_shard_list(manifest, listed_shards(manifest))
         self.shards = [Shard(manifest, f) for f in files]
 
     @property
@@ -612,9 +653,18 @@ class LabelOutput(_Output):
     kind = "labels"
 
     def __init__(self, directory: str | os.PathLike[str], scene_files: list[str] | None = None):
+        """The shards its manifest lists (every one present, no other there); with `scene_files`
+        (a scene output's shards), the label shards of those, each of which it must list."""
         manifest = read_label_manifest(directory)
-        files = [label_name(f) for f in scene_files] if scene_files is not None else sorted(
-            p.name for p in Path(directory).glob(LABELS.shard_glob()) if LABELS.shard_number(p.name) is not None)
+        listed = listed_shards(manifest)
+        files = listed
+        if scene_files is not None:
+            files = [label_name(f) for f in scene_files]
+            unlabelled = [f for f in files if f not in set(listed)]
+            if unlabelled:
+                raise ManifestError(f"{manifest.path}: lists no {unlabelled[0]} ({len(unlabelled)} of the {len(files)} "
+                                    f"scene shards unlabelled): the scenes grew after they were labelled; run "
+                                    f"`{_label_again(manifest)}` again")
         super().__init__(directory, manifest, files)
         self.maneuvers: list[str] = list(MANEUVERS)
         self._by_file = {s.file: s for s in self.shards}
@@ -721,11 +771,7 @@ class SceneOutput(_Output):
 
     def __init__(self, directory: str | os.PathLike[str], labels: str | os.PathLike[str] | bool | None = None):
         manifest = read_scene_manifest(directory)
-        entries = manifest.raw.get("shards")
-        if not isinstance(entries, list) or not all(isinstance(e, dict) and "file" in e for e in entries):
-            raise ManifestError(f"{manifest.path}: no shard list (`shards`): written by an older htkit; preprocess "
-                                f"again with this one")
-        files = [str(e["file"]) for e in entries]
+        files = listed_shards(manifest)
         if not files:
             raise ManifestError(f"{manifest.path}: no scene shards (no input was planned)")
         super().__init__(directory, manifest, files)
@@ -756,6 +802,14 @@ class SceneOutput(_Output):
                 label_shard = self.labels.shard_for(scene_shard.file)
                 made_from = label_shard.report.get("scene_shard")
                 if made_from != {"bytes": scene_shard.digest.bytes, "crc32": scene_shard.digest.crc32}:
+                    # The scene shard's report may be what changed (edited, another run's copied
+                    # in): a scene shard that is not the file its report describes is named as such.
+                    have = Digest.of(scene_shard.path.read_bytes())
+                    if have != scene_shard.digest:
+                        raise DigestError(f"{scene_shard.path}: its report {scene_shard.report_path.name} says "
+                                          f"{scene_shard.digest}, the file is {have}: the shard or its report changed "
+                                          f"after htkit wrote them (the labels were made from {made_from}); remove "
+                                          f"the shard and its report and preprocess again")
                     raise ManifestError(f"{label_shard.path}: made from another version of {scene_shard.path} "
                                         f"(its report records {made_from}, the scene shard's report "
                                         f"{scene_shard.digest}): label these scenes again")
@@ -802,7 +856,8 @@ def open_scenes(directory: str | os.PathLike[str], labels: str | os.PathLike[str
 
 
 def open_labels(directory: str | os.PathLike[str]) -> LabelOutput:
-    """The label output `directory` (of `htkit label`), its shards in file order."""
+    """The label output `directory` (of `htkit label`), the shards its manifest lists, in its order
+    (every one present, no other label shard in the directory)."""
     return LabelOutput(directory)
 
 

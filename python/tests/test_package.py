@@ -290,6 +290,77 @@ def test_values_no_reader_admits_are_refused_behind_a_matching_digest(ht_shards,
         open_scenes(d).num_scenes()
 
 
+def small_shards(tmp_path: Path) -> Path:
+    """The 5 forecasting_sample scenes in 3 shards of 2, labelled."""
+    cfg = tmp_path / "htkit.toml"
+    cfg.write_text("[output]\nscenes_per_shard = 2\n")
+    data = REPO.parent / "shared" / "data" / "argoverse1"
+    out = tmp_path / "scenes"
+    subprocess.run([htkit.binary(), "preprocess", "--csv-dir", str(data / "csv" / "forecasting_sample"), "--map-dir",
+                    str(data / "maps" / "derived_vector_maps"), "--out", str(out), "--config", str(cfg), "--label",
+                    "--quiet"], check=True)
+    return out
+
+
+def test_every_reader_reads_the_shards_its_manifest_lists(tmp_path):
+    """open_labels globbed the label shards and read 2 of 3 without a word when one was deleted:
+    the label manifest lists its shards and the readers check that list both ways."""
+    d = small_shards(tmp_path)
+    labels = d / "labels"
+    listed = [e["file"] for e in json.loads((labels / "manifest.json").read_text())["shards"]]
+    assert listed == ["labels-00000.parquet", "labels-00001.parquet", "labels-00002.parquet"]
+    assert [s.file for s in open_labels(labels).shards] == listed
+    # a listed shard deleted: refused by name, by Python and by htkit eval
+    gone = shutil.copytree(d, tmp_path / "gone")
+    (gone / "labels" / "labels-00001.parquet").unlink()
+    with pytest.raises(ManifestError, match=r"gone/labels/labels-00001\.parquet: shard missing"):
+        open_labels(gone / "labels")
+    with pytest.raises(ManifestError, match=r"labels-00001\.parquet: shard missing"):
+        open_scenes(gone)
+    o = subprocess.run([htkit.binary(), "eval", "--scenes", str(gone), "--model", "cv", "--out", str(tmp_path / "r"),
+                        "--quiet"], capture_output=True, text=True)
+    assert o.returncode == 2 and "labels-00001.parquet: missing: " in o.stderr and "(1 of its 3 shards missing)" \
+        in o.stderr, o.stderr
+    # a shard the manifest does not list, copied in: refused by name
+    extra = shutil.copytree(d, tmp_path / "extra")
+    for f in ("labels-00002.parquet", "labels-00002.report.json"):
+        shutil.copy(extra / "labels" / f, extra / "labels" / f.replace("00002", "00007"))
+    with pytest.raises(ManifestError, match=r"extra/labels/labels-00007\.parquet: a shard .*manifest\.json does not "
+                                            r"list \(copied in, or another run's; 1 such\)"):
+        open_labels(extra / "labels")
+    o = subprocess.run([htkit.binary(), "eval", "--scenes", str(extra), "--model", "cv", "--out", str(tmp_path / "r2"),
+                        "--quiet"], capture_output=True, text=True)
+    assert o.returncode == 2 and "labels-00007.parquet: a shard" in o.stderr and "does not list" in o.stderr, o.stderr
+    shutil.copy(extra / "scenes-00000.parquet", extra / "scenes-00003.parquet")
+    with pytest.raises(ManifestError, match=r"extra/scenes-00003\.parquet: a shard .* does not list"):
+        open_scenes(extra, labels=False)
+    # a label output of an older htkit (no list): refused naming the command that lists them,
+    # which keeps the finished shards
+    old = shutil.copytree(d, tmp_path / "old")
+    m = json.loads((old / "labels" / "manifest.json").read_text())
+    del m["shards"]
+    (old / "labels" / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(ManifestError, match=rf"no shard list \(`shards`\): written by an older htkit; run "
+                                            rf"`htkit label --scenes {old}` again"):
+        open_labels(old / "labels")
+    before = (old / "labels" / "labels-00000.parquet").stat().st_mtime_ns
+    subprocess.run([htkit.binary(), "label", "--scenes", str(old), "--quiet"], check=True)
+    assert [s.file for s in open_labels(old / "labels").shards] == listed
+    assert (old / "labels" / "labels-00000.parquet").stat().st_mtime_ns == before, "finished shards kept"
+
+
+def test_an_edited_scene_report_is_named_not_the_labels(tmp_path):
+    d = small_shards(tmp_path)
+    report = d / "scenes-00001.report.json"
+    r = json.loads(report.read_text())
+    r["digest"]["crc32"] = "00000000"
+    report.write_text(json.dumps(r))
+    with pytest.raises(DigestError, match=r"scenes/scenes-00001\.parquet: its report scenes-00001\.report\.json says "
+                                          r"\d+ bytes, CRC-32 00000000, the file is \d+ bytes, CRC-32 [0-9a-f]{8}: "
+                                          r"the shard or its report changed after htkit wrote them"):
+        open_scenes(d)
+
+
 def test_another_schema_version_or_run_is_refused_by_name(ht_shards, tmp_path):
     src = ht_shards("forecasting_sample")
     old = shutil.copytree(src, tmp_path / "old")

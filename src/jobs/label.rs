@@ -17,7 +17,7 @@ use crate::rejection::{RejectKind, Rejection};
 use crate::scene::Scene;
 use crate::shard::digest::{ShardDigest, digest_in_report};
 use crate::shard::labels::{LabelRow, labels_to_batch};
-use crate::shard::manifest::{DataInfo, LabelManifest, MANIFEST, OutputKind, RunIdentity, SceneManifest};
+use crate::shard::manifest::{DataInfo, LabelManifest, LabelShardEntry, MANIFEST, OutputKind, RunIdentity, SceneManifest};
 use crate::shard::reader::{DECODE_BATCH_ROWS, label_name, report_name as shard_report_name, stream_shard};
 use crate::shard::scenes::{LABEL_INPUT_COLUMNS, batch_to_scenes, find_scene};
 use crate::shard::schema::{LABEL_SCHEMA_VERSION, label_schema};
@@ -437,6 +437,7 @@ pub(crate) fn open_output(args: &LabelJob, cfg: &Config) -> Result<()> {
         scenes: args.scenes.display().to_string(),
         scenes_identity_sha256: scene_manifest.identity_sha256(),
         label_config: cfg.label.clone(),
+        shards: Some(scene_manifest.files().iter().map(|f| LabelShardEntry { file: label_name(f) }).collect()),
     };
     let existing = LabelManifest::read_existing(&out).map_err(|e| match e {
         Error::Data { path, message } => Error::Data { path, message: format!("{message}; use another --out") },
@@ -447,6 +448,9 @@ pub(crate) fn open_output(args: &LabelJob, cfg: &Config) -> Result<()> {
             Some(key) => {
                 Err(Error::usage(format!("{} holds a different run ({key} differs); use another --out or remove it", out.display())))
             }
+            // The same run over scenes that grew (or an older htkit's manifest without a
+            // shard list): the list is the scene manifest's now.
+            None if old.shards != manifest.shards => write_atomic(&out.join(MANIFEST), &pretty_json(&manifest)?),
             None => Ok(()),
         },
         None => write_atomic(&out.join(MANIFEST), &pretty_json(&manifest)?),

@@ -83,7 +83,7 @@ pub fn run(dir: &Path, scenes: Option<&Path>, quiet: bool) -> Result<i32> {
         )));
     }
     match output_kind(dir)? {
-        OutputKind::Labels => merge_labels(dir, &LabelManifest::read(dir)?, scenes, quiet),
+        OutputKind::Labels => merge_labels(dir, &LabelManifest::read_listed(dir, false)?, scenes, quiet),
         OutputKind::Scenes => merge_scenes(dir, &SceneManifest::read(dir)?, quiet),
     }
 }

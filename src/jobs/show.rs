@@ -176,10 +176,11 @@ fn agent_score(scene: &Scene, i: usize, pred: &Prediction, cfg: &Config) -> Opti
 
 /// What the stored label of this agent says beside the recomputed one.
 fn stored_note(dir: &Path, scene_id: &str, label: &AgentLabel) -> Result<String> {
-    let files = crate::util::fs::list_files(dir, "parquet")?;
-    for path in files.iter().filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("labels-"))) {
-        let file = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        for row in read_labels(dir, &file)? {
+    // The shards its manifest lists (checked against the directory), not a glob.
+    let files = crate::shard::manifest::LabelManifest::read(dir)?.files().unwrap_or_default();
+    for file in &files {
+        let path = dir.join(file);
+        for row in read_labels(dir, file)? {
             if row.scene_id == scene_id && row.label.agent_index == label.agent_index {
                 let l = &row.label;
                 return Ok(if l.maneuver == label.maneuver && l.rule == label.rule {

@@ -34,6 +34,67 @@ impl OutputKind {
             OutputKind::Labels => "htkit label",
         }
     }
+
+    /// The start of its shard file names: `scenes` (`scenes-00003.parquet`), `labels`.
+    fn shard_prefix(self) -> &'static str {
+        match self {
+            OutputKind::Scenes => "scenes",
+            OutputKind::Labels => "labels",
+        }
+    }
+}
+
+/// The shard files of kind `kind` in `dir` (`scenes-<digits>.parquet`), sorted.
+fn shard_files_in(dir: &Path, kind: OutputKind) -> Result<Vec<String>> {
+    let entries = std::fs::read_dir(dir).map_err(|e| Error::io("list", dir, e))?;
+    let prefix = format!("{}-", kind.shard_prefix());
+    let mut files: Vec<String> = entries
+        .flatten()
+        .filter_map(|e| e.file_name().to_str().map(str::to_string))
+        .filter(|n| {
+            n.strip_prefix(&prefix)
+                .and_then(|r| r.strip_suffix(".parquet"))
+                .is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
+        })
+        .collect();
+    files.sort();
+    Ok(files)
+}
+
+/// Checks the shard files of the `kind` output `dir` against the list of its manifest, both
+/// ways: a shard file there that the manifest does not list (copied in, another run's) is
+/// refused, and so, with `all_present`, is a listed one that is missing (a reader must not
+/// read fewer shards than the output has without a word).
+pub fn check_shard_list(dir: &Path, kind: OutputKind, listed: &[String], all_present: bool) -> Result<()> {
+    let there = shard_files_in(dir, kind)?;
+    let known: std::collections::HashSet<&str> = listed.iter().map(String::as_str).collect();
+    if let Some(extra) = there.iter().find(|f| !known.contains(f.as_str())) {
+        return Err(Error::Data {
+            path: Some(dir.join(extra)),
+            message: format!(
+                "a shard {} does not list (copied in, or another run's): remove it and its report, or make this output again with `{}`",
+                dir.join(MANIFEST).display(),
+                kind.made_by()
+            ),
+        });
+    }
+    if all_present {
+        let present: std::collections::HashSet<&str> = there.iter().map(String::as_str).collect();
+        let missing: Vec<&String> = listed.iter().filter(|f| !present.contains(f.as_str())).collect();
+        if let Some(first) = missing.first() {
+            return Err(Error::Data {
+                path: Some(dir.join(first)),
+                message: format!(
+                    "missing: {} lists it ({} of its {} shards missing); run `{}` again (it makes only the missing shards)",
+                    dir.join(MANIFEST).display(),
+                    missing.len(),
+                    listed.len(),
+                    kind.made_by()
+                ),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The data an output's shards hold: the dataset it was read from and its time base. Written
@@ -193,9 +254,13 @@ impl SceneManifest {
         self.shards.iter().filter(|s| files.contains(s.file.as_str())).map(|s| s.inputs as u64).sum()
     }
 
-    /// The manifest of the preprocess output `dir` (`--scenes`).
+    /// The manifest of the preprocess output `dir` (`--scenes`), whose shard files must be the
+    /// ones it lists: an unlisted one is refused ([`check_shard_list`]; a missing one is the
+    /// reader's to name, `label` lists it as rejected).
     pub fn read(dir: &Path) -> Result<SceneManifest> {
-        read_manifest(dir, "--scenes", OutputKind::Scenes)
+        let m: SceneManifest = read_manifest(dir, "--scenes", OutputKind::Scenes)?;
+        check_shard_list(dir, OutputKind::Scenes, &m.files(), false)?;
+        Ok(m)
     }
 
     /// The manifest of `dir` if there is one (an earlier run's), else None.
@@ -219,6 +284,17 @@ pub struct LabelManifest {
     pub scenes_identity_sha256: String,
     /// The `[label]` thresholds used.
     pub label_config: LabelConfig,
+    /// The label shards of the output: one per scene shard of the scene manifest when the
+    /// labels were last run, in its order. None in manifests of an older htkit (readers refuse
+    /// them: a rerun of `htkit label` adds the list).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shards: Option<Vec<LabelShardEntry>>,
+}
+
+/// One label shard of a label manifest.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LabelShardEntry {
+    pub file: String,
 }
 
 impl LabelManifest {
@@ -259,9 +335,40 @@ impl LabelManifest {
         RunIdentity { kind: OutputKind::Labels, sha256: self.identity_sha256(), identity: self.identity() }
     }
 
-    /// The manifest of the label output `dir`.
+    /// The manifest of the label output `dir`, with its shard list, whose files must be the
+    /// ones there ([`check_shard_list`], both ways): an older htkit's manifest without one is
+    /// refused, naming the command that adds it.
     pub fn read(dir: &Path) -> Result<LabelManifest> {
-        read_manifest(dir, "--labels", OutputKind::Labels)
+        Self::read_listed(dir, true)
+    }
+
+    /// [`Self::read`], a listed shard allowed to be missing (`all_present` false: `htkit merge`
+    /// names the partitions that have not finished).
+    pub fn read_listed(dir: &Path, all_present: bool) -> Result<LabelManifest> {
+        let m: LabelManifest = read_manifest(dir, "--labels", OutputKind::Labels)?;
+        let files = m.files().ok_or_else(|| Error::Data {
+            path: Some(dir.join(MANIFEST)),
+            message: format!(
+                "lists no label shards: made by an older htkit; run `{}` again: it lists them (finished shards are kept)",
+                m.label_again(dir)
+            ),
+        })?;
+        check_shard_list(dir, OutputKind::Labels, &files, all_present)?;
+        Ok(m)
+    }
+
+    /// The command that labels the scenes of the label output `dir` again into it: the scene
+    /// output `dir` is the default label directory of, else the scenes it recorded, with --out.
+    pub fn label_again(&self, dir: &Path) -> String {
+        match dir.parent() {
+            Some(p) if dir.ends_with("labels") && p.join(MANIFEST).is_file() => format!("htkit label --scenes {}", p.display()),
+            _ => format!("htkit label --scenes {} --out {}", self.scenes, dir.display()),
+        }
+    }
+
+    /// The label shard files it lists, in order (None: an older htkit's manifest).
+    pub fn files(&self) -> Option<Vec<String>> {
+        self.shards.as_ref().map(|s| s.iter().map(|e| e.file.clone()).collect())
     }
 
     /// The manifest of `dir` if there is one, else None.
