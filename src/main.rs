@@ -27,7 +27,26 @@ enum Command {
     Show(cmd::show::Args),
 }
 
+/// A write past the file-size limit (`ulimit -f`) fails with EFBIG instead of killing the
+/// process with SIGXFSZ: the writer's error path then removes its `.partial` file and names
+/// the file, as for a full disk. (Rust's runtime ignores SIGPIPE the same way.)
+#[cfg(unix)]
+fn ignore_file_size_signal() {
+    unsafe extern "C" {
+        fn signal(signum: i32, handler: usize) -> usize;
+    }
+    // SIGXFSZ is 25 on Linux and the BSDs; SIG_IGN is 1.
+    const SIGXFSZ: i32 = 25;
+    const SIG_IGN: usize = 1;
+    // SAFETY: signal(2) with SIG_IGN installs no handler code; it runs before any thread starts.
+    unsafe {
+        signal(SIGXFSZ, SIG_IGN);
+    }
+}
+
 fn main() -> ExitCode {
+    #[cfg(unix)]
+    ignore_file_size_signal();
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Preprocess(a) => cmd::preprocess::run(a),

@@ -382,6 +382,30 @@ fn a_submission_that_cannot_be_written_is_refused_before_scoring_and_leaves_no_f
     assert_success(&eval(scenes, &root.join("out"), &["--model", "cv", "--submission", path_str(&file)]));
     assert_eq!(read_rows(&file).len(), 23 * 6);
     std::fs::remove_file(&file).unwrap();
+    // A folder as the path: refused before scoring (no report), nothing written in it.
+    let folder = root.join("a-folder");
+    std::fs::create_dir_all(&folder).unwrap();
+    let out = root.join("folder-out");
+    let o = eval(scenes, &out, &["--model", "cv", "--submission", path_str(&folder)]);
+    assert_eq!(o.status.code(), Some(2));
+    let want =
+        format!("--submission {}: is a folder; give the file to write, e.g. {}/submission.parquet", folder.display(), folder.display());
+    assert!(stderr_text(&o).contains(&want), "{}", stderr_text(&o));
+    assert!(!out.join("report.json").exists(), "refused before scoring");
+    assert_eq!(std::fs::read_dir(&folder).unwrap().count(), 0);
+    assert!(!root.join("a-folder.partial").exists());
+    // A file-size limit reached while writing it (as a full disk would be): an error naming
+    // the file, no `.partial` and no file left (before: SIGXFSZ killed htkit, the partial stayed).
+    let limited = root.join("limited.parquet");
+    let o = std::process::Command::new("bash")
+        .args(["-c", "ulimit -f 8 && exec \"$0\" \"$@\"", env!("CARGO_BIN_EXE_htkit"), "eval", "--scenes", path_str(scenes)])
+        .args(["--out", path_str(&root.join("limited-out")), "--quiet", "--model", "cv", "--submission", path_str(&limited)])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr_text(&o));
+    assert!(stderr_text(&o).contains("limited.parquet.partial") && stderr_text(&o).contains("File too large"), "{}", stderr_text(&o));
+    assert!(!limited.exists());
+    assert!(!root.join("limited.parquet.partial").exists(), "no debris");
     // AV1 shards: not the challenge's format.
     let av1 = root.join("av1");
     assert_success(&common::run_preprocess(&common::csv_dir("forecasting_sample"), &common::map_dir(), &av1, &[]));

@@ -273,6 +273,14 @@ impl Args {
         if self.partition() != Partition::WHOLE {
             return Err(Error::usage(format!("{arg}: a submission holds every scenario; it is not written by a --partition")));
         }
+        // The file itself: a folder (or a path written as one) would be found only after the
+        // scoring, at the rename.
+        if path.is_dir() || path.as_os_str().to_string_lossy().ends_with('/') {
+            return Err(Error::usage(format!(
+                "{arg}: is a folder; give the file to write, e.g. {}",
+                path.join("submission.parquet").display()
+            )));
+        }
         let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
         if !parent.is_dir() {
             return Err(Error::usage(format!("{arg}: no folder {}", parent.display())));

@@ -11,11 +11,18 @@ pub fn partial_path(dest: &Path) -> PathBuf {
     dest.with_file_name(name)
 }
 
-/// Writes a small file atomically (temporary name, then rename).
+/// Writes a small file atomically (temporary name, then rename). A write that fails (a full
+/// disk, a file-size limit) or a rename that does (`dest` a directory) removes the temporary
+/// file: nothing is left but what was there before.
 pub fn write_atomic(dest: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = partial_path(dest);
-    std::fs::write(&tmp, bytes).map_err(|e| Error::io("write", &tmp, e))?;
-    std::fs::rename(&tmp, dest).map_err(|e| Error::rename(&tmp, dest, e))
+    let done = std::fs::write(&tmp, bytes)
+        .map_err(|e| Error::io("write", &tmp, e))
+        .and_then(|()| std::fs::rename(&tmp, dest).map_err(|e| Error::rename(&tmp, dest, e)));
+    if done.is_err() && tmp.is_file() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    done
 }
 
 /// `serde_json::to_vec_pretty` of a value htkit built itself (maps with string keys only).
@@ -111,6 +118,11 @@ mod tests {
         assert!(!partial_path(&dest).exists());
         let err = write_atomic(&dir.join("no/such/dir/x"), b"").unwrap_err();
         assert!(err.to_string().starts_with("cannot write "), "{err}");
+        // A directory where the file goes: the rename fails, the temporary file is removed.
+        create_dir(&dir.join("d")).unwrap();
+        let err = write_atomic(&dir.join("d"), b"{}").unwrap_err();
+        assert!(err.to_string().contains("d.partial") && dir.join("d").is_dir(), "{err}");
+        assert!(!partial_path(&dir.join("d")).exists(), "no debris");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
