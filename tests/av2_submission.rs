@@ -149,6 +149,20 @@ fn a_written_submission_reads_back_to_the_models_metrics() {
     }
     let rows = read_rows(&file);
     assert!(rows.len() > 23 * 6);
+    // The multi-agent (world) metrics of --model, from the file too (before: absent).
+    let world = |name: &str, d: &str| {
+        read_json(&av2_scenes().parent().unwrap().join(name).join(d).join("report.json"))["results"][0]["world"].clone()
+    };
+    let (wm, wf) = (world("rt-scored", "model"), world("rt-scored", "file"));
+    assert_eq!((wm["scenes"].as_u64(), wm["actors"].as_u64()), (Some(22), Some(83)), "{wm}");
+    assert_eq!((&wf["scenes"], &wf["actors"]), (&wm["scenes"], &wm["actors"]), "{wf}");
+    for m in ["avg_min_ade", "avg_min_fde", "avg_brier_min_fde"] {
+        let (a, b) = (wm[m]["mean"].as_f64().unwrap(), wf[m]["mean"].as_f64().unwrap());
+        let tol = if m == "avg_brier_min_fde" { 1e-6 } else { 1e-9 };
+        assert!((a - b).abs() <= tol, "{m}: {a} by the model, {b} from its file");
+    }
+    assert_eq!(wm["actor_mr"], wf["actor_mr"]);
+    assert!(world("rt-target", "file").is_null(), "--agents target: no worlds, as --model");
     // cv gives every agent the same probabilities: there the scored round trip is exact too.
     let (_, by_model, by_file) = round_trip("cv", "scored", "rt-cv");
     for m in METRICS {
@@ -176,6 +190,12 @@ fn a_test_split_without_futures_is_written_and_checked_with_nothing_scored() {
     assert!(rows.iter().all(|r| r.scenario == id && r.x.len() == 60));
     // Read back: checked against the shards, nothing to score.
     assert_success(&eval(&scenes, &root.join("file"), &["--predictions", path_str(&file), "--agents", "scored"]));
+    // Without --submission there is nothing to do: said before any scoring, exit 2, no report.
+    let o = eval(&scenes, &root.join("nothing"), &["--model", "cv"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr_text(&o));
+    let want = "no scene of its first shard scenes-00000.parquet (1 scenes) has a future: a test split? Nothing to score; to forecast it give --submission <file.parquet>";
+    assert!(stderr_text(&o).contains(want), "{}", stderr_text(&o));
+    assert!(!root.join("nothing/report.json").exists());
 }
 
 /// `--predictions <edited file>` is refused with exit status 2, the message holding `want`, and

@@ -136,7 +136,15 @@ def test_gt_future_of_the_wrong_length_or_nan_is_refused(scenes, table, tmp_path
 
 def test_a_column_of_another_type_is_named_with_its_type(scenes, table, tmp_path):
     wide = table.set_column(1, pa.field("agent_index", pa.int64()), table.column("agent_index").cast(pa.int64()))
-    refused(scenes, wide, tmp_path, "column `agent_index` has type Int64, not the type schemas/README.md gives it")
+    refused(scenes, wide, tmp_path, "column `agent_index` has type int64, expected int32 (schemas/README.md)")
+    # items of another type (numpy's float64 trajectories): the type found and the one expected
+    i = table.schema.get_field_index("trajectories")
+    doubles = table.column("trajectories").cast(pa.list_(pa.list_(pa.list_(pa.float64()))))
+    refused(scenes, table.set_column(i, pa.field("trajectories", doubles.type), doubles), tmp_path,
+            "column `trajectories` has items of type float64, expected float32 (schemas/README.md)")
+    flat = pa.array([[0.5] * 6] * table.num_rows, pa.list_(pa.float32()))
+    refused(scenes, table.set_column(i, pa.field("trajectories", flat.type), flat), tmp_path,
+            "column `trajectories` holds float32 where a list is expected")
 
 
 def test_page_checksums_are_verified(scenes, table, tmp_path):

@@ -69,7 +69,8 @@ against them, every defect named by (scenario, track): a missing scenario or req
 unknown scenario or track, a trajectory of another length, a non-finite value, more than 6
 modes, probabilities negative, not summing to 1 or differing between the tracks of a scenario.
 Nothing is scored if there is one. Forecast tracks --agents does not select are not scored
-(counted). It is scored as --model is, every track with its scenario's probabilities.
+(counted). It is scored as --model is, every track with its scenario's probabilities; with
+--agents scored the report has the world metrics too.
 
 --partition i/n scores the shards i, i+n, ... only and writes part i of n into --out (no
 report); when all n parts are there, `htkit merge <out>` writes the report, equal to a single
@@ -85,7 +86,7 @@ Examples (after scripts/run_sample.sh):
 
 Exit status: 0 the report (or the part) was written; 2 it could not be (bad arguments, a model
 that breaks the contract, unreadable or changed shards, labels of other scenes, a refused
-submission or predictions file).";
+submission or predictions file, shards without futures (a test split) and no --submission).";
 
 use clap::Args as ClapArgs;
 use std::path::{Path, PathBuf};

@@ -287,8 +287,9 @@ pub fn decision_metrics(pairs: &[(usize, usize)]) -> DecisionMetrics {
     DecisionMetrics {
         agents: total,
         left_out_unknown: unknown,
-        accuracy: if total == 0 { 0.0 } else { correct as f64 / total as f64 },
-        macro_f1: if present.is_empty() { 0.0 } else { present.iter().map(|&c| per_class[c].f1).sum::<f64>() / present.len() as f64 },
+        // Over no agent (every label U): no accuracy, null in report.json, not 0.
+        accuracy: if total == 0 { f64::NAN } else { correct as f64 / total as f64 },
+        macro_f1: if present.is_empty() { f64::NAN } else { present.iter().map(|&c| per_class[c].f1).sum::<f64>() / present.len() as f64 },
         macro_classes: present.iter().map(|&c| crate::maneuver::Maneuver::JUDGED[c].letter().to_string()).collect(),
         per_class,
         yield_class: prf(tp, fp, fn_),
@@ -389,9 +390,9 @@ impl LaneCounter {
             precision: p.precision,
             recall: p.recall,
             f1: p.f1,
-            accuracy: if pairs == 0 { 0.0 } else { (self.tp + self.tn) as f64 / pairs as f64 },
+            accuracy: if pairs == 0 { f64::NAN } else { (self.tp + self.tn) as f64 / pairs as f64 },
             cases: self.cases,
-            case_recall: if self.cases == 0 { 0.0 } else { self.cases_hit as f64 / self.cases as f64 },
+            case_recall: if self.cases == 0 { f64::NAN } else { self.cases_hit as f64 / self.cases as f64 },
         }
     }
 }
@@ -510,6 +511,22 @@ mod tests {
         let d = decision_metrics(&[(4, 0), (4, 4)]);
         assert_eq!(d.macro_classes, ["S", "I"]);
         assert!((d.macro_f1 - (0.0 + 2.0 / 3.0) / 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rates_over_nothing_are_null_not_zero() {
+        // Every label U: no agent judged. An accuracy of 0.0 would read as every decision wrong.
+        let d = decision_metrics(&[(5, 0), (5, 3)]);
+        assert_eq!((d.agents, d.left_out_unknown), (0, 2));
+        assert!(d.accuracy.is_nan() && d.macro_f1.is_nan());
+        let v = serde_json::to_value(&d).unwrap();
+        assert_eq!((&v["accuracy"], &v["macro_f1"]), (&serde_json::Value::Null, &serde_json::Value::Null));
+        let m = LaneCounter::default().metrics();
+        assert!(m.accuracy.is_nan() && m.case_recall.is_nan() && m.pairs == 0);
+        let mut no_case = LaneCounter::default();
+        no_case.add(&[0.1, 0.9], &[], 0.5);
+        assert_eq!(no_case.metrics().accuracy, 0.5);
+        assert!(no_case.metrics().case_recall.is_nan(), "no agent with a positive lane");
     }
 
     #[test]

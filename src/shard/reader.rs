@@ -173,22 +173,48 @@ fn same_type(a: &arrow_schema::DataType, b: &arrow_schema::DataType) -> bool {
     }
 }
 
-/// A column of a batch by name, downcast to `T`.
+/// The short type name (`float32`, `string`, …) of the Arrow array type `T`, as
+/// [`super::schema::type_name`] writes it, for messages.
+fn array_type_name<T: 'static>() -> &'static str {
+    use arrow_array::{BooleanArray, Float32Array, Float64Array, Int8Array, Int32Array, Int64Array, StringArray};
+    use std::any::TypeId;
+    let names = [
+        (TypeId::of::<Float32Array>(), "float32"),
+        (TypeId::of::<Float64Array>(), "float64"),
+        (TypeId::of::<Int8Array>(), "int8"),
+        (TypeId::of::<Int32Array>(), "int32"),
+        (TypeId::of::<Int64Array>(), "int64"),
+        (TypeId::of::<BooleanArray>(), "bool"),
+        (TypeId::of::<StringArray>(), "string"),
+        (TypeId::of::<ListArray>(), "a list"),
+    ];
+    names.into_iter().find(|(t, _)| *t == TypeId::of::<T>()).map_or("another type", |(_, n)| n)
+}
+
+/// A column of a batch by name, downcast to `T`; another type is named with the one expected.
 pub fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str) -> Result<&'a T> {
     batch.column_by_name(name).ok_or_else(|| Error::data(format!("column `{name}` is missing")))?.as_any().downcast_ref::<T>().ok_or_else(
         || {
-            let found = batch.column_by_name(name).map(|c| format!("{}", c.data_type())).unwrap_or_default();
-            Error::data(format!("column `{name}` has type {found}, not the type schemas/README.md gives it"))
+            let found = batch.column_by_name(name).map(|c| super::schema::type_name(c.data_type())).unwrap_or_default();
+            Error::data(format!("column `{name}` has type {found}, expected {} (schemas/README.md)", array_type_name::<T>()))
         },
     )
 }
 
 fn as_list<'a>(arr: &'a dyn Array, name: &str) -> Result<&'a ListArray> {
-    arr.as_any().downcast_ref::<ListArray>().ok_or_else(|| Error::data(format!("column `{name}` is not a list")))
+    arr.as_any()
+        .downcast_ref::<ListArray>()
+        .ok_or_else(|| Error::data(format!("column `{name}` holds {} where a list is expected", super::schema::type_name(arr.data_type()))))
 }
 
 fn child<'a, T: 'static>(list: &'a ListArray, name: &str) -> Result<&'a T> {
-    list.values().as_any().downcast_ref::<T>().ok_or_else(|| Error::data(format!("column `{name}` has the wrong item type")))
+    list.values().as_any().downcast_ref::<T>().ok_or_else(|| {
+        Error::data(format!(
+            "column `{name}` has items of type {}, expected {} (schemas/README.md)",
+            super::schema::type_name(list.values().data_type()),
+            array_type_name::<T>()
+        ))
+    })
 }
 
 /// A per-row list of items with `dims` fixed inner sizes (e.g. [A][20][2]): checks the inner

@@ -12,7 +12,7 @@ use super::report::{self, Report, manifest_hash, prepare_out};
 use super::request::{ChallengeAgents, ReportTarget};
 use crate::config::EvalConfig;
 use crate::error::{Context, Error, Result};
-use crate::eval::metrics::score_trajectory;
+use crate::eval::metrics::{WorldActor, score_trajectory, score_world, world_probabilities};
 use crate::eval::scoring::{AgentRow, AgentSelection, RunAcc};
 use crate::shard::eval_report::{FileConfig, ModelRecord, PredictionsData, SubmissionData};
 use crate::shard::manifest::SceneManifest;
@@ -114,6 +114,12 @@ fn write_file_report<D: serde::Serialize>(
     data: &D,
 ) -> Result<()> {
     let seconds = file.start.elapsed().as_secs_f64();
+    if !target.quiet && acc.rows.is_empty() && acc.partial > 0 {
+        eprintln!(
+            "eval: nothing scored: none of the {} agents to score has a full future (a test split?); the file was checked, its report has no figures",
+            acc.partial
+        );
+    }
     let name = file.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let results = vec![acc.result(&name, None, seconds, 1)];
     let rows: Vec<&AgentRow> = acc.rows.iter().collect();
@@ -121,6 +127,9 @@ fn write_file_report<D: serde::Serialize>(
     let report = Report { header: file.header, eval_config: cfg, results: &results, rows: &rows, config, data, models: &models };
     report::write_report(target, &report)
 }
+
+/// A track's modes, each a trajectory in the scene frame.
+type Modes = Vec<Vec<[f32; 2]>>;
 
 /// A scene as a submission is scored against it: its frame and the required tracks (scene
 /// order) with their futures.
@@ -151,7 +160,7 @@ pub(super) fn score_submission(
     }
     let truths = submission_truths(scenes, &manifest, agents.selection())?;
     let forecasts = checked_submission(path, &arg, &truths, horizon)?;
-    let (acc, not_required) = score_forecasts(&truths, &forecasts, cfg);
+    let (acc, not_required) = score_forecasts(&truths, &forecasts, cfg, agents.selection());
     let agents = agents.selection();
     let config = FileConfig { agents: agents.name().into(), threads, miss_threshold_m: cfg.miss_threshold, top_k: cfg.top_k };
     let data = SubmissionData {
@@ -188,15 +197,27 @@ fn checked_submission(path: &Path, arg: &str, truths: &[SubmissionTruth], horizo
 }
 
 /// Every required track of every scene scored against its forecast, in scene order, with its
-/// scenario's probabilities; and how many forecast tracks were not required.
-fn score_forecasts(truths: &[SubmissionTruth], forecasts: &[ScenarioForecast], cfg: &EvalConfig) -> (RunAcc, usize) {
+/// scenario's probabilities; and how many forecast tracks were not required. With `--agents
+/// scored`, each scenario's worlds too, as `--model` scores them ([`score_scene`]): world k is
+/// the k-th mode of its tracks with a full future, its probability the scenario's k-th.
+///
+/// [`score_scene`]: crate::eval::scoring::score_scene
+fn score_forecasts(
+    truths: &[SubmissionTruth],
+    forecasts: &[ScenarioForecast],
+    cfg: &EvalConfig,
+    agents: AgentSelection,
+) -> (RunAcc, usize) {
     let by_id: HashMap<&str, &ScenarioForecast> = forecasts.iter().map(|f| (f.scenario_id.as_str(), f)).collect();
     let (mut rows, mut partial, mut not_required) = (Vec::new(), 0u64, 0usize);
+    let mut worlds = Vec::new();
     for t in truths {
         let f = by_id[t.expected.scenario_id.as_str()];
         let tracks: HashMap<&str, &TrackForecast> = f.tracks.iter().map(|x| (x.track_id.as_str(), x)).collect();
         not_required += f.tracks.len() - t.expected.required.len();
         let probabilities: Vec<f32> = f.probabilities.iter().map(|&p| p as f32).collect();
+        // (modes, ground truth) of each track with a full future, for the scenario's worlds.
+        let mut world_actors: Vec<(Modes, &[[f32; 2]])> = Vec::new();
         for ((a, future, full), track_id) in t.agents.iter().zip(&t.expected.required) {
             if !full {
                 partial += 1;
@@ -208,6 +229,9 @@ fn score_forecasts(truths: &[SubmissionTruth], forecasts: &[ScenarioForecast], c
             };
             let modes: Vec<Vec<[f32; 2]>> = tracks[track_id.as_str()].modes.iter().map(|m| m.iter().map(to_scene).collect()).collect();
             let score = score_trajectory(&modes, &probabilities, future, cfg.top_k, cfg.miss_threshold);
+            if agents == AgentSelection::Scored {
+                world_actors.push((modes, future.as_slice()));
+            }
             let scene_id = t.expected.scene_id.clone();
             rows.push(AgentRow {
                 scene_id,
@@ -219,8 +243,13 @@ fn score_forecasts(truths: &[SubmissionTruth], forecasts: &[ScenarioForecast], c
                 predicted_class: None,
             });
         }
+        if !world_actors.is_empty() {
+            let actors: Vec<WorldActor> = world_actors.iter().map(|(m, gt)| (m.as_slice(), *gt)).collect();
+            let probs: Vec<&[f32]> = vec![probabilities.as_slice(); actors.len()];
+            worlds.extend(score_world(&actors, &world_probabilities(&probs), cfg.top_k, cfg.miss_threshold));
+        }
     }
-    (RunAcc { rows, partial, scenes: truths.len(), ..RunAcc::default() }, not_required)
+    (RunAcc { rows, partial, worlds, scenes: truths.len(), ..RunAcc::default() }, not_required)
 }
 
 /// Every scene of the preprocess output `dir`, in shard order, reduced to what scoring a

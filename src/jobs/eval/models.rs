@@ -49,8 +49,9 @@ pub(super) fn run(req: &ModelsRequest, target: &ReportTarget, threads: usize, cf
     let models: Vec<ModelSpec> =
         req.models.iter().map(|m| ModelSpec::parse_for(m, &time_base, Some(manifest.data.dataset), req.device)).collect::<Result<_>>()?;
     let labels_dir = scored_labels(&req.labels, &req.scenes, &manifest)?;
-    if let Some(t) = &req.submission {
-        challenge::prepare(t, &manifest)?;
+    match &req.submission {
+        Some(t) => challenge::prepare(t, &manifest)?,
+        None => refuse_without_futures(&req.scenes, &manifest)?,
     }
     prepare_out(&target.dir)?;
     if req.partition != Partition::WHOLE {
@@ -75,6 +76,12 @@ pub(super) fn run(req: &ModelsRequest, target: &ReportTarget, threads: usize, cf
     let spec = ProgressSpec { label: "eval", unit, units_per_input, quiet: target.quiet };
     // Merged in shard order: the figures depend neither on the thread count nor on the partitions.
     let per_shard: ShardAccs = run_shards(&work, req.partition, spec)?.reports.into_iter().collect();
+    // A whole run that scored no agent (the first shard had futures, none of the others did).
+    let scored: usize = per_shard.iter().flat_map(|(_, accs)| accs.iter()).map(|a| a.rows.len()).sum();
+    let scenes: usize = per_shard.iter().filter_map(|(_, accs)| accs.first()).map(|a| a.scenes).sum();
+    if req.submission.is_none() && req.partition == Partition::WHOLE && scored == 0 && scenes > 0 {
+        return Err(nothing_to_score(&req.scenes, &format!("none of its {scenes} scenes has an agent with a full future")));
+    }
     let identity = work.identity(cfg);
     if let (Some(t), Some(rec)) = (&req.submission, recorded) {
         let rec = rec.into_inner().map_err(|_| Error::data("a worker panicked while recording the submission"))?;
@@ -111,6 +118,35 @@ fn scored_labels(labels: &LabelsSource, scenes: &Path, manifest: &SceneManifest)
     }
     check_labels_match_scenes(dir, scenes, manifest)?;
     Ok(Some(dir.to_path_buf()))
+}
+
+/// Refuses, before any scoring, scene shards without futures (a test split) when no
+/// submission is asked for: nothing would be scored. The first shard is looked at (one split
+/// per output: a test split has no future anywhere); the run checks the rest.
+fn refuse_without_futures(dir: &Path, manifest: &SceneManifest) -> Result<()> {
+    let Some(first) = manifest.shards.iter().find(|s| s.inputs > 0 && dir.join(&s.file).is_file()) else { return Ok(()) };
+    let (mut scenes, mut with_future) = (0usize, 0usize);
+    for b in stream_shard(dir, &first.file, DECODE_BATCH_ROWS, Some(&["has_future"]))? {
+        let b = b?;
+        // Shards of an older htkit may lack the column: then the run says it at the end.
+        let Some(col) = b.column_by_name("has_future").and_then(|c| c.as_any().downcast_ref::<arrow_array::BooleanArray>()) else {
+            return Ok(());
+        };
+        scenes += b.num_rows();
+        with_future += col.true_count();
+    }
+    if scenes > 0 && with_future == 0 {
+        return Err(nothing_to_score(dir, &format!("no scene of its first shard {} ({scenes} scenes) has a future", first.file)));
+    }
+    Ok(())
+}
+
+/// The error of a run with nothing to score: a test split without `--submission`.
+fn nothing_to_score(dir: &Path, what: &str) -> Error {
+    Error::usage(format!(
+        "--scenes {}: {what}: a test split? Nothing to score; to forecast it give --submission <file.parquet> (the AV2 challenge file; its scores come from the challenge server)",
+        dir.display()
+    ))
 }
 
 /// The runs of a job: each model's clean run once, each noise level once per seed.
