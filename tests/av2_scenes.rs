@@ -238,6 +238,46 @@ fn input_flags_name_the_dataset_each_expects() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// AV2 inputs are listed as AV1's (issue 34): a dangling link and a loop in the split directory
+/// are rejected by name (they were skipped without a word), a lane of no length is dropped and
+/// listed as `degenerate_lane` (it was kept with a heading of 0), and the maps' counts
+/// (`dropped_lane_references`, …) are written in the shard report and the summary.
+#[test]
+fn links_that_lead_nowhere_and_lanes_of_no_length_are_listed() {
+    let dir = temp("listed");
+    let split = dir.join("val");
+    let mut map = toy_map();
+    let mut l8 = toy_lane(8, &[[40.0, 0.0], [40.0, 0.0], [40.0, 0.0]]);
+    l8["predecessors"] = json!([4]);
+    map["lane_segments"]["8"] = l8;
+    map["lane_segments"]["4"]["successors"] = json!([8]);
+    write_scenario(&split, "a-toy", &toy_rows(110), "f", Some(&map));
+    std::os::unix::fs::symlink(dir.join("nowhere"), split.join("b-dangling")).unwrap();
+    std::os::unix::fs::symlink(split.join("c-loop"), split.join("c-loop")).unwrap();
+    let out = dir.join("out");
+    let o = preprocess(&split, &out, &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr_text(&o));
+    let tsv = std::fs::read_to_string(out.join("rejections.tsv")).unwrap();
+    let rows: Vec<Vec<&str>> = tsv.lines().skip(1).map(|l| l.split('\t').collect()).collect();
+    assert_eq!(rows.len(), 3, "{tsv}");
+    let lane = &rows[0];
+    assert!(lane[0].ends_with("a-toy/log_map_archive_a-toy.json") && lane[2] == "8" && lane[3] == "degenerate_lane", "{lane:?}");
+    assert_eq!(lane[4], "lane_segments `8`: its centerline of 3 points has zero length (every point at (40, 0)): the lane is dropped");
+    for (row, name) in rows[1..].iter().zip(["b-dangling", "c-loop"]) {
+        assert!(row[0].ends_with(&format!("{name}/scenario_{name}.parquet")) && row[3] == "io", "{row:?}");
+        assert!(row[4].contains("the scenario folder is a symbolic link that leads nowhere"), "{row:?}");
+    }
+    let counts = json!({"maps": 1, "dropped_lane_references": 2, "dropped_lanes": 1, "one_sided_links": 0});
+    assert_eq!(read_json(&out.join("scenes-00000.report.json"))["map_counts"], counts, "successor 99 of lane 5 and 8 of lane 4");
+    let summary = read_json(&out.join("summary.json"));
+    assert_eq!((&summary["map_counts"], summary["map_lanes_dropped"].as_u64()), (&counts, Some(1)));
+    assert_eq!(summary["rejected_by_reason"], json!({"degenerate_lane": 1, "io": 2}));
+    let scenes = scenes_of(&out);
+    assert_eq!(scenes.len(), 1);
+    assert!(scenes[0].vectors.iter().all(|v| v.lane_id != 8), "the lane of no length is not in the scene");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 fn shared_av2() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/argoverse2")
 }
@@ -250,6 +290,10 @@ fn the_shared_scenarios_become_scenes_with_their_invariants() {
     assert_success(&o);
     let summary = read_json(&out.join("summary.json"));
     assert_eq!((summary["scenes_written"].as_u64(), summary["rejected"].as_u64()), (Some(23), Some(0)));
+    // The maps' counts, where docs/reference.md §2.4 says: 515 references to lanes outside the 23 maps.
+    assert_eq!(summary["map_counts"]["maps"], 23);
+    assert_eq!(summary["map_counts"]["dropped_lane_references"], 515);
+    assert_eq!(summary["map_counts"]["dropped_lanes"], 0);
     let scenes = scenes_of(&out);
     assert_eq!(scenes.len(), 23);
     let mut by_source = std::collections::BTreeMap::<&str, usize>::new();

@@ -44,6 +44,9 @@ pub struct PreprocessTotals {
     pub rejected: usize,
     pub rejected_by_reason: BTreeMap<String, usize>,
     pub map_lanes_dropped: usize,
+    /// The per-input maps' counts summed (Argoverse 2), as a single run's summary has them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub map_counts: Option<crate::jobs::preprocess::MapCountTotals>,
     pub shards: usize,
     pub parts: Parts,
 }
@@ -125,7 +128,8 @@ fn merge_scenes(dir: &Path, manifest: &SceneManifest, quiet: bool) -> Result<i32
     let reports: Vec<ShardReport> =
         finished_all(&SceneShardFiles { out: dir, plan: &plan })?.map_err(|missing| unfinished(dir, &missing, plan.len()))?;
     let mut rejections: Vec<Rejection> = manifest.map_rejections.clone();
-    let map_lanes_dropped = rejections.len();
+    let map_counts = crate::jobs::preprocess::MapCountTotals::total(reports.iter().map(|r| r.map_counts.as_ref()));
+    let map_lanes_dropped = rejections.len() + map_counts.map_or(0, |c| c.dropped_lanes);
     rejections.extend(reports.iter().flat_map(|r| r.rejections.iter().cloned()));
     let summary = PreprocessTotals {
         split: manifest.split.clone(),
@@ -135,6 +139,7 @@ fn merge_scenes(dir: &Path, manifest: &SceneManifest, quiet: bool) -> Result<i32
         rejected: rejections.len(),
         rejected_by_reason: count_by_reason(&rejections),
         map_lanes_dropped,
+        map_counts,
         shards: plan.len(),
         parts: parts(dir)?,
     };

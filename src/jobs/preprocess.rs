@@ -15,6 +15,7 @@ use super::{Partition, finished_report, peak_rss_bytes};
 use crate::config::Config;
 use crate::dataset::{Dataset, DatasetSource};
 use crate::error::{Error, Result};
+use crate::map::MapCounts;
 use crate::rejection::Rejection;
 use crate::scene::{Scene, build_scene};
 use crate::shard::digest::ShardDigest;
@@ -55,6 +56,9 @@ pub struct ShardReport {
     /// the manifest records shared maps).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub maps: BTreeMap<String, String>,
+    /// The counts of those maps, summed ([`MapCountTotals`]; absent for shared maps).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub map_counts: Option<MapCountTotals>,
     /// The identity of the output that wrote it (its manifest's), checked by every reader.
     #[serde(default)]
     pub run_identity: Option<RunIdentity>,
@@ -72,7 +76,13 @@ pub struct Summary {
     pub scenes_written_now: usize,
     pub rejected: usize,
     pub rejected_by_reason: BTreeMap<String, usize>,
+    /// Map lanes dropped: of the shared maps (the manifest's `map_rejections`) and of the
+    /// per-input maps (in the shard reports).
     pub map_lanes_dropped: usize,
+    /// The counts of the per-input maps (Argoverse 2), summed over the shards; absent for
+    /// shared maps, whose counts the manifest records per city.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub map_counts: Option<MapCountTotals>,
     pub shards_done: usize,
     pub shards_skipped_as_finished: usize,
     pub seconds: f64,
@@ -97,11 +107,56 @@ fn report_name(i: usize) -> String {
 
 /// Reads one input and builds its scene; with it the SHA-256 of the input's own map, where
 /// the dataset has one per input.
-fn process_input(input: &str, dataset: &dyn Dataset, split: &str, cfg: &Config) -> Result<(Scene, Option<String>), Rejection> {
+fn process_input(input: &str, dataset: &dyn Dataset, split: &str, cfg: &Config) -> Result<(Scene, Option<InputMap>), Rejection> {
     let read = dataset.read(input)?;
     let name = dataset.input_path(input).display().to_string();
     let scene = build_scene(&read.sequence, split, &read.map, &cfg.scene, &cfg.adjacency, &name)?;
-    Ok((scene, read.map_sha256))
+    let map = read.map_sha256.map(|sha256| InputMap { sha256, rejections: read.map.rejections.clone(), counts: read.map.counts.clone() });
+    Ok((scene, map))
+}
+
+/// What an input's own map records (a dataset with a map per input, Argoverse 2; shared maps
+/// are the manifest's): its SHA-256, the lanes it dropped, its counts.
+struct InputMap {
+    sha256: String,
+    rejections: Vec<Rejection>,
+    counts: MapCounts,
+}
+
+/// The counts of the per-input maps of a shard (Argoverse 2), summed: what the manifest records
+/// of each city map for Argoverse 1 (`maps.<city>.counts`), in the shard's report and in the
+/// summary.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MapCountTotals {
+    /// Maps read (one per scenario of the shard that read).
+    pub maps: usize,
+    /// Predecessor, successor and neighbour references to lanes a map lacks.
+    pub dropped_lane_references: usize,
+    /// Lanes dropped (no length), each listed in the rejections.
+    pub dropped_lanes: usize,
+    /// Links given on one side only (used both ways).
+    pub one_sided_links: usize,
+}
+
+impl MapCountTotals {
+    fn add(&mut self, c: &MapCounts) {
+        self.maps += 1;
+        self.dropped_lane_references += c.dropped_lane_references;
+        self.dropped_lanes += c.dropped_lanes;
+        self.one_sided_links += c.one_sided_links;
+    }
+
+    /// The sum over shard reports, None where none has any (a dataset of shared maps).
+    pub fn total<'a>(of: impl Iterator<Item = Option<&'a MapCountTotals>>) -> Option<MapCountTotals> {
+        of.flatten().fold(None, |acc: Option<MapCountTotals>, c| {
+            let mut t = acc.unwrap_or_default();
+            t.maps += c.maps;
+            t.dropped_lane_references += c.dropped_lane_references;
+            t.dropped_lanes += c.dropped_lanes;
+            t.one_sided_links += c.one_sided_links;
+            Some(t)
+        })
+    }
 }
 
 /// The scene shards planned in `out`, as the shard loop sees them.
@@ -158,8 +213,8 @@ impl ShardWork for PreprocessWork<'_> {
     }
 }
 
-/// One input's scene and its map's SHA-256 (or why not), with its label rows under --label.
-type BuiltScene = (Result<(Scene, Option<String>), Rejection>, Option<Vec<LabelRow>>);
+/// One input's scene and its own map (or why not), with its label rows under --label.
+type BuiltScene = (Result<(Scene, Option<InputMap>), Rejection>, Option<Vec<LabelRow>>);
 /// A written shard's report and, under --label, its label shard's.
 type ShardReports = (ShardReport, Option<label_job::ShardReport>);
 
@@ -175,6 +230,7 @@ fn run_shard(index: usize, inputs: &[String], job: &PreprocessWork, progress: &P
     )?;
     let mut rejections = Vec::new();
     let mut maps = BTreeMap::new();
+    let mut map_counts: Option<MapCountTotals> = None;
     let mut scenes_written = 0;
     let mut shard_labels = labels.map(|_| ShardLabels::default_for(&shard_name(index)));
     for chunk in inputs.chunks(cfg.output.row_group_size) {
@@ -191,9 +247,11 @@ fn run_shard(index: usize, inputs: &[String], job: &PreprocessWork, progress: &P
         let mut scenes = Vec::with_capacity(chunk.len());
         for ((scene, rows), input) in built.into_iter().zip(chunk) {
             match scene {
-                Ok((s, map_sha256)) => {
-                    if let Some(sha) = map_sha256 {
-                        maps.insert(input.clone(), sha);
+                Ok((s, map)) => {
+                    if let Some(m) = map {
+                        maps.insert(input.clone(), m.sha256);
+                        rejections.extend(m.rejections);
+                        map_counts.get_or_insert_default().add(&m.counts);
                     }
                     if let (Some(l), Some(rows)) = (shard_labels.as_mut(), rows) {
                         l.add(&s, rows);
@@ -217,6 +275,7 @@ fn run_shard(index: usize, inputs: &[String], job: &PreprocessWork, progress: &P
         rejections,
         digest: closed.digest.clone(),
         maps,
+        map_counts,
         run_identity: Some(run),
     };
     write_atomic(&out.join(report_name(index)), &pretty_json(&report)?)?;
@@ -407,6 +466,7 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
     }
     let mut rejections: Vec<Rejection> = dataset.map_rejections().to_vec();
     rejections.extend(reports.values().flat_map(|r| r.rejections.iter().cloned()));
+    let map_counts = MapCountTotals::total(reports.values().map(|r| r.map_counts.as_ref()));
     let seconds = start.elapsed().as_secs_f64();
     let total = run.inputs_now as f64;
     let summary = Summary {
@@ -417,7 +477,8 @@ fn run_in_pool(args: &PreprocessJob, cfg: &Config, threads: usize) -> Result<i32
         scenes_written_now: run.done_now.iter().map(|i| reports[i].scenes).sum(),
         rejected: rejections.len(),
         rejected_by_reason: count_by_reason(&rejections),
-        map_lanes_dropped: dataset.map_rejections().len(),
+        map_lanes_dropped: dataset.map_rejections().len() + map_counts.map_or(0, |c| c.dropped_lanes),
+        map_counts,
         shards_done: run.done_now.len(),
         shards_skipped_as_finished: run.skipped.len(),
         seconds,

@@ -72,13 +72,18 @@ pub fn list_file_names(dir: &Path, extension: &str) -> Result<Vec<String>> {
         let name = e.file_name().to_string_lossy().into_owned();
         // A link that leads nowhere (dangling, or a loop) is listed too: reading it fails, so
         // the run lists it as a rejected input instead of skipping it without a word.
-        let dangling_link = e.file_type().is_ok_and(|t| t.is_symlink()) && std::fs::metadata(e.path()).is_err();
-        if name.to_ascii_lowercase().ends_with(&extension.to_ascii_lowercase()) && (e.path().is_file() || dangling_link) {
+        if name.to_ascii_lowercase().ends_with(&extension.to_ascii_lowercase()) && (e.path().is_file() || leads_nowhere(&e)) {
             names.push(name);
         }
     }
     names.sort_by_cached_key(|n| natural_order(n, extension));
     Ok(names)
+}
+
+/// Whether a directory entry is a symbolic link that leads nowhere (dangling, or a loop): the
+/// listings keep it, so that reading it fails and the run names it as a rejected input.
+pub fn leads_nowhere(e: &std::fs::DirEntry) -> bool {
+    e.file_type().is_ok_and(|t| t.is_symlink()) && std::fs::metadata(e.path()).is_err()
 }
 
 /// [`list_file_names`] as paths in `dir`.

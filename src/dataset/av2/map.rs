@@ -17,7 +17,9 @@
 //! - traffic control: false (AV2 does not provide it).
 //!
 //! A predecessor, successor or neighbour id that is not a lane of the map (local maps end
-//! mid-road) is dropped from that relation and counted in `dropped_lane_references`. A map
+//! mid-road) is dropped from that relation and counted in `dropped_lane_references`. A lane
+//! whose centerline has no length (every point the same) is dropped and listed
+//! ([`RejectKind::DegenerateLane`] in the map's rejections), as Argoverse 1's are. A map
 //! that is not JSON, or a lane that cannot be read (without centerline and boundaries, of an
 //! unknown lane type, keyed by another id, …), refuses the map: a [`Rejection`] naming the
 //! file and the lane, which rejects that scenario only. An id listed twice in one object reads
@@ -33,6 +35,7 @@ use crate::dataset::MAX_COORDINATE_M;
 use crate::map::{Lane, LaneMap, LaneRefs, LaneType, MapCounts, MapDrawables, TurnDirection, resolve_lane_refs};
 use crate::rejection::{RejectKind, Rejection, excerpt};
 use crate::util::geometry::wrap_angle;
+use crate::util::num::show;
 
 /// The heading change (degrees) beyond which a lane at an intersection turns.
 pub const DEFAULT_TURN_THRESHOLD_DEG: f64 = 30.0;
@@ -251,8 +254,30 @@ pub fn parse_map(bytes: &[u8], path: &Path, overlap_distance: f64, turn_threshol
     }
     let lane_segments = last_of_each_key(lane_segments);
     let mut read = Vec::with_capacity(lane_segments.len());
+    let mut dropped = Vec::new();
     for (key, lane) in lane_segments {
-        read.push(read_lane(&name, &key, lane, turn_threshold_deg)?);
+        let lane = read_lane(&name, &key, lane, turn_threshold_deg)?;
+        // A lane of no length has no direction: dropped and listed, as Argoverse 1 drops and
+        // lists its degenerate lanes (the references to it are then counted as dropped).
+        let c = &lane.lane.centerline;
+        if c.windows(2).all(|w| w[0] == w[1]) {
+            dropped.push(
+                Rejection::new(
+                    &name,
+                    RejectKind::DegenerateLane,
+                    format!(
+                        "lane_segments `{}`: its centerline of {} points has zero length (every point at ({}, {})): the lane is dropped",
+                        excerpt(&key),
+                        c.len(),
+                        show(c[0][0]),
+                        show(c[0][1])
+                    ),
+                )
+                .at_lane(lane.lane.id),
+            );
+            continue;
+        }
+        read.push(lane);
     }
     read.sort_by_key(|l| l.lane.id);
     let drawables = MapDrawables {
@@ -263,9 +288,10 @@ pub fn parse_map(bytes: &[u8], path: &Path, overlap_distance: f64, turn_threshol
         }),
         drivable_areas: polygons(raw.drivable_areas, |a| a.area_boundary.0),
     };
-    let mut counts = MapCounts { nodes: read.iter().map(|l| l.lane.centerline.len()).sum(), ..MapCounts::default() };
+    let mut counts =
+        MapCounts { nodes: read.iter().map(|l| l.lane.centerline.len()).sum(), dropped_lanes: dropped.len(), ..MapCounts::default() };
     let (lanes, links) = resolve_lane_refs(read, &mut counts);
-    let mut map = LaneMap::build(String::new(), path.to_path_buf(), lanes, &links, overlap_distance, counts, Vec::new());
+    let mut map = LaneMap::build(String::new(), path.to_path_buf(), lanes, &links, overlap_distance, counts, dropped);
     map.source_sha256 = crate::util::hash::sha256_hex(bytes);
     map.drawables = drawables;
     Ok(map)

@@ -36,8 +36,10 @@ pub const TIME_BASE: TimeBase = TimeBase { history_steps: 50, future_steps: 60, 
 
 /// The scenario folders of a split directory (its subdirectories, not those whose name starts
 /// with a dot) in a stable order: by name. A folder is listed whatever it holds, so that
-/// reading one that lacks a file gives a rejection naming what is missing. An error when the
-/// directory is missing, holds no folder, or holds Argoverse 1 CSVs too (one dataset per run).
+/// reading one that lacks a file gives a rejection naming what is missing; so is a symbolic
+/// link that leads nowhere (dangling, or a loop), as Argoverse 1 lists such CSVs, so that the
+/// run names it instead of skipping it. An error when the directory is missing, holds no
+/// folder, or holds Argoverse 1 CSVs too (one dataset per run).
 pub fn list_inputs(dir: &Path) -> Result<Vec<String>> {
     if !dir.is_dir() {
         return Err(Error::usage(format!("--scenario-dir {}: not a directory", dir.display())));
@@ -48,7 +50,7 @@ pub fn list_inputs(dir: &Path) -> Result<Vec<String>> {
     for e in entries {
         let e = e.map_err(|e| Error::io("list", dir, e))?;
         let name = e.file_name().to_string_lossy().into_owned();
-        if !name.starts_with('.') && e.path().is_dir() {
+        if !name.starts_with('.') && (e.path().is_dir() || crate::util::fs::leads_nowhere(&e)) {
             names.push(name);
         }
     }
@@ -235,7 +237,12 @@ impl ScenarioFolder {
 
     fn missing(&self, path: &Path, kind: RejectKind) -> Rejection {
         let file = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let what = if self.dir.is_dir() { "the scenario folder lacks it" } else { "no such scenario folder" };
+        let link = std::fs::symlink_metadata(&self.dir).is_ok_and(|m| m.file_type().is_symlink());
+        let what = match std::fs::metadata(&self.dir) {
+            Ok(m) if m.is_dir() => "the scenario folder lacks it".to_string(),
+            Err(e) if link => format!("the scenario folder is a symbolic link that leads nowhere (dangling, or a loop: {e})"),
+            _ => "no such scenario folder".to_string(),
+        };
         Rejection::new(path.display().to_string(), kind, format!("no {file}: {what}"))
     }
 }
@@ -265,6 +272,16 @@ mod tests {
         assert!(r.input.ends_with("scenario_b.parquet"), "{r}");
         assert!(list_inputs(&dir.join("a")).unwrap_err().to_string().contains("no scenario folders"));
         assert!(list_inputs(&dir.join("nowhere")).is_err());
+        // Links that lead nowhere are listed, and rejected naming what they are (AV1 lists its).
+        std::os::unix::fs::symlink(dir.join("missing"), dir.join("c-dangling")).unwrap();
+        std::os::unix::fs::symlink(dir.join("d-loop"), dir.join("d-loop")).unwrap();
+        std::os::unix::fs::symlink(dir.join("a"), dir.join("e-link")).unwrap();
+        assert_eq!(list_inputs(&dir).unwrap(), ["a", "b", "c-dangling", "d-loop", "e-link"]);
+        for name in ["c-dangling", "d-loop"] {
+            let r = ScenarioFolder::new(&dir, name).read_scenario().unwrap_err();
+            assert_eq!(r.kind, RejectKind::Io, "{r}");
+            assert!(r.message.contains("the scenario folder is a symbolic link that leads nowhere (dangling, or a loop: "), "{r}");
+        }
         std::fs::write(dir.join("1.csv"), "").unwrap();
         let e = list_inputs(&dir).unwrap_err().to_string();
         assert!(e.contains("holds Argoverse 1 CSVs (1.csv, 1 in all)") && e.contains("--csv-dir"), "{e}");
