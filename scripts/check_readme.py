@@ -11,6 +11,12 @@ on a real Slurm. The README writes the binary as `target/release/htkit`; where c
 elsewhere ($CARGO_TARGET_DIR, a cargo config's build.target-dir: scripts/htkit_bin.sh), the
 blocks run with that path in its place. Prints each block's time; exits 1 at the first block
 that fails, with its text and output.
+
+Then the README's figures that the sample run makes are checked against what made them, so
+that they cannot drift: the label counts of the 194 sample sequences ("On the 194 sample
+sequences: 3,229 agents, S …") against out/numbered_1_to_200/labels/summary.json, which the
+blocks (scripts/run_sample.sh) write. A figure that differs fails the check, printing the
+sentence as it should read.
 """
 
 import os
@@ -29,6 +35,39 @@ SKIP = {"scripts/test.sh"}
 AS_WRITTEN = "target/release/htkit"
 # The README's `target/release/htkit` as a command or argument (not ./target/..., not a longer path).
 AS_WRITTEN_RE = re.compile(r"(?<![\w./-])target/release/htkit(?![\w./-])")
+
+
+# Where the figures of the README come from: the label summary of the sample run.
+LABEL_SUMMARY = Path("out") / "numbered_1_to_200" / "labels" / "summary.json"
+LABEL_SENTENCE = re.compile(r"On the \d[\d,]* sample sequences: .*? about 1:\d+")
+
+
+def label_sentence(summary):
+    """The README's sentence of label counts, from a label summary (`htkit label`'s summary.json)."""
+    a = summary["all"]
+    c = a["classes"]
+    pct = lambda x: f"{round(100 * x)} %"   # noqa: E731
+    return (f"On the {a['scenes']:,} sample sequences: {a['agents']:,} agents, S {c['S']:,} ({a['parked']:,} of them "
+            f"parked), N {c['N']:,}, D {c['D']:,}, F {c['F']:,}, I {c['I']:,}, U {c['U']:,} (yield "
+            f"{pct(a['yield_share_of_judged'])} of the judged agents, {pct(a['yield_share_of_judged_without_parked'])} "
+            f"without the parked ones; about 1:{round(a['negatives_per_positive'])}")
+
+
+def figure_errors(text, root):
+    """Where the README's figures differ from the outputs they come from (none: an empty list).
+    A README without the label sentence has nothing to check; one whose summary is missing does."""
+    flat = " ".join(text.split())
+    found = LABEL_SENTENCE.search(flat)
+    if not found:
+        return []
+    path = root / LABEL_SUMMARY
+    if not path.is_file():
+        return [f"the README's label counts come from {LABEL_SUMMARY}, which is not there (run scripts/run_sample.sh)"]
+    import json
+    want = label_sentence(json.loads(path.read_text()))
+    if found.group(0) != want:
+        return [f"the README's label counts differ from {LABEL_SUMMARY}:\n  README: {found.group(0)}\n  should: {want}"]
+    return []
 
 
 def blocks(text):
@@ -64,6 +103,11 @@ def main():
         print(f"{readme}: no ```sh or ```python block found", file=sys.stderr)
         sys.exit(1)
     print(f"all {ran} README blocks ran")
+    errors = figure_errors(readme.read_text(), ROOT)
+    for e in errors:
+        print(f"{readme}: {e}", file=sys.stderr)
+    if errors:
+        sys.exit(1)
 
 
 if __name__ == "__main__":

@@ -466,3 +466,22 @@ fn cli_draws_an_av2_scene_without_its_map_areas_when_the_inputs_are_gone() {
     assert!(err.contains("is not there any more"), "{err}");
     assert!(Pixmap::decode_png(&std::fs::read(dir.join("moved.png")).unwrap()).is_ok());
 }
+
+/// Without --out the picture lands in the working directory: show says so with its full path
+/// (issue 34: it wrote there without saying where).
+#[test]
+fn without_out_the_picture_is_named_with_its_full_path() {
+    let cwd = common::temp_dir("show_no_out");
+    std::fs::create_dir_all(&cwd).unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_htkit"))
+        .args(["show", "--scenes", path_str(scenes()), "--scene", "numbered_1_to_200/1"])
+        .current_dir(&cwd)
+        .output()
+        .unwrap();
+    assert_success(&o);
+    let file = cwd.canonicalize().unwrap().join("numbered_1_to_200_1-scene.png");
+    let said = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(file.is_file(), "{said}");
+    assert!(said.starts_with("wrote /") && said.contains("numbered_1_to_200_1-scene.png (no --out given: the current directory"), "{said}");
+    assert!(std::path::Path::new(said.trim_start_matches("wrote ").split(' ').next().unwrap()).is_file(), "the path it names: {said}");
+}

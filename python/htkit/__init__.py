@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import sys
 import sysconfig
 from importlib import metadata
 from pathlib import Path
@@ -24,6 +25,17 @@ try:
     __version__ = metadata.version("htkit")
 except metadata.PackageNotFoundError:   # imported from a source tree that was not installed
     __version__ = "0+unknown"
+
+
+def torch_missing(module: str, error: ModuleNotFoundError) -> ModuleNotFoundError:
+    """The error of importing `module` (htkit.torch, htkit.ht) where PyTorch is not installed:
+    what to install, in which environment; any other missing module is `error` itself."""
+    if error.name != "torch":
+        return error
+    return ModuleNotFoundError(
+        f"{module} needs PyTorch, which this environment ({sys.prefix}) does not have: "
+        f"pip install 'htkit[torch]' (PyPI's torch, with its CUDA libraries), or, in a clone of the "
+        f"repository on a CPU-only machine, scripts/setup_ht.sh (a CPU-only torch, smaller)", name="torch")
 
 
 def binary() -> str | None:
@@ -38,4 +50,4 @@ def binary() -> str | None:
     return shutil.which("htkit")
 
 
-__all__ = ["__version__", "binary"]
+__all__ = ["__version__", "binary", "torch_missing"]

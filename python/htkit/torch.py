@@ -30,7 +30,12 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
-import torch
+
+try:
+    import torch
+except ModuleNotFoundError as _e:   # say what to install, not just "No module named 'torch'"
+    from . import torch_missing
+    raise torch_missing(__name__, _e) from None
 
 from .schema import RELATIONS
 from .shards import (

@@ -95,6 +95,19 @@ def test_export_cli_checks_parity_and_htkit_eval_and_leaves_no_profiles(tmp_path
     assert not list(tmp_path.glob("onnxruntime_profile_*")) and not list(REPO.glob("onnxruntime_profile_*"))
 
 
+def test_the_eval_check_names_no_report_it_deletes(tmp_path, ht_shards, capfd):
+    """Without --eval-out the check's report is in a temporary directory removed at once: its
+    path was printed (by htkit eval) all the same."""
+    d = ht_shards("forecasting_sample")
+    out = tmp_path / "tiny.onnx"
+    export_main(["--config", "tiny", "--scenes", str(d), "--out", str(out), "--parity-scenes", "2", "--htkit", BIN])
+    captured = capfd.readouterr()
+    assert "report in" not in captured.err and "/report" not in captured.out, captured
+    last = captured.out.strip().splitlines()[-1]
+    want = "htkit eval accepted it (5 agents scored; its report is not kept: --eval-out <dir> keeps it)"
+    assert last.endswith(want), last
+
+
 def test_the_time_base_flows_from_the_manifest_through_the_checkpoint_into_the_graph(tmp_path, ht_shards, capsys):
     """Shards of 50 history and 60 future steps (the sample, padded, with manifests that say so):
     train sizes the model from them, the checkpoint keeps them, export rebuilds that model and

@@ -59,6 +59,23 @@ def test_the_htkit_command_is_on_the_venvs_path_at_the_packages_version():
     assert htkit.binary() == (os.environ.get("HTKIT_BIN") or str(VENV_BIN / "htkit"))
 
 
+def test_the_pytorch_modules_say_what_to_install_without_pytorch():
+    """`import htkit.torch` without PyTorch raised a bare "No module named 'torch'" although the
+    README reads as if it worked."""
+    for module in ("htkit.torch", "htkit.ht.train", "htkit.ht.export"):
+        code = f"import sys; sys.modules['torch'] = None; import {module}"
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        assert p.returncode == 1, p.stderr
+        last = p.stderr.strip().splitlines()[-1]
+        want = module.rsplit(".", 1)[0] if module.startswith("htkit.ht.") else module
+        assert last.startswith(f"ModuleNotFoundError: {want} needs PyTorch, which this environment ({sys.prefix}) "
+                               f"does not have: pip install 'htkit[torch]'"), last
+        assert "scripts/setup_ht.sh" in last, last
+    # the rest of the package does not need it
+    code = "import sys; sys.modules['torch'] = None; import htkit.shards, htkit.schema, htkit.layout; print('ok')"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout == "ok\n"
+
+
 def test_the_bundled_schemas_are_the_binarys():
     for kind in ("scene", "label", "model"):
         out = subprocess.run([str(VENV_BIN / "htkit"), "schema", kind], capture_output=True, text=True, check=True)

@@ -54,3 +54,30 @@ def test_sbatch_stand_in_runs_every_array_task(tmp_path):
     p = subprocess.run([str(REPO / "scripts" / "ci" / "sbatch"), str(job)],
                        capture_output=True, text=True, cwd=tmp_path)
     assert p.returncode == 1 and "task 1" in p.stderr
+
+
+def test_the_readmes_label_figures_are_checked_against_the_sample_runs_summary(tmp_path):
+    """The README's label counts went stale (N 13 where the labels now give 20): they are checked
+    against the summary of the run that makes them, and a figure that differs fails naming both."""
+    import json
+    sys.path.insert(0, str(REPO / "scripts"))
+    import check_readme
+
+    summary = {"all": {"scenes": 194, "agents": 3229, "parked": 478, "classes": {"S": 1116, "N": 20, "D": 162, "F": 222,
+               "I": 614, "U": 1095}, "yield_share_of_judged": 0.6082, "yield_share_of_judged_without_parked": 0.4952,
+               "negatives_per_positive": 153.01}}
+    where = tmp_path / check_readme.LABEL_SUMMARY
+    where.parent.mkdir(parents=True)
+    where.write_text(json.dumps(summary))
+    good = ("Intro.\n\nOn the 194 sample sequences: 3,229 agents, S 1,116 (478 of them parked), N 20, D 162, F 222,\n"
+            "I 614, U 1,095 (yield 61 % of the judged agents, 50 % without the parked ones; about 1:153\npositive...")
+    assert check_readme.figure_errors(good, tmp_path) == []
+    stale = good.replace("N 20", "N 13")
+    [e] = check_readme.figure_errors(stale, tmp_path)
+    assert "README: On the 194 sample sequences: 3,229 agents, S 1,116 (478 of them parked), N 13," in e, e
+    assert "should: On the 194 sample sequences: 3,229 agents, S 1,116 (478 of them parked), N 20," in e, e
+    assert check_readme.figure_errors("no figures here", tmp_path) == []
+    where.unlink()
+    assert "which is not there" in check_readme.figure_errors(good, tmp_path)[0]
+    # the repository's README holds the sentence, so it is checked
+    assert check_readme.LABEL_SENTENCE.search(" ".join((REPO / "README.md").read_text().split()))

@@ -38,7 +38,8 @@ pub const DETAILS: &str = "\
 
 --scene takes the scene id (`<split>/<sequence id>`, as in `htkit label --explain`) or the bare
 sequence id when it is unique; an unknown id is an error that lists the nearest ones.
-Without --out the picture is <scene id>-<what>.png in the current directory.
+Without --out the picture is <scene id>-<what>.png in the current directory (show prints its
+full path).
 
 Examples (after scripts/run_sample.sh):
     htkit show --scenes out/numbered_1_to_200 --scene numbered_1_to_200/1 --out scene.png

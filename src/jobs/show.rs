@@ -101,7 +101,14 @@ pub fn run(job: &ShowJob, cfg: &Config) -> Result<i32> {
     };
     let out = job.out.clone().unwrap_or_else(|| PathBuf::from(format!("{}-{what}.{}", sanitise(&scene.scene_id), format.extension())));
     write_picture(&out, svg, format)?;
-    println!("wrote {}", out.display());
+    match &job.out {
+        Some(_) => println!("wrote {}", out.display()),
+        // Without --out the picture lands in the working directory: say which, in full.
+        None => {
+            let full = std::env::current_dir().map(|d| d.join(&out)).unwrap_or_else(|_| out.clone());
+            println!("wrote {} (no --out given: the current directory; --out <file.svg|.png> puts it elsewhere)", full.display());
+        }
+    }
     Ok(0)
 }
 

@@ -12,4 +12,10 @@ and the history / future steps from the manifest of the shards (`htkit.shards.Ti
 
 from ..schema import AGENT_FEATURE_WIDTH, CONTRACT, LANE_FEATURE_WIDTH, MANEUVERS, RELATIONS
 
+try:
+    import torch  # noqa: F401  (every module of htkit.ht needs it: say what to install where it is missing)
+except ModuleNotFoundError as _e:
+    from .. import torch_missing
+    raise torch_missing(__name__, _e) from None
+
 __all__ = ["AGENT_FEATURE_WIDTH", "CONTRACT", "LANE_FEATURE_WIDTH", "MANEUVERS", "RELATIONS"]

@@ -185,10 +185,15 @@ def htkit_env() -> dict:
     return env
 
 
-def run_eval(htkit: str, scenes: str, onnx_path: Path, out_dir: Path, labels: str | None = None) -> dict:
+def run_eval(htkit: str, scenes: str, onnx_path: Path, out_dir: Path, labels: str | None = None,
+             quiet: bool = False) -> dict:
+    """htkit eval of the model beside cv into out_dir; quiet: without its summary on stderr (a
+    report in a temporary directory, removed at once: its path would name nothing)."""
     cmd = [htkit, "eval", "--scenes", scenes, "--model", str(onnx_path), "--model", "cv", "--out", str(out_dir)]
     if labels:
         cmd += ["--labels", labels]
+    if quiet:
+        cmd += ["--quiet"]
     subprocess.run(cmd, check=True, env=htkit_env())
     return json.loads((out_dir / "report.json").read_text())
 
@@ -259,9 +264,13 @@ def _main(args):
             with tempfile.TemporaryDirectory() as tmp:
                 report_dir = Path(args.eval_out) if args.eval_out else Path(tmp) / "report"
                 labels = args.labels
-                run_eval(htkit, scenes, out, report_dir, labels)
-                summary += (f", htkit eval accepted it (report {report_dir / 'report.md'})" if args.eval_out
-                            else ", htkit eval accepted it")
+                report = run_eval(htkit, scenes, out, report_dir, labels, quiet=not args.eval_out)
+                if args.eval_out:
+                    summary += f", htkit eval accepted it (report {report_dir / 'report.md'})"
+                else:
+                    agents = report["results"][0]["trajectory"]["agents"]
+                    summary += (f", htkit eval accepted it ({agents} agents scored; its report is not kept: "
+                                f"--eval-out <dir> keeps it)")
     print(summary, flush=True)
 
 

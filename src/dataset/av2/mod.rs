@@ -58,7 +58,32 @@ pub fn list_inputs(dir: &Path) -> Result<Vec<String>> {
     if names.is_empty() {
         return Err(Error::usage(format!("--scenario-dir {}: no scenario folders (expected <id>/scenario_<id>.parquet)", dir.display())));
     }
+    refuse_a_directory_of_splits(dir, &names)?;
     Ok(names)
+}
+
+/// Refuses a directory one level above the split (`av2/` holding `train/`, `val/`): none of
+/// its folders holds its own scenario file, and some hold scenario folders. Read as scenario
+/// folders they would give a run of no scene, every one rejected for a missing
+/// `scenario_train.parquet`.
+fn refuse_a_directory_of_splits(dir: &Path, names: &[String]) -> Result<()> {
+    if names.iter().any(|n| ScenarioFolder::new(dir, n).scenario_path().is_file()) {
+        return Ok(());
+    }
+    let holds_scenarios = |n: &String| {
+        std::fs::read_dir(dir.join(n))
+            .map(|entries| entries.flatten().any(|e| ScenarioFolder::at(&e.path()).scenario_path().is_file()))
+            .unwrap_or(false)
+    };
+    let splits: Vec<&String> = names.iter().filter(|n| holds_scenarios(n)).collect();
+    let Some(first) = splits.first() else { return Ok(()) };
+    let shown: Vec<&str> = splits.iter().take(5).map(|s| s.as_str()).collect();
+    Err(Error::usage(format!(
+        "--scenario-dir {}: holds split directories ({}), not scenario folders (<id>/scenario_<id>.parquet): give one split, e.g. --scenario-dir {}",
+        dir.display(),
+        shown.join(", "),
+        dir.join(first).display()
+    )))
 }
 
 /// Where the inputs of an Argoverse 2 run are: the split directory of scenario folders.
@@ -282,6 +307,21 @@ mod tests {
             assert_eq!(r.kind, RejectKind::Io, "{r}");
             assert!(r.message.contains("the scenario folder is a symbolic link that leads nowhere (dangling, or a loop: "), "{r}");
         }
+        // One level above: a directory of split directories is refused, naming them.
+        let root = dir.join("root");
+        for split in ["train", "val"] {
+            std::fs::create_dir_all(root.join(split).join("s1")).unwrap();
+            std::fs::write(root.join(split).join("s1/scenario_s1.parquet"), "").unwrap();
+        }
+        std::fs::create_dir_all(root.join("notes")).unwrap();
+        let e = list_inputs(&root).unwrap_err().to_string();
+        let want = format!(
+            "holds split directories (train, val), not scenario folders (<id>/scenario_<id>.parquet): give one split, e.g. --scenario-dir {}",
+            root.join("train").display()
+        );
+        assert!(e.contains(&want), "{e}");
+        assert_eq!(list_inputs(&root.join("val")).unwrap(), ["s1"]);
+        std::fs::remove_dir_all(&root).unwrap();
         std::fs::write(dir.join("1.csv"), "").unwrap();
         let e = list_inputs(&dir).unwrap_err().to_string();
         assert!(e.contains("holds Argoverse 1 CSVs (1.csv, 1 in all)") && e.contains("--csv-dir"), "{e}");
