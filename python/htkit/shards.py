@@ -30,6 +30,7 @@ against the writers.
 from __future__ import annotations
 
 import builtins
+import contextlib
 import json
 import os
 import zlib
@@ -50,7 +51,8 @@ from .schema import MANEUVERS, RELATIONS, SCENE_SCHEMA_VERSION
 
 __all__ = [
     "MANIFEST", "DigestError", "Digest", "LabelCounts", "LabelIndex", "LabelOutput", "ManifestError",
-    "OutputManifest", "SceneOutput", "Shard", "ShardShapeError", "TimeBase", "decode_row_group", "open_labels",
+    "OutputManifest", "SceneOutput", "Shard", "ShardDataError", "ShardShapeError", "TimeBase", "decode_row_group",
+    "open_labels",
     "open_scenes", "read_label_counts", "read_label_manifest", "read_manifest", "read_scene_manifest",
 ]
 
@@ -64,7 +66,7 @@ SCHEMA_KEY, DATASET_KEY, TIME_BASE_KEY, RUN_IDENTITY_KEY = (
     SHARD_METADATA[r].encode() for r in ("schema", "dataset", "time_base", "run_identity"))
 # The manifest keys read here: the layout must list them for the kind.
 _READS = {"scenes": ("kind", "schema", "htkit_version", "dataset", "time_base", "shards"),
-          "labels": ("kind", "schema", "htkit_version", "dataset", "time_base", "scenes_identity_sha256")}
+          "labels": ("kind", "schema", "htkit_version", "dataset", "time_base", "scenes_identity_sha256", "shards")}
 for _kind, _keys in _READS.items():
     if _kind not in KINDS or [k for k in _keys if k not in KINDS[_kind].manifest_keys]:
         raise RuntimeError(f"htkit/schemas/output_layout.json: the {_kind} manifest does not list the keys "
@@ -84,6 +86,12 @@ class DigestError(ManifestError):
 
 class ShardShapeError(ManifestError):
     """A shard's arrays do not have the shapes of its schema with its manifest's time base."""
+
+
+class ShardDataError(ManifestError):
+    """A shard whose bytes are those of its digest but whose data htkit did not write: pyarrow
+    cannot decode it, or a float column holds a value that is not finite or beyond the column's
+    bound (`max_abs` of the scene schema: what the readers let in, docs/reference.md §2.6)."""
 
 
 @dataclass(frozen=True)
@@ -132,6 +140,9 @@ class Digest:
     @classmethod
     def of(cls, data: builtins.bytes | memoryview) -> Digest:
         return cls(len(data), f"{zlib.crc32(data):08x}")
+
+    def __str__(self) -> str:
+        return f"{self.bytes} bytes, CRC-32 {self.crc32}"
 
 
 @dataclass(frozen=True)
@@ -319,14 +330,36 @@ class Shard:
         changed) it is read whole and checked against its digest, and decoded from those bytes;
         then its footer's schema version, dataset, time base and run identity are checked."""
         key = str(self.path)
-        if _VERIFIED.get(key) == _stat_key(self.path):
-            f = pq.ParquetFile(self.path)
-        else:
-            data = self.read_verified()
-            _VERIFIED[key] = _stat_key(self.path)
-            f = pq.ParquetFile(pa.BufferReader(data))
+        with self.decoding("its footer"):
+            if _VERIFIED.get(key) == _stat_key(self.path):
+                f = pq.ParquetFile(self.path)
+            else:
+                data = self.read_verified()
+                _VERIFIED[key] = _stat_key(self.path)
+                f = pq.ParquetFile(pa.BufferReader(data))
         self.check_footer(f.metadata.metadata)
         return f
+
+    @contextlib.contextmanager
+    def decoding(self, what: str) -> Iterator[None]:
+        """pyarrow's errors while decoding `what` of this shard, as a ShardDataError naming the file."""
+        try:
+            yield
+        except (pa.ArrowException, OSError) as e:
+            raise ShardDataError(f"{self.path}: {what} cannot be decoded ({type(e).__name__}: {e}): the shard is not "
+                                 f"the file htkit wrote; remove it and its report and run "
+                                 f"`{MADE_BY[self.manifest.kind]}` again (it redoes only the missing shards)") from None
+
+    def read_row_group(self, f: pq.ParquetFile, rg: int, columns: Sequence[str] | None = None) -> pa.Table:
+        """Row group `rg` of the opened shard `f`, pyarrow's errors naming the file."""
+        with self.decoding(f"row group {rg}"):
+            return f.read_row_group(rg, columns=list(columns) if columns is not None else None)
+
+    def metadata(self) -> pq.FileMetaData:
+        """The shard's footer (not its data, which is checked where it is read), pyarrow's
+        errors naming the file."""
+        with self.decoding("its footer"):
+            return pq.ParquetFile(self.path).metadata
 
     def check_footer(self, key_value: Mapping[bytes, bytes] | None) -> None:
         """The footer's key-value metadata: schema version, dataset and time base as the manifest
@@ -359,6 +392,7 @@ class ColumnShape:
     leaf: str                   # the leaf type: float32, string, ...
     inner: tuple[str, ...]      # the fixed inner dims, as written
     pairs: bool                 # [2E]: flat (u, v) pairs, read as [E, 2]
+    max_abs: float | None = None  # a float column's bound: every value finite and within ±max_abs
 
     @classmethod
     def of(cls, spec: Mapping[str, Any]) -> ColumnShape:
@@ -369,7 +403,9 @@ class ColumnShape:
         dims = tuple(d.strip() for d in shape.strip("[]").split(",")) if shape else ()
         if depth and len(dims) != depth:
             raise RuntimeError(f"htkit/schemas: column {spec['name']} has type {t} and shape {shape!r}")
-        return cls(str(spec["name"]), depth, dims[0] if dims else "", leaf, dims[1:], dims[:1] == ("2E",))
+        bound = spec.get("max_abs")
+        return cls(str(spec["name"]), depth, dims[0] if dims else "", leaf, dims[1:], dims[:1] == ("2E",),
+                   float(bound) if bound is not None else None)
 
     def sizes(self, time_base: TimeBase) -> list[int]:
         steps = {"t_hst": time_base.history_steps, "t_fut": time_base.future_steps,
@@ -420,7 +456,9 @@ def flat_column(table: pa.Table, shape: ColumnShape, time_base: TimeBase,
     length checked."""
     arr = _column(table, shape.name)
     if shape.depth == 0:
-        return None, arr.to_numpy(zero_copy_only=False)
+        scalars = arr.to_numpy(zero_copy_only=False)
+        _check_bounded(table, shape, scalars, None, 1)
+        return None, scalars
     offsets = arr.offsets.to_numpy().astype(np.int64)
     offsets = offsets - offsets[0]
     sizes = shape.sizes(time_base)
@@ -437,6 +475,7 @@ def flat_column(table: pa.Table, shape: ColumnShape, time_base: TimeBase,
                                       f"{shape.unit(level)} "
                                       f"where {want} are expected{shape.why(shape.inner[level], time_base)}")
     values = vals.to_numpy(zero_copy_only=False)
+    _check_bounded(table, shape, values, offsets, int(np.prod(sizes)) if sizes else 1)
     if shape.leaf == "bool":
         values = np.asarray(values, dtype=bool)
     if dtype is not None:
@@ -449,6 +488,29 @@ def flat_column(table: pa.Table, shape: ColumnShape, time_base: TimeBase,
     elif sizes:
         values = values.reshape(-1, *sizes)
     return offsets, values
+
+
+def _check_bounded(table: pa.Table, shape: ColumnShape, values: np.ndarray, offsets: npt.NDArray[np.int64] | None,
+                   per_item: int) -> None:
+    """Every value of a bounded float column finite and within ±max_abs (ShardDataError naming the
+    column, the scene and the value otherwise): what htkit writes. A shard changed behind a
+    matching digest held a future of 5.5e35 m."""
+    if shape.max_abs is None or not len(values):
+        return
+    within = np.abs(values) <= shape.max_abs        # False for NaN
+    if within.all():
+        return
+    j = int(np.argmin(within))
+    item = j // per_item
+    row = item if offsets is None else int(np.searchsorted(offsets, item, side="right")) - 1
+    scene = ""
+    if "scene_id" in table.column_names:
+        scene = f" of scene {table.column('scene_id')[row].as_py()}"
+    unit = {"A": "agent", "V": "vector"}.get(shape.per_row, "item")
+    at = "" if offsets is None else f" ({unit} {item - offsets[row]})"
+    raise ShardDataError(f"{shape.name}{scene}{at} holds {float(values[j]):g}, expected a finite value within "
+                         f"±{shape.max_abs:g}: not what htkit writes (the shard changed behind its digest, or another "
+                         f"writer made it)")
 
 
 def decode_row_group(table: pa.Table, time_base: TimeBase, columns: Sequence[str] | None = None,
@@ -516,12 +578,50 @@ class LabelIndex:
         return maneuver, positives
 
 
+def listed_shards(manifest: OutputManifest) -> list[str]:
+    """The shard files the manifest lists (`shards`: objects with a `file`), in order; a manifest
+    without the list (a label output of an older htkit) is refused, naming the command that adds
+    it."""
+    entries = manifest.raw.get("shards")
+    if not isinstance(entries, list) or not all(isinstance(e, dict) and isinstance(e.get("file"), str)
+                                                for e in entries):
+        again = AGAIN[manifest.kind]
+        if manifest.kind == "labels":
+            again = f"run `{_label_again(manifest)}` again (it lists them; finished shards are kept)"
+        raise ManifestError(f"{manifest.path}: no shard list (`shards`): written by an older htkit; {again}")
+    return [str(e["file"]) for e in entries]
+
+
+def _label_again(manifest: OutputManifest) -> str:
+    """The command that labels a label output's scenes again into it: the scene output it is the
+    default directory of, else the scenes it recorded, with --out."""
+    d = manifest.directory
+    if d.name == DEFAULT_LABELS and (d.parent / MANIFEST).is_file():
+        return f"htkit label --scenes {d.parent}"
+    return f"htkit label --scenes {manifest.raw.get('scenes')} --out {d}"
+
+
+def check_shard_list(manifest: OutputManifest, listed: Sequence[str]) -> None:
+    """The shard files in the output's directory must be the ones its manifest lists: one there
+    that it does not list (copied in, another run's) is refused (a missing listed one is refused
+    where the shard is opened, `Shard`)."""
+    known = set(listed)
+    kind = KINDS[manifest.kind]
+    extra = sorted(p.name for p in manifest.directory.glob(kind.shard_glob())
+                   if kind.shard_number(p.name) is not None and p.name not in known)
+    if extra:
+        raise ManifestError(f"{manifest.directory / extra[0]}: a shard {manifest.path} does not list (copied in, or "
+                            f"another run's; {len(extra)} such): remove it and its report, or make this output again "
+                            f"with {MADE_BY[manifest.kind]}")
+
+
 class _Output:
     kind = ""
 
     def __init__(self, directory: str | os.PathLike[str], manifest: OutputManifest, files: list[str]):
         self.directory = Path(directory)
         self.manifest = manifest
+        check_shard_list(manifest, listed_shards(manifest))
         self.shards = [Shard(manifest, f) for f in files]
 
     @property
@@ -553,9 +653,18 @@ class LabelOutput(_Output):
     kind = "labels"
 
     def __init__(self, directory: str | os.PathLike[str], scene_files: list[str] | None = None):
+        """The shards its manifest lists (every one present, no other there); with `scene_files`
+        (a scene output's shards), the label shards of those, each of which it must list."""
         manifest = read_label_manifest(directory)
-        files = [label_name(f) for f in scene_files] if scene_files is not None else sorted(
-            p.name for p in Path(directory).glob(LABELS.shard_glob()) if LABELS.shard_number(p.name) is not None)
+        listed = listed_shards(manifest)
+        files = listed
+        if scene_files is not None:
+            files = [label_name(f) for f in scene_files]
+            unlabelled = [f for f in files if f not in set(listed)]
+            if unlabelled:
+                raise ManifestError(f"{manifest.path}: lists no {unlabelled[0]} ({len(unlabelled)} of the {len(files)} "
+                                    f"scene shards unlabelled): the scenes grew after they were labelled; run "
+                                    f"`{_label_again(manifest)}` again")
         super().__init__(directory, manifest, files)
         self.maneuvers: list[str] = list(MANEUVERS)
         self._by_file = {s.file: s for s in self.shards}
@@ -566,8 +675,10 @@ class LabelOutput(_Output):
 
     def index(self, scene_file: str, columns: Sequence[str] | None = None) -> LabelIndex:
         """The label rows of the label shard of `scene_file`, read (checked) once."""
-        f = self.shard_for(scene_file).open()
-        table = f.read(columns=list(columns) if columns is not None else None)
+        shard = self.shard_for(scene_file)
+        f = shard.open()
+        with shard.decoding("its rows"):
+            table = f.read(columns=list(columns) if columns is not None else None)
         return LabelIndex(table, self.time_base)
 
     def counts(self) -> LabelCounts:
@@ -660,11 +771,7 @@ class SceneOutput(_Output):
 
     def __init__(self, directory: str | os.PathLike[str], labels: str | os.PathLike[str] | bool | None = None):
         manifest = read_scene_manifest(directory)
-        entries = manifest.raw.get("shards")
-        if not isinstance(entries, list) or not all(isinstance(e, dict) and "file" in e for e in entries):
-            raise ManifestError(f"{manifest.path}: no shard list (`shards`): written by an older htkit; preprocess "
-                                f"again with this one")
-        files = [str(e["file"]) for e in entries]
+        files = listed_shards(manifest)
         if not files:
             raise ManifestError(f"{manifest.path}: no scene shards (no input was planned)")
         super().__init__(directory, manifest, files)
@@ -695,6 +802,14 @@ class SceneOutput(_Output):
                 label_shard = self.labels.shard_for(scene_shard.file)
                 made_from = label_shard.report.get("scene_shard")
                 if made_from != {"bytes": scene_shard.digest.bytes, "crc32": scene_shard.digest.crc32}:
+                    # The scene shard's report may be what changed (edited, another run's copied
+                    # in): a scene shard that is not the file its report describes is named as such.
+                    have = Digest.of(scene_shard.path.read_bytes())
+                    if have != scene_shard.digest:
+                        raise DigestError(f"{scene_shard.path}: its report {scene_shard.report_path.name} says "
+                                          f"{scene_shard.digest}, the file is {have}: the shard or its report changed "
+                                          f"after htkit wrote them (the labels were made from {made_from}); remove "
+                                          f"the shard and its report and preprocess again")
                     raise ManifestError(f"{label_shard.path}: made from another version of {scene_shard.path} "
                                         f"(its report records {made_from}, the scene shard's report "
                                         f"{scene_shard.digest}): label these scenes again")
@@ -719,13 +834,15 @@ class SceneOutput(_Output):
             f = shard.open()
             index = self.labels.index(shard.file, label_columns) if labels and self.labels else None
             for rg in range(f.metadata.num_row_groups):
-                table = f.read_row_group(rg, columns=names if "scene_id" in names or not index
-                                         else [*names, "scene_id"])
+                table = shard.read_row_group(f, rg, columns=names if "scene_id" in names or not index
+                                             else [*names, "scene_id"])
                 try:
                     rows = decode_row_group(table, self.time_base)
                 except ShardShapeError as e:
                     raise ShardShapeError(f"{shard.path} (row group {rg}): {e}: the shard's arrays do not match "
                                           f"{self.manifest.path}; preprocess again") from None
+                except ShardDataError as e:
+                    raise ShardDataError(f"{shard.path} (row group {rg}): {e}; preprocess again") from None
                 for s in rows:
                     if index is not None:
                         s["labels"] = index.table(str(s["scene_id"]))
@@ -739,7 +856,8 @@ def open_scenes(directory: str | os.PathLike[str], labels: str | os.PathLike[str
 
 
 def open_labels(directory: str | os.PathLike[str]) -> LabelOutput:
-    """The label output `directory` (of `htkit label`), its shards in file order."""
+    """The label output `directory` (of `htkit label`), the shards its manifest lists, in its order
+    (every one present, no other label shard in the directory)."""
     return LabelOutput(directory)
 
 

@@ -22,6 +22,7 @@ from htkit.shards import (
     DigestError,
     LabelCounts,
     ManifestError,
+    ShardDataError,
     TimeBase,
     label_name,
     open_labels,
@@ -56,6 +57,23 @@ def test_the_htkit_command_is_on_the_venvs_path_at_the_packages_version():
     out = subprocess.run(["htkit", "--version"], env=env, capture_output=True, text=True, check=True).stdout
     assert out.strip() == f"htkit {htkit.__version__}"
     assert htkit.binary() == (os.environ.get("HTKIT_BIN") or str(VENV_BIN / "htkit"))
+
+
+def test_the_pytorch_modules_say_what_to_install_without_pytorch():
+    """`import htkit.torch` without PyTorch raised a bare "No module named 'torch'" although the
+    README reads as if it worked."""
+    for module in ("htkit.torch", "htkit.ht.train", "htkit.ht.export"):
+        code = f"import sys; sys.modules['torch'] = None; import {module}"
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        assert p.returncode == 1, p.stderr
+        last = p.stderr.strip().splitlines()[-1]
+        want = module.rsplit(".", 1)[0] if module.startswith("htkit.ht.") else module
+        assert last.startswith(f"ModuleNotFoundError: {want} needs PyTorch, which this environment ({sys.prefix}) "
+                               f"does not have: pip install 'htkit[torch]'"), last
+        assert "scripts/setup_ht.sh" in last, last
+    # the rest of the package does not need it
+    code = "import sys; sys.modules['torch'] = None; import htkit.shards, htkit.schema, htkit.layout; print('ok')"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout == "ok\n"
 
 
 def test_the_bundled_schemas_are_the_binarys():
@@ -224,6 +242,139 @@ def test_a_changed_or_cut_shard_is_refused_by_name(ht_shards, tmp_path):
         open_scenes(d, labels=False).verify()
     (d / "scenes-00000.parquet").unlink()
     with pytest.raises(ManifestError, match=r"scenes-00000\.parquet: shard missing"):
+        open_scenes(d)
+
+
+def restamp(out: Path, shard: str) -> None:
+    """The report of `shard` (and of its label shard) records the shard's bytes as they now are:
+    a shard changed behind a matching digest."""
+    import zlib
+    data = (out / shard).read_bytes()
+    digest = {"bytes": len(data), "crc32": f"{zlib.crc32(data):08x}"}
+    report = out / report_name(shard)
+    report.write_text(json.dumps({**json.loads(report.read_text()), "digest": digest}))
+    label_report = out / "labels" / report_name(label_name(shard))
+    if label_report.is_file():
+        label_report.write_text(json.dumps({**json.loads(label_report.read_text()), "scene_shard": digest}))
+
+
+def rewrite_column(path: Path, name: str, edit) -> None:
+    """Rewrites column `name` of the shard `path` (its footer kept) with `edit(rows)` applied."""
+    import pyarrow as pa
+    f = pq.ParquetFile(path)
+    kv = {k: v for k, v in f.metadata.metadata.items() if k != b"ARROW:schema"}
+    table = f.read()
+    i = table.schema.get_field_index(name)
+    rows = table.column(name).to_pylist()
+    edit(rows)
+    table = table.set_column(i, table.schema.field(i), pa.array(rows, type=table.schema.field(i).type))
+    pq.write_table(table.replace_schema_metadata(kv), path, compression="zstd")
+
+
+def test_values_no_reader_admits_are_refused_behind_a_matching_digest(ht_shards, tmp_path):
+    """A shard changed behind a matching digest (eval published minFDE 5.5e35 from one, rc 0):
+    the Python readers and `htkit eval` refuse it, naming the file, the scene and the column;
+    bytes pyarrow cannot decode are refused naming the file, not as a bare pyarrow error."""
+    d = shutil.copytree(ht_shards("forecasting_sample"), tmp_path / "copy")
+    shard = "scenes-00000.parquet"
+    scene = pq.read_table(d / shard, columns=["scene_id"]).column("scene_id")[2].as_py()
+
+    def far(rows):
+        rows[2][1][29] = [5.5e35, 0.0]
+    rewrite_column(d / shard, "agent_future", far)
+    restamp(d, shard)
+    with pytest.raises(ShardDataError, match=rf"copy/scenes-00000\.parquet \(row group 0\): agent_future of scene "
+                                             rf"{scene} \(agent 1\) holds 5\.5e\+35, expected a finite value within "
+                                             rf"±3e\+07: not what htkit writes"):
+        list(open_scenes(d).scenes())
+    o = subprocess.run([htkit.binary(), "eval", "--scenes", str(d), "--model", "cv", "--out", str(tmp_path / "r"),
+                        "--quiet"], capture_output=True, text=True)
+    assert o.returncode == 2, o.stderr
+    assert shard in o.stderr and scene in o.stderr and "agent_future of agent 1 holds 5.5e35" in o.stderr, o.stderr
+    assert not (tmp_path / "r" / "report.json").exists()
+
+    def nan(rows):
+        rows[0][3] = float("nan")
+    rewrite_column(d / shard, "timestamps", nan)
+    restamp(d, shard)
+    with pytest.raises(ShardDataError, match=r"timestamps of scene .* holds nan"):
+        next(open_scenes(d).scenes(columns=["scene_id", "timestamps"]))
+    # bytes that are not Parquet, behind a matching digest
+    (d / shard).write_bytes(b"PAR1" + bytes(range(256)) * 8 + b"PAR1")
+    restamp(d, shard)
+    with pytest.raises(ShardDataError, match=r"copy/scenes-00000\.parquet: its footer cannot be decoded "
+                                             r"\(ArrowInvalid: .*\): the shard is not the file htkit wrote"):
+        open_scenes(d).num_scenes()
+
+
+def small_shards(tmp_path: Path) -> Path:
+    """The 5 forecasting_sample scenes in 3 shards of 2, labelled."""
+    cfg = tmp_path / "htkit.toml"
+    cfg.write_text("[output]\nscenes_per_shard = 2\n")
+    data = REPO.parent / "shared" / "data" / "argoverse1"
+    out = tmp_path / "scenes"
+    subprocess.run([htkit.binary(), "preprocess", "--csv-dir", str(data / "csv" / "forecasting_sample"), "--map-dir",
+                    str(data / "maps" / "derived_vector_maps"), "--out", str(out), "--config", str(cfg), "--label",
+                    "--quiet"], check=True)
+    return out
+
+
+def test_every_reader_reads_the_shards_its_manifest_lists(tmp_path):
+    """open_labels globbed the label shards and read 2 of 3 without a word when one was deleted:
+    the label manifest lists its shards and the readers check that list both ways."""
+    d = small_shards(tmp_path)
+    labels = d / "labels"
+    listed = [e["file"] for e in json.loads((labels / "manifest.json").read_text())["shards"]]
+    assert listed == ["labels-00000.parquet", "labels-00001.parquet", "labels-00002.parquet"]
+    assert [s.file for s in open_labels(labels).shards] == listed
+    # a listed shard deleted: refused by name, by Python and by htkit eval
+    gone = shutil.copytree(d, tmp_path / "gone")
+    (gone / "labels" / "labels-00001.parquet").unlink()
+    with pytest.raises(ManifestError, match=r"gone/labels/labels-00001\.parquet: shard missing"):
+        open_labels(gone / "labels")
+    with pytest.raises(ManifestError, match=r"labels-00001\.parquet: shard missing"):
+        open_scenes(gone)
+    o = subprocess.run([htkit.binary(), "eval", "--scenes", str(gone), "--model", "cv", "--out", str(tmp_path / "r"),
+                        "--quiet"], capture_output=True, text=True)
+    assert o.returncode == 2 and "labels-00001.parquet: missing: " in o.stderr and "(1 of its 3 shards missing)" \
+        in o.stderr, o.stderr
+    # a shard the manifest does not list, copied in: refused by name
+    extra = shutil.copytree(d, tmp_path / "extra")
+    for f in ("labels-00002.parquet", "labels-00002.report.json"):
+        shutil.copy(extra / "labels" / f, extra / "labels" / f.replace("00002", "00007"))
+    with pytest.raises(ManifestError, match=r"extra/labels/labels-00007\.parquet: a shard .*manifest\.json does not "
+                                            r"list \(copied in, or another run's; 1 such\)"):
+        open_labels(extra / "labels")
+    o = subprocess.run([htkit.binary(), "eval", "--scenes", str(extra), "--model", "cv", "--out", str(tmp_path / "r2"),
+                        "--quiet"], capture_output=True, text=True)
+    assert o.returncode == 2 and "labels-00007.parquet: a shard" in o.stderr and "does not list" in o.stderr, o.stderr
+    shutil.copy(extra / "scenes-00000.parquet", extra / "scenes-00003.parquet")
+    with pytest.raises(ManifestError, match=r"extra/scenes-00003\.parquet: a shard .* does not list"):
+        open_scenes(extra, labels=False)
+    # a label output of an older htkit (no list): refused naming the command that lists them,
+    # which keeps the finished shards
+    old = shutil.copytree(d, tmp_path / "old")
+    m = json.loads((old / "labels" / "manifest.json").read_text())
+    del m["shards"]
+    (old / "labels" / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(ManifestError, match=rf"no shard list \(`shards`\): written by an older htkit; run "
+                                            rf"`htkit label --scenes {old}` again"):
+        open_labels(old / "labels")
+    before = (old / "labels" / "labels-00000.parquet").stat().st_mtime_ns
+    subprocess.run([htkit.binary(), "label", "--scenes", str(old), "--quiet"], check=True)
+    assert [s.file for s in open_labels(old / "labels").shards] == listed
+    assert (old / "labels" / "labels-00000.parquet").stat().st_mtime_ns == before, "finished shards kept"
+
+
+def test_an_edited_scene_report_is_named_not_the_labels(tmp_path):
+    d = small_shards(tmp_path)
+    report = d / "scenes-00001.report.json"
+    r = json.loads(report.read_text())
+    r["digest"]["crc32"] = "00000000"
+    report.write_text(json.dumps(r))
+    with pytest.raises(DigestError, match=r"scenes/scenes-00001\.parquet: its report scenes-00001\.report\.json says "
+                                          r"\d+ bytes, CRC-32 00000000, the file is \d+ bytes, CRC-32 [0-9a-f]{8}: "
+                                          r"the shard or its report changed after htkit wrote them"):
         open_scenes(d)
 
 

@@ -101,7 +101,14 @@ pub fn run(job: &ShowJob, cfg: &Config) -> Result<i32> {
     };
     let out = job.out.clone().unwrap_or_else(|| PathBuf::from(format!("{}-{what}.{}", sanitise(&scene.scene_id), format.extension())));
     write_picture(&out, svg, format)?;
-    println!("wrote {}", out.display());
+    match &job.out {
+        Some(_) => println!("wrote {}", out.display()),
+        // Without --out the picture lands in the working directory: say which, in full.
+        None => {
+            let full = std::env::current_dir().map(|d| d.join(&out)).unwrap_or_else(|_| out.clone());
+            println!("wrote {} (no --out given: the current directory; --out <file.svg|.png> puts it elsewhere)", full.display());
+        }
+    }
     Ok(0)
 }
 
@@ -176,10 +183,11 @@ fn agent_score(scene: &Scene, i: usize, pred: &Prediction, cfg: &Config) -> Opti
 
 /// What the stored label of this agent says beside the recomputed one.
 fn stored_note(dir: &Path, scene_id: &str, label: &AgentLabel) -> Result<String> {
-    let files = crate::util::fs::list_files(dir, "parquet")?;
-    for path in files.iter().filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("labels-"))) {
-        let file = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        for row in read_labels(dir, &file)? {
+    // The shards its manifest lists (checked against the directory), not a glob.
+    let files = crate::shard::manifest::LabelManifest::read(dir)?.files().unwrap_or_default();
+    for file in &files {
+        let path = dir.join(file);
+        for row in read_labels(dir, file)? {
             if row.scene_id == scene_id && row.label.agent_index == label.agent_index {
                 let l = &row.label;
                 return Ok(if l.maneuver == label.maneuver && l.rule == label.rule {

@@ -11,11 +11,18 @@ pub fn partial_path(dest: &Path) -> PathBuf {
     dest.with_file_name(name)
 }
 
-/// Writes a small file atomically (temporary name, then rename).
+/// Writes a small file atomically (temporary name, then rename). A write that fails (a full
+/// disk, a file-size limit) or a rename that does (`dest` a directory) removes the temporary
+/// file: nothing is left but what was there before.
 pub fn write_atomic(dest: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = partial_path(dest);
-    std::fs::write(&tmp, bytes).map_err(|e| Error::io("write", &tmp, e))?;
-    std::fs::rename(&tmp, dest).map_err(|e| Error::rename(&tmp, dest, e))
+    let done = std::fs::write(&tmp, bytes)
+        .map_err(|e| Error::io("write", &tmp, e))
+        .and_then(|()| std::fs::rename(&tmp, dest).map_err(|e| Error::rename(&tmp, dest, e)));
+    if done.is_err() && tmp.is_file() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    done
 }
 
 /// `serde_json::to_vec_pretty` of a value htkit built itself (maps with string keys only).
@@ -65,13 +72,18 @@ pub fn list_file_names(dir: &Path, extension: &str) -> Result<Vec<String>> {
         let name = e.file_name().to_string_lossy().into_owned();
         // A link that leads nowhere (dangling, or a loop) is listed too: reading it fails, so
         // the run lists it as a rejected input instead of skipping it without a word.
-        let dangling_link = e.file_type().is_ok_and(|t| t.is_symlink()) && std::fs::metadata(e.path()).is_err();
-        if name.to_ascii_lowercase().ends_with(&extension.to_ascii_lowercase()) && (e.path().is_file() || dangling_link) {
+        if name.to_ascii_lowercase().ends_with(&extension.to_ascii_lowercase()) && (e.path().is_file() || leads_nowhere(&e)) {
             names.push(name);
         }
     }
     names.sort_by_cached_key(|n| natural_order(n, extension));
     Ok(names)
+}
+
+/// Whether a directory entry is a symbolic link that leads nowhere (dangling, or a loop): the
+/// listings keep it, so that reading it fails and the run names it as a rejected input.
+pub fn leads_nowhere(e: &std::fs::DirEntry) -> bool {
+    e.file_type().is_ok_and(|t| t.is_symlink()) && std::fs::metadata(e.path()).is_err()
 }
 
 /// [`list_file_names`] as paths in `dir`.
@@ -111,6 +123,11 @@ mod tests {
         assert!(!partial_path(&dest).exists());
         let err = write_atomic(&dir.join("no/such/dir/x"), b"").unwrap_err();
         assert!(err.to_string().starts_with("cannot write "), "{err}");
+        // A directory where the file goes: the rename fails, the temporary file is removed.
+        create_dir(&dir.join("d")).unwrap();
+        let err = write_atomic(&dir.join("d"), b"{}").unwrap_err();
+        assert!(err.to_string().contains("d.partial") && dir.join("d").is_dir(), "{err}");
+        assert!(!partial_path(&dir.join("d")).exists(), "no debris");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

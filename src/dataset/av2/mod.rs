@@ -36,9 +36,11 @@ pub const TIME_BASE: TimeBase = TimeBase { history_steps: 50, future_steps: 60, 
 
 /// The scenario folders of a split directory (its subdirectories, not those whose name starts
 /// with a dot) in a stable order: by name. A folder is listed whatever it holds, so that
-/// reading one that lacks a file gives a rejection naming what is missing. An error when the
-/// directory is missing or holds no folder (one that holds Argoverse 1 CSVs too is refused
-/// before, by [`super::DatasetSource::list_inputs`]: one dataset per run).
+/// reading one that lacks a file gives a rejection naming what is missing; so is a symbolic
+/// link that leads nowhere (dangling, or a loop), as Argoverse 1 lists such CSVs, so that the
+/// run names it instead of skipping it. An error when the directory is missing or holds no
+/// folder (one that holds Argoverse 1 CSVs too is refused before, by
+/// [`super::DatasetSource::list_inputs`]: one dataset per run).
 pub fn list_inputs(dir: &Path) -> Result<Vec<String>> {
     if !dir.is_dir() {
         return Err(Error::usage(format!("--scenario-dir {}: not a directory", dir.display())));
@@ -48,7 +50,7 @@ pub fn list_inputs(dir: &Path) -> Result<Vec<String>> {
     for e in entries {
         let e = e.map_err(|e| Error::io("list", dir, e))?;
         let name = e.file_name().to_string_lossy().into_owned();
-        if !name.starts_with('.') && e.path().is_dir() {
+        if !name.starts_with('.') && (e.path().is_dir() || crate::util::fs::leads_nowhere(&e)) {
             names.push(name);
         }
     }
@@ -56,7 +58,32 @@ pub fn list_inputs(dir: &Path) -> Result<Vec<String>> {
     if names.is_empty() {
         return Err(Error::usage(format!("--scenario-dir {}: no scenario folders (expected <id>/scenario_<id>.parquet)", dir.display())));
     }
+    refuse_a_directory_of_splits(dir, &names)?;
     Ok(names)
+}
+
+/// Refuses a directory one level above the split (`av2/` holding `train/`, `val/`): none of
+/// its folders holds its own scenario file, and some hold scenario folders. Read as scenario
+/// folders they would give a run of no scene, every one rejected for a missing
+/// `scenario_train.parquet`.
+fn refuse_a_directory_of_splits(dir: &Path, names: &[String]) -> Result<()> {
+    if names.iter().any(|n| ScenarioFolder::new(dir, n).scenario_path().is_file()) {
+        return Ok(());
+    }
+    let holds_scenarios = |n: &String| {
+        std::fs::read_dir(dir.join(n))
+            .map(|entries| entries.flatten().any(|e| ScenarioFolder::at(&e.path()).scenario_path().is_file()))
+            .unwrap_or(false)
+    };
+    let splits: Vec<&String> = names.iter().filter(|n| holds_scenarios(n)).collect();
+    let Some(first) = splits.first() else { return Ok(()) };
+    let shown: Vec<&str> = splits.iter().take(5).map(|s| s.as_str()).collect();
+    Err(Error::usage(format!(
+        "--scenario-dir {}: holds split directories ({}), not scenario folders (<id>/scenario_<id>.parquet): give one split, e.g. --scenario-dir {}",
+        dir.display(),
+        shown.join(", "),
+        dir.join(first).display()
+    )))
 }
 
 /// Where the inputs of an Argoverse 2 run are: the split directory of scenario folders.
@@ -238,7 +265,12 @@ impl ScenarioFolder {
 
     fn missing(&self, path: &Path, kind: RejectKind) -> Rejection {
         let file = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let what = if self.dir.is_dir() { "the scenario folder lacks it" } else { "no such scenario folder" };
+        let link = std::fs::symlink_metadata(&self.dir).is_ok_and(|m| m.file_type().is_symlink());
+        let what = match std::fs::metadata(&self.dir) {
+            Ok(m) if m.is_dir() => "the scenario folder lacks it".to_string(),
+            Err(e) if link => format!("the scenario folder is a symbolic link that leads nowhere (dangling, or a loop: {e})"),
+            _ => "no such scenario folder".to_string(),
+        };
         Rejection::new(path.display().to_string(), kind, format!("no {file}: {what}"))
     }
 }
@@ -268,6 +300,31 @@ mod tests {
         assert!(r.input.ends_with("scenario_b.parquet"), "{r}");
         assert!(list_inputs(&dir.join("a")).unwrap_err().to_string().contains("no scenario folders"));
         assert!(list_inputs(&dir.join("nowhere")).is_err());
+        // Links that lead nowhere are listed, and rejected naming what they are (AV1 lists its).
+        std::os::unix::fs::symlink(dir.join("missing"), dir.join("c-dangling")).unwrap();
+        std::os::unix::fs::symlink(dir.join("d-loop"), dir.join("d-loop")).unwrap();
+        std::os::unix::fs::symlink(dir.join("a"), dir.join("e-link")).unwrap();
+        assert_eq!(list_inputs(&dir).unwrap(), ["a", "b", "c-dangling", "d-loop", "e-link"]);
+        for name in ["c-dangling", "d-loop"] {
+            let r = ScenarioFolder::new(&dir, name).read_scenario().unwrap_err();
+            assert_eq!(r.kind, RejectKind::Io, "{r}");
+            assert!(r.message.contains("the scenario folder is a symbolic link that leads nowhere (dangling, or a loop: "), "{r}");
+        }
+        // One level above: a directory of split directories is refused, naming them.
+        let root = dir.join("root");
+        for split in ["train", "val"] {
+            std::fs::create_dir_all(root.join(split).join("s1")).unwrap();
+            std::fs::write(root.join(split).join("s1/scenario_s1.parquet"), "").unwrap();
+        }
+        std::fs::create_dir_all(root.join("notes")).unwrap();
+        let e = list_inputs(&root).unwrap_err().to_string();
+        let want = format!(
+            "holds split directories (train, val), not scenario folders (<id>/scenario_<id>.parquet): give one split, e.g. --scenario-dir {}",
+            root.join("train").display()
+        );
+        assert!(e.contains(&want), "{e}");
+        assert_eq!(list_inputs(&root.join("val")).unwrap(), ["s1"]);
+        std::fs::remove_dir_all(&root).unwrap();
         // A split directory that also holds AV1 CSVs: refused by the guards (dataset/guards.rs).
         std::fs::remove_dir_all(&dir).unwrap();
     }
