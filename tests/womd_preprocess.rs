@@ -56,7 +56,11 @@ fn the_shared_scenarios_become_scenes_and_the_tf_example_a_rejection() {
     ids.sort();
     assert_eq!(ids, ["validation/637f20cafde22ff8", "validation/ee519cf571686d19"]);
     let s = read_json(&out.join("summary.json"));
-    assert_eq!((s["inputs"].as_u64(), s["scenes_written"].as_u64(), s["rejected"].as_u64()), (Some(3), Some(2), Some(1)));
+    // Rejected: the tf.Example file, and the one lane of 637f20cafde22ff8 with a single point
+    // (dropped and listed, as a degenerate lane of any dataset is).
+    assert_eq!((s["inputs"].as_u64(), s["scenes_written"].as_u64(), s["rejected"].as_u64()), (Some(3), Some(2), Some(2)));
+    assert_eq!(s["rejected_by_reason"], serde_json::json!({"corrupt_record": 1, "degenerate_lane": 1}));
+    assert_eq!(s["map_lanes_dropped"], 1);
     let rejections = std::fs::read_to_string(out.join("rejections.tsv")).unwrap();
     assert!(rejections.contains("motion_data_one_example.tfrecord") && rejections.contains("tf.Example"), "{rejections}");
     // Each scenario's map hash is in its shard's report, by file and record.
@@ -81,8 +85,9 @@ fn the_shared_scenarios_become_scenes_and_the_tf_example_a_rejection() {
 
     // --partition splits by file: 0/2 does shards 0 and 2, 1/2 shard 1; together the one run.
     let parts = root.join("parts");
-    // Shard 0 is the tf.Example file (names sort), so only 0/2 has a rejection.
-    for (p, code) in [("0/2", 1), ("1/2", 0)] {
+    // Shard 0 is the tf.Example file (names sort), shard 1 the scenario with a degenerate lane:
+    // both parts have a rejection.
+    for (p, code) in [("0/2", 1), ("1/2", 1)] {
         let run = run_htkit(&["preprocess", "--tfrecord-dir", path_str(&split), "--out", path_str(&parts), "--quiet", "--partition", p]);
         assert_eq!(run.status.code(), Some(code), "{}", stderr_text(&run));
     }
@@ -119,10 +124,14 @@ fn a_corrupt_record_rejects_itself_by_index_and_the_others_are_scenes() {
     assert_eq!(scene_ids(&out), ["training/637f20cafde22ff8"]);
     let report = read_json(&out.join("scenes-00000.report.json"));
     assert_eq!((report["inputs"].as_u64(), report["scenes"].as_u64()), (Some(1), Some(1)));
-    let r = &report["rejections"][0];
-    assert_eq!(r["line"], 1, "{r}");
+    // The corrupt record, and the degenerate lane of record 0's map (listed with its lane id).
+    let rejections = report["rejections"].as_array().unwrap();
+    let records: Vec<&serde_json::Value> = rejections.iter().filter(|r| r.get("lane_id").is_none()).collect();
+    assert_eq!(records.len(), 1, "{rejections:?}");
+    let r = records[0];
+    assert_eq!((&r["line"], &r["kind"]), (&serde_json::json!(1), &serde_json::json!("corrupt_record")), "{r}");
     assert!(r["input"].as_str().unwrap().ends_with("training/training.tfrecord-00000-of-00001"), "{r}");
-    assert_eq!(report["rejections"].as_array().unwrap().len(), 1);
+    assert_eq!(rejections.len(), 2, "{rejections:?}");
 }
 
 #[test]
