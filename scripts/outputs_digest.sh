@@ -43,6 +43,8 @@ run "$BIN" merge --quiet "$OUT/av2_parts"
 run "$BIN" show --scenes "$OUT/av2" --scene av2/0a0ef009-9d44-4399-99e6-50004d345f34 --labels --out "$OUT/av2_show.png"
 run "$BIN" show --scenes "$OUT/numbered_1_to_200" --scene numbered_1_to_200/8 --model cv --out "$OUT/av1_show.png"
 run "$BIN" show --scenes "$OUT/numbered_1_to_200" --report "$OUT/report" --worst 3 --out "$OUT/av1_gallery"
+# WOMD: the Scenario TFRecords (the tf.Example file among them is a rejection) with labels.
+run "$BIN" preprocess --quiet --label --tfrecord-dir "$DATA/womd" --split womd --out "$OUT/womd"
 python3 - "$OUT" <<'PY'
 import hashlib, json, os, sys
 sys.path.insert(0, "scripts")
