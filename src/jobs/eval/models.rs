@@ -78,11 +78,8 @@ pub(super) fn run(req: &ModelsRequest, target: &ReportTarget, threads: usize, cf
     let spec = ProgressSpec { label: "eval", unit, units_per_input, quiet: target.quiet };
     // Merged in shard order: the figures depend neither on the thread count nor on the partitions.
     let per_shard: ShardAccs = run_shards(&work, req.partition, spec)?.reports.into_iter().collect();
-    // A whole run that scored no agent (the first shard had futures, none of the others did).
-    let scored: usize = per_shard.iter().flat_map(|(_, accs)| accs.iter()).map(|a| a.rows.len()).sum();
-    let scenes: usize = per_shard.iter().filter_map(|(_, accs)| accs.first()).map(|a| a.scenes).sum();
-    if req.submission.is_none() && req.partition == Partition::WHOLE && scored == 0 && scenes > 0 {
-        return Err(nothing_to_score(&req.scenes, &format!("none of its {scenes} scenes has an agent with a full future")));
+    if req.submission.is_none() && req.partition == Partition::WHOLE {
+        refuse_if_none_scored(&req.scenes, &per_shard)?;
     }
     let identity = identity(req, &work, cfg);
     if let (Some(t), Some(rec)) = (&req.submission, recorded) {
@@ -93,15 +90,26 @@ pub(super) fn run(req: &ModelsRequest, target: &ReportTarget, threads: usize, cf
     if req.partition == Partition::WHOLE {
         return report::finish(&target.dir, target.quiet, &identity, per_shard, seconds, threads);
     }
-    eval_part::write_part(&target.dir, req.partition, &identity, &per_shard, threads, seconds)?;
+    write_part(target, req.partition, &identity, &per_shard, files.len(), (threads, seconds))
+}
+
+/// Writes part `p` of a partitioned run (its shards of `shards` in all) and says what is next.
+fn write_part(
+    target: &ReportTarget,
+    p: Partition,
+    id: &EvalIdentity,
+    per_shard: &ShardAccs,
+    shards: usize,
+    (threads, seconds): (usize, f64),
+) -> Result<()> {
+    eval_part::write_part(&target.dir, p, id, per_shard, threads, seconds)?;
     if !target.quiet {
-        let (p, out) = (req.partition, target.dir.display());
+        let out = target.dir.display();
         eprintln!(
-            "eval part {}/{}: {} of {} shards scored, {seconds:.2} s -> {out}; when every part is done: htkit merge {out}",
+            "eval part {}/{}: {} of {shards} shards scored, {seconds:.2} s -> {out}; when every part is done: htkit merge {out}",
             p.index,
             p.count,
             per_shard.len(),
-            files.len(),
         );
     }
     Ok(())
@@ -144,6 +152,17 @@ fn refuse_without_futures(dir: &Path, manifest: &SceneManifest) -> Result<()> {
 }
 
 /// The error of a run with nothing to score: a test split without `--submission`.
+/// A whole run that scored no agent (the first shard had futures, none of the others did) is
+/// refused as [`refuse_without_futures`] refuses a split without any.
+fn refuse_if_none_scored(scenes_dir: &Path, per_shard: &ShardAccs) -> Result<()> {
+    let scored: usize = per_shard.iter().flat_map(|(_, accs)| accs.iter()).map(|a| a.rows.len()).sum();
+    let scenes: usize = per_shard.iter().filter_map(|(_, accs)| accs.first()).map(|a| a.scenes).sum();
+    if scored == 0 && scenes > 0 {
+        return Err(nothing_to_score(scenes_dir, &format!("none of its {scenes} scenes has an agent with a full future")));
+    }
+    Ok(())
+}
+
 fn nothing_to_score(dir: &Path, what: &str) -> Error {
     Error::usage(format!(
         "--scenes {}: {what}: a test split? Nothing to score; to forecast it give --submission <file.parquet> (the AV2 challenge file; its scores come from the challenge server)",
