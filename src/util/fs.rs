@@ -65,18 +65,28 @@ pub fn directory_name(dir: &Path) -> String {
 /// (`.CSV` as well as `.csv`: the case of an extension says nothing about the content), in a
 /// stable order: numeric stems first, in numeric order, then the rest by name.
 pub fn list_file_names(dir: &Path, extension: &str) -> Result<Vec<String>> {
+    // A link that leads nowhere (dangling, or a loop) is listed too: reading it fails, so the
+    // run lists it as a rejected input instead of skipping it without a word.
+    let extension_lower = extension.to_ascii_lowercase();
+    let mut names =
+        list_entry_names(dir, |name, e| name.to_ascii_lowercase().ends_with(&extension_lower) && (e.path().is_file() || leads_nowhere(e)))?;
+    names.sort_by_cached_key(|n| natural_order(n, extension));
+    Ok(names)
+}
+
+/// The names of the entries of `dir` that `keep` (given the name and the entry) keeps, in
+/// name order; an error naming the directory when it cannot be listed.
+pub fn list_entry_names(dir: &Path, keep: impl Fn(&str, &std::fs::DirEntry) -> bool) -> Result<Vec<String>> {
     let entries = std::fs::read_dir(dir).map_err(|e| Error::io("list", dir, e))?;
     let mut names: Vec<String> = Vec::new();
     for e in entries {
         let e = e.map_err(|e| Error::io("list", dir, e))?;
         let name = e.file_name().to_string_lossy().into_owned();
-        // A link that leads nowhere (dangling, or a loop) is listed too: reading it fails, so
-        // the run lists it as a rejected input instead of skipping it without a word.
-        if name.to_ascii_lowercase().ends_with(&extension.to_ascii_lowercase()) && (e.path().is_file() || leads_nowhere(&e)) {
+        if keep(&name, &e) {
             names.push(name);
         }
     }
-    names.sort_by_cached_key(|n| natural_order(n, extension));
+    names.sort();
     Ok(names)
 }
 

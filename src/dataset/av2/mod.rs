@@ -45,16 +45,9 @@ pub fn list_inputs(dir: &Path) -> Result<Vec<String>> {
     if !dir.is_dir() {
         return Err(Error::usage(format!("--scenario-dir {}: not a directory", dir.display())));
     }
-    let entries = std::fs::read_dir(dir).map_err(|e| Error::io("list", dir, e))?;
-    let mut names = Vec::new();
-    for e in entries {
-        let e = e.map_err(|e| Error::io("list", dir, e))?;
-        let name = e.file_name().to_string_lossy().into_owned();
-        if !name.starts_with('.') && (e.path().is_dir() || crate::util::fs::leads_nowhere(&e)) {
-            names.push(name);
-        }
-    }
-    names.sort();
+    let names = crate::util::fs::list_entry_names(dir, |name, e| {
+        !name.starts_with('.') && (e.path().is_dir() || crate::util::fs::leads_nowhere(e))
+    })?;
     if names.is_empty() {
         return Err(Error::usage(format!("--scenario-dir {}: no scenario folders (expected <id>/scenario_<id>.parquet)", dir.display())));
     }

@@ -202,17 +202,10 @@ pub fn list_inputs(dir: &Path) -> Result<Vec<String>> {
     if !dir.is_dir() {
         return Err(Error::usage(format!("--tfrecord-dir {}: not a directory", dir.display())));
     }
-    let entries = std::fs::read_dir(dir).map_err(|e| Error::io("list", dir, e))?;
-    let mut names = Vec::new();
-    for e in entries {
-        let e = e.map_err(|e| Error::io("list", dir, e))?;
-        let name = e.file_name().to_string_lossy().into_owned();
+    let names = crate::util::fs::list_entry_names(dir, |name, e| {
         let tfrecord = name.ends_with(TFRECORD_MARKER) || name.contains(&format!("{TFRECORD_MARKER}-"));
-        if tfrecord && !name.starts_with('.') && !e.path().is_dir() {
-            names.push(name);
-        }
-    }
-    names.sort();
+        tfrecord && !name.starts_with('.') && !e.path().is_dir()
+    })?;
     if names.is_empty() {
         return Err(Error::usage(format!(
             "--tfrecord-dir {}: no TFRecord files (expected *.tfrecord or *.tfrecord-NNNNN-of-NNNNN)",
