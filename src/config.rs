@@ -17,6 +17,8 @@ pub struct Config {
     pub output: OutputConfig,
     pub label: LabelConfig,
     pub eval: EvalConfig,
+    /// `[submission]`: the header of a motion-prediction challenge submission (WOMD).
+    pub submission: SubmissionHeader,
 }
 
 /// Scene frame, ROI and agent selection (docs/reference.md §3).
@@ -179,6 +181,30 @@ pub struct EvalConfig {
     pub miss_threshold: f64,
     /// Lane decision: a vector is predicted positive when its probability is at least this.
     pub lane_threshold: f64,
+}
+
+/// The header fields of a motion-prediction challenge submission (WOMD's
+/// `MotionChallengeSubmission`, docs/reference.md §7.7), under the proto's own names. Every
+/// one is optional here; which a submission needs is checked where one is written or read.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SubmissionHeader {
+    /// The e-mail registered at waymo.com/open.
+    pub account_name: Option<String>,
+    /// Short, unique: only the latest result of a method name shows on the leaderboard.
+    pub unique_method_name: Option<String>,
+    pub authors: Vec<String>,
+    pub affiliation: Option<String>,
+    pub description: Option<String>,
+    /// A paper or page that describes the method.
+    pub method_link: Option<String>,
+    pub uses_lidar_data: Option<bool>,
+    pub uses_camera_data: Option<bool>,
+    /// Whether open-source LLMs / VLMs were used for pre-training (then name them).
+    pub uses_public_model_pretraining: Option<bool>,
+    pub public_model_names: Vec<String>,
+    /// An integer and a multiplier suffix, e.g. "224K" or "65M".
+    pub num_model_parameters: Option<String>,
 }
 
 impl Default for EvalConfig {

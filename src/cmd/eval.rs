@@ -92,6 +92,8 @@ submission or predictions file, shards without futures (a test split) and no --s
 use clap::Args as ClapArgs;
 use std::path::{Path, PathBuf};
 
+use crate::config::SubmissionHeader;
+use crate::dataset::ChallengeFormat;
 use crate::error::{Error, Result};
 use crate::eval::noise::{self, Noise};
 use crate::eval::scoring::AgentSelection;
@@ -160,17 +162,18 @@ pub struct Args {
 
 pub fn run(args: &Args) -> Result<i32> {
     let cfg = super::load_config(args.config.as_deref())?;
-    eval::run(&args.request()?, &cfg.eval)
+    eval::run(&args.request(&cfg.submission)?, &cfg.eval)
 }
 
 impl Args {
     /// The arguments as a typed request, resolved once: the mode (a --predictions file is
     /// sniffed for its format), every combination that does not go together refused, before
     /// anything is scored.
-    pub fn request(&self) -> Result<EvalRequest> {
+    /// `header`: the `[submission]` section of `--config` (a WOMD submission's header).
+    pub fn request(&self, header: &SubmissionHeader) -> Result<EvalRequest> {
         let mode = match &self.predictions {
             Some(path) => self.file_mode(path)?,
-            None => EvalMode::Models(self.models_request()?),
+            None => EvalMode::Models(Box::new(self.models_request(header)?)),
         };
         Ok(EvalRequest { mode, report: ReportTarget { dir: self.out.clone(), quiet: self.quiet }, threads: self.threads })
     }
@@ -202,24 +205,40 @@ impl Args {
             )));
         }
         let arg = format!("--predictions {}", path.display());
-        if submission::detect_format(path)? == PredictionsFormat::Htkit {
-            return Ok(EvalMode::PredictionsFile { path: path.to_path_buf(), scenes: self.scenes.clone() });
-        }
+        let format = match submission::detect_format(path)? {
+            PredictionsFormat::Htkit => return Ok(EvalMode::PredictionsFile { path: path.to_path_buf(), scenes: self.scenes.clone() }),
+            PredictionsFormat::Av2Submission => ChallengeFormat::Av2Parquet,
+            PredictionsFormat::MotionSubmission => ChallengeFormat::MotionProto,
+        };
+        let what = match format {
+            ChallengeFormat::Av2Parquet => "an AV2 challenge submission",
+            ChallengeFormat::MotionProto => "a WOMD motion-prediction challenge submission",
+        };
         let Some(scenes) = self.scenes.clone() else {
             return Err(Error::usage(format!(
-                "{arg} is an AV2 challenge submission: give --scenes, the scene shards of its scenarios (their frames and ground truth)"
+                "{arg} is {what}: give --scenes, the scene shards of its scenarios (their frames and ground truth)"
             )));
         };
-        let agents = ChallengeAgents::of(self.agents).ok_or_else(|| {
-            Error::usage(format!(
-                "{arg}: a submission forecasts the focal track (--agents target) or the focal and the scored tracks (--agents scored), not --agents all"
-            ))
-        })?;
-        Ok(EvalMode::SubmissionFile { path: path.to_path_buf(), scenes, agents })
+        let agents = match (format, ChallengeAgents::of(self.agents)) {
+            (ChallengeFormat::Av2Parquet, Some(a)) => a,
+            (ChallengeFormat::Av2Parquet, None) => {
+                return Err(Error::usage(format!(
+                    "{arg}: a submission forecasts the focal track (--agents target) or the focal and the scored tracks (--agents scored), not --agents all"
+                )));
+            }
+            (ChallengeFormat::MotionProto, Some(a)) if a.selection() == AgentSelection::Target => a,
+            (ChallengeFormat::MotionProto, _) => {
+                return Err(Error::usage(format!(
+                    "{arg}: the motion-prediction challenge forecasts the tracks to predict: give --agents target, not --agents {}",
+                    self.agents.name()
+                )));
+            }
+        };
+        Ok(EvalMode::SubmissionFile { path: path.to_path_buf(), format, scenes, agents })
     }
 
     /// `--model`: models scored on `--scenes` shards.
-    fn models_request(&self) -> Result<ModelsRequest> {
+    fn models_request(&self, header: &SubmissionHeader) -> Result<ModelsRequest> {
         let scenes = self.scenes.clone().ok_or_else(|| Error::usage("--scenes is required (or --predictions)"))?;
         if self.model.is_empty() {
             return Err(Error::usage("--model is required: a .onnx file, cv or cyra"));
@@ -236,7 +255,7 @@ impl Args {
             skip_parked: self.skip_parked,
             noise: self.noise_plan()?,
             partition: self.partition(),
-            submission: self.submission.as_deref().map(|p| self.challenge_target(p)).transpose()?,
+            submission: self.submission.as_deref().map(|p| self.challenge_target(p, header)).transpose()?,
             scenes,
         })
     }
@@ -262,7 +281,7 @@ impl Args {
     /// `--submission <path>`: one model's predictions of every scenario, the tracks of a
     /// challenge, into a folder that exists. (Whether the shards are the challenge's is
     /// checked with their manifest, before anything is scored.)
-    fn challenge_target(&self, path: &Path) -> Result<ChallengeTarget> {
+    fn challenge_target(&self, path: &Path, header: &SubmissionHeader) -> Result<ChallengeTarget> {
         let arg = format!("--submission {}", path.display());
         if self.model.len() != 1 {
             return Err(Error::usage(format!("{arg}: one file is one model's predictions; give one --model, not {}", self.model.len())));
@@ -278,15 +297,17 @@ impl Args {
         // The file itself: a folder (or a path written as one) would be found only after the
         // scoring, at the rename.
         if path.is_dir() || path.as_os_str().to_string_lossy().ends_with('/') {
+            let name = |f: ChallengeFormat| path.join(f.file_name()).display().to_string();
             return Err(Error::usage(format!(
-                "{arg}: is a folder; give the file to write, e.g. {}",
-                path.join("submission.parquet").display()
+                "{arg}: is a folder; give the file to write, e.g. {} (AV2) or {} (WOMD)",
+                name(ChallengeFormat::Av2Parquet),
+                name(ChallengeFormat::MotionProto)
             )));
         }
         let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
         if !parent.is_dir() {
             return Err(Error::usage(format!("{arg}: no folder {}", parent.display())));
         }
-        Ok(ChallengeTarget { path: path.to_path_buf(), agents })
+        Ok(ChallengeTarget { path: path.to_path_buf(), agents, header: header.clone() })
     }
 }

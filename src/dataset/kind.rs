@@ -39,6 +39,9 @@ pub struct Challenge {
 pub enum ChallengeFormat {
     /// Argoverse 2: one Parquet, a row per (scenario, track, mode) (docs/reference.md §6.3).
     Av2Parquet,
+    /// WOMD's motion-prediction challenge: a `.tar.gz` of `MotionChallengeSubmission`
+    /// protocol buffers (docs/reference.md §7.7; [`super::motion_submission`]).
+    MotionProto,
 }
 
 impl DatasetKind {
@@ -74,12 +77,13 @@ impl DatasetKind {
         }
     }
 
-    /// The dataset's challenge submission, where htkit writes one (Argoverse 2); None where it
-    /// does not (Argoverse 1; WOMD until its submission is written).
+    /// The dataset's challenge submission, where htkit writes one (Argoverse 2, WOMD); None
+    /// where it does not (Argoverse 1: its leaderboard is retired).
     pub fn challenge(self) -> Option<Challenge> {
         match self {
-            DatasetKind::Argoverse1 | DatasetKind::Womd => None,
+            DatasetKind::Argoverse1 => None,
             DatasetKind::Argoverse2 => Some(Challenge { format: ChallengeFormat::Av2Parquet, horizon: super::av2::TIME_BASE.future_steps }),
+            DatasetKind::Womd => Some(Challenge { format: ChallengeFormat::MotionProto, horizon: super::womd::TIME_BASE.future_steps }),
         }
     }
 
@@ -121,15 +125,34 @@ impl ChallengeFormat {
     pub fn dataset(self) -> (DatasetKind, Challenge) {
         let kind = match self {
             ChallengeFormat::Av2Parquet => DatasetKind::Argoverse2,
+            ChallengeFormat::MotionProto => DatasetKind::Womd,
         };
         (kind, kind.challenge().expect("a challenge format is a dataset's challenge"))
     }
 
-    /// The columns a submission row is keyed by: the scenario and track ids under the names
-    /// of the dataset's own scenario files.
+    /// The fields a forecast is keyed by: the scenario and track ids under the names of the
+    /// dataset's own files (AV2: the Parquet columns; WOMD: the submission message's fields).
     pub const fn id_columns(self) -> [&'static str; 2] {
         match self {
             ChallengeFormat::Av2Parquet => [super::av2::scenario::REQUIRED[0], super::av2::scenario::REQUIRED[2]],
+            ChallengeFormat::MotionProto => ["scenario_id", "object_id"],
+        }
+    }
+
+    /// How a user names the format: "the AV2 challenge's Parquet", ….
+    pub fn describe(self) -> &'static str {
+        match self {
+            ChallengeFormat::Av2Parquet => "the AV2 challenge's Parquet",
+            ChallengeFormat::MotionProto => "the WOMD motion-prediction challenge's .tar.gz",
+        }
+    }
+
+    /// The file name a submission is written as when a folder is given: `submission.parquet`,
+    /// `submission.tar.gz`.
+    pub fn file_name(self) -> &'static str {
+        match self {
+            ChallengeFormat::Av2Parquet => "submission.parquet",
+            ChallengeFormat::MotionProto => "submission.tar.gz",
         }
     }
 
@@ -181,6 +204,10 @@ mod tests {
         assert!(DatasetKind::Womd.map_drawables(Path::new("/nowhere"), "x", &[]).is_err(), "no directory: said, not drawn");
         let womd = DatasetKind::Womd.time_base();
         assert_eq!((womd.history_steps, womd.future_steps, womd.t0(), womd.nominal_tick()), (11, 80, 10, 0.1));
-        assert_eq!(DatasetKind::Womd.challenge(), None);
+        assert_eq!(DatasetKind::Womd.challenge(), Some(Challenge { format: ChallengeFormat::MotionProto, horizon: 80 }));
+        assert_eq!(ChallengeFormat::MotionProto.dataset().0, DatasetKind::Womd);
+        assert!(
+            ChallengeFormat::MotionProto.takes(DatasetKind::Womd, 80) && !ChallengeFormat::MotionProto.takes(DatasetKind::Argoverse2, 60)
+        );
     }
 }

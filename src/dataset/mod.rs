@@ -22,6 +22,8 @@ pub mod kind;
 pub mod womd;
 
 pub use kind::{Challenge, ChallengeFormat, DatasetKind};
+/// The motion-prediction challenge's submission messages as plain values (WOMD's format).
+pub use womd::submission as motion_submission;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

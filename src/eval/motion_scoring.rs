@@ -120,9 +120,16 @@ pub fn agent_group(config: &MetricsConfig, scene: &Scene, pred: &Prediction, a: 
 /// One scene's partial results: the agents `targets` (indices) predicted by `pred`, against
 /// every agent of the scene. Refused as the port refuses (a non-finite point, …).
 pub fn scene_stats(config: &MetricsConfig, scene: &Scene, pred: &Prediction, targets: &[usize]) -> Result<BucketedStats> {
-    let tracks = scene_tracks(scene);
     let predictions: Vec<PredictionGroup> = targets.iter().map(|&a| agent_group(config, scene, pred, a)).collect();
-    scenario_stats(config, &ScenarioInput { tracks: &tracks, targets, predictions: &predictions })
+    groups_stats(config, scene, targets, &predictions)
+}
+
+/// One scene's partial results for prediction groups already made (a submission's):
+/// `predictions[i]` is the group of agent `targets[i]`, its trajectories' object ids agent
+/// indices and its points in the world frame.
+pub fn groups_stats(config: &MetricsConfig, scene: &Scene, targets: &[usize], predictions: &[PredictionGroup]) -> Result<BucketedStats> {
+    let tracks = scene_tracks(scene);
+    scenario_stats(config, &ScenarioInput { tracks: &tracks, targets, predictions })
 }
 
 /// The challenge metrics' partial results of a run (of a scene, a shard, all), with the

@@ -57,7 +57,11 @@ pub fn markdown(results: &[RunResult], header: &str, cfg: &EvalConfig) -> String
     let mut s = String::new();
     s.push_str("# htkit evaluation report\n\n");
     s.push_str(header);
-    trajectory_section(&mut s, results, cfg.top_k);
+    // A scored challenge file with 2 Hz points (a WOMD submission) has the challenge table alone.
+    let challenge_only = results.iter().all(|r| r.motion_metrics.is_some() && r.trajectory.agents == 0);
+    if !challenge_only {
+        trajectory_section(&mut s, results, cfg.top_k);
+    }
     if results.iter().any(|r| r.motion_metrics.is_some()) {
         challenge_section(&mut s, results);
     }

@@ -7,6 +7,7 @@ pub mod eval_report;
 pub mod eval_rows;
 pub mod labels;
 pub mod manifest;
+pub mod motion_submission;
 pub mod predictions;
 pub mod reader;
 pub mod scene_details;

@@ -310,22 +310,33 @@ fn to_batch(scenarios: &[ScenarioForecast]) -> Result<RecordBatch> {
     RecordBatch::try_new(schema, columns).map_err(|e| Error::data(format!("submission rows: {e}")))
 }
 
-/// Which predictions format a Parquet file is, from its columns alone.
+/// Which predictions format a file is: a Parquet file from its columns alone, a WOMD
+/// submission from its bytes ([`super::motion_submission::looks_like`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PredictionsFormat {
     /// htkit's (§5.8): `scene_id`, `agent_index`, `trajectories`, `probabilities`.
     Htkit,
     /// The AV2 challenge submission: [`COLUMNS`].
     Av2Submission,
+    /// The WOMD motion-prediction challenge's archive (or its messages).
+    MotionSubmission,
 }
 
-/// The format of the predictions file at `path`, read from its Parquet schema; neither (or an
-/// unreadable file) is an error naming both formats' columns and the file's.
+/// The format of the predictions file at `path`: a WOMD submission (an archive, a message, a
+/// directory of messages), else read from its Parquet schema; none of them (or an unreadable
+/// file) is an error naming the formats' columns and the file's.
 pub fn detect_format(path: &Path) -> Result<PredictionsFormat> {
     let arg = format!("--predictions {}", path.display());
+    if super::motion_submission::looks_like(path) {
+        return Ok(PredictionsFormat::MotionSubmission);
+    }
     let file = std::fs::File::open(path).map_err(|e| Error::data(format!("cannot open: {e}"))).context(&arg)?;
     let builder = ParquetRecordBatchReaderBuilder::try_new(file)
-        .map_err(|e| Error::data(format!("not a readable Parquet file: {e}")))
+        .map_err(|e| {
+            Error::data(format!(
+                "neither a Parquet file (htkit predictions, an AV2 submission: {e}) nor a WOMD submission (a .tar.gz of MotionChallengeSubmission messages)"
+            ))
+        })
         .context(&arg)?;
     let names: Vec<String> = builder.schema().fields().iter().map(|f| f.name().clone()).collect();
     let lacks =

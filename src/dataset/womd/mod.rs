@@ -21,6 +21,7 @@ pub mod drawables;
 pub mod map;
 pub mod proto;
 pub mod scenario;
+pub mod submission;
 pub mod tfrecord;
 
 use std::path::{Path, PathBuf};

@@ -8,14 +8,21 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::time::Instant;
 
+use super::models::CHALLENGE_TRUTH_COLUMNS;
 use super::report::{self, Report, manifest_hash, prepare_out};
 use super::request::{ChallengeAgents, ReportTarget};
 use crate::config::EvalConfig;
+use crate::dataset::ChallengeFormat;
+use crate::dataset::motion_submission::ScenarioPredictions;
 use crate::error::{Context, Error, Result};
 use crate::eval::metrics::{WorldActor, score_trajectory, score_world, world_probabilities};
+use crate::eval::motion_metrics::PredictionGroup;
+use crate::eval::motion_scoring::{self, ChallengeAcc};
 use crate::eval::scoring::{AgentRow, AgentSelection, RunAcc};
+use crate::scene::Scene;
 use crate::shard::eval_report::{FileConfig, ModelRecord, PredictionsData, SubmissionData};
 use crate::shard::manifest::SceneManifest;
+use crate::shard::motion_submission as motion;
 use crate::shard::predictions::PredictionsFile;
 use crate::shard::reader::{DECODE_BATCH_ROWS, stream_shard};
 use crate::shard::scenes::{EVAL_INPUT_COLUMNS, batch_to_scenes, read_scenes};
@@ -182,6 +189,104 @@ pub(super) fn score_submission(
     let file_report = FileReport { path, start, header: &header, format: Some("av2_submission") };
     write_file_report(target, cfg, &file_report, &acc, config, &data)
 }
+
+/// The scenes of `dir` (a preprocess output), shard by shard in manifest order, with the
+/// columns the challenge metrics read.
+fn for_each_scene(dir: &Path, manifest: &SceneManifest, mut f: impl FnMut(Scene) -> Result<()>) -> Result<()> {
+    let columns: Vec<&str> = EVAL_INPUT_COLUMNS.iter().chain(&CHALLENGE_TRUTH_COLUMNS).copied().collect();
+    for file in manifest.files() {
+        for b in stream_shard(dir, &file, DECODE_BATCH_ROWS, Some(&columns))? {
+            for s in batch_to_scenes(&b?, &manifest.data.time_base).in_file(&dir.join(&file))? {
+                f(s)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A WOMD motion-prediction challenge submission scored against the scenes of `scenes`:
+/// checked first (every defect named, nothing scored if there is one), then each scene's
+/// tracks to predict with an observed future scored by the challenge's metrics, exactly as
+/// `--model` scores them. The shards are read twice (the tracks to expect, then the truth), so
+/// that only the submission is held in memory.
+pub(super) fn score_motion_submission(
+    path: &Path,
+    scenes: &Path,
+    agents: ChallengeAgents,
+    target: &ReportTarget,
+    threads: usize,
+    cfg: &EvalConfig,
+) -> Result<()> {
+    let start = Instant::now();
+    let arg = format!("--predictions {}", path.display());
+    prepare_out(&target.dir)?;
+    let manifest = SceneManifest::read(scenes)?;
+    let dataset = manifest.data.dataset;
+    let config = motion_scoring::config_for(&manifest.data.time_base)
+        .filter(|_| dataset.challenge().map(|c| c.format) == Some(ChallengeFormat::MotionProto))
+        .ok_or_else(|| {
+            Error::usage(format!(
+                "{arg} is a WOMD motion-prediction challenge submission; --scenes {} are {dataset} shards",
+                scenes.display()
+            ))
+        })?;
+    let selection = agents.selection();
+    let members = motion::read(path)?;
+    let mut expected = Vec::new();
+    for_each_scene(scenes, &manifest, |s| {
+        expected.push(motion::expected(&s, |a| selection.selects(&s, a))?);
+        Ok(())
+    })?;
+    let defects = motion::check(&members, &expected, config.prediction_steps());
+    if !defects.is_empty() {
+        let defects = Error::data(format!("not scored: {}", submission::defects_message(&defects)));
+        return Err(Error::Context { context: arg, source: Box::new(defects) });
+    }
+    let by_id: HashMap<&str, &ScenarioPredictions> =
+        members.iter().flat_map(|m| &m.submission.scenarios).filter_map(|s| Some((s.scenario_id.as_deref()?, s))).collect();
+    let mut acc = RunAcc { challenge: Some(ChallengeAcc { config: config.clone(), stats: Default::default() }), ..RunAcc::default() };
+    let mut without_future = 0u64;
+    for_each_scene(scenes, &manifest, |s| {
+        let index_of: HashMap<i32, usize> = (0..s.agents.len())
+            .filter(|&a| selection.selects(&s, a) && s.agents[a].future_valid.iter().any(|&v| v))
+            .filter_map(|a| Some((s.agents[a].track_id.parse::<i32>().ok()?, a)))
+            .collect();
+        without_future += (0..s.agents.len()).filter(|&a| selection.selects(&s, a)).count() as u64 - index_of.len() as u64;
+        let (targets, groups): (Vec<usize>, Vec<PredictionGroup>) =
+            by_id.get(s.sequence_id.as_str()).map(|f| motion::prediction_groups(f, &index_of)).unwrap_or_default().into_iter().unzip();
+        let stats = motion_scoring::groups_stats(&config, &s, &targets, &groups)
+            .map_err(|e| Error::scene(&s.scene_id, format!("challenge metrics: {e}")))?;
+        acc.merge(RunAcc { challenge: Some(ChallengeAcc { config: config.clone(), stats }), scenes: 1, ..RunAcc::default() });
+        Ok(())
+    })?;
+    if !target.quiet && without_future > 0 {
+        eprintln!("eval: {without_future} tracks to predict have no observed future and are not scored (a test split has none)");
+    }
+    let config_record = FileConfig { agents: selection.name().into(), threads, miss_threshold_m: cfg.miss_threshold, top_k: cfg.top_k };
+    let data = SubmissionData {
+        predictions: path.display().to_string(),
+        predictions_format: MOTION_FORMAT.into(),
+        predictions_sha256: if path.is_file() { sha256_file(path).ok() } else { None },
+        scenarios: by_id.len(),
+        tracks_not_scored: 0,
+        dataset,
+        time_base: manifest.data.time_base,
+        scenes: scenes.display().to_string(),
+        scenes_manifest_sha256: manifest_hash(scenes),
+        scenes_identity_sha256: manifest.identity_sha256(),
+    };
+    let header = format!(
+        "Agents scored: {} (`--agents {}`), by the motion-prediction challenge's metrics alone (a submission holds 16 points at 2 Hz, not the 80 steps the trajectory table reads); data: {}.",
+        selection.describe_for(true),
+        selection.name(),
+        scenes.display()
+    );
+    let file_report = FileReport { path, start, header: &header, format: Some(MOTION_FORMAT) };
+    write_file_report(target, cfg, &file_report, &acc, config_record, &data)
+}
+
+/// report.json's name of the WOMD submission format.
+const MOTION_FORMAT: &str = "womd_submission";
 
 /// The forecasts of the submission `path` (`arg` on the command line), every defect against
 /// the scenes `truths` refused.

@@ -14,6 +14,7 @@ pub(crate) use report::finish;
 pub use request::{ChallengeAgents, ChallengeTarget, EvalMode, EvalRequest, LabelsSource, ModelsRequest, NoisePlan, ReportTarget};
 
 use crate::config::EvalConfig;
+use crate::dataset::ChallengeFormat;
 use crate::error::Result;
 
 /// Runs eval; returns the exit status (0).
@@ -24,7 +25,12 @@ pub fn run(req: &EvalRequest, cfg: &EvalConfig) -> Result<i32> {
     pool.install(|| match &req.mode {
         EvalMode::Models(m) => models::run(m, report, threads, cfg),
         EvalMode::PredictionsFile { path, scenes } => files::score_predictions(path, scenes.as_deref(), report, threads, cfg),
-        EvalMode::SubmissionFile { path, scenes, agents } => files::score_submission(path, scenes, *agents, report, threads, cfg),
+        EvalMode::SubmissionFile { path, format: ChallengeFormat::Av2Parquet, scenes, agents } => {
+            files::score_submission(path, scenes, *agents, report, threads, cfg)
+        }
+        EvalMode::SubmissionFile { path, format: ChallengeFormat::MotionProto, scenes, agents } => {
+            files::score_motion_submission(path, scenes, *agents, report, threads, cfg)
+        }
     })?;
     Ok(0)
 }

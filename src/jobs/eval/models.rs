@@ -7,12 +7,11 @@ use rayon::prelude::*;
 use std::cell::RefCell;
 use std::collections::HashMap;
 use std::path::Path;
-use std::sync::Mutex;
 use std::time::Instant;
 
 use super::report::{self, header, manifest_hash, prepare_out};
 use super::request::{LabelsSource, ModelsRequest, NoisePlan, ReportTarget};
-use super::submission::{self as challenge, Recorded};
+use super::submission::{self as challenge, Recorder};
 use crate::config::EvalConfig;
 use crate::error::{Context, Error, Result};
 use crate::eval::noise::Noise;
@@ -33,7 +32,8 @@ use crate::shard::scenes::{EVAL_INPUT_COLUMNS, batch_to_lane_inputs, batch_to_sc
 use crate::util::partition::Partition;
 
 /// The columns the challenge metrics read beside [`EVAL_INPUT_COLUMNS`] (docs/reference.md §7.6).
-const CHALLENGE_TRUTH_COLUMNS: [&str; 5] = ["agent_heading", "agent_velocity", "agent_role", "agent_difficulty", "agent_box_size"];
+pub(super) const CHALLENGE_TRUTH_COLUMNS: [&str; 5] =
+    ["agent_heading", "agent_velocity", "agent_role", "agent_difficulty", "agent_box_size"];
 
 thread_local! {
     /// One predictor per (worker thread, model): ONNX sessions are not shared across threads.
@@ -52,17 +52,19 @@ pub(super) fn run(req: &ModelsRequest, target: &ReportTarget, threads: usize, cf
     let models: Vec<ModelSpec> =
         req.models.iter().map(|m| ModelSpec::parse_for(m, &time_base, Some(manifest.data.dataset), req.device)).collect::<Result<_>>()?;
     let labels_dir = scored_labels(&req.labels, &req.scenes, &manifest)?;
-    match &req.submission {
-        Some(t) => challenge::prepare(t, &manifest)?,
-        None => refuse_without_futures(&req.scenes, &manifest)?,
-    }
+    let recorder = match &req.submission {
+        Some(t) => Some(challenge::prepare(t, &manifest)?),
+        None => {
+            refuse_without_futures(&req.scenes, &manifest)?;
+            None
+        }
+    };
     prepare_out(&target.dir)?;
     if req.partition != Partition::WHOLE {
         eval_part::remove_part(&target.dir, req.partition)?;
     }
     let files = manifest.files();
     let runs = plan_runs(&req.noise, models.len());
-    let recorded = req.submission.as_ref().map(|_| Mutex::new(Vec::new()));
     let work = EvalWork {
         scenes_dir: &req.scenes,
         agents: req.agents,
@@ -73,7 +75,7 @@ pub(super) fn run(req: &ModelsRequest, target: &ReportTarget, threads: usize, cf
         models: &models,
         runs: &runs,
         cfg,
-        submission: recorded.as_ref(),
+        submission: recorder.as_ref(),
     };
     // One scene scored by one model at one level is one unit of work: with a sweep, the units
     // per second are what the machine does (scenes per second would read runs times slower).
@@ -85,9 +87,8 @@ pub(super) fn run(req: &ModelsRequest, target: &ReportTarget, threads: usize, cf
         refuse_if_none_scored(&req.scenes, &per_shard)?;
     }
     let identity = identity(req, &work, cfg);
-    if let (Some(t), Some(rec)) = (&req.submission, recorded) {
-        let rec = rec.into_inner().map_err(|_| Error::data("a worker panicked while recording the submission"))?;
-        challenge::write(&t.path, rec, time_base.future_steps, target.quiet)?;
+    if let (Some(t), Some(rec)) = (&req.submission, recorder) {
+        challenge::write(t, rec, time_base.future_steps, target.quiet)?;
     }
     let seconds = start.elapsed().as_secs_f64();
     if req.partition == Partition::WHOLE {
@@ -200,7 +201,7 @@ struct EvalWork<'a> {
     runs: &'a [Run],
     cfg: &'a EvalConfig,
     /// `--submission`: where run 0 (the model's clean run) leaves each scene's forecast.
-    submission: Option<&'a Mutex<Vec<Recorded>>>,
+    submission: Option<&'a Recorder>,
 }
 
 impl Shards for EvalWork<'_> {

@@ -113,6 +113,15 @@ fn write_figures(out: &Path, results: &[RunResult]) -> Result<()> {
 /// One run's figures on one line (stderr).
 fn summary_line(r: &RunResult) -> String {
     let t = &r.trajectory;
+    let challenge = r.motion_metrics.as_ref().and_then(|m| m.headline.as_ref()).map(|h| {
+        format!(
+            "challenge headline ({} rows) soft mAP {:.4} mAP {:.4} minADE {:.4} minFDE {:.4} MR {:.4} overlap {:.4}",
+            h.bundles, h.soft_map, h.map, h.min_ade, h.min_fde, h.miss_rate, h.overlap_rate
+        )
+    });
+    if let (0, Some(c)) = (t.agents, &challenge) {
+        return format!("eval {} [{}]: {c}", r.model, r.level());
+    }
     format!(
         "eval {} [{}]: {} agents ({} partial futures left out): K=1 ADE {:.4} FDE {:.4}; K=6 minADE {:.4} minFDE {:.4} MR {:.4} brier {:.4}{}{}",
         r.model,
@@ -130,7 +139,7 @@ fn summary_line(r: &RunResult) -> String {
             .map(|d| format!("; decision acc {:.3} macro F1 {:.3} ({} U left out)", d.accuracy, d.macro_f1, d.left_out_unknown))
             .unwrap_or_default(),
         r.lane.as_ref().map(|l| format!("; lane F1 {:.3}", l.f1)).unwrap_or_default(),
-    )
+    ) + &challenge.map(|c| format!("; {c}")).unwrap_or_default()
 }
 
 /// A curve per (model, noise kind): the K=6 minFDE increment against p, from p = 0 (the clean run).

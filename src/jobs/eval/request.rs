@@ -5,6 +5,8 @@
 
 use std::path::PathBuf;
 
+use crate::config::SubmissionHeader;
+use crate::dataset::ChallengeFormat;
 use crate::eval::noise::Noise;
 use crate::eval::scoring::AgentSelection;
 use crate::predict::Device;
@@ -23,13 +25,13 @@ pub struct EvalRequest {
 #[derive(Debug, Clone)]
 pub enum EvalMode {
     /// Models run on scene shards (`--model`), optionally writing a challenge submission.
-    Models(ModelsRequest),
+    Models(Box<ModelsRequest>),
     /// A file of htkit predictions (`--predictions` with htkit's columns), the ground truth its
     /// own `gt_future` or that of `scenes`.
     PredictionsFile { path: PathBuf, scenes: Option<PathBuf> },
-    /// A challenge submission (`--predictions` with the challenge's columns), checked and
-    /// scored against the scene shards of its scenarios.
-    SubmissionFile { path: PathBuf, scenes: PathBuf, agents: ChallengeAgents },
+    /// A challenge submission (`--predictions`: the AV2 challenge's Parquet or the WOMD
+    /// challenge's archive), checked and scored against the scene shards of its scenarios.
+    SubmissionFile { path: PathBuf, format: ChallengeFormat, scenes: PathBuf, agents: ChallengeAgents },
 }
 
 /// Where the report is written, and whether the run says anything on stderr.
@@ -102,10 +104,12 @@ impl ChallengeAgents {
     }
 }
 
-/// `--submission <file>` of a run that can write one: its path (whose folder exists) and the
-/// tracks it forecasts.
+/// `--submission <file>` of a run that can write one: its path (whose folder exists), the
+/// tracks it forecasts and, for WOMD, the header fields.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ChallengeTarget {
     pub path: PathBuf,
     pub agents: ChallengeAgents,
+    /// The header of a WOMD submission (`[submission]` of `--config`; unused for AV2).
+    pub header: SubmissionHeader,
 }
