@@ -288,3 +288,119 @@ fn agents_all_scores_every_agent_and_av2_gets_no_challenge_table() {
     let md = std::fs::read_to_string(av2_out.join("report.md")).unwrap();
     assert!(!md.contains("Motion-prediction challenge") && md.contains("the AGENT (AV2: the focal track) of each scene"), "{md}");
 }
+
+fn fixture(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(name)
+}
+
+/// Whether htkit found no ONNX Runtime (no ORT_DYLIB_PATH, none beside the binary, in .venv or
+/// in python3's onnxruntime): the ONNX model tests are then skipped, saying so.
+fn no_onnx_runtime(o: &std::process::Output) -> bool {
+    let missing = stderr_text(o).contains("ONNX Runtime not found");
+    if missing {
+        println!("skipped: {}", stderr_text(o).trim());
+    }
+    missing
+}
+
+/// `tests/fixtures/ht_tiny_womd.onnx` (the `tiny` HT of python/htkit/ht trained on these two
+/// scenes: python/README.md "WOMD") goes through the contract at WOMD's 11 / 80 steps and gets
+/// the challenge table; the Argoverse 1 fixture is refused on WOMD shards and the WOMD one on
+/// Argoverse 1 shards, by name.
+#[test]
+fn the_womd_fixture_is_scored_at_eleven_eighty_and_models_of_the_other_dataset_are_refused_by_name() {
+    let root = temp_dir("womd-eval-ht");
+    let Some(scenes) = womd_scenes(&root) else { return };
+    let out = root.join("ht");
+    let o = eval(&scenes, &out, &["--model", "cv", "--model", path_str(&fixture("ht_tiny_womd.onnx")), "--agents", "target"]);
+    if no_onnx_runtime(&o) {
+        return;
+    }
+    assert_success(&o);
+    let report = read_json(&out.join("report.json"));
+    let (cv, ht) = (&report["results"][0], &report["results"][1]);
+    assert_eq!((cv["model"].as_str(), ht["model"].as_str()), (Some("cv"), Some("ht_tiny_womd.onnx")));
+    assert_eq!(ht["trajectory"]["agents"], cv["trajectory"]["agents"], "the same tracks to predict");
+
+    // Vehicle and pedestrian bundles at the three measurement steps (3, 5, 8 s), finite.
+    let bundle = |r: &serde_json::Value, kind: &str, step: u64| -> serde_json::Value {
+        let found: Vec<_> = r["motion_metrics"]["bundles"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|b| b["object_kind"] == kind && b["measurement_step"] == step)
+            .cloned()
+            .collect();
+        assert_eq!(found.len(), 1, "{kind} at step {step}: {}", r["motion_metrics"]);
+        found[0].clone()
+    };
+    for kind in ["vehicle", "pedestrian"] {
+        for step in [5, 9, 15] {
+            let b = bundle(ht, kind, step);
+            for k in ["min_ade", "min_fde", "miss_rate", "overlap_rate", "map", "soft_map"] {
+                assert!(b[k].as_f64().unwrap().is_finite(), "{k}: {b}");
+            }
+            assert!(b["min_fde"].as_f64().unwrap() > 0.0, "{b}");
+        }
+    }
+    assert!(ht["motion_metrics"]["headline"]["min_fde"].as_f64().unwrap().is_finite());
+    // Trained on these scenes: its 6 modes end nearer the vehicles' 8 s positions than cv's.
+    let fde8 = |r: &serde_json::Value| bundle(r, "vehicle", 15)["min_fde"].as_f64().unwrap();
+    assert!(fde8(ht) < fde8(cv), "vehicle minFDE at 8 s: {} vs cv's {}", fde8(ht), fde8(cv));
+
+    // The Argoverse 1 fixture on WOMD shards, and the WOMD one on Argoverse 1 shards: refused
+    // before scoring, naming both datasets.
+    let o = eval(&scenes, &root.join("av1-model"), &["--model", path_str(&fixture("ht_tiny.onnx"))]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr_text(&o));
+    let e = stderr_text(&o);
+    assert!(
+        e.contains("was built for argoverse1 (t_hst = 20, t_fut = 30)") && e.contains("the shards are womd (t_hst = 11, t_fut = 80)"),
+        "{e}"
+    );
+    assert!(!root.join("av1-model/report.json").exists());
+    let av1 = root.join("av1");
+    assert_success(&common::run_preprocess(&common::csv_dir("forecasting_sample"), &common::map_dir(), &av1, &[]));
+    let o = eval(&av1, &root.join("womd-model"), &["--model", path_str(&fixture("ht_tiny_womd.onnx"))]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr_text(&o));
+    let e = stderr_text(&o);
+    assert!(e.contains("was built for womd (t_hst = 11, t_fut = 80)") && e.contains("the shards are argoverse1"), "{e}");
+}
+
+/// `--device cuda` runs the WOMD fixture on the GPU where the loaded ONNX Runtime has the CUDA
+/// execution provider and it starts; elsewhere (the tests' ORT is PyPI's CPU build,
+/// scripts/requirements.txt) it fails at once, before any scoring, naming what is missing.
+#[test]
+fn device_cuda_with_the_womd_fixture_runs_on_the_gpu_or_fails_at_once_naming_what_is_missing() {
+    let root = temp_dir("womd-eval-cuda");
+    let Some(scenes) = womd_scenes(&root) else { return };
+    let model = fixture("ht_tiny_womd.onnx");
+    let out = root.join("cuda");
+    let start = std::time::Instant::now();
+    let o = eval(&scenes, &out, &["--model", path_str(&model), "--device", "cuda"]);
+    if no_onnx_runtime(&o) {
+        return;
+    }
+    let e = stderr_text(&o);
+    if o.status.code() == Some(0) {
+        // A CUDA build of ONNX Runtime and a GPU: the report records the device, and the
+        // figures are those of the CPU up to float rounding.
+        println!("--device cuda ran on the GPU");
+        let report = read_json(&out.join("report.json"));
+        assert_eq!(report["models"][0]["device"], "cuda:0");
+        let cpu = root.join("cpu");
+        assert_success(&eval(&scenes, &cpu, &["--model", path_str(&model), "--device", "cpu"]));
+        let (g, c) = (result(&out), result(&cpu));
+        let fde = |r: &serde_json::Value| r["motion_metrics"]["headline"]["min_fde"].as_f64().unwrap();
+        assert!((fde(&g) - fde(&c)).abs() < 1e-2, "{} vs {}", fde(&g), fde(&c));
+        return;
+    }
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    let no_provider = e.contains("no CUDA execution provider") && e.contains("onnxruntime-gpu==");
+    let no_gpu = e.contains("did not start") && e.contains("no usable GPU");
+    assert!(e.contains("--device cuda:0") && (no_provider || no_gpu), "{e}");
+    assert!(start.elapsed().as_secs() < 30, "before any scoring");
+    assert!(!out.join("report.json").exists());
+    // On the CPU the same model is scored, and the report records the device.
+    assert_success(&eval(&scenes, &out, &["--model", path_str(&model), "--device", "cpu"]));
+    assert_eq!(read_json(&out.join("report.json"))["models"][0]["device"], "cpu");
+}

@@ -17,6 +17,7 @@ import torch
 from htkit.torch import ShardDataset, contract_inputs
 from htkit.ht.export import export, htkit_env, parity
 from htkit.ht.export import main as export_main
+from htkit.layout import MODEL_METADATA
 from htkit.shards import ManifestError
 from htkit.ht.model import HT, make_config
 from htkit.ht.train import load_model
@@ -24,6 +25,7 @@ from htkit.ht.train import main as train_main
 
 CONTRACT = json.loads((REPO / "schemas" / "model.contract.json").read_text())
 FIXTURE = REPO / "tests" / "fixtures" / "ht_tiny.onnx"
+WOMD_FIXTURE = REPO / "tests" / "fixtures" / "ht_tiny_womd.onnx"
 DTYPES = {"float32": onnx.TensorProto.FLOAT, "int64": onnx.TensorProto.INT64}
 
 
@@ -79,6 +81,31 @@ def test_committed_fixture_follows_the_contract_and_htkit_scores_it(tmp_path, ht
     report = json.loads((out / "report.json").read_text())
     text = json.dumps(report)
     assert "ht_tiny" in text and (out / "agents.parquet").exists()
+
+
+def test_committed_womd_fixture_follows_the_contract_at_eleven_eighty_and_names_womd(womd_shards):
+    """tests/fixtures/ht_tiny_womd.onnx (python/README.md "WOMD"): exported from the shards of the
+    two shared WOMD scenarios, its graph fixes t_hst 11, t_fut 80 and its metadata names womd and
+    that time base (htkit eval refuses it on other shards by that name)."""
+    ds = ShardDataset(womd_shards)
+    assert (ds.dataset, ds.time_base.history_steps, ds.time_base.future_steps) == ("womd", 11, 80)
+    model = onnx.load(WOMD_FIXTURE)
+    check_contract(model, ds.time_base)
+    meta = {p.key: p.value for p in model.metadata_props}
+    assert meta[MODEL_METADATA["dataset"]] == "womd", meta
+    tb = json.loads(meta[MODEL_METADATA["time_base"]])
+    assert (tb["history_steps"], tb["future_steps"]) == (11, 80), tb
+    assert WOMD_FIXTURE.stat().st_size < 2e6
+    sess = ort.InferenceSession(str(WOMD_FIXTURE), providers=["CPUExecutionProvider"])
+    scenes = list(ds)
+    assert len(scenes) == 2
+    for s in scenes:
+        traj, prob, man, lane = sess.run(None, contract_inputs(s))
+        a, v = len(s["agent_features"]), len(s["lane_features"])
+        assert traj.shape == (a, 6, 80, 2) and prob.shape == (a, 6) and lane.shape == (a, v)
+        np.testing.assert_allclose(prob.sum(1), 1.0, rtol=1e-5)
+        np.testing.assert_allclose(man.sum(1), 1.0, rtol=1e-5)
+        assert np.isfinite(traj).all() and lane.min() >= 0 and lane.max() <= 1
 
 
 def test_export_cli_checks_parity_and_htkit_eval_and_leaves_no_profiles(tmp_path, ht_shards, monkeypatch, capsys):
