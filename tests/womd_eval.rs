@@ -5,6 +5,7 @@
 
 mod common;
 
+use common::womd::womd_scenes;
 use common::{assert_success, path_str, read_json, run_htkit, stderr_text, temp_dir};
 use htkit::eval::motion_metrics::{BucketedStats, Headline};
 use htkit::eval::motion_metrics::{
@@ -15,27 +16,6 @@ use htkit::scene::Scene;
 use htkit::sequence::ObjectType;
 use htkit::shard::manifest::SceneManifest;
 use std::path::{Path, PathBuf};
-
-/// The two shared Scenario TFRecords preprocessed into `root/scenes` (one shard each), or
-/// None (the test is skipped, saying so).
-fn womd_scenes(root: &Path) -> Option<PathBuf> {
-    let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/womd");
-    if !data.join("motion_data_one_scenario.tfrecord").is_file() {
-        println!("skipped: no shared WOMD data at {}", data.display());
-        return None;
-    }
-    let split = root.join("validation");
-    std::fs::create_dir_all(&split).unwrap();
-    for f in ["motion_data_one_scenario.tfrecord", "womd_scenario_input.tfrecord"] {
-        std::fs::copy(data.join(f), split.join(f)).unwrap();
-    }
-    let out = root.join("scenes");
-    let run = run_htkit(&["preprocess", "--tfrecord-dir", path_str(&split), "--out", path_str(&out), "--quiet"]);
-    // One lane of 637f20cafde22ff8 is degenerate and rejected (exit 1); both scenes are written.
-    assert!(matches!(run.status.code(), Some(0 | 1)), "{}", stderr_text(&run));
-    assert_eq!(read_json(&out.join("summary.json"))["scenes_written"], 2);
-    Some(out)
-}
 
 fn eval(scenes: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec!["eval", "--scenes", path_str(scenes), "--out", path_str(out), "--quiet"];

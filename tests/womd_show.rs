@@ -6,6 +6,7 @@
 
 mod common;
 
+use common::womd::{FILES, womd_data};
 use common::{assert_success, attr, elements, path_str, run_htkit, stderr_text, temp_dir};
 use htkit::dataset::womd::{self, MapOptions, proto, scenario, tfrecord::RecordReader};
 use htkit::render::markings::{SIGNAL_CAUTION, SIGNAL_GO, SIGNAL_STOP, SIGNAL_UNKNOWN};
@@ -13,19 +14,6 @@ use htkit::scene::Scene;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
-
-const FILES: [&str; 2] = ["motion_data_one_scenario.tfrecord", "womd_scenario_input.tfrecord"];
-
-/// `../shared/data/womd` beside the repository, or None (the test is skipped, saying so).
-fn womd_data() -> Option<PathBuf> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/womd");
-    if FILES.iter().all(|f| dir.join(f).is_file()) {
-        Some(dir)
-    } else {
-        println!("skipped: no shared WOMD data at {}", dir.display());
-        None
-    }
-}
 
 /// The shared Scenario files copied into a split `validation` and preprocessed once: (split
 /// dir, scene output).

@@ -4,6 +4,7 @@
 #![allow(dead_code)]
 
 pub mod av2;
+pub mod womd;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
