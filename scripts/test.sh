@@ -4,7 +4,7 @@
 # pip-installed into .venv (the binary of that release build, no second compile), mypy over it,
 # the Python tests against the installed package (python/tests, the package's: htkit.shards and
 # htkit.layout against the Rust outputs, the Dataset, the HT model, its training and ONNX export,
-# AV2 metrics against av2-api's own; scripts/tests, the scripts': shards open in pyarrow, polars
+# AV2 metrics against av2-api's own, WOMD metrics against Waymo's op; scripts/tests, the scripts': shards open in pyarrow, polars
 # and DuckDB, the ONNX fixtures, predictions and submission files, the helper scripts), then
 # every command of the README as written. Needs ../shared/data beside the repository.
 # The Rust tests run in the release profile, so the build of scripts/run_sample.sh serves both
@@ -28,10 +28,13 @@ step "PyTorch for the HT model's tests (scripts/setup_ht.sh: 2-4 min and 2.5 GB 
 scripts/setup_ht.sh
 step "av2-api metrics and submission modules for the parity tests (scripts/setup_av2.sh: ~25 s, ~150 MB the first time)"
 scripts/setup_av2.sh
+step "WOMD's official tools for the metrics parity test, in their own venv (scripts/setup_womd_tools.sh .womd-tools: ~1 min, 1.2 GB the first time)"
+WOMD_TF_PYTHON=$(scripts/setup_womd_tools.sh "$PWD/.womd-tools" | sed -n 's/^WOMD_TF_PYTHON=//p')
+export WOMD_TF_PYTHON
 step "mypy (the types of python/htkit: pyproject.toml [tool.mypy])"
 .venv/bin/mypy
 step "Python tests, the package's (python/tests) and the scripts' (scripts/tests), against the installed package (.venv/bin/pytest: the source tree is not on sys.path)"
-HT_REQUIRE_TORCH=1 HTKIT_BIN="$PWD/.venv/bin/htkit" .venv/bin/pytest -q python/tests scripts/tests
+HT_REQUIRE_TORCH=1 HTKIT_REQUIRE_WOMD_TOOLS=1 HTKIT_BIN="$PWD/.venv/bin/htkit" .venv/bin/pytest -q python/tests scripts/tests
 step "README commands, as written"
 .venv/bin/python scripts/check_readme.py
 step "the Slurm job scripts on a real Slurm (scripts/ci/slurm_test.sh; about 1 min; skipped without one)"

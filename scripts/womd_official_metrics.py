@@ -299,7 +299,9 @@ def write_submission(scenarios, make, rng, out: str, name: str) -> None:
             sub = motion_submission_pb2.MotionChallengeSubmission(
                 submission_type=motion_submission_pb2.MotionChallengeSubmission.MOTION_PREDICTION,
                 account_name="htkit@example.com", unique_method_name=name, authors=["htkit"],
-                affiliation="htkit", description=f"{name}: scripts/womd_official_metrics.py", method_link="n/a")
+                affiliation="htkit", description=f"{name}: scripts/womd_official_metrics.py", method_link="n/a",
+                uses_lidar_data=False, uses_camera_data=False, uses_public_model_pretraining=False,
+                num_model_parameters="0K")
             sp = sub.scenario_predictions.add(scenario_id=s.scenario_id)
             for r in s.tracks_to_predict:
                 t = s.tracks[r.track_index]

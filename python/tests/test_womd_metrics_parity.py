@@ -10,19 +10,11 @@ the same challenge submission file (a .tar.gz of MotionChallengeSubmission proto
   op on the cv.tar.gz it wrote;
 - a model: the same with tests/fixtures/ht_tiny_womd.onnx (skipped where the file is absent).
 
-Until the writer is there, the cv case is also run with htkit cv's trajectories recomputed here
-from the scene shards as src/predict/baselines.rs computes them (float32 in the scene frame:
-the current position plus (t+1)·scale times the last displacement feature; then the world
-frame, float32): `htkit eval --model cv`'s report against the op on that submission, to 1e-5.
-
-Each case is skipped, saying why, where this htkit has no WOMD submission format yet: where
-`--predictions SUB.tar.gz` or `--submission SUB.tar.gz` is refused as not Parquet or as the AV2
-challenge's format, or no .tar.gz is written (any other refusal fails). And always, the
-official side checked on its own: the op on a constant-velocity submission built in Python from
-the Scenario protos with htkit cv's speed scales and probabilities against `htkit eval --model
-cv`'s report, to the precision that two computations of the same extrapolation allow (htkit's
-in the scene frame in float32, this one in the world frame: points a float32 rounding apart,
-which 80 steps of extrapolation grow to about 1e-4 m).
+And the official side checked on its own: the op on a constant-velocity submission built in
+Python from the Scenario protos with htkit cv's speed scales and probabilities against `htkit
+eval --model cv`'s report, to the precision that two computations of the same extrapolation
+allow (htkit's in the scene frame in float32, this one in the world frame: points a float32
+rounding apart, which 80 steps of extrapolation grow to about 1e-4 m).
 
 The op runs in a python with TensorFlow and waymo-open-dataset: $WOMD_TF_PYTHON, else
 /work/bench-venv/bin/python (scripts/setup_womd_tools.sh makes it; scripts/bench_womd.sh's
@@ -36,9 +28,8 @@ import os
 import subprocess
 import tarfile
 from pathlib import Path
+from typing import NoReturn
 
-import numpy as np
-import pyarrow.parquet as pq
 import pytest
 
 from scripts.htkit_bin import htkit_bin  # scripts.* importable: conftest.py puts the repository on sys.path
@@ -53,10 +44,15 @@ DEFAULT_TF_PYTHON = "/work/bench-venv/bin/python"
 SEEDS = (1, 2, 3)
 METRICS = ("min_ade", "min_fde", "miss_rate", "overlap_rate", "map")
 TOL = 1e-5
-CV_SCALES = (1.0, 0.9, 1.1, 0.75, 1.25, 0.5)  # src/predict/baselines.rs, most probable first
-CV_PROBABILITIES = (0.5, 0.1, 0.1, 0.1, 0.1, 0.1)
 # The Python cv against htkit's: the same extrapolation computed two ways (module doc).
 CV_TOL = {"min_ade": 1e-3, "min_fde": 1e-3, "miss_rate": TOL, "overlap_rate": TOL, "map": TOL}
+
+
+def no_tools(reason: str) -> NoReturn:
+    """Skip, or fail where HTKIT_REQUIRE_WOMD_TOOLS=1 (scripts/test.sh installs the tools)."""
+    if os.environ.get("HTKIT_REQUIRE_WOMD_TOOLS") == "1":
+        pytest.fail(f"HTKIT_REQUIRE_WOMD_TOOLS=1 but {reason}")
+    pytest.skip(reason)
 
 
 def tf_python() -> str:
@@ -67,11 +63,11 @@ def tf_python() -> str:
         run = subprocess.run([py, "-c", probe], capture_output=True, text=True, timeout=300,
                              env={**os.environ, "TF_CPP_MIN_LOG_LEVEL": "2"})
     except (OSError, subprocess.TimeoutExpired) as e:
-        pytest.skip(f"no python with waymo-open-dataset's metrics op at {py} ({e}): set WOMD_TF_PYTHON "
+        no_tools(f"no python with waymo-open-dataset's metrics op at {py} ({e}): set WOMD_TF_PYTHON "
                     "(scripts/setup_womd_tools.sh makes one)")
     if run.returncode != 0:
         last = (run.stderr.strip().splitlines() or ["?"])[-1]
-        pytest.skip(f"{py} cannot import waymo-open-dataset's metrics op ({last}): set WOMD_TF_PYTHON "
+        no_tools(f"{py} cannot import waymo-open-dataset's metrics op ({last}): set WOMD_TF_PYTHON "
                     "(scripts/setup_womd_tools.sh makes one)")
     return py
 
@@ -87,38 +83,16 @@ def htkit_eval(*args) -> tuple[int, str]:
     return run.returncode, run.stderr.strip()
 
 
-def not_yet(err: str, what: str) -> None:
-    """A refusal that says this htkit has no WOMD submission format (it takes a .tar.gz for
-    Parquet, or the AV2 challenge's format) is a skip; any other fails."""
-    if "Parquet" not in err and "AV2" not in err:
-        pytest.fail(f"{what} failed: {err[-2000:]}")
-
-
-def htkit_cv_points(scenes: Path) -> dict:
-    """htkit cv's trajectories of the tracks to predict (role bit 1), recomputed from the scene
-    shards as baselines.rs and motion_scoring.rs compute them: in the scene frame in float32,
-    p + ((t+1)·s)·f with p the current position and f the displacement feature at t = 0, at
-    the future steps 4, 9, ..., 79; then origin + R(theta)·point in double, kept as float32."""
-    out: dict = {}
-    for f in sorted(scenes.glob("scenes-*.parquet")):
-        cols = ["sequence_id", "origin_x", "origin_y", "theta", "agent_track_id", "agent_role", "agent_position",
-                "agent_features"]
-        for r in pq.read_table(f, columns=cols).to_pylist():
-            c, s = np.cos(r["theta"]), np.sin(r["theta"])
-            objs = out.setdefault(r["sequence_id"], {})
-            for a, role in enumerate(r["agent_role"]):
-                if not role & 1:
-                    continue
-                p = np.asarray(r["agent_position"][a], np.float32)
-                d = np.asarray(r["agent_features"][a][-1][:2], np.float32)
-                modes = []
-                for scale, prob in zip(CV_SCALES, CV_PROBABILITIES, strict=True):
-                    k = np.arange(5, 81, 5, dtype=np.float32) * np.float32(scale)  # (t+1)·s, float32
-                    x, y = (p[0] + k * d[0]).astype(np.float64), (p[1] + k * d[1]).astype(np.float64)
-                    world = np.stack([r["origin_x"] + c * x - s * y, r["origin_y"] + s * x + c * y], axis=-1)
-                    modes.append([prob, world.astype(np.float32).astype(np.float64).tolist()])
-                objs[r["agent_track_id"][a]] = modes
-    return out
+HEADER = """[submission]
+account_name = "htkit@example.com"
+unique_method_name = "parity"
+authors = ["htkit"]
+affiliation = "htkit"
+uses_lidar_data = false
+uses_camera_data = false
+uses_public_model_pretraining = false
+num_model_parameters = "0K"
+"""
 
 
 def bundles(report_dir: Path) -> list[dict]:
@@ -165,13 +139,12 @@ def parity(womd_shards, tmp_path_factory) -> dict[str, tuple[list[dict], list[di
     official(py, "random", *SCENARIOS, *pairs)
     for s, f in zip(SEEDS, randoms, strict=True):
         name = f"random{s}"
-        subs[name] = f
         rc, err = htkit_eval("--predictions", f, "--scenes", womd_shards, "--agents", "target", "--out", d / name)
-        if rc != 0:
-            not_yet(err, f"htkit eval --predictions {f.name} (a WOMD challenge submission)")
-        ours[name] = bundles(d / name) if rc == 0 else (
-            f"htkit eval does not read --predictions {f.name} (a WOMD challenge submission): {err[-300:]}")
+        assert rc == 0, f"htkit eval --predictions {f.name}: {err[-2000:]}"
+        subs[name], ours[name] = f, bundles(d / name)
 
+    header = d / "submission.toml"
+    header.write_text(HEADER)
     models = {"cv": "cv"}
     if MODEL.is_file():
         models["model"] = str(MODEL)
@@ -180,26 +153,14 @@ def parity(womd_shards, tmp_path_factory) -> dict[str, tuple[list[dict], list[di
     for name, model in models.items():
         f = d / f"{name}.tar.gz"
         rc, err = htkit_eval("--scenes", womd_shards, "--model", model, "--agents", "target", "--submission", f,
-                             "--out", d / name)
-        if rc != 0:
-            not_yet(err, f"htkit eval --model {name} --submission {f.name} on WOMD scenes")
-            ours[name] = f"htkit eval writes no WOMD submission (--submission {f.name}): {err[-300:]}"
-        elif not (f.is_file() and tarfile.is_tarfile(f)):
-            ours[name] = f"htkit eval --submission {f.name} wrote no .tar.gz (no WOMD challenge submission yet)"
-        else:
-            subs[name], ours[name] = f, bundles(d / name)
+                             "--config", header, "--out", d / name)
+        assert rc == 0 and tarfile.is_tarfile(f), f"htkit eval --model {name} --submission {f.name}: {err[-2000:]}"
+        subs[name], ours[name] = f, bundles(d / name)
 
     # The official side on its own: a Python cv against htkit's cv report.
     subs["python_cv"] = d / "python_cv.tar.gz"
     official(py, "cv", *SCENARIOS, "--out", subs["python_cv"])
-    rc, err = htkit_eval("--scenes", womd_shards, "--model", "cv", "--agents", "target", "--out", d / "htkit_cv")
-    assert rc == 0, err
-    ours["python_cv"] = bundles(d / "htkit_cv")
-    # htkit cv's own trajectories, recomputed here, against the same report.
-    (d / "htkit_cv_replica.json").write_text(json.dumps(htkit_cv_points(womd_shards)))
-    subs["htkit_cv_replica"] = d / "htkit_cv_replica.tar.gz"
-    official(py, "points", d / "htkit_cv_replica.json", *SCENARIOS, "--out", subs["htkit_cv_replica"])
-    ours["htkit_cv_replica"] = ours["python_cv"]
+    ours["python_cv"] = ours["cv"]
 
     scored = {n: f for n, f in subs.items() if not isinstance(ours[n], str)}
     pairs = [a for n, f in scored.items() for a in ("--submission", f, "--out", d / f"{n}.json")]
@@ -233,7 +194,3 @@ def test_model_submission_scores_as_the_official_op(parity):
 
 def test_official_op_on_a_python_cv_agrees_with_htkit_cv(parity):
     check(parity, "python_cv", CV_TOL)
-
-
-def test_official_op_on_htkit_cv_recomputed_equals_htkit_cv(parity):
-    check(parity, "htkit_cv_replica", dict.fromkeys(METRICS, TOL))
