@@ -384,3 +384,24 @@ fn device_cuda_with_the_womd_fixture_runs_on_the_gpu_or_fails_at_once_naming_wha
     assert_success(&eval(&scenes, &out, &["--model", path_str(&model), "--device", "cpu"]));
     assert_eq!(read_json(&out.join("report.json"))["models"][0]["device"], "cpu");
 }
+
+#[test]
+fn each_bundle_lists_its_trajectory_type_buckets_and_map_is_their_mean() {
+    let root = temp_dir("womd-eval-buckets");
+    let Some(scenes) = womd_scenes(&root) else { return };
+    let out = root.join("report");
+    assert_success(&eval(&scenes, &out, &["--model", "cv", "--agents", "target"]));
+    let bundles = result(&out)["motion_metrics"]["bundles"].as_array().cloned().unwrap_or_default();
+    assert_eq!(bundles.len(), 6);
+    for b in &bundles {
+        let buckets = b["buckets"].as_array().unwrap();
+        assert!(!buckets.is_empty(), "{b}");
+        // Every object measured at the step falls in one bucket.
+        let objects: u64 = buckets.iter().map(|x| x["objects"].as_u64().unwrap()).sum();
+        assert_eq!(objects, b["miss_count"].as_u64().unwrap(), "{b}");
+        let mean = buckets.iter().map(|x| x["ap"].as_f64().unwrap()).sum::<f64>() / buckets.len() as f64;
+        assert!((mean - b["map"].as_f64().unwrap()).abs() < 1e-12, "{b}");
+    }
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("### By trajectory type (8 s)") && md.contains("| cv | clean | pedestrian | – | 2 / 0.3333 |"), "{md}");
+}

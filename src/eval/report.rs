@@ -64,6 +64,7 @@ pub fn markdown(results: &[RunResult], header: &str, cfg: &EvalConfig) -> String
     }
     if results.iter().any(|r| r.motion_metrics.is_some()) {
         challenge_section(&mut s, results);
+        bucket_section(&mut s, results);
     }
     if results.iter().any(|r| r.world.is_some()) {
         world_section(&mut s, results, cfg.top_k, cfg.miss_threshold);
@@ -124,6 +125,40 @@ fn challenge_section(s: &mut String, results: &[RunResult]) {
 
 /// The multi-agent table (`--agents scored`, docs/reference.md §6.3): per run, the means over
 /// scenes of the best world's figures and the actor miss rate.
+/// The challenge's trajectory-type buckets at the last horizon (8 s): per run and object type,
+/// each bucket's objects and AP (mAP is their mean).
+fn bucket_section(s: &mut String, results: &[RunResult]) {
+    use crate::trajectory_type::TrajectoryType;
+    let last = |t: &crate::eval::motion_scoring::ChallengeTable| t.bundles.iter().map(|b| b.measurement_step).max();
+    s.push_str("\n\n### By trajectory type (8 s)\n\n");
+    s.push_str("Each object's trajectory type is the challenge's bucket of its whole observed track (its last valid future state against its current state; right-U-turns counted as right turns). Each cell: objects / AP at the last horizon; mAP above is the mean AP over the buckets that hold objects.\n\n");
+    let shown: Vec<TrajectoryType> = TrajectoryType::ALL.into_iter().filter(|&t| t != TrajectoryType::RightUTurn).collect();
+    s.push_str(&format!(
+        "| model | noise | type | {} |\n",
+        shown.iter().map(|t| t.name().replace('_', " ")).collect::<Vec<_>>().join(" | ")
+    ));
+    s.push_str(&format!("| --- | --- | --- |{}\n", " --- |".repeat(shown.len())));
+    for r in results.iter().filter(|r| r.seed.is_none()) {
+        let Some(t) = &r.motion_metrics else { continue };
+        let Some(step) = last(t) else { continue };
+        for b in t.bundles.iter().filter(|b| b.measurement_step == step) {
+            let cells: Vec<String> = shown
+                .iter()
+                .map(|&tt| {
+                    b.buckets.iter().find(|x| x.trajectory_type == tt).map_or("–".to_string(), |x| format!("{} / {}", x.objects, f(x.ap)))
+                })
+                .collect();
+            s.push_str(&format!(
+                "| {} | {} | {} | {} |\n",
+                r.model,
+                r.level(),
+                b.object_kind.map_or("all", |k| k.name()),
+                cells.join(" | ")
+            ));
+        }
+    }
+}
+
 fn world_section(s: &mut String, results: &[RunResult], k: usize, miss: f64) {
     s.push_str("\n\n## Multi-agent worlds (`--agents scored`)\n\n");
     s.push_str(&format!(

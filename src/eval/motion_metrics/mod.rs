@@ -83,7 +83,7 @@ pub use input::{
     JointTrajectories, ObjectKind, ObjectPrediction, ObjectState, PredictionGroup, ScenarioInput, ScoredTrajectory, SubmissionKind, Track,
     Trajectory,
 };
-pub use stats::{Accumulator, BucketedStats, Headline, MetricsBundle, MetricsStats, Rate, scenario_stats};
+pub use stats::{Accumulator, BucketFigures, BucketedStats, Headline, MetricsBundle, MetricsStats, Rate, scenario_stats};
 
 use crate::error::Result;
 

@@ -20,13 +20,14 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use super::average_precision::{MapStats, add_group_samples, group_bucket, mean_average_precision};
+use super::average_precision::{MapStats, add_group_samples, average_precision, group_bucket, mean_average_precision};
 use super::config::MetricsConfig;
 use super::displacement::{Displacement, min_displacement};
 use super::input::{ObjectKind, ScenarioInput, validate};
 use super::miss::is_miss;
 use super::overlap::overlaps;
 use crate::error::Result;
+use crate::trajectory_type::TrajectoryType;
 
 /// Measurements of one metric: their mean is the metric. Kept as values, so that the sum does
 /// not depend on the order the measurements arrived in.
@@ -168,11 +169,40 @@ pub struct MetricsBundle {
     pub fde_count: usize,
     pub miss_count: u64,
     pub overlap_count: u64,
+    /// The trajectory-type buckets that hold objects (measured at this step), in code order:
+    /// what mAP averages.
+    #[serde(default)]
+    pub buckets: Vec<BucketFigures>,
+}
+
+/// One trajectory-type bucket of a bundle: its objects (prediction groups measured) and its
+/// average precision, plain and soft.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BucketFigures {
+    pub trajectory_type: TrajectoryType,
+    pub objects: u64,
+    pub ap: f64,
+    pub soft_ap: f64,
+}
+
+/// The buckets of `map` / `soft_map` that hold objects.
+fn bucket_figures(map: &MapStats, soft_map: &MapStats) -> Vec<BucketFigures> {
+    TrajectoryType::ALL
+        .into_iter()
+        .filter(|&t| map.bucket(t).num_trajectories > 0)
+        .map(|t| BucketFigures {
+            trajectory_type: t,
+            objects: map.bucket(t).num_trajectories,
+            ap: average_precision(&mut map.bucket(t).clone()),
+            soft_ap: average_precision(&mut soft_map.bucket(t).clone()),
+        })
+        .collect()
 }
 
 impl MetricsBundle {
     pub fn from_stats(config: &MetricsConfig, object_kind: Option<ObjectKind>, step: usize, s: &MetricsStats) -> MetricsBundle {
         let (mut map, mut soft_map) = (s.map.clone(), s.soft_map.clone());
+        let buckets = bucket_figures(&s.map, &s.soft_map);
         MetricsBundle {
             object_kind,
             measurement_step: step,
@@ -187,6 +217,7 @@ impl MetricsBundle {
             fde_count: s.min_fde.count(),
             miss_count: s.miss_rate.measured,
             overlap_count: s.overlap_rate.measured,
+            buckets,
         }
     }
 }
@@ -285,6 +316,27 @@ mod tests {
     }
 
     #[test]
+    fn a_bundle_lists_its_buckets_and_map_is_their_mean_ap() {
+        use super::super::average_precision::PredictionSample;
+        let sample = |confidence, true_positive| PredictionSample { confidence, true_positive };
+        let mut s = MetricsStats::default();
+        // Straight: 2 objects, one hit at the top confidence: AP 0.5 (precision 1 at recall 0.5).
+        let straight = &mut s.map.buckets[TrajectoryType::Straight.code() as usize];
+        straight.samples = vec![sample(0.9, true), sample(0.1, false)];
+        straight.num_trajectories = 2;
+        // Left turn: 1 object, hit by its only prediction: AP 1.
+        let left = &mut s.map.buckets[TrajectoryType::LeftTurn.code() as usize];
+        left.samples = vec![sample(0.5, true)];
+        left.num_trajectories = 1;
+        s.soft_map = s.map.clone();
+        let b = MetricsBundle::from_stats(&MetricsConfig::challenge(), Some(ObjectKind::Vehicle), 15, &s);
+        let got: Vec<(TrajectoryType, u64, f64)> = b.buckets.iter().map(|x| (x.trajectory_type, x.objects, x.ap)).collect();
+        assert_eq!(got, [(TrajectoryType::Straight, 2, 0.5), (TrajectoryType::LeftTurn, 1, 1.0)]);
+        assert_eq!(b.map, 0.75);
+        assert_eq!(b.buckets.iter().map(|x| x.soft_ap).collect::<Vec<_>>(), [0.5, 1.0]);
+    }
+
+    #[test]
     fn the_headline_weighs_every_bundle_alike() {
         let config = MetricsConfig::challenge();
         let bundle = |kind, step, v: f64| MetricsBundle {
@@ -301,6 +353,7 @@ mod tests {
             fde_count: 1,
             miss_count: 1,
             overlap_count: 1,
+            buckets: Vec::new(),
         };
         let bundles = vec![
             bundle(ObjectKind::Vehicle, 5, 1.0),
