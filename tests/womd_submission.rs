@@ -158,7 +158,9 @@ fn every_defect_of_a_file_is_refused_by_scenario_and_track_and_nothing_scored() 
         ),
         (
             "wrong length",
-            defective(&root, "d", &good, |m| drop(objects(m, 0)[0].trajectories[1].center_x.pop())),
+            defective(&root, "d", &good, |m| {
+                objects(m, 0)[0].trajectories[1].center_x.pop();
+            }),
             format!("scenario {sid}, track {first_track}: trajectory 1: 15 x and 16 y values, expected 16 each"),
         ),
         (
