@@ -14,8 +14,8 @@ pub const USAGE: &str = "\
 htkit eval --scenes <dir> [--labels <dir>] --model <model.onnx|cv|cyra> [--model ...]
                   [--agents target|scored|all] [--skip-parked] [--out report/] [--threads N] [--config htkit.toml]
                   [--noise po=0.05 | --sweep po=0.01,0.03 --sweep pn=0.01,0.03] [--seed 7] [--seeds 3]
-                  [--partition i/n] [--submission submission.parquet]
-       htkit eval --predictions preds.parquet [--scenes <dir>] [--agents target|scored] [--out report/]";
+                  [--partition i/n] [--submission submission.parquet|submission.tar.gz]
+       htkit eval --predictions preds.parquet|submission.tar.gz [--scenes <dir>] [--agents target|scored] [--out report/]";
 
 pub const DETAILS: &str = "\
 --model may be given several times: the models are scored side by side. `cv` (constant
@@ -63,8 +63,20 @@ written (every scenario and required track, 60 finite points, at most 6 modes, p
 run leaves no file. Every focal and scored track observed at t = 0 is in the
 shards wherever it is (not only inside the 100 m ROI), so a multi-agent file covers them all.
 
---predictions takes htkit's predictions format or such a submission (told apart by the
-columns); what only a model run uses (--model, --noise, --sweep, --labels, --skip-parked,
+WOMD challenge submissions (docs/reference.md §7.7): --submission <file.tar.gz> (WOMD shards,
+one --model, --agents target) writes the motion-prediction challenge's archive of
+MotionChallengeSubmission protocol buffers: per scenario and track to predict the 6 most
+probable modes, 16 world-frame points each (0.5 ... 8 s), the model's probabilities as
+confidences: the points the challenge table of the run scores. Its header comes from the
+[submission] section of --config (account_name, unique_method_name, authors, affiliation,
+uses_lidar_data, uses_camera_data, uses_public_model_pretraining, num_model_parameters; see
+htkit.example.toml); a missing field is refused before scoring. Checked, then written
+atomically, the same bytes for the same run.
+
+--predictions takes htkit's predictions format, an AV2 submission (told apart by the columns)
+or a WOMD submission (a .tar.gz, one of its member files, or a directory of them: told apart by
+the bytes; scored with the challenge's metrics only, --agents target, every defect named by
+scenario and track); what only a model run uses (--model, --noise, --sweep, --labels, --skip-parked,
 --partition, --submission) is refused beside it. A submission needs --scenes (the scene frames, the ground truth) and is checked
 against them, every defect named by (scenario, track): a missing scenario or required track, an
 unknown scenario or track, a trajectory of another length, a non-finite value, more than 6
@@ -84,6 +96,8 @@ Examples (after scripts/run_sample.sh):
     htkit eval --scenes out/numbered_1_to_200 --model cv --sweep po=0.05,0.1 --sweep pn=0.05 --seeds 3 --out out/noise
     htkit eval --scenes out/av2_val --model ht_av2.onnx --agents scored --submission out/val.parquet --out out/val
     htkit eval --scenes out/av2_val --predictions out/val.parquet --agents scored --out out/val_again
+    htkit eval --scenes out/womd_val --model ht_womd.onnx --submission out/womd.tar.gz --config htkit.toml --out out/womd
+    htkit eval --scenes out/womd_val --predictions out/womd.tar.gz --out out/womd_again
 
 Exit status: 0 the report (or the part) was written; 2 it could not be (bad arguments, a model
 that breaks the contract, unreadable or changed shards, labels of other scenes, a refused
@@ -116,7 +130,7 @@ pub struct Args {
     /// model.onnx, cv or cyra; repeat to compare models
     #[arg(long)]
     pub model: Vec<String>,
-    /// Score predictions given as Parquet: htkit's (scene_id, agent_index, trajectories, probabilities[, gt_future]) or an AV2 challenge submission (with --scenes)
+    /// Score predictions already written: htkit's Parquet (scene_id, agent_index, trajectories, probabilities[, gt_future]), an AV2 challenge submission or a WOMD one (.tar.gz; both with --scenes)
     #[arg(long)]
     pub predictions: Option<PathBuf>,
     /// Where ONNX models run: cpu, or cuda / cuda:N (ONNX Runtime's CUDA execution provider; needs the onnxruntime-gpu wheel's library)
@@ -140,7 +154,7 @@ pub struct Args {
     /// Draws of each noise level (seeds seed, seed+1, ...); the report gives their mean and spread
     #[arg(long, default_value_t = 1)]
     pub seeds: u64,
-    /// Also write the AV2 challenge submission (Parquet) of the model's predictions: --agents target = the focal tracks, scored = focal + scored
+    /// Also write the challenge submission of the model's predictions: AV2 a Parquet (--agents target = the focal tracks, scored = focal + scored), WOMD a .tar.gz (the tracks to predict; header from [submission] of --config)
     #[arg(long)]
     pub submission: Option<PathBuf>,
     /// Report directory

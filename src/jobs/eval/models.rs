@@ -169,7 +169,7 @@ fn refuse_if_none_scored(scenes_dir: &Path, per_shard: &ShardAccs) -> Result<()>
 
 fn nothing_to_score(dir: &Path, what: &str) -> Error {
     Error::usage(format!(
-        "--scenes {}: {what}: a test split? Nothing to score; to forecast it give --submission <file.parquet> (the AV2 challenge file; its scores come from the challenge server)",
+        "--scenes {}: {what}: a test split? Nothing to score; to forecast it give --submission <file> (the challenge's file: AV2 a .parquet, WOMD a .tar.gz; its scores come from the challenge server)",
         dir.display()
     ))
 }
