@@ -193,7 +193,7 @@ fn a_test_split_without_futures_is_written_and_checked_with_nothing_scored() {
     // Without --submission there is nothing to do: said before any scoring, exit 2, no report.
     let o = eval(&scenes, &root.join("nothing"), &["--model", "cv"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr_text(&o));
-    let want = "no scene of its first shard scenes-00000.parquet (1 scenes) has a future: a test split? Nothing to score; to forecast it give --submission <file.parquet>";
+    let want = "no scene of its first shard scenes-00000.parquet (1 scenes) has a future: a test split? Nothing to score; to forecast it give --submission <file> (the challenge's file: AV2 a .parquet";
     assert!(stderr_text(&o).contains(want), "{}", stderr_text(&o));
     assert!(!root.join("nothing/report.json").exists());
 }
@@ -431,6 +431,10 @@ fn a_submission_that_cannot_be_written_is_refused_before_scoring_and_leaves_no_f
     assert_success(&common::run_preprocess(&common::csv_dir("forecasting_sample"), &common::map_dir(), &av1, &[]));
     let o = eval(&av1, &root.join("out"), &["--model", "cv", "--submission", path_str(&file)]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr_text(&o).contains("needs argoverse2 shards (60 future steps); --scenes are argoverse1 (30"), "{}", stderr_text(&o));
+    let err = stderr_text(&o);
+    assert!(
+        err.contains("--scenes are argoverse1 (30 future steps), no challenge's") && err.contains("argoverse2 shards (60 future steps)"),
+        "{err}"
+    );
     assert!(!file.exists());
 }

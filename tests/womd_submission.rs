@@ -241,6 +241,35 @@ fn a_header_that_lacks_a_field_is_refused_before_scoring_and_leaves_no_file() {
 }
 
 #[test]
+fn a_file_size_limit_while_writing_leaves_no_debris() {
+    let root = temp_dir("womd-sub-limit");
+    let Some(scenes) = womd_scenes(&root) else { return };
+    let cfg = header_config(&root);
+    // As a full disk would: the write fails (SIGXFSZ is ignored, EFBIG), the error names the
+    // file, no `.partial` and no file is left. The archive is 5 KiB; the limit 2 KiB.
+    let limited = root.join("limited.tar.gz");
+    let o = std::process::Command::new("bash")
+        .args(["-c", "ulimit -f 2 && exec \"$0\" \"$@\"", env!("CARGO_BIN_EXE_htkit"), "eval", "--scenes", path_str(&scenes)])
+        .args([
+            "--out",
+            path_str(&root.join("out")),
+            "--quiet",
+            "--model",
+            "cv",
+            "--submission",
+            path_str(&limited),
+            "--config",
+            path_str(&cfg),
+        ])
+        .output()
+        .unwrap();
+    let err = stderr_text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("limited.tar.gz.partial") && err.contains("File too large"), "{err}");
+    assert!(!limited.exists() && !root.join("limited.tar.gz.partial").exists(), "no debris");
+}
+
+#[test]
 fn shards_of_the_other_challenge_are_refused_by_name() {
     let root = temp_dir("womd-sub-other");
     let Some(scenes) = womd_scenes(&root) else { return };
