@@ -288,3 +288,63 @@ fn shards_of_the_other_challenge_are_refused_by_name() {
     let err = stderr_text(&o);
     assert!(err.contains("is a WOMD motion-prediction challenge submission; --scenes") && err.contains("argoverse1 shards"), "{err}");
 }
+
+/// cv's predictions of the tracks to predict as an htkit predictions file (§5.8: K modes of 80
+/// scene-frame points and K probabilities per row), without gt_future.
+fn cv_predictions_file(scenes: &Path, path: &Path) {
+    use arrow_array::{ArrayRef, Float32Array, Int32Array, RecordBatch, StringArray};
+    use arrow_schema::{Field, Schema};
+    use htkit::predict::{Device, LaneInput, ModelInput, ModelSpec};
+    use htkit::shard::writer::{regular, wrap};
+    use std::sync::Arc;
+    let m = htkit::shard::manifest::SceneManifest::read(scenes).unwrap();
+    let (mut ids, mut agents, mut points, mut probs) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for f in m.files() {
+        for scene in htkit::shard::scenes::read_scenes(scenes, &f, &m.data.time_base).unwrap() {
+            let spec = ModelSpec::parse_for("cv", &scene.time_base, None, Device::Cpu).unwrap();
+            let lanes = LaneInput::new(&scene);
+            let pred = spec.predictor().unwrap().predict(&ModelInput::new(&scene.agents, &lanes, &scene.time_base)).unwrap();
+            for a in (0..scene.agents.len()).filter(|&a| scene.agents[a].role.is_some_and(|r| r.to_predict.is_some())) {
+                ids.push(scene.scene_id.clone());
+                agents.push(a as i32);
+                for k in 0..pred.num_modes {
+                    points.extend(pred.trajectory(a, k).flatten());
+                }
+                probs.extend_from_slice(pred.probabilities(a));
+            }
+        }
+    }
+    let (n, k) = (ids.len(), probs.len() / ids.len());
+    let traj: ArrayRef = Arc::new(Float32Array::from(points));
+    let columns: Vec<ArrayRef> = vec![
+        Arc::new(StringArray::from(ids)),
+        Arc::new(Int32Array::from(agents)),
+        wrap(wrap(wrap(traj, regular(n * k * 80, 2)), regular(n * k, 80)), regular(n, k)),
+        wrap(Arc::new(Float32Array::from(probs)), regular(n, k)),
+    ];
+    let fields: Vec<Field> = ["scene_id", "agent_index", "trajectories", "probabilities"]
+        .iter()
+        .zip(&columns)
+        .map(|(name, c)| Field::new(*name, c.data_type().clone(), false))
+        .collect();
+    let batch = RecordBatch::try_new(Arc::new(Schema::new(fields)), columns).unwrap();
+    let mut w = parquet::arrow::ArrowWriter::try_new(std::fs::File::create(path).unwrap(), batch.schema(), None).unwrap();
+    w.write(&batch).unwrap();
+    w.close().unwrap();
+}
+
+#[test]
+fn htkit_predictions_on_womd_scenes_get_the_challenge_table_of_the_model_run() {
+    let root = temp_dir("womd-htkit-predictions");
+    let Some(scenes) = womd_scenes(&root) else { return };
+    let file = root.join("cv.parquet");
+    cv_predictions_file(&scenes, &file);
+    let model = root.join("model");
+    assert_success(&eval(&scenes, &model, &["--model", "cv", "--agents", "target"]));
+    let back = root.join("back");
+    assert_success(&eval(&scenes, &back, &["--predictions", path_str(&file)]));
+    assert_eq!(challenge_table(&back), challenge_table(&model));
+    // The trajectory table too (the 4 tracks to predict with a full future).
+    let r = |d: &Path| read_json(&d.join("report.json"))["results"][0]["trajectory"]["min_fde_k6"]["mean"].as_f64().unwrap();
+    assert_eq!(r(&back), r(&model));
+}

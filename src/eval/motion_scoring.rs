@@ -95,18 +95,25 @@ pub fn scene_tracks(scene: &Scene) -> Vec<Track> {
 /// The prediction group of agent `a`: its most probable K modes (stable descending order),
 /// sampled at the prediction steps and carried to the world frame.
 pub fn agent_group(config: &MetricsConfig, scene: &Scene, pred: &Prediction, a: usize) -> PredictionGroup {
-    let probs = pred.probabilities(a);
-    let mut order: Vec<usize> = (0..pred.num_modes).collect();
+    let modes: Vec<Vec<[f32; 2]>> = (0..pred.num_modes).map(|k| pred.trajectory(a, k).collect()).collect();
+    modes_group(config, scene, &modes, pred.probabilities(a), a)
+}
+
+/// The prediction group of agent `a` from its modes (scene frame, one point per future step)
+/// and their probabilities: the most probable K (stable descending order), each sampled at the
+/// prediction steps (a missing step reads as NaN, which the metrics refuse) and carried to the
+/// world frame.
+pub fn modes_group(config: &MetricsConfig, scene: &Scene, modes: &[Vec<[f32; 2]>], probs: &[f32], a: usize) -> PredictionGroup {
+    let mut order: Vec<usize> = (0..modes.len().min(probs.len())).collect();
     order.sort_by(|&i, &j| probs[j].total_cmp(&probs[i]));
     order.truncate(config.max_predictions);
     let ratio = config.ratio();
     let alternatives = order
         .into_iter()
         .map(|k| {
-            let modes: Vec<[f32; 2]> = pred.trajectory(a, k).collect();
             let points = (0..config.prediction_steps())
                 .map(|i| {
-                    let p = modes.get((i + 1) * ratio - 1).copied().unwrap_or([f32::NAN; 2]);
+                    let p = modes[k].get((i + 1) * ratio - 1).copied().unwrap_or([f32::NAN; 2]);
                     let [x, y] = scene.frame.to_city([p[0] as f64, p[1] as f64]);
                     [x as f32, y as f32]
                 })

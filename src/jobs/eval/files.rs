@@ -23,7 +23,7 @@ use crate::scene::Scene;
 use crate::shard::eval_report::{FileConfig, ModelRecord, PredictionsData, SubmissionData};
 use crate::shard::manifest::SceneManifest;
 use crate::shard::motion_submission as motion;
-use crate::shard::predictions::PredictionsFile;
+use crate::shard::predictions::{PredictedAgent, PredictionsFile};
 use crate::shard::reader::{DECODE_BATCH_ROWS, stream_shard};
 use crate::shard::scenes::{EVAL_INPUT_COLUMNS, batch_to_scenes, read_scenes};
 use crate::shard::submission::{self, Expected, ScenarioForecast, TrackForecast};
@@ -49,14 +49,15 @@ pub(super) fn score_predictions(path: &Path, scenes: Option<&Path>, target: &Rep
         None => (file.first_gt_future_len()?.unwrap_or(0), "the length of the file's first gt_future"),
     };
     let (mut rows, mut partial) = (Vec::new(), 0u64);
-    for p in file.rows(horizon, horizon_source)? {
+    let predicted = file.rows(horizon, horizon_source)?;
+    for p in &predicted {
         let unknown = || file.error(format!("row {}: scene {} agent {} is not in --scenes", p.row, p.scene_id, p.agent_index));
         let known = match &known {
             Some((k, _)) => Some(k.get(&(p.scene_id.clone(), p.agent_index)).ok_or_else(unknown)?),
             None => None,
         };
-        let (track, future, full) = match p.gt_future {
-            Some(f) => (known.map(|k| k.0.clone()).unwrap_or_default(), f, true),
+        let (track, future, full) = match &p.gt_future {
+            Some(f) => (known.map(|k| k.0.clone()).unwrap_or_default(), f.clone(), true),
             None => known.cloned().ok_or_else(unknown)?,
         };
         if !full {
@@ -65,7 +66,7 @@ pub(super) fn score_predictions(path: &Path, scenes: Option<&Path>, target: &Rep
         }
         let score = score_trajectory(&p.modes, &p.probabilities, &future, cfg.top_k, cfg.miss_threshold);
         rows.push(AgentRow {
-            scene_id: p.scene_id,
+            scene_id: p.scene_id.clone(),
             agent_index: p.agent_index,
             track_id: track,
             run: 0,
@@ -74,7 +75,8 @@ pub(super) fn score_predictions(path: &Path, scenes: Option<&Path>, target: &Rep
             predicted_class: None,
         });
     }
-    let acc = RunAcc { rows, partial, scenes: 0, ..RunAcc::default() };
+    let challenge = scenes.map(|dir| predictions_challenge(dir, &predicted)).transpose()?.flatten();
+    let acc = RunAcc { rows, partial, scenes: 0, challenge, ..RunAcc::default() };
     let config = FileConfig { agents: "as given".into(), threads, miss_threshold_m: cfg.miss_threshold, top_k: cfg.top_k };
     let data = PredictionsData {
         predictions: path.display().to_string(),
@@ -86,6 +88,35 @@ pub(super) fn score_predictions(path: &Path, scenes: Option<&Path>, target: &Rep
     let header = format!("Agents scored: as given in the file (`--predictions`); data: {shown}.");
     let file_report = FileReport { path, start, header: &header, format: None };
     write_file_report(target, cfg, &file_report, &acc, config, &data)
+}
+
+/// The challenge metrics of htkit predictions against the scenes of `dir`, where their time
+/// base is the challenge's (WOMD; None elsewhere): every predicted agent with an observed
+/// future is an object to predict, its modes and probabilities as `--model` would give them
+/// ([`motion_scoring::modes_group`]), every agent of its scene the ground truth.
+fn predictions_challenge(dir: &Path, predicted: &[PredictedAgent]) -> Result<Option<ChallengeAcc>> {
+    let manifest = SceneManifest::read(dir)?;
+    let Some(config) = motion_scoring::config_for(&manifest.data.time_base).filter(|_| manifest.data.dataset.has_scene_details()) else {
+        return Ok(None);
+    };
+    let mut by_scene: HashMap<&str, Vec<&PredictedAgent>> = HashMap::new();
+    for p in predicted {
+        by_scene.entry(p.scene_id.as_str()).or_default().push(p);
+    }
+    let mut acc = ChallengeAcc { config: config.clone(), stats: Default::default() };
+    for_each_scene(dir, &manifest, |s| {
+        let Some(list) = by_scene.get(s.scene_id.as_str()) else { return Ok(()) };
+        let (targets, groups): (Vec<usize>, Vec<PredictionGroup>) = list
+            .iter()
+            .filter(|p| s.agents.get(p.agent_index).is_some_and(|a| a.future_valid.iter().any(|&v| v)))
+            .map(|p| (p.agent_index, motion_scoring::modes_group(&config, &s, &p.modes, &p.probabilities, p.agent_index)))
+            .unzip();
+        let stats = motion_scoring::groups_stats(&config, &s, &targets, &groups)
+            .map_err(|e| Error::scene(&s.scene_id, format!("challenge metrics: {e}")))?;
+        acc.merge(&ChallengeAcc { config: config.clone(), stats });
+        Ok(())
+    })?;
+    Ok(Some(acc))
 }
 
 /// Every agent's future in the preprocess output `dir`, and its future steps.
