@@ -235,6 +235,18 @@ fn a_header_that_lacks_a_field_is_refused_before_scoring_and_leaves_no_file() {
     );
     assert!(stderr_text(&o).contains("give --agents target, not --agents scored"), "{}", stderr_text(&o));
     assert_eq!(std::fs::read(&sub).unwrap(), b"an earlier run's file", "a refused run before the work leaves the old file alone");
+    // A name of the other challenge's format is refused before the work.
+    let o = eval(
+        &scenes,
+        &root.join("r5"),
+        &["--model", "cv", "--submission", path_str(&root.join("sub.parquet")), "--config", path_str(&good)],
+    );
+    let err = stderr_text(&o);
+    assert!(
+        err.contains("whose challenge takes the WOMD motion-prediction challenge's .tar.gz: name the file as such, e.g.")
+            && err.contains("submission.tar.gz"),
+        "{err}"
+    );
     // A folder as the target is refused before the work, naming a file to give.
     let o = eval(&scenes, &root.join("r4"), &["--model", "cv", "--submission", path_str(&root), "--config", path_str(&good)]);
     assert!(stderr_text(&o).contains("is a folder; give the file to write") && stderr_text(&o).contains("submission.tar.gz (WOMD)"));

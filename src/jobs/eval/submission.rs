@@ -51,6 +51,18 @@ pub(super) fn prepare(target: &ChallengeTarget, manifest: &SceneManifest) -> Res
             written.join("; ")
         )));
     };
+    let name = target.path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
+    let other = match format {
+        ChallengeFormat::Av2Parquet => [".tar.gz", ".tgz"].iter().any(|x| name.ends_with(x)),
+        ChallengeFormat::MotionProto => name.ends_with(".parquet"),
+    };
+    if other {
+        return Err(Error::usage(format!(
+            "{arg}: --scenes are {dataset} shards, whose challenge takes {}: name the file as such, e.g. {}",
+            format.describe(),
+            target.path.with_file_name(format.file_name()).display()
+        )));
+    }
     if format == ChallengeFormat::MotionProto {
         if target.agents.selection() != AgentSelection::Target {
             return Err(Error::usage(format!(
