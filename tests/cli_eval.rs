@@ -160,8 +160,11 @@ fn noise_is_seeded_proportionate_and_zero_at_p0() {
     let clean = eval(&base.join("clean"), &["--model", "cv", "--agents", "all"]);
     let zero = eval(&base.join("zero"), &["--model", "cv", "--agents", "all", "--noise", "po=0"]);
     let (c, z) = (figures(&clean), figures(&zero));
-    assert_eq!(c[0]["trajectory"], z[0]["trajectory"], "p = 0 equals the clean run");
-    assert_eq!(c[0]["decision"], z[0]["decision"]);
+    // --noise runs its level beside the clean run (docs/reference.md §5.6).
+    assert_eq!(z.len(), 2, "clean + the level");
+    assert!(z[0]["noise"].is_null() && z[1]["noise"]["kind"] == "po", "{z:?}");
+    assert_eq!(c[0]["trajectory"], z[1]["trajectory"], "p = 0 equals the clean run");
+    assert_eq!(c[0]["decision"], z[1]["decision"]);
 
     let sweep = ["--model", "cv", "--agents", "all", "--sweep", "po=0.05", "--sweep", "pn=0.05,0.2", "--seed", "7"];
     let a = eval(&base.join("a"), &sweep);

@@ -281,7 +281,7 @@ impl Args {
             if !self.sweep.is_empty() {
                 return Err(Error::usage("--noise and --sweep do not go together"));
             }
-            levels = vec![Some(n)];
+            levels.push(Some(n));
         }
         for s in &self.sweep {
             levels.extend(noise::parse_sweep(s).map_err(|e| Error::usage(format!("--sweep {e}")))?.into_iter().map(Some));
