@@ -30,7 +30,10 @@ pub const DETAILS: &str = "\
                 thresholds; the class, the rule that decided it and why each rule above it did
                 not. With a labels directory, the stored label is shown beside it.
 --model         the model's K trajectories with their probabilities, its maneuver probabilities
-                against the label, its lane probabilities as a heat map (paper Figure 5).
+                against the label, its lane probabilities as a heat map (paper Figure 5). On
+                WOMD scenes (the challenge's 8 s future) also the miss-threshold boxes at 3 / 5 /
+                8 s around the true position, green where one of the first 6 modes falls inside,
+                red for a miss, and the agent's trajectory type (docs/reference.md §7.5).
 --report        a gallery: one PNG per agent with the largest minFDE in an eval report (of its
                 first model, or --model), or with --by decision those whose maneuver was
                 predicted wrong, and index.html to page through them (default out:

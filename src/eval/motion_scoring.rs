@@ -96,11 +96,8 @@ pub fn scene_tracks(scene: &Scene) -> Vec<Track> {
 /// sampled at the prediction steps and carried to the world frame.
 pub fn agent_group(config: &MetricsConfig, scene: &Scene, pred: &Prediction, a: usize) -> PredictionGroup {
     let probs = pred.probabilities(a);
-    let mut order: Vec<usize> = (0..pred.num_modes).collect();
-    order.sort_by(|&i, &j| probs[j].total_cmp(&probs[i]));
-    order.truncate(config.max_predictions);
     let ratio = config.ratio();
-    let alternatives = order
+    let alternatives = ranked_modes(config, pred, a)
         .into_iter()
         .map(|k| {
             let modes: Vec<[f32; 2]> = pred.trajectory(a, k).collect();
@@ -115,6 +112,16 @@ pub fn agent_group(config: &MetricsConfig, scene: &Scene, pred: &Prediction, a: 
         })
         .collect();
     PredictionGroup { alternatives }
+}
+
+/// The modes of agent `a` that [`agent_group`] makes its alternatives, in its order: the most
+/// probable K, descending (stable: the first on ties). Alternative `n` is mode `ranked[n]`.
+pub fn ranked_modes(config: &MetricsConfig, pred: &Prediction, a: usize) -> Vec<usize> {
+    let probs = pred.probabilities(a);
+    let mut order: Vec<usize> = (0..pred.num_modes).collect();
+    order.sort_by(|&i, &j| probs[j].total_cmp(&probs[i]));
+    order.truncate(config.max_predictions);
+    order
 }
 
 /// One scene's partial results: the agents `targets` (indices) predicted by `pred`, against

@@ -9,6 +9,8 @@ use crate::config::Config;
 use crate::dataset::DatasetKind;
 use crate::error::{Context, Error, Result};
 use crate::eval::metrics::score_trajectory;
+use crate::eval::motion_metrics::miss::{is_match, scaled_thresholds, speed_scale_factor};
+use crate::eval::motion_scoring::{agent_group, config_for, ranked_modes, scene_tracks};
 use crate::label::{AgentLabel, label_scene, reasons};
 use crate::map::MapDrawables;
 use crate::predict::{LaneInput, ModelInput, ModelSpec, Prediction};
@@ -19,6 +21,7 @@ use crate::shard::labels::read_labels;
 use crate::shard::manifest::SceneManifest;
 use crate::shard::reader::{column, read_batches, read_shard, stream_batches};
 use crate::shard::scenes::{batch_to_scenes, find_scene};
+use crate::trajectory_type::{MotionState, classify_trajectory};
 use crate::util::fs::{create_dir, write_atomic};
 
 /// What to draw (the `htkit show` arguments).
@@ -86,7 +89,11 @@ pub fn run(job: &ShowJob, cfg: &Config) -> Result<i32> {
         let pred = predict(&spec, &scene)?;
         let label = label_scene(&scene, &cfg.label).into_iter().nth(i);
         let score = agent_score(&scene, i, &pred, cfg);
-        (views::model_picture(&scene, i, &spec.name(), &pred, label.as_ref(), score, areas), format!("a{i}-{}", sanitise(&spec.name())))
+        let miss = miss_test(&scene, i, &pred);
+        (
+            views::model_picture(&scene, i, &spec.name(), &pred, label.as_ref(), score, miss.as_ref(), areas),
+            format!("a{i}-{}", sanitise(&spec.name())),
+        )
     } else if let Some(labels) = &job.labels {
         let i = agent.unwrap_or(0);
         let label = label_scene(&scene, &cfg.label).into_iter().nth(i).ok_or_else(|| Error::scene(&scene.scene_id, "no agent to label"))?;
@@ -211,6 +218,65 @@ fn agent_score(scene: &Scene, i: usize, pred: &Prediction, cfg: &Config) -> Opti
     let modes: Vec<Vec<[f32; 2]>> = (0..pred.num_modes).map(|k| pred.trajectory(i, k).collect()).collect();
     let s = score_trajectory(&modes, pred.probabilities(i), &a.future, cfg.eval.top_k, cfg.eval.miss_threshold);
     Some((s.min_ade_k6, s.min_fde_k6))
+}
+
+/// The challenge's miss test of agent `i` under `pred`, as the metrics compute it
+/// ([`crate::eval::motion_metrics::miss`] on [`scene_tracks`] and [`agent_group`], in the world
+/// frame), carried to the scene frame for the picture: at each measurement step the box of the
+/// scaled thresholds around the true position along the true heading, each of the first K
+/// modes' point there, the modes that match; and the agent's trajectory type as the mAP
+/// buckets read it. None where the scene's time base is not the challenge's or it has no
+/// future.
+fn miss_test(scene: &Scene, i: usize, pred: &Prediction) -> Option<views::MissTest> {
+    let config = config_for(&scene.time_base)?;
+    if !scene.has_future() {
+        return None;
+    }
+    let tracks = scene_tracks(scene);
+    let track = tracks.get(i)?;
+    let by_id = BTreeMap::from([(track.id, track)]);
+    let group = agent_group(&config, scene, pred, i);
+    let modes = ranked_modes(&config, pred, i);
+    let states: Vec<MotionState> = track.states.iter().map(|s| s.motion()).collect();
+    let now = track.states.get(config.current_track_step());
+    let mut boxes = Vec::new();
+    let mut unmeasured = Vec::new();
+    for step in &config.step_configurations {
+        let label = format!("{} s", config.seconds(step.measurement_step));
+        let Some(truth) = track.states.get(config.prediction_to_track_step(step.measurement_step)).filter(|s| s.valid) else {
+            unmeasured.push(label);
+            continue;
+        };
+        let (lateral, longitudinal) = scaled_thresholds(&config, track, step);
+        let mut points = Vec::new();
+        let mut hits = Vec::new();
+        for (alt, &k) in group.alternatives.iter().zip(&modes) {
+            let Some(p) = alt.trajectories.first().and_then(|t| t.points.get(step.measurement_step)) else { continue };
+            let finite = p[0].is_finite() && p[1].is_finite();
+            points.push((k, scene.frame.to_scene([p[0] as f64, p[1] as f64])));
+            // A non-finite point matches nothing (the metrics refuse it outright).
+            if finite && is_match(&config, alt, &by_id, step) == Some(true) {
+                hits.push(k);
+            }
+        }
+        boxes.push(views::MissBox {
+            label,
+            step: step.measurement_step,
+            centre: scene.frame.to_scene([truth.x, truth.y]),
+            heading: scene.frame.heading_to_scene(truth.heading as f64),
+            half: [longitudinal, lateral],
+            points,
+            hits,
+        });
+    }
+    Some(views::MissTest {
+        trajectory_type: classify_trajectory(&states, config.current_track_step()),
+        speed: now.map_or(0.0, |s| s.vx.hypot(s.vy) as f64),
+        scale: speed_scale_factor(&config, track),
+        k: config.max_predictions,
+        boxes,
+        unmeasured,
+    })
 }
 
 /// What the stored label of this agent says beside the recomputed one.
@@ -354,8 +420,17 @@ fn gallery(job: &ShowJob, report: &Path, cfg: &Config) -> Result<i32> {
         let pred = predict(&spec, scene)?;
         let label = label_scene(scene, &cfg.label).into_iter().nth(r.agent_index);
         let drawables = areas.get(scene);
-        let svg =
-            views::model_picture(scene, r.agent_index, &name, &pred, label.as_ref(), Some((r.min_ade, r.min_fde)), drawables.as_ref());
+        let miss = miss_test(scene, r.agent_index, &pred);
+        let svg = views::model_picture(
+            scene,
+            r.agent_index,
+            &name,
+            &pred,
+            label.as_ref(),
+            Some((r.min_ade, r.min_fde)),
+            miss.as_ref(),
+            drawables.as_ref(),
+        );
         let file = format!("{:03}-{}-a{}.png", n + 1, sanitise(&r.scene_id), r.agent_index);
         write_picture(&out.join(&file), svg, Format::Png)?;
         cases.push(Case {

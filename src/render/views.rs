@@ -13,6 +13,7 @@ use crate::map::MapDrawables;
 use crate::predict::Prediction;
 use crate::scene::{RELATION_NAMES, Scene};
 use crate::timebase::TimeBase;
+use crate::trajectory_type::TrajectoryType;
 use crate::util::num::measured;
 
 const MAP: f64 = 900.0;
@@ -469,9 +470,73 @@ fn label_text_column(svg: &mut Svg, column: SideColumn, label: &AgentLabel, reas
     }
 }
 
+/// The colour of a miss box whose horizon some mode matches.
+pub const MISS_HIT: &str = "#1a9850";
+/// The colour of a miss box that no mode matches.
+pub const MISS_MISS: &str = "#b2182b";
+
+/// The motion-forecasting challenge's miss test of the shown agent (docs/reference.md §7.5),
+/// worked out by the caller with the metrics' own functions and given here as plain geometry
+/// in the scene frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissTest {
+    /// The agent's trajectory-type bucket (None: it cannot be classified).
+    pub trajectory_type: Option<TrajectoryType>,
+    /// The agent's speed at t = 0, m/s, and the factor it scales the thresholds by.
+    pub speed: f64,
+    pub scale: f64,
+    /// How many of the most probable modes the test reads (K).
+    pub k: usize,
+    /// One box per measured horizon, nearest first.
+    pub boxes: Vec<MissBox>,
+    /// The labels of the horizons not measured (no truth there).
+    pub unmeasured: Vec<String>,
+}
+
+/// One horizon of a [`MissTest`]: the rectangle within which a mode's point matches.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissBox {
+    /// "3 s", "5 s", "8 s".
+    pub label: String,
+    /// The measurement (prediction) step, 0-based.
+    pub step: usize,
+    /// The true position at that step (the box's centre), m.
+    pub centre: [f64; 2],
+    /// The true heading there, rad (the box's long axis).
+    pub heading: f64,
+    /// Half-extents (longitudinal, lateral), m: the scaled thresholds.
+    pub half: [f64; 2],
+    /// The point of each mode the test reads at that step: (mode, point), in its order.
+    pub points: Vec<(usize, [f64; 2])>,
+    /// The modes that match, in the test's order.
+    pub hits: Vec<usize>,
+}
+
+impl MissBox {
+    /// The four corners, counter-clockwise from front-left, m.
+    pub fn corners(&self) -> [[f64; 2]; 4] {
+        let (sin, cos) = self.heading.sin_cos();
+        let [lon, lat] = self.half;
+        [[lon, lat], [-lon, lat], [-lon, -lat], [lon, -lat]]
+            .map(|[a, b]| [self.centre[0] + a * cos - b * sin, self.centre[1] + a * sin + b * cos])
+    }
+
+    /// What the test found: "hit by mode 2", "hit by modes 0, 3" or "miss".
+    pub fn verdict(&self) -> String {
+        let modes: Vec<String> = self.hits.iter().map(|k| k.to_string()).collect();
+        match modes.len() {
+            0 => "miss".to_string(),
+            1 => format!("hit by mode {}", modes[0]),
+            _ => format!("hit by modes {}", modes.join(", ")),
+        }
+    }
+}
+
 /// A model's outputs for agent `i` (paper Figures 3–5): its K trajectories with their
 /// probabilities, the maneuver probabilities against the label, the lane probabilities as a
-/// heat map over the vectors.
+/// heat map over the vectors; with `miss` (scenes of the challenge's time base) the miss
+/// boxes at its horizons, each mode's point there, and the agent's trajectory type.
+#[allow(clippy::too_many_arguments)]
 pub fn model_picture(
     scene: &Scene,
     i: usize,
@@ -479,6 +544,7 @@ pub fn model_picture(
     pred: &Prediction,
     label: Option<&AgentLabel>,
     score: Option<(f64, f64)>,
+    miss: Option<&MissTest>,
     areas: Option<&MapDrawables>,
 ) -> String {
     const SIDE: f64 = 340.0;
@@ -487,11 +553,166 @@ pub fn model_picture(
     let probs = pred.probabilities(i);
     let mut order: Vec<usize> = (0..pred.num_modes).collect();
     order.sort_by(|&a, &b| probs[b].total_cmp(&probs[a]).then(a.cmp(&b)));
-    model_map_panel(&mut svg, scene, i, pred, &order, areas);
+    model_map_panel(&mut svg, scene, i, pred, &order, miss, areas);
     let x0 = MAP + 30.0;
     maneuver_bars(&mut svg, x0, pred.maneuver(i), label.map(|l| l.maneuver));
-    mode_list(&mut svg, x0, pred, i, score, &order);
+    let ty = mode_list(&mut svg, x0, pred, i, score, &order);
+    if let Some(m) = miss {
+        let y = miss_text(&mut svg, x0, ty + 14.0, m) + 26.0;
+        let bottom = HEADER + MAP - 8.0;
+        if bottom - y >= 150.0 {
+            miss_zoom(&mut svg, scene, i, pred, &order, m, [x0 - 10.0, y], [SIDE - 30.0, bottom - y]);
+        }
+    }
     svg.finish()
+}
+
+/// The colour of mode `k` in a picture whose modes are drawn in `order`.
+fn mode_color(order: &[usize], k: usize) -> &'static str {
+    MODES[order.iter().position(|&m| m == k).unwrap_or(0) % MODES.len()]
+}
+
+/// The miss boxes on a model picture's map: each box edged in its verdict's colour, faintly
+/// filled; the true point at its step (black) and each mode's point there (its colour, edged
+/// black); over them each box's label on a white patch beside the box's side away from the
+/// modes' points (clear of the true track, which runs along the box).
+/// Its elements carry their classes where `tagged` (the main map), none in the zoom.
+fn draw_miss_boxes(svg: &mut Svg, view: &View, order: &[usize], miss: &MissTest, tagged: bool) {
+    let class = |name: &'static str| if tagged { name } else { "" };
+    for b in &miss.boxes {
+        let color = if b.hits.is_empty() { MISS_MISS } else { MISS_HIT };
+        let corners = b.corners().map(|c| view.px(c));
+        svg.polygon(
+            &corners,
+            color,
+            Some(Stroke::solid(color, 2.0)),
+            class("miss-box"),
+            &format!(
+                " fill-opacity=\"0.12\" data-t=\"{}\" data-step=\"{}\" data-hit=\"{}\" data-cx=\"{:.4}\" data-cy=\"{:.4}\" data-heading=\"{:.5}\" data-half-lon=\"{:.4}\" data-half-lat=\"{:.4}\" data-hits=\"{}\"",
+                b.label,
+                b.step,
+                !b.hits.is_empty(),
+                b.centre[0],
+                b.centre[1],
+                b.heading,
+                b.half[0],
+                b.half[1],
+                b.hits.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(" ")
+            ),
+        );
+    }
+    for b in &miss.boxes {
+        for &(k, p) in b.points.iter().rev() {
+            if p[0].is_finite() && p[1].is_finite() {
+                let extra = format!(" data-k=\"{k}\" data-step=\"{}\"", b.step);
+                svg.circle(view.px(p), 3.2, mode_color(order, k), Some(Stroke::solid("black", 0.8)), class("miss-point"), &extra);
+            }
+        }
+        svg.circle(
+            view.px(b.centre),
+            3.6,
+            "black",
+            Some(Stroke::solid("white", 1.2)),
+            class("miss-truth"),
+            &format!(" data-step=\"{}\"", b.step),
+        );
+    }
+    let mut placed: Vec<[f64; 2]> = Vec::new();
+    for b in &miss.boxes {
+        let color = if b.hits.is_empty() { MISS_MISS } else { MISS_HIT };
+        // The lateral side away from the modes' mean point (the right side when they are on
+        // the line): its middle, pushed out by the label's half size along the side's normal.
+        let (sin, cos) = b.heading.sin_cos();
+        let finite: Vec<[f64; 2]> = b.points.iter().map(|p| p.1).filter(|p| p[0].is_finite() && p[1].is_finite()).collect();
+        let mean_lateral =
+            finite.iter().map(|p| -(p[0] - b.centre[0]) * sin + (p[1] - b.centre[1]) * cos).sum::<f64>() / finite.len().max(1) as f64;
+        let side = if mean_lateral > 0.0 { -1.0 } else { 1.0 };
+        let mid = view.px([b.centre[0] - side * b.half[1] * sin, b.centre[1] + side * b.half[1] * cos]);
+        let centre = view.px(b.centre);
+        let (nx, ny) = (mid[0] - centre[0], mid[1] - centre[1]);
+        let len = nx.hypot(ny).max(1e-9);
+        let (nx, ny) = (nx / len, ny / len);
+        let (w, h) = (24.0, 15.0);
+        // Out along the normal until clear of the labels placed before (concentric boxes of a
+        // slow agent put theirs side by side).
+        let mut out = 5.0 + w / 2.0 * nx.abs() + h / 2.0 * ny.abs();
+        let mut at = [mid[0] + nx * out, mid[1] + ny * out];
+        while placed.iter().any(|q: &[f64; 2]| (q[0] - at[0]).abs() < w + 2.0 && (q[1] - at[1]).abs() < h + 2.0) {
+            out += 4.0;
+            at = [mid[0] + nx * out, mid[1] + ny * out];
+        }
+        placed.push(at);
+        svg.rect([at[0] - w / 2.0, at[1] - h / 2.0], [w, h], "white", Some(Stroke::solid(color, 1.0)), "", " fill-opacity=\"0.85\"");
+        svg.text([at[0], at[1] + 4.0], 11.0, Anchor::Middle, color, &b.label, class("miss-box-label"));
+    }
+}
+
+/// A zoom on the miss boxes at `at` (`size`), in the side column: the true future (dashed),
+/// the modes (`order`: most probable first), the boxes with their points and labels, a scale
+/// bar, fitted to the boxes; the main map may draw a 3 s box a few pixels wide.
+#[allow(clippy::too_many_arguments)]
+fn miss_zoom(svg: &mut Svg, scene: &Scene, i: usize, pred: &Prediction, order: &[usize], miss: &MissTest, at: [f64; 2], size: [f64; 2]) {
+    if miss.boxes.is_empty() {
+        return;
+    }
+    let mut b = map::EMPTY_BOX;
+    for bx in &miss.boxes {
+        for c in bx.corners() {
+            map::grow(&mut b, c);
+        }
+    }
+    // The boxes fill it (modes far off are clipped: the verdicts say they miss).
+    let view = View::fit(map::padded(b, 3.0, 10.0), at, size);
+    svg.text([at[0], at[1] - 6.0], 11.0, Anchor::Start, "black", "zoom on the miss boxes", "");
+    svg.rect(at, size, "white", Some(Stroke::solid("#999999", 1.0)), "miss-zoom", "");
+    svg.clipped_group("", at, size);
+    let t0 = scene.time_base.t0();
+    let fut: Vec<[f64; 2]> = map::track(&scene.agents[i])[t0..].iter().filter_map(|&p| p).map(|p| view.px(p)).collect();
+    svg.polyline(&fut, Stroke::dashed("black", 1.5, "5 3"), "", "");
+    for (rank, &k) in order.iter().enumerate().rev() {
+        let mut pts = vec![view.px([scene.agents[i].position[0] as f64, scene.agents[i].position[1] as f64])];
+        pts.extend(pred.trajectory(i, k).filter(|p| p[0].is_finite() && p[1].is_finite()).map(|p| view.px([p[0] as f64, p[1] as f64])));
+        svg.polyline(&pts, Stroke::solid(MODES[rank % MODES.len()], 1.5).opacity(0.8), "", "");
+    }
+    draw_miss_boxes(svg, &view, order, miss, false);
+    svg.end_group();
+    map::draw_scale_bar(svg, &view);
+}
+
+/// The miss test in words, under the mode list at (`x0`, `y`): the trajectory type, the
+/// speed scaling, then each horizon's box size and verdict in its colour. Returns the y under
+/// it.
+fn miss_text(svg: &mut Svg, x0: f64, y: f64, miss: &MissTest) -> f64 {
+    svg.text([x0, y], 12.0, Anchor::Start, "black", &format!("challenge miss test (first K = {} modes)", miss.k), "chart-title");
+    let kind = match miss.trajectory_type {
+        Some(TrajectoryType::RightUTurn) => "right_u_turn (mAP: right_turn)".to_string(),
+        Some(t) => t.name().to_string(),
+        None => "n/a".to_string(),
+    };
+    svg.text([x0, y + 18.0], 11.0, Anchor::Start, "black", &format!("trajectory type: {kind}"), "trajectory-type");
+    svg.text(
+        [x0, y + 34.0],
+        10.5,
+        Anchor::Start,
+        "#333333",
+        &format!("speed at t = 0 {:.1} m/s: thresholds × {:.2}", miss.speed, miss.scale),
+        "miss-scale",
+    );
+    let mut ty = y + 52.0;
+    for b in &miss.boxes {
+        let color = if b.hits.is_empty() { MISS_MISS } else { MISS_HIT };
+        svg.text([x0, ty], 10.5, Anchor::Start, color, &format!("{}: {}", b.label, b.verdict()), "miss-verdict");
+        let size = format!("box ±{:.2} m along × ±{:.2} m across", b.half[0], b.half[1]);
+        svg.text([x0 + 24.0, ty + 13.0], 10.0, Anchor::Start, "#555555", &size, "miss-box-size");
+        ty += 30.0;
+    }
+    for l in &miss.unmeasured {
+        svg.text([x0, ty], 10.5, Anchor::Start, "#666666", &format!("{l}: not measured (no truth there)"), "miss-verdict");
+        ty += 15.0;
+    }
+    svg.text([x0, ty + 4.0], 10.0, Anchor::Start, "#666666", "boxes: true position ± thresholds, true heading", "");
+    svg.text([x0, ty + 17.0], 10.0, Anchor::Start, "#666666", "dots: each mode at 3 / 5 / 8 s; black: the truth", "");
+    ty + 17.0
 }
 
 /// The colours of a model's modes, most probable first.
@@ -501,7 +722,15 @@ const MODES: [&str; 10] = ["#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e"
 /// the model gives them), the agent's history and ground truth, its modes (`order`: most
 /// probable first, drawn last) with their probabilities, the agent; under it the scale bar
 /// and the legend.
-fn model_map_panel(svg: &mut Svg, scene: &Scene, i: usize, pred: &Prediction, order: &[usize], areas: Option<&MapDrawables>) {
+fn model_map_panel(
+    svg: &mut Svg,
+    scene: &Scene,
+    i: usize,
+    pred: &Prediction,
+    order: &[usize],
+    miss: Option<&MissTest>,
+    areas: Option<&MapDrawables>,
+) {
     let probs = pred.probabilities(i);
     let mut b = map::agents_box(scene, std::iter::once(i));
     for k in 0..pred.num_modes {
@@ -548,22 +777,34 @@ fn model_map_panel(svg: &mut Svg, scene: &Scene, i: usize, pred: &Prediction, or
             svg.text([end[0] + 6.0, end[1] + 4.0], 11.0, Anchor::Start, c, &format!("{:.2}", probs[k]), "mode-p");
         }
     }
+    if let Some(m) = miss {
+        draw_miss_boxes(svg, &view, order, m, true);
+    }
     map::agent_marker(svg, &view, scene, i, 5.5);
     svg.end_group();
     map::draw_scale_bar(svg, &view);
-    model_map_legend(svg, lane.is_some());
+    model_map_legend(svg, lane.is_some(), miss.is_some());
 }
 
 /// The legend under a model picture's map: history, ground truth and modes, then the scale of
-/// the lane heat map (`with_lanes`) or a note that the model makes no lane decisions.
-fn model_map_legend(svg: &mut Svg, with_lanes: bool) {
+/// the lane heat map (`with_lanes`) or a note that the model makes no lane decisions; with
+/// `with_miss` the miss boxes' colours.
+fn model_map_legend(svg: &mut Svg, with_lanes: bool, with_miss: bool) {
     let y = HEADER + MAP;
     let mut x = map::legend_line(svg, [14.0, y + 22.0], "black", 3.0, "history", "");
     svg.line([x, y + 18.0], [x + 22.0, y + 18.0], Stroke::dashed("black", 3.0, "6 3"), "", "");
     svg.text([x + 27.0, y + 22.0], 11.0, Anchor::Start, "black", "ground truth", "");
     x += 120.0;
     x = map::legend_line(svg, [x, y + 22.0], MODES[0], 3.0, "modes, most probable first (number: probability)", "");
-    let _ = x;
+    if with_miss {
+        x += 16.0;
+        for (c, what) in [(MISS_HIT, "hit"), (MISS_MISS, "miss")] {
+            svg.rect([x, y + 12.0], [16.0, 11.0], c, Some(Stroke::solid(c, 1.5)), "", " fill-opacity=\"0.12\"");
+            svg.text([x + 21.0, y + 22.0], 11.0, Anchor::Start, c, what, "");
+            x += 30.0 + 7.0 * what.len() as f64;
+        }
+        svg.text([x, y + 22.0], 11.0, Anchor::Start, "black", "challenge miss boxes (verdicts on the right)", "legend legend-miss-box");
+    }
     if with_lanes {
         for k in 0..40 {
             svg.rect([14.0 + 6.0 * k as f64, y + 40.0], [6.5, 9.0], &map::heat(k as f64 / 39.0), None, "", "");
@@ -622,7 +863,8 @@ fn maneuver_bars(svg: &mut Svg, x0: f64, mp: Option<&[f32]>, truth_class: Option
 
 /// The list under a model picture's maneuver bars, at `x0`: the minADE and minFDE where
 /// scored, then each mode's probability in `order` (most probable first).
-fn mode_list(svg: &mut Svg, x0: f64, pred: &Prediction, i: usize, score: Option<(f64, f64)>, order: &[usize]) {
+/// Returns the y under the list.
+fn mode_list(svg: &mut Svg, x0: f64, pred: &Prediction, i: usize, score: Option<(f64, f64)>, order: &[usize]) -> f64 {
     let probs = pred.probabilities(i);
     let mut ty = HEADER + 310.0;
     if let Some((ade, fde)) = score {
@@ -640,6 +882,7 @@ fn mode_list(svg: &mut Svg, x0: f64, pred: &Prediction, i: usize, score: Option<
         svg.text([x0, ty], 10.5, Anchor::Start, "#333333", &format!("mode {k}: p = {:.3}", probs[k]), "");
         ty += 15.0;
     }
+    ty
 }
 
 #[cfg(test)]

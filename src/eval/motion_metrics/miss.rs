@@ -46,6 +46,14 @@ pub fn speed_scale_factor(config: &MetricsConfig, track: &Track) -> f64 {
     scale_lower + (scale_upper - scale_lower) * fraction
 }
 
+/// The miss thresholds of a track at `step` as distances: (lateral, longitudinal), m, the
+/// step's thresholds × [`speed_scale_factor`]. An error is within them where [`is_match`]
+/// finds it so (up to rounding on the boundary: that test divides the error by the scale).
+pub fn scaled_thresholds(config: &MetricsConfig, track: &Track, step: &MeasurementStep) -> (f64, f64) {
+    let scale = speed_scale_factor(config, track);
+    (step.lateral_miss_threshold as f64 * scale, step.longitudinal_miss_threshold as f64 * scale)
+}
+
 /// Whether an alternative matches at `step` (every object within its scaled thresholds);
 /// `None` when some object's truth is invalid at the measurement step.
 pub fn is_match(
@@ -131,6 +139,8 @@ mod tests {
         let (_, mid, _) = setup(6.2);
         assert!((speed_scale_factor(&config, &mid) - 0.75).abs() < 1e-6);
         assert_eq!(speed_scale_factor(&config, &track), 1.0);
+        let (lat, lon) = scaled_thresholds(&config, &mid, &step);
+        assert!((lat - 0.75).abs() < 1e-6 && (lon - 1.5).abs() < 1e-6, "{lat} {lon}");
     }
 
     #[test]
