@@ -100,15 +100,12 @@ pub fn agent_group(config: &MetricsConfig, scene: &Scene, pred: &Prediction, a: 
 }
 
 /// The prediction group of agent `a` from its modes (scene frame, one point per future step)
-/// and their probabilities: the most probable K (stable descending order), each sampled at the
+/// and their probabilities: the most probable K ([`rank_by_probability`]), each sampled at the
 /// prediction steps (a missing step reads as NaN, which the metrics refuse) and carried to the
 /// world frame.
 pub fn modes_group(config: &MetricsConfig, scene: &Scene, modes: &[Vec<[f32; 2]>], probs: &[f32], a: usize) -> PredictionGroup {
-    let mut order: Vec<usize> = (0..modes.len().min(probs.len())).collect();
-    order.sort_by(|&i, &j| probs[j].total_cmp(&probs[i]));
-    order.truncate(config.max_predictions);
     let ratio = config.ratio();
-    let alternatives = order
+    let alternatives = rank_by_probability(config, &probs[..modes.len().min(probs.len())])
         .into_iter()
         .map(|k| {
             let points = (0..config.prediction_steps())
@@ -122,6 +119,20 @@ pub fn modes_group(config: &MetricsConfig, scene: &Scene, modes: &[Vec<[f32; 2]>
         })
         .collect();
     PredictionGroup { alternatives }
+}
+
+/// The modes of agent `a` that [`agent_group`] makes its alternatives, in its order.
+/// Alternative `n` is mode `ranked[n]`.
+pub fn ranked_modes(config: &MetricsConfig, pred: &Prediction, a: usize) -> Vec<usize> {
+    rank_by_probability(config, pred.probabilities(a))
+}
+
+/// The indices of the K most probable of `probs`, descending (stable: the first on ties).
+fn rank_by_probability(config: &MetricsConfig, probs: &[f32]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..probs.len()).collect();
+    order.sort_by(|&i, &j| probs[j].total_cmp(&probs[i]));
+    order.truncate(config.max_predictions);
+    order
 }
 
 /// One scene's partial results: the agents `targets` (indices) predicted by `pred`, against

@@ -224,7 +224,7 @@ pub fn check(members: &[Member], expected: &[Expected], points: usize) -> Vec<De
     for m in members {
         for s in &m.submission.scenarios {
             let Some(id) = s.scenario_id.as_deref() else {
-                out.push(defect(&format!("(member {})", m.name), None, "a scenario entry without scenario_id".into()));
+                out.push(defect(&format!("(member {})", m.name), None, "a scenario entry without its id".into()));
                 continue;
             };
             if !given.insert(id) {
