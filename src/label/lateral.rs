@@ -155,6 +155,21 @@ impl LateralShift {
         }
     }
 
+    /// The nudge's shift counts only where the agent has also left the lanes it drives: at
+    /// each frame the smaller of this shift and `driven`'s (measured as
+    /// [`PathOffset::DrivenSigned`]; a frame it leaves unmeasured keeps this shift). Its t = 0
+    /// lane path holds every branch and lane near the agent at t = 0; a bend of the road it
+    /// follows, or a lane beside that the nearest path vector switches to, moves the offset
+    /// from the path while the agent stays on its lanes — no sideways move (docs/reference.md
+    /// §4.4).
+    pub(super) fn off_the_driven_lanes(&mut self, driven: &LateralShift) {
+        for (s, d) in self.shift.iter_mut().zip(&driven.measured) {
+            if let (Some(s), Some(d)) = (s.as_mut(), d) {
+                *s = s.min(*d);
+            }
+        }
+    }
+
     /// The largest shift held for `hold` seconds: the maximum over frames f of the smallest
     /// shift over the measured frames from f to f + hold (a missing frame does not break the
     /// hold; an unmeasured one in a junction does not either). 0 when no stretch lasts `hold`.
@@ -393,7 +408,17 @@ fn sideways_motion_start(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &Ref
         direction = step.signum();
         (f, r) = (g, rg);
     }
-    Some(r)
+    Some(if f < w.t0 && turning_into_the_lane(offsets, f) { around(w.t0)? } else { r })
+}
+
+/// Where the walk of [`sideways_motion_start`] ended (frame `f`), the agent's heading leaves
+/// its lane by more than nudge_angle_deg: the sideways motion it walked back through did not
+/// begin along the road (a lane change starts by driving along the lane, its heading leaving
+/// the lane only as it moves over) but in a turn — the end of a turn settling into the lane,
+/// whose start lies in a junction or across lanes at another angle. Turning is not N
+/// (docs/reference.md §4.4): the reference stays t = 0's.
+fn turning_into_the_lane(offsets: &[Option<PathOffsetAt>], f: usize) -> bool {
+    offsets[f].is_some_and(|o| !o.aligned)
 }
 
 #[cfg(test)]
@@ -424,6 +449,52 @@ mod tests {
         let mut offsets = vec![at(0.0), at(0.1), at(2.1)];
         remove_sideways_steps(&mut offsets, &slow, 1.0, 5.0);
         assert_eq!(offsets[2].map(|o| o.offset), Some(2.1));
+    }
+
+    #[test]
+    fn a_shift_from_the_t0_path_that_the_driven_lanes_do_not_see_is_not_a_nudge() {
+        // 0.1 s frames, 0 .. 2 history, 3 .. 9 future. From the t = 0 lane path the agent
+        // seems 1.2 m over from frame 5 on (the nearest path vector switched to a lane beside,
+        // or the path runs straight where the road bends); from the lanes it drives it stays
+        // within 0.2 m: no sideways move. A frame the driven lanes leave unmeasured (8) keeps
+        // the path's shift.
+        let time: Vec<f64> = (0..10).map(|f| f as f64 * 0.1 - 0.2).collect();
+        let of = |v: &[Option<f64>]| LateralShift { shift: v.to_vec(), measured: v.to_vec(), largest: 0.0, largest_angle: 0.0 };
+        let path = [None, None, None, Some(0.1), Some(0.2), Some(1.2), Some(1.2), Some(1.3), Some(1.2), Some(1.2)];
+        let driven = [None, None, None, Some(0.1), Some(0.1), Some(0.2), Some(0.1), Some(0.2), None, Some(0.2)];
+        let mut shift = of(&path);
+        assert!(shift.held(&time, 3, 10, 0.3) > 1.1);
+        shift.off_the_driven_lanes(&of(&driven));
+        assert!(shift.held(&time, 3, 10, 0.3) <= 0.2 + 1e-9);
+        assert_eq!(shift.shift[8], Some(1.2));
+        // A real nudge is off both: kept.
+        let mut shift = of(&path);
+        shift.off_the_driven_lanes(&of(&path.map(|d| d.map(|d| d - 0.05))));
+        assert!(shift.held(&time, 3, 10, 0.3) > 1.1);
+    }
+
+    #[test]
+    fn sideways_motion_that_began_in_a_turn_is_not_the_reference() {
+        // 0.1 s frames, t = 0 at frame 20. The offset falls 0.2 m a frame up to t = 0, from
+        // 5 m to 1 m, then stays: walking back finds where that motion began, 5 m over.
+        let time: Vec<f64> = (0..30).map(|f| f as f64 * 0.1 - 2.0).collect();
+        let w = ReferenceWindow { t0: 20, n: 30, half: 2, lookback: 0, motion_speed: 0.2 };
+        let settling = |aligned_before: bool| -> Vec<Option<PathOffsetAt>> {
+            (0..30)
+                .map(|f| {
+                    let offset = if f < 20 { 5.0 - 0.2 * f as f64 } else { 1.0 };
+                    Some(PathOffsetAt { offset, lane_heading: 0.0, junction: false, aligned: f >= 20 || aligned_before })
+                })
+                .collect()
+        };
+        // Driving along its lane where the motion began (a lane change crossing at t = 0): the
+        // whole move is the shift.
+        let r = lateral_reference(&settling(true), &time, &w).unwrap();
+        assert!(r > 4.0, "{r}");
+        // Heading off the lane all the way back (a turn settling into the lane): the reference
+        // stays t = 0's.
+        let r = lateral_reference(&settling(false), &time, &w).unwrap();
+        assert!((r - 1.0).abs() < 1e-9, "{r}");
     }
 
     #[test]

@@ -257,7 +257,7 @@ pub fn scene_value_bound(name: &str) -> Option<f64> {
 }
 
 /// Version of the label shard layout.
-pub const LABEL_SCHEMA_VERSION: &str = "htkit.label/3";
+pub const LABEL_SCHEMA_VERSION: &str = "htkit.label/4";
 
 fn i8_() -> DataType {
     DataType::Int8
