@@ -265,11 +265,16 @@ fn label_agent(
         // The lane change's shift: signed, from the lanes the agent drives; the nudge's:
         // unsigned, from the whole t = 0 lane path (see LateralShift::measure), and no more than
         // the driven lanes' shift at each frame (a nudge leaves the lanes the agent drives).
-        // The lane change's shift counts only where it can fire: a sideways lane reached and held.
-        let driven = LateralShift::measure(me, lanes, downstream, PathOffset::DrivenSigned, n, cfg, &scene.time_base);
-        m.lateral_shift = if hold.longest >= cfg.lane_change_hold || hold.to_the_end { driven.largest } else { 0.0 };
+        // The costlier driven lanes are measured only where either can fire: a sideways lane
+        // reached and held, or a path shift held above nudge_offset (the driven lanes can only
+        // lower it).
+        let sideways = hold.longest >= cfg.lane_change_hold || hold.to_the_end;
         let mut shift = LateralShift::measure(me, lanes, downstream, PathOffset::PathUnsigned, n, cfg, &scene.time_base);
-        shift.off_the_driven_lanes(&driven);
+        if sideways || shift.held(&t.time, hist, n, cfg.nudge_hold) > cfg.nudge_offset {
+            let driven = LateralShift::measure(me, lanes, downstream, PathOffset::DrivenSigned, n, cfg, &scene.time_base);
+            m.lateral_shift = if sideways { driven.largest } else { 0.0 };
+            shift.off_the_driven_lanes(&driven);
+        }
         m.lateral_shifts = shift.measured.iter().map(|d| d.map_or(f32::NAN, |d| d as f32)).collect();
         m.nudge_offset = shift.held(&t.time, hist, n, cfg.nudge_hold);
         m.nudge_angle = shift.largest_angle.to_degrees();
