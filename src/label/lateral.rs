@@ -126,8 +126,8 @@ impl LateralShift {
             return out;
         }
         let (offsets, window) = path_offsets(me, lanes, &path, how, n, cfg, time_base);
-        let Some(o_ref) = lateral_reference(&offsets, &t.time, &window) else { return out };
-        out.record_shifts(me, &offsets, o_ref, n, cfg);
+        let Some((o_ref, from)) = lateral_reference(&offsets, &t.time, &window) else { return out };
+        out.record_shifts(me, &offsets, o_ref, from, n, cfg);
         out.measured = out.shift.clone();
         // The nudge's heading test: only a shift made at an angle counts.
         if out.largest_angle <= cfg.nudge_angle_deg.to_radians() {
@@ -139,9 +139,9 @@ impl LateralShift {
     /// The shift |offset − `o_ref`| at each observed future frame before `n` outside junctions
     /// (into `shift`, the largest into `largest`), and the largest heading deviation from the
     /// path lane while moving (`largest_angle`).
-    fn record_shifts(&mut self, me: &AgentMotion, offsets: &[Option<PathOffsetAt>], o_ref: f64, n: usize, cfg: &LabelConfig) {
+    fn record_shifts(&mut self, me: &AgentMotion, offsets: &[Option<PathOffsetAt>], o_ref: f64, from: usize, n: usize, cfg: &LabelConfig) {
         let t = &me.traj;
-        for f in (t.history_steps..n).filter(|&f| t.valid[f]) {
+        for f in (t.history_steps.max(from)..n).filter(|&f| t.valid[f]) {
             let Some(PathOffsetAt { offset: o, lane_heading, junction, .. }) = offsets[f] else { continue };
             if junction {
                 continue;
@@ -339,25 +339,34 @@ struct ReferenceWindow {
 /// - where one of those frames lies in an intersection (t = 0 mid-turn): over the first
 ///   `2·half + 1` frames after the junction once the agent drives along its lane again
 ///   (heading within nudge_angle_deg) — an offset taken mid-turn would make the turn's end a
-///   "shift", and the first frames after a junction may still be the turn; None where the
-///   agent never drives along a lane after it;
+///   "shift", and the first frames after a junction may still be the turn; the frames before
+///   that window are the turn and are not measured ([`after_the_turn`]); None where the agent
+///   never drives along a lane after it;
 /// - where the agent is already moving sideways at t = 0 (the median offset changing by at
 ///   least `motion_speed`): where that motion began, going back frame by frame while the
 ///   median keeps moving the same way, at most to `lookback` ([`sideways_motion_start`]).
-fn lateral_reference(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &ReferenceWindow) -> Option<f64> {
+///
+/// With the first frame the shift is measured at (0: every frame).
+fn lateral_reference(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &ReferenceWindow) -> Option<(f64, usize)> {
     let (t0, n, half) = (w.t0, w.n, w.half);
     let around: Vec<PathOffsetAt> = (t0.saturating_sub(half)..=t0 + half).filter(|&f| f < n).filter_map(|f| offsets[f]).collect();
     if around.iter().any(|o| o.junction) {
-        let mut after: Vec<f64> = (t0..n)
-            .filter_map(|f| offsets[f])
-            .skip_while(|o| o.junction || !o.aligned)
-            .take(2 * half + 1)
-            .filter(|o| !o.junction)
-            .map(|o| o.offset)
-            .collect();
-        return median(&mut after);
+        let from = after_the_turn(offsets, t0, n)?;
+        let mut after: Vec<f64> =
+            (from..n).filter_map(|f| offsets[f]).take(2 * half + 1).filter(|o| !o.junction).map(|o| o.offset).collect();
+        return median(&mut after).map(|r| (r, from));
     }
-    sideways_motion_start(offsets, time, w)
+    sideways_motion_start(offsets, time, w).map(|r| (r, 0))
+}
+
+/// Where t = 0 lies in a junction, the first frame from `t0` on where the agent drives along
+/// its lane again outside the junction (heading within nudge_angle_deg): the reference window
+/// starts there, and the frames before it are not measured — after the junction's last vector
+/// the agent may still be turning into its exit lane, heading across it, and the offset it
+/// closes then is the turn's, not a sideways move (turning at a junction is not N). None where
+/// it never does.
+fn after_the_turn(offsets: &[Option<PathOffsetAt>], t0: usize, n: usize) -> Option<usize> {
+    (t0..n).find(|&f| offsets[f].is_some_and(|o| !o.junction && o.aligned))
 }
 
 fn median(x: &mut [f64]) -> Option<f64> {
@@ -489,12 +498,39 @@ mod tests {
         };
         // Driving along its lane where the motion began (a lane change crossing at t = 0): the
         // whole move is the shift.
-        let r = lateral_reference(&settling(true), &time, &w).unwrap();
+        let (r, _) = lateral_reference(&settling(true), &time, &w).unwrap();
         assert!(r > 4.0, "{r}");
         // Heading off the lane all the way back (a turn settling into the lane): the reference
         // stays t = 0's.
-        let r = lateral_reference(&settling(false), &time, &w).unwrap();
+        let (r, _) = lateral_reference(&settling(false), &time, &w).unwrap();
         assert!((r - 1.0).abs() < 1e-9, "{r}");
+    }
+
+    #[test]
+    fn the_end_of_a_turn_out_of_a_junction_is_not_measured() {
+        // 0.1 s frames, t = 0 at frame 20 inside a junction (frames 15-22); out of it the agent
+        // still turns into its exit lane for 0.5 s (heading across the lane, the offset closing
+        // 4 m → 0.5 m), then drives along it 0.3 m off its centre. The reference is taken there
+        // (frame 28 on), and the turn's frames before it are not measured.
+        let time: Vec<f64> = (0..40).map(|f| f as f64 * 0.1 - 2.0).collect();
+        let w = ReferenceWindow { t0: 20, n: 40, half: 2, lookback: 0, motion_speed: 0.2 };
+        let offsets: Vec<Option<PathOffsetAt>> = (0..40)
+            .map(|f| {
+                let (offset, junction, aligned) = match f {
+                    15..=22 => (6.0, true, false),
+                    23..=27 => (4.0 - 0.75 * (f - 23) as f64, false, false),
+                    _ => (0.3, false, true),
+                };
+                Some(PathOffsetAt { offset, lane_heading: 0.0, junction, aligned })
+            })
+            .collect();
+        assert_eq!(after_the_turn(&offsets, 20, 40), Some(28));
+        let (r, from) = lateral_reference(&offsets, &time, &w).unwrap();
+        assert!((r - 0.3).abs() < 1e-9 && from == 28, "{r} {from}");
+        // Never along a lane after the junction: nothing measured.
+        let turning: Vec<Option<PathOffsetAt>> = offsets.iter().map(|o| o.map(|o| PathOffsetAt { aligned: false, ..o })).collect();
+        assert_eq!(after_the_turn(&turning, 20, 40), None);
+        assert_eq!(lateral_reference(&turning, &time, &w), None);
     }
 
     #[test]
