@@ -77,8 +77,9 @@ atomically, the same bytes for the same run.
 or a WOMD submission (a .tar.gz, one of its member files, or a directory of them: told apart by
 the bytes; scored with the challenge's metrics only, --agents target, every defect named by
 scenario and track); what only a model run uses (--model, --noise, --sweep, --labels, --skip-parked,
---partition, --submission) is refused beside it. A submission needs --scenes (the scene frames, the ground truth) and is checked
-against them, every defect named by (scenario, track): a missing scenario or required track, an
+--partition, --submission) is refused beside it. htkit predictions scored against WOMD --scenes
+get the challenge table too. An AV2 submission needs --scenes (the scene frames, the ground
+truth) and is checked against them, every defect named by (scenario, track): a missing scenario or required track, an
 unknown scenario or track, a trajectory of another length, a non-finite value, more than 6
 modes, probabilities negative, not summing to 1 or differing between the tracks of a scenario.
 Nothing is scored if there is one. Forecast tracks --agents does not select are not scored
