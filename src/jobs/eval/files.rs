@@ -104,7 +104,7 @@ fn predictions_challenge(dir: &Path, predicted: &[PredictedAgent]) -> Result<Opt
         by_scene.entry(p.scene_id.as_str()).or_default().push(p);
     }
     let mut acc = ChallengeAcc { config: config.clone(), stats: Default::default() };
-    for_each_scene(dir, &manifest, |s| {
+    for_each_scene(dir, &manifest, &challenge_columns(), |s| {
         let Some(list) = by_scene.get(s.scene_id.as_str()) else { return Ok(()) };
         let (targets, groups): (Vec<usize>, Vec<PredictionGroup>) = list
             .iter()
@@ -201,32 +201,24 @@ pub(super) fn score_submission(
     let (acc, not_required) = score_forecasts(&truths, &forecasts, cfg, agents.selection());
     let agents = agents.selection();
     let config = FileConfig { agents: agents.name().into(), threads, miss_threshold_m: cfg.miss_threshold, top_k: cfg.top_k };
-    let data = SubmissionData {
-        predictions: path.display().to_string(),
-        predictions_format: "av2_submission".into(),
-        predictions_sha256: sha256_file(path).ok(),
-        scenarios: forecasts.len(),
-        tracks_not_scored: not_required,
-        dataset,
-        time_base: manifest.data.time_base,
-        scenes: scenes.display().to_string(),
-        scenes_manifest_sha256: manifest_hash(scenes),
-        scenes_identity_sha256: manifest.identity_sha256(),
-    };
+    let data = submission_data(path, AV2_FORMAT, forecasts.len(), not_required, scenes, &manifest);
     if !target.quiet && not_required > 0 {
         eprintln!("eval: {not_required} forecast tracks of the submission are not selected by --agents {} and not scored", agents.name());
     }
     let header = format!("Agents scored: {} (`--agents {}`); data: {}.", agents.describe(), agents.name(), scenes.display());
-    let file_report = FileReport { path, start, header: &header, format: Some("av2_submission") };
+    let file_report = FileReport { path, start, header: &header, format: Some(AV2_FORMAT) };
     write_file_report(target, cfg, &file_report, &acc, config, &data)
 }
 
-/// The scenes of `dir` (a preprocess output), shard by shard in manifest order, with the
-/// columns the challenge metrics read.
-fn for_each_scene(dir: &Path, manifest: &SceneManifest, mut f: impl FnMut(Scene) -> Result<()>) -> Result<()> {
-    let columns: Vec<&str> = EVAL_INPUT_COLUMNS.iter().chain(&CHALLENGE_TRUTH_COLUMNS).copied().collect();
+/// The columns the challenge metrics read: the eval inputs and the truth's details.
+fn challenge_columns() -> Vec<&'static str> {
+    EVAL_INPUT_COLUMNS.iter().chain(&CHALLENGE_TRUTH_COLUMNS).copied().collect()
+}
+
+/// The scenes of `dir` (a preprocess output) with `columns`, shard by shard in manifest order.
+fn for_each_scene(dir: &Path, manifest: &SceneManifest, columns: &[&str], mut f: impl FnMut(Scene) -> Result<()>) -> Result<()> {
     for file in manifest.files() {
-        for b in stream_shard(dir, &file, DECODE_BATCH_ROWS, Some(&columns))? {
+        for b in stream_shard(dir, &file, DECODE_BATCH_ROWS, Some(columns))? {
             for s in batch_to_scenes(&b?, &manifest.data.time_base).in_file(&dir.join(&file))? {
                 f(s)?;
             }
@@ -263,21 +255,18 @@ pub(super) fn score_motion_submission(
         })?;
     let selection = agents.selection();
     let members = motion::read(path)?;
+    let columns = challenge_columns();
     let mut expected = Vec::new();
-    for_each_scene(scenes, &manifest, |s| {
+    for_each_scene(scenes, &manifest, &columns, |s| {
         expected.push(motion::expected(&s, |a| selection.selects(&s, a))?);
         Ok(())
     })?;
-    let defects = motion::check(&members, &expected, config.prediction_steps());
-    if !defects.is_empty() {
-        let defects = Error::data(format!("not scored: {}", submission::defects_message(&defects)));
-        return Err(Error::Context { context: arg, source: Box::new(defects) });
-    }
+    refuse_defects(&arg, &motion::check(&members, &expected, config.prediction_steps()))?;
     let by_id: HashMap<&str, &ScenarioPredictions> =
         members.iter().flat_map(|m| &m.submission.scenarios).filter_map(|s| Some((s.scenario_id.as_deref()?, s))).collect();
     let mut acc = RunAcc { challenge: Some(ChallengeAcc { config: config.clone(), stats: Default::default() }), ..RunAcc::default() };
     let mut without_future = 0u64;
-    for_each_scene(scenes, &manifest, |s| {
+    for_each_scene(scenes, &manifest, &columns, |s| {
         let index_of: HashMap<i32, usize> = (0..s.agents.len())
             .filter(|&a| selection.selects(&s, a) && s.agents[a].future_valid.iter().any(|&v| v))
             .filter_map(|a| Some((s.agents[a].track_id.parse::<i32>().ok()?, a)))
@@ -294,18 +283,7 @@ pub(super) fn score_motion_submission(
         eprintln!("eval: {without_future} tracks to predict have no observed future and are not scored (a test split has none)");
     }
     let config_record = FileConfig { agents: selection.name().into(), threads, miss_threshold_m: cfg.miss_threshold, top_k: cfg.top_k };
-    let data = SubmissionData {
-        predictions: path.display().to_string(),
-        predictions_format: MOTION_FORMAT.into(),
-        predictions_sha256: if path.is_file() { sha256_file(path).ok() } else { None },
-        scenarios: by_id.len(),
-        tracks_not_scored: 0,
-        dataset,
-        time_base: manifest.data.time_base,
-        scenes: scenes.display().to_string(),
-        scenes_manifest_sha256: manifest_hash(scenes),
-        scenes_identity_sha256: manifest.identity_sha256(),
-    };
+    let data = submission_data(path, MOTION_FORMAT, by_id.len(), 0, scenes, &manifest);
     let header = format!(
         "Agents scored: {} (`--agents {}`), by the motion-prediction challenge's metrics alone (a submission holds 16 points at 2 Hz, not the 80 steps the trajectory table reads); data: {}.",
         selection.describe_for(true),
@@ -316,7 +294,8 @@ pub(super) fn score_motion_submission(
     write_file_report(target, cfg, &file_report, &acc, config_record, &data)
 }
 
-/// report.json's name of the WOMD submission format.
+/// report.json's names of the submission formats.
+const AV2_FORMAT: &str = "av2_submission";
 const MOTION_FORMAT: &str = "womd_submission";
 
 /// The forecasts of the submission `path` (`arg` on the command line), every defect against
@@ -325,11 +304,41 @@ fn checked_submission(path: &Path, arg: &str, truths: &[SubmissionTruth], horizo
     let expected: Vec<Expected> = truths.iter().map(|t| t.expected.clone()).collect();
     let (forecasts, mut defects) = submission::read(path)?;
     defects.extend(submission::check(&forecasts, &expected, horizon));
-    if !defects.is_empty() {
-        let defects = Error::data(format!("not scored: {}", submission::defects_message(&defects)));
-        return Err(Error::Context { context: arg.to_string(), source: Box::new(defects) });
-    }
+    refuse_defects(arg, &defects)?;
     Ok(forecasts)
+}
+
+/// A submission with defects (`arg` on the command line) is not scored: the error lists them.
+fn refuse_defects(arg: &str, defects: &[submission::Defect]) -> Result<()> {
+    if defects.is_empty() {
+        return Ok(());
+    }
+    let defects = Error::data(format!("not scored: {}", submission::defects_message(defects)));
+    Err(Error::Context { context: arg.to_string(), source: Box::new(defects) })
+}
+
+/// report.json's `data` of a scored submission: the file (hashed where it is one file, not a
+/// directory of members), its format, what it held and the scenes it was scored against.
+fn submission_data(
+    path: &Path,
+    format: &str,
+    scenarios: usize,
+    tracks_not_scored: usize,
+    scenes: &Path,
+    manifest: &SceneManifest,
+) -> SubmissionData {
+    SubmissionData {
+        predictions: path.display().to_string(),
+        predictions_format: format.into(),
+        predictions_sha256: if path.is_file() { sha256_file(path).ok() } else { None },
+        scenarios,
+        tracks_not_scored,
+        dataset: manifest.data.dataset,
+        time_base: manifest.data.time_base,
+        scenes: scenes.display().to_string(),
+        scenes_manifest_sha256: manifest_hash(scenes),
+        scenes_identity_sha256: manifest.identity_sha256(),
+    }
 }
 
 /// Every required track of every scene scored against its forecast, in scene order, with its
@@ -392,17 +401,14 @@ fn score_forecasts(
 /// submission needs.
 fn submission_truths(dir: &Path, manifest: &SceneManifest, agents: AgentSelection) -> Result<Vec<SubmissionTruth>> {
     let mut out = Vec::new();
-    for file in manifest.files() {
-        for b in stream_shard(dir, &file, DECODE_BATCH_ROWS, Some(EVAL_INPUT_COLUMNS))? {
-            for s in batch_to_scenes(&b?, &manifest.data.time_base).in_file(&dir.join(&file))? {
-                let expected = submission::expected(&s, |a| agents.selects(&s, a));
-                let agents = (0..s.agents.len())
-                    .filter(|&a| a == 0 || agents.selects(&s, a))
-                    .map(|a| (a, s.agents[a].future.clone(), s.agents[a].future_valid.iter().all(|&v| v)))
-                    .collect();
-                out.push(SubmissionTruth { expected, frame: s.frame, agents });
-            }
-        }
-    }
+    for_each_scene(dir, manifest, EVAL_INPUT_COLUMNS, |s| {
+        let expected = submission::expected(&s, |a| agents.selects(&s, a));
+        let agents = (0..s.agents.len())
+            .filter(|&a| a == 0 || agents.selects(&s, a))
+            .map(|a| (a, s.agents[a].future.clone(), s.agents[a].future_valid.iter().all(|&v| v)))
+            .collect();
+        out.push(SubmissionTruth { expected, frame: s.frame, agents });
+        Ok(())
+    })?;
     Ok(out)
 }
