@@ -337,15 +337,7 @@ pub fn write(path: &Path, members: &[Member], expected: &[Expected], points: usi
     if !defects.is_empty() {
         return Err(Error::data(format!("refused, nothing written: {}", defects_message(&defects))));
     }
-    let tmp = crate::util::fs::partial_path(path);
-    let done = write_archive(&tmp, members).and_then(|bytes| {
-        std::fs::rename(&tmp, path).map_err(|e| Error::rename(&tmp, path, e))?;
-        Ok(bytes)
-    });
-    if done.is_err() && tmp.is_file() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    let bytes = done?;
+    let bytes = crate::util::fs::write_atomic_with(path, |tmp| write_archive(tmp, members))?;
     let scenarios = members.iter().map(|m| m.submission.scenarios.len()).sum();
     let tracks = members
         .iter()

@@ -15,10 +15,15 @@ pub fn partial_path(dest: &Path) -> PathBuf {
 /// disk, a file-size limit) or a rename that does (`dest` a directory) removes the temporary
 /// file: nothing is left but what was there before.
 pub fn write_atomic(dest: &Path, bytes: &[u8]) -> Result<()> {
+    write_atomic_with(dest, |tmp| std::fs::write(tmp, bytes).map_err(|e| Error::io("write", tmp, e)))
+}
+
+/// Writes `dest` atomically by `write`, which writes the temporary file it is given (and may
+/// stream it: nothing is held in memory here); the same cleanup as [`write_atomic`] on a
+/// failed write or rename. Returns what `write` returns.
+pub fn write_atomic_with<T>(dest: &Path, write: impl FnOnce(&Path) -> Result<T>) -> Result<T> {
     let tmp = partial_path(dest);
-    let done = std::fs::write(&tmp, bytes)
-        .map_err(|e| Error::io("write", &tmp, e))
-        .and_then(|()| std::fs::rename(&tmp, dest).map_err(|e| Error::rename(&tmp, dest, e)));
+    let done = write(&tmp).and_then(|v| std::fs::rename(&tmp, dest).map(|()| v).map_err(|e| Error::rename(&tmp, dest, e)));
     if done.is_err() && tmp.is_file() {
         let _ = std::fs::remove_file(&tmp);
     }
