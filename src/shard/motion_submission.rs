@@ -47,13 +47,10 @@ const GZIP_MAGIC: [u8; 2] = [0x1f, 0x8b];
 
 /// What a submission must hold for one scene: its tracks to predict (`required`, object ids,
 /// scene order) and the scene's other tracks (`others`).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Expected {
-    pub scenario_id: String,
-    /// `<split>/<scenario_id>`.
-    pub scene_id: String,
-    pub required: Vec<i32>,
-    pub others: Vec<i32>,
+pub type Expected = super::submission::Expected<i32>;
+
+fn defect(scenario: &str, track: Option<i32>, what: String) -> Defect {
+    Defect { scenario_id: scenario.to_string(), track_id: track.map(|t| t.to_string()), what }
 }
 
 /// One member of a submission: its name in the archive (or its file) and its message.
@@ -174,10 +171,6 @@ pub fn header_defects(h: &SubmissionHeader) -> Vec<String> {
 fn is_parameter_count(s: &str) -> bool {
     let Some(digits) = s.strip_suffix(['K', 'M', 'B', 'T']) else { return false };
     !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit())
-}
-
-fn defect(scenario: &str, track: Option<i32>, what: String) -> Defect {
-    Defect { scenario_id: scenario.to_string(), track_id: track.map(|t| t.to_string()), what }
 }
 
 /// Every defect of `members` against the scenes' `expected` tracks, `points` (16) points per

@@ -67,14 +67,15 @@ pub struct ScenarioForecast {
 }
 
 /// What a submission must hold for one scene: the tracks it must forecast (`required`, the
-/// focal first) and the scene's other tracks (`others`: forecasts of these are not scored).
+/// focal first) and the scene's other tracks (`others`: AV2's forecasts of these are not
+/// scored), by the challenge's track ids (AV2: strings; WOMD: int32 object ids).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Expected {
+pub struct Expected<Id = String> {
     pub scenario_id: String,
     /// `<split>/<scenario_id>`.
     pub scene_id: String,
-    pub required: Vec<String>,
-    pub others: Vec<String>,
+    pub required: Vec<Id>,
+    pub others: Vec<Id>,
 }
 
 /// Something wrong with a submission, named by scenario (and track where there is one).
