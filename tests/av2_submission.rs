@@ -275,7 +275,7 @@ fn every_defect_of_a_submission_is_refused_by_scenario_and_track() {
             r[i].y[17] = f64::NAN;
         }),
         "scored",
-        &[&format!("scenario {multi}, track {scored}: mode "), "point 17 is (", "NaN), not finite"],
+        &[&format!("scenario {multi}, track {scored}: mode "), "point 17 is (", "NaN), not a finite position within ±3e7 m"],
     );
     refused(
         "sum",

@@ -14,8 +14,8 @@ use clap::Args as ClapArgs;
 
 use crate::error::{Error, Result};
 use crate::shard::schema::{
-    EVAL_AGENT_COLUMNS, EVAL_AGENT_SCHEMA_VERSION, EVAL_PART_COLUMNS, EVAL_PART_SCHEMA_VERSION, LABEL_COLUMNS, LABEL_SCHEMA_VERSION,
-    SCENE_COLUMNS, SCENE_DETAIL_COLUMNS, SCENE_SCHEMA_VERSION, SCENE_VALUE_BOUNDS, schema_json,
+    EVAL_AGENT_COLUMNS, EVAL_AGENT_SCHEMA_VERSION, EVAL_PART_COLUMNS, EVAL_PART_SCHEMA_VERSION, LABEL_COLUMNS, LABEL_NAN_COLUMNS,
+    LABEL_SCHEMA_VERSION, LABEL_VALUE_BOUNDS, SCENE_COLUMNS, SCENE_DETAIL_COLUMNS, SCENE_SCHEMA_VERSION, SCENE_VALUE_BOUNDS, schema_json,
 };
 
 /// What the scene schema says of a detail column: written by some datasets only.
@@ -33,8 +33,8 @@ pub struct Args {
 pub(crate) fn schema_text(kind: &str) -> Result<String> {
     let v = match kind {
         "scene" => {
-            let mut v = schema_json(SCENE_SCHEMA_VERSION, "one row per scene", SCENE_COLUMNS, SCENE_VALUE_BOUNDS);
-            let details = schema_json(SCENE_SCHEMA_VERSION, "", SCENE_DETAIL_COLUMNS, SCENE_VALUE_BOUNDS);
+            let mut v = schema_json(SCENE_SCHEMA_VERSION, "one row per scene", SCENE_COLUMNS, SCENE_VALUE_BOUNDS, &[]);
+            let details = schema_json(SCENE_SCHEMA_VERSION, "", SCENE_DETAIL_COLUMNS, SCENE_VALUE_BOUNDS, &[]);
             if let (Some(all), Some(more)) = (v["columns"].as_array_mut(), details["columns"].as_array()) {
                 all.extend(more.iter().cloned().map(|mut c| {
                     c["written"] = serde_json::json!(DETAILS_WRITTEN);
@@ -43,14 +43,17 @@ pub(crate) fn schema_text(kind: &str) -> Result<String> {
             }
             v
         }
-        "label" => schema_json(LABEL_SCHEMA_VERSION, "one row per agent of each scene", LABEL_COLUMNS, &[]),
+        "label" => {
+            schema_json(LABEL_SCHEMA_VERSION, "one row per agent of each scene", LABEL_COLUMNS, LABEL_VALUE_BOUNDS, LABEL_NAN_COLUMNS)
+        }
         "eval_agents" => {
-            schema_json(EVAL_AGENT_SCHEMA_VERSION, "one row per scored agent and run (model, noise level)", EVAL_AGENT_COLUMNS, &[])
+            schema_json(EVAL_AGENT_SCHEMA_VERSION, "one row per scored agent and run (model, noise level)", EVAL_AGENT_COLUMNS, &[], &[])
         }
         "eval_part" => schema_json(
             EVAL_PART_SCHEMA_VERSION,
             "one row per scored agent and run of an eval part, in (shard, run) order",
             EVAL_PART_COLUMNS,
+            &[],
             &[],
         ),
         "model" => crate::predict::contract::contract_json(),

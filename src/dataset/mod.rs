@@ -39,6 +39,11 @@ use crate::timebase::TimeBase;
 /// position.
 pub const MAX_COORDINATE_M: f64 = 1e7;
 
+/// The largest |x| of a position in a scene frame, m: a city position ([`MAX_COORDINATE_M`])
+/// less an origin (as far), rotated: 2√2 · 1e7. Whatever gives a position in a scene frame (a
+/// scene shard, a model, a predictions file) is held to it.
+pub const MAX_SCENE_COORDINATE_M: f64 = 3e7;
+
 /// The largest speed read as a velocity, m/s (360 km/h): above any road user in traffic data
 /// (Argoverse 2's fastest tracks are highway cars at 35-40 m/s; the shared scenarios peak at
 /// 25 m/s), far below what float32 cannot hold. A tracker value past it is not a velocity a

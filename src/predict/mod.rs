@@ -9,7 +9,7 @@ pub mod onnx;
 use std::path::Path;
 use std::sync::Arc;
 
-use crate::dataset::DatasetKind;
+use crate::dataset::{DatasetKind, MAX_SCENE_COORDINATE_M};
 use crate::error::Result;
 use crate::scene::{Agent, Scene};
 use crate::timebase::TimeBase;
@@ -122,7 +122,7 @@ impl Prediction {
     /// `trajectories[3, 0, 29, 1] = NaN`; `None` when every value can be scored.
     pub fn first_unscorable(&self) -> Option<String> {
         let (a, k, v) = (self.num_agents, self.num_modes, self.num_vectors);
-        first_unscorable("trajectories", &self.trajectories, &[a, k, self.horizon, 2], Range::Any)
+        first_unscorable("trajectories", &self.trajectories, &[a, k, self.horizon, 2], Range::Position)
             .or_else(|| first_unscorable("probabilities", &self.probabilities, &[a, k], Range::NonNegative))
             .or_else(|| first_unscorable("maneuver_probabilities", &self.maneuver, &[a, 6], Range::Probability))
             .or_else(|| first_unscorable("lane_probabilities", &self.lane, &[a, v], Range::Probability))
@@ -132,8 +132,9 @@ impl Prediction {
 /// What a number must be, besides finite, to be scored.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Range {
-    /// Any finite value (positions, m).
-    Any,
+    /// A position in the scene frame, m: finite and within ±[`MAX_SCENE_COORDINATE_M`] (a
+    /// trajectory 1e30 m away is no prediction; scored, it would publish a minFDE of 1e30).
+    Position,
     /// Finite and >= 0 (mode probabilities: htkit renormalises them, so scale is free).
     NonNegative,
     /// Finite and in [0, 1].
@@ -148,7 +149,7 @@ pub fn first_unscorable(name: &str, values: &[f32], dims: &[usize], range: Range
     let bad = |x: f32| {
         !x.is_finite()
             || match range {
-                Range::Any => false,
+                Range::Position => x.abs() > MAX_SCENE_COORDINATE_M as f32,
                 Range::NonNegative => x < 0.0,
                 Range::Probability => !(0.0..=1.0).contains(&x),
             }
@@ -162,11 +163,11 @@ pub fn first_unscorable(name: &str, values: &[f32], dims: &[usize], range: Range
         rest %= stride;
     }
     let want = match range {
-        Range::Any => "a finite number",
+        Range::Position => "a finite position within ±3e7 m",
         Range::NonNegative => "a finite number >= 0",
         Range::Probability => "a finite number in [0, 1]",
     };
-    Some(format!("{name}[{}] = {} (expected {want})", index.join(", "), values[i]))
+    Some(format!("{name}[{}] = {} (expected {want})", index.join(", "), crate::util::num::show(values[i])))
 }
 
 /// Anything that turns a scene's inputs into a prediction.
@@ -225,10 +226,13 @@ mod unscorable_tests {
     #[test]
     fn the_first_bad_value_is_named_with_its_index() {
         let mut v = vec![0.0f32; 2 * 3 * 2];
-        assert_eq!(first_unscorable("t", &v, &[2, 3, 2], Range::Any), None);
+        assert_eq!(first_unscorable("t", &v, &[2, 3, 2], Range::Position), None);
         v[7] = f32::NAN; // [1, 0, 1]
         v[9] = f32::INFINITY;
-        assert_eq!(first_unscorable("t", &v, &[2, 3, 2], Range::Any).unwrap(), "t[1, 0, 1] = NaN (expected a finite number)");
+        assert_eq!(
+            first_unscorable("t", &v, &[2, 3, 2], Range::Position).unwrap(),
+            "t[1, 0, 1] = NaN (expected a finite position within ±3e7 m)"
+        );
         let p = [0.5f32, -0.1, 2.0];
         assert_eq!(first_unscorable("p", &p, &[3], Range::NonNegative).unwrap(), "p[1] = -0.1 (expected a finite number >= 0)");
         assert_eq!(first_unscorable("p", &p[2..], &[1], Range::NonNegative), None, "scale is free for mode probabilities");
@@ -237,6 +241,12 @@ mod unscorable_tests {
             first_unscorable("m", &[f32::NEG_INFINITY], &[1], Range::Probability).unwrap(),
             "m[0] = -inf (expected a finite number in [0, 1])"
         );
+        // Finite but no position: refused, the number printed as a number.
+        assert_eq!(
+            first_unscorable("t", &[0.0, 1e30], &[2], Range::Position).unwrap(),
+            "t[1] = 1e30 (expected a finite position within ±3e7 m)"
+        );
+        assert_eq!(first_unscorable("t", &[-3e7, 3e7], &[2], Range::Position), None, "the bound itself is a position");
     }
 
     #[test]

@@ -4,7 +4,7 @@ use arrow_array::{ArrayRef, BooleanArray, Float32Array, Int8Array, Int32Array, I
 use std::sync::Arc;
 
 use super::reader::{Nested, check_columns, column};
-use super::schema::{LABEL_COLUMNS, label_schema};
+use super::schema::{LABEL_COLUMNS, LABEL_NAN_COLUMNS, LABEL_VALUE_BOUNDS, label_schema};
 use super::writer::{offsets_from_counts, wrap};
 use crate::error::{Error, Result};
 use crate::label::{AgentLabel, Maneuver};
@@ -67,8 +67,41 @@ pub fn labels_to_batch(rows: &[LabelRow]) -> RecordBatch {
     RecordBatch::try_new(label_schema(), columns).expect("label columns follow LABEL_COLUMNS")
 }
 
+/// Checks every float of a label batch against its bound ([`LABEL_VALUE_BOUNDS`]): finite and
+/// within it, or NaN where the column says "not measured" ([`LABEL_NAN_COLUMNS`]). `writing`
+/// says which side refuses: the writer (a labeller's fault, nothing written) or a decoder (the
+/// shard changed behind its digest, or another writer made it).
+pub fn check_label_values(batch: &RecordBatch, writing: bool) -> Result<()> {
+    for &(name, max) in LABEL_VALUE_BOUNDS {
+        let values = column::<Float32Array>(batch, name)?.values();
+        let nan_ok = LABEL_NAN_COLUMNS.contains(&name);
+        let ok = |x: f32| (x as f64).abs() <= max || (nan_ok && x.is_nan());
+        if values.iter().fold(true, |all, &x| all & ok(x)) {
+            continue;
+        }
+        let Some(r) = values.iter().position(|&x| !ok(x)) else { continue };
+        let (scene, agent) = (column::<StringArray>(batch, "scene_id")?.value(r), column::<Int32Array>(batch, "agent_index")?.value(r));
+        let expected = if nan_ok { "a value within ±{max} or NaN (not measured)" } else { "a finite value within ±{max}" };
+        let why = if writing {
+            "a labeller fault: nothing was written; please report it with the scene"
+        } else {
+            "not what htkit writes (the shard changed behind its digest, or another writer made it); run htkit label again"
+        };
+        return Err(Error::scene(
+            scene,
+            format!(
+                "label column {name} of agent {agent} holds {}, expected {}: {why}",
+                crate::util::num::show(values[r]),
+                expected.replace("{max}", &crate::util::num::show(max))
+            ),
+        ));
+    }
+    Ok(())
+}
+
 pub fn batch_to_labels(batch: &RecordBatch) -> Result<Vec<LabelRow>> {
     check_columns(batch, LABEL_COLUMNS)?;
+    check_label_values(batch, false)?;
     let s = |n: &str| column::<StringArray>(batch, n);
     let f = |n: &str| column::<Float32Array>(batch, n);
     let i = |n: &str| column::<Int32Array>(batch, n);
@@ -144,4 +177,61 @@ pub fn batch_to_labels(batch: &RecordBatch) -> Result<Vec<LabelRow>> {
 /// Reads every label row of a (checked) label shard `dir/file`.
 pub fn read_labels(dir: &Path, file: &str) -> Result<Vec<LabelRow>> {
     super::reader::read_all(dir, file, batch_to_labels)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::label::{Measurements, Rule};
+
+    fn row(measured: Measurements) -> LabelRow {
+        LabelRow {
+            scene_id: "val/1".into(),
+            city: "PIT".into(),
+            object_class: 0,
+            num_vectors: 3,
+            label: AgentLabel {
+                agent_index: 2,
+                track_id: "t".into(),
+                maneuver: Maneuver::Follow,
+                rule: Rule::Follow,
+                measured,
+                lane_positive: vec![0, 2],
+            },
+        }
+    }
+
+    fn measured() -> Measurements {
+        Measurements { speed_t0: f64::NAN, min_future_speed: 3.5, follow_share: 1.0, nudge_angle: 12.0, ..Default::default() }
+    }
+
+    #[test]
+    fn a_label_round_trips_with_nan_where_it_means_not_measured() {
+        let rows = [row(measured())];
+        let back = batch_to_labels(&labels_to_batch(&rows)).unwrap();
+        assert!(back[0].label.measured.speed_t0.is_nan() && back[0].label.measured.leader.is_none());
+        assert_eq!((back[0].label.measured.min_future_speed, back[0].label.lane_positive.clone()), (3.5, vec![0, 2]));
+    }
+
+    #[test]
+    fn a_label_value_past_its_bound_is_refused_by_writer_and_reader() {
+        // A share above 1, a NaN where NaN means nothing, a speed float32 cannot hold (inf).
+        type Edit = fn(&mut Measurements);
+        let cases: [(Edit, &str); 3] = [
+            (|m| m.follow_share = 2.0, "label column follow_share of agent 2 holds 2, expected a finite value within ±1.000001"),
+            (|m| m.nudge_angle = f64::NAN, "label column nudge_angle of agent 2 holds NaN, expected a finite value within ±180.001"),
+            (|m| m.max_step_speed = 1e39, "label column max_step_speed of agent 2 holds inf, expected a finite value within ±1e14"),
+        ];
+        for (edit, want) in cases {
+            let mut m = measured();
+            edit(&mut m);
+            let batch = labels_to_batch(&[row(m)]);
+            let w = check_label_values(&batch, true).unwrap_err().to_string();
+            assert!(w.contains("val/1") && w.contains(want) && w.contains("nothing was written"), "{w}");
+            let r = batch_to_labels(&batch).unwrap_err().to_string();
+            assert!(r.contains(want) && r.contains("run htkit label again"), "{r}");
+        }
+        let nan_gap = Measurements { leader: Some(("l".into(), f64::NAN)), ..measured() };
+        assert!(check_label_values(&labels_to_batch(&[row(nan_gap)]), false).is_ok(), "leader_gap may be NaN");
+    }
 }

@@ -21,7 +21,7 @@ use flate2::Compression;
 use flate2::read::MultiGzDecoder;
 use flate2::write::GzEncoder;
 
-use super::submission::{Defect, defects_message};
+use super::submission::{Defect, NOT_A_POINT, defects_message, is_world_point, point};
 use crate::config::SubmissionHeader;
 use crate::dataset::motion_submission::{
     self as message, INTERACTION_PREDICTION, MOTION_PREDICTION, MotionSubmission, ObjectForecast, PredictionSet, ScenarioPredictions,
@@ -280,8 +280,12 @@ fn check_scenario(id: &str, e: &Expected, predictions: &PredictionSet, points: u
             let (nx, ny) = (tr.center_x.len(), tr.center_y.len());
             if nx != points || ny != points {
                 out.push(defect(id, Some(t), format!("trajectory {k}: {nx} x and {ny} y values, expected {points} each")));
-            } else if let Some(i) = (0..points).find(|&i| !(tr.center_x[i].is_finite() && tr.center_y[i].is_finite())) {
-                out.push(defect(id, Some(t), format!("trajectory {k}: point {i} is ({}, {}), not finite", tr.center_x[i], tr.center_y[i])));
+            } else if let Some(i) = (0..points).find(|&i| !is_world_point(tr.center_x[i].into(), tr.center_y[i].into())) {
+                out.push(defect(
+                    id,
+                    Some(t),
+                    format!("trajectory {k}: point {i} is {}, {NOT_A_POINT}", point(tr.center_x[i], tr.center_y[i])),
+                ));
             }
             if let Some(c) = tr.confidence.filter(|c| !c.is_finite()) {
                 out.push(defect(id, Some(t), format!("trajectory {k}: confidence {c}, not finite")));
@@ -525,6 +529,7 @@ mod tests {
             o[0].trajectories[2].center_x.pop();
             o[0].trajectories[3].center_y[5] = f32::NAN;
             o[0].trajectories[4].confidence = Some(f32::INFINITY);
+            o[0].trajectories[5].center_x[0] = 1e30; // finite, but no position
         }
         let mut h = header();
         h.account_name = None;
@@ -542,8 +547,9 @@ mod tests {
             "scenario (member second, header): differs from member submission.binproto-00000-of-00001's: every member carries the same header",
             "scenario a, track 1: 7 trajectories, the challenge takes at most 6",
             "scenario a, track 1: trajectory 2: 15 x and 16 y values, expected 16 each",
-            "scenario a, track 1: trajectory 3: point 5 is (1, NaN), not finite",
+            "scenario a, track 1: trajectory 3: point 5 is (1, NaN), not a finite position within ±3e7 m",
             "scenario a, track 1: trajectory 4: confidence inf, not finite",
+            "scenario a, track 1: trajectory 5: point 0 is (1e30, 1), not a finite position within ±3e7 m",
             "scenario a, track 7: not a track to predict of scene validation/a (a track of the scene the challenge does not ask for)",
             "scenario a, track 8: not a track of scene validation/a",
             "scenario a, track 1: given twice",

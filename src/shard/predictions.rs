@@ -119,11 +119,11 @@ impl PredictionsFile {
                 return Err(err(format!("row {row}: {} trajectories and {} probabilities", modes.len(), p.len())));
             }
             let flat: Vec<f32> = modes.iter().flatten().flatten().copied().collect();
-            let bad = first_unscorable("trajectories", &flat, &[modes.len(), horizon, 2], Range::Any)
+            let bad = first_unscorable("trajectories", &flat, &[modes.len(), horizon, 2], Range::Position)
                 .or_else(|| first_unscorable("probabilities", &p, &[p.len()], Range::NonNegative));
             if let Some(bad) = bad {
                 return Err(err(format!(
-                    "row {row} (scene {} agent {}): {bad}; htkit does not score NaN, infinite or negative values",
+                    "row {row} (scene {} agent {}): {bad}; htkit does not score NaN, infinite or negative values, nor positions past ±3e7 m",
                     key.0, key.1
                 )));
             }
@@ -136,7 +136,7 @@ impl PredictionsFile {
                         return Err(err(format!("row {row}: gt_future has {} points, expected {horizon} ({horizon_source})", f.len())));
                     }
                     let flat: Vec<f32> = f.iter().flatten().copied().collect();
-                    if let Some(bad) = first_unscorable("gt_future", &flat, &[horizon, 2], Range::Any) {
+                    if let Some(bad) = first_unscorable("gt_future", &flat, &[horizon, 2], Range::Position) {
                         return Err(err(format!("row {row} (scene {} agent {}): {bad}", key.0, key.1)));
                     }
                     Some(f)

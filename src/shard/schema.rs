@@ -220,9 +220,7 @@ pub const SCENE_DETAIL_COLUMNS: &[ColumnSpec] = &[
     },
 ];
 
-/// The largest |x| of a position in the scene frame, m: a city position (±1e7 m,
-/// [`crate::dataset::MAX_COORDINATE_M`]) less an origin (as far), rotated: 2√2 · 1e7.
-pub const MAX_SCENE_COORDINATE_M: f64 = 3e7;
+pub use crate::dataset::MAX_SCENE_COORDINATE_M;
 
 /// The bound of every float column of a scene shard, `(column, largest |value|)`: what the
 /// readers let in (docs/reference.md §2.6), in the scene frame. Every decoder, Rust and Python
@@ -255,6 +253,36 @@ pub const SCENE_VALUE_BOUNDS: &[(&str, f64)] = &[
 pub fn scene_value_bound(name: &str) -> Option<f64> {
     SCENE_VALUE_BOUNDS.iter().find(|b| b.0 == name).map(|b| b.1)
 }
+
+/// The largest speed a label measures, m/s: a step or a least-squares slope between positions
+/// within the scene bound (2√2 · 3e7 m apart at most) over the 1e-6 s floor of a tick. A broken
+/// track measures far above any road user (it is U above `label.broken_speed`), never this.
+const MAX_LABEL_SPEED_M_S: f64 = 1e14;
+/// The largest distance a label measures, m: between two positions within the scene bound.
+const MAX_LABEL_DISTANCE_M: f64 = 1e8;
+
+/// The bound of every float column of a label shard, `(column, largest |value|)`: what
+/// `label_scene` can give from scenes within [`SCENE_VALUE_BOUNDS`] (docs/reference.md §2.6).
+/// Every value is finite within it, or NaN in a column of [`LABEL_NAN_COLUMNS`]; the writer
+/// and every decoder, Rust and Python (`max_abs` and `nan` in schemas/label.schema.json),
+/// refuse anything else.
+pub const LABEL_VALUE_BOUNDS: &[(&str, f64)] = &[
+    ("max_step_speed", MAX_LABEL_SPEED_M_S),
+    ("speed_t0", MAX_LABEL_SPEED_M_S),
+    ("min_future_speed", MAX_LABEL_SPEED_M_S),
+    // durations within the sequence: two timestamps within ±1e10 s
+    ("stop_duration", 2.0 * crate::dataset::MAX_TIMESTAMP_S),
+    ("lane_change_hold", 2.0 * crate::dataset::MAX_TIMESTAMP_S),
+    ("lateral_shift", MAX_LABEL_DISTANCE_M),
+    ("nudge_offset", MAX_LABEL_DISTANCE_M),
+    // a heading difference, degrees
+    ("nudge_angle", 180.0 + 1e-3),
+    ("follow_share", 1.0 + 1e-6),
+    ("leader_gap", MAX_LABEL_DISTANCE_M),
+];
+
+/// The float columns of a label shard where NaN is a value: "not measured" (their docs say when).
+pub const LABEL_NAN_COLUMNS: &[&str] = &["speed_t0", "min_future_speed", "leader_gap"];
 
 /// Version of the label shard layout.
 pub const LABEL_SCHEMA_VERSION: &str = "htkit.label/4";
@@ -475,8 +503,8 @@ pub fn type_name(dt: &DataType) -> String {
 }
 
 /// The machine-readable description written to `schemas/<kind>.schema.json`; a column of
-/// `bounds` has its `max_abs`.
-pub fn schema_json(version: &str, rows: &str, columns: &[ColumnSpec], bounds: &[(&str, f64)]) -> serde_json::Value {
+/// `bounds` has its `max_abs`, one of `nan` says `"nan": true` (NaN is a value there).
+pub fn schema_json(version: &str, rows: &str, columns: &[ColumnSpec], bounds: &[(&str, f64)], nan: &[&str]) -> serde_json::Value {
     serde_json::json!({
         "schema": version,
         "format": format!("parquet (zstd), {rows}"),
@@ -489,6 +517,9 @@ pub fn schema_json(version: &str, rows: &str, columns: &[ColumnSpec], bounds: &[
             });
             if let Some(b) = bounds.iter().find(|b| b.0 == c.name) {
                 col["max_abs"] = serde_json::json!(b.1);
+            }
+            if nan.contains(&c.name) {
+                col["nan"] = serde_json::json!(true);
             }
             col
         }).collect::<Vec<_>>(),

@@ -78,6 +78,21 @@ pub struct Expected<Id = String> {
     pub others: Vec<Id>,
 }
 
+/// Whether a submitted point (world frame, m) can be scored: finite, and within
+/// ±[`crate::dataset::MAX_SCENE_COORDINATE_M`] (a point 1e30 m away is no prediction).
+pub(super) fn is_world_point(x: f64, y: f64) -> bool {
+    let bound = crate::dataset::MAX_SCENE_COORDINATE_M;
+    x.abs() <= bound && y.abs() <= bound
+}
+
+/// What a point refused by [`is_world_point`] is not.
+pub(super) const NOT_A_POINT: &str = "not a finite position within ±3e7 m";
+
+/// A submitted point for a message, its numbers as numbers (`1e30`, not 31 digits).
+pub(super) fn point<T: Copy + Into<f64> + std::fmt::Display + std::fmt::LowerExp>(x: T, y: T) -> String {
+    format!("({}, {})", crate::util::num::show(x), crate::util::num::show(y))
+}
+
 /// Something wrong with a submission, named by scenario (and track where there is one).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Defect {
@@ -212,8 +227,8 @@ pub fn check(scenarios: &[ScenarioForecast], expected: &[Expected], horizon: usi
             for (k, m) in t.modes.iter().enumerate() {
                 if m.len() != horizon {
                     out.push(defect(id, tid, format!("mode {k}: {} points, expected {horizon}", m.len())));
-                } else if let Some(i) = m.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
-                    out.push(defect(id, tid, format!("mode {k}: point {i} is ({}, {}), not finite", m[i][0], m[i][1])));
+                } else if let Some(i) = m.iter().position(|p| !is_world_point(p[0], p[1])) {
+                    out.push(defect(id, tid, format!("mode {k}: point {i} is {}, {NOT_A_POINT}", point(m[i][0], m[i][1]))));
                 }
             }
         }
@@ -623,12 +638,14 @@ mod tests {
         );
         let mut seven = forecast("b", &["f", "x"], 7, 60);
         seven.tracks[0].modes[3][10][1] = f64::NAN;
+        seven.tracks[0].modes[4][0][0] = 1e30; // finite, but no position
         let d: Vec<String> = check(&[seven], &expected[1..2], 60).iter().map(|d| d.to_string()).collect();
         assert_eq!(
             d,
             [
                 "scenario b: 7 modes, the challenge takes at most 6",
-                "scenario b, track f: mode 3: point 10 is (1, NaN), not finite",
+                "scenario b, track f: mode 3: point 10 is (1, NaN), not a finite position within ±3e7 m",
+                "scenario b, track f: mode 4: point 0 is (1e30, 2), not a finite position within ±3e7 m",
                 "scenario b, track x: not a track of scene val/b",
             ]
         );
