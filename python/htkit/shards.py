@@ -341,6 +341,18 @@ class Shard:
         return f
 
     @contextlib.contextmanager
+    def opened(self) -> Iterator[pq.ParquetFile]:
+        """The shard opened ([`open`]) for the block and closed after it, whatever happens: no
+        pyarrow reader outlives its use, not even one an exception's traceback holds (a process
+        that kept a decode error to its exit aborted there once, rc 134, as in apache/arrow#34314:
+        a Parquet reader still alive at interpreter teardown)."""
+        f = self.open()
+        try:
+            yield f
+        finally:
+            f.close()
+
+    @contextlib.contextmanager
     def decoding(self, what: str) -> Iterator[None]:
         """pyarrow's errors while decoding `what` of this shard, as a ShardDataError naming the file."""
         try:
@@ -358,8 +370,8 @@ class Shard:
     def metadata(self) -> pq.FileMetaData:
         """The shard's footer (not its data, which is checked where it is read), pyarrow's
         errors naming the file."""
-        with self.decoding("its footer"):
-            return pq.ParquetFile(self.path).metadata
+        with self.decoding("its footer"), pq.ParquetFile(self.path) as f:
+            return f.metadata
 
     def check_footer(self, key_value: Mapping[bytes, bytes] | None) -> None:
         """The footer's key-value metadata: schema version, dataset and time base as the manifest
@@ -393,6 +405,7 @@ class ColumnShape:
     inner: tuple[str, ...]      # the fixed inner dims, as written
     pairs: bool                 # [2E]: flat (u, v) pairs, read as [E, 2]
     max_abs: float | None = None  # a float column's bound: every value finite and within ±max_abs
+    nan: bool = False             # NaN is a value of the column ("not measured"), besides the bounded ones
 
     @classmethod
     def of(cls, spec: Mapping[str, Any]) -> ColumnShape:
@@ -405,7 +418,7 @@ class ColumnShape:
             raise RuntimeError(f"htkit/schemas: column {spec['name']} has type {t} and shape {shape!r}")
         bound = spec.get("max_abs")
         return cls(str(spec["name"]), depth, dims[0] if dims else "", leaf, dims[1:], dims[:1] == ("2E",),
-                   float(bound) if bound is not None else None)
+                   float(bound) if bound is not None else None, bool(spec.get("nan", False)))
 
     def sizes(self, time_base: TimeBase) -> list[int]:
         steps = {"t_hst": time_base.history_steps, "t_fut": time_base.future_steps,
@@ -498,6 +511,8 @@ def _check_bounded(table: pa.Table, shape: ColumnShape, values: np.ndarray, offs
     if shape.max_abs is None or not len(values):
         return
     within = np.abs(values) <= shape.max_abs        # False for NaN
+    if shape.nan:
+        within |= np.isnan(values)
     if within.all():
         return
     j = int(np.argmin(within))
@@ -508,9 +523,10 @@ def _check_bounded(table: pa.Table, shape: ColumnShape, values: np.ndarray, offs
         scene = f" of scene {table.column('scene_id')[row].as_py()}"
     unit = {"A": "agent", "V": "vector"}.get(shape.per_row, "item")
     at = "" if offsets is None else f" ({unit} {item - offsets[row]})"
+    nan = " or NaN (not measured)" if shape.nan else ""
     raise ShardDataError(f"{shape.name}{scene}{at} holds {float(values[j]):g}, expected a finite value within "
-                         f"±{shape.max_abs:g}: not what htkit writes (the shard changed behind its digest, or another "
-                         f"writer made it)")
+                         f"±{shape.max_abs:g}{nan}: not what htkit writes (the shard changed behind its digest, or "
+                         f"another writer made it)")
 
 
 def decode_row_group(table: pa.Table, time_base: TimeBase, columns: Sequence[str] | None = None,
@@ -640,7 +656,8 @@ class _Output:
         """Checks every shard against its digest and its footer against the manifest."""
         for s in self.shards:
             s.verify()
-            s.open()
+            with s.opened():
+                pass
 
     def __repr__(self) -> str:
         return (f"{type(self).__name__}({str(self.directory)!r}: {self.dataset}, {self.time_base}, "
@@ -676,8 +693,7 @@ class LabelOutput(_Output):
     def index(self, scene_file: str, columns: Sequence[str] | None = None) -> LabelIndex:
         """The label rows of the label shard of `scene_file`, read (checked) once."""
         shard = self.shard_for(scene_file)
-        f = shard.open()
-        with shard.decoding("its rows"):
+        with shard.opened() as f, shard.decoding("its rows"):
             table = f.read(columns=list(columns) if columns is not None else None)
         return LabelIndex(table, self.time_base)
 
@@ -816,7 +832,11 @@ class SceneOutput(_Output):
 
     def num_scenes(self) -> int:
         """Scenes in all shards (from the footers)."""
-        return sum(s.open().metadata.num_rows for s in self.shards)
+        n = 0
+        for s in self.shards:
+            with s.opened() as f:
+                n += f.metadata.num_rows
+        return n
 
     def scenes(self, columns: Sequence[str] | None = None, labels: bool = False,
                label_columns: Sequence[str] | None = None) -> Iterator[dict[str, Any]]:
@@ -831,22 +851,23 @@ class SceneOutput(_Output):
             raise ManifestError(f"{self.directory}: no labels (no {self.directory / DEFAULT_LABELS / MANIFEST}; "
                                 f"give labels= or run htkit label)")
         for shard in self.shards:
-            f = shard.open()
             index = self.labels.index(shard.file, label_columns) if labels and self.labels else None
-            for rg in range(f.metadata.num_row_groups):
-                table = shard.read_row_group(f, rg, columns=names if "scene_id" in names or not index
-                                             else [*names, "scene_id"])
-                try:
-                    rows = decode_row_group(table, self.time_base)
-                except ShardShapeError as e:
-                    raise ShardShapeError(f"{shard.path} (row group {rg}): {e}: the shard's arrays do not match "
-                                          f"{self.manifest.path}; preprocess again") from None
-                except ShardDataError as e:
-                    raise ShardDataError(f"{shard.path} (row group {rg}): {e}; preprocess again") from None
-                for s in rows:
-                    if index is not None:
-                        s["labels"] = index.table(str(s["scene_id"]))
-                    yield s
+            # closed when the shard is done, on an error, or when the caller drops this iterator
+            with shard.opened() as f:
+                for rg in range(f.metadata.num_row_groups):
+                    table = shard.read_row_group(f, rg, columns=names if "scene_id" in names or not index
+                                                 else [*names, "scene_id"])
+                    try:
+                        rows = decode_row_group(table, self.time_base)
+                    except ShardShapeError as e:
+                        raise ShardShapeError(f"{shard.path} (row group {rg}): {e}: the shard's arrays do not match "
+                                              f"{self.manifest.path}; preprocess again") from None
+                    except ShardDataError as e:
+                        raise ShardDataError(f"{shard.path} (row group {rg}): {e}; preprocess again") from None
+                    for s in rows:
+                        if index is not None:
+                            s["labels"] = index.table(str(s["scene_id"]))
+                        yield s
 
 
 def open_scenes(directory: str | os.PathLike[str], labels: str | os.PathLike[str] | bool | None = None) -> SceneOutput:

@@ -22,6 +22,7 @@ Work is split into units (shard, row group); each DataLoader worker takes every 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import random
 from collections.abc import Iterator
@@ -164,28 +165,32 @@ class ShardDataset(torch.utils.data.IterableDataset):  # type: ignore[type-arg]
             kept = [(u, None) for u in units]
         shards = self.output.shards
         cached: tuple[int, LabelIndex | None] = (-1, None)
-        open_file: tuple[int, pq.ParquetFile | None] = (-1, None)
-        for (fi, rg), take in kept[wid::nw]:
-            if open_file[0] != fi:
-                open_file = (fi, shards[fi].open())
-            if cached[0] != fi:
-                lo = self.output.labels
-                cached = (fi, lo.index(shards[fi].file, LABEL_COLUMNS) if lo else None)
-            f = open_file[1]
-            assert f is not None
-            table = shards[fi].read_row_group(f, rg, columns=SCENE_COLUMNS)
-            if take is not None:
-                table = table.slice(0, take)
-            try:
-                scenes = decode_for_model(table, self.time_base, cached[1])
-            except ShardShapeError as e:
-                raise ShardShapeError(f"{self.files[fi]} (row group {rg}): {e}: the shard's arrays do not match "
-                                      f"{self.manifest.path}; preprocess again") from None
-            except ShardDataError as e:
-                raise ShardDataError(f"{self.files[fi]} (row group {rg}): {e}; preprocess again") from None
-            if self.shuffle:
-                rng.shuffle(scenes)
-            yield from scenes
+        # One shard open at a time, closed when the next is opened, on an error, or when the
+        # caller drops this iterator (Shard.opened: no pyarrow reader outlives its use).
+        with contextlib.ExitStack() as stack:
+            open_file: tuple[int, pq.ParquetFile | None] = (-1, None)
+            for (fi, rg), take in kept[wid::nw]:
+                if open_file[0] != fi:
+                    stack.close()
+                    open_file = (fi, stack.enter_context(shards[fi].opened()))
+                if cached[0] != fi:
+                    lo = self.output.labels
+                    cached = (fi, lo.index(shards[fi].file, LABEL_COLUMNS) if lo else None)
+                f = open_file[1]
+                assert f is not None
+                table = shards[fi].read_row_group(f, rg, columns=SCENE_COLUMNS)
+                if take is not None:
+                    table = table.slice(0, take)
+                try:
+                    scenes = decode_for_model(table, self.time_base, cached[1])
+                except ShardShapeError as e:
+                    raise ShardShapeError(f"{self.files[fi]} (row group {rg}): {e}: the shard's arrays do not "
+                                          f"match {self.manifest.path}; preprocess again") from None
+                except ShardDataError as e:
+                    raise ShardDataError(f"{self.files[fi]} (row group {rg}): {e}; preprocess again") from None
+                if self.shuffle:
+                    rng.shuffle(scenes)
+                yield from scenes
 
 
 def collate(scenes: list[dict[str, Any]]) -> dict[str, Any]:

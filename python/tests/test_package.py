@@ -307,6 +307,77 @@ def test_values_no_reader_admits_are_refused_behind_a_matching_digest(ht_shards,
         open_scenes(d).num_scenes()
 
 
+def test_a_label_value_past_its_bound_is_refused_behind_a_matching_digest(ht_shards, tmp_path):
+    """Label floats are bounded as scene floats are (docs/reference.md §2.6): a follow_share of 5
+    behind a matching digest is refused by the Python reader and by `htkit eval`, naming the
+    column and the scene; NaN stays a value where the column means "not measured"."""
+    import zlib
+    d = shutil.copytree(ht_shards("forecasting_sample"), tmp_path / "copy")
+    labels = d / "labels" / "labels-00000.parquet"
+    table = pq.read_table(labels)
+    assert np.isnan(table.column("leader_gap").to_numpy()).any(), "NaN (no leader) is a value of leader_gap"
+    next(open_scenes(d).scenes(labels=True))
+    scene = table.column("scene_id")[0].as_py()
+
+    def share(rows):
+        rows[0] = 5.0
+    rewrite_column(labels, "follow_share", share)
+    data = labels.read_bytes()
+    report = d / "labels" / report_name("labels-00000.parquet")
+    report.write_text(json.dumps({**json.loads(report.read_text()),
+                                  "digest": {"bytes": len(data), "crc32": f"{zlib.crc32(data):08x}"}}))
+    with pytest.raises(ShardDataError, match=rf"follow_share of scene {scene} holds 5, expected a finite value "
+                                             rf"within ±1: not what htkit writes"):
+        list(open_scenes(d).scenes(labels=True))
+    o = subprocess.run([htkit.binary(), "eval", "--scenes", str(d), "--model", "cv", "--out", str(tmp_path / "r"),
+                        "--quiet"], capture_output=True, text=True)
+    assert o.returncode == 2, o.stderr
+    assert "label column follow_share of agent 0 holds 5" in o.stderr and scene in o.stderr, o.stderr
+
+
+def test_no_parquet_reader_outlives_its_use(ht_shards, tmp_path, monkeypatch):
+    """Every Parquet file a reader opens is closed when its use ends: read through, abandoned
+    half-way, or ended by a decode error that the caller keeps (a process holding one to its
+    exit aborted there once, rc 134: a pyarrow reader alive at interpreter teardown)."""
+    opened: list[pq.ParquetFile] = []
+    closed: set[int] = set()
+
+    class Tracked(pq.ParquetFile):
+        def __init__(self, *a, **k):
+            super().__init__(*a, **k)
+            opened.append(self)
+
+        def close(self, force: bool = False) -> None:
+            closed.add(id(self))
+            super().close(force=force)
+    monkeypatch.setattr(pq, "ParquetFile", Tracked)
+
+    def all_closed() -> bool:
+        return bool(opened) and all(id(f) in closed for f in opened)
+    d = shutil.copytree(ht_shards("forecasting_sample"), tmp_path / "copy")
+    out = open_scenes(d)
+    assert len(list(out.scenes(labels=True))) == out.num_scenes() == 5
+    out.verify()
+    assert all_closed(), f"{len(opened) - len(closed)} of {len(opened)} left open after reading through"
+    it = out.scenes()
+    next(it)
+    it.close()                                     # abandoned half-way
+    assert all_closed()
+    shard = "scenes-00000.parquet"
+
+    def nan(rows):
+        rows[0][3] = float("nan")
+    rewrite_column(d / shard, "timestamps", nan)
+    restamp(d, shard)
+    opened.clear()                                 # (rewrite_column's own)
+    kept = []
+    try:
+        list(open_scenes(d).scenes(columns=["scene_id", "timestamps"]))
+    except ShardDataError as e:
+        kept.append(e)                             # the error (and its traceback) kept
+    assert kept and all_closed()
+
+
 def small_shards(tmp_path: Path) -> Path:
     """The 5 forecasting_sample scenes in 3 shards of 2, labelled."""
     cfg = tmp_path / "htkit.toml"
