@@ -12,11 +12,13 @@ elsewhere ($CARGO_TARGET_DIR, a cargo config's build.target-dir: scripts/htkit_b
 blocks run with that path in its place. Prints each block's time; exits 1 at the first block
 that fails, with its text and output.
 
-Then the README's figures that the sample run makes are checked against what made them, so
-that they cannot drift: the label counts of the 194 sample sequences ("On the 194 sample
-sequences: 3,229 agents, S …") against out/numbered_1_to_200/labels/summary.json, which the
-blocks (scripts/run_sample.sh) write. A figure that differs fails the check, printing the
-sentence as it should read.
+Then the README's figures are checked against what made them, so that they cannot drift: the
+label counts of the 194 sample sequences ("On the 194 sample sequences: 3,229 agents, S …")
+against out/numbered_1_to_200/labels/summary.json, which the blocks (scripts/run_sample.sh)
+write; a figure that differs fails the check, printing the sentence as it should read. And the
+fresh-clone figures (time per step, disk) against their measurement, docs/first_run.json
+(scripts/readme_figures.py: the README's block its rendering, every step of test.sh measured,
+and in CI the disk this fresh clone takes within 30 % of the measured).
 """
 
 import os
@@ -27,6 +29,7 @@ import sys
 import time
 from pathlib import Path
 
+import readme_figures
 from htkit_bin import htkit_bin
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -53,9 +56,15 @@ def label_sentence(summary):
             f"without the parked ones; about 1:{round(a['negatives_per_positive'])}")
 
 
-def figure_errors(text, root):
-    """Where the README's figures differ from the outputs they come from (none: an empty list).
-    A README without the label sentence has nothing to check; one whose summary is missing does."""
+def figure_errors(text, root, measure_disk=False):
+    """Where the README's figures differ from the outputs they come from (none: an empty list):
+    the label counts, and the fresh-clone figures (scripts/readme_figures.py; measure_disk: with
+    the disk this checkout takes now). A README without the label sentence has nothing to check
+    there; one whose summary is missing does."""
+    return readme_figures.errors(text, root, measure_disk) + label_errors(text, root)
+
+
+def label_errors(text, root):
     flat = " ".join(text.split())
     found = LABEL_SENTENCE.search(flat)
     if not found:
@@ -103,7 +112,9 @@ def main():
         print(f"{readme}: no ```sh or ```python block found", file=sys.stderr)
         sys.exit(1)
     print(f"all {ran} README blocks ran")
-    errors = figure_errors(readme.read_text(), ROOT)
+    # In CI (a fresh clone) the disk its run takes is checked too: a workstation's target/ holds
+    # every build it has made.
+    errors = figure_errors(readme.read_text(), ROOT, measure_disk=bool(os.environ.get("CI")))
     for e in errors:
         print(f"{readme}: {e}", file=sys.stderr)
     if errors:

@@ -81,3 +81,39 @@ def test_the_readmes_label_figures_are_checked_against_the_sample_runs_summary(t
     assert "which is not there" in check_readme.figure_errors(good, tmp_path)[0]
     # the repository's README holds the sentence, so it is checked
     assert check_readme.LABEL_SENTENCE.search(" ".join((REPO / "README.md").read_text().split()))
+
+
+def test_the_readmes_fresh_clone_figures_are_a_measurement_of_every_step(tmp_path):
+    """The README's cold-clone timings and disk sizes went stale (a WOMD tools step of 1.2 GB was
+    added and never measured): the block is rendered from docs/first_run.json, which a step log of
+    test.sh makes; an edited block, a step test.sh has but the measurement lacks, or (in CI) a
+    disk size past 30 % of the measured fails, each saying how to measure again."""
+    sys.path.insert(0, str(REPO / "scripts"))
+    import check_readme
+    import readme_figures as rf
+
+    (tmp_path / "scripts").mkdir()
+    (tmp_path / "scripts" / "test.sh").write_text('step python_env "env"\nx\nstep ruff "lint"\nstep done "ok"\n')
+    log = ("start\t2026-12-25\tload 0.10 0.20 0.30\nstep python_env\t65\nstep ruff\t2\n"
+           "total\t67\tload 1.00 1.50 1.20\ndisk target\t754000000\ndisk .venv\t4600000000\n")
+    m = rf.parse_log(log)
+    assert m["steps"] == {"python_env": 65, "ruff": 2} and m["disk"]["target"] == 754_000_000 and m["total"] == 67
+    (tmp_path / "docs").mkdir()
+    (tmp_path / rf.MEASUREMENT).write_text(__import__("json").dumps(m))
+    block = rf.render(m)
+    assert "| `.venv` with the pinned packages (`scripts/setup_python.sh`) | 1 min 5 s |\n| ruff | 2 s |" in block
+    assert "Disk afterwards: `target/` 754 MB, `.venv/` 4.6 GB." in block and "**1 min 7 s** in all" in block
+    text = f"Intro.\n\n{block}\n\nMore."
+    assert rf.errors(text, tmp_path) == [] and check_readme.figure_errors("no figures", tmp_path) == []
+    [e] = rf.errors(text.replace("2 s |", "3 s |"), tmp_path)
+    assert "not those of docs/first_run.json (edited by hand?)" in e, e
+    (tmp_path / "scripts" / "test.sh").write_text('step python_env "env"\nstep ruff "l"\nstep womd_tools "w"\n')
+    [e] = rf.errors(text, tmp_path)
+    assert "not measured: womd_tools; gone: none" in e and "HTKIT_STEP_LOG=/tmp/steps.tsv .ci/run" in e, e
+    (tmp_path / "scripts" / "test.sh").write_text('step python_env "env"\nstep ruff "l"\n')
+    (tmp_path / "target").mkdir()
+    (tmp_path / "target" / "f").write_bytes(b"x" * 1000)
+    [e] = rf.errors(text, tmp_path, measure_disk=True)
+    assert e.startswith("`target/` takes 0 MB on this fresh clone, the README says 754 MB (beyond ±30 %)"), e
+    # the repository's README: its block is its measurement's rendering
+    assert rf.errors((REPO / "README.md").read_text(), REPO) == []
