@@ -426,3 +426,20 @@ fn a_one_frame_sideways_step_of_the_track_is_not_a_nudge() {
     let l = label_scene(&s, &cfg);
     assert!(l[0].measured.lateral_shift > 1.4, "{:?}", l[0].measured);
 }
+
+#[test]
+fn a_lane_change_held_on_into_the_new_lanes_successor_is_a_lane_change() {
+    use htkit::label::Rule;
+    let times = times_regular();
+    // From x = 75 at t = 0, moving over from t = 0.8 s: onto lane 2 at x = 93 (t = 1.8 s), on
+    // along lane 2 into its successor lane 4 at x = 100 (t = 2.5 s) and there to the end: the
+    // new lane held 1.2 s. Lane 4 is lane 2 driven on, not a lane left.
+    let change = lane_change_from(0.8);
+    let me = along("agent", ObjectClass::Agent, &times, |t| [75.0 + change(t)[0], change(t)[1]]);
+    let s = scene(vec![me], times);
+    let l = label_scene(&s, &Config::default().label);
+    let m = &l[0].measured;
+    assert_eq!(m.lane_sequence, [1, 2, 4], "{m:?}");
+    assert!((m.lane_change_hold - 1.2).abs() < 0.11, "{m:?}");
+    assert_eq!(l[0].rule, Rule::LaneChange, "{m:?}");
+}

@@ -41,8 +41,10 @@ pub(super) struct SidewaysHold {
 /// N, lane change, first half: the longest time the agent stays on a lane it moved onto
 /// sideways — a move between consecutive lanes of its sequence that are not linked along the
 /// lane graph, and are left / right neighbours or more than `lane_change_jump` apart. Frames
-/// where it is matched to no lane do not end the stay; a frame on another lane does (so an
-/// A → B → A flip of the nearest lane counts only B's short stay).
+/// where it is matched to no lane do not end the stay, nor does driving on along the lane
+/// reached into its successors (a change made just before the new lane ends: gold fresh/val_5
+/// and val_14 were held 0.3-0.5 s and missed); a frame on another lane does (so an A → B → A
+/// flip of the nearest lane counts only B's short stay).
 pub(super) fn sideways_hold(me: &AgentMotion, seq: &[(usize, u32)], lanes: &SceneLanes, n: usize, cfg: &LabelConfig) -> SidewaysHold {
     let mut out = SidewaysHold::default();
     for (k, w) in seq.windows(2).enumerate() {
@@ -54,10 +56,12 @@ pub(super) fn sideways_hold(me: &AgentMotion, seq: &[(usize, u32)], lanes: &Scen
             continue;
         }
         let start = w[1].0;
-        let (mut end, mut left) = (start, false);
+        let (mut end, mut left, mut on) = (start, false, b);
         for f in start..n {
-            match me.lane[f] {
-                Some(v) if lanes.lane_of(v) == b => end = f,
+            match me.lane[f].map(|v| lanes.lane_of(v)) {
+                Some(l) if l == on => end = f,
+                // Driving on along the lane reached (into its successor) is holding it.
+                Some(l) if lanes.linked(on, l) && !lanes.linked(a, l) => (on, end) = (l, f),
                 Some(_) => {
                     left = true;
                     break;
