@@ -443,3 +443,25 @@ fn a_lane_change_held_on_into_the_new_lanes_successor_is_a_lane_change() {
     assert!((m.lane_change_hold - 1.2).abs() < 0.11, "{m:?}");
     assert_eq!(l[0].rule, Rule::LaneChange, "{m:?}");
 }
+
+#[test]
+fn a_lane_change_under_way_at_t0_whose_boundary_was_crossed_before_is_a_lane_change() {
+    use htkit::label::Rule;
+    let times = times_regular();
+    // A slow change at 1 m/s sideways, from lane 1's centre at t = -2 s to lane 2's at 1.5 s:
+    // the boundary (y = 1.75) crossed at t = -0.25 s, 1.5 m of the move still to come at t = 0.
+    let drift = |t: f64| [10.0 * t, (t + 2.0).clamp(0.0, 3.5)];
+    let s = scene(vec![along("agent", ObjectClass::Agent, &times, drift)], times.clone());
+    let l = label_scene(&s, &Config::default().label);
+    let m = &l[0].measured;
+    assert_eq!(m.lane_sequence, [2], "on lane 2 from t = 0: no move in the future {m:?}");
+    assert_eq!(l[0].rule, Rule::LaneChange, "{m:?}");
+    // the shift counted from where the move began (lane 1's centre)
+    assert!(m.lateral_shift > 3.0 && (m.lane_change_hold - 3.0).abs() < 0.11, "{m:?}");
+    // The same change completed at t = 0 (settled on lane 2's centre): what it does from now
+    // is drive straight along lane 2, not a lane change.
+    let done = |t: f64| [10.0 * t, (t + 3.5).clamp(0.0, 3.5)];
+    let s = scene(vec![along("agent", ObjectClass::Agent, &times, done)], times);
+    let l = label_scene(&s, &Config::default().label);
+    assert_eq!(l[0].maneuver, Maneuver::Ignore, "{:?}", l[0].measured);
+}

@@ -38,6 +38,26 @@ pub(super) struct SidewaysHold {
     pub(super) to_the_end: bool,
 }
 
+impl SidewaysHold {
+    /// A lane reached sideways is held: for lane_change_hold, or to the window's end.
+    pub(super) fn holds(&self, cfg: &LabelConfig) -> bool {
+        self.longest >= cfg.lane_change_hold || self.to_the_end
+    }
+}
+
+/// A lane change straddling t = 0: the agent crossed onto its t = 0 lane from a lane beside
+/// within lateral_reference_lookback_seconds before t = 0 and holds it (`entered`, measured
+/// with that move, holds), no move in the future does (`future`), and it is still moving over
+/// from t = 0 on: its signed offset from the lanes it drives changes by at least nudge_offset
+/// after t = 0 (`driven`). The paper's decision is what the agent does from now: a change under
+/// way at t = 0 that completes in the future is a lane change (its shift then counted from where
+/// it began, [`lateral_reference`]); one completed before t = 0, the agent settled in its new
+/// lane, is not (gold: 11/3, "straight in its lane after a history lane change", is F). A move
+/// begun on a junction's lane is not considered (`label_agent`): it is the turn.
+pub(super) fn straddles_t0(future: &SidewaysHold, entered: &SidewaysHold, driven: &LateralShift, cfg: &LabelConfig) -> bool {
+    !future.holds(cfg) && entered.holds(cfg) && driven.from_t0 >= cfg.nudge_offset
+}
+
 /// N, lane change, first half: the longest time the agent stays on a lane it moved onto
 /// sideways — a move between consecutive lanes of its sequence that are not linked along the
 /// lane graph, and are left / right neighbours or more than `lane_change_jump` apart. Frames
@@ -45,9 +65,27 @@ pub(super) struct SidewaysHold {
 /// reached into its successors (a change made just before the new lane ends: gold fresh/val_5
 /// and val_14 were held 0.3-0.5 s and missed); a frame on another lane does (so an A → B → A
 /// flip of the nearest lane counts only B's short stay).
-pub(super) fn sideways_hold(me: &AgentMotion, seq: &[(usize, u32)], lanes: &SceneLanes, n: usize, cfg: &LabelConfig) -> SidewaysHold {
+///
+/// With `before` (the lane vector the agent was on lateral_reference_lookback_seconds before
+/// t = 0, `AgentMotion::lane_before`), the move from it onto the t = 0 lane counts too, its
+/// stay from t = 0 on: a change under way at t = 0 whose boundary was crossed before it
+/// ([`straddles_t0`] says whether it is one).
+pub(super) fn sideways_hold(
+    me: &AgentMotion,
+    seq: &[(usize, u32)],
+    before: Option<u32>,
+    lanes: &SceneLanes,
+    n: usize,
+    cfg: &LabelConfig,
+) -> SidewaysHold {
     let mut out = SidewaysHold::default();
-    for (k, w) in seq.windows(2).enumerate() {
+    let t0 = me.traj.t0();
+    let entry = match (before, seq.first()) {
+        (Some(v), Some(&(f, _))) if f == t0 => Some((t0.saturating_sub(1), v)),
+        _ => None,
+    };
+    let moves: Vec<(usize, u32)> = entry.into_iter().chain(seq.iter().copied()).collect();
+    for (k, w) in moves.windows(2).enumerate() {
         let (a, b) = (lanes.lane_of(w[0].1), lanes.lane_of(w[1].1));
         // Neighbours whose centres lie less than lane_change_jump apart where the agent moves
         // over are lanes fanning out or merging (a lane widening into two), not a lane beside.
@@ -74,7 +112,7 @@ pub(super) fn sideways_hold(me: &AgentMotion, seq: &[(usize, u32)], lanes: &Scen
         // Cut short by the window's end, on a lane it had not been on (not the last swing of
         // a flicker between two lanes), for a quarter of lane_change_hold at least (not a
         // last-frame jump).
-        out.to_the_end |= !left && held >= cfg.lane_change_hold / 4.0 - 1e-9 && !seq[..=k].iter().any(|&(_, v)| lanes.lane_of(v) == b);
+        out.to_the_end |= !left && held >= cfg.lane_change_hold / 4.0 - 1e-9 && !moves[..=k].iter().any(|&(_, v)| lanes.lane_of(v) == b);
     }
     out
 }
@@ -96,6 +134,9 @@ pub(super) struct LateralShift {
     pub(super) largest: f64,
     /// Largest heading deviation from the path lane while moving (outside junctions), radians.
     pub(super) largest_angle: f64,
+    /// The largest change of the offset over the future from its median around t = 0 (outside
+    /// junctions): how far the agent moves over from now ([`straddles_t0`]).
+    pub(super) from_t0: f64,
 }
 
 impl LateralShift {
@@ -124,12 +165,19 @@ impl LateralShift {
         time_base: &TimeBase,
     ) -> LateralShift {
         let t = &me.traj;
-        let mut out = LateralShift { shift: vec![None; t.len()], measured: vec![None; t.len()], largest: 0.0, largest_angle: 0.0 };
+        let mut out =
+            LateralShift { shift: vec![None; t.len()], measured: vec![None; t.len()], largest: 0.0, largest_angle: 0.0, from_t0: 0.0 };
         let path = offset_lanes(me, lanes, downstream, how, n, cfg);
         if path.is_empty() {
             return out;
         }
         let (offsets, window) = path_offsets(me, lanes, &path, how, n, cfg, time_base);
+        if let Some(o_t0) = median_offset_around(&offsets, t.t0(), &window) {
+            out.from_t0 = (t.history_steps..n)
+                .filter_map(|f| offsets[f].filter(|o| !o.junction))
+                .map(|o| (o.offset - o_t0).abs())
+                .fold(0.0, f64::max);
+        }
         let Some((o_ref, from)) = lateral_reference(&offsets, &t.time, &window) else { return out };
         out.record_shifts(me, &offsets, o_ref, from, n, cfg);
         out.measured = out.shift.clone();
@@ -472,7 +520,8 @@ mod tests {
         // within 0.2 m: no sideways move. A frame the driven lanes leave unmeasured (8) keeps
         // the path's shift.
         let time: Vec<f64> = (0..10).map(|f| f as f64 * 0.1 - 0.2).collect();
-        let of = |v: &[Option<f64>]| LateralShift { shift: v.to_vec(), measured: v.to_vec(), largest: 0.0, largest_angle: 0.0 };
+        let of =
+            |v: &[Option<f64>]| LateralShift { shift: v.to_vec(), measured: v.to_vec(), largest: 0.0, largest_angle: 0.0, from_t0: 0.0 };
         let path = [None, None, None, Some(0.1), Some(0.2), Some(1.2), Some(1.2), Some(1.3), Some(1.2), Some(1.2)];
         let driven = [None, None, None, Some(0.1), Some(0.1), Some(0.2), Some(0.1), Some(0.2), None, Some(0.2)];
         let mut shift = of(&path);

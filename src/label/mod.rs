@@ -25,7 +25,7 @@ use crate::util::hash::IdHashing;
 use following::{driven_lanes, follow};
 use kinematics::{Trajectory, headings, max_step_speed, speed};
 use lanes::{LaneTypes, SceneLanes};
-use lateral::{LateralShift, PathOffset, lane_sequence, sideways_hold};
+use lateral::{LateralShift, PathOffset, lane_sequence, sideways_hold, straddles_t0};
 use rules::{decel_hold, is_stop, too_short};
 
 pub use crate::maneuver::Maneuver;
@@ -174,6 +174,10 @@ struct AgentMotion {
     /// Vectors within lane_match_distance aligned with the motion, steps t0.. (with distances),
     /// indexed by step − t0.
     near: Vec<Vec<(u32, f64)>>,
+    /// The matched lane vector at the first observed frame from lateral_reference_lookback_seconds
+    /// before t = 0 (before t = 0): the lane a change under way at t = 0 began on (one match per
+    /// agent; [`lateral::sideways_hold`]).
+    lane_before: Option<u32>,
 }
 
 impl AgentMotion {
@@ -219,7 +223,25 @@ impl AgentMotion {
                 lane[f] = lanes::nearest(&near[f - t0]);
             }
         }
-        AgentMotion { traj, observed, switched: switch.is_some(), trusted, findings, cleaning, vel, steady, vel_t0, heading, lane, near }
+        let lookback = t0.saturating_sub(scene.time_base.steps(cfg.lateral_reference_lookback_seconds));
+        let lane_before = (lookback..t0)
+            .find(|&f| traj.valid[f])
+            .and_then(|f| lanes::nearest(&lanes.near(traj.pos[f], heading[f], cfg.lane_match_distance, match_angle, types)));
+        AgentMotion {
+            traj,
+            observed,
+            switched: switch.is_some(),
+            trusted,
+            findings,
+            cleaning,
+            vel,
+            steady,
+            vel_t0,
+            heading,
+            lane,
+            near,
+            lane_before,
+        }
     }
 
     fn speed(&self, f: usize) -> Option<f64> {
@@ -260,7 +282,23 @@ fn label_agent(
     let unknown = too_short(&m, cfg, &scene.time_base) || m.static_type;
     let stopped = m.parked || is_stop(m.stop_duration, cfg);
     if !unknown && !stopped {
-        let hold = sideways_hold(me, &sequence, lanes, n, cfg);
+        let mut hold = sideways_hold(me, &sequence, None, lanes, n, cfg);
+        // A change crossed onto the t = 0 lane just before t = 0, still under way (straddles_t0):
+        // measured with that move.
+        let mut driven = None;
+        // A move begun in a junction is the turn (turning is not N): a wide turn settling
+        // into its exit lane crosses lanes the same way.
+        let before = me.lane_before.filter(|&v| !scene.vectors[v as usize].intersection);
+        if !hold.holds(cfg) && before.is_some() {
+            let entered = sideways_hold(me, &sequence, before, lanes, n, cfg);
+            if entered.holds(cfg) {
+                let d = LateralShift::measure(me, lanes, downstream, PathOffset::DrivenSigned, n, cfg, &scene.time_base);
+                if straddles_t0(&hold, &entered, &d, cfg) {
+                    hold = entered;
+                }
+                driven = Some(d);
+            }
+        }
         m.lane_change_hold = hold.longest;
         // The lane change's shift: signed, from the lanes the agent drives; the nudge's:
         // unsigned, from the whole t = 0 lane path (see LateralShift::measure), and no more than
@@ -268,10 +306,11 @@ fn label_agent(
         // The costlier driven lanes are measured only where either can fire: a sideways lane
         // reached and held, or a path shift held above nudge_offset (the driven lanes can only
         // lower it).
-        let sideways = hold.longest >= cfg.lane_change_hold || hold.to_the_end;
+        let sideways = hold.holds(cfg);
         let mut shift = LateralShift::measure(me, lanes, downstream, PathOffset::PathUnsigned, n, cfg, &scene.time_base);
         if sideways || shift.held(&t.time, hist, n, cfg.nudge_hold) > cfg.nudge_offset {
-            let driven = LateralShift::measure(me, lanes, downstream, PathOffset::DrivenSigned, n, cfg, &scene.time_base);
+            let driven =
+                driven.unwrap_or_else(|| LateralShift::measure(me, lanes, downstream, PathOffset::DrivenSigned, n, cfg, &scene.time_base));
             m.lateral_shift = if sideways { driven.largest } else { 0.0 };
             shift.off_the_driven_lanes(&driven);
         }
