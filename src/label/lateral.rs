@@ -7,7 +7,7 @@ use std::collections::{BTreeSet, HashMap};
 
 use super::kinematics::{self, Trajectory};
 use super::lanes::SceneLanes;
-use super::{AgentMotion, downstream_of};
+use super::{AgentMotion, LateralUnmeasured, downstream_of};
 use crate::config::LabelConfig;
 use crate::timebase::TimeBase;
 use crate::util::geometry::heading_difference;
@@ -92,6 +92,8 @@ pub(super) struct LateralShift {
     pub(super) largest: f64,
     /// Largest heading deviation from the path lane while moving (outside junctions), radians.
     pub(super) largest_angle: f64,
+    /// Why no frame is measured (None where one is): for the pictures, not the rules.
+    pub(super) unmeasured: Option<LateralUnmeasured>,
 }
 
 impl LateralShift {
@@ -120,14 +122,22 @@ impl LateralShift {
         time_base: &TimeBase,
     ) -> LateralShift {
         let t = &me.traj;
-        let mut out = LateralShift { shift: vec![None; t.len()], measured: vec![None; t.len()], largest: 0.0, largest_angle: 0.0 };
+        let mut out =
+            LateralShift { shift: vec![None; t.len()], measured: vec![None; t.len()], largest: 0.0, largest_angle: 0.0, unmeasured: None };
         let path = offset_lanes(me, lanes, downstream, how, n, cfg);
         if path.is_empty() {
+            out.unmeasured = Some(if t.valid[t.t0()] { LateralUnmeasured::NoLaneAtT0 } else { LateralUnmeasured::NoPositionAtT0 });
             return out;
         }
         let (offsets, window) = path_offsets(me, lanes, &path, how, n, cfg, time_base);
-        let Some((o_ref, from)) = lateral_reference(&offsets, &t.time, &window) else { return out };
+        let Some((o_ref, from)) = lateral_reference(&offsets, &t.time, &window) else {
+            out.unmeasured = Some(no_reference(&offsets, &window));
+            return out;
+        };
         out.record_shifts(me, &offsets, o_ref, from, n, cfg);
+        if out.shift.iter().all(Option::is_none) {
+            out.unmeasured = Some(LateralUnmeasured::FutureInJunction);
+        }
         out.measured = out.shift.clone();
         // The nudge's heading test: only a shift made at an angle counts.
         if out.largest_angle <= cfg.nudge_angle_deg.to_radians() {
@@ -359,6 +369,13 @@ fn lateral_reference(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &Referen
     sideways_motion_start(offsets, time, w).map(|r| (r, 0))
 }
 
+/// Why [`lateral_reference`] found none (for the pictures): a frame around t = 0 in a
+/// junction (and no lane driven along after it), else no offset measured there.
+fn no_reference(offsets: &[Option<PathOffsetAt>], w: &ReferenceWindow) -> LateralUnmeasured {
+    let mut around = (w.t0.saturating_sub(w.half)..=w.t0 + w.half).filter(|&f| f < w.n).filter_map(|f| offsets[f]);
+    if around.any(|o| o.junction) { LateralUnmeasured::ReferenceInJunction } else { LateralUnmeasured::NoReference }
+}
+
 /// Where t = 0 lies in a junction, the first frame from `t0` on where the agent drives along
 /// its lane again outside the junction (heading within nudge_angle_deg): the reference window
 /// starts there, and the frames before it are not measured — after the junction's last vector
@@ -468,7 +485,13 @@ mod tests {
         // within 0.2 m: no sideways move. A frame the driven lanes leave unmeasured (8) keeps
         // the path's shift.
         let time: Vec<f64> = (0..10).map(|f| f as f64 * 0.1 - 0.2).collect();
-        let of = |v: &[Option<f64>]| LateralShift { shift: v.to_vec(), measured: v.to_vec(), largest: 0.0, largest_angle: 0.0 };
+        let of = |v: &[Option<f64>]| LateralShift {
+            shift: v.to_vec(),
+            measured: v.to_vec(),
+            largest: 0.0,
+            largest_angle: 0.0,
+            unmeasured: None,
+        };
         let path = [None, None, None, Some(0.1), Some(0.2), Some(1.2), Some(1.2), Some(1.3), Some(1.2), Some(1.2)];
         let driven = [None, None, None, Some(0.1), Some(0.1), Some(0.2), Some(0.1), Some(0.2), None, Some(0.2)];
         let mut shift = of(&path);

@@ -13,6 +13,7 @@ pub mod kinematics;
 pub mod lanes;
 mod lateral;
 mod rules;
+pub mod runs;
 
 use std::borrow::Cow;
 use std::collections::{BTreeSet, HashMap};
@@ -66,6 +67,9 @@ pub struct Measurements {
     /// where unmeasured: history, missing, no path lane near, in a junction). Not stored in
     /// label shards, as `speeds`; `htkit show --labels` draws it.
     pub lateral_shifts: Vec<f32>,
+    /// Why `lateral_shifts` holds no measured step (None where one is measured). Not stored
+    /// in label shards; `htkit show --labels` says it under the empty chart.
+    pub lateral_unmeasured: Option<LateralUnmeasured>,
     /// Longest stop in the future: the longest stretch whose fitted speed is below stop_speed
     /// ([`kinematics::longest_stop`]), s; 0 without a frame slower than 4 × stop_speed.
     pub stop_duration: f64,
@@ -73,6 +77,11 @@ pub struct Measurements {
     pub parked: bool,
     /// Lane ids the agent is matched to, t = 0 then the future, repeats collapsed.
     pub lane_sequence: Vec<i64>,
+    /// The lane vector the agent is matched to at each step that has one, t = 0 then the
+    /// future: (step, vector), ascending by step; `lane_sequence` is its lanes, repeats
+    /// collapsed. Not stored in label shards (read back, it is empty); `htkit show --labels`
+    /// and `--explain` read the spans of the lanes from it ([`lane_runs`]).
+    pub lane_matches: Vec<(usize, u32)>,
     /// Longest time a sideways lane (neighbour, or not linked and more than lane_change_jump
     /// away) is held after the agent moves onto it, s.
     pub lane_change_hold: f64,
@@ -104,6 +113,51 @@ pub struct Measurements {
     /// The challenge's trajectory-type bucket of the ground truth ([`trajectory_type_of`]);
     /// None without the dataset's heading and velocity, or without an observed future step.
     pub trajectory_type: Option<TrajectoryType>,
+}
+
+/// Why no step of an agent's lateral shift was measured ([`Measurements::lateral_unmeasured`]):
+/// the one reason that applies, so a picture need not list them all.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LateralUnmeasured {
+    /// Too short to judge (U): the lateral measurements are skipped.
+    TooShort,
+    /// A static object type: it makes no lane decision, skipped.
+    StaticType,
+    /// Parked or stopped: S outranks N, skipped.
+    Stopped,
+    /// No lane vector within lane_match_distance aligned with the motion at t = 0: no lane
+    /// path to measure from.
+    NoLaneAtT0,
+    /// The t = 0 position was cleaned away (a jump or a repeat) or is missing: no lane matched
+    /// there, no lane path to measure from.
+    NoPositionAtT0,
+    /// The frames around t = 0 lie in a junction and the agent never drives along a lane
+    /// outside it afterwards: no reference offset to measure from.
+    ReferenceInJunction,
+    /// No offset measured around t = 0 to take the reference from.
+    NoReference,
+    /// Every future step from the reference on lies in a junction or is missing.
+    FutureInJunction,
+}
+
+impl LateralUnmeasured {
+    /// The reason in words, thresholds from `cfg`.
+    pub fn describe(self, cfg: &LabelConfig) -> String {
+        match self {
+            LateralUnmeasured::TooShort => "too short to judge (U): not measured".into(),
+            LateralUnmeasured::StaticType => "static object type: makes no lane decision".into(),
+            LateralUnmeasured::Stopped => "stopped or parked (S outranks N): not measured".into(),
+            LateralUnmeasured::NoLaneAtT0 => {
+                format!("no lane within {} m aligned with its motion at t = 0", cfg.lane_match_distance)
+            }
+            LateralUnmeasured::NoPositionAtT0 => "the t = 0 position was cleaned away (or is missing): no lane path from it".into(),
+            LateralUnmeasured::ReferenceInJunction => {
+                "the t = 0 reference falls in a junction, and no lane is driven along after it".into()
+            }
+            LateralUnmeasured::NoReference => "no offset measured around t = 0 to take the reference from".into(),
+            LateralUnmeasured::FutureInJunction => "every future step from the reference on is in a junction or missing".into(),
+        }
+    }
 }
 
 /// What the labeller found on one track besides repeats and jumps (docs/reference.md §6.2): the
@@ -255,6 +309,7 @@ fn label_agent(
     m.parked = parked(m.static_type, &scene.agents[i], me, n, cfg, &scene.time_base);
     let sequence = lane_sequence(me, lanes, n);
     m.lane_sequence = sequence.iter().map(|&(_, v)| lanes.lane_of(v)).collect();
+    m.lane_matches = std::iter::once(t.t0()).chain(hist..n).filter_map(|f| me.lane[f].map(|v| (f, v))).collect();
     // Too short to judge (U), or stopped (S, which outranks N, D and F): the costlier
     // measurements below are skipped and stay 0 / none.
     let unknown = too_short(&m, cfg, &scene.time_base) || m.static_type;
@@ -276,6 +331,7 @@ fn label_agent(
             shift.off_the_driven_lanes(&driven);
         }
         m.lateral_shifts = shift.measured.iter().map(|d| d.map_or(f32::NAN, |d| d as f32)).collect();
+        m.lateral_unmeasured = shift.unmeasured;
         m.nudge_offset = shift.held(&t.time, hist, n, cfg.nudge_hold);
         m.nudge_angle = shift.largest_angle.to_degrees();
         // A stay on the new lane that the end of the window cuts short is held: the agent has
@@ -286,6 +342,14 @@ fn label_agent(
         m.follow_share = following.share;
         m.follow_along_path_share = following.along_path_share;
         m.leader = following.leader.map(|(j, gap)| (scene.agents[j].track_id.clone(), gap));
+    } else {
+        m.lateral_unmeasured = Some(if !unknown {
+            LateralUnmeasured::Stopped
+        } else if m.static_type {
+            LateralUnmeasured::StaticType
+        } else {
+            LateralUnmeasured::TooShort
+        });
     }
 
     m.trajectory_type = trajectory_type_of(&scene.agents[i]);
