@@ -28,6 +28,58 @@ pub fn escape(s: &str) -> String {
     out
 }
 
+/// About how wide `text` is at `size` px in DejaVu Sans (the pictures' font): each character's
+/// advance width, rounded up a little, so a text measured to fit does.
+pub fn text_width(text: &str, size: f64) -> f64 {
+    let em: f64 = text
+        .chars()
+        .map(|c| match c {
+            ' ' | '\u{a0}' | '.' | ',' | ':' | ';' | '!' | '|' | '\'' | 'i' | 'j' | 'l' | 'I' | 'J' => 0.34,
+            '(' | ')' | '[' | ']' | '{' | '}' | '/' | '\\' | '-' | 'f' | 't' | 'r' => 0.42,
+            '0'..='9' | 'a'..='e' | 'g' | 'h' | 'k' | 'n'..='q' | 's' | 'u' | 'v' | 'x' | 'y' | 'z' | '_' | '`' | '°' | '–' => 0.64,
+            'm' | 'w' => 1.0,
+            'A'..='Z' => 0.8,
+            // Symbols (→ ± × = < > # % …) and everything else: as wide as DejaVu's widest.
+            _ => 1.0,
+        })
+        .sum();
+    em * size
+}
+
+/// `text` broken at spaces into lines no wider than `max_width` at `size` px ([`text_width`]);
+/// a word wider than the line is cut. Empty text gives one empty line.
+pub fn wrap(text: &str, size: f64, max_width: f64) -> Vec<String> {
+    let mut lines: Vec<String> = Vec::new();
+    let mut line = String::new();
+    for word in text.split(' ') {
+        let candidate = if line.is_empty() { word.to_string() } else { format!("{line} {word}") };
+        if text_width(&candidate, size) <= max_width {
+            line = candidate;
+            continue;
+        }
+        if !line.is_empty() {
+            lines.push(std::mem::take(&mut line));
+        }
+        // A word longer than a line: cut it where it fills one.
+        let mut rest = word;
+        while text_width(rest, size) > max_width {
+            let mut cut = 0;
+            for (k, c) in rest.char_indices() {
+                if text_width(&rest[..k + c.len_utf8()], size) > max_width {
+                    break;
+                }
+                cut = k + c.len_utf8();
+            }
+            let cut = cut.max(rest.chars().next().map_or(rest.len(), char::len_utf8));
+            lines.push(rest[..cut].to_string());
+            rest = &rest[cut..];
+        }
+        line = rest.to_string();
+    }
+    lines.push(line);
+    lines
+}
+
 /// How a line is stroked.
 #[derive(Debug, Clone, Copy)]
 pub struct Stroke<'a> {
@@ -194,6 +246,28 @@ impl Svg {
         );
     }
 
+    /// `text` wrapped to `max_width` ([`wrap`]), one line every `leading` px from `at` down;
+    /// returns the y of the line after the last.
+    #[allow(clippy::too_many_arguments)]
+    pub fn wrapped_text(
+        &mut self,
+        at: [f64; 2],
+        size: f64,
+        leading: f64,
+        max_width: f64,
+        anchor: Anchor,
+        fill: &str,
+        text: &str,
+        class: &str,
+    ) -> f64 {
+        let mut y = at[1];
+        for line in wrap(text, size, max_width) {
+            self.text([at[0], y], size, anchor, fill, &line, class);
+            y += leading;
+        }
+        y
+    }
+
     pub fn finish(self) -> String {
         format!(
             "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{:.0}\" height=\"{:.0}\" viewBox=\"0 0 {:.0} {:.0}\" font-family=\"DejaVu Sans, sans-serif\">\n{}</svg>\n",
@@ -217,5 +291,18 @@ mod tests {
         assert!(out.contains("<line class=\"lane-vector\" x1=\"0.00\" y1=\"0.00\" x2=\"10.00\" y2=\"5.00\" fill=\"none\" stroke=\"#123456\" stroke-width=\"2.00\" stroke-linecap=\"round\" data-v=\"3\"/>"));
         assert!(out.contains(">a &lt; b &amp; c</text>"));
         assert!(!out.contains("ignored"), "a one-point polyline draws nothing");
+    }
+
+    #[test]
+    fn wrapped_lines_fit_their_width_and_keep_every_word() {
+        let text = "lanes driven: 221185941 (0.0–1.2 s) → 221187943 (1.2–4.9 s) → 221188376 (4.9–6.0 s) and a_very_long_identifier_without_spaces_0123456789";
+        let lines = wrap(text, 10.5, 200.0);
+        assert!(lines.len() > 2, "{lines:?}");
+        for l in &lines {
+            assert!(text_width(l, 10.5) <= 200.0, "{l:?} is {} px", text_width(l, 10.5));
+        }
+        assert_eq!(lines.concat().replace(' ', ""), text.replace(' ', ""));
+        assert_eq!(wrap("", 10.0, 50.0), vec![String::new()]);
+        assert_eq!(wrap("short", 10.0, 500.0), vec!["short".to_string()]);
     }
 }
