@@ -5,9 +5,9 @@
 use super::map::{self, View};
 use super::markings;
 use super::plots::{Chart, ChartText};
-use super::svg::{Anchor, Stroke, Svg};
+use super::svg::{Anchor, Stroke, Svg, wrap};
 use crate::config::LabelConfig;
-use crate::label::{AgentLabel, Measurements, kinematics};
+use crate::label::{AgentLabel, Measurements, kinematics, runs};
 use crate::maneuver::Maneuver;
 use crate::map::MapDrawables;
 use crate::predict::Prediction;
@@ -220,7 +220,12 @@ pub fn label_picture(
     areas: Option<&MapDrawables>,
 ) -> String {
     const SIDE: f64 = 520.0;
-    let mut svg = Svg::new(MAP + SIDE, HEADER + MAP + FOOTER);
+    let column = SideColumn { x0: MAP + 60.0, w: SIDE - 80.0 };
+    let driven = runs::of(scene, &label.measured, cfg);
+    // The text under the charts, wrapped to the picture's width; the picture grows to hold it.
+    let text = label_text(label, &driven, reasons, stored, MAP + SIDE - TEXT_X(column) - 14.0);
+    let bottom = TEXT_TOP + TEXT_LEADING * text.len() as f64 + 14.0;
+    let mut svg = Svg::new(MAP + SIDE, (HEADER + MAP + FOOTER).max(bottom));
     header(
         &mut svg,
         scene,
@@ -236,13 +241,28 @@ pub fn label_picture(
     let raw = map::track(&scene.agents[i]);
     let (cleaned, _) =
         kinematics::clean(&kinematics::Trajectory::of(&scene.agents[i], scene), &kinematics::CleanRule::of(cfg, &scene.time_base));
-    label_map_panel(&mut svg, scene, i, label, (&raw, &cleaned), areas);
-    let column = SideColumn { x0: MAP + 60.0, w: SIDE - 80.0 };
+    label_map_panel(&mut svg, scene, i, label, &driven, (&raw, &cleaned), areas);
+    label_map_legend(&mut svg, cfg, &scene.time_base, time_bar_span(scene));
     let t: Vec<f64> = (0..scene.time_base.steps_total()).map(|f| seconds(scene, f)).collect();
     speed_chart(&mut svg, column, &t, &raw, &label.measured, cfg);
     lateral_shift_chart(&mut svg, column, &t, scene.time_base.history_steps, &label.measured, cfg);
-    label_text_column(&mut svg, column, label, reasons, stored);
+    let mut ty = TEXT_TOP;
+    for l in &text {
+        svg.text([TEXT_X(column) + l.dx, ty], TEXT_SIZE, Anchor::Start, l.color, &l.text, l.class);
+        ty += TEXT_LEADING;
+    }
     svg.finish()
+}
+
+/// The text under a label picture's charts: its top, size and leading, px.
+const TEXT_TOP: f64 = HEADER + 610.0;
+const TEXT_SIZE: f64 = 10.5;
+const TEXT_LEADING: f64 = 15.0;
+
+/// The left edge of the text under a label picture's charts.
+#[allow(non_snake_case)]
+fn TEXT_X(column: SideColumn) -> f64 {
+    column.x0 - 40.0
 }
 
 /// Where the charts of a label picture lie: their left edge and width.
@@ -252,15 +272,16 @@ struct SideColumn {
     w: f64,
 }
 
-/// The map panel of a label picture: the lanes (lane-decision positives green, the other
-/// matched lanes blue, the rest faded), the other agents as grey dots, the leader's track and
-/// gap, the raw and the cleaned track, the agent; under it the scale bar, the legend and the
-/// time bar.
+/// The map panel of a label picture: the lanes (the stretch of each lane the agent drives
+/// under a wide blue band, lane-decision positives green, the rest faded), the other agents as
+/// grey dots, the leader's track and gap, the raw and the cleaned track, the agent; under it
+/// the scale bar ([`label_map_legend`] draws the legend).
 fn label_map_panel(
     svg: &mut Svg,
     scene: &Scene,
     i: usize,
     label: &AgentLabel,
+    driven: &runs::DrivenLanes,
     (raw, cleaned): (&[Option<[f64; 2]>], &kinematics::Trajectory),
     areas: Option<&MapDrawables>,
 ) {
@@ -274,11 +295,18 @@ fn label_map_panel(
         map::grow(&mut b, [lb[2], lb[3]]);
     }
     let view = map_view(map::padded(b, 18.0, 40.0), HEADER);
-    let on_path: std::collections::BTreeSet<i64> = m.lane_sequence.iter().copied().collect();
+    let on_path = driven_vectors(driven);
     let positive: std::collections::BTreeSet<u32> = label.lane_positive.iter().copied().collect();
     svg.clipped_group("map", view.at, view.size);
     if let Some(a) = areas {
         map::draw_areas(svg, &view, scene, a);
+    }
+    for &v in &on_path {
+        if let Some(x) = scene.vectors.get(v as usize) {
+            let (a, c) = x.endpoints();
+            let extra = format!(" data-v=\"{v}\" data-lane=\"{}\"", x.lane_id);
+            svg.line(view.px(a), view.px(c), Stroke::solid(DRIVEN, 8.0).opacity(0.45), "driven-lane", &extra);
+        }
     }
     map::draw_lanes(
         svg,
@@ -287,8 +315,8 @@ fn label_map_panel(
         &|v| {
             if positive.contains(&(v as u32)) {
                 Some("#1a9850".into())
-            } else if on_path.contains(&scene.vectors[v].lane_id) {
-                Some("#74add1".into())
+            } else if on_path.contains(&(v as u32)) {
+                Some(DRIVEN.into())
             } else {
                 Some(map::LANE_FADED.into())
             }
@@ -311,7 +339,22 @@ fn label_map_panel(
     map::agent_marker(svg, &view, scene, i, 5.5);
     svg.end_group();
     map::draw_scale_bar(svg, &view);
-    label_map_legend(svg, &scene.time_base, time_bar_span(scene));
+}
+
+/// The colour of the lanes an agent drives on a label picture.
+const DRIVEN: &str = "#2c7bb6";
+
+/// The vectors of the stretch of each lane the agent drives: on each lane of `driven`'s runs,
+/// from the first to the last vector it is matched to there (a lane's vectors lie in order).
+fn driven_vectors(driven: &runs::DrivenLanes) -> std::collections::BTreeSet<u32> {
+    let mut span: std::collections::BTreeMap<i64, (u32, u32)> = std::collections::BTreeMap::new();
+    for r in &driven.driven {
+        for &v in &r.vectors {
+            let e = span.entry(r.lane).or_insert((v, v));
+            *e = (e.0.min(v), e.1.max(v));
+        }
+    }
+    span.values().flat_map(|&(a, b)| a..=b).collect()
 }
 
 /// The agent's raw positions as grey dots (a red cross on each frame cleaned away), then its
@@ -344,12 +387,16 @@ fn draw_raw_and_cleaned_track(
     map::draw_track(svg, view, &kept, hist, 3.0);
 }
 
-/// The legend under a label picture's map (matched lanes, positives, raw positions, frames
-/// cleaned away) and the time bar.
-fn label_map_legend(svg: &mut Svg, time_base: &TimeBase, time_span: [f64; 2]) {
+/// The legend under a label picture's map (the lanes driven, the positives and what makes
+/// one, raw positions, frames cleaned away) and the time bar.
+fn label_map_legend(svg: &mut Svg, cfg: &LabelConfig, time_base: &TimeBase, time_span: [f64; 2]) {
     let y = HEADER + MAP;
-    let mut x = map::legend_line(svg, [14.0, y + 22.0], "#74add1", 3.0, "lanes matched (t = 0 → future)", "");
-    x = map::legend_line(svg, [x, y + 22.0], "#1a9850", 3.0, "lane-decision positives", "");
+    let mut x = map::legend_stroke(svg, [14.0, y + 22.0], Stroke::solid(DRIVEN, 6.0).opacity(0.45), "lanes driven (t = 0 → future)", "");
+    let positives = format!(
+        "lane-decision positives (the label: aligned within {} m for {} s, turning arcs included)",
+        cfg.lane_decision_distance, cfg.lane_decision_hold
+    );
+    x = map::legend_line(svg, [x, y + 22.0], "#1a9850", 3.0, &positives, "");
     x = map::legend_dot(svg, [x, y + 22.0], "#888888", "raw positions");
     svg.line([x, y + 14.0], [x + 10.0, y + 24.0], Stroke::solid("#e41a1c", 2.0), "", "");
     svg.text([x + 15.0, y + 22.0], 11.0, Anchor::Start, "black", "cleaned away", "");
@@ -421,26 +468,32 @@ fn lateral_shift_chart(svg: &mut Svg, column: SideColumn, t: &[f64], hist: usize
     lat.threshold(svg, cfg.lane_change_offset, "#b2182b", &format!("lane change {:.1}", cfg.lane_change_offset));
     lat.threshold(svg, cfg.nudge_offset, "#ef8a62", &format!("nudge {:.1}", cfg.nudge_offset));
     if shifts.iter().all(|p| p.1.is_none()) {
-        svg.text(
-            [x0 + w / 2.0, HEADER + 440.0],
-            11.0,
-            Anchor::Middle,
-            "#666666",
-            "not measured (U or S, no lane at t = 0, or in a junction)",
-            "",
-        );
+        let why = match m.lateral_unmeasured {
+            Some(r) => format!("not measured: {}", r.describe(cfg)),
+            None => "not measured".to_string(),
+        };
+        svg.wrapped_text([x0 + w / 2.0, HEADER + 466.0], 11.0, 14.0, w - 20.0, Anchor::Middle, "#666666", &why, "lateral-unmeasured");
     }
 }
 
-/// The text column of a label picture, under its charts: the class and the rule, what
-/// cleaning kept, the speeds, the lanes, the leader share, then the `reasons` and the
-/// `stored` label where given.
-fn label_text_column(svg: &mut Svg, column: SideColumn, label: &AgentLabel, reasons: &[String], stored: Option<&str>) {
-    let x0 = column.x0;
+/// One line of text under a label picture's charts: its indent, px, text, colour and class.
+struct TextLine {
+    dx: f64,
+    text: String,
+    color: &'static str,
+    class: &'static str,
+}
+
+/// How far a wrapped line's continuation is indented, px.
+const CONTINUED: f64 = 14.0;
+
+/// The text of a label picture, under its charts, as lines ([`TextLine`]), each wrapped to
+/// `width` px: the class and the rule, what cleaning kept, the speeds, the lanes driven (with
+/// their time spans; brief flickers of the nearest lane apart), the leader share, then the
+/// `reasons` and the `stored` label where given.
+fn label_text(label: &AgentLabel, driven: &runs::DrivenLanes, reasons: &[String], stored: Option<&str>, width: f64) -> Vec<TextLine> {
     let m = &label.measured;
-    let mut ty = HEADER + 610.0;
-    let lanes: Vec<String> = m.lane_sequence.iter().map(|l| l.to_string()).collect();
-    let lines = [
+    let mut lines = vec![
         format!(
             "class {} ({}) by rule `{}`; trajectory type {}",
             label.maneuver.letter(),
@@ -458,16 +511,26 @@ fn label_text_column(svg: &mut Svg, column: SideColumn, label: &AgentLabel, reas
             measured(m.min_future_speed, 2),
             measured(m.stop_duration, 1)
         ),
-        format!("lanes: {}", if lanes.is_empty() { "none matched".into() } else { lanes.join(" → ") }),
-        format!("leader share {:.2}; {} lane-decision positives", m.follow_share, label.lane_positive.len()),
+        format!("lanes driven: {}", driven.describe_driven()),
     ];
+    if let Some(b) = driven.describe_brief() {
+        lines.push(format!("brief nearest-lane flickers, not driven: {b}"));
+    }
+    lines.push(format!("leader share {:.2}; {} lane-decision positives", m.follow_share, label.lane_positive.len()));
+    let mut out: Vec<TextLine> = Vec::new();
+    let mut push = |text: &str, color: &'static str, class: &'static str| {
+        // SVG drops leading spaces (a reason's column indent): wrapped lines are indented instead.
+        for (k, w) in wrap(text.trim(), TEXT_SIZE, width - CONTINUED).into_iter().enumerate() {
+            out.push(TextLine { dx: if k == 0 { 0.0 } else { CONTINUED }, text: w, color, class });
+        }
+    };
     for l in lines.iter().chain(reasons) {
-        svg.text([x0 - 40.0, ty], 10.5, Anchor::Start, "black", l, "reason");
-        ty += 15.0;
+        push(l, "black", "reason");
     }
     if let Some(s) = stored {
-        svg.text([x0 - 40.0, ty + 6.0], 10.5, Anchor::Start, "#b2182b", s, "stored");
+        push(s, "#b2182b", "stored");
     }
+    out
 }
 
 /// The colour of a miss box whose horizon some mode matches.
