@@ -607,7 +607,7 @@ pub fn explain(scenes: &Path, scene_id: &str, cfg: &Config) -> Result<i32> {
             }
             None => "none".to_string(),
         };
-        let lanes: Vec<String> = m.lane_sequence.iter().map(|l| l.to_string()).collect();
+        let driven = crate::label::runs::of(&scene, m, &cfg.label);
         writeln!(
             out,
             "\n#{} {} {} -> {} ({}){}",
@@ -645,14 +645,13 @@ pub fn explain(scenes: &Path, scene_id: &str, cfg: &Config) -> Result<i32> {
             )
             .ok();
         }
-        writeln!(
-            out,
-            "   lanes: {}; leader {leader} (share {:.2}); {} lane-decision positives",
-            if lanes.is_empty() { "none matched".to_string() } else { lanes.join(" → ") },
-            m.follow_share,
-            r.label.lane_positive.len()
-        )
-        .ok();
+        // A terminal wraps by itself: plain spaces.
+        let plain = |s: String| s.replace('\u{a0}', " ");
+        writeln!(out, "   lanes driven: {}", plain(driven.describe_driven())).ok();
+        if let Some(b) = driven.describe_brief() {
+            writeln!(out, "   brief nearest-lane flickers, not driven: {}", plain(b)).ok();
+        }
+        writeln!(out, "   leader {leader} (share {:.2}); {} lane-decision positives", m.follow_share, r.label.lane_positive.len()).ok();
         for line in crate::label::reasons(m, &cfg.label, &scene.time_base) {
             writeln!(out, "   {line}").ok();
         }
