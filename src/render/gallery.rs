@@ -23,9 +23,11 @@ pub fn index_html(title: &str, how: &str, cases: &[Case]) -> String {
     );
     for (n, c) in cases.iter().enumerate() {
         let decision = match (&c.true_class, &c.predicted_class) {
-            (Some(t), Some(p)) if t != p => format!(" · <span class=\"wrong\">label {} predicted {}</span>", escape(t), escape(p)),
-            (Some(t), Some(_)) => format!(" · label {} predicted right", escape(t)),
-            (Some(t), None) => format!(" · label {}", escape(t)),
+            (Some(t), Some(p)) if t != p => {
+                format!(" · <span class=\"wrong\">label {}: predicted {}</span>", escape(&spelled(t)), escape(&spelled(p)))
+            }
+            (Some(t), Some(_)) => format!(" · label {}: predicted correctly", escape(&spelled(t))),
+            (Some(t), None) => format!(" · label {}", escape(&spelled(t))),
             _ => String::new(),
         };
         s.push_str(&format!(
@@ -40,6 +42,15 @@ pub fn index_html(title: &str, how: &str, cases: &[Case]) -> String {
     }
     s.push_str("</body></html>\n");
     s
+}
+
+/// A class letter with its name, "I (ignore)", so that no caption reads a letter as a word
+/// ("I predicted right" as a right turn); anything else as it is.
+fn spelled(letter: &str) -> String {
+    match crate::maneuver::Maneuver::from_letter(letter) {
+        Some(m) => format!("{letter} ({})", m.name()),
+        None => letter.to_string(),
+    }
 }
 
 #[cfg(test)]
@@ -71,7 +82,24 @@ mod tests {
         let html = index_html("worst", "by minFDE", &cases);
         assert_eq!(html.matches("<figure").count(), 2);
         assert!(html.contains("<img src=\"001.png\""));
-        assert!(html.contains("label F predicted I"));
+        assert!(html.contains("label F (follow): predicted I (ignore)"), "{html}");
         assert!(html.contains("s/&lt;2&gt;"));
+    }
+
+    #[test]
+    fn a_right_prediction_names_the_class_and_cannot_read_as_a_turn() {
+        let case = |t: &str, p: &str| Case {
+            picture: "001.png".into(),
+            scene_id: "s/1".into(),
+            agent_index: 0,
+            min_fde: 9.5,
+            min_ade: 4.0,
+            true_class: Some(t.into()),
+            predicted_class: Some(p.into()),
+        };
+        let html = index_html("worst", "by minFDE", &[case("I", "I"), case("N", "N")]);
+        assert!(html.contains("label I (ignore): predicted correctly"), "{html}");
+        assert!(html.contains("label N (yield + nudge / lane change): predicted correctly"), "{html}");
+        assert!(!html.contains("predicted right") && !html.contains("right"), "{html}");
     }
 }
