@@ -240,6 +240,12 @@ fn cli_gallery_of_the_worst_cases_of_an_eval_report() {
         fdes.push(cap.split(' ').next().unwrap().parse::<f64>().unwrap());
     }
     assert!(fdes.windows(2).all(|w| w[0] >= w[1]), "largest minFDE first: {fdes:?}");
+    // Each class spelled out: "label I (ignore): predicted correctly", never a bare letter
+    // that reads as a word ("label I predicted right").
+    assert!(!html.contains("predicted right"), "{html}");
+    for cap in html.split(" · label ").skip(1) {
+        assert!(cap.chars().nth(1) == Some(' ') && cap[2..].starts_with('('), "{cap}");
+    }
     let pictures = common::files_with_extension(&gallery, "png");
     assert_eq!(pictures.len(), 3);
 }
@@ -572,4 +578,166 @@ fn without_out_the_picture_is_named_with_its_full_path() {
     assert!(file.is_file(), "{said}");
     assert!(said.starts_with("wrote /") && said.contains("numbered_1_to_200_1-scene.png (no --out given: the current directory"), "{said}");
     assert!(std::path::Path::new(said.trim_start_matches("wrote ").split(' ').next().unwrap()).is_file(), "the path it names: {said}");
+}
+
+/// Every text element of `svg` as usvg lays it out in the pictures' bundled font: (text box
+/// right edge, bottom edge, the text).
+fn text_boxes(svg: &str) -> Vec<(f32, f32, String)> {
+    use resvg::usvg;
+    let mut db = usvg::fontdb::Database::new();
+    db.load_font_data(include_bytes!("../assets/fonts/DejaVuSans.ttf").to_vec());
+    db.set_sans_serif_family("DejaVu Sans");
+    let opt = usvg::Options { font_family: "DejaVu Sans".into(), fontdb: std::sync::Arc::new(db), ..usvg::Options::default() };
+    let tree = usvg::Tree::from_str(svg, &opt).unwrap();
+    fn walk(g: &usvg::Group, out: &mut Vec<(f32, f32, String)>) {
+        for node in g.children() {
+            match node {
+                usvg::Node::Group(g) => walk(g, out),
+                usvg::Node::Text(t) => {
+                    let b = t.abs_bounding_box();
+                    let text: String = t.chunks().iter().map(|c| c.text()).collect();
+                    out.push((b.right(), b.bottom(), text));
+                }
+                _ => {}
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(tree.root(), &mut out);
+    out
+}
+
+/// Every text of a picture lies inside its width and height (as the font lays it out).
+fn assert_texts_inside(svg: &str) {
+    let size = |k: &str| attr(svg.lines().next().unwrap(), k).unwrap().parse::<f32>().unwrap();
+    let (w, h) = (size("width"), size("height"));
+    let boxes = text_boxes(svg);
+    assert!(boxes.len() > 10);
+    for (right, bottom, text) in boxes {
+        assert!(right <= w && bottom <= h, "{text:?} ends at x {right}, y {bottom}: outside the {w}×{h} picture");
+    }
+}
+
+/// A road of twelve 3 m lanes with nine-digit ids, each the successor of the one before, the
+/// AGENT driving along it at 10 m/s: a lane list that a picture's width cannot hold on one
+/// line.
+fn many_lanes_scene() -> Scene {
+    let ids: Vec<i64> = (0..12).map(|k| 900_000_001 + k).collect();
+    let lanes: Vec<common::ToyLane> = ids
+        .iter()
+        .enumerate()
+        .map(|(k, &id)| {
+            let x0 = -6.0 + 3.0 * k as f64;
+            let mut l = lane(id, &[[x0, 0.0], [x0 + 3.0, 0.0]]);
+            l.successors = ids.get(k + 1).into_iter().copied().collect();
+            l.predecessors = if k > 0 { vec![ids[k - 1]] } else { vec![] };
+            l
+        })
+        .collect();
+    let map = parse_toy_map("many.xml", &lanes);
+    let times: Vec<f64> = (0..FRAMES).map(|f| 0.1 * f as f64).collect();
+    let agent = Track::from_fn("agent", ObjectClass::Agent, FRAMES, |f| Some([f as f64 - 19.0, 0.0]));
+    build_toy_scene(&map, vec![agent], times)
+}
+
+#[test]
+fn a_long_lane_list_is_wrapped_inside_the_label_picture_with_the_time_on_each_lane() {
+    let scene = many_lanes_scene();
+    let cfg = Config::default();
+    let labels = label_scene(&scene, &cfg.label);
+    assert!(labels[0].measured.lane_sequence.len() >= 9, "{:?}", labels[0].measured.lane_sequence);
+    let why = htkit::label::reasons(&labels[0].measured, &cfg.label, &common::AV1);
+    let svg = views::label_picture(&scene, 0, &labels[0], &cfg.label, &why, Some(&"stored label: the same ".repeat(8)), None);
+    assert_texts_inside(&svg);
+    let text: String = elements(&svg, "reason").iter().map(|l| l.split('>').nth(1).unwrap_or("").trim_end_matches("</text")).collect();
+    assert!(text.contains("lanes driven: 900000002"), "{text}");
+    assert!(text.contains("900000004\u{a0}(0.4–0.7\u{a0}s)"), "each lane with its time span: {text}");
+    // The lanes driven are drawn: those under the agent from t = 0 on, not the one behind it.
+    let driven: BTreeSet<&str> = elements(&svg, "driven-lane").iter().filter_map(|l| attr(l, "data-lane")).collect();
+    assert!(driven.len() == 11 && !driven.contains("900000001"), "{driven:?}");
+}
+
+#[test]
+fn the_lateral_chart_says_why_it_was_not_measured() {
+    let scene = toy_scene(&[]);
+    let cfg = Config::default();
+    let labels = label_scene(&scene, &cfg.label);
+    let parked = views::label_picture(&scene, 2, &labels[2], &cfg.label, &[], None, None);
+    let why = elements(&parked, "lateral-unmeasured");
+    assert!(!why.is_empty() && why[0].contains("not measured: stopped or parked (S outranks N)"), "{why:?}");
+    assert_texts_inside(&parked);
+    // The AGENT's shift is measured: no such note.
+    let agent = views::label_picture(&scene, 0, &labels[0], &cfg.label, &[], None, None);
+    assert!(elements(&agent, "lateral-unmeasured").is_empty());
+}
+
+#[test]
+fn cli_label_picture_of_a_real_agent_says_its_reason_and_fits() {
+    // Gold AV1 92 / 32: its t = 0 frame is cleaned away (a jump), so no lane path starts there.
+    let dir = common::temp_dir("show_reason");
+    let path = dir.join("a32.svg");
+    assert_success(&run_show(&["--scene", "numbered_1_to_200/92", "--agent", "32", "--labels", "--out", path_str(&path)]));
+    let svg = std::fs::read_to_string(&path).unwrap();
+    let why: String = elements(&svg, "lateral-unmeasured").concat();
+    assert!(why.contains("not measured: the t = 0 position was cleaned away"), "{why}");
+    assert!(!svg.contains("U or S, no lane at t = 0, or in a junction"));
+    assert_texts_inside(&svg);
+}
+
+/// The shared AV2 scenario of a car following the AV through a junction.
+const AV2_FOLLOWING: &str = "0a0ef009-9d44-4399-99e6-50004d345f34";
+
+#[test]
+fn cli_label_picture_of_a_following_car_draws_only_the_lanes_it_drives() {
+    // The focal car (#0) drives east through a junction behind the AV. Its nearest lane
+    // flickers for 0.2 s onto 221188054, a lane the lane graph does not pass through from
+    // the lane before to the lane after: not drawn as driven, listed apart.
+    let dir = common::temp_dir("show_av2_driven");
+    let path = dir.join("a0.svg");
+    let o = run_htkit(&["show", "--scenes", path_str(av2_scenes()), "--scene", AV2_FOLLOWING, "--labels", "--out", path_str(&path)]);
+    assert_success(&o);
+    let svg = std::fs::read_to_string(&path).unwrap();
+    let driven: BTreeSet<&str> = elements(&svg, "driven-lane").iter().filter_map(|l| attr(l, "data-lane")).collect();
+    assert_eq!(driven, BTreeSet::from(["221185941", "221185886", "221187943", "221188376"]));
+    let text = elements(&svg, "reason").concat();
+    assert!(text.contains("brief nearest-lane flickers, not driven: 221188054"), "{text}");
+    assert_texts_inside(&svg);
+}
+
+#[test]
+fn cli_explain_gives_each_lane_its_time_span_without_flicker() {
+    let o = run_htkit(&["label", "--scenes", path_str(av2_scenes()), "--explain", AV2_FOLLOWING]);
+    assert_success(&o);
+    let out = String::from_utf8_lossy(&o.stdout).to_string();
+    let lines: Vec<&str> = out.lines().filter(|l| l.trim_start().starts_with("lanes driven:")).collect();
+    assert!(lines.len() > 5, "{out}");
+    for l in &lines {
+        // "lanes driven: A (0.0–2.7 s) → B (2.7–3.3 s) → ...": lane, span, no run under the
+        // 0.5 s hold between two runs of one lane.
+        let runs: Vec<(&str, f64)> = l
+            .trim_start()
+            .trim_start_matches("lanes driven: ")
+            .split(" → ")
+            .filter(|r| *r != "none matched")
+            .map(|r| {
+                let (lane, span) = r.split_once(" (").unwrap_or_else(|| panic!("{r:?} has no time span"));
+                let span = span.trim_end_matches(" s)");
+                let secs = match span.strip_prefix("at ") {
+                    Some(_) => 0.0,
+                    None => {
+                        let (a, b) = span.split_once('–').unwrap();
+                        b.parse::<f64>().unwrap() - a.parse::<f64>().unwrap()
+                    }
+                };
+                (lane, secs)
+            })
+            .collect();
+        for w in runs.windows(3) {
+            assert!(!(w[0].0 == w[2].0 && w[1].1 < 0.5 - 1e-9), "A → B → A flicker in {l}");
+        }
+    }
+    // #3's nearest lane flips 221187091 → 221186973 → 221187091: one lane, the flip apart.
+    let a3 = out.split("\n#3 ").nth(1).unwrap();
+    assert!(a3.contains("brief nearest-lane flickers, not driven: 221186973 (0.1–0.4 s)"), "{a3}");
+    assert!(!out.contains("   lanes: "), "the raw sequence is not printed as the lanes driven");
 }
