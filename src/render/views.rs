@@ -391,15 +391,17 @@ fn draw_raw_and_cleaned_track(
 /// one, raw positions, frames cleaned away) and the time bar.
 fn label_map_legend(svg: &mut Svg, cfg: &LabelConfig, time_base: &TimeBase, time_span: [f64; 2]) {
     let y = HEADER + MAP;
-    let mut x = map::legend_stroke(svg, [14.0, y + 22.0], Stroke::solid(DRIVEN, 6.0).opacity(0.45), "lanes driven (t = 0 → future)", "");
+    let x = map::legend_stroke(svg, [14.0, y + 22.0], Stroke::solid(DRIVEN, 6.0).opacity(0.45), "lanes driven (t = 0 → future)", "");
     let positives = format!(
         "lane-decision positives (the label: aligned within {} m for {} s, turning arcs included)",
         cfg.lane_decision_distance, cfg.lane_decision_hold
     );
-    x = map::legend_line(svg, [x, y + 22.0], "#1a9850", 3.0, &positives, "");
-    x = map::legend_dot(svg, [x, y + 22.0], "#888888", "raw positions");
-    svg.line([x, y + 14.0], [x + 10.0, y + 24.0], Stroke::solid("#e41a1c", 2.0), "", "");
-    svg.text([x + 15.0, y + 22.0], 11.0, Anchor::Start, "black", "cleaned away", "");
+    map::legend_line(svg, [x, y + 22.0], "#1a9850", 3.0, &positives, "");
+    // The second row beside the time bar: the legend stays under the map, clear of the text
+    // column, which may reach this low.
+    let x = map::legend_dot(svg, [340.0, y + 48.0], "#888888", "raw positions");
+    svg.line([x, y + 40.0], [x + 10.0, y + 50.0], Stroke::solid("#e41a1c", 2.0), "", "");
+    svg.text([x + 15.0, y + 48.0], 11.0, Anchor::Start, "black", "cleaned away", "");
     map::draw_time_bar(svg, [14.0, y + 46.0], 300.0, time_base, time_span);
 }
 
