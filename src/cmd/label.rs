@@ -25,7 +25,8 @@ preprocess (`htkit merge <out>` after a partitioned run); after preprocess added
 grown directory, a rerun labels only those. A scene shard whose checksum fails is listed as
 bad_shard and the others are labelled.
 
---explain prints, for each agent of one scene, the cleaned quantities behind its label, the
+--explain prints, for each agent of one scene, the cleaned quantities behind its label (the
+lanes it drives with their time spans from t = 0, the nearest lane's brief flickers apart), the
 rule that decided it and why each rule of higher priority did not.
 
 Examples (after scripts/run_sample.sh):

@@ -24,11 +24,13 @@ pub const DETAILS: &str = "\
                 pre_k / suc_k (vectors exactly k steps up / downstream) by hop, left, right,
                 merge and overlap, each its own colour, with the count of each in the legend.
 --labels        what the labeller measured for agent i (default 0): the raw and the cleaned
-                track (frames cleaned away crossed), the matched lanes and the lane-decision
-                positives, the leader; the raw and the robust speed over time against the stop
-                and still thresholds, the lateral shift against the nudge and lane-change
-                thresholds; the class, the rule that decided it and why each rule above it did
-                not. With a labels directory, the stored label is shown beside it.
+                track (frames cleaned away crossed), the lanes it drives (a blue band; the
+                nearest lane's brief flickers left out) and the lane-decision positives, the
+                leader; the raw and the robust speed over time against the stop and still
+                thresholds, the lateral shift against the nudge and lane-change thresholds (or
+                why it was not measured); the class, the lanes driven with their time spans, the
+                rule that decided it and why each rule above it did not. With a labels
+                directory, the stored label is shown beside it.
 --model         the model's K trajectories with their probabilities, its maneuver probabilities
                 against the label, its lane probabilities as a heat map (paper Figure 5). On
                 WOMD scenes (the challenge's 8 s future) also the miss-threshold boxes at 3 / 5 /
