@@ -115,5 +115,6 @@ def test_the_readmes_fresh_clone_figures_are_a_measurement_of_every_step(tmp_pat
     (tmp_path / "target" / "f").write_bytes(b"x" * 1000)
     [e] = rf.errors(text, tmp_path, measure_disk=True)
     assert e.startswith("`target/` takes 0 MB on this fresh clone, the README says 754 MB (beyond ±30 %)"), e
-    # the repository's README: its block is its measurement's rendering
+    # the repository's README has the block, and it is its measurement's rendering
+    assert rf.block((REPO / "README.md").read_text()) is not None
     assert rf.errors((REPO / "README.md").read_text(), REPO) == []
