@@ -191,7 +191,7 @@ impl LateralShift {
             out.unmeasured = Some(no_reference(&offsets, &window));
             return out;
         };
-        out.record_shifts(me, &offsets, o_ref, from, n, cfg);
+        out.record_shifts(me, &offsets, o_ref, from, n, window.half, cfg);
         if out.shift.iter().all(Option::is_none) {
             out.unmeasured = Some(LateralUnmeasured::FutureInJunction);
         }
@@ -205,14 +205,25 @@ impl LateralShift {
 
     /// The shift |offset − `o_ref`| at each observed future frame before `n` outside junctions
     /// (into `shift`, the largest into `largest`), and the largest heading deviation from the
-    /// path lane while moving (`largest_angle`).
-    fn record_shifts(&mut self, me: &AgentMotion, offsets: &[Option<PathOffsetAt>], o_ref: f64, from: usize, n: usize, cfg: &LabelConfig) {
+    /// path lane while moving (`largest_angle`). Past a junction the agent drives into in the
+    /// future, the shift is measured from a reference taken after it ([`after_a_junction`]):
+    /// the lanes driven before and after a junction are measured each against its own.
+    #[allow(clippy::too_many_arguments)]
+    fn record_shifts(
+        &mut self,
+        me: &AgentMotion,
+        offsets: &[Option<PathOffsetAt>],
+        o_ref: f64,
+        from: usize,
+        n: usize,
+        half: usize,
+        cfg: &LabelConfig,
+    ) {
         let t = &me.traj;
-        for f in (t.history_steps.max(from)..n).filter(|&f| t.valid[f]) {
-            let Some(PathOffsetAt { offset: o, lane_heading, junction, .. }) = offsets[f] else { continue };
-            if junction {
-                continue;
-            }
+        let start = t.history_steps.max(from);
+        let refs = stretch_references(offsets, o_ref, start, n, half);
+        for f in (start..n).filter(|&f| t.valid[f]) {
+            let (Some(PathOffsetAt { offset: o, lane_heading, .. }), Some(o_ref)) = (offsets[f], refs[f]) else { continue };
             let d = (o - o_ref).abs();
             self.shift[f] = Some(d);
             self.largest = self.largest.max(d);
@@ -443,6 +454,38 @@ fn after_the_turn(offsets: &[Option<PathOffsetAt>], t0: usize, n: usize) -> Opti
     (t0..n).find(|&f| offsets[f].is_some_and(|o| !o.junction && o.aligned))
 }
 
+/// The reference each frame from `start` to `n` is measured against (None: not measured): `o_ref`
+/// up to the first junction frame, then, past each junction the agent drives through, the
+/// reference taken after it ([`after_a_junction`]); junction frames and the turn's frames after
+/// one are not measured.
+fn stretch_references(offsets: &[Option<PathOffsetAt>], o_ref: f64, start: usize, n: usize, half: usize) -> Vec<Option<f64>> {
+    let mut refs = vec![None; offsets.len()];
+    let (mut current, mut passed) = (o_ref, false);
+    for f in start..n.min(offsets.len()) {
+        let Some(o) = offsets[f] else { continue };
+        if o.junction {
+            passed = true;
+            continue;
+        }
+        if passed {
+            let Some(r) = after_a_junction(offsets, f, n, half) else { continue };
+            (current, passed) = (r, false);
+        }
+        refs[f] = Some(current);
+    }
+    refs
+}
+
+/// The reference past a junction the agent has driven through, at frame `f` after it: None
+/// while it is still turning into its lane there (heading off the lane by more than
+/// nudge_angle_deg: not measured, as [`after_the_turn`]), else the median offset of the first
+/// `2·half + 1` frames from `f` outside junctions.
+fn after_a_junction(offsets: &[Option<PathOffsetAt>], f: usize, n: usize, half: usize) -> Option<f64> {
+    offsets[f].filter(|o| o.aligned)?;
+    let mut after: Vec<f64> = (f..n).filter_map(|g| offsets[g]).filter(|o| !o.junction).take(2 * half + 1).map(|o| o.offset).collect();
+    median(&mut after)
+}
+
 fn median(x: &mut [f64]) -> Option<f64> {
     x.sort_by(f64::total_cmp);
     x.get(x.len() / 2).copied()
@@ -510,6 +553,24 @@ mod tests {
 
     fn at(offset: f64) -> Option<PathOffsetAt> {
         Some(PathOffsetAt { offset, lane_heading: 0.0, junction: false, aligned: true })
+    }
+
+    #[test]
+    fn past_a_junction_the_shift_is_measured_from_a_reference_taken_after_it() {
+        // Frames 0..2 on the approach at 0.3 m from the path (the reference), 3..4 in the
+        // junction, 5 still turning (heading off the lane), 6..9 along the exit lane 2.0 m from
+        // the t = 0 path's continuation: that 1.7 m is the exit lane's place, not a sideways
+        // move. The reference after the junction is the median of frames 6, 7, 8 (half = 1).
+        let junction = Some(PathOffsetAt { offset: 5.0, lane_heading: 0.0, junction: true, aligned: false });
+        let turning = Some(PathOffsetAt { offset: 3.0, lane_heading: 0.0, junction: false, aligned: false });
+        let offsets = [at(0.3), at(0.3), at(0.5), junction, junction, turning, at(2.0), at(2.1), at(1.9), at(2.4)];
+        let refs = stretch_references(&offsets, 0.3, 0, 10, 1);
+        assert_eq!(refs, [Some(0.3), Some(0.3), Some(0.3), None, None, None, Some(2.0), Some(2.0), Some(2.0), Some(2.0)]);
+        // A second junction: a second reference.
+        let offsets = [at(0.0), junction, at(1.0), at(1.0), at(1.0), junction, at(-2.0), at(-2.0), at(-2.0)];
+        let refs = stretch_references(&offsets, 0.0, 0, 9, 1);
+        assert_eq!(refs[2..5], [Some(1.0); 3]);
+        assert_eq!(refs[6..], [Some(-2.0); 3]);
     }
 
     #[test]
