@@ -258,3 +258,71 @@ fn labels_agree_with_the_gold_sets() {
         assert!(hit as f64 >= floor * support as f64, "recall of {}: {hit}/{support} (floor {floor})", m.letter());
     }
 }
+
+/// The fresh AV1 set (`gold_fresh.csv`: 36 real validation sequences of another source, irregular
+/// ticks common; rules were never tuned on it when it was shared): its scenes, labelled.
+fn fresh_scenes() -> HashMap<String, (Scene, Vec<AgentLabel>)> {
+    let cfg = Config::default();
+    let maps: HashMap<&str, _> =
+        ["PIT", "MIA"].iter().map(|&c| (c, read_city_map(&common::city_map_file(c), c, cfg.adjacency.overlap_distance).unwrap())).collect();
+    let mut out = HashMap::new();
+    for f in htkit::util::fs::list_files(&common::csv_dir("fresh"), ".csv").unwrap() {
+        let seq = read_sequence(&f).unwrap();
+        let s = build_scene(&seq, "fresh", &maps[seq.city.as_str()], &cfg.scene, &cfg.adjacency, "t").unwrap();
+        let l = label_scene(&s, &cfg.label);
+        out.insert(format!("fresh/{}", seq.id), (s, l));
+    }
+    out
+}
+
+/// `gold_fresh.csv`'s high- and medium-confidence labels (93; matched by track id, the two rows
+/// outside the 100 m ROI not scored): the confusion table and per-class recall printed
+/// (`cargo test --release --test label_real fresh -- --nocapture`). Issue #35 asks 95 % with
+/// every high label right; labels v4 reach 85 of 93 (three high rows wrong: two queue followers
+/// read as I, a left turn behind the AV read as F), so this asserts that floor: a change that
+/// loses a fresh agent fails here.
+#[test]
+fn labels_on_the_fresh_gold_set_keep_their_floor() {
+    let scenes = fresh_scenes();
+    let gold = common::read_gold("gold_fresh.csv");
+    assert_eq!(gold.len(), 103);
+    let (mut confusion, mut outside, mut wrong_high) = ([[0usize; 6]; 6], 0, Vec::new());
+    let mut wrong = Vec::new();
+    for g in gold.iter().filter(|g| g.confidence != "low") {
+        let (scene, labels) = &scenes[&g.scene_id];
+        let Some(a) = scene.agents.iter().position(|a| a.track_id == g.track_id) else {
+            outside += 1;
+            continue;
+        };
+        let got = labels[a].maneuver;
+        confusion[g.class as usize][got as usize] += 1;
+        if got != g.class {
+            let line = format!(
+                "{} {} ({}): gold {}, htkit {} ({})",
+                g.scene_id,
+                g.track_id,
+                g.confidence,
+                g.class.letter(),
+                got.letter(),
+                labels[a].rule.name()
+            );
+            if g.confidence == "high" {
+                wrong_high.push(line.clone());
+            }
+            wrong.push(line);
+        }
+    }
+    let judged: usize = confusion.iter().flatten().sum();
+    let agree: usize = (0..6).map(|c| confusion[c][c]).sum();
+    println!("gold_fresh.csv: gold \\ htkit  {}", Maneuver::LETTERS.join("  "));
+    for m in Maneuver::ALL {
+        let row = confusion[m as usize];
+        let support: usize = row.iter().sum();
+        println!("{:>12}  {}   recall {}/{support}", m.letter(), row.map(|n| format!("{n:>2}")).join(" "), row[m as usize]);
+    }
+    println!("agreement {agree}/{judged}; disagreements:\n{}", wrong.join("\n"));
+    assert_eq!(outside, 0, "every high/medium row's track is in its scene (the NOT SCORED rows are low)");
+    assert_eq!(judged, 93);
+    assert!(agree >= 85, "gold_fresh.csv: agreement {agree}/{judged} below the floor of labels v4 (85):\n{}", wrong.join("\n"));
+    assert!(wrong_high.len() <= 3, "more high-confidence rows wrong than labels v4's three:\n{}", wrong_high.join("\n"));
+}
