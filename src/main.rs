@@ -2,6 +2,11 @@ use clap::{Parser, Subcommand};
 use htkit::cmd;
 use std::process::ExitCode;
 
+/// mimalloc, not the system's malloc: the same outputs, less CPU time where many small vectors
+/// come and go (a WOMD scenario's tracks, map polylines and labels).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// htkit: Argoverse → Parquet scene shards, maneuver labels and model evaluation.
 #[derive(Parser)]
 #[command(
