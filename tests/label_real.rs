@@ -278,9 +278,9 @@ fn fresh_scenes() -> HashMap<String, (Scene, Vec<AgentLabel>)> {
 /// `gold_fresh.csv`'s high- and medium-confidence labels (93; matched by track id, the two rows
 /// outside the 100 m ROI not scored): the confusion table and per-class recall printed
 /// (`cargo test --release --test label_real fresh -- --nocapture`). Issue #35 asks 95 % with
-/// every high label right; labels v4 reach 85 of 93 (three high rows wrong: two queue followers
-/// read as I, a left turn behind the AV read as F), so this asserts that floor: a change that
-/// loses a fresh agent fails here.
+/// every high label right; labels v4 reach 86 of 93 (two high rows wrong: a queue follower read
+/// as I, a left turn behind the AV read as F), so this asserts that floor: a change that loses a
+/// fresh agent fails here.
 #[test]
 fn labels_on_the_fresh_gold_set_keep_their_floor() {
     let scenes = fresh_scenes();
@@ -323,6 +323,6 @@ fn labels_on_the_fresh_gold_set_keep_their_floor() {
     println!("agreement {agree}/{judged}; disagreements:\n{}", wrong.join("\n"));
     assert_eq!(outside, 0, "every high/medium row's track is in its scene (the NOT SCORED rows are low)");
     assert_eq!(judged, 93);
-    assert!(agree >= 85, "gold_fresh.csv: agreement {agree}/{judged} below the floor of labels v4 (85):\n{}", wrong.join("\n"));
-    assert!(wrong_high.len() <= 3, "more high-confidence rows wrong than labels v4's three:\n{}", wrong_high.join("\n"));
+    assert!(agree >= 86, "gold_fresh.csv: agreement {agree}/{judged} below the floor of labels v4 (86):\n{}", wrong.join("\n"));
+    assert!(wrong_high.len() <= 2, "more high-confidence rows wrong than labels v4's two:\n{}", wrong_high.join("\n"));
 }

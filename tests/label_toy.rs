@@ -465,3 +465,26 @@ fn a_lane_change_under_way_at_t0_whose_boundary_was_crossed_before_is_a_lane_cha
     let l = label_scene(&s, &Config::default().label);
     assert_eq!(l[0].maneuver, Maneuver::Ignore, "{:?}", l[0].measured);
 }
+
+#[test]
+fn a_leader_in_line_on_no_lane_leads_when_it_moves_the_agents_way() {
+    // One lane along y = 0. The AGENT drives 0.9 m left of its centre at 8 m/s; 12 m ahead, the
+    // other car drives 2.3 m left of it (1.4 m from the AGENT's line, within follow_lateral),
+    // further than lane_match_distance (2 m) from any lane: matched to no lane, as a leader
+    // mid-turn on a path the map does not draw. Moving the AGENT's way, it leads (F); parked
+    // there, it does not.
+    let one_lane = parse_toy_map("one_lane.xml", &[lane(10, &(0..=20).map(|i| [-100.0 + 10.0 * i as f64, 0.0]).collect::<Vec<_>>())]);
+    let times = times_regular();
+    let me = along("agent", ObjectClass::Agent, &times, |t| [8.0 * t, 0.9]);
+    let ahead = along("ahead", ObjectClass::Others, &times, |t| [12.0 + 8.0 * t, 2.3]);
+    let s = build_toy_scene(&one_lane, vec![me.clone(), ahead], times.clone());
+    let l = label_scene(&s, &Config::default().label);
+    assert_eq!(l[0].maneuver, Maneuver::Follow, "{:?}", l[0].measured);
+    assert!(l[0].measured.follow_share > 0.9, "{:?}", l[0].measured);
+    // Parked at the roadside there instead (2.3 m off the lane, 12 m ahead at t = 0: in line
+    // until the AGENT passes it at t = 1.5 s): matched to no lane and still, no leader.
+    let parked = along("parked", ObjectClass::Others, &times, |_| [12.0, 2.3]);
+    let s = build_toy_scene(&one_lane, vec![me, parked], times);
+    let l = label_scene(&s, &Config::default().label);
+    assert_eq!(l[0].maneuver, Maneuver::Ignore, "{:?}", l[0].measured);
+}

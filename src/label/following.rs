@@ -152,13 +152,17 @@ impl LeaderSearch<'_> {
             }
             // The cheap geometric tests first; the lane-path lookups only for agents that pass them.
             let d = [other.traj.pos[f][0] - t.pos[f][0], other.traj.pos[f][1] - t.pos[f][1]];
-            if d[0] * d[0] + d[1] * d[1] > reach * reach || other.near[f - t0].is_empty() {
+            if d[0] * d[0] + d[1] * d[1] > reach * reach {
                 continue;
             }
             let lon = c * d[0] + sn * d[1];
             let lat = -sn * d[0] + c * d[1];
+            let near = &other.near[f - t0];
+            if near.is_empty() && !(lon > 0.0 && lat.abs() <= cfg.follow_lateral && turning_ahead(other, f, h, cfg)) {
+                continue;
+            }
             if lon > 0.0 && lon <= reach && lat.abs() <= cfg.follow_lateral {
-                if best.is_none_or(|b| lon < b.1) && other.near[f - t0].iter().any(|&(v, _)| on_path(lanes.lane_of(v))) {
+                if best.is_none_or(|b| lon < b.1) && (near.is_empty() || near.iter().any(|&(v, _)| on_path(lanes.lane_of(v)))) {
                     best = Some((j, lon, false));
                 }
             } else if let Some(gap) =
@@ -170,6 +174,16 @@ impl LeaderSearch<'_> {
         }
         best
     }
+}
+
+/// An agent in line ahead matched to no lane at frame `f` (its heading leaves every lane near it
+/// by more than lane_match_angle_deg: mid-turn, a leader leading along a turn path) still leads
+/// where it moves the way the agent does: its heading within lane_match_angle_deg of the agent's
+/// `h` (the angle within which motion counts as along a lane), and moving. A car crossing in
+/// front is at an angle and does not.
+fn turning_ahead(other: &AgentMotion, f: usize, h: f64, cfg: &LabelConfig) -> bool {
+    let moving = other.speed(f).is_some_and(|s| s >= cfg.still_speed);
+    moving && other.heading[f].is_some_and(|g| heading_difference(g, h) <= cfg.lane_match_angle_deg.to_radians())
 }
 
 /// A leader along the lane path (F through curves and junctions): the other agent, at `q`
