@@ -157,16 +157,20 @@ impl LeaderSearch<'_> {
             }
             let lon = c * d[0] + sn * d[1];
             let lat = -sn * d[0] + c * d[1];
+            let in_line = lon > 0.0 && lon <= reach && lat.abs() <= cfg.follow_lateral;
             let near = &other.near[f - t0];
-            if near.is_empty() && !(lon > 0.0 && lat.abs() <= cfg.follow_lateral && turning_ahead(other, f, h, cfg)) {
-                continue;
-            }
-            if lon > 0.0 && lon <= reach && lat.abs() <= cfg.follow_lateral {
-                if best.is_none_or(|b| lon < b.1) && (near.is_empty() || near.iter().any(|&(v, _)| on_path(lanes.lane_of(v)))) {
+            if near.is_empty() {
+                // Matched to no lane: the straight test alone, moving the agent's way.
+                if in_line && best.is_none_or(|b| lon < b.1) && turning_ahead(other, f, h, cfg) {
                     best = Some((j, lon, false));
                 }
-            } else if let Some(gap) =
-                leader_along_path(lanes, t.pos[f], me.lane[f], other.traj.pos[f], &other.near[f - t0], &on_driven, reach, cfg)
+                continue;
+            }
+            if in_line {
+                if best.is_none_or(|b| lon < b.1) && near.iter().any(|&(v, _)| on_path(lanes.lane_of(v))) {
+                    best = Some((j, lon, false));
+                }
+            } else if let Some(gap) = leader_along_path(lanes, t.pos[f], me.lane[f], other.traj.pos[f], near, &on_driven, reach, cfg)
                 && best.is_none_or(|b| gap < b.1)
             {
                 best = Some((j, gap, true));

@@ -13,19 +13,23 @@ use crate::timebase::TimeBase;
 use crate::util::geometry::heading_difference;
 use crate::util::hash::IdHashing;
 
-/// The agent's matched lane vector at each change of lane: t = 0, then the future, a frame
-/// kept where the matched lane differs from the previous one.
-pub(super) fn lane_sequence(me: &AgentMotion, lanes: &SceneLanes, n: usize) -> Vec<(usize, u32)> {
+/// The agent's matched lane vector at each change of lane, from its `matches`
+/// ([`lane_matches`]): a match kept where its lane differs from the previous one.
+pub(super) fn lane_sequence(matches: &[(usize, u32)], lanes: &SceneLanes) -> Vec<(usize, u32)> {
     let mut seq: Vec<(usize, u32)> = Vec::new();
-    let t = &me.traj;
-    for f in std::iter::once(t.t0()).chain(t.history_steps..n) {
-        if let Some(v) = me.lane[f]
-            && seq.last().is_none_or(|&(_, w)| lanes.lane_of(w) != lanes.lane_of(v))
-        {
+    for &(f, v) in matches {
+        if seq.last().is_none_or(|&(_, w)| lanes.lane_of(w) != lanes.lane_of(v)) {
             seq.push((f, v));
         }
     }
     seq
+}
+
+/// The agent's matched lane vector at each step that has one, t = 0 then the future before `n`:
+/// (step, vector), what [`lane_sequence`] collapses and `Measurements::lane_matches` keeps.
+pub(super) fn lane_matches(me: &AgentMotion, n: usize) -> Vec<(usize, u32)> {
+    let t = &me.traj;
+    std::iter::once(t.t0()).chain(t.history_steps..n).filter_map(|f| me.lane[f].map(|v| (f, v))).collect()
 }
 
 /// What [`sideways_hold`] measured.
@@ -67,7 +71,7 @@ pub(super) fn straddles_t0(future: &SidewaysHold, entered: &SidewaysHold, driven
 /// flip of the nearest lane counts only B's short stay).
 ///
 /// With `before` (the lane vector the agent was on lateral_reference_lookback_seconds before
-/// t = 0, `AgentMotion::lane_before`), the move from it onto the t = 0 lane counts too, its
+/// t = 0, `AgentMotion::lane_before_t0`), the move from it onto the t = 0 lane counts too, its
 /// stay from t = 0 on: a change under way at t = 0 whose boundary was crossed before it
 /// ([`straddles_t0`] says whether it is one).
 pub(super) fn sideways_hold(
@@ -427,8 +431,7 @@ struct ReferenceWindow {
 /// With the first frame the shift is measured at (0: every frame).
 fn lateral_reference(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &ReferenceWindow) -> Option<(f64, usize)> {
     let (t0, n, half) = (w.t0, w.n, w.half);
-    let around: Vec<PathOffsetAt> = (t0.saturating_sub(half)..=t0 + half).filter(|&f| f < n).filter_map(|f| offsets[f]).collect();
-    if around.iter().any(|o| o.junction) {
+    if offsets_around(offsets, t0, w).any(|o| o.junction) {
         let from = after_the_turn(offsets, t0, n)?;
         let mut after: Vec<f64> =
             (from..n).filter_map(|f| offsets[f]).take(2 * half + 1).filter(|o| !o.junction).map(|o| o.offset).collect();
@@ -440,8 +443,11 @@ fn lateral_reference(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &Referen
 /// Why [`lateral_reference`] found none (for the pictures): a frame around t = 0 in a
 /// junction (and no lane driven along after it), else no offset measured there.
 fn no_reference(offsets: &[Option<PathOffsetAt>], w: &ReferenceWindow) -> LateralUnmeasured {
-    let mut around = (w.t0.saturating_sub(w.half)..=w.t0 + w.half).filter(|&f| f < w.n).filter_map(|f| offsets[f]);
-    if around.any(|o| o.junction) { LateralUnmeasured::ReferenceInJunction } else { LateralUnmeasured::NoReference }
+    if offsets_around(offsets, w.t0, w).any(|o| o.junction) {
+        LateralUnmeasured::ReferenceInJunction
+    } else {
+        LateralUnmeasured::NoReference
+    }
 }
 
 /// Where t = 0 lies in a junction, the first frame from `t0` on where the agent drives along
@@ -493,13 +499,14 @@ fn median(x: &mut [f64]) -> Option<f64> {
 
 /// The median offset over the measured frames within ±`half` of `f`, outside junctions.
 fn median_offset_around(offsets: &[Option<PathOffsetAt>], f: usize, w: &ReferenceWindow) -> Option<f64> {
-    let mut x: Vec<f64> = (f.saturating_sub(w.half)..=f + w.half)
-        .filter(|&g| g < w.n)
-        .filter_map(|g| offsets[g])
-        .filter(|o| !o.junction)
-        .map(|o| o.offset)
-        .collect();
+    let mut x: Vec<f64> = offsets_around(offsets, f, w).filter(|o| !o.junction).map(|o| o.offset).collect();
     median(&mut x)
+}
+
+/// The measured offsets within ±`half` frames of `f` (before `n`).
+fn offsets_around<'a>(offsets: &'a [Option<PathOffsetAt>], f: usize, w: &ReferenceWindow) -> impl Iterator<Item = PathOffsetAt> + 'a {
+    let n = w.n;
+    (f.saturating_sub(w.half)..=f + w.half).filter(move |&g| g < n).filter_map(|g| offsets[g])
 }
 
 /// The agent moves sideways at t = 0: the median offset changes by at least `motion_speed`

@@ -26,7 +26,7 @@ use crate::util::hash::IdHashing;
 use following::{driven_lanes, follow};
 use kinematics::{Trajectory, headings, max_step_speed, speed};
 use lanes::{LaneTypes, SceneLanes};
-use lateral::{LateralShift, PathOffset, lane_sequence, sideways_hold, straddles_t0};
+use lateral::{LateralShift, PathOffset, lane_matches, lane_sequence, sideways_hold, straddles_t0};
 use rules::{decel_hold, is_stop, too_short};
 
 pub use crate::maneuver::Maneuver;
@@ -228,10 +228,6 @@ struct AgentMotion {
     /// Vectors within lane_match_distance aligned with the motion, steps t0.. (with distances),
     /// indexed by step − t0.
     near: Vec<Vec<(u32, f64)>>,
-    /// The matched lane vector at the first observed frame from lateral_reference_lookback_seconds
-    /// before t = 0 (before t = 0): the lane a change under way at t = 0 began on (one match per
-    /// agent; [`lateral::sideways_hold`]).
-    lane_before: Option<u32>,
 }
 
 impl AgentMotion {
@@ -277,25 +273,26 @@ impl AgentMotion {
                 lane[f] = lanes::nearest(&near[f - t0]);
             }
         }
+        AgentMotion { traj, observed, switched: switch.is_some(), trusted, findings, cleaning, vel, steady, vel_t0, heading, lane, near }
+    }
+
+    /// The matched lane vector at the first observed frame from lateral_reference_lookback_seconds
+    /// before t = 0 (before t = 0), matched as the frames from t = 0 on are: the lane a change
+    /// under way at t = 0 began on ([`lateral::sideways_hold`]). One match, made only for the
+    /// agents that need it.
+    fn lane_before_t0(&self, a: &Agent, scene: &Scene, lanes: &SceneLanes, cfg: &LabelConfig) -> Option<u32> {
+        let t = &self.traj;
+        let t0 = t.t0();
         let lookback = t0.saturating_sub(scene.time_base.steps(cfg.lateral_reference_lookback_seconds));
-        let lane_before = (lookback..t0)
-            .find(|&f| traj.valid[f])
-            .and_then(|f| lanes::nearest(&lanes.near(traj.pos[f], heading[f], cfg.lane_match_distance, match_angle, types)));
-        AgentMotion {
-            traj,
-            observed,
-            switched: switch.is_some(),
-            trusted,
-            findings,
-            cleaning,
-            vel,
-            steady,
-            vel_t0,
-            heading,
-            lane,
-            near,
-            lane_before,
-        }
+        let f = (lookback..t0).find(|&f| t.valid[f])?;
+        let near = lanes.near(
+            t.pos[f],
+            self.heading[f],
+            cfg.lane_match_distance,
+            cfg.lane_match_angle_deg.to_radians(),
+            LaneTypes::for_object(a.object_type),
+        );
+        lanes::nearest(&near)
     }
 
     fn speed(&self, f: usize) -> Option<f64> {
@@ -329,9 +326,9 @@ fn label_agent(
     let lane_positive = lane_positives(me, &scene.agents[i], lanes, cfg);
     measure_speed(&mut m, me, n, cfg);
     m.parked = parked(m.static_type, &scene.agents[i], me, n, cfg, &scene.time_base);
-    let sequence = lane_sequence(me, lanes, n);
+    m.lane_matches = lane_matches(me, n);
+    let sequence = lane_sequence(&m.lane_matches, lanes);
     m.lane_sequence = sequence.iter().map(|&(_, v)| lanes.lane_of(v)).collect();
-    m.lane_matches = std::iter::once(t.t0()).chain(hist..n).filter_map(|f| me.lane[f].map(|v| (f, v))).collect();
     // Too short to judge (U), or stopped (S, which outranks N, D and F): the costlier
     // measurements below are skipped and stay 0 / none.
     let unknown = too_short(&m, cfg, &scene.time_base) || m.static_type;
@@ -343,9 +340,13 @@ fn label_agent(
         let mut driven = None;
         // A move begun in a junction is the turn (turning is not N): a wide turn settling
         // into its exit lane crosses lanes the same way.
-        let before = me.lane_before.filter(|&v| !scene.vectors[v as usize].intersection);
-        if !hold.holds(cfg) && before.is_some() {
-            let entered = sideways_hold(me, &sequence, before, lanes, n, cfg);
+        let before = if hold.holds(cfg) {
+            None
+        } else {
+            me.lane_before_t0(&scene.agents[i], scene, lanes, cfg).filter(|&v| !scene.vectors[v as usize].intersection)
+        };
+        if let Some(before) = before {
+            let entered = sideways_hold(me, &sequence, Some(before), lanes, n, cfg);
             if entered.holds(cfg) {
                 let d = LateralShift::measure(me, lanes, downstream, PathOffset::DrivenSigned, n, cfg, &scene.time_base);
                 if straddles_t0(&hold, &entered, &d, cfg) {
