@@ -163,9 +163,9 @@ pub fn first_unscorable(name: &str, values: &[f32], dims: &[usize], range: Range
         rest %= stride;
     }
     let want = match range {
-        Range::Position => "a finite position within ±3e7 m",
-        Range::NonNegative => "a finite number >= 0",
-        Range::Probability => "a finite number in [0, 1]",
+        Range::Position => format!("a finite position within ±{} m", crate::util::num::show(MAX_SCENE_COORDINATE_M)),
+        Range::NonNegative => "a finite number >= 0".into(),
+        Range::Probability => "a finite number in [0, 1]".into(),
     };
     Some(format!("{name}[{}] = {} (expected {want})", index.join(", "), crate::util::num::show(values[i])))
 }

@@ -81,7 +81,9 @@ pub fn check_label_values(batch: &RecordBatch, writing: bool) -> Result<()> {
         }
         let Some(r) = values.iter().position(|&x| !ok(x)) else { continue };
         let (scene, agent) = (column::<StringArray>(batch, "scene_id")?.value(r), column::<Int32Array>(batch, "agent_index")?.value(r));
-        let expected = if nan_ok { "a value within ±{max} or NaN (not measured)" } else { "a finite value within ±{max}" };
+        let bound = crate::util::num::show(max);
+        let expected =
+            if nan_ok { format!("a value within ±{bound} or NaN (not measured)") } else { format!("a finite value within ±{bound}") };
         let why = if writing {
             "a labeller fault: nothing was written; please report it with the scene"
         } else {
@@ -89,11 +91,7 @@ pub fn check_label_values(batch: &RecordBatch, writing: bool) -> Result<()> {
         };
         return Err(Error::scene(
             scene,
-            format!(
-                "label column {name} of agent {agent} holds {}, expected {}: {why}",
-                crate::util::num::show(values[r]),
-                expected.replace("{max}", &crate::util::num::show(max))
-            ),
+            format!("label column {name} of agent {agent} holds {}, expected {expected}: {why}", crate::util::num::show(values[r])),
         ));
     }
     Ok(())

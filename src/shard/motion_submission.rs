@@ -21,7 +21,7 @@ use flate2::Compression;
 use flate2::read::MultiGzDecoder;
 use flate2::write::GzEncoder;
 
-use super::submission::{Defect, NOT_A_POINT, defects_message, is_world_point, point};
+use super::submission::{Defect, defects_message, is_world_point, not_a_point, point};
 use crate::config::SubmissionHeader;
 use crate::dataset::motion_submission::{
     self as message, INTERACTION_PREDICTION, MOTION_PREDICTION, MotionSubmission, ObjectForecast, PredictionSet, ScenarioPredictions,
@@ -284,7 +284,7 @@ fn check_scenario(id: &str, e: &Expected, predictions: &PredictionSet, points: u
                 out.push(defect(
                     id,
                     Some(t),
-                    format!("trajectory {k}: point {i} is {}, {NOT_A_POINT}", point(tr.center_x[i], tr.center_y[i])),
+                    format!("trajectory {k}: point {i} is {}, {}", point(tr.center_x[i], tr.center_y[i]), not_a_point()),
                 ));
             }
             if let Some(c) = tr.confidence.filter(|c| !c.is_finite()) {

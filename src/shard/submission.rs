@@ -86,7 +86,9 @@ pub(super) fn is_world_point(x: f64, y: f64) -> bool {
 }
 
 /// What a point refused by [`is_world_point`] is not.
-pub(super) const NOT_A_POINT: &str = "not a finite position within ±3e7 m";
+pub(super) fn not_a_point() -> String {
+    format!("not a finite position within ±{} m", crate::util::num::show(crate::dataset::MAX_SCENE_COORDINATE_M))
+}
 
 /// A submitted point for a message, its numbers as numbers (`1e30`, not 31 digits).
 pub(super) fn point<T: Copy + Into<f64> + std::fmt::Display + std::fmt::LowerExp>(x: T, y: T) -> String {
@@ -228,7 +230,7 @@ pub fn check(scenarios: &[ScenarioForecast], expected: &[Expected], horizon: usi
                 if m.len() != horizon {
                     out.push(defect(id, tid, format!("mode {k}: {} points, expected {horizon}", m.len())));
                 } else if let Some(i) = m.iter().position(|p| !is_world_point(p[0], p[1])) {
-                    out.push(defect(id, tid, format!("mode {k}: point {i} is {}, {NOT_A_POINT}", point(m[i][0], m[i][1]))));
+                    out.push(defect(id, tid, format!("mode {k}: point {i} is {}, {}", point(m[i][0], m[i][1]), not_a_point())));
                 }
             }
         }
