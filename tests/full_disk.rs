@@ -46,6 +46,14 @@ fn assert_refused_cleanly(what: &str, (code, err, left): &(Option<i32>, String, 
     assert!(!left.iter().any(|f| f.ends_with(".partial")), "{what}: no .partial left: {left:?}");
 }
 
+/// `eval` of the built-in cv on `scenes` into `out`, writing the submission `file`, with `extra`.
+fn cv_submission<'a>(scenes: &'a Path, out: &'a Path, file: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec!["eval", "--scenes", path_str(scenes), "--out", path_str(out), "--quiet", "--model", "cv"];
+    args.extend_from_slice(extra);
+    args.extend(["--submission", path_str(file)]);
+    args
+}
+
 fn temp(name: &str) -> PathBuf {
     common::temp_dir(&format!("full_disk_{name}"))
 }
@@ -92,55 +100,17 @@ fn a_submission_on_a_full_disk_fails_naming_the_file_and_leaves_nothing() {
     let disk = root.join("disk");
     let file = disk.join("submission.parquet");
     // 8 KiB: the 22 scenarios' 6 modes of 60 points are about 100 KB.
-    let r = on_full_disk(
-        &disk,
-        8,
-        &[
-            "eval",
-            "--scenes",
-            path_str(&scenes),
-            "--out",
-            path_str(&root.join("r")),
-            "--quiet",
-            "--model",
-            "cv",
-            "--submission",
-            path_str(&file),
-        ],
-    );
+    let r = on_full_disk(&disk, 8, &cv_submission(&scenes, &root.join("r"), &file, &[]));
     assert_refused_cleanly("AV2 submission", &r, "submission.parquet");
     assert!(r.2.is_empty(), "nothing left on the disk: {:?}", r.2);
     // WOMD's archive.
     let Some(womd) = common::womd::womd_scenes(&root.join("womd")) else { return };
     let config = root.join("submission.toml");
-    std::fs::write(
-        &config,
-        "[submission]\naccount_name = \"me@example.org\"\nunique_method_name = \"cv\"\nauthors = [\"A\"]\naffiliation = \"Lab\"\n\
-         uses_lidar_data = false\nuses_camera_data = false\nuses_public_model_pretraining = false\nnum_model_parameters = \"0K\"\n",
-    )
-    .unwrap();
+    std::fs::write(&config, common::womd::SUBMISSION_HEADER).unwrap();
     let archive = disk.join("submission.tar.gz");
     // The archive of 2 scenarios is about 3 KB: the disk is full before the run.
-    let r = on_full_disk(
-        &disk,
-        0,
-        &[
-            "eval",
-            "--scenes",
-            path_str(&womd),
-            "--out",
-            path_str(&root.join("rw")),
-            "--quiet",
-            "--model",
-            "cv",
-            "--agents",
-            "target",
-            "--submission",
-            path_str(&archive),
-            "--config",
-            path_str(&config),
-        ],
-    );
+    let extra = ["--agents", "target", "--config", path_str(&config)];
+    let r = on_full_disk(&disk, 0, &cv_submission(&womd, &root.join("rw"), &archive, &extra));
     assert_refused_cleanly("WOMD submission", &r, "submission.tar.gz");
     assert!(r.2.is_empty(), "nothing left on the disk: {:?}", r.2);
 }

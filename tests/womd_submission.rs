@@ -6,22 +6,11 @@
 
 mod common;
 
-use common::womd::womd_scenes;
+use common::womd::{SUBMISSION_HEADER as HEADER, womd_scenes};
 use common::{assert_success, path_str, read_json, run_htkit, stderr_text, temp_dir};
 use htkit::dataset::motion_submission::{self as message, MotionSubmission, PredictionSet};
 use htkit::shard::motion_submission;
 use std::path::{Path, PathBuf};
-
-const HEADER: &str = "[submission]
-account_name = \"me@example.org\"
-unique_method_name = \"htkit-cv\"
-authors = [\"A. Author\"]
-affiliation = \"Lab\"
-uses_lidar_data = false
-uses_camera_data = false
-uses_public_model_pretraining = false
-num_model_parameters = \"0K\"
-";
 
 fn header_config(root: &Path) -> PathBuf {
     let p = root.join("submission.toml");

@@ -5,6 +5,18 @@ use std::path::{Path, PathBuf};
 
 use super::{path_str, read_json, run_htkit, stderr_text};
 
+/// A complete `[submission]` section of `--config`: every field the motion challenge requires.
+pub const SUBMISSION_HEADER: &str = "[submission]
+account_name = \"me@example.org\"
+unique_method_name = \"htkit-cv\"
+authors = [\"A. Author\"]
+affiliation = \"Lab\"
+uses_lidar_data = false
+uses_camera_data = false
+uses_public_model_pretraining = false
+num_model_parameters = \"0K\"
+";
+
 /// The two shared Scenario TFRecords (the third shared file is the tf.Example flavour).
 pub const FILES: [&str; 2] = ["motion_data_one_scenario.tfrecord", "womd_scenario_input.tfrecord"];
 
