@@ -488,3 +488,96 @@ fn a_leader_in_line_on_no_lane_leads_when_it_moves_the_agents_way() {
     let l = label_scene(&s, &Config::default().label);
     assert_eq!(l[0].maneuver, Maneuver::Ignore, "{:?}", l[0].measured);
 }
+
+#[test]
+fn a_lane_change_whose_t0_position_was_cleaned_away_is_still_measured() {
+    use htkit::label::Rule;
+    let times = times_regular();
+    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
+    // A lane change from lane 1 to lane 2 from t = 0.2 s over 2 s; the t = 0 position jumps 2 m
+    // ahead (a tracker artefact, cleaned away). The lanes it is on do not change because of one
+    // bad position: the lane at t = 0 is the one at the next kept frame, and the 3.5 m move is
+    // measured (gold 92/32: the shift was 0, unmeasured, without a lane at t = 0).
+    let change = lane_change_from(0.2);
+    let me = track("agent", ObjectClass::Agent, move |f| {
+        let p = change(t[f]);
+        Some([p[0] + if f == 19 { 2.0 } else { 0.0 }, p[1]])
+    });
+    let l = label_scene(&scene(vec![me], times), &Config::default().label);
+    let m = &l[0].measured;
+    assert_eq!(m.cleaned_jumps, 1, "{m:?}");
+    assert_eq!(l[0].rule, Rule::LaneChange, "{m:?}");
+    assert!((m.lateral_shift - 3.5).abs() < 0.3, "{m:?}");
+}
+
+/// Lane 10 (y = 0, x = -100..0) into lane 11, a junction's straight lane (x = 0..30), into lane
+/// 12 (x = 30..200) beside lane 13 (y = 3.5, its left neighbour); 11 also has a right turn, lane
+/// 14, out of the junction.
+fn junction_then_two_lanes() -> LaneMap {
+    let straight = |id: i64, x0: f64, x1: f64, y: f64| {
+        let n = ((x1 - x0) / 10.0).round() as usize;
+        lane(id, &(0..=n).map(|i| [x0 + 10.0 * i as f64, y]).collect::<Vec<_>>())
+    };
+    let mut l10 = straight(10, -100.0, 0.0, 0.0);
+    l10.successors = vec![11, 14];
+    let mut l11 = straight(11, 0.0, 30.0, 0.0);
+    l11.intersection = true;
+    l11.successors = vec![12];
+    let mut l12 = straight(12, 30.0, 200.0, 0.0);
+    l12.left = Some(13);
+    let mut l13 = straight(13, 30.0, 200.0, 3.5);
+    l13.right = Some(12);
+    let mut l14 = lane(14, &[[0.0, 0.0], [8.0, -2.0], [14.0, -8.0], [16.0, -16.0], [16.0, -60.0]]);
+    l14.intersection = true;
+    l14.turn = "RIGHT";
+    parse_toy_map("junction.xml", &[l10, l11, l12, l13, l14])
+}
+
+#[test]
+fn a_lane_change_made_leaving_a_junction_straight_counts_from_t0() {
+    use htkit::label::Rule;
+    // At t = 0 the AGENT is on the junction's straight lane (x = 10), 0.3 m left of its centre,
+    // at 10 m/s; from t = 0.3 s it moves left at 0.75 m/s, out of the junction at t = 2 s, over
+    // the boundary onto lane 13 at t = 2.23 s: 2.3 m left at t = 3 s, a 2.0 m shift from where it
+    // was at t = 0. Crossing a junction straight is no turn: the reference taken on its
+    // straight lane holds. Taken after the junction instead (as past a turn), mid-change, the
+    // shift would be 1.35 m, under lane_change_offset (gold fresh/val_16 056118).
+    let road = junction_then_two_lanes();
+    let times = times_regular();
+    let me = along("agent", ObjectClass::Agent, &times, |t| [10.0 + 10.0 * t, 0.3 + 0.75 * (t - 0.3).max(0.0)]);
+    let s = build_toy_scene(&road, vec![me], times);
+    let l = label_scene(&s, &Config::default().label);
+    let m = &l[0].measured;
+    assert_eq!(m.lane_sequence, [11, 12, 13], "{m:?}");
+    assert_eq!(l[0].maneuver, Maneuver::Nudge, "{m:?}");
+    assert_eq!(l[0].rule, Rule::LaneChangeAtWindowEnd, "{m:?}");
+    assert!((m.lateral_shift - 2.0).abs() < 0.15, "{m:?}");
+}
+
+#[test]
+fn a_slow_drift_the_window_cuts_short_is_a_lane_change() {
+    use htkit::label::Rule;
+    let times = times_regular();
+    // Driving 0.9 m left of lane 1's centre, from t = 0.2 s drifting left at 0.5 m/s: over the
+    // boundary (y = 1.75) at t = 1.9 s, on lane 2 for 1.1 s when the window ends, 1.4 m moved
+    // and still moving. The window, not the agent, stops the shift short of
+    // lane_change_offset (gold av2 60849, a slow drift across a highway lane).
+    let drift = |start: f64| move |t: f64| [10.0 * t, 0.9 + 0.5 * (t - start).max(0.0)];
+    let l = label_scene(&scene(vec![along("agent", ObjectClass::Agent, &times, drift(0.2))], times.clone()), &Config::default().label);
+    let m = &l[0].measured;
+    assert!(m.lateral_shift < 1.5 && m.lateral_shift > 1.2, "{m:?}");
+    assert!(m.lane_change_hold >= 1.0, "{m:?}");
+    assert!((m.shift_growth_at_end - 0.5).abs() < 0.05, "{m:?}");
+    assert_eq!(l[0].rule, Rule::LaneChangeAtWindowEnd, "{m:?}");
+    // The same drift begun 0.3 s later: over the boundary for 0.8 s only at the end; the hold is
+    // not relaxed (a follower drifting onto the boundary: gold fresh/val_16 055742, F).
+    let l = label_scene(&scene(vec![along("agent", ObjectClass::Agent, &times, drift(0.5))], times.clone()), &Config::default().label);
+    assert_eq!(l[0].maneuver, Maneuver::Ignore, "{:?}", l[0].measured);
+    // Settled 1.4 m over, on the boundary's far side, a second before the end: no longer moving
+    // over, so lane_change_offset applies, and 1.4 m is not a lane change.
+    let settled = |t: f64| [10.0 * t, 0.9 + 0.7 * (t - 0.0).clamp(0.0, 2.0)];
+    let l = label_scene(&scene(vec![along("agent", ObjectClass::Agent, &times, settled)], times.clone()), &Config::default().label);
+    let m = &l[0].measured;
+    assert!(m.lateral_shift < 1.5 && m.lane_change_hold >= 1.0, "{m:?}");
+    assert_eq!(l[0].maneuver, Maneuver::Ignore, "{m:?}");
+}

@@ -9,6 +9,7 @@ use super::kinematics::{self, Trajectory};
 use super::lanes::SceneLanes;
 use super::{AgentMotion, LateralUnmeasured, downstream_of};
 use crate::config::LabelConfig;
+use crate::map::TurnDirection;
 use crate::timebase::TimeBase;
 use crate::util::geometry::heading_difference;
 use crate::util::hash::IdHashing;
@@ -60,6 +61,22 @@ impl SidewaysHold {
 /// begun on a junction's lane is not considered (`label_agent`): it is the turn.
 pub(super) fn straddles_t0(future: &SidewaysHold, entered: &SidewaysHold, driven: &LateralShift, cfg: &LabelConfig) -> bool {
     !future.holds(cfg) && entered.holds(cfg) && driven.from_t0 >= cfg.nudge_offset
+}
+
+/// A lane change whose shift the end of the observed future cuts short: the lane reached
+/// sideways is held for lane_change_hold and still at the end (`hold`), the agent has moved
+/// over at least nudge_offset from the lanes it drives (`driven`, [`PathOffset::DrivenSigned`])
+/// and is still moving over when the window ends: its shift grows by at least
+/// lateral_motion_speed over the last lane_change_hold ([`LateralShift::growth_at_end`],
+/// returned). lane_change_offset guards against the nearest lane changing under an agent that
+/// drives straight between lanes; one still moving sideways is not driving straight, and the
+/// window's end, not the agent, stops its shift short (a slow drift across a highway lane cut
+/// off at 1.4 m: gold av2 0a7f1a34 60849). The hold is not relaxed: a follower drifting onto the
+/// boundary for 0.8 s is no lane change (gold fresh/val_16 055742).
+pub(super) fn cut_short(hold: &SidewaysHold, driven: &LateralShift, time: &[f64], n: usize, cfg: &LabelConfig) -> (bool, f64) {
+    let rate = driven.growth_at_end(time, n, cfg.lane_change_hold);
+    let held = hold.longest >= cfg.lane_change_hold - 1e-9 && hold.to_the_end;
+    (held && driven.largest >= cfg.nudge_offset && rate >= cfg.lateral_motion_speed, rate)
 }
 
 /// N, lane change, first half: the longest time the agent stays on a lane it moved onto
@@ -179,7 +196,7 @@ impl LateralShift {
             from_t0: 0.0,
             unmeasured: None,
         };
-        let path = offset_lanes(me, lanes, downstream, how, n, cfg);
+        let path = offset_lanes(me, lanes, downstream, how, n, cfg.lateral_reference_steps(time_base), cfg);
         if path.is_empty() {
             out.unmeasured = Some(if t.valid[t.t0()] { LateralUnmeasured::NoLaneAtT0 } else { LateralUnmeasured::NoPositionAtT0 });
             return out;
@@ -252,6 +269,25 @@ impl LateralShift {
         }
     }
 
+    /// How fast the shift still grows at the end of the observed future: the least-squares
+    /// slope of the measured shift (before the nudge's heading test) over the measured frames
+    /// within `span` seconds of the last one before `n`, m/s; 0 with fewer than three.
+    pub(super) fn growth_at_end(&self, time: &[f64], n: usize, span: f64) -> f64 {
+        let Some(last) = (0..n.min(self.measured.len())).rev().find(|&f| self.measured[f].is_some()) else { return 0.0 };
+        let points: Vec<(f64, f64)> = (0..=last)
+            .rev()
+            .take_while(|&f| time[last] - time[f] <= span + 1e-9)
+            .filter_map(|f| self.measured[f].map(|d| (time[f], d)))
+            .collect();
+        if points.len() < 3 {
+            return 0.0;
+        }
+        let k = points.len() as f64;
+        let (mt, md) = (points.iter().map(|p| p.0).sum::<f64>() / k, points.iter().map(|p| p.1).sum::<f64>() / k);
+        let (sxy, sxx) = points.iter().fold((0.0, 0.0), |(a, b), &(t, d)| (a + (t - mt) * (d - md), b + (t - mt) * (t - mt)));
+        if sxx > 0.0 { sxy / sxx } else { 0.0 }
+    }
+
     /// The largest shift held for `hold` seconds: the maximum over frames f of the smallest
     /// shift over the measured frames from f to f + hold (a missing frame does not break the
     /// hold; an unmeasured one in a junction does not either). 0 when no stretch lasts `hold`.
@@ -275,27 +311,43 @@ impl LateralShift {
     }
 }
 
+/// The step whose lane match stands for t = 0's: t = 0, or where cleaning dropped t = 0 (a
+/// tracker jump, a repeated position) or the dataset did not observe it, the first step after
+/// it within the reference's `half` window that is matched to a lane. The lanes the agent is on
+/// do not change because one position was bad (gold 92/32: t = 0 dropped as a jump, its 1.8 m
+/// drift into the next lane was not measured). None where no step of the window has a lane.
+pub(super) fn lane_frame_at_t0(me: &AgentMotion, n: usize, half: usize) -> Option<usize> {
+    let t0 = me.traj.t0();
+    if me.traj.valid[t0] {
+        return me.lane[t0].map(|_| t0);
+    }
+    (t0 + 1..n.min(t0 + half + 1)).find(|&f| me.traj.valid[f] && me.lane[f].is_some())
+}
+
 /// The lanes [`LateralShift::measure`] measures the agent's offset from ([`PathOffset`]): for
 /// `DrivenSigned` the lanes it drives from its t = 0 lane on ([`driven_chain`]), for
-/// `PathUnsigned` its t = 0 lane path. Empty without a lane at t = 0.
+/// `PathUnsigned` its t = 0 lane path; the lane at t = 0 is [`lane_frame_at_t0`]'s. Empty
+/// without one.
 fn offset_lanes(
     me: &AgentMotion,
     lanes: &SceneLanes,
     downstream: &mut HashMap<i64, BTreeSet<i64>, IdHashing>,
     how: PathOffset,
     n: usize,
+    half: usize,
     cfg: &LabelConfig,
 ) -> BTreeSet<i64> {
     let t = &me.traj;
     let (t0, hist) = (t.t0(), t.history_steps);
+    let Some(f0) = lane_frame_at_t0(me, n, half) else { return BTreeSet::new() };
     match how {
         PathOffset::DrivenSigned => {
-            let Some(v0) = me.lane[t0] else { return BTreeSet::new() };
+            let Some(v0) = me.lane[f0] else { return BTreeSet::new() };
             driven_chain(lanes, lanes.lane_of(v0), t, hist..n, 2.0 * cfg.lane_match_distance)
         }
         PathOffset::PathUnsigned => {
             let mut path = BTreeSet::new();
-            for &(v, _) in &me.near[0] {
+            for &(v, _) in &me.near[f0 - t0] {
                 let l = lanes.lane_of(v);
                 path.extend(downstream_of(downstream, lanes, l).iter().copied());
             }
@@ -325,11 +377,16 @@ fn path_offsets(
     let half = cfg.lateral_reference_steps(time_base);
     let lookback = t0.saturating_sub(time_base.steps(cfg.lateral_reference_lookback_seconds));
     let offset_at = |f: usize| {
-        (f < n && t.valid[f]).then(|| lanes.offset_from_lanes(t.pos[f], &mask)).flatten().map(|(o, h, v)| PathOffsetAt {
-            offset: if how == PathOffset::PathUnsigned { o.abs() } else { o },
-            lane_heading: h,
-            junction: lanes.scene.vectors[v as usize].intersection,
-            aligned: me.heading[f].is_none_or(|a| heading_difference(a, h) <= aligned_max),
+        (f < n && t.valid[f]).then(|| lanes.offset_from_lanes(t.pos[f], &mask)).flatten().map(|(o, h, v)| {
+            let aligned = me.heading[f].is_none_or(|a| heading_difference(a, h) <= aligned_max);
+            let vector = &lanes.scene.vectors[v as usize];
+            PathOffsetAt {
+                offset: if how == PathOffset::PathUnsigned { o.abs() } else { o },
+                lane_heading: h,
+                junction: vector.intersection,
+                turning: vector.intersection && (vector.turn != TurnDirection::None || !aligned),
+                aligned,
+            }
         })
     };
     // The history before t = 0's window is measured only where the agent moves sideways
@@ -379,8 +436,15 @@ struct PathOffsetAt {
     offset: f64,
     /// The heading of the nearest lane vector, radians ...
     lane_heading: f64,
-    /// ... which lies in an intersection.
+    /// ... which lies in an intersection: no shift is measured there.
     junction: bool,
+    /// ... on a lane that turns there, or one the agent's heading leaves by more than
+    /// nudge_angle_deg (it turns off it): the agent turns, and the offsets past the junction
+    /// get a reference of their own. A junction's straight lane driven along is no turn: the
+    /// reference taken before it holds after it, and one around t = 0 may be taken on it (gold
+    /// fresh/val_16 056118, leaving a junction straight into a lane change, had its reference
+    /// taken after the junction, mid-change: 1.15 m of its 1.6 m).
+    turning: bool,
     /// The agent's heading is within nudge_angle_deg of that lane's.
     aligned: bool,
 }
@@ -431,7 +495,7 @@ struct ReferenceWindow {
 /// With the first frame the shift is measured at (0: every frame).
 fn lateral_reference(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &ReferenceWindow) -> Option<(f64, usize)> {
     let (t0, n, half) = (w.t0, w.n, w.half);
-    if offsets_around(offsets, t0, w).any(|o| o.junction) {
+    if offsets_around(offsets, t0, w).any(|o| o.turning) {
         let from = after_the_turn(offsets, t0, n)?;
         let mut after: Vec<f64> =
             (from..n).filter_map(|f| offsets[f]).take(2 * half + 1).filter(|o| !o.junction).map(|o| o.offset).collect();
@@ -443,7 +507,7 @@ fn lateral_reference(offsets: &[Option<PathOffsetAt>], time: &[f64], w: &Referen
 /// Why [`lateral_reference`] found none (for the pictures): a frame around t = 0 in a
 /// junction (and no lane driven along after it), else no offset measured there.
 fn no_reference(offsets: &[Option<PathOffsetAt>], w: &ReferenceWindow) -> LateralUnmeasured {
-    if offsets_around(offsets, w.t0, w).any(|o| o.junction) {
+    if offsets_around(offsets, w.t0, w).any(|o| o.turning) {
         LateralUnmeasured::ReferenceInJunction
     } else {
         LateralUnmeasured::NoReference
@@ -469,8 +533,11 @@ fn stretch_references(offsets: &[Option<PathOffsetAt>], o_ref: f64, start: usize
     let (mut current, mut passed) = (o_ref, false);
     for f in start..n.min(offsets.len()) {
         let Some(o) = offsets[f] else { continue };
-        if o.junction {
+        if o.turning {
             passed = true;
+            continue;
+        }
+        if o.junction {
             continue;
         }
         if passed {
@@ -499,7 +566,7 @@ fn median(x: &mut [f64]) -> Option<f64> {
 
 /// The median offset over the measured frames within ±`half` of `f`, outside junctions.
 fn median_offset_around(offsets: &[Option<PathOffsetAt>], f: usize, w: &ReferenceWindow) -> Option<f64> {
-    let mut x: Vec<f64> = offsets_around(offsets, f, w).filter(|o| !o.junction).map(|o| o.offset).collect();
+    let mut x: Vec<f64> = offsets_around(offsets, f, w).filter(|o| !o.turning).map(|o| o.offset).collect();
     median(&mut x)
 }
 
@@ -559,7 +626,7 @@ mod tests {
     use super::*;
 
     fn at(offset: f64) -> Option<PathOffsetAt> {
-        Some(PathOffsetAt { offset, lane_heading: 0.0, junction: false, aligned: true })
+        Some(PathOffsetAt { offset, lane_heading: 0.0, junction: false, turning: false, aligned: true })
     }
 
     #[test]
@@ -568,8 +635,8 @@ mod tests {
         // junction, 5 still turning (heading off the lane), 6..9 along the exit lane 2.0 m from
         // the t = 0 path's continuation: that 1.7 m is the exit lane's place, not a sideways
         // move. The reference after the junction is the median of frames 6, 7, 8 (half = 1).
-        let junction = Some(PathOffsetAt { offset: 5.0, lane_heading: 0.0, junction: true, aligned: false });
-        let turning = Some(PathOffsetAt { offset: 3.0, lane_heading: 0.0, junction: false, aligned: false });
+        let junction = Some(PathOffsetAt { offset: 5.0, lane_heading: 0.0, junction: true, turning: true, aligned: false });
+        let turning = Some(PathOffsetAt { offset: 3.0, lane_heading: 0.0, junction: false, turning: false, aligned: false });
         let offsets = [at(0.3), at(0.3), at(0.5), junction, junction, turning, at(2.0), at(2.1), at(1.9), at(2.4)];
         let refs = stretch_references(&offsets, 0.3, 0, 10, 1);
         assert_eq!(refs, [Some(0.3), Some(0.3), Some(0.3), None, None, None, Some(2.0), Some(2.0), Some(2.0), Some(2.0)]);
@@ -641,7 +708,7 @@ mod tests {
             (0..30)
                 .map(|f| {
                     let offset = if f < 20 { 5.0 - 0.2 * f as f64 } else { 1.0 };
-                    Some(PathOffsetAt { offset, lane_heading: 0.0, junction: false, aligned: f >= 20 || aligned_before })
+                    Some(PathOffsetAt { offset, lane_heading: 0.0, junction: false, turning: false, aligned: f >= 20 || aligned_before })
                 })
                 .collect()
         };
@@ -670,7 +737,7 @@ mod tests {
                     23..=27 => (4.0 - 0.75 * (f - 23) as f64, false, false),
                     _ => (0.3, false, true),
                 };
-                Some(PathOffsetAt { offset, lane_heading: 0.0, junction, aligned })
+                Some(PathOffsetAt { offset, lane_heading: 0.0, junction, turning: junction, aligned })
             })
             .collect();
         assert_eq!(after_the_turn(&offsets, 20, 40), Some(28));

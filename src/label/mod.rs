@@ -26,7 +26,7 @@ use crate::util::hash::IdHashing;
 use following::{driven_lanes, follow};
 use kinematics::{Trajectory, headings, max_step_speed, speed};
 use lanes::{LaneTypes, SceneLanes};
-use lateral::{LateralShift, PathOffset, lane_matches, lane_sequence, sideways_hold, straddles_t0};
+use lateral::{LateralShift, PathOffset, cut_short, lane_matches, lane_sequence, sideways_hold, straddles_t0};
 use rules::{decel_hold, is_stop, too_short};
 
 pub use crate::maneuver::Maneuver;
@@ -91,8 +91,16 @@ pub struct Measurements {
     /// of the window), else 0.
     pub lateral_shift: f64,
     /// A lane change: a sideways lane held for lane_change_hold and a lateral shift of at
-    /// least lane_change_offset.
+    /// least lane_change_offset, or one the end of the observed future cuts short
+    /// (`lane_change_cut_short`).
     pub lane_change: bool,
+    /// A sideways lane held to the end of the observed future, a shift of at least
+    /// nudge_offset, still growing at the end ([`lateral::cut_short`]). Not stored in label
+    /// shards (`lane_change` and the rule are).
+    pub lane_change_cut_short: bool,
+    /// How fast the lane change's shift grows over the last lane_change_hold of the observed
+    /// future, m/s (0 where unmeasured). Not stored in label shards.
+    pub shift_growth_at_end: f64,
     /// The largest lateral shift held for nudge_hold (outside junctions), m.
     pub nudge_offset: f64,
     /// Largest heading deviation from the path lane while moving, outside junctions, degrees.
@@ -368,6 +376,9 @@ fn label_agent(
             let driven =
                 driven.unwrap_or_else(|| LateralShift::measure(me, lanes, downstream, PathOffset::DrivenSigned, n, cfg, &scene.time_base));
             m.lateral_shift = if sideways { driven.largest } else { 0.0 };
+            if sideways {
+                (m.lane_change_cut_short, m.shift_growth_at_end) = cut_short(&hold, &driven, &t.time, n, cfg);
+            }
             shift.off_the_driven_lanes(&driven);
         }
         m.lateral_shifts = shift.measured.iter().map(|d| d.map_or(f32::NAN, |d| d as f32)).collect();
@@ -376,7 +387,8 @@ fn label_agent(
         m.nudge_angle = shift.largest_angle.to_degrees();
         // A stay on the new lane that the end of the window cuts short is held: the agent has
         // not gone back (a flicker between two lanes goes back).
-        m.lane_change = (m.lane_change_hold >= cfg.lane_change_hold || hold.to_the_end) && m.lateral_shift >= cfg.lane_change_offset;
+        m.lane_change = ((m.lane_change_hold >= cfg.lane_change_hold || hold.to_the_end) && m.lateral_shift >= cfg.lane_change_offset)
+            || m.lane_change_cut_short;
         let driven = driven_lanes(lanes, downstream, &lane_positive, &sequence);
         let following = follow(i, motions, lanes, downstream, &driven, n, cfg);
         m.follow_share = following.share;

@@ -115,7 +115,8 @@ pub fn classify(m: &Measurements, cfg: &LabelConfig, time_base: &TimeBase) -> Ru
         return Rule::Stop;
     }
     if m.lane_change {
-        return if m.lane_change_hold >= cfg.lane_change_hold { Rule::LaneChange } else { Rule::LaneChangeAtWindowEnd };
+        let full = m.lane_change_hold >= cfg.lane_change_hold && m.lateral_shift >= cfg.lane_change_offset;
+        return if full { Rule::LaneChange } else { Rule::LaneChangeAtWindowEnd };
     }
     if m.nudge_offset > cfg.nudge_offset {
         return Rule::Nudge;
@@ -206,7 +207,14 @@ fn reason(rule: Rule, decided: Rule, m: &Measurements, cfg: &LabelConfig, time_b
             "sideways lane held {:.2} s (from {} s), lateral shift {:.2} m (from {} m)",
             m.lane_change_hold, cfg.lane_change_hold, m.lateral_shift, cfg.lane_change_offset
         ),
-        Rule::LaneChangeAtWindowEnd => format!("new lane held to the window's end: {}", if decided == rule { "yes" } else { "no" }),
+        Rule::LaneChangeAtWindowEnd => format!(
+            "new lane held to the window's end: {}; shift growing {:.2} m/s over the last {} s (cut short from {} m/s with {} m moved)",
+            if decided == rule { "yes" } else { "no" },
+            m.shift_growth_at_end,
+            cfg.lane_change_hold,
+            cfg.lateral_motion_speed,
+            cfg.nudge_offset
+        ),
         Rule::Nudge => format!(
             "shift held {} s: {:.2} m (N above {} m), heading off the lane up to {:.0}° (needs > {}°)",
             cfg.nudge_hold, m.nudge_offset, cfg.nudge_offset, m.nudge_angle, cfg.nudge_angle_deg
