@@ -39,11 +39,11 @@ fn gold() -> Vec<Gold> {
         .collect()
 }
 
-/// The agreement floor on the high- and medium-confidence gold labels (issue #21: 90 %). The
-/// rules reach 55 of 58 (0.948); the three misses are printed (an F whose leader is off an
-/// unmapped entrance, an N whose 1.4 m drift stays under lane_change_offset, an erratic crawl
-/// gold calls U).
-const GOLD_FLOOR: f64 = 0.90;
+/// The agreement floor on the high- and medium-confidence gold labels (issue #21 asked 90 %,
+/// #35 95 %). The rules reach 56 of 58 (0.966); the two misses are printed (an F whose leader is
+/// off an unmapped entrance, an erratic crawl gold calls U). The N whose slow drift its track's
+/// end cut short at 1.4 m is found since labels v4 (`lane_change_at_window_end`).
+const GOLD_FLOOR: f64 = 0.95;
 
 /// The judge on AV2: every shared scenario preprocessed and labelled through the CLI
 /// (`--split av2` gives the gold file's scene ids; the ROI is widened to 200 m because 7 of the

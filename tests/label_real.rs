@@ -244,14 +244,14 @@ fn score(file: &str, rows: usize) -> [[usize; 6]; 6] {
 /// judged by eye from pictures of the real motion, `gold.csv` and `gold_targeted.csv` (agents
 /// chosen as likely N, D and F cases). On the high- and medium-confidence labels of each:
 /// agreement at least 95 % and every high-confidence label right; over both, recall at least
-/// 90 % for S, F and I and at least 80 % for N and D (issue #23). Prints the confusion tables
+/// 90 % for S, F, I and N (issue #35's N goal; #23 asked 80 %) and at least 80 % for D. Prints the confusion tables
 /// (`cargo test --release --test label_real gold -- --nocapture`).
 #[test]
 fn labels_agree_with_the_gold_sets() {
     let a = score("gold.csv", 90);
     let b = score("gold_targeted.csv", 36);
     for (m, floor) in
-        [(Maneuver::Stop, 0.9), (Maneuver::Follow, 0.9), (Maneuver::Nudge, 0.8), (Maneuver::Decelerate, 0.8), (Maneuver::Ignore, 0.9)]
+        [(Maneuver::Stop, 0.9), (Maneuver::Follow, 0.9), (Maneuver::Nudge, 0.9), (Maneuver::Decelerate, 0.8), (Maneuver::Ignore, 0.9)]
     {
         let (hit, support) =
             (a[m as usize][m as usize] + b[m as usize][m as usize], a[m as usize].iter().chain(&b[m as usize]).sum::<usize>());
@@ -278,9 +278,11 @@ fn fresh_scenes() -> HashMap<String, (Scene, Vec<AgentLabel>)> {
 /// `gold_fresh.csv`'s high- and medium-confidence labels (93; matched by track id, the two rows
 /// outside the 100 m ROI not scored): the confusion table and per-class recall printed
 /// (`cargo test --release --test label_real fresh -- --nocapture`). Issue #35 asks 95 % with
-/// every high label right; labels v4 reach 86 of 93 (two high rows wrong: a queue follower read
-/// as I, a left turn behind the AV read as F), so this asserts that floor: a change that loses a
-/// fresh agent fails here.
+/// every high label right; labels v4 reach 87 of 93 (two high rows wrong: a queue follower whose
+/// leader is re-identified as a track first seen after t = 0, which the scene does not carry,
+/// read as I; a left turn behind the AV read as F), so this asserts that floor: a change that
+/// loses a fresh agent fails here. Every lane change of the set is found (N recall 6 of 6; at
+/// least 90 % asserted, the issue's goal).
 #[test]
 fn labels_on_the_fresh_gold_set_keep_their_floor() {
     let scenes = fresh_scenes();
@@ -323,6 +325,13 @@ fn labels_on_the_fresh_gold_set_keep_their_floor() {
     println!("agreement {agree}/{judged}; disagreements:\n{}", wrong.join("\n"));
     assert_eq!(outside, 0, "every high/medium row's track is in its scene (the NOT SCORED rows are low)");
     assert_eq!(judged, 93);
-    assert!(agree >= 86, "gold_fresh.csv: agreement {agree}/{judged} below the floor of labels v4 (86):\n{}", wrong.join("\n"));
+    assert!(agree >= 87, "gold_fresh.csv: agreement {agree}/{judged} below the floor of labels v4 (87):\n{}", wrong.join("\n"));
+    let n = confusion[Maneuver::Nudge as usize];
+    let n_support: usize = n.iter().sum();
+    assert!(
+        n[Maneuver::Nudge as usize] as f64 >= 0.9 * n_support as f64,
+        "N recall {}/{n_support} below 90 %",
+        n[Maneuver::Nudge as usize]
+    );
     assert!(wrong_high.len() <= 2, "more high-confidence rows wrong than labels v4's two:\n{}", wrong_high.join("\n"));
 }
