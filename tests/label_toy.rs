@@ -581,3 +581,30 @@ fn a_slow_drift_the_window_cuts_short_is_a_lane_change() {
     assert!(m.lateral_shift < 1.5 && m.lane_change_hold >= 1.0, "{m:?}");
     assert_eq!(l[0].maneuver, Maneuver::Ignore, "{m:?}");
 }
+
+#[test]
+fn a_leader_re_identified_after_t0_is_still_followed() {
+    // The AGENT at 10 m/s along lane 1; 15 m ahead a car at the same speed, tracked as "first"
+    // until t = 1 s, then (the tracker's new id) as "second" to the end: "second" is not
+    // observed at t = 0, so it is no agent, but the scene carries it as a future track and it
+    // leads (gold fresh/val_3 136025: its leader's new id lived 0.8 s of the future only).
+    let times = times_regular();
+    let t: Vec<f64> = (0..FRAMES).map(|f| rel(&times, f)).collect();
+    let me = along("agent", ObjectClass::Agent, &times, |t| [10.0 * t, 0.0]);
+    let (t1, t2) = (t.clone(), t.clone());
+    let first = track("first", ObjectClass::Others, move |f| (t1[f] <= 1.0).then_some([15.0 + 10.0 * t1[f], 0.0]));
+    let second = track("second", ObjectClass::Others, move |f| (t2[f] > 1.05).then_some([15.0 + 10.0 * t2[f], 0.0]));
+    let s = scene(vec![me.clone(), first.clone(), second], times.clone());
+    assert_eq!(s.agents.len(), 2);
+    assert_eq!(s.future_tracks.iter().map(|t| t.track_id.as_str()).collect::<Vec<_>>(), ["second"]);
+    let l = label_scene(&s, &Config::default().label);
+    let m = &l[0].measured;
+    assert_eq!(l[0].maneuver, Maneuver::Follow, "{m:?}");
+    assert!(m.follow_share > 0.9, "{m:?}");
+    assert_eq!(m.leader.as_ref().map(|l| l.0.as_str()), Some("second"), "{m:?}");
+    // Without the new id, the leader is there a third of the future: not F.
+    let s = scene(vec![me, first], times);
+    let l = label_scene(&s, &Config::default().label);
+    assert_eq!(l[0].maneuver, Maneuver::Ignore, "{:?}", l[0].measured);
+    assert_eq!(l.len(), 2, "future tracks are not labelled");
+}

@@ -208,9 +208,12 @@ fn shards_round_trip() {
         .flat_map(|b| htkit::shard::scenes::batch_to_scenes(b, &common::AV1).unwrap())
         .collect();
     assert_eq!(back.len(), scenes.len());
+    // The real sample's tracks first seen after t = 0 (a tracker's new ids mid-future) are there.
+    assert!(scenes.iter().map(|s| s.future_tracks.len()).sum::<usize>() > 40, "future tracks on the sample");
     for (a, b) in scenes.iter().zip(&back) {
         assert_eq!(a.scene_id, b.scene_id);
         assert_eq!(a.agents, b.agents);
+        assert_eq!(a.future_tracks, b.future_tracks);
         assert_eq!(a.relations, b.relations);
         assert_eq!(a.timestamps, b.timestamps);
         assert_eq!(a.vectors.len(), b.vectors.len());
@@ -249,6 +252,7 @@ fn shards_round_trip() {
         assert_eq!(*l, htkit::predict::LaneInput::new(a));
         assert_eq!(l.edges.iter().map(Vec::len).sum::<usize>(), 2 * a.relations.edges.iter().map(Vec::len).sum::<usize>());
         assert_eq!((&s.agents, s.vectors.len()), (&a.agents, 0), "without lane_id, no lane vectors are decoded");
+        assert!(s.future_tracks.is_empty(), "without the future_track columns, none are decoded");
     }
 }
 

@@ -673,13 +673,15 @@ fn the_lateral_chart_says_why_it_was_not_measured() {
 
 #[test]
 fn cli_label_picture_of_a_real_agent_says_its_reason_and_fits() {
-    // Gold AV1 92 / 32: its t = 0 frame is cleaned away (a jump), so no lane path starts there.
+    // Gold AV1 92 / 32: its t = 0 frame is cleaned away (a jump); its lanes are those of the next
+    // kept frame (labels v4), so its 1.8 m drift is measured and drawn: no "not measured" note,
+    // and it is the lane change the gold set says.
     let dir = common::temp_dir("show_reason");
     let path = dir.join("a32.svg");
     assert_success(&run_show(&["--scene", "numbered_1_to_200/92", "--agent", "32", "--labels", "--out", path_str(&path)]));
     let svg = std::fs::read_to_string(&path).unwrap();
-    let why: String = elements(&svg, "lateral-unmeasured").concat();
-    assert!(why.contains("not measured: the t = 0 position was cleaned away"), "{why}");
+    assert!(elements(&svg, "lateral-unmeasured").is_empty(), "{:?}", elements(&svg, "lateral-unmeasured"));
+    assert!(svg.contains("by rule `lane_change`"), "the reason names the rule");
     assert!(!svg.contains("U or S, no lane at t = 0, or in a junction"));
     assert_texts_inside(&svg);
 }

@@ -75,7 +75,7 @@ class Kind:
     what: str                               # "scene", for messages
     made_by: str                            # "htkit preprocess"
     again: str                              # "preprocess again"
-    schema: str                             # the schema version of its shards (htkit.scene/2)
+    schema: str                             # the schema version of its shards (htkit.scene/3)
     shard: str                              # the shard file template
     report: str                             # the shard report template
     files: tuple[str, ...]                  # every file template of the output

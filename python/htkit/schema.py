@@ -9,7 +9,7 @@ against the Rust code by its tests), so nothing below is copied by hand. (It car
   checked at import to be the scene schema's [2E] edge-list columns in the same order;
 - `MANEUVERS`: the maneuver class order (S N D F I U), the contract's `maneuver_order`, whose
   index is the label shards' `maneuver_code`;
-- `SCENE_SCHEMA_VERSION`, `LABEL_SCHEMA_VERSION`: what `htkit.shards` accepts (`htkit.scene/2`).
+- `SCENE_SCHEMA_VERSION`, `LABEL_SCHEMA_VERSION`: what `htkit.shards` accepts (`htkit.scene/3`).
 
 The time base (history / future steps) is not here: it is the data's, read from each output's
 manifest (`htkit.shards.TimeBase`).

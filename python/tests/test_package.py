@@ -173,11 +173,14 @@ def test_scenes_are_the_shard_rows_as_numpy(ht_shards):
     rows = pq.read_table(d / "scenes-00000.parquet").to_pylist()
     scenes = list(out.scenes())
     assert len(scenes) == len(rows) == out.num_scenes() == 5
+    assert sum(len(r["future_track_id"]) for r in rows) > 0
     for s, r in zip(scenes, rows, strict=True):
         assert set(s) == set(r)
         a = len(r["agent_track_id"])
         assert s["agent_features"].shape == (a, 20, 4) and s["agent_features"].dtype == np.float32
         assert s["agent_future"].shape == (a, 30, 2) and s["agent_future_valid"].dtype == bool
+        n = len(r["future_track_id"])   # the tracks first seen after t = 0 (htkit.scene/3)
+        assert s["future_track_positions"].shape == (n, 30, 2) and s["future_track_valid"].shape == (n, 30)
         for name, value in r.items():
             if isinstance(value, list):
                 want = np.asarray(value)

@@ -140,7 +140,6 @@ impl LeaderSearch<'_> {
         let (i, lanes, cfg) = (self.i, self.lanes, self.cfg);
         let me = &self.motions[i];
         let t = &me.traj;
-        let t0 = t.t0();
         let on_driven = |lane: i64| self.driven.contains(&lane);
         let on_path = |lane: i64| paths.iter().any(|d| d.contains(&lane));
         let (c, sn) = (h.cos(), h.sin());
@@ -158,7 +157,7 @@ impl LeaderSearch<'_> {
             let lon = c * d[0] + sn * d[1];
             let lat = -sn * d[0] + c * d[1];
             let in_line = lon > 0.0 && lon <= reach && lat.abs() <= cfg.follow_lateral;
-            let near = &other.near[f - t0];
+            let near = other.near_at(f, lanes, cfg);
             if near.is_empty() {
                 // Matched to no lane: the straight test alone, moving the agent's way.
                 if in_line && best.is_none_or(|b| lon < b.1) && turning_ahead(other, f, h, cfg) {

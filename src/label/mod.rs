@@ -234,8 +234,14 @@ struct AgentMotion {
     /// The matched lane vector at t = 0 and in the future (history frames are not matched).
     lane: Vec<Option<u32>>,
     /// Vectors within lane_match_distance aligned with the motion, steps t0.. (with distances),
-    /// indexed by step − t0.
+    /// indexed by step − t0. Empty for a future track: [`AgentMotion::near_at`] matches its
+    /// steps when a leader search first asks.
     near: Vec<Vec<(u32, f64)>>,
+    /// A future track's lane matches, made when first asked ([`AgentMotion::near_at`]); empty
+    /// for an agent.
+    near_asked: Vec<std::cell::OnceCell<Vec<(u32, f64)>>>,
+    /// The lane types the object is matched to.
+    types: LaneTypes,
 }
 
 impl AgentMotion {
@@ -243,6 +249,34 @@ impl AgentMotion {
     /// `rule`; the robust velocities fitted over the frames that measure speed, its headings,
     /// and its lane matches from t = 0 on (aligned within `match_angle`).
     fn of(a: &Agent, scene: &Scene, lanes: &SceneLanes, rule: &kinematics::CleanRule, match_angle: f64, cfg: &LabelConfig) -> AgentMotion {
+        Self::matched(a, scene, lanes, rule, match_angle, cfg, true)
+    }
+
+    /// A future track's motion ([`crate::scene::FutureTrack::as_agent`]): as [`AgentMotion::of`],
+    /// but its lane matches are made only at the steps a leader search asks for
+    /// ([`AgentMotion::near_at`]): most future tracks are never near an agent's path, and a WOMD
+    /// scene has up to ~150 of them.
+    fn of_future_track(
+        a: &Agent,
+        scene: &Scene,
+        lanes: &SceneLanes,
+        rule: &kinematics::CleanRule,
+        match_angle: f64,
+        cfg: &LabelConfig,
+    ) -> AgentMotion {
+        Self::matched(a, scene, lanes, rule, match_angle, cfg, false)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn matched(
+        a: &Agent,
+        scene: &Scene,
+        lanes: &SceneLanes,
+        rule: &kinematics::CleanRule,
+        match_angle: f64,
+        cfg: &LabelConfig,
+        match_now: bool,
+    ) -> AgentMotion {
         let mut traj = Trajectory::of(a, scene);
         let switch = kinematics::identity_switch(
             &traj,
@@ -275,13 +309,48 @@ impl AgentMotion {
         let types = LaneTypes::for_object(a.object_type);
         let mut lane = vec![None; steps];
         let mut near = vec![Vec::new(); steps - t0];
-        for f in t0..steps {
-            if traj.valid[f] {
-                near[f - t0] = lanes.near(traj.pos[f], heading[f], cfg.lane_match_distance, match_angle, types);
-                lane[f] = lanes::nearest(&near[f - t0]);
+        let mut near_asked = Vec::new();
+        if match_now {
+            for f in t0..steps {
+                if traj.valid[f] {
+                    near[f - t0] = lanes.near(traj.pos[f], heading[f], cfg.lane_match_distance, match_angle, types);
+                    lane[f] = lanes::nearest(&near[f - t0]);
+                }
             }
+        } else {
+            near_asked = vec![std::cell::OnceCell::new(); steps - t0];
         }
-        AgentMotion { traj, observed, switched: switch.is_some(), trusted, findings, cleaning, vel, steady, vel_t0, heading, lane, near }
+        AgentMotion {
+            traj,
+            observed,
+            switched: switch.is_some(),
+            trusted,
+            findings,
+            cleaning,
+            vel,
+            steady,
+            vel_t0,
+            heading,
+            lane,
+            near,
+            near_asked,
+            types,
+        }
+    }
+
+    /// The vectors near step `f` (from t = 0 on; as `near`): an agent's, or a future track's,
+    /// matched the first time they are asked for.
+    fn near_at(&self, f: usize, lanes: &SceneLanes, cfg: &LabelConfig) -> &[(u32, f64)] {
+        let k = f - self.traj.t0();
+        match self.near_asked.get(k) {
+            None => &self.near[k],
+            Some(cell) => cell.get_or_init(|| {
+                if !self.traj.valid[f] {
+                    return Vec::new();
+                }
+                lanes.near(self.traj.pos[f], self.heading[f], cfg.lane_match_distance, cfg.lane_match_angle_deg.to_radians(), self.types)
+            }),
+        }
     }
 
     /// The matched lane vector at the first observed frame from lateral_reference_lookback_seconds
@@ -308,14 +377,29 @@ impl AgentMotion {
     }
 }
 
-/// Labels every agent of a scene.
+/// Labels every agent of a scene. The scene's future tracks ([`crate::scene::FutureTrack`]: observed in the
+/// future, not at t = 0) are not labelled, but can lead: their motions follow the agents'.
 pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
     let lanes = SceneLanes::new(scene);
     let match_angle = cfg.lane_match_angle_deg.to_radians();
     let rule = kinematics::CleanRule::of(cfg, &scene.time_base);
-    let motions: Vec<AgentMotion> = scene.agents.iter().map(|a| AgentMotion::of(a, scene, &lanes, &rule, match_angle, cfg)).collect();
+    let later: Vec<Agent> = scene.future_tracks.iter().map(|t| t.as_agent(&scene.time_base)).collect();
+    let motions: Vec<AgentMotion> = scene
+        .agents
+        .iter()
+        .map(|a| AgentMotion::of(a, scene, &lanes, &rule, match_angle, cfg))
+        .chain(later.iter().map(|a| AgentMotion::of_future_track(a, scene, &lanes, &rule, match_angle, cfg)))
+        .collect();
     let mut downstream: HashMap<i64, BTreeSet<i64>, IdHashing> = HashMap::default();
     (0..scene.agents.len()).map(|i| label_agent(i, scene, &lanes, &motions, &mut downstream, cfg)).collect()
+}
+
+/// The track id of motion `j` of [`label_scene`]: an agent's, or past them a future track's.
+fn track_id_of(scene: &Scene, j: usize) -> &str {
+    match scene.agents.get(j) {
+        Some(a) => &a.track_id,
+        None => &scene.future_tracks[j - scene.agents.len()].track_id,
+    }
 }
 
 fn label_agent(
@@ -393,7 +477,7 @@ fn label_agent(
         let following = follow(i, motions, lanes, downstream, &driven, n, cfg);
         m.follow_share = following.share;
         m.follow_along_path_share = following.along_path_share;
-        m.leader = following.leader.map(|(j, gap)| (scene.agents[j].track_id.clone(), gap));
+        m.leader = following.leader.map(|(j, gap)| (track_id_of(scene, j).to_string(), gap));
     } else {
         m.lateral_unmeasured = Some(if !unknown {
             LateralUnmeasured::Stopped

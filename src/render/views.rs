@@ -11,7 +11,7 @@ use crate::label::{AgentLabel, Measurements, kinematics, runs};
 use crate::maneuver::Maneuver;
 use crate::map::MapDrawables;
 use crate::predict::Prediction;
-use crate::scene::{RELATION_NAMES, Scene};
+use crate::scene::{Agent, RELATION_NAMES, Scene};
 use crate::timebase::TimeBase;
 use crate::trajectory_type::TrajectoryType;
 use crate::util::num::measured;
@@ -287,12 +287,12 @@ fn label_map_panel(
 ) {
     let m = &label.measured;
     let (hist, steps) = (scene.time_base.history_steps, scene.time_base.steps_total());
-    let leader = m.leader.as_ref().and_then(|(id, gap)| scene.agents.iter().position(|a| &a.track_id == id).map(|j| (j, *gap)));
+    let leader = m.leader.as_ref().and_then(|(id, gap)| leader_of(scene, id).map(|(l, name)| (l, name, *gap)));
     let mut b = map::agents_box(scene, std::iter::once(i));
-    if let Some((j, _)) = leader {
-        let lb = map::agents_box(scene, std::iter::once(j));
-        map::grow(&mut b, [lb[0], lb[1]]);
-        map::grow(&mut b, [lb[2], lb[3]]);
+    if let Some((l, ..)) = &leader {
+        for p in map::track(l).into_iter().flatten() {
+            map::grow(&mut b, p);
+        }
     }
     let view = map_view(map::padded(b, 18.0, 40.0), HEADER);
     let on_path = driven_vectors(driven);
@@ -323,22 +323,49 @@ fn label_map_panel(
         },
         2.0,
     );
+    let leader_id = leader.as_ref().map(|l| l.0.track_id.as_str());
     for (j, a) in scene.agents.iter().enumerate() {
-        if j != i && Some(j) != leader.map(|l| l.0) {
+        if j != i && Some(a.track_id.as_str()) != leader_id {
             let p = view.px([a.position[0] as f64, a.position[1] as f64]);
             svg.circle(p, 3.0, "#bbbbbb", None, "agent", &format!(" data-agent=\"{j}\""));
         }
     }
-    if let Some((j, gap)) = leader {
-        map::draw_track(svg, &view, &map::track(&scene.agents[j]), hist, 2.0);
-        let p = view.px([scene.agents[j].position[0] as f64, scene.agents[j].position[1] as f64]);
-        svg.circle(p, 5.0, "#762a83", None, "agent leader", &format!(" data-agent=\"{j}\""));
-        svg.text([p[0] + 7.0, p[1] - 7.0], 12.0, Anchor::Start, "#762a83", &format!("leader #{j}, mean gap {gap:.1} m"), "");
+    if let Some((l, (name, attr), gap)) = &leader {
+        let track = map::track(l);
+        map::draw_track(svg, &view, &track, hist, 2.0);
+        // At t = 0, or where a track first seen after t = 0 is first seen.
+        if let Some(q) = track[hist - 1..].iter().flatten().next() {
+            let p = view.px(*q);
+            svg.circle(p, 5.0, "#762a83", None, "agent leader", attr);
+            // To the marker's left where the text would run past the map's right edge.
+            let text = format!("{name}, mean gap {gap:.1} m");
+            let right = view.at[0] + view.size[0];
+            let (x, anchor) = if p[0] + 7.0 + super::svg::text_width(&text, 12.0) > right {
+                (p[0] - 7.0, Anchor::End)
+            } else {
+                (p[0] + 7.0, Anchor::Start)
+            };
+            svg.text([x, p[1] - 7.0], 12.0, anchor, "#762a83", &text, "");
+        }
     }
     draw_raw_and_cleaned_track(svg, &view, raw, cleaned, hist, steps);
     map::agent_marker(svg, &view, scene, i, 5.5);
     svg.end_group();
     map::draw_scale_bar(svg, &view);
+}
+
+/// The agent or future track a label's leader `id` names, with how a picture names it ("leader
+/// #j" for agent j, "leader …100948 (seen after t = 0)" for a track first seen then: the id's
+/// last group, leading zeros dropped) and its marker's attribute.
+fn leader_of<'a>(scene: &'a Scene, id: &str) -> Option<(std::borrow::Cow<'a, Agent>, (String, String))> {
+    if let Some(j) = scene.agents.iter().position(|a| a.track_id == id) {
+        return Some((std::borrow::Cow::Borrowed(&scene.agents[j]), (format!("leader #{j}"), format!(" data-agent=\"{j}\""))));
+    }
+    let t = scene.future_tracks.iter().find(|t| t.track_id == id)?;
+    let tail = id.rsplit('-').next().unwrap_or(id).trim_start_matches('0');
+    let short = if tail.len() < id.len() && !tail.is_empty() { format!("…{tail}") } else { id.to_string() };
+    let attr = format!(" data-track=\"{}\"", super::svg::escape(id));
+    Some((std::borrow::Cow::Owned(t.as_agent(&scene.time_base)), (format!("leader {short} (seen after t = 0)"), attr)))
 }
 
 /// The colour of the lanes an agent drives on a label picture.

@@ -1,6 +1,6 @@
 //! Agent selection and the agent features (docs/reference.md §3.2).
 
-use super::Agent;
+use super::{Agent, FutureTrack};
 use crate::sequence::{ChallengeRole, Sequence, Track, TrackCategory};
 use crate::timebase::TimeBase;
 use crate::util::geometry::SceneFrame;
@@ -29,6 +29,37 @@ pub fn select_agents(seq: &Sequence, frame: &SceneFrame, roi_half_size: f64) -> 
     };
     chosen.sort_by(|a, b| (key(a), &a.id).cmp(&(key(b), &b.id)));
     chosen.into_iter().map(|t| scene_agent(t, frame, &seq.time_base, seq.num_frames())).collect()
+}
+
+/// Every track not observed at t = 0 but observed in the future, whose first future position
+/// lies inside the ROI square ([`FutureTrack`]), by track id; none without a future (a test
+/// split).
+pub fn select_future_tracks(seq: &Sequence, frame: &SceneFrame, roi_half_size: f64) -> Vec<FutureTrack> {
+    let (t0, hist, fut) = (seq.time_base.t0(), seq.time_base.history_steps, seq.time_base.future_steps);
+    let steps = seq.num_frames().min(hist + fut);
+    let inside = |p: [f64; 2]| p[0].abs() <= roi_half_size && p[1].abs() <= roi_half_size;
+    let mut chosen: Vec<FutureTrack> = seq
+        .tracks
+        .iter()
+        .filter(|t| !t.valid.get(t0).copied().unwrap_or(false))
+        .filter_map(|t| {
+            let first = (hist..steps).find(|&f| t.valid.get(f).copied().unwrap_or(false))?;
+            inside(frame.to_scene(t.pos[first])).then(|| {
+                let mut future = vec![[0f32; 2]; fut];
+                let mut future_valid = vec![false; fut];
+                for f in first..steps {
+                    if t.valid.get(f).copied().unwrap_or(false) {
+                        let p = frame.to_scene(t.pos[f]);
+                        future[f - hist] = [p[0] as f32, p[1] as f32];
+                        future_valid[f - hist] = true;
+                    }
+                }
+                FutureTrack { track_id: t.id.clone(), object_type: t.object_type, future, future_valid }
+            })
+        })
+        .collect();
+    chosen.sort_by(|a, b| a.track_id.cmp(&b.track_id));
+    chosen
 }
 
 /// One track in the scene frame with its a_t features; the sequence has `num_frames` steps.
@@ -183,5 +214,26 @@ mod tests {
         rank(&mut listed, "b", 2);
         let ids: Vec<String> = select_agents(&listed, &frame, 100.0).into_iter().map(|a| a.track_id).collect();
         assert_eq!(ids, ["z", "scored", "b", "a", "av"]);
+
+        // Tracks observed in the future but not at t = 0, first seen (after t = 0) inside the ROI:
+        // "late" from frame 30 at x = 50 (scene x 31), "back" seen in the history, gone at t = 0,
+        // back at frame 25; "away" first seen at x = 500 and "gone" never after t = 0 are not kept,
+        // nor any agent.
+        let mut seq = seq;
+        seq.tracks.push(track("late", ObjectClass::Others, |f| (f >= 30).then_some([50.0 + f as f64, 1.0])));
+        seq.tracks.push(track("back", ObjectClass::Others, |f| (!(10..25).contains(&f)).then_some([30.0, -2.0])));
+        seq.tracks.push(track("away", ObjectClass::Others, |f| (f >= 30).then_some([500.0 - f as f64, 1.0])));
+        let later = select_future_tracks(&seq, &frame, 100.0);
+        let ids: Vec<&str> = later.iter().map(|t| t.track_id.as_str()).collect();
+        assert_eq!(ids, ["back", "late"]);
+        let late = &later[1];
+        assert_eq!((late.future.len(), late.future_valid.iter().filter(|&&v| v).count()), (30, 20));
+        assert!(!late.future_valid[9] && late.future_valid[10]);
+        assert_eq!(late.future[10], [50.0 + 30.0 - 19.0, 1.0]);
+        assert_eq!(later[0].future_valid.iter().filter(|&&v| v).count(), 25);
+        // A test split (no future): none.
+        let mut observed = seq.clone();
+        observed.timestamps.truncate(20);
+        assert!(select_future_tracks(&observed, &frame, 100.0).is_empty());
     }
 }

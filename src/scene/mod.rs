@@ -50,6 +50,44 @@ pub struct Agent {
     pub box_size: Option<Vec<[f32; 2]>>,
 }
 
+/// A track the dataset observes in the future but not at t = 0, inside the ROI square where it is
+/// first seen after t = 0: not an agent (no state at t = 0, no model input), kept for the
+/// labels: it can be the car ahead (a tracker re-identifying the leader mid-future, a car
+/// pulling in ahead). Future positions in the scene frame, steps t_hst..t_hst + t_fut (0 where
+/// not observed).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FutureTrack {
+    pub track_id: String,
+    pub object_type: ObjectType,
+    pub future: Vec<[f32; 2]>,
+    pub future_valid: Vec<bool>,
+}
+
+impl FutureTrack {
+    /// The track as an OTHERS agent of its object type never observed in the history (no
+    /// position at t = 0: zeros), for what reads agents' motion (the labels' leader search, the
+    /// pictures).
+    pub fn as_agent(&self, time_base: &TimeBase) -> Agent {
+        let hist = time_base.history_steps;
+        Agent {
+            track_id: self.track_id.clone(),
+            class: ObjectClass::Others,
+            object_type: self.object_type,
+            category: TrackCategory::Unscored,
+            history: vec![[0.0; 2]; hist],
+            history_valid: vec![false; hist],
+            features: vec![[0.0; 4]; hist],
+            position: [0.0; 2],
+            future: self.future.clone(),
+            future_valid: self.future_valid.clone(),
+            heading: None,
+            velocity: None,
+            role: None,
+            box_size: None,
+        }
+    }
+}
+
 /// One lane vector: the segment between two consecutive centerline waypoints.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LaneVector {
@@ -96,6 +134,8 @@ pub struct Scene {
     pub time_base: TimeBase,
     /// AGENT first, AV second, then OTHERS by track id.
     pub agents: Vec<Agent>,
+    /// The tracks observed in the future but not at t = 0 ([`FutureTrack`]), by track id.
+    pub future_tracks: Vec<FutureTrack>,
     /// Lanes by lane id, vectors in driving order.
     pub vectors: Vec<LaneVector>,
     /// What the dataset tells of each vector's lane beyond m_f (WOMD: road class, speed limit,
@@ -132,6 +172,7 @@ pub fn build_scene(
     let (theta, heading_source) = frame::agent_heading(anchor, t0, map, scene_cfg);
     let frame = SceneFrame::new(anchor.pos[t0], theta);
     let agents = agents::select_agents(seq, &frame, scene_cfg.roi_half_size);
+    let future_tracks = agents::select_future_tracks(seq, &frame, scene_cfg.roi_half_size);
     let lanes = lanes::lanes_in_roi(map, &frame, scene_cfg.roi_half_size);
     let vectors = lanes::lane_vectors(map, &lanes, &frame);
     let lane_details = lanes::lane_details(map, &lanes);
@@ -147,6 +188,7 @@ pub fn build_scene(
         timestamps: seq.timestamps.iter().map(|t| t - t0_time).collect(),
         time_base: seq.time_base,
         agents,
+        future_tracks,
         vectors,
         lane_details,
         relations,

@@ -13,7 +13,7 @@ use super::writer::{gather, nested_bool, nested_f32, offsets_from_counts, wrap};
 use crate::error::{Context, Error, Result};
 use crate::map::{LaneType, TurnDirection};
 use crate::predict::LaneInput;
-use crate::scene::{Agent, HeadingSource, LaneVector, Relations, Scene};
+use crate::scene::{Agent, FutureTrack, HeadingSource, LaneVector, Relations, Scene};
 use crate::sequence::{ObjectClass, ObjectType, TrackCategory};
 use crate::shard::manifest::SceneManifest;
 use crate::timebase::TimeBase;
@@ -31,6 +31,8 @@ pub fn scenes_to_batch(scenes: &[Scene], time_base: &TimeBase) -> RecordBatch {
     let vector_offsets = || offsets_from_counts(scenes.iter().map(|s| s.vectors.len()));
     let agents = || scenes.iter().flat_map(|s| s.agents.iter());
     let vectors = || scenes.iter().flat_map(|s| s.vectors.iter());
+    let future_offsets = || offsets_from_counts(scenes.iter().map(|s| s.future_tracks.len()));
+    let future_tracks = || scenes.iter().flat_map(|s| s.future_tracks.iter());
 
     let mut columns: Vec<ArrayRef> = vec![
         strings(&|s| &s.scene_id),
@@ -67,6 +69,10 @@ pub fn scenes_to_batch(scenes: &[Scene], time_base: &TimeBase) -> RecordBatch {
             &[hist + fut, 2],
             offsets_from_counts(scenes.iter().map(|s| s.agents.iter().filter(|a| a.velocity.is_some()).count())),
         ),
+        wrap(Arc::new(StringArray::from_iter_values(future_tracks().map(|t| t.track_id.as_str()))), future_offsets()),
+        wrap(Arc::new(StringArray::from_iter_values(future_tracks().map(|t| t.object_type.name()))), future_offsets()),
+        nested_f32(gather(future_tracks(), |t, out| out.extend_from_slice(t.future.as_flattened())), &[fut, 2], future_offsets()),
+        nested_bool(future_tracks().flat_map(|t| t.future_valid.iter().copied()).collect(), fut, future_offsets()),
         wrap(Arc::new(Int64Array::from_iter_values(vectors().map(|v| v.lane_id))), vector_offsets()),
         wrap(Arc::new(Int32Array::from_iter_values(vectors().map(|v| v.index_in_lane as i32))), vector_offsets()),
         nested_f32(gather(vectors(), |v, out| out.extend_from_slice(&v.position)), &[2], vector_offsets()),
@@ -147,6 +153,10 @@ pub const LABEL_INPUT_COLUMNS: &[&str] = &[
     "agent_category",
     "agent_heading",
     "agent_velocity",
+    "future_track_id",
+    "future_track_object_type",
+    "future_track_positions",
+    "future_track_valid",
     "lane_id",
     "lane_index",
     "vector_position",
@@ -229,6 +239,10 @@ fn check_scene_columns(batch: &RecordBatch) -> Result<()> {
             "agent_features"
                 | "agent_heading"
                 | "agent_velocity"
+                | "future_track_id"
+                | "future_track_object_type"
+                | "future_track_positions"
+                | "future_track_valid"
                 | "has_future"
                 | "lane_id"
                 | "lane_index"
@@ -267,6 +281,7 @@ struct SceneColumns<'a> {
     theta: &'a Float64Array,
     timestamps: Nested<'a, Float64Array>,
     agents: AgentColumns<'a>,
+    future_tracks: Option<FutureTrackColumns<'a>>,
     vectors: Option<VectorColumns<'a>>,
     edges: Vec<Option<Nested<'a, Int32Array>>>,
 }
@@ -287,6 +302,15 @@ struct AgentColumns<'a> {
     category: Nested<'a, Int8Array>,
     heading: Option<Nested<'a, Float32Array>>,
     velocity: Option<Nested<'a, Float32Array>>,
+}
+
+/// The future-track columns of a scene batch (all four, or none: a projection without them).
+struct FutureTrackColumns<'a> {
+    fut_n: usize,
+    track: Nested<'a, StringArray>,
+    object_type: Nested<'a, StringArray>,
+    positions: Nested<'a, Float32Array>,
+    valid: Nested<'a, BooleanArray>,
 }
 
 /// The lane-vector columns of a scene batch.
@@ -328,6 +352,18 @@ impl<'a> SceneColumns<'a> {
             heading: optional(batch, "agent_heading", &[hist_n + fut_n])?,
             velocity: optional(batch, "agent_velocity", &[hist_n + fut_n, 2])?,
         };
+        let future_tracks = batch
+            .column_by_name("future_track_id")
+            .map(|_| -> Result<_> {
+                Ok(FutureTrackColumns {
+                    fut_n,
+                    track: Nested::<StringArray>::new(batch, "future_track_id", &[])?,
+                    object_type: Nested::<StringArray>::new(batch, "future_track_object_type", &[])?,
+                    positions: Nested::<Float32Array>::new(batch, "future_track_positions", &[fut_n, 2])?,
+                    valid: Nested::<BooleanArray>::new(batch, "future_track_valid", &[fut_n])?,
+                })
+            })
+            .transpose()?;
         let with_vectors = batch.column_by_name("lane_id").is_some() || batch.column_by_name("lane_index").is_some();
         let vectors = with_vectors
             .then(|| -> Result<_> {
@@ -355,6 +391,7 @@ impl<'a> SceneColumns<'a> {
             theta,
             timestamps,
             agents,
+            future_tracks,
             vectors,
             edges,
         })
@@ -375,6 +412,10 @@ impl<'a> SceneColumns<'a> {
         check_bounded(&id, "origin_y", &origin[1..], 0, "")?;
         check_bounded(&id, "theta", &[theta], 0, "")?;
         let agents = self.agents.row(r, &id)?;
+        let future_tracks = match &self.future_tracks {
+            Some(c) => c.row(r, &id)?,
+            None => Vec::new(),
+        };
         let vectors = match &self.vectors {
             Some(v) => v.row(r, &id)?,
             None => Vec::new(),
@@ -393,10 +434,37 @@ impl<'a> SceneColumns<'a> {
             timestamps,
             time_base: self.time_base,
             agents,
+            future_tracks,
             vectors,
             lane_details: None,
             relations,
         })
+    }
+}
+
+impl FutureTrackColumns<'_> {
+    /// The future tracks of row `r` (of scene `id`): the four columns must count as many.
+    fn row(&self, r: usize, id: &str) -> Result<Vec<FutureTrack>> {
+        let fut_n = self.fut_n;
+        let rows = self.track.row(r);
+        if [self.object_type.row(r), self.positions.row(r), self.valid.row(r)].iter().any(|x| *x != rows) {
+            return Err(Error::scene(id, "future_track columns disagree on the number of tracks"));
+        }
+        let pos_f = self.positions.values.values();
+        check_bounded(id, "future_track_positions", &pos_f[self.positions.row_span(r)], 2 * fut_n, "future track")?;
+        rows.map(|i| {
+            let type_name = self.object_type.values.value(self.object_type.base(i));
+            let object_type = ObjectType::from_name(type_name)
+                .ok_or_else(|| Error::scene(id, format!("unknown future_track_object_type `{type_name}`")))?;
+            let b = self.positions.base(i);
+            Ok(FutureTrack {
+                track_id: self.track.values.value(self.track.base(i)).to_string(),
+                object_type,
+                future: pos_f[b..b + 2 * fut_n].chunks_exact(2).map(|p| [p[0], p[1]]).collect(),
+                future_valid: (0..fut_n).map(|t| self.valid.values.value(self.valid.base(i) + t)).collect(),
+            })
+        })
+        .collect()
     }
 }
 

@@ -5,7 +5,7 @@ use arrow_schema::{DataType, Field, Schema};
 use std::sync::Arc;
 
 /// Version of the scene shard layout, stored in each file's metadata.
-pub const SCENE_SCHEMA_VERSION: &str = "htkit.scene/2";
+pub const SCENE_SCHEMA_VERSION: &str = "htkit.scene/3";
 
 /// One column: name, Arrow type, logical shape and meaning.
 pub struct ColumnSpec {
@@ -138,6 +138,20 @@ pub const SCENE_COLUMNS: &[ColumnSpec] = &[
         shape: "[A, t_hst + t_fut, 2] or []",
         doc: "the dataset's own velocity at every step, scene frame, m/s; 0 where not observed; empty where the dataset has none (Argoverse 1)",
     },
+    ColumnSpec {
+        name: "future_track_id",
+        dtype: list_utf8,
+        shape: "[L]",
+        doc: "the tracks observed in the future but not at t = 0, inside the ROI where first seen after it (not agents: no model input; the labels' leaders may be one), by track id",
+    },
+    ColumnSpec { name: "future_track_object_type", dtype: list_utf8, shape: "[L]", doc: "as agent_object_type" },
+    ColumnSpec {
+        name: "future_track_positions",
+        dtype: list3_f32,
+        shape: "[L, t_fut, 2]",
+        doc: "their positions at the future steps, scene frame, m; 0 where not observed",
+    },
+    ColumnSpec { name: "future_track_valid", dtype: list2_bool, shape: "[L, t_fut]", doc: "observed at the future steps" },
     ColumnSpec { name: "lane_id", dtype: list_i64, shape: "[V]", doc: "map lane id of each vector; lanes by id, vectors in driving order" },
     ColumnSpec { name: "lane_index", dtype: list_i32, shape: "[V]", doc: "index of the vector within its lane (0 = first segment)" },
     ColumnSpec { name: "vector_position", dtype: list2_f32, shape: "[V, 2]", doc: "segment midpoint, scene frame, m" },
@@ -240,6 +254,7 @@ pub const SCENE_VALUE_BOUNDS: &[(&str, f64)] = &[
     ("agent_heading", crate::dataset::MAX_HEADING_RAD),
     // each component of a speed within 100 m/s, with float32 rounding
     ("agent_velocity", crate::dataset::MAX_SPEED_M_S + 1e-3),
+    ("future_track_positions", MAX_SCENE_COORDINATE_M),
     ("vector_position", MAX_SCENE_COORDINATE_M),
     // a segment between two positions, its heading, turn and flags
     ("vector_features", 2.0 * MAX_SCENE_COORDINATE_M),
