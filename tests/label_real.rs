@@ -278,11 +278,11 @@ fn fresh_scenes() -> HashMap<String, (Scene, Vec<AgentLabel>)> {
 /// `gold_fresh.csv`'s high- and medium-confidence labels (93; matched by track id, the two rows
 /// outside the 100 m ROI not scored): the confusion table and per-class recall printed
 /// (`cargo test --release --test label_real fresh -- --nocapture`). Issue #35 asks 95 % with
-/// every high label right; labels v4 reach 87 of 93 (two high rows wrong: a queue follower whose
-/// leader is re-identified as a track first seen after t = 0, which the scene does not carry,
-/// read as I; a left turn behind the AV read as F), so this asserts that floor: a change that
-/// loses a fresh agent fails here. Every lane change of the set is found (N recall 6 of 6; at
-/// least 90 % asserted, the issue's goal).
+/// every high label right; labels v4 reach 90 of 93 (96.8 %) with every high row right, and this
+/// asserts that: a change that loses a fresh agent fails here. Every lane change of the set is
+/// found (N recall 6 of 6; at least 90 % asserted, the issue's goal). The three misses are
+/// medium: a brake to a short creep read as S, lanes fanning out under a straight car read as N,
+/// a right turn easing off read as D.
 #[test]
 fn labels_on_the_fresh_gold_set_keep_their_floor() {
     let scenes = fresh_scenes();
@@ -325,7 +325,7 @@ fn labels_on_the_fresh_gold_set_keep_their_floor() {
     println!("agreement {agree}/{judged}; disagreements:\n{}", wrong.join("\n"));
     assert_eq!(outside, 0, "every high/medium row's track is in its scene (the NOT SCORED rows are low)");
     assert_eq!(judged, 93);
-    assert!(agree >= 87, "gold_fresh.csv: agreement {agree}/{judged} below the floor of labels v4 (87):\n{}", wrong.join("\n"));
+    assert!(agree >= 90, "gold_fresh.csv: agreement {agree}/{judged} below the floor of labels v4 (90):\n{}", wrong.join("\n"));
     let n = confusion[Maneuver::Nudge as usize];
     let n_support: usize = n.iter().sum();
     assert!(
@@ -333,5 +333,5 @@ fn labels_on_the_fresh_gold_set_keep_their_floor() {
         "N recall {}/{n_support} below 90 %",
         n[Maneuver::Nudge as usize]
     );
-    assert!(wrong_high.len() <= 2, "more high-confidence rows wrong than labels v4's two:\n{}", wrong_high.join("\n"));
+    assert!(wrong_high.is_empty(), "high-confidence rows wrong:\n{}", wrong_high.join("\n"));
 }

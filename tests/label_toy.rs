@@ -608,3 +608,42 @@ fn a_leader_re_identified_after_t0_is_still_followed() {
     assert_eq!(l[0].maneuver, Maneuver::Ignore, "{:?}", l[0].measured);
     assert_eq!(l.len(), 2, "future tracks are not labelled");
 }
+
+#[test]
+fn a_car_on_a_sibling_turn_lane_is_no_leader_along_the_path() {
+    // Two left-turn lanes round one centre: lane 20 (radius 25 m) and lane 21 (22.4 m), 2.6 m
+    // apart. The AGENT turns on lane 20, 0.5 m to its inside (2.1 m from lane 21: not one of its
+    // lanes); another car turns on lane 21, 0.7 m to its outside, 10 m ahead: 1.9 m from lane 20,
+    // so within lane_match_distance of the AGENT's lane, but on its own. Off the AGENT's heading
+    // line (3.7 m aside), only the lane graph could make it a leader, and its lane is another
+    // path: not F (gold fresh/val_15365 045132, a left turn beside the AV on the inner lane). On
+    // the AGENT's own lane it leads along the path (F).
+    let arc = |id: i64, r: f64| {
+        let mut l = lane(
+            id,
+            &(0..=40).map(|k| (k as f64) * std::f64::consts::PI / 40.0).map(|p| [r * p.sin(), 25.0 - r * p.cos()]).collect::<Vec<_>>(),
+        );
+        l.turn = "LEFT";
+        l.intersection = true;
+        l
+    };
+    let road = parse_toy_map("siblings.xml", &[arc(20, 25.0), arc(21, 22.4)]);
+    let times = times_regular();
+    let on_circle = |r: f64, lead: f64| {
+        move |t: f64| {
+            let p = 0.1 + lead + 8.0 / 24.5 * (t + 1.9);
+            [r * p.sin(), 25.0 - r * p.cos()]
+        }
+    };
+    let me = along("agent", ObjectClass::Agent, &times, on_circle(24.5, 0.0));
+    let beside = along("beside", ObjectClass::Others, &times, on_circle(23.1, 0.45));
+    let s = build_toy_scene(&road, vec![me.clone(), beside], times.clone());
+    let l = label_scene(&s, &Config::default().label);
+    assert_eq!(l[0].measured.lane_sequence, [20], "{:?}", l[0].measured);
+    assert_eq!(l[0].maneuver, Maneuver::Ignore, "{:?}", l[0].measured);
+    // The same car on lane 20, 0.2 m to its outside: a leader along the path.
+    let ahead = along("ahead", ObjectClass::Others, &times, on_circle(25.2, 0.45));
+    let s = build_toy_scene(&road, vec![me, ahead], times);
+    let l = label_scene(&s, &Config::default().label);
+    assert_eq!(l[0].maneuver, Maneuver::Follow, "{:?}", l[0].measured);
+}

@@ -169,7 +169,8 @@ impl LeaderSearch<'_> {
                 if best.is_none_or(|b| lon < b.1) && near.iter().any(|&(v, _)| on_path(lanes.lane_of(v))) {
                     best = Some((j, lon, false));
                 }
-            } else if let Some(gap) = leader_along_path(lanes, t.pos[f], me.lane[f], other.traj.pos[f], near, &on_driven, reach, cfg)
+            } else if let Some(w) = super::lanes::nearest(near)
+                && let Some(gap) = leader_along_path(lanes, t.pos[f], me.lane[f], other.traj.pos[f], w, &on_driven, reach, cfg)
                 && best.is_none_or(|b| gap < b.1)
             {
                 best = Some((j, gap, true));
@@ -190,7 +191,10 @@ fn turning_ahead(other: &AgentMotion, f: usize, h: f64, cfg: &LabelConfig) -> bo
 }
 
 /// A leader along the lane path (F through curves and junctions): the other agent, at `q`
-/// with candidate vectors `other_near`, is on a lane of the agent's path (`on_path`: the
+/// nearest to lane vector `w` (its own lane there, not any lane within lane_match_distance: off
+/// the heading line, only the lane graph says the two are in one queue, and a sibling turn lane
+/// within 2 m of the agent's is another path — gold fresh/val_15365 045132, a left turn beside
+/// the AV turning on the inner lane, read as F), is on a lane of the agent's path (`on_path`: the
 /// lanes it drives and those downstream of them), ahead
 /// of the agent (at `p`, matched to lane vector `own`) along the lane graph by at most `reach` —
 /// further along the same lane, or on a lane downstream of it — where the path bends between
@@ -205,33 +209,22 @@ fn leader_along_path(
     p: [f64; 2],
     own: Option<u32>,
     q: [f64; 2],
-    other_near: &[(u32, f64)],
+    w: u32,
     on_path: &dyn Fn(i64) -> bool,
     reach: f64,
     cfg: &LabelConfig,
 ) -> Option<f64> {
-    let bend_min = cfg.follow_path_bend_deg.to_radians();
-    let mut best: Option<f64> = None;
-    for &(w, _) in other_near {
-        let lb = lanes.lane_of(w);
-        if !on_path(lb) {
-            continue;
-        }
-        let (to, across) = (lanes.station(q, w), lanes.signed_offset(q, w));
-        if let Some(v) = own {
-            // Only where the path bends between the two: along a straight path (a straight
-            // crossing of a junction too) the heading line is the path, and its test stands.
-            let bend = heading_difference(lanes.heading(v), lanes.heading(w)) > bend_min;
-            if !bend || (lanes.signed_offset(p, v) - across).abs() > cfg.follow_lateral {
-                continue;
-            }
-            if let Some(g) = lanes.path_distance(lanes.lane_of(v), lanes.station(p, v), lb, to, reach)
-                && g > 0.0
-                && best.is_none_or(|b| g < b)
-            {
-                best = Some(g);
-            }
-        }
+    let lb = lanes.lane_of(w);
+    let v = own?;
+    if !on_path(lb) {
+        return None;
     }
-    best
+    let (to, across) = (lanes.station(q, w), lanes.signed_offset(q, w));
+    // Only where the path bends between the two: along a straight path (a straight crossing of a
+    // junction too) the heading line is the path, and its test stands.
+    let bend = heading_difference(lanes.heading(v), lanes.heading(w)) > cfg.follow_path_bend_deg.to_radians();
+    if !bend || (lanes.signed_offset(p, v) - across).abs() > cfg.follow_lateral {
+        return None;
+    }
+    lanes.path_distance(lanes.lane_of(v), lanes.station(p, v), lb, to, reach).filter(|&g| g > 0.0)
 }
