@@ -12,13 +12,15 @@ use geo::{Distance, Euclidean, Line, Point};
 use petgraph::Direction;
 use petgraph::graphmap::DiGraphMap;
 use rstar::primitives::{GeomWithData, Rectangle};
-use rstar::{AABB, RTree};
+use rstar::{AABB, Envelope, RTree, RTreeObject};
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 use crate::rejection::Rejection;
 use crate::util::geometry::wrap_angle;
 
 mod drawables;
+mod segment_grid;
 pub use drawables::{EdgeKind, LaneSignal, LineColor, LinePattern, LineStyle, MapDrawables, RoadEdge, RoadLine, SignalLight, SignalState};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -325,7 +327,9 @@ pub struct LaneMap {
     /// Map lane index of each global segment.
     pub segment_lane: Vec<u32>,
     lane_tree: RTree<LaneBox>,
-    segment_tree: RTree<SegmentEntry>,
+    /// Built on the first [`LaneMap::nearest_segment`] (a WOMD scene seldom asks: its tracks
+    /// carry headings); the overlap pairs are found without it ([`segment_grid`]).
+    segment_tree: OnceLock<RTree<SegmentEntry>>,
     /// For each global segment, the segments of other lanes closer than `overlap_distance`,
     /// as (map lane, segment index within that lane).
     overlap_offsets: Vec<u32>,
@@ -375,7 +379,6 @@ impl LaneMap {
         let successors = (0..n as u32).map(|i| sorted(i, Direction::Outgoing)).collect();
 
         let mut segment_lane = Vec::new();
-        let mut segments = Vec::new();
         let mut boxes = Vec::with_capacity(n);
         for (li, lane) in lanes.iter().enumerate() {
             // Indexed by a box that any rotation of the lane's own box stays inside (see
@@ -384,16 +387,10 @@ impl LaneMap {
             let c = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
             let reach = std::f64::consts::SQRT_2 * 0.5 * ((hi[0] - lo[0]).hypot(hi[1] - lo[1]));
             boxes.push(GeomWithData::new(Rectangle::from_corners([c[0] - reach, c[1] - reach], [c[0] + reach, c[1] + reach]), li as u32));
-            for w in lane.centerline.windows(2) {
-                let g = segments.len() as u32;
-                segments.push(GeomWithData::new(Line::new(w[0], w[1]), g));
-                segment_lane.push(li as u32);
-            }
+            segment_lane.extend(std::iter::repeat_n(li as u32, lane.centerline.len().saturating_sub(1)));
         }
         let lane_tree = RTree::bulk_load(boxes);
-        // One segment tree serves both the overlap search here and nearest_segment later.
-        let segment_tree = RTree::bulk_load(segments);
-        let (overlap_offsets, overlap_targets) = overlap_candidates(&segment_tree, &segment_lane, &lanes, overlap_distance);
+        let (overlap_offsets, overlap_targets) = overlap_candidates(&segment_lane, &lanes, overlap_distance);
         let mut counts = counts;
         counts.lanes = n;
         counts.segments = segment_lane.len();
@@ -407,7 +404,7 @@ impl LaneMap {
             successors,
             segment_lane,
             lane_tree,
-            segment_tree,
+            segment_tree: OnceLock::new(),
             overlap_offsets,
             overlap_targets,
             overlap_distance,
@@ -448,7 +445,8 @@ impl LaneMap {
     /// The segment nearest to `p` within `max_distance`: (global segment index, distance).
     pub fn nearest_segment(&self, p: [f64; 2], max_distance: f64) -> Option<(u32, f64)> {
         let mut best: Option<(u32, f64)> = None;
-        for s in self.segment_tree.locate_within_distance(Point::new(p[0], p[1]), max_distance * max_distance) {
+        let tree = self.segment_tree.get_or_init(|| RTree::bulk_load(segment_entries(&self.lanes)));
+        for s in tree.locate_within_distance(Point::new(p[0], p[1]), max_distance * max_distance) {
             let d =
                 crate::util::geometry::point_segment_distance(p, [s.geom().start.x, s.geom().start.y], [s.geom().end.x, s.geom().end.y]);
             // Ties go to the lower segment index, whatever order the tree yields.
@@ -546,33 +544,50 @@ fn closer_than(a: &Line<f64>, b: &Line<f64>, th: f64) -> bool {
 /// above the rounding of either computation (about 1e-12 m at city coordinates).
 const BOUND_MARGIN_M: f64 = 1e-6;
 
+/// The centreline segments of `lanes` in global segment order, each with its global index.
+fn segment_entries(lanes: &[Lane]) -> Vec<SegmentEntry> {
+    lanes
+        .iter()
+        .flat_map(|lane| lane.centerline.windows(2).map(|w| Line::new(w[0], w[1])))
+        .enumerate()
+        .map(|(g, line)| GeomWithData::new(line, g as u32))
+        .collect()
+}
+
 /// Segment pairs of different lanes whose segments come closer than `th` (strictly), as a CSR
 /// over global segment indices. Exact distances use geo's robust segment-segment distance.
-fn overlap_candidates(tree: &RTree<SegmentEntry>, segment_lane: &[u32], lanes: &[Lane], th: f64) -> (Vec<u32>, Vec<[u32; 2]>) {
-    // The tree's entries in global segment order (the CSR is indexed by it).
-    let mut segments: Vec<&SegmentEntry> = tree.iter().collect();
-    segments.sort_unstable_by_key(|s| s.data);
-    let mut offsets = Vec::with_capacity(segments.len() + 1);
+/// The candidates are the segments whose boxes meet the segment's box grown by `th` on every
+/// side (`AABB::intersects`, as an R-tree's envelope search would find them), looked up in a
+/// [`segment_grid::SegmentGrid`].
+fn overlap_candidates(segment_lane: &[u32], lanes: &[Lane], th: f64) -> (Vec<u32>, Vec<[u32; 2]>) {
+    let lines: Vec<Line<f64>> = lanes.iter().flat_map(|lane| lane.centerline.windows(2).map(|w| Line::new(w[0], w[1]))).collect();
+    let envelopes: Vec<AABB<Point<f64>>> = lines.iter().map(RTreeObject::envelope).collect();
+    let corners: Vec<([f64; 2], [f64; 2])> =
+        envelopes.iter().map(|e| ([e.lower().x(), e.lower().y()], [e.upper().x(), e.upper().y()])).collect();
+    let grid = segment_grid::SegmentGrid::new(&corners, 2.0 * th);
+    let mut seen = vec![u32::MAX; lines.len()];
+    let mut offsets = Vec::with_capacity(lines.len() + 1);
     let mut targets = Vec::new();
     offsets.push(0u32);
     let mut found: Vec<u32> = Vec::new();
-    for s in segments {
-        let line = s.geom();
+    for (g, line) in lines.iter().enumerate() {
         let lo = Point::new(line.start.x.min(line.end.x) - th, line.start.y.min(line.end.y) - th);
         let hi = Point::new(line.start.x.max(line.end.x) + th, line.start.y.max(line.end.y) + th);
+        let query = AABB::from_corners(lo, hi);
         found.clear();
-        for c in tree.locate_in_envelope_intersecting(AABB::from_corners(lo, hi)) {
-            if segment_lane[c.data as usize] == segment_lane[s.data as usize] {
-                continue;
+        grid.candidates([lo.x(), lo.y()], [hi.x(), hi.y()], &mut seen, g as u32, |c| {
+            let c = c as usize;
+            if segment_lane[c] == segment_lane[g] || !envelopes[c].intersects(&query) {
+                return;
             }
-            if closer_than(line, c.geom(), th) {
-                found.push(c.data);
+            if closer_than(line, &lines[c], th) {
+                found.push(c as u32);
             }
-        }
+        });
         found.sort_unstable();
-        targets.extend(found.iter().map(|&g| {
-            let l = segment_lane[g as usize];
-            [l, g - lanes[l as usize].first_segment]
+        targets.extend(found.iter().map(|&c| {
+            let l = segment_lane[c as usize];
+            [l, c - lanes[l as usize].first_segment]
         }));
         offsets.push(targets.len() as u32);
     }
