@@ -23,6 +23,7 @@ pub mod proto;
 pub mod scenario;
 pub mod submission;
 pub mod tfrecord;
+mod track_decode;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

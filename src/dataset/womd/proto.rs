@@ -48,17 +48,15 @@ pub struct Scenario {
     pub tracks_to_predict: Vec<RequiredPrediction>,
 }
 
-/// `Track`: one object over every step.
-#[derive(Clone, PartialEq, prost::Message)]
+/// `Track`: one object over every step. Its `prost::Message` is written by hand
+/// (`track_decode`: the states read without prost's per-field calls where nothing is unusual).
+#[derive(Clone, PartialEq, Debug, Default)]
 pub struct Track {
     /// Field 1.
-    #[prost(int32, optional, tag = "1")]
     pub id: Option<i32>,
     /// Field 2: an [`ObjectType`].
-    #[prost(enumeration = "ObjectType", optional, tag = "2")]
     pub object_type: Option<i32>,
     /// Field 3: one per step of the scenario.
-    #[prost(message, repeated, tag = "3")]
     pub states: Vec<ObjectState>,
 }
 
