@@ -19,11 +19,13 @@
 
 pub mod drawables;
 pub mod map;
+mod polyline_decode;
 pub mod proto;
 pub mod scenario;
 pub mod submission;
 pub mod tfrecord;
 mod track_decode;
+mod wire;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

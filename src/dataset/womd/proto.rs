@@ -273,49 +273,39 @@ pub enum LaneType {
     TypeBikeLane = 3,
 }
 
-/// `LaneCenter`: a lane's centre line and its topology.
-#[derive(Clone, PartialEq, prost::Message)]
+/// `LaneCenter`: a lane's centre line and its topology. Its `prost::Message` is written by
+/// hand (`polyline_decode`: the points read without prost's per-field calls).
+#[derive(Clone, PartialEq, Debug, Default)]
 pub struct LaneCenter {
     /// Field 1.
-    #[prost(double, optional, tag = "1")]
     pub speed_limit_mph: Option<f64>,
     /// Field 2: a [`LaneType`].
-    #[prost(enumeration = "LaneType", optional, tag = "2")]
     pub r#type: Option<i32>,
     /// Field 3.
-    #[prost(bool, optional, tag = "3")]
     pub interpolating: Option<bool>,
     /// Field 8: ~0.5 m apart, in driving order.
-    #[prost(message, repeated, tag = "8")]
     pub polyline: Vec<MapPoint>,
     /// Field 9 (packed).
-    #[prost(int64, repeated, packed = "true", tag = "9")]
     pub entry_lanes: Vec<i64>,
     /// Field 10 (packed).
-    #[prost(int64, repeated, packed = "true", tag = "10")]
     pub exit_lanes: Vec<i64>,
     /// Field 13.
-    #[prost(message, repeated, tag = "13")]
     pub left_boundaries: Vec<BoundarySegment>,
     /// Field 14.
-    #[prost(message, repeated, tag = "14")]
     pub right_boundaries: Vec<BoundarySegment>,
     /// Field 11.
-    #[prost(message, repeated, tag = "11")]
     pub left_neighbors: Vec<LaneNeighbor>,
     /// Field 12.
-    #[prost(message, repeated, tag = "12")]
     pub right_neighbors: Vec<LaneNeighbor>,
 }
 
-/// `RoadLine` and `RoadEdge` have the same layout: a type and a polyline.
-#[derive(Clone, PartialEq, prost::Message)]
+/// `RoadLine` and `RoadEdge` have the same layout: a type and a polyline (`prost::Message` by
+/// hand: `polyline_decode`).
+#[derive(Clone, PartialEq, Debug, Default)]
 pub struct RoadLine {
     /// Field 1: a `RoadLineType`.
-    #[prost(int32, optional, tag = "1")]
     pub r#type: Option<i32>,
     /// Field 2.
-    #[prost(message, repeated, tag = "2")]
     pub polyline: Vec<MapPoint>,
 }
 
@@ -333,11 +323,11 @@ pub struct StopSign {
     pub position: Option<MapPoint>,
 }
 
-/// `Crosswalk`, `SpeedBump` and `Driveway`: a closed polygon, field 1.
-#[derive(Clone, PartialEq, prost::Message)]
+/// `Crosswalk`, `SpeedBump` and `Driveway`: a closed polygon, field 1 (`prost::Message` by
+/// hand: `polyline_decode`).
+#[derive(Clone, PartialEq, Debug, Default)]
 pub struct Polygon {
     /// Field 1.
-    #[prost(message, repeated, tag = "1")]
     pub polygon: Vec<MapPoint>,
 }
 

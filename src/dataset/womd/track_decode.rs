@@ -10,6 +10,7 @@ use prost::DecodeError;
 use prost::encoding::{DecodeContext, WireType, int32, message, skip_field};
 
 use super::proto::{ObjectState, Track};
+use super::wire;
 
 /// The states one track is given room for at its first (WOMD: 91 steps, 11 + 80).
 const STATES_PER_TRACK: usize = 91;
@@ -70,9 +71,8 @@ impl prost::Message for Track {
 /// A length-delimited [`ObjectState`] at the start of `bytes` and the bytes it takes, length
 /// prefix included; None where prost should decide (see the module's note).
 fn state_in(bytes: &[u8]) -> Option<(ObjectState, usize)> {
-    let (len, prefix) = varint(bytes)?;
-    let end = prefix.checked_add(usize::try_from(len).ok()?)?;
-    Some((state(bytes.get(prefix..end)?)?, end))
+    let (body, used) = wire::delimited(bytes)?;
+    Some((state(body)?, used))
 }
 
 /// The fields of one [`ObjectState`], as prost reads them (the last of a repeated field wins,
@@ -80,59 +80,21 @@ fn state_in(bytes: &[u8]) -> Option<(ObjectState, usize)> {
 fn state(mut p: &[u8]) -> Option<ObjectState> {
     let mut s = ObjectState::default();
     while !p.is_empty() {
-        let (key, n) = varint(p)?;
-        p = &p[n..];
-        let (tag, wire_type) = (key >> 3, key & 7);
-        if tag == 0 || key > u64::from(u32::MAX) {
-            return None;
-        }
-        match (tag, wire_type) {
-            (2, 1) => s.center_x = Some(f64::from_le_bytes(take(&mut p)?)),
-            (3, 1) => s.center_y = Some(f64::from_le_bytes(take(&mut p)?)),
-            (5, 5) => s.length = Some(f32::from_le_bytes(take(&mut p)?)),
-            (6, 5) => s.width = Some(f32::from_le_bytes(take(&mut p)?)),
-            (8, 5) => s.heading = Some(f32::from_le_bytes(take(&mut p)?)),
-            (9, 5) => s.velocity_x = Some(f32::from_le_bytes(take(&mut p)?)),
-            (10, 5) => s.velocity_y = Some(f32::from_le_bytes(take(&mut p)?)),
-            (11, 0) => {
-                let (v, n) = varint(p)?;
-                p = &p[n..];
-                s.valid = Some(v != 0);
-            }
+        match wire::key(&mut p)? {
+            (2, 1) => s.center_x = Some(f64::from_le_bytes(wire::take(&mut p)?)),
+            (3, 1) => s.center_y = Some(f64::from_le_bytes(wire::take(&mut p)?)),
+            (5, 5) => s.length = Some(f32::from_le_bytes(wire::take(&mut p)?)),
+            (6, 5) => s.width = Some(f32::from_le_bytes(wire::take(&mut p)?)),
+            (8, 5) => s.heading = Some(f32::from_le_bytes(wire::take(&mut p)?)),
+            (9, 5) => s.velocity_x = Some(f32::from_le_bytes(wire::take(&mut p)?)),
+            (10, 5) => s.velocity_y = Some(f32::from_le_bytes(wire::take(&mut p)?)),
+            (11, 0) => s.valid = Some(wire::next_varint(&mut p)? != 0),
             // A declared field in another wire type: prost's error.
             (2 | 3 | 5 | 6 | 8 | 9 | 10 | 11, _) => return None,
-            (_, 0) => p = &p[varint(p)?.1..],
-            (_, 1) => p = p.get(8..)?,
-            (_, 2) => {
-                let (len, n) = varint(p)?;
-                p = p.get(n.checked_add(usize::try_from(len).ok()?)?..)?;
-            }
-            (_, 5) => p = p.get(4..)?,
-            // Groups and invalid wire types.
-            _ => return None,
+            (_, wire_type) => wire::skip(&mut p, wire_type)?,
         }
     }
     Some(s)
-}
-
-/// The next `N` bytes of `p`, `p` moved past them.
-fn take<const N: usize>(p: &mut &[u8]) -> Option<[u8; N]> {
-    let (head, rest) = p.split_first_chunk::<N>()?;
-    *p = rest;
-    Some(*head)
-}
-
-/// A varint at the start of `p` and its length in bytes, for varints of at most 9 bytes (their
-/// value fits in 63 bits: no overflow for prost to refuse); None for a longer or cut one.
-fn varint(p: &[u8]) -> Option<(u64, usize)> {
-    let mut value = 0u64;
-    for (i, &b) in p.iter().take(9).enumerate() {
-        value |= u64::from(b & 0x7f) << (7 * i);
-        if b < 0x80 {
-            return Some((value, i + 1));
-        }
-    }
-    None
 }
 
 #[cfg(test)]

@@ -1,0 +1,311 @@
+//! `prost::Message` written by hand for the three messages that hold a Scenario's map points
+//! by the thousand ([`LaneCenter`], [`RoadLine`], [`Polygon`]): each [`MapPoint`] of their
+//! polylines is read straight from the buffer's bytes where it lies whole in them and holds
+//! nothing unusual, prost's own decoding from the same place anywhere else (see [`super::wire`]),
+//! so the points and every error are prost's. The rest is what `#[derive(prost::Message)]`
+//! writes for the same fields, in tag order.
+
+use bytes::{Buf, BufMut};
+use prost::DecodeError;
+use prost::encoding::{DecodeContext, WireType, bool, double, int32, int64, message, skip_field};
+
+use super::proto::{LaneCenter, MapPoint, Polygon, RoadLine};
+use super::wire;
+
+/// An error of field `field` of message `name`, as the derive's `map_err` makes it.
+fn at(name: &'static str, field: &'static str) -> impl FnOnce(DecodeError) -> DecodeError {
+    move |mut e| {
+        e.push(name, field);
+        e
+    }
+}
+
+/// One point of a repeated `MapPoint` field into `points` (field `field` of message `name`).
+fn merge_point(
+    name: &'static str,
+    field: &'static str,
+    wire_type: WireType,
+    points: &mut Vec<MapPoint>,
+    buf: &mut impl Buf,
+    ctx: DecodeContext,
+) -> Result<(), DecodeError> {
+    if wire_type == WireType::LengthDelimited
+        && let Some((point, used)) = point_in(buf.chunk())
+    {
+        points.push(point);
+        buf.advance(used);
+        return Ok(());
+    }
+    message::merge_repeated(wire_type, points, buf, ctx).map_err(at(name, field))
+}
+
+/// A length-delimited [`MapPoint`] at the start of `bytes` and the bytes it takes; None where
+/// prost should decide.
+fn point_in(bytes: &[u8]) -> Option<(MapPoint, usize)> {
+    let (mut p, used) = wire::delimited(bytes)?;
+    let mut point = MapPoint::default();
+    while !p.is_empty() {
+        match wire::key(&mut p)? {
+            (1, 1) => point.x = Some(f64::from_le_bytes(wire::take(&mut p)?)),
+            (2, 1) => point.y = Some(f64::from_le_bytes(wire::take(&mut p)?)),
+            // A declared field in another wire type: prost's error.
+            (1 | 2, _) => return None,
+            (_, wire_type) => wire::skip(&mut p, wire_type)?,
+        }
+    }
+    Some((point, used))
+}
+
+impl prost::Message for LaneCenter {
+    fn encode_raw(&self, buf: &mut impl BufMut) {
+        if let Some(v) = &self.speed_limit_mph {
+            double::encode(1, v, buf);
+        }
+        if let Some(v) = &self.r#type {
+            int32::encode(2, v, buf);
+        }
+        if let Some(v) = &self.interpolating {
+            bool::encode(3, v, buf);
+        }
+        message::encode_repeated(8, &self.polyline, buf);
+        int64::encode_packed(9, &self.entry_lanes, buf);
+        int64::encode_packed(10, &self.exit_lanes, buf);
+        message::encode_repeated(11, &self.left_neighbors, buf);
+        message::encode_repeated(12, &self.right_neighbors, buf);
+        message::encode_repeated(13, &self.left_boundaries, buf);
+        message::encode_repeated(14, &self.right_boundaries, buf);
+    }
+
+    fn merge_field(&mut self, tag: u32, wire_type: WireType, buf: &mut impl Buf, ctx: DecodeContext) -> Result<(), DecodeError> {
+        const NAME: &str = "LaneCenter";
+        match tag {
+            1 => double::merge(wire_type, self.speed_limit_mph.get_or_insert_with(Default::default), buf, ctx)
+                .map_err(at(NAME, "speed_limit_mph")),
+            2 => int32::merge(wire_type, self.r#type.get_or_insert_with(Default::default), buf, ctx).map_err(at(NAME, "r#type")),
+            3 => {
+                bool::merge(wire_type, self.interpolating.get_or_insert_with(Default::default), buf, ctx).map_err(at(NAME, "interpolating"))
+            }
+            8 => merge_point(NAME, "polyline", wire_type, &mut self.polyline, buf, ctx),
+            9 => int64::merge_repeated(wire_type, &mut self.entry_lanes, buf, ctx).map_err(at(NAME, "entry_lanes")),
+            10 => int64::merge_repeated(wire_type, &mut self.exit_lanes, buf, ctx).map_err(at(NAME, "exit_lanes")),
+            11 => message::merge_repeated(wire_type, &mut self.left_neighbors, buf, ctx).map_err(at(NAME, "left_neighbors")),
+            12 => message::merge_repeated(wire_type, &mut self.right_neighbors, buf, ctx).map_err(at(NAME, "right_neighbors")),
+            13 => message::merge_repeated(wire_type, &mut self.left_boundaries, buf, ctx).map_err(at(NAME, "left_boundaries")),
+            14 => message::merge_repeated(wire_type, &mut self.right_boundaries, buf, ctx).map_err(at(NAME, "right_boundaries")),
+            _ => skip_field(wire_type, tag, buf, ctx),
+        }
+    }
+
+    fn encoded_len(&self) -> usize {
+        self.speed_limit_mph.as_ref().map_or(0, |v| double::encoded_len(1, v))
+            + self.r#type.as_ref().map_or(0, |v| int32::encoded_len(2, v))
+            + self.interpolating.as_ref().map_or(0, |v| bool::encoded_len(3, v))
+            + message::encoded_len_repeated(8, &self.polyline)
+            + int64::encoded_len_packed(9, &self.entry_lanes)
+            + int64::encoded_len_packed(10, &self.exit_lanes)
+            + message::encoded_len_repeated(11, &self.left_neighbors)
+            + message::encoded_len_repeated(12, &self.right_neighbors)
+            + message::encoded_len_repeated(13, &self.left_boundaries)
+            + message::encoded_len_repeated(14, &self.right_boundaries)
+    }
+
+    fn clear(&mut self) {
+        *self = LaneCenter::default();
+    }
+}
+
+impl prost::Message for RoadLine {
+    fn encode_raw(&self, buf: &mut impl BufMut) {
+        if let Some(v) = &self.r#type {
+            int32::encode(1, v, buf);
+        }
+        message::encode_repeated(2, &self.polyline, buf);
+    }
+
+    fn merge_field(&mut self, tag: u32, wire_type: WireType, buf: &mut impl Buf, ctx: DecodeContext) -> Result<(), DecodeError> {
+        const NAME: &str = "RoadLine";
+        match tag {
+            1 => int32::merge(wire_type, self.r#type.get_or_insert_with(Default::default), buf, ctx).map_err(at(NAME, "r#type")),
+            2 => merge_point(NAME, "polyline", wire_type, &mut self.polyline, buf, ctx),
+            _ => skip_field(wire_type, tag, buf, ctx),
+        }
+    }
+
+    fn encoded_len(&self) -> usize {
+        self.r#type.as_ref().map_or(0, |v| int32::encoded_len(1, v)) + message::encoded_len_repeated(2, &self.polyline)
+    }
+
+    fn clear(&mut self) {
+        *self = RoadLine::default();
+    }
+}
+
+impl prost::Message for Polygon {
+    fn encode_raw(&self, buf: &mut impl BufMut) {
+        message::encode_repeated(1, &self.polygon, buf);
+    }
+
+    fn merge_field(&mut self, tag: u32, wire_type: WireType, buf: &mut impl Buf, ctx: DecodeContext) -> Result<(), DecodeError> {
+        match tag {
+            1 => merge_point("Polygon", "polygon", wire_type, &mut self.polygon, buf, ctx),
+            _ => skip_field(wire_type, tag, buf, ctx),
+        }
+    }
+
+    fn encoded_len(&self) -> usize {
+        message::encoded_len_repeated(1, &self.polygon)
+    }
+
+    fn clear(&mut self) {
+        self.polygon.clear();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::proto::{BoundarySegment, LaneNeighbor};
+    use super::*;
+    use prost::Message;
+
+    /// prost's own decoding of the same fields (what the derive does; named as the messages
+    /// are, since prost's errors name them).
+    mod derived {
+        use super::super::super::proto::{BoundarySegment, LaneNeighbor, MapPoint};
+
+        #[derive(Clone, PartialEq, prost::Message)]
+        pub struct LaneCenter {
+            #[prost(double, optional, tag = "1")]
+            pub speed_limit_mph: Option<f64>,
+            #[prost(int32, optional, tag = "2")]
+            pub r#type: Option<i32>,
+            #[prost(bool, optional, tag = "3")]
+            pub interpolating: Option<bool>,
+            #[prost(message, repeated, tag = "8")]
+            pub polyline: Vec<MapPoint>,
+            #[prost(int64, repeated, packed = "true", tag = "9")]
+            pub entry_lanes: Vec<i64>,
+            #[prost(int64, repeated, packed = "true", tag = "10")]
+            pub exit_lanes: Vec<i64>,
+            #[prost(message, repeated, tag = "13")]
+            pub left_boundaries: Vec<BoundarySegment>,
+            #[prost(message, repeated, tag = "14")]
+            pub right_boundaries: Vec<BoundarySegment>,
+            #[prost(message, repeated, tag = "11")]
+            pub left_neighbors: Vec<LaneNeighbor>,
+            #[prost(message, repeated, tag = "12")]
+            pub right_neighbors: Vec<LaneNeighbor>,
+        }
+
+        #[derive(Clone, PartialEq, prost::Message)]
+        pub struct RoadLine {
+            #[prost(int32, optional, tag = "1")]
+            pub r#type: Option<i32>,
+            #[prost(message, repeated, tag = "2")]
+            pub polyline: Vec<MapPoint>,
+        }
+
+        #[derive(Clone, PartialEq, prost::Message)]
+        pub struct Polygon {
+            #[prost(message, repeated, tag = "1")]
+            pub polygon: Vec<MapPoint>,
+        }
+    }
+
+    fn lane() -> LaneCenter {
+        LaneCenter {
+            speed_limit_mph: Some(25.0),
+            r#type: Some(2),
+            interpolating: Some(true),
+            polyline: (0..6).map(|i| MapPoint { x: Some(100.0 + f64::from(i)), y: (i != 3).then_some(-5.5 * f64::from(i)) }).collect(),
+            entry_lanes: vec![3, 400_000],
+            exit_lanes: vec![-1],
+            left_boundaries: vec![BoundarySegment {
+                lane_start_index: Some(0),
+                lane_end_index: Some(5),
+                boundary_feature_id: Some(9),
+                boundary_type: Some(1),
+            }],
+            right_boundaries: vec![],
+            left_neighbors: vec![LaneNeighbor { feature_id: Some(12), self_start_index: Some(1), ..Default::default() }],
+            right_neighbors: vec![LaneNeighbor::default()],
+        }
+    }
+
+    fn derived_lane(l: &LaneCenter) -> derived::LaneCenter {
+        derived::LaneCenter {
+            speed_limit_mph: l.speed_limit_mph,
+            r#type: l.r#type,
+            interpolating: l.interpolating,
+            polyline: l.polyline.clone(),
+            entry_lanes: l.entry_lanes.clone(),
+            exit_lanes: l.exit_lanes.clone(),
+            left_boundaries: l.left_boundaries.clone(),
+            right_boundaries: l.right_boundaries.clone(),
+            left_neighbors: l.left_neighbors.clone(),
+            right_neighbors: l.right_neighbors.clone(),
+        }
+    }
+
+    fn same(bytes: &[u8]) {
+        let ours = LaneCenter::decode(bytes).map(|l| derived_lane(&l)).map_err(|e| e.to_string());
+        assert_eq!(ours, derived::LaneCenter::decode(bytes).map_err(|e| e.to_string()), "lane, bytes {bytes:?}");
+        let ours = RoadLine::decode(bytes).map(|r| (r.r#type, r.polyline)).map_err(|e| e.to_string());
+        let theirs = derived::RoadLine::decode(bytes).map(|r| (r.r#type, r.polyline)).map_err(|e| e.to_string());
+        assert_eq!(ours, theirs, "road line, bytes {bytes:?}");
+        let ours = Polygon::decode(bytes).map(|p| p.polygon).map_err(|e| e.to_string());
+        assert_eq!(ours, derived::Polygon::decode(bytes).map(|p| p.polygon).map_err(|e| e.to_string()), "polygon, bytes {bytes:?}");
+    }
+
+    #[test]
+    fn the_messages_encode_and_read_as_prost_does_whole_and_cut_anywhere() {
+        let l = lane();
+        let bytes = l.encode_to_vec();
+        assert_eq!(bytes, derived_lane(&l).encode_to_vec());
+        assert_eq!(LaneCenter::decode(&bytes[..]).ok(), Some(l.clone()));
+        let road = RoadLine { r#type: Some(6), polyline: l.polyline.clone() };
+        let road_bytes = road.encode_to_vec();
+        assert_eq!(road_bytes, derived::RoadLine { r#type: road.r#type, polyline: road.polyline.clone() }.encode_to_vec());
+        assert_eq!(RoadLine::decode(&road_bytes[..]).ok(), Some(road));
+        let polygon = Polygon { polygon: l.polyline.clone() };
+        let polygon_bytes = polygon.encode_to_vec();
+        assert_eq!(polygon_bytes, derived::Polygon { polygon: polygon.polygon.clone() }.encode_to_vec());
+        assert_eq!(Polygon::decode(&polygon_bytes[..]).ok(), Some(polygon));
+        for b in [&bytes, &road_bytes, &polygon_bytes] {
+            for cut in 0..=b.len() {
+                same(&b[..cut]);
+            }
+        }
+    }
+
+    #[test]
+    fn unusual_points_read_as_prost_reads_them() {
+        let key = |tag: u8, wire: u8| (tag << 3) | wire;
+        let mut x = vec![key(1, 1)];
+        x.extend_from_slice(&2.5f64.to_le_bytes());
+        let points: Vec<Vec<u8>> = vec![
+            // z skipped (as a double, and in other wire types), unknown fields, x twice
+            [&x[..], &[key(3, 1)], &[0; 8], &[key(3, 0), 5, key(3, 2), 1, 7, key(3, 5), 0, 0, 0, 0], &x[..]].concat(),
+            // a declared field in the wrong wire type, a group, an invalid wire type, tag 0
+            vec![key(1, 5), 0, 0, 0, 0],
+            vec![key(2, 0), 1],
+            vec![key(3, 3), key(3, 4)],
+            vec![key(3, 7)],
+            vec![0, 0],
+            [&[key(3, 0)][..], &[0xff; 9], &[0x01]].concat(),
+            // a point that runs past its message
+            vec![key(1, 1), 0, 0],
+        ];
+        for point in points {
+            for tag in [1u8, 2, 8] {
+                let mut bytes = vec![key(tag, 2), point.len() as u8];
+                bytes.extend_from_slice(&point);
+                same(&bytes);
+                // the point's length says more than there is
+                same(&[&[key(tag, 2), point.len() as u8 + 3][..], &point].concat());
+            }
+        }
+        // points in another wire type
+        same(&[key(8, 0), 1]);
+        same(&[key(2, 5), 1, 2, 3, 4]);
+    }
+}
