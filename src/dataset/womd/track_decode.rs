@@ -111,7 +111,7 @@ mod tests {
             heading: Some(0.25 * i as f32),
             velocity_x: Some(3.0),
             velocity_y: Some(-0.5),
-            valid: Some(i % 3 != 0),
+            valid: Some(!i.is_multiple_of(3)),
         }
     }
 

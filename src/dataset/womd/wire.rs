@@ -54,6 +54,12 @@ pub fn next_varint(p: &mut &[u8]) -> Option<u64> {
 /// A varint at the start of `p` and its length in bytes, for varints of at most 9 bytes (their
 /// value fits in 63 bits: no overflow for prost to refuse); None for a longer or cut one.
 fn varint(p: &[u8]) -> Option<(u64, usize)> {
+    // Keys and small values: one byte.
+    if let Some(&b) = p.first()
+        && b < 0x80
+    {
+        return Some((u64::from(b), 1));
+    }
     let mut value = 0u64;
     for (i, &b) in p.iter().take(9).enumerate() {
         value |= u64::from(b & 0x7f) << (7 * i);
