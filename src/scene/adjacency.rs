@@ -291,6 +291,7 @@ fn lateral(map: &LaneMap, lay: &LaneLayout, vectors: &[LaneVector], cfg: &Adjace
     let mut edges = Vec::new();
     let mut candidates: Vec<usize> = Vec::new();
     let mut near: Vec<([f64; 2], u32)> = Vec::new();
+    let mut active: Vec<usize> = Vec::new();
     for (j, &li) in lay.lanes.iter().enumerate() {
         let lane = &map.lanes[li as usize];
         let spans = match side {
@@ -298,20 +299,31 @@ fn lateral(map: &LaneMap, lay: &LaneLayout, vectors: &[LaneVector], cfg: &Adjace
             Side::Right => &lane.right_spans,
         };
         if !spans.is_empty() {
+            // The spans beside a vector change a few times along a lane: `near` is rebuilt
+            // only where they do.
+            let mut built: Option<Vec<usize>> = None;
             for u in lay.first(j)..=lay.last(j) {
                 let at = u - lay.first(j);
-                near.clear();
-                for s in spans.iter().filter(|s| s.along.contains(&at) && s.lane != li && !s.beside.is_empty()) {
-                    let Some(nj) = lay.scene_lane(s.lane) else { continue };
-                    let (first, last) = (lay.first(nj), lay.last(nj));
-                    for v in (first + s.beside.start)..=(first + s.beside.end - 1).min(last) {
-                        let pv = vectors[v as usize].position;
-                        near.push(([pv[0] as f64, pv[1] as f64], v));
+                active.clear();
+                active.extend((0..spans.len()).filter(|&k| {
+                    let s = &spans[k];
+                    s.along.contains(&at) && s.lane != li && !s.beside.is_empty()
+                }));
+                if built.as_deref() != Some(&active[..]) {
+                    near.clear();
+                    for s in active.iter().map(|&k| &spans[k]) {
+                        let Some(nj) = lay.scene_lane(s.lane) else { continue };
+                        let (first, last) = (lay.first(nj), lay.last(nj));
+                        for v in (first + s.beside.start)..=(first + s.beside.end - 1).min(last) {
+                            let pv = vectors[v as usize].position;
+                            near.push(([pv[0] as f64, pv[1] as f64], v));
+                        }
                     }
+                    // Spans of several neighbours may list a vector twice: ascending, once.
+                    near.sort_unstable_by_key(|c| c.1);
+                    near.dedup_by_key(|c| c.1);
+                    built = Some(active.clone());
                 }
-                // Spans of several neighbours may list a vector twice: ascending, once.
-                near.sort_unstable_by_key(|c| c.1);
-                near.dedup_by_key(|c| c.1);
                 let pu = vectors[u as usize].position;
                 let Some((d2, v)) = nearest([pu[0] as f64, pu[1] as f64], &near) else { continue };
                 let dh = heading_difference(vectors[u as usize].heading as f64, vectors[v as usize].heading as f64);
