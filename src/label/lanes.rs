@@ -232,8 +232,11 @@ impl<'a> SceneLanes<'a> {
         }
         let mut ids = self.buffer.borrow_mut();
         self.grid.candidates(p, max_distance, &mut ids);
-        let mut out: Vec<(u32, f64)> = ids
-            .iter()
+        // A vector spanning several cells comes once from each: dropped before any distance is
+        // computed, and the hits come out ascending.
+        ids.sort_unstable();
+        ids.dedup();
+        ids.iter()
             .copied()
             .filter(|&v| {
                 let (m, half) = self.reach[v as usize];
@@ -243,11 +246,7 @@ impl<'a> SceneLanes<'a> {
             .filter(|&v| types.admits(self.scene.vectors[v as usize].lane_type) && self.heading_ok(v, heading, max_angle))
             .map(|v| (v, self.distance(p, v)))
             .filter(|&(_, d)| d <= max_distance)
-            .collect();
-        // Few hits: sorting them (and dropping the repeats of multi-cell vectors) is cheap.
-        out.sort_unstable_by_key(|x| x.0);
-        out.dedup_by_key(|x| x.0);
-        out
+            .collect()
     }
 
     pub fn lane_of(&self, v: u32) -> i64 {
