@@ -116,8 +116,9 @@ fn av2_labels_agree_with_the_gold_set() {
     );
     assert_eq!(judged, 58);
     assert!(agree as f64 >= GOLD_FLOOR * judged as f64, "agreement {agree}/{judged} below {GOLD_FLOOR}:\n{}", wrong.join("\n"));
-    // Every high-confidence S and D is right (the classes the track-end artefact used to fake).
-    for g in gold.iter().filter(|g| g.confidence == "high" && matches!(g.class, Maneuver::Stop | Maneuver::Decelerate)) {
+    // Every high-confidence label is right (issue #35; S and D first asked, the classes the
+    // track-end artefact used to fake).
+    for g in gold.iter().filter(|g| g.confidence == "high") {
         assert_eq!(by_key[&(g.scene.clone(), g.track.clone())].maneuver, g.class, "{} {}", g.scene, g.track);
     }
 
