@@ -15,7 +15,7 @@ fn fixture(name: &str) -> PathBuf {
 fn av2_scenes() -> &'static PathBuf {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
-        let dir = std::env::temp_dir().join(format!("htkit-av2-eval-{}", std::process::id()));
+        let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("htkit-av2-eval-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let split = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/argoverse2");
         assert_success(&run_htkit(&["preprocess", "--scenario-dir", path_str(&split), "--out", path_str(&dir), "--label", "--quiet"]));
@@ -95,7 +95,7 @@ fn agents_target_scored_and_all_select_the_focal_the_scored_and_everyone() {
 
 #[test]
 fn world_metrics_come_with_scored_and_survive_partitions() {
-    let dir = std::env::temp_dir().join(format!("htkit-av2-worlds-{}", std::process::id()));
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("htkit-av2-worlds-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let split = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/argoverse2");

@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 const AV2: TimeBase = TimeBase { history_steps: 50, future_steps: 60, tick: Tick::Regular { seconds: 0.1 } };
 
 fn temp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("htkit-av2-scenes-{name}-{}", std::process::id()));
+    let d = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("htkit-av2-scenes-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d

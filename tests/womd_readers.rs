@@ -159,7 +159,7 @@ fn toy(steps: usize) -> Scenario {
 
 /// A TFRecord file in a fresh temporary directory holding `payloads`.
 fn tfrecord_file(name: &str, payloads: &[Vec<u8>]) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("htkit-womd-{name}-{}", std::process::id()));
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("htkit-womd-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join(format!("{name}.tfrecord"));
