@@ -91,13 +91,9 @@ pub struct Measurements {
     /// of the window), else 0.
     pub lateral_shift: f64,
     /// A lane change: a sideways lane held for lane_change_hold and a lateral shift of at
-    /// least lane_change_offset, or one the end of the observed future cuts short
-    /// (`lane_change_cut_short`).
+    /// least lane_change_offset, or one whose shift the end of the observed future cuts short
+    /// ([`lateral::cut_short`]).
     pub lane_change: bool,
-    /// A sideways lane held to the end of the observed future, a shift of at least
-    /// nudge_offset, still growing at the end ([`lateral::cut_short`]). Not stored in label
-    /// shards (`lane_change` and the rule are).
-    pub lane_change_cut_short: bool,
     /// How fast the lane change's shift grows over the last lane_change_hold of the observed
     /// future, m/s (0 where unmeasured). Not stored in label shards.
     pub shift_growth_at_end: f64,
@@ -211,6 +207,16 @@ impl AgentLabel {
     }
 }
 
+/// When [`AgentMotion::of`] matches a motion's steps to lanes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum LaneMatching {
+    /// Every step from t = 0 on, at once: an agent's (its labels read them all).
+    Now,
+    /// Only the steps a leader search asks for ([`AgentMotion::near_at`]): a future track's, as
+    /// most are never near an agent's path and a WOMD scene has up to ~150 of them.
+    WhenAsked,
+}
+
 struct AgentMotion {
     /// The cleaned track.
     traj: Trajectory,
@@ -247,35 +253,17 @@ struct AgentMotion {
 impl AgentMotion {
     /// One agent's motion: its track without the steps after an identity switch, cleaned by
     /// `rule`; the robust velocities fitted over the frames that measure speed, its headings,
-    /// and its lane matches from t = 0 on (aligned within `match_angle`).
-    fn of(a: &Agent, scene: &Scene, lanes: &SceneLanes, rule: &kinematics::CleanRule, match_angle: f64, cfg: &LabelConfig) -> AgentMotion {
-        Self::matched(a, scene, lanes, rule, match_angle, cfg, true)
-    }
-
-    /// A future track's motion ([`crate::scene::FutureTrack::as_agent`]): as [`AgentMotion::of`],
-    /// but its lane matches are made only at the steps a leader search asks for
-    /// ([`AgentMotion::near_at`]): most future tracks are never near an agent's path, and a WOMD
-    /// scene has up to ~150 of them.
-    fn of_future_track(
-        a: &Agent,
-        scene: &Scene,
-        lanes: &SceneLanes,
-        rule: &kinematics::CleanRule,
-        match_angle: f64,
-        cfg: &LabelConfig,
-    ) -> AgentMotion {
-        Self::matched(a, scene, lanes, rule, match_angle, cfg, false)
-    }
-
+    /// and its lane matches from t = 0 on (aligned within `match_angle`), made as `matching`
+    /// says.
     #[allow(clippy::too_many_arguments)]
-    fn matched(
+    fn of(
         a: &Agent,
         scene: &Scene,
         lanes: &SceneLanes,
         rule: &kinematics::CleanRule,
         match_angle: f64,
         cfg: &LabelConfig,
-        match_now: bool,
+        matching: LaneMatching,
     ) -> AgentMotion {
         let mut traj = Trajectory::of(a, scene);
         let switch = kinematics::identity_switch(
@@ -310,7 +298,7 @@ impl AgentMotion {
         let mut lane = vec![None; steps];
         let mut near = vec![Vec::new(); steps - t0];
         let mut near_asked = Vec::new();
-        if match_now {
+        if matching == LaneMatching::Now {
             for f in t0..steps {
                 if traj.valid[f] {
                     near[f - t0] = lanes.near(traj.pos[f], heading[f], cfg.lane_match_distance, match_angle, types);
@@ -387,8 +375,8 @@ pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
     let motions: Vec<AgentMotion> = scene
         .agents
         .iter()
-        .map(|a| AgentMotion::of(a, scene, &lanes, &rule, match_angle, cfg))
-        .chain(later.iter().map(|a| AgentMotion::of_future_track(a, scene, &lanes, &rule, match_angle, cfg)))
+        .map(|a| AgentMotion::of(a, scene, &lanes, &rule, match_angle, cfg, LaneMatching::Now))
+        .chain(later.iter().map(|a| AgentMotion::of(a, scene, &lanes, &rule, match_angle, cfg, LaneMatching::WhenAsked)))
         .collect();
     let mut downstream: HashMap<i64, BTreeSet<i64>, IdHashing> = HashMap::default();
     (0..scene.agents.len()).map(|i| label_agent(i, scene, &lanes, &motions, &mut downstream, cfg)).collect()
@@ -455,13 +443,14 @@ fn label_agent(
         // reached and held, or a path shift held above nudge_offset (the driven lanes can only
         // lower it).
         let sideways = hold.holds(cfg);
+        let mut cut = false;
         let mut shift = LateralShift::measure(me, lanes, downstream, PathOffset::PathUnsigned, n, cfg, &scene.time_base);
         if sideways || shift.held(&t.time, hist, n, cfg.nudge_hold) > cfg.nudge_offset {
             let driven =
                 driven.unwrap_or_else(|| LateralShift::measure(me, lanes, downstream, PathOffset::DrivenSigned, n, cfg, &scene.time_base));
             m.lateral_shift = if sideways { driven.largest } else { 0.0 };
             if sideways {
-                (m.lane_change_cut_short, m.shift_growth_at_end) = cut_short(&hold, &driven, &t.time, n, cfg);
+                (cut, m.shift_growth_at_end) = cut_short(&hold, &driven, &t.time, n, cfg);
             }
             shift.off_the_driven_lanes(&driven);
         }
@@ -471,8 +460,8 @@ fn label_agent(
         m.nudge_angle = shift.largest_angle.to_degrees();
         // A stay on the new lane that the end of the window cuts short is held: the agent has
         // not gone back (a flicker between two lanes goes back).
-        m.lane_change = ((m.lane_change_hold >= cfg.lane_change_hold || hold.to_the_end) && m.lateral_shift >= cfg.lane_change_offset)
-            || m.lane_change_cut_short;
+        m.lane_change =
+            ((m.lane_change_hold >= cfg.lane_change_hold || hold.to_the_end) && m.lateral_shift >= cfg.lane_change_offset) || cut;
         let driven = driven_lanes(lanes, downstream, &lane_positive, &sequence);
         let following = follow(i, motions, lanes, downstream, &driven, n, cfg);
         m.follow_share = following.share;

@@ -16,11 +16,7 @@ pub fn select_agents(seq: &Sequence, frame: &SceneFrame, roi_half_size: f64) -> 
         .tracks
         .iter()
         .filter(|t| t.valid[t0])
-        .filter(|t| {
-            let p = frame.to_scene(t.pos[t0]);
-            (p[0].abs() <= roi_half_size && p[1].abs() <= roi_half_size)
-                || matches!(t.category, TrackCategory::Focal | TrackCategory::Scored)
-        })
+        .filter(|t| in_roi(frame.to_scene(t.pos[t0]), roi_half_size) || matches!(t.category, TrackCategory::Focal | TrackCategory::Scored))
         .collect();
     // (false, Some(rank)) for a listed track: before every unlisted one, by its rank.
     let key = |t: &Track| {
@@ -37,23 +33,14 @@ pub fn select_agents(seq: &Sequence, frame: &SceneFrame, roi_half_size: f64) -> 
 pub fn select_future_tracks(seq: &Sequence, frame: &SceneFrame, roi_half_size: f64) -> Vec<FutureTrack> {
     let (t0, hist, fut) = (seq.time_base.t0(), seq.time_base.history_steps, seq.time_base.future_steps);
     let steps = seq.num_frames().min(hist + fut);
-    let inside = |p: [f64; 2]| p[0].abs() <= roi_half_size && p[1].abs() <= roi_half_size;
     let mut chosen: Vec<FutureTrack> = seq
         .tracks
         .iter()
         .filter(|t| !t.valid.get(t0).copied().unwrap_or(false))
         .filter_map(|t| {
             let first = (hist..steps).find(|&f| t.valid.get(f).copied().unwrap_or(false))?;
-            inside(frame.to_scene(t.pos[first])).then(|| {
-                let mut future = vec![[0f32; 2]; fut];
-                let mut future_valid = vec![false; fut];
-                for f in first..steps {
-                    if t.valid.get(f).copied().unwrap_or(false) {
-                        let p = frame.to_scene(t.pos[f]);
-                        future[f - hist] = [p[0] as f32, p[1] as f32];
-                        future_valid[f - hist] = true;
-                    }
-                }
+            in_roi(frame.to_scene(t.pos[first]), roi_half_size).then(|| {
+                let (future, future_valid) = future_in_frame(t, frame, &seq.time_base, seq.num_frames());
                 FutureTrack { track_id: t.id.clone(), object_type: t.object_type, future, future_valid }
             })
         })
@@ -82,16 +69,7 @@ pub fn scene_agent(track: &Track, frame: &SceneFrame, time_base: &TimeBase, num_
         features[f] = [d[0] as f32, d[1] as f32, class, 1.0];
         previous = Some(p);
     }
-    let mut future = vec![[0f32; 2]; fut];
-    let mut future_valid = vec![false; fut];
-    for k in 0..fut {
-        let f = hist + k;
-        if f < num_frames && track.valid[f] {
-            let p = frame.to_scene(track.pos[f]);
-            future[k] = [p[0] as f32, p[1] as f32];
-            future_valid[k] = true;
-        }
-    }
+    let (future, future_valid) = future_in_frame(track, frame, time_base, num_frames);
     let position = history[hist - 1];
     // The dataset's heading and velocity at every step of the time base, in the scene frame.
     let steps = hist + fut;
@@ -128,6 +106,28 @@ pub fn scene_agent(track: &Track, frame: &SceneFrame, time_base: &TimeBase, num_
         heading,
         velocity,
     }
+}
+
+/// A scene-frame point inside the ROI square |x|, |y| ≤ `roi_half_size`.
+fn in_roi(p: [f64; 2], roi_half_size: f64) -> bool {
+    p[0].abs() <= roi_half_size && p[1].abs() <= roi_half_size
+}
+
+/// A track's positions at the future steps (t_hst..t_hst + t_fut) in the scene frame, and where
+/// it is observed: 0 and false where not, or past the sequence's `num_frames` (a test split).
+fn future_in_frame(track: &Track, frame: &SceneFrame, time_base: &TimeBase, num_frames: usize) -> (Vec<[f32; 2]>, Vec<bool>) {
+    let (hist, fut) = (time_base.history_steps, time_base.future_steps);
+    let mut future = vec![[0f32; 2]; fut];
+    let mut future_valid = vec![false; fut];
+    for k in 0..fut {
+        let f = hist + k;
+        if f < num_frames && track.valid[f] {
+            let p = frame.to_scene(track.pos[f]);
+            future[k] = [p[0] as f32, p[1] as f32];
+            future_valid[k] = true;
+        }
+    }
+    (future, future_valid)
 }
 
 /// Recomputes a_t's Δx, Δy from history positions and validity (used by noise injection).
