@@ -487,6 +487,46 @@ fn a_corrupt_record_rejects_itself_and_the_framing_decides_what_follows() {
     assert!(missing.len() == 1 && missing[0].as_ref().is_err_and(|r| r.kind == RejectKind::Io));
 }
 
+/// A map's identity is its map features' bytes alone: the SHA-256 of the record's field-8
+/// fields as serialized, whatever the tracks; a changed map point changes it; a negative int32
+/// (ten bytes) in the walk is skipped; a payload the walk cannot read is hashed whole.
+#[test]
+fn the_map_identity_is_the_sha256_of_the_map_features_alone() {
+    use htkit::util::hash::sha256_hex;
+    let s = toy(91);
+    let features: Vec<u8> = s
+        .map_features
+        .iter()
+        .flat_map(|f| {
+            let mut b = Vec::new();
+            prost::encoding::message::encode(8, f, &mut b);
+            b
+        })
+        .collect();
+    let expected = sha256_hex(&features);
+    assert_eq!(womd::map_features_sha256(&s.encode_to_vec()), expected);
+    assert_ne!(expected, sha256_hex(&s.encode_to_vec()));
+    let read = read_one(&tfrecord_file("toy-map-identity", &[s.encode_to_vec()]));
+    assert_eq!(read.map.source_sha256, expected);
+
+    let mut other_tracks = toy(91);
+    other_tracks.tracks.truncate(1);
+    other_tracks.sdc_track_index = Some(-1);
+    other_tracks.scenario_id = Some("another".into());
+    assert_eq!(womd::map_features_sha256(&other_tracks.encode_to_vec()), expected);
+
+    let mut moved = toy(91);
+    let lane = moved.map_features.iter_mut().find_map(|f| match &mut f.feature_data {
+        Some(htkit::dataset::womd::proto::FeatureData::Lane(l)) => Some(l),
+        _ => None,
+    });
+    lane.unwrap().polyline[0].x = Some(0.25);
+    assert_ne!(womd::map_features_sha256(&moved.encode_to_vec()), expected);
+
+    let group = [s.encode_to_vec(), vec![0x63, 0x64]].concat(); // field 12 as a (start, end) group
+    assert_eq!(womd::map_features_sha256(&group), sha256_hex(&group));
+}
+
 /// The top-level field numbers of a protocol buffer, in order of first appearance.
 fn field_numbers(mut buf: &[u8]) -> Vec<u32> {
     let mut out = Vec::new();

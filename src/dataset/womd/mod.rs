@@ -62,7 +62,7 @@ pub struct WomdScenario {
     pub record: u64,
     /// The tracks and timestamps ([`scenario::to_sequence`]).
     pub sequence: Sequence,
-    /// The scenario's own map; `source_sha256` is the SHA-256 of the record's payload.
+    /// The scenario's own map; `source_sha256` is [`map_features_sha256`] of the record.
     pub map: LaneMap,
     /// Tracks to predict with difficulty, SDC, objects of interest.
     pub roles: Roles,
@@ -79,8 +79,34 @@ pub fn read_record(path: &Path, record: u64, payload: &[u8], options: &MapOption
     let decoded = scenario::decode(&name, record, payload)?;
     let (sequence, roles) = scenario::to_sequence(&name, record, &decoded)?;
     let (mut map, lanes, features) = map::read_map(&decoded, path, record, scenario::CURRENT, options);
-    map.source_sha256 = crate::util::hash::sha256_hex(payload);
+    map.source_sha256 = map_features_sha256(payload);
     Ok(WomdScenario { record, sequence, map, roles, lanes, features })
+}
+
+/// The identity of a Scenario record's map: the SHA-256 of its `map_features` fields (field 8)
+/// as the record serializes them, key and length prefix included, in record order. The tracks,
+/// the signal states and the ids are not in it: two records of one map hash alike, and hashing
+/// the map alone costs a third to a half of hashing the whole payload (3.7 % of a WOMD
+/// preprocess). A payload whose top level the byte reader cannot walk (a group; not written by
+/// any protobuf encoder of today) is hashed whole.
+pub fn map_features_sha256(payload: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    const MAP_FEATURES: u64 = 8;
+    let mut hasher = Sha256::new();
+    let mut p = payload;
+    while !p.is_empty() {
+        let field = p;
+        let Some((tag, wire_type)) = wire::key(&mut p) else {
+            return crate::util::hash::sha256_hex(payload);
+        };
+        if wire::skip_any(&mut p, wire_type).is_none() {
+            return crate::util::hash::sha256_hex(payload);
+        }
+        if tag == MAP_FEATURES && wire_type == 2 {
+            hasher.update(&field[..field.len() - p.len()]);
+        }
+    }
+    crate::util::hash::hex(&hasher.finalize())
 }
 
 /// The scenarios of a TFRecord file, one record at a time ([`scenarios`]).
@@ -279,13 +305,13 @@ impl Dataset for Womd {
         DatasetKind::Womd
     }
 
-    /// One map per scenario, inside its record; the SHA-256 of each record is in its shard's
-    /// report.
+    /// One map per scenario, inside its record; the SHA-256 of each record's map features
+    /// ([`map_features_sha256`]) is in its shard's report.
     fn maps_identity(&self) -> MapsIdentity {
         MapsIdentity::PerInput {
             derived_turn_threshold_deg: self.options.turn_threshold_deg,
             per_input: "the map_features of each Scenario record".into(),
-            sha256: "per input, of its Scenario record, in each shard's report (maps)".into(),
+            sha256: "per input, of its Scenario record's map_features fields as serialized, in each shard's report (maps)".into(),
         }
     }
 

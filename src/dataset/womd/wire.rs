@@ -37,6 +37,17 @@ pub fn skip(p: &mut &[u8], wire_type: u64) -> Option<()> {
     Some(())
 }
 
+/// [`skip`], and a varint of ten bytes too (a negative int32 or int64): for walking a message
+/// whose values are not read.
+pub fn skip_any(p: &mut &[u8], wire_type: u64) -> Option<()> {
+    if wire_type == 0 {
+        let len = p.iter().take(10).position(|&b| b < 0x80)? + 1;
+        *p = &p[len..];
+        return Some(());
+    }
+    skip(p, wire_type)
+}
+
 /// The next `N` bytes of `p`, `p` moved past them.
 pub fn take<const N: usize>(p: &mut &[u8]) -> Option<[u8; N]> {
     let (head, rest) = p.split_first_chunk::<N>()?;
@@ -88,5 +99,15 @@ mod tests {
         assert_eq!(p, &[9]);
         assert_eq!(skip(&mut &[1u8, 2][..], 5), None);
         assert_eq!(skip(&mut &[0u8; 8][..], 3), None);
+        // A negative int32: ten bytes, which skip leaves to prost and skip_any walks.
+        let negative = [&[0xff; 9][..], &[0x01, 9]].concat();
+        assert_eq!(skip(&mut &negative[..], 0), None);
+        let mut p = &negative[..];
+        assert_eq!(skip_any(&mut p, 0), Some(()));
+        assert_eq!(p, &[9]);
+        assert_eq!(skip_any(&mut &[0xffu8; 10][..], 0), None);
+        let mut p: &[u8] = &[2, 7, 7, 9];
+        assert_eq!(skip_any(&mut p, 2), Some(()));
+        assert_eq!(p, &[9]);
     }
 }
