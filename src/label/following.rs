@@ -6,7 +6,7 @@ use std::collections::{BTreeSet, HashMap};
 
 use super::kinematics;
 use super::lanes::SceneLanes;
-use super::{AgentMotion, downstream_of};
+use super::{AgentMotion, Motions, downstream_of};
 use crate::config::LabelConfig;
 use crate::util::geometry::heading_difference;
 use crate::util::hash::IdHashing;
@@ -48,14 +48,14 @@ pub(super) struct Following {
 /// ties) with its mean gap.
 pub(super) fn follow(
     i: usize,
-    motions: &[AgentMotion],
+    motions: &Motions,
     lanes: &SceneLanes,
     downstream: &mut HashMap<i64, BTreeSet<i64>, IdHashing>,
     driven: &BTreeSet<i64>,
     n: usize,
     cfg: &LabelConfig,
 ) -> Following {
-    let me = &motions[i];
+    let me = &motions.agents[i];
     let t = &me.traj;
     let (mut lead_time, mut path_time) = (0.0, 0.0);
     let mut leaders: HashMap<usize, (usize, f64), IdHashing> = HashMap::default();
@@ -125,7 +125,7 @@ fn lane_paths<'d>(
 /// the lanes it drives ([`driven_lanes`]).
 struct LeaderSearch<'a> {
     i: usize,
-    motions: &'a [AgentMotion],
+    motions: &'a Motions<'a>,
     lanes: &'a SceneLanes<'a>,
     driven: &'a BTreeSet<i64>,
     cfg: &'a LabelConfig,
@@ -138,40 +138,37 @@ impl LeaderSearch<'_> {
     /// the lanes it drives ([`leader_along_path`]). (agent, gap, found only along the path).
     fn nearest_at(&self, f: usize, h: f64, reach: f64, paths: &[&BTreeSet<i64>]) -> Option<(usize, f64, bool)> {
         let (i, lanes, cfg) = (self.i, self.lanes, self.cfg);
-        let me = &self.motions[i];
+        let me = &self.motions.agents[i];
         let t = &me.traj;
         let on_driven = |lane: i64| self.driven.contains(&lane);
         let on_path = |lane: i64| paths.iter().any(|d| d.contains(&lane));
         let (c, sn) = (h.cos(), h.sin());
         // (agent, gap, found only along the path)
         let mut best: Option<(usize, f64, bool)> = None;
-        for (j, other) in self.motions.iter().enumerate() {
-            if j == i || !other.traj.valid[f] {
-                continue;
-            }
+        // The nearest, the lowest index among equals: whatever order the candidates come in.
+        let nearer = |best: Option<(usize, f64, bool)>, j: usize, gap: f64| best.is_none_or(|b| gap < b.1 || (gap == b.1 && j < b.0));
+        for j in self.motions.candidates(f, t.pos[f], reach).filter(|&j| j != i) {
             // The cheap geometric tests first; the lane-path lookups only for agents that pass them.
+            let Some(other) = self.motions.within(j, f, t.pos[f], reach) else { continue };
             let d = [other.traj.pos[f][0] - t.pos[f][0], other.traj.pos[f][1] - t.pos[f][1]];
-            if d[0] * d[0] + d[1] * d[1] > reach * reach {
-                continue;
-            }
             let lon = c * d[0] + sn * d[1];
             let lat = -sn * d[0] + c * d[1];
             let in_line = lon > 0.0 && lon <= reach && lat.abs() <= cfg.follow_lateral;
             let near = other.near_at(f, lanes, cfg);
             if near.is_empty() {
                 // Matched to no lane: the straight test alone, moving the agent's way.
-                if in_line && best.is_none_or(|b| lon < b.1) && turning_ahead(other, f, h, cfg) {
+                if in_line && nearer(best, j, lon) && turning_ahead(other, f, h, cfg) {
                     best = Some((j, lon, false));
                 }
                 continue;
             }
             if in_line {
-                if best.is_none_or(|b| lon < b.1) && near.iter().any(|&(v, _)| on_path(lanes.lane_of(v))) {
+                if nearer(best, j, lon) && near.iter().any(|&(v, _)| on_path(lanes.lane_of(v))) {
                     best = Some((j, lon, false));
                 }
             } else if let Some(w) = super::lanes::nearest(near)
                 && let Some(gap) = leader_along_path(lanes, t.pos[f], me.lane[f], other.traj.pos[f], w, &on_driven, reach, cfg)
-                && best.is_none_or(|b| gap < b.1)
+                && nearer(best, j, gap)
             {
                 best = Some((j, gap, true));
             }

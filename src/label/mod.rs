@@ -371,15 +371,95 @@ pub fn label_scene(scene: &Scene, cfg: &LabelConfig) -> Vec<AgentLabel> {
     let lanes = SceneLanes::new(scene);
     let match_angle = cfg.lane_match_angle_deg.to_radians();
     let rule = kinematics::CleanRule::of(cfg, &scene.time_base);
-    let later: Vec<Agent> = scene.future_tracks.iter().map(|t| t.as_agent(&scene.time_base)).collect();
-    let motions: Vec<AgentMotion> = scene
-        .agents
+    let agents: Vec<AgentMotion> =
+        scene.agents.iter().map(|a| AgentMotion::of(a, scene, &lanes, &rule, match_angle, cfg, LaneMatching::Now)).collect();
+    let later: Vec<LaterMotion> = scene
+        .future_tracks
         .iter()
-        .map(|a| AgentMotion::of(a, scene, &lanes, &rule, match_angle, cfg, LaneMatching::Now))
-        .chain(later.iter().map(|a| AgentMotion::of(a, scene, &lanes, &rule, match_angle, cfg, LaneMatching::WhenAsked)))
+        .map(|t| {
+            let agent = t.as_agent(&scene.time_base);
+            LaterMotion { raw: Trajectory::of(&agent, scene), agent, motion: std::cell::OnceCell::new() }
+        })
         .collect();
+    let by_x = Motions::by_x(&agents, &later, scene.timestamps.len());
+    let motions = Motions { agents, later, by_x, scene, lanes: &lanes, rule, match_angle, cfg };
     let mut downstream: HashMap<i64, BTreeSet<i64>, IdHashing> = HashMap::default();
     (0..scene.agents.len()).map(|i| label_agent(i, scene, &lanes, &motions, &mut downstream, cfg)).collect()
+}
+
+/// The motions a leader search reads ([`follow`]): the agents' (index `j` below the agents'
+/// count), made before any is labelled, and past them the scene's future tracks', each made the
+/// first time a search finds its track within reach ([`Motions::within`]): most of WOMD's ~150
+/// a scene never come near a moving agent.
+struct Motions<'s> {
+    agents: Vec<AgentMotion>,
+    later: Vec<LaterMotion>,
+    /// Per step, the motions observed there (an agent's cleaned step, a future track's raw one)
+    /// as (x, index), ascending: who can be within reach ([`Motions::candidates`]).
+    by_x: Vec<Vec<(f64, usize)>>,
+    scene: &'s Scene,
+    lanes: &'s SceneLanes<'s>,
+    rule: kinematics::CleanRule,
+    match_angle: f64,
+    cfg: &'s LabelConfig,
+}
+
+/// A future track as an agent, its raw steps, and its motion once made.
+struct LaterMotion {
+    agent: Agent,
+    /// The steps before cleaning: cleaning only drops steps, never moves one, so a step that is
+    /// out of reach here is out of reach in the motion.
+    raw: Trajectory,
+    motion: std::cell::OnceCell<AgentMotion>,
+}
+
+impl Motions<'_> {
+    fn by_x(agents: &[AgentMotion], later: &[LaterMotion], steps: usize) -> Vec<Vec<(f64, usize)>> {
+        let tracks = agents.iter().map(|m| &m.traj).chain(later.iter().map(|l| &l.raw));
+        let mut by_x: Vec<Vec<(f64, usize)>> = vec![Vec::new(); steps];
+        for (j, t) in tracks.enumerate() {
+            for (f, at) in by_x.iter_mut().enumerate().take(t.len()) {
+                if t.valid[f] {
+                    at.push((t.pos[f][0], j));
+                }
+            }
+        }
+        for at in &mut by_x {
+            at.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+        }
+        by_x
+    }
+
+    /// The motions observed at step `f` whose x is within `reach` of `p`'s, by x: a superset of
+    /// those [`Motions::within`] `reach`.
+    fn candidates(&self, f: usize, p: [f64; 2], reach: f64) -> impl Iterator<Item = usize> + '_ {
+        let at = self.by_x.get(f).map_or(&[][..], Vec::as_slice);
+        let lo = at.partition_point(|&(x, _)| x < p[0] - reach);
+        at[lo..].iter().take_while(move |&&(x, _)| x <= p[0] + reach).map(|&(_, j)| j)
+    }
+
+    /// Motion `j` where its cleaned track is observed at step `f` within `reach` of `p` (a
+    /// future track's motion made here, the first time its raw step passes).
+    #[inline]
+    fn within(&self, j: usize, f: usize, p: [f64; 2], reach: f64) -> Option<&AgentMotion> {
+        let near = |t: &Trajectory| {
+            let d = [t.pos[f][0] - p[0], t.pos[f][1] - p[1]];
+            t.valid[f] && d[0] * d[0] + d[1] * d[1] <= reach * reach
+        };
+        let other = match self.agents.get(j) {
+            Some(m) => m,
+            None => {
+                let l = &self.later[j - self.agents.len()];
+                if !near(&l.raw) {
+                    return None;
+                }
+                l.motion.get_or_init(|| {
+                    AgentMotion::of(&l.agent, self.scene, self.lanes, &self.rule, self.match_angle, self.cfg, LaneMatching::WhenAsked)
+                })
+            }
+        };
+        near(&other.traj).then_some(other)
+    }
 }
 
 /// The track id of motion `j` of [`label_scene`]: an agent's, or past them a future track's.
@@ -394,11 +474,11 @@ fn label_agent(
     i: usize,
     scene: &Scene,
     lanes: &SceneLanes,
-    motions: &[AgentMotion],
+    motions: &Motions,
     downstream: &mut HashMap<i64, BTreeSet<i64>, IdHashing>,
     cfg: &LabelConfig,
 ) -> AgentLabel {
-    let me = &motions[i];
+    let me = &motions.agents[i];
     let t = &me.traj;
     let hist = t.history_steps;
     let n = scene.timestamps.len().min(t.len());
