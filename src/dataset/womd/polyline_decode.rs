@@ -42,6 +42,18 @@ fn merge_point(
 /// A length-delimited [`MapPoint`] at the start of `bytes` and the bytes it takes; None where
 /// prost should decide.
 fn point_in(bytes: &[u8]) -> Option<(MapPoint, usize)> {
+    // The layout every writer gives a full point: 27 bytes of x, y and z, in field order.
+    // (Length 27; keys 0x09, 0x11, 0x19: fields 1, 2, 3 as 64-bit.) z is not read.
+    if let Some(b) = bytes.first_chunk::<28>()
+        && (b[0], b[1], b[10], b[19]) == (27, 0x09, 0x11, 0x19)
+    {
+        let double = |at: usize| {
+            let mut word = [0u8; 8];
+            word.copy_from_slice(&b[at..at + 8]);
+            f64::from_le_bytes(word)
+        };
+        return Some((MapPoint { x: Some(double(2)), y: Some(double(11)) }, 28));
+    }
     let (mut p, used) = wire::delimited(bytes)?;
     let mut point = MapPoint::default();
     while !p.is_empty() {
@@ -302,6 +314,30 @@ mod tests {
                 same(&bytes);
                 // the point's length says more than there is
                 same(&[&[key(tag, 2), point.len() as u8 + 3][..], &point].concat());
+            }
+        }
+        // The layout every writer gives a full point (x, y, z in field order, 27 bytes), read
+        // without the field loop: whole, cut anywhere, two in a row, and its near misses in
+        // the field loop (another order, z in another wire type, x twice).
+        let double = |tag: u8, v: f64| [&[key(tag, 1)][..], &v.to_le_bytes()].concat();
+        let full = [double(1, 10.25), double(2, -3.5), double(3, 7.0)].concat();
+        assert_eq!(full.len(), 27);
+        let framed = [&[key(8, 2), 27][..], &full].concat();
+        same(&framed);
+        same(&[&framed[..], &framed[..]].concat());
+        for cut in 0..framed.len() {
+            same(&framed[..cut]);
+        }
+        assert_eq!(point_in(&framed[1..]), Some((MapPoint { x: Some(10.25), y: Some(-3.5) }, 28)));
+        let near_misses = [
+            [double(2, -3.5), double(1, 10.25), double(3, 7.0)].concat(),
+            [double(1, 10.25), double(2, -3.5), double(1, 7.0)].concat(),
+            [double(1, 10.25), double(2, -3.5), vec![key(3, 0), 1, 0, 0, 0, 0, 0, 0, 0]].concat(),
+        ];
+        for point in near_misses {
+            assert_eq!(point.len(), 27);
+            for tag in [1u8, 2, 8] {
+                same(&[&[key(tag, 2), 27][..], &point].concat());
             }
         }
         // points in another wire type
