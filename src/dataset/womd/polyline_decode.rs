@@ -1,15 +1,17 @@
 //! `prost::Message` written by hand for the three messages that hold a Scenario's map points
-//! by the thousand ([`LaneCenter`], [`RoadLine`], [`Polygon`]): each [`MapPoint`] of their
-//! polylines is read straight from the buffer's bytes where it lies whole in them and holds
-//! nothing unusual, prost's own decoding from the same place anywhere else (see [`super::wire`]),
-//! so the points and every error are prost's. The rest is what `#[derive(prost::Message)]`
-//! writes for the same fields, in tag order.
+//! by the thousand ([`LaneCenter`], [`RoadLine`], [`Polygon`]) and for the [`MapFeature`] that
+//! holds one of them: each [`MapPoint`] of their polylines is read straight from the buffer's
+//! bytes where it lies whole in them and holds nothing unusual, prost's own decoding from the
+//! same place anywhere else (see [`super::wire`]), so the points and every error are prost's.
+//! A feature whose bytes lie whole in the buffer is read on its own bytes, its points one after
+//! the other without prost's field loop. The rest is what `#[derive(prost::Message)]` writes
+//! for the same fields, in tag order.
 
 use bytes::{Buf, BufMut};
 use prost::DecodeError;
 use prost::encoding::{DecodeContext, WireType, bool, double, int32, int64, message, skip_field};
 
-use super::proto::{LaneCenter, MapPoint, Polygon, RoadLine};
+use super::proto::{FeatureData, LaneCenter, MapFeature, MapPoint, Polygon, RoadLine};
 use super::wire;
 
 /// An error of field `field` of message `name`, as the derive's `map_err` makes it.
@@ -66,6 +68,118 @@ fn point_in(bytes: &[u8]) -> Option<(MapPoint, usize)> {
         }
     }
     Some((point, used))
+}
+
+/// The messages of a feature that hold its points, with their point field's tag.
+trait WithPoints: prost::Message + Default {
+    const POINTS: u32;
+    fn points(&mut self) -> &mut Vec<MapPoint>;
+}
+
+impl WithPoints for LaneCenter {
+    const POINTS: u32 = 8;
+    fn points(&mut self) -> &mut Vec<MapPoint> {
+        &mut self.polyline
+    }
+}
+
+impl WithPoints for RoadLine {
+    const POINTS: u32 = 2;
+    fn points(&mut self) -> &mut Vec<MapPoint> {
+        &mut self.polyline
+    }
+}
+
+impl WithPoints for Polygon {
+    const POINTS: u32 = 1;
+    fn points(&mut self) -> &mut Vec<MapPoint> {
+        &mut self.polygon
+    }
+}
+
+/// A length-delimited `M` at the start of `bytes` and the bytes it takes, read on its own
+/// bytes: its points by [`point_in`] one after the other, every other field by `M`'s own
+/// `merge_field`. None where the message runs past `bytes` or anything fails: prost's
+/// `message::merge` then reads it from the same place and says why. (The recursion limit is not
+/// counted down for the one level: WOMD's messages nest four deep, prost's limit is 100.)
+fn with_points_in<M: WithPoints>(bytes: &[u8], ctx: &DecodeContext) -> Option<(M, usize)> {
+    let (mut body, used) = wire::delimited(bytes)?;
+    let mut m = M::default();
+    while !body.is_empty() {
+        let (tag, wire_type) = prost::encoding::decode_key(&mut body).ok()?;
+        if tag == M::POINTS
+            && wire_type == WireType::LengthDelimited
+            && let Some((point, n)) = point_in(body)
+        {
+            m.points().push(point);
+            body = &body[n..];
+        } else {
+            m.merge_field(tag, wire_type, &mut body, ctx.clone()).ok()?;
+        }
+    }
+    Some((m, used))
+}
+
+impl prost::Message for MapFeature {
+    fn encode_raw(&self, buf: &mut impl BufMut) {
+        if let Some(v) = &self.id {
+            int64::encode(1, v, buf);
+        }
+        if let Some(data) = &self.feature_data {
+            data.encode(buf);
+        }
+    }
+
+    fn merge_field(&mut self, tag: u32, wire_type: WireType, buf: &mut impl Buf, ctx: DecodeContext) -> Result<(), DecodeError> {
+        const NAME: &str = "MapFeature";
+        match tag {
+            1 => int64::merge(wire_type, self.id.get_or_insert_with(Default::default), buf, ctx).map_err(at(NAME, "id")),
+            3 | 4 | 5 | 7 | 8 | 9 | 10 => {
+                // A feature of the kind already held merges into it (prost's oneof): prost does that.
+                let held = self.feature_data.as_ref().is_some_and(|d| feature_tag(d) == tag);
+                if wire_type == WireType::LengthDelimited && !held {
+                    let bytes = buf.chunk();
+                    let read = match tag {
+                        3 => with_points_in(bytes, &ctx).map(|(m, n)| (FeatureData::Lane(m), n)),
+                        4 => with_points_in(bytes, &ctx).map(|(m, n)| (FeatureData::RoadLine(m), n)),
+                        5 => with_points_in(bytes, &ctx).map(|(m, n)| (FeatureData::RoadEdge(m), n)),
+                        8 => with_points_in(bytes, &ctx).map(|(m, n)| (FeatureData::Crosswalk(m), n)),
+                        9 => with_points_in(bytes, &ctx).map(|(m, n)| (FeatureData::SpeedBump(m), n)),
+                        10 => with_points_in(bytes, &ctx).map(|(m, n)| (FeatureData::Driveway(m), n)),
+                        _ => None,
+                    };
+                    if let Some((data, used)) = read {
+                        self.feature_data = Some(data);
+                        buf.advance(used);
+                        return Ok(());
+                    }
+                }
+                FeatureData::merge(&mut self.feature_data, tag, wire_type, buf, ctx).map_err(at(NAME, "feature_data"))
+            }
+            _ => skip_field(wire_type, tag, buf, ctx),
+        }
+    }
+
+    fn encoded_len(&self) -> usize {
+        self.id.as_ref().map_or(0, |v| int64::encoded_len(1, v)) + self.feature_data.as_ref().map_or(0, FeatureData::encoded_len)
+    }
+
+    fn clear(&mut self) {
+        *self = MapFeature::default();
+    }
+}
+
+/// The field number of a feature's kind.
+fn feature_tag(data: &FeatureData) -> u32 {
+    match data {
+        FeatureData::Lane(_) => 3,
+        FeatureData::RoadLine(_) => 4,
+        FeatureData::RoadEdge(_) => 5,
+        FeatureData::StopSign(_) => 7,
+        FeatureData::Crosswalk(_) => 8,
+        FeatureData::SpeedBump(_) => 9,
+        FeatureData::Driveway(_) => 10,
+    }
 }
 
 impl prost::Message for LaneCenter {
@@ -221,6 +335,55 @@ mod tests {
             #[prost(message, repeated, tag = "1")]
             pub polygon: Vec<MapPoint>,
         }
+
+        #[derive(Clone, PartialEq, prost::Message)]
+        pub struct MapFeature {
+            #[prost(int64, optional, tag = "1")]
+            pub id: Option<i64>,
+            #[prost(oneof = "FeatureData", tags = "3, 4, 5, 7, 8, 9, 10")]
+            pub feature_data: Option<FeatureData>,
+        }
+
+        #[derive(Clone, PartialEq, prost::Oneof)]
+        pub enum FeatureData {
+            #[prost(message, tag = "3")]
+            Lane(LaneCenter),
+            #[prost(message, tag = "4")]
+            RoadLine(RoadLine),
+            #[prost(message, tag = "5")]
+            RoadEdge(RoadLine),
+            #[prost(message, tag = "7")]
+            StopSign(super::super::super::proto::StopSign),
+            #[prost(message, tag = "8")]
+            Crosswalk(Polygon),
+            #[prost(message, tag = "9")]
+            SpeedBump(Polygon),
+            #[prost(message, tag = "10")]
+            Driveway(Polygon),
+        }
+    }
+
+    /// Ours as the derive's (the same fields).
+    fn derived_feature(f: &MapFeature) -> derived::MapFeature {
+        let road = |r: &RoadLine| derived::RoadLine { r#type: r.r#type, polyline: r.polyline.clone() };
+        let polygon = |p: &Polygon| derived::Polygon { polygon: p.polygon.clone() };
+        derived::MapFeature {
+            id: f.id,
+            feature_data: f.feature_data.as_ref().map(|d| match d {
+                FeatureData::Lane(l) => derived::FeatureData::Lane(derived_lane(l)),
+                FeatureData::RoadLine(r) => derived::FeatureData::RoadLine(road(r)),
+                FeatureData::RoadEdge(r) => derived::FeatureData::RoadEdge(road(r)),
+                FeatureData::StopSign(s) => derived::FeatureData::StopSign(s.clone()),
+                FeatureData::Crosswalk(p) => derived::FeatureData::Crosswalk(polygon(p)),
+                FeatureData::SpeedBump(p) => derived::FeatureData::SpeedBump(polygon(p)),
+                FeatureData::Driveway(p) => derived::FeatureData::Driveway(polygon(p)),
+            }),
+        }
+    }
+
+    fn same_feature(bytes: &[u8]) {
+        let ours = MapFeature::decode(bytes).map(|f| derived_feature(&f)).map_err(|e| e.to_string());
+        assert_eq!(ours, derived::MapFeature::decode(bytes).map_err(|e| e.to_string()), "feature, bytes {bytes:?}");
     }
 
     fn lane() -> LaneCenter {
@@ -287,6 +450,61 @@ mod tests {
                 same(&b[..cut]);
             }
         }
+    }
+
+    /// A feature read on its own bytes (its points in one run) decodes as prost's derive: each
+    /// kind, full points among others, a kind given twice (merged), a kind replaced by
+    /// another, whole and cut at every byte.
+    #[test]
+    fn features_read_as_prost_reads_them_whole_and_cut_anywhere() {
+        let key = |tag: u32, wire: u8| (tag << 3) as u8 | wire;
+        let framed = |tag: u32, body: &[u8]| {
+            let mut b = vec![key(tag, 2)];
+            prost::encoding::encode_varint(body.len() as u64, &mut b);
+            b.extend_from_slice(body);
+            b
+        };
+        let double = |tag: u32, v: f64| [&[key(tag, 1)][..], &v.to_le_bytes()].concat();
+        let full = |tag: u32, i: f64| framed(tag, &[double(1, 1.5 * i), double(2, -2.0 * i), double(3, 0.5)].concat());
+        // A lane: its fields, and full points before, among and after its short ones.
+        let lane_body = [full(8, 1.0), lane().encode_to_vec(), full(8, 2.0), full(8, 3.0)].concat();
+        let road = [RoadLine { r#type: Some(7), polyline: vec![] }.encode_to_vec(), full(2, 4.0), full(2, 5.0)].concat();
+        let polygon = [full(1, 6.0), Polygon { polygon: lane().polyline }.encode_to_vec(), full(1, 7.0)].concat();
+        let stop =
+            super::super::proto::StopSign { lane: vec![4, 5], position: Some(MapPoint { x: Some(1.0), y: Some(2.0) }) }.encode_to_vec();
+        let id = [key(1, 0), 42].to_vec();
+        let features = [
+            [&id[..], &framed(3, &lane_body)].concat(),
+            [framed(4, &road), id.clone()].concat(),
+            framed(5, &road),
+            framed(7, &stop),
+            framed(8, &polygon),
+            framed(9, &polygon),
+            [&id[..], &framed(10, &polygon)].concat(),
+            // the same kind twice merges; another kind replaces
+            [framed(3, &lane_body), framed(3, &lane_body)].concat(),
+            [framed(3, &lane_body), framed(8, &polygon)].concat(),
+        ];
+        for f in &features {
+            let ours = MapFeature::decode(&f[..]).unwrap();
+            assert!(ours.feature_data.is_some(), "{ours:?}");
+            for cut in 0..=f.len() {
+                same_feature(&f[..cut]);
+            }
+        }
+        let read = MapFeature::decode(&features[0][..]).unwrap();
+        let Some(FeatureData::Lane(l)) = &read.feature_data else { panic!("{read:?}") };
+        assert_eq!(
+            (read.id, l.polyline.len(), l.polyline[0], l.polyline[8]),
+            (Some(42), 9, MapPoint { x: Some(1.5), y: Some(-2.0) }, MapPoint { x: Some(4.5), y: Some(-6.0) })
+        );
+        let twice = MapFeature::decode(&features[7][..]).unwrap();
+        assert!(matches!(&twice.feature_data, Some(FeatureData::Lane(l)) if l.polyline.len() == 18));
+        // A full point that runs past its lane: prost's error.
+        let mut past = framed(3, &full(8, 1.0));
+        past[1] = 20;
+        same_feature(&past);
+        assert!(MapFeature::decode(&past[..]).is_err());
     }
 
     #[test]

@@ -174,14 +174,12 @@ pub enum Difficulty {
     Level2 = 2,
 }
 
-/// `MapFeature`: an id and one kind of feature.
-#[derive(Clone, PartialEq, prost::Message)]
+/// `MapFeature`: an id and one kind of feature (`prost::Message` by hand: `polyline_decode`).
+#[derive(Clone, PartialEq, Debug, Default)]
 pub struct MapFeature {
     /// Field 1.
-    #[prost(int64, optional, tag = "1")]
     pub id: Option<i64>,
-    /// The `feature_data` oneof.
-    #[prost(oneof = "FeatureData", tags = "3, 4, 5, 7, 8, 9, 10")]
+    /// The `feature_data` oneof: fields 3, 4, 5, 7, 8, 9, 10.
     pub feature_data: Option<FeatureData>,
 }
 
