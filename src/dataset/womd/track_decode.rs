@@ -71,8 +71,65 @@ impl prost::Message for Track {
 /// A length-delimited [`ObjectState`] at the start of `bytes` and the bytes it takes, length
 /// prefix included; None where prost should decide (see the module's note).
 fn state_in(bytes: &[u8]) -> Option<(ObjectState, usize)> {
+    if let Some(read) = fixed_state(bytes) {
+        return Some(read);
+    }
     let (body, used) = wire::delimited(bytes)?;
     Some((state(body)?, used))
+}
+
+/// The keys of a state's ten fields, in field order, each followed by its value (center x, y,
+/// z doubles; length, width, height, heading, velocity x, y floats; valid a varint): 59 bytes.
+const STATE_KEYS: [u8; 10] = [0x11, 0x19, 0x21, 0x2d, 0x35, 0x3d, 0x45, 0x4d, 0x55, 0x58];
+
+/// A state in one of the layouts its writers give it, read at fixed offsets: all ten fields
+/// (59 bytes) in field order (WOMD's own records) or in reverse order (the `womd_scenario_input`
+/// flavour), or an unobserved step's z and valid alone (11 bytes) either way; valid a one-byte
+/// varint. None for anything else: [`state`] reads it field by field.
+fn fixed_state(bytes: &[u8]) -> Option<(ObjectState, usize)> {
+    let (&len, rest) = bytes.split_first()?;
+    let b = rest.get(..usize::from(len))?;
+    let double = |at: usize| {
+        let mut w = [0u8; 8];
+        w.copy_from_slice(&b[at..at + 8]);
+        Some(f64::from_le_bytes(w))
+    };
+    let float = |at: usize| {
+        let mut w = [0u8; 4];
+        w.copy_from_slice(&b[at..at + 4]);
+        Some(f32::from_le_bytes(w))
+    };
+    let valid = |at: usize| (b[at] < 0x80).then_some(b[at] != 0);
+    // The offsets of the keys: a double takes 9 bytes with its key, a float 5, valid 2.
+    const FORWARD: [usize; 10] = [0, 9, 18, 27, 32, 37, 42, 47, 52, 57];
+    const REVERSE: [usize; 10] = [50, 41, 32, 27, 22, 17, 12, 7, 2, 0];
+    let keys_at = |offsets: &[usize; 10]| offsets.iter().zip(STATE_KEYS).all(|(&at, key)| b[at] == key);
+    let state = match len {
+        59 if keys_at(&FORWARD) => ObjectState {
+            center_x: double(1),
+            center_y: double(10),
+            length: float(28),
+            width: float(33),
+            heading: float(43),
+            velocity_x: float(48),
+            velocity_y: float(53),
+            valid: Some(valid(58)?),
+        },
+        59 if keys_at(&REVERSE) => ObjectState {
+            center_x: double(51),
+            center_y: double(42),
+            length: float(28),
+            width: float(23),
+            heading: float(13),
+            velocity_x: float(8),
+            velocity_y: float(3),
+            valid: Some(valid(1)?),
+        },
+        11 if (b[0], b[9]) == (STATE_KEYS[2], STATE_KEYS[9]) => ObjectState { valid: Some(valid(10)?), ..ObjectState::default() },
+        11 if (b[0], b[2]) == (STATE_KEYS[9], STATE_KEYS[2]) => ObjectState { valid: Some(valid(1)?), ..ObjectState::default() },
+        _ => return None,
+    };
+    Some((state, 1 + usize::from(len)))
 }
 
 /// The fields of one [`ObjectState`], as prost reads them (the last of a repeated field wins,
@@ -194,6 +251,64 @@ mod tests {
         ];
         for bytes in cases {
             same(&bytes);
+        }
+    }
+
+    /// The fixed layouts (all ten fields in field order and in reverse, z and valid alone
+    /// either way) read as prost reads them, whole, cut anywhere and beside their near misses
+    /// (a key changed, valid of two bytes, a length one short), which the field loop reads.
+    #[test]
+    fn fixed_layout_states_read_as_prost_reads_them() {
+        let field = |i: usize, v: f64| -> Vec<u8> {
+            let key = STATE_KEYS[i];
+            match i {
+                0..=2 => [&[key][..], &v.to_le_bytes()].concat(),
+                3..=8 => [&[key][..], &(v as f32).to_le_bytes()].concat(),
+                _ => vec![key, u8::from(v != 0.0)],
+            }
+        };
+        let values = [1000.25, -2000.5, 3.0, 4.5, 1.9, 1.6, 0.75, 3.5, -0.5];
+        let forward = |valid: f64| -> Vec<u8> { (0..10).flat_map(|i| field(i, if i < 9 { values[i] } else { valid })).collect() };
+        let reverse = |valid: f64| -> Vec<u8> { (0..10).rev().flat_map(|i| field(i, if i < 9 { values[i] } else { valid })).collect() };
+        let unobserved = [field(2, -1.0), field(9, 0.0)].concat();
+        let unobserved_reversed = [field(9, 0.0), field(2, -1.0)].concat();
+        let states = [forward(1.0), forward(0.0), reverse(1.0), reverse(0.0), unobserved.clone(), unobserved_reversed.clone()];
+        assert_eq!(states.iter().map(Vec::len).collect::<Vec<_>>(), [59, 59, 59, 59, 11, 11]);
+        let wrap = |state: &[u8]| [&[0x1a, state.len() as u8][..], state].concat();
+        let track: Vec<u8> = [&[0x08, 0x07][..], &states.iter().flat_map(|s| wrap(s)).collect::<Vec<u8>>()].concat();
+        let read = Track::decode(&track[..]).unwrap();
+        let full = ObjectState {
+            center_x: Some(1000.25),
+            center_y: Some(-2000.5),
+            length: Some(4.5),
+            width: Some(1.9),
+            heading: Some(0.75),
+            velocity_x: Some(3.5),
+            velocity_y: Some(-0.5),
+            valid: Some(true),
+        };
+        let unseen = ObjectState { valid: Some(false), ..ObjectState::default() };
+        let not_valid = ObjectState { valid: Some(false), ..full.clone() };
+        assert_eq!(read.states, [full.clone(), not_valid.clone(), full, not_valid, unseen.clone(), unseen]);
+        assert!(states.iter().all(|s| fixed_state(&[&[s.len() as u8][..], s].concat()).is_some()));
+        for cut in 0..track.len() {
+            same(&track[..cut]);
+        }
+        let mut near_misses = Vec::new();
+        for s in &states {
+            for at in 0..s.len() {
+                let mut m = s.clone();
+                m[at] ^= 0x08; // a key's tag or a value's bit
+                near_misses.push(m);
+            }
+            near_misses.push(s[..s.len() - 1].to_vec());
+        }
+        let mut two_byte_valid = forward(1.0);
+        two_byte_valid.truncate(58);
+        two_byte_valid.extend_from_slice(&[0x81, 0x00]);
+        near_misses.push(two_byte_valid);
+        for m in &near_misses {
+            same(&wrap(m));
         }
     }
 }
