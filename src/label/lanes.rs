@@ -232,17 +232,18 @@ impl<'a> SceneLanes<'a> {
         }
         let mut ids = self.buffer.borrow_mut();
         self.grid.candidates(p, max_distance, &mut ids);
-        // A vector spanning several cells comes once from each: dropped before any distance is
+        // The cheap reject first (on the grid's few hundred candidates); then a vector spanning
+        // several cells, which comes once from each, is dropped before any distance is
         // computed, and the hits come out ascending.
+        ids.retain(|&v| {
+            let (m, half) = self.reach[v as usize];
+            let r = max_distance + half;
+            crate::util::geometry::dist2(p, m) <= r * r * (1.0 + 1e-9)
+        });
         ids.sort_unstable();
         ids.dedup();
         ids.iter()
             .copied()
-            .filter(|&v| {
-                let (m, half) = self.reach[v as usize];
-                let r = max_distance + half;
-                crate::util::geometry::dist2(p, m) <= r * r * (1.0 + 1e-9)
-            })
             .filter(|&v| types.admits(self.scene.vectors[v as usize].lane_type) && self.heading_ok(v, heading, max_angle))
             .map(|v| (v, self.distance(p, v)))
             .filter(|&(_, d)| d <= max_distance)
