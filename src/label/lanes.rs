@@ -375,12 +375,21 @@ impl<'a> SceneLanes<'a> {
         let limit = self.grid.cell * (self.grid.nx.max(self.grid.ny) as f64 + 1.0);
         loop {
             self.grid.candidates(p, r, &mut ids);
-            let best = ids
-                .iter()
-                .copied()
-                .filter(|&v| mask[v as usize])
-                .map(|v| (self.distance(p, v), v))
-                .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            // The nearest, the lower index among equals; a vector whose midpoint bound (see
+            // `reach`) lies beyond the nearest so far cannot be nearer, and is not measured.
+            let mut best: Option<(f64, u32)> = None;
+            for v in ids.iter().copied().filter(|&v| mask[v as usize]) {
+                if let Some((d, _)) = best {
+                    let (m, half) = self.reach[v as usize];
+                    if crate::util::geometry::dist2(p, m) > (d + half) * (d + half) * (1.0 + 1e-9) {
+                        continue;
+                    }
+                }
+                let d = self.distance(p, v);
+                if best.is_none_or(|(bd, bv)| d.total_cmp(&bd).then(v.cmp(&bv)).is_lt()) {
+                    best = Some((d, v));
+                }
+            }
             // A vector found within r is the nearest overall: any nearer one meets the square.
             if let Some((_, v)) = best.filter(|&(d, _)| d <= r || r > limit) {
                 let (a, b) = self.ends[v as usize];
