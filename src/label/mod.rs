@@ -20,7 +20,6 @@ use std::collections::{BTreeSet, HashMap};
 
 use crate::config::LabelConfig;
 use crate::scene::{Agent, Scene};
-use crate::timebase::TimeBase;
 use crate::trajectory_type::{MotionState, TrajectoryType, classify_trajectory};
 use crate::util::hash::IdHashing;
 use following::{driven_lanes, follow};
@@ -229,6 +228,8 @@ struct AgentMotion {
     /// tracks shrink their steps there).
     trusted: Vec<bool>,
     findings: TrackFindings,
+    /// Where the dataset gives a velocity: the steps still by it ([`column_still_steps`]).
+    column_still: Option<Vec<bool>>,
     cleaning: kinematics::Cleaning,
     /// Robust velocity of each observed frame.
     vel: Vec<Option<[f64; 2]>>,
@@ -292,7 +293,8 @@ impl AgentMotion {
         };
         kinematics::hold_at_ends(&mut vel, &traj.valid, &trusted);
         kinematics::hold_at_ends(&mut steady, &traj.valid, &trusted);
-        let findings = track_findings(a, &traj, &trusted, &vel, rule.half_window, cfg);
+        let column_still = column_still_steps(a, &traj, rule.half_window, cfg.still_speed);
+        let findings = track_findings(a, &traj, &trusted, &vel, column_still.as_deref(), cfg);
         let heading = headings(&vel, &traj.valid, cfg.still_speed);
         let types = LaneTypes::for_object(a.object_type);
         let mut lane = vec![None; steps];
@@ -314,6 +316,7 @@ impl AgentMotion {
             switched: switch.is_some(),
             trusted,
             findings,
+            column_still,
             cleaning,
             vel,
             steady,
@@ -485,7 +488,7 @@ fn label_agent(
     let mut m = track_measurements(me, &scene.agents[i]);
     let lane_positive = lane_positives(me, &scene.agents[i], lanes, cfg);
     measure_speed(&mut m, me, n, cfg);
-    m.parked = parked(m.static_type, &scene.agents[i], me, n, cfg, &scene.time_base);
+    m.parked = parked(m.static_type, me, n, cfg);
     m.lane_matches = lane_matches(me, n);
     let sequence = lane_sequence(&m.lane_matches, lanes);
     m.lane_sequence = sequence.iter().map(|&(_, v)| lanes.lane_of(v)).collect();
@@ -636,15 +639,14 @@ fn measure_speed(m: &mut Measurements, me: &AgentMotion, n: usize, cfg: &LabelCo
 
 /// Parked ([`Measurements::parked`]): still over every observed step before `n`; for a static
 /// object type (`static_type`), also still as a whole track.
-fn parked(static_type: bool, agent: &Agent, me: &AgentMotion, n: usize, cfg: &LabelConfig, time_base: &TimeBase) -> bool {
+fn parked(static_type: bool, me: &AgentMotion, n: usize, cfg: &LabelConfig) -> bool {
     let t = &me.traj;
     // Still at every observed step of the scenario: by the positions' fit, or, where the
     // dataset gives a velocity, by that column over the whole fit window around the step (a
     // standing object whose detected position wanders or jumps metres).
-    let column_still = column_still_steps(agent, t, rule_half_window(cfg, time_base), cfg.still_speed);
     let still = (0..n)
         .filter(|&f| t.valid[f])
-        .all(|f| speed(me.steady[f]).is_some_and(|s| s < cfg.still_speed) || column_still.as_ref().is_some_and(|c| c[f]));
+        .all(|f| speed(me.steady[f]).is_some_and(|s| s < cfg.still_speed) || me.column_still.as_ref().is_some_and(|c| c[f]));
     // A static object type stands by definition unless its track moves as a whole: the box
     // centre of a long or half-hidden object wanders metres while the object stands.
     if static_type && !still {
@@ -658,16 +660,19 @@ fn downstream_of<'c>(cache: &'c mut HashMap<i64, BTreeSet<i64>, IdHashing>, lane
     cache.entry(lane).or_insert_with(|| lanes.downstream(lane))
 }
 
-fn rule_half_window(cfg: &LabelConfig, time_base: &TimeBase) -> usize {
-    cfg.robust_half_window_steps(time_base)
-}
-
 /// Where the agent carries the dataset's velocity: for each observed step, whether that
 /// velocity is below `still` at every observed step within ±`half` of it.
 fn column_still_steps(agent: &crate::scene::Agent, t: &Trajectory, half: usize, still: f64) -> Option<Vec<bool>> {
     let v = agent.velocity.as_ref()?;
-    let slow: Vec<bool> = (0..t.len()).map(|f| !t.valid[f] || f >= v.len() || (v[f][0] as f64).hypot(v[f][1] as f64) < still).collect();
-    Some((0..t.len()).map(|f| t.valid[f] && (f.saturating_sub(half)..=(f + half).min(t.len() - 1)).all(|k| slow[k])).collect())
+    // fast[k]: the steps before k that are observed and not slow; a window holds none of them
+    // when the count does not change across it.
+    let mut fast = Vec::with_capacity(t.len() + 1);
+    fast.push(0usize);
+    for f in 0..t.len() {
+        let slow = !t.valid[f] || f >= v.len() || (v[f][0] as f64).hypot(v[f][1] as f64) < still;
+        fast.push(fast[f] + usize::from(!slow));
+    }
+    Some((0..t.len()).map(|f| t.valid[f] && fast[(f + half).min(t.len() - 1) + 1] == fast[f.saturating_sub(half)]).collect())
 }
 
 /// What cleaning finds on a track beyond repeats and jumps ([`TrackFindings`]): steps
@@ -679,7 +684,7 @@ fn track_findings(
     t: &Trajectory,
     trusted: &[bool],
     vel: &[Option<[f64; 2]>],
-    half: usize,
+    column_still: Option<&[bool]>,
     cfg: &LabelConfig,
 ) -> TrackFindings {
     let mut out = TrackFindings { end_frames: (0..t.len()).filter(|&f| t.valid[f] && !trusted[f]).count(), ..TrackFindings::default() };
@@ -696,7 +701,7 @@ fn track_findings(
         })
         .collect();
     let (Some(&first), Some(&last)) = (observed.first(), observed.last()) else { return out };
-    let still = column_still_steps(agent, t, half, cfg.still_speed).unwrap_or_default();
+    let still = column_still.unwrap_or_default();
     for f in (0..t.len().min(col.len())).filter(|&f| t.valid[f]) {
         let Some(robust) = speed(vel[f]) else { continue };
         let c = (col[f][0] as f64).hypot(col[f][1] as f64);
@@ -786,6 +791,25 @@ mod trajectory_type_tests {
             );
         }
         scene_agent(&t, &SceneFrame::new([0.0, 0.0], 0.0), &tb, 91)
+    }
+
+    /// Still by the velocity column at a step: slow at every observed step of the ±half window
+    /// (hand-checked: fast at steps 20 and 60, step 40 unobserved).
+    #[test]
+    fn column_still_steps_are_the_windows_slow_throughout() {
+        let mut a = agent(|t| ([0.1 * t, 0.0], 0.0, 0.1), true);
+        let v = a.velocity.as_mut().unwrap();
+        v[20] = [3.0, 0.0];
+        v[60] = [0.0, -2.0];
+        v[40] = [9.0, 0.0];
+        let mut t = Trajectory::unobserved(11, 91);
+        t.valid.fill(true);
+        t.valid[40] = false;
+        let still = column_still_steps(&a, &t, 5, 0.5).unwrap();
+        let expected: Vec<bool> = (0..91).map(|f| f != 40 && !(15..=25).contains(&f) && !(55..=65).contains(&f)).collect();
+        assert_eq!(still, expected);
+        a.velocity = None;
+        assert_eq!(column_still_steps(&a, &t, 5, 0.5), None);
     }
 
     #[test]
