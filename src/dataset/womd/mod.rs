@@ -86,8 +86,8 @@ pub fn read_record(path: &Path, record: u64, payload: &[u8], options: &MapOption
 /// The identity of a Scenario record's map: the SHA-256 of its `map_features` fields (field 8)
 /// as the record serializes them, key and length prefix included, in record order. The tracks,
 /// the signal states and the ids are not in it: two records of one map hash alike, and hashing
-/// the map alone costs a third to a half of hashing the whole payload (3.7 % of a WOMD
-/// preprocess). A payload whose top level the byte reader cannot walk (a group; not written by
+/// the map alone takes 2.9 % of a WOMD preprocess --label on one thread where the whole payload
+/// took 7.5 % (perf, SHA-NI). A payload whose top level the byte reader cannot walk (a group; not written by
 /// any protobuf encoder of today) is hashed whole.
 pub fn map_features_sha256(payload: &[u8]) -> String {
     use sha2::{Digest, Sha256};

@@ -49,12 +49,8 @@ fn point_in(bytes: &[u8]) -> Option<(MapPoint, usize)> {
     if let Some(b) = bytes.first_chunk::<28>()
         && (b[0], b[1], b[10], b[19]) == (27, 0x09, 0x11, 0x19)
     {
-        let double = |at: usize| {
-            let mut word = [0u8; 8];
-            word.copy_from_slice(&b[at..at + 8]);
-            f64::from_le_bytes(word)
-        };
-        return Some((MapPoint { x: Some(double(2)), y: Some(double(11)) }, 28));
+        let double = |at: usize| wire::at(b, at).map(f64::from_le_bytes);
+        return Some((MapPoint { x: double(2), y: double(11) }, 28));
     }
     let (mut p, used) = wire::delimited(bytes)?;
     let mut point = MapPoint::default();

@@ -89,44 +89,33 @@ const STATE_KEYS: [u8; 10] = [0x11, 0x19, 0x21, 0x2d, 0x35, 0x3d, 0x45, 0x4d, 0x
 fn fixed_state(bytes: &[u8]) -> Option<(ObjectState, usize)> {
     let (&len, rest) = bytes.split_first()?;
     let b = rest.get(..usize::from(len))?;
-    let double = |at: usize| {
-        let mut w = [0u8; 8];
-        w.copy_from_slice(&b[at..at + 8]);
-        Some(f64::from_le_bytes(w))
-    };
-    let float = |at: usize| {
-        let mut w = [0u8; 4];
-        w.copy_from_slice(&b[at..at + 4]);
-        Some(f32::from_le_bytes(w))
-    };
+    let double = |at: usize| wire::at(b, at).map(f64::from_le_bytes);
+    let float = |at: usize| wire::at(b, at).map(f32::from_le_bytes);
     let valid = |at: usize| (b[at] < 0x80).then_some(b[at] != 0);
-    // The offsets of the keys: a double takes 9 bytes with its key, a float 5, valid 2.
+    // The offsets of the keys (each value follows its key): a double takes 9 bytes with its key,
+    // a float 5, valid 2.
     const FORWARD: [usize; 10] = [0, 9, 18, 27, 32, 37, 42, 47, 52, 57];
     const REVERSE: [usize; 10] = [50, 41, 32, 27, 22, 17, 12, 7, 2, 0];
-    let keys_at = |offsets: &[usize; 10]| offsets.iter().zip(STATE_KEYS).all(|(&at, key)| b[at] == key);
+    // z and valid alone: (z's key, valid's key).
+    const UNOBSERVED: [(usize, usize); 2] = [(0, 9), (2, 0)];
     let state = match len {
-        59 if keys_at(&FORWARD) => ObjectState {
-            center_x: double(1),
-            center_y: double(10),
-            length: float(28),
-            width: float(33),
-            heading: float(43),
-            velocity_x: float(48),
-            velocity_y: float(53),
-            valid: Some(valid(58)?),
-        },
-        59 if keys_at(&REVERSE) => ObjectState {
-            center_x: double(51),
-            center_y: double(42),
-            length: float(28),
-            width: float(23),
-            heading: float(13),
-            velocity_x: float(8),
-            velocity_y: float(3),
-            valid: Some(valid(1)?),
-        },
-        11 if (b[0], b[9]) == (STATE_KEYS[2], STATE_KEYS[9]) => ObjectState { valid: Some(valid(10)?), ..ObjectState::default() },
-        11 if (b[0], b[2]) == (STATE_KEYS[9], STATE_KEYS[2]) => ObjectState { valid: Some(valid(1)?), ..ObjectState::default() },
+        59 => {
+            let o = [FORWARD, REVERSE].into_iter().find(|o| o.iter().zip(STATE_KEYS).all(|(&at, key)| b[at] == key))?;
+            ObjectState {
+                center_x: double(o[0] + 1),
+                center_y: double(o[1] + 1),
+                length: float(o[3] + 1),
+                width: float(o[4] + 1),
+                heading: float(o[6] + 1),
+                velocity_x: float(o[7] + 1),
+                velocity_y: float(o[8] + 1),
+                valid: Some(valid(o[9] + 1)?),
+            }
+        }
+        11 => {
+            let (_, v) = UNOBSERVED.into_iter().find(|&(z, v)| (b[z], b[v]) == (STATE_KEYS[2], STATE_KEYS[9]))?;
+            ObjectState { valid: Some(valid(v + 1)?), ..ObjectState::default() }
+        }
         _ => return None,
     };
     Some((state, 1 + usize::from(len)))

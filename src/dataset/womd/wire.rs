@@ -48,6 +48,11 @@ pub fn skip_any(p: &mut &[u8], wire_type: u64) -> Option<()> {
     skip(p, wire_type)
 }
 
+/// The `N` bytes of `bytes` from `at` (a value at a fixed offset), if it holds them.
+pub fn at<const N: usize>(bytes: &[u8], at: usize) -> Option<[u8; N]> {
+    bytes.get(at..)?.first_chunk::<N>().copied()
+}
+
 /// The next `N` bytes of `p`, `p` moved past them.
 pub fn take<const N: usize>(p: &mut &[u8]) -> Option<[u8; N]> {
     let (head, rest) = p.split_first_chunk::<N>()?;
@@ -109,5 +114,8 @@ mod tests {
         let mut p: &[u8] = &[2, 7, 7, 9];
         assert_eq!(skip_any(&mut p, 2), Some(()));
         assert_eq!(p, &[9]);
+        assert_eq!(at::<2>(&[1, 2, 3], 1), Some([2, 3]));
+        assert_eq!(at::<2>(&[1, 2, 3], 2), None);
+        assert_eq!(at::<1>(&[1, 2, 3], 9), None);
     }
 }
