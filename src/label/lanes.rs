@@ -235,11 +235,7 @@ impl<'a> SceneLanes<'a> {
         // The cheap reject first (on the grid's few hundred candidates); then a vector spanning
         // several cells, which comes once from each, is dropped before any distance is
         // computed, and the hits come out ascending.
-        ids.retain(|&v| {
-            let (m, half) = self.reach[v as usize];
-            let r = max_distance + half;
-            crate::util::geometry::dist2(p, m) <= r * r * (1.0 + 1e-9)
-        });
+        ids.retain(|&v| self.may_be_within(v, p, max_distance));
         ids.sort_unstable();
         ids.dedup();
         ids.iter()
@@ -248,6 +244,14 @@ impl<'a> SceneLanes<'a> {
             .map(|v| (v, self.distance(p, v)))
             .filter(|&(_, d)| d <= max_distance)
             .collect()
+    }
+
+    /// Vector `v` may lie within `r` of `p`: its midpoint is within `r` + its half length (with
+    /// a hair of slack for rounding). False means it is farther than `r`.
+    fn may_be_within(&self, v: u32, p: [f64; 2], r: f64) -> bool {
+        let (m, half) = self.reach[v as usize];
+        let r = r + half;
+        crate::util::geometry::dist2(p, m) <= r * r * (1.0 + 1e-9)
     }
 
     pub fn lane_of(&self, v: u32) -> i64 {
@@ -379,11 +383,8 @@ impl<'a> SceneLanes<'a> {
             // `reach`) lies beyond the nearest so far cannot be nearer, and is not measured.
             let mut best: Option<(f64, u32)> = None;
             for v in ids.iter().copied().filter(|&v| mask[v as usize]) {
-                if let Some((d, _)) = best {
-                    let (m, half) = self.reach[v as usize];
-                    if crate::util::geometry::dist2(p, m) > (d + half) * (d + half) * (1.0 + 1e-9) {
-                        continue;
-                    }
+                if best.is_some_and(|(d, _)| !self.may_be_within(v, p, d)) {
+                    continue;
                 }
                 let d = self.distance(p, v);
                 if best.is_none_or(|(bd, bv)| d.total_cmp(&bd).then(v.cmp(&bv)).is_lt()) {
